@@ -1,0 +1,86 @@
+"""Config dataclasses ↔ command-line options (CleanRL style: ``--help`` is always true).
+
+Each field's help text is the docstring written under it in the dataclass source.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import functools
+import inspect
+import textwrap
+import typing
+
+from kgrl.errors import ConfigError
+
+
+@functools.cache
+def field_docs(cls) -> dict[str, str]:
+    """``{field: docstring}`` read from the class source (attribute docstrings)."""
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    except (OSError, TypeError):
+        return {}
+    body = tree.body[0].body
+    docs = {}
+    for node, nxt in zip(body, body[1:]):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
+                and isinstance(nxt.value.value, str)):
+            docs[node.target.id] = " ".join(nxt.value.value.split())
+    return docs
+
+
+def add_dataclass_args(parser: argparse.ArgumentParser, cls, prefix: str = "",
+                       skip: tuple[str, ...] = ()) -> None:
+    """Add one ``--{prefix}{field}`` option per field of ``cls`` (defaults from the class)."""
+    docs = field_docs(cls)
+    hints = typing.get_type_hints(cls)
+    group = parser.add_argument_group(f"{cls.__name__} ({cls.__module__})")
+    for f in dataclasses.fields(cls):
+        if f.name in skip or not f.init:
+            continue
+        typ = hints[f.name]
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        flag = f"--{prefix}{f.name}".replace("_", "-")
+        help_ = f"{docs.get(f.name, '')} (default: {default})"
+        if typ is bool:
+            group.add_argument(flag, dest=prefix + f.name, default=None,
+                               action=argparse.BooleanOptionalAction, help=help_)
+        elif typ in (int, float, str):
+            group.add_argument(flag, dest=prefix + f.name, type=typ, default=None, help=help_)
+        elif typing.get_origin(typ) is tuple:
+            group.add_argument(flag, dest=prefix + f.name, type=float, nargs="+", default=None,
+                               help=help_)
+
+
+def dataclass_from_args(cls, args: argparse.Namespace, prefix: str = "", **overrides):
+    """Build ``cls`` from parsed options; unset options keep the class defaults."""
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        v = getattr(args, prefix + f.name, None)
+        if v is not None:
+            kwargs[f.name] = tuple(v) if isinstance(v, list) else v
+    kwargs.update(overrides)
+    return cls(**kwargs)
+
+
+def dataclass_from_dict(cls, data: dict, source: str = "config"):
+    """Build ``cls`` from a dict (e.g. a run folder's config.json), rejecting unknown keys."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected an object for {cls.__name__}, got {type(data).__name__}")
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(data) - names
+    if unknown:
+        raise ConfigError(f"{source}: unknown {cls.__name__} field(s) {sorted(unknown)}; "
+                          f"valid: {sorted(names)}")
+    kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+__all__ = ["field_docs", "add_dataclass_args", "dataclass_from_args", "dataclass_from_dict"]

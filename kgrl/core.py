@@ -1,0 +1,144 @@
+r"""The vectorised batch core: thousands of pens stepping at once with one-time rewards.
+
+Same reward semantics as :class:`kgrl.env.FlowerDrawEnv` (a test checks they agree):
+
+1. an action :math:`a` is clipped to length ``max_step``: :math:`a \leftarrow a\,\min(1,
+   L/\|a\|)`;
+2. the pen moves to :math:`\mathrm{clip}(p + a)` inside the canvas (border: clip, so the
+   drawn segment never leaves the canvas and nothing outside is ever rewarded);
+3. the step earns the reward of every cell its segment passes through
+   (:mod:`kgrl.grid`) that this pen has not been paid for earlier in its episode.
+
+Each pen carries its own one-time memory: a ``(n_pens, n_rewarded)`` boolean array over the
+cells that pay anything (cells of reward 0 need no memory), ~6 k columns for the flower.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kgrl.grid import segment_cells_t
+from kgrl.task import Task
+
+
+SHRINK = 1.0 - 1e-9
+"""Actions are clipped to length ``max_step * SHRINK``: strictly below the bound, so one axis
+of a step never crosses more than ``ceil(max_step / cell)`` grid lines (:mod:`kgrl.grid`)."""
+
+
+def clip_actions(actions: np.ndarray, max_step: float) -> np.ndarray:
+    """Scale each action ``(..., 2)`` down to length ``max_step`` (times :data:`SHRINK`)."""
+    a = np.asarray(actions, dtype=np.float64)
+    bound = max_step * SHRINK
+    norm = np.sqrt(a[..., 0] ** 2 + a[..., 1] ** 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(norm > bound, bound / norm, 1.0)
+    return a * scale[..., None]
+
+
+def move(task: Task, pos: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """End points ``(n, 2)`` of the clipped actions from ``pos``, clipped to the canvas."""
+    cfg = task.config
+    return np.clip(pos + clip_actions(actions, cfg.max_step), 0.0, [cfg.width, cfg.height])
+
+
+class BatchCore:
+    """``n`` independent pens on one task.
+
+    Positions are kept as ``(2, n)`` (row 0 = x, row 1 = y) so every vector operation runs
+    on contiguous rows; :attr:`pos` shows them as the usual ``(n, 2)``.
+
+    Attributes:
+        visited: ``(n, n_rewarded)`` bool, the cells each pen has been paid for.
+    """
+
+    def __init__(self, task: Task, n: int):
+        self.task = task
+        self.n = int(n)
+        cfg = task.config
+        # reward id of each cell; indices >= nx*ny are unused slots -> -1 (no reward)
+        self._ids = np.concatenate([task.reward_ids, np.full(task.reward_ids.size, -1)]).astype(np.int32)
+        self._grid = (cfg.cell, cfg.nx, cfg.ny, cfg.max_step)
+        self._hi = np.array([[cfg.width], [cfg.height]])
+        self._bound = cfg.max_step * SHRINK
+        self._q = np.zeros((2, self.n))
+        self.visited = np.zeros((self.n, task.rewards.size), dtype=bool)
+
+    @property
+    def pos(self) -> np.ndarray:
+        """``(n, 2)`` pen positions in units (a view)."""
+        return self._q.T
+
+    def reset(self, starts: np.ndarray) -> None:
+        """Put the pens at ``starts`` ``(n, 2)`` and forget every reward."""
+        starts = np.asarray(starts, dtype=np.float64)
+        if starts.shape != (self.n, 2):
+            raise ValueError(f"starts must have shape ({self.n}, 2), got {starts.shape}")
+        self._q = np.ascontiguousarray(np.clip(starts.T, 0.0, self._hi))
+        self.visited[:] = False
+
+    def step(self, actions: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        """Move pens and collect one-time rewards.
+
+        Args:
+            actions: ``(n, 2)``, or ``(len(idx), 2)`` when ``idx`` is given.
+            idx: optional int indices of the pens to move; the others stay put.
+
+        Returns:
+            rewards ``(n,)`` or ``(len(idx),)``.
+        """
+        a = np.ascontiguousarray(np.asarray(actions, dtype=np.float64).T)  # (2, m)
+        q0 = self._q if idx is None else self._q[:, idx]
+        norm = np.sqrt(a[0] * a[0] + a[1] * a[1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = np.minimum(1.0, self._bound / norm)  # = clip_actions, in this layout
+        q1 = q0 + a * scale
+        np.clip(q1, 0.0, self._hi, out=q1)
+        rewards = self._collect(q0, q1, idx)
+        if idx is None:
+            self._q = q1
+        else:
+            self._q[:, idx] = q1
+        return rewards
+
+    def _collect(self, q0: np.ndarray, q1: np.ndarray, idx: np.ndarray | None) -> np.ndarray:
+        cell, nx, ny, max_len = self._grid
+        cells = segment_cells_t(q0, q1, cell, nx, ny, max_len)
+        ids = self._ids[cells]  # (slots, m)
+        c_i, r_i = np.nonzero(ids >= 0)
+        rid = ids[c_i, r_i]
+        pen = r_i if idx is None else idx[r_i]
+        new = ~self.visited[pen, rid]
+        self.visited[pen, rid] = True  # cells within one segment are distinct
+        return np.bincount(r_i, weights=self.task.rewards[rid] * new, minlength=q0.shape[1])
+
+    def coverage(self) -> np.ndarray:
+        """Fraction of the standard trajectory each pen has drawn, ``(n,)`` (:meth:`Task.coverage_of`)."""
+        return self.task.coverage_of(self.visited)
+
+
+def rollout(task: Task, starts: np.ndarray, policy, steps: int | None = None,
+            record: bool = True) -> dict:
+    """Run ``policy(pos (n,2)) -> actions (n,2)`` from ``starts`` for ``steps`` steps.
+
+    Returns a dict with ``returns (n,)``, ``coverage (n,)`` and, if ``record``,
+    ``paths (n, steps+1, 2)`` and ``rewards (n, steps)``.
+    """
+    steps = task.config.episode_steps if steps is None else int(steps)
+    core = BatchCore(task, len(starts))
+    core.reset(starts)
+    paths = [core.pos.copy()]
+    rewards = []
+    for _ in range(steps):
+        rewards.append(core.step(policy(core.pos)))
+        if record:
+            paths.append(core.pos.copy())
+    rew = np.stack(rewards, axis=1)
+    out = {"returns": rew.sum(axis=1), "coverage": core.coverage()}
+    if record:
+        out["paths"] = np.stack(paths, axis=1)
+        out["rewards"] = rew
+    return out
+
+
+__all__ = ["BatchCore", "clip_actions", "move", "rollout"]

@@ -1,0 +1,36 @@
+import json
+
+import pytest
+
+from kgrl.cli import main
+
+
+def test_help_lists_commands(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    for cmd in ("env", "demos"):
+        assert cmd in out
+
+
+def test_env_prints_reference_score(capsys):
+    assert main(["env", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["reference_score"] > 30000
+    assert info["default_demos"]["mean_return"] < info["reference_score"] / 3
+
+
+def test_demos_writes_files(tmp_path, capsys):
+    assert main(["demos", "--out", str(tmp_path), "--demo-n-demos", "3", "--demo-seed", "5"]) == 0
+    for f in ("demos.npz", "demo_000.csv", "demo_002.csv", "demos.png", "demos.json"):
+        assert (tmp_path / f).exists(), f
+    meta = json.loads((tmp_path / "demos.json").read_text())
+    assert meta["demo_config"]["seed"] == 5 and len(meta["stats"]["returns"]) == 3
+
+
+def test_bad_standard_file_is_a_clean_error(tmp_path, capsys):
+    f = tmp_path / "s.csv"
+    f.write_text("x,y\n1,2\n")
+    assert main(["env", "--standard", str(f)]) == 2
+    assert "s.csv" in capsys.readouterr().err

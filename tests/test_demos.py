@@ -1,0 +1,92 @@
+import numpy as np
+import pytest
+
+from kgrl.demos import DemoConfig, demo_stats, generate_demos, load_demos, save_demos
+from kgrl.errors import DemoFileError
+from kgrl.scoring import reference_score
+
+
+@pytest.fixture(scope="module")
+def demos(task):
+    return generate_demos(task.standard)
+
+
+def test_generator_is_human_like(task, demos):
+    assert len(demos) == 10
+    lengths = [len(d) for d in demos]
+    assert len(set(lengths)) > 5 and 300 <= min(lengths) and max(lengths) <= 480
+    speeds = [np.linalg.norm(np.diff(d, axis=0), axis=1) for d in demos]
+    assert all(s.std() / s.mean() > 0.1 for s in speeds)  # speed varies along the stroke
+    dist = np.concatenate([task.standard.distance(d) for d in demos])
+    cfg = task.config
+    in_near = np.mean((dist > cfg.line_halfwidth) & (dist <= cfg.near_halfwidth))
+    assert in_near > 0.7  # mostly in the near band, off the line
+
+
+def test_generator_is_seeded(task):
+    a = generate_demos(task.standard, DemoConfig(seed=3))
+    b = generate_demos(task.standard, DemoConfig(seed=3))
+    c = generate_demos(task.standard, DemoConfig(seed=4))
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert not np.array_equal(a[0][:50], c[0][:50])
+
+
+def test_imitation_earns_clearly_less_than_tracing(task, demos):
+    st = demo_stats(task, demos)
+    assert st["mean_return"] < 0.3 * reference_score(task)
+
+
+def test_save_load_round_trip(tmp_path, demos):
+    save_demos(demos, tmp_path)
+    from_npz = load_demos(tmp_path / "demos.npz")
+    from_csv = load_demos(tmp_path / "demo_003.csv")
+    from_dir = load_demos(tmp_path)
+    assert len(from_npz) == len(from_dir) == 10
+    np.testing.assert_array_equal(from_npz[3], demos[3])
+    np.testing.assert_allclose(from_csv[0], demos[3], atol=1e-6)
+    (tmp_path / "demos.npz").unlink()
+    assert len(load_demos(tmp_path)) == 10  # falls back to the CSV files
+
+
+@pytest.mark.parametrize("content,match", [
+    ("", "empty file"),
+    ("a,b\n1,2\n3,4\n", "expected header 'x,y'"),
+    ("x,y\n1,2\n", "at least 2 points"),
+    ("x,y\n1,2,3\n4,5,6\n", "cannot parse|shape"),
+    ("x,y\n1,nan\n3,4\n", "NaN or infinite"),
+    ("x,y\n1,2\n3,inf\n", "NaN or infinite"),
+    ("x,y\n1,2\n700,4\n", "outside the canvas"),
+    ("x,y\n1,2\n3,-1\n", "outside the canvas"),
+    ("x,y\n1,2\nfoo,bar\n", "cannot parse"),
+])
+def test_bad_csv_names_the_file_and_problem(tmp_path, content, match):
+    f = tmp_path / "bad.csv"
+    f.write_text(content)
+    with pytest.raises(DemoFileError, match=match) as exc:
+        load_demos(f)
+    assert str(f) in str(exc.value)
+
+
+def test_bad_npz(tmp_path):
+    f = tmp_path / "bad.npz"
+    np.savez(f, good=np.ones((5, 2)), bad=np.ones((5, 3)))
+    with pytest.raises(DemoFileError, match=r"bad.npz\[bad\].*shape \(5, 3\)"):
+        load_demos(f)
+    g = tmp_path / "obj.npz"
+    np.savez(g, a=np.array([{"x": 1}], dtype=object))
+    with pytest.raises(DemoFileError, match="obj.npz"):
+        load_demos(g)
+    e = tmp_path / "empty.npz"
+    e.write_bytes(b"")
+    with pytest.raises(DemoFileError, match="empty file"):
+        load_demos(e)
+
+
+def test_missing_and_unknown(tmp_path):
+    with pytest.raises(DemoFileError, match="no such file"):
+        load_demos(tmp_path / "nope.csv")
+    (tmp_path / "x.txt").write_text("x,y\n")
+    with pytest.raises(DemoFileError, match="unknown extension"):
+        load_demos(tmp_path / "x.txt")
+    with pytest.raises(DemoFileError, match="neither demos.npz nor"):
+        load_demos(tmp_path)

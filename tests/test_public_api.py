@@ -1,0 +1,13 @@
+import importlib
+
+import pytest
+
+MODULES = ["kgrl", "kgrl.task", "kgrl.grid", "kgrl.core", "kgrl.env", "kgrl.demos",
+           "kgrl.scoring", "kgrl.errors", "kgrl.io", "kgrl.config", "kgrl.plots"]
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_all_names_resolve(name):
+    mod = importlib.import_module(name)
+    for n in getattr(mod, "__all__", []):
+        assert hasattr(mod, n), f"{name}.__all__ names missing {n}"
