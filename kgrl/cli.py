@@ -102,12 +102,18 @@ def make_parser() -> argparse.ArgumentParser:
     add_dataclass_args(p, DemoConfig, prefix="demo_")
     p.set_defaults(func=cmd_demos)
 
-    for register in _EXTRA:
+    for register in _extra():
         register(sub, task)
     return parser
 
 
-_EXTRA: list = []  # later subcommands append their register(sub, task_parent) here
+def _extra():
+    from kgrl import cli_knowledge
+
+    return [cli_knowledge.register]
+
+
+
 
 
 def main(argv: list[str] | None = None) -> int:

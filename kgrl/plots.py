@@ -73,4 +73,56 @@ def plot_quiver(task: Task, points: np.ndarray, actions: np.ndarray, path: str |
     return atomic_savefig(path, fig)
 
 
-__all__ = ["canvas_axes", "plot_demos", "plot_paths", "plot_paths_on", "plot_quiver"]
+
+
+
+def plot_density(task: Task, density: np.ndarray, area: float, points: np.ndarray,
+                 path: str | Path) -> Path:
+    """Figure 4: demonstration points per area, with the sampled states."""
+    cfg = task.config
+    fig, ax = plt.subplots(figsize=(8, 6.7))
+    im = ax.imshow(density, origin="lower", cmap="Greys", extent=(0, density.shape[1] * area, 0,
+                   density.shape[0] * area), vmin=0)
+    fig.colorbar(im, ax=ax, shrink=0.7, label="demonstration points per area")
+    ax.plot(points[:, 0], points[:, 1], ".", color="tab:orange", ms=2.2,
+            label=f"{len(points)} sample points")
+    ax.set_xlim(0, cfg.width)
+    ax.set_ylim(0, cfg.height)
+    ax.set_aspect("equal")
+    ax.legend(loc="lower left", fontsize=7)
+    ax.set_title(f"demonstration density per {area:g}x{area:g} area and sampled states", fontsize=9)
+    return atomic_savefig(path, fig)
+
+
+def plot_stages(task: Task, knowledge, path: str | Path, grid: float = 5.0) -> Path:
+    """Figure 6: the time stage of every point of the canvas (shaded lighter far from the
+    demonstrations), the ProMP mean and the stage boundaries."""
+    cfg = task.config
+    xs = np.arange(grid / 2, cfg.width, grid)
+    ys = np.arange(grid / 2, cfg.height, grid)
+    gx, gy = np.meshgrid(xs, ys)
+    pts = np.stack([gx.ravel(), gy.ravel()], 1)
+    st = knowledge.stage_of(pts).reshape(gx.shape)
+    from scipy.spatial import cKDTree
+
+    dist, _ = cKDTree(knowledge.aligned.reshape(-1, 2)).query(pts)
+    shade = np.clip(1.0 - dist.reshape(gx.shape) / 150.0, 0.25, 1.0)
+    rgba = plt.get_cmap("hsv")(st / max(knowledge.stages.n, 1))
+    rgba[..., :3] = 1 - (1 - rgba[..., :3]) * shade[..., None]
+    fig, ax = plt.subplots(figsize=(8, 6.7))
+    ax.imshow(rgba, origin="lower", extent=(0, cfg.width, 0, cfg.height), interpolation="nearest")
+    m = knowledge.stages.mean_traj
+    ax.plot(m[:, 0], m[:, 1], color="k", lw=1.2, label="ProMP mean")
+    b = m[knowledge.stages.t_start]
+    ax.plot(b[:, 0], b[:, 1], "o", color="k", ms=3, label=f"{knowledge.stages.n} stage starts")
+    ax.set_xlim(0, cfg.width)
+    ax.set_ylim(0, cfg.height)
+    ax.set_aspect("equal")
+    ax.legend(loc="lower left", fontsize=7)
+    ax.set_title(f"time stages (rule: {knowledge.config.stage_rule}); lighter = far from demos",
+                 fontsize=9)
+    return atomic_savefig(path, fig)
+
+
+__all__ = ["canvas_axes", "plot_demos", "plot_paths", "plot_paths_on", "plot_quiver",
+           "plot_density", "plot_stages"]

@@ -34,3 +34,10 @@ def test_bad_standard_file_is_a_clean_error(tmp_path, capsys):
     f.write_text("x,y\n1,2\n")
     assert main(["env", "--standard", str(f)]) == 2
     assert "s.csv" in capsys.readouterr().err
+
+
+def test_knowledge_writes_npz_json_and_figures(tmp_path):
+    assert main(["knowledge", "--out", str(tmp_path), "--demo-n-demos", "4"]) == 0
+    for f in ("knowledge.npz", "knowledge.json", "fig4_density.png", "fig5_knowledge_policy.png",
+              "fig6_time_stages.png"):
+        assert (tmp_path / f).exists(), f

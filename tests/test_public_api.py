@@ -3,7 +3,8 @@ import importlib
 import pytest
 
 MODULES = ["kgrl", "kgrl.task", "kgrl.grid", "kgrl.core", "kgrl.env", "kgrl.demos",
-           "kgrl.scoring", "kgrl.errors", "kgrl.io", "kgrl.config", "kgrl.plots"]
+           "kgrl.scoring", "kgrl.errors", "kgrl.io", "kgrl.config", "kgrl.plots",
+           "kgrl.dtw", "kgrl.promp", "kgrl.stages", "kgrl.knowledge", "kgrl.cones", "kgrl.sampling"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -1,0 +1,78 @@
+"""``kgrl knowledge``: extract and picture the human skill knowledge (Figures 4–6)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from kgrl.config import add_dataclass_args, dataclass_from_args
+
+
+def add_demo_source(p: argparse.ArgumentParser) -> None:
+    from kgrl.demos import DemoConfig
+
+    p.add_argument("--demos", type=Path, default=None,
+                   help="demonstrations (CSV/NPZ file or folder); default: generate them")
+    add_dataclass_args(p, DemoConfig, prefix="demo_")
+
+
+def get_demos(args, task):
+    from kgrl.demos import DemoConfig, generate_demos, load_demos
+
+    if args.demos is not None:
+        return load_demos(args.demos, task.config)
+    return generate_demos(task.standard, dataclass_from_args(DemoConfig, args, prefix="demo_"),
+                          task.config)
+
+
+def write_knowledge(task, demos, kcfg, scfg, out: Path, seed: int = 0) -> dict:
+    """Extract knowledge, save it and its pictures in ``out``; returns timing and sizes."""
+    from kgrl.knowledge import extract_knowledge
+    from kgrl.plots import plot_demos, plot_density, plot_quiver, plot_stages
+
+    t0 = time.perf_counter()
+    know = extract_knowledge(demos, kcfg, scfg, task.config)
+    elapsed = time.perf_counter() - t0
+    know.save(out)
+    plot_demos(task, demos, out / "fig3_demos.png")
+    plot_density(task, know.density, scfg.area, know.points, out / "fig4_density.png")
+    a = know.knowledge_action(know.points, np.random.default_rng(seed), know.point_stage)
+    plot_quiver(task, know.points, a, out / "fig5_knowledge_policy.png",
+                "knowledge policy a_know at the sample points (eq. 6)")
+    plot_stages(task, know, out / "fig6_time_stages.png")
+    return {"seconds": elapsed, "n_samples": len(know.points), "n_stages": know.stages.n,
+            "n_steps": know.promp.n_steps, "cyclic": know.stages.cyclic}
+
+
+def cmd_knowledge(args) -> int:
+    from kgrl.cli import build_task
+    from kgrl.knowledge import KnowledgeConfig
+    from kgrl.sampling import SamplingConfig
+
+    task = build_task(args)
+    demos = get_demos(args, task)
+    kcfg = dataclass_from_args(KnowledgeConfig, args, prefix="k_")
+    scfg = dataclass_from_args(SamplingConfig, args, prefix="s_")
+    info = write_knowledge(task, demos, kcfg, scfg, Path(args.out), args.seed)
+    print(f"knowledge from {len(demos)} demonstrations in {info['seconds']:.2f} s: "
+          f"timeline N={info['n_steps']}, {info['n_stages']} time stages "
+          f"({'closed' if info['cyclic'] else 'open'} stroke), {info['n_samples']} sample points")
+    print(f"wrote {args.out}/knowledge.npz, knowledge.json, fig3..fig6 PNGs")
+    return 0
+
+
+def register(sub, task_parent) -> None:
+    from kgrl.knowledge import KnowledgeConfig
+    from kgrl.sampling import SamplingConfig
+
+    p = sub.add_parser("knowledge", parents=[task_parent],
+                       help="extract knowledge (DTW, ProMP, stages, knowledge policy) + Figures 4-6")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--seed", type=int, default=0, help="seed of the knowledge policy's target times")
+    add_demo_source(p)
+    add_dataclass_args(p, KnowledgeConfig, prefix="k_")
+    add_dataclass_args(p, SamplingConfig, prefix="s_")
+    p.set_defaults(func=cmd_knowledge)

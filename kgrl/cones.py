@@ -1,0 +1,67 @@
+r"""Exploration cones around the knowledge policy (paper §3.2, eq. 7–9).
+
+:math:`a_{exp} = l_{guide}\,T(\varepsilon_\theta\theta_{guide})\,v_a` with :math:`v_a` the
+unit direction of the knowledge action, :math:`\varepsilon_\theta \sim U[-0.5, 0.5]`
+(eq. 7), :math:`l_{guide} = \varepsilon_l(abs_{max} - abs_{min}) + abs_{min}`,
+:math:`\varepsilon_l \sim U[0, 1]` (eq. 8).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from kgrl.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class ConeConfig:
+    """The exploration range (§3.2)."""
+
+    theta_guide: float = 2 * np.pi / 3
+    """Full opening angle of the cone, radians (paper: 2π/3)."""
+    abs_min: float = 2.0
+    """Shortest exploration action, units (paper: 2)."""
+    abs_max: float = 4.0
+    """Longest exploration action, units (paper: 4)."""
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.theta_guide <= 2 * np.pi:
+            raise ConfigError(f"theta_guide must be in [0, 2π], got {self.theta_guide}")
+        if not 0 <= self.abs_min <= self.abs_max:
+            raise ConfigError(f"need 0 <= abs_min <= abs_max, got {self.abs_min}, {self.abs_max}")
+
+
+def rotate(v: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``(..., 2)`` by ``angle`` (broadcast, radians) — eq. 7's T."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+
+def unit(v: np.ndarray) -> np.ndarray:
+    """Unit vectors of ``(..., 2)``; a zero vector maps to (1, 0)."""
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.where(n > 1e-12, v / np.maximum(n, 1e-12), np.array([1.0, 0.0]))
+
+
+def cone_actions(a_know: np.ndarray, k: int, rng: np.random.Generator,
+                 config: ConeConfig = ConeConfig()) -> np.ndarray:
+    """``k`` exploration actions in the cone around each knowledge action.
+
+    Args:
+        a_know: ``(n, 2)`` knowledge actions (only their directions matter).
+        k: explorations per point.
+        rng: the random generator.
+
+    Returns:
+        ``(n, k, 2)`` actions in units.
+    """
+    v = unit(np.asarray(a_know, dtype=np.float64))
+    eps_t = rng.uniform(-0.5, 0.5, (len(v), k))
+    eps_l = rng.uniform(0.0, 1.0, (len(v), k))
+    length = eps_l * (config.abs_max - config.abs_min) + config.abs_min  # eq. 8
+    return length[..., None] * rotate(v[:, None, :], eps_t * config.theta_guide)  # eq. 9
+
+
+__all__ = ["ConeConfig", "cone_actions", "rotate", "unit"]

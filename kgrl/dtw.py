@@ -1,0 +1,97 @@
+r"""Dynamic time warping of demonstrations (paper §3.1, eq. 1).
+
+The point distance is Euclidean, :math:`\|{}^1P - {}^2P\|` (eq. 1); the cumulative cost
+:math:`D_{i,j} = c_{i,j} + \min(D_{i-1,j}, D_{i,j-1}, D_{i-1,j-1})` is filled one
+anti-diagonal at a time, so each of the ``n + m`` sweeps is a numpy vector operation.
+Written here rather than taken from tslearn/dtaidistance: it is ~40 lines, needs the path
+(not only the distance) and keeps the dependency list short; a test checks it against a
+brute-force recursion.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kgrl.errors import ConfigError
+
+
+def dtw(a: np.ndarray, b: np.ndarray) -> tuple[float, np.ndarray]:
+    """DTW distance and optimal warping path between ``a (n, d)`` and ``b (m, d)``.
+
+    Returns:
+        ``(cost, path)`` with ``path`` an ``(L, 2)`` int array of index pairs ``(i, j)``
+        from ``(0, 0)`` to ``(n-1, m-1)``.
+    """
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    n, m = len(a), len(b)
+    c = np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(-1))
+    D = np.full((n + 1, m + 1), np.inf)
+    D[0, 0] = 0.0
+    for k in range(2, n + m + 1):  # anti-diagonal i + j = k (1-based indices)
+        i = np.arange(max(1, k - m), min(n, k - 1) + 1)
+        j = k - i
+        D[i, j] = c[i - 1, j - 1] + np.minimum(np.minimum(D[i - 1, j], D[i, j - 1]), D[i - 1, j - 1])
+    # backtrack
+    path = [(n - 1, m - 1)]
+    i, j = n, m
+    while (i, j) != (1, 1):
+        steps = ((i - 1, j - 1), (i - 1, j), (i, j - 1))
+        i, j = min(steps, key=lambda ij: D[ij])
+        path.append((i - 1, j - 1))
+    return float(D[n, m]), np.array(path[::-1])
+
+
+def medoid_index(demos: list[np.ndarray]) -> int:
+    """Index of the demonstration with the least total DTW cost to all others."""
+    k = len(demos)
+    cost = np.zeros((k, k))
+    for i in range(k):
+        for j in range(i + 1, k):
+            cost[i, j] = cost[j, i] = dtw(demos[i], demos[j])[0]
+    return int(np.argmin(cost.sum(axis=1)))
+
+
+def align_demos(demos: list[np.ndarray], n_points: int | None = None,
+                reference: int | str = "medoid") -> tuple[np.ndarray, int]:
+    """Warp every demonstration onto one timeline of ``n_points`` (paper's :math:`Y^{DTW}(N)`).
+
+    Each demonstration is DTW-aligned to the reference; the points matched to reference
+    index ``i`` are averaged, giving a trajectory on the reference's timeline, which is then
+    linearly resampled to ``n_points`` (default: the reference's length).
+
+    Args:
+        demos: list of ``(n_i, 2)`` arrays.
+        n_points: length ``N`` of the common timeline.
+        reference: ``"medoid"`` (the demonstration with the least total DTW cost to the
+            others — a real human trajectory, robust to one odd demo) or an index.
+
+    Returns:
+        ``(aligned (n_demos, N, 2), reference_index)``.
+    """
+    if len(demos) < 1:
+        raise ConfigError("align_demos needs at least one demonstration")
+    ref = medoid_index(demos) if reference == "medoid" else int(reference)
+    if not 0 <= ref < len(demos):
+        raise ConfigError(f"reference index {ref} out of range for {len(demos)} demos")
+    r = demos[ref]
+    n_ref = len(r)
+    out = []
+    for d in demos:
+        _, path = dtw(r, d)
+        sums = np.zeros((n_ref, d.shape[1]))
+        counts = np.zeros(n_ref)
+        np.add.at(sums, path[:, 0], d[path[:, 1]])
+        np.add.at(counts, path[:, 0], 1)
+        out.append(sums / counts[:, None])
+    aligned = np.stack(out)
+    n = n_ref if n_points is None else int(n_points)
+    if n != n_ref:
+        src = np.linspace(0.0, 1.0, n_ref)
+        dst = np.linspace(0.0, 1.0, n)
+        aligned = np.stack([np.stack([np.interp(dst, src, a[:, k]) for k in range(a.shape[1])], 1)
+                            for a in aligned])
+    return aligned, ref
+
+
+__all__ = ["dtw", "medoid_index", "align_demos"]

@@ -1,0 +1,197 @@
+r"""Human skill knowledge: from demonstrations to a knowledge policy over the task space.
+
+demos → DTW alignment (:mod:`kgrl.dtw`) → ProMP (:mod:`kgrl.promp`) → time stages
+(:mod:`kgrl.stages`) → knowledge policy (eq. 6, :meth:`Knowledge.knowledge_action`), and
+the sampled states of §4.1 (:mod:`kgrl.sampling`). A function of the demonstrations and the
+canvas size only — never of the reward map.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from kgrl.dtw import align_demos
+from kgrl.errors import ConfigError, RunFolderError
+from kgrl.io import atomic_write_json, atomic_write_npz, load_npz
+from kgrl.promp import ProMP
+from kgrl.sampling import SamplingConfig, sample_task_space
+from kgrl.stages import TimeStages, segment_stages
+from kgrl.task import TaskConfig
+
+
+@dataclass(frozen=True)
+class KnowledgeConfig:
+    """Parameters of knowledge extraction (paper §3.1, §4.1)."""
+
+    n_points: int = 0
+    """Length N of the aligned timeline (0 = the DTW reference's length)."""
+    n_basis: int = 40
+    """Gaussian basis functions per ProMP dimension."""
+    ridge: float = 1e-6
+    """Ridge term of the per-demonstration weight regression."""
+    cov_reg: float = 1e-2
+    """Added to the weight covariance Σ_w (it has rank <= n_demos - 1 otherwise)."""
+    sigma_y: float = 1.0
+    """ProMP observation noise σ_y (units) used when conditioning on a sample point."""
+    l_thre: float = 20.0
+    """Largest distance (units) from a stage's first point (eq. 4)."""
+    t_thre: int = 20
+    """Largest stage duration in steps (eq. 4)."""
+    stage_cov_reg: float = 25.0
+    """Added to each stage Gaussian's covariance (units²)."""
+    stage_rule: str = "density"
+    """Stage of a point: 'density' (paper: highest stage log-density) or 'nearest' (stage of
+    the nearest mean-trajectory point; rl-notes: stage Gaussians' long axes mislabel points
+    far from the demos)."""
+    lookahead: int = 1
+    """The knowledge target lies this many stages ahead (paper: the next stage)."""
+    target_spread: float = 0.5
+    """The target window starts at a random time within ± this fraction of half the next
+    stage's duration around its midpoint, and ends at its t_end (eq. 6)."""
+    closed: str = "auto"
+    """Closed stroke ('auto': the ProMP mean ends within l_thre of its start; 'yes'; 'no')."""
+
+    def __post_init__(self) -> None:
+        if self.stage_rule not in ("density", "nearest"):
+            raise ConfigError(f"stage_rule must be 'density' or 'nearest', got {self.stage_rule!r}")
+        if self.closed not in ("auto", "yes", "no"):
+            raise ConfigError(f"closed must be 'auto', 'yes' or 'no', got {self.closed!r}")
+        if not 0 <= self.target_spread <= 1:
+            raise ConfigError(f"target_spread must be in [0, 1], got {self.target_spread}")
+        if self.lookahead < 1:
+            raise ConfigError(f"lookahead must be >= 1, got {self.lookahead}")
+
+
+@dataclass
+class Knowledge:
+    """Everything extracted from the demonstrations.
+
+    Attributes:
+        aligned: ``(n_demos, N, 2)`` DTW-aligned demonstrations.
+        promp: the fitted :class:`ProMP`.
+        stages: the :class:`TimeStages`.
+        points: ``(n_samples, 2)`` sampled task-space states (§4.1).
+        point_stage: ``(n_samples,)`` their time stages.
+        density: ``(ny_areas, nx_areas)`` demonstration points per area.
+    """
+
+    config: KnowledgeConfig
+    sampling: SamplingConfig
+    aligned: np.ndarray
+    reference: int
+    promp: ProMP
+    stages: TimeStages
+    points: np.ndarray
+    point_stage: np.ndarray
+    density: np.ndarray
+    start: np.ndarray
+
+    def stage_of(self, points: np.ndarray) -> np.ndarray:
+        """Time stage of arbitrary points ``(n, 2)`` (rule from the config)."""
+        return self.stages.stage_of(points, self.config.stage_rule)
+
+    def knowledge_action(self, points: np.ndarray, rng: np.random.Generator | int | None = None,
+                         stage: np.ndarray | None = None) -> np.ndarray:
+        r"""Eq. 6, :math:`a_{know} = P^{target} - P^{sample}`, for many points at once.
+
+        For a point :math:`P` of stage :math:`s`: condition the ProMP at :math:`t_s`
+        (eq. 5) on :math:`P`; the generated target trajectory is the conditioned mean;
+        :math:`P^{target}` is its mean over :math:`[\tau, t_{end}(s')]`, :math:`s'` the
+        stage ``lookahead`` ahead, :math:`\tau` drawn uniformly within
+        ± ``target_spread`` · half its duration around its midpoint.
+
+        Args:
+            points: ``(n, 2)``.
+            rng: seed or generator for :math:`\tau`.
+            stage: their stages (default :meth:`stage_of`).
+
+        Returns:
+            ``(n, 2)`` actions in units (not clipped to the step bound).
+        """
+        rng = np.random.default_rng(rng)
+        p = np.asarray(points, dtype=np.float64)
+        st = self.stages
+        s = self.stage_of(p) if stage is None else np.asarray(stage)
+        s_next = st.next_stage(s, self.config.lookahead)
+        a, b = st.t_start[s_next], st.t_end[s_next]
+        mid = (a + b) / 2.0
+        half = self.config.target_spread * (b - a) / 2.0
+        tau = np.clip(np.rint(mid + rng.uniform(-1, 1, len(p)) * half), a, b).astype(int)
+        # conditioned mean = base(τ) + gain_s(τ) · innovation; window means via prefix sums
+        base = self.promp.mean()  # (N, 2)
+        cbase = np.vstack([np.zeros((1, 2)), np.cumsum(base, axis=0)])
+        uniq, inv = np.unique(st.times[s], return_inverse=True)
+        phi = self.promp.basis()
+        gains = np.stack([phi @ self.promp.gain(t, self.config.sigma_y).T for t in uniq])
+        cgain = np.concatenate([np.zeros((len(uniq), 1, 2)), np.cumsum(gains, axis=1)], axis=1)
+        cnt = (b - tau + 1)[:, None]
+        win_base = (cbase[b + 1] - cbase[tau]) / cnt
+        win_gain = (cgain[inv, b + 1] - cgain[inv, tau]) / cnt
+        innov = p - self.promp.mean(st.times[s])
+        target = win_base + win_gain * innov
+        return target - p
+
+    # -- files -------------------------------------------------------------------------
+    def save(self, out_dir: str | Path) -> None:
+        """Write ``knowledge.npz`` and ``knowledge.json`` into ``out_dir`` (atomically)."""
+        out = Path(out_dir)
+        st = self.stages
+        atomic_write_npz(out / "knowledge.npz", {
+            "aligned": self.aligned, "mu_w": self.promp.mu_w, "cov_w": self.promp.cov_w,
+            "t_start": st.t_start, "t_end": st.t_end, "stage_means": st.means,
+            "stage_covs": st.covs, "mean_traj": st.mean_traj, "points": self.points,
+            "point_stage": self.point_stage, "density": self.density, "start": self.start})
+        atomic_write_json(out / "knowledge.json", {
+            "config": asdict(self.config), "sampling": asdict(self.sampling),
+            "reference_demo": self.reference, "n_steps": self.promp.n_steps,
+            "sigma_y": self.promp.sigma_y, "cyclic": st.cyclic, "n_stages": st.n,
+            "n_samples": int(len(self.points))})
+
+    @classmethod
+    def load(cls, folder: str | Path) -> "Knowledge":
+        """Read what :meth:`save` wrote."""
+        from kgrl.config import dataclass_from_dict
+
+        folder = Path(folder)
+        npz, js = folder / "knowledge.npz", folder / "knowledge.json"
+        for f in (npz, js):
+            if not f.exists():
+                raise RunFolderError(f"{folder}: missing {f.name} (write it with `kgrl knowledge`)")
+        meta = json.loads(js.read_text())
+        d = load_npz(npz)
+        cfg = dataclass_from_dict(KnowledgeConfig, meta["config"], str(js))
+        samp = dataclass_from_dict(SamplingConfig, meta["sampling"], str(js))
+        promp = ProMP(d["mu_w"], d["cov_w"], int(meta["n_steps"]), float(meta["sigma_y"]))
+        st = TimeStages(d["t_start"], d["t_end"], d["stage_means"], d["stage_covs"],
+                        d["mean_traj"], bool(meta["cyclic"]), cfg.stage_rule)
+        return cls(cfg, samp, d["aligned"], int(meta["reference_demo"]), promp, st,
+                   d["points"], d["point_stage"], d["density"], d["start"])
+
+
+def extract_knowledge(demos: list[np.ndarray], config: KnowledgeConfig = KnowledgeConfig(),
+                      sampling: SamplingConfig = SamplingConfig(),
+                      task_config: TaskConfig = TaskConfig()) -> Knowledge:
+    """Run the whole extraction on ``demos`` (list of ``(n_i, 2)``)."""
+    if len(demos) < 2:
+        raise ConfigError(f"knowledge extraction needs at least 2 demonstrations, got {len(demos)}")
+    aligned, ref = align_demos(demos, config.n_points or None)
+    promp = ProMP.fit(aligned, config.n_basis, config.ridge, config.cov_reg, config.sigma_y)
+    mean = promp.mean()
+    if config.closed == "auto":
+        cyclic = bool(np.linalg.norm(mean[-1] - mean[0]) <= config.l_thre)
+    else:
+        cyclic = config.closed == "yes"
+    stages = segment_stages(mean, aligned, config.l_thre, config.t_thre, config.stage_cov_reg,
+                            cyclic, config.stage_rule)
+    points, density = sample_task_space(task_config, demos, sampling)
+    point_stage = stages.stage_of(points, config.stage_rule)
+    start = np.mean([d[0] for d in demos], axis=0)
+    return Knowledge(config, sampling, aligned, ref, promp, stages, points, point_stage,
+                     density, start)
+
+
+__all__ = ["KnowledgeConfig", "Knowledge", "extract_knowledge"]

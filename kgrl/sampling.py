@@ -1,0 +1,77 @@
+"""Sampled states over the task space (paper §4.1).
+
+The canvas is cut into ``area × area`` squares (25 units in the paper). The number of
+demonstration points in a square sets how many sample points it gets, on a regular
+``m × m`` pattern at the centres of an ``m × m`` split of the square:
+
+| demonstration points in the area | m | sample points |
+|---|---|---|
+| 0 | 1 | 1 (the centre, as in the paper) |
+| 1 – 50 | 2 | 4 (as in the paper) |
+| 51 – 200 | 3 | 9 (our choice: denser where demonstrations are dense) |
+| > 200 | 4 | 16 |
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from kgrl.errors import ConfigError
+from kgrl.task import TaskConfig
+
+
+@dataclass(frozen=True)
+class SamplingConfig:
+    """Task-space sampling (§4.1)."""
+
+    area: float = 25.0
+    """Side of a sampling area in units (paper: 25)."""
+    thresholds: tuple[float, ...] = (0, 50, 200)
+    """Upper bounds of demonstration points per area for pattern sizes m = 1, 2, 3; above
+    the last, m = len(thresholds) + 1."""
+
+    def __post_init__(self) -> None:
+        if self.area <= 0:
+            raise ConfigError(f"area must be > 0, got {self.area}")
+        if list(self.thresholds) != sorted(self.thresholds) or not self.thresholds:
+            raise ConfigError(f"thresholds must be a non-empty increasing list, got {self.thresholds}")
+
+
+def demo_density(task_config: TaskConfig, demos: list[np.ndarray], area: float) -> np.ndarray:
+    """Demonstration points per area, ``(ny_areas, nx_areas)`` int (row 0 at the bottom)."""
+    nxa = int(np.ceil(task_config.width / area))
+    nya = int(np.ceil(task_config.height / area))
+    pts = np.concatenate(demos)
+    ix = np.clip((pts[:, 0] // area).astype(int), 0, nxa - 1)
+    iy = np.clip((pts[:, 1] // area).astype(int), 0, nya - 1)
+    return np.bincount(iy * nxa + ix, minlength=nxa * nya).reshape(nya, nxa)
+
+
+def sample_task_space(task_config: TaskConfig, demos: list[np.ndarray],
+                      config: SamplingConfig = SamplingConfig()) -> tuple[np.ndarray, np.ndarray]:
+    """Sample points ``(n, 2)`` over the canvas, denser where the demonstrations are.
+
+    Returns:
+        ``(points, density)``; points are ordered area by area (row-major from the bottom
+        left), all inside the canvas.
+    """
+    a = config.area
+    density = demo_density(task_config, demos, a)
+    m = 1 + np.searchsorted(np.asarray(config.thresholds), density, side="left")
+    out = []
+    for size in np.unique(m):  # a handful of pattern sizes, each fully vectorised
+        iy, ix = np.nonzero(m == size)
+        offs = (np.arange(size) + 0.5) / size * a
+        ox, oy = np.meshgrid(offs, offs)
+        pts = np.stack([ix[:, None] * a + ox.ravel()[None], iy[:, None] * a + oy.ravel()[None]], -1)
+        out.append((iy * density.shape[1] + ix, pts.reshape(-1, 2), size * size))
+    order = np.concatenate([np.repeat(k, n) for k, _, n in out])
+    pts = np.concatenate([p for _, p, _ in out])
+    pts = pts[np.argsort(order, kind="stable")]
+    pts = np.clip(pts, 0.0, [task_config.width, task_config.height])
+    return pts, density
+
+
+__all__ = ["SamplingConfig", "sample_task_space", "demo_density"]

@@ -1,0 +1,48 @@
+import itertools
+
+import numpy as np
+import pytest
+
+from kgrl.dtw import align_demos, dtw, medoid_index
+
+
+def brute_dtw(a, b):
+    """Textbook recursion over the full cost matrix."""
+    n, m = len(a), len(b)
+    D = np.full((n + 1, m + 1), np.inf)
+    D[0, 0] = 0
+    for i, j in itertools.product(range(1, n + 1), range(1, m + 1)):
+        D[i, j] = np.linalg.norm(a[i - 1] - b[j - 1]) + min(D[i - 1, j], D[i, j - 1], D[i - 1, j - 1])
+    return D[n, m]
+
+
+@pytest.mark.parametrize("n,m", [(1, 1), (1, 5), (7, 3), (12, 12), (20, 9)])
+def test_dtw_matches_brute_force(rng, n, m):
+    a, b = rng.normal(size=(n, 2)), rng.normal(size=(m, 2))
+    cost, path = dtw(a, b)
+    assert cost == pytest.approx(brute_dtw(a, b))
+    # the path is a valid warping path and its cost is the DTW cost
+    assert tuple(path[0]) == (0, 0) and tuple(path[-1]) == (n - 1, m - 1)
+    steps = np.diff(path, axis=0)
+    assert np.all((steps >= 0) & (steps <= 1)) and np.all(steps.sum(axis=1) >= 1)
+    assert np.linalg.norm(a[path[:, 0]] - b[path[:, 1]], axis=1).sum() == pytest.approx(cost)
+
+
+def test_dtw_of_time_warped_copy_is_small(rng):
+    t = np.linspace(0, 1, 200)
+    a = np.stack([np.cos(6 * t), np.sin(6 * t)], 1)
+    warp = t ** 1.5
+    b = np.stack([np.cos(6 * warp), np.sin(6 * warp)], 1)
+    assert dtw(a, b)[0] < 0.1 * np.linalg.norm(a - b, axis=1).sum()
+
+
+def test_medoid_and_alignment(rng):
+    t = [np.linspace(0, 1, n) ** p for n, p in [(80, 1.0), (120, 1.3), (60, 0.8), (100, 1.1)]]
+    demos = [np.stack([np.cos(5 * x), np.sin(5 * x)], 1) + rng.normal(0, 0.01, (len(x), 2)) for x in t]
+    odd = demos + [demos[0][::-1].copy()]  # a reversed demo is never the medoid
+    assert medoid_index(odd) != 4
+    aligned, ref = align_demos(demos, n_points=50)
+    assert aligned.shape == (4, 50, 2)
+    # after alignment the demos agree point by point
+    assert np.abs(aligned - aligned.mean(axis=0)).max() < 0.15
+    np.testing.assert_allclose(aligned[:, 0], np.tile(demos[0][0], (4, 1)), atol=0.05)

@@ -1,0 +1,131 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from kgrl.cones import ConeConfig, cone_actions, unit
+from kgrl.core import rollout
+from kgrl.demos import generate_demos
+from kgrl.errors import ConfigError, RunFolderError
+from kgrl.knowledge import Knowledge, KnowledgeConfig, extract_knowledge
+from kgrl.sampling import SamplingConfig, sample_task_space
+from kgrl.stages import segment_stages
+from kgrl.task import TaskConfig
+
+
+@pytest.fixture(scope="module")
+def demos(task):
+    return generate_demos(task.standard)
+
+
+@pytest.fixture(scope="module")
+def know(demos):
+    return extract_knowledge(demos)
+
+
+def test_stages_respect_eq4(know):
+    st, cfg = know.stages, know.config
+    m = st.mean_traj
+    assert st.t_start[0] == 0 and st.t_end[-1] == len(m) - 1
+    np.testing.assert_array_equal(st.t_start[1:], st.t_end[:-1] + 1)
+    for a, b in zip(st.t_start, st.t_end):
+        assert b - a <= cfg.t_thre
+        assert np.linalg.norm(m[a:b + 1] - m[a], axis=1).max() <= cfg.l_thre
+    np.testing.assert_array_equal(st.times, (st.t_start + st.t_end) // 2)
+    assert st.cyclic and 20 <= st.n <= 45
+
+
+def test_a_new_stage_starts_when_distance_is_exceeded():
+    line = np.stack([np.arange(10.0) * 3, np.zeros(10)], 1)
+    st = segment_stages(line, line[None], l_thre=7.0, t_thre=100, cyclic=False)
+    np.testing.assert_array_equal(st.t_start, [0, 3, 6, 9])
+    st = segment_stages(line, line[None], l_thre=1e3, t_thre=4, cyclic=False)
+    np.testing.assert_array_equal(st.t_start, [0, 5])
+
+
+def test_stage_of_demo_points_follows_time(know):
+    st = know.stages
+    for rule in ("density", "nearest"):
+        s = st.stage_of(st.mean_traj, rule)
+        agree = np.mean(np.minimum(st.stage_ahead(st.step_stage, s), st.stage_ahead(s, st.step_stage)) <= 1)
+        assert agree > 0.95, rule
+    with pytest.raises(ConfigError, match="unknown stage rule"):
+        st.stage_of(st.mean_traj[:3], "bogus")
+
+
+def test_knowledge_policy_leads_around_the_flower(task, know):
+    """From the demonstrations' start, following a_know goes round counter-clockwise."""
+    rng = np.random.default_rng(0)
+    out = rollout(task, know.start[None], lambda p: 4.0 * unit(know.knowledge_action(p, rng)), 200)
+    path = out["paths"][0] - np.array([300.0, 250.0])
+    ang = np.unwrap(np.arctan2(path[:, 1], path[:, 0]))
+    assert ang[-1] - ang[0] > 1.5 * np.pi  # most of a turn, counter-clockwise
+    assert out["returns"][0] > 5000
+
+
+def test_knowledge_action_is_vectorised_and_seeded(know):
+    a1 = know.knowledge_action(know.points, 3)
+    a2 = know.knowledge_action(know.points, 3)
+    a3 = know.knowledge_action(know.points, 4)
+    np.testing.assert_array_equal(a1, a2)
+    assert a1.shape == know.points.shape and not np.array_equal(a1, a3)
+    # same as conditioning the ProMP point by point (eq. 6) with the window at the midpoint
+    cfg = dataclasses.replace(know.config, target_spread=0.0)
+    k0 = dataclasses.replace(know, config=cfg)
+    i = np.arange(0, len(know.points), 97)
+    a = k0.knowledge_action(know.points[i], 0, know.point_stage[i])
+    st = know.stages
+    for row, j in zip(a, i):
+        s = know.point_stage[j]
+        nxt = st.next_stage(s)
+        c = know.promp.condition(st.times[s], know.points[j], cfg.sigma_y)
+        lo, hi = int(np.rint((st.t_start[nxt] + st.t_end[nxt]) / 2)), st.t_end[nxt]
+        target = c.mean(np.arange(lo, hi + 1)).mean(axis=0)
+        np.testing.assert_allclose(row, target - know.points[j], atol=1e-8)
+
+
+def test_sampling_density():
+    cfg = TaskConfig()
+    demo = np.stack([np.full(120, 312.0), np.linspace(300, 320, 120)], 1)  # 120 pts in one area
+    few = np.array([[60.0, 60.0], [61.0, 61.0]])
+    pts, dens = sample_task_space(cfg, [demo, few], SamplingConfig())
+    assert dens.sum() == 122 and dens.shape == (20, 24)
+    assert len(pts) == (24 * 20 - 2) + 9 + 4
+    assert ((pts >= 0) & (pts <= [600, 500])).all()
+    in_area = (pts[:, 0] // 25 == 12) & (pts[:, 1] // 25 == 12)
+    assert in_area.sum() == 9
+    assert np.any(np.all(np.isclose(pts, [12.5, 12.5]), axis=1))  # empty area: its centre
+
+
+def test_every_sample_point_has_a_stage(know):
+    assert know.point_stage.shape == (len(know.points),)
+    assert know.point_stage.min() >= 0 and know.point_stage.max() < know.stages.n
+
+
+def test_cones(rng):
+    a_know = rng.normal(size=(500, 2))
+    cfg = ConeConfig()
+    a = cone_actions(a_know, 10, rng, cfg)
+    assert a.shape == (500, 10, 2)
+    length = np.linalg.norm(a, axis=-1)
+    assert length.min() >= cfg.abs_min - 1e-9 and length.max() <= cfg.abs_max + 1e-9
+    cosang = np.einsum("nkd,nd->nk", a / length[..., None], unit(a_know))
+    assert np.arccos(np.clip(cosang, -1, 1)).max() <= cfg.theta_guide / 2 + 1e-9
+    assert np.arccos(np.clip(cosang, -1, 1)).max() > 0.9 * cfg.theta_guide / 2
+
+
+def test_save_load_round_trip(tmp_path, know):
+    know.save(tmp_path)
+    k2 = Knowledge.load(tmp_path)
+    np.testing.assert_array_equal(k2.points, know.points)
+    np.testing.assert_allclose(k2.knowledge_action(know.points, 1), know.knowledge_action(know.points, 1),
+                               rtol=1e-10)  # BLAS may sum in another order
+    with pytest.raises(RunFolderError, match="missing knowledge.npz"):
+        Knowledge.load(tmp_path / "nope")
+
+
+def test_knowledge_never_reads_the_reward_map(demos, know):
+    """Same demos, different task reward parameters → identical knowledge."""
+    other = extract_knowledge(demos, task_config=TaskConfig(line_halfwidth=1, r_line=5))
+    np.testing.assert_array_equal(other.points, know.points)
+    np.testing.assert_array_equal(other.promp.mu_w, know.promp.mu_w)
