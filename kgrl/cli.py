@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
+
+# small torch networks run fastest on one thread here (OpenMP overhead); a user may override
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from kgrl.config import add_dataclass_args, dataclass_from_args
 from kgrl.errors import KgrlError
@@ -108,9 +112,9 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def _extra():
-    from kgrl import cli_knowledge
+    from kgrl import cli_knowledge, cli_train
 
-    return [cli_knowledge.register]
+    return [cli_knowledge.register, cli_train.register]
 
 
 

@@ -124,5 +124,51 @@ def plot_stages(task: Task, knowledge, path: str | Path, grid: float = 5.0) -> P
     return atomic_savefig(path, fig)
 
 
+
+def plot_records(task: Task, run_dir: Path, records: dict, title: str, path: str | Path) -> Path | None:
+    """Figure 7: the 600 evaluation trajectories at each recorded iteration."""
+    from kgrl.io import load_npz
+
+    its = sorted(int(k) for k in records)
+    if not its:
+        return None
+    fig, axes = plt.subplots(1, len(its), figsize=(4.2 * len(its), 3.8), squeeze=False)
+    for ax, it in zip(axes[0], its):
+        d = load_npz(Path(run_dir) / "records" / f"iter_{it:03d}.npz")
+        r = records[str(it)]
+        plot_paths_on(task, ax, d["paths"], f"iteration {it}: mean {r['mean_return']:.0f}, "
+                      f"cov {r['coverage']:.2f}", d["start_path"])
+    fig.suptitle(title, fontsize=10)
+    return atomic_savefig(path, fig)
+
+
+def plot_bc(task: Task, bc_paths: dict, bc_metrics: dict, path: str | Path, method: str) -> Path:
+    """Figure 8: trajectories of each cloned network (red: from the demonstrations' start)."""
+    fig, axes = plt.subplots(1, len(bc_paths), figsize=(4.6 * len(bc_paths), 4.2), squeeze=False)
+    for ax, (style, (paths, start_path)) in zip(axes[0], bc_paths.items()):
+        m = bc_metrics[style]
+        plot_paths_on(task, ax, paths, f"BC {style} ({m['fit']['params']} weights): mean "
+                      f"{m['mean_return']:.0f}, cov {m['coverage']:.2f}"
+                      f"{', closed' if m['closed'] else ''}", start_path)
+    fig.suptitle(f"{method}: behaviour-cloned policies", fontsize=10)
+    return atomic_savefig(path, fig)
+
+
+def plot_reward_curve(history: list[dict], knowledge_only: float, reference: float,
+                      path: str | Path, method: str) -> Path:
+    """Figure 9: mean return per iteration; dashed: knowledge only (experiment 5)."""
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    if history:
+        it = [h["iteration"] for h in history]
+        ax.plot(it, [h["mean_return"] for h in history], color="tab:blue", label=method)
+    ax.axhline(knowledge_only, color="tab:orange", ls="--", label="knowledge only (exp. 5)")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("mean return (600 starts x 200 steps)")
+    ax.set_title(f"reward curve (tracing the standard trajectory: {reference:.0f})", fontsize=9)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return atomic_savefig(path, fig)
+
+
 __all__ = ["canvas_axes", "plot_demos", "plot_paths", "plot_paths_on", "plot_quiver",
-           "plot_density", "plot_stages"]
+           "plot_density", "plot_stages", "plot_records", "plot_bc", "plot_reward_curve"]

@@ -1,0 +1,232 @@
+r"""Behaviour cloning of a sampled policy into a smooth torch network (paper §4.3).
+
+A network maps a canvas position (units) to an action in units of ``max_step``
+(:math:`\tanh` output, so :math:`[-1, 1]^2` — the gymnasium env's action space); multiply
+by ``max_step`` for a displacement. Styles (one small class each, same interface):
+
+* ``"mlp"`` — inputs scaled to :math:`[-1, 1]`, ``Linear-ReLU`` × 2, ``Linear-Tanh``: the
+  layout of stable-baselines3's DDPG actor, so its weights can initialise one (issue 5);
+* ``"fourier"`` — fixed Fourier features :math:`[\sin 2\pi Bx, \cos 2\pi Bx]` on a
+  frequency grid, then one hidden layer: far fewer weights, smooth by construction;
+* ``"rbf"`` — Gaussian radial basis features on a regular grid of centres, then a linear
+  ``Tanh`` read-out: the smallest, and the smoothest.
+
+Training data: the sample points with their actions, plus ``augment`` jittered copies of
+each point (Gaussian, ``jitter`` units) labelled by reading the sampled policy there
+(:class:`kgrl.policy.PolicyReader`), which fills the space between sample points.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from kgrl.errors import ConfigError, RunFolderError
+from kgrl.io import atomic_write_bytes, atomic_write_json
+from kgrl.task import TaskConfig
+
+
+@dataclass(frozen=True)
+class BCConfig:
+    """Behaviour cloning hyperparameters."""
+
+    style: str = "mlp"
+    """Network style: 'mlp', 'fourier' or 'rbf'."""
+    hidden: int = 128
+    """Hidden width of the mlp style (both layers)."""
+    fourier_hidden: int = 32
+    """Hidden width of the fourier style (its one layer)."""
+    n_freq: int = 8
+    """Fourier style: frequencies per axis (features: 2 · n_freq²)."""
+    n_centres: int = 24
+    """RBF style: centres along x (y scaled to keep them square)."""
+    epochs: int = 2000
+    """Full-batch Adam steps."""
+    lr: float = 1e-2
+    """Adam learning rate."""
+    weight_decay: float = 0.0
+    """Adam weight decay."""
+    augment: int = 4
+    """Jittered copies of each sample point, labelled by the sampled policy."""
+    jitter: float = 4.0
+    """Standard deviation of the jitter, units."""
+    threads: int = 1
+    """torch CPU threads while training (1 is fastest for these small networks here)."""
+    seed: int = 0
+    """Seed of the weight initialisation, jitter and features."""
+
+    def __post_init__(self) -> None:
+        if self.style not in STYLES:
+            raise ConfigError(f"style must be one of {sorted(STYLES)}, got {self.style!r}")
+
+
+class _Scaled(nn.Module):
+    """Shared input scaling: canvas units → [-1, 1]² (buffers, not trained)."""
+
+    def __init__(self, width: float, height: float):
+        super().__init__()
+        self.register_buffer("center", torch.tensor([width / 2, height / 2], dtype=torch.float32))
+        self.register_buffer("span", torch.tensor([width / 2, height / 2], dtype=torch.float32))
+
+    def scale(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.center) / self.span
+
+
+class MLPPolicy(_Scaled):
+    def __init__(self, width: float, height: float, hidden: int = 128):
+        super().__init__(width, height)
+        self.net = nn.Sequential(nn.Linear(2, hidden), nn.ReLU(), nn.Linear(hidden, hidden),
+                                 nn.ReLU(), nn.Linear(hidden, 2), nn.Tanh())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(self.scale(x))
+
+
+class FourierPolicy(_Scaled):
+    def __init__(self, width: float, height: float, hidden: int = 64, n_freq: int = 8):
+        super().__init__(width, height)
+        f = torch.arange(n_freq, dtype=torch.float32) * 0.5 + 0.25  # cycles per half-canvas
+        bx, by = torch.meshgrid(f, f, indexing="ij")
+        B = torch.stack([bx.ravel(), by.ravel()], 1)
+        B = torch.cat([B, B * torch.tensor([1.0, -1.0])])  # both diagonal orientations
+        self.register_buffer("B", B)
+        self.net = nn.Sequential(nn.Linear(2 * len(B), hidden), nn.ReLU(), nn.Linear(hidden, 2),
+                                 nn.Tanh())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        z = 2 * torch.pi * self.scale(x) @ self.B.T / 2
+        return self.net(torch.cat([torch.sin(z), torch.cos(z)], dim=-1))
+
+
+class RBFPolicy(_Scaled):
+    def __init__(self, width: float, height: float, n_centres: int = 24):
+        super().__init__(width, height)
+        ny = max(2, int(round(n_centres * height / width)))
+        cx = torch.linspace(-1, 1, n_centres)
+        cy = torch.linspace(-1, 1, ny)
+        gx, gy = torch.meshgrid(cx, cy, indexing="ij")
+        self.register_buffer("centres", torch.stack([gx.ravel(), gy.ravel()], 1))
+        self.register_buffer("inv_w", torch.tensor(1.0 / (2.0 / (n_centres - 1)) ** 2))
+        self.out = nn.Sequential(nn.Linear(len(self.centres), 2), nn.Tanh())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        d2 = ((self.scale(x)[:, None, :] - self.centres[None]) ** 2).sum(-1)
+        return self.out(torch.exp(-0.5 * d2 * self.inv_w))
+
+
+STYLES = {"mlp": MLPPolicy, "fourier": FourierPolicy, "rbf": RBFPolicy}
+
+
+def make_network(config: BCConfig, task_config: TaskConfig) -> nn.Module:
+    """A fresh network of ``config.style`` for a canvas of ``task_config``'s size."""
+    torch.manual_seed(config.seed)
+    w, h = task_config.width, task_config.height
+    if config.style == "mlp":
+        return MLPPolicy(w, h, config.hidden)
+    if config.style == "fourier":
+        return FourierPolicy(w, h, config.fourier_hidden, config.n_freq)
+    return RBFPolicy(w, h, config.n_centres)
+
+
+def training_data(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig,
+                  task_config: TaskConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Inputs ``(n·(1+augment), 2)`` and targets in units of ``max_step`` (unit disk)."""
+    rng = np.random.default_rng(config.seed)
+    x = [points]
+    y = [actions]
+    for _ in range(config.augment):
+        p = np.clip(points + rng.normal(0, config.jitter, points.shape), 0,
+                    [task_config.width, task_config.height])
+        x.append(p)
+        y.append(reader.read(actions, p))
+    y = np.concatenate(y) / task_config.max_step
+    n = np.linalg.norm(y, axis=1, keepdims=True)
+    y = y / np.maximum(n, 1.0) * 0.999  # inside tanh's range
+    return np.concatenate(x), y
+
+
+def train_bc(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig = BCConfig(),
+             task_config: TaskConfig = TaskConfig()) -> tuple[nn.Module, dict]:
+    """Fit a network to the sampled policy; returns it and fit statistics.
+
+    Fit error is reported on the sample points themselves: the RMS action error (units)
+    and the mean angle error (degrees).
+    """
+    threads = torch.get_num_threads()
+    torch.set_num_threads(config.threads)
+    try:
+        return _train(points, actions, reader, config, task_config)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig):
+    net = make_network(config, task_config)
+    x, y = training_data(points, actions, reader, config, task_config)
+    X = torch.as_tensor(x, dtype=torch.float32)
+    Y = torch.as_tensor(y, dtype=torch.float32)
+    opt = torch.optim.Adam(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.epochs)
+    for _ in range(config.epochs):
+        opt.zero_grad()
+        loss = ((net(X) - Y) ** 2).sum(-1).mean()
+        loss.backward()
+        opt.step()
+        sched.step()
+    pred = predict(net, points, task_config)
+    err = pred - actions
+    cos = (pred * actions).sum(1) / np.maximum(np.linalg.norm(pred, axis=1) * np.linalg.norm(actions, axis=1), 1e-9)
+    stats = {"style": config.style, "params": int(sum(p.numel() for p in net.parameters())),
+             "final_loss": float(loss.item()),
+             "rms_error": float(np.sqrt((err ** 2).sum(1).mean())),
+             "mean_angle_error_deg": float(np.degrees(np.arccos(np.clip(cos, -1, 1))).mean())}
+    return net, stats
+
+
+def predict(net: nn.Module, pos: np.ndarray, task_config: TaskConfig) -> np.ndarray:
+    """Actions in units ``(n, 2)`` of the network at ``pos (n, 2)``."""
+    with torch.no_grad():
+        out = net(torch.as_tensor(np.asarray(pos), dtype=torch.float32)).numpy()
+    return out.astype(np.float64) * task_config.max_step
+
+
+def as_policy(net: nn.Module, task_config: TaskConfig):
+    """``policy(pos) -> actions`` in units, for :func:`kgrl.core.rollout`."""
+    return lambda pos: predict(net, pos, task_config)
+
+
+def save_network(net: nn.Module, config: BCConfig, path: str | Path) -> None:
+    """``path`` (.pt: a state_dict) and ``path.json`` (the config that rebuilds it)."""
+    import io
+
+    buf = io.BytesIO()
+    torch.save(net.state_dict(), buf)
+    atomic_write_bytes(path, buf.getvalue())
+    atomic_write_json(Path(str(path) + ".json"), asdict(config))
+
+
+def load_network(path: str | Path, task_config: TaskConfig) -> tuple[nn.Module, BCConfig]:
+    """Rebuild a saved network; weights are read with ``weights_only=True``."""
+    from kgrl.config import dataclass_from_dict
+
+    path = Path(path)
+    meta = Path(str(path) + ".json")
+    if not path.exists() or not meta.exists():
+        raise RunFolderError(f"{path}: missing network weights or its .json config")
+    cfg = dataclass_from_dict(BCConfig, json.loads(meta.read_text()), str(meta))
+    net = make_network(cfg, task_config)
+    try:
+        net.load_state_dict(torch.load(path, weights_only=True, map_location="cpu"))
+    except (RuntimeError, ValueError) as exc:
+        raise RunFolderError(f"{path}: weights do not fit a {cfg.style} network ({exc})") from None
+    net.eval()
+    return net, cfg
+
+
+__all__ = ["BCConfig", "MLPPolicy", "FourierPolicy", "RBFPolicy", "STYLES", "make_network",
+           "train_bc", "predict", "as_policy", "save_network", "load_network", "training_data"]

@@ -1,0 +1,119 @@
+"""Evaluation protocol of §5.2, plus stroke metrics from the demonstrations' start.
+
+* **mean return**: 600 start points uniform over the canvas (a fixed, seeded set), 200
+  steps each, in the batch core;
+* from the demonstrations' (mean) start point, one 200-step path:
+  - **coverage**: fraction of the standard trajectory drawn (:meth:`Task.coverage_of`);
+  - **closed**: the drawn part of the standard trajectory has no gap longer than
+    ``close_gap`` units (for a closed stroke, cyclically) — the stroke is complete and
+    meets itself; ``close_step`` is the first step at which that holds;
+  - **geometric error**: mean and max distance from the path's points to the standard
+    trajectory, and the symmetric Hausdorff distance between the two curves (scipy).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.distance import directed_hausdorff
+
+from kgrl.core import rollout
+from kgrl.scoring import polyline_cells
+from kgrl.task import Task
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """The evaluation protocol."""
+
+    n_starts: int = 600
+    """Uniform start points over the canvas (paper: 600)."""
+    steps: int = 200
+    """Steps per evaluation trajectory (paper: 200)."""
+    seed: int = 12345
+    """Seed of the start points (fixed, so every method sees the same starts)."""
+    close_gap: float = 10.0
+    """Largest undrawn stretch of the standard trajectory (units) for a stroke to count as
+    closed/complete."""
+
+
+def eval_starts(task: Task, config: EvalConfig = EvalConfig()) -> np.ndarray:
+    """The ``(n_starts, 2)`` uniform start points."""
+    cfg = task.config
+    return np.random.default_rng(config.seed).uniform([0, 0], [cfg.width, cfg.height],
+                                                       (config.n_starts, 2))
+
+
+def _covered_step(task: Task, path: np.ndarray) -> np.ndarray:
+    """For each coverage point, the first step at which it is drawn (inf if never)."""
+    first = np.full(task.config.nx * task.config.ny, np.inf)
+    for k in range(len(path) - 1, 0, -1):  # later steps first, earlier overwrite
+        first[polyline_cells(task, path[k - 1:k + 1])] = k
+    ids = task.reward_ids
+    rewarded_first = first[np.flatnonzero(ids >= 0)]
+    S = task.coverage_matrix.tocsr()
+    out = np.full(S.shape[0], np.inf)
+    for i in range(S.shape[0]):  # ~300 points, each a handful of cells
+        cols = S.indices[S.indptr[i]:S.indptr[i + 1]]
+        if len(cols):
+            out[i] = rewarded_first[cols].min()
+    return out
+
+
+def _max_gap(task: Task, covered: np.ndarray) -> float:
+    """Longest undrawn stretch (units) of the standard trajectory."""
+    spacing = task.config.cell
+    n = len(covered)
+    if not covered.any():
+        return n * spacing
+    idx = np.flatnonzero(covered)
+    if task.standard.closed:
+        gaps = np.diff(np.concatenate([idx, [idx[0] + n]])) - 1
+    else:
+        gaps = np.diff(np.concatenate([[-1], idx, [n]])) - 1
+    return float(gaps.max() * spacing)
+
+
+def stroke_metrics(task: Task, path: np.ndarray, close_gap: float = 10.0) -> dict:
+    """Coverage, closure and geometric error of one path ``(T+1, 2)``."""
+    step = _covered_step(task, path)
+    covered = np.isfinite(step)
+    closed = _max_gap(task, covered) <= close_gap
+    close_step = None
+    if closed:
+        for k in np.unique(step[covered]):  # earliest step at which the gap condition holds
+            if _max_gap(task, step <= k) <= close_gap:
+                close_step = int(k)
+                break
+    d = task.standard.distance(path)
+    dense = task.standard.resample(1.0)
+    haus = max(directed_hausdorff(path, dense)[0], directed_hausdorff(dense, path)[0])
+    return {"coverage": float(covered.mean()), "closed": bool(closed), "close_step": close_step,
+            "max_gap": _max_gap(task, covered), "mean_error": float(d.mean()),
+            "max_error": float(d.max()), "hausdorff": float(haus)}
+
+
+def evaluate_policy(task: Task, policy, start: np.ndarray, config: EvalConfig = EvalConfig(),
+                    keep_paths: bool = False) -> dict:
+    """The full protocol for ``policy(pos (n, 2)) -> actions (n, 2)`` in units."""
+    many = rollout(task, eval_starts(task, config), policy, config.steps, record=keep_paths)
+    one = rollout(task, np.asarray(start, dtype=np.float64)[None], policy, config.steps)
+    out = {"mean_return": float(many["returns"].mean()),
+           "std_return": float(many["returns"].std()),
+           "mean_coverage_600": float(many["coverage"].mean()),
+           "start_return": float(one["returns"][0]),
+           **stroke_metrics(task, one["paths"][0], config.close_gap)}
+    if keep_paths:
+        out["_paths"] = many["paths"]
+    out["_start_path"] = one["paths"][0]
+    return out
+
+
+def mean_return(task: Task, policy, config: EvalConfig = EvalConfig()) -> float:
+    """Only the mean return over the 600 starts (for the per-iteration curve)."""
+    return float(rollout(task, eval_starts(task, config), policy, config.steps,
+                         record=False)["returns"].mean())
+
+
+__all__ = ["EvalConfig", "eval_starts", "stroke_metrics", "evaluate_policy", "mean_return"]

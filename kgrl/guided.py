@@ -1,0 +1,298 @@
+r"""Reinforcement learning on sampled states, guided by human skill knowledge (paper §4.2).
+
+Every sample point :math:`s` holds a deterministic action :math:`a^s`, an action value
+:math:`Q_s` and an experience-strategy library :math:`L^s` of at most ``library_size``
+(action, value) pairs. One *iteration*, for all active sample points at once:
+
+1. **explore**: ``n_cone`` constrained random actions in the cone around :math:`a_{know}`
+   (§3.2, eq. 7–9); ``n_local`` minor local explorations, each a small perturbation of one
+   of the library's best entries (or of :math:`a^s` while the library has fewer); and the
+   current action itself (to evaluate it).
+2. **roll out** every candidate in the batch core, each with its own one-time memory: the
+   candidate action from the sample point, then the current sampled policy (read with
+   :class:`kgrl.policy.PolicyReader`), for at most ``max_steps`` steps. A rollout stops as
+   soon as it stands in the Voronoi cell of a sample point :math:`s'` whose stage lies
+   1..``stage_window`` stages ahead (cyclic for a closed stroke), after :math:`\tau` steps.
+3. **return** (eq. 10): :math:`G = \sum_{t=1}^{\tau}\gamma_1^{t-1}R_t + \gamma_2\gamma_1^{\tau}
+   Q_{s'}` if it got there, else :math:`-R_{punish}`. The paper writes
+   :math:`\gamma_2 Q_{s'}`; without the elapsed-time factor :math:`\gamma_1^\tau` zigzagging
+   inside the line pays and Q inflates (rl-notes), so ``bootstrap="elapsed"`` is the
+   default and ``"paper"`` the literal reading.
+4. **update**: :math:`a_{dom}` = the best candidate; :math:`a^s \leftarrow (1-\alpha_a)a^s +
+   \alpha_a a_{dom}` (eq. 11), renormalised to ``action_length``;
+   :math:`Q_s \leftarrow (1-\alpha_Q)Q_s + \alpha_Q G_{dom}`; the library (eq. 12): a local
+   exploration blends its parent entry's value towards what it earned, and its action
+   towards the explored one if that earned more; then the library keeps the best
+   ``library_size`` of itself ∪ this iteration's unpunished candidates.
+
+Near-demonstration regions are learned first (Figure 6): a point becomes active at
+iteration ``curriculum_iters · rank / n``, ``rank`` its distance rank to the demonstrations.
+
+**Naive** variant (experiment 2) removes every use of knowledge: actions start in uniformly
+random directions, explorations are uniform over all directions (lengths as the cone's),
+all points are active from the start, and there is no stage rule — every rollout runs
+``max_steps`` steps and bootstraps on the Q of the sample point where it ends
+(:math:`\gamma_2\gamma_1^{\tau}Q`), with no punishment. The machinery is otherwise identical.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from kgrl.cones import ConeConfig, cone_actions, rotate, unit
+from kgrl.core import BatchCore
+from kgrl.errors import ConfigError
+from kgrl.knowledge import Knowledge
+from kgrl.policy import PolicyReader
+from kgrl.task import Task
+
+
+@dataclass(frozen=True)
+class RLConfig:
+    """Hyperparameters of sampled-state RL (§4.2, §5.2)."""
+
+    method: str = "guided"
+    """'guided' (experiment 1) or 'naive' (experiment 2)."""
+    iterations: int = 100
+    """Complete iterations over all sample points (paper: 100)."""
+    n_cone: int = 10
+    """Constrained random explorations per sample point and iteration (paper: 10)."""
+    n_local: int = 5
+    """Minor local explorations per sample point and iteration (paper: 5)."""
+    max_steps: int = 50
+    """Longest exploration rollout, steps (paper: 50)."""
+    gamma1: float = 0.9
+    """Discount of rewards within a rollout (eq. 10's γ1)."""
+    gamma2: float = 0.9
+    """Discount of the later stage's Q (eq. 10's γ2)."""
+    bootstrap: str = "elapsed"
+    """'elapsed': γ2·γ1^τ·Q_s' (default, see module doc); 'paper': γ2·Q_s'."""
+    r_punish: float = 1000.0
+    """Return of a rollout that never reaches a later stage (eq. 10's R_punish)."""
+    alpha_a: float = 0.5
+    """Policy update coefficient α_a (eq. 11)."""
+    alpha_l: float = 0.5
+    """Library update coefficient α_L (eq. 12)."""
+    alpha_q: float = 0.5
+    """Q update coefficient."""
+    library_size: int = 8
+    """N_max^L, entries per sample point's experience-strategy library."""
+    local_angle: float = 0.15
+    """Standard deviation of a local exploration's rotation, radians."""
+    local_length: float = 0.3
+    """Standard deviation of a local exploration's length change, units."""
+    stage_window: int = 3
+    """A rollout succeeds on reaching a stage 1..stage_window ahead (cyclic when closed)."""
+    policy_k: int = 4
+    """Sample points averaged when reading the policy between them (1 = nearest)."""
+    action_length: float = 4.0
+    """Policy actions are renormalised to this length after each update (0 = keep the
+    blended length); the step bound 4 draws the ~600-unit flower in ~150 of 200 steps."""
+    curriculum_iters: int = 10
+    """Iterations over which the active set grows from the demonstrations outwards (0 = all
+    active at once; the naive method ignores it)."""
+    resample_knowledge: bool = True
+    """Redraw a_know's random target time (eq. 6) every iteration for the cone anchors."""
+    seed: int = 0
+    """Seed of every random draw of the run."""
+
+    def __post_init__(self) -> None:
+        if self.method not in ("guided", "naive"):
+            raise ConfigError(f"method must be 'guided' or 'naive', got {self.method!r}")
+        if self.bootstrap not in ("elapsed", "paper"):
+            raise ConfigError(f"bootstrap must be 'elapsed' or 'paper', got {self.bootstrap!r}")
+        for name in ("iterations", "max_steps", "library_size", "stage_window", "policy_k"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.n_cone < 0 or self.n_local < 0:
+            raise ConfigError(f"n_cone and n_local must be >= 0, got {self.n_cone}, {self.n_local}")
+        for name in ("alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ConfigError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+
+    @property
+    def guided(self) -> bool:
+        return self.method == "guided"
+
+
+class SampledRL:
+    """The state of a sampled-state RL run and its iteration (see module doc).
+
+    Attributes:
+        a: ``(n, 2)`` deterministic action per sample point, units.
+        Q: ``(n,)`` action values.
+        lib_a, lib_v: ``(n, N_L, 2)`` library actions and ``(n, N_L)`` values (-inf = empty).
+        iteration: completed iterations.
+    """
+
+    def __init__(self, task: Task, know: Knowledge, config: RLConfig = RLConfig(),
+                 cone: ConeConfig = ConeConfig()):
+        self.task, self.know, self.cfg, self.cone = task, know, config, cone
+        self.rng = np.random.default_rng(config.seed)
+        self.points = know.points
+        self.stage = know.point_stage
+        n = len(self.points)
+        self.reader = PolicyReader(self.points, task.config, k=config.policy_k)
+        self.a_know = know.knowledge_action(self.points, self.rng, self.stage)
+        if config.guided:
+            self.a = self._renorm(self.a_know)
+            dist, _ = cKDTree(np.concatenate(list(know.aligned))).query(self.points)
+            rank = np.argsort(np.argsort(dist, kind="stable"), kind="stable")
+            self.active_from = (config.curriculum_iters * rank) // n
+        else:
+            ang = self.rng.uniform(0, 2 * np.pi, n)
+            self.a = self._renorm(np.stack([np.cos(ang), np.sin(ang)], 1))
+            self.active_from = np.zeros(n, dtype=np.int64)
+        self.Q = np.zeros(n)
+        self.lib_a = np.zeros((n, config.library_size, 2))
+        self.lib_v = np.full((n, config.library_size), -np.inf)
+        self.iteration = 0
+        self.last_stats: dict = {}
+
+    def _renorm(self, a: np.ndarray) -> np.ndarray:
+        L = self.cfg.action_length
+        return L * unit(a) if L > 0 else a
+
+    def policy(self, pos: np.ndarray) -> np.ndarray:
+        """The current sampled policy at positions ``(m, 2)`` → actions ``(m, 2)``."""
+        return self.reader.read(self.a, pos)
+
+    # -- one iteration -------------------------------------------------------------------
+    def candidates(self, ia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """First actions ``(m, R, 2)`` of the rollouts of active points ``ia``:
+        [current, cone × n_cone, local × n_local], and the library entry each local
+        exploration perturbs (``(m, n_local)``, -1 = the current action)."""
+        cfg, rng, m = self.cfg, self.rng, len(ia)
+        cur = self.a[ia][:, None]
+        if cfg.guided:
+            anchor = (self.know.knowledge_action(self.points[ia], rng, self.stage[ia])
+                      if cfg.resample_knowledge else self.a_know[ia])
+            cone = cone_actions(anchor, cfg.n_cone, rng, self.cone)
+        else:
+            ang = rng.uniform(0, 2 * np.pi, (m, cfg.n_cone))
+            length = rng.uniform(self.cone.abs_min, self.cone.abs_max, (m, cfg.n_cone))
+            cone = length[..., None] * np.stack([np.cos(ang), np.sin(ang)], -1)
+        order = np.argsort(-self.lib_v[ia], axis=1)[:, :cfg.n_local]  # best entries first
+        parent = np.full((m, cfg.n_local), -1)
+        k = min(cfg.n_local, cfg.library_size)
+        filled = np.isfinite(np.take_along_axis(self.lib_v[ia], order[:, :k], 1))
+        parent[:, :k] = np.where(filled, order[:, :k], -1)
+        base = np.where((parent >= 0)[..., None],
+                        self.lib_a[ia[:, None], np.maximum(parent, 0)], cur)
+        turn = rng.normal(0.0, cfg.local_angle, (m, cfg.n_local))
+        length = np.linalg.norm(base, axis=-1) + rng.normal(0.0, cfg.local_length, (m, cfg.n_local))
+        length = np.clip(length, self.cone.abs_min, self.task.config.max_step)
+        local = length[..., None] * unit(rotate(base, turn))
+        return np.concatenate([cur, cone, local], axis=1), parent
+
+    def rollouts(self, ia: np.ndarray, first: np.ndarray) -> dict:
+        """Roll out ``first (m, R, 2)`` from the sample points ``ia``; returns ``G (m, R)``
+        (eq. 10) and diagnostics."""
+        cfg, know = self.cfg, self.know
+        m, R = first.shape[:2]
+        M = m * R
+        core = BatchCore(self.task, M)
+        core.reset(np.repeat(self.points[ia], R, axis=0))
+        s0 = np.repeat(self.stage[ia], R)
+        terminal = np.zeros(M, dtype=bool)
+        if not know.stages.cyclic:  # an open stroke's last stage has no later stage
+            terminal = s0 == know.stages.n - 1
+        G = np.zeros(M)
+        tau = np.zeros(M, dtype=np.int64)
+        hit = np.full(M, -1)
+        alive = np.arange(M)
+        acts = first.reshape(M, 2)
+        steps = 0
+        for t in range(cfg.max_steps):
+            pos = core.pos[alive]
+            act = acts[alive] if t == 0 else self.policy(pos)
+            G[alive] += cfg.gamma1 ** t * core.step(act, idx=alive)
+            steps += len(alive)
+            if not cfg.guided:
+                continue
+            j = self.reader.nearest_sample(core.pos[alive])
+            ahead = know.stages.stage_ahead(s0[alive], self.stage[j])
+            done = (ahead >= 1) & (ahead <= cfg.stage_window) & ~terminal[alive]
+            tau[alive[done]] = t + 1
+            hit[alive[done]] = j[done]
+            alive = alive[~done]
+            if len(alive) == 0:
+                break
+        if not cfg.guided:
+            tau[:] = cfg.max_steps
+            hit[:] = self.reader.nearest_sample(core.pos)
+        ok = hit >= 0
+        boot = cfg.gamma2 * self.Q[np.maximum(hit, 0)]
+        if cfg.bootstrap == "elapsed":
+            boot = boot * cfg.gamma1 ** tau
+        # an open stroke's last stage: plain discounted return, no bootstrap, no punishment
+        G = np.where(ok, G + boot, np.where(terminal, G, -cfg.r_punish))
+        return {"G": G.reshape(m, R), "pen_steps": steps, "success": ok.reshape(m, R),
+                "tau": tau.reshape(m, R)}
+
+    def step(self) -> dict:
+        """Run one complete iteration; returns its statistics."""
+        cfg = self.cfg
+        ia = np.flatnonzero(self.active_from <= self.iteration)
+        first, parent = self.candidates(ia)
+        ro = self.rollouts(ia, first)
+        G = ro["G"]
+        rows = np.arange(len(ia))
+        best = np.argmax(G, axis=1)
+        a_dom, g_dom = first[rows, best], G[rows, best]
+        # eq. 11 and the Q update
+        self.a[ia] = self._renorm((1 - cfg.alpha_a) * self.a[ia] + cfg.alpha_a * a_dom)
+        self.Q[ia] = (1 - cfg.alpha_q) * self.Q[ia] + cfg.alpha_q * g_dom
+        self._update_library(ia, first, G, parent)
+        self.iteration += 1
+        self.last_stats = {"active": int(len(ia)), "pen_steps": int(ro["pen_steps"]),
+                           "rollouts": int(G.size), "success_rate": float(ro["success"].mean()),
+                           "mean_Q": float(self.Q[ia].mean()), "mean_G_dom": float(g_dom.mean())}
+        return self.last_stats
+
+    def _update_library(self, ia, first, G, parent) -> None:
+        """Eq. 12 (see module doc), vectorised over the active points."""
+        cfg = self.cfg
+        n_loc = cfg.n_local
+        lib_a, lib_v = self.lib_a[ia], self.lib_v[ia]
+        loc_a, loc_g = first[:, -n_loc:] if n_loc else first[:, :0], G[:, -n_loc:] if n_loc else G[:, :0]
+        r, c = np.nonzero(parent >= 0)
+        p = parent[r, c]
+        better = loc_g[r, c] > lib_v[r, p]
+        lib_v[r, p] = (1 - cfg.alpha_l) * lib_v[r, p] + cfg.alpha_l * loc_g[r, c]
+        rb, pb, cb = r[better], p[better], c[better]
+        lib_a[rb, pb] = (1 - cfg.alpha_l) * lib_a[rb, pb] + cfg.alpha_l * loc_a[rb, cb]
+        # merge: library ∪ {current, cone, locals of the current action}, unpunished only
+        new_a = np.concatenate([first[:, :1 + cfg.n_cone], loc_a], axis=1)
+        new_g = np.concatenate([G[:, :1 + cfg.n_cone], np.where(parent < 0, loc_g, -np.inf)], axis=1)
+        new_g = np.where(new_g > -cfg.r_punish, new_g, -np.inf)
+        all_a = np.concatenate([lib_a, new_a], axis=1)
+        all_v = np.concatenate([lib_v, new_g], axis=1)
+        keep = np.argsort(-all_v, axis=1, kind="stable")[:, :cfg.library_size]
+        self.lib_a[ia] = np.take_along_axis(all_a, keep[..., None], 1)
+        self.lib_v[ia] = np.take_along_axis(all_v, keep, 1)
+
+    # -- state for resuming ----------------------------------------------------------------
+    def state(self) -> dict:
+        """Arrays and the RNG state needed to resume exactly where this run is."""
+        return {"arrays": {"a": self.a, "Q": self.Q, "lib_a": self.lib_a, "lib_v": self.lib_v,
+                           "a_know": self.a_know},
+                "iteration": self.iteration, "rng": self.rng.bit_generator.state,
+                "config": asdict(self.cfg)}
+
+    def load_state(self, arrays: dict, iteration: int, rng_state: dict) -> None:
+        n = len(self.points)
+        if arrays["a"].shape != (n, 2) or arrays["lib_a"].shape != self.lib_a.shape:
+            raise ConfigError("saved RL state does not match this knowledge/config "
+                              f"(a: {arrays['a'].shape} vs {(n, 2)})")
+        self.a, self.Q = arrays["a"].copy(), arrays["Q"].copy()
+        self.lib_a, self.lib_v = arrays["lib_a"].copy(), arrays["lib_v"].copy()
+        self.a_know = arrays["a_know"].copy()
+        self.iteration = int(iteration)
+        self.rng.bit_generator.state = rng_state
+
+
+__all__ = ["RLConfig", "SampledRL"]

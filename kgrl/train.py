@@ -1,0 +1,222 @@
+"""One training run, start to finish, in a run folder that can be resumed.
+
+demos → knowledge → sampled RL (or the knowledge policy alone) → BC → evaluation → figures.
+
+Run folder (every file written atomically):
+
+| file | what |
+|---|---|
+| ``config.json`` | the full :class:`RunConfig`, seed included |
+| ``demos.npz``, ``knowledge/`` | the demonstrations and the extracted knowledge |
+| ``state.npz``, ``state.json`` | RL state after the last completed iteration (resume point) |
+| ``records/iter_XXX.npz`` | the 600 evaluation paths at each recorded iteration |
+| ``policy.npz`` | the final sampled policy: points, actions, Q, library, stages |
+| ``bc_<style>.pt`` (+ ``.json``) | cloned networks (torch ``state_dict``) |
+| ``metrics.json`` | ``final``, ``bc``, ``bc_styles``, ``history``, ``records``, wall time |
+| ``fig7_…`` – ``fig10_…`` PNGs | trajectory sets, BC trajectories, reward curve, policy quiver |
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from kgrl.bc import BCConfig, as_policy, save_network, train_bc
+from kgrl.cones import ConeConfig, unit
+from kgrl.config import dataclass_from_dict
+from kgrl.demos import DemoConfig, demo_stats, generate_demos, load_demos, save_demos
+from kgrl.errors import ConfigError, RunFolderError
+from kgrl.evaluate import EvalConfig, evaluate_policy, mean_return
+from kgrl.guided import RLConfig, SampledRL
+from kgrl.io import atomic_write_json, atomic_write_npz, load_npz, read_json
+from kgrl.knowledge import Knowledge, KnowledgeConfig, extract_knowledge
+from kgrl.policy import PolicyReader
+from kgrl.sampling import SamplingConfig
+from kgrl.scoring import reference_score
+from kgrl.task import StandardTrajectory, Task, TaskConfig
+
+METHODS = ("guided", "naive", "knowledge")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything a run depends on; ``seed`` drives every random draw of RL and BC."""
+
+    method: str = "guided"
+    seed: int = 0
+    record_at: tuple[int, ...] = (3, 20, 50, 100)
+    bc_styles: tuple[str, ...] = ("fourier", "mlp")
+    demos_path: str = ""
+    standard_path: str = ""
+    task: TaskConfig = field(default_factory=TaskConfig)
+    demo: DemoConfig = field(default_factory=DemoConfig)
+    knowledge: KnowledgeConfig = field(default_factory=KnowledgeConfig)
+    sampling: SamplingConfig = field(default_factory=SamplingConfig)
+    rl: RLConfig = field(default_factory=RLConfig)
+    cone: ConeConfig = field(default_factory=ConeConfig)
+    bc: BCConfig = field(default_factory=BCConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
+        if not self.bc_styles:
+            raise ConfigError("bc_styles must name at least one network style")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict, source: str = "config.json") -> "RunConfig":
+        subs = {"task": TaskConfig, "demo": DemoConfig, "knowledge": KnowledgeConfig,
+                "sampling": SamplingConfig, "rl": RLConfig, "cone": ConeConfig, "bc": BCConfig,
+                "eval": EvalConfig}
+        kw = {k: (dataclass_from_dict(subs[k], v, f"{source}:{k}") if k in subs else
+                  tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
+        return dataclass_from_dict(cls, kw, source)
+
+
+def _clean(d: dict) -> dict:
+    return {k: v for k, v in d.items() if not k.startswith("_")}
+
+
+class Run:
+    """A run folder: set-up, resume and the pieces of :func:`train`."""
+
+    def __init__(self, out: str | Path, config: RunConfig, resume: bool = False):
+        self.out = Path(out)
+        cfg_file = self.out / "config.json"
+        if cfg_file.exists():
+            if not resume:
+                raise RunFolderError(f"{self.out}: already holds a run; pass --resume to "
+                                     "continue it or choose another --out")
+            config = RunConfig.from_dict(read_json(cfg_file), str(cfg_file))
+        elif resume:
+            raise RunFolderError(f"{self.out}: nothing to resume (no config.json)")
+        self.cfg = config
+        self.out.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(cfg_file, config.to_dict())
+        std = (StandardTrajectory.from_file(config.standard_path, config.task)
+               if config.standard_path else StandardTrajectory.flower())
+        self.task = Task(config.task, std)
+        self.demos = (load_demos(config.demos_path, config.task) if config.demos_path
+                      else generate_demos(std, config.demo, config.task))
+        save_demos(self.demos, self.out / "demos") if not (self.out / "demos").exists() else None
+        kdir = self.out / "knowledge"
+        if not (kdir / "knowledge.npz").exists():
+            extract_knowledge(self.demos, config.knowledge, config.sampling, config.task).save(kdir)
+        self.know = Knowledge.load(kdir)  # always from disk: a resumed run sees the same bits
+
+    def knowledge_policy_actions(self) -> np.ndarray:
+        """Experiment 5's sampled policy: a_know at every sample point, at the step bound."""
+        a = self.know.knowledge_action(self.know.points, np.random.default_rng(self.cfg.seed),
+                                       self.know.point_stage)
+        L = self.cfg.rl.action_length or self.cfg.task.max_step
+        return L * unit(a)
+
+    def reader(self) -> PolicyReader:
+        return PolicyReader(self.know.points, self.cfg.task, k=self.cfg.rl.policy_k)
+
+
+def train(out: str | Path, config: RunConfig = RunConfig(), resume: bool = False,
+          progress: bool = True, log=print) -> dict:
+    """Run (or resume) a whole experiment; returns ``metrics.json``'s content."""
+    from kgrl import plots
+
+    run = Run(out, config, resume)
+    cfg, task, know, outp = run.cfg, run.task, run.know, run.out
+    reader = run.reader()
+    k_actions = run.knowledge_policy_actions()
+    knowledge_only = _clean(evaluate_policy(task, lambda p: reader.read(k_actions, p), know.start,
+                                            cfg.eval))
+    state_json = outp / "state.json"
+    prev = read_json(state_json) if state_json.exists() else {}
+    history, records, elapsed = prev.get("history", []), prev.get("records", {}), prev.get("elapsed_s", 0.0)
+    t_start = time.perf_counter()
+    record_at = sorted({int(i) for i in cfg.record_at if 1 <= int(i) <= cfg.rl.iterations})
+
+    if cfg.method == "knowledge":
+        actions, Q = k_actions, np.zeros(len(know.points))
+        lib_a = lib_v = None
+    else:
+        rl = SampledRL(task, know, cfg.rl, cfg.cone)
+        if (outp / "state.npz").exists():
+            rl.load_state(load_npz(outp / "state.npz"), prev["iteration"], prev["rng"])
+            log(f"resuming {outp} after iteration {rl.iteration}")
+        iters = range(rl.iteration, cfg.rl.iterations)
+        if progress:
+            from tqdm import tqdm
+            iters = tqdm(iters, desc=f"{cfg.method} RL", unit="it", initial=rl.iteration,
+                         total=cfg.rl.iterations)
+        for _ in iters:
+            stats = rl.step()
+            stats["iteration"] = rl.iteration
+            stats["mean_return"] = mean_return(task, rl.policy, cfg.eval)
+            history.append(stats)
+            if rl.iteration in record_at:
+                ev = evaluate_policy(task, rl.policy, know.start, cfg.eval, keep_paths=True)
+                atomic_write_npz(outp / "records" / f"iter_{rl.iteration:03d}.npz",
+                                 {"paths": ev["_paths"].astype(np.float32),
+                                  "start_path": ev["_start_path"], "actions": rl.a})
+                records[str(rl.iteration)] = _clean(ev)
+            if progress and hasattr(iters, "set_postfix"):
+                iters.set_postfix(mean_return=f"{stats['mean_return']:.0f}")
+            st = rl.state()
+            atomic_write_npz(outp / "state.npz", st["arrays"])
+            atomic_write_json(state_json, {"iteration": rl.iteration, "rng": st["rng"],
+                                           "history": history, "records": records,
+                                           "elapsed_s": elapsed + time.perf_counter() - t_start})
+        actions, Q, lib_a, lib_v = rl.a, rl.Q, rl.lib_a, rl.lib_v
+
+    rl_time = elapsed + time.perf_counter() - t_start
+    final = evaluate_policy(task, lambda p: reader.read(actions, p), know.start, cfg.eval,
+                            keep_paths=True)
+    arrays = {"points": know.points, "actions": actions, "Q": Q, "stage": know.point_stage}
+    if lib_a is not None:
+        arrays.update(lib_a=lib_a, lib_v=lib_v)
+    atomic_write_npz(outp / "policy.npz", arrays)
+
+    t_bc = time.perf_counter()
+    bc_styles, bc_paths = {}, {}
+    for style in cfg.bc_styles:
+        bcfg = dataclass_from_dict(BCConfig, {**asdict(cfg.bc), "style": style, "seed": cfg.seed})
+        net, fit = train_bc(know.points, actions, reader, bcfg, cfg.task)
+        save_network(net, bcfg, outp / f"bc_{style}.pt")
+        ev = evaluate_policy(task, as_policy(net, cfg.task), know.start, cfg.eval, keep_paths=True)
+        bc_paths[style] = (ev["_paths"], ev["_start_path"])
+        bc_styles[style] = {"fit": fit, **_clean(ev)}
+    bc_time = time.perf_counter() - t_bc
+
+    ref = reference_score(task)
+    metrics = {
+        "method": cfg.method, "seed": cfg.seed, "reference_score": ref,
+        "demos": {k: v for k, v in demo_stats(task, run.demos).items() if k.startswith("mean")},
+        "final": _clean(final), "bc": {"style": cfg.bc_styles[0], **bc_styles[cfg.bc_styles[0]]},
+        "bc_styles": bc_styles, "knowledge_only": knowledge_only, "history": history,
+        "records": records, "wall_time_s": rl_time + bc_time, "rl_time_s": rl_time,
+        "bc_time_s": bc_time, "n_samples": int(len(know.points)), "n_stages": know.stages.n,
+    }
+    atomic_write_json(outp / "metrics.json", metrics)
+
+    plots.plot_records(task, outp, records, f"{cfg.method}: policy trajectories",
+                       outp / "fig7_trajectories.png")
+    plots.plot_bc(task, bc_paths, bc_styles, outp / "fig8_bc.png", cfg.method)
+    plots.plot_reward_curve(history, knowledge_only["mean_return"], ref, outp / "fig9_reward_curve.png",
+                            cfg.method)
+    plots.plot_quiver(task, know.points, actions, outp / "fig10_policy.png",
+                      f"{cfg.method}: sampled policy")
+    return metrics
+
+
+def load_metrics(run_dir: str | Path) -> dict:
+    f = Path(run_dir) / "metrics.json"
+    if not f.exists():
+        raise RunFolderError(f"{run_dir}: no metrics.json (the run has not finished)")
+    return json.loads(f.read_text())
+
+
+__all__ = ["RunConfig", "Run", "train", "load_metrics", "METHODS"]
