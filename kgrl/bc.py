@@ -4,8 +4,11 @@ A network maps a canvas position (units) to an action in units of ``max_step``
 (:math:`\tanh` output, so :math:`[-1, 1]^2` — the gymnasium env's action space); multiply
 by ``max_step`` for a displacement. Styles (one small class each, same interface):
 
-* ``"mlp"`` — inputs scaled to :math:`[-1, 1]`, ``Linear-ReLU`` × 2, ``Linear-Tanh``: the
-  layout of stable-baselines3's DDPG actor, so its weights can initialise one (issue 5);
+* ``"mlp"`` — inputs scaled to :math:`[-1, 1]`, ``Linear-Tanh`` × 2, ``Linear-Tanh``: the
+  layout of stable-baselines3's DDPG actor with ``net_arch=[h, h]``,
+  ``activation_fn=nn.Tanh`` (the input scaling folds into its first layer), so its weights
+  can initialise one. Tanh hidden units fitted the sharp flower field better than ReLU or
+  SiLU at equal cost (return from the demos' start 34.0k vs 30.2k / 20.1k, one run);
 * ``"fourier"`` — fixed Fourier features :math:`[\sin 2\pi Bx, \cos 2\pi Bx]` on a
   frequency grid, then one hidden layer: far fewer weights, smooth by construction;
 * ``"rbf"`` — Gaussian radial basis features on a regular grid of centres, then a linear
@@ -80,8 +83,8 @@ class _Scaled(nn.Module):
 class MLPPolicy(_Scaled):
     def __init__(self, width: float, height: float, hidden: int = 128):
         super().__init__(width, height)
-        self.net = nn.Sequential(nn.Linear(2, hidden), nn.ReLU(), nn.Linear(hidden, hidden),
-                                 nn.ReLU(), nn.Linear(hidden, 2), nn.Tanh())
+        self.net = nn.Sequential(nn.Linear(2, hidden), nn.Tanh(), nn.Linear(hidden, hidden),
+                                 nn.Tanh(), nn.Linear(hidden, 2), nn.Tanh())
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(self.scale(x))

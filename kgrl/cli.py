@@ -88,7 +88,9 @@ def cmd_demos(args) -> int:
     return 0
 
 
-def make_parser() -> argparse.ArgumentParser:
+def make_parser(extra=()) -> argparse.ArgumentParser:
+    """The parser; ``extra`` holds ``register(sub, task_parent)`` functions of other packages
+    (``robot.cli`` adds ``draw`` and ``demo``: kgrl itself never imports robot)."""
     from kgrl.demos import DemoConfig
 
     parser = argparse.ArgumentParser(
@@ -106,7 +108,7 @@ def make_parser() -> argparse.ArgumentParser:
     add_dataclass_args(p, DemoConfig, prefix="demo_")
     p.set_defaults(func=cmd_demos)
 
-    for register in _extra():
+    for register in [*_extra(), *extra]:
         register(sub, task)
     return parser
 
@@ -120,8 +122,8 @@ def _extra():
 
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = make_parser()
+def main(argv: list[str] | None = None, extra=()) -> int:
+    parser = make_parser(extra)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

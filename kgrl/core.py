@@ -63,6 +63,7 @@ class BatchCore:
         self._bound = cfg.max_step * SHRINK
         self._q = np.zeros((2, self.n))
         self.visited = np.zeros((self.n, task.rewards.size), dtype=bool)
+        self._dirty = False  # fresh np.zeros pages need no clearing (saves a ~70 MB memset)
 
     @property
     def pos(self) -> np.ndarray:
@@ -75,7 +76,9 @@ class BatchCore:
         if starts.shape != (self.n, 2):
             raise ValueError(f"starts must have shape ({self.n}, 2), got {starts.shape}")
         self._q = np.ascontiguousarray(np.clip(starts.T, 0.0, self._hi))
-        self.visited[:] = False
+        if self._dirty:
+            self.visited[:] = False
+            self._dirty = False
 
     def step(self, actions: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """Move pens and collect one-time rewards.
@@ -87,6 +90,7 @@ class BatchCore:
         Returns:
             rewards ``(n,)`` or ``(len(idx),)``.
         """
+        self._dirty = True
         a = np.ascontiguousarray(np.asarray(actions, dtype=np.float64).T)  # (2, m)
         q0 = self._q if idx is None else self._q[:, idx]
         norm = np.sqrt(a[0] * a[0] + a[1] * a[1])

@@ -78,12 +78,20 @@ class RLConfig:
     """Library update coefficient α_L (eq. 12)."""
     alpha_q: float = 0.5
     """Q update coefficient."""
+    q_target: str = "best"
+    """What Q moves towards: 'current' — the return of the current action's rollout (an
+    on-policy estimate, like SARSA); 'best' — the best candidate's return, which compounds
+    the max over noisy bootstraps and lets Q inflate."""
     library_size: int = 8
     """N_max^L, entries per sample point's experience-strategy library."""
     local_angle: float = 0.15
     """Standard deviation of a local exploration's rotation, radians."""
     local_length: float = 0.3
     """Standard deviation of a local exploration's length change, units."""
+    progress_slack: float = 0.0
+    """Near the demonstrations (within l_thre of the ProMP mean), a rollout must reach a later
+    stage within ceil(slack · L_s / action_length) + 1 steps, L_s the mean trajectory's length
+    over the start's stage, or it is punished (0 = off)."""
     stage_window: int = 3
     """A rollout succeeds on reaching a stage 1..stage_window ahead (cyclic when closed)."""
     policy_k: int = 4
@@ -102,6 +110,8 @@ class RLConfig:
     def __post_init__(self) -> None:
         if self.method not in ("guided", "naive"):
             raise ConfigError(f"method must be 'guided' or 'naive', got {self.method!r}")
+        if self.q_target not in ("current", "best"):
+            raise ConfigError(f"q_target must be 'current' or 'best', got {self.q_target!r}")
         if self.bootstrap not in ("elapsed", "paper"):
             raise ConfigError(f"bootstrap must be 'elapsed' or 'paper', got {self.bootstrap!r}")
         for name in ("iterations", "max_steps", "library_size", "stage_window", "policy_k"):
@@ -146,6 +156,16 @@ class SampledRL:
             ang = self.rng.uniform(0, 2 * np.pi, n)
             self.a = self._renorm(np.stack([np.cos(ang), np.sin(ang)], 1))
             self.active_from = np.zeros(n, dtype=np.int64)
+        self.budget = np.full(n, config.max_steps)
+        if config.progress_slack > 0:
+            st = know.stages
+            seglen = np.linalg.norm(np.diff(st.mean_traj, axis=0), axis=1)
+            cum = np.concatenate([[0.0], np.cumsum(seglen)])
+            stage_len = cum[np.minimum(st.t_end + 1, len(cum) - 1)] - cum[st.t_start]
+            L = config.action_length or task.config.max_step
+            b = np.ceil(config.progress_slack * stage_len[self.stage] / L).astype(int) + 1
+            near = cKDTree(st.mean_traj).query(self.points)[0] <= know.config.l_thre
+            self.budget = np.where(near, np.minimum(b, config.max_steps), config.max_steps)
         self.Q = np.zeros(n)
         self.lib_a = np.zeros((n, config.library_size, 2))
         self.lib_v = np.full((n, config.library_size), -np.inf)
@@ -197,6 +217,7 @@ class SampledRL:
         core = BatchCore(self.task, M)
         core.reset(np.repeat(self.points[ia], R, axis=0))
         s0 = np.repeat(self.stage[ia], R)
+        budget = np.repeat(self.budget[ia], R)
         terminal = np.zeros(M, dtype=bool)
         if not know.stages.cyclic:  # an open stroke's last stage has no later stage
             terminal = s0 == know.stages.n - 1
@@ -216,9 +237,11 @@ class SampledRL:
             j = self.reader.nearest_sample(core.pos[alive])
             ahead = know.stages.stage_ahead(s0[alive], self.stage[j])
             done = (ahead >= 1) & (ahead <= cfg.stage_window) & ~terminal[alive]
+            over = ~done & (t + 1 >= budget[alive])  # out of steps: punished
+            alive_next = alive[~done & ~over]
             tau[alive[done]] = t + 1
             hit[alive[done]] = j[done]
-            alive = alive[~done]
+            alive = alive_next
             if len(alive) == 0:
                 break
         if not cfg.guided:
@@ -245,7 +268,8 @@ class SampledRL:
         a_dom, g_dom = first[rows, best], G[rows, best]
         # eq. 11 and the Q update
         self.a[ia] = self._renorm((1 - cfg.alpha_a) * self.a[ia] + cfg.alpha_a * a_dom)
-        self.Q[ia] = (1 - cfg.alpha_q) * self.Q[ia] + cfg.alpha_q * g_dom
+        g_q = G[:, 0] if cfg.q_target == "current" else g_dom
+        self.Q[ia] = (1 - cfg.alpha_q) * self.Q[ia] + cfg.alpha_q * g_q
         self._update_library(ia, first, G, parent)
         self.iteration += 1
         self.last_stats = {"active": int(len(ia)), "pen_steps": int(ro["pen_steps"]),

@@ -212,6 +212,17 @@ def train(out: str | Path, config: RunConfig = RunConfig(), resume: bool = False
     return metrics
 
 
+def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
+    """The task a run folder was trained on, and its config as a dict."""
+    f = Path(run_dir) / "config.json"
+    if not f.exists():
+        raise RunFolderError(f"{run_dir}: not a run folder (no config.json)")
+    cfg = RunConfig.from_dict(read_json(f), str(f))
+    std = (StandardTrajectory.from_file(cfg.standard_path, cfg.task) if cfg.standard_path
+           else StandardTrajectory.flower())
+    return Task(cfg.task, std), cfg.to_dict()
+
+
 def load_metrics(run_dir: str | Path) -> dict:
     f = Path(run_dir) / "metrics.json"
     if not f.exists():
@@ -219,4 +230,4 @@ def load_metrics(run_dir: str | Path) -> dict:
     return json.loads(f.read_text())
 
 
-__all__ = ["RunConfig", "Run", "train", "load_metrics", "METHODS"]
+__all__ = ["RunConfig", "Run", "train", "load_metrics", "load_run_task", "METHODS"]

@@ -41,3 +41,16 @@ def test_knowledge_writes_npz_json_and_figures(tmp_path):
     for f in ("knowledge.npz", "knowledge.json", "fig4_density.png", "fig5_knowledge_policy.png",
               "fig6_time_stages.png"):
         assert (tmp_path / f).exists(), f
+
+
+def test_train_smoke(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["train", "--method", "guided", "--out", str(out), "--no-progress", "--rl-iterations", "2",
+            "--rl-n-cone", "2", "--rl-n-local", "1", "--bc-epochs", "10", "--eval-n-starts", "20",
+            "--bc-styles", "fourier"]
+    assert main(args) == 0
+    assert "sampled policy: mean return" in capsys.readouterr().out
+    assert (out / "metrics.json").exists()
+    assert main(args) == 2  # exists: needs --resume
+    assert "--resume" in capsys.readouterr().err
+    assert main(args + ["--resume"]) == 0

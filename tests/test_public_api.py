@@ -4,7 +4,8 @@ import pytest
 
 MODULES = ["kgrl", "kgrl.task", "kgrl.grid", "kgrl.core", "kgrl.env", "kgrl.demos",
            "kgrl.scoring", "kgrl.errors", "kgrl.io", "kgrl.config", "kgrl.plots",
-           "kgrl.dtw", "kgrl.promp", "kgrl.stages", "kgrl.knowledge", "kgrl.cones", "kgrl.sampling"]
+           "kgrl.dtw", "kgrl.promp", "kgrl.stages", "kgrl.knowledge", "kgrl.cones", "kgrl.sampling",
+           "kgrl.policy", "kgrl.guided", "kgrl.bc", "kgrl.evaluate", "kgrl.train"]
 
 
 @pytest.mark.parametrize("name", MODULES)

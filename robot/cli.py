@@ -1,0 +1,188 @@
+"""The ``kgrl`` command with the robot subcommands: ``kgrl draw`` and ``kgrl demo``.
+
+(The console script points here so that :mod:`kgrl` itself never imports :mod:`robot`.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from kgrl.config import add_dataclass_args, dataclass_from_args
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def _draw_config(args):
+    from robot.control import ControlConfig
+    from robot.draw import DrawConfig
+    from robot.mapping import PaperLayout
+    from robot.motion import MotionConfig
+    from robot.scene import PenConfig
+
+    return DrawConfig(layout=dataclass_from_args(PaperLayout, args, prefix="paper_"),
+                      pen=dataclass_from_args(PenConfig, args, prefix="pen_"),
+                      motion=dataclass_from_args(MotionConfig, args, prefix="motion_"),
+                      control=dataclass_from_args(ControlConfig, args, prefix="ik_"),
+                      video=not args.no_video, rerun=not args.no_rerun, fps=args.fps)
+
+
+def _add_draw_options(p: argparse.ArgumentParser) -> None:
+    from robot.control import ControlConfig
+    from robot.mapping import PaperLayout
+    from robot.motion import MotionConfig
+    from robot.scene import PenConfig
+
+    p.add_argument("--no-video", action="store_true", help="skip drawing.mp4")
+    p.add_argument("--no-rerun", action="store_true", help="skip run.rrd")
+    p.add_argument("--fps", type=int, default=20, help="video frame rate")
+    p.add_argument("--steps", type=int, default=None, help="policy steps (default: the episode length)")
+    p.add_argument("--full-episode", action="store_true",
+                   help="draw all policy steps, not only up to where the stroke closes")
+    add_dataclass_args(p, PaperLayout, prefix="paper_", skip=("canvas_width", "canvas_height"))
+    add_dataclass_args(p, MotionConfig, prefix="motion_")
+    add_dataclass_args(p, PenConfig, prefix="pen_")
+    add_dataclass_args(p, ControlConfig, prefix="ik_")
+
+
+def _policy_path(task, know, policy, steps, full):
+    from kgrl.core import rollout
+    from kgrl.evaluate import stroke_metrics
+
+    path = rollout(task, know.start[None], policy, steps or task.config.episode_steps)["paths"][0]
+    m = stroke_metrics(task, path)
+    if m["closed"] and not full:
+        path = path[: m["close_step"] + 1]
+    return path, m
+
+
+def canvas_path_from_args(args):
+    """``(task, path (n, 2), description)`` for the chosen source."""
+    from kgrl.bc import as_policy, load_network
+    from kgrl.cli import build_task
+    from kgrl.cones import unit
+    from kgrl.demos import generate_demos, load_demos, load_trajectory_file
+    from kgrl.knowledge import Knowledge, extract_knowledge
+    from kgrl.train import load_run_task
+
+    if args.policy:
+        task, cfg = load_run_task(args.policy)
+        know = Knowledge.load(Path(args.policy) / "knowledge")
+        style = args.style or cfg["bc_styles"][0]
+        net, _ = load_network(Path(args.policy) / f"bc_{style}.pt", task.config)
+        path, m = _policy_path(task, know, as_policy(net, task.config), args.steps, args.full_episode)
+        return task, path, f"BC policy ({style}) of run {args.policy}: canvas coverage {m['coverage']:.3f}, closed {m['closed']}"
+    if args.path:
+        task = build_task(args)
+        return task, load_trajectory_file(args.path, task.config), f"path file {args.path}"
+    task = build_task(args)
+    if args.demos:
+        demos = load_demos(args.demos, task.config)
+    else:
+        demos = generate_demos(task.standard, task_config=task.config)
+    know = extract_knowledge(demos, task_config=task.config)
+    if args.demos_mean:
+        return task, know.stages.mean_traj, "mean of the demonstrations (ProMP mean)"
+    rng = np.random.default_rng(args.seed)
+    path, m = _policy_path(task, know, lambda p: task.config.max_step * unit(know.knowledge_action(p, rng)),
+                           args.steps, args.full_episode)
+    return task, path, f"knowledge policy: canvas coverage {m['coverage']:.3f}, closed {m['closed']}"
+
+
+def print_score(s: dict, out) -> None:
+    print(f"drawing in {out}: canvas score {s['canvas_score']:.0f}, ink score {s['ink_score']:.0f} "
+          f"(ratio {s['ink_ratio']:.3f}); tracking RMS {s['rms_error_mm']:.3f} mm, max "
+          f"{s['max_error_mm']:.3f} mm; {100 * s['inked_fraction']:.1f} % inked; force "
+          f"{s['force_mean_n']:.2f} N mean / {s['force_max_n']:.2f} N max")
+    print(f"  {s['sim_time_s']:.1f} s simulated, IK + physics {s['realtime_factor']:.0f}x real time"
+          + (f", {s['realtime_factor_with_rerun']:.0f}x with Rerun logging" if "realtime_factor_with_rerun" in s else "")
+          + f"; joint limits {'OK' if s['joint_limits_ok'] else 'VIOLATED'} (worst margin "
+          f"{s['joint_limits']['worst_margin']:.2f})")
+
+
+def cmd_draw(args) -> int:
+    from robot.draw import draw
+
+    task, path, desc = canvas_path_from_args(args)
+    print(f"drawing: {desc} ({len(path)} points)")
+    s = draw(task, path, args.out, _draw_config(args), progress=not args.no_progress, source=desc)
+    print_score(s, args.out)
+    return 0
+
+
+def cmd_demo(args) -> int:
+    """The whole pipeline at a quick setting."""
+    from kgrl.cli_train import print_summary, run_config_from_args
+    from kgrl.train import train
+
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    print("[1/2] learning: demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
+    args.quick = not args.full
+    args.method = "guided"
+    cfg = run_config_from_args(args)
+    m = train(out / "run", cfg, resume=(out / "run" / "config.json").exists(),
+              progress=not args.no_progress)
+    print_summary(m, out / "run")
+    print("[2/2] drawing the cloned policy with the simulated Franka Panda")
+    args.policy, args.path, args.demos_mean, args.style = str(out / "run"), None, False, None
+    from robot.draw import draw
+
+    task, path, desc = canvas_path_from_args(args)
+    s = draw(task, path, out / "draw", _draw_config(args), progress=not args.no_progress, source=desc)
+    print_score(s, out / "draw")
+    summary = {"learning": {k: m[k] for k in ("final", "bc", "knowledge_only", "reference_score", "wall_time_s")},
+               "drawing": {k: v for k, v in s.items() if k not in ("config", "reachability")},
+               "wall_time_s": time.perf_counter() - t0}
+    from kgrl.io import atomic_write_json
+
+    atomic_write_json(out / "summary.json", summary)
+    print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw (drawing.png, "
+          f"drawing.mp4, run.rrd, score.json, joint_trajectory.*), {out}/summary.json")
+    return 0
+
+
+def register(sub, task_parent) -> None:
+    from kgrl.cli_train import add_run_options
+
+    p = sub.add_parser("draw", parents=[task_parent],
+                       help="draw a policy / the knowledge policy / the demos' mean / a path with the simulated Panda")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--policy", type=Path, help="a `kgrl train` run folder: draw its BC policy")
+    src.add_argument("--knowledge", action="store_true", help="draw the knowledge policy")
+    src.add_argument("--demos-mean", action="store_true", help="draw the demonstrations' mean")
+    src.add_argument("--path", type=Path, help="draw a CSV/NPZ polyline (canvas units)")
+    p.add_argument("--style", default=None, help="BC network style of --policy (default: the run's first)")
+    p.add_argument("--demos", type=Path, default=None, help="demonstrations for --knowledge/--demos-mean")
+    p.add_argument("--seed", type=int, default=0, help="seed of the knowledge policy's target times")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    _add_draw_options(p)
+    p.set_defaults(func=cmd_draw)
+
+    p = sub.add_parser("demo", parents=[task_parent],
+                       help="the whole pipeline, quick: demos -> knowledge -> guided RL -> BC -> arm -> score")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--full", action="store_true", help="paper scale (100 iterations) instead of quick")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_run_options(p)
+    _add_draw_options(p)
+    p.set_defaults(func=cmd_demo)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from kgrl.cli import main as kgrl_main
+
+    return kgrl_main(argv, extra=[register])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
+__all__ = ["main", "register", "canvas_path_from_args"]

@@ -1,0 +1,133 @@
+"""Draw a canvas path with the simulated Panda, end to end, into an output folder.
+
+Writes ``score.json`` (canvas_score, ink_score, ink_ratio, rms_error_mm, max_error_mm,
+inked_fraction, realtime_factor — IK + physics only — plus forces, timings and the
+joint-limit check), ``drawing.png``, ``drawing.mp4``, ``run.rrd`` and the executed joint
+trajectory at 1 kHz (``joint_trajectory.npz`` / ``.csv``: time, q1..q7).
+"""
+
+from __future__ import annotations
+
+import io
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from kgrl.errors import RobotError
+from kgrl.io import atomic_write_bytes, atomic_write_json, atomic_write_npz
+from kgrl.task import Task
+from robot.control import ControlConfig, Controller
+from robot.ink import ink_report
+from robot.limits import check_joint_trajectory
+from robot.mapping import PAPER_TOP, PaperLayout
+from robot.motion import MotionConfig, Plan, plan_drawing
+from robot.scene import PenConfig, build_scene
+
+
+@dataclass(frozen=True)
+class DrawConfig:
+    """Everything about the arm side of a drawing."""
+
+    layout: PaperLayout = field(default_factory=PaperLayout)
+    pen: PenConfig = field(default_factory=PenConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    video: bool = True
+    rerun: bool = True
+    fps: int = 20
+    reach_tol: float = 0.001
+    """Largest IK position error (m) accepted when checking that the paper is reachable."""
+
+
+def check_reachable(scene, config: DrawConfig) -> dict:
+    """Solve IK from home to the paper's corners and centre (pen down); raise if any fails.
+
+    Each point gets 300 IK steps of 10 ms; it must end within ``reach_tol`` with the pen
+    perpendicular to the paper and inside the joint limits.
+    """
+    lay = config.layout
+    pts = np.vstack([lay.corners(), [[lay.canvas_width / 2, lay.canvas_height / 2]]])
+    world = lay.canvas_to_world(pts, PAPER_TOP - config.motion.press_depth)
+    errs = []
+    ctl = Controller(scene, replace(config.control, velocity_scale=1.0))
+    for p in world:
+        ctl.reset(scene.home_qpos())
+        for _ in range(300):
+            q = ctl.ik_step(p, 0.01)
+        site = ctl.configuration.data.site_xpos[scene.pen_site]
+        axis = ctl.configuration.data.site_xmat[scene.pen_site].reshape(3, 3)[:, 2]
+        errs.append(float(np.linalg.norm(site - p)))
+        lo, hi = scene.model.jnt_range[:7].T
+        if errs[-1] > config.reach_tol or axis[2] > -0.99 or not np.all((q[:7] >= lo - 1e-6) & (q[:7] <= hi + 1e-6)):
+            raise RobotError(
+                f"the paper layout is not reachable: canvas point ({pts[len(errs) - 1][0]:g}, "
+                f"{pts[len(errs) - 1][1]:g}) at world {np.round(p, 3).tolist()} m ends "
+                f"{errs[-1] * 1e3:.1f} mm off (tolerance {config.reach_tol * 1e3:.1f} mm), pen axis "
+                f"z = {axis[2]:.3f}. Move the paper (center={lay.center}, width={lay.width} m) "
+                "closer to the robot, e.g. center 0.45-0.55 m in front of it.")
+    return {"points": pts.tolist(), "ik_errors_mm": [e * 1e3 for e in errs]}
+
+
+def _write_joint_trajectory(out: Path, t: np.ndarray, q: np.ndarray) -> None:
+    atomic_write_npz(out / "joint_trajectory.npz", {"t": t, "q": q})
+    buf = io.StringIO()
+    buf.write("t," + ",".join(f"q{i}" for i in range(1, 8)) + "\n")
+    np.savetxt(buf, np.column_stack([t, q]), delimiter=",", fmt="%.9f")
+    atomic_write_bytes(out / "joint_trajectory.csv", buf.getvalue().encode())
+
+
+def draw(task: Task, canvas_path: np.ndarray, out_dir: str | Path, config: DrawConfig = DrawConfig(),
+         progress: bool = True, source: str = "") -> dict:
+    """Plan, execute, score, render and log one drawing; returns ``score.json``'s content."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t_setup = time.perf_counter()
+    lay = replace(config.layout, canvas_width=task.config.width, canvas_height=task.config.height)
+    config = replace(config, layout=lay)
+    scene = build_scene(lay, config.pen)
+    reach = check_reachable(scene, config)
+    ctl = Controller(scene, config.control)
+    plan: Plan = plan_drawing(canvas_path, lay, ctl.home_tip(), config.motion)
+    setup_s = time.perf_counter() - t_setup
+    exe = ctl.execute(plan)
+    trace = np.repeat(plan.phase == Plan.PHASES.index("trace"), len(exe.t) // len(plan.phase))
+    report = ink_report(task, lay, plan.canvas_path, exe.ink.strokes(scene.model.opt.timestep),
+                        exe.force[trace])
+    limits = check_joint_trajectory(exe.t, exe.q)
+    _write_joint_trajectory(out, exe.t, exe.q)
+    ik_err = np.linalg.norm(exe.site_ik - exe.site_target, axis=1)
+    score = {k: v for k, v in report.items() if k != "ink_canvas"}
+    score.update({
+        "source": source, "realtime_factor": exe.realtime_factor,
+        "sim_time_s": float(exe.t[-1]), "ik_physics_wall_s": exe.wall_time, "setup_s": setup_s,
+        "ik_error_mm_max": float(ik_err.max() * 1e3),
+        "trace_tracking_mm_max": float(np.linalg.norm(exe.site_actual - exe.site_target, axis=1)[
+            plan.phase == Plan.PHASES.index("trace")].max() * 1e3),
+        "joint_limits": limits, "joint_limits_ok": limits["ok"],
+        "reachability": reach, "config": asdict(config),
+    })
+    if not limits["ok"]:
+        score["warning"] = ("the executed joint trajectory violates the Panda's limits: "
+                            + ", ".join(limits["violations"]) + " — do not replay it on a real robot")
+    from robot.render import render_frames
+
+    t_r = time.perf_counter()
+    score["render"] = render_frames(scene, exe, out / "drawing.mp4" if config.video else None,
+                                    out / "drawing.png", template=task.standard.polyline(),
+                                    fps=config.fps, progress=progress)
+    score["render_s"] = time.perf_counter() - t_r
+    if config.rerun:
+        from robot.rerun_log import log_run
+
+        info = log_run(out / "run.rrd", scene, exe, plan, task, report)
+        score["rerun_log_s"] = info["log_time_s"]
+        score["realtime_factor_with_rerun"] = float(exe.t[-1] / (exe.wall_time + info["log_time_s"]))
+    atomic_write_npz(out / "paths.npz", {"commanded": plan.canvas_path,
+                                         "ink": np.concatenate(report["ink_canvas"]) if report["ink_canvas"] else np.zeros((0, 2))})
+    atomic_write_json(out / "score.json", score)
+    return score
+
+
+__all__ = ["DrawConfig", "draw", "check_reachable"]

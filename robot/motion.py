@@ -1,0 +1,155 @@
+r"""The commanded pen-tip trajectory: approach, pen down, trace, pen up, return home.
+
+Sampled at the control rate as world positions of the rigid ``pen_site`` (where the tip is
+at rest on its stop). While drawing, the site is commanded ``press_depth`` below the paper
+surface, so the sprung pen is compressed by about that much (≈ preload + k·depth newtons).
+
+Timing (every segment a minimum-jerk blend, :math:`s(\tau) = 10\tau^3 - 15\tau^4 + 6\tau^5`,
+so velocity and acceleration start and end at zero):
+
+1. **approach** from the home tip position to ``lift`` above the first point at
+   ``travel_speed``;
+2. **pen down** to the paper in ``down_time``, then ``settle_time`` still;
+3. **trace** the path at ``draw_speed`` (m/s) — its arc length is traversed with a
+   minimum-jerk profile when shorter than ``2·ramp_time``, else with ``ramp_time`` speed-up and
+   slow-down blends around a constant-speed middle;
+4. **pen up** by ``lift`` in ``down_time``, then ``lift_wait`` still: the spring's
+   pre-compression keeps the tip in contact ~0.3 s (robot-notes), and travelling before
+   contact ends would smear ink;
+5. **return** to the home tip position at ``travel_speed``.
+
+The canvas path is first smoothed by ``chaikin`` rounds of Chaikin corner cutting (each
+moves corners by at most a quarter of a segment: < 1 canvas unit for 4-unit steps), so the
+arm never meets an instantaneous change of direction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from kgrl.errors import RobotError
+from robot.mapping import PAPER_TOP, PaperLayout
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Timing and geometry of the drawing motion."""
+
+    draw_speed: float = 0.05
+    """Pen speed while tracing, m/s."""
+    travel_speed: float = 0.25
+    """Pen speed of the approach and return moves, m/s."""
+    lift: float = 0.03
+    """Pen-up height above the paper, m."""
+    press_depth: float = 0.002
+    """How far below the paper surface the rigid pen site is commanded while drawing, m."""
+    down_time: float = 0.6
+    """Duration of pen down and of pen up, s."""
+    settle_time: float = 0.2
+    """Pause after the pen touches down, s."""
+    lift_wait: float = 0.4
+    """Pause after lifting, before travelling, s."""
+    ramp_time: float = 0.3
+    """Speed-up and slow-down time of the trace, s."""
+    chaikin: int = 2
+    """Rounds of Chaikin corner cutting applied to the canvas path."""
+    control_dt: float = 0.01
+    """Control period, s (100 Hz)."""
+
+
+def min_jerk(tau: np.ndarray) -> np.ndarray:
+    """:math:`10\\tau^3 - 15\\tau^4 + 6\\tau^5` on ``[0, 1]``."""
+    t = np.clip(tau, 0.0, 1.0)
+    return t ** 3 * (10 - 15 * t + 6 * t ** 2)
+
+
+def chaikin(points: np.ndarray, rounds: int, closed: bool = False) -> np.ndarray:
+    """Chaikin corner cutting of a polyline ``(n, 2)``; open ends are kept."""
+    p = np.asarray(points, dtype=np.float64)
+    for _ in range(rounds):
+        if len(p) < 3:
+            break
+        q = 0.75 * p[:-1] + 0.25 * p[1:]
+        r = 0.25 * p[:-1] + 0.75 * p[1:]
+        mid = np.empty((2 * len(q), 2))
+        mid[0::2], mid[1::2] = q, r
+        p = np.vstack([p[:1], mid[1:-1], p[-1:]]) if not closed else mid
+    return p
+
+
+def _line(a: np.ndarray, b: np.ndarray, duration: float, dt: float) -> np.ndarray:
+    n = max(int(np.ceil(duration / dt)), 1)
+    s = min_jerk(np.arange(1, n + 1) / n)
+    return a + s[:, None] * (b - a)
+
+
+def _along(path: np.ndarray, speed: float, ramp: float, dt: float) -> np.ndarray:
+    """Samples of a polyline ``(m, 3)`` traversed at ``speed`` with smooth start and stop."""
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    s_knots = np.concatenate([[0.0], np.cumsum(seg)])
+    L = s_knots[-1]
+    if L <= 0:
+        return path[:1]
+    T_const = L / speed
+    if T_const <= 2 * ramp:  # short stroke: one minimum-jerk move (peak speed 1.875 L/T)
+        T = max(1.875 * L / speed, dt)
+        s = L * min_jerk(np.arange(1, int(np.ceil(T / dt)) + 1) * dt / T)
+    else:
+        # speed profile v(t) = speed * min_jerk ramp up / down; integrate numerically
+        T = T_const + ramp  # the two half-speed ramps add ramp/2 each
+        t = np.arange(1, int(np.ceil(T / dt)) + 1) * dt
+        v = speed * np.minimum(min_jerk(t / ramp), min_jerk((T - t) / ramp))
+        s = np.cumsum(v) * dt
+        s *= L / s[-1]
+    return np.stack([np.interp(s, s_knots, path[:, k]) for k in range(3)], axis=1)
+
+
+@dataclass
+class Plan:
+    """Targets ``(K, 3)`` (world, m) of the pen site at ``control_dt``, a phase label per
+    sample, and the smoothed commanded canvas path (units)."""
+
+    targets: np.ndarray
+    phase: np.ndarray
+    canvas_path: np.ndarray
+    dt: float
+
+    PHASES = ("approach", "down", "trace", "up", "return")
+
+    @property
+    def duration(self) -> float:
+        return len(self.targets) * self.dt
+
+
+def plan_drawing(canvas_path: np.ndarray, layout: PaperLayout, home_tip: np.ndarray,
+                 config: MotionConfig = MotionConfig()) -> Plan:
+    """The whole motion for one stroke ``canvas_path (n, 2)`` (canvas units)."""
+    p = np.asarray(canvas_path, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2 or not np.isfinite(p).all():
+        raise RobotError(f"canvas path must be a finite (n>=2, 2) array, got shape {p.shape}")
+    p = chaikin(p, config.chaikin)
+    dt = config.control_dt
+    z_draw = PAPER_TOP - config.press_depth
+    world = layout.canvas_to_world(p, z_draw)
+    above_start = world[0] + [0, 0, config.lift + config.press_depth]
+    above_end = world[-1] + [0, 0, config.lift + config.press_depth]
+    home_tip = np.asarray(home_tip, dtype=np.float64)
+    parts = [
+        ("approach", _line(home_tip, above_start,
+                           max(np.linalg.norm(above_start - home_tip) / config.travel_speed * 1.875, 1.0), dt)),
+        ("down", _line(above_start, world[0], config.down_time, dt)),
+        ("down", np.repeat(world[:1], max(int(config.settle_time / dt), 1), axis=0)),
+        ("trace", _along(world, config.draw_speed, config.ramp_time, dt)),
+        ("up", _line(world[-1], above_end, config.down_time, dt)),
+        ("up", np.repeat(above_end[None], max(int(config.lift_wait / dt), 1), axis=0)),
+        ("return", _line(above_end, home_tip,
+                         max(np.linalg.norm(home_tip - above_end) / config.travel_speed * 1.875, 1.0), dt)),
+    ]
+    targets = np.concatenate([x for _, x in parts])
+    phase = np.concatenate([np.full(len(x), Plan.PHASES.index(name)) for name, x in parts])
+    return Plan(targets, phase, p, dt)
+
+
+__all__ = ["MotionConfig", "Plan", "plan_drawing", "chaikin", "min_jerk"]

@@ -1,0 +1,55 @@
+import numpy as np
+import pytest
+import torch
+
+from kgrl.bc import BCConfig, load_network, make_network, predict, save_network, train_bc
+from kgrl.errors import ConfigError, RunFolderError
+from kgrl.policy import PolicyReader
+
+
+@pytest.fixture(scope="module")
+def field(task):
+    """A smooth rotational policy: the cloned net must reproduce it."""
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([0, 0], [600, 500], (400, 2))
+    c = pts - [300, 250]
+    a = 4.0 * np.stack([-c[:, 1], c[:, 0]], 1) / np.linalg.norm(c, axis=1, keepdims=True)
+    return pts, a, PolicyReader(pts, task.config)
+
+
+@pytest.mark.parametrize("style", ["mlp", "fourier", "rbf"])
+def test_clone_fits_a_smooth_field(task, field, style):
+    pts, a, reader = field
+    net, stats = train_bc(pts, a, reader, BCConfig(style=style, epochs=300, augment=1), task.config)
+    assert stats["mean_angle_error_deg"] < 20 and stats["params"] > 0
+    out = predict(net, pts, task.config)
+    assert out.shape == pts.shape and np.abs(out).max() <= 4.0
+
+
+def test_output_is_bounded_and_smooth(task):
+    net = make_network(BCConfig(style="fourier"), task.config)
+    x = np.stack([np.linspace(0, 600, 1001), np.full(1001, 250.0)], 1)
+    y = predict(net, x, task.config)
+    assert np.abs(y).max() <= task.config.max_step
+    assert np.abs(np.diff(y, axis=0)).max() < 0.5  # no jumps between 0.6-unit neighbours
+
+
+def test_save_load_round_trip(tmp_path, task, field):
+    pts, a, reader = field
+    cfg = BCConfig(style="mlp", epochs=5, hidden=16)
+    net, _ = train_bc(pts, a, reader, cfg, task.config)
+    save_network(net, cfg, tmp_path / "bc.pt")
+    net2, cfg2 = load_network(tmp_path / "bc.pt", task.config)
+    assert cfg2 == cfg
+    np.testing.assert_array_equal(predict(net, pts, task.config), predict(net2, pts, task.config))
+    torch.save({"junk": torch.zeros(3)}, tmp_path / "bad.pt")
+    (tmp_path / "bad.pt.json").write_text((tmp_path / "bc.pt.json").read_text())
+    with pytest.raises(RunFolderError, match="do not fit"):
+        load_network(tmp_path / "bad.pt", task.config)
+    with pytest.raises(RunFolderError, match="missing"):
+        load_network(tmp_path / "none.pt", task.config)
+
+
+def test_bad_style():
+    with pytest.raises(ConfigError, match="style must be one of"):
+        BCConfig(style="transformer")

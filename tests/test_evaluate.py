@@ -1,0 +1,33 @@
+import numpy as np
+
+from kgrl.evaluate import EvalConfig, eval_starts, evaluate_policy, stroke_metrics
+
+
+def test_tracing_the_standard_closes_and_covers(task):
+    path = task.standard.resample(4.0)
+    m = stroke_metrics(task, path)
+    assert m["coverage"] > 0.99 and m["closed"] and m["close_step"] <= len(path)
+    assert m["mean_error"] < 0.5 and m["hausdorff"] < 2.5
+
+
+def test_an_incomplete_or_offset_stroke(task):
+    path = task.standard.resample(4.0)
+    half = stroke_metrics(task, path[: len(path) // 2])
+    assert 0.4 < half["coverage"] < 0.6 and not half["closed"] and half["close_step"] is None
+    c = np.array([300.0, 250.0])
+    off = c + (path - c) * 1.1  # ~9 units outside
+    m = stroke_metrics(task, off)
+    assert m["coverage"] < 0.2 and not m["closed"] and m["mean_error"] > 5
+
+
+def test_eval_protocol(task):
+    starts = eval_starts(task)
+    assert starts.shape == (600, 2)
+    np.testing.assert_array_equal(starts, eval_starts(task))
+    cfg = EvalConfig(n_starts=50, steps=20)
+    ev = evaluate_policy(task, lambda p: np.zeros_like(p), task.start, cfg)
+    # a pen that never moves is paid its start cell once, nothing more
+    s = eval_starts(task, cfg)
+    cells = (s[:, 1] // 2).astype(int) * task.config.nx + (s[:, 0] // 2).astype(int)
+    assert ev["mean_return"] == task.reward_map.ravel()[cells].mean()
+    assert ev["coverage"] < 0.02 and not ev["closed"]

@@ -1,0 +1,72 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from kgrl.bc import BCConfig
+from kgrl.errors import RunFolderError
+from kgrl.evaluate import EvalConfig
+from kgrl.guided import RLConfig
+from kgrl.io import load_npz
+from kgrl.train import RunConfig, train
+
+
+def tiny(method="guided", iterations=4, **kw):
+    return RunConfig(method=method, record_at=(2, 4), bc_styles=("fourier", "mlp"),
+                     rl=RLConfig(iterations=iterations, n_cone=3, n_local=2, max_steps=25, seed=1),
+                     bc=BCConfig(epochs=30), eval=EvalConfig(n_starts=60), **kw)
+
+
+@pytest.fixture(scope="module")
+def guided_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    return out, train(out, tiny(), progress=False, log=lambda *a: None)
+
+
+def test_run_folder_contents(guided_run):
+    out, m = guided_run
+    for f in ("config.json", "policy.npz", "bc_fourier.pt", "bc_mlp.pt", "metrics.json",
+              "fig7_trajectories.png", "fig8_bc.png", "fig9_reward_curve.png", "fig10_policy.png",
+              "records/iter_002.npz", "records/iter_004.npz", "knowledge/knowledge.npz",
+              "demos/demos.npz"):
+        assert (out / f).exists(), f
+    saved = json.loads((out / "metrics.json").read_text())
+    for key in ("mean_return", "coverage", "closed"):
+        assert key in saved["final"] and key in saved["bc"]
+    assert len(saved["history"]) == 4 and saved["wall_time_s"] > 0
+    assert set(saved["records"]) == {"2", "4"}
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["seed"] == 0 and cfg["rl"]["seed"] == 1
+    sd = torch.load(out / "bc_mlp.pt", weights_only=True)
+    assert "net.0.weight" in sd
+
+
+def test_existing_folder_needs_resume(guided_run):
+    out, _ = guided_run
+    with pytest.raises(RunFolderError, match="--resume"):
+        train(out, tiny(), progress=False)
+
+
+def test_resume_continues_to_the_same_result(tmp_path, guided_run):
+    _, full = guided_run
+    out = tmp_path / "r"
+    train(out, tiny(iterations=2), progress=False, log=lambda *a: None)
+    cfg = json.loads((out / "config.json").read_text())
+    cfg["rl"]["iterations"] = 4  # as if the first attempt had been interrupted after 2
+    (out / "config.json").write_text(json.dumps(cfg))
+    (out / "metrics.json").unlink()
+    m = train(out, tiny(), resume=True, progress=False, log=lambda *a: None)
+    assert [h["mean_return"] for h in m["history"]] == [h["mean_return"] for h in full["history"]]
+    a = load_npz(out / "policy.npz")["actions"]
+    np.testing.assert_array_equal(a, load_npz(guided_run[0] / "policy.npz")["actions"])
+
+
+def test_nothing_to_resume(tmp_path):
+    with pytest.raises(RunFolderError, match="nothing to resume"):
+        train(tmp_path / "x", tiny(), resume=True, progress=False)
+
+
+def test_knowledge_only_run(tmp_path):
+    m = train(tmp_path, tiny(method="knowledge"), progress=False)
+    assert m["history"] == [] and m["final"]["mean_return"] == pytest.approx(m["knowledge_only"]["mean_return"])
