@@ -138,7 +138,10 @@ def make_network(config: BCConfig, task_config: TaskConfig) -> nn.Module:
 
 def training_data(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig,
                   task_config: TaskConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Inputs ``(n·(1+augment), 2)`` and targets in units of ``max_step`` (unit disk)."""
+    """Inputs ``(n·(1+augment), 2)`` and targets in units of ``max_step`` (unit disk).
+
+    Jittered points are labelled by reading the policy there at the mean length of
+    ``actions`` (so a fixed-length sampled policy gives fixed-length labels)."""
     rng = np.random.default_rng(config.seed)
     x = [points]
     y = [actions]
@@ -146,7 +149,7 @@ def training_data(points: np.ndarray, actions: np.ndarray, reader, config: BCCon
         p = np.clip(points + rng.normal(0, config.jitter, points.shape), 0,
                     [task_config.width, task_config.height])
         x.append(p)
-        y.append(reader.read(actions, p))
+        y.append(reader.read(actions, p, float(np.linalg.norm(actions, axis=1).mean())))
     y = np.concatenate(y) / task_config.max_step
     n = np.linalg.norm(y, axis=1, keepdims=True)
     y = y / np.maximum(n, 1.0) * 0.999  # inside tanh's range
@@ -198,9 +201,22 @@ def predict(net: nn.Module, pos: np.ndarray, task_config: TaskConfig) -> np.ndar
     return out.astype(np.float64) * task_config.max_step
 
 
-def as_policy(net: nn.Module, task_config: TaskConfig):
-    """``policy(pos) -> actions`` in units, for :func:`kgrl.core.rollout`."""
-    return lambda pos: predict(net, pos, task_config)
+def as_policy(net: nn.Module, task_config: TaskConfig, length: float = 0.0):
+    """``policy(pos) -> actions`` in units, for :func:`kgrl.core.rollout`.
+
+    ``length > 0`` reads the network as a direction and steps ``length`` units along it —
+    how the sampled policy it was cloned from is read (:meth:`PolicyReader.read`); a
+    regression towards the mean otherwise shortens the actions where directions change
+    quickly, and the pen slows down."""
+    if length <= 0:
+        return lambda pos: predict(net, pos, task_config)
+
+    def policy(pos):
+        a = predict(net, pos, task_config)
+        n = np.linalg.norm(a, axis=1, keepdims=True)
+        return np.where(n > 1e-9, a * (length / np.maximum(n, 1e-9)), a)
+
+    return policy
 
 
 def save_network(net: nn.Module, config: BCConfig, path: str | Path) -> None:

@@ -177,8 +177,10 @@ class SampledRL:
         return L * unit(a) if L > 0 else a
 
     def policy(self, pos: np.ndarray) -> np.ndarray:
-        """The current sampled policy at positions ``(m, 2)`` → actions ``(m, 2)``."""
-        return self.reader.read(self.a, pos)
+        """The current sampled policy at positions ``(m, 2)`` → actions ``(m, 2)``.
+
+        Read with :meth:`PolicyReader.read`, renormalised to ``action_length`` when set."""
+        return self.reader.read(self.a, pos, self.cfg.action_length)
 
     # -- one iteration -------------------------------------------------------------------
     def candidates(self, ia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -54,10 +54,19 @@ class PolicyReader:
         """Index of the nearest sample point (of the lookup cell's centre), ``(n,)``."""
         return self.nearest[self.cell_of(pos)]
 
-    def read(self, actions: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        """The sampled policy ``actions (n_samples, 2)`` read at ``pos (n, 2)`` → ``(n, 2)``."""
+    def read(self, actions: np.ndarray, pos: np.ndarray, length: float = 0.0) -> np.ndarray:
+        """The sampled policy ``actions (n_samples, 2)`` read at ``pos (n, 2)`` → ``(n, 2)``.
+
+        ``length > 0`` renormalises the result to that length: where neighbouring actions
+        point different ways their average is shorter than each of them, and a pen reading
+        it would slow down (measured: the 200-step flower then no longer closes).
+        """
         c = self.cell_of(pos)
-        return np.einsum("nk,nkd->nd", self.w[c], actions[self.idx[c]])
+        a = np.einsum("nk,nkd->nd", self.w[c], actions[self.idx[c]])
+        if length > 0:
+            n = np.sqrt(a[:, 0] ** 2 + a[:, 1] ** 2)[:, None]
+            a = np.where(n > 1e-12, a * (length / np.maximum(n, 1e-12)), a)
+        return a
 
 
 __all__ = ["PolicyReader"]

@@ -131,7 +131,8 @@ def train(out: str | Path, config: RunConfig = RunConfig(), resume: bool = False
     cfg, task, know, outp = run.cfg, run.task, run.know, run.out
     reader = run.reader()
     k_actions = run.knowledge_policy_actions()
-    knowledge_only = _clean(evaluate_policy(task, lambda p: reader.read(k_actions, p), know.start,
+    L = cfg.rl.action_length
+    knowledge_only = _clean(evaluate_policy(task, lambda p: reader.read(k_actions, p, L), know.start,
                                             cfg.eval))
     state_json = outp / "state.json"
     prev = read_json(state_json) if state_json.exists() else {}
@@ -173,7 +174,7 @@ def train(out: str | Path, config: RunConfig = RunConfig(), resume: bool = False
         actions, Q, lib_a, lib_v = rl.a, rl.Q, rl.lib_a, rl.lib_v
 
     rl_time = elapsed + time.perf_counter() - t_start
-    final = evaluate_policy(task, lambda p: reader.read(actions, p), know.start, cfg.eval,
+    final = evaluate_policy(task, lambda p: reader.read(actions, p, L), know.start, cfg.eval,
                             keep_paths=True)
     arrays = {"points": know.points, "actions": actions, "Q": Q, "stage": know.point_stage}
     if lib_a is not None:
@@ -186,7 +187,7 @@ def train(out: str | Path, config: RunConfig = RunConfig(), resume: bool = False
         bcfg = dataclass_from_dict(BCConfig, {**asdict(cfg.bc), "style": style, "seed": cfg.seed})
         net, fit = train_bc(know.points, actions, reader, bcfg, cfg.task)
         save_network(net, bcfg, outp / f"bc_{style}.pt")
-        ev = evaluate_policy(task, as_policy(net, cfg.task), know.start, cfg.eval, keep_paths=True)
+        ev = evaluate_policy(task, as_policy(net, cfg.task, L), know.start, cfg.eval, keep_paths=True)
         bc_paths[style] = (ev["_paths"], ev["_start_path"])
         bc_styles[style] = {"fit": fit, **_clean(ev)}
     bc_time = time.perf_counter() - t_bc

@@ -75,7 +75,8 @@ def canvas_path_from_args(args):
         know = Knowledge.load(Path(args.policy) / "knowledge")
         style = args.style or cfg["bc_styles"][0]
         net, _ = load_network(Path(args.policy) / f"bc_{style}.pt", task.config)
-        path, m = _policy_path(task, know, as_policy(net, task.config), args.steps, args.full_episode)
+        L = cfg["rl"]["action_length"]
+        path, m = _policy_path(task, know, as_policy(net, task.config, L), args.steps, args.full_episode)
         return task, path, f"BC policy ({style}) of run {args.policy}: canvas coverage {m['coverage']:.3f}, closed {m['closed']}"
     if args.path:
         task = build_task(args)
