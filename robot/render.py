@@ -30,7 +30,7 @@ class PaperTexture:
         self.img = model.tex_data[adr:adr + w * h * c].reshape(h, w, c)
         self.img[:] = 255
 
-    def stamp(self, canvas_pts: np.ndarray, color=(20, 20, 120), radius: float = 1.2,
+    def stamp(self, canvas_pts: np.ndarray, color=(20, 20, 120), radius: float = 1.5,
               canvas_size=(600.0, 500.0)) -> None:
         """Paint disks at canvas points ``(n, 2)`` (units); texel = unit scaled to the texture."""
         if len(canvas_pts) == 0:
@@ -70,6 +70,7 @@ def _scene_option() -> mujoco.MjvOption:
 
 def render_frames(scene: Scene, execution, out_mp4: str | Path | None, out_png: str | Path,
                   template: np.ndarray | None = None, fps: int = 20, size=(640, 480),
+                  png_size=(960, 720),
                   progress: bool = False) -> dict:
     """Render the top-down PNG of the finished drawing and (optionally) the MP4.
 
@@ -121,6 +122,8 @@ def render_frames(scene: Scene, execution, out_mp4: str | Path | None, out_png: 
     else:
         tex.stamp(ink_uv)
     m.light_castshadow[:] = shadows
+    renderer.close()
+    renderer = make_renderer(m, *png_size)
     tex.upload(renderer)
     data.qpos[scene.arm_qpos] = q_all[-1]
     mujoco.mj_forward(m, data)

@@ -12,3 +12,17 @@ def task() -> Task:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(1234)
+
+
+@pytest.fixture(scope="session")
+def scene():
+    """The compiled drawing scene (needs the Panda: KGRL_MENAGERIE_PATH or robot_descriptions)."""
+    from kgrl.errors import RobotError
+    from robot.model import find_panda_dir
+    from robot.scene import build_scene
+
+    try:
+        find_panda_dir()
+    except RobotError as exc:  # CI sets KGRL_MENAGERIE_PATH, so these tests run there
+        pytest.skip(f"Panda model not available: {exc}")
+    return build_scene()
