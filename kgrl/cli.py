@@ -114,9 +114,9 @@ def make_parser(extra=()) -> argparse.ArgumentParser:
 
 
 def _extra():
-    from kgrl import cli_knowledge, cli_train
+    from kgrl import cli_experiments, cli_knowledge, cli_train
 
-    return [cli_knowledge.register, cli_train.register]
+    return [cli_knowledge.register, cli_train.register, cli_experiments.register]
 
 
 

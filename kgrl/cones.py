@@ -64,4 +64,16 @@ def cone_actions(a_know: np.ndarray, k: int, rng: np.random.Generator,
     return length[..., None] * rotate(v[:, None, :], eps_t * config.theta_guide)  # eq. 9
 
 
-__all__ = ["ConeConfig", "cone_actions", "rotate", "unit"]
+def project_to_cone(a: np.ndarray, a_know: np.ndarray, config: ConeConfig = ConeConfig()) -> np.ndarray:
+    """The nearest action of each cone: ``a (n, 2)``'s angle to ``a_know`` clipped to
+    ±θ_guide/2 and its length to [abs_min, abs_max] (units). Used to restrict a learner's
+    exploration (the guided DDPG of experiment 3) to the knowledge cone."""
+    v = unit(np.asarray(a_know, dtype=np.float64))
+    a = np.asarray(a, dtype=np.float64)
+    ang = np.arctan2(v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0], (v * a).sum(1))
+    ang = np.clip(ang, -config.theta_guide / 2, config.theta_guide / 2)
+    length = np.clip(np.linalg.norm(a, axis=1), config.abs_min, config.abs_max)
+    return length[:, None] * rotate(v, ang)
+
+
+__all__ = ["ConeConfig", "cone_actions", "project_to_cone", "rotate", "unit"]

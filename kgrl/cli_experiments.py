@@ -1,0 +1,36 @@
+"""``kgrl experiments``: all five experiments (+ CMA-ES) over seeds, a report and a table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def cmd_experiments(args) -> int:
+    from kgrl.experiments import run_suite
+
+    preset = "smoke" if args.smoke else ("quick" if args.quick else "paper")
+    res = run_suite(args.out, seeds=args.seeds, methods=args.methods,
+                    shapes=tuple(args.shapes) if args.shapes else ("",), preset=preset,
+                    backend=args.backend, address=args.address or "", workers=args.workers)
+    n_fail = sum(r["status"] != "ok" for r in res["runs"])
+    print(f"wrote {args.out}/report.md and metrics.json ({res['meta']['wall_time_s']:.0f} s"
+          + (f"; {n_fail} run(s) failed, see the report" if n_fail else "") + ")")
+    return 1 if n_fail else 0
+
+
+def register(sub, task_parent) -> None:
+    from kgrl.experiments import METHODS
+
+    p = sub.add_parser("experiments", help="experiments 1-5 + CMA-ES over seeds: report.md, metrics.json")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds")
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS, help="methods")
+    p.add_argument("--shapes", nargs="*", default=None,
+                   help="standard-trajectory files (CSV/NPZ) to sweep instead of the flower")
+    p.add_argument("--quick", action="store_true", help="a few minutes on 2 cores (tests, CI)")
+    p.add_argument("--smoke", action="store_true", help="tiny budgets: checks the plumbing only")
+    p.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local processes, or Ray (pip install 'kgrl[ray]')")
+    p.add_argument("--address", default=None, help="Ray cluster address (default: start a local one)")
+    p.add_argument("--workers", type=int, default=2, help="parallel runs (local backend / local Ray)")
+    p.set_defaults(func=cmd_experiments)

@@ -1,0 +1,236 @@
+"""DDPG baselines with stable-baselines3 on ``kgrl/FlowerDraw-v0`` (experiments 3 and 4).
+
+* **Experiment 4, naive DDPG**: SB3's DDPG from scratch, ``steps`` = 10,000 environment
+  steps, the actor evaluated every ``eval_every`` = 100 steps → 100 recorded sets.
+* **Experiment 3, partially guided DDPG**: the actor is initialised from experiment 5's
+  cloned knowledge network (style ``mlp``: same layers, Tanh units, same input scaling —
+  the agent observes the pen position scaled to [-1, 1]², as the BC network does — so the
+  weights carry over exactly); exploration actions are
+  projected into the knowledge cone of §3.2 around :math:`a_{know}` at the current position
+  (:func:`kgrl.cones.project_to_cone`); for the first ``warmup_steps`` = 100 steps only the
+  critic learns (the actor is frozen, SB3's ``policy_delay`` set beyond reach) and those
+  steps are not counted; then 5,000 steps evaluated every 50.
+
+Every recorded set is evaluated with the same protocol as the sampled methods
+(:mod:`kgrl.evaluate`: 600 uniform starts × 200 steps, plus the stroke from the demos'
+start). The actor's output is the env's normalised action, executed as it is (no step-length
+renormalisation: the actor chooses its own step length).
+
+Why scaled observations: on raw canvas units (0–600) a first-layer weight change of 1e-4 —
+one Adam step at lr 1e-4 — moves a pre-activation by 0.06, and the cloned knowledge
+policy's return fell from 14k to 8k within 10 actor updates (measured); SB3 does not
+normalise observations itself.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from kgrl.cones import ConeConfig, project_to_cone
+from kgrl.errors import ConfigError
+from kgrl.evaluate import EvalConfig, evaluate_policy
+
+
+@dataclass(frozen=True)
+class DDPGConfig:
+    """DDPG hyperparameters (SB3 names)."""
+
+    mode: str = "naive"
+    """'naive' (experiment 4) or 'guided' (experiment 3)."""
+    steps: int = 0
+    """Counted environment steps (0 = the paper's: 10,000 naive, 5,000 guided)."""
+    eval_every: int = 0
+    """Steps between recorded evaluations (0 = the paper's: 100 naive, 50 guided)."""
+    warmup_steps: int = 100
+    """Guided: uncounted steps at the start in which only the critic learns."""
+    learning_rate: float = 1e-3
+    """Adam learning rate of the critic."""
+    actor_lr: float = 0.0
+    """Adam learning rate of the actor (0 = 1e-4 naive, 1e-5 guided: a pre-trained actor at
+    1e-4 lost the knowledge policy's 14k return within 100 updates, at 1e-5 it decays over
+    ~500, at 1e-6 it barely moves — measured on seed 0)."""
+    reward_scale: float = 0.01
+    """Rewards are multiplied by this for learning (100-point cells otherwise give Q values
+    in the thousands and huge actor gradients); evaluation uses the true rewards."""
+    buffer_size: int = 100_000
+    """Replay buffer size."""
+    batch_size: int = 256
+    """Minibatch size."""
+    learning_starts: int = 100
+    """Naive: uniformly random steps before learning (SB3 warm-up)."""
+    tau: float = 0.005
+    """Target network soft-update rate."""
+    gamma: float = 0.99
+    """Discount."""
+    noise_sigma: float = 0.2
+    """Gaussian exploration noise, in normalised action units."""
+    hidden: int = 128
+    """Actor hidden width (two Tanh layers, as kgrl.bc's mlp style)."""
+    critic_hidden: int = 256
+    """Critic hidden width (two layers)."""
+    seed: int = 0
+    """Seed of SB3 (networks, noise, replay sampling) and of the env's start states."""
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("naive", "guided"):
+            raise ConfigError(f"mode must be 'naive' or 'guided', got {self.mode!r}")
+
+    @property
+    def total_steps(self) -> int:
+        return self.steps or (10_000 if self.mode == "naive" else 5_000)
+
+    @property
+    def every(self) -> int:
+        return self.eval_every or (100 if self.mode == "naive" else 50)
+
+
+def make_ddpg(env, config: DDPGConfig, cone_fn=None):
+    """An SB3 DDPG whose exploration is optionally projected into a cone.
+
+    ``cone_fn(positions (n, 2)) -> a_know (n, 2)`` (units) enables the projection.
+    """
+    from stable_baselines3 import DDPG
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    class ConeDDPG(DDPG):
+        def _update_learning_rate(self, optimizers):  # separate actor / critic rates
+            for g in self.critic.optimizer.param_groups:
+                g["lr"] = config.learning_rate
+            for g in self.actor.optimizer.param_groups:
+                g["lr"] = config.actor_lr or (1e-4 if config.mode == "naive" else 1e-5)
+
+        def _sample_action(self, learning_starts, action_noise=None, n_envs=1):
+            action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
+            if cone_fn is not None:
+                tc = env.unwrapped.task.config
+                L = tc.max_step
+                half = np.array([tc.width / 2, tc.height / 2])
+                pos = np.asarray(self._last_obs, dtype=np.float64).reshape(n_envs, 2) * half + half
+                a = project_to_cone(buffer_action * L, cone_fn(pos), cone_cfg) / L
+                buffer_action = np.clip(a, -1, 1).astype(np.float32)
+                action = buffer_action
+            return action, buffer_action
+
+    cone_cfg = ConeConfig()
+    noise = NormalActionNoise(np.zeros(2), config.noise_sigma * np.ones(2))
+    return ConeDDPG(
+        "MlpPolicy", env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
+        learning_starts=config.learning_starts if config.mode == "naive" else 0,
+        batch_size=config.batch_size, tau=config.tau, gamma=config.gamma, action_noise=noise,
+        policy_kwargs=dict(net_arch=dict(pi=[config.hidden, config.hidden],
+                                         qf=[config.critic_hidden, config.critic_hidden]),
+                           activation_fn=nn.Tanh),
+        seed=config.seed, device="cpu", verbose=0)
+
+
+def load_bc_into_actor(model, net) -> None:
+    """Copy a :class:`kgrl.bc.MLPPolicy`'s layers into the DDPG actor and its target (both
+    read positions scaled to [-1, 1]², so the weights carry over unchanged)."""
+    mu = model.actor.mu
+    src = net.net
+    if [type(m) for m in mu] != [type(m) for m in src] or mu[0].weight.shape != src[0].weight.shape:
+        raise ConfigError(f"actor {list(mu)} and BC network {list(src)} differ in structure")
+    with torch.no_grad():
+        for dst_m, src_m in zip(mu, src):
+            if isinstance(dst_m, nn.Linear):
+                dst_m.weight.copy_(src_m.weight)
+                dst_m.bias.copy_(src_m.bias)
+    model.actor_target.load_state_dict(model.actor.state_dict())
+
+
+def scale_obs(pos: np.ndarray, task_config) -> np.ndarray:
+    """Canvas units → [-1, 1]² (the BC networks' input scaling)."""
+    half = np.array([task_config.width / 2, task_config.height / 2])
+    return (np.asarray(pos, dtype=np.float64) - half) / half
+
+
+def scaled_env(task):
+    """``kgrl/FlowerDraw-v0`` on ``task`` with observations scaled to [-1, 1]² and a
+    200-step time limit."""
+    import gymnasium as gym
+    from gymnasium import spaces
+
+    from kgrl.env import FlowerDrawEnv
+
+    env = gym.wrappers.TimeLimit(FlowerDrawEnv(task=task), task.config.episode_steps)
+    box = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+    return gym.wrappers.TransformObservation(
+        env, lambda o: scale_obs(o, task.config).astype(np.float32), box)
+
+
+def actor_policy(model, task_config):
+    """``policy(pos (n, 2)) -> actions (n, 2)`` in units, from the deterministic actor."""
+    def policy(pos):
+        x = torch.as_tensor(scale_obs(pos, task_config), dtype=torch.float32)
+        with torch.no_grad():
+            a = model.actor(x).numpy()
+        return a.astype(np.float64) * task_config.max_step
+    return policy
+
+
+def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig(),
+             bc_net=None, progress: bool = False, keep_sets=(3, 20, 50, 100)) -> dict:
+    """Train and evaluate; returns ``history`` (one entry per recorded set), the 600 paths of
+    the sets in ``keep_sets`` (1-based set indices) and timings."""
+    import gymnasium as gym
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from kgrl.cones import unit
+
+    torch.set_num_threads(1)
+    env = gym.wrappers.TransformReward(scaled_env(task), lambda r: config.reward_scale * r)
+    env.reset(seed=config.seed)
+    env.action_space.seed(config.seed)
+    cone_fn = None
+    if config.mode == "guided":
+        if bc_net is None:
+            raise ConfigError("guided DDPG needs experiment 5's cloned knowledge network (style mlp)")
+        rng = np.random.default_rng(config.seed)
+        cone_fn = lambda pos: unit(know.knowledge_action(pos, rng))  # noqa: E731
+    model = make_ddpg(env, config, cone_fn)
+    if bc_net is not None:
+        load_bc_into_actor(model, bc_net)
+    policy = actor_policy(model, task.config)
+    history: list[dict] = []
+    kept: dict[int, tuple] = {}
+    t0 = time.perf_counter()
+
+    class Evaluate(BaseCallback):
+        def __init__(self, offset: int):
+            super().__init__()
+            self.offset = offset
+
+        def _on_step(self) -> bool:
+            n = self.num_timesteps - self.offset
+            if n > 0 and n % config.every == 0:
+                keep = (len(history) + 1) in keep_sets
+                ev = evaluate_policy(task, policy, know.start, eval_cfg, keep_paths=keep)
+                history.append({"set": len(history) + 1, "step": n,
+                                **{k: v for k, v in ev.items() if not k.startswith("_")}})
+                if keep:
+                    kept[len(history)] = (ev["_paths"], ev["_start_path"])
+            return True
+
+    initial = {k: v for k, v in evaluate_policy(task, policy, know.start, eval_cfg).items()
+               if not k.startswith("_")}
+    offset = 0
+    if config.mode == "guided" and config.warmup_steps > 0:
+        model.policy_delay = 10 ** 12  # critic only: the actor is never updated
+        model.learn(config.warmup_steps, progress_bar=False)
+        model.policy_delay = 1
+        offset = config.warmup_steps
+    model.learn(config.total_steps, callback=Evaluate(offset), reset_num_timesteps=False,
+                progress_bar=progress)
+    wall = time.perf_counter() - t0
+    return {"config": asdict(config), "initial": initial, "history": history,
+            "final": history[-1] if history else initial, "wall_time_s": wall, "model": model,
+            "policy": policy, "kept_paths": kept}
+
+
+__all__ = ["DDPGConfig", "make_ddpg", "load_bc_into_actor", "actor_policy", "run_ddpg",
+           "scaled_env", "scale_obs"]

@@ -1,0 +1,255 @@
+"""The experiment suite: experiments 1–5 and the CMA-ES baseline, over seeds and shapes.
+
+Each run (method × seed × shape) is one *job*: a plain dict in, a plain dict out, writing its
+own folder ``DIR/<shape>/<method>_s<seed>/``. Jobs go through a backend — local processes
+(``concurrent.futures``, default) or Ray (``backend="ray"``, optionally an existing cluster's
+``address``) — and since every job is a deterministic function of its dict, the results do
+not depend on the backend. A job that raises is reported with its traceback; the others are
+kept. Guided DDPG (experiment 3) needs experiment 5's cloned network, so it runs in a second
+wave after the first.
+
+| method | experiment |
+|---|---|
+| ``guided`` | 1: guided sampled RL + BC (ours) |
+| ``naive`` | 2: naive sampled RL + BC |
+| ``ddpg_guided`` | 3: partially guided DDPG (SB3) |
+| ``ddpg_naive`` | 4: naive DDPG (SB3) |
+| ``knowledge`` | 5: knowledge policy only + BC |
+| ``cmaes`` | beyond the paper: CMA-ES on the ProMP mean weights |
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from kgrl.errors import ConfigError
+
+METHODS = ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge", "cmaes")
+PRESETS = ("paper", "quick", "smoke")
+
+
+def _run_config(job: dict):
+    from kgrl.bc import BCConfig
+    from kgrl.evaluate import EvalConfig
+    from kgrl.guided import RLConfig
+    from kgrl.train import RunConfig
+
+    preset = job["preset"]
+    rl = RLConfig(method="naive" if job["method"] == "naive" else "guided", seed=job["seed"])
+    bc, ev = BCConfig(), EvalConfig()
+    if preset == "quick":
+        rl, bc = replace(rl, iterations=20), replace(bc, epochs=600)
+    elif preset == "smoke":
+        rl = replace(rl, iterations=3, n_cone=3, n_local=2, max_steps=25)
+        bc, ev = replace(bc, epochs=30), EvalConfig(n_starts=60)
+    return RunConfig(method=job["method"], seed=job["seed"], bc_styles=("fourier", "mlp"),
+                     standard_path=job.get("shape_path", ""), rl=rl, bc=bc, eval=ev,
+                     record_at=tuple(sorted({min(i, rl.iterations) for i in (3, 20, 50, 100)})))
+
+
+def _ddpg_config(job: dict):
+    from kgrl.ddpg import DDPGConfig
+
+    mode = "guided" if job["method"] == "ddpg_guided" else "naive"
+    cfg = DDPGConfig(mode=mode, seed=job["seed"])
+    if job["preset"] == "quick":
+        cfg = replace(cfg, steps=cfg.total_steps // 10, eval_every=cfg.every)
+    elif job["preset"] == "smoke":
+        cfg = replace(cfg, steps=60, eval_every=20, warmup_steps=20, learning_starts=20, batch_size=32)
+    return cfg
+
+
+def run_job(job: dict) -> dict:
+    """Run one experiment; never raises (a failure is returned as ``status: failed``)."""
+    t0 = time.perf_counter()
+    try:
+        out = _run(job)
+        out.update(status="ok")
+    except Exception as exc:  # report and keep going: the other runs are kept
+        out = {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
+               "traceback": traceback.format_exc()}
+    out.update({k: job[k] for k in ("method", "seed", "shape")}, job_time_s=time.perf_counter() - t0)
+    return out
+
+
+def _run(job: dict) -> dict:
+    from kgrl.io import atomic_write_json
+    from kgrl.train import Run, train
+
+    folder = Path(job["out"])
+    method = job["method"]
+    if method in ("guided", "naive", "knowledge"):
+        m = train(folder, _run_config(job), resume=(folder / "config.json").exists(), progress=False,
+                  log=lambda *a: None)
+        curve = [h["mean_return"] for h in m["history"]]
+        return {"final": m["final"], "bc": m["bc"], "curve": curve, "wall_time_s": m["wall_time_s"],
+                "knowledge_only": m["knowledge_only"]["mean_return"], "env_steps": int(sum(
+                    h["pen_steps"] for h in m["history"]))}
+    run = Run(folder, _run_config({**job, "method": "knowledge"}),
+              resume=(folder / "config.json").exists())
+    if method == "cmaes":
+        from kgrl.cmaes import CMAConfig, run_cmaes
+        from kgrl.plots import plot_paths
+
+        gens = {"paper": 150, "quick": 60, "smoke": 3}[job["preset"]]
+        r = run_cmaes(run.task, run.know, CMAConfig(generations=gens, seed=job["seed"]))
+        plot_paths(run.task, r["best_path"][None], folder / "best_path.png",
+                   f"CMA-ES best trajectory: return {r['final']['start_return']:.0f}", r["best_path"])
+        res = {k: r[k] for k in ("config", "initial_return", "history", "final", "wall_time_s")}
+        atomic_write_json(folder / "metrics.json", res)
+        return {"final": r["final"], "curve": [h["best_return"] for h in r["history"]],
+                "wall_time_s": r["wall_time_s"], "env_steps": r["final"]["env_steps"]}
+    # DDPG
+    import torch
+
+    from kgrl import plots
+    from kgrl.bc import load_network
+    from kgrl.ddpg import run_ddpg
+
+    cfg = _ddpg_config(job)
+    net = None
+    if cfg.mode == "guided":
+        net, _ = load_network(Path(job["knowledge_run"]) / "bc_mlp.pt", run.task.config)
+    r = run_ddpg(run.task, run.know, cfg, run.cfg.eval, bc_net=net)
+    torch.save(r["model"].actor.state_dict(), folder / "actor.pt")
+    res = {k: r[k] for k in ("config", "initial", "history", "final", "wall_time_s")}
+    atomic_write_json(folder / "metrics.json", res)
+    curve = [h["mean_return"] for h in r["history"]]
+    plots.plot_reward_curve([{"iteration": h["set"], "mean_return": h["mean_return"]} for h in r["history"]],
+                            job.get("knowledge_mean", r["initial"]["mean_return"]), float("nan"),
+                            folder / "fig9_reward_curve.png", method)
+    if r["kept_paths"]:
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, len(r["kept_paths"]), figsize=(4.2 * len(r["kept_paths"]), 3.8), squeeze=False)
+        for ax, (k, (paths, sp)) in zip(axes[0], sorted(r["kept_paths"].items())):
+            plots.plot_paths_on(run.task, ax, paths, f"set {k}: mean {r['history'][k - 1]['mean_return']:.0f}", sp)
+        from kgrl.io import atomic_savefig
+
+        atomic_savefig(folder / "fig7_trajectories.png", fig)
+    pts = run.know.points
+    plots.plot_quiver(run.task, pts, r["policy"](pts), folder / "fig10_policy.png", f"{method}: actor")
+    return {"final": r["final"], "initial": r["initial"], "curve": curve, "wall_time_s": r["wall_time_s"],
+            "env_steps": cfg.total_steps + (cfg.warmup_steps if cfg.mode == "guided" else 0)}
+
+
+def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", workers: int = 2) -> list[dict]:
+    """Run jobs on a backend; results in the order of ``jobs``."""
+    if not jobs:
+        return []
+    if backend == "local":
+        if workers <= 1:
+            return [run_job(j) for j in jobs]
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+            return list(ex.map(run_job, jobs))
+    if backend == "ray":
+        try:
+            import ray
+        except ImportError:
+            raise ConfigError("backend 'ray' needs Ray: pip install 'kgrl[ray]'") from None
+        if not ray.is_initialized():
+            ray.init(address=address or None, num_cpus=None if address else workers,
+                     include_dashboard=False, log_to_driver=False)
+        remote = ray.remote(num_cpus=1)(run_job)
+        return ray.get([remote.remote(j) for j in jobs])
+    raise ConfigError(f"backend must be 'local' or 'ray', got {backend!r}")
+
+
+def make_jobs(out: Path, methods, seeds, shapes, preset: str) -> tuple[list[dict], list[dict]]:
+    """(first wave, second wave) of job dicts."""
+    bad = set(methods) - set(METHODS)
+    if bad:
+        raise ConfigError(f"unknown method(s) {sorted(bad)}; valid: {list(METHODS)}")
+    if preset not in PRESETS:
+        raise ConfigError(f"preset must be one of {PRESETS}, got {preset!r}")
+    first, second = [], []
+    for shape in shapes:
+        name = "flower" if not shape else Path(shape).stem
+        for seed in seeds:
+            base = {"seed": int(seed), "shape": name, "shape_path": str(shape), "preset": preset}
+            for m in methods:
+                job = {**base, "method": m, "out": str(out / name / f"{m}_s{seed}")}
+                if m == "ddpg_guided":
+                    job["knowledge_run"] = str(out / name / f"knowledge_s{seed}")
+                    second.append(job)
+                else:
+                    first.append(job)
+    need = {j["knowledge_run"] for j in second}
+    have = {j["out"] for j in first if j["method"] == "knowledge"}
+    for n in sorted(need - have):  # experiment 3 needs experiment 5's network
+        j = next(x for x in second if x["knowledge_run"] == n)
+        first.append({**{k: j[k] for k in ("seed", "shape", "shape_path", "preset")},
+                      "method": "knowledge", "out": n})
+    return first, second
+
+
+def summarise(results: list[dict]) -> dict:
+    """Mean ± sd over seeds per shape and method of the headline numbers."""
+    table: dict = {}
+    for r in results:
+        if r["status"] != "ok":
+            continue
+        key = (r["shape"], r["method"])
+        f = r["final"]
+        row = {"mean_return": f.get("mean_return", np.nan), "start_return": f.get("start_return", np.nan),
+               "coverage": f.get("coverage", np.nan), "closed": float(bool(f.get("closed"))),
+               "wall_time_s": r["wall_time_s"], "env_steps": r.get("env_steps", np.nan)}
+        if r.get("curve"):
+            row["first_mean_return"] = r["curve"][0]
+        if "bc" in r:
+            row.update({f"bc_{k}": (float(bool(r["bc"][k])) if k == "closed" else r["bc"][k])
+                        for k in ("mean_return", "start_return", "coverage", "closed")})
+        table.setdefault(key, []).append(row)
+    out: dict = {}
+    for (shape, method), rows in table.items():
+        stats = {}
+        for k in rows[0]:
+            v = np.array([r[k] for r in rows], dtype=float)
+            stats[k] = {"mean": float(np.nanmean(v)) if np.isfinite(v).any() else None,
+                        "sd": float(np.nanstd(v)) if np.isfinite(v).any() else None, "n": int(len(v))}
+        out.setdefault(shape, {})[method] = stats
+    return out
+
+
+def run_suite(out: str | Path, seeds=(0, 1, 2), methods=METHODS, shapes=("",), preset: str = "paper",
+              backend: str = "local", address: str = "", workers: int = 2, log=print) -> dict:
+    """Run every job, then write ``metrics.json`` and ``report.md`` in ``out``."""
+    from kgrl.io import atomic_write_json
+    from kgrl.report import write_report
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    first, second = make_jobs(out, methods, seeds, shapes, preset)
+    log(f"{len(first) + len(second)} runs on backend {backend!r} ({workers} workers): "
+        f"{len(first)} first, {len(second)} after experiment 5")
+    results = run_jobs(first, backend, address, workers)
+    ok_k = {r_job["out"]: r for r_job, r in zip(first, results) if r["method"] == "knowledge"}
+    for j in second:
+        k = ok_k.get(j["knowledge_run"])
+        if k and k["status"] == "ok":
+            j["knowledge_mean"] = k["final"]["mean_return"]
+    results += run_jobs(second, backend, address, workers)
+    for r in results:
+        log(f"  {r['method']:>12} seed {r['seed']} {r['shape']}: {r['status']}"
+            + (f", mean return {r['final'].get('mean_return', float('nan')):.0f}" if r["status"] == "ok" else f" — {r['error']}")
+            + f" ({r['job_time_s']:.0f} s)")
+    summary = summarise(results)
+    meta = {"preset": preset, "seeds": list(seeds), "methods": list(methods), "shapes": list(shapes),
+            "backend": backend, "wall_time_s": time.perf_counter() - t0}
+    slim = [{k: v for k, v in r.items() if k != "traceback"} for r in results]
+    atomic_write_json(out / "metrics.json", {"meta": meta, "summary": summary, "runs": slim,
+                                             "failed": [r for r in results if r["status"] != "ok"]})
+    write_report(out, summary, results, meta)
+    return {"meta": meta, "summary": summary, "runs": results}
+
+
+__all__ = ["METHODS", "PRESETS", "run_job", "run_jobs", "make_jobs", "summarise", "run_suite"]

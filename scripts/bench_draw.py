@@ -1,0 +1,55 @@
+"""Benchmark the arm: draw the whole flower and report the issue's targets.
+
+    KGRL_MENAGERIE_PATH=... MUJOCO_GL=egl python scripts/bench_draw.py [--policy RUN] [--out DIR]
+
+Draws the standard trajectory traced at the 4-unit step (or a run's BC policy) twice: once
+without video/Rerun (the real-time factor of IK + physics alone) and once with Rerun
+logging (its cost reported separately). Targets: ink score >= 95 % of the commanded path's
+canvas score, >= 99 % of the path inked, RMS error <= 0.5 mm, >= 20x real time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+from kgrl.task import Task
+from robot.draw import DrawConfig, draw
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--policy", type=Path, default=None, help="a kgrl train run folder")
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_draw_"))
+    if args.policy:
+        from robot.cli import canvas_path_from_args
+
+        ns = argparse.Namespace(policy=args.policy, style=None, steps=None, full_episode=False)
+        task, path, desc = canvas_path_from_args(ns)
+    else:
+        task = Task()
+        path, desc = task.standard.resample(task.config.max_step), "standard trajectory at step 4"
+    cfg = DrawConfig()
+    bare = draw(task, path, out / "bare", replace(cfg, video=False, rerun=False), progress=False, source=desc)
+    logged = draw(task, path, out / "rerun", replace(cfg, video=False), progress=False, source=desc)
+    keys = ("canvas_score", "ink_score", "ink_ratio", "inked_fraction", "rms_error_mm", "max_error_mm",
+            "force_mean_n", "force_max_n", "realtime_factor", "sim_time_s", "ik_physics_wall_s")
+    print(f"{desc}:")
+    for k in keys:
+        print(f"  {k:>22}: {bare[k]:.4g}")
+    print(f"  {'rerun_log_s':>22}: {logged['rerun_log_s']:.3g}")
+    print(f"  {'rt_factor_with_rerun':>22}: {logged['realtime_factor_with_rerun']:.3g}")
+    print(f"  {'joint limits':>22}: {'OK' if bare['joint_limits_ok'] else 'VIOLATED'}, worst margin per joint "
+          + ", ".join(f"{m:.2f}" for m in bare["joint_limits"]["worst_margin_per_joint"]))
+    ok = (bare["ink_ratio"] >= 0.95 and bare["inked_fraction"] >= 0.99 and bare["rms_error_mm"] <= 0.5
+          and bare["realtime_factor"] >= 20)
+    print(f"targets {'met' if ok else 'NOT met'}; outputs in {out}")
+    return {"bare": bare, "rerun": logged}
+
+
+if __name__ == "__main__":
+    main()
