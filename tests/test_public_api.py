@@ -7,7 +7,8 @@ MODULES = ["kgrl", "robot", "robot.model", "robot.scene", "robot.mapping", "robo
            "robot.draw", "robot.cli", "kgrl.task", "kgrl.grid", "kgrl.core", "kgrl.env", "kgrl.demos",
            "kgrl.scoring", "kgrl.errors", "kgrl.io", "kgrl.config", "kgrl.plots",
            "kgrl.dtw", "kgrl.promp", "kgrl.stages", "kgrl.knowledge", "kgrl.cones", "kgrl.sampling",
-           "kgrl.policy", "kgrl.guided", "kgrl.bc", "kgrl.evaluate", "kgrl.train"]
+           "kgrl.policy", "kgrl.guided", "kgrl.bc", "kgrl.evaluate", "kgrl.train", "kgrl.ddpg",
+           "kgrl.cmaes", "kgrl.experiments", "kgrl.report"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -1,0 +1,25 @@
+import numpy as np
+
+from kgrl.cmaes import CMAConfig, episode_returns, run_cmaes, trajectory_paths
+from kgrl.demos import generate_demos
+from kgrl.knowledge import extract_knowledge
+from kgrl.scoring import polyline_return
+
+
+def test_paths_and_returns(task):
+    know = extract_knowledge(generate_demos(task.standard))
+    paths = trajectory_paths(know.promp, know.promp.mu_w[None].repeat(2, 0), know.start, 4.0, 200)
+    assert paths.shape == (2, 201, 2)
+    np.testing.assert_allclose(paths[:, 0], np.tile(know.start, (2, 1)))
+    steps = np.linalg.norm(np.diff(paths[0], axis=0), axis=1)
+    assert steps.max() <= 4.0 + 1e-9
+    r = episode_returns(task, paths)
+    assert r[0] == r[1] and r[0] == polyline_return(task, paths[0])
+
+
+def test_cmaes_improves(task):
+    know = extract_knowledge(generate_demos(task.standard))
+    res = run_cmaes(task, know, CMAConfig(generations=8, popsize=8))
+    best = [h["best_return"] for h in res["history"]]
+    assert best == sorted(best) and best[-1] > res["initial_return"]
+    assert res["final"]["env_steps"] == 8 * 8 * 200

@@ -1,0 +1,64 @@
+import json
+
+import pytest
+
+from kgrl.errors import ConfigError
+from kgrl.experiments import make_jobs, run_jobs, run_suite
+
+
+def test_jobs_and_waves(tmp_path):
+    first, second = make_jobs(tmp_path, ["guided", "ddpg_guided"], [0, 1], [""], "smoke")
+    assert [j["method"] for j in second] == ["ddpg_guided"] * 2
+    assert sorted(j["method"] for j in first) == ["guided", "guided", "knowledge", "knowledge"]
+    assert second[0]["knowledge_run"] == str(tmp_path / "flower" / "knowledge_s0")
+    with pytest.raises(ConfigError, match="unknown method"):
+        make_jobs(tmp_path, ["sac"], [0], [""], "smoke")
+
+
+def test_suite_reports_failures_and_keeps_the_rest(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,y\n1,2\n")  # one point: not a valid standard trajectory
+    res = run_suite(tmp_path / "out", seeds=[0], methods=["knowledge", "cmaes"], shapes=("", str(bad)),
+                    preset="smoke", workers=1, log=lambda *a: None)
+    status = {(r["shape"], r["method"]): r["status"] for r in res["runs"]}
+    assert status[("flower", "knowledge")] == "ok" and status[("flower", "cmaes")] == "ok"
+    assert status[("bad", "knowledge")] == "failed"
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert m["failed"] and "at least 2 points" in m["failed"][0]["error"]
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "Failed runs" in report and "| 5 knowledge only |" in report
+
+
+@pytest.fixture(scope="module")
+def local_results(tmp_path_factory):
+    out = tmp_path_factory.mktemp("local")
+    return run_suite(out, seeds=[0], methods=["guided", "ddpg_guided", "cmaes"], preset="smoke",
+                     workers=2, log=lambda *a: None)
+
+
+def _finals(res):
+    return {(r["method"], r["seed"]): r["final"] for r in res["runs"]}
+
+
+def test_process_pool_equals_in_process(tmp_path, local_results):
+    serial = run_suite(tmp_path, seeds=[0], methods=["guided", "ddpg_guided", "cmaes"], preset="smoke",
+                       workers=1, log=lambda *a: None)
+    assert all(r["status"] == "ok" for r in local_results["runs"])
+    assert _finals(serial) == _finals(local_results)
+    report = (tmp_path / "report.md").read_text()
+    assert "The paper's claims" in report and "3 guided DDPG" in report
+
+
+def test_ray_backend_gives_identical_results(tmp_path, local_results):
+    ray = pytest.importorskip("ray")
+    try:
+        res = run_suite(tmp_path, seeds=[0], methods=["guided", "ddpg_guided", "cmaes"], preset="smoke",
+                        backend="ray", workers=2, log=lambda *a: None)
+    finally:
+        ray.shutdown()
+    assert _finals(res) == _finals(local_results)
+
+
+def test_unknown_backend(tmp_path):
+    with pytest.raises(ConfigError, match="backend must be"):
+        run_jobs([{"x": 1}], backend="dask")
