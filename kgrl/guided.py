@@ -20,15 +20,16 @@ Every sample point :math:`s` holds a deterministic action :math:`a^s`, an action
    default and ``"paper"`` the literal reading.
 4. **update**: :math:`a_{dom}` = the best candidate; :math:`a^s \leftarrow (1-\alpha_a)a^s +
    \alpha_a a_{dom}` (eq. 11), renormalised to ``action_length``;
-   :math:`Q_s \leftarrow (1-\alpha_Q)Q_s + \alpha_Q G_{dom}`; the library (eq. 12): a local
-   exploration blends its parent entry's value towards what it earned, and its action
-   towards the explored one if that earned more; then the library keeps the best
+   :math:`Q_s \leftarrow (1-\alpha_Q)Q_s + \alpha_Q G_{dom}` (``q_target``); the library
+   (eq. 12): a local exploration blends its parent entry's value towards what it earned, and
+   its action towards the explored one if that earned more; then the library keeps the best
    ``library_size`` of itself ∪ this iteration's unpunished candidates.
 
 Near-demonstration regions are learned first (Figure 6): a point becomes active at
 iteration ``curriculum_iters · rank / n``, ``rank`` its distance rank to the demonstrations.
 
-**Naive** variant (experiment 2) removes every use of knowledge: actions start in uniformly
+**Naive** variant (experiment 2) keeps the demonstration-density sampled states (as the
+paper's experiment 2 does) and removes every other use of knowledge: actions start in uniformly
 random directions, explorations are uniform over all directions (lengths as the cone's),
 all points are active from the start, and there is no stage rule — every rollout runs
 ``max_steps`` steps and bootstraps on the Q of the sample point where it ends
@@ -88,10 +89,6 @@ class RLConfig:
     """Standard deviation of a local exploration's rotation, radians."""
     local_length: float = 0.3
     """Standard deviation of a local exploration's length change, units."""
-    progress_slack: float = 0.0
-    """Near the demonstrations (within l_thre of the ProMP mean), a rollout must reach a later
-    stage within ceil(slack · L_s / action_length) + 1 steps, L_s the mean trajectory's length
-    over the start's stage, or it is punished (0 = off)."""
     stage_window: int = 3
     """A rollout succeeds on reaching a stage 1..stage_window ahead (cyclic when closed)."""
     policy_k: int = 4
@@ -156,16 +153,6 @@ class SampledRL:
             ang = self.rng.uniform(0, 2 * np.pi, n)
             self.a = self._renorm(np.stack([np.cos(ang), np.sin(ang)], 1))
             self.active_from = np.zeros(n, dtype=np.int64)
-        self.budget = np.full(n, config.max_steps)
-        if config.progress_slack > 0:
-            st = know.stages
-            seglen = np.linalg.norm(np.diff(st.mean_traj, axis=0), axis=1)
-            cum = np.concatenate([[0.0], np.cumsum(seglen)])
-            stage_len = cum[np.minimum(st.t_end + 1, len(cum) - 1)] - cum[st.t_start]
-            L = config.action_length or task.config.max_step
-            b = np.ceil(config.progress_slack * stage_len[self.stage] / L).astype(int) + 1
-            near = cKDTree(st.mean_traj).query(self.points)[0] <= know.config.l_thre
-            self.budget = np.where(near, np.minimum(b, config.max_steps), config.max_steps)
         self.Q = np.zeros(n)
         self.lib_a = np.zeros((n, config.library_size, 2))
         self.lib_v = np.full((n, config.library_size), -np.inf)
@@ -219,7 +206,6 @@ class SampledRL:
         core = BatchCore(self.task, M)
         core.reset(np.repeat(self.points[ia], R, axis=0))
         s0 = np.repeat(self.stage[ia], R)
-        budget = np.repeat(self.budget[ia], R)
         terminal = np.zeros(M, dtype=bool)
         if not know.stages.cyclic:  # an open stroke's last stage has no later stage
             terminal = s0 == know.stages.n - 1
@@ -239,11 +225,9 @@ class SampledRL:
             j = self.reader.nearest_sample(core.pos[alive])
             ahead = know.stages.stage_ahead(s0[alive], self.stage[j])
             done = (ahead >= 1) & (ahead <= cfg.stage_window) & ~terminal[alive]
-            over = ~done & (t + 1 >= budget[alive])  # out of steps: punished
-            alive_next = alive[~done & ~over]
             tau[alive[done]] = t + 1
             hit[alive[done]] = j[done]
-            alive = alive_next
+            alive = alive[~done]
             if len(alive) == 0:
                 break
         if not cfg.guided:
