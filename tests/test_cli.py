@@ -54,3 +54,18 @@ def test_train_smoke(tmp_path, capsys):
     assert main(args) == 2  # exists: needs --resume
     assert "--resume" in capsys.readouterr().err
     assert main(args + ["--resume"]) == 0
+
+
+def test_experiments_quick(tmp_path, capsys):
+    """The `--quick` suite end to end for one seed (all six methods, two processes)."""
+    out = tmp_path / "suite"
+    assert main(["experiments", "--out", str(out), "--quick", "--seeds", "0"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert not m["failed"] and set(m["summary"]["flower"]) == {
+        "guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge", "cmaes"}
+    s = m["summary"]["flower"]
+    assert s["guided"]["mean_return"]["mean"] > s["naive"]["mean_return"]["mean"]
+    assert s["guided"]["mean_return"]["mean"] > s["knowledge"]["mean_return"]["mean"]
+    report = (out / "report.md").read_text()
+    assert "The paper's claims" in report and "flower_reward_curves.png" in report
+    assert (out / "flower_reward_curves.png").exists()
