@@ -44,7 +44,12 @@ METHODS = ("guided", "naive", "knowledge")
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Everything a run depends on; ``seed`` drives every random draw of RL and BC."""
+    """Everything a run depends on, recorded in ``config.json``.
+
+    Seeds: ``seed`` drives BC and the knowledge-only policy's target times, ``rl.seed`` the
+    RL (``kgrl train --seed`` sets both), ``demo.seed`` the generated demonstrations and
+    ``eval.seed`` the fixed evaluation starts — nothing random happens outside them.
+    """
 
     method: str = "guided"
     seed: int = 0
