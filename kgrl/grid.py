@@ -131,37 +131,52 @@ def segment_cells_t(q0: np.ndarray, q1: np.ndarray, cell: float, nx: int, ny: in
     """
     k = max_crossings(max_len, cell)
     offset = nx * ny if offset is None else offset
+    n = q0.shape[1]
     u = q0 / cell
     start = np.floor(u)
     d = q1 - q0
     s = np.sign(d)
     start -= (s < 0) & (u == start)  # ceil(u) - 1 when moving left
     with np.errstate(divide="ignore"):
-        ainv = 1.0 / np.abs(d)  # inf where the axis does not move
-    sb0 = s * ((start + (s > 0)) * cell)
+        ainv = np.abs(d)
+        np.divide(1.0, ainv, out=ainv)  # inf where the axis does not move
+    sb0 = start + (s > 0)
+    sb0 *= cell
+    sb0 *= s
     sq0, sq1 = s * q0, s * q1
-    t = np.empty((k, 2, q0.shape[1]))  # crossing times
-    valid = np.empty((2, k, q0.shape[1]), dtype=bool)  # [axis, j]
+    t = np.empty((k, 2, n))  # crossing times
+    bad = np.empty((k, 2, n), dtype=bool)  # no such crossing
     with np.errstate(invalid="ignore"):
         for j in range(k):
             sb = sb0 + j * cell if j else sb0
-            ok = sb < sq1
-            valid[:, j] = ok
-            t[j] = (sb - sq0) * ainv + 4.0 * ~ok
+            np.greater_equal(sb, sq1, out=bad[j])
+            np.subtract(sb, sq0, out=t[j])
+            t[j] *= ainv
+            t[j] += 4.0 * bad[j]
     np.minimum(start, [[nx - 1], [ny - 1]], out=start)  # only a pen resting on the top/right edge
     fs = start[1] * nx + start[0]
     sx, syn = s[0], s[1] * nx
-    out = np.empty((1 + 2 * k, q0.shape[1]))
+    out = np.empty((1 + 2 * k, n))
     out[0] = fs
     tx, ty = t[:, 0], t[:, 1]
+    cnt = np.empty(n, dtype=np.int8)
     for a in range(k):  # after x crossing a: the y crossings at or before it (y first on ties)
-        cnt = (ty <= tx[a]).sum(axis=0)
-        out[1 + a] = fs + sx * (a + 1) + syn * cnt
+        np.less_equal(ty[0], tx[a], out=cnt, casting="unsafe")
+        for b in range(1, k):
+            cnt += ty[b] <= tx[a]
+        np.multiply(syn, cnt, out=out[1 + a])
+        out[1 + a] += fs
+        out[1 + a] += sx * (a + 1)
     for b in range(k):  # after y crossing b: the x crossings strictly before it
-        cnt = (tx < ty[b]).sum(axis=0)
-        out[1 + k + b] = fs + syn * (b + 1) + sx * cnt
+        np.less(tx[0], ty[b], out=cnt, casting="unsafe")
+        for a in range(1, k):
+            cnt += tx[a] < ty[b]
+        np.multiply(sx, cnt, out=out[1 + k + b])
+        out[1 + k + b] += fs
+        out[1 + k + b] += syn * (b + 1)
     np.clip(out[1:], 0, nx * ny - 1, out=out[1:])  # invalid slots may point anywhere
-    out[1:] += offset * ~valid.reshape(2 * k, -1)
+    bad_rows = np.concatenate([bad[:, 0], bad[:, 1]])  # slot order: x crossings, then y
+    out[1:] += offset * bad_rows
     return out.astype(np.int32)
 
 __all__ = ["traverse_segment", "segment_cells", "segment_cells_t", "max_crossings"]
