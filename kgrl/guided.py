@@ -158,6 +158,7 @@ class SampledRL:
         self.lib_v = np.full((n, config.library_size), -np.inf)
         self.iteration = 0
         self.last_stats: dict = {}
+        self._field, self._field_of = None, None
 
     def _renorm(self, a: np.ndarray) -> np.ndarray:
         L = self.cfg.action_length
@@ -166,8 +167,12 @@ class SampledRL:
     def policy(self, pos: np.ndarray) -> np.ndarray:
         """The current sampled policy at positions ``(m, 2)`` → actions ``(m, 2)``.
 
-        Read with :meth:`PolicyReader.read`, renormalised to ``action_length`` when set."""
-        return self.reader.read(self.a, pos, self.cfg.action_length)
+        Read with :class:`PolicyReader`, renormalised to ``action_length`` when set; the
+        reading of every lookup cell is computed once per change of :attr:`a`."""
+        if self._field is None or self._field_of is not self.a:
+            self._field = self.reader.field(self.a, self.cfg.action_length)
+            self._field_of = self.a
+        return self.reader.read_field(self._field, pos)
 
     # -- one iteration -------------------------------------------------------------------
     def candidates(self, ia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -253,7 +258,9 @@ class SampledRL:
         best = np.argmax(G, axis=1)
         a_dom, g_dom = first[rows, best], G[rows, best]
         # eq. 11 and the Q update
-        self.a[ia] = self._renorm((1 - cfg.alpha_a) * self.a[ia] + cfg.alpha_a * a_dom)
+        a = self.a.copy()  # a new array: the cached policy field belongs to the old one
+        a[ia] = self._renorm((1 - cfg.alpha_a) * self.a[ia] + cfg.alpha_a * a_dom)
+        self.a = a
         g_q = G[:, 0] if cfg.q_target == "current" else g_dom
         self.Q[ia] = (1 - cfg.alpha_q) * self.Q[ia] + cfg.alpha_q * g_q
         self._update_library(ia, first, G, parent)

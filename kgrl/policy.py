@@ -62,11 +62,24 @@ class PolicyReader:
         it would slow down (measured: the 200-step flower then no longer closes).
         """
         c = self.cell_of(pos)
-        a = np.einsum("nk,nkd->nd", self.w[c], actions[self.idx[c]])
+        return self._combine(self.w[c], actions[self.idx[c]], length)
+
+    def field(self, actions: np.ndarray, length: float = 0.0) -> np.ndarray:
+        """The policy read at every lookup cell, ``(n_cells, 2)``: computed once per policy
+        update, then :meth:`read_field` is a single gather per step."""
+        return self._combine(self.w, actions[self.idx], length)
+
+    def read_field(self, field: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        """Actions ``(n, 2)`` at ``pos`` from a precomputed :meth:`field`."""
+        return field[self.cell_of(pos)]
+
+    @staticmethod
+    def _combine(w: np.ndarray, a: np.ndarray, length: float) -> np.ndarray:
+        out = np.einsum("nk,nkd->nd", w, a)
         if length > 0:
-            n = np.sqrt(a[:, 0] ** 2 + a[:, 1] ** 2)[:, None]
-            a = np.where(n > 1e-12, a * (length / np.maximum(n, 1e-12)), a)
-        return a
+            n = np.sqrt(out[:, 0] ** 2 + out[:, 1] ** 2)[:, None]
+            out = np.where(n > 1e-12, out * (length / np.maximum(n, 1e-12)), out)
+        return out
 
 
 __all__ = ["PolicyReader"]
