@@ -133,10 +133,8 @@ class StandardTrajectory:
         """
         from kgrl.demos import load_trajectory_file  # local: demos imports task
 
-        pts = load_trajectory_file(path, config or TaskConfig())
-        if len(pts) < 2:  # pragma: no cover - load_trajectory_file already checks
-            raise ConfigError(f"{path}: a standard trajectory needs >= 2 points")
         cfg = config or TaskConfig()
+        pts = load_trajectory_file(path, cfg)  # validated: >= 2 finite points on the canvas
         if closed is None:
             closed = bool(np.linalg.norm(pts[-1] - pts[0]) <= 2 * cfg.cell) and len(pts) > 2
         if closed and np.linalg.norm(pts[-1] - pts[0]) < 1e-9:

@@ -89,6 +89,13 @@ def _clean(d: dict) -> dict:
     return {k: v for k, v in d.items() if not k.startswith("_")}
 
 
+def task_of(config: RunConfig) -> Task:
+    """The task a run config describes (the flower, or its ``standard_path`` polyline)."""
+    std = (StandardTrajectory.from_file(config.standard_path, config.task)
+           if config.standard_path else StandardTrajectory.flower())
+    return Task(config.task, std)
+
+
 class Run:
     """A run folder: set-up, resume and the pieces of :func:`train`."""
 
@@ -105,12 +112,11 @@ class Run:
         self.cfg = config
         self.out.mkdir(parents=True, exist_ok=True)
         atomic_write_json(cfg_file, config.to_dict())
-        std = (StandardTrajectory.from_file(config.standard_path, config.task)
-               if config.standard_path else StandardTrajectory.flower())
-        self.task = Task(config.task, std)
+        self.task = task_of(config)
         self.demos = (load_demos(config.demos_path, config.task) if config.demos_path
-                      else generate_demos(std, config.demo, config.task))
-        save_demos(self.demos, self.out / "demos") if not (self.out / "demos").exists() else None
+                      else generate_demos(self.task.standard, config.demo, config.task))
+        if not (self.out / "demos").exists():
+            save_demos(self.demos, self.out / "demos")
         kdir = self.out / "knowledge"
         if not (kdir / "knowledge.npz").exists():
             extract_knowledge(self.demos, config.knowledge, config.sampling, config.task).save(kdir)
@@ -224,9 +230,7 @@ def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
     if not f.exists():
         raise RunFolderError(f"{run_dir}: not a run folder (no config.json)")
     cfg = RunConfig.from_dict(read_json(f), str(f))
-    std = (StandardTrajectory.from_file(cfg.standard_path, cfg.task) if cfg.standard_path
-           else StandardTrajectory.flower())
-    return Task(cfg.task, std), cfg.to_dict()
+    return task_of(cfg), cfg.to_dict()
 
 
 def load_metrics(run_dir: str | Path) -> dict:
