@@ -50,6 +50,11 @@ def _add_draw_options(p: argparse.ArgumentParser) -> None:
     add_dataclass_args(p, ControlConfig, prefix="ik_")
 
 
+OVERLAP_STEPS = 4
+"""A policy path is drawn up to where the stroke closes plus this many steps, so its end
+overlaps its beginning on paper (the closure test allows a 10-unit gap)."""
+
+
 def _policy_path(task, know, policy, steps, full):
     from kgrl.core import rollout
     from kgrl.evaluate import stroke_metrics
@@ -57,7 +62,7 @@ def _policy_path(task, know, policy, steps, full):
     path = rollout(task, know.start[None], policy, steps or task.config.episode_steps)["paths"][0]
     m = stroke_metrics(task, path)
     if m["closed"] and not full:
-        path = path[: m["close_step"] + 1]
+        path = path[: m["close_step"] + 1 + OVERLAP_STEPS]
     return path, m
 
 
