@@ -14,7 +14,7 @@ Every trajectory must have at least 2 points, finite values and lie on the canva
 from __future__ import annotations
 
 import io
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -204,10 +204,6 @@ def demo_stats(task: Task, demos: list[np.ndarray]) -> dict:
             "coverage": covs, "mean_coverage": float(np.mean(covs)),
             "mean_distance_to_line": float(np.mean(mean_off)),
             "lengths": [int(len(d)) for d in demos]}
-
-
-def demo_config_dict(config: DemoConfig) -> dict:
-    return asdict(config)
 
 
 __all__ = ["DemoConfig", "generate_demos", "load_demos", "save_demos", "validate_trajectory",

@@ -28,8 +28,8 @@ def reward_image(task: Task, scale: float = 1.0) -> np.ndarray:
     return img
 
 
-def draw_polyline(img: np.ndarray, points: np.ndarray, color, height: float,
-                  scale: float = 1.0, width: int = 1) -> None:
+def draw_polyline(img: np.ndarray, points: np.ndarray, color, scale: float = 1.0,
+                  width: int = 1) -> None:
     """Draw a polyline ``(n, 2)`` in canvas units onto ``img`` in place."""
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) == 0:
@@ -53,5 +53,5 @@ def canvas_image(task: Task, paths=(), scale: float = 1.0, width: int = 2) -> np
     """Reward map with the given pen paths (each ``(n, 2)``) drawn over it."""
     img = reward_image(task, scale)
     for k, p in enumerate(paths):
-        draw_polyline(img, p, PATH_COLORS[k % len(PATH_COLORS)], task.config.height, scale, width)
+        draw_polyline(img, p, PATH_COLORS[k % len(PATH_COLORS)], scale, width)
     return img

@@ -12,7 +12,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from kgrl.scoring import polyline_cells, polyline_return
-from kgrl.task import Task
+from kgrl.task import StandardTrajectory, Task
 from robot.mapping import PaperLayout
 
 
@@ -72,11 +72,12 @@ def ink_report(task: Task, layout: PaperLayout, commanded: np.ndarray, strokes: 
     cells = np.unique(np.concatenate([polyline_cells(task, s) for s in ink_canvas])) if ink_canvas else np.zeros(0, int)
     ink_score = float(task.reward_map.ravel()[cells].sum())
     mm = layout.scale * 1e3  # mm per canvas unit
-    dense = _dense(commanded, 0.1)
+    cmd = StandardTrajectory(np.asarray(commanded, dtype=np.float64), closed=False)
+    dense = cmd.resample(0.1)
     ink_pts = np.concatenate(ink_canvas) if ink_canvas else np.zeros((0, 2))
     if len(ink_pts):
         d_ink, _ = cKDTree(dense).query(ink_pts)  # ink → commanded path
-        d_cmd, _ = cKDTree(ink_pts).query(_dense(commanded, 0.5))  # commanded → ink
+        d_cmd, _ = cKDTree(ink_pts).query(cmd.resample(0.5))  # commanded → ink
         rms, mx = float(np.sqrt(np.mean(d_ink ** 2)) * mm), float(d_ink.max() * mm)
         inked = float(np.mean(d_cmd * mm <= inked_tol_mm))
     else:
@@ -91,13 +92,6 @@ def ink_report(task: Task, layout: PaperLayout, commanded: np.ndarray, strokes: 
             "force_max_n": float(f.max()) if len(f) else 0.0,
             "force_std_n": float(f.std()) if len(f) else 0.0,
             "ink_canvas": ink_canvas}
-
-
-def _dense(path: np.ndarray, spacing: float) -> np.ndarray:
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    q = np.arange(0.0, s[-1] + 1e-9, spacing)
-    return np.stack([np.interp(q, s, path[:, 0]), np.interp(q, s, path[:, 1])], 1)
 
 
 __all__ = ["InkRecorder", "ink_report"]
