@@ -154,9 +154,10 @@ def segment_cells_t(q0: np.ndarray, q1: np.ndarray, cell: float, nx: int, ny: in
             t[j] *= ainv
             t[j] += 4.0 * bad[j]
     np.minimum(start, [[nx - 1], [ny - 1]], out=start)  # only a pen resting on the top/right edge
-    fs = start[1] * nx + start[0]
-    sx, syn = s[0], s[1] * nx
-    out = np.empty((1 + 2 * k, n))
+    fs = (start[1] * nx + start[0]).astype(np.int32)  # exact: small integers
+    sx = s[0].astype(np.int32)
+    syn = (s[1] * nx).astype(np.int32)
+    out = np.empty((1 + 2 * k, n), dtype=np.int32)
     out[0] = fs
     tx, ty = t[:, 0], t[:, 1]
     cnt = np.empty(n, dtype=np.int8)
@@ -176,7 +177,7 @@ def segment_cells_t(q0: np.ndarray, q1: np.ndarray, cell: float, nx: int, ny: in
         out[1 + k + b] += syn * (b + 1)
     np.clip(out[1:], 0, nx * ny - 1, out=out[1:])  # invalid slots may point anywhere
     bad_rows = np.concatenate([bad[:, 0], bad[:, 1]])  # slot order: x crossings, then y
-    out[1:] += offset * bad_rows
-    return out.astype(np.int32)
+    out[1:] += np.int32(offset) * bad_rows
+    return out
 
 __all__ = ["traverse_segment", "segment_cells", "segment_cells_t", "max_crossings"]
