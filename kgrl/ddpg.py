@@ -33,7 +33,7 @@ from torch import nn
 
 from kgrl.cones import ConeConfig, project_to_cone
 from kgrl.errors import ConfigError
-from kgrl.evaluate import EvalConfig, evaluate_policy
+from kgrl.evaluate import EvalConfig, evaluate_policy, public
 
 
 @dataclass(frozen=True)
@@ -211,13 +211,12 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
                 keep = (len(history) + 1) in keep_sets
                 ev = evaluate_policy(task, policy, know.start, eval_cfg, keep_paths=keep)
                 history.append({"set": len(history) + 1, "step": n,
-                                **{k: v for k, v in ev.items() if not k.startswith("_")}})
+                                **public(ev)})
                 if keep:
                     kept[len(history)] = (ev["_paths"], ev["_start_path"])
             return True
 
-    initial = {k: v for k, v in evaluate_policy(task, policy, know.start, eval_cfg).items()
-               if not k.startswith("_")}
+    initial = public(evaluate_policy(task, policy, know.start, eval_cfg))
     offset = 0
     if config.mode == "guided" and config.warmup_steps > 0:
         model.policy_delay = 10 ** 12  # critic only: the actor is never updated

@@ -110,10 +110,15 @@ def evaluate_policy(task: Task, policy, start: np.ndarray, config: EvalConfig = 
     return out
 
 
+def public(ev: dict) -> dict:
+    """An evaluation without its ``_``-prefixed arrays (paths), for JSON."""
+    return {k: v for k, v in ev.items() if not k.startswith("_")}
+
+
 def mean_return(task: Task, policy, config: EvalConfig = EvalConfig()) -> float:
     """Only the mean return over the 600 starts (for the per-iteration curve)."""
     return float(rollout(task, eval_starts(task, config), policy, config.steps,
                          record=False)["returns"].mean())
 
 
-__all__ = ["EvalConfig", "eval_starts", "stroke_metrics", "evaluate_policy", "mean_return"]
+__all__ = ["EvalConfig", "eval_starts", "stroke_metrics", "evaluate_policy", "mean_return", "public"]

@@ -72,8 +72,9 @@ def claims(s: dict) -> list[str]:
                    "where rewards are, not to draw the whole stroke.")
     if dg and k:
         first = val(dg, "first_mean_return")
+        first_txt = f"{first:.0f}" if first is not None else "n/a"
         out.append(f"3. *Guided DDPG starts well, then forgets* — final {_fmt(dg, 'mean_return')} "
-                   f"(first recorded set {first:.0f}) against the {_fmt(k, 'mean_return')} of the network "
+                   f"(first recorded set {first_txt}) against the {_fmt(k, 'mean_return')} of the network "
                    f"it started from: {'**agree**' if (val(dg, 'mean_return') or 0) < 0.7 * (val(k, 'mean_return') or 0) else '**disagree**'}. "
                    "One network for the whole canvas, trained on the states it visits, overwrites the "
                    "knowledge elsewhere; the sampled method keeps a value per sample point and cannot.")

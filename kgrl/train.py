@@ -31,6 +31,7 @@ from kgrl.config import dataclass_from_dict
 from kgrl.demos import DemoConfig, demo_stats, generate_demos, load_demos, save_demos
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.evaluate import EvalConfig, evaluate_policy, mean_return
+from kgrl.evaluate import public as _clean
 from kgrl.guided import RLConfig, SampledRL
 from kgrl.io import atomic_write_json, atomic_write_npz, load_npz, read_json
 from kgrl.knowledge import Knowledge, KnowledgeConfig, extract_knowledge
@@ -83,10 +84,6 @@ class RunConfig:
         kw = {k: (dataclass_from_dict(subs[k], v, f"{source}:{k}") if k in subs else
                   tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
         return dataclass_from_dict(cls, kw, source)
-
-
-def _clean(d: dict) -> dict:
-    return {k: v for k, v in d.items() if not k.startswith("_")}
 
 
 def task_of(config: RunConfig) -> Task:
