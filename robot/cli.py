@@ -1,6 +1,7 @@
-"""The ``kgrl`` command with the robot subcommands: ``kgrl draw`` and ``kgrl demo``.
+"""The robot subcommands of ``kgrl``: ``kgrl draw`` and ``kgrl demo``.
 
-(The console script points here so that :mod:`kgrl` itself never imports :mod:`robot`.)
+Plugged into the ``kgrl`` command through the ``kgrl.commands`` entry-point group
+(``pyproject.toml``), so that :mod:`kgrl` itself never imports :mod:`robot`.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from kgrl.cli.common import build_task
 from kgrl.config import add_dataclass_args, dataclass_from_args
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -56,8 +58,8 @@ overlaps its beginning on paper (the closure test allows a 10-unit gap)."""
 
 
 def _policy_path(task, know, policy, steps, full):
-    from kgrl.core import rollout
-    from kgrl.evaluate import stroke_metrics
+    from kgrl.task.core import rollout
+    from kgrl.task.evaluate import stroke_metrics
 
     path = rollout(task, know.start[None], policy, steps or task.config.episode_steps)["paths"][0]
     m = stroke_metrics(task, path)
@@ -68,12 +70,11 @@ def _policy_path(task, know, policy, steps, full):
 
 def canvas_path_from_args(args):
     """``(task, path (n, 2), description)`` for the chosen source."""
-    from kgrl.bc import as_policy, load_network
-    from kgrl.cli import build_task
-    from kgrl.cones import unit
-    from kgrl.demos import generate_demos, load_demos, load_trajectory_file
-    from kgrl.knowledge import Knowledge, extract_knowledge
-    from kgrl.train import load_run_task
+    from kgrl.learn.bc import as_policy, load_network
+    from kgrl.knowledge.cones import unit
+    from kgrl.task import generate_demos, load_demos, load_trajectory_file
+    from kgrl.knowledge.extract import Knowledge, extract_knowledge
+    from kgrl.experiments.run import load_run_task
 
     if args.policy:
         task, cfg = load_run_task(args.policy)
@@ -123,8 +124,8 @@ def cmd_draw(args) -> int:
 
 def cmd_demo(args) -> int:
     """The whole pipeline at a quick setting."""
-    from kgrl.cli_train import print_summary, run_config_from_args
-    from kgrl.train import train
+    from kgrl.cli.train import print_summary, run_config_from_args
+    from kgrl.experiments.run import train
 
     out = Path(args.out)
     t0 = time.perf_counter()
@@ -154,7 +155,7 @@ def cmd_demo(args) -> int:
 
 
 def register(sub, task_parent) -> None:
-    from kgrl.cli_train import add_run_options
+    from kgrl.cli.train import add_run_options
 
     p = sub.add_parser("draw", parents=[task_parent],
                        help="draw a policy / the knowledge policy / the demos' mean / a path with the simulated Panda")
@@ -181,14 +182,4 @@ def register(sub, task_parent) -> None:
     p.set_defaults(func=cmd_demo)
 
 
-def main(argv: list[str] | None = None) -> int:
-    from kgrl.cli import main as kgrl_main
-
-    return kgrl_main(argv, extra=[register])
-
-
-if __name__ == "__main__":
-    sys.exit(main())
-
-
-__all__ = ["main", "register", "canvas_path_from_args"]
+__all__ = ["register", "canvas_path_from_args"]

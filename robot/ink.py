@@ -1,6 +1,6 @@
 """Ink: pen-tip/paper contacts recorded each physics step, mapped back to the canvas, scored.
 
-Scoring uses the task's exact reward map and one-time semantics (:mod:`kgrl.scoring`): the
+Scoring uses the task's exact reward map and one-time semantics (:mod:`kgrl.task.scoring`): the
 ink strokes (consecutive contact samples, split where the pen lifts) are drawn as polylines
 and every cell they pass through is paid once.
 """
@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 from scipy.spatial import cKDTree
 
-from kgrl.scoring import polyline_cells, polyline_return
+from kgrl.task.scoring import polyline_cells, polyline_return
 from kgrl.task import StandardTrajectory, Task
 from robot.mapping import PaperLayout
 

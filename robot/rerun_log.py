@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 import rerun as rr
 
-from kgrl.render import reward_image
+from kgrl.task.render import reward_image
 
 
 def _xyzw(wxyz: np.ndarray) -> np.ndarray:

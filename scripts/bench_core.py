@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from kgrl.core import BatchCore
+from kgrl.task.core import BatchCore
 from kgrl.task import Task
 
 

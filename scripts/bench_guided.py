@@ -14,9 +14,9 @@ import cProfile
 import pstats
 import time
 
-from kgrl.demos import generate_demos
-from kgrl.guided import RLConfig, SampledRL
-from kgrl.knowledge import extract_knowledge
+from kgrl.task.demos import generate_demos
+from kgrl.learn.sampled_rl import RLConfig, SampledRL
+from kgrl.knowledge.extract import extract_knowledge
 from kgrl.task import Task
 
 

@@ -2,7 +2,7 @@
 
     python scripts/bench_knowledge.py [--repeats 3]
 
-Times :func:`kgrl.knowledge.extract_knowledge` (DTW medoid + alignment, ProMP fit, stages,
+Times :func:`kgrl.knowledge.extract.extract_knowledge` (DTW medoid + alignment, ProMP fit, stages,
 sampling) and one knowledge-policy evaluation at every sample point.
 """
 
@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from kgrl.demos import generate_demos
-from kgrl.knowledge import extract_knowledge
+from kgrl.task.demos import generate_demos
+from kgrl.knowledge.extract import extract_knowledge
 from kgrl.task import Task
 
 

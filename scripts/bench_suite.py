@@ -11,7 +11,7 @@ import argparse
 import tempfile
 from pathlib import Path
 
-from kgrl.experiments import run_suite
+from kgrl.experiments.suite import run_suite
 
 
 def main(argv=None) -> dict:

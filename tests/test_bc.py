@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 import torch
 
-from kgrl.bc import BCConfig, load_network, make_network, predict, save_network, train_bc
+from kgrl.learn.bc import BCConfig, load_network, make_network, predict, save_network, train_bc
 from kgrl.errors import ConfigError, RunFolderError
-from kgrl.policy import PolicyReader
+from kgrl.learn.reader import PolicyReader
 
 
 @pytest.fixture(scope="module")

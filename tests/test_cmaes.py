@@ -1,9 +1,9 @@
 import numpy as np
 
-from kgrl.cmaes import CMAConfig, episode_returns, run_cmaes, trajectory_paths
-from kgrl.demos import generate_demos
-from kgrl.knowledge import extract_knowledge
-from kgrl.scoring import polyline_return
+from kgrl.learn.cmaes import CMAConfig, episode_returns, run_cmaes, trajectory_paths
+from kgrl.task.demos import generate_demos
+from kgrl.knowledge.extract import extract_knowledge
+from kgrl.task.scoring import polyline_return
 
 
 def test_paths_and_returns(task):

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from kgrl.core import BatchCore, clip_actions, rollout
-from kgrl.env import FlowerDrawEnv
-from kgrl.scoring import polyline_return, reference_score
+from kgrl.task.core import BatchCore, clip_actions, rollout
+from kgrl.task.env import FlowerDrawEnv
+from kgrl.task.scoring import polyline_return, reference_score
 
 
 def test_clip_actions_bounds_length(rng):

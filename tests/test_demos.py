@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from kgrl.demos import DemoConfig, demo_stats, generate_demos, load_demos, save_demos
+from kgrl.task import DemoConfig, demo_stats, generate_demos, load_demos, save_demos
 from kgrl.errors import DemoFileError
-from kgrl.scoring import reference_score
+from kgrl.task.scoring import reference_score
 
 
 @pytest.fixture(scope="module")

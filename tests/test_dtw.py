@@ -3,7 +3,7 @@ import itertools
 import numpy as np
 import pytest
 
-from kgrl.dtw import align_demos, dtw, medoid_index
+from kgrl.knowledge.dtw import align_demos, dtw, medoid_index
 
 
 def brute_dtw(a, b):

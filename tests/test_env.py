@@ -6,7 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import kgrl  # noqa: F401  registers the env
-from kgrl.env import FlowerDrawEnv
+from kgrl.task.env import FlowerDrawEnv
 
 
 def test_check_env_without_warnings():

@@ -1,6 +1,6 @@
 import numpy as np
 
-from kgrl.evaluate import EvalConfig, eval_starts, evaluate_policy, stroke_metrics
+from kgrl.task.evaluate import EvalConfig, eval_starts, evaluate_policy, stroke_metrics
 
 
 def test_tracing_the_standard_closes_and_covers(task):

@@ -3,7 +3,7 @@ import json
 import pytest
 
 from kgrl.errors import ConfigError
-from kgrl.experiments import make_jobs, run_jobs, run_suite
+from kgrl.experiments.suite import make_jobs, run_jobs, run_suite
 
 
 def test_jobs_and_waves(tmp_path):

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from kgrl.core import clip_actions
-from kgrl.grid import segment_cells, traverse_segment
+from kgrl.task.core import clip_actions
+from kgrl.task.grid import segment_cells, traverse_segment
 
 NX, NY, C = 300, 250, 2.0
 

@@ -3,11 +3,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from kgrl.core import rollout
-from kgrl.demos import generate_demos
+from kgrl.task.core import rollout
+from kgrl.task.demos import generate_demos
 from kgrl.errors import ConfigError
-from kgrl.guided import RLConfig, SampledRL
-from kgrl.knowledge import extract_knowledge
+from kgrl.learn.sampled_rl import RLConfig, SampledRL
+from kgrl.knowledge.extract import extract_knowledge
 
 
 @pytest.fixture(scope="module")

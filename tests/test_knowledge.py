@@ -3,13 +3,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from kgrl.cones import ConeConfig, cone_actions, unit
-from kgrl.core import rollout
-from kgrl.demos import generate_demos
+from kgrl.knowledge.cones import ConeConfig, cone_actions, unit
+from kgrl.task.core import rollout
+from kgrl.task.demos import generate_demos
 from kgrl.errors import ConfigError, RunFolderError
-from kgrl.knowledge import Knowledge, KnowledgeConfig, extract_knowledge
-from kgrl.sampling import SamplingConfig, sample_task_space
-from kgrl.stages import segment_stages
+from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
+from kgrl.knowledge.sampling import SamplingConfig, sample_task_space
+from kgrl.knowledge.stages import segment_stages
 from kgrl.task import TaskConfig
 
 

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from kgrl.errors import ConfigError
-from kgrl.promp import ProMP, gaussian_basis
+from kgrl.knowledge.promp import ProMP, gaussian_basis
 
 
 @pytest.fixture(scope="module")

@@ -2,13 +2,60 @@ import importlib
 
 import pytest
 
-MODULES = ["kgrl", "robot", "robot.model", "robot.scene", "robot.mapping", "robot.motion",
-           "robot.control", "robot.ink", "robot.limits", "robot.render", "robot.rerun_log",
-           "robot.draw", "robot.cli", "kgrl.task", "kgrl.grid", "kgrl.core", "kgrl.env", "kgrl.demos",
-           "kgrl.scoring", "kgrl.errors", "kgrl.io", "kgrl.config", "kgrl.plots",
-           "kgrl.dtw", "kgrl.promp", "kgrl.stages", "kgrl.knowledge", "kgrl.cones", "kgrl.sampling",
-           "kgrl.policy", "kgrl.guided", "kgrl.bc", "kgrl.evaluate", "kgrl.train", "kgrl.ddpg",
-           "kgrl.cmaes", "kgrl.experiments", "kgrl.report"]
+MODULES = [
+    "kgrl",
+    "kgrl.errors",
+    "kgrl.io",
+    "kgrl.config",
+    "kgrl.task",
+    "kgrl.task.canvas",
+    "kgrl.task.stroke",
+    "kgrl.task.files",
+    "kgrl.task.reward",
+    "kgrl.task.grid",
+    "kgrl.task.core",
+    "kgrl.task.env",
+    "kgrl.task.scoring",
+    "kgrl.task.evaluate",
+    "kgrl.task.demos",
+    "kgrl.task.render",
+    "kgrl.knowledge",
+    "kgrl.knowledge.dtw",
+    "kgrl.knowledge.promp",
+    "kgrl.knowledge.stages",
+    "kgrl.knowledge.extract",
+    "kgrl.knowledge.cones",
+    "kgrl.knowledge.sampling",
+    "kgrl.learn",
+    "kgrl.learn.reader",
+    "kgrl.learn.sampled_rl",
+    "kgrl.learn.bc",
+    "kgrl.learn.ddpg",
+    "kgrl.learn.cmaes",
+    "kgrl.experiments",
+    "kgrl.experiments.run",
+    "kgrl.experiments.suite",
+    "kgrl.experiments.report",
+    "kgrl.experiments.plots",
+    "kgrl.cli",
+    "kgrl.cli.common",
+    "kgrl.cli.task",
+    "kgrl.cli.knowledge",
+    "kgrl.cli.train",
+    "kgrl.cli.experiments",
+    "robot",
+    "robot.model",
+    "robot.scene",
+    "robot.mapping",
+    "robot.motion",
+    "robot.control",
+    "robot.ink",
+    "robot.limits",
+    "robot.render",
+    "robot.rerun_log",
+    "robot.draw",
+    "robot.cli",
+]
 
 
 @pytest.mark.parametrize("name", MODULES)
@@ -23,5 +70,55 @@ def test_kgrl_never_imports_robot():
     import re
 
     root = pathlib.Path(__file__).resolve().parent.parent / "kgrl"
-    for f in root.glob("*.py"):
+    for f in root.rglob("*.py"):
         assert not re.search(r"^\s*(from|import) robot", f.read_text(), re.M), f
+
+
+def _imports(path, module):
+    """Modules of kgrl/robot that ``path`` imports (top level and inside functions)."""
+    import ast
+
+    pkg = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(pkg.split(".")[: len(pkg.split(".")) - node.level + 1] + ([base] if base else []))
+            out.add(base)
+            out |= {f"{base}.{a.name}" for a in node.names}
+    return {m for m in out if m.split(".")[0] in ("kgrl", "robot")}
+
+
+def test_no_import_cycles():
+    """The module graph (package ``__init__`` → submodule edges included) is acyclic."""
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parent.parent
+    files = {}
+    for top in ("kgrl", "robot"):
+        for f in (root / top).rglob("*.py"):
+            rel = f.relative_to(root).with_suffix("")
+            parts = list(rel.parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            files[".".join(parts)] = f
+    graph = {m: {i for i in _imports(f, m) if i in files and i != m
+                 and not m.startswith(i + ".")}  # a submodule needs its package: no edge
+             for m, f in files.items()}
+    state: dict = {}
+
+    def visit(m, stack):
+        state[m] = 1
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                raise AssertionError("import cycle: " + " -> ".join(stack[stack.index(n):] + [n]))
+            if n not in state:
+                visit(n, stack + [n])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])

@@ -1,6 +1,6 @@
 import json
 
-from robot.cli import main
+from kgrl.cli import main  # robot subcommands plug in through the entry point
 
 
 def test_draw_path_file(tmp_path, scene, capsys):

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 import torch
 
-from kgrl.bc import BCConfig
+from kgrl.learn.bc import BCConfig
 from kgrl.errors import RunFolderError
-from kgrl.evaluate import EvalConfig
-from kgrl.guided import RLConfig
+from kgrl.task.evaluate import EvalConfig
+from kgrl.learn.sampled_rl import RLConfig
 from kgrl.io import load_npz
-from kgrl.train import RunConfig, train
+from kgrl.experiments.run import RunConfig, train
 
 
 def tiny(method="guided", iterations=4, **kw):

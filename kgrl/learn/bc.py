@@ -16,7 +16,7 @@ by ``max_step`` for a displacement. Styles (one small class each, same interface
 
 Training data: the sample points with their actions, plus ``augment`` jittered copies of
 each point (Gaussian, ``jitter`` units) labelled by reading the sampled policy there
-(:class:`kgrl.policy.PolicyReader`), which fills the space between sample points.
+(:class:`kgrl.learn.reader.PolicyReader`), which fills the space between sample points.
 """
 
 from __future__ import annotations
@@ -202,7 +202,7 @@ def predict(net: nn.Module, pos: np.ndarray, task_config: TaskConfig) -> np.ndar
 
 
 def as_policy(net: nn.Module, task_config: TaskConfig, length: float = 0.0):
-    """``policy(pos) -> actions`` in units, for :func:`kgrl.core.rollout`.
+    """``policy(pos) -> actions`` in units, for :func:`kgrl.task.core.rollout`.
 
     ``length > 0`` reads the network as a direction and steps ``length`` units along it —
     how the sampled policy it was cloned from is read (:meth:`PolicyReader.read`); a

@@ -7,12 +7,12 @@
   the agent observes the pen position scaled to [-1, 1]², as the BC network does — so the
   weights carry over exactly); exploration actions are
   projected into the knowledge cone of §3.2 around :math:`a_{know}` at the current position
-  (:func:`kgrl.cones.project_to_cone`); for the first ``warmup_steps`` = 100 steps only the
+  (:func:`kgrl.knowledge.cones.project_to_cone`); for the first ``warmup_steps`` = 100 steps only the
   critic learns (the actor is frozen, SB3's ``policy_delay`` set beyond reach) and those
   steps are not counted; then 5,000 steps evaluated every 50.
 
 Every recorded set is evaluated with the same protocol as the sampled methods
-(:mod:`kgrl.evaluate`: 600 uniform starts × 200 steps, plus the stroke from the demos'
+(:mod:`kgrl.task.evaluate`: 600 uniform starts × 200 steps, plus the stroke from the demos'
 start). The actor's output is the env's normalised action, executed as it is (no step-length
 renormalisation: the actor chooses its own step length).
 
@@ -31,9 +31,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from kgrl.cones import ConeConfig, project_to_cone
+from kgrl.knowledge.cones import ConeConfig, project_to_cone
 from kgrl.errors import ConfigError
-from kgrl.evaluate import EvalConfig, evaluate_policy, public
+from kgrl.task.evaluate import EvalConfig, evaluate_policy, public
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ class DDPGConfig:
     noise_sigma: float = 0.2
     """Gaussian exploration noise, in normalised action units."""
     hidden: int = 128
-    """Actor hidden width (two Tanh layers, as kgrl.bc's mlp style)."""
+    """Actor hidden width (two Tanh layers, as kgrl.learn.bc's mlp style)."""
     critic_hidden: int = 256
     """Critic hidden width (two layers)."""
     seed: int = 0
@@ -129,7 +129,7 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None):
 
 
 def load_bc_into_actor(model, net) -> None:
-    """Copy a :class:`kgrl.bc.MLPPolicy`'s layers into the DDPG actor and its target (both
+    """Copy a :class:`kgrl.learn.bc.MLPPolicy`'s layers into the DDPG actor and its target (both
     read positions scaled to [-1, 1]², so the weights carry over unchanged)."""
     mu = model.actor.mu
     src = net.net
@@ -155,7 +155,7 @@ def scaled_env(task):
     import gymnasium as gym
     from gymnasium import spaces
 
-    from kgrl.env import FlowerDrawEnv
+    from kgrl.task.env import FlowerDrawEnv
 
     env = gym.wrappers.TimeLimit(FlowerDrawEnv(task=task), task.config.episode_steps)
     box = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
@@ -180,7 +180,7 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
     import gymnasium as gym
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from kgrl.cones import unit
+    from kgrl.knowledge.cones import unit
 
     torch.set_num_threads(1)
     env = gym.wrappers.TransformReward(scaled_env(task), lambda r: config.reward_scale * r)

@@ -1,8 +1,8 @@
 r"""Human skill knowledge: from demonstrations to a knowledge policy over the task space.
 
-demos → DTW alignment (:mod:`kgrl.dtw`) → ProMP (:mod:`kgrl.promp`) → time stages
-(:mod:`kgrl.stages`) → knowledge policy (eq. 6, :meth:`Knowledge.knowledge_action`), and
-the sampled states of §4.1 (:mod:`kgrl.sampling`). A function of the demonstrations and the
+demos → DTW alignment (:mod:`kgrl.knowledge.dtw`) → ProMP (:mod:`kgrl.knowledge.promp`) → time stages
+(:mod:`kgrl.knowledge.stages`) → knowledge policy (eq. 6, :meth:`Knowledge.knowledge_action`), and
+the sampled states of §4.1 (:mod:`kgrl.knowledge.sampling`). A function of the demonstrations and the
 canvas size only — never of the reward map.
 """
 
@@ -14,12 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.dtw import align_demos
+from kgrl.knowledge.dtw import align_demos
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import atomic_write_json, atomic_write_npz, load_npz
-from kgrl.promp import ProMP
-from kgrl.sampling import SamplingConfig, sample_task_space
-from kgrl.stages import TimeStages, segment_stages
+from kgrl.knowledge.promp import ProMP
+from kgrl.knowledge.sampling import SamplingConfig, sample_task_space
+from kgrl.knowledge.stages import TimeStages, segment_stages
 from kgrl.task import TaskConfig
 
 

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from kgrl.io import atomic_savefig  # noqa: E402
-from kgrl.render import reward_image  # noqa: E402
+from kgrl.task.render import reward_image  # noqa: E402
 from kgrl.task import Task  # noqa: E402
 
 

@@ -25,19 +25,19 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.bc import BCConfig, as_policy, save_network, train_bc
-from kgrl.cones import ConeConfig, unit
+from kgrl.learn.bc import BCConfig, as_policy, save_network, train_bc
+from kgrl.knowledge.cones import ConeConfig, unit
 from kgrl.config import dataclass_from_dict
-from kgrl.demos import DemoConfig, demo_stats, generate_demos, load_demos, save_demos
+from kgrl.task import DemoConfig, demo_stats, generate_demos, load_demos, save_demos
 from kgrl.errors import ConfigError, RunFolderError
-from kgrl.evaluate import EvalConfig, evaluate_policy, mean_return
-from kgrl.evaluate import public as _clean
-from kgrl.guided import RLConfig, SampledRL
+from kgrl.task.evaluate import EvalConfig, evaluate_policy, mean_return
+from kgrl.task.evaluate import public as _clean
+from kgrl.learn.sampled_rl import RLConfig, SampledRL
 from kgrl.io import atomic_write_json, atomic_write_npz, load_npz, read_json
-from kgrl.knowledge import Knowledge, KnowledgeConfig, extract_knowledge
-from kgrl.policy import PolicyReader
-from kgrl.sampling import SamplingConfig
-from kgrl.scoring import reference_score
+from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
+from kgrl.learn.reader import PolicyReader
+from kgrl.knowledge.sampling import SamplingConfig
+from kgrl.task.scoring import reference_score
 from kgrl.task import StandardTrajectory, Task, TaskConfig
 
 METHODS = ("guided", "naive", "knowledge")
@@ -133,7 +133,7 @@ class Run:
 def train(out: str | Path, config: RunConfig = RunConfig(), resume: bool = False,
           progress: bool = True, log=print) -> dict:
     """Run (or resume) a whole experiment; returns ``metrics.json``'s content."""
-    from kgrl import plots
+    from kgrl.experiments import plots
 
     run = Run(out, config, resume)
     cfg, task, know, outp = run.cfg, run.task, run.know, run.out

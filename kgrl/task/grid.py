@@ -86,7 +86,7 @@ def max_crossings(max_len: float, cell: float) -> int:
 
     An open interval of length < L holds at most ceil(L / cell) multiples of ``cell``; the
     batch core keeps segments strictly shorter than ``max_step`` (see
-    :func:`kgrl.core.clip_actions`).
+    :func:`kgrl.task.core.clip_actions`).
     """
     return max(int(math.ceil(max_len / cell)), 1)
 

@@ -6,9 +6,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from kgrl.core import clip_actions
-from kgrl.grid import traverse_segment
-from kgrl.task import StandardTrajectory, Task, TaskConfig
+from kgrl.task.core import clip_actions
+from kgrl.task.grid import traverse_segment
+from kgrl.task.canvas import TaskConfig
+from kgrl.task.reward import Task
+from kgrl.task.stroke import StandardTrajectory
 
 
 class FlowerDrawEnv(gym.Env):
@@ -34,12 +36,12 @@ class FlowerDrawEnv(gym.Env):
     ``Box(-1, 1, (2,))`` float32, a displacement in units of ``max_step`` (4 units by
     default): the pen moves by ``max_step * action``, its *length* clipped to ``max_step``
     (so the box's corners are scaled back onto the disc). Normalised, as SB3 and
-    ``check_env`` recommend; the batch core (:mod:`kgrl.core`) takes displacements in
+    ``check_env`` recommend; the batch core (:mod:`kgrl.task.core`) takes displacements in
     canvas units directly.
 
     ## Reward
     The sum over the cells the step's segment passes through (every cell, none skipped, see
-    :mod:`kgrl.grid`) of their reward, for cells not yet paid in this episode.
+    :mod:`kgrl.task.grid`) of their reward, for cells not yet paid in this episode.
 
     ## Starting state
     Uniform over the canvas from ``self.np_random``, or ``options={"start": (x, y)}``, or the
@@ -122,7 +124,7 @@ class FlowerDrawEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from kgrl.render import canvas_image
+        from kgrl.task.render import canvas_image
 
         return canvas_image(self.task, paths=[np.array(self._path)])
 
@@ -130,7 +132,7 @@ class FlowerDrawEnv(gym.Env):
 def register_envs() -> None:
     """Register ``kgrl/FlowerDraw-v0`` (idempotent)."""
     if "kgrl/FlowerDraw-v0" not in gym.registry:
-        gym.register(id="kgrl/FlowerDraw-v0", entry_point="kgrl.env:FlowerDrawEnv",
+        gym.register(id="kgrl/FlowerDraw-v0", entry_point="kgrl.task.env:FlowerDrawEnv",
                      max_episode_steps=TaskConfig().episode_steps)
 
 

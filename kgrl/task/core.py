@@ -1,13 +1,13 @@
 r"""The vectorised batch core: thousands of pens stepping at once with one-time rewards.
 
-Same reward semantics as :class:`kgrl.env.FlowerDrawEnv` (a test checks they agree):
+Same reward semantics as :class:`kgrl.task.env.FlowerDrawEnv` (a test checks they agree):
 
 1. an action :math:`a` is clipped to length ``max_step``: :math:`a \leftarrow a\,\min(1,
    L/\|a\|)`;
 2. the pen moves to :math:`\mathrm{clip}(p + a)` inside the canvas (border: clip, so the
    drawn segment never leaves the canvas and nothing outside is ever rewarded);
 3. the step earns the reward of every cell its segment passes through
-   (:mod:`kgrl.grid`) that this pen has not been paid for earlier in its episode.
+   (:mod:`kgrl.task.grid`) that this pen has not been paid for earlier in its episode.
 
 Each pen carries its own one-time memory: a ``(n_pens, n_rewarded)`` boolean array over the
 cells that pay anything (cells of reward 0 need no memory), ~6 k columns for the flower.
@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from kgrl.grid import segment_cells_t
-from kgrl.task import Task
+from kgrl.task.grid import segment_cells_t
+from kgrl.task.reward import Task
 
 
 SHRINK = 1.0 - 1e-9
 """Actions are clipped to length ``max_step * SHRINK``: strictly below the bound, so one axis
-of a step never crosses more than ``ceil(max_step / cell)`` grid lines (:mod:`kgrl.grid`)."""
+of a step never crosses more than ``ceil(max_step / cell)`` grid lines (:mod:`kgrl.task.grid`)."""
 
 
 def clip_actions(actions: np.ndarray, max_step: float) -> np.ndarray:

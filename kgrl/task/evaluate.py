@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.distance import directed_hausdorff
 
-from kgrl.core import rollout
-from kgrl.scoring import polyline_cells
-from kgrl.task import Task
+from kgrl.task.core import rollout
+from kgrl.task.scoring import polyline_cells
+from kgrl.task.reward import Task
 
 
 @dataclass(frozen=True)

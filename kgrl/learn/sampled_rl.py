@@ -10,7 +10,7 @@ Every sample point :math:`s` holds a deterministic action :math:`a^s`, an action
    current action itself (to evaluate it).
 2. **roll out** every candidate in the batch core, each with its own one-time memory: the
    candidate action from the sample point, then the current sampled policy (read with
-   :class:`kgrl.policy.PolicyReader`), for at most ``max_steps`` steps. A rollout stops as
+   :class:`kgrl.learn.reader.PolicyReader`), for at most ``max_steps`` steps. A rollout stops as
    soon as it stands in the Voronoi cell of a sample point :math:`s'` whose stage lies
    1..``stage_window`` stages ahead (cyclic for a closed stroke), after :math:`\tau` steps.
 3. **return** (eq. 10): :math:`G = \sum_{t=1}^{\tau}\gamma_1^{t-1}R_t + \gamma_2\gamma_1^{\tau}
@@ -43,11 +43,11 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from kgrl.cones import ConeConfig, cone_actions, rotate, unit
-from kgrl.core import BatchCore
+from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
+from kgrl.task.core import BatchCore
 from kgrl.errors import ConfigError
-from kgrl.knowledge import Knowledge
-from kgrl.policy import PolicyReader
+from kgrl.knowledge.extract import Knowledge
+from kgrl.learn.reader import PolicyReader
 from kgrl.task import Task
 
 

@@ -8,11 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
+from kgrl.cli.common import build_task
 from kgrl.config import add_dataclass_args, dataclass_from_args
 
 
 def add_demo_source(p: argparse.ArgumentParser) -> None:
-    from kgrl.demos import DemoConfig
+    from kgrl.task import DemoConfig
 
     p.add_argument("--demos", type=Path, default=None,
                    help="demonstrations (CSV/NPZ file or folder); default: generate them")
@@ -20,7 +21,7 @@ def add_demo_source(p: argparse.ArgumentParser) -> None:
 
 
 def get_demos(args, task):
-    from kgrl.demos import DemoConfig, generate_demos, load_demos
+    from kgrl.task import DemoConfig, generate_demos, load_demos
 
     if args.demos is not None:
         return load_demos(args.demos, task.config)
@@ -30,8 +31,8 @@ def get_demos(args, task):
 
 def write_knowledge(task, demos, kcfg, scfg, out: Path, seed: int = 0) -> dict:
     """Extract knowledge, save it and its pictures in ``out``; returns timing and sizes."""
-    from kgrl.knowledge import extract_knowledge
-    from kgrl.plots import plot_demos, plot_density, plot_quiver, plot_stages
+    from kgrl.knowledge.extract import extract_knowledge
+    from kgrl.experiments.plots import plot_demos, plot_density, plot_quiver, plot_stages
 
     t0 = time.perf_counter()
     know = extract_knowledge(demos, kcfg, scfg, task.config)
@@ -48,9 +49,8 @@ def write_knowledge(task, demos, kcfg, scfg, out: Path, seed: int = 0) -> dict:
 
 
 def cmd_knowledge(args) -> int:
-    from kgrl.cli import build_task
-    from kgrl.knowledge import KnowledgeConfig
-    from kgrl.sampling import SamplingConfig
+    from kgrl.knowledge.extract import KnowledgeConfig
+    from kgrl.knowledge.sampling import SamplingConfig
 
     task = build_task(args)
     demos = get_demos(args, task)
@@ -65,8 +65,8 @@ def cmd_knowledge(args) -> int:
 
 
 def register(sub, task_parent) -> None:
-    from kgrl.knowledge import KnowledgeConfig
-    from kgrl.sampling import SamplingConfig
+    from kgrl.knowledge.extract import KnowledgeConfig
+    from kgrl.knowledge.sampling import SamplingConfig
 
     p = sub.add_parser("knowledge", parents=[task_parent],
                        help="extract knowledge (DTW, ProMP, stages, knowledge policy) + Figures 4-6")

@@ -21,8 +21,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from kgrl.core import BatchCore
-from kgrl.evaluate import stroke_metrics
+from kgrl.task.core import BatchCore
+from kgrl.task.evaluate import stroke_metrics
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kgrl.task import Task
+from kgrl.task.reward import Task
 
 BAND_COLORS = {"none": (255, 255, 255), "far": (250, 236, 160), "near": (222, 170, 40),
                "line": (20, 20, 20)}

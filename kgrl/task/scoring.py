@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from kgrl.grid import traverse_segment
-from kgrl.task import Task
+from kgrl.task.grid import traverse_segment
+from kgrl.task.reward import Task
 
 
 def polyline_cells(task: Task, points: np.ndarray) -> np.ndarray:

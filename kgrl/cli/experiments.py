@@ -6,7 +6,7 @@ from pathlib import Path
 
 
 def cmd_experiments(args) -> int:
-    from kgrl.experiments import run_suite
+    from kgrl.experiments.suite import run_suite
 
     preset = "smoke" if args.smoke else ("quick" if args.quick else "paper")
     res = run_suite(args.out, seeds=args.seeds, methods=args.methods,
@@ -19,7 +19,7 @@ def cmd_experiments(args) -> int:
 
 
 def register(sub, task_parent) -> None:
-    from kgrl.experiments import METHODS
+    from kgrl.experiments.suite import METHODS
 
     p = sub.add_parser("experiments", help="experiments 1-5 + CMA-ES over seeds: report.md, metrics.json")
     p.add_argument("--out", type=Path, required=True, help="output folder")

@@ -34,10 +34,10 @@ PRESETS = ("paper", "quick", "smoke")
 
 
 def _run_config(job: dict):
-    from kgrl.bc import BCConfig
-    from kgrl.evaluate import EvalConfig
-    from kgrl.guided import RLConfig
-    from kgrl.train import RunConfig
+    from kgrl.learn.bc import BCConfig
+    from kgrl.task.evaluate import EvalConfig
+    from kgrl.learn.sampled_rl import RLConfig
+    from kgrl.experiments.run import RunConfig
 
     preset = job["preset"]
     rl = RLConfig(method="naive" if job["method"] == "naive" else "guided", seed=job["seed"])
@@ -53,7 +53,7 @@ def _run_config(job: dict):
 
 
 def _ddpg_config(job: dict):
-    from kgrl.ddpg import DDPGConfig
+    from kgrl.learn.ddpg import DDPGConfig
 
     mode = "guided" if job["method"] == "ddpg_guided" else "naive"
     cfg = DDPGConfig(mode=mode, seed=job["seed"])
@@ -79,7 +79,7 @@ def run_job(job: dict) -> dict:
 
 def _run(job: dict) -> dict:
     from kgrl.io import atomic_write_json
-    from kgrl.train import Run, train
+    from kgrl.experiments.run import Run, train
 
     folder = Path(job["out"])
     method = job["method"]
@@ -93,8 +93,8 @@ def _run(job: dict) -> dict:
     run = Run(folder, _run_config({**job, "method": "knowledge"}),
               resume=(folder / "config.json").exists())
     if method == "cmaes":
-        from kgrl.cmaes import CMAConfig, run_cmaes
-        from kgrl.plots import plot_paths
+        from kgrl.learn.cmaes import CMAConfig, run_cmaes
+        from kgrl.experiments.plots import plot_paths
 
         gens = {"paper": 150, "quick": 60, "smoke": 3}[job["preset"]]
         r = run_cmaes(run.task, run.know, CMAConfig(generations=gens, seed=job["seed"]))
@@ -107,9 +107,9 @@ def _run(job: dict) -> dict:
     # DDPG
     import torch
 
-    from kgrl import plots
-    from kgrl.bc import load_network
-    from kgrl.ddpg import run_ddpg
+    from kgrl.experiments import plots
+    from kgrl.learn.bc import load_network
+    from kgrl.learn.ddpg import run_ddpg
 
     cfg = _ddpg_config(job)
     net = None
@@ -223,7 +223,7 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=METHODS, shapes=("",), p
               backend: str = "local", address: str = "", workers: int = 2, log=print) -> dict:
     """Run every job, then write ``metrics.json`` and ``report.md`` in ``out``."""
     from kgrl.io import atomic_write_json
-    from kgrl.report import write_report
+    from kgrl.experiments.report import write_report
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

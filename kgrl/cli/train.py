@@ -10,16 +10,16 @@ from kgrl.config import add_dataclass_args, dataclass_from_args
 
 
 def run_config_from_args(args, method: str | None = None):
-    """A :class:`kgrl.train.RunConfig` from the options of ``kgrl train``/``kgrl demo``."""
-    from kgrl.bc import BCConfig
-    from kgrl.cones import ConeConfig
-    from kgrl.demos import DemoConfig
-    from kgrl.evaluate import EvalConfig
-    from kgrl.guided import RLConfig
-    from kgrl.knowledge import KnowledgeConfig
-    from kgrl.sampling import SamplingConfig
+    """A :class:`kgrl.experiments.run.RunConfig` from the options of ``kgrl train``/``kgrl demo``."""
+    from kgrl.learn.bc import BCConfig
+    from kgrl.knowledge.cones import ConeConfig
+    from kgrl.task.demos import DemoConfig
+    from kgrl.task.evaluate import EvalConfig
+    from kgrl.learn.sampled_rl import RLConfig
+    from kgrl.knowledge.extract import KnowledgeConfig
+    from kgrl.knowledge.sampling import SamplingConfig
     from kgrl.task import TaskConfig
-    from kgrl.train import RunConfig
+    from kgrl.experiments.run import RunConfig
 
     method = method or args.method
     rl = dataclass_from_args(RLConfig, args, prefix="rl_", method="naive" if method == "naive" else "guided",
@@ -45,13 +45,13 @@ def run_config_from_args(args, method: str | None = None):
 
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
-    from kgrl.bc import BCConfig
-    from kgrl.cli_knowledge import add_demo_source
-    from kgrl.cones import ConeConfig
-    from kgrl.evaluate import EvalConfig
-    from kgrl.guided import RLConfig
-    from kgrl.knowledge import KnowledgeConfig
-    from kgrl.sampling import SamplingConfig
+    from kgrl.learn.bc import BCConfig
+    from kgrl.cli.knowledge import add_demo_source
+    from kgrl.knowledge.cones import ConeConfig
+    from kgrl.task.evaluate import EvalConfig
+    from kgrl.learn.sampled_rl import RLConfig
+    from kgrl.knowledge.extract import KnowledgeConfig
+    from kgrl.knowledge.sampling import SamplingConfig
 
     p.add_argument("--seed", type=int, default=0, help="seed of every random draw of RL and BC")
     p.add_argument("--quick", action="store_true",
@@ -82,7 +82,7 @@ def print_summary(m: dict, out) -> None:
 
 
 def cmd_train(args) -> int:
-    from kgrl.train import train
+    from kgrl.experiments.run import train
 
     m = train(args.out, run_config_from_args(args), resume=args.resume, progress=not args.no_progress)
     print_summary(m, args.out)

@@ -1,0 +1,7 @@
+"""``python -m kgrl`` = the ``kgrl`` command."""
+
+import sys
+
+from kgrl.cli import main
+
+sys.exit(main())

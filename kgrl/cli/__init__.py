@@ -1,0 +1,64 @@
+"""The ``kgrl`` command. ``kgrl --help`` lists the subcommands; each has its own ``--help``.
+
+Subcommands of other packages plug in through the entry-point group ``kgrl.commands``: each
+entry is a ``register(subparsers, task_parent)`` function (``robot.cli:register`` adds
+``draw`` and ``demo``), so :mod:`kgrl` itself never imports :mod:`robot`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+# small torch networks run fastest on one thread here (OpenMP overhead); a user may override
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from kgrl.cli.common import build_task, task_parent  # noqa: E402
+from kgrl.errors import KgrlError  # noqa: E402
+
+ENTRY_POINT_GROUP = "kgrl.commands"
+
+
+def plugins() -> list:
+    """``register`` functions declared by installed packages in :data:`ENTRY_POINT_GROUP`."""
+    from importlib.metadata import entry_points
+
+    out = []
+    for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
+        try:
+            out.append(ep.load())
+        except Exception as exc:  # a broken plugin must not take the whole command down
+            print(f"kgrl: warning: cannot load subcommands {ep.name!r} ({ep.value}): {exc}",
+                  file=sys.stderr)
+    return out
+
+
+def make_parser(extra=None) -> argparse.ArgumentParser:
+    """The parser; ``extra`` (default: the installed :func:`plugins`) adds subcommands."""
+    from kgrl import __version__
+    from kgrl.cli import experiments, knowledge, task, train
+
+    parser = argparse.ArgumentParser(
+        prog="kgrl", description="Human-skill-knowledge guided trajectory RL "
+        "(demos -> knowledge -> sampled RL -> BC) and a Franka Panda that draws it.")
+    parser.add_argument("--version", action="version", version=f"kgrl {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parent = task_parent()
+    for register in [task.register, knowledge.register, train.register, experiments.register,
+                     *(plugins() if extra is None else extra)]:
+        register(sub, parent)
+    return parser
+
+
+def main(argv: list[str] | None = None, extra=None) -> int:
+    parser = make_parser(extra)
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KgrlError as exc:
+        print(f"kgrl {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+__all__ = ["main", "make_parser", "plugins", "build_task", "task_parent", "ENTRY_POINT_GROUP"]

@@ -1,0 +1,35 @@
+"""Pieces every subcommand shares: the standard-trajectory options and the task they build."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from kgrl.config import add_dataclass_args, dataclass_from_args
+
+
+def task_parent() -> argparse.ArgumentParser:
+    """Options of the task (``--standard``, ``--closed``, ``--task-*``), shared by subcommands."""
+    from kgrl.task import TaskConfig
+
+    p = argparse.ArgumentParser(add_help=False)
+    g = p.add_argument_group("standard trajectory")
+    g.add_argument("--standard", type=Path, default=None,
+                   help="CSV/NPZ polyline to draw instead of the flower (demo file format)")
+    g.add_argument("--closed", action=argparse.BooleanOptionalAction, default=None,
+                   help="whether --standard is a closed stroke (default: inferred)")
+    add_dataclass_args(p, TaskConfig, prefix="task_")
+    return p
+
+
+def build_task(args):
+    """The :class:`kgrl.task.Task` the parsed options describe."""
+    from kgrl.task import StandardTrajectory, Task, TaskConfig
+
+    cfg = dataclass_from_args(TaskConfig, args, prefix="task_")
+    std = (StandardTrajectory.from_file(args.standard, cfg, args.closed)
+           if getattr(args, "standard", None) else StandardTrajectory.flower())
+    return Task(cfg, std)
+
+
+__all__ = ["task_parent", "build_task"]

@@ -1,0 +1,73 @@
+"""``kgrl env`` and ``kgrl demos``: the task, its reference score, and demonstrations."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from kgrl.cli.common import build_task
+from kgrl.config import add_dataclass_args, dataclass_from_args
+
+
+def cmd_env(args) -> int:
+    from kgrl.task import DemoConfig, demo_stats, generate_demos
+    from kgrl.task.scoring import reference_score
+
+    task = build_task(args)
+    info = task.describe()
+    info["reference_score"] = reference_score(task)
+    demos = generate_demos(task.standard, DemoConfig(), task.config)
+    st = demo_stats(task, demos)
+    info["default_demos"] = {"mean_return": st["mean_return"], "mean_coverage": st["mean_coverage"]}
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    c = info["config"]
+    print(f"kgrl/FlowerDraw-v0  canvas {c['width']:g} x {c['height']:g} units, "
+          f"cells {c['cell']:g} units ({task.config.nx} x {task.config.ny})")
+    print(f"standard trajectory: {info['standard']['name']} "
+          f"({'closed' if info['standard']['closed'] else 'open'}, "
+          f"{info['standard']['length']:.1f} units long)")
+    print(f"rewards: line {c['r_line']:g} (<= {c['line_halfwidth']:g} units), near {c['r_near']:g} "
+          f"(<= {c['near_halfwidth']:g}), far {c['r_far']:g} (<= {c['far_halfwidth']:g}), else 0; one-time")
+    print(f"rewarded cells: {info['n_rewarded_cells']} ({info['n_line_cells']} on the line)")
+    print(f"action: displacement of length <= {c['max_step']:g} units; episode {c['episode_steps']} steps")
+    print(f"reference score (tracing the standard trajectory at step {c['max_step']:g}): "
+          f"{info['reference_score']:.1f}")
+    print(f"default demonstrations: mean return {st['mean_return']:.1f}, "
+          f"mean coverage {st['mean_coverage']:.3f}")
+    return 0
+
+
+def cmd_demos(args) -> int:
+    from kgrl.task import DemoConfig, demo_stats, generate_demos, save_demos
+    from kgrl.io import atomic_write_json
+    from kgrl.experiments.plots import plot_demos
+
+    task = build_task(args)
+    cfg = dataclass_from_args(DemoConfig, args, prefix="demo_")
+    demos = generate_demos(task.standard, cfg, task.config)
+    out = Path(args.out)
+    save_demos(demos, out)
+    plot_demos(task, demos, out / "demos.png")
+    stats = demo_stats(task, demos)
+    atomic_write_json(out / "demos.json", {"demo_config": cfg.__dict__, "task": task.describe(),
+                                           "stats": stats})
+    print(f"wrote {len(demos)} demonstrations ({min(stats['lengths'])}-{max(stats['lengths'])} "
+          f"points) to {out}/ (demos.npz, demo_XXX.csv, demos.png, demos.json)")
+    print(f"demonstrations' mean return {stats['mean_return']:.1f}, "
+          f"mean distance to the line {stats['mean_distance_to_line']:.2f} units")
+    return 0
+
+
+def register(sub, task_parent) -> None:
+    from kgrl.task import DemoConfig
+
+    p = sub.add_parser("env", parents=[task_parent], help="print the task's parameters and reference score")
+    p.add_argument("--json", action="store_true", help="print as JSON")
+    p.set_defaults(func=cmd_env)
+
+    p = sub.add_parser("demos", parents=[task_parent], help="generate human-like demonstrations")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    add_dataclass_args(p, DemoConfig, prefix="demo_")
+    p.set_defaults(func=cmd_demos)

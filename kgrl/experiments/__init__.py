@@ -1,0 +1,23 @@
+"""Experiments (paper §5): one training run, the suite of experiments 1–5, report and figures.
+
+| module | what |
+|---|---|
+| :mod:`~kgrl.experiments.run` | one run in a resumable run folder: demos → knowledge → RL → BC → evaluation |
+| :mod:`~kgrl.experiments.suite` | experiments 1–5 + CMA-ES over seeds and shapes, local or Ray |
+| :mod:`~kgrl.experiments.report` | ``report.md``: tables, curves and the §5.3 claims checked |
+| :mod:`~kgrl.experiments.plots` | Figures 3–10 |
+
+Names are imported lazily (matplotlib and torch load on first use).
+"""
+
+from kgrl._lazy import lazy
+
+_NAMES = {
+    "RunConfig": "kgrl.experiments.run", "Run": "kgrl.experiments.run", "METHODS": "kgrl.experiments.run",
+    "train": "kgrl.experiments.run", "load_metrics": "kgrl.experiments.run",
+    "load_run_task": "kgrl.experiments.run",
+    "run_suite": "kgrl.experiments.suite", "run_job": "kgrl.experiments.suite",
+    "write_report": "kgrl.experiments.report",
+}
+__getattr__, __dir__ = lazy(__name__, _NAMES)
+__all__ = list(_NAMES)

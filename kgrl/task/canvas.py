@@ -1,0 +1,81 @@
+"""The drawing task's canvas and its parameters (paper §5, Figure 3).
+
+Conventions used everywhere in kgrl:
+
+* The canvas spans ``x ∈ [0, width]`` (right) and ``y ∈ [0, height]`` (up), in abstract
+  *units* (600 × 500 by default). Points are arrays of shape ``(..., 2)`` holding ``(x, y)``.
+* Reward *locations* are the cells of a regular grid of side ``cell`` units: cell ``(i, j)``
+  covers ``[i·cell, (i+1)·cell) × [j·cell, (j+1)·cell)``; its flat index is ``j·nx + i``.
+  Arrays over the grid have shape ``(ny, nx)`` with row ``j`` = y (row 0 at the *bottom*).
+* The reward of a cell is set by the distance ``d`` from its centre to the standard
+  trajectory: ``r_line`` if ``d ≤ line_halfwidth``, ``r_near`` if ``d ≤ near_halfwidth``,
+  ``r_far`` if ``d ≤ far_halfwidth``, else 0 (the paper's black, dark-yellow, light-yellow
+  and white parts).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from kgrl.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Parameters of the drawing task. Defaults reproduce the paper's flower task."""
+
+    width: float = 600.0
+    """Canvas width in units (x axis, pointing right)."""
+    height: float = 500.0
+    """Canvas height in units (y axis, pointing up)."""
+    cell: float = 2.0
+    """Side of a reward location (grid cell) in units."""
+    line_halfwidth: float = 3.0
+    """Cells whose centre is within this distance of the standard trajectory earn ``r_line``."""
+    near_halfwidth: float = 10.0
+    """Outer edge of the near (dark yellow) band, in units from the trajectory."""
+    far_halfwidth: float = 20.0
+    """Outer edge of the far (light yellow) band, in units from the trajectory."""
+    r_line: float = 100.0
+    """Reward of a cell on the line (paper: 100)."""
+    r_near: float = 2.0
+    """Reward of a cell in the near band (paper: 2)."""
+    r_far: float = 0.05
+    """Reward of a cell in the far band (paper: 0.05)."""
+    max_step: float = 4.0
+    """Bound on the length of one action (displacement) in units."""
+    episode_steps: int = 200
+    """Steps per episode."""
+
+    def __post_init__(self) -> None:
+        if not (self.width > 0 and self.height > 0):
+            raise ConfigError(f"canvas must have positive size, got {self.width} x {self.height}")
+        if not self.cell > 0:
+            raise ConfigError(f"cell must be > 0, got {self.cell}")
+        if not (0 < self.line_halfwidth <= self.near_halfwidth <= self.far_halfwidth):
+            raise ConfigError(
+                "need 0 < line_halfwidth <= near_halfwidth <= far_halfwidth, got "
+                f"{self.line_halfwidth}, {self.near_halfwidth}, {self.far_halfwidth}"
+            )
+        if not self.max_step > 0:
+            raise ConfigError(f"max_step must be > 0, got {self.max_step}")
+        if not self.episode_steps >= 1:
+            raise ConfigError(f"episode_steps must be >= 1, got {self.episode_steps}")
+
+    @property
+    def nx(self) -> int:
+        """Number of grid columns."""
+        return int(np.ceil(self.width / self.cell))
+
+    @property
+    def ny(self) -> int:
+        """Number of grid rows."""
+        return int(np.ceil(self.height / self.cell))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+__all__ = ["TaskConfig"]
