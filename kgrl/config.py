@@ -56,9 +56,10 @@ def add_dataclass_args(parser: argparse.ArgumentParser, cls, prefix: str = "",
                                help=help_)
 
 
-def dataclass_from_args(cls, args: argparse.Namespace, prefix: str = "", **overrides):
-    """Build ``cls`` from parsed options; unset options keep the class defaults."""
-    kwargs = {}
+def dataclass_from_args(cls, args: argparse.Namespace, prefix: str = "", base=None, **overrides):
+    """Build ``cls`` from parsed options; unset options keep ``base``'s values (default: the
+    class defaults)."""
+    kwargs = dataclasses.asdict(base) if base is not None else {}
     for f in dataclasses.fields(cls):
         v = getattr(args, prefix + f.name, None)
         if v is not None:

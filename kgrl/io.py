@@ -45,9 +45,25 @@ def _default(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+def strict(obj):
+    """``obj`` with every non-finite float (NaN, ±inf) replaced by None, so the JSON written
+    is strict (``NaN`` is not JSON; strict readers reject it)."""
+    if isinstance(obj, float | np.floating):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: strict(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [strict(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return strict(obj.tolist())
+    return obj
+
+
 def atomic_write_json(path: str | Path, obj) -> Path:
-    """Write ``obj`` as indented JSON atomically (numpy scalars and arrays allowed)."""
-    return atomic_write_bytes(path, (json.dumps(obj, indent=2, default=_default) + "\n").encode())
+    """Write ``obj`` as indented, strict JSON atomically (numpy scalars and arrays allowed;
+    NaN and inf become null)."""
+    text = json.dumps(strict(obj), indent=2, default=_default, allow_nan=False)
+    return atomic_write_bytes(path, (text + "\n").encode())
 
 
 def atomic_write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
@@ -74,15 +90,55 @@ def atomic_savefig(path: str | Path, fig) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
-def load_npz(path: str | Path) -> dict[str, np.ndarray]:
-    """Read an NPZ with ``allow_pickle=False`` into a dict."""
-    with np.load(path, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
+def load_npz(path: str | Path, keys: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """Read an NPZ with ``allow_pickle=False`` into a dict.
+
+    Raises:
+        RunFolderError: naming the file when it is missing, corrupt, holds object arrays or
+            lacks one of ``keys``.
+    """
+    from kgrl.errors import RunFolderError
+
+    path = Path(path)
+    if not path.is_file():
+        raise RunFolderError(f"{path}: no such file")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            out = {k: data[k] for k in data.files}
+    except Exception as exc:  # ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error
+        raise RunFolderError(f"{path}: not a readable NPZ file ({type(exc).__name__}: {exc})") from None
+    missing = [k for k in keys if k not in out]
+    if missing:
+        raise RunFolderError(f"{path}: missing array(s) {missing}; it holds {sorted(out)}")
+    return out
 
 
-def read_json(path: str | Path):
-    return json.loads(Path(path).read_text())
+def read_json(path: str | Path, kind: type | None = dict):
+    """Parse a JSON file strictly (no NaN), checking its top-level type.
+
+    Raises:
+        RunFolderError: naming the file when it is missing, not UTF-8, not JSON, or not a
+            ``kind``.
+    """
+    from kgrl.errors import RunFolderError
+
+    path = Path(path)
+    if not path.is_file():
+        raise RunFolderError(f"{path}: no such file")
+
+    def no_nan(c):
+        raise ValueError(f"{c} is not valid JSON")
+
+    try:
+        obj = json.loads(path.read_bytes().decode("utf-8"), parse_constant=no_nan)
+    except UnicodeDecodeError as exc:
+        raise RunFolderError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except ValueError as exc:
+        raise RunFolderError(f"{path}: not valid JSON ({exc})") from None
+    if kind is not None and not isinstance(obj, kind):
+        raise RunFolderError(f"{path}: expected a JSON {kind.__name__}, got {type(obj).__name__}")
+    return obj
 
 
 __all__ = ["atomic_write_bytes", "atomic_write_json", "atomic_write_npz", "atomic_write_png",
-           "atomic_savefig", "load_npz", "read_json"]
+           "atomic_savefig", "load_npz", "read_json", "strict"]

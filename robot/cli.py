@@ -124,7 +124,7 @@ def cmd_draw(args) -> int:
 
 def cmd_demo(args) -> int:
     """The whole pipeline at a quick setting."""
-    from kgrl.cli.train import print_summary, run_config_from_args
+    from kgrl.cli.train import config_for, print_summary
     from kgrl.experiments.run import train
 
     out = Path(args.out)
@@ -132,8 +132,8 @@ def cmd_demo(args) -> int:
     print("[1/2] learning: demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
     args.quick = not args.full
     args.method = "guided"
-    cfg = run_config_from_args(args)
-    m = train(out / "run", cfg, resume=(out / "run" / "config.json").exists(),
+    resume = (out / "run" / "config.json").exists()
+    m = train(out / "run", config_for(args, out / "run", resume), resume=resume,
               progress=not args.no_progress)
     print_summary(m, out / "run")
     print("[2/2] drawing the cloned policy with the simulated Franka Panda")

@@ -17,6 +17,7 @@ import numpy as np
 
 from kgrl.errors import RobotError
 from kgrl.io import atomic_write_bytes, atomic_write_json, atomic_write_npz
+from kgrl.provenance import provenance
 from kgrl.task import Task
 from robot.control import ControlConfig, Controller
 from robot.ink import ink_report
@@ -106,7 +107,7 @@ def draw(task: Task, canvas_path: np.ndarray, out_dir: str | Path, config: DrawC
         "trace_tracking_mm_max": float(np.linalg.norm(exe.site_actual - exe.site_target, axis=1)[
             plan.phase == Plan.PHASES.index("trace")].max() * 1e3),
         "joint_limits": limits, "joint_limits_ok": limits["ok"],
-        "reachability": reach, "config": asdict(config),
+        "reachability": reach, "config": asdict(config), "provenance": provenance(),
     })
     if not limits["ok"]:
         score["warning"] = ("the executed joint trajectory violates the Panda's limits: "

@@ -18,6 +18,12 @@ from kgrl.cli.common import build_task, task_parent  # noqa: E402
 from kgrl.errors import KgrlError  # noqa: E402
 
 ENTRY_POINT_GROUP = "kgrl.commands"
+RESUME_HINTS = {
+    "train": "the run keeps its last completed iteration: resume with `kgrl train --resume --out {out}`",
+    "demo": "the learning run keeps its last completed iteration: run `kgrl demo --out {out}` again to resume",
+    "experiments": "finished runs are kept: run the same `kgrl experiments --out {out}` again to resume",
+}
+"""One line printed on Ctrl-C, saying how to pick the work up again."""
 
 
 def plugins() -> list:
@@ -59,6 +65,11 @@ def main(argv: list[str] | None = None, extra=None) -> int:
     except KgrlError as exc:
         print(f"kgrl {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        out = getattr(args, "out", None)
+        hint = RESUME_HINTS.get(args.command, "").format(out=out)
+        print(f"kgrl {args.command}: interrupted" + (f"; {hint}" if hint else ""), file=sys.stderr)
+        return 130
 
 
 __all__ = ["main", "make_parser", "plugins", "build_task", "task_parent", "ENTRY_POINT_GROUP"]

@@ -9,39 +9,55 @@ from pathlib import Path
 from kgrl.config import add_dataclass_args, dataclass_from_args
 
 
-def run_config_from_args(args, method: str | None = None):
-    """A :class:`kgrl.experiments.run.RunConfig` from the options of ``kgrl train``/``kgrl demo``."""
-    from kgrl.learn.bc import BCConfig
-    from kgrl.knowledge.cones import ConeConfig
-    from kgrl.task.demos import DemoConfig
-    from kgrl.task.evaluate import EvalConfig
-    from kgrl.learn.sampled_rl import RLConfig
-    from kgrl.knowledge.extract import KnowledgeConfig
-    from kgrl.knowledge.sampling import SamplingConfig
-    from kgrl.task import TaskConfig
-    from kgrl.experiments.run import RunConfig
+def run_config_from_args(args, base=None, method: str | None = None):
+    """A :class:`kgrl.experiments.run.RunConfig` from the options of ``kgrl train``/``kgrl demo``.
 
-    method = method or args.method
-    rl = dataclass_from_args(RLConfig, args, prefix="rl_", method="naive" if method == "naive" else "guided",
-                             seed=args.seed)
+    Options the user did not give keep ``base``'s values (a resumed run's config), or the
+    defaults for a new run.
+    """
+    from kgrl.experiments.run import RunConfig
+    from kgrl.knowledge import ConeConfig, KnowledgeConfig, SamplingConfig
+    from kgrl.learn.bc import BCConfig
+    from kgrl.learn.sampled_rl import RLConfig
+    from kgrl.task import DemoConfig, EvalConfig, TaskConfig
+
+    resumed, base = base is not None, base or RunConfig()
+    method = method or getattr(args, "method", None) or base.method
+    seed = base.seed if args.seed is None else args.seed
+    rl = dataclass_from_args(RLConfig, args, prefix="rl_", base=base.rl,
+                             method="naive" if method == "naive" else "guided",
+                             seed=base.rl.seed if args.seed is None else args.seed)
+    bc = dataclass_from_args(BCConfig, args, prefix="bc_", base=base.bc)
     if args.quick:
         rl = replace(rl, iterations=min(rl.iterations, 20))
-    bc = dataclass_from_args(BCConfig, args, prefix="bc_")
-    if args.quick:
         bc = replace(bc, epochs=min(bc.epochs, 800))
-    record = tuple(args.record_at) if args.record_at else tuple(
-        sorted({min(i, rl.iterations) for i in (3, 20, 50, 100)}))
+    if args.record_at:
+        record = tuple(args.record_at)
+    elif resumed and args.rl_iterations is None and not args.quick:
+        record = base.record_at
+    else:
+        record = tuple(sorted({min(i, rl.iterations) for i in (3, 20, 50, 100)}))
     return RunConfig(
-        method=method, seed=args.seed, record_at=record,
-        bc_styles=tuple(args.bc_styles),
-        demos_path=str(args.demos) if args.demos else "",
-        standard_path=str(args.standard) if args.standard else "",
-        task=dataclass_from_args(TaskConfig, args, prefix="task_"),
-        demo=dataclass_from_args(DemoConfig, args, prefix="demo_"),
-        knowledge=dataclass_from_args(KnowledgeConfig, args, prefix="k_"),
-        sampling=dataclass_from_args(SamplingConfig, args, prefix="s_"),
-        rl=rl, cone=dataclass_from_args(ConeConfig, args, prefix="cone_"), bc=bc,
-        eval=dataclass_from_args(EvalConfig, args, prefix="eval_"))
+        method=method, seed=seed, record_at=record,
+        bc_styles=tuple(args.bc_styles) if args.bc_styles else base.bc_styles,
+        demos_path=str(args.demos) if args.demos else base.demos_path,
+        standard_path=str(args.standard) if args.standard else base.standard_path,
+        task=dataclass_from_args(TaskConfig, args, prefix="task_", base=base.task),
+        demo=dataclass_from_args(DemoConfig, args, prefix="demo_", base=base.demo),
+        knowledge=dataclass_from_args(KnowledgeConfig, args, prefix="k_", base=base.knowledge),
+        sampling=dataclass_from_args(SamplingConfig, args, prefix="s_", base=base.sampling),
+        rl=rl, cone=dataclass_from_args(ConeConfig, args, prefix="cone_", base=base.cone), bc=bc,
+        eval=dataclass_from_args(EvalConfig, args, prefix="eval_", base=base.eval))
+
+
+def config_for(args, out: Path, resume: bool):
+    """The run config for ``out``: on resume, the options given on top of the run's own."""
+    from kgrl.experiments.run import RunConfig
+    from kgrl.io import read_json
+
+    f = Path(out) / "config.json"
+    base = RunConfig.from_dict(read_json(f), str(f)) if resume and f.exists() else None
+    return run_config_from_args(args, base)
 
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
@@ -53,13 +69,14 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     from kgrl.knowledge.extract import KnowledgeConfig
     from kgrl.knowledge.sampling import SamplingConfig
 
-    p.add_argument("--seed", type=int, default=0, help="seed of every random draw of RL and BC")
+    p.add_argument("--seed", type=int, default=None, help="seed of every random draw of RL and BC (default 0)")
     p.add_argument("--quick", action="store_true",
                    help="a quick setting: at most 20 iterations, 800 BC epochs")
     p.add_argument("--record-at", type=int, nargs="+", default=None,
                    help="iterations with a full evaluation (default 3 20 50 100)")
-    p.add_argument("--bc-styles", nargs="+", default=["fourier", "mlp"],
-                   help="network styles to clone into; the first is the run's 'bc' result")
+    p.add_argument("--bc-styles", nargs="+", default=None,
+                   help="network styles to clone into; the first is the run's 'bc' result "
+                   "(default: fourier mlp)")
     add_demo_source(p)
     add_dataclass_args(p, RLConfig, prefix="rl_", skip=("method", "seed"))
     add_dataclass_args(p, ConeConfig, prefix="cone_")
@@ -84,7 +101,8 @@ def print_summary(m: dict, out) -> None:
 def cmd_train(args) -> int:
     from kgrl.experiments.run import train
 
-    m = train(args.out, run_config_from_args(args), resume=args.resume, progress=not args.no_progress)
+    cfg = config_for(args, args.out, args.resume)
+    m = train(args.out, cfg, resume=args.resume, progress=not args.no_progress)
     print_summary(m, args.out)
     return 0
 
@@ -92,8 +110,8 @@ def cmd_train(args) -> int:
 def register(sub, task_parent) -> None:
     p = sub.add_parser("train", parents=[task_parent],
                        help="sampled-state RL (guided | naive) or knowledge only, then BC")
-    p.add_argument("--method", choices=["guided", "naive", "knowledge"], default="guided",
-                   help="experiment 1 (guided), 2 (naive) or 5 (knowledge only)")
+    p.add_argument("--method", choices=["guided", "naive", "knowledge"], default=None,
+                   help="experiment 1 (guided, the default), 2 (naive) or 5 (knowledge only)")
     p.add_argument("--out", type=Path, required=True, help="run folder")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

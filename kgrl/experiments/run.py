@@ -8,7 +8,9 @@ Run folder (every file written atomically):
 |---|---|
 | ``config.json`` | the full :class:`RunConfig`, seed included |
 | ``demos.npz``, ``knowledge/`` | the demonstrations and the extracted knowledge |
-| ``state.npz``, ``state.json`` | RL state after the last completed iteration (resume point) |
+| ``state.npz`` | RL state after the last completed iteration (resume point), one atomic file |
+| ``progress.csv`` | the per-iteration history (mean return, success rate, Q, ...) |
+| ``provenance.json`` | one entry per invocation: version, git commit, packages, command, time |
 | ``records/iter_XXX.npz`` | the 600 evaluation paths at each recorded iteration |
 | ``policy.npz`` | the final sampled policy: points, actions, Q, library, stages |
 | ``bc_<style>.pt`` (+ ``.json``) | cloned networks (torch ``state_dict``) |
@@ -18,6 +20,8 @@ Run folder (every file written atomically):
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import time
 from dataclasses import asdict, dataclass, field
@@ -33,7 +37,8 @@ from kgrl.errors import ConfigError, RunFolderError
 from kgrl.task.evaluate import EvalConfig, evaluate_policy, mean_return
 from kgrl.task.evaluate import public as _clean
 from kgrl.learn.sampled_rl import RLConfig, SampledRL
-from kgrl.io import atomic_write_json, atomic_write_npz, load_npz, read_json
+from kgrl.io import atomic_write_bytes, atomic_write_json, atomic_write_npz, load_npz, read_json, strict
+from kgrl.provenance import provenance
 from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
 from kgrl.learn.reader import PolicyReader
 from kgrl.knowledge.sampling import SamplingConfig
@@ -41,6 +46,7 @@ from kgrl.task.scoring import reference_score
 from kgrl.task import StandardTrajectory, Task, TaskConfig
 
 METHODS = ("guided", "naive", "knowledge")
+STATE_FILE = "state.npz"
 
 
 @dataclass(frozen=True)
@@ -96,28 +102,58 @@ def task_of(config: RunConfig) -> Task:
 class Run:
     """A run folder: set-up, resume and the pieces of :func:`train`."""
 
-    def __init__(self, out: str | Path, config: RunConfig, resume: bool = False):
+    def __init__(self, out: str | Path, config: RunConfig | None = None, resume: bool = False):
         self.out = Path(out)
+        if self.out.exists() and not self.out.is_dir():
+            raise RunFolderError(f"--out {self.out}: is a file, not a folder")
         cfg_file = self.out / "config.json"
         if cfg_file.exists():
+            saved = RunConfig.from_dict(read_json(cfg_file), str(cfg_file))
             if not resume:
                 raise RunFolderError(f"{self.out}: already holds a run; pass --resume to "
                                      "continue it or choose another --out")
-            config = RunConfig.from_dict(read_json(cfg_file), str(cfg_file))
+            diff = config_diff(saved, config) if config is not None else []
+            if diff:
+                raise RunFolderError(
+                    f"{self.out}: --resume with options that differ from the run's config.json: "
+                    + "; ".join(diff) + ". Resume with the run's own options, or choose another --out")
+            config = saved
         elif resume:
             raise RunFolderError(f"{self.out}: nothing to resume (no config.json)")
-        self.cfg = config
+        self.cfg = config or RunConfig()
         self.out.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(cfg_file, config.to_dict())
-        self.task = task_of(config)
-        self.demos = (load_demos(config.demos_path, config.task) if config.demos_path
-                      else generate_demos(self.task.standard, config.demo, config.task))
-        if not (self.out / "demos").exists():
+        atomic_write_json(cfg_file, self.cfg.to_dict())
+        self.provenance = provenance()
+        prov_file = self.out / "provenance.json"
+        past = read_json(prov_file, list) if prov_file.exists() else []
+        atomic_write_json(prov_file, past + [{**self.provenance, "resumed": bool(past)}])
+        self.task = task_of(self.cfg)
+        self.demos = (load_demos(self.cfg.demos_path, self.cfg.task) if self.cfg.demos_path
+                      else generate_demos(self.task.standard, self.cfg.demo, self.cfg.task))
+        if not (self.out / "demos" / "demos.npz").exists():
             save_demos(self.demos, self.out / "demos")
         kdir = self.out / "knowledge"
         if not (kdir / "knowledge.npz").exists():
-            extract_knowledge(self.demos, config.knowledge, config.sampling, config.task).save(kdir)
+            extract_knowledge(self.demos, self.cfg.knowledge, self.cfg.sampling, self.cfg.task).save(kdir)
         self.know = Knowledge.load(kdir)  # always from disk: a resumed run sees the same bits
+
+    def load_state(self) -> dict | None:
+        """The resume point (``state.npz``: RL arrays + a JSON ``meta`` entry), or None."""
+        f = self.out / STATE_FILE
+        if not f.exists():
+            return None
+        d = load_npz(f, keys=("meta", "a", "Q", "lib_a", "lib_v", "a_know"))
+        try:
+            meta = json.loads(str(d.pop("meta")))
+            meta["iteration"], meta["rng"], meta["history"]
+        except (ValueError, KeyError, TypeError) as exc:
+            raise RunFolderError(f"{f}: corrupt resume state ({exc})") from None
+        return {"arrays": d, **meta}
+
+    def save_state(self, arrays: dict, meta: dict) -> None:
+        """One atomic file, so an interruption never leaves arrays and bookkeeping apart."""
+        atomic_write_npz(self.out / STATE_FILE, {**arrays, "meta": np.array(json.dumps(strict(meta)))})
+        write_progress_csv(self.out / "progress.csv", meta["history"])
 
     def knowledge_policy_actions(self) -> np.ndarray:
         """Experiment 5's sampled policy: a_know at every sample point, at the step bound."""
@@ -130,9 +166,15 @@ class Run:
         return PolicyReader(self.know.points, self.cfg.task, k=self.cfg.rl.policy_k)
 
 
-def train(out: str | Path, config: RunConfig = RunConfig(), resume: bool = False,
+def train(out: str | Path, config: RunConfig | None = None, resume: bool = False,
           progress: bool = True, log=print) -> dict:
-    """Run (or resume) a whole experiment; returns ``metrics.json``'s content."""
+    """Run (or resume) a whole experiment; returns ``metrics.json``'s content.
+
+    Args:
+        config: the run's configuration (None: the defaults for a new run, the run's own
+            ``config.json`` on resume). On resume a given config must equal the saved one.
+        resume: continue the run in ``out`` from its last completed iteration.
+    """
     from kgrl.experiments import plots
 
     run = Run(out, config, resume)
@@ -142,8 +184,7 @@ def train(out: str | Path, config: RunConfig = RunConfig(), resume: bool = False
     L = cfg.rl.action_length
     knowledge_only = _clean(evaluate_policy(task, lambda p: reader.read(k_actions, p, L), know.start,
                                             cfg.eval))
-    state_json = outp / "state.json"
-    prev = read_json(state_json) if state_json.exists() else {}
+    prev = run.load_state() or {}
     history, records, elapsed = prev.get("history", []), prev.get("records", {}), prev.get("elapsed_s", 0.0)
     t_start = time.perf_counter()
     record_at = sorted({int(i) for i in cfg.record_at if 1 <= int(i) <= cfg.rl.iterations})
@@ -153,8 +194,8 @@ def train(out: str | Path, config: RunConfig = RunConfig(), resume: bool = False
         lib_a = lib_v = None
     else:
         rl = SampledRL(task, know, cfg.rl, cfg.cone)
-        if (outp / "state.npz").exists():
-            rl.load_state(load_npz(outp / "state.npz"), prev["iteration"], prev["rng"])
+        if prev:
+            rl.load_state(prev["arrays"], prev["iteration"], prev["rng"])
             log(f"resuming {outp} after iteration {rl.iteration}")
         iters = range(rl.iteration, cfg.rl.iterations)
         if progress:
@@ -175,10 +216,9 @@ def train(out: str | Path, config: RunConfig = RunConfig(), resume: bool = False
             if progress and hasattr(iters, "set_postfix"):
                 iters.set_postfix(mean_return=f"{stats['mean_return']:.0f}")
             st = rl.state()
-            atomic_write_npz(outp / "state.npz", st["arrays"])
-            atomic_write_json(state_json, {"iteration": rl.iteration, "rng": st["rng"],
-                                           "history": history, "records": records,
-                                           "elapsed_s": elapsed + time.perf_counter() - t_start})
+            run.save_state(st["arrays"], {"iteration": rl.iteration, "rng": st["rng"],
+                                          "history": history, "records": records,
+                                          "elapsed_s": elapsed + time.perf_counter() - t_start})
         actions, Q, lib_a, lib_v = rl.a, rl.Q, rl.lib_a, rl.lib_v
 
     rl_time = elapsed + time.perf_counter() - t_start
@@ -208,6 +248,7 @@ def train(out: str | Path, config: RunConfig = RunConfig(), resume: bool = False
         "bc_styles": bc_styles, "knowledge_only": knowledge_only, "history": history,
         "records": records, "wall_time_s": rl_time + bc_time, "rl_time_s": rl_time,
         "bc_time_s": bc_time, "n_samples": int(len(know.points)), "n_stages": know.stages.n,
+        "provenance": run.provenance,
     }
     atomic_write_json(outp / "metrics.json", metrics)
 
@@ -219,6 +260,35 @@ def train(out: str | Path, config: RunConfig = RunConfig(), resume: bool = False
     plots.plot_quiver(task, know.points, actions, outp / "fig10_policy.png",
                       f"{cfg.method}: sampled policy")
     return metrics
+
+
+def config_diff(saved: RunConfig, given: RunConfig) -> list[str]:
+    """``["rl.iterations: run has 20, given 100", ...]`` for every field that differs."""
+    def flat(d, pre=""):
+        out = {}
+        for k, v in d.items():
+            if isinstance(v, dict):
+                out.update(flat(v, f"{pre}{k}."))
+            else:
+                out[pre + k] = tuple(v) if isinstance(v, list) else v
+        return out
+
+    a, b = flat(saved.to_dict()), flat(given.to_dict())
+    return [f"{k}: run has {a[k]!r}, given {b[k]!r}" for k in sorted(a) if a[k] != b.get(k)]
+
+
+def write_progress_csv(path: Path, history: list[dict]) -> None:
+    """The per-iteration history as CSV (one row per iteration, columns in first-seen order)."""
+    cols: list[str] = []
+    for h in history:
+        cols += [k for k in h if k not in cols]
+    cols.sort(key=lambda c: c != "iteration")  # iteration first
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for h in history:
+        w.writerow(["" if h.get(c) is None else h.get(c) for c in cols])
+    atomic_write_bytes(path, buf.getvalue().encode())
 
 
 def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
@@ -234,7 +304,8 @@ def load_metrics(run_dir: str | Path) -> dict:
     f = Path(run_dir) / "metrics.json"
     if not f.exists():
         raise RunFolderError(f"{run_dir}: no metrics.json (the run has not finished)")
-    return json.loads(f.read_text())
+    return read_json(f)
 
 
-__all__ = ["RunConfig", "Run", "train", "load_metrics", "load_run_task", "METHODS"]
+__all__ = ["RunConfig", "Run", "train", "load_metrics", "load_run_task", "config_diff",
+           "write_progress_csv", "METHODS", "STATE_FILE"]

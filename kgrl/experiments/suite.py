@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from kgrl.errors import ConfigError
+from kgrl.provenance import provenance
 
 METHODS = ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge", "cmaes")
 PRESETS = ("paper", "quick", "smoke")
@@ -244,7 +245,7 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=METHODS, shapes=("",), p
             + f" ({r['job_time_s']:.0f} s)")
     summary = summarise(results)
     meta = {"preset": preset, "seeds": list(seeds), "methods": list(methods), "shapes": list(shapes),
-            "backend": backend, "wall_time_s": time.perf_counter() - t0}
+            "backend": backend, "wall_time_s": time.perf_counter() - t0, "provenance": provenance()}
     slim = [{k: v for k, v in r.items() if k != "traceback"} for r in results]
     atomic_write_json(out / "metrics.json", {"meta": meta, "summary": summary, "runs": slim,
                                              "failed": [r for r in results if r["status"] != "ok"]})
