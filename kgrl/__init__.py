@@ -11,12 +11,34 @@ The pipeline, one subpackage a stage (paper §3–§5):
 Importing kgrl registers the gymnasium environment ``kgrl/FlowerDraw-v0``.
 """
 
-from kgrl.errors import ConfigError, DemoFileError, KgrlError, RobotError, RunFolderError
+from kgrl.errors import (
+                       ConfigError,
+                       DemoFileError,
+                       KgrlError,
+                       RobotError,
+                       RunFolderError,
+)
 from kgrl.knowledge import Knowledge, KnowledgeConfig, extract_knowledge
-from kgrl.task import (BatchCore, DemoConfig, EvalConfig, FlowerDrawEnv, StandardTrajectory, Task,
-                       TaskConfig, clip_actions, evaluate_policy, flower_curve, generate_demos,
-                       load_demos, polyline_coverage, polyline_return, reference_score,
-                       register_envs, rollout, save_demos)
+from kgrl.task import (
+                       BatchCore,
+                       DemoConfig,
+                       EvalConfig,
+                       FlowerDrawEnv,
+                       StandardTrajectory,
+                       Task,
+                       TaskConfig,
+                       clip_actions,
+                       evaluate_policy,
+                       flower_curve,
+                       generate_demos,
+                       load_demos,
+                       polyline_coverage,
+                       polyline_return,
+                       reference_score,
+                       register_envs,
+                       rollout,
+                       save_demos,
+)
 
 register_envs()
 

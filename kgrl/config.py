@@ -17,6 +17,28 @@ from kgrl.errors import ConfigError
 
 
 @functools.cache
+def require(obj, rule: str, *names: str) -> None:
+    """Check fields of a config dataclass in ``__post_init__``; raise a :class:`ConfigError`
+    naming the field, the rule and the value.
+
+    Rules: ``"positive"`` (> 0), ``"non_negative"`` (>= 0), ``"at_least_one"`` (>= 1),
+    ``"fraction"`` (in [0, 1]). NaN fails every rule.
+    """
+    tests = {"positive": (lambda v: v > 0, "> 0"), "non_negative": (lambda v: v >= 0, ">= 0"),
+             "at_least_one": (lambda v: v >= 1, ">= 1"), "fraction": (lambda v: 0 <= v <= 1, "in [0, 1]")}
+    ok, text = tests[rule]
+    for n in names:
+        v = getattr(obj, n)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not ok(v):
+            raise ConfigError(f"{n} must be {text}, got {v!r}", field=n)
+
+
+def option_name(prefix: str, field: str) -> str:
+    """The command-line option of a dataclass field: ``("bc_", "epochs")`` → ``--bc-epochs``."""
+    return "--" + (prefix + field).replace("_", "-")
+
+
+@functools.cache
 def field_docs(cls) -> dict[str, str]:
     """``{field: docstring}`` read from the class source (attribute docstrings)."""
     try:
@@ -44,7 +66,7 @@ def add_dataclass_args(parser: argparse.ArgumentParser, cls, prefix: str = "",
             continue
         typ = hints[f.name]
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        flag = f"--{prefix}{f.name}".replace("_", "-")
+        flag = option_name(prefix, f.name)
         help_ = f"{docs.get(f.name, '')} (default: {default})"
         if typ is bool:
             group.add_argument(flag, dest=prefix + f.name, default=None,
@@ -65,7 +87,13 @@ def dataclass_from_args(cls, args: argparse.Namespace, prefix: str = "", base=No
         if v is not None:
             kwargs[f.name] = tuple(v) if isinstance(v, list) else v
     kwargs.update(overrides)
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        if exc.field is None or getattr(args, prefix + exc.field, None) is None:
+            raise
+        msg = str(exc).removeprefix(exc.field + " ").removeprefix(exc.field + ": ")
+        raise ConfigError(f"{option_name(prefix, exc.field)} {msg}", field=exc.field) from None
 
 
 def dataclass_from_dict(cls, data: dict, source: str = "config"):
@@ -84,4 +112,5 @@ def dataclass_from_dict(cls, data: dict, source: str = "config"):
         raise ConfigError(f"{source}: {exc}") from None
 
 
-__all__ = ["field_docs", "add_dataclass_args", "dataclass_from_args", "dataclass_from_dict"]
+__all__ = ["field_docs", "add_dataclass_args", "dataclass_from_args", "dataclass_from_dict",
+           "require", "option_name"]

@@ -12,7 +12,16 @@ class DemoFileError(KgrlError):
 
 
 class ConfigError(KgrlError):
-    """A configuration value is out of its valid range."""
+    """A configuration value is out of its valid range.
+
+    Attributes:
+        field: the dataclass field at fault, when one is (the CLI turns it into the option's
+            name, e.g. ``epochs`` of ``BCConfig`` → ``--bc-epochs``).
+    """
+
+    def __init__(self, message: str, field: str | None = None):
+        super().__init__(message)
+        self.field = field
 
 
 class RunFolderError(KgrlError):

@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.cli.common import build_task
+from kgrl.cli.common import build_task, nonneg_int, out_folder, positive_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
+from kgrl.errors import RunFolderError
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -42,8 +43,8 @@ def _add_draw_options(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--no-video", action="store_true", help="skip drawing.mp4")
     p.add_argument("--no-rerun", action="store_true", help="skip run.rrd")
-    p.add_argument("--fps", type=int, default=20, help="video frame rate")
-    p.add_argument("--steps", type=int, default=None, help="policy steps (default: the episode length)")
+    p.add_argument("--fps", type=positive_int, default=20, help="video frame rate")
+    p.add_argument("--steps", type=positive_int, default=None, help="policy steps (default: the episode length)")
     p.add_argument("--full-episode", action="store_true",
                    help="draw all policy steps, not only up to where the stroke closes")
     add_dataclass_args(p, PaperLayout, prefix="paper_", skip=("canvas_width", "canvas_height"))
@@ -70,20 +71,33 @@ def _policy_path(task, know, policy, steps, full):
 
 def canvas_path_from_args(args):
     """``(task, path (n, 2), description)`` for the chosen source."""
-    from kgrl.learn.bc import as_policy, load_network
-    from kgrl.knowledge.cones import unit
-    from kgrl.task import generate_demos, load_demos, load_trajectory_file
-    from kgrl.knowledge.extract import Knowledge, extract_knowledge
     from kgrl.experiments.run import load_run_task
+    from kgrl.knowledge.cones import unit
+    from kgrl.knowledge.extract import Knowledge, extract_knowledge
+    from kgrl.learn.bc import as_policy, load_network
+    from kgrl.task import generate_demos, load_demos, load_trajectory_file
 
     if args.policy:
         task, cfg = load_run_task(args.policy)
         know = Knowledge.load(Path(args.policy) / "knowledge")
         style = args.style or cfg["bc_styles"][0]
-        net, _ = load_network(Path(args.policy) / f"bc_{style}.pt", task.config)
         L = cfg["rl"]["action_length"]
-        path, m = _policy_path(task, know, as_policy(net, task.config, L), args.steps, args.full_episode)
-        return task, path, f"BC policy ({style}) of run {args.policy}: canvas coverage {m['coverage']:.3f}, closed {m['closed']}"
+        if style == "sampled":  # the sampled policy itself, read between its sample points
+            from kgrl.io import load_npz
+            from kgrl.learn.reader import PolicyReader
+
+            pol = load_npz(Path(args.policy) / "policy.npz", keys=("points", "actions"))
+            if pol["points"].shape != pol["actions"].shape or pol["points"].shape[1:] != (2,):
+                raise RunFolderError(f"{args.policy}/policy.npz: points {pol['points'].shape} and "
+                                     f"actions {pol['actions'].shape} must both be (n, 2)")
+            reader = PolicyReader(pol["points"], task.config, k=cfg["rl"]["policy_k"])
+            policy, what = (lambda p: reader.read(pol["actions"], p, L)), "sampled policy"
+        else:
+            net, _ = load_network(Path(args.policy) / f"bc_{style}.pt", task.config)
+            policy, what = as_policy(net, task.config, L), f"BC policy ({style})"
+        path, m = _policy_path(task, know, policy, args.steps, args.full_episode)
+        return task, path, (f"{what} of run {args.policy}: canvas coverage {m['coverage']:.3f}, "
+                            f"closed {m['closed']}")
     if args.path:
         task = build_task(args)
         return task, load_trajectory_file(args.path, task.config), f"path file {args.path}"
@@ -119,7 +133,15 @@ def cmd_draw(args) -> int:
     print(f"drawing: {desc} ({len(path)} points)")
     s = draw(task, path, args.out, _draw_config(args), progress=not args.no_progress, source=desc)
     print_score(s, args.out)
-    return 0
+    return _limits_exit(s)
+
+
+def _limits_exit(score: dict) -> int:
+    """1 (with a message) when the executed trajectory violates the joint limits, else 0."""
+    if score["joint_limits_ok"]:
+        return 0
+    print(f"kgrl: error: {score['warning']}", file=sys.stderr)
+    return 1
 
 
 def cmd_demo(args) -> int:
@@ -127,8 +149,12 @@ def cmd_demo(args) -> int:
     from kgrl.cli.train import config_for, print_summary
     from kgrl.experiments.run import train
 
+    from robot.model import find_panda_dir
+
     out = Path(args.out)
     t0 = time.perf_counter()
+    find_panda_dir()  # before minutes of learning: the arm must be there to draw
+    draw_cfg = _draw_config(args)  # bad drawing options fail now, not after the learning
     print("[1/2] learning: demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
     args.quick = not args.full
     args.method = "guided"
@@ -141,7 +167,7 @@ def cmd_demo(args) -> int:
     from robot.draw import draw
 
     task, path, desc = canvas_path_from_args(args)
-    s = draw(task, path, out / "draw", _draw_config(args), progress=not args.no_progress, source=desc)
+    s = draw(task, path, out / "draw", draw_cfg, progress=not args.no_progress, source=desc)
     print_score(s, out / "draw")
     summary = {"learning": {k: m[k] for k in ("final", "bc", "knowledge_only", "reference_score", "wall_time_s")},
                "drawing": {k: v for k, v in s.items() if k not in ("config", "reachability")},
@@ -151,7 +177,7 @@ def cmd_demo(args) -> int:
     atomic_write_json(out / "summary.json", summary)
     print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw (drawing.png, "
           f"drawing.mp4, run.rrd, score.json, joint_trajectory.*), {out}/summary.json")
-    return 0
+    return _limits_exit(s)
 
 
 def register(sub, task_parent) -> None:
@@ -164,17 +190,19 @@ def register(sub, task_parent) -> None:
     src.add_argument("--knowledge", action="store_true", help="draw the knowledge policy")
     src.add_argument("--demos-mean", action="store_true", help="draw the demonstrations' mean")
     src.add_argument("--path", type=Path, help="draw a CSV/NPZ polyline (canvas units)")
-    p.add_argument("--style", default=None, help="BC network style of --policy (default: the run's first)")
+    p.add_argument("--style", default=None,
+                   help="BC network style of --policy (default: the run's first), or 'sampled' for "
+                   "the sampled policy itself (policy.npz)")
     p.add_argument("--demos", type=Path, default=None, help="demonstrations for --knowledge/--demos-mean")
-    p.add_argument("--seed", type=int, default=0, help="seed of the knowledge policy's target times")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the knowledge policy's target times")
+    p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     _add_draw_options(p)
     p.set_defaults(func=cmd_draw)
 
     p = sub.add_parser("demo", parents=[task_parent],
                        help="the whole pipeline, quick: demos -> knowledge -> guided RL -> BC -> arm -> score")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--full", action="store_true", help="paper scale (100 iterations) instead of quick")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     add_run_options(p)

@@ -32,6 +32,8 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from kgrl.config import require
+from kgrl.errors import ConfigError
 from robot.ink import InkRecorder
 from robot.limits import PANDA_LIMITS
 from robot.motion import Plan
@@ -54,6 +56,13 @@ class ControlConfig:
     """Fraction of the Panda's joint speed limits given to the IK's VelocityLimit."""
     feedforward: bool = True
     """Feed the servo lag forward (u = q + kv/kp · qdot)."""
+
+    def __post_init__(self) -> None:
+        require(self, "non_negative", "position_cost", "axis_cost", "posture_cost", "damping")
+        require(self, "positive", "velocity_scale")
+        if self.velocity_scale > 1:
+            raise ConfigError(f"velocity_scale must be in (0, 1], got {self.velocity_scale}",
+                              field="velocity_scale")
 
 
 @dataclass

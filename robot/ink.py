@@ -11,8 +11,8 @@ import mujoco
 import numpy as np
 from scipy.spatial import cKDTree
 
-from kgrl.task.scoring import polyline_cells, polyline_return
 from kgrl.task import StandardTrajectory, Task
+from kgrl.task.scoring import polyline_cells, polyline_return
 from robot.mapping import PaperLayout
 
 

@@ -17,6 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kgrl.config import require
+from kgrl.errors import ConfigError
+
 PAPER_TOP = 0.001  # z of the paper's surface, m (a 1 mm sheet on the table)
 
 
@@ -34,6 +37,12 @@ class PaperLayout:
     """Canvas width in units."""
     canvas_height: float = 500.0
     """Canvas height in units."""
+
+    def __post_init__(self) -> None:
+        require(self, "positive", "width", "canvas_width", "canvas_height")
+        if not all(np.isfinite(self.center)) or not np.isfinite(self.yaw):
+            raise ConfigError(f"center and yaw must be finite, got {self.center}, {self.yaw}",
+                              field="center")
 
     @property
     def scale(self) -> float:

@@ -29,7 +29,9 @@ def find_panda_dir() -> Path:
                              f"menagerie's {MODEL_DIR}/)")
         return d
     try:
-        from robot_descriptions import panda_mj_description  # clones menagerie on first use
+        from robot_descriptions import (
+            panda_mj_description,  # clones menagerie on first use
+        )
     except Exception as exc:  # ImportError, or the clone failing without internet
         raise RobotError(
             "cannot find the Franka Panda model: set KGRL_MENAGERIE_PATH to a folder holding "

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kgrl.config import require
 from kgrl.errors import RobotError
 from robot.mapping import PAPER_TOP, PaperLayout
 
@@ -57,6 +58,11 @@ class MotionConfig:
     """Rounds of Chaikin corner cutting applied to the canvas path."""
     control_dt: float = 0.01
     """Control period, s (100 Hz)."""
+
+    def __post_init__(self) -> None:
+        require(self, "positive", "draw_speed", "travel_speed", "lift", "down_time", "ramp_time",
+                "control_dt")
+        require(self, "non_negative", "press_depth", "settle_time", "lift_wait", "chaikin")
 
 
 def min_jerk(tau: np.ndarray) -> np.ndarray:

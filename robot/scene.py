@@ -25,6 +25,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from kgrl.config import require
 from kgrl.errors import RobotError
 from robot.mapping import PaperLayout
 from robot.model import panda_xml
@@ -54,6 +55,10 @@ class PenConfig:
     """Radius of the tip sphere, m."""
     mass: float = 0.02
     """Mass of the sliding part, kg."""
+
+    def __post_init__(self) -> None:
+        require(self, "positive", "length", "stiffness", "travel", "tip_radius", "mass")
+        require(self, "non_negative", "damping", "preload")
 
 
 @dataclass
@@ -107,11 +112,19 @@ def _add_pen(link7, pen: PenConfig) -> None:
                    rgba=[1, 0, 0, 0], group=4)
 
 
+def _load_spec(path: Path) -> mujoco.MjSpec:
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:  # mujoco raises ValueError with the parser's message
+        raise RobotError(f"{path}: cannot load this MJCF model ({str(exc).strip()}). If it is "
+                         "menagerie's Panda, point KGRL_MENAGERIE_PATH at an unmodified copy") from None
+
+
 def build_scene(layout: PaperLayout | None = None, pen: PenConfig = PenConfig()) -> Scene:
     """Compile the scene for ``layout`` (the paper's pose and size)."""
     layout = layout or PaperLayout()
-    spec = mujoco.MjSpec.from_file(str(ASSETS / "scene.xml"))
-    panda = mujoco.MjSpec.from_file(str(panda_xml()))
+    spec = _load_spec(ASSETS / "scene.xml")
+    panda = _load_spec(panda_xml())
     for b in panda.bodies:
         if b.name.startswith("link") and b.name != "link0":
             b.gravcomp = 1.0

@@ -14,8 +14,8 @@ import time
 
 import numpy as np
 
-from kgrl.task.core import BatchCore
 from kgrl.task import Task
+from kgrl.task.core import BatchCore
 
 
 def main(argv=None) -> dict:

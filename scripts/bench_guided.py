@@ -14,10 +14,10 @@ import cProfile
 import pstats
 import time
 
-from kgrl.task.demos import generate_demos
-from kgrl.learn.sampled_rl import RLConfig, SampledRL
 from kgrl.knowledge.extract import extract_knowledge
+from kgrl.learn.sampled_rl import RLConfig, SampledRL
 from kgrl.task import Task
+from kgrl.task.demos import generate_demos
 
 
 def main(argv=None) -> dict:

@@ -13,9 +13,9 @@ import time
 
 import numpy as np
 
-from kgrl.task.demos import generate_demos
 from kgrl.knowledge.extract import extract_knowledge
 from kgrl.task import Task
+from kgrl.task.demos import generate_demos
 
 
 def main(argv=None) -> dict:

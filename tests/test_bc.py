@@ -2,8 +2,15 @@ import numpy as np
 import pytest
 import torch
 
-from kgrl.learn.bc import BCConfig, load_network, make_network, predict, save_network, train_bc
 from kgrl.errors import ConfigError, RunFolderError
+from kgrl.learn.bc import (
+    BCConfig,
+    load_network,
+    make_network,
+    predict,
+    save_network,
+    train_bc,
+)
 from kgrl.learn.reader import PolicyReader
 
 

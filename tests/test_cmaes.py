@@ -1,8 +1,8 @@
 import numpy as np
 
+from kgrl.knowledge.extract import extract_knowledge
 from kgrl.learn.cmaes import CMAConfig, episode_returns, run_cmaes, trajectory_paths
 from kgrl.task.demos import generate_demos
-from kgrl.knowledge.extract import extract_knowledge
 from kgrl.task.scoring import polyline_return
 
 

@@ -2,13 +2,20 @@ import numpy as np
 import pytest
 import torch
 
-from kgrl.learn.bc import BCConfig, predict, train_bc
 from kgrl.knowledge.cones import ConeConfig, project_to_cone, unit
-from kgrl.learn.ddpg import DDPGConfig, actor_policy, load_bc_into_actor, make_ddpg, run_ddpg, scaled_env
+from kgrl.knowledge.extract import extract_knowledge
+from kgrl.learn.bc import BCConfig, predict, train_bc
+from kgrl.learn.ddpg import (
+    DDPGConfig,
+    actor_policy,
+    load_bc_into_actor,
+    make_ddpg,
+    run_ddpg,
+    scaled_env,
+)
+from kgrl.learn.reader import PolicyReader
 from kgrl.task.demos import generate_demos
 from kgrl.task.evaluate import EvalConfig
-from kgrl.knowledge.extract import extract_knowledge
-from kgrl.learn.reader import PolicyReader
 
 
 @pytest.fixture(scope="module")

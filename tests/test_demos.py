@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from kgrl.task import DemoConfig, demo_stats, generate_demos, load_demos, save_demos
 from kgrl.errors import DemoFileError
+from kgrl.task import DemoConfig, demo_stats, generate_demos, load_demos, save_demos
 from kgrl.task.scoring import reference_score
 
 
@@ -50,14 +50,15 @@ def test_save_load_round_trip(tmp_path, demos):
 
 @pytest.mark.parametrize("content,match", [
     ("", "empty file"),
-    ("a,b\n1,2\n3,4\n", "expected header 'x,y'"),
+    ("a,b\n1,2\n3,4\n", "line 1: expected the header 'x,y'"),
     ("x,y\n1,2\n", "at least 2 points"),
-    ("x,y\n1,2,3\n4,5,6\n", "cannot parse|shape"),
-    ("x,y\n1,nan\n3,4\n", "NaN or infinite"),
-    ("x,y\n1,2\n3,inf\n", "NaN or infinite"),
-    ("x,y\n1,2\n700,4\n", "outside the canvas"),
+    ("x,y\n1,2,3\n4,5,6\n", "line 2: expected two numbers"),
+    ("x,y\n1,nan\n3,4\n", r"NaN or infinite \(first at line 2\)"),
+    ("# a comment\nx,y\n1,2\n\n3,inf\n", r"NaN or infinite \(first at line 5\)"),
+    ("x,y\n1,2\n700,4\n", "outside the canvas .* first at line 3"),
     ("x,y\n1,2\n3,-1\n", "outside the canvas"),
-    ("x,y\n1,2\nfoo,bar\n", "cannot parse"),
+    ("x,y\n1,2\nfoo,bar\n", "line 3: expected two numbers 'x,y', got 'foo,bar'"),
+    ("x,y\n5,5\n5,5\n5,5\n", "all 3 points are the same"),
 ])
 def test_bad_csv_names_the_file_and_problem(tmp_path, content, match):
     f = tmp_path / "bad.csv"
@@ -65,6 +66,20 @@ def test_bad_csv_names_the_file_and_problem(tmp_path, content, match):
     with pytest.raises(DemoFileError, match=match) as exc:
         load_demos(f)
     assert str(f) in str(exc.value)
+
+
+def test_binary_and_non_utf8_csv_are_refused_bom_accepted(tmp_path):
+    f = tmp_path / "bin.csv"
+    f.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR")
+    with pytest.raises(DemoFileError, match="bin.csv: a binary file"):
+        load_demos(f)
+    g = tmp_path / "latin1.csv"
+    g.write_bytes("x,y\n1,2\n3,4 # caf\xe9\n".encode("latin-1"))
+    with pytest.raises(DemoFileError, match="latin1.csv: not UTF-8 text"):
+        load_demos(g)
+    h = tmp_path / "bom.csv"
+    h.write_bytes("\ufeffx,y\n1,2\n3,4\n".encode("utf-8"))
+    np.testing.assert_array_equal(load_demos(h)[0], [[1, 2], [3, 4]])
 
 
 def test_bad_npz(tmp_path):

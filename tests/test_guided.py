@@ -1,13 +1,12 @@
-import dataclasses
 
 import numpy as np
 import pytest
 
+from kgrl.errors import ConfigError
+from kgrl.knowledge.extract import extract_knowledge
+from kgrl.learn.sampled_rl import RLConfig, SampledRL
 from kgrl.task.core import rollout
 from kgrl.task.demos import generate_demos
-from kgrl.errors import ConfigError
-from kgrl.learn.sampled_rl import RLConfig, SampledRL
-from kgrl.knowledge.extract import extract_knowledge
 
 
 @pytest.fixture(scope="module")

@@ -3,14 +3,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from kgrl.knowledge.cones import ConeConfig, cone_actions, unit
-from kgrl.task.core import rollout
-from kgrl.task.demos import generate_demos
 from kgrl.errors import ConfigError, RunFolderError
-from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
+from kgrl.knowledge.cones import ConeConfig, cone_actions, unit
+from kgrl.knowledge.extract import Knowledge, extract_knowledge
 from kgrl.knowledge.sampling import SamplingConfig, sample_task_space
 from kgrl.knowledge.stages import segment_stages
 from kgrl.task import TaskConfig
+from kgrl.task.core import rollout
+from kgrl.task.demos import generate_demos
 
 
 @pytest.fixture(scope="module")

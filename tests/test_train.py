@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 import torch
 
-from kgrl.learn.bc import BCConfig
 from kgrl.errors import RunFolderError
-from kgrl.task.evaluate import EvalConfig
-from kgrl.learn.sampled_rl import RLConfig
-from kgrl.io import load_npz
 from kgrl.experiments.run import RunConfig, train
+from kgrl.io import load_npz
+from kgrl.learn.bc import BCConfig
+from kgrl.learn.sampled_rl import RLConfig
+from kgrl.task.evaluate import EvalConfig
 
 
-def tiny(method="guided", iterations=4, **kw):
-    return RunConfig(method=method, record_at=(2, 4), bc_styles=("fourier", "mlp"),
+def tiny(method="guided", iterations=4, record_at=(2, 4), **kw):
+    return RunConfig(method=method, record_at=record_at, bc_styles=("fourier", "mlp"),
                      rl=RLConfig(iterations=iterations, n_cone=3, n_local=2, max_steps=25, seed=1),
                      bc=BCConfig(epochs=30), eval=EvalConfig(n_starts=60), **kw)
 
@@ -51,9 +51,10 @@ def test_existing_folder_needs_resume(guided_run):
 def test_resume_continues_to_the_same_result(tmp_path, guided_run):
     _, full = guided_run
     out = tmp_path / "r"
-    train(out, tiny(iterations=2), progress=False, log=lambda *a: None)
+    train(out, tiny(iterations=2, record_at=(2,)), progress=False, log=lambda *a: None)
     cfg = json.loads((out / "config.json").read_text())
     cfg["rl"]["iterations"] = 4  # as if the first attempt had been interrupted after 2
+    cfg["record_at"] = [2, 4]
     (out / "config.json").write_text(json.dumps(cfg))
     (out / "metrics.json").unlink()
     m = train(out, tiny(), resume=True, progress=False, log=lambda *a: None)

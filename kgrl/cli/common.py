@@ -8,6 +8,38 @@ from pathlib import Path
 from kgrl.config import add_dataclass_args, dataclass_from_args
 
 
+def _int_at_least(low: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if v < low:
+            raise argparse.ArgumentTypeError(f"must be >= {low}, got {v}")
+        return v
+    parse.__name__ = f"integer >= {low}"
+    return parse
+
+
+nonneg_int = _int_at_least(0)
+"""argparse type: an integer >= 0 (seeds)."""
+positive_int = _int_at_least(1)
+"""argparse type: an integer >= 1 (counts, steps, frame rates)."""
+
+
+def out_folder(text: str) -> Path:
+    """argparse type of ``--out``: a folder, or a path where one can be made (not a file)."""
+    p = Path(text)
+    if p.exists() and not p.is_dir():
+        raise argparse.ArgumentTypeError(f"{p} is a file, not a folder")
+    for parent in p.absolute().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise argparse.ArgumentTypeError(f"{parent} is a file, so {p} cannot be a folder")
+            break
+    return p
+
+
 def task_parent() -> argparse.ArgumentParser:
     """Options of the task (``--standard``, ``--closed``, ``--task-*``), shared by subcommands."""
     from kgrl.task import TaskConfig
@@ -32,4 +64,4 @@ def build_task(args):
     return Task(cfg, std)
 
 
-__all__ = ["task_parent", "build_task"]
+__all__ = ["task_parent", "build_task", "nonneg_int", "positive_int", "out_folder"]

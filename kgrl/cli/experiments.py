@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+from kgrl.cli.common import nonneg_int, out_folder, positive_int
 
 
 def cmd_experiments(args) -> int:
@@ -22,8 +22,8 @@ def register(sub, task_parent) -> None:
     from kgrl.experiments.suite import METHODS
 
     p = sub.add_parser("experiments", help="experiments 1-5 + CMA-ES over seeds: report.md, metrics.json")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds")
+    p.add_argument("--out", type=out_folder, required=True, help="output folder")
+    p.add_argument("--seeds", type=nonneg_int, nargs="+", default=[0, 1, 2], help="seeds")
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS, help="methods")
     p.add_argument("--shapes", nargs="*", default=None,
                    help="standard-trajectory files (CSV/NPZ) to sweep instead of the flower")
@@ -32,5 +32,5 @@ def register(sub, task_parent) -> None:
     p.add_argument("--backend", choices=["local", "ray"], default="local",
                    help="local processes, or Ray (pip install 'kgrl[ray]')")
     p.add_argument("--address", default=None, help="Ray cluster address (default: start a local one)")
-    p.add_argument("--workers", type=int, default=2, help="parallel runs (local backend / local Ray)")
+    p.add_argument("--workers", type=positive_int, default=2, help="parallel runs (local backend / local Ray)")
     p.set_defaults(func=cmd_experiments)

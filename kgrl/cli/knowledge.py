@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.cli.common import build_task
+from kgrl.cli.common import build_task, nonneg_int, out_folder
 from kgrl.config import add_dataclass_args, dataclass_from_args
 
 
@@ -31,8 +31,13 @@ def get_demos(args, task):
 
 def write_knowledge(task, demos, kcfg, scfg, out: Path, seed: int = 0) -> dict:
     """Extract knowledge, save it and its pictures in ``out``; returns timing and sizes."""
+    from kgrl.experiments.plots import (
+        plot_demos,
+        plot_density,
+        plot_quiver,
+        plot_stages,
+    )
     from kgrl.knowledge.extract import extract_knowledge
-    from kgrl.experiments.plots import plot_demos, plot_density, plot_quiver, plot_stages
 
     t0 = time.perf_counter()
     know = extract_knowledge(demos, kcfg, scfg, task.config)
@@ -70,8 +75,8 @@ def register(sub, task_parent) -> None:
 
     p = sub.add_parser("knowledge", parents=[task_parent],
                        help="extract knowledge (DTW, ProMP, stages, knowledge policy) + Figures 4-6")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--seed", type=int, default=0, help="seed of the knowledge policy's target times")
+    p.add_argument("--out", type=out_folder, required=True, help="output folder")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the knowledge policy's target times")
     add_demo_source(p)
     add_dataclass_args(p, KnowledgeConfig, prefix="k_")
     add_dataclass_args(p, SamplingConfig, prefix="s_")

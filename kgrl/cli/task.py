@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from kgrl.cli.common import build_task
+from kgrl.cli.common import build_task, out_folder
 from kgrl.config import add_dataclass_args, dataclass_from_args
 
 
@@ -40,9 +40,9 @@ def cmd_env(args) -> int:
 
 
 def cmd_demos(args) -> int:
-    from kgrl.task import DemoConfig, demo_stats, generate_demos, save_demos
-    from kgrl.io import atomic_write_json
     from kgrl.experiments.plots import plot_demos
+    from kgrl.io import atomic_write_json
+    from kgrl.task import DemoConfig, demo_stats, generate_demos, save_demos
 
     task = build_task(args)
     cfg = dataclass_from_args(DemoConfig, args, prefix="demo_")
@@ -68,6 +68,6 @@ def register(sub, task_parent) -> None:
     p.set_defaults(func=cmd_env)
 
     p = sub.add_parser("demos", parents=[task_parent], help="generate human-like demonstrations")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=out_folder, required=True, help="output folder")
     add_dataclass_args(p, DemoConfig, prefix="demo_")
     p.set_defaults(func=cmd_demos)

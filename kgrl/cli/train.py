@@ -6,7 +6,9 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
-from kgrl.config import add_dataclass_args, dataclass_from_args
+from kgrl.cli.common import nonneg_int, out_folder, positive_int
+from kgrl.config import add_dataclass_args, dataclass_from_args, option_name
+from kgrl.errors import ConfigError
 
 
 def run_config_from_args(args, base=None, method: str | None = None):
@@ -37,17 +39,23 @@ def run_config_from_args(args, base=None, method: str | None = None):
         record = base.record_at
     else:
         record = tuple(sorted({min(i, rl.iterations) for i in (3, 20, 50, 100)}))
-    return RunConfig(
-        method=method, seed=seed, record_at=record,
-        bc_styles=tuple(args.bc_styles) if args.bc_styles else base.bc_styles,
-        demos_path=str(args.demos) if args.demos else base.demos_path,
-        standard_path=str(args.standard) if args.standard else base.standard_path,
-        task=dataclass_from_args(TaskConfig, args, prefix="task_", base=base.task),
-        demo=dataclass_from_args(DemoConfig, args, prefix="demo_", base=base.demo),
-        knowledge=dataclass_from_args(KnowledgeConfig, args, prefix="k_", base=base.knowledge),
-        sampling=dataclass_from_args(SamplingConfig, args, prefix="s_", base=base.sampling),
-        rl=rl, cone=dataclass_from_args(ConeConfig, args, prefix="cone_", base=base.cone), bc=bc,
-        eval=dataclass_from_args(EvalConfig, args, prefix="eval_", base=base.eval))
+    try:
+        return RunConfig(
+            method=method, seed=seed, record_at=record,
+            bc_styles=tuple(args.bc_styles) if args.bc_styles else base.bc_styles,
+            demos_path=str(args.demos) if args.demos else base.demos_path,
+            standard_path=str(args.standard) if args.standard else base.standard_path,
+            task=dataclass_from_args(TaskConfig, args, prefix="task_", base=base.task),
+            demo=dataclass_from_args(DemoConfig, args, prefix="demo_", base=base.demo),
+            knowledge=dataclass_from_args(KnowledgeConfig, args, prefix="k_", base=base.knowledge),
+            sampling=dataclass_from_args(SamplingConfig, args, prefix="s_", base=base.sampling),
+            rl=rl, cone=dataclass_from_args(ConeConfig, args, prefix="cone_", base=base.cone),
+            bc=bc, eval=dataclass_from_args(EvalConfig, args, prefix="eval_", base=base.eval))
+    except ConfigError as exc:
+        if exc.field in ("record_at", "bc_styles", "seed"):  # RunConfig's own fields
+            msg = str(exc).removeprefix(exc.field).lstrip(": ")
+            raise ConfigError(f"{option_name('', exc.field)} {msg}", field=exc.field) from None
+        raise
 
 
 def config_for(args, out: Path, resume: bool):
@@ -61,18 +69,18 @@ def config_for(args, out: Path, resume: bool):
 
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
-    from kgrl.learn.bc import BCConfig
     from kgrl.cli.knowledge import add_demo_source
     from kgrl.knowledge.cones import ConeConfig
-    from kgrl.task.evaluate import EvalConfig
-    from kgrl.learn.sampled_rl import RLConfig
     from kgrl.knowledge.extract import KnowledgeConfig
     from kgrl.knowledge.sampling import SamplingConfig
+    from kgrl.learn.bc import BCConfig
+    from kgrl.learn.sampled_rl import RLConfig
+    from kgrl.task.evaluate import EvalConfig
 
-    p.add_argument("--seed", type=int, default=None, help="seed of every random draw of RL and BC (default 0)")
+    p.add_argument("--seed", type=nonneg_int, default=None, help="seed of every random draw of RL and BC (default 0)")
     p.add_argument("--quick", action="store_true",
                    help="a quick setting: at most 20 iterations, 800 BC epochs")
-    p.add_argument("--record-at", type=int, nargs="+", default=None,
+    p.add_argument("--record-at", type=positive_int, nargs="+", default=None,
                    help="iterations with a full evaluation (default 3 20 50 100)")
     p.add_argument("--bc-styles", nargs="+", default=None,
                    help="network styles to clone into; the first is the run's 'bc' result "
@@ -112,7 +120,7 @@ def register(sub, task_parent) -> None:
                        help="sampled-state RL (guided | naive) or knowledge only, then BC")
     p.add_argument("--method", choices=["guided", "naive", "knowledge"], default=None,
                    help="experiment 1 (guided, the default), 2 (naive) or 5 (knowledge only)")
-    p.add_argument("--out", type=Path, required=True, help="run folder")
+    p.add_argument("--out", type=out_folder, required=True, help="run folder")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_run_options(p)

@@ -11,8 +11,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from kgrl.io import atomic_savefig  # noqa: E402
-from kgrl.task.render import reward_image  # noqa: E402
 from kgrl.task import Task  # noqa: E402
+from kgrl.task.render import reward_image  # noqa: E402
 
 
 def canvas_axes(task: Task, ax=None, title: str | None = None, reward: bool = True):

@@ -29,21 +29,36 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.learn.bc import BCConfig, as_policy, save_network, train_bc
-from kgrl.knowledge.cones import ConeConfig, unit
-from kgrl.config import dataclass_from_dict
-from kgrl.task import DemoConfig, demo_stats, generate_demos, load_demos, save_demos
+from kgrl.config import dataclass_from_dict, require
 from kgrl.errors import ConfigError, RunFolderError
+from kgrl.io import (
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_npz,
+    load_npz,
+    read_json,
+    strict,
+)
+from kgrl.knowledge.cones import ConeConfig, unit
+from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
+from kgrl.knowledge.sampling import SamplingConfig
+from kgrl.learn.bc import STYLES, BCConfig, as_policy, save_network, train_bc
+from kgrl.learn.reader import PolicyReader
+from kgrl.learn.sampled_rl import RLConfig, SampledRL
+from kgrl.provenance import provenance
+from kgrl.task import (
+    DemoConfig,
+    StandardTrajectory,
+    Task,
+    TaskConfig,
+    demo_stats,
+    generate_demos,
+    load_demos,
+    save_demos,
+)
 from kgrl.task.evaluate import EvalConfig, evaluate_policy, mean_return
 from kgrl.task.evaluate import public as _clean
-from kgrl.learn.sampled_rl import RLConfig, SampledRL
-from kgrl.io import atomic_write_bytes, atomic_write_json, atomic_write_npz, load_npz, read_json, strict
-from kgrl.provenance import provenance
-from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
-from kgrl.learn.reader import PolicyReader
-from kgrl.knowledge.sampling import SamplingConfig
 from kgrl.task.scoring import reference_score
-from kgrl.task import StandardTrajectory, Task, TaskConfig
 
 METHODS = ("guided", "naive", "knowledge")
 STATE_FILE = "state.npz"
@@ -77,7 +92,16 @@ class RunConfig:
         if self.method not in METHODS:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
         if not self.bc_styles:
-            raise ConfigError("bc_styles must name at least one network style")
+            raise ConfigError("bc_styles must name at least one network style", field="bc_styles")
+        bad = [s for s in self.bc_styles if s not in STYLES]
+        if bad:
+            raise ConfigError(f"bc_styles: unknown style(s) {bad}; valid: {sorted(STYLES)}", field="bc_styles")
+        require(self, "non_negative", "seed")
+        if self.method != "knowledge":
+            out = [i for i in self.record_at if not 1 <= i <= self.rl.iterations]
+            if out:
+                raise ConfigError(f"record_at: {list(out)} outside the run's iterations 1..{self.rl.iterations}",
+                                  field="record_at")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -35,10 +35,10 @@ PRESETS = ("paper", "quick", "smoke")
 
 
 def _run_config(job: dict):
-    from kgrl.learn.bc import BCConfig
-    from kgrl.task.evaluate import EvalConfig
-    from kgrl.learn.sampled_rl import RLConfig
     from kgrl.experiments.run import RunConfig
+    from kgrl.learn.bc import BCConfig
+    from kgrl.learn.sampled_rl import RLConfig
+    from kgrl.task.evaluate import EvalConfig
 
     preset = job["preset"]
     rl = RLConfig(method="naive" if job["method"] == "naive" else "guided", seed=job["seed"])
@@ -79,8 +79,8 @@ def run_job(job: dict) -> dict:
 
 
 def _run(job: dict) -> dict:
-    from kgrl.io import atomic_write_json
     from kgrl.experiments.run import Run, train
+    from kgrl.io import atomic_write_json
 
     folder = Path(job["out"])
     method = job["method"]
@@ -94,8 +94,8 @@ def _run(job: dict) -> dict:
     run = Run(folder, _run_config({**job, "method": "knowledge"}),
               resume=(folder / "config.json").exists())
     if method == "cmaes":
-        from kgrl.learn.cmaes import CMAConfig, run_cmaes
         from kgrl.experiments.plots import plot_paths
+        from kgrl.learn.cmaes import CMAConfig, run_cmaes
 
         gens = {"paper": 150, "quick": 60, "smoke": 3}[job["preset"]]
         r = run_cmaes(run.task, run.know, CMAConfig(generations=gens, seed=job["seed"]))
@@ -223,8 +223,8 @@ def summarise(results: list[dict]) -> dict:
 def run_suite(out: str | Path, seeds=(0, 1, 2), methods=METHODS, shapes=("",), preset: str = "paper",
               backend: str = "local", address: str = "", workers: int = 2, log=print) -> dict:
     """Run every job, then write ``metrics.json`` and ``report.md`` in ``out``."""
-    from kgrl.io import atomic_write_json
     from kgrl.experiments.report import write_report
+    from kgrl.io import atomic_write_json
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

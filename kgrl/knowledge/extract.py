@@ -8,15 +8,15 @@ canvas size only — never of the reward map.
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from kgrl.knowledge.dtw import align_demos
+from kgrl.config import require
 from kgrl.errors import ConfigError, RunFolderError
-from kgrl.io import atomic_write_json, atomic_write_npz, load_npz
+from kgrl.io import atomic_write_json, atomic_write_npz, load_npz, read_json
+from kgrl.knowledge.dtw import align_demos
 from kgrl.knowledge.promp import ProMP
 from kgrl.knowledge.sampling import SamplingConfig, sample_task_space
 from kgrl.knowledge.stages import TimeStages, segment_stages
@@ -62,8 +62,14 @@ class KnowledgeConfig:
             raise ConfigError(f"closed must be 'auto', 'yes' or 'no', got {self.closed!r}")
         if not 0 <= self.target_spread <= 1:
             raise ConfigError(f"target_spread must be in [0, 1], got {self.target_spread}")
-        if self.lookahead < 1:
-            raise ConfigError(f"lookahead must be >= 1, got {self.lookahead}")
+        require(self, "at_least_one", "lookahead", "t_thre")
+        require(self, "non_negative", "n_points", "ridge", "cov_reg", "stage_cov_reg")
+        require(self, "positive", "sigma_y", "l_thre")
+        if self.n_basis < 2:
+            raise ConfigError(f"n_basis must be >= 2, got {self.n_basis}", field="n_basis")
+        if 0 < self.n_points < 2:
+            raise ConfigError(f"n_points must be 0 (the reference's length) or >= 2, got "
+                              f"{self.n_points}", field="n_points")
 
 
 @dataclass
@@ -161,8 +167,14 @@ class Knowledge:
         for f in (npz, js):
             if not f.exists():
                 raise RunFolderError(f"{folder}: missing {f.name} (write it with `kgrl knowledge`)")
-        meta = json.loads(js.read_text())
-        d = load_npz(npz)
+        meta = read_json(js)
+        d = load_npz(npz, keys=("aligned", "mu_w", "cov_w", "t_start", "t_end", "stage_means",
+                                "stage_covs", "mean_traj", "points", "point_stage", "density",
+                                "start"))
+        missing = [k for k in ("config", "sampling", "n_steps", "sigma_y", "cyclic",
+                               "reference_demo") if k not in meta]
+        if missing:
+            raise RunFolderError(f"{js}: missing field(s) {missing}")
         cfg = dataclass_from_dict(KnowledgeConfig, meta["config"], str(js))
         samp = dataclass_from_dict(SamplingConfig, meta["sampling"], str(js))
         promp = ProMP(d["mu_w"], d["cov_w"], int(meta["n_steps"]), float(meta["sigma_y"]))

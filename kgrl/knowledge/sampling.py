@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kgrl.config import require
 from kgrl.errors import ConfigError
 from kgrl.task import TaskConfig
 
@@ -33,8 +34,7 @@ class SamplingConfig:
     the last, m = len(thresholds) + 1."""
 
     def __post_init__(self) -> None:
-        if self.area <= 0:
-            raise ConfigError(f"area must be > 0, got {self.area}")
+        require(self, "positive", "area")
         if list(self.thresholds) != sorted(self.thresholds) or not self.thresholds:
             raise ConfigError(f"thresholds must be a non-empty increasing list, got {self.thresholds}")
 

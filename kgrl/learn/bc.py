@@ -21,7 +21,6 @@ each point (Gaussian, ``jitter`` units) labelled by reading the sampled policy t
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -29,6 +28,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from kgrl.config import require
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import atomic_write_bytes, atomic_write_json
 from kgrl.task import TaskConfig
@@ -65,7 +65,12 @@ class BCConfig:
 
     def __post_init__(self) -> None:
         if self.style not in STYLES:
-            raise ConfigError(f"style must be one of {sorted(STYLES)}, got {self.style!r}")
+            raise ConfigError(f"style must be one of {sorted(STYLES)}, got {self.style!r}", field="style")
+        require(self, "at_least_one", "hidden", "fourier_hidden", "n_freq", "epochs", "threads")
+        require(self, "positive", "lr")
+        require(self, "non_negative", "weight_decay", "augment", "jitter", "seed")
+        if self.n_centres < 2:
+            raise ConfigError(f"n_centres must be >= 2, got {self.n_centres}", field="n_centres")
 
 
 class _Scaled(nn.Module):
@@ -230,19 +235,37 @@ def save_network(net: nn.Module, config: BCConfig, path: str | Path) -> None:
 
 
 def load_network(path: str | Path, task_config: TaskConfig) -> tuple[nn.Module, BCConfig]:
-    """Rebuild a saved network; weights are read with ``weights_only=True``."""
+    """Rebuild a saved network; weights are read with ``weights_only=True``.
+
+    Raises:
+        RunFolderError: naming the file when the weights or their ``.json`` config are
+            missing, corrupt, or do not fit the network the config describes.
+    """
     from kgrl.config import dataclass_from_dict
+    from kgrl.io import read_json
 
     path = Path(path)
     meta = Path(str(path) + ".json")
     if not path.exists() or not meta.exists():
-        raise RunFolderError(f"{path}: missing network weights or its .json config")
-    cfg = dataclass_from_dict(BCConfig, json.loads(meta.read_text()), str(meta))
+        raise RunFolderError(f"{path}: missing network weights or its .json config "
+                             f"(a `kgrl train` run folder holds bc_<style>.pt and .pt.json)")
+    try:
+        cfg = dataclass_from_dict(BCConfig, read_json(meta), str(meta))
+    except ConfigError as exc:
+        raise RunFolderError(str(exc)) from None
     net = make_network(cfg, task_config)
     try:
-        net.load_state_dict(torch.load(path, weights_only=True, map_location="cpu"))
-    except (RuntimeError, ValueError) as exc:
-        raise RunFolderError(f"{path}: weights do not fit a {cfg.style} network ({exc})") from None
+        state = torch.load(path, weights_only=True, map_location="cpu")
+    except Exception as exc:  # UnpicklingError, RuntimeError, EOFError, zip errors, ...
+        raise RunFolderError(f"{path}: not readable torch weights ({type(exc).__name__}: "
+                             f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+    if not isinstance(state, dict):
+        raise RunFolderError(f"{path}: expected a state_dict, got {type(state).__name__}")
+    try:
+        net.load_state_dict(state)
+    except (RuntimeError, ValueError, TypeError) as exc:
+        raise RunFolderError(f"{path}: weights do not fit a {cfg.style} network "
+                             f"({str(exc).splitlines()[0]})") from None
     net.eval()
     return net, cfg
 

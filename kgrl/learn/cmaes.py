@@ -21,6 +21,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from kgrl.config import require
+from kgrl.errors import ConfigError
 from kgrl.task.core import BatchCore
 from kgrl.task.evaluate import stroke_metrics
 
@@ -37,6 +39,13 @@ class CMAConfig:
     """Initial step size, units."""
     seed: int = 0
     """Seed of CMA-ES's sampling."""
+
+    def __post_init__(self) -> None:
+        require(self, "at_least_one", "generations")
+        require(self, "positive", "sigma0")
+        require(self, "non_negative", "seed")
+        if self.popsize < 2:
+            raise ConfigError(f"popsize must be >= 2, got {self.popsize}", field="popsize")
 
 
 def trajectory_paths(promp, weights: np.ndarray, start: np.ndarray, step: float,

@@ -31,8 +31,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from kgrl.knowledge.cones import ConeConfig, project_to_cone
+from kgrl.config import require
 from kgrl.errors import ConfigError
+from kgrl.knowledge.cones import ConeConfig, project_to_cone
 from kgrl.task.evaluate import EvalConfig, evaluate_policy, public
 
 
@@ -79,6 +80,11 @@ class DDPGConfig:
     def __post_init__(self) -> None:
         if self.mode not in ("naive", "guided"):
             raise ConfigError(f"mode must be 'naive' or 'guided', got {self.mode!r}")
+        require(self, "non_negative", "steps", "eval_every", "warmup_steps", "actor_lr",
+                "learning_starts", "seed", "noise_sigma")
+        require(self, "positive", "learning_rate", "reward_scale")
+        require(self, "at_least_one", "buffer_size", "batch_size", "hidden", "critic_hidden")
+        require(self, "fraction", "tau", "gamma")
 
     @property
     def total_steps(self) -> int:

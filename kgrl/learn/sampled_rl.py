@@ -43,12 +43,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
-from kgrl.task.core import BatchCore
+from kgrl.config import require
 from kgrl.errors import ConfigError
+from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
 from kgrl.knowledge.extract import Knowledge
 from kgrl.learn.reader import PolicyReader
 from kgrl.task import Task
+from kgrl.task.core import BatchCore
 
 
 @dataclass(frozen=True)
@@ -111,14 +112,11 @@ class RLConfig:
             raise ConfigError(f"q_target must be 'current' or 'best', got {self.q_target!r}")
         if self.bootstrap not in ("elapsed", "paper"):
             raise ConfigError(f"bootstrap must be 'elapsed' or 'paper', got {self.bootstrap!r}")
-        for name in ("iterations", "max_steps", "library_size", "stage_window", "policy_k"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.n_cone < 0 or self.n_local < 0:
-            raise ConfigError(f"n_cone and n_local must be >= 0, got {self.n_cone}, {self.n_local}")
-        for name in ("alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ConfigError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        require(self, "at_least_one", "iterations", "max_steps", "library_size", "stage_window",
+                "policy_k")
+        require(self, "non_negative", "n_cone", "n_local", "r_punish", "local_angle",
+                "local_length", "action_length", "curriculum_iters", "seed")
+        require(self, "fraction", "alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2")
 
     @property
     def guided(self) -> bool:

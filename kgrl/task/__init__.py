@@ -19,9 +19,19 @@ from kgrl.task.core import BatchCore, clip_actions, rollout
 from kgrl.task.demos import DemoConfig, demo_stats, generate_demos
 from kgrl.task.env import FlowerDrawEnv, register_envs
 from kgrl.task.evaluate import EvalConfig, evaluate_policy, stroke_metrics
-from kgrl.task.files import load_demos, load_trajectory_file, save_demos, validate_trajectory
+from kgrl.task.files import (
+    load_demos,
+    load_trajectory_file,
+    save_demos,
+    validate_trajectory,
+)
 from kgrl.task.reward import Task
-from kgrl.task.scoring import polyline_cells, polyline_coverage, polyline_return, reference_score
+from kgrl.task.scoring import (
+    polyline_cells,
+    polyline_coverage,
+    polyline_return,
+    reference_score,
+)
 from kgrl.task.stroke import StandardTrajectory, flower_curve
 
 __all__ = [

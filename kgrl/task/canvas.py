@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from kgrl.config import require
 from kgrl.errors import ConfigError
 
 
@@ -50,19 +51,14 @@ class TaskConfig:
     """Steps per episode."""
 
     def __post_init__(self) -> None:
-        if not (self.width > 0 and self.height > 0):
-            raise ConfigError(f"canvas must have positive size, got {self.width} x {self.height}")
-        if not self.cell > 0:
-            raise ConfigError(f"cell must be > 0, got {self.cell}")
+        require(self, "positive", "width", "height", "cell", "max_step")
+        require(self, "non_negative", "r_line", "r_near", "r_far")
+        require(self, "at_least_one", "episode_steps")
         if not (0 < self.line_halfwidth <= self.near_halfwidth <= self.far_halfwidth):
             raise ConfigError(
                 "need 0 < line_halfwidth <= near_halfwidth <= far_halfwidth, got "
                 f"{self.line_halfwidth}, {self.near_halfwidth}, {self.far_halfwidth}"
             )
-        if not self.max_step > 0:
-            raise ConfigError(f"max_step must be > 0, got {self.max_step}")
-        if not self.episode_steps >= 1:
-            raise ConfigError(f"episode_steps must be >= 1, got {self.episode_steps}")
 
     @property
     def nx(self) -> int:

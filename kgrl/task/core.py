@@ -20,7 +20,6 @@ import numpy as np
 from kgrl.task.grid import segment_cells_t
 from kgrl.task.reward import Task
 
-
 SHRINK = 1.0 - 1e-9
 """Actions are clipped to length ``max_step * SHRINK``: strictly below the bound, so one axis
 of a step never crosses more than ``ceil(max_step / cell)`` grid lines (:mod:`kgrl.task.grid`)."""

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kgrl.config import require
 from kgrl.errors import ConfigError
 from kgrl.task.canvas import TaskConfig
 from kgrl.task.reward import Task
@@ -45,7 +46,9 @@ class DemoConfig:
             raise ConfigError(f"need 2 <= min_points <= max_points, got "
                               f"{self.min_points}, {self.max_points}")
         if not 0 <= self.speed_variation < 1:
-            raise ConfigError(f"speed_variation must be in [0, 1), got {self.speed_variation}")
+            raise ConfigError(f"speed_variation must be in [0, 1), got {self.speed_variation}",
+                              field="speed_variation")
+        require(self, "non_negative", "deviation", "tremor", "seed")
 
 
 def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig(),

@@ -6,9 +6,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from kgrl.task.canvas import TaskConfig
 from kgrl.task.core import clip_actions
 from kgrl.task.grid import traverse_segment
-from kgrl.task.canvas import TaskConfig
 from kgrl.task.reward import Task
 from kgrl.task.stroke import StandardTrajectory
 
@@ -89,10 +89,16 @@ class FlowerDrawEnv(gym.Env):
         start = (options or {}).get("start")
         if start is None:
             pos = self.np_random.uniform([0.0, 0.0], [cfg.width, cfg.height])
-        elif isinstance(start, str) and start == "standard":
+        elif isinstance(start, str):
+            if start != "standard":
+                raise ValueError(f"options['start'] must be 'standard', an (x, y) point or None "
+                                 f"(uniform), got {start!r}")
             pos = self.task.start
         else:
-            pos = np.asarray(start, dtype=np.float64)
+            try:
+                pos = np.asarray(start, dtype=np.float64)
+            except (TypeError, ValueError):
+                pos = np.full(3, np.nan)
             if pos.shape != (2,) or not np.isfinite(pos).all():
                 raise ValueError(f"options['start'] must be a finite (x, y), got {start!r}")
         self._pos = np.clip(pos, 0.0, [cfg.width, cfg.height])

@@ -18,9 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.distance import directed_hausdorff
 
+from kgrl.config import require
 from kgrl.task.core import rollout
-from kgrl.task.scoring import polyline_cells
 from kgrl.task.reward import Task
+from kgrl.task.scoring import polyline_cells
 
 
 @dataclass(frozen=True)
@@ -36,6 +37,10 @@ class EvalConfig:
     close_gap: float = 10.0
     """Largest undrawn stretch of the standard trajectory (units) for a stroke to count as
     closed/complete."""
+
+    def __post_init__(self) -> None:
+        require(self, "at_least_one", "n_starts", "steps")
+        require(self, "non_negative", "seed", "close_gap")
 
 
 def eval_starts(task: Task, config: EvalConfig = EvalConfig()) -> np.ndarray:

@@ -22,8 +22,16 @@ from kgrl.errors import DemoFileError
 from kgrl.task.canvas import TaskConfig
 
 
-def validate_trajectory(points, source: str, config: TaskConfig = TaskConfig()) -> np.ndarray:
-    """Check one trajectory and return it as float64 ``(n, 2)``; ``source`` names it in errors."""
+def validate_trajectory(points, source: str, config: TaskConfig = TaskConfig(),
+                        lines: np.ndarray | None = None) -> np.ndarray:
+    """Check one trajectory and return it as float64 ``(n, 2)``.
+
+    Args:
+        source: names the trajectory in errors (a file, or ``file[key]``).
+        lines: the file line number of each point (CSV), so errors point at the line; else
+            errors name the 0-based row.
+    """
+    where = (lambda i: f"line {int(lines[i])}") if lines is not None else (lambda i: f"row {i}")
     try:
         pts = np.asarray(points, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -36,31 +44,55 @@ def validate_trajectory(points, source: str, config: TaskConfig = TaskConfig()) 
     bad = ~np.isfinite(pts).all(axis=1)
     if bad.any():
         raise DemoFileError(f"{source}: {bad.sum()} point(s) are NaN or infinite "
-                            f"(first at row {int(np.argmax(bad))})")
+                            f"(first at {where(int(np.argmax(bad)))})")
     out = (pts[:, 0] < 0) | (pts[:, 0] > config.width) | (pts[:, 1] < 0) | (pts[:, 1] > config.height)
     if out.any():
         i = int(np.argmax(out))
         raise DemoFileError(f"{source}: {out.sum()} point(s) outside the canvas "
-                            f"[0, {config.width}] x [0, {config.height}], first at row {i}: "
+                            f"[0, {config.width:g}] x [0, {config.height:g}], first at {where(i)}: "
                             f"({pts[i, 0]:g}, {pts[i, 1]:g})")
+    if np.linalg.norm(np.diff(pts, axis=0), axis=1).sum() <= 0:
+        raise DemoFileError(f"{source}: all {len(pts)} points are the same ({pts[0, 0]:g}, "
+                            f"{pts[0, 1]:g}): a trajectory needs a length > 0")
     return pts
 
 
-def _read_csv(path: Path) -> np.ndarray:
-    text = path.read_text()
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise DemoFileError(f"{path}: empty file (expected a header 'x,y' and points)")
-    header = [h.strip().lower() for h in lines[0].split(",")]
-    if header != ["x", "y"]:
-        raise DemoFileError(f"{path}: expected header 'x,y', got {lines[0]!r}")
-    if len(lines) == 1:
-        raise DemoFileError(f"{path}: expected at least 2 points, got 0")
+def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Points ``(n, 2)`` and the file line number (1-based) of each."""
+    raw = path.read_bytes()
+    if b"\0" in raw[:4096]:
+        raise DemoFileError(f"{path}: a binary file, not CSV text (expected a header 'x,y' "
+                            "and one 'x,y' point per line)")
     try:
-        data = np.loadtxt(io.StringIO("\n".join(lines[1:])), delimiter=",", ndmin=2)
-    except ValueError as exc:
-        raise DemoFileError(f"{path}: cannot parse points as two numbers per line ({exc})") from None
-    return data
+        text = raw.decode("utf-8-sig")  # a UTF-8 byte-order mark (Excel) is accepted
+    except UnicodeDecodeError as exc:
+        raise DemoFileError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); save "
+                            "it as UTF-8 CSV") from None
+    rows = [(i + 1, ln) for i, ln in enumerate(text.splitlines())
+            if ln.strip() and not ln.lstrip().startswith("#")]
+    if not rows:
+        raise DemoFileError(f"{path}: empty file (expected a header 'x,y' and points)")
+    head_line, head = rows[0]
+    if [h.strip().lower() for h in head.split(",")] != ["x", "y"]:
+        raise DemoFileError(f"{path}, line {head_line}: expected the header 'x,y', got {head!r}")
+    if len(rows) == 1:
+        raise DemoFileError(f"{path}: expected at least 2 points, got 0")
+    data = np.empty((len(rows) - 1, 2))
+    for k, (line, text_) in enumerate(rows[1:]):
+        parts = text_.split(",")
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            data[k] = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise DemoFileError(f"{path}, line {line}: expected two numbers 'x,y', got "
+                                f"{text_.strip()!r}") from None
+    return data, np.array([line for line, _ in rows[1:]])
+
+
+def _csv_trajectory(path: Path, config: TaskConfig) -> np.ndarray:
+    data, lines = _read_csv(path)
+    return validate_trajectory(data, str(path), config, lines)
 
 
 def load_trajectory_file(path: str | Path, config: TaskConfig = TaskConfig()) -> np.ndarray:
@@ -82,10 +114,10 @@ def load_demos(path: str | Path, config: TaskConfig = TaskConfig()) -> list[np.n
         files = sorted(path.glob("*.csv"))
         if not files:
             raise DemoFileError(f"{path}: directory holds neither demos.npz nor *.csv files")
-        return [validate_trajectory(_read_csv(f), str(f), config) for f in files]
+        return [_csv_trajectory(f, config) for f in files]
     suffix = path.suffix.lower()
     if suffix == ".csv":
-        return [validate_trajectory(_read_csv(path), str(path), config)]
+        return [_csv_trajectory(path, config)]
     if suffix == ".npz":
         if path.stat().st_size == 0:
             raise DemoFileError(f"{path}: empty file")
