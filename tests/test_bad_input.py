@@ -1,0 +1,234 @@
+"""Bad input of every kind gets a clear message naming the option or file — never a
+traceback, never a silent accept. Each case runs the real ``kgrl`` command in-process."""
+
+import re
+import shutil
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import kgrl  # noqa: F401  (registers the env)
+from kgrl.cli import main
+
+TINY = ["--no-progress", "--rl-iterations", "2", "--rl-n-cone", "2", "--rl-n-local", "1",
+        "--rl-max-steps", "10", "--bc-epochs", "5", "--eval-n-starts", "10", "--bc-styles", "fourier"]
+
+
+def run(argv, capsys):
+    """(exit code, stderr) of ``kgrl argv``; argparse's own errors exit through SystemExit."""
+    try:
+        code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return code, err
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bad") / "run"
+    assert main(["train", "--out", str(out), *TINY]) == 0
+    return out
+
+
+TRAIN_OPTIONS = [
+    (["--bc-epochs", "0"], "--bc-epochs must be >= 1, got 0"),
+    (["--bc-epochs", "-5"], "--bc-epochs must be >= 1"),
+    (["--seed", "-1"], "--seed: must be >= 0"),
+    (["--seed", "x"], "--seed: expected an integer"),
+    (["--bc-threads", "0"], "--bc-threads must be >= 1"),
+    (["--bc-lr", "0"], "--bc-lr must be > 0"),
+    (["--eval-steps", "0"], "--eval-steps must be >= 1"),
+    (["--eval-n-starts", "0"], "--eval-n-starts must be >= 1"),
+    (["--eval-close-gap", "-1"], "--eval-close-gap must be >= 0"),
+    (["--rl-action-length", "-1"], "--rl-action-length must be >= 0"),
+    (["--bc-augment", "-2"], "--bc-augment must be >= 0"),
+    (["--bc-jitter", "nan"], "--bc-jitter must be >= 0, got nan"),
+    (["--rl-curriculum-iters", "-1"], "--rl-curriculum-iters must be >= 0"),
+    (["--rl-alpha-a", "2"], "--rl-alpha-a must be in [0, 1]"),
+    (["--rl-gamma1", "-0.1"], "--rl-gamma1 must be in [0, 1]"),
+    (["--rl-iterations", "0"], "--rl-iterations must be >= 1"),
+    (["--rl-bootstrap", "sometimes"], "bootstrap must be 'elapsed' or 'paper'"),
+    (["--record-at", "500"], r"--record-at \[500\] outside the run's iterations 1..2"),
+    (["--record-at", "0"], "--record-at: must be >= 1"),
+    (["--bc-styles", "cnn"], r"--bc-styles unknown style\(s\) \['cnn'\]"),
+    (["--task-width", "nan"], "--task-width must be > 0, got nan"),
+    (["--task-cell", "0"], "--task-cell must be > 0"),
+    (["--task-episode-steps", "0"], "--task-episode-steps must be >= 1"),
+    (["--k-sigma-y", "0"], "--k-sigma-y must be > 0"),
+    (["--k-l-thre", "-3"], "--k-l-thre must be > 0"),
+    (["--k-stage-rule", "vote"], "stage_rule must be 'density' or 'nearest'"),
+    (["--s-area", "0"], "--s-area must be > 0"),
+    (["--cone-abs-min", "5"], "need 0 <= abs_min <= abs_max"),
+    (["--demo-n-demos", "0"], "n_demos must be >= 1"),
+    (["--demo-tremor", "-1"], "--demo-tremor must be >= 0"),
+    (["--method", "ppo"], "--method: invalid choice"),
+]
+
+
+@pytest.mark.parametrize("extra,match", TRAIN_OPTIONS, ids=[" ".join(a) for a, _ in TRAIN_OPTIONS])
+def test_train_option_out_of_range(tmp_path, capsys, extra, match):
+    out = tmp_path / "r"
+    code, err = run(["train", "--out", str(out), *TINY, *extra], capsys)
+    assert code == 2
+    assert match in err or re.search(match, err), err
+    assert not (out / "metrics.json").exists()
+
+
+def test_out_naming_a_file(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("")
+    for cmd in (["train", *TINY], ["demos"], ["knowledge"], ["experiments", "--smoke"],
+                ["draw", "--knowledge"], ["demo"]):
+        code, err = run([cmd[0], "--out", str(f), *cmd[1:]], capsys)
+        assert code == 2 and "is a file, not a folder" in err, (cmd, err)
+
+
+def test_resume_with_conflicting_options_is_refused(run_dir, capsys):
+    code, err = run(["train", "--out", str(run_dir), "--resume", *TINY[:-2], "--bc-styles",
+                     "fourier", "--rl-iterations", "7"], capsys)
+    assert code == 2 and "rl.iterations: run has 2, given 7" in err
+    code, err = run(["train", "--out", str(run_dir), *TINY], capsys)  # no --resume
+    assert code == 2 and "--resume" in err
+
+
+def test_resume_with_its_own_options_is_accepted(run_dir, capsys):
+    assert main(["train", "--out", str(run_dir), "--resume", "--no-progress"]) == 0
+
+
+@pytest.mark.parametrize("name,content,match", [
+    ("single.csv", "x,y\n3,4\n", "at least 2 points, got 1"),
+    ("flat.csv", "x,y\n3,4\n3,4\n", "all 2 points are the same"),
+    ("empty.csv", "", "empty file"),
+    ("bin.csv", b"PK\x03\x04\x00\x00binary", "a binary file"),
+    ("latin.csv", "x,y\n1,2\n3,4\n# d\xe9j\xe0\n".encode("latin-1"), "not UTF-8 text"),
+    ("off.csv", "x,y\n1,2\n900,2\n", "outside the canvas"),
+    ("std.txt", "x,y\n1,2\n", "unknown extension"),
+])
+def test_bad_standard_file(tmp_path, capsys, name, content, match):
+    f = tmp_path / name
+    f.write_bytes(content if isinstance(content, bytes) else content.encode())
+    code, err = run(["env", "--standard", str(f)], capsys)
+    assert code == 2 and match in err and name in err, err
+
+
+def _corrupt(run_dir, tmp_path, name, data: bytes):
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir, copy)
+    (copy / name).write_bytes(data)
+    return copy
+
+
+@pytest.mark.parametrize("name,data,match", [
+    ("bc_fourier.pt", b"not a torch file", "bc_fourier.pt: not readable torch weights"),
+    ("bc_fourier.pt", b"", "bc_fourier.pt: not readable torch weights"),
+    ("bc_fourier.pt.json", b"{ broken", "bc_fourier.pt.json: not valid JSON"),
+    ("bc_fourier.pt.json", b'{"style": "fourier", "width": 3}', "unknown BCConfig field"),
+    ("bc_fourier.pt.json", b"[1, 2]", "expected a JSON dict"),
+    ("config.json", b"\xff\xfe\x00binary", "config.json: not UTF-8 text"),
+    ("config.json", b'{"method": "guided", "rl": {"iterations": NaN}}', "config.json: not valid JSON"),
+    ("config.json", b'{"method": "guided", "rl": 5}', "expected an object for RLConfig"),
+    ("knowledge/knowledge.npz", b"garbage", "knowledge.npz: not a readable NPZ"),
+    ("knowledge/knowledge.json", b"{}", "knowledge.json: missing field"),
+])
+def test_corrupt_run_folder_file(run_dir, tmp_path, capsys, name, data, match):
+    copy = _corrupt(run_dir, tmp_path, name, data)
+    code, err = run(["draw", "--policy", str(copy), "--out", str(tmp_path / "d"), "--no-video",
+                     "--no-rerun", "--no-progress"], capsys)
+    assert code == 2 and match in err, err
+
+
+def test_corrupt_policy_npz(run_dir, tmp_path, capsys):
+    copy = _corrupt(run_dir, tmp_path, "policy.npz", b"PK\x03\x04 truncated")
+    code, err = run(["draw", "--policy", str(copy), "--style", "sampled", "--out",
+                     str(tmp_path / "d"), "--no-video", "--no-rerun", "--no-progress"], capsys)
+    assert code == 2 and "policy.npz: not a readable NPZ" in err
+
+
+def test_corrupt_resume_state(run_dir, tmp_path, capsys):
+    copy = _corrupt(run_dir, tmp_path, "state.npz", b"\x00" * 64)
+    code, err = run(["train", "--out", str(copy), "--resume", "--no-progress"], capsys)
+    assert code == 2 and "state.npz: not a readable NPZ" in err
+
+
+def test_corrupt_metrics_json(run_dir, tmp_path):
+    from kgrl.errors import RunFolderError
+    from kgrl.experiments.run import load_metrics
+
+    copy = _corrupt(run_dir, tmp_path, "metrics.json", b'{"final": ')
+    with pytest.raises(RunFolderError, match="metrics.json: not valid JSON"):
+        load_metrics(copy)
+
+
+def test_policy_run_without_bc_network(run_dir, tmp_path, capsys):
+    code, err = run(["draw", "--policy", str(run_dir), "--style", "mlp", "--out",
+                     str(tmp_path / "d"), "--no-progress"], capsys)
+    assert code == 2 and "bc_mlp.pt: missing network weights" in err
+    code, err = run(["draw", "--policy", str(tmp_path / "nope"), "--out", str(tmp_path / "d")], capsys)
+    assert code == 2 and "not a run folder" in err
+
+
+DRAW_OPTIONS = [
+    (["--fps", "0"], "--fps: must be >= 1"),
+    (["--steps", "0"], "--steps: must be >= 1"),
+    (["--motion-draw-speed", "-0.05"], "--motion-draw-speed must be > 0"),
+    (["--motion-travel-speed", "0"], "--motion-travel-speed must be > 0"),
+    (["--motion-press-depth", "-0.001"], "--motion-press-depth must be >= 0"),
+    (["--pen-stiffness", "0"], "--pen-stiffness must be > 0"),
+    (["--ik-velocity-scale", "2"], "--ik-velocity-scale must be in (0, 1]"),
+    (["--paper-width", "0"], "--paper-width must be > 0"),
+]
+
+
+@pytest.mark.parametrize("extra,match", DRAW_OPTIONS, ids=[" ".join(a) for a, _ in DRAW_OPTIONS])
+def test_draw_option_out_of_range(tmp_path, capsys, extra, match):
+    f = tmp_path / "line.csv"
+    f.write_text("x,y\n280,250\n320,250\n")
+    code, err = run(["draw", "--path", str(f), "--out", str(tmp_path / "d"), "--no-progress", *extra],
+                    capsys)
+    assert code == 2 and match in err, err
+
+
+def test_broken_menagerie_xml(tmp_path, capsys, monkeypatch, scene):
+    from robot.model import find_panda_dir
+
+    copy = tmp_path / "menagerie" / "franka_emika_panda"
+    shutil.copytree(find_panda_dir(), copy)
+    (copy / "panda_nohand.xml").write_text("<mujoco><worldbody><body name='x'>")
+    monkeypatch.setenv("KGRL_MENAGERIE_PATH", str(tmp_path / "menagerie"))
+    f = tmp_path / "line.csv"
+    f.write_text("x,y\n280,250\n320,250\n")
+    code, err = run(["draw", "--path", str(f), "--out", str(tmp_path / "d"), "--no-progress"], capsys)
+    assert code == 2 and "panda_nohand.xml: cannot load this MJCF model" in err
+
+
+def test_demo_checks_the_panda_before_learning(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("KGRL_MENAGERIE_PATH", str(tmp_path / "nowhere"))
+    code, err = run(["demo", "--out", str(tmp_path / "demo"), *TINY], capsys)
+    assert code == 2 and "KGRL_MENAGERIE_PATH" in err
+    assert not (tmp_path / "demo" / "run").exists()  # nothing learned in vain
+
+
+@pytest.mark.parametrize("start", ["bogus", (1.0, 2.0, 3.0), (np.nan, 1.0), "STANDARD", {"x": 1}])
+def test_env_reset_rejects_bad_start(start):
+    env = gym.make("kgrl/FlowerDraw-v0")
+    with pytest.raises(ValueError, match=r"options\['start'\]"):
+        env.reset(seed=0, options={"start": start})
+
+
+def test_experiments_bad_options(tmp_path, capsys):
+    for extra, match in ((["--workers", "0"], "--workers: must be >= 1"),
+                         (["--seeds", "-2"], "--seeds: must be >= 0"),
+                         (["--methods", "ppo"], "--methods: invalid choice")):
+        code, err = run(["experiments", "--out", str(tmp_path / "s"), "--smoke", *extra], capsys)
+        assert code == 2 and match in err, err
+
+
+def test_metrics_json_stays_strict(run_dir):
+    """No NaN or Infinity tokens: strict JSON readers (browsers, jq) accept every file."""
+    import json
+
+    for f in run_dir.rglob("*.json"):
+        json.loads(f.read_text(), parse_constant=lambda c: pytest.fail(f"{f}: {c}"))
