@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from kgrl.knowledge.extract import extract_knowledge
 from kgrl.learn.cmaes import CMAConfig, episode_returns, run_cmaes, trajectory_paths
@@ -18,8 +19,12 @@ def test_paths_and_returns(task):
 
 
 def test_cmaes_improves(task):
+    """The search distribution moves to better strokes: later generations' candidates earn
+    more on average than the first ones, and the reported best is what its path earns."""
     know = extract_knowledge(generate_demos(task.standard))
-    res = run_cmaes(task, know, CMAConfig(generations=8, popsize=8))
-    best = [h["best_return"] for h in res["history"]]
-    assert best == sorted(best) and best[-1] > res["initial_return"]
-    assert res["final"]["env_steps"] == 8 * 8 * 200
+    res = run_cmaes(task, know, CMAConfig(generations=16, popsize=8, sigma0=2.0))
+    gen_mean = np.array([h["mean_return"] for h in res["history"]])
+    assert gen_mean[-4:].mean() > gen_mean[:4].mean() + 500
+    assert res["final"]["start_return"] > res["initial_return"] + 1000
+    assert res["final"]["start_return"] == pytest.approx(polyline_return(task, res["best_path"]))
+    assert res["final"]["env_steps"] == 16 * 8 * 200

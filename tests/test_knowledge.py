@@ -124,8 +124,38 @@ def test_save_load_round_trip(tmp_path, know):
         Knowledge.load(tmp_path / "nope")
 
 
-def test_knowledge_never_reads_the_reward_map(demos, know):
-    """Same demos, different task reward parameters → identical knowledge."""
-    other = extract_knowledge(demos, task_config=TaskConfig(line_halfwidth=1, r_line=5))
-    np.testing.assert_array_equal(other.points, know.points)
-    np.testing.assert_array_equal(other.promp.mu_w, know.promp.mu_w)
+class _Guarded:
+    """A task whose reward map and standard trajectory cannot be read — only its rewards
+    (``reward_ids``/``rewards``, what the batch core pays out) and its canvas."""
+
+    FORBIDDEN = {"standard", "reward_map", "line_cells", "coverage_points", "coverage_matrix",
+                 "start", "coverage_of", "cell_centers", "describe"}
+
+    def __init__(self, task):
+        self._task = task
+
+    def __getattr__(self, name):
+        if name in self.FORBIDDEN:
+            raise AssertionError(f"read task.{name}: only rewards may reach the learner")
+        return getattr(self._task, name)
+
+
+def test_knowledge_and_learner_never_read_the_reward_map_or_standard(task, demos, monkeypatch):
+    """Extraction sees only the demonstrations (building a Task or reading a standard
+    trajectory fails the test); the RL only the rewards of its rollouts."""
+    from kgrl.learn.sampled_rl import RLConfig, SampledRL
+    from kgrl.task.reward import Task
+    from kgrl.task.stroke import StandardTrajectory
+
+    def forbidden(*a, **k):
+        raise AssertionError("knowledge extraction touched the standard trajectory / reward map")
+
+    with monkeypatch.context() as m:
+        for name in ("polyline", "resample", "distance", "length", "flower", "from_file"):
+            m.setattr(StandardTrajectory, name, forbidden)
+        m.setattr(Task, "__post_init__", forbidden)
+        know = extract_knowledge(demos)
+        rl = SampledRL(_Guarded(task), know, RLConfig(iterations=2, n_cone=3, n_local=2, max_steps=20))
+        rl.step()
+        rl.step()
+    assert rl.last_stats["success_rate"] > 0 and np.isfinite(rl.Q).all()

@@ -102,8 +102,22 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None):
     """
     from stable_baselines3 import DDPG
     from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.utils import polyak_update
 
     class ConeDDPG(DDPG):
+        critic_only = False
+        """Set by :func:`warm_up_critic`: the actor is frozen, the critic and its target learn."""
+
+        def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+            super().train(gradient_steps, batch_size)
+            if self.critic_only:
+                # SB3 soft-updates the target networks only together with the (delayed) actor
+                # update, which the warm-up keeps out of reach: without this the critic's
+                # bootstrap target would stay at its random initialisation. One update per
+                # gradient step (DDPG's default: one gradient step per call).
+                for _ in range(gradient_steps):
+                    polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+
         def _update_learning_rate(self, optimizers):  # separate actor / critic rates
             for g in self.critic.optimizer.param_groups:
                 g["lr"] = config.learning_rate
@@ -132,6 +146,16 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None):
                                          qf=[config.critic_hidden, config.critic_hidden]),
                            activation_fn=nn.Tanh),
         seed=config.seed, device="cpu", verbose=0)
+
+
+def warm_up_critic(model, steps: int) -> None:
+    """``steps`` environment steps in which only the critic (and its target) learn; the actor
+    and the actor's target stay exactly as they are (experiment 3's warm-up)."""
+    model.critic_only, model.policy_delay = True, 10 ** 12  # the actor update never comes
+    try:
+        model.learn(steps, progress_bar=False, reset_num_timesteps=model.num_timesteps == 0)
+    finally:
+        model.critic_only, model.policy_delay = False, 1
 
 
 def load_bc_into_actor(model, net) -> None:
@@ -225,9 +249,7 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
     initial = public(evaluate_policy(task, policy, know.start, eval_cfg))
     offset = 0
     if config.mode == "guided" and config.warmup_steps > 0:
-        model.policy_delay = 10 ** 12  # critic only: the actor is never updated
-        model.learn(config.warmup_steps, progress_bar=False)
-        model.policy_delay = 1
+        warm_up_critic(model, config.warmup_steps)
         offset = config.warmup_steps
     model.learn(config.total_steps, callback=Evaluate(offset), reset_num_timesteps=False,
                 progress_bar=progress)
@@ -237,5 +259,5 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
             "policy": policy, "kept_paths": kept}
 
 
-__all__ = ["DDPGConfig", "make_ddpg", "load_bc_into_actor", "actor_policy", "run_ddpg",
+__all__ = ["DDPGConfig", "make_ddpg", "warm_up_critic", "load_bc_into_actor", "actor_policy", "run_ddpg",
            "scaled_env", "scale_obs"]

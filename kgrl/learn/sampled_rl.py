@@ -81,9 +81,11 @@ class RLConfig:
     alpha_q: float = 0.5
     """Q update coefficient."""
     q_target: str = "best"
-    """What Q moves towards: 'current' — the return of the current action's rollout (an
-    on-policy estimate, like SARSA); 'best' — the best candidate's return, which compounds
-    the max over noisy bootstraps and lets Q inflate."""
+    """What Q moves towards: 'best' (default) — the best candidate's return, i.e. the value of
+    the action eq. 11 moves the policy towards (optimistic, as a max over noisy returns is,
+    but bounded by the elapsed-time bootstrap; the prototype found no difference to
+    'current'); 'current' — the return of the current action's rollout (an on-policy
+    estimate, like SARSA)."""
     library_size: int = 8
     """N_max^L, entries per sample point's experience-strategy library."""
     local_angle: float = 0.15
@@ -201,8 +203,13 @@ class SampledRL:
         return np.concatenate([cur, cone, local], axis=1), parent
 
     def rollouts(self, ia: np.ndarray, first: np.ndarray) -> dict:
-        """Roll out ``first (m, R, 2)`` from the sample points ``ia``; returns ``G (m, R)``
-        (eq. 10) and diagnostics."""
+        """Roll out ``first (m, R, 2)`` from the sample points ``ia``.
+
+        Returns:
+            ``G (m, R)`` (eq. 10); ``success``, ``tau`` (steps taken) and ``hit`` (the sample
+            point whose later stage ended the rollout, -1 if none) of each rollout, ``(m, R)``;
+            ``pen_steps``.
+        """
         cfg, know = self.cfg, self.know
         m, R = first.shape[:2]
         M = m * R
@@ -243,7 +250,7 @@ class SampledRL:
         # an open stroke's last stage: plain discounted return, no bootstrap, no punishment
         G = np.where(ok, G + boot, np.where(terminal, G, -cfg.r_punish))
         return {"G": G.reshape(m, R), "pen_steps": steps, "success": ok.reshape(m, R),
-                "tau": tau.reshape(m, R)}
+                "tau": tau.reshape(m, R), "hit": hit.reshape(m, R)}
 
     def step(self) -> dict:
         """Run one complete iteration; returns its statistics."""

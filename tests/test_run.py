@@ -69,5 +69,39 @@ def test_nothing_to_resume(tmp_path):
 
 
 def test_knowledge_only_run(tmp_path):
-    m = train(tmp_path, tiny(method="knowledge"), progress=False)
-    assert m["history"] == [] and m["final"]["mean_return"] == pytest.approx(m["knowledge_only"]["mean_return"])
+    """Experiment 5: the sampled policy is a_know at every sample point (eq. 6, target times
+    from the run's seed) at the step bound — rebuilt here from the saved knowledge."""
+    from kgrl.knowledge import Knowledge, unit
+
+    m = train(tmp_path / "k", tiny(method="knowledge", seed=3), progress=False)
+    assert m["history"] == [] and not (tmp_path / "k" / "state.npz").exists()
+    know = Knowledge.load(tmp_path / "k" / "knowledge")
+    expect = 4.0 * unit(know.knowledge_action(know.points, np.random.default_rng(3), know.point_stage))
+    np.testing.assert_allclose(load_npz(tmp_path / "k" / "policy.npz")["actions"], expect)
+    other = train(tmp_path / "k2", tiny(method="knowledge", seed=4), progress=False)
+    assert other["final"]["mean_return"] != m["final"]["mean_return"]  # the seed reaches it
+    assert m["bc"]["fit"]["mean_angle_error_deg"] < 45
+
+
+def test_progress_csv_and_provenance(guided_run):
+    import csv
+
+    out, m = guided_run
+    rows = list(csv.DictReader((out / "progress.csv").open()))
+    assert [int(r["iteration"]) for r in rows] == [1, 2, 3, 4]
+    assert [float(r["mean_return"]) for r in rows] == [h["mean_return"] for h in m["history"]]
+    prov = json.loads((out / "provenance.json").read_text())
+    assert len(prov) == 1 and prov[0]["kgrl_version"] and prov[0]["packages"]["numpy"]
+    assert prov[0]["timestamp"] and isinstance(prov[0]["command"], list)
+    assert m["provenance"]["packages"]["torch"] == torch.__version__
+    from kgrl.provenance import git_commit
+
+    assert prov[0]["git"] == git_commit()  # None outside a checkout
+
+
+def test_state_is_one_atomic_file(guided_run):
+    out, _ = guided_run
+    assert not (out / "state.json").exists()
+    st = load_npz(out / "state.npz")
+    meta = json.loads(str(st["meta"]))
+    assert meta["iteration"] == 4 and len(meta["history"]) == 4 and "rng" in meta

@@ -1,0 +1,254 @@
+
+import numpy as np
+import pytest
+
+from kgrl.errors import ConfigError
+from kgrl.knowledge.extract import extract_knowledge
+from kgrl.learn.sampled_rl import RLConfig, SampledRL
+from kgrl.task.core import rollout
+from kgrl.task.demos import generate_demos
+
+
+@pytest.fixture(scope="module")
+def know(task):
+    return extract_knowledge(generate_demos(task.standard))
+
+
+def small(**kw):
+    return RLConfig(**{"iterations": 5, "n_cone": 4, "n_local": 2, "max_steps": 30, **kw})
+
+
+def test_config_validation():
+    with pytest.raises(ConfigError, match="method must be"):
+        RLConfig(method="ddpg")
+    with pytest.raises(ConfigError, match="alpha_a must be in"):
+        RLConfig(alpha_a=2.0)
+
+
+def test_init_follows_knowledge_and_curriculum(task, know):
+    rl = SampledRL(task, know, small())
+    np.testing.assert_allclose(np.linalg.norm(rl.a, axis=1), 4.0)
+    cos = (rl.a * rl.a_know).sum(1) / np.linalg.norm(rl.a_know, axis=1) / 4.0
+    assert cos.min() > 0.999
+    first = rl.active_from == 0
+    assert 0 < first.sum() < len(rl.points)  # near-demo points first
+    naive = SampledRL(task, know, small(method="naive"))
+    assert (naive.active_from == 0).all()
+    assert np.mean((naive.a * rl.a).sum(1) > 0) < 0.7  # random directions
+
+
+def test_candidates_shapes_and_cone(task, know):
+    rl = SampledRL(task, know, small())
+    ia = np.arange(50)
+    first, parent = rl.candidates(ia)
+    assert first.shape == (50, 1 + 4 + 2, 2) and parent.shape == (50, 2)
+    assert (parent == -1).all()  # empty library: locals perturb the current action
+    np.testing.assert_array_equal(first[:, 0], rl.a[ia])
+    ang = np.arccos(np.clip((first[:, 1:5] * rl.a[ia][:, None]).sum(-1) /
+                            np.linalg.norm(first[:, 1:5], axis=-1) / 4.0, -1, 1))
+    assert ang.max() < np.pi / 3 + 0.35  # within the cone (anchor redrawn, so a little slack)
+
+
+def test_returns_follow_eq10(task, know):
+    """A rollout that reaches a later stage earns its discounted rewards plus the
+    bootstrapped Q; the same start pointing backwards, given just too few steps to turn round,
+    reaches no later stage and is punished."""
+    rl = SampledRL(task, know, small(curriculum_iters=0))
+    i = int(np.argmin(np.linalg.norm(rl.points - know.start, axis=1)))
+    fwd = rl.a[i]
+    ro = rl.rollouts(np.array([i]), fwd[None, None])
+    assert ro["success"][0, 0] and ro["G"][0, 0] > 0
+    tau = int(ro["tau"][0, 0])
+    rl.Q[:] = 1000.0
+    ro2 = rl.rollouts(np.array([i]), fwd[None, None])
+    assert ro2["G"][0, 0] == pytest.approx(ro["G"][0, 0] + 0.9 * 0.9 ** tau * 1000.0)
+    paper = SampledRL(task, know, small(curriculum_iters=0, bootstrap="paper"))
+    paper.Q[:] = 1000.0
+    ro3 = paper.rollouts(np.array([i]), fwd[None, None])
+    assert ro3["G"][0, 0] == pytest.approx(ro["G"][0, 0] + 0.9 * 1000.0)
+    # backwards, with one step more than going forwards took: not enough to turn round
+    short = SampledRL(task, know, small(curriculum_iters=0, max_steps=tau + 1))
+    back = short.rollouts(np.array([i]), -fwd[None, None])
+    assert not back["success"][0, 0] and back["G"][0, 0] == -1000.0
+    assert short.rollouts(np.array([i]), fwd[None, None])["success"][0, 0]
+
+
+def test_punishment(task, know):
+    rl = SampledRL(task, know, small(curriculum_iters=0, max_steps=1))
+    # one step of length 0 never leaves the start's Voronoi cell -> punished
+    ro = rl.rollouts(np.array([0, 1]), np.zeros((2, 1, 2)))
+    np.testing.assert_array_equal(ro["G"], -1000.0)
+
+
+def test_iterations_improve_the_policy(task, know):
+    rl = SampledRL(task, know, RLConfig(iterations=8, seed=1, curriculum_iters=5))
+    before = rollout(task, know.start[None], rl.policy, 200)["returns"][0]
+    for _ in range(8):
+        stats = rl.step()
+    after = rollout(task, know.start[None], rl.policy, 200)["returns"][0]
+    assert after > 1.5 * before
+    assert stats["active"] == len(rl.points) and stats["rollouts"] == 16 * len(rl.points)
+    assert np.isfinite(rl.lib_v).any() and rl.lib_v.max() > 0
+    # the library is sorted best-first and capped
+    v = np.where(np.isfinite(rl.lib_v), rl.lib_v, -1e18)
+    assert (np.diff(v, axis=1) <= 0).all()
+
+
+def test_same_seed_same_run_and_state_round_trip(task, know):
+    a = SampledRL(task, know, small(seed=3))
+    b = SampledRL(task, know, small(seed=3))
+    for _ in range(3):
+        a.step()
+        b.step()
+    np.testing.assert_array_equal(a.a, b.a)
+    st = a.state()
+    c = SampledRL(task, know, small(seed=99))
+    c.load_state(st["arrays"], st["iteration"], st["rng"])
+    a.step()
+    c.step()
+    np.testing.assert_array_equal(a.a, c.a)
+    np.testing.assert_array_equal(a.Q, c.Q)
+
+
+def test_naive_runs_full_rollouts(task, know):
+    rl = SampledRL(task, know, small(method="naive", max_steps=10))
+    st = rl.step()
+    assert st["pen_steps"] == 10 * st["rollouts"] and st["success_rate"] == 1.0
+
+
+def _capture(rl):
+    """Record what one :meth:`SampledRL.step` drew and earned."""
+    seen = {}
+    cand, roll = rl.candidates, rl.rollouts
+
+    def candidates(ia):
+        first, parent = cand(ia)
+        seen.update(ia=ia, first=first, parent=parent)
+        return first, parent
+
+    def rollouts(ia, first):
+        ro = roll(ia, first)
+        seen.update(ro)
+        return ro
+
+    rl.candidates, rl.rollouts = candidates, rollouts
+    return seen
+
+
+@pytest.mark.parametrize("alpha_a,alpha_q", [(0.5, 0.5), (0.2, 0.7), (0.0, 1.0)])
+def test_step_applies_eq11_and_the_q_update(task, know, alpha_a, alpha_q):
+    """a ← renorm((1-α_a)a + α_a a_dom) (eq. 11) and Q ← (1-α_Q)Q + α_Q G_dom, point by point."""
+    rl = SampledRL(task, know, small(alpha_a=alpha_a, alpha_q=alpha_q, curriculum_iters=0))
+    rl.step()  # give Q and the library some values first
+    seen = _capture(rl)
+    a0, q0 = rl.a.copy(), rl.Q.copy()
+    rl.step()
+    ia, G, first = seen["ia"], seen["G"], seen["first"]
+    best = np.argmax(G, axis=1)
+    a_dom = first[np.arange(len(ia)), best]
+    blend = (1 - alpha_a) * a0[ia] + alpha_a * a_dom
+    expect = 4.0 * blend / np.linalg.norm(blend, axis=1, keepdims=True)
+    np.testing.assert_allclose(rl.a[ia], expect, atol=1e-9)
+    np.testing.assert_allclose(rl.Q[ia], (1 - alpha_q) * q0[ia] + alpha_q * G.max(axis=1), atol=1e-9)
+    assert not np.allclose(rl.Q[ia], q0[ia])  # the update did something
+
+
+def test_q_target_current_uses_the_current_actions_return(task, know):
+    rl = SampledRL(task, know, small(q_target="current", curriculum_iters=0))
+    seen = _capture(rl)
+    q0 = rl.Q.copy()
+    rl.step()
+    np.testing.assert_allclose(rl.Q[seen["ia"]], 0.5 * q0[seen["ia"]] + 0.5 * seen["G"][:, 0])
+
+
+def test_punished_candidates_never_enter_the_library(task, know):
+    rl = SampledRL(task, know, small(max_steps=2, curriculum_iters=0))
+    seen = _capture(rl)
+    for _ in range(3):
+        rl.step()
+        assert (seen["G"] == -1000.0).any()  # there were punished candidates to keep out
+    finite = np.isfinite(rl.lib_v)
+    assert finite.any() and (rl.lib_v[finite] > -1000.0).all()
+
+
+@pytest.mark.parametrize("window", [1, 3])
+def test_success_needs_a_stage_within_the_window(task, know, window):
+    """Every successful rollout ended in a stage 1..window ahead — also backward ones, which
+    first enter the previous stage (S-1 ahead, cyclically)."""
+    rl = SampledRL(task, know, small(stage_window=window, curriculum_iters=0))
+    ia = np.arange(len(rl.points))
+    first = np.stack([rl.a, -rl.a], axis=1)
+    ro = rl.rollouts(ia, first)
+    st = know.stages
+    s0 = np.repeat(rl.stage[ia][:, None], 2, axis=1)
+    ahead = st.stage_ahead(s0, rl.stage[np.maximum(ro["hit"], 0)])
+    ok = ro["success"]
+    assert ok[:, 0].mean() > 0.5
+    assert ((ahead[ok] >= 1) & (ahead[ok] <= window)).all()
+    assert (ro["hit"][~ok] == -1).all()
+
+
+def test_cyclic_seam_last_stage_succeeds_into_the_first(task, know):
+    st = know.stages
+    assert st.cyclic and st.stage_ahead(st.n - 1, 0) == 1 and st.next_stage(st.n - 1) == 0
+    rl = SampledRL(task, know, small(curriculum_iters=0))
+    last = np.flatnonzero((rl.stage == st.n - 1)
+                          & (np.linalg.norm(rl.points - st.means[-1], axis=1) < 10))
+    ro = rl.rollouts(last, rl.a[last][:, None])
+    assert ro["success"].mean() > 0.8
+    hit_stage = rl.stage[ro["hit"][ro["success"]]]
+    assert np.isin(hit_stage, [0, 1, 2]).all()  # the first stages, across the seam
+
+
+@pytest.fixture(scope="module")
+def open_know():
+    from kgrl.task import StandardTrajectory
+
+    t = np.linspace(0, 1, 400)
+    std = StandardTrajectory(np.stack([150 + 300 * t, 250 + 80 * np.sin(2 * np.pi * t)], 1),
+                             closed=False, name="s")
+    return extract_knowledge(generate_demos(std))
+
+
+def test_open_stroke_last_stage_is_terminal_not_punished(task, open_know):
+    st = open_know.stages
+    assert not st.cyclic and st.stage_ahead(st.n - 1, 0) < 0  # no seam on an open stroke
+    rl = SampledRL(task, open_know, small(curriculum_iters=0))
+    last = np.flatnonzero(rl.stage == st.n - 1)
+    ro = rl.rollouts(last, np.zeros((len(last), 1, 2)))  # stands still: reaches no stage
+    assert not ro["success"].any()
+    assert (ro["G"] > -1000.0).all() and (ro["G"] >= 0).all()
+    other = np.flatnonzero(rl.stage == 0)[:5]  # the same elsewhere is punished
+    np.testing.assert_array_equal(rl.rollouts(other, np.zeros((len(other), 1, 2)))["G"], -1000.0)
+
+
+def test_curriculum_activates_points_from_the_demonstrations_outwards(task, know):
+    from scipy.spatial import cKDTree
+
+    rl = SampledRL(task, know, small(curriculum_iters=10))
+    dist, _ = cKDTree(np.concatenate(list(know.aligned))).query(rl.points)
+    order = np.argsort(dist, kind="stable")
+    assert (np.diff(rl.active_from[order]) >= 0).all()  # nearer: never later
+    assert rl.active_from.min() == 0 and rl.active_from.max() == 9
+    assert dist[rl.active_from == 0].max() <= dist[rl.active_from == 9].min()
+    seen = _capture(rl)
+    rl.step()
+    assert set(seen["ia"]) == set(np.flatnonzero(rl.active_from == 0))
+
+
+def test_naive_bootstraps_on_the_q_where_the_rollout_ends(task, know):
+    from kgrl.task import BatchCore
+
+    rl = SampledRL(task, know, small(method="naive", max_steps=6))
+    rl.Q[:] = np.arange(len(rl.points), dtype=float)
+    ia = np.array([5, 200, 400])
+    first = rl.a[ia][:, None]
+    ro = rl.rollouts(ia, first)
+    core = BatchCore(task, 3)
+    core.reset(rl.points[ia])
+    g = np.zeros(3)
+    for t in range(6):
+        g += 0.9 ** t * core.step(first[:, 0] if t == 0 else rl.policy(core.pos))
+    end = rl.reader.nearest_sample(core.pos)
+    np.testing.assert_allclose(ro["G"][:, 0], g + 0.9 * 0.9 ** 6 * rl.Q[end])
+    assert ro["success"].all() and (ro["tau"] == 6).all()
