@@ -69,3 +69,22 @@ def test_experiments_quick(tmp_path, capsys):
     report = (out / "report.md").read_text()
     assert "The paper's claims" in report and "flower_reward_curves.png" in report
     assert (out / "flower_reward_curves.png").exists()
+
+
+def test_version(capsys):
+    import kgrl
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.strip() == f"kgrl {kgrl.__version__}"
+
+
+def test_robot_subcommands_plug_in_through_the_entry_point():
+    from kgrl.cli import ENTRY_POINT_GROUP, plugins
+
+    from importlib.metadata import entry_points
+
+    assert "robot" in {e.name for e in entry_points(group=ENTRY_POINT_GROUP)}
+    import robot.cli
+
+    assert robot.cli.register in plugins()

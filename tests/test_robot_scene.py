@@ -40,3 +40,12 @@ def test_pen_rests_on_its_stop_and_arm_holds_home(scene):
         mujoco.mj_step(m, d)
     assert abs(d.qpos[scene.pen_qpos]) < 2e-4  # preloaded against the stop at 0
     np.testing.assert_allclose(d.qpos[scene.arm_qpos], scene.home_qpos()[scene.arm_qpos], atol=1e-4)
+
+
+def test_building_the_scene_writes_no_mujoco_log(tmp_path, monkeypatch, scene):
+    """MuJoCo writes warnings (e.g. an attach with an empty prefix) to MUJOCO_LOG.TXT."""
+    from robot.scene import build_scene
+
+    monkeypatch.chdir(tmp_path)
+    build_scene()
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

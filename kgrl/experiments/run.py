@@ -272,7 +272,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         "bc_styles": bc_styles, "knowledge_only": knowledge_only, "history": history,
         "records": records, "wall_time_s": rl_time + bc_time, "rl_time_s": rl_time,
         "bc_time_s": bc_time, "n_samples": int(len(know.points)), "n_stages": know.stages.n,
-        "provenance": run.provenance,
+        "task": task.describe(), "provenance": run.provenance,
     }
     atomic_write_json(outp / "metrics.json", metrics)
 

@@ -20,6 +20,7 @@ wave after the first.
 
 from __future__ import annotations
 
+import io
 import time
 import traceback
 from dataclasses import replace
@@ -80,7 +81,7 @@ def run_job(job: dict) -> dict:
 
 def _run(job: dict) -> dict:
     from kgrl.experiments.run import Run, train
-    from kgrl.io import atomic_write_json
+    from kgrl.io import atomic_write_bytes, atomic_write_json
 
     folder = Path(job["out"])
     method = job["method"]
@@ -90,7 +91,8 @@ def _run(job: dict) -> dict:
         curve = [h["mean_return"] for h in m["history"]]
         return {"final": m["final"], "bc": m["bc"], "curve": curve, "wall_time_s": m["wall_time_s"],
                 "knowledge_only": m["knowledge_only"]["mean_return"], "env_steps": int(sum(
-                    h["pen_steps"] for h in m["history"]))}
+                    h["pen_steps"] for h in m["history"])),
+                "stroke_closed": m["task"]["standard"]["closed"]}
     run = Run(folder, _run_config({**job, "method": "knowledge"}),
               resume=(folder / "config.json").exists())
     if method == "cmaes":
@@ -117,7 +119,9 @@ def _run(job: dict) -> dict:
     if cfg.mode == "guided":
         net, _ = load_network(Path(job["knowledge_run"]) / "bc_mlp.pt", run.task.config)
     r = run_ddpg(run.task, run.know, cfg, run.cfg.eval, bc_net=net)
-    torch.save(r["model"].actor.state_dict(), folder / "actor.pt")
+    buf = io.BytesIO()
+    torch.save(r["model"].actor.state_dict(), buf)
+    atomic_write_bytes(folder / "actor.pt", buf.getvalue())
     res = {k: r[k] for k in ("config", "initial", "history", "final", "wall_time_s")}
     atomic_write_json(folder / "metrics.json", res)
     curve = [h["mean_return"] for h in r["history"]]
