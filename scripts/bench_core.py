@@ -1,15 +1,17 @@
-"""Benchmark the batch core: pen-steps per second for 15,000 pens x 50 steps.
+"""Benchmark the batch core: pen-steps per second for 15,000 pens x 50 steps, both backends.
 
-    python scripts/bench_core.py [--pens 15000] [--steps 50] [--repeats 5]
+    python scripts/bench_core.py [--pens 15000] [--steps 50] [--repeats 5] [--json FILE]
 
 Random actions of ~3 units (normal, sd 3 per axis, clipped to 4) from uniform starts, the
-one-time memory of every pen live. Prints the best and median of the repeats (one core: the
-core is single-threaded numpy).
+one-time memory of every pen live. Both backends — the compiled numba kernel (default) and
+the numpy reference — run the same starts and actions in this process; the rewards of every
+step are checked to be bit-identical. One core (both are single-threaded).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 import numpy as np
@@ -18,29 +20,47 @@ from kgrl.task import Task
 from kgrl.task.core import BatchCore
 
 
+def rate(task, backend, starts, actions, repeats) -> tuple[list[float], list[np.ndarray]]:
+    pens, steps = starts.shape[0], actions.shape[0]
+    core = BatchCore(task, pens, backend=backend)
+    rates, rewards = [], []
+    for r in range(repeats + 1):
+        core.reset(starts)
+        out = []
+        t0 = time.perf_counter()
+        for k in range(steps):
+            out.append(core.step(actions[k]))
+        dt = time.perf_counter() - t0
+        if r:  # the first repeat warms up (page faults of the memory array, JIT load)
+            rates.append(pens * steps / dt)
+        rewards = out
+    return rates, rewards
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pens", type=int, default=15000)
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--json", default=None, help="write the figures to this JSON file")
     args = ap.parse_args(argv)
     task = Task()
     rng = np.random.default_rng(0)
-    core = BatchCore(task, args.pens)
+    starts = rng.uniform([0, 0], [task.config.width, task.config.height], (args.pens, 2))
     actions = rng.normal(0.0, 3.0, (args.steps, args.pens, 2))
-    rates = []
-    for r in range(args.repeats + 1):
-        core.reset(rng.uniform([0, 0], [task.config.width, task.config.height], (args.pens, 2)))
-        t0 = time.perf_counter()
-        for k in range(args.steps):
-            core.step(actions[k])
-        dt = time.perf_counter() - t0
-        if r:  # the first repeat warms up (page faults of the memory array)
-            rates.append(args.pens * args.steps / dt)
-    out = {"pens": args.pens, "steps": args.steps,
-           "best_pen_steps_per_s": max(rates), "median_pen_steps_per_s": float(np.median(rates))}
-    print(f"{args.pens} pens x {args.steps} steps: best {max(rates) / 1e6:.2f} M pen-steps/s, "
-          f"median {np.median(rates) / 1e6:.2f} M pen-steps/s")
+    out = {"pens": args.pens, "steps": args.steps}
+    rewards = {}
+    for backend in ("numba", "numpy"):
+        rates, rewards[backend] = rate(task, backend, starts, actions, args.repeats)
+        out[backend] = {"best_pen_steps_per_s": max(rates), "median_pen_steps_per_s": float(np.median(rates))}
+        print(f"{backend:>6}: {args.pens} pens x {args.steps} steps: best {max(rates) / 1e6:.2f} M "
+              f"pen-steps/s, median {np.median(rates) / 1e6:.2f} M")
+    out["bit_identical"] = all(np.array_equal(a, b) for a, b in zip(rewards["numba"], rewards["numpy"]))
+    out["speedup_median"] = out["numba"]["median_pen_steps_per_s"] / out["numpy"]["median_pen_steps_per_s"]
+    print(f"numba / numpy: {out['speedup_median']:.1f}x (median); rewards bit-identical: {out['bit_identical']}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=2)
     return out
 
 

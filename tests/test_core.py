@@ -84,3 +84,48 @@ def test_rollout_shapes(task):
     out = rollout(task, np.full((5, 2), 300.0), lambda p: np.ones_like(p), steps=7)
     assert out["paths"].shape == (5, 8, 2) and out["rewards"].shape == (5, 7)
     assert out["returns"].shape == (5,) and out["coverage"].shape == (5,)
+
+
+def _hard_actions(rng, n, steps):
+    """Random moves plus the hard cases: grid-aligned, zero, axis-parallel, along the edges,
+    longer than the bound (clipped), tiny."""
+    a = rng.uniform(-5, 5, (n, steps, 2))
+    a[: n // 8] = np.round(a[: n // 8])
+    a[n // 8: n // 4] = np.round(a[n // 8: n // 4] / 2) * 2
+    a[n // 4: n // 4 + 20, :, 0] = 0.0
+    a[n // 4 + 20: n // 4 + 40] = 0.0
+    a[n // 4 + 40: n // 4 + 60] *= 1e-7
+    a[n // 4 + 60: n // 4 + 80] *= 10
+    return a
+
+
+@pytest.mark.parametrize("cell,max_step", [(2.0, 4.0), (2.0, 3.0), (1.0, 4.0), (2.5, 4.0)])
+def test_numba_kernel_is_bit_identical_to_numpy(rng, cell, max_step):
+    """The compiled core against its numpy reference: rewards, positions and one-time memory
+    equal to the bit, for whole batches and for subsets of pens."""
+    from kgrl.task import Task, TaskConfig
+
+    task = Task(TaskConfig(cell=cell, max_step=max_step))
+    n, steps = 400, 60
+    starts = np.vstack([rng.uniform([0, 0], [600, 500], (n - 8, 2)),
+                        [[0, 0], [600, 500], [600, 0], [0, 500], [300, 250], [2, 2], [598, 4], [4, 498]]])
+    starts[:40] = np.round(starts[:40] / cell) * cell  # on grid lines and corners
+    acts = _hard_actions(rng, n, steps)
+    cores = [BatchCore(task, n, backend=b) for b in ("numba", "numpy")]
+    for c in cores:
+        c.reset(starts)
+    for t in range(steps):
+        idx = None if t % 3 else np.sort(rng.choice(n, n // 2, replace=False))
+        a = acts[:, t] if idx is None else acts[idx, t]
+        r = [c.step(a, idx=idx) for c in cores]
+        np.testing.assert_array_equal(r[0], r[1])
+        np.testing.assert_array_equal(cores[0].pos, cores[1].pos)
+    np.testing.assert_array_equal(cores[0].visited, cores[1].visited)
+    assert cores[0].visited.sum() > 1000
+
+
+def test_unknown_backend(task):
+    from kgrl.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="backend must be one of"):
+        BatchCore(task, 2, backend="cuda")

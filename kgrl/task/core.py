@@ -17,8 +17,26 @@ from __future__ import annotations
 
 import numpy as np
 
-from kgrl.task.grid import segment_cells_t
+from kgrl.errors import ConfigError
+from kgrl.task.grid import max_crossings, segment_cells_t
+from kgrl.task import kernels
 from kgrl.task.reward import Task
+
+BACKENDS = ("numba", "numpy")
+"""``numba``: the compiled kernel (:mod:`kgrl.task.kernels`, default); ``numpy``: the
+vectorised reference implementation — bit-identical results (tested)."""
+
+
+def default_backend() -> str:
+    """``KGRL_CORE_BACKEND`` if set, else numba when it is installed, else numpy."""
+    import os
+
+    b = os.environ.get("KGRL_CORE_BACKEND")
+    if b:
+        if b not in BACKENDS:
+            raise ConfigError(f"KGRL_CORE_BACKEND must be one of {BACKENDS}, got {b!r}")
+        return b
+    return "numba" if kernels.AVAILABLE else "numpy"
 
 SHRINK = 1.0 - 1e-9
 """Actions are clipped to length ``max_step * SHRINK``: strictly below the bound, so one axis
@@ -51,10 +69,19 @@ class BatchCore:
         visited: ``(n, n_rewarded)`` bool, the cells each pen has been paid for.
     """
 
-    def __init__(self, task: Task, n: int):
+    def __init__(self, task: Task, n: int, backend: str | None = None):
         self.task = task
         self.n = int(n)
+        self.backend = default_backend() if backend is None else backend
+        if self.backend not in BACKENDS:
+            raise ConfigError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.backend == "numba" and not kernels.AVAILABLE:
+            raise ConfigError("backend 'numba' needs numba (pip install numba); use 'numpy'")
         cfg = task.config
+        self._k = max_crossings(cfg.max_step, cfg.cell)
+        if self.backend == "numba" and self._k > kernels.MAX_K:
+            raise ConfigError(f"max_step / cell = {cfg.max_step / cfg.cell:g} exceeds the numba "
+                              f"kernel's {kernels.MAX_K} crossings per axis; use backend 'numpy'")
         # reward id of each cell; indices >= nx*ny are unused slots -> -1 (no reward)
         self._ids = np.concatenate([task.reward_ids, np.full(task.reward_ids.size, -1)]).astype(np.int32)
         self._grid = (cfg.cell, cfg.nx, cfg.ny, cfg.max_step)
@@ -74,7 +101,7 @@ class BatchCore:
         starts = np.asarray(starts, dtype=np.float64)
         if starts.shape != (self.n, 2):
             raise ValueError(f"starts must have shape ({self.n}, 2), got {starts.shape}")
-        self._q = np.ascontiguousarray(np.clip(starts.T, 0.0, self._hi))
+        self._q = np.ascontiguousarray(np.clip(starts.T, 0.0, self._hi))  # (2, n), own memory
         if self._dirty:
             self.visited[:] = False
             self._dirty = False
@@ -91,6 +118,16 @@ class BatchCore:
         """
         self._dirty = True
         a = np.ascontiguousarray(np.asarray(actions, dtype=np.float64).T)  # (2, m)
+        if self.backend == "numba":
+            out = np.empty(a.shape[1])
+            sel = np.zeros(0, np.int64) if idx is None else np.ascontiguousarray(idx, dtype=np.int64)
+            if idx is None and a.shape[1] != self.n:
+                raise ValueError(f"actions must have shape ({self.n}, 2), got {actions.shape}")
+            cfg = self.task.config
+            kernels.step(self._q, a, sel, idx is not None, self._bound, cfg.width, cfg.height,
+                         cfg.cell, cfg.nx, cfg.ny, self._k, self._ids, self.task.rewards,
+                         self.visited, out)
+            return out
         q0 = self._q if idx is None else self._q[:, idx]
         norm = np.sqrt(a[0] * a[0] + a[1] * a[1])
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -144,4 +181,4 @@ def rollout(task: Task, starts: np.ndarray, policy, steps: int | None = None,
     return out
 
 
-__all__ = ["BatchCore", "clip_actions", "move", "rollout"]
+__all__ = ["BatchCore", "clip_actions", "move", "rollout", "BACKENDS", "default_backend"]

@@ -1,0 +1,171 @@
+r"""Compiled (numba) kernels of the batch core's step: move, traverse cells, pay once.
+
+One loop over pens does, per pen, what :meth:`kgrl.task.core.BatchCore.step` does with numpy
+over all pens at once — the same floating-point operations in the same order, so the
+results are bit-identical to the numpy implementation (kept as the reference and the tests'
+oracle, ``BatchCore(..., backend="numpy")``):
+
+1. clip the action's length, :math:`a \leftarrow a \min(1, L/\|a\|)`, move, clip to the canvas;
+2. the cells the segment passes through, with :func:`kgrl.task.grid.segment_cells_t`'s
+   crossing times and slot order (start cell, x crossings, y crossings); a slot without a
+   crossing points into the upper half of the reward-id table, which pays nothing;
+3. every rewarded cell not yet paid for this pen is marked and its reward added — in slot
+   order, from 0.0, as ``np.bincount`` sums.
+
+Why kernels: the numpy version makes ~60 passes over (slots × pens) temporaries per step.
+Slots are computed without branches (a data-dependent branch per slot mispredicts half the
+time); only "is this cell rewarded" branches, which is rare away from the stroke. The
+common grid (``max_step / cell = 2`` crossings per axis) has its own unrolled kernel.
+Speeds: ``scripts/bench_core.py``. Actions must be finite (the env and learners ensure it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    import numba
+except ImportError:  # a dependency; the numpy reference still works without it
+    numba = None
+
+MAX_K = 16
+"""Most grid-line crossings per axis the general kernel holds (``max_step / cell`` ≤ 16)."""
+
+
+def _jit(**kw):
+    return (lambda f: numba.njit(error_model="numpy", nogil=True, **kw)(f)) if numba else (lambda f: f)
+
+
+# The kernels are written out flat: factoring the shared steps into small jitted helpers
+# made them 3x slower here (numba 0.68), so _step_k2 and _step_any repeat the same lines.
+
+def _step_k2(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, ids, rewards, visited, out):
+    """The step for grids where a move crosses at most 2 lines per axis (unrolled)."""
+    ncell = nx * ny
+    for p in range(a.shape[1]):
+        pen = idx[p] if use_idx else p
+        x0, y0, ax, ay = q[0, pen], q[1, pen], a[0, p], a[1, p]
+        # 1. clip the action's length (a zero action: bound / 0 = inf -> 1), move, clip
+        scale = min(bound / math.sqrt(ax * ax + ay * ay), 1.0)
+        x1 = min(max(x0 + ax * scale, 0.0), hx)
+        y1 = min(max(y0 + ay * scale, 0.0), hy)
+        # 2. per axis: start index, sign, signed grid lines, inverse move (grid.segment_cells_t)
+        ux, uy = x0 / cell, y0 / cell
+        stx, sty = math.floor(ux) * 1.0, math.floor(uy) * 1.0
+        dx, dy = x1 - x0, y1 - y0
+        sx = (1.0 if dx > 0 else 0.0) - (1.0 if dx < 0 else 0.0)
+        sy = (1.0 if dy > 0 else 0.0) - (1.0 if dy < 0 else 0.0)
+        stx -= 1.0 if (sx < 0) & (ux == stx) else 0.0
+        sty -= 1.0 if (sy < 0) & (uy == sty) else 0.0
+        ix, iy = 1.0 / abs(dx), 1.0 / abs(dy)
+        sbx = (stx + (1.0 if sx > 0 else 0.0)) * cell * sx
+        sby = (sty + (1.0 if sy > 0 else 0.0)) * cell * sy
+        sqx0, sqx1, sqy0, sqy1 = sx * x0, sx * x1, sy * y0, sy * y1
+        bx0 = sbx >= sqx1
+        tx0 = (sbx - sqx0) * ix + 4.0 * bx0
+        bx1 = sbx + cell >= sqx1
+        tx1 = (sbx + cell - sqx0) * ix + 4.0 * bx1
+        by0 = sby >= sqy1
+        ty0 = (sby - sqy0) * iy + 4.0 * by0
+        by1 = sby + cell >= sqy1
+        ty1 = (sby + cell - sqy0) * iy + 4.0 * by1
+        fs = np.int64(np.int32(min(sty, ny - 1.0) * nx + min(stx, nx - 1.0)))
+        isx, isyn = np.int64(np.int32(sx)), np.int64(np.int32(sy * nx))
+        # slots: start, x crossings (y first on ties), y crossings; none -> upper half of ids
+        c1 = min(max(fs + isyn * ((ty0 <= tx0) + (ty1 <= tx0)) + isx, 0), ncell - 1) + ncell * bx0
+        c2 = min(max(fs + isyn * ((ty0 <= tx1) + (ty1 <= tx1)) + 2 * isx, 0), ncell - 1) + ncell * bx1
+        c3 = min(max(fs + isx * ((tx0 < ty0) + (tx1 < ty0)) + isyn, 0), ncell - 1) + ncell * by0
+        c4 = min(max(fs + isx * ((tx0 < ty1) + (tx1 < ty1)) + 2 * isyn, 0), ncell - 1) + ncell * by1
+        # 3. pay each rewarded cell once, in slot order
+        acc = 0.0
+        for c in (fs, c1, c2, c3, c4):
+            rid = ids[c]
+            if rid >= 0:
+                if not visited[pen, rid]:
+                    visited[pen, rid] = True
+                    acc += rewards[rid]
+        out[p] = acc
+        q[0, pen], q[1, pen] = x1, y1
+
+
+def _step_any(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, out):
+    """The step for any ``k`` <= :data:`MAX_K` crossings per axis (same lines, in loops)."""
+    tx, ty = np.empty(MAX_K), np.empty(MAX_K)
+    bx, by = np.empty(MAX_K, dtype=np.int64), np.empty(MAX_K, dtype=np.int64)
+    ncell = nx * ny
+    for p in range(a.shape[1]):
+        pen = idx[p] if use_idx else p
+        x0, y0, ax, ay = q[0, pen], q[1, pen], a[0, p], a[1, p]
+        scale = min(bound / math.sqrt(ax * ax + ay * ay), 1.0)
+        x1 = min(max(x0 + ax * scale, 0.0), hx)
+        y1 = min(max(y0 + ay * scale, 0.0), hy)
+        ux, uy = x0 / cell, y0 / cell
+        stx, sty = math.floor(ux) * 1.0, math.floor(uy) * 1.0
+        dx, dy = x1 - x0, y1 - y0
+        sx = (1.0 if dx > 0 else 0.0) - (1.0 if dx < 0 else 0.0)
+        sy = (1.0 if dy > 0 else 0.0) - (1.0 if dy < 0 else 0.0)
+        stx -= 1.0 if (sx < 0) & (ux == stx) else 0.0
+        sty -= 1.0 if (sy < 0) & (uy == sty) else 0.0
+        ix, iy = 1.0 / abs(dx), 1.0 / abs(dy)
+        sbx = (stx + (1.0 if sx > 0 else 0.0)) * cell * sx
+        sby = (sty + (1.0 if sy > 0 else 0.0)) * cell * sy
+        sqx0, sqx1, sqy0, sqy1 = sx * x0, sx * x1, sy * y0, sy * y1
+        for j in range(k):
+            sb = sbx + j * cell if j else sbx
+            bx[j] = sb >= sqx1
+            tx[j] = (sb - sqx0) * ix + 4.0 * bx[j]
+            sb = sby + j * cell if j else sby
+            by[j] = sb >= sqy1
+            ty[j] = (sb - sqy0) * iy + 4.0 * by[j]
+        fs = np.int64(np.int32(min(sty, ny - 1.0) * nx + min(stx, nx - 1.0)))
+        isx, isyn = np.int64(np.int32(sx)), np.int64(np.int32(sy * nx))
+        acc = 0.0
+        for slot in range(1 + 2 * k):
+            if slot == 0:
+                c = fs
+            elif slot <= k:  # after x crossing i: the y crossings at or before it
+                i, cnt = slot - 1, 0
+                for b in range(k):
+                    cnt += ty[b] <= tx[i]
+                c = min(max(fs + isyn * cnt + isx * (i + 1), 0), ncell - 1) + ncell * bx[i]
+            else:  # after y crossing i: the x crossings strictly before it
+                i, cnt = slot - 1 - k, 0
+                for b in range(k):
+                    cnt += tx[b] < ty[i]
+                c = min(max(fs + isx * cnt + isyn * (i + 1), 0), ncell - 1) + ncell * by[i]
+            rid = ids[c]
+            if rid >= 0:
+                if not visited[pen, rid]:
+                    visited[pen, rid] = True
+                    acc += rewards[rid]
+        out[p] = acc
+        q[0, pen], q[1, pen] = x1, y1
+
+
+step_k2 = _jit(cache=True)(_step_k2) if numba else None
+"""Compiled :func:`_step_k2` (None without numba)."""
+step_any = _jit(cache=True)(_step_any) if numba else None
+"""Compiled :func:`_step_any` (None without numba)."""
+
+
+def step(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, out):
+    """Advance pens ``idx`` (all when ``use_idx`` is False) by actions ``a (2, m)``.
+
+    Args:
+        q: ``(2, n)`` float64 pen positions, updated in place.
+        ids: ``(2·nx·ny,)`` int32 reward id of each cell (-1: none; the upper half is all -1).
+        visited: ``(n, n_rewarded)`` bool one-time memory, updated in place.
+        out: ``(m,)`` float64, this step's rewards.
+    """
+    if k == 2:
+        step_k2(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, ids, rewards, visited, out)
+    else:
+        step_any(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, out)
+
+
+AVAILABLE = numba is not None
+"""Whether the compiled kernels exist (numba installed)."""
+
+__all__ = ["step", "step_k2", "step_any", "AVAILABLE", "MAX_K"]
