@@ -88,8 +88,21 @@ class BatchCore:
         self._hi = np.array([[cfg.width], [cfg.height]])
         self._bound = cfg.max_step * SHRINK
         self._q = np.zeros((2, self.n))
-        self.visited = np.zeros((self.n, task.rewards.size), dtype=bool)
+        R = task.rewards.size
+        if self.backend == "numba":  # one bit per cell: 8x less memory to clear and to miss
+            self._memory = np.zeros((self.n, (R + 7) // 8), dtype=np.uint8)
+        else:
+            self._memory = np.zeros((self.n, R), dtype=bool)
         self._dirty = False  # fresh np.zeros pages need no clearing (saves a ~70 MB memset)
+
+    @property
+    def visited(self) -> np.ndarray:
+        """``(n, n_rewarded)`` bool: the cells each pen has been paid for (a copy for the
+        numba backend, which keeps them as bits)."""
+        if self.backend == "numba":
+            R = self.task.rewards.size
+            return np.unpackbits(self._memory, axis=1, count=R, bitorder="little").view(bool)
+        return self._memory
 
     @property
     def pos(self) -> np.ndarray:
@@ -103,7 +116,7 @@ class BatchCore:
             raise ValueError(f"starts must have shape ({self.n}, 2), got {starts.shape}")
         self._q = np.ascontiguousarray(np.clip(starts.T, 0.0, self._hi))  # (2, n), own memory
         if self._dirty:
-            self.visited[:] = False
+            self._memory[:] = 0
             self._dirty = False
 
     def step(self, actions: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
@@ -126,7 +139,7 @@ class BatchCore:
             cfg = self.task.config
             kernels.step(self._q, a, sel, idx is not None, self._bound, cfg.width, cfg.height,
                          cfg.cell, cfg.nx, cfg.ny, self._k, self._ids, self.task.rewards,
-                         self.visited, out)
+                         self._memory, out)
             return out
         q0 = self._q if idx is None else self._q[:, idx]
         norm = np.sqrt(a[0] * a[0] + a[1] * a[1])
@@ -148,8 +161,8 @@ class BatchCore:
         c_i, r_i = np.nonzero(ids >= 0)
         rid = ids[c_i, r_i]
         pen = r_i if idx is None else idx[r_i]
-        new = ~self.visited[pen, rid]
-        self.visited[pen, rid] = True  # cells within one segment are distinct
+        new = ~self._memory[pen, rid]
+        self._memory[pen, rid] = True  # cells within one segment are distinct
         return np.bincount(r_i, weights=self.task.rewards[rid] * new, minlength=q0.shape[1])
 
     def coverage(self) -> np.ndarray:

@@ -10,7 +10,8 @@ oracle, ``BatchCore(..., backend="numpy")``):
    crossing times and slot order (start cell, x crossings, y crossings); a slot without a
    crossing points into the upper half of the reward-id table, which pays nothing;
 3. every rewarded cell not yet paid for this pen is marked and its reward added — in slot
-   order, from 0.0, as ``np.bincount`` sums.
+   order, from 0.0, as ``np.bincount`` sums. The one-time memory is one *bit* per pen and
+   rewarded cell (8× less memory to clear and to miss in cache than numpy's bools).
 
 Why kernels: the numpy version makes ~60 passes over (slots × pens) temporaries per step.
 Slots are computed without branches (a data-dependent branch per slot mispredicts half the
@@ -83,8 +84,9 @@ def _step_k2(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, ids, rewards, visi
         for c in (fs, c1, c2, c3, c4):
             rid = ids[c]
             if rid >= 0:
-                if not visited[pen, rid]:
-                    visited[pen, rid] = True
+                v, bit = visited[pen, rid >> 3], np.uint8(1 << (rid & 7))
+                if not v & bit:
+                    visited[pen, rid >> 3] = v | bit
                     acc += rewards[rid]
         out[p] = acc
         q[0, pen], q[1, pen] = x1, y1
@@ -137,8 +139,9 @@ def _step_any(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, k, ids, rewards, 
                 c = min(max(fs + isx * cnt + isyn * (i + 1), 0), ncell - 1) + ncell * by[i]
             rid = ids[c]
             if rid >= 0:
-                if not visited[pen, rid]:
-                    visited[pen, rid] = True
+                v, bit = visited[pen, rid >> 3], np.uint8(1 << (rid & 7))
+                if not v & bit:
+                    visited[pen, rid >> 3] = v | bit
                     acc += rewards[rid]
         out[p] = acc
         q[0, pen], q[1, pen] = x1, y1
@@ -156,7 +159,9 @@ def step(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, k, ids, rewards, visit
     Args:
         q: ``(2, n)`` float64 pen positions, updated in place.
         ids: ``(2·nx·ny,)`` int32 reward id of each cell (-1: none; the upper half is all -1).
-        visited: ``(n, n_rewarded)`` bool one-time memory, updated in place.
+        visited: ``(n, ceil(n_rewarded / 8))`` uint8 one-time memory, one bit per rewarded
+            cell (little-endian bit order, as ``np.packbits(..., bitorder="little")``),
+            updated in place.
         out: ``(m,)`` float64, this step's rewards.
     """
     if k == 2:
