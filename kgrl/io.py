@@ -14,8 +14,11 @@ from pathlib import Path
 import numpy as np
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically."""
+def atomic_write_bytes(path: str | Path, data: bytes, durable: bool = True) -> Path:
+    """Write ``data`` to ``path`` atomically (a reader sees the old file or the new one).
+
+    ``durable=False`` skips the ``fsync``: still atomic against an interrupted or crashed
+    process, not against a power cut — for files rewritten every iteration (resume state)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -26,7 +29,8 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
-            os.fsync(f.fileno())
+            if durable:
+                os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -66,11 +70,13 @@ def atomic_write_json(path: str | Path, obj) -> Path:
     return atomic_write_bytes(path, (text + "\n").encode())
 
 
-def atomic_write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
-    """Write a compressed NPZ atomically."""
+def atomic_write_npz(path: str | Path, arrays: dict[str, np.ndarray], compress: bool = True,
+                     durable: bool = True) -> Path:
+    """Write an NPZ atomically (``compress=False`` for files rewritten often, e.g. resume
+    state: zlib dominates their cost)."""
     buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    return atomic_write_bytes(path, buf.getvalue())
+    (np.savez_compressed if compress else np.savez)(buf, **arrays)
+    return atomic_write_bytes(path, buf.getvalue(), durable)
 
 
 def atomic_write_png(path: str | Path, image: np.ndarray) -> Path:
@@ -85,7 +91,9 @@ def atomic_savefig(path: str | Path, fig) -> Path:
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    if fig.get_layout_engine() is None:
+        fig.set_layout_engine("constrained")  # bbox_inches="tight" would draw it twice
+    fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
     return atomic_write_bytes(path, buf.getvalue())
 

@@ -46,3 +46,15 @@ def test_medoid_and_alignment(rng):
     # after alignment the demos agree point by point
     assert np.abs(aligned - aligned.mean(axis=0)).max() < 0.15
     np.testing.assert_allclose(aligned[:, 0], np.tile(demos[0][0], (4, 1)), atol=0.05)
+
+
+def test_cost_matrix_equals_our_dtw_to_the_bit():
+    from kgrl.knowledge.dtw import cost_matrix, dtw
+    from kgrl.task import StandardTrajectory, generate_demos
+
+    demos = generate_demos(StandardTrajectory.flower())[:5]
+    m = cost_matrix(demos)
+    for i in range(5):
+        assert m[i, i] == 0
+        for j in range(i + 1, 5):
+            assert m[i, j] == m[j, i] == dtw(demos[i], demos[j])[0]

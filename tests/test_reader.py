@@ -44,3 +44,20 @@ def test_field_equals_read(setup):
     reader = PolicyReader(points, TaskConfig(), k=4)
     np.testing.assert_array_equal(reader.read_field(reader.field(actions, 4.0), pos),
                                   reader.read(actions, pos, 4.0))
+
+
+@pytest.mark.parametrize("cell", [2.0, 1.0])
+def test_field_policy_rollout_in_the_kernel_equals_stepping_it(setup, cell):
+    """rollout() runs a FieldPolicy inside the compiled kernel: the same returns, paths and
+    coverage as calling it step by step from Python (and as the numpy core)."""
+    from kgrl.learn.reader import FieldPolicy
+    from kgrl.task import Task, rollout
+
+    points, actions, pos = setup
+    task = Task(TaskConfig(cell=cell))
+    pol = FieldPolicy(PolicyReader(points, task.config, k=4), actions, 4.0)
+    fast = rollout(task, pos, pol, steps=60)
+    slow = rollout(task, pos, lambda p: pol(p), steps=60)
+    for key in ("returns", "paths", "rewards", "coverage"):
+        np.testing.assert_array_equal(fast[key], slow[key])
+    assert fast["returns"].max() > 0

@@ -57,7 +57,15 @@ def make_parser(extra=None) -> argparse.ArgumentParser:
     return parser
 
 
+BUILTIN = ("env", "demos", "knowledge", "train", "experiments")
+"""kgrl's own subcommands: running one of them does not load the plug-ins (mujoco, mink)."""
+
+
 def main(argv: list[str] | None = None, extra=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    if extra is None and command in BUILTIN:
+        extra = []
     parser = make_parser(extra)
     args = parser.parse_args(argv)
     try:

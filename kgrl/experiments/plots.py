@@ -53,9 +53,12 @@ def plot_paths(task: Task, paths: np.ndarray, path: str | Path, title: str = "",
 
 def plot_paths_on(task: Task, ax, paths: np.ndarray, title: str = "",
                   highlight: np.ndarray | None = None, max_paths: int = 600) -> None:
+    from matplotlib.collections import LineCollection
+
     canvas_axes(task, ax, title)
-    for p in paths[:max_paths]:
-        ax.plot(p[:, 0], p[:, 1], color="tab:blue", lw=0.3, alpha=0.35)
+    # one collection for all paths: ~50x faster to draw than a Line2D each
+    ax.add_collection(LineCollection(np.asarray(paths[:max_paths]), colors="tab:blue",
+                                     linewidths=0.3, alpha=0.35))
     if highlight is not None:
         ax.plot(highlight[:, 0], highlight[:, 1], color="tab:red", lw=1.4)
         ax.plot(*highlight[0], "o", color="tab:red", ms=4)
@@ -71,8 +74,6 @@ def plot_quiver(task: Task, points: np.ndarray, actions: np.ndarray, path: str |
     ax.quiver(points[:, 0], points[:, 1], unit[:, 0], unit[:, 1], color=color if color is not None else "tab:blue",
               angles="xy", scale_units="xy", scale=1 / 7.0, width=0.0018, headwidth=4)
     return atomic_savefig(path, fig)
-
-
 
 
 
@@ -122,7 +123,6 @@ def plot_stages(task: Task, knowledge, path: str | Path, grid: float = 5.0) -> P
     ax.set_title(f"time stages (rule: {knowledge.config.stage_rule}); lighter = far from demos",
                  fontsize=9)
     return atomic_savefig(path, fig)
-
 
 
 def plot_records(task: Task, run_dir: Path, records: dict, title: str, path: str | Path) -> Path | None:

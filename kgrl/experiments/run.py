@@ -24,6 +24,7 @@ import csv
 import io
 import json
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -43,7 +44,7 @@ from kgrl.knowledge.cones import ConeConfig, unit
 from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
 from kgrl.knowledge.sampling import SamplingConfig
 from kgrl.learn.bc import STYLES, BCConfig, as_policy, save_network, train_bc
-from kgrl.learn.reader import PolicyReader
+from kgrl.learn.reader import FieldPolicy, PolicyReader
 from kgrl.learn.sampled_rl import RLConfig, SampledRL
 from kgrl.provenance import provenance
 from kgrl.task import (
@@ -176,7 +177,8 @@ class Run:
 
     def save_state(self, arrays: dict, meta: dict) -> None:
         """One atomic file, so an interruption never leaves arrays and bookkeeping apart."""
-        atomic_write_npz(self.out / STATE_FILE, {**arrays, "meta": np.array(json.dumps(strict(meta)))})
+        atomic_write_npz(self.out / STATE_FILE, {**arrays, "meta": np.array(json.dumps(strict(meta)))},
+                         compress=False, durable=False)
         write_progress_csv(self.out / "progress.csv", meta["history"])
 
     def knowledge_policy_actions(self) -> np.ndarray:
@@ -201,16 +203,18 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     """
     from kgrl.experiments import plots
 
+    t_call = time.perf_counter()
     run = Run(out, config, resume)
     cfg, task, know, outp = run.cfg, run.task, run.know, run.out
     reader = run.reader()
     k_actions = run.knowledge_policy_actions()
     L = cfg.rl.action_length
-    knowledge_only = _clean(evaluate_policy(task, lambda p: reader.read(k_actions, p, L), know.start,
+    knowledge_only = _clean(evaluate_policy(task, FieldPolicy(reader, k_actions, L), know.start,
                                             cfg.eval))
     prev = run.load_state() or {}
     history, records, elapsed = prev.get("history", []), prev.get("records", {}), prev.get("elapsed_s", 0.0)
     t_start = time.perf_counter()
+    setup_time = t_start - t_call
     record_at = sorted({int(i) for i in cfg.record_at if 1 <= int(i) <= cfg.rl.iterations})
 
     if cfg.method == "knowledge":
@@ -226,27 +230,41 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
             from tqdm import tqdm
             iters = tqdm(iters, desc=f"{cfg.method} RL", unit="it", initial=rl.iteration,
                          total=cfg.rl.iterations)
-        for _ in iters:
-            stats = rl.step()
-            stats["iteration"] = rl.iteration
-            stats["mean_return"] = mean_return(task, rl.policy, cfg.eval)
+        def finish(stats, policy, st, curve):
+            """Book iteration ``stats['iteration']`` once its evaluation is in."""
+            it = stats["iteration"]
+            stats["mean_return"] = curve.result()
             history.append(stats)
-            if rl.iteration in record_at:
-                ev = evaluate_policy(task, rl.policy, know.start, cfg.eval, keep_paths=True)
-                atomic_write_npz(outp / "records" / f"iter_{rl.iteration:03d}.npz",
+            if it in record_at:
+                ev = evaluate_policy(task, policy, know.start, cfg.eval, keep_paths=True)
+                atomic_write_npz(outp / "records" / f"iter_{it:03d}.npz",
                                  {"paths": ev["_paths"].astype(np.float32),
-                                  "start_path": ev["_start_path"], "actions": rl.a})
-                records[str(rl.iteration)] = _clean(ev)
+                                  "start_path": ev["_start_path"], "actions": st["arrays"]["a"]})
+                records[str(it)] = _clean(ev)
             if progress and hasattr(iters, "set_postfix"):
                 iters.set_postfix(mean_return=f"{stats['mean_return']:.0f}")
-            st = rl.state()
-            run.save_state(st["arrays"], {"iteration": rl.iteration, "rng": st["rng"],
-                                          "history": history, "records": records,
+            run.save_state(st["arrays"], {"iteration": it, "rng": st["rng"], "history": history,
+                                          "records": records,
                                           "elapsed_s": elapsed + time.perf_counter() - t_start})
+
+        # Iteration i's curve point (600 episodes, compiled, GIL released) is computed on the
+        # second core while iteration i+1 runs here; the results are those of doing it inline.
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            pending = None
+            for _ in iters:
+                stats = rl.step()
+                stats["iteration"] = rl.iteration
+                if pending:
+                    finish(*pending)
+                st = rl.state()
+                st["arrays"] = {k: v.copy() for k, v in st["arrays"].items()}  # a snapshot
+                pending = (stats, rl.policy, st, pool.submit(mean_return, task, rl.policy, cfg.eval))
+            if pending:
+                finish(*pending)
         actions, Q, lib_a, lib_v = rl.a, rl.Q, rl.lib_a, rl.lib_v
 
     rl_time = elapsed + time.perf_counter() - t_start
-    final = evaluate_policy(task, lambda p: reader.read(actions, p, L), know.start, cfg.eval,
+    final = evaluate_policy(task, FieldPolicy(reader, actions, L), know.start, cfg.eval,
                             keep_paths=True)
     arrays = {"points": know.points, "actions": actions, "Q": Q, "stage": know.point_stage}
     if lib_a is not None:
@@ -274,8 +292,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         "bc_time_s": bc_time, "n_samples": int(len(know.points)), "n_stages": know.stages.n,
         "task": task.describe(), "provenance": run.provenance,
     }
-    atomic_write_json(outp / "metrics.json", metrics)
-
+    t_fig = time.perf_counter()
     plots.plot_records(task, outp, records, f"{cfg.method}: policy trajectories",
                        outp / "fig7_trajectories.png")
     plots.plot_bc(task, bc_paths, bc_styles, outp / "fig8_bc.png", cfg.method)
@@ -283,6 +300,10 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
                             cfg.method)
     plots.plot_quiver(task, know.points, actions, outp / "fig10_policy.png",
                       f"{cfg.method}: sampled policy")
+    metrics["timings_s"] = {"setup": setup_time, "rl": rl_time, "bc": bc_time,
+                            "figures": time.perf_counter() - t_fig,
+                            "total": time.perf_counter() - t_call}
+    atomic_write_json(outp / "metrics.json", metrics)
     return metrics
 
 
@@ -301,7 +322,7 @@ def config_diff(saved: RunConfig, given: RunConfig) -> list[str]:
     return [f"{k}: run has {a[k]!r}, given {b[k]!r}" for k in sorted(a) if a[k] != b.get(k)]
 
 
-def write_progress_csv(path: Path, history: list[dict]) -> None:
+def write_progress_csv(path: Path, history: list[dict], durable: bool = False) -> None:
     """The per-iteration history as CSV (one row per iteration, columns in first-seen order)."""
     cols: list[str] = []
     for h in history:
@@ -312,7 +333,7 @@ def write_progress_csv(path: Path, history: list[dict]) -> None:
     w.writerow(cols)
     for h in history:
         w.writerow(["" if h.get(c) is None else h.get(c) for c in cols])
-    atomic_write_bytes(path, buf.getvalue().encode())
+    atomic_write_bytes(path, buf.getvalue().encode(), durable)
 
 
 def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:

@@ -3,9 +3,9 @@ r"""Dynamic time warping of demonstrations (paper §3.1, eq. 1).
 The point distance is Euclidean, :math:`\|{}^1P - {}^2P\|` (eq. 1); the cumulative cost
 :math:`D_{i,j} = c_{i,j} + \min(D_{i-1,j}, D_{i,j-1}, D_{i-1,j-1})` is filled one
 anti-diagonal at a time, so each of the ``n + m`` sweeps is a numpy vector operation.
-Written here rather than taken from tslearn/dtaidistance: it is ~40 lines, needs the path
-(not only the distance) and keeps the dependency list short; a test checks it against a
-brute-force recursion.
+The alignment is written here (~40 lines): it needs the path, which dtaidistance's C
+code computes with another point cost; a test checks it against a brute-force recursion.
+The medoid's all-pairs costs come from dtaidistance (:func:`cost_matrix`).
 """
 
 from __future__ import annotations
@@ -42,14 +42,34 @@ def dtw(a: np.ndarray, b: np.ndarray) -> tuple[float, np.ndarray]:
     return float(D[n, m]), np.array(path[::-1])
 
 
+def cost_matrix(demos: list[np.ndarray]) -> np.ndarray:
+    """Symmetric ``(k, k)`` matrix of the DTW costs (eq. 1) between all demonstrations.
+
+    Computed by ``dtaidistance``'s C implementation with ``inner_dist="euclidean"`` — the
+    same recursion and point cost as :func:`dtw`, bit-equal results (tested), ~25x faster for
+    the 45 pairs of 10 demonstrations; :func:`dtw` is the fallback without its C library.
+    (Only costs: dtaidistance's C ``warping_path`` ignores ``inner_dist``, so the alignment
+    paths stay :func:`dtw`'s.)
+    """
+    k = len(demos)
+    try:
+        from dtaidistance import dtw_ndim
+
+        m = dtw_ndim.distance_matrix([np.ascontiguousarray(d, dtype=np.float64) for d in demos],
+                                     inner_dist="euclidean", use_c=True, compact=False)
+        m = np.triu(np.nan_to_num(np.asarray(m, dtype=np.float64), posinf=0.0), 1)
+        return m + m.T
+    except Exception:  # dtaidistance or its C library missing
+        cost = np.zeros((k, k))
+        for i in range(k):
+            for j in range(i + 1, k):
+                cost[i, j] = cost[j, i] = dtw(demos[i], demos[j])[0]
+        return cost
+
+
 def medoid_index(demos: list[np.ndarray]) -> int:
     """Index of the demonstration with the least total DTW cost to all others."""
-    k = len(demos)
-    cost = np.zeros((k, k))
-    for i in range(k):
-        for j in range(i + 1, k):
-            cost[i, j] = cost[j, i] = dtw(demos[i], demos[j])[0]
-    return int(np.argmin(cost.sum(axis=1)))
+    return int(np.argmin(cost_matrix(demos).sum(axis=1)))
 
 
 def align_demos(demos: list[np.ndarray], n_points: int | None = None,
@@ -94,4 +114,4 @@ def align_demos(demos: list[np.ndarray], n_points: int | None = None,
     return aligned, ref
 
 
-__all__ = ["dtw", "medoid_index", "align_demos"]
+__all__ = ["dtw", "cost_matrix", "medoid_index", "align_demos"]

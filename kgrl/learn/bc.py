@@ -48,12 +48,17 @@ class BCConfig:
     """Fourier style: frequencies per axis (features: 2 · n_freq²)."""
     n_centres: int = 24
     """RBF style: centres along x (y scaled to keep them square)."""
-    epochs: int = 2000
-    """Full-batch Adam steps."""
+    optimizer: str = "lbfgs"
+    """'lbfgs' (default: full-batch L-BFGS with a strong-Wolfe line search) or 'adam'
+    (full-batch Adam, cosine-annealed). Measured on the flower's guided policy, seed 0: L-BFGS
+    800 iterations fit the fourier style to 5.8° mean angle error in 1.9 s; Adam 2000 steps
+    to 6.3° in 8-14 s; both cover 0.99 of the flower and close it."""
+    epochs: int = 800
+    """Full-batch optimisation steps: L-BFGS iterations, or Adam steps (Adam needs ~2000)."""
     lr: float = 1e-2
-    """Adam learning rate."""
+    """Adam learning rate (L-BFGS: step 1 with its line search)."""
     weight_decay: float = 0.0
-    """Adam weight decay."""
+    """Adam weight decay (an L2 penalty of this weight with L-BFGS)."""
     augment: int = 4
     """Jittered copies of each sample point, labelled by the sampled policy."""
     jitter: float = 4.0
@@ -66,6 +71,9 @@ class BCConfig:
     def __post_init__(self) -> None:
         if self.style not in STYLES:
             raise ConfigError(f"style must be one of {sorted(STYLES)}, got {self.style!r}", field="style")
+        if self.optimizer not in ("lbfgs", "adam"):
+            raise ConfigError(f"optimizer must be 'lbfgs' or 'adam', got {self.optimizer!r}",
+                              field="optimizer")
         require(self, "at_least_one", "hidden", "fourier_hidden", "n_freq", "epochs", "threads")
         require(self, "positive", "lr")
         require(self, "non_negative", "weight_decay", "augment", "jitter", "seed")
@@ -84,15 +92,23 @@ class _Scaled(nn.Module):
     def scale(self, x: torch.Tensor) -> torch.Tensor:
         return (x - self.center) / self.span
 
+    # every style is head(features(x)); the features have no weights, so training computes
+    # them once instead of every step (the results are the same to the bit)
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        return self.scale(x)
+
+    def head(self, f: torch.Tensor) -> torch.Tensor:
+        return self.net(f)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.features(x))
+
 
 class MLPPolicy(_Scaled):
     def __init__(self, width: float, height: float, hidden: int = 128):
         super().__init__(width, height)
         self.net = nn.Sequential(nn.Linear(2, hidden), nn.Tanh(), nn.Linear(hidden, hidden),
                                  nn.Tanh(), nn.Linear(hidden, 2), nn.Tanh())
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(self.scale(x))
 
 
 class FourierPolicy(_Scaled):
@@ -106,9 +122,9 @@ class FourierPolicy(_Scaled):
         self.net = nn.Sequential(nn.Linear(2 * len(B), hidden), nn.ReLU(), nn.Linear(hidden, 2),
                                  nn.Tanh())
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def features(self, x: torch.Tensor) -> torch.Tensor:
         z = 2 * torch.pi * self.scale(x) @ self.B.T / 2
-        return self.net(torch.cat([torch.sin(z), torch.cos(z)], dim=-1))
+        return torch.cat([torch.sin(z), torch.cos(z)], dim=-1)
 
 
 class RBFPolicy(_Scaled):
@@ -122,9 +138,12 @@ class RBFPolicy(_Scaled):
         self.register_buffer("inv_w", torch.tensor(1.0 / (2.0 / (n_centres - 1)) ** 2))
         self.out = nn.Sequential(nn.Linear(len(self.centres), 2), nn.Tanh())
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def features(self, x: torch.Tensor) -> torch.Tensor:
         d2 = ((self.scale(x)[:, None, :] - self.centres[None]) ** 2).sum(-1)
-        return self.out(torch.exp(-0.5 * d2 * self.inv_w))
+        return torch.exp(-0.5 * d2 * self.inv_w)
+
+    def head(self, f: torch.Tensor) -> torch.Tensor:
+        return self.out(f)
 
 
 STYLES = {"mlp": MLPPolicy, "fourier": FourierPolicy, "rbf": RBFPolicy}
@@ -179,16 +198,41 @@ def train_bc(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig =
 def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig):
     net = make_network(config, task_config)
     x, y = training_data(points, actions, reader, config, task_config)
-    X = torch.as_tensor(x, dtype=torch.float32)
     Y = torch.as_tensor(y, dtype=torch.float32)
-    opt = torch.optim.Adam(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.epochs)
-    for _ in range(config.epochs):
-        opt.zero_grad()
-        loss = ((net(X) - Y) ** 2).sum(-1).mean()
-        loss.backward()
-        opt.step()
-        sched.step()
+    with torch.no_grad():
+        F = net.features(torch.as_tensor(x, dtype=torch.float32))
+    params = list(net.parameters())
+
+    def objective():
+        loss = ((net.head(F) - Y) ** 2).sum(-1).mean()
+        if config.optimizer == "lbfgs" and config.weight_decay:
+            loss = loss + config.weight_decay * sum((p ** 2).sum() for p in params)
+        return loss
+
+    if config.optimizer == "lbfgs":
+        opt = torch.optim.LBFGS(params, lr=1.0, max_iter=config.epochs,
+                                max_eval=int(1.25 * config.epochs) + 1, history_size=20,
+                                line_search_fn="strong_wolfe", tolerance_grad=1e-10,
+                                tolerance_change=1e-14)
+
+        def closure():
+            opt.zero_grad()
+            loss = objective()
+            loss.backward()
+            return loss
+
+        opt.step(closure)
+        with torch.no_grad():
+            loss = objective()
+    else:
+        opt = torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.epochs)
+        for _ in range(config.epochs):
+            opt.zero_grad()
+            loss = objective()
+            loss.backward()
+            opt.step()
+            sched.step()
     pred = predict(net, points, task_config)
     err = pred - actions
     cos = (pred * actions).sum(1) / np.maximum(np.linalg.norm(pred, axis=1) * np.linalg.norm(actions, axis=1), 1e-9)

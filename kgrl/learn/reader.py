@@ -82,4 +82,21 @@ class PolicyReader:
         return out
 
 
-__all__ = ["PolicyReader"]
+class FieldPolicy:
+    """A sampled policy read through a :class:`PolicyReader`'s lookup grid, as a policy
+    ``pos (n, 2) -> actions (n, 2)``.
+
+    Its :attr:`lookup` lets :func:`kgrl.task.core.rollout` run whole episodes in the compiled
+    kernel (the per-iteration evaluation of the RL is then ~20x faster).
+    """
+
+    def __init__(self, reader: PolicyReader, actions: np.ndarray, length: float = 0.0):
+        self.reader = reader
+        self.field = np.ascontiguousarray(reader.field(actions, length))
+        self.lookup = (self.field, reader.res, reader.nx, reader.ny)
+
+    def __call__(self, pos: np.ndarray) -> np.ndarray:
+        return self.reader.read_field(self.field, pos)
+
+
+__all__ = ["PolicyReader", "FieldPolicy"]

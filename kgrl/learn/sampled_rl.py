@@ -47,7 +47,7 @@ from kgrl.config import require
 from kgrl.errors import ConfigError
 from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
 from kgrl.knowledge.extract import Knowledge
-from kgrl.learn.reader import PolicyReader
+from kgrl.learn.reader import FieldPolicy, PolicyReader
 from kgrl.task import Task
 from kgrl.task.core import BatchCore
 
@@ -164,15 +164,16 @@ class SampledRL:
         L = self.cfg.action_length
         return L * unit(a) if L > 0 else a
 
-    def policy(self, pos: np.ndarray) -> np.ndarray:
-        """The current sampled policy at positions ``(m, 2)`` → actions ``(m, 2)``.
+    @property
+    def policy(self) -> FieldPolicy:
+        """The current sampled policy, ``policy(pos (m, 2)) -> actions (m, 2)``.
 
         Read with :class:`PolicyReader`, renormalised to ``action_length`` when set; the
         reading of every lookup cell is computed once per change of :attr:`a`."""
         if self._field is None or self._field_of is not self.a:
-            self._field = self.reader.field(self.a, self.cfg.action_length)
+            self._field = FieldPolicy(self.reader, self.a, self.cfg.action_length)
             self._field_of = self.a
-        return self.reader.read_field(self._field, pos)
+        return self._field
 
     # -- one iteration -------------------------------------------------------------------
     def candidates(self, ia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

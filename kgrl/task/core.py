@@ -165,21 +165,47 @@ class BatchCore:
         self._memory[pen, rid] = True  # cells within one segment are distinct
         return np.bincount(r_i, weights=self.task.rewards[rid] * new, minlength=q0.shape[1])
 
+    def run_field(self, field: np.ndarray, resolution: float, nx: int, ny: int, steps: int,
+                  record: bool = True, coverage: bool = True) -> dict:
+        """:func:`rollout` of a lookup-table policy from the current positions, in the kernel."""
+        self._dirty = True
+        cfg = self.task.config
+        rew = np.empty((self.n, steps))
+        paths = np.empty((self.n, steps + 1, 2) if record else (0, 0, 2))
+        kernels.rollout_field(self._q, np.ascontiguousarray(field, dtype=np.float64),
+                              float(resolution), int(nx), int(ny), int(steps), self._bound,
+                              cfg.width, cfg.height, cfg.cell, cfg.nx, cfg.ny, self._k, self._ids,
+                              self.task.rewards, self._memory, rew, paths, record)
+        out = {"returns": rew.sum(axis=1)}
+        if coverage:
+            out["coverage"] = self.coverage()
+        if record:
+            out["paths"], out["rewards"] = paths, rew
+        return out
+
     def coverage(self) -> np.ndarray:
         """Fraction of the standard trajectory each pen has drawn, ``(n,)`` (:meth:`Task.coverage_of`)."""
         return self.task.coverage_of(self.visited)
 
 
 def rollout(task: Task, starts: np.ndarray, policy, steps: int | None = None,
-            record: bool = True) -> dict:
+            record: bool = True, coverage: bool = True) -> dict:
     """Run ``policy(pos (n,2)) -> actions (n,2)`` from ``starts`` for ``steps`` steps.
 
-    Returns a dict with ``returns (n,)``, ``coverage (n,)`` and, if ``record``,
-    ``paths (n, steps+1, 2)`` and ``rewards (n, steps)``.
+    A policy that is a lookup table over a regular grid (:class:`kgrl.learn.reader.FieldPolicy`)
+    says so with an attribute ``lookup = (field (cells, 2), resolution, nx, ny)``: the whole
+    rollout then runs in the compiled kernel (:func:`kgrl.task.kernels.rollout_field`), with
+    the same results as stepping it from Python.
+
+    Returns a dict with ``returns (n,)``, ``coverage (n,)`` (if ``coverage``) and, if
+    ``record``, ``paths (n, steps+1, 2)`` and ``rewards (n, steps)``.
     """
     steps = task.config.episode_steps if steps is None else int(steps)
     core = BatchCore(task, len(starts))
     core.reset(starts)
+    lookup = getattr(policy, "lookup", None)
+    if lookup is not None and core.backend == "numba":
+        return core.run_field(*lookup, steps, record, coverage)
     paths = [core.pos.copy()]
     rewards = []
     for _ in range(steps):
@@ -187,7 +213,9 @@ def rollout(task: Task, starts: np.ndarray, policy, steps: int | None = None,
         if record:
             paths.append(core.pos.copy())
     rew = np.stack(rewards, axis=1)
-    out = {"returns": rew.sum(axis=1), "coverage": core.coverage()}
+    out = {"returns": rew.sum(axis=1)}
+    if coverage:
+        out["coverage"] = core.coverage()
     if record:
         out["paths"] = np.stack(paths, axis=1)
         out["rewards"] = rew

@@ -123,7 +123,7 @@ def public(ev: dict) -> dict:
 def mean_return(task: Task, policy, config: EvalConfig = EvalConfig()) -> float:
     """Only the mean return over the 600 starts (for the per-iteration curve)."""
     return float(rollout(task, eval_starts(task, config), policy, config.steps,
-                         record=False)["returns"].mean())
+                         record=False, coverage=False)["returns"].mean())
 
 
 __all__ = ["EvalConfig", "eval_starts", "stroke_metrics", "evaluate_policy", "mean_return", "public"]

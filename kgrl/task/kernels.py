@@ -39,138 +39,165 @@ def _jit(**kw):
     return (lambda f: numba.njit(error_model="numpy", nogil=True, **kw)(f)) if numba else (lambda f: f)
 
 
-# The kernels are written out flat: factoring the shared steps into small jitted helpers
-# made them 3x slower here (numba 0.68), so _step_k2 and _step_any repeat the same lines.
-
-def _step_k2(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, ids, rewards, visited, out):
-    """The step for grids where a move crosses at most 2 lines per axis (unrolled)."""
+@_jit(inline="always")
+def _pen_k2(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, ids, rewards, visited):
+    """One pen's step on a grid where a move crosses at most 2 lines per axis (unrolled);
+    returns its reward."""
     ncell = nx * ny
+    x0, y0 = q[0, pen], q[1, pen]
+    # 1. clip the action's length (a zero action: bound / 0 = inf -> 1), move, clip
+    scale = min(bound / math.sqrt(ax * ax + ay * ay), 1.0)
+    x1 = min(max(x0 + ax * scale, 0.0), hx)
+    y1 = min(max(y0 + ay * scale, 0.0), hy)
+    # 2. per axis: start index, sign, signed grid lines, inverse move (grid.segment_cells_t)
+    ux, uy = x0 / cell, y0 / cell
+    stx, sty = math.floor(ux) * 1.0, math.floor(uy) * 1.0
+    dx, dy = x1 - x0, y1 - y0
+    sx = (1.0 if dx > 0 else 0.0) - (1.0 if dx < 0 else 0.0)
+    sy = (1.0 if dy > 0 else 0.0) - (1.0 if dy < 0 else 0.0)
+    stx -= 1.0 if (sx < 0) & (ux == stx) else 0.0
+    sty -= 1.0 if (sy < 0) & (uy == sty) else 0.0
+    ix, iy = 1.0 / abs(dx), 1.0 / abs(dy)
+    sbx = (stx + (1.0 if sx > 0 else 0.0)) * cell * sx
+    sby = (sty + (1.0 if sy > 0 else 0.0)) * cell * sy
+    sqx0, sqx1, sqy0, sqy1 = sx * x0, sx * x1, sy * y0, sy * y1
+    bx0 = sbx >= sqx1
+    tx0 = (sbx - sqx0) * ix + 4.0 * bx0
+    bx1 = sbx + cell >= sqx1
+    tx1 = (sbx + cell - sqx0) * ix + 4.0 * bx1
+    by0 = sby >= sqy1
+    ty0 = (sby - sqy0) * iy + 4.0 * by0
+    by1 = sby + cell >= sqy1
+    ty1 = (sby + cell - sqy0) * iy + 4.0 * by1
+    fs = np.int64(np.int32(min(sty, ny - 1.0) * nx + min(stx, nx - 1.0)))
+    isx, isyn = np.int64(np.int32(sx)), np.int64(np.int32(sy * nx))
+    # slots: start, x crossings (y first on ties), y crossings; none -> upper half of ids
+    c1 = min(max(fs + isyn * ((ty0 <= tx0) + (ty1 <= tx0)) + isx, 0), ncell - 1) + ncell * bx0
+    c2 = min(max(fs + isyn * ((ty0 <= tx1) + (ty1 <= tx1)) + 2 * isx, 0), ncell - 1) + ncell * bx1
+    c3 = min(max(fs + isx * ((tx0 < ty0) + (tx1 < ty0)) + isyn, 0), ncell - 1) + ncell * by0
+    c4 = min(max(fs + isx * ((tx0 < ty1) + (tx1 < ty1)) + 2 * isyn, 0), ncell - 1) + ncell * by1
+    # 3. pay each rewarded cell once, in slot order
+    acc = 0.0
+    for c in (fs, c1, c2, c3, c4):
+        rid = ids[c]
+        if rid >= 0:
+            v, bit = visited[pen, rid >> 3], np.uint8(1 << (rid & 7))
+            if not v & bit:
+                visited[pen, rid >> 3] = v | bit
+                acc += rewards[rid]
+    q[0, pen], q[1, pen] = x1, y1
+    return acc
+
+
+@_jit(inline="always")
+def _pen_any(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by):
+    """One pen's step for any ``k`` <= :data:`MAX_K` crossings per axis (the same lines as
+    :func:`_pen_k2`, in loops; ``tx, ty, bx, by`` are scratch buffers)."""
+    ncell = nx * ny
+    x0, y0 = q[0, pen], q[1, pen]
+    scale = min(bound / math.sqrt(ax * ax + ay * ay), 1.0)
+    x1 = min(max(x0 + ax * scale, 0.0), hx)
+    y1 = min(max(y0 + ay * scale, 0.0), hy)
+    ux, uy = x0 / cell, y0 / cell
+    stx, sty = math.floor(ux) * 1.0, math.floor(uy) * 1.0
+    dx, dy = x1 - x0, y1 - y0
+    sx = (1.0 if dx > 0 else 0.0) - (1.0 if dx < 0 else 0.0)
+    sy = (1.0 if dy > 0 else 0.0) - (1.0 if dy < 0 else 0.0)
+    stx -= 1.0 if (sx < 0) & (ux == stx) else 0.0
+    sty -= 1.0 if (sy < 0) & (uy == sty) else 0.0
+    ix, iy = 1.0 / abs(dx), 1.0 / abs(dy)
+    sbx = (stx + (1.0 if sx > 0 else 0.0)) * cell * sx
+    sby = (sty + (1.0 if sy > 0 else 0.0)) * cell * sy
+    sqx0, sqx1, sqy0, sqy1 = sx * x0, sx * x1, sy * y0, sy * y1
+    for j in range(k):
+        sb = sbx + j * cell if j else sbx
+        bx[j] = sb >= sqx1
+        tx[j] = (sb - sqx0) * ix + 4.0 * bx[j]
+        sb = sby + j * cell if j else sby
+        by[j] = sb >= sqy1
+        ty[j] = (sb - sqy0) * iy + 4.0 * by[j]
+    fs = np.int64(np.int32(min(sty, ny - 1.0) * nx + min(stx, nx - 1.0)))
+    isx, isyn = np.int64(np.int32(sx)), np.int64(np.int32(sy * nx))
+    acc = 0.0
+    for slot in range(1 + 2 * k):
+        if slot == 0:
+            c = fs
+        elif slot <= k:  # after x crossing i: the y crossings at or before it
+            i, cnt = slot - 1, 0
+            for b in range(k):
+                cnt += ty[b] <= tx[i]
+            c = min(max(fs + isyn * cnt + isx * (i + 1), 0), ncell - 1) + ncell * bx[i]
+        else:  # after y crossing i: the x crossings strictly before it
+            i, cnt = slot - 1 - k, 0
+            for b in range(k):
+                cnt += tx[b] < ty[i]
+            c = min(max(fs + isx * cnt + isyn * (i + 1), 0), ncell - 1) + ncell * by[i]
+        rid = ids[c]
+        if rid >= 0:
+            v, bit = visited[pen, rid >> 3], np.uint8(1 << (rid & 7))
+            if not v & bit:
+                visited[pen, rid >> 3] = v | bit
+                acc += rewards[rid]
+    q[0, pen], q[1, pen] = x1, y1
+    return acc
+
+
+@_jit(inline="always")
+def _scratch():
+    return (np.empty(MAX_K), np.empty(MAX_K), np.empty(MAX_K, dtype=np.int64),
+            np.empty(MAX_K, dtype=np.int64))
+
+
+def _step(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, out):
+    tx, ty, bx, by = _scratch()
     for p in range(a.shape[1]):
         pen = idx[p] if use_idx else p
-        x0, y0, ax, ay = q[0, pen], q[1, pen], a[0, p], a[1, p]
-        # 1. clip the action's length (a zero action: bound / 0 = inf -> 1), move, clip
-        scale = min(bound / math.sqrt(ax * ax + ay * ay), 1.0)
-        x1 = min(max(x0 + ax * scale, 0.0), hx)
-        y1 = min(max(y0 + ay * scale, 0.0), hy)
-        # 2. per axis: start index, sign, signed grid lines, inverse move (grid.segment_cells_t)
-        ux, uy = x0 / cell, y0 / cell
-        stx, sty = math.floor(ux) * 1.0, math.floor(uy) * 1.0
-        dx, dy = x1 - x0, y1 - y0
-        sx = (1.0 if dx > 0 else 0.0) - (1.0 if dx < 0 else 0.0)
-        sy = (1.0 if dy > 0 else 0.0) - (1.0 if dy < 0 else 0.0)
-        stx -= 1.0 if (sx < 0) & (ux == stx) else 0.0
-        sty -= 1.0 if (sy < 0) & (uy == sty) else 0.0
-        ix, iy = 1.0 / abs(dx), 1.0 / abs(dy)
-        sbx = (stx + (1.0 if sx > 0 else 0.0)) * cell * sx
-        sby = (sty + (1.0 if sy > 0 else 0.0)) * cell * sy
-        sqx0, sqx1, sqy0, sqy1 = sx * x0, sx * x1, sy * y0, sy * y1
-        bx0 = sbx >= sqx1
-        tx0 = (sbx - sqx0) * ix + 4.0 * bx0
-        bx1 = sbx + cell >= sqx1
-        tx1 = (sbx + cell - sqx0) * ix + 4.0 * bx1
-        by0 = sby >= sqy1
-        ty0 = (sby - sqy0) * iy + 4.0 * by0
-        by1 = sby + cell >= sqy1
-        ty1 = (sby + cell - sqy0) * iy + 4.0 * by1
-        fs = np.int64(np.int32(min(sty, ny - 1.0) * nx + min(stx, nx - 1.0)))
-        isx, isyn = np.int64(np.int32(sx)), np.int64(np.int32(sy * nx))
-        # slots: start, x crossings (y first on ties), y crossings; none -> upper half of ids
-        c1 = min(max(fs + isyn * ((ty0 <= tx0) + (ty1 <= tx0)) + isx, 0), ncell - 1) + ncell * bx0
-        c2 = min(max(fs + isyn * ((ty0 <= tx1) + (ty1 <= tx1)) + 2 * isx, 0), ncell - 1) + ncell * bx1
-        c3 = min(max(fs + isx * ((tx0 < ty0) + (tx1 < ty0)) + isyn, 0), ncell - 1) + ncell * by0
-        c4 = min(max(fs + isx * ((tx0 < ty1) + (tx1 < ty1)) + 2 * isyn, 0), ncell - 1) + ncell * by1
-        # 3. pay each rewarded cell once, in slot order
-        acc = 0.0
-        for c in (fs, c1, c2, c3, c4):
-            rid = ids[c]
-            if rid >= 0:
-                v, bit = visited[pen, rid >> 3], np.uint8(1 << (rid & 7))
-                if not v & bit:
-                    visited[pen, rid >> 3] = v | bit
-                    acc += rewards[rid]
-        out[p] = acc
-        q[0, pen], q[1, pen] = x1, y1
+        if k == 2:
+            out[p] = _pen_k2(q, pen, a[0, p], a[1, p], bound, hx, hy, cell, nx, ny, ids, rewards,
+                             visited)
+        else:
+            out[p] = _pen_any(q, pen, a[0, p], a[1, p], bound, hx, hy, cell, nx, ny, k, ids,
+                              rewards, visited, tx, ty, bx, by)
 
 
-def _step_any(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, out):
-    """The step for any ``k`` <= :data:`MAX_K` crossings per axis (same lines, in loops)."""
-    tx, ty = np.empty(MAX_K), np.empty(MAX_K)
-    bx, by = np.empty(MAX_K, dtype=np.int64), np.empty(MAX_K, dtype=np.int64)
-    ncell = nx * ny
-    for p in range(a.shape[1]):
-        pen = idx[p] if use_idx else p
-        x0, y0, ax, ay = q[0, pen], q[1, pen], a[0, p], a[1, p]
-        scale = min(bound / math.sqrt(ax * ax + ay * ay), 1.0)
-        x1 = min(max(x0 + ax * scale, 0.0), hx)
-        y1 = min(max(y0 + ay * scale, 0.0), hy)
-        ux, uy = x0 / cell, y0 / cell
-        stx, sty = math.floor(ux) * 1.0, math.floor(uy) * 1.0
-        dx, dy = x1 - x0, y1 - y0
-        sx = (1.0 if dx > 0 else 0.0) - (1.0 if dx < 0 else 0.0)
-        sy = (1.0 if dy > 0 else 0.0) - (1.0 if dy < 0 else 0.0)
-        stx -= 1.0 if (sx < 0) & (ux == stx) else 0.0
-        sty -= 1.0 if (sy < 0) & (uy == sty) else 0.0
-        ix, iy = 1.0 / abs(dx), 1.0 / abs(dy)
-        sbx = (stx + (1.0 if sx > 0 else 0.0)) * cell * sx
-        sby = (sty + (1.0 if sy > 0 else 0.0)) * cell * sy
-        sqx0, sqx1, sqy0, sqy1 = sx * x0, sx * x1, sy * y0, sy * y1
-        for j in range(k):
-            sb = sbx + j * cell if j else sbx
-            bx[j] = sb >= sqx1
-            tx[j] = (sb - sqx0) * ix + 4.0 * bx[j]
-            sb = sby + j * cell if j else sby
-            by[j] = sb >= sqy1
-            ty[j] = (sb - sqy0) * iy + 4.0 * by[j]
-        fs = np.int64(np.int32(min(sty, ny - 1.0) * nx + min(stx, nx - 1.0)))
-        isx, isyn = np.int64(np.int32(sx)), np.int64(np.int32(sy * nx))
-        acc = 0.0
-        for slot in range(1 + 2 * k):
-            if slot == 0:
-                c = fs
-            elif slot <= k:  # after x crossing i: the y crossings at or before it
-                i, cnt = slot - 1, 0
-                for b in range(k):
-                    cnt += ty[b] <= tx[i]
-                c = min(max(fs + isyn * cnt + isx * (i + 1), 0), ncell - 1) + ncell * bx[i]
-            else:  # after y crossing i: the x crossings strictly before it
-                i, cnt = slot - 1 - k, 0
-                for b in range(k):
-                    cnt += tx[b] < ty[i]
-                c = min(max(fs + isx * cnt + isyn * (i + 1), 0), ncell - 1) + ncell * by[i]
-            rid = ids[c]
-            if rid >= 0:
-                v, bit = visited[pen, rid >> 3], np.uint8(1 << (rid & 7))
-                if not v & bit:
-                    visited[pen, rid >> 3] = v | bit
-                    acc += rewards[rid]
-        out[p] = acc
-        q[0, pen], q[1, pen] = x1, y1
+def _rollout_field(q, field, res, lnx, lny, steps, bound, hx, hy, cell, nx, ny, k, ids,
+                   rewards, visited, rew, paths, record):
+    """Whole episodes of a lookup-table policy: at each step a pen takes the action of the
+    lookup cell it stands in (``field[iy·lnx + ix]``, cells of side ``res``)."""
+    tx, ty, bx, by = _scratch()
+    for pen in range(q.shape[1]):
+        if record:
+            paths[pen, 0, 0], paths[pen, 0, 1] = q[0, pen], q[1, pen]
+        for t in range(steps):
+            ixl = min(np.int64(q[0, pen] / res), lnx - 1)  # PolicyReader.cell_of
+            iyl = min(np.int64(q[1, pen] / res), lny - 1)
+            c = iyl * lnx + ixl
+            if k == 2:
+                r = _pen_k2(q, pen, field[c, 0], field[c, 1], bound, hx, hy, cell, nx, ny, ids,
+                            rewards, visited)
+            else:
+                r = _pen_any(q, pen, field[c, 0], field[c, 1], bound, hx, hy, cell, nx, ny, k,
+                             ids, rewards, visited, tx, ty, bx, by)
+            rew[pen, t] = r
+            if record:
+                paths[pen, t + 1, 0], paths[pen, t + 1, 1] = q[0, pen], q[1, pen]
 
 
-step_k2 = _jit(cache=True)(_step_k2) if numba else None
-"""Compiled :func:`_step_k2` (None without numba)."""
-step_any = _jit(cache=True)(_step_any) if numba else None
-"""Compiled :func:`_step_any` (None without numba)."""
+step = _jit(cache=True)(_step)
+"""Advance pens ``idx`` (all when ``use_idx`` is False) by actions ``a (2, m)``.
 
-
-def step(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, out):
-    """Advance pens ``idx`` (all when ``use_idx`` is False) by actions ``a (2, m)``.
-
-    Args:
-        q: ``(2, n)`` float64 pen positions, updated in place.
-        ids: ``(2·nx·ny,)`` int32 reward id of each cell (-1: none; the upper half is all -1).
-        visited: ``(n, ceil(n_rewarded / 8))`` uint8 one-time memory, one bit per rewarded
-            cell (little-endian bit order, as ``np.packbits(..., bitorder="little")``),
-            updated in place.
-        out: ``(m,)`` float64, this step's rewards.
-    """
-    if k == 2:
-        step_k2(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, ids, rewards, visited, out)
-    else:
-        step_any(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, out)
-
+Args:
+    q: ``(2, n)`` float64 pen positions, updated in place.
+    ids: ``(2·nx·ny,)`` int32 reward id of each cell (-1: none; the upper half is all -1).
+    visited: ``(n, ceil(n_rewarded / 8))`` uint8 one-time memory, one bit per rewarded cell
+        (little-endian bit order, as ``np.packbits(..., bitorder="little")``), updated.
+    out: ``(m,)`` float64, this step's rewards.
+"""
+rollout_field = _jit(cache=True)(_rollout_field)
+"""Compiled :func:`_rollout_field`: ``rew (n, steps)`` and, if ``record``, ``paths
+(n, steps + 1, 2)`` are written; the other arguments as :data:`step`'s."""
 
 AVAILABLE = numba is not None
 """Whether the compiled kernels exist (numba installed)."""
 
-__all__ = ["step", "step_k2", "step_any", "AVAILABLE", "MAX_K"]
+__all__ = ["step", "rollout_field", "AVAILABLE", "MAX_K"]
