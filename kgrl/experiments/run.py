@@ -77,7 +77,7 @@ class RunConfig:
     method: str = "guided"
     seed: int = 0
     record_at: tuple[int, ...] = (3, 20, 50, 100)
-    bc_styles: tuple[str, ...] = ("fourier", "mlp")
+    bc_styles: tuple[str, ...] = ("fourier",)
     demos_path: str = ""
     standard_path: str = ""
     task: TaskConfig = field(default_factory=TaskConfig)
