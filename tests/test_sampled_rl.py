@@ -252,3 +252,20 @@ def test_naive_bootstraps_on_the_q_where_the_rollout_ends(task, know):
     end = rl.reader.nearest_sample(core.pos)
     np.testing.assert_allclose(ro["G"][:, 0], g + 0.9 * 0.9 ** 6 * rl.Q[end])
     assert ro["success"].all() and (ro["tau"] == 6).all()
+
+
+@pytest.mark.parametrize("method", ["guided", "naive"])
+def test_compiled_rollouts_are_bit_identical_to_the_numpy_reference(task, know, open_know,
+                                                                    monkeypatch, method):
+    """Whole iterations with the compiled exploration kernel and with the numpy loop."""
+    for knowledge in (know, open_know):
+        runs = {}
+        for backend in ("numba", "numpy"):
+            monkeypatch.setenv("KGRL_CORE_BACKEND", backend)
+            rl = SampledRL(task, knowledge, small(method=method, seed=5, curriculum_iters=2))
+            stats = [rl.step() for _ in range(3)]
+            runs[backend] = (rl, stats)
+        (a, sa), (b, sb) = runs["numba"], runs["numpy"]
+        assert sa == sb
+        for name in ("a", "Q", "lib_a", "lib_v"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))

@@ -47,6 +47,7 @@ from kgrl.config import require
 from kgrl.errors import ConfigError
 from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
 from kgrl.knowledge.extract import Knowledge
+from kgrl.learn.kernels import explore
 from kgrl.learn.reader import FieldPolicy, PolicyReader
 from kgrl.task import Task
 from kgrl.task.core import BatchCore
@@ -226,7 +227,17 @@ class SampledRL:
         alive = np.arange(M)
         acts = first.reshape(M, 2)
         steps = 0
-        for t in range(cfg.max_steps):
+        if core.backend == "numba":  # the same rollouts, each run to its end in one kernel
+            tc, rd = self.task.config, self.reader
+            gpow = np.array([cfg.gamma1 ** t for t in range(cfg.max_steps)])
+            steps = explore(core._q, np.ascontiguousarray(acts, dtype=np.float64),
+                            self.policy.field, rd.nearest, rd.res, rd.nx, rd.ny, self.stage, s0,
+                            terminal, gpow, cfg.stage_window, know.stages.n, know.stages.cyclic,
+                            cfg.guided, cfg.max_steps, core._bound, tc.width, tc.height, tc.cell,
+                            tc.nx, tc.ny, core._k, core._ids, self.task.rewards, core._memory,
+                            G, tau, hit)
+            core._dirty = True
+        for t in range(cfg.max_steps if core.backend == "numpy" else 0):  # the reference
             pos = core.pos[alive]
             act = acts[alive] if t == 0 else self.policy(pos)
             G[alive] += cfg.gamma1 ** t * core.step(act, idx=alive)
