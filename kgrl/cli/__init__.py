@@ -80,4 +80,16 @@ def main(argv: list[str] | None = None, extra=None) -> int:
         return 130
 
 
-__all__ = ["main", "make_parser", "plugins", "build_task", "task_parent", "ENTRY_POINT_GROUP"]
+def console() -> None:
+    """The ``kgrl`` console script: :func:`main`, then a fast exit — the interpreter's
+    teardown of torch and numba takes ~0.6 s and has nothing to save. (A normal exit when
+    Ray was started, so that its shutdown hook stops the cluster.)"""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if "ray" in sys.modules:
+        sys.exit(code)
+    os._exit(code)
+
+
+__all__ = ["main", "console", "make_parser", "plugins", "build_task", "task_parent", "ENTRY_POINT_GROUP"]

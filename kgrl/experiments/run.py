@@ -23,6 +23,8 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
+import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
@@ -227,7 +229,10 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
             log(f"resuming {outp} after iteration {rl.iteration}")
         iters = range(rl.iteration, cfg.rl.iterations)
         if progress:
+            import tqdm as tqdm_module
             from tqdm import tqdm
+
+            tqdm_module.tqdm.monitor_interval = 0  # no monitor thread: keeps fork (figures) safe
             iters = tqdm(iters, desc=f"{cfg.method} RL", unit="it", initial=rl.iteration,
                          total=cfg.rl.iterations)
         def finish(stats, policy, st, curve):
@@ -271,6 +276,15 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         arrays.update(lib_a=lib_a, lib_v=lib_v)
     atomic_write_npz(outp / "policy.npz", arrays)
 
+    def rl_figures():
+        plots.plot_records(task, outp, records, f"{cfg.method}: policy trajectories",
+                           outp / "fig7_trajectories.png")
+        plots.plot_reward_curve(history, knowledge_only["mean_return"], reference_score(task),
+                                outp / "fig9_reward_curve.png", cfg.method)
+        plots.plot_quiver(task, know.points, actions, outp / "fig10_policy.png",
+                          f"{cfg.method}: sampled policy")
+
+    figures_done = in_background(rl_figures)  # Figures 7, 9, 10 on the other core, during BC
     t_bc = time.perf_counter()
     bc_styles, bc_paths = {}, {}
     for style in cfg.bc_styles:
@@ -293,18 +307,42 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         "task": task.describe(), "provenance": run.provenance,
     }
     t_fig = time.perf_counter()
-    plots.plot_records(task, outp, records, f"{cfg.method}: policy trajectories",
-                       outp / "fig7_trajectories.png")
     plots.plot_bc(task, bc_paths, bc_styles, outp / "fig8_bc.png", cfg.method)
-    plots.plot_reward_curve(history, knowledge_only["mean_return"], ref, outp / "fig9_reward_curve.png",
-                            cfg.method)
-    plots.plot_quiver(task, know.points, actions, outp / "fig10_policy.png",
-                      f"{cfg.method}: sampled policy")
+    figures_done()
     metrics["timings_s"] = {"setup": setup_time, "rl": rl_time, "bc": bc_time,
                             "figures": time.perf_counter() - t_fig,
                             "total": time.perf_counter() - t_call}
     atomic_write_json(outp / "metrics.json", metrics)
     return metrics
+
+
+def in_background(fn):
+    """Run ``fn()`` in a forked child process — another core, no shared GIL — and return a
+    function that waits for it. Inline where that is not safe: no ``fork`` on the platform,
+    or other threads alive in this process (e.g. inside a Ray worker)."""
+    import multiprocessing as mp
+    import threading
+
+    if "fork" not in mp.get_all_start_methods() or threading.active_count() > 1:
+        fn()
+        return lambda: None
+
+    def child():
+        try:
+            fn()
+        except BaseException as exc:  # one line, not a child's traceback
+            print(f"kgrl: drawing the figures failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+            os._exit(1)
+
+    proc = mp.get_context("fork").Process(target=child, daemon=True)
+    proc.start()
+
+    def wait():
+        proc.join()
+        if proc.exitcode != 0:
+            raise RunFolderError(f"drawing the figures failed (exit code {proc.exitcode}); "
+                                 "the run's numbers are in metrics.json")
+    return wait
 
 
 def config_diff(saved: RunConfig, given: RunConfig) -> list[str]:

@@ -49,11 +49,12 @@ class BCConfig:
     n_centres: int = 24
     """RBF style: centres along x (y scaled to keep them square)."""
     optimizer: str = "lbfgs"
-    """'lbfgs' (default: full-batch L-BFGS with a strong-Wolfe line search) or 'adam'
-    (full-batch Adam, cosine-annealed). Measured on the flower's guided policy, seed 0: L-BFGS
-    800 iterations fit the fourier style to 5.8° mean angle error in 1.9 s; Adam 2000 steps
-    to 6.3° in 8-14 s; both cover 0.99 of the flower and close it."""
-    epochs: int = 800
+    """'lbfgs' (default: full-batch L-BFGS-B, scipy) or 'adam' (full-batch Adam,
+    cosine-annealed). Measured on the flower's guided policies, seeds 0-2: L-BFGS-B 600
+    iterations fit the fourier style to 5.6-6.2° mean angle error in 1.7 s; Adam 2000 steps
+    to 6.0-6.3° in 4-14 s; coverage from the demos' start 0.977-0.990 vs 0.987-0.997, all
+    closed."""
+    epochs: int = 600
     """Full-batch optimisation steps: L-BFGS iterations, or Adam steps (Adam needs ~2000)."""
     lr: float = 1e-2
     """Adam learning rate (L-BFGS: step 1 with its line search)."""
@@ -64,7 +65,8 @@ class BCConfig:
     jitter: float = 4.0
     """Standard deviation of the jitter, units."""
     threads: int = 1
-    """torch CPU threads while training (1 is fastest for these small networks here)."""
+    """torch and BLAS threads while training (1 is fastest for these small networks here:
+    2 BLAS threads made the L-BFGS-B fit 1.5x slower)."""
     seed: int = 0
     """Seed of the weight initialisation, jitter and features."""
 
@@ -187,10 +189,13 @@ def train_bc(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig =
     Fit error is reported on the sample points themselves: the RMS action error (units)
     and the mean angle error (degrees).
     """
+    from threadpoolctl import threadpool_limits
+
     threads = torch.get_num_threads()
     torch.set_num_threads(config.threads)
-    try:
-        return _train(points, actions, reader, config, task_config)
+    try:  # numpy's BLAS too: L-BFGS-B's small vector ops only lose to thread start-up
+        with threadpool_limits(limits=config.threads, user_api="blas"):
+            return _train(points, actions, reader, config, task_config)
     finally:
         torch.set_num_threads(threads)
 
@@ -210,20 +215,7 @@ def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig):
         return loss
 
     if config.optimizer == "lbfgs":
-        opt = torch.optim.LBFGS(params, lr=1.0, max_iter=config.epochs,
-                                max_eval=int(1.25 * config.epochs) + 1, history_size=20,
-                                line_search_fn="strong_wolfe", tolerance_grad=1e-10,
-                                tolerance_change=1e-14)
-
-        def closure():
-            opt.zero_grad()
-            loss = objective()
-            loss.backward()
-            return loss
-
-        opt.step(closure)
-        with torch.no_grad():
-            loss = objective()
+        loss = _fit_lbfgs(params, objective, config.epochs)
     else:
         opt = torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
         sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.epochs)
@@ -241,6 +233,33 @@ def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig):
              "rms_error": float(np.sqrt((err ** 2).sum(1).mean())),
              "mean_angle_error_deg": float(np.degrees(np.arccos(np.clip(cos, -1, 1))).mean())}
     return net, stats
+
+
+def _fit_lbfgs(params: list, objective, iterations: int) -> torch.Tensor:
+    """Minimise ``objective()`` over ``params`` with scipy's L-BFGS-B, gradients by torch
+    autograd. (torch.optim would do as well, but its first optimizer imports torch._dynamo:
+    ~1 s of a 7 s ``kgrl train`` here.) Weights are float32, L-BFGS-B's vector float64."""
+    from scipy.optimize import minimize
+
+    sizes = [p.numel() for p in params]
+
+    def load(v: np.ndarray) -> None:
+        with torch.no_grad():
+            for p, chunk in zip(params, torch.split(torch.as_tensor(v, dtype=torch.float32), sizes)):
+                p.copy_(chunk.view_as(p))
+
+    def value_and_grad(v: np.ndarray):
+        load(v)
+        loss = objective()
+        grads = torch.autograd.grad(loss, params)
+        return float(loss.detach()), np.concatenate([g.reshape(-1).double().numpy() for g in grads])
+
+    v0 = np.concatenate([p.detach().reshape(-1).double().numpy() for p in params])
+    res = minimize(value_and_grad, v0, jac=True, method="L-BFGS-B",
+                   options={"maxiter": iterations, "maxcor": 20, "ftol": 0.0, "gtol": 0.0})
+    load(res.x)
+    with torch.no_grad():
+        return objective()
 
 
 def predict(net: nn.Module, pos: np.ndarray, task_config: TaskConfig) -> np.ndarray:
