@@ -38,6 +38,8 @@ class DrawConfig:
     video: bool = True
     rerun: bool = True
     fps: int = 20
+    render_workers: int = 0
+    """Processes rendering the video (0: one per core)."""
     reach_tol: float = 0.001
     """Largest IK position error (m) accepted when checking that the paper is reachable."""
 
@@ -117,7 +119,8 @@ def draw(task: Task, canvas_path: np.ndarray, out_dir: str | Path, config: DrawC
     t_r = time.perf_counter()
     score["render"] = render_frames(scene, exe, out / "drawing.mp4" if config.video else None,
                                     out / "drawing.png", template=task.standard.polyline(),
-                                    fps=config.fps, progress=progress)
+                                    fps=config.fps, progress=progress,
+                                    workers=config.render_workers)
     score["render_s"] = time.perf_counter() - t_r
     if config.rerun:
         from robot.rerun_log import log_run

@@ -68,71 +68,138 @@ def _scene_option() -> mujoco.MjvOption:
     return opt
 
 
+def _segment(job: dict) -> dict:
+    """Render video frames ``job["frames"]`` (times, s) of a recorded execution to an MP4
+    segment; run in a worker process (its own EGL context)."""
+    import imageio
+
+    if job["workers"] > 1:  # Mesa's software renderer: one thread per process, a process per core
+        os.environ.setdefault("LP_NUM_THREADS", "1")
+    m = job["model"]
+    renderer = make_renderer(m, *job["size"])
+    tex = PaperTexture(m)
+    if job["template"] is not None:
+        tex.stamp(job["template"], color=(215, 215, 215), radius=0.8)
+    ink_t, ink_uv = job["ink_t"], job["ink_uv"]
+    t_all, q_all, pen_all = job["t"], job["q"], job["pen_q"]
+    frames = job["frames"]
+    done = int(np.searchsorted(ink_t, frames[0])) if len(frames) else 0
+    tex.stamp(ink_uv[:done])  # the ink drawn before this segment starts
+    tex.upload(renderer)
+    data = mujoco.MjData(m)
+    opt = _scene_option()
+    m.light_castshadow[:] = 0  # shadows double the frame time; the PNG keeps them
+    writer = imageio.get_writer(job["out"], fps=job["fps"], codec="libx264", quality=7,
+                                macro_block_size=8,  # one encoder thread: the cores render
+                                ffmpeg_params=["-preset", "veryfast", "-threads", "1"])
+    for ft in frames:
+        i = min(int(np.searchsorted(t_all, ft)), len(t_all) - 1)
+        k = int(np.searchsorted(ink_t, ft))
+        if k > done:
+            tex.stamp(ink_uv[done:k])
+            done = k
+            tex.upload(renderer)
+        data.qpos[job["arm_qpos"]] = q_all[i]
+        data.qpos[job["pen_qpos"]] = pen_all[i]
+        mujoco.mj_forward(m, data)
+        renderer.update_scene(data, camera="three_quarter", scene_option=opt)
+        writer.append_data(renderer.render())
+    writer.close()
+    renderer.close()
+    return {"frames": len(frames), "out": job["out"]}
+
+
+def _concat(segments: list[str], out: Path) -> None:
+    """Join MP4 segments without re-encoding (ffmpeg's concat demuxer, imageio-ffmpeg's binary)."""
+    import subprocess
+
+    import imageio_ffmpeg
+
+    lst = out.with_suffix(".segments.txt")
+    lst.write_text("".join(f"file '{Path(s).resolve()}'\n" for s in segments))
+    tmp = out.with_name(f".{out.stem}.tmp.mp4")
+    try:
+        r = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f",
+                            "concat", "-safe", "0", "-i", str(lst), "-c", "copy", str(tmp)],
+                           capture_output=True, text=True)
+        if r.returncode != 0:
+            raise RobotError(f"joining the video segments failed: {r.stderr.strip()}")
+        tmp.replace(out)
+    finally:
+        lst.unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
+        for seg in segments:
+            Path(seg).unlink(missing_ok=True)
+
+
+def render_video(scene: Scene, execution, out_mp4: str | Path, template: np.ndarray | None = None,
+                 fps: int = 20, size=(640, 480), workers: int = 0, progress: bool = False) -> dict:
+    """The drawing's video, replayed from the recorded joints, frames split over ``workers``
+    processes (0: one per core) that each render a contiguous segment; the segments are
+    joined without re-encoding. Each worker has its own EGL context (spawned, not forked:
+    a forked GL context is not safe) and uses the GPU's EGL where one exists; on Mesa's
+    software renderer each worker rasterises on one thread (``LP_NUM_THREADS=1``): two such
+    processes render 311 frames in ~10 s here, one process with two threads in ~15 s."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    out = Path(out_mp4)
+    ink = execution.ink.array()
+    ink_uv = scene.layout.world_to_canvas(ink[:, 1:3]) if len(ink) else np.zeros((0, 2))
+    frame_t = np.arange(0, execution.t[-1], 1.0 / fps)
+    n = workers or os.cpu_count() or 1
+    n = max(1, min(n, len(frame_t) // 20 or 1))  # a segment of < 20 frames is not worth a process
+    chunks = np.array_split(frame_t, n)
+    base = {"model": scene.model, "size": size, "template": template, "ink_t": ink[:, 0] if len(ink) else np.zeros(0),
+            "ink_uv": ink_uv, "t": execution.t, "q": execution.q, "pen_q": execution.pen_q,
+            "arm_qpos": scene.arm_qpos, "pen_qpos": scene.pen_qpos, "fps": fps, "workers": n}
+    jobs = [{**base, "frames": c, "out": str(out.with_name(f".{out.stem}.part{i}.mp4"))}
+            for i, c in enumerate(chunks)]
+    if n == 1:
+        _segment(jobs[0])
+    else:
+        os.environ.setdefault("MUJOCO_GL", "egl")  # the workers inherit it before importing mujoco
+        with ProcessPoolExecutor(n, mp_context=mp.get_context("spawn")) as ex:
+            it = ex.map(_segment, jobs)
+            if progress:
+                from tqdm import tqdm
+                it = tqdm(it, total=n, desc=f"render video ({len(frame_t)} frames, {n} processes)",
+                          unit="segment")
+            list(it)
+    _concat([j["out"] for j in jobs], out)
+    return {"frames": int(len(frame_t)), "processes": n, "fps": fps, "mp4": str(out)}
+
+
 def render_frames(scene: Scene, execution, out_mp4: str | Path | None, out_png: str | Path,
                   template: np.ndarray | None = None, fps: int = 20, size=(640, 480),
-                  png_size=(960, 720),
-                  progress: bool = False) -> dict:
+                  png_size=(960, 720), progress: bool = False, workers: int = 0) -> dict:
     """Render the top-down PNG of the finished drawing and (optionally) the MP4.
 
     Args:
         template: canvas path ``(n, 2)`` painted faintly first (a printed guide), or None.
+        workers: video rendering processes (0: one per core).
     """
     import imageio.v3 as iio
 
     m = scene.model
-    renderer = make_renderer(m, *size)
+    info = {"frames": 0, "fps": fps, "mp4": None}
+    if out_mp4 is not None:
+        info = render_video(scene, execution, out_mp4, template, fps, size, workers, progress)
     tex = PaperTexture(m)
     if template is not None:
         tex.stamp(template, color=(215, 215, 215), radius=0.8)
     ink = execution.ink.array()
-    ink_uv = scene.layout.world_to_canvas(ink[:, 1:3]) if len(ink) else np.zeros((0, 2))
-    data = mujoco.MjData(m)
-    opt = _scene_option()
-    q_all = execution.q
-    t_all = execution.t
-    n_frames = 0
-    shadows = m.light_castshadow.copy()
-    if out_mp4 is not None:
-        import imageio
-
-        m.light_castshadow[:] = 0  # shadows double the frame time; the PNG keeps them
-        writer = imageio.get_writer(str(out_mp4), fps=fps, codec="libx264", quality=7,
-                                    macro_block_size=8)
-        frame_t = np.arange(0, t_all[-1], 1.0 / fps)
-        done = 0
-        it = frame_t
-        if progress:
-            from tqdm import tqdm
-            it = tqdm(frame_t, desc="render video", unit="frame")
-        for ft in it:
-            i = min(int(np.searchsorted(t_all, ft)), len(t_all) - 1)
-            k = int(np.searchsorted(ink[:, 0], ft)) if len(ink) else 0
-            if k > done:
-                tex.stamp(ink_uv[done:k])
-                done = k
-                tex.upload(renderer)
-            data.qpos[scene.arm_qpos] = q_all[i]
-            data.qpos[scene.pen_qpos] = execution.pen_q[i]
-            mujoco.mj_forward(m, data)
-            renderer.update_scene(data, camera="three_quarter", scene_option=opt)
-            writer.append_data(renderer.render())
-            n_frames += 1
-        writer.close()
-        tex.stamp(ink_uv[done:])
-    else:
-        tex.stamp(ink_uv)
-    m.light_castshadow[:] = shadows
-    renderer.close()
+    tex.stamp(scene.layout.world_to_canvas(ink[:, 1:3]) if len(ink) else np.zeros((0, 2)))
     renderer = make_renderer(m, *png_size)
     tex.upload(renderer)
-    data.qpos[scene.arm_qpos] = q_all[-1]
+    data = mujoco.MjData(m)
+    data.qpos[scene.arm_qpos] = execution.q[-1]
+    data.qpos[scene.pen_qpos] = execution.pen_q[-1]
     mujoco.mj_forward(m, data)
-    renderer.update_scene(data, camera="top", scene_option=opt)
-    top = renderer.render()
-    iio.imwrite(str(out_png), top)
+    renderer.update_scene(data, camera="top", scene_option=_scene_option())
+    iio.imwrite(str(out_png), renderer.render())
     renderer.close()
-    return {"frames": n_frames, "fps": fps, "png": str(out_png),
-            "mp4": str(out_mp4) if out_mp4 else None}
+    return {**info, "png": str(out_png)}
 
 
-__all__ = ["PaperTexture", "make_renderer", "render_frames"]
+__all__ = ["PaperTexture", "make_renderer", "render_frames", "render_video"]
