@@ -27,7 +27,8 @@ def field(task):
 @pytest.mark.parametrize("style", ["mlp", "fourier", "rbf"])
 def test_clone_fits_a_smooth_field(task, field, style):
     pts, a, reader = field
-    net, stats = train_bc(pts, a, reader, BCConfig(style=style, epochs=300, augment=1), task.config)
+    net, stats = train_bc(pts, a, reader, BCConfig(style=style, epochs=300, mlp_epochs=300, augment=1),
+                          task.config)
     assert stats["mean_angle_error_deg"] < 20 and stats["params"] > 0
     out = predict(net, pts, task.config)
     assert out.shape == pts.shape and np.abs(out).max() <= 4.0
@@ -43,7 +44,7 @@ def test_output_is_bounded_and_smooth(task):
 
 def test_save_load_round_trip(tmp_path, task, field):
     pts, a, reader = field
-    cfg = BCConfig(style="mlp", epochs=5, hidden=16)
+    cfg = BCConfig(style="mlp", epochs=5, mlp_epochs=5, hidden=16)
     net, _ = train_bc(pts, a, reader, cfg, task.config)
     save_network(net, cfg, tmp_path / "bc.pt")
     net2, cfg2 = load_network(tmp_path / "bc.pt", task.config)
@@ -60,3 +61,24 @@ def test_save_load_round_trip(tmp_path, task, field):
 def test_bad_style():
     with pytest.raises(ConfigError, match="style must be one of"):
         BCConfig(style="transformer")
+
+
+@pytest.mark.parametrize("optimizer", ["lbfgs", "adam"])
+def test_optimizers_reduce_the_loss_and_fit_features_once(task, field, optimizer):
+    """Both optimisers fit (the loss falls well below the untrained network's), and training on
+    precomputed features equals the network's own forward pass."""
+    import torch
+
+    from kgrl.learn.bc import training_data
+
+    pts, a, reader = field
+    cfg = BCConfig(style="fourier", optimizer=optimizer, epochs=150, augment=1)
+    x, y = training_data(pts, a, reader, cfg, task.config)
+    X, Y = torch.as_tensor(x, dtype=torch.float32), torch.as_tensor(y, dtype=torch.float32)
+    with torch.no_grad():
+        untrained = float(((make_network(cfg, task.config)(X) - Y) ** 2).sum(-1).mean())
+    net, stats = train_bc(pts, a, reader, cfg, task.config)
+    assert stats["final_loss"] < 0.3 * untrained
+    with torch.no_grad():
+        full = float(((net(X) - Y) ** 2).sum(-1).mean())
+    assert full == pytest.approx(stats["final_loss"], rel=1e-6)

@@ -28,7 +28,7 @@ def know(task):
 def bc_net(task, know):
     a = 4.0 * unit(know.knowledge_action(know.points, 0))
     net, _ = train_bc(know.points, a, PolicyReader(know.points, task.config),
-                      BCConfig(style="mlp", epochs=50), task.config)
+                      BCConfig(style="mlp", epochs=50, mlp_epochs=50), task.config)
     return net
 
 

@@ -32,7 +32,7 @@ def run_config_from_args(args, base=None, method: str | None = None):
     bc = dataclass_from_args(BCConfig, args, prefix="bc_", base=base.bc)
     if args.quick:
         rl = replace(rl, iterations=min(rl.iterations, 20))
-        bc = replace(bc, epochs=min(bc.epochs, 800))
+        bc = replace(bc, epochs=min(bc.epochs, 800), mlp_epochs=min(bc.mlp_epochs, 600))
     if args.record_at:
         record = tuple(args.record_at)
     elif resumed and args.rl_iterations is None and not args.quick:

@@ -45,11 +45,13 @@ def _run_config(job: dict):
     rl = RLConfig(method="naive" if job["method"] == "naive" else "guided", seed=job["seed"])
     bc, ev = BCConfig(), EvalConfig()
     if preset == "quick":
-        rl, bc = replace(rl, iterations=20), replace(bc, epochs=600)
+        rl, bc = replace(rl, iterations=20), replace(bc, epochs=400, mlp_epochs=600)
     elif preset == "smoke":
         rl = replace(rl, iterations=3, n_cone=3, n_local=2, max_steps=25)
-        bc, ev = replace(bc, epochs=30), EvalConfig(n_starts=60)
-    return RunConfig(method=job["method"], seed=job["seed"], bc_styles=("fourier", "mlp"),
+        bc, ev = replace(bc, epochs=30, mlp_epochs=30), EvalConfig(n_starts=60)
+    # experiment 3 starts from experiment 5's mlp network; every other run needs only the fourier
+    styles = ("fourier", "mlp") if job["method"] == "knowledge" else ("fourier",)
+    return RunConfig(method=job["method"], seed=job["seed"], bc_styles=styles,
                      standard_path=job.get("shape_path", ""), rl=rl, bc=bc, eval=ev,
                      record_at=tuple(sorted({min(i, rl.iterations) for i in (3, 20, 50, 100)})))
 

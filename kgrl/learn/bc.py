@@ -56,6 +56,9 @@ class BCConfig:
     closed."""
     epochs: int = 600
     """Full-batch optimisation steps: L-BFGS iterations, or Adam steps (Adam needs ~2000)."""
+    mlp_epochs: int = 1500
+    """L-BFGS iterations of the mlp style (17 k weights; on the knowledge policy 600 gave 9.0°
+    mean angle error, 1500 6.4° in 14 s, Adam 2000 steps 5.7° in 20 s)."""
     lr: float = 1e-2
     """Adam learning rate (L-BFGS: step 1 with its line search)."""
     weight_decay: float = 0.0
@@ -76,7 +79,8 @@ class BCConfig:
         if self.optimizer not in ("lbfgs", "adam"):
             raise ConfigError(f"optimizer must be 'lbfgs' or 'adam', got {self.optimizer!r}",
                               field="optimizer")
-        require(self, "at_least_one", "hidden", "fourier_hidden", "n_freq", "epochs", "threads")
+        require(self, "at_least_one", "hidden", "fourier_hidden", "n_freq", "epochs", "mlp_epochs",
+                "threads")
         require(self, "positive", "lr")
         require(self, "non_negative", "weight_decay", "augment", "jitter", "seed")
         if self.n_centres < 2:
@@ -215,7 +219,8 @@ def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig):
         return loss
 
     if config.optimizer == "lbfgs":
-        loss = _fit_lbfgs(params, objective, config.epochs)
+        loss = _fit_lbfgs(params, objective,
+                          config.mlp_epochs if config.style == "mlp" else config.epochs)
     else:
         opt = torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
         sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.epochs)
