@@ -81,4 +81,4 @@ def test_optimizers_reduce_the_loss_and_fit_features_once(task, field, optimizer
     assert stats["final_loss"] < 0.3 * untrained
     with torch.no_grad():
         full = float(((net(X) - Y) ** 2).sum(-1).mean())
-    assert full == pytest.approx(stats["final_loss"], rel=1e-6)
+    assert full == pytest.approx(stats["final_loss"], rel=1e-4)  # float32 summation order
