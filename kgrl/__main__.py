@@ -1,7 +1,5 @@
 """``python -m kgrl`` = the ``kgrl`` command."""
 
-import sys
+from kgrl.cli import console
 
-from kgrl.cli import main
-
-sys.exit(main())
+console()

@@ -146,18 +146,51 @@ def _run(job: dict) -> dict:
 
 
 def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", workers: int = 2) -> list[dict]:
-    """Run jobs on a backend; results in the order of ``jobs``."""
-    if not jobs:
-        return []
+    """Run independent jobs on a backend; results in the order of ``jobs``."""
+    return run_graph(jobs, [], backend, address, workers) if jobs else []
+
+
+COST_ORDER = ("ddpg_naive", "knowledge", "ddpg_guided", "naive", "guided", "cmaes")
+"""Jobs start longest first (measured), experiment 5 early since experiment 3 waits for it."""
+
+
+def run_graph(first: list[dict], second: list[dict], backend: str = "local", address: str = "",
+              workers: int = 2) -> list[dict]:
+    """Run ``first``, and each job of ``second`` as soon as the knowledge run it needs is
+    done (not after the whole first wave); results in the order ``first + second``."""
+    def ready(job, done):  # experiment 3's input: experiment 5's network and mean return
+        k = done.get(job["knowledge_run"])
+        return {**job, "knowledge_mean": k["final"]["mean_return"]} if k and k["status"] == "ok" else job
+
+    if backend == "local" and workers <= 1:
+        res = [run_job(j) for j in first]
+        done = {j["out"]: r for j, r in zip(first, res)}
+        return res + [run_job(ready(j, done)) for j in second]
+    if backend not in ("local", "ray"):
+        raise ConfigError(f"backend must be 'local' or 'ray', got {backend!r}")
+    rank = {m: k for k, m in enumerate(COST_ORDER)}
+    order = sorted(range(len(first)), key=lambda i: rank.get(first[i].get("method"), len(rank)))
+    results: dict[int, dict] = {}
+    done: dict[str, dict] = {}
+    waiting = {i: j for i, j in enumerate(second, start=len(first))}
     if backend == "local":
-        if workers <= 1:
-            return [run_job(j) for j in jobs]
         import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-            return list(ex.map(run_job, jobs))
-    if backend == "ray":
+            running = {ex.submit(run_job, first[i]): i for i in order}
+            while running:
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    i = running.pop(f)
+                    results[i] = f.result()
+                    if i < len(first):
+                        done[first[i]["out"]] = results[i]
+                    for w, job in list(waiting.items()):
+                        if job["knowledge_run"] in done:
+                            running[ex.submit(run_job, ready(job, done))] = w
+                            del waiting[w]
+    else:
         try:
             import ray
         except ImportError:
@@ -166,8 +199,21 @@ def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", worker
             ray.init(address=address or None, num_cpus=None if address else workers,
                      include_dashboard=False, log_to_driver=False)
         remote = ray.remote(num_cpus=1)(run_job)
-        return ray.get([remote.remote(j) for j in jobs])
-    raise ConfigError(f"backend must be 'local' or 'ray', got {backend!r}")
+        running = {remote.remote(first[i]): i for i in order}
+        while running:
+            finished, _ = ray.wait(list(running), num_returns=1)
+            for ref in finished:
+                i = running.pop(ref)
+                results[i] = ray.get(ref)
+                if i < len(first):
+                    done[first[i]["out"]] = results[i]
+                for w, job in list(waiting.items()):
+                    if job["knowledge_run"] in done:
+                        running[remote.remote(ready(job, done))] = w
+                        del waiting[w]
+    for w, job in waiting.items():  # a knowledge run never finished: should not happen
+        results[w] = run_job(ready(job, done))
+    return [results[i] for i in range(len(first) + len(second))]
 
 
 def make_jobs(out: Path, methods, seeds, shapes, preset: str) -> tuple[list[dict], list[dict]]:
@@ -238,16 +284,13 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=METHODS, shapes=("",), p
     first, second = make_jobs(out, methods, seeds, shapes, preset)
     log(f"{len(first) + len(second)} runs on backend {backend!r} ({workers} workers): "
         f"{len(first)} first, {len(second)} after experiment 5")
-    results = run_jobs(first, backend, address, workers)
-    ok_k = {r_job["out"]: r for r_job, r in zip(first, results) if r["method"] == "knowledge"}
-    for j in second:
-        k = ok_k.get(j["knowledge_run"])
-        if k and k["status"] == "ok":
-            j["knowledge_mean"] = k["final"]["mean_return"]
-    results += run_jobs(second, backend, address, workers)
+    results = run_graph(first, second, backend, address, workers)
     for r in results:
+        f = r.get("final", {})
+        score = (f"mean return {f['mean_return']:.0f}" if "mean_return" in f
+                 else f"return from the demos' start {f.get('start_return', float('nan')):.0f}")
         log(f"  {r['method']:>12} seed {r['seed']} {r['shape']}: {r['status']}"
-            + (f", mean return {r['final'].get('mean_return', float('nan')):.0f}" if r["status"] == "ok" else f" — {r['error']}")
+            + (f", {score}" if r["status"] == "ok" else f" — {r['error']}")
             + f" ({r['job_time_s']:.0f} s)")
     summary = summarise(results)
     meta = {"preset": preset, "seeds": list(seeds), "methods": list(methods), "shapes": list(shapes),
@@ -259,4 +302,5 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=METHODS, shapes=("",), p
     return {"meta": meta, "summary": summary, "runs": results}
 
 
-__all__ = ["METHODS", "PRESETS", "run_job", "run_jobs", "make_jobs", "summarise", "run_suite"]
+__all__ = ["METHODS", "PRESETS", "COST_ORDER", "run_job", "run_jobs", "run_graph", "make_jobs",
+           "summarise", "run_suite"]

@@ -1,0 +1,150 @@
+"""Every benchmark in one run, one JSON: where the project stands on this machine.
+
+    KGRL_MENAGERIE_PATH=... MUJOCO_GL=egl python scripts/bench_all.py [--json FILE]
+        [--suite] [--skip-robot]
+
+| figure | what | reference measured in the same run |
+|---|---|---|
+| ``core`` | batch core, 15,000 pens x 50 steps | the numpy core: ratio, rewards bit-identical |
+| ``knowledge`` | extraction from the default demos; the medoid's 45 DTW costs | our own DTW for the costs: ratio, bit-equal |
+| ``rl_loop`` | experiment 1's 100 iterations (RL only) | — |
+| ``bc`` | cloning the seed-0 guided policy (fourier) | the old BC (Adam, 2000 full-batch steps): ratio, fit, coverage |
+| ``train_guided``, ``train_knowledge`` | ``kgrl train`` paper scale, whole command | — |
+| ``draw`` | IK + physics real-time factor; video render time | — |
+| ``demo`` | ``kgrl demo`` end to end | — |
+| ``suite`` (``--suite``) | ``kgrl experiments --seeds 0 1 2`` paper scale (minutes) | — |
+
+Whole commands run as subprocesses (what a user waits for); targets are printed beside the
+figures but never asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+
+def timed(cmd: list[str], cwd: Path) -> float:
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{r.stderr[-2000:]}")
+    return time.perf_counter() - t0
+
+
+def bench_dtw() -> dict:
+    from kgrl.knowledge.dtw import cost_matrix, dtw
+    from kgrl.task import StandardTrajectory, generate_demos
+
+    demos = generate_demos(StandardTrajectory.flower())
+    t0 = time.perf_counter()
+    fast = cost_matrix(demos)
+    t1 = time.perf_counter()
+    ref = np.zeros_like(fast)
+    for i in range(len(demos)):
+        for j in range(i + 1, len(demos)):
+            ref[i, j] = ref[j, i] = dtw(demos[i], demos[j])[0]
+    t2 = time.perf_counter()
+    return {"medoid_costs_s": t1 - t0, "reference_s": t2 - t1, "speedup": (t2 - t1) / (t1 - t0),
+            "bit_equal": bool(np.array_equal(fast, ref))}
+
+
+def bench_bc(run_dir: Path) -> dict:
+    """The default BC against the old one (Adam, 2000 steps), on the same sampled policy."""
+    from kgrl.io import load_npz
+    from kgrl.knowledge import Knowledge
+    from kgrl.learn.bc import BCConfig, as_policy, train_bc
+    from kgrl.learn.reader import PolicyReader
+    from kgrl.task import Task, evaluate_policy
+
+    task = Task()
+    know = Knowledge.load(run_dir / "knowledge")
+    pol = load_npz(run_dir / "policy.npz")
+    reader = PolicyReader(pol["points"], task.config, k=4)
+    out = {}
+    for name, cfg in (("default", BCConfig(style="fourier")),
+                      ("reference_adam2000", BCConfig(style="fourier", optimizer="adam", epochs=2000))):
+        t0 = time.perf_counter()
+        net, fit = train_bc(pol["points"], pol["actions"], reader, cfg, task.config)
+        dt = time.perf_counter() - t0
+        ev = evaluate_policy(task, as_policy(net, task.config, 4.0), know.start)
+        out[name] = {"seconds": dt, "mean_angle_error_deg": fit["mean_angle_error_deg"],
+                     "mean_return": ev["mean_return"], "coverage": ev["coverage"], "closed": ev["closed"]}
+    out["speedup"] = out["reference_adam2000"]["seconds"] / out["default"]["seconds"]
+    return out
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--json", type=Path, default=None, help="write every figure to this file")
+    ap.add_argument("--suite", action="store_true", help="also time the 3-seed paper-scale suite")
+    ap.add_argument("--skip-robot", action="store_true", help="no arm benchmarks (no Panda model)")
+    args = ap.parse_args(argv)
+    import bench_core
+    import bench_guided
+    import bench_knowledge
+
+    tmp = Path(tempfile.mkdtemp(prefix="kgrl_bench_all_"))
+    res: dict = {"machine": {"platform": platform.platform(), "python": platform.python_version(),
+                             "cpus": __import__("os").cpu_count()}}
+    from kgrl.provenance import provenance
+
+    res["provenance"] = provenance()
+    print("== batch core (target >= 20 M pen-steps/s)")
+    res["core"] = bench_core.main([])
+    print("== knowledge extraction")
+    res["knowledge"] = {**bench_knowledge.main([]), "dtw": bench_dtw()}
+    print(f"medoid DTW costs: {res['knowledge']['dtw']['medoid_costs_s'] * 1e3:.0f} ms "
+          f"({res['knowledge']['dtw']['speedup']:.0f}x our DTW, bit-equal "
+          f"{res['knowledge']['dtw']['bit_equal']})")
+    print("== RL loop, experiment 1, 100 iterations (target <= 4 s)")
+    res["rl_loop"] = bench_guided.main([])
+    print("== kgrl train, paper scale, whole command (targets: guided <= 10 s, knowledge <= 5 s)")
+    kgrl = [sys.executable, "-m", "kgrl"]
+    res["train_guided_s"] = timed(kgrl + ["train", "--out", str(tmp / "g"), "--no-progress"], tmp)
+    res["train_knowledge_s"] = timed(kgrl + ["train", "--method", "knowledge", "--out", str(tmp / "k"),
+                                             "--no-progress"], tmp)
+    print(f"guided {res['train_guided_s']:.1f} s, knowledge only {res['train_knowledge_s']:.1f} s")
+    print("== behaviour cloning vs the old Adam-2000 BC (same policy)")
+    res["bc"] = bench_bc(tmp / "g")
+    d, r = res["bc"]["default"], res["bc"]["reference_adam2000"]
+    print(f"L-BFGS-B {d['seconds']:.1f} s, {d['mean_angle_error_deg']:.2f} deg, coverage {d['coverage']:.3f}; "
+          f"Adam {r['seconds']:.1f} s, {r['mean_angle_error_deg']:.2f} deg, coverage {r['coverage']:.3f} "
+          f"({res['bc']['speedup']:.1f}x)")
+    if not args.skip_robot:
+        import bench_draw
+
+        print("== the arm draws the flower (targets: >= 20x real time; video <= simulated time)")
+        dr = bench_draw.main(["--out", str(tmp / "draw")])
+        res["draw"] = {"realtime_factor": dr["bare"]["realtime_factor"],
+                       "sim_time_s": dr["bare"]["sim_time_s"], "ink_ratio": dr["bare"]["ink_ratio"],
+                       "rms_error_mm": dr["bare"]["rms_error_mm"],
+                       "video_render_s": dr["video"]["render_s"],
+                       "video_frames": dr["video"]["render"]["frames"],
+                       "video_processes": dr["video"]["render"]["processes"]}
+        print("== kgrl demo end to end (target <= 30 s)")
+        res["demo_s"] = timed(kgrl + ["demo", "--out", str(tmp / "demo"), "--no-progress"], tmp)
+        print(f"kgrl demo: {res['demo_s']:.1f} s")
+    if args.suite:
+        print("== kgrl experiments --seeds 0 1 2, paper scale (target <= 240 s)")
+        res["suite_s"] = timed(kgrl + ["experiments", "--out", str(tmp / "suite"), "--seeds", "0", "1", "2"], tmp)
+        print(f"suite: {res['suite_s']:.0f} s")
+    if args.json:
+        args.json.write_text(json.dumps(res, indent=2, default=float))
+        print(f"wrote {args.json}")
+    return res
+
+
+if __name__ == "__main__":
+    main()
