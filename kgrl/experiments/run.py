@@ -211,8 +211,9 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     reader = run.reader()
     k_actions = run.knowledge_policy_actions()
     L = cfg.rl.action_length
-    knowledge_only = _clean(evaluate_policy(task, FieldPolicy(reader, k_actions, L), know.start,
-                                            cfg.eval))
+    k_eval = evaluate_policy(task, FieldPolicy(reader, k_actions, L), know.start, cfg.eval,
+                             keep_paths=cfg.method == "knowledge")  # it is that run's final
+    knowledge_only = _clean(k_eval)
     prev = run.load_state() or {}
     history, records, elapsed = prev.get("history", []), prev.get("records", {}), prev.get("elapsed_s", 0.0)
     t_start = time.perf_counter()
@@ -269,8 +270,9 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         actions, Q, lib_a, lib_v = rl.a, rl.Q, rl.lib_a, rl.lib_v
 
     rl_time = elapsed + time.perf_counter() - t_start
-    final = evaluate_policy(task, FieldPolicy(reader, actions, L), know.start, cfg.eval,
-                            keep_paths=True)
+    final = k_eval if cfg.method == "knowledge" else evaluate_policy(
+        task, FieldPolicy(reader, actions, L), know.start, cfg.eval, keep_paths=True)
+    ref = reference_score(task)
     arrays = {"points": know.points, "actions": actions, "Q": Q, "stage": know.point_stage}
     if lib_a is not None:
         arrays.update(lib_a=lib_a, lib_v=lib_v)
@@ -279,7 +281,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     def rl_figures():
         plots.plot_records(task, outp, records, f"{cfg.method}: policy trajectories",
                            outp / "fig7_trajectories.png")
-        plots.plot_reward_curve(history, knowledge_only["mean_return"], reference_score(task),
+        plots.plot_reward_curve(history, knowledge_only["mean_return"], ref,
                                 outp / "fig9_reward_curve.png", cfg.method)
         plots.plot_quiver(task, know.points, actions, outp / "fig10_policy.png",
                           f"{cfg.method}: sampled policy")
@@ -295,8 +297,6 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         bc_paths[style] = (ev["_paths"], ev["_start_path"])
         bc_styles[style] = {"fit": fit, **_clean(ev)}
     bc_time = time.perf_counter() - t_bc
-
-    ref = reference_score(task)
     metrics = {
         "method": cfg.method, "seed": cfg.seed, "reference_score": ref,
         "demos": {k: v for k, v in demo_stats(task, run.demos).items() if k.startswith("mean")},
