@@ -57,7 +57,7 @@ def make_parser(extra=None) -> argparse.ArgumentParser:
     return parser
 
 
-BUILTIN = ("env", "demos", "knowledge", "train", "experiments")
+BUILTIN = ("env", "demos", "shapes", "knowledge", "train", "experiments")
 """kgrl's own subcommands: running one of them does not load the plug-ins (mujoco, mink)."""
 
 

@@ -46,8 +46,9 @@ def task_parent() -> argparse.ArgumentParser:
 
     p = argparse.ArgumentParser(add_help=False)
     g = p.add_argument_group("standard trajectory")
-    g.add_argument("--standard", type=Path, default=None,
-                   help="CSV/NPZ polyline to draw instead of the flower (demo file format)")
+    g.add_argument("--standard", default=None,
+                   help="the stroke to draw: a suite shape (`kgrl shapes` lists them) or a "
+                   "CSV/NPZ polyline (demo file format); default: the flower")
     g.add_argument("--closed", action=argparse.BooleanOptionalAction, default=None,
                    help="whether --standard is a closed stroke (default: inferred)")
     add_dataclass_args(p, TaskConfig, prefix="task_")
@@ -57,9 +58,10 @@ def task_parent() -> argparse.ArgumentParser:
 def build_task(args):
     """The :class:`kgrl.task.Task` the parsed options describe."""
     from kgrl.task import StandardTrajectory, Task, TaskConfig
+    from kgrl.task.shapes import standard
 
     cfg = dataclass_from_args(TaskConfig, args, prefix="task_")
-    std = (StandardTrajectory.from_file(args.standard, cfg, args.closed)
+    std = (standard(args.standard, cfg, args.closed)
            if getattr(args, "standard", None) else StandardTrajectory.flower())
     return Task(cfg, std)
 

@@ -60,6 +60,18 @@ def cmd_demos(args) -> int:
     return 0
 
 
+def cmd_shapes(args) -> int:
+    from kgrl.experiments.plots import plot_shapes
+    from kgrl.task.shapes import SHAPES, standard
+
+    for name, (_, closed, what) in SHAPES.items():
+        std = standard(name)
+        print(f"{name:>15}  {'closed' if closed else 'open  '}  {std.length():6.0f} units  {what}")
+    if args.out:
+        print(f"wrote {plot_shapes(Path(args.out) / 'shapes.png')}")
+    return 0
+
+
 def register(sub, task_parent) -> None:
     from kgrl.task import DemoConfig
 
@@ -71,3 +83,7 @@ def register(sub, task_parent) -> None:
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     add_dataclass_args(p, DemoConfig, prefix="demo_")
     p.set_defaults(func=cmd_demos)
+
+    p = sub.add_parser("shapes", help="list the shape suite (--standard NAME); --out: a contact sheet PNG")
+    p.add_argument("--out", type=out_folder, default=None, help="folder for shapes.png")
+    p.set_defaults(func=cmd_shapes)

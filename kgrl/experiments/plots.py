@@ -154,6 +154,30 @@ def plot_bc(task: Task, bc_paths: dict, bc_metrics: dict, path: str | Path, meth
     return atomic_savefig(path, fig)
 
 
+def plot_shapes(path: str | Path, names=None) -> Path:
+    """Contact sheet of the shape suite: each stroke on its canvas, start dot, direction arrow."""
+    from kgrl.task import Task
+    from kgrl.task.shapes import SHAPES, standard
+
+    names = list(names or SHAPES)
+    cols = 4
+    rows = int(np.ceil(len(names) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.9 * rows), squeeze=False)
+    for ax in axes.ravel():
+        ax.set_axis_off()
+    for ax, name in zip(axes.ravel(), names):
+        std = standard(name)
+        task = Task(standard=std)
+        canvas_axes(task, ax, f"{name} ({'closed' if std.closed else 'open'}, {std.length():.0f} units)")
+        p = std.polyline()
+        ax.plot(p[:, 0], p[:, 1], color="k", lw=1.0)
+        ax.plot(*p[0], "o", color="tab:green", ms=5)
+        k = min(12, len(p) - 1)
+        ax.annotate("", xy=p[k], xytext=p[0], arrowprops=dict(arrowstyle="->", color="tab:green"))
+        ax.set_axis_on()
+    return atomic_savefig(path, fig)
+
+
 def plot_reward_curve(history: list[dict], knowledge_only: float, reference: float,
                       path: str | Path, method: str) -> Path:
     """Figure 9: mean return per iteration; dashed: knowledge only (experiment 5)."""
@@ -171,4 +195,5 @@ def plot_reward_curve(history: list[dict], knowledge_only: float, reference: flo
 
 
 __all__ = ["canvas_axes", "plot_demos", "plot_paths", "plot_paths_on", "plot_quiver",
-           "plot_density", "plot_stages", "plot_records", "plot_bc", "plot_reward_curve"]
+           "plot_density", "plot_stages", "plot_records", "plot_bc", "plot_reward_curve",
+           "plot_shapes"]

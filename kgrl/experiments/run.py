@@ -82,6 +82,8 @@ class RunConfig:
     bc_styles: tuple[str, ...] = ("fourier",)
     demos_path: str = ""
     standard_path: str = ""
+    """The stroke: a suite shape's name (:mod:`kgrl.task.shapes`), a CSV/NPZ file, or '' for
+    the flower."""
     task: TaskConfig = field(default_factory=TaskConfig)
     demo: DemoConfig = field(default_factory=DemoConfig)
     knowledge: KnowledgeConfig = field(default_factory=KnowledgeConfig)
@@ -121,7 +123,9 @@ class RunConfig:
 
 def task_of(config: RunConfig) -> Task:
     """The task a run config describes (the flower, or its ``standard_path`` polyline)."""
-    std = (StandardTrajectory.from_file(config.standard_path, config.task)
+    from kgrl.task.shapes import standard
+
+    std = (standard(config.standard_path, config.task)
            if config.standard_path else StandardTrajectory.flower())
     return Task(config.task, std)
 

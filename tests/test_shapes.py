@@ -1,0 +1,54 @@
+import numpy as np
+import pytest
+
+from kgrl.cli import main
+from kgrl.errors import ConfigError, DemoFileError
+from kgrl.task import Task, generate_demos, validate_trajectory
+from kgrl.task.shapes import SHAPES, shape_points, standard
+
+
+@pytest.mark.parametrize("name", list(SHAPES))
+def test_every_shape_is_a_valid_stroke_on_the_canvas(name):
+    std = standard(name)
+    assert std.closed == SHAPES[name][1] and std.name == name
+    seg = np.linalg.norm(np.diff(std.polyline(), axis=0), axis=1)
+    assert seg.max() <= 1.5 + 1e-9  # densely sampled
+    task = Task(standard=std)  # on the canvas, rasterised
+    assert task.line_cells.size > 50
+    assert 150 < std.length() < 1200
+    for d in generate_demos(std):  # the default demonstrator draws it on the canvas too
+        validate_trajectory(d, name)
+
+
+def test_suite_has_the_characters_the_issue_names():
+    lengths = {n: standard(n).length() for n in SHAPES}
+    assert lengths["spiral"] > 1.8 * lengths["flower"] and lengths["tick"] < 0.4 * lengths["flower"]
+    assert sum(SHAPES[n][1] for n in SHAPES) == 6 and len(SHAPES) >= 10
+    fig8 = standard("figure_eight").points  # crosses itself: passes the centre twice
+    near = np.linalg.norm(fig8 - [300, 250], axis=1) < 2
+    assert np.diff(np.flatnonzero(near)).max() > 100
+    np.testing.assert_allclose(standard("flower").points, Task().standard.points)
+
+
+def test_unknown_shape_lists_the_valid_ones(capsys):
+    with pytest.raises(ConfigError, match="unknown shape 'hart'.*heart"):
+        shape_points("hart")
+    with pytest.raises(DemoFileError, match="neither a suite shape .*heart"):
+        standard("hart")
+    assert main(["env", "--standard", "hart"]) == 2
+    assert "heart" in capsys.readouterr().err
+
+
+def test_standard_name_works_where_a_file_does(tmp_path, capsys):
+    assert main(["env", "--standard", "star", "--json"]) == 0
+    assert '"name": "star"' in capsys.readouterr().out
+    assert main(["shapes", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "shapes.png").stat().st_size > 10_000
+    out = tmp_path / "run"
+    assert main(["train", "--standard", "s_curve", "--out", str(out), "--no-progress",
+                 "--rl-iterations", "2", "--rl-n-cone", "2", "--rl-n-local", "1",
+                 "--bc-epochs", "5", "--eval-n-starts", "10"]) == 0
+    import json
+
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["task"]["standard"]["name"] == "s_curve" and not m["task"]["standard"]["closed"]
