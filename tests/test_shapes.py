@@ -3,7 +3,7 @@ import pytest
 
 from kgrl.cli import main
 from kgrl.errors import ConfigError, DemoFileError
-from kgrl.task import Task, generate_demos, validate_trajectory
+from kgrl.task import DemoConfig, Task, generate_demos, validate_trajectory
 from kgrl.task.shapes import SHAPES, shape_points, standard
 
 
@@ -16,8 +16,9 @@ def test_every_shape_is_a_valid_stroke_on_the_canvas(name):
     task = Task(standard=std)  # on the canvas, rasterised
     assert task.line_cells.size > 50
     assert 150 < std.length() < 1200
-    for d in generate_demos(std):  # the default demonstrator draws it on the canvas too
-        validate_trajectory(d, name)
+    for profile in ("paper", "online", "offline"):  # every profile draws it on the canvas
+        for d in generate_demos(std, DemoConfig(profile=profile)):
+            validate_trajectory(d, f"{name}/{profile}")
 
 
 def test_suite_has_the_characters_the_issue_names():
@@ -52,3 +53,22 @@ def test_standard_name_works_where_a_file_does(tmp_path, capsys):
 
     m = json.loads((out / "metrics.json").read_text())
     assert m["task"]["standard"]["name"] == "s_curve" and not m["task"]["standard"]["closed"]
+
+
+def test_demo_profiles_deviate_as_documented():
+    std = standard("circle")
+    centre = std.points.mean(axis=0)
+    online = generate_demos(std, DemoConfig(profile="online"))
+    assert np.mean([std.distance(d).mean() for d in online]) < 2.0  # on the stroke
+    off = generate_demos(std, DemoConfig(profile="offline", shift=15.0, scale=0.93))
+    shifts = np.array([d.mean(axis=0) - centre for d in off])
+    assert 12.0 < np.linalg.norm(shifts.mean(axis=0)) < 18.0  # one systematic direction
+    assert (shifts @ shifts.mean(axis=0) > 0).all()
+    radius = np.array([np.linalg.norm(d - d.mean(axis=0), axis=1).mean() for d in off])
+    np.testing.assert_allclose(radius / 90.0, 0.93, atol=0.03)  # drawn ~7 % smaller
+    starts = [np.linalg.norm(d[0] - std.points[0]) for d in off]
+    assert min(starts) > 3.0  # started beside the stroke's start
+    paper = generate_demos(std, DemoConfig())  # the paper's profile: 6 units off the line
+    assert abs(np.mean([std.distance(d).mean() for d in paper]) - 6.0) < 0.5
+    with pytest.raises(ConfigError, match="profile must be one of"):
+        DemoConfig(profile="sloppy")

@@ -19,8 +19,23 @@ from kgrl.task.stroke import StandardTrajectory
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """How the synthetic human demonstrations deviate from the standard trajectory."""
+    """How the synthetic human demonstrations deviate from the standard trajectory.
 
+    Three profiles (``profile``), all with the same seeded speed variation, personal
+    deviation and tremor:
+
+    * ``paper`` (default) — the flower setting of the paper's experiments: every demo
+      displaced by ``offset`` units along the stroke's right-hand normal (in the near band);
+    * ``online`` — on the stroke (no systematic displacement), only noise;
+    * ``offline`` — what people do when they copy a shape: the whole drawing shifted by
+      ~``shift`` units (one direction for the demonstrator, each demo ±20 % of it), drawn
+      at ``scale`` (±0.02) about the stroke's centre, turned by up to ±``rotate_deg``, and
+      started and ended ``end_offset`` units beside the stroke's ends (a short lead-in and
+      lead-out across the end).
+    """
+
+    profile: str = "paper"
+    """'paper', 'online' or 'offline' (see the class doc)."""
     n_demos: int = 10
     """Number of demonstrations."""
     min_points: int = 300
@@ -36,6 +51,14 @@ class DemoConfig:
     """Amplitude in [0, 1) of the speed modulation along the stroke (0 = constant speed)."""
     tremor: float = 0.25
     """Standard deviation (units) of the lightly smoothed hand tremor."""
+    shift: float = 15.0
+    """offline: length of the systematic shift, units."""
+    scale: float = 0.93
+    """offline: drawing scale about the stroke's centre (people draw copies ~7 % smaller)."""
+    rotate_deg: float = 3.0
+    """offline: largest rotation of a demo about the stroke's centre, degrees."""
+    end_offset: float = 6.0
+    """offline: how far beside the stroke's ends a demo starts and ends, units."""
     seed: int = 0
     """Seed of every random draw of the generator."""
 
@@ -48,7 +71,15 @@ class DemoConfig:
         if not 0 <= self.speed_variation < 1:
             raise ConfigError(f"speed_variation must be in [0, 1), got {self.speed_variation}",
                               field="speed_variation")
-        require(self, "non_negative", "deviation", "tremor", "seed")
+        require(self, "non_negative", "deviation", "tremor", "seed", "shift", "rotate_deg",
+                "end_offset")
+        require(self, "positive", "scale")
+        if self.profile not in PROFILES:
+            raise ConfigError(f"profile must be one of {PROFILES}, got {self.profile!r}",
+                              field="profile")
+
+
+PROFILES = ("paper", "online", "offline")
 
 
 def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig(),
@@ -65,6 +96,9 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
         list of ``(n_i, 2)`` arrays, clipped to the canvas.
     """
     rng = np.random.default_rng(config.seed)
+    extra = np.random.default_rng([config.seed, 1])  # the offline profile's own draws: the
+    a = extra.uniform(0, 2 * np.pi)                  # shared ones stay those of 'paper'
+    direction = np.array([np.cos(a), np.sin(a)])
     poly = standard.polyline()
     seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
     s_knots = np.concatenate([[0.0], np.cumsum(seg)])
@@ -88,12 +122,30 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
         amp = rng.normal(0.0, config.deviation / harmonics)
         ph = rng.uniform(0, 2 * np.pi, 3)
         dev = (amp * np.sin(2 * np.pi * harmonics * (s / length)[:, None] + ph)).sum(axis=1)
-        pts = np.stack([x, y], axis=1) + normal * (config.offset + dev)[:, None]
+        offset = config.offset if config.profile == "paper" else 0.0
+        pts = np.stack([x, y], axis=1) + normal * (offset + dev)[:, None]
         noise = rng.normal(0.0, config.tremor, (n + 4, 2))
         pts += np.stack([np.convolve(noise[:, j], np.ones(5) / np.sqrt(5), "valid")
                          for j in range(2)], axis=1)
+        if config.profile == "offline":
+            pts = _copy_deviation(pts, normal[0], normal[-1], poly.mean(axis=0), direction,
+                                  config, extra)
         demos.append(np.clip(pts, 0.0, [task_config.width, task_config.height]))
     return demos
+
+
+def _copy_deviation(pts, n_start, n_end, centre, direction, config: DemoConfig, rng):
+    """The offline profile's systematic deviations of one demo ``pts (n, 2)``."""
+    ang = np.radians(rng.uniform(-config.rotate_deg, config.rotate_deg))
+    c, s = np.cos(ang), np.sin(ang)
+    scale = config.scale + rng.uniform(-0.02, 0.02)
+    shift = config.shift * rng.uniform(0.8, 1.2) * direction
+    out = (pts - centre) @ np.array([[c, s], [-s, c]]) * scale + centre + shift
+    k = max(len(out) // 40, 2)  # lead-in and lead-out over ~2.5 % of the demo each
+    side = rng.choice([-1.0, 1.0], 2)
+    out[:k] += np.linspace(1.0, 0.0, k)[:, None] * side[0] * config.end_offset * n_start
+    out[-k:] += np.linspace(0.0, 1.0, k)[:, None] * side[1] * config.end_offset * n_end
+    return out
 
 
 def demo_stats(task: Task, demos: list[np.ndarray]) -> dict:
@@ -107,4 +159,4 @@ def demo_stats(task: Task, demos: list[np.ndarray]) -> dict:
             "lengths": [int(len(d)) for d in demos]}
 
 
-__all__ = ["DemoConfig", "generate_demos", "demo_stats"]
+__all__ = ["DemoConfig", "generate_demos", "demo_stats", "PROFILES"]
