@@ -23,7 +23,7 @@ def test_registered_with_time_limit():
     for t in range(200):
         _, _, term, trunc, _ = env.step(env.action_space.sample())
         assert not term
-    assert trunc and env.spec.max_episode_steps == 200
+    assert trunc and env.unwrapped.task.config.episode_steps == 200  # the flower's budget
 
 
 def test_seeding_is_reproducible():

@@ -72,3 +72,40 @@ def test_demo_profiles_deviate_as_documented():
     assert abs(np.mean([std.distance(d).mean() for d in paper]) - 6.0) < 0.5
     with pytest.raises(ConfigError, match="profile must be one of"):
         DemoConfig(profile="sloppy")
+
+
+def test_episode_budget_follows_the_stroke_and_evaluation_follows_the_env():
+    """max(200, ceil(1.3 L / 4)): the flower keeps the paper's 200; the long spiral gets
+    its own, and the evaluation uses the env's budget unless told otherwise."""
+    from kgrl.task import EvalConfig, TaskConfig, evaluate_policy
+    from kgrl.task.env import FlowerDrawEnv
+
+    assert Task().config.episode_steps == 200
+    spiral = Task(standard=standard("spiral"))
+    L = spiral.standard.length()
+    assert spiral.config.episode_steps == int(np.ceil(1.3 * L / 4.0)) > 350
+    assert TaskConfig().steps_for(100.0) == 200 and TaskConfig(episode_steps=90).steps_for(1e4) == 90
+    assert Task(TaskConfig(episode_steps=123), standard("spiral")).config.episode_steps == 123
+    env = FlowerDrawEnv(task=spiral)
+    env.reset(seed=0)
+    steps = 0
+    while not env.step(env.action_space.sample())[3]:
+        steps += 1
+    assert steps + 1 == spiral.config.episode_steps
+    ev = evaluate_policy(spiral, lambda p: np.tile([4.0, 0.0], (len(p), 1)), spiral.start,
+                         EvalConfig(n_starts=5))
+    assert len(ev["_start_path"]) == spiral.config.episode_steps + 1
+    short = evaluate_policy(spiral, lambda p: np.tile([4.0, 0.0], (len(p), 1)), spiral.start,
+                            EvalConfig(n_starts=5, steps=50))
+    assert len(short["_start_path"]) == 51
+
+
+def test_a_stroke_too_long_for_any_sensible_budget_is_refused(tmp_path, capsys):
+    t = np.linspace(0, 60 * np.pi, 20000)
+    f = tmp_path / "scribble.csv"
+    pts = np.stack([300 + 200 * np.cos(t), 250 + 200 * np.sin(1.01 * t)], 1)
+    f.write_text("x,y\n" + "\n".join(f"{x:.3f},{y:.3f}" for x, y in pts))
+    assert main(["env", "--standard", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "units long" in err and "--task-episode-steps" in err
+    assert main(["env", "--standard", str(f), "--task-episode-steps", "5000"]) == 0

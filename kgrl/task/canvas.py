@@ -23,6 +23,13 @@ from kgrl.config import require
 from kgrl.errors import ConfigError
 
 
+MIN_STEPS = 200
+"""The shortest automatic episode: the paper's 200 steps."""
+MAX_AUTO_STEPS = 2000
+"""The longest automatic episode (a ~6,000-unit stroke at step 4): beyond it a stroke is
+refused unless ``episode_steps`` is set explicitly."""
+
+
 @dataclass(frozen=True)
 class TaskConfig:
     """Parameters of the drawing task. Defaults reproduce the paper's flower task."""
@@ -47,13 +54,18 @@ class TaskConfig:
     """Reward of a cell in the far band (paper: 0.05)."""
     max_step: float = 4.0
     """Bound on the length of one action (displacement) in units."""
-    episode_steps: int = 200
-    """Steps per episode."""
+    episode_steps: int = 0
+    """Steps per episode; 0 = from the stroke's length L (:meth:`steps_for`):
+    max(200, ceil(margin · L / max_step)) — the paper's 200 for the flower."""
+    budget_margin: float = 1.3
+    """The automatic episode budget allows this many times the steps the stroke needs at the
+    step bound (the paper's 200 steps are 1.33x the flower's 150)."""
 
     def __post_init__(self) -> None:
         require(self, "positive", "width", "height", "cell", "max_step")
         require(self, "non_negative", "r_line", "r_near", "r_far")
-        require(self, "at_least_one", "episode_steps")
+        require(self, "non_negative", "episode_steps")
+        require(self, "at_least_one", "budget_margin")
         if not (0 < self.line_halfwidth <= self.near_halfwidth <= self.far_halfwidth):
             raise ConfigError(
                 "need 0 < line_halfwidth <= near_halfwidth <= far_halfwidth, got "
@@ -69,6 +81,19 @@ class TaskConfig:
     def ny(self) -> int:
         """Number of grid rows."""
         return int(np.ceil(self.height / self.cell))
+
+    def steps_for(self, length: float) -> int:
+        r"""The episode budget for a stroke of ``length`` units: ``episode_steps`` if set, else
+        :math:`\max(200, \lceil m L / L_{step} \rceil)` (``budget_margin`` m, ``max_step``)."""
+        if self.episode_steps:
+            return self.episode_steps
+        steps = max(MIN_STEPS, int(np.ceil(self.budget_margin * length / self.max_step - 1e-9)))
+        if steps > MAX_AUTO_STEPS:
+            raise ConfigError(f"the stroke is {length:.0f} units long: drawing it at step "
+                              f"{self.max_step:g} needs {steps} steps, more than the automatic "
+                              f"budget's {MAX_AUTO_STEPS}; set --task-episode-steps (and expect "
+                              "long runs), or shorten the stroke", field="episode_steps")
+        return steps
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -48,7 +48,8 @@ class FlowerDrawEnv(gym.Env):
     standard trajectory's first point with ``options={"start": "standard"}``.
 
     ## Episode end
-    Never terminates; truncates after ``episode_steps`` (200) steps. At the border the pen
+    Never terminates; truncates after ``task.config.episode_steps`` steps (200 for the
+    flower; by default derived from the stroke's length, :meth:`TaskConfig.steps_for`). At the border the pen
     is clipped onto the canvas edge (no reward outside, since it never gets there).
 
     ## Arguments
@@ -139,7 +140,7 @@ def register_envs() -> None:
     """Register ``kgrl/FlowerDraw-v0`` (idempotent)."""
     if "kgrl/FlowerDraw-v0" not in gym.registry:
         gym.register(id="kgrl/FlowerDraw-v0", entry_point="kgrl.task.env:FlowerDrawEnv",
-                     max_episode_steps=TaskConfig().episode_steps)
+                     max_episode_steps=None)  # the env truncates at its stroke's own budget
 
 
 __all__ = ["FlowerDrawEnv", "register_envs"]

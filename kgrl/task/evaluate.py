@@ -30,8 +30,9 @@ class EvalConfig:
 
     n_starts: int = 600
     """Uniform start points over the canvas (paper: 600)."""
-    steps: int = 200
-    """Steps per evaluation trajectory (paper: 200)."""
+    steps: int = 0
+    """Steps per evaluation trajectory (0 = the task's episode budget; the flower's: the
+    paper's 200). Set it only to evaluate with another budget than the env's."""
     seed: int = 12345
     """Seed of the start points (fixed, so every method sees the same starts)."""
     close_gap: float = 10.0
@@ -39,8 +40,8 @@ class EvalConfig:
     closed/complete."""
 
     def __post_init__(self) -> None:
-        require(self, "at_least_one", "n_starts", "steps")
-        require(self, "non_negative", "seed", "close_gap")
+        require(self, "at_least_one", "n_starts")
+        require(self, "non_negative", "seed", "close_gap", "steps")
 
 
 def eval_starts(task: Task, config: EvalConfig = EvalConfig()) -> np.ndarray:
@@ -102,8 +103,9 @@ def stroke_metrics(task: Task, path: np.ndarray, close_gap: float = 10.0) -> dic
 def evaluate_policy(task: Task, policy, start: np.ndarray, config: EvalConfig = EvalConfig(),
                     keep_paths: bool = False) -> dict:
     """The full protocol for ``policy(pos (n, 2)) -> actions (n, 2)`` in units."""
-    many = rollout(task, eval_starts(task, config), policy, config.steps, record=keep_paths)
-    one = rollout(task, np.asarray(start, dtype=np.float64)[None], policy, config.steps)
+    steps = config.steps or task.config.episode_steps
+    many = rollout(task, eval_starts(task, config), policy, steps, record=keep_paths)
+    one = rollout(task, np.asarray(start, dtype=np.float64)[None], policy, steps)
     out = {"mean_return": float(many["returns"].mean()),
            "std_return": float(many["returns"].std()),
            "mean_coverage_600": float(many["coverage"].mean()),
@@ -122,8 +124,9 @@ def public(ev: dict) -> dict:
 
 def mean_return(task: Task, policy, config: EvalConfig = EvalConfig()) -> float:
     """Only the mean return over the 600 starts (for the per-iteration curve)."""
-    return float(rollout(task, eval_starts(task, config), policy, config.steps,
-                         record=False, coverage=False)["returns"].mean())
+    return float(rollout(task, eval_starts(task, config), policy,
+                         config.steps or task.config.episode_steps, record=False,
+                         coverage=False)["returns"].mean())
 
 
 __all__ = ["EvalConfig", "eval_starts", "stroke_metrics", "evaluate_policy", "mean_return", "public"]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -16,6 +16,9 @@ from kgrl.task.stroke import StandardTrajectory
 @dataclass
 class Task:
     """A standard trajectory rasterised into a reward map on a :class:`TaskConfig` grid.
+
+    ``config.episode_steps`` is always concrete here: 0 in the given config becomes the
+    budget for the stroke's length (:meth:`TaskConfig.steps_for`).
 
     Attributes:
         config: the task's parameters.
@@ -32,6 +35,9 @@ class Task:
     standard: StandardTrajectory = field(default_factory=StandardTrajectory.flower)
 
     def __post_init__(self) -> None:
+        if not self.config.episode_steps:  # the budget from the stroke's length
+            self.config = replace(self.config,
+                                  episode_steps=self.config.steps_for(self.standard.length()))
         cfg = self.config
         pts = self.standard.points
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
