@@ -62,3 +62,23 @@ def test_ray_backend_gives_identical_results(tmp_path, local_results):
 def test_unknown_backend(tmp_path):
     with pytest.raises(ConfigError, match="backend must be"):
         run_jobs([{"x": 1}], backend="dask")
+
+
+def test_shape_sweep_over_names_and_profiles(tmp_path):
+    """--shapes all expands to the suite; profiles multiply the shapes; the report gets a
+    cross-shape table with the BC drawing's numbers."""
+    from kgrl.task.shapes import SHAPES
+
+    first, _ = make_jobs(tmp_path, ["guided"], [0], ["all"], "smoke", ("paper", "offline"))
+    assert len(first) == 2 * len(SHAPES)
+    assert {j["shape"] for j in first} >= {"heart", "heart-offline", "tick-offline"}
+    with pytest.raises(ConfigError, match="unknown demonstration profile"):
+        make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("sloppy",))
+    res = run_suite(tmp_path / "s", seeds=[0], methods=["guided", "knowledge"],
+                    shapes=("heart", "s_curve"), preset="smoke", workers=1, log=lambda *a: None,
+                    profiles=("online",))
+    assert set(res["summary"]) == {"heart-online", "s_curve-online"}
+    frac = res["summary"]["heart-online"]["guided"]["bc_return_fraction"]["mean"]
+    assert 0 < frac < 1.2
+    report = (tmp_path / "s" / "report.md").read_text()
+    assert "## All shapes" in report and "| s_curve-online |" in report

@@ -11,7 +11,8 @@ def cmd_experiments(args) -> int:
     preset = "smoke" if args.smoke else ("quick" if args.quick else "paper")
     res = run_suite(args.out, seeds=args.seeds, methods=args.methods,
                     shapes=tuple(args.shapes) if args.shapes else ("",), preset=preset,
-                    backend=args.backend, address=args.address or "", workers=args.workers)
+                    backend=args.backend, address=args.address or "", workers=args.workers,
+                    profiles=tuple(args.demo_profiles))
     n_fail = sum(r["status"] != "ok" for r in res["runs"])
     print(f"wrote {args.out}/report.md and metrics.json ({res['meta']['wall_time_s']:.0f} s"
           + (f"; {n_fail} run(s) failed, see the report" if n_fail else "") + ")")
@@ -26,7 +27,10 @@ def register(sub, task_parent) -> None:
     p.add_argument("--seeds", type=nonneg_int, nargs="+", default=[0, 1, 2], help="seeds")
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS, help="methods")
     p.add_argument("--shapes", nargs="*", default=None,
-                   help="standard-trajectory files (CSV/NPZ) to sweep instead of the flower")
+                   help="strokes to sweep instead of the flower: suite shape names (`kgrl shapes`), "
+                   "'all' for the whole suite, or CSV/NPZ files")
+    p.add_argument("--demo-profiles", nargs="+", default=["paper"], choices=["paper", "online", "offline"],
+                   help="demonstration profiles to sweep (kgrl.task.demos)")
     p.add_argument("--quick", action="store_true", help="a few minutes on 2 cores (tests, CI)")
     p.add_argument("--smoke", action="store_true", help="tiny budgets: checks the plumbing only")
     p.add_argument("--backend", choices=["local", "ray"], default="local",

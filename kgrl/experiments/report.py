@@ -164,11 +164,30 @@ def claims(s: dict, results: list[dict] | None = None, shape: str = "flower",
     return out
 
 
+def shape_table(summary: dict) -> list[str]:
+    """One row per shape: the BC drawing from the demos' start of each sampled method —
+    coverage, share of seeds closed, return as a fraction of tracing the stroke."""
+    methods = [m for m in ("guided", "knowledge", "naive") if any(m in s for s in summary.values())]
+    head = "| shape | " + " | ".join(f"{LABELS[m]}: coverage / closed / return" for m in methods) + " |"
+    lines = ["## All shapes", "", "BC policy drawn from the demonstrations' start, mean ± sd over seeds.",
+             "", head, "|---|" + "---|" * len(methods)]
+    for shape, s in summary.items():
+        cells = []
+        for m in methods:
+            x = s.get(m)
+            cells.append("n/a" if not x else f"{_fmt(x, 'bc_coverage', 3)} / {_fmt(x, 'bc_closed', pct=True)}"
+                         f" / {_fmt(x, 'bc_return_fraction', 2)}")
+        lines.append(f"| {shape} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> Path:
     lines = ["# kgrl experiment suite", "",
              f"Preset `{meta['preset']}`, seeds {meta['seeds']}, backend `{meta['backend']}`, "
              f"{meta['wall_time_s']:.0f} s wall time on this machine.", ""]
     failed = [r for r in results if r["status"] != "ok"]
+    if len(summary) > 1:
+        lines += shape_table(summary)
     for shape, s in summary.items():
         lines += [f"## {shape}", "",
                   "| method | mean return (600 starts) | return from demo start | coverage | closed | BC mean return | BC coverage | BC closed | env steps | wall time (s) |",
@@ -243,4 +262,4 @@ def _cmaes_text(s: dict) -> str:
     return " ".join(parts)
 
 
-__all__ = ["write_report", "claims", "plot_curves", "ClaimCriteria", "CRITERIA"]
+__all__ = ["write_report", "claims", "plot_curves", "shape_table", "ClaimCriteria", "CRITERIA"]

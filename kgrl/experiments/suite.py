@@ -39,6 +39,7 @@ def _run_config(job: dict):
     from kgrl.experiments.run import RunConfig
     from kgrl.learn.bc import BCConfig
     from kgrl.learn.sampled_rl import RLConfig
+    from kgrl.task.demos import DemoConfig
     from kgrl.task.evaluate import EvalConfig
 
     preset = job["preset"]
@@ -50,9 +51,10 @@ def _run_config(job: dict):
         rl = replace(rl, iterations=3, n_cone=3, n_local=2, max_steps=25)
         bc, ev = replace(bc, epochs=30, mlp_epochs=30), EvalConfig(n_starts=60)
     # experiment 3 starts from experiment 5's mlp network; every other run needs only the fourier
-    styles = ("fourier", "mlp") if job["method"] == "knowledge" else ("fourier",)
+    styles = ("fourier", "mlp") if job["method"] == "knowledge" and job.get("need_mlp", True) else ("fourier",)
     return RunConfig(method=job["method"], seed=job["seed"], bc_styles=styles,
                      standard_path=job.get("shape_path", ""), rl=rl, bc=bc, eval=ev,
+                     demo=DemoConfig(profile=job.get("demo_profile", "paper")),
                      record_at=tuple(sorted({min(i, rl.iterations) for i in (3, 20, 50, 100)})))
 
 
@@ -94,7 +96,8 @@ def _run(job: dict) -> dict:
         return {"final": m["final"], "bc": m["bc"], "curve": curve, "wall_time_s": m["wall_time_s"],
                 "knowledge_only": m["knowledge_only"]["mean_return"], "env_steps": int(sum(
                     h["pen_steps"] for h in m["history"])),
-                "stroke_closed": m["task"]["standard"]["closed"]}
+                "stroke_closed": m["task"]["standard"]["closed"],
+                "reference_score": m["reference_score"]}
     run = Run(folder, _run_config({**job, "method": "knowledge"}),
               resume=(folder / "config.json").exists())
     if method == "cmaes":
@@ -216,18 +219,31 @@ def run_graph(first: list[dict], second: list[dict], backend: str = "local", add
     return [results[i] for i in range(len(first) + len(second))]
 
 
-def make_jobs(out: Path, methods, seeds, shapes, preset: str) -> tuple[list[dict], list[dict]]:
-    """(first wave, second wave) of job dicts."""
+def make_jobs(out: Path, methods, seeds, shapes, preset: str,
+              profiles=("paper",)) -> tuple[list[dict], list[dict]]:
+    """(first wave, second wave) of job dicts: every method × seed × shape × demonstration
+    profile. A shape is a suite name, a CSV/NPZ file or '' (the flower); ``all`` expands to
+    the whole suite (:mod:`kgrl.task.shapes`)."""
+    from kgrl.task.demos import PROFILES
+    from kgrl.task.shapes import SHAPES
+
+    shapes = [s for x in shapes for s in (SHAPES if str(x) == "all" else [x])]
+    bad_p = set(profiles) - set(PROFILES)
+    if bad_p:
+        raise ConfigError(f"unknown demonstration profile(s) {sorted(bad_p)}; valid: {list(PROFILES)}")
     bad = set(methods) - set(METHODS)
     if bad:
         raise ConfigError(f"unknown method(s) {sorted(bad)}; valid: {list(METHODS)}")
     if preset not in PRESETS:
         raise ConfigError(f"preset must be one of {PRESETS}, got {preset!r}")
     first, second = [], []
-    for shape in shapes:
+    for shape, profile in ((s, p) for s in shapes for p in profiles):
         name = "flower" if not shape else Path(shape).stem
+        if profile != "paper":
+            name = f"{name}-{profile}"
         for seed in seeds:
-            base = {"seed": int(seed), "shape": name, "shape_path": str(shape), "preset": preset}
+            base = {"seed": int(seed), "shape": name, "shape_path": str(shape), "preset": preset,
+                    "demo_profile": profile, "need_mlp": "ddpg_guided" in methods}
             for m in methods:
                 job = {**base, "method": m, "out": str(out / name / f"{m}_s{seed}")}
                 if m == "ddpg_guided":
@@ -239,7 +255,8 @@ def make_jobs(out: Path, methods, seeds, shapes, preset: str) -> tuple[list[dict
     have = {j["out"] for j in first if j["method"] == "knowledge"}
     for n in sorted(need - have):  # experiment 3 needs experiment 5's network
         j = next(x for x in second if x["knowledge_run"] == n)
-        first.append({**{k: j[k] for k in ("seed", "shape", "shape_path", "preset")},
+        first.append({**{k: j[k] for k in ("seed", "shape", "shape_path", "preset", "demo_profile",
+                                           "need_mlp")},
                       "method": "knowledge", "out": n})
     return first, second
 
@@ -260,6 +277,8 @@ def summarise(results: list[dict]) -> dict:
         if "bc" in r:
             row.update({f"bc_{k}": (float(bool(r["bc"][k])) if k == "closed" else r["bc"][k])
                         for k in ("mean_return", "start_return", "coverage", "closed")})
+            if r.get("reference_score"):  # the BC drawing's return as a fraction of tracing the stroke
+                row["bc_return_fraction"] = r["bc"]["start_return"] / r["reference_score"]
         table.setdefault(key, []).append(row)
     out: dict = {}
     for (shape, method), rows in table.items():
@@ -273,7 +292,8 @@ def summarise(results: list[dict]) -> dict:
 
 
 def run_suite(out: str | Path, seeds=(0, 1, 2), methods=METHODS, shapes=("",), preset: str = "paper",
-              backend: str = "local", address: str = "", workers: int = 2, log=print) -> dict:
+              backend: str = "local", address: str = "", workers: int = 2, log=print,
+              profiles=("paper",)) -> dict:
     """Run every job, then write ``metrics.json`` and ``report.md`` in ``out``."""
     from kgrl.experiments.report import write_report
     from kgrl.io import atomic_write_json
@@ -281,7 +301,7 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=METHODS, shapes=("",), p
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    first, second = make_jobs(out, methods, seeds, shapes, preset)
+    first, second = make_jobs(out, methods, seeds, shapes, preset, profiles)
     log(f"{len(first) + len(second)} runs on backend {backend!r} ({workers} workers): "
         f"{len(first)} first, {len(second)} after experiment 5")
     results = run_graph(first, second, backend, address, workers)
@@ -294,6 +314,7 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=METHODS, shapes=("",), p
             + f" ({r['job_time_s']:.0f} s)")
     summary = summarise(results)
     meta = {"preset": preset, "seeds": list(seeds), "methods": list(methods), "shapes": list(shapes),
+            "profiles": list(profiles),
             "backend": backend, "wall_time_s": time.perf_counter() - t0, "provenance": provenance()}
     slim = [{k: v for k, v in r.items() if k != "traceback"} for r in results]
     atomic_write_json(out / "metrics.json", {"meta": meta, "summary": summary, "runs": slim,
