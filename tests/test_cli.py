@@ -80,9 +80,9 @@ def test_version(capsys):
 
 
 def test_robot_subcommands_plug_in_through_the_entry_point():
-    from kgrl.cli import ENTRY_POINT_GROUP, plugins
-
     from importlib.metadata import entry_points
+
+    from kgrl.cli import ENTRY_POINT_GROUP, plugins
 
     assert "robot" in {e.name for e in entry_points(group=ENTRY_POINT_GROUP)}
     import robot.cli

@@ -58,3 +58,23 @@ def test_cost_matrix_equals_our_dtw_to_the_bit():
         assert m[i, i] == 0
         for j in range(i + 1, 5):
             assert m[i, j] == m[j, i] == dtw(demos[i], demos[j])[0]
+
+
+def test_a_demonstration_unlike_the_others_is_named(tmp_path, capsys):
+    """A reversed demo among good ones: flagged by DTW cost, the warning names its file."""
+    from kgrl.cli import main
+    from kgrl.knowledge.dtw import outliers
+    from kgrl.task import StandardTrajectory, generate_demos, save_demos
+
+    demos = generate_demos(StandardTrajectory.flower())[:6]
+    assert outliers(demos) == []
+    odd = generate_demos(StandardTrajectory.flower())[6][::-1] * [0.5, 0.5] + [150, 120]
+    found = outliers(demos + [odd])
+    assert [i for i, _, _ in found] == [6] and found[0][1] > 3 * found[0][2]
+    save_demos(demos + [odd], tmp_path / "d")
+    (tmp_path / "d" / "demos.npz").unlink()  # read the CSV files
+    assert main(["train", "--demos", str(tmp_path / "d"), "--out", str(tmp_path / "r"),
+                 "--no-progress", "--rl-iterations", "1", "--rl-n-cone", "2", "--rl-n-local", "1",
+                 "--bc-epochs", "5", "--eval-n-starts", "10"]) == 0
+    err = capsys.readouterr().err
+    assert "demo_006.csv: unlike the other demonstrations" in err

@@ -24,7 +24,14 @@ def get_demos(args, task):
     from kgrl.task import DemoConfig, generate_demos, load_demos
 
     if args.demos is not None:
-        return load_demos(args.demos, task.config)
+        import sys
+
+        from kgrl.knowledge.dtw import demo_warnings
+
+        demos = load_demos(args.demos, task.config)
+        for w in demo_warnings(demos, args.demos):
+            print(f"kgrl: warning: {w}", file=sys.stderr)
+        return demos
     return generate_demos(task.standard, dataclass_from_args(DemoConfig, args, prefix="demo_"),
                           task.config)
 

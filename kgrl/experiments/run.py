@@ -43,6 +43,7 @@ from kgrl.io import (
     strict,
 )
 from kgrl.knowledge.cones import ConeConfig, unit
+from kgrl.knowledge.dtw import demo_warnings
 from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
 from kgrl.knowledge.sampling import SamplingConfig
 from kgrl.learn.bc import STYLES, BCConfig, as_policy, save_network, train_bc
@@ -161,6 +162,9 @@ class Run:
         self.task = task_of(self.cfg)
         self.demos = (load_demos(self.cfg.demos_path, self.cfg.task) if self.cfg.demos_path
                       else generate_demos(self.task.standard, self.cfg.demo, self.cfg.task))
+        self.warnings = demo_warnings(self.demos, self.cfg.demos_path)
+        for w in self.warnings:
+            print(f"kgrl: warning: {w}", file=sys.stderr)
         if not (self.out / "demos" / "demos.npz").exists():
             save_demos(self.demos, self.out / "demos")
         kdir = self.out / "knowledge"
@@ -308,7 +312,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         "bc_styles": bc_styles, "knowledge_only": knowledge_only, "history": history,
         "records": records, "wall_time_s": rl_time + bc_time, "rl_time_s": rl_time,
         "bc_time_s": bc_time, "n_samples": int(len(know.points)), "n_stages": know.stages.n,
-        "task": task.describe(), "provenance": run.provenance,
+        "task": task.describe(), "provenance": run.provenance, "warnings": run.warnings,
     }
     t_fig = time.perf_counter()
     plots.plot_bc(task, bc_paths, bc_styles, outp / "fig8_bc.png", cfg.method)

@@ -10,6 +10,8 @@ The medoid's all-pairs costs come from dtaidistance (:func:`cost_matrix`).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from kgrl.errors import ConfigError
@@ -67,6 +69,30 @@ def cost_matrix(demos: list[np.ndarray]) -> np.ndarray:
         return cost
 
 
+def outliers(demos: list[np.ndarray], factor: float = 3.0) -> list[tuple[int, float, float]]:
+    """Demonstrations unlike the others: ``(index, its median DTW cost to the others, the
+    median of those medians)`` for each whose median cost exceeds ``factor`` times the
+    typical one (a different stroke, a reversed one, a slip of the file)."""
+    if len(demos) < 3:
+        return []
+    cost = cost_matrix(demos)
+    k = len(demos)
+    med = np.array([np.median(np.delete(cost[i], i)) for i in range(k)])  # k <= dozens
+    typical = float(np.median(med))
+    return [(i, float(med[i]), typical) for i in range(k) if med[i] > factor * typical]
+
+
+def demo_warnings(demos: list[np.ndarray], source: str | Path = "") -> list[str]:
+    """One line per demonstration unlike the others (:func:`kgrl.knowledge.dtw.outliers`),
+    naming its file."""
+    from kgrl.task.files import demo_sources
+
+    names = demo_sources(source) if source else [f"generated demonstration {i}" for i in range(len(demos))]
+    return [f"{names[i]}: unlike the other demonstrations (median DTW cost {c:.0f} vs a typical "
+            f"{t:.0f}): a different or reversed stroke? It pulls the knowledge towards it; "
+            "remove it if it is a mistake" for i, c, t in outliers(demos)]
+
+
 def medoid_index(demos: list[np.ndarray]) -> int:
     """Index of the demonstration with the least total DTW cost to all others."""
     return int(np.argmin(cost_matrix(demos).sum(axis=1)))
@@ -114,4 +140,4 @@ def align_demos(demos: list[np.ndarray], n_points: int | None = None,
     return aligned, ref
 
 
-__all__ = ["dtw", "cost_matrix", "medoid_index", "align_demos"]
+__all__ = ["dtw", "cost_matrix", "outliers", "demo_warnings", "medoid_index", "align_demos"]

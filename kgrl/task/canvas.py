@@ -22,7 +22,6 @@ import numpy as np
 from kgrl.config import require
 from kgrl.errors import ConfigError
 
-
 MIN_STEPS = 200
 """The shortest automatic episode: the paper's 200 steps."""
 MAX_AUTO_STEPS = 2000

@@ -18,8 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from kgrl.errors import ConfigError
-from kgrl.task.grid import max_crossings, segment_cells_t
 from kgrl.task import kernels
+from kgrl.task.grid import max_crossings, segment_cells_t
 from kgrl.task.reward import Task
 
 BACKENDS = ("numba", "numpy")

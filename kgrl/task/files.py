@@ -132,6 +132,20 @@ def load_demos(path: str | Path, config: TaskConfig = TaskConfig()) -> list[np.n
     raise DemoFileError(f"{path}: unknown extension {suffix!r}, expected .csv or .npz")
 
 
+def demo_sources(path: str | Path) -> list[str]:
+    """The name of each trajectory :func:`load_demos` reads from ``path``, in its order
+    (``file.csv`` or ``file.npz[key]``), for messages about single demonstrations."""
+    path = Path(path)
+    if path.is_dir():
+        if (path / "demos.npz").exists():
+            return demo_sources(path / "demos.npz")
+        return [str(f) for f in sorted(path.glob("*.csv"))]
+    if path.suffix.lower() == ".npz":
+        with np.load(path, allow_pickle=False) as data:
+            return [f"{path}[{k}]" for k in sorted(data.files)]
+    return [str(path)]
+
+
 def save_demos(demos: list[np.ndarray], out_dir: str | Path) -> list[Path]:
     """Write ``demos.npz`` and ``demo_XXX.csv`` files into ``out_dir``; returns the paths."""
     from kgrl.io import atomic_write_bytes, atomic_write_npz
@@ -147,4 +161,4 @@ def save_demos(demos: list[np.ndarray], out_dir: str | Path) -> list[Path]:
     return written
 
 
-__all__ = ["validate_trajectory", "load_trajectory_file", "load_demos", "save_demos"]
+__all__ = ["validate_trajectory", "load_trajectory_file", "load_demos", "save_demos", "demo_sources"]
