@@ -228,16 +228,14 @@ class SampledRL:
         acts = first.reshape(M, 2)
         steps = 0
         if core.backend == "numba":  # the same rollouts, each run to its end in one kernel
-            tc, rd = self.task.config, self.reader
+            rd = self.reader
             gpow = np.array([cfg.gamma1 ** t for t in range(cfg.max_steps)])
-            steps = explore(core._q, np.ascontiguousarray(acts, dtype=np.float64),
-                            self.policy.field, rd.nearest, rd.res, rd.nx, rd.ny, self.stage, s0,
-                            terminal, gpow, cfg.stage_window, know.stages.n, know.stages.cyclic,
-                            cfg.guided, cfg.max_steps, core._bound, tc.width, tc.height, tc.cell,
-                            tc.nx, tc.ny, core._k, core._ids, self.task.rewards, core._memory,
-                            G, tau, hit)
-            core._dirty = True
-        for t in range(cfg.max_steps if core.backend == "numpy" else 0):  # the reference
+            q, grid = core.kernel_state()
+            steps = explore(q, np.ascontiguousarray(acts, dtype=np.float64), self.policy.field,
+                            rd.nearest, rd.res, rd.nx, rd.ny, self.stage, s0, terminal, gpow,
+                            cfg.stage_window, know.stages.n, know.stages.cyclic, cfg.guided,
+                            cfg.max_steps, *grid, G, tau, hit)
+        for t in range(cfg.max_steps if core.backend == "numpy" else 0):  # the numpy reference
             pos = core.pos[alive]
             act = acts[alive] if t == 0 else self.policy(pos)
             G[alive] += cfg.gamma1 ** t * core.step(act, idx=alive)

@@ -136,10 +136,8 @@ class BatchCore:
             sel = np.zeros(0, np.int64) if idx is None else np.ascontiguousarray(idx, dtype=np.int64)
             if idx is None and a.shape[1] != self.n:
                 raise ValueError(f"actions must have shape ({self.n}, 2), got {actions.shape}")
-            cfg = self.task.config
-            kernels.step(self._q, a, sel, idx is not None, self._bound, cfg.width, cfg.height,
-                         cfg.cell, cfg.nx, cfg.ny, self._k, self._ids, self.task.rewards,
-                         self._memory, out)
+            q, grid = self.kernel_state()
+            kernels.step(q, a, sel, idx is not None, *grid, out)
             return out
         q0 = self._q if idx is None else self._q[:, idx]
         norm = np.sqrt(a[0] * a[0] + a[1] * a[1])
@@ -165,17 +163,24 @@ class BatchCore:
         self._memory[pen, rid] = True  # cells within one segment are distinct
         return np.bincount(r_i, weights=self.task.rewards[rid] * new, minlength=q0.shape[1])
 
+    def kernel_state(self) -> tuple:
+        """``(q, grid)`` for a compiled kernel (numba backend): the ``(2, n)`` positions it
+        moves in place, and ``(bound, width, height, cell, nx, ny, k, ids, rewards, memory)``,
+        the arguments every kernel of :mod:`kgrl.task.kernels` takes after its own. The
+        one-time memory counts as touched from here on."""
+        self._dirty = True
+        cfg = self.task.config
+        return self._q, (self._bound, cfg.width, cfg.height, cfg.cell, cfg.nx, cfg.ny, self._k,
+                         self._ids, self.task.rewards, self._memory)
+
     def run_field(self, field: np.ndarray, resolution: float, nx: int, ny: int, steps: int,
                   record: bool = True, coverage: bool = True) -> dict:
         """:func:`rollout` of a lookup-table policy from the current positions, in the kernel."""
-        self._dirty = True
-        cfg = self.task.config
         rew = np.empty((self.n, steps))
         paths = np.empty((self.n, steps + 1, 2) if record else (0, 0, 2))
-        kernels.rollout_field(self._q, np.ascontiguousarray(field, dtype=np.float64),
-                              float(resolution), int(nx), int(ny), int(steps), self._bound,
-                              cfg.width, cfg.height, cfg.cell, cfg.nx, cfg.ny, self._k, self._ids,
-                              self.task.rewards, self._memory, rew, paths, record)
+        q, grid = self.kernel_state()
+        kernels.rollout_field(q, np.ascontiguousarray(field, dtype=np.float64), float(resolution),
+                              int(nx), int(ny), int(steps), *grid, rew, paths, record)
         out = {"returns": rew.sum(axis=1)}
         if coverage:
             out["coverage"] = self.coverage()
