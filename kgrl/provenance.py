@@ -11,7 +11,7 @@ from importlib import metadata
 from pathlib import Path
 
 PACKAGES = ("numpy", "scipy", "torch", "gymnasium", "stable-baselines3", "mujoco", "mink",
-            "rerun-sdk", "cma", "franky-control")
+            "rerun-sdk", "cma", "franky-control", "franky-sim")
 """Distributions whose versions are recorded (absent ones are left out)."""
 
 

@@ -180,8 +180,58 @@ def cmd_demo(args) -> int:
     return _limits_exit(s)
 
 
+def cmd_deploy(args) -> int:
+    """Check, then (unless --dry-run) execute a drawing on the arm at --host and measure it."""
+    import json
+
+    from robot.deploy import DeployConfig, DeployInterrupted, Drawing, check, execute
+    from robot.deploy_report import write
+    from robot.draw import draw_config_from_dict, read_task
+    from robot.franka import connect
+
+    config = dataclass_from_args(DeployConfig, args)
+    drawing = Drawing.load(args.draw_dir)
+    task = read_task(drawing.folder)
+    dcfg = draw_config_from_dict(drawing.score.get("config", {}), str(drawing.folder / "score.json"))
+    out = args.out or drawing.folder / "deploy"
+    franka = connect(args.host, config.connect_timeout, realtime=args.realtime)
+    plan = check(drawing, franka, config)
+    print(f"{franka.model} at {franka.host}: {plan['n_samples']} samples, {plan['duration_s']:.1f} s at "
+          f"speed {config.speed:g}; limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start "
+          f"{plan['start_distance_rad']:.3f} rad away" + (" -> approach first" if plan["approach"] else ""))
+    if args.dry_run:
+        from kgrl.io import atomic_write_json
+
+        Path(out).mkdir(parents=True, exist_ok=True)
+        atomic_write_json(Path(out) / "deploy_plan.json", plan)
+        print(f"dry run: nothing commanded; the plan is in {out}/deploy_plan.json")
+        return 0
+    from robot.scene import build_scene
+
+    scene = build_scene(dcfg.layout, dcfg.pen)
+    from kgrl.io import load_npz
+
+    commanded = load_npz(drawing.folder / "paths.npz", keys=("commanded",))["commanded"]
+    try:
+        rec = execute(drawing, franka, config, on_stream=lambda: print("streaming the stroke (Ctrl-C stops the robot)", flush=True))
+    except DeployInterrupted as exc:
+        if exc.record:
+            write(Path(out), exc.record, drawing, scene, task, dcfg.layout, commanded, config, franka,
+                  rerun=not args.no_rerun)
+        print(f"kgrl deploy: {exc}; what was measured is in {out}", file=sys.stderr)
+        return 130 if "Ctrl-C" in str(exc) else 1
+    r = write(Path(out), rec, drawing, scene, task, dcfg.layout, commanded, config, franka,
+              rerun=not args.no_rerun)
+    print(f"deployed in {r['total_s']:.1f} s: pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm (max "
+          f"{r['tip_error_mm_max']:.2f} mm), joints max {r['joint_error_rad_max']:.4f} rad; ink score "
+          f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}; simulated "
+          f"{json.dumps(r['simulated'].get('ink_ratio'))}) -> {out}/deploy.json, deploy.png, deploy.rrd")
+    return 0
+
+
 def register(sub, task_parent) -> None:
     from kgrl.cli.train import add_run_options
+    from robot.deploy import DeployConfig
 
     p = sub.add_parser("draw", parents=[task_parent],
                        help="draw a policy / the knowledge policy / the demos' mean / a path with the simulated Panda")
@@ -208,6 +258,23 @@ def register(sub, task_parent) -> None:
     add_run_options(p)
     _add_draw_options(p)
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("deploy", help="execute a `kgrl draw` folder on a Franka (libfranka via franky) and measure it",
+                       description="Connects to the robot at --host, checks the drawing's joint trajectory "
+                       "against the robot's limits and pose, then approaches, streams the stroke with its "
+                       "timing, returns, and scores what the robot's measured joints drew. Try --dry-run first.")
+    p.add_argument("draw_dir", type=Path, help="output folder of `kgrl draw`")
+    p.add_argument("--host", required=True, help="the robot's FCI address (franky-sim: 127.0.0.1)")
+    p.add_argument("--dry-run", action="store_true", help="connect and check only; command no motion")
+    p.add_argument("--realtime", action="store_true",
+                   help="demand a real-time kernel (libfranka RealtimeConfig.Enforce)")
+    p.add_argument("--out", type=out_folder, default=None, help="output folder (default: DRAW_DIR/deploy)")
+    p.add_argument("--no-rerun", action="store_true", help="skip deploy.rrd")
+    add_dataclass_args(p, DeployConfig)
+    p.set_defaults(func=cmd_deploy)
+    from kgrl.cli import RESUME_HINTS
+
+    RESUME_HINTS["deploy"] = "the robot was braked to a stand"
 
 
 __all__ = ["register", "canvas_path_from_args"]

@@ -44,6 +44,22 @@ class DrawConfig:
     """Largest IK position error (m) accepted when checking that the paper is reachable."""
 
 
+def draw_config_from_dict(d: dict, source: str = "score.json") -> DrawConfig:
+    """A :class:`DrawConfig` from ``score.json``'s ``config``."""
+    from kgrl.config import dataclass_from_dict
+
+    try:
+        lay = dict(d["layout"], center=tuple(d["layout"]["center"]))
+        return DrawConfig(layout=dataclass_from_dict(PaperLayout, lay, source),
+                          pen=dataclass_from_dict(PenConfig, d["pen"], source),
+                          motion=dataclass_from_dict(MotionConfig, d["motion"], source),
+                          control=dataclass_from_dict(ControlConfig, d["control"], source))
+    except (KeyError, TypeError) as exc:
+        from kgrl.errors import RunFolderError
+
+        raise RunFolderError(f"{source}: malformed drawing config ({exc})") from None
+
+
 def check_reachable(scene, config: DrawConfig) -> dict:
     """Solve IK from home to the paper's corners and centre (pen down); raise if any fails.
 
@@ -130,8 +146,37 @@ def draw(task: Task, canvas_path: np.ndarray, out_dir: str | Path, config: DrawC
         score["realtime_factor_with_rerun"] = float(exe.t[-1] / (exe.wall_time + info["log_time_s"]))
     atomic_write_npz(out / "paths.npz", {"commanded": plan.canvas_path,
                                          "ink": np.concatenate(report["ink_canvas"]) if report["ink_canvas"] else np.zeros((0, 2))})
+    write_task(out, task)
     atomic_write_json(out / "score.json", score)
     return score
 
 
-__all__ = ["DrawConfig", "draw", "check_reachable"]
+def write_task(out: Path, task: Task) -> None:
+    """``task.json``: the task's config and standard stroke, so that the drawing can be
+    scored again later (``kgrl deploy``) without the run folder."""
+    atomic_write_json(out / "task.json", {"config": asdict(task.config), "name": task.standard.name,
+                                          "closed": bool(task.standard.closed),
+                                          "standard": task.standard.points.tolist()})
+
+
+def read_task(folder: Path) -> Task:
+    """The :class:`Task` of a drawing folder (its ``task.json``)."""
+    from kgrl.config import dataclass_from_dict
+    from kgrl.errors import RunFolderError
+    from kgrl.io import read_json
+    from kgrl.task import StandardTrajectory, TaskConfig
+
+    f = Path(folder) / "task.json"
+    if not f.exists():
+        raise RunFolderError(f"{folder}: no task.json (drawn by an older kgrl): run `kgrl draw` again")
+    d = read_json(f)
+    try:
+        cfg = dataclass_from_dict(TaskConfig, d["config"], str(f))
+        std = StandardTrajectory(np.asarray(d["standard"], dtype=np.float64), closed=bool(d["closed"]),
+                                 name=str(d.get("name", "stroke")))
+        return Task(cfg, std)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RunFolderError(f"{f}: malformed ({exc})") from None
+
+
+__all__ = ["DrawConfig", "draw", "check_reachable", "write_task", "read_task", "draw_config_from_dict"]

@@ -1,0 +1,5 @@
+"""``python -m kgrl.cli``: the ``kgrl`` command."""
+
+from kgrl.cli import console
+
+console()

@@ -1,0 +1,338 @@
+r"""Executing a drawing's joint trajectory on a connected Franka (:mod:`robot.franka`).
+
+The input is a ``kgrl draw`` folder (:class:`Drawing`): its 1 kHz joint trajectory, the paper,
+pen and task it was drawn with. :func:`check` does everything that can be checked before a
+motion — robot errors, the connected robot's position/velocity/acceleration/jerk limits at the
+chosen speed, the start pose against the current one — and raises :class:`DeployRefused` with
+the robot untouched. :func:`execute` then
+
+1. sets the collision thresholds and the dynamics factor explicitly;
+2. approaches the trajectory's first pose with a slow ``JointMotion`` (``approach_factor`` of
+   the robot's dynamics limits), only when allowed (``approach``);
+3. streams the stroke with its timing (time scaled by ``1/speed``) through a joint impedance
+   *tracking* motion whose reference is updated from Python once per control cycle, timed
+   by the robot's own clock (``RobotState.time``):
+
+   .. math:: \tau = K (q_r - q) + D (\dot q_r - \dot q) + M(q_r)\,\ddot q_r
+             + \tfrac{K}{T_i}\textstyle\int (q_r - q)\,dt,
+
+   with :math:`D = 2\zeta\sqrt{K}` (``damping_ratio`` ζ), the mass matrix from the robot's own
+   model (libfranka's, via franky) and an integral term (time ``integral_time``, clamped at
+   ``integral_limit`` N·m) that removes the steady offsets of gravity and friction models;
+   the robot adds gravity and Coriolis compensation itself. A position-controlled waypoint
+   motion (franky's ``JointWaypointMotion``) was measured 0.07 rad median behind the timed
+   reference against franky-sim — it stops at waypoints — so it is used only for the slow
+   moves;
+4. holds the last reference ``settle_time``, ends the tracking motion, and returns to the pose
+   the robot started from (``return_home``).
+
+A stop request (Ctrl-C, or ``stop`` set from another thread) brakes with franky's
+``TorqueStopMotion`` (the torque blends into joint damping until the arm rests); the robot is left
+standing and :class:`DeployInterrupted` carries what was measured. A robot error (reflex, lost
+connection) ends the stream the same way, reported in ``errors``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from kgrl.config import require
+from kgrl.errors import ConfigError, RobotError, RunFolderError
+from robot.franka import Franka, _franky
+from robot.limits import JointLimits, check_joint_trajectory
+
+LIBFRANKA_STIFFNESS = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
+"""libfranka's example joint impedance gains, N·m/rad."""
+
+
+class DeployRefused(RobotError):
+    """A check failed before any motion: the robot was not commanded."""
+
+
+class DeployInterrupted(RobotError):
+    """The stroke was stopped (Ctrl-C or a robot error) with the robot braked to a stand."""
+
+    def __init__(self, message: str, record: dict):
+        super().__init__(message)
+        self.record = record
+
+
+@dataclass(frozen=True)
+class DeployConfig:
+    """How a drawing is executed on the arm."""
+
+    speed: float = 1.0
+    """Time scaling of the stroke: 1 keeps the drawing's timing, 0.5 takes twice as long."""
+    approach: bool = False
+    """Move to the trajectory's first pose when the robot is not there already."""
+    start_tolerance: float = 0.02
+    """Largest joint distance (rad) between the robot and the first pose without ``approach``."""
+    approach_factor: float = 0.1
+    """Relative dynamics factor (fraction of the velocity/acceleration/jerk limits) of the
+    approach and return moves."""
+    return_home: bool = True
+    """After the stroke, move back to the pose the robot started from."""
+    stiffness_scale: float = 4.0
+    """Joint stiffness K as a multiple of libfranka's example gains (600, …, 50 N·m/rad); 4×
+    tracked franky-sim within ~0.6 mrad median, 10× was unstable there."""
+    damping_ratio: float = 1.0
+    """ζ in D = 2ζ√K."""
+    integral_time: float = 0.1
+    """T_i of the integral term, s (0: off)."""
+    integral_limit: float = 10.0
+    """Clamp of the integral torque per joint, N·m."""
+    torque_threshold: float = 40.0
+    """Collision reflex threshold on every joint, N·m (set explicitly before moving)."""
+    force_threshold: float = 40.0
+    """Collision reflex threshold on the Cartesian force, N."""
+    settle_time: float = 0.3
+    """Hold of the last reference before the tracking motion ends, s."""
+    stop_time: float = 0.2
+    """Ramp of franky's ``TorqueStopMotion`` (last torque → joint damping) that ends the
+    stroke, or brakes it on a stop request, s."""
+    limit_margin: float = 0.0
+    """Fraction of each velocity/acceleration/jerk limit kept in reserve by the check."""
+    connect_timeout: float = 3.0
+    """Seconds the connection probe waits."""
+    max_tracking_error: float = 0.05
+    """Watchdog: the stroke is braked and aborted when any joint is this far (rad) from its
+    reference (a pen-tip error of several centimetres)."""
+
+    def __post_init__(self) -> None:
+        require(self, "positive", "speed", "approach_factor", "stiffness_scale", "damping_ratio",
+                "connect_timeout", "max_tracking_error", "stop_time")
+        require(self, "non_negative", "start_tolerance", "integral_time", "integral_limit",
+                "settle_time", "limit_margin")
+        if self.speed > 2.0:
+            raise ConfigError(f"speed must be in (0, 2], got {self.speed}", field="speed")
+        if self.approach_factor > 1.0:
+            raise ConfigError(f"approach_factor must be in (0, 1], got {self.approach_factor}",
+                              field="approach_factor")
+        if not 0 <= self.limit_margin < 1:
+            raise ConfigError(f"limit_margin must be in [0, 1), got {self.limit_margin}",
+                              field="limit_margin")
+        for f in ("torque_threshold", "force_threshold"):
+            if not 0 < getattr(self, f) <= 100:
+                raise ConfigError(f"{f} must be in (0, 100], got {getattr(self, f)}", field=f)
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        return self.stiffness_scale * np.array(LIBFRANKA_STIFFNESS)
+
+    @property
+    def damping(self) -> np.ndarray:
+        return 2.0 * self.damping_ratio * np.sqrt(self.stiffness)
+
+
+@dataclass
+class Drawing:
+    """A ``kgrl draw`` folder: what deployment streams, and what scores it."""
+
+    folder: Path
+    t: np.ndarray  # (N,) s, uniform
+    q: np.ndarray  # (N, 7) rad
+    score: dict = field(default_factory=dict)
+
+    @classmethod
+    def load(cls, folder: str | Path) -> Drawing:
+        from kgrl.io import load_npz, read_json
+
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise RunFolderError(f"{folder}: no such drawing folder (the --out of `kgrl draw`)")
+        for name in ("joint_trajectory.npz", "score.json"):
+            if not (folder / name).exists():
+                raise RunFolderError(f"{folder}: not a `kgrl draw` folder (no {name})")
+        d = load_npz(folder / "joint_trajectory.npz", keys=("t", "q"))
+        t, q = np.asarray(d["t"], np.float64), np.asarray(d["q"], np.float64)
+        if t.ndim != 1 or q.shape != (len(t), 7) or len(t) < 10 or not np.isfinite(q).all():
+            raise RunFolderError(f"{folder}/joint_trajectory.npz: need t (N,) and q (N, 7) finite, "
+                                 f"N >= 10; got t {t.shape}, q {q.shape}")
+        dt = np.diff(t)
+        if dt.min() <= 0 or dt.max() - dt.min() > 1e-6:
+            raise RunFolderError(f"{folder}/joint_trajectory.npz: t must be uniformly spaced and increasing")
+        return cls(folder=folder, t=t - t[0], q=q, score=read_json(folder / "score.json"))
+
+
+def scaled(drawing: Drawing, speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """The trajectory's times at ``speed`` (``t / speed``) and its joint positions."""
+    return drawing.t / speed, drawing.q
+
+
+def check(drawing: Drawing, franka: Franka, config: DeployConfig) -> dict:
+    """Every check before motion; returns the plan, raises :class:`DeployRefused`."""
+    t, q = scaled(drawing, config.speed)
+    errs = franka.errors()
+    if errs:
+        raise DeployRefused(f"robot {franka.host} is in an error state ({', '.join(errs)}); clear it "
+                            "(Desk, or `recover_from_errors`) and retry — robot not moved")
+    lim = franka.limits
+    k = 1.0 - config.limit_margin
+    checked = JointLimits(q_min=lim.q_min, q_max=lim.q_max,
+                          velocity=tuple(k * np.array(lim.velocity)),
+                          acceleration=tuple(k * np.array(lim.acceleration)),
+                          jerk=tuple(k * np.array(lim.jerk)))
+    report = check_joint_trajectory(t, q, checked)
+    if not report["ok"]:
+        raise DeployRefused(
+            f"the trajectory of {drawing.folder} violates the {franka.model}'s limits at speed "
+            f"{config.speed:g}: {', '.join(report['violations'][:6])} (worst margin "
+            f"{report['worst_margin']:.2f}) — robot not moved; lower --speed or redraw")
+    q_now = franka.q
+    dist = float(np.abs(q[0] - q_now).max())
+    if dist > config.start_tolerance and not config.approach:
+        raise DeployRefused(
+            f"the robot is {dist:.3f} rad (largest joint) from the trajectory's first pose "
+            f"(tolerance {config.start_tolerance:g} rad); pass --approach to move there first — "
+            "robot not moved")
+    return {"robot_model": franka.model, "host": franka.host, "duration_s": float(t[-1]),
+            "speed": config.speed, "n_samples": int(len(t)), "start_distance_rad": dist,
+            "approach": bool(dist > config.start_tolerance), "q_start": q[0].tolist(),
+            "q_robot": q_now.tolist(), "limits": report}
+
+
+def _end(franka: Franka, stop_time: float) -> None:
+    """End the tracking motion with franky's ``TorqueStopMotion``: the last torque blends into
+    joint damping over ``stop_time`` and the motion finishes once the arm is at rest."""
+    franky = _franky()
+    robot = franka.robot
+    try:
+        if robot.is_in_control:
+            robot.move(franky.TorqueStopMotion(ramp_duration=stop_time), asynchronous=True)
+        robot.join_motion()
+    except Exception as exc:
+        if "preempt" not in str(exc).lower():
+            raise
+
+
+def _move(franka: Franka, q: np.ndarray, factor: float) -> None:
+    """A slow position-controlled move; Ctrl-C brakes it with franky's ``JointStopMotion``."""
+    franky = _franky()
+    robot = franka.robot
+    try:
+        robot.move(franky.JointMotion(franky.JointState(np.asarray(q, float)),
+                                      relative_dynamics_factor=factor), asynchronous=True)
+        try:
+            while not robot.join_motion(0.05):
+                pass
+        except KeyboardInterrupt:
+            robot.move(franky.JointStopMotion())
+            raise DeployInterrupted("interrupted (Ctrl-C) during a travel move; the robot was "
+                                    f"stopped at {np.round(franka.q, 3).tolist()}", {}) from None
+    except RobotError:
+        raise
+    except Exception as exc:
+        raise RobotError(f"robot {franka.host}: the move to {np.round(q, 3).tolist()} failed: {exc}") from None
+
+
+def feedforward(franka: Franka, t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(dq, tau)``: reference velocities and M(q)·q̈ from the robot's model along the trajectory."""
+    dq = np.gradient(q, t, axis=0)
+    ddq = np.gradient(dq, t, axis=0)
+    s = franka.robot.state
+    model = franka.robot.model
+    tau = np.array([model.mass(q[i], s.I_total, s.m_total, s.F_x_Ctotal) @ ddq[i]
+                    for i in range(len(q))])  # once per sample before moving (~20 µs each)
+    return dq, tau
+
+
+def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
+            stop: threading.Event | None = None, on_stream=None) -> dict:
+    """Approach, stream, return (see the module docstring); returns the measurement.
+
+    Returns ``{"t", "q", "dq"}`` measured (s from the stroke's start, rad, rad/s), the planned
+    ``t_plan``/``q_plan``, ``approach_s``, ``stream_s`` and ``errors``.
+    Raises :class:`DeployInterrupted` (robot braked and standing) on a stop request or a robot
+    error mid-stroke.
+    """
+    franky = _franky()
+    plan = check(drawing, franka, config)
+    t_plan, q_plan = scaled(drawing, config.speed)
+    robot = franka.robot
+    robot.set_collision_behavior([config.torque_threshold] * 7, [config.force_threshold] * 6)
+    robot.relative_dynamics_factor = 1.0
+    q_home = franka.q
+    t0 = time.perf_counter()
+    if plan["approach"]:
+        _move(franka, q_plan[0], config.approach_factor)
+    approach_s = time.perf_counter() - t0
+    dq_plan, tau_plan = feedforward(franka, t_plan, q_plan)
+    K, D = config.stiffness, config.damping
+    motion = franky.JointImpedanceTrackingMotion(stiffness=K, damping=D)
+    motion.set_reference(franky.JointReference(q_plan[0], np.zeros(7), np.zeros(7)))
+    robot.move(motion, asynchronous=True)
+    ki = K / config.integral_time if config.integral_time > 0 else np.zeros(7)
+    integ = np.zeros(7)
+    rows: list[tuple] = []
+    errors: list[str] = []
+    dt = float(t_plan[1] - t_plan[0])
+    n = len(t_plan)
+    if on_stream:
+        on_stream()
+    start = time.perf_counter()
+    t_robot0 = robot.state.time.to_sec()
+    last = 0.0
+    interrupted = None
+    try:
+        while True:
+            # the robot's clock, not ours: libfranka's state arrives once per control cycle
+            # (reading it waits for the next one), and a simulator may run slower than real time
+            st = robot.state
+            now = st.time.to_sec() - t_robot0
+            if now > t_plan[-1]:
+                break
+            if rows and now <= rows[-1][0]:  # no new control cycle yet: do not spin on the lock
+                time.sleep(0.0002)
+                continue
+            i = min(int(round(now / dt)), n - 1)
+            qm = np.asarray(st.q)
+            integ = np.clip(integ + ki * (q_plan[i] - qm) * (now - last), -config.integral_limit,
+                            config.integral_limit)
+            last = now
+            motion.set_reference(franky.JointReference(q_plan[i], dq_plan[i], tau_plan[i] + integ))
+            rows.append((now, *qm, *st.dq))
+            err = float(np.abs(q_plan[i] - qm).max())
+            if err > config.max_tracking_error:
+                errors = [f"tracking error {err:.3f} rad > max_tracking_error {config.max_tracking_error:g}"]
+                interrupted = f"watchdog: {errors[0]}"
+                break
+            if len(rows) % 64 == 0 and (robot.has_errors or not robot.is_in_control):
+                errors = franka.errors() or ["the robot left the control loop"]
+                interrupted = f"robot error mid-stroke: {', '.join(errors)}"
+                break
+            if stop is not None and stop.is_set():
+                interrupted = "stopped on request"
+                break
+    except KeyboardInterrupt:
+        interrupted = "interrupted (Ctrl-C)"
+    stream_s = time.perf_counter() - start
+    robot_s = rows[-1][0] if rows else 0.0
+    rec = {"t": np.array([r[0] for r in rows]), "q": np.array([r[1:8] for r in rows]).reshape(-1, 7),
+           "dq": np.array([r[8:15] for r in rows]).reshape(-1, 7), "t_plan": t_plan, "q_plan": q_plan,
+           "approach_s": approach_s, "stream_s": stream_s, "robot_s": robot_s, "errors": errors, "plan": plan,
+           "interrupted": interrupted}
+    if interrupted:
+        try:
+            _end(franka, config.stop_time)
+        except Exception as exc:
+            errors.append(f"ending the motion: {exc}")
+        raise DeployInterrupted(f"{interrupted} at t = {robot_s:.2f} s of {t_plan[-1]:.2f} s; the "
+                                f"robot was braked and stands at {np.round(franka.q, 3).tolist()}", rec)
+    t_end = time.perf_counter() + config.settle_time
+    while time.perf_counter() < t_end:
+        motion.set_reference(franky.JointReference(q_plan[-1], np.zeros(7), tau_plan[-1] * 0 + integ))
+        time.sleep(0.002)
+    _end(franka, config.stop_time)
+    if config.return_home and np.abs(franka.q - q_home).max() > config.start_tolerance:
+        _move(franka, q_home, config.approach_factor)
+    rec["total_s"] = time.perf_counter() - t0
+    return rec
+
+
+__all__ = ["DeployConfig", "Drawing", "check", "execute", "feedforward", "DeployRefused",
+           "DeployInterrupted", "LIBFRANKA_STIFFNESS"]

@@ -1,0 +1,236 @@
+"""The connection to a Franka arm through libfranka, via franky (``pip install kgrl[franka]``).
+
+:func:`connect` reaches the robot's FCI at ``host``, and returns a :class:`Franka`: the
+franky ``Robot`` plus what the deployment checks need, read from the connected robot itself —
+its model (``panda`` or ``fr3``, from the URDF the robot serves), its joint position limits
+(from that URDF) and its velocity/acceleration/jerk limits (franky's per-robot values).
+
+A TCP probe of libfranka's command port (1337) with ``connect_timeout`` runs first, so a wrong
+address or a powered-off robot fails within seconds with a message, not after libfranka's own
+timeouts. Every failure is a :class:`kgrl.errors.RobotError` naming the host.
+
+:class:`SimulatedFranka` starts ``franky-sim`` (libfranka's protocol on 127.0.0.1, MuJoCo and an
+FR3 inside) in a child process, for tests, benchmarks and a dry run of the whole deployment
+without hardware. The simulated arm is mounted ``mount_height`` above its floor: franky-sim's
+FR3 carries a gripper whose fingers reach further than our pen, and would otherwise hit the
+floor where the pen meets the paper.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import select
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from kgrl.errors import RobotError
+from robot.limits import JointLimits
+
+FCI_PORT = 1337  # libfranka's command port
+
+
+def _franky():
+    try:
+        import franky
+    except ImportError:
+        raise RobotError("deploying needs franky: pip install 'kgrl[franka]' (franky-control)") from None
+    return franky
+
+
+def probe(host: str, timeout: float = 3.0) -> None:
+    """Raise :class:`RobotError` unless ``host`` accepts a TCP connection on the FCI port."""
+    try:
+        with socket.create_connection((host, FCI_PORT), timeout=timeout):
+            pass
+    except socket.timeout:
+        raise RobotError(f"robot {host}: no answer on the FCI port {FCI_PORT} within {timeout:g} s "
+                         "(wrong address, robot off, or not on this network)") from None
+    except OSError as exc:
+        raise RobotError(f"robot {host}: cannot connect to the FCI port {FCI_PORT} ({exc.strerror or exc}); "
+                         "is FCI enabled in Desk and the address right?") from None
+
+
+def urdf_limits(urdf: str) -> tuple[str, np.ndarray, np.ndarray]:
+    """``(model name, q_min (7,), q_max (7,))`` from a Franka URDF's seven arm joints."""
+    m = re.search(r'<robot\s+name="([^"]+)"', urdf)
+    name = m.group(1) if m else "unknown"
+    lo, hi = np.full(7, np.nan), np.full(7, np.nan)
+    for j in re.finditer(r'<joint\s+name="[^"]*joint(\d)"[^>]*type="revolute".*?</joint>', urdf, re.S):
+        k = int(j.group(1)) - 1
+        lim = re.search(r'<limit[^>]*lower="([-\d.eE+]+)"[^>]*upper="([-\d.eE+]+)"', j.group(0))
+        if 0 <= k < 7 and lim:
+            lo[k], hi[k] = float(lim.group(1)), float(lim.group(2))
+    if np.isnan(lo).any() or np.isnan(hi).any():
+        raise RobotError(f"the robot's URDF ({name}) does not give limits for all seven joints")
+    return name, lo, hi
+
+
+@dataclass
+class Franka:
+    """A connected arm.
+
+    Attributes:
+        robot: the ``franky.Robot``.
+        host: its address.
+        model: ``"fr3"``, ``"panda"`` or what the robot's URDF names.
+        limits: the connected robot's joint limits (rad, rad/s, rad/s², rad/s³).
+    """
+
+    robot: object
+    host: str
+    model: str
+    limits: JointLimits
+
+    @property
+    def q(self) -> np.ndarray:
+        """Measured joint positions, rad."""
+        return np.array(self.robot.current_joint_state.position)
+
+    def close(self) -> None:
+        """Drop the connection (libfranka serves one client at a time)."""
+        import gc
+
+        self.robot = None
+        gc.collect()
+
+    def __enter__(self) -> Franka:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def errors(self) -> list[str]:
+        """The robot's current error flags (empty when it can move)."""
+        if not self.robot.has_errors:
+            return []
+        errs = self.robot.state.current_errors
+        return [str(e) for e in errs] or ["robot reports errors"]
+
+
+def connect(host: str, connect_timeout: float = 3.0, realtime: bool = False,
+            handshake_timeout: float = 15.0) -> Franka:
+    """Connect to the arm at ``host`` and read its model and limits.
+
+    Args:
+        host: the robot's FCI address.
+        connect_timeout: seconds the TCP probe waits.
+        handshake_timeout: seconds libfranka's connection may take after the probe.
+        realtime: demand a real-time kernel (libfranka's ``RealtimeConfig.Enforce``); off by
+            default so a desktop kernel works — on the real arm use a PREEMPT_RT kernel and set it.
+    """
+    franky = _franky()
+    probe(host, connect_timeout)
+    rt = franky.RealtimeConfig.Enforce if realtime else franky.RealtimeConfig.Ignore
+    box: dict = {}
+
+    def handshake() -> None:
+        try:
+            box["robot"] = franky.Robot(host, realtime_config=rt)
+        except Exception as exc:  # franky's NetworkException, IncompatibleVersionException, ...
+            box["error"] = exc
+
+    worker = threading.Thread(target=handshake, daemon=True)
+    worker.start()
+    worker.join(handshake_timeout)
+    if worker.is_alive():
+        raise RobotError(f"robot {host}: the FCI port answers but libfranka's handshake did not finish "
+                         f"within {handshake_timeout:g} s (is another program connected to the robot?)")
+    if "error" in box:
+        raise RobotError(f"robot {host}: libfranka could not connect: {box['error']}")
+    robot = box["robot"]
+    try:
+        name, lo, hi = urdf_limits(robot.model_urdf)
+        as_tuple = lambda v: tuple(float(x) for x in np.asarray(v, float))  # noqa: E731
+        limits = JointLimits(q_min=as_tuple(lo), q_max=as_tuple(hi),
+                             velocity=as_tuple(robot.joint_velocity_limit.max),
+                             acceleration=as_tuple(robot.joint_acceleration_limit.max),
+                             jerk=as_tuple(robot.joint_jerk_limit.max))
+    except RobotError:
+        raise
+    except Exception as exc:
+        raise RobotError(f"robot {host}: cannot read the robot's model and limits: {exc}") from None
+    return Franka(robot=robot, host=host, model=name, limits=limits)
+
+
+_SERVER = """
+import sys
+import time
+from franky_sim import SimulationServer
+from franky_sim.mujoco_simulator import MujocoSimulator
+with MujocoSimulator(enable_visualization=False) as sim:
+    q0 = [float(v) for v in sys.argv[2].split(",")] if len(sys.argv) > 2 else None
+    kw = {"initial_q": q0} if q0 else {}
+    rm = sim.add_robot(position=(0.0, 0.0, float(sys.argv[1])), **kw)
+    with SimulationServer(sim) as server:
+        server.run_async()
+        time.sleep(0.2)  # let the server's accept loop start
+        print(rm.hostname, flush=True)
+        sys.stdin.read()  # until the parent closes our stdin (or dies)
+"""
+
+
+class SimulatedFranka:
+    """``franky-sim`` in a child process: ``with SimulatedFranka() as host: connect(host)``.
+
+    The child serves until the context exits (stdin closed, then terminated if needed).
+    Measured: franky-sim stops answering libfranka's handshake after two bare TCP
+    connections in a row, so nothing here probes it; :func:`connect` probes once.
+    """
+
+    def __init__(self, mount_height: float = 0.2, initial_q=None, start_timeout: float = 30.0):
+        self.mount_height, self.start_timeout = mount_height, start_timeout
+        self.initial_q = None if initial_q is None else [float(v) for v in initial_q]
+        self.proc: subprocess.Popen | None = None
+        self.host = ""
+
+    def __enter__(self) -> str:
+        try:
+            import franky_sim  # noqa: F401
+        except ImportError:
+            raise RobotError("the robot simulator needs franky-sim: pip install 'kgrl[franka]'") from None
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self._log = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: it never fills up
+        self.proc = subprocess.Popen([sys.executable, "-c", _SERVER, str(self.mount_height)]
+                                     + ([",".join(map(repr, self.initial_q))] if self.initial_q else []),
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=self._log, text=True, env=env)
+        ready, _, _ = select.select([self.proc.stdout], [], [], self.start_timeout)
+        line = self.proc.stdout.readline().strip() if ready else ""
+        if not line:
+            if self.proc.poll() is None:
+                self.proc.kill()
+            self.proc.wait(timeout=10)
+            self._log.seek(0)
+            err = self._log.read()
+            self.__exit__()
+            raise RobotError(f"franky-sim did not start: {err.strip()[-500:]}")
+        self.host = line
+        # not probed here: franky-sim stops answering libfranka after two bare TCP probes
+        return self.host
+
+    def __exit__(self, *exc) -> None:
+        p, self.proc = self.proc, None
+        if p is None:
+            return
+        try:
+            p.stdin.close()
+            p.wait(timeout=5)
+        except Exception:
+            p.terminate()
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        p.stdout.close()
+        self._log.close()
+
+
+__all__ = ["Franka", "connect", "probe", "urdf_limits", "SimulatedFranka", "FCI_PORT"]

@@ -1,0 +1,72 @@
+"""Benchmark deployment: the flower's drawing executed through libfranka on franky-sim.
+
+    KGRL_MENAGERIE_PATH=... MUJOCO_GL=egl python scripts/bench_deploy.py [--draw DIR] [--speed S] [--json FILE]
+
+Without ``--draw``, a quick guided run is trained and its BC policy drawn in simulation first
+(``kgrl train --quick``, ``kgrl draw --policy``). The drawing is then deployed with
+``kgrl deploy --approach`` to a franky-sim FR3 started on 127.0.0.1 for the occasion (it
+starts at franky-sim's own home, so the approach move is part of the run) and measured from
+the robot's reported joint states. Targets: RMS pen-tip deviation from the planned path
+<= 1 mm, ink ratio >= 0.95.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _run(cmd: list[str]) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True)
+    return time.perf_counter() - t0
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--draw", type=Path, default=None, help="a `kgrl draw` folder (default: make one)")
+    ap.add_argument("--speed", type=float, default=1.0)
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    from robot.franka import SimulatedFranka
+
+    out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_deploy_"))
+    kgrl = [sys.executable, "-m", "kgrl.cli"]
+    draw_dir = args.draw
+    times = {}
+    if draw_dir is None:
+        times["train_s"] = _run(kgrl + ["train", "--quick", "--out", str(out / "run"), "--no-progress"])
+        draw_dir = out / "draw"
+        times["draw_s"] = _run(kgrl + ["draw", "--policy", str(out / "run"), "--out", str(draw_dir),
+                                       "--no-video", "--no-rerun", "--no-progress"])
+    with SimulatedFranka() as host:
+        times["deploy_s"] = _run(kgrl + ["deploy", str(draw_dir), "--host", host, "--approach",
+                                         "--speed", str(args.speed), "--out", str(out / "deploy")])
+    r = json.loads((out / "deploy" / "deploy.json").read_text())
+    keys = ("robot_model", "speed", "planned_duration_s", "robot_s", "approach_s", "total_s",
+            "sample_rate_hz", "tip_error_mm_rms", "tip_error_mm_max", "tip_error_mm_rms_drawing",
+            "tip_error_mm_max_drawing", "joint_error_rad_max", "ink_score", "canvas_score", "ink_ratio",
+            "inked_fraction", "ink_rms_error_mm")
+    print(f"deployment of {draw_dir} to franky-sim:")
+    for k in keys:
+        v = r[k]
+        print(f"  {k:>26}: {v:.4g}" if isinstance(v, float) else f"  {k:>26}: {v}")
+    print(f"  {'simulated drawing':>26}: ink ratio {r['simulated']['ink_ratio']:.4g}, ink RMS "
+          f"{r['simulated']['rms_error_mm']:.3g} mm")
+    ok = r["tip_error_mm_rms"] <= 1.0 and r["ink_ratio"] >= 0.95 and not r["errors"]
+    print(f"targets {'met' if ok else 'NOT met'}; outputs in {out}")
+    res = {"deploy": {k: r[k] for k in keys}, "simulated": r["simulated"], "times_s": times,
+           "targets_met": ok}
+    if args.json:
+        args.json.write_text(json.dumps(res, indent=1))
+    return res
+
+
+if __name__ == "__main__":
+    main()

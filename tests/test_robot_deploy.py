@@ -1,0 +1,178 @@
+"""`kgrl deploy` against franky-sim: a libfranka-protocol robot simulator on 127.0.0.1.
+
+Each test starts its own simulator (in a child process, ~1.5 s) and stops it.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("franky", reason="franky-control not installed (pip install 'kgrl[franka]')")
+pytest.importorskip("franky_sim", reason="franky-sim not installed (pip install 'kgrl[franka]')")
+
+from kgrl.errors import RobotError  # noqa: E402
+from robot.deploy import DeployConfig, DeployInterrupted, DeployRefused, Drawing, check, execute  # noqa: E402
+from robot.draw import DrawConfig, draw  # noqa: E402
+from robot.franka import SimulatedFranka, connect, urdf_limits  # noqa: E402
+from robot.motion import MotionConfig  # noqa: E402
+from robot.scene import HOME  # noqa: E402
+
+QUICK = MotionConfig(travel_speed=0.4, down_time=0.3, settle_time=0.1, lift_wait=0.3)
+
+
+@pytest.fixture(scope="module")
+def drawing(task, scene, tmp_path_factory):
+    """~60 units (3 cm) of the flower, drawn in simulation: a ~4 s joint trajectory."""
+    out = tmp_path_factory.mktemp("draw")
+    path = task.standard.resample(4.0)[:16]
+    draw(task, path, out, DrawConfig(motion=QUICK, video=False, rerun=False), progress=False)
+    return out
+
+
+@pytest.fixture
+def sim_host():
+    """A simulated FR3 standing at the drawing's home posture."""
+    with SimulatedFranka(initial_q=HOME) as host:
+        yield host
+
+
+def _still(franka, dt=0.3, tol=1e-3) -> bool:
+    q0 = franka.q
+    time.sleep(dt)
+    return float(np.abs(franka.q - q0).max()) < tol and not franka.robot.is_in_control
+
+
+def test_deploys_a_stroke_within_tolerance(drawing, sim_host, tmp_path):
+    from robot.deploy_report import write
+    from robot.draw import draw_config_from_dict, read_task
+    from robot.rerun_log import read_rrd
+    from robot.scene import build_scene
+
+    franka = connect(sim_host)
+    assert franka.model == "fr3"
+    d = Drawing.load(drawing)
+    cfg = DeployConfig()
+    rec = execute(d, franka, cfg)
+    dcfg = draw_config_from_dict(d.score["config"])
+    commanded = np.load(drawing / "paths.npz")["commanded"]
+    r = write(tmp_path, rec, d, build_scene(dcfg.layout, dcfg.pen), read_task(drawing), dcfg.layout,
+              commanded, cfg, franka)
+    # stated tolerance: pen tip within 1 mm RMS / 3 mm max of the plan, joints within 0.01 rad
+    assert r["tip_error_mm_rms"] <= 1.0, r["tip_error_mm_rms"]
+    assert r["tip_error_mm_max"] <= 3.0 and r["joint_error_rad_max"] <= 0.01
+    assert r["sample_rate_hz"] >= 500  # the robot's 1 kHz state, a few cycles missed at most
+    assert r["ink_ratio"] >= 0.9 and r["inked_fraction"] >= 0.9
+    assert abs(rec["robot_s"] - d.t[-1]) < 0.01  # the drawing's timing, not stop-at-every-waypoint
+    assert np.abs(franka.q - HOME).max() < 0.02 and _still(franka)  # back home, standing
+    saved = json.loads((tmp_path / "deploy.json").read_text())
+    assert saved["robot_model"] == "fr3" and "franky-control" in saved["provenance"]["packages"]
+    npz = np.load(tmp_path / "deploy_trajectory.npz", allow_pickle=False)
+    assert npz["q"].shape == (r["n_samples"], 7) and npz["tip"].shape == (r["n_samples"], 3)
+    assert (tmp_path / "deploy.png").stat().st_size > 0
+    ents = read_rrd(tmp_path / "deploy.rrd")
+    assert {"/world/measured_tip", "/joints/measured/j1", "/tracking/tip_error_mm", "/score"} <= set(ents)
+    assert ents["/joints/measured/j1"][0] == r["n_samples"]
+
+
+def test_beyond_limits_is_refused_before_motion(drawing, sim_host, tmp_path):
+    fast = tmp_path / "fast"
+    fast.mkdir()
+    for f in ("score.json", "task.json", "paths.npz"):
+        (fast / f).write_bytes((drawing / f).read_bytes())
+    jt = np.load(drawing / "joint_trajectory.npz")
+    np.savez(fast / "joint_trajectory.npz", t=jt["t"] / 6.0, q=jt["q"])  # six times faster
+    franka = connect(sim_host)
+    q0 = franka.q
+    with pytest.raises(DeployRefused, match=r"violates the fr3's limits at speed 1.*not moved"):
+        execute(Drawing.load(fast), franka, DeployConfig())
+    assert np.abs(franka.q - q0).max() < 1e-4 and not franka.robot.is_in_control
+    # the same drawing at its own speed passes the check
+    assert check(Drawing.load(drawing), franka, DeployConfig())["limits"]["ok"]
+
+
+def test_far_start_needs_approach(drawing, tmp_path):
+    away = HOME + np.array([0.3, 0, 0, 0, 0, 0, 0])
+    with SimulatedFranka(initial_q=away) as host:
+        franka = connect(host)
+        with pytest.raises(DeployRefused, match="--approach"):
+            check(Drawing.load(drawing), franka, DeployConfig())
+        plan = check(Drawing.load(drawing), franka, DeployConfig(approach=True))
+        assert plan["approach"] and plan["start_distance_rad"] == pytest.approx(0.3, abs=0.01)
+
+
+def _cli(*args, **kw):
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    return subprocess.Popen([sys.executable, "-m", "kgrl.cli", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, **kw)
+
+
+def test_dry_run_commands_nothing(drawing, sim_host, tmp_path):
+    with connect(sim_host) as franka:
+        q0 = franka.q
+    p = _cli("deploy", str(drawing), "--host", sim_host, "--dry-run", "--out", str(tmp_path))
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 0, err
+    assert "dry run: nothing commanded" in out and "limits OK" in out
+    plan = json.loads((tmp_path / "deploy_plan.json").read_text())
+    assert plan["robot_model"] == "fr3" and plan["limits"]["ok"]
+    assert not (tmp_path / "deploy.json").exists()
+    with connect(sim_host) as franka:
+        assert np.abs(franka.q - q0).max() < 1e-4 and not franka.robot.is_in_control
+
+
+def test_closed_port_fails_fast_and_clearly(drawing):
+    t0 = time.perf_counter()
+    with pytest.raises(RobotError, match=r"robot 127\.0\.0\.3: cannot connect to the FCI port 1337"):
+        connect("127.0.0.3", connect_timeout=2.0)
+    assert time.perf_counter() - t0 < 5.0
+    p = _cli("deploy", str(drawing), "--host", "127.0.0.3")
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "cannot connect to the FCI port" in err and "Traceback" not in err
+
+
+def test_ctrl_c_mid_stroke_leaves_the_robot_stopped(drawing, sim_host, tmp_path):
+    p = _cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun")
+    for line in p.stdout:  # wait until the stroke streams, then interrupt it a second in
+        if line.startswith("streaming"):
+            break
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "interrupted (Ctrl-C)" in err and "braked" in err
+    with connect(sim_host) as franka:
+        assert _still(franka) and not franka.errors()
+    r = json.loads((tmp_path / "deploy.json").read_text())
+    assert r["interrupted"].startswith("interrupted") and r["robot_s"] < 2.5
+
+
+def test_stop_request_brakes(drawing, sim_host):
+    franka = connect(sim_host)
+    stop = threading.Event()
+    threading.Timer(0.8, stop.set).start()
+    with pytest.raises(DeployInterrupted, match="stopped on request") as info:
+        execute(Drawing.load(drawing), franka, DeployConfig(), stop=stop)
+    assert len(info.value.record["t"]) > 500 and _still(franka)
+
+
+def test_urdf_limits_and_bad_options(tmp_path):
+    urdf = '<robot name="panda">' + "".join(
+        f'<joint name="panda_joint{k}" type="revolute"><limit lower="-{k}.5" upper="{k}.25"/></joint>'
+        for k in range(1, 8)) + "</robot>"
+    name, lo, hi = urdf_limits(urdf)
+    assert name == "panda" and lo[2] == -3.5 and hi[6] == 7.25
+    with pytest.raises(RobotError, match="all seven joints"):
+        urdf_limits('<robot name="x"></robot>')
+    from kgrl.errors import ConfigError, RunFolderError
+
+    with pytest.raises(ConfigError, match="speed must be in"):
+        DeployConfig(speed=3)
+    with pytest.raises(RunFolderError, match="not a `kgrl draw` folder"):
+        Drawing.load(tmp_path)
