@@ -310,6 +310,9 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
                 break
     except KeyboardInterrupt:
         interrupted = "interrupted (Ctrl-C)"
+    except Exception as exc:  # franky's NetworkException / ControlException: connection lost, reflex
+        errors = [str(exc)]
+        interrupted = f"robot error mid-stroke: {exc}"
     stream_s = time.perf_counter() - start
     robot_s = rows[-1][0] if rows else 0.0
     rec = {"t": np.array([r[0] for r in rows]), "q": np.array([r[1:8] for r in rows]).reshape(-1, 7),
@@ -319,10 +322,11 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
     if interrupted:
         try:
             _end(franka, config.stop_time)
+            where = f"the robot was braked and stands at {np.round(franka.q, 3).tolist()}"
         except Exception as exc:
             errors.append(f"ending the motion: {exc}")
-        raise DeployInterrupted(f"{interrupted} at t = {robot_s:.2f} s of {t_plan[-1]:.2f} s; the "
-                                f"robot was braked and stands at {np.round(franka.q, 3).tolist()}", rec)
+            where = f"the robot could not be reached to brake it ({exc}): check it"
+        raise DeployInterrupted(f"{interrupted} at t = {robot_s:.2f} s of {t_plan[-1]:.2f} s; {where}", rec)
     t_end = time.perf_counter() + config.settle_time
     while time.perf_counter() < t_end:
         motion.set_reference(franky.JointReference(q_plan[-1], np.zeros(7), tau_plan[-1] * 0 + integ))

@@ -215,6 +215,11 @@ class SimulatedFranka:
         # not probed here: franky-sim stops answering libfranka after two bare TCP probes
         return self.host
 
+    def kill(self) -> None:
+        """Kill the simulator at once, as a pulled network cable would (for tests)."""
+        if self.proc is not None:
+            self.proc.kill()
+
     def __exit__(self, *exc) -> None:
         p, self.proc = self.proc, None
         if p is None:

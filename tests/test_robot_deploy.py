@@ -162,6 +162,19 @@ def test_stop_request_brakes(drawing, sim_host):
     assert len(info.value.record["t"]) > 500 and _still(franka)
 
 
+def test_lost_connection_mid_stroke_is_reported(drawing):
+    sim = SimulatedFranka(initial_q=HOME)
+    with sim as host:
+        franka = connect(host)
+        threading.Timer(0.8, sim.kill).start()
+        t0 = time.perf_counter()
+        with pytest.raises(DeployInterrupted, match="robot error mid-stroke") as info:
+            execute(Drawing.load(drawing), franka, DeployConfig())
+        assert time.perf_counter() - t0 < 10
+        assert "could not be reached" in str(info.value) and info.value.record["errors"]
+        assert 0.5 < info.value.record["robot_s"] < 2.0
+
+
 def test_urdf_limits_and_bad_options(tmp_path):
     urdf = '<robot name="panda">' + "".join(
         f'<joint name="panda_joint{k}" type="revolute"><limit lower="-{k}.5" upper="{k}.25"/></joint>'
