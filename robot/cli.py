@@ -28,11 +28,18 @@ def _draw_config(args):
     from robot.motion import MotionConfig
     from robot.scene import PenConfig
 
+    serve = getattr(args, "serve", None)
+    if serve is not None and serve not in ("127.0.0.1", "localhost", "::1"):
+        print(f"kgrl: warning: serving the Rerun recording on {serve}: other machines can connect",
+              file=sys.stderr)
     return DrawConfig(layout=dataclass_from_args(PaperLayout, args, prefix="paper_"),
                       pen=dataclass_from_args(PenConfig, args, prefix="pen_"),
                       motion=dataclass_from_args(MotionConfig, args, prefix="motion_"),
                       control=dataclass_from_args(ControlConfig, args, prefix="ik_"),
-                      video=not args.no_video, rerun=not args.no_rerun, fps=args.fps)
+                      video=not args.no_video, rerun=not args.no_rerun, fps=args.fps,
+                      rerun_save=str(getattr(args, "save", None) or ""),
+                      rerun_connect=getattr(args, "connect", None) or "",
+                      rerun_serve=serve or "", rerun_port=getattr(args, "serve_port", 9876))
 
 
 def _add_draw_options(p: argparse.ArgumentParser) -> None:
@@ -53,6 +60,63 @@ def _add_draw_options(p: argparse.ArgumentParser) -> None:
     add_dataclass_args(p, ControlConfig, prefix="ik_")
 
 
+def _add_live_options(p: argparse.ArgumentParser) -> None:
+    """Closed loop, disturbances, Rerun's script conventions, MuJoCo's viewer (``kgrl draw``)."""
+    from robot.disturb import KINDS, DisturbConfig
+    from robot.loop import LoopConfig
+
+    p.add_argument("--closed-loop", action="store_true",
+                   help="drive the arm with the --policy's network reading the pen's measured position "
+                   "(default for --policy: replay its path open loop)")
+    p.add_argument("--disturb", dest="disturb_kind", default=None, metavar="KIND",
+                   help=f"a disturbance during the stroke: {', '.join(KINDS)} (seeded: --disturb-seed)")
+    add_dataclass_args(p, DisturbConfig, prefix="disturb_", skip=("kind",))
+    add_dataclass_args(p, LoopConfig, prefix="loop_")
+    g = p.add_argument_group("Rerun (as in rerun's own scripts; nothing listens unless --serve)")
+    g.add_argument("--connect", nargs="?", const="rerun+http://127.0.0.1:9876/proxy", default=None,
+                   metavar="URL", help="also stream the recording to a running viewer (default URL: "
+                   "rerun+http://127.0.0.1:9876/proxy, the viewer's own default)")
+    g.add_argument("--serve", nargs="?", const="127.0.0.1", default=None, metavar="IP",
+                   help="also serve the recording over gRPC until Ctrl-C, on this machine only unless "
+                   "you name another address (open it with `rerun rerun+http://IP:PORT/proxy`)")
+    g.add_argument("--serve-port", type=positive_int, default=9876, help="port of --serve")
+    g.add_argument("--save", type=Path, default=None, metavar="RRD",
+                   help="where the .rrd goes (default: run.rrd in --out)")
+    p.add_argument("--viewer", action="store_true",
+                   help="replay the drawing in MuJoCo's interactive viewer (needs a display)")
+
+
+def _check_display() -> None:
+    from kgrl.errors import RobotError
+
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and sys.platform != "darwin":
+        raise RobotError("--viewer needs a display, and this session has none (DISPLAY and "
+                         "WAYLAND_DISPLAY are unset): watch drawing.mp4, or stream to Rerun with "
+                         "--serve / --connect")
+
+
+def _replay_in_viewer(out: Path, config) -> None:
+    """The executed joints of ``out`` replayed at real time in ``mujoco.viewer``."""
+    import mujoco
+    import mujoco.viewer
+
+    from kgrl.io import load_npz
+    from robot.scene import build_scene
+
+    jt = load_npz(out / "joint_trajectory.npz", keys=("t", "q"))
+    scene = build_scene(config.layout, config.pen)
+    data = mujoco.MjData(scene.model)
+    with mujoco.viewer.launch_passive(scene.model, data) as v:
+        t0 = time.perf_counter()
+        for t, q in zip(jt["t"][::10], jt["q"][::10]):
+            if not v.is_running():
+                break
+            data.qpos[scene.arm_qpos] = q
+            mujoco.mj_forward(scene.model, data)
+            v.sync()
+            time.sleep(max(0.0, t - (time.perf_counter() - t0)))
+
+
 OVERLAP_STEPS = 4
 """A policy path is drawn up to where the stroke closes plus this many steps, so its end
 overlaps its beginning on paper (the closure test allows a 10-unit gap)."""
@@ -69,32 +133,45 @@ def _policy_path(task, know, policy, steps, full):
     return path, m
 
 
+def policy_from_args(args):
+    """``(task, know, policy, description)`` of ``--policy RUN [--style S]``: the run's BC
+    network (or its sampled policy) as ``policy(pos (n, 2)) -> actions (n, 2)`` in units."""
+    from kgrl.experiments.run import load_run_task
+    from kgrl.knowledge.extract import Knowledge
+    from kgrl.learn.bc import as_policy, load_network
+
+    task, cfg = load_run_task(args.policy)
+    know = Knowledge.load(Path(args.policy) / "knowledge")
+    style = args.style or cfg["bc_styles"][0]
+    L = cfg["rl"]["action_length"]
+    if style == "sampled":  # the sampled policy itself, read between its sample points
+        from kgrl.io import load_npz
+        from kgrl.learn.reader import PolicyReader
+
+        pol = load_npz(Path(args.policy) / "policy.npz", keys=("points", "actions"))
+        if pol["points"].shape != pol["actions"].shape or pol["points"].shape[1:] != (2,):
+            raise RunFolderError(f"{args.policy}/policy.npz: points {pol['points'].shape} and "
+                                 f"actions {pol['actions'].shape} must both be (n, 2)")
+        reader = PolicyReader(pol["points"], task.config, k=cfg["rl"]["policy_k"])
+        return task, know, (lambda p: reader.read(pol["actions"], p, L)), "sampled policy"
+    f = Path(args.policy) / f"bc_{style}.pt"
+    if not f.exists():
+        have = sorted(x.stem.removeprefix("bc_") for x in Path(args.policy).glob("bc_*.pt"))
+        raise RunFolderError(f"{args.policy}: no BC network {f.name} (style {style!r}); the run has "
+                             f"{', '.join(have) or 'none'} — train with --bc-styles {style}, or pick "
+                             "--style from those")
+    net, _ = load_network(f, task.config)
+    return task, know, as_policy(net, task.config, L), f"BC policy ({style})"
+
+
 def canvas_path_from_args(args):
     """``(task, path (n, 2), description)`` for the chosen source."""
-    from kgrl.experiments.run import load_run_task
     from kgrl.knowledge.cones import unit
-    from kgrl.knowledge.extract import Knowledge, extract_knowledge
-    from kgrl.learn.bc import as_policy, load_network
+    from kgrl.knowledge.extract import extract_knowledge
     from kgrl.task import generate_demos, load_demos, load_trajectory_file
 
     if args.policy:
-        task, cfg = load_run_task(args.policy)
-        know = Knowledge.load(Path(args.policy) / "knowledge")
-        style = args.style or cfg["bc_styles"][0]
-        L = cfg["rl"]["action_length"]
-        if style == "sampled":  # the sampled policy itself, read between its sample points
-            from kgrl.io import load_npz
-            from kgrl.learn.reader import PolicyReader
-
-            pol = load_npz(Path(args.policy) / "policy.npz", keys=("points", "actions"))
-            if pol["points"].shape != pol["actions"].shape or pol["points"].shape[1:] != (2,):
-                raise RunFolderError(f"{args.policy}/policy.npz: points {pol['points'].shape} and "
-                                     f"actions {pol['actions'].shape} must both be (n, 2)")
-            reader = PolicyReader(pol["points"], task.config, k=cfg["rl"]["policy_k"])
-            policy, what = (lambda p: reader.read(pol["actions"], p, L)), "sampled policy"
-        else:
-            net, _ = load_network(Path(args.policy) / f"bc_{style}.pt", task.config)
-            policy, what = as_policy(net, task.config, L), f"BC policy ({style})"
+        task, know, policy, what = policy_from_args(args)
         path, m = _policy_path(task, know, policy, args.steps, args.full_episode)
         return task, path, (f"{what} of run {args.policy}: canvas coverage {m['coverage']:.3f}, "
                             f"closed {m['closed']}")
@@ -127,13 +204,57 @@ def print_score(s: dict, out) -> None:
 
 
 def cmd_draw(args) -> int:
-    from robot.draw import draw
+    from kgrl.errors import ConfigError
+    from robot.disturb import DisturbConfig
+    from robot.draw import draw, draw_online
+    from robot.loop import ClosedLoop, LoopConfig, OpenLoop
 
-    task, path, desc = canvas_path_from_args(args)
-    print(f"drawing: {desc} ({len(path)} points)")
-    s = draw(task, path, args.out, _draw_config(args), progress=not args.no_progress, source=desc)
+    if args.viewer:
+        _check_display()
+    cfg = _draw_config(args)
+    disturb = dataclass_from_args(DisturbConfig, args, prefix="disturb_")
+    loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
+    progress = not args.no_progress
+    if args.closed_loop:
+        if not args.policy:
+            raise ConfigError("--closed-loop drives the arm with a learned policy: give --policy RUN")
+        task, know, policy, what = policy_from_args(args)
+        desc = f"closed-loop {what} of run {args.policy}"
+        print(f"drawing: {desc}, disturbance {disturb.kind}")
+        s = draw_online(task, ClosedLoop(policy, know.start, name=desc), args.out, cfg, disturb, loop,
+                        progress=progress, description=desc)
+    else:
+        task, path, desc = canvas_path_from_args(args)
+        print(f"drawing: {desc} ({len(path)} points)" + (f", disturbance {disturb.kind}" if disturb.kind != "none" else ""))
+        if disturb.kind != "none":
+            s = draw_online(task, OpenLoop(path, name=desc), args.out, cfg, disturb, loop,
+                            progress=progress, description=desc)
+        else:
+            s = draw(task, path, args.out, cfg, progress=progress, source=desc)
     print_score(s, args.out)
+    if "policy_steps" in s:
+        print(f"  {'closed' if s['closed_loop'] else 'open'} loop: {s['policy_steps']} policy steps, "
+              f"{s['policy_waits']} waits; ended: {s['end']}; ink {s['ink_fraction_of_reference']:.3f} of "
+              f"the reference score, coverage {s['ink_coverage']:.3f}")
+    _serve_until_interrupted(s, cfg)
+    if args.viewer:
+        _replay_in_viewer(Path(args.out), cfg)
     return _limits_exit(s)
+
+
+def _serve_until_interrupted(score: dict, cfg) -> None:
+    stream = score.pop("_rerun_stream", None)
+    if stream is None:
+        return
+    url = f"rerun+http://{cfg.rerun_serve}:{cfg.rerun_port}/proxy"
+    print(f"serving the Rerun recording at {url} (open it with `rerun {url}`); Ctrl-C stops", flush=True)
+    try:
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        stream.disconnect()
 
 
 def _limits_exit(score: dict) -> int:
@@ -229,6 +350,29 @@ def cmd_deploy(args) -> int:
     return 0
 
 
+def cmd_robustness(args) -> int:
+    from robot.disturb import DisturbConfig
+    from robot.loop import LoopConfig
+    from robot.robustness import RobustnessConfig, robustness
+
+    cfg = RobustnessConfig(kinds=tuple(args.disturb), trials=args.trials, style=args.style or "",
+                           workers=args.workers,
+                           disturb=dataclass_from_args(DisturbConfig, args, prefix="disturb_"),
+                           loop=dataclass_from_args(LoopConfig, args, prefix="loop_"))
+    policy_from_args(argparse.Namespace(policy=args.policy, style=args.style))  # a bad run fails now
+    r = robustness(args.policy, args.out, cfg, cmaes=args.cmaes, progress=not args.no_progress)
+    print(f"robustness of {args.policy} ({r['trials']} trials per cell, {r['wall_time_s']:.0f} s):")
+    for kind, by in r["summary"].items():
+        print(f"  {kind:>6}: " + "; ".join(f"{c} {v['ink_fraction_mean']:.3f} (min {v['ink_fraction_min']:.3f}, "
+                                          f"kept {v['kept']:.2f})" for c, v in by.items()))
+    for v in r["verdicts"]:
+        if v["verdict"] != "not measured":
+            print(f"  target under {v['kind']}: {v['verdict']} (closed loop keeps {v['kept']:.3f}, "
+                  f"beats open loop: {v['beats_open_loop']})")
+    print(f"-> {args.out}/robustness.md, robustness.json, robustness.png")
+    return 0
+
+
 def register(sub, task_parent) -> None:
     from kgrl.cli.train import add_run_options
     from robot.deploy import DeployConfig
@@ -248,6 +392,7 @@ def register(sub, task_parent) -> None:
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     _add_draw_options(p)
+    _add_live_options(p)
     p.set_defaults(func=cmd_draw)
 
     p = sub.add_parser("demo", parents=[task_parent],
@@ -258,6 +403,27 @@ def register(sub, task_parent) -> None:
     add_run_options(p)
     _add_draw_options(p)
     p.set_defaults(func=cmd_demo)
+
+    from robot.disturb import DisturbConfig
+    from robot.loop import LoopConfig
+    from robot.robustness import CONTROLLERS
+
+    p = sub.add_parser("robustness", help="disturbances x controllers x seeded trials on the simulated arm",
+                       description="For each disturbance, N seeded trials of: the run's policy in closed loop; "
+                       f"open-loop replays ({', '.join(CONTROLLERS[1:])}). Writes robustness.json/.md/.png.")
+    p.add_argument("--policy", type=Path, required=True, help="a `kgrl train` run folder")
+    p.add_argument("--out", type=out_folder, required=True, help="output folder")
+    p.add_argument("--trials", type=positive_int, default=10, help="seeded trials per cell")
+    p.add_argument("--disturb", nargs="+", default=["push", "start", "slip", "lift"], metavar="KIND",
+                   help="disturbances (push start slip lift)")
+    p.add_argument("--cmaes", type=Path, default=None,
+                   help="also replay a CMA-ES stroke: a suite's cmaes run folder (best_path.npz) or a path file")
+    p.add_argument("--style", default=None, help="BC network style (default: the run's first)")
+    p.add_argument("--workers", type=nonneg_int, default=0, help="processes (0: one per core)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_dataclass_args(p, DisturbConfig, prefix="disturb_", skip=("kind", "seed"))
+    add_dataclass_args(p, LoopConfig, prefix="loop_")
+    p.set_defaults(func=cmd_robustness)
 
     p = sub.add_parser("deploy", help="execute a `kgrl draw` folder on a Franka (libfranka via franky) and measure it",
                        description="Connects to the robot at --host, checks the drawing's joint trajectory "

@@ -42,6 +42,15 @@ class DrawConfig:
     """Processes rendering the video (0: one per core)."""
     reach_tol: float = 0.001
     """Largest IK position error (m) accepted when checking that the paper is reachable."""
+    rerun_save: str = ""
+    """Where the .rrd goes ("" = run.rrd in the output folder)."""
+    rerun_connect: str = ""
+    """Also stream the recording to a running viewer at this URL (rerun+http://…/proxy)."""
+    rerun_serve: str = ""
+    """Also serve the recording over gRPC on this address ("" = do not; 127.0.0.1 = this
+    machine only); the caller keeps it alive (``score["_rerun_stream"]``)."""
+    rerun_port: int = 9876
+    """Port of ``rerun_serve``."""
 
 
 def draw_config_from_dict(d: dict, source: str = "score.json") -> DrawConfig:
@@ -103,28 +112,70 @@ def draw(task: Task, canvas_path: np.ndarray, out_dir: str | Path, config: DrawC
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t_setup = time.perf_counter()
+    config, scene, ctl, reach = _setup(task, config)
+    plan: Plan = plan_drawing(canvas_path, config.layout, ctl.home_tip(), config.motion)
+    setup_s = time.perf_counter() - t_setup
+    exe = ctl.execute(plan)
+    return _finish(out, task, scene, config, exe, plan, reach, setup_s, progress, source, {})
+
+
+def draw_online(task: Task, source, out_dir: str | Path, config: DrawConfig = DrawConfig(),
+                disturb=None, loop=None, progress: bool = True, description: str = "") -> dict:
+    """A drawing executed tick by tick (:mod:`robot.loop`): the closed-loop policy
+    (:class:`robot.loop.ClosedLoop`) or an open-loop path under a disturbance; the same outputs as
+    :func:`draw`, plus the disturbance, the policy steps and waits, and the set-points' limits."""
+    from robot.disturb import DisturbConfig
+    from robot.loop import LoopConfig, run
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t_setup = time.perf_counter()
+    config, scene, ctl, reach = _setup(task, config)
+    setup_s = time.perf_counter() - t_setup
+    r = run(scene, ctl, task, config.layout, config.motion, source, disturb or DisturbConfig(),
+            loop or LoopConfig())
+    sp = check_joint_trajectory(r.execution.t, r.setpoints)
+    extra = {"closed_loop": bool(source.closed_loop), "controller": source.name,
+             "disturbance": r.disturbance.event(), "policy_steps": r.steps, "policy_waits": r.waits,
+             "end": r.end_reason, "setpoint_limits_ok": sp["ok"], "setpoint_limits": sp,
+             "loop": asdict(loop or LoopConfig())}
+    return _finish(out, task, scene, config, r.execution, r.plan, reach, setup_s, progress, description,
+                   extra, events=[r.disturbance.event()] if r.disturbance.kind != "none" else [])
+
+
+def _setup(task: Task, config: DrawConfig):
     lay = replace(config.layout, canvas_width=task.config.width, canvas_height=task.config.height)
     config = replace(config, layout=lay)
     scene = build_scene(lay, config.pen)
     reach = check_reachable(scene, config)
-    ctl = Controller(scene, config.control)
-    plan: Plan = plan_drawing(canvas_path, lay, ctl.home_tip(), config.motion)
-    setup_s = time.perf_counter() - t_setup
-    exe = ctl.execute(plan)
+    return config, scene, Controller(scene, config.control), reach
+
+
+def _finish(out: Path, task: Task, scene, config: DrawConfig, exe, plan: Plan, reach: dict,
+            setup_s: float, progress: bool, source: str, extra: dict, events=()) -> dict:
+    from kgrl.task.evaluate import stroke_metrics
+    from kgrl.task.scoring import reference_score
+
+    lay = config.layout
     trace = np.repeat(plan.phase == Plan.PHASES.index("trace"), len(exe.t) // len(plan.phase))
-    report = ink_report(task, lay, plan.canvas_path, exe.ink.strokes(scene.model.opt.timestep),
-                        exe.force[trace])
+    strokes = exe.ink.strokes(scene.model.opt.timestep)
+    report = ink_report(task, lay, plan.canvas_path, strokes, exe.force[trace])
     limits = check_joint_trajectory(exe.t, exe.q)
     _write_joint_trajectory(out, exe.t, exe.q)
     ik_err = np.linalg.norm(exe.site_ik - exe.site_target, axis=1)
+    ref = reference_score(task)
+    ink_pts = np.concatenate(report["ink_canvas"]) if report["ink_canvas"] else np.zeros((0, 2))
+    sm = stroke_metrics(task, ink_pts) if len(ink_pts) > 1 else {"coverage": 0.0, "closed": False}
     score = {k: v for k, v in report.items() if k != "ink_canvas"}
     score.update({
-        "source": source, "realtime_factor": exe.realtime_factor,
+        "source": source, "reference_score": ref, "ink_fraction_of_reference": report["ink_score"] / ref,
+        "ink_coverage": sm["coverage"], "ink_closed": sm["closed"],
+        "realtime_factor": exe.realtime_factor,
         "sim_time_s": float(exe.t[-1]), "ik_physics_wall_s": exe.wall_time, "setup_s": setup_s,
         "ik_error_mm_max": float(ik_err.max() * 1e3),
         "trace_tracking_mm_max": float(np.linalg.norm(exe.site_actual - exe.site_target, axis=1)[
             plan.phase == Plan.PHASES.index("trace")].max() * 1e3),
-        "joint_limits": limits, "joint_limits_ok": limits["ok"],
+        "joint_limits": limits, "joint_limits_ok": limits["ok"], **extra,
         "reachability": reach, "config": asdict(config), "provenance": provenance(),
     })
     if not limits["ok"]:
@@ -138,16 +189,21 @@ def draw(task: Task, canvas_path: np.ndarray, out_dir: str | Path, config: DrawC
                                     fps=config.fps, progress=progress,
                                     workers=config.render_workers)
     score["render_s"] = time.perf_counter() - t_r
+    info: dict = {}
     if config.rerun:
         from robot.rerun_log import log_run
 
-        info = log_run(out / "run.rrd", scene, exe, plan, task, report)
+        serve = (config.rerun_serve, config.rerun_port) if config.rerun_serve else None
+        info = log_run(config.rerun_save or out / "run.rrd", scene, exe, plan, task,
+                       {**score, "ink_canvas": report["ink_canvas"]}, events=events,
+                       connect=config.rerun_connect or None, serve=serve, keep=serve is not None)
         score["rerun_log_s"] = info["log_time_s"]
         score["realtime_factor_with_rerun"] = float(exe.t[-1] / (exe.wall_time + info["log_time_s"]))
-    atomic_write_npz(out / "paths.npz", {"commanded": plan.canvas_path,
-                                         "ink": np.concatenate(report["ink_canvas"]) if report["ink_canvas"] else np.zeros((0, 2))})
+    atomic_write_npz(out / "paths.npz", {"commanded": plan.canvas_path, "ink": ink_pts})
     write_task(out, task)
     atomic_write_json(out / "score.json", score)
+    if config.rerun and "stream" in info:
+        score["_rerun_stream"] = info["stream"]
     return score
 
 
@@ -179,4 +235,4 @@ def read_task(folder: Path) -> Task:
         raise RunFolderError(f"{f}: malformed ({exc})") from None
 
 
-__all__ = ["DrawConfig", "draw", "check_reachable", "write_task", "read_task", "draw_config_from_dict"]
+__all__ = ["DrawConfig", "draw", "draw_online", "check_reachable", "write_task", "read_task", "draw_config_from_dict"]

@@ -25,12 +25,63 @@ def _xyzw(wxyz: np.ndarray) -> np.ndarray:
     return np.concatenate([wxyz[..., 1:], wxyz[..., :1]], axis=-1)
 
 
-def log_run(path: str | Path, scene, execution, plan, task, report: dict, body_hz: float = 50.0) -> dict:
-    """Write ``path`` (.rrd); returns the logging time and entity counts."""
+def blueprint():
+    """The layout a user of Rerun expects: the arm in 3D; the canvas (reward map, commanded
+    path, ink) in 2D with the scores under it; joint angles, pen force and tracking error as
+    time series, and the disturbances as a log."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="world", name="arm"),
+            rrb.Vertical(rrb.Spatial2DView(origin="canvas", name="canvas: reward map, commanded, ink"),
+                         rrb.TextDocumentView(origin="score", name="score"), row_shares=[3, 2]),
+            rrb.Vertical(rrb.TimeSeriesView(origin="joints/q", name="joint angles (rad)"),
+                         rrb.TimeSeriesView(origin="pen", name="pen force (N) and slide (m)"),
+                         rrb.TimeSeriesView(origin="tracking", name="tracking error (mm)"),
+                         rrb.TextLogView(origin="events", name="disturbances")),
+            column_shares=[2, 1.4, 1.4]),
+        collapse_panels=True)
+
+
+def recording(path: str | Path | None, connect: str | None = None, serve: tuple[str, int] | None = None):
+    """A recording stream writing ``path`` (.rrd) and, optionally, streaming to a viewer at
+    ``connect`` (a ``rerun+http://…/proxy`` URL) and/or serving on ``serve = (ip, port)``
+    (gRPC; the caller keeps the stream alive while viewers fetch it). Nothing listens unless
+    ``serve`` is given."""
+    rec = rr.RecordingStream("kgrl_draw")
+    sinks = []
+    if path is not None:
+        sinks.append(rr.FileSink(str(path)))
+    if connect is not None:
+        sinks.append(rr.GrpcSink(connect))
+    if serve is not None:
+        sinks.append(rr.GrpcServerSink(bind_ip=serve[0], port=serve[1]))
+    rec.set_sinks(*sinks, default_blueprint=blueprint())
+    return rec
+
+
+def _score_markdown(report: dict) -> str:
+    rows = [(k, v) for k, v in report.items() if isinstance(v, (int, float, str, bool)) and k != "source"]
+    fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
+    head = f"# {report.get('source', 'drawing')}\n\n| | |\n|---|---|\n"
+    return head + "\n".join(f"| {k.replace('_', ' ')} | {fmt(v)} |" for k, v in rows)
+
+
+def _entity_name(m, g: int) -> str:
+    """A mesh geom's entity name: the geom's name, else its mesh's, else its index."""
+    name = m.geom(g).name or (m.mesh(m.geom_dataid[g]).name if m.geom_dataid[g] >= 0 else "")
+    return (name or f"geom_{g}").replace("/", "_")
+
+
+def log_run(path: str | Path | None, scene, execution, plan, task, report: dict, body_hz: float = 50.0,
+            events=(), connect: str | None = None, serve: tuple[str, int] | None = None,
+            keep: bool = False):
+    """Write ``path`` (.rrd) with :func:`blueprint`, and stream it where asked; returns the
+    logging time and entity counts (and the open stream under ``"stream"`` when ``keep``)."""
     t0 = time.perf_counter()
     m = scene.model
-    rec = rr.RecordingStream("kgrl_draw")
-    rec.save(str(path))
+    rec = recording(path, connect, serve)
     # static: meshes of visual geoms, under their bodies
     bodies = sorted({int(m.geom_bodyid[g]) for g in range(m.ngeom)
                      if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH and m.geom_bodyid[g] > 0})
@@ -43,7 +94,7 @@ def log_run(path: str | Path, scene, execution, plan, task, report: dict, body_h
         v = m.mesh_vert[m.mesh_vertadr[mid]:m.mesh_vertadr[mid] + m.mesh_vertnum[mid]]
         f = m.mesh_face[m.mesh_faceadr[mid]:m.mesh_faceadr[mid] + m.mesh_facenum[mid]]
         rgba = m.mat_rgba[m.geom_matid[g]] if m.geom_matid[g] >= 0 else m.geom_rgba[g]
-        ent = f"{names[b]}/geom_{g}"
+        ent = f"{names[b]}/{_entity_name(m, g)}"
         rec.log(ent, rr.Transform3D(translation=m.geom_pos[g], quaternion=rr.Quaternion(xyzw=_xyzw(m.geom_quat[g]))),
                 static=True)
         rec.log(ent, rr.Mesh3D(vertex_positions=v, triangle_indices=f,
@@ -83,13 +134,27 @@ def log_run(path: str | Path, scene, execution, plan, task, report: dict, body_h
     rec.log("canvas/commanded", rr.LineStrips2D([flip(plan.canvas_path)], colors=[[200, 60, 60]]))
     if report.get("ink_canvas"):
         rec.log("canvas/ink", rr.LineStrips2D([flip(s) for s in report["ink_canvas"]], colors=[[30, 30, 140]]))
+    err = np.linalg.norm(execution.site_actual - execution.site_target, axis=1) * 1e3
+    rec.send_columns("tracking/error_mm", indexes=[rr.TimeColumn("sim_time", duration=execution.tick_t)],
+                     columns=rr.Scalars.columns(scalars=err))
+    for ev in events:  # disturbance events, on the timeline where they happen
+        rec.set_time("sim_time", duration=float(ev["t0"]))
+        rec.log("events/disturbance", rr.TextLog(f"{ev['kind']} starts: {json.dumps(ev)}", level="WARN"))
+        if ev.get("duration"):
+            rec.set_time("sim_time", duration=float(ev["t0"] + ev["duration"]))
+            rec.log("events/disturbance", rr.TextLog(f"{ev['kind']} ends", level="INFO"))
     text = {k: v for k, v in report.items() if isinstance(v, (int, float, str, bool))}
-    rec.log("score", rr.TextDocument(json.dumps(text, indent=2), media_type="text/markdown"), static=True)
+    rec.log("score", rr.TextDocument(_score_markdown(report), media_type=rr.MediaType.MARKDOWN), static=True)
     for k in ("canvas_score", "ink_score", "ink_ratio", "rms_error_mm"):
         if k in text:
             rec.log(f"scores/{k}", rr.Scalars(float(text[k])))
-    rec.disconnect()
-    return {"log_time_s": time.perf_counter() - t0, "n_bodies": len(names), "path": str(path)}
+    out = {"log_time_s": time.perf_counter() - t0, "n_bodies": len(names), "path": str(path)}
+    if keep:
+        rec.flush()
+        out["stream"] = rec
+    else:
+        rec.disconnect()
+    return out
 
 
 def read_rrd(path: str | Path) -> dict:
@@ -104,4 +169,16 @@ def read_rrd(path: str | Path) -> dict:
     return out
 
 
-__all__ = ["log_run", "read_rrd"]
+def blueprint_views(path: str | Path) -> int:
+    """Number of views in the blueprint stored with an .rrd file (0: none)."""
+    from rerun.chunk import RrdReader
+
+    r = RrdReader(str(path))
+    bps = r.blueprints()
+    if not bps:
+        return 0
+    ents = {str(c.entity_path) for c in r.stream(store=bps[0])}
+    return sum(1 for e in ents if e.startswith("/view/") and e.count("/") == 2)
+
+
+__all__ = ["log_run", "read_rrd", "blueprint", "blueprint_views", "recording"]

@@ -6,7 +6,7 @@ import pytest
 from kgrl.errors import RobotError
 from robot.draw import DrawConfig, draw
 from robot.mapping import PaperLayout
-from robot.rerun_log import read_rrd
+from robot.rerun_log import blueprint_views, read_rrd
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +62,9 @@ def test_rerun_recording_reads_back(drawing):
     assert ents["/pen/force"][0] == n_phys and "sim_time" in ents["/pen/force"][2]
     assert ents["/joints/q/j1"][0] == n_phys // 10
     assert ents["/canvas/reward_map"][1]  # static
-    assert any(e.startswith("/world/robot/panda_link0/geom_") for e in ents)
+    assert "/world/robot/panda_link0/panda_link0_0" in ents  # meshes named after their geoms
+    assert ents["/tracking/error_mm"][0] == n_phys // 10
+    assert blueprint_views(out / "run.rrd") == 7  # 3D, canvas, score, 3 time series, events
 
 
 def test_unreachable_layout_is_an_error(task, scene, tmp_path):

@@ -85,7 +85,7 @@ def run_job(job: dict) -> dict:
 
 def _run(job: dict) -> dict:
     from kgrl.experiments.run import Run, train
-    from kgrl.io import atomic_write_bytes, atomic_write_json
+    from kgrl.io import atomic_write_npz, atomic_write_bytes, atomic_write_json
 
     folder = Path(job["out"])
     method = job["method"]
@@ -109,6 +109,7 @@ def _run(job: dict) -> dict:
         plot_paths(run.task, r["best_path"][None], folder / "best_path.png",
                    f"CMA-ES best trajectory: return {r['final']['start_return']:.0f}", r["best_path"])
         res = {k: r[k] for k in ("config", "initial_return", "history", "final", "wall_time_s")}
+        atomic_write_npz(folder / "best_path.npz", {"path": r["best_path"]})  # `kgrl robustness --cmaes`
         atomic_write_json(folder / "metrics.json", res)
         return {"final": r["final"], "curve": [h["best_return"] for h in r["history"]],
                 "wall_time_s": r["wall_time_s"], "env_steps": r["final"]["env_steps"]}

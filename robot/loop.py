@@ -1,0 +1,368 @@
+r"""Online execution: IK and physics tick by tick, with the stroke given by a path (open loop)
+or by the learned policy reading the pen's measured position (closed loop), under a
+disturbance (:mod:`robot.disturb`).
+
+Phases as in :mod:`robot.motion`: approach and pen down at the start point, trace, pen up,
+return home. Every control tick (``control_dt``) the IK (:class:`robot.control.Controller`)
+takes one step to the tick's pen-site target; the servo set-point over the tick is the cubic
+Hermite from the previous IK solution to the new one, with backward-difference velocities
+(C¹, one tick of delay; causal, unlike the open-loop planner's spline through all ticks), plus
+the servo lag fed forward.
+
+**Closed loop** (:class:`ClosedLoop`). Every policy period :math:`T_p = \ell\,s / v`
+(``max_step`` ℓ units of ``s`` m at ``draw_speed`` v) the pen site is measured — forward
+kinematics of the simulated joints, expressed in the sheet's frame, in canvas units *u* —
+and the policy's action moves the stroke's waypoint on:
+
+.. math:: W_{j+1} = W_j + \rho_j\, \pi(W_j), \qquad W_0 = u_0,
+
+with ρ a minimum-jerk ramp over ``ramp_time`` at the start. The measurement drives the stroke
+through where it starts (where the pen really is), the sheet's frame (the waypoints live on
+the sheet) and the gate below; the network is read at the waypoint (``read_at``) because the
+pen runs a few millimetres behind it by design of the smoothing filter, and read there the
+field bends the stroke's end past its start (measured, see ``read_at``). The step is *gated*: it waits
+(:math:`W_{j+1} = W_j`, not counted) while the pen is farther than ``gate_mm`` from its
+command or has not touched the paper for ``contact_wait`` s — a push, a lifted pen — so the
+stroke resumes where it was left instead of leaving a gap. The carrot moves linearly from
+:math:`W_j` to :math:`W_{j+1}` over the period and a critically damped second-order filter
+(time constant ``smooth_time``) turns it into the pen-site target, mapped to the world by the
+sheet's current pose. The trace ends after the task's step budget of counted steps, when a
+closed stroke has closed (evaluation's gap rule, plus ``overlap_steps``), when an open stroke's
+end is reached, or after ``max_time_factor`` × the budget's time.
+
+**Open loop** (:class:`OpenLoop`): a canvas path traced at ``draw_speed`` in the world frame
+of the sheet's initial pose, from wherever the pen was set down.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from kgrl.config import require
+from robot.control import Controller, Execution
+from robot.disturb import DisturbConfig, Disturbance, draw_disturbance
+from robot.ink import InkRecorder
+from robot.mapping import PAPER_TOP, PaperLayout
+from robot.motion import MotionConfig, Plan, _along, _line, chaikin, min_jerk
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """The closed loop's settings."""
+
+    gate_mm: float = 2.0
+    """The stroke waits while the pen is farther than this from its command, mm."""
+    contact_wait: float = 0.03
+    """... or has been off the paper this long, s."""
+    smooth_time: float = 0.03
+    """Time constant of the critically damped filter from carrot to pen target, s."""
+    close_gap: float = 10.0
+    """A closed stroke has closed when no stretch longer than this (units) is undrawn."""
+    overlap_steps: int = 4
+    """Policy steps drawn after closing, so the ends overlap."""
+    max_time_factor: float = 3.0
+    """Hard end of the trace: this many times the step budget's undisturbed time."""
+    read_at: str = "waypoint"
+    """Where the network is read: ``waypoint`` W_j, ``measured`` u_j (the pen), or
+    ``waypoint+error`` W_j + (u_j - x_j). Flower, quick run, undisturbed / push: 0.967 / 0.95,
+    0.963 / 0.96 but a 14-unit gap at the seam (never closes), 0.946 / 0.93 of the reference."""
+
+    def __post_init__(self) -> None:
+        require(self, "positive", "gate_mm", "smooth_time", "close_gap", "max_time_factor")
+        require(self, "non_negative", "contact_wait", "overlap_steps")
+        if self.read_at not in ("waypoint", "measured", "waypoint+error"):
+            from kgrl.errors import ConfigError
+
+            raise ConfigError(f"read_at must be waypoint, measured or waypoint+error, got {self.read_at!r}",
+                              field="read_at")
+
+
+class OpenLoop:
+    """Replays ``path`` (canvas units, ``(n, 2)``) from where the pen is set down."""
+
+    closed_loop = False
+
+    def __init__(self, path: np.ndarray, name: str = "open loop"):
+        self.path = np.asarray(path, dtype=np.float64)
+        self.start = self.path[0]
+        self.name = name
+
+
+class ClosedLoop:
+    """The policy ``policy(u (n, 2)) -> actions (n, 2)`` (canvas units) from ``start``."""
+
+    closed_loop = True
+
+    def __init__(self, policy, start: np.ndarray, name: str = "closed loop"):
+        self.policy, self.start, self.name = policy, np.asarray(start, dtype=np.float64), name
+
+
+@dataclass
+class LoopResult:
+    execution: Execution  # its ink is in the sheet's frame (the sheet at its initial pose)
+    plan: Plan  # targets/phase per tick; canvas_path = the commanded stroke (sheet frame)
+    disturbance: Disturbance
+    measured_canvas: np.ndarray  # (m, 2) pen positions at the policy ticks (sheet frame)
+    sheet_offset: np.ndarray  # (N, 2) sheet displacement at each physics step, m
+    setpoints: np.ndarray  # (N, 7) joint position set-points at the physics rate, rad
+    steps: int  # policy steps taken (closed loop)
+    waits: int  # gated policy ticks (closed loop)
+    end_reason: str
+
+
+class _Sim:
+    """The physics side of one run: IK target per tick → Hermite set-points → mj_step."""
+
+    def __init__(self, scene, ctl: Controller, disturbance: Disturbance, lay: PaperLayout):
+        self.sc, self.m, self.ctl, self.dist, self.lay = scene, scene.model, ctl, disturbance, lay
+        m = self.m
+        self.data = mujoco.MjData(m)
+        q0 = scene.home_qpos()
+        self.data.qpos[:] = q0
+        self.data.ctrl[scene.arm_act] = q0[scene.arm_qpos]
+        mujoco.mj_forward(m, self.data)
+        ctl.reset(q0)
+        self.sub = None
+        self.q_prev = q0[scene.arm_qpos].copy()
+        self.v_prev = np.zeros(7)
+        self.ink = InkRecorder(scene)
+        self.rows: dict[str, list] = {k: [] for k in ("t", "q", "pen", "f", "off", "u")}
+        self.ticks: dict[str, list] = {k: [] for k in ("t", "q", "target", "ik", "act", "xpos", "xquat", "phase")}
+        self.hand = m.body("panda/link7").id
+        self.paper = int(m.geom_bodyid[scene.paper_geom])
+        self.paper_pos0 = m.body_pos[self.paper].copy()
+        self.pen = m.body("panda/pen").id
+        self.last_contact = 0.0
+
+    def _basis(self, n: int, dt: float) -> np.ndarray:
+        """Cubic Hermite basis at the ``n`` physics steps of a tick and its time derivative:
+        ``(2, 4, n)`` for (q_prev, dt·v_prev, q_new, dt·v_new)."""
+        if self.sub is None or self.sub[0] != (n, dt):
+            s = np.arange(1, n + 1) / n
+            h = np.array([2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2,
+                          s ** 3 - s ** 2])
+            dh = np.array([6 * s ** 2 - 6 * s, 3 * s ** 2 - 4 * s + 1, -6 * s ** 2 + 6 * s,
+                           3 * s ** 2 - 2 * s]) / dt
+            self.sub = ((n, dt), np.stack([h, dh]))
+        return self.sub[1]
+
+    def tick(self, target: np.ndarray, dt: float, phase: int) -> None:
+        sc, m, d = self.sc, self.m, self.data
+        q_new = self.ctl.ik_step(target, dt)[sc.arm_qpos].copy()
+        v_new = (q_new - self.q_prev) / dt
+        n = max(int(round(dt / m.opt.timestep)), 1)
+        B = self._basis(n, dt)
+        knots = np.stack([self.q_prev, dt * self.v_prev, q_new, dt * v_new])  # (4, 7)
+        q_sp = B[0].T @ knots  # the joint position set-points of this tick
+        u = q_sp + self.ctl.lag * (B[1].T @ knots)  # ... with the servo lag fed forward
+        kind = self.dist.kind
+        r = self.rows
+        for i in range(n):
+            t = d.time
+            if kind == "push":
+                d.xfrc_applied[self.hand, :3] = self.dist.force(t)
+            elif kind == "slip":
+                off = self.dist.sheet_offset(t)
+                m.body_pos[self.paper, :2] = self.paper_pos0[:2] + off
+                r["off"].append(off)
+            elif kind == "lift":
+                d.xfrc_applied[self.pen, :3] = self.dist.force(t)
+            d.ctrl[sc.arm_act] = u[i]
+            mujoco.mj_step(m, d)
+            f = self.ink.record(d)
+            if f > 0:
+                self.last_contact = d.time
+            r["t"].append(d.time)
+            r["q"].append(d.qpos[sc.arm_qpos])
+            r["pen"].append(d.qpos[sc.pen_qpos])
+            r["f"].append(f)
+            r["u"].append(q_sp[i])
+        self.q_prev, self.v_prev = q_new, v_new
+        k = self.ticks
+        k["t"].append(d.time)
+        k["q"].append(q_new)
+        k["target"].append(np.array(target, dtype=np.float64))
+        k["ik"].append(self.ctl.configuration.data.site_xpos[sc.pen_site].copy())
+        k["act"].append(d.site_xpos[sc.pen_site].copy())
+        k["xpos"].append(d.xpos.copy())
+        k["xquat"].append(d.xquat.copy())
+        k["phase"].append(phase)
+
+    def site(self) -> np.ndarray:
+        return self.data.site_xpos[self.sc.pen_site].copy()
+
+    def site_canvas(self) -> np.ndarray:
+        """The pen site in the sheet's frame, canvas units."""
+        p = self.site()
+        p[:2] -= self.dist.sheet_offset(self.data.time)
+        return self.lay.world_to_canvas(p)[0]
+
+    def finish(self, wall: float) -> tuple[Execution, np.ndarray]:
+        m = self.m
+        m.body_pos[self.paper] = self.paper_pos0
+        self.data.xfrc_applied[:] = 0.0
+        r, k = self.rows, self.ticks
+        off = np.array(r["off"]) if r["off"] else np.zeros((len(r["t"]), 2))
+        if r["off"] and self.ink.rows:  # ink where it lies on the sheet, in its initial pose
+            t_all = np.array(r["t"])
+            rows = np.array(self.ink.rows)
+            rows[:, 1:3] -= off[np.clip(np.searchsorted(t_all, rows[:, 0] - 1e-9), 0, len(t_all) - 1)]
+            self.ink.rows = [tuple(x) for x in rows]
+        exe = Execution(np.array(r["t"]), np.array(r["q"]), np.array(r["pen"]), np.array(k["t"]),
+                        np.array(k["q"]), np.array(k["target"]), np.array(k["ik"]), np.array(k["act"]),
+                        np.array(r["f"]), np.array(k["xpos"]), np.array(k["xquat"]), self.ink, wall)
+        self.setpoints = np.array(r["u"])
+        return exe, off
+
+
+class _Smooth:
+    """Critically damped second-order filter :math:`\ddot x = \omega^2 (c - x) - 2\omega\dot x`,
+    ω = 1/τ, stepped semi-implicitly: the pen target from a carrot whose velocity jumps."""
+
+    def __init__(self, x0: np.ndarray, tau: float):
+        self.x, self.v, self.om = np.array(x0, dtype=np.float64), np.zeros(len(x0)), 1.0 / tau
+
+    def step(self, carrot: np.ndarray, dt: float) -> np.ndarray:
+        self.v += dt * (self.om ** 2 * (carrot - self.x) - 2 * self.om * self.v)
+        self.x = self.x + dt * self.v
+        return self.x
+
+
+def _phase(name: str) -> int:
+    return Plan.PHASES.index(name)
+
+
+def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig, source,
+        disturb: DisturbConfig = DisturbConfig(), loop: LoopConfig = LoopConfig()) -> LoopResult:
+    """Draw with ``source`` (:class:`OpenLoop` or :class:`ClosedLoop`) under ``disturb``."""
+    dt = motion.control_dt
+    z_draw = PAPER_TOP - motion.press_depth
+    cfg = task.config
+    step_m = cfg.max_step * layout.scale
+    n_p = max(int(round(step_m / motion.draw_speed / dt)), 1)  # control ticks per policy step
+    home = ctl.home_tip()
+    expected = task.standard.length() * layout.scale / motion.draw_speed
+    # the start, displaced for `start` (drawn before the time of the trace is known)
+    pre_dist = draw_disturbance(disturb, 0.0, expected) if disturb.kind == "start" else None
+    start = np.asarray(source.start, dtype=np.float64)
+    if pre_dist is not None:
+        c, s_ = np.cos(layout.yaw), np.sin(layout.yaw)
+        off = pre_dist.start_offset()
+        start = start + np.array([c * off[0] + s_ * off[1], -s_ * off[0] + c * off[1]]) / layout.scale
+        start = np.clip(start, 0.0, [cfg.width, cfg.height])
+    w0 = layout.canvas_to_world(start, z_draw)[0]
+    above = w0 + [0, 0, motion.lift + motion.press_depth]
+    pre = [(_line(home, above, max(np.linalg.norm(above - home) / motion.travel_speed * 1.875, 1.0), dt), "approach"),
+           (_line(above, w0, motion.down_time, dt), "down"),
+           (np.repeat(w0[None], max(int(motion.settle_time / dt), 1), axis=0), "down")]
+    t_trace = sum(len(x) for x, _ in pre) * dt
+    dist = pre_dist or draw_disturbance(disturb, t_trace, expected)
+    sim = _Sim(scene, ctl, dist, layout)
+    wall0 = time.perf_counter()
+    for seg, name in pre:
+        for x in seg:
+            sim.tick(x, dt, _phase(name))
+    measured, steps, waits, reason = [], 0, 0, "path traced"
+    if not source.closed_loop:
+        path = source.path - source.path[0] + start  # from where the pen was set down
+        world = layout.canvas_to_world(chaikin(np.clip(path, 0, [cfg.width, cfg.height]), motion.chaikin), z_draw)
+        f = _Smooth(world[0], loop.smooth_time)  # the same smoothing as the closed loop's
+        for x in _along(world, motion.draw_speed, motion.ramp_time, dt):
+            sim.tick(f.step(x, dt), dt, _phase("trace"))
+        for _ in range(int(6 * loop.smooth_time / dt)):
+            sim.tick(f.step(world[-1], dt), dt, _phase("trace"))
+        commanded = layout.world_to_canvas(world)
+        last = f.x
+    else:
+        commanded, last, steps, waits, reason, measured = _closed_trace(sim, source, task, layout, motion,
+                                                                        loop, start, n_p, dt, z_draw)
+    above_end = last + [0, 0, motion.lift + motion.press_depth]
+    post = [(_line(last, above_end, motion.down_time, dt), "up"),
+            (np.repeat(above_end[None], max(int(motion.lift_wait / dt), 1), axis=0), "up"),
+            (_line(above_end, home, max(np.linalg.norm(home - above_end) / motion.travel_speed * 1.875, 1.0), dt), "return")]
+    for seg, name in post:
+        for x in seg:
+            sim.tick(x, dt, _phase(name))
+    exe, offsets = sim.finish(time.perf_counter() - wall0)
+    plan = Plan(exe.site_target, np.array(sim.ticks["phase"]), commanded, dt)
+    return LoopResult(exe, plan, dist, np.array(measured).reshape(-1, 2), offsets, sim.setpoints, steps,
+                      waits, reason)
+
+
+def _closed_trace(sim: _Sim, source: ClosedLoop, task, layout, motion, loop: LoopConfig, start,
+                  n_p: int, dt: float, z_draw: float):
+    """The closed-loop trace; returns (commanded canvas path, last world target, steps, waits,
+    end reason, measured canvas points)."""
+    from kgrl.task.evaluate import _max_gap
+    from kgrl.task.scoring import polyline_cells
+
+    cfg = task.config
+    budget = cfg.episode_steps
+    W = np.array(start, dtype=np.float64)  # the waypoint, canvas (sheet frame)
+    W_next = W.copy()
+    f = _Smooth(W, loop.smooth_time)  # the pen target (canvas, sheet frame)
+    ramp_steps = max(motion.ramp_time / (n_p * dt), 1.0)
+    measured, commanded = [], [W.copy()]
+    visited = np.zeros(task.rewards.size, dtype=np.float32)  # rewarded cells the pen has crossed
+    cover = task.coverage_matrix.tocsr()
+    steps = waits = 0
+    after_close = None
+    end_open = task.standard.points[-1]
+    t_end = sim.data.time + loop.max_time_factor * budget * n_p * dt
+    reason = "step budget"
+    tick = 0
+    gate = loop.gate_mm * 1e-3
+    while True:
+        if tick % n_p == 0:  # a policy tick: measure, decide, move the waypoint on
+            W = W_next
+            u = sim.site_canvas()
+            if measured:
+                ids = task.reward_ids[polyline_cells(task, np.array([measured[-1], u]))]
+                visited[ids[ids >= 0]] = 1.0
+            measured.append(u)
+            if after_close is not None and steps >= after_close:
+                reason = "closed" if task.standard.closed else "end of the stroke reached"
+                break
+            if steps >= budget:
+                reason = "step budget"
+                break
+            if sim.data.time > t_end:
+                reason = "time limit"
+                break
+            target_w = layout.canvas_to_world(f.x, z_draw)[0]
+            target_w[:2] += sim.dist.sheet_offset(sim.data.time)
+            far = np.linalg.norm(sim.site()[:2] - target_w[:2]) > gate
+            lifted = sim.data.time - sim.last_contact > loop.contact_wait
+            if far or lifted:
+                waits += 1
+            else:
+                at = {"waypoint": W, "measured": u, "waypoint+error": W + u - f.x}[loop.read_at]
+                a = np.asarray(source.policy(at[None]), dtype=np.float64)[0]
+                rho = float(min_jerk(np.array([(steps + 1) / ramp_steps]))[0])
+                W_next = np.clip(W + rho * a, 0.0, [cfg.width, cfg.height])
+                steps += 1
+                commanded.append(W_next.copy())
+                if after_close is None and len(measured) > 10:
+                    covered = (cover @ visited) > 0
+                    if task.standard.closed:
+                        if _max_gap(task, covered) <= loop.close_gap:
+                            after_close = steps + loop.overlap_steps
+                    elif np.linalg.norm(u - end_open) <= loop.close_gap and covered.mean() >= 0.9:
+                        after_close = steps  # an open stroke's end: stop here
+        frac = (tick % n_p + 1) / n_p
+        tw = layout.canvas_to_world(f.step(W + frac * (W_next - W), dt), z_draw)[0]
+        tw[:2] += sim.dist.sheet_offset(sim.data.time)
+        sim.tick(tw, dt, _phase("trace"))
+        tick += 1
+    for _ in range(int(6 * loop.smooth_time / dt)):  # let the filter come to rest on W
+        tw = layout.canvas_to_world(f.step(W, dt), z_draw)[0]
+        tw[:2] += sim.dist.sheet_offset(sim.data.time)
+        sim.tick(tw, dt, _phase("trace"))
+    return np.array(commanded), tw, steps, waits, reason, measured
+
+
+__all__ = ["LoopConfig", "OpenLoop", "ClosedLoop", "LoopResult", "run"]
