@@ -220,7 +220,7 @@ class _Sim:
 
 
 class _Smooth:
-    """Critically damped second-order filter :math:`\ddot x = \omega^2 (c - x) - 2\omega\dot x`,
+    r"""Critically damped second-order filter :math:`\ddot x = \omega^2 (c - x) - 2\omega\dot x`,
     ω = 1/τ, stepped semi-implicitly: the pen target from a carrot whose velocity jumps."""
 
     def __init__(self, x0: np.ndarray, tau: float):

@@ -1,0 +1,183 @@
+"""The learned policy driving the simulated arm: closed loop, disturbances, robustness, Rerun."""
+
+import json
+import os
+import socket
+
+import numpy as np
+import pytest
+
+from kgrl.cli import main
+from robot.disturb import DisturbConfig, draw_disturbance
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory, scene):
+    out = tmp_path_factory.mktemp("run") / "run"
+    assert main(["train", "--quick", "--out", str(out), "--no-progress"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def arm(run_dir, scene):
+    import argparse
+
+    from robot.cli import _policy_path, policy_from_args
+    from robot.control import Controller
+    from robot.draw import DrawConfig
+    from robot.loop import ClosedLoop, OpenLoop
+
+    task, know, policy, _ = policy_from_args(argparse.Namespace(policy=run_dir, style=None))
+    path, _ = _policy_path(task, know, policy, None, False)
+    cfg = DrawConfig()
+    return {"task": task, "scene": scene, "ctl": Controller(scene, cfg.control), "cfg": cfg,
+            "closed": ClosedLoop(policy, know.start), "open": OpenLoop(path)}
+
+
+def _draw(arm, which, kind="none", seed=0):
+    from kgrl.task.scoring import reference_score
+    from robot.ink import ink_report
+    from robot.loop import run
+
+    a = arm
+    r = run(a["scene"], a["ctl"], a["task"], a["cfg"].layout, a["cfg"].motion, a[which],
+            DisturbConfig(kind=kind, seed=seed))
+    rep = ink_report(a["task"], a["cfg"].layout, r.plan.canvas_path, r.execution.ink.strokes(0.001),
+                     r.execution.force)
+    return r, rep["ink_score"] / reference_score(a["task"])
+
+
+def test_under_a_push_the_closed_loop_beats_the_replay(arm):
+    closed = [_draw(arm, "closed", "push", s)[1] for s in (0, 1)]
+    opened = [_draw(arm, "open", "push", s)[1] for s in (0, 1)]
+    base = _draw(arm, "closed")[1]
+    assert sum(closed) > sum(opened), (closed, opened)
+    # the stroke waits while the pen is pushed off its command (without the gate: ~0.97)
+    assert np.mean(closed) >= 0.975 * base, (closed, base)
+
+
+def test_a_displaced_start_is_recovered_only_in_closed_loop(arm):
+    r, closed = _draw(arm, "closed", "start", 0)
+    _, opened = _draw(arm, "open", "start", 0)
+    base = _draw(arm, "closed")[1]
+    assert closed >= 0.95 * base and opened < 0.5 * base
+    d = np.linalg.norm(r.measured_canvas[0] - arm["closed"].start) * arm["cfg"].layout.scale * 1e3
+    assert 10 - 1e-6 <= d <= 40 + 1  # the pen really was set down 10-40 mm away
+    # ... and the stroke starts where the pen is measured, not where it should have been
+    assert np.linalg.norm(r.plan.canvas_path[0] - r.measured_canvas[0]) < 1.0
+
+
+def test_slip_and_lift_cost_the_replay_more(arm):
+    base = _draw(arm, "closed")[1]
+    for kind in ("slip", "lift"):
+        r, closed = _draw(arm, "closed", kind, 0)
+        _, opened = _draw(arm, "open", kind, 0)
+        assert closed > opened, kind
+        assert closed >= 0.975 * base, (kind, closed, base)  # lift: waits for the paper (~0.95 without)
+    assert r.waits > 0
+
+
+def test_disturbances_are_deterministic_given_their_seed(arm):
+    for kind in ("push", "start", "slip", "lift"):
+        a = draw_disturbance(DisturbConfig(kind=kind, seed=3), 2.0, 10.0)
+        assert a == draw_disturbance(DisturbConfig(kind=kind, seed=3), 2.0, 10.0)
+        assert a != draw_disturbance(DisturbConfig(kind=kind, seed=4), 2.0, 10.0)
+        if kind != "start":
+            assert 2.0 + 0.2 * 10 <= a.t0 <= 2.0 + 0.8 * 10  # inside the trace's window
+    r1, s1 = _draw(arm, "closed", "push", 5)
+    r2, s2 = _draw(arm, "closed", "push", 5)
+    assert s1 == s2 and np.array_equal(r1.execution.q, r2.execution.q)
+    push = draw_disturbance(DisturbConfig(kind="push", seed=5), 0, 1)
+    f = push.force(push.t0 + push.duration / 2)
+    assert np.linalg.norm(f) == pytest.approx(30.0) and f[2] == 0.0
+
+
+def test_closed_loop_setpoints_are_continuous_and_within_limits(arm):
+    from robot.limits import check_joint_trajectory
+
+    r, _ = _draw(arm, "closed", "none")
+    sp = r.setpoints
+    assert check_joint_trajectory(r.execution.t, sp)["ok"]
+    assert np.abs(np.diff(sp, axis=0)).max() < 2.2e-3  # < 2.2 rad/s at 1 kHz: no jumps
+    assert check_joint_trajectory(r.execution.t, r.execution.q)["ok"]
+    assert r.end_reason == "closed" and r.waits == 0
+
+
+def test_draw_closed_loop_writes_blueprint_events_and_scores(run_dir, tmp_path, capsys):
+    from robot.rerun_log import blueprint_views, read_rrd
+
+    out = tmp_path / "cl"
+    assert main(["draw", "--policy", str(run_dir), "--closed-loop", "--disturb", "push", "--out", str(out),
+                 "--no-video", "--no-progress"]) == 0
+    s = json.loads((out / "score.json").read_text())
+    assert s["closed_loop"] and s["disturbance"]["kind"] == "push" and s["policy_steps"] > 100
+    assert 0.85 < s["ink_fraction_of_reference"] <= 1.05 and s["setpoint_limits_ok"]
+    ents = read_rrd(out / "run.rrd")
+    assert {"/events/disturbance", "/tracking/error_mm", "/score"} <= set(ents)
+    assert ents["/events/disturbance"][0] == 2  # start and end of the push, on sim_time
+    assert blueprint_views(out / "run.rrd") == 7
+    assert "closed loop:" in capsys.readouterr().out
+
+
+def test_robustness_report(run_dir, tmp_path):
+    out = tmp_path / "rob"
+    assert main(["robustness", "--policy", str(run_dir), "--out", str(out), "--trials", "1",
+                 "--disturb", "push", "--no-progress"]) == 0
+    r = json.loads((out / "robustness.json").read_text())
+    cells = r["summary"]
+    assert set(cells) == {"none", "push"}
+    assert set(cells["push"]) == {"closed_loop", "open_loop_replay", "promp_mean"}
+    cl = cells["push"]["closed_loop"]
+    assert cl["kept"] == pytest.approx(cl["ink_fraction_mean"] / cells["none"]["closed_loop"]["ink_fraction_mean"])
+    assert [v["kind"] for v in r["verdicts"]] == ["push", "start"] and r["verdicts"][1]["verdict"] == "not measured"
+    md = (out / "robustness.md").read_text()
+    assert "| push | closed_loop |" in md and (out / "robustness.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--closed-loop", "--disturb", "wobble"], "unknown disturbance 'wobble'; choose from none, push"),
+    (["--closed-loop", "--disturb", "push", "--disturb-push-force", "500"], "--disturb-push-force must be in [0, 100]"),
+    (["--closed-loop", "--style", "mlp"], "no BC network bc_mlp.pt"),
+    (["--closed-loop", "--loop-read-at", "nose"], "--loop-read-at must be waypoint, measured"),
+])
+def test_bad_live_options(run_dir, tmp_path, capsys, extra, message):
+    assert main(["draw", "--policy", str(run_dir), "--out", str(tmp_path / "x"), "--no-video", *extra]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_closed_loop_needs_a_policy_and_viewer_a_display(tmp_path, capsys, monkeypatch, scene):
+    assert main(["draw", "--demos-mean", "--closed-loop", "--out", str(tmp_path / "x")]) == 2
+    assert "--closed-loop drives the arm with a learned policy" in capsys.readouterr().err
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["draw", "--demos-mean", "--viewer", "--out", str(tmp_path / "y")]) == 2
+    assert "--viewer needs a display" in capsys.readouterr().err
+    assert not (tmp_path / "y").exists()  # refused before any work
+
+
+def _listening(port: int) -> list[str]:
+    """Local addresses listening on ``port`` (IPv4, from /proc/net/tcp)."""
+    out = []
+    for line in open("/proc/net/tcp").read().splitlines()[1:]:
+        local, state = line.split()[1], line.split()[3]
+        ip, p = local.split(":")
+        if int(p, 16) == port and state == "0A":
+            out.append(socket.inet_ntoa(bytes.fromhex(ip)[::-1]))
+    return out
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/net/tcp"), reason="needs Linux /proc/net/tcp")
+def test_served_recording_binds_to_localhost_only(tmp_path):
+    from robot.rerun_log import recording
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    rec = recording(tmp_path / "a.rrd", serve=("127.0.0.1", port))
+    try:
+        assert _listening(port) == ["127.0.0.1"]
+    finally:
+        rec.disconnect()
+    rec = recording(tmp_path / "b.rrd")  # nothing listens by default
+    assert _listening(port) == [] and _listening(9876) == []
+    rec.disconnect()
