@@ -114,6 +114,14 @@ class LoopResult:
     end_reason: str
 
 
+def _as_slice(idx: np.ndarray):
+    """A slice for contiguous indices (no fancy-indexing copies in the physics loop)."""
+    idx = np.asarray(idx)
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
+
+
 class _Sim:
     """The physics side of one run: IK target per tick → Hermite set-points → mj_step."""
 
@@ -136,6 +144,8 @@ class _Sim:
         self.paper = int(m.geom_bodyid[scene.paper_geom])
         self.paper_pos0 = m.body_pos[self.paper].copy()
         self.pen = m.body("panda/pen").id
+        self.q_slice = _as_slice(scene.arm_qpos)
+        self.act_slice = _as_slice(scene.arm_act)
         self.last_contact = 0.0
 
     def _basis(self, n: int, dt: float) -> np.ndarray:
@@ -161,6 +171,8 @@ class _Sim:
         u = q_sp + self.ctl.lag * (B[1].T @ knots)  # ... with the servo lag fed forward
         kind = self.dist.kind
         r = self.rows
+        qs, act = self.q_slice, self.act_slice
+        ink = self.ink
         for i in range(n):
             t = d.time
             if kind == "push":
@@ -171,16 +183,16 @@ class _Sim:
                 r["off"].append(off)
             elif kind == "lift":
                 d.xfrc_applied[self.pen, :3] = self.dist.force(t)
-            d.ctrl[sc.arm_act] = u[i]
+            d.ctrl[act] = u[i]
             mujoco.mj_step(m, d)
-            f = self.ink.record(d)
+            f = ink.record(d) if d.ncon else 0.0
             if f > 0:
                 self.last_contact = d.time
             r["t"].append(d.time)
-            r["q"].append(d.qpos[sc.arm_qpos])
+            r["q"].append(d.qpos[qs].copy())
             r["pen"].append(d.qpos[sc.pen_qpos])
             r["f"].append(f)
-            r["u"].append(q_sp[i])
+        r["u"].append(q_sp)
         self.q_prev, self.v_prev = q_new, v_new
         k = self.ticks
         k["t"].append(d.time)
@@ -215,7 +227,7 @@ class _Sim:
         exe = Execution(np.array(r["t"]), np.array(r["q"]), np.array(r["pen"]), np.array(k["t"]),
                         np.array(k["q"]), np.array(k["target"]), np.array(k["ik"]), np.array(k["act"]),
                         np.array(r["f"]), np.array(k["xpos"]), np.array(k["xquat"]), self.ink, wall)
-        self.setpoints = np.array(r["u"])
+        self.setpoints = np.concatenate(r["u"]) if r["u"] else np.zeros((0, 7))
         return exe, off
 
 

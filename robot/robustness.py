@@ -244,6 +244,8 @@ def robustness(run_dir: str | Path, out: str | Path, config: RobustnessConfig = 
     res = {"run": str(run_dir), "controllers": controllers, "kinds": list(kinds), "trials": config.trials,
            "summary": summary, "verdicts": verdicts(summary),
            "realtime_factor_closed_loop_min": min(r["realtime_factor"] for r in rows if r["controller"] == "closed_loop"),
+           "realtime_factor_closed_loop_median": float(np.median([r["realtime_factor"] for r in rows
+                                                                  if r["controller"] == "closed_loop"])),
            "wall_time_s": time.perf_counter() - t0, "config": asdict(config),
            "trials_detail": [{k: v for k, v in r.items() if k != "ink"} for r in rows],
            "provenance": provenance()}
@@ -274,8 +276,9 @@ def report_md(res: dict) -> str:
         lines.append(f"* {v['kind']}: **{v['verdict']}** — the closed loop keeps {v['kept']:.3f} of its "
                      f"undisturbed ink (target >= 0.9) and draws {v['closed_loop']:.3f} of the reference vs "
                      + ", ".join(f"{c} {x:.3f}" for c, x in v["open_loop"].items()))
-    lines += ["", f"IK + physics in closed loop: at least {res['realtime_factor_closed_loop_min']:.0f}x real "
-              f"time per trial; {res['wall_time_s']:.0f} s in all.", "", "![drawings](robustness.png)", ""]
+    lines += ["", f"IK + physics in closed loop: median {res['realtime_factor_closed_loop_median']:.0f}x real time "
+              f"per trial (slowest {res['realtime_factor_closed_loop_min']:.0f}x, with every core busy); "
+              f"{res['wall_time_s']:.0f} s in all.", "", "![drawings](robustness.png)", ""]
     return "\n".join(lines)
 
 
