@@ -16,48 +16,20 @@ import numpy as np
 
 from kgrl.cli.common import build_task, nonneg_int, out_folder, positive_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
-from kgrl.errors import RunFolderError
+from robot.options import add_scene_options, draw_config_from_args
+from robot.policy import policy_from_args, policy_path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
-def _draw_config(args):
-    from robot.control import ControlConfig
-    from robot.draw import DrawConfig
-    from robot.mapping import PaperLayout
-    from robot.motion import MotionConfig
-    from robot.scene import PenConfig
-
-    serve = getattr(args, "serve", None)
-    if serve is not None and serve not in ("127.0.0.1", "localhost", "::1"):
-        print(f"kgrl: warning: serving the Rerun recording on {serve}: other machines can connect",
-              file=sys.stderr)
-    return DrawConfig(layout=dataclass_from_args(PaperLayout, args, prefix="paper_"),
-                      pen=dataclass_from_args(PenConfig, args, prefix="pen_"),
-                      motion=dataclass_from_args(MotionConfig, args, prefix="motion_"),
-                      control=dataclass_from_args(ControlConfig, args, prefix="ik_"),
-                      video=not args.no_video, rerun=not args.no_rerun, fps=args.fps,
-                      rerun_save=str(getattr(args, "save", None) or ""),
-                      rerun_connect=getattr(args, "connect", None) or "",
-                      rerun_serve=serve or "", rerun_port=getattr(args, "serve_port", 9876))
-
-
 def _add_draw_options(p: argparse.ArgumentParser) -> None:
-    from robot.control import ControlConfig
-    from robot.mapping import PaperLayout
-    from robot.motion import MotionConfig
-    from robot.scene import PenConfig
-
     p.add_argument("--no-video", action="store_true", help="skip drawing.mp4")
     p.add_argument("--no-rerun", action="store_true", help="skip run.rrd")
     p.add_argument("--fps", type=positive_int, default=20, help="video frame rate")
     p.add_argument("--steps", type=positive_int, default=None, help="policy steps (default: the episode length)")
     p.add_argument("--full-episode", action="store_true",
                    help="draw all policy steps, not only up to where the stroke closes")
-    add_dataclass_args(p, PaperLayout, prefix="paper_", skip=("canvas_width", "canvas_height"))
-    add_dataclass_args(p, MotionConfig, prefix="motion_")
-    add_dataclass_args(p, PenConfig, prefix="pen_")
-    add_dataclass_args(p, ControlConfig, prefix="ik_")
+    add_scene_options(p)
 
 
 def _add_live_options(p: argparse.ArgumentParser) -> None:
@@ -117,53 +89,6 @@ def _replay_in_viewer(out: Path, config) -> None:
             time.sleep(max(0.0, t - (time.perf_counter() - t0)))
 
 
-OVERLAP_STEPS = 4
-"""A policy path is drawn up to where the stroke closes plus this many steps, so its end
-overlaps its beginning on paper (the closure test allows a 10-unit gap)."""
-
-
-def _policy_path(task, know, policy, steps, full):
-    from kgrl.task.core import rollout
-    from kgrl.task.evaluate import stroke_metrics
-
-    path = rollout(task, know.start[None], policy, steps or task.config.episode_steps)["paths"][0]
-    m = stroke_metrics(task, path)
-    if m["closed"] and not full:
-        path = path[: m["close_step"] + 1 + OVERLAP_STEPS]
-    return path, m
-
-
-def policy_from_args(args):
-    """``(task, know, policy, description)`` of ``--policy RUN [--style S]``: the run's BC
-    network (or its sampled policy) as ``policy(pos (n, 2)) -> actions (n, 2)`` in units."""
-    from kgrl.experiments.run import load_run_task
-    from kgrl.knowledge.extract import Knowledge
-    from kgrl.learn.bc import as_policy, load_network
-
-    task, cfg = load_run_task(args.policy)
-    know = Knowledge.load(Path(args.policy) / "knowledge")
-    style = args.style or cfg["bc_styles"][0]
-    L = cfg["rl"]["action_length"]
-    if style == "sampled":  # the sampled policy itself, read between its sample points
-        from kgrl.io import load_npz
-        from kgrl.learn.reader import PolicyReader
-
-        pol = load_npz(Path(args.policy) / "policy.npz", keys=("points", "actions"))
-        if pol["points"].shape != pol["actions"].shape or pol["points"].shape[1:] != (2,):
-            raise RunFolderError(f"{args.policy}/policy.npz: points {pol['points'].shape} and "
-                                 f"actions {pol['actions'].shape} must both be (n, 2)")
-        reader = PolicyReader(pol["points"], task.config, k=cfg["rl"]["policy_k"])
-        return task, know, (lambda p: reader.read(pol["actions"], p, L)), "sampled policy"
-    f = Path(args.policy) / f"bc_{style}.pt"
-    if not f.exists():
-        have = sorted(x.stem.removeprefix("bc_") for x in Path(args.policy).glob("bc_*.pt"))
-        raise RunFolderError(f"{args.policy}: no BC network {f.name} (style {style!r}); the run has "
-                             f"{', '.join(have) or 'none'} — train with --bc-styles {style}, or pick "
-                             "--style from those")
-    net, _ = load_network(f, task.config)
-    return task, know, as_policy(net, task.config, L), f"BC policy ({style})"
-
-
 def canvas_path_from_args(args):
     """``(task, path (n, 2), description)`` for the chosen source."""
     from kgrl.knowledge.cones import unit
@@ -172,7 +97,7 @@ def canvas_path_from_args(args):
 
     if args.policy:
         task, know, policy, what = policy_from_args(args)
-        path, m = _policy_path(task, know, policy, args.steps, args.full_episode)
+        path, m = policy_path(task, know, policy, args.steps, args.full_episode)
         return task, path, (f"{what} of run {args.policy}: canvas coverage {m['coverage']:.3f}, "
                             f"closed {m['closed']}")
     if args.path:
@@ -187,7 +112,7 @@ def canvas_path_from_args(args):
     if args.demos_mean:
         return task, know.stages.mean_traj, "mean of the demonstrations (ProMP mean)"
     rng = np.random.default_rng(args.seed)
-    path, m = _policy_path(task, know, lambda p: task.config.max_step * unit(know.knowledge_action(p, rng)),
+    path, m = policy_path(task, know, lambda p: task.config.max_step * unit(know.knowledge_action(p, rng)),
                            args.steps, args.full_episode)
     return task, path, f"knowledge policy: canvas coverage {m['coverage']:.3f}, closed {m['closed']}"
 
@@ -211,7 +136,7 @@ def cmd_draw(args) -> int:
 
     if args.viewer:
         _check_display()
-    cfg = _draw_config(args)
+    cfg = draw_config_from_args(args)
     disturb = dataclass_from_args(DisturbConfig, args, prefix="disturb_")
     loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
     progress = not args.no_progress
@@ -275,7 +200,7 @@ def cmd_demo(args) -> int:
     out = Path(args.out)
     t0 = time.perf_counter()
     find_panda_dir()  # before minutes of learning: the arm must be there to draw
-    draw_cfg = _draw_config(args)  # bad drawing options fail now, not after the learning
+    draw_cfg = draw_config_from_args(args)  # bad drawing options fail now, not after the learning
     print("[1/2] learning: demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
     args.quick = not args.full
     args.method = "guided"
@@ -299,55 +224,6 @@ def cmd_demo(args) -> int:
     print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw (drawing.png, "
           f"drawing.mp4, run.rrd, score.json, joint_trajectory.*), {out}/summary.json")
     return _limits_exit(s)
-
-
-def cmd_deploy(args) -> int:
-    """Check, then (unless --dry-run) execute a drawing on the arm at --host and measure it."""
-    import json
-
-    from robot.deploy import DeployConfig, DeployInterrupted, Drawing, check, execute
-    from robot.deploy_report import write
-    from robot.draw import draw_config_from_dict, read_task
-    from robot.franka import connect
-
-    config = dataclass_from_args(DeployConfig, args)
-    drawing = Drawing.load(args.draw_dir)
-    task = read_task(drawing.folder)
-    dcfg = draw_config_from_dict(drawing.score.get("config", {}), str(drawing.folder / "score.json"))
-    out = args.out or drawing.folder / "deploy"
-    franka = connect(args.host, config.connect_timeout, realtime=args.realtime)
-    plan = check(drawing, franka, config)
-    print(f"{franka.model} at {franka.host}: {plan['n_samples']} samples, {plan['duration_s']:.1f} s at "
-          f"speed {config.speed:g}; limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start "
-          f"{plan['start_distance_rad']:.3f} rad away" + (" -> approach first" if plan["approach"] else ""))
-    if args.dry_run:
-        from kgrl.io import atomic_write_json
-
-        Path(out).mkdir(parents=True, exist_ok=True)
-        atomic_write_json(Path(out) / "deploy_plan.json", plan)
-        print(f"dry run: nothing commanded; the plan is in {out}/deploy_plan.json")
-        return 0
-    from robot.scene import build_scene
-
-    scene = build_scene(dcfg.layout, dcfg.pen)
-    from kgrl.io import load_npz
-
-    commanded = load_npz(drawing.folder / "paths.npz", keys=("commanded",))["commanded"]
-    try:
-        rec = execute(drawing, franka, config, on_stream=lambda: print("streaming the stroke (Ctrl-C stops the robot)", flush=True))
-    except DeployInterrupted as exc:
-        if exc.record:
-            write(Path(out), exc.record, drawing, scene, task, dcfg.layout, commanded, config, franka,
-                  rerun=not args.no_rerun)
-        print(f"kgrl deploy: {exc}; what was measured is in {out}", file=sys.stderr)
-        return 130 if "Ctrl-C" in str(exc) else 1
-    r = write(Path(out), rec, drawing, scene, task, dcfg.layout, commanded, config, franka,
-              rerun=not args.no_rerun)
-    print(f"deployed in {r['total_s']:.1f} s: pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm (max "
-          f"{r['tip_error_mm_max']:.2f} mm), joints max {r['joint_error_rad_max']:.4f} rad; ink score "
-          f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}; simulated "
-          f"{json.dumps(r['simulated'].get('ink_ratio'))}) -> {out}/deploy.json, deploy.png, deploy.rrd")
-    return 0
 
 
 def cmd_robustness(args) -> int:
@@ -375,7 +251,6 @@ def cmd_robustness(args) -> int:
 
 def register(sub, task_parent) -> None:
     from kgrl.cli.train import add_run_options
-    from robot.deploy import DeployConfig
 
     p = sub.add_parser("draw", parents=[task_parent],
                        help="draw a policy / the knowledge policy / the demos' mean / a path with the simulated Panda")
@@ -425,19 +300,9 @@ def register(sub, task_parent) -> None:
     add_dataclass_args(p, LoopConfig, prefix="loop_")
     p.set_defaults(func=cmd_robustness)
 
-    p = sub.add_parser("deploy", help="execute a `kgrl draw` folder on a Franka (libfranka via franky) and measure it",
-                       description="Connects to the robot at --host, checks the drawing's joint trajectory "
-                       "against the robot's limits and pose, then approaches, streams the stroke with its "
-                       "timing, returns, and scores what the robot's measured joints drew. Try --dry-run first.")
-    p.add_argument("draw_dir", type=Path, help="output folder of `kgrl draw`")
-    p.add_argument("--host", required=True, help="the robot's FCI address (franky-sim: 127.0.0.1)")
-    p.add_argument("--dry-run", action="store_true", help="connect and check only; command no motion")
-    p.add_argument("--realtime", action="store_true",
-                   help="demand a real-time kernel (libfranka RealtimeConfig.Enforce)")
-    p.add_argument("--out", type=out_folder, default=None, help="output folder (default: DRAW_DIR/deploy)")
-    p.add_argument("--no-rerun", action="store_true", help="skip deploy.rrd")
-    add_dataclass_args(p, DeployConfig)
-    p.set_defaults(func=cmd_deploy)
+    from robot.deploy_cli import register_deploy
+
+    register_deploy(sub)
     from kgrl.cli import RESUME_HINTS
 
     RESUME_HINTS["deploy"] = "the robot was braked to a stand"

@@ -204,13 +204,17 @@ class _Sim:
         k["xquat"].append(d.xquat.copy())
         k["phase"].append(phase)
 
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
     def site(self) -> np.ndarray:
         return self.data.site_xpos[self.sc.pen_site].copy()
 
     def site_canvas(self) -> np.ndarray:
         """The pen site in the sheet's frame, canvas units."""
         p = self.site()
-        p[:2] -= self.dist.sheet_offset(self.data.time)
+        p[:2] -= self.dist.sheet_offset(self.time)
         return self.lay.world_to_canvas(p)[0]
 
     def finish(self, wall: float) -> tuple[Execution, np.ndarray]:
@@ -249,8 +253,14 @@ def _phase(name: str) -> int:
 
 
 def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig, source,
-        disturb: DisturbConfig = DisturbConfig(), loop: LoopConfig = LoopConfig()) -> LoopResult:
-    """Draw with ``source`` (:class:`OpenLoop` or :class:`ClosedLoop`) under ``disturb``."""
+        disturb: DisturbConfig = DisturbConfig(), loop: LoopConfig = LoopConfig(),
+        executor=None) -> LoopResult:
+    """Draw with ``source`` (:class:`OpenLoop` or :class:`ClosedLoop`) under ``disturb``.
+
+    ``executor(dist) -> object`` replaces the simulation (:class:`_Sim`) by anything with its
+    interface — ``tick(target, dt, phase)``, ``site()``, ``site_canvas()``, ``time``,
+    ``last_contact``, ``dist``, ``ticks``, ``setpoints``, ``finish(wall)`` — e.g. a real arm
+    (:class:`robot.deploy_loop.RobotExecutor`); ``execution`` is then what its ``finish`` gives."""
     dt = motion.control_dt
     z_draw = PAPER_TOP - motion.press_depth
     cfg = task.config
@@ -273,7 +283,7 @@ def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig,
            (np.repeat(w0[None], max(int(motion.settle_time / dt), 1), axis=0), "down")]
     t_trace = sum(len(x) for x, _ in pre) * dt
     dist = pre_dist or draw_disturbance(disturb, t_trace, expected)
-    sim = _Sim(scene, ctl, dist, layout)
+    sim = executor(dist) if executor is not None else _Sim(scene, ctl, dist, layout)
     wall0 = time.perf_counter()
     for seg, name in pre:
         for x in seg:
@@ -300,7 +310,7 @@ def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig,
         for x in seg:
             sim.tick(x, dt, _phase(name))
     exe, offsets = sim.finish(time.perf_counter() - wall0)
-    plan = Plan(exe.site_target, np.array(sim.ticks["phase"]), commanded, dt)
+    plan = Plan(np.array(sim.ticks["target"]), np.array(sim.ticks["phase"]), commanded, dt)
     return LoopResult(exe, plan, dist, np.array(measured).reshape(-1, 2), offsets, sim.setpoints, steps,
                       waits, reason)
 
@@ -324,7 +334,7 @@ def _closed_trace(sim: _Sim, source: ClosedLoop, task, layout, motion, loop: Loo
     steps = waits = 0
     after_close = None
     end_open = task.standard.points[-1]
-    t_end = sim.data.time + loop.max_time_factor * budget * n_p * dt
+    t_end = sim.time + loop.max_time_factor * budget * n_p * dt
     reason = "step budget"
     tick = 0
     gate = loop.gate_mm * 1e-3
@@ -342,13 +352,13 @@ def _closed_trace(sim: _Sim, source: ClosedLoop, task, layout, motion, loop: Loo
             if steps >= budget:
                 reason = "step budget"
                 break
-            if sim.data.time > t_end:
+            if sim.time > t_end:
                 reason = "time limit"
                 break
             target_w = layout.canvas_to_world(f.x, z_draw)[0]
-            target_w[:2] += sim.dist.sheet_offset(sim.data.time)
+            target_w[:2] += sim.dist.sheet_offset(sim.time)
             far = np.linalg.norm(sim.site()[:2] - target_w[:2]) > gate
-            lifted = sim.data.time - sim.last_contact > loop.contact_wait
+            lifted = sim.time - sim.last_contact > loop.contact_wait
             if far or lifted:
                 waits += 1
             else:
@@ -367,12 +377,12 @@ def _closed_trace(sim: _Sim, source: ClosedLoop, task, layout, motion, loop: Loo
                         after_close = steps  # an open stroke's end: stop here
         frac = (tick % n_p + 1) / n_p
         tw = layout.canvas_to_world(f.step(W + frac * (W_next - W), dt), z_draw)[0]
-        tw[:2] += sim.dist.sheet_offset(sim.data.time)
+        tw[:2] += sim.dist.sheet_offset(sim.time)
         sim.tick(tw, dt, _phase("trace"))
         tick += 1
     for _ in range(int(6 * loop.smooth_time / dt)):  # let the filter come to rest on W
         tw = layout.canvas_to_world(f.step(W, dt), z_draw)[0]
-        tw[:2] += sim.dist.sheet_offset(sim.data.time)
+        tw[:2] += sim.dist.sheet_offset(sim.time)
         sim.tick(tw, dt, _phase("trace"))
     return np.array(commanded), tw, steps, waits, reason, measured
 

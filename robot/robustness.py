@@ -84,7 +84,7 @@ _W: dict = {}  # per worker process: the scene, controller and sources, built on
 def _init(run_dir: str, style: str, cmaes: str | None, draw_cfg: DrawConfig) -> None:
     import argparse
 
-    from robot.cli import _policy_path, policy_from_args
+    from robot.policy import policy_from_args, policy_path
     from robot.control import Controller
     from robot.loop import ClosedLoop, OpenLoop
     from robot.scene import build_scene
@@ -96,7 +96,7 @@ def _init(run_dir: str, style: str, cmaes: str | None, draw_cfg: DrawConfig) -> 
     task, know, policy, what = policy_from_args(argparse.Namespace(policy=Path(run_dir), style=style or None))
     lay = replace(draw_cfg.layout, canvas_width=task.config.width, canvas_height=task.config.height)
     scene = build_scene(lay, draw_cfg.pen)
-    path, _ = _policy_path(task, know, policy, None, False)
+    path, _ = policy_path(task, know, policy, None, False)
     sources = {"closed_loop": ClosedLoop(policy, know.start, f"closed-loop {what}"),
                "open_loop_replay": OpenLoop(path, f"open-loop replay of the {what}'s path"),
                "promp_mean": OpenLoop(know.stages.mean_traj, "open-loop ProMP mean")}

@@ -26,3 +26,13 @@ def scene():
     except RobotError as exc:  # CI sets KGRL_MENAGERIE_PATH, so these tests run there
         pytest.skip(f"Panda model not available: {exc}")
     return build_scene()
+
+
+@pytest.fixture(scope="session")
+def quick_run(tmp_path_factory, scene):
+    """A `kgrl train --quick` flower run (guided RL + fourier BC, ~6 s): a policy that draws."""
+    from kgrl.cli import main
+
+    out = tmp_path_factory.mktemp("quick_run") / "run"
+    assert main(["train", "--quick", "--out", str(out), "--no-progress"]) == 0
+    return out

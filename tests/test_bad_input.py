@@ -166,7 +166,7 @@ def test_corrupt_metrics_json(run_dir, tmp_path):
 def test_policy_run_without_bc_network(run_dir, tmp_path, capsys):
     code, err = run(["draw", "--policy", str(run_dir), "--style", "mlp", "--out",
                      str(tmp_path / "d"), "--no-progress"], capsys)
-    assert code == 2 and "bc_mlp.pt: missing network weights" in err
+    assert code == 2 and "no BC network bc_mlp.pt (style 'mlp'); the run has fourier" in err
     code, err = run(["draw", "--policy", str(tmp_path / "nope"), "--out", str(tmp_path / "d")], capsys)
     assert code == 2 and "not a run folder" in err
 

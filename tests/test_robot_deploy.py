@@ -175,6 +175,29 @@ def test_lost_connection_mid_stroke_is_reported(drawing):
         assert 0.5 < info.value.record["robot_s"] < 2.0
 
 
+def test_closed_loop_on_the_arm(quick_run, sim_host, tmp_path):
+    """The BC network drives the (simulated) FR3 from its reported joints, for a few seconds."""
+    p = _cli("deploy", "--policy", str(quick_run), "--closed-loop", "--host", sim_host, "--out", str(tmp_path),
+             "--loop-max-time-factor", "0.25", "--no-rerun")
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    assert "closed loop rehearsed in simulation" in out and "policy steps" in out
+    r = json.loads((tmp_path / "deploy.json").read_text())
+    assert r["tip_error_mm_rms"] <= 1.0 and r["sample_rate_hz"] >= 500 and not r["errors"]
+    assert r["ink_score"] > 0.1 * r["canvas_score"] > 0  # it drew part of the stroke in 2 s
+    with connect(sim_host) as franka:
+        assert np.abs(franka.q - HOME).max() < 0.02 and _still(franka)
+
+
+def test_closed_loop_deploy_options_are_checked(quick_run, drawing):
+    p = _cli("deploy", str(drawing), "--policy", str(quick_run), "--closed-loop", "--host", "127.0.0.3")
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "not both" in err
+    p = _cli("deploy", "--policy", str(quick_run), "--host", "127.0.0.3")
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "--policy deploys closed loop" in err
+
+
 def test_urdf_limits_and_bad_options(tmp_path):
     urdf = '<robot name="panda">' + "".join(
         f'<joint name="panda_joint{k}" type="revolute"><limit lower="-{k}.5" upper="{k}.25"/></joint>'

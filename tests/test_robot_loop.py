@@ -12,23 +12,21 @@ from robot.disturb import DisturbConfig, draw_disturbance
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory, scene):
-    out = tmp_path_factory.mktemp("run") / "run"
-    assert main(["train", "--quick", "--out", str(out), "--no-progress"]) == 0
-    return out
+def run_dir(quick_run):
+    return quick_run
 
 
 @pytest.fixture(scope="module")
 def arm(run_dir, scene):
     import argparse
 
-    from robot.cli import _policy_path, policy_from_args
+    from robot.policy import policy_from_args, policy_path
     from robot.control import Controller
     from robot.draw import DrawConfig
     from robot.loop import ClosedLoop, OpenLoop
 
     task, know, policy, _ = policy_from_args(argparse.Namespace(policy=run_dir, style=None))
-    path, _ = _policy_path(task, know, policy, None, False)
+    path, _ = policy_path(task, know, policy, None, False)
     cfg = DrawConfig()
     return {"task": task, "scene": scene, "ctl": Controller(scene, cfg.control), "cfg": cfg,
             "closed": ClosedLoop(policy, know.start), "open": OpenLoop(path)}

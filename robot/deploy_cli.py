@@ -1,0 +1,155 @@
+"""``kgrl deploy``: a drawing, or the closed-loop policy, executed on a Franka (libfranka via
+franky) — see :mod:`robot.deploy` and :mod:`robot.deploy_loop`."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from kgrl.cli.common import out_folder
+from kgrl.config import add_dataclass_args, dataclass_from_args
+from robot.options import add_scene_options, draw_config_from_args
+from robot.policy import policy_from_args
+
+
+def cmd_deploy(args) -> int:
+    """Check, then (unless --dry-run) execute a drawing on the arm at --host and measure it."""
+    import json
+
+    from robot.deploy import DeployConfig, DeployInterrupted, Drawing, check, execute
+    from robot.deploy_report import write
+    from robot.draw import draw_config_from_dict, read_task
+    from robot.franka import connect
+
+    config = dataclass_from_args(DeployConfig, args)
+    if args.policy or args.closed_loop:
+        return _deploy_closed_loop(args, config)
+    if args.draw_dir is None:
+        from kgrl.errors import ConfigError
+
+        raise ConfigError("give a `kgrl draw` folder (DRAW_DIR), or --policy RUN --closed-loop")
+    drawing = Drawing.load(args.draw_dir)
+    task = read_task(drawing.folder)
+    dcfg = draw_config_from_dict(drawing.score.get("config", {}), str(drawing.folder / "score.json"))
+    out = args.out or drawing.folder / "deploy"
+    franka = connect(args.host, config.connect_timeout, realtime=args.realtime)
+    plan = check(drawing, franka, config)
+    print(f"{franka.model} at {franka.host}: {plan['n_samples']} samples, {plan['duration_s']:.1f} s at "
+          f"speed {config.speed:g}; limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start "
+          f"{plan['start_distance_rad']:.3f} rad away" + (" -> approach first" if plan["approach"] else ""))
+    if args.dry_run:
+        from kgrl.io import atomic_write_json
+
+        Path(out).mkdir(parents=True, exist_ok=True)
+        atomic_write_json(Path(out) / "deploy_plan.json", plan)
+        print(f"dry run: nothing commanded; the plan is in {out}/deploy_plan.json")
+        return 0
+    from robot.scene import build_scene
+
+    scene = build_scene(dcfg.layout, dcfg.pen)
+    from kgrl.io import load_npz
+
+    commanded = load_npz(drawing.folder / "paths.npz", keys=("commanded",))["commanded"]
+    try:
+        rec = execute(drawing, franka, config, on_stream=lambda: print("streaming the stroke (Ctrl-C stops the robot)", flush=True))
+    except DeployInterrupted as exc:
+        if exc.record:
+            write(Path(out), exc.record, drawing, scene, task, dcfg.layout, commanded, config, franka,
+                  rerun=not args.no_rerun)
+        print(f"kgrl deploy: {exc}; what was measured is in {out}", file=sys.stderr)
+        return 130 if "Ctrl-C" in str(exc) else 1
+    r = write(Path(out), rec, drawing, scene, task, dcfg.layout, commanded, config, franka,
+              rerun=not args.no_rerun)
+    print(f"deployed in {r['total_s']:.1f} s: pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm (max "
+          f"{r['tip_error_mm_max']:.2f} mm), joints max {r['joint_error_rad_max']:.4f} rad; ink score "
+          f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}; simulated "
+          f"{json.dumps(r['simulated'].get('ink_ratio'))}) -> {out}/deploy.json, deploy.png, deploy.rrd")
+    return 0
+
+
+def _deploy_closed_loop(args, config) -> int:
+    """``kgrl deploy --policy RUN --closed-loop``: rehearse in simulation, then run on the arm."""
+    from dataclasses import replace
+
+    from kgrl.errors import ConfigError
+    from kgrl.io import atomic_write_json
+    from robot.deploy import DeployInterrupted
+    from robot.deploy_loop import rehearse, run_closed_loop
+    from robot.deploy_report import write
+    from robot.franka import connect
+    from robot.loop import ClosedLoop, LoopConfig
+    from robot.scene import build_scene
+
+    if not (args.policy and args.closed_loop):
+        raise ConfigError("--policy deploys closed loop (--policy RUN --closed-loop); to replay a policy "
+                          "open loop, draw it first (kgrl draw --policy RUN --out D) and deploy D")
+    if args.draw_dir is not None:
+        raise ConfigError("give either DRAW_DIR or --policy RUN --closed-loop, not both")
+    task, know, policy, what = policy_from_args(args)
+    dcfg = draw_config_from_args(args)
+    dcfg = replace(dcfg, layout=replace(dcfg.layout, canvas_width=task.config.width,
+                                        canvas_height=task.config.height),
+                   motion=replace(dcfg.motion, draw_speed=dcfg.motion.draw_speed * config.speed,
+                                  travel_speed=dcfg.motion.travel_speed * config.speed))
+    loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
+    source = ClosedLoop(policy, know.start, f"closed-loop {what} of run {args.policy}")
+    out = Path(args.out or Path(args.policy) / "deploy")
+    franka = connect(args.host, config.connect_timeout, realtime=args.realtime)
+    plan = rehearse(task, source, dcfg, config, franka, loop)
+    print(f"{franka.model} at {franka.host}: closed loop rehearsed in simulation ({plan['duration_s']:.1f} s); "
+          f"limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start {plan['start_distance_rad']:.3f} "
+          "rad from home" + (" -> approach first" if plan["approach"] else ""))
+    if args.dry_run:
+        Path(out).mkdir(parents=True, exist_ok=True)
+        atomic_write_json(Path(out) / "deploy_plan.json", plan)
+        print(f"dry run: nothing commanded; the plan is in {out}/deploy_plan.json")
+        return 0
+    scene = build_scene(dcfg.layout, dcfg.pen)
+
+    class _Run:  # what deploy_report.write reads of a drawing folder
+        folder, score = Path(args.policy), {}
+
+    print("drawing in closed loop (Ctrl-C stops the robot)", flush=True)
+    try:
+        rec = run_closed_loop(task, source, dcfg, config, franka, loop, plan)
+    except DeployInterrupted as exc:
+        if exc.record and len(exc.record.get("t", [])) > 1:
+            write(out, exc.record, _Run, scene, task, dcfg.layout, np.zeros((2, 2)), config, franka,
+                  rerun=not args.no_rerun)
+        print(f"kgrl deploy: {exc}; the robot was braked; what was measured is in {out}", file=sys.stderr)
+        return 130 if "Ctrl-C" in str(exc) else 1
+    r = write(out, rec, _Run, scene, task, dcfg.layout, rec["commanded"], config, franka, rerun=not args.no_rerun)
+    print(f"closed loop on the arm in {r['total_s']:.1f} s: {rec['steps']} policy steps, {rec['waits']} waits, "
+          f"ended: {rec['end']}; pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm; ink score "
+          f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}) -> {out}/deploy.json, deploy.png, deploy.rrd")
+    return 0
+
+
+def register_deploy(sub) -> None:
+    from robot.deploy import DeployConfig
+    from robot.loop import LoopConfig
+
+    p = sub.add_parser("deploy", help="execute a `kgrl draw` folder on a Franka (libfranka via franky) and measure it",
+                       description="Connects to the robot at --host, checks the drawing's joint trajectory "
+                       "against the robot's limits and pose, then approaches, streams the stroke with its "
+                       "timing, returns, and scores what the robot's measured joints drew. Try --dry-run first.")
+    p.add_argument("draw_dir", type=Path, nargs="?", default=None, help="output folder of `kgrl draw`")
+    p.add_argument("--policy", type=Path, default=None, help="a `kgrl train` run: with --closed-loop, its BC "
+                   "network drives the arm from the robot's measured joints")
+    p.add_argument("--closed-loop", action="store_true", help="see --policy")
+    p.add_argument("--style", default=None, help="BC network style of --policy (default: the run's first)")
+    p.add_argument("--host", required=True, help="the robot's FCI address (franky-sim: 127.0.0.1)")
+    p.add_argument("--dry-run", action="store_true", help="connect and check only; command no motion")
+    p.add_argument("--realtime", action="store_true",
+                   help="demand a real-time kernel (libfranka RealtimeConfig.Enforce)")
+    p.add_argument("--out", type=out_folder, default=None, help="output folder (default: DRAW_DIR/deploy)")
+    p.add_argument("--no-rerun", action="store_true", help="skip deploy.rrd")
+    add_dataclass_args(p, DeployConfig)
+    add_dataclass_args(p, LoopConfig, prefix="loop_")
+    add_scene_options(p)
+    p.set_defaults(func=cmd_deploy)
+
+
+__all__ = ["register_deploy", "cmd_deploy"]

@@ -1,0 +1,47 @@
+"""Command-line options shared by the arm's commands: paper, motion, pen, IK and Rerun sinks
+→ :class:`robot.draw.DrawConfig`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from kgrl.config import add_dataclass_args, dataclass_from_args
+
+
+def draw_config_from_args(args):
+    from robot.control import ControlConfig
+    from robot.draw import DrawConfig
+    from robot.mapping import PaperLayout
+    from robot.motion import MotionConfig
+    from robot.scene import PenConfig
+
+    serve = getattr(args, "serve", None)
+    if serve is not None and serve not in ("127.0.0.1", "localhost", "::1"):
+        print(f"kgrl: warning: serving the Rerun recording on {serve}: other machines can connect",
+              file=sys.stderr)
+    return DrawConfig(layout=dataclass_from_args(PaperLayout, args, prefix="paper_"),
+                      pen=dataclass_from_args(PenConfig, args, prefix="pen_"),
+                      motion=dataclass_from_args(MotionConfig, args, prefix="motion_"),
+                      control=dataclass_from_args(ControlConfig, args, prefix="ik_"),
+                      video=not getattr(args, "no_video", True), rerun=not args.no_rerun,
+                      fps=getattr(args, "fps", 20),
+                      rerun_save=str(getattr(args, "save", None) or ""),
+                      rerun_connect=getattr(args, "connect", None) or "",
+                      rerun_serve=serve or "", rerun_port=getattr(args, "serve_port", 9876))
+
+
+def add_scene_options(p: argparse.ArgumentParser) -> None:
+    """Paper, motion, pen and IK options (``kgrl draw``, ``kgrl deploy --closed-loop``)."""
+    from robot.control import ControlConfig
+    from robot.mapping import PaperLayout
+    from robot.motion import MotionConfig
+    from robot.scene import PenConfig
+
+    add_dataclass_args(p, PaperLayout, prefix="paper_", skip=("canvas_width", "canvas_height"))
+    add_dataclass_args(p, MotionConfig, prefix="motion_")
+    add_dataclass_args(p, PenConfig, prefix="pen_")
+    add_dataclass_args(p, ControlConfig, prefix="ik_")
+
+
+__all__ = ["draw_config_from_args", "add_scene_options"]
