@@ -107,8 +107,16 @@ def log_rerun(path: Path, rec: dict, m: dict, task, layout, summary: str) -> Non
 
     from kgrl.task.render import reward_image
 
+    import rerun.blueprint as rrb
+
     r = rr.RecordingStream("kgrl_deploy")
-    r.save(str(path))
+    r.save(str(path), default_blueprint=rrb.Blueprint(
+        rrb.Horizontal(rrb.Spatial3DView(origin="world", name="pen tip: planned vs measured"),
+                       rrb.Vertical(rrb.Spatial2DView(origin="canvas", name="canvas: planned, ink"),
+                                    rrb.TextDocumentView(origin="score", name="score")),
+                       rrb.Vertical(rrb.TimeSeriesView(origin="joints", name="joints (rad)"),
+                                    rrb.TimeSeriesView(origin="tracking", name="pen-tip error (mm)"))),
+        collapse_panels=True))
     r.log("canvas/reward_map", rr.Image(reward_image(task)), static=True)
     flip = lambda p: np.column_stack([p[:, 0], task.config.height - p[:, 1]])  # noqa: E731  image rows grow down
     r.log("canvas/planned", rr.LineStrips2D([flip(layout.world_to_canvas(m["_tip_ref"]))],

@@ -79,6 +79,9 @@ def test_deploys_a_stroke_within_tolerance(drawing, sim_host, tmp_path):
     ents = read_rrd(tmp_path / "deploy.rrd")
     assert {"/world/measured_tip", "/joints/measured/j1", "/tracking/tip_error_mm", "/score"} <= set(ents)
     assert ents["/joints/measured/j1"][0] == r["n_samples"]
+    from robot.rerun_log import blueprint_views
+
+    assert blueprint_views(tmp_path / "deploy.rrd") == 5
 
 
 def test_beyond_limits_is_refused_before_motion(drawing, sim_host, tmp_path):
