@@ -136,6 +136,23 @@ def main(argv=None) -> dict:
         print("== kgrl demo end to end (target <= 30 s)")
         res["demo_s"] = timed(kgrl + ["demo", "--out", str(tmp / "demo"), "--no-progress"], tmp)
         print(f"kgrl demo: {res['demo_s']:.1f} s")
+        print("== closed loop under disturbances (bench_robustness: keeps >= 0.9, beats open loop, >= 20x)")
+        import bench_robustness
+
+        rb = bench_robustness.main(["--policy", str(tmp / "demo" / "run"), "--trials", "10",
+                                    "--out", str(tmp / "robustness")])
+        res["robustness"] = {k: rb[k] for k in ("verdicts", "realtime_factor_closed_loop_median",
+                                                "realtime_factor_closed_loop_min", "limits_ok", "targets_met")}
+        try:
+            import franky_sim  # noqa: F401
+        except ImportError:
+            print("== deployment skipped: pip install -e '.[franka]'")
+        else:
+            import bench_deploy
+
+            print("== deployment to franky-sim (targets: pen-tip RMS <= 1 mm, ink ratio >= 0.95)")
+            bd = bench_deploy.main(["--draw", str(tmp / "demo" / "draw"), "--out", str(tmp / "deploy")])
+            res["deploy"] = {**bd["deploy"], "targets_met": bd["targets_met"]}
     if args.suite:
         print("== kgrl experiments --seeds 0 1 2, paper scale (target <= 240 s)")
         res["suite_s"] = timed(kgrl + ["experiments", "--out", str(tmp / "suite"), "--seeds", "0", "1", "2"], tmp)

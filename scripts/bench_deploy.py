@@ -33,6 +33,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--speed", type=float, default=1.0)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--closed-loop", type=Path, default=None, metavar="RUN",
+                    help="also deploy this run's policy in closed loop")
     args = ap.parse_args(argv)
     from robot.franka import SimulatedFranka
 
@@ -48,6 +50,13 @@ def main(argv=None) -> dict:
     with SimulatedFranka() as host:
         times["deploy_s"] = _run(kgrl + ["deploy", str(draw_dir), "--host", host, "--approach",
                                          "--speed", str(args.speed), "--out", str(out / "deploy")])
+        if args.closed_loop:
+            times["closed_loop_s"] = _run(kgrl + ["deploy", "--policy", str(args.closed_loop), "--closed-loop",
+                                                  "--host", host, "--approach", "--out", str(out / "closed")])
+    if args.closed_loop:
+        c = json.loads((out / "closed" / "deploy.json").read_text())
+        print(f"closed loop on franky-sim: pen-tip RMS {c['tip_error_mm_rms']:.3f} mm, ink score {c['ink_score']:.0f} "
+              f"(ratio {c['ink_ratio']:.3f} of its commanded path), {c['robot_s']:.1f} s of robot time")
     r = json.loads((out / "deploy" / "deploy.json").read_text())
     keys = ("robot_model", "speed", "planned_duration_s", "robot_s", "approach_s", "total_s",
             "sample_rate_hz", "tip_error_mm_rms", "tip_error_mm_max", "tip_error_mm_rms_drawing",
