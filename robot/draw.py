@@ -185,7 +185,7 @@ def _finish(out: Path, task: Task, scene, config: DrawConfig, exe, plan: Plan, r
 
     t_r = time.perf_counter()
     score["render"] = render_frames(scene, exe, out / "drawing.mp4" if config.video else None,
-                                    out / "drawing.png", template=task.standard.polyline(),
+                                    out / "drawing.png", template=_worksheet(task),
                                     fps=config.fps, progress=progress,
                                     workers=config.render_workers)
     score["render_s"] = time.perf_counter() - t_r
@@ -205,6 +205,13 @@ def _finish(out: Path, task: Task, scene, config: DrawConfig, exe, plan: Plan, r
     if config.rerun and "stream" in info:
         score["_rerun_stream"] = info["stream"]
     return score
+
+
+def _worksheet(task: Task) -> np.ndarray:
+    """The standard trajectory as printed on the sheet: points every half unit (the texture has
+    one texel per unit), so the faint guide is a continuous line under the ink."""
+    pts = task.standard.resample(0.5)
+    return np.vstack([pts, pts[:1]]) if task.standard.closed else pts
 
 
 def write_task(out: Path, task: Task) -> None:

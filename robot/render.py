@@ -19,6 +19,10 @@ from kgrl.errors import RobotError
 from robot.scene import Scene
 
 
+TEMPLATE_RGB = (150, 155, 180)
+"""Colour of the standard trajectory printed faintly on the worksheet."""
+
+
 class PaperTexture:
     """The paper's texture as a numpy view ``(H, W, 3)``; :meth:`upload` pushes it to GL."""
 
@@ -79,7 +83,7 @@ def _segment(job: dict) -> dict:
     renderer = make_renderer(m, *job["size"])
     tex = PaperTexture(m)
     if job["template"] is not None:
-        tex.stamp(job["template"], color=(215, 215, 215), radius=0.8)
+        tex.stamp(job["template"], color=TEMPLATE_RGB, radius=1.0)
     ink_t, ink_uv = job["ink_t"], job["ink_uv"]
     t_all, q_all, pen_all = job["t"], job["q"], job["pen_q"]
     frames = job["frames"]
@@ -187,7 +191,7 @@ def render_frames(scene: Scene, execution, out_mp4: str | Path | None, out_png: 
         info = render_video(scene, execution, out_mp4, template, fps, size, workers, progress)
     tex = PaperTexture(m)
     if template is not None:
-        tex.stamp(template, color=(215, 215, 215), radius=0.8)
+        tex.stamp(template, color=TEMPLATE_RGB, radius=1.0)
     ink = execution.ink.array()
     tex.stamp(scene.layout.world_to_canvas(ink[:, 1:3]) if len(ink) else np.zeros((0, 2)))
     renderer = make_renderer(m, *png_size)

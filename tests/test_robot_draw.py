@@ -52,6 +52,17 @@ def test_png_shows_ink(drawing):
     assert blue.sum() > 150
 
 
+def test_worksheet_shows_the_standard_under_the_ink(drawing):
+    import imageio.v3 as iio
+
+    out, _ = drawing
+    img = iio.imread(out / "drawing.png").astype(int)
+    r, b = img[..., 0], img[..., 2]
+    guide = (r >= 170) & (r <= 240) & (b - r >= 15)  # the faint print (lit: light blue-grey)
+    ink = (r < 80) & (b - r > 80)
+    assert guide.sum() > 500 and ink.sum() > 100  # only 1/6 of the flower is inked: the rest shows
+
+
 def test_rerun_recording_reads_back(drawing):
     out, s = drawing
     ents = read_rrd(out / "run.rrd")
