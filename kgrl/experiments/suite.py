@@ -154,8 +154,10 @@ def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", worker
     return run_graph(jobs, [], backend, address, workers) if jobs else []
 
 
-COST_ORDER = ("ddpg_naive", "knowledge", "ddpg_guided", "naive", "guided", "cmaes")
-"""Jobs start longest first (measured), experiment 5 early since experiment 3 waits for it."""
+COST_ORDER = ("knowledge", "ddpg_naive", "ddpg_guided", "naive", "guided", "cmaes")
+"""Start order: experiment 5 (knowledge only, ~15 s with both BC styles) first, since experiment
+3 waits for its network, then longest first (measured per run, paper scale, this 2-core VM:
+DDPG naive 70-80 s, DDPG guided 45-49 s, naive 10 s, guided 7 s, CMA-ES 1 s)."""
 
 
 def run_graph(first: list[dict], second: list[dict], backend: str = "local", address: str = "",
@@ -181,9 +183,17 @@ def run_graph(first: list[dict], second: list[dict], backend: str = "local", add
         import multiprocessing as mp
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
+        # our own queue, not the pool's FIFO one: at most `workers` runs in flight, the next one
+        # the most expensive that is ready — a second-wave run (experiment 3) then starts as soon
+        # as its knowledge run is done instead of after every queued first-wave run
+        jobs = {i: first[i] for i in order}
+        pending = list(order)
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-            running = {ex.submit(run_job, first[i]): i for i in order}
-            while running:
+            running = {}
+            while pending or running:
+                while pending and len(running) < workers:
+                    i = pending.pop(0)
+                    running[ex.submit(run_job, jobs[i])] = i
                 finished, _ = wait(running, return_when=FIRST_COMPLETED)
                 for f in finished:
                     i = running.pop(f)
@@ -192,8 +202,10 @@ def run_graph(first: list[dict], second: list[dict], backend: str = "local", add
                         done[first[i]["out"]] = results[i]
                     for w, job in list(waiting.items()):
                         if job["knowledge_run"] in done:
-                            running[ex.submit(run_job, ready(job, done))] = w
+                            jobs[w] = ready(job, done)
+                            pending.append(w)
                             del waiting[w]
+                    pending.sort(key=lambda k: rank.get(jobs[k].get("method"), len(rank)))
     else:
         try:
             import ray
