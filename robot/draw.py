@@ -113,10 +113,18 @@ def draw(task: Task, canvas_path: np.ndarray, out_dir: str | Path, config: DrawC
     out.mkdir(parents=True, exist_ok=True)
     t_setup = time.perf_counter()
     config, scene, ctl, reach = _setup(task, config)
-    plan: Plan = plan_drawing(canvas_path, config.layout, ctl.home_tip(), config.motion)
     setup_s = time.perf_counter() - t_setup
-    exe = ctl.execute(plan)
-    return _finish(out, task, scene, config, exe, plan, reach, setup_s, progress, source, {})
+    tried = []
+    for factor in (1.0, *config.motion.slowdown):  # slower until the Franka limits hold
+        motion = replace(config.motion, draw_speed=config.motion.draw_speed * factor)
+        plan: Plan = plan_drawing(canvas_path, config.layout, ctl.home_tip(), motion)
+        exe = ctl.execute(plan)
+        ok = check_joint_trajectory(exe.t, exe.q)["ok"]
+        tried.append({"draw_speed": motion.draw_speed, "joint_limits_ok": ok})
+        if ok:
+            break
+    extra = {"draw_speed_used": motion.draw_speed, "speeds_tried": tried}
+    return _finish(out, task, scene, config, exe, plan, reach, setup_s, progress, source, extra)
 
 
 def draw_online(task: Task, source, out_dir: str | Path, config: DrawConfig = DrawConfig(),

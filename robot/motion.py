@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from kgrl.config import require
-from kgrl.errors import RobotError
+from kgrl.errors import ConfigError, RobotError
 from robot.mapping import PAPER_TOP, PaperLayout
 
 
@@ -58,11 +58,18 @@ class MotionConfig:
     """Rounds of Chaikin corner cutting applied to the canvas path."""
     control_dt: float = 0.01
     """Control period, s (100 Hz)."""
+    slowdown: tuple[float, ...] = (0.7, 0.5, 0.35, 0.25)
+    """``kgrl draw``: when the executed joints break a Franka limit, the stroke is planned and
+    drawn again at these fractions of ``draw_speed`` in turn, until one keeps every limit (the
+    heart's cusp broke joint 4's acceleration limit at 0.05 m/s, not at 0.035); () = never."""
 
     def __post_init__(self) -> None:
         require(self, "positive", "draw_speed", "travel_speed", "lift", "down_time", "ramp_time",
                 "control_dt")
         require(self, "non_negative", "press_depth", "settle_time", "lift_wait", "chaikin")
+        if any(not 0 < f < 1 for f in self.slowdown) or list(self.slowdown) != sorted(self.slowdown, reverse=True):
+            raise ConfigError(f"slowdown must be decreasing fractions in (0, 1), got {self.slowdown}",
+                              field="slowdown")
 
 
 def min_jerk(tau: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ def drawing(task, scene, tmp_path_factory):
 
 def test_ink_follows_the_commanded_path(drawing):
     _, s = drawing
+    assert s["speeds_tried"] == [{"draw_speed": 0.05, "joint_limits_ok": True}]  # no slow-down
     assert s["ink_ratio"] >= 0.95
     assert s["inked_fraction"] >= 0.99
     assert s["rms_error_mm"] <= 0.5
@@ -82,3 +83,22 @@ def test_unreachable_layout_is_an_error(task, scene, tmp_path):
     cfg = DrawConfig(layout=PaperLayout(center=(1.5, 0.0)), video=False, rerun=False)
     with pytest.raises(RobotError, match="not reachable"):
         draw(task, task.standard.resample(4.0)[:5], tmp_path, cfg, progress=False)
+
+
+def test_a_sharp_corner_is_drawn_slower_within_the_limits(tmp_path, scene):
+    """A star's corner at the default 5 cm/s breaks joint limits; the drawing slows down until
+    every executed joint keeps them (and says so), and a gentle stroke keeps its speed."""
+    from kgrl.task import Task, TaskConfig
+    from kgrl.task.shapes import standard
+
+    star = Task(TaskConfig(), standard("star", TaskConfig()))
+    s = draw(star, star.standard.resample(4.0)[20:50], tmp_path / "star", DrawConfig(video=False, rerun=False),
+             progress=False)
+    tried = s["speeds_tried"]
+    assert not tried[0]["joint_limits_ok"] and tried[-1]["joint_limits_ok"] and s["joint_limits_ok"]
+    assert s["draw_speed_used"] == pytest.approx(tried[-1]["draw_speed"]) and s["draw_speed_used"] < 0.05
+    assert s["ink_ratio"] >= 0.95
+    with pytest.raises(Exception, match="slowdown must be decreasing"):
+        from robot.motion import MotionConfig
+
+        MotionConfig(slowdown=(0.5, 0.7))
