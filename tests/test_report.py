@@ -94,3 +94,29 @@ def test_small_presets_say_verdicts_are_not_meaningful(tmp_path):
     assert "not meaningful at this budget" in (tmp_path / "report.md").read_text()
     write_report(tmp_path, {"flower": summary()}, res, {**meta, "preset": "paper"})
     assert "not meaningful" not in (tmp_path / "report.md").read_text()
+
+
+def test_stroke_facts_and_shape_verdicts():
+    from kgrl.experiments.report import shape_table, shape_verdict, stroke_facts
+    from kgrl.task.canvas import TaskConfig
+    from kgrl.task.shapes import standard
+
+    eight = standard("figure_eight", TaskConfig())
+    circle = standard("circle", TaskConfig())
+    assert stroke_facts(eight.points, True)["crossings"] == 1
+    assert stroke_facts(circle.points, True)["crossings"] == 0
+    zig = stroke_facts(standard("zigzag", TaskConfig()).points, False)
+    assert zig["crossings"] == 0 and zig["sharpest_turn_deg"] > 90
+    stat = lambda m, lo: {"mean": m, "sd": 0.0, "min": lo, "n": 3}  # noqa: E731
+    good = {"bc_coverage": stat(0.99, 0.98), "bc_closed": stat(1.0, 1.0)}
+    assert shape_verdict(good, True, None) == "met"
+    one_seed_short = {"bc_coverage": stat(0.99, 0.95), "bc_closed": stat(1.0, 1.0)}
+    assert shape_verdict(one_seed_short, True, None).startswith("not met (min coverage 0.950)")
+    open_ = {"bc_coverage": stat(0.99, 0.98), "bc_closed": stat(0.0, 0.0)}
+    assert shape_verdict(open_, False, None) == "met" and shape_verdict(open_, True, None).startswith("not met")
+    v = shape_verdict({"bc_coverage": stat(0.46, 0.45), "bc_closed": stat(0.0, 0.0)}, True,
+                      {**stroke_facts(eight.points, True), "closed": True})
+    assert "crosses itself 1x" in v
+    rows = shape_table({"figure_eight": {"guided": one_seed_short}}, {"figure_eight": {"crossings": 1,
+                        "sharpest_turn_deg": 10.0, "closed": True}})
+    assert "not met (min coverage 0.950): crosses itself 1x" in "\n".join(rows)

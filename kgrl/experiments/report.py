@@ -164,21 +164,92 @@ def claims(s: dict, results: list[dict] | None = None, shape: str = "flower",
     return out
 
 
-def shape_table(summary: dict) -> list[str]:
+def stroke_facts(points: np.ndarray, closed: bool) -> dict:
+    """Geometry that explains a hard stroke: how often it crosses itself (segment pairs that
+    intersect, neighbours excluded) and its sharpest turn between 4-unit steps (degrees)."""
+    from kgrl.task import StandardTrajectory
+
+    p = StandardTrajectory(np.asarray(points, dtype=np.float64), closed=closed).resample(4.0)
+    a, b = p[:-1], p[1:]
+    d = b - a
+    n = len(a)
+    i, j = np.triu_indices(n, k=2)
+    if closed and n > 2:  # the closing segment touches the first one
+        keep = ~((i == 0) & (j == n - 1))
+        i, j = i[keep], j[keep]
+    cross = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]  # noqa: E731
+    den = cross(d[i], d[j])
+    ok = np.abs(den) > 1e-12
+    t = np.where(ok, cross(a[j] - a[i], d[j]) / np.where(ok, den, 1), -1)
+    u = np.where(ok, cross(a[j] - a[i], d[i]) / np.where(ok, den, 1), -1)
+    crossings = int(np.sum(ok & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)))
+    un = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    turn = np.degrees(np.arccos(np.clip(np.sum(un[:-1] * un[1:], axis=1), -1, 1)))
+    return {"crossings": crossings, "sharpest_turn_deg": float(turn.max()) if len(turn) else 0.0}
+
+
+TARGET_COVERAGE = 0.97
+"""Issue 9's target for the guided BC policy from the demonstrations' start."""
+
+
+def shape_verdict(x: dict | None, closed: bool, facts: dict | None) -> str:
+    """Guided BC against the target (coverage >= 0.97 on every seed, closes every closed
+    stroke), and what in the stroke's geometry explains a miss."""
+    if not x or "bc_coverage" not in x:
+        return "not measured"
+    cov = x["bc_coverage"]
+    worst = cov["min"] if cov.get("min") is not None else cov["mean"]
+    ok = worst >= TARGET_COVERAGE and (not closed or x.get("bc_closed", {}).get("mean", 0) >= 1.0)
+    if ok:
+        return "met"
+    why = []
+    if facts and facts["crossings"]:
+        why.append(f"crosses itself {facts['crossings']}x: a position-only policy has one action per "
+                   "point, so at a crossing it follows one branch")
+    if facts and facts["sharpest_turn_deg"] >= 90:
+        why.append(f"turns up to {facts['sharpest_turn_deg']:.0f}° within 4 units")
+    return f"not met (min coverage {worst:.3f})" + (": " + "; ".join(why) if why else "")
+
+
+def shape_table(summary: dict, facts: dict | None = None) -> list[str]:
     """One row per shape: the BC drawing from the demos' start of each sampled method —
-    coverage, share of seeds closed, return as a fraction of tracing the stroke."""
+    coverage, share of seeds closed, return as a fraction of tracing the stroke — and the
+    target's verdict with the geometry behind a miss (``facts``: shape -> :func:`stroke_facts`
+    plus ``closed``)."""
     methods = [m for m in ("guided", "knowledge", "naive") if any(m in s for s in summary.values())]
-    head = "| shape | " + " | ".join(f"{LABELS[m]}: coverage / closed / return" for m in methods) + " |"
+    head = ("| shape | " + " | ".join(f"{LABELS[m]}: coverage / closed / return" for m in methods)
+            + " | target (guided BC >= 0.97 on every seed, closes) |")
     lines = ["## All shapes", "", "BC policy drawn from the demonstrations' start, mean ± sd over seeds.",
-             "", head, "|---|" + "---|" * len(methods)]
+             "", head, "|---|" + "---|" * (len(methods) + 1)]
+    facts = facts or {}
     for shape, s in summary.items():
         cells = []
         for m in methods:
             x = s.get(m)
             cells.append("n/a" if not x else f"{_fmt(x, 'bc_coverage', 3)} / {_fmt(x, 'bc_closed', pct=True)}"
                          f" / {_fmt(x, 'bc_return_fraction', 2)}")
+        f = facts.get(shape)
+        cells.append(shape_verdict(s.get("guided"), f["closed"] if f else True, f))
         lines.append(f"| {shape} | " + " | ".join(cells) + " |")
     return lines + [""]
+
+
+def _facts(out: Path, results: list[dict]) -> dict:
+    """:func:`stroke_facts` of each shape, read from one of its run folders."""
+    from kgrl.errors import KgrlError
+    from kgrl.experiments.run import load_run_task
+
+    facts = {}
+    for r in results:
+        sh = r.get("shape")
+        if sh in facts or r.get("status") != "ok":
+            continue
+        try:
+            task, _ = load_run_task(Path(out) / sh / f"{r['method']}_s{r['seed']}")
+        except (KgrlError, KeyError, OSError):
+            continue
+        facts[sh] = {**stroke_facts(task.standard.points, task.standard.closed), "closed": task.standard.closed}
+    return facts
 
 
 def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> Path:
@@ -187,7 +258,7 @@ def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> P
              f"{meta['wall_time_s']:.0f} s wall time on this machine.", ""]
     failed = [r for r in results if r["status"] != "ok"]
     if len(summary) > 1:
-        lines += shape_table(summary)
+        lines += shape_table(summary, _facts(out, results))
     for shape, s in summary.items():
         lines += [f"## {shape}", "",
                   "| method | mean return (600 starts) | return from demo start | coverage | closed | BC mean return | BC coverage | BC closed | env steps | wall time (s) |",

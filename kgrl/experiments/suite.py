@@ -298,8 +298,10 @@ def summarise(results: list[dict]) -> dict:
         stats = {}
         for k in rows[0]:
             v = np.array([r[k] for r in rows], dtype=float)
-            stats[k] = {"mean": float(np.nanmean(v)) if np.isfinite(v).any() else None,
-                        "sd": float(np.nanstd(v)) if np.isfinite(v).any() else None, "n": int(len(v))}
+            fin = np.isfinite(v).any()
+            stats[k] = {"mean": float(np.nanmean(v)) if fin else None,
+                        "sd": float(np.nanstd(v)) if fin else None,
+                        "min": float(np.nanmin(v)) if fin else None, "n": int(len(v))}
         out.setdefault(shape, {})[method] = stats
     return out
 
