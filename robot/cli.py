@@ -126,6 +126,11 @@ def print_score(s: dict, out) -> None:
           + (f", {s['realtime_factor_with_rerun']:.0f}x with Rerun logging" if "realtime_factor_with_rerun" in s else "")
           + f"; joint limits {'OK' if s['joint_limits_ok'] else 'VIOLATED'} (worst margin "
           f"{s['joint_limits']['worst_margin']:.2f})")
+    tried = s.get("speeds_tried", [])
+    if len(tried) > 1:
+        print(f"  drawn at {100 * s['draw_speed_used']:.1f} cm/s: at "
+              + ", ".join(f"{100 * x['draw_speed']:.1f}" for x in tried[:-1])
+              + " cm/s the executed joints broke a Franka limit (--motion-slowdown)")
 
 
 def cmd_draw(args) -> int:
