@@ -33,7 +33,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from kgrl.config import require
-from kgrl.errors import ConfigError
+from kgrl.errors import ConfigError, RobotError
 from robot.ink import InkRecorder
 from robot.limits import PANDA_LIMITS
 from robot.motion import Plan
@@ -115,8 +115,14 @@ class Controller:
     def ik_step(self, target: np.ndarray, dt: float) -> np.ndarray:
         """One IK step towards the site position ``target (3,)``; returns the new full q."""
         self.frame_task.set_target(mink.SE3.from_translation(target))
-        v = mink.solve_ik(self.configuration, self.tasks, dt, "daqp", damping=self.cfg.damping,
-                          limits=self.limits, constraints=self.constraints)
+        try:
+            v = mink.solve_ik(self.configuration, self.tasks, dt, "daqp", damping=self.cfg.damping,
+                              limits=self.limits, constraints=self.constraints)
+        except mink.exceptions.NoSolutionFound:
+            raise RobotError(f"the IK found no joint velocity within the limits towards the pen target "
+                             f"{np.round(target, 4).tolist()} m: the commanded motion is too fast or "
+                             "leaves the workspace (a slower --motion-draw-speed, a longer "
+                             "--loop-smooth-time, or the paper closer to the robot)") from None
         self.configuration.integrate_inplace(v, dt)
         return self.configuration.q
 

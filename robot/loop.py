@@ -27,8 +27,9 @@ stroke resumes where it was left instead of leaving a gap. The carrot moves line
 :math:`W_j` to :math:`W_{j+1}` over the period and a critically damped second-order filter
 (time constant ``smooth_time``) turns it into the pen-site target, mapped to the world by the
 sheet's current pose. The trace ends after the task's step budget of counted steps, when a
-closed stroke has closed (evaluation's gap rule, plus ``overlap_steps``), when an open stroke's
-end is reached, or after ``max_time_factor`` × the budget's time.
+stroke is complete — no stretch of it longer than ``close_gap`` undrawn, the evaluation's rule
+— plus ``overlap_steps`` when it is closed, or once its last point is drawn when it is open;
+or after ``max_time_factor`` × the budget's time.
 
 **Open loop** (:class:`OpenLoop`): a canvas path traced at ``draw_speed`` in the world frame
 of the sheet's initial pose, from wherever the pen was set down.
@@ -64,6 +65,14 @@ class LoopConfig:
     """A closed stroke has closed when no stretch longer than this (units) is undrawn."""
     overlap_steps: int = 4
     """Policy steps drawn after closing, so the ends overlap."""
+    corner_slowdown: float = 0.3
+    """A step is shortened to max(this, (1 + cos θ)/2) of the action, θ the sharpest turn
+    between the last step and ``preview_steps`` steps of the policy ahead (0: never): the
+    smoothing filter then cuts sharp corners less and the joints keep their jerk limits (a
+    check mark's corner without it: cut, and set-point jerk over joint 6's limit)."""
+    preview_steps: int = 0
+    """Policy steps looked ahead (on the canvas) for :attr:`corner_slowdown` (flower, quick run:
+    0 and 3 drew within 0.01 of each other, undisturbed and pushed)."""
     max_time_factor: float = 3.0
     """Hard end of the trace: this many times the step budget's undisturbed time."""
     read_at: str = "waypoint"
@@ -74,6 +83,8 @@ class LoopConfig:
     def __post_init__(self) -> None:
         require(self, "positive", "gate_mm", "smooth_time", "close_gap", "max_time_factor")
         require(self, "non_negative", "contact_wait", "overlap_steps")
+        require(self, "fraction", "corner_slowdown")
+        require(self, "non_negative", "preview_steps")
         if self.read_at not in ("waypoint", "measured", "waypoint+error"):
             from kgrl.errors import ConfigError
 
@@ -248,6 +259,24 @@ class _Smooth:
         return self.x
 
 
+def _turn_factor(policy, W: np.ndarray, a: np.ndarray, a_prev: np.ndarray, preview: int,
+                 floor: float) -> float:
+    """max(floor, (1 + cos θ) / 2) for the sharpest turn θ between consecutive steps from the
+    last step through ``preview`` steps of the policy ahead of ``W`` (a canvas preview)."""
+    steps = [a_prev, a]
+    p = W + a
+    for _ in range(preview):
+        nxt = np.asarray(policy(p[None]), dtype=np.float64)[0]
+        steps.append(nxt)
+        p = p + nxt
+    v = np.array([x for x in steps if np.linalg.norm(x) > 1e-9])
+    if len(v) < 2:
+        return 1.0
+    u = v / np.linalg.norm(v, axis=1, keepdims=True)
+    c = float(np.min(np.sum(u[:-1] * u[1:], axis=1)))
+    return max(floor, (1.0 + c) / 2)
+
+
 def _phase(name: str) -> int:
     return Plan.PHASES.index(name)
 
@@ -262,6 +291,11 @@ def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig,
     ``last_contact``, ``dist``, ``ticks``, ``setpoints``, ``finish(wall)`` — e.g. a real arm
     (:class:`robot.deploy_loop.RobotExecutor`); ``execution`` is then what its ``finish`` gives."""
     dt = motion.control_dt
+    if loop.smooth_time < 2 * dt:  # the semi-implicit filter needs ω·dt <= 1/2 to stay stable
+        from kgrl.errors import ConfigError
+
+        raise ConfigError(f"--loop-smooth-time ({loop.smooth_time:g} s) must be at least twice the control "
+                          f"period --motion-control-dt ({dt:g} s)", field="smooth_time")
     z_draw = PAPER_TOP - motion.press_depth
     cfg = task.config
     step_m = cfg.max_step * layout.scale
@@ -326,6 +360,7 @@ def _closed_trace(sim: _Sim, source: ClosedLoop, task, layout, motion, loop: Loo
     budget = cfg.episode_steps
     W = np.array(start, dtype=np.float64)  # the waypoint, canvas (sheet frame)
     W_next = W.copy()
+    a_prev = np.zeros(2)
     f = _Smooth(W, loop.smooth_time)  # the pen target (canvas, sheet frame)
     ramp_steps = max(motion.ramp_time / (n_p * dt), 1.0)
     measured, commanded = [], [W.copy()]
@@ -333,7 +368,6 @@ def _closed_trace(sim: _Sim, source: ClosedLoop, task, layout, motion, loop: Loo
     cover = task.coverage_matrix.tocsr()
     steps = waits = 0
     after_close = None
-    end_open = task.standard.points[-1]
     t_end = sim.time + loop.max_time_factor * budget * n_p * dt
     reason = "step budget"
     tick = 0
@@ -347,7 +381,7 @@ def _closed_trace(sim: _Sim, source: ClosedLoop, task, layout, motion, loop: Loo
                 visited[ids[ids >= 0]] = 1.0
             measured.append(u)
             if after_close is not None and steps >= after_close:
-                reason = "closed" if task.standard.closed else "end of the stroke reached"
+                reason = "closed" if task.standard.closed else "stroke complete"
                 break
             if steps >= budget:
                 reason = "step budget"
@@ -365,16 +399,19 @@ def _closed_trace(sim: _Sim, source: ClosedLoop, task, layout, motion, loop: Loo
                 at = {"waypoint": W, "measured": u, "waypoint+error": W + u - f.x}[loop.read_at]
                 a = np.asarray(source.policy(at[None]), dtype=np.float64)[0]
                 rho = float(min_jerk(np.array([(steps + 1) / ramp_steps]))[0])
+                if loop.corner_slowdown:  # slower into and through sharp turns ahead
+                    rho *= _turn_factor(source.policy, W, a, a_prev, loop.preview_steps, loop.corner_slowdown)
+                a_prev = a
                 W_next = np.clip(W + rho * a, 0.0, [cfg.width, cfg.height])
                 steps += 1
                 commanded.append(W_next.copy())
                 if after_close is None and len(measured) > 10:
                     covered = (cover @ visited) > 0
-                    if task.standard.closed:
-                        if _max_gap(task, covered) <= loop.close_gap:
+                    if _max_gap(task, covered) <= loop.close_gap:  # the evaluation's rule
+                        if task.standard.closed:
                             after_close = steps + loop.overlap_steps
-                    elif np.linalg.norm(u - end_open) <= loop.close_gap and covered.mean() >= 0.9:
-                        after_close = steps  # an open stroke's end: stop here
+                        elif covered[-1]:
+                            after_close = steps  # open: drawn to its last point, nothing to overlap
         frac = (tick % n_p + 1) / n_p
         tw = layout.canvas_to_world(f.step(W + frac * (W_next - W), dt), z_draw)[0]
         tw[:2] += sim.dist.sheet_offset(sim.time)

@@ -40,3 +40,17 @@ def test_limit_check_reports_violations():
     bad = check_joint_trajectory(t, q)
     assert not bad["ok"] and "joint2 velocity" in bad["violations"]
     assert bad["worst_margin_per_joint"][1] < 0
+
+
+def test_an_impossible_ik_target_is_a_clear_error(scene):
+    import numpy as np
+    import pytest
+
+    from kgrl.errors import RobotError
+    from robot.control import Controller
+
+    ctl = Controller(scene)
+    ctl.reset(scene.home_qpos())
+    with pytest.raises(RobotError, match="the IK found no joint velocity within the limits"):
+        for _ in range(5):
+            ctl.ik_step(np.array([1.7e7, 2.6e6, -0.001]), 0.01)

@@ -137,6 +137,7 @@ def test_robustness_report(run_dir, tmp_path):
     (["--closed-loop", "--disturb", "push", "--disturb-push-force", "500"], "--disturb-push-force must be in [0, 100]"),
     (["--closed-loop", "--style", "mlp"], "no BC network bc_mlp.pt"),
     (["--closed-loop", "--loop-read-at", "nose"], "--loop-read-at must be waypoint, measured"),
+    (["--closed-loop", "--loop-smooth-time", "0.01"], "--loop-smooth-time (0.01 s) must be at least twice"),
 ])
 def test_bad_live_options(run_dir, tmp_path, capsys, extra, message):
     assert main(["draw", "--policy", str(run_dir), "--out", str(tmp_path / "x"), "--no-video", *extra]) == 2
