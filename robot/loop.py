@@ -40,15 +40,14 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from kgrl.config import require
 from robot.control import Controller, Execution
 from robot.disturb import DisturbConfig, Disturbance, draw_disturbance
-from robot.ink import InkRecorder
 from robot.mapping import PAPER_TOP, PaperLayout
 from robot.motion import MotionConfig, Plan, _along, _line, chaikin, min_jerk
+from robot.sim_executor import SimExecutor
 
 
 @dataclass(frozen=True)
@@ -125,127 +124,6 @@ class LoopResult:
     end_reason: str
 
 
-def _as_slice(idx: np.ndarray):
-    """A slice for contiguous indices (no fancy-indexing copies in the physics loop)."""
-    idx = np.asarray(idx)
-    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
-        return slice(int(idx[0]), int(idx[0]) + len(idx))
-    return idx
-
-
-class _Sim:
-    """The physics side of one run: IK target per tick → Hermite set-points → mj_step."""
-
-    def __init__(self, scene, ctl: Controller, disturbance: Disturbance, lay: PaperLayout):
-        self.sc, self.m, self.ctl, self.dist, self.lay = scene, scene.model, ctl, disturbance, lay
-        m = self.m
-        self.data = mujoco.MjData(m)
-        q0 = scene.home_qpos()
-        self.data.qpos[:] = q0
-        self.data.ctrl[scene.arm_act] = q0[scene.arm_qpos]
-        mujoco.mj_forward(m, self.data)
-        ctl.reset(q0)
-        self.sub = None
-        self.q_prev = q0[scene.arm_qpos].copy()
-        self.v_prev = np.zeros(7)
-        self.ink = InkRecorder(scene)
-        self.rows: dict[str, list] = {k: [] for k in ("t", "q", "pen", "f", "off", "u")}
-        self.ticks: dict[str, list] = {k: [] for k in ("t", "q", "target", "ik", "act", "xpos", "xquat", "phase")}
-        self.hand = m.body("panda/link7").id
-        self.paper = int(m.geom_bodyid[scene.paper_geom])
-        self.paper_pos0 = m.body_pos[self.paper].copy()
-        self.pen = m.body("panda/pen").id
-        self.q_slice = _as_slice(scene.arm_qpos)
-        self.act_slice = _as_slice(scene.arm_act)
-        self.last_contact = 0.0
-
-    def _basis(self, n: int, dt: float) -> np.ndarray:
-        """Cubic Hermite basis at the ``n`` physics steps of a tick and its time derivative:
-        ``(2, 4, n)`` for (q_prev, dt·v_prev, q_new, dt·v_new)."""
-        if self.sub is None or self.sub[0] != (n, dt):
-            s = np.arange(1, n + 1) / n
-            h = np.array([2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2,
-                          s ** 3 - s ** 2])
-            dh = np.array([6 * s ** 2 - 6 * s, 3 * s ** 2 - 4 * s + 1, -6 * s ** 2 + 6 * s,
-                           3 * s ** 2 - 2 * s]) / dt
-            self.sub = ((n, dt), np.stack([h, dh]))
-        return self.sub[1]
-
-    def tick(self, target: np.ndarray, dt: float, phase: int) -> None:
-        sc, m, d = self.sc, self.m, self.data
-        q_new = self.ctl.ik_step(target, dt)[sc.arm_qpos].copy()
-        v_new = (q_new - self.q_prev) / dt
-        n = max(int(round(dt / m.opt.timestep)), 1)
-        B = self._basis(n, dt)
-        knots = np.stack([self.q_prev, dt * self.v_prev, q_new, dt * v_new])  # (4, 7)
-        q_sp = B[0].T @ knots  # the joint position set-points of this tick
-        u = q_sp + self.ctl.lag * (B[1].T @ knots)  # ... with the servo lag fed forward
-        kind = self.dist.kind
-        r = self.rows
-        qs, act = self.q_slice, self.act_slice
-        ink = self.ink
-        for i in range(n):
-            t = d.time
-            if kind == "push":
-                d.xfrc_applied[self.hand, :3] = self.dist.force(t)
-            elif kind == "slip":
-                off = self.dist.sheet_offset(t)
-                m.body_pos[self.paper, :2] = self.paper_pos0[:2] + off
-                r["off"].append(off)
-            elif kind == "lift":
-                d.xfrc_applied[self.pen, :3] = self.dist.force(t)
-            d.ctrl[act] = u[i]
-            mujoco.mj_step(m, d)
-            f = ink.record(d) if d.ncon else 0.0
-            if f > 0:
-                self.last_contact = d.time
-            r["t"].append(d.time)
-            r["q"].append(d.qpos[qs].copy())
-            r["pen"].append(d.qpos[sc.pen_qpos])
-            r["f"].append(f)
-        r["u"].append(q_sp)
-        self.q_prev, self.v_prev = q_new, v_new
-        k = self.ticks
-        k["t"].append(d.time)
-        k["q"].append(q_new)
-        k["target"].append(np.array(target, dtype=np.float64))
-        k["ik"].append(self.ctl.configuration.data.site_xpos[sc.pen_site].copy())
-        k["act"].append(d.site_xpos[sc.pen_site].copy())
-        k["xpos"].append(d.xpos.copy())
-        k["xquat"].append(d.xquat.copy())
-        k["phase"].append(phase)
-
-    @property
-    def time(self) -> float:
-        return float(self.data.time)
-
-    def site(self) -> np.ndarray:
-        return self.data.site_xpos[self.sc.pen_site].copy()
-
-    def site_canvas(self) -> np.ndarray:
-        """The pen site in the sheet's frame, canvas units."""
-        p = self.site()
-        p[:2] -= self.dist.sheet_offset(self.time)
-        return self.lay.world_to_canvas(p)[0]
-
-    def finish(self, wall: float) -> tuple[Execution, np.ndarray]:
-        m = self.m
-        m.body_pos[self.paper] = self.paper_pos0
-        self.data.xfrc_applied[:] = 0.0
-        r, k = self.rows, self.ticks
-        off = np.array(r["off"]) if r["off"] else np.zeros((len(r["t"]), 2))
-        if r["off"] and self.ink.rows:  # ink where it lies on the sheet, in its initial pose
-            t_all = np.array(r["t"])
-            rows = np.array(self.ink.rows)
-            rows[:, 1:3] -= off[np.clip(np.searchsorted(t_all, rows[:, 0] - 1e-9), 0, len(t_all) - 1)]
-            self.ink.rows = [tuple(x) for x in rows]
-        exe = Execution(np.array(r["t"]), np.array(r["q"]), np.array(r["pen"]), np.array(k["t"]),
-                        np.array(k["q"]), np.array(k["target"]), np.array(k["ik"]), np.array(k["act"]),
-                        np.array(r["f"]), np.array(k["xpos"]), np.array(k["xquat"]), self.ink, wall)
-        self.setpoints = np.concatenate(r["u"]) if r["u"] else np.zeros((0, 7))
-        return exe, off
-
-
 class _Smooth:
     r"""Critically damped second-order filter :math:`\ddot x = \omega^2 (c - x) - 2\omega\dot x`,
     ω = 1/τ, stepped semi-implicitly: the pen target from a carrot whose velocity jumps."""
@@ -286,7 +164,7 @@ def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig,
         executor=None) -> LoopResult:
     """Draw with ``source`` (:class:`OpenLoop` or :class:`ClosedLoop`) under ``disturb``.
 
-    ``executor(dist) -> object`` replaces the simulation (:class:`_Sim`) by anything with its
+    ``executor(dist) -> object`` replaces the simulation (:class:`robot.sim_executor.SimExecutor`) by anything with its
     interface — ``tick(target, dt, phase)``, ``site()``, ``site_canvas()``, ``time``,
     ``last_contact``, ``dist``, ``ticks``, ``setpoints``, ``finish(wall)`` — e.g. a real arm
     (:class:`robot.deploy_loop.RobotExecutor`); ``execution`` is then what its ``finish`` gives."""
@@ -317,7 +195,7 @@ def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig,
            (np.repeat(w0[None], max(int(motion.settle_time / dt), 1), axis=0), "down")]
     t_trace = sum(len(x) for x, _ in pre) * dt
     dist = pre_dist or draw_disturbance(disturb, t_trace, expected)
-    sim = executor(dist) if executor is not None else _Sim(scene, ctl, dist, layout)
+    sim = executor(dist) if executor is not None else SimExecutor(scene, ctl, dist, layout)
     wall0 = time.perf_counter()
     for seg, name in pre:
         for x in seg:
@@ -349,7 +227,7 @@ def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig,
                       waits, reason)
 
 
-def _closed_trace(sim: _Sim, source: ClosedLoop, task, layout, motion, loop: LoopConfig, start,
+def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfig, start,
                   n_p: int, dt: float, z_draw: float):
     """The closed-loop trace; returns (commanded canvas path, last world target, steps, waits,
     end reason, measured canvas points)."""
