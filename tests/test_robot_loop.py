@@ -180,3 +180,22 @@ def test_served_recording_binds_to_localhost_only(tmp_path):
     rec = recording(tmp_path / "b.rrd")  # nothing listens by default
     assert _listening(port) == [] and _listening(9876) == []
     rec.disconnect()
+
+
+def test_connect_to_a_listening_viewer_keeps_the_file(tmp_path):
+    import rerun as rr
+
+    from robot.rerun_log import read_rrd, recording
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    viewer = recording(None, serve=("127.0.0.1", port))  # stands in for `rerun` listening
+    try:
+        rec = recording(tmp_path / "c.rrd", connect=f"rerun+http://127.0.0.1:{port}/proxy")
+        rec.log("score", rr.TextDocument("hello"), static=True)
+        rec.flush()
+        rec.disconnect()
+    finally:
+        viewer.disconnect()
+    assert "/score" in read_rrd(tmp_path / "c.rrd")  # the file sink alongside the stream
