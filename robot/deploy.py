@@ -242,13 +242,14 @@ def feedforward(franka: Franka, t: np.ndarray, q: np.ndarray) -> tuple[np.ndarra
 
 
 def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
-            stop: threading.Event | None = None, on_stream=None) -> dict:
+            stop: threading.Event | None = None, on_stream=None, on_progress=None) -> dict:
     """Approach, stream, return (see the module docstring); returns the measurement.
 
     Returns ``{"t", "q", "dq"}`` measured (s from the stroke's start, rad, rad/s), the planned
     ``t_plan``/``q_plan``, ``approach_s``, ``stream_s`` and ``errors``.
     Raises :class:`DeployInterrupted` (robot braked and standing) on a stop request or a robot
-    error mid-stroke.
+    error mid-stroke. ``on_progress(t, T)`` is called about twice a second of robot time (a
+    progress bar), outside the control cycle's timing.
     """
     franky = _franky()
     plan = check(drawing, franka, config)
@@ -277,6 +278,7 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
     start = time.perf_counter()
     t_robot0 = robot.state.time.to_sec()
     last = 0.0
+    next_report = 0.0
     interrupted = None
     try:
         while True:
@@ -296,6 +298,9 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
             last = now
             motion.set_reference(franky.JointReference(q_plan[i], dq_plan[i], tau_plan[i] + integ))
             rows.append((now, *qm, *st.dq))
+            if on_progress is not None and now >= next_report:
+                on_progress(now, float(t_plan[-1]))
+                next_report = now + 0.5
             err = float(np.abs(q_plan[i] - qm).max())
             if err > config.max_tracking_error:
                 errors = [f"tracking error {err:.3f} rad > max_tracking_error {config.max_tracking_error:g}"]

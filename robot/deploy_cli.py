@@ -14,9 +14,33 @@ from robot.options import add_scene_options, draw_config_from_args
 from robot.policy import policy_from_args
 
 
+def _ratio(x) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
+
+
+class _Bar:
+    """A tqdm bar over the stroke's robot time (seconds), or nothing with --no-progress."""
+
+    def __init__(self, off: bool):
+        self.bar, self.off = None, off
+
+    def update(self, t: float, total: float) -> None:
+        if self.off:
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=round(total, 1), desc="stroke", unit="s", bar_format=
+                            "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s of robot time")
+        self.bar.update(round(t, 1) - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def cmd_deploy(args) -> int:
     """Check, then (unless --dry-run) execute a drawing on the arm at --host and measure it."""
-    import json
 
     from robot.deploy import DeployConfig, DeployInterrupted, Drawing, check, execute
     from robot.deploy_report import write
@@ -53,7 +77,13 @@ def cmd_deploy(args) -> int:
 
     commanded = load_npz(drawing.folder / "paths.npz", keys=("commanded",))["commanded"]
     try:
-        rec = execute(drawing, franka, config, on_stream=lambda: print("streaming the stroke (Ctrl-C stops the robot)", flush=True))
+        bar = _Bar(args.no_progress)
+        try:
+            rec = execute(drawing, franka, config,
+                          on_stream=lambda: print("streaming the stroke (Ctrl-C stops the robot)", flush=True),
+                          on_progress=bar.update)
+        finally:
+            bar.close()
     except DeployInterrupted as exc:
         if exc.record:
             write(Path(out), exc.record, drawing, scene, task, dcfg.layout, commanded, config, franka,
@@ -64,8 +94,8 @@ def cmd_deploy(args) -> int:
               rerun=not args.no_rerun)
     print(f"deployed in {r['total_s']:.1f} s: pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm (max "
           f"{r['tip_error_mm_max']:.2f} mm), joints max {r['joint_error_rad_max']:.4f} rad; ink score "
-          f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}; simulated "
-          f"{json.dumps(r['simulated'].get('ink_ratio'))}) -> {out}/deploy.json, deploy.png, deploy.rrd")
+          f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}; simulated {_ratio(r['simulated'].get('ink_ratio'))}) "
+          f"-> {out}/deploy.json, deploy.png, deploy.rrd")
     return 0
 
 
@@ -146,6 +176,7 @@ def register_deploy(sub) -> None:
                    help="demand a real-time kernel (libfranka RealtimeConfig.Enforce)")
     p.add_argument("--out", type=out_folder, default=None, help="output folder (default: DRAW_DIR/deploy)")
     p.add_argument("--no-rerun", action="store_true", help="skip deploy.rrd")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_dataclass_args(p, DeployConfig)
     add_dataclass_args(p, LoopConfig, prefix="loop_")
     add_scene_options(p)
