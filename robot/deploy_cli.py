@@ -48,6 +48,10 @@ def cmd_deploy(args) -> int:
     from robot.franka import connect
 
     config = dataclass_from_args(DeployConfig, args)
+    if not -0.01 <= args.ink_height <= 0.01:
+        from kgrl.errors import ConfigError
+
+        raise ConfigError(f"--ink-height must be in [-0.01, 0.01] m, got {args.ink_height}")
     if args.policy or args.closed_loop:
         return _deploy_closed_loop(args, config)
     if args.draw_dir is None:
@@ -87,11 +91,11 @@ def cmd_deploy(args) -> int:
     except DeployInterrupted as exc:
         if exc.record:
             write(Path(out), exc.record, drawing, scene, task, dcfg.layout, commanded, config, franka,
-                  rerun=not args.no_rerun)
+                  rerun=not args.no_rerun, ink_height=args.ink_height)
         print(f"kgrl deploy: {exc}; what was measured is in {out}", file=sys.stderr)
         return 130 if "Ctrl-C" in str(exc) else 1
     r = write(Path(out), rec, drawing, scene, task, dcfg.layout, commanded, config, franka,
-              rerun=not args.no_rerun)
+              rerun=not args.no_rerun, ink_height=args.ink_height)
     print(f"deployed in {r['total_s']:.1f} s: pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm (max "
           f"{r['tip_error_mm_max']:.2f} mm), joints max {r['joint_error_rad_max']:.4f} rad; ink score "
           f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}; simulated {_ratio(r['simulated'].get('ink_ratio'))}) "
@@ -147,10 +151,10 @@ def _deploy_closed_loop(args, config) -> int:
     except DeployInterrupted as exc:
         if exc.record and len(exc.record.get("t", [])) > 1:
             write(out, exc.record, _Run, scene, task, dcfg.layout, np.zeros((2, 2)), config, franka,
-                  rerun=not args.no_rerun)
+                  rerun=not args.no_rerun, ink_height=args.ink_height)
         print(f"kgrl deploy: {exc}; the robot was braked; what was measured is in {out}", file=sys.stderr)
         return 130 if "Ctrl-C" in str(exc) else 1
-    r = write(out, rec, _Run, scene, task, dcfg.layout, rec["commanded"], config, franka, rerun=not args.no_rerun)
+    r = write(out, rec, _Run, scene, task, dcfg.layout, rec["commanded"], config, franka, rerun=not args.no_rerun, ink_height=args.ink_height)
     print(f"closed loop on the arm in {r['total_s']:.1f} s: {rec['steps']} policy steps, {rec['waits']} waits, "
           f"ended: {rec['end']}; pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm; ink score "
           f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}) -> {out}/deploy.json, deploy.png, deploy.rrd")
@@ -177,6 +181,9 @@ def register_deploy(sub) -> None:
     p.add_argument("--out", type=out_folder, default=None, help="output folder (default: DRAW_DIR/deploy)")
     p.add_argument("--no-rerun", action="store_true", help="skip deploy.rrd")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--ink-height", type=float, default=0.0, metavar="M",
+                   help="the measured pen site counts as inking at or below the paper surface + this, m "
+                   "(0: the sprung tip touches; e.g. 0.002 counts a tip within the 2 mm press depth)")
     add_dataclass_args(p, DeployConfig)
     add_dataclass_args(p, LoopConfig, prefix="loop_")
     add_scene_options(p)
