@@ -44,7 +44,7 @@ import numpy as np
 from kgrl.config import require
 from kgrl.errors import ConfigError, RobotError, RunFolderError
 from robot.franka import Franka, _franky
-from robot.limits import JointLimits, check_joint_trajectory
+from robot.limits import check_joint_trajectory
 
 LIBFRANKA_STIFFNESS = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
 """libfranka's example joint impedance gains, N·m/rad."""
@@ -171,13 +171,7 @@ def check(drawing: Drawing, franka: Franka, config: DeployConfig) -> dict:
     if errs:
         raise DeployRefused(f"robot {franka.host} is in an error state ({', '.join(errs)}); clear it "
                             "(Desk, or `recover_from_errors`) and retry — robot not moved")
-    lim = franka.limits
-    k = 1.0 - config.limit_margin
-    checked = JointLimits(q_min=lim.q_min, q_max=lim.q_max,
-                          velocity=tuple(k * np.array(lim.velocity)),
-                          acceleration=tuple(k * np.array(lim.acceleration)),
-                          jerk=tuple(k * np.array(lim.jerk)))
-    report = check_joint_trajectory(t, q, checked)
+    report = check_joint_trajectory(t, q, franka.limits.scaled(1.0 - config.limit_margin))
     if not report["ok"]:
         raise DeployRefused(
             f"the trajectory of {drawing.folder} violates the {franka.model}'s limits at speed "

@@ -14,6 +14,16 @@ from robot.options import add_scene_options, draw_config_from_args
 from robot.policy import policy_from_args
 
 
+def _dry_run(out, plan: dict) -> int:
+    """``--dry-run``: the checked plan written as ``deploy_plan.json``; nothing commanded."""
+    from kgrl.io import atomic_write_json
+
+    Path(out).mkdir(parents=True, exist_ok=True)
+    atomic_write_json(Path(out) / "deploy_plan.json", plan)
+    print(f"dry run: nothing commanded; the plan is in {out}/deploy_plan.json")
+    return 0
+
+
 def _ratio(x) -> str:
     return "n/a" if x is None else f"{x:.3f}"
 
@@ -68,12 +78,7 @@ def cmd_deploy(args) -> int:
           f"speed {config.speed:g}; limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start "
           f"{plan['start_distance_rad']:.3f} rad away" + (" -> approach first" if plan["approach"] else ""))
     if args.dry_run:
-        from kgrl.io import atomic_write_json
-
-        Path(out).mkdir(parents=True, exist_ok=True)
-        atomic_write_json(Path(out) / "deploy_plan.json", plan)
-        print(f"dry run: nothing commanded; the plan is in {out}/deploy_plan.json")
-        return 0
+        return _dry_run(out, plan)
     from robot.scene import build_scene
 
     scene = build_scene(dcfg.layout, dcfg.pen)
@@ -108,7 +113,6 @@ def _deploy_closed_loop(args, config) -> int:
     from dataclasses import replace
 
     from kgrl.errors import ConfigError
-    from kgrl.io import atomic_write_json
     from robot.deploy import DeployInterrupted
     from robot.deploy_loop import rehearse, run_closed_loop
     from robot.deploy_report import write
@@ -136,10 +140,7 @@ def _deploy_closed_loop(args, config) -> int:
           f"limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start {plan['start_distance_rad']:.3f} "
           "rad from home" + (" -> approach first" if plan["approach"] else ""))
     if args.dry_run:
-        Path(out).mkdir(parents=True, exist_ok=True)
-        atomic_write_json(Path(out) / "deploy_plan.json", plan)
-        print(f"dry run: nothing commanded; the plan is in {out}/deploy_plan.json")
-        return 0
+        return _dry_run(out, plan)
     scene = build_scene(dcfg.layout, dcfg.pen)
 
     class _Run:  # what deploy_report.write reads of a drawing folder

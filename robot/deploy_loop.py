@@ -26,6 +26,7 @@ from robot.deploy import DeployConfig, DeployInterrupted, DeployRefused, _end, _
 from robot.franka import Franka, _franky
 from robot.limits import check_joint_trajectory
 from robot.mapping import PAPER_TOP
+from robot.motion import hermite
 from robot.scene import HOME
 
 
@@ -80,6 +81,7 @@ class RobotExecutor:
         franky = _franky()
         q_new = self.ctl.ik_step(target, dt)[self.sc.arm_qpos].copy()
         v_new = (q_new - self.q_prev) / dt
+        knots = np.stack([self.q_prev, dt * self.v_prev, q_new, dt * v_new])  # (4, 7)
         t_start = self._now
         robot, cfg = self.robot, self.cfg
         try:
@@ -90,10 +92,7 @@ class RobotExecutor:
                     time.sleep(0.0002)
                     continue
                 s = min(max((now - t_start) / dt, 0.0), 1.0)  # cubic Hermite over the tick
-                h = (2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2)
-                dh = (6 * s ** 2 - 6 * s, 3 * s ** 2 - 4 * s + 1, -6 * s ** 2 + 6 * s, 3 * s ** 2 - 2 * s)
-                q_ref = h[0] * self.q_prev + h[1] * dt * self.v_prev + h[2] * q_new + h[3] * dt * v_new
-                dq_ref = (dh[0] * self.q_prev + dh[1] * dt * self.v_prev + dh[2] * q_new + dh[3] * dt * v_new) / dt
+                q_ref, dq_ref = hermite(s, dt) @ knots
                 qm = np.asarray(st.q)
                 self.integ = np.clip(self.integ + self.ki * (q_ref - qm) * (now - self._now),
                                      -cfg.integral_limit, cfg.integral_limit)
@@ -135,7 +134,6 @@ def rehearse(task, source, config, deploy: DeployConfig, franka: Franka, loop) -
     :class:`DeployRefused` (robot untouched) when they are exceeded or the robot is in error."""
 
     from robot.control import Controller
-    from robot.limits import JointLimits
     from robot.loop import run
     from robot.scene import build_scene
 
@@ -144,11 +142,7 @@ def rehearse(task, source, config, deploy: DeployConfig, franka: Franka, loop) -
         raise DeployRefused(f"robot {franka.host} is in an error state ({', '.join(errs)}) — robot not moved")
     scene = build_scene(config.layout, config.pen)
     r = run(scene, Controller(scene, config.control), task, config.layout, config.motion, source, loop=loop)
-    lim = franka.limits
-    k = 1.0 - deploy.limit_margin
-    checked = JointLimits(lim.q_min, lim.q_max, tuple(k * np.array(lim.velocity)),
-                          tuple(k * np.array(lim.acceleration)), tuple(k * np.array(lim.jerk)))
-    report = check_joint_trajectory(r.execution.t, r.setpoints, checked)
+    report = check_joint_trajectory(r.execution.t, r.setpoints, franka.limits.scaled(1.0 - deploy.limit_margin))
     if not report["ok"]:
         raise DeployRefused(f"the closed loop, rehearsed in simulation, violates the {franka.model}'s limits: "
                             f"{', '.join(report['violations'][:6])} — robot not moved; lower --speed")

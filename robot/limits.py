@@ -21,6 +21,11 @@ class JointLimits:
     acceleration: tuple[float, ...]  # rad/s²
     jerk: tuple[float, ...]  # rad/s³
 
+    def scaled(self, k: float) -> "JointLimits":
+        """The same positions, with velocity, acceleration and jerk limits times ``k``."""
+        f = lambda v: tuple(float(x) * k for x in v)  # noqa: E731
+        return JointLimits(self.q_min, self.q_max, f(self.velocity), f(self.acceleration), f(self.jerk))
+
 
 PANDA_LIMITS = JointLimits(
     q_min=(-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973),

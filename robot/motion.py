@@ -78,6 +78,15 @@ def min_jerk(tau: np.ndarray) -> np.ndarray:
     return t ** 3 * (10 - 15 * t + 6 * t ** 2)
 
 
+def hermite(s, dt: float) -> np.ndarray:
+    """Cubic Hermite basis at fractions ``s`` (scalar or ``(n,)``) of a segment of ``dt`` s, and
+    its time derivative: ``(2, 4, ...)`` weighting (q0, dt·v0, q1, dt·v1)."""
+    s = np.asarray(s, dtype=np.float64)
+    h = np.array([2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2])
+    dh = np.array([6 * s ** 2 - 6 * s, 3 * s ** 2 - 4 * s + 1, -6 * s ** 2 + 6 * s, 3 * s ** 2 - 2 * s]) / dt
+    return np.stack([h, dh])
+
+
 def chaikin(points: np.ndarray, rounds: int, closed: bool = False) -> np.ndarray:
     """Chaikin corner cutting of a polyline ``(n, 2)``; open ends are kept."""
     p = np.asarray(points, dtype=np.float64)
@@ -165,4 +174,4 @@ def plan_drawing(canvas_path: np.ndarray, layout: PaperLayout, home_tip: np.ndar
     return Plan(targets, phase, p, dt)
 
 
-__all__ = ["MotionConfig", "Plan", "plan_drawing", "chaikin", "min_jerk"]
+__all__ = ["MotionConfig", "Plan", "plan_drawing", "chaikin", "min_jerk", "hermite"]

@@ -10,6 +10,7 @@ from robot.control import Controller, Execution
 from robot.disturb import Disturbance
 from robot.ink import InkRecorder
 from robot.mapping import PaperLayout
+from robot.motion import hermite
 
 
 def _as_slice(idx: np.ndarray):
@@ -53,12 +54,7 @@ class SimExecutor:
         """Cubic Hermite basis at the ``n`` physics steps of a tick and its time derivative:
         ``(2, 4, n)`` for (q_prev, dt·v_prev, q_new, dt·v_new)."""
         if self.sub is None or self.sub[0] != (n, dt):
-            s = np.arange(1, n + 1) / n
-            h = np.array([2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2,
-                          s ** 3 - s ** 2])
-            dh = np.array([6 * s ** 2 - 6 * s, 3 * s ** 2 - 4 * s + 1, -6 * s ** 2 + 6 * s,
-                           3 * s ** 2 - 2 * s]) / dt
-            self.sub = ((n, dt), np.stack([h, dh]))
+            self.sub = ((n, dt), hermite(np.arange(1, n + 1) / n, dt))
         return self.sub[1]
 
     def tick(self, target: np.ndarray, dt: float, phase: int) -> None:
