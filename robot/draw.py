@@ -52,6 +52,28 @@ class DrawConfig:
     rerun_port: int = 9876
     """Port of ``rerun_serve``."""
 
+    def __post_init__(self) -> None:
+        import ipaddress
+
+        from kgrl.errors import ConfigError
+
+        if self.rerun_connect and not self.rerun_connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+            raise ConfigError(f"--connect {self.rerun_connect!r}: expected a viewer URL such as "
+                              "rerun+http://127.0.0.1:9876/proxy", field="rerun_connect")
+        if self.rerun_save:
+            f = Path(self.rerun_save)
+            if f.suffix != ".rrd" or not f.parent.is_dir():
+                raise ConfigError(f"--save {f}: expected an .rrd file in an existing folder",
+                                  field="rerun_save")
+        if self.rerun_serve:
+            try:
+                ipaddress.ip_address("127.0.0.1" if self.rerun_serve == "localhost" else self.rerun_serve)
+            except ValueError:
+                raise ConfigError(f"--serve {self.rerun_serve!r}: expected an IP address to bind to "
+                                  "(127.0.0.1: this machine only)", field="rerun_serve") from None
+        if not 0 < self.rerun_port < 65536:
+            raise ConfigError(f"--serve-port must be in 1..65535, got {self.rerun_port}", field="rerun_port")
+
 
 def draw_config_from_dict(d: dict, source: str = "score.json") -> DrawConfig:
     """A :class:`DrawConfig` from ``score.json``'s ``config``."""

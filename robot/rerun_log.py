@@ -57,7 +57,12 @@ def recording(path: str | Path | None, connect: str | None = None, serve: tuple[
         sinks.append(rr.GrpcSink(connect))
     if serve is not None:
         sinks.append(rr.GrpcServerSink(bind_ip=serve[0], port=serve[1]))
-    rec.set_sinks(*sinks, default_blueprint=blueprint())
+    try:
+        rec.set_sinks(*sinks, default_blueprint=blueprint())
+    except RuntimeError as exc:  # a file that cannot be made, a port in use, ...
+        from kgrl.errors import RobotError
+
+        raise RobotError(f"Rerun: {exc}") from None
     return rec
 
 

@@ -138,6 +138,10 @@ def test_robustness_report(run_dir, tmp_path):
     (["--closed-loop", "--style", "mlp"], "no BC network bc_mlp.pt"),
     (["--closed-loop", "--loop-read-at", "nose"], "--loop-read-at must be waypoint, measured"),
     (["--closed-loop", "--loop-smooth-time", "0.01"], "--loop-smooth-time (0.01 s) must be at least twice"),
+    (["--connect", "garbage"], "--connect 'garbage': expected a viewer URL"),
+    (["--save", "/nonexistent/dir/x.rrd"], "--save /nonexistent/dir/x.rrd: expected an .rrd file in an existing folder"),
+    (["--serve", "not-an-ip"], "--serve 'not-an-ip': expected an IP address"),
+    (["--serve-port", "70000"], "--serve-port must be in 1..65535"),
 ])
 def test_bad_live_options(run_dir, tmp_path, capsys, extra, message):
     assert main(["draw", "--policy", str(run_dir), "--out", str(tmp_path / "x"), "--no-video", *extra]) == 2
