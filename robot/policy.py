@@ -28,7 +28,12 @@ def policy_path(task, know, policy, steps, full):
 
 def policy_from_args(args):
     """``(task, know, policy, description)`` of ``--policy RUN [--style S]``: the run's BC
-    network (or its sampled policy) as ``policy(pos (n, 2)) -> actions (n, 2)`` in units."""
+    network (or its sampled policy) as ``policy(pos (n, 2)) -> actions (n, 2)`` in units.
+
+    ``know.start`` is where this policy's drawing starts — the pen-down point its run's
+    evaluation chose (:func:`kgrl.task.evaluate.drawing_start`, within the run's
+    ``eval.start_radius`` of the demonstrations' start; runs from before that option: the
+    demonstrations' start)."""
     from kgrl.experiments.run import load_run_task
     from kgrl.knowledge.extract import Knowledge
     from kgrl.learn.bc import as_policy, load_network
@@ -46,7 +51,8 @@ def policy_from_args(args):
             raise RunFolderError(f"{args.policy}/policy.npz: points {pol['points'].shape} and "
                                  f"actions {pol['actions'].shape} must both be (n, 2)")
         reader = PolicyReader(pol["points"], task.config, k=cfg["rl"]["policy_k"])
-        return task, know, (lambda p: reader.read(pol["actions"], p, L)), "sampled policy"
+        policy = lambda p: reader.read(pol["actions"], p, L)  # noqa: E731
+        return task, _with_start(task, know, policy, cfg), policy, "sampled policy"
     f = Path(args.policy) / f"bc_{style}.pt"
     if not f.exists():
         have = sorted(x.stem.removeprefix("bc_") for x in Path(args.policy).glob("bc_*.pt"))
@@ -54,6 +60,20 @@ def policy_from_args(args):
                              f"{', '.join(have) or 'none'} — train with --bc-styles {style}, or pick "
                              "--style from those")
     net, _ = load_network(f, task.config)
-    return task, know, as_policy(net, task.config, L), f"BC policy ({style})"
+    policy = as_policy(net, task.config, L)
+    return task, _with_start(task, know, policy, cfg), policy, f"BC policy ({style})"
+
+
+def _with_start(task, know, policy, cfg: dict):
+    """``know`` with ``start`` moved to the policy's pen-down point (see :func:`policy_from_args`)."""
+    import dataclasses
+
+    from kgrl.task.evaluate import drawing_start
+
+    ev = cfg.get("eval", {})
+    steps = ev.get("steps") or task.config.episode_steps
+    pen = drawing_start(task, policy, know.start, float(ev.get("start_radius", 0.0)), steps,
+                        float(ev.get("start_spacing", 2.0)), float(ev.get("start_tolerance", 0.01)))
+    return dataclasses.replace(know, start=pen)
 
 __all__ = ["policy_from_args", "policy_path", "OVERLAP_STEPS"]

@@ -88,7 +88,7 @@ def test_sampling_density():
     cfg = TaskConfig()
     demo = np.stack([np.full(120, 312.0), np.linspace(300, 320, 120)], 1)  # 120 pts in one area
     few = np.array([[60.0, 60.0], [61.0, 61.0]])
-    pts, dens = sample_task_space(cfg, [demo, few], SamplingConfig())
+    pts, dens = sample_task_space(cfg, [demo, few], SamplingConfig(band=0))  # the paper's rule
     assert dens.sum() == 122 and dens.shape == (20, 24)
     assert len(pts) == (24 * 20 - 2) + 9 + 4
     assert ((pts >= 0) & (pts <= [600, 500])).all()

@@ -97,10 +97,14 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
 def print_summary(m: dict, out) -> None:
     f, b = m["final"], m["bc"]
     print(f"{m['method']} run in {out}: {m['wall_time_s']:.1f} s")
-    print(f"  sampled policy: mean return {f['mean_return']:.0f}; from the demos' start: return "
-          f"{f['start_return']:.0f}, coverage {f['coverage']:.3f}, closed {f['closed']}")
-    print(f"  BC ({b['style']}): mean return {b['mean_return']:.0f}; from the demos' start: return "
-          f"{b['start_return']:.0f}, coverage {b['coverage']:.3f}, closed {b['closed']}")
+    def drawn(e: dict) -> str:  # the drawing from its pen-down point (EvalConfig.start_radius)
+        off = e.get("start_offset", 0.0)
+        where = f"pen down {off:.0f} units from the demos' start" if off > 0.5 else "from the demos' start"
+        return (f"{where}: return {e['start_return']:.0f}, coverage {e['coverage']:.3f}, "
+                f"closed {e['closed']}")
+
+    print(f"  sampled policy: mean return {f['mean_return']:.0f}; {drawn(f)}")
+    print(f"  BC ({b['style']}): mean return {b['mean_return']:.0f}; {drawn(b)}")
     print(f"  reference (tracing the standard trajectory) {m['reference_score']:.0f}; "
           f"demonstrations {m['demos']['mean_return']:.0f}; knowledge only "
           f"{m['knowledge_only']['mean_return']:.0f}")

@@ -219,7 +219,8 @@ def shape_table(summary: dict, facts: dict | None = None) -> list[str]:
     methods = [m for m in ("guided", "knowledge", "naive") if any(m in s for s in summary.values())]
     head = ("| shape | " + " | ".join(f"{LABELS[m]}: coverage / closed / return" for m in methods)
             + " | target (guided BC >= 0.97 on every seed, closes) |")
-    lines = ["## All shapes", "", "BC policy drawn from the demonstrations' start, mean ± sd over seeds.",
+    lines = ["## All shapes", "", "BC policy drawn from its pen-down point (the best-earning point within "
+             "the run's `eval.start_radius` of the demonstrations' start), mean ± sd over seeds.",
              "", head, "|---|" + "---|" * (len(methods) + 1)]
     facts = facts or {}
     for shape, s in summary.items():

@@ -8,7 +8,7 @@ canvas size only — never of the reward map.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -39,8 +39,9 @@ class KnowledgeConfig:
     """ProMP observation noise σ_y (units) used when conditioning on a sample point."""
     l_thre: float = 20.0
     """Largest distance (units) from a stage's first point (eq. 4)."""
-    t_thre: int = 20
-    """Largest stage duration in steps (eq. 4)."""
+    t_thre: int = 0
+    """Largest stage duration in steps (eq. 4); 0 = derived from the demonstrations
+    (:func:`derived_t_thre`: the paper's 20, or longer where they are sampled densely)."""
     stage_cov_reg: float = 25.0
     """Added to each stage Gaussian's covariance (units²)."""
     stage_rule: str = "density"
@@ -62,8 +63,8 @@ class KnowledgeConfig:
             raise ConfigError(f"closed must be 'auto', 'yes' or 'no', got {self.closed!r}")
         if not 0 <= self.target_spread <= 1:
             raise ConfigError(f"target_spread must be in [0, 1], got {self.target_spread}")
-        require(self, "at_least_one", "lookahead", "t_thre")
-        require(self, "non_negative", "n_points", "ridge", "cov_reg", "stage_cov_reg")
+        require(self, "at_least_one", "lookahead")
+        require(self, "non_negative", "t_thre", "n_points", "ridge", "cov_reg", "stage_cov_reg")
         require(self, "positive", "sigma_y", "l_thre")
         if self.n_basis < 2:
             raise ConfigError(f"n_basis must be >= 2, got {self.n_basis}", field="n_basis")
@@ -184,6 +185,31 @@ class Knowledge:
                    d["points"], d["point_stage"], d["density"], d["start"])
 
 
+T_THRE_PAPER = 20
+"""The paper's stage duration bound (steps), the floor of :func:`derived_t_thre`."""
+T_THRE_REACH = 1.2
+""":func:`derived_t_thre`: a stage may last as long as the demonstrator takes, at their mean
+speed, for this many ``l_thre``."""
+
+
+def derived_t_thre(mean_traj: np.ndarray, l_thre: float) -> int:
+    r"""Eq. 4's duration bound from the demonstrations' sampling:
+    :math:`t_{thre} = \max(20, \lceil 1.2\, l_{thre} / \bar s \rceil)`, :math:`\bar s` the ProMP
+    mean's arc length per timeline step (units/step).
+
+    The time bound is meant for where the demonstrator slows down; in steps, it depends on
+    how densely the demonstrations were recorded. At the paper's flower (~450 points for
+    ~640 units, :math:`\bar s` ≈ 1.4) the rule gives the paper's 20; a short stroke recorded
+    with as many points (a 190-unit tick, :math:`\bar s` ≈ 0.44) gets 55, so its stages are
+    cut by length like the flower's, not every 9 units by time.
+    """
+    seg = np.linalg.norm(np.diff(np.asarray(mean_traj, dtype=np.float64), axis=0), axis=1)
+    s_bar = seg.sum() / max(len(seg), 1)
+    if s_bar <= 0:
+        return T_THRE_PAPER
+    return max(T_THRE_PAPER, int(np.ceil(T_THRE_REACH * l_thre / s_bar)))
+
+
 def extract_knowledge(demos: list[np.ndarray], config: KnowledgeConfig = KnowledgeConfig(),
                       sampling: SamplingConfig = SamplingConfig(),
                       task_config: TaskConfig = TaskConfig()) -> Knowledge:
@@ -193,6 +219,8 @@ def extract_knowledge(demos: list[np.ndarray], config: KnowledgeConfig = Knowled
     aligned, ref = align_demos(demos, config.n_points or None)
     promp = ProMP.fit(aligned, config.n_basis, config.ridge, config.cov_reg, config.sigma_y)
     mean = promp.mean()
+    if config.t_thre == 0:  # knowledge.json then records the value used
+        config = replace(config, t_thre=derived_t_thre(mean, config.l_thre))
     if config.closed == "auto":
         cyclic = bool(np.linalg.norm(mean[-1] - mean[0]) <= config.l_thre)
     else:
@@ -206,4 +234,4 @@ def extract_knowledge(demos: list[np.ndarray], config: KnowledgeConfig = Knowled
                      density, start)
 
 
-__all__ = ["KnowledgeConfig", "Knowledge", "extract_knowledge"]
+__all__ = ["KnowledgeConfig", "Knowledge", "extract_knowledge", "derived_t_thre"]

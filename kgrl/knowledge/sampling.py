@@ -10,6 +10,12 @@ demonstration points in a square sets how many sample points it gets, on a regul
 | 1 – 50 | 2 | 4 (as in the paper) |
 | 51 – 200 | 3 | 9 (our choice: denser where demonstrations are dense) |
 | > 200 | 4 | 16 |
+
+and, our addition, every area within ``band`` of a demonstration point gets at least the
+``band_pattern`` pattern (3 × 3): people's copies of a stroke lie up to ~15–20 units beside it
+(shifted, drawn smaller), so the stroke itself may run through areas the demonstrations
+never touch, where a paper-density sample (1 point per area) cannot follow a line. ``band``
+= 0 is the paper's sampling.
 """
 
 from __future__ import annotations
@@ -17,6 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from scipy.spatial import cKDTree
 
 from kgrl.config import require
 from kgrl.errors import ConfigError
@@ -32,9 +40,17 @@ class SamplingConfig:
     thresholds: tuple[float, ...] = (0, 50, 200)
     """Upper bounds of demonstration points per area for pattern sizes m = 1, 2, 3; above
     the last, m = len(thresholds) + 1."""
+    band: float = 25.0
+    """Areas whose centre lies within band + area/2 units of a demonstration point get at
+    least the band_pattern pattern (one area: where a copied stroke's original may lie; 0 =
+    the paper's sampling, by density alone)."""
+    band_pattern: int = 3
+    """Smallest pattern size m (m × m points per area) inside the band."""
 
     def __post_init__(self) -> None:
         require(self, "positive", "area")
+        require(self, "non_negative", "band")
+        require(self, "at_least_one", "band_pattern")
         if list(self.thresholds) != sorted(self.thresholds) or not self.thresholds:
             raise ConfigError(f"thresholds must be a non-empty increasing list, got {self.thresholds}")
 
@@ -60,6 +76,13 @@ def sample_task_space(task_config: TaskConfig, demos: list[np.ndarray],
     a = config.area
     density = demo_density(task_config, demos, a)
     m = 1 + np.searchsorted(np.asarray(config.thresholds), density, side="left")
+    if config.band > 0:  # the band around the demonstrations: at least band_pattern
+        ny, nx = density.shape
+        cy, cx = np.mgrid[0:ny, 0:nx]
+        centres = np.stack([(cx.ravel() + 0.5) * a, (cy.ravel() + 0.5) * a], 1)
+        d, _ = cKDTree(np.concatenate(demos)).query(centres)
+        near = (d <= config.band + a / 2).reshape(ny, nx)
+        m = np.where(near, np.maximum(m, config.band_pattern), m)
     out = []
     for size in np.unique(m):  # a handful of pattern sizes, each fully vectorised
         iy, ix = np.nonzero(m == size)

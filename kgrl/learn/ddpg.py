@@ -25,7 +25,7 @@ normalise observations itself.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import torch
@@ -239,13 +239,16 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
             n = self.num_timesteps - self.offset
             if n > 0 and n % config.every == 0:
                 keep = (len(history) + 1) in keep_sets
-                ev = evaluate_policy(task, policy, know.start, eval_cfg, keep_paths=keep)
+                ev = evaluate_policy(task, policy, know.start, curve_cfg, keep_paths=keep)
                 history.append({"set": len(history) + 1, "step": n,
                                 **public(ev)})
                 if keep:
                     kept[len(history)] = (ev["_paths"], ev["_start_path"])
             return True
 
+    # the curve's evaluations draw from the demonstrations' start itself; the pen-down search
+    # (EvalConfig.start_radius, ~500 more rollouts) runs for the initial and final policy only
+    curve_cfg = replace(eval_cfg, start_radius=0.0)
     initial = public(evaluate_policy(task, policy, know.start, eval_cfg))
     offset = 0
     if config.mode == "guided" and config.warmup_steps > 0:
@@ -254,8 +257,12 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
     model.learn(config.total_steps, callback=Evaluate(offset), reset_num_timesteps=False,
                 progress_bar=progress)
     wall = time.perf_counter() - t0
+    final = initial
+    if history:
+        final = {"set": history[-1]["set"], "step": history[-1]["step"],
+                 **public(evaluate_policy(task, policy, know.start, eval_cfg))}
     return {"config": asdict(config), "initial": initial, "history": history,
-            "final": history[-1] if history else initial, "wall_time_s": wall, "model": model,
+            "final": final, "wall_time_s": wall, "model": model,
             "policy": policy, "kept_paths": kept}
 
 

@@ -1,0 +1,93 @@
+"""Issue 9 item 3: rules that derive scale from the stroke and its demonstrations, the
+pen-down point of a drawing, and the paper's flower setting kept exactly."""
+
+import numpy as np
+import pytest
+
+from kgrl.errors import ConfigError
+from kgrl.knowledge.extract import KnowledgeConfig, derived_t_thre, extract_knowledge
+from kgrl.knowledge.sampling import SamplingConfig, sample_task_space
+from kgrl.learn.sampled_rl import RLConfig, SampledRL
+from kgrl.task import DemoConfig, Task, TaskConfig, generate_demos
+from kgrl.task.evaluate import EvalConfig, drawing_start, evaluate_policy
+from kgrl.task.shapes import standard
+from kgrl.task.stroke import StandardTrajectory
+
+
+def test_derived_t_thre_on_known_spacings():
+    line = lambda step: np.stack([np.arange(400) * step, np.zeros(400)], 1)  # noqa: E731
+    assert derived_t_thre(line(1.4), 20.0) == 20  # paper flower's sampling: the paper's 20
+    assert derived_t_thre(line(0.5), 20.0) == 48  # ceil(1.2 * 20 / 0.5)
+    assert derived_t_thre(line(0.44), 20.0) == 55
+    assert derived_t_thre(line(0.5), 10.0) == 24
+    assert derived_t_thre(np.zeros((10, 2)), 20.0) == 20  # a pen that never moved
+
+
+def test_the_tick_gets_length_cut_stages_and_the_flower_the_papers():
+    flower = extract_knowledge(generate_demos(StandardTrajectory.flower(), DemoConfig(seed=0)))
+    assert flower.config.t_thre == 20
+    tick = extract_knowledge(generate_demos(standard("tick"), DemoConfig(seed=0)))
+    assert tick.config.t_thre > 40
+    dur = tick.stages.t_end - tick.stages.t_start
+    # with the paper's 20 steps, 95 % of the tick's stages were cut by time (~9 units each)
+    assert np.mean(dur >= tick.config.t_thre) < 0.5
+    fixed = extract_knowledge(generate_demos(standard("tick"), DemoConfig(seed=0)),
+                              KnowledgeConfig(t_thre=20))
+    assert fixed.config.t_thre == 20 and fixed.stages.n > tick.stages.n
+
+
+def test_sampling_band_densifies_areas_near_the_demonstrations_only():
+    cfg = TaskConfig()
+    demo = [np.array([[112.0, 112.0], [113.0, 113.0]])]  # two points in area (4, 4)
+    paper, dens = sample_task_space(cfg, demo, SamplingConfig(band=0))
+    n_areas = dens.size
+    assert len(paper) == n_areas - 1 + 4  # empty areas: 1 point; the demo's area: 2 × 2
+    banded, _ = sample_task_space(cfg, demo, SamplingConfig(band=25))
+    # areas whose centre is within 25 + 12.5 units of a demo point: (4, 4) and its 8
+    # neighbours (centres <= 35.4 away), not the next ring (>= 49 away) → 9 × 9 points
+    assert len(banded) == n_areas - 9 + 9 * 9
+    narrow, _ = sample_task_space(cfg, demo, SamplingConfig(band=10))  # its own area only
+    assert len(narrow) == n_areas - 1 + 9
+    inside = np.abs(banded - 112.5).max(axis=1) < 12.5
+    assert inside.sum() == 9
+    with pytest.raises(ConfigError, match="band"):
+        SamplingConfig(band=-1)
+
+
+def test_drawing_start_finds_where_an_open_stroke_begins():
+    """Demonstrations that begin 16 units into a straight stroke: the pen goes down at the
+    stroke's first point, and the drawing covers it from there."""
+    xs = np.linspace(150, 450, 301)
+    task = Task(TaskConfig(), StandardTrajectory(np.stack([xs, np.full_like(xs, 250.0)], 1),
+                                                 closed=False, name="line"))
+    along = lambda p: np.tile([4.0, 0.0], (len(p), 1))  # noqa: E731
+    demos_start = np.array([166.0, 253.0])
+    assert np.array_equal(drawing_start(task, along, demos_start, 0.0, 100), demos_start)
+    pen = drawing_start(task, along, demos_start, 25.0, 100)
+    assert np.linalg.norm(pen - demos_start) <= 25.0
+    assert pen[0] <= 152 and abs(pen[1] - 250) <= 2
+    cfg = EvalConfig(n_starts=10, steps=100)
+    ev = evaluate_policy(task, along, demos_start, cfg)
+    paper = evaluate_policy(task, along, demos_start, EvalConfig(n_starts=10, steps=100,
+                                                                 start_radius=0))
+    assert ev["coverage"] > 0.99 and paper["coverage"] < 0.95
+    assert ev["start"] == pen.tolist() and paper["start_offset"] == 0.0
+
+
+def test_the_papers_flower_setting_is_unchanged():
+    """The paper's configuration — sampling by density alone (band 0), the pen down at the
+    demonstrations' start, t_thre 20 (the derived value here) — gives the same numbers as
+    before the scale rules (recorded from the code of 2026-12-12, seed 0, 3 iterations)."""
+    task = Task()
+    demos = generate_demos(task.standard, DemoConfig(seed=0))
+    know = extract_knowledge(demos, sampling=SamplingConfig(band=0))
+    assert (len(know.points), know.stages.n, know.config.t_thre) == (751, 31, 20)
+    assert float(know.points.sum()) == 414650.0
+    rl = SampledRL(task, know, RLConfig(iterations=3, seed=0))
+    for _ in range(3):
+        rl.step()
+    np.testing.assert_allclose(rl.Q.sum(), 100645.91209473659, rtol=1e-9)
+    np.testing.assert_allclose(np.abs(rl.a).sum(), 3753.2409734977737, rtol=1e-9)
+    ev = evaluate_policy(task, rl.policy, know.start, EvalConfig(n_starts=50, start_radius=0))
+    np.testing.assert_allclose(ev["mean_return"], 31001.416000000005, rtol=1e-9)
+    assert ev["start_return"] == 33250.0
