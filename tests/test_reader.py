@@ -46,6 +46,18 @@ def test_field_equals_read(setup):
                                   reader.read(actions, pos, 4.0))
 
 
+@pytest.mark.parametrize("k", [1, 4, 7])
+@pytest.mark.parametrize("length", [0.0, 4.0])
+def test_compiled_field_is_bit_identical_to_the_numpy_reference(setup, k, length):
+    points, actions, _ = setup
+    a = actions.copy()
+    a[:5] = 0.0  # zero actions: the renormalisation leaves them alone
+    reader = PolicyReader(points, TaskConfig(), k=k)
+    fast = reader.field(a, length)
+    np.testing.assert_array_equal(fast, reader.field(a, length, backend="numpy"))
+    assert fast.shape == (reader.nx * reader.ny, 2) and np.isfinite(fast).all()
+
+
 @pytest.mark.parametrize("cell", [2.0, 1.0])
 def test_field_policy_rollout_in_the_kernel_equals_stepping_it(setup, cell):
     """rollout() runs a FieldPolicy inside the compiled kernel: the same returns, paths and

@@ -66,6 +66,9 @@ from kgrl.task.scoring import reference_score
 
 METHODS = ("guided", "naive", "knowledge")
 STATE_FILE = "state.npz"
+SAVE_EVERY_S = 1.0
+"""The resume state is written at most this often (wall seconds), and always at a recorded
+iteration and the last: an interruption loses at most ~1 s of RL (each write ~5 ms)."""
 
 
 @dataclass(frozen=True)
@@ -244,6 +247,8 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
             tqdm_module.tqdm.monitor_interval = 0  # no monitor thread: keeps fork (figures) safe
             iters = tqdm(iters, desc=f"{cfg.method} RL", unit="it", initial=rl.iteration,
                          total=cfg.rl.iterations)
+        last_save = [time.perf_counter()]
+
         def finish(stats, policy, st, curve):
             """Book iteration ``stats['iteration']`` once its evaluation is in."""
             it = stats["iteration"]
@@ -257,6 +262,10 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
                 records[str(it)] = _clean(ev)
             if progress and hasattr(iters, "set_postfix"):
                 iters.set_postfix(mean_return=f"{stats['mean_return']:.0f}")
+            now = time.perf_counter()
+            if it < cfg.rl.iterations and it not in record_at and now - last_save[0] < SAVE_EVERY_S:
+                return
+            last_save[0] = now
             run.save_state(st["arrays"], {"iteration": it, "rng": st["rng"], "history": history,
                                           "records": records,
                                           "elapsed_s": elapsed + time.perf_counter() - t_start})

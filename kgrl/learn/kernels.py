@@ -61,4 +61,28 @@ def _explore(q, first, field, nearest, res, lnx, lny, stage, s0, terminal, gpow,
 explore = numba.njit(cache=True, error_model="numpy", nogil=True)(_explore) if numba else None
 """Compiled :func:`_explore` (None without numba)."""
 
-__all__ = ["explore"]
+
+def _combine(w, idx, actions, length, out):
+    """:meth:`kgrl.learn.reader.PolicyReader.field` in one pass: ``out[c] = Σ_j w[c, j] ·
+    actions[idx[c, j]]`` (summed in order j = 0, 1, …, as numpy's einsum does), renormalised
+    to ``length`` when > 0 — the numpy expressions' operations in their order (tested
+    bit-identical)."""
+    for c in range(w.shape[0]):
+        x = w[c, 0] * actions[idx[c, 0], 0]
+        y = w[c, 0] * actions[idx[c, 0], 1]
+        for j in range(1, w.shape[1]):
+            x = x + w[c, j] * actions[idx[c, j], 0]
+            y = y + w[c, j] * actions[idx[c, j], 1]
+        if length > 0:
+            n = np.sqrt(x ** 2 + y ** 2)
+            if n > 1e-12:
+                f = length / max(n, 1e-12)
+                x, y = x * f, y * f
+        out[c, 0], out[c, 1] = x, y
+    return out
+
+
+combine = numba.njit(cache=True, error_model="numpy", nogil=True)(_combine) if numba else None
+"""Compiled :func:`_combine` (None without numba)."""
+
+__all__ = ["explore", "combine"]

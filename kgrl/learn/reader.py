@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from kgrl.learn.kernels import combine
 from kgrl.task import TaskConfig
 
 
@@ -64,9 +65,14 @@ class PolicyReader:
         c = self.cell_of(pos)
         return self._combine(self.w[c], actions[self.idx[c]], length)
 
-    def field(self, actions: np.ndarray, length: float = 0.0) -> np.ndarray:
+    def field(self, actions: np.ndarray, length: float = 0.0, backend: str = "auto") -> np.ndarray:
         """The policy read at every lookup cell, ``(n_cells, 2)``: computed once per policy
-        update, then :meth:`read_field` is a single gather per step."""
+        update, then :meth:`read_field` is a single gather per step. ``backend``: 'auto' (the
+        compiled :func:`kgrl.learn.kernels.combine` when numba is there, ~9x faster) or
+        'numpy' (the reference; the two are tested bit-identical)."""
+        if backend == "auto" and combine is not None:
+            a = np.ascontiguousarray(actions, dtype=np.float64)
+            return combine(self.w, self.idx, a, float(length), np.empty((len(self.w), 2)))
         return self._combine(self.w, actions[self.idx], length)
 
     def read_field(self, field: np.ndarray, pos: np.ndarray) -> np.ndarray:

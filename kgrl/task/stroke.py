@@ -92,8 +92,10 @@ class StandardTrajectory:
 
     def distance(self, points: np.ndarray, resolution: float = 0.1) -> np.ndarray:
         """Distance from each point ``(..., 2)`` to the stroke, approximated to ``resolution``/2."""
-        dense = self.resample(resolution)
-        d, _ = cKDTree(dense).query(np.asarray(points).reshape(-1, 2))
+        trees = self.__dict__.setdefault("_trees", {})  # one KD-tree per resolution, built once
+        if resolution not in trees:
+            trees[resolution] = cKDTree(self.resample(resolution))
+        d, _ = trees[resolution].query(np.asarray(points).reshape(-1, 2))
         return d.reshape(np.shape(points)[:-1])
 
 
