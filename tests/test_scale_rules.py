@@ -23,16 +23,17 @@ def test_derived_t_thre_on_known_spacings():
     assert derived_t_thre(np.zeros((10, 2)), 20.0) == 20  # a pen that never moved
 
 
-def test_the_tick_gets_length_cut_stages_and_the_flower_the_papers():
-    flower = extract_knowledge(generate_demos(StandardTrajectory.flower(), DemoConfig(seed=0)))
+def test_derived_t_thre_gives_the_tick_length_cut_stages_and_the_flower_the_papers():
+    derived = KnowledgeConfig(t_thre=0)
+    flower = extract_knowledge(generate_demos(StandardTrajectory.flower(), DemoConfig(seed=0)),
+                               derived)
     assert flower.config.t_thre == 20
-    tick = extract_knowledge(generate_demos(standard("tick"), DemoConfig(seed=0)))
+    tick = extract_knowledge(generate_demos(standard("tick"), DemoConfig(seed=0)), derived)
     assert tick.config.t_thre > 40
     dur = tick.stages.t_end - tick.stages.t_start
     # with the paper's 20 steps, 95 % of the tick's stages were cut by time (~9 units each)
     assert np.mean(dur >= tick.config.t_thre) < 0.5
-    fixed = extract_knowledge(generate_demos(standard("tick"), DemoConfig(seed=0)),
-                              KnowledgeConfig(t_thre=20))
+    fixed = extract_knowledge(generate_demos(standard("tick"), DemoConfig(seed=0)))  # default 20
     assert fixed.config.t_thre == 20 and fixed.stages.n > tick.stages.n
 
 
@@ -76,7 +77,7 @@ def test_drawing_start_finds_where_an_open_stroke_begins():
 
 def test_the_papers_flower_setting_is_unchanged():
     """The paper's configuration — sampling by density alone (band 0), the pen down at the
-    demonstrations' start, t_thre 20 (the derived value here) — gives the same numbers as
+    demonstrations' start, t_thre 20 (default, and the derived value here) — gives the same numbers as
     before the scale rules (recorded from the code of 2026-12-12, seed 0, 3 iterations)."""
     task = Task()
     demos = generate_demos(task.standard, DemoConfig(seed=0))

@@ -39,9 +39,11 @@ class KnowledgeConfig:
     """ProMP observation noise σ_y (units) used when conditioning on a sample point."""
     l_thre: float = 20.0
     """Largest distance (units) from a stage's first point (eq. 4)."""
-    t_thre: int = 0
-    """Largest stage duration in steps (eq. 4); 0 = derived from the demonstrations
-    (:func:`derived_t_thre`: the paper's 20, or longer where they are sampled densely)."""
+    t_thre: int = 20
+    """Largest stage duration in steps (eq. 4; paper: 20); 0 = derived from how densely the
+    demonstrations were recorded (:func:`derived_t_thre`). Measured on the shape suite and on
+    flower demonstrations recorded 5x denser (1500-2400 points: 108 stages at 20, 33 derived),
+    the two gave the same coverage within seed noise, so the paper's value stays the default."""
     stage_cov_reg: float = 25.0
     """Added to each stage Gaussian's covariance (units²)."""
     stage_rule: str = "density"
