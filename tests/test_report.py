@@ -113,10 +113,13 @@ def test_stroke_facts_and_shape_verdicts():
     one_seed_short = {"bc_coverage": stat(0.99, 0.95), "bc_closed": stat(1.0, 1.0)}
     assert shape_verdict(one_seed_short, True, None).startswith("not met (min coverage 0.950)")
     open_ = {"bc_coverage": stat(0.99, 0.98), "bc_closed": stat(0.0, 0.0)}
-    assert shape_verdict(open_, False, None) == "met" and shape_verdict(open_, True, None).startswith("not met")
+    assert shape_verdict(open_, False, None) == "met"
+    assert shape_verdict(open_, True, None) == "not met (closed on 0% of seeds)"
+    two_of_three = {"bc_coverage": stat(0.98, 0.975), "bc_closed": stat(2 / 3, 0.0)}
+    assert shape_verdict(two_of_three, True, None) == "not met (closed on 67% of seeds)"
     v = shape_verdict({"bc_coverage": stat(0.46, 0.45), "bc_closed": stat(0.0, 0.0)}, True,
                       {**stroke_facts(eight.points, True), "closed": True})
-    assert "crosses itself 1x" in v
+    assert "crosses itself 1x: a position-only policy" in v  # most of it missed: the branch
     rows = shape_table({"figure_eight": {"guided": one_seed_short}}, {"figure_eight": {"crossings": 1,
                         "sharpest_turn_deg": 10.0, "closed": True}})
-    assert "not met (min coverage 0.950): crosses itself 1x" in "\n".join(rows)
+    assert "not met (min coverage 0.950): crosses itself 1x |" in "\n".join(rows)  # a fact, no claim

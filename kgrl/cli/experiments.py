@@ -30,7 +30,9 @@ def register(sub, task_parent) -> None:
                    help="strokes to sweep instead of the flower: suite shape names (`kgrl shapes`), "
                    "'all' for the whole suite, or CSV/NPZ files")
     p.add_argument("--demo-profiles", nargs="+", default=["paper"], choices=["paper", "online", "offline"],
-                   help="demonstration profiles to sweep (kgrl.task.demos)")
+                   help="demonstration profiles to sweep (kgrl.task.demos); 'paper' runs in the paper's "
+                   "setting (sampling by density alone, drawn from the demos' start), the others with "
+                   "the package defaults")
     p.add_argument("--quick", action="store_true", help="a few minutes on 2 cores (tests, CI)")
     p.add_argument("--smoke", action="store_true", help="tiny budgets: checks the plumbing only")
     p.add_argument("--backend", choices=["local", "ray"], default="local",

@@ -199,16 +199,22 @@ def shape_verdict(x: dict | None, closed: bool, facts: dict | None) -> str:
         return "not measured"
     cov = x["bc_coverage"]
     worst = cov["min"] if cov.get("min") is not None else cov["mean"]
-    ok = worst >= TARGET_COVERAGE and (not closed or x.get("bc_closed", {}).get("mean", 0) >= 1.0)
-    if ok:
+    share = x.get("bc_closed", {}).get("mean", 0)
+    miss = []
+    if worst < TARGET_COVERAGE:
+        miss.append(f"min coverage {worst:.3f}")
+    if closed and share < 1.0:
+        miss.append(f"closed on {share:.0%} of seeds")
+    if not miss:
         return "met"
-    why = []
+    why = []  # the stroke's geometry; the branch explanation only where most of it is missed
     if facts and facts["crossings"]:
-        why.append(f"crosses itself {facts['crossings']}x: a position-only policy has one action per "
-                   "point, so at a crossing it follows one branch")
+        why.append(f"crosses itself {facts['crossings']}x" + (
+            ": a position-only policy has one action per point, so at a crossing it follows one "
+            "branch" if worst < 0.8 else ""))
     if facts and facts["sharpest_turn_deg"] >= 90:
         why.append(f"turns up to {facts['sharpest_turn_deg']:.0f}° within 4 units")
-    return f"not met (min coverage {worst:.3f})" + (": " + "; ".join(why) if why else "")
+    return f"not met ({', '.join(miss)})" + (": " + "; ".join(why) if why else "")
 
 
 def shape_table(summary: dict, facts: dict | None = None) -> list[str]:

@@ -36,7 +36,12 @@ PRESETS = ("paper", "quick", "smoke")
 
 
 def _run_config(job: dict):
+    """The run's config. The paper's demonstration profile runs in the paper's setting —
+    sampling by demonstration density alone (``band`` 0), the drawing from the demonstrations'
+    start (``start_radius`` 0) — so experiments 1–5 reproduce the paper's; every other profile
+    (issue 9's sweep) runs with the package's defaults, as ``kgrl train`` does."""
     from kgrl.experiments.run import RunConfig
+    from kgrl.knowledge.sampling import SamplingConfig
     from kgrl.learn.bc import BCConfig
     from kgrl.learn.sampled_rl import RLConfig
     from kgrl.task.demos import DemoConfig
@@ -50,10 +55,14 @@ def _run_config(job: dict):
     elif preset == "smoke":
         rl = replace(rl, iterations=3, n_cone=3, n_local=2, max_steps=25)
         bc, ev = replace(bc, epochs=30, mlp_epochs=30), EvalConfig(n_starts=60)
+    paper = job.get("demo_profile", "paper") == "paper"
+    sampling = SamplingConfig(band=0.0) if paper else SamplingConfig()
+    if paper:
+        ev = replace(ev, start_radius=0.0)
     # experiment 3 starts from experiment 5's mlp network; every other run needs only the fourier
     styles = ("fourier", "mlp") if job["method"] == "knowledge" and job.get("need_mlp", True) else ("fourier",)
     return RunConfig(method=job["method"], seed=job["seed"], bc_styles=styles,
-                     standard_path=job.get("shape_path", ""), rl=rl, bc=bc, eval=ev,
+                     standard_path=job.get("shape_path", ""), rl=rl, bc=bc, eval=ev, sampling=sampling,
                      demo=DemoConfig(profile=job.get("demo_profile", "paper")),
                      record_at=tuple(sorted({min(i, rl.iterations) for i in (3, 20, 50, 100)})))
 

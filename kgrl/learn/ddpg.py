@@ -239,7 +239,9 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
             n = self.num_timesteps - self.offset
             if n > 0 and n % config.every == 0:
                 keep = (len(history) + 1) in keep_sets
-                ev = evaluate_policy(task, policy, know.start, curve_cfg, keep_paths=keep)
+                last = n + config.every > config.total_steps  # the final set: the full protocol
+                ev = evaluate_policy(task, policy, know.start, eval_cfg if last else curve_cfg,
+                                     keep_paths=keep)
                 history.append({"set": len(history) + 1, "step": n,
                                 **public(ev)})
                 if keep:
@@ -257,12 +259,8 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
     model.learn(config.total_steps, callback=Evaluate(offset), reset_num_timesteps=False,
                 progress_bar=progress)
     wall = time.perf_counter() - t0
-    final = initial
-    if history:
-        final = {"set": history[-1]["set"], "step": history[-1]["step"],
-                 **public(evaluate_policy(task, policy, know.start, eval_cfg))}
     return {"config": asdict(config), "initial": initial, "history": history,
-            "final": final, "wall_time_s": wall, "model": model,
+            "final": history[-1] if history else initial, "wall_time_s": wall, "model": model,
             "policy": policy, "kept_paths": kept}
 
 
