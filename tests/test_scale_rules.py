@@ -73,6 +73,8 @@ def test_drawing_start_finds_where_an_open_stroke_begins():
                                                                  start_radius=0))
     assert ev["coverage"] > 0.99 and paper["coverage"] < 0.95
     assert ev["start"] == pen.tolist() and paper["start_offset"] == 0.0
+    with pytest.raises(ConfigError, match="pen-down candidates"):
+        EvalConfig(start_radius=500, start_spacing=0.5)
 
 
 def test_the_papers_flower_setting_is_unchanged():

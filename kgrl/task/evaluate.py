@@ -21,6 +21,7 @@ import numpy as np
 from scipy.spatial.distance import directed_hausdorff
 
 from kgrl.config import require
+from kgrl.errors import ConfigError
 from kgrl.task.core import rollout
 from kgrl.task.reward import Task
 from kgrl.task.scoring import polyline_cells
@@ -57,6 +58,11 @@ class EvalConfig:
         require(self, "non_negative", "seed", "close_gap", "steps", "start_radius")
         require(self, "fraction", "start_tolerance")
         require(self, "positive", "start_spacing")
+        n = (2 * np.floor(self.start_radius / self.start_spacing) + 1) ** 2
+        if n > 100_000:
+            raise ConfigError(f"start_spacing {self.start_spacing} with start_radius {self.start_radius} "
+                              f"makes {n:.0f} pen-down candidates (at most 100,000): raise it",
+                              field="start_spacing")
 
 
 def eval_starts(task: Task, config: EvalConfig = EvalConfig()) -> np.ndarray:
