@@ -68,12 +68,12 @@ def _with_start(task, know, policy, cfg: dict):
     """``know`` with ``start`` moved to the policy's pen-down point (see :func:`policy_from_args`)."""
     import dataclasses
 
-    from kgrl.task.evaluate import drawing_start
+    from kgrl.config import dataclass_from_dict
+    from kgrl.task.evaluate import EvalConfig, drawing_start
 
-    ev = cfg.get("eval", {})
-    steps = ev.get("steps") or task.config.episode_steps
-    pen = drawing_start(task, policy, know.start, float(ev.get("start_radius", 0.0)), steps,
-                        float(ev.get("start_spacing", 2.0)), float(ev.get("start_tolerance", 0.01)))
-    return dataclasses.replace(know, start=pen)
+    # a run from before the pen-down search has no start_radius: its demonstrations' start
+    ev = dataclass_from_dict(EvalConfig, {"start_radius": 0.0, **cfg.get("eval", {})},
+                             "config.json:eval")
+    return dataclasses.replace(know, start=drawing_start(task, policy, know.start, ev))
 
 __all__ = ["policy_from_args", "policy_path", "OVERLAP_STEPS"]

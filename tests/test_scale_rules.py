@@ -63,8 +63,9 @@ def test_drawing_start_finds_where_an_open_stroke_begins():
                                                  closed=False, name="line"))
     along = lambda p: np.tile([4.0, 0.0], (len(p), 1))  # noqa: E731
     demos_start = np.array([166.0, 253.0])
-    assert np.array_equal(drawing_start(task, along, demos_start, 0.0, 100), demos_start)
-    pen = drawing_start(task, along, demos_start, 25.0, 100)
+    paper_cfg = EvalConfig(n_starts=10, steps=100, start_radius=0)
+    assert np.array_equal(drawing_start(task, along, demos_start, paper_cfg), demos_start)
+    pen = drawing_start(task, along, demos_start, EvalConfig(n_starts=10, steps=100))
     assert np.linalg.norm(pen - demos_start) <= 25.0
     assert pen[0] <= 152 and abs(pen[1] - 250) <= 2
     cfg = EvalConfig(n_starts=10, steps=100)

@@ -247,10 +247,11 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
             tqdm_module.tqdm.monitor_interval = 0  # no monitor thread: keeps fork (figures) safe
             iters = tqdm(iters, desc=f"{cfg.method} RL", unit="it", initial=rl.iteration,
                          total=cfg.rl.iterations)
-        last_save = [time.perf_counter()]
+        last_save = time.perf_counter()
 
         def finish(stats, policy, st, curve):
             """Book iteration ``stats['iteration']`` once its evaluation is in."""
+            nonlocal last_save
             it = stats["iteration"]
             stats["mean_return"] = curve.result()
             history.append(stats)
@@ -263,9 +264,9 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
             if progress and hasattr(iters, "set_postfix"):
                 iters.set_postfix(mean_return=f"{stats['mean_return']:.0f}")
             now = time.perf_counter()
-            if it < cfg.rl.iterations and it not in record_at and now - last_save[0] < SAVE_EVERY_S:
+            if it < cfg.rl.iterations and it not in record_at and now - last_save < SAVE_EVERY_S:
                 return
-            last_save[0] = now
+            last_save = now
             run.save_state(st["arrays"], {"iteration": it, "rng": st["rng"], "history": history,
                                           "records": records,
                                           "elapsed_s": elapsed + time.perf_counter() - t_start})

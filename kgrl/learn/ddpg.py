@@ -249,7 +249,7 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
             return True
 
     # the curve's evaluations draw from the demonstrations' start itself; the pen-down search
-    # (EvalConfig.start_radius, ~500 more rollouts) runs for the initial and final policy only
+    # (EvalConfig.start_radius, ~500 more rollouts) runs for the initial policy and the last set
     curve_cfg = replace(eval_cfg, start_radius=0.0)
     initial = public(evaluate_policy(task, policy, know.start, eval_cfg))
     offset = 0

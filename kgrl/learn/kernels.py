@@ -76,7 +76,7 @@ def _combine(w, idx, actions, length, out):
         if length > 0:
             n = np.sqrt(x ** 2 + y ** 2)
             if n > 1e-12:
-                f = length / max(n, 1e-12)
+                f = length / n
                 x, y = x * f, y * f
         out[c, 0], out[c, 1] = x, y
     return out

@@ -70,6 +70,8 @@ class PolicyReader:
         update, then :meth:`read_field` is a single gather per step. ``backend``: 'auto' (the
         compiled :func:`kgrl.learn.kernels.combine` when numba is there, ~9x faster) or
         'numpy' (the reference; the two are tested bit-identical)."""
+        if backend not in ("auto", "numpy"):
+            raise ValueError(f"backend must be 'auto' or 'numpy', got {backend!r}")
         if backend == "auto" and combine is not None:
             a = np.ascontiguousarray(actions, dtype=np.float64)
             return combine(self.w, self.idx, a, float(length), np.empty((len(self.w), 2)))

@@ -72,22 +72,24 @@ def eval_starts(task: Task, config: EvalConfig = EvalConfig()) -> np.ndarray:
                                                        (config.n_starts, 2))
 
 
-def drawing_start(task: Task, policy, start: np.ndarray, radius: float, steps: int,
-                  spacing: float = 2.0, tolerance: float = 0.01) -> np.ndarray:
-    r"""Where the pen goes down: of the candidates within ``radius`` of ``start`` whose
-    ``steps``-step path under ``policy`` earns at least :math:`(1 - \text{tolerance})` of the
-    best candidate's return, the one nearest ``start``.
+def drawing_start(task: Task, policy, start: np.ndarray,
+                  config: EvalConfig = EvalConfig()) -> np.ndarray:
+    r"""Where the pen goes down: of the candidates within ``config.start_radius`` of
+    ``start`` whose path (``config.steps``, or the task's budget) under ``policy`` earns at
+    least :math:`(1 - \text{start\_tolerance})` of the best candidate's return, the one
+    nearest ``start``.
 
-    Candidates are ``start`` and a square grid of ``spacing`` around it, clipped to the
+    Candidates are ``start`` and a square grid of ``start_spacing`` around it, clipped to the
     disc and the canvas; all paths run at once in the batch core. Only returns are read —
     the choice of the first state is part of what the agent learns from rewards, as its
     actions are — so an open stroke whose demonstrations began beside its first point is
-    drawn from that point, and ``radius`` = 0 gives ``start`` itself.
+    drawn from that point, and ``start_radius`` = 0 gives ``start`` itself.
 
     Returns:
         ``(2,)`` the pen-down point, units.
     """
     start = np.asarray(start, dtype=np.float64).reshape(2)
+    radius, spacing = config.start_radius, config.start_spacing
     if radius <= 0:
         return start
     r = np.arange(-np.floor(radius / spacing), np.floor(radius / spacing) + 1) * spacing
@@ -95,9 +97,10 @@ def drawing_start(task: Task, policy, start: np.ndarray, radius: float, steps: i
     off = np.stack([gx.ravel(), gy.ravel()], 1)
     off = off[np.hypot(off[:, 0], off[:, 1]) <= radius]
     cand = np.clip(start + off, 0.0, [task.config.width, task.config.height])
+    steps = config.steps or task.config.episode_steps
     ret = rollout(task, cand, policy, steps, record=False, coverage=False)["returns"]
     dist = np.linalg.norm(cand - start, axis=1)
-    good = np.flatnonzero(ret >= ret.max() - tolerance * abs(ret.max()))
+    good = np.flatnonzero(ret >= ret.max() - config.start_tolerance * abs(ret.max()))
     return cand[good[np.argmin(dist[good])]]
 
 
@@ -156,8 +159,7 @@ def evaluate_policy(task: Task, policy, start: np.ndarray, config: EvalConfig = 
     the demonstrations' mean start (the drawing starts within ``start_radius`` of it)."""
     steps = config.steps or task.config.episode_steps
     many = rollout(task, eval_starts(task, config), policy, steps, record=keep_paths)
-    pen = drawing_start(task, policy, start, config.start_radius, steps, config.start_spacing,
-                        config.start_tolerance)
+    pen = drawing_start(task, policy, start, config)
     one = rollout(task, pen[None], policy, steps)
     out = {"mean_return": float(many["returns"].mean()),
            "std_return": float(many["returns"].std()),
