@@ -28,6 +28,22 @@ def test_dtw_matches_brute_force(rng, n, m):
     assert np.linalg.norm(a[path[:, 0]] - b[path[:, 1]], axis=1).sum() == pytest.approx(cost)
 
 
+@pytest.mark.parametrize("n,m", [(1, 1), (1, 6), (6, 1), (9, 7), (300, 410)])
+def test_compiled_dtw_is_the_numpy_reference_to_the_bit(rng, n, m):
+    from kgrl.knowledge.dtw import _dtw_compiled, dtw_numpy
+
+    if _dtw_compiled is None:
+        pytest.skip("numba not installed")
+    a, b = rng.normal(size=(n, 2)) * 50, rng.normal(size=(m, 2)) * 50
+    (c1, p1), (c2, p2) = dtw(a, b), dtw_numpy(a, b)
+    assert c1 == c2 and np.array_equal(p1, p2)
+    # ties (repeated points, zero cost everywhere on the path): the same path is chosen
+    a = np.array([[0, 0], [1, 0], [1, 0], [2, 0], [2, 0]], float)
+    b = np.array([[0, 0], [0, 0], [1, 0], [2, 0]], float)
+    (c1, p1), (c2, p2) = dtw(a, b), dtw_numpy(a, b)
+    assert c1 == c2 == 0.0 and np.array_equal(p1, p2)
+
+
 def test_dtw_of_time_warped_copy_is_small(rng):
     t = np.linspace(0, 1, 200)
     a = np.stack([np.cos(6 * t), np.sin(6 * t)], 1)

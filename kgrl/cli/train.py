@@ -19,7 +19,7 @@ def run_config_from_args(args, base=None, method: str | None = None):
     """
     from kgrl.experiments.run import RunConfig
     from kgrl.knowledge import ConeConfig, KnowledgeConfig, SamplingConfig
-    from kgrl.learn.bc import BCConfig
+    from kgrl.learn.bc_config import BCConfig
     from kgrl.learn.sampled_rl import RLConfig
     from kgrl.task import DemoConfig, EvalConfig, TaskConfig
 
@@ -73,7 +73,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     from kgrl.knowledge.cones import ConeConfig
     from kgrl.knowledge.extract import KnowledgeConfig
     from kgrl.knowledge.sampling import SamplingConfig
-    from kgrl.learn.bc import BCConfig
+    from kgrl.learn.bc_config import BCConfig
     from kgrl.learn.sampled_rl import RLConfig
     from kgrl.task.evaluate import EvalConfig
 

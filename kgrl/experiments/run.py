@@ -46,7 +46,7 @@ from kgrl.knowledge.cones import ConeConfig, unit
 from kgrl.knowledge.dtw import demo_warnings
 from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
 from kgrl.knowledge.sampling import SamplingConfig
-from kgrl.learn.bc import STYLES, BCConfig, as_policy, save_network, train_bc
+from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
 from kgrl.learn.reader import FieldPolicy, PolicyReader
 from kgrl.learn.sampled_rl import RLConfig, SampledRL
 from kgrl.provenance import provenance
@@ -102,9 +102,9 @@ class RunConfig:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
         if not self.bc_styles:
             raise ConfigError("bc_styles must name at least one network style", field="bc_styles")
-        bad = [s for s in self.bc_styles if s not in STYLES]
+        bad = [s for s in self.bc_styles if s not in STYLE_NAMES]
         if bad:
-            raise ConfigError(f"bc_styles: unknown style(s) {bad}; valid: {sorted(STYLES)}", field="bc_styles")
+            raise ConfigError(f"bc_styles: unknown style(s) {bad}; valid: {sorted(STYLE_NAMES)}", field="bc_styles")
         require(self, "non_negative", "seed")
         if self.method != "knowledge":
             out = [i for i in self.record_at if not 1 <= i <= self.rl.iterations]
@@ -214,9 +214,10 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
             ``config.json`` on resume). On resume a given config must equal the saved one.
         resume: continue the run in ``out`` from its last completed iteration.
     """
+    t_call = time.perf_counter()
+    torch_bc = import_in_background("kgrl.learn.bc")  # torch, ~1 s: during knowledge and RL
     from kgrl.experiments import plots
 
-    t_call = time.perf_counter()
     run = Run(out, config, resume)
     cfg, task, know, outp = run.cfg, run.task, run.know, run.out
     reader = run.reader()
@@ -304,14 +305,16 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         plots.plot_quiver(task, know.points, actions, outp / "fig10_policy.png",
                           f"{cfg.method}: sampled policy")
 
+    bc = torch_bc()  # imported by now (joined before the fork below: no thread alive in it)
     figures_done = in_background(rl_figures)  # Figures 7, 9, 10 on the other core, during BC
     t_bc = time.perf_counter()
     bc_styles, bc_paths = {}, {}
     for style in cfg.bc_styles:
         bcfg = dataclass_from_dict(BCConfig, {**asdict(cfg.bc), "style": style, "seed": cfg.seed})
-        net, fit = train_bc(know.points, actions, reader, bcfg, cfg.task)
-        save_network(net, bcfg, outp / f"bc_{style}.pt")
-        ev = evaluate_policy(task, as_policy(net, cfg.task, L), know.start, cfg.eval, keep_paths=True)
+        net, fit = bc.train_bc(know.points, actions, reader, bcfg, cfg.task)
+        bc.save_network(net, bcfg, outp / f"bc_{style}.pt")
+        ev = evaluate_policy(task, bc.as_policy(net, cfg.task, L), know.start, cfg.eval,
+                             keep_paths=True)
         bc_paths[style] = (ev["_paths"], ev["_start_path"])
         bc_styles[style] = {"fit": fit, **_clean(ev)}
     bc_time = time.perf_counter() - t_bc
@@ -332,6 +335,32 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
                             "total": time.perf_counter() - t_call}
     atomic_write_json(outp / "metrics.json", metrics)
     return metrics
+
+
+def import_in_background(name: str):
+    """Start importing module ``name`` on a thread; returns a function that waits for it and
+    returns the module (re-raising the import's error, if any). The import runs while this
+    thread is in GIL-free numpy/numba work (knowledge extraction, RL), so it costs little."""
+    import importlib
+    import threading
+
+    box: dict = {}
+
+    def work():
+        try:
+            box["module"] = importlib.import_module(name)
+        except BaseException as exc:  # handed to the caller
+            box["error"] = exc
+
+    thread = threading.Thread(target=work, name=f"import {name}", daemon=True)
+    thread.start()
+
+    def wait():
+        thread.join()
+        if "error" in box:
+            raise box["error"]
+        return box["module"]
+    return wait
 
 
 def in_background(fn):

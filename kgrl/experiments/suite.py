@@ -42,7 +42,7 @@ def _run_config(job: dict):
     (issue 9's sweep) runs with the package's defaults, as ``kgrl train`` does."""
     from kgrl.experiments.run import RunConfig
     from kgrl.knowledge.sampling import SamplingConfig
-    from kgrl.learn.bc import BCConfig
+    from kgrl.learn.bc_config import BCConfig
     from kgrl.learn.sampled_rl import RLConfig
     from kgrl.task.demos import DemoConfig
     from kgrl.task.evaluate import EvalConfig

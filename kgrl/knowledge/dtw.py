@@ -3,27 +3,77 @@ r"""Dynamic time warping of demonstrations (paper §3.1, eq. 1).
 The point distance is Euclidean, :math:`\|{}^1P - {}^2P\|` (eq. 1); the cumulative cost
 :math:`D_{i,j} = c_{i,j} + \min(D_{i-1,j}, D_{i,j-1}, D_{i-1,j-1})` is filled one
 anti-diagonal at a time, so each of the ``n + m`` sweeps is a numpy vector operation.
-The alignment is written here (~40 lines): it needs the path, which dtaidistance's C
-code computes with another point cost; a test checks it against a brute-force recursion.
-The medoid's all-pairs costs come from dtaidistance (:func:`cost_matrix`).
+The alignment is written here: it needs the path, which dtaidistance's C code computes
+with another point cost. :func:`dtw` runs it compiled (numba: the cost fill and the
+backtrack in one loop, ~1 ms for 400 × 400 points instead of ~65 ms); :func:`dtw_numpy` is
+the reference, bit-identical (tested), and a test checks both against a brute-force
+recursion. The medoid's all-pairs costs come from dtaidistance (:func:`cost_matrix`).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
 from kgrl.errors import ConfigError
+from kgrl.task.kernels import numba
 
 
 def dtw(a: np.ndarray, b: np.ndarray) -> tuple[float, np.ndarray]:
     """DTW distance and optimal warping path between ``a (n, d)`` and ``b (m, d)``.
 
+    Ties in the backtrack go to the diagonal step, then ``(i-1, j)``, then ``(i, j-1)``.
+
     Returns:
         ``(cost, path)`` with ``path`` an ``(L, 2)`` int array of index pairs ``(i, j)``
         from ``(0, 0)`` to ``(n-1, m-1)``.
     """
+    if _dtw_compiled is None:
+        return dtw_numpy(a, b)
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    if len(a) == 0 or len(b) == 0:
+        return dtw_numpy(a, b)
+    cost, path = _dtw_compiled(a, b)
+    return float(cost), path
+
+
+def _dtw_loops(a, b):
+    """:func:`dtw_numpy`'s operations as loops (compiled by numba): the same point costs
+    (``sqrt`` of the summed squares, in axis order) and the same minimum per cell."""
+    n, m, dim = a.shape[0], b.shape[0], a.shape[1]
+    D = np.full((n + 1, m + 1), np.inf)
+    D[0, 0] = 0.0
+    for i in range(1, n + 1):
+        for j in range(1, m + 1):
+            s = 0.0
+            for k in range(dim):
+                d = a[i - 1, k] - b[j - 1, k]
+                s += d * d
+            D[i, j] = math.sqrt(s) + min(min(D[i - 1, j], D[i, j - 1]), D[i - 1, j - 1])
+    path = np.empty((n + m, 2), dtype=np.int64)
+    path[0, 0], path[0, 1] = n - 1, m - 1
+    L = 1
+    i, j = n, m
+    while i != 1 or j != 1:
+        bi, bj = i - 1, j - 1  # diagonal first, as min() over (diag, up, left) picks it
+        if D[i - 1, j] < D[bi, bj]:
+            bi, bj = i - 1, j
+        if D[i, j - 1] < D[bi, bj]:
+            bi, bj = i, j - 1
+        i, j = bi, bj
+        path[L, 0], path[L, 1] = i - 1, j - 1
+        L += 1
+    return D[n, m], path[:L][::-1].copy()
+
+
+_dtw_compiled = numba.njit(cache=True, nogil=True)(_dtw_loops) if numba else None
+
+
+def dtw_numpy(a: np.ndarray, b: np.ndarray) -> tuple[float, np.ndarray]:
+    """:func:`dtw` in numpy: the cumulative cost one anti-diagonal at a time (the reference)."""
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     n, m = len(a), len(b)

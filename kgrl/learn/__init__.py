@@ -17,7 +17,7 @@ from kgrl._lazy import lazy
 _NAMES = {
     "RLConfig": "kgrl.learn.sampled_rl", "SampledRL": "kgrl.learn.sampled_rl",
     "PolicyReader": "kgrl.learn.reader",
-    "BCConfig": "kgrl.learn.bc", "train_bc": "kgrl.learn.bc", "as_policy": "kgrl.learn.bc",
+    "BCConfig": "kgrl.learn.bc_config", "train_bc": "kgrl.learn.bc", "as_policy": "kgrl.learn.bc",
     "load_network": "kgrl.learn.bc", "save_network": "kgrl.learn.bc", "predict": "kgrl.learn.bc",
     "DDPGConfig": "kgrl.learn.ddpg", "run_ddpg": "kgrl.learn.ddpg",
     "CMAConfig": "kgrl.learn.cmaes", "run_cmaes": "kgrl.learn.cmaes",

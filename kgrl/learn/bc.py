@@ -21,70 +21,17 @@ each point (Gaussian, ``jitter`` units) labelled by reading the sampled policy t
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-from kgrl.config import require
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import atomic_write_bytes, atomic_write_json
+from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
 from kgrl.task import TaskConfig
-
-
-@dataclass(frozen=True)
-class BCConfig:
-    """Behaviour cloning hyperparameters."""
-
-    style: str = "mlp"
-    """Network style: 'mlp', 'fourier' or 'rbf'."""
-    hidden: int = 128
-    """Hidden width of the mlp style (both layers)."""
-    fourier_hidden: int = 32
-    """Hidden width of the fourier style (its one layer)."""
-    n_freq: int = 8
-    """Fourier style: frequencies per axis (features: 2 · n_freq²)."""
-    n_centres: int = 24
-    """RBF style: centres along x (y scaled to keep them square)."""
-    optimizer: str = "lbfgs"
-    """'lbfgs' (default: full-batch L-BFGS-B, scipy) or 'adam' (full-batch Adam,
-    cosine-annealed). Measured on the flower's guided policies, seeds 0-2: L-BFGS-B 600
-    iterations fit the fourier style to 5.6-6.2° mean angle error in 1.7 s; Adam 2000 steps
-    to 6.0-6.3° in 4-14 s; coverage from the demos' start 0.977-0.990 vs 0.987-0.997, all
-    closed."""
-    epochs: int = 600
-    """Full-batch optimisation steps: L-BFGS iterations, or Adam steps (Adam needs ~2000)."""
-    mlp_epochs: int = 1500
-    """L-BFGS iterations of the mlp style (17 k weights; on the knowledge policy 600 gave 9.0°
-    mean angle error, 1500 6.4° in 14 s, Adam 2000 steps 5.7° in 20 s)."""
-    lr: float = 1e-2
-    """Adam learning rate (L-BFGS: step 1 with its line search)."""
-    weight_decay: float = 0.0
-    """Adam weight decay (an L2 penalty of this weight with L-BFGS)."""
-    augment: int = 4
-    """Jittered copies of each sample point, labelled by the sampled policy."""
-    jitter: float = 4.0
-    """Standard deviation of the jitter, units."""
-    threads: int = 1
-    """torch and BLAS threads while training (1 is fastest for these small networks here:
-    2 BLAS threads made the L-BFGS-B fit 1.5x slower)."""
-    seed: int = 0
-    """Seed of the weight initialisation, jitter and features."""
-
-    def __post_init__(self) -> None:
-        if self.style not in STYLES:
-            raise ConfigError(f"style must be one of {sorted(STYLES)}, got {self.style!r}", field="style")
-        if self.optimizer not in ("lbfgs", "adam"):
-            raise ConfigError(f"optimizer must be 'lbfgs' or 'adam', got {self.optimizer!r}",
-                              field="optimizer")
-        require(self, "at_least_one", "hidden", "fourier_hidden", "n_freq", "epochs", "mlp_epochs",
-                "threads")
-        require(self, "positive", "lr")
-        require(self, "non_negative", "weight_decay", "augment", "jitter", "seed")
-        if self.n_centres < 2:
-            raise ConfigError(f"n_centres must be >= 2, got {self.n_centres}", field="n_centres")
 
 
 class _Scaled(nn.Module):
@@ -153,6 +100,7 @@ class RBFPolicy(_Scaled):
 
 
 STYLES = {"mlp": MLPPolicy, "fourier": FourierPolicy, "rbf": RBFPolicy}
+assert tuple(STYLES) == STYLE_NAMES
 
 
 def make_network(config: BCConfig, task_config: TaskConfig) -> nn.Module:
