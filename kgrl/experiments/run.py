@@ -216,8 +216,6 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     """
     t_call = time.perf_counter()
     torch_bc = import_in_background("kgrl.learn.bc")  # torch, ~1 s: during knowledge and RL
-    from kgrl.experiments import plots
-
     run = Run(out, config, resume)
     cfg, task, know, outp = run.cfg, run.task, run.know, run.out
     reader = run.reader()
@@ -297,16 +295,20 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         arrays.update(lib_a=lib_a, lib_v=lib_v)
     atomic_write_npz(outp / "policy.npz", arrays)
 
-    def rl_figures():
+    def figures(receive):
+        from kgrl.experiments import plots  # matplotlib: only where the figures are drawn
+
         plots.plot_records(task, outp, records, f"{cfg.method}: policy trajectories",
                            outp / "fig7_trajectories.png")
         plots.plot_reward_curve(history, knowledge_only["mean_return"], ref,
                                 outp / "fig9_reward_curve.png", cfg.method)
         plots.plot_quiver(task, know.points, actions, outp / "fig10_policy.png",
                           f"{cfg.method}: sampled policy")
+        paths, styles = receive()  # the BC results, once they are in
+        plots.plot_bc(task, paths, styles, outp / "fig8_bc.png", cfg.method)
 
     bc = torch_bc()  # imported by now (joined before the fork below: no thread alive in it)
-    figures_done = in_background(rl_figures)  # Figures 7, 9, 10 on the other core, during BC
+    figures_done = in_background(figures)  # Figures 7, 9, 10 on the other core, during BC
     t_bc = time.perf_counter()
     bc_styles, bc_paths = {}, {}
     for style in cfg.bc_styles:
@@ -328,8 +330,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         "task": task.describe(), "provenance": run.provenance, "warnings": run.warnings,
     }
     t_fig = time.perf_counter()
-    plots.plot_bc(task, bc_paths, bc_styles, outp / "fig8_bc.png", cfg.method)
-    figures_done()
+    figures_done((bc_paths, bc_styles))  # Figure 8, then wait for the figures
     metrics["timings_s"] = {"setup": setup_time, "rl": rl_time, "bc": bc_time,
                             "figures": time.perf_counter() - t_fig,
                             "total": time.perf_counter() - t_call}
@@ -364,19 +365,22 @@ def import_in_background(name: str):
 
 
 def in_background(fn):
-    """Run ``fn()`` in a forked child process — another core, no shared GIL — and return a
-    function that waits for it. Inline where that is not safe: no ``fork`` on the platform,
-    or other threads alive in this process (e.g. inside a Ray worker)."""
+    """Run ``fn(receive)`` in a forked child process — another core, no shared GIL — and
+    return ``finish(payload)``: it hands ``payload`` to the child (what ``receive()`` returns
+    there) and waits for the child to end. Inline, all of it at ``finish``, where forking is
+    not safe: no ``fork`` on the platform, or other threads alive in this process (e.g.
+    inside a Ray worker)."""
     import multiprocessing as mp
     import threading
 
     if "fork" not in mp.get_all_start_methods() or threading.active_count() > 1:
-        fn()
-        return lambda: None
+        return lambda payload: fn(lambda: payload)
+
+    ours, theirs = mp.get_context("fork").Pipe()
 
     def child():
         try:
-            fn()
+            fn(theirs.recv)
         except BaseException as exc:  # one line, not a child's traceback
             print(f"kgrl: drawing the figures failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             os._exit(1)
@@ -384,12 +388,16 @@ def in_background(fn):
     proc = mp.get_context("fork").Process(target=child, daemon=True)
     proc.start()
 
-    def wait():
+    def finish(payload):
+        try:
+            ours.send(payload)
+        except (BrokenPipeError, EOFError, OSError):  # the child failed before reading it
+            pass
         proc.join()
         if proc.exitcode != 0:
             raise RunFolderError(f"drawing the figures failed (exit code {proc.exitcode}); "
                                  "the run's numbers are in metrics.json")
-    return wait
+    return finish
 
 
 def config_diff(saved: RunConfig, given: RunConfig) -> list[str]:
