@@ -120,6 +120,18 @@ def test_guided_exploration_is_projected_into_the_knowledge_cone(task, know, rng
     assert outside > 5  # without the cone, exploration goes every way
 
 
+def test_speedups_learn_the_same_weights_to_the_bit(task):
+    cfg = DDPGConfig(steps=80, learning_starts=10, batch_size=16)
+    models = []
+    for ref in (False, True):  # one after the other: SB3 seeds numpy's global generator
+        models.append(make_ddpg(scaled_env(task), cfg, reference=ref))
+        models[-1].learn(80)
+    assert type(models[0].policy) is not type(models[1].policy)
+    for part in ("actor", "critic", "critic_target"):
+        assert _same(_params(getattr(models[0], part)), _params(getattr(models[1], part)))
+    assert not _same(_params(models[0].actor), _params(make_ddpg(scaled_env(task), cfg).actor))
+
+
 def test_naive_run_learns_from_its_own_experience(task, know):
     cfg = DDPGConfig(steps=60, eval_every=20, learning_starts=10, batch_size=16)
     fresh = make_ddpg(scaled_env(task), cfg)  # same seed: the run's initial networks

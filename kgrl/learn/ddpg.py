@@ -95,14 +95,25 @@ class DDPGConfig:
         return self.eval_every or (100 if self.mode == "naive" else 50)
 
 
-def make_ddpg(env, config: DDPGConfig, cone_fn=None):
+def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False):
     """An SB3 DDPG whose exploration is optionally projected into a cone.
 
     ``cone_fn(positions (n, 2)) -> a_know (n, 2)`` (units) enables the projection.
+    ``reference``: SB3's own ``"MlpPolicy"`` and torch's default Adam, without the two
+    speed-ups below (the tests' oracle: both learn the same weights to the bit).
     """
     from stable_baselines3 import DDPG
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.utils import polyak_update
+    from stable_baselines3.td3.policies import TD3Policy
+
+    class Policy(TD3Policy):  # DDPG's "MlpPolicy"
+        def set_training_mode(self, mode: bool) -> None:
+            """Nothing to switch: the networks have no dropout or batch norm, so train and
+            eval mode compute the same. SB3 switches twice per environment step, walking
+            every module; skipping it saves ~5 % of a run, weights identical to the bit
+            (tested)."""
+            self.training = mode
 
     class ConeDDPG(DDPG):
         critic_only = False
@@ -138,13 +149,16 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None):
 
     cone_cfg = ConeConfig()
     noise = NormalActionNoise(np.zeros(2), config.noise_sigma * np.ones(2))
+    kwargs = {} if reference else dict(optimizer_kwargs=dict(foreach=True))
     return ConeDDPG(
-        "MlpPolicy", env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
+        "MlpPolicy" if reference else Policy, env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
         learning_starts=config.learning_starts if config.mode == "naive" else 0,
         batch_size=config.batch_size, tau=config.tau, gamma=config.gamma, action_noise=noise,
         policy_kwargs=dict(net_arch=dict(pi=[config.hidden, config.hidden],
                                          qf=[config.critic_hidden, config.critic_hidden]),
-                           activation_fn=nn.Tanh),
+                           # the multi-tensor Adam: the same arithmetic as the per-tensor
+                           # loop torch uses on CPU by default, to the bit, ~5 % faster here
+                           activation_fn=nn.Tanh, **kwargs),
         seed=config.seed, device="cpu", verbose=0)
 
 
