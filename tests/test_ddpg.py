@@ -132,7 +132,10 @@ def test_speedups_learn_the_same_weights_to_the_bit(task):
     assert not _same(_params(models[0].actor), _params(make_ddpg(scaled_env(task), cfg).actor))
 
 
-def test_naive_run_learns_from_its_own_experience(task, know):
+def test_naive_run_learns_from_its_own_experience(task, know, tmp_path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # SB3's default log folder goes here
     cfg = DDPGConfig(steps=60, eval_every=20, learning_starts=10, batch_size=16)
     fresh = make_ddpg(scaled_env(task), cfg)  # same seed: the run's initial networks
     r = run_ddpg(task, know, cfg, EvalConfig(n_starts=30))
@@ -142,5 +145,6 @@ def test_naive_run_learns_from_its_own_experience(task, know):
     assert not _same(_params(fresh.actor), _params(r["model"].actor))  # it learned
     x = np.random.default_rng(0).uniform([0, 0], [600, 500], (200, 2))
     assert not np.allclose(actor_policy(fresh, task.config)(x), r["policy"](x))
+    assert list(tmp_path.iterdir()) == []  # no empty SB3-<time> log folders left behind
     with pytest.raises(Exception, match="cloned knowledge network"):
         run_ddpg(task, know, DDPGConfig(mode="guided", steps=10))

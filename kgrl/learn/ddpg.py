@@ -103,6 +103,7 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False):
     speed-ups below (the tests' oracle: both learn the same weights to the bit).
     """
     from stable_baselines3 import DDPG
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.utils import polyak_update
     from stable_baselines3.td3.policies import TD3Policy
@@ -150,7 +151,7 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False):
     cone_cfg = ConeConfig()
     noise = NormalActionNoise(np.zeros(2), config.noise_sigma * np.ones(2))
     kwargs = {} if reference else dict(optimizer_kwargs=dict(foreach=True))
-    return ConeDDPG(
+    model = ConeDDPG(
         "MlpPolicy" if reference else Policy, env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
         learning_starts=config.learning_starts if config.mode == "naive" else 0,
         batch_size=config.batch_size, tau=config.tau, gamma=config.gamma, action_noise=noise,
@@ -160,6 +161,9 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False):
                            # loop torch uses on CPU by default, to the bit, ~5 % faster here
                            activation_fn=nn.Tanh, **kwargs),
         seed=config.seed, device="cpu", verbose=0)
+    # a logger that writes nothing: SB3's default makes an empty /tmp/SB3-<time> folder per run
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
 
 
 def warm_up_critic(model, steps: int) -> None:
