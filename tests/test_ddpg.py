@@ -145,6 +145,6 @@ def test_naive_run_learns_from_its_own_experience(task, know, tmp_path, monkeypa
     assert not _same(_params(fresh.actor), _params(r["model"].actor))  # it learned
     x = np.random.default_rng(0).uniform([0, 0], [600, 500], (200, 2))
     assert not np.allclose(actor_policy(fresh, task.config)(x), r["policy"](x))
-    assert list(tmp_path.iterdir()) == []  # no empty SB3-<time> log folders left behind
+    assert not list(tmp_path.glob("SB3-*"))  # no empty SB3-<time> log folders left behind
     with pytest.raises(Exception, match="cloned knowledge network"):
         run_ddpg(task, know, DDPGConfig(mode="guided", steps=10))
