@@ -35,6 +35,10 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 
+TRAIN_REPEATS = 3
+"""Each ``kgrl train`` figure is the median of this many whole commands."""
+
+
 def timed(cmd: list[str], cwd: Path) -> float:
     t0 = time.perf_counter()
     r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
@@ -112,10 +116,18 @@ def main(argv=None) -> dict:
     res["rl_loop"] = bench_guided.main([])
     print("== kgrl train, paper scale, whole command (targets: guided <= 10 s, knowledge <= 5 s)")
     kgrl = [sys.executable, "-m", "kgrl"]
-    res["train_guided_s"] = timed(kgrl + ["train", "--out", str(tmp / "g"), "--no-progress"], tmp)
-    res["train_knowledge_s"] = timed(kgrl + ["train", "--method", "knowledge", "--out", str(tmp / "k"),
-                                             "--no-progress"], tmp)
-    print(f"guided {res['train_guided_s']:.1f} s, knowledge only {res['train_knowledge_s']:.1f} s")
+    runs = {"guided": [], "knowledge": []}
+    for k in range(TRAIN_REPEATS):  # interleaved: this VM's speed drifts by ~10 % over minutes
+        for method in runs:
+            out = tmp / (method[0] if k == 0 else f"{method[0]}{k}")
+            runs[method].append(timed(kgrl + ["train", "--method", method, "--out", str(out),
+                                              "--no-progress"], tmp))
+    for method, times in runs.items():
+        res[f"train_{method}_s"] = float(np.median(times))
+        res[f"train_{method}_runs_s"] = times
+    print(f"guided {res['train_guided_s']:.1f} s, knowledge only {res['train_knowledge_s']:.1f} s "
+          f"(median of {TRAIN_REPEATS}; runs {', '.join(f'{t:.1f}' for t in runs['guided'])} / "
+          f"{', '.join(f'{t:.1f}' for t in runs['knowledge'])})")
     print("== behaviour cloning vs the old Adam-2000 BC (same policy)")
     res["bc"] = bench_bc(tmp / "g")
     d, r = res["bc"]["default"], res["bc"]["reference_adam2000"]
