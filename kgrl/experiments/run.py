@@ -376,7 +376,8 @@ def in_background(fn):
     if "fork" not in mp.get_all_start_methods() or threading.active_count() > 1:
         return lambda payload: fn(lambda: payload)
 
-    ours, theirs = mp.get_context("fork").Pipe()
+    fork = mp.get_context("fork")
+    ours, theirs = fork.Pipe()
 
     def child():
         try:
@@ -385,7 +386,7 @@ def in_background(fn):
             print(f"kgrl: drawing the figures failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             os._exit(1)
 
-    proc = mp.get_context("fork").Process(target=child, daemon=True)
+    proc = fork.Process(target=child, daemon=True)
     proc.start()
 
     def finish(payload):

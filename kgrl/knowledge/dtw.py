@@ -1,13 +1,12 @@
 r"""Dynamic time warping of demonstrations (paper §3.1, eq. 1).
 
 The point distance is Euclidean, :math:`\|{}^1P - {}^2P\|` (eq. 1); the cumulative cost
-:math:`D_{i,j} = c_{i,j} + \min(D_{i-1,j}, D_{i,j-1}, D_{i-1,j-1})` is filled one
-anti-diagonal at a time, so each of the ``n + m`` sweeps is a numpy vector operation.
+:math:`D_{i,j} = c_{i,j} + \min(D_{i-1,j}, D_{i,j-1}, D_{i-1,j-1})`.
 The alignment is written here: it needs the path, which dtaidistance's C code computes
 with another point cost. :func:`dtw` runs it compiled (numba: the cost fill and the
-backtrack in one loop, ~1 ms for 400 × 400 points instead of ~65 ms); :func:`dtw_numpy` is
-the reference, bit-identical (tested), and a test checks both against a brute-force
-recursion. The medoid's all-pairs costs come from dtaidistance (:func:`cost_matrix`).
+backtrack in one loop, ~1 ms for 400 × 400 points instead of ~65 ms); :func:`dtw_numpy`
+fills the cost one anti-diagonal at a time in numpy and is the reference, bit-identical
+(tested); a test checks both against a brute-force recursion. The medoid's all-pairs costs come from dtaidistance (:func:`cost_matrix`).
 """
 
 from __future__ import annotations

@@ -150,15 +150,16 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False):
 
     cone_cfg = ConeConfig()
     noise = NormalActionNoise(np.zeros(2), config.noise_sigma * np.ones(2))
+    # the multi-tensor Adam: the same arithmetic as the per-tensor loop torch uses on CPU by
+    # default, to the bit, ~5 % faster here
     kwargs = {} if reference else dict(optimizer_kwargs=dict(foreach=True))
     model = ConeDDPG(
-        "MlpPolicy" if reference else Policy, env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
+        "MlpPolicy" if reference else Policy, env, learning_rate=config.learning_rate,
+        buffer_size=config.buffer_size,
         learning_starts=config.learning_starts if config.mode == "naive" else 0,
         batch_size=config.batch_size, tau=config.tau, gamma=config.gamma, action_noise=noise,
         policy_kwargs=dict(net_arch=dict(pi=[config.hidden, config.hidden],
                                          qf=[config.critic_hidden, config.critic_hidden]),
-                           # the multi-tensor Adam: the same arithmetic as the per-tensor
-                           # loop torch uses on CPU by default, to the bit, ~5 % faster here
                            activation_fn=nn.Tanh, **kwargs),
         seed=config.seed, device="cpu", verbose=0)
     # a logger that writes nothing: SB3's default makes an empty /tmp/SB3-<time> folder per run
