@@ -14,7 +14,8 @@ from kgrl.task.evaluate import EvalConfig
 
 def tiny(method="guided", iterations=4, record_at=(2, 4), **kw):
     return RunConfig(method=method, record_at=record_at, bc_styles=("fourier", "mlp"),
-                     rl=RLConfig(iterations=iterations, n_cone=3, n_local=2, max_steps=25, seed=1),
+                     rl=RLConfig(iterations=iterations, n_cone=3, n_local=2, max_steps=25, seed=1,
+                                 refine_every=1),
                      bc=BCConfig(epochs=30, mlp_epochs=30), eval=EvalConfig(n_starts=60), **kw)
 
 
@@ -38,6 +39,11 @@ def test_run_folder_contents(guided_run):
     assert set(saved["records"]) == {"2", "4"}
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["seed"] == 0 and cfg["rl"]["seed"] == 1
+    pol, know = load_npz(out / "policy.npz"), load_npz(out / "knowledge" / "knowledge.npz")
+    n_know = len(know["points"])
+    assert saved["n_refined"] > 0 and len(pol["points"]) == n_know + saved["n_refined"]
+    np.testing.assert_array_equal(pol["points"][:n_know], know["points"])
+    assert pol["actions"].shape == pol["points"].shape and len(pol["stage"]) == len(pol["points"])
     sd = torch.load(out / "bc_mlp.pt", weights_only=True)
     assert "net.0.weight" in sd
 

@@ -269,3 +269,64 @@ def test_compiled_rollouts_are_bit_identical_to_the_numpy_reference(task, know, 
         assert sa == sb
         for name in ("a", "Q", "lib_a", "lib_v"):
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_refine_adds_points_on_the_drawing_with_the_current_readings(task, know):
+    rl = SampledRL(task, know, small(seed=2))
+    for _ in range(2):
+        rl.step()
+    n0, a0, q0, pol0 = len(rl.points), rl.a.copy(), rl.Q.copy(), rl.policy
+    path = rollout(task, know.start[None], pol0, coverage=False)["paths"][0]
+    reader0 = rl.reader
+    added = rl.refine()
+    new = rl.points[n0:]
+    assert added == len(new) > 20
+    np.testing.assert_array_equal(rl.points[:n0], know.points)  # appended, never moved
+    np.testing.assert_array_equal(rl.a[:n0], a0)
+    # each new point is a position of the drawing, with no older point within the spacing
+    assert (np.min(np.linalg.norm(new[:, None] - path[None], axis=-1), axis=1) == 0).all()
+    old_d = np.min(np.linalg.norm(new[:, None] - know.points[None], axis=-1), axis=1)
+    assert (old_d >= rl.cfg.refine_spacing).all()
+    squares = np.floor(new / rl.cfg.refine_spacing)
+    assert len(np.unique(squares, axis=0)) == len(new)  # at most one per square
+    # and every position of the drawing now has a point within a square's diagonal
+    d_all = np.min(np.linalg.norm(path[:, None] - rl.points[None], axis=-1), axis=1)
+    assert d_all.max() < rl.cfg.refine_spacing * np.sqrt(2)
+    np.testing.assert_allclose(rl.a[n0:], pol0(new))  # the policy's reading there
+    c = reader0.cell_of(new)
+    np.testing.assert_allclose(rl.Q[n0:], (reader0.w[c] * q0[reader0.idx[c]]).sum(1))
+    np.testing.assert_array_equal(rl.stage[n0:], know.stage_of(new))
+    assert not np.isfinite(rl.lib_v[n0:]).any() and (rl.active_from[n0:] == 2).all()
+    assert len(rl.reader.points) == len(rl.points) and rl.policy.field.shape == pol0.field.shape
+    assert rl.policy is not pol0  # the field is read again over the new points
+
+
+@pytest.mark.parametrize("method", ["guided", "naive"])
+def test_refinement_schedule_and_resume(task, know, method):
+    rl = SampledRL(task, know, small(method=method, refine_every=2, seed=4))
+    refined = [rl.step()["refined"] for _ in range(5)]
+    if method == "naive":  # its pen never starts at the demonstrations' start
+        assert refined == [0] * 5 and len(rl.points) == len(know.points)
+        return
+    assert refined[0] == refined[1] == refined[3] == 0 and refined[2] > 0 and refined[4] >= 0
+    assert len(rl.points) == len(know.points) + sum(refined)
+    st = rl.state()
+    back = SampledRL(task, know, small(method=method, refine_every=2, seed=99))
+    back.load_state(st["arrays"], st["iteration"], st["rng"])
+    np.testing.assert_array_equal(back.points, rl.points)
+    np.testing.assert_array_equal(back.active_from, rl.active_from)
+    rl.step()
+    back.step()
+    np.testing.assert_array_equal(back.a, rl.a)
+    bad = {**st["arrays"], "points": st["arrays"]["points"][:-1]}
+    with pytest.raises(ConfigError, match="does not match"):
+        back.load_state(bad, st["iteration"], st["rng"])
+
+
+def test_no_refinement_keeps_the_papers_sampled_states(task, know):
+    a = SampledRL(task, know, small(seed=5, refine_every=0))
+    b = SampledRL(task, know, small(seed=5, refine_every=100))
+    for _ in range(4):
+        assert a.step()["refined"] == 0 and b.step()["refined"] == 0
+    np.testing.assert_array_equal(a.a, b.a)
+    assert len(a.points) == len(know.points)

@@ -230,6 +230,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     setup_time = t_start - t_call
     record_at = sorted({int(i) for i in cfg.record_at if 1 <= int(i) <= cfg.rl.iterations})
 
+    points, stage = know.points, know.point_stage  # refinement adds to them (RLConfig)
     if cfg.method == "knowledge":
         actions, Q = k_actions, np.zeros(len(know.points))
         lib_a = lib_v = None
@@ -258,7 +259,8 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
                 ev = evaluate_policy(task, policy, know.start, cfg.eval, keep_paths=True)
                 atomic_write_npz(outp / "records" / f"iter_{it:03d}.npz",
                                  {"paths": ev["_paths"].astype(np.float32),
-                                  "start_path": ev["_start_path"], "actions": st["arrays"]["a"]})
+                                  "start_path": ev["_start_path"], "actions": st["arrays"]["a"],
+                                  "points": st["arrays"]["points"]})
                 records[str(it)] = _clean(ev)
             if progress and hasattr(iters, "set_postfix"):
                 iters.set_postfix(mean_return=f"{stats['mean_return']:.0f}")
@@ -285,12 +287,13 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
             if pending:
                 finish(*pending)
         actions, Q, lib_a, lib_v = rl.a, rl.Q, rl.lib_a, rl.lib_v
+        points, stage, reader = rl.points, rl.stage, rl.reader
 
     rl_time = elapsed + time.perf_counter() - t_start
     final = k_eval if cfg.method == "knowledge" else evaluate_policy(
         task, FieldPolicy(reader, actions, L), know.start, cfg.eval, keep_paths=True)
     ref = reference_score(task)
-    arrays = {"points": know.points, "actions": actions, "Q": Q, "stage": know.point_stage}
+    arrays = {"points": points, "actions": actions, "Q": Q, "stage": stage}
     if lib_a is not None:
         arrays.update(lib_a=lib_a, lib_v=lib_v)
     atomic_write_npz(outp / "policy.npz", arrays)
@@ -302,7 +305,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
                            outp / "fig7_trajectories.png")
         plots.plot_reward_curve(history, knowledge_only["mean_return"], ref,
                                 outp / "fig9_reward_curve.png", cfg.method)
-        plots.plot_quiver(task, know.points, actions, outp / "fig10_policy.png",
+        plots.plot_quiver(task, points, actions, outp / "fig10_policy.png",
                           f"{cfg.method}: sampled policy")
         paths, styles = receive()  # the BC results, once they are in
         plots.plot_bc(task, paths, styles, outp / "fig8_bc.png", cfg.method)
@@ -313,7 +316,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     bc_styles, bc_paths = {}, {}
     for style in cfg.bc_styles:
         bcfg = dataclass_from_dict(BCConfig, {**asdict(cfg.bc), "style": style, "seed": cfg.seed})
-        net, fit = bc.train_bc(know.points, actions, reader, bcfg, cfg.task)
+        net, fit = bc.train_bc(points, actions, reader, bcfg, cfg.task)
         bc.save_network(net, bcfg, outp / f"bc_{style}.pt")
         ev = evaluate_policy(task, bc.as_policy(net, cfg.task, L), know.start, cfg.eval,
                              keep_paths=True)
@@ -326,7 +329,8 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         "final": _clean(final), "bc": {"style": cfg.bc_styles[0], **bc_styles[cfg.bc_styles[0]]},
         "bc_styles": bc_styles, "knowledge_only": knowledge_only, "history": history,
         "records": records, "wall_time_s": rl_time + bc_time, "rl_time_s": rl_time,
-        "bc_time_s": bc_time, "n_samples": int(len(know.points)), "n_stages": know.stages.n,
+        "bc_time_s": bc_time, "n_samples": int(len(points)),
+        "n_refined": int(len(points) - len(know.points)), "n_stages": know.stages.n,
         "task": task.describe(), "provenance": run.provenance, "warnings": run.warnings,
     }
     t_fig = time.perf_counter()

@@ -37,8 +37,8 @@ PRESETS = ("paper", "quick", "smoke")
 
 def _run_config(job: dict):
     """The run's config. The paper's demonstration profile runs in the paper's setting —
-    sampling by demonstration density alone (``band`` 0), the drawing from the demonstrations'
-    start (``start_radius`` 0) — so experiments 1–5 reproduce the paper's; every other profile
+    sampling by demonstration density alone (``band`` 0), no refinement (``refine_every`` 0),
+    the drawing from the demonstrations' start (``start_radius`` 0) — so experiments 1–5 reproduce the paper's; every other profile
     (issue 9's sweep) runs with the package's defaults, as ``kgrl train`` does."""
     from kgrl.experiments.run import RunConfig
     from kgrl.knowledge.sampling import SamplingConfig
@@ -48,14 +48,16 @@ def _run_config(job: dict):
     from kgrl.task.evaluate import EvalConfig
 
     preset = job["preset"]
+    paper = job.get("demo_profile", "paper") == "paper"
     rl = RLConfig(method="naive" if job["method"] == "naive" else "guided", seed=job["seed"])
+    if paper:  # the paper's fixed sampled states
+        rl = replace(rl, refine_every=0)
     bc, ev = BCConfig(), EvalConfig()
     if preset == "quick":
         rl, bc = replace(rl, iterations=20), replace(bc, epochs=400, mlp_epochs=600)
     elif preset == "smoke":
         rl = replace(rl, iterations=3, n_cone=3, n_local=2, max_steps=25)
         bc, ev = replace(bc, epochs=30, mlp_epochs=30), EvalConfig(n_starts=60)
-    paper = job.get("demo_profile", "paper") == "paper"
     sampling = SamplingConfig(band=0.0) if paper else SamplingConfig()
     if paper:
         ev = replace(ev, start_radius=0.0)

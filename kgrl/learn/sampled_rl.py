@@ -28,6 +28,13 @@ Every sample point :math:`s` holds a deterministic action :math:`a^s`, an action
 Near-demonstration regions are learned first (Figure 6): a point becomes active at
 iteration ``curriculum_iters · rank / n``, ``rank`` its distance rank to the demonstrations.
 
+**Refinement** (our addition, guided only): every ``refine_every`` iterations new sample points
+are added where the current drawing goes (:meth:`SampledRL.refine`). The sampled states lie
+6–8 units apart and the line is ±3 wide; between them the policy is an average of actions
+learned for other positions, and the drawing drifts off the line wherever they disagree
+(stage boundaries, corners). Points on the drawing itself get actions learned for exactly
+where the pen is. ``refine_every = 0`` keeps the paper's fixed set of sampled states.
+
 **Naive** variant (experiment 2) keeps the demonstration-density sampled states (as the
 paper's experiment 2 does) and removes every other use of knowledge: actions start in uniformly
 random directions, explorations are uniform over all directions (lengths as the cone's),
@@ -50,7 +57,7 @@ from kgrl.knowledge.extract import Knowledge
 from kgrl.learn.kernels import explore
 from kgrl.learn.reader import FieldPolicy, PolicyReader
 from kgrl.task import Task
-from kgrl.task.core import BatchCore
+from kgrl.task.core import BatchCore, rollout
 
 
 @dataclass(frozen=True)
@@ -103,6 +110,13 @@ class RLConfig:
     curriculum_iters: int = 10
     """Iterations over which the active set grows from the demonstrations outwards (0 = all
     active at once; the naive method ignores it)."""
+    refine_every: int = 20
+    """Add sample points along the current drawing every this many iterations, from iteration
+    refine_every on, never after the last (guided only; 0 = never, the paper's fixed sampled
+    states). Measured on the shape sweep (22 stroke × profile cells, 3 seeds): ... ."""
+    refine_spacing: float = 2.0
+    """A position of the drawing becomes a sample point unless one lies within this many
+    units; at most one per refine_spacing × refine_spacing square (one reward cell)."""
     resample_knowledge: bool = True
     """Redraw a_know's random target time (eq. 6) every iteration for the cone anchors."""
     seed: int = 0
@@ -118,7 +132,8 @@ class RLConfig:
         require(self, "at_least_one", "iterations", "max_steps", "library_size", "stage_window",
                 "policy_k")
         require(self, "non_negative", "n_cone", "n_local", "r_punish", "local_angle",
-                "local_length", "action_length", "curriculum_iters", "seed")
+                "local_length", "action_length", "curriculum_iters", "refine_every", "seed")
+        require(self, "positive", "refine_spacing")
         require(self, "fraction", "alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2")
 
     @property
@@ -262,9 +277,48 @@ class SampledRL:
         return {"G": G.reshape(m, R), "pen_steps": steps, "success": ok.reshape(m, R),
                 "tau": tau.reshape(m, R), "hit": hit.reshape(m, R)}
 
+    def refine(self) -> int:
+        """Add sample points where the current drawing goes; returns how many were added.
+
+        Draws ``episode_steps`` steps from the demonstrations' mean start with the current
+        policy; every position with no sample point within ``refine_spacing`` units becomes one
+        (the first position in each ``refine_spacing`` square). A new point gets its stage from
+        the knowledge, the current policy's and Q's readings there as its action and value (the
+        drawing barely moves when it is added), an empty library, and is active at once. Only
+        the policy is read here — not the reward map, not the standard trajectory.
+        """
+        cfg = self.cfg
+        path = rollout(self.task, self.know.start[None], self.policy, coverage=False)["paths"][0]
+        dist, _ = cKDTree(self.points).query(path)
+        far = path[dist >= cfg.refine_spacing]
+        square = np.floor(far / cfg.refine_spacing).astype(np.int64)
+        _, first = np.unique(square, axis=0, return_index=True)
+        new = far[np.sort(first)]
+        n = len(new)
+        if n == 0:
+            return 0
+        cell = self.reader.cell_of(new)
+        q_new = np.einsum("nk,nk->n", self.reader.w[cell], self.Q[self.reader.idx[cell]])
+        stage = self.know.stage_of(new)
+        self.a = np.concatenate([self.a, self.policy(new)])
+        self.a_know = np.concatenate([self.a_know, self.know.knowledge_action(new, self.rng, stage)])
+        self.Q = np.concatenate([self.Q, q_new])
+        self.lib_a = np.concatenate([self.lib_a, np.zeros((n, cfg.library_size, 2))])
+        self.lib_v = np.concatenate([self.lib_v, np.full((n, cfg.library_size), -np.inf)])
+        self.active_from = np.concatenate([self.active_from, np.full(n, self.iteration)])
+        self._set_points(np.concatenate([self.points, new]), np.concatenate([self.stage, stage]))
+        return n
+
+    def _set_points(self, points: np.ndarray, stage: np.ndarray) -> None:
+        self.points, self.stage = points, stage
+        self.reader = PolicyReader(points, self.task.config, k=self.cfg.policy_k)
+        self._field = None
+
     def step(self) -> dict:
         """Run one complete iteration; returns its statistics."""
         cfg = self.cfg
+        every = cfg.refine_every if cfg.guided else 0
+        added = self.refine() if every and self.iteration and self.iteration % every == 0 else 0
         ia = np.flatnonzero(self.active_from <= self.iteration)
         first, parent = self.candidates(ia)
         ro = self.rollouts(ia, first)
@@ -282,7 +336,8 @@ class SampledRL:
         self.iteration += 1
         self.last_stats = {"active": int(len(ia)), "pen_steps": int(ro["pen_steps"]),
                            "rollouts": int(G.size), "success_rate": float(ro["success"].mean()),
-                           "mean_Q": float(self.Q[ia].mean()), "mean_G_dom": float(g_dom.mean())}
+                           "mean_Q": float(self.Q[ia].mean()), "mean_G_dom": float(g_dom.mean()),
+                           "refined": added, "n_points": int(len(self.points))}
         return self.last_stats
 
     def _update_library(self, ia, first, G, parent) -> None:
@@ -311,15 +366,24 @@ class SampledRL:
     def state(self) -> dict:
         """Arrays and the RNG state needed to resume exactly where this run is."""
         return {"arrays": {"a": self.a, "Q": self.Q, "lib_a": self.lib_a, "lib_v": self.lib_v,
-                           "a_know": self.a_know},
+                           "a_know": self.a_know, "points": self.points, "stage": self.stage,
+                           "active_from": self.active_from},
                 "iteration": self.iteration, "rng": self.rng.bit_generator.state,
                 "config": asdict(self.cfg)}
 
     def load_state(self, arrays: dict, iteration: int, rng_state: dict) -> None:
-        n = len(self.points)
-        if arrays["a"].shape != (n, 2) or arrays["lib_a"].shape != self.lib_a.shape:
+        k = len(self.points)  # the knowledge's points come first, refinement's after them
+        points = arrays.get("points", self.points)
+        n = len(points)
+        want = {"a": (n, 2), "Q": (n,), "lib_a": (n, *self.lib_a.shape[1:]), "a_know": (n, 2)}
+        bad = [f"{key}: {arrays[key].shape} vs {shape}" for key, shape in want.items()
+               if arrays[key].shape != shape]
+        if bad or n < k or not np.array_equal(points[:k], self.points):
             raise ConfigError("saved RL state does not match this knowledge/config "
-                              f"(a: {arrays['a'].shape} vs {(n, 2)})")
+                              f"({'; '.join(bad) or 'sample points differ'})")
+        if n > k:
+            self._set_points(points.copy(), arrays["stage"].copy())
+            self.active_from = arrays["active_from"].copy()
         self.a, self.Q = arrays["a"].copy(), arrays["Q"].copy()
         self.lib_a, self.lib_v = arrays["lib_a"].copy(), arrays["lib_v"].copy()
         self.a_know = arrays["a_know"].copy()
