@@ -15,7 +15,7 @@ from kgrl.task.evaluate import EvalConfig
 def tiny(method="guided", iterations=4, record_at=(2, 4), **kw):
     return RunConfig(method=method, record_at=record_at, bc_styles=("fourier", "mlp"),
                      rl=RLConfig(iterations=iterations, n_cone=3, n_local=2, max_steps=25, seed=1,
-                                 refine_every=1),
+                                 refinements=3),  # before iterations 1, 2, 3
                      bc=BCConfig(epochs=30, mlp_epochs=30), eval=EvalConfig(n_starts=60), **kw)
 
 

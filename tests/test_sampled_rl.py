@@ -14,8 +14,9 @@ def know(task):
     return extract_knowledge(generate_demos(task.standard))
 
 
-def small(**kw):
-    return RLConfig(**{"iterations": 5, "n_cone": 4, "n_local": 2, "max_steps": 30, **kw})
+def small(**kw):  # no refinement unless a test asks: most check one iteration's update alone
+    return RLConfig(**{"iterations": 5, "n_cone": 4, "n_local": 2, "max_steps": 30,
+                       "refinements": 0, **kw})
 
 
 def test_config_validation():
@@ -301,17 +302,27 @@ def test_refine_adds_points_on_the_drawing_with_the_current_readings(task, know)
     assert rl.policy is not pol0  # the field is read again over the new points
 
 
+def test_refinements_are_spread_evenly_over_the_run():
+    assert RLConfig(iterations=100).refine_at == {20, 40, 60, 80}
+    assert RLConfig(iterations=20).refine_at == {4, 8, 12, 16}
+    assert RLConfig(iterations=4, refinements=3).refine_at == {1, 2, 3}
+    assert RLConfig(iterations=3, refinements=9).refine_at == {1, 2}  # never before the first
+    assert RLConfig(refinements=0).refine_at == RLConfig(method="naive").refine_at == set()
+    with pytest.raises(ConfigError, match="refinements"):
+        RLConfig(refinements=-1)
+
+
 @pytest.mark.parametrize("method", ["guided", "naive"])
 def test_refinement_schedule_and_resume(task, know, method):
-    rl = SampledRL(task, know, small(method=method, refine_every=2, seed=4))
+    rl = SampledRL(task, know, small(method=method, refinements=2, seed=4))  # before 1 and 3
     refined = [rl.step()["refined"] for _ in range(5)]
     if method == "naive":  # its pen never starts at the demonstrations' start
         assert refined == [0] * 5 and len(rl.points) == len(know.points)
         return
-    assert refined[0] == refined[1] == refined[3] == 0 and refined[2] > 0 and refined[4] >= 0
+    assert refined[0] == refined[2] == refined[4] == 0 and refined[1] > 0
     assert len(rl.points) == len(know.points) + sum(refined)
     st = rl.state()
-    back = SampledRL(task, know, small(method=method, refine_every=2, seed=99))
+    back = SampledRL(task, know, small(method=method, refinements=2, seed=99))
     back.load_state(st["arrays"], st["iteration"], st["rng"])
     np.testing.assert_array_equal(back.points, rl.points)
     np.testing.assert_array_equal(back.active_from, rl.active_from)
@@ -324,8 +335,8 @@ def test_refinement_schedule_and_resume(task, know, method):
 
 
 def test_no_refinement_keeps_the_papers_sampled_states(task, know):
-    a = SampledRL(task, know, small(seed=5, refine_every=0))
-    b = SampledRL(task, know, small(seed=5, refine_every=100))
+    a = SampledRL(task, know, small(seed=5, refinements=0))
+    b = SampledRL(task, know, small(seed=5, iterations=100, refinements=1))  # before 50
     for _ in range(4):
         assert a.step()["refined"] == 0 and b.step()["refined"] == 0
     np.testing.assert_array_equal(a.a, b.a)

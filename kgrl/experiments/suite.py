@@ -37,7 +37,7 @@ PRESETS = ("paper", "quick", "smoke")
 
 def _run_config(job: dict):
     """The run's config. The paper's demonstration profile runs in the paper's setting —
-    sampling by demonstration density alone (``band`` 0), no refinement (``refine_every`` 0),
+    sampling by demonstration density alone (``band`` 0), no refinement (``refinements`` 0),
     the drawing from the demonstrations' start (``start_radius`` 0) — so experiments 1–5 reproduce the paper's; every other profile
     (issue 9's sweep) runs with the package's defaults, as ``kgrl train`` does."""
     from kgrl.experiments.run import RunConfig
@@ -51,7 +51,7 @@ def _run_config(job: dict):
     paper = job.get("demo_profile", "paper") == "paper"
     rl = RLConfig(method="naive" if job["method"] == "naive" else "guided", seed=job["seed"])
     if paper:  # the paper's fixed sampled states
-        rl = replace(rl, refine_every=0)
+        rl = replace(rl, refinements=0)
     bc, ev = BCConfig(), EvalConfig()
     if preset == "quick":
         rl, bc = replace(rl, iterations=20), replace(bc, epochs=400, mlp_epochs=600)

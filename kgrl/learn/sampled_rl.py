@@ -28,12 +28,12 @@ Every sample point :math:`s` holds a deterministic action :math:`a^s`, an action
 Near-demonstration regions are learned first (Figure 6): a point becomes active at
 iteration ``curriculum_iters · rank / n``, ``rank`` its distance rank to the demonstrations.
 
-**Refinement** (our addition, guided only): every ``refine_every`` iterations new sample points
+**Refinement** (our addition, guided only): ``refinements`` times in a run new sample points
 are added where the current drawing goes (:meth:`SampledRL.refine`). The sampled states lie
 6–8 units apart and the line is ±3 wide; between them the policy is an average of actions
 learned for other positions, and the drawing drifts off the line wherever they disagree
 (stage boundaries, corners). Points on the drawing itself get actions learned for exactly
-where the pen is. ``refine_every = 0`` keeps the paper's fixed set of sampled states.
+where the pen is. ``refinements = 0`` keeps the paper's fixed set of sampled states.
 
 **Naive** variant (experiment 2) keeps the demonstration-density sampled states (as the
 paper's experiment 2 does) and removes every other use of knowledge: actions start in uniformly
@@ -110,10 +110,13 @@ class RLConfig:
     curriculum_iters: int = 10
     """Iterations over which the active set grows from the demonstrations outwards (0 = all
     active at once; the naive method ignores it)."""
-    refine_every: int = 20
-    """Add sample points along the current drawing every this many iterations, from iteration
-    refine_every on, never after the last (guided only; 0 = never, the paper's fixed sampled
-    states). Measured on the shape sweep (22 stroke × profile cells, 3 seeds): ... ."""
+    refinements: int = 4
+    """How many times sample points are added along the current drawing (guided only; 0 =
+    never, the paper's fixed sampled states), evenly over the run: before iterations
+    ⌊i · iterations / (refinements + 1)⌋, i = 1..refinements (100 iterations: 20, 40, 60,
+    80; 20: 4, 8, 12, 16). Measured on the shape sweep (11 strokes × 2 demonstration profiles × 3 seeds,
+    guided BC coverage ≥ 0.97 on every seed and closed): 12 of 22 cells met with 4, 6 of 22
+    without; adding every 10 iterations instead met 11."""
     refine_spacing: float = 2.0
     """A position of the drawing becomes a sample point unless one lies within this many
     units; at most one per refine_spacing × refine_spacing square (one reward cell)."""
@@ -132,13 +135,22 @@ class RLConfig:
         require(self, "at_least_one", "iterations", "max_steps", "library_size", "stage_window",
                 "policy_k")
         require(self, "non_negative", "n_cone", "n_local", "r_punish", "local_angle",
-                "local_length", "action_length", "curriculum_iters", "refine_every", "seed")
+                "local_length", "action_length", "curriculum_iters", "refinements", "seed")
         require(self, "positive", "refine_spacing")
         require(self, "fraction", "alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2")
 
     @property
     def guided(self) -> bool:
         return self.method == "guided"
+
+    @property
+    def refine_at(self) -> frozenset[int]:
+        """Iterations before which :meth:`SampledRL.refine` runs (see ``refinements``)."""
+        if not self.guided:  # the naive pen has no demonstrations' start to draw from
+            return frozenset()
+        k = self.refinements + 1
+        return frozenset(i for i in (j * self.iterations // k for j in range(1, k))
+                         if 1 <= i < self.iterations)
 
 
 class SampledRL:
@@ -317,8 +329,7 @@ class SampledRL:
     def step(self) -> dict:
         """Run one complete iteration; returns its statistics."""
         cfg = self.cfg
-        every = cfg.refine_every if cfg.guided else 0
-        added = self.refine() if every and self.iteration and self.iteration % every == 0 else 0
+        added = self.refine() if self.iteration in cfg.refine_at else 0
         ia = np.flatnonzero(self.active_from <= self.iteration)
         first, parent = self.candidates(ia)
         ro = self.rollouts(ia, first)
