@@ -2,6 +2,7 @@
 the paper."""
 
 import numpy as np
+import pytest
 
 from kgrl.experiments.report import _cmaes_text, claims, write_report
 
@@ -106,8 +107,16 @@ def test_stroke_facts_and_shape_verdicts():
     assert stroke_facts(eight.points, True)["crossings"] == 1
     assert stroke_facts(circle.points, True)["crossings"] == 0
     zig = stroke_facts(standard("zigzag", TaskConfig()).points, False)
-    assert zig["crossings"] == 0 and zig["sharpest_turn_deg"] > 90
     stat = lambda m, lo: {"mean": m, "sd": 0.0, "min": lo, "n": 3}  # noqa: E731
+    assert zig["crossings"] == 0 and zig["sharpest_turn_deg"] > 90
+    # a right-angle corner: the two legs' ±3 bands overlap within 3 / sin(45°) of the vertex
+    corner = stroke_facts(np.array([[100.0, 100.0], [200.0, 100.0], [200.0, 200.0]]), False)
+    assert corner["sharpest_turn_deg"] == pytest.approx(90.0)
+    assert corner["tip_overlap"] == pytest.approx(3 * np.sqrt(2))
+    assert stroke_facts(circle.points, True, halfwidth=1.0)["tip_overlap"] == pytest.approx(1.0, abs=1e-3)
+    tip = shape_verdict({"bc_coverage": stat(0.9, 0.9), "bc_closed": stat(0.0, 0.0)}, True,
+                        {**corner, "closed": True})
+    assert "turns up to 90° within 4 units: its legs' reward bands overlap within 4 units" in tip
     good = {"bc_coverage": stat(0.99, 0.98), "bc_closed": stat(1.0, 1.0)}
     assert shape_verdict(good, True, None) == "met"
     one_seed_short = {"bc_coverage": stat(0.99, 0.95), "bc_closed": stat(1.0, 1.0)}

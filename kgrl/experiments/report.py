@@ -164,9 +164,12 @@ def claims(s: dict, results: list[dict] | None = None, shape: str = "flower",
     return out
 
 
-def stroke_facts(points: np.ndarray, closed: bool) -> dict:
+def stroke_facts(points: np.ndarray, closed: bool, halfwidth: float = 3.0) -> dict:
     """Geometry that explains a hard stroke: how often it crosses itself (segment pairs that
-    intersect, neighbours excluded) and its sharpest turn between 4-unit steps (degrees)."""
+    intersect, neighbours excluded), its sharpest turn between 4-unit steps (degrees) and
+    ``tip_overlap``: within that many units of such a vertex (interior angle θ = 180° − turn)
+    the ±``halfwidth`` reward bands of its two legs overlap, h / sin(θ/2) — there
+    every cell pays once for both legs, so going into the tip earns little."""
     from kgrl.task import StandardTrajectory
 
     p = StandardTrajectory(np.asarray(points, dtype=np.float64), closed=closed).resample(4.0)
@@ -185,7 +188,10 @@ def stroke_facts(points: np.ndarray, closed: bool) -> dict:
     crossings = int(np.sum(ok & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)))
     un = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
     turn = np.degrees(np.arccos(np.clip(np.sum(un[:-1] * un[1:], axis=1), -1, 1)))
-    return {"crossings": crossings, "sharpest_turn_deg": float(turn.max()) if len(turn) else 0.0}
+    sharpest = float(turn.max()) if len(turn) else 0.0
+    half_angle = np.radians(180.0 - sharpest) / 2
+    overlap = halfwidth / np.sin(half_angle) if half_angle > 1e-9 else float("inf")
+    return {"crossings": crossings, "sharpest_turn_deg": sharpest, "tip_overlap": float(overlap)}
 
 
 TARGET_COVERAGE = 0.97
@@ -213,7 +219,9 @@ def shape_verdict(x: dict | None, closed: bool, facts: dict | None) -> str:
             ": a position-only policy has one action per point, so at a crossing it follows one "
             "branch" if worst < 0.8 else ""))
     if facts and facts["sharpest_turn_deg"] >= 90:
-        why.append(f"turns up to {facts['sharpest_turn_deg']:.0f}° within 4 units")
+        why.append(f"turns up to {facts['sharpest_turn_deg']:.0f}° within 4 units" + (
+            f": its legs' reward bands overlap within {facts['tip_overlap']:.0f} units of the "
+            "vertex, where a cell pays once for both" if "tip_overlap" in facts else ""))
     return f"not met ({', '.join(miss)})" + (": " + "; ".join(why) if why else "")
 
 
@@ -255,7 +263,8 @@ def _facts(out: Path, results: list[dict]) -> dict:
             task, _ = load_run_task(Path(out) / sh / f"{r['method']}_s{r['seed']}")
         except (KgrlError, KeyError, OSError):
             continue
-        facts[sh] = {**stroke_facts(task.standard.points, task.standard.closed), "closed": task.standard.closed}
+        facts[sh] = {**stroke_facts(task.standard.points, task.standard.closed,
+                                    task.config.line_halfwidth), "closed": task.standard.closed}
     return facts
 
 

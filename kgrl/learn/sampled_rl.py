@@ -111,12 +111,10 @@ class RLConfig:
     """Iterations over which the active set grows from the demonstrations outwards (0 = all
     active at once; the naive method ignores it)."""
     refinements: int = 4
-    """How many times sample points are added along the current drawing (guided only; 0 =
-    never, the paper's fixed sampled states), evenly over the run: before iterations
-    ⌊i · iterations / (refinements + 1)⌋, i = 1..refinements (100 iterations: 20, 40, 60,
-    80; 20: 4, 8, 12, 16). Measured on the shape sweep (11 strokes × 2 demonstration profiles × 3 seeds,
-    guided BC coverage ≥ 0.97 on every seed and closed): 12 of 22 cells met with 4, 6 of 22
-    without; adding every 10 iterations instead met 11."""
+    """How many times sample points are added along the current drawing (:meth:`SampledRL.refine`),
+    evenly over the run: before iterations ⌊i · iterations / (refinements + 1)⌋, i = 1..
+    refinements (100 iterations: 20, 40, 60, 80). Guided only; 0 = never, the paper's fixed
+    sampled states. Measured in the README ("Refinement")."""
     refine_spacing: float = 2.0
     """A position of the drawing becomes a sample point unless one lies within this many
     units; at most one per refine_spacing × refine_spacing square (one reward cell)."""
