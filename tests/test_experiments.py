@@ -1,5 +1,6 @@
 import json
 
+import numpy as np
 import pytest
 
 from kgrl.errors import ConfigError
@@ -82,3 +83,15 @@ def test_shape_sweep_over_names_and_profiles(tmp_path):
     assert 0 < frac < 1.2
     report = (tmp_path / "s" / "report.md").read_text()
     assert "## All shapes" in report and "| s_curve-online |" in report
+    assert "![guided BC drawings](drawings.png)" in report
+    assert (tmp_path / "s" / "drawings.png").stat().st_size > 10_000
+    # the sheet draws what each run saved: its BC drawing from the pen-down point
+    from kgrl.experiments.run import load_run_task
+    from kgrl.io import load_npz
+    from kgrl.task.evaluate import stroke_metrics
+    run_dir = tmp_path / "s" / "heart-online" / "guided_s0"
+    task, _ = load_run_task(run_dir)
+    drawn = load_npz(run_dir / "bc_paths.npz")["fourier"]
+    bc = json.loads((run_dir / "metrics.json").read_text())["bc"]
+    np.testing.assert_allclose(drawn[0], bc["start"])
+    assert stroke_metrics(task, drawn)["coverage"] == bc["coverage"]

@@ -29,7 +29,7 @@ def test_run_folder_contents(guided_run):
     out, m = guided_run
     for f in ("config.json", "policy.npz", "bc_fourier.pt", "bc_mlp.pt", "metrics.json",
               "fig7_trajectories.png", "fig8_bc.png", "fig9_reward_curve.png", "fig10_policy.png",
-              "records/iter_002.npz", "records/iter_004.npz", "knowledge/knowledge.npz",
+              "records/iter_002.npz", "records/iter_004.npz", "knowledge/knowledge.npz", "bc_paths.npz",
               "demos/demos.npz"):
         assert (out / f).exists(), f
     saved = json.loads((out / "metrics.json").read_text())

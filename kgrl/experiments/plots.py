@@ -178,6 +178,36 @@ def plot_shapes(path: str | Path, names=None) -> Path:
     return atomic_savefig(path, fig)
 
 
+def plot_drawings(panels: list[tuple[str, Task, np.ndarray]], path: str | Path) -> Path:
+    """Contact sheet of drawings: per panel ``(title, task, path (n, 2))``, the stroke (black),
+    the drawing (blue, pen-down point green) and the stroke's undrawn coverage points (red)."""
+    from kgrl.task.scoring import polyline_cells
+
+    cols = 4
+    rows = max(1, int(np.ceil(len(panels) / cols)))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.0 * rows), squeeze=False)
+    for ax in axes.ravel():
+        ax.set_axis_off()
+    for ax, (title, task, drawn) in zip(axes.ravel(), panels):
+        canvas_axes(task, ax, title, reward=False)
+        ax.set_axis_on()
+        p = task.standard.polyline()
+        ax.plot(p[:, 0], p[:, 1], color="k", lw=0.8)
+        ids = task.reward_ids[polyline_cells(task, drawn)]
+        visited = np.zeros(task.rewards.size)
+        visited[ids[ids >= 0]] = 1.0
+        missed = (task.coverage_matrix @ visited) == 0
+        ax.plot(drawn[:, 0], drawn[:, 1], color="tab:blue", lw=0.8)
+        ax.plot(*drawn[0], "o", color="tab:green", ms=4)
+        cp = task.coverage_points
+        ax.plot(cp[missed, 0], cp[missed, 1], "x", color="tab:red", ms=3)
+        lo = np.minimum(p.min(0), drawn.min(0)) - 15
+        hi = np.maximum(p.max(0), drawn.max(0)) + 15
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+    return atomic_savefig(path, fig)
+
+
 def plot_reward_curve(history: list[dict], knowledge_only: float, reference: float,
                       path: str | Path, method: str) -> Path:
     """Figure 9: mean return per iteration; dashed: knowledge only (experiment 5)."""

@@ -268,6 +268,31 @@ def _facts(out: Path, results: list[dict]) -> dict:
     return facts
 
 
+def drawings_sheet(out: Path, summary: dict, results: list[dict], seed: int) -> Path | None:
+    """``drawings.png``: every shape's guided BC drawing (seed ``seed``) from its pen-down
+    point, with the stroke's undrawn points; None when no run has its ``bc_paths.npz``."""
+    from kgrl.errors import KgrlError
+    from kgrl.experiments.plots import plot_drawings
+    from kgrl.experiments.run import load_metrics, load_run_task
+    from kgrl.io import load_npz
+
+    ok = {(r["shape"], r["method"], r["seed"]) for r in results if r.get("status") == "ok"}
+    panels = []
+    for shape in summary:
+        if (shape, "guided", seed) not in ok:
+            continue
+        run_dir = Path(out) / shape / f"guided_s{seed}"
+        try:
+            task, _ = load_run_task(run_dir)
+            m = load_metrics(run_dir)["bc"]
+            drawn = load_npz(run_dir / "bc_paths.npz", keys=(m["style"],))[m["style"]]
+        except (KgrlError, KeyError, OSError):
+            continue
+        done = (", closed" if task.standard.closed else ", no gap") if m["closed"] else ""
+        panels.append((f"{shape}: coverage {m['coverage']:.3f}{done}", task, drawn))
+    return plot_drawings(panels, Path(out) / "drawings.png") if panels else None
+
+
 def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> Path:
     lines = ["# kgrl experiment suite", "",
              f"Preset `{meta['preset']}`, seeds {meta['seeds']}, backend `{meta['backend']}`, "
@@ -275,6 +300,11 @@ def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> P
     failed = [r for r in results if r["status"] != "ok"]
     if len(summary) > 1:
         lines += shape_table(summary, _facts(out, results))
+        seed0 = min(meta["seeds"])
+        sheet = drawings_sheet(out, summary, results, seed0)
+        if sheet:
+            lines += [f"Guided BC drawings, seed {seed0} (blue; green: pen down; red: the "
+                      "stroke's undrawn points):", "", f"![guided BC drawings]({sheet.name})", ""]
     for shape, s in summary.items():
         lines += [f"## {shape}", "",
                   "| method | mean return (600 starts) | return from demo start | coverage | closed | BC mean return | BC coverage | BC closed | env steps | wall time (s) |",

@@ -13,6 +13,7 @@ Run folder (every file written atomically):
 | ``provenance.json`` | one entry per invocation: version, git commit, packages, command, time |
 | ``records/iter_XXX.npz`` | the 600 evaluation paths at each recorded iteration |
 | ``policy.npz`` | the final sampled policy: points, actions, Q, library, stages |
+| ``bc_paths.npz`` | each cloned network's drawing from its pen-down point, ``(steps+1, 2)`` per style |
 | ``bc_<style>.pt`` (+ ``.json``) | cloned networks (torch ``state_dict``) |
 | ``metrics.json`` | ``final``, ``bc``, ``bc_styles``, ``history``, ``records``, wall time |
 | ``fig7_…`` – ``fig10_…`` PNGs | trajectory sets, BC trajectories, reward curve, policy quiver |
@@ -323,6 +324,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         bc_paths[style] = (ev["_paths"], ev["_start_path"])
         bc_styles[style] = {"fit": fit, **_clean(ev)}
     bc_time = time.perf_counter() - t_bc
+    atomic_write_npz(outp / "bc_paths.npz", {style: sp for style, (_, sp) in bc_paths.items()})
     metrics = {
         "method": cfg.method, "seed": cfg.seed, "reference_score": ref,
         "demos": {k: v for k, v in demo_stats(task, run.demos).items() if k.startswith("mean")},
