@@ -28,7 +28,8 @@ def _add_draw_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fps", type=positive_int, default=20, help="video frame rate")
     p.add_argument("--steps", type=positive_int, default=None, help="policy steps (default: the episode length)")
     p.add_argument("--full-episode", action="store_true",
-                   help="draw all policy steps, not only up to where the stroke closes")
+                   help="draw all policy steps, not only up to where the stroke closes (or, "
+                   "if it never does, up to the last step that draws a new part of it)")
     add_scene_options(p)
 
 

@@ -15,7 +15,9 @@ overlaps its beginning on paper (the closure test allows a 10-unit gap)."""
 
 def policy_path(task, know, policy, steps, full):
     """The policy's canvas path from the demonstrations' start (``steps`` or the task's
-    budget), cut after closing + :data:`OVERLAP_STEPS` unless ``full``; and its metrics."""
+    budget) and its metrics. Unless ``full``, the path is cut after closing +
+    :data:`OVERLAP_STEPS`; a drawing that never completes the stroke, after the last step
+    that drew a part of it not drawn before — what follows only inks beside the stroke."""
     from kgrl.task.core import rollout
     from kgrl.task.evaluate import stroke_metrics
 
@@ -23,6 +25,8 @@ def policy_path(task, know, policy, steps, full):
     m = stroke_metrics(task, path)
     if m["closed"] and not full:
         path = path[: m["close_step"] + 1 + OVERLAP_STEPS]
+    elif m["last_new_step"] is not None and not full:
+        path = path[: m["last_new_step"] + 1]
     return path, m
 
 

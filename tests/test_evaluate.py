@@ -31,3 +31,30 @@ def test_eval_protocol(task):
     cells = (s[:, 1] // 2).astype(int) * task.config.nx + (s[:, 0] // 2).astype(int)
     assert ev["mean_return"] == task.reward_map.ravel()[cells].mean()
     assert ev["coverage"] < 0.02 and not ev["closed"]
+
+
+def test_last_new_step_and_the_arms_path_ends_there(task):
+    """A drawing that stops completing the stroke halfway: its last new step is where it
+    left, and the arm's path (robot.policy.policy_path) ends there instead of inking on."""
+    import types
+
+    from robot.policy import policy_path
+
+    trace = task.standard.resample(4.0)
+    half = len(trace) // 2
+    away = trace[half] + np.outer(np.arange(1, 40), [0.0, 4.0])  # straight up, off the stroke
+    m = stroke_metrics(task, np.vstack([trace[: half + 1], away]))
+    assert not m["closed"] and half - 2 <= m["last_new_step"] <= half + 1
+    assert stroke_metrics(task, trace[:30])["last_new_step"] <= 29
+    assert stroke_metrics(task, np.array([[5.0, 5.0], [9.0, 5.0]]))["last_new_step"] is None
+    drawn = np.vstack([trace[: half + 1], away])
+
+    def replay(pos):  # the polyline above, as a policy of the one pen
+        i = np.argmin(np.linalg.norm(drawn - pos[0], axis=1))
+        return (drawn[min(i + 1, len(drawn) - 1)] - pos[0])[None]
+
+    know = types.SimpleNamespace(start=drawn[0])
+    path, pm = policy_path(task, know, replay, len(drawn) - 1, full=False)
+    assert len(path) == pm["last_new_step"] + 1 and len(path) < half + 5
+    full, _ = policy_path(task, know, replay, len(drawn) - 1, full=True)
+    assert len(full) == len(drawn)

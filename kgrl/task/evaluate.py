@@ -8,7 +8,8 @@
   - **coverage**: fraction of the standard trajectory drawn (:meth:`Task.coverage_of`);
   - **closed**: the drawn part of the standard trajectory has no gap longer than
     ``close_gap`` units (for a closed stroke, cyclically) — the stroke is complete and
-    meets itself; ``close_step`` is the first step at which that holds;
+    meets itself; ``close_step`` is the first step at which that holds; ``last_new_step``
+    the last step that drew a part of the stroke not drawn before (None if none);
   - **geometric error**: mean and max distance from the path's points to the standard
     trajectory, and the symmetric Hausdorff distance between the two curves (scipy).
 """
@@ -148,7 +149,9 @@ def stroke_metrics(task: Task, path: np.ndarray, close_gap: float = 10.0) -> dic
     d = task.standard.distance(path)
     dense = task.standard.resample(1.0)
     haus = max(directed_hausdorff(path, dense)[0], directed_hausdorff(dense, path)[0])
+    last_new = int(step[covered].max()) if covered.any() else None
     return {"coverage": float(covered.mean()), "closed": bool(closed), "close_step": close_step,
+            "last_new_step": last_new,
             "max_gap": _max_gap(task, covered), "mean_error": float(d.mean()),
             "max_error": float(d.max()), "hausdorff": float(haus)}
 
