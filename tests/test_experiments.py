@@ -95,3 +95,17 @@ def test_shape_sweep_over_names_and_profiles(tmp_path):
     bc = json.loads((run_dir / "metrics.json").read_text())["bc"]
     np.testing.assert_allclose(drawn[0], bc["start"])
     assert stroke_metrics(task, drawn)["coverage"] == bc["coverage"]
+
+
+def test_the_papers_profile_runs_in_the_papers_setting():
+    """Experiments 1-5 (the paper's demonstrations): density sampling, fixed sampled states,
+    the drawing from the demos' start; issue 9's profiles: the package's defaults."""
+    from kgrl.experiments.suite import _run_config
+    from kgrl.learn.sampled_rl import RLConfig
+
+    paper = _run_config({"method": "guided", "seed": 1, "preset": "paper"})
+    assert (paper.rl.refinements, paper.sampling.band, paper.eval.start_radius) == (0, 0.0, 0.0)
+    assert paper.rl.iterations == 100 and paper.rl.seed == 1
+    mine = _run_config({"method": "guided", "seed": 1, "preset": "paper", "demo_profile": "offline"})
+    assert mine.rl.refinements == RLConfig().refinements > 0 and mine.sampling.band > 0
+    assert mine.eval.start_radius > 0
