@@ -140,8 +140,15 @@ def test_closed_port_fails_fast_and_clearly(drawing):
     assert p.returncode == 2 and "cannot connect to the FCI port" in err and "Traceback" not in err
 
 
+def _terminal_sigint():
+    """Ctrl-C as in a terminal: a test runner started in the background (``cmd &`` in a
+    script) ignores SIGINT, and its children would inherit that."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_mid_stroke_leaves_the_robot_stopped(drawing, sim_host, tmp_path):
-    p = _cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun")
+    p = _cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun",
+             preexec_fn=_terminal_sigint)
     for line in p.stdout:  # wait until the stroke streams, then interrupt it a second in
         if line.startswith("streaming"):
             break
