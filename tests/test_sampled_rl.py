@@ -332,6 +332,12 @@ def test_refinement_schedule_and_resume(task, know, method):
     bad = {**st["arrays"], "points": st["arrays"]["points"][:-1]}
     with pytest.raises(ConfigError, match="does not match"):
         back.load_state(bad, st["iteration"], st["rng"])
+    no_stage = {k: v for k, v in st["arrays"].items() if k != "stage"}
+    with pytest.raises(ConfigError, match="stage: missing"):
+        back.load_state(no_stage, st["iteration"], st["rng"])
+    moved = {**st["arrays"], "points": st["arrays"]["points"] + 1.0}
+    with pytest.raises(ConfigError, match="sample points differ"):
+        back.load_state(moved, st["iteration"], st["rng"])
 
 
 def test_no_refinement_keeps_the_papers_sampled_states(task, know):

@@ -381,13 +381,16 @@ class SampledRL:
                 "config": asdict(self.cfg)}
 
     def load_state(self, arrays: dict, iteration: int, rng_state: dict) -> None:
-        k = len(self.points)  # the knowledge's points come first, refinement's after them
-        points = arrays.get("points", self.points)
-        n = len(points)
-        want = {"a": (n, 2), "Q": (n,), "lib_a": (n, *self.lib_a.shape[1:]), "a_know": (n, 2)}
-        bad = [f"{key}: {arrays[key].shape} vs {shape}" for key, shape in want.items()
-               if arrays[key].shape != shape]
-        if bad or n < k or not np.array_equal(points[:k], self.points):
+        base = self.know.points  # the knowledge's points come first, refinement's after them
+        points = arrays.get("points", base)
+        n, k = len(points), len(base)
+        want = {"a": (n, 2), "Q": (n,), "lib_a": (n, *self.lib_a.shape[1:]),
+                "lib_v": (n, self.lib_v.shape[1]), "a_know": (n, 2)}
+        if n > k:
+            want.update(stage=(n,), active_from=(n,))
+        bad = [f"{key}: {arrays[key].shape if key in arrays else 'missing'} vs {shape}"
+               for key, shape in want.items() if key not in arrays or arrays[key].shape != shape]
+        if bad or n < k or not np.array_equal(points[:k], base):
             raise ConfigError("saved RL state does not match this knowledge/config "
                               f"({'; '.join(bad) or 'sample points differ'})")
         if n > k:
