@@ -58,3 +58,13 @@ def test_last_new_step_and_the_arms_path_ends_there(task):
     assert len(path) == pm["last_new_step"] + 1 and len(path) < half + 5
     full, _ = policy_path(task, know, replay, len(drawn) - 1, full=True)
     assert len(full) == len(drawn)
+
+
+def test_polyline_drawn_marks_the_points_a_drawing_reaches(task):
+    from kgrl.task.scoring import polyline_coverage, polyline_drawn
+
+    trace = task.standard.resample(4.0)
+    drawn = polyline_drawn(task, trace[: len(trace) // 2])
+    k = len(drawn)
+    assert drawn[: k // 2 - 3].all() and not drawn[k // 2 + 3: k - 3].any()
+    assert drawn.mean() == polyline_coverage(task, trace[: len(trace) // 2])

@@ -181,7 +181,7 @@ def plot_shapes(path: str | Path, names=None) -> Path:
 def plot_drawings(panels: list[tuple[str, Task, np.ndarray]], path: str | Path) -> Path:
     """Contact sheet of drawings: per panel ``(title, task, path (n, 2))``, the stroke (black),
     the drawing (blue, pen-down point green) and the stroke's undrawn coverage points (red)."""
-    from kgrl.task.scoring import polyline_cells
+    from kgrl.task.scoring import polyline_drawn
 
     cols = 4
     rows = max(1, int(np.ceil(len(panels) / cols)))
@@ -193,10 +193,7 @@ def plot_drawings(panels: list[tuple[str, Task, np.ndarray]], path: str | Path) 
         ax.set_axis_on()
         p = task.standard.polyline()
         ax.plot(p[:, 0], p[:, 1], color="k", lw=0.8)
-        ids = task.reward_ids[polyline_cells(task, drawn)]
-        visited = np.zeros(task.rewards.size)
-        visited[ids[ids >= 0]] = 1.0
-        missed = (task.coverage_matrix @ visited) == 0
+        missed = ~polyline_drawn(task, drawn)
         ax.plot(drawn[:, 0], drawn[:, 1], color="tab:blue", lw=0.8)
         ax.plot(*drawn[0], "o", color="tab:green", ms=4)
         cp = task.coverage_points

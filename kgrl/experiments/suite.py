@@ -38,8 +38,9 @@ PRESETS = ("paper", "quick", "smoke")
 def _run_config(job: dict):
     """The run's config. The paper's demonstration profile runs in the paper's setting —
     sampling by demonstration density alone (``band`` 0), no refinement (``refinements`` 0),
-    the drawing from the demonstrations' start (``start_radius`` 0) — so experiments 1–5 reproduce the paper's; every other profile
-    (issue 9's sweep) runs with the package's defaults, as ``kgrl train`` does."""
+    the drawing from the demonstrations' start (``start_radius`` 0) — so experiments 1–5
+    reproduce the paper's; every other profile (issue 9's sweep) runs with the package's
+    defaults, as ``kgrl train`` does."""
     from kgrl.experiments.run import RunConfig
     from kgrl.knowledge.sampling import SamplingConfig
     from kgrl.learn.bc_config import BCConfig

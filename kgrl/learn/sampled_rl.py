@@ -307,8 +307,7 @@ class SampledRL:
         n = len(new)
         if n == 0:
             return 0
-        cell = self.reader.cell_of(new)
-        q_new = np.einsum("nk,nk->n", self.reader.w[cell], self.Q[self.reader.idx[cell]])
+        q_new = self.reader.read(self.Q[:, None], new)[:, 0]
         stage = self.know.stage_of(new)
         self.a = np.concatenate([self.a, self.policy(new)])
         self.a_know = np.concatenate([self.a_know, self.know.knowledge_action(new, self.rng, stage)])

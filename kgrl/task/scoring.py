@@ -31,12 +31,17 @@ def polyline_return(task: Task, points: np.ndarray) -> float:
     return float(task.reward_map.ravel()[polyline_cells(task, points)].sum())
 
 
+def polyline_drawn(task: Task, points: np.ndarray) -> np.ndarray:
+    """Which of the task's ``coverage_points`` the polyline draws, ``(k,)`` bool."""
+    ids = task.reward_ids[polyline_cells(task, points)]
+    visited = np.zeros(task.rewards.size, dtype=np.float32)
+    visited[ids[ids >= 0]] = 1.0
+    return np.asarray(task.coverage_matrix @ visited) > 0
+
+
 def polyline_coverage(task: Task, points: np.ndarray) -> float:
     """Fraction of the standard trajectory the polyline draws (:meth:`Task.coverage_of`)."""
-    ids = task.reward_ids[polyline_cells(task, points)]
-    visited = np.zeros((1, task.rewards.size), dtype=bool)
-    visited[0, ids[ids >= 0]] = True
-    return float(task.coverage_of(visited)[0])
+    return float(polyline_drawn(task, points).mean())
 
 
 def reference_score(task: Task) -> float:
@@ -49,4 +54,5 @@ def reference_score(task: Task) -> float:
     return polyline_return(task, pts)
 
 
-__all__ = ["polyline_cells", "polyline_return", "polyline_coverage", "reference_score"]
+__all__ = ["polyline_cells", "polyline_return", "polyline_drawn", "polyline_coverage",
+           "reference_score"]
