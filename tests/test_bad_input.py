@@ -233,3 +233,17 @@ def test_metrics_json_stays_strict(run_dir):
 
     for f in run_dir.rglob("*.json"):
         json.loads(f.read_text(), parse_constant=lambda c: pytest.fail(f"{f}: {c}"))
+
+
+def test_resume_state_that_does_not_fit_the_knowledge(run_dir, tmp_path, capsys):
+    import numpy as np
+
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir, copy)
+    with np.load(copy / "state.npz", allow_pickle=False) as d:
+        arrays = dict(d)
+    arrays["a"] = arrays["a"][:-1]  # one action short of the sample points
+    np.savez(copy / "state.npz", **arrays)
+    code, err = run(["train", "--out", str(copy), "--resume", "--no-progress"], capsys)
+    assert code == 2 and "state.npz: saved RL state does not match" in err and "a: (" in err
+    assert "Traceback" not in err

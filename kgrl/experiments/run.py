@@ -238,7 +238,10 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     else:
         rl = SampledRL(task, know, cfg.rl, cfg.cone)
         if prev:
-            rl.load_state(prev["arrays"], prev["iteration"], prev["rng"])
+            try:
+                rl.load_state(prev["arrays"], prev["iteration"], prev["rng"])
+            except ConfigError as exc:
+                raise RunFolderError(f"{outp / STATE_FILE}: {exc}") from None
             log(f"resuming {outp} after iteration {rl.iteration}")
         iters = range(rl.iteration, cfg.rl.iterations)
         if progress:
