@@ -85,4 +85,99 @@ def _combine(w, idx, actions, length, out):
 combine = numba.njit(cache=True, error_model="numpy", nogil=True)(_combine) if numba else None
 """Compiled :func:`_combine` (None without numba)."""
 
-__all__ = ["explore", "combine"]
+
+
+def _track(phase, x, y, res, lnx, lny, ent, ent_stage, ent_dist, far_stage, n_stages, cyclic,
+           ahead, back):
+    """:meth:`kgrl.knowledge.phase.PhaseMap.track` for one pen: ``(phase', row)`` — the same
+    comparisons in the same order (first minimum of ``d + PENALTY·outside``)."""
+    c = min(np.int64(y / res), lny - 1) * lnx + min(np.int64(x / res), lnx - 1)
+    best, best_cost = -1, np.inf
+    half = n_stages // 2
+    for m in range(ent.shape[1]):
+        e = ent[c, m]
+        if e < 0:
+            break
+        d = ent_stage[e] - phase
+        if cyclic:
+            d = (d + half) % n_stages - half
+        cost = ent_dist[e]
+        if d < -back or d > ahead:
+            cost = cost + PENALTY
+        if cost < best_cost:
+            best, best_cost = e, cost
+    if best < 0:
+        return far_stage[c], c
+    return ent_stage[best], lnx * lny + best
+
+
+def _explore_phase(q, first, field, nearest, res, lnx, lny, ent, ent_stage, ent_dist,
+                   far_stage, n_stages, cyclic, ahead, back, s0, terminal, gpow, window,
+                   max_steps, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, G, tau, hit):
+    r""":func:`_explore` over the memory state: each rollout starts with its state's phase
+    ``s0``; after every move the tracker (:func:`_track`) gives the pen its phase and the row
+    it reads next; the rollout succeeds when the phase is 1..``window`` stages ahead of ``s0``
+    (``hit``: the row's nearest state). Returns the pen-steps taken."""
+    tx, ty, bx, by = core_kernels._scratch()
+    steps = 0
+    for p in range(q.shape[1]):
+        ph = s0[p]
+        row = 0
+        for t in range(max_steps):
+            if t == 0:
+                ax, ay = first[p, 0], first[p, 1]
+            else:
+                ax, ay = field[row, 0], field[row, 1]
+            if k == 2:
+                r = core_kernels._pen_k2(q, p, ax, ay, bound, hx, hy, cell, nx, ny, ids, rewards,
+                                         visited)
+            else:
+                r = core_kernels._pen_any(q, p, ax, ay, bound, hx, hy, cell, nx, ny, k, ids,
+                                          rewards, visited, tx, ty, bx, by)
+            G[p] += gpow[t] * r
+            steps += 1
+            ph, row = track(ph, q[0, p], q[1, p], res, lnx, lny, ent, ent_stage, ent_dist,
+                            far_stage, n_stages, cyclic, ahead, back)
+            d = ph - s0[p]
+            ahead_s = d % n_stages if cyclic else d
+            if ahead_s >= 1 and ahead_s <= window and not terminal[p]:
+                tau[p], hit[p] = t + 1, nearest[row]
+                break
+    return steps
+
+
+def _rollout_phase(q, field, res, lnx, lny, ent, ent_stage, ent_dist, far_stage, n_stages,
+                   cyclic, ahead, back, phase0, steps, bound, hx, hy, cell, nx, ny, k, ids,
+                   rewards, visited, rew, paths, phases, record):
+    """Whole drawings of a phase policy: at each step the tracker updates the pen's phase at
+    its position and the pen takes its row's action (:class:`kgrl.learn.reader.Tracked`)."""
+    tx, ty, bx, by = core_kernels._scratch()
+    for p in range(q.shape[1]):
+        ph = phase0[p]
+        if record:
+            paths[p, 0, 0], paths[p, 0, 1] = q[0, p], q[1, p]
+        for t in range(steps):
+            ph, row = track(ph, q[0, p], q[1, p], res, lnx, lny, ent, ent_stage, ent_dist,
+                            far_stage, n_stages, cyclic, ahead, back)
+            phases[p, t] = ph
+            if k == 2:
+                r = core_kernels._pen_k2(q, p, field[row, 0], field[row, 1], bound, hx, hy, cell,
+                                         nx, ny, ids, rewards, visited)
+            else:
+                r = core_kernels._pen_any(q, p, field[row, 0], field[row, 1], bound, hx, hy, cell,
+                                          nx, ny, k, ids, rewards, visited, tx, ty, bx, by)
+            rew[p, t] = r
+            if record:
+                paths[p, t + 1, 0], paths[p, t + 1, 1] = q[0, p], q[1, p]
+
+
+PENALTY = 1e9  # kgrl.knowledge.phase.PENALTY (tested equal)
+_jit = (lambda f: numba.njit(cache=True, error_model="numpy", nogil=True)(f)) if numba else None
+track = _jit(_track) if numba else None
+"""Compiled :func:`_track` (None without numba)."""
+explore_phase = _jit(_explore_phase) if numba else None
+"""Compiled :func:`_explore_phase` (None without numba)."""
+rollout_phase = _jit(_rollout_phase) if numba else None
+"""Compiled :func:`_rollout_phase` (None without numba)."""
+
+__all__ = ["explore", "combine", "track", "explore_phase", "rollout_phase"]

@@ -107,4 +107,152 @@ class FieldPolicy:
         return self.reader.read_field(self.field, pos)
 
 
-__all__ = ["PolicyReader", "FieldPolicy"]
+
+
+class PhaseReader:
+    r"""Reading a sampled policy over the memory state (position, phase).
+
+    Rows ``0..n_cells-1`` are the lookup cells of a far position (no stage of the stroke
+    within the tracker's radius): the ``k`` nearest of the states made from the sample points
+    themselves (``primary``), as :class:`PolicyReader` reads them. Row ``n_cells + e`` is the
+    tracker's entry ``e`` = (cell, stage :math:`j`): the ``k`` nearest, to the cell centre, of
+    the states whose stage lies within ``band`` stages of :math:`j` (cyclic for a closed
+    stroke) — the pass of the stroke the pen is drawing, not another one that comes close.
+    :meth:`kgrl.knowledge.phase.PhaseMap.track` gives every pen its row.
+
+    Attributes:
+        idx, w: ``(rows, k)`` states and inverse-distance weights (rows sum to 1).
+        nearest: ``(rows,)`` the nearest state of each row (its Q bootstraps a rollout).
+    """
+
+    def __init__(self, states: np.ndarray, stage: np.ndarray, primary: np.ndarray, pmap,
+                 k: int = 4, band: int = 1, power: float = 1.0):
+        self.points = np.asarray(states, dtype=np.float64)
+        self.stage = np.asarray(stage, dtype=np.int64)
+        self.pmap, self.band = pmap, int(band)
+        self.res, self.nx, self.ny = pmap.res, pmap.nx, pmap.ny
+        self.k = int(min(k, len(self.points)))
+        centres = pmap.centres()
+        n_cells, E = len(centres), len(pmap.ent_stage)
+        idx = np.zeros((n_cells + E, self.k), dtype=np.int64)
+        dist = np.ones((n_cells + E, self.k))
+        prim = np.flatnonzero(primary)
+        d, i = cKDTree(self.points[prim]).query(centres, k=self.k)
+        idx[:n_cells] = prim[i.reshape(n_cells, self.k)]
+        dist[:n_cells] = d.reshape(n_cells, self.k)
+        for j in np.unique(pmap.ent_stage):  # one tree per stage band: ~S small queries
+            rows = np.flatnonzero(pmap.ent_stage == j)
+            pool = np.flatnonzero(np.abs(pmap.delta(j, self.stage)) <= self.band)
+            if len(pool) == 0:  # no state of this pass: read the nearest states of any stage
+                pool = prim
+            kk = min(self.k, len(pool))
+            d, i = cKDTree(self.points[pool]).query(centres[pmap.ent_cell[rows]], k=kk)
+            d, i = d.reshape(len(rows), kk), i.reshape(len(rows), kk)
+            if kk < self.k:  # pad with the nearest again, at zero weight
+                i = np.concatenate([i, np.repeat(i[:, :1], self.k - kk, 1)], 1)
+                d = np.concatenate([d, np.full((len(rows), self.k - kk), np.inf)], 1)
+            idx[n_cells + rows], dist[n_cells + rows] = pool[i], d
+        w = 1.0 / np.maximum(dist, 1e-6) ** power
+        self.idx = idx
+        self.w = w / w.sum(axis=1, keepdims=True)
+        self.nearest = idx[:, 0]
+
+    def rows(self, phase: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(phase', row)`` of pens at ``pos`` that had ``phase`` (the tracker)."""
+        return self.pmap.track(phase, pos)
+
+    def read(self, values: np.ndarray, phase: np.ndarray, pos: np.ndarray,
+             length: float = 0.0) -> np.ndarray:
+        """``values (n_states, d)`` read at the tracked rows of ``(phase, pos)``."""
+        _, r = self.rows(phase, pos)
+        return PolicyReader._combine(self.w[r], values[self.idx[r]], length)
+
+    def field(self, actions: np.ndarray, length: float = 0.0, backend: str = "auto") -> np.ndarray:
+        """The policy at every row, ``(rows, 2)`` (:meth:`PolicyReader.field`)."""
+        if backend not in ("auto", "numpy"):
+            raise ValueError(f"backend must be 'auto' or 'numpy', got {backend!r}")
+        if backend == "auto" and combine is not None:
+            a = np.ascontiguousarray(actions, dtype=np.float64)
+            return combine(self.w, self.idx, a, float(length), np.empty((len(self.w), 2)))
+        return PolicyReader._combine(self.w, actions[self.idx], length)
+
+
+class PhaseFieldPolicy:
+    """A sampled policy over (position, phase) as a table of rows (:class:`PhaseReader`).
+
+    It is not itself a ``policy(pos)``: a drawing carries each pen's phase, so
+    :meth:`tracked` makes one for a set of pens from their first phases."""
+
+    def __init__(self, reader: PhaseReader, actions: np.ndarray, length: float = 0.0):
+        self.reader, self.pmap = reader, reader.pmap
+        self.field = np.ascontiguousarray(reader.field(actions, length))
+
+    def act(self, phase: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(actions, phase')`` of pens at ``pos`` that had ``phase``."""
+        new, row = self.pmap.track(phase, pos)
+        return self.field[row], new
+
+    def tracked(self, phase0=None) -> "Tracked":
+        """A ``policy(pos)`` for pens starting with ``phase0`` (an int for all, an array per
+        pen, or None: each pen's :meth:`PhaseMap.initial` phase at its first position)."""
+        return Tracked(self, phase0)
+
+
+class Tracked:
+    """A phase policy with its pens' phases: ``policy(pos (n, 2)) -> actions (n, 2)``, each
+    call one step of the drawing (the tracker moves on). Make a new one per drawing.
+
+    ``inner`` has ``act(phase, pos) -> (actions, phase')`` and ``pmap``; when it also has a
+    ``field`` (a :class:`PhaseFieldPolicy`), :func:`kgrl.task.core.rollout` runs the whole
+    drawing in the compiled kernel (:meth:`run`).
+    """
+
+    def __init__(self, inner, phase0=None):
+        self.inner, self.pmap = inner, inner.pmap
+        self.phase0 = phase0
+        self.phase = None
+        self.history: list[np.ndarray] = []
+
+    def _start(self, pos: np.ndarray) -> np.ndarray:
+        n = len(pos)
+        if self.phase0 is None:
+            return self.pmap.initial(pos)
+        return np.broadcast_to(np.asarray(self.phase0, dtype=np.int64), (n,)).copy()
+
+    def __call__(self, pos: np.ndarray) -> np.ndarray:
+        pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+        if self.phase is None:
+            self.phase = self._start(pos)
+        a, self.phase = self.inner.act(self.phase, pos)
+        self.history.append(self.phase.copy())
+        return a
+
+    def peek(self, pos: np.ndarray) -> np.ndarray:
+        """The actions at ``pos`` without moving the tracker on (a preview)."""
+        pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+        phase = self._start(pos) if self.phase is None else np.broadcast_to(self.phase, (len(pos),))
+        return self.inner.act(phase, pos)[0]
+
+    def run(self, core, steps: int, record: bool):
+        """The whole drawing of ``core``'s pens in the compiled kernel, or None when it cannot
+        (no table, or the numpy backend): ``(rewards (n, steps), paths, phases (n, steps))``."""
+        from kgrl.learn.kernels import rollout_phase
+
+        field = getattr(self.inner, "field", None)
+        if field is None or rollout_phase is None or core.backend != "numba" or self.phase is not None:
+            return None
+        n = core.n
+        rew = np.empty((n, steps))
+        paths = np.empty((n, steps + 1, 2) if record else (0, 0, 2))
+        phases = np.empty((n, steps), dtype=np.int64)
+        phase0 = np.ascontiguousarray(self._start(core.pos.copy()))
+        q, grid = core.kernel_state()
+        pm = self.pmap
+        rollout_phase(q, field, pm.res, pm.nx, pm.ny, *pm.arrays(), phase0, int(steps), *grid,
+                      rew, paths, phases, record)
+        self.phase = phases[:, -1].copy() if steps else phase0
+        self.history = list(phases.T.copy())
+        return rew, paths, phases
+
+
+__all__ = ["PolicyReader", "FieldPolicy", "PhaseReader", "PhaseFieldPolicy", "Tracked"]

@@ -54,10 +54,15 @@ from kgrl.config import require
 from kgrl.errors import ConfigError
 from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
 from kgrl.knowledge.extract import Knowledge
-from kgrl.learn.kernels import explore
-from kgrl.learn.reader import FieldPolicy, PolicyReader
+from kgrl.knowledge.phase import build_phase_map, phase_states
+from kgrl.learn.kernels import explore, explore_phase
+from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PhaseReader, PolicyReader
 from kgrl.task import Task
 from kgrl.task.core import BatchCore, rollout
+
+
+STATES = ("position", "phase")
+"""The policy's state (:attr:`RLConfig.state`)."""
 
 
 @dataclass(frozen=True)
@@ -118,6 +123,23 @@ class RLConfig:
     refine_spacing: float = 2.0
     """A position of the drawing becomes a sample point unless one lies within this many
     units; at most one per refine_spacing × refine_spacing square (one reward cell)."""
+    state: str = "position"
+    """The policy's state: 'position' (the paper: the pen position alone) or 'phase' (position
+    and the knowledge's time stage, tracked along the drawing; :mod:`kgrl.knowledge.phase`):
+    sample states, Q, libraries, the reading between states and refinement then carry the
+    phase, so a stroke that passes one place twice is drawn on both passes. Guided and
+    knowledge-only runs; the naive learner has no stages."""
+    phase_radius: float = 15.0
+    """Phase state: a lookup cell holds a tracker entry for every stage whose part of the
+    ProMP mean passes within this many units (past the ±3 reward line and the ~15-unit spread
+    of copied demonstrations)."""
+    phase_band: int = 1
+    """Phase state: the reading at stage j averages the states of stages j ± phase_band, and
+    a point gets a state of its own for every other pass more than phase_band stages away."""
+    phase_ahead: int = 2
+    """Phase state: the tracker moves on at most this many stages at a step."""
+    phase_back: int = 1
+    """Phase state: the tracker may step back this many stages (a pen pushed back)."""
     resample_knowledge: bool = True
     """Redraw a_know's random target time (eq. 6) every iteration for the cone anchors."""
     seed: int = 0
@@ -128,6 +150,14 @@ class RLConfig:
             raise ConfigError(f"method must be 'guided' or 'naive', got {self.method!r}")
         if self.q_target not in ("current", "best"):
             raise ConfigError(f"q_target must be 'current' or 'best', got {self.q_target!r}")
+        if self.state not in STATES:
+            raise ConfigError(f"state must be one of {STATES}, got {self.state!r}", field="state")
+        if self.state == "phase" and self.method == "naive":
+            raise ConfigError("state 'phase' needs the knowledge's stages; the naive learner "
+                              "has none (use state 'position')", field="state")
+        require(self, "positive", "phase_radius")
+        require(self, "non_negative", "phase_band", "phase_back")
+        require(self, "at_least_one", "phase_ahead")
         if self.bootstrap not in ("elapsed", "paper"):
             raise ConfigError(f"bootstrap must be 'elapsed' or 'paper', got {self.bootstrap!r}")
         require(self, "at_least_one", "iterations", "max_steps", "library_size", "stage_window",
@@ -165,10 +195,12 @@ class SampledRL:
                  cone: ConeConfig = ConeConfig()):
         self.task, self.know, self.cfg, self.cone = task, know, config, cone
         self.rng = np.random.default_rng(config.seed)
-        self.points = know.points
-        self.stage = know.point_stage
+        self.pmap = phase_map(know, task.config, config) if config.state == "phase" else None
+        self.points, self.stage = sample_states(know, self.pmap, config)
+        self.primary = np.arange(len(self.points)) < len(know.points)
         n = len(self.points)
-        self.reader = PolicyReader(self.points, task.config, k=config.policy_k)
+        self.reader = make_reader(self.points, self.stage, self.primary, self.pmap, task.config,
+                                  config)
         self.a_know = know.knowledge_action(self.points, self.rng, self.stage)
         if config.guided:
             self.a = self._renorm(self.a_know)
@@ -197,7 +229,8 @@ class SampledRL:
         Read with :class:`PolicyReader`, renormalised to ``action_length`` when set; the
         reading of every lookup cell is computed once per change of :attr:`a`."""
         if self._field is None or self._field_of is not self.a:
-            self._field = FieldPolicy(self.reader, self.a, self.cfg.action_length)
+            cls = PhaseFieldPolicy if self.pmap is not None else FieldPolicy
+            self._field = cls(self.reader, self.a, self.cfg.action_length)
             self._field_of = self.a
         return self._field
 
@@ -252,7 +285,9 @@ class SampledRL:
         alive = np.arange(M)
         acts = first.reshape(M, 2)
         steps = 0
-        if core.backend == "numba":  # the same rollouts, each run to its end in one kernel
+        if self.pmap is not None:
+            steps = self._rollouts_phase(core, acts, s0, terminal, G, tau, hit)
+        elif core.backend == "numba":  # the same rollouts, each run to its end in one kernel
             rd = self.reader
             gpow = np.array([cfg.gamma1 ** t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
@@ -260,7 +295,7 @@ class SampledRL:
                             rd.nearest, rd.res, rd.nx, rd.ny, self.stage, s0, terminal, gpow,
                             cfg.stage_window, know.stages.n, know.stages.cyclic, cfg.guided,
                             cfg.max_steps, *grid, G, tau, hit)
-        for t in range(cfg.max_steps if core.backend == "numpy" else 0):  # the numpy reference
+        for t in range(cfg.max_steps if core.backend == "numpy" and self.pmap is None else 0):
             pos = core.pos[alive]
             act = acts[alive] if t == 0 else self.policy(pos)
             G[alive] += cfg.gamma1 ** t * core.step(act, idx=alive)
@@ -287,6 +322,38 @@ class SampledRL:
         return {"G": G.reshape(m, R), "pen_steps": steps, "success": ok.reshape(m, R),
                 "tau": tau.reshape(m, R), "hit": hit.reshape(m, R)}
 
+    def _rollouts_phase(self, core, acts, s0, terminal, G, tau, hit) -> int:
+        """:meth:`rollouts` over the memory state: each rollout starts with its state's phase,
+        the tracker follows the pen, and a rollout succeeds when its phase is 1..stage_window
+        stages ahead (:func:`kgrl.learn.kernels._explore_phase`; this loop is its numpy
+        reference, tested equal)."""
+        cfg, pm, rd = self.cfg, self.pmap, self.reader
+        field = self.policy.field
+        if core.backend == "numba":
+            gpow = np.array([cfg.gamma1 ** t for t in range(cfg.max_steps)])
+            q, grid = core.kernel_state()
+            return explore_phase(q, np.ascontiguousarray(acts, dtype=np.float64), field,
+                                 rd.nearest, pm.res, pm.nx, pm.ny, *pm.arrays(), s0, terminal,
+                                 gpow, cfg.stage_window, cfg.max_steps, *grid, G, tau, hit)
+        alive = np.arange(core.n)
+        phase = s0.copy()
+        row = np.zeros(core.n, dtype=np.int64)
+        steps = 0
+        for t in range(cfg.max_steps):
+            act = acts[alive] if t == 0 else field[row[alive]]
+            G[alive] += cfg.gamma1 ** t * core.step(act, idx=alive)
+            steps += len(alive)
+            phase[alive], row[alive] = pm.track(phase[alive], core.pos[alive])
+            d = phase[alive] - s0[alive]
+            ahead = d % pm.n_stages if pm.cyclic else d
+            done = (ahead >= 1) & (ahead <= cfg.stage_window) & ~terminal[alive]
+            tau[alive[done]] = t + 1
+            hit[alive[done]] = rd.nearest[row[alive[done]]]
+            alive = alive[~done]
+            if len(alive) == 0:
+                break
+        return steps
+
     def refine(self) -> int:
         """Add sample points where the current drawing goes; returns how many were added.
 
@@ -298,6 +365,8 @@ class SampledRL:
         the policy is read here — not the reward map, not the standard trajectory.
         """
         cfg = self.cfg
+        if self.pmap is not None:
+            return self._refine_phase()
         path = rollout(self.task, self.know.start[None], self.policy, coverage=False)["paths"][0]
         dist, _ = cKDTree(self.points).query(path)
         far = path[dist >= cfg.refine_spacing]
@@ -309,18 +378,49 @@ class SampledRL:
             return 0
         q_new = self.reader.read(self.Q[:, None], new)[:, 0]
         stage = self.know.stage_of(new)
-        self.a = np.concatenate([self.a, self.policy(new)])
+        self._add_states(new, stage, self.policy(new), q_new)
+        return n
+
+    def _refine_phase(self) -> int:
+        """:meth:`refine` over the memory state: the drawing starts with phase 0; a position
+        becomes a state (with the phase the tracker had there) unless a state of that pass —
+        its reading row's nearest — lies within ``refine_spacing``."""
+        cfg, rd = self.cfg, self.reader
+        pol = self.policy.tracked(0)
+        path = rollout(self.task, self.know.start[None], pol, coverage=False)["paths"][0][:-1]
+        ph = np.array(pol.history, dtype=np.int64)[:, 0]  # the phase at each position
+        _, row = self.pmap.track(np.concatenate([[0], ph[:-1]]), path)
+        dist = np.linalg.norm(path - self.points[rd.nearest[row]], axis=1)
+        far = np.flatnonzero(dist >= cfg.refine_spacing)
+        key = np.concatenate([np.floor(path[far] / cfg.refine_spacing).astype(np.int64),
+                              ph[far, None]], 1)
+        _, first = np.unique(key, axis=0, return_index=True)
+        sel = far[np.sort(first)]
+        if len(sel) == 0:
+            return 0
+        new, stage = path[sel], ph[sel]
+        a_new = self.policy.field[row[sel]]
+        q_new = PolicyReader._combine(rd.w[row[sel]], self.Q[rd.idx[row[sel]]][..., None], 0.0)[:, 0]
+        self._add_states(new, stage, a_new, q_new)
+        return len(sel)
+
+    def _add_states(self, new, stage, a_new, q_new) -> None:
+        cfg, n = self.cfg, len(new)
+        self.a = np.concatenate([self.a, a_new])
         self.a_know = np.concatenate([self.a_know, self.know.knowledge_action(new, self.rng, stage)])
         self.Q = np.concatenate([self.Q, q_new])
         self.lib_a = np.concatenate([self.lib_a, np.zeros((n, cfg.library_size, 2))])
         self.lib_v = np.concatenate([self.lib_v, np.full((n, cfg.library_size), -np.inf)])
         self.active_from = np.concatenate([self.active_from, np.full(n, self.iteration)])
         self._set_points(np.concatenate([self.points, new]), np.concatenate([self.stage, stage]))
-        return n
 
     def _set_points(self, points: np.ndarray, stage: np.ndarray) -> None:
         self.points, self.stage = points, stage
-        self.reader = PolicyReader(points, self.task.config, k=self.cfg.policy_k)
+        n_know = len(self.know.points)
+        n_first = n_know if self.pmap is None else len(sample_states(self.know, self.pmap, self.cfg)[0])
+        # the knowledge's points and refinement's new states read far cells
+        self.primary = (np.arange(len(points)) < n_know) | (np.arange(len(points)) >= n_first)
+        self.reader = make_reader(points, stage, self.primary, self.pmap, self.task.config, self.cfg)
         self._field = None
 
     def step(self) -> dict:
@@ -402,4 +502,28 @@ class SampledRL:
         self.rng.bit_generator.state = rng_state
 
 
-__all__ = ["RLConfig", "SampledRL"]
+def phase_map(know: Knowledge, task_config, config: RLConfig):
+    """The phase tracker (:func:`kgrl.knowledge.phase.build_phase_map`) of ``config``."""
+    return build_phase_map(know, task_config.width, task_config.height, config.phase_radius,
+                           config.phase_ahead, config.phase_back)
+
+
+def sample_states(know: Knowledge, pmap, config: RLConfig) -> tuple[np.ndarray, np.ndarray]:
+    """``(positions, stages)`` of the sample states: the knowledge's points and their stages
+    (position state), or those and a state per other pass nearby (phase state,
+    :func:`kgrl.knowledge.phase.phase_states`)."""
+    if pmap is None:
+        return know.points, know.point_stage
+    pos, stage, _ = phase_states(pmap, know.points, know.point_stage, config.phase_band)
+    return pos, stage
+
+
+def make_reader(points, stage, primary, pmap, task_config, config: RLConfig):
+    """The reading between sample states: :class:`PolicyReader` (position) or
+    :class:`PhaseReader` (phase)."""
+    if pmap is None:
+        return PolicyReader(points, task_config, k=config.policy_k)
+    return PhaseReader(points, stage, primary, pmap, k=config.policy_k, band=config.phase_band)
+
+
+__all__ = ["RLConfig", "SampledRL", "STATES", "phase_map", "sample_states", "make_reader"]

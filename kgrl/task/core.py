@@ -194,23 +194,38 @@ class BatchCore:
 
 
 def rollout(task: Task, starts: np.ndarray, policy, steps: int | None = None,
-            record: bool = True, coverage: bool = True) -> dict:
+            record: bool = True, coverage: bool = True, phase0=None) -> dict:
     """Run ``policy(pos (n,2)) -> actions (n,2)`` from ``starts`` for ``steps`` steps.
 
     A policy that is a lookup table over a regular grid (:class:`kgrl.learn.reader.FieldPolicy`)
     says so with an attribute ``lookup = (field (cells, 2), resolution, nx, ny)``: the whole
     rollout then runs in the compiled kernel (:func:`kgrl.task.kernels.rollout_field`), with
-    the same results as stepping it from Python.
+    the same results as stepping it from Python. A policy with memory
+    (:class:`kgrl.learn.reader.Tracked`) is called once per step and may run the whole
+    drawing itself (its ``run(core, steps, record)``, the compiled kernel); a policy with a
+    ``tracked(phase0)`` method gets a new tracker for this call, its pens starting with
+    ``phase0`` (None: the phase of where each pen starts).
 
     Returns a dict with ``returns (n,)``, ``coverage (n,)`` (if ``coverage``) and, if
     ``record``, ``paths (n, steps+1, 2)`` and ``rewards (n, steps)``.
     """
     steps = task.config.episode_steps if steps is None else int(steps)
+    if hasattr(policy, "tracked"):  # a policy over (position, phase): a tracker per drawing
+        policy = policy.tracked(phase0)
     core = BatchCore(task, len(starts))
     core.reset(starts)
     lookup = getattr(policy, "lookup", None)
     if lookup is not None and core.backend == "numba":
         return core.run_field(*lookup, steps, record, coverage)
+    ran = policy.run(core, steps, record) if hasattr(policy, "run") else None
+    if ran is not None:  # a policy with memory that runs its own compiled drawing
+        rew, paths = ran[0], ran[1]
+        out = {"returns": rew.sum(axis=1)}
+        if coverage:
+            out["coverage"] = core.coverage()
+        if record:
+            out["paths"], out["rewards"] = paths, rew
+        return out
     paths = [core.pos.copy()]
     rewards = []
     for _ in range(steps):

@@ -1,0 +1,239 @@
+r"""Where in the stroke the pen is: the memory state's phase and its tracker.
+
+The paper's policy reads the pen position alone. Where a stroke passes one place twice in
+different directions — a loop that crosses itself, the up- and down-stroke of a narrow
+loop, the legs of a cusp — one action per position cannot draw both passes. The *phase*
+state adds the knowledge's time stage :math:`k \in \{0..S-1\}` (:mod:`kgrl.knowledge.stages`)
+to the position, tracked along the drawing by a rule that uses only the knowledge (the
+ProMP mean and its stages) and the pen's own path — never the reward map or the standard
+trajectory.
+
+**The map.** The canvas is covered by a grid of side ``res`` (the policy reader's). A cell
+whose centre lies within ``radius`` units of the ProMP mean holds one *entry* per stage whose
+part of the mean passes that close, with that distance :math:`d_{c,j}`. Cells without entries
+are *far*; their stage is the knowledge's stage of the cell centre
+(:meth:`kgrl.knowledge.extract.Knowledge.stage_of`), as for the position state.
+
+**The tracker** (:meth:`PhaseMap.track`). After every move the pen at position :math:`p`
+(cell :math:`c`) with phase :math:`k` takes the phase
+
+.. math::
+    k' = \arg\min_{j \in E(c),\; -b \le \Delta(k, j) \le a} d_{c,j},
+
+:math:`\Delta(k, j)` the stages from :math:`k` to :math:`j` (cyclic for a closed stroke), ``a``
+= ``ahead``, ``b`` = ``back``: of the stages near the pen, the nearest one within the window
+ahead of (or just behind) what it has drawn. It therefore never jumps past a stage it has not
+reached to a later pass that happens to lie close. If no entry lies within the window — the
+pen was displaced away from where it was — it takes the nearest entry; in a far cell it
+takes the cell's stage. Both recover a displaced pen from its position at once.
+
+The tracker's choice is also the policy's reading: entry :math:`(c, j)` reads the sampled
+policy at the states of stages within ``band`` of :math:`j` (:class:`kgrl.learn.reader.PhaseReader`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from kgrl.errors import ConfigError
+
+PENALTY = 1e9
+"""Added to the distance of an entry outside the tracker's window (a first-minimum search
+over ``d + PENALTY·outside`` is the two-pass rule of the module doc)."""
+
+
+@dataclass(frozen=True)
+class PhaseMap:
+    """The phase tracker's tables over the policy reader's grid.
+
+    Attributes:
+        res, nx, ny: the grid (cells of side ``res`` units, ``nx`` × ``ny``).
+        ent: ``(n_cells, M)`` int64 entry ids of each cell, -1 padding (sorted by stage).
+        ent_stage, ent_dist: ``(E,)`` each entry's stage and distance (units).
+        ent_cell: ``(E,)`` each entry's cell.
+        far_stage: ``(n_cells,)`` int64 the stage of a far cell's centre.
+        n_stages, cyclic: the knowledge's stages.
+        ahead, back: the tracker's window (stages).
+        radius: entries exist for stages within this many units of a cell centre.
+    """
+
+    res: float
+    nx: int
+    ny: int
+    ent: np.ndarray
+    ent_stage: np.ndarray
+    ent_dist: np.ndarray
+    ent_cell: np.ndarray
+    far_stage: np.ndarray
+    n_stages: int
+    cyclic: bool
+    ahead: int
+    back: int
+    radius: float
+
+    @property
+    def n_cells(self) -> int:
+        return self.nx * self.ny
+
+    def centres(self) -> np.ndarray:
+        """``(n_cells, 2)`` cell centres, row-major in y (as :meth:`cell_of` numbers them)."""
+        xs = (np.arange(self.nx) + 0.5) * self.res
+        ys = (np.arange(self.ny) + 0.5) * self.res
+        gx, gy = np.meshgrid(xs, ys)
+        return np.stack([gx.ravel(), gy.ravel()], 1)
+
+    def cell_of(self, pos: np.ndarray) -> np.ndarray:
+        """Grid cell of positions ``(n, 2)`` → ``(n,)`` (:meth:`PolicyReader.cell_of`)."""
+        pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+        ix = np.minimum((pos[:, 0] / self.res).astype(np.int64), self.nx - 1)
+        iy = np.minimum((pos[:, 1] / self.res).astype(np.int64), self.ny - 1)
+        return iy * self.nx + ix
+
+    def delta(self, k: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Stages from ``k`` to ``j``: cyclic in ``[-S/2, S/2)`` for a closed stroke."""
+        d = np.asarray(j) - np.asarray(k)
+        if self.cyclic:
+            S = self.n_stages
+            d = (d + S // 2) % S - S // 2
+        return d
+
+    def track(self, phase: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One tracker update (module doc) for pens at ``pos (n, 2)`` with ``phase (n,)``.
+
+        Returns:
+            ``(phase', row)``: the new phases ``(n,)`` and the reading row of each pen —
+            its cell for a far cell, ``n_cells + entry`` otherwise (the layout of
+            :class:`kgrl.learn.reader.PhaseReader`'s tables).
+        """
+        phase = np.asarray(phase, dtype=np.int64).reshape(-1)
+        c = self.cell_of(pos)
+        e = self.ent[c]  # (n, M)
+        valid = e >= 0
+        es = np.where(valid, self.ent_stage[np.maximum(e, 0)], 0)
+        d = self.delta(phase[:, None], es)
+        inwin = (d >= -self.back) & (d <= self.ahead)
+        cost = np.where(valid, self.ent_dist[np.maximum(e, 0)] + PENALTY * ~inwin, np.inf)
+        best = np.argmin(cost, axis=1)
+        has = valid.any(axis=1)
+        eb = e[np.arange(len(c)), best]
+        new = np.where(has, self.ent_stage[np.maximum(eb, 0)], self.far_stage[c])
+        row = np.where(has, self.n_cells + eb, c)
+        return new.astype(np.int64), row.astype(np.int64)
+
+    def initial(self, pos: np.ndarray) -> np.ndarray:
+        """A phase for pens put down at ``pos`` with nothing drawn yet: the nearest stage
+        (the tracker with no window), or the far cell's stage."""
+        c = self.cell_of(pos)
+        e = self.ent[c]
+        valid = e >= 0
+        cost = np.where(valid, self.ent_dist[np.maximum(e, 0)], np.inf)
+        eb = e[np.arange(len(c)), np.argmin(cost, axis=1)]
+        return np.where(valid.any(axis=1), self.ent_stage[np.maximum(eb, 0)],
+                        self.far_stage[c]).astype(np.int64)
+
+    def arrays(self) -> tuple:
+        """The tables for the compiled kernels, in their argument order."""
+        return (self.ent, self.ent_stage, self.ent_dist, self.far_stage, self.n_stages,
+                self.cyclic, self.ahead, self.back)
+
+
+def dense_mean(mean_traj: np.ndarray, step_stage: np.ndarray, spacing: float = 1.0):
+    """The ProMP mean resampled to at most ``spacing`` units between points, each point
+    labelled with the stage of the time step it follows: ``(points (m, 2), stage (m,))``."""
+    m = np.asarray(mean_traj, dtype=np.float64)
+    seg = np.linalg.norm(np.diff(m, axis=0), axis=1)
+    n_sub = np.maximum(np.ceil(seg / spacing).astype(np.int64), 1)
+    t0 = np.repeat(np.arange(len(seg)), n_sub)
+    frac = np.concatenate([np.arange(k) / k for k in n_sub]) if len(seg) else np.zeros(0)
+    pts = m[t0] + frac[:, None] * (m[t0 + 1] - m[t0])
+    pts = np.vstack([pts, m[-1:]])
+    stage = np.concatenate([step_stage[t0], step_stage[-1:]])
+    return pts, stage.astype(np.int64)
+
+
+def build_phase_map(know, width: float, height: float, radius: float = 15.0, ahead: int = 2,
+                    back: int = 1, res: float = 2.0) -> PhaseMap:
+    """The tracker's tables for a :class:`kgrl.knowledge.extract.Knowledge` on a
+    ``width`` × ``height`` canvas (see the module doc).
+
+    Args:
+        radius: a cell holds an entry for every stage whose part of the ProMP mean passes
+            within this many units of its centre. It must reach past the reward band and the
+            spread of the demonstrations, so that a pen drawing the stroke stays among entries.
+        ahead, back: the tracker's window, stages.
+        res: grid side, units (the policy reader's).
+    """
+    if radius <= 0:
+        raise ConfigError(f"phase radius must be > 0, got {radius}", field="phase_radius")
+    if ahead < 1 or back < 0:
+        raise ConfigError(f"phase window needs ahead >= 1 and back >= 0, got {ahead}, {back}",
+                          field="phase_ahead")
+    st = know.stages
+    nx, ny = int(np.ceil(width / res)), int(np.ceil(height / res))
+    pts, pst = dense_mean(st.mean_traj, st.step_stage, min(1.0, radius / 4))
+    xs, ys = (np.arange(nx) + 0.5) * res, (np.arange(ny) + 0.5) * res
+    gx, gy = np.meshgrid(xs, ys)
+    centres = np.stack([gx.ravel(), gy.ravel()], 1)
+    pairs = cKDTree(centres).sparse_distance_matrix(cKDTree(pts), radius, output_type="ndarray")
+    cell, stage, dist = pairs["i"].astype(np.int64), pst[pairs["j"]], pairs["v"]
+    # one entry per (cell, stage): the nearest of that stage's points
+    order = np.lexsort((dist, stage, cell))
+    cell, stage, dist = cell[order], stage[order], dist[order]
+    first = np.ones(len(cell), dtype=bool)
+    first[1:] = (cell[1:] != cell[:-1]) | (stage[1:] != stage[:-1])
+    cell, stage, dist = cell[first], stage[first], dist[first]
+    n_cells = nx * ny
+    count = np.bincount(cell, minlength=n_cells)
+    M = max(int(count.max()) if len(count) else 0, 1)
+    slot = np.arange(len(cell)) - np.repeat(np.cumsum(count) - count, count)
+    ent = np.full((n_cells, M), -1, dtype=np.int64)
+    ent[cell, slot] = np.arange(len(cell))
+    far = np.asarray(know.stage_of(centres), dtype=np.int64)
+    return PhaseMap(float(res), nx, ny, ent, stage.astype(np.int64), dist.astype(np.float64),
+                    cell, far, int(st.n), bool(st.cyclic), int(ahead), int(back), float(radius))
+
+
+def phase_states(pmap: PhaseMap, points: np.ndarray, point_stage: np.ndarray,
+                 band: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""The memory state's sample states from the position state's sample points.
+
+    Every point :math:`p` keeps its own state :math:`(p, s(p))`. A point that another pass of
+    the stroke comes close to — an entry of its cell whose stage :math:`j` is more than
+    ``band`` stages from :math:`s(p)` — gets a second state :math:`(p, j)` per such pass: of the
+    entries within ``band`` stages of each other, the nearest one. Far from the stroke and
+    along a stroke that never comes back to itself, the states are the points.
+
+    Returns:
+        ``(positions (m, 2), stages (m,), origin (m,))``, the points' own states first (in
+        their order), ``origin`` the point each state was made from.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    s = np.asarray(point_stage, dtype=np.int64).reshape(-1)
+    e = pmap.ent[pmap.cell_of(points)]  # (n, M)
+    valid = e >= 0
+    es = np.where(valid, pmap.ent_stage[np.maximum(e, 0)], -1)
+    ed = np.where(valid, pmap.ent_dist[np.maximum(e, 0)], np.inf)
+    other = valid & (np.abs(pmap.delta(s[:, None], es)) > band)
+    # an entry is a pass's representative if no other entry within band stages is nearer
+    close = np.abs(pmap.delta(es[:, :, None], es[:, None, :])) <= band  # (n, M, M)
+    nearer = (ed[:, None, :] < ed[:, :, None]) | (
+        (ed[:, None, :] == ed[:, :, None]) & (np.arange(e.shape[1])[None, None, :]
+                                              < np.arange(e.shape[1])[None, :, None]))
+    beaten = (close & nearer & other[:, None, :]).any(axis=2)
+    keep = other & ~beaten
+    r, c = np.nonzero(keep)
+    pos = np.concatenate([points, points[r]])
+    stage = np.concatenate([s, es[r, c]])
+    origin = np.concatenate([np.arange(len(points)), r])
+    return pos, stage.astype(np.int64), origin.astype(np.int64)
+
+
+def phase_feature(phase: np.ndarray, n_stages: int) -> np.ndarray:
+    """The phase as the BC network sees it: :math:`\\varphi = (k + 1/2) / S \\in (0, 1)`."""
+    return (np.asarray(phase, dtype=np.float64) + 0.5) / max(int(n_stages), 1)
+
+
+__all__ = ["PhaseMap", "build_phase_map", "phase_states", "dense_mean", "phase_feature", "PENALTY"]
