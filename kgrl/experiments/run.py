@@ -48,8 +48,8 @@ from kgrl.knowledge.dtw import demo_warnings
 from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
 from kgrl.knowledge.sampling import SamplingConfig
 from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
-from kgrl.learn.reader import FieldPolicy, PolicyReader
-from kgrl.learn.sampled_rl import RLConfig, SampledRL
+from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PolicyReader
+from kgrl.learn.sampled_rl import RLConfig, SampledRL, make_reader, phase_map, sample_states
 from kgrl.provenance import provenance
 from kgrl.task import (
     DemoConfig,
@@ -61,7 +61,7 @@ from kgrl.task import (
     load_demos,
     save_demos,
 )
-from kgrl.task.evaluate import EvalConfig, evaluate_policy, mean_return
+from kgrl.task.evaluate import EvalConfig, choose_pen_down, evaluate_policy, mean_return
 from kgrl.task.evaluate import public as _clean
 from kgrl.task.scoring import reference_score
 
@@ -195,15 +195,18 @@ class Run:
                          compress=False, durable=False)
         write_progress_csv(self.out / "progress.csv", meta["history"])
 
-    def knowledge_policy_actions(self) -> np.ndarray:
-        """Experiment 5's sampled policy: a_know at every sample point, at the step bound."""
-        a = self.know.knowledge_action(self.know.points, np.random.default_rng(self.cfg.seed),
-                                       self.know.point_stage)
-        L = self.cfg.rl.action_length or self.cfg.task.max_step
-        return L * unit(a)
-
-    def reader(self) -> PolicyReader:
-        return PolicyReader(self.know.points, self.cfg.task, k=self.cfg.rl.policy_k)
+    def knowledge_policy(self):
+        """Experiment 5's sampled policy: a_know at every sample state, at the step bound;
+        returns ``(states, stages, actions, reader, pmap)`` (``pmap`` None for the position
+        state)."""
+        rl = self.cfg.rl
+        pmap = phase_map(self.know, self.cfg.task, rl) if rl.state == "phase" else None
+        points, stage = sample_states(self.know, pmap, rl)
+        primary = np.arange(len(points)) < len(self.know.points)
+        a = self.know.knowledge_action(points, np.random.default_rng(self.cfg.seed), stage)
+        L = rl.action_length or self.cfg.task.max_step
+        reader = make_reader(points, stage, primary, pmap, self.cfg.task, rl)
+        return points, stage, L * unit(a), reader, pmap
 
 
 def train(out: str | Path, config: RunConfig | None = None, resume: bool = False,
@@ -219,10 +222,12 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     torch_bc = import_in_background("kgrl.learn.bc")  # torch, ~1 s: during knowledge and RL
     run = Run(out, config, resume)
     cfg, task, know, outp = run.cfg, run.task, run.know, run.out
-    reader = run.reader()
-    k_actions = run.knowledge_policy_actions()
+    points, stage, k_actions, reader, pmap = run.knowledge_policy()
     L = cfg.rl.action_length
-    k_eval = evaluate_policy(task, FieldPolicy(reader, k_actions, L), know.start, cfg.eval,
+    sampled = PhaseFieldPolicy if pmap is not None else FieldPolicy
+    k_policy = sampled(reader, k_actions, L)
+    k_pen, k_pen_steps = choose_pen_down(task, k_policy, know.start, cfg.eval)
+    k_eval = evaluate_policy(task, k_policy, know.start, cfg.eval, pen_down=k_pen,
                              keep_paths=cfg.method == "knowledge")  # it is that run's final
     knowledge_only = _clean(k_eval)
     prev = run.load_state() or {}
@@ -231,10 +236,11 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     setup_time = t_start - t_call
     record_at = sorted({int(i) for i in cfg.record_at if 1 <= int(i) <= cfg.rl.iterations})
 
-    points, stage = know.points, know.point_stage  # refinement adds to them (RLConfig)
+    pen_steps = {"pen_down": k_pen_steps}  # environment steps, by what took them
     if cfg.method == "knowledge":
-        actions, Q = k_actions, np.zeros(len(know.points))
+        actions, Q = k_actions, np.zeros(len(points))
         lib_a = lib_v = None
+        pen = k_pen
     else:
         rl = SampledRL(task, know, cfg.rl, cfg.cone)
         if prev:
@@ -292,12 +298,16 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
                 finish(*pending)
         actions, Q, lib_a, lib_v = rl.a, rl.Q, rl.lib_a, rl.lib_v
         points, stage, reader = rl.points, rl.stage, rl.reader
+        policy = sampled(reader, actions, L)
+        pen, pen_steps["pen_down"] = choose_pen_down(task, policy, know.start, cfg.eval)
+        pen_steps["rl"] = int(sum(h.get("pen_steps", 0) for h in history))
 
     rl_time = elapsed + time.perf_counter() - t_start
     final = k_eval if cfg.method == "knowledge" else evaluate_policy(
-        task, FieldPolicy(reader, actions, L), know.start, cfg.eval, keep_paths=True)
+        task, policy, know.start, cfg.eval, keep_paths=True, pen_down=pen)
     ref = reference_score(task)
-    arrays = {"points": points, "actions": actions, "Q": Q, "stage": stage}
+    arrays = {"points": points, "actions": actions, "Q": Q, "stage": stage,
+              "state": np.array(cfg.rl.state), "pen_down": np.asarray(pen, dtype=np.float64)}
     if lib_a is not None:
         arrays.update(lib_a=lib_a, lib_v=lib_v)
     atomic_write_npz(outp / "policy.npz", arrays)
@@ -322,8 +332,12 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         bcfg = dataclass_from_dict(BCConfig, {**asdict(cfg.bc), "style": style, "seed": cfg.seed})
         net, fit = bc.train_bc(points, actions, reader, bcfg, cfg.task)
         bc.save_network(net, bcfg, outp / f"bc_{style}.pt")
-        ev = evaluate_policy(task, bc.as_policy(net, cfg.task, L), know.start, cfg.eval,
-                             keep_paths=True)
+        bc_policy = (bc.PhaseNetPolicy(net, pmap, cfg.task, L) if pmap is not None
+                     else bc.as_policy(net, cfg.task, L))
+        bc_pen, pen_steps[f"pen_down_bc_{style}"] = choose_pen_down(task, bc_policy, know.start,
+                                                                    cfg.eval)
+        ev = evaluate_policy(task, bc_policy, know.start, cfg.eval, keep_paths=True,
+                             pen_down=bc_pen)
         bc_paths[style] = (ev["_paths"], ev["_start_path"])
         bc_styles[style] = {"fit": fit, **_clean(ev)}
     bc_time = time.perf_counter() - t_bc
@@ -336,6 +350,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         "records": records, "wall_time_s": rl_time + bc_time, "rl_time_s": rl_time,
         "bc_time_s": bc_time, "n_samples": int(len(points)),
         "n_refined": int(len(points) - len(know.points)), "n_stages": know.stages.n,
+        "state": cfg.rl.state, "env_steps": {**pen_steps, "total": int(sum(pen_steps.values()))},
         "task": task.describe(), "provenance": run.provenance, "warnings": run.warnings,
     }
     t_fig = time.perf_counter()

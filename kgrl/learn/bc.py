@@ -30,7 +30,9 @@ from torch import nn
 
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import atomic_write_bytes, atomic_write_json
+from kgrl.knowledge.phase import phase_feature
 from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
+from kgrl.learn.reader import PolicyReader
 from kgrl.task import TaskConfig
 
 
@@ -65,19 +67,32 @@ class MLPPolicy(_Scaled):
 
 
 class FourierPolicy(_Scaled):
-    def __init__(self, width: float, height: float, hidden: int = 64, n_freq: int = 8):
+    r"""Fourier features of the position; with ``n_phase`` > 0 the input is
+    ``(x, y, φ)`` — position and the memory state's phase :math:`\varphi \in (0, 1)`
+    (:func:`kgrl.knowledge.phase.phase_feature`) — and the features gain
+    :math:`[\sin \pi m \varphi, \cos \pi m \varphi]_{m=1..n_{phase}}` (half a period over the
+    stroke, so its start and end differ)."""
+
+    def __init__(self, width: float, height: float, hidden: int = 64, n_freq: int = 8,
+                 n_phase: int = 0):
         super().__init__(width, height)
         f = torch.arange(n_freq, dtype=torch.float32) * 0.5 + 0.25  # cycles per half-canvas
         bx, by = torch.meshgrid(f, f, indexing="ij")
         B = torch.stack([bx.ravel(), by.ravel()], 1)
         B = torch.cat([B, B * torch.tensor([1.0, -1.0])])  # both diagonal orientations
         self.register_buffer("B", B)
-        self.net = nn.Sequential(nn.Linear(2 * len(B), hidden), nn.ReLU(), nn.Linear(hidden, 2),
-                                 nn.Tanh())
+        self.register_buffer("m", torch.arange(1, n_phase + 1, dtype=torch.float32))
+        self.n_phase = n_phase
+        self.net = nn.Sequential(nn.Linear(2 * len(B) + 2 * n_phase, hidden), nn.ReLU(),
+                                 nn.Linear(hidden, 2), nn.Tanh())
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
-        z = 2 * torch.pi * self.scale(x) @ self.B.T / 2
-        return torch.cat([torch.sin(z), torch.cos(z)], dim=-1)
+        z = 2 * torch.pi * self.scale(x[..., :2]) @ self.B.T / 2
+        f = [torch.sin(z), torch.cos(z)]
+        if self.n_phase:
+            zp = torch.pi * x[..., 2:3] * self.m
+            f += [torch.sin(zp), torch.cos(zp)]
+        return torch.cat(f, dim=-1)
 
 
 class RBFPolicy(_Scaled):
@@ -103,13 +118,19 @@ STYLES = {"mlp": MLPPolicy, "fourier": FourierPolicy, "rbf": RBFPolicy}
 assert tuple(STYLES) == STYLE_NAMES
 
 
-def make_network(config: BCConfig, task_config: TaskConfig) -> nn.Module:
-    """A fresh network of ``config.style`` for a canvas of ``task_config``'s size."""
+def make_network(config: BCConfig, task_config: TaskConfig, phase: bool = False) -> nn.Module:
+    """A fresh network of ``config.style`` for a canvas of ``task_config``'s size; ``phase``:
+    its input is (position, phase) (the fourier style only)."""
     torch.manual_seed(config.seed)
     w, h = task_config.width, task_config.height
+    if phase and config.style != "fourier":
+        raise ConfigError(f"the phase state is cloned into the fourier style only, not "
+                          f"{config.style!r} (--bc-styles fourier)", field="style")
     if config.style == "mlp":
         return MLPPolicy(w, h, config.hidden)
     if config.style == "fourier":
+        if phase:
+            return FourierPolicy(w, h, config.phase_hidden, config.n_freq, config.n_phase)
         return FourierPolicy(w, h, config.fourier_hidden, config.n_freq)
     return RBFPolicy(w, h, config.n_centres)
 
@@ -121,13 +142,23 @@ def training_data(points: np.ndarray, actions: np.ndarray, reader, config: BCCon
     Jittered points are labelled by reading the policy there at the mean length of
     ``actions`` (so a fixed-length sampled policy gives fixed-length labels)."""
     rng = np.random.default_rng(config.seed)
+    phase = getattr(reader, "pmap", None) is not None
+    length = float(np.linalg.norm(actions, axis=1).mean())
     x = [points]
     y = [actions]
+    if phase:  # (position, phase): the states with their stages
+        stage = reader.stage
+        x = [np.column_stack([points, phase_feature(stage, reader.pmap.n_stages)])]
     for _ in range(config.augment):
         p = np.clip(points + rng.normal(0, config.jitter, points.shape), 0,
                     [task_config.width, task_config.height])
-        x.append(p)
-        y.append(reader.read(actions, p, float(np.linalg.norm(actions, axis=1).mean())))
+        if phase:  # a jittered state keeps its phase; the tracker says which pass it reads
+            k, row = reader.rows(stage, p)
+            x.append(np.column_stack([p, phase_feature(k, reader.pmap.n_stages)]))
+            y.append(PolicyReader._combine(reader.w[row], actions[reader.idx[row]], length))
+        else:
+            x.append(p)
+            y.append(reader.read(actions, p, length))
     y = np.concatenate(y) / task_config.max_step
     n = np.linalg.norm(y, axis=1, keepdims=True)
     y = y / np.maximum(n, 1.0) * 0.999  # inside tanh's range
@@ -153,7 +184,7 @@ def train_bc(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig =
 
 
 def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig):
-    net = make_network(config, task_config)
+    net = make_network(config, task_config, phase=getattr(reader, "pmap", None) is not None)
     x, y = training_data(points, actions, reader, config, task_config)
     Y = torch.as_tensor(y, dtype=torch.float32)
     with torch.no_grad():
@@ -178,7 +209,7 @@ def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig):
             loss.backward()
             opt.step()
             sched.step()
-    pred = predict(net, points, task_config)
+    pred = predict(net, x[: len(points)], task_config)
     err = pred - actions
     cos = (pred * actions).sum(1) / np.maximum(np.linalg.norm(pred, axis=1) * np.linalg.norm(actions, axis=1), 1e-9)
     stats = {"style": config.style, "params": int(sum(p.numel() for p in net.parameters())),
@@ -240,6 +271,30 @@ def as_policy(net: nn.Module, task_config: TaskConfig, length: float = 0.0):
     return policy
 
 
+class PhaseNetPolicy:
+    """A network over (position, phase) with the knowledge's tracker
+    (:class:`kgrl.knowledge.phase.PhaseMap`): ``act(phase, pos) -> (actions, phase')`` in
+    units, and :meth:`tracked` for a drawing (:class:`kgrl.learn.reader.Tracked`)."""
+
+    def __init__(self, net: nn.Module, pmap, task_config: TaskConfig, length: float = 0.0):
+        self.net, self.pmap, self.task_config, self.length = net, pmap, task_config, length
+
+    def act(self, phase: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        new, _ = self.pmap.track(phase, pos)
+        x = np.column_stack([np.asarray(pos, dtype=np.float64).reshape(-1, 2),
+                             phase_feature(new, self.pmap.n_stages)])
+        a = predict(self.net, x, self.task_config)
+        if self.length > 0:
+            n = np.linalg.norm(a, axis=1, keepdims=True)
+            a = np.where(n > 1e-9, a * (self.length / np.maximum(n, 1e-9)), a)
+        return a, new
+
+    def tracked(self, phase0=None):
+        from kgrl.learn.reader import Tracked
+
+        return Tracked(self, phase0)
+
+
 def save_network(net: nn.Module, config: BCConfig, path: str | Path) -> None:
     """``path`` (.pt: a state_dict) and ``path.json`` (the config that rebuilds it)."""
     import io
@@ -247,7 +302,10 @@ def save_network(net: nn.Module, config: BCConfig, path: str | Path) -> None:
     buf = io.BytesIO()
     torch.save(net.state_dict(), buf)
     atomic_write_bytes(path, buf.getvalue())
-    atomic_write_json(Path(str(path) + ".json"), asdict(config))
+    meta = asdict(config)
+    if getattr(net, "n_phase", 0):
+        meta["input"] = "position+phase"
+    atomic_write_json(Path(str(path) + ".json"), meta)
 
 
 def load_network(path: str | Path, task_config: TaskConfig) -> tuple[nn.Module, BCConfig]:
@@ -266,10 +324,12 @@ def load_network(path: str | Path, task_config: TaskConfig) -> tuple[nn.Module, 
         raise RunFolderError(f"{path}: missing network weights or its .json config "
                              f"(a `kgrl train` run folder holds bc_<style>.pt and .pt.json)")
     try:
-        cfg = dataclass_from_dict(BCConfig, read_json(meta), str(meta))
+        d = read_json(meta)
+        phase = isinstance(d, dict) and d.pop("input", "position") == "position+phase"
+        cfg = dataclass_from_dict(BCConfig, d, str(meta))
+        net = make_network(cfg, task_config, phase=phase)
     except ConfigError as exc:
-        raise RunFolderError(str(exc)) from None
-    net = make_network(cfg, task_config)
+        raise RunFolderError(f"{meta}: {exc}") from None
     try:
         state = torch.load(path, weights_only=True, map_location="cpu")
     except Exception as exc:  # UnpicklingError, RuntimeError, EOFError, zip errors, ...
@@ -287,4 +347,5 @@ def load_network(path: str | Path, task_config: TaskConfig) -> tuple[nn.Module, 
 
 
 __all__ = ["BCConfig", "MLPPolicy", "FourierPolicy", "RBFPolicy", "STYLES", "make_network",
-           "train_bc", "predict", "as_policy", "save_network", "load_network", "training_data"]
+           "train_bc", "predict", "as_policy", "save_network", "load_network", "training_data",
+           "PhaseNetPolicy"]

@@ -2,9 +2,10 @@
 
 * **mean return**: 600 start points uniform over the canvas (a fixed, seeded set), 200
   steps each, in the batch core;
-* from the **drawing start** — where the pen goes down, :func:`drawing_start`: the point within
-  ``start_radius`` of the demonstrations' (mean) start whose path earns the most (0 = at the
-  demonstrations' start itself, the paper's protocol) — one 200-step path:
+* from the **pen-down point** the run learned (:func:`choose_pen_down`, a training step: the
+  point within ``start_radius`` of the demonstrations' mean start whose episode earns the
+  most; 0 = the demonstrations' start itself, the paper's protocol) — one 200-step path, and
+  the same from the demonstrations' start (``from_demos_start``):
   - **coverage**: fraction of the standard trajectory drawn (:meth:`Task.coverage_of`);
   - **closed**: the drawn part of the standard trajectory has no gap longer than
     ``close_gap`` units (for a closed stroke, cyclically) — the stroke is complete and
@@ -43,10 +44,10 @@ class EvalConfig:
     """Largest undrawn stretch of the standard trajectory (units) for a stroke to count as
     closed/complete."""
     start_radius: float = 25.0
-    """The pen goes down at the point within this radius (units) of the demonstrations'
-    mean start whose path earns the most (:func:`drawing_start`): people start a stroke where
-    it begins, not where their copies happened to begin (0 = at the demonstrations' start,
-    the paper's protocol)."""
+    """Training learns the pen-down point within this radius (units) of the demonstrations'
+    mean start whose episode earns the most (:func:`choose_pen_down`, its episodes counted in
+    the run's steps): people start a stroke where it begins, not where their copies happened
+    to begin (0 = at the demonstrations' start, the paper's protocol)."""
     start_spacing: float = 2.0
     """Grid spacing (units) of the candidate pen-down points within ``start_radius``."""
     start_tolerance: float = 0.01
@@ -75,34 +76,42 @@ def eval_starts(task: Task, config: EvalConfig = EvalConfig()) -> np.ndarray:
 
 def drawing_start(task: Task, policy, start: np.ndarray,
                   config: EvalConfig = EvalConfig()) -> np.ndarray:
-    r"""Where the pen goes down: of the candidates within ``config.start_radius`` of
-    ``start`` whose path (``config.steps``, or the task's budget) under ``policy`` earns at
-    least :math:`(1 - \text{start\_tolerance})` of the best candidate's return, the one
-    nearest ``start``.
+    """The pen-down point :func:`choose_pen_down` picks (without its step count)."""
+    return choose_pen_down(task, policy, start, config)[0]
+
+
+def choose_pen_down(task: Task, policy, start: np.ndarray,
+                    config: EvalConfig = EvalConfig()) -> tuple[np.ndarray, int]:
+    r"""Learn where the pen goes down — a training step, run once after the policy is learned
+    and saved with it; evaluations, the arm and deploy then use the saved point and never
+    search. Of the candidates within ``config.start_radius`` of ``start`` (the
+    demonstrations' mean start) whose episode (``config.steps``, or the task's budget) under
+    ``policy`` earns at least :math:`(1 - \text{start\_tolerance})` of the best candidate's
+    return, the one nearest ``start``.
 
     Candidates are ``start`` and a square grid of ``start_spacing`` around it, clipped to the
-    disc and the canvas; all paths run at once in the batch core. Only returns are read —
-    the choice of the first state is part of what the agent learns from rewards, as its
-    actions are — so an open stroke whose demonstrations began beside its first point is
-    drawn from that point, and ``start_radius`` = 0 gives ``start`` itself.
+    disc and the canvas; all episodes run at once in the batch core, each drawing from phase 0
+    for a policy with memory. Only returns are read, as in the RL, so the choice of the first
+    state is learned from rewards like the actions are; ``start_radius`` = 0 gives ``start``.
 
     Returns:
-        ``(2,)`` the pen-down point, units.
+        ``(point (2,), env_steps)``: the pen-down point (units) and the environment steps its
+        episodes took (counted in the run's steps).
     """
     start = np.asarray(start, dtype=np.float64).reshape(2)
     radius, spacing = config.start_radius, config.start_spacing
     if radius <= 0:
-        return start
+        return start, 0
     r = np.arange(-np.floor(radius / spacing), np.floor(radius / spacing) + 1) * spacing
     gx, gy = np.meshgrid(r, r)
     off = np.stack([gx.ravel(), gy.ravel()], 1)
     off = off[np.hypot(off[:, 0], off[:, 1]) <= radius]
     cand = np.clip(start + off, 0.0, [task.config.width, task.config.height])
     steps = config.steps or task.config.episode_steps
-    ret = rollout(task, cand, policy, steps, record=False, coverage=False)["returns"]
+    ret = rollout(task, cand, policy, steps, record=False, coverage=False, phase0=0)["returns"]
     dist = np.linalg.norm(cand - start, axis=1)
     good = np.flatnonzero(ret >= ret.max() - config.start_tolerance * abs(ret.max()))
-    return cand[good[np.argmin(dist[good])]]
+    return cand[good[np.argmin(dist[good])]], int(len(cand) * steps)
 
 
 def _covered_step(task: Task, path: np.ndarray) -> np.ndarray:
@@ -157,19 +166,30 @@ def stroke_metrics(task: Task, path: np.ndarray, close_gap: float = 10.0) -> dic
 
 
 def evaluate_policy(task: Task, policy, start: np.ndarray, config: EvalConfig = EvalConfig(),
-                    keep_paths: bool = False) -> dict:
-    """The full protocol for ``policy(pos (n, 2)) -> actions (n, 2)`` in units; ``start`` is
-    the demonstrations' mean start (the drawing starts within ``start_radius`` of it)."""
+                    keep_paths: bool = False, pen_down: np.ndarray | None = None) -> dict:
+    """The full protocol for ``policy(pos (n, 2)) -> actions (n, 2)`` in units (or a policy
+    with memory, :class:`kgrl.learn.reader.PhaseFieldPolicy`); ``start`` is the
+    demonstrations' mean start.
+
+    The drawing starts at ``pen_down`` — the point the run learned
+    (:func:`choose_pen_down`) — or at ``start`` when None; nothing is searched here. A policy
+    with memory draws from phase 0 and the 600 episodes start with the phase of where each
+    starts. The stroke metrics are those from ``pen_down``; ``from_demos_start`` has the same
+    from ``start`` itself."""
     steps = config.steps or task.config.episode_steps
+    start = np.asarray(start, dtype=np.float64).reshape(2)
+    pen = start if pen_down is None else np.asarray(pen_down, dtype=np.float64).reshape(2)
     many = rollout(task, eval_starts(task, config), policy, steps, record=keep_paths)
-    pen = drawing_start(task, policy, start, config)
-    one = rollout(task, pen[None], policy, steps)
+    one = rollout(task, np.stack([pen, start]), policy, steps, phase0=0)
     out = {"mean_return": float(many["returns"].mean()),
            "std_return": float(many["returns"].std()),
            "mean_coverage_600": float(many["coverage"].mean()),
            "start_return": float(one["returns"][0]), "start": pen.tolist(),
-           "start_offset": float(np.linalg.norm(pen - np.asarray(start, dtype=np.float64))),
+           "start_offset": float(np.linalg.norm(pen - start)),
            **stroke_metrics(task, one["paths"][0], config.close_gap)}
+    demo = stroke_metrics(task, one["paths"][1], config.close_gap)
+    out["from_demos_start"] = {"return": float(one["returns"][1]), "coverage": demo["coverage"],
+                               "closed": demo["closed"]}
     if keep_paths:
         out["_paths"] = many["paths"]
     out["_start_path"] = one["paths"][0]
@@ -189,4 +209,4 @@ def mean_return(task: Task, policy, config: EvalConfig = EvalConfig()) -> float:
 
 
 __all__ = ["EvalConfig", "eval_starts", "stroke_metrics", "evaluate_policy", "mean_return", "public",
-           "drawing_start"]
+           "drawing_start", "choose_pen_down"]
