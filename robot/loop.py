@@ -103,12 +103,23 @@ class OpenLoop:
 
 
 class ClosedLoop:
-    """The policy ``policy(u (n, 2)) -> actions (n, 2)`` (canvas units) from ``start``."""
+    """The policy ``policy(u (n, 2)) -> actions (n, 2)`` (canvas units) from ``start``. A
+    policy with memory (``tracked(phase0)``: the phase state) gets a new tracker, starting
+    at phase 0, for every drawing (:meth:`drawing_policy`): it follows the pen's measured
+    positions, so a push or a displaced start moves the phase as it moves the pen."""
 
     closed_loop = True
 
     def __init__(self, policy, start: np.ndarray, name: str = "closed loop"):
         self.policy, self.start, self.name = policy, np.asarray(start, dtype=np.float64), name
+
+    def drawing_policy(self):
+        """``(act, peek)`` for one drawing: ``act(pos)`` takes a policy step (the tracker
+        moves on), ``peek(pos)`` previews one without moving it."""
+        if hasattr(self.policy, "tracked"):
+            t = self.policy.tracked(0)
+            return t, t.peek
+        return self.policy, self.policy
 
 
 @dataclass
@@ -236,6 +247,7 @@ def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfi
 
     cfg = task.config
     budget = cfg.episode_steps
+    act, peek = source.drawing_policy()
     W = np.array(start, dtype=np.float64)  # the waypoint, canvas (sheet frame)
     W_next = W.copy()
     a_prev = np.zeros(2)
@@ -275,10 +287,10 @@ def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfi
                 waits += 1
             else:
                 at = {"waypoint": W, "measured": u, "waypoint+error": W + u - f.x}[loop.read_at]
-                a = np.asarray(source.policy(at[None]), dtype=np.float64)[0]
+                a = np.asarray(act(at[None]), dtype=np.float64)[0]
                 rho = float(min_jerk(np.array([(steps + 1) / ramp_steps]))[0])
                 if loop.corner_slowdown:  # slower into and through sharp turns ahead
-                    rho *= _turn_factor(source.policy, W, a, a_prev, loop.preview_steps, loop.corner_slowdown)
+                    rho *= _turn_factor(peek, W, a, a_prev, loop.preview_steps, loop.corner_slowdown)
                 a_prev = a
                 W_next = np.clip(W + rho * a, 0.0, [cfg.width, cfg.height])
                 steps += 1

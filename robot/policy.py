@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from kgrl.errors import RunFolderError
 
 
@@ -14,14 +16,16 @@ overlaps its beginning on paper (the closure test allows a 10-unit gap)."""
 
 
 def policy_path(task, know, policy, steps, full):
-    """The policy's canvas path from the demonstrations' start (``steps`` or the task's
-    budget) and its metrics. Unless ``full``, the path is cut after closing +
-    :data:`OVERLAP_STEPS`; a drawing that never completes the stroke, after the last step
-    that drew a part of it not drawn before — what follows only inks beside the stroke."""
+    """The policy's canvas path from its pen-down point ``know.start`` (``steps`` or the
+    task's budget) and its metrics; a policy with memory draws from phase 0. Unless ``full``,
+    the path is cut after closing + :data:`OVERLAP_STEPS`; a drawing that never completes the
+    stroke, after the last step that drew a part of it not drawn before — what follows only
+    inks beside the stroke."""
     from kgrl.task.core import rollout
     from kgrl.task.evaluate import stroke_metrics
 
-    path = rollout(task, know.start[None], policy, steps or task.config.episode_steps)["paths"][0]
+    path = rollout(task, know.start[None], policy, steps or task.config.episode_steps,
+                   phase0=0)["paths"][0]
     m = stroke_metrics(task, path)
     if m["closed"] and not full:
         path = path[: m["close_step"] + 1 + OVERLAP_STEPS]
@@ -32,52 +36,97 @@ def policy_path(task, know, policy, steps, full):
 
 def policy_from_args(args):
     """``(task, know, policy, description)`` of ``--policy RUN [--style S]``: the run's BC
-    network (or its sampled policy) as ``policy(pos (n, 2)) -> actions (n, 2)`` in units.
+    network (or its sampled policy) in canvas units — ``policy(pos (n, 2)) -> actions`` for
+    the position state, a policy with memory (``tracked(phase0)``, the knowledge's tracker)
+    for the phase state.
 
-    ``know.start`` is where this policy's drawing starts — the pen-down point its run's
-    evaluation chose (:func:`kgrl.task.evaluate.drawing_start`, within the run's
-    ``eval.start_radius`` of the demonstrations' start; runs from before that option: the
-    demonstrations' start)."""
+    ``know.start`` is where this policy's drawing starts: the pen-down point its run learned
+    and saved (``metrics.json``; :func:`kgrl.task.evaluate.choose_pen_down`) — never searched
+    here. A run without one draws from the demonstrations' start."""
     from kgrl.experiments.run import load_run_task
     from kgrl.knowledge.extract import Knowledge
-    from kgrl.learn.bc import as_policy, load_network
+    from kgrl.learn.bc import PhaseNetPolicy, as_policy, load_network
 
     task, cfg = load_run_task(args.policy)
-    know = Knowledge.load(Path(args.policy) / "knowledge")
+    run = Path(args.policy)
+    know = Knowledge.load(run / "knowledge")
     style = args.style or cfg["bc_styles"][0]
-    L = cfg["rl"]["action_length"]
-    if style == "sampled":  # the sampled policy itself, read between its sample points
-        from kgrl.io import load_npz
-        from kgrl.learn.reader import PolicyReader
+    rl = cfg.get("rl", {})
+    L = rl["action_length"]
+    phase = rl.get("state", "position") == "phase"
+    pmap = None
+    if phase:
+        from kgrl.config import dataclass_from_dict
+        from kgrl.learn.sampled_rl import RLConfig, phase_map
 
-        pol = load_npz(Path(args.policy) / "policy.npz", keys=("points", "actions"))
+        pmap = phase_map(know, task.config, dataclass_from_dict(RLConfig, rl, "config.json:rl"))
+    if style == "sampled":  # the sampled policy itself, read between its sample states
+        from kgrl.io import load_npz
+        from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PhaseReader, PolicyReader
+
+        pol = load_npz(run / "policy.npz", keys=("points", "actions"))
         if pol["points"].shape != pol["actions"].shape or pol["points"].shape[1:] != (2,):
             raise RunFolderError(f"{args.policy}/policy.npz: points {pol['points'].shape} and "
                                  f"actions {pol['actions'].shape} must both be (n, 2)")
-        reader = PolicyReader(pol["points"], task.config, k=cfg["rl"]["policy_k"])
-        policy = lambda p: reader.read(pol["actions"], p, L)  # noqa: E731
-        return task, _with_start(task, know, policy, cfg), policy, "sampled policy"
-    f = Path(args.policy) / f"bc_{style}.pt"
+        saved = str(pol.get("state", "position"))
+        if saved != rl.get("state", "position"):
+            raise RunFolderError(f"{args.policy}/policy.npz: a policy of the {saved} state, but "
+                                 f"config.json says {rl.get('state', 'position')!r}")
+        if phase:
+            if "stage" not in pol:
+                raise RunFolderError(f"{args.policy}/policy.npz: no 'stage' for the phase state")
+            reader = PhaseReader(pol["points"], pol["stage"], _primary(pol, know, pmap, rl),
+                                 pmap, k=rl["policy_k"], band=rl["phase_band"])
+            policy = PhaseFieldPolicy(reader, pol["actions"], L)
+        else:
+            policy = FieldPolicy(PolicyReader(pol["points"], task.config, k=rl["policy_k"]),
+                                 pol["actions"], L)
+        return task, _with_start(know, run, "final"), policy, "sampled policy"
+    f = run / f"bc_{style}.pt"
     if not f.exists():
-        have = sorted(x.stem.removeprefix("bc_") for x in Path(args.policy).glob("bc_*.pt"))
+        have = sorted(x.stem.removeprefix("bc_") for x in run.glob("bc_*.pt"))
         raise RunFolderError(f"{args.policy}: no BC network {f.name} (style {style!r}); the run has "
                              f"{', '.join(have) or 'none'} — train with --bc-styles {style}, or pick "
                              "--style from those")
     net, _ = load_network(f, task.config)
-    policy = as_policy(net, task.config, L)
-    return task, _with_start(task, know, policy, cfg), policy, f"BC policy ({style})"
+    if bool(getattr(net, "n_phase", 0)) != phase:
+        raise RunFolderError(f"{f}: a network over {'(position, phase)' if not phase else 'position'}"
+                             f" does not fit the run's {rl.get('state', 'position')} state")
+    policy = PhaseNetPolicy(net, pmap, task.config, L) if phase else as_policy(net, task.config, L)
+    return task, _with_start(know, run, style), policy, f"BC policy ({style})"
 
 
-def _with_start(task, know, policy, cfg: dict):
-    """``know`` with ``start`` moved to the policy's pen-down point (see :func:`policy_from_args`)."""
+def _primary(pol, know, pmap, rl):
+    """Which saved states read far cells: the knowledge's points and refinement's states."""
+    from kgrl.knowledge.phase import phase_states
+
+    n_first = len(phase_states(pmap, know.points, know.point_stage, rl["phase_band"])[0])
+    i = np.arange(len(pol["points"]))
+    return (i < len(know.points)) | (i >= n_first)
+
+
+def _with_start(know, run: Path, which: str):
+    """``know`` with ``start`` moved to the pen-down point the run saved for ``which`` (a BC
+    style, or 'final' for the sampled policy): ``metrics.json``'s ``bc_styles[style].start``
+    or ``final.start``. A run without it (unfinished, or older) draws from the
+    demonstrations' start."""
     import dataclasses
 
-    from kgrl.config import dataclass_from_dict
-    from kgrl.task.evaluate import EvalConfig, drawing_start
+    from kgrl.io import read_json
 
-    # a run from before the pen-down search has no start_radius: its demonstrations' start
-    ev = dataclass_from_dict(EvalConfig, {"start_radius": 0.0, **cfg.get("eval", {})},
-                             "config.json:eval")
-    return dataclasses.replace(know, start=drawing_start(task, policy, know.start, ev))
+    f = run / "metrics.json"
+    m = read_json(f) if f.exists() else {}
+    ev = m.get("final", {}) if which == "final" else m.get("bc_styles", {}).get(which, {})
+    start = ev.get("start") if isinstance(ev, dict) else None
+    if start is None:
+        return know
+    try:
+        p = np.asarray(start, dtype=np.float64).reshape(2)
+    except (TypeError, ValueError):
+        raise RunFolderError(f"{f}: {which} start {start!r} is not a point (x, y)") from None
+    if not np.isfinite(p).all():
+        raise RunFolderError(f"{f}: {which} start {start!r} is not finite")
+    return dataclasses.replace(know, start=p)
+
 
 __all__ = ["policy_from_args", "policy_path", "OVERLAP_STEPS"]

@@ -96,12 +96,17 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
 
 def print_summary(m: dict, out) -> None:
     f, b = m["final"], m["bc"]
-    print(f"{m['method']} run in {out}: {m['wall_time_s']:.1f} s")
+    print(f"{m['method']} run in {out} ({m.get('state', 'position')} state): "
+          f"{m['wall_time_s']:.1f} s")
     def drawn(e: dict) -> str:  # the drawing from its pen-down point (EvalConfig.start_radius)
         off = e.get("start_offset", 0.0)
         where = f"pen down {off:.0f} units from the demos' start" if off > 0.5 else "from the demos' start"
-        return (f"{where}: return {e['start_return']:.0f}, coverage {e['coverage']:.3f}, "
-                f"closed {e['closed']}")
+        out = (f"{where}: return {e['start_return']:.0f}, coverage {e['coverage']:.3f}, "
+               f"closed {e['closed']}")
+        d = e.get("from_demos_start")
+        if d and off > 0.5:
+            out += f" (from the demos' start: coverage {d['coverage']:.3f}, closed {d['closed']})"
+        return out
 
     print(f"  sampled policy: mean return {f['mean_return']:.0f}; {drawn(f)}")
     print(f"  BC ({b['style']}): mean return {b['mean_return']:.0f}; {drawn(b)}")
