@@ -24,6 +24,47 @@ def _dry_run(out, plan: dict) -> int:
     return 0
 
 
+def workspace_box(scene, q: np.ndarray) -> tuple[list, list]:
+    """The pen tip's bounding box ``(lo, hi)`` in the robot's base frame (m) over the joint
+    positions ``q (n, 7)`` it will be commanded through."""
+    from robot.deploy_report import tip_positions
+
+    tip = tip_positions(scene, np.asarray(q)[:: max(len(q) // 2000, 1)])
+    return tip.min(axis=0).round(4).tolist(), tip.max(axis=0).round(4).tolist()
+
+
+def confirm(plan: dict, yes: bool, ask=input, stdin=None) -> None:
+    """Ask before any motion: the plan (host, model, duration at --speed, approach distance,
+    the pen's workspace box in the base frame) is printed, then the user types the host or
+    ``yes``. Without a terminal the deploy is refused unless ``--yes`` was given.
+
+    Raises:
+        DeployRefused: answered otherwise, end of input, or no terminal without ``--yes`` —
+            before anything is commanded.
+    """
+    from robot.deploy import DeployRefused
+
+    lo, hi = plan["pen_box_m"]
+    print(f"about to move the {plan['robot_model']} at {plan['host']}:\n"
+          f"  stroke {plan['duration_s']:.1f} s at speed {plan['speed']:g}; approach "
+          f"{plan['start_distance_rad'] if plan['approach'] else 0:.3f} rad (largest joint) first\n"
+          f"  pen tip within x [{lo[0]:.3f}, {hi[0]:.3f}] y [{lo[1]:.3f}, {hi[1]:.3f}] "
+          f"z [{lo[2]:.3f}, {hi[2]:.3f}] m (robot base frame)", flush=True)
+    if yes:
+        print("--yes: going ahead", flush=True)
+        return
+    stdin = sys.stdin if stdin is None else stdin
+    if not (stdin is not None and stdin.isatty()):
+        raise DeployRefused("no terminal to confirm on: pass --yes to deploy without asking — "
+                            "robot not moved")
+    try:
+        answer = ask(f"type the host ({plan['host']}) or 'yes' to move the robot: ")
+    except (EOFError, KeyboardInterrupt):
+        raise DeployRefused("not confirmed (end of input) — robot not moved") from None
+    if answer.strip() not in ("yes", plan["host"]):
+        raise DeployRefused(f"not confirmed ({answer.strip()!r}) — robot not moved")
+
+
 def _ratio(x) -> str:
     return "n/a" if x is None else f"{x:.3f}"
 
@@ -77,11 +118,13 @@ def cmd_deploy(args) -> int:
     print(f"{franka.model} at {franka.host}: {plan['n_samples']} samples, {plan['duration_s']:.1f} s at "
           f"speed {config.speed:g}; limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start "
           f"{plan['start_distance_rad']:.3f} rad away" + (" -> approach first" if plan["approach"] else ""))
-    if args.dry_run:
-        return _dry_run(out, plan)
     from robot.scene import build_scene
 
     scene = build_scene(dcfg.layout, dcfg.pen)
+    plan["pen_box_m"] = workspace_box(scene, drawing.q)
+    if args.dry_run:
+        return _dry_run(out, plan)
+    confirm(plan, args.yes)
     from kgrl.io import load_npz
 
     commanded = load_npz(drawing.folder / "paths.npz", keys=("commanded",))["commanded"]
@@ -139,9 +182,11 @@ def _deploy_closed_loop(args, config) -> int:
     print(f"{franka.model} at {franka.host}: closed loop rehearsed in simulation ({plan['duration_s']:.1f} s); "
           f"limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start {plan['start_distance_rad']:.3f} "
           "rad from home" + (" -> approach first" if plan["approach"] else ""))
+    scene = build_scene(dcfg.layout, dcfg.pen)
+    plan["pen_box_m"] = workspace_box(scene, np.asarray(plan.pop("q_rehearsed")))
     if args.dry_run:
         return _dry_run(out, plan)
-    scene = build_scene(dcfg.layout, dcfg.pen)
+    confirm(plan, args.yes)
 
     class _Run:  # what deploy_report.write reads of a drawing folder
         folder, score = Path(args.policy), {}
@@ -177,6 +222,8 @@ def register_deploy(sub) -> None:
     p.add_argument("--style", default=None, help="BC network style of --policy (default: the run's first)")
     p.add_argument("--host", required=True, help="the robot's FCI address (franky-sim: 127.0.0.1)")
     p.add_argument("--dry-run", action="store_true", help="connect and check only; command no motion")
+    p.add_argument("--yes", action="store_true", help="do not ask before moving the robot (otherwise "
+                   "the plan is shown and you type the host or 'yes'; without a terminal it refuses)")
     p.add_argument("--realtime", action="store_true",
                    help="demand a real-time kernel (libfranka RealtimeConfig.Enforce)")
     p.add_argument("--out", type=out_folder, default=None, help="output folder (default: DRAW_DIR/deploy)")

@@ -153,7 +153,8 @@ def rehearse(task, source, config, deploy: DeployConfig, franka: Franka, loop) -
     return {"robot_model": franka.model, "host": franka.host, "rehearsal_s": float(r.execution.t[-1]),
             "rehearsal_ink_steps": r.steps, "start_distance_rad": dist, "approach": dist > deploy.start_tolerance,
             "limits": report, "q_robot": franka.q.tolist(), "q_start": HOME.tolist(), "speed": deploy.speed,
-            "duration_s": float(r.execution.t[-1]), "n_samples": int(len(r.execution.t))}
+            "duration_s": float(r.execution.t[-1]), "n_samples": int(len(r.execution.t)),
+            "q_rehearsed": r.setpoints}
 
 
 def run_closed_loop(task, source, config, deploy: DeployConfig, franka: Franka, loop, plan: dict) -> dict:

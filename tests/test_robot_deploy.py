@@ -130,6 +130,72 @@ def test_dry_run_commands_nothing(drawing, sim_host, tmp_path):
         assert np.abs(franka.q - q0).max() < 1e-4 and not franka.robot.is_in_control
 
 
+def test_deploy_without_a_terminal_refuses_unless_yes(drawing, sim_host, tmp_path):
+    with connect(sim_host) as franka:
+        q0 = franka.q
+    p = _cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun",
+             stdin=subprocess.DEVNULL)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2, err
+    assert "about to move the fr3 at 127.0.0.1" in out and "pen tip within x [" in out
+    assert "no terminal to confirm on: pass --yes" in err and "Traceback" not in err
+    assert not (tmp_path / "deploy.json").exists()
+    with connect(sim_host) as franka:
+        assert np.abs(franka.q - q0).max() < 1e-4 and not franka.robot.is_in_control
+
+
+def _on_a_terminal(args, answer: bytes | None, timeout: float = 90):
+    """Run `kgrl` with a pseudo-terminal as stdin/stdout; answer its prompt with ``answer``
+    (None: end of input, Ctrl-D). Returns (exit code, what it printed)."""
+    import pty
+    import select
+
+    master, slave = pty.openpty()
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    p = subprocess.Popen([sys.executable, "-m", "kgrl.cli", *args], stdin=slave, stdout=slave,
+                         stderr=slave, env=env, close_fds=True)
+    os.close(slave)
+    seen, answered, t0 = b"", False, time.time()
+    while time.time() - t0 < timeout:
+        r, _, _ = select.select([master], [], [], 0.2)
+        if r:
+            try:
+                chunk = os.read(master, 4096)
+            except OSError:  # the child closed the terminal
+                break
+            if not chunk:
+                break
+            seen += chunk
+        if not answered and b"to move the robot:" in seen:
+            os.write(master, b"\x04" if answer is None else answer)
+            answered = True
+        if p.poll() is not None and not r:
+            break
+    rc = p.wait(timeout=30)
+    os.close(master)
+    return rc, seen.decode(errors="replace")
+
+
+@pytest.mark.parametrize("answer", [b"no\n", None], ids=["no", "end-of-input"])
+def test_deploy_asks_on_a_terminal_and_a_no_moves_nothing(drawing, sim_host, tmp_path, answer):
+    with connect(sim_host) as franka:
+        q0 = franka.q
+    rc, out = _on_a_terminal(["deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path),
+                              "--no-rerun"], answer)
+    assert rc == 2, out
+    assert "type the host (127.0.0.1) or 'yes'" in out and "robot not moved" in out
+    assert "Traceback" not in out and not (tmp_path / "deploy.json").exists()
+    with connect(sim_host) as franka:
+        assert np.abs(franka.q - q0).max() < 1e-4 and not franka.robot.is_in_control
+
+
+def test_deploy_typing_the_host_moves_the_robot(drawing, sim_host, tmp_path):
+    rc, out = _on_a_terminal(["deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path),
+                              "--no-rerun", "--no-progress"], sim_host.encode() + b"\n", timeout=120)
+    assert rc == 0, out
+    assert "deployed in" in out and (tmp_path / "deploy.json").exists()
+
+
 def test_closed_port_fails_fast_and_clearly(drawing):
     t0 = time.perf_counter()
     with pytest.raises(RobotError, match=r"robot 127\.0\.0\.3: cannot connect to the FCI port 1337"):
@@ -148,7 +214,7 @@ def _terminal_sigint():
 
 def test_ctrl_c_mid_stroke_leaves_the_robot_stopped(drawing, sim_host, tmp_path):
     p = _cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun",
-             preexec_fn=_terminal_sigint)
+             "--yes", preexec_fn=_terminal_sigint)
     for line in p.stdout:  # wait until the stroke streams, then interrupt it a second in
         if line.startswith("streaming"):
             break
@@ -188,7 +254,7 @@ def test_lost_connection_mid_stroke_is_reported(drawing):
 def test_closed_loop_on_the_arm(quick_run, sim_host, tmp_path):
     """The BC network drives the (simulated) FR3 from its reported joints, for a few seconds."""
     p = _cli("deploy", "--policy", str(quick_run), "--closed-loop", "--host", sim_host, "--out", str(tmp_path),
-             "--loop-max-time-factor", "0.25", "--no-rerun")
+             "--loop-max-time-factor", "0.25", "--no-rerun", "--yes")
     out, err = p.communicate(timeout=120)
     assert p.returncode == 0, err
     assert "closed loop rehearsed in simulation" in out and "policy steps" in out

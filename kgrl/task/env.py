@@ -55,7 +55,11 @@ class FlowerDrawEnv(gym.Env):
     ## Arguments
     ``config`` (:class:`kgrl.task.TaskConfig`), ``standard``
     (:class:`kgrl.task.StandardTrajectory`, default the flower), ``render_mode``
-    (``"rgb_array"`` or None).
+    (``"rgb_array"`` or None), ``phase_map`` (a :class:`kgrl.knowledge.phase.PhaseMap`, default
+    None): with it the observation is ``Box(3,)`` — x, y and the memory state's phase
+    :math:`\varphi = (k + 1/2) / S \in (0, 1)` of the tracked stage :math:`k` (the tracker
+    of :mod:`kgrl.knowledge.phase`; an episode starts at phase 0 from ``"standard"``, else at
+    the phase of where the pen is put down).
 
     ## Version history
     * v0: initial version.
@@ -65,16 +69,19 @@ class FlowerDrawEnv(gym.Env):
 
     def __init__(self, config: TaskConfig | None = None,
                  standard: StandardTrajectory | None = None,
-                 render_mode: str | None = None, task: Task | None = None):
+                 render_mode: str | None = None, task: Task | None = None, phase_map=None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
                              f"or None, got {render_mode!r}")
         self.task = task or Task(config or TaskConfig(), standard or StandardTrajectory.flower())
         cfg = self.task.config
         self.render_mode = render_mode
+        self.phase_map = phase_map
+        n = 2 if phase_map is None else 3
         self.observation_space = spaces.Box(
-            low=np.zeros(2, np.float32), high=np.array([cfg.width, cfg.height], np.float32),
+            low=np.zeros(n, np.float32), high=np.array([cfg.width, cfg.height, 1.0][:n], np.float32),
             dtype=np.float32)
+        self._phase = 0
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self._paid = np.zeros(cfg.nx * cfg.ny, dtype=bool)
         self._pos = np.zeros(2)
@@ -82,7 +89,15 @@ class FlowerDrawEnv(gym.Env):
         self._t = 0
 
     def _obs(self) -> np.ndarray:
-        return self._pos.astype(np.float32)
+        if self.phase_map is None:
+            return self._pos.astype(np.float32)
+        phi = (self._phase + 0.5) / self.phase_map.n_stages
+        return np.array([self._pos[0], self._pos[1], phi], dtype=np.float32)
+
+    def _track(self) -> None:
+        if self.phase_map is not None:
+            k, _ = self.phase_map.track(np.array([self._phase]), self._pos[None])
+            self._phase = int(k[0])
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -106,6 +121,9 @@ class FlowerDrawEnv(gym.Env):
         self._paid[:] = False
         self._path = [self._pos.copy()]
         self._t = 0
+        if self.phase_map is not None:
+            self._phase = 0 if isinstance(start, str) else int(self.phase_map.initial(self._pos[None])[0])
+            self._track()
         return self._obs(), {}
 
     def step(self, action):
@@ -123,6 +141,7 @@ class FlowerDrawEnv(gym.Env):
                 self._paid[c] = True
                 reward += rmap[c]
         self._pos = p1
+        self._track()
         self._path.append(p1.copy())
         self._t += 1
         truncated = self._t >= cfg.episode_steps
