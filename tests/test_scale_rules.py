@@ -9,7 +9,7 @@ from kgrl.knowledge.extract import KnowledgeConfig, derived_t_thre, extract_know
 from kgrl.knowledge.sampling import SamplingConfig, sample_task_space
 from kgrl.learn.sampled_rl import RLConfig, SampledRL
 from kgrl.task import DemoConfig, Task, TaskConfig, generate_demos
-from kgrl.task.evaluate import EvalConfig, drawing_start, evaluate_policy
+from kgrl.task.evaluate import EvalConfig, choose_pen_down, drawing_start, evaluate_policy
 from kgrl.task.shapes import standard
 from kgrl.task.stroke import StandardTrajectory
 
@@ -55,6 +55,12 @@ def test_sampling_band_densifies_areas_near_the_demonstrations_only():
         SamplingConfig(band=-1)
 
 
+def _candidates(radius, spacing):
+    r = np.arange(-np.floor(radius / spacing), np.floor(radius / spacing) + 1) * spacing
+    g = np.stack(np.meshgrid(r, r), -1).reshape(-1, 2)
+    return g[np.hypot(g[:, 0], g[:, 1]) <= radius]
+
+
 def test_drawing_start_finds_where_an_open_stroke_begins():
     """Demonstrations that begin 16 units into a straight stroke: the pen goes down at the
     stroke's first point, and the drawing covers it from there."""
@@ -69,11 +75,14 @@ def test_drawing_start_finds_where_an_open_stroke_begins():
     assert np.linalg.norm(pen - demos_start) <= 25.0
     assert pen[0] <= 152 and abs(pen[1] - 250) <= 2
     cfg = EvalConfig(n_starts=10, steps=100)
-    ev = evaluate_policy(task, along, demos_start, cfg)
-    paper = evaluate_policy(task, along, demos_start, EvalConfig(n_starts=10, steps=100,
-                                                                 start_radius=0))
+    pen2, env_steps = choose_pen_down(task, along, demos_start, cfg)
+    assert np.array_equal(pen2, pen) and env_steps == 100 * len(_candidates(25.0, 2.0))
+    # evaluation draws from the point it is given, and searches nothing itself
+    ev = evaluate_policy(task, along, demos_start, cfg, pen_down=pen)
+    paper = evaluate_policy(task, along, demos_start, cfg)
     assert ev["coverage"] > 0.99 and paper["coverage"] < 0.95
     assert ev["start"] == pen.tolist() and paper["start_offset"] == 0.0
+    assert ev["from_demos_start"]["coverage"] == paper["coverage"]
     with pytest.raises(ConfigError, match="pen-down candidates"):
         EvalConfig(start_radius=500, start_spacing=0.5)
 

@@ -14,7 +14,7 @@ from kgrl.task.stroke import StandardTrajectory
 
 
 class FlowerDrawEnv(gym.Env):
-    """Draw the standard trajectory with a pen on a 600 × 500 canvas (paper §5, Figure 3).
+    r"""Draw the standard trajectory with a pen on a 600 × 500 canvas (paper §5, Figure 3).
 
     ## Description
     A pen starts somewhere on the canvas and moves by a bounded displacement each step. Cells
