@@ -2,60 +2,27 @@ import importlib
 
 import pytest
 
-MODULES = [
-    "kgrl",
-    "kgrl.errors",
-    "kgrl.io",
-    "kgrl.config",
-    "kgrl.task",
-    "kgrl.task.canvas",
-    "kgrl.task.stroke",
-    "kgrl.task.files",
-    "kgrl.task.reward",
-    "kgrl.task.grid",
-    "kgrl.task.core",
-    "kgrl.task.env",
-    "kgrl.task.scoring",
-    "kgrl.task.evaluate",
-    "kgrl.task.demos",
-    "kgrl.task.render",
-    "kgrl.knowledge",
-    "kgrl.knowledge.dtw",
-    "kgrl.knowledge.promp",
-    "kgrl.knowledge.stages",
-    "kgrl.knowledge.extract",
-    "kgrl.knowledge.cones",
-    "kgrl.knowledge.sampling",
-    "kgrl.learn",
-    "kgrl.learn.reader",
-    "kgrl.learn.sampled_rl",
-    "kgrl.learn.bc",
-    "kgrl.learn.ddpg",
-    "kgrl.learn.cmaes",
-    "kgrl.experiments",
-    "kgrl.experiments.run",
-    "kgrl.experiments.suite",
-    "kgrl.experiments.report",
-    "kgrl.experiments.plots",
-    "kgrl.cli",
-    "kgrl.cli.common",
-    "kgrl.cli.task",
-    "kgrl.cli.knowledge",
-    "kgrl.cli.train",
-    "kgrl.cli.experiments",
-    "robot",
-    "robot.model",
-    "robot.scene",
-    "robot.mapping",
-    "robot.motion",
-    "robot.control",
-    "robot.ink",
-    "robot.limits",
-    "robot.render",
-    "robot.rerun_log",
-    "robot.draw",
-    "robot.cli",
-]
+def _modules() -> list[str]:
+    """Every module of kgrl/ and robot/, found on disk (not a hand-kept list)."""
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parent.parent
+    out = []
+    for top in ("kgrl", "robot"):
+        for f in sorted((root / top).rglob("*.py")):
+            parts = list(f.relative_to(root).with_suffix("").parts)
+            if parts[-1] == "__main__":
+                continue  # running it is the command, not an import
+            out.append(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    return out
+
+
+MODULES = _modules()
+
+
+def test_the_module_list_is_complete():
+    assert {"kgrl.knowledge.phase", "kgrl.learn.kernels", "robot.deploy_cli"} <= set(MODULES)
+    assert len(MODULES) > 60
 
 
 @pytest.mark.parametrize("name", MODULES)
