@@ -30,7 +30,11 @@ from kgrl.errors import RobotError
 from robot.mapping import PaperLayout
 from robot.model import panda_xml
 
-ASSETS = Path(__file__).resolve().parent.parent / "assets"
+ASSETS = next((d for d in (Path(__file__).resolve().parent / "assets",  # an installed wheel
+                           Path(__file__).resolve().parent.parent / "assets")  # the source tree
+               if (d / "scene.xml").exists()), Path(__file__).resolve().parent.parent / "assets")
+"""Our MJCF (``scene.xml``): the top-level ``assets/`` of the source tree, shipped in a wheel
+as ``robot/assets/``."""
 FLANGE_Z = 0.107
 PREFIX = "panda/"  # names of everything attached from the Panda spec (pen included)
 ARM_JOINTS = tuple(f"{PREFIX}joint{i}" for i in range(1, 8))

@@ -89,3 +89,17 @@ def test_no_import_cycles():
     for m in sorted(graph):
         if m not in state:
             visit(m, [m])
+
+
+def test_pyproject_lists_every_package():
+    """pyproject.toml lists its packages (robot.assets is the top-level assets/ folder): a new
+    subpackage left out of the list would be missing from the wheel."""
+    import pathlib
+    import tomllib
+
+    root = pathlib.Path(__file__).resolve().parent.parent
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    on_disk = {".".join(f.parent.relative_to(root).parts) for top in ("kgrl", "robot")
+               for f in (root / top).rglob("__init__.py")}
+    assert listed == on_disk | {"robot.assets"}
+    assert (root / "assets" / "scene.xml").exists()
