@@ -111,3 +111,64 @@ def test_state_is_one_atomic_file(guided_run):
     st = load_npz(out / "state.npz")
     meta = json.loads(str(st["meta"]))
     assert meta["iteration"] == 4 and len(meta["history"]) == 4 and "rng" in meta
+
+
+def test_pen_down_episodes_are_counted_and_saved(guided_run):
+    out, m = guided_run
+    cfg = EvalConfig(n_starts=60)
+    r = np.arange(-np.floor(cfg.start_radius / cfg.start_spacing),
+                  np.floor(cfg.start_radius / cfg.start_spacing) + 1) * cfg.start_spacing
+    g = np.stack(np.meshgrid(r, r), -1).reshape(-1, 2)
+    n_cand = int((np.hypot(g[:, 0], g[:, 1]) <= cfg.start_radius).sum())
+    steps = m["task"]["episode_steps"] if "episode_steps" in m["task"] else 200
+    es = m["env_steps"]
+    assert es["pen_down"] == n_cand * steps and es["pen_down_bc_fourier"] == n_cand * steps
+    assert es["rl"] == sum(h["pen_steps"] for h in m["history"]) > 0
+    assert es["total"] == sum(v for k, v in es.items() if k != "total")
+    pol = load_npz(out / "policy.npz")
+    assert str(pol["state"]) == "position"
+    assert pol["pen_down"].tolist() == m["final"]["start"]
+    assert "from_demos_start" in m["bc"] and "coverage" in m["bc"]["from_demos_start"]
+
+
+def test_a_phase_run_draws_with_its_tracker(tmp_path):
+    from argparse import Namespace
+
+    from robot.policy import policy_from_args, policy_path
+
+    d = tiny(standard_path="elle").to_dict()
+    cfg = RunConfig.from_dict({**d, "bc_styles": ["fourier"], "rl": {**d["rl"], "state": "phase"}})
+    m = train(tmp_path / "run", cfg, progress=False, log=lambda *a: None)
+    assert m["state"] == "phase"
+    meta = json.loads((tmp_path / "run" / "bc_fourier.pt.json").read_text())
+    assert meta["input"] == "position+phase"
+    for style in ("fourier", "sampled"):
+        task, know, policy, _ = policy_from_args(Namespace(policy=tmp_path / "run", style=style))
+        assert hasattr(policy, "tracked")
+        want = m["bc"]["start"] if style == "fourier" else m["final"]["start"]
+        assert know.start.tolist() == want  # the saved pen-down point, not a new search
+        path, metrics = policy_path(task, know, policy, None, True)
+        assert np.allclose(path[0], want)
+    # the BC drawing the arm gets is the one the run evaluated
+    saved = load_npz(tmp_path / "run" / "bc_paths.npz")["fourier"]
+    task, know, policy, _ = policy_from_args(Namespace(policy=tmp_path / "run", style="fourier"))
+    path, _ = policy_path(task, know, policy, None, True)
+    np.testing.assert_allclose(path, saved, atol=1e-3)  # float32 network: batch of 1 vs 2
+
+
+def test_a_network_of_the_other_state_is_refused(tmp_path, guided_run):
+    import shutil
+    from argparse import Namespace
+
+    from robot.policy import policy_from_args
+
+    out, _ = guided_run
+    run = tmp_path / "run"
+    shutil.copytree(out, run)
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["rl"]["state"] = "phase"
+    (run / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(RunFolderError, match="does not fit the run's phase state"):
+        policy_from_args(Namespace(policy=run, style="fourier"))
+    with pytest.raises(RunFolderError, match="a policy of the position state"):
+        policy_from_args(Namespace(policy=run, style="sampled"))
