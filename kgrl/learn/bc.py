@@ -95,6 +95,38 @@ class FourierPolicy(_Scaled):
         return torch.cat(f, dim=-1)
 
 
+class PhaseFourierPolicy(FourierPolicy):
+    r"""The fourier style over (position, phase) with a phase-gated read-out: the hidden layer
+    :math:`z = \mathrm{relu}(A\,[f(x), g(\varphi)] + b)` (Fourier features of the position and
+    of the phase, :class:`FourierPolicy`), then
+
+    .. math:: a = \tanh\Big(\sum_{m=1}^{M} h_m(\varphi)\,(V_m z + c_m)\Big),
+
+    :math:`h_m` piecewise-linear "hat" weights of :math:`M` anchors spread over the phase
+    (they sum to 1). One read-out per stretch of the stroke: where two passes cross, the same
+    position gives each its own action — an additive phase input alone blended them
+    (elle from off-line demonstrations: 0.42 coverage against the sampled policy's 0.71)."""
+
+    def __init__(self, width: float, height: float, hidden: int = 64, n_freq: int = 8,
+                 n_phase: int = 8, n_anchor: int = 24):
+        super().__init__(width, height, hidden, n_freq, n_phase)
+        self.n_anchor = n_anchor
+        self.net = nn.Sequential(nn.Linear(2 * len(self.B) + 2 * n_phase, hidden), nn.ReLU())
+        self.out = nn.Linear(hidden, 2 * n_anchor)
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        phi = x[..., 2:3].clamp(0.0, 1.0) * (self.n_anchor - 1)
+        anchors = torch.arange(self.n_anchor, dtype=x.dtype)
+        hat = torch.clamp(1.0 - (phi - anchors).abs(), min=0.0)  # (n, M), rows sum to 1
+        return torch.cat([super().features(x), hat], dim=-1)
+
+    def head(self, f: torch.Tensor) -> torch.Tensor:
+        z = self.net(f[..., : -self.n_anchor])
+        hat = f[..., -self.n_anchor:]
+        per = self.out(z).view(*z.shape[:-1], self.n_anchor, 2)
+        return torch.tanh((hat[..., None] * per).sum(-2))
+
+
 class RBFPolicy(_Scaled):
     def __init__(self, width: float, height: float, n_centres: int = 24):
         super().__init__(width, height)
@@ -130,7 +162,8 @@ def make_network(config: BCConfig, task_config: TaskConfig, phase: bool = False)
         return MLPPolicy(w, h, config.hidden)
     if config.style == "fourier":
         if phase:
-            return FourierPolicy(w, h, config.phase_hidden, config.n_freq, config.n_phase)
+            return PhaseFourierPolicy(w, h, config.phase_hidden, config.n_freq, config.n_phase,
+                                      config.n_anchor)
         return FourierPolicy(w, h, config.fourier_hidden, config.n_freq)
     return RBFPolicy(w, h, config.n_centres)
 
@@ -348,4 +381,4 @@ def load_network(path: str | Path, task_config: TaskConfig) -> tuple[nn.Module, 
 
 __all__ = ["BCConfig", "MLPPolicy", "FourierPolicy", "RBFPolicy", "STYLES", "make_network",
            "train_bc", "predict", "as_policy", "save_network", "load_network", "training_data",
-           "PhaseNetPolicy"]
+           "PhaseNetPolicy", "PhaseFourierPolicy"]

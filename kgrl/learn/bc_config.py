@@ -27,6 +27,9 @@ class BCConfig:
     """Hidden width of the fourier style over (position, phase) (the phase state)."""
     n_phase: int = 8
     """Phase state: frequencies of the phase features (sin, cos of π m φ, m = 1..n_phase)."""
+    n_anchor: int = 24
+    """Phase state: read-outs of the fourier network, one per anchor spread over the phase
+    (:class:`kgrl.learn.bc.PhaseFourierPolicy`)."""
     n_freq: int = 8
     """Fourier style: frequencies per axis (features: 2 · n_freq²)."""
     n_centres: int = 24
@@ -62,7 +65,7 @@ class BCConfig:
         if self.optimizer not in ("lbfgs", "adam"):
             raise ConfigError(f"optimizer must be 'lbfgs' or 'adam', got {self.optimizer!r}",
                               field="optimizer")
-        require(self, "at_least_one", "hidden", "fourier_hidden", "phase_hidden", "n_phase", "n_freq", "epochs", "mlp_epochs",
+        require(self, "at_least_one", "hidden", "fourier_hidden", "phase_hidden", "n_phase", "n_anchor", "n_freq", "epochs", "mlp_epochs",
                 "threads")
         require(self, "positive", "lr")
         require(self, "non_negative", "weight_decay", "augment", "jitter", "seed")
