@@ -18,6 +18,14 @@ works.
 | ``elle`` | open cursive "elle": loops of two heights | no | 1093 |
 | ``zigzag`` | open, sharp reversals | no | 805 |
 | ``tick`` | open, short check mark | no | 191 |
+| ``bell`` | cursive word (script font): b, e, two l loops | no | ~2170 |
+| ``belle`` | cursive word: loops of two heights, crossing themselves | no | ~2040 |
+| ``lel`` | cursive word: tall loops around a small one | no | ~2270 |
+| ``hello`` | cursive word, a signature-like stroke | no | ~2050 |
+
+The cursive words are Hershey's single-stroke script glyphs (``scripts``, from the
+``hershey-fonts`` package), joined into one stroke where a letter ends within
+:data:`JOIN_GAP` units of the next one's start, scaled to :data:`WORD_WIDTH` units wide.
 """
 
 from __future__ import annotations
@@ -124,6 +132,43 @@ def flower() -> np.ndarray:
     return flower_curve()
 
 
+WORD_WIDTH = 440.0
+"""Width of a cursive word on the canvas, units."""
+JOIN_GAP = 30.0
+"""Letters of a cursive word are joined when one ends within this many units (in the font's
+coordinates, 100 units high) of where the next begins; a larger gap is a pen lift (an error:
+the suite's words are single strokes)."""
+
+
+def cursive(word: str) -> np.ndarray:
+    """``word`` in Hershey's script font as one stroke: the glyphs' segments chained, letters
+    joined by a straight piece where they almost meet, scaled to :data:`WORD_WIDTH` units wide
+    and centred on the canvas (y up)."""
+    from HersheyFonts import HersheyFonts
+
+    font = HersheyFonts()
+    font.load_default_font("scripts")
+    font.normalize_rendering(100)
+    chains: list[list] = []
+    for a, b in font.lines_for_text(word):
+        if chains and np.allclose(chains[-1][-1], a):
+            chains[-1].append(b)
+        else:
+            chains.append([a, b])
+    for prev, nxt in zip(chains, chains[1:]):
+        gap = float(np.linalg.norm(np.subtract(nxt[0], prev[-1])))
+        if gap > JOIN_GAP:
+            raise ConfigError(f"cursive word {word!r}: a pen lift of {gap:.0f} font units; the "
+                              "suite's words are single strokes")
+    pts = np.array([p for c in chains for p in c], dtype=np.float64)
+    keep = np.ones(len(pts), dtype=bool)
+    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9
+    pts = pts[keep]
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pts = (pts - (lo + hi) / 2) * (WORD_WIDTH / (hi[0] - lo[0]))
+    return _dense(pts + CENTER, closed=False)
+
+
 SHAPES = {
     "flower": (flower, True, "the paper's five-petal rose"),
     "circle": (circle, True, "constant curvature"),
@@ -136,6 +181,10 @@ SHAPES = {
     "elle": (elle, False, "open cursive 'elle', loops"),
     "zigzag": (zigzag, False, "open, sharp reversals"),
     "tick": (tick, False, "open, short"),
+    "bell": (lambda: cursive("bell"), False, "cursive word 'bell'"),
+    "belle": (lambda: cursive("belle"), False, "cursive word 'belle'"),
+    "lel": (lambda: cursive("lel"), False, "cursive word 'lel'"),
+    "hello": (lambda: cursive("hello"), False, "cursive word 'hello', signature-like"),
 }
 """name -> (builder () -> (n, 2) points, closed, character)."""
 
