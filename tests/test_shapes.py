@@ -15,7 +15,7 @@ def test_every_shape_is_a_valid_stroke_on_the_canvas(name):
     assert seg.max() <= 1.5 + 1e-9  # densely sampled
     task = Task(standard=std)  # on the canvas, rasterised
     assert task.line_cells.size > 50
-    assert 150 < std.length() < 1200
+    assert 150 < std.length() < 2400  # the cursive words are ~2,000 units
     for profile in ("paper", "online", "offline"):  # every profile draws it on the canvas
         for d in generate_demos(std, DemoConfig(profile=profile)):
             validate_trajectory(d, f"{name}/{profile}")
@@ -109,3 +109,20 @@ def test_a_stroke_too_long_for_any_sensible_budget_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "units long" in err and "--task-episode-steps" in err
     assert main(["env", "--standard", str(f), "--task-episode-steps", "5000"]) == 0
+
+
+def test_cursive_words_are_one_stroke_of_script_glyphs_crossing_themselves():
+    from kgrl.errors import ConfigError
+    from kgrl.task.shapes import WORD_WIDTH, cursive
+
+    for word in ("bell", "belle", "lel", "hello"):
+        p = standard(word).points
+        assert abs((p[:, 0].max() - p[:, 0].min()) - WORD_WIDTH) < 1e-6
+        assert 1500 < standard(word).length() < 2400
+        # its loops cross: two parts of the stroke far apart along it meet within a unit
+        from scipy.spatial import cKDTree
+
+        pairs = cKDTree(p).query_pairs(1.0, output_type="ndarray")
+        assert (np.abs(pairs[:, 0] - pairs[:, 1]) > 40).any()
+    with pytest.raises(ConfigError, match="pen lift"):
+        cursive("lille")  # the i's dots are lifts: not one stroke

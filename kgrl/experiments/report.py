@@ -11,7 +11,8 @@ from kgrl.io import atomic_savefig, atomic_write_bytes
 
 LABELS = {"guided": "1 guided sampled RL", "naive": "2 naive sampled RL",
           "ddpg_guided": "3 guided DDPG", "ddpg_naive": "4 naive DDPG",
-          "knowledge": "5 knowledge only", "cmaes": "CMA-ES on the ProMP"}
+          "knowledge": "5 knowledge only", "cmaes": "CMA-ES on the ProMP",
+          "guided_phase": "1 with the phase state"}
 
 
 def _fmt(s: dict | None, key: str, digits: int = 0, pct: bool = False) -> str:
@@ -230,11 +231,15 @@ def shape_table(summary: dict, facts: dict | None = None) -> list[str]:
     coverage, share of seeds closed, return as a fraction of tracing the stroke — and the
     target's verdict with the geometry behind a miss (``facts``: shape -> :func:`stroke_facts`
     plus ``closed``)."""
-    methods = [m for m in ("guided", "knowledge", "naive") if any(m in s for s in summary.values())]
+    methods = [m for m in ("guided", "guided_phase", "knowledge", "naive")
+               if any(m in s for s in summary.values())]
     head = ("| shape | " + " | ".join(f"{LABELS[m]}: coverage / closed / return" for m in methods)
             + " | target (guided BC >= 0.97 on every seed, closes) |")
-    lines = ["## All shapes", "", "BC policy drawn from its pen-down point (the best-earning point within "
-             "the run's `eval.start_radius` of the demonstrations' start), mean ± sd over seeds.",
+    lines = ["## All shapes", "", "BC policy drawn from the pen-down point its run learned (the "
+             "best-earning point within the run's `eval.start_radius` of the demonstrations' start), "
+             "mean ± sd over seeds; each seed is also another demonstrator (generated demonstrations of "
+             "that seed; the paper's flower keeps its recorded ones). Guided: the paper's position state; "
+             "with the phase state: the memory state (`--rl-state phase`), an ablation.",
              "", head, "|---|" + "---|" * (len(methods) + 1)]
     facts = facts or {}
     for shape, s in summary.items():

@@ -15,6 +15,7 @@ wave after the first.
 | ``ddpg_guided`` | 3: partially guided DDPG (SB3) |
 | ``ddpg_naive`` | 4: naive DDPG (SB3) |
 | ``knowledge`` | 5: knowledge policy only + BC |
+| ``guided_phase`` | beyond the paper: experiment 1 with the memory state (``rl.state`` 'phase') |
 | ``cmaes`` | beyond the paper: CMA-ES on the ProMP mean weights |
 """
 
@@ -31,7 +32,7 @@ import numpy as np
 from kgrl.errors import ConfigError
 from kgrl.provenance import provenance
 
-METHODS = ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge", "cmaes")
+METHODS = ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge", "cmaes", "guided_phase")
 PRESETS = ("paper", "quick", "smoke")
 
 
@@ -50,7 +51,8 @@ def _run_config(job: dict):
 
     preset = job["preset"]
     paper = job.get("demo_profile", "paper") == "paper"
-    rl = RLConfig(method="naive" if job["method"] == "naive" else "guided", seed=job["seed"])
+    rl = RLConfig(method="naive" if job["method"] == "naive" else "guided", seed=job["seed"],
+                  state="phase" if job["method"] == "guided_phase" else "position")
     if paper:  # the paper's fixed sampled states
         rl = replace(rl, refinements=0)
     bc, ev = BCConfig(), EvalConfig()
@@ -64,9 +66,12 @@ def _run_config(job: dict):
         ev = replace(ev, start_radius=0.0)
     # experiment 3 starts from experiment 5's mlp network; every other run needs only the fourier
     styles = ("fourier", "mlp") if job["method"] == "knowledge" and job.get("need_mlp", True) else ("fourier",)
-    return RunConfig(method=job["method"], seed=job["seed"], bc_styles=styles,
+    # a seed is another demonstrator too (the paper's flower keeps its recorded demonstrations)
+    demo = DemoConfig(profile=job.get("demo_profile", "paper"), seed=0 if paper else job["seed"])
+    return RunConfig(method="guided" if job["method"] == "guided_phase" else job["method"],
+                     seed=job["seed"], bc_styles=styles,
                      standard_path=job.get("shape_path", ""), rl=rl, bc=bc, eval=ev, sampling=sampling,
-                     demo=DemoConfig(profile=job.get("demo_profile", "paper")),
+                     demo=demo,
                      record_at=tuple(sorted({min(i, rl.iterations) for i in (3, 20, 50, 100)})))
 
 
@@ -101,13 +106,13 @@ def _run(job: dict) -> dict:
 
     folder = Path(job["out"])
     method = job["method"]
-    if method in ("guided", "naive", "knowledge"):
+    if method in ("guided", "naive", "knowledge", "guided_phase"):
         m = train(folder, _run_config(job), resume=(folder / "config.json").exists(), progress=False,
                   log=lambda *a: None)
         curve = [h["mean_return"] for h in m["history"]]
         return {"final": m["final"], "bc": m["bc"], "curve": curve, "wall_time_s": m["wall_time_s"],
-                "knowledge_only": m["knowledge_only"]["mean_return"], "env_steps": int(sum(
-                    h["pen_steps"] for h in m["history"])),
+                "knowledge_only": m["knowledge_only"]["mean_return"],
+                "env_steps": int(m.get("env_steps", {}).get("total", 0)),
                 "stroke_closed": m["task"]["standard"]["closed"],
                 "reference_score": m["reference_score"]}
     run = Run(folder, _run_config({**job, "method": "knowledge"}),
@@ -166,7 +171,7 @@ def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", worker
     return run_graph(jobs, [], backend, address, workers) if jobs else []
 
 
-COST_ORDER = ("knowledge", "ddpg_naive", "ddpg_guided", "naive", "guided", "cmaes")
+COST_ORDER = ("knowledge", "ddpg_naive", "ddpg_guided", "guided_phase", "naive", "guided", "cmaes")
 """Start order: experiment 5 (knowledge only, ~15 s with both BC styles) first, since experiment
 3 waits for its network, then longest first (measured per run, paper scale, this 2-core VM:
 DDPG naive 70-80 s, DDPG guided 45-49 s, naive 10 s, guided 7 s, CMA-ES 1 s)."""
