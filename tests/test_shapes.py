@@ -125,4 +125,4 @@ def test_cursive_words_are_one_stroke_of_script_glyphs_crossing_themselves():
         pairs = cKDTree(p).query_pairs(1.0, output_type="ndarray")
         assert (np.abs(pairs[:, 0] - pairs[:, 1]) > 40).any()
     with pytest.raises(ConfigError, match="pen lift"):
-        cursive("lille")  # the i's dots are lifts: not one stroke
+        cursive("l l")  # a space is a pen lift: not one stroke
