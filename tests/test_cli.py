@@ -88,3 +88,23 @@ def test_robot_subcommands_plug_in_through_the_entry_point():
     import robot.cli
 
     assert robot.cli.register in plugins()
+
+
+def test_closed_is_recorded_and_learned(tmp_path):
+    """`--closed` on an open suite shape: the run's config, its task and its knowledge all
+    take it closed (it was accepted and ignored)."""
+    import argparse
+
+    from kgrl.cli import make_parser
+    from kgrl.cli.train import config_for
+    from kgrl.experiments.run import task_of
+
+    p = make_parser(extra=[])
+    args = p.parse_args(["train", "--standard", "s_curve", "--closed", "--out", str(tmp_path / "r")])
+    cfg = config_for(args, tmp_path / "r", False)
+    assert cfg.standard_closed == "yes" and cfg.knowledge.closed == "yes"
+    assert task_of(cfg).standard.closed
+    args = p.parse_args(["train", "--standard", "s_curve", "--out", str(tmp_path / "r")])
+    cfg = config_for(args, tmp_path / "r", False)
+    assert cfg.standard_closed == "auto" and not task_of(cfg).standard.closed
+    assert isinstance(args, argparse.Namespace)

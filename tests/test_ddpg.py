@@ -148,3 +148,21 @@ def test_naive_run_learns_from_its_own_experience(task, know, tmp_path, monkeypa
     assert not list(tmp_path.glob("SB3-*"))  # no empty SB3-<time> log folders left behind
     with pytest.raises(Exception, match="cloned knowledge network"):
         run_ddpg(task, know, DDPGConfig(mode="guided", steps=10))
+
+
+def test_guided_exploration_uses_the_runs_cone(task, know, rng):
+    """A narrower cone (the run's ConeConfig) is the one the exploration is projected into."""
+    a_know = lambda pos: unit(know.knowledge_action(pos, 0))  # noqa: E731
+    narrow = ConeConfig(theta_guide=0.2, abs_min=3.5, abs_max=3.8)
+    model = make_ddpg(scaled_env(task), DDPGConfig(mode="guided", noise_sigma=1.0), cone_fn=a_know,
+                      cone=narrow)
+    worst = 0.0
+    for _ in range(50):
+        pos = rng.uniform([20, 20], [580, 480], (1, 2))
+        model._last_obs = ((pos - [300, 250]) / [300, 250]).astype(np.float32)
+        _, buffer_action = model._sample_action(0, model.action_noise, 1)
+        a = buffer_action[0].astype(float) * 4.0
+        n = np.linalg.norm(a)
+        assert 3.5 - 1e-5 <= n <= 3.8 + 1e-5
+        worst = max(worst, np.arccos(np.clip(a @ a_know(pos)[0] / n, -1, 1)))
+    assert worst <= 0.1 + 1e-5

@@ -11,6 +11,12 @@ from kgrl.config import add_dataclass_args, dataclass_from_args, option_name
 from kgrl.errors import ConfigError
 
 
+QUICK_ITERATIONS = 20
+"""``--quick``: at most this many RL iterations."""
+QUICK_EPOCHS = 800
+"""``--quick``: at most this many BC iterations (fourier style)."""
+
+
 def run_config_from_args(args, base=None, method: str | None = None):
     """A :class:`kgrl.experiments.run.RunConfig` from the options of ``kgrl train``/``kgrl demo``.
 
@@ -31,23 +37,25 @@ def run_config_from_args(args, base=None, method: str | None = None):
                              seed=base.rl.seed if args.seed is None else args.seed)
     bc = dataclass_from_args(BCConfig, args, prefix="bc_", base=base.bc)
     if args.quick:
-        rl = replace(rl, iterations=min(rl.iterations, 20))
-        bc = replace(bc, epochs=min(bc.epochs, 800), mlp_epochs=min(bc.mlp_epochs, 600))
+        rl = replace(rl, iterations=min(rl.iterations, QUICK_ITERATIONS))
+        bc = replace(bc, epochs=min(bc.epochs, QUICK_EPOCHS), mlp_epochs=min(bc.mlp_epochs, 600))
     if args.record_at:
         record = tuple(args.record_at)
     elif resumed and args.rl_iterations is None and not args.quick:
         record = base.record_at
     else:
-        record = tuple(sorted({min(i, rl.iterations) for i in (3, 20, 50, 100)}))
+        record = tuple(sorted({min(i, rl.iterations) for i in RunConfig().record_at}))
     try:
         return RunConfig(
             method=method, seed=seed, record_at=record,
             bc_styles=tuple(args.bc_styles) if args.bc_styles else base.bc_styles,
             demos_path=str(args.demos) if args.demos else base.demos_path,
             standard_path=str(args.standard) if args.standard else base.standard_path,
+            standard_closed=(base.standard_closed if getattr(args, "closed", None) is None
+                             else "yes" if args.closed else "no"),
             task=dataclass_from_args(TaskConfig, args, prefix="task_", base=base.task),
             demo=dataclass_from_args(DemoConfig, args, prefix="demo_", base=base.demo),
-            knowledge=dataclass_from_args(KnowledgeConfig, args, prefix="k_", base=base.knowledge),
+            knowledge=_knowledge(args, base.knowledge),
             sampling=dataclass_from_args(SamplingConfig, args, prefix="s_", base=base.sampling),
             rl=rl, cone=dataclass_from_args(ConeConfig, args, prefix="cone_", base=base.cone),
             bc=bc, eval=dataclass_from_args(EvalConfig, args, prefix="eval_", base=base.eval))
@@ -56,6 +64,17 @@ def run_config_from_args(args, base=None, method: str | None = None):
             msg = str(exc).removeprefix(exc.field).lstrip(": ")
             raise ConfigError(f"{option_name('', exc.field)} {msg}", field=exc.field) from None
         raise
+
+
+def _knowledge(args, base):
+    """The knowledge options; a stroke declared closed or open (``--closed``/``--no-closed``)
+    is learned as one, unless ``--k-closed`` says otherwise."""
+    from kgrl.knowledge import KnowledgeConfig
+
+    extra = {}
+    if getattr(args, "closed", None) is not None and getattr(args, "k_closed", None) is None:
+        extra["closed"] = "yes" if args.closed else "no"
+    return dataclass_from_args(KnowledgeConfig, args, prefix="k_", base=base, **extra)
 
 
 def config_for(args, out: Path, resume: bool):
@@ -77,14 +96,19 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     from kgrl.learn.sampled_rl import RLConfig
     from kgrl.task.evaluate import EvalConfig
 
-    p.add_argument("--seed", type=nonneg_int, default=None, help="seed of every random draw of RL and BC (default 0)")
+    from kgrl.experiments.run import RunConfig
+
+    d = RunConfig()
+    p.add_argument("--seed", type=nonneg_int, default=None,
+                   help=f"seed of every random draw of RL and BC (default {d.seed})")
     p.add_argument("--quick", action="store_true",
-                   help="a quick setting: at most 20 iterations, 800 BC epochs")
+                   help=f"a quick setting: at most {QUICK_ITERATIONS} iterations, {QUICK_EPOCHS} BC epochs")
     p.add_argument("--record-at", type=positive_int, nargs="+", default=None,
-                   help="iterations with a full evaluation (default 3 20 50 100)")
+                   help="iterations with a full evaluation (default "
+                   f"{' '.join(map(str, d.record_at))}, capped at the run's iterations)")
     p.add_argument("--bc-styles", nargs="+", default=None,
                    help="network styles to clone into; the first is the run's 'bc' result "
-                   "(default: fourier mlp)")
+                   f"(default: {' '.join(d.bc_styles)})")
     add_demo_source(p)
     add_dataclass_args(p, RLConfig, prefix="rl_", skip=("method", "seed"))
     add_dataclass_args(p, ConeConfig, prefix="cone_")

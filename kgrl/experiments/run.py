@@ -89,6 +89,9 @@ class RunConfig:
     standard_path: str = ""
     """The stroke: a suite shape's name (:mod:`kgrl.task.shapes`), a CSV/NPZ file, or '' for
     the flower."""
+    standard_closed: str = "auto"
+    """Whether the stroke is closed: 'auto' (a file's end meets its start; a suite shape's
+    own), 'yes' or 'no' (``--closed`` / ``--no-closed``)."""
     task: TaskConfig = field(default_factory=TaskConfig)
     demo: DemoConfig = field(default_factory=DemoConfig)
     knowledge: KnowledgeConfig = field(default_factory=KnowledgeConfig)
@@ -99,6 +102,9 @@ class RunConfig:
     eval: EvalConfig = field(default_factory=EvalConfig)
 
     def __post_init__(self) -> None:
+        if self.standard_closed not in ("auto", "yes", "no"):
+            raise ConfigError(f"standard_closed must be 'auto', 'yes' or 'no', got "
+                              f"{self.standard_closed!r}", field="standard_closed")
         if self.method not in METHODS:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
         if not self.bc_styles:
@@ -130,8 +136,14 @@ def task_of(config: RunConfig) -> Task:
     """The task a run config describes (the flower, or its ``standard_path`` polyline)."""
     from kgrl.task.shapes import standard
 
-    std = (standard(config.standard_path, config.task)
-           if config.standard_path else StandardTrajectory.flower())
+    closed = {"auto": None, "yes": True, "no": False}[config.standard_closed]
+    if config.standard_path:
+        std = standard(config.standard_path, config.task, closed)
+    else:
+        std = StandardTrajectory.flower()
+        if closed is False:
+            raise ConfigError("--no-closed: the flower is a closed stroke (give --standard)",
+                              field="standard_closed")
     return Task(config.task, std)
 
 

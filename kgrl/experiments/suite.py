@@ -72,7 +72,7 @@ def _run_config(job: dict):
                      seed=job["seed"], bc_styles=styles,
                      standard_path=job.get("shape_path", ""), rl=rl, bc=bc, eval=ev, sampling=sampling,
                      demo=demo,
-                     record_at=tuple(sorted({min(i, rl.iterations) for i in (3, 20, 50, 100)})))
+                     record_at=tuple(sorted({min(i, rl.iterations) for i in RunConfig().record_at})))
 
 
 def _ddpg_config(job: dict):
@@ -141,7 +141,7 @@ def _run(job: dict) -> dict:
     net = None
     if cfg.mode == "guided":
         net, _ = load_network(Path(job["knowledge_run"]) / "bc_mlp.pt", run.task.config)
-    r = run_ddpg(run.task, run.know, cfg, run.cfg.eval, bc_net=net)
+    r = run_ddpg(run.task, run.know, cfg, run.cfg.eval, bc_net=net, cone=run.cfg.cone)
     buf = io.BytesIO()
     torch.save(r["model"].actor.state_dict(), buf)
     atomic_write_bytes(folder / "actor.pt", buf.getvalue())

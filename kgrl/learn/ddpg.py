@@ -95,10 +95,12 @@ class DDPGConfig:
         return self.eval_every or (100 if self.mode == "naive" else 50)
 
 
-def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False):
+def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False,
+              cone: ConeConfig = ConeConfig()):
     """An SB3 DDPG whose exploration is optionally projected into a cone.
 
-    ``cone_fn(positions (n, 2)) -> a_know (n, 2)`` (units) enables the projection.
+    ``cone_fn(positions (n, 2)) -> a_know (n, 2)`` (units) enables the projection into the
+    cone ``cone`` (the run's :class:`ConeConfig`: opening angle and lengths).
     ``reference``: SB3's own ``"MlpPolicy"`` and torch's default Adam, without the two
     speed-ups below (the tests' oracle: both learn the same weights to the bit).
     """
@@ -148,7 +150,7 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False):
                 action = buffer_action
             return action, buffer_action
 
-    cone_cfg = ConeConfig()
+    cone_cfg = cone
     noise = NormalActionNoise(np.zeros(2), config.noise_sigma * np.ones(2))
     # the multi-tensor Adam: the same arithmetic as the per-tensor loop torch uses on CPU by
     # default, to the bit, ~5 % faster here
@@ -223,7 +225,8 @@ def actor_policy(model, task_config):
 
 
 def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig(),
-             bc_net=None, progress: bool = False, keep_sets=(3, 20, 50, 100)) -> dict:
+             bc_net=None, progress: bool = False, keep_sets=(3, 20, 50, 100),
+             cone: ConeConfig = ConeConfig()) -> dict:
     """Train and evaluate; returns ``history`` (one entry per recorded set), the 600 paths of
     the sets in ``keep_sets`` (1-based set indices) and timings."""
     import gymnasium as gym
@@ -241,7 +244,7 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
             raise ConfigError("guided DDPG needs experiment 5's cloned knowledge network (style mlp)")
         rng = np.random.default_rng(config.seed)
         cone_fn = lambda pos: unit(know.knowledge_action(pos, rng))  # noqa: E731
-    model = make_ddpg(env, config, cone_fn)
+    model = make_ddpg(env, config, cone_fn, cone=cone)
     if bc_net is not None:
         load_bc_into_actor(model, bc_net)
     policy = actor_policy(model, task.config)
