@@ -255,6 +255,31 @@ def cmd_robustness(args) -> int:
     return 0
 
 
+def cmd_franka_sim(args) -> int:
+    """``kgrl franka-sim``: :class:`robot.franka.SimulatedFranka` until Ctrl-C / SIGTERM."""
+    import signal
+    import time
+
+    from robot.franka import SimulatedFranka
+    from robot.scene import HOME
+
+    def stop(*_):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
+    sim = SimulatedFranka(initial_q=HOME if args.at_home else None)
+    with sim as host:
+        print(f"franky-sim: an FR3 at {host} (kgrl deploy --host {host}); Ctrl-C stops it", flush=True)
+        try:
+            while sim.proc is not None and sim.proc.poll() is None:
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            print("franky-sim: stopped", flush=True)
+            return 0
+    print("franky-sim: the simulator exited", flush=True)
+    return 1
+
+
 def register(sub, task_parent) -> None:
     from kgrl.cli.train import add_run_options
 
@@ -309,6 +334,14 @@ def register(sub, task_parent) -> None:
     from robot.deploy_cli import register_deploy
 
     register_deploy(sub)
+
+    p = sub.add_parser("franka-sim", help="serve a simulated FR3 (franky-sim) on 127.0.0.1 until Ctrl-C",
+                       description="Starts franky-sim — libfranka's protocol on 127.0.0.1, an FR3 in MuJoCo — "
+                       "prints its host for `kgrl deploy --host`, and serves until Ctrl-C or SIGTERM "
+                       "(needs the franka-sim extra).")
+    p.add_argument("--at-home", action="store_true",
+                   help="stand at the drawing's home posture (no --approach needed)")
+    p.set_defaults(func=cmd_franka_sim)
     from kgrl.cli import RESUME_HINTS
 
     RESUME_HINTS["deploy"] = "the robot was braked to a stand"

@@ -194,7 +194,7 @@ class SimulatedFranka:
         try:
             import franky_sim  # noqa: F401
         except ImportError:
-            raise RobotError("the robot simulator needs franky-sim: pip install 'kgrl[franka]'") from None
+            raise RobotError("the robot simulator needs franky-sim: pip install 'kgrl[franka-sim]'") from None
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self._log = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: it never fills up
         self.proc = subprocess.Popen([sys.executable, "-c", _SERVER, str(self.mount_height)]

@@ -288,3 +288,17 @@ def test_urdf_limits_and_bad_options(tmp_path):
         DeployConfig(speed=3)
     with pytest.raises(RunFolderError, match="not a `kgrl draw` folder"):
         Drawing.load(tmp_path)
+
+
+def test_franka_sim_command_serves_until_sigterm():
+    p = _cli("franka-sim")
+    line = p.stdout.readline()
+    assert line.startswith("franky-sim: an FR3 at 127.0.0.1"), line + p.stderr.read()
+    with connect("127.0.0.1") as franka:
+        assert franka.model == "fr3"
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 0 and "stopped" in out and "Traceback" not in err
+    time.sleep(0.5)
+    with pytest.raises(RobotError):
+        connect("127.0.0.1", connect_timeout=1.0)  # nothing left listening
