@@ -6,7 +6,7 @@ once, so reading the policy for thousands of pens is two gathers and a weighted 
 
 * ``k = 1`` — nearest sample point (piecewise-constant, invites zigzag);
 * ``k = 4`` (default) — inverse-distance average of the 4 nearest, which closed the flower
-  in ~150 steps in the prototype (``../shared/rl-notes.md``).
+  in ~150 steps in the prototype of this method.
 """
 
 from __future__ import annotations
