@@ -16,21 +16,23 @@ import typing
 from kgrl.errors import ConfigError
 
 
-@functools.cache
 def require(obj, rule: str, *names: str) -> None:
     """Check fields of a config dataclass in ``__post_init__``; raise a :class:`ConfigError`
     naming the field, the rule and the value.
 
     Rules: ``"positive"`` (> 0), ``"non_negative"`` (>= 0), ``"at_least_one"`` (>= 1),
-    ``"fraction"`` (in [0, 1]). NaN fails every rule.
+    ``"fraction"`` (in [0, 1]). NaN and ±inf fail every rule (no size, count or weight of the
+    method is infinite).
     """
+    import math
+
     tests = {"positive": (lambda v: v > 0, "> 0"), "non_negative": (lambda v: v >= 0, ">= 0"),
              "at_least_one": (lambda v: v >= 1, ">= 1"), "fraction": (lambda v: 0 <= v <= 1, "in [0, 1]")}
     ok, text = tests[rule]
     for n in names:
         v = getattr(obj, n)
-        if isinstance(v, bool) or not isinstance(v, int | float) or not ok(v):
-            raise ConfigError(f"{n} must be {text}, got {v!r}", field=n)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or not ok(v):
+            raise ConfigError(f"{n} must be {text} and finite, got {v!r}", field=n)
 
 
 def option_name(prefix: str, field: str) -> str:

@@ -98,6 +98,22 @@ def atomic_savefig(path: str | Path, fig) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
+def npz_problem(path: str | Path, exc: Exception) -> str:
+    """Why ``np.load`` could not read ``path`` as an NPZ, in words: not a zip file at all
+    (numpy then guesses "pickled data"), a truncated or damaged archive, or object arrays."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4)
+    except OSError as e:
+        return f"cannot read it ({e.strerror})"
+    if head != b"PK\x03\x04":
+        return "not an NPZ file (no zip archive header)"
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    if "pickle" in text.lower() or "object" in text.lower():
+        return "holds object arrays (pickled data), which kgrl never loads"
+    return f"a damaged or truncated NPZ archive ({type(exc).__name__}: {text})"
+
+
 def load_npz(path: str | Path, keys: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     """Read an NPZ with ``allow_pickle=False`` into a dict.
 
@@ -114,7 +130,7 @@ def load_npz(path: str | Path, keys: tuple[str, ...] = ()) -> dict[str, np.ndarr
         with np.load(path, allow_pickle=False) as data:
             out = {k: data[k] for k in data.files}
     except Exception as exc:  # ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error
-        raise RunFolderError(f"{path}: not a readable NPZ file ({type(exc).__name__}: {exc})") from None
+        raise RunFolderError(f"{path}: {npz_problem(path, exc)}") from None
     missing = [k for k in keys if k not in out]
     if missing:
         raise RunFolderError(f"{path}: missing array(s) {missing}; it holds {sorted(out)}")
@@ -149,4 +165,4 @@ def read_json(path: str | Path, kind: type | None = dict):
 
 
 __all__ = ["atomic_write_bytes", "atomic_write_json", "atomic_write_npz", "atomic_write_png",
-           "atomic_savefig", "load_npz", "read_json", "strict"]
+           "atomic_savefig", "load_npz", "read_json", "strict", "npz_problem"]

@@ -34,7 +34,7 @@ def run_dir(tmp_path_factory):
 
 
 TRAIN_OPTIONS = [
-    (["--bc-epochs", "0"], "--bc-epochs must be >= 1, got 0"),
+    (["--bc-epochs", "0"], "--bc-epochs must be >= 1 and finite, got 0"),
     (["--bc-epochs", "-5"], "--bc-epochs must be >= 1"),
     (["--seed", "-1"], "--seed: must be >= 0"),
     (["--seed", "x"], "--seed: expected an integer"),
@@ -45,7 +45,7 @@ TRAIN_OPTIONS = [
     (["--eval-close-gap", "-1"], "--eval-close-gap must be >= 0"),
     (["--rl-action-length", "-1"], "--rl-action-length must be >= 0"),
     (["--bc-augment", "-2"], "--bc-augment must be >= 0"),
-    (["--bc-jitter", "nan"], "--bc-jitter must be >= 0, got nan"),
+    (["--bc-jitter", "nan"], "--bc-jitter must be >= 0 and finite, got nan"),
     (["--rl-curriculum-iters", "-1"], "--rl-curriculum-iters must be >= 0"),
     (["--rl-alpha-a", "2"], "--rl-alpha-a must be in [0, 1]"),
     (["--rl-gamma1", "-0.1"], "--rl-gamma1 must be in [0, 1]"),
@@ -54,7 +54,7 @@ TRAIN_OPTIONS = [
     (["--record-at", "500"], r"--record-at \[500\] outside the run's iterations 1..2"),
     (["--record-at", "0"], "--record-at: must be >= 1"),
     (["--bc-styles", "cnn"], r"--bc-styles unknown style\(s\) \['cnn'\]"),
-    (["--task-width", "nan"], "--task-width must be > 0, got nan"),
+    (["--task-width", "nan"], "--task-width must be > 0 and finite, got nan"),
     (["--task-cell", "0"], "--task-cell must be > 0"),
     (["--task-episode-steps", "-5"], "--task-episode-steps must be >= 0"),
     (["--task-budget-margin", "0.5"], "--task-budget-margin must be >= 1"),
@@ -115,6 +115,43 @@ def test_bad_standard_file(tmp_path, capsys, name, content, match):
     assert code == 2 and match in err and name in err, err
 
 
+def _npz_bytes(**arrays) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+@pytest.mark.parametrize("name,content,match", [
+    ("trunc.npz", _npz_bytes(a=np.zeros((300, 2)))[:200], "a damaged or truncated NPZ archive"),
+    ("text.npz", b"x,y\n1,2\n3,4\n", "not an NPZ file (no zip archive header)"),
+    ("complex.npz", _npz_bytes(a=np.ones((5, 2)) * (1 + 1j)), "complex values"),
+])
+def test_bad_standard_npz(tmp_path, capsys, name, content, match):
+    f = tmp_path / name
+    f.write_bytes(content)
+    code, err = run(["env", "--standard", str(f)], capsys)
+    assert code == 2 and match in err and name in err, err
+
+
+@pytest.mark.parametrize("argv,match", [
+    (["env", "--task-width", "inf"], "--task-width must be > 0 and finite, got inf"),
+    (["demos", "--demo-deviation", "inf"], "--demo-deviation must be >= 0 and finite, got inf"),
+])
+def test_infinite_values_are_refused(tmp_path, capsys, argv, match):
+    code, err = run([*argv, *(["--out", str(tmp_path / "o")] if argv[0] == "demos" else [])], capsys)
+    assert code == 2 and match in err, err
+
+
+@pytest.mark.parametrize("values", [["0.5"], ["0.5", "0", "0"]])
+def test_paper_center_needs_two_values(tmp_path, capsys, values):
+    pytest.importorskip("mujoco")
+    code, err = run(["draw", "--knowledge", "--out", str(tmp_path / "d"), "--no-video", "--no-rerun",
+                     "--no-progress", "--paper-center", *values], capsys)
+    assert code == 2 and f"--paper-center needs 2 values (x y, m), got {len(values)}" in err, err
+
+
 def _corrupt(run_dir, tmp_path, name, data: bytes):
     copy = tmp_path / "copy"
     shutil.copytree(run_dir, copy)
@@ -131,7 +168,7 @@ def _corrupt(run_dir, tmp_path, name, data: bytes):
     ("config.json", b"\xff\xfe\x00binary", "config.json: not UTF-8 text"),
     ("config.json", b'{"method": "guided", "rl": {"iterations": NaN}}', "config.json: not valid JSON"),
     ("config.json", b'{"method": "guided", "rl": 5}', "expected an object for RLConfig"),
-    ("knowledge/knowledge.npz", b"garbage", "knowledge.npz: not a readable NPZ"),
+    ("knowledge/knowledge.npz", b"garbage", "knowledge.npz: not an NPZ file"),
     ("knowledge/knowledge.json", b"{}", "knowledge.json: missing field"),
 ])
 def test_corrupt_run_folder_file(run_dir, tmp_path, capsys, name, data, match):
@@ -145,13 +182,13 @@ def test_corrupt_policy_npz(run_dir, tmp_path, capsys):
     copy = _corrupt(run_dir, tmp_path, "policy.npz", b"PK\x03\x04 truncated")
     code, err = run(["draw", "--policy", str(copy), "--style", "sampled", "--out",
                      str(tmp_path / "d"), "--no-video", "--no-rerun", "--no-progress"], capsys)
-    assert code == 2 and "policy.npz: not a readable NPZ" in err
+    assert code == 2 and "policy.npz: a damaged or truncated NPZ archive" in err
 
 
 def test_corrupt_resume_state(run_dir, tmp_path, capsys):
     copy = _corrupt(run_dir, tmp_path, "state.npz", b"\x00" * 64)
     code, err = run(["train", "--out", str(copy), "--resume", "--no-progress"], capsys)
-    assert code == 2 and "state.npz: not a readable NPZ" in err
+    assert code == 2 and "state.npz: not an NPZ file" in err
 
 
 def test_corrupt_metrics_json(run_dir, tmp_path):
@@ -247,3 +284,36 @@ def test_resume_state_that_does_not_fit_the_knowledge(run_dir, tmp_path, capsys)
     code, err = run(["train", "--out", str(copy), "--resume", "--no-progress"], capsys)
     assert code == 2 and "state.npz: saved RL state does not match" in err and "a: (" in err
     assert "Traceback" not in err
+
+
+def test_a_name_too_long_is_one_line(tmp_path, capsys):
+    code, err = run(["shapes", "--out", str(tmp_path / ("x" * 300))], capsys)
+    assert code == 2 and "File name too long" in err and "x" * 300 in err, err
+
+
+def test_a_full_disk_is_one_line_and_leaves_no_partial_file(tmp_path, capsys, monkeypatch):
+    import errno
+    import os
+
+    import kgrl.io
+
+    real = os.fdopen
+
+    class Full:
+        def __init__(self, f):
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            self.f.close()
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(kgrl.io.os, "fdopen", lambda fd, mode: Full(real(fd, mode)))
+    out = tmp_path / "demos"
+    code, err = run(["demos", "--out", str(out)], capsys)
+    assert code == 1 and "No space left on device" in err and "free some space" in err, err
+    assert not [p for p in out.rglob("*") if p.is_file()]  # nothing half-written

@@ -129,3 +129,23 @@ def test_unknown_backend(task):
 
     with pytest.raises(ConfigError, match="backend must be one of"):
         BatchCore(task, 2, backend="cuda")
+
+
+def test_a_read_only_install_caches_kernels_in_a_writable_folder(tmp_path):
+    """A system-wide install: the package folder is read-only, so numba's own cache beside
+    the source fails ("no locator available"); kgrl points it at the user's cache, or a
+    temporary folder, or compiles without caching — never a traceback."""
+    import os
+
+    from kgrl.task.kernels import numba_cache_dir
+
+    pkg = str(tmp_path / "site" / "kgrl" / "task")
+    ok = {str(tmp_path / "xdg" / "kgrl" / "numba")}
+    writable = lambda d: str(d) in ok  # noqa: E731  (root ignores file modes: a predicate instead)
+    assert numba_cache_dir(pkg, {"XDG_CACHE_HOME": str(tmp_path / "xdg")}, writable) == \
+        str(tmp_path / "xdg" / "kgrl" / "numba")
+    assert numba_cache_dir(pkg, {}, lambda d: False) == ""  # nowhere: no cache
+    assert numba_cache_dir(pkg, {"NUMBA_CACHE_DIR": "/x"}, lambda d: False) is None  # the user's
+    assert numba_cache_dir(pkg, {}, lambda d: True) is None  # beside the source: numba's own
+    tmp_only = os.path.join(__import__("tempfile").gettempdir(), f"kgrl-{os.getuid()}", "kgrl", "numba")
+    assert numba_cache_dir(pkg, {}, lambda d: str(d) == tmp_only) == tmp_only

@@ -73,6 +73,14 @@ def main(argv: list[str] | None = None, extra=None) -> int:
     except KgrlError as exc:
         print(f"kgrl {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # the file system said no: full disk, permission, name too long
+        import errno
+
+        where = exc.filename or getattr(args, "out", None) or ""
+        print(f"kgrl {args.command}: error: {where}: {exc.strerror or exc}"
+              + (" (free some space and run the command again; finished files are kept)"
+                 if exc.errno == errno.ENOSPC else ""), file=sys.stderr)
+        return 1 if exc.errno == errno.ENOSPC else 2
     except KeyboardInterrupt:
         out = getattr(args, "out", None)
         hint = RESUME_HINTS.get(args.command, "").format(out=out)

@@ -30,13 +30,16 @@ positive_int = _int_at_least(1)
 def out_folder(text: str) -> Path:
     """argparse type of ``--out``: a folder, or a path where one can be made (not a file)."""
     p = Path(text)
-    if p.exists() and not p.is_dir():
-        raise argparse.ArgumentTypeError(f"{p} is a file, not a folder")
-    for parent in p.absolute().parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise argparse.ArgumentTypeError(f"{parent} is a file, so {p} cannot be a folder")
-            break
+    try:
+        if p.exists() and not p.is_dir():
+            raise argparse.ArgumentTypeError(f"{p} is a file, not a folder")
+        for parent in p.absolute().parents:
+            if parent.exists():
+                if not parent.is_dir():
+                    raise argparse.ArgumentTypeError(f"{parent} is a file, so {p} cannot be a folder")
+                break
+    except OSError as exc:  # a name too long, a symlink loop, ...
+        raise argparse.ArgumentTypeError(f"{p}: {exc.strerror or exc}") from None
     return p
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from kgrl.errors import ConfigError
-from kgrl.task.kernels import numba
+from kgrl.task.kernels import CACHE, numba
 
 
 def dtw(a: np.ndarray, b: np.ndarray) -> tuple[float, np.ndarray]:
@@ -68,7 +68,7 @@ def _dtw_loops(a, b):
     return D[n, m], path[:L][::-1].copy()
 
 
-_dtw_compiled = numba.njit(cache=True, nogil=True)(_dtw_loops) if numba else None
+_dtw_compiled = numba.njit(cache=CACHE, nogil=True)(_dtw_loops) if numba else None
 
 
 def dtw_numpy(a: np.ndarray, b: np.ndarray) -> tuple[float, np.ndarray]:

@@ -58,7 +58,7 @@ def _explore(q, first, field, nearest, res, lnx, lny, stage, s0, terminal, gpow,
     return steps
 
 
-explore = numba.njit(cache=True, error_model="numpy", nogil=True)(_explore) if numba else None
+explore = numba.njit(cache=core_kernels.CACHE, error_model="numpy", nogil=True)(_explore) if numba else None
 """Compiled :func:`_explore` (None without numba)."""
 
 
@@ -82,7 +82,7 @@ def _combine(w, idx, actions, length, out):
     return out
 
 
-combine = numba.njit(cache=True, error_model="numpy", nogil=True)(_combine) if numba else None
+combine = numba.njit(cache=core_kernels.CACHE, error_model="numpy", nogil=True)(_combine) if numba else None
 """Compiled :func:`_combine` (None without numba)."""
 
 
@@ -172,7 +172,7 @@ def _rollout_phase(q, field, res, lnx, lny, ent, ent_stage, ent_dist, far_stage,
 
 
 PENALTY = 1e9  # kgrl.knowledge.phase.PENALTY (tested equal)
-_jit = (lambda f: numba.njit(cache=True, error_model="numpy", nogil=True)(f)) if numba else None
+_jit = (lambda f: numba.njit(cache=core_kernels.CACHE, error_model="numpy", nogil=True)(f)) if numba else None
 track = _jit(_track) if numba else None
 """Compiled :func:`_track` (None without numba)."""
 explore_phase = _jit(_explore_phase) if numba else None

@@ -32,6 +32,8 @@ def validate_trajectory(points, source: str, config: TaskConfig = TaskConfig(),
             errors name the 0-based row.
     """
     where = (lambda i: f"line {int(lines[i])}") if lines is not None else (lambda i: f"row {i}")
+    if np.iscomplexobj(points):
+        raise DemoFileError(f"{source}: complex values; a trajectory is real x, y in canvas units")
     try:
         pts = np.asarray(points, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -121,11 +123,13 @@ def load_demos(path: str | Path, config: TaskConfig = TaskConfig()) -> list[np.n
     if suffix == ".npz":
         if path.stat().st_size == 0:
             raise DemoFileError(f"{path}: empty file")
+        from kgrl.io import npz_problem
+
         try:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in sorted(data.files)}
-        except (ValueError, OSError) as exc:
-            raise DemoFileError(f"{path}: not a readable NPZ of numeric arrays ({exc})") from None
+        except Exception as exc:  # BadZipFile, EOFError, zlib.error, ValueError, OSError, ...
+            raise DemoFileError(f"{path}: {npz_problem(path, exc)}") from None
         if not arrays:
             raise DemoFileError(f"{path}: NPZ holds no arrays")
         return [validate_trajectory(v, f"{path}[{k}]", config) for k, v in arrays.items()]

@@ -26,6 +26,60 @@ import math
 
 import numpy as np
 
+def _writable(folder) -> bool:
+    """Whether a file can be created in ``folder`` (made if missing)."""
+    import os
+    import tempfile
+
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder):
+            return True
+    except OSError:
+        return False
+
+
+def numba_cache_dir(package_dir, environ, writable=_writable) -> str | None:
+    """Where numba should cache the compiled kernels: None to leave numba's choice (beside the
+    source, where it is writable, or ``NUMBA_CACHE_DIR`` when the user set it); else, for a
+    read-only install (a system-wide package, another user's), the first writable of
+    ``$XDG_CACHE_HOME/kgrl/numba``, ``~/.cache/kgrl/numba`` and a per-user temporary folder;
+    "" when none is writable (numba then compiles without caching)."""
+    import os
+    import tempfile
+
+    if environ.get("NUMBA_CACHE_DIR") or writable(os.path.join(package_dir, "__pycache__")):
+        return None
+    home = os.path.expanduser("~")
+    for base in (environ.get("XDG_CACHE_HOME"), os.path.join(home, ".cache"),
+                 os.path.join(tempfile.gettempdir(), f"kgrl-{os.getuid()}")):
+        if base and writable(os.path.join(base, "kgrl", "numba")):
+            return os.path.join(base, "kgrl", "numba")
+    return ""
+
+
+def _set_numba_cache() -> bool:
+    """Point numba's cache at a writable folder before numba is imported (see
+    :func:`numba_cache_dir`), saying so once; returns whether kernels are cached."""
+    import os
+    import sys
+
+    d = numba_cache_dir(os.path.dirname(os.path.abspath(__file__)), os.environ)
+    if d is None:
+        return True
+    if d:
+        os.environ["NUMBA_CACHE_DIR"] = d
+        print(f"kgrl: the package folder is read-only; compiled kernels are cached in {d}",
+              file=sys.stderr)
+        return True
+    print("kgrl: no writable folder for compiled kernels; they are compiled in every process",
+          file=sys.stderr)
+    return False
+
+
+CACHE = _set_numba_cache()
+"""Whether the compiled kernels are cached on disk (False: no writable folder anywhere)."""
+
 try:
     import numba
 except ImportError:  # a dependency; the numpy reference still works without it
@@ -183,7 +237,7 @@ def _rollout_field(q, field, res, lnx, lny, steps, bound, hx, hy, cell, nx, ny, 
                 paths[pen, t + 1, 0], paths[pen, t + 1, 1] = q[0, pen], q[1, pen]
 
 
-step = _jit(cache=True)(_step)
+step = _jit(cache=CACHE)(_step)
 """Advance pens ``idx`` (all when ``use_idx`` is False) by actions ``a (2, m)``.
 
 Args:
@@ -193,7 +247,7 @@ Args:
         (little-endian bit order, as ``np.packbits(..., bitorder="little")``), updated.
     out: ``(m,)`` float64, this step's rewards.
 """
-rollout_field = _jit(cache=True)(_rollout_field)
+rollout_field = _jit(cache=CACHE)(_rollout_field)
 """Compiled :func:`_rollout_field`: ``rew (n, steps)`` and, if ``record``, ``paths
 (n, steps + 1, 2)`` are written; the other arguments as :data:`step`'s."""
 
