@@ -49,7 +49,7 @@ def _still(franka, dt=0.3, tol=1e-3) -> bool:
     return float(np.abs(franka.q - q0).max()) < tol and not franka.robot.is_in_control
 
 
-def test_deploys_a_stroke_within_tolerance(drawing, sim_host, tmp_path):
+def test_deploys_a_stroke_within_tolerance(drawing, sim_host, tmp_path, busy_core):
     from robot.deploy_report import write
     from robot.draw import draw_config_from_dict, read_task
     from robot.rerun_log import read_rrd
@@ -251,11 +251,23 @@ def test_lost_connection_mid_stroke_is_reported(drawing):
         assert 0.5 < info.value.record["robot_s"] < 2.0
 
 
-def test_closed_loop_on_the_arm(quick_run, sim_host, tmp_path):
-    """The BC network drives the (simulated) FR3 from its reported joints, for a few seconds."""
+@pytest.fixture
+def busy_core():
+    """A process burning one of the machine's cores for the test's duration (a workstation is
+    not always idle); stopped afterwards."""
+    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    yield burner
+    burner.kill()
+    burner.wait(timeout=10)
+
+
+def test_closed_loop_on_the_arm(quick_run, sim_host, tmp_path, busy_core):
+    """The BC network drives the (simulated) FR3 from its reported joints, for a few seconds,
+    with another process busy on one core."""
     p = _cli("deploy", "--policy", str(quick_run), "--closed-loop", "--host", sim_host, "--out", str(tmp_path),
              "--loop-max-time-factor", "0.25", "--no-rerun", "--yes")
     out, err = p.communicate(timeout=120)
+    assert busy_core.poll() is None  # the burner ran throughout
     assert p.returncode == 0, err
     assert "closed loop rehearsed in simulation" in out and "policy steps" in out
     r = json.loads((tmp_path / "deploy.json").read_text())
