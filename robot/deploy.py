@@ -54,6 +54,12 @@ class DeployRefused(RobotError):
     """A check failed before any motion: the robot was not commanded."""
 
 
+def interruption(exc: KeyboardInterrupt) -> str:
+    """How a deploy was interrupted, in words: Ctrl-C, or SIGTERM (``kgrl.cli.Terminated``,
+    handled the same way: the robot is braked and what was measured is saved)."""
+    return "terminated (SIGTERM)" if type(exc).__name__ == "Terminated" else "interrupted (Ctrl-C)"
+
+
 class DeployInterrupted(RobotError):
     """The stroke was stopped (Ctrl-C or a robot error) with the robot braked to a stand."""
 
@@ -214,9 +220,9 @@ def _move(franka: Franka, q: np.ndarray, factor: float) -> None:
         try:
             while not robot.join_motion(0.05):
                 pass
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             robot.move(franky.JointStopMotion())
-            raise DeployInterrupted("interrupted (Ctrl-C) during a travel move; the robot was "
+            raise DeployInterrupted(f"{interruption(exc)} during a travel move; the robot was "
                                     f"stopped at {np.round(franka.q, 3).tolist()}", {}) from None
     except RobotError:
         raise
@@ -307,8 +313,8 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
             if stop is not None and stop.is_set():
                 interrupted = "stopped on request"
                 break
-    except KeyboardInterrupt:
-        interrupted = "interrupted (Ctrl-C)"
+    except KeyboardInterrupt as exc:
+        interrupted = interruption(exc)
     except Exception as exc:  # franky's NetworkException / ControlException: connection lost, reflex
         errors = [str(exc)]
         interrupted = f"robot error mid-stroke: {exc}"
@@ -337,5 +343,5 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
     return rec
 
 
-__all__ = ["DeployConfig", "Drawing", "check", "execute", "feedforward", "DeployRefused",
+__all__ = ["interruption", "DeployConfig", "Drawing", "check", "execute", "feedforward", "DeployRefused",
            "DeployInterrupted", "LIBFRANKA_STIFFNESS"]

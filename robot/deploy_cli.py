@@ -141,7 +141,7 @@ def cmd_deploy(args) -> int:
             write(Path(out), exc.record, drawing, scene, task, dcfg.layout, commanded, config, franka,
                   rerun=not args.no_rerun, ink_height=args.ink_height)
         print(f"kgrl deploy: {exc}; what was measured is in {out}", file=sys.stderr)
-        return 130 if "Ctrl-C" in str(exc) else 1
+        return 130 if "Ctrl-C" in str(exc) else 143 if "SIGTERM" in str(exc) else 1
     r = write(Path(out), rec, drawing, scene, task, dcfg.layout, commanded, config, franka,
               rerun=not args.no_rerun, ink_height=args.ink_height)
     print(f"deployed in {r['total_s']:.1f} s: pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm (max "
@@ -199,7 +199,7 @@ def _deploy_closed_loop(args, config) -> int:
             write(out, exc.record, _Run, scene, task, dcfg.layout, np.zeros((2, 2)), config, franka,
                   rerun=not args.no_rerun, ink_height=args.ink_height)
         print(f"kgrl deploy: {exc}; the robot was braked; what was measured is in {out}", file=sys.stderr)
-        return 130 if "Ctrl-C" in str(exc) else 1
+        return 130 if "Ctrl-C" in str(exc) else 143 if "SIGTERM" in str(exc) else 1
     r = write(out, rec, _Run, scene, task, dcfg.layout, rec["commanded"], config, franka, rerun=not args.no_rerun, ink_height=args.ink_height)
     print(f"closed loop on the arm in {r['total_s']:.1f} s: {rec['steps']} policy steps, {rec['waits']} waits, "
           f"ended: {rec['end']}; pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm; ink score "

@@ -106,8 +106,10 @@ class RobotExecutor:
                 if len(self.rows) % 64 == 0 and (robot.has_errors or not robot.is_in_control):
                     raise DeployInterrupted("robot error mid-stroke: " + ", ".join(self.franka.errors() or
                                             ["the robot left the control loop"]), self.record())
-        except KeyboardInterrupt:
-            raise DeployInterrupted("interrupted (Ctrl-C)", self.record()) from None
+        except KeyboardInterrupt as exc:
+            from robot.deploy import interruption
+
+            raise DeployInterrupted(interruption(exc), self.record()) from None
         except DeployInterrupted:
             raise
         except Exception as exc:  # lost connection

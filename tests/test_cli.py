@@ -108,3 +108,47 @@ def test_closed_is_recorded_and_learned(tmp_path):
     cfg = config_for(args, tmp_path / "r", False)
     assert cfg.standard_closed == "auto" and not task_of(cfg).standard.closed
     assert isinstance(args, argparse.Namespace)
+
+
+def _procs_naming(text: str) -> list[int]:
+    import os
+
+    out = []
+    for pid in os.listdir("/proc"):
+        if pid.isdigit():
+            try:
+                cmd = open(f"/proc/{pid}/cmdline", "rb").read().replace(b"\0", b" ").decode()
+            except OSError:
+                continue
+            if text in cmd:
+                out.append(int(pid))
+    return out
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_train_stopped_during_its_figures_leaves_no_process(tmp_path, sig):
+    """Stopped while the figure child draws: exit 143/130, the resume point said, and no child
+    of the command left alive."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / f"run_{sig}"
+    p = subprocess.Popen([sys.executable, "-m", "kgrl.cli", "train", "--out", str(out), "--no-progress",
+                          "--rl-iterations", "6", "--record-at", "3", "6"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    t0 = time.time()
+    while not (out / "policy.npz").exists() and time.time() - t0 < 120 and p.poll() is None:
+        time.sleep(0.02)
+    p.send_signal(getattr(signal, sig))
+    _, err = p.communicate(timeout=60)
+    if p.returncode == 0:
+        pytest.skip("the run finished before the signal arrived")
+    assert p.returncode == (143 if sig == "SIGTERM" else 130), err
+    assert "Traceback" not in err and "resumes after iteration 6" in err, err
+    time.sleep(0.5)
+    assert _procs_naming(str(out)) == [], "a child of kgrl train outlived it"
+    assert os.path.exists(out / "state.npz")

@@ -314,3 +314,20 @@ def test_franka_sim_command_serves_until_sigterm():
     time.sleep(0.5)
     with pytest.raises(RobotError):
         connect("127.0.0.1", connect_timeout=1.0)  # nothing left listening
+
+
+def test_sigterm_mid_stroke_brakes_and_saves(drawing, sim_host, tmp_path):
+    """SIGTERM (a process manager's stop) is handled as Ctrl-C: braked, measured, said."""
+    p = _cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun", "--yes")
+    for line in p.stdout:
+        if line.startswith("streaming"):
+            break
+    time.sleep(1.0)
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert "terminated (SIGTERM)" in err and "Traceback" not in err
+    with connect(sim_host) as franka:
+        assert _still(franka) and not franka.errors()
+    r = json.loads((tmp_path / "deploy.json").read_text())
+    assert r["interrupted"].startswith("terminated") and r["robot_s"] < 2.5

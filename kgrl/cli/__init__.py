@@ -19,7 +19,7 @@ from kgrl.errors import KgrlError  # noqa: E402
 
 ENTRY_POINT_GROUP = "kgrl.commands"
 RESUME_HINTS = {
-    "train": "the run keeps its last completed iteration: resume with `kgrl train --resume --out {out}`",
+    "train": "the run resumes {where}: `kgrl train --resume --out {out}`",
     "demo": "the learning run keeps its last completed iteration: run `kgrl demo --out {out}` again to resume",
     "experiments": "finished runs are kept: run the same `kgrl experiments --out {out}` again to resume",
 }
@@ -68,6 +68,7 @@ def main(argv: list[str] | None = None, extra=None) -> int:
         extra = []
     parser = make_parser(extra)
     args = parser.parse_args(argv)
+    _terminate_as_interrupt()
     try:
         return int(args.func(args) or 0)
     except KgrlError as exc:
@@ -81,11 +82,48 @@ def main(argv: list[str] | None = None, extra=None) -> int:
               + (" (free some space and run the command again; finished files are kept)"
                  if exc.errno == errno.ENOSPC else ""), file=sys.stderr)
         return 1 if exc.errno == errno.ENOSPC else 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         out = getattr(args, "out", None)
-        hint = RESUME_HINTS.get(args.command, "").format(out=out)
-        print(f"kgrl {args.command}: interrupted" + (f"; {hint}" if hint else ""), file=sys.stderr)
-        return 130
+        hint = RESUME_HINTS.get(args.command, "").format(out=out, where=_resume_point(out))
+        what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        print(f"kgrl {args.command}: {what}" + (f"; {hint}" if hint else ""), file=sys.stderr)
+        return 143 if isinstance(exc, Terminated) else 130
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (what a process manager sends), handled as Ctrl-C is: the run keeps its resume
+    point, a deploy brakes the robot and saves what it measured."""
+
+
+def _terminate_as_interrupt() -> None:
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def handler(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second SIGTERM ends it at once
+        raise Terminated()
+
+    signal.signal(signal.SIGTERM, handler)
+
+
+def _resume_point(out) -> str:
+    """Where ``kgrl train --resume`` will pick up a run folder: after iteration N of its
+    ``state.npz``, or from the start."""
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    f = Path(out or ".") / "state.npz"
+    try:
+        with np.load(f, allow_pickle=False) as d:
+            it = json.loads(str(d["meta"]))["iteration"]
+        return f"after iteration {int(it)}"
+    except Exception:  # no state yet, or unreadable: resume starts the RL over
+        return "from the start of its RL"
 
 
 def console() -> None:
@@ -95,6 +133,10 @@ def console() -> None:
     code = main()
     sys.stdout.flush()
     sys.stderr.flush()
+    if "multiprocessing" in sys.modules:  # os._exit skips the clean-up that ends children
+        for child in sys.modules["multiprocessing"].active_children():
+            child.kill()
+            child.join(5)
     if "ray" in sys.modules:
         sys.exit(code)
     os._exit(code)

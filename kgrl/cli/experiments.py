@@ -20,12 +20,14 @@ def cmd_experiments(args) -> int:
 
 
 def register(sub, task_parent) -> None:
-    from kgrl.experiments.suite import METHODS
+    from kgrl.experiments.suite import METHODS, PAPER_METHODS
 
     p = sub.add_parser("experiments", help="experiments 1-5 + CMA-ES over seeds: report.md, metrics.json")
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--seeds", type=nonneg_int, nargs="+", default=[0, 1, 2], help="seeds")
-    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS, help="methods")
+    p.add_argument("--methods", nargs="+", default=list(PAPER_METHODS), choices=METHODS,
+                   help=f"methods (default: {' '.join(PAPER_METHODS)}; guided_phase: guided with the "
+                   "memory state)")
     p.add_argument("--shapes", nargs="*", default=None,
                    help="strokes to sweep instead of the flower: suite shape names (`kgrl shapes`), "
                    "'all' for the whole suite, or CSV/NPZ files")

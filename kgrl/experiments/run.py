@@ -400,6 +400,10 @@ def import_in_background(name: str):
     return wait
 
 
+STOP_SIGNALS = {2, 15}
+"""SIGINT and SIGTERM: the signals that stop a command (held back while it forks)."""
+
+
 def in_background(fn):
     """Run ``fn(receive)`` in a forked child process — another core, no shared GIL — and
     return ``finish(payload)``: it hands ``payload`` to the child (what ``receive()`` returns
@@ -416,21 +420,40 @@ def in_background(fn):
     ours, theirs = fork.Pipe()
 
     def child():
+        import signal
+
+        # the command's Ctrl-C / SIGTERM are the parent's to handle; it ends this child
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
         try:
             fn(theirs.recv)
         except BaseException as exc:  # one line, not a child's traceback
             print(f"kgrl: drawing the figures failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             os._exit(1)
 
+    import signal
+
     proc = fork.Process(target=child, daemon=True)
-    proc.start()
+    # a signal during the fork would be raised inside the fork's own hooks, and lost there:
+    # held back until the child exists, then raised here
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        proc.start()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
     def finish(payload):
         try:
             ours.send(payload)
         except (BrokenPipeError, EOFError, OSError):  # the child failed before reading it
             pass
-        proc.join()
+        try:
+            proc.join()
+        except BaseException:  # interrupted while waiting: the child goes too
+            proc.kill()
+            proc.join(5)
+            raise
         if proc.exitcode != 0:
             raise RunFolderError(f"drawing the figures failed (exit code {proc.exitcode}); "
                                  "the run's numbers are in metrics.json")

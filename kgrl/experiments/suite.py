@@ -33,6 +33,8 @@ from kgrl.errors import ConfigError
 from kgrl.provenance import provenance
 
 METHODS = ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge", "cmaes", "guided_phase")
+PAPER_METHODS = METHODS[:6]
+"""The paper's experiments 1-5 and CMA-ES: what a suite runs unless told otherwise."""
 PRESETS = ("paper", "quick", "smoke")
 
 
@@ -323,7 +325,7 @@ def summarise(results: list[dict]) -> dict:
     return out
 
 
-def run_suite(out: str | Path, seeds=(0, 1, 2), methods=METHODS, shapes=("",), preset: str = "paper",
+def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("",), preset: str = "paper",
               backend: str = "local", address: str = "", workers: int = 2, log=print,
               profiles=("paper",)) -> dict:
     """Run every job, then write ``metrics.json`` and ``report.md`` in ``out``."""
@@ -355,5 +357,5 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=METHODS, shapes=("",), p
     return {"meta": meta, "summary": summary, "runs": results}
 
 
-__all__ = ["METHODS", "PRESETS", "COST_ORDER", "run_job", "run_jobs", "run_graph", "make_jobs",
+__all__ = ["METHODS", "PAPER_METHODS", "PRESETS", "COST_ORDER", "run_job", "run_jobs", "run_graph", "make_jobs",
            "summarise", "run_suite"]
