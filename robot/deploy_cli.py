@@ -65,6 +65,26 @@ def confirm(plan: dict, yes: bool, ask=input, stdin=None) -> None:
         raise DeployRefused(f"not confirmed ({answer.strip()!r}) — robot not moved")
 
 
+def scene_options_given(args) -> list[str]:
+    """The paper/pen/motion/IK/loop options set on the command line (they act only on a
+    closed-loop deploy: a drawing folder carries its own)."""
+    import dataclasses
+
+    from kgrl.config import option_name
+    from robot.control import ControlConfig
+    from robot.loop import LoopConfig
+    from robot.mapping import PaperLayout
+    from robot.motion import MotionConfig
+    from robot.scene import PenConfig
+
+    out = []
+    for cls, prefix in ((PaperLayout, "paper_"), (PenConfig, "pen_"), (MotionConfig, "motion_"),
+                        (ControlConfig, "ik_"), (LoopConfig, "loop_")):
+        out += [option_name(prefix, f.name) for f in dataclasses.fields(cls)
+                if getattr(args, prefix + f.name, None) is not None]
+    return out
+
+
 def _ratio(x) -> str:
     return "n/a" if x is None else f"{x:.3f}"
 
@@ -109,6 +129,14 @@ def cmd_deploy(args) -> int:
         from kgrl.errors import ConfigError
 
         raise ConfigError("give a `kgrl draw` folder (DRAW_DIR), or --policy RUN --closed-loop")
+    given = scene_options_given(args)
+    if given:
+        from kgrl.errors import ConfigError
+
+        raise ConfigError(f"{', '.join(given)}: a recorded drawing ({args.draw_dir}) is deployed as it "
+                          "was drawn, with its own paper, pen, motion and IK settings; redraw it with "
+                          "`kgrl draw ... --out DIR` using these options, or deploy --policy RUN "
+                          "--closed-loop, where they act")
     drawing = Drawing.load(args.draw_dir)
     task = read_task(drawing.folder)
     dcfg = draw_config_from_dict(drawing.score.get("config", {}), str(drawing.folder / "score.json"))

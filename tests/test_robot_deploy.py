@@ -331,3 +331,12 @@ def test_sigterm_mid_stroke_brakes_and_saves(drawing, sim_host, tmp_path):
         assert _still(franka) and not franka.errors()
     r = json.loads((tmp_path / "deploy.json").read_text())
     assert r["interrupted"].startswith("terminated") and r["robot_s"] < 2.5
+
+
+def test_scene_options_on_a_recorded_drawing_are_refused(drawing):
+    """--pen-*, --motion-*, --ik-*, --paper-*, --loop-* act on a closed-loop deploy only; a
+    drawing folder keeps its own — given with one, they would be accepted and ignored."""
+    p = _cli("deploy", str(drawing), "--host", "127.0.0.3", "--pen-length", "0.12", "--motion-draw-speed", "0.03")
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "--pen-length, --motion-draw-speed: a recorded drawing" in err, err
+    assert "Traceback" not in err
