@@ -142,6 +142,9 @@ def cmd_draw(args) -> int:
 
     if args.viewer:
         _check_display()
+    if args.policy and (args.standard or args.closed is not None):
+        raise ConfigError("--standard/--closed: a --policy run draws the stroke it learned "
+                          "(its config.json); train another run for another stroke")
     cfg = draw_config_from_args(args)
     disturb = dataclass_from_args(DisturbConfig, args, prefix="disturb_")
     loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
@@ -207,6 +210,10 @@ def cmd_demo(args) -> int:
     t0 = time.perf_counter()
     find_panda_dir()  # before minutes of learning: the arm must be there to draw
     draw_cfg = draw_config_from_args(args)  # bad drawing options fail now, not after the learning
+    if args.full and args.quick:
+        from kgrl.errors import ConfigError
+
+        raise ConfigError("--full and --quick: `kgrl demo` is quick unless --full; give one")
     print("[1/2] learning: demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
     args.quick = not args.full
     args.method = "guided"

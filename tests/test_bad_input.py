@@ -317,3 +317,26 @@ def test_a_full_disk_is_one_line_and_leaves_no_partial_file(tmp_path, capsys, mo
     code, err = run(["demos", "--out", str(out)], capsys)
     assert code == 1 and "No space left on device" in err and "free some space" in err, err
     assert not [p for p in out.rglob("*") if p.is_file()]  # nothing half-written
+
+
+@pytest.mark.parametrize("argv,match", [
+    (["experiments", "--smoke", "--quick"], "--smoke and --quick are two settings"),
+    (["experiments", "--address", "127.0.0.1:1"], "--address is a Ray cluster's"),
+])
+def test_conflicting_suite_options(tmp_path, capsys, argv, match):
+    code, err = run([*argv, "--out", str(tmp_path / "s")], capsys)
+    assert code == 2 and match in err, err
+    assert not (tmp_path / "s" / "report.md").exists()
+
+
+def test_draw_policy_with_standard_is_refused(run_dir, tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    code, err = run(["draw", "--policy", str(run_dir), "--standard", "heart", "--out",
+                     str(tmp_path / "d"), "--no-video", "--no-rerun", "--no-progress"], capsys)
+    assert code == 2 and "a --policy run draws the stroke it learned" in err, err
+
+
+def test_demo_full_with_quick_is_refused(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    code, err = run(["demo", "--full", "--quick", "--out", str(tmp_path / "d")], capsys)
+    assert code == 2 and "--full and --quick" in err, err

@@ -6,8 +6,13 @@ from kgrl.cli.common import nonneg_int, out_folder, positive_int
 
 
 def cmd_experiments(args) -> int:
+    from kgrl.errors import ConfigError
     from kgrl.experiments.suite import run_suite
 
+    if args.smoke and args.quick:
+        raise ConfigError("--smoke and --quick are two settings: give one")
+    if args.address and args.backend != "ray":
+        raise ConfigError("--address is a Ray cluster's: give it with --backend ray")
     preset = "smoke" if args.smoke else ("quick" if args.quick else "paper")
     res = run_suite(args.out, seeds=args.seeds, methods=args.methods,
                     shapes=tuple(args.shapes) if args.shapes else ("",), preset=preset,
