@@ -340,3 +340,11 @@ def test_demo_full_with_quick_is_refused(tmp_path, capsys):
     pytest.importorskip("mujoco")
     code, err = run(["demo", "--full", "--quick", "--out", str(tmp_path / "d")], capsys)
     assert code == 2 and "--full and --quick" in err, err
+
+
+def test_a_run_whose_config_is_empty_is_refused(run_dir, tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    copy = _corrupt(run_dir, tmp_path, "config.json", b"{}")
+    code, err = run(["draw", "--policy", str(copy), "--out", str(tmp_path / "d"), "--no-video",
+                     "--no-rerun", "--no-progress"], capsys)
+    assert code == 2 and "config.json: missing field(s)" in err, err
