@@ -17,16 +17,25 @@ import numpy as np
 from kgrl.cli.common import build_task, nonneg_int, out_folder, positive_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
 from robot.options import add_scene_options, draw_config_from_args
+from kgrl.task.canvas import MAX_EPISODE_STEPS
 from robot.policy import policy_from_args, policy_path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def _steps(text: str) -> int:
+    v = positive_int(text)
+    if v > MAX_EPISODE_STEPS:
+        raise argparse.ArgumentTypeError(f"at most {MAX_EPISODE_STEPS:,} policy steps, got {v}")
+    return v
 
 
 def _add_draw_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-video", action="store_true", help="skip drawing.mp4")
     p.add_argument("--no-rerun", action="store_true", help="skip run.rrd")
     p.add_argument("--fps", type=positive_int, default=20, help="video frame rate")
-    p.add_argument("--steps", type=positive_int, default=None, help="policy steps (default: the episode length)")
+    p.add_argument("--steps", type=_steps, default=None,
+                   help=f"policy steps (default: the episode length; at most {MAX_EPISODE_STEPS:,})")
     p.add_argument("--full-episode", action="store_true",
                    help="draw all policy steps, not only up to where the stroke closes (or, "
                    "if it never does, up to the last step that draws a new part of it)")

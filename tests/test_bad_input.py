@@ -348,3 +348,25 @@ def test_a_run_whose_config_is_empty_is_refused(run_dir, tmp_path, capsys):
     code, err = run(["draw", "--policy", str(copy), "--out", str(tmp_path / "d"), "--no-video",
                      "--no-rerun", "--no-progress"], capsys)
     assert code == 2 and "config.json: missing field(s)" in err, err
+
+
+@pytest.mark.parametrize("argv,match", [
+    (["env", "--task-cell", "0.01"], "makes 3,000,000,000 reward cells (~24.0 GB"),
+    (["env", "--task-episode-steps", "1000000"], "--task-episode-steps must be <= 20,000"),
+    (["demos", "--demo-n-demos", "100000"], "--demo-n-demos must be in 1..1000"),
+    (["demos", "--demo-max-points", "100000000"], "--demo-max-points must be <= 100,000"),
+])
+def test_work_beyond_the_machine_is_refused_before_it_starts(tmp_path, capsys, argv, match):
+    code, err = run([*argv, *(["--out", str(tmp_path / "o")] if argv[0] == "demos" else [])], capsys)
+    assert code == 2 and match in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_an_unreachable_ray_cluster_fails_fast(tmp_path, capsys):
+    import time
+
+    t0 = time.time()
+    code, err = run(["experiments", "--smoke", "--backend", "ray", "--address", "127.0.0.1:1",
+                     "--out", str(tmp_path / "s")], capsys)
+    assert code == 2 and "no Ray cluster answers there" in err, err
+    assert time.time() - t0 < 10

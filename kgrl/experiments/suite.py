@@ -168,6 +168,26 @@ def _run(job: dict) -> dict:
             "env_steps": cfg.total_steps + (cfg.warmup_steps if cfg.mode == "guided" else 0)}
 
 
+def _probe_ray(address: str, timeout: float = 3.0) -> None:
+    """Refuse a Ray cluster ``HOST:PORT`` that does not answer within ``timeout`` s, before
+    ``ray.init`` retries it for a minute."""
+    import socket
+
+    host, _, port = address.rpartition(":")
+    host = host.removeprefix("ray://") or "127.0.0.1"
+    try:
+        port_n = int(port)
+        if not 0 < port_n < 65536:
+            raise ValueError
+    except ValueError:
+        raise ConfigError(f"--address {address!r}: expected HOST:PORT with a port in 1..65535") from None
+    try:
+        socket.create_connection((host, port_n), timeout=timeout).close()
+    except OSError as exc:
+        raise ConfigError(f"--address {address}: no Ray cluster answers there "
+                          f"({exc.strerror or exc}); start one (`ray start --head`) or drop --address") from None
+
+
 def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", workers: int = 2) -> list[dict]:
     """Run independent jobs on a backend; results in the order of ``jobs``."""
     return run_graph(jobs, [], backend, address, workers) if jobs else []
@@ -230,6 +250,8 @@ def run_graph(first: list[dict], second: list[dict], backend: str = "local", add
             import ray
         except ImportError:
             raise ConfigError("backend 'ray' needs Ray: pip install 'kgrl[ray]'") from None
+        if address and address != "auto":
+            _probe_ray(address)
         if not ray.is_initialized():
             ray.init(address=address or None, num_cpus=None if address else workers,
                      include_dashboard=False, log_to_driver=False)

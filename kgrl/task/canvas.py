@@ -29,6 +29,13 @@ MAX_AUTO_STEPS = 2000
 refused unless ``episode_steps`` is set explicitly."""
 
 
+MAX_CELLS = 2_000_000
+"""Most reward cells a canvas may have (cell 0.39 on 600 × 500): a batch of 15,000 pens keeps
+one bit per pen and rewarded cell, and the maps 8 bytes a cell."""
+MAX_EPISODE_STEPS = 20_000
+"""Longest episode a run or a drawing may ask for (80,000 units at the step bound 4)."""
+
+
 @dataclass(frozen=True)
 class TaskConfig:
     """Parameters of the drawing task. Defaults reproduce the paper's flower task."""
@@ -65,6 +72,16 @@ class TaskConfig:
         require(self, "non_negative", "r_line", "r_near", "r_far")
         require(self, "non_negative", "episode_steps")
         require(self, "at_least_one", "budget_margin")
+        cells = float(np.ceil(self.width / self.cell)) * float(np.ceil(self.height / self.cell))
+        if cells > MAX_CELLS:
+            raise ConfigError(
+                f"cell {self.cell:g} on a {self.width:g} x {self.height:g} canvas makes {cells:,.0f} "
+                f"reward cells (~{cells * 8 / 1e9:,.1f} GB of maps), more than {MAX_CELLS:,}: the "
+                f"smallest cell here is {np.sqrt(self.width * self.height / MAX_CELLS):.2f}",
+                field="cell")
+        if self.episode_steps > MAX_EPISODE_STEPS:
+            raise ConfigError(f"episode_steps must be <= {MAX_EPISODE_STEPS:,}, got "
+                              f"{self.episode_steps}", field="episode_steps")
         if not (0 < self.line_halfwidth <= self.near_halfwidth <= self.far_halfwidth):
             raise ConfigError(
                 "need 0 < line_halfwidth <= near_halfwidth <= far_halfwidth, got "

@@ -17,6 +17,12 @@ from kgrl.task.scoring import polyline_coverage, polyline_return
 from kgrl.task.stroke import StandardTrajectory
 
 
+MAX_DEMOS = 1000
+"""Most demonstrations a generated set may have (DTW aligns each to a reference)."""
+MAX_POINTS = 100_000
+"""Most points a generated demonstration may have."""
+
+
 @dataclass(frozen=True)
 class DemoConfig:
     """How the synthetic human demonstrations deviate from the standard trajectory.
@@ -63,8 +69,11 @@ class DemoConfig:
     """Seed of every random draw of the generator."""
 
     def __post_init__(self) -> None:
-        if self.n_demos < 1:
-            raise ConfigError(f"n_demos must be >= 1, got {self.n_demos}")
+        if not 1 <= self.n_demos <= MAX_DEMOS:
+            raise ConfigError(f"n_demos must be in 1..{MAX_DEMOS}, got {self.n_demos}", field="n_demos")
+        if self.max_points > MAX_POINTS:
+            raise ConfigError(f"max_points must be <= {MAX_POINTS:,} (a demonstration of more points "
+                              f"than that is not a person's), got {self.max_points}", field="max_points")
         if not 2 <= self.min_points <= self.max_points:
             raise ConfigError(f"need 2 <= min_points <= max_points, got "
                               f"{self.min_points}, {self.max_points}")
