@@ -154,6 +154,17 @@ def cmd_draw(args) -> int:
     if args.policy and (args.standard or args.closed is not None):
         raise ConfigError("--standard/--closed: a --policy run draws the stroke it learned "
                           "(its config.json); train another run for another stroke")
+    if args.policy:
+        import dataclasses
+
+        from kgrl.config import option_name
+        from kgrl.task import TaskConfig
+
+        given = [option_name("task_", f.name) for f in dataclasses.fields(TaskConfig)
+                 if getattr(args, "task_" + f.name, None) is not None]
+        if given:
+            raise ConfigError(f"{', '.join(given)}: a --policy run draws the task it learned "
+                              "(its config.json); train another run for another task")
     cfg = draw_config_from_args(args)
     disturb = dataclass_from_args(DisturbConfig, args, prefix="disturb_")
     loop = dataclass_from_args(LoopConfig, args, prefix="loop_")

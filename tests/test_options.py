@@ -1,5 +1,6 @@
-"""No option accepted and ignored: every option of `kgrl train`, set to a valid non-default
-value, changes the run's recorded config (``config.json``)."""
+"""No option accepted and ignored: every option of `kgrl train`, `kgrl draw` and `kgrl
+experiments`, set to a valid non-default value, changes what the command records or runs
+(the run's ``config.json``; the drawing's configs; the suite's arguments)."""
 
 import argparse
 import dataclasses
@@ -13,7 +14,8 @@ from kgrl.errors import ConfigError
 ALTERNATIVES = {  # a valid non-default value of each string option
     "standard": "heart", "method": "naive", "demo_profile": "online", "rl_bootstrap": "paper",
     "rl_q_target": "current", "rl_state": "phase", "k_stage_rule": "nearest", "k_closed": "yes",
-    "bc_optimizer": "adam",
+    "bc_optimizer": "adam", "loop_read_at": "measured", "backend": "ray", "connect": "rerun+http://127.0.0.1:9877/proxy",
+    "serve": "127.0.0.1", "save": "/tmp/other.rrd", "motion_slowdown": ["0.6"], "disturb_window": ["0.3", "0.7"], "task_width": "700", "task_height": "600",
 }
 NOT_IN_CONFIG = {  # options that act on the command, not on what the run computes
     "help": "prints help", "out": "the run folder", "resume": "continues a run",
@@ -21,10 +23,34 @@ NOT_IN_CONFIG = {  # options that act on the command, not on what the run comput
 }
 
 
-def _train_parser():
-    p = make_parser(extra=[])
+def _parser(command: str, extra=None):
+    p = make_parser(extra=[] if extra is None else extra)
     sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
-    return p, sub.choices["train"]
+    return p, sub.choices[command]
+
+
+def _train_parser():
+    return _parser("train")
+
+
+def _walk(p, sub, argv, recorded, skip) -> list[str]:
+    """Options of ``sub`` whose every tried value leaves ``recorded(args)`` unchanged."""
+    base = recorded(p.parse_args(argv))
+    ignored = []
+    for a in sub._actions:
+        if not a.option_strings or a.dest in skip:
+            continue
+        tries = _candidates(a)
+        for words in tries or []:
+            try:
+                got = recorded(p.parse_args([*argv, *words]))
+            except (ConfigError, SystemExit):
+                continue
+            if got != base:
+                break
+        else:
+            ignored.append(a.option_strings[0])
+    return ignored
 
 
 def _candidates(a: argparse.Action):
@@ -35,7 +61,8 @@ def _candidates(a: argparse.Action):
     if isinstance(a, (argparse._StoreTrueAction,)):
         return [[flag]]
     if a.dest in ALTERNATIVES:
-        return [[flag, ALTERNATIVES[a.dest]]]
+        v = ALTERNATIVES[a.dest]
+        return [[flag, *v]] if isinstance(v, list) else [[flag, v]]
     if a.dest == "demos":
         return None  # needs a folder: tested with files in test_demos / test_cli
     if a.dest == "bc_styles":
@@ -85,3 +112,76 @@ def test_help_shows_the_real_defaults(opt):
     want = {"--bc-styles": " ".join(d.bc_styles), "--record-at": " ".join(map(str, d.record_at)),
             "--seed": str(d.seed), "--quick": "20 iterations"}[opt]
     assert want in " ".join(a.help.split())
+
+
+DRAW_SKIP = {  # acted on by the command itself, each tested where it acts
+    "help": "", "policy": "test_robot_cli", "knowledge": "", "demos_mean": "", "path": "",
+    "style": "test_robot_cli", "demos": "", "seed": "the knowledge policy's draws",
+    "out": "", "no_progress": "", "steps": "test_evaluate", "full_episode": "test_evaluate",
+    "closed_loop": "test_robot_loop", "disturb_kind": "test_robot_loop", "viewer": "test_robot_cli",
+    "standard": "the task", "closed": "the task",
+}
+
+
+def test_every_draw_option_changes_the_drawings_configs():
+    pytest.importorskip("mujoco")
+    from robot.cli import register
+    from robot.disturb import DisturbConfig
+    from robot.loop import LoopConfig
+    from robot.options import draw_config_from_args
+    from kgrl.config import dataclass_from_args
+
+    p, sub = _parser("draw", extra=[register])
+
+    from kgrl.cli.common import build_task
+
+    def recorded(args):
+        return (dataclasses.asdict(draw_config_from_args(args)), build_task(args).config.to_dict(),
+                dataclasses.asdict(dataclass_from_args(LoopConfig, args, prefix="loop_")),
+                dataclasses.asdict(dataclass_from_args(DisturbConfig, args, prefix="disturb_")))
+
+    ignored = _walk(p, sub, ["draw", "--knowledge", "--out", "/tmp/x"], recorded, DRAW_SKIP)
+    assert not ignored, f"accepted and ignored: {ignored}"
+
+
+def test_every_experiments_option_reaches_the_suite(monkeypatch):
+    import kgrl.experiments.suite as suite
+
+    p, sub = _parser("experiments")
+    seen = {}
+
+    def fake(out, **kw):
+        seen.clear()
+        seen.update(kw, out=str(out))
+        raise SystemExit(0)
+
+    monkeypatch.setattr(suite, "run_suite", fake)
+
+    def recorded(args):
+        try:
+            args.func(args)
+        except SystemExit:
+            pass
+        return dict(seen)
+
+    ALTERNATIVES.update(backend="ray")
+    skip = {"help", "out", "address", "methods", "shapes", "demo_profiles", "backend"}
+    ignored = _walk(p, sub, ["experiments", "--out", "/tmp/x"], recorded, skip)
+    assert not ignored, f"accepted and ignored: {ignored}"
+    for words, key, want in ((["--methods", "guided"], "methods", ["guided"]),
+                             (["--shapes", "heart"], "shapes", ("heart",)),
+                             (["--demo-profiles", "online"], "profiles", ("online",)),
+                             (["--backend", "ray", "--address", "h:1"], "address", "h:1")):
+        assert recorded(p.parse_args(["experiments", "--out", "/tmp/x", *words]))[key] == want
+
+
+def test_draw_policy_refuses_task_options(tmp_path, capsys):
+    """A --policy run draws its own task: --task-* would be accepted and ignored."""
+    pytest.importorskip("mujoco")
+    from kgrl.cli import main
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text("{}")
+    assert main(["draw", "--policy", str(run), "--task-cell", "3", "--out", str(tmp_path / "d")]) == 2
+    assert "--task-cell: a --policy run draws the task it learned" in capsys.readouterr().err
