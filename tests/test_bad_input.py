@@ -370,3 +370,20 @@ def test_an_unreachable_ray_cluster_fails_fast(tmp_path, capsys):
                      "--out", str(tmp_path / "s")], capsys)
     assert code == 2 and "no Ray cluster answers there" in err, err
     assert time.time() - t0 < 10
+
+
+@pytest.mark.parametrize("content,match", [
+    ("x,y\n300,250\n300.001,250.001\n", "shorter than 5 reward cells"),
+])
+def test_a_degenerate_stroke_is_refused(tmp_path, capsys, content, match):
+    f = tmp_path / "dot.csv"
+    f.write_text(content)
+    code, err = run(["env", "--standard", str(f)], capsys)
+    assert code == 2 and match in err and "dot.csv" in err, err
+
+
+def test_an_empty_standard_is_refused(tmp_path, capsys):
+    code, err = run(["env", "--standard", ""], capsys)
+    assert code == 2 and "--standard '': name a suite shape" in err, err
+    code, err = run(["train", "--standard", "", "--out", str(tmp_path / "r")], capsys)
+    assert code == 2 and "--standard '': name a suite shape" in err, err

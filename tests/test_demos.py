@@ -105,3 +105,22 @@ def test_missing_and_unknown(tmp_path):
         load_demos(tmp_path / "x.txt")
     with pytest.raises(DemoFileError, match="neither demos.npz nor"):
         load_demos(tmp_path)
+
+
+def test_demonstrations_of_another_stroke_or_too_short_are_caught():
+    import pytest
+
+    from kgrl.errors import DemoFileError
+    from kgrl.knowledge.dtw import demo_checks
+    from kgrl.task.demos import DemoConfig, generate_demos
+    from kgrl.task.shapes import standard
+
+    heart, flower = standard("heart"), standard("flower")
+    for prof in ("paper", "online", "offline"):  # copies of the stroke: no word
+        assert demo_checks(generate_demos(heart, DemoConfig(profile=prof)), heart) == []
+    w = demo_checks(generate_demos(flower, DemoConfig()), heart, "flower_demos")
+    assert len(w) == 1 and "flower_demos: their shape is unlike the stroke 'heart'" in w[0]
+    moved = [d * 0.3 + 400 for d in generate_demos(heart, DemoConfig(profile="online"))]
+    assert any("units from the stroke 'heart'" in x for x in demo_checks(moved, heart))
+    with pytest.raises(DemoFileError, match="3 points; a demonstration needs at least 5"):
+        demo_checks([np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]])] * 3, heart)

@@ -64,8 +64,8 @@ def build_task(args):
     from kgrl.task.shapes import standard
 
     cfg = dataclass_from_args(TaskConfig, args, prefix="task_")
-    std = (standard(args.standard, cfg, args.closed)
-           if getattr(args, "standard", None) else StandardTrajectory.flower())
+    given = getattr(args, "standard", None)
+    std = standard(given, cfg, args.closed) if given is not None else StandardTrajectory.flower()
     return Task(cfg, std)
 
 

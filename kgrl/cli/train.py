@@ -50,7 +50,7 @@ def run_config_from_args(args, base=None, method: str | None = None):
             method=method, seed=seed, record_at=record,
             bc_styles=tuple(args.bc_styles) if args.bc_styles else base.bc_styles,
             demos_path=str(args.demos) if args.demos else base.demos_path,
-            standard_path=str(args.standard) if args.standard else base.standard_path,
+            standard_path=_standard(args, base),
             standard_closed=(base.standard_closed if getattr(args, "closed", None) is None
                              else "yes" if args.closed else "no"),
             task=dataclass_from_args(TaskConfig, args, prefix="task_", base=base.task),
@@ -64,6 +64,14 @@ def run_config_from_args(args, base=None, method: str | None = None):
             msg = str(exc).removeprefix(exc.field).lstrip(": ")
             raise ConfigError(f"{option_name('', exc.field)} {msg}", field=exc.field) from None
         raise
+
+
+def _standard(args, base) -> str:
+    if args.standard is None:
+        return base.standard_path
+    if not str(args.standard).strip():
+        raise ConfigError("--standard '': name a suite shape or a CSV/NPZ file (omit it for the flower)")
+    return str(args.standard)
 
 
 def _knowledge(args, base):

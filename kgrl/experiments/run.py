@@ -44,7 +44,7 @@ from kgrl.io import (
     strict,
 )
 from kgrl.knowledge.cones import ConeConfig, unit
-from kgrl.knowledge.dtw import demo_warnings
+from kgrl.knowledge.dtw import demo_checks, demo_warnings
 from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
 from kgrl.knowledge.sampling import SamplingConfig
 from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
@@ -178,7 +178,8 @@ class Run:
         self.task = task_of(self.cfg)
         self.demos = (load_demos(self.cfg.demos_path, self.cfg.task) if self.cfg.demos_path
                       else generate_demos(self.task.standard, self.cfg.demo, self.cfg.task))
-        self.warnings = demo_warnings(self.demos, self.cfg.demos_path)
+        self.warnings = (demo_checks(self.demos, self.task.standard, self.cfg.demos_path)
+                         + demo_warnings(self.demos, self.cfg.demos_path))
         for w in self.warnings:
             print(f"kgrl: warning: {w}", file=sys.stderr)
         if not (self.out / "demos" / "demos.npz").exists():

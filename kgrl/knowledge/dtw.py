@@ -142,6 +142,63 @@ def demo_warnings(demos: list[np.ndarray], source: str | Path = "") -> list[str]
             "remove it if it is a mistake" for i, c, t in outliers(demos)]
 
 
+MIN_DEMO_POINTS = 5
+"""A demonstration has at least this many points (a person's stroke, sampled)."""
+FAR_FROM_STROKE = 40.0
+"""Demonstrations whose points lie this many units from the stroke on average (median over the
+demonstrations) are probably of another stroke: a warning names them."""
+
+
+def demo_checks(demos: list[np.ndarray], standard, source: str | Path = "") -> list[str]:
+    """Input checks of demonstrations against the stroke they should teach, before any
+    learning: each has at least :data:`MIN_DEMO_POINTS` points (else a ``DemoFileError``
+    naming it); a warning when they lie far from the stroke (median of their mean distance
+    above :data:`FAR_FROM_STROKE` units). Only the user's inputs are compared here — the
+    knowledge and the learner never see the stroke."""
+    from kgrl.errors import DemoFileError
+    from kgrl.task.files import demo_sources
+
+    names = demo_sources(source) if source else [f"generated demonstration {i}" for i in range(len(demos))]
+    for name, d in zip(names, demos):
+        if len(d) < MIN_DEMO_POINTS:
+            raise DemoFileError(f"{name}: {len(d)} points; a demonstration needs at least "
+                                f"{MIN_DEMO_POINTS}")
+    where = source or "the demonstrations"
+    out = []
+    dist = float(np.median([standard.distance(d).mean() for d in demos]))
+    if dist > FAR_FROM_STROKE:
+        out.append(f"{where}: they lie {dist:.0f} units from the stroke {standard.name!r} on "
+                   "average — placed elsewhere on the canvas?")
+    ref = standard.resample(1.0)
+    shape = float(np.median([shape_distance(d, ref) for d in demos]))
+    if shape > UNLIKE_SHAPE:
+        out.append(f"{where}: their shape is unlike the stroke {standard.name!r} (mean distance "
+                   f"{shape:.1f} units once shifted and scaled onto it; copies of it lie within "
+                   f"~6) — demonstrations of another stroke?")
+    return out
+
+
+UNLIKE_SHAPE = 8.0
+""":func:`shape_distance` (units) above which demonstrations are said to be of another
+stroke: on the suite, copies of a stroke (every profile) lie within 6.2, the nearest other
+suite stroke at 8.8 or more."""
+
+
+def shape_distance(demo: np.ndarray, stroke: np.ndarray) -> float:
+    """How unlike two curves are in shape: both centred on their centroids, the demo scaled
+    to the stroke's RMS radius, then the larger of the two mean nearest-point distances
+    (a symmetric Chamfer distance), units. A copy shifted, scaled or drawn beside the stroke
+    scores low; another shape high."""
+    from scipy.spatial import cKDTree
+
+    d = np.asarray(demo, dtype=np.float64) - np.mean(demo, axis=0)
+    s = np.asarray(stroke, dtype=np.float64) - np.mean(stroke, axis=0)
+    rd = np.sqrt((d ** 2).sum(1).mean())
+    if rd > 0:
+        d = d * (np.sqrt((s ** 2).sum(1).mean()) / rd)
+    return float(max(cKDTree(s).query(d)[0].mean(), cKDTree(d).query(s)[0].mean()))
+
+
 def medoid_index(demos: list[np.ndarray]) -> int:
     """Index of the demonstration with the least total DTW cost to all others."""
     return int(np.argmin(cost_matrix(demos).sum(axis=1)))

@@ -205,6 +205,8 @@ def standard(spec: str | Path, config: TaskConfig | None = None,
     """
     cfg = config or TaskConfig()
     s = str(spec)
+    if not s.strip():
+        raise DemoFileError("--standard '': name a suite shape or a CSV/NPZ file (omit it for the flower)")
     if s in SHAPES:
         if s == "flower" and closed is not False:
             return StandardTrajectory.flower()
@@ -214,7 +216,16 @@ def standard(spec: str | Path, config: TaskConfig | None = None,
     if not p.exists() and p.suffix.lower() not in (".csv", ".npz"):
         raise DemoFileError(f"--standard {s}: neither a suite shape ({', '.join(SHAPES)}) nor "
                             "a CSV/NPZ file")
-    return StandardTrajectory.from_file(p, cfg, closed)
+    std = StandardTrajectory.from_file(p, cfg, closed)
+    if std.length() < MIN_STROKE_CELLS * cfg.cell:
+        raise DemoFileError(f"{p}: the stroke is {std.length():.3g} units long, shorter than "
+                            f"{MIN_STROKE_CELLS} reward cells ({MIN_STROKE_CELLS * cfg.cell:g} units): "
+                            "nothing to learn")
+    return std
+
+
+MIN_STROKE_CELLS = 5
+"""A standard trajectory spans at least this many reward cells."""
 
 
 __all__ = ["SHAPES", "shape_points", "standard"]
