@@ -69,7 +69,7 @@ def add_dataclass_args(parser: argparse.ArgumentParser, cls, prefix: str = "",
         typ = hints[f.name]
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
         flag = option_name(prefix, f.name)
-        help_ = f"{docs.get(f.name, '')} (default: {default})"
+        help_ = f"{docs.get(f.name, '')} (default: {default})".replace("%", "%%")  # argparse formats %
         if typ is bool:
             group.add_argument(flag, dest=prefix + f.name, default=None,
                                action=argparse.BooleanOptionalAction, help=help_)

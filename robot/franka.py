@@ -44,8 +44,23 @@ def _franky():
     return franky
 
 
+def check_host(host: str) -> None:
+    """Refuse a ``--host`` that is not an address: empty, with a port (FCI's is fixed, 1337),
+    or with characters no host name has."""
+    import re
+
+    if not host or not host.strip():
+        raise RobotError("--host '': give the robot's FCI address (franky-sim: 127.0.0.1)")
+    if re.fullmatch(r"[^:]+:\d*", host):
+        raise RobotError(f"--host {host}: give the address alone; libfranka always uses the FCI port "
+                         f"{FCI_PORT}")
+    if not re.fullmatch(r"[A-Za-z0-9.\-_:\[\]%]+", host):
+        raise RobotError(f"--host {host!r}: not a host name or IP address")
+
+
 def probe(host: str, timeout: float = 3.0) -> None:
     """Raise :class:`RobotError` unless ``host`` accepts a TCP connection on the FCI port."""
+    check_host(host)
     try:
         with socket.create_connection((host, FCI_PORT), timeout=timeout):
             pass
@@ -238,4 +253,4 @@ class SimulatedFranka:
         self._log.close()
 
 
-__all__ = ["Franka", "connect", "probe", "urdf_limits", "SimulatedFranka", "FCI_PORT"]
+__all__ = ["Franka", "connect", "probe", "check_host", "urdf_limits", "SimulatedFranka", "FCI_PORT"]

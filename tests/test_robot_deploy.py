@@ -340,3 +340,12 @@ def test_scene_options_on_a_recorded_drawing_are_refused(drawing):
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2 and "--pen-length, --motion-draw-speed: a recorded drawing" in err, err
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("host,match", [("", "--host '': give the robot's FCI address"),
+                                         ("localhost:99999", "give the address alone"),
+                                         ("rob ot", "not a host name")])
+def test_a_host_that_is_not_an_address_is_refused(drawing, host, match):
+    p = _cli("deploy", str(drawing), "--host", host, "--dry-run")
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and match in err and "Traceback" not in err, err
