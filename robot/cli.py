@@ -254,8 +254,10 @@ def cmd_demo(args) -> int:
     from kgrl.io import atomic_write_json
 
     atomic_write_json(out / "summary.json", summary)
-    print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw (drawing.png, "
-          f"drawing.mp4, run.rrd, score.json, joint_trajectory.*), {out}/summary.json")
+    files = ["drawing.png"] + (["drawing.mp4"] if draw_cfg.video else []) + (
+        ["run.rrd"] if draw_cfg.rerun else []) + ["score.json", "joint_trajectory.*"]
+    print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw "
+          f"({', '.join(files)}), {out}/summary.json")
     return _limits_exit(s)
 
 

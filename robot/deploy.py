@@ -151,7 +151,7 @@ class Drawing:
         folder = Path(folder)
         if not folder.is_dir():
             raise RunFolderError(f"{folder}: no such drawing folder (the --out of `kgrl draw`)")
-        for name in ("joint_trajectory.npz", "score.json"):
+        for name in ("joint_trajectory.npz", "score.json", "paths.npz"):
             if not (folder / name).exists():
                 raise RunFolderError(f"{folder}: not a `kgrl draw` folder (no {name})")
         d = load_npz(folder / "joint_trajectory.npz", keys=("t", "q"))

@@ -175,7 +175,7 @@ def cmd_deploy(args) -> int:
     print(f"deployed in {r['total_s']:.1f} s: pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm (max "
           f"{r['tip_error_mm_max']:.2f} mm), joints max {r['joint_error_rad_max']:.4f} rad; ink score "
           f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}; simulated {_ratio(r['simulated'].get('ink_ratio'))}) "
-          f"-> {out}/deploy.json, deploy.png, deploy.rrd")
+          f"-> {out}/deploy.json, deploy.png" + ("" if args.no_rerun else ", deploy.rrd"))
     return 0
 
 
@@ -231,7 +231,8 @@ def _deploy_closed_loop(args, config) -> int:
     r = write(out, rec, _Run, scene, task, dcfg.layout, rec["commanded"], config, franka, rerun=not args.no_rerun, ink_height=args.ink_height)
     print(f"closed loop on the arm in {r['total_s']:.1f} s: {rec['steps']} policy steps, {rec['waits']} waits, "
           f"ended: {rec['end']}; pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm; ink score "
-          f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}) -> {out}/deploy.json, deploy.png, deploy.rrd")
+          f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}) -> {out}/deploy.json, deploy.png"
+          + ("" if args.no_rerun else ", deploy.rrd"))
     return 0
 
 

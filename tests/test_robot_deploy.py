@@ -349,3 +349,15 @@ def test_a_host_that_is_not_an_address_is_refused(drawing, host, match):
     p = _cli("deploy", str(drawing), "--host", host, "--dry-run")
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2 and match in err and "Traceback" not in err, err
+
+
+def test_dry_run_checks_what_the_deploy_needs(drawing, tmp_path):
+    """A folder the real deploy would refuse (no paths.npz) is refused by --dry-run too."""
+    import shutil
+
+    copy = tmp_path / "d"
+    shutil.copytree(drawing, copy)
+    (copy / "paths.npz").unlink()
+    p = _cli("deploy", str(copy), "--host", "127.0.0.3", "--dry-run")
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "paths.npz" in err and "Traceback" not in err, err
