@@ -387,3 +387,24 @@ def test_an_empty_standard_is_refused(tmp_path, capsys):
     assert code == 2 and "--standard '': name a suite shape" in err, err
     code, err = run(["train", "--standard", "", "--out", str(tmp_path / "r")], capsys)
     assert code == 2 and "--standard '': name a suite shape" in err, err
+
+
+@pytest.mark.parametrize("shape,match", [("nosuch", "neither a suite shape"),
+                                         ("bad.npz", "bad.npz: not an NPZ file")])
+def test_suite_shapes_are_checked_before_it_starts(tmp_path, capsys, shape, match):
+    if shape.endswith(".npz"):
+        (tmp_path / shape).write_text("x,y\n")
+        shape = str(tmp_path / shape)
+    code, err = run(["experiments", "--smoke", "--shapes", shape, "--out", str(tmp_path / "s")], capsys)
+    assert code == 2 and match in err, err
+    assert not (tmp_path / "s" / "report.md").exists()
+
+
+def test_a_symlink_loop_is_named_as_such(tmp_path, capsys):
+    import os
+
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    os.symlink(b, a)
+    os.symlink(a, b)
+    code, err = run(["env", "--standard", str(a)], capsys)
+    assert code == 2 and "symbolic link that leads nowhere" in err, err

@@ -282,6 +282,14 @@ def make_jobs(out: Path, methods, seeds, shapes, preset: str,
     from kgrl.task.shapes import SHAPES
 
     shapes = [s for x in shapes for s in (SHAPES if str(x) == "all" else [x])]
+    from kgrl.task.shapes import standard
+
+    for sh in shapes:  # every stroke readable before the first run starts
+        if sh:
+            try:
+                standard(sh)
+            except ConfigError as exc:
+                raise ConfigError(f"--shapes: {exc}") from None
     bad_p = set(profiles) - set(PROFILES)
     if bad_p:
         raise ConfigError(f"unknown demonstration profile(s) {sorted(bad_p)}; valid: {list(PROFILES)}")

@@ -109,6 +109,8 @@ def load_demos(path: str | Path, config: TaskConfig = TaskConfig()) -> list[np.n
     """Demonstrations from a CSV file, an NPZ file or a directory (see module doc)."""
     path = Path(path)
     if not path.exists():
+        if path.is_symlink():
+            raise DemoFileError(f"{path}: a symbolic link that leads nowhere (missing target, or a loop)")
         raise DemoFileError(f"{path}: no such file or directory")
     if path.is_dir():
         if (path / "demos.npz").exists():
