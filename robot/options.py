@@ -20,6 +20,11 @@ def draw_config_from_args(args):
     if serve is not None and serve not in ("127.0.0.1", "localhost", "::1"):
         print(f"kgrl: warning: serving the Rerun recording on {serve}: other machines can connect",
               file=sys.stderr)
+    connect = getattr(args, "connect", None)
+    if connect and connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+        from robot.rerun_log import _viewer_listening
+
+        _viewer_listening(connect)  # before the drawing, not after it
     return DrawConfig(layout=dataclass_from_args(PaperLayout, args, prefix="paper_"),
                       pen=dataclass_from_args(PenConfig, args, prefix="pen_"),
                       motion=dataclass_from_args(MotionConfig, args, prefix="motion_"),

@@ -44,6 +44,26 @@ def blueprint():
         collapse_panels=True)
 
 
+def _viewer_listening(url: str, timeout: float = 2.0) -> None:
+    """Refuse a ``--connect`` URL where no viewer listens (Rerun would log errors for seconds
+    and the command would still succeed)."""
+    import socket
+    from urllib.parse import urlparse
+
+    from kgrl.errors import RobotError
+
+    u = urlparse(url)
+    try:
+        port = u.port or 9876
+    except ValueError:
+        raise RobotError(f"--connect {url}: the port is not a number in 1..65535") from None
+    try:
+        socket.create_connection((u.hostname or "127.0.0.1", port), timeout=timeout).close()
+    except OSError as exc:
+        raise RobotError(f"--connect {url}: no Rerun viewer listens there ({exc.strerror or exc}); "
+                         "start one (`rerun`), or leave --connect out (run.rrd is written anyway)") from None
+
+
 def recording(path: str | Path | None, connect: str | None = None, serve: tuple[str, int] | None = None):
     """A recording stream writing ``path`` (.rrd) and, optionally, streaming to a viewer at
     ``connect`` (a ``rerun+http://…/proxy`` URL) and/or serving on ``serve = (ip, port)``
@@ -54,6 +74,7 @@ def recording(path: str | Path | None, connect: str | None = None, serve: tuple[
     if path is not None:
         sinks.append(rr.FileSink(str(path)))
     if connect is not None:
+        _viewer_listening(connect)
         sinks.append(rr.GrpcSink(connect))
     if serve is not None:
         sinks.append(rr.GrpcServerSink(bind_ip=serve[0], port=serve[1]))

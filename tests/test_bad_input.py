@@ -408,3 +408,18 @@ def test_a_symlink_loop_is_named_as_such(tmp_path, capsys):
     os.symlink(a, b)
     code, err = run(["env", "--standard", str(a)], capsys)
     assert code == 2 and "symbolic link that leads nowhere" in err, err
+
+
+def test_connect_to_a_closed_port_is_refused_at_once(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    import socket
+    import time
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.time()
+    code, err = run(["draw", "--knowledge", "--out", str(tmp_path / "d"), "--no-video", "--no-progress",
+                     "--connect", f"rerun+http://127.0.0.1:{port}/proxy"], capsys)
+    assert code == 2 and "no Rerun viewer listens there" in err, err
+    assert time.time() - t0 < 60

@@ -131,7 +131,13 @@ def test_every_draw_option_changes_the_drawings_configs():
     from robot.options import draw_config_from_args
     from kgrl.config import dataclass_from_args
 
+    import socket
+
     p, sub = _parser("draw", extra=[register])
+    viewer = socket.socket()  # something listening where --connect points
+    viewer.bind(("127.0.0.1", 0))
+    viewer.listen()
+    ALTERNATIVES["connect"] = f"rerun+http://127.0.0.1:{viewer.getsockname()[1]}/proxy"
 
     from kgrl.cli.common import build_task
 
@@ -140,7 +146,10 @@ def test_every_draw_option_changes_the_drawings_configs():
                 dataclasses.asdict(dataclass_from_args(LoopConfig, args, prefix="loop_")),
                 dataclasses.asdict(dataclass_from_args(DisturbConfig, args, prefix="disturb_")))
 
-    ignored = _walk(p, sub, ["draw", "--knowledge", "--out", "/tmp/x"], recorded, DRAW_SKIP)
+    try:
+        ignored = _walk(p, sub, ["draw", "--knowledge", "--out", "/tmp/x"], recorded, DRAW_SKIP)
+    finally:
+        viewer.close()
     assert not ignored, f"accepted and ignored: {ignored}"
 
 
