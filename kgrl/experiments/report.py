@@ -234,22 +234,26 @@ def shape_table(summary: dict, facts: dict | None = None) -> list[str]:
     methods = [m for m in ("guided", "guided_phase", "knowledge", "naive")
                if any(m in s for s in summary.values())]
     head = ("| shape | " + " | ".join(f"{LABELS[m]}: coverage / closed / return" for m in methods)
-            + " | target (guided BC >= 0.97 on every seed, closes) |")
+            + " | target (guided BC >= 0.97 on every seed, closes) |"
+            + (" target, phase state |" if "guided_phase" in methods else ""))
     lines = ["## All shapes", "", "BC policy drawn from the pen-down point its run learned (the "
              "best-earning point within the run's `eval.start_radius` of the demonstrations' start), "
              "mean ± sd over seeds; each seed is also another demonstrator (generated demonstrations of "
              "that seed; the paper's flower keeps its recorded ones). Guided: the paper's position state; "
              "with the phase state: the memory state (`--rl-state phase`), an ablation.",
-             "", head, "|---|" + "---|" * (len(methods) + 1)]
+             "", head, "|---|" + "---|" * (len(methods) + 1 + ("guided_phase" in methods))]
     facts = facts or {}
     for shape, s in summary.items():
         cells = []
         for m in methods:
             x = s.get(m)
-            cells.append("n/a" if not x else f"{_fmt(x, 'bc_coverage', 3)} / {_fmt(x, 'bc_closed', pct=True)}"
-                         f" / {_fmt(x, 'bc_return_fraction', 2)}")
+            demo = f" (demos' start {_fmt(x, 'bc_coverage_demos', 3)})" if x and "bc_coverage_demos" in x else ""
+            cells.append("n/a" if not x else f"{_fmt(x, 'bc_coverage', 3)}{demo} / "
+                         f"{_fmt(x, 'bc_closed', pct=True)} / {_fmt(x, 'bc_return_fraction', 2)}")
         f = facts.get(shape)
         cells.append(shape_verdict(s.get("guided"), f["closed"] if f else True, f))
+        if "guided_phase" in methods:
+            cells.append(shape_verdict(s.get("guided_phase"), f["closed"] if f else True, f))
         lines.append(f"| {shape} | " + " | ".join(cells) + " |")
     return lines + [""]
 
@@ -273,9 +277,11 @@ def _facts(out: Path, results: list[dict]) -> dict:
     return facts
 
 
-def drawings_sheet(out: Path, summary: dict, results: list[dict], seed: int) -> Path | None:
-    """``drawings.png``: every shape's guided BC drawing (seed ``seed``) from its pen-down
-    point, with the stroke's undrawn points; None when no run has its ``bc_paths.npz``."""
+def drawings_sheet(out: Path, summary: dict, results: list[dict], seed: int,
+                   method: str = "guided") -> Path | None:
+    """``drawings.png`` (``drawings_<method>.png`` for another method): every shape's BC
+    drawing of ``method`` (seed ``seed``) from its pen-down point, with the stroke's undrawn
+    points; None when no run has its ``bc_paths.npz``."""
     from kgrl.errors import KgrlError
     from kgrl.experiments.plots import plot_drawings
     from kgrl.experiments.run import load_metrics, load_run_task
@@ -284,9 +290,9 @@ def drawings_sheet(out: Path, summary: dict, results: list[dict], seed: int) -> 
     ok = {(r["shape"], r["method"], r["seed"]) for r in results if r.get("status") == "ok"}
     panels = []
     for shape in summary:
-        if (shape, "guided", seed) not in ok:
+        if (shape, method, seed) not in ok:
             continue
-        run_dir = Path(out) / shape / f"guided_s{seed}"
+        run_dir = Path(out) / shape / f"{method}_s{seed}"
         try:
             task, _ = load_run_task(run_dir)
             m = load_metrics(run_dir)["bc"]
@@ -295,7 +301,8 @@ def drawings_sheet(out: Path, summary: dict, results: list[dict], seed: int) -> 
             continue
         done = (", closed" if task.standard.closed else ", no gap") if m["closed"] else ""
         panels.append((f"{shape}: coverage {m['coverage']:.3f}{done}", task, drawn))
-    return plot_drawings(panels, Path(out) / "drawings.png") if panels else None
+    name = "drawings.png" if method == "guided" else f"drawings_{method}.png"
+    return plot_drawings(panels, Path(out) / name) if panels else None
 
 
 def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> Path:
@@ -306,10 +313,11 @@ def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> P
     if len(summary) > 1:
         lines += shape_table(summary, _facts(out, results))
         seed0 = min(meta["seeds"])
-        sheet = drawings_sheet(out, summary, results, seed0)
-        if sheet:
-            lines += [f"Guided BC drawings, seed {seed0} (blue; green: pen down; red: the "
-                      "stroke's undrawn points):", "", f"![guided BC drawings]({sheet.name})", ""]
+        for method in ("guided", "guided_phase"):
+            sheet = drawings_sheet(out, summary, results, seed0, method)
+            if sheet:
+                lines += [f"{LABELS[method]}: BC drawings, seed {seed0} (blue; green: pen down; "
+                          "red: the stroke's undrawn points):", "", f"![{method} BC drawings]({sheet.name})", ""]
     for shape, s in summary.items():
         lines += [f"## {shape}", "",
                   "| method | mean return (600 starts) | return from demo start | coverage | closed | BC mean return | BC coverage | BC closed | env steps | wall time (s) |",

@@ -339,6 +339,9 @@ def summarise(results: list[dict]) -> dict:
         if "bc" in r:
             row.update({f"bc_{k}": (float(bool(r["bc"][k])) if k == "closed" else r["bc"][k])
                         for k in ("mean_return", "start_return", "coverage", "closed")})
+            demo = r["bc"].get("from_demos_start")
+            if demo:  # the same network drawn from the demonstrations' start
+                row["bc_coverage_demos"] = demo["coverage"]
             if r.get("reference_score"):  # the BC drawing's return as a fraction of tracing the stroke
                 row["bc_return_fraction"] = r["bc"]["start_return"] / r["reference_score"]
         table.setdefault(key, []).append(row)
@@ -346,7 +349,7 @@ def summarise(results: list[dict]) -> dict:
     for (shape, method), rows in table.items():
         stats = {}
         for k in rows[0]:
-            v = np.array([r[k] for r in rows], dtype=float)
+            v = np.array([r.get(k, np.nan) for r in rows], dtype=float)
             fin = np.isfinite(v).any()
             stats[k] = {"mean": float(np.nanmean(v)) if fin else None,
                         "sd": float(np.nanstd(v)) if fin else None,
