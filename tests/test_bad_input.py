@@ -63,7 +63,7 @@ TRAIN_OPTIONS = [
     (["--k-stage-rule", "vote"], "stage_rule must be 'density' or 'nearest'"),
     (["--s-area", "0"], "--s-area must be > 0"),
     (["--cone-abs-min", "5"], "need 0 <= abs_min <= abs_max"),
-    (["--demo-n-demos", "0"], "n_demos must be >= 1"),
+    (["--demo-n-demos", "0"], "n-demos must be in 1..1000"),
     (["--demo-tremor", "-1"], "--demo-tremor must be >= 0"),
     (["--method", "ppo"], "--method: invalid choice"),
 ]

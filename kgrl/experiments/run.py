@@ -496,11 +496,11 @@ def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
     if not f.exists():
         raise RunFolderError(f"{run_dir}: not a run folder (no config.json)")
     d = read_json(f)
+    cfg = RunConfig.from_dict(d, str(f))
     missing = [k for k in ("method", "standard_path", "task", "rl", "eval") if k not in d]
     if missing:
         raise RunFolderError(f"{f}: missing field(s) {missing}: not the config of a finished "
                              "`kgrl train` run (kgrl never guesses what a run learned)")
-    cfg = RunConfig.from_dict(d, str(f))
     return task_of(cfg), cfg.to_dict()
 
 

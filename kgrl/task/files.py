@@ -3,7 +3,9 @@
 File format (documented for users bringing their own demonstrations):
 
 * **CSV** — one trajectory per file: a header line ``x,y`` then one point per line, canvas
-  units, drawing order. Lines starting with ``#`` are comments.
+  units (x right, y up), drawing order. Further named columns may follow x and y — ``kgrl
+  record`` writes ``x,y,t,pressure`` (seconds from the stroke's first point, pen pressure
+  0..1) — and are ignored by learning. Lines starting with ``#`` are comments.
 * **NPZ** — one or several trajectories: each array of shape ``(n, 2)`` is one trajectory,
   read in sorted key order (``save_demos`` writes ``demo_000``, ``demo_001``, ...).
 * A **directory** holds either ``demos.npz`` (read if present) or ``*.csv`` files (sorted).
@@ -75,19 +77,22 @@ def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if not rows:
         raise DemoFileError(f"{path}: empty file (expected a header 'x,y' and points)")
     head_line, head = rows[0]
-    if [h.strip().lower() for h in head.split(",")] != ["x", "y"]:
-        raise DemoFileError(f"{path}, line {head_line}: expected the header 'x,y', got {head!r}")
+    names = [h.strip().lower() for h in head.split(",")]
+    if names[:2] != ["x", "y"] or not all(names[2:]):
+        raise DemoFileError(f"{path}, line {head_line}: expected the header 'x,y' (further named "
+                            f"columns such as t,pressure are allowed), got {head!r}")
     if len(rows) == 1:
         raise DemoFileError(f"{path}: expected at least 2 points, got 0")
     data = np.empty((len(rows) - 1, 2))
     for k, (line, text_) in enumerate(rows[1:]):
         parts = text_.split(",")
         try:
-            if len(parts) != 2:
+            if len(parts) != len(names):
                 raise ValueError
             data[k] = float(parts[0]), float(parts[1])
         except ValueError:
-            raise DemoFileError(f"{path}, line {line}: expected two numbers 'x,y', got "
+            want = "two numbers" if len(names) == 2 else f"{len(names)} numbers"
+            raise DemoFileError(f"{path}, line {line}: expected {want} '{','.join(names)}', got "
                                 f"{text_.strip()!r}") from None
     return data, np.array([line for line, _ in rows[1:]])
 
