@@ -43,7 +43,7 @@ def plugins() -> list:
 def make_parser(extra=None) -> argparse.ArgumentParser:
     """The parser; ``extra`` (default: the installed :func:`plugins`) adds subcommands."""
     from kgrl import __version__
-    from kgrl.cli import experiments, knowledge, task, train
+    from kgrl.cli import experiments, knowledge, record, task, train
 
     parser = argparse.ArgumentParser(
         prog="kgrl", description="Human-skill-knowledge guided trajectory RL "
@@ -52,12 +52,13 @@ def make_parser(extra=None) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     parent = task_parent()
     for register in [task.register, knowledge.register, train.register, experiments.register,
+                     record.register,
                      *(plugins() if extra is None else extra)]:
         register(sub, parent)
     return parser
 
 
-BUILTIN = ("env", "demos", "shapes", "knowledge", "train", "experiments")
+BUILTIN = ("env", "demos", "shapes", "knowledge", "train", "experiments", "record")
 """kgrl's own subcommands: running one of them does not load the plug-ins (mujoco, mink)."""
 
 
