@@ -17,15 +17,16 @@ def test_jobs_and_waves(tmp_path):
 
 
 def test_suite_reports_failures_and_keeps_the_rest(tmp_path):
-    bad = tmp_path / "bad.csv"
-    bad.write_text("x,y\n1,2\n")  # one point: not a valid standard trajectory
+    bad = tmp_path / "bad.csv"  # a valid stroke whose run fails: too long for the step budget
+    ys = np.where(np.arange(40) % 2 == 0, 50.0, 450.0)
+    bad.write_text("x,y\n" + "\n".join(f"{50 + 12.5 * i},{y}" for i, y in enumerate(ys)) + "\n")
     res = run_suite(tmp_path / "out", seeds=[0], methods=["knowledge", "cmaes"], shapes=("", str(bad)),
                     preset="smoke", workers=1, log=lambda *a: None)
     status = {(r["shape"], r["method"]): r["status"] for r in res["runs"]}
     assert status[("flower", "knowledge")] == "ok" and status[("flower", "cmaes")] == "ok"
     assert status[("bad", "knowledge")] == "failed"
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
-    assert m["failed"] and "at least 2 points" in m["failed"][0]["error"]
+    assert m["failed"] and "more than the automatic budget" in m["failed"][0]["error"]
     report = (tmp_path / "out" / "report.md").read_text()
     assert "Failed runs" in report and "| 5 knowledge only |" in report
 

@@ -105,3 +105,19 @@ def test_the_papers_flower_setting_is_unchanged():
     ev = evaluate_policy(task, rl.policy, know.start, EvalConfig(n_starts=50, start_radius=0))
     np.testing.assert_allclose(ev["mean_return"], 31001.416000000005, rtol=1e-9)
     assert ev["start_return"] == 33250.0
+
+
+def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
+    """`kgrl train --preset paper` and the suite's paper profile give the same setting."""
+    from kgrl.cli import make_parser
+    from kgrl.cli.train import config_for
+    from kgrl.experiments.suite import _run_config
+
+    p = make_parser(extra=[])
+    out = str(tmp_path / "r")
+    cfg = config_for(p.parse_args(["train", "--preset", "paper", "--rl-state", "phase", "--out", out]), out, False)
+    assert (cfg.sampling.band, cfg.rl.refinements, cfg.eval.start_radius, cfg.rl.state) == (0.0, 0, 0.0, "position")
+    suite = _run_config({"method": "guided", "seed": 0, "preset": "paper", "demo_profile": "paper"})
+    assert (suite.sampling, suite.rl, suite.eval) == (cfg.sampling, cfg.rl, cfg.eval)
+    default = config_for(p.parse_args(["train", "--out", out]), out, False)
+    assert default.sampling.band > 0 and default.rl.refinements > 0 and default.eval.start_radius > 0

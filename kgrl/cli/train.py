@@ -11,10 +11,7 @@ from kgrl.config import add_dataclass_args, dataclass_from_args, option_name
 from kgrl.errors import ConfigError
 
 
-QUICK_ITERATIONS = 20
-"""``--quick``: at most this many RL iterations."""
-QUICK_EPOCHS = 800
-"""``--quick``: at most this many BC iterations (fourier style)."""
+from kgrl.experiments.presets import QUICK_EPOCHS, QUICK_ITERATIONS  # noqa: E402
 
 
 def run_config_from_args(args, base=None, method: str | None = None):
@@ -37,8 +34,9 @@ def run_config_from_args(args, base=None, method: str | None = None):
                              seed=base.rl.seed if args.seed is None else args.seed)
     bc = dataclass_from_args(BCConfig, args, prefix="bc_", base=base.bc)
     if args.quick:
-        rl = replace(rl, iterations=min(rl.iterations, QUICK_ITERATIONS))
-        bc = replace(bc, epochs=min(bc.epochs, QUICK_EPOCHS), mlp_epochs=min(bc.mlp_epochs, 600))
+        from kgrl.experiments.presets import quick
+
+        rl, bc = quick(rl, bc)
     if args.record_at:
         record = tuple(args.record_at)
     elif resumed and args.rl_iterations is None and not args.quick:
@@ -46,7 +44,7 @@ def run_config_from_args(args, base=None, method: str | None = None):
     else:
         record = tuple(sorted({min(i, rl.iterations) for i in RunConfig().record_at}))
     try:
-        return RunConfig(
+        cfg = RunConfig(
             method=method, seed=seed, record_at=record,
             bc_styles=tuple(args.bc_styles) if args.bc_styles else base.bc_styles,
             demos_path=str(args.demos) if args.demos else base.demos_path,
@@ -59,6 +57,11 @@ def run_config_from_args(args, base=None, method: str | None = None):
             sampling=dataclass_from_args(SamplingConfig, args, prefix="s_", base=base.sampling),
             rl=rl, cone=dataclass_from_args(ConeConfig, args, prefix="cone_", base=base.cone),
             bc=bc, eval=dataclass_from_args(EvalConfig, args, prefix="eval_", base=base.eval))
+        if getattr(args, "preset", None):
+            from kgrl.experiments import presets
+
+            cfg = presets.apply(cfg, args.preset)
+        return cfg
     except ConfigError as exc:
         if exc.field in ("record_at", "bc_styles", "seed"):  # RunConfig's own fields
             msg = str(exc).removeprefix(exc.field).lstrip(": ")
@@ -109,6 +112,10 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     d = RunConfig()
     p.add_argument("--seed", type=nonneg_int, default=None,
                    help=f"seed of every random draw of RL and BC (default {d.seed})")
+    p.add_argument("--preset", choices=["default", "paper"], default=None,
+                   help="paper: exactly the paper's setting (sampling by density alone, fixed "
+                   "sample states, the drawing from the demos' start, the position state), "
+                   "applied over the other options; default: the package's defaults")
     p.add_argument("--quick", action="store_true",
                    help=f"a quick setting: at most {QUICK_ITERATIONS} iterations, {QUICK_EPOCHS} BC epochs")
     p.add_argument("--record-at", type=positive_int, nargs="+", default=None,

@@ -42,7 +42,7 @@ def _run_config(job: dict):
     """The run's config. The paper's demonstration profile runs in the paper's setting —
     sampling by demonstration density alone (``band`` 0), no refinement (``refinements`` 0),
     the drawing from the demonstrations' start (``start_radius`` 0) — so experiments 1–5
-    reproduce the paper's; every other profile (issue 9's sweep) runs with the package's
+    reproduce the paper's; every other profile (the shape sweep) runs with the package's
     defaults, as ``kgrl train`` does."""
     from kgrl.experiments.run import RunConfig
     from kgrl.knowledge.sampling import SamplingConfig
@@ -55,26 +55,27 @@ def _run_config(job: dict):
     paper = job.get("demo_profile", "paper") == "paper"
     rl = RLConfig(method="naive" if job["method"] == "naive" else "guided", seed=job["seed"],
                   state="phase" if job["method"] == "guided_phase" else "position")
-    if paper:  # the paper's fixed sampled states
-        rl = replace(rl, refinements=0)
     bc, ev = BCConfig(), EvalConfig()
     if preset == "quick":
-        rl, bc = replace(rl, iterations=20), replace(bc, epochs=400, mlp_epochs=600)
+        from kgrl.experiments.presets import quick
+
+        rl, bc = quick(rl, bc)
     elif preset == "smoke":
         rl = replace(rl, iterations=3, n_cone=3, n_local=2, max_steps=25)
         bc, ev = replace(bc, epochs=30, mlp_epochs=30), EvalConfig(n_starts=60)
-    sampling = SamplingConfig(band=0.0) if paper else SamplingConfig()
-    if paper:
-        ev = replace(ev, start_radius=0.0)
     # experiment 3 starts from experiment 5's mlp network; every other run needs only the fourier
     styles = ("fourier", "mlp") if job["method"] == "knowledge" and job.get("need_mlp", True) else ("fourier",)
     # a seed is another demonstrator too (the paper's flower keeps its recorded demonstrations)
     demo = DemoConfig(profile=job.get("demo_profile", "paper"), seed=0 if paper else job["seed"])
-    return RunConfig(method="guided" if job["method"] == "guided_phase" else job["method"],
-                     seed=job["seed"], bc_styles=styles,
-                     standard_path=job.get("shape_path", ""), rl=rl, bc=bc, eval=ev, sampling=sampling,
-                     demo=demo,
-                     record_at=tuple(sorted({min(i, rl.iterations) for i in RunConfig().record_at})))
+    cfg = RunConfig(method="guided" if job["method"] == "guided_phase" else job["method"],
+                    seed=job["seed"], bc_styles=styles, standard_path=job.get("shape_path", ""),
+                    rl=rl, bc=bc, eval=ev, sampling=SamplingConfig(), demo=demo,
+                    record_at=tuple(sorted({min(i, rl.iterations) for i in RunConfig().record_at})))
+    if paper:  # the paper's profile runs in the paper's setting (kgrl.experiments.presets)
+        from kgrl.experiments.presets import paper as paper_setting
+
+        cfg = paper_setting(cfg, keep_state=True)
+    return cfg
 
 
 def _ddpg_config(job: dict):

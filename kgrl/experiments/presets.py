@@ -1,0 +1,48 @@
+"""Named settings of a run: one definition each, used by ``kgrl train --preset`` and the suite.
+
+* ``default`` — the package's defaults (sampling band, refinement, the learned pen-down);
+* ``paper`` — exactly the paper's setting: sample states by demonstration density alone
+  (``sampling.band`` 0), the fixed sampled states (``rl.refinements`` 0), the drawing from the
+  demonstrations' start (``eval.start_radius`` 0), the position state.
+
+``quick`` is a size, not a setting: at most :data:`QUICK_ITERATIONS` RL iterations and
+:data:`QUICK_EPOCHS` BC iterations (``kgrl train --quick``, ``kgrl demo``, the suite's quick preset).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from kgrl.errors import ConfigError
+
+PRESETS = ("default", "paper")
+QUICK_ITERATIONS = 20
+"""Quick: at most this many RL iterations."""
+QUICK_EPOCHS = 800
+"""Quick: at most this many BC iterations of the fourier style."""
+QUICK_MLP_EPOCHS = 600
+"""Quick: at most this many BC iterations of the mlp style."""
+
+
+def paper(cfg, keep_state: bool = False):
+    """``cfg`` (a :class:`kgrl.experiments.run.RunConfig`) in the paper's setting;
+    ``keep_state``: leave ``rl.state`` as it is (the suite's ablation of the state)."""
+    rl = replace(cfg.rl, refinements=0, state=cfg.rl.state if keep_state else "position")
+    return replace(cfg, sampling=replace(cfg.sampling, band=0.0), rl=rl,
+                   eval=replace(cfg.eval, start_radius=0.0))
+
+
+def apply(cfg, name: str):
+    """``cfg`` with preset ``name`` applied (``default`` leaves it as it is)."""
+    if name not in PRESETS:
+        raise ConfigError(f"--preset must be one of {PRESETS}, got {name!r}", field="preset")
+    return paper(cfg) if name == "paper" else cfg
+
+
+def quick(rl, bc):
+    """``(rl, bc)`` cut to the quick size."""
+    return (replace(rl, iterations=min(rl.iterations, QUICK_ITERATIONS)),
+            replace(bc, epochs=min(bc.epochs, QUICK_EPOCHS), mlp_epochs=min(bc.mlp_epochs, QUICK_MLP_EPOCHS)))
+
+
+__all__ = ["PRESETS", "apply", "paper", "quick", "QUICK_ITERATIONS", "QUICK_EPOCHS", "QUICK_MLP_EPOCHS"]
