@@ -194,3 +194,32 @@ def test_draw_policy_refuses_task_options(tmp_path, capsys):
     (run / "config.json").write_text("{}")
     assert main(["draw", "--policy", str(run), "--task-cell", "3", "--out", str(tmp_path / "d")]) == 2
     assert "--task-cell: a --policy run draws the task it learned" in capsys.readouterr().err
+
+
+DEPLOY_SKIP = {  # acted on by the command itself, each tested in test_robot_deploy
+    "help": "", "draw_dir": "", "policy": "", "closed_loop": "", "style": "", "host": "",
+    "dry_run": "", "yes": "the confirmation", "realtime": "libfranka's RealtimeConfig",
+    "out": "", "no_rerun": "", "no_progress": "", "ink_height": "the measured ink",
+}
+
+
+def test_every_deploy_option_changes_its_configs():
+    """`kgrl deploy --policy RUN --closed-loop --dry-run`: every DeployConfig, paper, pen,
+    motion, IK and loop option reaches the configs the deploy runs with."""
+    pytest.importorskip("mujoco")
+    from kgrl.config import dataclass_from_args
+    from robot.cli import register
+    from robot.deploy import DeployConfig
+    from robot.loop import LoopConfig
+    from robot.options import draw_config_from_args
+
+    p, sub = _parser("deploy", extra=[register])
+
+    def recorded(args):
+        return (dataclasses.asdict(dataclass_from_args(DeployConfig, args)),
+                dataclasses.asdict(draw_config_from_args(args)),
+                dataclasses.asdict(dataclass_from_args(LoopConfig, args, prefix="loop_")))
+
+    argv = ["deploy", "--policy", "/tmp/run", "--closed-loop", "--host", "127.0.0.1", "--dry-run"]
+    ignored = _walk(p, sub, argv, recorded, DEPLOY_SKIP)
+    assert not ignored, f"accepted and ignored: {ignored}"
