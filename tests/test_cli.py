@@ -152,3 +152,30 @@ def test_train_stopped_during_its_figures_leaves_no_process(tmp_path, sig):
     time.sleep(0.5)
     assert _procs_naming(str(out)) == [], "a child of kgrl train outlived it"
     assert os.path.exists(out / "state.npz")
+
+
+def test_config_file_repeats_a_run_and_options_apply_on_top(tmp_path):
+    import dataclasses
+
+    from kgrl.cli import make_parser
+    from kgrl.cli.train import config_for
+    from kgrl.experiments.run import RunConfig
+
+    p = make_parser(extra=[])
+    first = config_for(p.parse_args(["train", "--standard", "heart", "--rl-iterations", "7",
+                                     "--seed", "3", "--out", str(tmp_path / "a")]), tmp_path / "a", False)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "config.json").write_text(json.dumps(first.to_dict()))
+    again = config_for(p.parse_args(["train", "--config", str(tmp_path / "a"), "--out",
+                                     str(tmp_path / "b")]), tmp_path / "b", False)
+    assert dataclasses.asdict(again) == dataclasses.asdict(first)  # the run, repeated
+    (tmp_path / "c.toml").write_text('standard_path = "star"\n[rl]\niterations = 9\n')
+    c = config_for(p.parse_args(["train", "--config", str(tmp_path / "c.toml"), "--rl-alpha-a", "0.3",
+                                 "--out", str(tmp_path / "c")]), tmp_path / "c", False)
+    assert c.standard_path == "star" and c.rl.iterations == 9 and c.rl.alpha_a == 0.3
+    assert c.bc == RunConfig().bc  # left out: the defaults
+    (tmp_path / "bad.toml").write_text("[rl\n")
+    code = main(["train", "--config", str(tmp_path / "bad.toml"), "--out", str(tmp_path / "d")])
+    assert code == 2
+    (tmp_path / "unknown.toml").write_text("[rl]\nwings = 2\n")
+    assert main(["train", "--config", str(tmp_path / "unknown.toml"), "--out", str(tmp_path / "e")]) == 2

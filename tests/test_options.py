@@ -19,6 +19,7 @@ ALTERNATIVES = {  # a valid non-default value of each string option
 }
 NOT_IN_CONFIG = {  # options that act on the command, not on what the run computes
     "help": "prints help", "out": "the run folder", "resume": "continues a run",
+    "config": "a base config (test_cli.test_config_file_repeats_a_run...)",
     "no_progress": "the progress bar",
 }
 

@@ -95,7 +95,41 @@ def config_for(args, out: Path, resume: bool):
 
     f = Path(out) / "config.json"
     base = RunConfig.from_dict(read_json(f), str(f)) if resume and f.exists() else None
+    if getattr(args, "config", None) is not None:
+        if base is not None:
+            raise ConfigError("--config with --resume: a resumed run keeps its own config.json")
+        base = read_config_file(args.config)
     return run_config_from_args(args, base)
+
+
+def read_config_file(path: Path):
+    """A :class:`RunConfig` from ``--config FILE``: a run folder's ``config.json`` (or the
+    folder itself), or the same fields in TOML — any field left out keeps its default."""
+    import tomllib
+
+    from kgrl.errors import RunFolderError
+    from kgrl.experiments.run import RunConfig
+    from kgrl.io import read_json
+
+    path = Path(path)
+    if path.is_dir():
+        path = path / "config.json"
+    if not path.is_file():
+        raise RunFolderError(f"--config {path}: no such file")
+    if path.suffix.lower() == ".toml":
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise RunFolderError(f"--config {path}: not valid TOML ({exc})") from None
+    elif path.suffix.lower() == ".json":
+        data = read_json(path)
+    else:
+        raise RunFolderError(f"--config {path}: expected a .toml or .json file (a run's config.json)")
+    if isinstance(data, dict) and "record_at" not in data:  # capped at the run's iterations
+        it = (data.get("rl") or {}).get("iterations") if isinstance(data.get("rl"), dict) else None
+        if isinstance(it, int) and it > 0:
+            data = {**data, "record_at": sorted({min(i, it) for i in RunConfig().record_at})}
+    return RunConfig.from_dict(data, str(path))
 
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
@@ -112,6 +146,9 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     d = RunConfig()
     p.add_argument("--seed", type=nonneg_int, default=None,
                    help=f"seed of every random draw of RL and BC (default {d.seed})")
+    p.add_argument("--config", type=Path, default=None, metavar="FILE",
+                   help="start from a config: a run folder's config.json (or the folder) to repeat "
+                   "that run, or the same fields in TOML; options given here apply on top")
     p.add_argument("--preset", choices=["default", "paper"], default=None,
                    help="paper: exactly the paper's setting (sampling by density alone, fixed "
                    "sample states, the drawing from the demos' start, the position state), "
