@@ -57,9 +57,21 @@ def field_docs(cls) -> dict[str, str]:
     return docs
 
 
+COMMON = frozenset({
+    "rl_iterations", "rl_state", "demo_profile", "demo_n_demos", "eval_start_radius",
+    "task_episode_steps", "bc_epochs", "paper_center", "paper_width", "paper_yaw",
+    "motion_draw_speed", "pen_length", "speed", "approach", "max_tracking_error",
+    "disturb_seed", "loop_gate_mm"})
+"""The dataclass options ``--help`` lists (the ones a user changes); ``--help-all`` lists all."""
+SHOW_ALL = False
+"""Set by ``kgrl ... --help-all``: every dataclass option in the help."""
+
+
 def add_dataclass_args(parser: argparse.ArgumentParser, cls, prefix: str = "",
                        skip: tuple[str, ...] = ()) -> None:
-    """Add one ``--{prefix}{field}`` option per field of ``cls`` (defaults from the class)."""
+    """Add one ``--{prefix}{field}`` option per field of ``cls`` (defaults from the class).
+    Only the :data:`COMMON` ones are listed by ``--help`` (all by ``--help-all``); every one
+    is accepted."""
     docs = field_docs(cls)
     hints = typing.get_type_hints(cls)
     group = parser.add_argument_group(f"{cls.__name__} ({cls.__module__})")
@@ -70,6 +82,8 @@ def add_dataclass_args(parser: argparse.ArgumentParser, cls, prefix: str = "",
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
         flag = option_name(prefix, f.name)
         help_ = f"{docs.get(f.name, '')} (default: {default})".replace("%", "%%")  # argparse formats %
+        if not SHOW_ALL and prefix + f.name not in COMMON:
+            help_ = argparse.SUPPRESS
         if typ is bool:
             group.add_argument(flag, dest=prefix + f.name, default=None,
                                action=argparse.BooleanOptionalAction, help=help_)

@@ -179,3 +179,19 @@ def test_config_file_repeats_a_run_and_options_apply_on_top(tmp_path):
     assert code == 2
     (tmp_path / "unknown.toml").write_text("[rl]\nwings = 2\n")
     assert main(["train", "--config", str(tmp_path / "unknown.toml"), "--out", str(tmp_path / "e")]) == 2
+
+
+def test_help_lists_the_common_options_and_help_all_every_one(capsys):
+    import pytest as _pytest
+
+    with _pytest.raises(SystemExit):
+        main(["train", "--help"])
+    short = capsys.readouterr().out
+    with _pytest.raises(SystemExit):
+        main(["train", "--help-all"])
+    full = capsys.readouterr().out
+    assert "--rl-iterations" in short and "--rl-gamma1" not in short and "--help-all" in short
+    assert "--rl-gamma1" in full and full.count("\n  --") > 2 * short.count("\n  --")
+    with _pytest.raises(SystemExit):
+        main(["train", "--help"])
+    assert "--rl-gamma1" not in capsys.readouterr().out  # --help-all did not stick

@@ -55,6 +55,13 @@ def make_parser(extra=None) -> argparse.ArgumentParser:
                      record.register,
                      *(plugins() if extra is None else extra)]:
         register(sub, parent)
+    from kgrl import config
+
+    for name, p in sub.choices.items():
+        hidden = sum(a.help == argparse.SUPPRESS for a in p._actions)
+        if hidden and not config.SHOW_ALL:
+            p.epilog = (f"{hidden} more options (every field of the configs above) are accepted: "
+                        f"`kgrl {name} --help-all` lists them")
     return parser
 
 
@@ -64,11 +71,21 @@ BUILTIN = ("env", "demos", "shapes", "knowledge", "train", "experiments", "recor
 
 def main(argv: list[str] | None = None, extra=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    if "--help-all" in argv:  # every option of every config in the help
+        from kgrl import config
+
+        config.SHOW_ALL = True
+        argv = ["--help" if a == "--help-all" else a for a in argv]
     command = next((a for a in argv if not a.startswith("-")), None)
     if extra is None and command in BUILTIN:
         extra = []
-    parser = make_parser(extra)
-    args = parser.parse_args(argv)
+    try:
+        parser = make_parser(extra)
+        args = parser.parse_args(argv)
+    finally:
+        from kgrl import config
+
+        config.SHOW_ALL = False
     _terminate_as_interrupt()
     try:
         return int(args.func(args) or 0)
