@@ -50,6 +50,9 @@ def policy_from_args(args):
     task, cfg = load_run_task(args.policy)
     run = Path(args.policy)
     know = Knowledge.load(run / "knowledge")
+    from kgrl.experiments.run import RunConfig, check_knowledge
+
+    check_knowledge(know, RunConfig.from_dict(cfg, f"{run}/config.json"), run / "knowledge")
     style = args.style or cfg["bc_styles"][0]
     rl = cfg.get("rl", {})
     L = rl["action_length"]

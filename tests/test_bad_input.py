@@ -423,3 +423,17 @@ def test_connect_to_a_closed_port_is_refused_at_once(tmp_path, capsys):
                      "--connect", f"rerun+http://127.0.0.1:{port}/proxy"], capsys)
     assert code == 2 and "no Rerun viewer listens there" in err, err
     assert time.time() - t0 < 60
+
+
+def test_a_run_whose_knowledge_does_not_match_its_config_is_refused(run_dir, tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    import json as _json
+
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir, copy)
+    cfg = _json.loads((copy / "config.json").read_text())
+    cfg["knowledge"]["l_thre"] = 33.0
+    (copy / "config.json").write_text(_json.dumps(cfg))
+    code, err = run(["draw", "--policy", str(copy), "--out", str(tmp_path / "d"), "--no-video",
+                     "--no-rerun", "--no-progress"], capsys)
+    assert code == 2 and "the saved knowledge does not match config.json" in err and "l_thre" in err, err

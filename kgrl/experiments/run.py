@@ -188,6 +188,7 @@ class Run:
         if not (kdir / "knowledge.npz").exists():
             extract_knowledge(self.demos, self.cfg.knowledge, self.cfg.sampling, self.cfg.task).save(kdir)
         self.know = Knowledge.load(kdir)  # always from disk: a resumed run sees the same bits
+        check_knowledge(self.know, self.cfg, kdir)
 
     def load_state(self) -> dict | None:
         """The resume point (``state.npz``: RL arrays + a JSON ``meta`` entry), or None."""
@@ -488,6 +489,22 @@ def write_progress_csv(path: Path, history: list[dict], durable: bool = False) -
     for h in history:
         w.writerow(["" if h.get(c) is None else h.get(c) for c in cols])
     atomic_write_bytes(path, buf.getvalue().encode(), durable)
+
+
+def check_knowledge(know: Knowledge, cfg: RunConfig, folder: Path) -> None:
+    """Refuse a run folder whose saved knowledge was extracted with other options than its
+    ``config.json`` says (a folder mixed from two runs); ``t_thre`` 0 means "derived", which
+    the knowledge records as the value it derived."""
+    want = asdict(cfg.knowledge)
+    have = asdict(know.config)
+    if want.get("t_thre") == 0:
+        want["t_thre"] = have.get("t_thre")
+    diff = [f"knowledge.{k}: {have[k]!r} vs {want[k]!r}" for k in want if have.get(k) != want[k]]
+    diff += [f"sampling.{k}: {v!r} vs {getattr(cfg.sampling, k)!r}"
+             for k, v in asdict(know.sampling).items() if v != getattr(cfg.sampling, k)]
+    if diff:
+        raise RunFolderError(f"{folder}: the saved knowledge does not match config.json "
+                             f"({'; '.join(diff[:4])}): a folder mixed from two runs? Train in a new --out")
 
 
 def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
