@@ -33,7 +33,7 @@ def _steps(text: str) -> int:
 def _add_draw_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-video", action="store_true", help="skip drawing.mp4")
     p.add_argument("--no-rerun", action="store_true", help="skip run.rrd")
-    p.add_argument("--fps", type=positive_int, default=20, help="video frame rate")
+    p.add_argument("--fps", type=positive_int, default=20, help="video frame rate (default %(default)s)")
     p.add_argument("--steps", type=_steps, default=None,
                    help=f"policy steps (default: the episode length; at most {MAX_EPISODE_STEPS:,})")
     p.add_argument("--full-episode", action="store_true",
@@ -61,7 +61,7 @@ def _add_live_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--serve", nargs="?", const="127.0.0.1", default=None, metavar="IP",
                    help="also serve the recording over gRPC until Ctrl-C, on this machine only unless "
                    "you name another address (open it with `rerun rerun+http://IP:PORT/proxy`)")
-    g.add_argument("--serve-port", type=positive_int, default=9876, help="port of --serve")
+    g.add_argument("--serve-port", type=positive_int, default=9876, help="port of --serve (default %(default)s)")
     g.add_argument("--save", type=Path, default=None, metavar="RRD",
                    help="where the .rrd goes (default: run.rrd in --out)")
     p.add_argument("--viewer", action="store_true",
@@ -323,7 +323,7 @@ def register(sub, task_parent) -> None:
                    help="BC network style of --policy (default: the run's first), or 'sampled' for "
                    "the sampled policy itself (policy.npz)")
     p.add_argument("--demos", type=Path, default=None, help="demonstrations for --knowledge/--demos-mean")
-    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the knowledge policy's target times")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the knowledge policy's target times (default %(default)s)")
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     _add_draw_options(p)
@@ -348,13 +348,13 @@ def register(sub, task_parent) -> None:
                        f"open-loop replays ({', '.join(CONTROLLERS[1:])}). Writes robustness.json/.md/.png.")
     p.add_argument("--policy", type=Path, required=True, help="a `kgrl train` run folder")
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
-    p.add_argument("--trials", type=positive_int, default=10, help="seeded trials per cell")
+    p.add_argument("--trials", type=positive_int, default=10, help="seeded trials per cell (default %(default)s)")
     p.add_argument("--disturb", nargs="+", default=["push", "start", "slip", "lift"], metavar="KIND",
                    help="disturbances (push start slip lift)")
     p.add_argument("--cmaes", type=Path, default=None,
                    help="also replay a CMA-ES stroke: a suite's cmaes run folder (best_path.npz) or a path file")
     p.add_argument("--style", default=None, help="BC network style (default: the run's first)")
-    p.add_argument("--workers", type=nonneg_int, default=0, help="processes (0: one per core)")
+    p.add_argument("--workers", type=nonneg_int, default=0, help="processes (0: one per core; default %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_dataclass_args(p, DisturbConfig, prefix="disturb_", skip=("kind", "seed"))
     add_dataclass_args(p, LoopConfig, prefix="loop_")

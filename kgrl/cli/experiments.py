@@ -45,5 +45,5 @@ def register(sub, task_parent) -> None:
     p.add_argument("--backend", choices=["local", "ray"], default="local",
                    help="local processes, or Ray (pip install 'kgrl[ray]')")
     p.add_argument("--address", default=None, help="Ray cluster address (default: start a local one)")
-    p.add_argument("--workers", type=positive_int, default=2, help="parallel runs (local backend / local Ray)")
+    p.add_argument("--workers", type=positive_int, default=2, help="parallel runs (local backend / local Ray; default %(default)s)")
     p.set_defaults(func=cmd_experiments)

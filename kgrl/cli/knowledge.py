@@ -83,7 +83,7 @@ def register(sub, task_parent) -> None:
     p = sub.add_parser("knowledge", parents=[task_parent],
                        help="extract knowledge (DTW, ProMP, stages, knowledge policy) + Figures 4-6")
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
-    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the knowledge policy's target times")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the knowledge policy's target times (default %(default)s)")
     add_demo_source(p)
     add_dataclass_args(p, KnowledgeConfig, prefix="k_")
     add_dataclass_args(p, SamplingConfig, prefix="s_")

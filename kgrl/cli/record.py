@@ -58,8 +58,8 @@ def register(sub, task_parent) -> None:
                        "demonstration is saved as it is drawn (demo_XXX.csv: x,y,t,pressure) with "
                        "record.json, ready for `kgrl train --demos OUT`.")
     p.add_argument("--out", type=out_folder, required=True, help="folder of the demonstrations")
-    p.add_argument("--n", type=positive_int, default=10, help="demonstrations to record (default 10)")
-    p.add_argument("--port", type=nonneg_int, default=0, help="port of the page (default 0: a free one)")
+    p.add_argument("--n", type=positive_int, default=10, help="demonstrations to record (default %(default)s)")
+    p.add_argument("--port", type=nonneg_int, default=0, help="port of the page (default %(default)s: a free one)")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to listen on (default 127.0.0.1: this machine only)")
     p.add_argument("--no-browser", action="store_true", help="print the page's address, open nothing")
