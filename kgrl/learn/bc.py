@@ -104,8 +104,8 @@ class PhaseFourierPolicy(FourierPolicy):
 
     :math:`h_m` piecewise-linear "hat" weights of :math:`M` anchors spread over the phase
     (they sum to 1). One read-out per stretch of the stroke: where two passes cross, the same
-    position gives each its own action — an additive phase input alone blended them
-    (elle from off-line demonstrations: 0.42 coverage against the sampled policy's 0.71)."""
+    position gives each its own action; an additive phase input alone blends them, and the
+    cloned drawing then takes the wrong branch at crossings."""
 
     def __init__(self, width: float, height: float, hidden: int = 64, n_freq: int = 8,
                  n_phase: int = 8, n_anchor: int = 24):

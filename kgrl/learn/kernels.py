@@ -39,12 +39,8 @@ def _explore(q, first, field, nearest, res, lnx, lny, stage, s0, terminal, gpow,
             else:  # PolicyReader.cell_of, then the field's action
                 c = min(np.int64(q[1, p] / res), lny - 1) * lnx + min(np.int64(q[0, p] / res), lnx - 1)
                 ax, ay = field[c, 0], field[c, 1]
-            if k == 2:
-                r = core_kernels._pen_k2(q, p, ax, ay, bound, hx, hy, cell, nx, ny, ids, rewards,
-                                         visited)
-            else:
-                r = core_kernels._pen_any(q, p, ax, ay, bound, hx, hy, cell, nx, ny, k, ids,
-                                          rewards, visited, tx, ty, bx, by)
+            r = core_kernels._pen(q, p, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards,
+                                  visited, tx, ty, bx, by)
             G[p] += gpow[t] * r
             steps += 1
             if guided:
@@ -128,12 +124,8 @@ def _explore_phase(q, first, field, nearest, res, lnx, lny, ent, ent_stage, ent_
                 ax, ay = first[p, 0], first[p, 1]
             else:
                 ax, ay = field[row, 0], field[row, 1]
-            if k == 2:
-                r = core_kernels._pen_k2(q, p, ax, ay, bound, hx, hy, cell, nx, ny, ids, rewards,
-                                         visited)
-            else:
-                r = core_kernels._pen_any(q, p, ax, ay, bound, hx, hy, cell, nx, ny, k, ids,
-                                          rewards, visited, tx, ty, bx, by)
+            r = core_kernels._pen(q, p, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards,
+                                  visited, tx, ty, bx, by)
             G[p] += gpow[t] * r
             steps += 1
             ph, row = track(ph, q[0, p], q[1, p], res, lnx, lny, ent, ent_stage, ent_dist,
@@ -160,13 +152,8 @@ def _rollout_phase(q, field, res, lnx, lny, ent, ent_stage, ent_dist, far_stage,
             ph, row = track(ph, q[0, p], q[1, p], res, lnx, lny, ent, ent_stage, ent_dist,
                             far_stage, n_stages, cyclic, ahead, back)
             phases[p, t] = ph
-            if k == 2:
-                r = core_kernels._pen_k2(q, p, field[row, 0], field[row, 1], bound, hx, hy, cell,
-                                         nx, ny, ids, rewards, visited)
-            else:
-                r = core_kernels._pen_any(q, p, field[row, 0], field[row, 1], bound, hx, hy, cell,
+            rew[p, t] = core_kernels._pen(q, p, field[row, 0], field[row, 1], bound, hx, hy, cell,
                                           nx, ny, k, ids, rewards, visited, tx, ty, bx, by)
-            rew[p, t] = r
             if record:
                 paths[p, t + 1, 0], paths[p, t + 1, 1] = q[0, p], q[1, p]
 

@@ -70,12 +70,7 @@ class PolicyReader:
         update, then :meth:`read_field` is a single gather per step. ``backend``: 'auto' (the
         compiled :func:`kgrl.learn.kernels.combine` when numba is there, ~9x faster) or
         'numpy' (the reference; the two are tested bit-identical)."""
-        if backend not in ("auto", "numpy"):
-            raise ValueError(f"backend must be 'auto' or 'numpy', got {backend!r}")
-        if backend == "auto" and combine is not None:
-            a = np.ascontiguousarray(actions, dtype=np.float64)
-            return combine(self.w, self.idx, a, float(length), np.empty((len(self.w), 2)))
-        return self._combine(self.w, actions[self.idx], length)
+        return _field(self.w, self.idx, actions, length, backend)
 
     def read_field(self, field: np.ndarray, pos: np.ndarray) -> np.ndarray:
         """Actions ``(n, 2)`` at ``pos`` from a precomputed :meth:`field`."""
@@ -88,6 +83,18 @@ class PolicyReader:
             n = np.sqrt(out[:, 0] ** 2 + out[:, 1] ** 2)[:, None]
             out = np.where(n > 1e-12, out * (length / np.maximum(n, 1e-12)), out)
         return out
+
+
+def _field(w: np.ndarray, idx: np.ndarray, actions: np.ndarray, length: float,
+           backend: str) -> np.ndarray:
+    """``Σ_j w[r, j] · actions[idx[r, j]]`` for every row (renormalised to ``length`` > 0): the
+    compiled :func:`kgrl.learn.kernels.combine` ('auto') or the numpy reference ('numpy')."""
+    if backend not in ("auto", "numpy"):
+        raise ValueError(f"backend must be 'auto' or 'numpy', got {backend!r}")
+    if backend == "auto" and combine is not None:
+        a = np.ascontiguousarray(actions, dtype=np.float64)
+        return combine(w, idx, a, float(length), np.empty((len(w), 2)))
+    return PolicyReader._combine(w, actions[idx], length)
 
 
 class FieldPolicy:
@@ -169,12 +176,7 @@ class PhaseReader:
 
     def field(self, actions: np.ndarray, length: float = 0.0, backend: str = "auto") -> np.ndarray:
         """The policy at every row, ``(rows, 2)`` (:meth:`PolicyReader.field`)."""
-        if backend not in ("auto", "numpy"):
-            raise ValueError(f"backend must be 'auto' or 'numpy', got {backend!r}")
-        if backend == "auto" and combine is not None:
-            a = np.ascontiguousarray(actions, dtype=np.float64)
-            return combine(self.w, self.idx, a, float(length), np.empty((len(self.w), 2)))
-        return PolicyReader._combine(self.w, actions[self.idx], length)
+        return _field(self.w, self.idx, actions, length, backend)
 
 
 class PhaseFieldPolicy:

@@ -197,6 +197,7 @@ class SampledRL:
         self.rng = np.random.default_rng(config.seed)
         self.pmap = phase_map(know, task.config, config) if config.state == "phase" else None
         self.points, self.stage = sample_states(know, self.pmap, config)
+        self.n_first = len(self.points)  # the knowledge's states; refinement's come after
         self.primary = np.arange(len(self.points)) < len(know.points)
         n = len(self.points)
         self.reader = make_reader(self.points, self.stage, self.primary, self.pmap, task.config,
@@ -416,10 +417,9 @@ class SampledRL:
 
     def _set_points(self, points: np.ndarray, stage: np.ndarray) -> None:
         self.points, self.stage = points, stage
-        n_know = len(self.know.points)
-        n_first = n_know if self.pmap is None else len(sample_states(self.know, self.pmap, self.cfg)[0])
+        i = np.arange(len(points))
         # the knowledge's points and refinement's new states read far cells
-        self.primary = (np.arange(len(points)) < n_know) | (np.arange(len(points)) >= n_first)
+        self.primary = (i < len(self.know.points)) | (i >= self.n_first)
         self.reader = make_reader(points, stage, self.primary, self.pmap, self.task.config, self.cfg)
         self._field = None
 

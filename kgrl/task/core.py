@@ -181,6 +181,10 @@ class BatchCore:
         q, grid = self.kernel_state()
         kernels.rollout_field(q, np.ascontiguousarray(field, dtype=np.float64), float(resolution),
                               int(nx), int(ny), int(steps), *grid, rew, paths, record)
+        return self.result(rew, paths, record, coverage)
+
+    def result(self, rew: np.ndarray, paths: np.ndarray, record: bool, coverage: bool) -> dict:
+        """:func:`rollout`'s dict from the episodes' rewards ``(n, steps)`` and paths."""
         out = {"returns": rew.sum(axis=1)}
         if coverage:
             out["coverage"] = self.coverage()
@@ -219,13 +223,7 @@ def rollout(task: Task, starts: np.ndarray, policy, steps: int | None = None,
         return core.run_field(*lookup, steps, record, coverage)
     ran = policy.run(core, steps, record) if hasattr(policy, "run") else None
     if ran is not None:  # a policy with memory that runs its own compiled drawing
-        rew, paths = ran[0], ran[1]
-        out = {"returns": rew.sum(axis=1)}
-        if coverage:
-            out["coverage"] = core.coverage()
-        if record:
-            out["paths"], out["rewards"] = paths, rew
-        return out
+        return core.result(ran[0], ran[1], record, coverage)
     paths = [core.pos.copy()]
     rewards = []
     for _ in range(steps):

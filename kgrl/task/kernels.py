@@ -197,6 +197,15 @@ def _pen_any(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visit
 
 
 @_jit(inline="always")
+def _pen(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by):
+    """One pen's step: :func:`_pen_k2` on the common grid (``k`` = 2), else :func:`_pen_any`."""
+    if k == 2:
+        return _pen_k2(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, ids, rewards, visited)
+    return _pen_any(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited,
+                    tx, ty, bx, by)
+
+
+@_jit(inline="always")
 def _scratch():
     return (np.empty(MAX_K), np.empty(MAX_K), np.empty(MAX_K, dtype=np.int64),
             np.empty(MAX_K, dtype=np.int64))
