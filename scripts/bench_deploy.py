@@ -36,7 +36,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--closed-loop", type=Path, default=None, metavar="RUN",
                     help="also deploy this run's policy in closed loop")
     args = ap.parse_args(argv)
-    from robot.franka import SimulatedFranka
+    from robot.arm.connection import SimulatedFranka
 
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_deploy_"))
     kgrl = [sys.executable, "-m", "kgrl.cli"]

@@ -16,7 +16,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from kgrl.task import Task
-from robot.draw import DrawConfig, draw
+from robot.jobs.draw import DrawConfig, draw
 
 
 def main(argv=None) -> dict:
@@ -26,10 +26,10 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_draw_"))
     if args.policy:
-        from robot.cli import canvas_path_from_args
+        from robot.online.policy import load_policy, policy_path
 
-        ns = argparse.Namespace(policy=args.policy, style=None, steps=None, full_episode=False)
-        task, path, desc = canvas_path_from_args(ns)
+        task, know, policy, desc = load_policy(args.policy)
+        path, _ = policy_path(task, know, policy, None, False)
     else:
         task = Task()
         path, desc = task.standard.resample(task.config.max_step), "standard trajectory at step 4"

@@ -18,8 +18,8 @@ def rng() -> np.random.Generator:
 def scene():
     """The compiled drawing scene (needs the Panda: KGRL_MENAGERIE_PATH or robot_descriptions)."""
     from kgrl.errors import RobotError
-    from robot.model import find_panda_dir
-    from robot.scene import build_scene
+    from robot.scene.model import find_panda_dir
+    from robot.scene.build import build_scene
 
     try:
         find_panda_dir()

@@ -230,7 +230,7 @@ def test_draw_option_out_of_range(tmp_path, capsys, extra, match):
 
 
 def test_broken_menagerie_xml(tmp_path, capsys, monkeypatch, scene):
-    from robot.model import find_panda_dir
+    from robot.scene.model import find_panda_dir
 
     copy = tmp_path / "menagerie" / "franka_emika_panda"
     shutil.copytree(find_panda_dir(), copy)

@@ -85,9 +85,9 @@ def test_robot_subcommands_plug_in_through_the_entry_point():
     from kgrl.cli import ENTRY_POINT_GROUP, plugins
 
     assert "robot" in {e.name for e in entry_points(group=ENTRY_POINT_GROUP)}
-    import robot.cli
+    import robot.commands.cli
 
-    assert robot.cli.register in plugins()
+    assert robot.commands.cli.register in plugins()
 
 
 def test_closed_is_recorded_and_learned(tmp_path):

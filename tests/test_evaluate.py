@@ -35,10 +35,10 @@ def test_eval_protocol(task):
 
 def test_last_new_step_and_the_arms_path_ends_there(task):
     """A drawing that stops completing the stroke halfway: its last new step is where it
-    left, and the arm's path (robot.policy.policy_path) ends there instead of inking on."""
+    left, and the arm's path (robot.online.policy.policy_path) ends there instead of inking on."""
     import types
 
-    from robot.policy import policy_path
+    from robot.online.policy import policy_path
 
     trace = task.standard.resample(4.0)
     half = len(trace) // 2

@@ -126,10 +126,10 @@ DRAW_SKIP = {  # acted on by the command itself, each tested where it acts
 
 def test_every_draw_option_changes_the_drawings_configs():
     pytest.importorskip("mujoco")
-    from robot.cli import register
-    from robot.disturb import DisturbConfig
-    from robot.loop import LoopConfig
-    from robot.options import draw_config_from_args
+    from robot.commands.cli import register
+    from robot.online.disturb import DisturbConfig
+    from robot.online.loop import LoopConfig
+    from robot.commands.options import draw_config_from_args
     from kgrl.config import dataclass_from_args
 
     import socket
@@ -209,10 +209,10 @@ def test_every_deploy_option_changes_its_configs():
     motion, IK and loop option reaches the configs the deploy runs with."""
     pytest.importorskip("mujoco")
     from kgrl.config import dataclass_from_args
-    from robot.cli import register
-    from robot.deploy import DeployConfig
-    from robot.loop import LoopConfig
-    from robot.options import draw_config_from_args
+    from robot.commands.cli import register
+    from robot.arm.execute import DeployConfig
+    from robot.online.loop import LoopConfig
+    from robot.commands.options import draw_config_from_args
 
     p, sub = _parser("deploy", extra=[register])
 

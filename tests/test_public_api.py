@@ -21,7 +21,7 @@ MODULES = _modules()
 
 
 def test_the_module_list_is_complete():
-    assert {"kgrl.knowledge.phase", "kgrl.learn.kernels", "robot.deploy_cli"} <= set(MODULES)
+    assert {"kgrl.knowledge.phase", "kgrl.learn.kernels", "robot.commands.deploy"} <= set(MODULES)
     assert len(MODULES) > 60
 
 

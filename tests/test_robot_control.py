@@ -1,8 +1,8 @@
 import numpy as np
 
-from robot.control import Controller
-from robot.limits import PANDA_LIMITS, check_joint_trajectory
-from robot.mapping import PAPER_TOP
+from robot.control.ik import Controller
+from robot.control.limits import PANDA_LIMITS, check_joint_trajectory
+from robot.scene.mapping import PAPER_TOP
 
 
 def test_ik_converges_and_keeps_the_pen_vertical(scene):
@@ -47,7 +47,7 @@ def test_an_impossible_ik_target_is_a_clear_error(scene):
     import pytest
 
     from kgrl.errors import RobotError
-    from robot.control import Controller
+    from robot.control.ik import Controller
 
     ctl = Controller(scene)
     ctl.reset(scene.home_qpos())

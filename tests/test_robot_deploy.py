@@ -18,11 +18,11 @@ pytest.importorskip("franky", reason="franky-control not installed (pip install 
 pytest.importorskip("franky_sim", reason="franky-sim not installed (pip install 'kgrl[franka]')")
 
 from kgrl.errors import RobotError  # noqa: E402
-from robot.deploy import DeployConfig, DeployInterrupted, DeployRefused, Drawing, check, execute  # noqa: E402
-from robot.draw import DrawConfig, draw  # noqa: E402
-from robot.franka import SimulatedFranka, connect, urdf_limits  # noqa: E402
-from robot.motion import MotionConfig  # noqa: E402
-from robot.scene import HOME  # noqa: E402
+from robot.arm.execute import DeployConfig, DeployInterrupted, DeployRefused, Drawing, check, execute  # noqa: E402
+from robot.jobs.draw import DrawConfig, draw  # noqa: E402
+from robot.arm.connection import SimulatedFranka, connect, urdf_limits  # noqa: E402
+from robot.control.motion import MotionConfig  # noqa: E402
+from robot.scene.build import HOME  # noqa: E402
 
 QUICK = MotionConfig(travel_speed=0.4, down_time=0.3, settle_time=0.1, lift_wait=0.3)
 
@@ -50,10 +50,10 @@ def _still(franka, dt=0.3, tol=1e-3) -> bool:
 
 
 def test_deploys_a_stroke_within_tolerance(drawing, sim_host, tmp_path, busy_core):
-    from robot.deploy_report import write
-    from robot.draw import draw_config_from_dict, read_task
-    from robot.rerun_log import read_rrd
-    from robot.scene import build_scene
+    from robot.arm.report import write
+    from robot.jobs.draw import draw_config_from_dict, read_task
+    from robot.recording.rerun_log import read_rrd
+    from robot.scene.build import build_scene
 
     franka = connect(sim_host)
     assert franka.model == "fr3"
@@ -79,7 +79,7 @@ def test_deploys_a_stroke_within_tolerance(drawing, sim_host, tmp_path, busy_cor
     ents = read_rrd(tmp_path / "deploy.rrd")
     assert {"/world/measured_tip", "/joints/measured/j1", "/tracking/tip_error_mm", "/score"} <= set(ents)
     assert ents["/joints/measured/j1"][0] == r["n_samples"]
-    from robot.rerun_log import blueprint_views
+    from robot.recording.rerun_log import blueprint_views
 
     assert blueprint_views(tmp_path / "deploy.rrd") == 5
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from kgrl.errors import RobotError
-from robot.draw import DrawConfig, draw
-from robot.mapping import PaperLayout
-from robot.rerun_log import blueprint_views, read_rrd
+from robot.jobs.draw import DrawConfig, draw
+from robot.scene.mapping import PaperLayout
+from robot.recording.rerun_log import blueprint_views, read_rrd
 
 
 @pytest.fixture(scope="module")
@@ -99,6 +99,6 @@ def test_a_sharp_corner_is_drawn_slower_within_the_limits(tmp_path, scene):
     assert s["draw_speed_used"] == pytest.approx(tried[-1]["draw_speed"]) and s["draw_speed_used"] < 0.05
     assert s["ink_ratio"] >= 0.95
     with pytest.raises(Exception, match="slowdown must be decreasing"):
-        from robot.motion import MotionConfig
+        from robot.control.motion import MotionConfig
 
         MotionConfig(slowdown=(0.5, 0.7))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from kgrl.cli import main
-from robot.disturb import DisturbConfig, draw_disturbance
+from robot.online.disturb import DisturbConfig, draw_disturbance
 
 
 @pytest.fixture(scope="module")
@@ -18,14 +18,13 @@ def run_dir(quick_run):
 
 @pytest.fixture(scope="module")
 def arm(run_dir, scene):
-    import argparse
 
-    from robot.policy import policy_from_args, policy_path
-    from robot.control import Controller
-    from robot.draw import DrawConfig
-    from robot.loop import ClosedLoop, OpenLoop
+    from robot.online.policy import load_policy, policy_path
+    from robot.control.ik import Controller
+    from robot.jobs.draw import DrawConfig
+    from robot.online.loop import ClosedLoop, OpenLoop
 
-    task, know, policy, _ = policy_from_args(argparse.Namespace(policy=run_dir, style=None))
+    task, know, policy, _ = load_policy(run_dir)
     path, _ = policy_path(task, know, policy, None, False)
     cfg = DrawConfig()
     return {"task": task, "scene": scene, "ctl": Controller(scene, cfg.control), "cfg": cfg,
@@ -33,16 +32,14 @@ def arm(run_dir, scene):
 
 
 def _draw(arm, which, kind="none", seed=0):
-    from kgrl.task.scoring import reference_score
-    from robot.ink import ink_report
-    from robot.loop import run
+    from robot.online.loop import run
+    from robot.recording.ink import score_execution
 
     a = arm
     r = run(a["scene"], a["ctl"], a["task"], a["cfg"].layout, a["cfg"].motion, a[which],
             DisturbConfig(kind=kind, seed=seed))
-    rep = ink_report(a["task"], a["cfg"].layout, r.plan.canvas_path, r.execution.ink.strokes(0.001),
-                     r.execution.force)
-    return r, rep["ink_score"] / reference_score(a["task"])
+    ink = score_execution(a["task"], a["cfg"].layout, r.execution, r.plan, a["scene"].model.opt.timestep)
+    return r, ink.figures["ink_fraction_of_reference"]
 
 
 def test_under_a_push_the_closed_loop_beats_the_replay(arm):
@@ -91,7 +88,7 @@ def test_disturbances_are_deterministic_given_their_seed(arm):
 
 
 def test_closed_loop_setpoints_are_continuous_and_within_limits(arm):
-    from robot.limits import check_joint_trajectory
+    from robot.control.limits import check_joint_trajectory
 
     r, _ = _draw(arm, "closed", "none")
     sp = r.setpoints
@@ -102,7 +99,7 @@ def test_closed_loop_setpoints_are_continuous_and_within_limits(arm):
 
 
 def test_draw_closed_loop_writes_blueprint_events_and_scores(run_dir, tmp_path, capsys):
-    from robot.rerun_log import blueprint_views, read_rrd
+    from robot.recording.rerun_log import blueprint_views, read_rrd
 
     out = tmp_path / "cl"
     assert main(["draw", "--policy", str(run_dir), "--closed-loop", "--disturb", "push", "--out", str(out),
@@ -171,7 +168,7 @@ def _listening(port: int) -> list[str]:
 
 @pytest.mark.skipif(not os.path.exists("/proc/net/tcp"), reason="needs Linux /proc/net/tcp")
 def test_served_recording_binds_to_localhost_only(tmp_path):
-    from robot.rerun_log import recording
+    from robot.recording.rerun_log import recording
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -189,7 +186,7 @@ def test_served_recording_binds_to_localhost_only(tmp_path):
 def test_connect_to_a_listening_viewer_keeps_the_file(tmp_path):
     import rerun as rr
 
-    from robot.rerun_log import read_rrd, recording
+    from robot.recording.rerun_log import read_rrd, recording
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

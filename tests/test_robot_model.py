@@ -1,7 +1,7 @@
 import pytest
 
 from kgrl.errors import RobotError
-from robot import model
+from robot.scene import model
 
 
 def test_env_var_resolves(monkeypatch, tmp_path):

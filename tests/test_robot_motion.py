@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from kgrl.errors import RobotError
-from robot.mapping import PAPER_TOP, PaperLayout
-from robot.motion import MotionConfig, Plan, chaikin, min_jerk, plan_drawing
+from robot.scene.mapping import PAPER_TOP, PaperLayout
+from robot.control.motion import MotionConfig, Plan, chaikin, min_jerk, plan_drawing
 
 
 def test_min_jerk_and_chaikin():

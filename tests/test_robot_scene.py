@@ -2,8 +2,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from robot.mapping import PAPER_TOP, PaperLayout
-from robot.scene import PREFIX
+from robot.scene.mapping import PAPER_TOP, PaperLayout
+from robot.scene.build import PREFIX
 
 
 def test_layout_round_trip(rng):
@@ -44,7 +44,7 @@ def test_pen_rests_on_its_stop_and_arm_holds_home(scene):
 
 def test_building_the_scene_writes_no_mujoco_log(tmp_path, monkeypatch, scene):
     """MuJoCo writes warnings (e.g. an attach with an empty prefix) to MUJOCO_LOG.TXT."""
-    from robot.scene import build_scene
+    from robot.scene.build import build_scene
 
     monkeypatch.chdir(tmp_path)
     build_scene()

@@ -132,9 +132,8 @@ def test_pen_down_episodes_are_counted_and_saved(guided_run):
 
 
 def test_a_phase_run_draws_with_its_tracker(tmp_path):
-    from argparse import Namespace
 
-    from robot.policy import policy_from_args, policy_path
+    from robot.online.policy import load_policy, policy_path
 
     d = tiny(standard_path="elle").to_dict()
     cfg = RunConfig.from_dict({**d, "bc_styles": ["fourier"], "rl": {**d["rl"], "state": "phase"}})
@@ -143,7 +142,7 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
     meta = json.loads((tmp_path / "run" / "bc_fourier.pt.json").read_text())
     assert meta["input"] == "position+phase"
     for style in ("fourier", "sampled"):
-        task, know, policy, _ = policy_from_args(Namespace(policy=tmp_path / "run", style=style))
+        task, know, policy, _ = load_policy(tmp_path / "run", style)
         assert hasattr(policy, "tracked")
         want = m["bc"]["start"] if style == "fourier" else m["final"]["start"]
         assert know.start.tolist() == want  # the saved pen-down point, not a new search
@@ -151,16 +150,15 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
         assert np.allclose(path[0], want)
     # the BC drawing the arm gets is the one the run evaluated
     saved = load_npz(tmp_path / "run" / "bc_paths.npz")["fourier"]
-    task, know, policy, _ = policy_from_args(Namespace(policy=tmp_path / "run", style="fourier"))
+    task, know, policy, _ = load_policy(tmp_path / "run", "fourier")
     path, _ = policy_path(task, know, policy, None, True)
     np.testing.assert_allclose(path, saved, atol=1e-3)  # float32 network: batch of 1 vs 2
 
 
 def test_a_network_of_the_other_state_is_refused(tmp_path, guided_run):
     import shutil
-    from argparse import Namespace
 
-    from robot.policy import policy_from_args
+    from robot.online.policy import load_policy
 
     out, _ = guided_run
     run = tmp_path / "run"
@@ -169,6 +167,6 @@ def test_a_network_of_the_other_state_is_refused(tmp_path, guided_run):
     cfg["rl"]["state"] = "phase"
     (run / "config.json").write_text(json.dumps(cfg))
     with pytest.raises(RunFolderError, match="does not fit the run's phase state"):
-        policy_from_args(Namespace(policy=run, style="fourier"))
+        load_policy(run, "fourier")
     with pytest.raises(RunFolderError, match="a policy of the position state"):
-        policy_from_args(Namespace(policy=run, style="sampled"))
+        load_policy(run, "sampled")

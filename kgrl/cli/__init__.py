@@ -1,7 +1,7 @@
 """The ``kgrl`` command. ``kgrl --help`` lists the subcommands; each has its own ``--help``.
 
 Subcommands of other packages plug in through the entry-point group ``kgrl.commands``: each
-entry is a ``register(subparsers, task_parent)`` function (``robot.cli:register`` adds
+entry is a ``register(subparsers, task_parent)`` function (``robot.commands.cli:register`` adds
 ``draw`` and ``demo``), so :mod:`kgrl` itself never imports :mod:`robot`.
 """
 

@@ -37,12 +37,13 @@ import numpy as np
 
 from kgrl.config import require
 from kgrl.errors import RobotError
-from robot.mapping import PaperLayout
-from robot.model import panda_xml
+from robot.scene.mapping import PaperLayout
+from robot.scene.model import panda_xml
 
-ASSETS = next((d for d in (Path(__file__).resolve().parent / "assets",  # an installed wheel
-                           Path(__file__).resolve().parent.parent / "assets")  # the source tree
-               if (d / "scene.xml").exists()), Path(__file__).resolve().parent.parent / "assets")
+_HERE = Path(__file__).resolve().parent
+ASSETS = next((d for d in (_HERE.parent / "assets",  # an installed wheel: robot/assets
+                           _HERE.parent.parent / "assets")  # the source tree: assets/
+               if (d / "scene.xml").exists()), _HERE.parent.parent / "assets")
 """Our MJCF (``scene.xml``): the top-level ``assets/`` of the source tree, shipped in a wheel
 as ``robot/assets/``."""
 FLANGE_Z = 0.107

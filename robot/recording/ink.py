@@ -7,13 +7,15 @@ and every cell they pass through is paid once.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 from scipy.spatial import cKDTree
 
 from kgrl.task import StandardTrajectory, Task
 from kgrl.task.scoring import polyline_cells, polyline_return
-from robot.mapping import PaperLayout
+from robot.scene.mapping import PaperLayout
 
 
 class InkRecorder:
@@ -94,4 +96,43 @@ def ink_report(task: Task, layout: PaperLayout, commanded: np.ndarray, strokes: 
             "ink_canvas": ink_canvas}
 
 
-__all__ = ["InkRecorder", "ink_report"]
+@dataclass
+class InkScore:
+    """A drawing's ink against its task: JSON-ready ``figures`` and the ink itself."""
+
+    figures: dict
+    ink_canvas: list[np.ndarray]  # ink strokes in canvas units (the sheet's frame)
+
+    @property
+    def points(self) -> np.ndarray:
+        """All ink points, ``(n, 2)`` canvas units."""
+        return np.concatenate(self.ink_canvas) if self.ink_canvas else np.zeros((0, 2))
+
+
+def score_execution(task: Task, layout: PaperLayout, execution, plan, timestep: float) -> InkScore:
+    """Score a simulated drawing's ink: :func:`ink_report` over its contacts (the force figures
+    over the trace phase only, where the pen is meant to touch), plus the evaluation's own
+    figures of the ink (:func:`kgrl.task.evaluate.stroke_metrics`: ``ink_coverage``,
+    ``ink_closed``) and ``ink_fraction_of_reference``, the ink's one-time return over the
+    standard trajectory's (:func:`kgrl.task.scoring.reference_score`).
+
+    Args:
+        execution: a :class:`robot.control.ik.Execution` with ink (the simulation's).
+        plan: its :class:`robot.control.motion.Plan` (phases per tick, the commanded path).
+        timestep: the physics step, s (ink strokes split where contact is lost for 3 steps).
+    """
+    from kgrl.task.evaluate import stroke_metrics
+    from kgrl.task.scoring import reference_score
+
+    trace = np.repeat(plan.phase == plan.PHASES.index("trace"), len(execution.t) // len(plan.phase))
+    rep = ink_report(task, layout, plan.canvas_path, execution.ink.strokes(timestep), execution.force[trace])
+    score = InkScore({k: v for k, v in rep.items() if k != "ink_canvas"}, rep["ink_canvas"])
+    pts = score.points
+    sm = stroke_metrics(task, pts) if len(pts) > 1 else {"coverage": 0.0, "closed": False}
+    ref = reference_score(task)
+    score.figures.update(reference_score=ref, ink_fraction_of_reference=rep["ink_score"] / ref,
+                         ink_coverage=sm["coverage"], ink_closed=sm["closed"])
+    return score
+
+
+__all__ = ["InkRecorder", "InkScore", "ink_report", "score_execution"]

@@ -1,5 +1,5 @@
 """Command-line options shared by the arm's commands: paper, motion, pen, IK and Rerun sinks
-→ :class:`robot.draw.DrawConfig`."""
+→ :class:`robot.jobs.draw.DrawConfig`."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ from kgrl.config import add_dataclass_args, dataclass_from_args
 
 
 def draw_config_from_args(args):
-    from robot.control import ControlConfig
-    from robot.draw import DrawConfig
-    from robot.mapping import PaperLayout
-    from robot.motion import MotionConfig
-    from robot.scene import PenConfig
+    from robot.control.ik import ControlConfig
+    from robot.jobs.draw import DrawConfig
+    from robot.scene.mapping import PaperLayout
+    from robot.control.motion import MotionConfig
+    from robot.scene.build import PenConfig
 
     serve = getattr(args, "serve", None)
     if serve is not None and serve not in ("127.0.0.1", "localhost", "::1"):
@@ -22,7 +22,7 @@ def draw_config_from_args(args):
               file=sys.stderr)
     connect = getattr(args, "connect", None)
     if connect and connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
-        from robot.rerun_log import _viewer_listening
+        from robot.recording.rerun_log import _viewer_listening
 
         _viewer_listening(connect)  # before the drawing, not after it
     return DrawConfig(layout=dataclass_from_args(PaperLayout, args, prefix="paper_"),
@@ -38,10 +38,10 @@ def draw_config_from_args(args):
 
 def add_scene_options(p: argparse.ArgumentParser) -> None:
     """Paper, motion, pen and IK options (``kgrl draw``, ``kgrl deploy --closed-loop``)."""
-    from robot.control import ControlConfig
-    from robot.mapping import PaperLayout
-    from robot.motion import MotionConfig
-    from robot.scene import PenConfig
+    from robot.control.ik import ControlConfig
+    from robot.scene.mapping import PaperLayout
+    from robot.control.motion import MotionConfig
+    from robot.scene.build import PenConfig
 
     add_dataclass_args(p, PaperLayout, prefix="paper_", skip=("canvas_width", "canvas_height"))
     add_dataclass_args(p, MotionConfig, prefix="motion_")

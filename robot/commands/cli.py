@@ -16,9 +16,9 @@ import numpy as np
 
 from kgrl.cli.common import build_task, nonneg_int, out_folder, positive_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
-from robot.options import add_scene_options, draw_config_from_args
+from robot.commands.options import add_scene_options, draw_config_from_args
 from kgrl.task.canvas import MAX_EPISODE_STEPS
-from robot.policy import policy_from_args, policy_path
+from robot.online.policy import load_policy, policy_path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -44,8 +44,8 @@ def _add_draw_options(p: argparse.ArgumentParser) -> None:
 
 def _add_live_options(p: argparse.ArgumentParser) -> None:
     """Closed loop, disturbances, Rerun's script conventions, MuJoCo's viewer (``kgrl draw``)."""
-    from robot.disturb import KINDS, DisturbConfig
-    from robot.loop import LoopConfig
+    from robot.online.disturb import KINDS, DisturbConfig
+    from robot.online.loop import LoopConfig
 
     p.add_argument("--closed-loop", action="store_true",
                    help="drive the arm with the --policy's network reading the pen's measured position "
@@ -83,7 +83,7 @@ def _replay_in_viewer(out: Path, config) -> None:
     import mujoco.viewer
 
     from kgrl.io import load_npz
-    from robot.scene import build_scene
+    from robot.scene.build import build_scene
 
     jt = load_npz(out / "joint_trajectory.npz", keys=("t", "q"))
     scene = build_scene(config.layout, config.pen)
@@ -106,7 +106,7 @@ def canvas_path_from_args(args):
     from kgrl.task import generate_demos, load_demos, load_trajectory_file
 
     if args.policy:
-        task, know, policy, what = policy_from_args(args)
+        task, know, policy, what = load_policy(args.policy, args.style)
         path, m = policy_path(task, know, policy, args.steps, args.full_episode)
         return task, path, (f"{what} of run {args.policy}: canvas coverage {m['coverage']:.3f}, "
                             f"closed {m['closed']}")
@@ -145,9 +145,9 @@ def print_score(s: dict, out) -> None:
 
 def cmd_draw(args) -> int:
     from kgrl.errors import ConfigError
-    from robot.disturb import DisturbConfig
-    from robot.draw import draw, draw_online
-    from robot.loop import ClosedLoop, LoopConfig, OpenLoop
+    from robot.online.disturb import DisturbConfig
+    from robot.jobs.draw import draw, draw_online
+    from robot.online.loop import ClosedLoop, LoopConfig, OpenLoop
 
     if args.viewer:
         _check_display()
@@ -169,36 +169,36 @@ def cmd_draw(args) -> int:
     disturb = dataclass_from_args(DisturbConfig, args, prefix="disturb_")
     loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
     progress = not args.no_progress
+    streams: list = []  # a served Rerun recording, kept alive below
     if args.closed_loop:
         if not args.policy:
             raise ConfigError("--closed-loop drives the arm with a learned policy: give --policy RUN")
-        task, know, policy, what = policy_from_args(args)
+        task, know, policy, what = load_policy(args.policy, args.style)
         desc = f"closed-loop {what} of run {args.policy}"
         print(f"drawing: {desc}, disturbance {disturb.kind}")
         s = draw_online(task, ClosedLoop(policy, know.start, name=desc), args.out, cfg, disturb, loop,
-                        progress=progress, description=desc)
+                        progress=progress, description=desc, keep_stream=streams.append)
     else:
         task, path, desc = canvas_path_from_args(args)
         print(f"drawing: {desc} ({len(path)} points)" + (f", disturbance {disturb.kind}" if disturb.kind != "none" else ""))
         if disturb.kind != "none":
             s = draw_online(task, OpenLoop(path, name=desc), args.out, cfg, disturb, loop,
-                            progress=progress, description=desc)
+                            progress=progress, description=desc, keep_stream=streams.append)
         else:
-            s = draw(task, path, args.out, cfg, progress=progress, source=desc)
+            s = draw(task, path, args.out, cfg, progress=progress, source=desc, keep_stream=streams.append)
     print_score(s, args.out)
     if "policy_steps" in s:
         print(f"  {'closed' if s['closed_loop'] else 'open'} loop: {s['policy_steps']} policy steps, "
               f"{s['policy_waits']} waits; ended: {s['end']}; ink {s['ink_fraction_of_reference']:.3f} of "
               f"the reference score, coverage {s['ink_coverage']:.3f}")
-    _serve_until_interrupted(s, cfg)
+    _serve_until_interrupted(streams, cfg)
     if args.viewer:
         _replay_in_viewer(Path(args.out), cfg)
     return _limits_exit(s)
 
 
-def _serve_until_interrupted(score: dict, cfg) -> None:
-    stream = score.pop("_rerun_stream", None)
-    if stream is None:
+def _serve_until_interrupted(streams: list, cfg) -> None:
+    if not streams:
         return
     url = f"rerun+http://{cfg.rerun_serve}:{cfg.rerun_port}/proxy"
     print(f"serving the Rerun recording at {url} (open it with `rerun {url}`); Ctrl-C stops", flush=True)
@@ -208,7 +208,8 @@ def _serve_until_interrupted(score: dict, cfg) -> None:
     except KeyboardInterrupt:
         pass
     finally:
-        stream.disconnect()
+        for stream in streams:
+            stream.disconnect()
 
 
 def _limits_exit(score: dict) -> int:
@@ -224,7 +225,7 @@ def cmd_demo(args) -> int:
     from kgrl.cli.train import config_for, print_summary
     from kgrl.experiments.run import train
 
-    from robot.model import find_panda_dir
+    from robot.scene.model import find_panda_dir
 
     out = Path(args.out)
     t0 = time.perf_counter()
@@ -243,7 +244,7 @@ def cmd_demo(args) -> int:
     print_summary(m, out / "run")
     print("[2/2] drawing the cloned policy with the simulated Franka Panda")
     args.policy, args.path, args.demos_mean, args.style = str(out / "run"), None, False, None
-    from robot.draw import draw
+    from robot.jobs.draw import draw
 
     task, path, desc = canvas_path_from_args(args)
     s = draw(task, path, out / "draw", draw_cfg, progress=not args.no_progress, source=desc)
@@ -262,15 +263,15 @@ def cmd_demo(args) -> int:
 
 
 def cmd_robustness(args) -> int:
-    from robot.disturb import DisturbConfig
-    from robot.loop import LoopConfig
-    from robot.robustness import RobustnessConfig, robustness
+    from robot.online.disturb import DisturbConfig
+    from robot.online.loop import LoopConfig
+    from robot.jobs.robustness import RobustnessConfig, robustness
 
     cfg = RobustnessConfig(kinds=tuple(args.disturb), trials=args.trials, style=args.style or "",
                            workers=args.workers,
                            disturb=dataclass_from_args(DisturbConfig, args, prefix="disturb_"),
                            loop=dataclass_from_args(LoopConfig, args, prefix="loop_"))
-    policy_from_args(argparse.Namespace(policy=args.policy, style=args.style))  # a bad run fails now
+    load_policy(args.policy, args.style)  # a bad run fails now
     r = robustness(args.policy, args.out, cfg, cmaes=args.cmaes, progress=not args.no_progress)
     print(f"robustness of {args.policy} ({r['trials']} trials per cell, {r['wall_time_s']:.0f} s):")
     for kind, by in r["summary"].items():
@@ -285,12 +286,12 @@ def cmd_robustness(args) -> int:
 
 
 def cmd_franka_sim(args) -> int:
-    """``kgrl franka-sim``: :class:`robot.franka.SimulatedFranka` until Ctrl-C / SIGTERM."""
+    """``kgrl franka-sim``: :class:`robot.arm.connection.SimulatedFranka` until Ctrl-C / SIGTERM."""
     import signal
     import time
 
-    from robot.franka import SimulatedFranka
-    from robot.scene import HOME
+    from robot.arm.connection import SimulatedFranka
+    from robot.scene.build import HOME
 
     def stop(*_):
         raise KeyboardInterrupt
@@ -339,9 +340,9 @@ def register(sub, task_parent) -> None:
     _add_draw_options(p)
     p.set_defaults(func=cmd_demo)
 
-    from robot.disturb import DisturbConfig
-    from robot.loop import LoopConfig
-    from robot.robustness import CONTROLLERS
+    from robot.online.disturb import DisturbConfig
+    from robot.online.loop import LoopConfig
+    from robot.jobs.robustness import CONTROLLERS
 
     p = sub.add_parser("robustness", help="disturbances x controllers x seeded trials on the simulated arm",
                        description="For each disturbance, N seeded trials of: the run's policy in closed loop; "
@@ -360,7 +361,7 @@ def register(sub, task_parent) -> None:
     add_dataclass_args(p, LoopConfig, prefix="loop_")
     p.set_defaults(func=cmd_robustness)
 
-    from robot.deploy_cli import register_deploy
+    from robot.commands.deploy import register_deploy
 
     register_deploy(sub)
 

@@ -34,10 +34,10 @@ from scipy.interpolate import CubicSpline
 
 from kgrl.config import require
 from kgrl.errors import ConfigError, RobotError
-from robot.ink import InkRecorder
-from robot.limits import PANDA_LIMITS
-from robot.motion import Plan
-from robot.scene import HOME, PREFIX, Scene
+from robot.recording.ink import InkRecorder
+from robot.control.limits import PANDA_LIMITS
+from robot.control.motion import Plan
+from robot.scene.build import HOME, PREFIX, Scene
 
 
 @dataclass(frozen=True)
@@ -80,8 +80,11 @@ class Execution:
     force: np.ndarray  # (N,) pen-paper normal force, N
     xpos: np.ndarray  # (K, nbody, 3) body positions (for Rerun)
     xquat: np.ndarray  # (K, nbody, 4) body orientations (wxyz)
-    ink: InkRecorder
+    ink: InkRecorder | None  # the simulated pen's contacts (None on a real arm: no ink sensor)
     wall_time: float  # IK + physics only, s
+    q_set: np.ndarray | None = None  # (N, 7) joint position set-points sent, rad
+    dq: np.ndarray | None = None  # (N, 7) measured joint velocities, rad/s (a real arm)
+    sheet_offset: np.ndarray | None = None  # (N, 2) displacement of the sheet (a slip), m
 
     @property
     def realtime_factor(self) -> float:
@@ -89,7 +92,7 @@ class Execution:
 
 
 class Controller:
-    """mink IK + position servos for a :class:`robot.scene.Scene`."""
+    """mink IK + position servos for a :class:`robot.scene.build.Scene`."""
 
     def __init__(self, scene: Scene, config: ControlConfig = ControlConfig()):
         self.scene, self.cfg = scene, config
@@ -168,7 +171,7 @@ class Controller:
             xpos[k], xquat[k] = data.xpos, data.xquat
         wall = time.perf_counter() - t0
         return Execution(out_t, out_q, out_pen, np.arange(1, K + 1) * plan.dt, q_t, plan.targets,
-                         s_ik, s_act, out_f, xpos, xquat, ink, wall)
+                         s_ik, s_act, out_f, xpos, xquat, ink, wall, q_set=spline(ts), sheet_offset=np.zeros((N, 2)))
 
 
 __all__ = ["ControlConfig", "Controller", "Execution"]

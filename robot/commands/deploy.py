@@ -1,5 +1,5 @@
 """``kgrl deploy``: a drawing, or the closed-loop policy, executed on a Franka (libfranka via
-franky) — see :mod:`robot.deploy` and :mod:`robot.deploy_loop`."""
+franky) — see :mod:`robot.arm.execute` and :mod:`robot.arm.closed_loop`."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import numpy as np
 
 from kgrl.cli.common import out_folder
 from kgrl.config import add_dataclass_args, dataclass_from_args
-from robot.options import add_scene_options, draw_config_from_args
-from robot.policy import policy_from_args
+from robot.commands.options import add_scene_options, draw_config_from_args
+from robot.online.policy import load_policy
 
 
 def _dry_run(out, plan: dict) -> int:
@@ -27,7 +27,7 @@ def _dry_run(out, plan: dict) -> int:
 def workspace_box(scene, q: np.ndarray) -> tuple[list, list]:
     """The pen tip's bounding box ``(lo, hi)`` in the robot's base frame (m) over the joint
     positions ``q (n, 7)`` it will be commanded through."""
-    from robot.deploy_report import tip_positions
+    from robot.arm.report import tip_positions
 
     tip = tip_positions(scene, np.asarray(q)[:: max(len(q) // 2000, 1)])
     return tip.min(axis=0).round(4).tolist(), tip.max(axis=0).round(4).tolist()
@@ -42,7 +42,7 @@ def confirm(plan: dict, yes: bool, ask=input, stdin=None) -> None:
         DeployRefused: answered otherwise, end of input, or no terminal without ``--yes`` —
             before anything is commanded.
     """
-    from robot.deploy import DeployRefused
+    from robot.arm.execute import DeployRefused
 
     lo, hi = plan["pen_box_m"]
     print(f"about to move the {plan['robot_model']} at {plan['host']}:\n"
@@ -71,11 +71,11 @@ def scene_options_given(args) -> list[str]:
     import dataclasses
 
     from kgrl.config import option_name
-    from robot.control import ControlConfig
-    from robot.loop import LoopConfig
-    from robot.mapping import PaperLayout
-    from robot.motion import MotionConfig
-    from robot.scene import PenConfig
+    from robot.control.ik import ControlConfig
+    from robot.online.loop import LoopConfig
+    from robot.scene.mapping import PaperLayout
+    from robot.control.motion import MotionConfig
+    from robot.scene.build import PenConfig
 
     out = []
     for cls, prefix in ((PaperLayout, "paper_"), (PenConfig, "pen_"), (MotionConfig, "motion_"),
@@ -113,10 +113,10 @@ class _Bar:
 def cmd_deploy(args) -> int:
     """Check, then (unless --dry-run) execute a drawing on the arm at --host and measure it."""
 
-    from robot.deploy import DeployConfig, DeployInterrupted, Drawing, check, execute
-    from robot.deploy_report import write
-    from robot.draw import draw_config_from_dict, read_task
-    from robot.franka import connect
+    from robot.arm.execute import DeployConfig, DeployInterrupted, Drawing, check, execute
+    from robot.arm.report import write
+    from robot.jobs.draw import draw_config_from_dict, read_task
+    from robot.arm.connection import connect
 
     config = dataclass_from_args(DeployConfig, args)
     if not -0.01 <= args.ink_height <= 0.01:
@@ -146,7 +146,7 @@ def cmd_deploy(args) -> int:
     print(f"{franka.model} at {franka.host}: {plan['n_samples']} samples, {plan['duration_s']:.1f} s at "
           f"speed {config.speed:g}; limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start "
           f"{plan['start_distance_rad']:.3f} rad away" + (" -> approach first" if plan["approach"] else ""))
-    from robot.scene import build_scene
+    from robot.scene.build import build_scene
 
     scene = build_scene(dcfg.layout, dcfg.pen)
     plan["pen_box_m"] = workspace_box(scene, drawing.q)
@@ -184,19 +184,19 @@ def _deploy_closed_loop(args, config) -> int:
     from dataclasses import replace
 
     from kgrl.errors import ConfigError
-    from robot.deploy import DeployInterrupted
-    from robot.deploy_loop import rehearse, run_closed_loop
-    from robot.deploy_report import write
-    from robot.franka import connect
-    from robot.loop import ClosedLoop, LoopConfig
-    from robot.scene import build_scene
+    from robot.arm.execute import DeployInterrupted
+    from robot.arm.closed_loop import rehearse, run_closed_loop
+    from robot.arm.report import write
+    from robot.arm.connection import connect
+    from robot.online.loop import ClosedLoop, LoopConfig
+    from robot.scene.build import build_scene
 
     if not (args.policy and args.closed_loop):
         raise ConfigError("--policy deploys closed loop (--policy RUN --closed-loop); to replay a policy "
                           "open loop, draw it first (kgrl draw --policy RUN --out D) and deploy D")
     if args.draw_dir is not None:
         raise ConfigError("give either DRAW_DIR or --policy RUN --closed-loop, not both")
-    task, know, policy, what = policy_from_args(args)
+    task, know, policy, what = load_policy(args.policy, args.style)
     dcfg = draw_config_from_args(args)
     dcfg = replace(dcfg, layout=replace(dcfg.layout, canvas_width=task.config.width,
                                         canvas_height=task.config.height),
@@ -237,8 +237,8 @@ def _deploy_closed_loop(args, config) -> int:
 
 
 def register_deploy(sub) -> None:
-    from robot.deploy import DeployConfig
-    from robot.loop import LoopConfig
+    from robot.arm.execute import DeployConfig
+    from robot.online.loop import LoopConfig
 
     p = sub.add_parser("deploy", help="execute a `kgrl draw` folder on a Franka (libfranka via franky) and measure it",
                        description="Connects to the robot at --host, checks the drawing's joint trajectory "

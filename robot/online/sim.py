@@ -1,16 +1,16 @@
-"""The MuJoCo side of an online drawing (:func:`robot.loop.run`); the real arm's counterpart
-is :class:`robot.deploy_loop.RobotExecutor`."""
+"""The MuJoCo side of an online drawing (:func:`robot.online.loop.run`); the real arm's counterpart
+is :class:`robot.arm.closed_loop.RobotExecutor`."""
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
 
-from robot.control import Controller, Execution
-from robot.disturb import Disturbance
-from robot.ink import InkRecorder
-from robot.mapping import PaperLayout
-from robot.motion import hermite
+from robot.control.ik import Controller, Execution
+from robot.online.disturb import Disturbance
+from robot.recording.ink import InkRecorder
+from robot.scene.mapping import PaperLayout
+from robot.control.motion import hermite
 
 
 def _as_slice(idx: np.ndarray):
@@ -21,11 +21,11 @@ def _as_slice(idx: np.ndarray):
     return idx
 
 
-class SimExecutor:
-    """The simulated arm of :func:`robot.loop.run`: per control tick one IK step to the tick's
+class SimExecutor:  # a robot.online.executor.Executor
+    """The simulated arm of :func:`robot.online.loop.run`: per control tick one IK step to the tick's
     target, the tick's cubic-Hermite joint set-points (plus the servo lag fed forward) into the
     position servos, ``mj_step`` at the physics rate with the disturbance applied, and the
-    record (joints, pen, contacts, ticks) that becomes an :class:`robot.control.Execution`."""
+    record (joints, pen, contacts, ticks) that becomes an :class:`robot.control.ik.Execution`."""
 
     def __init__(self, scene, ctl: Controller, disturbance: Disturbance, lay: PaperLayout):
         self.sc, self.m, self.ctl, self.dist, self.lay = scene, scene.model, ctl, disturbance, lay
@@ -114,7 +114,7 @@ class SimExecutor:
         p[:2] -= self.dist.sheet_offset(self.time)
         return self.lay.world_to_canvas(p)[0]
 
-    def finish(self, wall: float) -> tuple[Execution, np.ndarray]:
+    def finish(self, wall: float) -> Execution:
         m = self.m
         m.body_pos[self.paper] = self.paper_pos0
         self.data.xfrc_applied[:] = 0.0
@@ -125,11 +125,10 @@ class SimExecutor:
             rows = np.array(self.ink.rows)
             rows[:, 1:3] -= off[np.clip(np.searchsorted(t_all, rows[:, 0] - 1e-9), 0, len(t_all) - 1)]
             self.ink.rows = [tuple(x) for x in rows]
-        exe = Execution(np.array(r["t"]), np.array(r["q"]), np.array(r["pen"]), np.array(k["t"]),
-                        np.array(k["q"]), np.array(k["target"]), np.array(k["ik"]), np.array(k["act"]),
-                        np.array(r["f"]), np.array(k["xpos"]), np.array(k["xquat"]), self.ink, wall)
-        self.setpoints = np.concatenate(r["u"]) if r["u"] else np.zeros((0, 7))
-        return exe, off
+        return Execution(np.array(r["t"]), np.array(r["q"]), np.array(r["pen"]), np.array(k["t"]),
+                         np.array(k["q"]), np.array(k["target"]), np.array(k["ik"]), np.array(k["act"]),
+                         np.array(r["f"]), np.array(k["xpos"]), np.array(k["xquat"]), self.ink, wall,
+                         q_set=np.concatenate(r["u"]) if r["u"] else np.zeros((0, 7)), sheet_offset=off)
 
 
 __all__ = ["SimExecutor"]

@@ -1,9 +1,9 @@
 r"""Online execution: IK and physics tick by tick, with the stroke given by a path (open loop)
 or by the learned policy reading the pen's measured position (closed loop), under a
-disturbance (:mod:`robot.disturb`).
+disturbance (:mod:`robot.online.disturb`).
 
-Phases as in :mod:`robot.motion`: approach and pen down at the start point, trace, pen up,
-return home. Every control tick (``control_dt``) the IK (:class:`robot.control.Controller`)
+Phases as in :mod:`robot.control.motion`: approach and pen down at the start point, trace, pen up,
+return home. Every control tick (``control_dt``) the IK (:class:`robot.control.ik.Controller`)
 takes one step to the tick's pen-site target; the servo set-point over the tick is the cubic
 Hermite from the previous IK solution to the new one, with backward-difference velocities
 (C¹, one tick of delay; causal, unlike the open-loop planner's spline through all ticks), plus
@@ -39,15 +39,17 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
 from kgrl.config import require
-from robot.control import Controller, Execution
-from robot.disturb import DisturbConfig, Disturbance, draw_disturbance
-from robot.mapping import PAPER_TOP, PaperLayout
-from robot.motion import MotionConfig, Plan, _along, _line, chaikin, min_jerk
-from robot.sim_executor import SimExecutor
+from robot.control.ik import Controller, Execution
+from robot.online.disturb import DisturbConfig, Disturbance, draw_disturbance
+from robot.scene.mapping import PAPER_TOP, PaperLayout
+from robot.control.motion import MotionConfig, Plan, Segment, _along, chaikin, min_jerk, pen_down, pen_up
+from robot.online.executor import Executor
+from robot.online.sim import SimExecutor
 
 
 @dataclass(frozen=True)
@@ -124,15 +126,20 @@ class ClosedLoop:
 
 @dataclass
 class LoopResult:
+    """What :func:`run` gives back: the executor's :class:`Execution` and how the trace went."""
+
     execution: Execution  # its ink is in the sheet's frame (the sheet at its initial pose)
     plan: Plan  # targets/phase per tick; canvas_path = the commanded stroke (sheet frame)
     disturbance: Disturbance
     measured_canvas: np.ndarray  # (m, 2) pen positions at the policy ticks (sheet frame)
-    sheet_offset: np.ndarray  # (N, 2) sheet displacement at each physics step, m
-    setpoints: np.ndarray  # (N, 7) joint position set-points at the physics rate, rad
     steps: int  # policy steps taken (closed loop)
     waits: int  # gated policy ticks (closed loop)
     end_reason: str
+
+    @property
+    def setpoints(self) -> np.ndarray:
+        """(N, 7) joint position set-points at the execution's sample rate, rad."""
+        return self.execution.q_set
 
 
 class _Smooth:
@@ -170,15 +177,21 @@ def _phase(name: str) -> int:
     return Plan.PHASES.index(name)
 
 
+def _run_segments(sim, segments: list[Segment], dt: float) -> None:
+    for seg in segments:
+        k = _phase(seg.phase)
+        for x in seg.targets:
+            sim.tick(x, dt, k)
+
+
 def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig, source,
         disturb: DisturbConfig = DisturbConfig(), loop: LoopConfig = LoopConfig(),
-        executor=None) -> LoopResult:
+        executor: Callable[[Disturbance], Executor] | None = None) -> LoopResult:
     """Draw with ``source`` (:class:`OpenLoop` or :class:`ClosedLoop`) under ``disturb``.
 
-    ``executor(dist) -> object`` replaces the simulation (:class:`robot.sim_executor.SimExecutor`) by anything with its
-    interface — ``tick(target, dt, phase)``, ``site()``, ``site_canvas()``, ``time``,
-    ``last_contact``, ``dist``, ``ticks``, ``setpoints``, ``finish(wall)`` — e.g. a real arm
-    (:class:`robot.deploy_loop.RobotExecutor`); ``execution`` is then what its ``finish`` gives."""
+    ``executor(dist) -> Executor`` replaces the simulation (:class:`robot.online.sim.SimExecutor`)
+    by another :class:`robot.online.executor.Executor`, e.g. a real arm
+    (:class:`robot.arm.closed_loop.RobotExecutor`)."""
     dt = motion.control_dt
     if loop.smooth_time < 2 * dt:  # the semi-implicit filter needs ω·dt <= 1/2 to stay stable
         from kgrl.errors import ConfigError
@@ -200,17 +213,12 @@ def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig,
         start = start + np.array([c * off[0] + s_ * off[1], -s_ * off[0] + c * off[1]]) / layout.scale
         start = np.clip(start, 0.0, [cfg.width, cfg.height])
     w0 = layout.canvas_to_world(start, z_draw)[0]
-    above = w0 + [0, 0, motion.lift + motion.press_depth]
-    pre = [(_line(home, above, max(np.linalg.norm(above - home) / motion.travel_speed * 1.875, 1.0), dt), "approach"),
-           (_line(above, w0, motion.down_time, dt), "down"),
-           (np.repeat(w0[None], max(int(motion.settle_time / dt), 1), axis=0), "down")]
-    t_trace = sum(len(x) for x, _ in pre) * dt
+    pre = pen_down(home, w0, motion)
+    t_trace = sum(len(s.targets) for s in pre) * dt
     dist = pre_dist or draw_disturbance(disturb, t_trace, expected)
     sim = executor(dist) if executor is not None else SimExecutor(scene, ctl, dist, layout)
     wall0 = time.perf_counter()
-    for seg, name in pre:
-        for x in seg:
-            sim.tick(x, dt, _phase(name))
+    _run_segments(sim, pre, dt)
     measured, steps, waits, reason = [], 0, 0, "path traced"
     if not source.closed_loop:
         path = source.path - source.path[0] + start  # from where the pen was set down
@@ -225,17 +233,10 @@ def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig,
     else:
         commanded, last, steps, waits, reason, measured = _closed_trace(sim, source, task, layout, motion,
                                                                         loop, start, n_p, dt, z_draw)
-    above_end = last + [0, 0, motion.lift + motion.press_depth]
-    post = [(_line(last, above_end, motion.down_time, dt), "up"),
-            (np.repeat(above_end[None], max(int(motion.lift_wait / dt), 1), axis=0), "up"),
-            (_line(above_end, home, max(np.linalg.norm(home - above_end) / motion.travel_speed * 1.875, 1.0), dt), "return")]
-    for seg, name in post:
-        for x in seg:
-            sim.tick(x, dt, _phase(name))
-    exe, offsets = sim.finish(time.perf_counter() - wall0)
+    _run_segments(sim, pen_up(last, home, motion), dt)
+    exe = sim.finish(time.perf_counter() - wall0)
     plan = Plan(np.array(sim.ticks["target"]), np.array(sim.ticks["phase"]), commanded, dt)
-    return LoopResult(exe, plan, dist, np.array(measured).reshape(-1, 2), offsets, sim.setpoints, steps,
-                      waits, reason)
+    return LoopResult(exe, plan, dist, np.array(measured).reshape(-1, 2), steps, waits, reason)
 
 
 def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfig, start,

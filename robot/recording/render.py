@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from kgrl.errors import RobotError
-from robot.scene import Scene
+from robot.scene.build import Scene
 
 
 TEMPLATE_RGB = (150, 155, 180)

@@ -1,4 +1,4 @@
-r"""Executing a drawing's joint trajectory on a connected Franka (:mod:`robot.franka`).
+r"""Executing a drawing's joint trajectory on a connected Franka (:mod:`robot.arm.connection`).
 
 The input is a ``kgrl draw`` folder (:class:`Drawing`): its 1 kHz joint trajectory, the paper,
 pen and task it was drawn with. :func:`check` does everything that can be checked before a
@@ -43,8 +43,9 @@ import numpy as np
 
 from kgrl.config import require
 from kgrl.errors import ConfigError, RobotError, RunFolderError
-from robot.franka import Franka, _franky
-from robot.limits import check_joint_trajectory
+from robot.arm.connection import Franka, _franky
+from robot.arm.tracking import Stopped, TrackingStream, end, interruption
+from robot.control.limits import check_joint_trajectory
 
 LIBFRANKA_STIFFNESS = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
 """libfranka's example joint impedance gains, N·m/rad."""
@@ -52,12 +53,6 @@ LIBFRANKA_STIFFNESS = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
 
 class DeployRefused(RobotError):
     """A check failed before any motion: the robot was not commanded."""
-
-
-def interruption(exc: KeyboardInterrupt) -> str:
-    """How a deploy was interrupted, in words: Ctrl-C, or SIGTERM (``kgrl.cli.Terminated``,
-    handled the same way: the robot is braked and what was measured is saved)."""
-    return "terminated (SIGTERM)" if type(exc).__name__ == "Terminated" else "interrupted (Ctrl-C)"
 
 
 class DeployInterrupted(RobotError):
@@ -196,20 +191,6 @@ def check(drawing: Drawing, franka: Franka, config: DeployConfig) -> dict:
             "q_robot": q_now.tolist(), "limits": report}
 
 
-def _end(franka: Franka, stop_time: float) -> None:
-    """End the tracking motion with franky's ``TorqueStopMotion``: the last torque blends into
-    joint damping over ``stop_time`` and the motion finishes once the arm is at rest."""
-    franky = _franky()
-    robot = franka.robot
-    try:
-        if robot.is_in_control:
-            robot.move(franky.TorqueStopMotion(ramp_duration=stop_time), asynchronous=True)
-        robot.join_motion()
-    except Exception as exc:
-        if "preempt" not in str(exc).lower():
-            raise
-
-
 def _move(franka: Franka, q: np.ndarray, factor: float) -> None:
     """A slow position-controlled move; Ctrl-C brakes it with franky's ``JointStopMotion``."""
     franky = _franky()
@@ -251,7 +232,6 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
     error mid-stroke. ``on_progress(t, T)`` is called about twice a second of robot time (a
     progress bar), outside the control cycle's timing.
     """
-    franky = _franky()
     plan = check(drawing, franka, config)
     t_plan, q_plan = scaled(drawing, config.speed)
     robot = franka.robot
@@ -263,85 +243,42 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
         _move(franka, q_plan[0], config.approach_factor)
     approach_s = time.perf_counter() - t0
     dq_plan, tau_plan = feedforward(franka, t_plan, q_plan)
-    K, D = config.stiffness, config.damping
-    motion = franky.JointImpedanceTrackingMotion(stiffness=K, damping=D)
-    motion.set_reference(franky.JointReference(q_plan[0], np.zeros(7), np.zeros(7)))
-    robot.move(motion, asynchronous=True)
-    ki = K / config.integral_time if config.integral_time > 0 else np.zeros(7)
-    integ = np.zeros(7)
-    rows: list[tuple] = []
-    errors: list[str] = []
-    dt = float(t_plan[1] - t_plan[0])
-    n = len(t_plan)
+    dt, n = float(t_plan[1] - t_plan[0]), len(t_plan)
+
+    def reference(now: float):
+        i = min(int(round(now / dt)), n - 1)
+        return q_plan[i], dq_plan[i], tau_plan[i]
+
+    stream = TrackingStream(franka, config, q_plan[0])
     if on_stream:
         on_stream()
     start = time.perf_counter()
-    t_robot0 = robot.state.time.to_sec()
-    last = 0.0
-    next_report = 0.0
-    interrupted = None
+    interrupted, errors = None, []
     try:
-        while True:
-            # the robot's clock, not ours: libfranka's state arrives once per control cycle
-            # (reading it waits for the next one), and a simulator may run slower than real time
-            st = robot.state
-            now = st.time.to_sec() - t_robot0
-            if now > t_plan[-1]:
-                break
-            if rows and now <= rows[-1][0]:  # no new control cycle yet: do not spin on the lock
-                time.sleep(0.0002)
-                continue
-            i = min(int(round(now / dt)), n - 1)
-            qm = np.asarray(st.q)
-            integ = np.clip(integ + ki * (q_plan[i] - qm) * (now - last), -config.integral_limit,
-                            config.integral_limit)
-            last = now
-            motion.set_reference(franky.JointReference(q_plan[i], dq_plan[i], tau_plan[i] + integ))
-            rows.append((now, *qm, *st.dq))
-            if on_progress is not None and now >= next_report:
-                on_progress(now, float(t_plan[-1]))
-                next_report = now + 0.5
-            err = float(np.abs(q_plan[i] - qm).max())
-            if err > config.max_tracking_error:
-                errors = [f"tracking error {err:.3f} rad > max_tracking_error {config.max_tracking_error:g}"]
-                interrupted = f"watchdog: {errors[0]}"
-                break
-            if len(rows) % 64 == 0 and (robot.has_errors or not robot.is_in_control):
-                errors = franka.errors() or ["the robot left the control loop"]
-                interrupted = f"robot error mid-stroke: {', '.join(errors)}"
-                break
-            if stop is not None and stop.is_set():
-                interrupted = "stopped on request"
-                break
-    except KeyboardInterrupt as exc:
-        interrupted = interruption(exc)
-    except Exception as exc:  # franky's NetworkException / ControlException: connection lost, reflex
-        errors = [str(exc)]
-        interrupted = f"robot error mid-stroke: {exc}"
-    stream_s = time.perf_counter() - start
-    robot_s = rows[-1][0] if rows else 0.0
-    rec = {"t": np.array([r[0] for r in rows]), "q": np.array([r[1:8] for r in rows]).reshape(-1, 7),
-           "dq": np.array([r[8:15] for r in rows]).reshape(-1, 7), "t_plan": t_plan, "q_plan": q_plan,
-           "approach_s": approach_s, "stream_s": stream_s, "robot_s": robot_s, "errors": errors, "plan": plan,
+        stream.follow(reference, float(t_plan[-1]), stop=stop,
+                      on_progress=None if on_progress is None else lambda now: on_progress(now, float(t_plan[-1])))
+    except Stopped as exc:
+        interrupted, errors = exc.reason, exc.errors
+    m = stream.record()
+    rec = {"t": m["t"], "q": m["q"], "dq": m["dq"], "t_plan": t_plan, "q_plan": q_plan,
+           "approach_s": approach_s, "stream_s": time.perf_counter() - start,
+           "robot_s": float(m["t"][-1]) if len(m["t"]) else 0.0, "errors": errors, "plan": plan,
            "interrupted": interrupted}
     if interrupted:
         try:
-            _end(franka, config.stop_time)
+            end(franka, config.stop_time)
             where = f"the robot was braked and stands at {np.round(franka.q, 3).tolist()}"
         except Exception as exc:
             errors.append(f"ending the motion: {exc}")
             where = f"the robot could not be reached to brake it ({exc}): check it"
-        raise DeployInterrupted(f"{interrupted} at t = {robot_s:.2f} s of {t_plan[-1]:.2f} s; {where}", rec)
-    t_end = time.perf_counter() + config.settle_time
-    while time.perf_counter() < t_end:
-        motion.set_reference(franky.JointReference(q_plan[-1], np.zeros(7), tau_plan[-1] * 0 + integ))
-        time.sleep(0.002)
-    _end(franka, config.stop_time)
+        raise DeployInterrupted(f"{interrupted} at t = {rec['robot_s']:.2f} s of {t_plan[-1]:.2f} s; {where}", rec)
+    stream.hold(q_plan[-1], config.settle_time)
+    end(franka, config.stop_time)
     if config.return_home and np.abs(franka.q - q_home).max() > config.start_tolerance:
         _move(franka, q_home, config.approach_factor)
     rec["total_s"] = time.perf_counter() - t0
     return rec
 
 
-__all__ = ["interruption", "DeployConfig", "Drawing", "check", "execute", "feedforward", "DeployRefused",
+__all__ = ["DeployConfig", "Drawing", "check", "execute", "feedforward", "DeployRefused",
            "DeployInterrupted", "LIBFRANKA_STIFFNESS"]

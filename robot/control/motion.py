@@ -26,12 +26,13 @@ arm never meets an instantaneous change of direction.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from kgrl.config import require
 from kgrl.errors import ConfigError, RobotError
-from robot.mapping import PAPER_TOP, PaperLayout
+from robot.scene.mapping import PAPER_TOP, PaperLayout
 
 
 @dataclass(frozen=True)
@@ -101,10 +102,56 @@ def chaikin(points: np.ndarray, rounds: int, closed: bool = False) -> np.ndarray
     return p
 
 
+MIN_JERK_PEAK = 15 / 8
+"""Peak over mean speed of a minimum-jerk move: one of length L and duration T peaks at
+1.875 L/T, so a move planned as ``1.875 L / v`` long never exceeds the speed v."""
+
+
 def _line(a: np.ndarray, b: np.ndarray, duration: float, dt: float) -> np.ndarray:
     n = max(int(np.ceil(duration / dt)), 1)
     s = min_jerk(np.arange(1, n + 1) / n)
     return a + s[:, None] * (b - a)
+
+
+class Segment(NamedTuple):
+    """Pen-site targets ``(k, 3)`` (world, m) at ``control_dt``, all of one :attr:`Plan.PHASES` phase."""
+
+    phase: str
+    targets: np.ndarray
+
+
+def travel(a: np.ndarray, b: np.ndarray, config: "MotionConfig") -> np.ndarray:
+    """A minimum-jerk move in the air from ``a`` to ``b`` whose peak speed is
+    ``travel_speed`` (at least 1 s long)."""
+    duration = max(np.linalg.norm(b - a) / config.travel_speed * MIN_JERK_PEAK, 1.0)
+    return _line(a, b, duration, config.control_dt)
+
+
+def above(w: np.ndarray, config: "MotionConfig") -> np.ndarray:
+    """The point ``lift`` above the paper over the pen-down target ``w`` (which is
+    ``press_depth`` below the surface)."""
+    return np.asarray(w, dtype=np.float64) + [0, 0, config.lift + config.press_depth]
+
+
+def pen_down(a: np.ndarray, w: np.ndarray, config: "MotionConfig", phase: str = "approach") -> list[Segment]:
+    """From ``a`` in the air to above ``w``, down onto the paper in ``down_time`` and a
+    ``settle_time`` dwell there, so the pen's spring is compressed before the trace."""
+    dt = config.control_dt
+    top = above(w, config)
+    return [Segment(phase, travel(a, top, config)), Segment("down", _line(top, w, config.down_time, dt)),
+            Segment("down", np.repeat(np.asarray(w, float)[None], max(int(config.settle_time / dt), 1), axis=0))]
+
+
+def pen_up(w: np.ndarray, b: np.ndarray | None, config: "MotionConfig", phase: str = "return") -> list[Segment]:
+    """Up from ``w`` in ``down_time``, a ``lift_wait`` dwell above it, then (unless ``b`` is
+    None) the travel to ``b``."""
+    dt = config.control_dt
+    top = above(w, config)
+    segs = [Segment("up", _line(np.asarray(w, float), top, config.down_time, dt)),
+            Segment("up", np.repeat(top[None], max(int(config.lift_wait / dt), 1), axis=0))]
+    if b is not None:
+        segs.append(Segment(phase, travel(top, np.asarray(b, float), config)))
+    return segs
 
 
 def _along(path: np.ndarray, speed: float, ramp: float, dt: float) -> np.ndarray:
@@ -116,7 +163,7 @@ def _along(path: np.ndarray, speed: float, ramp: float, dt: float) -> np.ndarray
         return path[:1]
     T_const = L / speed
     if T_const <= 2 * ramp:  # short stroke: one minimum-jerk move (peak speed 1.875 L/T)
-        T = max(1.875 * L / speed, dt)
+        T = max(MIN_JERK_PEAK * L / speed, dt)
         s = L * min_jerk(np.arange(1, int(np.ceil(T / dt)) + 1) * dt / T)
     else:
         # speed profile v(t) = speed * min_jerk ramp up / down; integrate numerically
@@ -144,6 +191,13 @@ class Plan:
     def duration(self) -> float:
         return len(self.targets) * self.dt
 
+    @classmethod
+    def of(cls, segments: list[Segment], canvas_path: np.ndarray, dt: float) -> "Plan":
+        """The plan that runs ``segments`` one after another."""
+        targets = np.concatenate([s.targets for s in segments])
+        phase = np.concatenate([np.full(len(s.targets), cls.PHASES.index(s.phase)) for s in segments])
+        return cls(targets, phase, canvas_path, dt)
+
 
 def plan_drawing(canvas_path: np.ndarray, layout: PaperLayout, home_tip: np.ndarray,
                  config: MotionConfig = MotionConfig()) -> Plan:
@@ -155,23 +209,11 @@ def plan_drawing(canvas_path: np.ndarray, layout: PaperLayout, home_tip: np.ndar
     dt = config.control_dt
     z_draw = PAPER_TOP - config.press_depth
     world = layout.canvas_to_world(p, z_draw)
-    above_start = world[0] + [0, 0, config.lift + config.press_depth]
-    above_end = world[-1] + [0, 0, config.lift + config.press_depth]
     home_tip = np.asarray(home_tip, dtype=np.float64)
-    parts = [
-        ("approach", _line(home_tip, above_start,
-                           max(np.linalg.norm(above_start - home_tip) / config.travel_speed * 1.875, 1.0), dt)),
-        ("down", _line(above_start, world[0], config.down_time, dt)),
-        ("down", np.repeat(world[:1], max(int(config.settle_time / dt), 1), axis=0)),
-        ("trace", _along(world, config.draw_speed, config.ramp_time, dt)),
-        ("up", _line(world[-1], above_end, config.down_time, dt)),
-        ("up", np.repeat(above_end[None], max(int(config.lift_wait / dt), 1), axis=0)),
-        ("return", _line(above_end, home_tip,
-                         max(np.linalg.norm(home_tip - above_end) / config.travel_speed * 1.875, 1.0), dt)),
-    ]
-    targets = np.concatenate([x for _, x in parts])
-    phase = np.concatenate([np.full(len(x), Plan.PHASES.index(name)) for name, x in parts])
-    return Plan(targets, phase, p, dt)
+    parts = [*pen_down(home_tip, world[0], config),
+             Segment("trace", _along(world, config.draw_speed, config.ramp_time, dt)),
+             *pen_up(world[-1], home_tip, config)]
+    return Plan.of(parts, p, dt)
 
 
-__all__ = ["MotionConfig", "Plan", "plan_drawing", "chaikin", "min_jerk", "hermite"]
+__all__ = ["MotionConfig", "Plan", "Segment", "plan_drawing", "pen_down", "pen_up", "travel", "above", "chaikin", "min_jerk", "hermite"]

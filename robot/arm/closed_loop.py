@@ -1,10 +1,10 @@
 """The closed loop on a real arm: ``kgrl deploy --policy RUN --closed-loop --host HOST``.
 
-:class:`RobotExecutor` gives :func:`robot.loop.run` a connected Franka instead of the
+:class:`RobotExecutor` gives :func:`robot.online.loop.run` a connected Franka instead of the
 simulation: every control tick the mink IK (our Panda model with its pen, kinematic) steps
 to the tick's pen target, and the tick's cubic-Hermite joint set-points are streamed to the
 robot once per control cycle, timed by the robot's clock, through the same joint impedance
-tracking motion as :func:`robot.deploy.execute` (integral term, watchdog). The pen is
+tracking motion as :func:`robot.arm.execute.execute` (integral term, watchdog). The pen is
 measured by forward kinematics of the robot's reported joints; contact is taken to be the
 measured pen site at or below the paper surface (an arm has no ink sensor).
 
@@ -22,50 +22,41 @@ import mujoco
 import numpy as np
 
 from kgrl.errors import RobotError
-from robot.deploy import DeployConfig, DeployInterrupted, DeployRefused, _end, _move
-from robot.franka import Franka, _franky
-from robot.limits import check_joint_trajectory
-from robot.mapping import PAPER_TOP
-from robot.motion import hermite
-from robot.scene import HOME
+from robot.arm.connection import Franka
+from robot.arm.execute import DeployConfig, DeployInterrupted, DeployRefused, _move
+from robot.arm.tracking import Stopped, TrackingStream, end
+from robot.control.ik import Execution
+from robot.control.limits import check_joint_trajectory
+from robot.scene.mapping import PAPER_TOP
+from robot.control.motion import hermite
+from robot.scene.build import HOME
 
 
-class RobotExecutor:
-    """:func:`robot.loop.run`'s executor on a connected arm (see the module docstring)."""
+class RobotExecutor:  # a robot.online.executor.Executor
+    """:func:`robot.online.loop.run`'s executor on a connected arm (see the module docstring)."""
 
     def __init__(self, franka: Franka, scene, ctl, layout, config: DeployConfig, dist):
-        franky = _franky()
         self.franka, self.sc, self.ctl, self.lay, self.cfg, self.dist = franka, scene, ctl, layout, config, dist
-        self.robot = franka.robot
         self.fk = mujoco.MjData(scene.model)
         q0 = scene.home_qpos()
         ctl.reset(q0)
         self.q_prev = q0[scene.arm_qpos].copy()
         self.v_prev = np.zeros(7)
-        self.rows: list[tuple] = []  # (t, q_ref (7), q (7), dq (7))
-        self.ticks: dict[str, list] = {"target": [], "phase": [], "q": []}
-        self.K = config.stiffness
-        self.ki = self.K / config.integral_time if config.integral_time > 0 else np.zeros(7)
-        self.integ = np.zeros(7)
+        self.ticks: dict[str, list] = {"t": [], "target": [], "phase": [], "q": [], "ik": [], "act": []}
         self.last_contact = 0.0
-        self.motion = franky.JointImpedanceTrackingMotion(stiffness=self.K, damping=config.damping)
-        self.motion.set_reference(franky.JointReference(self.q_prev, np.zeros(7), np.zeros(7)))
-        self.robot.move(self.motion, asynchronous=True)
-        self.t0 = self.robot.state.time.to_sec()
-        self._now = 0.0
-        self._q = franka.q
-        self._measure(self._q)
+        self.stream = TrackingStream(franka, config, self.q_prev)
+        self._measure(self.stream.q)
 
     @property
     def time(self) -> float:
-        return self._now
+        return self.stream.now
 
     def _measure(self, q: np.ndarray) -> None:
         self.fk.qpos[self.sc.arm_qpos] = q
         mujoco.mj_kinematics(self.sc.model, self.fk)
         self._site = self.fk.site_xpos[self.sc.pen_site].copy()
         if self._site[2] <= PAPER_TOP:
-            self.last_contact = self._now
+            self.last_contact = self.stream.now
 
     def site(self) -> np.ndarray:
         return self._site.copy()
@@ -74,70 +65,51 @@ class RobotExecutor:
         return self.lay.world_to_canvas(self._site)[0]
 
     def record(self) -> dict:
-        a = np.array(self.rows).reshape(-1, 22)
-        return {"t": a[:, 0], "q_plan": a[:, 1:8], "t_plan": a[:, 0], "q": a[:, 8:15], "dq": a[:, 15:22]}
+        """The deploy record's measurement: ``t``, ``q``, ``dq`` and the streamed ``q_plan``."""
+        m = self.stream.record()
+        return {"t": m["t"], "q_plan": m["q_ref"], "t_plan": m["t"], "q": m["q"], "dq": m["dq"]}
 
     def tick(self, target: np.ndarray, dt: float, phase: int) -> None:
-        franky = _franky()
         q_new = self.ctl.ik_step(target, dt)[self.sc.arm_qpos].copy()
         v_new = (q_new - self.q_prev) / dt
         knots = np.stack([self.q_prev, dt * self.v_prev, q_new, dt * v_new])  # (4, 7)
-        t_start = self._now
-        robot, cfg = self.robot, self.cfg
+        t_start = self.stream.now
+
+        def reference(now: float):  # the cubic Hermite over the tick
+            q_r, dq_r = hermite(min(max((now - t_start) / dt, 0.0), 1.0), dt) @ knots
+            return q_r, dq_r, np.zeros(7)
+
         try:
-            while self._now < t_start + dt - 1e-9:
-                st = robot.state
-                now = st.time.to_sec() - self.t0
-                if self.rows and now <= self._now:
-                    time.sleep(0.0002)
-                    continue
-                s = min(max((now - t_start) / dt, 0.0), 1.0)  # cubic Hermite over the tick
-                q_ref, dq_ref = hermite(s, dt) @ knots
-                qm = np.asarray(st.q)
-                self.integ = np.clip(self.integ + self.ki * (q_ref - qm) * (now - self._now),
-                                     -cfg.integral_limit, cfg.integral_limit)
-                self.motion.set_reference(franky.JointReference(q_ref, dq_ref, self.integ))
-                self._now, self._q = now, qm
-                self.rows.append((now, *q_ref, *qm, *st.dq))
-                err = float(np.abs(q_ref - qm).max())
-                if err > cfg.max_tracking_error:
-                    raise DeployInterrupted(f"watchdog: tracking error {err:.3f} rad > max_tracking_error "
-                                            f"{cfg.max_tracking_error:g}", self.record())
-                if len(self.rows) % 64 == 0 and (robot.has_errors or not robot.is_in_control):
-                    raise DeployInterrupted("robot error mid-stroke: " + ", ".join(self.franka.errors() or
-                                            ["the robot left the control loop"]), self.record())
-        except KeyboardInterrupt as exc:
-            from robot.deploy import interruption
-
-            raise DeployInterrupted(interruption(exc), self.record()) from None
-        except DeployInterrupted:
-            raise
-        except Exception as exc:  # lost connection
-            raise DeployInterrupted(f"robot error mid-stroke: {exc}", self.record()) from None
-        self._measure(self._q)
+            self.stream.follow(reference, t_start + dt)
+        except Stopped as exc:
+            raise DeployInterrupted(exc.reason, self.record()) from None
+        self._measure(self.stream.q)
         self.q_prev, self.v_prev = q_new, v_new
-        self.ticks["target"].append(np.array(target, dtype=np.float64))
-        self.ticks["phase"].append(phase)
-        self.ticks["q"].append(q_new)
+        k = self.ticks
+        k["t"].append(self.stream.now)
+        k["target"].append(np.array(target, dtype=np.float64))
+        k["phase"].append(phase)
+        k["q"].append(q_new)
+        k["ik"].append(self.ctl.configuration.data.site_xpos[self.sc.pen_site].copy())
+        k["act"].append(self._site.copy())
 
-    @property
-    def setpoints(self) -> np.ndarray:
-        return self.record()["q_plan"]
-
-    def finish(self, wall: float):
-        rec = self.record()
-        rec["stream_s"] = wall
-        rec["robot_s"] = float(rec["t"][-1]) if len(rec["t"]) else 0.0
-        return rec, np.zeros((len(rec["t"]), 2))
+    def finish(self, wall: float) -> Execution:
+        m, k = self.stream.record(), self.ticks
+        n, nk = len(m["t"]), len(k["t"])
+        return Execution(m["t"], m["q"], np.zeros(n), np.array(k["t"]), np.array(k["q"]).reshape(nk, 7),
+                         np.array(k["target"]).reshape(nk, 3), np.array(k["ik"]).reshape(nk, 3),
+                         np.array(k["act"]).reshape(nk, 3), np.zeros(n), np.zeros((nk, 0, 3)),
+                         np.zeros((nk, 0, 4)), None, wall, q_set=m["q_ref"], dq=m["dq"],
+                         sheet_offset=np.zeros((n, 2)))
 
 
 def rehearse(task, source, config, deploy: DeployConfig, franka: Franka, loop) -> dict:
     """The closed loop in simulation, checked against ``franka``'s limits; raises
     :class:`DeployRefused` (robot untouched) when they are exceeded or the robot is in error."""
 
-    from robot.control import Controller
-    from robot.loop import run
-    from robot.scene import build_scene
+    from robot.control.ik import Controller
+    from robot.online.loop import run
+    from robot.scene.build import build_scene
 
     errs = franka.errors()
     if errs:
@@ -161,9 +133,9 @@ def rehearse(task, source, config, deploy: DeployConfig, franka: Franka, loop) -
 
 def run_closed_loop(task, source, config, deploy: DeployConfig, franka: Franka, loop, plan: dict) -> dict:
     """Approach (if allowed), the closed loop on the arm, stop, return; the deploy record."""
-    from robot.control import Controller
-    from robot.loop import run
-    from robot.scene import build_scene
+    from robot.control.ik import Controller
+    from robot.online.loop import run
+    from robot.scene.build import build_scene
 
     robot = franka.robot
     robot.set_collision_behavior([deploy.torque_threshold] * 7, [deploy.force_threshold] * 6)
@@ -184,7 +156,7 @@ def run_closed_loop(task, source, config, deploy: DeployConfig, franka: Franka, 
         r = run(scene, ctl, task, config.layout, config.motion, source, loop=loop, executor=executor)
     except DeployInterrupted as exc:
         try:
-            _end(franka, deploy.stop_time)
+            end(franka, deploy.stop_time)
         except Exception as e:
             exc.record.setdefault("errors", []).append(f"ending the motion: {e}")
         exc.record.update(approach_s=approach_s, stream_s=time.perf_counter() - t0, plan=plan,
@@ -193,10 +165,12 @@ def run_closed_loop(task, source, config, deploy: DeployConfig, franka: Franka, 
         raise
     except RobotError:
         raise
-    _end(franka, deploy.stop_time)
+    end(franka, deploy.stop_time)
     if deploy.return_home and np.abs(franka.q - q_home).max() > deploy.start_tolerance:
         _move(franka, q_home, deploy.approach_factor)
-    rec = r.execution
+    exe = r.execution
+    rec = {"t": exe.t, "q_plan": exe.q_set, "t_plan": exe.t, "q": exe.q, "dq": exe.dq, "stream_s": exe.wall_time,
+           "robot_s": float(exe.t[-1]) if len(exe.t) else 0.0}
     rec.update(approach_s=approach_s, total_s=time.perf_counter() - t0, plan=plan, errors=[],
                interrupted=None, commanded=r.plan.canvas_path, steps=r.steps, waits=r.waits, end=r.end_reason)
     return rec

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from kgrl.errors import RobotError
-from robot.limits import JointLimits
+from robot.control.limits import JointLimits
 
 FCI_PORT = 1337  # libfranka's command port
 

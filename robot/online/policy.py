@@ -4,6 +4,7 @@ canvas units, and its canvas path from the demonstrations' start."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -34,8 +35,17 @@ def policy_path(task, know, policy, steps, full):
     return path, m
 
 
-def policy_from_args(args):
-    """``(task, know, policy, description)`` of ``--policy RUN [--style S]``: the run's BC
+class LoadedPolicy(NamedTuple):
+    """A run's policy with what drawing it needs."""
+
+    task: object  # the run's kgrl.task.Task
+    know: object  # its kgrl.knowledge.Knowledge, ``start`` = the policy's learned pen-down point
+    policy: object  # policy(pos (n, 2)) -> actions (n, 2), or a policy with memory
+    description: str  # e.g. "BC policy (fourier)"
+
+
+def load_policy(run: str | Path, style: str | None = None) -> LoadedPolicy:
+    """The policy of the ``kgrl train`` folder ``run`` (``--policy RUN [--style S]``): the run's BC
     network (or its sampled policy) in canvas units — ``policy(pos (n, 2)) -> actions`` for
     the position state, a policy with memory (``tracked(phase0)``, the knowledge's tracker)
     for the phase state.
@@ -47,13 +57,13 @@ def policy_from_args(args):
     from kgrl.knowledge.extract import Knowledge
     from kgrl.learn.bc import PhaseNetPolicy, as_policy, load_network
 
-    task, cfg = load_run_task(args.policy)
-    run = Path(args.policy)
+    task, cfg = load_run_task(run)
+    run = Path(run)
     know = Knowledge.load(run / "knowledge")
     from kgrl.experiments.run import RunConfig, check_knowledge
 
     check_knowledge(know, RunConfig.from_dict(cfg, f"{run}/config.json"), run / "knowledge")
-    style = args.style or cfg["bc_styles"][0]
+    style = style or cfg["bc_styles"][0]
     rl = cfg.get("rl", {})
     L = rl["action_length"]
     phase = rl.get("state", "position") == "phase"
@@ -69,26 +79,26 @@ def policy_from_args(args):
 
         pol = load_npz(run / "policy.npz", keys=("points", "actions"))
         if pol["points"].shape != pol["actions"].shape or pol["points"].shape[1:] != (2,):
-            raise RunFolderError(f"{args.policy}/policy.npz: points {pol['points'].shape} and "
+            raise RunFolderError(f"{run}/policy.npz: points {pol['points'].shape} and "
                                  f"actions {pol['actions'].shape} must both be (n, 2)")
         saved = str(pol.get("state", "position"))
         if saved != rl.get("state", "position"):
-            raise RunFolderError(f"{args.policy}/policy.npz: a policy of the {saved} state, but "
+            raise RunFolderError(f"{run}/policy.npz: a policy of the {saved} state, but "
                                  f"config.json says {rl.get('state', 'position')!r}")
         if phase:
             if "stage" not in pol:
-                raise RunFolderError(f"{args.policy}/policy.npz: no 'stage' for the phase state")
+                raise RunFolderError(f"{run}/policy.npz: no 'stage' for the phase state")
             reader = PhaseReader(pol["points"], pol["stage"], _primary(pol, know, pmap, rl),
                                  pmap, k=rl["policy_k"], band=rl["phase_band"])
             policy = PhaseFieldPolicy(reader, pol["actions"], L)
         else:
             policy = FieldPolicy(PolicyReader(pol["points"], task.config, k=rl["policy_k"]),
                                  pol["actions"], L)
-        return task, _with_start(know, run, "final"), policy, "sampled policy"
+        return LoadedPolicy(task, _with_start(know, run, "final"), policy, "sampled policy")
     f = run / f"bc_{style}.pt"
     if not f.exists():
         have = sorted(x.stem.removeprefix("bc_") for x in run.glob("bc_*.pt"))
-        raise RunFolderError(f"{args.policy}: no BC network {f.name} (style {style!r}); the run has "
+        raise RunFolderError(f"{run}: no BC network {f.name} (style {style!r}); the run has "
                              f"{', '.join(have) or 'none'} — train with --bc-styles {style}, or pick "
                              "--style from those")
     net, _ = load_network(f, task.config)
@@ -96,7 +106,7 @@ def policy_from_args(args):
         raise RunFolderError(f"{f}: a network over {'(position, phase)' if not phase else 'position'}"
                              f" does not fit the run's {rl.get('state', 'position')} state")
     policy = PhaseNetPolicy(net, pmap, task.config, L) if phase else as_policy(net, task.config, L)
-    return task, _with_start(know, run, style), policy, f"BC policy ({style})"
+    return LoadedPolicy(task, _with_start(know, run, style), policy, f"BC policy ({style})")
 
 
 def _primary(pol, know, pmap, rl):
@@ -132,4 +142,4 @@ def _with_start(know, run: Path, which: str):
     return dataclasses.replace(know, start=p)
 
 
-__all__ = ["policy_from_args", "policy_path", "OVERLAP_STEPS"]
+__all__ = ["LoadedPolicy", "load_policy", "policy_path", "OVERLAP_STEPS"]

@@ -19,12 +19,12 @@ from kgrl.errors import RobotError
 from kgrl.io import atomic_write_bytes, atomic_write_json, atomic_write_npz
 from kgrl.provenance import provenance
 from kgrl.task import Task
-from robot.control import ControlConfig, Controller
-from robot.ink import ink_report
-from robot.limits import check_joint_trajectory
-from robot.mapping import PAPER_TOP, PaperLayout
-from robot.motion import MotionConfig, Plan, plan_drawing
-from robot.scene import PenConfig, build_scene
+from robot.control.ik import ControlConfig, Controller
+from robot.recording.ink import score_execution
+from robot.control.limits import check_joint_trajectory
+from robot.scene.mapping import PAPER_TOP, PaperLayout
+from robot.control.motion import MotionConfig, Plan, plan_drawing
+from robot.scene.build import PenConfig, build_scene
 
 
 @dataclass(frozen=True)
@@ -48,7 +48,7 @@ class DrawConfig:
     """Also stream the recording to a running viewer at this URL (rerun+http://…/proxy)."""
     rerun_serve: str = ""
     """Also serve the recording over gRPC on this address ("" = do not; 127.0.0.1 = this
-    machine only); the caller keeps it alive (``score["_rerun_stream"]``)."""
+    machine only); :func:`draw` hands the live stream to its ``keep_stream``."""
     rerun_port: int = 9876
     """Port of ``rerun_serve``."""
 
@@ -129,8 +129,11 @@ def _write_joint_trajectory(out: Path, t: np.ndarray, q: np.ndarray) -> None:
 
 
 def draw(task: Task, canvas_path: np.ndarray, out_dir: str | Path, config: DrawConfig = DrawConfig(),
-         progress: bool = True, source: str = "") -> dict:
-    """Plan, execute, score, render and log one drawing; returns ``score.json``'s content."""
+         progress: bool = True, source: str = "", keep_stream=None) -> dict:
+    """Plan, execute, score, render and log one drawing; returns ``score.json``'s content.
+
+    ``keep_stream(stream)`` receives the live Rerun stream when the recording is served
+    (``rerun_serve``); the caller keeps it serving and disconnects it."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t_setup = time.perf_counter()
@@ -146,16 +149,18 @@ def draw(task: Task, canvas_path: np.ndarray, out_dir: str | Path, config: DrawC
         if ok:
             break
     extra = {"draw_speed_used": motion.draw_speed, "speeds_tried": tried}
-    return _finish(out, task, scene, config, exe, plan, reach, setup_s, progress, source, extra)
+    return _finish(out, task, scene, config, exe, plan, reach, setup_s, progress, source, extra,
+                   keep_stream=keep_stream)
 
 
 def draw_online(task: Task, source, out_dir: str | Path, config: DrawConfig = DrawConfig(),
-                disturb=None, loop=None, progress: bool = True, description: str = "") -> dict:
-    """A drawing executed tick by tick (:mod:`robot.loop`): the closed-loop policy
-    (:class:`robot.loop.ClosedLoop`) or an open-loop path under a disturbance; the same outputs as
+                disturb=None, loop=None, progress: bool = True, description: str = "",
+                keep_stream=None) -> dict:
+    """A drawing executed tick by tick (:mod:`robot.online.loop`): the closed-loop policy
+    (:class:`robot.online.loop.ClosedLoop`) or an open-loop path under a disturbance; the same outputs as
     :func:`draw`, plus the disturbance, the policy steps and waits, and the set-points' limits."""
-    from robot.disturb import DisturbConfig
-    from robot.loop import LoopConfig, run
+    from robot.online.disturb import DisturbConfig
+    from robot.online.loop import LoopConfig, run
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -170,7 +175,8 @@ def draw_online(task: Task, source, out_dir: str | Path, config: DrawConfig = Dr
              "end": r.end_reason, "setpoint_limits_ok": sp["ok"], "setpoint_limits": sp,
              "loop": asdict(loop or LoopConfig())}
     return _finish(out, task, scene, config, r.execution, r.plan, reach, setup_s, progress, description,
-                   extra, events=[r.disturbance.event()] if r.disturbance.kind != "none" else [])
+                   extra, events=[r.disturbance.event()] if r.disturbance.kind != "none" else [],
+                   keep_stream=keep_stream)
 
 
 def _setup(task: Task, config: DrawConfig):
@@ -182,24 +188,16 @@ def _setup(task: Task, config: DrawConfig):
 
 
 def _finish(out: Path, task: Task, scene, config: DrawConfig, exe, plan: Plan, reach: dict,
-            setup_s: float, progress: bool, source: str, extra: dict, events=()) -> dict:
-    from kgrl.task.evaluate import stroke_metrics
-    from kgrl.task.scoring import reference_score
-
+            setup_s: float, progress: bool, source: str, extra: dict, events=(), keep_stream=None) -> dict:
     lay = config.layout
-    trace = np.repeat(plan.phase == Plan.PHASES.index("trace"), len(exe.t) // len(plan.phase))
-    strokes = exe.ink.strokes(scene.model.opt.timestep)
-    report = ink_report(task, lay, plan.canvas_path, strokes, exe.force[trace])
+    ink = score_execution(task, lay, exe, plan, scene.model.opt.timestep)
     limits = check_joint_trajectory(exe.t, exe.q)
     _write_joint_trajectory(out, exe.t, exe.q)
     ik_err = np.linalg.norm(exe.site_ik - exe.site_target, axis=1)
-    ref = reference_score(task)
-    ink_pts = np.concatenate(report["ink_canvas"]) if report["ink_canvas"] else np.zeros((0, 2))
-    sm = stroke_metrics(task, ink_pts) if len(ink_pts) > 1 else {"coverage": 0.0, "closed": False}
-    score = {k: v for k, v in report.items() if k != "ink_canvas"}
+    ink_pts = ink.points
+    score = dict(ink.figures)
     score.update({
-        "source": source, "reference_score": ref, "ink_fraction_of_reference": report["ink_score"] / ref,
-        "ink_coverage": sm["coverage"], "ink_closed": sm["closed"],
+        "source": source,
         "realtime_factor": exe.realtime_factor,
         "sim_time_s": float(exe.t[-1]), "ik_physics_wall_s": exe.wall_time, "setup_s": setup_s,
         "ik_error_mm_max": float(ik_err.max() * 1e3),
@@ -211,7 +209,7 @@ def _finish(out: Path, task: Task, scene, config: DrawConfig, exe, plan: Plan, r
     if not limits["ok"]:
         score["warning"] = ("the executed joint trajectory violates the Panda's limits: "
                             + ", ".join(limits["violations"]) + " — do not replay it on a real robot")
-    from robot.render import render_frames
+    from robot.recording.render import render_frames
 
     t_r = time.perf_counter()
     score["render"] = render_frames(scene, exe, out / "drawing.mp4" if config.video else None,
@@ -221,19 +219,22 @@ def _finish(out: Path, task: Task, scene, config: DrawConfig, exe, plan: Plan, r
     score["render_s"] = time.perf_counter() - t_r
     info: dict = {}
     if config.rerun:
-        from robot.rerun_log import log_run
+        from robot.recording.rerun_log import log_run
 
         serve = (config.rerun_serve, config.rerun_port) if config.rerun_serve else None
         info = log_run(config.rerun_save or out / "run.rrd", scene, exe, plan, task,
-                       {**score, "ink_canvas": report["ink_canvas"]}, events=events,
+                       {**score, "ink_canvas": ink.ink_canvas}, events=events,
                        connect=config.rerun_connect or None, serve=serve, keep=serve is not None)
         score["rerun_log_s"] = info["log_time_s"]
         score["realtime_factor_with_rerun"] = float(exe.t[-1] / (exe.wall_time + info["log_time_s"]))
     atomic_write_npz(out / "paths.npz", {"commanded": plan.canvas_path, "ink": ink_pts})
     write_task(out, task)
     atomic_write_json(out / "score.json", score)
-    if config.rerun and "stream" in info:
-        score["_rerun_stream"] = info["stream"]
+    if "stream" in info:
+        if keep_stream is None:
+            info["stream"].disconnect()
+        else:
+            keep_stream(info["stream"])
     return score
 
 

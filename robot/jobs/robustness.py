@@ -1,9 +1,9 @@
 """Robustness of a learned policy on the arm: disturbances × controllers × seeded trials.
 
-Controllers (all through :func:`robot.loop.run`, so the same IK, servos and smoothing):
+Controllers (all through :func:`robot.online.loop.run`, so the same IK, servos and smoothing):
 
 * ``closed_loop`` — the run's BC network reading the pen's measured position
-  (:class:`robot.loop.ClosedLoop`);
+  (:class:`robot.online.loop.ClosedLoop`);
 * ``open_loop_replay`` — that policy's undisturbed canvas path, replayed;
 * ``promp_mean`` — the demonstrations' ProMP mean, replayed;
 * ``cmaes`` — a CMA-ES stroke (``best_path.npz`` of a suite's CMA-ES run, or a path file),
@@ -28,9 +28,9 @@ import numpy as np
 
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import atomic_write_bytes, atomic_write_json
-from robot.disturb import KINDS, DisturbConfig
-from robot.draw import DrawConfig
-from robot.loop import LoopConfig
+from robot.online.disturb import KINDS, DisturbConfig
+from robot.jobs.draw import DrawConfig
+from robot.online.loop import LoopConfig
 
 CONTROLLERS = ("closed_loop", "open_loop_replay", "promp_mean", "cmaes")
 
@@ -82,18 +82,17 @@ _W: dict = {}  # per worker process: the scene, controller and sources, built on
 
 
 def _init(run_dir: str, style: str, cmaes: str | None, draw_cfg: DrawConfig) -> None:
-    import argparse
 
-    from robot.policy import policy_from_args, policy_path
-    from robot.control import Controller
-    from robot.loop import ClosedLoop, OpenLoop
-    from robot.scene import build_scene
+    from robot.online.policy import load_policy, policy_path
+    from robot.control.ik import Controller
+    from robot.online.loop import ClosedLoop, OpenLoop
+    from robot.scene.build import build_scene
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
 
     torch.set_num_threads(1)
-    task, know, policy, what = policy_from_args(argparse.Namespace(policy=Path(run_dir), style=style or None))
+    task, know, policy, what = load_policy(run_dir, style or None)
     lay = replace(draw_cfg.layout, canvas_width=task.config.width, canvas_height=task.config.height)
     scene = build_scene(lay, draw_cfg.pen)
     path, _ = policy_path(task, know, policy, None, False)
@@ -108,11 +107,9 @@ def _init(run_dir: str, style: str, cmaes: str | None, draw_cfg: DrawConfig) -> 
 
 def trial(job: dict) -> dict:
     """One (controller, disturbance, seed) in a worker set up by :func:`_init`."""
-    from kgrl.task.evaluate import stroke_metrics
-    from kgrl.task.scoring import reference_score
-    from robot.ink import ink_report
-    from robot.limits import check_joint_trajectory
-    from robot.loop import run
+    from robot.control.limits import check_joint_trajectory
+    from robot.recording.ink import score_execution
+    from robot.online.loop import run
 
     w = _W
     task, lay = w["task"], w["lay"]
@@ -122,19 +119,16 @@ def trial(job: dict) -> dict:
     wall = time.perf_counter() - t0
     exe = r.execution
     trace = r.plan.phase == r.plan.PHASES.index("trace")
-    strokes = exe.ink.strokes(w["scene"].model.opt.timestep)
-    rep = ink_report(task, lay, r.plan.canvas_path, strokes, exe.force)
-    ink = np.concatenate(rep["ink_canvas"]) if rep["ink_canvas"] else np.zeros((0, 2))
-    sm = stroke_metrics(task, ink) if len(ink) > 1 else {"coverage": 0.0, "closed": False}
+    ink = score_execution(task, lay, exe, r.plan, w["scene"].model.opt.timestep)
     track = np.linalg.norm(exe.site_actual - exe.site_target, axis=1)[trace]
     return {**{k: job[k] for k in ("controller", "kind", "seed")},
-            "ink_fraction": rep["ink_score"] / reference_score(task), "ink_coverage": sm["coverage"],
-            "closed": bool(sm["closed"]), "tracking_mm_max": float(track.max() * 1e3) if len(track) else 0.0,
+            "ink_fraction": ink.figures["ink_fraction_of_reference"], "ink_coverage": ink.figures["ink_coverage"],
+            "closed": bool(ink.figures["ink_closed"]), "tracking_mm_max": float(track.max() * 1e3) if len(track) else 0.0,
             "joint_limits_ok": check_joint_trajectory(exe.t, exe.q)["ok"],
             "setpoint_limits_ok": check_joint_trajectory(exe.t, r.setpoints)["ok"],
             "realtime_factor": float(exe.t[-1] / wall), "steps": r.steps, "waits": r.waits,
             "end": r.end_reason, "event": r.disturbance.event(),
-            "ink": [s.tolist() for s in rep["ink_canvas"]] if job["seed"] == 0 else None}
+            "ink": [s.tolist() for s in ink.ink_canvas] if job["seed"] == 0 else None}
 
 
 def summarise(rows: list[dict]) -> dict:

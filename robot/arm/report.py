@@ -9,7 +9,7 @@ reference time of each sample:
 * ink: wherever the measured rigid pen site is at or below the paper surface plus
   ``ink_height`` (the spring-loaded tip then touches the paper), the tip's path is ink, split
   into strokes where it lifts, mapped to the canvas and scored with the task's reward map
-  exactly as the simulated drawing's contacts are (:func:`robot.ink.ink_report`).
+  exactly as the simulated drawing's contacts are (:func:`robot.recording.ink.ink_report`).
 
 Writes ``deploy.json``, ``deploy_trajectory.npz``, ``deploy.png`` (planned vs measured pen
 path on the canvas) and ``deploy.rrd``.
@@ -24,7 +24,7 @@ import numpy as np
 
 from kgrl.io import atomic_write_json, atomic_write_npz
 from kgrl.provenance import provenance
-from robot.mapping import PAPER_TOP
+from robot.scene.mapping import PAPER_TOP
 
 
 def tip_positions(scene, q: np.ndarray) -> np.ndarray:
@@ -46,8 +46,8 @@ def ink_strokes(tip: np.ndarray, ink_height: float = 0.0, min_points: int = 2) -
 
 
 def measure(rec: dict, scene, task, layout, commanded: np.ndarray, ink_height: float = 0.0) -> dict:
-    """Tracking and ink figures of one deployment record (:func:`robot.deploy.execute`)."""
-    from robot.ink import ink_report
+    """Tracking and ink figures of one deployment record (:func:`robot.arm.execute.execute`)."""
+    from robot.recording.ink import ink_report
 
     t, q = rec["t"], rec["q"]
     t_plan, q_plan = rec["t_plan"], rec["q_plan"]

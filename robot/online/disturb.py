@@ -31,7 +31,7 @@ import numpy as np
 
 from kgrl.config import require
 from kgrl.errors import ConfigError
-from robot.motion import min_jerk
+from robot.control.motion import min_jerk
 
 KINDS = ("none", "push", "start", "slip", "lift")
 

@@ -1,0 +1,147 @@
+r"""The one streaming loop to a connected arm: a joint impedance *tracking* motion whose
+reference is set from Python once per control cycle, timed by the robot's own clock.
+
+Both ways of drawing on the arm stream through :class:`TrackingStream` — a recorded drawing
+(:func:`robot.arm.execute.execute`) and the closed loop
+(:class:`robot.arm.closed_loop.RobotExecutor`). Per control cycle, with reference
+:math:`(q_r, \dot q_r, \tau_r)` from the caller:
+
+.. math:: \tau = K (q_r - q) + D (\dot q_r - \dot q) + \tau_r + \tfrac{K}{T_i}\textstyle\int (q_r - q)\,dt,
+
+the integral clamped at ``integral_limit`` N·m (it removes the steady offsets of the robot's
+gravity and friction models). A *watchdog* stops the stream when the tracking error
+:math:`\max_j |q_r - q|` exceeds ``max_tracking_error``; robot errors (a reflex, the robot
+leaving the control loop, a lost connection) and Ctrl-C/SIGTERM stop it too. Every stop is a
+:class:`Stopped` carrying the reason in words; the caller brakes the arm (:func:`end`).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from robot.arm.connection import Franka, _franky
+
+Reference = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+"""``reference(t) -> (q_r, dq_r, tau_r)`` at robot time ``t`` (s since the stream started)."""
+
+ERROR_CHECK_EVERY = 64
+"""Control cycles between two reads of the robot's error flags (each read costs a lock)."""
+
+
+def interruption(exc: KeyboardInterrupt) -> str:
+    """How a deploy was interrupted, in words: Ctrl-C, or SIGTERM (``kgrl.cli.Terminated``,
+    handled the same way: the robot is braked and what was measured is saved)."""
+    return "terminated (SIGTERM)" if type(exc).__name__ == "Terminated" else "interrupted (Ctrl-C)"
+
+
+class Stopped(Exception):
+    """The stream stopped before its end: ``reason`` in words, the robot's ``errors``."""
+
+    def __init__(self, reason: str, errors: list[str] | None = None):
+        super().__init__(reason)
+        self.reason, self.errors = reason, list(errors or [])
+
+
+class TrackingStream:
+    """A started joint impedance tracking motion on ``franka``, holding ``q0``.
+
+    Args:
+        franka: the connected arm.
+        config: a :class:`robot.arm.execute.DeployConfig` (gains, integral term, watchdog).
+        q0: the first reference (the arm's pose), rad.
+    """
+
+    def __init__(self, franka: Franka, config, q0: np.ndarray):
+        franky = _franky()
+        self.franka, self.robot, self.cfg = franka, franka.robot, config
+        K = config.stiffness
+        self.ki = K / config.integral_time if config.integral_time > 0 else np.zeros(7)
+        self.integral = np.zeros(7)
+        self.motion = franky.JointImpedanceTrackingMotion(stiffness=K, damping=config.damping)
+        self.motion.set_reference(franky.JointReference(np.asarray(q0, float), np.zeros(7), np.zeros(7)))
+        self.robot.move(self.motion, asynchronous=True)
+        self.t0 = self.robot.state.time.to_sec()
+        self.now = 0.0  # robot time of the last control cycle streamed, s
+        self.q = franka.q  # measured at that cycle, rad
+        self.rows: list[tuple] = []  # (t, q_r (7), q (7), dq (7)) per control cycle
+
+    def follow(self, reference: Reference, until: float, stop=None, on_progress=None) -> None:
+        """Stream ``reference`` until the robot's clock reaches ``until`` (s); raises
+        :class:`Stopped`. ``stop`` (a ``threading.Event``) stops on request; ``on_progress(t)``
+        is called about twice a second of robot time."""
+        franky = _franky()
+        robot, cfg = self.robot, self.cfg
+        next_report = self.now
+        try:
+            while self.now < until - 1e-9:
+                # the robot's clock, not ours: libfranka's state arrives once per control cycle
+                # (reading it waits for the next one), and a simulator may run slower than real time
+                st = robot.state
+                now = st.time.to_sec() - self.t0
+                if self.rows and now <= self.now:  # no new control cycle yet: do not spin on the lock
+                    time.sleep(0.0002)
+                    continue
+                q_r, dq_r, tau_r = reference(now)
+                qm = np.asarray(st.q)
+                self.integral = np.clip(self.integral + self.ki * (q_r - qm) * (now - self.now),
+                                        -cfg.integral_limit, cfg.integral_limit)
+                self.motion.set_reference(franky.JointReference(q_r, dq_r, tau_r + self.integral))
+                self.now, self.q = now, qm
+                self.rows.append((now, *q_r, *qm, *st.dq))
+                if on_progress is not None and now >= next_report:
+                    on_progress(now)
+                    next_report = now + 0.5
+                err = float(np.abs(q_r - qm).max())
+                if err > cfg.max_tracking_error:
+                    msg = f"tracking error {err:.3f} rad > max_tracking_error {cfg.max_tracking_error:g}"
+                    raise Stopped(f"watchdog: {msg}", [msg])
+                if len(self.rows) % ERROR_CHECK_EVERY == 0 and (robot.has_errors or not robot.is_in_control):
+                    errors = self.franka.errors() or ["the robot left the control loop"]
+                    raise Stopped(f"robot error mid-stroke: {', '.join(errors)}", errors)
+                if stop is not None and stop.is_set():
+                    raise Stopped("stopped on request")
+        except Stopped:
+            raise
+        except KeyboardInterrupt as exc:
+            raise Stopped(interruption(exc)) from None
+        except Exception as exc:  # franky's NetworkException / ControlException: connection lost, reflex
+            raise Stopped(f"robot error mid-stroke: {exc}", [str(exc)]) from None
+
+    def hold(self, q: np.ndarray, seconds: float) -> None:
+        """Hold the reference ``q`` (and the integral term) for ``seconds`` of wall time."""
+        franky = _franky()
+        t_end = time.perf_counter() + seconds
+        while time.perf_counter() < t_end:
+            self.motion.set_reference(franky.JointReference(q, np.zeros(7), self.integral))
+            time.sleep(0.002)
+
+    def record(self) -> dict:
+        """``t`` (s), ``q_ref``, ``q``, ``dq`` per streamed control cycle."""
+        a = np.array(self.rows).reshape(-1, 22)
+        return {"t": a[:, 0], "q_ref": a[:, 1:8], "q": a[:, 8:15], "dq": a[:, 15:22]}
+
+
+PREEMPTED = "Move command preempted!"
+"""libfranka's message when a new motion replaces a running one; it has no exception type of
+its own (a ``ControlException``), so franky's own tracker matches this text too."""
+
+
+def end(franka: Franka, stop_time: float) -> None:
+    """End the tracking motion with franky's ``TorqueStopMotion``: the last torque blends into
+    joint damping over ``stop_time`` and the motion finishes once the arm is at rest. The
+    tracking motion's own end — preempted by the stop motion — is not an error."""
+    franky = _franky()
+    robot = franka.robot
+    try:
+        if robot.is_in_control:
+            robot.move(franky.TorqueStopMotion(ramp_duration=stop_time), asynchronous=True)
+        robot.join_motion()
+    except franky.ControlException as exc:
+        if PREEMPTED not in str(exc):
+            raise
+
+
+__all__ = ["TrackingStream", "Stopped", "Reference", "interruption", "end"]
