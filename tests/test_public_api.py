@@ -103,3 +103,15 @@ def test_pyproject_lists_every_package():
                for f in (root / top).rglob("__init__.py")}
     assert listed == on_disk | {"robot.assets"}
     assert (root / "assets" / "scene.xml").exists()
+
+
+def test_tests_mirror_the_packages():
+    """tests/kgrl/... and tests/robot/... follow the packages: every test folder is a package."""
+    root = pathlib.Path(__file__).resolve().parent.parent
+    dirs = [d for d in (root / "tests").rglob("*") if d.is_dir() and d.name != "__pycache__"]
+    assert dirs, "no test folders"
+    stray = [str(d.relative_to(root / "tests")) for d in dirs
+             if not (root / d.relative_to(root / "tests") / "__init__.py").is_file()]
+    assert not stray, f"test folders with no package of the same path: {stray}"
+    loose = [f.name for f in (root / "tests").glob("test_*.py")]
+    assert sorted(loose) == ["test_public_api.py", "test_readme.py"], loose  # the whole-repo tests

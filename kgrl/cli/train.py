@@ -194,9 +194,50 @@ def print_summary(m: dict, out) -> None:
 def cmd_train(args) -> int:
     from kgrl.experiments.run import train
 
+    if args.drawing is not None:
+        return cmd_train_drawing(args)
+    from kgrl.task.drawing import DrawingConfig
+
+    given = [o for o in ("workers", "backend", "address") if getattr(args, o) is not None]
+    given += [option_name("drawing_", f) for f in DrawingConfig.__dataclass_fields__
+              if getattr(args, "drawing_" + f, None) is not None]
+    if given:
+        raise ConfigError(f"{', '.join(o if o.startswith('--') else '--' + o for o in given)}: "
+                          "for the strokes of a --drawing; give --drawing FILE")
     cfg = config_for(args, args.out, args.resume)
     m = train(args.out, cfg, resume=args.resume, progress=not args.no_progress)
     print_summary(m, args.out)
+    return 0
+
+
+def cmd_train_drawing(args) -> int:
+    """``kgrl train --drawing FILE``: every stroke a run (kgrl.experiments.drawing)."""
+    from kgrl.experiments.drawing import learn_drawing
+    from kgrl.task.drawing import DrawingConfig, read_drawing
+
+    if args.standard is not None or getattr(args, "closed", None) is not None:
+        raise ConfigError("--standard/--closed: a --drawing gives every stroke's standard trajectory")
+    if args.backend not in (None, "local", "ray"):
+        raise ConfigError(f"--backend {args.backend}: choose local or ray")
+    if args.address and args.backend != "ray":
+        raise ConfigError("--address: the Ray cluster's address, only with --backend ray")
+    base = config_for(args, Path(args.out) / "_base", False)
+    f = Path(args.out) / "drawing.json"
+    if args.resume and f.is_file():  # the drawing's own base config, the options given on top
+        from kgrl.experiments.run import RunConfig
+        from kgrl.io import read_json
+
+        base = run_config_from_args(args, RunConfig.from_dict(read_json(f).get("config", {}), str(f)))
+    strokes = read_drawing(args.drawing, base.task, dataclass_from_args(DrawingConfig, args, prefix="drawing_"))
+    rec = learn_drawing(args.out, strokes, base, args.drawing,
+                        dataclass_from_args(DrawingConfig, args, prefix="drawing_"), demos=args.demos,
+                        resume=args.resume, backend=args.backend or "local", address=args.address or "",
+                        workers=2 if args.workers is None else args.workers)
+    print(f"drawing run in {args.out}: {len(strokes)} strokes, order {rec['order']}")
+    for s, r in zip(rec["strokes"], rec["results"]):
+        print(f"  {s['folder']}: {s['length']:.0f} units, {'closed' if s['closed'] else 'open'}; "
+              f"BC coverage {r.get('bc_coverage', float('nan')):.3f}")
+    print(f"draw it: kgrl draw --policy {args.out} --out DRAW_DIR")
     return 0
 
 
@@ -208,5 +249,17 @@ def register(sub, task_parent) -> None:
     p.add_argument("--out", type=out_folder, required=True, help="run folder")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--drawing", type=Path, default=None, metavar="FILE",
+                   help="learn a drawing of several strokes: an SVG file, or a folder with one "
+                   "standard CSV per stroke; each stroke is a run of its own in --out (with "
+                   "--demos: a demonstrations folder per stroke, named like the stroke)")
+    p.add_argument("--workers", type=positive_int, default=None,
+                   help="strokes of a --drawing learned at a time (default 2)")
+    p.add_argument("--backend", choices=["local", "ray"], default=None,
+                   help="where a --drawing's strokes run (default local)")
+    p.add_argument("--address", default=None, help="Ray cluster address (--backend ray)")
+    from kgrl.task.drawing import DrawingConfig
+
+    add_dataclass_args(p, DrawingConfig, prefix="drawing_")
     add_run_options(p)
     p.set_defaults(func=cmd_train)

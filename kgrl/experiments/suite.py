@@ -51,6 +51,8 @@ def _run_config(job: dict):
     from kgrl.task.demos import DemoConfig
     from kgrl.task.evaluate import EvalConfig
 
+    if "config" in job:  # a run given whole (a drawing's stroke: kgrl.experiments.drawing)
+        return RunConfig.from_dict(job["config"], f"{job['out']}: config")
     preset = job["preset"]
     paper = job.get("demo_profile", "paper") == "paper"
     rl = RLConfig(method="naive" if job["method"] == "naive" else "guided", seed=job["seed"],
@@ -196,8 +198,8 @@ def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", worker
 
 COST_ORDER = ("knowledge", "ddpg_naive", "ddpg_guided", "guided_phase", "naive", "guided", "cmaes")
 """Start order: experiment 5 (knowledge only, ~15 s with both BC styles) first, since experiment
-3 waits for its network, then longest first (measured per run, paper scale, this 2-core VM:
-DDPG naive 70-80 s, DDPG guided 45-49 s, naive 10 s, guided 7 s, CMA-ES 1 s)."""
+3 waits for its network, then longest first: DDPG naive, DDPG guided, the sampled methods, CMA-ES (their times at
+paper scale: docs/design.md)."""
 
 
 def run_graph(first: list[dict], second: list[dict], backend: str = "local", address: str = "",

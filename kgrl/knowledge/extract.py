@@ -48,8 +48,8 @@ class KnowledgeConfig:
     """Added to each stage Gaussian's covariance (units²)."""
     stage_rule: str = "density"
     """Stage of a point: 'density' (paper: highest stage log-density) or 'nearest' (stage of
-    the nearest mean-trajectory point; rl-notes: stage Gaussians' long axes mislabel points
-    far from the demos)."""
+    the nearest mean-trajectory point: stage Gaussians' long axes mislabel points far from
+    the demos)."""
     lookahead: int = 1
     """The knowledge target lies this many stages ahead (paper: the next stage)."""
     target_spread: float = 0.5

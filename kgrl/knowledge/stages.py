@@ -98,9 +98,8 @@ def segment_stages(mean_traj: np.ndarray, aligned: np.ndarray, l_thre: float = 2
         l_thre: largest distance from the stage's first point, units.
         t_thre: largest stage duration :math:`t_{end} - t_{start}`, steps.
         cov_reg: added to each stage covariance (units², i.e. ``5²``): stage Gaussians are
-            thin, and their long axes otherwise reach across the canvas
-            (measured on the flower: 79–88 % of sample points > 30 units from the mean got a
-            stage more than 1 from their nearest mean point's; adding 5²·I halved that).
+            thin, and their long axes otherwise reach across the canvas and mislabel points
+            far from the demonstrations (docs/design.md).
         cyclic: closed stroke (the stage after the last is the first).
         rule: default rule of :meth:`TimeStages.stage_of`.
     """

@@ -17,9 +17,8 @@ start). The actor's output is the env's normalised action, executed as it is (no
 renormalisation: the actor chooses its own step length).
 
 Why scaled observations: on raw canvas units (0–600) a first-layer weight change of 1e-4 —
-one Adam step at lr 1e-4 — moves a pre-activation by 0.06, and the cloned knowledge
-policy's return fell from 14k to 8k within 10 actor updates (measured); SB3 does not
-normalise observations itself.
+one Adam step at lr 1e-4 — moves a pre-activation by 0.06, so a few actor updates undo
+a cloned knowledge policy (docs/design.md); SB3 does not normalise observations itself.
 """
 
 from __future__ import annotations
@@ -52,9 +51,9 @@ class DDPGConfig:
     learning_rate: float = 1e-3
     """Adam learning rate of the critic."""
     actor_lr: float = 0.0
-    """Adam learning rate of the actor (0 = 1e-4 naive, 1e-5 guided: a pre-trained actor at
-    1e-4 lost the knowledge policy's 14k return within 100 updates, at 1e-5 it decays over
-    ~500, at 1e-6 it barely moves — measured on seed 0)."""
+    """Adam learning rate of the actor (0 = 1e-4 naive, 1e-5 guided: slow enough that a
+    pre-trained actor keeps the knowledge policy's return while the critic learns;
+    docs/design.md)."""
     reward_scale: float = 0.01
     """Rewards are multiplied by this for learning (100-point cells otherwise give Q values
     in the thousands and huge actor gradients); evaluation uses the true rewards."""

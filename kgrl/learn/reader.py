@@ -60,7 +60,7 @@ class PolicyReader:
 
         ``length > 0`` renormalises the result to that length: where neighbouring actions
         point different ways their average is shorter than each of them, and a pen reading
-        it would slow down (measured: the 200-step flower then no longer closes).
+        it would slow down, and a stroke would no longer fit its step budget.
         """
         c = self.cell_of(pos)
         return self._combine(self.w[c], actions[self.idx[c]], length)

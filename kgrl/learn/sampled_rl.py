@@ -16,7 +16,8 @@ Every sample point :math:`s` holds a deterministic action :math:`a^s`, an action
 3. **return** (eq. 10): :math:`G = \sum_{t=1}^{\tau}\gamma_1^{t-1}R_t + \gamma_2\gamma_1^{\tau}
    Q_{s'}` if it got there, else :math:`-R_{punish}`. The paper writes
    :math:`\gamma_2 Q_{s'}`; without the elapsed-time factor :math:`\gamma_1^\tau` zigzagging
-   inside the line pays and Q inflates (rl-notes), so ``bootstrap="elapsed"`` is the
+   inside the line pays (it earns the same cells while the discount no longer shrinks the
+   bootstrap) and Q inflates, so ``bootstrap="elapsed"`` is the
    default and ``"paper"`` the literal reading.
 4. **update**: :math:`a_{dom}` = the best candidate; :math:`a^s \leftarrow (1-\alpha_a)a^s +
    \alpha_a a_{dom}` (eq. 11), renormalised to ``action_length``;

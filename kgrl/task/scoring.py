@@ -48,7 +48,7 @@ def reference_score(task: Task) -> float:
     """Return of tracing the standard trajectory itself at the longest step (``max_step``).
 
     The trajectory is resampled every ``max_step`` units of arc length from its start and
-    drawn as at most ``episode_steps`` steps: the score later issues compare with.
+    drawn as at most ``episode_steps`` steps: the score every drawing is compared with.
     """
     pts = task.standard.resample(task.config.max_step)[: task.config.episode_steps + 1]
     return polyline_return(task, pts)

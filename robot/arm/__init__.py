@@ -1,0 +1,1 @@
+"""A real Franka through franky: :mod:`.connection`, the streaming loop (:mod:`.tracking`), a recorded drawing (:mod:`.execute`), the closed loop (:mod:`.closed_loop`), what it drew (:mod:`.report`)."""

@@ -20,9 +20,8 @@ the robot untouched. :func:`execute` then
    model (libfranka's, via franky) and an integral term (time ``integral_time``, clamped at
    ``integral_limit`` N·m) that removes the steady offsets of gravity and friction models;
    the robot adds gravity and Coriolis compensation itself. A position-controlled waypoint
-   motion (franky's ``JointWaypointMotion``) was measured 0.07 rad median behind the timed
-   reference against franky-sim — it stops at waypoints — so it is used only for the slow
-   moves;
+   motion (franky's ``JointWaypointMotion``) stops at its waypoints and so falls far behind
+   a timed reference (docs/design.md); it is used only for the slow moves;
 4. holds the last reference ``settle_time``, ends the tracking motion, and returns to the pose
    the robot started from (``return_home``).
 

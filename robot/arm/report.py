@@ -84,8 +84,9 @@ def plot(path: Path, task, layout, tip_plan: np.ndarray, tip: np.ndarray, ink: l
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 5.2), dpi=110)
-    std = task.standard.polyline()
-    ax.plot(std[:, 0], std[:, 1], color="0.8", lw=6, solid_capstyle="round", label="standard")
+    for k, s in enumerate(getattr(task, "standards", None) or [task.standard]):  # a drawing: every stroke
+        std = s.polyline()
+        ax.plot(std[:, 0], std[:, 1], color="0.8", lw=6, solid_capstyle="round", label="standard" if k == 0 else None)
     pc = layout.world_to_canvas(tip_plan)
     ax.plot(pc[:, 0], pc[:, 1], color="tab:blue", lw=1, label="planned pen path")
     mc = layout.world_to_canvas(tip)

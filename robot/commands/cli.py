@@ -166,6 +166,8 @@ def cmd_draw(args) -> int:
             raise ConfigError(f"{', '.join(given)}: a --policy run draws the task it learned "
                               "(its config.json); train another run for another task")
     cfg = draw_config_from_args(args)
+    if args.policy and (Path(args.policy) / "drawing.json").is_file():
+        return _draw_drawing(args, cfg)
     disturb = dataclass_from_args(DisturbConfig, args, prefix="disturb_")
     loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
     progress = not args.no_progress
@@ -194,6 +196,32 @@ def cmd_draw(args) -> int:
     _serve_until_interrupted(streams, cfg)
     if args.viewer:
         _replay_in_viewer(Path(args.out), cfg)
+    return _limits_exit(s)
+
+
+def _draw_drawing(args, cfg) -> int:
+    """``kgrl draw --policy DRAWING_RUN``: every stroke, pen lifted between them."""
+    from kgrl.errors import ConfigError
+    from robot.jobs.drawing import draw_drawing
+
+    given = [o for o, v in (("--closed-loop", args.closed_loop), ("--steps", args.steps),
+                            ("--full-episode", args.full_episode), ("--viewer", args.viewer),
+                            ("--rerun-serve", cfg.rerun_serve), ("--rerun-connect", cfg.rerun_connect)) if v]
+    given += ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
+              if k.startswith(("disturb_", "loop_")) and v is not None]
+    if given:
+        raise ConfigError(f"{', '.join(given)}: not for a drawing of several strokes "
+                          "(it is drawn open loop, each stroke's policy path from its learned pen-down point)")
+    print(f"drawing: the strokes of {args.policy}")
+    s = draw_drawing(args.policy, args.out, cfg, style=args.style, progress=not args.no_progress)
+    for st in s["strokes"]:
+        print(f"  {st['drawn_as'] + 1}. {st['folder']}: ink coverage {st['ink_coverage']:.3f}"
+              + (f", closed {st['ink_closed']}" if st["closed_stroke"] else ""))
+    print(f"  whole drawing: ink {s['ink_fraction_of_reference']:.3f} of the standard strokes' score, "
+          f"{s['travel_ink_points']} ink points while travelling, joint limits "
+          f"{'ok' if s['joint_limits_ok'] else 'VIOLATED'}")
+    print(f"  written: {args.out}/drawing.png, " + ("drawing.mp4, " if cfg.video else "")
+          + ("run.rrd, " if cfg.rerun else "") + "score.json, joint_trajectory.*")
     return _limits_exit(s)
 
 

@@ -155,7 +155,9 @@ def cmd_deploy(args) -> int:
     confirm(plan, args.yes)
     from kgrl.io import load_npz
 
-    commanded = load_npz(drawing.folder / "paths.npz", keys=("commanded",))["commanded"]
+    paths = load_npz(drawing.folder / "paths.npz", keys=("commanded",))
+    per_stroke = sorted((k for k in paths if k.startswith("commanded_")), key=lambda k: int(k.split("_")[1]))
+    commanded = [paths[k] for k in per_stroke] if per_stroke else paths["commanded"]  # a drawing: per stroke
     try:
         bar = _Bar(args.no_progress)
         try:

@@ -16,10 +16,10 @@ step towards the pen-site target, solving (mink, QP solver ``daqp``)
 The IK runs one tick ahead of the physics (it is kinematic: it integrates its own
 configuration, never the simulated one), so the joint targets of consecutive ticks are known
 and the servo set-point is their cubic spline evaluated at every physics step — holding a
-target for a whole 10 ms tick instead makes the stiff wrist servos jerk at 100 Hz (measured:
-28 rad/s² and 3·10⁴ rad/s³ on joint 6, beyond the Panda's limits). The servo's lag is fed
-forward, :math:`u = q(t) + (k_v/k_p)\,\dot q(t)` (robot-notes: a plain :math:`u = q` lags
-~8 mm at 8 cm/s). No ``qpos`` is ever written after the initial home posture.
+target for a whole 10 ms tick instead makes the stiff wrist servos jerk at 100 Hz, beyond
+the Panda's acceleration and jerk limits. The servo's lag is fed forward,
+:math:`u = q(t) + (k_v/k_p)\,\dot q(t)`: a plain :math:`u = q` runs millimetres behind
+at drawing speed (docs/design.md). No ``qpos`` is ever written after the initial home posture.
 """
 
 from __future__ import annotations
@@ -45,7 +45,8 @@ class ControlConfig:
     """IK and servo settings."""
 
     position_cost: float = 10.0
-    """FrameTask position cost (robot-notes: 10 → 0.004 mm IK error, 1 → 0.41 mm)."""
+    """FrameTask position cost: weighted 10× the orientation so the pen site's IK error
+    stays far below the ink's width (docs/design.md)."""
     axis_cost: float = 1.0
     """AxisAlignTask cost (pen perpendicular to the paper)."""
     posture_cost: float = 1e-2

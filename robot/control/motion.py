@@ -14,7 +14,7 @@ so velocity and acceleration start and end at zero):
    minimum-jerk profile when shorter than ``2·ramp_time``, else with ``ramp_time`` speed-up and
    slow-down blends around a constant-speed middle;
 4. **pen up** by ``lift`` in ``down_time``, then ``lift_wait`` still: the spring's
-   pre-compression keeps the tip in contact ~0.3 s (robot-notes), and travelling before
+   pre-compression keeps the tip in contact for a while as it unloads, and travelling before
    contact ends would smear ink;
 5. **return** to the home tip position at ``travel_speed``.
 
@@ -185,7 +185,12 @@ class Plan:
     canvas_path: np.ndarray
     dt: float
 
-    PHASES = ("approach", "down", "trace", "up", "return")
+    PHASES = ("approach", "down", "trace", "up", "return", "travel")
+    stroke: np.ndarray | None = None
+    """Per sample, the stroke it belongs to from that stroke's pen-down to its pen-up (-1 on
+    the way there, between strokes and back); None for a single stroke."""
+    paths: list | None = None
+    """A drawing's commanded canvas paths, one per stroke (``canvas_path`` is the first)."""
 
     @property
     def duration(self) -> float:
@@ -197,6 +202,40 @@ class Plan:
         targets = np.concatenate([s.targets for s in segments])
         phase = np.concatenate([np.full(len(s.targets), cls.PHASES.index(s.phase)) for s in segments])
         return cls(targets, phase, canvas_path, dt)
+
+
+def plan_strokes(canvas_paths: list[np.ndarray], layout: PaperLayout, home_tip: np.ndarray,
+                 config: MotionConfig = MotionConfig()) -> Plan:
+    """The whole motion for a drawing of several strokes, drawn in the order given: down onto
+    the first, trace it, lift the pen (``pen_up``), travel in the air at ``travel_speed`` to
+    above the next stroke's start, set the pen down there, ... and return home after the last.
+    Each path is smoothed like a single stroke's (``chaikin``)."""
+    dt = config.control_dt
+    z_draw = PAPER_TOP - config.press_depth
+    home_tip = np.asarray(home_tip, dtype=np.float64)
+    smoothed, segs, owner = [], [], []
+    at = home_tip
+    for k, cp in enumerate(canvas_paths):
+        p = np.asarray(cp, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2 or not np.isfinite(p).all():
+            raise RobotError(f"stroke {k}: canvas path must be a finite (n>=2, 2) array, got shape {p.shape}")
+        p = chaikin(p, config.chaikin)
+        smoothed.append(p)
+        world = layout.canvas_to_world(p, z_draw)
+        down = pen_down(at, world[0], config, phase="approach" if k == 0 else "travel")
+        segs += down
+        owner += [-1] + [k] * (len(down) - 1)
+        segs.append(Segment("trace", _along(world, config.draw_speed, config.ramp_time, dt)))
+        owner.append(k)
+        last = k == len(canvas_paths) - 1
+        up = pen_up(world[-1], home_tip if last else None, config)
+        segs += up
+        owner += [k] * 2 + [-1] * (len(up) - 2)
+        at = above(world[-1], config)
+    plan = Plan.of(segs, smoothed[0], dt)
+    plan.stroke = np.concatenate([np.full(len(s.targets), o) for s, o in zip(segs, owner)])
+    plan.paths = smoothed
+    return plan
 
 
 def plan_drawing(canvas_path: np.ndarray, layout: PaperLayout, home_tip: np.ndarray,
@@ -216,4 +255,4 @@ def plan_drawing(canvas_path: np.ndarray, layout: PaperLayout, home_tip: np.ndar
     return Plan.of(parts, p, dt)
 
 
-__all__ = ["MotionConfig", "Plan", "Segment", "plan_drawing", "pen_down", "pen_up", "travel", "above", "chaikin", "min_jerk", "hermite"]
+__all__ = ["MotionConfig", "Plan", "Segment", "plan_drawing", "plan_strokes", "pen_down", "pen_up", "travel", "above", "chaikin", "min_jerk", "hermite"]

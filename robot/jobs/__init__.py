@@ -1,0 +1,1 @@
+"""Whole jobs that write a folder: a drawing in simulation (:mod:`.draw`), the robustness benchmark (:mod:`.robustness`)."""

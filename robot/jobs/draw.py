@@ -253,17 +253,28 @@ def write_task(out: Path, task: Task) -> None:
                                           "standard": task.standard.points.tolist()})
 
 
-def read_task(folder: Path) -> Task:
-    """The :class:`Task` of a drawing folder (its ``task.json``)."""
-    from kgrl.config import dataclass_from_dict
+def read_task(folder: Path):
+    """The :class:`Task` of a drawing folder (its ``task.json``), or for a drawing of several
+    strokes (``tasks.json``) their :class:`kgrl.task.drawing.DrawingTask`."""
     from kgrl.errors import RunFolderError
     from kgrl.io import read_json
-    from kgrl.task import StandardTrajectory, TaskConfig
 
     f = Path(folder) / "task.json"
+    if not f.exists() and (Path(folder) / "tasks.json").exists():  # a drawing of several strokes
+        from kgrl.task.drawing import DrawingTask
+
+        return DrawingTask([_task_of(d, Path(folder) / "tasks.json") for d in read_json(Path(folder) / "tasks.json")])
     if not f.exists():
         raise RunFolderError(f"{folder}: no task.json (drawn by an older kgrl): run `kgrl draw` again")
-    d = read_json(f)
+    return _task_of(read_json(f), f)
+
+
+def _task_of(d, f: Path) -> Task:
+    """A :class:`Task` from its ``task.json`` record ``d``."""
+    from kgrl.config import dataclass_from_dict
+    from kgrl.errors import RunFolderError
+    from kgrl.task import StandardTrajectory, TaskConfig
+
     try:
         cfg = dataclass_from_dict(TaskConfig, d["config"], str(f))
         std = StandardTrajectory(np.asarray(d["standard"], dtype=np.float64), closed=bool(d["closed"]),

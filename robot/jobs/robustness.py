@@ -157,7 +157,7 @@ def summarise(rows: list[dict]) -> dict:
 
 
 def verdicts(summary: dict, kinds=("push", "start"), keep: float = 0.9) -> list[dict]:
-    """The issue's target, computed: under each of ``kinds`` the closed loop keeps >= ``keep``
+    """Whether the closed loop is robust: under each of ``kinds`` the closed loop keeps >= ``keep``
     of its undisturbed ink on average and beats every open-loop controller."""
     out = []
     for kind in kinds:

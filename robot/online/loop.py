@@ -20,7 +20,7 @@ with ρ a minimum-jerk ramp over ``ramp_time`` at the start. The measurement dri
 through where it starts (where the pen really is), the sheet's frame (the waypoints live on
 the sheet) and the gate below; the network is read at the waypoint (``read_at``) because the
 pen runs a few millimetres behind it by design of the smoothing filter, and read there the
-field bends the stroke's end past its start (measured, see ``read_at``). The step is *gated*: it waits
+field bends the stroke's end past its start (see ``read_at``). The step is *gated*: it waits
 (:math:`W_{j+1} = W_j`, not counted) while the pen is farther than ``gate_mm`` from its
 command or has not touched the paper for ``contact_wait`` s — a push, a lifted pen — so the
 stroke resumes where it was left instead of leaving a gap. The carrot moves linearly from

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from kgrl.task import StandardTrajectory, Task
-from kgrl.task.scoring import polyline_cells, polyline_return
+from kgrl.task.scoring import polyline_cells
 from robot.scene.mapping import PaperLayout
 
 
@@ -59,27 +59,37 @@ class InkRecorder:
         return [s[:, 1:4] for s in np.split(a, breaks)]
 
 
-def ink_report(task: Task, layout: PaperLayout, commanded: np.ndarray, strokes: list[np.ndarray],
+def _one_time(task, polylines: list[np.ndarray]) -> float:
+    """Reward of the cells the polylines pass, each paid once."""
+    cells = [polyline_cells(task, p) for p in polylines if len(p)]
+    return float(task.reward_map.ravel()[np.unique(np.concatenate(cells))].sum()) if cells else 0.0
+
+
+def ink_report(task: Task, layout: PaperLayout, commanded, strokes: list[np.ndarray],
                force: np.ndarray, inked_tol_mm: float = 0.5) -> dict:
     """Scores and tracking figures of a drawing.
 
     Args:
-        commanded: the commanded canvas path ``(n, 2)`` (units).
+        task: the task (or a :class:`kgrl.task.drawing.DrawingTask`: only ``config`` and
+            ``reward_map`` are read).
+        commanded: the commanded canvas path ``(n, 2)`` (units), or a list of them (a drawing
+            of several strokes; each cell is paid once over all of them).
         strokes: ink strokes in world coordinates.
         force: normal force at every physics step while tracing, N.
         inked_tol_mm: a commanded point counts as inked if ink lies within this distance.
     """
-    canvas_score = polyline_return(task, commanded)
+    paths = [np.asarray(c, dtype=np.float64) for c in
+             (commanded if isinstance(commanded, (list, tuple)) else [commanded])]
+    canvas_score = _one_time(task, paths)
     ink_canvas = [layout.world_to_canvas(s) for s in strokes]
-    cells = np.unique(np.concatenate([polyline_cells(task, s) for s in ink_canvas])) if ink_canvas else np.zeros(0, int)
-    ink_score = float(task.reward_map.ravel()[cells].sum())
+    ink_score = _one_time(task, ink_canvas)
     mm = layout.scale * 1e3  # mm per canvas unit
-    cmd = StandardTrajectory(np.asarray(commanded, dtype=np.float64), closed=False)
-    dense = cmd.resample(0.1)
+    cmds = [StandardTrajectory(c, closed=False) for c in paths]
+    dense = np.concatenate([c.resample(0.1) for c in cmds])
     ink_pts = np.concatenate(ink_canvas) if ink_canvas else np.zeros((0, 2))
     if len(ink_pts):
         d_ink, _ = cKDTree(dense).query(ink_pts)  # ink → commanded path
-        d_cmd, _ = cKDTree(ink_pts).query(cmd.resample(0.5))  # commanded → ink
+        d_cmd, _ = cKDTree(ink_pts).query(np.concatenate([c.resample(0.5) for c in cmds]))  # commanded → ink
         rms, mx = float(np.sqrt(np.mean(d_ink ** 2)) * mm), float(d_ink.max() * mm)
         inked = float(np.mean(d_cmd * mm <= inked_tol_mm))
     else:

@@ -1,7 +1,7 @@
 """Headless rendering (``MUJOCO_GL=egl``): the finished drawing from above, and a video.
 
 Ink is painted into the paper's texture (one texel per canvas unit; row 0 is the plane's
-+y edge) and re-uploaded before a frame (~9 ms an upload, robot-notes) — far cheaper than
++y edge) and re-uploaded before a frame (milliseconds an upload) — far cheaper than
 one geom per ink segment. The video replays the recorded execution: each frame sets the
 recorded joint positions and runs ``mj_forward`` on a separate ``MjData`` (kinematics only;
 the simulation itself never had its ``qpos`` written).

@@ -5,7 +5,7 @@ transforms over time), ``world/commanded`` and ``world/ink`` (3D strokes),
 ``canvas/reward_map`` (image), ``canvas/commanded`` and ``canvas/ink`` (2D strokes),
 ``joints/q/jK`` and ``joints/target/jK``, ``pen/force`` and ``pen/slide`` (scalars),
 ``score`` (text). Time series go through ``send_columns`` (one call per entity instead of
-one ``log`` per row, ~16× faster, robot-notes) on the ``sim_time`` timeline.
+one ``log`` per row, an order of magnitude faster) on the ``sim_time`` timeline.
 """
 
 from __future__ import annotations

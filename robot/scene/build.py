@@ -2,17 +2,18 @@
 
 Composed with ``MjSpec``: ``assets/scene.xml`` is loaded, the Panda (``panda_nohand.xml``)
 gets gravity compensation on link1..link7 and a spring-loaded pen on link7's flange, and is
-attached at the world origin. Why the defaults are what they are (measured on a prototype of
-this scene):
+attached at the world origin. The choices (their numbers: docs/design.md):
 
-* gravity compensation on the arm links: without it the ink was 4.4 mm RMS off the path, 12 %
-  inked, and the pen's spring bottomed out;
-* a *sprung* pen: a rigid one pressed 48 N on average (137 N peaks) and inked 29 %; a slide
-  joint of ~300 N/m with ~0.5 N preload and ~8 mm travel gave ~1.5 N and 100 % inked;
-* menagerie's ``implicitfast`` integrator (Euler blew up); the paper's contact with
-  ``priority=1``, solref (0.004, 1), solimp (0.95, 0.99, 0.0005): ~0.03 mm penetration;
+* gravity compensation on the arm links: without it the position servos sag, the ink runs
+  off the path and the pen's spring bottoms out;
+* a *sprung* pen (a slide joint of ~300 N/m, ~0.5 N preload, ~8 mm travel): a rigid pen
+  presses tens of newtons on the paper and inks only where the tracking error happens to
+  push it down;
+* menagerie's ``implicitfast`` integrator (explicit Euler is unstable with these servos); the
+  paper's contact with ``priority=1``, solref (0.004, 1), solimp (0.95, 0.99, 0.0005): stiff
+  enough for sub-0.1 mm penetration;
 * the IK targets a rigid site on link7, not the sprung tip, with the pen's slide frozen;
-* after a pen lift the contact lingers ~0.3 s while the spring unloads (motion waits for it).
+* after a pen lift the contact lingers while the spring unloads (the motion waits for it).
 
 The pen (all in link7's frame, +z out of the flange, metres):
 

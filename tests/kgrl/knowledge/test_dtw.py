@@ -76,6 +76,7 @@ def test_cost_matrix_equals_our_dtw_to_the_bit():
             assert m[i, j] == m[j, i] == dtw(demos[i], demos[j])[0]
 
 
+@pytest.mark.slow
 def test_a_demonstration_unlike_the_others_is_named(tmp_path, capsys):
     """A reversed demo among good ones: flagged by DTW cost, the warning names its file."""
     from kgrl.cli import main

@@ -25,6 +25,7 @@ def guided_run(tmp_path_factory):
     return out, train(out, tiny(), progress=False, log=lambda *a: None)
 
 
+@pytest.mark.slow
 def test_run_folder_contents(guided_run):
     out, m = guided_run
     for f in ("config.json", "policy.npz", "bc_fourier.pt", "bc_mlp.pt", "metrics.json",
@@ -54,6 +55,7 @@ def test_existing_folder_needs_resume(guided_run):
         train(out, tiny(), progress=False)
 
 
+@pytest.mark.slow
 def test_resume_continues_to_the_same_result(tmp_path, guided_run):
     _, full = guided_run
     out = tmp_path / "r"
@@ -74,6 +76,7 @@ def test_nothing_to_resume(tmp_path):
         train(tmp_path / "x", tiny(), resume=True, progress=False)
 
 
+@pytest.mark.slow
 def test_knowledge_only_run(tmp_path):
     """Experiment 5: the sampled policy is a_know at every sample point (eq. 6, target times
     from the run's seed) at the step bound — rebuilt here from the saved knowledge."""
@@ -131,6 +134,7 @@ def test_pen_down_episodes_are_counted_and_saved(guided_run):
     assert "from_demos_start" in m["bc"] and "coverage" in m["bc"]["from_demos_start"]
 
 
+@pytest.mark.slow
 def test_a_phase_run_draws_with_its_tracker(tmp_path):
 
     from robot.online.policy import load_policy, policy_path

@@ -59,6 +59,7 @@ def test_compiled_field_is_bit_identical_to_the_numpy_reference(setup, k, length
 
 
 @pytest.mark.parametrize("cell", [2.0, 1.0])
+@pytest.mark.slow
 def test_field_policy_rollout_in_the_kernel_equals_stepping_it(setup, cell):
     """rollout() runs a FieldPolicy inside the compiled kernel: the same returns, paths and
     coverage as calling it step by step from Python (and as the numpy core)."""

@@ -9,6 +9,7 @@ import kgrl  # noqa: F401  registers the env
 from kgrl.task.env import FlowerDrawEnv
 
 
+@pytest.mark.slow
 def test_check_env_without_warnings():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -26,6 +27,7 @@ def test_registered_with_time_limit():
     assert trunc and env.unwrapped.task.config.episode_steps == 200  # the flower's budget
 
 
+@pytest.mark.slow
 def test_seeding_is_reproducible():
     a, b = FlowerDrawEnv(), FlowerDrawEnv()
     oa, _ = a.reset(seed=7)

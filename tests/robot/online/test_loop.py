@@ -11,6 +11,9 @@ from kgrl.cli import main
 from robot.online.disturb import DisturbConfig, draw_disturbance
 
 
+pytestmark = pytest.mark.slow  # the whole module: run by CI, not by the fast tier
+
+
 @pytest.fixture(scope="module")
 def run_dir(quick_run):
     return quick_run

@@ -7,6 +7,9 @@ from kgrl.errors import ConfigError
 from kgrl.experiments.suite import make_jobs, run_jobs, run_suite
 
 
+pytestmark = pytest.mark.slow  # the whole module: run by CI, not by the fast tier
+
+
 def test_jobs_and_waves(tmp_path):
     first, second = make_jobs(tmp_path, ["guided", "ddpg_guided"], [0, 1], [""], "smoke")
     assert [j["method"] for j in second] == ["ddpg_guided"] * 2

@@ -116,6 +116,7 @@ def trained(elle):
     return out
 
 
+@pytest.mark.slow
 def test_a_loop_that_crosses_itself_is_drawn_with_the_phase_state_only(elle, trained):
     task, know, _ = elle
     position = _coverage(task, know, trained["position"].policy)

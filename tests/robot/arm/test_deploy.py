@@ -24,6 +24,9 @@ from robot.arm.connection import SimulatedFranka, connect, urdf_limits  # noqa: 
 from robot.control.motion import MotionConfig  # noqa: E402
 from robot.scene.build import HOME  # noqa: E402
 
+pytestmark = pytest.mark.slow  # the whole module: run by CI, not by the fast tier
+
+
 QUICK = MotionConfig(travel_speed=0.4, down_time=0.3, settle_time=0.1, lift_wait=0.3)
 
 

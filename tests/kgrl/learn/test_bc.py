@@ -25,6 +25,7 @@ def field(task):
 
 
 @pytest.mark.parametrize("style", ["mlp", "fourier", "rbf"])
+@pytest.mark.slow
 def test_clone_fits_a_smooth_field(task, field, style):
     pts, a, reader = field
     net, stats = train_bc(pts, a, reader, BCConfig(style=style, epochs=300, mlp_epochs=300, augment=1),

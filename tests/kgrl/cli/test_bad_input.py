@@ -87,6 +87,7 @@ def test_out_naming_a_file(tmp_path, capsys):
         assert code == 2 and "is a file, not a folder" in err, (cmd, err)
 
 
+@pytest.mark.slow
 def test_resume_with_conflicting_options_is_refused(run_dir, capsys):
     code, err = run(["train", "--out", str(run_dir), "--resume", *TINY[:-2], "--bc-styles",
                      "fourier", "--rl-iterations", "7"], capsys)
@@ -95,6 +96,7 @@ def test_resume_with_conflicting_options_is_refused(run_dir, capsys):
     assert code == 2 and "--resume" in err
 
 
+@pytest.mark.slow
 def test_resume_with_its_own_options_is_accepted(run_dir, capsys):
     assert main(["train", "--out", str(run_dir), "--resume", "--no-progress"]) == 0
 

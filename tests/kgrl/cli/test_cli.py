@@ -36,6 +36,7 @@ def test_bad_standard_file_is_a_clean_error(tmp_path, capsys):
     assert "s.csv" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_knowledge_writes_npz_json_and_figures(tmp_path):
     assert main(["knowledge", "--out", str(tmp_path), "--demo-n-demos", "4"]) == 0
     for f in ("knowledge.npz", "knowledge.json", "fig4_density.png", "fig5_knowledge_policy.png",
@@ -43,6 +44,7 @@ def test_knowledge_writes_npz_json_and_figures(tmp_path):
         assert (tmp_path / f).exists(), f
 
 
+@pytest.mark.slow
 def test_train_smoke(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["train", "--method", "guided", "--out", str(out), "--no-progress", "--rl-iterations", "2",
@@ -56,6 +58,7 @@ def test_train_smoke(tmp_path, capsys):
     assert main(args + ["--resume"]) == 0
 
 
+@pytest.mark.slow
 def test_experiments_quick(tmp_path, capsys):
     """The `--quick` suite end to end for one seed (all six methods, two processes)."""
     out = tmp_path / "suite"
@@ -126,6 +129,7 @@ def _procs_naming(text: str) -> list[int]:
 
 
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+@pytest.mark.slow
 def test_train_stopped_during_its_figures_leaves_no_process(tmp_path, sig):
     """Stopped while the figure child draws: exit 143/130, the resume point said, and no child
     of the command left alive."""

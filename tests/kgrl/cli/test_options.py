@@ -21,6 +21,10 @@ NOT_IN_CONFIG = {  # options that act on the command, not on what the run comput
     "help": "prints help", "out": "the run folder", "resume": "continues a run",
     "config": "a base config (test_cli.test_config_file_repeats_a_run...)",
     "no_progress": "the progress bar",
+    # a drawing's options: refused without --drawing (tests/kgrl/experiments/test_drawing.py)
+    "drawing": "learns a drawing", "workers": "strokes at a time", "backend": "where strokes run",
+    "address": "the Ray cluster", "drawing_margin": "SVG fit", "drawing_sample_step": "SVG sampling",
+    "drawing_min_length": "smallest stroke", "drawing_closed_tolerance": "closed CSV stroke",
 }
 
 
@@ -124,6 +128,7 @@ DRAW_SKIP = {  # acted on by the command itself, each tested where it acts
 }
 
 
+@pytest.mark.slow
 def test_every_draw_option_changes_the_drawings_configs():
     pytest.importorskip("mujoco")
     from robot.commands.cli import register

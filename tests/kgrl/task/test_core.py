@@ -100,6 +100,7 @@ def _hard_actions(rng, n, steps):
 
 
 @pytest.mark.parametrize("cell,max_step", [(2.0, 4.0), (2.0, 3.0), (1.0, 4.0), (2.5, 4.0)])
+@pytest.mark.slow
 def test_numba_kernel_is_bit_identical_to_numpy(rng, cell, max_step):
     """The compiled core against its numpy reference: rewards, positions and one-time memory
     equal to the bit, for whole batches and for subsets of pens."""

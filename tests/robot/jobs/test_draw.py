@@ -17,6 +17,7 @@ def drawing(task, scene, tmp_path_factory):
     return out, score
 
 
+@pytest.mark.slow
 def test_ink_follows_the_commanded_path(drawing):
     _, s = drawing
     assert s["speeds_tried"] == [{"draw_speed": 0.05, "joint_limits_ok": True}]  # no slow-down
@@ -85,6 +86,7 @@ def test_unreachable_layout_is_an_error(task, scene, tmp_path):
         draw(task, task.standard.resample(4.0)[:5], tmp_path, cfg, progress=False)
 
 
+@pytest.mark.slow
 def test_a_sharp_corner_is_drawn_slower_within_the_limits(tmp_path, scene):
     """A star's corner at the default 5 cm/s breaks joint limits; the drawing slows down until
     every executed joint keeps them (and says so), and a gentle stroke keeps its speed."""

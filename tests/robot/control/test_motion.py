@@ -21,7 +21,7 @@ def test_plan_phases_and_speed():
     path = np.stack([np.linspace(250, 350, 26), np.full(26, 250.0)], 1)  # 100 units = 5 cm
     plan = plan_drawing(path, lay, np.array([0.55, 0.0, 0.5]), cfg)
     order = [Plan.PHASES[p] for p in np.unique(plan.phase)]
-    assert order == list(Plan.PHASES)
+    assert order == list(Plan.PHASES[:5])  # a single stroke: no travel between strokes
     assert np.all(np.diff(plan.phase) >= 0)  # phases in order
     steps = np.linalg.norm(np.diff(plan.targets, axis=0), axis=1)
     assert steps.max() < 0.25 * cfg.control_dt * 1.9  # no jumps: below ~peak travel speed

@@ -1,8 +1,10 @@
+import pytest
 import json
 
 from kgrl.cli import main  # robot subcommands plug in through the entry point
 
 
+@pytest.mark.slow
 def test_draw_path_file(tmp_path, scene, capsys):
     f = tmp_path / "line.csv"
     f.write_text("x,y\n280,250\n300,260\n320,250\n")
@@ -13,6 +15,7 @@ def test_draw_path_file(tmp_path, scene, capsys):
     assert "ink score" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_demo_smoke(tmp_path, scene, capsys):
     out = tmp_path / "demo"
     args = ["demo", "--out", str(out), "--no-progress", "--no-video", "--rl-iterations", "2",

@@ -40,6 +40,7 @@ def test_unknown_shape_lists_the_valid_ones(capsys):
     assert "heart" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_standard_name_works_where_a_file_does(tmp_path, capsys):
     assert main(["env", "--standard", "star", "--json"]) == 0
     assert '"name": "star"' in capsys.readouterr().out
@@ -74,6 +75,7 @@ def test_demo_profiles_deviate_as_documented():
         DemoConfig(profile="sloppy")
 
 
+@pytest.mark.slow
 def test_episode_budget_follows_the_stroke_and_evaluation_follows_the_env():
     """max(200, ceil(1.3 L / 4)): the flower keeps the paper's 200; the long spiral gets
     its own, and the evaluation uses the env's budget unless told otherwise."""
@@ -100,6 +102,7 @@ def test_episode_budget_follows_the_stroke_and_evaluation_follows_the_env():
     assert len(short["_start_path"]) == 51
 
 
+@pytest.mark.slow
 def test_a_stroke_too_long_for_any_sensible_budget_is_refused(tmp_path, capsys):
     t = np.linspace(0, 60 * np.pi, 20000)
     f = tmp_path / "scribble.csv"

@@ -25,6 +25,9 @@ needs_browser = pytest.mark.skipif(not (CHROMIUM and DRIVER),
                                    reason="needs Debian's chromium and chromium-driver")
 
 
+pytestmark = pytest.mark.slow  # the whole module: run by CI, not by the fast tier
+
+
 @pytest.fixture
 def browser(tmp_path):
     webdriver = pytest.importorskip("selenium.webdriver")
