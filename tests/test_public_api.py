@@ -1,4 +1,5 @@
 import importlib
+import pathlib
 
 import pytest
 

@@ -229,7 +229,9 @@ def cmd_train_drawing(args) -> int:
 
         base = run_config_from_args(args, RunConfig.from_dict(read_json(f).get("config", {}), str(f)))
     strokes = read_drawing(args.drawing, base.task, dataclass_from_args(DrawingConfig, args, prefix="drawing_"))
-    rec = learn_drawing(args.out, strokes, base, args.drawing,
+    from kgrl.task.drawing import drawing_path
+
+    rec = learn_drawing(args.out, strokes, base, drawing_path(args.drawing),
                         dataclass_from_args(DrawingConfig, args, prefix="drawing_"), demos=args.demos,
                         resume=args.resume, backend=args.backend or "local", address=args.address or "",
                         workers=2 if args.workers is None else args.workers)
@@ -249,8 +251,9 @@ def register(sub, task_parent) -> None:
     p.add_argument("--out", type=out_folder, required=True, help="run folder")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--drawing", type=Path, default=None, metavar="FILE",
-                   help="learn a drawing of several strokes: an SVG file, or a folder with one "
+    p.add_argument("--drawing", default=None, metavar="FILE",
+                   help="learn a drawing of several strokes: an SVG file, a shipped drawing's name "
+                   "(flower), or a folder with one "
                    "standard CSV per stroke; each stroke is a run of its own in --out (with "
                    "--demos: a demonstrations folder per stroke, named like the stroke)")
     p.add_argument("--workers", type=positive_int, default=None,

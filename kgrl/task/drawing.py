@@ -93,6 +93,7 @@ def _svg_subpaths(path: Path) -> tuple[list[tuple[str, np.ndarray, bool]], tuple
             continue
         name = e.id or f"{tag.lower()}-{k}"
         p = se.Path(e)
+        p.reify()  # the element's transforms (its own, its groups', the viewBox's) into the points
         for j, sub in enumerate(p.as_subpaths()):
             sub = se.Path(sub)
             segs = [s for s in sub.segments() if not isinstance(s, se.Move)]
@@ -153,10 +154,32 @@ def read_stroke_folder(path: str | Path, task: TaskConfig = TaskConfig(),
     return _checked(strokes, str(path), task, config)
 
 
+EXAMPLES = Path(__file__).resolve().parent / "drawings"
+"""The drawings that ship with kgrl (``flower``: petals, heart, stem and two leaves)."""
+
+
+def examples() -> list[str]:
+    """Names of the shipped drawings."""
+    return sorted(p.stem for p in EXAMPLES.glob("*.svg"))
+
+
+def drawing_path(spec: str | Path) -> Path:
+    """The file or folder ``spec`` names: a shipped drawing's name (:func:`examples`), or a path."""
+    s = str(spec)
+    if s in examples():
+        return EXAMPLES / f"{s}.svg"
+    p = Path(s)
+    if not p.exists():
+        raise DemoFileError(f"--drawing {s}: no such file or folder, and not a shipped drawing "
+                            f"({', '.join(examples())})")
+    return p
+
+
 def read_drawing(path: str | Path, task: TaskConfig = TaskConfig(),
                  config: DrawingConfig = DrawingConfig()) -> list[Stroke]:
-    """An SVG file or a folder of stroke CSVs (see :func:`read_svg`, :func:`read_stroke_folder`)."""
-    p = Path(path)
+    """An SVG file, a folder of stroke CSVs (see :func:`read_svg`, :func:`read_stroke_folder`)
+    or the name of a shipped drawing."""
+    p = drawing_path(path)
     if p.is_dir():
         return read_stroke_folder(p, task, config)
     if p.suffix.lower() != ".svg":
@@ -230,5 +253,5 @@ def safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "stroke"
 
 
-__all__ = ["DrawingConfig", "DrawingTask", "Stroke", "read_svg", "read_stroke_folder", "read_drawing", "order_strokes",
+__all__ = ["DrawingConfig", "DrawingTask", "Stroke", "EXAMPLES", "examples", "drawing_path", "read_svg", "read_stroke_folder", "read_drawing", "order_strokes",
            "safe_name", "MAX_STROKES"]

@@ -248,6 +248,38 @@ def _limits_exit(score: dict) -> int:
     return 1
 
 
+def _demo_drawing(args, out: Path, draw_cfg, t0: float) -> int:
+    """``kgrl demo --drawing NAME``: learn every stroke of the drawing, then draw it."""
+    from kgrl.cli.train import config_for
+    from kgrl.experiments.drawing import learn_drawing
+    from kgrl.io import atomic_write_json
+    from kgrl.task.drawing import read_drawing, drawing_path
+    from robot.jobs.drawing import draw_drawing
+
+    if args.standard is not None:
+        from kgrl.errors import ConfigError
+
+        raise ConfigError("--standard with --drawing: the drawing gives every stroke")
+    resume = (out / "run" / "drawing.json").exists()
+    base = config_for(args, out / "run" / "_base", False)
+    strokes = read_drawing(args.drawing, base.task)
+    print(f"[1/2] learning the {len(strokes)} strokes of {args.drawing}, two at a time: "
+          "demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
+    rec = learn_drawing(out / "run", strokes, base, drawing_path(args.drawing), resume=resume)
+    print("[2/2] drawing them with the simulated Franka Panda, the pen lifted between strokes")
+    s = draw_drawing(out / "run", out / "draw", draw_cfg, progress=not args.no_progress)
+    for st in s["strokes"]:
+        print(f"  {st['drawn_as'] + 1}. {st['folder']}: ink coverage {st['ink_coverage']:.3f}")
+    summary = {"learning": rec["results"], "drawing": {k: v for k, v in s.items() if k not in ("config", "reachability")},
+               "wall_time_s": time.perf_counter() - t0}
+    atomic_write_json(out / "summary.json", summary)
+    files = ["drawing.png"] + (["drawing.mp4"] if draw_cfg.video else []) + (
+        ["run.rrd"] if draw_cfg.rerun else []) + ["score.json", "joint_trajectory.*"]
+    print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw "
+          f"({', '.join(files)}), {out}/summary.json")
+    return _limits_exit(s)
+
+
 def cmd_demo(args) -> int:
     """The whole pipeline at a quick setting."""
     from kgrl.cli.train import config_for, print_summary
@@ -263,9 +295,11 @@ def cmd_demo(args) -> int:
         from kgrl.errors import ConfigError
 
         raise ConfigError("--full and --quick: `kgrl demo` is quick unless --full; give one")
-    print("[1/2] learning: demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
     args.quick = not args.full
     args.method = "guided"
+    if args.drawing is not None:
+        return _demo_drawing(args, out, draw_cfg, t0)
+    print("[1/2] learning: demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
     resume = (out / "run" / "config.json").exists()
     m = train(out / "run", config_for(args, out / "run", resume), resume=resume,
               progress=not args.no_progress)
@@ -364,6 +398,11 @@ def register(sub, task_parent) -> None:
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--full", action="store_true", help="paper scale (100 iterations) instead of quick")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    from kgrl.task.drawing import examples
+
+    p.add_argument("--drawing", default=None, metavar="NAME",
+                   help=f"a drawing of several strokes instead of one: a shipped one ({', '.join(examples())}) "
+                   "or an SVG file")
     add_run_options(p)
     _add_draw_options(p)
     p.set_defaults(func=cmd_demo)
