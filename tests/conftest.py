@@ -36,3 +36,21 @@ def quick_run(tmp_path_factory, scene):
     out = tmp_path_factory.mktemp("quick_run") / "run"
     assert main(["train", "--quick", "--out", str(out), "--no-progress"]) == 0
     return out
+
+
+TWO_STROKES = ('<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 100 80">'
+               '<path id="wave" d="M 10 60 C 30 20 50 100 90 50"/>'
+               '<circle id="dot" cx="50" cy="20" r="10"/></svg>')
+"""A drawing of two strokes: an open wave and a closed circle above it."""
+
+
+@pytest.fixture(scope="session")
+def drawing_run(tmp_path_factory):
+    """A `kgrl train --drawing two.svg --quick` drawing run (two strokes learned two at a time)."""
+    from kgrl.cli import main
+
+    d = tmp_path_factory.mktemp("drawing_run")
+    (d / "two.svg").write_text(TWO_STROKES)
+    out = d / "run"
+    assert main(["train", "--drawing", str(d / "two.svg"), "--quick", "--out", str(out), "--no-progress"]) == 0
+    return out

@@ -96,7 +96,9 @@ def learn_drawing(out: str | Path, strokes: list[Stroke], base, source: str,
         cfgs.append(cfg)
         run = out / name
         if not finished(run):
-            jobs.append({"config": cfg.to_dict(), "out": str(run), "method": cfg.method, "seed": cfg.seed,
+            own = run / "config.json"  # a started stroke resumes with its own config
+            job_cfg = read_json(own) if resume and own.is_file() else cfg.to_dict()
+            jobs.append({"config": job_cfg, "out": str(run), "method": cfg.method, "seed": cfg.seed,
                          "shape": s.name})
     record = {
         "source": str(source), "source_sha256": _sha256(Path(source)), "drawing": asdict(drawing),

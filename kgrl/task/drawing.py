@@ -132,6 +132,7 @@ def read_svg(path: str | Path, task: TaskConfig = TaskConfig(),
     for name, pts, closed in subs:
         uv = np.column_stack([task.width / 2 + scale * (pts[:, 0] - cx),
                               task.height / 2 - scale * (pts[:, 1] - cy)])  # SVG y is down
+        uv = np.clip(uv, 0.0, [task.width, task.height])  # inside by construction, up to rounding
         strokes.append(Stroke(name, _sample(uv, config.sample_step), closed))
     return _checked(strokes, str(path), task, config)
 

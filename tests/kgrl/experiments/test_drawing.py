@@ -1,0 +1,62 @@
+"""Learning a drawing: one run per stroke in one folder, drawing.json, resume, refusals."""
+
+import json
+import os
+
+import pytest
+
+from kgrl.cli import main
+from kgrl.errors import RunFolderError
+
+pytestmark = pytest.mark.slow  # a trained drawing (two strokes, ~15 s)
+
+
+def test_every_stroke_is_a_run_with_its_own_standard(drawing_run):
+    d = json.loads((drawing_run / "drawing.json").read_text())
+    assert d["status"] == "done"
+    assert [s["folder"] for s in d["strokes"]] == ["00_wave", "01_dot"]
+    assert [s["closed"] for s in d["strokes"]] == [False, True]
+    assert sorted(d["order"]) == [0, 1] and d["source_sha256"] and d["provenance"]
+    for s, r in zip(d["strokes"], d["results"]):
+        cfg = json.loads((drawing_run / s["folder"] / "config.json").read_text())
+        assert cfg["standard_path"].endswith(f"standards/{s['folder']}.csv")
+        assert cfg["standard_closed"] == ("yes" if s["closed"] else "no")
+        assert r["status"] == "done" and r["bc_coverage"] >= 0.9, r
+        m = json.loads((drawing_run / s["folder"] / "metrics.json").read_text())
+        assert m["bc"]["coverage"] == r["bc_coverage"]
+
+
+def test_resume_learns_only_the_unfinished_stroke(drawing_run, tmp_path):
+    import shutil
+
+    from kgrl.experiments.drawing import learn_drawing
+    from kgrl.experiments.run import RunConfig
+    from kgrl.task.drawing import read_drawing
+
+    run = tmp_path / "run"
+    shutil.copytree(drawing_run, run)
+    before = json.loads((run / "01_dot" / "metrics.json").read_text())
+    (run / "01_dot" / "metrics.json").unlink()  # as if interrupted before it finished
+    kept = os.stat(run / "00_wave" / "metrics.json").st_mtime_ns
+    d = json.loads((run / "drawing.json").read_text())
+    svg = drawing_run.parent / "two.svg"
+    rec = learn_drawing(run, read_drawing(svg), RunConfig.from_dict(d["config"]), svg, resume=True,
+                        log=lambda *a: None)
+    assert os.stat(run / "00_wave" / "metrics.json").st_mtime_ns == kept  # the finished one is kept
+    after = json.loads((run / "01_dot" / "metrics.json").read_text())
+    assert after["bc"]["coverage"] == before["bc"]["coverage"]  # resumed to the same result
+    assert rec["status"] == "done"
+    with pytest.raises(RunFolderError, match="already holds a drawing run"):
+        learn_drawing(run, read_drawing(svg), RunConfig.from_dict(d["config"]), svg)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--workers", "2"], "--workers: for the strokes of a --drawing"),
+    (["--drawing-margin", "10"], "--drawing-margin: for the strokes of a --drawing"),
+    (["--drawing", "flower", "--standard", "heart"], "--standard/--closed: a --drawing"),
+    (["--drawing", "nope.svg"], "no such file or folder, and not a shipped drawing"),
+    (["--drawing", "flower", "--address", "1.2.3.4:6379"], "--address: .* only with --backend ray"),
+])
+def test_drawing_options_are_refused_where_they_do_nothing(tmp_path, capsys, argv, message):
+    assert main(["train", "--out", str(tmp_path / "r"), *argv]) == 2
+    assert __import__("re").search(message, capsys.readouterr().err)

@@ -1,0 +1,70 @@
+"""A drawing of several strokes on the simulated arm: pen lifts, travel in the air, one folder."""
+
+import json
+
+import numpy as np
+import pytest
+
+from robot.control.ik import Controller
+from robot.control.limits import check_joint_trajectory
+from robot.control.motion import MotionConfig, Plan, plan_strokes
+from robot.scene.mapping import PaperLayout
+
+
+def test_the_pen_touches_the_paper_only_on_its_strokes(scene):
+    """Two strokes: ink during each trace, no contact at all while travelling between them."""
+    lay = PaperLayout()
+    a = np.column_stack([np.linspace(150, 300, 40), np.full(40, 150.0)])
+    b = np.column_stack([np.full(40, 420.0), np.linspace(120, 380, 40)])
+    motion = MotionConfig()
+    ctl = Controller(scene)
+    plan = plan_strokes([a, b], lay, ctl.home_tip(), motion)
+    names = [Plan.PHASES[k] for k in plan.phase[np.r_[0, np.flatnonzero(np.diff(plan.phase)) + 1]]]
+    assert names == ["approach", "down", "trace", "up", "travel", "down", "trace", "up", "return"]
+    assert set(np.unique(plan.stroke)) == {-1, 0, 1}
+    exe = ctl.execute(plan)
+    sub = len(exe.t) // len(plan.phase)
+    owner = np.repeat(plan.stroke, sub)
+    phase = np.repeat(plan.phase, sub)
+    touching = exe.force > 0
+    assert touching[owner == 0].any() and touching[owner == 1].any()
+    assert not touching[owner == -1].any()  # approach, travel and return: in the air
+    # the pen is lifted by `lift` over the paper on the way between the strokes
+    travel = phase == Plan.PHASES.index("travel")
+    assert travel.sum() > 0
+    assert check_joint_trajectory(exe.t, exe.q)["ok"]
+    ink = exe.ink.array()
+    uv = lay.world_to_canvas(ink[:, 1:4])
+    near_a = np.abs(uv[:, 1] - 150) < 3
+    near_b = np.abs(uv[:, 0] - 420) < 3
+    assert (near_a | near_b).all()  # every ink point lies on one of the two strokes
+
+
+@pytest.mark.slow
+def test_a_drawing_run_is_drawn_end_to_end(drawing_run, tmp_path, capsys):
+    from kgrl.cli import main
+
+    out = tmp_path / "draw"
+    assert main(["draw", "--policy", str(drawing_run), "--out", str(out), "--no-video", "--no-progress"]) == 0
+    s = json.loads((out / "score.json").read_text())
+    assert s["n_strokes"] == 2 and sorted(s["order"]) == [0, 1]
+    assert {x["folder"] for x in s["strokes"]} == {"00_wave", "01_dot"}
+    for x in s["strokes"]:
+        assert x["ink_coverage"] >= 0.9, x
+    assert s["travel_ink_points"] == 0 and s["joint_limits_ok"]
+    assert 0.9 <= s["ink_fraction_of_reference"] <= 1.2
+    for f in ("drawing.png", "run.rrd", "joint_trajectory.npz", "tasks.json", "paths.npz"):
+        assert (out / f).is_file(), f
+    printed = capsys.readouterr().out
+    assert "0 ink points while travelling" in printed
+
+
+@pytest.mark.parametrize("opt", [["--closed-loop"], ["--steps", "100"], ["--disturb", "push"]])
+def test_options_that_do_not_act_on_a_drawing_are_refused(tmp_path, capsys, opt):
+    from kgrl.cli import main
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "drawing.json").write_text("{}")
+    assert main(["draw", "--policy", str(run), "--out", str(tmp_path / "d"), *opt]) == 2
+    assert "not for a drawing of several strokes" in capsys.readouterr().err
