@@ -263,7 +263,11 @@ def read_task(folder: Path):
     if not f.exists() and (Path(folder) / "tasks.json").exists():  # a drawing of several strokes
         from kgrl.task.drawing import DrawingTask
 
-        return DrawingTask([_task_of(d, Path(folder) / "tasks.json") for d in read_json(Path(folder) / "tasks.json")])
+        f = Path(folder) / "tasks.json"
+        tasks = read_json(f).get("tasks")
+        if not isinstance(tasks, list) or not tasks:
+            raise RunFolderError(f"{f}: no 'tasks' list")
+        return DrawingTask([_task_of(d, f) for d in tasks])
     if not f.exists():
         raise RunFolderError(f"{folder}: no task.json (drawn by an older kgrl): run `kgrl draw` again")
     return _task_of(read_json(f), f)

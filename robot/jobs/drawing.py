@@ -67,71 +67,90 @@ def _ink_by_stroke(exe, plan: Plan, timestep: float, n: int):
 
 def draw_drawing(run: str | Path, out_dir: str | Path, config=None, style: str | None = None,
                  progress: bool = True) -> dict:
-    """Plan, execute, score, render and log a drawing run on the simulated arm; returns
-    ``score.json``'s content (see the module docstring)."""
+    """Draw a ``kgrl train --drawing`` run on the simulated arm: each stroke's policy path,
+    then :func:`draw_paths`; returns ``score.json``'s content."""
     from kgrl.experiments.drawing import load_drawing_run
-    from kgrl.task.drawing import DrawingTask, Stroke, order_strokes
-    from kgrl.task.evaluate import stroke_metrics
-    from kgrl.task.scoring import reference_score
-    from robot.jobs.draw import DrawConfig, _setup, _write_joint_trajectory
-    from robot.recording.render import render_frames
 
-    run, out = Path(run), Path(out_dir)
-    config = config or DrawConfig()
+    run = Path(run)
     d = load_drawing_run(run)
     tasks, paths, descs = _stroke_policies(run, d, style)
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    config, scene, ctl, reach = _setup(tasks[0], config)
-    lay = config.layout
-    home_uv = lay.world_to_canvas(ctl.home_tip()[None])[0]
-    order = order_strokes([Stroke(str(k), p, False) for k, p in enumerate(paths)], home_uv)
-    setup_s = time.perf_counter() - t0
+    names = [(s["name"], s["folder"]) for s in d["strokes"]]
+    return draw_paths(tasks, paths, out_dir, config, names=names, sources=descs, progress=progress,
+                      extra={"drawing": str(run)})
+
+
+def _execute(ctl, lay, paths: list[np.ndarray], motion):
+    """The plan and its execution, slower (``motion.slowdown``) until the Franka limits hold."""
     tried = []
-    for factor in (1.0, *config.motion.slowdown):  # slower until the Franka limits hold
-        motion = replace(config.motion, draw_speed=config.motion.draw_speed * factor)
-        plan = plan_strokes([paths[k] for k in order], lay, ctl.home_tip(), motion)
+    for factor in (1.0, *motion.slowdown):
+        m = replace(motion, draw_speed=motion.draw_speed * factor)
+        plan = plan_strokes(paths, lay, ctl.home_tip(), m)
         exe = ctl.execute(plan)
         limits = check_joint_trajectory(exe.t, exe.q)
-        tried.append({"draw_speed": motion.draw_speed, "joint_limits_ok": limits["ok"]})
+        tried.append({"draw_speed": m.draw_speed, "joint_limits_ok": limits["ok"]})
         if limits["ok"]:
             break
-    ts = scene.model.opt.timestep
-    ink_w, forces, travel = _ink_by_stroke(exe, plan, ts, len(order))
-    strokes_out, ink_all = [], []
+    return plan, exe, limits, {"draw_speed_used": m.draw_speed, "speeds_tried": tried}
+
+
+def _stroke_scores(tasks, order, plan, lay, ink_w, forces, names, sources) -> list[dict]:
+    from kgrl.task.evaluate import stroke_metrics
+    from kgrl.task.scoring import reference_score
+
+    out = []
     for j, k in enumerate(order):  # j: drawing position, k: the stroke in the file
         task = tasks[k]
         rep = ink_report(task, lay, plan.paths[j], ink_w[j], forces[j])
         pts = np.concatenate(rep["ink_canvas"]) if rep["ink_canvas"] else np.zeros((0, 2))
-        ink_all += rep["ink_canvas"]
         sm = stroke_metrics(task, pts) if len(pts) > 1 else {"coverage": 0.0, "closed": False}
-        ref = reference_score(task)
-        strokes_out.append({
-            "stroke": d["strokes"][k]["name"], "folder": d["strokes"][k]["folder"], "drawn_as": j,
-            "policy": descs[k], "closed_stroke": bool(task.standard.closed),
-            "ink_coverage": sm["coverage"], "ink_closed": bool(sm["closed"]),
-            "ink_fraction_of_reference": rep["ink_score"] / ref,
-            **{key: v for key, v in rep.items() if key != "ink_canvas"}})
+        out.append({
+            "stroke": names[k][0], "folder": names[k][1], "drawn_as": j, "policy": sources[k],
+            "closed_stroke": bool(task.standard.closed), "ink_coverage": sm["coverage"],
+            "ink_closed": bool(sm["closed"]), "ink_fraction_of_reference": rep["ink_score"] / reference_score(task),
+            **{key: v for key, v in rep.items() if key != "ink_canvas"}, "_ink": rep["ink_canvas"]})
+    return out
+
+
+def draw_paths(tasks: list, paths: list[np.ndarray], out_dir: str | Path, config=None, names=None,
+               sources=None, progress: bool = True, extra: dict | None = None) -> dict:
+    """Plan, execute, score, render and log the canvas ``paths`` of a drawing's strokes (one
+    per task, in the file's order) on the simulated arm; returns ``score.json``'s content
+    (see the module docstring)."""
+    from kgrl.task.drawing import DrawingTask, Stroke, order_strokes
+    from robot.jobs.draw import DrawConfig, _setup, _write_joint_trajectory
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = names or [(f"stroke {k}", f"{k:02d}") for k in range(len(paths))]
+    sources = sources or ["canvas path"] * len(paths)
+    t0 = time.perf_counter()
+    config, scene, ctl, reach = _setup(tasks[0], config or DrawConfig())
+    lay = config.layout
+    home_uv = lay.world_to_canvas(ctl.home_tip()[None])[0]
+    order = order_strokes([Stroke(str(k), p, False) for k, p in enumerate(paths)], home_uv)
+    setup_s = time.perf_counter() - t0
+    plan, exe, limits, speeds = _execute(ctl, lay, [paths[k] for k in order], config.motion)
+    ink_w, forces, travel = _ink_by_stroke(exe, plan, scene.model.opt.timestep, len(order))
+    strokes = _stroke_scores(tasks, order, plan, lay, ink_w, forces, names, sources)
+    ink_all = [s for st in strokes for s in st.pop("_ink")]
     whole = DrawingTask(tasks)
     trace = np.repeat(plan.phase == Plan.PHASES.index("trace"), max(len(exe.t) // len(plan.phase), 1))
-    rep_all = ink_report(whole, lay, plan.paths, [s for per in ink_w for s in per], exe.force[trace])
-    ref_union = ink_report(whole, lay, [t.standard.resample(t.config.max_step) for t in tasks], [],
-                           np.zeros(0))["canvas_score"]
-    travel_canvas = lay.world_to_canvas(travel[:, 1:4]) if len(travel) else np.zeros((0, 2))
-    travel_mm = float(np.linalg.norm(np.diff(travel_canvas, axis=0), axis=1).clip(max=2.0).sum()
-                      * lay.scale * 1e3) if len(travel_canvas) > 1 else 0.0
+    rep = ink_report(whole, lay, plan.paths, [s for per in ink_w for s in per], exe.force[trace])
+    ref = ink_report(whole, lay, [t.standard.resample(t.config.max_step) for t in tasks], [],
+                     np.zeros(0))["canvas_score"]
+    travel_uv = lay.world_to_canvas(travel[:, 1:4]) if len(travel) else np.zeros((0, 2))
     ik_err = np.linalg.norm(exe.site_ik - exe.site_target, axis=1)
     score = {
-        "drawing": str(run), "n_strokes": len(order), "order": [int(k) for k in order],
+        **(extra or {}), "n_strokes": len(order), "order": [int(k) for k in order],
         "order_rule": "nearest next pen-down point from the pen's position (home first); strokes never reversed",
-        "strokes": strokes_out,
-        "ink_coverage_min": min(s["ink_coverage"] for s in strokes_out),
-        **{k: v for k, v in rep_all.items() if k not in ("ink_canvas", "n_strokes")},
-        "n_ink_strokes": rep_all["n_strokes"],
-        "reference_score": ref_union, "ink_fraction_of_reference": rep_all["ink_score"] / ref_union,
-        "travel_ink_points": int(len(travel)), "travel_ink_mm": travel_mm,
-        "joint_limits": limits, "joint_limits_ok": limits["ok"],
-        "draw_speed_used": motion.draw_speed, "speeds_tried": tried,
+        "strokes": strokes, "ink_coverage_min": min(s["ink_coverage"] for s in strokes),
+        **{k: v for k, v in rep.items() if k not in ("ink_canvas", "n_strokes")},
+        "n_ink_strokes": rep["n_strokes"], "reference_score": ref,
+        "ink_fraction_of_reference": rep["ink_score"] / ref if ref else 0.0,
+        "travel_ink_points": int(len(travel)),
+        "travel_ink_mm": float(np.linalg.norm(np.diff(travel_uv, axis=0), axis=1).clip(max=2.0).sum()
+                               * lay.scale * 1e3) if len(travel_uv) > 1 else 0.0,
+        "joint_limits": limits, "joint_limits_ok": limits["ok"], **speeds,
         "sim_time_s": float(exe.t[-1]), "ik_physics_wall_s": exe.wall_time, "setup_s": setup_s,
         "realtime_factor": exe.realtime_factor, "ik_error_mm_max": float(ik_err.max() * 1e3),
         "reachability": reach, "config": asdict(config), "provenance": provenance(),
@@ -140,8 +159,23 @@ def draw_drawing(run: str | Path, out_dir: str | Path, config=None, style: str |
         score["warning"] = ("the executed joint trajectory violates the Panda's limits: "
                             + ", ".join(limits["violations"]) + " — do not replay it on a real robot")
     _write_joint_trajectory(out, exe.t, exe.q)
-    guide = np.vstack([np.vstack([t.standard.resample(0.5), t.standard.points[:1]]) if t.standard.closed
-                       else t.standard.resample(0.5) for t in tasks])
+    _render_and_log(out, scene, exe, plan, whole, score, ink_all, config, progress)
+    atomic_write_npz(out / "paths.npz", {"commanded": np.concatenate(plan.paths),
+                                         "ink": np.concatenate(ink_all) if ink_all else np.zeros((0, 2)),
+                                         **{f"commanded_{j}": p for j, p in enumerate(plan.paths)}})
+    atomic_write_json(out / "tasks.json", {"tasks": [
+        {"config": asdict(t.config), "name": t.standard.name, "closed": bool(t.standard.closed),
+         "standard": t.standard.points.tolist()} for t in tasks]})
+    atomic_write_json(out / "score.json", score)
+    return score
+
+
+def _render_and_log(out: Path, scene, exe, plan, whole, score: dict, ink: list, config, progress: bool) -> None:
+    """``drawing.png`` (every stroke's guide under the ink), ``drawing.mp4``, ``run.rrd``."""
+    from robot.recording.render import render_frames
+
+    guide = np.vstack([np.vstack([s.resample(0.5), s.points[:1]]) if s.closed else s.resample(0.5)
+                       for s in whole.standards])
     t_r = time.perf_counter()
     score["render"] = render_frames(scene, exe, out / "drawing.mp4" if config.video else None,
                                     out / "drawing.png", template=guide, fps=config.fps, progress=progress,
@@ -150,17 +184,8 @@ def draw_drawing(run: str | Path, out_dir: str | Path, config=None, style: str |
     if config.rerun:
         from robot.recording.rerun_log import log_run
 
-        info = log_run(config.rerun_save or out / "run.rrd", scene, exe, plan, whole,
-                       {**score, "ink_canvas": ink_all})
+        info = log_run(config.rerun_save or out / "run.rrd", scene, exe, plan, whole, {**score, "ink_canvas": ink})
         score["rerun_log_s"] = info["log_time_s"]
-    atomic_write_npz(out / "paths.npz", {"commanded": np.concatenate(plan.paths),
-                                         "ink": np.concatenate(ink_all) if ink_all else np.zeros((0, 2)),
-                                         **{f"commanded_{j}": p for j, p in enumerate(plan.paths)}})
-    atomic_write_json(out / "tasks.json", [{"config": asdict(t.config), "name": t.standard.name,
-                                            "closed": bool(t.standard.closed),
-                                            "standard": t.standard.points.tolist()} for t in tasks])
-    atomic_write_json(out / "score.json", score)
-    return score
 
 
-__all__ = ["draw_drawing"]
+__all__ = ["draw_drawing", "draw_paths"]

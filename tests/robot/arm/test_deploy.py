@@ -364,3 +364,27 @@ def test_dry_run_checks_what_the_deploy_needs(drawing, tmp_path):
     p = _cli("deploy", str(copy), "--host", "127.0.0.3", "--dry-run")
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2 and "paths.npz" in err and "Traceback" not in err, err
+
+
+@pytest.fixture(scope="module")
+def two_strokes(task, scene, tmp_path_factory):
+    """Two short pieces of the flower drawn as a drawing of two strokes (a pen lift between)."""
+    from robot.jobs.drawing import draw_paths
+
+    out = tmp_path_factory.mktemp("two_strokes")
+    pts = task.standard.resample(4.0)
+    draw_paths([task, task], [pts[:12], pts[60:72]], out, DrawConfig(motion=QUICK, video=False, rerun=False),
+               progress=False)
+    return out
+
+
+def test_a_drawing_of_two_strokes_deploys_with_its_pen_lift(two_strokes, sim_host, tmp_path, busy_core):
+    sim = json.loads((two_strokes / "score.json").read_text())
+    assert sim["n_strokes"] == 2 and sim["travel_ink_points"] == 0
+    p = _cli("deploy", str(two_strokes), "--host", sim_host, "--out", str(tmp_path), "--no-rerun", "--yes")
+    out, err = p.communicate(timeout=180)
+    assert p.returncode == 0, err
+    r = json.loads((tmp_path / "deploy.json").read_text())
+    assert r["n_strokes"] == 2  # the measured pen left the paper between the strokes, once
+    assert r["ink_ratio"] >= 0.9 and r["tip_error_mm_rms"] <= 1.0, r
+    assert (tmp_path / "deploy.png").is_file()
