@@ -203,17 +203,23 @@ def _draw_drawing(args, cfg) -> int:
     """``kgrl draw --policy DRAWING_RUN``: every stroke, pen lifted between them."""
     from kgrl.errors import ConfigError
     from robot.jobs.drawing import draw_drawing
+    from robot.online.loop import LoopConfig
 
-    given = [o for o, v in (("--closed-loop", args.closed_loop), ("--steps", args.steps),
-                            ("--full-episode", args.full_episode), ("--viewer", args.viewer),
-                            ("--rerun-serve", cfg.rerun_serve), ("--rerun-connect", cfg.rerun_connect)) if v]
+    given = [o for o, v in (("--steps", args.steps), ("--full-episode", args.full_episode),
+                            ("--viewer", args.viewer), ("--rerun-serve", cfg.rerun_serve),
+                            ("--rerun-connect", cfg.rerun_connect)) if v]
     given += ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
-              if k.startswith(("disturb_", "loop_")) and v is not None]
+              if k.startswith("disturb_") and v is not None]
+    if not args.closed_loop:
+        given += ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
+                  if k.startswith("loop_") and v is not None]
     if given:
-        raise ConfigError(f"{', '.join(given)}: not for a drawing of several strokes "
-                          "(it is drawn open loop, each stroke's policy path from its learned pen-down point)")
-    print(f"drawing: the strokes of {args.policy}")
-    s = draw_drawing(args.policy, args.out, cfg, style=args.style, progress=not args.no_progress)
+        raise ConfigError(f"{', '.join(given)}: not for a drawing of several strokes (each stroke's "
+                          "policy draws from its learned pen-down point; --closed-loop drives the arm with them)")
+    loop = dataclass_from_args(LoopConfig, args, prefix="loop_") if args.closed_loop else None
+    print(f"drawing: the strokes of {args.policy}" + (", closed loop" if args.closed_loop else ""))
+    s = draw_drawing(args.policy, args.out, cfg, style=args.style, progress=not args.no_progress,
+                     closed_loop=args.closed_loop, loop=loop)
     for st in s["strokes"]:
         print(f"  {st['drawn_as'] + 1}. {st['folder']}: ink coverage {st['ink_coverage']:.3f}"
               + (f", closed {st['ink_closed']}" if st["closed_stroke"] else ""))

@@ -23,6 +23,7 @@ from __future__ import annotations
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -36,14 +37,12 @@ from robot.recording.ink import ink_report
 def _stroke_policies(run: Path, d: dict, style: str | None):
     from robot.online.policy import load_policy, policy_path
 
-    tasks, paths, descs = [], [], []
+    loaded, paths = [], []
     for s in d["strokes"]:
         lp = load_policy(run / s["folder"], style)
-        path, _ = policy_path(lp.task, lp.know, lp.policy, None, False)
-        tasks.append(lp.task)
-        paths.append(path)
-        descs.append(lp.description)
-    return tasks, paths, descs
+        paths.append(policy_path(lp.task, lp.know, lp.policy, None, False)[0])
+        loaded.append(lp)
+    return loaded, paths
 
 
 def _ink_by_stroke(exe, plan: Plan, timestep: float, n: int):
@@ -66,17 +65,61 @@ def _ink_by_stroke(exe, plan: Plan, timestep: float, n: int):
 
 
 def draw_drawing(run: str | Path, out_dir: str | Path, config=None, style: str | None = None,
-                 progress: bool = True) -> dict:
-    """Draw a ``kgrl train --drawing`` run on the simulated arm: each stroke's policy path,
-    then :func:`draw_paths`; returns ``score.json``'s content."""
+                 progress: bool = True, closed_loop: bool = False, loop=None) -> dict:
+    """Draw a ``kgrl train --drawing`` run on the simulated arm; returns ``score.json``'s content.
+
+    Open loop (:func:`draw_paths`): each stroke's policy path, planned and executed as one
+    motion. ``closed_loop``: each stroke's BC network drives the arm tick by tick from its
+    learned pen-down point, as ``kgrl draw --closed-loop`` drives a stroke
+    (:func:`robot.online.loop.run_strokes`, with ``loop``); the order is the same (from the
+    policies' paths)."""
     from kgrl.experiments.drawing import load_drawing_run
 
     run = Path(run)
     d = load_drawing_run(run)
-    tasks, paths, descs = _stroke_policies(run, d, style)
+    loaded, paths = _stroke_policies(run, d, style)
+    tasks = [lp.task for lp in loaded]
     names = [(s["name"], s["folder"]) for s in d["strokes"]]
-    return draw_paths(tasks, paths, out_dir, config, names=names, sources=descs, progress=progress,
-                      extra={"drawing": str(run)})
+    extra = {"drawing": str(run), "closed_loop": closed_loop}
+    if not closed_loop:
+        return draw_paths(tasks, paths, out_dir, config, names=names, progress=progress, extra=extra,
+                          sources=[lp.description for lp in loaded])
+    from robot.online.loop import ClosedLoop, LoopConfig, run_strokes
+
+    prep = _prepare(tasks, paths, out_dir, config)
+    sources = [ClosedLoop(lp.policy, lp.know.start, f"closed-loop {lp.description}") for lp in loaded]
+    r, traces = run_strokes(prep.scene, prep.ctl, [(tasks[k], sources[k]) for k in prep.order],
+                            prep.config.layout, prep.config.motion, loop or LoopConfig())
+    limits = check_joint_trajectory(r.execution.t, r.execution.q)
+    sp = check_joint_trajectory(r.execution.t, r.setpoints)
+    extra.update(policy_steps=[tr.steps for tr in traces], policy_waits=[tr.waits for tr in traces],
+                 ends=[tr.reason for tr in traces], setpoint_limits_ok=sp["ok"], loop=asdict(loop or LoopConfig()))
+    return _finish(prep, tasks, r.plan, r.execution, limits, {}, names, [s.name for s in sources], progress, extra)
+
+
+class _Prepared(NamedTuple):
+    out: Path
+    config: object  # the DrawConfig, its layout sized to the canvas
+    scene: object
+    ctl: object
+    reach: dict
+    order: list[int]
+    setup_s: float
+
+
+def _prepare(tasks, paths, out_dir, config) -> _Prepared:
+    """The scene, the controller and the drawing order (:func:`kgrl.task.drawing.order_strokes`
+    on ``paths`` from the pen's home)."""
+    from kgrl.task.drawing import Stroke, order_strokes
+    from robot.jobs.draw import DrawConfig, _setup
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    config, scene, ctl, reach = _setup(tasks[0], config or DrawConfig())
+    home_uv = config.layout.world_to_canvas(ctl.home_tip()[None])[0]
+    order = order_strokes([Stroke(str(k), p, False) for k, p in enumerate(paths)], home_uv)
+    return _Prepared(out, config, scene, ctl, reach, order, time.perf_counter() - t0)
 
 
 def _execute(ctl, lay, paths: list[np.ndarray], motion):
@@ -114,22 +157,23 @@ def _stroke_scores(tasks, order, plan, lay, ink_w, forces, names, sources) -> li
 def draw_paths(tasks: list, paths: list[np.ndarray], out_dir: str | Path, config=None, names=None,
                sources=None, progress: bool = True, extra: dict | None = None) -> dict:
     """Plan, execute, score, render and log the canvas ``paths`` of a drawing's strokes (one
-    per task, in the file's order) on the simulated arm; returns ``score.json``'s content
-    (see the module docstring)."""
-    from kgrl.task.drawing import DrawingTask, Stroke, order_strokes
-    from robot.jobs.draw import DrawConfig, _setup, _write_joint_trajectory
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    per task, in the file's order) on the simulated arm, open loop; returns ``score.json``'s
+    content (see the module docstring)."""
+    prep = _prepare(tasks, paths, out_dir, config)
+    plan, exe, limits, speeds = _execute(prep.ctl, prep.config.layout, [paths[k] for k in prep.order],
+                                         prep.config.motion)
     names = names or [(f"stroke {k}", f"{k:02d}") for k in range(len(paths))]
     sources = sources or ["canvas path"] * len(paths)
-    t0 = time.perf_counter()
-    config, scene, ctl, reach = _setup(tasks[0], config or DrawConfig())
+    return _finish(prep, tasks, plan, exe, limits, speeds, names, sources, progress, extra or {})
+
+
+def _finish(prep: _Prepared, tasks, plan, exe, limits, speeds, names, sources, progress, extra) -> dict:
+    """Score the drawing (per stroke and whole), write its folder; returns ``score.json``."""
+    from kgrl.task.drawing import DrawingTask
+    from robot.jobs.draw import _write_joint_trajectory
+
+    out, config, scene, order = prep.out, prep.config, prep.scene, prep.order
     lay = config.layout
-    home_uv = lay.world_to_canvas(ctl.home_tip()[None])[0]
-    order = order_strokes([Stroke(str(k), p, False) for k, p in enumerate(paths)], home_uv)
-    setup_s = time.perf_counter() - t0
-    plan, exe, limits, speeds = _execute(ctl, lay, [paths[k] for k in order], config.motion)
     ink_w, forces, travel = _ink_by_stroke(exe, plan, scene.model.opt.timestep, len(order))
     strokes = _stroke_scores(tasks, order, plan, lay, ink_w, forces, names, sources)
     ink_all = [s for st in strokes for s in st.pop("_ink")]
@@ -141,7 +185,7 @@ def draw_paths(tasks: list, paths: list[np.ndarray], out_dir: str | Path, config
     travel_uv = lay.world_to_canvas(travel[:, 1:4]) if len(travel) else np.zeros((0, 2))
     ik_err = np.linalg.norm(exe.site_ik - exe.site_target, axis=1)
     score = {
-        **(extra or {}), "n_strokes": len(order), "order": [int(k) for k in order],
+        **extra, "n_strokes": len(order), "order": [int(k) for k in order],
         "order_rule": "nearest next pen-down point from the pen's position (home first); strokes never reversed",
         "strokes": strokes, "ink_coverage_min": min(s["ink_coverage"] for s in strokes),
         **{k: v for k, v in rep.items() if k not in ("ink_canvas", "n_strokes")},
@@ -151,9 +195,9 @@ def draw_paths(tasks: list, paths: list[np.ndarray], out_dir: str | Path, config
         "travel_ink_mm": float(np.linalg.norm(np.diff(travel_uv, axis=0), axis=1).clip(max=2.0).sum()
                                * lay.scale * 1e3) if len(travel_uv) > 1 else 0.0,
         "joint_limits": limits, "joint_limits_ok": limits["ok"], **speeds,
-        "sim_time_s": float(exe.t[-1]), "ik_physics_wall_s": exe.wall_time, "setup_s": setup_s,
+        "sim_time_s": float(exe.t[-1]), "ik_physics_wall_s": exe.wall_time, "setup_s": prep.setup_s,
         "realtime_factor": exe.realtime_factor, "ik_error_mm_max": float(ik_err.max() * 1e3),
-        "reachability": reach, "config": asdict(config), "provenance": provenance(),
+        "reachability": prep.reach, "config": asdict(config), "provenance": provenance(),
     }
     if not limits["ok"]:
         score["warning"] = ("the executed joint trajectory violates the Panda's limits: "

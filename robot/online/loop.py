@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -47,7 +47,7 @@ from kgrl.config import require
 from robot.control.ik import Controller, Execution
 from robot.online.disturb import DisturbConfig, Disturbance, draw_disturbance
 from robot.scene.mapping import PAPER_TOP, PaperLayout
-from robot.control.motion import MotionConfig, Plan, Segment, _along, chaikin, min_jerk, pen_down, pen_up
+from robot.control.motion import MotionConfig, Plan, Segment, _along, above, chaikin, min_jerk, pen_down, pen_up
 from robot.online.executor import Executor
 from robot.online.sim import SimExecutor
 
@@ -200,8 +200,6 @@ def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig,
                           f"period --motion-control-dt ({dt:g} s)", field="smooth_time")
     z_draw = PAPER_TOP - motion.press_depth
     cfg = task.config
-    step_m = cfg.max_step * layout.scale
-    n_p = max(int(round(step_m / motion.draw_speed / dt)), 1)  # control ticks per policy step
     home = ctl.home_tip()
     expected = task.standard.length() * layout.scale / motion.draw_speed
     # the start, displaced for `start` (drawn before the time of the trace is known)
@@ -219,30 +217,90 @@ def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig,
     sim = executor(dist) if executor is not None else SimExecutor(scene, ctl, dist, layout)
     wall0 = time.perf_counter()
     _run_segments(sim, pre, dt)
-    measured, steps, waits, reason = [], 0, 0, "path traced"
-    if not source.closed_loop:
-        path = source.path - source.path[0] + start  # from where the pen was set down
-        world = layout.canvas_to_world(chaikin(np.clip(path, 0, [cfg.width, cfg.height]), motion.chaikin), z_draw)
-        f = _Smooth(world[0], loop.smooth_time)  # the same smoothing as the closed loop's
-        for x in _along(world, motion.draw_speed, motion.ramp_time, dt):
-            sim.tick(f.step(x, dt), dt, _phase("trace"))
-        for _ in range(int(6 * loop.smooth_time / dt)):
-            sim.tick(f.step(world[-1], dt), dt, _phase("trace"))
-        commanded = layout.world_to_canvas(world)
-        last = f.x
-    else:
-        commanded, last, steps, waits, reason, measured = _closed_trace(sim, source, task, layout, motion,
-                                                                        loop, start, n_p, dt, z_draw)
-    _run_segments(sim, pen_up(last, home, motion), dt)
+    tr = _trace(sim, source, task, layout, motion, loop, start, dt, z_draw)
+    _run_segments(sim, pen_up(tr.last, home, motion), dt)
     exe = sim.finish(time.perf_counter() - wall0)
-    plan = Plan(np.array(sim.ticks["target"]), np.array(sim.ticks["phase"]), commanded, dt)
-    return LoopResult(exe, plan, dist, np.array(measured).reshape(-1, 2), steps, waits, reason)
+    plan = Plan(np.array(sim.ticks["target"]), np.array(sim.ticks["phase"]), tr.commanded, dt)
+    return LoopResult(exe, plan, dist, tr.measured, tr.steps, tr.waits, tr.reason)
+
+
+def run_strokes(scene, ctl: Controller, strokes: list, layout: PaperLayout, motion: MotionConfig,
+                loop: LoopConfig = LoopConfig(), executor: Callable[[Disturbance], Executor] | None = None):
+    """Draw a drawing of several strokes online, in the order given: ``strokes`` is a list of
+    ``(task, source)`` (:class:`OpenLoop` or :class:`ClosedLoop`, each with its own task).
+    The pen goes down where each source starts (a closed loop: its policy's learned pen-down
+    point), traces it as :func:`run` does, lifts (``pen_up``) and travels in the air to the
+    next; no disturbance. Returns ``(LoopResult, traces)``: the whole drawing's execution and
+    plan (``plan.stroke`` per tick, ``plan.paths`` the commanded paths) and one :class:`Trace`
+    per stroke."""
+    from kgrl.errors import ConfigError
+
+    dt = motion.control_dt
+    if loop.smooth_time < 2 * dt:
+        raise ConfigError(f"--loop-smooth-time ({loop.smooth_time:g} s) must be at least twice the control "
+                          f"period --motion-control-dt ({dt:g} s)", field="smooth_time")
+    z_draw = PAPER_TOP - motion.press_depth
+    home = ctl.home_tip()
+    dist = draw_disturbance(DisturbConfig(), 0.0, 1.0)
+    sim = executor(dist) if executor is not None else SimExecutor(scene, ctl, dist, layout)
+    wall0 = time.perf_counter()
+    at, traces, owner = home, [], []
+    for k, (task, source) in enumerate(strokes):
+        start = np.clip(np.asarray(source.start, dtype=np.float64), 0.0, [task.config.width, task.config.height])
+        w0 = layout.canvas_to_world(start, z_draw)[0]
+        down = pen_down(at, w0, motion, phase="approach" if k == 0 else "travel")
+        _run_segments(sim, down[:1], dt)
+        n0 = len(sim.ticks["phase"])
+        _run_segments(sim, down[1:], dt)
+        traces.append(_trace(sim, source, task, layout, motion, loop, start, dt, z_draw))
+        up = pen_up(traces[-1].last, home if k == len(strokes) - 1 else None, motion)
+        _run_segments(sim, up[:2], dt)
+        owner.append((n0, len(sim.ticks["phase"])))
+        _run_segments(sim, up[2:], dt)
+        at = above(traces[-1].last, motion)
+    exe = sim.finish(time.perf_counter() - wall0)
+    plan = Plan(np.array(sim.ticks["target"]), np.array(sim.ticks["phase"]), traces[0].commanded, dt)
+    plan.stroke = np.full(len(plan.phase), -1)
+    for k, (a, b) in enumerate(owner):
+        plan.stroke[a:b] = k
+    plan.paths = [tr.commanded for tr in traces]
+    res = LoopResult(exe, plan, dist, np.concatenate([tr.measured for tr in traces]),
+                     sum(tr.steps for tr in traces), sum(tr.waits for tr in traces),
+                     ", ".join(tr.reason for tr in traces))
+    return res, traces
+
+
+class Trace(NamedTuple):
+    """One stroke's trace: the commanded canvas path (sheet frame), the last world target,
+    policy steps and gated waits (closed loop), why it ended, the measured pen (canvas)."""
+
+    commanded: np.ndarray
+    last: np.ndarray
+    steps: int
+    waits: int
+    reason: str
+    measured: np.ndarray
+
+
+def _trace(sim, source, task, layout, motion, loop: LoopConfig, start, dt: float, z_draw: float) -> Trace:
+    """Trace one stroke from ``start``: an open-loop path, or the closed loop."""
+    if source.closed_loop:
+        n_p = max(int(round(task.config.max_step * layout.scale / motion.draw_speed / dt)), 1)
+        return _closed_trace(sim, source, task, layout, motion, loop, start, n_p, dt, z_draw)
+    cfg = task.config
+    path = source.path - source.path[0] + start  # from where the pen was set down
+    world = layout.canvas_to_world(chaikin(np.clip(path, 0, [cfg.width, cfg.height]), motion.chaikin), z_draw)
+    f = _Smooth(world[0], loop.smooth_time)  # the same smoothing as the closed loop's
+    for x in _along(world, motion.draw_speed, motion.ramp_time, dt):
+        sim.tick(f.step(x, dt), dt, _phase("trace"))
+    for _ in range(int(6 * loop.smooth_time / dt)):
+        sim.tick(f.step(world[-1], dt), dt, _phase("trace"))
+    return Trace(layout.world_to_canvas(world), f.x, 0, 0, "path traced", np.zeros((0, 2)))
 
 
 def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfig, start,
-                  n_p: int, dt: float, z_draw: float):
-    """The closed-loop trace; returns (commanded canvas path, last world target, steps, waits,
-    end reason, measured canvas points)."""
+                  n_p: int, dt: float, z_draw: float) -> Trace:
+    """The closed-loop trace (see the module docstring)."""
     from kgrl.task.evaluate import _max_gap
     from kgrl.task.scoring import polyline_cells
 
@@ -312,7 +370,7 @@ def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfi
         tw = layout.canvas_to_world(f.step(W, dt), z_draw)[0]
         tw[:2] += sim.dist.sheet_offset(sim.time)
         sim.tick(tw, dt, _phase("trace"))
-    return np.array(commanded), tw, steps, waits, reason, measured
+    return Trace(np.array(commanded), tw, steps, waits, reason, np.array(measured).reshape(-1, 2))
 
 
-__all__ = ["LoopConfig", "OpenLoop", "ClosedLoop", "LoopResult", "run"]
+__all__ = ["LoopConfig", "OpenLoop", "ClosedLoop", "LoopResult", "Trace", "run", "run_strokes"]

@@ -59,7 +59,7 @@ def test_a_drawing_run_is_drawn_end_to_end(drawing_run, tmp_path, capsys):
     assert "0 ink points while travelling" in printed
 
 
-@pytest.mark.parametrize("opt", [["--closed-loop"], ["--steps", "100"], ["--disturb", "push"]])
+@pytest.mark.parametrize("opt", [["--loop-gate-mm", "3"], ["--steps", "100"], ["--disturb", "push"]])
 def test_options_that_do_not_act_on_a_drawing_are_refused(tmp_path, capsys, opt):
     from kgrl.cli import main
 
