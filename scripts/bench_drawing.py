@@ -21,9 +21,12 @@ from pathlib import Path
 
 
 def _kgrl(*args: str) -> float:
+    """Wall time of one ``kgrl`` command; exit 1 (a drawing that broke a joint limit, recorded
+    in its score.json) is a result, anything else an error."""
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "kgrl.cli", *args, "--no-progress"], check=True,
-                   stdout=subprocess.DEVNULL)
+    rc = subprocess.run([sys.executable, "-m", "kgrl.cli", *args, "--no-progress"], stdout=subprocess.DEVNULL).returncode
+    if rc not in (0, 1) or (rc == 1 and args[0] != "draw"):
+        raise SystemExit(f"kgrl {' '.join(args)}: exit {rc}")
     return time.perf_counter() - t0
 
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from kgrl.cli.common import build_task, nonneg_int, out_folder, positive_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
-from robot.commands.options import add_scene_options, draw_config_from_args
+from robot.commands.options import limits_exit, add_scene_options, draw_config_from_args
 from kgrl.task.canvas import MAX_EPISODE_STEPS
 from robot.online.policy import load_policy, policy_path
 
@@ -167,7 +167,9 @@ def cmd_draw(args) -> int:
                               "(its config.json); train another run for another task")
     cfg = draw_config_from_args(args)
     if args.policy and (Path(args.policy) / "drawing.json").is_file():
-        return _draw_drawing(args, cfg)
+        from robot.commands.drawing import draw_drawing_command
+
+        return draw_drawing_command(args, cfg)
     disturb = dataclass_from_args(DisturbConfig, args, prefix="disturb_")
     loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
     progress = not args.no_progress
@@ -196,39 +198,7 @@ def cmd_draw(args) -> int:
     _serve_until_interrupted(streams, cfg)
     if args.viewer:
         _replay_in_viewer(Path(args.out), cfg)
-    return _limits_exit(s)
-
-
-def _draw_drawing(args, cfg) -> int:
-    """``kgrl draw --policy DRAWING_RUN``: every stroke, pen lifted between them."""
-    from kgrl.errors import ConfigError
-    from robot.jobs.drawing import draw_drawing
-    from robot.online.loop import LoopConfig
-
-    given = [o for o, v in (("--steps", args.steps), ("--full-episode", args.full_episode),
-                            ("--viewer", args.viewer), ("--rerun-serve", cfg.rerun_serve),
-                            ("--rerun-connect", cfg.rerun_connect)) if v]
-    given += ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
-              if k.startswith("disturb_") and v is not None]
-    if not args.closed_loop:
-        given += ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
-                  if k.startswith("loop_") and v is not None]
-    if given:
-        raise ConfigError(f"{', '.join(given)}: not for a drawing of several strokes (each stroke's "
-                          "policy draws from its learned pen-down point; --closed-loop drives the arm with them)")
-    loop = dataclass_from_args(LoopConfig, args, prefix="loop_") if args.closed_loop else None
-    print(f"drawing: the strokes of {args.policy}" + (", closed loop" if args.closed_loop else ""))
-    s = draw_drawing(args.policy, args.out, cfg, style=args.style, progress=not args.no_progress,
-                     closed_loop=args.closed_loop, loop=loop)
-    for st in s["strokes"]:
-        print(f"  {st['drawn_as'] + 1}. {st['folder']}: ink coverage {st['ink_coverage']:.3f}"
-              + (f", closed {st['ink_closed']}" if st["closed_stroke"] else ""))
-    print(f"  whole drawing: ink {s['ink_fraction_of_reference']:.3f} of the standard strokes' score, "
-          f"{s['travel_ink_points']} ink points while travelling, joint limits "
-          f"{'ok' if s['joint_limits_ok'] else 'VIOLATED'}")
-    print(f"  written: {args.out}/drawing.png, " + ("drawing.mp4, " if cfg.video else "")
-          + ("run.rrd, " if cfg.rerun else "") + "score.json, joint_trajectory.*")
-    return _limits_exit(s)
+    return limits_exit(s)
 
 
 def _serve_until_interrupted(streams: list, cfg) -> None:
@@ -244,46 +214,6 @@ def _serve_until_interrupted(streams: list, cfg) -> None:
     finally:
         for stream in streams:
             stream.disconnect()
-
-
-def _limits_exit(score: dict) -> int:
-    """1 (with a message) when the executed trajectory violates the joint limits, else 0."""
-    if score["joint_limits_ok"]:
-        return 0
-    print(f"kgrl: error: {score['warning']}", file=sys.stderr)
-    return 1
-
-
-def _demo_drawing(args, out: Path, draw_cfg, t0: float) -> int:
-    """``kgrl demo --drawing NAME``: learn every stroke of the drawing, then draw it."""
-    from kgrl.cli.train import config_for
-    from kgrl.experiments.drawing import learn_drawing
-    from kgrl.io import atomic_write_json
-    from kgrl.task.drawing import read_drawing, drawing_path
-    from robot.jobs.drawing import draw_drawing
-
-    if args.standard is not None:
-        from kgrl.errors import ConfigError
-
-        raise ConfigError("--standard with --drawing: the drawing gives every stroke")
-    resume = (out / "run" / "drawing.json").exists()
-    base = config_for(args, out / "run" / "_base", False)
-    strokes = read_drawing(args.drawing, base.task)
-    print(f"[1/2] learning the {len(strokes)} strokes of {args.drawing}, two at a time: "
-          "demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
-    rec = learn_drawing(out / "run", strokes, base, drawing_path(args.drawing), resume=resume)
-    print("[2/2] drawing them with the simulated Franka Panda, the pen lifted between strokes")
-    s = draw_drawing(out / "run", out / "draw", draw_cfg, progress=not args.no_progress)
-    for st in s["strokes"]:
-        print(f"  {st['drawn_as'] + 1}. {st['folder']}: ink coverage {st['ink_coverage']:.3f}")
-    summary = {"learning": rec["results"], "drawing": {k: v for k, v in s.items() if k not in ("config", "reachability")},
-               "wall_time_s": time.perf_counter() - t0}
-    atomic_write_json(out / "summary.json", summary)
-    files = ["drawing.png"] + (["drawing.mp4"] if draw_cfg.video else []) + (
-        ["run.rrd"] if draw_cfg.rerun else []) + ["score.json", "joint_trajectory.*"]
-    print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw "
-          f"({', '.join(files)}), {out}/summary.json")
-    return _limits_exit(s)
 
 
 def cmd_demo(args) -> int:
@@ -304,7 +234,9 @@ def cmd_demo(args) -> int:
     args.quick = not args.full
     args.method = "guided"
     if args.drawing is not None:
-        return _demo_drawing(args, out, draw_cfg, t0)
+        from robot.commands.drawing import demo_drawing_command
+
+        return demo_drawing_command(args, out, draw_cfg, t0)
     print("[1/2] learning: demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
     resume = (out / "run" / "config.json").exists()
     m = train(out / "run", config_for(args, out / "run", resume), resume=resume,
@@ -327,7 +259,7 @@ def cmd_demo(args) -> int:
         ["run.rrd"] if draw_cfg.rerun else []) + ["score.json", "joint_trajectory.*"]
     print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw "
           f"({', '.join(files)}), {out}/summary.json")
-    return _limits_exit(s)
+    return limits_exit(s)
 
 
 def cmd_robustness(args) -> int:

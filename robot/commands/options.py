@@ -49,4 +49,16 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
     add_dataclass_args(p, ControlConfig, prefix="ik_")
 
 
-__all__ = ["draw_config_from_args", "add_scene_options"]
+
+
+
+def limits_exit(score: dict) -> int:
+    """1 (with a message) when the executed trajectory violates the joint limits, else 0."""
+    import sys
+
+    if score["joint_limits_ok"]:
+        return 0
+    print(f"kgrl: error: {score['warning']}", file=sys.stderr)
+    return 1
+
+__all__ = ["draw_config_from_args", "add_scene_options", "limits_exit"]

@@ -68,3 +68,35 @@ def test_options_that_do_not_act_on_a_drawing_are_refused(tmp_path, capsys, opt)
     (run / "drawing.json").write_text("{}")
     assert main(["draw", "--policy", str(run), "--out", str(tmp_path / "d"), *opt]) == 2
     assert "not for a drawing of several strokes" in capsys.readouterr().err
+
+
+def test_online_strokes_lift_the_pen_between_them(scene, task):
+    """run_strokes (the closed loop's driver) with two open-loop sources: each stroke owns its
+    ticks from pen-down to pen-up, the pen never touches the paper in between."""
+    from robot.online.loop import OpenLoop, run_strokes
+
+    lay = PaperLayout()
+    pts = task.standard.resample(4.0)
+    r, traces = run_strokes(scene, Controller(scene), [(task, OpenLoop(pts[:10])), (task, OpenLoop(pts[50:60]))],
+                            lay, MotionConfig())
+    assert len(traces) == 2 and r.plan.paths is not None and len(r.plan.paths) == 2
+    sub = len(r.execution.t) // len(r.plan.phase)
+    owner = np.repeat(r.plan.stroke, sub)
+    touching = r.execution.force > 0
+    assert touching[owner == 0].any() and touching[owner == 1].any()
+    assert not touching[owner == -1].any()
+    travel = r.plan.phase == Plan.PHASES.index("travel")
+    assert travel.any() and (r.plan.stroke[travel] == -1).all()
+
+
+@pytest.mark.slow
+def test_a_drawing_run_is_drawn_in_closed_loop(drawing_run, tmp_path):
+    from kgrl.cli import main
+
+    out = tmp_path / "closed"
+    assert main(["draw", "--policy", str(drawing_run), "--out", str(out), "--closed-loop", "--no-video",
+                 "--no-rerun", "--no-progress"]) == 0
+    s = json.loads((out / "score.json").read_text())
+    assert s["closed_loop"] and s["travel_ink_points"] == 0 and s["joint_limits_ok"]
+    assert min(x["ink_coverage"] for x in s["strokes"]) >= 0.9, s["strokes"]
+    assert len(s["policy_steps"]) == 2 and min(s["policy_steps"]) > 10

@@ -1,0 +1,77 @@
+"""``kgrl draw --policy DRAWING_RUN`` and ``kgrl demo --drawing NAME``: drawings of several
+strokes (:mod:`robot.jobs.drawing`)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from kgrl.config import dataclass_from_args
+from robot.commands.options import limits_exit
+
+
+def draw_drawing_command(args, cfg) -> int:
+    """``kgrl draw --policy DRAWING_RUN``: every stroke, pen lifted between them."""
+    from kgrl.errors import ConfigError
+    from robot.jobs.drawing import draw_drawing
+    from robot.online.loop import LoopConfig
+
+    given = [o for o, v in (("--steps", args.steps), ("--full-episode", args.full_episode),
+                            ("--viewer", args.viewer), ("--rerun-serve", cfg.rerun_serve),
+                            ("--rerun-connect", cfg.rerun_connect)) if v]
+    given += ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
+              if k.startswith("disturb_") and v is not None]
+    if not args.closed_loop:
+        given += ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
+                  if k.startswith("loop_") and v is not None]
+    if given:
+        raise ConfigError(f"{', '.join(given)}: not for a drawing of several strokes (each stroke's "
+                          "policy draws from its learned pen-down point; --closed-loop drives the arm with them)")
+    loop = dataclass_from_args(LoopConfig, args, prefix="loop_") if args.closed_loop else None
+    print(f"drawing: the strokes of {args.policy}" + (", closed loop" if args.closed_loop else ""))
+    s = draw_drawing(args.policy, args.out, cfg, style=args.style, progress=not args.no_progress,
+                     closed_loop=args.closed_loop, loop=loop)
+    for st in s["strokes"]:
+        print(f"  {st['drawn_as'] + 1}. {st['folder']}: ink coverage {st['ink_coverage']:.3f}"
+              + (f", closed {st['ink_closed']}" if st["closed_stroke"] else ""))
+    print(f"  whole drawing: ink {s['ink_fraction_of_reference']:.3f} of the standard strokes' score, "
+          f"{s['travel_ink_points']} ink points while travelling, joint limits "
+          f"{'ok' if s['joint_limits_ok'] else 'VIOLATED'}")
+    print(f"  written: {args.out}/drawing.png, " + ("drawing.mp4, " if cfg.video else "")
+          + ("run.rrd, " if cfg.rerun else "") + "score.json, joint_trajectory.*")
+    return limits_exit(s)
+
+
+def demo_drawing_command(args, out: Path, draw_cfg, t0: float) -> int:
+    """``kgrl demo --drawing NAME``: learn every stroke of the drawing, then draw it."""
+    from kgrl.cli.train import config_for
+    from kgrl.experiments.drawing import learn_drawing
+    from kgrl.io import atomic_write_json
+    from kgrl.task.drawing import read_drawing, drawing_path
+    from robot.jobs.drawing import draw_drawing
+
+    if args.standard is not None:
+        from kgrl.errors import ConfigError
+
+        raise ConfigError("--standard with --drawing: the drawing gives every stroke")
+    resume = (out / "run" / "drawing.json").exists()
+    base = config_for(args, out / "run" / "_base", False)
+    strokes = read_drawing(args.drawing, base.task)
+    print(f"[1/2] learning the {len(strokes)} strokes of {args.drawing}, two at a time: "
+          "demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
+    rec = learn_drawing(out / "run", strokes, base, drawing_path(args.drawing), resume=resume)
+    print("[2/2] drawing them with the simulated Franka Panda, the pen lifted between strokes")
+    s = draw_drawing(out / "run", out / "draw", draw_cfg, progress=not args.no_progress)
+    for st in s["strokes"]:
+        print(f"  {st['drawn_as'] + 1}. {st['folder']}: ink coverage {st['ink_coverage']:.3f}")
+    summary = {"learning": rec["results"], "drawing": {k: v for k, v in s.items() if k not in ("config", "reachability")},
+               "wall_time_s": time.perf_counter() - t0}
+    atomic_write_json(out / "summary.json", summary)
+    files = ["drawing.png"] + (["drawing.mp4"] if draw_cfg.video else []) + (
+        ["run.rrd"] if draw_cfg.rerun else []) + ["score.json", "joint_trajectory.*"]
+    print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw "
+          f"({', '.join(files)}), {out}/summary.json")
+    return limits_exit(s)
+
+
+__all__ = ["draw_drawing_command", "demo_drawing_command"]
