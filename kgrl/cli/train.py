@@ -192,7 +192,7 @@ def print_summary(m: dict, out) -> None:
 
 
 def cmd_train(args) -> int:
-    from kgrl.experiments.run import train
+    from kgrl.experiments.training import train
 
     if args.drawing is not None:
         return cmd_train_drawing(args)

@@ -24,10 +24,7 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 import sys
-import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -48,22 +45,18 @@ from kgrl.knowledge.dtw import demo_checks, demo_warnings
 from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
 from kgrl.knowledge.sampling import SamplingConfig
 from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
-from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PolicyReader
-from kgrl.learn.sampled_rl import RLConfig, SampledRL, make_reader, phase_map, sample_states
+from kgrl.learn.sampled_rl import RLConfig, make_reader, phase_map, sample_states
 from kgrl.provenance import provenance
 from kgrl.task import (
     DemoConfig,
     StandardTrajectory,
     Task,
     TaskConfig,
-    demo_stats,
     generate_demos,
     load_demos,
     save_demos,
 )
-from kgrl.task.evaluate import EvalConfig, choose_pen_down, evaluate_policy, mean_return
-from kgrl.task.evaluate import public as _clean
-from kgrl.task.scoring import reference_score
+from kgrl.task.evaluate import EvalConfig
 
 METHODS = ("guided", "naive", "knowledge")
 STATE_FILE = "state.npz"
@@ -223,245 +216,6 @@ class Run:
         return points, stage, L * unit(a), reader, pmap
 
 
-def train(out: str | Path, config: RunConfig | None = None, resume: bool = False,
-          progress: bool = True, log=print) -> dict:
-    """Run (or resume) a whole experiment; returns ``metrics.json``'s content.
-
-    Args:
-        config: the run's configuration (None: the defaults for a new run, the run's own
-            ``config.json`` on resume). On resume a given config must equal the saved one.
-        resume: continue the run in ``out`` from its last completed iteration.
-    """
-    t_call = time.perf_counter()
-    torch_bc = import_in_background("kgrl.learn.bc")  # torch, ~1 s: during knowledge and RL
-    run = Run(out, config, resume)
-    cfg, task, know, outp = run.cfg, run.task, run.know, run.out
-    points, stage, k_actions, reader, pmap = run.knowledge_policy()
-    L = cfg.rl.action_length
-    sampled = PhaseFieldPolicy if pmap is not None else FieldPolicy
-    k_policy = sampled(reader, k_actions, L)
-    k_pen, k_pen_steps = choose_pen_down(task, k_policy, know.start, cfg.eval)
-    k_eval = evaluate_policy(task, k_policy, know.start, cfg.eval, pen_down=k_pen,
-                             keep_paths=cfg.method == "knowledge")  # it is that run's final
-    knowledge_only = _clean(k_eval)
-    prev = run.load_state() or {}
-    history, records, elapsed = prev.get("history", []), prev.get("records", {}), prev.get("elapsed_s", 0.0)
-    t_start = time.perf_counter()
-    setup_time = t_start - t_call
-    record_at = sorted({int(i) for i in cfg.record_at if 1 <= int(i) <= cfg.rl.iterations})
-
-    pen_steps = {"pen_down": k_pen_steps}  # environment steps, by what took them
-    if cfg.method == "knowledge":
-        actions, Q = k_actions, np.zeros(len(points))
-        lib_a = lib_v = None
-        pen = k_pen
-    else:
-        rl = SampledRL(task, know, cfg.rl, cfg.cone)
-        if prev:
-            try:
-                rl.load_state(prev["arrays"], prev["iteration"], prev["rng"])
-            except ConfigError as exc:
-                raise RunFolderError(f"{outp / STATE_FILE}: {exc}") from None
-            log(f"resuming {outp} after iteration {rl.iteration}")
-        iters = range(rl.iteration, cfg.rl.iterations)
-        if progress:
-            import tqdm as tqdm_module
-            from tqdm import tqdm
-
-            tqdm_module.tqdm.monitor_interval = 0  # no monitor thread: keeps fork (figures) safe
-            iters = tqdm(iters, desc=f"{cfg.method} RL", unit="it", initial=rl.iteration,
-                         total=cfg.rl.iterations)
-        last_save = time.perf_counter()
-
-        def finish(stats, policy, st, curve):
-            """Book iteration ``stats['iteration']`` once its evaluation is in."""
-            nonlocal last_save
-            it = stats["iteration"]
-            stats["mean_return"] = curve.result()
-            history.append(stats)
-            if it in record_at:
-                ev = evaluate_policy(task, policy, know.start, cfg.eval, keep_paths=True)
-                atomic_write_npz(outp / "records" / f"iter_{it:03d}.npz",
-                                 {"paths": ev["_paths"].astype(np.float32),
-                                  "start_path": ev["_start_path"], "actions": st["arrays"]["a"],
-                                  "points": st["arrays"]["points"]})
-                records[str(it)] = _clean(ev)
-            if progress and hasattr(iters, "set_postfix"):
-                iters.set_postfix(mean_return=f"{stats['mean_return']:.0f}")
-            now = time.perf_counter()
-            if it < cfg.rl.iterations and it not in record_at and now - last_save < SAVE_EVERY_S:
-                return
-            last_save = now
-            run.save_state(st["arrays"], {"iteration": it, "rng": st["rng"], "history": history,
-                                          "records": records,
-                                          "elapsed_s": elapsed + time.perf_counter() - t_start})
-
-        # Iteration i's curve point (600 episodes, compiled, GIL released) is computed on the
-        # second core while iteration i+1 runs here; the results are those of doing it inline.
-        with ThreadPoolExecutor(max_workers=1) as pool:
-            pending = None
-            for _ in iters:
-                stats = rl.step()
-                stats["iteration"] = rl.iteration
-                if pending:
-                    finish(*pending)
-                st = rl.state()
-                st["arrays"] = {k: v.copy() for k, v in st["arrays"].items()}  # a snapshot
-                pending = (stats, rl.policy, st, pool.submit(mean_return, task, rl.policy, cfg.eval))
-            if pending:
-                finish(*pending)
-        actions, Q, lib_a, lib_v = rl.a, rl.Q, rl.lib_a, rl.lib_v
-        points, stage, reader = rl.points, rl.stage, rl.reader
-        policy = sampled(reader, actions, L)
-        pen, pen_steps["pen_down"] = choose_pen_down(task, policy, know.start, cfg.eval)
-        pen_steps["rl"] = int(sum(h.get("pen_steps", 0) for h in history))
-
-    rl_time = elapsed + time.perf_counter() - t_start
-    final = k_eval if cfg.method == "knowledge" else evaluate_policy(
-        task, policy, know.start, cfg.eval, keep_paths=True, pen_down=pen)
-    ref = reference_score(task)
-    arrays = {"points": points, "actions": actions, "Q": Q, "stage": stage,
-              "state": np.array(cfg.rl.state), "pen_down": np.asarray(pen, dtype=np.float64)}
-    if lib_a is not None:
-        arrays.update(lib_a=lib_a, lib_v=lib_v)
-    atomic_write_npz(outp / "policy.npz", arrays)
-
-    def figures(receive):
-        from kgrl.experiments import plots  # matplotlib: only where the figures are drawn
-
-        plots.plot_records(task, outp, records, f"{cfg.method}: policy trajectories",
-                           outp / "fig7_trajectories.png")
-        plots.plot_reward_curve(history, knowledge_only["mean_return"], ref,
-                                outp / "fig9_reward_curve.png", cfg.method)
-        plots.plot_quiver(task, points, actions, outp / "fig10_policy.png",
-                          f"{cfg.method}: sampled policy")
-        paths, styles = receive()  # the BC results, once they are in
-        plots.plot_bc(task, paths, styles, outp / "fig8_bc.png", cfg.method)
-
-    bc = torch_bc()  # imported by now (joined before the fork below: no thread alive in it)
-    figures_done = in_background(figures)  # Figures 7, 9, 10 on the other core, during BC
-    t_bc = time.perf_counter()
-    bc_styles, bc_paths = {}, {}
-    for style in cfg.bc_styles:
-        bcfg = dataclass_from_dict(BCConfig, {**asdict(cfg.bc), "style": style, "seed": cfg.seed})
-        net, fit = bc.train_bc(points, actions, reader, bcfg, cfg.task)
-        bc.save_network(net, bcfg, outp / f"bc_{style}.pt")
-        bc_policy = (bc.PhaseNetPolicy(net, pmap, cfg.task, L) if pmap is not None
-                     else bc.as_policy(net, cfg.task, L))
-        bc_pen, pen_steps[f"pen_down_bc_{style}"] = choose_pen_down(task, bc_policy, know.start,
-                                                                    cfg.eval)
-        ev = evaluate_policy(task, bc_policy, know.start, cfg.eval, keep_paths=True,
-                             pen_down=bc_pen)
-        bc_paths[style] = (ev["_paths"], ev["_start_path"])
-        bc_styles[style] = {"fit": fit, **_clean(ev)}
-    bc_time = time.perf_counter() - t_bc
-    atomic_write_npz(outp / "bc_paths.npz", {style: sp for style, (_, sp) in bc_paths.items()})
-    metrics = {
-        "method": cfg.method, "seed": cfg.seed, "reference_score": ref,
-        "demos": {k: v for k, v in demo_stats(task, run.demos).items() if k.startswith("mean")},
-        "final": _clean(final), "bc": {"style": cfg.bc_styles[0], **bc_styles[cfg.bc_styles[0]]},
-        "bc_styles": bc_styles, "knowledge_only": knowledge_only, "history": history,
-        "records": records, "wall_time_s": rl_time + bc_time, "rl_time_s": rl_time,
-        "bc_time_s": bc_time, "n_samples": int(len(points)),
-        "n_refined": int(len(points) - len(know.points)), "n_stages": know.stages.n,
-        "state": cfg.rl.state, "env_steps": {**pen_steps, "total": int(sum(pen_steps.values()))},
-        "task": task.describe(), "provenance": run.provenance, "warnings": run.warnings,
-    }
-    t_fig = time.perf_counter()
-    figures_done((bc_paths, bc_styles))  # Figure 8, then wait for the figures
-    metrics["timings_s"] = {"setup": setup_time, "rl": rl_time, "bc": bc_time,
-                            "figures": time.perf_counter() - t_fig,
-                            "total": time.perf_counter() - t_call}
-    atomic_write_json(outp / "metrics.json", metrics)
-    return metrics
-
-
-def import_in_background(name: str):
-    """Start importing module ``name`` on a thread; returns a function that waits for it and
-    returns the module (re-raising the import's error, if any). The import runs while this
-    thread is in GIL-free numpy/numba work (knowledge extraction, RL), so it costs little."""
-    import importlib
-    import threading
-
-    box: dict = {}
-
-    def work():
-        try:
-            box["module"] = importlib.import_module(name)
-        except BaseException as exc:  # handed to the caller
-            box["error"] = exc
-
-    thread = threading.Thread(target=work, name=f"import {name}", daemon=True)
-    thread.start()
-
-    def wait():
-        thread.join()
-        if "error" in box:
-            raise box["error"]
-        return box["module"]
-    return wait
-
-
-STOP_SIGNALS = {2, 15}
-"""SIGINT and SIGTERM: the signals that stop a command (held back while it forks)."""
-
-
-def in_background(fn):
-    """Run ``fn(receive)`` in a forked child process — another core, no shared GIL — and
-    return ``finish(payload)``: it hands ``payload`` to the child (what ``receive()`` returns
-    there) and waits for the child to end. Inline, all of it at ``finish``, where forking is
-    not safe: no ``fork`` on the platform, or other threads alive in this process (e.g.
-    inside a Ray worker)."""
-    import multiprocessing as mp
-    import threading
-
-    if "fork" not in mp.get_all_start_methods() or threading.active_count() > 1:
-        return lambda payload: fn(lambda: payload)
-
-    fork = mp.get_context("fork")
-    ours, theirs = fork.Pipe()
-
-    def child():
-        import signal
-
-        # the command's Ctrl-C / SIGTERM are the parent's to handle; it ends this child
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
-        try:
-            fn(theirs.recv)
-        except BaseException as exc:  # one line, not a child's traceback
-            print(f"kgrl: drawing the figures failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-            os._exit(1)
-
-    import signal
-
-    proc = fork.Process(target=child, daemon=True)
-    # a signal during the fork would be raised inside the fork's own hooks, and lost there:
-    # held back until the child exists, then raised here
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
-    try:
-        proc.start()
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
-
-    def finish(payload):
-        try:
-            ours.send(payload)
-        except (BrokenPipeError, EOFError, OSError):  # the child failed before reading it
-            pass
-        try:
-            proc.join()
-        except BaseException:  # interrupted while waiting: the child goes too
-            proc.kill()
-            proc.join(5)
-            raise
-        if proc.exitcode != 0:
-            raise RunFolderError(f"drawing the figures failed (exit code {proc.exitcode}); "
-                                 "the run's numbers are in metrics.json")
-    return finish
-
-
 def config_diff(saved: RunConfig, given: RunConfig) -> list[str]:
     """``["rl.iterations: run has 20, given 100", ...]`` for every field that differs."""
     def flat(d, pre=""):
@@ -528,5 +282,5 @@ def load_metrics(run_dir: str | Path) -> dict:
     return read_json(f)
 
 
-__all__ = ["RunConfig", "Run", "train", "load_metrics", "load_run_task", "config_diff",
+__all__ = ["RunConfig", "Run", "load_metrics", "load_run_task", "config_diff",
            "write_progress_csv", "METHODS", "STATE_FILE"]

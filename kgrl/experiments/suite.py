@@ -106,7 +106,8 @@ def run_job(job: dict) -> dict:
 
 
 def _run(job: dict) -> dict:
-    from kgrl.experiments.run import Run, train
+    from kgrl.experiments.run import Run
+    from kgrl.experiments.training import train
     from kgrl.io import atomic_write_npz, atomic_write_bytes, atomic_write_json
 
     folder = Path(job["out"])

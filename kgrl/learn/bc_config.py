@@ -1,5 +1,5 @@
 """Behaviour-cloning hyperparameters, without torch: parsing options and run configs does not
-load it (``import torch`` is ~1 s here; :func:`kgrl.experiments.run.train` imports it on a
+load it (``import torch`` is ~1 s here; :func:`kgrl.experiments.training.train` imports it on a
 background thread while the knowledge is extracted and the RL runs)."""
 
 from __future__ import annotations

@@ -219,7 +219,7 @@ def _serve_until_interrupted(streams: list, cfg) -> None:
 def cmd_demo(args) -> int:
     """The whole pipeline at a quick setting."""
     from kgrl.cli.train import config_for, print_summary
-    from kgrl.experiments.run import train
+    from kgrl.experiments.training import train
 
     from robot.scene.model import find_panda_dir
 

@@ -5,7 +5,7 @@ import threading
 import pytest
 
 from kgrl.errors import RunFolderError
-from kgrl.experiments.run import in_background
+from kgrl.experiments.background import in_background
 
 
 def _writer(path):

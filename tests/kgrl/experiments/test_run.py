@@ -5,7 +5,8 @@ import pytest
 import torch
 
 from kgrl.errors import RunFolderError
-from kgrl.experiments.run import RunConfig, train
+from kgrl.experiments.run import RunConfig
+from kgrl.experiments.training import train
 from kgrl.io import load_npz
 from kgrl.learn.bc import BCConfig
 from kgrl.learn.sampled_rl import RLConfig

@@ -1,0 +1,226 @@
+"""The stages of one training run (:func:`train`), in the run folder :class:`kgrl.experiments.run.Run`
+keeps: the knowledge policy and its pen-down point, sampled RL with its per-iteration book
+(history, records, resume state), ``policy.npz``, behaviour cloning while the figures are
+drawn on the other core, ``metrics.json`` last. The run folder's files are listed in
+:mod:`kgrl.experiments.run`.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from kgrl.config import dataclass_from_dict
+from kgrl.errors import ConfigError, RunFolderError
+from kgrl.io import atomic_write_json, atomic_write_npz
+from kgrl.learn.bc_config import BCConfig
+from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy
+from kgrl.learn.sampled_rl import SampledRL
+from kgrl.task import demo_stats
+from kgrl.task.evaluate import choose_pen_down, evaluate_policy, mean_return
+from kgrl.task.evaluate import public as _clean
+from kgrl.task.scoring import reference_score
+from kgrl.experiments.background import import_in_background, in_background
+from kgrl.experiments.run import SAVE_EVERY_S, STATE_FILE, Run, RunConfig
+
+
+@dataclass
+class Learned:
+    """The sampled policy a run learned (RL) or the knowledge policy (``method="knowledge"``)."""
+
+    points: np.ndarray  # (n, 2) sample states, units
+    stage: np.ndarray  # (n,) their stages
+    actions: np.ndarray  # (n, 2)
+    Q: np.ndarray  # (n,)
+    reader: object  # reads the actions between the states
+    policy: object  # the field policy over them
+    pen: np.ndarray  # its learned pen-down point
+    lib_a: np.ndarray | None = None  # experience libraries (RL only)
+    lib_v: np.ndarray | None = None
+    history: list = field(default_factory=list)  # per iteration: stats and the mean return
+    records: dict = field(default_factory=dict)  # full evaluations at ``record_at``
+    rl_time: float = 0.0
+
+
+class _Book:
+    """Books each RL iteration once its evaluation is in: the history, the record
+    evaluations at ``record_at`` (with their paths) and the resume state, saved every
+    :data:`SAVE_EVERY_S` s, at every record and after the last iteration."""
+
+    def __init__(self, run: "Run", history: list, records: dict, elapsed: float, t_start: float, bar):
+        self.run, self.history, self.records = run, history, records
+        self.elapsed, self.t_start, self.bar = elapsed, t_start, bar
+        cfg = run.cfg
+        self.record_at = sorted({int(i) for i in cfg.record_at if 1 <= int(i) <= cfg.rl.iterations})
+        self.last_save = time.perf_counter()
+
+    def __call__(self, stats: dict, policy, st: dict, curve) -> None:
+        run, cfg = self.run, self.run.cfg
+        it = stats["iteration"]
+        stats["mean_return"] = curve.result()
+        self.history.append(stats)
+        if it in self.record_at:
+            ev = evaluate_policy(run.task, policy, run.know.start, cfg.eval, keep_paths=True)
+            atomic_write_npz(run.out / "records" / f"iter_{it:03d}.npz",
+                             {"paths": ev["_paths"].astype(np.float32), "start_path": ev["_start_path"],
+                              "actions": st["arrays"]["a"], "points": st["arrays"]["points"]})
+            self.records[str(it)] = _clean(ev)
+        if hasattr(self.bar, "set_postfix"):
+            self.bar.set_postfix(mean_return=f"{stats['mean_return']:.0f}")
+        now = time.perf_counter()
+        if it < cfg.rl.iterations and it not in self.record_at and now - self.last_save < SAVE_EVERY_S:
+            return
+        self.last_save = now
+        run.save_state(st["arrays"], {"iteration": it, "rng": st["rng"], "history": self.history,
+                                      "records": self.records,
+                                      "elapsed_s": self.elapsed + time.perf_counter() - self.t_start})
+
+
+def _learn(run: "Run", k: Learned, prev: dict, pen_steps: dict, progress: bool, log) -> Learned:
+    """Sampled RL from the knowledge policy ``k`` (resumed from ``prev``), its pen-down point;
+    the knowledge policy itself for ``method="knowledge"``."""
+    cfg, task, know = run.cfg, run.task, run.know
+    t_start = time.perf_counter()
+    elapsed = prev.get("elapsed_s", 0.0)
+    if cfg.method == "knowledge":
+        k.rl_time = elapsed + time.perf_counter() - t_start
+        return k
+    rl = SampledRL(task, know, cfg.rl, cfg.cone)
+    if prev:
+        try:
+            rl.load_state(prev["arrays"], prev["iteration"], prev["rng"])
+        except ConfigError as exc:
+            raise RunFolderError(f"{run.out / STATE_FILE}: {exc}") from None
+        log(f"resuming {run.out} after iteration {rl.iteration}")
+    iters = range(rl.iteration, cfg.rl.iterations)
+    if progress:
+        import tqdm as tqdm_module
+        from tqdm import tqdm
+
+        tqdm_module.tqdm.monitor_interval = 0  # no monitor thread: keeps fork (figures) safe
+        iters = tqdm(iters, desc=f"{cfg.method} RL", unit="it", initial=rl.iteration, total=cfg.rl.iterations)
+    book = _Book(run, prev.get("history", []), prev.get("records", {}), elapsed, t_start, iters)
+    # Iteration i's curve point (600 episodes, compiled, GIL released) is computed on the
+    # second core while iteration i+1 runs here; the results are those of doing it inline.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        pending = None
+        for _ in iters:
+            stats = rl.step()
+            stats["iteration"] = rl.iteration
+            if pending:
+                book(*pending)
+            st = rl.state()
+            st["arrays"] = {key: v.copy() for key, v in st["arrays"].items()}  # a snapshot
+            pending = (stats, rl.policy, st, pool.submit(mean_return, task, rl.policy, cfg.eval))
+        if pending:
+            book(*pending)
+    sampled = type(k.policy)
+    policy = sampled(rl.reader, rl.a, cfg.rl.action_length)
+    pen, pen_steps["pen_down"] = choose_pen_down(task, policy, know.start, cfg.eval)
+    pen_steps["rl"] = int(sum(h.get("pen_steps", 0) for h in book.history))
+    return Learned(rl.points, rl.stage, rl.a, rl.Q, rl.reader, policy, pen, rl.lib_a, rl.lib_v,
+                   book.history, book.records, elapsed + time.perf_counter() - t_start)
+
+
+def _clone(run: "Run", s: Learned, pmap, bc, pen_steps: dict) -> tuple[dict, dict, float]:
+    """Behaviour cloning into every style of ``bc_styles``: each network saved, its pen-down
+    point chosen and evaluated; returns ``(per style results, per style paths, seconds)``."""
+    cfg, task, know = run.cfg, run.task, run.know
+    L = cfg.rl.action_length
+    t_bc = time.perf_counter()
+    styles, paths = {}, {}
+    for style in cfg.bc_styles:
+        bcfg = dataclass_from_dict(BCConfig, {**asdict(cfg.bc), "style": style, "seed": cfg.seed})
+        net, fit = bc.train_bc(s.points, s.actions, s.reader, bcfg, cfg.task)
+        bc.save_network(net, bcfg, run.out / f"bc_{style}.pt")
+        policy = (bc.PhaseNetPolicy(net, pmap, cfg.task, L) if pmap is not None
+                  else bc.as_policy(net, cfg.task, L))
+        pen, pen_steps[f"pen_down_bc_{style}"] = choose_pen_down(task, policy, know.start, cfg.eval)
+        ev = evaluate_policy(task, policy, know.start, cfg.eval, keep_paths=True, pen_down=pen)
+        paths[style] = (ev["_paths"], ev["_start_path"])
+        styles[style] = {"fit": fit, **_clean(ev)}
+    return styles, paths, time.perf_counter() - t_bc
+
+
+def _figures(run: "Run", s: Learned, knowledge_mean: float, ref: float):
+    """The figures' job (Figures 7, 9, 10, then 8 once the BC results are received)."""
+    cfg, task, outp = run.cfg, run.task, run.out
+
+    def figures(receive):
+        from kgrl.experiments import plots  # matplotlib: only where the figures are drawn
+
+        plots.plot_records(task, outp, s.records, f"{cfg.method}: policy trajectories",
+                           outp / "fig7_trajectories.png")
+        plots.plot_reward_curve(s.history, knowledge_mean, ref, outp / "fig9_reward_curve.png", cfg.method)
+        plots.plot_quiver(task, s.points, s.actions, outp / "fig10_policy.png", f"{cfg.method}: sampled policy")
+        paths, styles = receive()  # the BC results, once they are in
+        plots.plot_bc(task, paths, styles, outp / "fig8_bc.png", cfg.method)
+
+    return figures
+
+
+def train(out: str | Path, config: RunConfig | None = None, resume: bool = False,
+          progress: bool = True, log=print) -> dict:
+    """Run (or resume) a whole experiment; returns ``metrics.json``'s content.
+
+    The stages: the run folder and its knowledge (:class:`Run`), the knowledge policy and its
+    pen-down point, sampled RL (:func:`_learn`), ``policy.npz``, behaviour cloning
+    (:func:`_clone`) while the figures are drawn on the other core, ``metrics.json`` last.
+
+    Args:
+        config: the run's configuration (None: the defaults for a new run, the run's own
+            ``config.json`` on resume). On resume a given config must equal the saved one.
+        resume: continue the run in ``out`` from its last completed iteration.
+    """
+    t_call = time.perf_counter()
+    torch_bc = import_in_background("kgrl.learn.bc")  # torch, ~1 s: during knowledge and RL
+    run = Run(out, config, resume)
+    cfg, task, know, outp = run.cfg, run.task, run.know, run.out
+    points, stage, k_actions, reader, pmap = run.knowledge_policy()
+    sampled = PhaseFieldPolicy if pmap is not None else FieldPolicy
+    k_policy = sampled(reader, k_actions, cfg.rl.action_length)
+    k_pen, k_pen_steps = choose_pen_down(task, k_policy, know.start, cfg.eval)
+    k_eval = evaluate_policy(task, k_policy, know.start, cfg.eval, pen_down=k_pen,
+                             keep_paths=cfg.method == "knowledge")  # it is that run's final
+    knowledge_only = _clean(k_eval)
+    prev = run.load_state() or {}
+    setup_time = time.perf_counter() - t_call
+    pen_steps = {"pen_down": k_pen_steps}  # environment steps, by what took them
+    k = Learned(points, stage, k_actions, np.zeros(len(points)), reader, k_policy, k_pen)
+    s = _learn(run, k, prev, pen_steps, progress, log)
+    final = k_eval if cfg.method == "knowledge" else evaluate_policy(
+        task, s.policy, know.start, cfg.eval, keep_paths=True, pen_down=s.pen)
+    ref = reference_score(task)
+    arrays = {"points": s.points, "actions": s.actions, "Q": s.Q, "stage": s.stage,
+              "state": np.array(cfg.rl.state), "pen_down": np.asarray(s.pen, dtype=np.float64)}
+    if s.lib_a is not None:
+        arrays.update(lib_a=s.lib_a, lib_v=s.lib_v)
+    atomic_write_npz(outp / "policy.npz", arrays)
+    bc = torch_bc()  # imported by now (joined before the fork below: no thread alive in it)
+    figures_done = in_background(_figures(run, s, knowledge_only["mean_return"], ref))  # on the other core
+    bc_styles, bc_paths, bc_time = _clone(run, s, pmap, bc, pen_steps)
+    atomic_write_npz(outp / "bc_paths.npz", {style: sp for style, (_, sp) in bc_paths.items()})
+    metrics = {
+        "method": cfg.method, "seed": cfg.seed, "reference_score": ref,
+        "demos": {key: v for key, v in demo_stats(task, run.demos).items() if key.startswith("mean")},
+        "final": _clean(final), "bc": {"style": cfg.bc_styles[0], **bc_styles[cfg.bc_styles[0]]},
+        "bc_styles": bc_styles, "knowledge_only": knowledge_only, "history": s.history,
+        "records": s.records, "wall_time_s": s.rl_time + bc_time, "rl_time_s": s.rl_time,
+        "bc_time_s": bc_time, "n_samples": int(len(s.points)),
+        "n_refined": int(len(s.points) - len(know.points)), "n_stages": know.stages.n,
+        "state": cfg.rl.state, "env_steps": {**pen_steps, "total": int(sum(pen_steps.values()))},
+        "task": task.describe(), "provenance": run.provenance, "warnings": run.warnings,
+    }
+    t_fig = time.perf_counter()
+    figures_done((bc_paths, bc_styles))  # Figure 8, then wait for the figures
+    metrics["timings_s"] = {"setup": setup_time, "rl": s.rl_time, "bc": bc_time,
+                            "figures": time.perf_counter() - t_fig, "total": time.perf_counter() - t_call}
+    atomic_write_json(outp / "metrics.json", metrics)
+    return metrics
+
+
+__all__ = ["train", "Learned"]
