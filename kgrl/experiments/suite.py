@@ -172,26 +172,6 @@ def _run(job: dict) -> dict:
             "env_steps": cfg.total_steps + (cfg.warmup_steps if cfg.mode == "guided" else 0)}
 
 
-def _probe_ray(address: str, timeout: float = 3.0) -> None:
-    """Refuse a Ray cluster ``HOST:PORT`` that does not answer within ``timeout`` s, before
-    ``ray.init`` retries it for a minute."""
-    import socket
-
-    host, _, port = address.rpartition(":")
-    host = host.removeprefix("ray://") or "127.0.0.1"
-    try:
-        port_n = int(port)
-        if not 0 < port_n < 65536:
-            raise ValueError
-    except ValueError:
-        raise ConfigError(f"--address {address!r}: expected HOST:PORT with a port in 1..65535") from None
-    try:
-        socket.create_connection((host, port_n), timeout=timeout).close()
-    except OSError as exc:
-        raise ConfigError(f"--address {address}: no Ray cluster answers there "
-                          f"({exc.strerror or exc}); start one (`ray start --head`) or drop --address") from None
-
-
 def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", workers: int = 2) -> list[dict]:
     """Run independent jobs on a backend; results in the order of ``jobs``."""
     return run_graph(jobs, [], backend, address, workers) if jobs else []
@@ -206,7 +186,12 @@ paper scale: docs/design.md)."""
 def run_graph(first: list[dict], second: list[dict], backend: str = "local", address: str = "",
               workers: int = 2) -> list[dict]:
     """Run ``first``, and each job of ``second`` as soon as the knowledge run it needs is
-    done (not after the whole first wave); results in the order ``first + second``."""
+    done (not after the whole first wave); results in the order ``first + second``.
+
+    One scheduling rule for both backends: at most the pool's capacity in flight (``workers``
+    processes locally; Ray queues itself), the next one the most expensive that is ready
+    (:data:`COST_ORDER`) — a second-wave run (experiment 3) then starts as soon as its
+    knowledge run is done instead of after every queued first-wave run."""
     def ready(job, done):  # experiment 3's input: experiment 5's network and mean return
         k = done.get(job["knowledge_run"])
         return {**job, "knowledge_mean": k["final"]["mean_return"]} if k and k["status"] == "ok" else job
@@ -218,60 +203,31 @@ def run_graph(first: list[dict], second: list[dict], backend: str = "local", add
     if backend not in ("local", "ray"):
         raise ConfigError(f"backend must be 'local' or 'ray', got {backend!r}")
     rank = {m: k for k, m in enumerate(COST_ORDER)}
-    order = sorted(range(len(first)), key=lambda i: rank.get(first[i].get("method"), len(rank)))
+    jobs = dict(enumerate(first))
+    pending = sorted(jobs, key=lambda i: rank.get(jobs[i].get("method"), len(rank)))
     results: dict[int, dict] = {}
     done: dict[str, dict] = {}
     waiting = {i: j for i, j in enumerate(second, start=len(first))}
-    if backend == "local":
-        import multiprocessing as mp
-        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from kgrl.experiments.scheduler import LocalPool, RayPool
 
-        # our own queue, not the pool's FIFO one: at most `workers` runs in flight, the next one
-        # the most expensive that is ready — a second-wave run (experiment 3) then starts as soon
-        # as its knowledge run is done instead of after every queued first-wave run
-        jobs = {i: first[i] for i in order}
-        pending = list(order)
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-            running = {}
-            while pending or running:
-                while pending and len(running) < workers:
-                    i = pending.pop(0)
-                    running[ex.submit(run_job, jobs[i])] = i
-                finished, _ = wait(running, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    i = running.pop(f)
-                    results[i] = f.result()
-                    if i < len(first):
-                        done[first[i]["out"]] = results[i]
-                    for w, job in list(waiting.items()):
-                        if job["knowledge_run"] in done:
-                            jobs[w] = ready(job, done)
-                            pending.append(w)
-                            del waiting[w]
-                    pending.sort(key=lambda k: rank.get(jobs[k].get("method"), len(rank)))
-    else:
-        try:
-            import ray
-        except ImportError:
-            raise ConfigError("backend 'ray' needs Ray: pip install 'kgrl[ray]'") from None
-        if address and address != "auto":
-            _probe_ray(address)
-        if not ray.is_initialized():
-            ray.init(address=address or None, num_cpus=None if address else workers,
-                     include_dashboard=False, log_to_driver=False)
-        remote = ray.remote(num_cpus=1)(run_job)
-        running = {remote.remote(first[i]): i for i in order}
-        while running:
-            finished, _ = ray.wait(list(running), num_returns=1)
-            for ref in finished:
-                i = running.pop(ref)
-                results[i] = ray.get(ref)
+    pool = LocalPool(run_job, workers) if backend == "local" else RayPool(run_job, address, workers)
+    try:
+        while pending or pool.running:
+            while pending and len(pool.running) < pool.capacity:
+                i = pending.pop(0)
+                pool.submit(i, jobs[i])
+            for i, res in pool.finished():
+                results[i] = res
                 if i < len(first):
-                    done[first[i]["out"]] = results[i]
-                for w, job in list(waiting.items()):
+                    done[first[i]["out"]] = res
+                for w, job in list(waiting.items()):  # released: their knowledge run is done
                     if job["knowledge_run"] in done:
-                        running[remote.remote(ready(job, done))] = w
+                        jobs[w] = ready(job, done)
+                        pending.append(w)
                         del waiting[w]
+                pending.sort(key=lambda k: rank.get(jobs[k].get("method"), len(rank)))
+    finally:
+        pool.close()
     for w, job in waiting.items():  # a knowledge run never finished: should not happen
         results[w] = run_job(ready(job, done))
     return [results[i] for i in range(len(first) + len(second))]

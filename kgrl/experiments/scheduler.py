@@ -1,0 +1,84 @@
+"""Where jobs run: a local pool of processes or a Ray cluster, behind one interface
+(``submit(i, job)``, ``finished() -> [(i, result)]``, ``running``, ``capacity``, ``close()``)
+that :func:`kgrl.experiments.suite.run_graph` schedules through, one rule for both."""
+
+from __future__ import annotations
+
+from kgrl.errors import ConfigError
+
+
+def probe_ray(address: str, timeout: float = 3.0) -> None:
+    """Refuse a Ray cluster ``HOST:PORT`` that does not answer within ``timeout`` s, before
+    ``ray.init`` retries it for a minute."""
+    import socket
+
+    host, _, port = address.rpartition(":")
+    host = host.removeprefix("ray://") or "127.0.0.1"
+    try:
+        port_n = int(port)
+        if not 0 < port_n < 65536:
+            raise ValueError
+    except ValueError:
+        raise ConfigError(f"--address {address!r}: expected HOST:PORT with a port in 1..65535") from None
+    try:
+        socket.create_connection((host, port_n), timeout=timeout).close()
+    except OSError as exc:
+        raise ConfigError(f"--address {address}: no Ray cluster answers there "
+                          f"({exc.strerror or exc}); start one (`ray start --head`) or drop --address") from None
+
+
+class LocalPool:
+    """``fn(job)`` in ``workers`` spawned processes (a fresh interpreter each: no forked threads)."""
+
+    def __init__(self, fn, workers: int):
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.fn, self.capacity = fn, workers
+        self.ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+        self.running: dict = {}
+
+    def submit(self, i: int, job: dict) -> None:
+        self.running[self.ex.submit(self.fn, job)] = i
+
+    def finished(self) -> list[tuple[int, dict]]:
+        from concurrent.futures import FIRST_COMPLETED, wait
+
+        done, _ = wait(self.running, return_when=FIRST_COMPLETED)
+        return [(self.running.pop(f), f.result()) for f in done]
+
+    def close(self) -> None:
+        self.ex.shutdown()
+
+
+class RayPool:
+    """``fn(job)`` as Ray tasks of one CPU each; Ray queues what the cluster cannot run yet.
+    ``address``: a running cluster (probed first, so a wrong one fails in seconds), or ""
+    for a local Ray with ``workers`` CPUs."""
+
+    def __init__(self, fn, address: str, workers: int):
+        try:
+            import ray
+        except ImportError:
+            raise ConfigError("backend 'ray' needs Ray: pip install 'kgrl[ray]'") from None
+        if address and address != "auto":
+            probe_ray(address)
+        if not ray.is_initialized():
+            ray.init(address=address or None, num_cpus=None if address else workers,
+                     include_dashboard=False, log_to_driver=False)
+        self.ray, self.capacity = ray, float("inf")
+        self.remote = ray.remote(num_cpus=1)(fn)
+        self.running: dict = {}
+
+    def submit(self, i: int, job: dict) -> None:
+        self.running[self.remote.remote(job)] = i
+
+    def finished(self) -> list[tuple[int, dict]]:
+        done, _ = self.ray.wait(list(self.running), num_returns=1)
+        return [(self.running.pop(r), self.ray.get(r)) for r in done]
+
+    def close(self) -> None:
+        pass
+
+
+__all__ = ["LocalPool", "RayPool", "probe_ray"]
