@@ -264,6 +264,10 @@ def check_knowledge(know: Knowledge, cfg: RunConfig, folder: Path) -> None:
 def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
     """The task a run folder was trained on, and its config as a dict."""
     f = Path(run_dir) / "config.json"
+    if not f.exists() and (Path(run_dir) / "drawing.json").exists():
+        raise RunFolderError(f"{run_dir}: a drawing of several strokes, not one stroke's run: draw it with "
+                             f"`kgrl draw --policy {run_dir}` (and deploy that folder), or name one stroke's "
+                             f"run, e.g. {run_dir}/00_...")
     if not f.exists():
         raise RunFolderError(f"{run_dir}: not a run folder (no config.json)")
     d = read_json(f)

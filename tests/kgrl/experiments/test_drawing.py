@@ -60,3 +60,8 @@ def test_resume_learns_only_the_unfinished_stroke(drawing_run, tmp_path):
 def test_drawing_options_are_refused_where_they_do_nothing(tmp_path, capsys, argv, message):
     assert main(["train", "--out", str(tmp_path / "r"), *argv]) == 2
     assert __import__("re").search(message, capsys.readouterr().err)
+
+
+def test_a_drawing_run_given_where_one_stroke_is_expected_says_so(drawing_run, capsys):
+    assert main(["robustness", "--policy", str(drawing_run), "--out", str(drawing_run.parent / "x")]) == 2
+    assert "a drawing of several strokes, not one stroke's run" in capsys.readouterr().err
