@@ -28,8 +28,8 @@ def main(argv=None) -> dict:
     if args.policy:
         from robot.online.policy import load_policy, policy_path
 
-        task, know, policy, desc = load_policy(args.policy)
-        path, _ = policy_path(task, know, policy, None, False)
+        task, know, policy, desc, stop = load_policy(args.policy)
+        path, _ = policy_path(task, know, policy, None, False, stop)
     else:
         task = Task()
         path, desc = task.standard.resample(task.config.max_step), "standard trajectory at step 4"

@@ -21,7 +21,7 @@ from kgrl.learn.bc_config import BCConfig
 from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy
 from kgrl.learn.sampled_rl import SampledRL
 from kgrl.task import demo_stats
-from kgrl.task.evaluate import choose_pen_down, evaluate_policy, mean_return
+from kgrl.task.evaluate import choose_pen_down, choose_stop, evaluate_policy, mean_return
 from kgrl.task.evaluate import public as _clean
 from kgrl.task.scoring import reference_score
 from kgrl.experiments.background import import_in_background, in_background
@@ -141,6 +141,8 @@ def _clone(run: "Run", s: Learned, pmap, bc, pen_steps: dict) -> tuple[dict, dic
                   else bc.as_policy(net, cfg.task, L))
         pen, pen_steps[f"pen_down_bc_{style}"] = choose_pen_down(task, policy, know.start, cfg.eval)
         ev = evaluate_policy(task, policy, know.start, cfg.eval, keep_paths=True, pen_down=pen)
+        ev["stop_step"] = choose_stop(task, ev["_start_path"], cfg.eval.stop_tolerance)  # where the pen lifts
+        pen_steps[f"stop_bc_{style}"] = len(ev["_start_path"]) - 1
         paths[style] = (ev["_paths"], ev["_start_path"])
         styles[style] = {"fit": fit, **_clean(ev)}
     return styles, paths, time.perf_counter() - t_bc
@@ -194,6 +196,8 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     s = _learn(run, k, prev, pen_steps, progress, log)
     final = k_eval if cfg.method == "knowledge" else evaluate_policy(
         task, s.policy, know.start, cfg.eval, keep_paths=True, pen_down=s.pen)
+    final["stop_step"] = choose_stop(task, final["_start_path"], cfg.eval.stop_tolerance)  # where the pen lifts
+    pen_steps["stop"] = len(final["_start_path"]) - 1
     ref = reference_score(task)
     arrays = {"points": s.points, "actions": s.actions, "Q": s.Q, "stage": s.stage,
               "state": np.array(cfg.rl.state), "pen_down": np.asarray(s.pen, dtype=np.float64)}

@@ -55,10 +55,15 @@ class EvalConfig:
     the nearest to the demonstrations' start among them wins (an approach through the
     reward bands earns a little more without drawing more of the stroke)."""
 
+    stop_tolerance: float = 0.01
+    """The learned stop of a closed stroke (:func:`choose_stop`): the first step by which the
+    policy's episode from its pen-down point has earned this close to all of its return
+    (0.01: 99 %)."""
+
     def __post_init__(self) -> None:
         require(self, "at_least_one", "n_starts")
         require(self, "non_negative", "seed", "close_gap", "steps", "start_radius")
-        require(self, "fraction", "start_tolerance")
+        require(self, "fraction", "start_tolerance", "stop_tolerance")
         require(self, "positive", "start_spacing")
         n = (2 * np.floor(self.start_radius / self.start_spacing) + 1) ** 2
         if n > 100_000:
@@ -112,6 +117,38 @@ def choose_pen_down(task: Task, policy, start: np.ndarray,
     dist = np.linalg.norm(cand - start, axis=1)
     good = np.flatnonzero(ret >= ret.max() - config.start_tolerance * abs(ret.max()))
     return cand[good[np.argmin(dist[good])]], int(len(cand) * steps)
+
+
+def choose_stop(task: Task, path: np.ndarray, tolerance: float = 0.01) -> int:
+    """Learn where the pen lifts — a training step, like :func:`choose_pen_down`, from the
+    rewards of the policy's own episode ``path`` ``(T+1, 2)`` from its learned pen-down point
+    (one-time rewards, as the environment pays them). Saved with the policy; the arm and deploy
+    stop after that many policy steps and never look at the stroke or its rewards while
+    drawing.
+
+    * an open stroke: the last step that drew a new cell of the line itself (``r_line``) —
+      its far end; what follows only wanders beside it;
+    * a closed stroke: the first step by which the episode has earned ``1 - tolerance`` of its
+      return (``EvalConfig.stop_tolerance``) — where it closed; what follows re-traces the
+      drawn loop a little off, earning crumbs (the drawing adds its overlap on top).
+
+    An episode that earns nothing stops at 0."""
+    seen = np.zeros(task.config.nx * task.config.ny, dtype=bool)
+    flat = task.reward_map.ravel()
+    earned = np.zeros(max(len(path) - 1, 0))
+    line = np.zeros(len(earned), dtype=bool)
+    for k in range(1, len(path)):
+        cells = polyline_cells(task, path[k - 1:k + 1])
+        new = cells[~seen[cells]]
+        seen[new] = True
+        earned[k - 1] = flat[new].sum()
+        line[k - 1] = (flat[new] >= task.config.r_line).any()
+    total = earned.sum()
+    if total <= 0:
+        return 0
+    if not task.standard.closed:
+        return int(np.flatnonzero(line)[-1] + 1) if line.any() else 0
+    return int(np.argmax(np.cumsum(earned) >= (1.0 - tolerance) * total) + 1)
 
 
 def _covered_step(task: Task, path: np.ndarray) -> np.ndarray:
@@ -209,4 +246,4 @@ def mean_return(task: Task, policy, config: EvalConfig = EvalConfig()) -> float:
 
 
 __all__ = ["EvalConfig", "eval_starts", "stroke_metrics", "evaluate_policy", "mean_return", "public",
-           "drawing_start", "choose_pen_down"]
+           "drawing_start", "choose_pen_down", "choose_stop"]

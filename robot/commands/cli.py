@@ -106,8 +106,8 @@ def canvas_path_from_args(args):
     from kgrl.task import generate_demos, load_demos, load_trajectory_file
 
     if args.policy:
-        task, know, policy, what = load_policy(args.policy, args.style)
-        path, m = policy_path(task, know, policy, args.steps, args.full_episode)
+        task, know, policy, what, stop = load_policy(args.policy, args.style)
+        path, m = policy_path(task, know, policy, args.steps, args.full_episode, stop)
         return task, path, (f"{what} of run {args.policy}: canvas coverage {m['coverage']:.3f}, "
                             f"closed {m['closed']}")
     if args.path:
@@ -177,10 +177,10 @@ def cmd_draw(args) -> int:
     if args.closed_loop:
         if not args.policy:
             raise ConfigError("--closed-loop drives the arm with a learned policy: give --policy RUN")
-        task, know, policy, what = load_policy(args.policy, args.style)
+        task, know, policy, what, stop = load_policy(args.policy, args.style)
         desc = f"closed-loop {what} of run {args.policy}"
         print(f"drawing: {desc}, disturbance {disturb.kind}")
-        s = draw_online(task, ClosedLoop(policy, know.start, name=desc), args.out, cfg, disturb, loop,
+        s = draw_online(task, ClosedLoop(policy, know.start, name=desc, stop=stop), args.out, cfg, disturb, loop,
                         progress=progress, description=desc, keep_stream=streams.append)
     else:
         task, path, desc = canvas_path_from_args(args)

@@ -198,14 +198,14 @@ def _deploy_closed_loop(args, config) -> int:
                           "open loop, draw it first (kgrl draw --policy RUN --out D) and deploy D")
     if args.draw_dir is not None:
         raise ConfigError("give either DRAW_DIR or --policy RUN --closed-loop, not both")
-    task, know, policy, what = load_policy(args.policy, args.style)
+    task, know, policy, what, stop = load_policy(args.policy, args.style)
     dcfg = draw_config_from_args(args)
     dcfg = replace(dcfg, layout=replace(dcfg.layout, canvas_width=task.config.width,
                                         canvas_height=task.config.height),
                    motion=replace(dcfg.motion, draw_speed=dcfg.motion.draw_speed * config.speed,
                                   travel_speed=dcfg.motion.travel_speed * config.speed))
     loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
-    source = ClosedLoop(policy, know.start, f"closed-loop {what} of run {args.policy}")
+    source = ClosedLoop(policy, know.start, f"closed-loop {what} of run {args.policy}", stop=stop)
     out = Path(args.out or Path(args.policy) / "deploy")
     franka = connect(args.host, config.connect_timeout, realtime=args.realtime)
     plan = rehearse(task, source, dcfg, config, franka, loop)

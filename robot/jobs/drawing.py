@@ -40,7 +40,7 @@ def _stroke_policies(run: Path, d: dict, style: str | None):
     loaded, paths = [], []
     for s in d["strokes"]:
         lp = load_policy(run / s["folder"], style)
-        paths.append(policy_path(lp.task, lp.know, lp.policy, None, False)[0])
+        paths.append(policy_path(lp.task, lp.know, lp.policy, None, False, lp.stop)[0])
         loaded.append(lp)
     return loaded, paths
 
@@ -87,7 +87,7 @@ def draw_drawing(run: str | Path, out_dir: str | Path, config=None, style: str |
     from robot.online.loop import ClosedLoop, LoopConfig, run_strokes
 
     prep = _prepare(tasks, paths, out_dir, config)
-    sources = [ClosedLoop(lp.policy, lp.know.start, f"closed-loop {lp.description}") for lp in loaded]
+    sources = [ClosedLoop(lp.policy, lp.know.start, f"closed-loop {lp.description}", stop=lp.stop) for lp in loaded]
     r, traces = run_strokes(prep.scene, prep.ctl, [(tasks[k], sources[k]) for k in prep.order],
                             prep.config.layout, prep.config.motion, loop or LoopConfig())
     limits = check_joint_trajectory(r.execution.t, r.execution.q)

@@ -26,10 +26,12 @@ command or has not touched the paper for ``contact_wait`` s — a push, a lifted
 stroke resumes where it was left instead of leaving a gap. The carrot moves linearly from
 :math:`W_j` to :math:`W_{j+1}` over the period and a critically damped second-order filter
 (time constant ``smooth_time``) turns it into the pen-site target, mapped to the world by the
-sheet's current pose. The trace ends after the task's step budget of counted steps, when a
-stroke is complete — no stretch of it longer than ``close_gap`` undrawn, the evaluation's rule
-— plus ``overlap_steps`` when it is closed, or once its last point is drawn when it is open;
-or after ``max_time_factor`` × the budget's time.
+sheet's current pose. The trace ends after the run's *learned stop* of counted steps
+(:func:`kgrl.task.evaluate.choose_stop`, saved with the policy like its pen-down point) plus
+``overlap_steps`` when the stroke is closed; a run without one, after the task's step budget;
+in any case after ``max_time_factor`` × the budget's time. Waits are not counted, so a push
+delays the stop instead of cutting the stroke. The loop never looks at the stroke or its
+rewards while drawing: what it knows is the policy, its start and its stop.
 
 **Open loop** (:class:`OpenLoop`): a canvas path traced at ``draw_speed`` in the world frame
 of the sheet's initial pose, from wherever the pen was set down.
@@ -62,10 +64,8 @@ class LoopConfig:
     """... or has been off the paper this long, s."""
     smooth_time: float = 0.03
     """Time constant of the critically damped filter from carrot to pen target, s."""
-    close_gap: float = 10.0
-    """A closed stroke has closed when no stretch longer than this (units) is undrawn."""
     overlap_steps: int = 4
-    """Policy steps drawn after closing, so the ends overlap."""
+    """Policy steps drawn after a closed stroke's learned stop, so the ends overlap."""
     corner_slowdown: float = 0.3
     """A step is shortened to max(this, (1 + cos θ)/2) of the action, θ the sharpest turn
     between the last step and ``preview_steps`` steps of the policy ahead (0: never): the
@@ -82,7 +82,7 @@ class LoopConfig:
     0.963 / 0.96 but a 14-unit gap at the seam (never closes), 0.946 / 0.93 of the reference."""
 
     def __post_init__(self) -> None:
-        require(self, "positive", "gate_mm", "smooth_time", "close_gap", "max_time_factor")
+        require(self, "positive", "gate_mm", "smooth_time", "max_time_factor")
         require(self, "non_negative", "contact_wait", "overlap_steps")
         require(self, "fraction", "corner_slowdown")
         require(self, "non_negative", "preview_steps")
@@ -112,8 +112,9 @@ class ClosedLoop:
 
     closed_loop = True
 
-    def __init__(self, policy, start: np.ndarray, name: str = "closed loop"):
+    def __init__(self, policy, start: np.ndarray, name: str = "closed loop", stop: int | None = None):
         self.policy, self.start, self.name = policy, np.asarray(start, dtype=np.float64), name
+        self.stop = stop  # the run's learned stop (policy steps; None: the step budget)
 
     def drawing_policy(self):
         """``(act, peek)`` for one drawing: ``act(pos)`` takes a policy step (the tracker
@@ -300,12 +301,13 @@ def _trace(sim, source, task, layout, motion, loop: LoopConfig, start, dt: float
 
 def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfig, start,
                   n_p: int, dt: float, z_draw: float) -> Trace:
-    """The closed-loop trace (see the module docstring)."""
-    from kgrl.task.evaluate import _max_gap
-    from kgrl.task.scoring import polyline_cells
-
+    """The closed-loop trace (see the module docstring): a policy tick every ``n_p`` control
+    ticks until the counted policy steps reach the run's learned stop (plus ``overlap_steps``
+    for a closed stroke), the step budget, or the time limit."""
     cfg = task.config
-    budget = cfg.episode_steps
+    end, why = cfg.episode_steps, "step budget"
+    if source.stop is not None and source.stop + (loop.overlap_steps if task.standard.closed else 0) <= end:
+        end, why = source.stop + (loop.overlap_steps if task.standard.closed else 0), "learned stop"
     act, peek = source.drawing_policy()
     W = np.array(start, dtype=np.float64)  # the waypoint, canvas (sheet frame)
     W_next = W.copy()
@@ -313,27 +315,16 @@ def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfi
     f = _Smooth(W, loop.smooth_time)  # the pen target (canvas, sheet frame)
     ramp_steps = max(motion.ramp_time / (n_p * dt), 1.0)
     measured, commanded = [], [W.copy()]
-    visited = np.zeros(task.rewards.size, dtype=np.float32)  # rewarded cells the pen has crossed
-    cover = task.coverage_matrix.tocsr()
-    steps = waits = 0
-    after_close = None
-    t_end = sim.time + loop.max_time_factor * budget * n_p * dt
-    reason = "step budget"
-    tick = 0
+    steps = waits = tick = 0
+    t_end = sim.time + loop.max_time_factor * cfg.episode_steps * n_p * dt
     gate = loop.gate_mm * 1e-3
     while True:
         if tick % n_p == 0:  # a policy tick: measure, decide, move the waypoint on
             W = W_next
             u = sim.site_canvas()
-            if measured:
-                ids = task.reward_ids[polyline_cells(task, np.array([measured[-1], u]))]
-                visited[ids[ids >= 0]] = 1.0
             measured.append(u)
-            if after_close is not None and steps >= after_close:
-                reason = "closed" if task.standard.closed else "stroke complete"
-                break
-            if steps >= budget:
-                reason = "step budget"
+            if steps >= end:
+                reason = why
                 break
             if sim.time > t_end:
                 reason = "time limit"
@@ -354,13 +345,6 @@ def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfi
                 W_next = np.clip(W + rho * a, 0.0, [cfg.width, cfg.height])
                 steps += 1
                 commanded.append(W_next.copy())
-                if after_close is None and len(measured) > 10:
-                    covered = (cover @ visited) > 0
-                    if _max_gap(task, covered) <= loop.close_gap:  # the evaluation's rule
-                        if task.standard.closed:
-                            after_close = steps + loop.overlap_steps
-                        elif covered[-1]:
-                            after_close = steps  # open: drawn to its last point, nothing to overlap
         frac = (tick % n_p + 1) / n_p
         tw = layout.canvas_to_world(f.step(W + frac * (W_next - W), dt), z_draw)[0]
         tw[:2] += sim.dist.sheet_offset(sim.time)

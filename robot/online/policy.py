@@ -16,23 +16,22 @@ OVERLAP_STEPS = 4
 overlaps its beginning on paper (the closure test allows a 10-unit gap)."""
 
 
-def policy_path(task, know, policy, steps, full):
-    """The policy's canvas path from its pen-down point ``know.start`` (``steps`` or the
-    task's budget) and its metrics; a policy with memory draws from phase 0. Unless ``full``,
-    the path is cut after closing + :data:`OVERLAP_STEPS`; a drawing that never completes the
-    stroke, after the last step that drew a part of it not drawn before — what follows only
-    inks beside the stroke."""
+def policy_path(task, know, policy, steps, full, stop: int | None = None):
+    """The policy's canvas path from its pen-down point ``know.start`` and the path's stroke
+    metrics (for the report); a policy with memory draws from phase 0.
+
+    The path runs ``steps`` policy steps, or — unless ``full`` — up to the run's learned stop
+    ``stop`` (:func:`kgrl.task.evaluate.choose_stop`) plus :data:`OVERLAP_STEPS` for a closed
+    stroke; without a learned stop (a run from before it was learned), or with ``full``, the
+    task's whole step budget. Nothing here looks at the stroke to decide where to end."""
     from kgrl.task.core import rollout
     from kgrl.task.evaluate import stroke_metrics
 
-    path = rollout(task, know.start[None], policy, steps or task.config.episode_steps,
-                   phase0=0)["paths"][0]
-    m = stroke_metrics(task, path)
-    if m["closed"] and not full:
-        path = path[: m["close_step"] + 1 + OVERLAP_STEPS]
-    elif m["last_new_step"] is not None and not full:
-        path = path[: m["last_new_step"] + 1]
-    return path, m
+    n = steps or task.config.episode_steps
+    if steps is None and not full and stop is not None:
+        n = min(n, int(stop) + (OVERLAP_STEPS if task.standard.closed else 0))
+    path = rollout(task, know.start[None], policy, max(n, 1), phase0=0)["paths"][0]
+    return path, stroke_metrics(task, path)
 
 
 class LoadedPolicy(NamedTuple):
@@ -42,6 +41,7 @@ class LoadedPolicy(NamedTuple):
     know: object  # its kgrl.knowledge.Knowledge, ``start`` = the policy's learned pen-down point
     policy: object  # policy(pos (n, 2)) -> actions (n, 2), or a policy with memory
     description: str  # e.g. "BC policy (fourier)"
+    stop: int | None = None  # the learned stop: policy steps after which the pen lifts (None: older run)
 
 
 def load_policy(run: str | Path, style: str | None = None) -> LoadedPolicy:
@@ -94,7 +94,7 @@ def load_policy(run: str | Path, style: str | None = None) -> LoadedPolicy:
         else:
             policy = FieldPolicy(PolicyReader(pol["points"], task.config, k=rl["policy_k"]),
                                  pol["actions"], L)
-        return LoadedPolicy(task, _with_start(know, run, "final"), policy, "sampled policy")
+        return LoadedPolicy(task, _with_start(know, run, "final"), policy, "sampled policy", _stop(run, "final"))
     f = run / f"bc_{style}.pt"
     if not f.exists():
         have = sorted(x.stem.removeprefix("bc_") for x in run.glob("bc_*.pt"))
@@ -106,7 +106,7 @@ def load_policy(run: str | Path, style: str | None = None) -> LoadedPolicy:
         raise RunFolderError(f"{f}: a network over {'(position, phase)' if not phase else 'position'}"
                              f" does not fit the run's {rl.get('state', 'position')} state")
     policy = PhaseNetPolicy(net, pmap, task.config, L) if phase else as_policy(net, task.config, L)
-    return LoadedPolicy(task, _with_start(know, run, style), policy, f"BC policy ({style})")
+    return LoadedPolicy(task, _with_start(know, run, style), policy, f"BC policy ({style})", _stop(run, style))
 
 
 def _primary(pol, know, pmap, rl):
@@ -140,6 +140,22 @@ def _with_start(know, run: Path, which: str):
     if not np.isfinite(p).all():
         raise RunFolderError(f"{f}: {which} start {start!r} is not finite")
     return dataclasses.replace(know, start=p)
+
+
+def _stop(run: Path, which: str) -> int | None:
+    """The learned stop the run saved for ``which`` (``metrics.json``: ``bc_styles[style]``
+    or ``final``, ``stop_step``), or None for a run from before it was learned."""
+    from kgrl.io import read_json
+
+    f = run / "metrics.json"
+    m = read_json(f) if f.exists() else {}
+    ev = m.get("final", {}) if which == "final" else m.get("bc_styles", {}).get(which, {})
+    stop = ev.get("stop_step") if isinstance(ev, dict) else None
+    if stop is None:
+        return None
+    if not isinstance(stop, int) or isinstance(stop, bool) or stop < 0:
+        raise RunFolderError(f"{f}: {which} stop_step {stop!r} is not a step count")
+    return stop
 
 
 __all__ = ["LoadedPolicy", "load_policy", "policy_path", "OVERLAP_STEPS"]

@@ -147,7 +147,7 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
     meta = json.loads((tmp_path / "run" / "bc_fourier.pt.json").read_text())
     assert meta["input"] == "position+phase"
     for style in ("fourier", "sampled"):
-        task, know, policy, _ = load_policy(tmp_path / "run", style)
+        task, know, policy, _, _ = load_policy(tmp_path / "run", style)
         assert hasattr(policy, "tracked")
         want = m["bc"]["start"] if style == "fourier" else m["final"]["start"]
         assert know.start.tolist() == want  # the saved pen-down point, not a new search
@@ -155,7 +155,7 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
         assert np.allclose(path[0], want)
     # the BC drawing the arm gets is the one the run evaluated
     saved = load_npz(tmp_path / "run" / "bc_paths.npz")["fourier"]
-    task, know, policy, _ = load_policy(tmp_path / "run", "fourier")
+    task, know, policy, _, _ = load_policy(tmp_path / "run", "fourier")
     path, _ = policy_path(task, know, policy, None, True)
     np.testing.assert_allclose(path, saved, atol=1e-3)  # float32 network: batch of 1 vs 2
 

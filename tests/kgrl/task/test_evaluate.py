@@ -33,31 +33,39 @@ def test_eval_protocol(task):
     assert ev["coverage"] < 0.02 and not ev["closed"]
 
 
-def test_last_new_step_and_the_arms_path_ends_there(task):
+def test_last_new_step_and_the_learned_stop_end_the_arms_path_there(task):
     """A drawing that stops completing the stroke halfway: its last new step is where it
-    left, and the arm's path (robot.online.policy.policy_path) ends there instead of inking on."""
+    left; the stop learned from its rewards (choose_stop) is there too, and the arm's path
+    (robot.online.policy.policy_path) ends at that stop instead of inking on."""
     import types
 
+    from kgrl.task.evaluate import choose_stop
     from robot.online.policy import policy_path
 
     trace = task.standard.resample(4.0)
     half = len(trace) // 2
-    away = trace[half] + np.outer(np.arange(1, 40), [0.0, 4.0])  # straight up, off the stroke
+    out = trace[half] - trace.mean(axis=0)  # outwards from the flower's middle, off the stroke
+    away = trace[half] + np.outer(np.arange(1, 40), 4.0 * out / np.linalg.norm(out))
     m = stroke_metrics(task, np.vstack([trace[: half + 1], away]))
     assert not m["closed"] and half - 2 <= m["last_new_step"] <= half + 1
     assert stroke_metrics(task, trace[:30])["last_new_step"] <= 29
     assert stroke_metrics(task, np.array([[5.0, 5.0], [9.0, 5.0]]))["last_new_step"] is None
     drawn = np.vstack([trace[: half + 1], away])
+    stop = choose_stop(task, drawn)
+    assert half - 4 <= stop <= half + 1  # past the stroke the steps earn (almost) nothing
+    assert choose_stop(task, np.vstack([trace, trace[1:20]])) <= len(trace)  # re-tracing earns nothing
 
     def replay(pos):  # the polyline above, as a policy of the one pen
         i = np.argmin(np.linalg.norm(drawn - pos[0], axis=1))
         return (drawn[min(i + 1, len(drawn) - 1)] - pos[0])[None]
 
     know = types.SimpleNamespace(start=drawn[0])
-    path, pm = policy_path(task, know, replay, len(drawn) - 1, full=False)
-    assert len(path) == pm["last_new_step"] + 1 and len(path) < half + 5
+    path, _ = policy_path(task, know, replay, None, full=False, stop=stop)
+    assert len(path) == stop + (4 if task.standard.closed else 0) + 1
     full, _ = policy_path(task, know, replay, len(drawn) - 1, full=True)
     assert len(full) == len(drawn)
+    budget, _ = policy_path(task, know, replay, None, full=False)  # no learned stop: the budget
+    assert len(budget) == task.config.episode_steps + 1
 
 
 def test_polyline_drawn_marks_the_points_a_drawing_reaches(task):
@@ -68,3 +76,19 @@ def test_polyline_drawn_marks_the_points_a_drawing_reaches(task):
     k = len(drawn)
     assert drawn[: k // 2 - 3].all() and not drawn[k // 2 + 3: k - 3].any()
     assert drawn.mean() == polyline_coverage(task, trace[: len(trace) // 2])
+
+
+def test_an_open_strokes_learned_stop_is_its_far_end():
+    """Past an open stroke's end the pen earns only band cells: the stop is the last step
+    that drew a new cell of the line, however long the episode runs on."""
+    from kgrl.task import Task
+    from kgrl.task.evaluate import choose_stop
+    from kgrl.task.shapes import standard
+
+    t = Task(standard=standard("s_curve"))
+    trace = t.standard.resample(4.0)
+    overshoot = trace[-1] + np.outer(np.arange(1, 30), trace[-1] - trace[-2])
+    stop = choose_stop(t, np.vstack([trace, overshoot]))
+    assert len(trace) - 2 <= stop <= len(trace) + 1
+    assert choose_stop(t, np.vstack([trace[:40], trace[40] + np.outer(np.arange(1, 30), [0.0, 0.0])])) <= 40
+    assert choose_stop(t, np.array([[5.0, 5.0], [9.0, 5.0], [13.0, 5.0]])) == 0  # earns nothing

@@ -27,11 +27,11 @@ def arm(run_dir, scene):
     from robot.jobs.draw import DrawConfig
     from robot.online.loop import ClosedLoop, OpenLoop
 
-    task, know, policy, _ = load_policy(run_dir)
-    path, _ = policy_path(task, know, policy, None, False)
+    task, know, policy, _, stop = load_policy(run_dir)
+    path, _ = policy_path(task, know, policy, None, False, stop)
     cfg = DrawConfig()
     return {"task": task, "scene": scene, "ctl": Controller(scene, cfg.control), "cfg": cfg,
-            "closed": ClosedLoop(policy, know.start), "open": OpenLoop(path)}
+            "closed": ClosedLoop(policy, know.start, stop=stop), "open": OpenLoop(path)}
 
 
 def _draw(arm, which, kind="none", seed=0):
@@ -98,7 +98,7 @@ def test_closed_loop_setpoints_are_continuous_and_within_limits(arm):
     assert check_joint_trajectory(r.execution.t, sp)["ok"]
     assert np.abs(np.diff(sp, axis=0)).max() < 2.2e-3  # < 2.2 rad/s at 1 kHz: no jumps
     assert check_joint_trajectory(r.execution.t, r.execution.q)["ok"]
-    assert r.end_reason == "closed" and r.waits == 0
+    assert r.end_reason == "learned stop" and r.waits == 0  # the stop saved with the policy, not the stroke
 
 
 def test_draw_closed_loop_writes_blueprint_events_and_scores(run_dir, tmp_path, capsys):
