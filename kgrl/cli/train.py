@@ -251,9 +251,11 @@ def register(sub, task_parent) -> None:
     p.add_argument("--out", type=out_folder, required=True, help="run folder")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from kgrl.task.drawing import examples
+
     p.add_argument("--drawing", default=None, metavar="FILE",
                    help="learn a drawing of several strokes: an SVG file, a shipped drawing's name "
-                   "(flower), or a folder with one "
+                   f"({', '.join(examples())}), or a folder with one "
                    "standard CSV per stroke; each stroke is a run of its own in --out (with "
                    "--demos: a demonstrations folder per stroke, named like the stroke)")
     p.add_argument("--workers", type=positive_int, default=None,
