@@ -67,7 +67,8 @@ class RobotExecutor:  # a robot.online.executor.Executor
     def record(self) -> dict:
         """The deploy record's measurement: ``t``, ``q``, ``dq`` and the streamed ``q_plan``."""
         m = self.stream.record()
-        return {"t": m["t"], "q_plan": m["q_ref"], "t_plan": m["t"], "q": m["q"], "dq": m["dq"]}
+        return {"t": m["t"], "q_plan": m["q_ref"], "t_plan": m["t"], "q": m["q"], "dq": m["dq"],
+                "success": m["success"]}
 
     def tick(self, target: np.ndarray, dt: float, phase: int) -> None:
         q_new = self.ctl.ik_step(target, dt)[self.sc.arm_qpos].copy()
@@ -170,6 +171,7 @@ def run_closed_loop(task, source, config, deploy: DeployConfig, franka: Franka, 
         _move(franka, q_home, deploy.approach_factor)
     exe = r.execution
     rec = {"t": exe.t, "q_plan": exe.q_set, "t_plan": exe.t, "q": exe.q, "dq": exe.dq, "stream_s": exe.wall_time,
+           "success": box["ex"].stream.record()["success"],
            "robot_s": float(exe.t[-1]) if len(exe.t) else 0.0}
     rec.update(approach_s=approach_s, total_s=time.perf_counter() - t0, plan=plan, errors=[],
                interrupted=None, commanded=r.plan.canvas_path, steps=r.steps, waits=r.waits, end=r.end_reason)

@@ -259,7 +259,7 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
     except Stopped as exc:
         interrupted, errors = exc.reason, exc.errors
     m = stream.record()
-    rec = {"t": m["t"], "q": m["q"], "dq": m["dq"], "t_plan": t_plan, "q_plan": q_plan,
+    rec = {"t": m["t"], "q": m["q"], "dq": m["dq"], "success": m["success"], "t_plan": t_plan, "q_plan": q_plan,
            "approach_s": approach_s, "stream_s": time.perf_counter() - start,
            "robot_s": float(m["t"][-1]) if len(m["t"]) else 0.0, "errors": errors, "plan": plan,
            "interrupted": interrupted}

@@ -149,12 +149,15 @@ def write(out: Path, rec: dict, drawing, scene, task, layout, commanded, config,
         "speed": config.speed, "planned_duration_s": float(rec["t_plan"][-1]),
         "stream_s": rec["stream_s"], "robot_s": rec.get("robot_s"), "approach_s": rec["approach_s"], "total_s": rec.get("total_s"),
         "interrupted": rec.get("interrupted"), "errors": rec["errors"],
+        "command_success_rate_min": float(np.min(rec["success"])) if len(rec.get("success", [])) else None,
+        "stream_stall_max_s": float(np.diff(rec["t"]).max()) if len(rec["t"]) > 1 else None,
         "simulated": {k: sim.get(k) for k in ("ink_score", "canvas_score", "ink_ratio", "rms_error_mm")},
         "checks": rec["plan"], "config": asdict(config), "ink_height_m": ink_height,
         "provenance": provenance(),
     })
     atomic_write_npz(out / "deploy_trajectory.npz", {
         "t": rec["t"], "q": rec["q"], "dq": rec["dq"], "t_plan": rec["t_plan"], "q_plan": rec["q_plan"],
+        "command_success_rate": np.asarray(rec.get("success", np.zeros(0))),
         "tip": m.get("_tip", np.zeros((0, 3))), "tip_plan": m.get("_tip_ref", np.zeros((0, 3)))})
     if "_tip" in m:
         title = (f"{franka.model} at {franka.host}, speed {config.speed:g}: ink ratio {m['ink_ratio']:.3f}, "

@@ -27,6 +27,10 @@ from robot.arm.connection import Franka, _franky
 Reference = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 """``reference(t) -> (q_r, dq_r, tau_r)`` at robot time ``t`` (s since the stream started)."""
 
+STALL_WARN_S = 0.02
+"""A gap this long (robot time) between two streamed control cycles is named in a watchdog
+stop: the reference was stale for 20 cycles, usually because the machine is busy."""
+
 ERROR_CHECK_EVERY = 64
 """Control cycles between two reads of the robot's error flags (each read costs a lock)."""
 
@@ -66,7 +70,8 @@ class TrackingStream:
         self.t0 = self.robot.state.time.to_sec()
         self.now = 0.0  # robot time of the last control cycle streamed, s
         self.q = franka.q  # measured at that cycle, rad
-        self.rows: list[tuple] = []  # (t, q_r (7), q (7), dq (7)) per control cycle
+        self.rows: list[tuple] = []  # (t, q_r (7), q (7), dq (7), command success rate) per cycle
+        self.stall = 0.0  # the longest robot time between two streamed cycles, s
 
     def follow(self, reference: Reference, until: float, stop=None, on_progress=None) -> None:
         """Stream ``reference`` until the robot's clock reaches ``until`` (s); raises
@@ -90,13 +95,18 @@ class TrackingStream:
                                         -cfg.integral_limit, cfg.integral_limit)
                 self.motion.set_reference(franky.JointReference(q_r, dq_r, tau_r + self.integral))
                 self.now, self.q = now, qm
-                self.rows.append((now, *q_r, *qm, *st.dq))
+                self.rows.append((now, *q_r, *qm, *st.dq, st.control_command_success_rate))
                 if on_progress is not None and now >= next_report:
                     on_progress(now)
                     next_report = now + 0.5
+                if len(self.rows) > 1:
+                    self.stall = max(self.stall, now - self.rows[-2][0])
                 err = float(np.abs(q_r - qm).max())
                 if err > cfg.max_tracking_error:
                     msg = f"tracking error {err:.3f} rad > max_tracking_error {cfg.max_tracking_error:g}"
+                    if self.stall > STALL_WARN_S:
+                        msg += (f" (this loop stalled up to {self.stall:.3f} s between control cycles: "
+                                "the machine is busy; free a core or use a real-time kernel, --realtime)")
                     raise Stopped(f"watchdog: {msg}", [msg])
                 if len(self.rows) % ERROR_CHECK_EVERY == 0 and (robot.has_errors or not robot.is_in_control):
                     errors = self.franka.errors() or ["the robot left the control loop"]
@@ -119,9 +129,11 @@ class TrackingStream:
             time.sleep(0.002)
 
     def record(self) -> dict:
-        """``t`` (s), ``q_ref``, ``q``, ``dq`` per streamed control cycle."""
-        a = np.array(self.rows).reshape(-1, 22)
-        return {"t": a[:, 0], "q_ref": a[:, 1:8], "q": a[:, 8:15], "dq": a[:, 15:22]}
+        """``t`` (s), ``q_ref``, ``q``, ``dq`` per streamed control cycle, and ``success``:
+        libfranka's ``control_command_success_rate`` (the share of the last 100 control
+        commands that reached the robot in time; below 1 the arm ran on stale torques)."""
+        a = np.array(self.rows).reshape(-1, 23)
+        return {"t": a[:, 0], "q_ref": a[:, 1:8], "q": a[:, 8:15], "dq": a[:, 15:22], "success": a[:, 22]}
 
 
 PREEMPTED = "Move command preempted!"
