@@ -8,7 +8,8 @@
 | :mod:`~kgrl.experiments.presets` | the paper's setting, quick |
 | :mod:`~kgrl.experiments.drawing` | a drawing of several strokes: one run per stroke |
 | :mod:`~kgrl.experiments.suite` | experiments 1–5 + CMA-ES over seeds and shapes, local or Ray |
-| :mod:`~kgrl.experiments.report` | ``report.md``: tables, curves and the §5.3 claims checked |
+| :mod:`~kgrl.experiments.claims` | the paper's §5.3 claims, checked against the numbers |
+| :mod:`~kgrl.experiments.report` | ``report.md``: tables, curves, the claims |
 | :mod:`~kgrl.experiments.plots` | Figures 3–10 |
 
 Names are imported lazily (matplotlib and torch load on first use).

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from kgrl.experiments.claims import CRITERIA, ClaimCriteria, claims, ratio_text, seed_mean
 from kgrl.io import atomic_savefig, atomic_write_bytes
 
 LABELS = {"guided": "1 guided sampled RL", "naive": "2 naive sampled RL",
@@ -47,122 +47,6 @@ def plot_curves(results: list[dict], shape: str, knowledge_mean: float | None, p
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("mean return (600 x 200)")
     return atomic_savefig(path, fig)
-
-
-@dataclass(frozen=True)
-class ClaimCriteria:
-    """The numbers behind each §5.3 verdict (shown beside it in the report)."""
-
-    complete_coverage: float = 0.9
-    """Claim 1: the guided BC policy's coverage from the demos' start is at least this."""
-    limited: float = 0.2
-    """Claim 2: naive sampled RL's mean return is below this fraction of the guided one's."""
-    unstable_cv: float = 0.1
-    """Claim 2: the naive curve's relative spread (sd / mean over its second half) is at
-    least this, and at least twice the guided curve's."""
-    starts_well: float = 0.8
-    """Claim 3: guided DDPG's first recorded set reaches this fraction of knowledge only."""
-    forgets: float = 0.7
-    """Claim 3: its final mean return falls below this fraction of its first set."""
-    fails: float = 0.1
-    """Claim 4: naive DDPG's mean return is below this fraction of guided sampled RL's."""
-    fails_coverage: float = 0.2
-    """Claim 4: and its coverage from the demos' start is below this."""
-
-
-CRITERIA = ClaimCriteria()
-
-
-def _val(x: dict | None, key: str) -> float | None:
-    """The mean of ``key`` over seeds, or None when it was not measured (or is not finite)."""
-    if not x or key not in x or x[key]["mean"] is None or not np.isfinite(x[key]["mean"]):
-        return None
-    return float(x[key]["mean"])
-
-
-def _curve_cv(results: list[dict], shape: str, method: str) -> float | None:
-    """Relative spread of a learning curve: sd / mean over its second half, averaged over
-    seeds (None without curves)."""
-    cvs = []
-    for r in results:
-        if r["method"] == method and r["shape"] == shape and r["status"] == "ok" and r.get("curve"):
-            c = np.asarray(r["curve"], dtype=float)[len(r["curve"]) // 2:]
-            if len(c) >= 2 and np.isfinite(c).all() and abs(c.mean()) > 0:
-                cvs.append(float(c.std() / abs(c.mean())))
-    return float(np.mean(cvs)) if cvs else None
-
-
-class _Check:
-    """One numeric criterion: ``value op threshold``, shown next to the verdict."""
-
-    def __init__(self, text: str, value: float | None, op: str, threshold: float | None,
-                 fmt: str = ".0f"):
-        self.text, self.value, self.op, self.threshold, self.fmt = text, value, op, threshold, fmt
-        if value is None or threshold is None:
-            self.ok = None
-        else:
-            self.ok = bool(value >= threshold if op == ">=" else value > threshold if op == ">"
-                           else value < threshold if op == "<" else value <= threshold)
-
-    def line(self) -> str:
-        v = "n/a" if self.value is None else format(self.value, self.fmt)
-        t = "n/a" if self.threshold is None else format(self.threshold, self.fmt)
-        mark = {True: "yes", False: "**no**", None: "not measured"}[self.ok]
-        return f"   - {self.text}: {v} {self.op} {t} — {mark}"
-
-
-def _claim(title: str, checks: list[_Check], note: str = "") -> list[str]:
-    oks = [c.ok for c in checks]
-    verdict = ("not measured" if any(o is None for o in oks) else
-               "agree" if all(oks) else "disagree")
-    return [f"{title} — **{verdict}** ({sum(o is True for o in oks)} of {len(oks)} criteria met)"
-            + (f". {note}" if note else "")] + [c.line() for c in checks]
-
-
-def claims(s: dict, results: list[dict] | None = None, shape: str = "flower",
-           closed: bool = True, criteria: ClaimCriteria = CRITERIA) -> list[str]:
-    """§5.3, point by point: each verdict follows from the numeric criteria listed under it
-    (thresholds in :data:`CRITERIA`); a criterion without numbers is "not measured"."""
-    results = results or []
-    g, n, dg, dn, k = (s.get(m) for m in ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge"))
-    C, out = criteria, []
-    if g:
-        checks = [_Check("BC coverage of the stroke from the demos' start", _val(g, "bc_coverage"),
-                         ">=", C.complete_coverage, ".3f")]
-        if closed:
-            checks.append(_Check("share of seeds whose BC drawing closes the stroke",
-                                 _val(g, "bc_closed"), ">=", 1.0, ".2f"))
-        checks.append(_Check("mean return over the canvas, guided vs knowledge only",
-                             _val(g, "mean_return"), ">", _val(k, "mean_return")))
-        out += _claim("1. *Guided sampled RL learns a complete, environment-adapted strategy*", checks)
-    if n and g:
-        g_mean = _val(g, "mean_return")
-        cv_n, cv_g = _curve_cv(results, shape, "naive"), _curve_cv(results, shape, "guided")
-        out += _claim("2. *Naive sampled RL earns limited, unstable rewards*", [
-            _Check("naive mean return", _val(n, "mean_return"), "<",
-                   None if g_mean is None else C.limited * g_mean),
-            _Check("relative spread of the naive curve (second half)", cv_n, ">=",
-                   C.unstable_cv, ".3f"),
-            _Check("... against twice the guided curve's", cv_n, ">=",
-                   None if cv_g is None else 2 * cv_g, ".3f")])
-    if dg and k:
-        first, k_mean = _val(dg, "first_mean_return"), _val(k, "mean_return")
-        out += _claim("3. *Guided DDPG starts well, then forgets*", [
-            _Check("first recorded set's mean return (starts well: near knowledge only)", first,
-                   ">=", None if k_mean is None else C.starts_well * k_mean),
-            _Check("final mean return (forgets: it drops below its first set)",
-                   _val(dg, "mean_return"), "<", None if first is None else C.forgets * first)])
-    if dn and g:
-        g_mean = _val(g, "mean_return")
-        steps, g_steps = _val(dn, "env_steps"), _val(dg, "env_steps")
-        budget = (f"It had {steps:.0f} environment steps, {_ratio(steps / g_steps)}× guided DDPG's "
-                  f"{g_steps:.0f}." if steps and g_steps else "")
-        out += _claim("4. *Naive DDPG fails*", [
-            _Check("naive DDPG mean return", _val(dn, "mean_return"), "<",
-                   None if g_mean is None else C.fails * g_mean),
-            _Check("its coverage from the demos' start", _val(dn, "coverage"), "<",
-                   C.fails_coverage, ".3f")], budget)
-    return out
 
 
 def stroke_facts(points: np.ndarray, closed: bool, halfwidth: float = 3.0) -> dict:
@@ -362,29 +246,25 @@ def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> P
     return path
 
 
-def _ratio(x: float) -> str:
-    return f"{x:.2f}" if x < 10 else f"{x:.0f}"
-
-
 def _cmaes_text(s: dict) -> str:
     """The CMA-ES comparison, every number and comparison computed."""
     c, g = s.get("cmaes"), s.get("guided")
     if not c or not g:
         return "(not run)"
-    c_ret, g_ret = _val(c, "start_return"), _val(g, "bc_start_return")
-    c_steps, g_steps = _val(c, "env_steps"), _val(g, "env_steps")
+    c_ret, g_ret = seed_mean(c, "start_return"), seed_mean(g, "bc_start_return")
+    c_steps, g_steps = seed_mean(c, "env_steps"), seed_mean(g, "env_steps")
     parts = [f"CMA-ES reaches a return of {_fmt(c, 'start_return')} from the demonstrations' start "
              f"(coverage {_fmt(c, 'coverage', 3)}, closed in {_fmt(c, 'closed', pct=True)}) with "
              f"{_fmt(c, 'env_steps')} environment steps in {_fmt(c, 'wall_time_s', 1)} s; guided "
              f"sampled RL's BC policy earns {_fmt(g, 'bc_start_return')} from the same start after "
              f"{_fmt(g, 'env_steps')} pen-steps in {_fmt(g, 'wall_time_s', 1)} s."]
     if None not in (c_ret, g_ret):
-        parts.append(f"From that start CMA-ES earns {_ratio(c_ret / g_ret)}× the guided BC policy's "
-                     f"return" + (f" with {_ratio(g_steps / c_steps)}× fewer environment steps."
+        parts.append(f"From that start CMA-ES earns {ratio_text(c_ret / g_ret)}× the guided BC policy's "
+                     f"return" + (f" with {ratio_text(g_steps / c_steps)}× fewer environment steps."
                                   if c_steps and g_steps and c_steps < g_steps else
-                                  f" with {_ratio(c_steps / g_steps)}× as many environment steps."
+                                  f" with {ratio_text(c_steps / g_steps)}× as many environment steps."
                                   if c_steps and g_steps else "."))
-    g_mean = _val(g, "bc_mean_return")
+    g_mean = seed_mean(g, "bc_mean_return")
     if g_mean is not None:
         parts.append("CMA-ES optimises one trajectory from one start and has no policy elsewhere; "
                      f"the guided BC policy earns a mean return of {g_mean:.0f} over the "

@@ -299,6 +299,44 @@ def _trace(sim, source, task, layout, motion, loop: LoopConfig, start, dt: float
     return Trace(layout.world_to_canvas(world), f.x, 0, 0, "path traced", np.zeros((0, 2)))
 
 
+class _Waypoint:
+    """The closed loop's moving state: the waypoint ``W`` (canvas, sheet frame) stepping to
+    ``W_next`` over a policy period, the filter ``f`` turning it into the pen target, the last
+    action, and what was measured and commanded so far."""
+
+    def __init__(self, start: np.ndarray, smooth_time: float):
+        self.W = np.array(start, dtype=np.float64)
+        self.W_next = self.W.copy()
+        self.a_prev = np.zeros(2)
+        self.f = _Smooth(self.W, smooth_time)
+        self.measured: list = []
+        self.commanded = [self.W.copy()]
+        self.steps = self.waits = 0
+
+
+def _gated(sim, w: _Waypoint, layout, loop: LoopConfig, z_draw: float) -> bool:
+    """Whether the step waits: the pen farther than ``gate_mm`` from its target, or off the
+    paper longer than ``contact_wait``."""
+    target = layout.canvas_to_world(w.f.x, z_draw)[0]
+    target[:2] += sim.dist.sheet_offset(sim.time)
+    far = np.linalg.norm(sim.site()[:2] - target[:2]) > loop.gate_mm * 1e-3
+    return bool(far or sim.time - sim.last_contact > loop.contact_wait)
+
+
+def _advance(w: _Waypoint, act, peek, u: np.ndarray, cfg, loop: LoopConfig, ramp_steps: float) -> None:
+    """One counted policy step: the action read at ``read_at``, scaled by the start ramp and
+    the corner slowdown, moves ``W_next`` on."""
+    at = {"waypoint": w.W, "measured": u, "waypoint+error": w.W + u - w.f.x}[loop.read_at]
+    a = np.asarray(act(at[None]), dtype=np.float64)[0]
+    rho = float(min_jerk(np.array([(w.steps + 1) / ramp_steps]))[0])
+    if loop.corner_slowdown:  # slower into and through sharp turns ahead
+        rho *= _turn_factor(peek, w.W, a, w.a_prev, loop.preview_steps, loop.corner_slowdown)
+    w.a_prev = a
+    w.W_next = np.clip(w.W + rho * a, 0.0, [cfg.width, cfg.height])
+    w.steps += 1
+    w.commanded.append(w.W_next.copy())
+
+
 def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfig, start,
                   n_p: int, dt: float, z_draw: float) -> Trace:
     """The closed-loop trace (see the module docstring): a policy tick every ``n_p`` control
@@ -309,52 +347,34 @@ def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfi
     if source.stop is not None and source.stop + (loop.overlap_steps if task.standard.closed else 0) <= end:
         end, why = source.stop + (loop.overlap_steps if task.standard.closed else 0), "learned stop"
     act, peek = source.drawing_policy()
-    W = np.array(start, dtype=np.float64)  # the waypoint, canvas (sheet frame)
-    W_next = W.copy()
-    a_prev = np.zeros(2)
-    f = _Smooth(W, loop.smooth_time)  # the pen target (canvas, sheet frame)
+    w = _Waypoint(start, loop.smooth_time)
     ramp_steps = max(motion.ramp_time / (n_p * dt), 1.0)
-    measured, commanded = [], [W.copy()]
-    steps = waits = tick = 0
     t_end = sim.time + loop.max_time_factor * cfg.episode_steps * n_p * dt
-    gate = loop.gate_mm * 1e-3
+    tick = 0
+
+    def follow(canvas: np.ndarray) -> np.ndarray:  # the filtered target, on the moving sheet
+        tw = layout.canvas_to_world(w.f.step(canvas, dt), z_draw)[0]
+        tw[:2] += sim.dist.sheet_offset(sim.time)
+        sim.tick(tw, dt, _phase("trace"))
+        return tw
+
     while True:
         if tick % n_p == 0:  # a policy tick: measure, decide, move the waypoint on
-            W = W_next
+            w.W = w.W_next
             u = sim.site_canvas()
-            measured.append(u)
-            if steps >= end:
-                reason = why
+            w.measured.append(u)
+            if w.steps >= end or sim.time > t_end:
+                reason = why if w.steps >= end else "time limit"
                 break
-            if sim.time > t_end:
-                reason = "time limit"
-                break
-            target_w = layout.canvas_to_world(f.x, z_draw)[0]
-            target_w[:2] += sim.dist.sheet_offset(sim.time)
-            far = np.linalg.norm(sim.site()[:2] - target_w[:2]) > gate
-            lifted = sim.time - sim.last_contact > loop.contact_wait
-            if far or lifted:
-                waits += 1
+            if _gated(sim, w, layout, loop, z_draw):
+                w.waits += 1
             else:
-                at = {"waypoint": W, "measured": u, "waypoint+error": W + u - f.x}[loop.read_at]
-                a = np.asarray(act(at[None]), dtype=np.float64)[0]
-                rho = float(min_jerk(np.array([(steps + 1) / ramp_steps]))[0])
-                if loop.corner_slowdown:  # slower into and through sharp turns ahead
-                    rho *= _turn_factor(peek, W, a, a_prev, loop.preview_steps, loop.corner_slowdown)
-                a_prev = a
-                W_next = np.clip(W + rho * a, 0.0, [cfg.width, cfg.height])
-                steps += 1
-                commanded.append(W_next.copy())
-        frac = (tick % n_p + 1) / n_p
-        tw = layout.canvas_to_world(f.step(W + frac * (W_next - W), dt), z_draw)[0]
-        tw[:2] += sim.dist.sheet_offset(sim.time)
-        sim.tick(tw, dt, _phase("trace"))
+                _advance(w, act, peek, u, cfg, loop, ramp_steps)
+        follow(w.W + (tick % n_p + 1) / n_p * (w.W_next - w.W))
         tick += 1
     for _ in range(int(6 * loop.smooth_time / dt)):  # let the filter come to rest on W
-        tw = layout.canvas_to_world(f.step(W, dt), z_draw)[0]
-        tw[:2] += sim.dist.sheet_offset(sim.time)
-        sim.tick(tw, dt, _phase("trace"))
-    return Trace(np.array(commanded), tw, steps, waits, reason, np.array(measured).reshape(-1, 2))
+        tw = follow(w.W)
+    return Trace(np.array(w.commanded), tw, w.steps, w.waits, reason, np.array(w.measured).reshape(-1, 2))
 
 
 __all__ = ["LoopConfig", "OpenLoop", "ClosedLoop", "LoopResult", "Trace", "run", "run_strokes"]

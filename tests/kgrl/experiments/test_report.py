@@ -4,7 +4,8 @@ the paper."""
 import numpy as np
 import pytest
 
-from kgrl.experiments.report import _cmaes_text, claims, write_report
+from kgrl.experiments.claims import claims
+from kgrl.experiments.report import _cmaes_text, write_report
 
 
 def stat(v):
