@@ -16,7 +16,7 @@ import numpy as np
 
 from kgrl.cli.common import build_task, nonneg_int, out_folder, positive_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
-from robot.commands.options import limits_exit, add_scene_options, draw_config_from_args
+from robot.commands.options import add_scene_options, draw_config_from_args, finish_demo, limits_exit
 from kgrl.task.canvas import MAX_EPISODE_STEPS
 from robot.online.policy import load_policy, policy_path
 
@@ -249,17 +249,8 @@ def cmd_demo(args) -> int:
     task, path, desc = canvas_path_from_args(args)
     s = draw(task, path, out / "draw", draw_cfg, progress=not args.no_progress, source=desc)
     print_score(s, out / "draw")
-    summary = {"learning": {k: m[k] for k in ("final", "bc", "knowledge_only", "reference_score", "wall_time_s")},
-               "drawing": {k: v for k, v in s.items() if k not in ("config", "reachability")},
-               "wall_time_s": time.perf_counter() - t0}
-    from kgrl.io import atomic_write_json
-
-    atomic_write_json(out / "summary.json", summary)
-    files = ["drawing.png"] + (["drawing.mp4"] if draw_cfg.video else []) + (
-        ["run.rrd"] if draw_cfg.rerun else []) + ["score.json", "joint_trajectory.*"]
-    print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw "
-          f"({', '.join(files)}), {out}/summary.json")
-    return limits_exit(s)
+    return finish_demo(out, {k: m[k] for k in ("final", "bc", "knowledge_only", "reference_score", "wall_time_s")},
+                       s, draw_cfg, t0)
 
 
 def cmd_robustness(args) -> int:

@@ -3,11 +3,10 @@ strokes (:mod:`robot.jobs.drawing`)."""
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 from kgrl.config import dataclass_from_args
-from robot.commands.options import limits_exit
+from robot.commands.options import finish_demo, limits_exit
 
 
 def draw_drawing_command(args, cfg) -> int:
@@ -46,7 +45,6 @@ def demo_drawing_command(args, out: Path, draw_cfg, t0: float) -> int:
     """``kgrl demo --drawing NAME``: learn every stroke of the drawing, then draw it."""
     from kgrl.cli.train import config_for
     from kgrl.experiments.drawing import learn_drawing
-    from kgrl.io import atomic_write_json
     from kgrl.task.drawing import read_drawing, drawing_path
     from robot.jobs.drawing import draw_drawing
 
@@ -64,14 +62,7 @@ def demo_drawing_command(args, out: Path, draw_cfg, t0: float) -> int:
     s = draw_drawing(out / "run", out / "draw", draw_cfg, progress=not args.no_progress)
     for st in s["strokes"]:
         print(f"  {st['drawn_as'] + 1}. {st['folder']}: ink coverage {st['ink_coverage']:.3f}")
-    summary = {"learning": rec["results"], "drawing": {k: v for k, v in s.items() if k not in ("config", "reachability")},
-               "wall_time_s": time.perf_counter() - t0}
-    atomic_write_json(out / "summary.json", summary)
-    files = ["drawing.png"] + (["drawing.mp4"] if draw_cfg.video else []) + (
-        ["run.rrd"] if draw_cfg.rerun else []) + ["score.json", "joint_trajectory.*"]
-    print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw "
-          f"({', '.join(files)}), {out}/summary.json")
-    return limits_exit(s)
+    return finish_demo(out, rec["results"], s, draw_cfg, t0)
 
 
 __all__ = ["draw_drawing_command", "demo_drawing_command"]

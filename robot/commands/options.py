@@ -61,4 +61,23 @@ def limits_exit(score: dict) -> int:
     print(f"kgrl: error: {score['warning']}", file=sys.stderr)
     return 1
 
-__all__ = ["draw_config_from_args", "add_scene_options", "limits_exit"]
+
+def finish_demo(out, learning, score: dict, draw_cfg, t0: float) -> int:
+    """``kgrl demo``'s last step: ``summary.json`` (what was learned, what was drawn, the wall
+    time), the files written, and the exit code of the joint-limit check."""
+    import time
+
+    from kgrl.io import atomic_write_json
+
+    summary = {"learning": learning,
+               "drawing": {k: v for k, v in score.items() if k not in ("config", "reachability")},
+               "wall_time_s": time.perf_counter() - t0}
+    atomic_write_json(out / "summary.json", summary)
+    files = ["drawing.png"] + (["drawing.mp4"] if draw_cfg.video else []) + (
+        ["run.rrd"] if draw_cfg.rerun else []) + ["score.json", "joint_trajectory.*"]
+    print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw "
+          f"({', '.join(files)}), {out}/summary.json")
+    return limits_exit(score)
+
+
+__all__ = ["draw_config_from_args", "add_scene_options", "limits_exit", "finish_demo"]

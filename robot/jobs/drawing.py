@@ -31,7 +31,7 @@ from kgrl.io import atomic_write_json, atomic_write_npz
 from kgrl.provenance import provenance
 from robot.control.limits import check_joint_trajectory
 from robot.control.motion import Plan, plan_strokes
-from robot.recording.ink import ink_report
+from robot.recording.ink import ink_report, split_rows
 
 
 def _stroke_policies(run: Path, d: dict, style: str | None):
@@ -50,14 +50,7 @@ def _ink_by_stroke(exe, plan: Plan, timestep: float, n: int):
     a = exe.ink.array()
     tick = np.clip(np.ceil(a[:, 0] / plan.dt - 1e-6).astype(int) - 1, 0, len(plan.stroke) - 1)
     owner = plan.stroke[tick] if len(a) else np.zeros(0, int)
-    per = []
-    for k in range(n):
-        rows = a[owner == k]
-        if len(rows) == 0:
-            per.append([])
-            continue
-        breaks = np.flatnonzero(np.diff(rows[:, 0]) > 3 * timestep) + 1
-        per.append([s[:, 1:4] for s in np.split(rows, breaks)])
+    per = [split_rows(a[owner == k], timestep) for k in range(n)]
     sub = max(len(exe.t) // len(plan.phase), 1)
     owner_phys = np.repeat(plan.stroke, sub)[: len(exe.force)]
     forces = [exe.force[owner_phys == k] for k in range(n)]

@@ -69,17 +69,17 @@ class LoopConfig:
     corner_slowdown: float = 0.3
     """A step is shortened to max(this, (1 + cos θ)/2) of the action, θ the sharpest turn
     between the last step and ``preview_steps`` steps of the policy ahead (0: never): the
-    smoothing filter then cuts sharp corners less and the joints keep their jerk limits (a
-    check mark's corner without it: cut, and set-point jerk over joint 6's limit)."""
+    smoothing filter then cuts sharp corners less and the joints keep their jerk limits
+    (docs/design.md)."""
     preview_steps: int = 0
-    """Policy steps looked ahead (on the canvas) for :attr:`corner_slowdown` (flower, quick run:
-    0 and 3 drew within 0.01 of each other, undisturbed and pushed)."""
+    """Policy steps looked ahead (on the canvas) for :attr:`corner_slowdown` (0: the next step
+    only; more look-ahead did not draw better, docs/design.md)."""
     max_time_factor: float = 3.0
     """Hard end of the trace: this many times the step budget's undisturbed time."""
     read_at: str = "waypoint"
     """Where the network is read: ``waypoint`` W_j, ``measured`` u_j (the pen), or
-    ``waypoint+error`` W_j + (u_j - x_j). Flower, quick run, undisturbed / push: 0.967 / 0.95,
-    0.963 / 0.96 but a 14-unit gap at the seam (never closes), 0.946 / 0.93 of the reference."""
+    ``waypoint+error`` W_j + (u_j - x_j). The waypoint: read at the lagging pen, the field bends
+    the stroke's end past its start (docs/design.md)."""
 
     def __post_init__(self) -> None:
         require(self, "positive", "gate_mm", "smooth_time", "max_time_factor")
@@ -174,6 +174,15 @@ def _turn_factor(policy, W: np.ndarray, a: np.ndarray, a_prev: np.ndarray, previ
     return max(floor, (1.0 + c) / 2)
 
 
+def _check_filter(loop: LoopConfig, dt: float) -> None:
+    """The semi-implicit filter needs ω·dt <= 1/2 to stay stable: ``smooth_time`` >= 2 dt."""
+    if loop.smooth_time < 2 * dt:
+        from kgrl.errors import ConfigError
+
+        raise ConfigError(f"--loop-smooth-time ({loop.smooth_time:g} s) must be at least twice the control "
+                          f"period --motion-control-dt ({dt:g} s)", field="smooth_time")
+
+
 def _phase(name: str) -> int:
     return Plan.PHASES.index(name)
 
@@ -194,11 +203,7 @@ def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig,
     by another :class:`robot.online.executor.Executor`, e.g. a real arm
     (:class:`robot.arm.closed_loop.RobotExecutor`)."""
     dt = motion.control_dt
-    if loop.smooth_time < 2 * dt:  # the semi-implicit filter needs ω·dt <= 1/2 to stay stable
-        from kgrl.errors import ConfigError
-
-        raise ConfigError(f"--loop-smooth-time ({loop.smooth_time:g} s) must be at least twice the control "
-                          f"period --motion-control-dt ({dt:g} s)", field="smooth_time")
+    _check_filter(loop, dt)
     z_draw = PAPER_TOP - motion.press_depth
     cfg = task.config
     home = ctl.home_tip()
@@ -234,12 +239,8 @@ def run_strokes(scene, ctl: Controller, strokes: list, layout: PaperLayout, moti
     next; no disturbance. Returns ``(LoopResult, traces)``: the whole drawing's execution and
     plan (``plan.stroke`` per tick, ``plan.paths`` the commanded paths) and one :class:`Trace`
     per stroke."""
-    from kgrl.errors import ConfigError
-
     dt = motion.control_dt
-    if loop.smooth_time < 2 * dt:
-        raise ConfigError(f"--loop-smooth-time ({loop.smooth_time:g} s) must be at least twice the control "
-                          f"period --motion-control-dt ({dt:g} s)", field="smooth_time")
+    _check_filter(loop, dt)
     z_draw = PAPER_TOP - motion.press_depth
     home = ctl.home_tip()
     dist = draw_disturbance(DisturbConfig(), 0.0, 1.0)
@@ -344,8 +345,10 @@ def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfi
     for a closed stroke), the step budget, or the time limit."""
     cfg = task.config
     end, why = cfg.episode_steps, "step budget"
-    if source.stop is not None and source.stop + (loop.overlap_steps if task.standard.closed else 0) <= end:
-        end, why = source.stop + (loop.overlap_steps if task.standard.closed else 0), "learned stop"
+    if source.stop is not None:
+        learned = source.stop + (loop.overlap_steps if task.standard.closed else 0)
+        if learned <= end:
+            end, why = learned, "learned stop"
     act, peek = source.drawing_policy()
     w = _Waypoint(start, loop.smooth_time)
     ramp_steps = max(motion.ramp_time / (n_p * dt), 1.0)

@@ -52,11 +52,16 @@ class InkRecorder:
     def strokes(self, dt: float, gap: float = 3.0) -> list[np.ndarray]:
         """Ink split into strokes where contact was lost for more than ``gap`` physics steps;
         world points ``(n_i, 3)``."""
-        a = self.array()
-        if len(a) == 0:
-            return []
-        breaks = np.flatnonzero(np.diff(a[:, 0]) > gap * dt) + 1
-        return [s[:, 1:4] for s in np.split(a, breaks)]
+        return split_rows(self.array(), dt, gap)
+
+
+def split_rows(rows: np.ndarray, dt: float, gap: float = 3.0) -> list[np.ndarray]:
+    """Contact rows ``(n, 5)`` of (t, x, y, z, force) split into strokes where contact was
+    lost for more than ``gap`` physics steps of ``dt``; world points ``(n_i, 3)``."""
+    if len(rows) == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(rows[:, 0]) > gap * dt) + 1
+    return [s[:, 1:4] for s in np.split(rows, breaks)]
 
 
 def _one_time(task, polylines: list[np.ndarray]) -> float:
@@ -145,4 +150,4 @@ def score_execution(task: Task, layout: PaperLayout, execution, plan, timestep: 
     return score
 
 
-__all__ = ["InkRecorder", "InkScore", "ink_report", "score_execution"]
+__all__ = ["InkRecorder", "InkScore", "ink_report", "score_execution", "split_rows"]
