@@ -49,14 +49,15 @@ class RobotExecutor:  # a robot.online.executor.Executor
 
     @property
     def time(self) -> float:
-        return self.stream.now
+        """The drawing's time: the stream's reference clock (paused by a stall), s."""
+        return self.stream.clock
 
     def _measure(self, q: np.ndarray) -> None:
         self.fk.qpos[self.sc.arm_qpos] = q
         mujoco.mj_kinematics(self.sc.model, self.fk)
         self._site = self.fk.site_xpos[self.sc.pen_site].copy()
         if self._site[2] <= PAPER_TOP:
-            self.last_contact = self.stream.now
+            self.last_contact = self.stream.clock
 
     def site(self) -> np.ndarray:
         return self._site.copy()
@@ -65,16 +66,17 @@ class RobotExecutor:  # a robot.online.executor.Executor
         return self.lay.world_to_canvas(self._site)[0]
 
     def record(self) -> dict:
-        """The deploy record's measurement: ``t``, ``q``, ``dq`` and the streamed ``q_plan``."""
+        """The deploy record's measurement: ``t``, ``q``, ``dq``, the streamed ``q_plan`` and
+        the stream's ``clock``, longest ``stall`` and ``paused`` time (s)."""
         m = self.stream.record()
-        return {"t": m["t"], "q_plan": m["q_ref"], "t_plan": m["t"], "q": m["q"], "dq": m["dq"],
-                "success": m["success"]}
+        return {"t": m["t"], "clock": m["clock"], "q_plan": m["q_ref"], "t_plan": m["clock"], "q": m["q"],
+                "dq": m["dq"], "success": m["success"], "stall": self.stream.stall, "paused": self.stream.paused}
 
     def tick(self, target: np.ndarray, dt: float, phase: int) -> None:
         q_new = self.ctl.ik_step(target, dt)[self.sc.arm_qpos].copy()
         v_new = (q_new - self.q_prev) / dt
         knots = np.stack([self.q_prev, dt * self.v_prev, q_new, dt * v_new])  # (4, 7)
-        t_start = self.stream.now
+        t_start = self.stream.clock
 
         def reference(now: float):  # the cubic Hermite over the tick
             q_r, dq_r = hermite(min(max((now - t_start) / dt, 0.0), 1.0), dt) @ knots
@@ -170,9 +172,7 @@ def run_closed_loop(task, source, config, deploy: DeployConfig, franka: Franka, 
     if deploy.return_home and np.abs(franka.q - q_home).max() > deploy.start_tolerance:
         _move(franka, q_home, deploy.approach_factor)
     exe = r.execution
-    rec = {"t": exe.t, "q_plan": exe.q_set, "t_plan": exe.t, "q": exe.q, "dq": exe.dq, "stream_s": exe.wall_time,
-           "success": box["ex"].stream.record()["success"],
-           "robot_s": float(exe.t[-1]) if len(exe.t) else 0.0}
+    rec = {**box["ex"].record(), "stream_s": exe.wall_time, "robot_s": float(exe.t[-1]) if len(exe.t) else 0.0}
     rec.update(approach_s=approach_s, total_s=time.perf_counter() - t0, plan=plan, errors=[],
                interrupted=None, commanded=r.plan.canvas_path, steps=r.steps, waits=r.waits, end=r.end_reason)
     return rec

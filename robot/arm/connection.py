@@ -174,6 +174,30 @@ def connect(host: str, connect_timeout: float = 3.0, realtime: bool = False,
     return Franka(robot=robot, host=host, model=name, limits=limits)
 
 
+def realtime_priority(priority: int) -> str:
+    """Put the calling thread — the deploy's streaming loop — under ``SCHED_RR`` at ``priority``
+    (1-99; 0: leave it). Threads it starts afterwards inherit the policy, franky's control
+    thread (started by the first asynchronous move) among them, so call it before the motion.
+
+    This is what libfranka's real-time setup asks of the control loop: on a busy machine a
+    normal-priority process can be descheduled for a tenth of a second, and the arm runs on a
+    stale torque meanwhile. It needs root or an ``rtprio`` limit (libfranka's ``realtime``
+    group); without one nothing changes and the returned words say so. No real-time kernel
+    is needed (unlike ``--realtime``, libfranka's ``RealtimeConfig.Enforce``).
+
+    Returns:
+        what was done, in words (for the deploy's messages and ``deploy.json``).
+    """
+    if priority == 0:
+        return "normal scheduling (priority 0)"
+    try:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(priority))
+    except OSError as exc:
+        return (f"normal scheduling: SCHED_RR {priority} not permitted ({exc.strerror}); a busy machine can "
+                "stall the stream: run as a member of libfranka's realtime group (rtprio) or free a core")
+    return f"SCHED_RR priority {priority}"
+
+
 _SERVER = """
 import sys
 import time
@@ -253,4 +277,5 @@ class SimulatedFranka:
         self._log.close()
 
 
-__all__ = ["Franka", "connect", "probe", "check_host", "urdf_limits", "SimulatedFranka", "FCI_PORT"]
+__all__ = ["Franka", "connect", "probe", "check_host", "urdf_limits", "SimulatedFranka", "FCI_PORT",
+           "realtime_priority"]

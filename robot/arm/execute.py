@@ -102,10 +102,18 @@ class DeployConfig:
     max_tracking_error: float = 0.05
     """Watchdog: the stroke is braked and aborted when any joint is this far (rad) from its
     reference (a pen-tip error of several centimetres)."""
+    priority: int = 20
+    """SCHED_RR real-time priority (1-99) of the streaming loop and of franky's control thread
+    during the motion (:func:`robot.arm.connection.realtime_priority`); 0 leaves the scheduler
+    alone. Why, measured: docs/design.md, "The deploy under load"."""
+    max_reference_step: float = 0.01
+    """The reference's clock advances at most this much (s) between two streamed control
+    cycles (1 ms apart): a longer stall of the streaming loop pauses the drawing instead of
+    making its reference jump ahead of the arm (:mod:`robot.arm.tracking`)."""
 
     def __post_init__(self) -> None:
         require(self, "positive", "speed", "approach_factor", "stiffness_scale", "damping_ratio",
-                "connect_timeout", "max_tracking_error", "stop_time")
+                "connect_timeout", "max_tracking_error", "stop_time", "max_reference_step")
         require(self, "non_negative", "start_tolerance", "integral_time", "integral_limit",
                 "settle_time", "limit_margin")
         if self.speed > 2.0:
@@ -113,6 +121,8 @@ class DeployConfig:
         if self.approach_factor > 1.0:
             raise ConfigError(f"approach_factor must be in (0, 1], got {self.approach_factor}",
                               field="approach_factor")
+        if not (isinstance(self.priority, int) and 0 <= self.priority <= 99):
+            raise ConfigError(f"priority must be an integer in 0..99, got {self.priority}", field="priority")
         if not 0 <= self.limit_margin < 1:
             raise ConfigError(f"limit_margin must be in [0, 1), got {self.limit_margin}",
                               field="limit_margin")
@@ -259,7 +269,8 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
     except Stopped as exc:
         interrupted, errors = exc.reason, exc.errors
     m = stream.record()
-    rec = {"t": m["t"], "q": m["q"], "dq": m["dq"], "success": m["success"], "t_plan": t_plan, "q_plan": q_plan,
+    rec = {"t": m["t"], "clock": m["clock"], "q": m["q"], "dq": m["dq"], "success": m["success"],
+           "t_plan": t_plan, "q_plan": q_plan, "stall": stream.stall, "paused": stream.paused,
            "approach_s": approach_s, "stream_s": time.perf_counter() - start,
            "robot_s": float(m["t"][-1]) if len(m["t"]) else 0.0, "errors": errors, "plan": plan,
            "interrupted": interrupted}
@@ -270,7 +281,8 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
         except Exception as exc:
             errors.append(f"ending the motion: {exc}")
             where = f"the robot could not be reached to brake it ({exc}): check it"
-        raise DeployInterrupted(f"{interrupted} at t = {rec['robot_s']:.2f} s of {t_plan[-1]:.2f} s; {where}", rec)
+        done = float(m["clock"][-1]) if len(m["clock"]) else 0.0
+        raise DeployInterrupted(f"{interrupted} at t = {done:.2f} s of {t_plan[-1]:.2f} s; {where}", rec)
     stream.hold(q_plan[-1], config.settle_time)
     end(franka, config.stop_time)
     if config.return_home and np.abs(franka.q - q_home).max() > config.start_tolerance:

@@ -53,7 +53,8 @@ def measure(rec: dict, scene, task, layout, commanded: np.ndarray, ink_height: f
     t_plan, q_plan = rec["t_plan"], rec["q_plan"]
     if len(t) < 2:
         return {"n_samples": int(len(t))}
-    q_ref = np.column_stack([np.interp(t, t_plan, q_plan[:, j]) for j in range(7)])
+    at = rec.get("clock", t)  # the reference's clock: a stall paused the drawing (robot.arm.tracking)
+    q_ref = np.column_stack([np.interp(at, t_plan, q_plan[:, j]) for j in range(7)])
     tip = tip_positions(scene, q)
     tip_ref = tip_positions(scene, q_ref)
     err_q = np.abs(q - q_ref)
@@ -126,7 +127,8 @@ def log_rerun(path: Path, rec: dict, m: dict, task, layout, summary: str) -> Non
     r.log("world/planned_tip", rr.LineStrips3D([m["_tip_ref"]], colors=[(40, 90, 200)]), static=True)
     r.log("world/measured_tip", rr.LineStrips3D([m["_tip"]], colors=[(230, 120, 20)]), static=True)
     times = rr.TimeColumn("robot_time", duration=rec["t"])
-    q_ref = np.column_stack([np.interp(rec["t"], rec["t_plan"], rec["q_plan"][:, j]) for j in range(7)])
+    at = rec.get("clock", rec["t"])
+    q_ref = np.column_stack([np.interp(at, rec["t_plan"], rec["q_plan"][:, j]) for j in range(7)])
     for j in range(7):
         r.send_columns(f"joints/measured/j{j + 1}", indexes=[times], columns=rr.Scalars.columns(scalars=rec["q"][:, j]))
         r.send_columns(f"joints/planned/j{j + 1}", indexes=[times], columns=rr.Scalars.columns(scalars=q_ref[:, j]))
@@ -150,13 +152,15 @@ def write(out: Path, rec: dict, drawing, scene, task, layout, commanded, config,
         "stream_s": rec["stream_s"], "robot_s": rec.get("robot_s"), "approach_s": rec["approach_s"], "total_s": rec.get("total_s"),
         "interrupted": rec.get("interrupted"), "errors": rec["errors"],
         "command_success_rate_min": float(np.min(rec["success"])) if len(rec.get("success", [])) else None,
-        "stream_stall_max_s": float(np.diff(rec["t"]).max()) if len(rec["t"]) > 1 else None,
+        "stream_stall_max_s": rec.get("stall"),
+        "reference_paused_s": rec.get("paused"),
         "simulated": {k: sim.get(k) for k in ("ink_score", "canvas_score", "ink_ratio", "rms_error_mm")},
         "checks": rec["plan"], "config": asdict(config), "ink_height_m": ink_height,
         "provenance": provenance(),
     })
     atomic_write_npz(out / "deploy_trajectory.npz", {
-        "t": rec["t"], "q": rec["q"], "dq": rec["dq"], "t_plan": rec["t_plan"], "q_plan": rec["q_plan"],
+        "t": rec["t"], "clock": np.asarray(rec.get("clock", rec["t"])), "q": rec["q"], "dq": rec["dq"],
+        "t_plan": rec["t_plan"], "q_plan": rec["q_plan"],
         "command_success_rate": np.asarray(rec.get("success", np.zeros(0))),
         "tip": m.get("_tip", np.zeros((0, 3))), "tip_plan": m.get("_tip_ref", np.zeros((0, 3)))})
     if "_tip" in m:

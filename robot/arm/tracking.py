@@ -13,6 +13,14 @@ gravity and friction models). A *watchdog* stops the stream when the tracking er
 :math:`\max_j |q_r - q|` exceeds ``max_tracking_error``; robot errors (a reflex, the robot
 leaving the control loop, a lost connection) and Ctrl-C/SIGTERM stop it too. Every stop is a
 :class:`Stopped` carrying the reason in words; the caller brakes the arm (:func:`end`).
+
+**The reference's clock.** The reference is read at the stream's *clock* :math:`\tau`, which
+advances by the robot's time between two streamed control cycles, but by at most
+``max_reference_step`` (:math:`\tau_{k+1} = \tau_k + \min(t_{k+1} - t_k, \Delta_{max})`).
+When this Python loop stalls — on a busy machine the process
+may not be scheduled for a tenth of a second (``docs/design.md``, "The deploy under load") —
+the arm holds the last reference meanwhile, and the drawing then *resumes where it paused*
+instead of its reference jumping ahead of the arm. The pauses add up in ``paused`` (s).
 """
 
 from __future__ import annotations
@@ -69,19 +77,21 @@ class TrackingStream:
         self.robot.move(self.motion, asynchronous=True)
         self.t0 = self.robot.state.time.to_sec()
         self.now = 0.0  # robot time of the last control cycle streamed, s
+        self.clock = 0.0  # the reference's time at that cycle, s (module doc)
         self.q = franka.q  # measured at that cycle, rad
-        self.rows: list[tuple] = []  # (t, q_r (7), q (7), dq (7), command success rate) per cycle
-        self.stall = 0.0  # the longest robot time between two streamed cycles, s
+        self.rows: list[tuple] = []  # (t, clock, q_r (7), q (7), dq (7), command success rate) per cycle
+        self.stall = 0.0  # the longest robot time between two streamed cycles, s (after the first)
+        self.paused = 0.0  # robot time the reference's clock did not advance, s
 
     def follow(self, reference: Reference, until: float, stop=None, on_progress=None) -> None:
-        """Stream ``reference`` until the robot's clock reaches ``until`` (s); raises
-        :class:`Stopped`. ``stop`` (a ``threading.Event``) stops on request; ``on_progress(t)``
+        """Stream ``reference(clock)`` until the stream's clock (module doc) reaches ``until``
+        (s); raises :class:`Stopped`. ``stop`` (a ``threading.Event``) stops on request; ``on_progress(t)``
         is called about twice a second of robot time."""
         franky = _franky()
         robot, cfg = self.robot, self.cfg
-        next_report = self.now
+        next_report = self.clock
         try:
-            while self.now < until - 1e-9:
+            while self.clock < until - 1e-9:
                 # the robot's clock, not ours: libfranka's state arrives once per control cycle
                 # (reading it waits for the next one), and a simulator may run slower than real time
                 st = robot.state
@@ -89,24 +99,30 @@ class TrackingStream:
                 if self.rows and now <= self.now:  # no new control cycle yet: do not spin on the lock
                     time.sleep(0.0002)
                     continue
-                q_r, dq_r, tau_r = reference(now)
+                step = now - self.now
+                if self.rows:  # a stall pauses the reference instead of making it jump
+                    self.clock += min(step, cfg.max_reference_step)
+                    self.paused += max(step - cfg.max_reference_step, 0.0)
+                q_r, dq_r, tau_r = reference(self.clock)
                 qm = np.asarray(st.q)
-                self.integral = np.clip(self.integral + self.ki * (q_r - qm) * (now - self.now),
+                self.integral = np.clip(self.integral + self.ki * (q_r - qm) * min(step, cfg.max_reference_step),
                                         -cfg.integral_limit, cfg.integral_limit)
                 self.motion.set_reference(franky.JointReference(q_r, dq_r, tau_r + self.integral))
                 self.now, self.q = now, qm
-                self.rows.append((now, *q_r, *qm, *st.dq, st.control_command_success_rate))
-                if on_progress is not None and now >= next_report:
-                    on_progress(now)
-                    next_report = now + 0.5
-                if len(self.rows) > 1:
+                self.rows.append((now, self.clock, *q_r, *qm, *st.dq, st.control_command_success_rate))
+                if on_progress is not None and self.clock >= next_report:
+                    on_progress(self.clock)
+                    next_report = self.clock + 0.5
+                if len(self.rows) > 2:  # the first interval is the motion's start-up, not a stall
                     self.stall = max(self.stall, now - self.rows[-2][0])
                 err = float(np.abs(q_r - qm).max())
                 if err > cfg.max_tracking_error:
                     msg = f"tracking error {err:.3f} rad > max_tracking_error {cfg.max_tracking_error:g}"
                     if self.stall > STALL_WARN_S:
-                        msg += (f" (this loop stalled up to {self.stall:.3f} s between control cycles: "
-                                "the machine is busy; free a core or use a real-time kernel, --realtime)")
+                        msg += (f" (this loop stalled up to {self.stall:.3f} s between control cycles, "
+                                f"the drawing paused {self.paused:.3f} s in all: the machine is busy; free a "
+                                "core, or give the stream its real-time priority, --priority, as root or "
+                                "with an rtprio limit)")
                     raise Stopped(f"watchdog: {msg}", [msg])
                 if len(self.rows) % ERROR_CHECK_EVERY == 0 and (robot.has_errors or not robot.is_in_control):
                     errors = self.franka.errors() or ["the robot left the control loop"]
@@ -129,11 +145,13 @@ class TrackingStream:
             time.sleep(0.002)
 
     def record(self) -> dict:
-        """``t`` (s), ``q_ref``, ``q``, ``dq`` per streamed control cycle, and ``success``:
-        libfranka's ``control_command_success_rate`` (the share of the last 100 control
-        commands that reached the robot in time; below 1 the arm ran on stale torques)."""
-        a = np.array(self.rows).reshape(-1, 23)
-        return {"t": a[:, 0], "q_ref": a[:, 1:8], "q": a[:, 8:15], "dq": a[:, 15:22], "success": a[:, 22]}
+        """``t`` (robot time, s), ``clock`` (the reference's, s), ``q_ref``, ``q``, ``dq`` per
+        streamed control cycle, and ``success``: libfranka's ``control_command_success_rate``
+        (the share of the last 100 control commands that reached the robot in time; below 1 the
+        arm ran on stale torques)."""
+        a = np.array(self.rows).reshape(-1, 24)
+        return {"t": a[:, 0], "clock": a[:, 1], "q_ref": a[:, 2:9], "q": a[:, 9:16], "dq": a[:, 16:23],
+                "success": a[:, 23]}
 
 
 PREEMPTED = "Move command preempted!"

@@ -110,6 +110,15 @@ class _Bar:
             self.bar.close()
 
 
+def _scheduler(plan: dict, config) -> None:
+    """Raise the streaming loop's priority (``--priority``) before the motion; say when not."""
+    from robot.arm.connection import realtime_priority
+
+    plan["scheduler"] = realtime_priority(config.priority)
+    if not plan["scheduler"].startswith("SCHED_RR") and config.priority:
+        print(f"kgrl deploy: {plan['scheduler']}", file=sys.stderr)
+
+
 def cmd_deploy(args) -> int:
     """Check, then (unless --dry-run) execute a drawing on the arm at --host and measure it."""
 
@@ -153,6 +162,7 @@ def cmd_deploy(args) -> int:
     if args.dry_run:
         return _dry_run(out, plan)
     confirm(plan, args.yes)
+    _scheduler(plan, config)
     from kgrl.io import load_npz
 
     paths = load_npz(drawing.folder / "paths.npz", keys=("commanded",))
@@ -217,6 +227,10 @@ def _deploy_closed_loop(args, config) -> int:
     if args.dry_run:
         return _dry_run(out, plan)
     confirm(plan, args.yes)
+    import torch
+
+    torch.set_num_threads(1)  # a small network; no torch pool inheriting the stream's priority
+    _scheduler(plan, config)
 
     class _Run:  # what deploy_report.write reads of a drawing folder
         folder, score = Path(args.policy), {}

@@ -264,12 +264,11 @@ def busy_core():
     burner.wait(timeout=10)
 
 
-def test_closed_loop_on_the_arm(quick_run, sim_host, tmp_path):
-    """The BC network drives the (simulated) FR3 from its reported joints, for a few seconds.
-
-    On an idle machine. With one of this VM's two cores burnt, the streaming loop stalls for
-    0.08-0.22 s of robot time and the watchdog trips in about 1 run of 5 (tracking error
-    0.05-0.10 rad after a stall): a known, open problem, reported by the stop's message."""
+def test_closed_loop_on_the_arm(quick_run, sim_host, tmp_path, busy_core):
+    """The BC network drives the (simulated) FR3 from its reported joints, for a few seconds,
+    with one of the machine's two cores burnt: the closed loop's IK step between two ticks is
+    then preempted for up to ~0.25 s of wall time about once a run, and the drawing pauses
+    (robot.arm.tracking) instead of its reference jumping ahead and tripping the watchdog."""
     p = _cli("deploy", "--policy", str(quick_run), "--closed-loop", "--host", sim_host, "--out", str(tmp_path),
              "--loop-max-time-factor", "0.25", "--no-rerun", "--yes")
     out, err = p.communicate(timeout=120)
@@ -278,7 +277,9 @@ def test_closed_loop_on_the_arm(quick_run, sim_host, tmp_path):
     r = json.loads((tmp_path / "deploy.json").read_text())
     assert r["tip_error_mm_rms"] <= 1.0 and r["sample_rate_hz"] >= 500 and not r["errors"]
     assert r["ink_score"] > 0.1 * r["canvas_score"] > 0  # it drew part of the stroke in 2 s
-    assert r["command_success_rate_min"] == 1.0 and r["stream_stall_max_s"] > 0
+    assert r["command_success_rate_min"] == 1.0 and 0 < r["stream_stall_max_s"] < 0.05
+    if os.geteuid() == 0:  # CI: root may raise the priority (elsewhere: an rtprio limit)
+        assert r["checks"]["scheduler"] == "SCHED_RR priority 20"
     with connect(sim_host) as franka:
         assert np.abs(franka.q - HOME).max() < 0.02 and _still(franka)
 
@@ -406,3 +407,55 @@ def test_the_watchdog_brakes_and_records(drawing, sim_host, tmp_path):
     assert r["robot_s"] < 1.0  # tripped at once, not after the stroke
     with connect(sim_host) as franka:
         assert _still(franka)
+
+
+def test_a_stall_of_the_stream_pauses_the_drawing_instead_of_jumping(sim_host):
+    """A 0.15 s stall of the streaming loop mid-motion (joint 7 at 0.4 rad/s): the reference's
+    clock pauses, so the arm resumes where it was instead of chasing a reference 0.06 rad
+    ahead (which the 0.05 rad watchdog would stop)."""
+    from robot.arm.tracking import Stopped, TrackingStream, end
+
+    cfg = DeployConfig()
+    stalled = []
+
+    def reference(clock):
+        if clock >= 0.3 and not stalled:  # one stall, as a preempted process makes
+            stalled.append(clock)
+            time.sleep(0.15)
+        q = HOME.copy()
+        q[6] += 0.4 * min(clock, 0.6)
+        dq = np.zeros(7)
+        dq[6] = 0.4 if clock < 0.6 else 0.0
+        return q, dq, np.zeros(7)
+
+    with connect(sim_host) as franka:
+        stream = TrackingStream(franka, cfg, HOME)
+        try:
+            stream.follow(reference, 0.9)
+        except Stopped as exc:  # pragma: no cover - the failure this test guards against
+            pytest.fail(f"the stall tripped the stream: {exc.reason}")
+        finally:
+            end(franka, cfg.stop_time)
+        m = stream.record()
+    gap = np.diff(m["t"])[1:].argmax() + 1  # the stall (the first interval is the motion's start)
+    stall = m["t"][gap + 1] - m["t"][gap]
+    assert stall > 0.05 and stream.stall == pytest.approx(stall)  # robot time went on
+    jump = np.abs(m["q_ref"][gap + 1] - m["q_ref"][gap]).max()
+    assert jump < 0.005  # the reference resumed where it paused (it would jump 0.4 rad/s × the stall)
+    assert stream.paused >= stall - cfg.max_reference_step - 1e-9  # (and the motion's start-up)
+    assert m["clock"][-1] >= 0.9 - 1e-9 and m["t"][-1] > m["clock"][-1] + 0.04
+    assert np.abs(m["q_ref"] - m["q"]).max() < 0.04  # the arm coasted on the stale velocity, within the watchdog
+
+
+def test_a_priority_not_permitted_is_said_and_changes_nothing(monkeypatch):
+    from robot.arm.connection import realtime_priority
+
+    def refuse(*a):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    msg = realtime_priority(20)
+    assert msg.startswith("normal scheduling: SCHED_RR 20 not permitted (Operation not permitted)")
+    assert "realtime group" in msg and realtime_priority(0) == "normal scheduling (priority 0)"
+    with pytest.raises(Exception, match="priority must be an integer in 0..99"):
+        DeployConfig(priority=100)
