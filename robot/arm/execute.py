@@ -77,9 +77,10 @@ class DeployConfig:
     approach and return moves."""
     return_home: bool = True
     """After the stroke, move back to the pose the robot started from."""
-    stiffness_scale: float = 4.0
-    """Joint stiffness K as a multiple of libfranka's example gains (600, …, 50 N·m/rad); 4×
-    tracked franky-sim within ~0.6 mrad median, 10× was unstable there."""
+    stiffness_scale: float = 2.0
+    """Joint stiffness K as a multiple of libfranka's example gains (600, …, 50 N·m/rad). 2×
+    recovers from the stalls of a busy machine, where 4× (stiffer, more precise when idle)
+    oscillated until the watchdog; docs/design.md, "The deploy under load"."""
     damping_ratio: float = 1.0
     """ζ in D = 2ζ√K."""
     integral_time: float = 0.1

@@ -72,7 +72,8 @@ def test_deploys_a_stroke_within_tolerance(drawing, sim_host, tmp_path, busy_cor
     assert r["tip_error_mm_max"] <= 3.0 and r["joint_error_rad_max"] <= 0.01
     assert r["sample_rate_hz"] >= 500  # the robot's 1 kHz state, a few cycles missed at most
     assert r["ink_ratio"] >= 0.9 and r["inked_fraction"] >= 0.9
-    assert abs(rec["robot_s"] - d.t[-1]) < 0.01  # the drawing's timing, not stop-at-every-waypoint
+    assert abs(rec["clock"][-1] - d.t[-1]) < 0.01  # the drawing's timing, not stop-at-every-waypoint
+    assert abs(rec["robot_s"] - rec["paused"] - d.t[-1]) < 0.01  # paused only when the stream stalled
     assert np.abs(franka.q - HOME).max() < 0.02 and _still(franka)  # back home, standing
     saved = json.loads((tmp_path / "deploy.json").read_text())
     assert saved["robot_model"] == "fr3" and "franky-control" in saved["provenance"]["packages"]
@@ -235,9 +236,9 @@ def test_ctrl_c_mid_stroke_leaves_the_robot_stopped(drawing, sim_host, tmp_path)
 def test_stop_request_brakes(drawing, sim_host):
     franka = connect(sim_host)
     stop = threading.Event()
-    threading.Timer(0.8, stop.set).start()
-    with pytest.raises(DeployInterrupted, match="stopped on request") as info:
-        execute(Drawing.load(drawing), franka, DeployConfig(), stop=stop)
+    with pytest.raises(DeployInterrupted, match="stopped on request") as info:  # 1 s into the stroke
+        execute(Drawing.load(drawing), franka, DeployConfig(), stop=stop,
+                on_progress=lambda t, total: stop.set() if t >= 0.9 else None)
     assert len(info.value.record["t"]) > 500 and _still(franka)
 
 
@@ -245,10 +246,10 @@ def test_lost_connection_mid_stroke_is_reported(drawing):
     sim = SimulatedFranka(initial_q=HOME)
     with sim as host:
         franka = connect(host)
-        threading.Timer(0.8, sim.kill).start()
         t0 = time.perf_counter()
-        with pytest.raises(DeployInterrupted, match="robot error mid-stroke") as info:
-            execute(Drawing.load(drawing), franka, DeployConfig())
+        with pytest.raises(DeployInterrupted, match="robot error mid-stroke") as info:  # 1 s into it
+            execute(Drawing.load(drawing), franka, DeployConfig(),
+                    on_progress=lambda t, total: sim.kill() if t >= 0.9 else None)
         assert time.perf_counter() - t0 < 10
         assert "could not be reached" in str(info.value) and info.value.record["errors"]
         assert 0.5 < info.value.record["robot_s"] < 2.0
