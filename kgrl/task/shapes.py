@@ -213,6 +213,8 @@ def standard(spec: str | Path, config: TaskConfig | None = None,
         pts, is_closed = shape_points(s)
         return StandardTrajectory(pts, closed=is_closed if closed is None else closed, name=s)
     p = Path(s)
+    if not p.exists() and p.is_symlink():
+        raise DemoFileError(f"--standard {s}: a symbolic link that leads nowhere (missing target, or a loop)")
     if not p.exists() and p.suffix.lower() not in (".csv", ".npz"):
         raise DemoFileError(f"--standard {s}: neither a suite shape ({', '.join(SHAPES)}) nor "
                             "a CSV/NPZ file")

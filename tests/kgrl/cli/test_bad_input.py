@@ -410,6 +410,10 @@ def test_a_symlink_loop_is_named_as_such(tmp_path, capsys):
     os.symlink(a, b)
     code, err = run(["env", "--standard", str(a)], capsys)
     assert code == 2 and "symbolic link that leads nowhere" in err, err
+    os.symlink(tmp_path / "c", tmp_path / "d")  # without a suffix, not taken for a shape's name
+    os.symlink(tmp_path / "d", tmp_path / "c")
+    code, err = run(["env", "--standard", str(tmp_path / "c")], capsys)
+    assert code == 2 and "symbolic link that leads nowhere" in err and "suite shape" not in err, err
 
 
 def test_connect_to_a_closed_port_is_refused_at_once(tmp_path, capsys):
