@@ -7,6 +7,7 @@ import pytest
 
 from kgrl.cli import main
 from kgrl.errors import RunFolderError
+from kgrl.experiments.drawing import stroke_seed
 
 pytestmark = pytest.mark.slow  # a trained drawing (two strokes, ~15 s)
 
@@ -21,9 +22,12 @@ def test_every_stroke_is_a_run_with_its_own_standard(drawing_run):
         cfg = json.loads((drawing_run / s["folder"] / "config.json").read_text())
         assert cfg["standard_path"].endswith(f"standards/{s['folder']}.csv")
         assert cfg["standard_closed"] == ("yes" if s["closed"] else "no")
+        k = d["strokes"].index(s)
+        assert cfg["seed"] == cfg["rl"]["seed"] == cfg["demo"]["seed"] == stroke_seed(d["config"]["seed"], k)
         assert r["status"] == "done" and r["bc_coverage"] >= 0.9, r
         m = json.loads((drawing_run / s["folder"] / "metrics.json").read_text())
         assert m["bc"]["coverage"] == r["bc_coverage"]
+    assert len({stroke_seed(0, k) for k in range(50)}) == 50 and stroke_seed(0, 1) == stroke_seed(0, 1)
 
 
 def test_resume_learns_only_the_unfinished_stroke(drawing_run, tmp_path):
