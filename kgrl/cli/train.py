@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from dataclasses import replace
 from pathlib import Path
 
 from kgrl.cli.common import nonneg_int, out_folder, positive_int
@@ -21,7 +20,7 @@ def run_config_from_args(args, base=None, method: str | None = None):
     defaults for a new run.
     """
     from kgrl.experiments.run import RunConfig
-    from kgrl.knowledge import ConeConfig, KnowledgeConfig, SamplingConfig
+    from kgrl.knowledge import ConeConfig, SamplingConfig
     from kgrl.learn.bc_config import BCConfig
     from kgrl.learn.sampled_rl import RLConfig
     from kgrl.task import DemoConfig, EvalConfig, TaskConfig
