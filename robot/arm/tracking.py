@@ -86,7 +86,7 @@ class TrackingStream:
     def follow(self, reference: Reference, until: float, stop=None, on_progress=None) -> None:
         """Stream ``reference(clock)`` until the stream's clock (module doc) reaches ``until``
         (s); raises :class:`Stopped`. ``stop`` (a ``threading.Event``) stops on request; ``on_progress(t)``
-        is called about twice a second of robot time."""
+        is called about twice a second of the stream's clock."""
         franky = _franky()
         robot, cfg = self.robot, self.cfg
         next_report = self.clock
@@ -100,12 +100,13 @@ class TrackingStream:
                     time.sleep(0.0002)
                     continue
                 step = now - self.now
-                if self.rows:  # a stall pauses the reference instead of making it jump
-                    self.clock += min(step, cfg.max_reference_step)
-                    self.paused += max(step - cfg.max_reference_step, 0.0)
+                dt = min(step, cfg.max_reference_step)  # a stall pauses the reference, not a jump
+                if self.rows:
+                    self.clock += dt
+                    self.paused += step - dt
                 q_r, dq_r, tau_r = reference(self.clock)
                 qm = np.asarray(st.q)
-                self.integral = np.clip(self.integral + self.ki * (q_r - qm) * min(step, cfg.max_reference_step),
+                self.integral = np.clip(self.integral + self.ki * (q_r - qm) * dt,
                                         -cfg.integral_limit, cfg.integral_limit)
                 self.motion.set_reference(franky.JointReference(q_r, dq_r, tau_r + self.integral))
                 self.now, self.q = now, qm
