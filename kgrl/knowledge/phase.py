@@ -14,15 +14,21 @@ part of the mean passes that close, with that distance :math:`d_{c,j}`. Cells wi
 are *far*; their stage is the knowledge's stage of the cell centre
 (:meth:`kgrl.knowledge.extract.Knowledge.stage_of`), as for the position state.
 
-**The tracker** (:meth:`PhaseMap.track`). After every move the pen at position :math:`p`
-(cell :math:`c`) with phase :math:`k` takes the phase
+**The tracker** (:meth:`PhaseMap.track`). After every move :math:`m = p - p_{prev}` the pen at
+position :math:`p` (cell :math:`c`) with phase :math:`k` takes the phase
 
 .. math::
-    k' = \arg\min_{j \in E(c),\; -b \le \Delta(k, j) \le a} d_{c,j},
+    k' = \arg\min_{j \in E(c),\; -b \le \Delta(k, j) \le a}
+         d_{c,j} + w \, \tfrac{1}{2} (1 - \hat m \cdot u_{c,j}),
 
 :math:`\Delta(k, j)` the stages from :math:`k` to :math:`j` (cyclic for a closed stroke), ``a``
-= ``ahead``, ``b`` = ``back``: of the stages near the pen, the nearest one within the window
-ahead of (or just behind) what it has drawn. It therefore never jumps past a stage it has not
+= ``ahead``, ``b`` = ``back``, :math:`u_{c,j}` the unit tangent of the mean where entry
+:math:`(c, j)` is nearest, :math:`w` = ``heading`` (units): of the stages near the pen, the
+nearest one within the window ahead of (or just behind) what it has drawn, a pass running
+against the pen's own last move counting :math:`w` units farther. The heading term is what
+keeps the phase on the pass being drawn where demonstrations copied beside the stroke put
+the mean's *other* pass nearer to the pen (the two legs of a narrow loop, ~15 units apart);
+without a move (the first step) it is 0. It therefore never jumps past a stage it has not
 reached to a later pass that happens to lie close. If no entry lies within the window — the
 pen was displaced away from where it was — it takes the nearest entry; in a far cell it
 takes the cell's stage. Both recover a displaced pen from its position at once.
@@ -54,10 +60,12 @@ class PhaseMap:
         ent: ``(n_cells, M)`` int64 entry ids of each cell, -1 padding (sorted by stage).
         ent_stage, ent_dist: ``(E,)`` each entry's stage and distance (units).
         ent_cell: ``(E,)`` each entry's cell.
+        ent_dir: ``(E, 2)`` the unit tangent of the mean at each entry's nearest point.
         far_stage: ``(n_cells,)`` int64 the stage of a far cell's centre.
         n_stages, cyclic: the knowledge's stages.
         ahead, back: the tracker's window (stages).
         radius: entries exist for stages within this many units of a cell centre.
+        heading: the tracker's weight of a pass against the pen's move, units (0 = none).
     """
 
     res: float
@@ -73,6 +81,8 @@ class PhaseMap:
     ahead: int
     back: int
     radius: float
+    ent_dir: np.ndarray
+    heading: float = 0.0
 
     @property
     def n_cells(self) -> int:
@@ -100,8 +110,10 @@ class PhaseMap:
             d = (d + S // 2) % S - S // 2
         return d
 
-    def track(self, phase: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One tracker update (module doc) for pens at ``pos (n, 2)`` with ``phase (n,)``.
+    def track(self, phase: np.ndarray, pos: np.ndarray,
+              prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """One tracker update (module doc) for pens at ``pos (n, 2)`` with ``phase (n,)``,
+        that were at ``prev (n, 2)`` before their last move (None: no move known, no heading).
 
         Returns:
             ``(phase', row)``: the new phases ``(n,)`` and the reading row of each pen —
@@ -115,13 +127,26 @@ class PhaseMap:
         es = np.where(valid, self.ent_stage[np.maximum(e, 0)], 0)
         d = self.delta(phase[:, None], es)
         inwin = (d >= -self.back) & (d <= self.ahead)
-        cost = np.where(valid, self.ent_dist[np.maximum(e, 0)] + PENALTY * ~inwin, np.inf)
+        cost = self.ent_dist[np.maximum(e, 0)] + PENALTY * ~inwin
+        if prev is not None and self.heading > 0:
+            cost = cost + self.heading * self._against(e, pos, prev)
+        cost = np.where(valid, cost, np.inf)
         best = np.argmin(cost, axis=1)
         has = valid.any(axis=1)
         eb = e[np.arange(len(c)), best]
         new = np.where(has, self.ent_stage[np.maximum(eb, 0)], self.far_stage[c])
         row = np.where(has, self.n_cells + eb, c)
         return new.astype(np.int64), row.astype(np.int64)
+
+    def _against(self, e: np.ndarray, pos: np.ndarray, prev: np.ndarray) -> np.ndarray:
+        """``(1 - m̂·u) / 2`` of every pen's move against its cell's entries ``e (n, M)``:
+        0 along a pass, 1 against it; 0 for a pen that did not move."""
+        m = np.asarray(pos, dtype=np.float64).reshape(-1, 2) - np.asarray(prev, dtype=np.float64).reshape(-1, 2)
+        n = np.linalg.norm(m, axis=1, keepdims=True)
+        mhat = np.where(n > 1e-9, m / np.maximum(n, 1e-9), 0.0)
+        u = self.ent_dir[np.maximum(e, 0)]  # (n, M, 2)
+        cos = np.einsum("nmk,nk->nm", u, mhat)
+        return np.where(n > 1e-9, 0.5 * (1.0 - cos), 0.0)
 
     def initial(self, pos: np.ndarray) -> np.ndarray:
         """A phase for pens put down at ``pos`` with nothing drawn yet: the nearest stage
@@ -137,7 +162,7 @@ class PhaseMap:
     def arrays(self) -> tuple:
         """The tables for the compiled kernels, in their argument order."""
         return (self.ent, self.ent_stage, self.ent_dist, self.far_stage, self.n_stages,
-                self.cyclic, self.ahead, self.back)
+                self.cyclic, self.ahead, self.back, self.ent_dir, self.heading)
 
 
 def dense_mean(mean_traj: np.ndarray, step_stage: np.ndarray, spacing: float = 1.0):
@@ -155,7 +180,7 @@ def dense_mean(mean_traj: np.ndarray, step_stage: np.ndarray, spacing: float = 1
 
 
 def build_phase_map(know, width: float, height: float, radius: float = 15.0, ahead: int = 2,
-                    back: int = 1, res: float = 2.0) -> PhaseMap:
+                    back: int = 1, res: float = 2.0, heading: float = 0.0) -> PhaseMap:
     """The tracker's tables for a :class:`kgrl.knowledge.extract.Knowledge` on a
     ``width`` × ``height`` canvas (see the module doc).
 
@@ -165,26 +190,32 @@ def build_phase_map(know, width: float, height: float, radius: float = 15.0, ahe
             spread of the demonstrations, so that a pen drawing the stroke stays among entries.
         ahead, back: the tracker's window, stages.
         res: grid side, units (the policy reader's).
+        heading: the tracker's weight of a pass against the pen's move, units (module doc).
     """
     if radius <= 0:
         raise ConfigError(f"phase radius must be > 0, got {radius}", field="phase_radius")
     if ahead < 1 or back < 0:
         raise ConfigError(f"phase window needs ahead >= 1 and back >= 0, got {ahead}, {back}",
                           field="phase_ahead")
+    if not heading >= 0:
+        raise ConfigError(f"phase heading must be >= 0, got {heading}", field="phase_heading")
     st = know.stages
     nx, ny = int(np.ceil(width / res)), int(np.ceil(height / res))
     pts, pst = dense_mean(st.mean_traj, st.step_stage, min(1.0, radius / 4))
+    tangent = np.gradient(pts, axis=0) if len(pts) > 1 else np.zeros_like(pts)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
     xs, ys = (np.arange(nx) + 0.5) * res, (np.arange(ny) + 0.5) * res
     gx, gy = np.meshgrid(xs, ys)
     centres = np.stack([gx.ravel(), gy.ravel()], 1)
     pairs = cKDTree(centres).sparse_distance_matrix(cKDTree(pts), radius, output_type="ndarray")
-    cell, stage, dist = pairs["i"].astype(np.int64), pst[pairs["j"]], pairs["v"]
+    cell, point, dist = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64), pairs["v"]
+    stage = pst[point]
     # one entry per (cell, stage): the nearest of that stage's points
     order = np.lexsort((dist, stage, cell))
-    cell, stage, dist = cell[order], stage[order], dist[order]
+    cell, stage, dist, point = cell[order], stage[order], dist[order], point[order]
     first = np.ones(len(cell), dtype=bool)
     first[1:] = (cell[1:] != cell[:-1]) | (stage[1:] != stage[:-1])
-    cell, stage, dist = cell[first], stage[first], dist[first]
+    cell, stage, dist, point = cell[first], stage[first], dist[first], point[first]
     n_cells = nx * ny
     count = np.bincount(cell, minlength=n_cells)
     M = max(int(count.max()) if len(count) else 0, 1)
@@ -193,7 +224,8 @@ def build_phase_map(know, width: float, height: float, radius: float = 15.0, ahe
     ent[cell, slot] = np.arange(len(cell))
     far = np.asarray(know.stage_of(centres), dtype=np.int64)
     return PhaseMap(float(res), nx, ny, ent, stage.astype(np.int64), dist.astype(np.float64),
-                    cell, far, int(st.n), bool(st.cyclic), int(ahead), int(back), float(radius))
+                    cell, far, int(st.n), bool(st.cyclic), int(ahead), int(back), float(radius),
+                    np.ascontiguousarray(tangent[point]), float(heading))
 
 
 def phase_states(pmap: PhaseMap, points: np.ndarray, point_stage: np.ndarray,

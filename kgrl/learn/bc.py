@@ -312,8 +312,9 @@ class PhaseNetPolicy:
     def __init__(self, net: nn.Module, pmap, task_config: TaskConfig, length: float = 0.0):
         self.net, self.pmap, self.task_config, self.length = net, pmap, task_config, length
 
-    def act(self, phase: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        new, _ = self.pmap.track(phase, pos)
+    def act(self, phase: np.ndarray, pos: np.ndarray,
+            prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        new, _ = self.pmap.track(phase, pos, prev)
         x = np.column_stack([np.asarray(pos, dtype=np.float64).reshape(-1, 2),
                              phase_feature(new, self.pmap.n_stages)])
         a = predict(self.net, x, self.task_config)

@@ -83,12 +83,18 @@ combine = numba.njit(cache=core_kernels.CACHE, error_model="numpy", nogil=True)(
 
 
 
-def _track(phase, x, y, res, lnx, lny, ent, ent_stage, ent_dist, far_stage, n_stages, cyclic,
-           ahead, back):
-    """:meth:`kgrl.knowledge.phase.PhaseMap.track` for one pen: ``(phase', row)`` — the same
-    comparisons in the same order (first minimum of ``d + PENALTY·outside``)."""
+def _track(phase, x, y, px, py, res, lnx, lny, ent, ent_stage, ent_dist, far_stage, n_stages,
+           cyclic, ahead, back, ent_dir, heading):
+    """:meth:`kgrl.knowledge.phase.PhaseMap.track` for one pen at ``(x, y)`` that was at
+    ``(px, py)``: ``(phase', row)`` — the same comparisons in the same order (first minimum of
+    ``d + heading·against + PENALTY·outside``)."""
     c = min(np.int64(y / res), lny - 1) * lnx + min(np.int64(x / res), lnx - 1)
     best, best_cost = -1, np.inf
+    mx, my = x - px, y - py
+    mn = np.sqrt(mx * mx + my * my)
+    moved = heading > 0 and mn > 1e-9
+    if moved:
+        mx, my = mx / mn, my / mn
     half = n_stages // 2
     for m in range(ent.shape[1]):
         e = ent[c, m]
@@ -100,6 +106,8 @@ def _track(phase, x, y, res, lnx, lny, ent, ent_stage, ent_dist, far_stage, n_st
         cost = ent_dist[e]
         if d < -back or d > ahead:
             cost = cost + PENALTY
+        if moved:
+            cost = cost + heading * (0.5 * (1.0 - (mx * ent_dir[e, 0] + my * ent_dir[e, 1])))
         if cost < best_cost:
             best, best_cost = e, cost
     if best < 0:
@@ -108,7 +116,7 @@ def _track(phase, x, y, res, lnx, lny, ent, ent_stage, ent_dist, far_stage, n_st
 
 
 def _explore_phase(q, first, field, nearest, res, lnx, lny, ent, ent_stage, ent_dist,
-                   far_stage, n_stages, cyclic, ahead, back, s0, terminal, gpow, window,
+                   far_stage, n_stages, cyclic, ahead, back, ent_dir, heading, s0, terminal, gpow, window,
                    max_steps, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, G, tau, hit):
     r""":func:`_explore` over the memory state: each rollout starts with its state's phase
     ``s0``; after every move the tracker (:func:`_track`) gives the pen its phase and the row
@@ -124,12 +132,13 @@ def _explore_phase(q, first, field, nearest, res, lnx, lny, ent, ent_stage, ent_
                 ax, ay = first[p, 0], first[p, 1]
             else:
                 ax, ay = field[row, 0], field[row, 1]
+            px, py = q[0, p], q[1, p]
             r = core_kernels._pen(q, p, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards,
                                   visited, tx, ty, bx, by)
             G[p] += gpow[t] * r
             steps += 1
-            ph, row = track(ph, q[0, p], q[1, p], res, lnx, lny, ent, ent_stage, ent_dist,
-                            far_stage, n_stages, cyclic, ahead, back)
+            ph, row = track(ph, q[0, p], q[1, p], px, py, res, lnx, lny, ent, ent_stage, ent_dist,
+                            far_stage, n_stages, cyclic, ahead, back, ent_dir, heading)
             d = ph - s0[p]
             ahead_s = d % n_stages if cyclic else d
             if ahead_s >= 1 and ahead_s <= window and not terminal[p]:
@@ -139,18 +148,21 @@ def _explore_phase(q, first, field, nearest, res, lnx, lny, ent, ent_stage, ent_
 
 
 def _rollout_phase(q, field, res, lnx, lny, ent, ent_stage, ent_dist, far_stage, n_stages,
-                   cyclic, ahead, back, phase0, steps, bound, hx, hy, cell, nx, ny, k, ids,
+                   cyclic, ahead, back, ent_dir, heading, phase0, steps, bound, hx, hy, cell, nx, ny, k, ids,
                    rewards, visited, rew, paths, phases, record):
     """Whole drawings of a phase policy: at each step the tracker updates the pen's phase at
-    its position and the pen takes its row's action (:class:`kgrl.learn.reader.Tracked`)."""
+    its position (and its last move) and the pen takes its row's action
+    (:class:`kgrl.learn.reader.Tracked`)."""
     tx, ty, bx, by = core_kernels._scratch()
     for p in range(q.shape[1]):
         ph = phase0[p]
+        px, py = q[0, p], q[1, p]
         if record:
             paths[p, 0, 0], paths[p, 0, 1] = q[0, p], q[1, p]
         for t in range(steps):
-            ph, row = track(ph, q[0, p], q[1, p], res, lnx, lny, ent, ent_stage, ent_dist,
-                            far_stage, n_stages, cyclic, ahead, back)
+            ph, row = track(ph, q[0, p], q[1, p], px, py, res, lnx, lny, ent, ent_stage, ent_dist,
+                            far_stage, n_stages, cyclic, ahead, back, ent_dir, heading)
+            px, py = q[0, p], q[1, p]
             phases[p, t] = ph
             rew[p, t] = core_kernels._pen(q, p, field[row, 0], field[row, 1], bound, hx, hy, cell,
                                           nx, ny, k, ids, rewards, visited, tx, ty, bx, by)

@@ -164,9 +164,11 @@ class PhaseReader:
         self.w = w / w.sum(axis=1, keepdims=True)
         self.nearest = idx[:, 0]
 
-    def rows(self, phase: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(phase', row)`` of pens at ``pos`` that had ``phase`` (the tracker)."""
-        return self.pmap.track(phase, pos)
+    def rows(self, phase: np.ndarray, pos: np.ndarray,
+             prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(phase', row)`` of pens at ``pos`` that had ``phase`` (and were at ``prev``; the
+        tracker)."""
+        return self.pmap.track(phase, pos, prev)
 
     def read(self, values: np.ndarray, phase: np.ndarray, pos: np.ndarray,
              length: float = 0.0) -> np.ndarray:
@@ -189,9 +191,10 @@ class PhaseFieldPolicy:
         self.reader, self.pmap = reader, reader.pmap
         self.field = np.ascontiguousarray(reader.field(actions, length))
 
-    def act(self, phase: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(actions, phase')`` of pens at ``pos`` that had ``phase``."""
-        new, row = self.pmap.track(phase, pos)
+    def act(self, phase: np.ndarray, pos: np.ndarray,
+            prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(actions, phase')`` of pens at ``pos`` that had ``phase`` and were at ``prev``."""
+        new, row = self.pmap.track(phase, pos, prev)
         return self.field[row], new
 
     def tracked(self, phase0=None) -> "Tracked":
@@ -204,7 +207,7 @@ class Tracked:
     """A phase policy with its pens' phases: ``policy(pos (n, 2)) -> actions (n, 2)``, each
     call one step of the drawing (the tracker moves on). Make a new one per drawing.
 
-    ``inner`` has ``act(phase, pos) -> (actions, phase')`` and ``pmap``; when it also has a
+    ``inner`` has ``act(phase, pos, prev) -> (actions, phase')`` and ``pmap``; when it also has a
     ``field`` (a :class:`PhaseFieldPolicy`), :func:`kgrl.task.core.rollout` runs the whole
     drawing in the compiled kernel (:meth:`run`).
     """
@@ -213,6 +216,7 @@ class Tracked:
         self.inner, self.pmap = inner, inner.pmap
         self.phase0 = phase0
         self.phase = None
+        self.prev: np.ndarray | None = None  # the pens' positions at the last call
         self.history: list[np.ndarray] = []
 
     def _start(self, pos: np.ndarray) -> np.ndarray:
@@ -225,7 +229,9 @@ class Tracked:
         pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
         if self.phase is None:
             self.phase = self._start(pos)
-        a, self.phase = self.inner.act(self.phase, pos)
+        prev = self.prev if self.prev is not None and len(self.prev) == len(pos) else None
+        a, self.phase = self.inner.act(self.phase, pos, prev)
+        self.prev = pos.copy()
         self.history.append(self.phase.copy())
         return a
 
@@ -233,7 +239,8 @@ class Tracked:
         """The actions at ``pos`` without moving the tracker on (a preview)."""
         pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
         phase = self._start(pos) if self.phase is None else np.broadcast_to(self.phase, (len(pos),))
-        return self.inner.act(phase, pos)[0]
+        prev = self.prev if self.prev is not None and len(self.prev) == len(pos) else None
+        return self.inner.act(phase, pos, prev)[0]
 
     def run(self, core, steps: int, record: bool):
         """The whole drawing of ``core``'s pens in the compiled kernel, or None when it cannot
@@ -253,6 +260,8 @@ class Tracked:
         rollout_phase(q, field, pm.res, pm.nx, pm.ny, *pm.arrays(), phase0, int(steps), *grid,
                       rew, paths, phases, record)
         self.phase = phases[:, -1].copy() if steps else phase0
+        if steps:
+            self.prev = paths[:, -2].copy() if record else None
         self.history = list(phases.T.copy())
         return rew, paths, phases
 

@@ -56,6 +56,7 @@ from kgrl.errors import ConfigError
 from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
 from kgrl.knowledge.extract import Knowledge
 from kgrl.knowledge.phase import build_phase_map, phase_states
+from kgrl.learn.history import painted_before
 from kgrl.learn.kernels import explore, explore_phase
 from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PhaseReader, PolicyReader
 from kgrl.task import Task
@@ -139,8 +140,19 @@ class RLConfig:
     a point gets a state of its own for every other pass more than phase_band stages away."""
     phase_ahead: int = 2
     """Phase state: the tracker moves on at most this many stages at a step."""
+    phase_heading: float = 0.0
+    """Phase state: how many units farther the tracker counts a pass of the mean that runs
+    against the pen's last move (:mod:`kgrl.knowledge.phase`); 0 = by position alone. Measured
+    (README, "Cursive"): 20 did not help on average (bell off-line 0.77 -> 0.24), so 0."""
     phase_back: int = 1
     """Phase state: the tracker may step back this many stages (a pen pushed back)."""
+    history: bool = False
+    """Phase state: an exploration from a state of stage k starts on the canvas the current
+    drawing had painted before it reached stage k - history_lag, not on a fresh one
+    (:mod:`kgrl.learn.history`); False: the paper's fresh canvas. Measured (README,
+    "Cursive"): no gain on the off-line 'elle', so off by default."""
+    history_lag: int = 1
+    """Phase state: stages behind a state whose cells still pay in its explorations."""
     resample_knowledge: bool = True
     """Redraw a_know's random target time (eq. 6) every iteration for the cone anchors."""
     seed: int = 0
@@ -157,6 +169,7 @@ class RLConfig:
             raise ConfigError("state 'phase' needs the knowledge's stages; the naive learner "
                               "has none (use state 'position')", field="state")
         require(self, "positive", "phase_radius")
+        require(self, "non_negative", "phase_heading", "history_lag")
         require(self, "non_negative", "phase_band", "phase_back")
         require(self, "at_least_one", "phase_ahead")
         if self.bootstrap not in ("elapsed", "paper"):
@@ -219,6 +232,7 @@ class SampledRL:
         self.iteration = 0
         self.last_stats: dict = {}
         self._field, self._field_of = None, None
+        self._painted = None  # (S, memory) what the drawing painted before each stage
 
     def _renorm(self, a: np.ndarray) -> np.ndarray:
         L = self.cfg.action_length
@@ -276,8 +290,9 @@ class SampledRL:
         m, R = first.shape[:2]
         M = m * R
         core = BatchCore(self.task, M)
-        core.reset(np.repeat(self.points[ia], R, axis=0))
         s0 = np.repeat(self.stage[ia], R)
+        memory = None if self._painted is None else core.memory_of(self._painted)[s0]
+        core.reset(np.repeat(self.points[ia], R, axis=0), memory)
         terminal = np.zeros(M, dtype=bool)
         if not know.stages.cyclic:  # an open stroke's last stage has no later stage
             terminal = s0 == know.stages.n - 1
@@ -343,9 +358,10 @@ class SampledRL:
         steps = 0
         for t in range(cfg.max_steps):
             act = acts[alive] if t == 0 else field[row[alive]]
+            before = core.pos[alive].copy()
             G[alive] += cfg.gamma1 ** t * core.step(act, idx=alive)
             steps += len(alive)
-            phase[alive], row[alive] = pm.track(phase[alive], core.pos[alive])
+            phase[alive], row[alive] = pm.track(phase[alive], core.pos[alive], before)
             d = phase[alive] - s0[alive]
             ahead = d % pm.n_stages if pm.cyclic else d
             done = (ahead >= 1) & (ahead <= cfg.stage_window) & ~terminal[alive]
@@ -391,7 +407,8 @@ class SampledRL:
         pol = self.policy.tracked(0)
         path = rollout(self.task, self.know.start[None], pol, coverage=False)["paths"][0][:-1]
         ph = np.array(pol.history, dtype=np.int64)[:, 0]  # the phase at each position
-        _, row = self.pmap.track(np.concatenate([[0], ph[:-1]]), path)
+        _, row = self.pmap.track(np.concatenate([[0], ph[:-1]]), path,
+                                 np.concatenate([path[:1], path[:-1]]))
         dist = np.linalg.norm(path - self.points[rd.nearest[row]], axis=1)
         far = np.flatnonzero(dist >= cfg.refine_spacing)
         key = np.concatenate([np.floor(path[far] / cfg.refine_spacing).astype(np.int64),
@@ -405,6 +422,16 @@ class SampledRL:
         q_new = PolicyReader._combine(rd.w[row[sel]], self.Q[rd.idx[row[sel]]][..., None], 0.0)[:, 0]
         self._add_states(new, stage, a_new, q_new)
         return len(sel)
+
+    def _draw_history(self) -> int:
+        """The current policy's drawing from the demonstrations' start with phase 0; sets
+        what it painted before each stage (:func:`kgrl.learn.history.painted_before`), the
+        canvas this iteration's explorations start on. Returns its steps."""
+        pol = self.policy.tracked(0)
+        path = rollout(self.task, self.know.start[None], pol, coverage=False)["paths"][0]
+        phases = np.array(pol.history, dtype=np.int64)[:, 0]
+        self._painted = painted_before(self.task, self.pmap, path, phases, self.cfg.history_lag)
+        return len(phases)
 
     def _add_states(self, new, stage, a_new, q_new) -> None:
         cfg, n = self.cfg, len(new)
@@ -428,6 +455,9 @@ class SampledRL:
         """Run one complete iteration; returns its statistics."""
         cfg = self.cfg
         added = self.refine() if self.iteration in cfg.refine_at else 0
+        drawn = 0
+        if self.pmap is not None and cfg.history:
+            drawn = self._draw_history()
         ia = np.flatnonzero(self.active_from <= self.iteration)
         first, parent = self.candidates(ia)
         ro = self.rollouts(ia, first)
@@ -443,7 +473,7 @@ class SampledRL:
         self.Q[ia] = (1 - cfg.alpha_q) * self.Q[ia] + cfg.alpha_q * g_q
         self._update_library(ia, first, G, parent)
         self.iteration += 1
-        self.last_stats = {"active": int(len(ia)), "pen_steps": int(ro["pen_steps"]),
+        self.last_stats = {"active": int(len(ia)), "pen_steps": int(ro["pen_steps"]) + drawn,
                            "rollouts": int(G.size), "success_rate": float(ro["success"].mean()),
                            "mean_Q": float(self.Q[ia].mean()), "mean_G_dom": float(g_dom.mean()),
                            "refined": added, "n_points": int(len(self.points))}
@@ -506,7 +536,7 @@ class SampledRL:
 def phase_map(know: Knowledge, task_config, config: RLConfig):
     """The phase tracker (:func:`kgrl.knowledge.phase.build_phase_map`) of ``config``."""
     return build_phase_map(know, task_config.width, task_config.height, config.phase_radius,
-                           config.phase_ahead, config.phase_back)
+                           config.phase_ahead, config.phase_back, heading=config.phase_heading)
 
 
 def sample_states(know: Knowledge, pmap, config: RLConfig) -> tuple[np.ndarray, np.ndarray]:

@@ -109,15 +109,31 @@ class BatchCore:
         """``(n, 2)`` pen positions in units (a view)."""
         return self._q.T
 
-    def reset(self, starts: np.ndarray) -> None:
-        """Put the pens at ``starts`` ``(n, 2)`` and forget every reward."""
+    def reset(self, starts: np.ndarray, memory: np.ndarray | None = None) -> None:
+        """Put the pens at ``starts`` ``(n, 2)`` and forget every reward — or, with
+        ``memory`` (:meth:`memory_of` of an ``(n, n_rewarded)`` bool), start each pen as if it
+        had already been paid for those cells (a drawing already under way)."""
         starts = np.asarray(starts, dtype=np.float64)
         if starts.shape != (self.n, 2):
             raise ValueError(f"starts must have shape ({self.n}, 2), got {starts.shape}")
         self._q = np.ascontiguousarray(np.clip(starts.T, 0.0, self._hi))  # (2, n), own memory
-        if self._dirty:
+        if memory is not None:
+            if memory.shape != self._memory.shape or memory.dtype != self._memory.dtype:
+                raise ValueError(f"memory must be {self._memory.dtype} {self._memory.shape} "
+                                 f"(memory_of), got {memory.dtype} {memory.shape}")
+            self._memory[:] = memory
+            self._dirty = True
+        elif self._dirty:
             self._memory[:] = 0
             self._dirty = False
+
+    def memory_of(self, paid: np.ndarray) -> np.ndarray:
+        """``paid (k, n_rewarded)`` bool in this core's layout of the one-time memory (bits
+        for the numba backend), for :meth:`reset`."""
+        paid = np.asarray(paid, dtype=bool)
+        if self.backend == "numba":
+            return np.packbits(paid, axis=1, bitorder="little")
+        return paid.copy()
 
     def step(self, actions: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """Move pens and collect one-time rewards.
@@ -197,6 +213,23 @@ class BatchCore:
         return self.task.coverage_of(self.visited)
 
 
+def first_paid(task: Task, path: np.ndarray) -> np.ndarray:
+    """``(n_rewarded,)`` the step at which a drawing along ``path (steps + 1, 2)`` is first paid
+    for each rewarded cell (step ``t`` moves ``path[t] -> path[t + 1]``; inf: never) — the
+    cells the batch core pays, in one vectorised pass over the segments."""
+    path = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    out = np.full(task.rewards.size, np.inf)
+    if len(path) < 2:
+        return out
+    cfg = task.config
+    cells = segment_cells_t(np.ascontiguousarray(path[:-1].T), np.ascontiguousarray(path[1:].T),
+                            cfg.cell, cfg.nx, cfg.ny, cfg.max_step)  # (slots, steps)
+    ids = np.concatenate([task.reward_ids, np.full(task.reward_ids.size, -1)])[cells]
+    slot, step = np.nonzero(ids >= 0)
+    np.minimum.at(out, ids[slot, step], step.astype(np.float64))
+    return out
+
+
 def rollout(task: Task, starts: np.ndarray, policy, steps: int | None = None,
             record: bool = True, coverage: bool = True, phase0=None) -> dict:
     """Run ``policy(pos (n,2)) -> actions (n,2)`` from ``starts`` for ``steps`` steps.
@@ -240,4 +273,4 @@ def rollout(task: Task, starts: np.ndarray, policy, steps: int | None = None,
     return out
 
 
-__all__ = ["BatchCore", "clip_actions", "move", "rollout", "BACKENDS", "default_backend"]
+__all__ = ["BatchCore", "clip_actions", "move", "rollout", "first_paid", "BACKENDS", "default_backend"]

@@ -94,9 +94,10 @@ class FlowerDrawEnv(gym.Env):
         phi = (self._phase + 0.5) / self.phase_map.n_stages
         return np.array([self._pos[0], self._pos[1], phi], dtype=np.float32)
 
-    def _track(self) -> None:
+    def _track(self, prev: np.ndarray | None = None) -> None:
         if self.phase_map is not None:
-            k, _ = self.phase_map.track(np.array([self._phase]), self._pos[None])
+            k, _ = self.phase_map.track(np.array([self._phase]), self._pos[None],
+                                        None if prev is None else prev[None])
             self._phase = int(k[0])
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -141,7 +142,7 @@ class FlowerDrawEnv(gym.Env):
                 self._paid[c] = True
                 reward += rmap[c]
         self._pos = p1
-        self._track()
+        self._track(p0)
         self._path.append(p1.copy())
         self._t += 1
         truncated = self._t >= cfg.episode_steps

@@ -68,16 +68,57 @@ def test_tracker_keeps_the_pass_at_a_crossing_and_recovers_a_displaced_pen(elle)
 
 
 def test_tracker_numpy_is_the_compiled_kernel(elle):
-    task, know, pm = elle
+    task, know, _ = elle
+    pm = phase_map(know, task.config, RLConfig(state="phase", phase_heading=20.0))
     rng = np.random.default_rng(0)
     pos = rng.uniform([0, 0], [600, 500], (3000, 2))
     pos[:1000] = know.stages.mean_traj[rng.integers(0, len(know.stages.mean_traj), 1000)]
     phase = rng.integers(0, know.stages.n, len(pos))
-    k, row = pm.track(phase, pos)
-    for i in range(0, len(pos), 97):
-        kk, rr = kernels.track(phase[i], pos[i, 0], pos[i, 1], pm.res, pm.nx, pm.ny, *pm.arrays())
+    prev = pos + rng.normal(0, 3, pos.shape)
+    prev[::5] = pos[::5]  # some pens did not move: no heading term
+    assert pm.heading > 0
+    k, row = pm.track(phase, pos, prev)
+    k0, row0 = pm.track(phase, pos)
+    assert (k != k0).any()  # the heading term decides some of these
+    for i in range(0, len(pos), 7):
+        kk, rr = kernels.track(phase[i], pos[i, 0], pos[i, 1], prev[i, 0], prev[i, 1], pm.res,
+                               pm.nx, pm.ny, *pm.arrays())
         assert (kk, rr) == (k[i], row[i])
+        kk, rr = kernels.track(phase[i], pos[i, 0], pos[i, 1], pos[i, 0], pos[i, 1], pm.res,
+                               pm.nx, pm.ny, *pm.arrays())
+        assert (kk, rr) == (k0[i], row0[i])
     assert kernels.PENALTY == ph.PENALTY
+
+
+def _hairpin(heading):
+    """A phase map of a narrow hairpin: stage 0 runs down x = 100, stage 1 back up x = 112."""
+    from types import SimpleNamespace
+
+    down = np.column_stack([np.full(40, 100.0), np.linspace(300, 200, 40)])
+    up = np.column_stack([np.full(40, 112.0), np.linspace(200, 300, 40)])
+    mean = np.vstack([down, up])
+    stages = SimpleNamespace(mean_traj=mean, step_stage=np.repeat([0, 1], 40), n=2, cyclic=False)
+    know = SimpleNamespace(stages=stages, stage_of=lambda c: np.zeros(len(c), dtype=np.int64))
+    return ph.build_phase_map(know, 300, 400, radius=15, heading=heading)
+
+
+def test_the_heading_keeps_the_pass_the_pen_draws_where_the_other_pass_is_nearer():
+    """Demonstrations copied beside the stroke put the mean's up-leg where the pen draws the
+    down-leg: a pen 2 units from the up-leg and 10 from the down-leg, moving down, stays on
+    the down-leg's stage with the heading term and jumps to the up-leg without it."""
+    pen, before = np.array([[110.0, 250.0]]), np.array([[110.0, 254.0]])
+    k, _ = _hairpin(20.0).track(np.array([0]), pen, before)
+    assert k[0] == 0
+    k, _ = _hairpin(0.0).track(np.array([0]), pen, before)
+    assert k[0] == 1
+    # moving up there, it is the up-leg's stage with the heading too
+    k, _ = _hairpin(20.0).track(np.array([0]), pen, np.array([[110.0, 246.0]]))
+    assert k[0] == 1
+    # the tangent of each entry runs along its pass
+    pm = _hairpin(20.0)
+    legs = pm.centres()[pm.ent_cell][:, 1] > 220  # away from the bend at y = 200
+    assert np.allclose(pm.ent_dir[legs & (pm.ent_stage == 0)], [0, -1], atol=1e-6)
+    assert np.allclose(pm.ent_dir[legs & (pm.ent_stage == 1)], [0, 1], atol=1e-6)
 
 
 def test_each_pass_gets_its_own_states_and_readings(elle):
@@ -208,3 +249,47 @@ def test_the_env_offers_the_phase_observation(elle):
     steps = np.diff(phis) * know.stages.n
     assert phis[-1] > 0.8 and steps.min() > -1.01 and steps.max() < 2.01, (steps.min(), steps.max())
     assert FlowerDrawEnv(task=task).observation_space.shape == (2,)  # the default unchanged
+
+
+def test_explorations_start_on_what_the_drawing_painted_before_their_stage(elle):
+    """``rl.history``: an exploration from a state of stage k starts with the cells the current
+    drawing was paid for before stage k - lag. Moves do not depend on rewards, so every
+    rollout earns at most what it earns on a fresh canvas, and the late states earn less."""
+    from kgrl.learn.history import painted_before, progress
+
+    task, know, _ = elle
+    rl = SampledRL(task, know, RLConfig(state="phase", history=True, iterations=3))
+    rl._draw_history()
+    P = rl._painted
+    S = know.stages.n
+    assert P.shape == (S, task.rewards.size) and not P[:2].any()  # nothing before stage lag + 1
+    assert (P[:-1] <= P[1:]).all()  # the rows grow with the stage
+    assert P[-1].sum() > P[S // 2].sum() > 0
+    ia = np.flatnonzero(rl.active_from <= 0)
+    first, _ = rl.candidates(ia)
+    with_history = rl.rollouts(ia, first)["G"]
+    rl._painted = None
+    fresh = rl.rollouts(ia, first)["G"]
+    assert (with_history <= fresh + 1e-9).all()
+    late = rl.stage[ia] > S // 2
+    assert (with_history[late] < fresh[late] - 1e-9).any()
+    # the drawing's progress never goes back, and a closed stroke's is unwrapped past S - 1
+    assert (np.diff(progress(rl.pmap, np.array([0, 1, 3, 2, 4]))) >= 0).all()
+
+
+def test_a_core_started_with_paid_cells_pays_nothing_for_them(elle):
+    from kgrl.task.core import BatchCore
+
+    task, know, _ = elle
+    for backend in ("numpy", "numba"):
+        core = BatchCore(task, 2, backend=backend)
+        start = np.repeat(know.start[None], 2, axis=0)
+        paid = np.zeros((2, task.rewards.size), dtype=bool)
+        paid[1] = True
+        core.reset(start, core.memory_of(paid))
+        r = np.zeros(2)
+        for _ in range(20):
+            r += core.step(np.repeat(know.stages.mean_traj[5][None] - know.start[None], 2, axis=0))
+        assert r[0] > 0 and r[1] == 0
+        with pytest.raises(ValueError, match="memory must be"):
+            core.reset(start, np.zeros((3, 3), dtype=bool))
