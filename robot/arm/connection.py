@@ -26,6 +26,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -198,6 +199,34 @@ def realtime_priority(priority: int) -> str:
     return f"SCHED_RR priority {priority}"
 
 
+def _threads() -> set[int]:
+    try:
+        return {int(t) for t in os.listdir("/proc/self/task")}
+    except OSError:  # not Linux: only the calling thread is known
+        return set()
+
+
+@contextmanager
+def realtime(priority: int):
+    """:func:`realtime_priority` for the ``with`` block only, yielding its words: on leaving,
+    the calling thread and every thread started inside the block that is still alive
+    (franky's control thread) return to the calling thread's scheduling from before — so
+    what follows the motion (scoring, the report, the pictures) does not run at real-time
+    priority and starve a busy machine. Lowering a priority is always permitted."""
+    before = _threads()
+    old = os.sched_getscheduler(0), os.sched_getparam(0)
+    words = realtime_priority(priority)
+    try:
+        yield words
+    finally:
+        if words.startswith("SCHED_RR"):
+            for tid in [0, *sorted(_threads() - before)]:
+                try:
+                    os.sched_setscheduler(tid, old[0], old[1])
+                except OSError:  # the thread has ended meanwhile
+                    pass
+
+
 _SERVER = """
 import sys
 import time
@@ -277,5 +306,5 @@ class SimulatedFranka:
         self._log.close()
 
 
-__all__ = ["Franka", "connect", "probe", "check_host", "urdf_limits", "SimulatedFranka", "FCI_PORT",
+__all__ = ["realtime", "Franka", "connect", "probe", "check_host", "urdf_limits", "SimulatedFranka", "FCI_PORT",
            "realtime_priority"]
