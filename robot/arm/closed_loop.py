@@ -2,7 +2,8 @@
 
 :class:`RobotExecutor` gives :func:`robot.online.loop.run` a connected Franka instead of the
 simulation: every control tick the mink IK (our Panda model with its pen, kinematic) steps
-to the tick's pen target, and the tick's cubic-Hermite joint set-points are streamed to the
+to the tick's pen target, and the tick's B-spline joint set-points (the simulation's,
+:func:`robot.control.motion.bspline`) are streamed to the
 robot once per control cycle, timed by the robot's clock, through the same joint impedance
 tracking motion as :func:`robot.arm.execute.execute` (integral term, watchdog). The pen is
 measured by forward kinematics of the robot's reported joints; contact is taken to be the
@@ -28,7 +29,7 @@ from robot.arm.tracking import Stopped, TrackingStream, end
 from robot.control.ik import Execution
 from robot.control.limits import check_joint_trajectory
 from robot.scene.mapping import PAPER_TOP
-from robot.control.motion import hermite
+from robot.control.motion import bspline
 from robot.scene.build import HOME
 
 
@@ -40,11 +41,10 @@ class RobotExecutor:  # a robot.online.executor.Executor
         self.fk = mujoco.MjData(scene.model)
         q0 = scene.home_qpos()
         ctl.reset(q0)
-        self.q_prev = q0[scene.arm_qpos].copy()
-        self.v_prev = np.zeros(7)
+        self.knots = np.repeat(q0[scene.arm_qpos][None], 4, axis=0)  # the last four IK results
         self.ticks: dict[str, list] = {"t": [], "target": [], "phase": [], "q": [], "ik": [], "act": []}
         self.last_contact = 0.0
-        self.stream = TrackingStream(franka, config, self.q_prev)
+        self.stream = TrackingStream(franka, config, self.knots[-1])
         self._measure(self.stream.q)
 
     @property
@@ -74,12 +74,11 @@ class RobotExecutor:  # a robot.online.executor.Executor
 
     def tick(self, target: np.ndarray, dt: float, phase: int) -> None:
         q_new = self.ctl.ik_step(target, dt)[self.sc.arm_qpos].copy()
-        v_new = (q_new - self.q_prev) / dt
-        knots = np.stack([self.q_prev, dt * self.v_prev, q_new, dt * v_new])  # (4, 7)
+        knots = np.vstack([self.knots[1:], q_new])  # (4, 7), newest last
         t_start = self.stream.clock
 
-        def reference(now: float):  # the cubic Hermite over the tick
-            q_r, dq_r = hermite(min(max((now - t_start) / dt, 0.0), 1.0), dt) @ knots
+        def reference(now: float):  # the B-spline over the tick (the simulation's set-points)
+            q_r, dq_r = bspline(min(max((now - t_start) / dt, 0.0), 1.0), dt) @ knots
             return q_r, dq_r, np.zeros(7)
 
         try:
@@ -87,7 +86,7 @@ class RobotExecutor:  # a robot.online.executor.Executor
         except Stopped as exc:
             raise DeployInterrupted(exc.reason, self.record()) from None
         self._measure(self.stream.q)
-        self.q_prev, self.v_prev = q_new, v_new
+        self.knots = knots
         k = self.ticks
         k["t"].append(self.stream.now)
         k["target"].append(np.array(target, dtype=np.float64))
@@ -106,19 +105,30 @@ class RobotExecutor:  # a robot.online.executor.Executor
                          sheet_offset=np.zeros((n, 2)))
 
 
+def _drive(scene, ctl, task, source, config, loop, executor=None):
+    """One stroke's closed loop (:func:`robot.online.loop.run`), or a drawing's strokes with
+    pen lifts when ``source`` is a list of ``(task, source)`` in drawing order
+    (:func:`robot.online.loop.run_strokes`; its plan's ``paths`` are the commanded strokes)."""
+    from robot.online.loop import run, run_strokes
+
+    if isinstance(source, list):
+        return run_strokes(scene, ctl, source, config.layout, config.motion, loop, executor)[0]
+    return run(scene, ctl, task, config.layout, config.motion, source, loop=loop, executor=executor)
+
+
 def rehearse(task, source, config, deploy: DeployConfig, franka: Franka, loop) -> dict:
     """The closed loop in simulation, checked against ``franka``'s limits; raises
-    :class:`DeployRefused` (robot untouched) when they are exceeded or the robot is in error."""
+    :class:`DeployRefused` (robot untouched) when they are exceeded or the robot is in error.
+    ``source``: one stroke's, or a drawing's list of ``(task, source)`` (:func:`_drive`)."""
 
     from robot.control.ik import Controller
-    from robot.online.loop import run
     from robot.scene.build import build_scene
 
     errs = franka.errors()
     if errs:
         raise DeployRefused(f"robot {franka.host} is in an error state ({', '.join(errs)}) — robot not moved")
     scene = build_scene(config.layout, config.pen)
-    r = run(scene, Controller(scene, config.control), task, config.layout, config.motion, source, loop=loop)
+    r = _drive(scene, Controller(scene, config.control), task, source, config, loop)
     report = check_joint_trajectory(r.execution.t, r.setpoints, franka.limits.scaled(1.0 - deploy.limit_margin))
     if not report["ok"]:
         raise DeployRefused(f"the closed loop, rehearsed in simulation, violates the {franka.model}'s limits: "
@@ -137,7 +147,6 @@ def rehearse(task, source, config, deploy: DeployConfig, franka: Franka, loop) -
 def run_closed_loop(task, source, config, deploy: DeployConfig, franka: Franka, loop, plan: dict) -> dict:
     """Approach (if allowed), the closed loop on the arm, stop, return; the deploy record."""
     from robot.control.ik import Controller
-    from robot.online.loop import run
     from robot.scene.build import build_scene
 
     robot = franka.robot
@@ -156,7 +165,7 @@ def run_closed_loop(task, source, config, deploy: DeployConfig, franka: Franka, 
         return box["ex"]
 
     try:
-        r = run(scene, ctl, task, config.layout, config.motion, source, loop=loop, executor=executor)
+        r = _drive(scene, ctl, task, source, config, loop, executor)
     except DeployInterrupted as exc:
         try:
             end(franka, deploy.stop_time)
@@ -174,7 +183,8 @@ def run_closed_loop(task, source, config, deploy: DeployConfig, franka: Franka, 
     exe = r.execution
     rec = {**box["ex"].record(), "stream_s": exe.wall_time, "robot_s": float(exe.t[-1]) if len(exe.t) else 0.0}
     rec.update(approach_s=approach_s, total_s=time.perf_counter() - t0, plan=plan, errors=[],
-               interrupted=None, commanded=r.plan.canvas_path, steps=r.steps, waits=r.waits, end=r.end_reason)
+               interrupted=None, commanded=getattr(r.plan, "paths", None) or r.plan.canvas_path,
+               steps=r.steps, waits=r.waits, end=r.end_reason)
     return rec
 
 

@@ -4,6 +4,7 @@ franky) — see :mod:`robot.arm.execute` and :mod:`robot.arm.closed_loop`."""
 from __future__ import annotations
 
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -110,13 +111,36 @@ class _Bar:
             self.bar.close()
 
 
-def _scheduler(plan: dict, config) -> None:
-    """Raise the streaming loop's priority (``--priority``) before the motion; say when not."""
-    from robot.arm.connection import realtime_priority
+@contextmanager
+def _scheduler(plan: dict, config):
+    """The streaming loop at ``--priority`` for the motion only (say when not permitted);
+    normal scheduling again for what follows (:func:`robot.arm.connection.realtime`)."""
+    from robot.arm.connection import realtime
 
-    plan["scheduler"] = realtime_priority(config.priority)
-    if not plan["scheduler"].startswith("SCHED_RR") and config.priority:
-        print(f"kgrl deploy: {plan['scheduler']}", file=sys.stderr)
+    with realtime(config.priority) as words:
+        plan["scheduler"] = words
+        if not words.startswith("SCHED_RR") and config.priority:
+            print(f"kgrl deploy: {words}", file=sys.stderr)
+        yield
+
+
+def _drawing_sources(run: Path, args, out: Path):
+    """A drawing run's strokes for the closed loop: ``(DrawingTask, [(task, ClosedLoop)] in
+    the drawing's order, the canvas config)`` — the order ``kgrl draw --policy RUN`` draws
+    them in (:func:`robot.jobs.drawing.stroke_order`)."""
+    from kgrl.experiments.drawing import load_drawing_run
+    from kgrl.task.drawing import DrawingTask
+    from robot.jobs.drawing import stroke_order, stroke_policies
+    from robot.online.loop import ClosedLoop
+
+    d = load_drawing_run(run)
+    loaded, paths = stroke_policies(run, d, args.style)
+    tasks = [lp.task for lp in loaded]
+    order = stroke_order(tasks, paths, draw_config_from_args(args))
+    sources = [(tasks[k], ClosedLoop(loaded[k].policy, loaded[k].know.start,
+                                     f"closed-loop {loaded[k].description} of {d['strokes'][k]['name']}",
+                                     stop=loaded[k].stop)) for k in order]
+    return DrawingTask(tasks), sources, tasks[0].config
 
 
 def cmd_deploy(args) -> int:
@@ -162,7 +186,6 @@ def cmd_deploy(args) -> int:
     if args.dry_run:
         return _dry_run(out, plan)
     confirm(plan, args.yes)
-    _scheduler(plan, config)
     from kgrl.io import load_npz
 
     paths = load_npz(drawing.folder / "paths.npz", keys=("commanded",))
@@ -171,17 +194,21 @@ def cmd_deploy(args) -> int:
     try:
         bar = _Bar(args.no_progress)
         try:
-            rec = execute(drawing, franka, config,
-                          on_stream=lambda: print("streaming the stroke (Ctrl-C stops the robot)", flush=True),
-                          on_progress=bar.update)
+            with _scheduler(plan, config):
+                rec = execute(drawing, franka, config,
+                              on_stream=lambda: print("streaming the stroke (Ctrl-C stops the robot)",
+                                                      flush=True),
+                              on_progress=bar.update)
         finally:
             bar.close()
     except DeployInterrupted as exc:
         if exc.record:
+            exc.record.setdefault("plan", {})["scheduler"] = plan.get("scheduler")
             write(Path(out), exc.record, drawing, scene, task, dcfg.layout, commanded, config, franka,
                   rerun=not args.no_rerun, ink_height=args.ink_height)
         print(f"kgrl deploy: {exc}; what was measured is in {out}", file=sys.stderr)
         return 130 if "Ctrl-C" in str(exc) else 143 if "SIGTERM" in str(exc) else 1
+    rec.setdefault("plan", {})["scheduler"] = plan["scheduler"]
     r = write(Path(out), rec, drawing, scene, task, dcfg.layout, commanded, config, franka,
               rerun=not args.no_rerun, ink_height=args.ink_height)
     print(f"deployed in {r['total_s']:.1f} s: pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm (max "
@@ -208,18 +235,23 @@ def _deploy_closed_loop(args, config) -> int:
                           "open loop, draw it first (kgrl draw --policy RUN --out D) and deploy D")
     if args.draw_dir is not None:
         raise ConfigError("give either DRAW_DIR or --policy RUN --closed-loop, not both")
-    task, know, policy, what, stop = load_policy(args.policy, args.style)
+    out = Path(args.out or Path(args.policy) / "deploy")
+    drawing = (Path(args.policy) / "drawing.json").is_file()
+    if drawing:  # a drawing of several strokes: each stroke's policy, in the drawing's order
+        task, source, sized = _drawing_sources(Path(args.policy), args, out)
+    else:
+        task, know, policy, what, stop = load_policy(args.policy, args.style)
+        source = ClosedLoop(policy, know.start, f"closed-loop {what} of run {args.policy}", stop=stop)
+        sized = task.config
     dcfg = draw_config_from_args(args)
-    dcfg = replace(dcfg, layout=replace(dcfg.layout, canvas_width=task.config.width,
-                                        canvas_height=task.config.height),
+    dcfg = replace(dcfg, layout=replace(dcfg.layout, canvas_width=sized.width, canvas_height=sized.height),
                    motion=replace(dcfg.motion, draw_speed=dcfg.motion.draw_speed * config.speed,
                                   travel_speed=dcfg.motion.travel_speed * config.speed))
     loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
-    source = ClosedLoop(policy, know.start, f"closed-loop {what} of run {args.policy}", stop=stop)
-    out = Path(args.out or Path(args.policy) / "deploy")
     franka = connect(args.host, config.connect_timeout, realtime=args.realtime)
     plan = rehearse(task, source, dcfg, config, franka, loop)
-    print(f"{franka.model} at {franka.host}: closed loop rehearsed in simulation ({plan['duration_s']:.1f} s); "
+    what_drawn = f"{len(source)} strokes, " if drawing else ""
+    print(f"{franka.model} at {franka.host}: closed loop rehearsed in simulation ({what_drawn}{plan['duration_s']:.1f} s); "
           f"limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start {plan['start_distance_rad']:.3f} "
           "rad from home" + (" -> approach first" if plan["approach"] else ""))
     scene = build_scene(dcfg.layout, dcfg.pen)
@@ -230,14 +262,14 @@ def _deploy_closed_loop(args, config) -> int:
     import torch
 
     torch.set_num_threads(1)  # a small network; no torch pool inheriting the stream's priority
-    _scheduler(plan, config)
 
     class _Run:  # what deploy_report.write reads of a drawing folder
         folder, score = Path(args.policy), {}
 
     print("drawing in closed loop (Ctrl-C stops the robot)", flush=True)
     try:
-        rec = run_closed_loop(task, source, dcfg, config, franka, loop, plan)
+        with _scheduler(plan, config):
+            rec = run_closed_loop(task, source, dcfg, config, franka, loop, plan)
     except DeployInterrupted as exc:
         if exc.record and len(exc.record.get("t", [])) > 1:
             write(out, exc.record, _Run, scene, task, dcfg.layout, np.zeros((2, 2)), config, franka,

@@ -79,13 +79,24 @@ def min_jerk(tau: np.ndarray) -> np.ndarray:
     return t ** 3 * (10 - 15 * t + 6 * t ** 2)
 
 
-def hermite(s, dt: float) -> np.ndarray:
-    """Cubic Hermite basis at fractions ``s`` (scalar or ``(n,)``) of a segment of ``dt`` s, and
-    its time derivative: ``(2, 4, ...)`` weighting (q0, dt·v0, q1, dt·v1)."""
+def bspline(s, dt: float) -> np.ndarray:
+    r"""Uniform cubic B-spline basis at fractions ``s`` (scalar or ``(n,)``) of a control tick of
+    ``dt`` s, and its time derivative: ``(2, 4, ...)`` weighting the last four knots (the
+    tick's IK results), oldest first.
+
+    How the online drawing turns 100 Hz IK results into 1 kHz joint set-points. The curve is
+    :math:`C^2`: its jerk over a tick is the knots' third difference over :math:`dt^3`, the
+    jerk of the motion itself. A cubic Hermite through each new knot with finite-difference
+    velocities — the earlier choice — steps its acceleration by ~6 Δv/dt at every knot, which
+    is a 1 kHz jerk of ~6000 × the acceleration (4,700 rad/s³ on joint 2 for a pen-down that
+    accelerates at 0.8 rad/s²): it made the closed loop fail the Franka jerk check. The price is
+    lag: at the end of a tick the set-point is :math:`(q_{k-2} + 4 q_{k-1} + q_k)/6`, about one
+    tick (10 ms) behind the newest IK result, within :math:`dt^2 |\ddot q| / 6` of the knot
+    before it."""
     s = np.asarray(s, dtype=np.float64)
-    h = np.array([2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2])
-    dh = np.array([6 * s ** 2 - 6 * s, 3 * s ** 2 - 4 * s + 1, -6 * s ** 2 + 6 * s, 3 * s ** 2 - 2 * s]) / dt
-    return np.stack([h, dh])
+    b = np.array([(1 - s) ** 3, 3 * s ** 3 - 6 * s ** 2 + 4, -3 * s ** 3 + 3 * s ** 2 + 3 * s + 1, s ** 3]) / 6
+    db = np.array([-3 * (1 - s) ** 2, 9 * s ** 2 - 12 * s, -9 * s ** 2 + 6 * s + 3, 3 * s ** 2]) / (6 * dt)
+    return np.stack([b, db])
 
 
 def chaikin(points: np.ndarray, rounds: int, closed: bool = False) -> np.ndarray:
@@ -255,4 +266,4 @@ def plan_drawing(canvas_path: np.ndarray, layout: PaperLayout, home_tip: np.ndar
     return Plan.of(parts, p, dt)
 
 
-__all__ = ["MotionConfig", "Plan", "Segment", "plan_drawing", "plan_strokes", "pen_down", "pen_up", "travel", "above", "chaikin", "min_jerk", "hermite"]
+__all__ = ["MotionConfig", "Plan", "Segment", "plan_drawing", "plan_strokes", "pen_down", "pen_up", "travel", "above", "chaikin", "min_jerk", "bspline"]

@@ -29,12 +29,15 @@ import numpy as np
 
 from kgrl.io import atomic_write_json, atomic_write_npz
 from kgrl.provenance import provenance
+from kgrl.task.drawing import Stroke, order_strokes
 from robot.control.limits import check_joint_trajectory
 from robot.control.motion import Plan, plan_strokes
 from robot.recording.ink import ink_report, split_rows
 
 
-def _stroke_policies(run: Path, d: dict, style: str | None):
+def stroke_policies(run: Path, d: dict, style: str | None):
+    """Each stroke's loaded policy (:func:`robot.online.policy.load_policy`) and the canvas
+    path it draws from its learned pen-down point."""
     from robot.online.policy import load_policy, policy_path
 
     loaded, paths = [], []
@@ -70,7 +73,7 @@ def draw_drawing(run: str | Path, out_dir: str | Path, config=None, style: str |
 
     run = Path(run)
     d = load_drawing_run(run)
-    loaded, paths = _stroke_policies(run, d, style)
+    loaded, paths = stroke_policies(run, d, style)
     tasks = [lp.task for lp in loaded]
     names = [(s["name"], s["folder"]) for s in d["strokes"]]
     extra = {"drawing": str(run), "closed_loop": closed_loop}
@@ -101,18 +104,28 @@ class _Prepared(NamedTuple):
 
 
 def _prepare(tasks, paths, out_dir, config) -> _Prepared:
-    """The scene, the controller and the drawing order (:func:`kgrl.task.drawing.order_strokes`
-    on ``paths`` from the pen's home)."""
-    from kgrl.task.drawing import Stroke, order_strokes
+    """The scene, the controller and the drawing order (:func:`stroke_order`)."""
     from robot.jobs.draw import DrawConfig, _setup
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     config, scene, ctl, reach = _setup(tasks[0], config or DrawConfig())
+    return _Prepared(out, config, scene, ctl, reach, _order(config, ctl, paths), time.perf_counter() - t0)
+
+
+def _order(config, ctl, paths) -> list[int]:
     home_uv = config.layout.world_to_canvas(ctl.home_tip()[None])[0]
-    order = order_strokes([Stroke(str(k), p, False) for k, p in enumerate(paths)], home_uv)
-    return _Prepared(out, config, scene, ctl, reach, order, time.perf_counter() - t0)
+    return order_strokes([Stroke(str(k), p, False) for k, p in enumerate(paths)], home_uv)
+
+
+def stroke_order(tasks, paths, config=None) -> list[int]:
+    """The order the strokes are drawn in: nearest next pen-down point from the pen's home
+    (:func:`kgrl.task.drawing.order_strokes` on the policies' ``paths``; never reversed)."""
+    from robot.jobs.draw import DrawConfig, _setup
+
+    config, _, ctl, _ = _setup(tasks[0], config or DrawConfig())
+    return _order(config, ctl, paths)
 
 
 def _execute(ctl, lay, paths: list[np.ndarray], motion):
@@ -225,4 +238,4 @@ def _render_and_log(out: Path, scene, exe, plan, whole, score: dict, ink: list, 
         score["rerun_log_s"] = info["log_time_s"]
 
 
-__all__ = ["draw_drawing", "draw_paths"]
+__all__ = ["draw_drawing", "draw_paths", "stroke_policies", "stroke_order"]

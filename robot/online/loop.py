@@ -4,10 +4,10 @@ disturbance (:mod:`robot.online.disturb`).
 
 Phases as in :mod:`robot.control.motion`: approach and pen down at the start point, trace, pen up,
 return home. Every control tick (``control_dt``) the IK (:class:`robot.control.ik.Controller`)
-takes one step to the tick's pen-site target; the servo set-point over the tick is the cubic
-Hermite from the previous IK solution to the new one, with backward-difference velocities
-(C¹, one tick of delay; causal, unlike the open-loop planner's spline through all ticks), plus
-the servo lag fed forward.
+takes one step to the tick's pen-site target; the servo set-point over the tick is the uniform
+cubic B-spline of the last four IK solutions (:func:`robot.control.motion.bspline`: C², so its
+jerk is the motion's; about one tick behind the newest solution; causal, unlike the open-loop
+planner's spline through all ticks), plus the servo lag fed forward.
 
 **Closed loop** (:class:`ClosedLoop`). Every policy period :math:`T_p = \ell\,s / v`
 (``max_step`` ℓ units of ``s`` m at ``draw_speed`` v) the pen site is measured — forward

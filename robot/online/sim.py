@@ -10,7 +10,7 @@ from robot.control.ik import Controller, Execution
 from robot.online.disturb import Disturbance
 from robot.recording.ink import InkRecorder
 from robot.scene.mapping import PaperLayout
-from robot.control.motion import hermite
+from robot.control.motion import bspline
 
 
 def _as_slice(idx: np.ndarray):
@@ -23,7 +23,7 @@ def _as_slice(idx: np.ndarray):
 
 class SimExecutor:  # a robot.online.executor.Executor
     """The simulated arm of :func:`robot.online.loop.run`: per control tick one IK step to the tick's
-    target, the tick's cubic-Hermite joint set-points (plus the servo lag fed forward) into the
+    target, the tick's B-spline joint set-points (plus the servo lag fed forward) into the
     position servos, ``mj_step`` at the physics rate with the disturbance applied, and the
     record (joints, pen, contacts, ticks) that becomes an :class:`robot.control.ik.Execution`."""
 
@@ -37,8 +37,7 @@ class SimExecutor:  # a robot.online.executor.Executor
         mujoco.mj_forward(m, self.data)
         ctl.reset(q0)
         self.sub = None
-        self.q_prev = q0[scene.arm_qpos].copy()
-        self.v_prev = np.zeros(7)
+        self.knots = np.repeat(q0[scene.arm_qpos][None], 4, axis=0)  # the last four IK results
         self.ink = InkRecorder(scene)
         self.rows: dict[str, list] = {k: [] for k in ("t", "q", "pen", "f", "off", "u")}
         self.ticks: dict[str, list] = {k: [] for k in ("t", "q", "target", "ik", "act", "xpos", "xquat", "phase")}
@@ -51,19 +50,18 @@ class SimExecutor:  # a robot.online.executor.Executor
         self.last_contact = 0.0
 
     def _basis(self, n: int, dt: float) -> np.ndarray:
-        """Cubic Hermite basis at the ``n`` physics steps of a tick and its time derivative:
-        ``(2, 4, n)`` for (q_prev, dt·v_prev, q_new, dt·v_new)."""
+        """The B-spline basis (:func:`robot.control.motion.bspline`) at the ``n`` physics steps
+        of a tick and its time derivative: ``(2, 4, n)`` over the last four knots."""
         if self.sub is None or self.sub[0] != (n, dt):
-            self.sub = ((n, dt), hermite(np.arange(1, n + 1) / n, dt))
+            self.sub = ((n, dt), bspline(np.arange(1, n + 1) / n, dt))
         return self.sub[1]
 
     def tick(self, target: np.ndarray, dt: float, phase: int) -> None:
         sc, m, d = self.sc, self.m, self.data
         q_new = self.ctl.ik_step(target, dt)[sc.arm_qpos].copy()
-        v_new = (q_new - self.q_prev) / dt
         n = max(int(round(dt / m.opt.timestep)), 1)
         B = self._basis(n, dt)
-        knots = np.stack([self.q_prev, dt * self.v_prev, q_new, dt * v_new])  # (4, 7)
+        knots = self.knots = np.vstack([self.knots[1:], q_new])  # (4, 7), newest last
         q_sp = B[0].T @ knots  # the joint position set-points of this tick
         u = q_sp + self.ctl.lag * (B[1].T @ knots)  # ... with the servo lag fed forward
         kind = self.dist.kind
@@ -90,7 +88,6 @@ class SimExecutor:  # a robot.online.executor.Executor
             r["pen"].append(d.qpos[sc.pen_qpos])
             r["f"].append(f)
         r["u"].append(q_sp)
-        self.q_prev, self.v_prev = q_new, v_new
         k = self.ticks
         k["t"].append(d.time)
         k["q"].append(q_new)

@@ -285,6 +285,22 @@ def test_closed_loop_on_the_arm(quick_run, sim_host, tmp_path, busy_core):
         assert np.abs(franka.q - HOME).max() < 0.02 and _still(franka)
 
 
+def test_a_drawing_run_deploys_in_closed_loop_with_its_pen_lift(drawing_run, sim_host, tmp_path):
+    """``kgrl deploy --policy DRAWING_RUN --closed-loop``: every stroke's policy drives the
+    arm from its learned pen-down point, in the drawing's order, the pen lifted between
+    them — rehearsed in simulation first, then on the (simulated) FR3."""
+    p = _cli("deploy", "--policy", str(drawing_run), "--closed-loop", "--host", sim_host, "--out", str(tmp_path),
+             "--no-rerun", "--yes")
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    assert "closed loop rehearsed in simulation (2 strokes," in out
+    r = json.loads((tmp_path / "deploy.json").read_text())
+    assert r["n_strokes"] == 2 and not r["errors"]  # the measured pen left the paper once between
+    assert r["ink_ratio"] >= 0.8 and r["tip_error_mm_rms"] <= 1.5, r
+    with connect(sim_host) as franka:
+        assert np.abs(franka.q - HOME).max() < 0.02 and _still(franka)
+
+
 def test_closed_loop_deploy_options_are_checked(quick_run, drawing):
     p = _cli("deploy", str(drawing), "--policy", str(quick_run), "--closed-loop", "--host", "127.0.0.3")
     _, err = p.communicate(timeout=60)
@@ -460,3 +476,35 @@ def test_a_priority_not_permitted_is_said_and_changes_nothing(monkeypatch):
     assert "realtime group" in msg and realtime_priority(0) == "normal scheduling (priority 0)"
     with pytest.raises(Exception, match="priority must be an integer in 0..99"):
         DeployConfig(priority=100)
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="SCHED_RR needs root or an rtprio limit")
+def test_the_priority_lasts_for_the_motion_only():
+    """Inside ``realtime`` the thread and a thread it starts (franky's control thread) run at
+    SCHED_RR; after it, both are back at normal scheduling — the report is not written at
+    real-time priority."""
+    import threading
+
+    from robot.arm.connection import realtime
+
+    seen, go, done = {}, threading.Event(), threading.Event()
+
+    def worker():
+        seen["tid"] = threading.get_native_id()
+        seen["inside"] = os.sched_getscheduler(0)
+        go.set()
+        done.wait(10)
+
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+    with realtime(20) as words:
+        assert words == "SCHED_RR priority 20" and os.sched_getscheduler(0) == os.SCHED_RR
+        t = threading.Thread(target=worker)
+        t.start()
+        go.wait(10)
+    try:
+        assert seen["inside"] == os.SCHED_RR  # it inherited the priority
+        assert os.sched_getscheduler(0) == os.SCHED_OTHER
+        assert os.sched_getscheduler(seen["tid"]) == os.SCHED_OTHER  # and lost it with the block
+    finally:
+        done.set()
+        t.join()

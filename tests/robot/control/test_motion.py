@@ -35,3 +35,24 @@ def test_plan_phases_and_speed():
 def test_bad_path():
     with pytest.raises(RobotError, match="finite"):
         plan_drawing(np.array([[1.0, np.nan], [2, 2]]), PaperLayout(), np.zeros(3))
+
+
+def test_the_online_set_points_have_the_jerk_of_the_motion():
+    """The closed loop's 1 kHz set-points from 100 Hz IK results (robot.control.motion.bspline):
+    a partition of unity, C² across ticks, and a sampled minimum-jerk move keeps its own jerk
+    (a Hermite through the knots with finite-difference velocities had ~100x)."""
+    from robot.control.motion import bspline, min_jerk
+
+    dt, n = 0.01, 10
+    s = np.arange(1, n + 1) / n
+    B = bspline(s, dt)
+    assert np.allclose(B[0].sum(axis=0), 1.0) and np.allclose(B[1].sum(axis=0), 0.0)
+    T, A = 0.6, 0.1
+    q = A * min_jerk(np.clip(np.arange(-0.05, 1.2, dt) / T, 0, 1))
+    x = np.concatenate([B[0].T @ q[i - 3:i + 1] for i in range(3, len(q))])
+    h = dt / n
+    jerk = np.abs(np.diff(x, 3)).max() / h ** 3
+    acc = np.abs(np.diff(x, 2)).max() / h ** 2
+    assert jerk < 1.2 * 60 * A / T ** 3 and acc < 1.05 * 5.78 * A / T ** 2  # the move's own peaks
+    # it stays within a tick of the knots
+    assert np.abs(x[n - 1::n] - q[2:-1]).max() < 1.05 * dt ** 2 * 5.78 * A / T ** 2 / 6 + 1e-12
