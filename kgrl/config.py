@@ -126,6 +126,10 @@ def dataclass_from_dict(cls, data: dict, source: str = "config"):
         return cls(**kwargs)
     except TypeError as exc:
         raise ConfigError(f"{source}: {exc}") from None
+    except ConfigError as exc:  # a value out of range: say in which file and table
+        if str(exc).startswith(source):
+            raise
+        raise ConfigError(f"{source}: {exc}", field=exc.field) from None
 
 
 __all__ = ["field_docs", "add_dataclass_args", "dataclass_from_args", "dataclass_from_dict",

@@ -65,6 +65,9 @@ def run_config_from_args(args, base=None, method: str | None = None):
         if exc.field in ("record_at", "bc_styles", "seed"):  # RunConfig's own fields
             msg = str(exc).removeprefix(exc.field).lstrip(": ")
             raise ConfigError(f"{option_name('', exc.field)} {msg}", field=exc.field) from None
+        if exc.field and exc.field.startswith("bc."):  # a BC field RunConfig checks
+            msg = str(exc).removeprefix(exc.field).lstrip(": ")
+            raise ConfigError(f"{option_name('bc_', exc.field[3:])} {msg}", field=exc.field) from None
         raise
 
 

@@ -100,6 +100,12 @@ class RunConfig:
                               f"{self.standard_closed!r}", field="standard_closed")
         if self.method not in METHODS:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.rl.state != "phase":
+            phase_bc = [f for f in ("phase_hidden", "n_phase", "n_anchor")
+                        if getattr(self.bc, f) != BCConfig.__dataclass_fields__[f].default]
+            if phase_bc:
+                raise ConfigError(f"bc.{phase_bc[0]} is read by the phase state's network only, and "
+                                  f"rl.state is {self.rl.state!r}", field="bc." + phase_bc[0])
         if not self.bc_styles:
             raise ConfigError("bc_styles must name at least one network style", field="bc_styles")
         bad = [s for s in self.bc_styles if s not in STYLE_NAMES]

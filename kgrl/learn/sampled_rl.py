@@ -66,6 +66,10 @@ from kgrl.task.core import BatchCore, rollout
 STATES = ("position", "phase")
 """The policy's state (:attr:`RLConfig.state`)."""
 
+PHASE_FIELDS = ("phase_radius", "phase_band", "phase_ahead", "phase_heading", "phase_back",
+                "history", "history_lag")
+"""The :class:`RLConfig` fields only the phase state reads."""
+
 
 @dataclass(frozen=True)
 class RLConfig:
@@ -170,6 +174,11 @@ class RLConfig:
                               "has none (use state 'position')", field="state")
         require(self, "positive", "phase_radius")
         require(self, "non_negative", "phase_heading", "history_lag")
+        if self.state != "phase":
+            changed = [f for f in PHASE_FIELDS if getattr(self, f) != RLConfig.__dataclass_fields__[f].default]
+            if changed:
+                raise ConfigError(f"{changed[0]} is read by the phase state only, and the state is "
+                                  f"{self.state!r}", field=changed[0])
         require(self, "non_negative", "phase_band", "phase_back")
         require(self, "at_least_one", "phase_ahead")
         if self.bootstrap not in ("elapsed", "paper"):
@@ -557,4 +566,4 @@ def make_reader(points, stage, primary, pmap, task_config, config: RLConfig):
     return PhaseReader(points, stage, primary, pmap, k=config.policy_k, band=config.phase_band)
 
 
-__all__ = ["RLConfig", "SampledRL", "STATES", "phase_map", "sample_states", "make_reader"]
+__all__ = ["RLConfig", "SampledRL", "STATES", "PHASE_FIELDS", "phase_map", "sample_states", "make_reader"]

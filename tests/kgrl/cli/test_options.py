@@ -10,6 +10,7 @@ import pytest
 from kgrl.cli import make_parser
 from kgrl.cli.train import config_for
 from kgrl.errors import ConfigError
+from kgrl.learn.sampled_rl import PHASE_FIELDS
 
 ALTERNATIVES = {  # a valid non-default value of each string option
     "standard": "heart", "method": "naive", "demo_profile": "online", "rl_bootstrap": "paper",
@@ -81,11 +82,16 @@ def _candidates(a: argparse.Action):
     raise AssertionError(f"{flag}: no value to try — add it to ALTERNATIVES")
 
 
+PHASE_ONLY = {"rl_" + f for f in PHASE_FIELDS} | {"bc_phase_hidden", "bc_n_phase", "bc_n_anchor"}
+"""Options only the phase state reads: tried with ``--rl-state phase``, refused without it."""
+
+
 def test_every_train_option_changes_the_recorded_config(tmp_path):
     p, tr = _train_parser()
     out = str(tmp_path / "run")
-    base = dataclasses.asdict(config_for(p.parse_args(["train", "--out", out]), out, False))
-    ignored, untested = [], []
+    base = {s: dataclasses.asdict(config_for(p.parse_args(["train", "--out", out, *s]), out, False))
+            for s in ((), ("--rl-state", "phase"))}
+    ignored, untested, phase_only = [], [], []
     for a in tr._actions:
         if not a.option_strings or a.dest in NOT_IN_CONFIG:
             continue
@@ -93,18 +99,24 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
         if tries is None:
             untested.append(a.option_strings[0])
             continue
+        state = ("--rl-state", "phase") if a.dest in PHASE_ONLY else ()
         for words in tries:
             try:
-                args = p.parse_args(["train", "--out", out, *words])
+                args = p.parse_args(["train", "--out", out, *state, *words])
                 cfg = dataclasses.asdict(config_for(args, out, False))
             except (ConfigError, SystemExit):
                 continue
-            if cfg != base:
+            if cfg != base[state]:
+                if state:  # and without the phase state it is refused, naming itself
+                    with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the phase state"):
+                        config_for(p.parse_args(["train", "--out", out, *words]), out, False)
+                    phase_only.append(a.dest)
                 break
         else:
             ignored.append(a.option_strings[0])
     assert not ignored, f"accepted and ignored (or no valid value found): {ignored}"
     assert untested == ["--demos"]
+    assert set(phase_only) == PHASE_ONLY
 
 
 @pytest.mark.parametrize("opt", ["--bc-styles", "--record-at", "--seed", "--quick"])

@@ -209,6 +209,25 @@ def test_phase_state_options_are_checked():
         RLConfig(state="phase", method="naive")
     with pytest.raises(ConfigError, match="phase_radius"):
         RLConfig(phase_radius=0)
+    # an option of the phase state given to the position state is refused, not ignored
+    for field, value in (("phase_radius", 30.0), ("phase_heading", 20.0), ("history", True),
+                         ("phase_ahead", 1)):
+        with pytest.raises(ConfigError, match=f"{field} is read by the phase state only"):
+            RLConfig(**{field: value})
+        RLConfig(state="phase", **{field: value})
+
+
+def test_phase_options_without_the_phase_state_are_refused_by_name(tmp_path, capsys):
+    from kgrl.cli import main
+
+    f = tmp_path / "c.toml"
+    f.write_text("[rl]\nhistory = true\n")
+    for args, said in ((["--rl-phase-heading", "20"], "--rl-phase-heading is read by the phase state only"),
+                       (["--bc-n-anchor", "8"], "--bc-n-anchor is read by the phase state's network only"),
+                       (["--config", str(f)], f"{f}:rl: history is read by the phase state only")):
+        assert main(["train", *args, "--quick", "--out", str(tmp_path / "run"), "--no-progress"]) == 2
+        assert said in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
 
 
 def test_knowledge_only_policy_over_the_phase(elle):
