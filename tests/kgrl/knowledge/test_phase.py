@@ -274,7 +274,7 @@ def test_explorations_start_on_what_the_drawing_painted_before_their_stage(elle)
     """``rl.history``: an exploration from a state of stage k starts with the cells the current
     drawing was paid for before stage k - lag. Moves do not depend on rewards, so every
     rollout earns at most what it earns on a fresh canvas, and the late states earn less."""
-    from kgrl.learn.history import painted_before, progress
+    from kgrl.learn.history import progress
 
     task, know, _ = elle
     rl = SampledRL(task, know, RLConfig(state="phase", history=True, iterations=3))
