@@ -124,7 +124,7 @@ def _scheduler(plan: dict, config):
         yield
 
 
-def _drawing_sources(run: Path, args, out: Path):
+def _drawing_sources(run: Path, args):
     """A drawing run's strokes for the closed loop: ``(DrawingTask, [(task, ClosedLoop)] in
     the drawing's order, the canvas config)`` — the order ``kgrl draw --policy RUN`` draws
     them in (:func:`robot.jobs.drawing.stroke_order`)."""
@@ -238,7 +238,7 @@ def _deploy_closed_loop(args, config) -> int:
     out = Path(args.out or Path(args.policy) / "deploy")
     drawing = (Path(args.policy) / "drawing.json").is_file()
     if drawing:  # a drawing of several strokes: each stroke's policy, in the drawing's order
-        task, source, sized = _drawing_sources(Path(args.policy), args, out)
+        task, source, sized = _drawing_sources(Path(args.policy), args)
     else:
         task, know, policy, what, stop = load_policy(args.policy, args.style)
         source = ClosedLoop(policy, know.start, f"closed-loop {what} of run {args.policy}", stop=stop)
