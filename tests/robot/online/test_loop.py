@@ -3,6 +3,7 @@
 import json
 import os
 import socket
+import time
 
 import numpy as np
 import pytest
@@ -181,6 +182,10 @@ def test_served_recording_binds_to_localhost_only(tmp_path):
         assert _listening(port) == ["127.0.0.1"]
     finally:
         rec.disconnect()
+    deadline = time.monotonic() + 10.0  # the server shuts down in the background
+    while _listening(port) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _listening(port) == []  # disconnecting released the port
     rec = recording(tmp_path / "b.rrd")  # nothing listens by default
     assert _listening(port) == [] and _listening(9876) == []
     rec.disconnect()
