@@ -43,12 +43,9 @@ def painted_before(task, pmap, path: np.ndarray, phases: np.ndarray, lag: int = 
     S = pmap.n_stages
     paid = first_paid(task, path)  # (R,) step of payment, inf never
     prog = progress(pmap, phases)
-    T = len(prog)
-    target = np.arange(S) - int(lag)
-    # first step at which the drawing had come to stage j (T: never)
-    reached = np.searchsorted(prog, target, side="left")
-    reached = np.where(target > prog[0] if T else False, reached, 0)
-    reached = np.minimum(reached, T)
+    # the first step at which the (never decreasing) progress had come to stage k - lag;
+    # len(prog): never
+    reached = np.searchsorted(prog, np.arange(S) - int(lag), side="left")
     return paid[None, :] < reached[:, None]
 
 

@@ -146,15 +146,15 @@ class RLConfig:
     """Phase state: the tracker moves on at most this many stages at a step."""
     phase_heading: float = 0.0
     """Phase state: how many units farther the tracker counts a pass of the mean that runs
-    against the pen's last move (:mod:`kgrl.knowledge.phase`); 0 = by position alone. Measured
-    (README, "Cursive"): 20 did not help on average (bell off-line 0.77 -> 0.24), so 0."""
+    against the pen's last move (:mod:`kgrl.knowledge.phase`); 0 (default) = by position
+    alone. Why 0: README, "Cursive"."""
     phase_back: int = 1
     """Phase state: the tracker may step back this many stages (a pen pushed back)."""
     history: bool = False
     """Phase state: an exploration from a state of stage k starts on the canvas the current
     drawing had painted before it reached stage k - history_lag, not on a fresh one
-    (:mod:`kgrl.learn.history`); False: the paper's fresh canvas. Measured (README,
-    "Cursive"): no gain on the off-line 'elle', so off by default."""
+    (:mod:`kgrl.learn.history`); False (default): the paper's fresh canvas. Why off:
+    README, "Cursive"."""
     history_lag: int = 1
     """Phase state: stages behind a state whose cells still pay in its explorations."""
     resample_knowledge: bool = True
@@ -242,6 +242,7 @@ class SampledRL:
         self.last_stats: dict = {}
         self._field, self._field_of = None, None
         self._painted = None  # (S, memory) what the drawing painted before each stage
+        self._drawn, self._drawn_steps = None, 0  # this iteration's drawing (_drawing)
 
     def _renorm(self, a: np.ndarray) -> np.ndarray:
         L = self.cfg.action_length
@@ -394,7 +395,7 @@ class SampledRL:
         cfg = self.cfg
         if self.pmap is not None:
             return self._refine_phase()
-        path = rollout(self.task, self.know.start[None], self.policy, coverage=False)["paths"][0]
+        path, _ = self._drawing()
         dist, _ = cKDTree(self.points).query(path)
         far = path[dist >= cfg.refine_spacing]
         square = np.floor(far / cfg.refine_spacing).astype(np.int64)
@@ -413,9 +414,8 @@ class SampledRL:
         becomes a state (with the phase the tracker had there) unless a state of that pass —
         its reading row's nearest — lies within ``refine_spacing``."""
         cfg, rd = self.cfg, self.reader
-        pol = self.policy.tracked(0)
-        path = rollout(self.task, self.know.start[None], pol, coverage=False)["paths"][0][:-1]
-        ph = np.array(pol.history, dtype=np.int64)[:, 0]  # the phase at each position
+        path, ph = self._drawing()  # ph: the phase at each position but the last
+        path = path[:-1]
         _, row = self.pmap.track(np.concatenate([[0], ph[:-1]]), path,
                                  np.concatenate([path[:1], path[:-1]]))
         dist = np.linalg.norm(path - self.points[rd.nearest[row]], axis=1)
@@ -432,15 +432,25 @@ class SampledRL:
         self._add_states(new, stage, a_new, q_new)
         return len(sel)
 
-    def _draw_history(self) -> int:
-        """The current policy's drawing from the demonstrations' start with phase 0; sets
-        what it painted before each stage (:func:`kgrl.learn.history.painted_before`), the
-        canvas this iteration's explorations start on. Returns its steps."""
-        pol = self.policy.tracked(0)
-        path = rollout(self.task, self.know.start[None], pol, coverage=False)["paths"][0]
-        phases = np.array(pol.history, dtype=np.int64)[:, 0]
+    def _drawing(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """The current policy's drawing from the demonstrations' mean start: ``path (T + 1, 2)``
+        and, with the phase state (drawn from phase 0), the tracker's phase at its first ``T``
+        positions (else None). Drawn once per iteration, before refinement adds states, and
+        shared by :meth:`refine` and the history (:meth:`_draw_history`); its ``T`` steps are
+        counted in the iteration's ``pen_steps``."""
+        if self._drawn is None or self._drawn[0] != self.iteration:
+            pol = self.policy if self.pmap is None else self.policy.tracked(0)
+            path = rollout(self.task, self.know.start[None], pol, coverage=False)["paths"][0]
+            phases = None if self.pmap is None else np.array(pol.history, dtype=np.int64)[:, 0]
+            self._drawn = (self.iteration, path, phases)
+            self._drawn_steps = len(path) - 1
+        return self._drawn[1], self._drawn[2]
+
+    def _draw_history(self) -> None:
+        """Sets what this iteration's drawing (:meth:`_drawing`) painted before each stage
+        (:func:`kgrl.learn.history.painted_before`), the canvas its explorations start on."""
+        path, phases = self._drawing()
         self._painted = painted_before(self.task, self.pmap, path, phases, self.cfg.history_lag)
-        return len(phases)
 
     def _add_states(self, new, stage, a_new, q_new) -> None:
         cfg, n = self.cfg, len(new)
@@ -463,10 +473,11 @@ class SampledRL:
     def step(self) -> dict:
         """Run one complete iteration; returns its statistics."""
         cfg = self.cfg
+        self._drawn_steps = 0
         added = self.refine() if self.iteration in cfg.refine_at else 0
-        drawn = 0
         if self.pmap is not None and cfg.history:
-            drawn = self._draw_history()
+            self._draw_history()
+        drawn = self._drawn_steps
         ia = np.flatnonzero(self.active_from <= self.iteration)
         first, parent = self.candidates(ia)
         ro = self.rollouts(ia, first)

@@ -86,13 +86,11 @@ def bspline(s, dt: float) -> np.ndarray:
 
     How the online drawing turns 100 Hz IK results into 1 kHz joint set-points. The curve is
     :math:`C^2`: its jerk over a tick is the knots' third difference over :math:`dt^3`, the
-    jerk of the motion itself. A cubic Hermite through each new knot with finite-difference
-    velocities — the earlier choice — steps its acceleration by ~6 Δv/dt at every knot, which
-    is a 1 kHz jerk of ~6000 × the acceleration (4,700 rad/s³ on joint 2 for a pen-down that
-    accelerates at 0.8 rad/s²): it made the closed loop fail the Franka jerk check. The price is
-    lag: at the end of a tick the set-point is :math:`(q_{k-2} + 4 q_{k-1} + q_k)/6`, about one
-    tick (10 ms) behind the newest IK result, within :math:`dt^2 |\ddot q| / 6` of the knot
-    before it."""
+    jerk of the motion itself (an interpolant through the knots with finite-difference
+    velocities is only :math:`C^1`: its acceleration steps at every knot; docs/design.md,
+    "The closed loop"). The price is lag: at the end of a tick the set-point is
+    :math:`(q_{k-2} + 4 q_{k-1} + q_k)/6`, about one tick (10 ms) behind the newest IK result,
+    within :math:`dt^2 |\ddot q| / 6` of the knot before it."""
     s = np.asarray(s, dtype=np.float64)
     b = np.array([(1 - s) ** 3, 3 * s ** 3 - 6 * s ** 2 + 4, -3 * s ** 3 + 3 * s ** 2 + 3 * s + 1, s ** 3]) / 6
     db = np.array([-3 * (1 - s) ** 2, 9 * s ** 2 - 12 * s, -9 * s ** 2 + 6 * s + 3, 3 * s ** 2]) / (6 * dt)

@@ -296,6 +296,38 @@ def test_explorations_start_on_what_the_drawing_painted_before_their_stage(elle)
     assert (np.diff(progress(rl.pmap, np.array([0, 1, 3, 2, 4]))) >= 0).all()
 
 
+def test_an_iteration_draws_the_policy_once_for_refinement_and_history_and_counts_it(elle, monkeypatch):
+    """Refinement and the history share one drawing of the current policy per iteration, and
+    its steps are in the iteration's ``pen_steps`` (red if it is drawn twice or not counted)."""
+    import kgrl.learn.sampled_rl as srl
+
+    task, know, _ = elle
+    cfg = RLConfig(state="phase", history=True, iterations=4, refinements=1, n_cone=2, n_local=1)
+    assert cfg.refine_at == {2}
+    rl = SampledRL(task, know, cfg)
+    rl.step(); rl.step()
+    drawn, explored = [], []
+    real_rollout, real_rollouts = srl.rollout, rl.rollouts
+
+    def counted(*a, **k):
+        out = real_rollout(*a, **k)
+        drawn.append(len(out["paths"][0]) - 1)
+        return out
+
+    def explorations(*a, **k):
+        out = real_rollouts(*a, **k)
+        explored.append(out["pen_steps"])
+        return out
+
+    monkeypatch.setattr(srl, "rollout", counted)
+    monkeypatch.setattr(rl, "rollouts", explorations)
+    stats = rl.step()
+    assert stats["refined"] > 0 and len(drawn) == 1 and drawn[0] > 10
+    assert stats["pen_steps"] == explored[0] + drawn[0]
+    drawn.clear(), explored.clear()
+    assert rl.step()["pen_steps"] == explored[0] + drawn[0] and len(drawn) == 1  # history alone
+
+
 def test_a_core_started_with_paid_cells_pays_nothing_for_them(elle):
     from kgrl.task.core import BatchCore
 
