@@ -146,7 +146,8 @@ def _result(run: Path) -> dict:
     b = m.get("bc", {})
     return {"status": "done", "bc_coverage": b.get("coverage"), "bc_closed": b.get("closed"),
             "bc_style": b.get("style"), "sampled_coverage": m.get("final", {}).get("coverage"),
-            "wall_time_s": m.get("wall_time_s"), "env_steps": m.get("env_steps", {}).get("total")}
+            "wall_time_s": m.get("wall_time_s"), "env_steps": m.get("env_steps", {}).get("total"),
+            "state": m.get("state", "position")}
 
 
 def _sha256(path: Path) -> str | None:

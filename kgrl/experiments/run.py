@@ -25,7 +25,7 @@ import csv
 import io
 import json
 import sys
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +43,7 @@ from kgrl.io import (
 from kgrl.knowledge.cones import ConeConfig, unit
 from kgrl.knowledge.dtw import demo_checks, demo_warnings
 from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
+from kgrl.knowledge.phase import closest_return
 from kgrl.knowledge.sampling import SamplingConfig
 from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
 from kgrl.learn.sampled_rl import RLConfig, make_reader, phase_map, sample_states
@@ -100,7 +101,7 @@ class RunConfig:
                               f"{self.standard_closed!r}", field="standard_closed")
         if self.method not in METHODS:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
-        if self.rl.state != "phase":
+        if self.rl.state == "position":
             phase_bc = [f for f in ("phase_hidden", "n_phase", "n_anchor")
                         if getattr(self.bc, f) != BCConfig.__dataclass_fields__[f].default]
             if phase_bc:
@@ -126,6 +127,8 @@ class RunConfig:
         subs = {"task": TaskConfig, "demo": DemoConfig, "knowledge": KnowledgeConfig,
                 "sampling": SamplingConfig, "rl": RLConfig, "cone": ConeConfig, "bc": BCConfig,
                 "eval": EvalConfig}
+        if isinstance(d.get("rl"), dict) and "state" not in d["rl"]:
+            d = {**d, "rl": {**d["rl"], "state": "position"}}  # a run from before the state
         kw = {k: (dataclass_from_dict(subs[k], v, f"{source}:{k}") if k in subs else
                   tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
         return dataclass_from_dict(cls, kw, source)
@@ -188,6 +191,14 @@ class Run:
             extract_knowledge(self.demos, self.cfg.knowledge, self.cfg.sampling, self.cfg.task).save(kdir)
         self.know = Knowledge.load(kdir)  # always from disk: a resumed run sees the same bits
         check_knowledge(self.know, self.cfg, kdir)
+        # config.json keeps the state as given ('auto'); the run uses the one it resolves to
+        given = self.cfg.rl
+        self.cfg = replace(self.cfg, rl=given.resolved(self.know))
+        self.state_choice = {"given": given.state, "state": self.cfg.rl.state}
+        if given.state == "auto":
+            back = closest_return(self.know.stages.mean_traj, self.know.stages.cyclic, given.auto_arc)
+            self.state_choice.update(auto_distance=given.auto_distance,  # None: never comes back
+                                     closest_return=back if np.isfinite(back) else None)
 
     def load_state(self) -> dict | None:
         """The resume point (``state.npz``: RL arrays + a JSON ``meta`` entry), or None."""

@@ -182,6 +182,13 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     torch_bc = import_in_background("kgrl.learn.bc")  # torch, ~1 s: during knowledge and RL
     run = Run(out, config, resume)
     cfg, task, know, outp = run.cfg, run.task, run.know, run.out
+    choice = run.state_choice
+    if "closest_return" in choice:
+        back = choice["closest_return"]
+        log(f"state {choice['state']!r} (auto: the demonstrations' mean "
+            + ("never comes back to itself" if back is None else
+               f"comes back within {back:.1f} units of itself") +
+            f"; the phase below {choice['auto_distance']:g})")
     points, stage, k_actions, reader, pmap = run.knowledge_policy()
     sampled = PhaseFieldPolicy if pmap is not None else FieldPolicy
     k_policy = sampled(reader, k_actions, cfg.rl.action_length)
@@ -216,7 +223,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         "records": s.records, "wall_time_s": s.rl_time + bc_time, "rl_time_s": s.rl_time,
         "bc_time_s": bc_time, "n_samples": int(len(s.points)),
         "n_refined": int(len(s.points) - len(know.points)), "n_stages": know.stages.n,
-        "state": cfg.rl.state, "env_steps": {**pen_steps, "total": int(sum(pen_steps.values()))},
+        "state": cfg.rl.state, "state_choice": choice, "env_steps": {**pen_steps, "total": int(sum(pen_steps.values()))},
         "task": task.describe(), "provenance": run.provenance, "warnings": run.warnings,
     }
     t_fig = time.perf_counter()

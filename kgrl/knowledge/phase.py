@@ -35,6 +35,13 @@ takes the cell's stage. Both recover a displaced pen from its position at once.
 
 The tracker's choice is also the policy's reading: entry :math:`(c, j)` reads the sampled
 policy at the states of stages within ``band`` of :math:`j` (:class:`kgrl.learn.reader.PhaseReader`).
+
+**When the phase is needed** (:func:`closest_return`, the ``'auto'`` state). A stroke needs
+memory where it comes back to a place it has been: the ProMP mean's closest approach to itself
+between points more than ``arc`` units apart along it (the shorter way round a closed
+stroke). A loop that crosses itself has 0; a tip or cusp of interior angle :math:`\theta` has
+about :math:`arc \cdot \sin(\theta / 2)` (the suite's star and heart ~8 units at 30), a
+smooth stroke about ``arc``.
 """
 
 from __future__ import annotations
@@ -268,4 +275,20 @@ def phase_feature(phase: np.ndarray, n_stages: int) -> np.ndarray:
     return (np.asarray(phase, dtype=np.float64) + 0.5) / max(int(n_stages), 1)
 
 
-__all__ = ["PhaseMap", "build_phase_map", "phase_states", "dense_mean", "phase_feature", "PENALTY"]
+def closest_return(mean_traj: np.ndarray, cyclic: bool, arc: float = 30.0) -> float:
+    """Units: the closest two points of the ProMP mean ``(T, 2)`` (resampled to 1 unit) come
+    to each other among those more than ``arc`` units apart along it — cyclic (the shorter
+    way round) for a closed stroke; inf if no such pair lies within ``arc``."""
+    p, _ = dense_mean(mean_traj, np.zeros(len(mean_traj), dtype=np.int64), 1.0)
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    pairs = cKDTree(p).query_pairs(float(arc), output_type="ndarray")
+    if len(pairs) == 0:
+        return float("inf")
+    sep = np.abs(along[pairs[:, 0]] - along[pairs[:, 1]])
+    if cyclic:
+        sep = np.minimum(sep, along[-1] - sep)
+    d = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1)[sep > arc]
+    return float(d.min()) if len(d) else float("inf")
+
+
+__all__ = ["PhaseMap", "build_phase_map", "closest_return", "phase_states", "dense_mean", "phase_feature", "PENALTY"]

@@ -46,7 +46,7 @@ all points are active from the start, and there is no stage rule — every rollo
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -55,7 +55,7 @@ from kgrl.config import require
 from kgrl.errors import ConfigError
 from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
 from kgrl.knowledge.extract import Knowledge
-from kgrl.knowledge.phase import build_phase_map, phase_states
+from kgrl.knowledge.phase import build_phase_map, closest_return, phase_states
 from kgrl.learn.history import painted_before
 from kgrl.learn.kernels import explore, explore_phase
 from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PhaseReader, PolicyReader
@@ -63,8 +63,11 @@ from kgrl.task import Task
 from kgrl.task.core import BatchCore, rollout
 
 
-STATES = ("position", "phase")
+STATES = ("auto", "position", "phase")
 """The policy's state (:attr:`RLConfig.state`)."""
+
+AUTO_FIELDS = ("auto_distance", "auto_arc")
+"""Read by the ``'auto'`` state's rule only."""
 
 PHASE_FIELDS = ("phase_radius", "phase_band", "phase_ahead", "phase_heading", "phase_back",
                 "history", "history_lag")
@@ -129,12 +132,24 @@ class RLConfig:
     refine_spacing: float = 2.0
     """A position of the drawing becomes a sample point unless one lies within this many
     units; at most one per refine_spacing × refine_spacing square (one reward cell)."""
-    state: str = "position"
-    """The policy's state: 'position' (the paper: the pen position alone) or 'phase' (position
+    state: str = "auto"
+    """The policy's state: 'position' (the paper: the pen position alone), 'phase' (position
     and the knowledge's time stage, tracked along the drawing; :mod:`kgrl.knowledge.phase`):
     sample states, Q, libraries, the reading between states and refinement then carry the
-    phase, so a stroke that passes one place twice is drawn on both passes. Guided and
-    knowledge-only runs; the naive learner has no stages."""
+    phase, so a stroke that passes one place twice is drawn on both passes — guided and
+    knowledge-only runs, the naive learner has no stages; or 'auto' (default): 'phase' where
+    the stroke comes back to itself — the knowledge's mean comes within ``auto_distance``
+    units of itself between points more than ``auto_arc`` units apart along it
+    (:func:`kgrl.knowledge.phase.closest_return`): loops that cross themselves — else
+    'position' (and always for the naive learner). :meth:`resolved` applies the rule; a
+    run records the state it chose (``metrics.json``, ``policy.npz``). Why this default:
+    README, "Cursive"."""
+    auto_distance: float = 3.0
+    """'auto': the closest return (units) below which a stroke gets the phase state. The
+    suite's crossing strokes return within 0.5 units, its tips and cusps no closer than ~8."""
+    auto_arc: float = 30.0
+    """'auto': how far apart along the mean (units) two points must be to count as a return
+    rather than neighbours — longer than a sharp tip's two legs within ``auto_distance``."""
     phase_radius: float = 15.0
     """Phase state: a lookup cell holds a tracker entry for every stage whose part of the
     ProMP mean passes within this many units (past the ±3 reward line and the ~15-unit spread
@@ -174,11 +189,13 @@ class RLConfig:
                               "has none (use state 'position')", field="state")
         require(self, "positive", "phase_radius")
         require(self, "non_negative", "phase_heading", "history_lag")
-        if self.state != "phase":
-            changed = [f for f in PHASE_FIELDS if getattr(self, f) != RLConfig.__dataclass_fields__[f].default]
-            if changed:
-                raise ConfigError(f"{changed[0]} is read by the phase state only, and the state is "
+        for fields, needs, only in ((PHASE_FIELDS, ("phase", "auto"), "the phase state"),
+                                    (AUTO_FIELDS, ("auto",), "the 'auto' state's rule")):
+            changed = [f for f in fields if getattr(self, f) != RLConfig.__dataclass_fields__[f].default]
+            if changed and self.state not in needs:
+                raise ConfigError(f"{changed[0]} is read by {only} only, and the state is "
                                   f"{self.state!r}", field=changed[0])
+        require(self, "positive", "auto_distance", "auto_arc")
         require(self, "non_negative", "phase_band", "phase_back")
         require(self, "at_least_one", "phase_ahead")
         if self.bootstrap not in ("elapsed", "paper"):
@@ -193,6 +210,19 @@ class RLConfig:
     @property
     def guided(self) -> bool:
         return self.method == "guided"
+
+    def resolved(self, know: Knowledge) -> "RLConfig":
+        """This config with an ``'auto'`` state replaced by the one its rule picks for
+        ``know`` (see ``state``), and the options the picked state does not read (the rule's,
+        and the phase's for 'position') back at their defaults; other states are returned
+        as they are."""
+        if self.state != "auto":
+            return self
+        phase = self.guided and closest_return(know.stages.mean_traj, know.stages.cyclic,
+                                               self.auto_arc) < self.auto_distance
+        unread = AUTO_FIELDS + (() if phase else PHASE_FIELDS)
+        defaults = {f: RLConfig.__dataclass_fields__[f].default for f in unread}
+        return replace(self, state="phase" if phase else "position", **defaults)
 
     @property
     def refine_at(self) -> frozenset[int]:
@@ -216,6 +246,7 @@ class SampledRL:
 
     def __init__(self, task: Task, know: Knowledge, config: RLConfig = RLConfig(),
                  cone: ConeConfig = ConeConfig()):
+        config = config.resolved(know)
         self.task, self.know, self.cfg, self.cone = task, know, config, cone
         self.rng = np.random.default_rng(config.seed)
         self.pmap = phase_map(know, task.config, config) if config.state == "phase" else None
@@ -577,4 +608,4 @@ def make_reader(points, stage, primary, pmap, task_config, config: RLConfig):
     return PhaseReader(points, stage, primary, pmap, k=config.policy_k, band=config.phase_band)
 
 
-__all__ = ["RLConfig", "SampledRL", "STATES", "PHASE_FIELDS", "phase_map", "sample_states", "make_reader"]
+__all__ = ["RLConfig", "SampledRL", "STATES", "PHASE_FIELDS", "AUTO_FIELDS", "phase_map", "sample_states", "make_reader"]

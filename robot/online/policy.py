@@ -62,17 +62,18 @@ def load_policy(run: str | Path, style: str | None = None) -> LoadedPolicy:
     know = Knowledge.load(run / "knowledge")
     from kgrl.experiments.run import RunConfig, check_knowledge
 
-    check_knowledge(know, RunConfig.from_dict(cfg, f"{run}/config.json"), run / "knowledge")
+    run_cfg = RunConfig.from_dict(cfg, f"{run}/config.json")
+    check_knowledge(know, run_cfg, run / "knowledge")
     style = style or cfg["bc_styles"][0]
-    rl = cfg.get("rl", {})
+    rl_cfg = run_cfg.rl.resolved(know)  # the state the run drew with ('auto' resolved)
+    rl = {**cfg.get("rl", {}), "state": rl_cfg.state}
     L = rl["action_length"]
-    phase = rl.get("state", "position") == "phase"
+    phase = rl_cfg.state == "phase"
     pmap = None
     if phase:
-        from kgrl.config import dataclass_from_dict
-        from kgrl.learn.sampled_rl import RLConfig, phase_map
+        from kgrl.learn.sampled_rl import phase_map
 
-        pmap = phase_map(know, task.config, dataclass_from_dict(RLConfig, rl, "config.json:rl"))
+        pmap = phase_map(know, task.config, rl_cfg)
     if style == "sampled":  # the sampled policy itself, read between its sample states
         from kgrl.io import load_npz
         from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PhaseReader, PolicyReader
@@ -84,7 +85,7 @@ def load_policy(run: str | Path, style: str | None = None) -> LoadedPolicy:
         saved = str(pol.get("state", "position"))
         if saved != rl.get("state", "position"):
             raise RunFolderError(f"{run}/policy.npz: a policy of the {saved} state, but "
-                                 f"config.json says {rl.get('state', 'position')!r}")
+                                 f"config.json gives the {rl['state']!r} state")
         if phase:
             if "stage" not in pol:
                 raise RunFolderError(f"{run}/policy.npz: no 'stage' for the phase state")
@@ -104,7 +105,7 @@ def load_policy(run: str | Path, style: str | None = None) -> LoadedPolicy:
     net, _ = load_network(f, task.config)
     if bool(getattr(net, "n_phase", 0)) != phase:
         raise RunFolderError(f"{f}: a network over {'(position, phase)' if not phase else 'position'}"
-                             f" does not fit the run's {rl.get('state', 'position')} state")
+                             f" does not fit the run's {rl['state']} state")
     policy = PhaseNetPolicy(net, pmap, task.config, L) if phase else as_policy(net, task.config, L)
     return LoadedPolicy(task, _with_start(know, run, style), policy, f"BC policy ({style})", _stop(run, style))
 

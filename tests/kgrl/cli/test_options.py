@@ -10,7 +10,7 @@ import pytest
 from kgrl.cli import make_parser
 from kgrl.cli.train import config_for
 from kgrl.errors import ConfigError
-from kgrl.learn.sampled_rl import PHASE_FIELDS
+from kgrl.learn.sampled_rl import AUTO_FIELDS, PHASE_FIELDS
 
 ALTERNATIVES = {  # a valid non-default value of each string option
     "standard": "heart", "method": "naive", "demo_profile": "online", "rl_bootstrap": "paper",
@@ -83,7 +83,10 @@ def _candidates(a: argparse.Action):
 
 
 PHASE_ONLY = {"rl_" + f for f in PHASE_FIELDS} | {"bc_phase_hidden", "bc_n_phase", "bc_n_anchor"}
-"""Options only the phase state reads: tried with ``--rl-state phase``, refused without it."""
+"""Options only the phase state reads: tried with ``--rl-state phase``, refused with
+``--rl-state position`` (the 'auto' default may pick the phase, so it takes them)."""
+AUTO_ONLY = {"rl_" + f for f in AUTO_FIELDS}
+"""Options only the 'auto' state's rule reads: refused with a state given."""
 
 
 def test_every_train_option_changes_the_recorded_config(tmp_path):
@@ -91,7 +94,7 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
     out = str(tmp_path / "run")
     base = {s: dataclasses.asdict(config_for(p.parse_args(["train", "--out", out, *s]), out, False))
             for s in ((), ("--rl-state", "phase"))}
-    ignored, untested, phase_only = [], [], []
+    ignored, untested, phase_only, auto_only = [], [], [], []
     for a in tr._actions:
         if not a.option_strings or a.dest in NOT_IN_CONFIG:
             continue
@@ -107,16 +110,23 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
             except (ConfigError, SystemExit):
                 continue
             if cfg != base[state]:
-                if state:  # and without the phase state it is refused, naming itself
+                if state:  # and with the position state it is refused, naming itself
                     with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the phase state"):
-                        config_for(p.parse_args(["train", "--out", out, *words]), out, False)
+                        config_for(p.parse_args(["train", "--out", out, "--rl-state", "position",
+                                                 *words]), out, False)
                     phase_only.append(a.dest)
+                if a.dest in AUTO_ONLY:  # and with a state given it is refused, naming itself
+                    for given in ("position", "phase"):
+                        with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the 'auto'"):
+                            config_for(p.parse_args(["train", "--out", out, "--rl-state", given,
+                                                     *words]), out, False)
+                    auto_only.append(a.dest)
                 break
         else:
             ignored.append(a.option_strings[0])
     assert not ignored, f"accepted and ignored (or no valid value found): {ignored}"
     assert untested == ["--demos"]
-    assert set(phase_only) == PHASE_ONLY
+    assert set(phase_only) == PHASE_ONLY and set(auto_only) == AUTO_ONLY
 
 
 @pytest.mark.parametrize("opt", ["--bc-styles", "--record-at", "--seed", "--quick"])

@@ -130,7 +130,9 @@ def test_pen_down_episodes_are_counted_and_saved(guided_run):
     assert es["rl"] == sum(h["pen_steps"] for h in m["history"]) > 0
     assert es["total"] == sum(v for k, v in es.items() if k != "total")
     pol = load_npz(out / "policy.npz")
-    assert str(pol["state"]) == "position"
+    assert str(pol["state"]) == "position" == m["state"]  # 'auto': the flower never comes back
+    assert m["state_choice"]["given"] == "auto" and m["state_choice"]["closest_return"] > 3
+    assert json.loads((out / "config.json").read_text())["rl"]["state"] == "auto"
     assert pol["pen_down"].tolist() == m["final"]["start"]
     assert "from_demos_start" in m["bc"] and "coverage" in m["bc"]["from_demos_start"]
 
@@ -141,9 +143,11 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
     from robot.online.policy import load_policy, policy_path
 
     d = tiny(standard_path="elle").to_dict()
-    cfg = RunConfig.from_dict({**d, "bc_styles": ["fourier"], "rl": {**d["rl"], "state": "phase"}})
-    m = train(tmp_path / "run", cfg, progress=False, log=lambda *a: None)
-    assert m["state"] == "phase"
+    cfg = RunConfig.from_dict({**d, "bc_styles": ["fourier"], "rl": {**d["rl"], "state": "auto"}})
+    said = []
+    m = train(tmp_path / "run", cfg, progress=False, log=said.append)
+    assert m["state"] == "phase"  # 'auto': elle crosses itself
+    assert m["state_choice"]["closest_return"] < 1 and "state 'phase' (auto:" in said[0]
     meta = json.loads((tmp_path / "run" / "bc_fourier.pt.json").read_text())
     assert meta["input"] == "position+phase"
     for style in ("fourier", "sampled"):
@@ -158,6 +162,13 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
     task, know, policy, _, _ = load_policy(tmp_path / "run", "fourier")
     path, _ = policy_path(task, know, policy, None, True)
     np.testing.assert_allclose(path, saved, atol=1e-3)  # float32 network: batch of 1 vs 2
+
+
+def test_a_config_from_before_the_state_is_the_position_state():
+    d = RunConfig().to_dict()
+    del d["rl"]["state"]
+    assert RunConfig.from_dict(d).rl.state == "position"
+    assert RunConfig().rl.state == "auto"
 
 
 def test_a_network_of_the_other_state_is_refused(tmp_path, guided_run):

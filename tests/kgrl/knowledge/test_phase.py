@@ -213,21 +213,59 @@ def test_phase_state_options_are_checked():
     for field, value in (("phase_radius", 30.0), ("phase_heading", 20.0), ("history", True),
                          ("phase_ahead", 1)):
         with pytest.raises(ConfigError, match=f"{field} is read by the phase state only"):
-            RLConfig(**{field: value})
+            RLConfig(state="position", **{field: value})
         RLConfig(state="phase", **{field: value})
+        RLConfig(state="auto", **{field: value})  # read if the rule picks the phase
+    for field in ("auto_distance", "auto_arc"):
+        with pytest.raises(ConfigError, match=f"{field} is read by the 'auto' state's rule only"):
+            RLConfig(state="phase", **{field: 5.0})
+        with pytest.raises(ConfigError, match=field):
+            RLConfig(**{field: 0.0})
 
 
 def test_phase_options_without_the_phase_state_are_refused_by_name(tmp_path, capsys):
     from kgrl.cli import main
 
     f = tmp_path / "c.toml"
-    f.write_text("[rl]\nhistory = true\n")
-    for args, said in ((["--rl-phase-heading", "20"], "--rl-phase-heading is read by the phase state only"),
-                       (["--bc-n-anchor", "8"], "--bc-n-anchor is read by the phase state's network only"),
-                       (["--config", str(f)], f"{f}:rl: history is read by the phase state only")):
+    f.write_text("[rl]\nstate = 'position'\nhistory = true\n")
+    pos = ["--rl-state", "position"]
+    for args, said in ((pos + ["--rl-phase-heading", "20"], "--rl-phase-heading is read by the phase state only"),
+                       (pos + ["--bc-n-anchor", "8"], "--bc-n-anchor is read by the phase state's network only"),
+                       (["--config", str(f)], f"{f}:rl: history is read by the phase state only"),
+                       (["--rl-state", "phase", "--rl-auto-distance", "5"],
+                        "--rl-auto-distance is read by the 'auto' state's rule only")):
         assert main(["train", *args, "--quick", "--out", str(tmp_path / "run"), "--no-progress"]) == 2
         assert said in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
+
+
+def test_closest_return_is_zero_for_a_crossing_and_grows_with_a_tips_angle():
+    t = np.linspace(0, 2 * np.pi, 400)
+    circle = np.stack([100 * np.cos(t), 100 * np.sin(t)], 1)
+    assert ph.closest_return(circle[:-1], cyclic=True) == np.inf  # a closed stroke's ends meet
+    assert ph.closest_return(circle[:300], cyclic=False) > 29  # its three quarters: none near
+    loop = np.stack([t * 20 + 30 * np.sin(t), -30 * np.cos(t)], 1)  # a prolate cycloid's loop
+    assert ph.closest_return(loop, cyclic=False) < 1.0  # crosses itself
+    for angle in (36.0, 60.0):  # a V tip of that interior angle, legs 100 units
+        h = np.radians(angle / 2)
+        leg = np.linspace(0, 100, 201)[:, None] * np.array([[np.sin(h), np.cos(h)]])
+        tip = np.concatenate([leg[::-1] * [-1, 1], leg[1:]])
+        want = 30 * np.sin(h)  # legs 15 units from the vertex, each way
+        assert ph.closest_return(tip, cyclic=False) == pytest.approx(want, abs=0.6)
+
+
+def test_the_auto_state_takes_the_phase_where_the_stroke_comes_back_to_itself(elle):
+    task, know, _ = elle
+    assert RLConfig().state == "auto"
+    assert RLConfig().resolved(know).state == "phase"  # elle crosses itself 4x
+    assert RLConfig(method="naive").resolved(know).state == "position"  # no stages
+    assert RLConfig(state="position").resolved(know).state == "position"  # a given state stays
+    assert RLConfig(auto_distance=0.01).resolved(know).state == "position"  # the rule's threshold
+    tc = TaskConfig()
+    for name in ("circle", "star", "s_curve"):  # smooth, tips, open: no return
+        demos = generate_demos(standard(name, tc), DemoConfig(profile="online", n_demos=6), tc)
+        assert RLConfig().resolved(extract_knowledge(demos)).state == "position", name
+    assert SampledRL(task, know, RLConfig(iterations=2)).pmap is not None  # SampledRL resolves
 
 
 def test_knowledge_only_policy_over_the_phase(elle):
