@@ -29,7 +29,18 @@ against the pen's own last move counting :math:`w` units farther. The heading te
 keeps the phase on the pass being drawn where demonstrations copied beside the stroke put
 the mean's *other* pass nearer to the pen (the two legs of a narrow loop, ~15 units apart);
 without a move (the first step) it is 0. It therefore never jumps past a stage it has not
-reached to a later pass that happens to lie close. If no entry lies within the window — the
+reached to a later pass that happens to lie close.
+
+**The travel rule** (``travel`` :math:`\rho`, 0 = off). The window above is in stages, and a
+pen near the bottom of a narrow loop whose mean's legs lie close (copies drawn smaller than
+the stroke) finds the up-leg's stage :math:`k + 2` within it while it is still going down:
+the tracker would skip the loop's bottom. With the rule, a stage :math:`j = k + d`,
+:math:`d \ge 1`, is in the window only once the pen has drawn
+:math:`w \ge \rho \sum_{i=0}^{d-1} \ell_{k+i}` units since its phase last became :math:`k`
+(:math:`\ell_s` the length of stage :math:`s`'s part of the mean; a pen starting at a
+position counts as drawn how far into its stage that position lies,
+:meth:`PhaseMap.walked_at`). Stepping back and the fallback to the nearest entry are not
+limited, so a displaced pen still recovers at once. If no entry lies within the window — the
 pen was displaced away from where it was — it takes the nearest entry; in a far cell it
 takes the cell's stage. Both recover a displaced pen from its position at once.
 
@@ -73,6 +84,10 @@ class PhaseMap:
         ahead, back: the tracker's window (stages).
         radius: entries exist for stages within this many units of a cell centre.
         heading: the tracker's weight of a pass against the pen's move, units (0 = none).
+        stage_len: ``(S,)`` the length of each stage's part of the ProMP mean, units.
+        travel: the share of a stage's length the pen draws before the tracker moves past
+            it (0 = no such rule).
+        ent_arc: ``(E,)`` units along the mean of each entry's nearest point.
     """
 
     res: float
@@ -90,6 +105,9 @@ class PhaseMap:
     radius: float
     ent_dir: np.ndarray
     heading: float = 0.0
+    stage_len: np.ndarray | None = None
+    travel: float = 0.0
+    ent_arc: np.ndarray | None = None
 
     @property
     def n_cells(self) -> int:
@@ -117,15 +135,18 @@ class PhaseMap:
             d = (d + S // 2) % S - S // 2
         return d
 
-    def track(self, phase: np.ndarray, pos: np.ndarray,
-              prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def track(self, phase: np.ndarray, pos: np.ndarray, prev: np.ndarray | None = None,
+              walked: np.ndarray | None = None):
         """One tracker update (module doc) for pens at ``pos (n, 2)`` with ``phase (n,)``,
-        that were at ``prev (n, 2)`` before their last move (None: no move known, no heading).
+        that were at ``prev (n, 2)`` before their last move (None: no move known, no heading)
+        and had drawn ``walked (n,)`` units since their phase last changed.
 
         Returns:
             ``(phase', row)``: the new phases ``(n,)`` and the reading row of each pen —
             its cell for a far cell, ``n_cells + entry`` otherwise (the layout of
-            :class:`kgrl.learn.reader.PhaseReader`'s tables).
+            :class:`kgrl.learn.reader.PhaseReader`'s tables); with ``walked`` given, also
+            ``walked' (n,)``. Without it the travel rule is not applied (nothing is known of
+            the pen's path): for readings, not drawings.
         """
         phase = np.asarray(phase, dtype=np.int64).reshape(-1)
         c = self.cell_of(pos)
@@ -134,6 +155,9 @@ class PhaseMap:
         es = np.where(valid, self.ent_stage[np.maximum(e, 0)], 0)
         d = self.delta(phase[:, None], es)
         inwin = (d >= -self.back) & (d <= self.ahead)
+        if walked is not None and self.travel > 0:
+            w = np.asarray(walked, dtype=np.float64).reshape(-1)
+            inwin &= w[:, None] >= self.travel * self._span(phase, d)
         cost = self.ent_dist[np.maximum(e, 0)] + PENALTY * ~inwin
         if prev is not None and self.heading > 0:
             cost = cost + self.heading * self._against(e, pos, prev)
@@ -141,9 +165,44 @@ class PhaseMap:
         best = np.argmin(cost, axis=1)
         has = valid.any(axis=1)
         eb = e[np.arange(len(c)), best]
-        new = np.where(has, self.ent_stage[np.maximum(eb, 0)], self.far_stage[c])
-        row = np.where(has, self.n_cells + eb, c)
-        return new.astype(np.int64), row.astype(np.int64)
+        new = np.where(has, self.ent_stage[np.maximum(eb, 0)], self.far_stage[c]).astype(np.int64)
+        row = np.where(has, self.n_cells + eb, c).astype(np.int64)
+        if walked is None:
+            return new, row
+        step = 0.0 if prev is None else np.linalg.norm(
+            np.asarray(pos, dtype=np.float64).reshape(-1, 2) - np.asarray(prev, dtype=np.float64).reshape(-1, 2), axis=1)
+        return new, row, np.where(new == phase, np.asarray(walked, dtype=np.float64).reshape(-1) + step, 0.0)
+
+    def _span(self, phase: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """Units of the mean from the start of stage ``phase (n,)`` to the start of the
+        stage ``d (n, M)`` ahead: the stages in between and ``phase``'s own (0 for d <= 0)."""
+        S = self.n_stages
+        cum = np.concatenate([[0.0], np.cumsum(self.stage_len)])
+        k = phase[:, None]
+        j = k + np.maximum(d, 0)
+        if self.cyclic:  # whole turns cannot happen: d <= ahead < S
+            return np.where(j <= S, cum[np.minimum(j, S)] - cum[k], cum[S] - cum[k] + cum[np.clip(j - S, 0, S)])
+        return cum[np.minimum(j, S)] - cum[k]
+
+    def walked_at(self, phase: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        """``(n,)`` units: how far into stage ``phase`` pens at ``pos`` are along the mean (the
+        travel a tracker starting there counts as drawn; 0 where the cell has no entry of
+        that stage)."""
+        phase = np.asarray(phase, dtype=np.int64).reshape(-1)
+        row = self.row_of(phase, pos)
+        e = row - self.n_cells
+        start = np.concatenate([[0.0], np.cumsum(self.stage_len)])[phase]
+        return np.where(e >= 0, np.maximum(self.ent_arc[np.maximum(e, 0)] - start, 0.0), 0.0)
+
+    def row_of(self, phase: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        """The reading row of pens at ``pos (n, 2)`` that have ``phase (n,)``: their cell's
+        entry of that stage, or the cell (a far cell, or no entry of that stage)."""
+        phase = np.asarray(phase, dtype=np.int64).reshape(-1)
+        c = self.cell_of(pos)
+        e = self.ent[c]
+        hit = (e >= 0) & (self.ent_stage[np.maximum(e, 0)] == phase[:, None])
+        first = np.argmax(hit, axis=1)
+        return np.where(hit.any(axis=1), self.n_cells + e[np.arange(len(c)), first], c).astype(np.int64)
 
     def _against(self, e: np.ndarray, pos: np.ndarray, prev: np.ndarray) -> np.ndarray:
         """``(1 - m̂·u) / 2`` of every pen's move against its cell's entries ``e (n, M)``:
@@ -169,7 +228,8 @@ class PhaseMap:
     def arrays(self) -> tuple:
         """The tables for the compiled kernels, in their argument order."""
         return (self.ent, self.ent_stage, self.ent_dist, self.far_stage, self.n_stages,
-                self.cyclic, self.ahead, self.back, self.ent_dir, self.heading)
+                self.cyclic, self.ahead, self.back, self.ent_dir, self.heading, self.stage_len,
+                self.travel)
 
 
 def dense_mean(mean_traj: np.ndarray, step_stage: np.ndarray, spacing: float = 1.0):
@@ -187,7 +247,8 @@ def dense_mean(mean_traj: np.ndarray, step_stage: np.ndarray, spacing: float = 1
 
 
 def build_phase_map(know, width: float, height: float, radius: float = 15.0, ahead: int = 2,
-                    back: int = 1, res: float = 2.0, heading: float = 0.0) -> PhaseMap:
+                    back: int = 1, res: float = 2.0, heading: float = 0.0,
+                    travel: float = 0.0) -> PhaseMap:
     """The tracker's tables for a :class:`kgrl.knowledge.extract.Knowledge` on a
     ``width`` × ``height`` canvas (see the module doc).
 
@@ -198,7 +259,11 @@ def build_phase_map(know, width: float, height: float, radius: float = 15.0, ahe
         ahead, back: the tracker's window, stages.
         res: grid side, units (the policy reader's).
         heading: the tracker's weight of a pass against the pen's move, units (module doc).
+        travel: the share of a stage's length the pen draws before the tracker moves past it
+            (module doc; 0 = none).
     """
+    if not travel >= 0:
+        raise ConfigError(f"phase travel must be >= 0, got {travel}", field="phase_travel")
     if radius <= 0:
         raise ConfigError(f"phase radius must be > 0, got {radius}", field="phase_radius")
     if ahead < 1 or back < 0:
@@ -230,9 +295,14 @@ def build_phase_map(know, width: float, height: float, radius: float = 15.0, ahe
     ent = np.full((n_cells, M), -1, dtype=np.int64)
     ent[cell, slot] = np.arange(len(cell))
     far = np.asarray(know.stage_of(centres), dtype=np.int64)
+    seg = np.linalg.norm(np.diff(np.asarray(st.mean_traj, dtype=np.float64), axis=0), axis=1)
+    stage_len = np.bincount(np.asarray(st.step_stage[:-1], dtype=np.int64), seg, minlength=int(st.n))
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     return PhaseMap(float(res), nx, ny, ent, stage.astype(np.int64), dist.astype(np.float64),
                     cell, far, int(st.n), bool(st.cyclic), int(ahead), int(back), float(radius),
-                    np.ascontiguousarray(tangent[point]), float(heading))
+                    np.ascontiguousarray(tangent[point]), float(heading),
+                    np.ascontiguousarray(stage_len[:int(st.n)], dtype=np.float64), float(travel),
+                    along[point])
 
 
 def phase_states(pmap: PhaseMap, points: np.ndarray, point_stage: np.ndarray,

@@ -306,22 +306,23 @@ def as_policy(net: nn.Module, task_config: TaskConfig, length: float = 0.0):
 
 class PhaseNetPolicy:
     """A network over (position, phase) with the knowledge's tracker
-    (:class:`kgrl.knowledge.phase.PhaseMap`): ``act(phase, pos) -> (actions, phase')`` in
-    units, and :meth:`tracked` for a drawing (:class:`kgrl.learn.reader.Tracked`)."""
+    (:class:`kgrl.knowledge.phase.PhaseMap`): ``act(phase, pos, prev, walked) -> (actions,
+    phase', walked')`` in units, and :meth:`tracked` for a drawing
+    (:class:`kgrl.learn.reader.Tracked`)."""
 
     def __init__(self, net: nn.Module, pmap, task_config: TaskConfig, length: float = 0.0):
         self.net, self.pmap, self.task_config, self.length = net, pmap, task_config, length
 
-    def act(self, phase: np.ndarray, pos: np.ndarray,
-            prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        new, _ = self.pmap.track(phase, pos, prev)
+    def act(self, phase: np.ndarray, pos: np.ndarray, prev: np.ndarray | None,
+            walked: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        new, _, walked = self.pmap.track(phase, pos, prev, walked)
         x = np.column_stack([np.asarray(pos, dtype=np.float64).reshape(-1, 2),
                              phase_feature(new, self.pmap.n_stages)])
         a = predict(self.net, x, self.task_config)
         if self.length > 0:
             n = np.linalg.norm(a, axis=1, keepdims=True)
             a = np.where(n > 1e-9, a * (self.length / np.maximum(n, 1e-9)), a)
-        return a, new
+        return a, new, walked
 
     def tracked(self, phase0=None):
         from kgrl.learn.reader import Tracked

@@ -83,11 +83,12 @@ combine = numba.njit(cache=core_kernels.CACHE, error_model="numpy", nogil=True)(
 
 
 
-def _track(phase, x, y, px, py, res, lnx, lny, ent, ent_stage, ent_dist, far_stage, n_stages,
-           cyclic, ahead, back, ent_dir, heading):
+def _track(phase, walked, x, y, px, py, res, lnx, lny, ent, ent_stage, ent_dist, far_stage,
+           n_stages, cyclic, ahead, back, ent_dir, heading, stage_len, travel):
     """:meth:`kgrl.knowledge.phase.PhaseMap.track` for one pen at ``(x, y)`` that was at
-    ``(px, py)``: ``(phase', row)`` — the same comparisons in the same order (first minimum of
-    ``d + heading·against + PENALTY·outside``)."""
+    ``(px, py)`` and had drawn ``walked`` units in its phase: ``(phase', row, walked')`` — the
+    same comparisons in the same order (first minimum of ``d + heading·against +
+    PENALTY·outside``)."""
     c = min(np.int64(y / res), lny - 1) * lnx + min(np.int64(x / res), lnx - 1)
     best, best_cost = -1, np.inf
     mx, my = x - px, y - py
@@ -104,28 +105,38 @@ def _track(phase, x, y, px, py, res, lnx, lny, ent, ent_stage, ent_dist, far_sta
         if cyclic:
             d = (d + half) % n_stages - half
         cost = ent_dist[e]
-        if d < -back or d > ahead:
+        outside = d < -back or d > ahead
+        if not outside and travel > 0 and d > 0:  # the stages it would move past
+            span = 0.0
+            for i in range(d):
+                span += stage_len[(phase + i) % n_stages]
+            outside = walked < travel * span
+        if outside:
             cost = cost + PENALTY
         if moved:
             cost = cost + heading * (0.5 * (1.0 - (mx * ent_dir[e, 0] + my * ent_dir[e, 1])))
         if cost < best_cost:
             best, best_cost = e, cost
-    if best < 0:
-        return far_stage[c], c
-    return ent_stage[best], lnx * lny + best
+    new, row = far_stage[c], c
+    if best >= 0:
+        new, row = ent_stage[best], lnx * lny + best
+    return new, row, (walked + mn if new == phase else 0.0)
 
 
 def _explore_phase(q, first, field, nearest, res, lnx, lny, ent, ent_stage, ent_dist,
-                   far_stage, n_stages, cyclic, ahead, back, ent_dir, heading, s0, terminal, gpow, window,
+                   far_stage, n_stages, cyclic, ahead, back, ent_dir, heading, stage_len, travel,
+                   s0, w0, terminal, gpow, window,
                    max_steps, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, G, tau, hit):
     r""":func:`_explore` over the memory state: each rollout starts with its state's phase
-    ``s0``; after every move the tracker (:func:`_track`) gives the pen its phase and the row
-    it reads next; the rollout succeeds when the phase is 1..``window`` stages ahead of ``s0``
-    (``hit``: the row's nearest state). Returns the pen-steps taken."""
+    ``s0`` (and ``w0`` units of it drawn); after every move the tracker (:func:`_track`) gives
+    the pen its phase and the row it reads next; the rollout succeeds when the phase is
+    1..``window`` stages ahead of ``s0`` (``hit``: the row's nearest state). Returns the
+    pen-steps taken."""
     tx, ty, bx, by = core_kernels._scratch()
     steps = 0
     for p in range(q.shape[1]):
         ph = s0[p]
+        w = w0[p]
         row = 0
         for t in range(max_steps):
             if t == 0:
@@ -137,8 +148,9 @@ def _explore_phase(q, first, field, nearest, res, lnx, lny, ent, ent_stage, ent_
                                   visited, tx, ty, bx, by)
             G[p] += gpow[t] * r
             steps += 1
-            ph, row = track(ph, q[0, p], q[1, p], px, py, res, lnx, lny, ent, ent_stage, ent_dist,
-                            far_stage, n_stages, cyclic, ahead, back, ent_dir, heading)
+            ph, row, w = track(ph, w, q[0, p], q[1, p], px, py, res, lnx, lny, ent, ent_stage,
+                               ent_dist, far_stage, n_stages, cyclic, ahead, back, ent_dir,
+                               heading, stage_len, travel)
             d = ph - s0[p]
             ahead_s = d % n_stages if cyclic else d
             if ahead_s >= 1 and ahead_s <= window and not terminal[p]:
@@ -148,26 +160,30 @@ def _explore_phase(q, first, field, nearest, res, lnx, lny, ent, ent_stage, ent_
 
 
 def _rollout_phase(q, field, res, lnx, lny, ent, ent_stage, ent_dist, far_stage, n_stages,
-                   cyclic, ahead, back, ent_dir, heading, phase0, steps, bound, hx, hy, cell, nx, ny, k, ids,
-                   rewards, visited, rew, paths, phases, record):
+                   cyclic, ahead, back, ent_dir, heading, stage_len, travel, phase0, walked0,
+                   steps, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, rew, paths,
+                   phases, walked, record):
     """Whole drawings of a phase policy: at each step the tracker updates the pen's phase at
     its position (and its last move) and the pen takes its row's action
-    (:class:`kgrl.learn.reader.Tracked`)."""
+    (:class:`kgrl.learn.reader.Tracked`); ``walked`` gets each pen's travel at the end."""
     tx, ty, bx, by = core_kernels._scratch()
     for p in range(q.shape[1]):
         ph = phase0[p]
+        w = walked0[p]
         px, py = q[0, p], q[1, p]
         if record:
             paths[p, 0, 0], paths[p, 0, 1] = q[0, p], q[1, p]
         for t in range(steps):
-            ph, row = track(ph, q[0, p], q[1, p], px, py, res, lnx, lny, ent, ent_stage, ent_dist,
-                            far_stage, n_stages, cyclic, ahead, back, ent_dir, heading)
+            ph, row, w = track(ph, w, q[0, p], q[1, p], px, py, res, lnx, lny, ent, ent_stage,
+                               ent_dist, far_stage, n_stages, cyclic, ahead, back, ent_dir,
+                               heading, stage_len, travel)
             px, py = q[0, p], q[1, p]
             phases[p, t] = ph
             rew[p, t] = core_kernels._pen(q, p, field[row, 0], field[row, 1], bound, hx, hy, cell,
                                           nx, ny, k, ids, rewards, visited, tx, ty, bx, by)
             if record:
                 paths[p, t + 1, 0], paths[p, t + 1, 1] = q[0, p], q[1, p]
+        walked[p] = w
 
 
 PENALTY = 1e9  # kgrl.knowledge.phase.PENALTY (tested equal)

@@ -191,11 +191,12 @@ class PhaseFieldPolicy:
         self.reader, self.pmap = reader, reader.pmap
         self.field = np.ascontiguousarray(reader.field(actions, length))
 
-    def act(self, phase: np.ndarray, pos: np.ndarray,
-            prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """``(actions, phase')`` of pens at ``pos`` that had ``phase`` and were at ``prev``."""
-        new, row = self.pmap.track(phase, pos, prev)
-        return self.field[row], new
+    def act(self, phase: np.ndarray, pos: np.ndarray, prev: np.ndarray | None,
+            walked: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(actions, phase', walked')`` of pens at ``pos`` that had ``phase``, were at
+        ``prev`` and had drawn ``walked`` units in it (:meth:`PhaseMap.track`)."""
+        new, row, walked = self.pmap.track(phase, pos, prev, walked)
+        return self.field[row], new, walked
 
     def tracked(self, phase0=None) -> "Tracked":
         """A ``policy(pos)`` for pens starting with ``phase0`` (an int for all, an array per
@@ -207,7 +208,9 @@ class Tracked:
     """A phase policy with its pens' phases: ``policy(pos (n, 2)) -> actions (n, 2)``, each
     call one step of the drawing (the tracker moves on). Make a new one per drawing.
 
-    ``inner`` has ``act(phase, pos, prev) -> (actions, phase')`` and ``pmap``; when it also has a
+    ``inner`` has ``act(phase, pos, prev, walked) -> (actions, phase', walked')`` and ``pmap``
+    (``walked``: units drawn since the phase last changed, the tracker's travel rule); when it
+    also has a
     ``field`` (a :class:`PhaseFieldPolicy`), :func:`kgrl.task.core.rollout` runs the whole
     drawing in the compiled kernel (:meth:`run`).
     """
@@ -216,6 +219,7 @@ class Tracked:
         self.inner, self.pmap = inner, inner.pmap
         self.phase0 = phase0
         self.phase = None
+        self.walked: np.ndarray | None = None  # units drawn since each phase last changed
         self.prev: np.ndarray | None = None  # the pens' positions at the last call
         self.history: list[np.ndarray] = []
 
@@ -229,8 +233,9 @@ class Tracked:
         pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
         if self.phase is None:
             self.phase = self._start(pos)
+            self.walked = self.pmap.walked_at(self.phase, pos)
         prev = self.prev if self.prev is not None and len(self.prev) == len(pos) else None
-        a, self.phase = self.inner.act(self.phase, pos, prev)
+        a, self.phase, self.walked = self.inner.act(self.phase, pos, prev, self.walked)
         self.prev = pos.copy()
         self.history.append(self.phase.copy())
         return a
@@ -238,9 +243,14 @@ class Tracked:
     def peek(self, pos: np.ndarray) -> np.ndarray:
         """The actions at ``pos`` without moving the tracker on (a preview)."""
         pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
-        phase = self._start(pos) if self.phase is None else np.broadcast_to(self.phase, (len(pos),))
+        if self.phase is None:
+            phase = self._start(pos)
+            walked = self.pmap.walked_at(phase, pos)
+        else:
+            phase = np.broadcast_to(self.phase, (len(pos),))
+            walked = np.broadcast_to(self.walked, (len(pos),))
         prev = self.prev if self.prev is not None and len(self.prev) == len(pos) else None
-        return self.inner.act(phase, pos, prev)[0]
+        return self.inner.act(phase, pos, prev, walked)[0]
 
     def run(self, core, steps: int, record: bool):
         """The whole drawing of ``core``'s pens in the compiled kernel, or None when it cannot
@@ -255,11 +265,14 @@ class Tracked:
         paths = np.empty((n, steps + 1, 2) if record else (0, 0, 2))
         phases = np.empty((n, steps), dtype=np.int64)
         phase0 = np.ascontiguousarray(self._start(core.pos.copy()))
+        walked0 = self.pmap.walked_at(phase0, core.pos.copy())
+        walked = walked0.copy()
         q, grid = core.kernel_state()
         pm = self.pmap
-        rollout_phase(q, field, pm.res, pm.nx, pm.ny, *pm.arrays(), phase0, int(steps), *grid,
-                      rew, paths, phases, record)
+        rollout_phase(q, field, pm.res, pm.nx, pm.ny, *pm.arrays(), phase0, walked0, int(steps),
+                      *grid, rew, paths, phases, walked, record)
         self.phase = phases[:, -1].copy() if steps else phase0
+        self.walked = walked
         if steps:
             self.prev = paths[:, -2].copy() if record else None
         self.history = list(phases.T.copy())

@@ -70,7 +70,7 @@ AUTO_FIELDS = ("auto_distance", "auto_arc")
 """Read by the ``'auto'`` state's rule only."""
 
 PHASE_FIELDS = ("phase_radius", "phase_band", "phase_ahead", "phase_heading", "phase_back",
-                "history", "history_lag")
+                "phase_travel", "history", "history_lag")
 """The :class:`RLConfig` fields only the phase state reads."""
 
 
@@ -165,6 +165,10 @@ class RLConfig:
     alone. Why 0: README, "Cursive"."""
     phase_back: int = 1
     """Phase state: the tracker may step back this many stages (a pen pushed back)."""
+    phase_travel: float = 0.0
+    """Phase state: the tracker moves past a stage only once the pen has drawn this share of
+    the stage's length of the mean since its phase last changed (:mod:`kgrl.knowledge.phase`);
+    0 = no such rule."""
     history: bool = False
     """Phase state: an exploration from a state of stage k starts on the canvas the current
     drawing had painted before it reached stage k - history_lag, not on a fresh one
@@ -188,7 +192,7 @@ class RLConfig:
             raise ConfigError("state 'phase' needs the knowledge's stages; the naive learner "
                               "has none (use state 'position')", field="state")
         require(self, "positive", "phase_radius")
-        require(self, "non_negative", "phase_heading", "history_lag")
+        require(self, "non_negative", "phase_heading", "phase_travel", "history_lag")
         for fields, needs, only in ((PHASE_FIELDS, ("phase", "auto"), "the phase state"),
                                     (AUTO_FIELDS, ("auto",), "the 'auto' state's rule")):
             changed = [f for f in fields if getattr(self, f) != RLConfig.__dataclass_fields__[f].default]
@@ -387,14 +391,16 @@ class SampledRL:
         reference, tested equal)."""
         cfg, pm, rd = self.cfg, self.pmap, self.reader
         field = self.policy.field
+        w0 = pm.walked_at(s0, core.pos)  # a state is as far into its stage as its position
         if core.backend == "numba":
             gpow = np.array([cfg.gamma1 ** t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
             return explore_phase(q, np.ascontiguousarray(acts, dtype=np.float64), field,
-                                 rd.nearest, pm.res, pm.nx, pm.ny, *pm.arrays(), s0, terminal,
+                                 rd.nearest, pm.res, pm.nx, pm.ny, *pm.arrays(), s0, w0, terminal,
                                  gpow, cfg.stage_window, cfg.max_steps, *grid, G, tau, hit)
         alive = np.arange(core.n)
         phase = s0.copy()
+        walked = w0
         row = np.zeros(core.n, dtype=np.int64)
         steps = 0
         for t in range(cfg.max_steps):
@@ -402,7 +408,8 @@ class SampledRL:
             before = core.pos[alive].copy()
             G[alive] += cfg.gamma1 ** t * core.step(act, idx=alive)
             steps += len(alive)
-            phase[alive], row[alive] = pm.track(phase[alive], core.pos[alive], before)
+            phase[alive], row[alive], walked[alive] = pm.track(phase[alive], core.pos[alive],
+                                                               before, walked[alive])
             d = phase[alive] - s0[alive]
             ahead = d % pm.n_stages if pm.cyclic else d
             done = (ahead >= 1) & (ahead <= cfg.stage_window) & ~terminal[alive]
@@ -447,8 +454,7 @@ class SampledRL:
         cfg, rd = self.cfg, self.reader
         path, ph = self._drawing()  # ph: the phase at each position but the last
         path = path[:-1]
-        _, row = self.pmap.track(np.concatenate([[0], ph[:-1]]), path,
-                                 np.concatenate([path[:1], path[:-1]]))
+        row = self.pmap.row_of(ph, path)  # the rows the drawing read
         dist = np.linalg.norm(path - self.points[rd.nearest[row]], axis=1)
         far = np.flatnonzero(dist >= cfg.refine_spacing)
         key = np.concatenate([np.floor(path[far] / cfg.refine_spacing).astype(np.int64),
@@ -587,7 +593,8 @@ class SampledRL:
 def phase_map(know: Knowledge, task_config, config: RLConfig):
     """The phase tracker (:func:`kgrl.knowledge.phase.build_phase_map`) of ``config``."""
     return build_phase_map(know, task_config.width, task_config.height, config.phase_radius,
-                           config.phase_ahead, config.phase_back, heading=config.phase_heading)
+                           config.phase_ahead, config.phase_back, heading=config.phase_heading,
+                           travel=config.phase_travel)
 
 
 def sample_states(know: Knowledge, pmap, config: RLConfig) -> tuple[np.ndarray, np.ndarray]:

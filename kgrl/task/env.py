@@ -81,7 +81,7 @@ class FlowerDrawEnv(gym.Env):
         self.observation_space = spaces.Box(
             low=np.zeros(n, np.float32), high=np.array([cfg.width, cfg.height, 1.0][:n], np.float32),
             dtype=np.float32)
-        self._phase = 0
+        self._phase, self._walked = 0, 0.0
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self._paid = np.zeros(cfg.nx * cfg.ny, dtype=bool)
         self._pos = np.zeros(2)
@@ -96,9 +96,10 @@ class FlowerDrawEnv(gym.Env):
 
     def _track(self, prev: np.ndarray | None = None) -> None:
         if self.phase_map is not None:
-            k, _ = self.phase_map.track(np.array([self._phase]), self._pos[None],
-                                        None if prev is None else prev[None])
-            self._phase = int(k[0])
+            k, _, w = self.phase_map.track(np.array([self._phase]), self._pos[None],
+                                           None if prev is None else prev[None],
+                                           np.array([self._walked]))
+            self._phase, self._walked = int(k[0]), float(w[0])
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -124,6 +125,7 @@ class FlowerDrawEnv(gym.Env):
         self._t = 0
         if self.phase_map is not None:
             self._phase = 0 if isinstance(start, str) else int(self.phase_map.initial(self._pos[None])[0])
+            self._walked = float(self.phase_map.walked_at(np.array([self._phase]), self._pos[None])[0])
             self._track()
         return self._obs(), {}
 

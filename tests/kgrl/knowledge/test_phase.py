@@ -69,28 +69,33 @@ def test_tracker_keeps_the_pass_at_a_crossing_and_recovers_a_displaced_pen(elle)
 
 def test_tracker_numpy_is_the_compiled_kernel(elle):
     task, know, _ = elle
-    pm = phase_map(know, task.config, RLConfig(state="phase", phase_heading=20.0))
+    pm = phase_map(know, task.config, RLConfig(state="phase", phase_heading=20.0, phase_travel=0.5))
     rng = np.random.default_rng(0)
     pos = rng.uniform([0, 0], [600, 500], (3000, 2))
     pos[:1000] = know.stages.mean_traj[rng.integers(0, len(know.stages.mean_traj), 1000)]
     phase = rng.integers(0, know.stages.n, len(pos))
     prev = pos + rng.normal(0, 3, pos.shape)
     prev[::5] = pos[::5]  # some pens did not move: no heading term
-    assert pm.heading > 0
-    k, row = pm.track(phase, pos, prev)
-    k0, row0 = pm.track(phase, pos)
+    walked = rng.uniform(0, 40, len(pos))
+    assert pm.heading > 0 and pm.travel > 0
+    k, row, w = pm.track(phase, pos, prev, walked)
+    k0, row0, w0 = pm.track(phase, pos, pos, walked)
+    kf, _ = pm.track(phase, pos, prev)  # no travel known: the rule is not applied
     assert (k != k0).any()  # the heading term decides some of these
+    assert (k != kf).any()  # and the travel rule some
+    np.testing.assert_allclose(w[k == phase], walked[k == phase] + np.linalg.norm(pos - prev, axis=1)[k == phase])
+    assert (w[k != phase] == 0).all()
     for i in range(0, len(pos), 7):
-        kk, rr = kernels.track(phase[i], pos[i, 0], pos[i, 1], prev[i, 0], prev[i, 1], pm.res,
-                               pm.nx, pm.ny, *pm.arrays())
-        assert (kk, rr) == (k[i], row[i])
-        kk, rr = kernels.track(phase[i], pos[i, 0], pos[i, 1], pos[i, 0], pos[i, 1], pm.res,
-                               pm.nx, pm.ny, *pm.arrays())
-        assert (kk, rr) == (k0[i], row0[i])
+        kk, rr, ww = kernels.track(phase[i], walked[i], pos[i, 0], pos[i, 1], prev[i, 0], prev[i, 1],
+                                   pm.res, pm.nx, pm.ny, *pm.arrays())
+        assert (kk, rr) == (k[i], row[i]) and ww == pytest.approx(w[i])
+        kk, rr, ww = kernels.track(phase[i], walked[i], pos[i, 0], pos[i, 1], pos[i, 0], pos[i, 1],
+                                   pm.res, pm.nx, pm.ny, *pm.arrays())
+        assert (kk, rr) == (k0[i], row0[i]) and ww == pytest.approx(w0[i])
     assert kernels.PENALTY == ph.PENALTY
 
 
-def _hairpin(heading):
+def _hairpin(heading, travel=0.0):
     """A phase map of a narrow hairpin: stage 0 runs down x = 100, stage 1 back up x = 112."""
     from types import SimpleNamespace
 
@@ -99,7 +104,28 @@ def _hairpin(heading):
     mean = np.vstack([down, up])
     stages = SimpleNamespace(mean_traj=mean, step_stage=np.repeat([0, 1], 40), n=2, cyclic=False)
     know = SimpleNamespace(stages=stages, stage_of=lambda c: np.zeros(len(c), dtype=np.int64))
-    return ph.build_phase_map(know, 300, 400, radius=15, heading=heading)
+    return ph.build_phase_map(know, 300, 400, radius=15, heading=heading, travel=travel)
+
+
+def test_the_tracker_moves_past_a_stage_only_after_drawing_its_share_of_it():
+    """The travel rule: a pen on the hairpin's down-leg, nearer the up-leg, keeps stage 0 until
+    it has drawn ``travel`` of stage 0's 112 units (the rule off: it jumps at once)."""
+    pm = _hairpin(0.0, travel=0.5)
+    assert pm.stage_len.tolist() == pytest.approx([112, 100])  # the down-leg and the bend
+    pen, before = np.array([[110.0, 250.0]]), np.array([[110.0, 254.0]])
+    k, _, w = pm.track(np.array([0]), pen, before, np.array([20.0]))
+    assert k[0] == 0 and w[0] == pytest.approx(24.0)  # 20 + this 4-unit move
+    k, _, w = pm.track(np.array([0]), pen, before, np.array([52.0]))
+    assert k[0] == 0 and w[0] == pytest.approx(56.0)  # 4 units short of half of it
+    k, _, w = pm.track(np.array([0]), pen, before, np.array([56.0]))
+    assert k[0] == 1 and w[0] == 0.0  # half of stage 0 drawn: on to the nearer stage 1
+    k, _, _ = _hairpin(0.0).track(np.array([0]), pen, before, np.array([0.0]))
+    assert k[0] == 1  # no travel rule
+    # a tracker started on the down-leg counts how far into the stage its position is
+    assert pm.walked_at(np.array([0, 0]), np.array([[100.0, 290.0], [100.0, 220.0]])) == pytest.approx([10, 80], abs=2.5)
+    # a pen displaced where its stage has no entry takes the nearest at once (recovery)
+    k, _, _ = pm.track(np.array([0]), np.array([[124.0, 250.0]]), np.array([[124.0, 254.0]]), np.array([0.0]))
+    assert k[0] == 1
 
 
 def test_the_heading_keeps_the_pass_the_pen_draws_where_the_other_pass_is_nearer():
@@ -166,9 +192,13 @@ def test_a_loop_that_crosses_itself_is_drawn_with_the_phase_state_only(elle, tra
     assert phase > 0.8
 
 
-def test_phase_rollouts_numpy_is_the_compiled_kernel(elle, trained, monkeypatch):
+@pytest.mark.parametrize("travel", [0.0, 0.5])
+def test_phase_rollouts_numpy_is_the_compiled_kernel(elle, trained, monkeypatch, travel):
+    import dataclasses
+
     task, know, _ = elle
     rl = trained["phase"]
+    monkeypatch.setattr(rl, "pmap", dataclasses.replace(rl.pmap, travel=travel))
     ia = np.arange(0, len(rl.points), 7)
     state = rl.rng.bit_generator.state
     first, _ = rl.candidates(ia)
@@ -181,9 +211,14 @@ def test_phase_rollouts_numpy_is_the_compiled_kernel(elle, trained, monkeypatch)
     assert a["pen_steps"] == b["pen_steps"]
 
 
-def test_the_compiled_drawing_is_the_stepped_one(elle, trained, monkeypatch):
+@pytest.mark.parametrize("travel", [0.0, 0.5])
+def test_the_compiled_drawing_is_the_stepped_one(elle, trained, monkeypatch, travel):
+    import copy
+    import dataclasses
+
     task, know, _ = elle
-    pol = trained["phase"].policy
+    pol = copy.copy(trained["phase"].policy)
+    pol.pmap = dataclasses.replace(pol.pmap, travel=travel)
     starts = np.vstack([know.start, np.random.default_rng(1).uniform([0, 0], [600, 500], (20, 2))])
     a = rollout(task, starts, pol)
     monkeypatch.setenv("KGRL_CORE_BACKEND", "numpy")
