@@ -60,6 +60,8 @@ from kgrl.task import (
 from kgrl.task.evaluate import EvalConfig
 
 METHODS = ("guided", "naive", "knowledge")
+PHASE_BC = ("phase_hidden", "n_phase", "n_anchor")
+"""The :class:`BCConfig` fields only the phase state's network reads."""
 STATE_FILE = "state.npz"
 SAVE_EVERY_S = 1.0
 """The resume state is written at most this often (wall seconds), and always at a recorded
@@ -102,7 +104,7 @@ class RunConfig:
         if self.method not in METHODS:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
         if self.rl.state == "position":
-            phase_bc = [f for f in ("phase_hidden", "n_phase", "n_anchor")
+            phase_bc = [f for f in PHASE_BC
                         if getattr(self.bc, f) != BCConfig.__dataclass_fields__[f].default]
             if phase_bc:
                 raise ConfigError(f"bc.{phase_bc[0]} is read by the phase state's network only, and "
@@ -121,6 +123,16 @@ class RunConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def resolved(self, know: Knowledge) -> "RunConfig":
+        """This config with its ``rl.state`` resolved for ``know``
+        (:meth:`kgrl.learn.sampled_rl.RLConfig.resolved`); when 'auto' picks the position
+        state, the phase network's options go back to their defaults with the phase's own."""
+        rl = self.rl.resolved(know)
+        bc = self.bc
+        if self.rl.state == "auto" and rl.state == "position":
+            bc = replace(bc, **{f: BCConfig.__dataclass_fields__[f].default for f in PHASE_BC})
+        return replace(self, rl=rl, bc=bc)
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "config.json") -> "RunConfig":
@@ -193,7 +205,7 @@ class Run:
         check_knowledge(self.know, self.cfg, kdir)
         # config.json keeps the state as given ('auto'); the run uses the one it resolves to
         given = self.cfg.rl
-        self.cfg = replace(self.cfg, rl=given.resolved(self.know))
+        self.cfg = self.cfg.resolved(self.know)
         self.state_choice = {"given": given.state, "state": self.cfg.rl.state}
         if given.state == "auto":
             back = closest_return(self.know.stages.mean_traj, self.know.stages.cyclic, given.auto_arc)

@@ -164,6 +164,21 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
     np.testing.assert_allclose(path, saved, atol=1e-3)  # float32 network: batch of 1 vs 2
 
 
+def test_auto_resolved_to_position_sets_the_phase_options_aside(guided_run):
+    """A flower run with phase options and the 'auto' state: the rule picks the position
+    state, and the phase's options (RL and BC) go back to their defaults instead of making
+    the resolved config invalid."""
+    from kgrl.knowledge.extract import Knowledge
+
+    out, _ = guided_run
+    know = Knowledge.load(out / "knowledge")
+    cfg = RunConfig(rl=RLConfig(phase_radius=30.0), bc=BCConfig(n_anchor=8))
+    r = cfg.resolved(know)
+    assert r.rl.state == "position" and r.rl.phase_radius == RLConfig().phase_radius
+    assert r.bc.n_anchor == BCConfig().n_anchor
+    assert RunConfig(rl=RLConfig(state="phase", phase_radius=30.0)).resolved(know).rl.phase_radius == 30.0
+
+
 def test_a_config_from_before_the_state_is_the_position_state():
     d = RunConfig().to_dict()
     del d["rl"]["state"]
