@@ -1,3 +1,6 @@
+import contextlib
+import io
+
 import numpy as np
 import pytest
 
@@ -52,5 +55,8 @@ def drawing_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("drawing_run")
     (d / "two.svg").write_text(TWO_STROKES)
     out = d / "run"
-    assert main(["train", "--drawing", str(d / "two.svg"), "--quick", "--out", str(out), "--no-progress"]) == 0
+    said = io.StringIO()
+    with contextlib.redirect_stdout(said):
+        assert main(["train", "--drawing", str(d / "two.svg"), "--quick", "--out", str(out), "--no-progress"]) == 0
+    (d / "train_stdout.txt").write_text(said.getvalue())  # what the user read
     return out

@@ -240,7 +240,7 @@ def cmd_train_drawing(args) -> int:
     print(f"drawing run in {args.out}: {len(strokes)} strokes, order {rec['order']}")
     for s, r in zip(rec["strokes"], rec["results"]):
         print(f"  {s['folder']}: {s['length']:.0f} units, {'closed' if s['closed'] else 'open'}; "
-              f"BC coverage {r.get('bc_coverage', float('nan')):.3f}")
+              f"{r.get('state', 'position')} state; BC coverage {r.get('bc_coverage', float('nan')):.3f}")
     print(f"draw it: kgrl draw --policy {args.out} --out DRAW_DIR")
     return 0
 
