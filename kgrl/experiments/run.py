@@ -43,7 +43,6 @@ from kgrl.io import (
 from kgrl.knowledge.cones import ConeConfig, unit
 from kgrl.knowledge.dtw import demo_checks, demo_warnings
 from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
-from kgrl.knowledge.phase import closest_return
 from kgrl.knowledge.sampling import SamplingConfig
 from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
 from kgrl.learn.sampled_rl import RLConfig, make_reader, phase_map, sample_states
@@ -124,11 +123,12 @@ class RunConfig:
     def to_dict(self) -> dict:
         return asdict(self)
 
-    def resolved(self, know: Knowledge) -> "RunConfig":
+    def resolved(self, know: Knowledge, choice: dict | None = None) -> "RunConfig":
         """This config with its ``rl.state`` resolved for ``know``
-        (:meth:`kgrl.learn.sampled_rl.RLConfig.resolved`); when 'auto' picks the position
-        state, the phase network's options go back to their defaults with the phase's own."""
-        rl = self.rl.resolved(know)
+        (:meth:`kgrl.learn.sampled_rl.RLConfig.resolved`, ``choice`` as there); when 'auto'
+        picks the position state, the phase network's options go back to their defaults
+        with the phase's own."""
+        rl = self.rl.resolved(know, choice)
         bc = self.bc
         if self.rl.state == "auto" and rl.state == "position":
             bc = replace(bc, **{f: BCConfig.__dataclass_fields__[f].default for f in PHASE_BC})
@@ -204,13 +204,8 @@ class Run:
         self.know = Knowledge.load(kdir)  # always from disk: a resumed run sees the same bits
         check_knowledge(self.know, self.cfg, kdir)
         # config.json keeps the state as given ('auto'); the run uses the one it resolves to
-        given = self.cfg.rl
-        self.cfg = self.cfg.resolved(self.know)
-        self.state_choice = {"given": given.state, "state": self.cfg.rl.state}
-        if given.state == "auto":
-            back = closest_return(self.know.stages.mean_traj, self.know.stages.cyclic, given.auto_arc)
-            self.state_choice.update(auto_distance=given.auto_distance,  # None: never comes back
-                                     closest_return=back if np.isfinite(back) else None)
+        self.state_choice = self.cfg.rl.state_choice(self.know)
+        self.cfg = self.cfg.resolved(self.know, self.state_choice)
 
     def load_state(self) -> dict | None:
         """The resume point (``state.npz``: RL arrays + a JSON ``meta`` entry), or None."""

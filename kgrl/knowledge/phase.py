@@ -29,7 +29,9 @@ against the pen's own last move counting :math:`w` units farther. The heading te
 keeps the phase on the pass being drawn where demonstrations copied beside the stroke put
 the mean's *other* pass nearer to the pen (the two legs of a narrow loop, ~15 units apart);
 without a move (the first step) it is 0. It therefore never jumps past a stage it has not
-reached to a later pass that happens to lie close.
+reached to a later pass that happens to lie close. If no entry lies within the window — the
+pen was displaced away from where it was — it takes the nearest entry; in a far cell it
+takes the cell's stage. Both recover a displaced pen from its position at once.
 
 **The travel rule** (``travel`` :math:`\rho`, 0 = off). The window above is in stages, and a
 pen near the bottom of a narrow loop whose mean's legs lie close (copies drawn smaller than
@@ -40,9 +42,7 @@ the tracker would skip the loop's bottom. With the rule, a stage :math:`j = k + 
 (:math:`\ell_s` the length of stage :math:`s`'s part of the mean; a pen starting at a
 position counts as drawn how far into its stage that position lies,
 :meth:`PhaseMap.walked_at`). Stepping back and the fallback to the nearest entry are not
-limited, so a displaced pen still recovers at once. If no entry lies within the window — the
-pen was displaced away from where it was — it takes the nearest entry; in a far cell it
-takes the cell's stage. Both recover a displaced pen from its position at once.
+limited, so a displaced pen still recovers at once.
 
 The tracker's choice is also the policy's reading: entry :math:`(c, j)` reads the sampled
 policy at the states of stages within ``band`` of :math:`j` (:class:`kgrl.learn.reader.PhaseReader`).
@@ -51,7 +51,7 @@ policy at the states of stages within ``band`` of :math:`j` (:class:`kgrl.learn.
 memory where it comes back to a place it has been: the ProMP mean's closest approach to itself
 between points more than ``arc`` units apart along it (the shorter way round a closed
 stroke). A loop that crosses itself has 0; a tip or cusp of interior angle :math:`\theta` has
-about :math:`arc \cdot \sin(\theta / 2)` (the suite's star and heart ~8 units at 30), a
+about :math:`arc \cdot \sin(\theta / 2)`, a
 smooth stroke about ``arc``.
 """
 

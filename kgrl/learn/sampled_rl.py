@@ -145,8 +145,9 @@ class RLConfig:
     run records the state it chose (``metrics.json``, ``policy.npz``). Why this default:
     README, "Cursive"."""
     auto_distance: float = 3.0
-    """'auto': the closest return (units) below which a stroke gets the phase state. The
-    suite's crossing strokes return within 0.5 units, its tips and cusps no closer than ~8."""
+    """'auto': the closest return (units) below which a stroke gets the phase state: a
+    crossing returns to ~0, a sharp tip's legs stay about ``auto_arc·sin(θ/2)`` apart
+    (README, "Cursive", for the suite's values)."""
     auto_arc: float = 30.0
     """'auto': how far apart along the mean (units) two points must be to count as a return
     rather than neighbours — longer than a sharp tip's two legs within ``auto_distance``."""
@@ -215,18 +216,29 @@ class RLConfig:
     def guided(self) -> bool:
         return self.method == "guided"
 
-    def resolved(self, know: Knowledge) -> "RLConfig":
+    def state_choice(self, know: Knowledge) -> dict:
+        """What the ``state`` rule picks for ``know``: ``{"given", "state"}``, and for
+        'auto' the measured ``closest_return`` (units; None if the mean never comes back)
+        and the ``auto_distance`` it was held against. A run records it (``metrics.json``)."""
+        if self.state != "auto":
+            return {"given": self.state, "state": self.state}
+        back = closest_return(know.stages.mean_traj, know.stages.cyclic, self.auto_arc)
+        phase = self.guided and back < self.auto_distance
+        return {"given": "auto", "state": "phase" if phase else "position",
+                "auto_distance": self.auto_distance,
+                "closest_return": float(back) if np.isfinite(back) else None}
+
+    def resolved(self, know: Knowledge, choice: dict | None = None) -> "RLConfig":
         """This config with an ``'auto'`` state replaced by the one its rule picks for
-        ``know`` (see ``state``), and the options the picked state does not read (the rule's,
-        and the phase's for 'position') back at their defaults; other states are returned
-        as they are."""
+        ``know`` (``choice``, from :meth:`state_choice`, when already made), and the options
+        the picked state does not read (the rule's, and the phase's for 'position') back at
+        their defaults; other states are returned as they are."""
         if self.state != "auto":
             return self
-        phase = self.guided and closest_return(know.stages.mean_traj, know.stages.cyclic,
-                                               self.auto_arc) < self.auto_distance
-        unread = AUTO_FIELDS + (() if phase else PHASE_FIELDS)
+        state = (choice or self.state_choice(know))["state"]
+        unread = AUTO_FIELDS + (() if state == "phase" else PHASE_FIELDS)
         defaults = {f: RLConfig.__dataclass_fields__[f].default for f in unread}
-        return replace(self, state="phase" if phase else "position", **defaults)
+        return replace(self, state=state, **defaults)
 
     @property
     def refine_at(self) -> frozenset[int]:
