@@ -33,6 +33,7 @@ from kgrl.io import atomic_write_bytes, atomic_write_json
 from kgrl.knowledge.phase import phase_feature
 from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
 from kgrl.learn.reader import PolicyReader
+from kgrl.learn.threads import ThreadTuner
 from kgrl.task import TaskConfig
 
 
@@ -207,16 +208,18 @@ def train_bc(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig =
     """
     from threadpoolctl import threadpool_limits
 
-    threads = torch.get_num_threads()
-    torch.set_num_threads(config.threads)
-    try:  # numpy's BLAS too: L-BFGS-B's small vector ops only lose to thread start-up
-        with threadpool_limits(limits=config.threads, user_api="blas"):
-            return _train(points, actions, reader, config, task_config)
+    threads = torch.get_num_threads()  # restored after the fit
+    tuner = ThreadTuner.for_config(config.threads)
+    try:  # numpy's BLAS on one: L-BFGS-B's small vector ops only lose to thread start-up
+        with threadpool_limits(limits=1, user_api="blas"):
+            net, stats = _train(points, actions, reader, config, task_config, tuner)
+        stats["threads"] = tuner.chosen or [tuner.best]
+        return net, stats
     finally:
         torch.set_num_threads(threads)
 
 
-def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig):
+def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig, tuner: ThreadTuner):
     net = make_network(config, task_config, phase=getattr(reader, "pmap", None) is not None)
     x, y = training_data(points, actions, reader, config, task_config)
     Y = torch.as_tensor(y, dtype=torch.float32)
@@ -232,14 +235,18 @@ def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig):
 
     if config.optimizer == "lbfgs":
         loss = _fit_lbfgs(params, objective,
-                          config.mlp_epochs if config.style == "mlp" else config.epochs)
+                          config.mlp_epochs if config.style == "mlp" else config.epochs, tuner)
     else:
         opt = torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
         sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.epochs)
         for _ in range(config.epochs):
             opt.zero_grad()
-            loss = objective()
-            loss.backward()
+
+            def step():
+                loss = objective()
+                loss.backward()
+                return loss
+            loss = tuner(step)
             opt.step()
             sched.step()
     pred = predict(net, x[: len(points)], task_config)
@@ -252,7 +259,7 @@ def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig):
     return net, stats
 
 
-def _fit_lbfgs(params: list, objective, iterations: int) -> torch.Tensor:
+def _fit_lbfgs(params: list, objective, iterations: int, tuner: ThreadTuner) -> torch.Tensor:
     """Minimise ``objective()`` over ``params`` with scipy's L-BFGS-B, gradients by torch
     autograd. (torch.optim would do as well, but its first optimizer imports torch._dynamo:
     ~1 s of a 7 s ``kgrl train`` here.) Weights are float32, L-BFGS-B's vector float64."""
@@ -265,10 +272,13 @@ def _fit_lbfgs(params: list, objective, iterations: int) -> torch.Tensor:
             for p, chunk in zip(params, torch.split(torch.as_tensor(v, dtype=torch.float32), sizes)):
                 p.copy_(chunk.view_as(p))
 
+    def loss_and_grads():
+        loss = objective()
+        return loss, torch.autograd.grad(loss, params)
+
     def value_and_grad(v: np.ndarray):
         load(v)
-        loss = objective()
-        grads = torch.autograd.grad(loss, params)
+        loss, grads = tuner(loss_and_grads)
         return float(loss.detach()), np.concatenate([g.reshape(-1).double().numpy() for g in grads])
 
     v0 = np.concatenate([p.detach().reshape(-1).double().numpy() for p in params])

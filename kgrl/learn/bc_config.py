@@ -53,9 +53,11 @@ class BCConfig:
     """Jittered copies of each sample point, labelled by the sampled policy."""
     jitter: float = 4.0
     """Standard deviation of the jitter, units."""
-    threads: int = 1
-    """torch and BLAS threads while training (1 is fastest for these small networks here:
-    2 BLAS threads made the L-BFGS-B fit 1.5x slower)."""
+    threads: int = 0
+    """torch threads while training: 0 (default) = timed during the fit between 1 and
+    torch's own count, the faster kept (:class:`kgrl.learn.threads.ThreadTuner`; the
+    numbers do not depend on it); n ≥ 1 = n. numpy's BLAS always gets 1: L-BFGS-B's
+    small vector ops only lose to thread start-up."""
     seed: int = 0
     """Seed of the weight initialisation, jitter and features."""
 
@@ -65,10 +67,9 @@ class BCConfig:
         if self.optimizer not in ("lbfgs", "adam"):
             raise ConfigError(f"optimizer must be 'lbfgs' or 'adam', got {self.optimizer!r}",
                               field="optimizer")
-        require(self, "at_least_one", "hidden", "fourier_hidden", "phase_hidden", "n_phase", "n_anchor", "n_freq", "epochs", "mlp_epochs",
-                "threads")
+        require(self, "at_least_one", "hidden", "fourier_hidden", "phase_hidden", "n_phase", "n_anchor", "n_freq", "epochs", "mlp_epochs")
         require(self, "positive", "lr")
-        require(self, "non_negative", "weight_decay", "augment", "jitter", "seed")
+        require(self, "non_negative", "weight_decay", "augment", "jitter", "seed", "threads")
         if self.n_centres < 2:
             raise ConfigError(f"n_centres must be >= 2, got {self.n_centres}", field="n_centres")
 

@@ -38,7 +38,7 @@ TRAIN_OPTIONS = [
     (["--bc-epochs", "-5"], "--bc-epochs must be >= 1"),
     (["--seed", "-1"], "--seed: must be >= 0"),
     (["--seed", "x"], "--seed: expected an integer"),
-    (["--bc-threads", "0"], "--bc-threads must be >= 1"),
+    (["--bc-threads", "-1"], "--bc-threads must be >= 0"),
     (["--bc-lr", "0"], "--bc-lr must be > 0"),
     (["--eval-steps", "-1"], "--eval-steps must be >= 0"),
     (["--eval-n-starts", "0"], "--eval-n-starts must be >= 1"),

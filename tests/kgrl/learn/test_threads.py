@@ -1,0 +1,57 @@
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from kgrl.learn.bc import BCConfig, train_bc
+from kgrl.learn.reader import PolicyReader
+from kgrl.learn.threads import ThreadTuner, cores
+
+
+def _costly_with(slow: int):
+    """A call that takes 20 ms with ``slow`` torch threads and 1 ms with any other count."""
+    def fn():
+        time.sleep(0.02 if torch.get_num_threads() == slow else 0.001)
+        return torch.get_num_threads()
+    return fn
+
+
+@pytest.mark.parametrize("slow,fast", [(2, 1), (1, 2)])
+def test_the_tuner_keeps_the_faster_count_and_probes_again(slow, fast):
+    before = torch.get_num_threads()
+    try:
+        tuner = ThreadTuner((1, 2), every=10, probe=2)
+        counts = [tuner(_costly_with(slow)) for _ in range(25)]
+        # calls 0-3 probe (1, 2, 1, 2), then the faster; probes again at 10 and 20
+        assert counts[:4] == [1, 2, 1, 2] and counts[10:14] == [1, 2, 1, 2]
+        assert set(counts[4:10]) == set(counts[14:20]) == {fast}
+        assert tuner.chosen == [fast, fast, fast]
+    finally:
+        torch.set_num_threads(before)
+
+
+def test_a_given_count_is_never_probed():
+    before = torch.get_num_threads()
+    try:
+        assert ThreadTuner.for_config(0).candidates == tuple(dict.fromkeys((1, cores())))
+        tuner = ThreadTuner.for_config(1)
+        assert [tuner(_costly_with(1)) for _ in range(5)] == [1] * 5 and tuner.chosen == []
+    finally:
+        torch.set_num_threads(before)
+    with pytest.raises(ValueError, match="must all be >= 1"):
+        ThreadTuner((0, 2))
+
+
+def test_the_fit_is_the_same_to_the_bit_with_one_or_two_threads(task):
+    """What lets the tuner choose freely: the count changes the time, never the network."""
+    rng = np.random.default_rng(1)
+    pts = rng.uniform([0, 0], [600, 500], (300, 2))
+    a = 4.0 * np.stack([np.cos(pts[:, 0] / 50), np.sin(pts[:, 1] / 50)], 1)
+    reader = PolicyReader(pts, task.config)
+    nets = [train_bc(pts, a, reader, BCConfig(style="fourier", epochs=40, augment=2, threads=n), task.config)
+            for n in (1, 2)]
+    (n1, s1), (n2, s2) = nets
+    assert s1["threads"] == [1] and s2["threads"] == [2]
+    for (k, v1), v2 in zip(n1.state_dict().items(), n2.state_dict().values()):
+        assert torch.equal(v1, v2), k
