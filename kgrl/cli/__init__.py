@@ -88,6 +88,9 @@ def main(argv: list[str] | None = None, extra=None) -> int:
         config.SHOW_ALL = False
     _terminate_as_interrupt()
     try:
+        from kgrl.learn.threads import cores
+
+        cores()  # a bad KGRL_CORES is refused now, not after the learning
         return int(args.func(args) or 0)
     except KgrlError as exc:
         print(f"kgrl {args.command}: error: {exc}", file=sys.stderr)

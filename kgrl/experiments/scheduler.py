@@ -27,15 +27,32 @@ def probe_ray(address: str, timeout: float = 3.0) -> None:
                           f"({exc.strerror or exc}); start one (`ray start --head`) or drop --address") from None
 
 
+def _share_cores(n: int) -> None:
+    """A worker's share of the machine: what :func:`kgrl.learn.threads.cores` reports in it."""
+    import os
+
+    os.environ["KGRL_CORES"] = str(n)
+
+
+def _on_one_core(fn, job):
+    """``fn(job)`` in a Ray task of one CPU, its BC told so (:func:`_share_cores`)."""
+    _share_cores(1)
+    return fn(job)
+
+
 class LocalPool:
-    """``fn(job)`` in ``workers`` spawned processes (a fresh interpreter each: no forked threads)."""
+    """``fn(job)`` in ``workers`` spawned processes (a fresh interpreter each: no forked
+    threads); each worker may use its share of the cores (``KGRL_CORES``, for BC's threads)."""
 
     def __init__(self, fn, workers: int):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
+        from kgrl.learn.threads import cores
+
         self.fn, self.capacity = fn, workers
-        self.ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+        self.ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                      initializer=_share_cores, initargs=(max(1, cores() // workers),))
         self.running: dict = {}
 
     def submit(self, i: int, job: dict) -> None:
@@ -52,7 +69,8 @@ class LocalPool:
 
 
 class RayPool:
-    """``fn(job)`` as Ray tasks of one CPU each; Ray queues what the cluster cannot run yet.
+    """``fn(job)`` as Ray tasks of one CPU each (``KGRL_CORES`` 1 in them); Ray queues what
+    the cluster cannot run yet.
     ``address``: a running cluster (probed first, so a wrong one fails in seconds), or ""
     for a local Ray with ``workers`` CPUs."""
 
@@ -66,12 +84,12 @@ class RayPool:
         if not ray.is_initialized():
             ray.init(address=address or None, num_cpus=None if address else workers,
                      include_dashboard=False, log_to_driver=False)
-        self.ray, self.capacity = ray, float("inf")
-        self.remote = ray.remote(num_cpus=1)(fn)
+        self.ray, self.capacity, self.fn = ray, float("inf"), fn
+        self.remote = ray.remote(num_cpus=1)(_on_one_core)
         self.running: dict = {}
 
     def submit(self, i: int, job: dict) -> None:
-        self.running[self.remote.remote(job)] = i
+        self.running[self.remote.remote(self.fn, job)] = i
 
     def finished(self) -> list[tuple[int, dict]]:
         done, _ = self.ray.wait(list(self.running), num_returns=1)

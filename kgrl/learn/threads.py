@@ -17,7 +17,7 @@ from __future__ import annotations
 import os
 import time
 
-import torch
+from kgrl.errors import ConfigError
 
 
 class ThreadTuner:
@@ -44,12 +44,14 @@ class ThreadTuner:
 
     @classmethod
     def for_config(cls, threads: int) -> "ThreadTuner":
-        """``threads`` ≥ 1: that count; 0: timed between 1 and the cores this process may
-        run on (``os.sched_getaffinity``; ``OMP_NUM_THREADS``, which ``kgrl`` sets to 1 for
-        its many small forward passes, does not bound it — the timing does)."""
+        """``threads`` ≥ 1: that count; 0: timed between 1 and :func:`cores`
+        (``OMP_NUM_THREADS``, which ``kgrl`` sets to 1 for its many small forward passes,
+        does not bound it — the timing does)."""
         return cls((threads,) if threads else (1, cores()))
 
     def __call__(self, fn):
+        import torch  # here, not at the top: the pools read cores() without torch
+
         k = self.calls % self.every
         self.calls += 1
         n_probe = self.probe * len(self.candidates)
@@ -71,7 +73,19 @@ class ThreadTuner:
 
 
 def cores() -> int:
-    """The cores this process may run on."""
+    """The cores this run may use: ``KGRL_CORES`` where set — the local pool and Ray set it
+    for their workers to the machine's cores ÷ the workers (several runs at once gain
+    nothing from BC threads, and their probes would mislead each other) — else the cores
+    this process may run on."""
+    given = os.environ.get("KGRL_CORES", "").strip()
+    if given:
+        try:
+            n = int(given)
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise ConfigError(f"KGRL_CORES={given!r}: expected a whole number of cores >= 1")
+        return n
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # macOS, Windows

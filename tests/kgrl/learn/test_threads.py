@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 import torch
 
+from kgrl.errors import ConfigError
+
 from kgrl.learn.bc import BCConfig, train_bc
 from kgrl.learn.reader import PolicyReader
 from kgrl.learn.threads import ThreadTuner, cores
@@ -55,3 +57,29 @@ def test_the_fit_is_the_same_to_the_bit_with_one_or_two_threads(task):
     assert s1["threads"] == [1] and s2["threads"] == [2]
     for (k, v1), v2 in zip(n1.state_dict().items(), n2.state_dict().values()):
         assert torch.equal(v1, v2), k
+
+
+def test_a_runs_share_of_the_cores_comes_from_kgrl_cores(monkeypatch):
+    monkeypatch.setenv("KGRL_CORES", "1")
+    assert cores() == 1 and ThreadTuner.for_config(0).candidates == (1,)  # a pool's worker: never probed
+    monkeypatch.setenv("KGRL_CORES", "3")
+    assert ThreadTuner.for_config(0).candidates == (1, 3)
+    for bad in ("0", "two"):
+        monkeypatch.setenv("KGRL_CORES", bad)
+        with pytest.raises(ConfigError, match=f"KGRL_CORES='{bad}'"):
+            cores()
+
+
+def test_the_local_pool_gives_each_worker_its_share(monkeypatch):
+    from kgrl.experiments.scheduler import LocalPool
+
+    monkeypatch.delenv("KGRL_CORES", raising=False)
+    import os
+
+    pool = LocalPool(os.getenv, 2)  # a spawned worker: fn(job) = os.getenv("KGRL_CORES")
+    try:
+        pool.submit(0, "KGRL_CORES")
+        [(i, n)] = pool.finished()
+    finally:
+        pool.close()
+    assert n == str(max(1, cores() // 2))
