@@ -1,15 +1,15 @@
 """How many torch threads a repeated computation gets: the count it runs fastest with, timed.
 
 Behaviour cloning evaluates one full-batch loss and gradient hundreds of times. On an idle
-2-core machine two torch threads run it ~1.5x faster than one (a 2,000-unit cursive word's
-phase network: 11.8 s vs 17.8 s); while another process keeps the second core busy, two
-threads run it ~2x *slower* (33 s vs 17.7 s: the pool's threads wait for a core). Neither
-count is right everywhere, so :class:`ThreadTuner` measures: every ``every`` calls it runs
-``probe`` calls with each candidate count, then keeps the count with the shortest call.
+machine more torch threads run it faster; while another process keeps the other cores busy,
+they run it slower than one thread does (the pool's threads wait for a core; README,
+"Behaviour cloning", has the numbers). Neither count is right everywhere, so
+:class:`ThreadTuner` measures: every ``every`` calls it runs ``probe`` calls with each
+candidate count, then keeps the count with the shortest call.
 
-The thread count does not change the numbers: torch's CPU matrix products split their
-output, not their sums, over threads (the fitted networks were equal to the bit with 1 and
-2 threads; ``tests/kgrl/learn/test_threads.py`` checks it).
+The choice must not change the numbers, or a run would depend on the machine's load: in
+every fit measured the networks were equal to the bit with 1 and 2 threads, and
+``tests/kgrl/learn/test_threads.py`` checks it on a small fit.
 """
 
 from __future__ import annotations
