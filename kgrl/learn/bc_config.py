@@ -54,10 +54,10 @@ class BCConfig:
     jitter: float = 4.0
     """Standard deviation of the jitter, units."""
     threads: int = 0
-    """torch threads while training: 0 (default) = timed during the fit between 1 and
-    torch's own count, the faster kept (:class:`kgrl.learn.threads.ThreadTuner`; the
-    numbers do not depend on it); n ≥ 1 = n. numpy's BLAS always gets 1: L-BFGS-B's
-    small vector ops only lose to thread start-up."""
+    """torch threads while training: 0 (default) = timed during the fit between 1 and the
+    cores this run may use, the faster kept (:class:`kgrl.learn.threads.ThreadTuner`,
+    :func:`kgrl.learn.threads.cores`; the numbers do not depend on it); n ≥ 1 = n. numpy's
+    BLAS always gets 1: L-BFGS-B's small vector ops only lose to thread start-up."""
     seed: int = 0
     """Seed of the weight initialisation, jitter and features."""
 
