@@ -35,6 +35,11 @@ def require(obj, rule: str, *names: str) -> None:
             raise ConfigError(f"{n} must be {text} and finite, got {v!r}", field=n)
 
 
+def defaults(cls, names) -> dict:
+    """``{name: default}`` of the named fields of config dataclass ``cls``."""
+    return {n: cls.__dataclass_fields__[n].default for n in names}
+
+
 def option_name(prefix: str, field: str) -> str:
     """The command-line option of a dataclass field: ``("bc_", "epochs")`` → ``--bc-epochs``."""
     return "--" + (prefix + field).replace("_", "-")

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.config import dataclass_from_dict, require
+from kgrl.config import dataclass_from_dict, defaults, require
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import (
     atomic_write_bytes,
@@ -103,8 +103,7 @@ class RunConfig:
         if self.method not in METHODS:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
         if self.rl.state == "position":
-            phase_bc = [f for f in PHASE_BC
-                        if getattr(self.bc, f) != BCConfig.__dataclass_fields__[f].default]
+            phase_bc = [f for f, d in defaults(BCConfig, PHASE_BC).items() if getattr(self.bc, f) != d]
             if phase_bc:
                 raise ConfigError(f"bc.{phase_bc[0]} is read by the phase state's network only, and "
                                   f"rl.state is {self.rl.state!r}", field="bc." + phase_bc[0])
@@ -131,7 +130,7 @@ class RunConfig:
         rl = self.rl.resolved(know, choice)
         bc = self.bc
         if self.rl.state == "auto" and rl.state == "position":
-            bc = replace(bc, **{f: BCConfig.__dataclass_fields__[f].default for f in PHASE_BC})
+            bc = replace(bc, **defaults(BCConfig, PHASE_BC))
         return replace(self, rl=rl, bc=bc)
 
     @classmethod

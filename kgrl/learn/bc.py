@@ -239,14 +239,15 @@ def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig, t
     else:
         opt = torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
         sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.epochs)
+
+        def loss_and_backward():
+            loss = objective()
+            loss.backward()
+            return loss
+
         for _ in range(config.epochs):
             opt.zero_grad()
-
-            def step():
-                loss = objective()
-                loss.backward()
-                return loss
-            loss = tuner(step)
+            loss = tuner(loss_and_backward)
             opt.step()
             sched.step()
     pred = predict(net, x[: len(points)], task_config)

@@ -51,7 +51,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 from scipy.spatial import cKDTree
 
-from kgrl.config import require
+from kgrl.config import defaults, require
 from kgrl.errors import ConfigError
 from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
 from kgrl.knowledge.extract import Knowledge
@@ -196,7 +196,7 @@ class RLConfig:
         require(self, "non_negative", "phase_heading", "phase_travel", "history_lag")
         for fields, needs, only in ((PHASE_FIELDS, ("phase", "auto"), "the phase state"),
                                     (AUTO_FIELDS, ("auto",), "the 'auto' state's rule")):
-            changed = [f for f in fields if getattr(self, f) != RLConfig.__dataclass_fields__[f].default]
+            changed = [f for f, d in defaults(RLConfig, fields).items() if getattr(self, f) != d]
             if changed and self.state not in needs:
                 raise ConfigError(f"{changed[0]} is read by {only} only, and the state is "
                                   f"{self.state!r}", field=changed[0])
@@ -237,8 +237,7 @@ class RLConfig:
             return self
         state = (choice or self.state_choice(know))["state"]
         unread = AUTO_FIELDS + (() if state == "phase" else PHASE_FIELDS)
-        defaults = {f: RLConfig.__dataclass_fields__[f].default for f in unread}
-        return replace(self, state=state, **defaults)
+        return replace(self, state=state, **defaults(RLConfig, unread))
 
     @property
     def refine_at(self) -> frozenset[int]:
