@@ -22,7 +22,7 @@ def run_config_from_args(args, base=None, method: str | None = None):
     from kgrl.experiments.run import RunConfig
     from kgrl.knowledge import ConeConfig, SamplingConfig
     from kgrl.learn.bc_config import BCConfig
-    from kgrl.learn.sampled_rl import RLConfig
+    from kgrl.learn.rl_config import RLConfig
     from kgrl.task import DemoConfig, EvalConfig, TaskConfig
 
     resumed, base = base is not None, base or RunConfig()
@@ -140,7 +140,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     from kgrl.knowledge.extract import KnowledgeConfig
     from kgrl.knowledge.sampling import SamplingConfig
     from kgrl.learn.bc_config import BCConfig
-    from kgrl.learn.sampled_rl import RLConfig
+    from kgrl.learn.rl_config import RLConfig
     from kgrl.task.evaluate import EvalConfig
 
     from kgrl.experiments.run import RunConfig

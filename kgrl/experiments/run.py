@@ -45,7 +45,8 @@ from kgrl.knowledge.dtw import demo_checks, demo_warnings
 from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
 from kgrl.knowledge.sampling import SamplingConfig
 from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
-from kgrl.learn.sampled_rl import RLConfig, make_reader, phase_map, sample_states
+from kgrl.learn.rl_config import RLConfig
+from kgrl.learn.sampled_rl import make_reader, phase_map, sample_states
 from kgrl.provenance import provenance
 from kgrl.task import (
     DemoConfig,
@@ -124,7 +125,7 @@ class RunConfig:
 
     def resolved(self, know: Knowledge, choice: dict | None = None) -> "RunConfig":
         """This config with its ``rl.state`` resolved for ``know``
-        (:meth:`kgrl.learn.sampled_rl.RLConfig.resolved`, ``choice`` as there); when 'auto'
+        (:meth:`kgrl.learn.rl_config.RLConfig.resolved`, ``choice`` as there); when 'auto'
         picks the position state, the phase network's options go back to their defaults
         with the phase's own."""
         rl = self.rl.resolved(know, choice)

@@ -47,7 +47,7 @@ def _run_config(job: dict):
     from kgrl.experiments.run import RunConfig
     from kgrl.knowledge.sampling import SamplingConfig
     from kgrl.learn.bc_config import BCConfig
-    from kgrl.learn.sampled_rl import RLConfig
+    from kgrl.learn.rl_config import RLConfig
     from kgrl.task.demos import DemoConfig
     from kgrl.task.evaluate import EvalConfig
 

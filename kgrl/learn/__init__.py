@@ -4,6 +4,7 @@ behaviour cloning, DDPG (SB3) and CMA-ES.
 | module | what |
 |---|---|
 | :mod:`~kgrl.learn.sampled_rl` | :class:`SampledRL`: guided / naive RL on sampled states (§4.2) |
+| :mod:`~kgrl.learn.rl_config` | :class:`RLConfig`: its hyperparameters and the rule that picks the state |
 | :mod:`~kgrl.learn.reader` | :class:`PolicyReader`: a sampled policy read between sample points |
 | :mod:`~kgrl.learn.bc` | behaviour cloning into a torch network (§4.3) |
 | :mod:`~kgrl.learn.ddpg` | experiments 3–4: DDPG with stable-baselines3 |
@@ -15,7 +16,7 @@ Names are imported lazily (torch is only loaded when a network is needed).
 from kgrl._lazy import lazy
 
 _NAMES = {
-    "RLConfig": "kgrl.learn.sampled_rl", "SampledRL": "kgrl.learn.sampled_rl",
+    "RLConfig": "kgrl.learn.rl_config", "SampledRL": "kgrl.learn.sampled_rl",
     "PolicyReader": "kgrl.learn.reader",
     "BCConfig": "kgrl.learn.bc_config", "train_bc": "kgrl.learn.bc", "as_policy": "kgrl.learn.bc",
     "load_network": "kgrl.learn.bc", "save_network": "kgrl.learn.bc", "predict": "kgrl.learn.bc",

@@ -46,207 +46,21 @@ all points are active from the start, and there is no stage rule — every rollo
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from kgrl.config import defaults, require
 from kgrl.errors import ConfigError
 from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
 from kgrl.knowledge.extract import Knowledge
-from kgrl.knowledge.phase import build_phase_map, closest_return, phase_states
+from kgrl.knowledge.phase import build_phase_map, phase_states
 from kgrl.learn.history import painted_before
 from kgrl.learn.kernels import explore, explore_phase
 from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PhaseReader, PolicyReader
+from kgrl.learn.rl_config import AUTO_FIELDS, PHASE_FIELDS, STATES, RLConfig
 from kgrl.task import Task
 from kgrl.task.core import BatchCore, rollout
-
-
-STATES = ("auto", "position", "phase")
-"""The policy's state (:attr:`RLConfig.state`)."""
-
-AUTO_FIELDS = ("auto_distance", "auto_arc")
-"""Read by the ``'auto'`` state's rule only."""
-
-PHASE_FIELDS = ("phase_radius", "phase_band", "phase_ahead", "phase_heading", "phase_back",
-                "phase_travel", "history", "history_lag")
-"""The :class:`RLConfig` fields only the phase state reads."""
-
-
-@dataclass(frozen=True)
-class RLConfig:
-    """Hyperparameters of sampled-state RL (§4.2, §5.2)."""
-
-    method: str = "guided"
-    """'guided' (experiment 1) or 'naive' (experiment 2)."""
-    iterations: int = 100
-    """Complete iterations over all sample points (paper: 100)."""
-    n_cone: int = 10
-    """Constrained random explorations per sample point and iteration (paper: 10)."""
-    n_local: int = 5
-    """Minor local explorations per sample point and iteration (paper: 5)."""
-    max_steps: int = 50
-    """Longest exploration rollout, steps (paper: 50)."""
-    gamma1: float = 0.9
-    """Discount of rewards within a rollout (eq. 10's γ1)."""
-    gamma2: float = 0.9
-    """Discount of the later stage's Q (eq. 10's γ2)."""
-    bootstrap: str = "elapsed"
-    """'elapsed': γ2·γ1^τ·Q_s' (default, see module doc); 'paper': γ2·Q_s'."""
-    r_punish: float = 1000.0
-    """Return of a rollout that never reaches a later stage (eq. 10's R_punish)."""
-    alpha_a: float = 0.5
-    """Policy update coefficient α_a (eq. 11)."""
-    alpha_l: float = 0.5
-    """Library update coefficient α_L (eq. 12)."""
-    alpha_q: float = 0.5
-    """Q update coefficient."""
-    q_target: str = "best"
-    """What Q moves towards: 'best' (default) — the best candidate's return, i.e. the value of
-    the action eq. 11 moves the policy towards (optimistic, as a max over noisy returns is,
-    but bounded by the elapsed-time bootstrap; the prototype found no difference to
-    'current'); 'current' — the return of the current action's rollout (an on-policy
-    estimate, like SARSA)."""
-    library_size: int = 8
-    """N_max^L, entries per sample point's experience-strategy library."""
-    local_angle: float = 0.15
-    """Standard deviation of a local exploration's rotation, radians."""
-    local_length: float = 0.3
-    """Standard deviation of a local exploration's length change, units."""
-    stage_window: int = 3
-    """A rollout succeeds on reaching a stage 1..stage_window ahead (cyclic when closed)."""
-    policy_k: int = 4
-    """Sample points averaged when reading the policy between them (1 = nearest)."""
-    action_length: float = 4.0
-    """Policy actions are renormalised to this length after each update (0 = keep the
-    blended length); the step bound 4 draws the ~600-unit flower in ~150 of 200 steps."""
-    curriculum_iters: int = 10
-    """Iterations over which the active set grows from the demonstrations outwards (0 = all
-    active at once; the naive method ignores it)."""
-    refinements: int = 4
-    """How many times sample points are added along the current drawing (:meth:`SampledRL.refine`),
-    evenly over the run: before iterations ⌊i · iterations / (refinements + 1)⌋, i = 1..
-    refinements (100 iterations: 20, 40, 60, 80). Guided only; 0 = never, the paper's fixed
-    sampled states. Measured in the README ("Refinement")."""
-    refine_spacing: float = 2.0
-    """A position of the drawing becomes a sample point unless one lies within this many
-    units; at most one per refine_spacing × refine_spacing square (one reward cell)."""
-    state: str = "auto"
-    """The policy's state: 'position' (the paper: the pen position alone), 'phase' (position
-    and the knowledge's time stage, tracked along the drawing; :mod:`kgrl.knowledge.phase`):
-    sample states, Q, libraries, the reading between states and refinement then carry the
-    phase, so a stroke that passes one place twice is drawn on both passes — guided and
-    knowledge-only runs, the naive learner has no stages; or 'auto' (default): 'phase' where
-    the stroke comes back to itself — the knowledge's mean comes within ``auto_distance``
-    units of itself between points more than ``auto_arc`` units apart along it
-    (:func:`kgrl.knowledge.phase.closest_return`): loops that cross themselves — else
-    'position' (and always for the naive learner). :meth:`resolved` applies the rule; a
-    run records the state it chose (``metrics.json``, ``policy.npz``). Why this default:
-    README, "Cursive"."""
-    auto_distance: float = 3.0
-    """'auto': the closest return (units) below which a stroke gets the phase state: a
-    crossing returns to ~0, a sharp tip's legs stay about ``auto_arc·sin(θ/2)`` apart
-    (README, "Cursive", for the suite's values)."""
-    auto_arc: float = 30.0
-    """'auto': how far apart along the mean (units) two points must be to count as a return
-    rather than neighbours — longer than a sharp tip's two legs within ``auto_distance``."""
-    phase_radius: float = 15.0
-    """Phase state: a lookup cell holds a tracker entry for every stage whose part of the
-    ProMP mean passes within this many units (past the ±3 reward line and the ~15-unit spread
-    of copied demonstrations)."""
-    phase_band: int = 1
-    """Phase state: the reading at stage j averages the states of stages j ± phase_band, and
-    a point gets a state of its own for every other pass more than phase_band stages away."""
-    phase_ahead: int = 2
-    """Phase state: the tracker moves on at most this many stages at a step."""
-    phase_heading: float = 0.0
-    """Phase state: how many units farther the tracker counts a pass of the mean that runs
-    against the pen's last move (:mod:`kgrl.knowledge.phase`); 0 (default) = by position
-    alone. Why 0: README, "Cursive"."""
-    phase_back: int = 1
-    """Phase state: the tracker may step back this many stages (a pen pushed back)."""
-    phase_travel: float = 0.0
-    """Phase state: the tracker moves past a stage only once the pen has drawn this share of
-    the stage's length of the mean since its phase last changed (:mod:`kgrl.knowledge.phase`);
-    0 = no such rule."""
-    history: bool = False
-    """Phase state: an exploration from a state of stage k starts on the canvas the current
-    drawing had painted before it reached stage k - history_lag, not on a fresh one
-    (:mod:`kgrl.learn.history`); False (default): the paper's fresh canvas. Why off:
-    README, "Cursive"."""
-    history_lag: int = 1
-    """Phase state: stages behind a state whose cells still pay in its explorations."""
-    resample_knowledge: bool = True
-    """Redraw a_know's random target time (eq. 6) every iteration for the cone anchors."""
-    seed: int = 0
-    """Seed of every random draw of the run."""
-
-    def __post_init__(self) -> None:
-        if self.method not in ("guided", "naive"):
-            raise ConfigError(f"method must be 'guided' or 'naive', got {self.method!r}")
-        if self.q_target not in ("current", "best"):
-            raise ConfigError(f"q_target must be 'current' or 'best', got {self.q_target!r}")
-        if self.state not in STATES:
-            raise ConfigError(f"state must be one of {STATES}, got {self.state!r}", field="state")
-        if self.state == "phase" and self.method == "naive":
-            raise ConfigError("state 'phase' needs the knowledge's stages; the naive learner "
-                              "has none (use state 'position')", field="state")
-        require(self, "positive", "phase_radius")
-        require(self, "non_negative", "phase_heading", "phase_travel", "history_lag")
-        for fields, needs, only in ((PHASE_FIELDS, ("phase", "auto"), "the phase state"),
-                                    (AUTO_FIELDS, ("auto",), "the 'auto' state's rule")):
-            changed = [f for f, d in defaults(RLConfig, fields).items() if getattr(self, f) != d]
-            if changed and self.state not in needs:
-                raise ConfigError(f"{changed[0]} is read by {only} only, and the state is "
-                                  f"{self.state!r}", field=changed[0])
-        require(self, "positive", "auto_distance", "auto_arc")
-        require(self, "non_negative", "phase_band", "phase_back")
-        require(self, "at_least_one", "phase_ahead")
-        if self.bootstrap not in ("elapsed", "paper"):
-            raise ConfigError(f"bootstrap must be 'elapsed' or 'paper', got {self.bootstrap!r}")
-        require(self, "at_least_one", "iterations", "max_steps", "library_size", "stage_window",
-                "policy_k")
-        require(self, "non_negative", "n_cone", "n_local", "r_punish", "local_angle",
-                "local_length", "action_length", "curriculum_iters", "refinements", "seed")
-        require(self, "positive", "refine_spacing")
-        require(self, "fraction", "alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2")
-
-    @property
-    def guided(self) -> bool:
-        return self.method == "guided"
-
-    def state_choice(self, know: Knowledge) -> dict:
-        """What the ``state`` rule picks for ``know``: ``{"given", "state"}``, and for
-        'auto' the measured ``closest_return`` (units; None if the mean never comes back)
-        and the ``auto_distance`` it was held against. A run records it (``metrics.json``)."""
-        if self.state != "auto":
-            return {"given": self.state, "state": self.state}
-        back = closest_return(know.stages.mean_traj, know.stages.cyclic, self.auto_arc)
-        phase = self.guided and back < self.auto_distance
-        return {"given": "auto", "state": "phase" if phase else "position",
-                "auto_distance": self.auto_distance,
-                "closest_return": float(back) if np.isfinite(back) else None}
-
-    def resolved(self, know: Knowledge, choice: dict | None = None) -> "RLConfig":
-        """This config with an ``'auto'`` state replaced by the one its rule picks for
-        ``know`` (``choice``, from :meth:`state_choice`, when already made), and the options
-        the picked state does not read (the rule's, and the phase's for 'position') back at
-        their defaults; other states are returned as they are."""
-        if self.state != "auto":
-            return self
-        state = (choice or self.state_choice(know))["state"]
-        unread = AUTO_FIELDS + (() if state == "phase" else PHASE_FIELDS)
-        return replace(self, state=state, **defaults(RLConfig, unread))
-
-    @property
-    def refine_at(self) -> frozenset[int]:
-        """Iterations before which :meth:`SampledRL.refine` runs (see ``refinements``)."""
-        if not self.guided:  # the naive pen has no demonstrations' start to draw from
-            return frozenset()
-        k = self.refinements + 1
-        return frozenset(i for i in (j * self.iterations // k for j in range(1, k))
-                         if 1 <= i < self.iterations)
 
 
 class SampledRL:
