@@ -73,7 +73,7 @@ def test_deploys_a_stroke_within_tolerance(drawing, sim_host, tmp_path, busy_cor
     r = write(tmp_path, rec, d, build_scene(dcfg.layout, dcfg.pen), read_task(drawing), dcfg.layout,
               commanded, cfg, franka)
     # stated tolerance: pen tip within 1 mm RMS / 3 mm max of the plan, joints within 0.01 rad
-    # (measured here: 0.42 / 1.05 mm, 0.0022 rad, idle or beside one or two burnt cores).
+    # (docs/design.md, "The deploy under load": what was measured, and why the stall matters)
     seen = {k: r.get(k) for k in ("tip_error_mm_rms", "tip_error_mm_max", "joint_error_rad_max", "stream_stall_max_s")}
     if r["stream_stall_max_s"] <= STALL_S:
         assert r["tip_error_mm_rms"] <= 1.0 and r["tip_error_mm_max"] <= 3.0 and r["joint_error_rad_max"] <= 0.01, seen
