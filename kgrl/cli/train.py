@@ -22,6 +22,7 @@ def run_config_from_args(args, base=None, method: str | None = None):
     from kgrl.experiments.run import RunConfig
     from kgrl.knowledge import ConeConfig, SamplingConfig
     from kgrl.learn.bc_config import BCConfig
+    from kgrl.learn.register import RegisterConfig
     from kgrl.learn.rl_config import RLConfig
     from kgrl.task import DemoConfig, EvalConfig, TaskConfig
 
@@ -52,6 +53,7 @@ def run_config_from_args(args, base=None, method: str | None = None):
                              else "yes" if args.closed else "no"),
             task=dataclass_from_args(TaskConfig, args, prefix="task_", base=base.task),
             demo=dataclass_from_args(DemoConfig, args, prefix="demo_", base=base.demo),
+            register=dataclass_from_args(RegisterConfig, args, prefix="reg_", base=base.register),
             knowledge=_knowledge(args, base.knowledge),
             sampling=dataclass_from_args(SamplingConfig, args, prefix="s_", base=base.sampling),
             rl=rl, cone=dataclass_from_args(ConeConfig, args, prefix="cone_", base=base.cone),
@@ -65,9 +67,11 @@ def run_config_from_args(args, base=None, method: str | None = None):
         if exc.field in ("record_at", "bc_styles", "seed"):  # RunConfig's own fields
             msg = str(exc).removeprefix(exc.field).lstrip(": ")
             raise ConfigError(f"{option_name('', exc.field)} {msg}", field=exc.field) from None
-        if exc.field and exc.field.startswith("bc."):  # a BC field RunConfig checks
-            msg = str(exc).removeprefix(exc.field).lstrip(": ")
-            raise ConfigError(f"{option_name('bc_', exc.field[3:])} {msg}", field=exc.field) from None
+        for sub, prefix in (("bc.", "bc_"), ("register.", "reg_")):  # a field RunConfig checks
+            if exc.field and exc.field.startswith(sub):
+                msg = str(exc).removeprefix(exc.field).lstrip(": ")
+                raise ConfigError(f"{option_name(prefix, exc.field[len(sub):])} {msg}",
+                                  field=exc.field) from None
         raise
 
 
@@ -140,6 +144,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     from kgrl.knowledge.extract import KnowledgeConfig
     from kgrl.knowledge.sampling import SamplingConfig
     from kgrl.learn.bc_config import BCConfig
+    from kgrl.learn.register import RegisterConfig
     from kgrl.learn.rl_config import RLConfig
     from kgrl.task.evaluate import EvalConfig
 
@@ -164,6 +169,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    help="network styles to clone into; the first is the run's 'bc' result "
                    f"(default: {' '.join(d.bc_styles)})")
     add_demo_source(p)
+    add_dataclass_args(p, RegisterConfig, prefix="reg_")
     add_dataclass_args(p, RLConfig, prefix="rl_", skip=("method", "seed"))
     add_dataclass_args(p, ConeConfig, prefix="cone_")
     add_dataclass_args(p, KnowledgeConfig, prefix="k_")

@@ -3,7 +3,8 @@
 * ``default`` — the package's defaults (sampling band, refinement, the learned pen-down);
 * ``paper`` — exactly the paper's setting: sample states by demonstration density alone
   (``sampling.band`` 0), the fixed sampled states (``rl.refinements`` 0), the drawing from the
-  demonstrations' start (``eval.start_radius`` 0), the position state.
+  demonstrations' start (``eval.start_radius`` 0), the position state, the demonstrations
+  where they were drawn (``register.enabled`` false: :mod:`kgrl.learn.register`).
 
 ``quick`` is a size, not a setting: at most :data:`QUICK_ITERATIONS` RL iterations and
 :data:`QUICK_EPOCHS` BC iterations (``kgrl train --quick``, ``kgrl demo``, the suite's quick preset).
@@ -29,7 +30,8 @@ def paper(cfg, keep_state: bool = False):
     ``keep_state``: leave ``rl.state`` as it is (the suite's ablation of the state)."""
     rl = replace(cfg.rl, refinements=0, state=cfg.rl.state if keep_state else "position")
     return replace(cfg, sampling=replace(cfg.sampling, band=0.0), rl=rl,
-                   eval=replace(cfg.eval, start_radius=0.0))
+                   eval=replace(cfg.eval, start_radius=0.0),
+                   register=replace(cfg.register, enabled=False))
 
 
 def apply(cfg, name: str):

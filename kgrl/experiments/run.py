@@ -8,6 +8,7 @@ Run folder (every file written atomically):
 |---|---|
 | ``config.json`` | the full :class:`RunConfig`, seed included |
 | ``demos.npz``, ``knowledge/`` | the demonstrations and the extracted knowledge |
+| ``knowledge/registration.json`` | where the demonstrations were moved before it (:mod:`kgrl.learn.register`) |
 | ``state.npz`` | RL state after the last completed iteration (resume point), one atomic file |
 | ``progress.csv`` | the per-iteration history (mean return, success rate, Q, ...) |
 | ``provenance.json`` | one entry per invocation: version, git commit, packages, command, time |
@@ -45,6 +46,7 @@ from kgrl.knowledge.dtw import demo_checks, demo_warnings
 from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
 from kgrl.knowledge.sampling import SamplingConfig
 from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
+from kgrl.learn.register import RegisterConfig, register_demos
 from kgrl.learn.rl_config import RLConfig
 from kgrl.learn.sampled_rl import make_reader, phase_map, sample_states
 from kgrl.provenance import provenance
@@ -90,6 +92,8 @@ class RunConfig:
     own), 'yes' or 'no' (``--closed`` / ``--no-closed``)."""
     task: TaskConfig = field(default_factory=TaskConfig)
     demo: DemoConfig = field(default_factory=DemoConfig)
+    register: RegisterConfig = field(default_factory=RegisterConfig)
+    """The demonstrations' placement, learned from rewards before the knowledge (guided only)."""
     knowledge: KnowledgeConfig = field(default_factory=KnowledgeConfig)
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
     rl: RLConfig = field(default_factory=RLConfig)
@@ -108,6 +112,14 @@ class RunConfig:
             if phase_bc:
                 raise ConfigError(f"bc.{phase_bc[0]} is read by the phase state's network only, and "
                                   f"rl.state is {self.rl.state!r}", field="bc." + phase_bc[0])
+        if self.method != "guided" or not self.register.enabled:
+            names = [f for f in RegisterConfig.__dataclass_fields__ if f != "enabled"]
+            given = [f for f, d in defaults(RegisterConfig, names).items() if getattr(self.register, f) != d]
+            if given:
+                why = (f"method is {self.method!r}" if self.method != "guided"
+                       else "the registration is off (register.enabled false)")
+                raise ConfigError(f"register.{given[0]} is read by guided RL's registration only, and "
+                                  f"{why}", field="register." + given[0])
         if not self.bc_styles:
             raise ConfigError("bc_styles must name at least one network style", field="bc_styles")
         bad = [s for s in self.bc_styles if s not in STYLE_NAMES]
@@ -136,11 +148,13 @@ class RunConfig:
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "config.json") -> "RunConfig":
-        subs = {"task": TaskConfig, "demo": DemoConfig, "knowledge": KnowledgeConfig,
+        subs = {"task": TaskConfig, "demo": DemoConfig, "register": RegisterConfig, "knowledge": KnowledgeConfig,
                 "sampling": SamplingConfig, "rl": RLConfig, "cone": ConeConfig, "bc": BCConfig,
                 "eval": EvalConfig}
         if isinstance(d.get("rl"), dict) and "state" not in d["rl"]:
             d = {**d, "rl": {**d["rl"], "state": "position"}}  # a run from before the state
+        if "register" not in d and all(k in d for k in subs if k != "register"):
+            d = {**d, "register": {"enabled": False}}  # a whole config.json from before the registration
         kw = {k: (dataclass_from_dict(subs[k], v, f"{source}:{k}") if k in subs else
                   tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
         return dataclass_from_dict(cls, kw, source)
@@ -200,12 +214,23 @@ class Run:
             save_demos(self.demos, self.out / "demos")
         kdir = self.out / "knowledge"
         if not (kdir / "knowledge.npz").exists():
-            extract_knowledge(self.demos, self.cfg.knowledge, self.cfg.sampling, self.cfg.task).save(kdir)
+            demos = self.demos
+            if self.registers:
+                demos, info = register_demos(self.task, demos, self.cfg.register, self.cfg.rl.seed)
+                atomic_write_json(kdir / "registration.json", info)
+            extract_knowledge(demos, self.cfg.knowledge, self.cfg.sampling, self.cfg.task).save(kdir)
+        reg = kdir / "registration.json"
+        self.registration = read_json(reg) if self.registers and reg.exists() else None
         self.know = Knowledge.load(kdir)  # always from disk: a resumed run sees the same bits
         check_knowledge(self.know, self.cfg, kdir)
         # config.json keeps the state as given ('auto'); the run uses the one it resolves to
         self.state_choice = self.cfg.rl.state_choice(self.know)
         self.cfg = self.cfg.resolved(self.know, self.state_choice)
+
+    @property
+    def registers(self) -> bool:
+        """Whether this run learns the demonstrations' placement (guided RL, enabled)."""
+        return self.cfg.method == "guided" and self.cfg.register.enabled
 
     def load_state(self) -> dict | None:
         """The resume point (``state.npz``: RL arrays + a JSON ``meta`` entry), or None."""

@@ -199,6 +199,8 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     prev = run.load_state() or {}
     setup_time = time.perf_counter() - t_call
     pen_steps = {"pen_down": k_pen_steps}  # environment steps, by what took them
+    if run.registration is not None:  # the demonstrations' placement (kgrl.learn.register)
+        pen_steps = {"register": int(run.registration["env_steps"]), **pen_steps}
     k = Learned(points, stage, k_actions, np.zeros(len(points)), reader, k_policy, k_pen)
     s = _learn(run, k, prev, pen_steps, progress, log)
     final = k_eval if cfg.method == "knowledge" else evaluate_policy(
@@ -225,6 +227,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         "n_refined": int(len(s.points) - len(know.points)), "n_stages": know.stages.n,
         "state": cfg.rl.state, "state_choice": choice, "env_steps": {**pen_steps, "total": int(sum(pen_steps.values()))},
         "task": task.describe(), "provenance": run.provenance, "warnings": run.warnings,
+        "registration": run.registration,
     }
     t_fig = time.perf_counter()
     figures_done((bc_paths, bc_styles))  # Figure 8, then wait for the figures
