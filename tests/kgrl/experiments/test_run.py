@@ -137,6 +137,25 @@ def test_pen_down_episodes_are_counted_and_saved(guided_run):
     assert "from_demos_start" in m["bc"] and "coverage" in m["bc"]["from_demos_start"]
 
 
+def test_the_registration_is_counted_and_its_demonstrations_are_the_knowledge(guided_run):
+    from kgrl.knowledge import Knowledge
+
+    out, m = guided_run
+    reg = json.loads((out / "knowledge" / "registration.json").read_text())
+    assert m["registration"] == reg and reg["env_steps"] == reg["episodes"] * 200  # the flower: 200 steps
+    assert m["env_steps"]["register"] == reg["env_steps"] > 0
+    assert reg["return_after"] >= reg["return_before"]
+    # the saved demonstrations are the given ones (6 units off the line, the paper profile);
+    # the knowledge, extracted from them moved by p*, lies on the line
+    from kgrl.task import StandardTrajectory
+
+    flower = StandardTrajectory.flower()
+    raw = load_npz(out / "demos" / "demos.npz")
+    off = np.mean([flower.distance(d).mean() for d in raw.values()])
+    know = Knowledge.load(out / "knowledge")
+    assert off > 4 and flower.distance(know.promp.mean()).mean() < 0.5 * off
+
+
 @pytest.mark.slow
 def test_a_phase_run_draws_with_its_tracker(tmp_path):
 
