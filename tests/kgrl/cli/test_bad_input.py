@@ -66,6 +66,9 @@ TRAIN_OPTIONS = [
     (["--demo-n-demos", "0"], "n-demos must be in 1..1000"),
     (["--demo-tremor", "-1"], "--demo-tremor must be >= 0"),
     (["--method", "ppo"], "--method: invalid choice"),
+    (["--reg-grid-step", "0"], "--reg-grid-step must be > 0"),
+    (["--method", "naive", "--reg-shift", "20"], "--reg-shift is read by guided RL's registration only, and method is 'naive'"),
+    (["--preset", "paper", "--reg-generations", "5"], "--reg-generations is read by guided RL's registration only"),
 ]
 
 
