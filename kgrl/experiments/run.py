@@ -204,6 +204,11 @@ class Run:
         past = read_json(prov_file, list) if prov_file.exists() else []
         atomic_write_json(prov_file, past + [{**self.provenance, "resumed": bool(past)}])
         self.task = task_of(self.cfg)
+        kdir = self.out / "knowledge"
+        if self.registers and not (kdir / "knowledge.npz").exists():
+            from kgrl.experiments.background import import_in_background
+
+            import_in_background("cma")  # ~1 s (scipy.stats): while the demonstrations load
         self.demos = (load_demos(self.cfg.demos_path, self.cfg.task) if self.cfg.demos_path
                       else generate_demos(self.task.standard, self.cfg.demo, self.cfg.task))
         self.warnings = (demo_checks(self.demos, self.task.standard, self.cfg.demos_path)
@@ -212,7 +217,6 @@ class Run:
             print(f"kgrl: warning: {w}", file=sys.stderr)
         if not (self.out / "demos" / "demos.npz").exists():
             save_demos(self.demos, self.out / "demos")
-        kdir = self.out / "knowledge"
         if not (kdir / "knowledge.npz").exists():
             demos = self.demos
             if self.registers:
