@@ -208,7 +208,7 @@ class Run:
         if self.registers and not (kdir / "knowledge.npz").exists():
             from kgrl.experiments.background import import_in_background
 
-            import_in_background("cma")  # ~1 s (scipy.stats): while the demonstrations load
+            import_in_background("cma")  # it loads scipy.stats: while the demonstrations load
         self.demos = (load_demos(self.cfg.demos_path, self.cfg.task) if self.cfg.demos_path
                       else generate_demos(self.task.standard, self.cfg.demo, self.cfg.task))
         self.warnings = (demo_checks(self.demos, self.task.standard, self.cfg.demos_path)

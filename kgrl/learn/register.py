@@ -41,6 +41,10 @@ from kgrl.config import require
 from kgrl.errors import ConfigError
 from kgrl.learn.cmaes import episode_returns
 
+MAX_GRID = 101 ** 2
+"""Most translations the grid may hold (±200 units every 4): each is one episode, all stepped
+together (each with its one-time memory of the rewarded cells)."""
+
 
 @dataclass(frozen=True)
 class RegisterConfig:
@@ -68,6 +72,20 @@ class RegisterConfig:
         require(self, "non_negative", "shift", "generations")
         if self.popsize < 2:
             raise ConfigError(f"popsize must be >= 2, got {self.popsize}", field="popsize")
+        n = self.grid_axis_size() ** 2
+        if n > MAX_GRID:
+            raise ConfigError(f"shift {self.shift:g} every grid_step {self.grid_step:g} makes {n:,} "
+                              f"translations (one episode each); at most {MAX_GRID:,}", field="shift")
+
+    def grid_axis_size(self) -> int:
+        """``len(grid_axis())``, counted without building it."""
+        k = self.shift / self.grid_step
+        return int(np.floor(2 * k + 1e-9)) + 1 + (abs(k - round(k)) > 1e-9)
+
+    def grid_axis(self) -> np.ndarray:
+        """The translations of one axis (units), 0 included: the identity is always a candidate."""
+        g = np.arange(-self.shift, self.shift + 1e-9, self.grid_step)
+        return np.unique(np.concatenate([g, [0.0]]))
 
 
 def arc_mean(demos: list[np.ndarray], spacing: float) -> np.ndarray:
@@ -121,8 +139,7 @@ def register_demos(task, demos: list[np.ndarray], config: RegisterConfig = Regis
     def returns(P: np.ndarray) -> np.ndarray:
         return episode_returns(task, candidate_paths(curve, P, centre, step, T))
 
-    g = np.arange(-config.shift, config.shift + 1e-9, config.grid_step)
-    g = np.unique(np.concatenate([g, [0.0]]))  # the identity is always a candidate
+    g = config.grid_axis()
     grid = np.zeros((len(g) ** 2, 4))
     grid[:, 0], grid[:, 1] = np.repeat(g, len(g)), np.tile(g, len(g))
     r = returns(grid)
@@ -152,4 +169,4 @@ def register_demos(task, demos: list[np.ndarray], config: RegisterConfig = Regis
     return out, info
 
 
-__all__ = ["RegisterConfig", "register_demos", "arc_mean", "similarity", "candidate_paths"]
+__all__ = ["MAX_GRID", "RegisterConfig", "register_demos", "arc_mean", "similarity", "candidate_paths"]

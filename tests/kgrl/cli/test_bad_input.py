@@ -67,6 +67,7 @@ TRAIN_OPTIONS = [
     (["--demo-tremor", "-1"], "--demo-tremor must be >= 0"),
     (["--method", "ppo"], "--method: invalid choice"),
     (["--reg-grid-step", "0"], "--reg-grid-step must be > 0"),
+    (["--reg-shift", "100000"], r"--reg-shift .*translations \(one episode each\); at most 10,201"),
     (["--method", "naive", "--reg-shift", "20"], "--reg-shift is read by guided RL's registration only, and method is 'naive'"),
     (["--preset", "paper", "--reg-generations", "5"], "--reg-generations is read by guided RL's registration only"),
 ]

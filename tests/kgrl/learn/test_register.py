@@ -83,6 +83,12 @@ def test_registration_options_are_refused_where_nothing_reads_them():
     assert paper(RunConfig()).register.enabled is False
     with pytest.raises(ConfigError, match="grid_step"):
         RegisterConfig(grid_step=0.0)
+    for shift, step in [(40, 4), (10, 4), (0, 4), (39.9, 4), (7.5, 2.5), (1, 0.3)]:  # counted = built
+        c = RegisterConfig(shift=shift, grid_step=step)
+        assert c.grid_axis_size() == len(c.grid_axis()) and 0.0 in c.grid_axis()
+    RegisterConfig(shift=200.0)
+    with pytest.raises(ConfigError, match="shift 201 every grid_step 4 makes 10,404 translations"):
+        RegisterConfig(shift=201.0)
 
 
 def test_a_config_from_before_the_registration_does_not_register():
