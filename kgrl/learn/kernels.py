@@ -10,18 +10,23 @@ loop it replaces (kept as the reference, ``backend="numpy"``; tested bit-identic
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
+from kgrl.learn.threads import cores
 from kgrl.task import kernels as core_kernels
 
 numba = core_kernels.numba
 
 
-def _explore(q, first, field, nearest, res, lnx, lny, stage, s0, terminal, gpow, window,
+def _explore(start, stride, q, first, field, nearest, res, lnx, lny, stage, s0, terminal, gpow, window,
              n_stages, cyclic, guided, max_steps, bound, hx, hy, cell, nx, ny, k, ids, rewards,
              visited, G, tau, hit):
-    r"""Run the rollouts; fills ``G`` (discounted rewards, eq. 10's sum), ``tau``, ``hit``
-    (guided: the sample point of the later stage reached) and returns the pen-steps taken.
+    r"""Run the rollouts ``start, start + stride, …``; fills ``G`` (discounted rewards, eq.
+    10's sum), ``tau``, ``hit`` (guided: the sample point of the later stage reached) and
+    returns the pen-steps taken. Rollouts share nothing (each pen has its own row of the
+    one-time memory), so threads may run interleaved ones at once (:func:`run_split`).
 
     Args:
         q: ``(2, M)`` start positions (updated to the end positions).
@@ -32,7 +37,7 @@ def _explore(q, first, field, nearest, res, lnx, lny, stage, s0, terminal, gpow,
     """
     tx, ty, bx, by = core_kernels._scratch()
     steps = 0
-    for p in range(q.shape[1]):
+    for p in range(start, q.shape[1], stride):
         for t in range(max_steps):
             if t == 0:
                 ax, ay = first[p, 0], first[p, 1]
@@ -123,7 +128,7 @@ def _track(phase, walked, x, y, px, py, res, lnx, lny, ent, ent_stage, ent_dist,
     return new, row, (walked + mn if new == phase else 0.0)
 
 
-def _explore_phase(q, first, field, nearest, res, lnx, lny, ent, ent_stage, ent_dist,
+def _explore_phase(start, stride, q, first, field, nearest, res, lnx, lny, ent, ent_stage, ent_dist,
                    far_stage, n_stages, cyclic, ahead, back, ent_dir, heading, stage_len, travel,
                    s0, w0, terminal, gpow, window,
                    max_steps, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, G, tau, hit):
@@ -131,10 +136,10 @@ def _explore_phase(q, first, field, nearest, res, lnx, lny, ent, ent_stage, ent_
     ``s0`` (and ``w0`` units of it drawn); after every move the tracker (:func:`_track`) gives
     the pen its phase and the row it reads next; the rollout succeeds when the phase is
     1..``window`` stages ahead of ``s0`` (``hit``: the row's nearest state). Returns the
-    pen-steps taken."""
+    pen-steps taken (of the rollouts ``start, start + stride, …``, as :func:`_explore`)."""
     tx, ty, bx, by = core_kernels._scratch()
     steps = 0
-    for p in range(q.shape[1]):
+    for p in range(start, q.shape[1], stride):
         ph = s0[p]
         w = w0[p]
         row = 0
@@ -195,4 +200,34 @@ explore_phase = _jit(_explore_phase) if numba else None
 rollout_phase = _jit(_rollout_phase) if numba else None
 """Compiled :func:`_rollout_phase` (None without numba)."""
 
-__all__ = ["explore", "combine", "track", "explore_phase", "rollout_phase"]
+
+
+def run_split(kernel, *args, workers: int | None = None) -> int:
+    """``kernel(i, n, *args)`` for ``i = 0 … n-1`` at once, ``n`` = ``workers`` (default
+    :func:`kgrl.learn.threads.cores`): thread ``i`` runs the rollouts ``i, i + n, …`` (the
+    compiled kernels release the GIL; interleaved, so long and short rollouts share out
+    evenly), the calling thread the first share. Returns the pen-steps of all. The rollouts
+    share nothing, so the result is the same for every ``n`` (tested bit-identical)."""
+    n = cores() if workers is None else workers
+    if n <= 1:
+        return int(kernel(0, 1, *args))
+    steps, errors = [0] * n, []
+
+    def work(i: int) -> None:
+        try:
+            steps[i] = kernel(i, n, *args)
+        except BaseException as e:  # re-raised on the calling thread
+            errors.append(e)
+
+    threads = [threading.Thread(target=work, args=(i,), daemon=True) for i in range(1, n)]
+    for t in threads:
+        t.start()
+    work(0)
+    for t in threads:
+        t.join()
+    if errors:
+        raise errors[0]
+    return int(sum(steps))
+
+
+__all__ = ["explore", "combine", "track", "explore_phase", "rollout_phase", "run_split"]

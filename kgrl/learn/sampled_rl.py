@@ -56,7 +56,7 @@ from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
 from kgrl.knowledge.extract import Knowledge
 from kgrl.knowledge.phase import build_phase_map, phase_states
 from kgrl.learn.history import painted_before
-from kgrl.learn.kernels import explore, explore_phase
+from kgrl.learn.kernels import explore, explore_phase, run_split
 from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PhaseReader, PolicyReader
 from kgrl.learn.rl_config import AUTO_FIELDS, PHASE_FIELDS, STATES, RLConfig
 from kgrl.task import Task
@@ -178,10 +178,10 @@ class SampledRL:
             rd = self.reader
             gpow = np.array([cfg.gamma1 ** t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
-            steps = explore(q, np.ascontiguousarray(acts, dtype=np.float64), self.policy.field,
-                            rd.nearest, rd.res, rd.nx, rd.ny, self.stage, s0, terminal, gpow,
-                            cfg.stage_window, know.stages.n, know.stages.cyclic, cfg.guided,
-                            cfg.max_steps, *grid, G, tau, hit)
+            steps = run_split(explore, q, np.ascontiguousarray(acts, dtype=np.float64),
+                              self.policy.field, rd.nearest, rd.res, rd.nx, rd.ny, self.stage, s0,
+                              terminal, gpow, cfg.stage_window, know.stages.n, know.stages.cyclic,
+                              cfg.guided, cfg.max_steps, *grid, G, tau, hit)
         for t in range(cfg.max_steps if core.backend == "numpy" and self.pmap is None else 0):
             pos = core.pos[alive]
             act = acts[alive] if t == 0 else self.policy(pos)
@@ -220,9 +220,9 @@ class SampledRL:
         if core.backend == "numba":
             gpow = np.array([cfg.gamma1 ** t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
-            return explore_phase(q, np.ascontiguousarray(acts, dtype=np.float64), field,
-                                 rd.nearest, pm.res, pm.nx, pm.ny, *pm.arrays(), s0, w0, terminal,
-                                 gpow, cfg.stage_window, cfg.max_steps, *grid, G, tau, hit)
+            return run_split(explore_phase, q, np.ascontiguousarray(acts, dtype=np.float64),
+                             field, rd.nearest, pm.res, pm.nx, pm.ny, *pm.arrays(), s0, w0,
+                             terminal, gpow, cfg.stage_window, cfg.max_steps, *grid, G, tau, hit)
         alive = np.arange(core.n)
         phase = s0.copy()
         walked = w0

@@ -192,10 +192,12 @@ def test_a_loop_that_crosses_itself_is_drawn_with_the_phase_state_only(elle, tra
     assert phase > 0.8
 
 
-@pytest.mark.parametrize("travel", [0.0, 0.5])
-def test_phase_rollouts_numpy_is_the_compiled_kernel(elle, trained, monkeypatch, travel):
+@pytest.mark.parametrize("travel,cores", [(0.0, "1"), (0.5, "3")])
+def test_phase_rollouts_numpy_is_the_compiled_kernel(elle, trained, monkeypatch, travel, cores):
+    """The compiled rollouts, shared out over ``cores`` threads, equal the numpy loop's."""
     import dataclasses
 
+    monkeypatch.setenv("KGRL_CORES", cores)
     task, know, _ = elle
     rl = trained["phase"]
     monkeypatch.setattr(rl, "pmap", dataclasses.replace(rl.pmap, travel=travel))

@@ -255,10 +255,12 @@ def test_naive_bootstraps_on_the_q_where_the_rollout_ends(task, know):
     assert ro["success"].all() and (ro["tau"] == 6).all()
 
 
-@pytest.mark.parametrize("method", ["guided", "naive"])
+@pytest.mark.parametrize("method,cores", [("guided", "1"), ("guided", "3"), ("naive", "2")])
 def test_compiled_rollouts_are_bit_identical_to_the_numpy_reference(task, know, open_know,
-                                                                    monkeypatch, method):
-    """Whole iterations with the compiled exploration kernel and with the numpy loop."""
+                                                                    monkeypatch, method, cores):
+    """Whole iterations with the compiled exploration kernel — its rollouts shared out over
+    ``cores`` threads (:func:`kgrl.learn.kernels.run_split`) — and with the numpy loop."""
+    monkeypatch.setenv("KGRL_CORES", cores)
     for knowledge in (know, open_know):
         runs = {}
         for backend in ("numba", "numpy"):
