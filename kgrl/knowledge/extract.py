@@ -133,16 +133,29 @@ class Knowledge:
         # conditioned mean = base(τ) + gain_s(τ) · innovation; window means via prefix sums
         base = self.promp.mean()  # (N, 2)
         cbase = np.vstack([np.zeros((1, 2)), np.cumsum(base, axis=0)])
-        uniq, inv = np.unique(st.times[s], return_inverse=True)
-        phi = self.promp.basis()
-        gains = np.stack([phi @ self.promp.gain(t, self.config.sigma_y).T for t in uniq])
-        cgain = np.concatenate([np.zeros((len(uniq), 1, 2)), np.cumsum(gains, axis=1)], axis=1)
+        cgain, inv = self._stage_gains()
+        inv = inv[s]
         cnt = (b - tau + 1)[:, None]
         win_base = (cbase[b + 1] - cbase[tau]) / cnt
         win_gain = (cgain[inv, b + 1] - cgain[inv, tau]) / cnt
         innov = p - self.promp.mean(st.times[s])
         target = win_base + win_gain * innov
         return target - p
+
+    def _stage_gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """Prefix sums over time of :math:`\Phi K_t^\top` (the conditioning gain of eq. 5
+        seen along the trajectory) for every stage's conditioning time :math:`t_s`, and each
+        stage's row in them. They depend on the ProMP, the stages and ``sigma_y`` only, so
+        they are computed once (RL asks for the knowledge action every iteration)."""
+        key = (id(self.promp), id(self.stages), self.config.sigma_y)
+        cached = getattr(self, "_gains", None)
+        if cached is None or cached[0] != key:
+            uniq, inv = np.unique(self.stages.times, return_inverse=True)
+            phi = self.promp.basis()
+            gains = np.stack([phi @ self.promp.gain(t, self.config.sigma_y).T for t in uniq])
+            cgain = np.concatenate([np.zeros((len(uniq), 1, 2)), np.cumsum(gains, axis=1)], axis=1)
+            cached = self._gains = (key, cgain, inv.reshape(-1))
+        return cached[1], cached[2]
 
     # -- files -------------------------------------------------------------------------
     def save(self, out_dir: str | Path) -> None:
