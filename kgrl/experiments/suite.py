@@ -247,7 +247,7 @@ def make_jobs(out: Path, methods, seeds, shapes, preset: str,
     for sh in shapes:  # every stroke readable before the first run starts
         if sh:
             try:
-                standard(sh)
+                standard(sh, option="--shapes")
             except ConfigError as exc:
                 raise ConfigError(f"--shapes: {exc}") from None
     bad_p = set(profiles) - set(PROFILES)

@@ -198,15 +198,16 @@ def shape_points(name: str) -> tuple[np.ndarray, bool]:
 
 
 def standard(spec: str | Path, config: TaskConfig | None = None,
-             closed: bool | None = None) -> StandardTrajectory:
+             closed: bool | None = None, option: str = "--standard") -> StandardTrajectory:
     """The standard trajectory ``spec`` names: a suite shape, or a CSV/NPZ polyline file.
 
-    A name that is neither a shape nor an existing file is an error listing the shapes.
+    A name that is neither a shape nor an existing file is an error listing the shapes; the
+    error names ``option``, the command-line option the name came from.
     """
     cfg = config or TaskConfig()
     s = str(spec)
     if not s.strip():
-        raise DemoFileError("--standard '': name a suite shape or a CSV/NPZ file (omit it for the flower)")
+        raise DemoFileError(f"{option} '': name a suite shape or a CSV/NPZ file (omit it for the flower)")
     if s in SHAPES:
         if s == "flower" and closed is not False:
             return StandardTrajectory.flower()
@@ -214,9 +215,9 @@ def standard(spec: str | Path, config: TaskConfig | None = None,
         return StandardTrajectory(pts, closed=is_closed if closed is None else closed, name=s)
     p = Path(s)
     if not p.exists() and p.is_symlink():
-        raise DemoFileError(f"--standard {s}: a symbolic link that leads nowhere (missing target, or a loop)")
+        raise DemoFileError(f"{option} {s}: a symbolic link that leads nowhere (missing target, or a loop)")
     if not p.exists() and p.suffix.lower() not in (".csv", ".npz"):
-        raise DemoFileError(f"--standard {s}: neither a suite shape ({', '.join(SHAPES)}) nor "
+        raise DemoFileError(f"{option} {s}: neither a suite shape ({', '.join(SHAPES)}) nor "
                             "a CSV/NPZ file")
     std = StandardTrajectory.from_file(p, cfg, closed)
     if std.length() < MIN_STROKE_CELLS * cfg.cell:

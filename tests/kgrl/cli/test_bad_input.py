@@ -395,7 +395,7 @@ def test_an_empty_standard_is_refused(tmp_path, capsys):
     assert code == 2 and "--standard '': name a suite shape" in err, err
 
 
-@pytest.mark.parametrize("shape,match", [("nosuch", "neither a suite shape"),
+@pytest.mark.parametrize("shape,match", [("nosuch", "--shapes nosuch: neither a suite shape"),
                                          ("bad.npz", "bad.npz: not an NPZ file")])
 def test_suite_shapes_are_checked_before_it_starts(tmp_path, capsys, shape, match):
     if shape.endswith(".npz"):
