@@ -33,7 +33,7 @@ def _steps(text: str) -> int:
 def _add_draw_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-video", action="store_true", help="skip drawing.mp4")
     p.add_argument("--no-rerun", action="store_true", help="skip run.rrd")
-    p.add_argument("--fps", type=positive_int, default=20, help="video frame rate (default %(default)s)")
+    p.add_argument("--fps", type=positive_int, default=None, help="video frame rate (default 20)")
     p.add_argument("--steps", type=_steps, default=None,
                    help=f"policy steps (default: the episode length; at most {MAX_EPISODE_STEPS:,})")
     p.add_argument("--full-episode", action="store_true",
@@ -61,7 +61,7 @@ def _add_live_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--serve", nargs="?", const="127.0.0.1", default=None, metavar="IP",
                    help="also serve the recording over gRPC until Ctrl-C, on this machine only unless "
                    "you name another address (open it with `rerun rerun+http://IP:PORT/proxy`)")
-    g.add_argument("--serve-port", type=positive_int, default=9876, help="port of --serve (default %(default)s)")
+    g.add_argument("--serve-port", type=positive_int, default=None, help="port of --serve (default 9876)")
     g.add_argument("--save", type=Path, default=None, metavar="RRD",
                    help="where the .rrd goes (default: run.rrd in --out)")
     p.add_argument("--viewer", action="store_true",
@@ -121,7 +121,7 @@ def canvas_path_from_args(args):
     know = extract_knowledge(demos, task_config=task.config)
     if args.demos_mean:
         return task, know.stages.mean_traj, "mean of the demonstrations (ProMP mean)"
-    rng = np.random.default_rng(args.seed)
+    rng = np.random.default_rng(0 if args.seed is None else args.seed)
     path, m = policy_path(task, know, lambda p: task.config.max_step * unit(know.knowledge_action(p, rng)),
                            args.steps, args.full_episode)
     return task, path, f"knowledge policy: canvas coverage {m['coverage']:.3f}, closed {m['closed']}"
@@ -143,6 +143,38 @@ def print_score(s: dict, out) -> None:
               + " cm/s the executed joints broke a Franka limit (--motion-slowdown)")
 
 
+def unread_options(args, sinks_only: bool = False) -> list[str]:
+    """The options of ``kgrl draw`` (``kgrl demo``: ``sinks_only``, the video's and Rerun's)
+    given where nothing reads them, each with what would read it. The commands refuse them:
+    an option accepted and ignored lets a user believe it acted."""
+    def given(prefix: str) -> list[str]:
+        return ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
+                if k.startswith(prefix) and k != "disturb_kind" and v is not None]
+
+    unread = []
+    if args.no_video and args.fps is not None:
+        unread.append("--fps (the video's, and --no-video draws none)")
+    if args.no_rerun:
+        unread += [f"{o} (a Rerun sink, and --no-rerun records nothing)"
+                   for o in ("--save", "--serve", "--connect") if getattr(args, o[2:], None) is not None]
+    if sinks_only:
+        return unread
+    if args.serve is None and args.serve_port is not None:
+        unread.append("--serve-port (the port of --serve)")
+    disturbed = args.disturb_kind not in (None, "none")
+    if not disturbed:
+        unread += [f"{o} (read with --disturb KIND)" for o in given("disturb_")]
+    if not (args.closed_loop or disturbed):
+        unread += [f"{o} (read by --closed-loop or a --disturb run)" for o in given("loop_")]
+    if args.style is not None and not args.policy:
+        unread.append("--style (the network of a --policy run)")
+    if args.demos is not None and not (args.knowledge or args.demos_mean):
+        unread.append("--demos (read by --knowledge and --demos-mean)")
+    if args.seed is not None and not args.knowledge:
+        unread.append("--seed (the knowledge policy's, --knowledge)")
+    return unread
+
+
 def cmd_draw(args) -> int:
     from kgrl.errors import ConfigError
     from robot.online.disturb import DisturbConfig
@@ -151,6 +183,9 @@ def cmd_draw(args) -> int:
 
     if args.viewer:
         _check_display()
+    unread = unread_options(args, sinks_only=bool(args.policy and (Path(args.policy) / "drawing.json").is_file()))
+    if unread:
+        raise ConfigError("given where nothing reads it: " + "; ".join(unread))
     if args.policy and (args.standard or args.closed is not None):
         raise ConfigError("--standard/--closed: a --policy run draws the stroke it learned "
                           "(its config.json); train another run for another stroke")
@@ -226,6 +261,11 @@ def cmd_demo(args) -> int:
     out = Path(args.out)
     t0 = time.perf_counter()
     find_panda_dir()  # before minutes of learning: the arm must be there to draw
+    unread = unread_options(args, sinks_only=True)
+    if unread:
+        from kgrl.errors import ConfigError
+
+        raise ConfigError("given where nothing reads it: " + "; ".join(unread))
     draw_cfg = draw_config_from_args(args)  # bad drawing options fail now, not after the learning
     if args.full and args.quick:
         from kgrl.errors import ConfigError
@@ -315,7 +355,8 @@ def register(sub, task_parent) -> None:
                    help="BC network style of --policy (default: the run's first), or 'sampled' for "
                    "the sampled policy itself (policy.npz)")
     p.add_argument("--demos", type=Path, default=None, help="demonstrations for --knowledge/--demos-mean")
-    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the knowledge policy's target times (default %(default)s)")
+    p.add_argument("--seed", type=nonneg_int, default=None,
+                   help="seed of the knowledge policy's target times (--knowledge; default 0)")
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     _add_draw_options(p)

@@ -16,8 +16,9 @@ def draw_drawing_command(args, cfg) -> int:
     from robot.online.loop import LoopConfig
 
     given = [o for o, v in (("--steps", args.steps), ("--full-episode", args.full_episode),
-                            ("--viewer", args.viewer), ("--rerun-serve", cfg.rerun_serve),
-                            ("--rerun-connect", cfg.rerun_connect)) if v]
+                            ("--viewer", args.viewer), ("--serve", cfg.rerun_serve),
+                            ("--connect", cfg.rerun_connect), ("--serve-port", args.serve_port),
+                            ("--seed", args.seed), ("--demos", args.demos)) if v not in (None, False, "")]
     given += ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
               if k.startswith("disturb_") and v is not None]
     if not args.closed_loop:

@@ -30,10 +30,10 @@ def draw_config_from_args(args):
                       motion=dataclass_from_args(MotionConfig, args, prefix="motion_"),
                       control=dataclass_from_args(ControlConfig, args, prefix="ik_"),
                       video=not getattr(args, "no_video", True), rerun=not args.no_rerun,
-                      fps=getattr(args, "fps", 20),
+                      fps=getattr(args, "fps", None) or 20,
                       rerun_save=str(getattr(args, "save", None) or ""),
                       rerun_connect=getattr(args, "connect", None) or "",
-                      rerun_serve=serve or "", rerun_port=getattr(args, "serve_port", 9876))
+                      rerun_serve=serve or "", rerun_port=getattr(args, "serve_port", None) or 9876)
 
 
 def add_scene_options(p: argparse.ArgumentParser) -> None:

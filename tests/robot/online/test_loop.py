@@ -142,11 +142,49 @@ def test_robustness_report(run_dir, tmp_path):
     (["--connect", "garbage"], "--connect 'garbage': expected a viewer URL"),
     (["--save", "/nonexistent/dir/x.rrd"], "--save /nonexistent/dir/x.rrd: expected an .rrd file in an existing folder"),
     (["--serve", "not-an-ip"], "--serve 'not-an-ip': expected an IP address"),
-    (["--serve-port", "70000"], "--serve-port must be in 1..65535"),
+    (["--serve", "127.0.0.1", "--serve-port", "70000"], "--serve-port must be in 1..65535"),
 ])
 def test_bad_live_options(run_dir, tmp_path, capsys, extra, message):
     assert main(["draw", "--policy", str(run_dir), "--out", str(tmp_path / "x"), "--no-video", *extra]) == 2
     assert message in capsys.readouterr().err
+
+
+UNREAD = [  # (source, options) -> the message naming each option and what would read it
+    (["--policy"], ["--serve-port", "9000"], "--serve-port (the port of --serve)"),
+    (["--policy"], ["--fps", "5"], "--fps (the video's, and --no-video draws none)"),
+    (["--policy"], ["--no-rerun", "--save", "{tmp}/x.rrd"], "--save (a Rerun sink, and --no-rerun"),
+    (["--policy"], ["--disturb-seed", "3"], "--disturb-seed (read with --disturb KIND)"),
+    (["--policy"], ["--disturb", "none", "--disturb-push-force", "5"], "--disturb-push-force (read with"),
+    (["--policy"], ["--loop-gate-mm", "3"], "--loop-gate-mm (read by --closed-loop or a --disturb run)"),
+    (["--demos-mean"], ["--style", "fourier"], "--style (the network of a --policy run)"),
+    (["--policy"], ["--demos", "{tmp}"], "--demos (read by --knowledge and --demos-mean)"),
+    (["--demos-mean"], ["--seed", "2"], "--seed (the knowledge policy's, --knowledge)"),
+]
+
+
+@pytest.mark.parametrize("source, extra, message", UNREAD, ids=[e[0] for _, e, _ in UNREAD])
+def test_options_nothing_reads_are_refused(run_dir, tmp_path, capsys, source, extra, message):
+    """An option given where nothing reads it is refused before any work, naming it."""
+    src = [*source, str(run_dir)] if source == ["--policy"] else source
+    extra = [e.replace("{tmp}", str(tmp_path)) for e in extra]
+    assert main(["draw", *src, "--out", str(tmp_path / "x"), "--no-video", *extra]) == 2
+    err = capsys.readouterr().err
+    assert "given where nothing reads it: " in err and message in err, err
+    assert not (tmp_path / "x").exists()
+
+
+def test_options_are_read_where_they_act(run_dir, tmp_path, monkeypatch):
+    """The same options where they act pass the check (each one's effect is tested elsewhere)."""
+    from robot.commands.cli import unread_options
+    from kgrl.cli import make_parser
+
+    p = make_parser()
+    for argv in (["--policy", str(run_dir), "--serve", "--serve-port", "9000", "--fps", "5"],
+                 ["--policy", str(run_dir), "--disturb", "push", "--disturb-seed", "3", "--loop-gate-mm", "3"],
+                 ["--policy", str(run_dir), "--closed-loop", "--loop-gate-mm", "3", "--style", "fourier"],
+                 ["--knowledge", "--demos", str(tmp_path), "--seed", "2"],
+                 ["--demos-mean", "--demos", str(tmp_path), "--no-rerun"]):
+        assert unread_options(p.parse_args(["draw", *argv, "--out", str(tmp_path / "x")])) == [], argv
 
 
 def test_closed_loop_needs_a_policy_and_viewer_a_display(tmp_path, capsys, monkeypatch, scene):
