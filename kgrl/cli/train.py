@@ -43,6 +43,9 @@ def run_config_from_args(args, base=None, method: str | None = None):
         record = base.record_at
     else:
         record = tuple(sorted({min(i, rl.iterations) for i in RunConfig().record_at}))
+    from kgrl.cli.knowledge import generated_only
+
+    generated_only(args, str(args.demos) if getattr(args, "demos", None) else base.demos_path)
     try:
         cfg = RunConfig(
             method=method, seed=seed, record_at=record,

@@ -447,3 +447,18 @@ def test_a_run_whose_knowledge_does_not_match_its_config_is_refused(run_dir, tmp
     code, err = run(["draw", "--policy", str(copy), "--out", str(tmp_path / "d"), "--no-video",
                      "--no-rerun", "--no-progress"], capsys)
     assert code == 2 and "the saved knowledge does not match config.json" in err and "l_thre" in err, err
+
+
+@pytest.mark.parametrize("cmd", ["train", "knowledge"])
+def test_demo_options_with_given_demonstrations_are_refused(tmp_path, capsys, cmd):
+    """--demo-* shape generated demonstrations: with --demos they would be ignored."""
+    from kgrl.task import DemoConfig, generate_demos, save_demos
+    from kgrl.task.stroke import StandardTrajectory
+
+    demos = tmp_path / "demos"
+    save_demos(generate_demos(StandardTrajectory.flower(), DemoConfig(n_demos=3)), demos)
+    code, err = run([cmd, "--demos", str(demos), "--demo-n-demos", "4", "--demo-profile", "online",
+                     "--out", str(tmp_path / "r")], capsys)
+    assert code == 2, err
+    assert f"--demo-n-demos, --demo-profile shape generated demonstrations only, and these come from {demos}" in err, err
+    assert not (tmp_path / "r").exists()
