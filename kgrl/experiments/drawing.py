@@ -89,7 +89,9 @@ def learn_drawing(out: str | Path, strokes: list[Stroke], base, source: str,
     if f.exists() and not resume:
         raise RunFolderError(f"{out}: already holds a drawing run; pass --resume to continue it, "
                              "or choose another --out")
-    if resume and f.exists():
+    if resume and not f.exists():
+        raise RunFolderError(f"{out}: nothing to resume (no {DRAWING_FILE})")
+    if resume:
         old = read_json(f)
         if [s["folder"] for s in old.get("strokes", [])] != names:
             raise RunFolderError(f"{f}: its strokes ({len(old.get('strokes', []))}) are not this drawing's "

@@ -55,6 +55,10 @@ def test_resume_learns_only_the_unfinished_stroke(drawing_run, tmp_path):
     assert rec["status"] == "done"
     with pytest.raises(RunFolderError, match="already holds a drawing run"):
         learn_drawing(run, read_drawing(svg), RunConfig.from_dict(d["config"]), svg)
+    with pytest.raises(RunFolderError, match=r"nothing to resume \(no drawing.json\)"):
+        learn_drawing(tmp_path / "never", read_drawing(svg), RunConfig.from_dict(d["config"]), svg,
+                      resume=True)
+    assert not (tmp_path / "never").exists()  # refused before anything is written
 
 
 @pytest.mark.parametrize("argv, message", [
