@@ -16,7 +16,8 @@ import numpy as np
 
 from kgrl.cli.common import build_task, nonneg_int, out_folder, positive_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
-from robot.commands.options import add_scene_options, draw_config_from_args, finish_demo, limits_exit
+from robot.commands.options import (add_scene_options, draw_config_from_args, finish_demo, limits_exit,
+                                    unread_options)
 from kgrl.task.canvas import MAX_EPISODE_STEPS
 from robot.online.policy import load_policy, policy_path
 
@@ -141,38 +142,6 @@ def print_score(s: dict, out) -> None:
         print(f"  drawn at {100 * s['draw_speed_used']:.1f} cm/s: at "
               + ", ".join(f"{100 * x['draw_speed']:.1f}" for x in tried[:-1])
               + " cm/s the executed joints broke a Franka limit (--motion-slowdown)")
-
-
-def unread_options(args, sinks_only: bool = False) -> list[str]:
-    """The options of ``kgrl draw`` (``kgrl demo``: ``sinks_only``, the video's and Rerun's)
-    given where nothing reads them, each with what would read it. The commands refuse them:
-    an option accepted and ignored lets a user believe it acted."""
-    def given(prefix: str) -> list[str]:
-        return ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
-                if k.startswith(prefix) and k != "disturb_kind" and v is not None]
-
-    unread = []
-    if args.no_video and args.fps is not None:
-        unread.append("--fps (the video's, and --no-video draws none)")
-    if args.no_rerun:
-        unread += [f"{o} (a Rerun sink, and --no-rerun records nothing)"
-                   for o in ("--save", "--serve", "--connect") if getattr(args, o[2:], None) is not None]
-    if sinks_only:
-        return unread
-    if args.serve is None and args.serve_port is not None:
-        unread.append("--serve-port (the port of --serve)")
-    disturbed = args.disturb_kind not in (None, "none")
-    if not disturbed:
-        unread += [f"{o} (read with --disturb KIND)" for o in given("disturb_")]
-    if not (args.closed_loop or disturbed):
-        unread += [f"{o} (read by --closed-loop or a --disturb run)" for o in given("loop_")]
-    if args.style is not None and not args.policy:
-        unread.append("--style (the network of a --policy run)")
-    if args.demos is not None and not (args.knowledge or args.demos_mean):
-        unread.append("--demos (read by --knowledge and --demos-mean)")
-    if args.seed is not None and not args.knowledge:
-        unread.append("--seed (the knowledge policy's, --knowledge)")
-    return unread
 
 
 def cmd_draw(args) -> int:

@@ -1,5 +1,5 @@
 """Command-line options shared by the arm's commands: paper, motion, pen, IK and Rerun sinks
-→ :class:`robot.jobs.draw.DrawConfig`."""
+→ :class:`robot.jobs.draw.DrawConfig`; the options given where nothing reads them."""
 
 from __future__ import annotations
 
@@ -49,7 +49,36 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
     add_dataclass_args(p, ControlConfig, prefix="ik_")
 
 
+def unread_options(args, sinks_only: bool = False) -> list[str]:
+    """The options of ``kgrl draw`` (``kgrl demo``: ``sinks_only``, the video's and Rerun's)
+    given where nothing reads them, each with what would read it. The commands refuse them:
+    an option accepted and ignored lets a user believe it acted."""
+    def given(prefix: str) -> list[str]:
+        return ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
+                if k.startswith(prefix) and k != "disturb_kind" and v is not None]
 
+    unread = []
+    if args.no_video and args.fps is not None:
+        unread.append("--fps (the video's, and --no-video draws none)")
+    if args.no_rerun:
+        unread += [f"{o} (a Rerun sink, and --no-rerun records nothing)"
+                   for o in ("--save", "--serve", "--connect") if getattr(args, o[2:], None) is not None]
+    if sinks_only:
+        return unread
+    if args.serve is None and args.serve_port is not None:
+        unread.append("--serve-port (the port of --serve)")
+    disturbed = args.disturb_kind not in (None, "none")
+    if not disturbed:
+        unread += [f"{o} (read with --disturb KIND)" for o in given("disturb_")]
+    if not (args.closed_loop or disturbed):
+        unread += [f"{o} (read by --closed-loop or a --disturb run)" for o in given("loop_")]
+    if args.style is not None and not args.policy:
+        unread.append("--style (the network of a --policy run)")
+    if args.demos is not None and not (args.knowledge or args.demos_mean):
+        unread.append("--demos (read by --knowledge and --demos-mean)")
+    if args.seed is not None and not args.knowledge:
+        unread.append("--seed (the knowledge policy's, --knowledge)")
+    return unread
 
 
 def limits_exit(score: dict) -> int:

@@ -175,7 +175,7 @@ def test_options_nothing_reads_are_refused(run_dir, tmp_path, capsys, source, ex
 
 def test_options_are_read_where_they_act(run_dir, tmp_path, monkeypatch):
     """The same options where they act pass the check (each one's effect is tested elsewhere)."""
-    from robot.commands.cli import unread_options
+    from robot.commands.options import unread_options
     from kgrl.cli import make_parser
 
     p = make_parser()
