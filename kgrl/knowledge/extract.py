@@ -143,7 +143,7 @@ class Knowledge:
         return target - p
 
     def _stage_gains(self) -> tuple[np.ndarray, np.ndarray]:
-        """Prefix sums over time of :math:`\Phi K_t^\top` (the conditioning gain of eq. 5
+        r"""Prefix sums over time of :math:`\Phi K_t^\top` (the conditioning gain of eq. 5
         seen along the trajectory) for every stage's conditioning time :math:`t_s`, and each
         stage's row in them. They depend on the ProMP, the stages and ``sigma_y`` only, so
         they are computed once (RL asks for the knowledge action every iteration)."""
