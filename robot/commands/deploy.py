@@ -162,6 +162,11 @@ def cmd_deploy(args) -> int:
         from kgrl.errors import ConfigError
 
         raise ConfigError("give a `kgrl draw` folder (DRAW_DIR), or --policy RUN --closed-loop")
+    if args.style is not None:
+        from kgrl.errors import ConfigError
+
+        raise ConfigError(f"--style: picks the network of a --policy RUN --closed-loop deploy; a "
+                          f"recorded drawing ({args.draw_dir}) replays the joints it was drawn with")
     given = scene_options_given(args)
     if given:
         from kgrl.errors import ConfigError

@@ -376,6 +376,9 @@ def test_scene_options_on_a_recorded_drawing_are_refused(drawing):
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2 and "--pen-length, --motion-draw-speed: a recorded drawing" in err, err
     assert "Traceback" not in err
+    p = _cli("deploy", str(drawing), "--host", "127.0.0.3", "--style", "fourier")
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "--style: picks the network of a --policy RUN --closed-loop" in err, err
 
 
 @pytest.mark.parametrize("host,match", [("", "--host '': give the robot's FCI address"),
