@@ -45,6 +45,13 @@ def option_name(prefix: str, field: str) -> str:
     return "--" + (prefix + field).replace("_", "-")
 
 
+def options_given(args, prefix: str, skip: tuple[str, ...] = ()) -> list[str]:
+    """The options of the parsed ``args`` whose destination starts with ``prefix`` (but is not
+    in ``skip``) that the command line set — their default is None — as spelled there."""
+    return [option_name("", k) for k, v in sorted(vars(args).items())
+            if k.startswith(prefix) and k not in skip and v is not None]
+
+
 @functools.cache
 def field_docs(cls) -> dict[str, str]:
     """``{field: docstring}`` read from the class source (attribute docstrings)."""

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from kgrl.cli.common import build_task, nonneg_int, out_folder
-from kgrl.config import add_dataclass_args, dataclass_from_args, option_name
+from kgrl.config import add_dataclass_args, dataclass_from_args, options_given
 from kgrl.errors import ConfigError
 
 
@@ -24,8 +24,7 @@ def add_demo_source(p: argparse.ArgumentParser) -> None:
 def generated_only(args, demos_path) -> None:
     """Refuse ``--demo-*`` options when the demonstrations come from a file (``demos_path``):
     they shape generated demonstrations only, and would be accepted and ignored."""
-    given = [option_name("demo_", k[len("demo_"):]) for k, v in sorted(vars(args).items())
-             if k.startswith("demo_") and v is not None]
+    given = options_given(args, "demo_")
     if demos_path and given:
         verb = "shapes" if len(given) == 1 else "shape"
         raise ConfigError(f"{', '.join(given)} {verb} generated demonstrations only, and these come "

@@ -201,14 +201,13 @@ rollout_phase = _jit(_rollout_phase) if numba else None
 """Compiled :func:`_rollout_phase` (None without numba)."""
 
 
-
-def run_split(kernel, *args, workers: int | None = None) -> int:
-    """``kernel(i, n, *args)`` for ``i = 0 … n-1`` at once, ``n`` = ``workers`` (default
-    :func:`kgrl.learn.threads.cores`): thread ``i`` runs the rollouts ``i, i + n, …`` (the
+def run_split(kernel, *args) -> int:
+    """``kernel(i, n, *args)`` for ``i = 0 … n-1`` at once, ``n`` =
+    :func:`kgrl.learn.threads.cores`: thread ``i`` runs the rollouts ``i, i + n, …`` (the
     compiled kernels release the GIL; interleaved, so long and short rollouts share out
     evenly), the calling thread the first share. Returns the pen-steps of all. The rollouts
     share nothing, so the result is the same for every ``n`` (tested bit-identical)."""
-    n = cores() if workers is None else workers
+    n = cores()
     if n <= 1:
         return int(kernel(0, 1, *args))
     steps, errors = [0] * n, []

@@ -17,7 +17,7 @@ import numpy as np
 from kgrl.cli.common import build_task, nonneg_int, out_folder, positive_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
 from robot.commands.options import (add_scene_options, draw_config_from_args, finish_demo, limits_exit,
-                                    unread_options)
+                                    refuse_unread)
 from kgrl.task.canvas import MAX_EPISODE_STEPS
 from robot.online.policy import load_policy, policy_path
 
@@ -152,9 +152,7 @@ def cmd_draw(args) -> int:
 
     if args.viewer:
         _check_display()
-    unread = unread_options(args, sinks_only=bool(args.policy and (Path(args.policy) / "drawing.json").is_file()))
-    if unread:
-        raise ConfigError("given where nothing reads it: " + "; ".join(unread))
+    refuse_unread(args, sinks_only=bool(args.policy and (Path(args.policy) / "drawing.json").is_file()))
     if args.policy and (args.standard or args.closed is not None):
         raise ConfigError("--standard/--closed: a --policy run draws the stroke it learned "
                           "(its config.json); train another run for another stroke")
@@ -230,11 +228,7 @@ def cmd_demo(args) -> int:
     out = Path(args.out)
     t0 = time.perf_counter()
     find_panda_dir()  # before minutes of learning: the arm must be there to draw
-    unread = unread_options(args, sinks_only=True)
-    if unread:
-        from kgrl.errors import ConfigError
-
-        raise ConfigError("given where nothing reads it: " + "; ".join(unread))
+    refuse_unread(args, sinks_only=True)
     draw_cfg = draw_config_from_args(args)  # bad drawing options fail now, not after the learning
     if args.full and args.quick:
         from kgrl.errors import ConfigError

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from kgrl.config import dataclass_from_args
+from kgrl.config import dataclass_from_args, options_given
 from robot.commands.options import finish_demo, limits_exit
 
 
@@ -19,11 +19,10 @@ def draw_drawing_command(args, cfg) -> int:
                             ("--viewer", args.viewer), ("--serve", cfg.rerun_serve),
                             ("--connect", cfg.rerun_connect), ("--serve-port", args.serve_port),
                             ("--seed", args.seed), ("--demos", args.demos)) if v not in (None, False, "")]
-    given += ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
-              if k.startswith("disturb_") and v is not None]
+    given += ["--disturb"] if args.disturb_kind is not None else []
+    given += options_given(args, "disturb_", skip=("disturb_kind",))
     if not args.closed_loop:
-        given += ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
-                  if k.startswith("loop_") and v is not None]
+        given += options_given(args, "loop_")
     if given:
         raise ConfigError(f"{', '.join(given)}: not for a drawing of several strokes (each stroke's "
                           "policy draws from its learned pen-down point; --closed-loop drives the arm with them)")

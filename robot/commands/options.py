@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from kgrl.config import add_dataclass_args, dataclass_from_args
+from kgrl.config import add_dataclass_args, dataclass_from_args, options_given
 
 
 def draw_config_from_args(args):
@@ -49,14 +49,19 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
     add_dataclass_args(p, ControlConfig, prefix="ik_")
 
 
+def refuse_unread(args, sinks_only: bool = False) -> None:
+    """Raise a :class:`kgrl.errors.ConfigError` listing :func:`unread_options`, if any."""
+    unread = unread_options(args, sinks_only)
+    if unread:
+        from kgrl.errors import ConfigError
+
+        raise ConfigError("given where nothing reads it: " + "; ".join(unread))
+
+
 def unread_options(args, sinks_only: bool = False) -> list[str]:
     """The options of ``kgrl draw`` (``kgrl demo``: ``sinks_only``, the video's and Rerun's)
     given where nothing reads them, each with what would read it. The commands refuse them:
     an option accepted and ignored lets a user believe it acted."""
-    def given(prefix: str) -> list[str]:
-        return ["--" + k.replace("_", "-") for k, v in sorted(vars(args).items())
-                if k.startswith(prefix) and k != "disturb_kind" and v is not None]
-
     unread = []
     if args.no_video and args.fps is not None:
         unread.append("--fps (the video's, and --no-video draws none)")
@@ -69,9 +74,11 @@ def unread_options(args, sinks_only: bool = False) -> list[str]:
         unread.append("--serve-port (the port of --serve)")
     disturbed = args.disturb_kind not in (None, "none")
     if not disturbed:
-        unread += [f"{o} (read with --disturb KIND)" for o in given("disturb_")]
+        unread += [f"{o} (read with --disturb KIND)"
+                   for o in options_given(args, "disturb_", skip=("disturb_kind",))]
     if not (args.closed_loop or disturbed):
-        unread += [f"{o} (read by --closed-loop or a --disturb run)" for o in given("loop_")]
+        unread += [f"{o} (read by --closed-loop or a --disturb run)"
+                   for o in options_given(args, "loop_")]
     if args.style is not None and not args.policy:
         unread.append("--style (the network of a --policy run)")
     if args.demos is not None and not (args.knowledge or args.demos_mean):
