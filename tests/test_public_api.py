@@ -93,15 +93,17 @@ def test_no_import_cycles():
 
 
 def test_pyproject_lists_every_package():
-    """pyproject.toml lists its packages (robot.assets is the top-level assets/ folder): a new
-    subpackage left out of the list would be missing from the wheel."""
+    """pyproject.toml lists its packages and data folders (robot.assets is the top-level assets/
+    folder): a new subpackage left out of the list would be missing from the wheel, a data
+    folder left out draws setuptools' "absent from packages" warning."""
     import pathlib
     import tomllib
 
     root = pathlib.Path(__file__).resolve().parent.parent
     listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
     on_disk = {".".join(f.parent.relative_to(root).parts) for top in ("kgrl", "robot")
-               for f in (root / top).rglob("__init__.py")}
+               for f in (root / top).rglob("*") if f.is_file() and "__pycache__" not in f.parts
+               and (f.name == "__init__.py" or f.suffix != ".py")}
     assert listed == on_disk | {"robot.assets"}
     assert (root / "assets" / "scene.xml").exists()
 
