@@ -64,7 +64,15 @@ def run_config_from_args(args, base=None, method: str | None = None):
         if getattr(args, "preset", None):
             from kgrl.experiments import presets
 
-            cfg = presets.apply(cfg, args.preset)
+            if args.preset == "paper":
+                _refuse_pinned(args, presets.PAPER_PINS)
+            try:
+                cfg = presets.apply(cfg, args.preset)
+            except ConfigError as exc:  # a knowledge option the paper's target does not read
+                if exc.field and getattr(args, "k_" + exc.field, None) is not None:
+                    raise ConfigError(f"{option_name('k_', exc.field)} with --preset paper: the "
+                                      f"paper's target ('stage') does not read it", field=exc.field) from None
+                raise
         return cfg
     except ConfigError as exc:
         if exc.field in ("record_at", "bc_styles", "seed"):  # RunConfig's own fields
@@ -76,6 +84,22 @@ def run_config_from_args(args, base=None, method: str | None = None):
                 raise ConfigError(f"{option_name(prefix, exc.field[len(sub):])} {msg}",
                                   field=exc.field) from None
         raise
+
+
+PREFIXES = {"sampling": "s_", "rl": "rl_", "eval": "eval_", "register": "reg_", "knowledge": "k_"}
+"""The command-line prefix of each config section."""
+
+
+def _refuse_pinned(args, pins: dict) -> None:
+    """``--preset paper`` sets ``pins``; an option of one given on the command line would be
+    overwritten unread, so it is refused."""
+    for key, value in pins.items():
+        sec, name = key.split(".")
+        dest = PREFIXES[sec] + name
+        if getattr(args, dest, None) is not None:
+            shown = str(value).lower() if isinstance(value, bool) else value
+            raise ConfigError(f"{option_name(PREFIXES[sec], name)} with --preset paper: the paper's "
+                              f"setting sets it ({shown}); drop one of them", field=dest)
 
 
 def _standard(args, base) -> str:

@@ -1,10 +1,12 @@
 """Named settings of a run: one definition each, used by ``kgrl train --preset`` and the suite.
 
 * ``default`` — the package's defaults (sampling band, refinement, the learned pen-down);
-* ``paper`` — exactly the paper's setting: sample states by demonstration density alone
-  (``sampling.band`` 0), the fixed sampled states (``rl.refinements`` 0), the drawing from the
-  demonstrations' start (``eval.start_radius`` 0), the position state, the demonstrations
-  where they were drawn (``register.enabled`` false: :mod:`kgrl.learn.register`).
+* ``paper`` — exactly the paper's setting (:data:`PAPER_PINS`): sample states by
+  demonstration density alone (``sampling.band`` 0), the fixed sampled states
+  (``rl.refinements`` 0), the drawing from the demonstrations' start (``eval.start_radius``
+  0), the position state, the demonstrations where they were drawn (``register.enabled``
+  false: :mod:`kgrl.learn.register`), eq. 6's target over the next stage
+  (``knowledge.target`` 'stage').
 
 ``quick`` is a size, not a setting: at most :data:`QUICK_ITERATIONS` RL iterations and
 :data:`QUICK_EPOCHS` BC iterations (``kgrl train --quick``, ``kgrl demo``, the suite's quick preset).
@@ -25,13 +27,23 @@ QUICK_MLP_EPOCHS = 600
 """Quick: at most this many BC iterations of the mlp style."""
 
 
+PAPER_PINS = {"sampling.band": 0.0, "rl.refinements": 0, "rl.state": "position",
+              "eval.start_radius": 0.0, "register.enabled": False, "knowledge.target": "stage"}
+"""The fields the ``paper`` preset sets, ``"section.field": value``."""
+
+
 def paper(cfg, keep_state: bool = False):
-    """``cfg`` (a :class:`kgrl.experiments.run.RunConfig`) in the paper's setting;
-    ``keep_state``: leave ``rl.state`` as it is (the suite's ablation of the state)."""
-    rl = replace(cfg.rl, refinements=0, state=cfg.rl.state if keep_state else "position")
-    return replace(cfg, sampling=replace(cfg.sampling, band=0.0), rl=rl,
-                   eval=replace(cfg.eval, start_radius=0.0),
-                   register=replace(cfg.register, enabled=False))
+    """``cfg`` (a :class:`kgrl.experiments.run.RunConfig`) in the paper's setting
+    (:data:`PAPER_PINS`); ``keep_state``: leave ``rl.state`` as it is (the suite's ablation of
+    the state). Only the knowledge's target rule is pinned: an 'ahead' distance given with
+    the paper's setting is refused by :class:`kgrl.knowledge.KnowledgeConfig` (nothing reads it)."""
+    sections = {}
+    for key, value in PAPER_PINS.items():
+        sec, name = key.split(".")
+        if keep_state and key == "rl.state":
+            continue
+        sections.setdefault(sec, {})[name] = value
+    return replace(cfg, **{sec: replace(getattr(cfg, sec), **kw) for sec, kw in sections.items()})
 
 
 def apply(cfg, name: str):
@@ -47,4 +59,4 @@ def quick(rl, bc):
             replace(bc, epochs=min(bc.epochs, QUICK_EPOCHS), mlp_epochs=min(bc.mlp_epochs, QUICK_MLP_EPOCHS)))
 
 
-__all__ = ["PRESETS", "apply", "paper", "quick", "QUICK_ITERATIONS", "QUICK_EPOCHS", "QUICK_MLP_EPOCHS"]
+__all__ = ["PRESETS", "PAPER_PINS", "apply", "paper", "quick", "QUICK_ITERATIONS", "QUICK_EPOCHS", "QUICK_MLP_EPOCHS"]

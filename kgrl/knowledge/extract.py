@@ -23,6 +23,10 @@ from kgrl.knowledge.stages import TimeStages, segment_stages
 from kgrl.task import TaskConfig
 
 
+TARGETS = ("stage", "ahead")
+"""The rules for eq. 6's target (:attr:`KnowledgeConfig.target`)."""
+
+
 @dataclass(frozen=True)
 class KnowledgeConfig:
     """Parameters of knowledge extraction (paper §3.1, §4.1)."""
@@ -50,11 +54,23 @@ class KnowledgeConfig:
     """Stage of a point: 'density' (paper: highest stage log-density) or 'nearest' (stage of
     the nearest mean-trajectory point: stage Gaussians' long axes mislabel points far from
     the demos)."""
+    target: str = "ahead"
+    """Where eq. 6's target :math:`P^{target}` lies (:meth:`Knowledge.knowledge_action`):
+    'stage' (the paper: the mean of the conditioned trajectory over the stage ``lookahead``
+    ahead) or 'ahead' (the conditioned trajectory ``ahead_min``..``ahead_max`` units along the
+    mean from the point's own time). Where a stroke turns sharply the next stage's window lies
+    on the far leg, so the paper's target — and the exploration cone around it — points across
+    the tip; 'ahead' follows the mean into it (README, "Sharp tips")."""
     lookahead: int = 1
-    """The knowledge target lies this many stages ahead (paper: the next stage)."""
+    """'stage' target: it lies this many stages ahead (paper: the next stage)."""
     target_spread: float = 0.5
-    """The target window starts at a random time within ± this fraction of half the next
-    stage's duration around its midpoint, and ends at its t_end (eq. 6)."""
+    """'stage' target: the window starts at a random time within ± this fraction of half the
+    next stage's duration around its midpoint, and ends at its t_end (eq. 6)."""
+    ahead_min: float = 4.0
+    """'ahead' target: nearest distance along the mean, units (one step of the pen)."""
+    ahead_max: float = 14.0
+    """'ahead' target: farthest distance along the mean, units; the distance is drawn uniformly
+    in [ahead_min, ahead_max] per point and call (the paper's random τ)."""
     closed: str = "auto"
     """Closed stroke ('auto': the ProMP mean ends within l_thre of its start; 'yes'; 'no')."""
 
@@ -65,6 +81,18 @@ class KnowledgeConfig:
             raise ConfigError(f"closed must be 'auto', 'yes' or 'no', got {self.closed!r}")
         if not 0 <= self.target_spread <= 1:
             raise ConfigError(f"target_spread must be in [0, 1], got {self.target_spread}")
+        if self.target not in TARGETS:
+            raise ConfigError(f"target must be one of {TARGETS}, got {self.target!r}", field="target")
+        require(self, "positive", "ahead_min")
+        unread = [f for f in (("lookahead", "target_spread") if self.target == "ahead"
+                              else ("ahead_min", "ahead_max"))
+                  if getattr(self, f) != KnowledgeConfig.__dataclass_fields__[f].default]
+        if unread:
+            raise ConfigError(f"{unread[0]} is read by the {'stage' if self.target == 'ahead' else 'ahead'!r} "
+                              f"target only, and target is {self.target!r}", field=unread[0])
+        if self.ahead_max < self.ahead_min:
+            raise ConfigError(f"ahead_max must be >= ahead_min ({self.ahead_min}), got {self.ahead_max}",
+                              field="ahead_max")
         require(self, "at_least_one", "lookahead")
         require(self, "non_negative", "t_thre", "n_points", "ridge", "cov_reg", "stage_cov_reg")
         require(self, "positive", "sigma_y", "l_thre")
@@ -107,11 +135,13 @@ class Knowledge:
                          stage: np.ndarray | None = None) -> np.ndarray:
         r"""Eq. 6, :math:`a_{know} = P^{target} - P^{sample}`, for many points at once.
 
-        For a point :math:`P` of stage :math:`s`: condition the ProMP at :math:`t_s`
-        (eq. 5) on :math:`P`; the generated target trajectory is the conditioned mean;
-        :math:`P^{target}` is its mean over :math:`[\tau, t_{end}(s')]`, :math:`s'` the
-        stage ``lookahead`` ahead, :math:`\tau` drawn uniformly within
+        ``target`` 'stage' (the paper): for a point :math:`P` of stage :math:`s`, condition
+        the ProMP at :math:`t_s` (eq. 5) on :math:`P`; the generated target trajectory is the
+        conditioned mean; :math:`P^{target}` is its mean over :math:`[\tau, t_{end}(s')]`,
+        :math:`s'` the stage ``lookahead`` ahead, :math:`\tau` drawn uniformly within
         ± ``target_spread`` · half its duration around its midpoint.
+
+        ``target`` 'ahead': see :meth:`_ahead_action` (the point's own time, not its stage's).
 
         Args:
             points: ``(n, 2)``.
@@ -125,6 +155,8 @@ class Knowledge:
         p = np.asarray(points, dtype=np.float64)
         st = self.stages
         s = self.stage_of(p) if stage is None else np.asarray(stage)
+        if self.config.target == "ahead":
+            return self._ahead_action(p, s, rng)
         s_next = st.next_stage(s, self.config.lookahead)
         a, b = st.t_start[s_next], st.t_end[s_next]
         mid = (a + b) / 2.0
@@ -141,6 +173,54 @@ class Knowledge:
         innov = p - self.promp.mean(st.times[s])
         target = win_base + win_gain * innov
         return target - p
+
+    def _ahead_action(self, p: np.ndarray, s: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        r"""Eq. 6 with the target ``u`` units ahead of the point's own time along the mean.
+
+        The point's time :math:`t_P` is that of the nearest mean point within its stage's
+        window :math:`[t_{start}(s), t_{end}(s)]` (so at a crossing the stage says which pass).
+        Condition the ProMP at :math:`t_P` on :math:`P` (eq. 5); :math:`P^{target}` is the
+        conditioned mean at :math:`\tau`, the time at arc length :math:`\ell(t_P) + u` along
+        the mean, :math:`u \sim U[` ``ahead_min``, ``ahead_max`` :math:`]`. Past an open stroke's
+        end the target goes on along the mean's last direction; a closed one wraps. Near the
+        mean the action follows it (into a tip, round a loop's bottom); far from it the
+        conditioning's gain has decayed by :math:`\tau` and the action leads back to it."""
+        st, cfg = self.stages, self.config
+        base = st.mean_traj
+        n_t = len(base)
+        width = int((st.t_end - st.t_start).max()) + 1
+        t = st.t_start[s][:, None] + np.arange(width)[None]
+        inside = t <= st.t_end[s][:, None]
+        t = np.minimum(t, n_t - 1)
+        d = np.where(inside, ((p[:, None] - base[t]) ** 2).sum(-1), np.inf)
+        tp = t[np.arange(len(p)), np.argmin(d, 1)]
+        seg = np.linalg.norm(np.diff(base, axis=0), axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        want = arc[tp] + rng.uniform(cfg.ahead_min, cfg.ahead_max, len(p))
+        beyond = np.zeros(len(p))
+        if st.cyclic:
+            loop = arc[-1] + np.linalg.norm(base[0] - base[-1])
+            want = np.where(want > arc[-1], want - loop, want)
+            want = np.maximum(want, 0.0)
+        else:
+            beyond = np.maximum(want - arc[-1], 0.0)
+        tau = np.minimum(np.searchsorted(arc, want), n_t - 1)
+        phi = self.promp.basis()  # (N, B)
+        gain = self._time_gains()[tp]  # (n, 2, B)
+        cond = base[tau] + np.einsum("nb,ndb->nd", phi[tau], gain) * (p - base[tp])
+        end_dir = base[-1] - base[max(0, np.searchsorted(arc, arc[-1] - cfg.ahead_max) - 1)]
+        end_dir = end_dir / max(np.linalg.norm(end_dir), 1e-12)
+        return cond + beyond[:, None] * end_dir - p
+
+    def _time_gains(self) -> np.ndarray:
+        """The conditioning gain :math:`K_t` (eq. 5) of a position observation at every time
+        of the timeline, ``(N, 2, n_basis)``; computed once per knowledge."""
+        key = (id(self.promp), self.config.sigma_y)
+        cached = getattr(self, "_tgains", None)
+        if cached is None or cached[0] != key:
+            gains = np.stack([self.promp.gain(t, self.config.sigma_y) for t in range(self.promp.n_steps)])
+            cached = self._tgains = (key, gains)
+        return cached[1]
 
     def _stage_gains(self) -> tuple[np.ndarray, np.ndarray]:
         r"""Prefix sums over time of :math:`\Phi K_t^\top` (the conditioning gain of eq. 5
@@ -191,7 +271,10 @@ class Knowledge:
                                "reference_demo") if k not in meta]
         if missing:
             raise RunFolderError(f"{js}: missing field(s) {missing}")
-        cfg = dataclass_from_dict(KnowledgeConfig, meta["config"], str(js))
+        saved = meta["config"]
+        if isinstance(saved, dict) and "target" not in saved:  # knowledge from before the target rule
+            saved = {**saved, "target": "stage"}
+        cfg = dataclass_from_dict(KnowledgeConfig, saved, str(js))
         samp = dataclass_from_dict(SamplingConfig, meta["sampling"], str(js))
         promp = ProMP(d["mu_w"], d["cov_w"], int(meta["n_steps"]), float(meta["sigma_y"]))
         st = TimeStages(d["t_start"], d["t_end"], d["stage_means"], d["stage_covs"],
@@ -249,4 +332,4 @@ def extract_knowledge(demos: list[np.ndarray], config: KnowledgeConfig = Knowled
                      density, start)
 
 
-__all__ = ["KnowledgeConfig", "Knowledge", "extract_knowledge", "derived_t_thre"]
+__all__ = ["TARGETS", "KnowledgeConfig", "Knowledge", "extract_knowledge", "derived_t_thre"]

@@ -14,7 +14,7 @@ from kgrl.learn.sampled_rl import AUTO_FIELDS, PHASE_FIELDS
 
 ALTERNATIVES = {  # a valid non-default value of each string option
     "standard": "heart", "method": "naive", "demo_profile": "online", "rl_bootstrap": "paper",
-    "rl_q_target": "current", "rl_state": "phase", "k_stage_rule": "nearest", "k_closed": "yes",
+    "rl_q_target": "current", "rl_state": "phase", "k_stage_rule": "nearest", "k_closed": "yes", "k_target": "stage",
     "bc_optimizer": "adam", "preset": "paper", "loop_read_at": "measured", "backend": "ray", "connect": "rerun+http://127.0.0.1:9877/proxy",
     "serve": "127.0.0.1", "save": "/tmp/other.rrd", "motion_slowdown": ["0.6"], "disturb_window": ["0.3", "0.7"], "task_width": "700", "task_height": "600",
 }
@@ -87,14 +87,19 @@ PHASE_ONLY = {"rl_" + f for f in PHASE_FIELDS} | {"bc_phase_hidden", "bc_n_phase
 ``--rl-state position`` (the 'auto' default may pick the phase, so it takes them)."""
 AUTO_ONLY = {"rl_" + f for f in AUTO_FIELDS}
 """Options only the 'auto' state's rule reads: refused with a state given."""
+STAGE_ONLY = {"k_lookahead", "k_target_spread"}
+"""Options only the paper's 'stage' knowledge target reads: tried with ``--k-target stage``,
+refused with the default 'ahead' target."""
+AHEAD_ONLY = {"k_ahead_min", "k_ahead_max"}
+"""Options only the 'ahead' knowledge target (the default) reads: refused with ``--k-target stage``."""
 
 
 def test_every_train_option_changes_the_recorded_config(tmp_path):
     p, tr = _train_parser()
     out = str(tmp_path / "run")
     base = {s: dataclasses.asdict(config_for(p.parse_args(["train", "--out", out, *s]), out, False))
-            for s in ((), ("--rl-state", "phase"))}
-    ignored, untested, phase_only, auto_only = [], [], [], []
+            for s in ((), ("--rl-state", "phase"), ("--k-target", "stage"))}
+    ignored, untested, phase_only, auto_only, target_only = [], [], [], [], []
     for a in tr._actions:
         if not a.option_strings or a.dest in NOT_IN_CONFIG:
             continue
@@ -102,7 +107,8 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
         if tries is None:
             untested.append(a.option_strings[0])
             continue
-        state = ("--rl-state", "phase") if a.dest in PHASE_ONLY else ()
+        state = (("--rl-state", "phase") if a.dest in PHASE_ONLY else
+                 ("--k-target", "stage") if a.dest in STAGE_ONLY else ())
         for words in tries:
             try:
                 args = p.parse_args(["train", "--out", out, *state, *words])
@@ -110,7 +116,13 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
             except (ConfigError, SystemExit):
                 continue
             if cfg != base[state]:
-                if state:  # and with the position state it is refused, naming itself
+                if a.dest in STAGE_ONLY | AHEAD_ONLY:  # and with the other target it is refused
+                    other = [] if a.dest in STAGE_ONLY else ["--k-target", "stage"]
+                    rule = "'stage'" if a.dest in STAGE_ONLY else "'ahead'"
+                    with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the {rule} target"):
+                        config_for(p.parse_args(["train", "--out", out, *other, *words]), out, False)
+                    target_only.append(a.dest)
+                elif state:  # and with the position state it is refused, naming itself
                     with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the phase state"):
                         config_for(p.parse_args(["train", "--out", out, "--rl-state", "position",
                                                  *words]), out, False)
@@ -127,6 +139,7 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
     assert not ignored, f"accepted and ignored (or no valid value found): {ignored}"
     assert untested == ["--demos"]
     assert set(phase_only) == PHASE_ONLY and set(auto_only) == AUTO_ONLY
+    assert set(target_only) == STAGE_ONLY | AHEAD_ONLY
 
 
 @pytest.mark.parametrize("opt", ["--bc-styles", "--record-at", "--seed", "--quick"])

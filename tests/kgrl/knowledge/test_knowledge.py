@@ -5,7 +5,7 @@ import pytest
 
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.knowledge.cones import ConeConfig, cone_actions, unit
-from kgrl.knowledge.extract import Knowledge, extract_knowledge
+from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
 from kgrl.knowledge.sampling import SamplingConfig, sample_task_space
 from kgrl.knowledge.stages import segment_stages
 from kgrl.task import TaskConfig
@@ -53,14 +53,24 @@ def test_stage_of_demo_points_follows_time(know):
         st.stage_of(st.mean_traj[:3], "bogus")
 
 
-def test_knowledge_policy_leads_around_the_flower(task, know):
-    """From the demonstrations' start, following a_know goes round counter-clockwise."""
-    rng = np.random.default_rng(0)
-    out = rollout(task, know.start[None], lambda p: 4.0 * unit(know.knowledge_action(p, rng)), 200)
-    path = out["paths"][0] - np.array([300.0, 250.0])
-    ang = np.unwrap(np.arctan2(path[:, 1], path[:, 0]))
-    assert ang[-1] - ang[0] > 1.5 * np.pi  # most of a turn, counter-clockwise
-    assert out["returns"][0] > 5000
+def test_knowledge_policy_leads_around_the_flower(task, know, demos):
+    """From the demonstrations' start, following a_know goes round counter-clockwise. With
+    the 'ahead' target it stays on the demonstrations' mean (which the paper's profile draws 6
+    units beside the line: few rewards); the paper's 'stage' target cuts across it (and so
+    across the line: more)."""
+    from scipy.spatial import cKDTree
+
+    for k in (know, extract_knowledge(demos, KnowledgeConfig(target="stage"))):
+        rng = np.random.default_rng(0)
+        out = rollout(task, k.start[None], lambda p: 4.0 * unit(k.knowledge_action(p, rng)), 200)
+        path = out["paths"][0]
+        ang = np.unwrap(np.arctan2(path[:, 1] - 250.0, path[:, 0] - 300.0))
+        assert ang[-1] - ang[0] > 1.5 * np.pi  # most of a turn, counter-clockwise
+        off, _ = cKDTree(k.stages.mean_traj).query(path)
+        if k.config.target == "ahead":
+            assert off.max() < 4.0, off.max()
+        else:
+            assert out["returns"][0] > 5000 and off.max() > 8.0
 
 
 def test_knowledge_action_is_vectorised_and_seeded(know):
@@ -69,8 +79,8 @@ def test_knowledge_action_is_vectorised_and_seeded(know):
     a3 = know.knowledge_action(know.points, 4)
     np.testing.assert_array_equal(a1, a2)
     assert a1.shape == know.points.shape and not np.array_equal(a1, a3)
-    # same as conditioning the ProMP point by point (eq. 6) with the window at the midpoint
-    cfg = dataclasses.replace(know.config, target_spread=0.0)
+    # the paper's target: conditioning the ProMP point by point (eq. 6), window at the midpoint
+    cfg = dataclasses.replace(know.config, target="stage", target_spread=0.0)
     k0 = dataclasses.replace(know, config=cfg)
     i = np.arange(0, len(know.points), 97)
     a = k0.knowledge_action(know.points[i], 0, know.point_stage[i])
@@ -82,6 +92,76 @@ def test_knowledge_action_is_vectorised_and_seeded(know):
         lo, hi = int(np.rint((st.t_start[nxt] + st.t_end[nxt]) / 2)), st.t_end[nxt]
         target = c.mean(np.arange(lo, hi + 1)).mean(axis=0)
         np.testing.assert_allclose(row, target - know.points[j], atol=1e-8)
+
+
+def test_ahead_target_is_the_conditioned_mean_ahead_of_the_points_own_time(know):
+    """target 'ahead' (the default): the ProMP conditioned on the point at its own time t_P
+    (its nearest mean point within its stage), the target u units further along the mean
+    (the flower is closed: past the end it wraps) — checked against ProMP.condition."""
+    assert know.config.target == "ahead" and know.stages.cyclic
+    cfg = dataclasses.replace(know.config, ahead_min=9.0, ahead_max=9.0)
+    k9 = dataclasses.replace(know, config=cfg)
+    i = np.arange(0, len(know.points), 61)
+    a = k9.knowledge_action(know.points[i], 0, know.point_stage[i])
+    st, mean = know.stages, know.stages.mean_traj
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(mean, axis=0), axis=1))])
+    loop = arc[-1] + np.linalg.norm(mean[0] - mean[-1])
+    wrapped = 0
+    for row, j in zip(a, i):
+        s = know.point_stage[j]
+        ts = np.arange(st.t_start[s], st.t_end[s] + 1)
+        tp = ts[np.argmin(np.linalg.norm(mean[ts] - know.points[j], axis=1))]
+        want = arc[tp] + 9.0
+        if want > arc[-1]:
+            want, wrapped = max(want - loop, 0.0), wrapped + 1
+        tau = min(int(np.searchsorted(arc, want)), len(mean) - 1)
+        c = know.promp.condition(tp, know.points[j], cfg.sigma_y)
+        np.testing.assert_allclose(row, c.mean([tau])[0] - know.points[j], atol=1e-8)
+    # u is drawn in [ahead_min, ahead_max] per point: other seeds, other targets
+    assert not np.array_equal(know.knowledge_action(know.points[i], 0, know.point_stage[i]),
+                              know.knowledge_action(know.points[i], 1, know.point_stage[i]))
+
+
+def _v_demos(rng, interior_deg=30.0):
+    """Eight noisy copies of a V of ``interior_deg`` whose vertex is at (300, 400)."""
+    half = np.radians(interior_deg / 2)
+    t = np.linspace(0, 1, 200)[:, None]
+    leg = lambda sign: np.array([300.0, 400.0]) + t * [sign * np.sin(half) * 200, -np.cos(half) * 200]  # noqa: E731
+    v = np.concatenate([leg(-1)[::-1], leg(1)[1:]])
+    return [v + rng.normal(0, 0.3, v.shape) + rng.normal(0, 1.0, 2) for _ in range(8)]
+
+
+def test_the_ahead_target_leads_into_a_sharp_tip_the_stage_target_cuts():
+    """At a 30° tip the next stage lies on the far leg: the knowledge policy with the paper's
+    'stage' target turns >12 units short of the vertex; with 'ahead' it goes into the tip
+    (within 7 units; the demonstrations' mean itself passes ~3 from it). Both then draw the
+    other leg to its end."""
+    demos = _v_demos(np.random.default_rng(0))
+    vertex = np.array([300.0, 400.0])
+    closest = {}
+    for target in ("stage", "ahead"):
+        know = extract_knowledge(demos, KnowledgeConfig(target=target))
+        rng, p, path = np.random.default_rng(1), know.start.copy(), [know.start.copy()]
+        for _ in range(110):
+            p = p + 4.0 * unit(know.knowledge_action(p[None], rng)[0])
+            path.append(p)
+        path = np.array(path)
+        closest[target] = np.linalg.norm(path - vertex, axis=1).min()
+        assert path[-1, 1] < 230 and path[-1, 0] > 330, (target, path[-1])  # down the right leg
+    assert closest["ahead"] < 7.0 and closest["stage"] > 12.0, closest
+
+
+def test_knowledge_target_options_are_checked():
+    with pytest.raises(ConfigError, match="target must be one of"):
+        KnowledgeConfig(target="next")
+    with pytest.raises(ConfigError, match="lookahead is read by the 'stage' target only"):
+        KnowledgeConfig(lookahead=2)
+    with pytest.raises(ConfigError, match="ahead_min is read by the 'ahead' target only"):
+        KnowledgeConfig(target="stage", ahead_min=2.0)
+    with pytest.raises(ConfigError, match="ahead_max must be >= ahead_min"):
+        KnowledgeConfig(ahead_min=5.0, ahead_max=4.0)
+    with pytest.raises(ConfigError, match="ahead_min"):
+        KnowledgeConfig(ahead_min=0.0)
 
 
 def test_sampling_density():
@@ -122,6 +202,12 @@ def test_save_load_round_trip(tmp_path, know):
                                rtol=1e-10)  # BLAS may sum in another order
     with pytest.raises(RunFolderError, match="missing knowledge.npz"):
         Knowledge.load(tmp_path / "nope")
+    # knowledge saved before the target rule existed keeps the paper's target
+    import json
+    meta = json.loads((tmp_path / "knowledge.json").read_text())
+    del meta["config"]["target"], meta["config"]["ahead_min"], meta["config"]["ahead_max"]
+    (tmp_path / "knowledge.json").write_text(json.dumps(meta))
+    assert Knowledge.load(tmp_path).config.target == "stage"
 
 
 class _Guarded:

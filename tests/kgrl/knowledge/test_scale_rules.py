@@ -94,7 +94,7 @@ def test_the_papers_flower_setting_is_unchanged():
     3 iterations)."""
     task = Task()
     demos = generate_demos(task.standard, DemoConfig(seed=0))
-    know = extract_knowledge(demos, sampling=SamplingConfig(band=0))
+    know = extract_knowledge(demos, KnowledgeConfig(target="stage"), sampling=SamplingConfig(band=0))
     assert (len(know.points), know.stages.n, know.config.t_thre) == (751, 31, 20)
     assert float(know.points.sum()) == 414650.0
     rl = SampledRL(task, know, RLConfig(iterations=3, seed=0, refinements=0))
@@ -115,9 +115,18 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
 
     p = make_parser(extra=[])
     out = str(tmp_path / "r")
-    cfg = config_for(p.parse_args(["train", "--preset", "paper", "--rl-state", "phase", "--out", out]), out, False)
-    assert (cfg.sampling.band, cfg.rl.refinements, cfg.eval.start_radius, cfg.rl.state) == (0.0, 0, 0.0, "position")
+    cfg = config_for(p.parse_args(["train", "--preset", "paper", "--out", out]), out, False)
+    assert (cfg.sampling.band, cfg.rl.refinements, cfg.eval.start_radius, cfg.rl.state,
+            cfg.register.enabled, cfg.knowledge.target) == (0.0, 0, 0.0, "position", False, "stage")
     suite = _run_config({"method": "guided", "seed": 0, "preset": "paper", "demo_profile": "paper"})
-    assert (suite.sampling, suite.rl, suite.eval) == (cfg.sampling, cfg.rl, cfg.eval)
+    assert ((suite.sampling, suite.rl, suite.eval, suite.register, suite.knowledge)
+            == (cfg.sampling, cfg.rl, cfg.eval, cfg.register, cfg.knowledge))
     default = config_for(p.parse_args(["train", "--out", out]), out, False)
     assert default.sampling.band > 0 and default.rl.refinements > 0 and default.eval.start_radius > 0
+    assert default.knowledge.target == "ahead"
+    # an option the preset sets is refused, not overwritten unread
+    for words, opt in ((["--rl-state", "phase"], "--rl-state"), (["--k-target", "ahead"], "--k-target"),
+                       (["--s-band", "10"], "--s-band"), (["--reg-enabled"], "--reg-enabled"),
+                       (["--k-ahead-max", "20"], "--k-ahead-max")):
+        with pytest.raises(ConfigError, match=f"^{opt} with --preset paper"):
+            config_for(p.parse_args(["train", "--preset", "paper", *words, "--out", out]), out, False)
