@@ -153,8 +153,10 @@ class RunConfig:
                 "eval": EvalConfig}
         if isinstance(d.get("rl"), dict) and "state" not in d["rl"]:
             d = {**d, "rl": {**d["rl"], "state": "position"}}  # a run from before the state
-        if isinstance(d.get("knowledge"), dict) and "target" not in d["knowledge"] and "lookahead" in d["knowledge"]:
-            d = {**d, "knowledge": {**d["knowledge"], "target": "stage"}}  # a run from before the target rule
+        k = d.get("knowledge")
+        if isinstance(k, dict) and "target" not in k and set(KnowledgeConfig.__dataclass_fields__) - set(k) == {
+                "target", "ahead_min", "ahead_max"}:  # a whole config.json from before the target rule
+            d = {**d, "knowledge": {**k, "target": "stage"}}
         if "register" not in d and all(k in d for k in subs if k != "register"):
             d = {**d, "register": {"enabled": False}}  # a whole config.json from before the registration
         kw = {k: (dataclass_from_dict(subs[k], v, f"{source}:{k}") if k in subs else

@@ -205,6 +205,16 @@ def test_a_config_from_before_the_state_is_the_position_state():
     assert RunConfig().rl.state == "auto"
 
 
+def test_a_config_from_before_the_target_rule_keeps_the_papers_target():
+    d = RunConfig().to_dict()
+    for f in ("target", "ahead_min", "ahead_max"):
+        del d["knowledge"][f]
+    assert RunConfig.from_dict(d).knowledge.target == "stage"
+    assert RunConfig().knowledge.target == "ahead"
+    # a partial [knowledge] table of a user's config file is not a run from before
+    assert RunConfig.from_dict({"knowledge": {"n_basis": 30}}).knowledge.target == "ahead"
+
+
 def test_a_network_of_the_other_state_is_refused(tmp_path, guided_run):
     import shutil
 
