@@ -185,8 +185,9 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    "that run, or the same fields in TOML; options given here apply on top")
     p.add_argument("--preset", choices=["default", "paper"], default=None,
                    help="paper: exactly the paper's setting (sampling by density alone, fixed "
-                   "sample states, the drawing from the demos' start, the position state), "
-                   "applied over the other options; default: the package's defaults")
+                   "sample states, the drawing from the demos' start, the position state, no "
+                   "registration, eq. 6's target over the next stage); an option it sets is "
+                   "refused with it; default: the package's defaults")
     p.add_argument("--quick", action="store_true",
                    help=f"a quick setting: at most {QUICK_ITERATIONS} iterations, {QUICK_EPOCHS} BC epochs")
     p.add_argument("--record-at", type=positive_int, nargs="+", default=None,
