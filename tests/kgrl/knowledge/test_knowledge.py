@@ -149,6 +149,11 @@ def test_the_ahead_target_leads_into_a_sharp_tip_the_stage_target_cuts():
         closest[target] = np.linalg.norm(path - vertex, axis=1).min()
         assert path[-1, 1] < 230 and path[-1, 0] > 330, (target, path[-1])  # down the right leg
     assert closest["ahead"] < 7.0 and closest["stage"] > 12.0, closest
+    # at an open stroke's end the 'ahead' target goes on along the mean's last direction
+    end = know.stages.mean_traj[-1]
+    a = know.knowledge_action(end[None], 0, np.array([know.stages.n - 1]))[0]
+    leg = np.array([np.sin(np.radians(15)), -np.cos(np.radians(15))])
+    assert np.linalg.norm(a) > 3.0 and unit(a) @ leg > 0.97, a
 
 
 def test_knowledge_target_options_are_checked():
