@@ -66,11 +66,12 @@ class KnowledgeConfig:
     target_spread: float = 0.5
     """'stage' target: the window starts at a random time within ± this fraction of half the
     next stage's duration around its midpoint, and ends at its t_end (eq. 6)."""
-    ahead_min: float = 4.0
-    """'ahead' target: nearest distance along the mean, units (one step of the pen)."""
-    ahead_max: float = 14.0
+    ahead_min: float = 2.0
+    """'ahead' target: nearest distance along the mean, units (half a pen step)."""
+    ahead_max: float = 10.0
     """'ahead' target: farthest distance along the mean, units; the distance is drawn uniformly
-    in [ahead_min, ahead_max] per point and call (the paper's random τ)."""
+    in [ahead_min, ahead_max] per point and call (the paper's random τ). README, "Sharp
+    tips": 2–10 against 4–8 and 4–14 on five suite strokes."""
     closed: str = "auto"
     """Closed stroke ('auto': the ProMP mean ends within l_thre of its start; 'yes'; 'no')."""
 

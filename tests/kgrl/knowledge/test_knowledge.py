@@ -162,7 +162,7 @@ def test_knowledge_target_options_are_checked():
     with pytest.raises(ConfigError, match="lookahead is read by the 'stage' target only"):
         KnowledgeConfig(lookahead=2)
     with pytest.raises(ConfigError, match="ahead_min is read by the 'ahead' target only"):
-        KnowledgeConfig(target="stage", ahead_min=2.0)
+        KnowledgeConfig(target="stage", ahead_min=3.0)
     with pytest.raises(ConfigError, match="ahead_max must be >= ahead_min"):
         KnowledgeConfig(ahead_min=5.0, ahead_max=4.0)
     with pytest.raises(ConfigError, match="ahead_min"):
