@@ -35,7 +35,7 @@ def arm(run_dir, scene):
             "closed": ClosedLoop(policy, know.start, stop=stop), "open": OpenLoop(path)}
 
 
-def _draw(arm, which, kind="none", seed=0):
+def _draw(arm, which, kind="none", seed=0, figure="ink_fraction_of_reference"):
     from robot.online.loop import run
     from robot.recording.ink import score_execution
 
@@ -43,16 +43,21 @@ def _draw(arm, which, kind="none", seed=0):
     r = run(a["scene"], a["ctl"], a["task"], a["cfg"].layout, a["cfg"].motion, a[which],
             DisturbConfig(kind=kind, seed=seed))
     ink = score_execution(a["task"], a["cfg"].layout, r.execution, r.plan, a["scene"].model.opt.timestep)
-    return r, ink.figures["ink_fraction_of_reference"]
+    return r, ink.figures if figure is None else ink.figures[figure]
 
 
 def test_under_a_push_the_closed_loop_beats_the_replay(arm):
-    closed = [_draw(arm, "closed", "push", s)[1] for s in (0, 1)]
-    opened = [_draw(arm, "open", "push", s)[1] for s in (0, 1)]
-    base = _draw(arm, "closed")[1]
-    assert sum(closed) > sum(opened), (closed, opened)
+    """Compared by the share of the stroke inked (``ink_coverage``): the ink *score* of a pushed
+    replay can come out above an unpushed one's, the pen smearing the line's near band while
+    it is off its command (measured: 1.0005 of the reference where the closed loop's was 0.990
+    with more of the stroke inked)."""
+    closed = [_draw(arm, "closed", "push", s, None)[1] for s in (0, 1)]
+    opened = [_draw(arm, "open", "push", s, "ink_coverage")[1] for s in (0, 1)]
+    assert sum(c["ink_coverage"] for c in closed) > sum(opened), (closed, opened)
     # the stroke waits while the pen is pushed off its command (without the gate: ~0.97)
-    assert np.mean(closed) >= 0.975 * base, (closed, base)
+    base = _draw(arm, "closed")[1]
+    kept = np.mean([c["ink_fraction_of_reference"] for c in closed])
+    assert kept >= 0.975 * base, (closed, base)
 
 
 def test_a_displaced_start_is_recovered_only_in_closed_loop(arm):
