@@ -70,8 +70,8 @@ class KnowledgeConfig:
     """'ahead' target: nearest distance along the mean, units (half a pen step)."""
     ahead_max: float = 10.0
     """'ahead' target: farthest distance along the mean, units; the distance is drawn uniformly
-    in [ahead_min, ahead_max] per point and call (the paper's random τ). README, "Sharp
-    tips": 2–10 against 4–8 and 4–14 on five suite strokes."""
+    in [ahead_min, ahead_max] per point and call (the paper's random τ). Short enough that the
+    target stays on the near leg of a sharp tip (how it was chosen: README, "Sharp tips")."""
     closed: str = "auto"
     """Closed stroke ('auto': the ProMP mean ends within l_thre of its start; 'yes'; 'no')."""
 
