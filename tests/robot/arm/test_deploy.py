@@ -414,7 +414,11 @@ def two_strokes(task, scene, tmp_path_factory):
     return out
 
 
-def test_a_drawing_of_two_strokes_deploys_with_its_pen_lift(two_strokes, sim_host, tmp_path, busy_core):
+def test_a_drawing_of_two_strokes_deploys_with_its_pen_lift(two_strokes, sim_host, tmp_path):
+    """The pen lift through the real-time stream. No core is burnt here: deploying under load is
+    test_closed_loop_on_the_arm's, and a burnt core made this one trip the watchdog once in CI
+    (0.051 rad while the stream's own loop never stalled over 20 ms; docs/design.md, "The
+    deploy under load")."""
     sim = json.loads((two_strokes / "score.json").read_text())
     assert sim["n_strokes"] == 2 and sim["travel_ink_points"] == 0
     p = _cli("deploy", str(two_strokes), "--host", sim_host, "--out", str(tmp_path), "--no-rerun", "--yes")
