@@ -21,7 +21,8 @@ demonstrations from episode returns alone (never the reward map or the standard 
   = \theta = 0`) — the return over translations has many peaks for a stroke that crosses
   itself, a shifted copy meeting it at each crossing — then CMA-ES (``cma``) from the best
   over all four, ``generations`` × ``popsize`` episodes. The identity is a grid point, so
-  :math:`J(p^*) \ge J(0)`.
+  :math:`J(p^*) \ge J(0)`; of equal returns the smallest translation wins, and CMA-ES's
+  candidates replace the best only when they earn strictly more.
 
 Every demonstration is then mapped by :math:`T_{p^*}` (clipped to the canvas) and the
 knowledge is extracted from those. The episodes are counted in the run's environment steps
@@ -145,7 +146,10 @@ def register_demos(task, demos: list[np.ndarray], config: RegisterConfig = Regis
     r = returns(grid)
     episodes = len(grid)
     before = float(r[np.flatnonzero((grid == 0).all(axis=1))[0]])
-    best_p, best_r = grid[int(np.argmax(r))].copy(), float(r.max())
+    # ties (a plateau: demonstrations far from every rewarded cell earn the same at many
+    # shifts) go to the smallest translation, so an uninformative grid leaves them in place
+    best = np.lexsort((np.hypot(grid[:, 0], grid[:, 1]), -r))[0]
+    best_p, best_r = grid[best].copy(), float(r[best])
     if config.generations:
         stds = [config.grid_step, config.grid_step, config.scale_std, np.radians(config.angle_std_deg)]
         es = cma.CMAEvolutionStrategy(best_p, 1.0, {"popsize": config.popsize, "seed": seed + 1,

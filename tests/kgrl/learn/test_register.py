@@ -96,3 +96,15 @@ def test_a_config_from_before_the_registration_does_not_register():
     del old["register"]
     assert RunConfig.from_dict(json.loads(json.dumps(old))).register.enabled is False
     assert RunConfig.from_dict({"rl": {"iterations": 500}}).register.enabled is True  # a short TOML
+
+
+def test_a_grid_with_no_best_shift_leaves_the_demonstrations_in_place(s_task):
+    """Strokes drawn 100+ units from the stroke earn nothing at every shift of the grid: the
+    tie goes to the identity (argmax alone took the grid's first corner, a (-40, -40) shift)."""
+    rng = np.random.default_rng(2)
+    line = np.stack([np.linspace(40, 100, 31), np.full(31, 460.0)], axis=1)
+    far = [line + rng.normal(0, 0.3, line.shape) for _ in range(3)]
+    out, info = register_demos(s_task, far, RegisterConfig(generations=0), seed=0)
+    assert info["return_after"] == info["return_before"]
+    assert (info["params"]["tx"], info["params"]["ty"]) == (0.0, 0.0)
+    np.testing.assert_array_equal(out[0], far[0])
