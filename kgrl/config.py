@@ -40,6 +40,12 @@ def defaults(cls, names) -> dict:
     return {n: cls.__dataclass_fields__[n].default for n in names}
 
 
+PREFIXES = {"task": "task_", "demo": "demo_", "register": "reg_", "knowledge": "k_", "sampling": "s_",
+            "rl": "rl_", "cone": "cone_", "bc": "bc_", "eval": "eval_"}
+"""The command-line prefix of each section of a run's config (``--rl-iterations`` is
+``rl.iterations``): the one table the commands build their options from."""
+
+
 def option_name(prefix: str, field: str) -> str:
     """The command-line option of a dataclass field: ``("bc_", "epochs")`` → ``--bc-epochs``."""
     return "--" + (prefix + field).replace("_", "-")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from kgrl.config import add_dataclass_args, dataclass_from_args
+from kgrl.config import add_dataclass_args, dataclass_from_args, PREFIXES
 
 
 def _int_at_least(low: int):
@@ -54,7 +54,7 @@ def task_parent() -> argparse.ArgumentParser:
                    "CSV/NPZ polyline (demo file format); default: the flower")
     g.add_argument("--closed", action=argparse.BooleanOptionalAction, default=None,
                    help="whether --standard is a closed stroke (default: inferred)")
-    add_dataclass_args(p, TaskConfig, prefix="task_")
+    add_dataclass_args(p, TaskConfig, prefix=PREFIXES["task"])
     return p
 
 
@@ -63,7 +63,7 @@ def build_task(args):
     from kgrl.task import StandardTrajectory, Task, TaskConfig
     from kgrl.task.shapes import standard
 
-    cfg = dataclass_from_args(TaskConfig, args, prefix="task_")
+    cfg = dataclass_from_args(TaskConfig, args, prefix=PREFIXES["task"])
     given = getattr(args, "standard", None)
     std = standard(given, cfg, args.closed) if given is not None else StandardTrajectory.flower()
     return Task(cfg, std)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from kgrl.cli.common import build_task, nonneg_int, out_folder
-from kgrl.config import add_dataclass_args, dataclass_from_args, options_given
+from kgrl.config import add_dataclass_args, dataclass_from_args, options_given, PREFIXES
 from kgrl.errors import ConfigError
 
 
@@ -18,7 +18,7 @@ def add_demo_source(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--demos", type=Path, default=None,
                    help="demonstrations (CSV/NPZ file or folder); default: generate them")
-    add_dataclass_args(p, DemoConfig, prefix="demo_")
+    add_dataclass_args(p, DemoConfig, prefix=PREFIXES["demo"])
 
 
 def generated_only(args, demos_path) -> None:
@@ -44,7 +44,7 @@ def get_demos(args, task):
         for w in demo_warnings(demos, args.demos):
             print(f"kgrl: warning: {w}", file=sys.stderr)
         return demos
-    return generate_demos(task.standard, dataclass_from_args(DemoConfig, args, prefix="demo_"),
+    return generate_demos(task.standard, dataclass_from_args(DemoConfig, args, prefix=PREFIXES["demo"]),
                           task.config)
 
 
@@ -78,8 +78,8 @@ def cmd_knowledge(args) -> int:
 
     task = build_task(args)
     demos = get_demos(args, task)
-    kcfg = dataclass_from_args(KnowledgeConfig, args, prefix="k_")
-    scfg = dataclass_from_args(SamplingConfig, args, prefix="s_")
+    kcfg = dataclass_from_args(KnowledgeConfig, args, prefix=PREFIXES["knowledge"])
+    scfg = dataclass_from_args(SamplingConfig, args, prefix=PREFIXES["sampling"])
     info = write_knowledge(task, demos, kcfg, scfg, Path(args.out), args.seed)
     print(f"knowledge from {len(demos)} demonstrations in {info['seconds']:.2f} s: "
           f"timeline N={info['n_steps']}, {info['n_stages']} time stages "
@@ -97,6 +97,6 @@ def register(sub, task_parent) -> None:
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the knowledge policy's target times (default %(default)s)")
     add_demo_source(p)
-    add_dataclass_args(p, KnowledgeConfig, prefix="k_")
-    add_dataclass_args(p, SamplingConfig, prefix="s_")
+    add_dataclass_args(p, KnowledgeConfig, prefix=PREFIXES["knowledge"])
+    add_dataclass_args(p, SamplingConfig, prefix=PREFIXES["sampling"])
     p.set_defaults(func=cmd_knowledge)

@@ -10,13 +10,13 @@ from kgrl.cli.common import nonneg_int, out_folder, positive_int
 def cmd_record(args) -> int:
     import time
 
-    from kgrl.config import dataclass_from_args
+    from kgrl.config import dataclass_from_args, PREFIXES
     from kgrl.errors import ConfigError
     from kgrl.record.server import RecordServer
     from kgrl.record.session import RecordSession
     from kgrl.task import TaskConfig
 
-    cfg = dataclass_from_args(TaskConfig, args, prefix="task_")
+    cfg = dataclass_from_args(TaskConfig, args, prefix=PREFIXES["task"])
     if args.new_standard and args.standard is not None:
         raise ConfigError("--new-standard records the stroke itself: give it or --standard, not both")
     if args.port > 65535:

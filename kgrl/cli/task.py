@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from kgrl.cli.common import build_task, out_folder
-from kgrl.config import add_dataclass_args, dataclass_from_args
+from kgrl.config import add_dataclass_args, dataclass_from_args, PREFIXES
 
 
 def cmd_env(args) -> int:
@@ -45,7 +45,7 @@ def cmd_demos(args) -> int:
     from kgrl.task import DemoConfig, demo_stats, generate_demos, save_demos
 
     task = build_task(args)
-    cfg = dataclass_from_args(DemoConfig, args, prefix="demo_")
+    cfg = dataclass_from_args(DemoConfig, args, prefix=PREFIXES["demo"])
     demos = generate_demos(task.standard, cfg, task.config)
     out = Path(args.out)
     save_demos(demos, out)
@@ -81,7 +81,7 @@ def register(sub, task_parent) -> None:
 
     p = sub.add_parser("demos", parents=[task_parent], help="generate human-like demonstrations")
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
-    add_dataclass_args(p, DemoConfig, prefix="demo_")
+    add_dataclass_args(p, DemoConfig, prefix=PREFIXES["demo"])
     p.set_defaults(func=cmd_demos)
 
     p = sub.add_parser("shapes", help="list the shape suite (--standard NAME); --out: a contact sheet PNG")

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from kgrl.cli.common import nonneg_int, out_folder, positive_int
-from kgrl.config import add_dataclass_args, dataclass_from_args, option_name
+from kgrl.config import add_dataclass_args, dataclass_from_args, option_name, PREFIXES
 from kgrl.errors import ConfigError
 
 
@@ -29,10 +29,10 @@ def run_config_from_args(args, base=None, method: str | None = None):
     resumed, base = base is not None, base or RunConfig()
     method = method or getattr(args, "method", None) or base.method
     seed = base.seed if args.seed is None else args.seed
-    rl = dataclass_from_args(RLConfig, args, prefix="rl_", base=base.rl,
+    rl = dataclass_from_args(RLConfig, args, prefix=PREFIXES["rl"], base=base.rl,
                              method="naive" if method == "naive" else "guided",
                              seed=base.rl.seed if args.seed is None else args.seed)
-    bc = dataclass_from_args(BCConfig, args, prefix="bc_", base=base.bc)
+    bc = dataclass_from_args(BCConfig, args, prefix=PREFIXES["bc"], base=base.bc)
     if args.quick:
         from kgrl.experiments.presets import quick
 
@@ -54,13 +54,13 @@ def run_config_from_args(args, base=None, method: str | None = None):
             standard_path=_standard(args, base),
             standard_closed=(base.standard_closed if getattr(args, "closed", None) is None
                              else "yes" if args.closed else "no"),
-            task=dataclass_from_args(TaskConfig, args, prefix="task_", base=base.task),
-            demo=dataclass_from_args(DemoConfig, args, prefix="demo_", base=base.demo),
-            register=dataclass_from_args(RegisterConfig, args, prefix="reg_", base=base.register),
+            task=dataclass_from_args(TaskConfig, args, prefix=PREFIXES["task"], base=base.task),
+            demo=dataclass_from_args(DemoConfig, args, prefix=PREFIXES["demo"], base=base.demo),
+            register=dataclass_from_args(RegisterConfig, args, prefix=PREFIXES["register"], base=base.register),
             knowledge=_knowledge(args, base.knowledge),
-            sampling=dataclass_from_args(SamplingConfig, args, prefix="s_", base=base.sampling),
-            rl=rl, cone=dataclass_from_args(ConeConfig, args, prefix="cone_", base=base.cone),
-            bc=bc, eval=dataclass_from_args(EvalConfig, args, prefix="eval_", base=base.eval))
+            sampling=dataclass_from_args(SamplingConfig, args, prefix=PREFIXES["sampling"], base=base.sampling),
+            rl=rl, cone=dataclass_from_args(ConeConfig, args, prefix=PREFIXES["cone"], base=base.cone),
+            bc=bc, eval=dataclass_from_args(EvalConfig, args, prefix=PREFIXES["eval"], base=base.eval))
         if getattr(args, "preset", None):
             from kgrl.experiments import presets
 
@@ -69,8 +69,8 @@ def run_config_from_args(args, base=None, method: str | None = None):
             try:
                 cfg = presets.apply(cfg, args.preset)
             except ConfigError as exc:  # a knowledge option the paper's target does not read
-                if exc.field and getattr(args, "k_" + exc.field, None) is not None:
-                    raise ConfigError(f"{option_name('k_', exc.field)} with --preset paper: the "
+                if exc.field and getattr(args, PREFIXES["knowledge"] + exc.field, None) is not None:
+                    raise ConfigError(f"{option_name(PREFIXES['knowledge'], exc.field)} with --preset paper: the "
                                       f"paper's target ('stage') does not read it", field=exc.field) from None
                 raise
         return cfg
@@ -78,16 +78,13 @@ def run_config_from_args(args, base=None, method: str | None = None):
         if exc.field in ("record_at", "bc_styles", "seed"):  # RunConfig's own fields
             msg = str(exc).removeprefix(exc.field).lstrip(": ")
             raise ConfigError(f"{option_name('', exc.field)} {msg}", field=exc.field) from None
-        for sub, prefix in (("bc.", "bc_"), ("register.", "reg_")):  # a field RunConfig checks
+        for sec in ("bc", "register"):  # a field RunConfig checks
+            sub, prefix = sec + ".", PREFIXES[sec]
             if exc.field and exc.field.startswith(sub):
                 msg = str(exc).removeprefix(exc.field).lstrip(": ")
                 raise ConfigError(f"{option_name(prefix, exc.field[len(sub):])} {msg}",
                                   field=exc.field) from None
         raise
-
-
-PREFIXES = {"sampling": "s_", "rl": "rl_", "eval": "eval_", "register": "reg_", "knowledge": "k_"}
-"""The command-line prefix of each config section."""
 
 
 def _refuse_pinned(args, pins: dict) -> None:
@@ -118,7 +115,7 @@ def _knowledge(args, base):
     extra = {}
     if getattr(args, "closed", None) is not None and getattr(args, "k_closed", None) is None:
         extra["closed"] = "yes" if args.closed else "no"
-    return dataclass_from_args(KnowledgeConfig, args, prefix="k_", base=base, **extra)
+    return dataclass_from_args(KnowledgeConfig, args, prefix=PREFIXES["knowledge"], base=base, **extra)
 
 
 def config_for(args, out: Path, resume: bool):
@@ -197,13 +194,13 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    help="network styles to clone into; the first is the run's 'bc' result "
                    f"(default: {' '.join(d.bc_styles)})")
     add_demo_source(p)
-    add_dataclass_args(p, RegisterConfig, prefix="reg_")
-    add_dataclass_args(p, RLConfig, prefix="rl_", skip=("method", "seed"))
-    add_dataclass_args(p, ConeConfig, prefix="cone_")
-    add_dataclass_args(p, KnowledgeConfig, prefix="k_")
-    add_dataclass_args(p, SamplingConfig, prefix="s_")
-    add_dataclass_args(p, BCConfig, prefix="bc_", skip=("style", "seed"))
-    add_dataclass_args(p, EvalConfig, prefix="eval_")
+    add_dataclass_args(p, RegisterConfig, prefix=PREFIXES["register"])
+    add_dataclass_args(p, RLConfig, prefix=PREFIXES["rl"], skip=("method", "seed"))
+    add_dataclass_args(p, ConeConfig, prefix=PREFIXES["cone"])
+    add_dataclass_args(p, KnowledgeConfig, prefix=PREFIXES["knowledge"])
+    add_dataclass_args(p, SamplingConfig, prefix=PREFIXES["sampling"])
+    add_dataclass_args(p, BCConfig, prefix=PREFIXES["bc"], skip=("style", "seed"))
+    add_dataclass_args(p, EvalConfig, prefix=PREFIXES["eval"])
 
 
 def print_summary(m: dict, out) -> None:
