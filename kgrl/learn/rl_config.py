@@ -42,8 +42,13 @@ class RLConfig:
     """Minor local explorations per sample point and iteration (paper: 5)."""
     max_steps: int = 50
     """Longest exploration rollout, steps (paper: 50)."""
-    gamma1: float = 0.9
-    """Discount of rewards within a rollout (eq. 10's γ1)."""
+    gamma1: float = 0.97
+    """Discount of rewards within a rollout (eq. 10's γ1; with ``bootstrap`` 'elapsed' also of
+    the later stage's Q, by γ1^τ). The paper gives no value. A detour of k steps costs γ1^k of
+    all that follows, so it decides whether a sharp tip is drawn: going into a star's tip and
+    out again takes ~3 steps more than cutting it, 27 % of what follows at 0.9 (the reproduction's first
+    value, which ``--preset paper`` keeps) against 9 % at 0.97, while the tip's own cells pay
+    a few hundred of ~50,000 (README, "Sharp tips: the credit horizon")."""
     gamma2: float = 0.9
     """Discount of the later stage's Q (eq. 10's γ2)."""
     bootstrap: str = "elapsed"

@@ -89,7 +89,7 @@ def test_drawing_start_finds_where_an_open_stroke_begins():
 
 def test_the_papers_flower_setting_is_unchanged():
     """The paper's configuration — sampling by density alone (band 0), no refinement, the pen
-    down at the demonstrations' start, t_thre 20 (default, and the derived value here) — gives
+    down at the demonstrations' start, t_thre 20 (default, and the derived value here), γ1 0.9 — gives
     the same numbers as before the scale rules (recorded from the code of 2026-12-12, seed 0,
     3 iterations)."""
     task = Task()
@@ -97,7 +97,7 @@ def test_the_papers_flower_setting_is_unchanged():
     know = extract_knowledge(demos, KnowledgeConfig(target="stage"), sampling=SamplingConfig(band=0))
     assert (len(know.points), know.stages.n, know.config.t_thre) == (751, 31, 20)
     assert float(know.points.sum()) == 414650.0
-    rl = SampledRL(task, know, RLConfig(iterations=3, seed=0, refinements=0))
+    rl = SampledRL(task, know, RLConfig(iterations=3, seed=0, refinements=0, gamma1=0.9))
     for _ in range(3):
         rl.step()
     np.testing.assert_allclose(rl.Q.sum(), 100645.91209473659, rtol=1e-9)
@@ -117,16 +117,16 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
     out = str(tmp_path / "r")
     cfg = config_for(p.parse_args(["train", "--preset", "paper", "--out", out]), out, False)
     assert (cfg.sampling.band, cfg.rl.refinements, cfg.eval.start_radius, cfg.rl.state,
-            cfg.register.enabled, cfg.knowledge.target) == (0.0, 0, 0.0, "position", False, "stage")
+            cfg.register.enabled, cfg.knowledge.target, cfg.rl.gamma1) == (0.0, 0, 0.0, "position", False, "stage", 0.9)
     suite = _run_config({"method": "guided", "seed": 0, "preset": "paper", "demo_profile": "paper"})
     assert ((suite.sampling, suite.rl, suite.eval, suite.register, suite.knowledge)
             == (cfg.sampling, cfg.rl, cfg.eval, cfg.register, cfg.knowledge))
     default = config_for(p.parse_args(["train", "--out", out]), out, False)
     assert default.sampling.band > 0 and default.rl.refinements > 0 and default.eval.start_radius > 0
-    assert default.knowledge.target == "ahead"
+    assert default.knowledge.target == "ahead" and default.rl.gamma1 == 0.97
     # an option the preset sets is refused, not overwritten unread
     for words, opt in ((["--rl-state", "phase"], "--rl-state"), (["--k-target", "ahead"], "--k-target"),
                        (["--s-band", "10"], "--s-band"), (["--reg-enabled"], "--reg-enabled"),
-                       (["--k-ahead-max", "20"], "--k-ahead-max")):
+                       (["--k-ahead-max", "20"], "--k-ahead-max"), (["--rl-gamma1", "0.95"], "--rl-gamma1")):
         with pytest.raises(ConfigError, match=f"^{opt} with --preset paper"):
             config_for(p.parse_args(["train", "--preset", "paper", *words, "--out", out]), out, False)
