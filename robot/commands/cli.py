@@ -227,13 +227,13 @@ def cmd_demo(args) -> int:
 
     out = Path(args.out)
     t0 = time.perf_counter()
-    find_panda_dir()  # before minutes of learning: the arm must be there to draw
-    refuse_unread(args, sinks_only=True)
-    draw_cfg = draw_config_from_args(args)  # bad drawing options fail now, not after the learning
-    if args.full and args.quick:
+    if args.full and args.quick:  # the command line first, then the machine
         from kgrl.errors import ConfigError
 
         raise ConfigError("--full and --quick: `kgrl demo` is quick unless --full; give one")
+    refuse_unread(args, sinks_only=True)
+    draw_cfg = draw_config_from_args(args)  # bad drawing options fail now, not after the learning
+    find_panda_dir()  # before minutes of learning: the arm must be there to draw
     args.quick = not args.full
     args.method = "guided"
     if args.drawing is not None:

@@ -342,8 +342,11 @@ def test_draw_policy_with_standard_is_refused(run_dir, tmp_path, capsys):
     assert code == 2 and "a --policy run draws the stroke it learned" in err, err
 
 
-def test_demo_full_with_quick_is_refused(tmp_path, capsys):
+def test_demo_full_with_quick_is_refused(tmp_path, capsys, monkeypatch):
+    """The command line is checked before the machine: with no Panda model to be found the
+    error is still the options' (it was the model's)."""
     pytest.importorskip("mujoco")
+    monkeypatch.setenv("KGRL_MENAGERIE_PATH", str(tmp_path / "no-menagerie"))
     code, err = run(["demo", "--full", "--quick", "--out", str(tmp_path / "d")], capsys)
     assert code == 2 and "--full and --quick" in err, err
 
