@@ -291,10 +291,30 @@ def _fit_lbfgs(params: list, objective, iterations: int, tuner: ThreadTuner) -> 
 
 
 def predict(net: nn.Module, pos: np.ndarray, task_config: TaskConfig) -> np.ndarray:
-    """Actions in units ``(n, 2)`` of the network at ``pos (n, 2)``."""
+    """Actions in units ``(n, 2)`` of the network at ``pos (n, 2)``, computed in float64.
+
+    In float32 a pen's action depended on how many pens were asked with it (BLAS blocks a
+    matrix product by its size: ~2e-6 apart), and a drawing, which feeds every action back
+    into the next position, took a different course from step 1: the pen-down point chosen
+    over a batch of candidates earned 104,842 there and 119,872 drawn alone (hello, off-line,
+    phase state). In float64 the same pen draws the same path alone, in a batch, on the arm."""
     with torch.no_grad():
-        out = net(torch.as_tensor(np.asarray(pos), dtype=torch.float32)).numpy()
-    return out.astype(np.float64) * task_config.max_step
+        out = _float64(net)(torch.as_tensor(np.asarray(pos), dtype=torch.float64)).numpy()
+    return out * task_config.max_step
+
+
+def _float64(net: nn.Module) -> nn.Module:
+    """A float64 copy of ``net`` for inference, kept on it and made again when its weights
+    change (their tensors' version counters)."""
+    import copy
+
+    key = tuple((p.data_ptr(), p._version) for p in net.parameters())
+    cached = net.__dict__.get("_f64")
+    if cached is None or cached[0] != key:
+        net.__dict__.pop("_f64", None)  # not copied into the twin
+        twin = copy.deepcopy(net).double().eval()
+        net.__dict__["_f64"] = cached = (key, twin)
+    return cached[1]
 
 
 def as_policy(net: nn.Module, task_config: TaskConfig, length: float = 0.0):

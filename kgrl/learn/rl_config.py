@@ -24,7 +24,7 @@ AUTO_FIELDS = ("auto_distance", "auto_arc")
 """Read by the ``'auto'`` state's rule only."""
 
 PHASE_FIELDS = ("phase_radius", "phase_band", "phase_ahead", "phase_heading", "phase_back",
-                "phase_travel", "history", "history_lag")
+                "phase_travel", "history", "history_lag", "phase_gamma1")
 """The :class:`RLConfig` fields only the phase state reads."""
 
 
@@ -44,11 +44,13 @@ class RLConfig:
     """Longest exploration rollout, steps (paper: 50)."""
     gamma1: float = 0.97
     """Discount of rewards within a rollout (eq. 10's γ1; with ``bootstrap`` 'elapsed' also of
-    the later stage's Q, by γ1^τ). The paper gives no value. A detour of k steps costs γ1^k of
-    all that follows, so it decides whether a sharp tip is drawn: going into a star's tip and
-    out again takes ~3 steps more than cutting it, 27 % of what follows at 0.9 (the reproduction's first
-    value, which ``--preset paper`` keeps) against 9 % at 0.97, while the tip's own cells pay
-    a few hundred of ~50,000 (README, "Sharp tips: the credit horizon")."""
+    the later stage's Q, by γ1^τ) — of the position state (the phase state's is
+    ``phase_gamma1``; :attr:`discount`). The paper gives no value. A detour of k steps costs
+    γ1^k of all that follows, so it decides whether a sharp tip is drawn: going into a star's
+    tip and out again takes ~3 steps more than cutting it, 27 % of what follows at 0.9 (the
+    reproduction's first value, which ``--preset paper`` keeps) against 9 % at 0.97, while
+    the tip's own cells pay a few hundred of ~50,000 (README, "Sharp tips: the credit
+    horizon")."""
     gamma2: float = 0.9
     """Discount of the later stage's Q (eq. 10's γ2)."""
     bootstrap: str = "elapsed"
@@ -103,10 +105,12 @@ class RLConfig:
     'position' (and always for the naive learner). :meth:`resolved` applies the rule; a
     run records the state it chose (``metrics.json``, ``policy.npz``). Why this default:
     README, "Cursive"."""
-    auto_distance: float = 3.0
+    auto_distance: float = 12.0
     """'auto': the closest return (units) below which a stroke gets the phase state: a
-    crossing returns to ~0, a sharp tip's legs stay about ``auto_arc·sin(θ/2)`` apart
-    (README, "Cursive", for the suite's values)."""
+    crossing returns to ~0, a sharp tip's legs stay about ``auto_arc·sin(θ/2)`` apart, so 12
+    takes loops, cusps and tips sharper than ~47° (the heart's cusp 8–9, the star's tips 10)
+    and leaves the zigzag (14) and smoother strokes to the position state (README, "Sharp
+    tips: the credit horizon", for why and the suite's values)."""
     auto_arc: float = 30.0
     """'auto': how far apart along the mean (units) two points must be to count as a return
     rather than neighbours — longer than a sharp tip's two legs within ``auto_distance``."""
@@ -129,6 +133,11 @@ class RLConfig:
     """Phase state: the tracker moves past a stage only once the pen has drawn this share of
     the stage's length of the mean since its phase last changed (:mod:`kgrl.knowledge.phase`);
     0 = no such rule."""
+    phase_gamma1: float = 0.9
+    """Phase state: its γ1 (``gamma1`` is the position state's). 0.9: at 0.97 the phase
+    state's BC drawing failed outright on 4 of 21 suite runs (0.24–0.82 where its sampled
+    policy drew 0.93–0.98: the network's pen caught in a small loop), at 0.9 on none of 48;
+    its tips and cusps are drawn at 0.9 (README, "Sharp tips: the credit horizon")."""
     history: bool = False
     """Phase state: an exploration from a state of stage k starts on the canvas the current
     drawing had painted before it reached stage k - history_lag, not on a fresh one
@@ -169,7 +178,10 @@ class RLConfig:
         require(self, "non_negative", "n_cone", "n_local", "r_punish", "local_angle",
                 "local_length", "action_length", "curriculum_iters", "refinements", "seed")
         require(self, "positive", "refine_spacing")
-        require(self, "fraction", "alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2")
+        require(self, "fraction", "alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2", "phase_gamma1")
+        if self.state == "phase" and self.gamma1 != defaults(RLConfig, ("gamma1",))["gamma1"]:
+            raise ConfigError("gamma1 is the position state's γ1, and the state is 'phase' "
+                              "(its γ1 is phase_gamma1)", field="gamma1")
 
     @property
     def guided(self) -> bool:
@@ -197,6 +209,12 @@ class RLConfig:
         state = (choice or self.state_choice(know))["state"]
         unread = AUTO_FIELDS + (() if state == "phase" else PHASE_FIELDS)
         return replace(self, state=state, **defaults(RLConfig, unread))
+
+    @property
+    def discount(self) -> float:
+        """γ1 of this config's state: ``phase_gamma1`` for 'phase', else ``gamma1`` (an 'auto'
+        state is resolved first, :meth:`resolved`)."""
+        return self.phase_gamma1 if self.state == "phase" else self.gamma1
 
     @property
     def refine_at(self) -> frozenset[int]:

@@ -176,7 +176,7 @@ class SampledRL:
             steps = self._rollouts_phase(core, acts, s0, terminal, G, tau, hit)
         elif core.backend == "numba":  # the same rollouts, each run to its end in one kernel
             rd = self.reader
-            gpow = np.array([cfg.gamma1 ** t for t in range(cfg.max_steps)])
+            gpow = np.array([cfg.discount ** t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
             steps = run_split(explore, q, np.ascontiguousarray(acts, dtype=np.float64),
                               self.policy.field, rd.nearest, rd.res, rd.nx, rd.ny, self.stage, s0,
@@ -185,7 +185,7 @@ class SampledRL:
         for t in range(cfg.max_steps if core.backend == "numpy" and self.pmap is None else 0):
             pos = core.pos[alive]
             act = acts[alive] if t == 0 else self.policy(pos)
-            G[alive] += cfg.gamma1 ** t * core.step(act, idx=alive)
+            G[alive] += cfg.discount ** t * core.step(act, idx=alive)
             steps += len(alive)
             if not cfg.guided:
                 continue
@@ -203,7 +203,7 @@ class SampledRL:
         ok = hit >= 0
         boot = cfg.gamma2 * self.Q[np.maximum(hit, 0)]
         if cfg.bootstrap == "elapsed":
-            boot = boot * cfg.gamma1 ** tau
+            boot = boot * cfg.discount ** tau
         # an open stroke's last stage: plain discounted return, no bootstrap, no punishment
         G = np.where(ok, G + boot, np.where(terminal, G, -cfg.r_punish))
         return {"G": G.reshape(m, R), "pen_steps": steps, "success": ok.reshape(m, R),
@@ -218,7 +218,7 @@ class SampledRL:
         field = self.policy.field
         w0 = pm.walked_at(s0, core.pos)  # a state is as far into its stage as its position
         if core.backend == "numba":
-            gpow = np.array([cfg.gamma1 ** t for t in range(cfg.max_steps)])
+            gpow = np.array([cfg.discount ** t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
             return run_split(explore_phase, q, np.ascontiguousarray(acts, dtype=np.float64),
                              field, rd.nearest, pm.res, pm.nx, pm.ny, *pm.arrays(), s0, w0,
@@ -231,7 +231,7 @@ class SampledRL:
         for t in range(cfg.max_steps):
             act = acts[alive] if t == 0 else field[row[alive]]
             before = core.pos[alive].copy()
-            G[alive] += cfg.gamma1 ** t * core.step(act, idx=alive)
+            G[alive] += cfg.discount ** t * core.step(act, idx=alive)
             steps += len(alive)
             phase[alive], row[alive], walked[alive] = pm.track(phase[alive], core.pos[alive],
                                                                before, walked[alive])

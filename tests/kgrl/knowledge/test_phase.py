@@ -299,10 +299,32 @@ def test_the_auto_state_takes_the_phase_where_the_stroke_comes_back_to_itself(el
     assert RLConfig(state="position").resolved(know).state == "position"  # a given state stays
     assert RLConfig(auto_distance=0.01).resolved(know).state == "position"  # the rule's threshold
     tc = TaskConfig()
-    for name in ("circle", "star", "s_curve"):  # smooth, tips, open: no return
+    for name, state in (("circle", "position"), ("s_curve", "position"), ("tick", "position"),
+                        ("star", "phase")):  # smooth, open, a 60°-ish corner; tips of 36°
         demos = generate_demos(standard(name, tc), DemoConfig(profile="online", n_demos=6), tc)
-        assert RLConfig().resolved(extract_knowledge(demos)).state == "position", name
+        assert RLConfig().resolved(extract_knowledge(demos)).state == state, name
     assert SampledRL(task, know, RLConfig(iterations=2)).pmap is not None  # SampledRL resolves
+
+
+def test_each_state_discounts_by_its_own_gamma1(elle):
+    """γ1 is the position state's ``gamma1`` (0.97) and the phase state's ``phase_gamma1``
+    (0.9): eq. 10's bootstrap of a phase-state rollout is γ2·phase_gamma1^τ·Q (wrong: gamma1)."""
+    task, know, _ = elle
+    assert (RLConfig(state="position").discount, RLConfig(state="phase").discount) == (0.97, 0.9)
+    assert RLConfig().resolved(know).discount == 0.9  # 'auto' takes the phase for elle
+    rl = SampledRL(task, know, RLConfig(state="phase", iterations=2, refinements=0, curriculum_iters=0))
+    i = int(np.argmin(np.linalg.norm(rl.points - know.start, axis=1)))
+    a = rl.a[i][None, None]
+    rl.Q[:] = 0.0
+    ro = rl.rollouts(np.array([i]), a)
+    assert ro["success"][0, 0]
+    rl.Q[:] = 1000.0
+    G = rl.rollouts(np.array([i]), a)["G"][0, 0]
+    assert G == pytest.approx(ro["G"][0, 0] + 0.9 * 0.9 ** int(ro["tau"][0, 0]) * 1000.0)
+    with pytest.raises(ConfigError, match="gamma1 is the position state's γ1, and the state is 'phase'"):
+        RLConfig(state="phase", gamma1=0.95)
+    with pytest.raises(ConfigError, match="phase_gamma1 is read by the phase state only"):
+        RLConfig(state="position", phase_gamma1=0.95)
 
 
 def test_knowledge_only_policy_over_the_phase(elle):

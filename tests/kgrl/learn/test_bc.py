@@ -43,6 +43,31 @@ def test_output_is_bounded_and_smooth(task):
     assert np.abs(np.diff(y, axis=0)).max() < 0.5  # no jumps between 0.6-unit neighbours
 
 
+def test_a_pen_draws_the_same_path_alone_and_among_others(task, field):
+    """A network's action at a point does not depend on the batch it is asked in, so the
+    pen-down point chosen over a batch of candidates draws the same path alone (on the arm).
+    In float32 rows differed by ~1e-6 between batch sizes and drawings diverged."""
+    from kgrl.learn.bc import as_policy
+    from kgrl.task.core import rollout
+
+    torch.manual_seed(0)
+    net = make_network(BCConfig(style="fourier"), task.config)
+    rng = np.random.default_rng(1)
+    x = rng.uniform([0, 0], [600, 500], (301, 2))
+    alone = np.vstack([predict(net, x[i:i + 1], task.config) for i in range(0, 301, 30)])
+    np.testing.assert_allclose(alone, predict(net, x, task.config)[::30], rtol=0, atol=1e-12)
+    policy = as_policy(net, task.config, 4.0)
+    one = rollout(task, x[:1], policy, 150)["paths"][0]
+    many = rollout(task, x, policy, 150)["paths"][0]
+    np.testing.assert_allclose(one, many, rtol=0, atol=1e-6)
+    with torch.no_grad():  # new weights: the float64 twin follows them
+        for p in net.parameters():
+            p.mul_(0.5)
+    with torch.no_grad():
+        want = net(torch.as_tensor(x[:5], dtype=torch.float32)).numpy() * task.config.max_step
+    np.testing.assert_allclose(predict(net, x[:5], task.config), want, atol=1e-5)
+
+
 def test_save_load_round_trip(tmp_path, task, field):
     pts, a, reader = field
     cfg = BCConfig(style="mlp", epochs=5, mlp_epochs=5, hidden=16)
