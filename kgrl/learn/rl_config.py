@@ -135,9 +135,10 @@ class RLConfig:
     0 = no such rule."""
     phase_gamma1: float = 0.9
     """Phase state: its γ1 (``gamma1`` is the position state's). 0.9: at 0.97 the phase
-    state's BC drawing failed outright on 4 of 21 suite runs (0.24–0.82 where its sampled
-    policy drew 0.93–0.98: the network's pen caught in a small loop), at 0.9 on none of 48;
-    its tips and cusps are drawn at 0.9 (README, "Sharp tips: the credit horizon")."""
+    state's BC drawing failed outright on 4 of 30 suite runs (0.24–0.82 where its sampled
+    policy drew 0.93–0.98: the network's pen caught in a small loop); at 0.9 one of 53 lost
+    more than 0.02 to its sampled policy (0.951 → 0.926). The heart's cusp is drawn at 0.9
+    (README, "Sharp tips: the credit horizon")."""
     history: bool = False
     """Phase state: an exploration from a state of stage k starts on the canvas the current
     drawing had painted before it reached stage k - history_lag, not on a fresh one
