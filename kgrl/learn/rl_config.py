@@ -101,7 +101,8 @@ class RLConfig:
     knowledge-only runs, the naive learner has no stages; or 'auto' (default): 'phase' where
     the stroke comes back to itself — the knowledge's mean comes within ``auto_distance``
     units of itself between points more than ``auto_arc`` units apart along it
-    (:func:`kgrl.knowledge.phase.closest_return`): loops that cross themselves — else
+    (:func:`kgrl.knowledge.phase.closest_return`): loops that cross themselves, cusps and
+    tips sharper than ~47° — else
     'position' (and always for the naive learner). :meth:`resolved` applies the rule; a
     run records the state it chose (``metrics.json``, ``policy.npz``). Why this default:
     README, "Cursive"."""
