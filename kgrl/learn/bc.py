@@ -293,11 +293,10 @@ def _fit_lbfgs(params: list, objective, iterations: int, tuner: ThreadTuner) -> 
 def predict(net: nn.Module, pos: np.ndarray, task_config: TaskConfig) -> np.ndarray:
     """Actions in units ``(n, 2)`` of the network at ``pos (n, 2)``, computed in float64.
 
-    In float32 a pen's action depended on how many pens were asked with it (BLAS blocks a
-    matrix product by its size: ~2e-6 apart), and a drawing, which feeds every action back
-    into the next position, took a different course from step 1: the pen-down point chosen
-    over a batch of candidates earned 104,842 there and 119,872 drawn alone (hello, off-line,
-    phase state). In float64 the same pen draws the same path alone, in a batch, on the arm."""
+    Why float64: in float32 a row's result depends on the batch's size (BLAS blocks the
+    product by it), and a drawing feeds each action back into the next position, so a pen
+    drew another path alone (on the arm) than among the pen-down candidates it was chosen
+    from (README, "Sharp tips: the credit horizon", measured)."""
     with torch.no_grad():
         out = _float64(net)(torch.as_tensor(np.asarray(pos), dtype=torch.float64)).numpy()
     return out * task_config.max_step

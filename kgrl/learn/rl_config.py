@@ -46,11 +46,10 @@ class RLConfig:
     """Discount of rewards within a rollout (eq. 10's γ1; with ``bootstrap`` 'elapsed' also of
     the later stage's Q, by γ1^τ) — of the position state (the phase state's is
     ``phase_gamma1``; :attr:`discount`). The paper gives no value. A detour of k steps costs
-    γ1^k of all that follows, so it decides whether a sharp tip is drawn: going into a star's
-    tip and out again takes ~3 steps more than cutting it, 27 % of what follows at 0.9 (the
-    reproduction's first value, which ``--preset paper`` keeps) against 9 % at 0.97, while
-    the tip's own cells pay a few hundred of ~50,000 (README, "Sharp tips: the credit
-    horizon")."""
+    γ1^k of all that follows, so it decides whether a sharp tip is drawn: going into a tip
+    and out again takes ~3 steps more than cutting it, 27 % of what follows at 0.9 (the
+    value ``--preset paper`` keeps) and 9 % at 0.97 (README, "Sharp tips: the credit
+    horizon", measured)."""
     gamma2: float = 0.9
     """Discount of the later stage's Q (eq. 10's γ2)."""
     bootstrap: str = "elapsed"
@@ -109,9 +108,9 @@ class RLConfig:
     auto_distance: float = 12.0
     """'auto': the closest return (units) below which a stroke gets the phase state: a
     crossing returns to ~0, a sharp tip's legs stay about ``auto_arc·sin(θ/2)`` apart, so 12
-    takes loops, cusps and tips sharper than ~47° (the heart's cusp 8–9, the star's tips 10)
-    and leaves the zigzag (14) and smoother strokes to the position state (README, "Sharp
-    tips: the credit horizon", for why and the suite's values)."""
+    takes loops, cusps and tips sharper than ~47° and leaves blunter corners and smooth
+    strokes to the position state (README, "Sharp tips: the credit horizon", for why and the
+    suite's values)."""
     auto_arc: float = 30.0
     """'auto': how far apart along the mean (units) two points must be to count as a return
     rather than neighbours — longer than a sharp tip's two legs within ``auto_distance``."""
@@ -135,11 +134,9 @@ class RLConfig:
     the stage's length of the mean since its phase last changed (:mod:`kgrl.knowledge.phase`);
     0 = no such rule."""
     phase_gamma1: float = 0.9
-    """Phase state: its γ1 (``gamma1`` is the position state's). 0.9: at 0.97 the phase
-    state's BC drawing failed outright on 4 of 30 suite runs (0.24–0.82 where its sampled
-    policy drew 0.93–0.98: the network's pen caught in a small loop); at 0.9 one of 53 lost
-    more than 0.02 to its sampled policy (0.951 → 0.926). The heart's cusp is drawn at 0.9
-    (README, "Sharp tips: the credit horizon")."""
+    """Phase state: its γ1 (``gamma1`` is the position state's). Lower than the position
+    state's because at 0.97 the phase state's BC network failed outright on some strokes
+    where its sampled policy drew them (README, "Sharp tips: the credit horizon", measured)."""
     history: bool = False
     """Phase state: an exploration from a state of stage k starts on the canvas the current
     drawing had painted before it reached stage k - history_lag, not on a fresh one
