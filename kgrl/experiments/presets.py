@@ -7,7 +7,8 @@
   0), the position state, the demonstrations where they were drawn (``register.enabled``
   false: :mod:`kgrl.learn.register`), eq. 6's target over the next stage
   (``knowledge.target`` 'stage'), the discount γ1 of 0.9 (``rl.gamma1``; the paper gives
-  none, 0.9 is the value its setting was reproduced with).
+  none, 0.9 is the value its setting was reproduced with), behaviour cloning fitted once
+  (``bc.repair_rounds`` 0: :mod:`kgrl.learn.repair`).
 
 ``quick`` is a size, not a setting: at most :data:`QUICK_ITERATIONS` RL iterations and
 :data:`QUICK_EPOCHS` BC iterations (``kgrl train --quick``, ``kgrl demo``, the suite's quick preset).
@@ -30,7 +31,7 @@ QUICK_MLP_EPOCHS = 600
 
 PAPER_PINS = {"sampling.band": 0.0, "rl.refinements": 0, "rl.state": "position",
               "eval.start_radius": 0.0, "register.enabled": False, "knowledge.target": "stage",
-              "rl.gamma1": 0.9}
+              "rl.gamma1": 0.9, "bc.repair_rounds": 0}
 """The fields the ``paper`` preset sets, ``"section.field": value``."""
 
 

@@ -17,6 +17,7 @@ import numpy as np
 from kgrl.config import dataclass_from_dict
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import atomic_write_json, atomic_write_npz
+from kgrl.learn import repair
 from kgrl.learn.bc_config import BCConfig
 from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy
 from kgrl.learn.sampled_rl import SampledRL
@@ -126,20 +127,24 @@ def _learn(run: "Run", k: Learned, prev: dict, pen_steps: dict, progress: bool, 
                    book.history, book.records, elapsed + time.perf_counter() - t_start)
 
 
-def _clone(run: "Run", s: Learned, pmap, bc, pen_steps: dict) -> tuple[dict, dict, float]:
-    """Behaviour cloning into every style of ``bc_styles``: each network saved, its pen-down
-    point chosen and evaluated; returns ``(per style results, per style paths, seconds)``."""
+def _clone(run: "Run", s: Learned, pmap, bc, pen_steps: dict, teacher: np.ndarray) -> tuple[dict, dict, float]:
+    """Behaviour cloning into every style of ``bc_styles`` (refitted on its own drawing while
+    it does not follow ``teacher``, the sampled policy's drawing: :mod:`kgrl.learn.repair`):
+    each network saved, its pen-down point chosen and evaluated; returns ``(per style
+    results, per style paths, seconds)``."""
     cfg, task, know = run.cfg, run.task, run.know
     L = cfg.rl.action_length
     t_bc = time.perf_counter()
     styles, paths = {}, {}
     for style in cfg.bc_styles:
         bcfg = dataclass_from_dict(BCConfig, {**asdict(cfg.bc), "style": style, "seed": cfg.seed})
-        net, fit = bc.train_bc(s.points, s.actions, s.reader, bcfg, cfg.task)
+        def make_policy(net):
+            return (bc.PhaseNetPolicy(net, pmap, cfg.task, L) if pmap is not None
+                    else bc.as_policy(net, cfg.task, L))
+
+        net, fit, policy, pen, pen_steps[f"pen_down_bc_{style}"] = repair.clone(
+            bc, task, s, make_policy, bcfg, cfg.eval, know.start, cfg.task, teacher)
         bc.save_network(net, bcfg, run.out / f"bc_{style}.pt")
-        policy = (bc.PhaseNetPolicy(net, pmap, cfg.task, L) if pmap is not None
-                  else bc.as_policy(net, cfg.task, L))
-        pen, pen_steps[f"pen_down_bc_{style}"] = choose_pen_down(task, policy, know.start, cfg.eval)
         ev = evaluate_policy(task, policy, know.start, cfg.eval, keep_paths=True, pen_down=pen)
         ev["stop_step"] = choose_stop(task, ev["_start_path"], cfg.eval.stop_tolerance)  # where the pen lifts
         pen_steps[f"stop_bc_{style}"] = len(ev["_start_path"]) - 1
@@ -215,7 +220,8 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     atomic_write_npz(outp / "policy.npz", arrays)
     bc = torch_bc()  # imported by now (joined before the fork below: no thread alive in it)
     figures_done = in_background(_figures(run, s, knowledge_only["mean_return"], ref))  # on the other core
-    bc_styles, bc_paths, bc_time = _clone(run, s, pmap, bc, pen_steps)
+    teacher = final["_start_path"][: final["stop_step"] + 1]  # the sampled policy's drawing
+    bc_styles, bc_paths, bc_time = _clone(run, s, pmap, bc, pen_steps, teacher)
     atomic_write_npz(outp / "bc_paths.npz", {style: sp for style, (_, sp) in bc_paths.items()})
     metrics = {
         "method": cfg.method, "seed": cfg.seed, "reference_score": ref,

@@ -170,11 +170,13 @@ def make_network(config: BCConfig, task_config: TaskConfig, phase: bool = False)
 
 
 def training_data(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig,
-                  task_config: TaskConfig) -> tuple[np.ndarray, np.ndarray]:
+                  task_config: TaskConfig, extra=None) -> tuple[np.ndarray, np.ndarray]:
     """Inputs ``(n·(1+augment), 2)`` and targets in units of ``max_step`` (unit disk).
 
     Jittered points are labelled by reading the policy there at the mean length of
-    ``actions`` (so a fixed-length sampled policy gives fixed-length labels)."""
+    ``actions`` (so a fixed-length sampled policy gives fixed-length labels). ``extra``:
+    ``(inputs, actions in units)`` appended after them (the states of the network's own
+    drawings, :mod:`kgrl.learn.repair`)."""
     rng = np.random.default_rng(config.seed)
     phase = getattr(reader, "pmap", None) is not None
     length = float(np.linalg.norm(actions, axis=1).mean())
@@ -193,6 +195,9 @@ def training_data(points: np.ndarray, actions: np.ndarray, reader, config: BCCon
         else:
             x.append(p)
             y.append(reader.read(actions, p, length))
+    if extra is not None:
+        x.append(np.asarray(extra[0], dtype=np.float64))
+        y.append(np.asarray(extra[1], dtype=np.float64))
     y = np.concatenate(y) / task_config.max_step
     n = np.linalg.norm(y, axis=1, keepdims=True)
     y = y / np.maximum(n, 1.0) * 0.999  # inside tanh's range
@@ -200,11 +205,15 @@ def training_data(points: np.ndarray, actions: np.ndarray, reader, config: BCCon
 
 
 def train_bc(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig = BCConfig(),
-             task_config: TaskConfig = TaskConfig()) -> tuple[nn.Module, dict]:
+             task_config: TaskConfig = TaskConfig(), extra=None, init: nn.Module | None = None,
+             iterations: int | None = None) -> tuple[nn.Module, dict]:
     """Fit a network to the sampled policy; returns it and fit statistics.
 
     Fit error is reported on the sample points themselves: the RMS action error (units)
-    and the mean angle error (degrees).
+    and the mean angle error (degrees). ``extra`` adds labelled states to the training data
+    (:func:`training_data`); ``init`` starts from that network's weights (a copy; it is left
+    as it is) and ``iterations`` replaces the config's count — a refit
+    (:func:`kgrl.learn.repair.clone`).
     """
     from threadpoolctl import threadpool_limits
 
@@ -212,16 +221,20 @@ def train_bc(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig =
     tuner = ThreadTuner.for_config(config.threads)
     try:  # numpy's BLAS on one: L-BFGS-B's small vector ops only lose to thread start-up
         with threadpool_limits(limits=1, user_api="blas"):
-            net, stats = _train(points, actions, reader, config, task_config, tuner)
+            net, stats = _train(points, actions, reader, config, task_config, tuner, extra, init,
+                                iterations)
         stats["threads"] = tuner.chosen or [tuner.best]
         return net, stats
     finally:
         torch.set_num_threads(threads)
 
 
-def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig, tuner: ThreadTuner):
+def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig, tuner: ThreadTuner,
+           extra=None, init=None, iterations=None):
     net = make_network(config, task_config, phase=getattr(reader, "pmap", None) is not None)
-    x, y = training_data(points, actions, reader, config, task_config)
+    if init is not None:
+        net.load_state_dict(init.state_dict())
+    x, y = training_data(points, actions, reader, config, task_config, extra)
     Y = torch.as_tensor(y, dtype=torch.float32)
     with torch.no_grad():
         F = net.features(torch.as_tensor(x, dtype=torch.float32))
@@ -234,18 +247,18 @@ def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig, t
         return loss
 
     if config.optimizer == "lbfgs":
-        loss = _fit_lbfgs(params, objective,
-                          config.mlp_epochs if config.style == "mlp" else config.epochs, tuner)
+        n_iter = config.mlp_epochs if config.style == "mlp" else config.epochs
+        loss = _fit_lbfgs(params, objective, n_iter if iterations is None else iterations, tuner)
     else:
         opt = torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
-        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.epochs)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.epochs if iterations is None else iterations)
 
         def loss_and_backward():
             loss = objective()
             loss.backward()
             return loss
 
-        for _ in range(config.epochs):
+        for _ in range(config.epochs if iterations is None else iterations):
             opt.zero_grad()
             loss = tuner(loss_and_backward)
             opt.step()

@@ -6,11 +6,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from kgrl.config import require
+from kgrl.config import defaults, require
 from kgrl.errors import ConfigError
 
 STYLE_NAMES = ("mlp", "fourier", "rbf")
 """The network styles of :mod:`kgrl.learn.bc`."""
+REPAIR_FIELDS = ("repair_follow", "repair_radius", "repair_iterations")
+"""Read only when ``repair_rounds`` > 0 (given otherwise, they are refused)."""
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,16 @@ class BCConfig:
     BLAS always gets 1: L-BFGS-B's small vector ops only lose to thread start-up."""
     seed: int = 0
     """Seed of the weight initialisation, jitter and features."""
+    repair_rounds: int = 2
+    """Refits on the network's own drawings while it draws worse than the sampled policy
+    (:mod:`kgrl.learn.repair`, DAgger); 0 = fit once (the paper's behaviour cloning)."""
+    repair_follow: float = 0.97
+    """A network whose drawing passes within ``repair_radius`` of at least this share of its
+    teacher's drawing (the sampled policy's, to where it lifts the pen) is not refitted."""
+    repair_radius: float = 3.0
+    """Units: how near the network's drawing must pass a point of the teacher's to follow it."""
+    repair_iterations: int = 300
+    """L-BFGS iterations (Adam steps) of a refit, from the network's weights."""
 
     def __post_init__(self) -> None:
         if self.style not in STYLE_NAMES:
@@ -69,9 +81,17 @@ class BCConfig:
                               field="optimizer")
         require(self, "at_least_one", "hidden", "fourier_hidden", "phase_hidden", "n_phase", "n_anchor", "n_freq", "epochs", "mlp_epochs")
         require(self, "positive", "lr")
-        require(self, "non_negative", "weight_decay", "augment", "jitter", "seed", "threads")
+        require(self, "non_negative", "weight_decay", "augment", "jitter", "seed", "threads",
+                "repair_rounds")
+        require(self, "at_least_one", "repair_iterations")
+        require(self, "fraction", "repair_follow")
+        require(self, "positive", "repair_radius")
+        changed = [f for f, d in defaults(BCConfig, REPAIR_FIELDS).items() if getattr(self, f) != d]
+        if changed and self.repair_rounds == 0:
+            raise ConfigError(f"{changed[0]} is read by the refits only, and repair_rounds is 0",
+                              field=changed[0])
         if self.n_centres < 2:
             raise ConfigError(f"n_centres must be >= 2, got {self.n_centres}", field="n_centres")
 
 
-__all__ = ["BCConfig", "STYLE_NAMES"]
+__all__ = ["BCConfig", "STYLE_NAMES", "REPAIR_FIELDS"]

@@ -40,6 +40,8 @@ TRAIN_OPTIONS = [
     (["--seed", "x"], "--seed: expected an integer"),
     (["--bc-threads", "-1"], "--bc-threads must be >= 0"),
     (["--bc-lr", "0"], "--bc-lr must be > 0"),
+    (["--bc-repair-rounds", "0", "--bc-repair-follow", "0.9"], "--bc-repair-follow is read by the refits only, and repair_rounds is 0"),
+    (["--bc-repair-rounds", "1", "--bc-repair-iterations", "0"], "--bc-repair-iterations must be >= 1"),
     (["--eval-steps", "-1"], "--eval-steps must be >= 0"),
     (["--eval-n-starts", "0"], "--eval-n-starts must be >= 1"),
     (["--eval-close-gap", "-1"], "--eval-close-gap must be >= 0"),

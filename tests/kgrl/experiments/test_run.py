@@ -126,7 +126,10 @@ def test_pen_down_episodes_are_counted_and_saved(guided_run):
     n_cand = int((np.hypot(g[:, 0], g[:, 1]) <= cfg.start_radius).sum())
     steps = m["task"]["episode_steps"] if "episode_steps" in m["task"] else 200
     es = m["env_steps"]
-    assert es["pen_down"] == n_cand * steps and es["pen_down_bc_fourier"] == n_cand * steps
+    # the network's: a pen-down search per fit and its two drawings per round (kgrl.learn.repair)
+    rounds = len(m["bc"]["fit"]["repair"]["rounds"])
+    assert es["pen_down"] == n_cand * steps
+    assert es["pen_down_bc_fourier"] == rounds * (n_cand * steps + 2 * steps)
     assert es["rl"] == sum(h["pen_steps"] for h in m["history"]) > 0
     assert es["total"] == sum(v for k, v in es.items() if k != "total")
     pol = load_npz(out / "policy.npz")

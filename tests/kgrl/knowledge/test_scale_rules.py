@@ -117,7 +117,8 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
     out = str(tmp_path / "r")
     cfg = config_for(p.parse_args(["train", "--preset", "paper", "--out", out]), out, False)
     assert (cfg.sampling.band, cfg.rl.refinements, cfg.eval.start_radius, cfg.rl.state,
-            cfg.register.enabled, cfg.knowledge.target, cfg.rl.gamma1) == (0.0, 0, 0.0, "position", False, "stage", 0.9)
+            cfg.register.enabled, cfg.knowledge.target, cfg.rl.gamma1, cfg.bc.repair_rounds) == (
+        0.0, 0, 0.0, "position", False, "stage", 0.9, 0)
     suite = _run_config({"method": "guided", "seed": 0, "preset": "paper", "demo_profile": "paper"})
     assert ((suite.sampling, suite.rl, suite.eval, suite.register, suite.knowledge)
             == (cfg.sampling, cfg.rl, cfg.eval, cfg.register, cfg.knowledge))
@@ -127,6 +128,7 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
     # an option the preset sets is refused, not overwritten unread
     for words, opt in ((["--rl-state", "phase"], "--rl-state"), (["--k-target", "ahead"], "--k-target"),
                        (["--s-band", "10"], "--s-band"), (["--reg-enabled"], "--reg-enabled"),
-                       (["--k-ahead-max", "20"], "--k-ahead-max"), (["--rl-gamma1", "0.95"], "--rl-gamma1")):
+                       (["--k-ahead-max", "20"], "--k-ahead-max"), (["--rl-gamma1", "0.95"], "--rl-gamma1"),
+                       (["--bc-repair-rounds", "2"], "--bc-repair-rounds")):
         with pytest.raises(ConfigError, match=f"^{opt} with --preset paper"):
             config_for(p.parse_args(["train", "--preset", "paper", *words, "--out", out]), out, False)

@@ -1,0 +1,133 @@
+r"""Behaviour cloning that looks at its own drawing: refits on the states the network visits.
+
+A cloned network is trained on the sampled policy's states (and jittered copies). Drawing,
+it feeds every action back into its next position, so a small error takes the pen where no
+training state lies — a narrow loop's bowl it circles, a cusp it rounds off — and it does not
+come back (the compounding error of behaviour cloning). The remedy is DAgger's (Ross, Gordon
+& Bagnell 2011, "A reduction of imitation learning and structured prediction to no-regret
+online learning"): label the states of the network's own drawing with the teacher — the
+sampled policy, read there as everywhere (:class:`kgrl.learn.reader.PolicyReader`, or at the
+tracked phase, :class:`kgrl.learn.reader.PhaseReader`) — add them to the training data and
+fit again.
+
+**When** (:func:`clone`). After each fit the network's pen-down point is learned
+(:func:`kgrl.task.evaluate.choose_pen_down`) and the network draws from it. Its drawing
+*follows* the teacher's — the sampled policy's drawing from its own pen-down point, to where
+it lifts the pen — on the share of the teacher's drawing (resampled every unit) that lies
+within ``repair_radius`` units of the network's. Below ``repair_follow``, the states of the
+network's drawings from its pen-down point and from the demonstrations' start (each with
+``augment`` jittered copies of ``jitter`` units, the phase kept) are labelled, added, and the
+network is refit from its weights for ``repair_iterations`` (at most the first fit's); at
+most ``repair_rounds`` times. Of the fits, the one that follows most is kept (ties: the
+higher return).
+
+Why not the return: a network that draws the stroke as its teacher does still earns 4–14 %
+less (it runs a little off the centre line: the flower 13.6 %, star, belle, hello 4–11 %),
+one that leaves the stroke 17–80 % less; no share of the return parts the two on every
+stroke. The follow measure reads neither the reward map nor the standard trajectory — two
+drawings of the agent's own — and every episode drawn here is counted in the run's
+environment steps. A network that already follows (the flower) is fitted once, as before.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kgrl.knowledge.phase import phase_feature
+from kgrl.learn.reader import PolicyReader
+from kgrl.task.core import rollout
+from kgrl.task.evaluate import choose_pen_down
+
+
+def draw(task, policy, starts: np.ndarray, steps: int):
+    """The drawings of ``policy`` from ``starts (n, 2)``, each from phase 0 for a policy with
+    memory: ``(returns (n,), paths (n, steps + 1, 2), phases (n, steps) or None)`` —
+    ``phases[:, t]`` the phase the pen acted on at ``paths[:, t]``."""
+    tracked = policy.tracked(0) if hasattr(policy, "tracked") else None
+    out = rollout(task, starts, tracked if tracked is not None else policy, steps, coverage=False)
+    phases = None if tracked is None else np.stack(tracked.history, axis=1)
+    return out["returns"], out["paths"], phases
+
+
+def label(reader, actions: np.ndarray, paths: np.ndarray, phases, augment: int, jitter: float,
+          rng: np.random.Generator, bounds) -> tuple[np.ndarray, np.ndarray]:
+    """The network's inputs at the states of ``paths (n, T+1, 2)`` (those it acted at: the
+    first ``T``) and ``augment`` jittered copies of each, with the sampled policy's actions
+    there (units, the mean length of ``actions``): ``(x (m, 2 or 3), y (m, 2))``."""
+    T = paths.shape[1] - 1
+    pos = paths[:, :T].reshape(-1, 2)
+    ph = None if phases is None else phases[:, :T].reshape(-1)
+    length = float(np.linalg.norm(actions, axis=1).mean())
+    xs, ys = [], []
+    for i in range(augment + 1):
+        p = pos if i == 0 else np.clip(pos + rng.normal(0, jitter, pos.shape), 0, bounds)
+        if ph is None:
+            xs.append(p)
+            ys.append(reader.read(actions, p, length))
+        else:  # the phase the network acted on; the teacher read at that pass
+            row = reader.pmap.row_of(ph, p)
+            xs.append(np.column_stack([p, phase_feature(ph, reader.pmap.n_stages)]))
+            ys.append(PolicyReader._combine(reader.w[row], actions[reader.idx[row]], length))
+    return np.concatenate(xs), np.concatenate(ys)
+
+
+def follow(path: np.ndarray, teacher: np.ndarray, radius: float) -> float:
+    """The share of ``teacher (T, 2)`` (resampled every unit) within ``radius`` units of
+    ``path (N, 2)`` (resampled every unit): 1.0 when the drawing follows it everywhere."""
+    from scipy.spatial import cKDTree
+
+    from kgrl.knowledge.phase import dense_mean
+
+    zero = lambda p: np.zeros(len(p), dtype=np.int64)  # noqa: E731 (one stage: a plain resampling)
+    t = dense_mean(np.asarray(teacher, dtype=np.float64), zero(teacher), 1.0)[0]
+    q = dense_mean(np.asarray(path, dtype=np.float64), zero(path), 1.0)[0]
+    d, _ = cKDTree(q).query(t, distance_upper_bound=radius + 1e-9)
+    return float(np.mean(d <= radius))
+
+
+def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, task_config,
+          teacher: np.ndarray):
+    """Fit ``bcfg``'s network to the sampled policy ``sampled`` (its ``points``, ``actions``
+    and ``reader``), then refit it on its own drawings while they do not follow ``teacher``
+    (the sampled policy's drawing, ``(T, 2)`` units, to where it lifts the pen; module doc).
+    ``make_policy(net)`` is the drawing policy of a network; ``bc`` the module
+    :mod:`kgrl.learn.bc` (torch is imported late).
+
+    Returns:
+        ``(net, fit, policy, pen, env_steps)``: the network kept, its fit statistics (with
+        ``repair``: each round's follow share and returns), its drawing policy and pen-down
+        point, and the environment steps of every episode drawn here.
+    """
+    steps = eval_cfg.steps or task.config.episode_steps
+    net, fit = bc.train_bc(sampled.points, sampled.actions, sampled.reader, bcfg, task_config)
+    policy = make_policy(net)
+    pen, env = choose_pen_down(task, policy, start, eval_cfg)
+    if bcfg.repair_rounds == 0:
+        return net, fit, policy, pen, env
+    iters = min(bcfg.repair_iterations, bcfg.mlp_epochs if bcfg.style == "mlp" else bcfg.epochs)
+    rng = np.random.default_rng([bcfg.seed, 1])
+    bounds = [task_config.width, task_config.height]
+    best, rounds, extra = None, [], None
+    for r in range(bcfg.repair_rounds + 1):
+        ret, paths, phases = draw(task, policy, np.stack([pen, start]), steps)
+        env += 2 * steps
+        share = follow(paths[0], teacher, bcfg.repair_radius)
+        rounds.append({"round": r, "follow": share, "return": float(ret[0]),
+                       "return_from_demos_start": float(ret[1])})
+        if best is None or (share, ret[0]) > best[0]:
+            best = ((share, float(ret[0])), r, net, fit, policy, pen)
+        if share >= bcfg.repair_follow or r == bcfg.repair_rounds:
+            break
+        x, y = label(sampled.reader, sampled.actions, paths, phases, bcfg.augment, bcfg.jitter, rng, bounds)
+        extra = (x, y) if extra is None else (np.concatenate([extra[0], x]), np.concatenate([extra[1], y]))
+        net, fit = bc.train_bc(sampled.points, sampled.actions, sampled.reader, bcfg, task_config,
+                               extra=extra, init=net, iterations=iters)
+        policy = make_policy(net)
+        pen, n = choose_pen_down(task, policy, start, eval_cfg)
+        env += n
+    _, kept, net, fit, policy, pen = best
+    fit = {**fit, "repair": {"rounds": rounds, "kept": kept}}
+    return net, fit, policy, pen, env
+
+
+__all__ = ["clone", "draw", "follow", "label"]

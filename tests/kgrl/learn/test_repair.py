@@ -1,0 +1,114 @@
+"""Behaviour cloning refitted on its own drawing (kgrl.learn.repair, DAgger)."""
+
+import numpy as np
+import pytest
+
+from kgrl.errors import ConfigError
+from kgrl.knowledge.extract import extract_knowledge
+from kgrl.learn import bc, repair
+from kgrl.learn.bc_config import BCConfig
+from kgrl.learn.sampled_rl import RLConfig, SampledRL
+from kgrl.task import Task, TaskConfig
+from kgrl.task.demos import DemoConfig, generate_demos
+from kgrl.task.evaluate import EvalConfig, choose_pen_down
+from kgrl.task.shapes import standard
+
+
+@pytest.fixture(scope="module")
+def teacher():
+    """The cursive 'elle' (it crosses itself) and its knowledge policy over (position, phase):
+    the teacher the network is cloned from."""
+    tc = TaskConfig()
+    task = Task(tc, standard("elle", tc))
+    know = extract_knowledge(generate_demos(task.standard, DemoConfig(profile="online", n_demos=6), tc))
+    rl = SampledRL(task, know, RLConfig(state="phase"))
+
+    class Sampled:  # what repair.clone reads of a learned policy
+        points, actions, reader, policy = rl.points, rl.a, rl.reader, rl.policy
+        pen = know.start
+
+    return task, know, Sampled, rl.cfg.action_length
+
+
+def test_the_network_s_states_are_labelled_with_the_teacher_at_the_pass_it_was_on(teacher):
+    """Along a drawing that crosses itself, each state's label is the teacher's move on the
+    pass the pen was drawing (its tracked phase), not the other pass's."""
+    task, know, s, _ = teacher
+    _, paths, phases = repair.draw(task, s.policy, know.start[None], 400)
+    assert phases.shape == (1, 400)
+    x, y = repair.label(s.reader, s.actions, paths, phases, 0, 4.0, np.random.default_rng(0), [600, 500])
+    assert x.shape == (400, 3) and y.shape == (400, 2)
+    np.testing.assert_allclose(x[:, :2], paths[0, :400])
+    move = np.diff(paths[0], axis=0)
+    ok = np.linalg.norm(move, axis=1) > 1.0  # not held at the canvas edge
+    cos = (move * y).sum(1)[ok] / (np.linalg.norm(move, axis=1) * np.linalg.norm(y, axis=1))[ok]
+    assert cos.min() > 0.999
+    # read without the phase (position only), the labels turn away at the crossings
+    from kgrl.learn.reader import PolicyReader
+
+    flat = PolicyReader(s.points, task.config).read(s.actions, paths[0, :400], 4.0)
+    cos_flat = (move * flat).sum(1)[ok] / (np.linalg.norm(move, axis=1) * np.linalg.norm(flat, axis=1))[ok]
+    assert cos_flat.min() < 0.5
+    # jittered copies keep the phase and are labelled where they lie
+    x2, y2 = repair.label(s.reader, s.actions, paths, phases, 2, 4.0, np.random.default_rng(0), [600, 500])
+    assert x2.shape == (1200, 3)
+    np.testing.assert_array_equal(x2[400:800, 2], x[:, 2])
+    assert np.abs(x2[400:800, :2] - x[:, :2]).max() > 1.0
+
+
+def test_follow_is_the_share_of_the_teacher_s_drawing_the_network_passes_near():
+    t = np.linspace(0, 2 * np.pi, 200)
+    loop = np.stack([300 + 50 * np.cos(t), 250 + 50 * np.sin(t)], 1)  # a circle, 314 units
+    assert repair.follow(loop, loop, 3.0) == 1.0
+    assert repair.follow(loop[::7], loop, 3.0) == 1.0  # sparse points: resampled every unit
+    assert repair.follow(loop + [0, 4.0], loop, 3.0) < 0.6  # 4 units off: half of it too far
+    assert repair.follow(loop + [0, 2.0], loop, 3.0) == 1.0
+    half = loop[:100]  # stops half-way round
+    assert repair.follow(half, loop, 3.0) == pytest.approx(0.5, abs=0.02)
+    assert repair.follow(loop, half, 3.0) == 1.0  # going on past the teacher's stop costs nothing
+
+
+@pytest.mark.slow
+def test_a_network_that_does_not_follow_its_teacher_is_refitted_on_its_own_states(teacher):
+    """A poor first fit (3 iterations) is refitted; every episode is counted; the fit kept is
+    the one that follows its teacher most; with ``repair_rounds`` 0 the network is fitted once."""
+    task, know, s, L = teacher
+    ev = EvalConfig(start_radius=4.0, start_spacing=2.0, steps=300)
+    pmap = s.reader.pmap
+    drawn = repair.draw(task, s.policy, know.start[None], 300)[1][0]
+
+    def make_policy(net):
+        return bc.PhaseNetPolicy(net, pmap, task.config, L)
+
+    cfg = BCConfig(style="fourier", epochs=3, augment=1, repair_rounds=2, repair_iterations=30)
+    net, fit, policy, pen, steps = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, drawn)
+    rounds = fit["repair"]["rounds"]
+    assert rounds[0]["follow"] < 0.97 and len(rounds) >= 2  # it did not follow: refitted
+    kept = max(range(len(rounds)), key=lambda i: (rounds[i]["follow"], rounds[i]["return"]))
+    assert fit["repair"]["kept"] == kept
+    path = repair.draw(task, policy, np.stack([pen]), 300)[1][0]
+    assert repair.follow(path, drawn, 3.0) == pytest.approx(rounds[kept]["follow"])
+    n_pen = choose_pen_down(task, policy, know.start, ev)[1]
+    # a pen-down search per fit, two drawings per round
+    assert steps == len(rounds) * n_pen + 2 * 300 * len(rounds)
+    once = BCConfig(style="fourier", epochs=3, augment=1, repair_rounds=0)
+    net0, fit0, _, pen0, steps0 = repair.clone(bc, task, s, make_policy, once, ev, know.start, task.config, drawn)
+    plain, _ = bc.train_bc(s.points, s.actions, s.reader, once, task.config)
+    for a, b in zip(net0.parameters(), plain.parameters()):
+        np.testing.assert_array_equal(a.detach().numpy(), b.detach().numpy())
+    # a network that follows its teacher (here: its own drawing) is fitted once
+    own = repair.draw(task, make_policy(plain), pen0[None], 300)[1][0]
+    _, fit1, _, _, steps1 = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, own)
+    assert [r["follow"] for r in fit1["repair"]["rounds"]] == [1.0] and steps1 == n_pen + 2 * 300
+    assert "repair" not in fit0 and steps0 == n_pen
+
+
+def test_repair_options_are_refused_where_nothing_reads_them():
+    with pytest.raises(ConfigError, match="^repair_follow is read by the refits only"):
+        BCConfig(repair_rounds=0, repair_follow=0.9)
+    with pytest.raises(ConfigError, match="repair_follow must be in"):
+        BCConfig(repair_follow=1.5)
+    with pytest.raises(ConfigError, match="repair_iterations"):
+        BCConfig(repair_iterations=0)
+    with pytest.raises(ConfigError, match="repair_rounds"):
+        BCConfig(repair_rounds=-1)
