@@ -135,8 +135,8 @@ class RLConfig:
     0 = no such rule."""
     phase_gamma1: float = 0.9
     """Phase state: its γ1 (``gamma1`` is the position state's). Lower than the position
-    state's because at 0.97 the phase state's BC network failed outright on some strokes
-    where its sampled policy drew them (README, "Sharp tips: the credit horizon", measured)."""
+    state's: at 0.97 the phase state met fewer of the suite's cells — the star and the heart
+    gained, the cursive words lost (README, "Sharp tips: the credit horizon", measured)."""
     history: bool = False
     """Phase state: an exploration from a state of stage k starts on the canvas the current
     drawing had painted before it reached stage k - history_lag, not on a fresh one

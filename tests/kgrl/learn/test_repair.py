@@ -103,6 +103,31 @@ def test_a_network_that_does_not_follow_its_teacher_is_refitted_on_its_own_state
     assert "repair" not in fit0 and steps0 == n_pen
 
 
+def test_the_fit_that_follows_most_is_kept_and_a_fit_that_follows_stops_the_rounds(teacher, monkeypatch):
+    """Scripted follow shares: the second of three fits follows most and is the one returned
+    (its own network and pen-down point); a share at the threshold ends the rounds."""
+    task, know, s, L = teacher
+    ev = EvalConfig(start_radius=4.0, start_spacing=2.0, steps=120)
+    seen = []
+
+    def make_policy(net):
+        seen.append(net)
+        return bc.PhaseNetPolicy(net, s.reader.pmap, task.config, L)
+
+    cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=2, repair_iterations=3)
+    shares = iter([0.5, 0.9, 0.6])
+    monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
+    net, fit, policy, pen, _ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config,
+                                            know.start[None])
+    assert [r["follow"] for r in fit["repair"]["rounds"]] == [0.5, 0.9, 0.6]
+    assert fit["repair"]["kept"] == 1 and net is seen[1] and policy.net is seen[1]
+    assert np.array_equal(pen, choose_pen_down(task, make_policy(seen[1]), know.start, ev)[0])
+    shares = iter([0.5, 0.97, 0.1])
+    monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
+    _, fit, _, _, _ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
+    assert [r["follow"] for r in fit["repair"]["rounds"]] == [0.5, 0.97] and fit["repair"]["kept"] == 1
+
+
 def test_repair_options_are_refused_where_nothing_reads_them():
     with pytest.raises(ConfigError, match="^repair_follow is read by the refits only"):
         BCConfig(repair_rounds=0, repair_follow=0.9)
