@@ -63,7 +63,7 @@ class BCConfig:
     seed: int = 0
     """Seed of the weight initialisation, jitter and features."""
     repair_rounds: int = 2
-    """Refits on the network's own drawings while it draws worse than the sampled policy
+    """Refits on the network's own drawings while they do not follow the sampled policy's
     (:mod:`kgrl.learn.repair`, DAgger); 0 = fit once (the paper's behaviour cloning)."""
     repair_follow: float = 0.97
     """A network whose drawing passes within ``repair_radius`` of at least this share of its

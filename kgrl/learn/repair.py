@@ -21,12 +21,12 @@ network is refit from its weights for ``repair_iterations`` (at most the first f
 most ``repair_rounds`` times. Of the fits, the one that follows most is kept (ties: the
 higher return).
 
-Why not the return: a network that draws the stroke as its teacher does still earns 4–14 %
-less (it runs a little off the centre line: the flower 13.6 %, star, belle, hello 4–11 %),
-one that leaves the stroke 17–80 % less; no share of the return parts the two on every
-stroke. The follow measure reads neither the reward map nor the standard trajectory — two
-drawings of the agent's own — and every episode drawn here is counted in the run's
-environment steps. A network that already follows (the flower) is fitted once, as before.
+Why not the return: a network that draws the stroke as its teacher does still earns less
+(it runs a little off the centre line), by a share that differs from stroke to stroke and
+overlaps the share lost by one that leaves the stroke (README, "Refitting on its own
+drawing", measured). The follow measure reads neither the reward map nor the standard
+trajectory — two drawings of the agent's own — and every episode drawn here is counted in
+the run's environment steps. A network that already follows is fitted once, as before.
 """
 
 from __future__ import annotations
