@@ -180,18 +180,32 @@ def demo_checks(demos: list[np.ndarray], standard, source: str | Path = "") -> l
 
 UNLIKE_SHAPE = 8.0
 """:func:`shape_distance` (units) above which demonstrations are said to be of another
-stroke: on the suite, copies of a stroke (every profile) lie within 6.2, the nearest other
-suite stroke at 8.8 or more."""
+stroke. Measured on the 15 suite strokes and two unseen cursive words, every profile, three
+demonstrators: copies of a stroke lie within 6.3 (the paper profile's figure-eight, offset
+to either side of its lobes), 269 of the 272 pairs of different strokes beyond 8 (below it:
+belle against hello, 6.6; rounded square against circle, 6.8)."""
 
 
-def shape_distance(demo: np.ndarray, stroke: np.ndarray) -> float:
-    """How unlike two curves are in shape: both centred on their centroids, the demo scaled
-    to the stroke's RMS radius, then the larger of the two mean nearest-point distances
-    (a symmetric Chamfer distance), units. A copy shifted, scaled or drawn beside the stroke
-    scores low; another shape high."""
+def shape_distance(demo: np.ndarray, stroke: np.ndarray, spacing: float = 1.0) -> float:
+    """How unlike two curves are in shape, units: the demo resampled every ``spacing`` units
+    of its arc length (as ``stroke`` should be), both centred on their centroids, the demo
+    scaled to the stroke's RMS radius, then the larger of the two mean nearest-point
+    distances (a symmetric Chamfer distance). A copy shifted, scaled or drawn beside the
+    stroke scores low; another shape high.
+
+    The resampling makes the centroid and the radius those of the drawn line, not of where
+    the hand was slow: a demonstration's points are timed samples, dense where the hand
+    lingers (a word's loops), which moved the centroid of a long cursive word by several
+    units and raised a false "another stroke" warning.
+    """
     from scipy.spatial import cKDTree
 
-    d = np.asarray(demo, dtype=np.float64) - np.mean(demo, axis=0)
+    from kgrl.task.stroke import StandardTrajectory
+
+    demo = np.asarray(demo, dtype=np.float64)
+    if len(demo) > 1 and np.ptp(demo, axis=0).max() > 0:
+        demo = StandardTrajectory(demo, closed=False).resample(spacing)
+    d = demo - np.mean(demo, axis=0)
     s = np.asarray(stroke, dtype=np.float64) - np.mean(stroke, axis=0)
     rd = np.sqrt((d ** 2).sum(1).mean())
     if rd > 0:

@@ -124,3 +124,23 @@ def test_demonstrations_of_another_stroke_or_too_short_are_caught():
     assert any("units from the stroke 'heart'" in x for x in demo_checks(moved, heart))
     with pytest.raises(DemoFileError, match="3 points; a demonstration needs at least 5"):
         demo_checks([np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]])] * 3, heart)
+
+
+def test_the_shape_check_reads_the_drawn_line_not_where_the_hand_was_slow():
+    """A long cursive word's own demonstrations are not 'another stroke' (they were, at 10.6
+    units, when the timed samples were centred as they came: dense where the hand lingers)."""
+    from kgrl.knowledge.dtw import UNLIKE_SHAPE, demo_checks, shape_distance
+    from kgrl.task.demos import DemoConfig, generate_demos
+    from kgrl.task.shapes import standard
+
+    lel = standard("lel")
+    for prof in ("paper", "online", "offline"):
+        assert demo_checks(generate_demos(lel, DemoConfig(profile=prof, seed=7, n_demos=4)), lel) == []
+    # one line, sampled evenly or 20x denser on its first fifth: the same shape
+    ref = lel.resample(1.0)
+    even = ref[::3]
+    k = len(even) // 5
+    t = np.linspace(0, 1, 20 * k, endpoint=False)[:, None]
+    slow = np.vstack([even[i] + t * (even[i + 1] - even[i]) for i in range(k)] + [even[k:]])
+    assert abs(shape_distance(slow, ref) - shape_distance(even, ref)) < 0.2
+    assert shape_distance(slow, ref) < 0.25 * UNLIKE_SHAPE
