@@ -142,10 +142,10 @@ def _clone(run: "Run", s: Learned, pmap, bc, pen_steps: dict, teacher: np.ndarra
             return (bc.PhaseNetPolicy(net, pmap, cfg.task, L) if pmap is not None
                     else bc.as_policy(net, cfg.task, L))
 
-        net, fit, policy, pen, pen_steps[f"pen_down_bc_{style}"] = repair.clone(
+        net, fit, policy, pen, pen_steps[f"pen_down_bc_{style}"], drawn = repair.clone(
             bc, task, s, make_policy, bcfg, cfg.eval, know.start, cfg.task, teacher)
         bc.save_network(net, bcfg, run.out / f"bc_{style}.pt")
-        ev = evaluate_policy(task, policy, know.start, cfg.eval, keep_paths=True, pen_down=pen)
+        ev = evaluate_policy(task, policy, know.start, cfg.eval, keep_paths=True, pen_down=pen, drawn=drawn)
         ev["stop_step"] = choose_stop(task, ev["_start_path"], cfg.eval.stop_tolerance)  # where the pen lifts
         pen_steps[f"stop_bc_{style}"] = len(ev["_start_path"]) - 1
         paths[style] = (ev["_paths"], ev["_start_path"])

@@ -94,16 +94,19 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
     :mod:`kgrl.learn.bc` (torch is imported late).
 
     Returns:
-        ``(net, fit, policy, pen, env_steps)``: the network kept, its fit statistics (with
-        ``repair``: each round's follow share and returns), its drawing policy and pen-down
-        point, and the environment steps of every episode drawn here.
+        ``(net, fit, policy, pen, env_steps, drawn)``: the network kept, its fit statistics
+        (with ``repair``: each round's follow share and returns), its drawing policy and
+        pen-down point, the environment steps of every episode drawn here, and the kept
+        network's drawings from ``[pen, start]`` (``{"returns", "paths"}``, for
+        :func:`kgrl.task.evaluate.evaluate_policy` not to draw them again; None with
+        ``repair_rounds`` 0).
     """
     steps = eval_cfg.steps or task.config.episode_steps
     net, fit = bc.train_bc(sampled.points, sampled.actions, sampled.reader, bcfg, task_config)
     policy = make_policy(net)
     pen, env = choose_pen_down(task, policy, start, eval_cfg)
     if bcfg.repair_rounds == 0:
-        return net, fit, policy, pen, env
+        return net, fit, policy, pen, env, None
     iters = min(bcfg.repair_iterations, bcfg.mlp_epochs if bcfg.style == "mlp" else bcfg.epochs)
     rng = np.random.default_rng([bcfg.seed, 1])
     bounds = [task_config.width, task_config.height]
@@ -115,7 +118,7 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
         rounds.append({"round": r, "follow": share, "return": float(ret[0]),
                        "return_from_demos_start": float(ret[1])})
         if best is None or (share, ret[0]) > best[0]:
-            best = ((share, float(ret[0])), r, net, fit, policy, pen)
+            best = ((share, float(ret[0])), r, net, fit, policy, pen, {"returns": ret, "paths": paths})
         if share >= bcfg.repair_follow or r == bcfg.repair_rounds:
             break
         x, y = label(sampled.reader, sampled.actions, paths, phases, bcfg.augment, bcfg.jitter, rng, bounds)
@@ -125,9 +128,9 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
         policy = make_policy(net)
         pen, n = choose_pen_down(task, policy, start, eval_cfg)
         env += n
-    _, kept, net, fit, policy, pen = best
+    _, kept, net, fit, policy, pen, drawn = best
     fit = {**fit, "repair": {"rounds": rounds, "kept": kept}}
-    return net, fit, policy, pen, env
+    return net, fit, policy, pen, env, drawn
 
 
 __all__ = ["clone", "draw", "follow", "label"]

@@ -203,7 +203,8 @@ def stroke_metrics(task: Task, path: np.ndarray, close_gap: float = 10.0) -> dic
 
 
 def evaluate_policy(task: Task, policy, start: np.ndarray, config: EvalConfig = EvalConfig(),
-                    keep_paths: bool = False, pen_down: np.ndarray | None = None) -> dict:
+                    keep_paths: bool = False, pen_down: np.ndarray | None = None,
+                    drawn: dict | None = None) -> dict:
     """The full protocol for ``policy(pos (n, 2)) -> actions (n, 2)`` in units (or a policy
     with memory, :class:`kgrl.learn.reader.PhaseFieldPolicy`); ``start`` is the
     demonstrations' mean start.
@@ -212,12 +213,14 @@ def evaluate_policy(task: Task, policy, start: np.ndarray, config: EvalConfig = 
     (:func:`choose_pen_down`) — or at ``start`` when None; nothing is searched here. A policy
     with memory draws from phase 0 and the 600 episodes start with the phase of where each
     starts. The stroke metrics are those from ``pen_down``; ``from_demos_start`` has the same
-    from ``start`` itself."""
+    from ``start`` itself. ``drawn``: those two drawings, already run by the caller
+    (``{"returns" (2,), "paths" (2, steps + 1, 2)}``, from ``[pen_down, start]`` at phase 0),
+    used instead of drawing them again."""
     steps = config.steps or task.config.episode_steps
     start = np.asarray(start, dtype=np.float64).reshape(2)
     pen = start if pen_down is None else np.asarray(pen_down, dtype=np.float64).reshape(2)
     many = rollout(task, eval_starts(task, config), policy, steps, record=keep_paths)
-    one = rollout(task, np.stack([pen, start]), policy, steps, phase0=0)
+    one = drawn if drawn is not None else rollout(task, np.stack([pen, start]), policy, steps, phase0=0)
     out = {"mean_return": float(many["returns"].mean()),
            "std_return": float(many["returns"].std()),
            "mean_coverage_600": float(many["coverage"].mean()),

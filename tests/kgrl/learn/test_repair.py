@@ -10,7 +10,7 @@ from kgrl.learn.bc_config import BCConfig
 from kgrl.learn.sampled_rl import RLConfig, SampledRL
 from kgrl.task import Task, TaskConfig
 from kgrl.task.demos import DemoConfig, generate_demos
-from kgrl.task.evaluate import EvalConfig, choose_pen_down
+from kgrl.task.evaluate import EvalConfig, choose_pen_down, evaluate_policy
 from kgrl.task.shapes import standard
 
 
@@ -81,26 +81,35 @@ def test_a_network_that_does_not_follow_its_teacher_is_refitted_on_its_own_state
         return bc.PhaseNetPolicy(net, pmap, task.config, L)
 
     cfg = BCConfig(style="fourier", epochs=3, augment=1, repair_rounds=2, repair_iterations=30)
-    net, fit, policy, pen, steps = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, drawn)
+    net, fit, policy, pen, steps, drawn_kept = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, drawn)
     rounds = fit["repair"]["rounds"]
     assert rounds[0]["follow"] < 0.97 and len(rounds) >= 2  # it did not follow: refitted
     kept = max(range(len(rounds)), key=lambda i: (rounds[i]["follow"], rounds[i]["return"]))
     assert fit["repair"]["kept"] == kept
     path = repair.draw(task, policy, np.stack([pen]), 300)[1][0]
     assert repair.follow(path, drawn, 3.0) == pytest.approx(rounds[kept]["follow"])
+    # the kept network's drawings are handed on, and the evaluation with them is the one it
+    # would draw itself
+    again = repair.draw(task, policy, np.stack([pen, know.start]), 300)
+    np.testing.assert_array_equal(drawn_kept["paths"], again[1])
+    np.testing.assert_array_equal(drawn_kept["returns"], again[0])
+    a = evaluate_policy(task, policy, know.start, ev, pen_down=pen, drawn=drawn_kept)
+    b = evaluate_policy(task, policy, know.start, ev, pen_down=pen)
+    np.testing.assert_array_equal(a.pop("_start_path"), b.pop("_start_path"))
+    assert a == b
     n_pen = choose_pen_down(task, policy, know.start, ev)[1]
     # a pen-down search per fit, two drawings per round
     assert steps == len(rounds) * n_pen + 2 * 300 * len(rounds)
     once = BCConfig(style="fourier", epochs=3, augment=1, repair_rounds=0)
-    net0, fit0, _, pen0, steps0 = repair.clone(bc, task, s, make_policy, once, ev, know.start, task.config, drawn)
+    net0, fit0, _, pen0, steps0, drawn0 = repair.clone(bc, task, s, make_policy, once, ev, know.start, task.config, drawn)
     plain, _ = bc.train_bc(s.points, s.actions, s.reader, once, task.config)
     for a, b in zip(net0.parameters(), plain.parameters()):
         np.testing.assert_array_equal(a.detach().numpy(), b.detach().numpy())
     # a network that follows its teacher (here: its own drawing) is fitted once
     own = repair.draw(task, make_policy(plain), pen0[None], 300)[1][0]
-    _, fit1, _, _, steps1 = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, own)
+    _, fit1, _, _, steps1, _ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, own)
     assert [r["follow"] for r in fit1["repair"]["rounds"]] == [1.0] and steps1 == n_pen + 2 * 300
-    assert "repair" not in fit0 and steps0 == n_pen
+    assert "repair" not in fit0 and steps0 == n_pen and drawn0 is None
 
 
 def test_the_fit_that_follows_most_is_kept_and_a_fit_that_follows_stops_the_rounds(teacher, monkeypatch):
@@ -117,14 +126,16 @@ def test_the_fit_that_follows_most_is_kept_and_a_fit_that_follows_stops_the_roun
     cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=2, repair_iterations=3)
     shares = iter([0.5, 0.9, 0.6])
     monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
-    net, fit, policy, pen, _ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config,
-                                            know.start[None])
+    net, fit, policy, pen, _, drawn = repair.clone(bc, task, s, make_policy, cfg, ev, know.start,
+                                                task.config, know.start[None])
     assert [r["follow"] for r in fit["repair"]["rounds"]] == [0.5, 0.9, 0.6]
     assert fit["repair"]["kept"] == 1 and net is seen[1] and policy.net is seen[1]
     assert np.array_equal(pen, choose_pen_down(task, make_policy(seen[1]), know.start, ev)[0])
+    # the drawings handed on are the kept fit's, not the last one's
+    np.testing.assert_array_equal(drawn["paths"], repair.draw(task, policy, np.stack([pen, know.start]), 120)[1])
     shares = iter([0.5, 0.97, 0.1])
     monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
-    _, fit, _, _, _ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
+    _, fit, _, _, _, _ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
     assert [r["follow"] for r in fit["repair"]["rounds"]] == [0.5, 0.97] and fit["repair"]["kept"] == 1
 
 
