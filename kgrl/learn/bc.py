@@ -246,19 +246,19 @@ def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig, t
             loss = loss + config.weight_decay * sum((p ** 2).sum() for p in params)
         return loss
 
+    n_iter = fit_iterations(config) if iterations is None else iterations
     if config.optimizer == "lbfgs":
-        n_iter = config.mlp_epochs if config.style == "mlp" else config.epochs
-        loss = _fit_lbfgs(params, objective, n_iter if iterations is None else iterations, tuner)
+        loss = _fit_lbfgs(params, objective, n_iter, tuner)
     else:
         opt = torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
-        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.epochs if iterations is None else iterations)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, n_iter)
 
         def loss_and_backward():
             loss = objective()
             loss.backward()
             return loss
 
-        for _ in range(config.epochs if iterations is None else iterations):
+        for _ in range(n_iter):
             opt.zero_grad()
             loss = tuner(loss_and_backward)
             opt.step()
@@ -267,10 +267,17 @@ def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig, t
     err = pred - actions
     cos = (pred * actions).sum(1) / np.maximum(np.linalg.norm(pred, axis=1) * np.linalg.norm(actions, axis=1), 1e-9)
     stats = {"style": config.style, "params": int(sum(p.numel() for p in net.parameters())),
+             "iterations": int(n_iter),
              "final_loss": float(loss.item()),
              "rms_error": float(np.sqrt((err ** 2).sum(1).mean())),
              "mean_angle_error_deg": float(np.degrees(np.arccos(np.clip(cos, -1, 1))).mean())}
     return net, stats
+
+
+def fit_iterations(config: BCConfig) -> int:
+    """A first fit's optimisation steps: ``mlp_epochs`` L-BFGS iterations for the mlp style
+    with L-BFGS, else ``epochs`` (L-BFGS iterations or Adam steps)."""
+    return config.mlp_epochs if config.style == "mlp" and config.optimizer == "lbfgs" else config.epochs
 
 
 def _fit_lbfgs(params: list, objective, iterations: int, tuner: ThreadTuner) -> torch.Tensor:
@@ -426,4 +433,4 @@ def load_network(path: str | Path, task_config: TaskConfig) -> tuple[nn.Module, 
 
 __all__ = ["BCConfig", "MLPPolicy", "FourierPolicy", "RBFPolicy", "STYLES", "make_network",
            "train_bc", "predict", "as_policy", "save_network", "load_network", "training_data",
-           "PhaseNetPolicy", "PhaseFourierPolicy"]
+           "PhaseNetPolicy", "PhaseFourierPolicy", "fit_iterations"]

@@ -107,7 +107,7 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
     pen, env = choose_pen_down(task, policy, start, eval_cfg)
     if bcfg.repair_rounds == 0:
         return net, fit, policy, pen, env, None
-    iters = min(bcfg.repair_iterations, bcfg.mlp_epochs if bcfg.style == "mlp" else bcfg.epochs)
+    iters = min(bcfg.repair_iterations, bc.fit_iterations(bcfg))
     rng = np.random.default_rng([bcfg.seed, 1])
     bounds = [task_config.width, task_config.height]
     best, rounds, extra = None, [], None

@@ -84,6 +84,25 @@ def test_save_load_round_trip(tmp_path, task, field):
         load_network(tmp_path / "none.pt", task.config)
 
 
+def test_the_fit_runs_the_steps_its_config_gives(task, field, monkeypatch):
+    """L-BFGS fits the mlp style for ``mlp_epochs``, the others (and every Adam fit) for
+    ``epochs``; a refit's ``iterations`` replaces either."""
+    from kgrl.learn import bc
+
+    pts, a, reader = field
+    seen = []
+    real = bc._fit_lbfgs
+    monkeypatch.setattr(bc, "_fit_lbfgs", lambda params, obj, n, tuner: seen.append(n) or real(params, obj, n, tuner))
+    for style, opt, iters, want in [("mlp", "lbfgs", None, 4), ("fourier", "lbfgs", None, 3),
+                                    ("mlp", "adam", None, 3), ("mlp", "lbfgs", 2, 2), ("fourier", "adam", 5, 5)]:
+        cfg = BCConfig(style=style, optimizer=opt, epochs=3, mlp_epochs=4, augment=0)
+        _, stats = train_bc(pts, a, reader, cfg, task.config, iterations=iters)
+        assert stats["iterations"] == want
+        if iters is None:
+            assert bc.fit_iterations(cfg) == want
+    assert seen == [4, 3, 2]  # the L-BFGS fits, with the count they were given
+
+
 def test_bad_style():
     with pytest.raises(ConfigError, match="style must be one of"):
         BCConfig(style="transformer")
