@@ -14,9 +14,15 @@ planner's spline through all ticks), plus the servo lag fed forward.
 kinematics of the simulated joints, expressed in the sheet's frame, in canvas units *u* —
 and the policy's action moves the stroke's waypoint on:
 
-.. math:: W_{j+1} = W_j + \rho_j\, \pi(W_j), \qquad W_0 = u_0,
+.. math:: W_{j+1} = W_j + \pi(W_j), \qquad W_0 = u_0,
 
-with ρ a minimum-jerk ramp over ``ramp_time`` at the start. The measurement drives the stroke
+each step taken in :math:`T_p / \rho_j` — ρ a minimum-jerk ramp over ``ramp_time`` at the start
+times the corner slowdown (:attr:`LoopConfig.corner_slowdown`). Slowing down stretches a
+step's *time*, never its length: the waypoints are the policy's own steps, as in training, so
+a policy with memory tracks its phase as it did there, and the learned stop (counted in
+steps) ends the stroke where it ended on the canvas. (Shortened steps instead left a phase
+tracker dithering between two stages at a small square's corner — half of a 55-unit window
+drawn — and ended every slowed stroke short of its end.) The measurement drives the stroke
 through where it starts (where the pen really is), the sheet's frame (the waypoints live on
 the sheet) and the gate below; the network is read at the waypoint (``read_at``) because the
 pen runs a few millimetres behind it by design of the smoothing filter, and read there the
@@ -67,10 +73,10 @@ class LoopConfig:
     overlap_steps: int = 4
     """Policy steps drawn after a closed stroke's learned stop, so the ends overlap."""
     corner_slowdown: float = 0.3
-    """A step is shortened to max(this, (1 + cos θ)/2) of the action, θ the sharpest turn
-    between the last step and ``preview_steps`` steps of the policy ahead (0: never): the
-    smoothing filter then cuts sharp corners less and the joints keep their jerk limits
-    (docs/design.md)."""
+    """A step is taken at max(this, (1 + cos θ)/2) of the drawing speed (its period stretched
+    by the inverse), θ the sharpest turn between the last step and ``preview_steps`` steps of
+    the policy ahead (0: never): the smoothing filter then cuts sharp corners less and the
+    joints keep their jerk limits (docs/design.md)."""
     preview_steps: int = 0
     """Policy steps looked ahead (on the canvas) for :attr:`corner_slowdown` (0: the next step
     only; more look-ahead did not draw better, docs/design.md)."""
@@ -324,25 +330,32 @@ def _gated(sim, w: _Waypoint, layout, loop: LoopConfig, z_draw: float) -> bool:
     return bool(far or sim.time - sim.last_contact > loop.contact_wait)
 
 
-def _advance(w: _Waypoint, act, peek, u: np.ndarray, cfg, loop: LoopConfig, ramp_steps: float) -> None:
-    """One counted policy step: the action read at ``read_at``, scaled by the start ramp and
-    the corner slowdown, moves ``W_next`` on."""
+def _advance(w: _Waypoint, act, peek, u: np.ndarray, cfg, loop: LoopConfig, ramp_steps: float) -> float:
+    """One counted policy step: the action read at ``read_at`` moves ``W_next`` on by the
+    whole action; returns the step's speed factor ρ ∈ (0, 1] — the start ramp times the corner
+    slowdown — by which its period is divided."""
     at = {"waypoint": w.W, "measured": u, "waypoint+error": w.W + u - w.f.x}[loop.read_at]
     a = np.asarray(act(at[None]), dtype=np.float64)[0]
     rho = float(min_jerk(np.array([(w.steps + 1) / ramp_steps]))[0])
     if loop.corner_slowdown:  # slower into and through sharp turns ahead
         rho *= _turn_factor(peek, w.W, a, w.a_prev, loop.preview_steps, loop.corner_slowdown)
     w.a_prev = a
-    w.W_next = np.clip(w.W + rho * a, 0.0, [cfg.width, cfg.height])
+    w.W_next = np.clip(w.W + a, 0.0, [cfg.width, cfg.height])
     w.steps += 1
     w.commanded.append(w.W_next.copy())
+    return max(rho, MIN_SPEED)
+
+
+MIN_SPEED = 0.05
+"""The slowest step, a share of the drawing speed (a bound on a step's stretched period)."""
 
 
 def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfig, start,
                   n_p: int, dt: float, z_draw: float) -> Trace:
-    """The closed-loop trace (see the module docstring): a policy tick every ``n_p`` control
-    ticks until the counted policy steps reach the run's learned stop (plus ``overlap_steps``
-    for a closed stroke), the step budget, or the time limit."""
+    """The closed-loop trace (see the module docstring): a policy tick at the end of each
+    step — ``n_p`` control ticks at full speed, ``n_p / ρ`` slowed, ``n_p`` for a gated wait
+    — until the counted policy steps reach the run's learned stop (plus ``overlap_steps`` for
+    a closed stroke), the step budget, or the time limit."""
     cfg = task.config
     end, why = cfg.episode_steps, "step budget"
     if source.stop is not None:
@@ -353,7 +366,7 @@ def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfi
     w = _Waypoint(start, loop.smooth_time)
     ramp_steps = max(motion.ramp_time / (n_p * dt), 1.0)
     t_end = sim.time + loop.max_time_factor * cfg.episode_steps * n_p * dt
-    tick = 0
+    tick, n_step = 0, n_p  # ticks into the current step, and its ticks
 
     def follow(canvas: np.ndarray) -> np.ndarray:  # the filtered target, on the moving sheet
         tw = layout.canvas_to_world(w.f.step(canvas, dt), z_draw)[0]
@@ -362,7 +375,8 @@ def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfi
         return tw
 
     while True:
-        if tick % n_p == 0:  # a policy tick: measure, decide, move the waypoint on
+        if tick % n_step == 0:  # a policy tick: measure, decide, move the waypoint on
+            tick, n_step = 0, n_p
             w.W = w.W_next
             u = sim.site_canvas()
             w.measured.append(u)
@@ -372,8 +386,8 @@ def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfi
             if _gated(sim, w, layout, loop, z_draw):
                 w.waits += 1
             else:
-                _advance(w, act, peek, u, cfg, loop, ramp_steps)
-        follow(w.W + (tick % n_p + 1) / n_p * (w.W_next - w.W))
+                n_step = max(1, int(round(n_p / _advance(w, act, peek, u, cfg, loop, ramp_steps))))
+        follow(w.W + (tick + 1) / n_step * (w.W_next - w.W))
         tick += 1
     for _ in range(int(6 * loop.smooth_time / dt)):  # let the filter come to rest on W
         tw = follow(w.W)

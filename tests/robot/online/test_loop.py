@@ -96,6 +96,23 @@ def test_disturbances_are_deterministic_given_their_seed(arm):
     assert np.linalg.norm(f) == pytest.approx(30.0) and f[2] == 0.0
 
 
+def test_the_closed_loop_slows_down_in_time_and_keeps_the_policy_s_steps(arm):
+    """Undisturbed, the closed loop's waypoints are the policy's own canvas steps from where
+    the pen was set down (a slowed step was shortened: a phase tracker then dithered at a
+    small square's corner, and the learned stop, counted in steps, ended the stroke short);
+    the corners' slowdown stretches their periods instead."""
+    from kgrl.task.core import rollout
+
+    r, _ = _draw(arm, "closed", "none")
+    cmd = r.plan.canvas_path
+    own = rollout(arm["task"], cmd[:1], arm["closed"].policy, len(cmd) - 1, phase0=0)["paths"][0]
+    np.testing.assert_allclose(cmd, own, atol=1e-9)
+    traced = np.count_nonzero(r.plan.phase == 2)  # the trace's ticks (robot.online.loop._phase)
+    cfg, L = arm["cfg"], arm["task"].config.max_step
+    period = L * cfg.layout.scale / cfg.motion.draw_speed  # one full-speed step, s
+    assert traced * r.plan.dt > 1.1 * r.steps * period  # the turns and the start took longer
+
+
 def test_closed_loop_setpoints_are_continuous_and_within_limits(arm):
     from robot.control.limits import check_joint_trajectory
 
