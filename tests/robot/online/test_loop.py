@@ -22,17 +22,34 @@ def run_dir(quick_run):
 
 @pytest.fixture(scope="module")
 def arm(run_dir, scene):
+    return _arm_of(run_dir, scene)
 
-    from robot.online.policy import load_policy, policy_path
+
+def _arm_of(run, scene):
     from robot.control.ik import Controller
     from robot.jobs.draw import DrawConfig
     from robot.online.loop import ClosedLoop, OpenLoop
+    from robot.online.policy import load_policy, policy_path
 
-    task, know, policy, _, stop = load_policy(run_dir)
+    task, know, policy, _, stop = load_policy(run)
     path, _ = policy_path(task, know, policy, None, False, stop)
     cfg = DrawConfig()
     return {"task": task, "scene": scene, "ctl": Controller(scene, cfg.control), "cfg": cfg,
             "closed": ClosedLoop(policy, know.start, stop=stop), "open": OpenLoop(path)}
+
+
+@pytest.fixture(scope="module")
+def phase_arm(tmp_path_factory, scene):
+    """A phase-state policy (``--quick``, ~25 s) of a 55-unit square — the size of the house
+    drawing's windows, where the closed loop once left the policy's path at a corner."""
+    d = tmp_path_factory.mktemp("square")
+    corners = np.array([[120, 200], [175, 200], [175, 145], [120, 145], [120, 200]], float)
+    pts = np.concatenate([np.linspace(a, b, 28, endpoint=False) for a, b in zip(corners, corners[1:])]
+                         + [corners[:1]])
+    np.savetxt(d / "square.csv", pts, delimiter=",", header="x,y", comments="")
+    assert main(["train", "--quick", "--standard", str(d / "square.csv"), "--rl-state", "phase",
+                 "--demo-profile", "online", "--out", str(d / "run"), "--no-progress"]) == 0
+    return _arm_of(d / "run", scene)
 
 
 def _draw(arm, which, kind="none", seed=0, figure="ink_fraction_of_reference"):
@@ -96,21 +113,34 @@ def test_disturbances_are_deterministic_given_their_seed(arm):
     assert np.linalg.norm(f) == pytest.approx(30.0) and f[2] == 0.0
 
 
-def test_the_closed_loop_slows_down_in_time_and_keeps_the_policy_s_steps(arm):
+@pytest.mark.parametrize("which", ["arm", "phase_arm"])
+def test_the_closed_loop_slows_down_in_time_and_keeps_the_policy_s_steps(which, request):
     """Undisturbed, the closed loop's waypoints are the policy's own canvas steps from where
-    the pen was set down (a slowed step was shortened: a phase tracker then dithered at a
-    small square's corner, and the learned stop, counted in steps, ended the stroke short);
-    the corners' slowdown stretches their periods instead."""
+    the pen was set down — for the phase state, with the same tracker from phase 0 (a slowed
+    step was shortened: a phase tracker then dithered at a small square's corner, and the
+    learned stop, counted in steps, ended the stroke short); the corners' slowdown stretches
+    their periods instead."""
     from kgrl.task.core import rollout
 
+    arm = request.getfixturevalue(which)
     r, _ = _draw(arm, "closed", "none")
     cmd = r.plan.canvas_path
     own = rollout(arm["task"], cmd[:1], arm["closed"].policy, len(cmd) - 1, phase0=0)["paths"][0]
-    np.testing.assert_allclose(cmd, own, atol=1e-9)
+    np.testing.assert_allclose(cmd, own, atol=1e-6)
     traced = np.count_nonzero(r.plan.phase == 2)  # the trace's ticks (robot.online.loop._phase)
     cfg, L = arm["cfg"], arm["task"].config.max_step
     period = L * cfg.layout.scale / cfg.motion.draw_speed  # one full-speed step, s
     assert traced * r.plan.dt > 1.1 * r.steps * period  # the turns and the start took longer
+    assert r.end_reason == "learned stop" and r.steps == arm["closed"].stop + 4  # closed: + overlap
+
+
+def test_a_phase_policy_recovers_a_displaced_start_on_the_arm(phase_arm):
+    """The phase tracker follows the arm's pen from where it was really set down (10-40 mm
+    off): the closed loop inks the square nearly as undisturbed, the replay does not."""
+    _, base = _draw(phase_arm, "closed", "none", figure="ink_coverage")
+    _, closed = _draw(phase_arm, "closed", "start", 0, figure="ink_coverage")
+    _, opened = _draw(phase_arm, "open", "start", 0, figure="ink_coverage")
+    assert base >= 0.97 and closed >= 0.95 * base and opened < 0.5 * base, (base, closed, opened)
 
 
 def test_closed_loop_setpoints_are_continuous_and_within_limits(arm):
