@@ -212,13 +212,24 @@ def realtime(priority: int):
     the calling thread and every thread started inside the block that is still alive
     (franky's control thread) return to the calling thread's scheduling from before — so
     what follows the motion (scoring, the report, the pictures) does not run at real-time
-    priority and starve a busy machine. Lowering a priority is always permitted."""
+    priority and starve a busy machine. Lowering a priority is always permitted.
+
+    The block also runs with the heap *frozen* (:func:`gc.freeze` after a collection; undone on
+    leaving): the garbage collector's full passes then skip every object made before the
+    motion — the rehearsal's plan, the models. Beside a burnt core those passes stopped the
+    closed loop's stream for 50-120 ms of robot time; frozen, its longest gap was 1 ms
+    (docs/design.md, "The deploy under load")."""
+    import gc
+
     before = _threads()
     old = os.sched_getscheduler(0), os.sched_getparam(0)
+    gc.collect()
+    gc.freeze()
     words = realtime_priority(priority)
     try:
         yield words
     finally:
+        gc.unfreeze()
         if words.startswith("SCHED_RR"):
             for tid in [0, *sorted(_threads() - before)]:
                 try:

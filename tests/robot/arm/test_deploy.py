@@ -501,7 +501,8 @@ def test_a_priority_not_permitted_is_said_and_changes_nothing(monkeypatch):
 def test_the_priority_lasts_for_the_motion_only():
     """Inside ``realtime`` the thread and a thread it starts (franky's control thread) run at
     SCHED_RR; after it, both are back at normal scheduling — the report is not written at
-    real-time priority."""
+    real-time priority. The heap made before is frozen for the block (the collector's full
+    passes over it stalled the stream) and thawed after it."""
     import threading
 
     from robot.arm.connection import realtime
@@ -514,9 +515,15 @@ def test_the_priority_lasts_for_the_motion_only():
         go.set()
         done.wait(10)
 
+    import gc
+
     assert os.sched_getscheduler(0) == os.SCHED_OTHER
+    frozen = gc.get_freeze_count()
+    kept = [[i] for i in range(1000)]  # objects made before the motion
     with realtime(20) as words:
         assert words == "SCHED_RR priority 20" and os.sched_getscheduler(0) == os.SCHED_RR
+        # the heap from before is out of the collector's reach during the motion
+        assert gc.get_freeze_count() >= frozen + len(kept)
         t = threading.Thread(target=worker)
         t.start()
         go.wait(10)
@@ -524,6 +531,7 @@ def test_the_priority_lasts_for_the_motion_only():
         assert seen["inside"] == os.SCHED_RR  # it inherited the priority
         assert os.sched_getscheduler(0) == os.SCHED_OTHER
         assert os.sched_getscheduler(seen["tid"]) == os.SCHED_OTHER  # and lost it with the block
+        assert gc.get_freeze_count() == 0  # collected again afterwards
     finally:
         done.set()
         t.join()
