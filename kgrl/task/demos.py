@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kgrl.config import require
+from kgrl.config import defaults, require
 from kgrl.errors import ConfigError
 from kgrl.task.canvas import TaskConfig
 from kgrl.task.reward import Task
@@ -31,7 +31,8 @@ class DemoConfig:
     deviation and tremor:
 
     * ``paper`` (default) — the flower setting of the paper's experiments: every demo
-      displaced by ``offset`` units along the stroke's right-hand normal (in the near band);
+      displaced by ``offset`` units along the stroke's right-hand normal (in the near band),
+      less where another part of the stroke is near on that side (``offset_room``);
     * ``online`` — on the stroke (no systematic displacement), only noise;
     * ``offline`` — what people do when they copy a shape: the whole drawing shifted by
       ~``shift`` units (one direction for the demonstrator, each demo ±20 % of it), drawn
@@ -65,6 +66,16 @@ class DemoConfig:
     """offline: largest rotation of a demo about the stroke's centre, degrees."""
     end_offset: float = 6.0
     """offline: how far beside the stroke's ends a demo starts and ends, units."""
+    offset_room: float = 0.5
+    """paper: the offset at a point is at most ``offset_room`` × half the room on its side —
+    the distance along the right-hand normal to the next part of the stroke that way
+    (:func:`room`). Two passes of a narrow loop offset toward each other then keep
+    their gap, and a tight turn keeps its radius, where a plain offset would fold the loop
+    into a cusp; a person copying a loop draws a loop. The flower has room everywhere: its
+    demonstrations are the paper's setting's to the bit."""
+    offset_slope: float = 0.5
+    """paper: where ``offset_room`` caps the offset, it changes by at most this many units per
+    unit of arc length (a smooth hand: no step at a crossing, where the room is nil)."""
     seed: int = 0
     """Seed of every random draw of the generator."""
 
@@ -82,13 +93,21 @@ class DemoConfig:
                               field="speed_variation")
         require(self, "non_negative", "deviation", "tremor", "seed", "shift", "rotate_deg",
                 "end_offset")
-        require(self, "positive", "scale")
+        require(self, "positive", "scale", "offset_room", "offset_slope")
         if self.profile not in PROFILES:
             raise ConfigError(f"profile must be one of {PROFILES}, got {self.profile!r}",
                               field="profile")
+        for profile, names in PROFILE_FIELDS.items():
+            changed = [f for f, d in defaults(DemoConfig, names).items() if getattr(self, f) != d]
+            if changed and self.profile != profile:
+                raise ConfigError(f"{changed[0]} is read by the {profile!r} profile only, and the "
+                                  f"profile is {self.profile!r}", field=changed[0])
 
 
 PROFILES = ("paper", "online", "offline")
+PROFILE_FIELDS = {"paper": ("offset", "offset_room", "offset_slope"),
+                  "offline": ("shift", "scale", "rotate_deg", "end_offset")}
+"""The fields one profile reads (set with another, they are refused, not ignored)."""
 
 
 def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig(),
@@ -99,7 +118,9 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
     :math:`s = L\,w_i(u)`, :math:`u \in [0, 1]`, with the monotone speed profile
     :math:`w(u) = u + a\,(\sin(2\pi f u + \phi) - \sin\phi)/(2\pi f)` (:math:`a` <
     ``speed_variation``), and is displaced along the right-hand normal by
-    ``offset`` + a smooth deviation + tremor.
+    ``offset`` + a smooth deviation + tremor. The offset ('paper') is capped where the
+    stroke has little room on that side (``offset_room``, ``offset_slope``): a narrow loop
+    stays a loop.
 
     Returns:
         list of ``(n_i, 2)`` arrays, clipped to the canvas.
@@ -112,6 +133,16 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
     seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
     s_knots = np.concatenate([[0.0], np.cumsum(seg)])
     length = s_knots[-1]
+    if config.profile == "paper":  # the offset at each arc length, capped where room is short
+        s_room = np.linspace(0.0, length, max(int(np.ceil(length)), 2))
+        k = np.clip(np.searchsorted(s_knots, s_room, side="right") - 1, 0, len(seg) - 1)
+        tang = (poly[k + 1] - poly[k]) / np.maximum(seg[k], 1e-12)[:, None]
+        at = poly[k] + tang * (s_room - s_knots[k])[:, None]
+        cap = config.offset_room * room(poly, at, np.stack([tang[:, 1], -tang[:, 0]], axis=1)) / 2
+        cap = slope_limited(s_room, np.minimum(cap, config.offset), config.offset_slope)
+        offset_at = lambda s: np.minimum(config.offset, np.interp(s, s_room, cap))
+    else:
+        offset_at = lambda s: np.zeros_like(s)
     demos = []
     for _ in range(config.n_demos):
         n = int(rng.integers(config.min_points, config.max_points + 1))
@@ -131,8 +162,7 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
         amp = rng.normal(0.0, config.deviation / harmonics)
         ph = rng.uniform(0, 2 * np.pi, 3)
         dev = (amp * np.sin(2 * np.pi * harmonics * (s / length)[:, None] + ph)).sum(axis=1)
-        offset = config.offset if config.profile == "paper" else 0.0
-        pts = np.stack([x, y], axis=1) + normal * (offset + dev)[:, None]
+        pts = np.stack([x, y], axis=1) + normal * (offset_at(s) + dev)[:, None]
         noise = rng.normal(0.0, config.tremor, (n + 4, 2))
         pts += np.stack([np.convolve(noise[:, j], np.ones(5) / np.sqrt(5), "valid")
                          for j in range(2)], axis=1)
@@ -141,6 +171,35 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
                                   config, extra)
         demos.append(np.clip(pts, 0.0, [task_config.width, task_config.height]))
     return demos
+
+
+def room(poly: np.ndarray, points: np.ndarray, normals: np.ndarray, skip: float = 0.5,
+         block: int = 256) -> np.ndarray:
+    """Distance ``(m,)`` (units) from each of ``points (m, 2)`` along its unit ``normals`` to the
+    nearest crossing with polyline ``poly``, hits nearer than ``skip`` units (the point's own
+    segment) not counted; ``inf`` where the ray meets nothing. Ray-segment intersection,
+    vectorised over all segments, ``block`` points at a time."""
+    a, e = poly[:-1], np.diff(poly, axis=0)
+    out = np.full(len(points), np.inf)
+    for i in range(0, len(points), block):
+        p, n = points[i:i + block, None, :], normals[i:i + block, None, :]
+        w = a[None] - p
+        den = n[..., 0] * e[..., 1] - n[..., 1] * e[..., 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (w[..., 0] * e[..., 1] - w[..., 1] * e[..., 0]) / den
+            u = (w[..., 0] * n[..., 1] - w[..., 1] * n[..., 0]) / den
+        hit = (np.abs(den) > 1e-12) & (u >= 0) & (u <= 1) & (t > skip)
+        out[i:i + block] = np.where(hit, t, np.inf).min(axis=1)
+    return out
+
+
+def slope_limited(s: np.ndarray, f: np.ndarray, slope: float) -> np.ndarray:
+    """The largest function below ``f`` (sampled at increasing ``s``) whose slope is at most
+    ``slope``: min over j of f_j + slope · |s - s_j|, as two running minima."""
+    ahead = slope * s + np.minimum.accumulate(f - slope * s)
+    behind = -slope * s + np.minimum.accumulate((f + slope * s)[::-1])[::-1]
+    low = np.minimum(ahead, behind)
+    return np.where(low < f - 1e-9, low, f)  # f itself, to the bit, where it is not lowered
 
 
 def _copy_deviation(pts, n_start, n_end, centre, direction, config: DemoConfig, rng):

@@ -1,9 +1,10 @@
 import numpy as np
 import pytest
 
-from kgrl.errors import DemoFileError
+from kgrl.errors import ConfigError, DemoFileError
 from kgrl.task import DemoConfig, demo_stats, generate_demos, load_demos, save_demos
 from kgrl.task.scoring import reference_score
+from kgrl.task.stroke import StandardTrajectory
 
 
 @pytest.fixture(scope="module")
@@ -144,3 +145,71 @@ def test_the_shape_check_reads_the_drawn_line_not_where_the_hand_was_slow():
     slow = np.vstack([even[i] + t * (even[i + 1] - even[i]) for i in range(k)] + [even[k:]])
     assert abs(shape_distance(slow, ref) - shape_distance(even, ref)) < 0.2
     assert shape_distance(slow, ref) < 0.25 * UNLIKE_SHAPE
+
+
+def _hairpin(gap: float = 10.0, leg: float = 80.0) -> np.ndarray:
+    """Down a right leg, a half turn of radius gap/2, up a left leg ``gap`` units away: a
+    narrow loop whose right-hand normal points inside it (the paper profile's offset side)."""
+    down = np.stack([np.full(81, gap), np.linspace(leg, 0, 81)], 1)
+    a = np.linspace(0, np.pi, 41)[1:-1]
+    turn = np.stack([gap / 2 + gap / 2 * np.cos(a), -gap / 2 * np.sin(a)], 1)
+    up = np.stack([np.zeros(81), np.linspace(0, leg, 81)], 1)
+    return np.concatenate([down, turn, up]) + [300.0, 200.0]
+
+
+def test_room_is_the_distance_along_the_normal_to_the_rest_of_the_stroke():
+    from kgrl.task.demos import room
+
+    poly = _hairpin(gap=10.0)
+    on_right_leg = np.array([[310.0, 240.0], [310.0, 260.0]])
+    inward, outward = np.array([[-1.0, 0.0]] * 2), np.array([[1.0, 0.0]] * 2)
+    np.testing.assert_allclose(room(poly, on_right_leg, inward), 10.0)
+    assert np.isinf(room(poly, on_right_leg, outward)).all()  # nothing that way
+    assert np.isinf(room(poly, on_right_leg, inward, skip=11.0)).all()
+
+
+def test_the_offset_eases_where_room_is_short_with_a_bounded_slope():
+    from kgrl.task.demos import slope_limited
+
+    s = np.arange(9.0)
+    f = np.array([6, 6, 6, 6, 0.5, 6, 6, 6, 6])
+    np.testing.assert_allclose(slope_limited(s, f, 0.5), [2.5, 2, 1.5, 1, 0.5, 1, 1.5, 2, 2.5])
+    free = np.full(9, 6.0)
+    assert slope_limited(s, free, 0.5) is not free and np.array_equal(slope_limited(s, free, 0.5), free)
+
+
+def test_paper_demonstrations_keep_a_narrow_loop_open():
+    """The plain 6-unit offset folds a 10-unit-wide hairpin: its two legs cross and its turn
+    (radius 5) passes beyond its centre; capped at half the room's half (2.5 units), the legs
+    keep a 5-unit gap and the turn stays a turn."""
+    std = StandardTrajectory(_hairpin(gap=10.0), closed=False, name="hairpin")
+    still = dict(deviation=0.0, tremor=0.0, speed_variation=0.0, n_demos=1)
+
+    def legs(config):
+        d = generate_demos(std, config)[0]
+        mid = np.abs(d[:, 1] - 240.0) < 10.0
+        half = len(d) // 2
+        return d[:half][mid[:half], 0].mean(), d[half:][mid[half:], 0].mean(), d[:, 1].min()
+
+    right, left, bottom = legs(DemoConfig(**still))
+    assert right - left == pytest.approx(5.0, abs=0.05)  # 310 - 2.5 and 300 + 2.5
+    assert 195.0 + 2.4 < bottom < 200.0 - 1.0  # the turn's centre is at y = 200
+    right, left, bottom = legs(DemoConfig(**still, offset_room=1e9))  # the plain offset
+    assert right - left == pytest.approx(-2.0, abs=0.05)  # crossed: the loop folded
+    assert bottom > 200.0
+
+
+def test_the_flower_has_room_everywhere_its_paper_demonstrations_are_unchanged():
+    flower = StandardTrajectory.flower()
+    for seed in range(3):
+        capped = generate_demos(flower, DemoConfig(seed=seed))
+        plain = generate_demos(flower, DemoConfig(seed=seed, offset_room=1e9))
+        assert all(np.array_equal(a, b) for a, b in zip(capped, plain))
+
+
+@pytest.mark.parametrize("profile, field, value, reader", [
+    ("online", "shift", 3.0, "offline"), ("paper", "rotate_deg", 1.0, "offline"),
+    ("online", "offset", 3.0, "paper"), ("offline", "offset_room", 0.3, "paper")])
+def test_a_field_another_profile_reads_is_refused(profile, field, value, reader):
+    with pytest.raises(ConfigError, match=f"{field} is read by the '{reader}' profile only"):
+        DemoConfig(profile=profile, **{field: value})
