@@ -216,9 +216,8 @@ def realtime(priority: int):
 
     The block also runs with the heap *frozen* (:func:`gc.freeze` after a collection; undone on
     leaving): the garbage collector's full passes then skip every object made before the
-    motion — the rehearsal's plan, the models. Beside a burnt core the closed loop's stream
-    had gaps of 50-120 ms of robot time; frozen, its longest was 1 ms (docs/design.md, "The
-    deploy under load")."""
+    motion — the rehearsal's plan, the models — and do not stall the stream (measured in
+    docs/design.md, "The deploy under load")."""
     import gc
 
     before = _threads()

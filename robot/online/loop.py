@@ -20,9 +20,8 @@ each step taken in :math:`T_p / \rho_j` — ρ a minimum-jerk ramp over ``ramp_t
 times the corner slowdown (:attr:`LoopConfig.corner_slowdown`). Slowing down stretches a
 step's *time*, never its length: the waypoints are the policy's own steps, as in training, so
 a policy with memory tracks its phase as it did there, and the learned stop (counted in
-steps) ends the stroke where it ended on the canvas. (Shortened steps instead left a phase
-tracker dithering between two stages at a small square's corner — half of a 55-unit window
-drawn — and ended every slowed stroke short of its end.) The measurement drives the stroke
+steps) ends the stroke where it ended on the canvas (``docs/design.md``, "The closed loop":
+what shortened steps did). The measurement drives the stroke
 through where it starts (where the pen really is), the sheet's frame (the waypoints live on
 the sheet) and the gate below; the network is read at the waypoint (``read_at``) because the
 pen runs a few millimetres behind it by design of the smoothing filter, and read there the
@@ -366,7 +365,7 @@ def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfi
     w = _Waypoint(start, loop.smooth_time)
     ramp_steps = max(motion.ramp_time / (n_p * dt), 1.0)
     t_end = sim.time + loop.max_time_factor * cfg.episode_steps * n_p * dt
-    tick, n_step = 0, n_p  # ticks into the current step, and its ticks
+    tick, n_step = n_p, n_p  # ticks into the current step, and its ticks: the first decides
 
     def follow(canvas: np.ndarray) -> np.ndarray:  # the filtered target, on the moving sheet
         tw = layout.canvas_to_world(w.f.step(canvas, dt), z_draw)[0]
@@ -375,7 +374,7 @@ def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfi
         return tw
 
     while True:
-        if tick % n_step == 0:  # a policy tick: measure, decide, move the waypoint on
+        if tick == n_step:  # a policy tick: measure, decide, move the waypoint on
             tick, n_step = 0, n_p
             w.W = w.W_next
             u = sim.site_canvas()
