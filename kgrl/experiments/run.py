@@ -159,9 +159,19 @@ class RunConfig:
             d = {**d, "knowledge": {**k, "target": "stage"}}
         if "register" not in d and all(k in d for k in subs if k != "register"):
             d = {**d, "register": {"enabled": False}}  # a whole config.json from before the registration
+        dm = d.get("demo")
+        if (isinstance(dm, dict) and dm.get("profile") == "paper" and set(DemoConfig.__dataclass_fields__)
+                - set(dm) == {"offset_room", "offset_slope"}):  # a whole config.json from before the eased offset
+            d = {**d, "demo": {**dm, "offset_room": OLD_OFFSET_ROOM}}
         kw = {k: (dataclass_from_dict(subs[k], v, f"{source}:{k}") if k in subs else
                   tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
         return dataclass_from_dict(cls, kw, source)
+
+
+OLD_OFFSET_ROOM = 1e9
+"""``demo.offset_room`` of a config.json written before the paper profile's offset eased where
+room is short (:class:`kgrl.task.demos.DemoConfig`): so large it never binds, so the config
+repeats the demonstrations it was run with."""
 
 
 def task_of(config: RunConfig) -> Task:
@@ -201,20 +211,23 @@ class Run:
         elif resume:
             raise RunFolderError(f"{self.out}: nothing to resume (no config.json)")
         self.cfg = config or RunConfig()
-        self.out.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(cfg_file, self.cfg.to_dict())
-        self.provenance = provenance()
-        prov_file = self.out / "provenance.json"
-        past = read_json(prov_file, list) if prov_file.exists() else []
-        atomic_write_json(prov_file, past + [{**self.provenance, "resumed": bool(past)}])
+        # the stroke and the demonstrations first: a bad file leaves no half-made run behind
         self.task = task_of(self.cfg)
         kdir = self.out / "knowledge"
         if self.registers and not (kdir / "knowledge.npz").exists():
             from kgrl.experiments.background import import_in_background
 
             import_in_background("cma")  # it loads scipy.stats: while the demonstrations load
-        self.demos = (load_demos(self.cfg.demos_path, self.cfg.task) if self.cfg.demos_path
+        saved_demos = self.out / "demos" / "demos.npz"  # a resumed run reads the very same
+        self.demos = (load_demos(saved_demos, self.cfg.task) if saved_demos.exists() else
+                      load_demos(self.cfg.demos_path, self.cfg.task) if self.cfg.demos_path
                       else generate_demos(self.task.standard, self.cfg.demo, self.cfg.task))
+        self.out.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(cfg_file, self.cfg.to_dict())
+        self.provenance = provenance()
+        prov_file = self.out / "provenance.json"
+        past = read_json(prov_file, list) if prov_file.exists() else []
+        atomic_write_json(prov_file, past + [{**self.provenance, "resumed": bool(past)}])
         self.warnings = (demo_checks(self.demos, self.task.standard, self.cfg.demos_path)
                          + demo_warnings(self.demos, self.cfg.demos_path))
         for w in self.warnings:
@@ -325,6 +338,8 @@ def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
         raise RunFolderError(f"{run_dir}: a drawing of several strokes, not one stroke's run: draw it with "
                              f"`kgrl draw --policy {run_dir}` (and deploy that folder), or name one stroke's "
                              f"run, e.g. {run_dir}/00_...")
+    if not Path(run_dir).is_dir():
+        raise RunFolderError(f"{run_dir}: no such folder (a `kgrl train --out` folder)")
     if not f.exists():
         raise RunFolderError(f"{run_dir}: not a run folder (no config.json)")
     d = read_json(f)

@@ -123,6 +123,19 @@ def test_bad_standard_file(tmp_path, capsys, name, content, match):
     assert code == 2 and match in err and name in err, err
 
 
+def test_a_train_refused_for_its_files_leaves_no_run_behind(tmp_path, capsys):
+    """A bad standard or demonstrations folder is refused before the run folder is written:
+    run again with the file mended, and it is a new run, not "already holds a run"."""
+    (tmp_path / "single.csv").write_text("x,y\n3,4\n")
+    (tmp_path / "empty").mkdir()
+    for bad, match in ((["--standard", str(tmp_path / "single.csv")], "at least 2 points"),
+                       (["--demos", str(tmp_path / "empty")], "neither demos.npz nor *.csv")):
+        out = tmp_path / "run"
+        code, err = run(["train", "--out", str(out), *bad, "--no-progress"], capsys)
+        assert code == 2 and match in err, err
+        assert not (out / "config.json").exists() and not (out / "provenance.json").exists()
+
+
 def _npz_bytes(**arrays) -> bytes:
     import io
 
@@ -213,7 +226,10 @@ def test_policy_run_without_bc_network(run_dir, tmp_path, capsys):
                      str(tmp_path / "d"), "--no-progress"], capsys)
     assert code == 2 and "no BC network bc_mlp.pt (style 'mlp'); the run has fourier" in err
     code, err = run(["draw", "--policy", str(tmp_path / "nope"), "--out", str(tmp_path / "d")], capsys)
-    assert code == 2 and "not a run folder" in err
+    assert code == 2 and "nope: no such folder" in err
+    (tmp_path / "empty").mkdir()
+    code, err = run(["draw", "--policy", str(tmp_path / "empty"), "--out", str(tmp_path / "d")], capsys)
+    assert code == 2 and "empty: not a run folder (no config.json)" in err
 
 
 DRAW_OPTIONS = [

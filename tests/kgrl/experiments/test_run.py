@@ -10,6 +10,7 @@ from kgrl.experiments.training import train
 from kgrl.io import load_npz
 from kgrl.learn.bc import BCConfig
 from kgrl.learn.sampled_rl import RLConfig
+from kgrl.task import DemoConfig
 from kgrl.task.evaluate import EvalConfig
 
 
@@ -216,6 +217,19 @@ def test_a_config_from_before_the_target_rule_keeps_the_papers_target():
     assert RunConfig().knowledge.target == "ahead"
     # a partial [knowledge] table of a user's config file is not a run from before
     assert RunConfig.from_dict({"knowledge": {"n_basis": 30}}).knowledge.target == "ahead"
+
+
+def test_a_config_from_before_the_eased_offset_repeats_its_demonstrations():
+    from kgrl.experiments.run import OLD_OFFSET_ROOM
+
+    d = RunConfig().to_dict()
+    for f in ("offset_room", "offset_slope"):
+        del d["demo"][f]
+    assert RunConfig.from_dict(d).demo.offset_room == OLD_OFFSET_ROOM  # the plain offset
+    d["demo"]["profile"] = "online"  # which has no offset: nothing to keep
+    assert RunConfig.from_dict(d).demo.offset_room == DemoConfig().offset_room
+    # a partial [demo] table of a user's config file is not a run from before
+    assert RunConfig.from_dict({"demo": {"offset": 4.0}}).demo.offset_room == DemoConfig().offset_room
 
 
 def test_a_network_of_the_other_state_is_refused(tmp_path, guided_run):
