@@ -138,7 +138,8 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
         k = np.clip(np.searchsorted(s_knots, s_room, side="right") - 1, 0, len(seg) - 1)
         tang = (poly[k + 1] - poly[k]) / np.maximum(seg[k], 1e-12)[:, None]
         at = poly[k] + tang * (s_room - s_knots[k])[:, None]
-        cap = config.offset_room * room(poly, at, np.stack([tang[:, 1], -tang[:, 0]], axis=1)) / 2
+        reach = 2 * config.offset / config.offset_room  # more room than this: no cap
+        cap = config.offset_room * room(poly, at, np.stack([tang[:, 1], -tang[:, 0]], axis=1), reach) / 2
         cap = slope_limited(s_room, np.minimum(cap, config.offset), config.offset_slope)
         offset_at = lambda s: np.minimum(config.offset, np.interp(s, s_room, cap))
     else:
@@ -173,23 +174,27 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
     return demos
 
 
-def room(poly: np.ndarray, points: np.ndarray, normals: np.ndarray, skip: float = 0.5,
-         block: int = 256) -> np.ndarray:
+def room(poly: np.ndarray, points: np.ndarray, normals: np.ndarray, reach: float,
+         skip: float = 0.5) -> np.ndarray:
     """Distance ``(m,)`` (units) from each of ``points (m, 2)`` along its unit ``normals`` to the
-    nearest crossing with polyline ``poly``, hits nearer than ``skip`` units (the point's own
-    segment) not counted; ``inf`` where the ray meets nothing. Ray-segment intersection,
-    vectorised over all segments, ``block`` points at a time."""
+    nearest crossing with polyline ``poly`` within ``reach`` units, hits nearer than ``skip``
+    (the point's own segment) not counted; ``inf`` where the ray meets nothing that near.
+    Ray-segment intersection over the (point, segment) pairs a KD-tree finds within reach."""
+    from scipy.spatial import cKDTree
+
     a, e = poly[:-1], np.diff(poly, axis=0)
+    half = 0.5 * float(np.linalg.norm(e, axis=1).max(initial=0.0))
+    pairs = cKDTree(points).sparse_distance_matrix(cKDTree(a + e / 2), reach + half,
+                                                   output_type="ndarray")
+    i, j = pairs["i"], pairs["j"]
+    n, w, e = normals[i], a[j] - points[i], e[j]
+    den = n[:, 0] * e[:, 1] - n[:, 1] * e[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
+        u = (w[:, 0] * n[:, 1] - w[:, 1] * n[:, 0]) / den
+    hit = (np.abs(den) > 1e-12) & (u >= 0) & (u <= 1) & (t > skip) & (t <= reach)
     out = np.full(len(points), np.inf)
-    for i in range(0, len(points), block):
-        p, n = points[i:i + block, None, :], normals[i:i + block, None, :]
-        w = a[None] - p
-        den = n[..., 0] * e[..., 1] - n[..., 1] * e[..., 0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (w[..., 0] * e[..., 1] - w[..., 1] * e[..., 0]) / den
-            u = (w[..., 0] * n[..., 1] - w[..., 1] * n[..., 0]) / den
-        hit = (np.abs(den) > 1e-12) & (u >= 0) & (u <= 1) & (t > skip)
-        out[i:i + block] = np.where(hit, t, np.inf).min(axis=1)
+    np.minimum.at(out, i[hit], t[hit])
     return out
 
 

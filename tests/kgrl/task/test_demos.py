@@ -163,9 +163,13 @@ def test_room_is_the_distance_along_the_normal_to_the_rest_of_the_stroke():
     poly = _hairpin(gap=10.0)
     on_right_leg = np.array([[310.0, 240.0], [310.0, 260.0]])
     inward, outward = np.array([[-1.0, 0.0]] * 2), np.array([[1.0, 0.0]] * 2)
-    np.testing.assert_allclose(room(poly, on_right_leg, inward), 10.0)
-    assert np.isinf(room(poly, on_right_leg, outward)).all()  # nothing that way
-    assert np.isinf(room(poly, on_right_leg, inward, skip=11.0)).all()
+    np.testing.assert_allclose(room(poly, on_right_leg, inward, reach=100.0), 10.0)
+    assert np.isinf(room(poly, on_right_leg, outward, reach=100.0)).all()  # nothing that way
+    assert np.isinf(room(poly, on_right_leg, inward, reach=9.0)).all()  # beyond reach
+    assert np.isinf(room(poly, on_right_leg, inward, reach=100.0, skip=11.0)).all()
+    # from the turn's bottom the ray goes up between the legs: the far end of the U
+    np.testing.assert_allclose(room(poly, np.array([[305.0, 195.0]]), np.array([[0.0, 1.0]]),
+                                    reach=100.0), np.inf)
 
 
 def test_the_offset_eases_where_room_is_short_with_a_bounded_slope():
