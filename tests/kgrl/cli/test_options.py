@@ -11,6 +11,7 @@ from kgrl.cli import make_parser
 from kgrl.cli.train import config_for
 from kgrl.errors import ConfigError
 from kgrl.learn.sampled_rl import AUTO_FIELDS, PHASE_FIELDS
+from kgrl.task.demos import PROFILE_FIELDS
 
 ALTERNATIVES = {  # a valid non-default value of each string option
     "standard": "heart", "method": "naive", "demo_profile": "online", "rl_bootstrap": "paper",
@@ -92,14 +93,18 @@ STAGE_ONLY = {"k_lookahead", "k_target_spread"}
 refused with the default 'ahead' target."""
 AHEAD_ONLY = {"k_ahead_min", "k_ahead_max"}
 """Options only the 'ahead' knowledge target (the default) reads: refused with ``--k-target stage``."""
+OFFLINE_ONLY = {"demo_" + f for f in PROFILE_FIELDS["offline"]}
+"""Options only the off-line demonstration profile reads: tried with ``--demo-profile offline``."""
+PAPER_ONLY = {"demo_" + f for f in PROFILE_FIELDS["paper"]}
+"""Options only the paper profile (the default) reads: refused with ``--demo-profile online``."""
 
 
 def test_every_train_option_changes_the_recorded_config(tmp_path):
     p, tr = _train_parser()
     out = str(tmp_path / "run")
     base = {s: dataclasses.asdict(config_for(p.parse_args(["train", "--out", out, *s]), out, False))
-            for s in ((), ("--rl-state", "phase"), ("--k-target", "stage"))}
-    ignored, untested, phase_only, auto_only, target_only = [], [], [], [], []
+            for s in ((), ("--rl-state", "phase"), ("--k-target", "stage"), ("--demo-profile", "offline"))}
+    ignored, untested, phase_only, auto_only, target_only, profile_only = [], [], [], [], [], []
     for a in tr._actions:
         if not a.option_strings or a.dest in NOT_IN_CONFIG:
             continue
@@ -108,7 +113,8 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
             untested.append(a.option_strings[0])
             continue
         state = (("--rl-state", "phase") if a.dest in PHASE_ONLY else
-                 ("--k-target", "stage") if a.dest in STAGE_ONLY else ())
+                 ("--k-target", "stage") if a.dest in STAGE_ONLY else
+                 ("--demo-profile", "offline") if a.dest in OFFLINE_ONLY else ())
         for words in tries:
             try:
                 args = p.parse_args(["train", "--out", out, *state, *words])
@@ -116,7 +122,13 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
             except (ConfigError, SystemExit):
                 continue
             if cfg != base[state]:
-                if a.dest in STAGE_ONLY | AHEAD_ONLY:  # and with the other target it is refused
+                if a.dest in OFFLINE_ONLY | PAPER_ONLY:  # and with another profile it is refused
+                    reader, other = ("'offline'", "online") if a.dest in OFFLINE_ONLY else ("'paper'", "online")
+                    with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the {reader} profile"):
+                        config_for(p.parse_args(["train", "--out", out, "--demo-profile", other, *words]),
+                                   out, False)
+                    profile_only.append(a.dest)
+                elif a.dest in STAGE_ONLY | AHEAD_ONLY:  # and with the other target it is refused
                     other = [] if a.dest in STAGE_ONLY else ["--k-target", "stage"]
                     rule = "'stage'" if a.dest in STAGE_ONLY else "'ahead'"
                     with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the {rule} target"):
@@ -140,6 +152,7 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
     assert untested == ["--demos"]
     assert set(phase_only) == PHASE_ONLY and set(auto_only) == AUTO_ONLY
     assert set(target_only) == STAGE_ONLY | AHEAD_ONLY
+    assert set(profile_only) == OFFLINE_ONLY | PAPER_ONLY
 
 
 @pytest.mark.parametrize("opt", ["--bc-styles", "--record-at", "--seed", "--quick"])
