@@ -219,7 +219,7 @@ class Run:
 
             import_in_background("cma")  # it loads scipy.stats: while the demonstrations load
         saved_demos = self.out / "demos" / "demos.npz"  # a resumed run reads the very same
-        self.demos = (load_demos(saved_demos, self.cfg.task) if saved_demos.exists() else
+        self.demos = (load_demos(saved_demos, self.cfg.task) if resume and saved_demos.exists() else
                       load_demos(self.cfg.demos_path, self.cfg.task) if self.cfg.demos_path
                       else generate_demos(self.task.standard, self.cfg.demo, self.cfg.task))
         self.out.mkdir(parents=True, exist_ok=True)
@@ -232,7 +232,7 @@ class Run:
                          + demo_warnings(self.demos, self.cfg.demos_path))
         for w in self.warnings:
             print(f"kgrl: warning: {w}", file=sys.stderr)
-        if not (self.out / "demos" / "demos.npz").exists():
+        if not (resume and saved_demos.exists()):  # a new run writes its own, over any stale file
             save_demos(self.demos, self.out / "demos")
         if not (kdir / "knowledge.npz").exists():
             demos = self.demos

@@ -133,17 +133,15 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
     seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
     s_knots = np.concatenate([[0.0], np.cumsum(seg)])
     length = s_knots[-1]
+    along = lambda s: _on_polyline(poly, s_knots, seg, s)  # points and right-hand normals
     if config.profile == "paper":  # the offset at each arc length, capped where room is short
         s_room = np.linspace(0.0, length, max(int(np.ceil(length)), 2))
-        k = np.clip(np.searchsorted(s_knots, s_room, side="right") - 1, 0, len(seg) - 1)
-        tang = (poly[k + 1] - poly[k]) / np.maximum(seg[k], 1e-12)[:, None]
-        at = poly[k] + tang * (s_room - s_knots[k])[:, None]
         reach = 2 * config.offset / config.offset_room  # more room than this: no cap
-        cap = config.offset_room * room(poly, at, np.stack([tang[:, 1], -tang[:, 0]], axis=1), reach) / 2
+        cap = config.offset_room * room(poly, *along(s_room), reach) / 2
         cap = slope_limited(s_room, np.minimum(cap, config.offset), config.offset_slope)
-        offset_at = lambda s: np.minimum(config.offset, np.interp(s, s_room, cap))
+        offset_at = lambda s: np.interp(s, s_room, cap)  # <= offset; offset itself to the bit
     else:
-        offset_at = lambda s: np.zeros_like(s)
+        offset_at = np.zeros_like
     demos = []
     for _ in range(config.n_demos):
         n = int(rng.integers(config.min_points, config.max_points + 1))
@@ -153,17 +151,12 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
         phi = rng.uniform(0, 2 * np.pi)
         w = u + a * (np.sin(2 * np.pi * f * u + phi) - np.sin(phi)) / (2 * np.pi * f)
         s = length * w
-        x = np.interp(s, s_knots, poly[:, 0])
-        y = np.interp(s, s_knots, poly[:, 1])
-        # tangent from the polyline segments, right-hand normal (tx, ty) -> (ty, -tx)
-        k = np.clip(np.searchsorted(s_knots, s, side="right") - 1, 0, len(seg) - 1)
-        tang = (poly[k + 1] - poly[k]) / np.maximum(seg[k], 1e-12)[:, None]
-        normal = np.stack([tang[:, 1], -tang[:, 0]], axis=1)
+        xy, normal = along(s)
         harmonics = np.arange(1, 4)
         amp = rng.normal(0.0, config.deviation / harmonics)
         ph = rng.uniform(0, 2 * np.pi, 3)
         dev = (amp * np.sin(2 * np.pi * harmonics * (s / length)[:, None] + ph)).sum(axis=1)
-        pts = np.stack([x, y], axis=1) + normal * (offset_at(s) + dev)[:, None]
+        pts = xy + normal * (offset_at(s) + dev)[:, None]
         noise = rng.normal(0.0, config.tremor, (n + 4, 2))
         pts += np.stack([np.convolve(noise[:, j], np.ones(5) / np.sqrt(5), "valid")
                          for j in range(2)], axis=1)
@@ -172,6 +165,15 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
                                   config, extra)
         demos.append(np.clip(pts, 0.0, [task_config.width, task_config.height]))
     return demos
+
+
+def _on_polyline(poly, s_knots, seg, s):
+    """Points ``(m, 2)`` of polyline ``poly`` at arc lengths ``s (m,)`` and the unit right-hand
+    normals of their segments, (tx, ty) -> (ty, -tx)."""
+    k = np.clip(np.searchsorted(s_knots, s, side="right") - 1, 0, len(seg) - 1)
+    tang = (poly[k + 1] - poly[k]) / np.maximum(seg[k], 1e-12)[:, None]
+    xy = np.stack([np.interp(s, s_knots, poly[:, 0]), np.interp(s, s_knots, poly[:, 1])], axis=1)
+    return xy, np.stack([tang[:, 1], -tang[:, 0]], axis=1)
 
 
 def room(poly: np.ndarray, points: np.ndarray, normals: np.ndarray, reach: float,
@@ -187,10 +189,10 @@ def room(poly: np.ndarray, points: np.ndarray, normals: np.ndarray, reach: float
     pairs = cKDTree(points).sparse_distance_matrix(cKDTree(a + e / 2), reach + half,
                                                    output_type="ndarray")
     i, j = pairs["i"], pairs["j"]
-    n, w, e = normals[i], a[j] - points[i], e[j]
-    den = n[:, 0] * e[:, 1] - n[:, 1] * e[:, 0]
+    n, w, d = normals[i], a[j] - points[i], e[j]
+    den = n[:, 0] * d[:, 1] - n[:, 1] * d[:, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
+        t = (w[:, 0] * d[:, 1] - w[:, 1] * d[:, 0]) / den
         u = (w[:, 0] * n[:, 1] - w[:, 1] * n[:, 0]) / den
     hit = (np.abs(den) > 1e-12) & (u >= 0) & (u <= 1) & (t > skip) & (t <= reach)
     out = np.full(len(points), np.inf)

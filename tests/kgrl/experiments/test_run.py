@@ -11,6 +11,7 @@ from kgrl.io import load_npz
 from kgrl.learn.bc import BCConfig
 from kgrl.learn.sampled_rl import RLConfig
 from kgrl.task import DemoConfig
+from kgrl.task.stroke import StandardTrajectory
 from kgrl.task.evaluate import EvalConfig
 
 
@@ -247,3 +248,22 @@ def test_a_network_of_the_other_state_is_refused(tmp_path, guided_run):
         load_policy(run, "fourier")
     with pytest.raises(RunFolderError, match="a policy of the position state"):
         load_policy(run, "sampled")
+
+
+def test_a_new_run_writes_its_own_demonstrations_and_a_resumed_one_reads_them(tmp_path):
+    from kgrl.experiments.run import Run
+    from kgrl.learn.register import RegisterConfig
+    from kgrl.task import generate_demos, save_demos
+
+    out = tmp_path / "run"
+    cfg = RunConfig(register=RegisterConfig(enabled=False))
+    stale = [d + 1.0 for d in generate_demos(StandardTrajectory.flower(), DemoConfig(n_demos=3))]
+    save_demos(stale, out / "demos")  # left over in --out, with no run beside it
+    run = Run(out, cfg)
+    own = generate_demos(run.task.standard, cfg.demo, cfg.task)
+    on_disk = load_npz(out / "demos" / "demos.npz")
+    for got in (run.demos, [on_disk[k] for k in sorted(on_disk)]):
+        assert len(got) == len(own) and all(np.array_equal(a, b) for a, b in zip(got, own))
+    save_demos(stale, out / "demos")  # what a resumed run learned from is what it reads
+    again = Run(out, None, resume=True).demos
+    assert len(again) == 3 and all(np.array_equal(a, b) for a, b in zip(again, stale))
