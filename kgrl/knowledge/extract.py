@@ -50,6 +50,14 @@ class KnowledgeConfig:
     the two gave the same coverage within seed noise, so the paper's value stays the default."""
     stage_cov_reg: float = 25.0
     """Added to each stage Gaussian's covariance (units²)."""
+    turn_back: float = 0.0
+    """A stage also ends where the mean has come back more than this many units towards the
+    stage's first point (:func:`kgrl.knowledge.stages.segment_stages`): the way into a tip
+    and the way out become two stages, which the phase state can tell apart. 0 (default) =
+    off, the paper's eq. 4. 2 units (a reward cell) splits only turning points: on the suite
+    it changes the stages of hello, bell, belle and the star only. Why off: README, "Why a
+    retraced cusp is still cut" (measured with the tracker stage by stage,
+    ``rl.phase_ahead`` 1)."""
     stage_rule: str = "density"
     """Stage of a point: 'density' (paper: highest stage log-density) or 'nearest' (stage of
     the nearest mean-trajectory point: stage Gaussians' long axes mislabel points far from
@@ -95,7 +103,8 @@ class KnowledgeConfig:
             raise ConfigError(f"ahead_max must be >= ahead_min ({self.ahead_min}), got {self.ahead_max}",
                               field="ahead_max")
         require(self, "at_least_one", "lookahead")
-        require(self, "non_negative", "t_thre", "n_points", "ridge", "cov_reg", "stage_cov_reg")
+        require(self, "non_negative", "t_thre", "n_points", "ridge", "cov_reg", "stage_cov_reg",
+                "turn_back")
         require(self, "positive", "sigma_y", "l_thre")
         if self.n_basis < 2:
             raise ConfigError(f"n_basis must be >= 2, got {self.n_basis}", field="n_basis")
@@ -325,7 +334,7 @@ def extract_knowledge(demos: list[np.ndarray], config: KnowledgeConfig = Knowled
     else:
         cyclic = config.closed == "yes"
     stages = segment_stages(mean, aligned, config.l_thre, config.t_thre, config.stage_cov_reg,
-                            cyclic, config.stage_rule)
+                            cyclic, config.stage_rule, config.turn_back)
     points, density = sample_task_space(task_config, demos, sampling)
     point_stage = stages.stage_of(points, config.stage_rule)
     start = np.mean([d[0] for d in demos], axis=0)

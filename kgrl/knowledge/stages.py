@@ -3,8 +3,13 @@ r"""Time stages of the demonstrated stroke (paper §3.1, eq. 4–5).
 Traverse the ProMP mean :math:`Y_{mean}(t)`; a stage starting at :math:`t_{start}` grows
 while every point stays within ``l_thre`` of :math:`Y(t_{start})` and
 :math:`t - t_{start} \le t_{thre}` (eq. 4); the first point that breaks either starts the
-next stage. Each stage gets a Gaussian :math:`\theta_{T_s} = \{\mu_{T_s}, \Sigma_{T_s}\}`
-over all aligned demonstration points of its time range, and the time :math:`t_s =
+next stage. With ``turn_back`` :math:`\delta > 0` (our addition) a stage also ends where the
+mean has come back more than :math:`\delta` towards :math:`Y(t_{start})` from the farthest it
+had gone, i.e. at a turning point: a tip, a cusp or a loop tighter than ``l_thre``. Without
+it the way into a retraced tip and the way out lie in one stage (eq. 4's 20-unit ball holds
+both), and a state of that stage cannot tell them apart. Each stage gets a Gaussian
+:math:`\theta_{T_s} = \{\mu_{T_s}, \Sigma_{T_s}\}` over all aligned demonstration points of
+its time range, and the time :math:`t_s =
 \mathrm{int}((t_{end} + t_{start}) / 2)` (eq. 5).
 """
 
@@ -89,7 +94,7 @@ class TimeStages:
 
 def segment_stages(mean_traj: np.ndarray, aligned: np.ndarray, l_thre: float = 20.0,
                    t_thre: int = 20, cov_reg: float = 25.0, cyclic: bool = True,
-                   rule: str = "density") -> TimeStages:
+                   rule: str = "density", turn_back: float = 0.0) -> TimeStages:
     """Cut ``mean_traj (N, 2)`` into stages (eq. 4) and fit one Gaussian per stage.
 
     Args:
@@ -102,16 +107,27 @@ def segment_stages(mean_traj: np.ndarray, aligned: np.ndarray, l_thre: float = 2
             far from the demonstrations (docs/design.md).
         cyclic: closed stroke (the stage after the last is the first).
         rule: default rule of :meth:`TimeStages.stage_of`.
+        turn_back: a stage also ends where the mean comes back more than this many units
+            towards the stage's first point from the farthest it reached (module doc; 0 =
+            off, the paper's eq. 4).
     """
     if l_thre <= 0 or t_thre < 1:
         raise ConfigError(f"need l_thre > 0 and t_thre >= 1, got {l_thre}, {t_thre}")
+    if not turn_back >= 0:
+        raise ConfigError(f"turn_back must be >= 0, got {turn_back}", field="turn_back")
     n = len(mean_traj)
     starts, ends = [0], []
+    far = 0.0  # farthest the current stage has gone from its first point
     for t in range(1, n):
         s = starts[-1]
-        if np.linalg.norm(mean_traj[t] - mean_traj[s]) > l_thre or t - s > t_thre:
+        d = float(np.linalg.norm(mean_traj[t] - mean_traj[s]))
+        back = turn_back > 0 and far - d > turn_back
+        if d > l_thre or t - s > t_thre or back:
             ends.append(t - 1)
             starts.append(t)
+            far = 0.0
+        else:
+            far = max(far, d)
     ends.append(n - 1)
     t_start, t_end = np.array(starts), np.array(ends)
     means, covs = [], []

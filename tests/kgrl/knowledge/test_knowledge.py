@@ -43,6 +43,39 @@ def test_a_new_stage_starts_when_distance_is_exceeded():
     np.testing.assert_array_equal(st.t_start, [0, 5])
 
 
+def test_turn_back_ends_a_stage_at_the_turn_of_a_retraced_tip():
+    # down a stem 12 units and back up the same line: eq. 4's 20-unit ball holds both legs
+    y = np.r_[np.arange(0.0, 13.0), np.arange(11.0, -1.0, -1.0)]
+    stem = np.stack([np.zeros_like(y), -y], 1)
+    plain = segment_stages(stem, stem[None], l_thre=20.0, t_thre=100, cyclic=False)
+    assert plain.n == 1
+    st = segment_stages(stem, stem[None], l_thre=20.0, t_thre=100, cyclic=False, turn_back=2.0)
+    # the way in is one stage; the way out starts once the mean is back > 2 units (t = 15)
+    np.testing.assert_array_equal(st.t_start, [0, 15])
+    assert stem[st.t_end[0], 1] == -10.0 and stem[15, 1] == -9.0
+    # a straight line never turns back: the rule changes nothing
+    line = np.stack([np.arange(30.0), np.zeros(30)], 1)
+    for tb in (0.0, 2.0):
+        np.testing.assert_array_equal(
+            segment_stages(line, line[None], l_thre=7.0, t_thre=100, cyclic=False,
+                           turn_back=tb).t_start, [0, 8, 16, 24])
+    with pytest.raises(ConfigError, match="turn_back"):
+        segment_stages(line, line[None], turn_back=-1.0)
+    with pytest.raises(ConfigError, match="turn_back"):
+        KnowledgeConfig(turn_back=-1.0)
+
+
+def test_the_turn_back_rule_reaches_the_stages_and_leaves_the_flower_alone(demos, know):
+    # the flower has no turning point within a stage: its stages are eq. 4's to the step
+    tb = extract_knowledge(demos, KnowledgeConfig(turn_back=2.0))
+    np.testing.assert_array_equal(tb.stages.t_start, know.stages.t_start)
+    # one stage for the whole closed stroke by eq. 4; the rule ends it where the mean turns back
+    coarse = dict(l_thre=1000.0, t_thre=1000)
+    plain = extract_knowledge(demos, KnowledgeConfig(**coarse)).stages
+    turned = extract_knowledge(demos, KnowledgeConfig(turn_back=2.0, **coarse)).stages
+    assert turned.n > plain.n and set(plain.t_start) < set(turned.t_start)
+
+
 def test_stage_of_demo_points_follows_time(know):
     st = know.stages
     for rule in ("density", "nearest"):

@@ -128,6 +128,53 @@ def test_the_tracker_moves_past_a_stage_only_after_drawing_its_share_of_it():
     assert k[0] == 1
 
 
+def _stem(turn_back, ahead):
+    """A phase map of a retraced stem: the mean goes 100 units down x = 100 and back up
+    x = 101, 1 unit apart (the h of 'hello'); stages by eq. 4 with ``turn_back``."""
+    from types import SimpleNamespace
+
+    from kgrl.knowledge.stages import segment_stages
+
+    y = np.linspace(300, 200, 41)
+    mean = np.vstack([np.column_stack([np.full(41, 100.0), y]),
+                      np.column_stack([np.full(40, 101.0), y[::-1][1:]])])
+    st = segment_stages(mean, mean[None], l_thre=20.0, t_thre=100, cyclic=False, turn_back=turn_back)
+    know = SimpleNamespace(stages=st, stage_of=lambda c: np.zeros(len(c), dtype=np.int64))
+    return st, ph.build_phase_map(know, 300, 400, radius=15, ahead=ahead)
+
+
+def test_a_retraced_tip_is_two_stages_and_the_tracker_goes_in_before_it_comes_out():
+    """With ``turn_back`` 2 and the tracker stage by stage (``phase_ahead`` 1) a pen drawn down the
+    stem and back up reaches the way in (the last stage down) before the way out, and at the
+    same place it has one phase going down and another coming up. Red if the turn-back rule
+    is off (the bottom stage holds both legs, one phase for both) or the tracker may skip the
+    way in (ahead 2 jumps from the stage before it to the way out, 1 unit away)."""
+    pen = np.vstack([np.column_stack([np.full(26, 100.6), np.linspace(300, 200, 26)]),
+                     np.column_stack([np.full(25, 100.6), np.linspace(204, 300, 25)])])
+
+    def phases(pm):  # pen[1:]'s phases, starting at the stem's top with phase 0
+        k, w, out = np.array([0]), np.zeros(1), []
+        for t in range(1, len(pen)):
+            k, _, w = pm.track(k, pen[t:t + 1], pen[t - 1:t], w)
+            out.append(int(k[0]))
+        return np.array(out)
+
+    down, up = 21, 27  # pen[22] and pen[28]: y = 212 on the way down and on the way up
+    st, pm = _stem(2.0, 1)
+    assert st.n == 10 and st.t_start[5] == 41  # the way out starts at the bottom (t = 40)
+    seen = phases(pm)
+    assert np.abs(np.diff(seen)).max() <= 1 and seen[-1] == st.n - 1
+    assert set(seen) == set(range(st.n))
+    assert np.argmax(seen == 4) < np.argmax(seen == 5)  # in before out
+    assert seen[down] != seen[up]
+    st0, pm0 = _stem(0.0, 1)
+    assert st0.n == 9  # eq. 4 alone: one stage holds the way in and the way out
+    seen0 = phases(pm0)
+    assert seen0[down] == seen0[up]
+    seen2 = phases(_stem(2.0, 2)[1])
+    assert 4 not in seen2[:np.argmax(seen2 == 5)]  # the old window skipped the way in
+
+
 def test_the_heading_keeps_the_pass_the_pen_draws_where_the_other_pass_is_nearer():
     """Demonstrations copied beside the stroke put the mean's up-leg where the pen draws the
     down-leg: a pen 2 units from the up-leg and 10 from the down-leg, moving down, stays on
@@ -248,7 +295,7 @@ def test_phase_state_options_are_checked():
         RLConfig(phase_radius=0)
     # an option of the phase state given to the position state is refused, not ignored
     for field, value in (("phase_radius", 30.0), ("phase_heading", 20.0), ("history", True),
-                         ("phase_ahead", 1)):
+                         ("phase_ahead", 3)):
         with pytest.raises(ConfigError, match=f"{field} is read by the phase state only"):
             RLConfig(state="position", **{field: value})
         RLConfig(state="phase", **{field: value})
