@@ -54,10 +54,9 @@ class KnowledgeConfig:
     """A stage also ends where the mean has come back more than this many units towards the
     stage's first point (:func:`kgrl.knowledge.stages.segment_stages`): the way into a tip
     and the way out become two stages, which the phase state can tell apart. 0 (default) =
-    off, the paper's eq. 4. 2 units (a reward cell) splits only turning points: on the suite
-    it changes the stages of hello, bell, belle and the star only. Why off: README, "Why a
-    retraced cusp is still cut" (measured with the tracker stage by stage,
-    ``rl.phase_ahead`` 1)."""
+    off, the paper's eq. 4. A value of about a reward cell (2 units) exceeds the mean's wobble
+    along a straight or gently curved stretch, so only turning points split. Why it is off:
+    README, "The stem traced further, and a stage rule for it"."""
     stage_rule: str = "density"
     """Stage of a point: 'density' (paper: highest stage log-density) or 'nearest' (stage of
     the nearest mean-trajectory point: stage Gaussians' long axes mislabel points far from

@@ -144,9 +144,9 @@ def _stem(turn_back, ahead):
 
 
 def test_a_retraced_tip_is_two_stages_and_the_tracker_goes_in_before_it_comes_out():
-    """With ``turn_back`` 2 and the tracker stage by stage (``phase_ahead`` 1) a pen drawn down the
-    stem and back up reaches the way in (the last stage down) before the way out, and at the
-    same place it has one phase going down and another coming up. Red if the turn-back rule
+    """With ``turn_back`` 2 and the tracker stage by stage (``phase_ahead`` 1) a pen drawn
+    down the stem and back up reaches the way in (the last stage down) before the way out,
+    and at the same place it has one phase going down and another coming up. Red if the turn-back rule
     is off (the bottom stage holds both legs, one phase for both) or the tracker may skip the
     way in (ahead 2 jumps from the stage before it to the way out, 1 unit away)."""
     pen = np.vstack([np.column_stack([np.full(26, 100.6), np.linspace(300, 200, 26)]),
