@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 from kgrl.cli.common import nonneg_int, out_folder, positive_int
@@ -66,8 +67,12 @@ def run_config_from_args(args, base=None, method: str | None = None):
 
             if args.preset == "paper":
                 _refuse_pinned(args, presets.PAPER_PINS)
+            given = tuple(k for k in presets.PAPER_SIZES
+                          if getattr(args, PREFIXES[k.split(".")[0]] + k.split(".")[1], None) is not None)
             try:
-                cfg = presets.apply(cfg, args.preset)
+                cfg = presets.apply(cfg, args.preset, keep=given)
+                if args.quick:  # the quick size still bounds the preset's
+                    cfg = replace(cfg, **dict(zip(("rl", "bc"), presets.quick(cfg.rl, cfg.bc))))
             except ConfigError as exc:  # a knowledge option the paper's target does not read
                 if exc.field and getattr(args, PREFIXES["knowledge"] + exc.field, None) is not None:
                     raise ConfigError(f"{option_name(PREFIXES['knowledge'], exc.field)} with --preset paper: the "

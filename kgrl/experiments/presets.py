@@ -8,7 +8,9 @@
   false: :mod:`kgrl.learn.register`), eq. 6's target over the next stage
   (``knowledge.target`` 'stage'), the discount γ1 of 0.9 (``rl.gamma1``; the paper gives
   none, 0.9 is the value its setting was reproduced with), behaviour cloning fitted once
-  (``bc.repair_rounds`` 0: :mod:`kgrl.learn.repair`).
+  (``bc.repair_rounds`` 0: :mod:`kgrl.learn.repair`); and unless given, 600 L-BFGS
+  iterations of the fit (``bc.epochs``, :data:`PAPER_SIZES`: the fit its figures were
+  reproduced with; the default is 300).
 
 ``quick`` is a size, not a setting: at most :data:`QUICK_ITERATIONS` RL iterations and
 :data:`QUICK_EPOCHS` BC iterations (``kgrl train --quick``, ``kgrl demo``, the suite's quick preset).
@@ -33,11 +35,15 @@ PAPER_PINS = {"sampling.band": 0.0, "rl.refinements": 0, "rl.state": "position",
               "eval.start_radius": 0.0, "register.enabled": False, "knowledge.target": "stage",
               "rl.gamma1": 0.9, "bc.repair_rounds": 0}
 """The fields the ``paper`` preset sets, ``"section.field": value``."""
+PAPER_SIZES = {"bc.epochs": 600}
+"""Sizes the ``paper`` preset sets where the command does not give them: a size scales a
+run (like ``rl.iterations``), it is not part of the setting, so ``--bc-epochs`` is read."""
 
 
-def paper(cfg, keep_state: bool = False):
+def paper(cfg, keep_state: bool = False, keep: tuple[str, ...] = ()):
     """``cfg`` (a :class:`kgrl.experiments.run.RunConfig`) in the paper's setting
-    (:data:`PAPER_PINS`); ``keep_state``: leave ``rl.state`` as it is (the suite's ablation of
+    (:data:`PAPER_PINS`) and sizes (:data:`PAPER_SIZES`, but those named in ``keep``, the
+    ones a command gave); ``keep_state``: leave ``rl.state`` as it is (the suite's ablation of
     the state). Only the knowledge's target rule is pinned: an 'ahead' distance given with
     the paper's setting is refused by :class:`kgrl.knowledge.KnowledgeConfig` (nothing reads it)."""
     sections = {}
@@ -46,14 +52,19 @@ def paper(cfg, keep_state: bool = False):
         if keep_state and key == "rl.state":
             continue
         sections.setdefault(sec, {})[name] = value
+    for key, value in PAPER_SIZES.items():
+        if key not in keep:
+            sec, name = key.split(".")
+            sections.setdefault(sec, {})[name] = value
     return replace(cfg, **{sec: replace(getattr(cfg, sec), **kw) for sec, kw in sections.items()})
 
 
-def apply(cfg, name: str):
-    """``cfg`` with preset ``name`` applied (``default`` leaves it as it is)."""
+def apply(cfg, name: str, keep: tuple[str, ...] = ()):
+    """``cfg`` with preset ``name`` applied (``default`` leaves it as it is); ``keep``: the
+    sizes of :data:`PAPER_SIZES` the command gave."""
     if name not in PRESETS:
         raise ConfigError(f"--preset must be one of {PRESETS}, got {name!r}", field="preset")
-    return paper(cfg) if name == "paper" else cfg
+    return paper(cfg, keep=keep) if name == "paper" else cfg
 
 
 def quick(rl, bc):
@@ -62,4 +73,4 @@ def quick(rl, bc):
             replace(bc, epochs=min(bc.epochs, QUICK_EPOCHS), mlp_epochs=min(bc.mlp_epochs, QUICK_MLP_EPOCHS)))
 
 
-__all__ = ["PRESETS", "PAPER_PINS", "apply", "paper", "quick", "QUICK_ITERATIONS", "QUICK_EPOCHS", "QUICK_MLP_EPOCHS"]
+__all__ = ["PRESETS", "PAPER_PINS", "PAPER_SIZES", "apply", "paper", "quick", "QUICK_ITERATIONS", "QUICK_EPOCHS", "QUICK_MLP_EPOCHS"]

@@ -74,9 +74,10 @@ def _run_config(job: dict):
                     rl=rl, bc=bc, eval=ev, sampling=SamplingConfig(), demo=demo,
                     record_at=tuple(sorted({min(i, rl.iterations) for i in RunConfig().record_at})))
     if paper:  # the paper's profile runs in the paper's setting (kgrl.experiments.presets)
-        from kgrl.experiments.presets import paper as paper_setting
+        from kgrl.experiments.presets import PAPER_SIZES, paper as paper_setting
 
-        cfg = paper_setting(cfg, keep_state=True)
+        # the quick and smoke sizes keep their own BC iterations
+        cfg = paper_setting(cfg, keep_state=True, keep=() if preset == "paper" else tuple(PAPER_SIZES))
     return cfg
 
 

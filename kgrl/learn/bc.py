@@ -316,10 +316,34 @@ def predict(net: nn.Module, pos: np.ndarray, task_config: TaskConfig) -> np.ndar
     Why float64: in float32 a row's result depends on the batch's size (BLAS blocks the
     product by it), and a drawing feeds each action back into the next position, so a pen
     drew another path alone (on the arm) than among the pen-down candidates it was chosen
-    from (README, "Sharp tips: the credit horizon", measured)."""
-    with torch.no_grad():
-        out = _float64(net)(torch.as_tensor(np.asarray(pos), dtype=torch.float64)).numpy()
+    from (README, "Sharp tips: the credit horizon", measured). In float64 a row alone and in
+    a batch of 600 still differ, by up to 2e-14 units (the phase network of a 2,000-unit word,
+    measured).
+
+    A batch of at least :data:`PARALLEL_ROWS` rows runs on :func:`kgrl.learn.threads.cores`
+    torch threads, a smaller one on one (the count is restored after): the pen-down
+    candidates and the evaluation's starts are hundreds of pens, the arm's closed loop one.
+    The threads split the rows, so the numbers are the same for every count (tested)."""
+    from kgrl.learn.threads import cores
+
+    x = torch.as_tensor(np.asarray(pos), dtype=torch.float64)
+    threads = torch.get_num_threads()
+    want = cores() if len(x) >= PARALLEL_ROWS else 1
+    try:
+        if want != threads:
+            torch.set_num_threads(want)
+        with torch.no_grad():
+            out = _float64(net)(x).numpy()
+    finally:
+        if want != threads:
+            torch.set_num_threads(threads)
     return out * task_config.max_step
+
+
+PARALLEL_ROWS = 256
+"""Rows from which :func:`predict` uses more than one thread. Measured here (2 cores, the
+phase network of a 2,000-unit word): 600 rows 3.0 ms on one thread, 1.7 ms on two; 200 rows
+0.86 ms against 0.89 ms; 50 rows 0.36 ms against 0.45 ms."""
 
 
 def _float64(net: nn.Module) -> nn.Module:

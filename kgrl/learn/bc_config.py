@@ -42,8 +42,10 @@ class BCConfig:
     iterations fit the fourier style to 5.6-6.2° mean angle error in 1.7 s; Adam 2000 steps
     to 6.0-6.3° in 4-14 s; coverage from the demos' start 0.977-0.990 vs 0.987-0.997, all
     closed."""
-    epochs: int = 600
-    """Full-batch optimisation steps: L-BFGS iterations, or Adam steps (Adam needs ~2000)."""
+    epochs: int = 300
+    """Full-batch optimisation steps: L-BFGS iterations, or Adam steps (Adam needs ~2000); the
+    paper preset keeps 600. Over the suite's 90 runs 300 drew as well as 600 in half the fit's
+    time (README, "Cost")."""
     mlp_epochs: int = 1500
     """L-BFGS iterations of the mlp style (17 k weights; on the knowledge policy 600 gave 9.0°
     mean angle error, 1500 6.4° in 14 s, Adam 2000 steps 5.7° in 20 s)."""

@@ -117,14 +117,19 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
     out = str(tmp_path / "r")
     cfg = config_for(p.parse_args(["train", "--preset", "paper", "--out", out]), out, False)
     assert (cfg.sampling.band, cfg.rl.refinements, cfg.eval.start_radius, cfg.rl.state,
-            cfg.register.enabled, cfg.knowledge.target, cfg.rl.gamma1, cfg.bc.repair_rounds) == (
-        0.0, 0, 0.0, "position", False, "stage", 0.9, 0)
+            cfg.register.enabled, cfg.knowledge.target, cfg.rl.gamma1, cfg.bc.repair_rounds,
+            cfg.bc.epochs) == (0.0, 0, 0.0, "position", False, "stage", 0.9, 0, 600)
     suite = _run_config({"method": "guided", "seed": 0, "preset": "paper", "demo_profile": "paper"})
     assert ((suite.sampling, suite.rl, suite.eval, suite.register, suite.knowledge)
             == (cfg.sampling, cfg.rl, cfg.eval, cfg.register, cfg.knowledge))
+    assert suite.bc.epochs == 600
     default = config_for(p.parse_args(["train", "--out", out]), out, False)
     assert default.sampling.band > 0 and default.rl.refinements > 0 and default.eval.start_radius > 0
     assert default.knowledge.target == "ahead" and default.rl.gamma1 == 0.97
+    assert default.bc.epochs == 300
+    # a size the preset sets (600 BC iterations) is the command's where it gives one
+    sized = config_for(p.parse_args(["train", "--preset", "paper", "--bc-epochs", "50", "--out", out]), out, False)
+    assert sized.bc.epochs == 50 and sized.rl.gamma1 == 0.9
     # an option the preset sets is refused, not overwritten unread
     for words, opt in ((["--rl-state", "phase"], "--rl-state"), (["--k-target", "ahead"], "--k-target"),
                        (["--s-band", "10"], "--s-band"), (["--reg-enabled"], "--reg-enabled"),

@@ -68,6 +68,30 @@ def test_a_pen_draws_the_same_path_alone_and_among_others(task, field):
     np.testing.assert_allclose(predict(net, x[:5], task.config), want, atol=1e-5)
 
 
+def test_a_large_batch_runs_on_the_cores_and_gives_the_same_numbers(task, monkeypatch):
+    """predict: a batch of PARALLEL_ROWS rows or more runs on cores() torch threads, a smaller
+    one on one thread, the caller's count restored after; the numbers are the same to the bit
+    for every count (a drawing must not depend on the machine's cores)."""
+    from kgrl.learn import bc
+
+    net = make_network(BCConfig(style="fourier"), task.config, phase=True)
+    x = np.random.default_rng(2).uniform([0, 0, 0], [600, 500, 1], (bc.PARALLEL_ROWS + 90, 3))
+    counts, real = [], torch.set_num_threads
+    monkeypatch.setattr(torch, "set_num_threads", lambda n: (counts.append(n), real(n)))
+    real(1)
+    outs = {}
+    for cores in ("1", "2"):
+        monkeypatch.setenv("KGRL_CORES", cores)
+        outs[cores] = predict(net, x, task.config)
+    assert counts == [2, 1] and torch.get_num_threads() == 1  # 1 core: never set
+    assert np.array_equal(outs["1"], outs["2"])
+    real(2)
+    counts.clear()
+    small = predict(net, x[:10], task.config)
+    assert counts == [1, 2] and torch.get_num_threads() == 2
+    np.testing.assert_allclose(small, outs["1"][:10], rtol=0, atol=1e-12)  # rows, not bits
+
+
 def test_save_load_round_trip(tmp_path, task, field):
     pts, a, reader = field
     cfg = BCConfig(style="mlp", epochs=5, mlp_epochs=5, hidden=16)
