@@ -92,6 +92,25 @@ def test_a_large_batch_runs_on_the_cores_and_gives_the_same_numbers(task, monkey
     np.testing.assert_allclose(small, outs["1"][:10], rtol=0, atol=1e-12)  # rows, not bits
 
 
+def test_the_fit_layout_of_the_phase_features_gives_the_same_head_to_the_bit(task):
+    """PhaseFourierPolicy.for_fit splits the features into contiguous (features, hat) once
+    for the fit; the head on the split and on the whole features agree to the bit, values
+    and gradients (a wrong slice or a swapped pair turns this red)."""
+    net = make_network(BCConfig(style="fourier"), task.config, phase=True)
+    x = torch.as_tensor(np.random.default_rng(3).uniform([0, 0, 0], [600, 500, 1], (500, 3)),
+                        dtype=torch.float32)
+    with torch.no_grad():
+        F = net.features(x)
+    outs = []
+    for f in (F, net.for_fit(F)):
+        y = net.head(f)
+        outs.append((y, torch.autograd.grad((y ** 2).sum(), list(net.parameters()))))
+    assert torch.equal(outs[0][0], outs[1][0])
+    assert all(torch.equal(a, b) for a, b in zip(outs[0][1], outs[1][1]))
+    plain = make_network(BCConfig(style="fourier"), task.config)
+    assert plain.for_fit(F) is F  # the other styles fit on the features as they are
+
+
 def test_save_load_round_trip(tmp_path, task, field):
     pts, a, reader = field
     cfg = BCConfig(style="mlp", epochs=5, mlp_epochs=5, hidden=16)
