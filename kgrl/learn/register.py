@@ -130,8 +130,6 @@ def register_demos(task, demos: list[np.ndarray], config: RegisterConfig = Regis
     """The demonstrations mapped by the learned :math:`T_{p^*}`, and what was learned (module
     doc): ``params`` (tx, ty, log_scale, angle_rad), ``centre``, ``return_before`` /
     ``return_after`` (:math:`J(0)`, :math:`J(p^*)`), ``episodes``, ``env_steps``."""
-    import cma
-
     t0 = time.perf_counter()
     curve = arc_mean(demos, config.spacing)
     centre = curve.mean(axis=0)
@@ -151,6 +149,8 @@ def register_demos(task, demos: list[np.ndarray], config: RegisterConfig = Regis
     best = np.lexsort((np.hypot(grid[:, 0], grid[:, 1]), -r))[0]
     best_p, best_r = grid[best].copy(), float(r[best])
     if config.generations:
+        import cma  # after the grid: a run imports it on a thread meanwhile (kgrl.experiments.run)
+
         stds = [config.grid_step, config.grid_step, config.scale_std, np.radians(config.angle_std_deg)]
         es = cma.CMAEvolutionStrategy(best_p, 1.0, {"popsize": config.popsize, "seed": seed + 1,
                                                     "verbose": -9, "CMA_stds": stds})
