@@ -67,8 +67,7 @@ def run_config_from_args(args, base=None, method: str | None = None):
 
             if args.preset == "paper":
                 _refuse_pinned(args, presets.PAPER_PINS)
-            given = tuple(k for k in presets.PAPER_SIZES
-                          if getattr(args, PREFIXES[k.split(".")[0]] + k.split(".")[1], None) is not None)
+            given = tuple(k for k in presets.PAPER_SIZES if _given(args, k))
             try:
                 cfg = presets.apply(cfg, args.preset, keep=given)
                 if args.quick:  # the quick size still bounds the preset's
@@ -96,12 +95,17 @@ def _refuse_pinned(args, pins: dict) -> None:
     """``--preset paper`` sets ``pins``; an option of one given on the command line would be
     overwritten unread, so it is refused."""
     for key, value in pins.items():
-        sec, name = key.split(".")
-        dest = PREFIXES[sec] + name
-        if getattr(args, dest, None) is not None:
+        if _given(args, key):
+            sec, name = key.split(".")
             shown = str(value).lower() if isinstance(value, bool) else value
             raise ConfigError(f"{option_name(PREFIXES[sec], name)} with --preset paper: the paper's "
-                              f"setting sets it ({shown}); drop one of them", field=dest)
+                              f"setting sets it ({shown}); drop one of them", field=PREFIXES[sec] + name)
+
+
+def _given(args, key: str) -> bool:
+    """Whether the command line gave the option of ``key`` (``"section.field"``)."""
+    sec, name = key.split(".")
+    return getattr(args, PREFIXES[sec] + name, None) is not None
 
 
 def _standard(args, base) -> str:

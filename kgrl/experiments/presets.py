@@ -46,16 +46,13 @@ def paper(cfg, keep_state: bool = False, keep: tuple[str, ...] = ()):
     ones a command gave); ``keep_state``: leave ``rl.state`` as it is (the suite's ablation of
     the state). Only the knowledge's target rule is pinned: an 'ahead' distance given with
     the paper's setting is refused by :class:`kgrl.knowledge.KnowledgeConfig` (nothing reads it)."""
+    fields = {**PAPER_PINS, **{k: v for k, v in PAPER_SIZES.items() if k not in keep}}
+    if keep_state:
+        del fields["rl.state"]
     sections = {}
-    for key, value in PAPER_PINS.items():
+    for key, value in fields.items():
         sec, name = key.split(".")
-        if keep_state and key == "rl.state":
-            continue
         sections.setdefault(sec, {})[name] = value
-    for key, value in PAPER_SIZES.items():
-        if key not in keep:
-            sec, name = key.split(".")
-            sections.setdefault(sec, {})[name] = value
     return replace(cfg, **{sec: replace(getattr(cfg, sec), **kw) for sec, kw in sections.items()})
 
 

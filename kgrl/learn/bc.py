@@ -33,7 +33,7 @@ from kgrl.io import atomic_write_bytes, atomic_write_json
 from kgrl.knowledge.phase import phase_feature
 from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
 from kgrl.learn.reader import PolicyReader
-from kgrl.learn.threads import ThreadTuner
+from kgrl.learn.threads import ThreadTuner, cores
 from kgrl.task import TaskConfig
 
 
@@ -133,8 +133,8 @@ class PhaseFourierPolicy(FourierPolicy):
 
     def for_fit(self, f: torch.Tensor):
         """``(features, hat weights)``, each contiguous: a fit's hundreds of loss calls then
-        skip reading a column slice of ``f`` (~a quarter of each call on one thread for a
-        2,000-unit word, measured; the results equal to the bit, tested)."""
+        skip reading a column slice of ``f`` (README, "The phase network's fit input in two
+        pieces"; the results equal to the bit, tested)."""
         return f[..., : -self.n_anchor].contiguous(), f[..., -self.n_anchor:].contiguous()
 
 
@@ -334,8 +334,6 @@ def predict(net: nn.Module, pos: np.ndarray, task_config: TaskConfig) -> np.ndar
     torch threads, a smaller one on one (the count is restored after): the pen-down
     candidates and the evaluation's starts are hundreds of pens, the arm's closed loop one.
     The threads split the rows, so the numbers are the same for every count (tested)."""
-    from kgrl.learn.threads import cores
-
     x = torch.as_tensor(np.asarray(pos), dtype=torch.float64)
     threads = torch.get_num_threads()
     want = cores() if len(x) >= PARALLEL_ROWS else 1
@@ -351,9 +349,8 @@ def predict(net: nn.Module, pos: np.ndarray, task_config: TaskConfig) -> np.ndar
 
 
 PARALLEL_ROWS = 256
-"""Rows from which :func:`predict` uses more than one thread. Measured here (2 cores, the
-phase network of a 2,000-unit word): 600 rows 3.0 ms on one thread, 1.7 ms on two; 200 rows
-0.86 ms against 0.89 ms; 50 rows 0.36 ms against 0.45 ms."""
+"""Rows from which :func:`predict` uses more than one thread: below ~200 rows a second
+thread costs more than it saves (README, "Inference on both cores")."""
 
 
 def _float64(net: nn.Module) -> nn.Module:

@@ -45,7 +45,7 @@ class BCConfig:
     epochs: int = 300
     """Full-batch optimisation steps: L-BFGS iterations, or Adam steps (Adam needs ~2000); the
     paper preset keeps 600. Over the suite's 90 runs 300 drew as well as 600 in half the fit's
-    time (README, "Cost")."""
+    time (README, "Half the fit")."""
     mlp_epochs: int = 1500
     """L-BFGS iterations of the mlp style (17 k weights; on the knowledge policy 600 gave 9.0°
     mean angle error, 1500 6.4° in 14 s, Adam 2000 steps 5.7° in 20 s)."""
