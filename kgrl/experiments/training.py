@@ -66,9 +66,12 @@ class _Book:
         self.history.append(stats)
         if it in self.record_at:
             ev = evaluate_policy(run.task, policy, run.know.start, cfg.eval, keep_paths=True)
+            # not compressed: zlib took ~0.25 s per record of a word (on the RL's thread) to
+            # save a fifth of its size (README, "Where a word's seconds go")
             atomic_write_npz(run.out / "records" / f"iter_{it:03d}.npz",
                              {"paths": ev["_paths"].astype(np.float32), "start_path": ev["_start_path"],
-                              "actions": st["arrays"]["a"], "points": st["arrays"]["points"]})
+                              "actions": st["arrays"]["a"], "points": st["arrays"]["points"]},
+                             compress=False)
             self.records[str(it)] = _clean(ev)
         if hasattr(self.bar, "set_postfix"):
             self.bar.set_postfix(mean_return=f"{stats['mean_return']:.0f}")

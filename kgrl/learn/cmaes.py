@@ -68,13 +68,11 @@ def trajectory_paths(promp, weights: np.ndarray, start: np.ndarray, step: float,
 
 
 def episode_returns(task, paths: np.ndarray) -> np.ndarray:
-    """Returns of drawing ``paths (n, T+1, 2)`` step by step in the batch core."""
+    """Returns of drawing ``paths (n, T+1, 2)`` step by step in the batch core
+    (:meth:`kgrl.task.core.BatchCore.follow`)."""
     core = BatchCore(task, len(paths))
     core.reset(paths[:, 0])
-    total = np.zeros(len(paths))
-    for t in range(paths.shape[1] - 1):
-        total += core.step(paths[:, t + 1] - core.pos)
-    return total
+    return core.follow(paths[:, 1:])
 
 
 def run_cmaes(task, know, config: CMAConfig = CMAConfig(), log=None) -> dict:

@@ -179,6 +179,23 @@ class BatchCore:
         self._memory[pen, rid] = True  # cells within one segment are distinct
         return np.bincount(r_i, weights=self.task.rewards[rid] * new, minlength=q0.shape[1])
 
+    def follow(self, paths: np.ndarray) -> np.ndarray:
+        """Send each pen along ``paths (n, T, 2)``: at step ``t`` the action is ``paths[:, t]``
+        minus the pen's position (clipped as every action is). Returns each pen's summed
+        rewards ``(n,)`` — :meth:`step` once per step, in one compiled call with numba."""
+        paths = np.asarray(paths, dtype=np.float64)
+        if paths.ndim != 3 or paths.shape[0] != self.n or paths.shape[2] != 2:
+            raise ValueError(f"paths must have shape ({self.n}, T, 2), got {paths.shape}")
+        if self.backend == "numba":
+            total = np.empty(self.n)
+            q, grid = self.kernel_state()
+            kernels.follow(q, np.ascontiguousarray(paths), *grid, total)
+            return total
+        total = np.zeros(self.n)
+        for t in range(paths.shape[1]):
+            total += self.step(paths[:, t] - self.pos)
+        return total
+
     def kernel_state(self) -> tuple:
         """``(q, grid)`` for a compiled kernel (numba backend): the ``(2, n)`` positions it
         moves in place, and ``(bound, width, height, cell, nx, ny, k, ids, rewards, memory)``,

@@ -246,6 +246,26 @@ def _rollout_field(q, field, res, lnx, lny, steps, bound, hx, hy, cell, nx, ny, 
                 paths[pen, t + 1, 0], paths[pen, t + 1, 1] = q[0, pen], q[1, pen]
 
 
+def _follow(q, paths, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, total):
+    """Episodes along given polylines: at step ``t`` pen ``p`` is sent to ``paths[p, t]``
+    (the action ``paths[p, t] - position``, clipped like any other) and ``total[p]`` sums its
+    rewards in step order from 0.0 — :meth:`kgrl.task.core.BatchCore.step` called once per
+    step from Python, in one call."""
+    tx, ty, bx, by = _scratch()
+    for pen in range(q.shape[1]):
+        acc = 0.0
+        for t in range(paths.shape[1]):
+            ax = paths[pen, t, 0] - q[0, pen]
+            ay = paths[pen, t, 1] - q[1, pen]
+            if k == 2:
+                r = _pen_k2(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, ids, rewards, visited)
+            else:
+                r = _pen_any(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards,
+                             visited, tx, ty, bx, by)
+            acc += r
+        total[pen] = acc
+
+
 step = _jit(cache=CACHE)(_step)
 """Advance pens ``idx`` (all when ``use_idx`` is False) by actions ``a (2, m)``.
 
@@ -260,7 +280,11 @@ rollout_field = _jit(cache=CACHE)(_rollout_field)
 """Compiled :func:`_rollout_field`: ``rew (n, steps)`` and, if ``record``, ``paths
 (n, steps + 1, 2)`` are written; the other arguments as :data:`step`'s."""
 
+follow = _jit(cache=CACHE)(_follow)
+"""Compiled :func:`_follow`: ``paths (n, T, 2)`` float64, ``total (n,)`` written; the other
+arguments as :data:`step`'s."""
+
 AVAILABLE = numba is not None
 """Whether the compiled kernels exist (numba installed)."""
 
-__all__ = ["step", "rollout_field", "AVAILABLE", "MAX_K"]
+__all__ = ["step", "rollout_field", "follow", "AVAILABLE", "MAX_K"]

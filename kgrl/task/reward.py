@@ -45,7 +45,9 @@ class Task:
         if (pts < 0).any() or (pts[:, 0] > cfg.width).any() or (pts[:, 1] > cfg.height).any():
             raise ConfigError("standard trajectory leaves the canvas "
                               f"[0, {cfg.width}] x [0, {cfg.height}]")
-        d = self.standard.distance(self.cell_centers())
+        # beyond the far band a cell pays nothing, whatever its distance (a margin keeps a
+        # cell exactly at far_halfwidth inside the search)
+        d = self.standard.distance(self.cell_centers(), upper=cfg.far_halfwidth * (1 + 1e-9) + 1e-9)
         rmap = np.zeros((cfg.ny, cfg.nx))
         rmap[d <= cfg.far_halfwidth] = cfg.r_far
         rmap[d <= cfg.near_halfwidth] = cfg.r_near

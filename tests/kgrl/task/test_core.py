@@ -125,6 +125,39 @@ def test_numba_kernel_is_bit_identical_to_numpy(rng, cell, max_step):
     assert cores[0].visited.sum() > 1000
 
 
+@pytest.mark.parametrize("cell,max_step", [(2.0, 4.0), (2.0, 3.0), (2.5, 4.0)])
+def test_following_paths_in_one_call_equals_stepping_them(rng, cell, max_step):
+    """:meth:`BatchCore.follow` (one compiled call) against stepping the same paths from Python
+    with either backend: returns, end positions and one-time memory equal to the bit. The paths
+    include jumps longer than a step (clipped) and points off the canvas (clamped)."""
+    from kgrl.task import Task, TaskConfig
+
+    task = Task(TaskConfig(cell=cell, max_step=max_step))
+    n, T = 24, 80
+    std = task.standard.resample(max_step * 0.9)[: T + 1]
+    paths = std[None] + rng.normal(0, 3.0, (n, T + 1, 2))
+    paths[:4, 40:] += rng.normal(0, 40.0, (4, T - 39, 2))  # jumps far beyond a step
+    paths[4:6, 10:20] = [-5.0, 510.0]  # off the canvas
+    results = []
+    for backend in ("numba", "numpy"):
+        stepped = BatchCore(task, n, backend=backend)
+        stepped.reset(paths[:, 0])
+        total = np.zeros(n)
+        for t in range(T):
+            total += stepped.step(paths[:, t + 1] - stepped.pos)
+        followed = BatchCore(task, n, backend=backend)
+        followed.reset(paths[:, 0])
+        results.append((total, stepped, followed.follow(paths[:, 1:]), followed))
+    for total, stepped, got, followed in results:
+        np.testing.assert_array_equal(got, total)
+        np.testing.assert_array_equal(followed.pos, stepped.pos)
+        np.testing.assert_array_equal(followed.visited, stepped.visited)
+    np.testing.assert_array_equal(results[0][2], results[1][2])
+    assert results[0][2].min() > 0 and len(np.unique(results[0][2])) > n // 2
+    with pytest.raises(ValueError, match=r"paths must have shape \(24, T, 2\)"):
+        results[0][3].follow(paths[:5, 1:])
+
+
 def test_unknown_backend(task):
     from kgrl.errors import ConfigError
 

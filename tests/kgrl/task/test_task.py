@@ -24,6 +24,26 @@ def test_reward_bands_follow_distance(task):
     assert task.reward_map.shape == (cfg.ny, cfg.nx)
 
 
+@pytest.mark.parametrize("shape", ["flower", "star", "hello"])
+def test_the_reward_map_equals_the_one_from_unbounded_distances(shape):
+    """The map's distance search stops past the far band; every cell's band is still the one
+    the full distance gives, and the bounded distance is inf exactly beyond the bound."""
+    from kgrl.task.shapes import standard
+
+    st = standard(shape)
+    task = Task(TaskConfig(), st)
+    cfg = task.config
+    d = st.distance(task.cell_centers())
+    want = np.zeros((cfg.ny, cfg.nx))
+    for band, r in ((cfg.far_halfwidth, cfg.r_far), (cfg.near_halfwidth, cfg.r_near),
+                    (cfg.line_halfwidth, cfg.r_line)):
+        want[d <= band] = r
+    np.testing.assert_array_equal(task.reward_map, want)
+    bounded = st.distance(task.cell_centers(), upper=10.0)
+    np.testing.assert_array_equal(bounded[d < 10.0], d[d < 10.0])
+    assert np.isinf(bounded[d > 10.0]).all() and (d > 10.0).any()
+
+
 def test_reward_ids_index_rewarded_cells(task):
     flat = task.reward_map.ravel()
     ids = task.reward_ids
