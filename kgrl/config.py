@@ -130,6 +130,23 @@ def dataclass_from_args(cls, args: argparse.Namespace, prefix: str = "", base=No
         raise ConfigError(f"{option_name(prefix, exc.field)} {msg}", field=exc.field) from None
 
 
+def _wrong_type(typ, v) -> str | None:
+    """What a config file's value ``v`` for a field of type ``typ`` should have been, or None
+    when it fits (a file is not parsed by type as the command line is: ``history = "no"``
+    would otherwise switch a bool field on). Types other than bool, int, float and str are
+    left to the dataclass's own checks."""
+    if typ is bool:
+        return None if isinstance(v, bool) else "true or false"
+    number = isinstance(v, int | float) and not isinstance(v, bool)
+    if typ is int:
+        return None if number and float(v).is_integer() else "a whole number"
+    if typ is float:
+        return None if number else "a number"
+    if typ is str:
+        return None if isinstance(v, str) else "a string"
+    return None
+
+
 def dataclass_from_dict(cls, data: dict, source: str = "config"):
     """Build ``cls`` from a dict (e.g. a run folder's config.json), rejecting unknown keys."""
     if not isinstance(data, dict):
@@ -140,6 +157,13 @@ def dataclass_from_dict(cls, data: dict, source: str = "config"):
         raise ConfigError(f"{source}: unknown {cls.__name__} field(s) {sorted(unknown)}; "
                           f"valid: {sorted(names)}")
     kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    hints = typing.get_type_hints(cls)
+    for k, v in kwargs.items():
+        wrong = _wrong_type(hints[k], v)
+        if wrong:
+            raise ConfigError(f"{source}: {k} must be {wrong}, got {v!r}", field=k)
+        if hints[k] is int and isinstance(v, float):
+            kwargs[k] = int(v)  # 100.0 for 100
     try:
         return cls(**kwargs)
     except TypeError as exc:

@@ -166,8 +166,8 @@ def read_config_file(path: Path):
         raise RunFolderError(f"--config {path}: expected a .toml or .json file (a run's config.json)")
     if isinstance(data, dict) and "record_at" not in data:  # capped at the run's iterations
         it = (data.get("rl") or {}).get("iterations") if isinstance(data.get("rl"), dict) else None
-        if isinstance(it, int) and it > 0:
-            data = {**data, "record_at": sorted({min(i, it) for i in RunConfig().record_at})}
+        if isinstance(it, int | float) and not isinstance(it, bool) and float(it).is_integer() and it > 0:
+            data = {**data, "record_at": sorted({min(i, int(it)) for i in RunConfig().record_at})}
     return RunConfig.from_dict(data, str(path))
 
 

@@ -185,6 +185,34 @@ def test_config_file_repeats_a_run_and_options_apply_on_top(tmp_path):
     assert main(["train", "--config", str(tmp_path / "unknown.toml"), "--out", str(tmp_path / "e")]) == 2
 
 
+@pytest.mark.parametrize("table,line,message", [
+    ("rl", 'history = "no"', "rl: history must be true or false, got 'no'"),
+    ("register", "enabled = 0", "register: enabled must be true or false, got 0"),
+    ("rl", "iterations = 7.5", "rl: iterations must be a whole number, got 7.5"),
+    ("rl", 'gamma1 = "0.9"', "rl: gamma1 must be a number, got '0.9'"),
+    ("rl", "method = 1", "rl: method must be a string, got 1"),
+])
+def test_a_config_file_value_of_the_wrong_type_is_refused_by_name(tmp_path, capsys, table, line, message):
+    """A file is not parsed by type as the command line is: a string for a bool field would
+    otherwise switch it on (``history = "no"``), a fraction of an iteration crash the run."""
+    (tmp_path / "c.toml").write_text(f"[{table}]\n{line}\n")
+    assert main(["train", "--config", str(tmp_path / "c.toml"), "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "c.toml" in err and "Traceback" not in err, err
+    assert not (tmp_path / "d").exists()
+
+
+def test_a_whole_float_for_a_whole_number_field_is_read_as_the_number(tmp_path):
+    from kgrl.cli import make_parser
+    from kgrl.cli.train import config_for
+
+    (tmp_path / "c.toml").write_text("[rl]\niterations = 9.0\n")
+    c = config_for(make_parser(extra=[]).parse_args(["train", "--config", str(tmp_path / "c.toml"),
+                                                     "--out", str(tmp_path / "c")]), tmp_path / "c", False)
+    assert c.rl.iterations == 9 and type(c.rl.iterations) is int
+    assert c.record_at == (3, 9)  # capped at the run's iterations, as for "iterations = 9"
+
+
 def test_help_lists_the_common_options_and_help_all_every_one(capsys):
     import pytest as _pytest
 
