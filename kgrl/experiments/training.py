@@ -93,7 +93,7 @@ def _learn(run: "Run", k: Learned, prev: dict, pen_steps: dict, progress: bool, 
     if cfg.method == "knowledge":
         k.rl_time = elapsed + time.perf_counter() - t_start
         return k
-    rl = SampledRL(task, know, cfg.rl, cfg.cone)
+    rl = SampledRL(task, know, cfg.rl, cfg.cone, pmap=getattr(k.reader, "pmap", None))
     if prev:
         try:
             rl.load_state(prev["arrays"], prev["iteration"], prev["rng"])

@@ -74,11 +74,18 @@ class SampledRL:
     """
 
     def __init__(self, task: Task, know: Knowledge, config: RLConfig = RLConfig(),
-                 cone: ConeConfig = ConeConfig()):
+                 cone: ConeConfig = ConeConfig(), pmap=None):
+        """``pmap``: the phase tracker of this knowledge and config (:func:`phase_map`), when
+        the caller has built it already (it takes ~0.3 s on a word); else built here."""
         config = config.resolved(know)
         self.task, self.know, self.cfg, self.cone = task, know, config, cone
         self.rng = np.random.default_rng(config.seed)
-        self.pmap = phase_map(know, task.config, config) if config.state == "phase" else None
+        if pmap is not None and config.state != "phase":
+            raise ConfigError(f"a phase tracker was given, and the state is {config.state!r}",
+                              field="state")
+        if pmap is None and config.state == "phase":
+            pmap = phase_map(know, task.config, config)
+        self.pmap = pmap
         self.points, self.stage = sample_states(know, self.pmap, config)
         self.n_first = len(self.points)  # the knowledge's states; refinement's come after
         self.primary = np.arange(len(self.points)) < len(know.points)

@@ -112,6 +112,26 @@ def test_same_seed_same_run_and_state_round_trip(task, know):
     np.testing.assert_array_equal(a.Q, c.Q)
 
 
+def test_a_phase_tracker_built_by_the_caller_gives_the_same_run(task, know):
+    """``SampledRL(..., pmap=)`` (the run passes the knowledge policy's tracker instead of
+    building a second one): the same states and, after iterations, the same actions and Q to
+    the bit; a tracker given to the position state is refused."""
+    from kgrl.learn.sampled_rl import phase_map
+
+    cfg = small(state="phase", seed=2)
+    pmap = phase_map(know, task.config, cfg)
+    own, given = SampledRL(task, know, cfg), SampledRL(task, know, cfg, pmap=pmap)
+    assert given.pmap is pmap and own.pmap is not pmap
+    np.testing.assert_array_equal(own.points, given.points)
+    for _ in range(2):
+        own.step()
+        given.step()
+    np.testing.assert_array_equal(own.a, given.a)
+    np.testing.assert_array_equal(own.Q, given.Q)
+    with pytest.raises(ConfigError, match="a phase tracker was given, and the state is 'position'"):
+        SampledRL(task, know, small(state="position"), pmap=pmap)
+
+
 def test_naive_runs_full_rollouts(task, know):
     rl = SampledRL(task, know, small(method="naive", max_steps=10))
     st = rl.step()
