@@ -144,7 +144,31 @@ def _wrong_type(typ, v) -> str | None:
         return None if number else "a number"
     if typ is str:
         return None if isinstance(v, str) else "a string"
+    if typing.get_origin(typ) is tuple:
+        args = typing.get_args(typ)
+        each = args[:1] * len(v) if len(args) == 2 and args[1] is Ellipsis else args
+        if not isinstance(v, tuple) or len(each) != len(v):
+            return "a list" + ("" if each is not args else f" of {len(args)}")
+        for t, x in zip(each, v):
+            wrong = _wrong_type(t, x)
+            if wrong:
+                return f"a list of {_PLURAL.get(wrong, wrong)}"
     return None
+
+
+_PLURAL = {"true or false": "true or false values", "a whole number": "whole numbers",
+           "a number": "numbers", "a string": "strings"}
+
+
+def _as_typed(typ, v):
+    """``v`` (it passed :func:`_wrong_type`) with whole floats of int fields as ints."""
+    if typ is int and isinstance(v, float):
+        return int(v)
+    if typing.get_origin(typ) is tuple and isinstance(v, tuple):
+        args = typing.get_args(typ)
+        each = args[:1] * len(v) if len(args) == 2 and args[1] is Ellipsis else args
+        return tuple(_as_typed(t, x) for t, x in zip(each, v))
+    return v
 
 
 def dataclass_from_dict(cls, data: dict, source: str = "config"):
@@ -161,9 +185,9 @@ def dataclass_from_dict(cls, data: dict, source: str = "config"):
     for k, v in kwargs.items():
         wrong = _wrong_type(hints[k], v)
         if wrong:
-            raise ConfigError(f"{source}: {k} must be {wrong}, got {v!r}", field=k)
-        if hints[k] is int and isinstance(v, float):
-            kwargs[k] = int(v)  # 100.0 for 100
+            shown = list(data[k]) if isinstance(data[k], tuple) else data[k]  # as a file writes it
+            raise ConfigError(f"{source}: {k} must be {wrong}, got {shown!r}", field=k)
+        kwargs[k] = _as_typed(hints[k], v)  # 100.0 for 100
     try:
         return cls(**kwargs)
     except TypeError as exc:

@@ -191,11 +191,14 @@ def test_config_file_repeats_a_run_and_options_apply_on_top(tmp_path):
     ("rl", "iterations = 7.5", "rl: iterations must be a whole number, got 7.5"),
     ("rl", 'gamma1 = "0.9"', "rl: gamma1 must be a number, got '0.9'"),
     ("rl", "method = 1", "rl: method must be a string, got 1"),
+    (None, 'record_at = "3"', "record_at must be a list, got '3'"),
+    (None, "record_at = [3.5]", "record_at must be a list of whole numbers, got [3.5]"),
+    (None, 'bc_styles = "fourier"', "bc_styles must be a list, got 'fourier'"),
 ])
 def test_a_config_file_value_of_the_wrong_type_is_refused_by_name(tmp_path, capsys, table, line, message):
     """A file is not parsed by type as the command line is: a string for a bool field would
     otherwise switch it on (``history = "no"``), a fraction of an iteration crash the run."""
-    (tmp_path / "c.toml").write_text(f"[{table}]\n{line}\n")
+    (tmp_path / "c.toml").write_text((f"[{table}]\n" if table else "") + f"{line}\n")
     assert main(["train", "--config", str(tmp_path / "c.toml"), "--out", str(tmp_path / "d")]) == 2
     err = capsys.readouterr().err
     assert message in err and "c.toml" in err and "Traceback" not in err, err
