@@ -163,6 +163,9 @@ class RunConfig:
         if (isinstance(dm, dict) and dm.get("profile") == "paper" and set(DemoConfig.__dataclass_fields__)
                 - set(dm) == {"offset_room", "offset_slope"}):  # a whole config.json from before the eased offset
             d = {**d, "demo": {**dm, "offset_room": OLD_OFFSET_ROOM}}
+        b = d.get("bc")
+        if isinstance(b, dict) and set(BCConfig.__dataclass_fields__) - set(b) == {"repair_start"}:
+            d = {**d, "bc": {**b, "repair_start": False}}  # a whole config.json from before it
         kw = {k: (dataclass_from_dict(subs[k], v, f"{source}:{k}") if k in subs else
                   tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
         return dataclass_from_dict(cls, kw, source)

@@ -11,7 +11,7 @@ from kgrl.errors import ConfigError
 
 STYLE_NAMES = ("mlp", "fourier", "rbf")
 """The network styles of :mod:`kgrl.learn.bc`."""
-REPAIR_FIELDS = ("repair_follow", "repair_radius", "repair_iterations")
+REPAIR_FIELDS = ("repair_follow", "repair_radius", "repair_iterations", "repair_start")
 """Read only when ``repair_rounds`` > 0 (given otherwise, they are refused)."""
 
 
@@ -72,6 +72,14 @@ class BCConfig:
     teacher's drawing (the sampled policy's, to where it lifts the pen) is not refitted."""
     repair_radius: float = 3.0
     """Units: how near the network's drawing must pass a point of the teacher's to follow it."""
+    repair_start: bool = True
+    """Whether the drawing from the demonstrations' start must follow as well (default): a
+    network is then refitted while either of its two drawings follows less than
+    ``repair_follow``, and the fit kept is the one whose worse drawing follows most. False:
+    the drawing from the learned pen-down alone counts (before 2026-12-21). Over the suite's
+    90 runs it refitted 3, and the heart on-line seed 0, which drew 0.042 from the
+    demonstrations' start, then drew 0.990 from there (README, "Refitting on the drawing from
+    the demonstrations' start")."""
     repair_iterations: int = 300
     """L-BFGS iterations (Adam steps) of a refit, from the network's weights."""
 

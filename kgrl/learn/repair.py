@@ -14,12 +14,14 @@ fit again.
 (:func:`kgrl.task.evaluate.choose_pen_down`) and the network draws from it. Its drawing
 *follows* the teacher's — the sampled policy's drawing from its own pen-down point, to where
 it lifts the pen — on the share of the teacher's drawing (resampled every unit) that lies
-within ``repair_radius`` units of the network's. Below ``repair_follow``, the states of the
+within ``repair_radius`` units of the network's; with ``repair_start`` (default) the
+network's drawing from the demonstrations' start must follow as well, and the lower share
+counts. Below ``repair_follow``, the states of the
 network's drawings from its pen-down point and from the demonstrations' start (each with
 ``augment`` jittered copies of ``jitter`` units, the phase kept) are labelled, added, and the
 network is refit from its weights for ``repair_iterations`` (at most the first fit's); at
 most ``repair_rounds`` times. Of the fits, the one that follows most is kept (ties: the
-higher return).
+higher return from the pen-down point).
 
 Why not the return: a network that draws the stroke as its teacher does still earns less
 (it runs a little off the centre line), by a share that differs from stroke to stroke and
@@ -114,9 +116,11 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
     for r in range(bcfg.repair_rounds + 1):
         ret, paths, phases = draw(task, policy, np.stack([pen, start]), steps)
         env += 2 * steps
-        share = follow(paths[0], teacher, bcfg.repair_radius)
-        rounds.append({"round": r, "follow": share, "return": float(ret[0]),
-                       "return_from_demos_start": float(ret[1])})
+        shares = [follow(p, teacher, bcfg.repair_radius) for p in paths[: 2 if bcfg.repair_start else 1]]
+        share = min(shares)
+        rounds.append({"round": r, "follow": shares[0], "return": float(ret[0]),
+                       "return_from_demos_start": float(ret[1]),
+                       **({"follow_from_demos_start": shares[1]} if bcfg.repair_start else {})})
         if best is None or (share, ret[0]) > best[0]:
             best = ((share, float(ret[0])), r, net, fit, policy, pen, {"returns": ret, "paths": paths})
         if share >= bcfg.repair_follow or r == bcfg.repair_rounds:

@@ -220,6 +220,15 @@ def test_a_config_from_before_the_target_rule_keeps_the_papers_target():
     assert RunConfig.from_dict({"knowledge": {"n_basis": 30}}).knowledge.target == "ahead"
 
 
+def test_a_config_from_before_the_start_rule_refits_as_it_did():
+    d = RunConfig().to_dict()
+    del d["bc"]["repair_start"]
+    assert RunConfig.from_dict(d).bc.repair_start is False  # the run repeated as it ran
+    assert RunConfig().bc.repair_start is True
+    # a partial [bc] table of a user's config file is not a run from before
+    assert RunConfig.from_dict({"bc": {"epochs": 50}}).bc.repair_start is True
+
+
 def test_a_config_from_before_the_eased_offset_repeats_its_demonstrations():
     from kgrl.experiments.run import OLD_OFFSET_ROOM
 

@@ -123,7 +123,8 @@ def test_the_fit_that_follows_most_is_kept_and_a_fit_that_follows_stops_the_roun
         seen.append(net)
         return bc.PhaseNetPolicy(net, s.reader.pmap, task.config, L)
 
-    cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=2, repair_iterations=3)
+    cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=2, repair_iterations=3,
+                   repair_start=False)  # one drawing a round (the demos' start: the test below)
     shares = iter([0.5, 0.9, 0.6])
     monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
     net, fit, policy, pen, _, drawn = repair.clone(bc, task, s, make_policy, cfg, ev, know.start,
@@ -137,6 +138,41 @@ def test_the_fit_that_follows_most_is_kept_and_a_fit_that_follows_stops_the_roun
     monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
     _, fit, _, _, _, _ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
     assert [r["follow"] for r in fit["repair"]["rounds"]] == [0.5, 0.97] and fit["repair"]["kept"] == 1
+
+
+def test_with_repair_start_the_drawing_from_the_demos_start_must_follow_too(teacher, monkeypatch):
+    """Scripted shares (pen-down drawing, demos'-start drawing) per round: with
+    ``repair_start`` a fit whose pen-down drawing follows is still refitted while its
+    demos'-start drawing does not, the rounds stop once both follow, and the fit kept is the
+    one whose worse drawing follows most; without it only the pen-down drawing counts."""
+    task, know, s, L = teacher
+    ev = EvalConfig(start_radius=4.0, start_spacing=2.0, steps=120)
+    seen = []
+
+    def make_policy(net):
+        seen.append(net)
+        return bc.PhaseNetPolicy(net, s.reader.pmap, task.config, L)
+
+    cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=3, repair_iterations=3)
+    assert cfg.repair_start  # the default
+    shares = iter([0.99, 0.2, 0.9, 0.8, 0.98, 0.97])
+    monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
+    net, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config,
+                                know.start[None])
+    rounds = fit["repair"]["rounds"]
+    assert [(r["follow"], r["follow_from_demos_start"]) for r in rounds] == [(0.99, 0.2), (0.9, 0.8), (0.98, 0.97)]
+    assert fit["repair"]["kept"] == 2 and net is seen[2]
+    shares = iter([0.95, 0.2, 0.5, 0.9, 0.6, 0.1, 0.7, 0.3])  # never both: the best worse one
+    monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
+    seen.clear()
+    net, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
+    assert len(fit["repair"]["rounds"]) == 4 and fit["repair"]["kept"] == 1 and net is seen[1]
+    shares = iter([0.99, 0.2])  # without repair_start: the pen-down drawing alone, fitted once
+    monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
+    off = BCConfig(style="fourier", epochs=3, augment=0, repair_start=False)
+    _, fit, *_ = repair.clone(bc, task, s, make_policy, off, ev, know.start, task.config, know.start[None])
+    assert [r["follow"] for r in fit["repair"]["rounds"]] == [0.99]
+    assert "follow_from_demos_start" not in fit["repair"]["rounds"][0]
 
 
 def test_repair_options_are_refused_where_nothing_reads_them():
