@@ -47,6 +47,8 @@ def run_config_from_args(args, base=None, method: str | None = None):
     from kgrl.cli.knowledge import generated_only
 
     generated_only(args, str(args.demos) if getattr(args, "demos", None) else base.demos_path)
+    if method in ("knowledge", "naive"):
+        _refuse_unread(args, method)
     try:
         cfg = RunConfig(
             method=method, seed=seed, record_at=record,
@@ -100,6 +102,35 @@ def _refuse_pinned(args, pins: dict) -> None:
             shown = str(value).lower() if isinstance(value, bool) else value
             raise ConfigError(f"{option_name(PREFIXES[sec], name)} with --preset paper: the paper's "
                               f"setting sets it ({shown}); drop one of them", field=PREFIXES[sec] + name)
+
+
+def _refuse_unread(args, method: str) -> None:
+    """An option the method does not read is refused, not ignored. ``--method knowledge``
+    draws the knowledge policy and clones it: it runs no RL, so an RL learner's option, a
+    cone's or ``--record-at`` is refused. ``--method naive`` has no stages, no
+    demonstrations' start and no knowledge action: the guided-only options
+    (:data:`kgrl.learn.rl_config.NAIVE_UNREAD`) and the cone's angle are refused."""
+    from dataclasses import fields
+
+    from kgrl.knowledge import ConeConfig
+    from kgrl.learn.rl_config import KNOWLEDGE_FIELDS, NAIVE_UNREAD, RLConfig
+
+    if method == "knowledge":
+        keys = [f"rl.{f.name}" for f in fields(RLConfig) if f.name not in KNOWLEDGE_FIELDS]
+        keys += [f"cone.{f.name}" for f in fields(ConeConfig)]
+        why = "the knowledge policy alone runs no RL"
+    else:
+        keys = [f"rl.{n}" for n in NAIVE_UNREAD] + ["cone.theta_guide"]
+        why = "naive RL has no stages, no demonstrations' start and no knowledge action"
+    given = [k.split(".") for k in keys if _given(args, k)]
+    if given:
+        names = ", ".join(option_name(PREFIXES[sec], name) for sec, name in given)
+        them = "them" if len(given) > 1 else "it"
+        raise ConfigError(f"{names} with --method {method}: {why}, so nothing reads {them}; "
+                          f"drop {them}", field=PREFIXES[given[0][0]] + given[0][1])
+    if method == "knowledge" and args.record_at:
+        raise ConfigError("--record-at with --method knowledge: it records RL iterations, and "
+                          "the knowledge policy alone has none; drop it", field="record_at")
 
 
 def _given(args, key: str) -> bool:

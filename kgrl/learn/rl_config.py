@@ -28,6 +28,19 @@ PHASE_FIELDS = ("phase_radius", "phase_band", "phase_ahead", "phase_heading", "p
 """The :class:`RLConfig` fields only the phase state reads."""
 
 
+KNOWLEDGE_FIELDS = ("method", "state", "auto_distance", "auto_arc", "phase_radius", "phase_band",
+                    "phase_ahead", "phase_heading", "phase_back", "phase_travel", "policy_k",
+                    "action_length", "seed")
+"""The :class:`RLConfig` fields the knowledge policy alone (experiment 5) reads: its state,
+the reading between its states and its actions' length. It runs no RL, so no other field."""
+
+
+NAIVE_UNREAD = ("curriculum_iters", "refinements", "refine_spacing", "stage_window",
+                "resample_knowledge")
+"""The :class:`RLConfig` fields naive sampled RL (experiment 2) does not read: it has no
+stages, no demonstrations' start to grow from or draw from, and no knowledge action."""
+
+
 @dataclass(frozen=True)
 class RLConfig:
     """Hyperparameters of sampled-state RL (§4.2, §5.2)."""
@@ -225,4 +238,4 @@ class RLConfig:
                          if 1 <= i < self.iterations)
 
 
-__all__ = ["RLConfig", "STATES", "PHASE_FIELDS", "AUTO_FIELDS"]
+__all__ = ["KNOWLEDGE_FIELDS", "NAIVE_UNREAD", "RLConfig", "STATES", "PHASE_FIELDS", "AUTO_FIELDS"]

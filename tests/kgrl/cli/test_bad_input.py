@@ -72,6 +72,14 @@ TRAIN_OPTIONS = [
     (["--reg-shift", "100000"], r"--reg-shift .*translations \(one episode each\); at most 10,201"),
     (["--method", "naive", "--reg-shift", "20"], "--reg-shift is read by guided RL's registration only, and method is 'naive'"),
     (["--preset", "paper", "--reg-generations", "5"], "--reg-generations is read by guided RL's registration only"),
+    (["--method", "knowledge"], "--rl-iterations, --rl-n-cone, --rl-n-local, --rl-max-steps with "
+     "--method knowledge: the knowledge policy alone runs no RL, so nothing reads them; drop them"),
+    (["--method", "knowledge", "--rl-gamma1", "0.5"], "--rl-max-steps, --rl-gamma1 with --method knowledge"),
+    (["--method", "knowledge", "--cone-abs-max", "3"], "--rl-max-steps, --cone-abs-max with --method knowledge"),
+    (["--method", "naive", "--rl-refinements", "2"], "--rl-refinements with --method naive: naive RL has "
+     "no stages, no demonstrations' start and no knowledge action, so nothing reads it; drop it"),
+    (["--method", "naive", "--rl-stage-window", "2", "--cone-theta-guide", "1"],
+     "--rl-stage-window, --cone-theta-guide with --method naive"),
 ]
 
 
@@ -82,6 +90,26 @@ def test_train_option_out_of_range(tmp_path, capsys, extra, match):
     assert code == 2
     assert match in err or re.search(match, err), err
     assert not (out / "metrics.json").exists()
+
+
+def test_an_rl_option_with_the_knowledge_method_is_refused_and_its_own_are_read(tmp_path, capsys):
+    """The knowledge policy alone runs no RL: an RL learner's option, a cone's or --record-at
+    is refused (one alone is "it"); the options it reads — its state's — are accepted."""
+    from kgrl.cli import make_parser
+    from kgrl.cli.train import config_for
+
+    code, err = run(["train", "--out", str(tmp_path / "r"), "--no-progress", "--method", "knowledge",
+                     "--rl-refinements", "2"], capsys)
+    assert code == 2 and "--rl-refinements with --method knowledge" in err and "drop it" in err, err
+    code, err = run(["train", "--out", str(tmp_path / "r"), "--no-progress", "--method", "knowledge",
+                     "--record-at", "1"], capsys)
+    assert code == 2 and "--record-at with --method knowledge: it records RL iterations" in err, err
+    args = make_parser(extra=[]).parse_args(["train", "--method", "knowledge", "--rl-state", "phase",
+                                             "--rl-phase-radius", "10", "--rl-action-length", "3",
+                                             "--bc-epochs", "5", "--out", str(tmp_path / "k")])
+    c = config_for(args, tmp_path / "k", False)
+    assert (c.method, c.rl.state, c.rl.phase_radius, c.rl.action_length, c.bc.epochs) == (
+        "knowledge", "phase", 10.0, 3.0, 5)
 
 
 def test_out_naming_a_file(tmp_path, capsys):
