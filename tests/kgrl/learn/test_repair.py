@@ -112,16 +112,23 @@ def test_a_network_that_does_not_follow_its_teacher_is_refitted_on_its_own_state
     assert "repair" not in fit0 and steps0 == n_pen and drawn0 is None
 
 
-def test_the_fit_that_follows_most_is_kept_and_a_fit_that_follows_stops_the_rounds(teacher, monkeypatch):
-    """Scripted follow shares: the second of three fits follows most and is the one returned
-    (its own network and pen-down point); a share at the threshold ends the rounds."""
+def _recording(teacher):
+    """``(task, know, sampled, eval config, seen, make_policy)``: ``make_policy`` records every
+    network it is handed in ``seen`` (which fit a clone kept)."""
     task, know, s, L = teacher
-    ev = EvalConfig(start_radius=4.0, start_spacing=2.0, steps=120)
     seen = []
 
     def make_policy(net):
         seen.append(net)
         return bc.PhaseNetPolicy(net, s.reader.pmap, task.config, L)
+
+    return task, know, s, EvalConfig(start_radius=4.0, start_spacing=2.0, steps=120), seen, make_policy
+
+
+def test_the_fit_that_follows_most_is_kept_and_a_fit_that_follows_stops_the_rounds(teacher, monkeypatch):
+    """Scripted follow shares: the second of three fits follows most and is the one returned
+    (its own network and pen-down point); a share at the threshold ends the rounds."""
+    task, know, s, ev, seen, make_policy = _recording(teacher)
 
     cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=2, repair_iterations=3,
                    repair_start=False)  # one drawing a round (the demos' start: the test below)
@@ -145,13 +152,7 @@ def test_with_repair_start_the_drawing_from_the_demos_start_must_follow_too(teac
     ``repair_start`` a fit whose pen-down drawing follows is still refitted while its
     demos'-start drawing does not, the rounds stop once both follow, and the fit kept is the
     one whose worse drawing follows most; without it only the pen-down drawing counts."""
-    task, know, s, L = teacher
-    ev = EvalConfig(start_radius=4.0, start_spacing=2.0, steps=120)
-    seen = []
-
-    def make_policy(net):
-        seen.append(net)
-        return bc.PhaseNetPolicy(net, s.reader.pmap, task.config, L)
+    task, know, s, ev, seen, make_policy = _recording(teacher)
 
     cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=3, repair_iterations=3)
     assert cfg.repair_start  # the default
