@@ -130,7 +130,7 @@ def dataclass_from_args(cls, args: argparse.Namespace, prefix: str = "", base=No
         raise ConfigError(f"{option_name(prefix, exc.field)} {msg}", field=exc.field) from None
 
 
-def _wrong_type(typ, v) -> str | None:
+def wrong_type(typ, v) -> str | None:
     """What a config file's value ``v`` for a field of type ``typ`` should have been, or None
     when it fits (a file is not parsed by type as the command line is: ``history = "no"``
     would otherwise switch a bool field on). Types other than bool, int, float and str are
@@ -145,12 +145,12 @@ def _wrong_type(typ, v) -> str | None:
     if typ is str:
         return None if isinstance(v, str) else "a string"
     if typing.get_origin(typ) is tuple:
-        args = typing.get_args(typ)
-        each = args[:1] * len(v) if len(args) == 2 and args[1] is Ellipsis else args
+        each = _item_types(typ, v)
         if not isinstance(v, tuple) or len(each) != len(v):
-            return "a list" + ("" if each is not args else f" of {len(args)}")
+            fixed = Ellipsis not in typing.get_args(typ)
+            return "a list" + (f" of {len(each)}" if fixed else "")
         for t, x in zip(each, v):
-            wrong = _wrong_type(t, x)
+            wrong = wrong_type(t, x)
             if wrong:
                 return f"a list of {_PLURAL.get(wrong, wrong)}"
     return None
@@ -161,14 +161,20 @@ _PLURAL = {"true or false": "true or false values", "a whole number": "whole num
 
 
 def _as_typed(typ, v):
-    """``v`` (it passed :func:`_wrong_type`) with whole floats of int fields as ints."""
+    """``v`` (it passed :func:`wrong_type`) with whole floats of int fields as ints."""
     if typ is int and isinstance(v, float):
         return int(v)
     if typing.get_origin(typ) is tuple and isinstance(v, tuple):
-        args = typing.get_args(typ)
-        each = args[:1] * len(v) if len(args) == 2 and args[1] is Ellipsis else args
-        return tuple(_as_typed(t, x) for t, x in zip(each, v))
+        return tuple(_as_typed(t, x) for t, x in zip(_item_types(typ, v), v))
     return v
+
+
+def _item_types(typ, v) -> tuple:
+    """The element types of a ``tuple[...]`` field for a value ``v`` of its length:
+    ``tuple[int, ...]`` repeats ``int``; ``tuple[float, float]`` is its own args."""
+    args = typing.get_args(typ)
+    n = len(v) if isinstance(v, tuple) else 0
+    return args[:1] * n if len(args) == 2 and args[1] is Ellipsis else args
 
 
 def dataclass_from_dict(cls, data: dict, source: str = "config"):
@@ -183,7 +189,7 @@ def dataclass_from_dict(cls, data: dict, source: str = "config"):
     kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
     hints = typing.get_type_hints(cls)
     for k, v in kwargs.items():
-        wrong = _wrong_type(hints[k], v)
+        wrong = wrong_type(hints[k], v)
         if wrong:
             shown = list(data[k]) if isinstance(data[k], tuple) else data[k]  # as a file writes it
             raise ConfigError(f"{source}: {k} must be {wrong}, got {shown!r}", field=k)
@@ -198,5 +204,5 @@ def dataclass_from_dict(cls, data: dict, source: str = "config"):
         raise ConfigError(f"{source}: {exc}", field=exc.field) from None
 
 
-__all__ = ["field_docs", "add_dataclass_args", "dataclass_from_args", "dataclass_from_dict",
+__all__ = ["wrong_type", "field_docs", "add_dataclass_args", "dataclass_from_args", "dataclass_from_dict",
            "require", "option_name"]

@@ -7,7 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from kgrl.cli.common import nonneg_int, out_folder, positive_int
-from kgrl.config import add_dataclass_args, dataclass_from_args, option_name, PREFIXES
+from kgrl.config import add_dataclass_args, dataclass_from_args, option_name, PREFIXES, wrong_type
 from kgrl.errors import ConfigError
 
 
@@ -197,7 +197,7 @@ def read_config_file(path: Path):
         raise RunFolderError(f"--config {path}: expected a .toml or .json file (a run's config.json)")
     if isinstance(data, dict) and "record_at" not in data:  # capped at the run's iterations
         it = (data.get("rl") or {}).get("iterations") if isinstance(data.get("rl"), dict) else None
-        if isinstance(it, int | float) and not isinstance(it, bool) and float(it).is_integer() and it > 0:
+        if wrong_type(int, it) is None and it > 0:
             data = {**data, "record_at": sorted({min(i, int(it)) for i in RunConfig().record_at})}
     return RunConfig.from_dict(data, str(path))
 

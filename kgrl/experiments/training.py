@@ -66,8 +66,8 @@ class _Book:
         self.history.append(stats)
         if it in self.record_at:
             ev = evaluate_policy(run.task, policy, run.know.start, cfg.eval, keep_paths=True)
-            # not compressed: zlib took ~0.25 s per record of a word (on the RL's thread) to
-            # save a fifth of its size (README, "Where a word's seconds go")
+            # not compressed: zlib cost more time on the RL's thread than the size it saved
+            # (README, "Where a word's seconds go")
             atomic_write_npz(run.out / "records" / f"iter_{it:03d}.npz",
                              {"paths": ev["_paths"].astype(np.float32), "start_path": ev["_start_path"],
                               "actions": st["arrays"]["a"], "points": st["arrays"]["points"]},

@@ -76,10 +76,9 @@ class BCConfig:
     """Whether the drawing from the demonstrations' start must follow as well (default): a
     network is then refitted while either of its two drawings follows less than
     ``repair_follow``, and the fit kept is the one whose worse drawing follows most. False:
-    the drawing from the learned pen-down alone counts (before 2026-12-21). Over the suite's
-    90 runs it refitted 3, and the heart on-line seed 0, which drew 0.042 from the
-    demonstrations' start, then drew 0.990 from there (README, "Refitting on the drawing from
-    the demonstrations' start")."""
+    the drawing from the learned pen-down alone counts. Why on: a network can draw well from
+    its pen-down point and stall from the demonstrations' start (README, "Refitting on the
+    drawing from the demonstrations' start", measured)."""
     repair_iterations: int = 300
     """L-BFGS iterations (Adam steps) of a refit, from the network's weights."""
 

@@ -76,7 +76,7 @@ class SampledRL:
     def __init__(self, task: Task, know: Knowledge, config: RLConfig = RLConfig(),
                  cone: ConeConfig = ConeConfig(), pmap=None):
         """``pmap``: the phase tracker of this knowledge and config (:func:`phase_map`), when
-        the caller has built it already (it takes ~0.3 s on a word); else built here."""
+        the caller has built it already (a run's knowledge policy has one); else built here."""
         config = config.resolved(know)
         self.task, self.know, self.cfg, self.cone = task, know, config, cone
         self.rng = np.random.default_rng(config.seed)

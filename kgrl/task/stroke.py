@@ -94,7 +94,7 @@ class StandardTrajectory:
                  upper: float = np.inf) -> np.ndarray:
         """Distance from each point ``(..., 2)`` to the stroke, approximated to ``resolution``/2;
         inf where it is more than ``upper`` (units; the search stops there, so a reward map
-        that needs distances up to its far band only runs ~5× faster)."""
+        that needs distances up to its far band only runs faster)."""
         trees = self.__dict__.setdefault("_trees", {})  # one KD-tree per resolution, built once
         if resolution not in trees:
             trees[resolution] = cKDTree(self.resample(resolution))
