@@ -163,6 +163,9 @@ class RunConfig:
         if (isinstance(dm, dict) and dm.get("profile") == "paper" and set(DemoConfig.__dataclass_fields__)
                 - set(dm) == {"offset_room", "offset_slope"}):  # a whole config.json from before the eased offset
             d = {**d, "demo": {**dm, "offset_room": OLD_OFFSET_ROOM}}
+        r = d.get("rl")
+        if isinstance(r, dict) and set(RLConfig.__dataclass_fields__) - set(r) == {"tip_gamma1", "loop_distance"}:
+            d = {**d, "rl": {**r, "tip_gamma1": False}}  # a whole config.json from before the tip rule
         b = d.get("bc")
         if isinstance(b, dict) and set(BCConfig.__dataclass_fields__) - set(b) == {"repair_start"}:
             d = {**d, "bc": {**b, "repair_start": False}}  # a whole config.json from before it

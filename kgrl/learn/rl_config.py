@@ -20,12 +20,14 @@ if TYPE_CHECKING:
 STATES = ("auto", "position", "phase")
 """The policy's state (:attr:`RLConfig.state`)."""
 
-AUTO_FIELDS = ("auto_distance", "auto_arc")
+AUTO_FIELDS = ("auto_distance",)
 """Read by the ``'auto'`` state's rule only."""
 
 PHASE_FIELDS = ("phase_radius", "phase_band", "phase_ahead", "phase_heading", "phase_back",
-                "phase_travel", "history", "history_lag", "phase_gamma1")
-"""The :class:`RLConfig` fields only the phase state reads."""
+                "phase_travel", "history", "history_lag", "phase_gamma1", "tip_gamma1",
+                "loop_distance", "auto_arc")
+"""The :class:`RLConfig` fields only the phase state reads (``auto_arc``: and the ``'auto'``
+state's rule, :func:`kgrl.knowledge.phase.closest_return`'s arc)."""
 
 
 KNOWLEDGE_FIELDS = ("method", "state", "auto_distance", "auto_arc", "phase_radius", "phase_band",
@@ -58,7 +60,8 @@ class RLConfig:
     gamma1: float = 0.97
     """Discount of rewards within a rollout (eq. 10's γ1; with ``bootstrap`` 'elapsed' also of
     the later stage's Q, by γ1^τ) — of the position state (the phase state's is
-    ``phase_gamma1``; :attr:`discount`). The paper gives no value. A detour of k steps costs
+    ``phase_gamma1`` on a stroke that crosses itself, see ``tip_gamma1``; :attr:`discount`).
+    The paper gives no value. A detour of k steps costs
     γ1^k of all that follows, so it decides whether a sharp tip is drawn: going into a tip
     and out again takes ~3 steps more than cutting it, 27 % of what follows at 0.9 (the
     value ``--preset paper`` keeps) and 9 % at 0.97 (README, "Sharp tips: the credit
@@ -147,9 +150,20 @@ class RLConfig:
     the stage's length of the mean since its phase last changed (:mod:`kgrl.knowledge.phase`);
     0 = no such rule."""
     phase_gamma1: float = 0.9
-    """Phase state: its γ1 (``gamma1`` is the position state's). Lower than the position
-    state's: at 0.97 the phase state met fewer of the suite's cells — the star and the heart
-    gained, the cursive words lost (README, "Sharp tips: the credit horizon", measured)."""
+    """Phase state: its γ1 on a stroke that crosses itself (with ``tip_gamma1``; on every
+    stroke without). Lower than ``gamma1``: at 0.97 the cursive words lost cells while the
+    star and the heart gained (README, "Sharp tips: the credit horizon", measured)."""
+    tip_gamma1: bool = True
+    """Phase state: a stroke that does not cross itself — its knowledge's mean never comes
+    within ``loop_distance`` units of itself (:func:`kgrl.knowledge.phase.closest_return`):
+    tips and cusps, not loops — learns with ``gamma1``, the longer credit horizon a detour
+    into a tip needs; ``phase_gamma1`` stays for the strokes that cross themselves. Decided
+    from the knowledge alone, before the learning (:meth:`resolved`). False:
+    ``phase_gamma1`` on every stroke (runs from before 2026-12-21)."""
+    loop_distance: float = 3.0
+    """Phase state with ``tip_gamma1``: the closest return (units) below which a stroke
+    crosses itself. A crossing comes back to ~0 (the suite's loops: ≤ 0.5 units), a tip of
+    interior angle θ to about ``auto_arc·sin(θ/2)`` (the star's and the heart's: 7.7–11.6)."""
     history: bool = False
     """Phase state: an exploration from a state of stage k starts on the canvas the current
     drawing had painted before it reached stage k - history_lag, not on a fresh one
@@ -172,7 +186,7 @@ class RLConfig:
         if self.state == "phase" and self.method == "naive":
             raise ConfigError("state 'phase' needs the knowledge's stages; the naive learner "
                               "has none (use state 'position')", field="state")
-        require(self, "positive", "phase_radius")
+        require(self, "positive", "phase_radius", "loop_distance")
         require(self, "non_negative", "phase_heading", "phase_travel", "history_lag")
         for fields, needs, only in ((PHASE_FIELDS, ("phase", "auto"), "the phase state"),
                                     (AUTO_FIELDS, ("auto",), "the 'auto' state's rule")):
@@ -191,41 +205,65 @@ class RLConfig:
                 "local_length", "action_length", "curriculum_iters", "refinements", "seed")
         require(self, "positive", "refine_spacing")
         require(self, "fraction", "alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2", "phase_gamma1")
-        if self.state == "phase" and self.gamma1 != defaults(RLConfig, ("gamma1",))["gamma1"]:
-            raise ConfigError("gamma1 is the position state's γ1, and the state is 'phase' "
-                              "(its γ1 is phase_gamma1)", field="gamma1")
+        if (self.state == "phase" and not self.tip_gamma1
+                and self.gamma1 != defaults(RLConfig, ("gamma1",))["gamma1"]):
+            raise ConfigError("gamma1 is read by the position state and, with tip_gamma1, by "
+                              "the phase state on a stroke that does not cross itself; the "
+                              "state is 'phase' without tip_gamma1 (its γ1 is phase_gamma1)",
+                              field="gamma1")
 
     @property
     def guided(self) -> bool:
         return self.method == "guided"
 
     def state_choice(self, know: Knowledge) -> dict:
-        """What the ``state`` rule picks for ``know``: ``{"given", "state"}``, and for
-        'auto' the measured ``closest_return`` (units; None if the mean never comes back)
-        and the ``auto_distance`` it was held against. A run records it (``metrics.json``)."""
-        if self.state != "auto":
-            return {"given": self.state, "state": self.state}
-        back = closest_return(know.stages.mean_traj, know.stages.cyclic, self.auto_arc)
-        phase = self.guided and back < self.auto_distance
-        return {"given": "auto", "state": "phase" if phase else "position",
-                "auto_distance": self.auto_distance,
-                "closest_return": float(back) if np.isfinite(back) else None}
+        """What the ``state`` rule picks for ``know``: ``{"given", "state", "gamma1"}`` (the
+        γ1 the run learns with), for 'auto' the measured ``closest_return`` (units; None if
+        the mean never comes back) and the ``auto_distance`` it was held against, for the
+        phase state with ``tip_gamma1`` the ``closest_return`` and ``loop_distance``. A run
+        records it (``metrics.json``)."""
+        back = None
+        if self.state == "auto" or (self.state == "phase" and self.tip_gamma1):
+            back = closest_return(know.stages.mean_traj, know.stages.cyclic, self.auto_arc)
+        choice = {"given": self.state, "state": self.state}
+        if self.state == "auto":
+            phase = self.guided and back < self.auto_distance
+            choice.update(state="phase" if phase else "position", auto_distance=self.auto_distance)
+        if back is not None:
+            choice["closest_return"] = float(back) if np.isfinite(back) else None
+        if choice["state"] == "position":
+            choice["gamma1"] = self.gamma1
+        elif self.tip_gamma1:
+            choice.update(loop_distance=self.loop_distance,
+                          gamma1=self.phase_gamma1 if back < self.loop_distance else self.gamma1)
+        else:
+            choice["gamma1"] = self.phase_gamma1
+        return choice
 
     def resolved(self, know: Knowledge, choice: dict | None = None) -> "RLConfig":
         """This config with an ``'auto'`` state replaced by the one its rule picks for
         ``know`` (``choice``, from :meth:`state_choice`, when already made), and the options
         the picked state does not read (the rule's, and the phase's for 'position') back at
-        their defaults; other states are returned as they are."""
-        if self.state != "auto":
+        their defaults; for the phase state with ``tip_gamma1``, ``phase_gamma1`` becomes the
+        γ1 it learns with (``gamma1`` on a stroke that does not cross itself) and
+        ``tip_gamma1`` is off, so resolving again changes nothing. A position-state config is
+        returned as it is."""
+        if self.state == "position":
             return self
-        state = (choice or self.state_choice(know))["state"]
-        unread = AUTO_FIELDS + (() if state == "phase" else PHASE_FIELDS)
-        return replace(self, state=state, **defaults(RLConfig, unread))
+        choice = choice or self.state_choice(know)
+        cfg = self
+        if self.state == "auto":
+            unread = AUTO_FIELDS + (() if choice["state"] == "phase" else PHASE_FIELDS)
+            cfg = replace(self, state=choice["state"], **defaults(RLConfig, unread))
+        if cfg.state == "phase" and cfg.tip_gamma1:  # decided: γ1 is phase_gamma1 from here on
+            cfg = replace(cfg, phase_gamma1=choice["gamma1"], tip_gamma1=False,
+                          **defaults(RLConfig, ("gamma1",)))
+        return cfg
 
     @property
     def discount(self) -> float:
         """γ1 of this config's state: ``phase_gamma1`` for 'phase', else ``gamma1`` (an 'auto'
-        state is resolved first, :meth:`resolved`)."""
+        state, and the phase's γ1 by ``tip_gamma1``, are resolved first: :meth:`resolved`)."""
         return self.phase_gamma1 if self.state == "phase" else self.gamma1
 
     @property

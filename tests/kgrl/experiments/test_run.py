@@ -229,6 +229,15 @@ def test_a_config_from_before_the_start_rule_refits_as_it_did():
     assert RunConfig.from_dict({"bc": {"epochs": 50}}).bc.repair_start is True
 
 
+def test_a_config_from_before_the_tip_rule_learns_with_the_phase_gamma1_everywhere():
+    d = RunConfig().to_dict()
+    del d["rl"]["tip_gamma1"], d["rl"]["loop_distance"]
+    assert RunConfig.from_dict(d).rl.tip_gamma1 is False  # the run repeated as it ran
+    assert RunConfig().rl.tip_gamma1 is True
+    # a partial [rl] table of a user's config file is not a run from before
+    assert RunConfig.from_dict({"rl": {"n_cone": 5}}).rl.tip_gamma1 is True
+
+
 def test_a_config_from_before_the_eased_offset_repeats_its_demonstrations():
     from kgrl.experiments.run import OLD_OFFSET_ROOM
 

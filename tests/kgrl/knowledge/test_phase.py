@@ -300,9 +300,13 @@ def test_phase_state_options_are_checked():
             RLConfig(state="position", **{field: value})
         RLConfig(state="phase", **{field: value})
         RLConfig(state="auto", **{field: value})  # read if the rule picks the phase
-    for field in ("auto_distance", "auto_arc"):
-        with pytest.raises(ConfigError, match=f"{field} is read by the 'auto' state's rule only"):
-            RLConfig(state="phase", **{field: 5.0})
+    with pytest.raises(ConfigError, match="auto_distance is read by the 'auto' state's rule only"):
+        RLConfig(state="phase", auto_distance=5.0)
+    # the return's arc is read by the 'auto' rule and by the phase state's γ1 rule (tip_gamma1)
+    with pytest.raises(ConfigError, match="auto_arc is read by the phase state only"):
+        RLConfig(state="position", auto_arc=5.0)
+    RLConfig(state="phase", auto_arc=5.0)
+    for field in ("auto_distance", "auto_arc", "loop_distance"):
         with pytest.raises(ConfigError, match=field):
             RLConfig(**{field: 0.0})
 
@@ -358,7 +362,7 @@ def test_each_state_discounts_by_its_own_gamma1(elle):
     (0.9): eq. 10's bootstrap of a phase-state rollout is γ2·phase_gamma1^τ·Q (wrong: gamma1)."""
     task, know, _ = elle
     assert (RLConfig(state="position").discount, RLConfig(state="phase").discount) == (0.97, 0.9)
-    assert RLConfig().resolved(know).discount == 0.9  # 'auto' takes the phase for elle
+    assert RLConfig().resolved(know).discount == 0.9  # 'auto' takes the phase for elle (a loop)
     rl = SampledRL(task, know, RLConfig(state="phase", iterations=2, refinements=0, curriculum_iters=0))
     i = int(np.argmin(np.linalg.norm(rl.points - know.start, axis=1)))
     a = rl.a[i][None, None]
@@ -368,10 +372,38 @@ def test_each_state_discounts_by_its_own_gamma1(elle):
     rl.Q[:] = 1000.0
     G = rl.rollouts(np.array([i]), a)["G"][0, 0]
     assert G == pytest.approx(ro["G"][0, 0] + 0.9 * 0.9 ** int(ro["tau"][0, 0]) * 1000.0)
-    with pytest.raises(ConfigError, match="gamma1 is the position state's γ1, and the state is 'phase'"):
-        RLConfig(state="phase", gamma1=0.95)
+    with pytest.raises(ConfigError, match="gamma1 is read by the position state and, with tip_gamma1"):
+        RLConfig(state="phase", tip_gamma1=False, gamma1=0.95)
+    RLConfig(state="phase", gamma1=0.95)  # read on a stroke that does not cross itself
     with pytest.raises(ConfigError, match="phase_gamma1 is read by the phase state only"):
         RLConfig(state="position", phase_gamma1=0.95)
+
+
+def test_the_phase_state_learns_a_tip_with_the_longer_horizon_and_a_loop_with_its_own(elle):
+    """``tip_gamma1``: a phase-state stroke that does not cross itself (the star: tips, closest
+    return ~10 units) learns with ``gamma1``, one that does (elle) with ``phase_gamma1``; the
+    choice is recorded and resolving twice changes nothing. Red if the rule is ignored (the
+    star at 0.9), inverted, or decided again with other options on the second resolve."""
+    _, know, _ = elle
+    tc = TaskConfig()
+    star = extract_knowledge(generate_demos(standard("star", tc), DemoConfig(profile="online", n_demos=6), tc))
+    for cfg in (RLConfig(), RLConfig(state="phase")):
+        for k, want in ((know, 0.9), (star, 0.97)):
+            choice = cfg.state_choice(k)
+            assert choice["state"] == "phase" and choice["gamma1"] == want
+            assert (choice["closest_return"] < 3.0) == (want == 0.9)
+            r = cfg.resolved(k, choice)
+            assert (r.state, r.discount, r.tip_gamma1) == ("phase", want, False)
+            assert r.resolved(k) == r  # decided once
+    # what decides it: the threshold, the option, a given gamma1
+    assert RLConfig(loop_distance=20.0).resolved(star).discount == 0.9  # the star's tips count as loops
+    assert RLConfig(tip_gamma1=False).resolved(star).discount == 0.9  # before the rule
+    assert RLConfig(state="phase", gamma1=0.95).resolved(star).discount == 0.95
+    assert RLConfig(state="phase", gamma1=0.95).resolved(know).discount == 0.9
+    assert RLConfig(state="phase", phase_gamma1=0.8).resolved(know).discount == 0.8
+    assert RLConfig(state="position").state_choice(star) == {"given": "position", "state": "position", "gamma1": 0.97}
+    with pytest.raises(ConfigError, match="tip_gamma1 is read by the phase state only"):
+        RLConfig(state="position", tip_gamma1=False)
 
 
 def test_knowledge_only_policy_over_the_phase(elle):
