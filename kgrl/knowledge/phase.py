@@ -33,6 +33,14 @@ reached to a later pass that happens to lie close. If no entry lies within the w
 pen was displaced away from where it was — it takes the nearest entry; in a far cell it
 takes the cell's stage. Both recover a displaced pen from its position at once.
 
+**Round the start of a closed stroke** the window is cyclic ahead but not behind: a step
+back never goes from a stage :math:`k` to a stage :math:`j > k` (:math:`\Delta(k, j) < 0`
+across the end). The last stage of a closed stroke lies where the first begins, so a pen
+just set down at the start would otherwise take the last stage, the "stroke done" state,
+and be sent to close a stroke it has not drawn (traced: a heart's network stepping back and
+forth at its start, 0.02 coverage from there). Ahead, the last stage still moves on round
+to the first — where the drawing closes.
+
 **The travel rule** (``travel`` :math:`\rho`, 0 = off). The window above is in stages, and a
 pen near the bottom of a narrow loop whose mean's legs lie close (copies drawn smaller than
 the stroke) finds the up-leg's stage :math:`k + 2` within it while it is still going down:
@@ -154,7 +162,7 @@ class PhaseMap:
         valid = e >= 0
         es = np.where(valid, self.ent_stage[np.maximum(e, 0)], 0)
         d = self.delta(phase[:, None], es)
-        inwin = (d >= -self.back) & (d <= self.ahead)
+        inwin = (d >= -self.back) & (d <= self.ahead) & ~((d < 0) & (es > phase[:, None]))  # no step back round
         if walked is not None and self.travel > 0:
             w = np.asarray(walked, dtype=np.float64).reshape(-1)
             inwin &= w[:, None] >= self.travel * self._span(phase, d)

@@ -110,7 +110,8 @@ def _track(phase, walked, x, y, px, py, res, lnx, lny, ent, ent_stage, ent_dist,
         if cyclic:
             d = (d + half) % n_stages - half
         cost = ent_dist[e]
-        outside = d < -back or d > ahead
+        # in the window, and never a step back from the first stage round to the last
+        outside = d < -back or d > ahead or (d < 0 and ent_stage[e] > phase)
         if not outside and travel > 0 and d > 0:  # the stages it would move past
             span = 0.0
             for i in range(d):

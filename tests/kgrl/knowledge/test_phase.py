@@ -95,6 +95,38 @@ def test_tracker_numpy_is_the_compiled_kernel(elle):
     assert kernels.PENALTY == ph.PENALTY
 
 
+def test_round_a_closed_strokes_start_the_tracker_moves_on_but_never_steps_back():
+    """A closed stroke's last stage lies where its first begins. A pen set down at the start
+    (phase 0) keeps stage 0 where the last stage is nearer; a pen on the last stage moves on
+    round to stage 0 as the drawing closes; a step back within the stroke still works; the
+    compiled kernel agrees. Red if the cyclic step back is allowed again (the pen at the start
+    takes the last stage) or the forward wrap is lost."""
+    tc = TaskConfig()
+    demos = generate_demos(standard("heart", tc), DemoConfig(profile="online", n_demos=6), tc)
+    know = extract_knowledge(demos)
+    assert know.stages.cyclic
+    pm = phase_map(know, tc, RLConfig(state="phase"))
+    S = know.stages.n
+    m, st = know.stages.mean_traj, know.stages.step_stage
+    near = m[st == S - 1][-8:]  # the last stage's end: at the start
+    last = np.where(pm.ent[pm.cell_of(near)] >= 0, pm.ent_stage[np.maximum(pm.ent[pm.cell_of(near)], 0)], -1)
+    assert (last == S - 1).any(axis=1).all() and (last == 0).any(axis=1).all()  # both passes there
+    k, _ = pm.track(np.zeros(len(near), dtype=np.int64), near)
+    assert (k != S - 1).all() and (k >= 0).all() and (k <= pm.ahead).all()
+    k, _ = pm.track(np.full(len(near), S - 1), m[st == 0][:8])
+    assert (k == 0).any()  # ahead round the end, where the drawing closes
+    mid = np.flatnonzero(st == S // 2)[len(np.flatnonzero(st == S // 2)) // 2]
+    k, _ = pm.track(np.array([S // 2 + 1]), m[mid][None])
+    assert k[0] == S // 2  # one stage back, within the stroke
+    pos = np.vstack([near, m[st == 0][:8], m[::3]])
+    for p0 in (0, S - 1, 1):
+        kn, rn = pm.track(np.full(len(pos), p0), pos)
+        for i in range(len(pos)):
+            kk, rr, _ = kernels.track(p0, 0.0, pos[i, 0], pos[i, 1], pos[i, 0], pos[i, 1],
+                                      pm.res, pm.nx, pm.ny, *pm.arrays())
+            assert (kk, rr) == (kn[i], rn[i])
+
+
 def _hairpin(heading, travel=0.0):
     """A phase map of a narrow hairpin: stage 0 runs down x = 100, stage 1 back up x = 112."""
     from types import SimpleNamespace
