@@ -84,6 +84,26 @@ class _Book:
                                       "elapsed_s": self.elapsed + time.perf_counter() - self.t_start})
 
 
+def state_message(choice: dict) -> str:
+    """The line ``kgrl train`` prints for the state rule's ``choice``
+    (:meth:`kgrl.learn.rl_config.RLConfig.state_choice`): the state, and why, and its γ1."""
+    back = choice.get("closest_return", "absent")
+    where = ("" if back == "absent" else "the demonstrations' mean never comes back to itself"
+             if back is None else f"the demonstrations' mean comes back within {back:.1f} units of itself")
+    why = []
+    if choice["given"] == "auto":
+        why.append(f"auto: {where}; the phase below {choice['auto_distance']:g}")
+    elif "loop_distance" in choice:
+        why.append(where)
+    if "loop_distance" in choice:
+        loop = back is not None and back < choice["loop_distance"]
+        why.append(f"γ1 {choice['gamma1']:g}: " + ("it crosses itself" if loop else "it does not cross itself")
+                   + f" (below {choice['loop_distance']:g})")
+    else:
+        why.append(f"γ1 {choice['gamma1']:g}")
+    return f"state {choice['state']!r} ({'; '.join(why)})"
+
+
 def _learn(run: "Run", k: Learned, prev: dict, pen_steps: dict, progress: bool, log) -> Learned:
     """Sampled RL from the knowledge policy ``k`` (resumed from ``prev``), its pen-down point;
     the knowledge policy itself for ``method="knowledge"``."""
@@ -191,12 +211,7 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     run = Run(out, config, resume)
     cfg, task, know, outp = run.cfg, run.task, run.know, run.out
     choice = run.state_choice
-    if "closest_return" in choice:
-        back = choice["closest_return"]
-        log(f"state {choice['state']!r} (auto: the demonstrations' mean "
-            + ("never comes back to itself" if back is None else
-               f"comes back within {back:.1f} units of itself") +
-            f"; the phase below {choice['auto_distance']:g})")
+    log(state_message(choice))
     points, stage, k_actions, reader, pmap = run.knowledge_policy()
     sampled = PhaseFieldPolicy if pmap is not None else FieldPolicy
     k_policy = sampled(reader, k_actions, cfg.rl.action_length)

@@ -436,6 +436,14 @@ def test_the_phase_state_learns_a_tip_with_the_longer_horizon_and_a_loop_with_it
     assert RLConfig(state="position").state_choice(star) == {"given": "position", "state": "position", "gamma1": 0.97}
     with pytest.raises(ConfigError, match="tip_gamma1 is read by the phase state only"):
         RLConfig(state="position", tip_gamma1=False)
+    # what kgrl train prints of it, for every kind of choice (a given state too)
+    from kgrl.experiments.training import state_message
+
+    assert state_message(RLConfig().state_choice(star)).endswith(
+        "the phase below 12; γ1 0.97: it does not cross itself (below 3))")
+    assert "γ1 0.9: it crosses itself" in state_message(RLConfig(state="phase").state_choice(know))
+    assert state_message(RLConfig(state="position").state_choice(star)) == "state 'position' (γ1 0.97)"
+    assert state_message(RLConfig(state="phase", tip_gamma1=False).state_choice(star)) == "state 'phase' (γ1 0.9)"
 
 
 def test_knowledge_only_policy_over_the_phase(elle):
