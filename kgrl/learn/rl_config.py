@@ -113,20 +113,20 @@ class RLConfig:
     and the knowledge's time stage, tracked along the drawing; :mod:`kgrl.knowledge.phase`):
     sample states, Q, libraries, the reading between states and refinement then carry the
     phase, so a stroke that passes one place twice is drawn on both passes — guided and
-    knowledge-only runs, the naive learner has no stages; or 'auto' (default): 'phase' where
-    the stroke comes back to itself — the knowledge's mean comes within ``auto_distance``
-    units of itself between points more than ``auto_arc`` units apart along it
-    (:func:`kgrl.knowledge.phase.closest_return`): loops that cross themselves, cusps and
-    tips sharper than ~47° — else
-    'position' (and always for the naive learner). :meth:`resolved` applies the rule; a
-    run records the state it chose (``metrics.json``, ``policy.npz``). Why this default:
-    README, "Cursive"."""
-    auto_distance: float = 12.0
-    """'auto': the closest return (units) below which a stroke gets the phase state: a
-    crossing returns to ~0, a sharp tip's legs stay about ``auto_arc·sin(θ/2)`` apart, so 12
-    takes loops, cusps and tips sharper than ~47° and leaves blunter corners and smooth
-    strokes to the position state (README, "Sharp tips: the credit horizon", for why and the
-    suite's values)."""
+    knowledge-only runs, the naive learner has no stages; or 'auto' (default): 'phase' for
+    the guided and knowledge-only policies, 'position' for the naive learner — with
+    ``auto_distance`` > 0 'phase' only where the stroke comes back to itself (below). Why
+    this default: the phase state meets the target on every suite cell the position state
+    meets, and on ten more (README, "The two states side by side"). :meth:`resolved`
+    applies the rule; a run records the state it chose (``metrics.json``, ``policy.npz``)."""
+    auto_distance: float = 0.0
+    """'auto': 0 (default) — the phase state on every stroke; > 0 — the phase state only where
+    the knowledge's mean comes within this many units of itself between points more than
+    ``auto_arc`` units apart along it (:func:`kgrl.knowledge.phase.closest_return`), the
+    position state elsewhere. A crossing returns to ~0, a sharp tip's legs stay about
+    ``auto_arc·sin(θ/2)`` apart; 12 (the default until 2026-12-21) takes loops, cusps and
+    tips sharper than ~47° and leaves the zigzag, blunter corners and smooth strokes to the
+    position state, which cost it the zigzag (README, "The two states side by side")."""
     auto_arc: float = 30.0
     """'auto': how far apart along the mean (units) two points must be to count as a return
     rather than neighbours — longer than a sharp tip's two legs within ``auto_distance``."""
@@ -194,7 +194,8 @@ class RLConfig:
             if changed and self.state not in needs:
                 raise ConfigError(f"{changed[0]} is read by {only} only, and the state is "
                                   f"{self.state!r}", field=changed[0])
-        require(self, "positive", "auto_distance", "auto_arc")
+        require(self, "positive", "auto_arc")
+        require(self, "non_negative", "auto_distance")
         require(self, "non_negative", "phase_band", "phase_back")
         require(self, "at_least_one", "phase_ahead")
         if self.bootstrap not in ("elapsed", "paper"):
@@ -223,11 +224,12 @@ class RLConfig:
         phase state with ``tip_gamma1`` the ``closest_return`` and ``loop_distance``. A run
         records it (``metrics.json``)."""
         back = None
-        if self.state == "auto" or (self.state == "phase" and self.tip_gamma1):
+        if ((self.state == "auto" and (self.auto_distance > 0 or self.tip_gamma1))
+                or (self.state == "phase" and self.tip_gamma1)):
             back = closest_return(know.stages.mean_traj, know.stages.cyclic, self.auto_arc)
         choice = {"given": self.state, "state": self.state}
         if self.state == "auto":
-            phase = self.guided and back < self.auto_distance
+            phase = self.guided and (self.auto_distance == 0 or back < self.auto_distance)
             choice.update(state="phase" if phase else "position", auto_distance=self.auto_distance)
         if back is not None:
             choice["closest_return"] = float(back) if np.isfinite(back) else None

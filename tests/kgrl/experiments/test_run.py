@@ -18,7 +18,8 @@ from kgrl.task.evaluate import EvalConfig
 def tiny(method="guided", iterations=4, record_at=(2, 4), **kw):
     return RunConfig(method=method, record_at=record_at, bc_styles=("fourier", "mlp"),
                      rl=RLConfig(iterations=iterations, n_cone=3, n_local=2, max_steps=25, seed=1,
-                                 refinements=3),  # before iterations 1, 2, 3
+                                 refinements=3,  # before iterations 1, 2, 3
+                                 state="position"),  # the mlp style clones the position state only
                      bc=BCConfig(epochs=30, mlp_epochs=30), eval=EvalConfig(n_starts=60), **kw)
 
 
@@ -135,9 +136,9 @@ def test_pen_down_episodes_are_counted_and_saved(guided_run):
     assert es["rl"] == sum(h["pen_steps"] for h in m["history"]) > 0
     assert es["total"] == sum(v for k, v in es.items() if k != "total")
     pol = load_npz(out / "policy.npz")
-    assert str(pol["state"]) == "position" == m["state"]  # 'auto': the flower never comes back
-    assert m["state_choice"]["given"] == "auto" and m["state_choice"]["closest_return"] > 3
-    assert json.loads((out / "config.json").read_text())["rl"]["state"] == "auto"
+    assert str(pol["state"]) == "position" == m["state"]  # given: the run's mlp style needs it
+    assert m["state_choice"] == {"given": "position", "state": "position", "gamma1": 0.97}
+    assert json.loads((out / "config.json").read_text())["rl"]["state"] == "position"
     assert pol["pen_down"].tolist() == m["final"]["start"]
     assert "from_demos_start" in m["bc"] and "coverage" in m["bc"]["from_demos_start"]
 
@@ -189,17 +190,20 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
 
 
 def test_auto_resolved_to_position_sets_the_phase_options_aside(guided_run):
-    """A flower run with phase options and the 'auto' state: the rule picks the position
-    state, and the phase's options (RL and BC) go back to their defaults instead of making
-    the resolved config invalid."""
+    """A flower run with phase options and the 'auto' state with a threshold (the flower never
+    comes within 12 units of itself): the rule picks the position state, and the phase's
+    options (RL and BC) go back to their defaults instead of making the resolved config
+    invalid. Without a threshold (the default) 'auto' is the phase state."""
     from kgrl.knowledge.extract import Knowledge
 
     out, _ = guided_run
     know = Knowledge.load(out / "knowledge")
-    cfg = RunConfig(rl=RLConfig(phase_radius=30.0), bc=BCConfig(n_anchor=8))
+    cfg = RunConfig(rl=RLConfig(phase_radius=30.0, auto_distance=12.0), bc=BCConfig(n_anchor=8))
     r = cfg.resolved(know)
     assert r.rl.state == "position" and r.rl.phase_radius == RLConfig().phase_radius
-    assert r.bc.n_anchor == BCConfig().n_anchor
+    assert r.bc.n_anchor == BCConfig().n_anchor and r.rl.auto_distance == 0.0
+    r = RunConfig(rl=RLConfig(phase_radius=30.0), bc=BCConfig(n_anchor=8)).resolved(know)
+    assert (r.rl.state, r.rl.phase_radius, r.bc.n_anchor) == ("phase", 30.0, 8)
     assert RunConfig(rl=RLConfig(state="phase", phase_radius=30.0)).resolved(know).rl.phase_radius == 30.0
 
 

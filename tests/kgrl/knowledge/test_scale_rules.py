@@ -97,7 +97,7 @@ def test_the_papers_flower_setting_is_unchanged():
     know = extract_knowledge(demos, KnowledgeConfig(target="stage"), sampling=SamplingConfig(band=0))
     assert (len(know.points), know.stages.n, know.config.t_thre) == (751, 31, 20)
     assert float(know.points.sum()) == 414650.0
-    rl = SampledRL(task, know, RLConfig(iterations=3, seed=0, refinements=0, gamma1=0.9))
+    rl = SampledRL(task, know, RLConfig(iterations=3, seed=0, refinements=0, gamma1=0.9, state="position"))
     for _ in range(3):
         rl.step()
     np.testing.assert_allclose(rl.Q.sum(), 100645.91209473659, rtol=1e-9)

@@ -15,8 +15,9 @@ def know(task):
 
 
 def small(**kw):  # no refinement unless a test asks: most check one iteration's update alone
+    # the paper's position state unless a test asks (the phase state has its own tests)
     return RLConfig(**{"iterations": 5, "n_cone": 4, "n_local": 2, "max_steps": 30,
-                       "refinements": 0, **kw})
+                       "refinements": 0, "state": "position", **kw})
 
 
 def test_config_validation():
