@@ -171,8 +171,10 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
     cfg = RunConfig.from_dict({**d, "bc_styles": ["fourier"], "rl": {**d["rl"], "state": "auto"}})
     said = []
     m = train(tmp_path / "run", cfg, progress=False, log=said.append)
-    assert m["state"] == "phase"  # 'auto': elle crosses itself
-    assert m["state_choice"]["closest_return"] < 1 and "state 'phase' (auto:" in said[0]
+    assert m["state"] == "phase"  # 'auto': the phase state
+    assert m["state_choice"]["closest_return"] < 1 and m["state_choice"]["gamma1"] == 0.9  # a loop
+    assert said[0].startswith("state 'phase' (auto; the demonstrations' mean comes back within 0.")
+    assert said[0].endswith("γ1 0.9: it crosses itself (below 3))")
     meta = json.loads((tmp_path / "run" / "bc_fourier.pt.json").read_text())
     assert meta["input"] == "position+phase"
     for style in ("fourier", "sampled"):
