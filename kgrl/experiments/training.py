@@ -91,10 +91,10 @@ def state_message(choice: dict) -> str:
     where = ("" if back == "absent" else "the demonstrations' mean never comes back to itself"
              if back is None else f"the demonstrations' mean comes back within {back:.1f} units of itself")
     why = []
-    if choice["given"] == "auto" and choice["auto_distance"] > 0:
-        why.append(f"auto: {where}; the phase below {choice['auto_distance']:g}")
-    elif choice["given"] == "auto" and choice["state"] == "position":
+    if choice.get("naive"):
         why.append("auto: the naive learner has no stages")
+    elif choice["given"] == "auto" and choice["auto_distance"] > 0:
+        why.append(f"auto: {where}; the phase below {choice['auto_distance']:g}")
     elif "loop_distance" in choice:
         why.append(("auto; " if choice["given"] == "auto" else "") + where)
     if "loop_distance" in choice:

@@ -113,20 +113,24 @@ class RLConfig:
     and the knowledge's time stage, tracked along the drawing; :mod:`kgrl.knowledge.phase`):
     sample states, Q, libraries, the reading between states and refinement then carry the
     phase, so a stroke that passes one place twice is drawn on both passes — guided and
-    knowledge-only runs, the naive learner has no stages; or 'auto' (default): 'phase' for
-    the guided and knowledge-only policies, 'position' for the naive learner — with
-    ``auto_distance`` > 0 'phase' only where the stroke comes back to itself (below). Why
-    this default: the phase state meets the target on every suite cell the position state
-    meets, and on ten more (README, "The two states side by side"). :meth:`resolved`
-    applies the rule; a run records the state it chose (``metrics.json``, ``policy.npz``)."""
-    auto_distance: float = 0.0
-    """'auto': 0 (default) — the phase state on every stroke; > 0 — the phase state only where
-    the knowledge's mean comes within this many units of itself between points more than
-    ``auto_arc`` units apart along it (:func:`kgrl.knowledge.phase.closest_return`), the
-    position state elsewhere. A crossing returns to ~0, a sharp tip's legs stay about
-    ``auto_arc·sin(θ/2)`` apart; 12 (the default until 2026-12-21) takes loops, cusps and
-    tips sharper than ~47° and leaves the zigzag, blunter corners and smooth strokes to the
-    position state, which cost it the zigzag (README, "The two states side by side")."""
+    knowledge-only runs, the naive learner has no stages; or 'auto' (default): 'phase' where
+    the stroke comes back to itself or turns sharply — the knowledge's mean comes within
+    ``auto_distance`` units of itself between points more than ``auto_arc`` units apart
+    along it (:func:`kgrl.knowledge.phase.closest_return`) — else 'position' (and always for
+    the naive learner). Why this default: on the suite the phase state meets every cell the
+    position state meets and ten more, and where 'auto' leaves the position state (smooth
+    strokes) both meet the target and the position state costs a third less time (README,
+    "The two states side by side"). :meth:`resolved` applies the rule; a run records the
+    state it chose (``metrics.json``, ``policy.npz``)."""
+    auto_distance: float = 24.0
+    """'auto': the closest return (units) below which a stroke gets the phase state; 0 = the
+    phase state on every stroke. A crossing returns to ~0, a corner of interior angle θ to
+    about ``auto_arc·sin(θ/2)``, a smooth stroke to about ``auto_arc`` (the suite: loops
+    0.0–0.5, the heart and the star 7.8–11.6, the zigzag 14.1–16.4, the tick 18.7–20.7, the
+    five smooth strokes 27.1–29.8). 24 takes every loop, cusp and corner sharper than ~105°
+    and leaves smooth strokes to the position state. 12 was the default until 2026-12-21:
+    it left the zigzag to the position state, which missed it (README, "The two states side
+    by side")."""
     auto_arc: float = 30.0
     """'auto': how far apart along the mean (units) two points must be to count as a return
     rather than neighbours — longer than a sharp tip's two legs within ``auto_distance``."""
@@ -231,6 +235,8 @@ class RLConfig:
         if self.state == "auto":
             phase = self.guided and (self.auto_distance == 0 or back < self.auto_distance)
             choice.update(state="phase" if phase else "position", auto_distance=self.auto_distance)
+            if not self.guided:
+                choice["naive"] = True  # no stages: the position state whatever the stroke
         if back is not None:
             choice["closest_return"] = float(back) if np.isfinite(back) else None
         if choice["state"] == "position":

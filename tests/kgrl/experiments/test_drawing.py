@@ -27,9 +27,9 @@ def test_every_stroke_is_a_run_with_its_own_standard(drawing_run):
         assert r["status"] == "done" and r["bc_coverage"] >= 0.9, r
         m = json.loads((drawing_run / s["folder"] / "metrics.json").read_text())
         assert m["bc"]["coverage"] == r["bc_coverage"]
-        assert r["state"] == m["state"] == "phase"  # 'auto': the phase state on every stroke
+        assert r["state"] == m["state"] == "position"  # 'auto': neither stroke comes back to itself
     said = (drawing_run.parent / "train_stdout.txt").read_text()
-    assert "00_wave:" in said and "phase state; BC coverage" in said
+    assert "00_wave:" in said and "position state; BC coverage" in said
     assert len({stroke_seed(0, k) for k in range(50)}) == 50 and stroke_seed(0, 1) == stroke_seed(0, 1)
 
 

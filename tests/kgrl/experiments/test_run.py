@@ -173,7 +173,7 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
     m = train(tmp_path / "run", cfg, progress=False, log=said.append)
     assert m["state"] == "phase"  # 'auto': the phase state
     assert m["state_choice"]["closest_return"] < 1 and m["state_choice"]["gamma1"] == 0.9  # a loop
-    assert said[0].startswith("state 'phase' (auto; the demonstrations' mean comes back within 0.")
+    assert said[0].startswith("state 'phase' (auto: the demonstrations' mean comes back within 0.")
     assert said[0].endswith("γ1 0.9: it crosses itself (below 3))")
     meta = json.loads((tmp_path / "run" / "bc_fourier.pt.json").read_text())
     assert meta["input"] == "position+phase"
@@ -192,10 +192,10 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
 
 
 def test_auto_resolved_to_position_sets_the_phase_options_aside(guided_run):
-    """A flower run with phase options and the 'auto' state with a threshold (the flower never
-    comes within 12 units of itself): the rule picks the position state, and the phase's
-    options (RL and BC) go back to their defaults instead of making the resolved config
-    invalid. Without a threshold (the default) 'auto' is the phase state."""
+    """A flower run with phase options and the 'auto' state (the flower never comes within 24
+    units of itself): the rule picks the position state, and the phase's options (RL and BC)
+    go back to their defaults instead of making the resolved config invalid. Without a
+    threshold (0) 'auto' is the phase state."""
     from kgrl.knowledge.extract import Knowledge
 
     out, _ = guided_run
@@ -203,8 +203,9 @@ def test_auto_resolved_to_position_sets_the_phase_options_aside(guided_run):
     cfg = RunConfig(rl=RLConfig(phase_radius=30.0, auto_distance=12.0), bc=BCConfig(n_anchor=8))
     r = cfg.resolved(know)
     assert r.rl.state == "position" and r.rl.phase_radius == RLConfig().phase_radius
-    assert r.bc.n_anchor == BCConfig().n_anchor and r.rl.auto_distance == 0.0
-    r = RunConfig(rl=RLConfig(phase_radius=30.0), bc=BCConfig(n_anchor=8)).resolved(know)
+    assert r.bc.n_anchor == BCConfig().n_anchor and r.rl.auto_distance == RLConfig().auto_distance
+    assert RunConfig(rl=RLConfig(phase_radius=30.0)).resolved(know).rl.state == "position"
+    r = RunConfig(rl=RLConfig(phase_radius=30.0, auto_distance=0.0), bc=BCConfig(n_anchor=8)).resolved(know)
     assert (r.rl.state, r.rl.phase_radius, r.bc.n_anchor) == ("phase", 30.0, 8)
     assert RunConfig(rl=RLConfig(state="phase", phase_radius=30.0)).resolved(know).rl.phase_radius == 30.0
 

@@ -376,24 +376,25 @@ def test_closest_return_is_zero_for_a_crossing_and_grows_with_a_tips_angle():
         assert ph.closest_return(tip, cyclic=False) == pytest.approx(want, abs=0.6)
 
 
-def test_the_auto_state_is_the_phase_and_with_a_threshold_where_the_stroke_comes_back(elle):
-    """'auto' (default): the phase state for every guided stroke, the position state for the
-    naive learner; with ``auto_distance`` > 0 the phase only where the stroke comes back
-    within it. Red if the default picks the position state anywhere but the naive learner,
-    or the threshold is ignored."""
+def test_the_auto_state_takes_the_phase_where_the_stroke_comes_back_or_turns_sharply(elle):
+    """'auto' (default): the phase state below a closest return of 24 units (loops, cusps,
+    corners), the position state for smooth strokes and the naive learner; 0 = the phase
+    everywhere. Red if the threshold is ignored or moved past a stroke's class."""
     task, know, _ = elle
-    assert RLConfig().state == "auto" and RLConfig().auto_distance == 0
+    assert RLConfig().state == "auto" and RLConfig().auto_distance == 24.0
     assert RLConfig().resolved(know).state == "phase"  # elle crosses itself 4x
     assert RLConfig(method="naive").resolved(know).state == "position"  # no stages
     assert RLConfig(state="position").resolved(know).state == "position"  # a given state stays
     assert RLConfig(auto_distance=0.01).resolved(know).state == "position"  # the rule's threshold
     tc = TaskConfig()
-    for name, state in (("circle", "position"), ("s_curve", "position"), ("tick", "position"),
-                        ("star", "phase")):  # smooth, open, a 60°-ish corner; tips of 36°
+    for name, state, at12 in (("circle", "position", "position"), ("s_curve", "position", "position"),
+                              ("tick", "phase", "position"), ("zigzag", "phase", "position"),
+                              ("star", "phase", "phase")):  # smooth, open, corners of ~60°, tips of 36°
         demos = generate_demos(standard(name, tc), DemoConfig(profile="online", n_demos=6), tc)
         k = extract_knowledge(demos)
-        assert RLConfig(auto_distance=12.0).resolved(k).state == state, name
-        assert RLConfig().resolved(k).state == "phase", name
+        assert RLConfig().resolved(k).state == state, name
+        assert RLConfig(auto_distance=12.0).resolved(k).state == at12, name
+        assert RLConfig(auto_distance=0.0).resolved(k).state == "phase", name
         assert RLConfig(method="naive").resolved(k).state == "position", name
     assert SampledRL(task, know, RLConfig(iterations=2)).pmap is not None  # SampledRL resolves
 
@@ -448,12 +449,12 @@ def test_the_phase_state_learns_a_tip_with_the_longer_horizon_and_a_loop_with_it
     # what kgrl train prints of it, for every kind of choice (a given state too)
     from kgrl.experiments.training import state_message
 
-    assert state_message(RLConfig().state_choice(star)) == (
+    assert state_message(RLConfig(auto_distance=0.0).state_choice(star)) == (
         "state 'phase' (auto; the demonstrations' mean comes back within "
         f"{RLConfig().state_choice(star)['closest_return']:.1f} units of itself; "
         "γ1 0.97: it does not cross itself (below 3))")
-    assert state_message(RLConfig(auto_distance=12.0).state_choice(star)).endswith(
-        "the phase below 12; γ1 0.97: it does not cross itself (below 3))")
+    assert state_message(RLConfig().state_choice(star)).endswith(
+        "the phase below 24; γ1 0.97: it does not cross itself (below 3))")
     assert state_message(RLConfig(method="naive").state_choice(star)) == (
         "state 'position' (auto: the naive learner has no stages; γ1 0.97)")
     assert "γ1 0.9: it crosses itself" in state_message(RLConfig(state="phase").state_choice(know))
