@@ -87,9 +87,9 @@ class _Book:
 def state_message(choice: dict) -> str:
     """The line ``kgrl train`` prints for the state rule's ``choice``
     (:meth:`kgrl.learn.rl_config.RLConfig.state_choice`): the state, and why, and its γ1."""
-    back = choice.get("closest_return", "absent")
-    where = ("" if back == "absent" else "the demonstrations' mean never comes back to itself"
-             if back is None else f"the demonstrations' mean comes back within {back:.1f} units of itself")
+    back = choice.get("closest_return")  # present wherever a branch below reads it
+    where = ("the demonstrations' mean never comes back to itself" if back is None
+             else f"the demonstrations' mean comes back within {back:.1f} units of itself")
     why = []
     if choice.get("naive"):
         why.append("auto: the naive learner has no stages")

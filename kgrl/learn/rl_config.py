@@ -125,12 +125,9 @@ class RLConfig:
     auto_distance: float = 24.0
     """'auto': the closest return (units) below which a stroke gets the phase state; 0 = the
     phase state on every stroke. A crossing returns to ~0, a corner of interior angle θ to
-    about ``auto_arc·sin(θ/2)``, a smooth stroke to about ``auto_arc`` (the suite: loops
-    0.0–0.5, the heart and the star 7.8–11.6, the zigzag 14.1–16.4, the tick 18.7–20.7, the
-    five smooth strokes 27.1–29.8). 24 takes every loop, cusp and corner sharper than ~105°
-    and leaves smooth strokes to the position state. 12 was the default until 2026-12-21:
-    it left the zigzag to the position state, which missed it (README, "The two states side
-    by side")."""
+    about ``auto_arc·sin(θ/2)``, a smooth stroke to about ``auto_arc``; so 24 takes every
+    loop, cusp and corner sharper than ~105° and leaves smooth strokes to the position state
+    (the suite's values and why: README, "The two states side by side")."""
     auto_arc: float = 30.0
     """'auto': how far apart along the mean (units) two points must be to count as a return
     rather than neighbours — longer than a sharp tip's two legs within ``auto_distance``."""
@@ -163,11 +160,11 @@ class RLConfig:
     tips and cusps, not loops — learns with ``gamma1``, the longer credit horizon a detour
     into a tip needs; ``phase_gamma1`` stays for the strokes that cross themselves. Decided
     from the knowledge alone, before the learning (:meth:`resolved`). False:
-    ``phase_gamma1`` on every stroke (runs from before 2026-12-21)."""
+    ``phase_gamma1`` on every stroke (what a run folder from before this option repeats)."""
     loop_distance: float = 3.0
     """Phase state with ``tip_gamma1``: the closest return (units) below which a stroke
-    crosses itself. A crossing comes back to ~0 (the suite's loops: ≤ 0.5 units), a tip of
-    interior angle θ to about ``auto_arc·sin(θ/2)`` (the star's and the heart's: 7.7–11.6)."""
+    crosses itself. A crossing comes back to ~0, a tip of interior angle θ to about
+    ``auto_arc·sin(θ/2)`` (the suite's values: README, "Tips with the longer horizon")."""
     history: bool = False
     """Phase state: an exploration from a state of stage k starts on the canvas the current
     drawing had painted before it reached stage k - history_lag, not on a fresh one
@@ -227,9 +224,8 @@ class RLConfig:
         the mean never comes back) and the ``auto_distance`` it was held against, for the
         phase state with ``tip_gamma1`` the ``closest_return`` and ``loop_distance``. A run
         records it (``metrics.json``)."""
-        back = None
-        if ((self.state == "auto" and (self.auto_distance > 0 or self.tip_gamma1))
-                or (self.state == "phase" and self.tip_gamma1)):
+        back = None  # measured only where a rule reads it (~0.1 s on a word)
+        if (self.state == "auto" and self.auto_distance > 0) or (self.state != "position" and self.tip_gamma1):
             back = closest_return(know.stages.mean_traj, know.stages.cyclic, self.auto_arc)
         choice = {"given": self.state, "state": self.state}
         if self.state == "auto":
