@@ -217,13 +217,13 @@ class Run:
         elif resume:
             raise RunFolderError(f"{self.out}: nothing to resume (no config.json)")
         self.cfg = config or RunConfig()
-        # the stroke and the demonstrations first: a bad file leaves no half-made run behind
-        self.task = task_of(self.cfg)
         kdir = self.out / "knowledge"
         if self.registers and not (kdir / "knowledge.npz").exists():
             from kgrl.experiments.background import import_in_background
 
-            import_in_background("cma")  # it loads scipy.stats: while the demonstrations load
+            import_in_background("cma")  # it loads scipy.stats: while the task and demos load
+        # the stroke and the demonstrations first: a bad file leaves no half-made run behind
+        self.task = task_of(self.cfg)
         saved_demos = self.out / "demos" / "demos.npz"  # a resumed run reads the very same
         self.demos = (load_demos(saved_demos, self.cfg.task) if resume and saved_demos.exists() else
                       load_demos(self.cfg.demos_path, self.cfg.task) if self.cfg.demos_path

@@ -209,8 +209,9 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         resume: continue the run in ``out`` from its last completed iteration.
     """
     t_call = time.perf_counter()
-    torch_bc = import_in_background("kgrl.learn.bc")  # torch, ~1 s: during knowledge and RL
     run = Run(out, config, resume)
+    # torch (~2 s of CPU) after the registration, whose CMA-ES waits for cma: during the RL
+    torch_bc = import_in_background("kgrl.learn.bc")
     cfg, task, know, outp = run.cfg, run.task, run.know, run.out
     choice = run.state_choice
     log(state_message(choice))
