@@ -31,7 +31,7 @@ class BCConfig:
     """Phase state: frequencies of the phase features (sin, cos of π m φ, m = 1..n_phase)."""
     n_anchor: int = 24
     """Phase state: read-outs of the fourier network, one per anchor spread over the phase
-    (:class:`kgrl.learn.bc.PhaseFourierPolicy`)."""
+    (:class:`kgrl.learn.networks.PhaseFourierPolicy`)."""
     n_freq: int = 8
     """Fourier style: frequencies per axis (features: 2 · n_freq²)."""
     n_centres: int = 24

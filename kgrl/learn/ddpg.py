@@ -179,7 +179,7 @@ def warm_up_critic(model, steps: int) -> None:
 
 
 def load_bc_into_actor(model, net) -> None:
-    """Copy a :class:`kgrl.learn.bc.MLPPolicy`'s layers into the DDPG actor and its target (both
+    """Copy a :class:`kgrl.learn.networks.MLPPolicy`'s layers into the DDPG actor and its target (both
     read positions scaled to [-1, 1]², so the weights carry over unchanged)."""
     mu = model.actor.mu
     src = net.net
