@@ -17,7 +17,7 @@ def cmd_experiments(args) -> int:
     res = run_suite(args.out, seeds=args.seeds, methods=args.methods,
                     shapes=tuple(args.shapes) if args.shapes else ("",), preset=preset,
                     backend=args.backend, address=args.address or "", workers=args.workers,
-                    profiles=tuple(args.demo_profiles))
+                    profiles=tuple(args.demo_profiles), progress=not args.no_progress)
     n_fail = sum(r["status"] != "ok" for r in res["runs"])
     print(f"wrote {args.out}/report.md and metrics.json ({res['meta']['wall_time_s']:.0f} s"
           + (f"; {n_fail} run(s) failed, see the report" if n_fail else "") + ")")
@@ -46,4 +46,5 @@ def register(sub, task_parent) -> None:
                    help="local processes, or Ray (pip install 'kgrl[ray]')")
     p.add_argument("--address", default=None, help="Ray cluster address (default: start a local one)")
     p.add_argument("--workers", type=positive_int, default=2, help="parallel runs (local backend / local Ray; default %(default)s)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar over the runs")
     p.set_defaults(func=cmd_experiments)

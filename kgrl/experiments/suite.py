@@ -185,22 +185,30 @@ paper scale: docs/design.md)."""
 
 
 def run_graph(first: list[dict], second: list[dict], backend: str = "local", address: str = "",
-              workers: int = 2) -> list[dict]:
+              workers: int = 2, on_done=None) -> list[dict]:
     """Run ``first``, and each job of ``second`` as soon as the knowledge run it needs is
     done (not after the whole first wave); results in the order ``first + second``.
 
     One scheduling rule for both backends: at most the pool's capacity in flight (``workers``
     processes locally; Ray queues itself), the next one the most expensive that is ready
     (:data:`COST_ORDER`) — a second-wave run (experiment 3) then starts as soon as its
-    knowledge run is done instead of after every queued first-wave run."""
+    knowledge run is done instead of after every queued first-wave run. ``on_done(result)``
+    is called as each run ends (a progress bar)."""
+    on_done = on_done or (lambda result: None)
+
     def ready(job, done):  # experiment 3's input: experiment 5's network and mean return
         k = done.get(job["knowledge_run"])
         return {**job, "knowledge_mean": k["final"]["mean_return"]} if k and k["status"] == "ok" else job
 
+    def run_here(job):
+        result = run_job(job)
+        on_done(result)
+        return result
+
     if backend == "local" and workers <= 1:
-        res = [run_job(j) for j in first]
+        res = [run_here(j) for j in first]
         done = {j["out"]: r for j, r in zip(first, res)}
-        return res + [run_job(ready(j, done)) for j in second]
+        return res + [run_here(ready(j, done)) for j in second]
     if backend not in ("local", "ray"):
         raise ConfigError(f"backend must be 'local' or 'ray', got {backend!r}")
     rank = {m: k for k, m in enumerate(COST_ORDER)}
@@ -219,6 +227,7 @@ def run_graph(first: list[dict], second: list[dict], backend: str = "local", add
                 pool.submit(i, jobs[i])
             for i, res in pool.finished():
                 results[i] = res
+                on_done(res)
                 if i < len(first):
                     done[first[i]["out"]] = res
                 for w, job in list(waiting.items()):  # released: their knowledge run is done
@@ -230,7 +239,7 @@ def run_graph(first: list[dict], second: list[dict], backend: str = "local", add
     finally:
         pool.close()
     for w, job in waiting.items():  # a knowledge run never finished: should not happen
-        results[w] = run_job(ready(job, done))
+        results[w] = run_here(ready(job, done))
     return [results[i] for i in range(len(first) + len(second))]
 
 
@@ -321,8 +330,9 @@ def summarise(results: list[dict]) -> dict:
 
 def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("",), preset: str = "paper",
               backend: str = "local", address: str = "", workers: int = 2, log=print,
-              profiles=("paper",)) -> dict:
-    """Run every job, then write ``metrics.json`` and ``report.md`` in ``out``."""
+              profiles=("paper",), progress: bool = False) -> dict:
+    """Run every job, then write ``metrics.json`` and ``report.md`` in ``out``; ``progress``: a
+    bar over the runs as they end."""
     from kgrl.experiments.report import write_report
     from kgrl.io import atomic_write_json
 
@@ -332,7 +342,17 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("
     first, second = make_jobs(out, methods, seeds, shapes, preset, profiles)
     log(f"{len(first) + len(second)} runs on backend {backend!r} ({workers} workers): "
         f"{len(first)} first, {len(second)} after experiment 5")
-    results = run_graph(first, second, backend, address, workers)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(first) + len(second), desc="runs", unit="run")
+    try:
+        results = run_graph(first, second, backend, address, workers,
+                            on_done=(lambda r: bar.update(1)) if bar is not None else None)
+    finally:
+        if bar is not None:
+            bar.close()
     for r in results:
         f = r.get("final", {})
         score = (f"mean return {f['mean_return']:.0f}" if "mean_return" in f

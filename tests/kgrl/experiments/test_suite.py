@@ -19,13 +19,15 @@ def test_jobs_and_waves(tmp_path):
         make_jobs(tmp_path, ["sac"], [0], [""], "smoke")
 
 
-def test_suite_reports_failures_and_keeps_the_rest(tmp_path):
+def test_suite_reports_failures_and_keeps_the_rest(tmp_path, capsys):
     bad = tmp_path / "bad.csv"  # a valid stroke whose run fails: too long for the step budget
     ys = np.where(np.arange(40) % 2 == 0, 50.0, 450.0)
     bad.write_text("x,y\n" + "\n".join(f"{50 + 12.5 * i},{y}" for i, y in enumerate(ys)) + "\n")
     res = run_suite(tmp_path / "out", seeds=[0], methods=["knowledge", "cmaes"], shapes=("", str(bad)),
-                    preset="smoke", workers=1, log=lambda *a: None)
+                    preset="smoke", workers=1, log=lambda *a: None, progress=True)
     status = {(r["shape"], r["method"]): r["status"] for r in res["runs"]}
+    bar = capsys.readouterr().err.replace("\r", "\n").splitlines()
+    assert any(line.startswith("runs: 100%") and "4/4" in line for line in bar), bar  # every run counted, failed ones too
     assert status[("flower", "knowledge")] == "ok" and status[("flower", "cmaes")] == "ok"
     assert status[("bad", "knowledge")] == "failed"
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
