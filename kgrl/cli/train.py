@@ -307,7 +307,7 @@ def cmd_train_drawing(args) -> int:
     rec = learn_drawing(args.out, strokes, base, drawing_path(args.drawing),
                         dataclass_from_args(DrawingConfig, args, prefix="drawing_"), demos=args.demos,
                         resume=args.resume, backend=args.backend or "local", address=args.address or "",
-                        workers=2 if args.workers is None else args.workers)
+                        workers=2 if args.workers is None else args.workers, progress=not args.no_progress)
     print(f"drawing run in {args.out}: {len(strokes)} strokes, order {rec['order']}")
     for s, r in zip(rec["strokes"], rec["results"]):
         print(f"  {s['folder']}: {s['length']:.0f} units, {'closed' if s['closed'] else 'open'}; "

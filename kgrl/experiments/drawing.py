@@ -70,7 +70,7 @@ def finished(run: Path) -> bool:
 def learn_drawing(out: str | Path, strokes: list[Stroke], base, source: str,
                   drawing: DrawingConfig = DrawingConfig(), demos: str | Path | None = None,
                   resume: bool = False, backend: str = "local", address: str = "", workers: int = 2,
-                  log=print) -> dict:
+                  log=print, progress: bool = False) -> dict:
     """Learn every stroke of a drawing (see the module docstring); returns ``drawing.json``.
 
     Args:
@@ -78,8 +78,9 @@ def learn_drawing(out: str | Path, strokes: list[Stroke], base, source: str,
         base: a :class:`kgrl.experiments.run.RunConfig` every stroke's run starts from.
         source: the drawing file or folder (recorded with its SHA-256).
         demos: a folder with one demonstrations folder per stroke, or None for generated ones.
+        progress: a bar over the strokes as their runs end.
     """
-    from kgrl.experiments.suite import run_jobs
+    from kgrl.experiments.suite import run_bar, run_jobs
     from kgrl.io import atomic_write_bytes, atomic_write_json, read_json
     from kgrl.provenance import provenance
 
@@ -124,7 +125,8 @@ def learn_drawing(out: str | Path, strokes: list[Stroke], base, source: str,
     atomic_write_json(f, {**record, "status": "learning"})
     log(f"drawing: {len(strokes)} strokes, {len(jobs)} to learn "
         f"({len(strokes) - len(jobs)} finished), {workers if backend == 'local' else backend} at a time")
-    results = run_jobs(jobs, backend, address, workers) if jobs else []
+    with run_bar(len(jobs), "strokes", progress) as on_done:  # a bar over the strokes as they end
+        results = run_jobs(jobs, backend, address, workers, on_done) if jobs else []
     failed = [(j["shape"], r.get("error", "")) for j, r in zip(jobs, results) if r.get("status") != "ok"]
     record["results"] = [_result(out / n) for n in names]
     record["status"] = "failed" if failed else "done"

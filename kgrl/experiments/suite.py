@@ -24,6 +24,7 @@ from __future__ import annotations
 import io
 import time
 import traceback
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -173,9 +174,11 @@ def _run(job: dict) -> dict:
             "env_steps": cfg.total_steps + (cfg.warmup_steps if cfg.mode == "guided" else 0)}
 
 
-def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", workers: int = 2) -> list[dict]:
-    """Run independent jobs on a backend; results in the order of ``jobs``."""
-    return run_graph(jobs, [], backend, address, workers) if jobs else []
+def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", workers: int = 2,
+             on_done=None) -> list[dict]:
+    """Run independent jobs on a backend; results in the order of ``jobs`` (``on_done``: as
+    :func:`run_graph`)."""
+    return run_graph(jobs, [], backend, address, workers, on_done) if jobs else []
 
 
 COST_ORDER = ("knowledge", "ddpg_naive", "ddpg_guided", "guided_phase", "naive", "guided", "cmaes")
@@ -328,6 +331,19 @@ def summarise(results: list[dict]) -> dict:
     return out
 
 
+@contextmanager
+def run_bar(total: int, what: str, progress: bool = True):
+    """A tqdm bar of ``total`` runs, yielding the ``on_done`` that advances it (nothing shown
+    with ``progress`` False)."""
+    if not progress or not total:
+        yield None
+        return
+    from tqdm import tqdm
+
+    with tqdm(total=total, desc=what, unit="run") as bar:
+        yield lambda result: bar.update(1)
+
+
 def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("",), preset: str = "paper",
               backend: str = "local", address: str = "", workers: int = 2, log=print,
               profiles=("paper",), progress: bool = False) -> dict:
@@ -342,17 +358,8 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("
     first, second = make_jobs(out, methods, seeds, shapes, preset, profiles)
     log(f"{len(first) + len(second)} runs on backend {backend!r} ({workers} workers): "
         f"{len(first)} first, {len(second)} after experiment 5")
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(first) + len(second), desc="runs", unit="run")
-    try:
-        results = run_graph(first, second, backend, address, workers,
-                            on_done=(lambda r: bar.update(1)) if bar is not None else None)
-    finally:
-        if bar is not None:
-            bar.close()
+    with run_bar(len(first) + len(second), "runs", progress) as on_done:
+        results = run_graph(first, second, backend, address, workers, on_done=on_done)
     for r in results:
         f = r.get("final", {})
         score = (f"mean return {f['mean_return']:.0f}" if "mean_return" in f
@@ -371,5 +378,5 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("
     return {"meta": meta, "summary": summary, "runs": results}
 
 
-__all__ = ["METHODS", "PAPER_METHODS", "PRESETS", "COST_ORDER", "run_job", "run_jobs", "run_graph", "make_jobs",
+__all__ = ["METHODS", "PAPER_METHODS", "PRESETS", "COST_ORDER", "run_job", "run_jobs", "run_graph", "run_bar", "make_jobs",
            "summarise", "run_suite"]

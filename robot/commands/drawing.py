@@ -57,7 +57,8 @@ def demo_drawing_command(args, out: Path, draw_cfg, t0: float) -> int:
     strokes = read_drawing(args.drawing, base.task)
     print(f"[1/2] learning the {len(strokes)} strokes of {args.drawing}, two at a time: "
           "demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
-    rec = learn_drawing(out / "run", strokes, base, drawing_path(args.drawing), resume=resume)
+    rec = learn_drawing(out / "run", strokes, base, drawing_path(args.drawing), resume=resume,
+                        progress=not args.no_progress)
     print("[2/2] drawing them with the simulated Franka Panda, the pen lifted between strokes")
     s = draw_drawing(out / "run", out / "draw", draw_cfg, progress=not args.no_progress)
     for st in s["strokes"]:

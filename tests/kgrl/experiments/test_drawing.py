@@ -33,7 +33,7 @@ def test_every_stroke_is_a_run_with_its_own_standard(drawing_run):
     assert len({stroke_seed(0, k) for k in range(50)}) == 50 and stroke_seed(0, 1) == stroke_seed(0, 1)
 
 
-def test_resume_learns_only_the_unfinished_stroke(drawing_run, tmp_path):
+def test_resume_learns_only_the_unfinished_stroke(drawing_run, tmp_path, capsys):
     import shutil
 
     from kgrl.experiments.drawing import learn_drawing
@@ -48,7 +48,9 @@ def test_resume_learns_only_the_unfinished_stroke(drawing_run, tmp_path):
     d = json.loads((run / "drawing.json").read_text())
     svg = drawing_run.parent / "two.svg"
     rec = learn_drawing(run, read_drawing(svg), RunConfig.from_dict(d["config"]), svg, resume=True,
-                        log=lambda *a: None)
+                        log=lambda *a: None, progress=True)
+    bar = capsys.readouterr().err.replace("\r", "\n").splitlines()
+    assert any(line.startswith("strokes: 100%") and "1/1" in line for line in bar), bar  # the one left
     assert os.stat(run / "00_wave" / "metrics.json").st_mtime_ns == kept  # the finished one is kept
     after = json.loads((run / "01_dot" / "metrics.json").read_text())
     assert after["bc"]["coverage"] == before["bc"]["coverage"]  # resumed to the same result
