@@ -338,9 +338,9 @@ def run_bar(total: int, what: str, progress: bool = True):
     if not progress or not total:
         yield None
         return
-    from tqdm import tqdm
+    from kgrl.progress import progress_bar
 
-    with tqdm(total=total, desc=what, unit="run") as bar:
+    with progress_bar(total=total, desc=what, unit="run") as bar:
         yield lambda result: bar.update(1)
 
 

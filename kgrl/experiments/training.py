@@ -124,11 +124,10 @@ def _learn(run: "Run", k: Learned, prev: dict, pen_steps: dict, progress: bool, 
         log(f"resuming {run.out} after iteration {rl.iteration}")
     iters = range(rl.iteration, cfg.rl.iterations)
     if progress:
-        import tqdm as tqdm_module
-        from tqdm import tqdm
+        from kgrl.progress import progress_bar
 
-        tqdm_module.tqdm.monitor_interval = 0  # no monitor thread: keeps fork (figures) safe
-        iters = tqdm(iters, desc=f"{cfg.method} RL", unit="it", initial=rl.iteration, total=cfg.rl.iterations)
+        iters = progress_bar(iters, desc=f"{cfg.method} RL", unit="it", initial=rl.iteration,
+                             total=cfg.rl.iterations)
     book = _Book(run, prev.get("history", []), prev.get("records", {}), elapsed, t_start, iters)
     # Iteration i's curve point (600 episodes, compiled, GIL released) is computed on the
     # second core while iteration i+1 runs here; the results are those of doing it inline.

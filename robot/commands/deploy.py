@@ -100,10 +100,10 @@ class _Bar:
         if self.off:
             return
         if self.bar is None:
-            from tqdm import tqdm
+            from kgrl.progress import progress_bar
 
-            self.bar = tqdm(total=round(total, 1), desc="stroke", unit="s", bar_format=
-                            "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s of robot time")
+            self.bar = progress_bar(total=round(total, 1), desc="stroke", unit="s", bar_format=
+                                    "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s of robot time")
         self.bar.update(round(t, 1) - self.bar.n)
 
     def close(self) -> None:

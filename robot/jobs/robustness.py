@@ -230,9 +230,9 @@ def robustness(run_dir: str | Path, out: str | Path, config: RobustnessConfig = 
     with ProcessPoolExecutor(n, mp_context=mp.get_context("spawn"), initializer=_init, initargs=init) as ex:
         it = ex.map(trial, jobs)
         if progress:
-            from tqdm import tqdm
+            from kgrl.progress import progress_bar
 
-            it = tqdm(it, total=len(jobs), desc="robustness trials", unit="trial")
+            it = progress_bar(it, total=len(jobs), desc="robustness trials", unit="trial")
         rows = list(it)
     summary = summarise(rows)
     res = {"run": str(run_dir), "controllers": controllers, "kinds": list(kinds), "trials": config.trials,

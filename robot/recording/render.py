@@ -166,9 +166,10 @@ def render_video(scene: Scene, execution, out_mp4: str | Path, template: np.ndar
         with ProcessPoolExecutor(n, mp_context=mp.get_context("spawn")) as ex:
             it = ex.map(_segment, jobs)
             if progress:
-                from tqdm import tqdm
-                it = tqdm(it, total=n, desc=f"render video ({len(frame_t)} frames, {n} processes)",
-                          unit="segment")
+                from kgrl.progress import progress_bar
+
+                it = progress_bar(it, total=n, desc=f"render video ({len(frame_t)} frames, {n} processes)",
+                                  unit="segment")
             list(it)
     _concat([j["out"] for j in jobs], out)
     return {"frames": int(len(frame_t)), "processes": n, "fps": fps, "mp4": str(out)}
