@@ -93,6 +93,9 @@ def _segment(job: dict) -> dict:
     data = mujoco.MjData(m)
     opt = _scene_option()
     m.light_castshadow[:] = 0  # shadows double the frame time; the PNG keeps them
+    # the floor's mirror pass draws the whole scene again for no visible pixel from the video's
+    # camera (measured: the same frame to the byte; 112 -> 68 ms a frame on Mesa's llvmpipe)
+    no_mirror = mujoco.mjtRndFlag.mjRND_REFLECTION
     writer = imageio.get_writer(job["out"], fps=job["fps"], codec="libx264", quality=7,
                                 macro_block_size=8,  # one encoder thread: the cores render
                                 ffmpeg_params=["-preset", "veryfast", "-threads", "1"])
@@ -107,6 +110,7 @@ def _segment(job: dict) -> dict:
         data.qpos[job["pen_qpos"]] = pen_all[i]
         mujoco.mj_forward(m, data)
         renderer.update_scene(data, camera="three_quarter", scene_option=opt)
+        renderer.scene.flags[no_mirror] = 0
         writer.append_data(renderer.render())
     writer.close()
     renderer.close()
@@ -143,7 +147,8 @@ def render_video(scene: Scene, execution, out_mp4: str | Path, template: np.ndar
     joined without re-encoding. Each worker has its own EGL context (spawned, not forked:
     a forked GL context is not safe) and uses the GPU's EGL where one exists; on Mesa's
     software renderer each worker rasterises on one thread (``LP_NUM_THREADS=1``): two such
-    processes render 311 frames in ~10 s here, one process with two threads in ~15 s."""
+    processes render 311 frames in ~10 s here, one process with two threads in ~15 s (before
+    the mirror pass was dropped)."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
