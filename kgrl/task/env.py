@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from kgrl.envs import register_envs  # noqa: F401  (re-exported: kgrl.task.register_envs)
 from kgrl.task.canvas import TaskConfig
 from kgrl.task.core import clip_actions
 from kgrl.task.grid import traverse_segment
@@ -156,13 +157,6 @@ class FlowerDrawEnv(gym.Env):
         from kgrl.task.render import canvas_image
 
         return canvas_image(self.task, paths=[np.array(self._path)])
-
-
-def register_envs() -> None:
-    """Register ``kgrl/FlowerDraw-v0`` (idempotent)."""
-    if "kgrl/FlowerDraw-v0" not in gym.registry:
-        gym.register(id="kgrl/FlowerDraw-v0", entry_point="kgrl.task.env:FlowerDrawEnv",
-                     max_episode_steps=None)  # the env truncates at its stroke's own budget
 
 
 __all__ = ["FlowerDrawEnv", "register_envs"]
