@@ -7,6 +7,8 @@ would then draw inline. Every bar of kgrl and robot/ is made here.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 
 def progress_bar(iterable=None, **kwargs):
     """``tqdm(iterable, **kwargs)`` with ``monitor_interval`` 0 (no monitor thread)."""
@@ -16,4 +18,15 @@ def progress_bar(iterable=None, **kwargs):
     return tqdm.tqdm(iterable, **kwargs)
 
 
-__all__ = ["progress_bar"]
+@contextmanager
+def run_bar(total: int, what: str, progress: bool = True):
+    """A tqdm bar of ``total`` runs, yielding the ``on_done`` that advances it (nothing shown
+    with ``progress`` False)."""
+    if not progress or not total:
+        yield None
+        return
+    with progress_bar(total=total, desc=what, unit="run") as bar:
+        yield lambda result: bar.update(1)
+
+
+__all__ = ["progress_bar", "run_bar"]

@@ -80,7 +80,8 @@ def learn_drawing(out: str | Path, strokes: list[Stroke], base, source: str,
         demos: a folder with one demonstrations folder per stroke, or None for generated ones.
         progress: a bar over the strokes as their runs end.
     """
-    from kgrl.experiments.suite import run_bar, run_jobs
+    from kgrl.experiments.suite import run_jobs
+    from kgrl.progress import run_bar
     from kgrl.io import atomic_write_bytes, atomic_write_json, read_json
     from kgrl.provenance import provenance
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 import io
 import time
 import traceback
-from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -331,19 +330,6 @@ def summarise(results: list[dict]) -> dict:
     return out
 
 
-@contextmanager
-def run_bar(total: int, what: str, progress: bool = True):
-    """A tqdm bar of ``total`` runs, yielding the ``on_done`` that advances it (nothing shown
-    with ``progress`` False)."""
-    if not progress or not total:
-        yield None
-        return
-    from kgrl.progress import progress_bar
-
-    with progress_bar(total=total, desc=what, unit="run") as bar:
-        yield lambda result: bar.update(1)
-
-
 def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("",), preset: str = "paper",
               backend: str = "local", address: str = "", workers: int = 2, log=print,
               profiles=("paper",), progress: bool = False) -> dict:
@@ -351,6 +337,7 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("
     bar over the runs as they end."""
     from kgrl.experiments.report import write_report
     from kgrl.io import atomic_write_json
+    from kgrl.progress import run_bar
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -378,5 +365,5 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("
     return {"meta": meta, "summary": summary, "runs": results}
 
 
-__all__ = ["METHODS", "PAPER_METHODS", "PRESETS", "COST_ORDER", "run_job", "run_jobs", "run_graph", "run_bar", "make_jobs",
+__all__ = ["METHODS", "PAPER_METHODS", "PRESETS", "COST_ORDER", "run_job", "run_jobs", "run_graph", "make_jobs",
            "summarise", "run_suite"]

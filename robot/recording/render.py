@@ -93,8 +93,8 @@ def _segment(job: dict) -> dict:
     data = mujoco.MjData(m)
     opt = _scene_option()
     m.light_castshadow[:] = 0  # shadows double the frame time; the PNG keeps them
-    # the floor's mirror pass draws the whole scene again for no visible pixel from the video's
-    # camera (measured: the same frame to the byte; 112 -> 68 ms a frame on Mesa's llvmpipe)
+    # the floor's mirror pass draws the whole scene a second time and changes no pixel seen
+    # from the video's camera (README, Benchmarks: the same MP4 without it, faster)
     no_mirror = mujoco.mjtRndFlag.mjRND_REFLECTION
     writer = imageio.get_writer(job["out"], fps=job["fps"], codec="libx264", quality=7,
                                 macro_block_size=8,  # one encoder thread: the cores render
@@ -147,8 +147,7 @@ def render_video(scene: Scene, execution, out_mp4: str | Path, template: np.ndar
     joined without re-encoding. Each worker has its own EGL context (spawned, not forked:
     a forked GL context is not safe) and uses the GPU's EGL where one exists; on Mesa's
     software renderer each worker rasterises on one thread (``LP_NUM_THREADS=1``): two such
-    processes render 311 frames in ~10 s here, one process with two threads in ~15 s (before
-    the mirror pass was dropped)."""
+    processes are faster here than one process with two threads."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 

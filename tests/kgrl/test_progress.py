@@ -5,9 +5,8 @@ import sys
 
 CHECK = """
 import threading
-from kgrl.progress import progress_bar
+from kgrl.progress import progress_bar, run_bar
 from kgrl.experiments.background import in_background
-from kgrl.experiments.suite import run_bar
 
 for _ in progress_bar(range(3), desc="x"):
     pass
