@@ -25,7 +25,7 @@ AUTO_FIELDS = ("auto_distance",)
 
 PHASE_FIELDS = ("phase_radius", "phase_band", "phase_ahead", "phase_heading", "phase_back",
                 "phase_travel", "history", "history_lag", "phase_gamma1", "tip_gamma1",
-                "loop_distance", "auto_arc")
+                "loop_distance", "auto_arc", "skip_delay")
 """The :class:`RLConfig` fields only the phase state reads (``auto_arc``: and the ``'auto'``
 state's rule, :func:`kgrl.knowledge.phase.closest_return`'s arc)."""
 
@@ -172,6 +172,11 @@ class RLConfig:
     README, "Cursive"."""
     history_lag: int = 1
     """Phase state: stages behind a state whose cells still pay in its explorations."""
+    skip_delay: bool = False
+    """Phase state: eq. 10 delays the later stage's Q by max(τ, P/ℓ) steps, P the units of
+    the knowledge's mean between the rollout's start state and the state it reached, ℓ the
+    action length — a rollout that cut across part of the stroke (a retraced spike's way up
+    and down) delays what follows as much as drawing it would; False: by τ alone."""
     resample_knowledge: bool = True
     """Redraw a_know's random target time (eq. 6) every iteration for the cone anchors."""
     seed: int = 0

@@ -210,11 +210,36 @@ class SampledRL:
         ok = hit >= 0
         boot = cfg.gamma2 * self.Q[np.maximum(hit, 0)]
         if cfg.bootstrap == "elapsed":
-            boot = boot * cfg.discount ** tau
+            boot = boot * cfg.discount ** self._delay(ia, R, tau, hit)
         # an open stroke's last stage: plain discounted return, no bootstrap, no punishment
         G = np.where(ok, G + boot, np.where(terminal, G, -cfg.r_punish))
         return {"G": G.reshape(m, R), "pen_steps": steps, "success": ok.reshape(m, R),
                 "tau": tau.reshape(m, R), "hit": hit.reshape(m, R)}
+
+    def _delay(self, ia: np.ndarray, R: int, tau: np.ndarray, hit: np.ndarray) -> np.ndarray:
+        r"""Steps by which eq. 10 delays the later stage's Q: the rollout's :math:`\tau`, or
+        with ``skip_delay`` (phase state) :math:`\max(\tau, P / \ell)`, :math:`P` the units of
+        the knowledge's mean from the start state to the state reached (:meth:`_arc`) and
+        :math:`\ell` the action length: a rollout that cut across part of the stroke — the
+        way up and down a retraced spike — delays the rest as much as drawing it would have,
+        so the cut no longer pays for skipping it (README, "Cursive")."""
+        if self.pmap is None or not self.cfg.skip_delay:
+            return tau
+        pm = self.pmap
+        arc = self._arc()
+        ok = hit >= 0
+        P = arc[np.maximum(hit, 0)] - np.repeat(arc[ia], R)
+        total = float(pm.stage_len.sum())
+        P = np.mod(P, total) if pm.cyclic else np.maximum(P, 0.0)
+        length = self.cfg.action_length or self.task.config.max_step
+        return np.where(ok, np.maximum(tau, P / length), tau)
+
+    def _arc(self) -> np.ndarray:
+        """``(n,)`` units along the knowledge's mean of every sample state: the start of its
+        stage plus how far into it its position lies (:meth:`PhaseMap.walked_at`)."""
+        pm = self.pmap
+        start = np.concatenate([[0.0], np.cumsum(pm.stage_len)])[self.stage]
+        return start + pm.walked_at(self.stage, self.points)
 
     def _rollouts_phase(self, core, acts, s0, terminal, G, tau, hit) -> int:
         """:meth:`rollouts` over the memory state: each rollout starts with its state's phase,

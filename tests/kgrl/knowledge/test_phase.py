@@ -1,5 +1,7 @@
 """The memory state: the phase tracker, the reading per pass, and loops drawn with it."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -419,6 +421,47 @@ def test_each_state_discounts_by_its_own_gamma1(elle):
     RLConfig(state="phase", gamma1=0.95)  # read on a stroke that does not cross itself
     with pytest.raises(ConfigError, match="phase_gamma1 is read by the phase state only"):
         RLConfig(state="position", phase_gamma1=0.95)
+
+
+def test_a_rollout_that_cuts_across_the_stroke_delays_the_rest_as_if_it_had_drawn_it(elle):
+    """``skip_delay``: eq. 10's bootstrap is delayed by max(τ, P/ℓ) steps, P the units of the
+    mean between the start state and the state reached. Each state's place along the mean
+    agrees with the mean's own length (red if it reads the stage's start alone, or the wrong
+    stage); a rollout that reached a state far along in few steps is delayed by P/ℓ, a slow
+    one by its τ, a punished one not at all; without the option nothing changes."""
+    task, know, _ = elle
+    cfg = RLConfig(state="phase", skip_delay=True, iterations=2, refinements=0, curriculum_iters=0)
+    rl = SampledRL(task, know, cfg)
+    m, st = know.stages.mean_traj, know.stages.step_stage
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(m, axis=0), axis=1))])
+    t = np.arange(3, len(m) - 3, 5)
+    probe = SampledRL.__new__(SampledRL)
+    probe.pmap, probe.points, probe.stage = rl.pmap, m[t], st[t]
+    np.testing.assert_allclose(probe._arc(), along[t], atol=2.5)
+    arc = rl._arc()
+    i = int(np.argmin(np.linalg.norm(rl.points - know.start, axis=1)))
+    j = int(np.argmax(np.where(rl.stage == rl.stage[i] + 2, arc, -np.inf)))
+    P = arc[j] - arc[i]
+    assert P > 20.0
+    d = rl._delay(np.array([i]), 3, np.array([1, 200, 1]), np.array([j, j, -1]))
+    np.testing.assert_allclose(d, [P / 4.0, 200, 1])
+    # eq. 10 with it: the same rollouts (the option draws nothing), the bootstrap delayed
+    plain = SampledRL(task, know, replace(cfg, skip_delay=False))
+    ia = np.flatnonzero(rl.active_from <= 0)
+    first, _ = rl.candidates(ia)
+    assert np.array_equal(first, plain.candidates(ia)[0])
+    rl.Q[:] = plain.Q[:] = 1000.0
+    a, b = rl.rollouts(ia, first), plain.rollouts(ia, first)
+    assert np.array_equal(a["tau"], b["tau"]) and np.array_equal(a["hit"], b["hit"])
+    delay = rl._delay(ia, first.shape[1], a["tau"].ravel(), a["hit"].ravel()).reshape(a["tau"].shape)
+    ok = a["success"]
+    np.testing.assert_allclose(a["G"] - b["G"], np.where(ok, 0.9 * 1000.0 * (0.9 ** delay - 0.9 ** a["tau"]), 0.0),
+                               atol=1e-6)
+    assert (a["G"] <= b["G"] + 1e-9).all() and (delay[ok] > a["tau"][ok]).any()
+    assert np.array_equal(plain._delay(ia, first.shape[1], a["tau"].ravel(), a["hit"].ravel()),
+                          a["tau"].ravel())
+    with pytest.raises(ConfigError, match="skip_delay is read by the phase state only"):
+        RLConfig(state="position", skip_delay=True)
 
 
 def test_the_phase_state_learns_a_tip_with_the_longer_horizon_and_a_loop_with_its_own(elle):
