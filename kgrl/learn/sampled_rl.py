@@ -218,9 +218,10 @@ class SampledRL:
 
     def _delay(self, ia: np.ndarray, R: int, tau: np.ndarray, hit: np.ndarray) -> np.ndarray:
         r"""Steps by which eq. 10 delays the later stage's Q: the rollout's :math:`\tau`, or
-        with ``skip_delay`` (phase state) :math:`\max(\tau, P / \ell)`, :math:`P` the units of
-        the knowledge's mean from the start state to the state reached (:meth:`_arc`) and
-        :math:`\ell` the action length: a rollout that cut across part of the stroke — the
+        with ``skip_delay`` (phase state) :math:`P / \ell + c\,(\tau - P / \ell)^+`, :math:`P`
+        the units of the knowledge's mean from the start state to the state reached
+        (:meth:`_arc`), :math:`\ell` the action length and :math:`c` = ``detour_cost``
+        (1: :math:`\max(\tau, P / \ell)`): a rollout that cut across part of the stroke — the
         way up and down a retraced spike — delays the rest as much as drawing it would have,
         so the cut no longer pays for skipping it (README, "Cursive")."""
         if self.pmap is None or not self.cfg.skip_delay:
@@ -232,7 +233,8 @@ class SampledRL:
         total = float(pm.stage_len.sum())
         P = np.mod(P, total) if pm.cyclic else np.maximum(P, 0.0)
         length = self.cfg.action_length or self.task.config.max_step
-        return np.where(ok, np.maximum(tau, P / length), tau)
+        skipped = P / length
+        return np.where(ok, skipped + self.cfg.detour_cost * np.maximum(tau - skipped, 0.0), tau)
 
     def _arc(self) -> np.ndarray:
         """``(n,)`` units along the knowledge's mean of every sample state: the start of its
