@@ -164,8 +164,14 @@ class RunConfig:
                 - set(dm) == {"offset_room", "offset_slope"}):  # a whole config.json from before the eased offset
             d = {**d, "demo": {**dm, "offset_room": OLD_OFFSET_ROOM}}
         r = d.get("rl")
-        if isinstance(r, dict) and set(RLConfig.__dataclass_fields__) - set(r) == {"tip_gamma1", "loop_distance"}:
-            d = {**d, "rl": {**r, "tip_gamma1": False}}  # a whole config.json from before the tip rule
+        if isinstance(r, dict):  # a whole config.json from before these rules runs as it ran
+            missing = set(RLConfig.__dataclass_fields__) - set(r)
+            phase = r.get("state") != "position"  # the position state reads neither
+            if phase and missing - set(LATER_RL) == {"tip_gamma1", "loop_distance"}:
+                r = {**r, "tip_gamma1": False}
+            if phase and "rescue" in missing and missing <= {"tip_gamma1", "loop_distance", *LATER_RL}:
+                r = {**r, "rescue": False}
+            d = {**d, "rl": r}
         b = d.get("bc")
         if isinstance(b, dict) and set(BCConfig.__dataclass_fields__) - set(b) == {"repair_start"}:
             d = {**d, "bc": {**b, "repair_start": False}}  # a whole config.json from before it
@@ -173,6 +179,10 @@ class RunConfig:
                   tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
         return dataclass_from_dict(cls, kw, source)
 
+
+LATER_RL = ("skip_delay", "rescue")
+""":class:`RLConfig` fields added after the tip rule (2026-12-21): a config.json without them
+is from before them; ``rescue`` is then off (the others' defaults repeat what it ran)."""
 
 OLD_OFFSET_ROOM = 1e9
 """``demo.offset_room`` of a config.json written before the paper profile's offset eased where

@@ -25,7 +25,7 @@ AUTO_FIELDS = ("auto_distance",)
 
 PHASE_FIELDS = ("phase_radius", "phase_band", "phase_ahead", "phase_heading", "phase_back",
                 "phase_travel", "history", "history_lag", "phase_gamma1", "tip_gamma1",
-                "loop_distance", "auto_arc", "skip_delay", "detour_cost")
+                "loop_distance", "auto_arc", "skip_delay", "rescue")
 """The :class:`RLConfig` fields only the phase state reads (``auto_arc``: and the ``'auto'``
 state's rule, :func:`kgrl.knowledge.phase.closest_return`'s arc)."""
 
@@ -177,10 +177,15 @@ class RLConfig:
     the knowledge's mean between the rollout's start state and the state it reached, ℓ the
     action length — a rollout that cut across part of the stroke (a retraced spike's way up
     and down) delays what follows as much as drawing it would; False: by τ alone."""
-    detour_cost: float = 1.0
-    """Phase state with ``skip_delay``: the delay is P/ℓ + detour_cost·(τ − P/ℓ)⁺ steps — a
-    step that does not move along the mean (an excursion past where the mean turns, and back)
-    delays the rest by this share of a step; 1 = max(τ, P/ℓ)."""
+    rescue: bool = True
+    """Phase state: a state none of whose explorations reached a later stage this iteration
+    (all punished) takes its knowledge action again, instead of keeping its own. Why: the
+    learned actions of neighbouring states can come to turn the pen in a circle (seen at a
+    b's spike, where the knowledge's mean turns below the tip); every exploration there is
+    one action and then the current policy, falls back into the circle and is punished, and
+    eq. 11 keeps the circle for the rest of the run — the drawing stands still there (README,
+    "Cursive", measured). False: eq. 11 alone (what a run folder from before this option
+    repeats)."""
     resample_knowledge: bool = True
     """Redraw a_know's random target time (eq. 6) every iteration for the cone anchors."""
     seed: int = 0
@@ -215,7 +220,7 @@ class RLConfig:
         require(self, "non_negative", "n_cone", "n_local", "r_punish", "local_angle",
                 "local_length", "action_length", "curriculum_iters", "refinements", "seed")
         require(self, "positive", "refine_spacing")
-        require(self, "fraction", "alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2", "phase_gamma1", "detour_cost")
+        require(self, "fraction", "alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2", "phase_gamma1")
         if (self.state == "phase" and not self.tip_gamma1
                 and self.gamma1 != defaults(RLConfig, ("gamma1",))["gamma1"]):
             raise ConfigError("gamma1 is read by the position state and, with tip_gamma1, by "

@@ -24,7 +24,11 @@ Every sample point :math:`s` holds a deterministic action :math:`a^s`, an action
    :math:`Q_s \leftarrow (1-\alpha_Q)Q_s + \alpha_Q G_{dom}` (``q_target``); the library
    (eq. 12): a local exploration blends its parent entry's value towards what it earned, and
    its action towards the explored one if that earned more; then the library keeps the best
-   ``library_size`` of itself ∪ this iteration's unpunished candidates.
+   ``library_size`` of itself ∪ this iteration's unpunished candidates. With ``rescue``
+   (phase state, our addition) a state none of whose candidates reached a later stage
+   takes its knowledge action again: where the learned actions of neighbouring states
+   have come to turn the pen in a circle, every candidate (one action, then the current
+   policy) falls back into the circle and is punished, so eq. 11 alone never leaves it.
 
 Near-demonstration regions are learned first (Figure 6): a point becomes active at
 iteration ``curriculum_iters · rank / n``, ``rank`` its distance rank to the demonstrations.
@@ -218,10 +222,9 @@ class SampledRL:
 
     def _delay(self, ia: np.ndarray, R: int, tau: np.ndarray, hit: np.ndarray) -> np.ndarray:
         r"""Steps by which eq. 10 delays the later stage's Q: the rollout's :math:`\tau`, or
-        with ``skip_delay`` (phase state) :math:`P / \ell + c\,(\tau - P / \ell)^+`, :math:`P`
-        the units of the knowledge's mean from the start state to the state reached
-        (:meth:`_arc`), :math:`\ell` the action length and :math:`c` = ``detour_cost``
-        (1: :math:`\max(\tau, P / \ell)`): a rollout that cut across part of the stroke — the
+        with ``skip_delay`` (phase state) :math:`\max(\tau, P / \ell)`, :math:`P` the units of
+        the knowledge's mean from the start state to the state reached (:meth:`_arc`) and
+        :math:`\ell` the action length: a rollout that cut across part of the stroke — the
         way up and down a retraced spike — delays the rest as much as drawing it would have,
         so the cut no longer pays for skipping it (README, "Cursive")."""
         if self.pmap is None or not self.cfg.skip_delay:
@@ -233,8 +236,7 @@ class SampledRL:
         total = float(pm.stage_len.sum())
         P = np.mod(P, total) if pm.cyclic else np.maximum(P, 0.0)
         length = self.cfg.action_length or self.task.config.max_step
-        skipped = P / length
-        return np.where(ok, skipped + self.cfg.detour_cost * np.maximum(tau - skipped, 0.0), tau)
+        return np.where(ok, np.maximum(tau, P / length), tau)
 
     def _arc(self) -> np.ndarray:
         """``(n,)`` units along the knowledge's mean of every sample state: the start of its
@@ -384,6 +386,8 @@ class SampledRL:
         # eq. 11 and the Q update
         a = self.a.copy()  # a new array: the cached policy field belongs to the old one
         a[ia] = self._renorm((1 - cfg.alpha_a) * self.a[ia] + cfg.alpha_a * a_dom)
+        stuck = ia[(G <= -cfg.r_punish).all(axis=1)] if self.pmap is not None and cfg.rescue else ia[:0]
+        a[stuck] = self._renorm(self.a_know[stuck])
         self.a = a
         g_q = G[:, 0] if cfg.q_target == "current" else g_dom
         self.Q[ia] = (1 - cfg.alpha_q) * self.Q[ia] + cfg.alpha_q * g_q
@@ -392,7 +396,8 @@ class SampledRL:
         self.last_stats = {"active": int(len(ia)), "pen_steps": int(ro["pen_steps"]) + drawn,
                            "rollouts": int(G.size), "success_rate": float(ro["success"].mean()),
                            "mean_Q": float(self.Q[ia].mean()), "mean_G_dom": float(g_dom.mean()),
-                           "refined": added, "n_points": int(len(self.points))}
+                           "refined": added, "n_points": int(len(self.points)),
+                           "rescued": int(len(stuck))}
         return self.last_stats
 
     def _update_library(self, ia, first, G, parent) -> None:

@@ -245,6 +245,22 @@ def test_a_config_from_before_the_tip_rule_learns_with_the_phase_gamma1_everywhe
     assert RunConfig.from_dict({"rl": {"n_cone": 5}}).rl.tip_gamma1 is True
 
 
+def test_a_config_from_before_the_rescue_learns_without_it():
+    from kgrl.experiments.run import LATER_RL
+
+    d = RunConfig().to_dict()
+    for f in LATER_RL:
+        del d["rl"][f]
+    assert RunConfig.from_dict(d).rl.rescue is False  # the run repeated as it ran
+    del d["rl"]["tip_gamma1"], d["rl"]["loop_distance"]  # and from before the tip rule too
+    old = RunConfig.from_dict(d).rl
+    assert old.rescue is False and old.tip_gamma1 is False
+    d["rl"]["state"] = "position"  # the position state never read it
+    assert RunConfig.from_dict(d).rl.rescue is True
+    assert RunConfig().rl.rescue is True
+    assert RunConfig.from_dict({"rl": {"n_cone": 5}}).rl.rescue is True  # a user's partial table
+
+
 def test_a_config_from_before_the_eased_offset_repeats_its_demonstrations():
     from kgrl.experiments.run import OLD_OFFSET_ROOM
 

@@ -464,6 +464,47 @@ def test_a_rollout_that_cuts_across_the_stroke_delays_the_rest_as_if_it_had_draw
         RLConfig(state="position", skip_delay=True)
 
 
+def test_a_state_whose_every_exploration_is_punished_takes_its_knowledge_action_again(elle):
+    """``rescue``: around a point of the stroke the learned actions are set to pull the pen
+    into a circle (as the words' b-spikes came to). Every exploration there (one action, then
+    the current policy) is caught and punished; with the rescue those states take their
+    knowledge action, without it eq. 11 keeps the circle. Red if the rescue is off, resets
+    states that reached a later stage, or is read by the position state."""
+    task, know, _ = elle
+    cfg = RLConfig(state="phase", iterations=2, refinements=0, curriculum_iters=0, max_steps=30)
+    m = know.stages.mean_traj
+    c = m[len(m) // 2]
+
+    def trapped(config):
+        rl = SampledRL(task, know, config)
+        r = rl.points - c
+        near = np.linalg.norm(r, axis=1) < 25.0
+        inward = -r / np.maximum(np.linalg.norm(r, axis=1, keepdims=True), 1e-9)
+        swirl = np.stack([-r[:, 1], r[:, 0]], 1) / np.maximum(np.linalg.norm(r, axis=1, keepdims=True), 1e-9)
+        a = rl.a.copy()
+        a[near] = 4.0 * (0.8 * inward[near] + 0.6 * swirl[near])
+        rl.a = a
+        return rl, near
+
+    rl, near = trapped(cfg)
+    before = rl.a.copy()
+    stats = rl.step()
+    know_a = 4.0 * rl.a_know / np.linalg.norm(rl.a_know, axis=1, keepdims=True)
+    reset = np.isclose(rl.a, know_a).all(axis=1)
+    stuck = np.isclose(rl.Q, -500.0)  # Q 0 → α_Q·(−R_punish): every exploration punished
+    assert stats["rescued"] == stuck.sum() > 0 and stuck[near].mean() > 0.5
+    assert reset[stuck].all()
+    # near the circle, a state that reached a later stage keeps its own (blended) action
+    assert np.array_equal(reset[near], stuck[near])
+    off, _ = trapped(replace(cfg, rescue=False))
+    off.step()
+    caught = np.isclose(off.Q, -500.0) & near
+    assert caught.sum() == (stuck & near).sum()  # the same explorations, caught the same
+    np.testing.assert_allclose(off.a[caught], before[caught])  # eq. 11 alone keeps the circle
+    with pytest.raises(ConfigError, match="rescue is read by the phase state only"):
+        RLConfig(state="position", rescue=False)
+
+
 def test_the_phase_state_learns_a_tip_with_the_longer_horizon_and_a_loop_with_its_own(elle):
     """``tip_gamma1``: a phase-state stroke that does not cross itself (the star: tips, closest
     return ~10 units) learns with ``gamma1``, one that does (elle) with ``phase_gamma1``; the
