@@ -234,7 +234,9 @@ class SampledRL:
         ok = hit >= 0
         P = arc[np.maximum(hit, 0)] - np.repeat(arc[ia], R)
         total = float(pm.stage_len.sum())
-        P = np.mod(P, total) if pm.cyclic else np.maximum(P, 0.0)
+        if pm.cyclic:  # the shorter way round: a state reached is ahead, never a turn on
+            P = np.mod(P + total / 2, total) - total / 2
+        P = np.maximum(P, 0.0)  # a state read a little behind the start: no skip
         length = self.cfg.action_length or self.task.config.max_step
         return np.where(ok, np.maximum(tau, P / length), tau)
 

@@ -464,6 +464,24 @@ def test_a_rollout_that_cuts_across_the_stroke_delays_the_rest_as_if_it_had_draw
         RLConfig(state="position", skip_delay=True)
 
 
+def test_round_a_closed_strokes_seam_the_skip_is_the_short_way_round():
+    """On a closed stroke a state just past the seam is a few units ahead of one just before
+    it, and a state read a little behind the start skips nothing (red if P is taken modulo
+    the stroke's length alone: a whole turn, ~150 steps of delay)."""
+    tc = TaskConfig()
+    task = Task(tc, standard("heart", tc))
+    know = extract_knowledge(generate_demos(task.standard, DemoConfig(profile="online", n_demos=6), tc))
+    rl = SampledRL(task, know, RLConfig(state="phase", skip_delay=True, iterations=2, refinements=0))
+    arc, total = rl._arc(), float(rl.pmap.stage_len.sum())
+    i = int(np.argmax(np.where(rl.stage == know.stages.n - 1, arc, -np.inf)))  # just before the seam
+    j = int(np.argmin(np.where(rl.stage == 0, arc, np.inf)))  # just past it
+    d = rl._delay(np.array([i]), 2, np.array([3, 3]), np.array([j, i]))
+    np.testing.assert_allclose(d, [max(3.0, (arc[j] + total - arc[i]) / 4.0), 3.0])
+    assert d[0] < 10
+    k = int(np.argmin(np.abs(arc - (arc[i] - 2.0))))  # 2 units behind: no skip, τ alone
+    assert rl._delay(np.array([i]), 1, np.array([3]), np.array([k]))[0] == 3.0
+
+
 def test_a_state_whose_every_exploration_is_punished_takes_its_knowledge_action_again(elle):
     """``rescue``: around a point of the stroke the learned actions are set to pull the pen
     into a circle (as the words' b-spikes came to). Every exploration there (one action, then
