@@ -202,6 +202,13 @@ class PhaseMap:
         start = np.concatenate([[0.0], np.cumsum(self.stage_len)])[phase]
         return np.where(e >= 0, np.maximum(self.ent_arc[np.maximum(e, 0)] - start, 0.0), 0.0)
 
+    def arc_at(self, phase: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        """``(n,)`` units along the ProMP mean of pens at ``pos`` with ``phase``: the start of
+        their stage plus how far into it they are (:meth:`walked_at`)."""
+        phase = np.asarray(phase, dtype=np.int64).reshape(-1)
+        start = np.concatenate([[0.0], np.cumsum(self.stage_len)])[phase]
+        return start + self.walked_at(phase, pos)
+
     def row_of(self, phase: np.ndarray, pos: np.ndarray) -> np.ndarray:
         """The reading row of pens at ``pos (n, 2)`` that have ``phase (n,)``: their cell's
         entry of that stage, or the cell (a far cell, or no entry of that stage)."""

@@ -18,7 +18,8 @@ Every sample point :math:`s` holds a deterministic action :math:`a^s`, an action
    :math:`\gamma_2 Q_{s'}`; without the elapsed-time factor :math:`\gamma_1^\tau` zigzagging
    inside the line pays (it earns the same cells while the discount no longer shrinks the
    bootstrap) and Q inflates, so ``bootstrap="elapsed"`` is the
-   default and ``"paper"`` the literal reading.
+   default and ``"paper"`` the literal reading. With ``skip_delay`` (phase state) the
+   elapsed time is at least the mean's length the rollout passed over (:meth:`SampledRL._delay`).
 4. **update**: :math:`a_{dom}` = the best candidate; :math:`a^s \leftarrow (1-\alpha_a)a^s +
    \alpha_a a_{dom}` (eq. 11), renormalised to ``action_length``;
    :math:`Q_s \leftarrow (1-\alpha_Q)Q_s + \alpha_Q G_{dom}` (``q_target``); the library
@@ -223,14 +224,14 @@ class SampledRL:
     def _delay(self, ia: np.ndarray, R: int, tau: np.ndarray, hit: np.ndarray) -> np.ndarray:
         r"""Steps by which eq. 10 delays the later stage's Q: the rollout's :math:`\tau`, or
         with ``skip_delay`` (phase state) :math:`\max(\tau, P / \ell)`, :math:`P` the units of
-        the knowledge's mean from the start state to the state reached (:meth:`_arc`) and
+        the knowledge's mean from the start state to the state reached (:meth:`PhaseMap.arc_at`) and
         :math:`\ell` the action length: a rollout that cut across part of the stroke — the
         way up and down a retraced spike — delays the rest as much as drawing it would have,
         so the cut no longer pays for skipping it (README, "Cursive")."""
         if self.pmap is None or not self.cfg.skip_delay:
             return tau
         pm = self.pmap
-        arc = self._arc()
+        arc = pm.arc_at(self.stage, self.points)  # each state's place along the mean
         ok = hit >= 0
         P = arc[np.maximum(hit, 0)] - np.repeat(arc[ia], R)
         total = float(pm.stage_len.sum())
@@ -239,13 +240,6 @@ class SampledRL:
         P = np.maximum(P, 0.0)  # a state read a little behind the start: no skip
         length = self.cfg.action_length or self.task.config.max_step
         return np.where(ok, np.maximum(tau, P / length), tau)
-
-    def _arc(self) -> np.ndarray:
-        """``(n,)`` units along the knowledge's mean of every sample state: the start of its
-        stage plus how far into it its position lies (:meth:`PhaseMap.walked_at`)."""
-        pm = self.pmap
-        start = np.concatenate([[0.0], np.cumsum(pm.stage_len)])[self.stage]
-        return start + pm.walked_at(self.stage, self.points)
 
     def _rollouts_phase(self, core, acts, s0, terminal, G, tau, hit) -> int:
         """:meth:`rollouts` over the memory state: each rollout starts with its state's phase,

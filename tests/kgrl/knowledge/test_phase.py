@@ -435,10 +435,8 @@ def test_a_rollout_that_cuts_across_the_stroke_delays_the_rest_as_if_it_had_draw
     m, st = know.stages.mean_traj, know.stages.step_stage
     along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(m, axis=0), axis=1))])
     t = np.arange(3, len(m) - 3, 5)
-    probe = SampledRL.__new__(SampledRL)
-    probe.pmap, probe.points, probe.stage = rl.pmap, m[t], st[t]
-    np.testing.assert_allclose(probe._arc(), along[t], atol=2.5)
-    arc = rl._arc()
+    np.testing.assert_allclose(rl.pmap.arc_at(st[t], m[t]), along[t], atol=2.5)
+    arc = rl.pmap.arc_at(rl.stage, rl.points)
     i = int(np.argmin(np.linalg.norm(rl.points - know.start, axis=1)))
     j = int(np.argmax(np.where(rl.stage == rl.stage[i] + 2, arc, -np.inf)))
     P = arc[j] - arc[i]
@@ -472,7 +470,7 @@ def test_round_a_closed_strokes_seam_the_skip_is_the_short_way_round():
     task = Task(tc, standard("heart", tc))
     know = extract_knowledge(generate_demos(task.standard, DemoConfig(profile="online", n_demos=6), tc))
     rl = SampledRL(task, know, RLConfig(state="phase", skip_delay=True, iterations=2, refinements=0))
-    arc, total = rl._arc(), float(rl.pmap.stage_len.sum())
+    arc, total = rl.pmap.arc_at(rl.stage, rl.points), float(rl.pmap.stage_len.sum())
     i = int(np.argmax(np.where(rl.stage == know.stages.n - 1, arc, -np.inf)))  # just before the seam
     j = int(np.argmin(np.where(rl.stage == 0, arc, np.inf)))  # just past it
     d = rl._delay(np.array([i]), 2, np.array([3, 3]), np.array([j, i]))
