@@ -3,11 +3,14 @@
 
     python scripts/bench_shapes.py [--seeds 0 1 2] [--profiles online offline] [--naive]
                                    [--phase] [--shapes NAME ...] [--out DIR]
+                                   [--rl-state auto] [--rl-skip-delay] [--rl-FIELD VALUE ...]
 
 Target: the guided BC policy covers >= 0.97 of every stroke from its learned pen-down point
 and closes every closed one, with one set of defaults. ``--phase`` adds the memory state
 (``guided_phase``) beside the paper's position state, an ablation on the same seeds and
-demonstrators.
+demonstrators. ``--rl-*`` (any :class:`kgrl.learn.rl_config.RLConfig` field, spelled as
+``kgrl train``'s ``--help-all`` lists it) sets that option in every run: ``--rl-state auto``
+runs the guided method with the package's default state, as ``kgrl train`` does.
 """
 
 from __future__ import annotations
@@ -16,8 +19,11 @@ import argparse
 import tempfile
 from pathlib import Path
 
+from kgrl.config import add_dataclass_args, PREFIXES
+from kgrl.errors import ConfigError
 from kgrl.experiments.report import shape_table
 from kgrl.experiments.suite import run_suite
+from kgrl.learn.rl_config import RLConfig
 
 
 def main(argv=None) -> dict:
@@ -26,15 +32,23 @@ def main(argv=None) -> dict:
     ap.add_argument("--profiles", nargs="+", default=["online", "offline"])
     ap.add_argument("--naive", action="store_true", help="also run naive sampled RL")
     ap.add_argument("--phase", action="store_true", help="also run guided RL with the phase state")
+    ap.add_argument("--methods", nargs="+", default=None,
+                    help="the methods to run, instead of guided + knowledge (+ --naive, --phase)")
     ap.add_argument("--shapes", nargs="+", default=["all"], help="suite shapes (default: all)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
+    add_dataclass_args(ap, RLConfig, prefix=PREFIXES["rl"], skip=("method", "seed"))
     args = ap.parse_args(argv)
+    rl = {k.removeprefix(PREFIXES["rl"]): tuple(v) if isinstance(v, list) else v
+          for k, v in vars(args).items() if k.startswith(PREFIXES["rl"]) and v is not None}
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_shapes_"))
-    methods = (["guided", "knowledge"] + (["naive"] if args.naive else [])
+    methods = args.methods or (["guided", "knowledge"] + (["naive"] if args.naive else [])
                + (["guided_phase"] if args.phase else []))
-    res = run_suite(out, seeds=args.seeds, methods=methods, shapes=tuple(args.shapes), preset="paper",
-                    workers=args.workers, log=lambda *a: None, profiles=tuple(args.profiles))
+    try:
+        res = run_suite(out, seeds=args.seeds, methods=methods, shapes=tuple(args.shapes), preset="paper",
+                        workers=args.workers, log=lambda *a: None, profiles=tuple(args.profiles), rl=rl)
+    except ConfigError as exc:
+        ap.error(str(exc))
     print("\n".join(shape_table(res["summary"])))
     print(f"{len(res['runs'])} runs in {res['meta']['wall_time_s']:.0f} s; report: {out}/report.md")
     return res

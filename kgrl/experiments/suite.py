@@ -65,6 +65,7 @@ def _run_config(job: dict):
     elif preset == "smoke":
         rl = replace(rl, iterations=3, n_cone=3, n_local=2, max_steps=25)
         bc, ev = replace(bc, epochs=30, mlp_epochs=30), EvalConfig(n_starts=60)
+    rl = replace(rl, **job.get("rl", {}))  # the sweep's own RL options (bench_shapes.py --rl-*)
     # experiment 3 starts from experiment 5's mlp network; every other run needs only the fourier
     styles = ("fourier", "mlp") if job["method"] == "knowledge" and job.get("need_mlp", True) else ("fourier",)
     # a seed is another demonstrator too (the paper's flower keeps its recorded demonstrations)
@@ -78,6 +79,7 @@ def _run_config(job: dict):
 
         # the quick and smoke sizes keep their own BC iterations
         cfg = paper_setting(cfg, keep_state=True, keep=() if preset == "paper" else tuple(PAPER_SIZES))
+        cfg = replace(cfg, rl=replace(cfg.rl, **job.get("rl", {})))  # given options win over the paper's
     return cfg
 
 
@@ -246,10 +248,13 @@ def run_graph(first: list[dict], second: list[dict], backend: str = "local", add
 
 
 def make_jobs(out: Path, methods, seeds, shapes, preset: str,
-              profiles=("paper",)) -> tuple[list[dict], list[dict]]:
+              profiles=("paper",), rl: dict | None = None) -> tuple[list[dict], list[dict]]:
     """(first wave, second wave) of job dicts: every method × seed × shape × demonstration
     profile. A shape is a suite name, a CSV/NPZ file or '' (the flower); ``all`` expands to
-    the whole suite (:mod:`kgrl.task.shapes`)."""
+    the whole suite (:mod:`kgrl.task.shapes`). ``rl``: :class:`~kgrl.learn.rl_config.RLConfig`
+    fields every run takes (e.g. ``{"state": "auto"}``), checked here, before any run."""
+    from kgrl.config import dataclass_from_dict
+    from kgrl.learn.rl_config import RLConfig
     from kgrl.task.demos import PROFILES
     from kgrl.task.shapes import SHAPES
 
@@ -270,6 +275,12 @@ def make_jobs(out: Path, methods, seeds, shapes, preset: str,
         raise ConfigError(f"unknown method(s) {sorted(bad)}; valid: {list(METHODS)}")
     if preset not in PRESETS:
         raise ConfigError(f"preset must be one of {PRESETS}, got {preset!r}")
+    rl = dict(rl or {})
+    if {"method", "seed"} & set(rl):
+        raise ConfigError(f"the sweep's RL options may not set {sorted({'method', 'seed'} & set(rl))}: "
+                          "each run's method and seed are the sweep's")
+    if rl:
+        dataclass_from_dict(RLConfig, rl, "the sweep's RL options")  # unknown or ill-typed: an error now
     first, second = [], []
     for shape, profile in ((s, p) for s in shapes for p in profiles):
         name = "flower" if not shape else Path(shape).stem
@@ -277,7 +288,7 @@ def make_jobs(out: Path, methods, seeds, shapes, preset: str,
             name = f"{name}-{profile}"
         for seed in seeds:
             base = {"seed": int(seed), "shape": name, "shape_path": str(shape), "preset": preset,
-                    "demo_profile": profile, "need_mlp": "ddpg_guided" in methods}
+                    "demo_profile": profile, "need_mlp": "ddpg_guided" in methods, **({"rl": rl} if rl else {})}
             for m in methods:
                 job = {**base, "method": m, "out": str(out / name / f"{m}_s{seed}")}
                 if m == "ddpg_guided":
@@ -290,7 +301,7 @@ def make_jobs(out: Path, methods, seeds, shapes, preset: str,
     for n in sorted(need - have):  # experiment 3 needs experiment 5's network
         j = next(x for x in second if x["knowledge_run"] == n)
         first.append({**{k: j[k] for k in ("seed", "shape", "shape_path", "preset", "demo_profile",
-                                           "need_mlp")},
+                                           "need_mlp", "rl") if k in j},
                       "method": "knowledge", "out": n})
     return first, second
 
@@ -332,9 +343,9 @@ def summarise(results: list[dict]) -> dict:
 
 def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("",), preset: str = "paper",
               backend: str = "local", address: str = "", workers: int = 2, log=print,
-              profiles=("paper",), progress: bool = False) -> dict:
+              profiles=("paper",), progress: bool = False, rl: dict | None = None) -> dict:
     """Run every job, then write ``metrics.json`` and ``report.md`` in ``out``; ``progress``: a
-    bar over the runs as they end."""
+    bar over the runs as they end; ``rl``: RL options every run takes (:func:`make_jobs`)."""
     from kgrl.experiments.report import write_report
     from kgrl.io import atomic_write_json
     from kgrl.progress import run_bar
@@ -342,7 +353,7 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    first, second = make_jobs(out, methods, seeds, shapes, preset, profiles)
+    first, second = make_jobs(out, methods, seeds, shapes, preset, profiles, rl)
     log(f"{len(first) + len(second)} runs on backend {backend!r} ({workers} workers): "
         f"{len(first)} first, {len(second)} after experiment 5")
     with run_bar(len(first) + len(second), "runs", progress) as on_done:
@@ -356,7 +367,7 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("
             + f" ({r['job_time_s']:.0f} s)")
     summary = summarise(results)
     meta = {"preset": preset, "seeds": list(seeds), "methods": list(methods), "shapes": list(shapes),
-            "profiles": list(profiles),
+            "profiles": list(profiles), "rl": dict(rl or {}),
             "backend": backend, "wall_time_s": time.perf_counter() - t0, "provenance": provenance()}
     slim = [{k: v for k, v in r.items() if k != "traceback"} for r in results]
     atomic_write_json(out / "metrics.json", {"meta": meta, "summary": summary, "runs": slim,
