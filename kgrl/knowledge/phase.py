@@ -181,11 +181,17 @@ class PhaseMap:
             np.asarray(pos, dtype=np.float64).reshape(-1, 2) - np.asarray(prev, dtype=np.float64).reshape(-1, 2), axis=1)
         return new, row, np.where(new == phase, np.asarray(walked, dtype=np.float64).reshape(-1) + step, 0.0)
 
+    @property
+    def stage_start(self) -> np.ndarray:
+        """``(S + 1,)`` units along the mean where each stage starts (the last: the mean's
+        length)."""
+        return np.concatenate([[0.0], np.cumsum(self.stage_len)])
+
     def _span(self, phase: np.ndarray, d: np.ndarray) -> np.ndarray:
         """Units of the mean from the start of stage ``phase (n,)`` to the start of the
         stage ``d (n, M)`` ahead: the stages in between and ``phase``'s own (0 for d <= 0)."""
         S = self.n_stages
-        cum = np.concatenate([[0.0], np.cumsum(self.stage_len)])
+        cum = self.stage_start
         k = phase[:, None]
         j = k + np.maximum(d, 0)
         if self.cyclic:  # whole turns cannot happen: d <= ahead < S
@@ -199,15 +205,14 @@ class PhaseMap:
         phase = np.asarray(phase, dtype=np.int64).reshape(-1)
         row = self.row_of(phase, pos)
         e = row - self.n_cells
-        start = np.concatenate([[0.0], np.cumsum(self.stage_len)])[phase]
+        start = self.stage_start[phase]
         return np.where(e >= 0, np.maximum(self.ent_arc[np.maximum(e, 0)] - start, 0.0), 0.0)
 
     def arc_at(self, phase: np.ndarray, pos: np.ndarray) -> np.ndarray:
         """``(n,)`` units along the ProMP mean of pens at ``pos`` with ``phase``: the start of
         their stage plus how far into it they are (:meth:`walked_at`)."""
         phase = np.asarray(phase, dtype=np.int64).reshape(-1)
-        start = np.concatenate([[0.0], np.cumsum(self.stage_len)])[phase]
-        return start + self.walked_at(phase, pos)
+        return self.stage_start[phase] + self.walked_at(phase, pos)
 
     def row_of(self, phase: np.ndarray, pos: np.ndarray) -> np.ndarray:
         """The reading row of pens at ``pos (n, 2)`` that have ``phase (n,)``: their cell's

@@ -115,3 +115,37 @@ def test_the_papers_profile_runs_in_the_papers_setting():
     mine = _run_config({"method": "guided", "seed": 1, "preset": "paper", "demo_profile": "offline"})
     assert mine.rl.refinements == RLConfig().refinements > 0 and mine.sampling.band > 0
     assert mine.eval.start_radius > 0
+
+
+def test_a_sweeps_rl_options_reach_every_run_and_bad_ones_stop_it_before_any_runs(tmp_path):
+    """bench_shapes.py --rl-*: every job (the knowledge runs experiment 3 needs as well) runs
+    with them, over the paper's setting too; an unknown field, a wrong type or the sweep's
+    own method/seed is an error from make_jobs, before a run starts."""
+    from kgrl.experiments.suite import _run_config
+
+    opts = {"state": "auto", "skip_delay": True, "iterations": 7}
+    first, second = make_jobs(tmp_path, ["guided", "ddpg_guided"], [0], ["heart"], "smoke",
+                              ("online", "paper"), opts)
+    assert len(first) == 4 and len(second) == 2
+    for j in first:
+        cfg = _run_config(j)
+        assert (cfg.rl.state, cfg.rl.skip_delay, cfg.rl.iterations) == ("auto", True, 7), j["out"]
+    plain = _run_config(make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",))[0][0])
+    assert (plain.rl.state, plain.rl.skip_delay) == ("position", False)
+    for bad, msg in (({"skip_dlay": True}, r"unknown RLConfig field\(s\) \['skip_dlay'\]"),
+                     ({"skip_delay": "yes"}, "skip_delay must be true or false"),
+                     ({"seed": 3}, r"may not set \['seed'\]")):
+        with pytest.raises(ConfigError, match=msg):
+            make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",), bad)
+    assert not any(tmp_path.iterdir())  # nothing ran, nothing written
+
+
+def test_bench_shapes_refuses_an_unknown_rl_option_by_name():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parents[3] / "scripts" / "bench_shapes.py"
+    r = subprocess.run([sys.executable, str(script), "--rl-skip-delay", "--rl-iterations", "many"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--rl-iterations: invalid int value: 'many'" in r.stderr, r.stderr
