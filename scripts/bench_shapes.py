@@ -21,7 +21,7 @@ from pathlib import Path
 
 from kgrl.config import add_dataclass_args, PREFIXES
 from kgrl.errors import ConfigError
-from kgrl.experiments.report import shape_table
+from kgrl.experiments.report import run_facts, shape_table
 from kgrl.experiments.suite import run_suite
 from kgrl.learn.rl_config import RLConfig
 
@@ -49,7 +49,7 @@ def main(argv=None) -> dict:
                         workers=args.workers, log=lambda *a: None, profiles=tuple(args.profiles), rl=rl)
     except ConfigError as exc:
         ap.error(str(exc))
-    print("\n".join(shape_table(res["summary"])))
+    print("\n".join(shape_table(res["summary"], run_facts(out, res["runs"]))))
     print(f"{len(res['runs'])} runs in {res['meta']['wall_time_s']:.0f} s; report: {out}/report.md")
     return res
 

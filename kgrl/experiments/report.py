@@ -142,7 +142,7 @@ def shape_table(summary: dict, facts: dict | None = None) -> list[str]:
     return lines + [""]
 
 
-def _facts(out: Path, results: list[dict]) -> dict:
+def run_facts(out: Path, results: list[dict]) -> dict:
     """:func:`stroke_facts` of each shape, read from one of its run folders."""
     from kgrl.errors import KgrlError
     from kgrl.experiments.run import load_run_task
@@ -195,7 +195,7 @@ def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> P
              f"{meta['wall_time_s']:.0f} s wall time on this machine.", ""]
     failed = [r for r in results if r["status"] != "ok"]
     if len(summary) > 1:
-        lines += shape_table(summary, _facts(out, results))
+        lines += shape_table(summary, run_facts(out, results))
         seed0 = min(meta["seeds"])
         for method in ("guided", "guided_phase"):
             sheet = drawings_sheet(out, summary, results, seed0, method)
@@ -272,4 +272,4 @@ def _cmaes_text(s: dict) -> str:
     return " ".join(parts)
 
 
-__all__ = ["write_report", "claims", "plot_curves", "shape_table", "ClaimCriteria", "CRITERIA"]
+__all__ = ["write_report", "claims", "plot_curves", "shape_table", "run_facts", "ClaimCriteria", "CRITERIA"]

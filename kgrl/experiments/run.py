@@ -171,6 +171,8 @@ class RunConfig:
                 r = {**r, "tip_gamma1": False}
             if phase and "rescue" in missing and missing <= {"tip_gamma1", "loop_distance", *LATER_RL}:
                 r = {**r, "rescue": False}
+            if phase and "skip_delay" in missing and missing <= {"tip_gamma1", "loop_distance", *LATER_RL}:
+                r = {**r, "skip_delay": False}
             d = {**d, "rl": r}
         b = d.get("bc")
         if isinstance(b, dict) and set(BCConfig.__dataclass_fields__) - set(b) == {"repair_start"}:
@@ -182,7 +184,8 @@ class RunConfig:
 
 LATER_RL = ("skip_delay", "rescue")
 """:class:`RLConfig` fields added after the tip rule (2026-12-21): a config.json without them
-is from before them; ``rescue`` is then off (the others' defaults repeat what it ran)."""
+is from before them; ``rescue`` and ``skip_delay`` are then off (what it ran; ``skip_delay``
+became the default on 2026-12-21 too, after the suite's sweep with it)."""
 
 OLD_OFFSET_ROOM = 1e9
 """``demo.offset_room`` of a config.json written before the paper profile's offset eased where

@@ -172,11 +172,14 @@ class RLConfig:
     README, "Cursive"."""
     history_lag: int = 1
     """Phase state: stages behind a state whose cells still pay in its explorations."""
-    skip_delay: bool = False
+    skip_delay: bool = True
     """Phase state: eq. 10 delays the later stage's Q by max(τ, P/ℓ) steps, P the units of
     the knowledge's mean between the rollout's start state and the state it reached, ℓ the
     action length — a rollout that cut across part of the stroke (a retraced spike's way up
-    and down) delays what follows as much as drawing it would; False: by τ alone."""
+    and down) delays what follows as much as drawing it would; False: by τ alone (eq. 10 as
+    the paper writes it). Why this default: with the rescue, on the suite's 30 cells it meets
+    25 (24 without), and on words outside the suite drawn by other demonstrators its least
+    coverage is 0.959 (0.951 without; README, "Cursive", measured)."""
     rescue: bool = True
     """Phase state: a state none of whose explorations reached a later stage this iteration
     (all punished) takes its knowledge action again, instead of keeping its own. Why: the

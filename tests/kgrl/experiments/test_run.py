@@ -251,14 +251,16 @@ def test_a_config_from_before_the_rescue_learns_without_it():
     d = RunConfig().to_dict()
     for f in LATER_RL:
         del d["rl"][f]
-    assert RunConfig.from_dict(d).rl.rescue is False  # the run repeated as it ran
+    old = RunConfig.from_dict(d).rl
+    assert (old.rescue, old.skip_delay) == (False, False)  # the run repeated as it ran
     del d["rl"]["tip_gamma1"], d["rl"]["loop_distance"]  # and from before the tip rule too
     old = RunConfig.from_dict(d).rl
-    assert old.rescue is False and old.tip_gamma1 is False
-    d["rl"]["state"] = "position"  # the position state never read it
-    assert RunConfig.from_dict(d).rl.rescue is True
-    assert RunConfig().rl.rescue is True
-    assert RunConfig.from_dict({"rl": {"n_cone": 5}}).rl.rescue is True  # a user's partial table
+    assert (old.rescue, old.skip_delay, old.tip_gamma1) == (False, False, False)
+    d["rl"]["state"] = "position"  # the position state never read them
+    assert (RunConfig.from_dict(d).rl.rescue, RunConfig.from_dict(d).rl.skip_delay) == (True, True)
+    assert (RunConfig().rl.rescue, RunConfig().rl.skip_delay) == (True, True)
+    partial = RunConfig.from_dict({"rl": {"n_cone": 5}}).rl  # a user's partial table
+    assert (partial.rescue, partial.skip_delay) == (True, True)
 
 
 def test_a_config_from_before_the_eased_offset_repeats_its_demonstrations():

@@ -123,15 +123,15 @@ def test_a_sweeps_rl_options_reach_every_run_and_bad_ones_stop_it_before_any_run
     own method/seed is an error from make_jobs, before a run starts."""
     from kgrl.experiments.suite import _run_config
 
-    opts = {"state": "auto", "skip_delay": True, "iterations": 7}
+    opts = {"state": "auto", "skip_delay": False, "iterations": 7}
     first, second = make_jobs(tmp_path, ["guided", "ddpg_guided"], [0], ["heart"], "smoke",
                               ("online", "paper"), opts)
     assert len(first) == 4 and len(second) == 2
     for j in first:
         cfg = _run_config(j)
-        assert (cfg.rl.state, cfg.rl.skip_delay, cfg.rl.iterations) == ("auto", True, 7), j["out"]
+        assert (cfg.rl.state, cfg.rl.skip_delay, cfg.rl.iterations) == ("auto", False, 7), j["out"]
     plain = _run_config(make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",))[0][0])
-    assert (plain.rl.state, plain.rl.skip_delay) == ("position", False)
+    assert (plain.rl.state, plain.rl.skip_delay, plain.rl.iterations) == ("position", True, 3)
     for bad, msg in (({"skip_dlay": True}, r"unknown RLConfig field\(s\) \['skip_dlay'\]"),
                      ({"skip_delay": "yes"}, "skip_delay must be true or false"),
                      ({"seed": 3}, r"may not set \['seed'\]")):

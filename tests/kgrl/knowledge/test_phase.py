@@ -459,7 +459,7 @@ def test_a_rollout_that_cuts_across_the_stroke_delays_the_rest_as_if_it_had_draw
     assert np.array_equal(plain._delay(ia, first.shape[1], a["tau"].ravel(), a["hit"].ravel()),
                           a["tau"].ravel())
     with pytest.raises(ConfigError, match="skip_delay is read by the phase state only"):
-        RLConfig(state="position", skip_delay=True)
+        RLConfig(state="position", skip_delay=False)
 
 
 def test_round_a_closed_strokes_seam_the_skip_is_the_short_way_round():
