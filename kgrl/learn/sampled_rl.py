@@ -164,9 +164,10 @@ class SampledRL:
         """Roll out ``first (m, R, 2)`` from the sample points ``ia``.
 
         Returns:
-            ``G (m, R)`` (eq. 10); ``success``, ``tau`` (steps taken) and ``hit`` (the sample
-            point whose later stage ended the rollout, -1 if none) of each rollout, ``(m, R)``;
-            ``pen_steps``.
+            ``G (m, R)`` (eq. 10); ``success``, ``punished`` (no later stage reached, and not
+            an open stroke's last stage: ``G`` is ``-r_punish``), ``tau`` (steps taken) and
+            ``hit`` (the sample point whose later stage ended the rollout, -1 if none) of each
+            rollout, ``(m, R)``; ``pen_steps``.
         """
         cfg, know = self.cfg, self.know
         m, R = first.shape[:2]
@@ -219,7 +220,8 @@ class SampledRL:
         # an open stroke's last stage: plain discounted return, no bootstrap, no punishment
         G = np.where(ok, G + boot, np.where(terminal, G, -cfg.r_punish))
         return {"G": G.reshape(m, R), "pen_steps": steps, "success": ok.reshape(m, R),
-                "tau": tau.reshape(m, R), "hit": hit.reshape(m, R)}
+                "punished": (~ok & ~terminal).reshape(m, R), "tau": tau.reshape(m, R),
+                "hit": hit.reshape(m, R)}
 
     def _delay(self, ia: np.ndarray, R: int, tau: np.ndarray, hit: np.ndarray) -> np.ndarray:
         r"""Steps by which eq. 10 delays the later stage's Q: the rollout's :math:`\tau`, or
@@ -382,7 +384,7 @@ class SampledRL:
         # eq. 11 and the Q update
         a = self.a.copy()  # a new array: the cached policy field belongs to the old one
         a[ia] = self._renorm((1 - cfg.alpha_a) * self.a[ia] + cfg.alpha_a * a_dom)
-        stuck = ia[(G <= -cfg.r_punish).all(axis=1)] if self.pmap is not None and cfg.rescue else ia[:0]
+        stuck = ia[ro["punished"].all(axis=1)] if self.pmap is not None and cfg.rescue else ia[:0]
         a[stuck] = self._renorm(self.a_know[stuck])
         self.a = a
         g_q = G[:, 0] if cfg.q_target == "current" else g_dom

@@ -519,6 +519,18 @@ def test_a_state_whose_every_exploration_is_punished_takes_its_knowledge_action_
     np.testing.assert_allclose(off.a[caught], before[caught])  # eq. 11 alone keeps the circle
     with pytest.raises(ConfigError, match="rescue is read by the phase state only"):
         RLConfig(state="position", rescue=False)
+    # a rollout is punished by what it reached, not by its return: with r_punish 0 rollouts
+    # that reached a later stage and earned nothing (G 0) rescue no state
+    zero = SampledRL(task, know, replace(cfg, r_punish=0.0))
+    real = zero.rollouts
+
+    def earned_nothing(ia, first):
+        ro = real(ia, first)
+        return {**ro, "G": np.zeros_like(ro["G"]), "success": np.ones_like(ro["success"]),
+                "punished": np.zeros_like(ro["punished"])}
+
+    zero.rollouts = earned_nothing
+    assert zero.step()["rescued"] == 0
 
 
 def test_the_phase_state_learns_a_tip_with_the_longer_horizon_and_a_loop_with_its_own(elle):
