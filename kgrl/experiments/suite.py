@@ -65,7 +65,7 @@ def _run_config(job: dict):
     elif preset == "smoke":
         rl = replace(rl, iterations=3, n_cone=3, n_local=2, max_steps=25)
         bc, ev = replace(bc, epochs=30, mlp_epochs=30), EvalConfig(n_starts=60)
-    rl = replace(rl, **job.get("rl", {}))  # the sweep's own RL options (bench_shapes.py --rl-*)
+    rl = replace(rl, **read_by(job["method"], job.get("rl", {})))  # the sweep's own (bench_shapes.py --rl-*)
     # experiment 3 starts from experiment 5's mlp network; every other run needs only the fourier
     styles = ("fourier", "mlp") if job["method"] == "knowledge" and job.get("need_mlp", True) else ("fourier",)
     # a seed is another demonstrator too (the paper's flower keeps its recorded demonstrations)
@@ -79,7 +79,7 @@ def _run_config(job: dict):
 
         # the quick and smoke sizes keep their own BC iterations
         cfg = paper_setting(cfg, keep_state=True, keep=() if preset == "paper" else tuple(PAPER_SIZES))
-        cfg = replace(cfg, rl=replace(cfg.rl, **job.get("rl", {})))  # given options win over the paper's
+        cfg = replace(cfg, rl=replace(cfg.rl, **read_by(job["method"], job.get("rl", {}))))  # given win
     return cfg
 
 
@@ -247,6 +247,21 @@ def run_graph(first: list[dict], second: list[dict], backend: str = "local", add
     return [results[i] for i in range(len(first) + len(second))]
 
 
+def read_by(method: str, rl: dict) -> dict:
+    """The options of ``rl`` (:class:`~kgrl.learn.rl_config.RLConfig` fields) that ``method``
+    reads: guided RL all, naive RL all but the stages' and the phase state's, the knowledge
+    policy alone (experiment 5) its own (``KNOWLEDGE_FIELDS``), DDPG and CMA-ES none."""
+    from kgrl.learn.rl_config import AUTO_FIELDS, KNOWLEDGE_FIELDS, NAIVE_UNREAD, PHASE_FIELDS
+
+    if method in ("guided", "guided_phase"):
+        return dict(rl)
+    if method == "naive":
+        return {k: v for k, v in rl.items() if k not in NAIVE_UNREAD + PHASE_FIELDS + AUTO_FIELDS}
+    if method == "knowledge":
+        return {k: v for k, v in rl.items() if k in KNOWLEDGE_FIELDS}
+    return {}
+
+
 def make_jobs(out: Path, methods, seeds, shapes, preset: str,
               profiles=("paper",), rl: dict | None = None) -> tuple[list[dict], list[dict]]:
     """(first wave, second wave) of job dicts: every method × seed × shape × demonstration
@@ -281,6 +296,10 @@ def make_jobs(out: Path, methods, seeds, shapes, preset: str,
                           "each run's method and seed are the sweep's")
     if rl:
         dataclass_from_dict(RLConfig, rl, "the sweep's RL options")  # unknown or ill-typed: an error now
+        unread = sorted(set(rl) - {k for m in methods for k in read_by(m, rl)})
+        if unread:  # an option no run of the sweep would read is refused, not ignored
+            raise ConfigError(f"the sweep's RL option(s) {unread} are read by none of its methods "
+                              f"{list(methods)} (guided RL reads every one)")
     first, second = [], []
     for shape, profile in ((s, p) for s in shapes for p in profiles):
         name = "flower" if not shape else Path(shape).stem
@@ -303,6 +322,12 @@ def make_jobs(out: Path, methods, seeds, shapes, preset: str,
         first.append({**{k: j[k] for k in ("seed", "shape", "shape_path", "preset", "demo_profile",
                                            "need_mlp", "rl") if k in j},
                       "method": "knowledge", "out": n})
+    if rl:  # every run's config with them, before the first run starts
+        for job in (j for j in first + second if j["method"] in ("guided", "guided_phase", "naive", "knowledge")):
+            try:
+                _run_config(job)
+            except ConfigError as exc:
+                raise ConfigError(f"the sweep's RL options, {job['method']} on {job['shape']}: {exc}") from None
     return first, second
 
 
@@ -376,5 +401,5 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("
     return {"meta": meta, "summary": summary, "runs": results}
 
 
-__all__ = ["METHODS", "PAPER_METHODS", "PRESETS", "COST_ORDER", "run_job", "run_jobs", "run_graph", "make_jobs",
+__all__ = ["METHODS", "PAPER_METHODS", "PRESETS", "COST_ORDER", "run_job", "run_jobs", "run_graph", "make_jobs", "read_by",
            "summarise", "run_suite"]

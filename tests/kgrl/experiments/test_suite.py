@@ -129,7 +129,11 @@ def test_a_sweeps_rl_options_reach_every_run_and_bad_ones_stop_it_before_any_run
     assert len(first) == 4 and len(second) == 2
     for j in first:
         cfg = _run_config(j)
-        assert (cfg.rl.state, cfg.rl.skip_delay, cfg.rl.iterations) == ("auto", False, 7), j["out"]
+        if j["method"] == "guided":
+            assert (cfg.rl.state, cfg.rl.skip_delay, cfg.rl.iterations) == ("auto", False, 7), j["out"]
+        else:  # experiment 3's knowledge run: the knowledge policy's own fields only
+            assert j["method"] == "knowledge" and (cfg.rl.state, cfg.rl.skip_delay) == ("auto", True)
+            assert cfg.rl.iterations != 7
     plain = _run_config(make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",))[0][0])
     assert (plain.rl.state, plain.rl.skip_delay, plain.rl.iterations) == ("position", True, 3)
     for bad, msg in (({"skip_dlay": True}, r"unknown RLConfig field\(s\) \['skip_dlay'\]"),
@@ -137,6 +141,16 @@ def test_a_sweeps_rl_options_reach_every_run_and_bad_ones_stop_it_before_any_run
                      ({"seed": 3}, r"may not set \['seed'\]")):
         with pytest.raises(ConfigError, match=msg):
             make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",), bad)
+    # an option no method of the sweep reads is refused, not accepted and ignored
+    with pytest.raises(ConfigError, match=r"\['iterations'\] are read by none of its methods \['knowledge'\]"):
+        make_jobs(tmp_path, ["knowledge"], [0], ["heart"], "smoke", ("online",), {"iterations": 7})
+    with pytest.raises(ConfigError, match=r"\['skip_delay'\] are read by none"):
+        make_jobs(tmp_path, ["naive", "ddpg_naive"], [0], ["heart"], "smoke", ("online",), {"skip_delay": False})
+    with pytest.raises(ConfigError, match="guided on heart-online: skip_delay is read by the phase state only"):
+        make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",), {"skip_delay": False})
+    naive = make_jobs(tmp_path, ["naive", "guided"], [0], ["heart"], "smoke", ("online",),
+                      {"skip_delay": False, "state": "auto"})[0]
+    assert _run_config(naive[0]).rl.skip_delay is True and _run_config(naive[1]).rl.skip_delay is False
     assert not any(tmp_path.iterdir())  # nothing ran, nothing written
 
 
