@@ -108,19 +108,19 @@ def _refuse_unread(args, method: str) -> None:
     """An option the method does not read is refused, not ignored. ``--method knowledge``
     draws the knowledge policy and clones it: it runs no RL, so an RL learner's option, a
     cone's or ``--record-at`` is refused. ``--method naive`` has no stages, no
-    demonstrations' start and no knowledge action: the guided-only options
-    (:data:`kgrl.learn.rl_config.NAIVE_UNREAD`) and the cone's angle are refused."""
+    demonstrations' start and no knowledge action: the guided-only options, the phase
+    state's (:func:`kgrl.learn.rl_config.unread_by`) and the cone's angle are refused."""
     from dataclasses import fields
 
     from kgrl.knowledge import ConeConfig
-    from kgrl.learn.rl_config import KNOWLEDGE_FIELDS, NAIVE_UNREAD, RLConfig
+    from kgrl.learn.rl_config import unread_by
 
+    keys = [f"rl.{n}" for n in unread_by(method)]
     if method == "knowledge":
-        keys = [f"rl.{f.name}" for f in fields(RLConfig) if f.name not in KNOWLEDGE_FIELDS]
         keys += [f"cone.{f.name}" for f in fields(ConeConfig)]
         why = "the knowledge policy alone runs no RL"
     else:
-        keys = [f"rl.{n}" for n in NAIVE_UNREAD] + ["cone.theta_guide"]
+        keys += ["cone.theta_guide"]
         why = "naive RL has no stages, no demonstrations' start and no knowledge action"
     given = [k.split(".") for k in keys if _given(args, k)]
     if given:

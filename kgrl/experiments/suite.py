@@ -65,7 +65,8 @@ def _run_config(job: dict):
     elif preset == "smoke":
         rl = replace(rl, iterations=3, n_cone=3, n_local=2, max_steps=25)
         bc, ev = replace(bc, epochs=30, mlp_epochs=30), EvalConfig(n_starts=60)
-    rl = replace(rl, **read_by(job["method"], job.get("rl", {})))  # the sweep's own (bench_shapes.py --rl-*)
+    given = read_by(job["method"], job.get("rl", {}))  # the sweep's own options (bench_shapes.py --rl-*)
+    rl = replace(rl, **given)
     # experiment 3 starts from experiment 5's mlp network; every other run needs only the fourier
     styles = ("fourier", "mlp") if job["method"] == "knowledge" and job.get("need_mlp", True) else ("fourier",)
     # a seed is another demonstrator too (the paper's flower keeps its recorded demonstrations)
@@ -79,7 +80,7 @@ def _run_config(job: dict):
 
         # the quick and smoke sizes keep their own BC iterations
         cfg = paper_setting(cfg, keep_state=True, keep=() if preset == "paper" else tuple(PAPER_SIZES))
-        cfg = replace(cfg, rl=replace(cfg.rl, **read_by(job["method"], job.get("rl", {}))))  # given win
+        cfg = replace(cfg, rl=replace(cfg.rl, **given))  # given options win over the paper's
     return cfg
 
 
@@ -249,17 +250,13 @@ def run_graph(first: list[dict], second: list[dict], backend: str = "local", add
 
 def read_by(method: str, rl: dict) -> dict:
     """The options of ``rl`` (:class:`~kgrl.learn.rl_config.RLConfig` fields) that ``method``
-    reads: guided RL all, naive RL all but the stages' and the phase state's, the knowledge
-    policy alone (experiment 5) its own (``KNOWLEDGE_FIELDS``), DDPG and CMA-ES none."""
-    from kgrl.learn.rl_config import AUTO_FIELDS, KNOWLEDGE_FIELDS, NAIVE_UNREAD, PHASE_FIELDS
+    reads (:func:`kgrl.learn.rl_config.unread_by`); DDPG and CMA-ES read none."""
+    from kgrl.learn.rl_config import unread_by
 
-    if method in ("guided", "guided_phase"):
-        return dict(rl)
-    if method == "naive":
-        return {k: v for k, v in rl.items() if k not in NAIVE_UNREAD + PHASE_FIELDS + AUTO_FIELDS}
-    if method == "knowledge":
-        return {k: v for k, v in rl.items() if k in KNOWLEDGE_FIELDS}
-    return {}
+    if method not in ("guided", "guided_phase", "naive", "knowledge"):
+        return {}
+    unread = unread_by("guided" if method == "guided_phase" else method)
+    return {k: v for k, v in rl.items() if k not in unread}
 
 
 def make_jobs(out: Path, methods, seeds, shapes, preset: str,
@@ -323,7 +320,7 @@ def make_jobs(out: Path, methods, seeds, shapes, preset: str,
                                            "need_mlp", "rl") if k in j},
                       "method": "knowledge", "out": n})
     if rl:  # every run's config with them, before the first run starts
-        for job in (j for j in first + second if j["method"] in ("guided", "guided_phase", "naive", "knowledge")):
+        for job in (j for j in first + second if read_by(j["method"], rl)):
             try:
                 _run_config(job)
             except ConfigError as exc:

@@ -4,7 +4,7 @@ options and run configs does not import its kernels."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -297,4 +297,17 @@ class RLConfig:
                          if 1 <= i < self.iterations)
 
 
-__all__ = ["KNOWLEDGE_FIELDS", "NAIVE_UNREAD", "RLConfig", "STATES", "PHASE_FIELDS", "AUTO_FIELDS"]
+def unread_by(method: str) -> tuple[str, ...]:
+    """The :class:`RLConfig` fields a run of ``method`` never reads, in field order: for
+    'knowledge' (experiment 5: no RL) all but :data:`KNOWLEDGE_FIELDS`; for 'naive' the
+    guided-only ones (:data:`NAIVE_UNREAD`) and, since its state is always 'position', the
+    phase state's and the 'auto' rule's; for 'guided' none. ``kgrl train`` refuses them when
+    given; a sweep (:mod:`kgrl.experiments.suite`) passes a run only the others."""
+    if method == "knowledge":
+        return tuple(f.name for f in fields(RLConfig) if f.name not in KNOWLEDGE_FIELDS)
+    if method == "naive":
+        return tuple(f.name for f in fields(RLConfig) if f.name in NAIVE_UNREAD + PHASE_FIELDS + AUTO_FIELDS)
+    return ()
+
+
+__all__ = ["KNOWLEDGE_FIELDS", "NAIVE_UNREAD", "RLConfig", "STATES", "PHASE_FIELDS", "AUTO_FIELDS", "unread_by"]

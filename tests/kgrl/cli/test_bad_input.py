@@ -80,6 +80,9 @@ TRAIN_OPTIONS = [
      "no stages, no demonstrations' start and no knowledge action, so nothing reads it; drop it"),
     (["--method", "naive", "--rl-stage-window", "2", "--cone-theta-guide", "1"],
      "--rl-stage-window, --cone-theta-guide with --method naive"),
+    # naive RL's state is always 'position': the phase state's options are not read either
+    (["--method", "naive", "--rl-phase-radius", "10", "--rl-skip-delay"],
+     "--rl-phase-radius, --rl-skip-delay with --method naive"),
 ]
 
 
