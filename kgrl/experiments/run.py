@@ -184,8 +184,7 @@ class RunConfig:
 
 LATER_RL = ("skip_delay", "rescue")
 """:class:`RLConfig` fields added after the tip rule (2026-12-21): a config.json without them
-is from before them; ``rescue`` and ``skip_delay`` are then off (what it ran; ``skip_delay``
-became the default on 2026-12-21 too, after the suite's sweep with it)."""
+is from before them; ``rescue`` and ``skip_delay`` are then off, which is what it ran."""
 
 OLD_OFFSET_ROOM = 1e9
 """``demo.offset_room`` of a config.json written before the paper profile's offset eased where

@@ -177,9 +177,9 @@ class RLConfig:
     the knowledge's mean between the rollout's start state and the state it reached, ℓ the
     action length — a rollout that cut across part of the stroke (a retraced spike's way up
     and down) delays what follows as much as drawing it would; False: by τ alone (eq. 10 as
-    the paper writes it). Why this default: with the rescue, on the suite's 30 cells it meets
-    25 (24 without), and on words outside the suite drawn by other demonstrators its least
-    coverage is 0.959 (0.951 without; README, "Cursive", measured)."""
+    the paper writes it). Why this default: without it the cut pays, so the learner keeps
+    skipping spikes and narrow loop tops; with it the suite and words outside it drew more
+    (README, "A cut pays for what it skipped", measured)."""
     rescue: bool = True
     """Phase state: a state none of whose explorations reached a later stage this iteration
     (all punished) takes its knowledge action again, instead of keeping its own. Why: the
