@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 
 from kgrl.config import add_dataclass_args, PREFIXES
-from kgrl.errors import ConfigError
+from kgrl.errors import KgrlError
 from kgrl.experiments.report import run_facts, shape_table
 from kgrl.experiments.suite import run_suite
 from kgrl.learn.rl_config import RLConfig
@@ -47,7 +47,7 @@ def main(argv=None) -> dict:
     try:
         res = run_suite(out, seeds=args.seeds, methods=methods, shapes=tuple(args.shapes), preset="paper",
                         workers=args.workers, log=lambda *a: None, profiles=tuple(args.profiles), rl=rl)
-    except ConfigError as exc:
+    except KgrlError as exc:  # a bad option or shape file: its message, not a traceback
         ap.error(str(exc))
     print("\n".join(shape_table(res["summary"], run_facts(out, res["runs"]))))
     print(f"{len(res['runs'])} runs in {res['meta']['wall_time_s']:.0f} s; report: {out}/report.md")

@@ -163,3 +163,7 @@ def test_bench_shapes_refuses_an_unknown_rl_option_by_name():
     r = subprocess.run([sys.executable, str(script), "--rl-skip-delay", "--rl-iterations", "many"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "--rl-iterations: invalid int value: 'many'" in r.stderr, r.stderr
+    r = subprocess.run([sys.executable, str(script), "--methods", "guided", "--shapes", "no_such_shape"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "error: --shapes no_such_shape: neither a suite shape" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
