@@ -6,7 +6,8 @@
   (``rl.refinements`` 0), the drawing from the demonstrations' start (``eval.start_radius``
   0), the position state, the demonstrations where they were drawn (``register.enabled``
   false: :mod:`kgrl.learn.register`), eq. 6's target over the next stage
-  (``knowledge.target`` 'stage'), the discount γ1 of 0.9 (``rl.gamma1``; the paper gives
+  (``knowledge.target`` 'stage'), 40 ProMP basis functions whatever the stroke's length
+  (``knowledge.basis_spacing`` 0), the discount γ1 of 0.9 (``rl.gamma1``; the paper gives
   none, 0.9 is the value its setting was reproduced with), behaviour cloning fitted once
   (``bc.repair_rounds`` 0: :mod:`kgrl.learn.repair`); and unless given, 600 L-BFGS
   iterations of the fit (``bc.epochs``, :data:`PAPER_SIZES`: the fit its figures were
@@ -33,7 +34,7 @@ QUICK_MLP_EPOCHS = 600
 
 PAPER_PINS = {"sampling.band": 0.0, "rl.refinements": 0, "rl.state": "position",
               "eval.start_radius": 0.0, "register.enabled": False, "knowledge.target": "stage",
-              "rl.gamma1": 0.9, "bc.repair_rounds": 0}
+              "knowledge.basis_spacing": 0.0, "rl.gamma1": 0.9, "bc.repair_rounds": 0}
 """The fields the ``paper`` preset sets, ``"section.field": value``."""
 PAPER_SIZES = {"bc.epochs": 600}
 """Sizes the ``paper`` preset sets where the command does not give them: a size scales a

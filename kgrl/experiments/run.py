@@ -48,7 +48,7 @@ from kgrl.knowledge.sampling import SamplingConfig
 from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
 from kgrl.learn.register import RegisterConfig, register_demos
 from kgrl.learn.rl_config import RLConfig
-from kgrl.learn.sampled_rl import make_reader, phase_map, sample_states
+from kgrl.learn.states import make_reader, phase_map, sample_states
 from kgrl.provenance import provenance
 from kgrl.task import (
     DemoConfig,
@@ -154,9 +154,13 @@ class RunConfig:
         if isinstance(d.get("rl"), dict) and "state" not in d["rl"]:
             d = {**d, "rl": {**d["rl"], "state": "position"}}  # a run from before the state
         k = d.get("knowledge")
-        if isinstance(k, dict) and "target" not in k and set(KnowledgeConfig.__dataclass_fields__) - set(k) == {
+        missing = set(KnowledgeConfig.__dataclass_fields__) - set(k) if isinstance(k, dict) else set()
+        if "target" in missing and missing - {"basis_spacing"} == {
                 "target", "ahead_min", "ahead_max"}:  # a whole config.json from before the target rule
-            d = {**d, "knowledge": {**k, "target": "stage"}}
+            k = {**k, "target": "stage"}
+            d = {**d, "knowledge": k}
+        if "basis_spacing" in missing and missing <= {"basis_spacing", "target", "ahead_min", "ahead_max"}:
+            d = {**d, "knowledge": {**k, "basis_spacing": 0.0}}  # from before it: n_basis fixed
         if "register" not in d and all(k in d for k in subs if k != "register"):
             d = {**d, "register": {"enabled": False}}  # a whole config.json from before the registration
         dm = d.get("demo")
@@ -336,11 +340,14 @@ def write_progress_csv(path: Path, history: list[dict], durable: bool = False) -
 def check_knowledge(know: Knowledge, cfg: RunConfig, folder: Path) -> None:
     """Refuse a run folder whose saved knowledge was extracted with other options than its
     ``config.json`` says (a folder mixed from two runs); ``t_thre`` 0 means "derived", which
-    the knowledge records as the value it derived."""
+    the knowledge records as the value it derived, and so does ``n_basis`` with a
+    ``basis_spacing``."""
     want = asdict(cfg.knowledge)
     have = asdict(know.config)
     if want.get("t_thre") == 0:
         want["t_thre"] = have.get("t_thre")
+    if want.get("basis_spacing"):
+        want["n_basis"] = have.get("n_basis")
     diff = [f"knowledge.{k}: {have[k]!r} vs {want[k]!r}" for k in want if have.get(k) != want[k]]
     diff += [f"sampling.{k}: {v!r} vs {getattr(cfg.sampling, k)!r}"
              for k, v in asdict(know.sampling).items() if v != getattr(cfg.sampling, k)]

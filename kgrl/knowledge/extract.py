@@ -34,7 +34,13 @@ class KnowledgeConfig:
     n_points: int = 0
     """Length N of the aligned timeline (0 = the DTW reference's length)."""
     n_basis: int = 40
-    """Gaussian basis functions per ProMP dimension."""
+    """Gaussian basis functions per ProMP dimension (with ``basis_spacing``: at least this many)."""
+    basis_spacing: float = 0.0
+    """Units of the demonstrations' mean arc length per basis function: > 0 gives a stroke of
+    length :math:`L` :math:`\max(n_{basis}, \lceil L / s \rceil)` functions, so a long word is
+    resolved as finely as a short stroke (40 functions over the flower's ~600 units are one per
+    15 units; over a 2,000-unit word one per 50, which rounds its loops and tips); 0 = always
+    ``n_basis`` (the paper's fixed n). ``knowledge.json`` records the count used as ``n_basis``."""
     ridge: float = 1e-6
     """Ridge term of the per-demonstration weight regression."""
     cov_reg: float = 1e-2
@@ -105,6 +111,7 @@ class KnowledgeConfig:
         require(self, "non_negative", "t_thre", "n_points", "ridge", "cov_reg", "stage_cov_reg",
                 "turn_back")
         require(self, "positive", "sigma_y", "l_thre")
+        require(self, "non_negative", "basis_spacing")
         if self.n_basis < 2:
             raise ConfigError(f"n_basis must be >= 2, got {self.n_basis}", field="n_basis")
         if 0 < self.n_points < 2:
@@ -317,6 +324,14 @@ def derived_t_thre(mean_traj: np.ndarray, l_thre: float) -> int:
     return max(T_THRE_PAPER, int(np.ceil(T_THRE_REACH * l_thre / s_bar)))
 
 
+def basis_count(aligned: np.ndarray, n_basis: int, spacing: float) -> int:
+    r""":math:`\max(n_{basis}, \lceil L / s \rceil)`, :math:`L` the arc length (units) of the
+    mean of the aligned demonstrations ``(n_demos, N, 2)`` (:attr:`KnowledgeConfig.basis_spacing`)."""
+    mean = np.asarray(aligned, dtype=np.float64).mean(axis=0)
+    length = float(np.linalg.norm(np.diff(mean, axis=0), axis=1).sum())
+    return max(int(n_basis), int(np.ceil(length / spacing)))
+
+
 def extract_knowledge(demos: list[np.ndarray], config: KnowledgeConfig = KnowledgeConfig(),
                       sampling: SamplingConfig = SamplingConfig(),
                       task_config: TaskConfig = TaskConfig()) -> Knowledge:
@@ -324,6 +339,8 @@ def extract_knowledge(demos: list[np.ndarray], config: KnowledgeConfig = Knowled
     if len(demos) < 2:
         raise ConfigError(f"knowledge extraction needs at least 2 demonstrations, got {len(demos)}")
     aligned, ref = align_demos(demos, config.n_points or None)
+    if config.basis_spacing > 0:  # knowledge.json then records the count used
+        config = replace(config, n_basis=basis_count(aligned, config.n_basis, config.basis_spacing))
     promp = ProMP.fit(aligned, config.n_basis, config.ridge, config.cov_reg, config.sigma_y)
     mean = promp.mean()
     if config.t_thre == 0:  # knowledge.json then records the value used
@@ -341,4 +358,4 @@ def extract_knowledge(demos: list[np.ndarray], config: KnowledgeConfig = Knowled
                      density, start)
 
 
-__all__ = ["TARGETS", "KnowledgeConfig", "Knowledge", "extract_knowledge", "derived_t_thre"]
+__all__ = ["TARGETS", "KnowledgeConfig", "Knowledge", "extract_knowledge", "derived_t_thre", "basis_count"]

@@ -59,11 +59,11 @@ from scipy.spatial import cKDTree
 from kgrl.errors import ConfigError
 from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
 from kgrl.knowledge.extract import Knowledge
-from kgrl.knowledge.phase import build_phase_map, phase_states
 from kgrl.learn.history import painted_before
 from kgrl.learn.kernels import explore, explore_phase, run_split
-from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PhaseReader, PolicyReader
+from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PolicyReader
 from kgrl.learn.rl_config import AUTO_FIELDS, PHASE_FIELDS, STATES, RLConfig
+from kgrl.learn.states import make_reader, off_the_phase_states, off_the_states, phase_map, sample_states
 from kgrl.task import Task
 from kgrl.task.core import BatchCore, rollout
 
@@ -292,12 +292,7 @@ class SampledRL:
         cfg = self.cfg
         if self.pmap is not None:
             return self._refine_phase()
-        path, _ = self._drawing()
-        dist, _ = cKDTree(self.points).query(path)
-        far = path[dist >= cfg.refine_spacing]
-        square = np.floor(far / cfg.refine_spacing).astype(np.int64)
-        _, first = np.unique(square, axis=0, return_index=True)
-        new = far[np.sort(first)]
+        new = off_the_states(self._drawing()[0], self.points, cfg.refine_spacing)
         n = len(new)
         if n == 0:
             return 0
@@ -310,16 +305,10 @@ class SampledRL:
         """:meth:`refine` over the memory state: the drawing starts with phase 0; a position
         becomes a state (with the phase the tracker had there) unless a state of that pass —
         its reading row's nearest — lies within ``refine_spacing``."""
-        cfg, rd = self.cfg, self.reader
+        rd = self.reader
         path, ph = self._drawing()  # ph: the phase at each position but the last
         path = path[:-1]
-        row = self.pmap.row_of(ph, path)  # the rows the drawing read
-        dist = np.linalg.norm(path - self.points[rd.nearest[row]], axis=1)
-        far = np.flatnonzero(dist >= cfg.refine_spacing)
-        key = np.concatenate([np.floor(path[far] / cfg.refine_spacing).astype(np.int64),
-                              ph[far, None]], 1)
-        _, first = np.unique(key, axis=0, return_index=True)
-        sel = far[np.sort(first)]
+        sel, row = off_the_phase_states(path, ph, rd, self.points, self.cfg.refine_spacing)
         if len(sel) == 0:
             return 0
         new, stage = path[sel], ph[sel]
@@ -452,29 +441,4 @@ class SampledRL:
         self.rng.bit_generator.state = rng_state
 
 
-def phase_map(know: Knowledge, task_config, config: RLConfig):
-    """The phase tracker (:func:`kgrl.knowledge.phase.build_phase_map`) of ``config``."""
-    return build_phase_map(know, task_config.width, task_config.height, config.phase_radius,
-                           config.phase_ahead, config.phase_back, heading=config.phase_heading,
-                           travel=config.phase_travel)
-
-
-def sample_states(know: Knowledge, pmap, config: RLConfig) -> tuple[np.ndarray, np.ndarray]:
-    """``(positions, stages)`` of the sample states: the knowledge's points and their stages
-    (position state), or those and a state per other pass nearby (phase state,
-    :func:`kgrl.knowledge.phase.phase_states`)."""
-    if pmap is None:
-        return know.points, know.point_stage
-    pos, stage, _ = phase_states(pmap, know.points, know.point_stage, config.phase_band)
-    return pos, stage
-
-
-def make_reader(points, stage, primary, pmap, task_config, config: RLConfig):
-    """The reading between sample states: :class:`PolicyReader` (position) or
-    :class:`PhaseReader` (phase)."""
-    if pmap is None:
-        return PolicyReader(points, task_config, k=config.policy_k)
-    return PhaseReader(points, stage, primary, pmap, k=config.policy_k, band=config.phase_band)
-
-
-__all__ = ["RLConfig", "SampledRL", "STATES", "PHASE_FIELDS", "AUTO_FIELDS", "phase_map", "sample_states", "make_reader"]
+__all__ = ["RLConfig", "SampledRL", "STATES", "PHASE_FIELDS", "AUTO_FIELDS"]

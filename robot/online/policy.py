@@ -71,7 +71,7 @@ def load_policy(run: str | Path, style: str | None = None) -> LoadedPolicy:
     phase = rl_cfg.state == "phase"
     pmap = None
     if phase:
-        from kgrl.learn.sampled_rl import phase_map
+        from kgrl.learn.states import phase_map
 
         pmap = phase_map(know, task.config, rl_cfg)
     if style == "sampled":  # the sampled policy itself, read between its sample states

@@ -310,3 +310,30 @@ def test_a_new_run_writes_its_own_demonstrations_and_a_resumed_one_reads_them(tm
     save_demos(stale, out / "demos")  # what a resumed run learned from is what it reads
     again = Run(out, None, resume=True).demos
     assert len(again) == 3 and all(np.array_equal(a, b) for a, b in zip(again, stale))
+
+
+def test_a_config_from_before_the_basis_per_length_keeps_its_basis_count(tmp_path):
+    from kgrl.experiments.run import check_knowledge
+    from kgrl.knowledge import KnowledgeConfig, extract_knowledge
+    from kgrl.task import generate_demos
+    from kgrl.task.shapes import standard
+
+    d = RunConfig().to_dict()
+    del d["knowledge"]["basis_spacing"]
+    assert RunConfig.from_dict(d).knowledge.basis_spacing == 0.0  # the run repeated as it ran
+    for f in ("target", "ahead_min", "ahead_max"):  # and from before the target rule too
+        del d["knowledge"][f]
+    old = RunConfig.from_dict(d).knowledge
+    assert (old.basis_spacing, old.target) == (0.0, "stage")
+    partial = RunConfig.from_dict({"knowledge": {"n_basis": 30}}).knowledge  # a user's partial table
+    assert partial.basis_spacing == KnowledgeConfig().basis_spacing
+    # a run folder's knowledge records the count it used; its config.json the rule
+    demos = generate_demos(standard("spiral"), DemoConfig(seed=0))
+    cfg = RunConfig(knowledge=KnowledgeConfig(basis_spacing=10.0))
+    know = extract_knowledge(demos, cfg.knowledge)
+    assert know.config.n_basis > 40
+    check_knowledge(know, cfg, tmp_path)  # the folder's own: accepted
+    with pytest.raises(RunFolderError, match="basis_spacing"):
+        check_knowledge(know, RunConfig(knowledge=KnowledgeConfig(basis_spacing=20.0)), tmp_path)
+    with pytest.raises(RunFolderError, match="n_basis"):
+        check_knowledge(know, RunConfig(knowledge=KnowledgeConfig(basis_spacing=0.0)), tmp_path)

@@ -10,7 +10,8 @@ from kgrl.knowledge import phase as ph
 from kgrl.knowledge.extract import extract_knowledge
 from kgrl.learn import kernels
 from kgrl.learn.reader import PhaseFieldPolicy
-from kgrl.learn.sampled_rl import RLConfig, SampledRL, phase_map
+from kgrl.learn.sampled_rl import RLConfig, SampledRL
+from kgrl.learn.states import phase_map
 from kgrl.task import Task, TaskConfig
 from kgrl.task.core import rollout
 from kgrl.task.demos import DemoConfig, generate_demos

@@ -117,8 +117,8 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
     out = str(tmp_path / "r")
     cfg = config_for(p.parse_args(["train", "--preset", "paper", "--out", out]), out, False)
     assert (cfg.sampling.band, cfg.rl.refinements, cfg.eval.start_radius, cfg.rl.state,
-            cfg.register.enabled, cfg.knowledge.target, cfg.rl.gamma1, cfg.bc.repair_rounds,
-            cfg.bc.epochs) == (0.0, 0, 0.0, "position", False, "stage", 0.9, 0, 600)
+            cfg.register.enabled, cfg.knowledge.target, cfg.knowledge.basis_spacing, cfg.rl.gamma1,
+            cfg.bc.repair_rounds, cfg.bc.epochs) == (0.0, 0, 0.0, "position", False, "stage", 0.0, 0.9, 0, 600)
     suite = _run_config({"method": "guided", "seed": 0, "preset": "paper", "demo_profile": "paper"})
     assert ((suite.sampling, suite.rl, suite.eval, suite.register, suite.knowledge)
             == (cfg.sampling, cfg.rl, cfg.eval, cfg.register, cfg.knowledge))
@@ -134,6 +134,40 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
     for words, opt in ((["--rl-state", "phase"], "--rl-state"), (["--k-target", "ahead"], "--k-target"),
                        (["--s-band", "10"], "--s-band"), (["--reg-enabled"], "--reg-enabled"),
                        (["--k-ahead-max", "20"], "--k-ahead-max"), (["--rl-gamma1", "0.95"], "--rl-gamma1"),
+                       (["--k-basis-spacing", "15"], "--k-basis-spacing"),
                        (["--bc-repair-rounds", "2"], "--bc-repair-rounds")):
         with pytest.raises(ConfigError, match=f"^{opt} with --preset paper"):
             config_for(p.parse_args(["train", "--preset", "paper", *words, "--out", out]), out, False)
+
+
+def test_basis_count_scales_with_the_demonstrations_length():
+    from kgrl.knowledge.extract import basis_count
+
+    line = lambda length: np.stack([np.linspace(0, length, 300), np.zeros(300)], 1)[None]  # noqa: E731
+    assert basis_count(line(600.0), 40, 15.0) == 40  # the flower's length: the floor
+    assert basis_count(line(2000.0), 40, 15.0) == 134  # ceil(2000 / 15)
+    assert basis_count(line(2000.0), 40, 50.0) == 40
+    # the length of the demonstrations' mean, not of each: two copies 10 units apart
+    two = np.concatenate([line(2000.0), line(2000.0) + [0.0, 10.0]])
+    assert basis_count(two, 40, 15.0) == 134
+    with pytest.raises(ConfigError, match="basis_spacing"):
+        KnowledgeConfig(basis_spacing=-1.0)
+
+
+def test_a_long_strokes_tips_are_kept_by_a_basis_per_length():
+    """40 basis functions over a 2,400-unit zigzag (one per 60 units) round its vertices off
+    by 6.6 units; one per 15 units comes within 3.8, and the knowledge's config records the
+    count used."""
+    t = np.linspace(0, 1, 1200)
+    x = 60 + 480 * t
+    y = 250 + 60 * (2 * np.abs((t * 10) % 2 - 1) - 1)  # 10 legs of ~240 units each
+    demos = [np.stack([x, y], 1) + 0.3 * k for k in range(4)]
+    vertex = np.array([[60 + 480 * k / 10, 250 + 60 * (1 if k % 2 == 0 else -1)] for k in range(1, 10)])
+    worst = {}
+    for spacing in (0.0, 15.0):
+        know = extract_knowledge(demos, KnowledgeConfig(basis_spacing=spacing))
+        mean = know.promp.mean()
+        worst[spacing] = np.linalg.norm(vertex[:, None] - mean[None], axis=2).min(1).max()
+        assert know.config.n_basis == know.promp.mu_w.shape[1]
+    assert know.config.n_basis == int(np.ceil(np.linalg.norm(np.diff(np.mean(demos, 0), axis=0), axis=1).sum() / 15))
+    assert worst[0.0] > 6.0 and worst[15.0] < 4.0, worst  # 6.6 and 3.8 units
