@@ -408,7 +408,9 @@ def test_each_state_discounts_by_its_own_gamma1(elle):
     task, know, _ = elle
     assert (RLConfig(state="position").discount, RLConfig(state="phase").discount) == (0.97, 0.9)
     assert RLConfig().resolved(know).discount == 0.9  # 'auto' takes the phase for elle (a loop)
-    rl = SampledRL(task, know, RLConfig(state="phase", iterations=2, refinements=0, curriculum_iters=0))
+    # eq. 10 as written (skip_delay off): the delay is τ itself
+    rl = SampledRL(task, know, RLConfig(state="phase", iterations=2, refinements=0, curriculum_iters=0,
+                                        skip_delay=False))
     i = int(np.argmin(np.linalg.norm(rl.points - know.start, axis=1)))
     a = rl.a[i][None, None]
     rl.Q[:] = 0.0

@@ -89,12 +89,13 @@ def test_drawing_start_finds_where_an_open_stroke_begins():
 
 def test_the_papers_flower_setting_is_unchanged():
     """The paper's configuration — sampling by density alone (band 0), no refinement, the pen
-    down at the demonstrations' start, t_thre 20 (default, and the derived value here), γ1 0.9 — gives
+    down at the demonstrations' start, 40 basis functions, t_thre 20 (default, and the derived value here), γ1 0.9 — gives
     the same numbers as before the scale rules (recorded from the code of 2026-12-12, seed 0,
     3 iterations)."""
     task = Task()
     demos = generate_demos(task.standard, DemoConfig(seed=0))
-    know = extract_knowledge(demos, KnowledgeConfig(target="stage"), sampling=SamplingConfig(band=0))
+    know = extract_knowledge(demos, KnowledgeConfig(target="stage", basis_spacing=0.0),
+                             sampling=SamplingConfig(band=0))
     assert (len(know.points), know.stages.n, know.config.t_thre) == (751, 31, 20)
     assert float(know.points.sum()) == 414650.0
     rl = SampledRL(task, know, RLConfig(iterations=3, seed=0, refinements=0, gamma1=0.9, state="position"))
