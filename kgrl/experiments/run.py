@@ -179,8 +179,11 @@ class RunConfig:
                 r = {**r, "skip_delay": False}
             d = {**d, "rl": r}
         b = d.get("bc")
-        if isinstance(b, dict) and set(BCConfig.__dataclass_fields__) - set(b) == {"repair_start"}:
+        missing = set(BCConfig.__dataclass_fields__) - set(b) if isinstance(b, dict) else set()
+        if "repair_start" in missing and missing <= {"repair_start", "repair_keep"}:
             d = {**d, "bc": {**b, "repair_start": False}}  # a whole config.json from before it
+        elif missing == {"repair_keep"}:  # from before the keep rule: the worse drawing's share
+            d = {**d, "bc": {**b, "repair_keep": "worse"}}
         kw = {k: (dataclass_from_dict(subs[k], v, f"{source}:{k}") if k in subs else
                   tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
         return dataclass_from_dict(cls, kw, source)

@@ -11,7 +11,9 @@ from kgrl.errors import ConfigError
 
 STYLE_NAMES = ("mlp", "fourier", "rbf")
 """The network styles of :mod:`kgrl.learn.bc`."""
-REPAIR_FIELDS = ("repair_follow", "repair_radius", "repair_iterations", "repair_start")
+REPAIR_FIELDS = ("repair_follow", "repair_radius", "repair_iterations", "repair_start", "repair_keep")
+REPAIR_KEEP = ("mean", "worse")
+"""The rules of :attr:`BCConfig.repair_keep`."""
 """Read only when ``repair_rounds`` > 0 (given otherwise, they are refused)."""
 
 
@@ -75,10 +77,17 @@ class BCConfig:
     repair_start: bool = True
     """Whether the drawing from the demonstrations' start must follow as well (default): a
     network is then refitted while either of its two drawings follows less than
-    ``repair_follow``, and the fit kept is the one whose worse drawing follows most. False:
-    the drawing from the learned pen-down alone counts. Why on: a network can draw well from
-    its pen-down point and stall from the demonstrations' start (README, "Refitting on the
-    drawing from the demonstrations' start", measured)."""
+    ``repair_follow``, and the fit kept is chosen by ``repair_keep``. False: the drawing from
+    the learned pen-down alone counts. Why on: a network can draw well from its pen-down point
+    and stall from the demonstrations' start (README, "Refitting on the drawing from the
+    demonstrations' start", measured)."""
+    repair_keep: str = "mean"
+    """With ``repair_start``, which fit is kept: 'mean' (default) — the one whose two drawings
+    follow most on average; 'worse' — the one whose worse drawing follows most (the rule
+    before 2026-12-21). Why 'mean': the drawing from the learned pen-down is the one the
+    robot draws; under 'worse' a fit that followed 0.995 from there and 0.634 from the
+    demonstrations' start lost to one that followed 0.635 from both (an unseen word, hebe
+    off-line: README, "Refitting on the drawing from the demonstrations' start")."""
     repair_iterations: int = 300
     """L-BFGS iterations (Adam steps) of a refit, from the network's weights."""
 
@@ -95,6 +104,12 @@ class BCConfig:
         require(self, "at_least_one", "repair_iterations")
         require(self, "fraction", "repair_follow")
         require(self, "positive", "repair_radius")
+        if self.repair_keep not in REPAIR_KEEP:
+            raise ConfigError(f"repair_keep must be one of {REPAIR_KEEP}, got {self.repair_keep!r}",
+                              field="repair_keep")
+        if self.repair_keep != "mean" and not self.repair_start:
+            raise ConfigError("repair_keep is read with repair_start only (two drawings a fit), "
+                              "and repair_start is off", field="repair_keep")
         changed = [f for f, d in defaults(BCConfig, REPAIR_FIELDS).items() if getattr(self, f) != d]
         if changed and self.repair_rounds == 0:
             raise ConfigError(f"{changed[0]} is read by the refits only, and repair_rounds is 0",
@@ -103,4 +118,4 @@ class BCConfig:
             raise ConfigError(f"n_centres must be >= 2, got {self.n_centres}", field="n_centres")
 
 
-__all__ = ["BCConfig", "STYLE_NAMES", "REPAIR_FIELDS"]
+__all__ = ["BCConfig", "STYLE_NAMES", "REPAIR_FIELDS", "REPAIR_KEEP"]

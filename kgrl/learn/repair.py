@@ -20,8 +20,9 @@ counts. Below ``repair_follow``, the states of the
 network's drawings from its pen-down point and from the demonstrations' start (each with
 ``augment`` jittered copies of ``jitter`` units, the phase kept) are labelled, added, and the
 network is refit from its weights for ``repair_iterations`` (at most the first fit's); at
-most ``repair_rounds`` times. Of the fits, the one that follows most is kept (ties: the
-higher return from the pen-down point).
+most ``repair_rounds`` times. Of the fits, the one that follows most is kept — with
+``repair_start``, the mean of its two shares (``repair_keep`` 'mean') or the lower
+('worse'); ties: the higher return from the pen-down point.
 
 Why not the return: a network that draws the stroke as its teacher does still earns less
 (it runs a little off the centre line), by a share that differs from stroke to stroke and
@@ -117,12 +118,13 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
         ret, paths, phases = draw(task, policy, np.stack([pen, start]), steps)
         env += 2 * steps
         shares = [follow(p, teacher, bcfg.repair_radius) for p in paths[: 2 if bcfg.repair_start else 1]]
-        share = min(shares)
+        share = min(shares)  # the rounds go on while either drawing does not follow
+        score = min(shares) if bcfg.repair_keep == "worse" else float(np.mean(shares))
         rounds.append({"round": r, "follow": shares[0], "return": float(ret[0]),
                        "return_from_demos_start": float(ret[1]),
                        **({"follow_from_demos_start": shares[1]} if bcfg.repair_start else {})})
-        if best is None or (share, ret[0]) > best[0]:
-            best = ((share, float(ret[0])), r, net, fit, policy, pen, {"returns": ret, "paths": paths})
+        if best is None or (score, ret[0]) > best[0]:
+            best = ((score, float(ret[0])), r, net, fit, policy, pen, {"returns": ret, "paths": paths})
         if share >= bcfg.repair_follow or r == bcfg.repair_rounds:
             break
         x, y = label(sampled.reader, sampled.actions, paths, phases, bcfg.augment, bcfg.jitter, rng, bounds)

@@ -229,11 +229,15 @@ def test_a_config_from_before_the_target_rule_keeps_the_papers_target():
 
 def test_a_config_from_before_the_start_rule_refits_as_it_did():
     d = RunConfig().to_dict()
+    del d["bc"]["repair_keep"]
+    assert RunConfig.from_dict(d).bc.repair_keep == "worse"  # from before the keep rule
     del d["bc"]["repair_start"]
-    assert RunConfig.from_dict(d).bc.repair_start is False  # the run repeated as it ran
-    assert RunConfig().bc.repair_start is True
+    old = RunConfig.from_dict(d).bc
+    assert (old.repair_start, old.repair_keep) == (False, "mean")  # the run repeated as it ran
+    assert (RunConfig().bc.repair_start, RunConfig().bc.repair_keep) == (True, "mean")
     # a partial [bc] table of a user's config file is not a run from before
-    assert RunConfig.from_dict({"bc": {"epochs": 50}}).bc.repair_start is True
+    partial = RunConfig.from_dict({"bc": {"epochs": 50}}).bc
+    assert (partial.repair_start, partial.repair_keep) == (True, "mean")
 
 
 def test_a_config_from_before_the_tip_rule_learns_with_the_phase_gamma1_everywhere():

@@ -151,7 +151,8 @@ def test_with_repair_start_the_drawing_from_the_demos_start_must_follow_too(teac
     """Scripted shares (pen-down drawing, demos'-start drawing) per round: with
     ``repair_start`` a fit whose pen-down drawing follows is still refitted while its
     demos'-start drawing does not, the rounds stop once both follow, and the fit kept is the
-    one whose worse drawing follows most; without it only the pen-down drawing counts."""
+    one whose two drawings follow most on average (``repair_keep`` 'mean'; 'worse': the one
+    whose worse drawing does); without it only the pen-down drawing counts."""
     task, know, s, ev, seen, make_policy = _recording(teacher)
 
     cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=3, repair_iterations=3)
@@ -168,6 +169,16 @@ def test_with_repair_start_the_drawing_from_the_demos_start_must_follow_too(teac
     seen.clear()
     net, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
     assert len(fit["repair"]["rounds"]) == 4 and fit["repair"]["kept"] == 1 and net is seen[1]
+    # hebe off-line seed 8's rounds: a fit that follows from its pen-down point and stalls
+    # from the demos' start against two that stall from both
+    for keep, kept in (("mean", 1), ("worse", 2)):
+        shares = iter([0.634, 0.634, 0.995, 0.634, 0.635, 0.636])
+        monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
+        seen.clear()
+        two = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=2, repair_iterations=3,
+                       repair_keep=keep)
+        net, fit, *_ = repair.clone(bc, task, s, make_policy, two, ev, know.start, task.config, know.start[None])
+        assert len(fit["repair"]["rounds"]) == 3 and fit["repair"]["kept"] == kept and net is seen[kept], keep
     shares = iter([0.99, 0.2])  # without repair_start: the pen-down drawing alone, fitted once
     monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
     off = BCConfig(style="fourier", epochs=3, augment=0, repair_start=False)
@@ -185,3 +196,9 @@ def test_repair_options_are_refused_where_nothing_reads_them():
         BCConfig(repair_iterations=0)
     with pytest.raises(ConfigError, match="repair_rounds"):
         BCConfig(repair_rounds=-1)
+    with pytest.raises(ConfigError, match="^repair_keep must be one of"):
+        BCConfig(repair_keep="best")
+    with pytest.raises(ConfigError, match="^repair_keep is read with repair_start only"):
+        BCConfig(repair_keep="worse", repair_start=False)
+    with pytest.raises(ConfigError, match="^repair_keep is read by the refits only"):
+        BCConfig(repair_rounds=0, repair_keep="worse")
