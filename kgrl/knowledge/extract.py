@@ -37,11 +37,12 @@ class KnowledgeConfig:
     """Gaussian basis functions per ProMP dimension (with ``basis_spacing``: at least this many)."""
     basis_spacing: float = 15.0
     """Units of the demonstrations' mean arc length per basis function: > 0 gives a stroke of
-    length L (units) max(n_basis, ⌈L / basis_spacing⌉) functions, so a long word is
-    resolved as finely as a short stroke (40 functions over the flower's ~600 units are one per
-    15 units; over a 2,000-unit word one per 50, which rounds its loops and tips off); 0 =
-    always ``n_basis`` (the paper gives no n; ``--preset paper`` keeps 40). ``knowledge.json``
-    records the count used as ``n_basis``. What it bought: README, "A basis per length"."""
+    length L (units) max(n_basis, ⌈L / basis_spacing⌉) functions (at most one per aligned
+    point), so a long word is resolved as finely as a short stroke (40 functions over the
+    flower's ~600 units are one per 15 units; over a 2,000-unit word one per 50, which rounds
+    its loops and tips off); 0 = always ``n_basis`` (the paper gives no n; ``--preset paper``
+    keeps 40); 0 < spacing < 1 unit is refused. ``knowledge.json`` records the count used as
+    ``n_basis``. What it bought: README, "A basis per length"."""
     ridge: float = 1e-6
     """Ridge term of the per-demonstration weight regression."""
     cov_reg: float = 1e-2
@@ -113,6 +114,9 @@ class KnowledgeConfig:
                 "turn_back")
         require(self, "positive", "sigma_y", "l_thre")
         require(self, "non_negative", "basis_spacing")
+        if 0 < self.basis_spacing < 1:
+            raise ConfigError(f"basis_spacing must be 0 (n_basis fixed) or >= 1 unit, got "
+                              f"{self.basis_spacing}", field="basis_spacing")
         if self.n_basis < 2:
             raise ConfigError(f"n_basis must be >= 2, got {self.n_basis}", field="n_basis")
         if 0 < self.n_points < 2:
@@ -326,11 +330,14 @@ def derived_t_thre(mean_traj: np.ndarray, l_thre: float) -> int:
 
 
 def basis_count(aligned: np.ndarray, n_basis: int, spacing: float) -> int:
-    r""":math:`\max(n_{basis}, \lceil L / s \rceil)`, :math:`L` the arc length (units) of the
-    mean of the aligned demonstrations ``(n_demos, N, 2)`` (:attr:`KnowledgeConfig.basis_spacing`)."""
-    mean = np.asarray(aligned, dtype=np.float64).mean(axis=0)
+    r""":math:`\max(n_{basis}, \min(\lceil L / s \rceil, N))`, :math:`L` the arc length (units)
+    of the mean of the aligned demonstrations ``(n_demos, N, 2)``
+    (:attr:`KnowledgeConfig.basis_spacing`): at most one function per aligned point, past which
+    the extra weights would only be set by the ridge term."""
+    aligned = np.asarray(aligned, dtype=np.float64)
+    mean = aligned.mean(axis=0)
     length = float(np.linalg.norm(np.diff(mean, axis=0), axis=1).sum())
-    return max(int(n_basis), int(np.ceil(length / spacing)))
+    return max(int(n_basis), min(int(np.ceil(length / spacing)), aligned.shape[1]))
 
 
 def extract_knowledge(demos: list[np.ndarray], config: KnowledgeConfig = KnowledgeConfig(),

@@ -16,7 +16,7 @@ from kgrl.task.demos import PROFILE_FIELDS
 ALTERNATIVES = {  # a valid non-default value of each string option
     "standard": "heart", "method": "naive", "demo_profile": "online", "rl_bootstrap": "paper",
     "rl_q_target": "current", "rl_state": "phase", "k_stage_rule": "nearest", "k_closed": "yes", "k_target": "stage",
-    "bc_optimizer": "adam", "preset": "paper", "loop_read_at": "measured", "backend": "ray", "connect": "rerun+http://127.0.0.1:9877/proxy",
+    "bc_optimizer": "adam", "bc_repair_keep": "worse", "preset": "paper", "loop_read_at": "measured", "backend": "ray", "connect": "rerun+http://127.0.0.1:9877/proxy",
     "serve": "127.0.0.1", "save": "/tmp/other.rrd", "motion_slowdown": ["0.6"], "disturb_window": ["0.3", "0.7"], "task_width": "700", "task_height": "600",
 }
 NOT_IN_CONFIG = {  # options that act on the command, not on what the run computes

@@ -153,6 +153,11 @@ def test_basis_count_scales_with_the_demonstrations_length():
     assert basis_count(two, 40, 15.0) == 134
     with pytest.raises(ConfigError, match="basis_spacing"):
         KnowledgeConfig(basis_spacing=-1.0)
+    with pytest.raises(ConfigError, match="^basis_spacing must be 0 .* or >= 1 unit"):
+        KnowledgeConfig(basis_spacing=0.01)  # a million functions for a word: refused, not built
+    assert basis_count(line(600.0), 40, 1.0) == 300  # at most one function per aligned point
+    demos = [line(600.0)[0] + [0.0, 250.0 + k] for k in range(3)]
+    assert extract_knowledge(demos, KnowledgeConfig(basis_spacing=1.0)).config.n_basis == 300
 
 
 def test_a_long_strokes_tips_are_kept_by_a_basis_per_length():
