@@ -35,14 +35,15 @@ class KnowledgeConfig:
     """Length N of the aligned timeline (0 = the DTW reference's length)."""
     n_basis: int = 40
     """Gaussian basis functions per ProMP dimension (with ``basis_spacing``: at least this many)."""
-    basis_spacing: float = 15.0
+    basis_spacing: float = 10.0
     """Units of the demonstrations' mean arc length per basis function: > 0 gives a stroke of
     length L (units) max(n_basis, ⌈L / basis_spacing⌉) functions (at most one per aligned
-    point), so a long word is resolved as finely as a short stroke (40 functions over the
-    flower's ~600 units are one per 15 units; over a 2,000-unit word one per 50, which rounds
-    its loops and tips off); 0 = always ``n_basis`` (the paper gives no n; ``--preset paper``
-    keeps 40); 0 < spacing < 1 unit is refused. ``knowledge.json`` records the count used as
-    ``n_basis``. What it bought: README, "A basis per length"."""
+    point), so a long word is resolved as finely as a short stroke (40 functions over a
+    2,000-unit word are one per 50 units, which rounds its loops and tips off; over the
+    flower's ~600 one per 15); 0 = always ``n_basis`` (the paper gives no n; ``--preset
+    paper`` keeps 40); 0 < spacing < 1 unit is refused. 10 drew the suite better than 15
+    (README, "A basis per length", measured). ``knowledge.json`` records the count used as
+    ``n_basis``."""
     ridge: float = 1e-6
     """Ridge term of the per-demonstration weight regression."""
     cov_reg: float = 1e-2
