@@ -41,9 +41,8 @@ class KnowledgeConfig:
     point), so a long word is resolved as finely as a short stroke (40 functions over a
     2,000-unit word are one per 50 units, which rounds its loops and tips off; over the
     flower's ~600 one per 15); 0 = always ``n_basis`` (the paper gives no n; ``--preset
-    paper`` keeps 40); 0 < spacing < 1 unit is refused. 10 drew the suite better than 15
-    (README, "A basis per length", measured). ``knowledge.json`` records the count used as
-    ``n_basis``."""
+    paper`` keeps 40); 0 < spacing < 1 unit is refused. How 10 was chosen: README, "A basis
+    per length". ``knowledge.json`` records the count used as ``n_basis``."""
     ridge: float = 1e-6
     """Ridge term of the per-demonstration weight regression."""
     cov_reg: float = 1e-2

@@ -12,9 +12,9 @@ from kgrl.errors import ConfigError
 STYLE_NAMES = ("mlp", "fourier", "rbf")
 """The network styles of :mod:`kgrl.learn.bc`."""
 REPAIR_FIELDS = ("repair_follow", "repair_radius", "repair_iterations", "repair_start", "repair_keep")
+"""Read only when ``repair_rounds`` > 0 (given otherwise, they are refused)."""
 REPAIR_KEEP = ("mean", "worse")
 """The rules of :attr:`BCConfig.repair_keep`."""
-"""Read only when ``repair_rounds`` > 0 (given otherwise, they are refused)."""
 
 
 @dataclass(frozen=True)
@@ -83,11 +83,10 @@ class BCConfig:
     demonstrations' start", measured)."""
     repair_keep: str = "mean"
     """With ``repair_start``, which fit is kept: 'mean' (default) — the one whose two drawings
-    follow most on average; 'worse' — the one whose worse drawing follows most (the rule
-    before 2026-12-21). Why 'mean': the drawing from the learned pen-down is the one the
-    robot draws; under 'worse' a fit that followed 0.995 from there and 0.634 from the
-    demonstrations' start lost to one that followed 0.635 from both (an unseen word, hebe
-    off-line: README, "Refitting on the drawing from the demonstrations' start")."""
+    follow most on average; 'worse' — the one whose worse drawing follows most. Why 'mean':
+    the drawing from the learned pen-down is the one the robot draws, and under 'worse' a fit
+    that stalls from both starts can beat, by a hair, one that stalls from the demonstrations'
+    start only (README, "Which fit is kept", measured)."""
     repair_iterations: int = 300
     """L-BFGS iterations (Adam steps) of a refit, from the network's weights."""
 

@@ -119,7 +119,7 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
         env += 2 * steps
         shares = [follow(p, teacher, bcfg.repair_radius) for p in paths[: 2 if bcfg.repair_start else 1]]
         share = min(shares)  # the rounds go on while either drawing does not follow
-        score = min(shares) if bcfg.repair_keep == "worse" else float(np.mean(shares))
+        score = share if bcfg.repair_keep == "worse" else float(np.mean(shares))
         rounds.append({"round": r, "follow": shares[0], "return": float(ret[0]),
                        "return_from_demos_start": float(ret[1]),
                        **({"follow_from_demos_start": shares[1]} if bcfg.repair_start else {})})
