@@ -180,10 +180,13 @@ class RunConfig:
             d = {**d, "rl": r}
         b = d.get("bc")
         missing = set(BCConfig.__dataclass_fields__) - set(b) if isinstance(b, dict) else set()
-        if "repair_start" in missing and missing <= {"repair_start", "repair_keep"}:
-            d = {**d, "bc": {**b, "repair_start": False}}  # a whole config.json from before it
-        elif missing == {"repair_keep"}:  # from before the keep rule: the worse drawing's share
-            d = {**d, "bc": {**b, "repair_keep": "worse"}}
+        if missing and missing <= {"repair_start", "repair_keep", "repair_gap"}:  # a whole config.json from before
+            b = {**b, **({"repair_gap": 0.0} if "repair_gap" in missing else {})}  # the share alone
+            if "repair_start" in missing:
+                b["repair_start"] = False
+            elif "repair_keep" in missing:  # from before the keep rule: the worse drawing's share
+                b["repair_keep"] = "worse"
+            d = {**d, "bc": b}
         kw = {k: (dataclass_from_dict(subs[k], v, f"{source}:{k}") if k in subs else
                   tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
         return dataclass_from_dict(cls, kw, source)

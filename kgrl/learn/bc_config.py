@@ -11,7 +11,8 @@ from kgrl.errors import ConfigError
 
 STYLE_NAMES = ("mlp", "fourier", "rbf")
 """The network styles of :mod:`kgrl.learn.bc`."""
-REPAIR_FIELDS = ("repair_follow", "repair_radius", "repair_iterations", "repair_start", "repair_keep")
+REPAIR_FIELDS = ("repair_follow", "repair_gap", "repair_radius", "repair_iterations", "repair_start",
+                 "repair_keep")
 """Read only when ``repair_rounds`` > 0 (given otherwise, they are refused)."""
 REPAIR_KEEP = ("mean", "worse")
 """The rules of :attr:`BCConfig.repair_keep`."""
@@ -72,6 +73,13 @@ class BCConfig:
     repair_follow: float = 0.97
     """A network whose drawing passes within ``repair_radius`` of at least this share of its
     teacher's drawing (the sampled policy's, to where it lifts the pen) is not refitted."""
+    repair_gap: float = 20.0
+    """Units: a network whose drawing leaves a stretch of its teacher's drawing longer than this
+    (every point of it farther than ``repair_radius``) is refitted, whatever its share
+    (:func:`kgrl.learn.repair.longest_gap`); 0 = the share alone. Why: the share scales with
+    the stroke — 3 % of a 2,000-unit word is 60 units, a letter's whole tip — and a cut tip is
+    one stretch. Why 20: on the suite's 90 runs the longest stretch was at most 16 units but on
+    three networks, 31-35 (README, "Refitting on a skipped stretch", measured)."""
     repair_radius: float = 3.0
     """Units: how near the network's drawing must pass a point of the teacher's to follow it."""
     repair_start: bool = True
@@ -103,6 +111,7 @@ class BCConfig:
         require(self, "at_least_one", "repair_iterations")
         require(self, "fraction", "repair_follow")
         require(self, "positive", "repair_radius")
+        require(self, "non_negative", "repair_gap")
         if self.repair_keep not in REPAIR_KEEP:
             raise ConfigError(f"repair_keep must be one of {REPAIR_KEEP}, got {self.repair_keep!r}",
                               field="repair_keep")

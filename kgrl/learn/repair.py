@@ -16,13 +16,18 @@ fit again.
 it lifts the pen — on the share of the teacher's drawing (resampled every unit) that lies
 within ``repair_radius`` units of the network's; with ``repair_start`` (default) the
 network's drawing from the demonstrations' start must follow as well, and the lower share
-counts. Below ``repair_follow``, the states of the
+counts. Below ``repair_follow`` — or, with ``repair_gap`` > 0, where a drawing leaves a
+stretch of the teacher's longer than ``repair_gap`` units (:func:`longest_gap`) — the states of the
 network's drawings from its pen-down point and from the demonstrations' start (each with
 ``augment`` jittered copies of ``jitter`` units, the phase kept) are labelled, added, and the
 network is refit from its weights for ``repair_iterations`` (at most the first fit's); at
 most ``repair_rounds`` times. Of the fits, the one that follows most is kept — with
 ``repair_start``, the mean of its two shares (``repair_keep`` 'mean') or the lower
 ('worse'); ties: the higher return from the pen-down point.
+
+Why a stretch as well as a share: the share scales with the stroke — 3 % of a 2,000-unit word
+is 60 units, a whole letter's tip — while a cut tip or skipped loop is one stretch, as long on
+a word as on a flower (README, "Refitting on a skipped stretch", measured).
 
 Why not the return: a network that draws the stroke as its teacher does still earns less
 (it runs a little off the centre line), by a share that differs from stroke to stroke and
@@ -74,18 +79,40 @@ def label(reader, actions: np.ndarray, paths: np.ndarray, phases, augment: int, 
     return np.concatenate(xs), np.concatenate(ys)
 
 
+def _dense(p: np.ndarray) -> np.ndarray:
+    """``p (n, 2)`` resampled along it, at most a unit apart."""
+    from kgrl.knowledge.phase import dense_mean
+
+    p = np.asarray(p, dtype=np.float64)
+    return dense_mean(p, np.zeros(len(p), dtype=np.int64), 1.0)[0]  # one stage: a plain resampling
+
+
+def missed(path: np.ndarray, teacher: np.ndarray, radius: float) -> np.ndarray:
+    """``(M,)`` bool: which points of ``teacher (T, 2)``, resampled at most a unit apart along
+    it, lie farther than ``radius`` units from ``path (N, 2)`` (resampled the same way)."""
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(_dense(path)).query(_dense(teacher), distance_upper_bound=radius + 1e-9)
+    return ~(d <= radius)
+
+
 def follow(path: np.ndarray, teacher: np.ndarray, radius: float) -> float:
     """The share of ``teacher (T, 2)`` (resampled every unit) within ``radius`` units of
     ``path (N, 2)`` (resampled every unit): 1.0 when the drawing follows it everywhere."""
-    from scipy.spatial import cKDTree
+    return float(1.0 - np.mean(missed(path, teacher, radius)))
 
-    from kgrl.knowledge.phase import dense_mean
 
-    zero = lambda p: np.zeros(len(p), dtype=np.int64)  # noqa: E731 (one stage: a plain resampling)
-    t = dense_mean(np.asarray(teacher, dtype=np.float64), zero(teacher), 1.0)[0]
-    q = dense_mean(np.asarray(path, dtype=np.float64), zero(path), 1.0)[0]
-    d, _ = cKDTree(q).query(t, distance_upper_bound=radius + 1e-9)
-    return float(np.mean(d <= radius))
+def longest_gap(path: np.ndarray, teacher: np.ndarray, radius: float) -> float:
+    """Units: the longest stretch of ``teacher (T, 2)`` that ``path (N, 2)`` leaves — a run of
+    consecutive teacher points (:func:`missed`) all farther than ``radius`` from it, times their
+    mean spacing; 0.0 when it follows everywhere. A cut tip or a skipped loop is one such
+    stretch."""
+    miss = missed(path, teacher, radius)
+    edges = np.diff(np.concatenate([[0], miss.astype(np.int8), [0]]))
+    longest = (np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)).max(initial=0)
+    t = _dense(teacher)
+    spacing = np.linalg.norm(np.diff(t, axis=0), axis=1).sum() / max(len(t) - 1, 1)
+    return round(float(longest * spacing), 6)  # points → units
 
 
 def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, task_config,
@@ -117,15 +144,19 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
     for r in range(bcfg.repair_rounds + 1):
         ret, paths, phases = draw(task, policy, np.stack([pen, start]), steps)
         env += 2 * steps
-        shares = [follow(p, teacher, bcfg.repair_radius) for p in paths[: 2 if bcfg.repair_start else 1]]
+        counted = paths[: 2 if bcfg.repair_start else 1]
+        shares = [follow(p, teacher, bcfg.repair_radius) for p in counted]
+        gaps = [longest_gap(p, teacher, bcfg.repair_radius) if bcfg.repair_gap > 0 else 0.0 for p in counted]
         share = min(shares)  # the rounds go on while either drawing does not follow
         score = share if bcfg.repair_keep == "worse" else float(np.mean(shares))
-        rounds.append({"round": r, "follow": shares[0], "return": float(ret[0]),
+        rounds.append({"round": r, "follow": shares[0], "gap": gaps[0], "return": float(ret[0]),
                        "return_from_demos_start": float(ret[1]),
-                       **({"follow_from_demos_start": shares[1]} if bcfg.repair_start else {})})
+                       **({"follow_from_demos_start": shares[1], "gap_from_demos_start": gaps[1]}
+                          if bcfg.repair_start else {})})
         if best is None or (score, ret[0]) > best[0]:
             best = ((score, float(ret[0])), r, net, fit, policy, pen, {"returns": ret, "paths": paths})
-        if share >= bcfg.repair_follow or r == bcfg.repair_rounds:
+        follows = share >= bcfg.repair_follow and (bcfg.repair_gap == 0 or max(gaps) <= bcfg.repair_gap)
+        if follows or r == bcfg.repair_rounds:
             break
         x, y = label(sampled.reader, sampled.actions, paths, phases, bcfg.augment, bcfg.jitter, rng, bounds)
         extra = (x, y) if extra is None else (np.concatenate([extra[0], x]), np.concatenate([extra[1], y]))
@@ -139,4 +170,4 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
     return net, fit, policy, pen, env, drawn
 
 
-__all__ = ["clone", "draw", "follow", "label"]
+__all__ = ["clone", "draw", "follow", "label", "longest_gap", "missed"]

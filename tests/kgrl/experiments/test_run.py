@@ -229,15 +229,20 @@ def test_a_config_from_before_the_target_rule_keeps_the_papers_target():
 
 def test_a_config_from_before_the_start_rule_refits_as_it_did():
     d = RunConfig().to_dict()
+    del d["bc"]["repair_gap"]
+    old = RunConfig.from_dict(d).bc
+    assert (old.repair_gap, old.repair_keep, old.repair_start) == (0.0, "mean", True)  # before the gap rule
+    assert RunConfig().bc.repair_gap == 20.0
     del d["bc"]["repair_keep"]
     assert RunConfig.from_dict(d).bc.repair_keep == "worse"  # from before the keep rule
+    assert RunConfig.from_dict(d).bc.repair_gap == 0.0
     del d["bc"]["repair_start"]
     old = RunConfig.from_dict(d).bc
-    assert (old.repair_start, old.repair_keep) == (False, "mean")  # the run repeated as it ran
+    assert (old.repair_start, old.repair_keep, old.repair_gap) == (False, "mean", 0.0)  # as it ran
     assert (RunConfig().bc.repair_start, RunConfig().bc.repair_keep) == (True, "mean")
     # a partial [bc] table of a user's config file is not a run from before
     partial = RunConfig.from_dict({"bc": {"epochs": 50}}).bc
-    assert (partial.repair_start, partial.repair_keep) == (True, "mean")
+    assert (partial.repair_start, partial.repair_keep, partial.repair_gap) == (True, "mean", 20.0)
 
 
 def test_a_config_from_before_the_tip_rule_learns_with_the_phase_gamma1_everywhere():

@@ -68,6 +68,29 @@ def test_follow_is_the_share_of_the_teacher_s_drawing_the_network_passes_near():
     assert repair.follow(loop, half, 3.0) == 1.0  # going on past the teacher's stop costs nothing
 
 
+def test_the_longest_gap_is_the_longest_stretch_of_the_teacher_the_drawing_leaves():
+    t = np.linspace(0, 1, 301)
+    line = np.stack([100 + 300 * t, np.full_like(t, 250.0)], 1)  # 300 units along x
+    assert repair.longest_gap(line, line, 3.0) == 0.0
+    def away(*spans):  # the drawing 20 units off the line over these x spans
+        p = line.copy()
+        for a, b in spans:
+            p[(p[:, 0] > a) & (p[:, 0] < b), 1] += 20.0
+        return p
+
+    gap = repair.longest_gap(away((200, 240)), line, 3.0)
+    assert 30 <= gap <= 40  # the 40 units less what the steep ends pass within the radius
+    # two short stretches: the share is that of one of their length, the gap is not
+    two = away((200, 220), (300, 320))
+    assert repair.longest_gap(two, line, 3.0) < gap / 2 + 2
+    assert repair.follow(two, line, 3.0) == pytest.approx(repair.follow(away((200, 240)), line, 3.0), abs=0.03)
+    # a tip cut short: the drawing turns 30 units early
+    tip = np.concatenate([line[line[:, 0] <= 400], line[::-1]])  # to x = 400 and back
+    early = np.concatenate([line[line[:, 0] <= 370], line[line[:, 0] <= 370][::-1]])
+    assert repair.longest_gap(early, tip, 3.0) >= 2 * (30 - 3) - 2  # out and back: one stretch
+    assert repair.longest_gap(line[:1] + 100, line, 3.0) == pytest.approx(300, abs=1.5)  # nowhere near
+
+
 @pytest.mark.slow
 def test_a_network_that_does_not_follow_its_teacher_is_refitted_on_its_own_states(teacher):
     """A poor first fit (3 iterations) is refitted; every episode is counted; the fit kept is
@@ -187,6 +210,34 @@ def test_with_repair_start_the_drawing_from_the_demos_start_must_follow_too(teac
     assert "follow_from_demos_start" not in fit["repair"]["rounds"][0]
 
 
+def test_a_fit_that_skips_a_long_stretch_is_refitted_though_its_share_follows(teacher, monkeypatch):
+    """Scripted (share, gap) per round: a share above ``repair_follow`` with a gap over
+    ``repair_gap`` refits; the rounds stop once both hold; ``repair_gap`` 0 reads the share
+    alone; the gaps are recorded per round."""
+    task, know, s, ev, seen, make_policy = _recording(teacher)
+    cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=3, repair_iterations=3,
+                   repair_start=False)
+    assert cfg.repair_gap == 20.0  # the default
+    monkeypatch.setattr(repair, "follow", lambda *a: 0.99)
+    gaps = iter([35.0, 21.0, 12.0, 50.0])
+    monkeypatch.setattr(repair, "longest_gap", lambda *a: next(gaps))
+    _, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
+    assert [r["gap"] for r in fit["repair"]["rounds"]] == [35.0, 21.0, 12.0]
+    gaps = iter([20.0])  # at the threshold: follows
+    _, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
+    assert len(fit["repair"]["rounds"]) == 1
+    off = BCConfig(style="fourier", epochs=3, augment=0, repair_start=False, repair_gap=0.0)
+    monkeypatch.setattr(repair, "longest_gap", lambda *a: pytest.fail("read with repair_gap 0"))
+    _, fit, *_ = repair.clone(bc, task, s, make_policy, off, ev, know.start, task.config, know.start[None])
+    assert [r["gap"] for r in fit["repair"]["rounds"]] == [0.0]
+    # with repair_start the worse of the two drawings' gaps counts
+    both = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=1, repair_iterations=3)
+    gaps = iter([5.0, 30.0, 5.0, 6.0])
+    monkeypatch.setattr(repair, "longest_gap", lambda *a: next(gaps))
+    _, fit, *_ = repair.clone(bc, task, s, make_policy, both, ev, know.start, task.config, know.start[None])
+    assert [(r["gap"], r["gap_from_demos_start"]) for r in fit["repair"]["rounds"]] == [(5.0, 30.0), (5.0, 6.0)]
+
+
 def test_repair_options_are_refused_where_nothing_reads_them():
     with pytest.raises(ConfigError, match="^repair_follow is read by the refits only"):
         BCConfig(repair_rounds=0, repair_follow=0.9)
@@ -202,3 +253,7 @@ def test_repair_options_are_refused_where_nothing_reads_them():
         BCConfig(repair_keep="worse", repair_start=False)
     with pytest.raises(ConfigError, match="^repair_keep is read by the refits only"):
         BCConfig(repair_rounds=0, repair_keep="worse")
+    with pytest.raises(ConfigError, match="^repair_gap is read by the refits only"):
+        BCConfig(repair_rounds=0, repair_gap=10.0)
+    with pytest.raises(ConfigError, match="repair_gap"):
+        BCConfig(repair_gap=-1.0)
