@@ -16,9 +16,9 @@ fit again.
 it lifts the pen — on the share of the teacher's drawing (resampled every unit) that lies
 within ``repair_radius`` units of the network's; with ``repair_start`` (default) the
 network's drawing from the demonstrations' start must follow as well, and the lower share
-counts. Below ``repair_follow`` — or, with ``repair_gap`` > 0, where a drawing leaves a
-stretch of the teacher's longer than ``repair_gap`` units (:func:`longest_gap`) — the states of the
-network's drawings from its pen-down point and from the demonstrations' start (each with
+counts. Below ``repair_follow`` — or, with ``repair_gap`` > 0, where either drawing leaves a
+stretch of the teacher's longer than ``repair_gap`` units (:func:`longest_gap`) — the states
+of the network's drawings from its pen-down point and from the demonstrations' start (each with
 ``augment`` jittered copies of ``jitter`` units, the phase kept) are labelled, added, and the
 network is refit from its weights for ``repair_iterations`` (at most the first fit's); at
 most ``repair_rounds`` times. Of the fits, the one that follows most is kept — with
@@ -146,7 +146,8 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
         env += 2 * steps
         counted = paths[: 2 if bcfg.repair_start else 1]
         shares = [follow(p, teacher, bcfg.repair_radius) for p in counted]
-        gaps = [longest_gap(p, teacher, bcfg.repair_radius) if bcfg.repair_gap > 0 else 0.0 for p in counted]
+        gaps = [longest_gap(p, teacher, bcfg.repair_radius) if bcfg.repair_gap > 0 else 0.0
+                for p in counted]
         share = min(shares)  # the rounds go on while either drawing does not follow
         score = share if bcfg.repair_keep == "worse" else float(np.mean(shares))
         rounds.append({"round": r, "follow": shares[0], "gap": gaps[0], "return": float(ret[0]),
