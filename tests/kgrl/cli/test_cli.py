@@ -140,17 +140,18 @@ def test_train_stopped_during_its_figures_leaves_no_process(tmp_path, sig):
     import time
 
     out = tmp_path / f"run_{sig}"
+    # a long fit (5,000 L-BFGS iterations, ~30 s) keeps the run, and its figure child, alive
+    # when the signal arrives; with the default fit a loaded machine could miss the ~3 s window
     p = subprocess.Popen([sys.executable, "-m", "kgrl.cli", "train", "--out", str(out), "--no-progress",
-                          "--rl-iterations", "6", "--record-at", "3", "6"],
+                          "--rl-iterations", "6", "--record-at", "3", "6", "--bc-epochs", "5000"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.time()
     while not (out / "policy.npz").exists() and time.time() - t0 < 120 and p.poll() is None:
         time.sleep(0.02)
+    assert p.poll() is None, "the run ended before it wrote policy.npz"
     p.send_signal(getattr(signal, sig))
     _, err = p.communicate(timeout=60)
-    if p.returncode == 0:
-        pytest.skip("the run finished before the signal arrived")
     assert p.returncode == (143 if sig == "SIGTERM" else 130), err
     assert "Traceback" not in err and "resumes after iteration 6" in err, err
     time.sleep(0.5)
