@@ -9,6 +9,7 @@ from pathlib import Path
 from kgrl.cli.common import nonneg_int, out_folder, positive_int
 from kgrl.config import add_dataclass_args, dataclass_from_args, option_name, PREFIXES, wrong_type
 from kgrl.errors import ConfigError
+from kgrl.learn.bc_config import REPAIR_FIELDS
 
 
 from kgrl.experiments.presets import QUICK_EPOCHS, QUICK_ITERATIONS  # noqa: E402
@@ -78,6 +79,10 @@ def run_config_from_args(args, base=None, method: str | None = None):
                 if exc.field and getattr(args, PREFIXES["knowledge"] + exc.field, None) is not None:
                     raise ConfigError(f"{option_name(PREFIXES['knowledge'], exc.field)} with --preset paper: the "
                                       f"paper's target ('stage') does not read it", field=exc.field) from None
+                if exc.field in REPAIR_FIELDS and getattr(args, PREFIXES["bc"] + exc.field, None) is not None:
+                    raise ConfigError(f"{option_name(PREFIXES['bc'], exc.field)} with --preset paper: the paper's "
+                                      "behaviour cloning fits once (repair_rounds 0), so nothing reads it; "
+                                      "drop it", field=exc.field) from None
                 raise
         return cfg
     except ConfigError as exc:

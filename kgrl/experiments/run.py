@@ -181,7 +181,9 @@ class RunConfig:
         b = d.get("bc")
         missing = set(BCConfig.__dataclass_fields__) - set(b) if isinstance(b, dict) else set()
         if missing and missing <= {"repair_start", "repair_keep", "repair_gap"}:  # a whole config.json from before
-            b = {**b, **({"repair_gap": 0.0} if "repair_gap" in missing else {})}  # the share alone
+            b = dict(b)
+            if "repair_gap" in missing:  # from before the gap rule: the share alone
+                b["repair_gap"] = 0.0
             if "repair_start" in missing:
                 b["repair_start"] = False
             elif "repair_keep" in missing:  # from before the keep rule: the worse drawing's share

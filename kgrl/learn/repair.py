@@ -156,7 +156,7 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
                           if bcfg.repair_start else {})})
         if best is None or (score, ret[0]) > best[0]:
             best = ((score, float(ret[0])), r, net, fit, policy, pen, {"returns": ret, "paths": paths})
-        follows = share >= bcfg.repair_follow and (bcfg.repair_gap == 0 or max(gaps) <= bcfg.repair_gap)
+        follows = share >= bcfg.repair_follow and max(gaps) <= bcfg.repair_gap  # gaps 0 with repair_gap 0
         if follows or r == bcfg.repair_rounds:
             break
         x, y = label(sampled.reader, sampled.actions, paths, phases, bcfg.augment, bcfg.jitter, rng, bounds)

@@ -139,6 +139,11 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
                        (["--bc-repair-rounds", "2"], "--bc-repair-rounds")):
         with pytest.raises(ConfigError, match=f"^{opt} with --preset paper"):
             config_for(p.parse_args(["train", "--preset", "paper", *words, "--out", out]), out, False)
+    # an option of the refits, which the paper's single fit does not read, is refused by name
+    for words, opt in ((["--bc-repair-gap", "10"], "--bc-repair-gap"),
+                       (["--bc-repair-follow", "0.9"], "--bc-repair-follow")):
+        with pytest.raises(ConfigError, match=f"^{opt} with --preset paper: the paper's behaviour cloning fits once"):
+            config_for(p.parse_args(["train", "--preset", "paper", *words, "--out", out]), out, False)
 
 
 def test_basis_count_scales_with_the_demonstrations_length():
