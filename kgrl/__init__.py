@@ -21,11 +21,28 @@ register_envs()
 # the rest on first use: `import kgrl.errors` (as robot/'s modules and the video's workers do)
 # then costs nothing of numba, scipy or the reward map
 _NAMES = {
-    **{name: "kgrl.task" for name in (
-        "BatchCore", "DemoConfig", "EvalConfig", "FlowerDrawEnv", "StandardTrajectory", "Task",
-        "TaskConfig", "clip_actions", "evaluate_policy", "flower_curve", "generate_demos",
-        "load_demos", "polyline_coverage", "polyline_return", "reference_score", "rollout",
-        "save_demos")},
+    **{
+        name: "kgrl.task"
+        for name in (
+            "BatchCore",
+            "DemoConfig",
+            "EvalConfig",
+            "FlowerDrawEnv",
+            "StandardTrajectory",
+            "Task",
+            "TaskConfig",
+            "clip_actions",
+            "evaluate_policy",
+            "flower_curve",
+            "generate_demos",
+            "load_demos",
+            "polyline_coverage",
+            "polyline_return",
+            "reference_score",
+            "rollout",
+            "save_demos",
+        )
+    },
     **{name: "kgrl.knowledge" for name in ("Knowledge", "KnowledgeConfig", "extract_knowledge")},
 }
 _SUBPACKAGES = ("task", "knowledge", "learn", "experiments", "record", "cli")
@@ -43,14 +60,34 @@ def __getattr__(name: str):
 def __dir__():
     return sorted(set(globals()) | set(_NAMES) | set(_SUBPACKAGES))
 
+
 __version__ = "0.2.0"
 
 __all__ = [
-    "BatchCore", "clip_actions", "rollout",
-    "DemoConfig", "generate_demos", "load_demos", "save_demos",
-    "FlowerDrawEnv", "register_envs", "EvalConfig", "evaluate_policy",
-    "ConfigError", "DemoFileError", "KgrlError", "RobotError", "RunFolderError",
-    "polyline_coverage", "polyline_return", "reference_score",
-    "StandardTrajectory", "Task", "TaskConfig", "flower_curve",
-    "Knowledge", "KnowledgeConfig", "extract_knowledge",
+    "BatchCore",
+    "clip_actions",
+    "rollout",
+    "DemoConfig",
+    "generate_demos",
+    "load_demos",
+    "save_demos",
+    "FlowerDrawEnv",
+    "register_envs",
+    "EvalConfig",
+    "evaluate_policy",
+    "ConfigError",
+    "DemoFileError",
+    "KgrlError",
+    "RobotError",
+    "RunFolderError",
+    "polyline_coverage",
+    "polyline_return",
+    "reference_score",
+    "StandardTrajectory",
+    "Task",
+    "TaskConfig",
+    "flower_curve",
+    "Knowledge",
+    "KnowledgeConfig",
+    "extract_knowledge",
 ]

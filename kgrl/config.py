@@ -26,8 +26,12 @@ def require(obj, rule: str, *names: str) -> None:
     """
     import math
 
-    tests = {"positive": (lambda v: v > 0, "> 0"), "non_negative": (lambda v: v >= 0, ">= 0"),
-             "at_least_one": (lambda v: v >= 1, ">= 1"), "fraction": (lambda v: 0 <= v <= 1, "in [0, 1]")}
+    tests = {
+        "positive": (lambda v: v > 0, "> 0"),
+        "non_negative": (lambda v: v >= 0, ">= 0"),
+        "at_least_one": (lambda v: v >= 1, ">= 1"),
+        "fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
+    }
     ok, text = tests[rule]
     for n in names:
         v = getattr(obj, n)
@@ -40,8 +44,17 @@ def defaults(cls, names) -> dict:
     return {n: cls.__dataclass_fields__[n].default for n in names}
 
 
-PREFIXES = {"task": "task_", "demo": "demo_", "register": "reg_", "knowledge": "k_", "sampling": "s_",
-            "rl": "rl_", "cone": "cone_", "bc": "bc_", "eval": "eval_"}
+PREFIXES = {
+    "task": "task_",
+    "demo": "demo_",
+    "register": "reg_",
+    "knowledge": "k_",
+    "sampling": "s_",
+    "rl": "rl_",
+    "cone": "cone_",
+    "bc": "bc_",
+    "eval": "eval_",
+}
 """The command-line prefix of each section of a run's config (``--rl-iterations`` is
 ``rl.iterations``): the one table the commands build their options from."""
 
@@ -54,8 +67,11 @@ def option_name(prefix: str, field: str) -> str:
 def options_given(args, prefix: str, skip: tuple[str, ...] = ()) -> list[str]:
     """The options of the parsed ``args`` whose destination starts with ``prefix`` (but is not
     in ``skip``) that the command line set — their default is None — as spelled there."""
-    return [option_name("", k) for k, v in sorted(vars(args).items())
-            if k.startswith(prefix) and k not in skip and v is not None]
+    return [
+        option_name("", k)
+        for k, v in sorted(vars(args).items())
+        if k.startswith(prefix) and k not in skip and v is not None
+    ]
 
 
 @functools.cache
@@ -68,25 +84,44 @@ def field_docs(cls) -> dict[str, str]:
     body = tree.body[0].body
     docs = {}
     for node, nxt in zip(body, body[1:]):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
-                and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
-                and isinstance(nxt.value.value, str)):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(nxt, ast.Expr)
+            and isinstance(nxt.value, ast.Constant)
+            and isinstance(nxt.value.value, str)
+        ):
             docs[node.target.id] = " ".join(nxt.value.value.split())
     return docs
 
 
-COMMON = frozenset({
-    "rl_iterations", "rl_state", "demo_profile", "demo_n_demos", "eval_start_radius",
-    "task_episode_steps", "bc_epochs", "paper_center", "paper_width", "paper_yaw",
-    "motion_draw_speed", "pen_length", "speed", "approach", "max_tracking_error",
-    "disturb_seed", "loop_gate_mm"})
+COMMON = frozenset(
+    {
+        "rl_iterations",
+        "rl_state",
+        "demo_profile",
+        "demo_n_demos",
+        "eval_start_radius",
+        "task_episode_steps",
+        "bc_epochs",
+        "paper_center",
+        "paper_width",
+        "paper_yaw",
+        "motion_draw_speed",
+        "pen_length",
+        "speed",
+        "approach",
+        "max_tracking_error",
+        "disturb_seed",
+        "loop_gate_mm",
+    }
+)
 """The dataclass options ``--help`` lists (the ones a user changes); ``--help-all`` lists all."""
 SHOW_ALL = False
 """Set by ``kgrl ... --help-all``: every dataclass option in the help."""
 
 
-def add_dataclass_args(parser: argparse.ArgumentParser, cls, prefix: str = "",
-                       skip: tuple[str, ...] = ()) -> None:
+def add_dataclass_args(parser: argparse.ArgumentParser, cls, prefix: str = "", skip: tuple[str, ...] = ()) -> None:
     """Add one ``--{prefix}{field}`` option per field of ``cls`` (defaults from the class).
     Only the :data:`COMMON` ones are listed by ``--help`` (all by ``--help-all``); every one
     is accepted."""
@@ -103,13 +138,13 @@ def add_dataclass_args(parser: argparse.ArgumentParser, cls, prefix: str = "",
         if not SHOW_ALL and prefix + f.name not in COMMON:
             help_ = argparse.SUPPRESS
         if typ is bool:
-            group.add_argument(flag, dest=prefix + f.name, default=None,
-                               action=argparse.BooleanOptionalAction, help=help_)
+            group.add_argument(
+                flag, dest=prefix + f.name, default=None, action=argparse.BooleanOptionalAction, help=help_
+            )
         elif typ in (int, float, str):
             group.add_argument(flag, dest=prefix + f.name, type=typ, default=None, help=help_)
         elif typing.get_origin(typ) is tuple:
-            group.add_argument(flag, dest=prefix + f.name, type=float, nargs="+", default=None,
-                               help=help_)
+            group.add_argument(flag, dest=prefix + f.name, type=float, nargs="+", default=None, help=help_)
 
 
 def dataclass_from_args(cls, args: argparse.Namespace, prefix: str = "", base=None, **overrides):
@@ -156,8 +191,12 @@ def wrong_type(typ, v) -> str | None:
     return None
 
 
-_PLURAL = {"true or false": "true or false values", "a whole number": "whole numbers",
-           "a number": "numbers", "a string": "strings"}
+_PLURAL = {
+    "true or false": "true or false values",
+    "a whole number": "whole numbers",
+    "a number": "numbers",
+    "a string": "strings",
+}
 
 
 def _as_typed(typ, v):
@@ -184,8 +223,7 @@ def dataclass_from_dict(cls, data: dict, source: str = "config"):
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = set(data) - names
     if unknown:
-        raise ConfigError(f"{source}: unknown {cls.__name__} field(s) {sorted(unknown)}; "
-                          f"valid: {sorted(names)}")
+        raise ConfigError(f"{source}: unknown {cls.__name__} field(s) {sorted(unknown)}; valid: {sorted(names)}")
     kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
     hints = typing.get_type_hints(cls)
     for k, v in kwargs.items():
@@ -204,5 +242,12 @@ def dataclass_from_dict(cls, data: dict, source: str = "config"):
         raise ConfigError(f"{source}: {exc}", field=exc.field) from None
 
 
-__all__ = ["wrong_type", "field_docs", "add_dataclass_args", "dataclass_from_args", "dataclass_from_dict",
-           "require", "option_name"]
+__all__ = [
+    "wrong_type",
+    "field_docs",
+    "add_dataclass_args",
+    "dataclass_from_args",
+    "dataclass_from_dict",
+    "require",
+    "option_name",
+]

@@ -11,8 +11,9 @@ def register_envs() -> None:
     import gymnasium as gym
 
     if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="kgrl.task.env:FlowerDrawEnv",
-                     max_episode_steps=None)  # the env truncates at its stroke's own budget
+        gym.register(
+            id=ENV_ID, entry_point="kgrl.task.env:FlowerDrawEnv", max_episode_steps=None
+        )  # the env truncates at its stroke's own budget
 
 
 __all__ = ["ENV_ID", "register_envs"]

@@ -70,8 +70,9 @@ def atomic_write_json(path: str | Path, obj) -> Path:
     return atomic_write_bytes(path, (text + "\n").encode())
 
 
-def atomic_write_npz(path: str | Path, arrays: dict[str, np.ndarray], compress: bool = True,
-                     durable: bool = True) -> Path:
+def atomic_write_npz(
+    path: str | Path, arrays: dict[str, np.ndarray], compress: bool = True, durable: bool = True
+) -> Path:
     """Write an NPZ atomically (``compress=False`` for files rewritten often, e.g. resume
     state: zlib dominates their cost)."""
     buf = io.BytesIO()
@@ -164,5 +165,14 @@ def read_json(path: str | Path, kind: type | None = dict):
     return obj
 
 
-__all__ = ["atomic_write_bytes", "atomic_write_json", "atomic_write_npz", "atomic_write_png",
-           "atomic_savefig", "load_npz", "read_json", "strict", "npz_problem"]
+__all__ = [
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "atomic_write_npz",
+    "atomic_write_png",
+    "atomic_savefig",
+    "load_npz",
+    "read_json",
+    "strict",
+    "npz_problem",
+]

@@ -60,8 +60,12 @@ def bench_dtw() -> dict:
         for j in range(i + 1, len(demos)):
             ref[i, j] = ref[j, i] = dtw(demos[i], demos[j])[0]
     t2 = time.perf_counter()
-    return {"medoid_costs_s": t1 - t0, "reference_s": t2 - t1, "speedup": (t2 - t1) / (t1 - t0),
-            "bit_equal": bool(np.array_equal(fast, ref))}
+    return {
+        "medoid_costs_s": t1 - t0,
+        "reference_s": t2 - t1,
+        "speedup": (t2 - t1) / (t1 - t0),
+        "bit_equal": bool(np.array_equal(fast, ref)),
+    }
 
 
 def bench_bc(run_dir: Path) -> dict:
@@ -77,14 +81,21 @@ def bench_bc(run_dir: Path) -> dict:
     pol = load_npz(run_dir / "policy.npz")
     reader = PolicyReader(pol["points"], task.config, k=4)
     out = {}
-    for name, cfg in (("default", BCConfig(style="fourier")),
-                      ("reference_adam2000", BCConfig(style="fourier", optimizer="adam", epochs=2000))):
+    for name, cfg in (
+        ("default", BCConfig(style="fourier")),
+        ("reference_adam2000", BCConfig(style="fourier", optimizer="adam", epochs=2000)),
+    ):
         t0 = time.perf_counter()
         net, fit = train_bc(pol["points"], pol["actions"], reader, cfg, task.config)
         dt = time.perf_counter() - t0
         ev = evaluate_policy(task, as_policy(net, task.config, 4.0), know.start)
-        out[name] = {"seconds": dt, "mean_angle_error_deg": fit["mean_angle_error_deg"],
-                     "mean_return": ev["mean_return"], "coverage": ev["coverage"], "closed": ev["closed"]}
+        out[name] = {
+            "seconds": dt,
+            "mean_angle_error_deg": fit["mean_angle_error_deg"],
+            "mean_return": ev["mean_return"],
+            "coverage": ev["coverage"],
+            "closed": ev["closed"],
+        }
     out["speedup"] = out["reference_adam2000"]["seconds"] / out["default"]["seconds"]
     return out
 
@@ -100,8 +111,13 @@ def main(argv=None) -> dict:
     import bench_knowledge
 
     tmp = Path(tempfile.mkdtemp(prefix="kgrl_bench_all_"))
-    res: dict = {"machine": {"platform": platform.platform(), "python": platform.python_version(),
-                             "cpus": __import__("os").cpu_count()}}
+    res: dict = {
+        "machine": {
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "cpus": __import__("os").cpu_count(),
+        }
+    }
     from kgrl.provenance import provenance
 
     res["provenance"] = provenance()
@@ -109,9 +125,11 @@ def main(argv=None) -> dict:
     res["core"] = bench_core.main([])
     print("== knowledge extraction")
     res["knowledge"] = {**bench_knowledge.main([]), "dtw": bench_dtw()}
-    print(f"medoid DTW costs: {res['knowledge']['dtw']['medoid_costs_s'] * 1e3:.0f} ms "
-          f"({res['knowledge']['dtw']['speedup']:.0f}x our DTW, bit-equal "
-          f"{res['knowledge']['dtw']['bit_equal']})")
+    print(
+        f"medoid DTW costs: {res['knowledge']['dtw']['medoid_costs_s'] * 1e3:.0f} ms "
+        f"({res['knowledge']['dtw']['speedup']:.0f}x our DTW, bit-equal "
+        f"{res['knowledge']['dtw']['bit_equal']})"
+    )
     print("== RL loop, experiment 1, 100 iterations (target <= 4 s)")
     res["rl_loop"] = bench_guided.main([])
     print("== kgrl train, paper scale, whole command (targets: guided <= 10 s, knowledge <= 5 s)")
@@ -120,41 +138,56 @@ def main(argv=None) -> dict:
     for k in range(TRAIN_REPEATS):  # interleaved: this VM's speed drifts by ~10 % over minutes
         for method in runs:
             out = tmp / (method[0] if k == 0 else f"{method[0]}{k}")
-            runs[method].append(timed(kgrl + ["train", "--method", method, "--out", str(out),
-                                              "--no-progress"], tmp))
+            runs[method].append(timed(kgrl + ["train", "--method", method, "--out", str(out), "--no-progress"], tmp))
     for method, times in runs.items():
         res[f"train_{method}_s"] = float(np.median(times))
         res[f"train_{method}_runs_s"] = times
-    print(f"guided {res['train_guided_s']:.1f} s, knowledge only {res['train_knowledge_s']:.1f} s "
-          f"(median of {TRAIN_REPEATS}; runs {', '.join(f'{t:.1f}' for t in runs['guided'])} / "
-          f"{', '.join(f'{t:.1f}' for t in runs['knowledge'])})")
+    print(
+        f"guided {res['train_guided_s']:.1f} s, knowledge only {res['train_knowledge_s']:.1f} s "
+        f"(median of {TRAIN_REPEATS}; runs {', '.join(f'{t:.1f}' for t in runs['guided'])} / "
+        f"{', '.join(f'{t:.1f}' for t in runs['knowledge'])})"
+    )
     print("== behaviour cloning vs the old Adam-2000 BC (same policy)")
     res["bc"] = bench_bc(tmp / "g")
     d, r = res["bc"]["default"], res["bc"]["reference_adam2000"]
-    print(f"L-BFGS-B {d['seconds']:.1f} s, {d['mean_angle_error_deg']:.2f} deg, coverage {d['coverage']:.3f}; "
-          f"Adam {r['seconds']:.1f} s, {r['mean_angle_error_deg']:.2f} deg, coverage {r['coverage']:.3f} "
-          f"({res['bc']['speedup']:.1f}x)")
+    print(
+        f"L-BFGS-B {d['seconds']:.1f} s, {d['mean_angle_error_deg']:.2f} deg, coverage {d['coverage']:.3f}; "
+        f"Adam {r['seconds']:.1f} s, {r['mean_angle_error_deg']:.2f} deg, coverage {r['coverage']:.3f} "
+        f"({res['bc']['speedup']:.1f}x)"
+    )
     if not args.skip_robot:
         import bench_draw
 
         print("== the arm draws the flower (targets: >= 20x real time; video <= simulated time)")
         dr = bench_draw.main(["--out", str(tmp / "draw")])
-        res["draw"] = {"realtime_factor": dr["bare"]["realtime_factor"],
-                       "sim_time_s": dr["bare"]["sim_time_s"], "ink_ratio": dr["bare"]["ink_ratio"],
-                       "rms_error_mm": dr["bare"]["rms_error_mm"],
-                       "video_render_s": dr["video"]["render_s"],
-                       "video_frames": dr["video"]["render"]["frames"],
-                       "video_processes": dr["video"]["render"]["processes"]}
+        res["draw"] = {
+            "realtime_factor": dr["bare"]["realtime_factor"],
+            "sim_time_s": dr["bare"]["sim_time_s"],
+            "ink_ratio": dr["bare"]["ink_ratio"],
+            "rms_error_mm": dr["bare"]["rms_error_mm"],
+            "video_render_s": dr["video"]["render_s"],
+            "video_frames": dr["video"]["render"]["frames"],
+            "video_processes": dr["video"]["render"]["processes"],
+        }
         print("== kgrl demo end to end (target <= 30 s)")
         res["demo_s"] = timed(kgrl + ["demo", "--out", str(tmp / "demo"), "--no-progress"], tmp)
         print(f"kgrl demo: {res['demo_s']:.1f} s")
         print("== closed loop under disturbances (bench_robustness: keeps >= 0.9, beats open loop, >= 20x)")
         import bench_robustness
 
-        rb = bench_robustness.main(["--policy", str(tmp / "demo" / "run"), "--trials", "10",
-                                    "--out", str(tmp / "robustness")])
-        res["robustness"] = {k: rb[k] for k in ("verdicts", "realtime_factor_closed_loop_median",
-                                                "realtime_factor_closed_loop_min", "limits_ok", "targets_met")}
+        rb = bench_robustness.main(
+            ["--policy", str(tmp / "demo" / "run"), "--trials", "10", "--out", str(tmp / "robustness")]
+        )
+        res["robustness"] = {
+            k: rb[k]
+            for k in (
+                "verdicts",
+                "realtime_factor_closed_loop_median",
+                "realtime_factor_closed_loop_min",
+                "limits_ok",
+                "targets_met",
+            )
+        }
         try:
             import franky_sim  # noqa: F401
         except ImportError:

@@ -53,8 +53,10 @@ def main(argv=None) -> dict:
     for backend in ("numba", "numpy"):
         rates, rewards[backend] = rate(task, backend, starts, actions, args.repeats)
         out[backend] = {"best_pen_steps_per_s": max(rates), "median_pen_steps_per_s": float(np.median(rates))}
-        print(f"{backend:>6}: {args.pens} pens x {args.steps} steps: best {max(rates) / 1e6:.2f} M "
-              f"pen-steps/s, median {np.median(rates) / 1e6:.2f} M")
+        print(
+            f"{backend:>6}: {args.pens} pens x {args.steps} steps: best {max(rates) / 1e6:.2f} M "
+            f"pen-steps/s, median {np.median(rates) / 1e6:.2f} M"
+        )
     out["bit_identical"] = all(np.array_equal(a, b) for a, b in zip(rewards["numba"], rewards["numpy"]))
     out["speedup_median"] = out["numba"]["median_pen_steps_per_s"] / out["numpy"]["median_pen_steps_per_s"]
     print(f"numba / numpy: {out['speedup_median']:.1f}x (median); rewards bit-identical: {out['bit_identical']}")

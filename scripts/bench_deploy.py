@@ -33,8 +33,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--speed", type=float, default=1.0)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--json", type=Path, default=None)
-    ap.add_argument("--closed-loop", type=Path, default=None, metavar="RUN",
-                    help="also deploy this run's policy in closed loop")
+    ap.add_argument(
+        "--closed-loop", type=Path, default=None, metavar="RUN", help="also deploy this run's policy in closed loop"
+    )
     args = ap.parse_args(argv)
     from robot.arm.connection import SimulatedFranka
 
@@ -45,33 +46,86 @@ def main(argv=None) -> dict:
     if draw_dir is None:
         times["train_s"] = _run(kgrl + ["train", "--quick", "--out", str(out / "run"), "--no-progress"])
         draw_dir = out / "draw"
-        times["draw_s"] = _run(kgrl + ["draw", "--policy", str(out / "run"), "--out", str(draw_dir),
-                                       "--no-video", "--no-rerun", "--no-progress"])
+        times["draw_s"] = _run(
+            kgrl
+            + [
+                "draw",
+                "--policy",
+                str(out / "run"),
+                "--out",
+                str(draw_dir),
+                "--no-video",
+                "--no-rerun",
+                "--no-progress",
+            ]
+        )
     with SimulatedFranka() as host:
-        times["deploy_s"] = _run(kgrl + ["deploy", str(draw_dir), "--host", host, "--approach",
-                                         "--speed", str(args.speed), "--out", str(out / "deploy")])
+        times["deploy_s"] = _run(
+            kgrl
+            + [
+                "deploy",
+                str(draw_dir),
+                "--host",
+                host,
+                "--approach",
+                "--speed",
+                str(args.speed),
+                "--out",
+                str(out / "deploy"),
+            ]
+        )
         if args.closed_loop:
-            times["closed_loop_s"] = _run(kgrl + ["deploy", "--policy", str(args.closed_loop), "--closed-loop",
-                                                  "--host", host, "--approach", "--out", str(out / "closed")])
+            times["closed_loop_s"] = _run(
+                kgrl
+                + [
+                    "deploy",
+                    "--policy",
+                    str(args.closed_loop),
+                    "--closed-loop",
+                    "--host",
+                    host,
+                    "--approach",
+                    "--out",
+                    str(out / "closed"),
+                ]
+            )
     if args.closed_loop:
         c = json.loads((out / "closed" / "deploy.json").read_text())
-        print(f"closed loop on franky-sim: pen-tip RMS {c['tip_error_mm_rms']:.3f} mm, ink score {c['ink_score']:.0f} "
-              f"(ratio {c['ink_ratio']:.3f} of its commanded path), {c['robot_s']:.1f} s of robot time")
+        print(
+            f"closed loop on franky-sim: pen-tip RMS {c['tip_error_mm_rms']:.3f} mm, ink score {c['ink_score']:.0f} "
+            f"(ratio {c['ink_ratio']:.3f} of its commanded path), {c['robot_s']:.1f} s of robot time"
+        )
     r = json.loads((out / "deploy" / "deploy.json").read_text())
-    keys = ("robot_model", "speed", "planned_duration_s", "robot_s", "approach_s", "total_s",
-            "sample_rate_hz", "tip_error_mm_rms", "tip_error_mm_max", "tip_error_mm_rms_drawing",
-            "tip_error_mm_max_drawing", "joint_error_rad_max", "ink_score", "canvas_score", "ink_ratio",
-            "inked_fraction", "ink_rms_error_mm")
+    keys = (
+        "robot_model",
+        "speed",
+        "planned_duration_s",
+        "robot_s",
+        "approach_s",
+        "total_s",
+        "sample_rate_hz",
+        "tip_error_mm_rms",
+        "tip_error_mm_max",
+        "tip_error_mm_rms_drawing",
+        "tip_error_mm_max_drawing",
+        "joint_error_rad_max",
+        "ink_score",
+        "canvas_score",
+        "ink_ratio",
+        "inked_fraction",
+        "ink_rms_error_mm",
+    )
     print(f"deployment of {draw_dir} to franky-sim:")
     for k in keys:
         v = r[k]
         print(f"  {k:>26}: {v:.4g}" if isinstance(v, float) else f"  {k:>26}: {v}")
-    print(f"  {'simulated drawing':>26}: ink ratio {r['simulated']['ink_ratio']:.4g}, ink RMS "
-          f"{r['simulated']['rms_error_mm']:.3g} mm")
+    print(
+        f"  {'simulated drawing':>26}: ink ratio {r['simulated']['ink_ratio']:.4g}, ink RMS "
+        f"{r['simulated']['rms_error_mm']:.3g} mm"
+    )
     ok = r["tip_error_mm_rms"] <= 1.0 and r["ink_ratio"] >= 0.95 and not r["errors"]
     print(f"targets {'met' if ok else 'NOT met'}; outputs in {out}")
-    res = {"deploy": {k: r[k] for k in keys}, "simulated": r["simulated"], "times_s": times,
-           "targets_met": ok}
+    res = {"deploy": {k: r[k] for k in keys}, "simulated": r["simulated"], "times_s": times, "targets_met": ok}
     if args.json:
         args.json.write_text(json.dumps(res, indent=1))
     return res

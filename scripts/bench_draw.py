@@ -37,20 +37,39 @@ def main(argv=None) -> dict:
     bare = draw(task, path, out / "bare", replace(cfg, video=False, rerun=False), progress=False, source=desc)
     logged = draw(task, path, out / "rerun", replace(cfg, video=False), progress=False, source=desc)
     video = draw(task, path, out / "video", replace(cfg, rerun=False), progress=False, source=desc)
-    keys = ("canvas_score", "ink_score", "ink_ratio", "inked_fraction", "rms_error_mm", "max_error_mm",
-            "force_mean_n", "force_max_n", "realtime_factor", "sim_time_s", "ik_physics_wall_s")
+    keys = (
+        "canvas_score",
+        "ink_score",
+        "ink_ratio",
+        "inked_fraction",
+        "rms_error_mm",
+        "max_error_mm",
+        "force_mean_n",
+        "force_max_n",
+        "realtime_factor",
+        "sim_time_s",
+        "ik_physics_wall_s",
+    )
     print(f"{desc}:")
     for k in keys:
         print(f"  {k:>22}: {bare[k]:.4g}")
     print(f"  {'rerun_log_s':>22}: {logged['rerun_log_s']:.3g}")
     print(f"  {'rt_factor_with_rerun':>22}: {logged['realtime_factor_with_rerun']:.3g}")
-    print(f"  {'joint limits':>22}: {'OK' if bare['joint_limits_ok'] else 'VIOLATED'}, worst margin per joint "
-          + ", ".join(f"{m:.2f}" for m in bare["joint_limits"]["worst_margin_per_joint"]))
+    print(
+        f"  {'joint limits':>22}: {'OK' if bare['joint_limits_ok'] else 'VIOLATED'}, worst margin per joint "
+        + ", ".join(f"{m:.2f}" for m in bare["joint_limits"]["worst_margin_per_joint"])
+    )
     r = video["render"]
-    print(f"  {'video':>22}: {r['frames']} frames in {video['render_s']:.1f} s with {r['processes']} "
-          f"processes ({video['sim_time_s'] / video['render_s']:.2f}x the drawing's simulated time)")
-    ok = (bare["ink_ratio"] >= 0.95 and bare["inked_fraction"] >= 0.99 and bare["rms_error_mm"] <= 0.5
-          and bare["realtime_factor"] >= 20)
+    print(
+        f"  {'video':>22}: {r['frames']} frames in {video['render_s']:.1f} s with {r['processes']} "
+        f"processes ({video['sim_time_s'] / video['render_s']:.2f}x the drawing's simulated time)"
+    )
+    ok = (
+        bare["ink_ratio"] >= 0.95
+        and bare["inked_fraction"] >= 0.99
+        and bare["rms_error_mm"] <= 0.5
+        and bare["realtime_factor"] >= 20
+    )
     print(f"targets {'met' if ok else 'NOT met'}; outputs in {out}")
     return {"bare": bare, "rerun": logged, "video": video}
 

@@ -24,7 +24,9 @@ def _kgrl(*args: str) -> float:
     """Wall time of one ``kgrl`` command; exit 1 (a drawing that broke a joint limit, recorded
     in its score.json) is a result, anything else an error."""
     t0 = time.perf_counter()
-    rc = subprocess.run([sys.executable, "-m", "kgrl.cli", *args, "--no-progress"], stdout=subprocess.DEVNULL).returncode
+    rc = subprocess.run(
+        [sys.executable, "-m", "kgrl.cli", *args, "--no-progress"], stdout=subprocess.DEVNULL
+    ).returncode
     if rc not in (0, 1) or (rc == 1 and args[0] != "draw"):
         raise SystemExit(f"kgrl {' '.join(args)}: exit {rc}")
     return time.perf_counter() - t0
@@ -36,18 +38,32 @@ def bench(name: str, out: Path, closed_loop: bool) -> dict:
     d = json.loads((run / "drawing.json").read_text())
     longest = max(range(len(d["strokes"])), key=lambda k: d["strokes"][k]["length"])
     s = d["strokes"][longest]
-    single_s = _kgrl("train", "--standard", str(run / "standards" / f"{s['folder']}.csv"),
-                     "--closed" if s["closed"] else "--no-closed", "--out", str(out / name / "longest"))
+    single_s = _kgrl(
+        "train",
+        "--standard",
+        str(run / "standards" / f"{s['folder']}.csv"),
+        "--closed" if s["closed"] else "--no-closed",
+        "--out",
+        str(out / name / "longest"),
+    )
     draw_s = _kgrl("draw", "--policy", str(run), "--out", str(draw), "--no-video")
     sc = json.loads((draw / "score.json").read_text())
-    res = {"drawing": name, "strokes": len(d["strokes"]), "learn_s": learn_s, "longest_stroke_s": single_s,
-           "budget_s": single_s * (2 + (len(d["strokes"]) - 1) / 3), "draw_s": draw_s,
-           "bc_coverage": [r["bc_coverage"] for r in d["results"]],
-           "ink_coverage": [x["ink_coverage"] for x in sorted(sc["strokes"], key=lambda x: x["folder"])],
-           "travel_ink_points": sc["travel_ink_points"], "joint_limits_ok": sc["joint_limits_ok"]}
+    res = {
+        "drawing": name,
+        "strokes": len(d["strokes"]),
+        "learn_s": learn_s,
+        "longest_stroke_s": single_s,
+        "budget_s": single_s * (2 + (len(d["strokes"]) - 1) / 3),
+        "draw_s": draw_s,
+        "bc_coverage": [r["bc_coverage"] for r in d["results"]],
+        "ink_coverage": [x["ink_coverage"] for x in sorted(sc["strokes"], key=lambda x: x["folder"])],
+        "travel_ink_points": sc["travel_ink_points"],
+        "joint_limits_ok": sc["joint_limits_ok"],
+    }
     if closed_loop:
-        res["closed_draw_s"] = _kgrl("draw", "--policy", str(run), "--out", str(out / name / "closed"),
-                                     "--no-video", "--closed-loop")
+        res["closed_draw_s"] = _kgrl(
+            "draw", "--policy", str(run), "--out", str(out / name / "closed"), "--no-video", "--closed-loop"
+        )
         c = json.loads((out / name / "closed" / "score.json").read_text())
         res["closed_ink_coverage"] = [x["ink_coverage"] for x in sorted(c["strokes"], key=lambda x: x["folder"])]
         res["closed_travel_ink_points"] = c["travel_ink_points"]
@@ -63,14 +79,22 @@ def main(argv=None) -> list[dict]:
     args = ap.parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_drawing_"))
     rows = [bench(n, out, args.closed_loop) for n in args.drawings]
-    print(f"{'drawing':10s} {'n':>2s} {'learn s':>8s} {'budget s':>8s} {'min BC cov':>10s} "
-          f"{'min ink cov':>11s} {'travel ink':>10s} {'limits':>6s}")
+    print(
+        f"{'drawing':10s} {'n':>2s} {'learn s':>8s} {'budget s':>8s} {'min BC cov':>10s} "
+        f"{'min ink cov':>11s} {'travel ink':>10s} {'limits':>6s}"
+    )
     for r in rows:
-        print(f"{r['drawing']:10s} {r['strokes']:2d} {r['learn_s']:8.1f} {r['budget_s']:8.1f} "
-              f"{min(r['bc_coverage']):10.3f} {min(r['ink_coverage']):11.3f} {r['travel_ink_points']:10d} "
-              f"{'ok' if r['joint_limits_ok'] else 'NO':>6s}"
-              + (f"  closed loop: min ink cov {min(r['closed_ink_coverage']):.3f}, travel ink "
-                 f"{r['closed_travel_ink_points']}" if "closed_ink_coverage" in r else ""))
+        print(
+            f"{r['drawing']:10s} {r['strokes']:2d} {r['learn_s']:8.1f} {r['budget_s']:8.1f} "
+            f"{min(r['bc_coverage']):10.3f} {min(r['ink_coverage']):11.3f} {r['travel_ink_points']:10d} "
+            f"{'ok' if r['joint_limits_ok'] else 'NO':>6s}"
+            + (
+                f"  closed loop: min ink cov {min(r['closed_ink_coverage']):.3f}, travel ink "
+                f"{r['closed_travel_ink_points']}"
+                if "closed_ink_coverage" in r
+                else ""
+            )
+        )
     (out / "bench_drawing.json").write_text(json.dumps(rows, indent=1))
     print(f"-> {out}/bench_drawing.json")
     return rows

@@ -41,9 +41,11 @@ def main(argv=None) -> dict:
     if prof:
         prof.disable()
     dt = time.perf_counter() - t0
-    print(f"{args.method}: {args.iterations} iterations in {dt:.2f} s ({dt / args.iterations * 1e3:.0f} ms/it), "
-          f"{len(rl.points)} sample points, {rollouts} rollouts, {steps / 1e6:.1f} M pen-steps "
-          f"({steps / dt / 1e6:.2f} M pen-steps/s)")
+    print(
+        f"{args.method}: {args.iterations} iterations in {dt:.2f} s ({dt / args.iterations * 1e3:.0f} ms/it), "
+        f"{len(rl.points)} sample points, {rollouts} rollouts, {steps / 1e6:.1f} M pen-steps "
+        f"({steps / dt / 1e6:.2f} M pen-steps/s)"
+    )
     if prof:
         pstats.Stats(prof).sort_stats("tottime").print_stats(12)
     return {"seconds": dt, "pen_steps": steps, "rollouts": rollouts}

@@ -33,8 +33,10 @@ def main(argv=None) -> dict:
         t2 = time.perf_counter()
         ext.append(t1 - t0)
         pol.append(t2 - t1)
-    print(f"extract_knowledge: best {min(ext):.3f} s, median {np.median(ext):.3f} s "
-          f"({len(demos)} demos, {len(know.points)} sample points, {know.stages.n} stages)")
+    print(
+        f"extract_knowledge: best {min(ext):.3f} s, median {np.median(ext):.3f} s "
+        f"({len(demos)} demos, {len(know.points)} sample points, {know.stages.n} stages)"
+    )
     print(f"knowledge_action at all sample points: best {min(pol) * 1e3:.1f} ms")
     return {"extract_s": min(ext), "policy_s": min(pol)}
 

@@ -34,22 +34,46 @@ def main(argv=None) -> dict:
         run = out / "run"
         subprocess.run(kgrl + ["train", "--quick", "--out", str(run), "--no-progress"], check=True)
     t0 = time.perf_counter()
-    cmd = kgrl + ["robustness", "--policy", str(run), "--out", str(out / "robustness"), "--trials",
-                  str(args.trials), "--no-progress"] + (["--cmaes", str(args.cmaes)] if args.cmaes else [])
+    cmd = (
+        kgrl
+        + [
+            "robustness",
+            "--policy",
+            str(run),
+            "--out",
+            str(out / "robustness"),
+            "--trials",
+            str(args.trials),
+            "--no-progress",
+        ]
+        + (["--cmaes", str(args.cmaes)] if args.cmaes else [])
+    )
     subprocess.run(cmd, check=True)
     wall = time.perf_counter() - t0
     r = json.loads((out / "robustness" / "robustness.json").read_text())
     print((out / "robustness" / "robustness.md").read_text())
-    limits_ok = all(v["joint_limits_ok"] and v["setpoint_limits_ok"] for by in r["summary"].values()
-                    for v in by.values())
-    ok = all(v["verdict"] == "met" for v in r["verdicts"]) and r["realtime_factor_closed_loop_median"] >= 20 \
+    limits_ok = all(
+        v["joint_limits_ok"] and v["setpoint_limits_ok"] for by in r["summary"].values() for v in by.values()
+    )
+    ok = (
+        all(v["verdict"] == "met" for v in r["verdicts"])
+        and r["realtime_factor_closed_loop_median"] >= 20
         and limits_ok
-    print(f"wall time {wall:.0f} s; closed-loop real-time factor median {r['realtime_factor_closed_loop_median']:.1f} "
-          f"(slowest trial {r['realtime_factor_closed_loop_min']:.1f}, both cores busy); "
-          f"joint limits {'ok' if limits_ok else 'VIOLATED'}; targets {'met' if ok else 'NOT met'}")
-    res = {"summary": r["summary"], "verdicts": r["verdicts"], "wall_s": wall, "limits_ok": limits_ok,
-           "realtime_factor_closed_loop_min": r["realtime_factor_closed_loop_min"],
-           "realtime_factor_closed_loop_median": r["realtime_factor_closed_loop_median"], "targets_met": ok}
+    )
+    print(
+        f"wall time {wall:.0f} s; closed-loop real-time factor median {r['realtime_factor_closed_loop_median']:.1f} "
+        f"(slowest trial {r['realtime_factor_closed_loop_min']:.1f}, both cores busy); "
+        f"joint limits {'ok' if limits_ok else 'VIOLATED'}; targets {'met' if ok else 'NOT met'}"
+    )
+    res = {
+        "summary": r["summary"],
+        "verdicts": r["verdicts"],
+        "wall_s": wall,
+        "limits_ok": limits_ok,
+        "realtime_factor_closed_loop_min": r["realtime_factor_closed_loop_min"],
+        "realtime_factor_closed_loop_median": r["realtime_factor_closed_loop_median"],
+        "targets_met": ok,
+    }
     if args.json:
         args.json.write_text(json.dumps(res, indent=1))
     return res

@@ -19,7 +19,7 @@ import argparse
 import tempfile
 from pathlib import Path
 
-from kgrl.config import add_dataclass_args, PREFIXES
+from kgrl.config import PREFIXES, add_dataclass_args
 from kgrl.errors import KgrlError
 from kgrl.experiments.report import run_facts, shape_table
 from kgrl.experiments.suite import run_suite
@@ -32,21 +32,38 @@ def main(argv=None) -> dict:
     ap.add_argument("--profiles", nargs="+", default=["online", "offline"])
     ap.add_argument("--naive", action="store_true", help="also run naive sampled RL")
     ap.add_argument("--phase", action="store_true", help="also run guided RL with the phase state")
-    ap.add_argument("--methods", nargs="+", default=None,
-                    help="the methods to run, instead of guided + knowledge (+ --naive, --phase)")
+    ap.add_argument(
+        "--methods",
+        nargs="+",
+        default=None,
+        help="the methods to run, instead of guided + knowledge (+ --naive, --phase)",
+    )
     ap.add_argument("--shapes", nargs="+", default=["all"], help="suite shapes (default: all)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
     add_dataclass_args(ap, RLConfig, prefix=PREFIXES["rl"], skip=("method", "seed"))
     args = ap.parse_args(argv)
-    rl = {k.removeprefix(PREFIXES["rl"]): tuple(v) if isinstance(v, list) else v
-          for k, v in vars(args).items() if k.startswith(PREFIXES["rl"]) and v is not None}
+    rl = {
+        k.removeprefix(PREFIXES["rl"]): tuple(v) if isinstance(v, list) else v
+        for k, v in vars(args).items()
+        if k.startswith(PREFIXES["rl"]) and v is not None
+    }
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_shapes_"))
-    methods = args.methods or (["guided", "knowledge"] + (["naive"] if args.naive else [])
-               + (["guided_phase"] if args.phase else []))
+    methods = args.methods or (
+        ["guided", "knowledge"] + (["naive"] if args.naive else []) + (["guided_phase"] if args.phase else [])
+    )
     try:
-        res = run_suite(out, seeds=args.seeds, methods=methods, shapes=tuple(args.shapes), preset="paper",
-                        workers=args.workers, log=lambda *a: None, profiles=tuple(args.profiles), rl=rl)
+        res = run_suite(
+            out,
+            seeds=args.seeds,
+            methods=methods,
+            shapes=tuple(args.shapes),
+            preset="paper",
+            workers=args.workers,
+            log=lambda *a: None,
+            profiles=tuple(args.profiles),
+            rl=rl,
+        )
     except KgrlError as exc:  # a bad option or shape file: its message, not a traceback
         ap.error(str(exc))
     print("\n".join(shape_table(res["summary"], run_facts(out, res["runs"]))))

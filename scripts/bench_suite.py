@@ -23,8 +23,9 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_suite_"))
     res = run_suite(out, seeds=[args.seed], preset=args.preset, workers=args.workers, log=lambda *a: None)
-    print(f"suite ({args.preset}, seed {args.seed}, {args.workers} workers): "
-          f"{res['meta']['wall_time_s']:.0f} s wall time")
+    print(
+        f"suite ({args.preset}, seed {args.seed}, {args.workers} workers): {res['meta']['wall_time_s']:.0f} s wall time"
+    )
     for r in res["runs"]:
         print(f"  {r['method']:>12}: {r['job_time_s']:6.1f} s  ({r['status']})")
     print(f"report: {out}/report.md")

@@ -21,8 +21,8 @@ def rng() -> np.random.Generator:
 def scene():
     """The compiled drawing scene (needs the Panda: KGRL_MENAGERIE_PATH or robot_descriptions)."""
     from kgrl.errors import RobotError
-    from robot.scene.model import find_panda_dir
     from robot.scene.build import build_scene
+    from robot.scene.model import find_panda_dir
 
     try:
         find_panda_dir()
@@ -41,9 +41,11 @@ def quick_run(tmp_path_factory, scene):
     return out
 
 
-TWO_STROKES = ('<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 100 80">'
-               '<path id="wave" d="M 10 60 C 30 20 50 100 90 50"/>'
-               '<circle id="dot" cx="50" cy="20" r="10"/></svg>')
+TWO_STROKES = (
+    '<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 100 80">'
+    '<path id="wave" d="M 10 60 C 30 20 50 100 90 50"/>'
+    '<circle id="dot" cx="50" cy="20" r="10"/></svg>'
+)
 """A drawing of two strokes: an open wave and a closed circle above it."""
 
 

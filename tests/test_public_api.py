@@ -3,6 +3,7 @@ import pathlib
 
 import pytest
 
+
 def _modules() -> list[str]:
     """Every module of kgrl/ and robot/, found on disk (not a hand-kept list)."""
     import pathlib
@@ -73,16 +74,19 @@ def test_no_import_cycles():
             if parts[-1] == "__init__":
                 parts = parts[:-1]
             files[".".join(parts)] = f
-    graph = {m: {i for i in _imports(f, m) if i in files and i != m
-                 and not m.startswith(i + ".")}  # a submodule needs its package: no edge
-             for m, f in files.items()}
+    graph = {
+        m: {
+            i for i in _imports(f, m) if i in files and i != m and not m.startswith(i + ".")
+        }  # a submodule needs its package: no edge
+        for m, f in files.items()
+    }
     state: dict = {}
 
     def visit(m, stack):
         state[m] = 1
         for n in sorted(graph[m]):
             if state.get(n) == 1:
-                raise AssertionError("import cycle: " + " -> ".join(stack[stack.index(n):] + [n]))
+                raise AssertionError("import cycle: " + " -> ".join(stack[stack.index(n) :] + [n]))
             if n not in state:
                 visit(n, stack + [n])
         state[m] = 2
@@ -101,9 +105,12 @@ def test_pyproject_lists_every_package():
 
     root = pathlib.Path(__file__).resolve().parent.parent
     listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
-    on_disk = {".".join(f.parent.relative_to(root).parts) for top in ("kgrl", "robot")
-               for f in (root / top).rglob("*") if f.is_file() and "__pycache__" not in f.parts
-               and (f.name == "__init__.py" or f.suffix != ".py")}
+    on_disk = {
+        ".".join(f.parent.relative_to(root).parts)
+        for top in ("kgrl", "robot")
+        for f in (root / top).rglob("*")
+        if f.is_file() and "__pycache__" not in f.parts and (f.name == "__init__.py" or f.suffix != ".py")
+    }
     assert listed == on_disk | {"robot.assets"}
     assert (root / "assets" / "scene.xml").exists()
 
@@ -113,8 +120,11 @@ def test_tests_mirror_the_packages():
     root = pathlib.Path(__file__).resolve().parent.parent
     dirs = [d for d in (root / "tests").rglob("*") if d.is_dir() and d.name != "__pycache__"]
     assert dirs, "no test folders"
-    stray = [str(d.relative_to(root / "tests")) for d in dirs
-             if not (root / d.relative_to(root / "tests") / "__init__.py").is_file()]
+    stray = [
+        str(d.relative_to(root / "tests"))
+        for d in dirs
+        if not (root / d.relative_to(root / "tests") / "__init__.py").is_file()
+    ]
     assert not stray, f"test folders with no package of the same path: {stray}"
     loose = [f.name for f in (root / "tests").glob("test_*.py")]
     assert sorted(loose) == ["test_public_api.py", "test_readme.py"], loose  # the whole-repo tests

@@ -31,9 +31,11 @@ def _resolves(dotted: str) -> bool:
 
 @pytest.mark.parametrize("doc", DOCS)
 def test_every_path_named_exists(doc):
-    paths = [t.split(":")[0] for t in _tokens(doc)
-             if re.match(r"^(kgrl|robot|scripts|tests|assets|docs)/[\w./-]*$", t)
-             and not re.search(r"-v\d+$", t)]  # an env id, kgrl/FlowerDraw-v0
+    paths = [
+        t.split(":")[0]
+        for t in _tokens(doc)
+        if re.match(r"^(kgrl|robot|scripts|tests|assets|docs)/[\w./-]*$", t) and not re.search(r"-v\d+$", t)
+    ]  # an env id, kgrl/FlowerDraw-v0
     assert len(paths) > 5
     missing = [p for p in paths if not (ROOT / p).exists()]
     assert not missing, missing
@@ -41,8 +43,9 @@ def test_every_path_named_exists(doc):
 
 @pytest.mark.parametrize("doc", DOCS)
 def test_every_module_named_imports(doc):
-    names = [t.rstrip("()") for t in _tokens(doc) if re.match(r"^(kgrl|robot)\.[\w.]+(\(\))?$", t)
-             and t != "kgrl.commands"]  # the entry-point group, not a module
+    names = [
+        t.rstrip("()") for t in _tokens(doc) if re.match(r"^(kgrl|robot)\.[\w.]+(\(\))?$", t) and t != "kgrl.commands"
+    ]  # the entry-point group, not a module
     assert len(names) >= 3
     missing = [n for n in names if not _resolves(n)]
     assert not missing, missing

@@ -14,8 +14,8 @@ import sys
 # small torch networks run fastest on one thread here (OpenMP overhead); a user may override
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from kgrl.cli.common import build_task, task_parent  # noqa: E402
-from kgrl.errors import KgrlError  # noqa: E402
+from kgrl.cli.common import build_task, task_parent
+from kgrl.errors import KgrlError
 
 ENTRY_POINT_GROUP = "kgrl.commands"
 RESUME_HINTS = {
@@ -35,8 +35,7 @@ def plugins() -> list:
         try:
             out.append(ep.load())
         except Exception as exc:  # a broken plugin must not take the whole command down
-            print(f"kgrl: warning: cannot load subcommands {ep.name!r} ({ep.value}): {exc}",
-                  file=sys.stderr)
+            print(f"kgrl: warning: cannot load subcommands {ep.name!r} ({ep.value}): {exc}", file=sys.stderr)
     return out
 
 
@@ -46,22 +45,31 @@ def make_parser(extra=None) -> argparse.ArgumentParser:
     from kgrl.cli import experiments, knowledge, record, task, train
 
     parser = argparse.ArgumentParser(
-        prog="kgrl", description="Human-skill-knowledge guided trajectory RL "
-        "(demos -> knowledge -> sampled RL -> BC) and a Franka Panda that draws it.")
+        prog="kgrl",
+        description="Human-skill-knowledge guided trajectory RL "
+        "(demos -> knowledge -> sampled RL -> BC) and a Franka Panda that draws it.",
+    )
     parser.add_argument("--version", action="version", version=f"kgrl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     parent = task_parent()
-    for register in [task.register, knowledge.register, train.register, experiments.register,
-                     record.register,
-                     *(plugins() if extra is None else extra)]:
+    for register in [
+        task.register,
+        knowledge.register,
+        train.register,
+        experiments.register,
+        record.register,
+        *(plugins() if extra is None else extra),
+    ]:
         register(sub, parent)
     from kgrl import config
 
     for name, p in sub.choices.items():
         hidden = sum(a.help == argparse.SUPPRESS for a in p._actions)
         if hidden and not config.SHOW_ALL:
-            p.epilog = (f"{hidden} more options (every field of the configs above) are accepted: "
-                        f"`kgrl {name} --help-all` lists them")
+            p.epilog = (
+                f"{hidden} more options (every field of the configs above) are accepted: "
+                f"`kgrl {name} --help-all` lists them"
+            )
     return parser
 
 
@@ -99,9 +107,15 @@ def main(argv: list[str] | None = None, extra=None) -> int:
         import errno
 
         where = exc.filename or getattr(args, "out", None) or ""
-        print(f"kgrl {args.command}: error: {where}: {exc.strerror or exc}"
-              + (" (free some space and run the command again; finished files are kept)"
-                 if exc.errno == errno.ENOSPC else ""), file=sys.stderr)
+        print(
+            f"kgrl {args.command}: error: {where}: {exc.strerror or exc}"
+            + (
+                " (free some space and run the command again; finished files are kept)"
+                if exc.errno == errno.ENOSPC
+                else ""
+            ),
+            file=sys.stderr,
+        )
         return 1 if exc.errno == errno.ENOSPC else 2
     except KeyboardInterrupt as exc:
         out = getattr(args, "out", None)

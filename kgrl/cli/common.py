@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from kgrl.config import add_dataclass_args, dataclass_from_args, PREFIXES
+from kgrl.config import PREFIXES, add_dataclass_args, dataclass_from_args
 
 
 def _int_at_least(low: int):
@@ -17,6 +17,7 @@ def _int_at_least(low: int):
         if v < low:
             raise argparse.ArgumentTypeError(f"must be >= {low}, got {v}")
         return v
+
     parse.__name__ = f"integer >= {low}"
     return parse
 
@@ -49,11 +50,18 @@ def task_parent() -> argparse.ArgumentParser:
 
     p = argparse.ArgumentParser(add_help=False)
     g = p.add_argument_group("standard trajectory")
-    g.add_argument("--standard", default=None,
-                   help="the stroke to draw: a suite shape (`kgrl shapes` lists them) or a "
-                   "CSV/NPZ polyline (demo file format); default: the flower")
-    g.add_argument("--closed", action=argparse.BooleanOptionalAction, default=None,
-                   help="whether --standard is a closed stroke (default: inferred)")
+    g.add_argument(
+        "--standard",
+        default=None,
+        help="the stroke to draw: a suite shape (`kgrl shapes` lists them) or a "
+        "CSV/NPZ polyline (demo file format); default: the flower",
+    )
+    g.add_argument(
+        "--closed",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="whether --standard is a closed stroke (default: inferred)",
+    )
     add_dataclass_args(p, TaskConfig, prefix=PREFIXES["task"])
     return p
 

@@ -10,7 +10,7 @@ from kgrl.cli.common import nonneg_int, out_folder, positive_int
 def cmd_record(args) -> int:
     import time
 
-    from kgrl.config import dataclass_from_args, PREFIXES
+    from kgrl.config import PREFIXES, dataclass_from_args
     from kgrl.errors import ConfigError
     from kgrl.record.server import RecordServer
     from kgrl.record.session import RecordSession
@@ -30,11 +30,13 @@ def cmd_record(args) -> int:
         points, name = std.points, args.standard or "flower"
     session = RecordSession(args.out, points, name, args.n, args.append, cfg)
     if args.host not in ("127.0.0.1", "localhost", "::1"):
-        print(f"kgrl record: warning: listening on {args.host}: other machines can reach the page",
-              file=sys.stderr)
+        print(f"kgrl record: warning: listening on {args.host}: other machines can reach the page", file=sys.stderr)
     with RecordServer(session, args.host, args.port) as url:
-        print(f"kgrl record: the drawing page is at {url} — draw {args.n} demonstration(s); "
-              f"they are saved in {args.out} as you draw. Ctrl-C stops the server.", flush=True)
+        print(
+            f"kgrl record: the drawing page is at {url} — draw {args.n} demonstration(s); "
+            f"they are saved in {args.out} as you draw. Ctrl-C stops the server.",
+            flush=True,
+        )
         if not args.no_browser:
             import webbrowser
 
@@ -45,28 +47,39 @@ def cmd_record(args) -> int:
                 time.sleep(0.5)
         except KeyboardInterrupt:
             s = session.state()
-            print(f"kgrl record: stopped with {s['count']} demonstration(s) in {args.out}"
-                  + (f"; train on them: {s['train']}" if s["count"] >= 2 else ""), flush=True)
+            print(
+                f"kgrl record: stopped with {s['count']} demonstration(s) in {args.out}"
+                + (f"; train on them: {s['train']}" if s["count"] >= 2 else ""),
+                flush=True,
+            )
     return 0
 
 
 def register(sub, task_parent) -> None:
-    p = sub.add_parser("record", parents=[task_parent],
-                       help="record demonstrations by drawing in a browser page",
-                       description="Serves a drawing page on this machine and opens it in the browser: "
-                       "draw the stroke N times over its faint image (mouse, pen or touch); each "
-                       "demonstration is saved as it is drawn (demo_XXX.csv: x,y,t,pressure) with "
-                       "record.json, ready for `kgrl train --demos OUT`.")
+    p = sub.add_parser(
+        "record",
+        parents=[task_parent],
+        help="record demonstrations by drawing in a browser page",
+        description="Serves a drawing page on this machine and opens it in the browser: "
+        "draw the stroke N times over its faint image (mouse, pen or touch); each "
+        "demonstration is saved as it is drawn (demo_XXX.csv: x,y,t,pressure) with "
+        "record.json, ready for `kgrl train --demos OUT`.",
+    )
     p.add_argument("--out", type=out_folder, required=True, help="folder of the demonstrations")
     p.add_argument("--n", type=positive_int, default=10, help="demonstrations to record (default %(default)s)")
     p.add_argument("--port", type=nonneg_int, default=0, help="port of the page (default %(default)s: a free one)")
-    p.add_argument("--host", default="127.0.0.1",
-                   help="address to listen on (default 127.0.0.1: this machine only)")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
     p.add_argument("--no-browser", action="store_true", help="print the page's address, open nothing")
-    p.add_argument("--new-standard", action="store_true",
-                   help="draw the stroke to learn first (saved as standard.csv), then its demonstrations")
-    p.add_argument("--append", action="store_true",
-                   help="add to the demonstrations already in --out (else such a folder is refused)")
+    p.add_argument(
+        "--new-standard",
+        action="store_true",
+        help="draw the stroke to learn first (saved as standard.csv), then its demonstrations",
+    )
+    p.add_argument(
+        "--append",
+        action="store_true",
+        help="add to the demonstrations already in --out (else such a folder is refused)",
+    )
     p.set_defaults(func=cmd_record)
 
 

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from kgrl.cli.common import build_task, out_folder
-from kgrl.config import add_dataclass_args, dataclass_from_args, PREFIXES
+from kgrl.config import PREFIXES, add_dataclass_args, dataclass_from_args
 
 
 def cmd_env(args) -> int:
@@ -23,19 +23,23 @@ def cmd_env(args) -> int:
         print(json.dumps(info, indent=2))
         return 0
     c = info["config"]
-    print(f"kgrl/FlowerDraw-v0  canvas {c['width']:g} x {c['height']:g} units, "
-          f"cells {c['cell']:g} units ({task.config.nx} x {task.config.ny})")
-    print(f"standard trajectory: {info['standard']['name']} "
-          f"({'closed' if info['standard']['closed'] else 'open'}, "
-          f"{info['standard']['length']:.1f} units long)")
-    print(f"rewards: line {c['r_line']:g} (<= {c['line_halfwidth']:g} units), near {c['r_near']:g} "
-          f"(<= {c['near_halfwidth']:g}), far {c['r_far']:g} (<= {c['far_halfwidth']:g}), else 0; one-time")
+    print(
+        f"kgrl/FlowerDraw-v0  canvas {c['width']:g} x {c['height']:g} units, "
+        f"cells {c['cell']:g} units ({task.config.nx} x {task.config.ny})"
+    )
+    print(
+        f"standard trajectory: {info['standard']['name']} "
+        f"({'closed' if info['standard']['closed'] else 'open'}, "
+        f"{info['standard']['length']:.1f} units long)"
+    )
+    print(
+        f"rewards: line {c['r_line']:g} (<= {c['line_halfwidth']:g} units), near {c['r_near']:g} "
+        f"(<= {c['near_halfwidth']:g}), far {c['r_far']:g} (<= {c['far_halfwidth']:g}), else 0; one-time"
+    )
     print(f"rewarded cells: {info['n_rewarded_cells']} ({info['n_line_cells']} on the line)")
     print(f"action: displacement of length <= {c['max_step']:g} units; episode {c['episode_steps']} steps")
-    print(f"reference score (tracing the standard trajectory at step {c['max_step']:g}): "
-          f"{info['reference_score']:.1f}")
-    print(f"default demonstrations: mean return {st['mean_return']:.1f}, "
-          f"mean coverage {st['mean_coverage']:.3f}")
+    print(f"reference score (tracing the standard trajectory at step {c['max_step']:g}): {info['reference_score']:.1f}")
+    print(f"default demonstrations: mean return {st['mean_return']:.1f}, mean coverage {st['mean_coverage']:.3f}")
     return 0
 
 
@@ -51,12 +55,15 @@ def cmd_demos(args) -> int:
     save_demos(demos, out)
     plot_demos(task, demos, out / "demos.png")
     stats = demo_stats(task, demos)
-    atomic_write_json(out / "demos.json", {"demo_config": cfg.__dict__, "task": task.describe(),
-                                           "stats": stats})
-    print(f"wrote {len(demos)} demonstrations ({min(stats['lengths'])}-{max(stats['lengths'])} "
-          f"points) to {out}/ (demos.npz, demo_XXX.csv, demos.png, demos.json)")
-    print(f"demonstrations' mean return {stats['mean_return']:.1f}, "
-          f"mean distance to the line {stats['mean_distance_to_line']:.2f} units")
+    atomic_write_json(out / "demos.json", {"demo_config": cfg.__dict__, "task": task.describe(), "stats": stats})
+    print(
+        f"wrote {len(demos)} demonstrations ({min(stats['lengths'])}-{max(stats['lengths'])} "
+        f"points) to {out}/ (demos.npz, demo_XXX.csv, demos.png, demos.json)"
+    )
+    print(
+        f"demonstrations' mean return {stats['mean_return']:.1f}, "
+        f"mean distance to the line {stats['mean_distance_to_line']:.2f} units"
+    )
     return 0
 
 

@@ -7,12 +7,10 @@ from dataclasses import replace
 from pathlib import Path
 
 from kgrl.cli.common import nonneg_int, out_folder, positive_int
-from kgrl.config import add_dataclass_args, dataclass_from_args, option_name, PREFIXES, wrong_type
+from kgrl.config import PREFIXES, add_dataclass_args, dataclass_from_args, option_name, wrong_type
 from kgrl.errors import ConfigError
+from kgrl.experiments.presets import QUICK_EPOCHS, QUICK_ITERATIONS
 from kgrl.learn.bc_config import REPAIR_FIELDS
-
-
-from kgrl.experiments.presets import QUICK_EPOCHS, QUICK_ITERATIONS  # noqa: E402
 
 
 def run_config_from_args(args, base=None, method: str | None = None):
@@ -31,9 +29,14 @@ def run_config_from_args(args, base=None, method: str | None = None):
     resumed, base = base is not None, base or RunConfig()
     method = method or getattr(args, "method", None) or base.method
     seed = base.seed if args.seed is None else args.seed
-    rl = dataclass_from_args(RLConfig, args, prefix=PREFIXES["rl"], base=base.rl,
-                             method="naive" if method == "naive" else "guided",
-                             seed=base.rl.seed if args.seed is None else args.seed)
+    rl = dataclass_from_args(
+        RLConfig,
+        args,
+        prefix=PREFIXES["rl"],
+        base=base.rl,
+        method="naive" if method == "naive" else "guided",
+        seed=base.rl.seed if args.seed is None else args.seed,
+    )
     bc = dataclass_from_args(BCConfig, args, prefix=PREFIXES["bc"], base=base.bc)
     if args.quick:
         from kgrl.experiments.presets import quick
@@ -52,19 +55,25 @@ def run_config_from_args(args, base=None, method: str | None = None):
         _refuse_unread(args, method)
     try:
         cfg = RunConfig(
-            method=method, seed=seed, record_at=record,
+            method=method,
+            seed=seed,
+            record_at=record,
             bc_styles=tuple(args.bc_styles) if args.bc_styles else base.bc_styles,
             demos_path=str(args.demos) if args.demos else base.demos_path,
             standard_path=_standard(args, base),
-            standard_closed=(base.standard_closed if getattr(args, "closed", None) is None
-                             else "yes" if args.closed else "no"),
+            standard_closed=(
+                base.standard_closed if getattr(args, "closed", None) is None else "yes" if args.closed else "no"
+            ),
             task=dataclass_from_args(TaskConfig, args, prefix=PREFIXES["task"], base=base.task),
             demo=dataclass_from_args(DemoConfig, args, prefix=PREFIXES["demo"], base=base.demo),
             register=dataclass_from_args(RegisterConfig, args, prefix=PREFIXES["register"], base=base.register),
             knowledge=_knowledge(args, base.knowledge),
             sampling=dataclass_from_args(SamplingConfig, args, prefix=PREFIXES["sampling"], base=base.sampling),
-            rl=rl, cone=dataclass_from_args(ConeConfig, args, prefix=PREFIXES["cone"], base=base.cone),
-            bc=bc, eval=dataclass_from_args(EvalConfig, args, prefix=PREFIXES["eval"], base=base.eval))
+            rl=rl,
+            cone=dataclass_from_args(ConeConfig, args, prefix=PREFIXES["cone"], base=base.cone),
+            bc=bc,
+            eval=dataclass_from_args(EvalConfig, args, prefix=PREFIXES["eval"], base=base.eval),
+        )
         if getattr(args, "preset", None):
             from kgrl.experiments import presets
 
@@ -77,12 +86,18 @@ def run_config_from_args(args, base=None, method: str | None = None):
                     cfg = replace(cfg, **dict(zip(("rl", "bc"), presets.quick(cfg.rl, cfg.bc))))
             except ConfigError as exc:  # a knowledge option the paper's target does not read
                 if exc.field and getattr(args, PREFIXES["knowledge"] + exc.field, None) is not None:
-                    raise ConfigError(f"{option_name(PREFIXES['knowledge'], exc.field)} with --preset paper: the "
-                                      f"paper's target ('stage') does not read it", field=exc.field) from None
+                    raise ConfigError(
+                        f"{option_name(PREFIXES['knowledge'], exc.field)} with --preset paper: the "
+                        f"paper's target ('stage') does not read it",
+                        field=exc.field,
+                    ) from None
                 if exc.field in REPAIR_FIELDS and getattr(args, PREFIXES["bc"] + exc.field, None) is not None:
-                    raise ConfigError(f"{option_name(PREFIXES['bc'], exc.field)} with --preset paper: the paper's "
-                                      "behaviour cloning fits once (repair_rounds 0), so nothing reads it; "
-                                      "drop it", field=exc.field) from None
+                    raise ConfigError(
+                        f"{option_name(PREFIXES['bc'], exc.field)} with --preset paper: the paper's "
+                        "behaviour cloning fits once (repair_rounds 0), so nothing reads it; "
+                        "drop it",
+                        field=exc.field,
+                    ) from None
                 raise
         return cfg
     except ConfigError as exc:
@@ -93,8 +108,7 @@ def run_config_from_args(args, base=None, method: str | None = None):
             sub, prefix = sec + ".", PREFIXES[sec]
             if exc.field and exc.field.startswith(sub):
                 msg = str(exc).removeprefix(exc.field).lstrip(": ")
-                raise ConfigError(f"{option_name(prefix, exc.field[len(sub):])} {msg}",
-                                  field=exc.field) from None
+                raise ConfigError(f"{option_name(prefix, exc.field[len(sub) :])} {msg}", field=exc.field) from None
         raise
 
 
@@ -105,8 +119,11 @@ def _refuse_pinned(args, pins: dict) -> None:
         if _given(args, key):
             sec, name = key.split(".")
             shown = str(value).lower() if isinstance(value, bool) else value
-            raise ConfigError(f"{option_name(PREFIXES[sec], name)} with --preset paper: the paper's "
-                              f"setting sets it ({shown}); drop one of them", field=PREFIXES[sec] + name)
+            raise ConfigError(
+                f"{option_name(PREFIXES[sec], name)} with --preset paper: the paper's "
+                f"setting sets it ({shown}); drop one of them",
+                field=PREFIXES[sec] + name,
+            )
 
 
 def _refuse_unread(args, method: str) -> None:
@@ -131,11 +148,16 @@ def _refuse_unread(args, method: str) -> None:
     if given:
         names = ", ".join(option_name(PREFIXES[sec], name) for sec, name in given)
         them = "them" if len(given) > 1 else "it"
-        raise ConfigError(f"{names} with --method {method}: {why}, so nothing reads {them}; "
-                          f"drop {them}", field=PREFIXES[given[0][0]] + given[0][1])
+        raise ConfigError(
+            f"{names} with --method {method}: {why}, so nothing reads {them}; drop {them}",
+            field=PREFIXES[given[0][0]] + given[0][1],
+        )
     if method == "knowledge" and args.record_at:
-        raise ConfigError("--record-at with --method knowledge: it records RL iterations, and "
-                          "the knowledge policy alone has none; drop it", field="record_at")
+        raise ConfigError(
+            "--record-at with --method knowledge: it records RL iterations, and "
+            "the knowledge policy alone has none; drop it",
+            field="record_at",
+        )
 
 
 def _given(args, key: str) -> bool:
@@ -209,6 +231,7 @@ def read_config_file(path: Path):
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
     from kgrl.cli.knowledge import add_demo_source
+    from kgrl.experiments.run import RunConfig
     from kgrl.knowledge.cones import ConeConfig
     from kgrl.knowledge.extract import KnowledgeConfig
     from kgrl.knowledge.sampling import SamplingConfig
@@ -217,27 +240,46 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     from kgrl.learn.rl_config import RLConfig
     from kgrl.task.evaluate import EvalConfig
 
-    from kgrl.experiments.run import RunConfig
-
     d = RunConfig()
-    p.add_argument("--seed", type=nonneg_int, default=None,
-                   help=f"seed of every random draw of RL and BC (default {d.seed})")
-    p.add_argument("--config", type=Path, default=None, metavar="FILE",
-                   help="start from a config: a run folder's config.json (or the folder) to repeat "
-                   "that run, or the same fields in TOML; options given here apply on top")
-    p.add_argument("--preset", choices=["default", "paper"], default=None,
-                   help="paper: exactly the paper's setting (sampling by density alone, fixed "
-                   "sample states, the drawing from the demos' start, the position state, no "
-                   "registration, eq. 6's target over the next stage); an option it sets is "
-                   "refused with it; default: the package's defaults")
-    p.add_argument("--quick", action="store_true",
-                   help=f"a quick setting: at most {QUICK_ITERATIONS} iterations, {QUICK_EPOCHS} BC epochs")
-    p.add_argument("--record-at", type=positive_int, nargs="+", default=None,
-                   help="iterations with a full evaluation (default "
-                   f"{' '.join(map(str, d.record_at))}, capped at the run's iterations)")
-    p.add_argument("--bc-styles", nargs="+", default=None,
-                   help="network styles to clone into; the first is the run's 'bc' result "
-                   f"(default: {' '.join(d.bc_styles)})")
+    p.add_argument(
+        "--seed", type=nonneg_int, default=None, help=f"seed of every random draw of RL and BC (default {d.seed})"
+    )
+    p.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="start from a config: a run folder's config.json (or the folder) to repeat "
+        "that run, or the same fields in TOML; options given here apply on top",
+    )
+    p.add_argument(
+        "--preset",
+        choices=["default", "paper"],
+        default=None,
+        help="paper: exactly the paper's setting (sampling by density alone, fixed "
+        "sample states, the drawing from the demos' start, the position state, no "
+        "registration, eq. 6's target over the next stage); an option it sets is "
+        "refused with it; default: the package's defaults",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"a quick setting: at most {QUICK_ITERATIONS} iterations, {QUICK_EPOCHS} BC epochs",
+    )
+    p.add_argument(
+        "--record-at",
+        type=positive_int,
+        nargs="+",
+        default=None,
+        help="iterations with a full evaluation (default "
+        f"{' '.join(map(str, d.record_at))}, capped at the run's iterations)",
+    )
+    p.add_argument(
+        "--bc-styles",
+        nargs="+",
+        default=None,
+        help=f"network styles to clone into; the first is the run's 'bc' result (default: {' '.join(d.bc_styles)})",
+    )
     add_demo_source(p)
     add_dataclass_args(p, RegisterConfig, prefix=PREFIXES["register"])
     add_dataclass_args(p, RLConfig, prefix=PREFIXES["rl"], skip=("method", "seed"))
@@ -250,13 +292,12 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
 
 def print_summary(m: dict, out) -> None:
     f, b = m["final"], m["bc"]
-    print(f"{m['method']} run in {out} ({m.get('state', 'position')} state): "
-          f"{m['wall_time_s']:.1f} s")
+    print(f"{m['method']} run in {out} ({m.get('state', 'position')} state): {m['wall_time_s']:.1f} s")
+
     def drawn(e: dict) -> str:  # the drawing from its pen-down point (EvalConfig.start_radius)
         off = e.get("start_offset", 0.0)
         where = f"pen down {off:.0f} units from the demos' start" if off > 0.5 else "from the demos' start"
-        out = (f"{where}: return {e['start_return']:.0f}, coverage {e['coverage']:.3f}, "
-               f"closed {e['closed']}")
+        out = f"{where}: return {e['start_return']:.0f}, coverage {e['coverage']:.3f}, closed {e['closed']}"
         d = e.get("from_demos_start")
         if d and off > 0.5:
             out += f" (from the demos' start: coverage {d['coverage']:.3f}, closed {d['closed']})"
@@ -264,9 +305,11 @@ def print_summary(m: dict, out) -> None:
 
     print(f"  sampled policy: mean return {f['mean_return']:.0f}; {drawn(f)}")
     print(f"  BC ({b['style']}): mean return {b['mean_return']:.0f}; {drawn(b)}")
-    print(f"  reference (tracing the standard trajectory) {m['reference_score']:.0f}; "
-          f"demonstrations {m['demos']['mean_return']:.0f}; knowledge only "
-          f"{m['knowledge_only']['mean_return']:.0f}")
+    print(
+        f"  reference (tracing the standard trajectory) {m['reference_score']:.0f}; "
+        f"demonstrations {m['demos']['mean_return']:.0f}; knowledge only "
+        f"{m['knowledge_only']['mean_return']:.0f}"
+    )
 
 
 def cmd_train(args) -> int:
@@ -277,11 +320,16 @@ def cmd_train(args) -> int:
     from kgrl.task.drawing import DrawingConfig
 
     given = [o for o in ("workers", "backend", "address") if getattr(args, o) is not None]
-    given += [option_name("drawing_", f) for f in DrawingConfig.__dataclass_fields__
-              if getattr(args, "drawing_" + f, None) is not None]
+    given += [
+        option_name("drawing_", f)
+        for f in DrawingConfig.__dataclass_fields__
+        if getattr(args, "drawing_" + f, None) is not None
+    ]
     if given:
-        raise ConfigError(f"{', '.join(o if o.startswith('--') else '--' + o for o in given)}: "
-                          "for the strokes of a --drawing; give --drawing FILE")
+        raise ConfigError(
+            f"{', '.join(o if o.startswith('--') else '--' + o for o in given)}: "
+            "for the strokes of a --drawing; give --drawing FILE"
+        )
     cfg = config_for(args, args.out, args.resume)
     m = train(args.out, cfg, resume=args.resume, progress=not args.no_progress)
     print_summary(m, args.out)
@@ -309,37 +357,59 @@ def cmd_train_drawing(args) -> int:
     strokes = read_drawing(args.drawing, base.task, dataclass_from_args(DrawingConfig, args, prefix="drawing_"))
     from kgrl.task.drawing import drawing_path
 
-    rec = learn_drawing(args.out, strokes, base, drawing_path(args.drawing),
-                        dataclass_from_args(DrawingConfig, args, prefix="drawing_"), demos=args.demos,
-                        resume=args.resume, backend=args.backend or "local", address=args.address or "",
-                        workers=2 if args.workers is None else args.workers, progress=not args.no_progress)
+    rec = learn_drawing(
+        args.out,
+        strokes,
+        base,
+        drawing_path(args.drawing),
+        dataclass_from_args(DrawingConfig, args, prefix="drawing_"),
+        demos=args.demos,
+        resume=args.resume,
+        backend=args.backend or "local",
+        address=args.address or "",
+        workers=2 if args.workers is None else args.workers,
+        progress=not args.no_progress,
+    )
     print(f"drawing run in {args.out}: {len(strokes)} strokes, order {rec['order']}")
     for s, r in zip(rec["strokes"], rec["results"]):
-        print(f"  {s['folder']}: {s['length']:.0f} units, {'closed' if s['closed'] else 'open'}; "
-              f"{r.get('state', 'position')} state; BC coverage {r.get('bc_coverage', float('nan')):.3f}")
+        print(
+            f"  {s['folder']}: {s['length']:.0f} units, {'closed' if s['closed'] else 'open'}; "
+            f"{r.get('state', 'position')} state; BC coverage {r.get('bc_coverage', float('nan')):.3f}"
+        )
     print(f"draw it: kgrl draw --policy {args.out} --out DRAW_DIR")
     return 0
 
 
 def register(sub, task_parent) -> None:
-    p = sub.add_parser("train", parents=[task_parent],
-                       help="sampled-state RL (guided | naive) or knowledge only, then BC")
-    p.add_argument("--method", choices=["guided", "naive", "knowledge"], default=None,
-                   help="experiment 1 (guided, the default), 2 (naive) or 5 (knowledge only)")
+    p = sub.add_parser(
+        "train", parents=[task_parent], help="sampled-state RL (guided | naive) or knowledge only, then BC"
+    )
+    p.add_argument(
+        "--method",
+        choices=["guided", "naive", "knowledge"],
+        default=None,
+        help="experiment 1 (guided, the default), 2 (naive) or 5 (knowledge only)",
+    )
     p.add_argument("--out", type=out_folder, required=True, help="run folder")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     from kgrl.task.drawing import examples
 
-    p.add_argument("--drawing", default=None, metavar="FILE",
-                   help="learn a drawing of several strokes: an SVG file, a shipped drawing's name "
-                   f"({', '.join(examples())}), or a folder with one "
-                   "standard CSV per stroke; each stroke is a run of its own in --out (with "
-                   "--demos: a demonstrations folder per stroke, named like the stroke)")
-    p.add_argument("--workers", type=positive_int, default=None,
-                   help="strokes of a --drawing learned at a time (default 2)")
-    p.add_argument("--backend", choices=["local", "ray"], default=None,
-                   help="where a --drawing's strokes run (default local)")
+    p.add_argument(
+        "--drawing",
+        default=None,
+        metavar="FILE",
+        help="learn a drawing of several strokes: an SVG file, a shipped drawing's name "
+        f"({', '.join(examples())}), or a folder with one "
+        "standard CSV per stroke; each stroke is a run of its own in --out (with "
+        "--demos: a demonstrations folder per stroke, named like the stroke)",
+    )
+    p.add_argument(
+        "--workers", type=positive_int, default=None, help="strokes of a --drawing learned at a time (default 2)"
+    )
+    p.add_argument(
+        "--backend", choices=["local", "ray"], default=None, help="where a --drawing's strokes run (default local)"
+    )
     p.add_argument("--address", default=None, help="Ray cluster address (--backend ray)")
     from kgrl.task.drawing import DrawingConfig
 

@@ -18,11 +18,16 @@ Names are imported lazily (matplotlib and torch load on first use).
 from kgrl._lazy import lazy
 
 _NAMES = {
-    "RunConfig": "kgrl.experiments.run", "Run": "kgrl.experiments.run", "METHODS": "kgrl.experiments.run",
-    "train": "kgrl.experiments.training", "load_metrics": "kgrl.experiments.run",
+    "RunConfig": "kgrl.experiments.run",
+    "Run": "kgrl.experiments.run",
+    "METHODS": "kgrl.experiments.run",
+    "train": "kgrl.experiments.training",
+    "load_metrics": "kgrl.experiments.run",
     "load_run_task": "kgrl.experiments.run",
-    "run_suite": "kgrl.experiments.suite", "run_job": "kgrl.experiments.suite",
-    "write_report": "kgrl.experiments.report", "learn_drawing": "kgrl.experiments.drawing",
+    "run_suite": "kgrl.experiments.suite",
+    "run_job": "kgrl.experiments.suite",
+    "write_report": "kgrl.experiments.report",
+    "learn_drawing": "kgrl.experiments.drawing",
 }
 __getattr__, __dir__ = lazy(__name__, _NAMES)
 __all__ = list(_NAMES)

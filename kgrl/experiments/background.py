@@ -8,6 +8,7 @@ import sys
 
 from kgrl.errors import RunFolderError
 
+
 def import_in_background(name: str):
     """Start importing module ``name`` on a thread; returns a function that waits for it and
     returns the module (re-raising the import's error, if any). The import runs while this
@@ -31,6 +32,7 @@ def import_in_background(name: str):
         if "error" in box:
             raise box["error"]
         return box["module"]
+
     return wait
 
 
@@ -89,8 +91,10 @@ def in_background(fn):
             proc.join(5)
             raise
         if proc.exitcode != 0:
-            raise RunFolderError(f"drawing the figures failed (exit code {proc.exitcode}); "
-                                 "the run's numbers are in metrics.json")
+            raise RunFolderError(
+                f"drawing the figures failed (exit code {proc.exitcode}); the run's numbers are in metrics.json"
+            )
+
     return finish
 
 

@@ -46,7 +46,7 @@ def _curve_cv(results: list[dict], shape: str, method: str) -> float | None:
     cvs = []
     for r in results:
         if r["method"] == method and r["shape"] == shape and r["status"] == "ok" and r.get("curve"):
-            c = np.asarray(r["curve"], dtype=float)[len(r["curve"]) // 2:]
+            c = np.asarray(r["curve"], dtype=float)[len(r["curve"]) // 2 :]
             if len(c) >= 2 and np.isfinite(c).all() and abs(c.mean()) > 0:
                 cvs.append(float(c.std() / abs(c.mean())))
     return float(np.mean(cvs)) if cvs else None
@@ -55,14 +55,20 @@ def _curve_cv(results: list[dict], shape: str, method: str) -> float | None:
 class _Check:
     """One numeric criterion: ``value op threshold``, shown next to the verdict."""
 
-    def __init__(self, text: str, value: float | None, op: str, threshold: float | None,
-                 fmt: str = ".0f"):
+    def __init__(self, text: str, value: float | None, op: str, threshold: float | None, fmt: str = ".0f"):
         self.text, self.value, self.op, self.threshold, self.fmt = text, value, op, threshold, fmt
         if value is None or threshold is None:
             self.ok = None
         else:
-            self.ok = bool(value >= threshold if op == ">=" else value > threshold if op == ">"
-                           else value < threshold if op == "<" else value <= threshold)
+            self.ok = bool(
+                value >= threshold
+                if op == ">="
+                else value > threshold
+                if op == ">"
+                else value < threshold
+                if op == "<"
+                else value <= threshold
+            )
 
     def line(self) -> str:
         v = "n/a" if self.value is None else format(self.value, self.fmt)
@@ -73,55 +79,104 @@ class _Check:
 
 def _claim(title: str, checks: list[_Check], note: str = "") -> list[str]:
     oks = [c.ok for c in checks]
-    verdict = ("not measured" if any(o is None for o in oks) else
-               "agree" if all(oks) else "disagree")
-    return [f"{title} — **{verdict}** ({sum(o is True for o in oks)} of {len(oks)} criteria met)"
-            + (f". {note}" if note else "")] + [c.line() for c in checks]
+    verdict = "not measured" if any(o is None for o in oks) else "agree" if all(oks) else "disagree"
+    return [
+        f"{title} — **{verdict}** ({sum(o is True for o in oks)} of {len(oks)} criteria met)"
+        + (f". {note}" if note else "")
+    ] + [c.line() for c in checks]
 
 
-def claims(s: dict, results: list[dict] | None = None, shape: str = "flower",
-           closed: bool = True, criteria: ClaimCriteria = CRITERIA) -> list[str]:
+def claims(
+    s: dict,
+    results: list[dict] | None = None,
+    shape: str = "flower",
+    closed: bool = True,
+    criteria: ClaimCriteria = CRITERIA,
+) -> list[str]:
     """§5.3, point by point: each verdict follows from the numeric criteria listed under it
     (thresholds in :data:`CRITERIA`); a criterion without numbers is "not measured"."""
     results = results or []
     g, n, dg, dn, k = (s.get(m) for m in ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge"))
     C, out = criteria, []
     if g:
-        checks = [_Check("BC coverage of the stroke from the demos' start", seed_mean(g, "bc_coverage"),
-                         ">=", C.complete_coverage, ".3f")]
+        checks = [
+            _Check(
+                "BC coverage of the stroke from the demos' start",
+                seed_mean(g, "bc_coverage"),
+                ">=",
+                C.complete_coverage,
+                ".3f",
+            )
+        ]
         if closed:
-            checks.append(_Check("share of seeds whose BC drawing closes the stroke",
-                                 seed_mean(g, "bc_closed"), ">=", 1.0, ".2f"))
-        checks.append(_Check("mean return over the canvas, guided vs knowledge only",
-                             seed_mean(g, "mean_return"), ">", seed_mean(k, "mean_return")))
+            checks.append(
+                _Check("share of seeds whose BC drawing closes the stroke", seed_mean(g, "bc_closed"), ">=", 1.0, ".2f")
+            )
+        checks.append(
+            _Check(
+                "mean return over the canvas, guided vs knowledge only",
+                seed_mean(g, "mean_return"),
+                ">",
+                seed_mean(k, "mean_return"),
+            )
+        )
         out += _claim("1. *Guided sampled RL learns a complete, environment-adapted strategy*", checks)
     if n and g:
         g_mean = seed_mean(g, "mean_return")
         cv_n, cv_g = _curve_cv(results, shape, "naive"), _curve_cv(results, shape, "guided")
-        out += _claim("2. *Naive sampled RL earns limited, unstable rewards*", [
-            _Check("naive mean return", seed_mean(n, "mean_return"), "<",
-                   None if g_mean is None else C.limited * g_mean),
-            _Check("relative spread of the naive curve (second half)", cv_n, ">=",
-                   C.unstable_cv, ".3f"),
-            _Check("... against twice the guided curve's", cv_n, ">=",
-                   None if cv_g is None else 2 * cv_g, ".3f")])
+        out += _claim(
+            "2. *Naive sampled RL earns limited, unstable rewards*",
+            [
+                _Check(
+                    "naive mean return",
+                    seed_mean(n, "mean_return"),
+                    "<",
+                    None if g_mean is None else C.limited * g_mean,
+                ),
+                _Check("relative spread of the naive curve (second half)", cv_n, ">=", C.unstable_cv, ".3f"),
+                _Check("... against twice the guided curve's", cv_n, ">=", None if cv_g is None else 2 * cv_g, ".3f"),
+            ],
+        )
     if dg and k:
         first, k_mean = seed_mean(dg, "first_mean_return"), seed_mean(k, "mean_return")
-        out += _claim("3. *Guided DDPG starts well, then forgets*", [
-            _Check("first recorded set's mean return (starts well: near knowledge only)", first,
-                   ">=", None if k_mean is None else C.starts_well * k_mean),
-            _Check("final mean return (forgets: it drops below its first set)",
-                   seed_mean(dg, "mean_return"), "<", None if first is None else C.forgets * first)])
+        out += _claim(
+            "3. *Guided DDPG starts well, then forgets*",
+            [
+                _Check(
+                    "first recorded set's mean return (starts well: near knowledge only)",
+                    first,
+                    ">=",
+                    None if k_mean is None else C.starts_well * k_mean,
+                ),
+                _Check(
+                    "final mean return (forgets: it drops below its first set)",
+                    seed_mean(dg, "mean_return"),
+                    "<",
+                    None if first is None else C.forgets * first,
+                ),
+            ],
+        )
     if dn and g:
         g_mean = seed_mean(g, "mean_return")
         steps, g_steps = seed_mean(dn, "env_steps"), seed_mean(dg, "env_steps")
-        budget = (f"It had {steps:.0f} environment steps, {ratio_text(steps / g_steps)}× guided DDPG's "
-                  f"{g_steps:.0f}." if steps and g_steps else "")
-        out += _claim("4. *Naive DDPG fails*", [
-            _Check("naive DDPG mean return", seed_mean(dn, "mean_return"), "<",
-                   None if g_mean is None else C.fails * g_mean),
-            _Check("its coverage from the demos' start", seed_mean(dn, "coverage"), "<",
-                   C.fails_coverage, ".3f")], budget)
+        budget = (
+            f"It had {steps:.0f} environment steps, {ratio_text(steps / g_steps)}× guided DDPG's {g_steps:.0f}."
+            if steps and g_steps
+            else ""
+        )
+        out += _claim(
+            "4. *Naive DDPG fails*",
+            [
+                _Check(
+                    "naive DDPG mean return",
+                    seed_mean(dn, "mean_return"),
+                    "<",
+                    None if g_mean is None else C.fails * g_mean,
+                ),
+                _Check("its coverage from the demos' start", seed_mean(dn, "coverage"), "<", C.fails_coverage, ".3f"),
+            ],
+            budget,
+        )
     return out
 
 

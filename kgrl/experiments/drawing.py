@@ -52,14 +52,23 @@ def _stroke_config(base, std: Path, stroke: Stroke, demos: Path | None, name: st
         cands = [demos / name, demos / stroke.name, demos / name[:2]]
         found = next((c for c in cands if c.is_dir()), None)
         if found is None:
-            raise RunFolderError(f"--demos {demos}: no demonstrations for stroke {stroke.name} "
-                                 f"(expected a folder {name}/ or {stroke.name}/ in it)")
+            raise RunFolderError(
+                f"--demos {demos}: no demonstrations for stroke {stroke.name} "
+                f"(expected a folder {name}/ or {stroke.name}/ in it)"
+            )
         demos_path = str(found.resolve())
     closed = "yes" if stroke.closed else "no"
     seed = stroke_seed(base.seed, index)
-    return replace(base, standard_path=str(std.resolve()), standard_closed=closed, demos_path=demos_path,
-                   knowledge=replace(base.knowledge, closed=closed), seed=seed,
-                   rl=replace(base.rl, seed=seed), demo=replace(base.demo, seed=seed))
+    return replace(
+        base,
+        standard_path=str(std.resolve()),
+        standard_closed=closed,
+        demos_path=demos_path,
+        knowledge=replace(base.knowledge, closed=closed),
+        seed=seed,
+        rl=replace(base.rl, seed=seed),
+        demo=replace(base.demo, seed=seed),
+    )
 
 
 def finished(run: Path) -> bool:
@@ -67,10 +76,20 @@ def finished(run: Path) -> bool:
     return (run / "metrics.json").is_file()
 
 
-def learn_drawing(out: str | Path, strokes: list[Stroke], base, source: str,
-                  drawing: DrawingConfig = DrawingConfig(), demos: str | Path | None = None,
-                  resume: bool = False, backend: str = "local", address: str = "", workers: int = 2,
-                  log=print, progress: bool = False) -> dict:
+def learn_drawing(
+    out: str | Path,
+    strokes: list[Stroke],
+    base,
+    source: str,
+    drawing: DrawingConfig = DrawingConfig(),
+    demos: str | Path | None = None,
+    resume: bool = False,
+    backend: str = "local",
+    address: str = "",
+    workers: int = 2,
+    log=print,
+    progress: bool = False,
+) -> dict:
     """Learn every stroke of a drawing (see the module docstring); returns ``drawing.json``.
 
     Args:
@@ -81,23 +100,26 @@ def learn_drawing(out: str | Path, strokes: list[Stroke], base, source: str,
         progress: a bar over the strokes as their runs end.
     """
     from kgrl.experiments.suite import run_jobs
-    from kgrl.progress import run_bar
     from kgrl.io import atomic_write_bytes, atomic_write_json, read_json
+    from kgrl.progress import run_bar
     from kgrl.provenance import provenance
 
     out = Path(out)
     names = stroke_folders(strokes)
     f = out / DRAWING_FILE
     if f.exists() and not resume:
-        raise RunFolderError(f"{out}: already holds a drawing run; pass --resume to continue it, "
-                             "or choose another --out")
+        raise RunFolderError(
+            f"{out}: already holds a drawing run; pass --resume to continue it, or choose another --out"
+        )
     if resume and not f.exists():
         raise RunFolderError(f"{out}: nothing to resume (no {DRAWING_FILE})")
     if resume:
         old = read_json(f)
         if [s["folder"] for s in old.get("strokes", [])] != names:
-            raise RunFolderError(f"{f}: its strokes ({len(old.get('strokes', []))}) are not this drawing's "
-                                 f"({len(strokes)}); resume with the same --drawing")
+            raise RunFolderError(
+                f"{f}: its strokes ({len(old.get('strokes', []))}) are not this drawing's "
+                f"({len(strokes)}); resume with the same --drawing"
+            )
     out.mkdir(parents=True, exist_ok=True)
     std_dir = out / "standards"
     std_dir.mkdir(exist_ok=True)
@@ -113,19 +135,34 @@ def learn_drawing(out: str | Path, strokes: list[Stroke], base, source: str,
         if not finished(run):
             own = run / "config.json"  # a started stroke resumes with its own config
             job_cfg = read_json(own) if resume and own.is_file() else cfg.to_dict()
-            jobs.append({"config": job_cfg, "out": str(run), "method": cfg.method, "seed": cfg.seed,
-                         "shape": s.name})
+            jobs.append({"config": job_cfg, "out": str(run), "method": cfg.method, "seed": cfg.seed, "shape": s.name})
     record = {
-        "source": str(source), "source_sha256": _sha256(Path(source)), "drawing": asdict(drawing),
-        "strokes": [{"name": s.name, "folder": n, "closed": s.closed, "length": s.length,
-                     "n_points": int(len(s.points)), "first": s.points[0].tolist(), "last": s.points[-1].tolist()}
-                    for s, n in zip(strokes, names)],
-        "order": order, "order_rule": "nearest first point to the pen, from the canvas's near edge centre",
+        "source": str(source),
+        "source_sha256": _sha256(Path(source)),
+        "drawing": asdict(drawing),
+        "strokes": [
+            {
+                "name": s.name,
+                "folder": n,
+                "closed": s.closed,
+                "length": s.length,
+                "n_points": int(len(s.points)),
+                "first": s.points[0].tolist(),
+                "last": s.points[-1].tolist(),
+            }
+            for s, n in zip(strokes, names)
+        ],
+        "order": order,
+        "order_rule": "nearest first point to the pen, from the canvas's near edge centre",
         "seed_rule": "stroke k learns with SeedSequence((seed, k))'s first word mod 2**31 (BC, RL, demonstrations)",
-        "config": base.to_dict(), "provenance": provenance()}
+        "config": base.to_dict(),
+        "provenance": provenance(),
+    }
     atomic_write_json(f, {**record, "status": "learning"})
-    log(f"drawing: {len(strokes)} strokes, {len(jobs)} to learn "
-        f"({len(strokes) - len(jobs)} finished), {workers if backend == 'local' else backend} at a time")
+    log(
+        f"drawing: {len(strokes)} strokes, {len(jobs)} to learn "
+        f"({len(strokes) - len(jobs)} finished), {workers if backend == 'local' else backend} at a time"
+    )
     with run_bar(len(jobs), "strokes", progress) as on_done:  # a bar over the strokes as they end
         results = run_jobs(jobs, backend, address, workers, on_done) if jobs else []
     failed = [(j["shape"], r.get("error", "")) for j, r in zip(jobs, results) if r.get("status") != "ok"]
@@ -135,9 +172,11 @@ def learn_drawing(out: str | Path, strokes: list[Stroke], base, source: str,
         record["failed"] = [{"stroke": n, "error": e} for n, e in failed]
     atomic_write_json(f, record)
     if failed:
-        raise RunFolderError(f"{out}: {len(failed)} stroke(s) failed: "
-                             + "; ".join(f"{n}: {e}" for n, e in failed)
-                             + " — fix the cause and run again with --resume")
+        raise RunFolderError(
+            f"{out}: {len(failed)} stroke(s) failed: "
+            + "; ".join(f"{n}: {e}" for n, e in failed)
+            + " — fix the cause and run again with --resume"
+        )
     return record
 
 
@@ -149,10 +188,16 @@ def _result(run: Path) -> dict:
         return {"status": "unfinished"}
     m = read_json(run / "metrics.json")
     b = m.get("bc", {})
-    return {"status": "done", "bc_coverage": b.get("coverage"), "bc_closed": b.get("closed"),
-            "bc_style": b.get("style"), "sampled_coverage": m.get("final", {}).get("coverage"),
-            "wall_time_s": m.get("wall_time_s"), "env_steps": m.get("env_steps", {}).get("total"),
-            "state": m.get("state", "position")}
+    return {
+        "status": "done",
+        "bc_coverage": b.get("coverage"),
+        "bc_closed": b.get("closed"),
+        "bc_style": b.get("style"),
+        "sampled_coverage": m.get("final", {}).get("coverage"),
+        "wall_time_s": m.get("wall_time_s"),
+        "env_steps": m.get("env_steps", {}).get("total"),
+        "state": m.get("state", "position"),
+    }
 
 
 def _sha256(path: Path) -> str | None:
@@ -177,8 +222,9 @@ def load_drawing_run(folder: str | Path) -> dict:
         raise RunFolderError(f"{f}: 'order' is not a permutation of its {len(d['strokes'])} strokes")
     missing = [s["folder"] for s in d["strokes"] if not finished(folder / s["folder"])]
     if missing:
-        raise RunFolderError(f"{folder}: stroke(s) {', '.join(missing)} not finished; "
-                             "continue with kgrl train --drawing ... --resume")
+        raise RunFolderError(
+            f"{folder}: stroke(s) {', '.join(missing)} not finished; continue with kgrl train --drawing ... --resume"
+        )
     return d
 
 

@@ -7,12 +7,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from kgrl.io import atomic_savefig  # noqa: E402
-from kgrl.task import Task  # noqa: E402
-from kgrl.task.render import reward_image  # noqa: E402
+from kgrl.io import atomic_savefig
+from kgrl.task import Task
+from kgrl.task.render import reward_image
 
 
 def canvas_axes(task: Task, ax=None, title: str | None = None, reward: bool = True):
@@ -43,50 +43,65 @@ def plot_demos(task: Task, demos: list[np.ndarray], path: str | Path) -> Path:
     return atomic_savefig(path, fig)
 
 
-def plot_paths(task: Task, paths: np.ndarray, path: str | Path, title: str = "",
-               highlight: np.ndarray | None = None, max_paths: int = 600) -> Path:
+def plot_paths(
+    task: Task,
+    paths: np.ndarray,
+    path: str | Path,
+    title: str = "",
+    highlight: np.ndarray | None = None,
+    max_paths: int = 600,
+) -> Path:
     """Trajectory set (Figures 7–8): ``paths (n, T, 2)`` in thin lines, one highlighted."""
     fig, ax = plt.subplots(figsize=(7, 6))
     plot_paths_on(task, ax, paths, title, highlight, max_paths)
     return atomic_savefig(path, fig)
 
 
-def plot_paths_on(task: Task, ax, paths: np.ndarray, title: str = "",
-                  highlight: np.ndarray | None = None, max_paths: int = 600) -> None:
+def plot_paths_on(
+    task: Task, ax, paths: np.ndarray, title: str = "", highlight: np.ndarray | None = None, max_paths: int = 600
+) -> None:
     from matplotlib.collections import LineCollection
 
     canvas_axes(task, ax, title)
     # one collection for all paths: ~50x faster to draw than a Line2D each
-    ax.add_collection(LineCollection(np.asarray(paths[:max_paths]), colors="tab:blue",
-                                     linewidths=0.3, alpha=0.35))
+    ax.add_collection(LineCollection(np.asarray(paths[:max_paths]), colors="tab:blue", linewidths=0.3, alpha=0.35))
     if highlight is not None:
         ax.plot(highlight[:, 0], highlight[:, 1], color="tab:red", lw=1.4)
         ax.plot(*highlight[0], "o", color="tab:red", ms=4)
 
 
-def plot_quiver(task: Task, points: np.ndarray, actions: np.ndarray, path: str | Path,
-                title: str = "", color=None) -> Path:
+def plot_quiver(
+    task: Task, points: np.ndarray, actions: np.ndarray, path: str | Path, title: str = "", color=None
+) -> Path:
     """Policy sampling (Figures 5, 10): an arrow per sample point."""
     fig, ax = plt.subplots(figsize=(8, 6.7))
     canvas_axes(task, ax, title)
     n = np.linalg.norm(actions, axis=1, keepdims=True)
     unit = actions / np.maximum(n, 1e-9)
-    ax.quiver(points[:, 0], points[:, 1], unit[:, 0], unit[:, 1], color=color if color is not None else "tab:blue",
-              angles="xy", scale_units="xy", scale=1 / 7.0, width=0.0018, headwidth=4)
+    ax.quiver(
+        points[:, 0],
+        points[:, 1],
+        unit[:, 0],
+        unit[:, 1],
+        color=color if color is not None else "tab:blue",
+        angles="xy",
+        scale_units="xy",
+        scale=1 / 7.0,
+        width=0.0018,
+        headwidth=4,
+    )
     return atomic_savefig(path, fig)
 
 
-
-def plot_density(task: Task, density: np.ndarray, area: float, points: np.ndarray,
-                 path: str | Path) -> Path:
+def plot_density(task: Task, density: np.ndarray, area: float, points: np.ndarray, path: str | Path) -> Path:
     """Figure 4: demonstration points per area, with the sampled states."""
     cfg = task.config
     fig, ax = plt.subplots(figsize=(8, 6.7))
-    im = ax.imshow(density, origin="lower", cmap="Greys", extent=(0, density.shape[1] * area, 0,
-                   density.shape[0] * area), vmin=0)
+    im = ax.imshow(
+        density, origin="lower", cmap="Greys", extent=(0, density.shape[1] * area, 0, density.shape[0] * area), vmin=0
+    )
     fig.colorbar(im, ax=ax, shrink=0.7, label="demonstration points per area")
-    ax.plot(points[:, 0], points[:, 1], ".", color="tab:orange", ms=2.2,
-            label=f"{len(points)} sample points")
+    ax.plot(points[:, 0], points[:, 1], ".", color="tab:orange", ms=2.2, label=f"{len(points)} sample points")
     ax.set_xlim(0, cfg.width)
     ax.set_ylim(0, cfg.height)
     ax.set_aspect("equal")
@@ -120,8 +135,7 @@ def plot_stages(task: Task, knowledge, path: str | Path, grid: float = 5.0) -> P
     ax.set_ylim(0, cfg.height)
     ax.set_aspect("equal")
     ax.legend(loc="lower left", fontsize=7)
-    ax.set_title(f"time stages (rule: {knowledge.config.stage_rule}); lighter = far from demos",
-                 fontsize=9)
+    ax.set_title(f"time stages (rule: {knowledge.config.stage_rule}); lighter = far from demos", fontsize=9)
     return atomic_savefig(path, fig)
 
 
@@ -136,8 +150,13 @@ def plot_records(task: Task, run_dir: Path, records: dict, title: str, path: str
     for ax, it in zip(axes[0], its):
         d = load_npz(Path(run_dir) / "records" / f"iter_{it:03d}.npz")
         r = records[str(it)]
-        plot_paths_on(task, ax, d["paths"], f"iteration {it}: mean {r['mean_return']:.0f}, "
-                      f"cov {r['coverage']:.2f}", d["start_path"])
+        plot_paths_on(
+            task,
+            ax,
+            d["paths"],
+            f"iteration {it}: mean {r['mean_return']:.0f}, cov {r['coverage']:.2f}",
+            d["start_path"],
+        )
     fig.suptitle(title, fontsize=10)
     return atomic_savefig(path, fig)
 
@@ -147,9 +166,15 @@ def plot_bc(task: Task, bc_paths: dict, bc_metrics: dict, path: str | Path, meth
     fig, axes = plt.subplots(1, len(bc_paths), figsize=(4.6 * len(bc_paths), 4.2), squeeze=False)
     for ax, (style, (paths, start_path)) in zip(axes[0], bc_paths.items()):
         m = bc_metrics[style]
-        plot_paths_on(task, ax, paths, f"BC {style} ({m['fit']['params']} weights): mean "
-                      f"{m['mean_return']:.0f}, cov {m['coverage']:.2f}"
-                      f"{', closed' if m['closed'] else ''}", start_path)
+        plot_paths_on(
+            task,
+            ax,
+            paths,
+            f"BC {style} ({m['fit']['params']} weights): mean "
+            f"{m['mean_return']:.0f}, cov {m['coverage']:.2f}"
+            f"{', closed' if m['closed'] else ''}",
+            start_path,
+        )
     fig.suptitle(f"{method}: behaviour-cloned policies", fontsize=10)
     return atomic_savefig(path, fig)
 
@@ -205,8 +230,9 @@ def plot_drawings(panels: list[tuple[str, Task, np.ndarray]], path: str | Path) 
     return atomic_savefig(path, fig)
 
 
-def plot_reward_curve(history: list[dict], knowledge_only: float, reference: float,
-                      path: str | Path, method: str) -> Path:
+def plot_reward_curve(
+    history: list[dict], knowledge_only: float, reference: float, path: str | Path, method: str
+) -> Path:
     """Figure 9: mean return per iteration; dashed: knowledge only (experiment 5)."""
     fig, ax = plt.subplots(figsize=(6, 3.8))
     if history:
@@ -221,6 +247,16 @@ def plot_reward_curve(history: list[dict], knowledge_only: float, reference: flo
     return atomic_savefig(path, fig)
 
 
-__all__ = ["canvas_axes", "plot_demos", "plot_paths", "plot_paths_on", "plot_quiver",
-           "plot_density", "plot_stages", "plot_records", "plot_bc", "plot_reward_curve",
-           "plot_shapes"]
+__all__ = [
+    "canvas_axes",
+    "plot_demos",
+    "plot_paths",
+    "plot_paths_on",
+    "plot_quiver",
+    "plot_density",
+    "plot_stages",
+    "plot_records",
+    "plot_bc",
+    "plot_reward_curve",
+    "plot_shapes",
+]

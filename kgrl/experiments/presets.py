@@ -32,9 +32,17 @@ QUICK_MLP_EPOCHS = 600
 """Quick: at most this many BC iterations of the mlp style."""
 
 
-PAPER_PINS = {"sampling.band": 0.0, "rl.refinements": 0, "rl.state": "position",
-              "eval.start_radius": 0.0, "register.enabled": False, "knowledge.target": "stage",
-              "knowledge.basis_spacing": 0.0, "rl.gamma1": 0.9, "bc.repair_rounds": 0}
+PAPER_PINS = {
+    "sampling.band": 0.0,
+    "rl.refinements": 0,
+    "rl.state": "position",
+    "eval.start_radius": 0.0,
+    "register.enabled": False,
+    "knowledge.target": "stage",
+    "knowledge.basis_spacing": 0.0,
+    "rl.gamma1": 0.9,
+    "bc.repair_rounds": 0,
+}
 """The fields the ``paper`` preset sets, ``"section.field": value``."""
 PAPER_SIZES = {"bc.epochs": 600}
 """Sizes the ``paper`` preset sets where the command does not give them: a size scales a
@@ -67,8 +75,20 @@ def apply(cfg, name: str, keep: tuple[str, ...] = ()):
 
 def quick(rl, bc):
     """``(rl, bc)`` cut to the quick size."""
-    return (replace(rl, iterations=min(rl.iterations, QUICK_ITERATIONS)),
-            replace(bc, epochs=min(bc.epochs, QUICK_EPOCHS), mlp_epochs=min(bc.mlp_epochs, QUICK_MLP_EPOCHS)))
+    return (
+        replace(rl, iterations=min(rl.iterations, QUICK_ITERATIONS)),
+        replace(bc, epochs=min(bc.epochs, QUICK_EPOCHS), mlp_epochs=min(bc.mlp_epochs, QUICK_MLP_EPOCHS)),
+    )
 
 
-__all__ = ["PRESETS", "PAPER_PINS", "PAPER_SIZES", "apply", "paper", "quick", "QUICK_ITERATIONS", "QUICK_EPOCHS", "QUICK_MLP_EPOCHS"]
+__all__ = [
+    "PRESETS",
+    "PAPER_PINS",
+    "PAPER_SIZES",
+    "apply",
+    "paper",
+    "quick",
+    "QUICK_ITERATIONS",
+    "QUICK_EPOCHS",
+    "QUICK_MLP_EPOCHS",
+]

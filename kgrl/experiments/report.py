@@ -9,10 +9,15 @@ import numpy as np
 from kgrl.experiments.claims import CRITERIA, ClaimCriteria, claims, ratio_text, seed_mean
 from kgrl.io import atomic_savefig, atomic_write_bytes
 
-LABELS = {"guided": "1 guided sampled RL", "naive": "2 naive sampled RL",
-          "ddpg_guided": "3 guided DDPG", "ddpg_naive": "4 naive DDPG",
-          "knowledge": "5 knowledge only", "cmaes": "CMA-ES on the ProMP",
-          "guided_phase": "1 with the phase state"}
+LABELS = {
+    "guided": "1 guided sampled RL",
+    "naive": "2 naive sampled RL",
+    "ddpg_guided": "3 guided DDPG",
+    "ddpg_naive": "4 naive DDPG",
+    "knowledge": "5 knowledge only",
+    "cmaes": "CMA-ES on the ProMP",
+    "guided_phase": "1 with the phase state",
+}
 
 
 def _fmt(s: dict | None, key: str, digits: int = 0, pct: bool = False) -> str:
@@ -29,12 +34,18 @@ def plot_curves(results: list[dict], shape: str, knowledge_mean: float | None, p
     seeds; dashed: knowledge only (experiment 5)."""
     import matplotlib.pyplot as plt
 
-    methods = [m for m in ("guided", "naive", "ddpg_guided", "ddpg_naive") if any(
-        r["method"] == m and r["shape"] == shape and r["status"] == "ok" for r in results)]
+    methods = [
+        m
+        for m in ("guided", "naive", "ddpg_guided", "ddpg_naive")
+        if any(r["method"] == m and r["shape"] == shape and r["status"] == "ok" for r in results)
+    ]
     fig, axes = plt.subplots(1, max(len(methods), 1), figsize=(4.2 * max(len(methods), 1), 3.4), squeeze=False)
     for ax, m in zip(axes[0], methods):
-        curves = [r["curve"] for r in results if r["method"] == m and r["shape"] == shape
-                  and r["status"] == "ok" and r["curve"]]
+        curves = [
+            r["curve"]
+            for r in results
+            if r["method"] == m and r["shape"] == shape and r["status"] == "ok" and r["curve"]
+        ]
         n = min(len(c) for c in curves)
         c = np.array([c[:n] for c in curves])
         x = np.arange(1, n + 1)
@@ -65,7 +76,7 @@ def stroke_facts(points: np.ndarray, closed: bool, halfwidth: float = 3.0) -> di
     if closed and n > 2:  # the closing segment touches the first one
         keep = ~((i == 0) & (j == n - 1))
         i, j = i[keep], j[keep]
-    cross = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]  # noqa: E731
+    cross = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
     den = cross(d[i], d[j])
     ok = np.abs(den) > 1e-12
     t = np.where(ok, cross(a[j] - a[i], d[j]) / np.where(ok, den, 1), -1)
@@ -100,13 +111,24 @@ def shape_verdict(x: dict | None, closed: bool, facts: dict | None) -> str:
         return "met"
     why = []  # the stroke's geometry; the branch explanation only where most of it is missed
     if facts and facts["crossings"]:
-        why.append(f"crosses itself {facts['crossings']}x" + (
-            ": a position-only policy has one action per point, so at a crossing it follows one "
-            "branch" if worst < 0.8 else ""))
+        why.append(
+            f"crosses itself {facts['crossings']}x"
+            + (
+                ": a position-only policy has one action per point, so at a crossing it follows one branch"
+                if worst < 0.8
+                else ""
+            )
+        )
     if facts and facts["sharpest_turn_deg"] >= 90:
-        why.append(f"turns up to {facts['sharpest_turn_deg']:.0f}° within 4 units" + (
-            f": its legs' reward bands overlap within {facts['tip_overlap']:.0f} units of the "
-            "vertex, where a cell pays once for both" if "tip_overlap" in facts else ""))
+        why.append(
+            f"turns up to {facts['sharpest_turn_deg']:.0f}° within 4 units"
+            + (
+                f": its legs' reward bands overlap within {facts['tip_overlap']:.0f} units of the "
+                "vertex, where a cell pays once for both"
+                if "tip_overlap" in facts
+                else ""
+            )
+        )
     return f"not met ({', '.join(miss)})" + (": " + "; ".join(why) if why else "")
 
 
@@ -115,25 +137,37 @@ def shape_table(summary: dict, facts: dict | None = None) -> list[str]:
     coverage, share of seeds closed, return as a fraction of tracing the stroke — and the
     target's verdict with the geometry behind a miss (``facts``: shape -> :func:`stroke_facts`
     plus ``closed``)."""
-    methods = [m for m in ("guided", "guided_phase", "knowledge", "naive")
-               if any(m in s for s in summary.values())]
-    head = ("| shape | " + " | ".join(f"{LABELS[m]}: coverage / closed / return" for m in methods)
-            + " | target (guided BC >= 0.97 on every seed, closes) |"
-            + (" target, phase state |" if "guided_phase" in methods else ""))
-    lines = ["## All shapes", "", "BC policy drawn from the pen-down point its run learned (the "
-             "best-earning point within the run's `eval.start_radius` of the demonstrations' start), "
-             "mean ± sd over seeds; each seed is also another demonstrator (generated demonstrations of "
-             "that seed; the paper's flower keeps its recorded ones). Guided: the paper's position state; "
-             "with the phase state: the memory state (`--rl-state phase`), an ablation.",
-             "", head, "|---|" + "---|" * (len(methods) + 1 + ("guided_phase" in methods))]
+    methods = [m for m in ("guided", "guided_phase", "knowledge", "naive") if any(m in s for s in summary.values())]
+    head = (
+        "| shape | "
+        + " | ".join(f"{LABELS[m]}: coverage / closed / return" for m in methods)
+        + " | target (guided BC >= 0.97 on every seed, closes) |"
+        + (" target, phase state |" if "guided_phase" in methods else "")
+    )
+    lines = [
+        "## All shapes",
+        "",
+        "BC policy drawn from the pen-down point its run learned (the "
+        "best-earning point within the run's `eval.start_radius` of the demonstrations' start), "
+        "mean ± sd over seeds; each seed is also another demonstrator (generated demonstrations of "
+        "that seed; the paper's flower keeps its recorded ones). Guided: the paper's position state; "
+        "with the phase state: the memory state (`--rl-state phase`), an ablation.",
+        "",
+        head,
+        "|---|" + "---|" * (len(methods) + 1 + ("guided_phase" in methods)),
+    ]
     facts = facts or {}
     for shape, s in summary.items():
         cells = []
         for m in methods:
             x = s.get(m)
             demo = f" (demos' start {_fmt(x, 'bc_coverage_demos', 3)})" if x and "bc_coverage_demos" in x else ""
-            cells.append("n/a" if not x else f"{_fmt(x, 'bc_coverage', 3)}{demo} / "
-                         f"{_fmt(x, 'bc_closed', pct=True)} / {_fmt(x, 'bc_return_fraction', 2)}")
+            cells.append(
+                "n/a"
+                if not x
+                else f"{_fmt(x, 'bc_coverage', 3)}{demo} / "
+                f"{_fmt(x, 'bc_closed', pct=True)} / {_fmt(x, 'bc_return_fraction', 2)}"
+            )
         f = facts.get(shape)
         cells.append(shape_verdict(s.get("guided"), f["closed"] if f else True, f))
         if "guided_phase" in methods:
@@ -156,13 +190,14 @@ def run_facts(out: Path, results: list[dict]) -> dict:
             task, _ = load_run_task(Path(out) / sh / f"{r['method']}_s{r['seed']}")
         except (KgrlError, KeyError, OSError):
             continue
-        facts[sh] = {**stroke_facts(task.standard.points, task.standard.closed,
-                                    task.config.line_halfwidth), "closed": task.standard.closed}
+        facts[sh] = {
+            **stroke_facts(task.standard.points, task.standard.closed, task.config.line_halfwidth),
+            "closed": task.standard.closed,
+        }
     return facts
 
 
-def drawings_sheet(out: Path, summary: dict, results: list[dict], seed: int,
-                   method: str = "guided") -> Path | None:
+def drawings_sheet(out: Path, summary: dict, results: list[dict], seed: int, method: str = "guided") -> Path | None:
     """``drawings.png`` (``drawings_<method>.png`` for another method): every shape's BC
     drawing of ``method`` (seed ``seed``) from its pen-down point, with the stroke's undrawn
     points; None when no run has its ``bc_paths.npz``."""
@@ -190,9 +225,13 @@ def drawings_sheet(out: Path, summary: dict, results: list[dict], seed: int,
 
 
 def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> Path:
-    lines = ["# kgrl experiment suite", "",
-             f"Preset `{meta['preset']}`, seeds {meta['seeds']}, backend `{meta['backend']}`, "
-             f"{meta['wall_time_s']:.0f} s wall time on this machine.", ""]
+    lines = [
+        "# kgrl experiment suite",
+        "",
+        f"Preset `{meta['preset']}`, seeds {meta['seeds']}, backend `{meta['backend']}`, "
+        f"{meta['wall_time_s']:.0f} s wall time on this machine.",
+        "",
+    ]
     failed = [r for r in results if r["status"] != "ok"]
     if len(summary) > 1:
         lines += shape_table(summary, run_facts(out, results))
@@ -200,35 +239,58 @@ def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> P
         for method in ("guided", "guided_phase"):
             sheet = drawings_sheet(out, summary, results, seed0, method)
             if sheet:
-                lines += [f"{LABELS[method]}: BC drawings, seed {seed0} (blue; green: pen down; "
-                          "red: the stroke's undrawn points):", "", f"![{method} BC drawings]({sheet.name})", ""]
+                lines += [
+                    f"{LABELS[method]}: BC drawings, seed {seed0} (blue; green: pen down; "
+                    "red: the stroke's undrawn points):",
+                    "",
+                    f"![{method} BC drawings]({sheet.name})",
+                    "",
+                ]
     for shape, s in summary.items():
-        lines += [f"## {shape}", "",
-                  "| method | mean return (600 starts) | return from demo start | coverage | closed | BC mean return | BC coverage | BC closed | env steps | wall time (s) |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
+        lines += [
+            f"## {shape}",
+            "",
+            "| method | mean return (600 starts) | return from demo start | coverage | closed | BC mean return | BC coverage | BC closed | env steps | wall time (s) |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
         for m in ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge", "cmaes"):
             if m in s:
                 x = s[m]
-                lines.append(f"| {LABELS[m]} | {_fmt(x, 'mean_return')} | {_fmt(x, 'start_return')} | "
-                             f"{_fmt(x, 'coverage', 3)} | {_fmt(x, 'closed', pct=True)} | {_fmt(x, 'bc_mean_return')} | "
-                             f"{_fmt(x, 'bc_coverage', 3)} | {_fmt(x, 'bc_closed', pct=True)} | "
-                             f"{_fmt(x, 'env_steps')} | {_fmt(x, 'wall_time_s', 1)} |")
+                lines.append(
+                    f"| {LABELS[m]} | {_fmt(x, 'mean_return')} | {_fmt(x, 'start_return')} | "
+                    f"{_fmt(x, 'coverage', 3)} | {_fmt(x, 'closed', pct=True)} | {_fmt(x, 'bc_mean_return')} | "
+                    f"{_fmt(x, 'bc_coverage', 3)} | {_fmt(x, 'bc_closed', pct=True)} | "
+                    f"{_fmt(x, 'env_steps')} | {_fmt(x, 'wall_time_s', 1)} |"
+                )
         k = s.get("knowledge", {}).get("mean_return", {}).get("mean")
         fig = plot_curves(results, shape, k, out / f"{shape}_reward_curves.png")
-        lines += ["", "Mean ± sd over seeds. CMA-ES optimises one trajectory from the demos' start, so it has "
-                  "no mean return over the canvas.", "", f"![reward curves]({fig.name})", "",
-                  "### The paper's claims (§5.3)", ""]
+        lines += [
+            "",
+            "Mean ± sd over seeds. CMA-ES optimises one trajectory from the demos' start, so it has "
+            "no mean return over the canvas.",
+            "",
+            f"![reward curves]({fig.name})",
+            "",
+            "### The paper's claims (§5.3)",
+            "",
+        ]
         if meta["preset"] != "paper":
-            lines += [f"Preset `{meta['preset']}` runs far below the paper's budgets (iterations, "
-                      "environment steps, BC epochs): the verdicts below are not meaningful at "
-                      "this budget; run the `paper` preset to check the claims.", ""]
+            lines += [
+                f"Preset `{meta['preset']}` runs far below the paper's budgets (iterations, "
+                "environment steps, BC epochs): the verdicts below are not meaningful at "
+                "this budget; run the `paper` preset to check the claims.",
+                "",
+            ]
         closed = all(r.get("stroke_closed", True) for r in results if r["shape"] == shape)
         lines += claims(s, results, shape, closed) + [""]
         seed0 = min(meta["seeds"])
-        lines += ["### Figures (seed %d)" % seed0, ""]
+        lines += [f"### Figures (seed {seed0})", ""]
         for m in ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge"):
-            for f, what in (("fig7_trajectories.png", "trajectories"), ("fig8_bc.png", "BC"),
-                            ("fig10_policy.png", "policy")):
+            for f, what in (
+                ("fig7_trajectories.png", "trajectories"),
+                ("fig8_bc.png", "BC"),
+                ("fig10_policy.png", "policy"),
+            ):
                 p = out / shape / f"{m}_s{seed0}" / f
                 if p.exists():
                     lines.append(f"![{LABELS[m]} {what}]({p.relative_to(out)})")
@@ -236,11 +298,13 @@ def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> P
         if p.exists():
             lines.append(f"![CMA-ES]({p.relative_to(out)})")
         lines.append("")
-        lines += ["### CMA-ES on the ProMP versus guided sampled RL", "",
-                  _cmaes_text(s), ""]
+        lines += ["### CMA-ES on the ProMP versus guided sampled RL", "", _cmaes_text(s), ""]
     if failed:
-        lines += ["## Failed runs", ""] + [f"* {r['method']} seed {r['seed']} ({r['shape']}): {r['error']}"
-                                           for r in failed] + [""]
+        lines += (
+            ["## Failed runs", ""]
+            + [f"* {r['method']} seed {r['seed']} ({r['shape']}): {r['error']}" for r in failed]
+            + [""]
+        )
     path = out / "report.md"
     atomic_write_bytes(path, "\n".join(lines).encode())
     return path
@@ -253,22 +317,32 @@ def _cmaes_text(s: dict) -> str:
         return "(not run)"
     c_ret, g_ret = seed_mean(c, "start_return"), seed_mean(g, "bc_start_return")
     c_steps, g_steps = seed_mean(c, "env_steps"), seed_mean(g, "env_steps")
-    parts = [f"CMA-ES reaches a return of {_fmt(c, 'start_return')} from the demonstrations' start "
-             f"(coverage {_fmt(c, 'coverage', 3)}, closed in {_fmt(c, 'closed', pct=True)}) with "
-             f"{_fmt(c, 'env_steps')} environment steps in {_fmt(c, 'wall_time_s', 1)} s; guided "
-             f"sampled RL's BC policy earns {_fmt(g, 'bc_start_return')} from the same start after "
-             f"{_fmt(g, 'env_steps')} pen-steps in {_fmt(g, 'wall_time_s', 1)} s."]
+    parts = [
+        f"CMA-ES reaches a return of {_fmt(c, 'start_return')} from the demonstrations' start "
+        f"(coverage {_fmt(c, 'coverage', 3)}, closed in {_fmt(c, 'closed', pct=True)}) with "
+        f"{_fmt(c, 'env_steps')} environment steps in {_fmt(c, 'wall_time_s', 1)} s; guided "
+        f"sampled RL's BC policy earns {_fmt(g, 'bc_start_return')} from the same start after "
+        f"{_fmt(g, 'env_steps')} pen-steps in {_fmt(g, 'wall_time_s', 1)} s."
+    ]
     if None not in (c_ret, g_ret):
-        parts.append(f"From that start CMA-ES earns {ratio_text(c_ret / g_ret)}× the guided BC policy's "
-                     f"return" + (f" with {ratio_text(g_steps / c_steps)}× fewer environment steps."
-                                  if c_steps and g_steps and c_steps < g_steps else
-                                  f" with {ratio_text(c_steps / g_steps)}× as many environment steps."
-                                  if c_steps and g_steps else "."))
+        parts.append(
+            f"From that start CMA-ES earns {ratio_text(c_ret / g_ret)}× the guided BC policy's "
+            f"return"
+            + (
+                f" with {ratio_text(g_steps / c_steps)}× fewer environment steps."
+                if c_steps and g_steps and c_steps < g_steps
+                else f" with {ratio_text(c_steps / g_steps)}× as many environment steps."
+                if c_steps and g_steps
+                else "."
+            )
+        )
     g_mean = seed_mean(g, "bc_mean_return")
     if g_mean is not None:
-        parts.append("CMA-ES optimises one trajectory from one start and has no policy elsewhere; "
-                     f"the guided BC policy earns a mean return of {g_mean:.0f} over the "
-                     "evaluation's random starts on the whole canvas.")
+        parts.append(
+            "CMA-ES optimises one trajectory from one start and has no policy elsewhere; "
+            f"the guided BC policy earns a mean return of {g_mean:.0f} over the "
+            "evaluation's random starts on the whole canvas."
+        )
     return " ".join(parts)
 
 

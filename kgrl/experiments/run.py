@@ -103,23 +103,31 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         if self.standard_closed not in ("auto", "yes", "no"):
-            raise ConfigError(f"standard_closed must be 'auto', 'yes' or 'no', got "
-                              f"{self.standard_closed!r}", field="standard_closed")
+            raise ConfigError(
+                f"standard_closed must be 'auto', 'yes' or 'no', got {self.standard_closed!r}", field="standard_closed"
+            )
         if self.method not in METHODS:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
         if self.rl.state == "position":
             phase_bc = [f for f, d in defaults(BCConfig, PHASE_BC).items() if getattr(self.bc, f) != d]
             if phase_bc:
-                raise ConfigError(f"bc.{phase_bc[0]} is read by the phase state's network only, and "
-                                  f"rl.state is {self.rl.state!r}", field="bc." + phase_bc[0])
+                raise ConfigError(
+                    f"bc.{phase_bc[0]} is read by the phase state's network only, and rl.state is {self.rl.state!r}",
+                    field="bc." + phase_bc[0],
+                )
         if self.method != "guided" or not self.register.enabled:
             names = [f for f in RegisterConfig.__dataclass_fields__ if f != "enabled"]
             given = [f for f, d in defaults(RegisterConfig, names).items() if getattr(self.register, f) != d]
             if given:
-                why = (f"method is {self.method!r}" if self.method != "guided"
-                       else "the registration is off (register.enabled false)")
-                raise ConfigError(f"register.{given[0]} is read by guided RL's registration only, and "
-                                  f"{why}", field="register." + given[0])
+                why = (
+                    f"method is {self.method!r}"
+                    if self.method != "guided"
+                    else "the registration is off (register.enabled false)"
+                )
+                raise ConfigError(
+                    f"register.{given[0]} is read by guided RL's registration only, and {why}",
+                    field="register." + given[0],
+                )
         if not self.bc_styles:
             raise ConfigError("bc_styles must name at least one network style", field="bc_styles")
         bad = [s for s in self.bc_styles if s not in STYLE_NAMES]
@@ -129,13 +137,14 @@ class RunConfig:
         if self.method != "knowledge":
             out = [i for i in self.record_at if not 1 <= i <= self.rl.iterations]
             if out:
-                raise ConfigError(f"record_at: {list(out)} outside the run's iterations 1..{self.rl.iterations}",
-                                  field="record_at")
+                raise ConfigError(
+                    f"record_at: {list(out)} outside the run's iterations 1..{self.rl.iterations}", field="record_at"
+                )
 
     def to_dict(self) -> dict:
         return asdict(self)
 
-    def resolved(self, know: Knowledge, choice: dict | None = None) -> "RunConfig":
+    def resolved(self, know: Knowledge, choice: dict | None = None) -> RunConfig:
         """This config with its ``rl.state`` resolved for ``know``
         (:meth:`kgrl.learn.rl_config.RLConfig.resolved`, ``choice`` as there); when 'auto'
         picks the position state, the phase network's options go back to their defaults
@@ -147,16 +156,27 @@ class RunConfig:
         return replace(self, rl=rl, bc=bc)
 
     @classmethod
-    def from_dict(cls, d: dict, source: str = "config.json") -> "RunConfig":
-        subs = {"task": TaskConfig, "demo": DemoConfig, "register": RegisterConfig, "knowledge": KnowledgeConfig,
-                "sampling": SamplingConfig, "rl": RLConfig, "cone": ConeConfig, "bc": BCConfig,
-                "eval": EvalConfig}
+    def from_dict(cls, d: dict, source: str = "config.json") -> RunConfig:
+        subs = {
+            "task": TaskConfig,
+            "demo": DemoConfig,
+            "register": RegisterConfig,
+            "knowledge": KnowledgeConfig,
+            "sampling": SamplingConfig,
+            "rl": RLConfig,
+            "cone": ConeConfig,
+            "bc": BCConfig,
+            "eval": EvalConfig,
+        }
         if isinstance(d.get("rl"), dict) and "state" not in d["rl"]:
             d = {**d, "rl": {**d["rl"], "state": "position"}}  # a run from before the state
         k = d.get("knowledge")
         missing = set(KnowledgeConfig.__dataclass_fields__) - set(k) if isinstance(k, dict) else set()
         if "target" in missing and missing - {"basis_spacing"} == {
-                "target", "ahead_min", "ahead_max"}:  # a whole config.json from before the target rule
+            "target",
+            "ahead_min",
+            "ahead_max",
+        }:  # a whole config.json from before the target rule
             k = {**k, "target": "stage"}
             d = {**d, "knowledge": k}
         if "basis_spacing" in missing and missing <= {"basis_spacing", "target", "ahead_min", "ahead_max"}:
@@ -164,8 +184,11 @@ class RunConfig:
         if "register" not in d and all(k in d for k in subs if k != "register"):
             d = {**d, "register": {"enabled": False}}  # a whole config.json from before the registration
         dm = d.get("demo")
-        if (isinstance(dm, dict) and dm.get("profile") == "paper" and set(DemoConfig.__dataclass_fields__)
-                - set(dm) == {"offset_room", "offset_slope"}):  # a whole config.json from before the eased offset
+        if (
+            isinstance(dm, dict)
+            and dm.get("profile") == "paper"
+            and set(DemoConfig.__dataclass_fields__) - set(dm) == {"offset_room", "offset_slope"}
+        ):  # a whole config.json from before the eased offset
             d = {**d, "demo": {**dm, "offset_room": OLD_OFFSET_ROOM}}
         r = d.get("rl")
         if isinstance(r, dict):  # a whole config.json from before these rules runs as it ran
@@ -189,8 +212,16 @@ class RunConfig:
             elif "repair_keep" in missing:  # from before the keep rule: the worse drawing's share
                 b["repair_keep"] = "worse"
             d = {**d, "bc": b}
-        kw = {k: (dataclass_from_dict(subs[k], v, f"{source}:{k}") if k in subs else
-                  tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
+        kw = {
+            k: (
+                dataclass_from_dict(subs[k], v, f"{source}:{k}")
+                if k in subs
+                else tuple(v)
+                if isinstance(v, list)
+                else v
+            )
+            for k, v in d.items()
+        }
         return dataclass_from_dict(cls, kw, source)
 
 
@@ -214,8 +245,7 @@ def task_of(config: RunConfig) -> Task:
     else:
         std = StandardTrajectory.flower()
         if closed is False:
-            raise ConfigError("--no-closed: the flower is a closed stroke (give --standard)",
-                              field="standard_closed")
+            raise ConfigError("--no-closed: the flower is a closed stroke (give --standard)", field="standard_closed")
     return Task(config.task, std)
 
 
@@ -230,13 +260,16 @@ class Run:
         if cfg_file.exists():
             saved = RunConfig.from_dict(read_json(cfg_file), str(cfg_file))
             if not resume:
-                raise RunFolderError(f"{self.out}: already holds a run; pass --resume to "
-                                     "continue it or choose another --out")
+                raise RunFolderError(
+                    f"{self.out}: already holds a run; pass --resume to continue it or choose another --out"
+                )
             diff = config_diff(saved, config) if config is not None else []
             if diff:
                 raise RunFolderError(
                     f"{self.out}: --resume with options that differ from the run's config.json: "
-                    + "; ".join(diff) + ". Resume with the run's own options, or choose another --out")
+                    + "; ".join(diff)
+                    + ". Resume with the run's own options, or choose another --out"
+                )
             config = saved
         elif resume:
             raise RunFolderError(f"{self.out}: nothing to resume (no config.json)")
@@ -249,17 +282,22 @@ class Run:
         # the stroke and the demonstrations first: a bad file leaves no half-made run behind
         self.task = task_of(self.cfg)
         saved_demos = self.out / "demos" / "demos.npz"  # a resumed run reads the very same
-        self.demos = (load_demos(saved_demos, self.cfg.task) if resume and saved_demos.exists() else
-                      load_demos(self.cfg.demos_path, self.cfg.task) if self.cfg.demos_path
-                      else generate_demos(self.task.standard, self.cfg.demo, self.cfg.task))
+        self.demos = (
+            load_demos(saved_demos, self.cfg.task)
+            if resume and saved_demos.exists()
+            else load_demos(self.cfg.demos_path, self.cfg.task)
+            if self.cfg.demos_path
+            else generate_demos(self.task.standard, self.cfg.demo, self.cfg.task)
+        )
         self.out.mkdir(parents=True, exist_ok=True)
         atomic_write_json(cfg_file, self.cfg.to_dict())
         self.provenance = provenance()
         prov_file = self.out / "provenance.json"
         past = read_json(prov_file, list) if prov_file.exists() else []
         atomic_write_json(prov_file, past + [{**self.provenance, "resumed": bool(past)}])
-        self.warnings = (demo_checks(self.demos, self.task.standard, self.cfg.demos_path)
-                         + demo_warnings(self.demos, self.cfg.demos_path))
+        self.warnings = demo_checks(self.demos, self.task.standard, self.cfg.demos_path) + demo_warnings(
+            self.demos, self.cfg.demos_path
+        )
         for w in self.warnings:
             print(f"kgrl: warning: {w}", file=sys.stderr)
         if not (resume and saved_demos.exists()):  # a new run writes its own, over any stale file
@@ -298,8 +336,9 @@ class Run:
 
     def save_state(self, arrays: dict, meta: dict) -> None:
         """One atomic file, so an interruption never leaves arrays and bookkeeping apart."""
-        atomic_write_npz(self.out / STATE_FILE, {**arrays, "meta": np.array(json.dumps(strict(meta)))},
-                         compress=False, durable=False)
+        atomic_write_npz(
+            self.out / STATE_FILE, {**arrays, "meta": np.array(json.dumps(strict(meta)))}, compress=False, durable=False
+        )
         write_progress_csv(self.out / "progress.csv", meta["history"])
 
     def knowledge_policy(self):
@@ -318,6 +357,7 @@ class Run:
 
 def config_diff(saved: RunConfig, given: RunConfig) -> list[str]:
     """``["rl.iterations: run has 20, given 100", ...]`` for every field that differs."""
+
     def flat(d, pre=""):
         out = {}
         for k, v in d.items():
@@ -357,20 +397,27 @@ def check_knowledge(know: Knowledge, cfg: RunConfig, folder: Path) -> None:
     if want.get("basis_spacing"):
         want["n_basis"] = have.get("n_basis")
     diff = [f"knowledge.{k}: {have[k]!r} vs {want[k]!r}" for k in want if have.get(k) != want[k]]
-    diff += [f"sampling.{k}: {v!r} vs {getattr(cfg.sampling, k)!r}"
-             for k, v in asdict(know.sampling).items() if v != getattr(cfg.sampling, k)]
+    diff += [
+        f"sampling.{k}: {v!r} vs {getattr(cfg.sampling, k)!r}"
+        for k, v in asdict(know.sampling).items()
+        if v != getattr(cfg.sampling, k)
+    ]
     if diff:
-        raise RunFolderError(f"{folder}: the saved knowledge does not match config.json "
-                             f"({'; '.join(diff[:4])}): a folder mixed from two runs? Train in a new --out")
+        raise RunFolderError(
+            f"{folder}: the saved knowledge does not match config.json "
+            f"({'; '.join(diff[:4])}): a folder mixed from two runs? Train in a new --out"
+        )
 
 
 def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
     """The task a run folder was trained on, and its config as a dict."""
     f = Path(run_dir) / "config.json"
     if not f.exists() and (Path(run_dir) / "drawing.json").exists():
-        raise RunFolderError(f"{run_dir}: a drawing of several strokes, not one stroke's run: draw it with "
-                             f"`kgrl draw --policy {run_dir}` (and deploy that folder), or name one stroke's "
-                             f"run, e.g. {run_dir}/00_...")
+        raise RunFolderError(
+            f"{run_dir}: a drawing of several strokes, not one stroke's run: draw it with "
+            f"`kgrl draw --policy {run_dir}` (and deploy that folder), or name one stroke's "
+            f"run, e.g. {run_dir}/00_..."
+        )
     if not Path(run_dir).is_dir():
         raise RunFolderError(f"{run_dir}: no such folder (a `kgrl train --out` folder)")
     if not f.exists():
@@ -379,8 +426,10 @@ def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
     cfg = RunConfig.from_dict(d, str(f))
     missing = [k for k in ("method", "standard_path", "task", "rl", "eval") if k not in d]
     if missing:
-        raise RunFolderError(f"{f}: missing field(s) {missing}: not the config of a finished "
-                             "`kgrl train` run (kgrl never guesses what a run learned)")
+        raise RunFolderError(
+            f"{f}: missing field(s) {missing}: not the config of a finished "
+            "`kgrl train` run (kgrl never guesses what a run learned)"
+        )
     return task_of(cfg), cfg.to_dict()
 
 
@@ -391,5 +440,13 @@ def load_metrics(run_dir: str | Path) -> dict:
     return read_json(f)
 
 
-__all__ = ["RunConfig", "Run", "load_metrics", "load_run_task", "config_diff",
-           "write_progress_csv", "METHODS", "STATE_FILE"]
+__all__ = [
+    "RunConfig",
+    "Run",
+    "load_metrics",
+    "load_run_task",
+    "config_diff",
+    "write_progress_csv",
+    "METHODS",
+    "STATE_FILE",
+]

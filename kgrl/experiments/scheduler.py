@@ -23,8 +23,10 @@ def probe_ray(address: str, timeout: float = 3.0) -> None:
     try:
         socket.create_connection((host, port_n), timeout=timeout).close()
     except OSError as exc:
-        raise ConfigError(f"--address {address}: no Ray cluster answers there "
-                          f"({exc.strerror or exc}); start one (`ray start --head`) or drop --address") from None
+        raise ConfigError(
+            f"--address {address}: no Ray cluster answers there "
+            f"({exc.strerror or exc}); start one (`ray start --head`) or drop --address"
+        ) from None
 
 
 def _share_cores(n: int) -> None:
@@ -51,8 +53,12 @@ class LocalPool:
         from kgrl.learn.threads import cores
 
         self.fn, self.capacity = fn, workers
-        self.ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                      initializer=_share_cores, initargs=(max(1, cores() // workers),))
+        self.ex = ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=mp.get_context("spawn"),
+            initializer=_share_cores,
+            initargs=(max(1, cores() // workers),),
+        )
         self.running: dict = {}
 
     def submit(self, i: int, job: dict) -> None:
@@ -82,8 +88,12 @@ class RayPool:
         if address and address != "auto":
             probe_ray(address)
         if not ray.is_initialized():
-            ray.init(address=address or None, num_cpus=None if address else workers,
-                     include_dashboard=False, log_to_driver=False)
+            ray.init(
+                address=address or None,
+                num_cpus=None if address else workers,
+                include_dashboard=False,
+                log_to_driver=False,
+            )
         self.ray, self.capacity, self.fn = ray, float("inf"), fn
         self.remote = ray.remote(num_cpus=1)(_on_one_core)
         self.running: dict = {}

@@ -55,8 +55,11 @@ def _run_config(job: dict):
         return RunConfig.from_dict(job["config"], f"{job['out']}: config")
     preset = job["preset"]
     paper = job.get("demo_profile", "paper") == "paper"
-    rl = RLConfig(method="naive" if job["method"] == "naive" else "guided", seed=job["seed"],
-                  state="phase" if job["method"] == "guided_phase" else "position")
+    rl = RLConfig(
+        method="naive" if job["method"] == "naive" else "guided",
+        seed=job["seed"],
+        state="phase" if job["method"] == "guided_phase" else "position",
+    )
     bc, ev = BCConfig(), EvalConfig()
     if preset == "quick":
         from kgrl.experiments.presets import quick
@@ -71,12 +74,21 @@ def _run_config(job: dict):
     styles = ("fourier", "mlp") if job["method"] == "knowledge" and job.get("need_mlp", True) else ("fourier",)
     # a seed is another demonstrator too (the paper's flower keeps its recorded demonstrations)
     demo = DemoConfig(profile=job.get("demo_profile", "paper"), seed=0 if paper else job["seed"])
-    cfg = RunConfig(method="guided" if job["method"] == "guided_phase" else job["method"],
-                    seed=job["seed"], bc_styles=styles, standard_path=job.get("shape_path", ""),
-                    rl=rl, bc=bc, eval=ev, sampling=SamplingConfig(), demo=demo,
-                    record_at=tuple(sorted({min(i, rl.iterations) for i in RunConfig().record_at})))
+    cfg = RunConfig(
+        method="guided" if job["method"] == "guided_phase" else job["method"],
+        seed=job["seed"],
+        bc_styles=styles,
+        standard_path=job.get("shape_path", ""),
+        rl=rl,
+        bc=bc,
+        eval=ev,
+        sampling=SamplingConfig(),
+        demo=demo,
+        record_at=tuple(sorted({min(i, rl.iterations) for i in RunConfig().record_at})),
+    )
     if paper:  # the paper's profile runs in the paper's setting (kgrl.experiments.presets)
-        from kgrl.experiments.presets import PAPER_SIZES, paper as paper_setting
+        from kgrl.experiments.presets import PAPER_SIZES
+        from kgrl.experiments.presets import paper as paper_setting
 
         # the quick and smoke sizes keep their own BC iterations
         cfg = paper_setting(cfg, keep_state=True, keep=() if preset == "paper" else tuple(PAPER_SIZES))
@@ -103,8 +115,7 @@ def run_job(job: dict) -> dict:
         out = _run(job)
         out.update(status="ok")
     except Exception as exc:  # report and keep going: the other runs are kept
-        out = {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
-               "traceback": traceback.format_exc()}
+        out = {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
     out.update({k: job[k] for k in ("method", "seed", "shape")}, job_time_s=time.perf_counter() - t0)
     return out
 
@@ -112,34 +123,48 @@ def run_job(job: dict) -> dict:
 def _run(job: dict) -> dict:
     from kgrl.experiments.run import Run
     from kgrl.experiments.training import train
-    from kgrl.io import atomic_write_npz, atomic_write_bytes, atomic_write_json
+    from kgrl.io import atomic_write_bytes, atomic_write_json, atomic_write_npz
 
     folder = Path(job["out"])
     method = job["method"]
     if method in ("guided", "naive", "knowledge", "guided_phase"):
-        m = train(folder, _run_config(job), resume=(folder / "config.json").exists(), progress=False,
-                  log=lambda *a: None)
+        m = train(
+            folder, _run_config(job), resume=(folder / "config.json").exists(), progress=False, log=lambda *a: None
+        )
         curve = [h["mean_return"] for h in m["history"]]
-        return {"final": m["final"], "bc": m["bc"], "curve": curve, "wall_time_s": m["wall_time_s"],
-                "knowledge_only": m["knowledge_only"]["mean_return"],
-                "env_steps": int(m.get("env_steps", {}).get("total", 0)),
-                "stroke_closed": m["task"]["standard"]["closed"],
-                "reference_score": m["reference_score"]}
-    run = Run(folder, _run_config({**job, "method": "knowledge"}),
-              resume=(folder / "config.json").exists())
+        return {
+            "final": m["final"],
+            "bc": m["bc"],
+            "curve": curve,
+            "wall_time_s": m["wall_time_s"],
+            "knowledge_only": m["knowledge_only"]["mean_return"],
+            "env_steps": int(m.get("env_steps", {}).get("total", 0)),
+            "stroke_closed": m["task"]["standard"]["closed"],
+            "reference_score": m["reference_score"],
+        }
+    run = Run(folder, _run_config({**job, "method": "knowledge"}), resume=(folder / "config.json").exists())
     if method == "cmaes":
         from kgrl.experiments.plots import plot_paths
         from kgrl.learn.cmaes import CMAConfig, run_cmaes
 
         gens = {"paper": 150, "quick": 60, "smoke": 3}[job["preset"]]
         r = run_cmaes(run.task, run.know, CMAConfig(generations=gens, seed=job["seed"]))
-        plot_paths(run.task, r["best_path"][None], folder / "best_path.png",
-                   f"CMA-ES best trajectory: return {r['final']['start_return']:.0f}", r["best_path"])
+        plot_paths(
+            run.task,
+            r["best_path"][None],
+            folder / "best_path.png",
+            f"CMA-ES best trajectory: return {r['final']['start_return']:.0f}",
+            r["best_path"],
+        )
         res = {k: r[k] for k in ("config", "initial_return", "history", "final", "wall_time_s")}
         atomic_write_npz(folder / "best_path.npz", {"path": r["best_path"]})  # `kgrl robustness --cmaes`
         atomic_write_json(folder / "metrics.json", res)
-        return {"final": r["final"], "curve": [h["best_return"] for h in r["history"]],
-                "wall_time_s": r["wall_time_s"], "env_steps": r["final"]["env_steps"]}
+        return {
+            "final": r["final"],
+            "curve": [h["best_return"] for h in r["history"]],
+            "wall_time_s": r["wall_time_s"],
+            "env_steps": r["final"]["env_steps"],
+        }
     # DDPG
     import torch
 
@@ -158,9 +183,13 @@ def _run(job: dict) -> dict:
     res = {k: r[k] for k in ("config", "initial", "history", "final", "wall_time_s")}
     atomic_write_json(folder / "metrics.json", res)
     curve = [h["mean_return"] for h in r["history"]]
-    plots.plot_reward_curve([{"iteration": h["set"], "mean_return": h["mean_return"]} for h in r["history"]],
-                            job.get("knowledge_mean", r["initial"]["mean_return"]), float("nan"),
-                            folder / "fig9_reward_curve.png", method)
+    plots.plot_reward_curve(
+        [{"iteration": h["set"], "mean_return": h["mean_return"]} for h in r["history"]],
+        job.get("knowledge_mean", r["initial"]["mean_return"]),
+        float("nan"),
+        folder / "fig9_reward_curve.png",
+        method,
+    )
     if r["kept_paths"]:
         import matplotlib.pyplot as plt
 
@@ -172,12 +201,16 @@ def _run(job: dict) -> dict:
         atomic_savefig(folder / "fig7_trajectories.png", fig)
     pts = run.know.points
     plots.plot_quiver(run.task, pts, r["policy"](pts), folder / "fig10_policy.png", f"{method}: actor")
-    return {"final": r["final"], "initial": r["initial"], "curve": curve, "wall_time_s": r["wall_time_s"],
-            "env_steps": cfg.total_steps + (cfg.warmup_steps if cfg.mode == "guided" else 0)}
+    return {
+        "final": r["final"],
+        "initial": r["initial"],
+        "curve": curve,
+        "wall_time_s": r["wall_time_s"],
+        "env_steps": cfg.total_steps + (cfg.warmup_steps if cfg.mode == "guided" else 0),
+    }
 
 
-def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", workers: int = 2,
-             on_done=None) -> list[dict]:
+def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", workers: int = 2, on_done=None) -> list[dict]:
     """Run independent jobs on a backend; results in the order of ``jobs`` (``on_done``: as
     :func:`run_graph`)."""
     return run_graph(jobs, [], backend, address, workers, on_done) if jobs else []
@@ -189,8 +222,9 @@ COST_ORDER = ("knowledge", "ddpg_naive", "ddpg_guided", "guided_phase", "naive",
 paper scale: docs/design.md)."""
 
 
-def run_graph(first: list[dict], second: list[dict], backend: str = "local", address: str = "",
-              workers: int = 2, on_done=None) -> list[dict]:
+def run_graph(
+    first: list[dict], second: list[dict], backend: str = "local", address: str = "", workers: int = 2, on_done=None
+) -> list[dict]:
     """Run ``first``, and each job of ``second`` as soon as the knowledge run it needs is
     done (not after the whole first wave); results in the order ``first + second``.
 
@@ -259,8 +293,9 @@ def read_by(method: str, rl: dict) -> dict:
     return {k: v for k, v in rl.items() if k not in unread}
 
 
-def make_jobs(out: Path, methods, seeds, shapes, preset: str,
-              profiles=("paper",), rl: dict | None = None) -> tuple[list[dict], list[dict]]:
+def make_jobs(
+    out: Path, methods, seeds, shapes, preset: str, profiles=("paper",), rl: dict | None = None
+) -> tuple[list[dict], list[dict]]:
     """(first wave, second wave) of job dicts: every method × seed × shape × demonstration
     profile. A shape is a suite name, a CSV/NPZ file or '' (the flower); ``all`` expands to
     the whole suite (:mod:`kgrl.task.shapes`). ``rl``: :class:`~kgrl.learn.rl_config.RLConfig`
@@ -289,22 +324,33 @@ def make_jobs(out: Path, methods, seeds, shapes, preset: str,
         raise ConfigError(f"preset must be one of {PRESETS}, got {preset!r}")
     rl = dict(rl or {})
     if {"method", "seed"} & set(rl):
-        raise ConfigError(f"the sweep's RL options may not set {sorted({'method', 'seed'} & set(rl))}: "
-                          "each run's method and seed are the sweep's")
+        raise ConfigError(
+            f"the sweep's RL options may not set {sorted({'method', 'seed'} & set(rl))}: "
+            "each run's method and seed are the sweep's"
+        )
     if rl:
         dataclass_from_dict(RLConfig, rl, "the sweep's RL options")  # unknown or ill-typed: an error now
         unread = sorted(set(rl) - {k for m in methods for k in read_by(m, rl)})
         if unread:  # an option no run of the sweep would read is refused, not ignored
-            raise ConfigError(f"the sweep's RL option(s) {unread} are read by none of its methods "
-                              f"{list(methods)} (guided RL reads every one)")
+            raise ConfigError(
+                f"the sweep's RL option(s) {unread} are read by none of its methods "
+                f"{list(methods)} (guided RL reads every one)"
+            )
     first, second = [], []
     for shape, profile in ((s, p) for s in shapes for p in profiles):
         name = "flower" if not shape else Path(shape).stem
         if profile != "paper":
             name = f"{name}-{profile}"
         for seed in seeds:
-            base = {"seed": int(seed), "shape": name, "shape_path": str(shape), "preset": preset,
-                    "demo_profile": profile, "need_mlp": "ddpg_guided" in methods, **({"rl": rl} if rl else {})}
+            base = {
+                "seed": int(seed),
+                "shape": name,
+                "shape_path": str(shape),
+                "preset": preset,
+                "demo_profile": profile,
+                "need_mlp": "ddpg_guided" in methods,
+                **({"rl": rl} if rl else {}),
+            }
             for m in methods:
                 job = {**base, "method": m, "out": str(out / name / f"{m}_s{seed}")}
                 if m == "ddpg_guided":
@@ -316,9 +362,17 @@ def make_jobs(out: Path, methods, seeds, shapes, preset: str,
     have = {j["out"] for j in first if j["method"] == "knowledge"}
     for n in sorted(need - have):  # experiment 3 needs experiment 5's network
         j = next(x for x in second if x["knowledge_run"] == n)
-        first.append({**{k: j[k] for k in ("seed", "shape", "shape_path", "preset", "demo_profile",
-                                           "need_mlp", "rl") if k in j},
-                      "method": "knowledge", "out": n})
+        first.append(
+            {
+                **{
+                    k: j[k]
+                    for k in ("seed", "shape", "shape_path", "preset", "demo_profile", "need_mlp", "rl")
+                    if k in j
+                },
+                "method": "knowledge",
+                "out": n,
+            }
+        )
     if rl:  # every run's config with them, before the first run starts
         for job in (j for j in first + second if read_by(j["method"], rl)):
             try:
@@ -336,14 +390,23 @@ def summarise(results: list[dict]) -> dict:
             continue
         key = (r["shape"], r["method"])
         f = r["final"]
-        row = {"mean_return": f.get("mean_return", np.nan), "start_return": f.get("start_return", np.nan),
-               "coverage": f.get("coverage", np.nan), "closed": float(bool(f.get("closed"))),
-               "wall_time_s": r["wall_time_s"], "env_steps": r.get("env_steps", np.nan)}
+        row = {
+            "mean_return": f.get("mean_return", np.nan),
+            "start_return": f.get("start_return", np.nan),
+            "coverage": f.get("coverage", np.nan),
+            "closed": float(bool(f.get("closed"))),
+            "wall_time_s": r["wall_time_s"],
+            "env_steps": r.get("env_steps", np.nan),
+        }
         if r.get("curve"):
             row["first_mean_return"] = r["curve"][0]
         if "bc" in r:
-            row.update({f"bc_{k}": (float(bool(r["bc"][k])) if k == "closed" else r["bc"][k])
-                        for k in ("mean_return", "start_return", "coverage", "closed")})
+            row.update(
+                {
+                    f"bc_{k}": (float(bool(r["bc"][k])) if k == "closed" else r["bc"][k])
+                    for k in ("mean_return", "start_return", "coverage", "closed")
+                }
+            )
             demo = r["bc"].get("from_demos_start")
             if demo:  # the same network drawn from the demonstrations' start
                 row["bc_coverage_demos"] = demo["coverage"]
@@ -356,16 +419,30 @@ def summarise(results: list[dict]) -> dict:
         for k in rows[0]:
             v = np.array([r.get(k, np.nan) for r in rows], dtype=float)
             fin = np.isfinite(v).any()
-            stats[k] = {"mean": float(np.nanmean(v)) if fin else None,
-                        "sd": float(np.nanstd(v)) if fin else None,
-                        "min": float(np.nanmin(v)) if fin else None, "n": int(len(v))}
+            stats[k] = {
+                "mean": float(np.nanmean(v)) if fin else None,
+                "sd": float(np.nanstd(v)) if fin else None,
+                "min": float(np.nanmin(v)) if fin else None,
+                "n": int(len(v)),
+            }
         out.setdefault(shape, {})[method] = stats
     return out
 
 
-def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("",), preset: str = "paper",
-              backend: str = "local", address: str = "", workers: int = 2, log=print,
-              profiles=("paper",), progress: bool = False, rl: dict | None = None) -> dict:
+def run_suite(
+    out: str | Path,
+    seeds=(0, 1, 2),
+    methods=PAPER_METHODS,
+    shapes=("",),
+    preset: str = "paper",
+    backend: str = "local",
+    address: str = "",
+    workers: int = 2,
+    log=print,
+    profiles=("paper",),
+    progress: bool = False,
+    rl: dict | None = None,
+) -> dict:
     """Run every job, then write ``metrics.json`` and ``report.md`` in ``out``; ``progress``: a
     bar over the runs as they end; ``rl``: RL options every run takes (:func:`make_jobs`)."""
     from kgrl.experiments.report import write_report
@@ -376,27 +453,55 @@ def run_suite(out: str | Path, seeds=(0, 1, 2), methods=PAPER_METHODS, shapes=("
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     first, second = make_jobs(out, methods, seeds, shapes, preset, profiles, rl)
-    log(f"{len(first) + len(second)} runs on backend {backend!r} ({workers} workers): "
-        f"{len(first)} first, {len(second)} after experiment 5")
+    log(
+        f"{len(first) + len(second)} runs on backend {backend!r} ({workers} workers): "
+        f"{len(first)} first, {len(second)} after experiment 5"
+    )
     with run_bar(len(first) + len(second), "runs", progress) as on_done:
         results = run_graph(first, second, backend, address, workers, on_done=on_done)
     for r in results:
         f = r.get("final", {})
-        score = (f"mean return {f['mean_return']:.0f}" if "mean_return" in f
-                 else f"return from the demos' start {f.get('start_return', float('nan')):.0f}")
-        log(f"  {r['method']:>12} seed {r['seed']} {r['shape']}: {r['status']}"
+        score = (
+            f"mean return {f['mean_return']:.0f}"
+            if "mean_return" in f
+            else f"return from the demos' start {f.get('start_return', float('nan')):.0f}"
+        )
+        log(
+            f"  {r['method']:>12} seed {r['seed']} {r['shape']}: {r['status']}"
             + (f", {score}" if r["status"] == "ok" else f" — {r['error']}")
-            + f" ({r['job_time_s']:.0f} s)")
+            + f" ({r['job_time_s']:.0f} s)"
+        )
     summary = summarise(results)
-    meta = {"preset": preset, "seeds": list(seeds), "methods": list(methods), "shapes": list(shapes),
-            "profiles": list(profiles), "rl": dict(rl or {}),
-            "backend": backend, "wall_time_s": time.perf_counter() - t0, "provenance": provenance()}
+    meta = {
+        "preset": preset,
+        "seeds": list(seeds),
+        "methods": list(methods),
+        "shapes": list(shapes),
+        "profiles": list(profiles),
+        "rl": dict(rl or {}),
+        "backend": backend,
+        "wall_time_s": time.perf_counter() - t0,
+        "provenance": provenance(),
+    }
     slim = [{k: v for k, v in r.items() if k != "traceback"} for r in results]
-    atomic_write_json(out / "metrics.json", {"meta": meta, "summary": summary, "runs": slim,
-                                             "failed": [r for r in results if r["status"] != "ok"]})
+    atomic_write_json(
+        out / "metrics.json",
+        {"meta": meta, "summary": summary, "runs": slim, "failed": [r for r in results if r["status"] != "ok"]},
+    )
     write_report(out, summary, results, meta)
     return {"meta": meta, "summary": summary, "runs": results}
 
 
-__all__ = ["METHODS", "PAPER_METHODS", "PRESETS", "COST_ORDER", "run_job", "run_jobs", "run_graph", "make_jobs", "read_by",
-           "summarise", "run_suite"]
+__all__ = [
+    "METHODS",
+    "PAPER_METHODS",
+    "PRESETS",
+    "COST_ORDER",
+    "run_job",
+    "run_jobs",
+    "run_graph",
+    "make_jobs",
+    "read_by",
+    "summarise",
+    "run_suite",
+]

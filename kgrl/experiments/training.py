@@ -16,6 +16,8 @@ import numpy as np
 
 from kgrl.config import dataclass_from_dict
 from kgrl.errors import ConfigError, RunFolderError
+from kgrl.experiments.background import import_in_background, in_background
+from kgrl.experiments.run import SAVE_EVERY_S, STATE_FILE, Run, RunConfig
 from kgrl.io import atomic_write_json, atomic_write_npz
 from kgrl.learn import repair
 from kgrl.learn.bc_config import BCConfig
@@ -25,8 +27,6 @@ from kgrl.task import demo_stats
 from kgrl.task.evaluate import choose_pen_down, choose_stop, evaluate_policy, mean_return
 from kgrl.task.evaluate import public as _clean
 from kgrl.task.scoring import reference_score
-from kgrl.experiments.background import import_in_background, in_background
-from kgrl.experiments.run import SAVE_EVERY_S, STATE_FILE, Run, RunConfig
 
 
 @dataclass
@@ -52,7 +52,7 @@ class _Book:
     evaluations at ``record_at`` (with their paths) and the resume state, saved every
     :data:`SAVE_EVERY_S` s, at every record and after the last iteration."""
 
-    def __init__(self, run: "Run", history: list, records: dict, elapsed: float, t_start: float, bar):
+    def __init__(self, run: Run, history: list, records: dict, elapsed: float, t_start: float, bar):
         self.run, self.history, self.records = run, history, records
         self.elapsed, self.t_start, self.bar = elapsed, t_start, bar
         cfg = run.cfg
@@ -68,10 +68,16 @@ class _Book:
             ev = evaluate_policy(run.task, policy, run.know.start, cfg.eval, keep_paths=True)
             # not compressed: zlib cost more time on the RL's thread than the size it saved
             # (README, "Where a word's seconds go")
-            atomic_write_npz(run.out / "records" / f"iter_{it:03d}.npz",
-                             {"paths": ev["_paths"].astype(np.float32), "start_path": ev["_start_path"],
-                              "actions": st["arrays"]["a"], "points": st["arrays"]["points"]},
-                             compress=False)
+            atomic_write_npz(
+                run.out / "records" / f"iter_{it:03d}.npz",
+                {
+                    "paths": ev["_paths"].astype(np.float32),
+                    "start_path": ev["_start_path"],
+                    "actions": st["arrays"]["a"],
+                    "points": st["arrays"]["points"],
+                },
+                compress=False,
+            )
             self.records[str(it)] = _clean(ev)
         if hasattr(self.bar, "set_postfix"):
             self.bar.set_postfix(mean_return=f"{stats['mean_return']:.0f}")
@@ -79,17 +85,27 @@ class _Book:
         if it < cfg.rl.iterations and it not in self.record_at and now - self.last_save < SAVE_EVERY_S:
             return
         self.last_save = now
-        run.save_state(st["arrays"], {"iteration": it, "rng": st["rng"], "history": self.history,
-                                      "records": self.records,
-                                      "elapsed_s": self.elapsed + time.perf_counter() - self.t_start})
+        run.save_state(
+            st["arrays"],
+            {
+                "iteration": it,
+                "rng": st["rng"],
+                "history": self.history,
+                "records": self.records,
+                "elapsed_s": self.elapsed + time.perf_counter() - self.t_start,
+            },
+        )
 
 
 def state_message(choice: dict) -> str:
     """The line ``kgrl train`` prints for the state rule's ``choice``
     (:meth:`kgrl.learn.rl_config.RLConfig.state_choice`): the state, and why, and its γ1."""
     back = choice.get("closest_return")  # present wherever a branch below reads it
-    where = ("the demonstrations' mean never comes back to itself" if back is None
-             else f"the demonstrations' mean comes back within {back:.1f} units of itself")
+    where = (
+        "the demonstrations' mean never comes back to itself"
+        if back is None
+        else f"the demonstrations' mean comes back within {back:.1f} units of itself"
+    )
     why = []
     if choice.get("naive"):
         why.append("auto: the naive learner has no stages")
@@ -99,14 +115,17 @@ def state_message(choice: dict) -> str:
         why.append(("auto; " if choice["given"] == "auto" else "") + where)
     if "loop_distance" in choice:
         loop = back is not None and back < choice["loop_distance"]
-        why.append(f"γ1 {choice['gamma1']:g}: " + ("it crosses itself" if loop else "it does not cross itself")
-                   + f" (below {choice['loop_distance']:g})")
+        why.append(
+            f"γ1 {choice['gamma1']:g}: "
+            + ("it crosses itself" if loop else "it does not cross itself")
+            + f" (below {choice['loop_distance']:g})"
+        )
     else:
         why.append(f"γ1 {choice['gamma1']:g}")
     return f"state {choice['state']!r} ({'; '.join(why)})"
 
 
-def _learn(run: "Run", k: Learned, prev: dict, pen_steps: dict, progress: bool, log) -> Learned:
+def _learn(run: Run, k: Learned, prev: dict, pen_steps: dict, progress: bool, log) -> Learned:
     """Sampled RL from the knowledge policy ``k`` (resumed from ``prev``), its pen-down point;
     the knowledge policy itself for ``method="knowledge"``."""
     cfg, task, know = run.cfg, run.task, run.know
@@ -126,8 +145,7 @@ def _learn(run: "Run", k: Learned, prev: dict, pen_steps: dict, progress: bool, 
     if progress:
         from kgrl.progress import progress_bar
 
-        iters = progress_bar(iters, desc=f"{cfg.method} RL", unit="it", initial=rl.iteration,
-                             total=cfg.rl.iterations)
+        iters = progress_bar(iters, desc=f"{cfg.method} RL", unit="it", initial=rl.iteration, total=cfg.rl.iterations)
     book = _Book(run, prev.get("history", []), prev.get("records", {}), elapsed, t_start, iters)
     # Iteration i's curve point (600 episodes, compiled, GIL released) is computed on the
     # second core while iteration i+1 runs here; the results are those of doing it inline.
@@ -147,11 +165,23 @@ def _learn(run: "Run", k: Learned, prev: dict, pen_steps: dict, progress: bool, 
     policy = sampled(rl.reader, rl.a, cfg.rl.action_length)
     pen, pen_steps["pen_down"] = choose_pen_down(task, policy, know.start, cfg.eval)
     pen_steps["rl"] = int(sum(h.get("pen_steps", 0) for h in book.history))
-    return Learned(rl.points, rl.stage, rl.a, rl.Q, rl.reader, policy, pen, rl.lib_a, rl.lib_v,
-                   book.history, book.records, elapsed + time.perf_counter() - t_start)
+    return Learned(
+        rl.points,
+        rl.stage,
+        rl.a,
+        rl.Q,
+        rl.reader,
+        policy,
+        pen,
+        rl.lib_a,
+        rl.lib_v,
+        book.history,
+        book.records,
+        elapsed + time.perf_counter() - t_start,
+    )
 
 
-def _clone(run: "Run", s: Learned, pmap, bc, pen_steps: dict, teacher: np.ndarray) -> tuple[dict, dict, float]:
+def _clone(run: Run, s: Learned, pmap, bc, pen_steps: dict, teacher: np.ndarray) -> tuple[dict, dict, float]:
     """Behaviour cloning into every style of ``bc_styles`` (refitted on its own drawing while
     it does not follow ``teacher``, the sampled policy's drawing: :mod:`kgrl.learn.repair`):
     each network saved, its pen-down point chosen and evaluated; returns ``(per style
@@ -162,12 +192,13 @@ def _clone(run: "Run", s: Learned, pmap, bc, pen_steps: dict, teacher: np.ndarra
     styles, paths = {}, {}
     for style in cfg.bc_styles:
         bcfg = dataclass_from_dict(BCConfig, {**asdict(cfg.bc), "style": style, "seed": cfg.seed})
+
         def make_policy(net):
-            return (bc.PhaseNetPolicy(net, pmap, cfg.task, L) if pmap is not None
-                    else bc.as_policy(net, cfg.task, L))
+            return bc.PhaseNetPolicy(net, pmap, cfg.task, L) if pmap is not None else bc.as_policy(net, cfg.task, L)
 
         net, fit, policy, pen, pen_steps[f"pen_down_bc_{style}"], drawn = repair.clone(
-            bc, task, s, make_policy, bcfg, cfg.eval, know.start, cfg.task, teacher)
+            bc, task, s, make_policy, bcfg, cfg.eval, know.start, cfg.task, teacher
+        )
         bc.save_network(net, bcfg, run.out / f"bc_{style}.pt")
         ev = evaluate_policy(task, policy, know.start, cfg.eval, keep_paths=True, pen_down=pen, drawn=drawn)
         ev["stop_step"] = choose_stop(task, ev["_start_path"], cfg.eval.stop_tolerance)  # where the pen lifts
@@ -177,15 +208,14 @@ def _clone(run: "Run", s: Learned, pmap, bc, pen_steps: dict, teacher: np.ndarra
     return styles, paths, time.perf_counter() - t_bc
 
 
-def _figures(run: "Run", s: Learned, knowledge_mean: float, ref: float):
+def _figures(run: Run, s: Learned, knowledge_mean: float, ref: float):
     """The figures' job (Figures 7, 9, 10, then 8 once the BC results are received)."""
     cfg, task, outp = run.cfg, run.task, run.out
 
     def figures(receive):
         from kgrl.experiments import plots  # matplotlib: only where the figures are drawn
 
-        plots.plot_records(task, outp, s.records, f"{cfg.method}: policy trajectories",
-                           outp / "fig7_trajectories.png")
+        plots.plot_records(task, outp, s.records, f"{cfg.method}: policy trajectories", outp / "fig7_trajectories.png")
         plots.plot_reward_curve(s.history, knowledge_mean, ref, outp / "fig9_reward_curve.png", cfg.method)
         plots.plot_quiver(task, s.points, s.actions, outp / "fig10_policy.png", f"{cfg.method}: sampled policy")
         paths, styles = receive()  # the BC results, once they are in
@@ -194,8 +224,9 @@ def _figures(run: "Run", s: Learned, knowledge_mean: float, ref: float):
     return figures
 
 
-def train(out: str | Path, config: RunConfig | None = None, resume: bool = False,
-          progress: bool = True, log=print) -> dict:
+def train(
+    out: str | Path, config: RunConfig | None = None, resume: bool = False, progress: bool = True, log=print
+) -> dict:
     """Run (or resume) a whole experiment; returns ``metrics.json``'s content.
 
     The stages: the run folder and its knowledge (:class:`Run`), the knowledge policy and its
@@ -218,8 +249,9 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     sampled = PhaseFieldPolicy if pmap is not None else FieldPolicy
     k_policy = sampled(reader, k_actions, cfg.rl.action_length)
     k_pen, k_pen_steps = choose_pen_down(task, k_policy, know.start, cfg.eval)
-    k_eval = evaluate_policy(task, k_policy, know.start, cfg.eval, pen_down=k_pen,
-                             keep_paths=cfg.method == "knowledge")  # it is that run's final
+    k_eval = evaluate_policy(
+        task, k_policy, know.start, cfg.eval, pen_down=k_pen, keep_paths=cfg.method == "knowledge"
+    )  # it is that run's final
     knowledge_only = _clean(k_eval)
     prev = run.load_state() or {}
     setup_time = time.perf_counter() - t_call
@@ -228,13 +260,22 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
         pen_steps = {"register": int(run.registration["env_steps"]), **pen_steps}
     k = Learned(points, stage, k_actions, np.zeros(len(points)), reader, k_policy, k_pen)
     s = _learn(run, k, prev, pen_steps, progress, log)
-    final = k_eval if cfg.method == "knowledge" else evaluate_policy(
-        task, s.policy, know.start, cfg.eval, keep_paths=True, pen_down=s.pen)
+    final = (
+        k_eval
+        if cfg.method == "knowledge"
+        else evaluate_policy(task, s.policy, know.start, cfg.eval, keep_paths=True, pen_down=s.pen)
+    )
     final["stop_step"] = choose_stop(task, final["_start_path"], cfg.eval.stop_tolerance)  # where the pen lifts
     pen_steps["stop"] = len(final["_start_path"]) - 1
     ref = reference_score(task)
-    arrays = {"points": s.points, "actions": s.actions, "Q": s.Q, "stage": s.stage,
-              "state": np.array(cfg.rl.state), "pen_down": np.asarray(s.pen, dtype=np.float64)}
+    arrays = {
+        "points": s.points,
+        "actions": s.actions,
+        "Q": s.Q,
+        "stage": s.stage,
+        "state": np.array(cfg.rl.state),
+        "pen_down": np.asarray(s.pen, dtype=np.float64),
+    }
     if s.lib_a is not None:
         arrays.update(lib_a=s.lib_a, lib_v=s.lib_v)
     atomic_write_npz(outp / "policy.npz", arrays)
@@ -244,21 +285,39 @@ def train(out: str | Path, config: RunConfig | None = None, resume: bool = False
     bc_styles, bc_paths, bc_time = _clone(run, s, pmap, bc, pen_steps, teacher)
     atomic_write_npz(outp / "bc_paths.npz", {style: sp for style, (_, sp) in bc_paths.items()})
     metrics = {
-        "method": cfg.method, "seed": cfg.seed, "reference_score": ref,
+        "method": cfg.method,
+        "seed": cfg.seed,
+        "reference_score": ref,
         "demos": {key: v for key, v in demo_stats(task, run.demos).items() if key.startswith("mean")},
-        "final": _clean(final), "bc": {"style": cfg.bc_styles[0], **bc_styles[cfg.bc_styles[0]]},
-        "bc_styles": bc_styles, "knowledge_only": knowledge_only, "history": s.history,
-        "records": s.records, "wall_time_s": s.rl_time + bc_time, "rl_time_s": s.rl_time,
-        "bc_time_s": bc_time, "n_samples": int(len(s.points)),
-        "n_refined": int(len(s.points) - len(know.points)), "n_stages": know.stages.n,
-        "state": cfg.rl.state, "state_choice": choice, "env_steps": {**pen_steps, "total": int(sum(pen_steps.values()))},
-        "task": task.describe(), "provenance": run.provenance, "warnings": run.warnings,
+        "final": _clean(final),
+        "bc": {"style": cfg.bc_styles[0], **bc_styles[cfg.bc_styles[0]]},
+        "bc_styles": bc_styles,
+        "knowledge_only": knowledge_only,
+        "history": s.history,
+        "records": s.records,
+        "wall_time_s": s.rl_time + bc_time,
+        "rl_time_s": s.rl_time,
+        "bc_time_s": bc_time,
+        "n_samples": int(len(s.points)),
+        "n_refined": int(len(s.points) - len(know.points)),
+        "n_stages": know.stages.n,
+        "state": cfg.rl.state,
+        "state_choice": choice,
+        "env_steps": {**pen_steps, "total": int(sum(pen_steps.values()))},
+        "task": task.describe(),
+        "provenance": run.provenance,
+        "warnings": run.warnings,
         "registration": run.registration,
     }
     t_fig = time.perf_counter()
     figures_done((bc_paths, bc_styles))  # Figure 8, then wait for the figures
-    metrics["timings_s"] = {"setup": setup_time, "rl": s.rl_time, "bc": bc_time,
-                            "figures": time.perf_counter() - t_fig, "total": time.perf_counter() - t_call}
+    metrics["timings_s"] = {
+        "setup": setup_time,
+        "rl": s.rl_time,
+        "bc": bc_time,
+        "figures": time.perf_counter() - t_fig,
+        "total": time.perf_counter() - t_call,
+    }
     atomic_write_json(outp / "metrics.json", metrics)
     return metrics
 

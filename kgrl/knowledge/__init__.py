@@ -20,6 +20,20 @@ from kgrl.knowledge.promp import ProMP
 from kgrl.knowledge.sampling import SamplingConfig, sample_task_space
 from kgrl.knowledge.stages import TimeStages, segment_stages
 
-__all__ = ["ConeConfig", "cone_actions", "project_to_cone", "rotate", "unit", "align_demos",
-           "medoid_index", "Knowledge", "KnowledgeConfig", "extract_knowledge", "ProMP",
-           "SamplingConfig", "sample_task_space", "TimeStages", "segment_stages"]
+__all__ = [
+    "ConeConfig",
+    "cone_actions",
+    "project_to_cone",
+    "rotate",
+    "unit",
+    "align_demos",
+    "medoid_index",
+    "Knowledge",
+    "KnowledgeConfig",
+    "extract_knowledge",
+    "ProMP",
+    "SamplingConfig",
+    "sample_task_space",
+    "TimeStages",
+    "segment_stages",
+]

@@ -45,8 +45,7 @@ def unit(v: np.ndarray) -> np.ndarray:
     return np.where(n > 1e-12, v / np.maximum(n, 1e-12), np.array([1.0, 0.0]))
 
 
-def cone_actions(a_know: np.ndarray, k: int, rng: np.random.Generator,
-                 config: ConeConfig = ConeConfig()) -> np.ndarray:
+def cone_actions(a_know: np.ndarray, k: int, rng: np.random.Generator, config: ConeConfig = ConeConfig()) -> np.ndarray:
     """``k`` exploration actions in the cone around each knowledge action.
 
     Args:

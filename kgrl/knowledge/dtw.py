@@ -106,8 +106,12 @@ def cost_matrix(demos: list[np.ndarray]) -> np.ndarray:
     try:
         from dtaidistance import dtw_ndim
 
-        m = dtw_ndim.distance_matrix([np.ascontiguousarray(d, dtype=np.float64) for d in demos],
-                                     inner_dist="euclidean", use_c=True, compact=False)
+        m = dtw_ndim.distance_matrix(
+            [np.ascontiguousarray(d, dtype=np.float64) for d in demos],
+            inner_dist="euclidean",
+            use_c=True,
+            compact=False,
+        )
         m = np.triu(np.nan_to_num(np.asarray(m, dtype=np.float64), posinf=0.0), 1)
         return m + m.T
     except Exception:  # dtaidistance or its C library missing
@@ -137,9 +141,12 @@ def demo_warnings(demos: list[np.ndarray], source: str | Path = "") -> list[str]
     from kgrl.task.files import demo_sources
 
     names = demo_sources(source) if source else [f"generated demonstration {i}" for i in range(len(demos))]
-    return [f"{names[i]}: unlike the other demonstrations (median DTW cost {c:.0f} vs a typical "
-            f"{t:.0f}): a different or reversed stroke? It pulls the knowledge towards it; "
-            "remove it if it is a mistake" for i, c, t in outliers(demos)]
+    return [
+        f"{names[i]}: unlike the other demonstrations (median DTW cost {c:.0f} vs a typical "
+        f"{t:.0f}): a different or reversed stroke? It pulls the knowledge towards it; "
+        "remove it if it is a mistake"
+        for i, c, t in outliers(demos)
+    ]
 
 
 MIN_DEMO_POINTS = 5
@@ -161,20 +168,23 @@ def demo_checks(demos: list[np.ndarray], standard, source: str | Path = "") -> l
     names = demo_sources(source) if source else [f"generated demonstration {i}" for i in range(len(demos))]
     for name, d in zip(names, demos):
         if len(d) < MIN_DEMO_POINTS:
-            raise DemoFileError(f"{name}: {len(d)} points; a demonstration needs at least "
-                                f"{MIN_DEMO_POINTS}")
+            raise DemoFileError(f"{name}: {len(d)} points; a demonstration needs at least {MIN_DEMO_POINTS}")
     where = source or "the demonstrations"
     out = []
     dist = float(np.median([standard.distance(d).mean() for d in demos]))
     if dist > FAR_FROM_STROKE:
-        out.append(f"{where}: they lie {dist:.0f} units from the stroke {standard.name!r} on "
-                   "average — placed elsewhere on the canvas?")
+        out.append(
+            f"{where}: they lie {dist:.0f} units from the stroke {standard.name!r} on "
+            "average — placed elsewhere on the canvas?"
+        )
     ref = standard.resample(1.0)
     shape = float(np.median([shape_distance(d, ref) for d in demos]))
     if shape > UNLIKE_SHAPE:
-        out.append(f"{where}: their shape is unlike the stroke {standard.name!r} (mean distance "
-                   f"{shape:.1f} units once shifted and scaled onto it; copies of it lie within "
-                   f"~6) — demonstrations of another stroke?")
+        out.append(
+            f"{where}: their shape is unlike the stroke {standard.name!r} (mean distance "
+            f"{shape:.1f} units once shifted and scaled onto it; copies of it lie within "
+            f"~6) — demonstrations of another stroke?"
+        )
     return out
 
 
@@ -207,9 +217,9 @@ def shape_distance(demo: np.ndarray, stroke: np.ndarray, spacing: float = 1.0) -
         demo = StandardTrajectory(demo, closed=False).resample(spacing)
     d = demo - np.mean(demo, axis=0)
     s = np.asarray(stroke, dtype=np.float64) - np.mean(stroke, axis=0)
-    rd = np.sqrt((d ** 2).sum(1).mean())
+    rd = np.sqrt((d**2).sum(1).mean())
     if rd > 0:
-        d = d * (np.sqrt((s ** 2).sum(1).mean()) / rd)
+        d = d * (np.sqrt((s**2).sum(1).mean()) / rd)
     return float(max(cKDTree(s).query(d)[0].mean(), cKDTree(d).query(s)[0].mean()))
 
 
@@ -218,8 +228,9 @@ def medoid_index(demos: list[np.ndarray]) -> int:
     return int(np.argmin(cost_matrix(demos).sum(axis=1)))
 
 
-def align_demos(demos: list[np.ndarray], n_points: int | None = None,
-                reference: int | str = "medoid") -> tuple[np.ndarray, int]:
+def align_demos(
+    demos: list[np.ndarray], n_points: int | None = None, reference: int | str = "medoid"
+) -> tuple[np.ndarray, int]:
     """Warp every demonstration onto one timeline of ``n_points`` (paper's :math:`Y^{DTW}(N)`).
 
     Each demonstration is DTW-aligned to the reference; the points matched to reference
@@ -255,8 +266,7 @@ def align_demos(demos: list[np.ndarray], n_points: int | None = None,
     if n != n_ref:
         src = np.linspace(0.0, 1.0, n_ref)
         dst = np.linspace(0.0, 1.0, n)
-        aligned = np.stack([np.stack([np.interp(dst, src, a[:, k]) for k in range(a.shape[1])], 1)
-                            for a in aligned])
+        aligned = np.stack([np.stack([np.interp(dst, src, a[:, k]) for k in range(a.shape[1])], 1) for a in aligned])
     return aligned, ref
 
 

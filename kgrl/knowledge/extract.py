@@ -22,7 +22,6 @@ from kgrl.knowledge.sampling import SamplingConfig, sample_task_space
 from kgrl.knowledge.stages import TimeStages, segment_stages
 from kgrl.task import TaskConfig
 
-
 TARGETS = ("stage", "ahead")
 """The rules for eq. 6's target (:attr:`KnowledgeConfig.target`)."""
 
@@ -100,28 +99,35 @@ class KnowledgeConfig:
         if self.target not in TARGETS:
             raise ConfigError(f"target must be one of {TARGETS}, got {self.target!r}", field="target")
         require(self, "positive", "ahead_min")
-        unread = [f for f in (("lookahead", "target_spread") if self.target == "ahead"
-                              else ("ahead_min", "ahead_max"))
-                  if getattr(self, f) != KnowledgeConfig.__dataclass_fields__[f].default]
+        unread = [
+            f
+            for f in (("lookahead", "target_spread") if self.target == "ahead" else ("ahead_min", "ahead_max"))
+            if getattr(self, f) != KnowledgeConfig.__dataclass_fields__[f].default
+        ]
         if unread:
-            raise ConfigError(f"{unread[0]} is read by the {'stage' if self.target == 'ahead' else 'ahead'!r} "
-                              f"target only, and target is {self.target!r}", field=unread[0])
+            raise ConfigError(
+                f"{unread[0]} is read by the {'stage' if self.target == 'ahead' else 'ahead'!r} "
+                f"target only, and target is {self.target!r}",
+                field=unread[0],
+            )
         if self.ahead_max < self.ahead_min:
-            raise ConfigError(f"ahead_max must be >= ahead_min ({self.ahead_min}), got {self.ahead_max}",
-                              field="ahead_max")
+            raise ConfigError(
+                f"ahead_max must be >= ahead_min ({self.ahead_min}), got {self.ahead_max}", field="ahead_max"
+            )
         require(self, "at_least_one", "lookahead")
-        require(self, "non_negative", "t_thre", "n_points", "ridge", "cov_reg", "stage_cov_reg",
-                "turn_back")
+        require(self, "non_negative", "t_thre", "n_points", "ridge", "cov_reg", "stage_cov_reg", "turn_back")
         require(self, "positive", "sigma_y", "l_thre")
         require(self, "non_negative", "basis_spacing")
         if 0 < self.basis_spacing < 1:
-            raise ConfigError(f"basis_spacing must be 0 (n_basis fixed) or >= 1 unit, got "
-                              f"{self.basis_spacing}", field="basis_spacing")
+            raise ConfigError(
+                f"basis_spacing must be 0 (n_basis fixed) or >= 1 unit, got {self.basis_spacing}", field="basis_spacing"
+            )
         if self.n_basis < 2:
             raise ConfigError(f"n_basis must be >= 2, got {self.n_basis}", field="n_basis")
         if 0 < self.n_points < 2:
-            raise ConfigError(f"n_points must be 0 (the reference's length) or >= 2, got "
-                              f"{self.n_points}", field="n_points")
+            raise ConfigError(
+                f"n_points must be 0 (the reference's length) or >= 2, got {self.n_points}", field="n_points"
+            )
 
 
 @dataclass
@@ -152,8 +158,9 @@ class Knowledge:
         """Time stage of arbitrary points ``(n, 2)`` (rule from the config)."""
         return self.stages.stage_of(points, self.config.stage_rule)
 
-    def knowledge_action(self, points: np.ndarray, rng: np.random.Generator | int | None = None,
-                         stage: np.ndarray | None = None) -> np.ndarray:
+    def knowledge_action(
+        self, points: np.ndarray, rng: np.random.Generator | int | None = None, stage: np.ndarray | None = None
+    ) -> np.ndarray:
         r"""Eq. 6, :math:`a_{know} = P^{target} - P^{sample}`, for many points at once.
 
         ``target`` 'stage' (the paper): for a point :math:`P` of stage :math:`s`, condition
@@ -263,19 +270,39 @@ class Knowledge:
         """Write ``knowledge.npz`` and ``knowledge.json`` into ``out_dir`` (atomically)."""
         out = Path(out_dir)
         st = self.stages
-        atomic_write_npz(out / "knowledge.npz", {
-            "aligned": self.aligned, "mu_w": self.promp.mu_w, "cov_w": self.promp.cov_w,
-            "t_start": st.t_start, "t_end": st.t_end, "stage_means": st.means,
-            "stage_covs": st.covs, "mean_traj": st.mean_traj, "points": self.points,
-            "point_stage": self.point_stage, "density": self.density, "start": self.start})
-        atomic_write_json(out / "knowledge.json", {
-            "config": asdict(self.config), "sampling": asdict(self.sampling),
-            "reference_demo": self.reference, "n_steps": self.promp.n_steps,
-            "sigma_y": self.promp.sigma_y, "cyclic": st.cyclic, "n_stages": st.n,
-            "n_samples": int(len(self.points))})
+        atomic_write_npz(
+            out / "knowledge.npz",
+            {
+                "aligned": self.aligned,
+                "mu_w": self.promp.mu_w,
+                "cov_w": self.promp.cov_w,
+                "t_start": st.t_start,
+                "t_end": st.t_end,
+                "stage_means": st.means,
+                "stage_covs": st.covs,
+                "mean_traj": st.mean_traj,
+                "points": self.points,
+                "point_stage": self.point_stage,
+                "density": self.density,
+                "start": self.start,
+            },
+        )
+        atomic_write_json(
+            out / "knowledge.json",
+            {
+                "config": asdict(self.config),
+                "sampling": asdict(self.sampling),
+                "reference_demo": self.reference,
+                "n_steps": self.promp.n_steps,
+                "sigma_y": self.promp.sigma_y,
+                "cyclic": st.cyclic,
+                "n_stages": st.n,
+                "n_samples": int(len(self.points)),
+            },
+        )
 
     @classmethod
-    def load(cls, folder: str | Path) -> "Knowledge":
+    def load(cls, folder: str | Path) -> Knowledge:
         """Read what :meth:`save` wrote."""
         from kgrl.config import dataclass_from_dict
 
@@ -285,11 +312,24 @@ class Knowledge:
             if not f.exists():
                 raise RunFolderError(f"{folder}: missing {f.name} (write it with `kgrl knowledge`)")
         meta = read_json(js)
-        d = load_npz(npz, keys=("aligned", "mu_w", "cov_w", "t_start", "t_end", "stage_means",
-                                "stage_covs", "mean_traj", "points", "point_stage", "density",
-                                "start"))
-        missing = [k for k in ("config", "sampling", "n_steps", "sigma_y", "cyclic",
-                               "reference_demo") if k not in meta]
+        d = load_npz(
+            npz,
+            keys=(
+                "aligned",
+                "mu_w",
+                "cov_w",
+                "t_start",
+                "t_end",
+                "stage_means",
+                "stage_covs",
+                "mean_traj",
+                "points",
+                "point_stage",
+                "density",
+                "start",
+            ),
+        )
+        missing = [k for k in ("config", "sampling", "n_steps", "sigma_y", "cyclic", "reference_demo") if k not in meta]
         if missing:
             raise RunFolderError(f"{js}: missing field(s) {missing}")
         saved = meta["config"]
@@ -298,10 +338,27 @@ class Knowledge:
         cfg = dataclass_from_dict(KnowledgeConfig, saved, str(js))
         samp = dataclass_from_dict(SamplingConfig, meta["sampling"], str(js))
         promp = ProMP(d["mu_w"], d["cov_w"], int(meta["n_steps"]), float(meta["sigma_y"]))
-        st = TimeStages(d["t_start"], d["t_end"], d["stage_means"], d["stage_covs"],
-                        d["mean_traj"], bool(meta["cyclic"]), cfg.stage_rule)
-        return cls(cfg, samp, d["aligned"], int(meta["reference_demo"]), promp, st,
-                   d["points"], d["point_stage"], d["density"], d["start"])
+        st = TimeStages(
+            d["t_start"],
+            d["t_end"],
+            d["stage_means"],
+            d["stage_covs"],
+            d["mean_traj"],
+            bool(meta["cyclic"]),
+            cfg.stage_rule,
+        )
+        return cls(
+            cfg,
+            samp,
+            d["aligned"],
+            int(meta["reference_demo"]),
+            promp,
+            st,
+            d["points"],
+            d["point_stage"],
+            d["density"],
+            d["start"],
+        )
 
 
 T_THRE_PAPER = 20
@@ -340,9 +397,12 @@ def basis_count(aligned: np.ndarray, n_basis: int, spacing: float) -> int:
     return max(int(n_basis), min(int(np.ceil(length / spacing)), aligned.shape[1]))
 
 
-def extract_knowledge(demos: list[np.ndarray], config: KnowledgeConfig = KnowledgeConfig(),
-                      sampling: SamplingConfig = SamplingConfig(),
-                      task_config: TaskConfig = TaskConfig()) -> Knowledge:
+def extract_knowledge(
+    demos: list[np.ndarray],
+    config: KnowledgeConfig = KnowledgeConfig(),
+    sampling: SamplingConfig = SamplingConfig(),
+    task_config: TaskConfig = TaskConfig(),
+) -> Knowledge:
     """Run the whole extraction on ``demos`` (list of ``(n_i, 2)``)."""
     if len(demos) < 2:
         raise ConfigError(f"knowledge extraction needs at least 2 demonstrations, got {len(demos)}")
@@ -357,13 +417,13 @@ def extract_knowledge(demos: list[np.ndarray], config: KnowledgeConfig = Knowled
         cyclic = bool(np.linalg.norm(mean[-1] - mean[0]) <= config.l_thre)
     else:
         cyclic = config.closed == "yes"
-    stages = segment_stages(mean, aligned, config.l_thre, config.t_thre, config.stage_cov_reg,
-                            cyclic, config.stage_rule, config.turn_back)
+    stages = segment_stages(
+        mean, aligned, config.l_thre, config.t_thre, config.stage_cov_reg, cyclic, config.stage_rule, config.turn_back
+    )
     points, density = sample_task_space(task_config, demos, sampling)
     point_stage = stages.stage_of(points, config.stage_rule)
     start = np.mean([d[0] for d in demos], axis=0)
-    return Knowledge(config, sampling, aligned, ref, promp, stages, points, point_stage,
-                     density, start)
+    return Knowledge(config, sampling, aligned, ref, promp, stages, points, point_stage, density, start)
 
 
 __all__ = ["TARGETS", "KnowledgeConfig", "Knowledge", "extract_knowledge", "derived_t_thre", "basis_count"]

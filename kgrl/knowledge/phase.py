@@ -143,8 +143,9 @@ class PhaseMap:
             d = (d + S // 2) % S - S // 2
         return d
 
-    def track(self, phase: np.ndarray, pos: np.ndarray, prev: np.ndarray | None = None,
-              walked: np.ndarray | None = None):
+    def track(
+        self, phase: np.ndarray, pos: np.ndarray, prev: np.ndarray | None = None, walked: np.ndarray | None = None
+    ):
         """One tracker update (module doc) for pens at ``pos (n, 2)`` with ``phase (n,)``,
         that were at ``prev (n, 2)`` before their last move (None: no move known, no heading)
         and had drawn ``walked (n,)`` units since their phase last changed.
@@ -177,8 +178,14 @@ class PhaseMap:
         row = np.where(has, self.n_cells + eb, c).astype(np.int64)
         if walked is None:
             return new, row
-        step = 0.0 if prev is None else np.linalg.norm(
-            np.asarray(pos, dtype=np.float64).reshape(-1, 2) - np.asarray(prev, dtype=np.float64).reshape(-1, 2), axis=1)
+        step = (
+            0.0
+            if prev is None
+            else np.linalg.norm(
+                np.asarray(pos, dtype=np.float64).reshape(-1, 2) - np.asarray(prev, dtype=np.float64).reshape(-1, 2),
+                axis=1,
+            )
+        )
         return new, row, np.where(new == phase, np.asarray(walked, dtype=np.float64).reshape(-1) + step, 0.0)
 
     @property
@@ -242,14 +249,24 @@ class PhaseMap:
         valid = e >= 0
         cost = np.where(valid, self.ent_dist[np.maximum(e, 0)], np.inf)
         eb = e[np.arange(len(c)), np.argmin(cost, axis=1)]
-        return np.where(valid.any(axis=1), self.ent_stage[np.maximum(eb, 0)],
-                        self.far_stage[c]).astype(np.int64)
+        return np.where(valid.any(axis=1), self.ent_stage[np.maximum(eb, 0)], self.far_stage[c]).astype(np.int64)
 
     def arrays(self) -> tuple:
         """The tables for the compiled kernels, in their argument order."""
-        return (self.ent, self.ent_stage, self.ent_dist, self.far_stage, self.n_stages,
-                self.cyclic, self.ahead, self.back, self.ent_dir, self.heading, self.stage_len,
-                self.travel)
+        return (
+            self.ent,
+            self.ent_stage,
+            self.ent_dist,
+            self.far_stage,
+            self.n_stages,
+            self.cyclic,
+            self.ahead,
+            self.back,
+            self.ent_dir,
+            self.heading,
+            self.stage_len,
+            self.travel,
+        )
 
 
 def dense_mean(mean_traj: np.ndarray, step_stage: np.ndarray, spacing: float = 1.0):
@@ -266,9 +283,17 @@ def dense_mean(mean_traj: np.ndarray, step_stage: np.ndarray, spacing: float = 1
     return pts, stage.astype(np.int64)
 
 
-def build_phase_map(know, width: float, height: float, radius: float = 15.0, ahead: int = 2,
-                    back: int = 1, res: float = 2.0, heading: float = 0.0,
-                    travel: float = 0.0) -> PhaseMap:
+def build_phase_map(
+    know,
+    width: float,
+    height: float,
+    radius: float = 15.0,
+    ahead: int = 2,
+    back: int = 1,
+    res: float = 2.0,
+    heading: float = 0.0,
+    travel: float = 0.0,
+) -> PhaseMap:
     """The tracker's tables for a :class:`kgrl.knowledge.extract.Knowledge` on a
     ``width`` × ``height`` canvas (see the module doc).
 
@@ -287,8 +312,7 @@ def build_phase_map(know, width: float, height: float, radius: float = 15.0, ahe
     if radius <= 0:
         raise ConfigError(f"phase radius must be > 0, got {radius}", field="phase_radius")
     if ahead < 1 or back < 0:
-        raise ConfigError(f"phase window needs ahead >= 1 and back >= 0, got {ahead}, {back}",
-                          field="phase_ahead")
+        raise ConfigError(f"phase window needs ahead >= 1 and back >= 0, got {ahead}, {back}", field="phase_ahead")
     if not heading >= 0:
         raise ConfigError(f"phase heading must be >= 0, got {heading}", field="phase_heading")
     st = know.stages
@@ -318,15 +342,31 @@ def build_phase_map(know, width: float, height: float, radius: float = 15.0, ahe
     seg = np.linalg.norm(np.diff(np.asarray(st.mean_traj, dtype=np.float64), axis=0), axis=1)
     stage_len = np.bincount(np.asarray(st.step_stage[:-1], dtype=np.int64), seg, minlength=int(st.n))
     along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    return PhaseMap(float(res), nx, ny, ent, stage.astype(np.int64), dist.astype(np.float64),
-                    cell, far, int(st.n), bool(st.cyclic), int(ahead), int(back), float(radius),
-                    np.ascontiguousarray(tangent[point]), float(heading),
-                    np.ascontiguousarray(stage_len[:int(st.n)], dtype=np.float64), float(travel),
-                    along[point])
+    return PhaseMap(
+        float(res),
+        nx,
+        ny,
+        ent,
+        stage.astype(np.int64),
+        dist.astype(np.float64),
+        cell,
+        far,
+        int(st.n),
+        bool(st.cyclic),
+        int(ahead),
+        int(back),
+        float(radius),
+        np.ascontiguousarray(tangent[point]),
+        float(heading),
+        np.ascontiguousarray(stage_len[: int(st.n)], dtype=np.float64),
+        float(travel),
+        along[point],
+    )
 
 
-def phase_states(pmap: PhaseMap, points: np.ndarray, point_stage: np.ndarray,
-                 band: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def phase_states(
+    pmap: PhaseMap, points: np.ndarray, point_stage: np.ndarray, band: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r"""The memory state's sample states from the position state's sample points.
 
     Every point :math:`p` keeps its own state :math:`(p, s(p))`. A point that another pass of
@@ -349,8 +389,9 @@ def phase_states(pmap: PhaseMap, points: np.ndarray, point_stage: np.ndarray,
     # an entry is a pass's representative if no other entry within band stages is nearer
     close = np.abs(pmap.delta(es[:, :, None], es[:, None, :])) <= band  # (n, M, M)
     nearer = (ed[:, None, :] < ed[:, :, None]) | (
-        (ed[:, None, :] == ed[:, :, None]) & (np.arange(e.shape[1])[None, None, :]
-                                              < np.arange(e.shape[1])[None, :, None]))
+        (ed[:, None, :] == ed[:, :, None])
+        & (np.arange(e.shape[1])[None, None, :] < np.arange(e.shape[1])[None, :, None])
+    )
     beaten = (close & nearer & other[:, None, :]).any(axis=2)
     keep = other & ~beaten
     r, c = np.nonzero(keep)

@@ -67,8 +67,14 @@ class ProMP:
         return gaussian_basis(self.phase(t), self.n_basis)
 
     @classmethod
-    def fit(cls, trajectories: np.ndarray, n_basis: int = 40, ridge: float = 1e-6,
-            cov_reg: float = 1e-2, sigma_y: float = 1.0) -> "ProMP":
+    def fit(
+        cls,
+        trajectories: np.ndarray,
+        n_basis: int = 40,
+        ridge: float = 1e-6,
+        cov_reg: float = 1e-2,
+        sigma_y: float = 1.0,
+    ) -> ProMP:
         """Fit from aligned demonstrations ``(n_demos, n_steps, n_dims)``.
 
         Per demonstration and dimension, ridge regression
@@ -107,7 +113,7 @@ class ProMP:
     def var(self, t=None) -> np.ndarray:
         """Variance :math:`\\Phi\\Sigma_w\\Phi^\\top + \\sigma_y^2` per step, ``(len(t), n_dims)``."""
         phi = self.basis(t)
-        return np.einsum("ti,kij,tj->tk", phi, self.cov_w, phi) + self.sigma_y ** 2
+        return np.einsum("ti,kij,tj->tk", phi, self.cov_w, phi) + self.sigma_y**2
 
     def sample(self, n: int, rng: np.random.Generator | int | None = None) -> np.ndarray:
         """``n`` trajectories drawn from the weight distribution, ``(n, n_steps, n_dims)``."""
@@ -122,9 +128,9 @@ class ProMP:
         s = self.sigma_y if sigma_obs is None else sigma_obs
         phi = self.basis([t])[0]
         sphi = self.cov_w @ phi  # (k, B)
-        return sphi / (s ** 2 + sphi @ phi)[:, None]
+        return sphi / (s**2 + sphi @ phi)[:, None]
 
-    def condition(self, t: float, y: np.ndarray, sigma_obs: float | None = None) -> "ProMP":
+    def condition(self, t: float, y: np.ndarray, sigma_obs: float | None = None) -> ProMP:
         """A new ProMP conditioned on passing through ``y (n_dims,)`` at time ``t``.
 
         Gaussian conditioning per dimension:
@@ -141,8 +147,7 @@ class ProMP:
         cov = 0.5 * (cov + cov.transpose(0, 2, 1))
         return ProMP(mu, cov, self.n_steps, self.sigma_y)
 
-    def conditioned_means(self, t: np.ndarray, y: np.ndarray, times=None,
-                          sigma_obs: float | None = None) -> np.ndarray:
+    def conditioned_means(self, t: np.ndarray, y: np.ndarray, times=None, sigma_obs: float | None = None) -> np.ndarray:
         """Conditioned mean trajectories for many via-points at once.
 
         Args:

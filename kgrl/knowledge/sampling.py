@@ -64,8 +64,9 @@ def demo_density(task_config: TaskConfig, demos: list[np.ndarray], area: float) 
     return np.bincount(iy * nxa + ix, minlength=nxa * nya).reshape(nya, nxa)
 
 
-def sample_task_space(task_config: TaskConfig, demos: list[np.ndarray],
-                      config: SamplingConfig = SamplingConfig()) -> tuple[np.ndarray, np.ndarray]:
+def sample_task_space(
+    task_config: TaskConfig, demos: list[np.ndarray], config: SamplingConfig = SamplingConfig()
+) -> tuple[np.ndarray, np.ndarray]:
     """Sample points ``(n, 2)`` over the canvas, denser where the demonstrations are.
 
     Returns:

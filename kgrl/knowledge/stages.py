@@ -88,13 +88,20 @@ class TimeStages:
         """Stage of every time step, ``(N,)``."""
         out = np.empty(len(self.mean_traj), dtype=np.int64)
         for s, (a, b) in enumerate(zip(self.t_start, self.t_end)):
-            out[a:b + 1] = s
+            out[a : b + 1] = s
         return out
 
 
-def segment_stages(mean_traj: np.ndarray, aligned: np.ndarray, l_thre: float = 20.0,
-                   t_thre: int = 20, cov_reg: float = 25.0, cyclic: bool = True,
-                   rule: str = "density", turn_back: float = 0.0) -> TimeStages:
+def segment_stages(
+    mean_traj: np.ndarray,
+    aligned: np.ndarray,
+    l_thre: float = 20.0,
+    t_thre: int = 20,
+    cov_reg: float = 25.0,
+    cyclic: bool = True,
+    rule: str = "density",
+    turn_back: float = 0.0,
+) -> TimeStages:
     """Cut ``mean_traj (N, 2)`` into stages (eq. 4) and fit one Gaussian per stage.
 
     Args:
@@ -132,12 +139,11 @@ def segment_stages(mean_traj: np.ndarray, aligned: np.ndarray, l_thre: float = 2
     t_start, t_end = np.array(starts), np.array(ends)
     means, covs = [], []
     for a, b in zip(t_start, t_end):
-        pts = aligned[:, a:b + 1].reshape(-1, 2)
+        pts = aligned[:, a : b + 1].reshape(-1, 2)
         means.append(pts.mean(axis=0))
         c = np.cov(pts.T) if len(pts) > 1 else np.zeros((2, 2))
         covs.append(c + cov_reg * np.eye(2))
-    return TimeStages(t_start, t_end, np.array(means), np.array(covs), np.asarray(mean_traj),
-                      cyclic, rule)
+    return TimeStages(t_start, t_end, np.array(means), np.array(covs), np.asarray(mean_traj), cyclic, rule)
 
 
 __all__ = ["TimeStages", "segment_stages"]

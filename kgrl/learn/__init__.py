@@ -17,13 +17,20 @@ Names are imported lazily (torch is only loaded when a network is needed).
 from kgrl._lazy import lazy
 
 _NAMES = {
-    "RLConfig": "kgrl.learn.rl_config", "SampledRL": "kgrl.learn.sampled_rl",
+    "RLConfig": "kgrl.learn.rl_config",
+    "SampledRL": "kgrl.learn.sampled_rl",
     "PolicyReader": "kgrl.learn.reader",
-    "BCConfig": "kgrl.learn.bc_config", "train_bc": "kgrl.learn.bc", "as_policy": "kgrl.learn.bc",
-    "load_network": "kgrl.learn.bc", "save_network": "kgrl.learn.bc", "predict": "kgrl.learn.bc",
+    "BCConfig": "kgrl.learn.bc_config",
+    "train_bc": "kgrl.learn.bc",
+    "as_policy": "kgrl.learn.bc",
+    "load_network": "kgrl.learn.bc",
+    "save_network": "kgrl.learn.bc",
+    "predict": "kgrl.learn.bc",
     "make_network": "kgrl.learn.networks",
-    "DDPGConfig": "kgrl.learn.ddpg", "run_ddpg": "kgrl.learn.ddpg",
-    "CMAConfig": "kgrl.learn.cmaes", "run_cmaes": "kgrl.learn.cmaes",
+    "DDPGConfig": "kgrl.learn.ddpg",
+    "run_ddpg": "kgrl.learn.ddpg",
+    "CMAConfig": "kgrl.learn.cmaes",
+    "run_cmaes": "kgrl.learn.cmaes",
 }
 __getattr__, __dir__ = lazy(__name__, _NAMES)
 __all__ = list(_NAMES)

@@ -23,15 +23,15 @@ from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import atomic_write_bytes, atomic_write_json
 from kgrl.knowledge.phase import phase_feature
 from kgrl.learn.bc_config import BCConfig
-from kgrl.learn.networks import (  # noqa: F401  (re-exported: the networks of a run)
-    STYLES, FourierPolicy, MLPPolicy, PhaseFourierPolicy, RBFPolicy, make_network)
+from kgrl.learn.networks import STYLES, FourierPolicy, MLPPolicy, PhaseFourierPolicy, RBFPolicy, make_network
 from kgrl.learn.reader import PolicyReader
 from kgrl.learn.threads import ThreadTuner, cores
 from kgrl.task import TaskConfig
 
 
-def training_data(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig,
-                  task_config: TaskConfig, extra=None) -> tuple[np.ndarray, np.ndarray]:
+def training_data(
+    points: np.ndarray, actions: np.ndarray, reader, config: BCConfig, task_config: TaskConfig, extra=None
+) -> tuple[np.ndarray, np.ndarray]:
     """Inputs ``(n·(1+augment), 2)`` and targets in units of ``max_step`` (unit disk).
 
     Jittered points are labelled by reading the policy there at the mean length of
@@ -47,8 +47,7 @@ def training_data(points: np.ndarray, actions: np.ndarray, reader, config: BCCon
         stage = reader.stage
         x = [np.column_stack([points, phase_feature(stage, reader.pmap.n_stages)])]
     for _ in range(config.augment):
-        p = np.clip(points + rng.normal(0, config.jitter, points.shape), 0,
-                    [task_config.width, task_config.height])
+        p = np.clip(points + rng.normal(0, config.jitter, points.shape), 0, [task_config.width, task_config.height])
         if phase:  # a jittered state keeps its phase; the tracker says which pass it reads
             k, row = reader.rows(stage, p)
             x.append(np.column_stack([p, phase_feature(k, reader.pmap.n_stages)]))
@@ -65,9 +64,16 @@ def training_data(points: np.ndarray, actions: np.ndarray, reader, config: BCCon
     return np.concatenate(x), y
 
 
-def train_bc(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig = BCConfig(),
-             task_config: TaskConfig = TaskConfig(), extra=None, init: nn.Module | None = None,
-             iterations: int | None = None) -> tuple[nn.Module, dict]:
+def train_bc(
+    points: np.ndarray,
+    actions: np.ndarray,
+    reader,
+    config: BCConfig = BCConfig(),
+    task_config: TaskConfig = TaskConfig(),
+    extra=None,
+    init: nn.Module | None = None,
+    iterations: int | None = None,
+) -> tuple[nn.Module, dict]:
     """Fit a network to the sampled policy; returns it and fit statistics.
 
     Fit error is reported on the sample points themselves: the RMS action error (units)
@@ -82,16 +88,24 @@ def train_bc(points: np.ndarray, actions: np.ndarray, reader, config: BCConfig =
     tuner = ThreadTuner.for_config(config.threads)
     try:  # numpy's BLAS on one: L-BFGS-B's small vector ops only lose to thread start-up
         with threadpool_limits(limits=1, user_api="blas"):
-            net, stats = _train(points, actions, reader, config, task_config, tuner, extra, init,
-                                iterations)
+            net, stats = _train(points, actions, reader, config, task_config, tuner, extra, init, iterations)
         stats["threads"] = tuner.chosen or [tuner.best]
         return net, stats
     finally:
         torch.set_num_threads(threads)
 
 
-def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig, tuner: ThreadTuner,
-           extra=None, init=None, iterations=None):
+def _train(
+    points,
+    actions,
+    reader,
+    config: BCConfig,
+    task_config: TaskConfig,
+    tuner: ThreadTuner,
+    extra=None,
+    init=None,
+    iterations=None,
+):
     net = make_network(config, task_config, phase=getattr(reader, "pmap", None) is not None)
     if init is not None:
         net.load_state_dict(init.state_dict())
@@ -104,7 +118,7 @@ def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig, t
     def objective():
         loss = ((net.head(F) - Y) ** 2).sum(-1).mean()
         if config.optimizer == "lbfgs" and config.weight_decay:
-            loss = loss + config.weight_decay * sum((p ** 2).sum() for p in params)
+            loss = loss + config.weight_decay * sum((p**2).sum() for p in params)
         return loss
 
     n_iter = fit_iterations(config) if iterations is None else iterations
@@ -127,11 +141,14 @@ def _train(points, actions, reader, config: BCConfig, task_config: TaskConfig, t
     pred = predict(net, x[: len(points)], task_config)
     err = pred - actions
     cos = (pred * actions).sum(1) / np.maximum(np.linalg.norm(pred, axis=1) * np.linalg.norm(actions, axis=1), 1e-9)
-    stats = {"style": config.style, "params": int(sum(p.numel() for p in net.parameters())),
-             "iterations": int(n_iter),
-             "final_loss": float(loss.item()),
-             "rms_error": float(np.sqrt((err ** 2).sum(1).mean())),
-             "mean_angle_error_deg": float(np.degrees(np.arccos(np.clip(cos, -1, 1))).mean())}
+    stats = {
+        "style": config.style,
+        "params": int(sum(p.numel() for p in net.parameters())),
+        "iterations": int(n_iter),
+        "final_loss": float(loss.item()),
+        "rms_error": float(np.sqrt((err**2).sum(1).mean())),
+        "mean_angle_error_deg": float(np.degrees(np.arccos(np.clip(cos, -1, 1))).mean()),
+    }
     return net, stats
 
 
@@ -164,8 +181,13 @@ def _fit_lbfgs(params: list, objective, iterations: int, tuner: ThreadTuner) -> 
         return float(loss.detach()), np.concatenate([g.reshape(-1).double().numpy() for g in grads])
 
     v0 = np.concatenate([p.detach().reshape(-1).double().numpy() for p in params])
-    res = minimize(value_and_grad, v0, jac=True, method="L-BFGS-B",
-                   options={"maxiter": iterations, "maxcor": 20, "ftol": 0.0, "gtol": 0.0})
+    res = minimize(
+        value_and_grad,
+        v0,
+        jac=True,
+        method="L-BFGS-B",
+        options={"maxiter": iterations, "maxcor": 20, "ftol": 0.0, "gtol": 0.0},
+    )
     load(res.x)
     with torch.no_grad():
         return objective()
@@ -245,11 +267,11 @@ class PhaseNetPolicy:
     def __init__(self, net: nn.Module, pmap, task_config: TaskConfig, length: float = 0.0):
         self.net, self.pmap, self.task_config, self.length = net, pmap, task_config, length
 
-    def act(self, phase: np.ndarray, pos: np.ndarray, prev: np.ndarray | None,
-            walked: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def act(
+        self, phase: np.ndarray, pos: np.ndarray, prev: np.ndarray | None, walked: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         new, _, walked = self.pmap.track(phase, pos, prev, walked)
-        x = np.column_stack([np.asarray(pos, dtype=np.float64).reshape(-1, 2),
-                             phase_feature(new, self.pmap.n_stages)])
+        x = np.column_stack([np.asarray(pos, dtype=np.float64).reshape(-1, 2), phase_feature(new, self.pmap.n_stages)])
         a = predict(self.net, x, self.task_config)
         if self.length > 0:
             n = np.linalg.norm(a, axis=1, keepdims=True)
@@ -288,8 +310,10 @@ def load_network(path: str | Path, task_config: TaskConfig) -> tuple[nn.Module, 
     path = Path(path)
     meta = Path(str(path) + ".json")
     if not path.exists() or not meta.exists():
-        raise RunFolderError(f"{path}: missing network weights or its .json config "
-                             f"(a `kgrl train` run folder holds bc_<style>.pt and .pt.json)")
+        raise RunFolderError(
+            f"{path}: missing network weights or its .json config "
+            f"(a `kgrl train` run folder holds bc_<style>.pt and .pt.json)"
+        )
     try:
         d = read_json(meta)
         phase = isinstance(d, dict) and d.pop("input", "position") == "position+phase"
@@ -300,19 +324,33 @@ def load_network(path: str | Path, task_config: TaskConfig) -> tuple[nn.Module, 
     try:
         state = torch.load(path, weights_only=True, map_location="cpu")
     except Exception as exc:  # UnpicklingError, RuntimeError, EOFError, zip errors, ...
-        raise RunFolderError(f"{path}: not readable torch weights ({type(exc).__name__}: "
-                             f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+        raise RunFolderError(
+            f"{path}: not readable torch weights ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})"
+        ) from None
     if not isinstance(state, dict):
         raise RunFolderError(f"{path}: expected a state_dict, got {type(state).__name__}")
     try:
         net.load_state_dict(state)
     except (RuntimeError, ValueError, TypeError) as exc:
-        raise RunFolderError(f"{path}: weights do not fit a {cfg.style} network "
-                             f"({str(exc).splitlines()[0]})") from None
+        raise RunFolderError(f"{path}: weights do not fit a {cfg.style} network ({str(exc).splitlines()[0]})") from None
     net.eval()
     return net, cfg
 
 
-__all__ = ["BCConfig", "MLPPolicy", "FourierPolicy", "RBFPolicy", "STYLES", "make_network",
-           "train_bc", "predict", "as_policy", "save_network", "load_network", "training_data",
-           "PhaseNetPolicy", "PhaseFourierPolicy", "fit_iterations"]
+__all__ = [
+    "BCConfig",
+    "MLPPolicy",
+    "FourierPolicy",
+    "RBFPolicy",
+    "STYLES",
+    "make_network",
+    "train_bc",
+    "predict",
+    "as_policy",
+    "save_network",
+    "load_network",
+    "training_data",
+    "PhaseNetPolicy",
+    "PhaseFourierPolicy",
+    "fit_iterations",
+]

@@ -11,8 +11,7 @@ from kgrl.errors import ConfigError
 
 STYLE_NAMES = ("mlp", "fourier", "rbf")
 """The network styles of :mod:`kgrl.learn.bc`."""
-REPAIR_FIELDS = ("repair_follow", "repair_gap", "repair_radius", "repair_iterations", "repair_start",
-                 "repair_keep")
+REPAIR_FIELDS = ("repair_follow", "repair_gap", "repair_radius", "repair_iterations", "repair_start", "repair_keep")
 """Read only when ``repair_rounds`` > 0 (given otherwise, they are refused)."""
 REPAIR_KEEP = ("mean", "worse")
 """The rules of :attr:`BCConfig.repair_keep`."""
@@ -102,26 +101,37 @@ class BCConfig:
         if self.style not in STYLE_NAMES:
             raise ConfigError(f"style must be one of {sorted(STYLE_NAMES)}, got {self.style!r}", field="style")
         if self.optimizer not in ("lbfgs", "adam"):
-            raise ConfigError(f"optimizer must be 'lbfgs' or 'adam', got {self.optimizer!r}",
-                              field="optimizer")
-        require(self, "at_least_one", "hidden", "fourier_hidden", "phase_hidden", "n_phase", "n_anchor", "n_freq", "epochs", "mlp_epochs")
+            raise ConfigError(f"optimizer must be 'lbfgs' or 'adam', got {self.optimizer!r}", field="optimizer")
+        require(
+            self,
+            "at_least_one",
+            "hidden",
+            "fourier_hidden",
+            "phase_hidden",
+            "n_phase",
+            "n_anchor",
+            "n_freq",
+            "epochs",
+            "mlp_epochs",
+        )
         require(self, "positive", "lr")
-        require(self, "non_negative", "weight_decay", "augment", "jitter", "seed", "threads",
-                "repair_rounds")
+        require(self, "non_negative", "weight_decay", "augment", "jitter", "seed", "threads", "repair_rounds")
         require(self, "at_least_one", "repair_iterations")
         require(self, "fraction", "repair_follow")
         require(self, "positive", "repair_radius")
         require(self, "non_negative", "repair_gap")
         if self.repair_keep not in REPAIR_KEEP:
-            raise ConfigError(f"repair_keep must be one of {REPAIR_KEEP}, got {self.repair_keep!r}",
-                              field="repair_keep")
+            raise ConfigError(
+                f"repair_keep must be one of {REPAIR_KEEP}, got {self.repair_keep!r}", field="repair_keep"
+            )
         if self.repair_keep != "mean" and not self.repair_start:
-            raise ConfigError("repair_keep is read with repair_start only (two drawings a fit), "
-                              "and repair_start is off", field="repair_keep")
+            raise ConfigError(
+                "repair_keep is read with repair_start only (two drawings a fit), and repair_start is off",
+                field="repair_keep",
+            )
         changed = [f for f, d in defaults(BCConfig, REPAIR_FIELDS).items() if getattr(self, f) != d]
         if changed and self.repair_rounds == 0:
-            raise ConfigError(f"{changed[0]} is read by the refits only, and repair_rounds is 0",
-                              field=changed[0])
+            raise ConfigError(f"{changed[0]} is read by the refits only, and repair_rounds is 0", field=changed[0])
         if self.n_centres < 2:
             raise ConfigError(f"n_centres must be >= 2, got {self.n_centres}", field="n_centres")
 

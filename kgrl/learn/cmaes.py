@@ -48,8 +48,7 @@ class CMAConfig:
             raise ConfigError(f"popsize must be >= 2, got {self.popsize}", field="popsize")
 
 
-def trajectory_paths(promp, weights: np.ndarray, start: np.ndarray, step: float,
-                     n_steps: int) -> np.ndarray:
+def trajectory_paths(promp, weights: np.ndarray, start: np.ndarray, step: float, n_steps: int) -> np.ndarray:
     """Episodes ``(n, n_steps + 1, 2)`` drawn along the mean trajectories of ``weights
     (n, n_dims, n_basis)``: shifted to ``start``, resampled every ``step`` units (a curve
     shorter than the episode is held at its end)."""
@@ -81,9 +80,9 @@ def run_cmaes(task, know, config: CMAConfig = CMAConfig(), log=None) -> dict:
 
     promp = know.promp
     shape = promp.mu_w.shape
-    es = cma.CMAEvolutionStrategy(promp.mu_w.ravel(), config.sigma0,
-                                  {"popsize": config.popsize, "seed": config.seed + 1,
-                                   "verbose": -9})
+    es = cma.CMAEvolutionStrategy(
+        promp.mu_w.ravel(), config.sigma0, {"popsize": config.popsize, "seed": config.seed + 1, "verbose": -9}
+    )
     step, T = task.config.max_step, task.config.episode_steps
     history, env_steps = [], 0
     t0 = time.perf_counter()
@@ -98,14 +97,20 @@ def run_cmaes(task, know, config: CMAConfig = CMAConfig(), log=None) -> dict:
         i = int(np.argmax(r))
         if r[i] > best_r:
             best_r, best_w = float(r[i]), xs[i].reshape(shape)
-        history.append({"generation": g + 1, "env_steps": env_steps, "best_return": best_r,
-                        "mean_return": float(r.mean())})
+        history.append(
+            {"generation": g + 1, "env_steps": env_steps, "best_return": best_r, "mean_return": float(r.mean())}
+        )
     best_path = trajectory_paths(promp, best_w[None], know.start, step, T)[0]
     metrics = stroke_metrics(task, best_path)
-    return {"config": asdict(config), "initial_return": float(init), "history": history,
-            "final": {"start_return": best_r, **metrics, "env_steps": env_steps},
-            "best_path": best_path, "best_weights": best_w,
-            "wall_time_s": time.perf_counter() - t0}
+    return {
+        "config": asdict(config),
+        "initial_return": float(init),
+        "history": history,
+        "final": {"start_return": best_r, **metrics, "env_steps": env_steps},
+        "best_path": best_path,
+        "best_weights": best_w,
+        "wall_time_s": time.perf_counter() - t0,
+    }
 
 
 __all__ = ["CMAConfig", "run_cmaes", "trajectory_paths", "episode_returns"]

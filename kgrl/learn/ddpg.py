@@ -79,8 +79,17 @@ class DDPGConfig:
     def __post_init__(self) -> None:
         if self.mode not in ("naive", "guided"):
             raise ConfigError(f"mode must be 'naive' or 'guided', got {self.mode!r}")
-        require(self, "non_negative", "steps", "eval_every", "warmup_steps", "actor_lr",
-                "learning_starts", "seed", "noise_sigma")
+        require(
+            self,
+            "non_negative",
+            "steps",
+            "eval_every",
+            "warmup_steps",
+            "actor_lr",
+            "learning_starts",
+            "seed",
+            "noise_sigma",
+        )
         require(self, "positive", "learning_rate", "reward_scale")
         require(self, "at_least_one", "buffer_size", "batch_size", "hidden", "critic_hidden")
         require(self, "fraction", "tau", "gamma")
@@ -94,8 +103,7 @@ class DDPGConfig:
         return self.eval_every or (100 if self.mode == "naive" else 50)
 
 
-def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False,
-              cone: ConeConfig = ConeConfig()):
+def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False, cone: ConeConfig = ConeConfig()):
     """An SB3 DDPG whose exploration is optionally projected into a cone.
 
     ``cone_fn(positions (n, 2)) -> a_know (n, 2)`` (units) enables the projection into the
@@ -155,14 +163,24 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False,
     # default, to the bit, ~5 % faster here
     kwargs = {} if reference else dict(optimizer_kwargs=dict(foreach=True))
     model = ConeDDPG(
-        "MlpPolicy" if reference else Policy, env, learning_rate=config.learning_rate,
+        "MlpPolicy" if reference else Policy,
+        env,
+        learning_rate=config.learning_rate,
         buffer_size=config.buffer_size,
         learning_starts=config.learning_starts if config.mode == "naive" else 0,
-        batch_size=config.batch_size, tau=config.tau, gamma=config.gamma, action_noise=noise,
-        policy_kwargs=dict(net_arch=dict(pi=[config.hidden, config.hidden],
-                                         qf=[config.critic_hidden, config.critic_hidden]),
-                           activation_fn=nn.Tanh, **kwargs),
-        seed=config.seed, device="cpu", verbose=0)
+        batch_size=config.batch_size,
+        tau=config.tau,
+        gamma=config.gamma,
+        action_noise=noise,
+        policy_kwargs=dict(
+            net_arch=dict(pi=[config.hidden, config.hidden], qf=[config.critic_hidden, config.critic_hidden]),
+            activation_fn=nn.Tanh,
+            **kwargs,
+        ),
+        seed=config.seed,
+        device="cpu",
+        verbose=0,
+    )
     # a logger that writes nothing: SB3's default makes an empty /tmp/SB3-<time> folder per run
     model.set_logger(Logger(folder=None, output_formats=[]))
     return model
@@ -171,7 +189,7 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False,
 def warm_up_critic(model, steps: int) -> None:
     """``steps`` environment steps in which only the critic (and its target) learn; the actor
     and the actor's target stay exactly as they are (experiment 3's warm-up)."""
-    model.critic_only, model.policy_delay = True, 10 ** 12  # the actor update never comes
+    model.critic_only, model.policy_delay = True, 10**12  # the actor update never comes
     try:
         model.learn(steps, progress_bar=False, reset_num_timesteps=model.num_timesteps == 0)
     finally:
@@ -209,23 +227,31 @@ def scaled_env(task):
 
     env = gym.wrappers.TimeLimit(FlowerDrawEnv(task=task), task.config.episode_steps)
     box = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
-    return gym.wrappers.TransformObservation(
-        env, lambda o: scale_obs(o, task.config).astype(np.float32), box)
+    return gym.wrappers.TransformObservation(env, lambda o: scale_obs(o, task.config).astype(np.float32), box)
 
 
 def actor_policy(model, task_config):
     """``policy(pos (n, 2)) -> actions (n, 2)`` in units, from the deterministic actor."""
+
     def policy(pos):
         x = torch.as_tensor(scale_obs(pos, task_config), dtype=torch.float32)
         with torch.no_grad():
             a = model.actor(x).numpy()
         return a.astype(np.float64) * task_config.max_step
+
     return policy
 
 
-def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig(),
-             bc_net=None, progress: bool = False, keep_sets=(3, 20, 50, 100),
-             cone: ConeConfig = ConeConfig()) -> dict:
+def run_ddpg(
+    task,
+    know,
+    config: DDPGConfig,
+    eval_cfg: EvalConfig = EvalConfig(),
+    bc_net=None,
+    progress: bool = False,
+    keep_sets=(3, 20, 50, 100),
+    cone: ConeConfig = ConeConfig(),
+) -> dict:
     """Train and evaluate; returns ``history`` (one entry per recorded set), the 600 paths of
     the sets in ``keep_sets`` (1-based set indices) and timings."""
     import gymnasium as gym
@@ -242,7 +268,7 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
         if bc_net is None:
             raise ConfigError("guided DDPG needs experiment 5's cloned knowledge network (style mlp)")
         rng = np.random.default_rng(config.seed)
-        cone_fn = lambda pos: unit(know.knowledge_action(pos, rng))  # noqa: E731
+        cone_fn = lambda pos: unit(know.knowledge_action(pos, rng))
     model = make_ddpg(env, config, cone_fn, cone=cone)
     if bc_net is not None:
         load_bc_into_actor(model, bc_net)
@@ -261,10 +287,8 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
             if n > 0 and n % config.every == 0:
                 keep = (len(history) + 1) in keep_sets
                 last = n + config.every > config.total_steps  # the final set: the full protocol
-                ev = evaluate_policy(task, policy, know.start, eval_cfg if last else curve_cfg,
-                                     keep_paths=keep)
-                history.append({"set": len(history) + 1, "step": n,
-                                **public(ev)})
+                ev = evaluate_policy(task, policy, know.start, eval_cfg if last else curve_cfg, keep_paths=keep)
+                history.append({"set": len(history) + 1, "step": n, **public(ev)})
                 if keep:
                     kept[len(history)] = (ev["_paths"], ev["_start_path"])
             return True
@@ -277,13 +301,27 @@ def run_ddpg(task, know, config: DDPGConfig, eval_cfg: EvalConfig = EvalConfig()
     if config.mode == "guided" and config.warmup_steps > 0:
         warm_up_critic(model, config.warmup_steps)
         offset = config.warmup_steps
-    model.learn(config.total_steps, callback=Evaluate(offset), reset_num_timesteps=False,
-                progress_bar=progress)
+    model.learn(config.total_steps, callback=Evaluate(offset), reset_num_timesteps=False, progress_bar=progress)
     wall = time.perf_counter() - t0
-    return {"config": asdict(config), "initial": initial, "history": history,
-            "final": history[-1] if history else initial, "wall_time_s": wall, "model": model,
-            "policy": policy, "kept_paths": kept}
+    return {
+        "config": asdict(config),
+        "initial": initial,
+        "history": history,
+        "final": history[-1] if history else initial,
+        "wall_time_s": wall,
+        "model": model,
+        "policy": policy,
+        "kept_paths": kept,
+    }
 
 
-__all__ = ["DDPGConfig", "make_ddpg", "warm_up_critic", "load_bc_into_actor", "actor_policy", "run_ddpg",
-           "scaled_env", "scale_obs"]
+__all__ = [
+    "DDPGConfig",
+    "make_ddpg",
+    "warm_up_critic",
+    "load_bc_into_actor",
+    "actor_policy",
+    "run_ddpg",
+    "scaled_env",
+    "scale_obs",
+]

@@ -20,9 +20,39 @@ from kgrl.task import kernels as core_kernels
 numba = core_kernels.numba
 
 
-def _explore(start, stride, q, first, field, nearest, res, lnx, lny, stage, s0, terminal, gpow, window,
-             n_stages, cyclic, guided, max_steps, bound, hx, hy, cell, nx, ny, k, ids, rewards,
-             visited, G, tau, hit):
+def _explore(
+    start,
+    stride,
+    q,
+    first,
+    field,
+    nearest,
+    res,
+    lnx,
+    lny,
+    stage,
+    s0,
+    terminal,
+    gpow,
+    window,
+    n_stages,
+    cyclic,
+    guided,
+    max_steps,
+    bound,
+    hx,
+    hy,
+    cell,
+    nx,
+    ny,
+    k,
+    ids,
+    rewards,
+    visited,
+    G,
+    tau,
+    hit,
+):
     r"""Run the rollouts ``start, start + stride, …``; fills ``G`` (discounted rewards, eq.
     10's sum), ``tau``, ``hit`` (guided: the sample point of the later stage reached) and
     returns the pen-steps taken. Rollouts share nothing (each pen has its own row of the
@@ -44,8 +74,7 @@ def _explore(start, stride, q, first, field, nearest, res, lnx, lny, stage, s0, 
             else:  # PolicyReader.cell_of, then the field's action
                 c = min(np.int64(q[1, p] / res), lny - 1) * lnx + min(np.int64(q[0, p] / res), lnx - 1)
                 ax, ay = field[c, 0], field[c, 1]
-            r = core_kernels._pen(q, p, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards,
-                                  visited, tx, ty, bx, by)
+            r = core_kernels._pen(q, p, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by)
             G[p] += gpow[t] * r
             steps += 1
             if guided:
@@ -75,7 +104,7 @@ def _combine(w, idx, actions, length, out):
             x = x + w[c, j] * actions[idx[c, j], 0]
             y = y + w[c, j] * actions[idx[c, j], 1]
         if length > 0:
-            n = np.sqrt(x ** 2 + y ** 2)
+            n = np.sqrt(x**2 + y**2)
             if n > 1e-12:
                 f = length / n
                 x, y = x * f, y * f
@@ -87,9 +116,29 @@ combine = numba.njit(cache=core_kernels.CACHE, error_model="numpy", nogil=True)(
 """Compiled :func:`_combine` (None without numba)."""
 
 
-
-def _track(phase, walked, x, y, px, py, res, lnx, lny, ent, ent_stage, ent_dist, far_stage,
-           n_stages, cyclic, ahead, back, ent_dir, heading, stage_len, travel):
+def _track(
+    phase,
+    walked,
+    x,
+    y,
+    px,
+    py,
+    res,
+    lnx,
+    lny,
+    ent,
+    ent_stage,
+    ent_dist,
+    far_stage,
+    n_stages,
+    cyclic,
+    ahead,
+    back,
+    ent_dir,
+    heading,
+    stage_len,
+    travel,
+):
     """:meth:`kgrl.knowledge.phase.PhaseMap.track` for one pen at ``(x, y)`` that was at
     ``(px, py)`` and had drawn ``walked`` units in its phase: ``(phase', row, walked')`` — the
     same comparisons in the same order (first minimum of ``d + heading·against +
@@ -129,10 +178,48 @@ def _track(phase, walked, x, y, px, py, res, lnx, lny, ent, ent_stage, ent_dist,
     return new, row, (walked + mn if new == phase else 0.0)
 
 
-def _explore_phase(start, stride, q, first, field, nearest, res, lnx, lny, ent, ent_stage, ent_dist,
-                   far_stage, n_stages, cyclic, ahead, back, ent_dir, heading, stage_len, travel,
-                   s0, w0, terminal, gpow, window,
-                   max_steps, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, G, tau, hit):
+def _explore_phase(
+    start,
+    stride,
+    q,
+    first,
+    field,
+    nearest,
+    res,
+    lnx,
+    lny,
+    ent,
+    ent_stage,
+    ent_dist,
+    far_stage,
+    n_stages,
+    cyclic,
+    ahead,
+    back,
+    ent_dir,
+    heading,
+    stage_len,
+    travel,
+    s0,
+    w0,
+    terminal,
+    gpow,
+    window,
+    max_steps,
+    bound,
+    hx,
+    hy,
+    cell,
+    nx,
+    ny,
+    k,
+    ids,
+    rewards,
+    visited,
+    G,
+    tau,
+    hit,
+):
     r""":func:`_explore` over the memory state: each rollout starts with its state's phase
     ``s0`` (and ``w0`` units of it drawn); after every move the tracker (:func:`_track`) gives
     the pen its phase and the row it reads next; the rollout succeeds when the phase is
@@ -150,13 +237,32 @@ def _explore_phase(start, stride, q, first, field, nearest, res, lnx, lny, ent, 
             else:
                 ax, ay = field[row, 0], field[row, 1]
             px, py = q[0, p], q[1, p]
-            r = core_kernels._pen(q, p, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards,
-                                  visited, tx, ty, bx, by)
+            r = core_kernels._pen(q, p, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by)
             G[p] += gpow[t] * r
             steps += 1
-            ph, row, w = track(ph, w, q[0, p], q[1, p], px, py, res, lnx, lny, ent, ent_stage,
-                               ent_dist, far_stage, n_stages, cyclic, ahead, back, ent_dir,
-                               heading, stage_len, travel)
+            ph, row, w = track(
+                ph,
+                w,
+                q[0, p],
+                q[1, p],
+                px,
+                py,
+                res,
+                lnx,
+                lny,
+                ent,
+                ent_stage,
+                ent_dist,
+                far_stage,
+                n_stages,
+                cyclic,
+                ahead,
+                back,
+                ent_dir,
+                heading,
+                stage_len,
+                travel,
+            )
             d = ph - s0[p]
             ahead_s = d % n_stages if cyclic else d
             if ahead_s >= 1 and ahead_s <= window and not terminal[p]:
@@ -165,10 +271,43 @@ def _explore_phase(start, stride, q, first, field, nearest, res, lnx, lny, ent, 
     return steps
 
 
-def _rollout_phase(q, field, res, lnx, lny, ent, ent_stage, ent_dist, far_stage, n_stages,
-                   cyclic, ahead, back, ent_dir, heading, stage_len, travel, phase0, walked0,
-                   steps, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, rew, paths,
-                   phases, walked, record):
+def _rollout_phase(
+    q,
+    field,
+    res,
+    lnx,
+    lny,
+    ent,
+    ent_stage,
+    ent_dist,
+    far_stage,
+    n_stages,
+    cyclic,
+    ahead,
+    back,
+    ent_dir,
+    heading,
+    stage_len,
+    travel,
+    phase0,
+    walked0,
+    steps,
+    bound,
+    hx,
+    hy,
+    cell,
+    nx,
+    ny,
+    k,
+    ids,
+    rewards,
+    visited,
+    rew,
+    paths,
+    phases,
+    walked,
+    record,
+):
     """Whole drawings of a phase policy: at each step the tracker updates the pen's phase at
     its position (and its last move) and the pen takes its row's action
     (:class:`kgrl.learn.reader.Tracked`); ``walked`` gets each pen's travel at the end."""
@@ -180,13 +319,51 @@ def _rollout_phase(q, field, res, lnx, lny, ent, ent_stage, ent_dist, far_stage,
         if record:
             paths[p, 0, 0], paths[p, 0, 1] = q[0, p], q[1, p]
         for t in range(steps):
-            ph, row, w = track(ph, w, q[0, p], q[1, p], px, py, res, lnx, lny, ent, ent_stage,
-                               ent_dist, far_stage, n_stages, cyclic, ahead, back, ent_dir,
-                               heading, stage_len, travel)
+            ph, row, w = track(
+                ph,
+                w,
+                q[0, p],
+                q[1, p],
+                px,
+                py,
+                res,
+                lnx,
+                lny,
+                ent,
+                ent_stage,
+                ent_dist,
+                far_stage,
+                n_stages,
+                cyclic,
+                ahead,
+                back,
+                ent_dir,
+                heading,
+                stage_len,
+                travel,
+            )
             px, py = q[0, p], q[1, p]
             phases[p, t] = ph
-            rew[p, t] = core_kernels._pen(q, p, field[row, 0], field[row, 1], bound, hx, hy, cell,
-                                          nx, ny, k, ids, rewards, visited, tx, ty, bx, by)
+            rew[p, t] = core_kernels._pen(
+                q,
+                p,
+                field[row, 0],
+                field[row, 1],
+                bound,
+                hx,
+                hy,
+                cell,
+                nx,
+                ny,
+                k,
+                ids,
+                rewards,
+                visited,
+                tx,
+                ty,
+                bx,
+                by,
+            )
             if record:
                 paths[p, t + 1, 0], paths[p, t + 1, 1] = q[0, p], q[1, p]
         walked[p] = w

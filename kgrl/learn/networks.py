@@ -56,8 +56,9 @@ class _Scaled(nn.Module):
 class MLPPolicy(_Scaled):
     def __init__(self, width: float, height: float, hidden: int = 128):
         super().__init__(width, height)
-        self.net = nn.Sequential(nn.Linear(2, hidden), nn.Tanh(), nn.Linear(hidden, hidden),
-                                 nn.Tanh(), nn.Linear(hidden, 2), nn.Tanh())
+        self.net = nn.Sequential(
+            nn.Linear(2, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, 2), nn.Tanh()
+        )
 
 
 class FourierPolicy(_Scaled):
@@ -67,8 +68,7 @@ class FourierPolicy(_Scaled):
     :math:`[\sin \pi m \varphi, \cos \pi m \varphi]_{m=1..n_{phase}}` (half a period over the
     stroke, so its start and end differ)."""
 
-    def __init__(self, width: float, height: float, hidden: int = 64, n_freq: int = 8,
-                 n_phase: int = 0):
+    def __init__(self, width: float, height: float, hidden: int = 64, n_freq: int = 8, n_phase: int = 0):
         super().__init__(width, height)
         f = torch.arange(n_freq, dtype=torch.float32) * 0.5 + 0.25  # cycles per half-canvas
         bx, by = torch.meshgrid(f, f, indexing="ij")
@@ -77,8 +77,9 @@ class FourierPolicy(_Scaled):
         self.register_buffer("B", B)
         self.register_buffer("m", torch.arange(1, n_phase + 1, dtype=torch.float32))
         self.n_phase = n_phase
-        self.net = nn.Sequential(nn.Linear(2 * len(B) + 2 * n_phase, hidden), nn.ReLU(),
-                                 nn.Linear(hidden, 2), nn.Tanh())
+        self.net = nn.Sequential(
+            nn.Linear(2 * len(B) + 2 * n_phase, hidden), nn.ReLU(), nn.Linear(hidden, 2), nn.Tanh()
+        )
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         z = 2 * torch.pi * self.scale(x[..., :2]) @ self.B.T / 2
@@ -101,8 +102,9 @@ class PhaseFourierPolicy(FourierPolicy):
     position gives each its own action; an additive phase input alone blends them, and the
     cloned drawing then takes the wrong branch at crossings."""
 
-    def __init__(self, width: float, height: float, hidden: int = 64, n_freq: int = 8,
-                 n_phase: int = 8, n_anchor: int = 24):
+    def __init__(
+        self, width: float, height: float, hidden: int = 64, n_freq: int = 8, n_phase: int = 8, n_anchor: int = 24
+    ):
         super().__init__(width, height, hidden, n_freq, n_phase)
         self.n_anchor = n_anchor
         self.net = nn.Sequential(nn.Linear(2 * len(self.B) + 2 * n_phase, hidden), nn.ReLU())
@@ -115,7 +117,7 @@ class PhaseFourierPolicy(FourierPolicy):
         return torch.cat([super().features(x), hat], dim=-1)
 
     def head(self, f) -> torch.Tensor:
-        feat, hat = f if isinstance(f, tuple) else (f[..., : -self.n_anchor], f[..., -self.n_anchor:])
+        feat, hat = f if isinstance(f, tuple) else (f[..., : -self.n_anchor], f[..., -self.n_anchor :])
         z = self.net(feat)
         per = self.out(z).view(*z.shape[:-1], self.n_anchor, 2)
         return torch.tanh((hat[..., None] * per).sum(-2))
@@ -124,7 +126,7 @@ class PhaseFourierPolicy(FourierPolicy):
         """``(features, hat weights)``, each contiguous: a fit's hundreds of loss calls then
         skip reading a column slice of ``f`` (README, "The phase network's fit input in two
         pieces"; the results equal to the bit, tested)."""
-        return f[..., : -self.n_anchor].contiguous(), f[..., -self.n_anchor:].contiguous()
+        return f[..., : -self.n_anchor].contiguous(), f[..., -self.n_anchor :].contiguous()
 
 
 class RBFPolicy(_Scaled):
@@ -156,14 +158,15 @@ def make_network(config: BCConfig, task_config: TaskConfig, phase: bool = False)
     torch.manual_seed(config.seed)
     w, h = task_config.width, task_config.height
     if phase and config.style != "fourier":
-        raise ConfigError(f"the phase state is cloned into the fourier style only, not "
-                          f"{config.style!r} (--bc-styles fourier)", field="style")
+        raise ConfigError(
+            f"the phase state is cloned into the fourier style only, not {config.style!r} (--bc-styles fourier)",
+            field="style",
+        )
     if config.style == "mlp":
         return MLPPolicy(w, h, config.hidden)
     if config.style == "fourier":
         if phase:
-            return PhaseFourierPolicy(w, h, config.phase_hidden, config.n_freq, config.n_phase,
-                                      config.n_anchor)
+            return PhaseFourierPolicy(w, h, config.phase_hidden, config.n_freq, config.n_phase, config.n_anchor)
         return FourierPolicy(w, h, config.fourier_hidden, config.n_freq)
     return RBFPolicy(w, h, config.n_centres)
 

@@ -27,8 +27,9 @@ class PolicyReader:
         nearest: ``(n_cells,)`` int, the single nearest sample point (for stage lookups).
     """
 
-    def __init__(self, points: np.ndarray, task_config: TaskConfig, k: int = 4,
-                 resolution: float = 2.0, power: float = 1.0):
+    def __init__(
+        self, points: np.ndarray, task_config: TaskConfig, k: int = 4, resolution: float = 2.0, power: float = 1.0
+    ):
         self.points = np.asarray(points, dtype=np.float64)
         self.k = int(min(k, len(self.points)))
         self.res = float(resolution)
@@ -85,8 +86,7 @@ class PolicyReader:
         return out
 
 
-def _field(w: np.ndarray, idx: np.ndarray, actions: np.ndarray, length: float,
-           backend: str) -> np.ndarray:
+def _field(w: np.ndarray, idx: np.ndarray, actions: np.ndarray, length: float, backend: str) -> np.ndarray:
     """``Σ_j w[r, j] · actions[idx[r, j]]`` for every row (renormalised to ``length`` > 0): the
     compiled :func:`kgrl.learn.kernels.combine` ('auto') or the numpy reference ('numpy')."""
     if backend not in ("auto", "numpy"):
@@ -114,8 +114,6 @@ class FieldPolicy:
         return self.reader.read_field(self.field, pos)
 
 
-
-
 class PhaseReader:
     r"""Reading a sampled policy over the memory state (position, phase).
 
@@ -132,8 +130,16 @@ class PhaseReader:
         nearest: ``(rows,)`` the nearest state of each row (its Q bootstraps a rollout).
     """
 
-    def __init__(self, states: np.ndarray, stage: np.ndarray, primary: np.ndarray, pmap,
-                 k: int = 4, band: int = 1, power: float = 1.0):
+    def __init__(
+        self,
+        states: np.ndarray,
+        stage: np.ndarray,
+        primary: np.ndarray,
+        pmap,
+        k: int = 4,
+        band: int = 1,
+        power: float = 1.0,
+    ):
         self.points = np.asarray(states, dtype=np.float64)
         self.stage = np.asarray(stage, dtype=np.int64)
         self.pmap, self.band = pmap, int(band)
@@ -164,14 +170,12 @@ class PhaseReader:
         self.w = w / w.sum(axis=1, keepdims=True)
         self.nearest = idx[:, 0]
 
-    def rows(self, phase: np.ndarray, pos: np.ndarray,
-             prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def rows(self, phase: np.ndarray, pos: np.ndarray, prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(phase', row)`` of pens at ``pos`` that had ``phase`` (and were at ``prev``; the
         tracker)."""
         return self.pmap.track(phase, pos, prev)
 
-    def read(self, values: np.ndarray, phase: np.ndarray, pos: np.ndarray,
-             length: float = 0.0) -> np.ndarray:
+    def read(self, values: np.ndarray, phase: np.ndarray, pos: np.ndarray, length: float = 0.0) -> np.ndarray:
         """``values (n_states, d)`` read at the tracked rows of ``(phase, pos)``."""
         _, r = self.rows(phase, pos)
         return PolicyReader._combine(self.w[r], values[self.idx[r]], length)
@@ -191,14 +195,15 @@ class PhaseFieldPolicy:
         self.reader, self.pmap = reader, reader.pmap
         self.field = np.ascontiguousarray(reader.field(actions, length))
 
-    def act(self, phase: np.ndarray, pos: np.ndarray, prev: np.ndarray | None,
-            walked: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def act(
+        self, phase: np.ndarray, pos: np.ndarray, prev: np.ndarray | None, walked: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(actions, phase', walked')`` of pens at ``pos`` that had ``phase``, were at
         ``prev`` and had drawn ``walked`` units in it (:meth:`PhaseMap.track`)."""
         new, row, walked = self.pmap.track(phase, pos, prev, walked)
         return self.field[row], new, walked
 
-    def tracked(self, phase0=None) -> "Tracked":
+    def tracked(self, phase0=None) -> Tracked:
         """A ``policy(pos)`` for pens starting with ``phase0`` (an int for all, an array per
         pen, or None: each pen's :meth:`PhaseMap.initial` phase at its first position)."""
         return Tracked(self, phase0)
@@ -269,8 +274,23 @@ class Tracked:
         walked = walked0.copy()
         q, grid = core.kernel_state()
         pm = self.pmap
-        rollout_phase(q, field, pm.res, pm.nx, pm.ny, *pm.arrays(), phase0, walked0, int(steps),
-                      *grid, rew, paths, phases, walked, record)
+        rollout_phase(
+            q,
+            field,
+            pm.res,
+            pm.nx,
+            pm.ny,
+            *pm.arrays(),
+            phase0,
+            walked0,
+            int(steps),
+            *grid,
+            rew,
+            paths,
+            phases,
+            walked,
+            record,
+        )
         self.phase = phases[:, -1].copy() if steps else phase0
         self.walked = walked
         if steps:

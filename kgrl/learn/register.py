@@ -42,7 +42,7 @@ from kgrl.config import require
 from kgrl.errors import ConfigError
 from kgrl.learn.cmaes import episode_returns
 
-MAX_GRID = 101 ** 2
+MAX_GRID = 101**2
 """Most translations the grid may hold (±200 units every 4): each is one episode, all stepped
 together (each with its one-time memory of the rewarded cells)."""
 
@@ -75,8 +75,11 @@ class RegisterConfig:
             raise ConfigError(f"popsize must be >= 2, got {self.popsize}", field="popsize")
         n = self.grid_axis_size() ** 2
         if n > MAX_GRID:
-            raise ConfigError(f"shift {self.shift:g} every grid_step {self.grid_step:g} makes {n:,} "
-                              f"translations (one episode each); at most {MAX_GRID:,}", field="shift")
+            raise ConfigError(
+                f"shift {self.shift:g} every grid_step {self.grid_step:g} makes {n:,} "
+                f"translations (one episode each); at most {MAX_GRID:,}",
+                field="shift",
+            )
 
     def grid_axis_size(self) -> int:
         """``len(grid_axis())``, counted without building it."""
@@ -109,8 +112,7 @@ def similarity(points: np.ndarray, p: np.ndarray, centre: np.ndarray) -> np.ndar
     return centre + np.exp(p[2]) * (points - centre) @ R.T + p[:2]
 
 
-def candidate_paths(curve: np.ndarray, P: np.ndarray, centre: np.ndarray, step: float,
-                    n_steps: int) -> np.ndarray:
+def candidate_paths(curve: np.ndarray, P: np.ndarray, centre: np.ndarray, step: float, n_steps: int) -> np.ndarray:
     """Episodes ``(n, n_steps + 1, 2)`` along :math:`T_p(\\text{curve})` for each row of ``P
     (n, 4)``. A similarity scales arc length by :math:`e^\\lambda`, so every candidate is the
     one curve read at arc lengths :math:`k\\,\\text{step}/e^{\\lambda}` (held at its end), then
@@ -121,12 +123,12 @@ def candidate_paths(curve: np.ndarray, P: np.ndarray, centre: np.ndarray, step: 
     pts = np.stack([np.interp(q, s, curve[:, 0]), np.interp(q, s, curve[:, 1])], axis=-1)
     c, si = np.cos(P[:, 3]), np.sin(P[:, 3])
     R = np.stack([np.stack([c, -si], -1), np.stack([si, c], -1)], -2)  # (n, 2, 2)
-    return centre + np.exp(P[:, 2])[:, None, None] * np.einsum("nij,ntj->nti", R, pts - centre) \
-        + P[:, None, :2]
+    return centre + np.exp(P[:, 2])[:, None, None] * np.einsum("nij,ntj->nti", R, pts - centre) + P[:, None, :2]
 
 
-def register_demos(task, demos: list[np.ndarray], config: RegisterConfig = RegisterConfig(),
-                   seed: int = 0) -> tuple[list[np.ndarray], dict]:
+def register_demos(
+    task, demos: list[np.ndarray], config: RegisterConfig = RegisterConfig(), seed: int = 0
+) -> tuple[list[np.ndarray], dict]:
     """The demonstrations mapped by the learned :math:`T_{p^*}`, and what was learned (module
     doc): ``params`` (tx, ty, log_scale, angle_rad), ``centre``, ``return_before`` /
     ``return_after`` (:math:`J(0)`, :math:`J(p^*)`), ``episodes``, ``env_steps``."""
@@ -152,8 +154,9 @@ def register_demos(task, demos: list[np.ndarray], config: RegisterConfig = Regis
         import cma  # after the grid: a run imports it on a thread meanwhile (kgrl.experiments.run)
 
         stds = [config.grid_step, config.grid_step, config.scale_std, np.radians(config.angle_std_deg)]
-        es = cma.CMAEvolutionStrategy(best_p, 1.0, {"popsize": config.popsize, "seed": seed + 1,
-                                                    "verbose": -9, "CMA_stds": stds})
+        es = cma.CMAEvolutionStrategy(
+            best_p, 1.0, {"popsize": config.popsize, "seed": seed + 1, "verbose": -9, "CMA_stds": stds}
+        )
         for _ in range(config.generations):
             xs = np.asarray(es.ask())
             r = returns(xs)
@@ -164,12 +167,22 @@ def register_demos(task, demos: list[np.ndarray], config: RegisterConfig = Regis
                 best_p, best_r = xs[i].copy(), float(r[i])
     size = np.array([task.config.width, task.config.height])
     out = [np.clip(similarity(np.asarray(d, float), best_p, centre), 0.0, size) for d in demos]
-    info = {"config": asdict(config), "seed": int(seed),
-            "params": {"tx": float(best_p[0]), "ty": float(best_p[1]),
-                       "log_scale": float(best_p[2]), "angle_rad": float(best_p[3])},
-            "centre": [float(v) for v in centre], "return_before": before, "return_after": best_r,
-            "episodes": int(episodes), "env_steps": int(episodes * T),
-            "wall_time_s": time.perf_counter() - t0}
+    info = {
+        "config": asdict(config),
+        "seed": int(seed),
+        "params": {
+            "tx": float(best_p[0]),
+            "ty": float(best_p[1]),
+            "log_scale": float(best_p[2]),
+            "angle_rad": float(best_p[3]),
+        },
+        "centre": [float(v) for v in centre],
+        "return_before": before,
+        "return_after": best_r,
+        "episodes": int(episodes),
+        "env_steps": int(episodes * T),
+        "wall_time_s": time.perf_counter() - t0,
+    }
     return out, info
 
 

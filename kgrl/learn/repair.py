@@ -57,8 +57,16 @@ def draw(task, policy, starts: np.ndarray, steps: int):
     return out["returns"], out["paths"], phases
 
 
-def label(reader, actions: np.ndarray, paths: np.ndarray, phases, augment: int, jitter: float,
-          rng: np.random.Generator, bounds) -> tuple[np.ndarray, np.ndarray]:
+def label(
+    reader,
+    actions: np.ndarray,
+    paths: np.ndarray,
+    phases,
+    augment: int,
+    jitter: float,
+    rng: np.random.Generator,
+    bounds,
+) -> tuple[np.ndarray, np.ndarray]:
     """The network's inputs at the states of ``paths (n, T+1, 2)`` (those it acted at: the
     first ``T``) and ``augment`` jittered copies of each, with the sampled policy's actions
     there (units, the mean length of ``actions``): ``(x (m, 2 or 3), y (m, 2))``."""
@@ -115,8 +123,7 @@ def longest_gap(path: np.ndarray, teacher: np.ndarray, radius: float) -> float:
     return round(float(longest * spacing), 6)  # points → units
 
 
-def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, task_config,
-          teacher: np.ndarray):
+def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, task_config, teacher: np.ndarray):
     """Fit ``bcfg``'s network to the sampled policy ``sampled`` (its ``points``, ``actions``
     and ``reader``), then refit it on its own drawings while they do not follow ``teacher``
     (the sampled policy's drawing, ``(T, 2)`` units, to where it lifts the pen; module doc).
@@ -146,14 +153,21 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
         env += 2 * steps
         counted = paths[: 2 if bcfg.repair_start else 1]
         shares = [follow(p, teacher, bcfg.repair_radius) for p in counted]
-        gaps = [longest_gap(p, teacher, bcfg.repair_radius) if bcfg.repair_gap > 0 else 0.0
-                for p in counted]
+        gaps = [longest_gap(p, teacher, bcfg.repair_radius) if bcfg.repair_gap > 0 else 0.0 for p in counted]
         share = min(shares)  # the rounds go on while either drawing does not follow
         score = share if bcfg.repair_keep == "worse" else float(np.mean(shares))
-        rounds.append({"round": r, "follow": shares[0], "gap": gaps[0], "return": float(ret[0]),
-                       "return_from_demos_start": float(ret[1]),
-                       **({"follow_from_demos_start": shares[1], "gap_from_demos_start": gaps[1]}
-                          if bcfg.repair_start else {})})
+        rounds.append(
+            {
+                "round": r,
+                "follow": shares[0],
+                "gap": gaps[0],
+                "return": float(ret[0]),
+                "return_from_demos_start": float(ret[1]),
+                **(
+                    {"follow_from_demos_start": shares[1], "gap_from_demos_start": gaps[1]} if bcfg.repair_start else {}
+                ),
+            }
+        )
         if best is None or (score, ret[0]) > best[0]:
             best = ((score, float(ret[0])), r, net, fit, policy, pen, {"returns": ret, "paths": paths})
         follows = share >= bcfg.repair_follow and max(gaps) <= bcfg.repair_gap  # gaps 0 with repair_gap 0
@@ -161,8 +175,9 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
             break
         x, y = label(sampled.reader, sampled.actions, paths, phases, bcfg.augment, bcfg.jitter, rng, bounds)
         extra = (x, y) if extra is None else (np.concatenate([extra[0], x]), np.concatenate([extra[1], y]))
-        net, fit = bc.train_bc(sampled.points, sampled.actions, sampled.reader, bcfg, task_config,
-                               extra=extra, init=net, iterations=iters)
+        net, fit = bc.train_bc(
+            sampled.points, sampled.actions, sampled.reader, bcfg, task_config, extra=extra, init=net, iterations=iters
+        )
         policy = make_policy(net)
         pen, n = choose_pen_down(task, policy, start, eval_cfg)
         env += n

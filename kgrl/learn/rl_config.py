@@ -23,22 +23,46 @@ STATES = ("auto", "position", "phase")
 AUTO_FIELDS = ("auto_distance",)
 """Read by the ``'auto'`` state's rule only."""
 
-PHASE_FIELDS = ("phase_radius", "phase_band", "phase_ahead", "phase_heading", "phase_back",
-                "phase_travel", "history", "history_lag", "phase_gamma1", "tip_gamma1",
-                "loop_distance", "auto_arc", "skip_delay", "rescue")
+PHASE_FIELDS = (
+    "phase_radius",
+    "phase_band",
+    "phase_ahead",
+    "phase_heading",
+    "phase_back",
+    "phase_travel",
+    "history",
+    "history_lag",
+    "phase_gamma1",
+    "tip_gamma1",
+    "loop_distance",
+    "auto_arc",
+    "skip_delay",
+    "rescue",
+)
 """The :class:`RLConfig` fields only the phase state reads (``auto_arc``: and the ``'auto'``
 state's rule, :func:`kgrl.knowledge.phase.closest_return`'s arc)."""
 
 
-KNOWLEDGE_FIELDS = ("method", "state", "auto_distance", "auto_arc", "phase_radius", "phase_band",
-                    "phase_ahead", "phase_heading", "phase_back", "phase_travel", "policy_k",
-                    "action_length", "seed")
+KNOWLEDGE_FIELDS = (
+    "method",
+    "state",
+    "auto_distance",
+    "auto_arc",
+    "phase_radius",
+    "phase_band",
+    "phase_ahead",
+    "phase_heading",
+    "phase_back",
+    "phase_travel",
+    "policy_k",
+    "action_length",
+    "seed",
+)
 """The :class:`RLConfig` fields the knowledge policy alone (experiment 5) reads: its state,
 the reading between its states and its actions' length. It runs no RL, so no other field."""
 
 
-NAIVE_UNREAD = ("curriculum_iters", "refinements", "refine_spacing", "stage_window",
-                "resample_knowledge")
+NAIVE_UNREAD = ("curriculum_iters", "refinements", "refine_spacing", "stage_window", "resample_knowledge")
 """The :class:`RLConfig` fields naive sampled RL (experiment 2) does not read: it has no
 stages, no demonstrations' start to grow from or draw from, and no knowledge action."""
 
@@ -202,34 +226,50 @@ class RLConfig:
         if self.state not in STATES:
             raise ConfigError(f"state must be one of {STATES}, got {self.state!r}", field="state")
         if self.state == "phase" and self.method == "naive":
-            raise ConfigError("state 'phase' needs the knowledge's stages; the naive learner "
-                              "has none (use state 'position')", field="state")
+            raise ConfigError(
+                "state 'phase' needs the knowledge's stages; the naive learner has none (use state 'position')",
+                field="state",
+            )
         require(self, "positive", "phase_radius", "loop_distance")
         require(self, "non_negative", "phase_heading", "phase_travel", "history_lag")
-        for fields, needs, only in ((PHASE_FIELDS, ("phase", "auto"), "the phase state"),
-                                    (AUTO_FIELDS, ("auto",), "the 'auto' state's rule")):
-            changed = [f for f, d in defaults(RLConfig, fields).items() if getattr(self, f) != d]
+        for names, needs, only in (
+            (PHASE_FIELDS, ("phase", "auto"), "the phase state"),
+            (AUTO_FIELDS, ("auto",), "the 'auto' state's rule"),
+        ):
+            changed = [f for f, d in defaults(RLConfig, names).items() if getattr(self, f) != d]
             if changed and self.state not in needs:
-                raise ConfigError(f"{changed[0]} is read by {only} only, and the state is "
-                                  f"{self.state!r}", field=changed[0])
+                raise ConfigError(
+                    f"{changed[0]} is read by {only} only, and the state is {self.state!r}", field=changed[0]
+                )
         require(self, "positive", "auto_arc")
         require(self, "non_negative", "auto_distance")
         require(self, "non_negative", "phase_band", "phase_back")
         require(self, "at_least_one", "phase_ahead")
         if self.bootstrap not in ("elapsed", "paper"):
             raise ConfigError(f"bootstrap must be 'elapsed' or 'paper', got {self.bootstrap!r}")
-        require(self, "at_least_one", "iterations", "max_steps", "library_size", "stage_window",
-                "policy_k")
-        require(self, "non_negative", "n_cone", "n_local", "r_punish", "local_angle",
-                "local_length", "action_length", "curriculum_iters", "refinements", "seed")
+        require(self, "at_least_one", "iterations", "max_steps", "library_size", "stage_window", "policy_k")
+        require(
+            self,
+            "non_negative",
+            "n_cone",
+            "n_local",
+            "r_punish",
+            "local_angle",
+            "local_length",
+            "action_length",
+            "curriculum_iters",
+            "refinements",
+            "seed",
+        )
         require(self, "positive", "refine_spacing")
         require(self, "fraction", "alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2", "phase_gamma1")
-        if (self.state == "phase" and not self.tip_gamma1
-                and self.gamma1 != defaults(RLConfig, ("gamma1",))["gamma1"]):
-            raise ConfigError("gamma1 is read by the position state and, with tip_gamma1, by "
-                              "the phase state on a stroke that does not cross itself; the "
-                              "state is 'phase' without tip_gamma1 (its γ1 is phase_gamma1)",
-                              field="gamma1")
+        if self.state == "phase" and not self.tip_gamma1 and self.gamma1 != defaults(RLConfig, ("gamma1",))["gamma1"]:
+            raise ConfigError(
+                "gamma1 is read by the position state and, with tip_gamma1, by "
+                "the phase state on a stroke that does not cross itself; the "
+                "state is 'phase' without tip_gamma1 (its γ1 is phase_gamma1)",
+                field="gamma1",
+            )
 
     @property
     def guided(self) -> bool:
@@ -255,13 +295,14 @@ class RLConfig:
         if choice["state"] == "position":
             choice["gamma1"] = self.gamma1
         elif self.tip_gamma1:
-            choice.update(loop_distance=self.loop_distance,
-                          gamma1=self.phase_gamma1 if back < self.loop_distance else self.gamma1)
+            choice.update(
+                loop_distance=self.loop_distance, gamma1=self.phase_gamma1 if back < self.loop_distance else self.gamma1
+            )
         else:
             choice["gamma1"] = self.phase_gamma1
         return choice
 
-    def resolved(self, know: Knowledge, choice: dict | None = None) -> "RLConfig":
+    def resolved(self, know: Knowledge, choice: dict | None = None) -> RLConfig:
         """This config with an ``'auto'`` state replaced by the one its rule picks for
         ``know`` (``choice``, from :meth:`state_choice`, when already made), and the options
         the picked state does not read (the rule's, and the phase's for 'position') back at
@@ -277,8 +318,7 @@ class RLConfig:
             unread = AUTO_FIELDS + (() if choice["state"] == "phase" else PHASE_FIELDS)
             cfg = replace(self, state=choice["state"], **defaults(RLConfig, unread))
         if cfg.state == "phase" and cfg.tip_gamma1:  # decided: γ1 is phase_gamma1 from here on
-            cfg = replace(cfg, phase_gamma1=choice["gamma1"], tip_gamma1=False,
-                          **defaults(RLConfig, ("gamma1",)))
+            cfg = replace(cfg, phase_gamma1=choice["gamma1"], tip_gamma1=False, **defaults(RLConfig, ("gamma1",)))
         return cfg
 
     @property
@@ -293,8 +333,7 @@ class RLConfig:
         if not self.guided:  # the naive pen has no demonstrations' start to draw from
             return frozenset()
         k = self.refinements + 1
-        return frozenset(i for i in (j * self.iterations // k for j in range(1, k))
-                         if 1 <= i < self.iterations)
+        return frozenset(i for i in (j * self.iterations // k for j in range(1, k)) if 1 <= i < self.iterations)
 
 
 def unread_by(method: str) -> tuple[str, ...]:

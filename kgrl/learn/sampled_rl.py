@@ -78,16 +78,16 @@ class SampledRL:
         iteration: completed iterations.
     """
 
-    def __init__(self, task: Task, know: Knowledge, config: RLConfig = RLConfig(),
-                 cone: ConeConfig = ConeConfig(), pmap=None):
+    def __init__(
+        self, task: Task, know: Knowledge, config: RLConfig = RLConfig(), cone: ConeConfig = ConeConfig(), pmap=None
+    ):
         """``pmap``: the phase tracker of this knowledge and config (:func:`phase_map`), when
         the caller has built it already (a run's knowledge policy has one); else built here."""
         config = config.resolved(know)
         self.task, self.know, self.cfg, self.cone = task, know, config, cone
         self.rng = np.random.default_rng(config.seed)
         if pmap is not None and config.state != "phase":
-            raise ConfigError(f"a phase tracker was given, and the state is {config.state!r}",
-                              field="state")
+            raise ConfigError(f"a phase tracker was given, and the state is {config.state!r}", field="state")
         if pmap is None and config.state == "phase":
             pmap = phase_map(know, task.config, config)
         self.pmap = pmap
@@ -95,8 +95,7 @@ class SampledRL:
         self.n_first = len(self.points)  # the knowledge's states; refinement's come after
         self.primary = np.arange(len(self.points)) < len(know.points)
         n = len(self.points)
-        self.reader = make_reader(self.points, self.stage, self.primary, self.pmap, task.config,
-                                  config)
+        self.reader = make_reader(self.points, self.stage, self.primary, self.pmap, task.config, config)
         self.a_know = know.knowledge_action(self.points, self.rng, self.stage)
         if config.guided:
             self.a = self._renorm(self.a_know)
@@ -140,20 +139,22 @@ class SampledRL:
         cfg, rng, m = self.cfg, self.rng, len(ia)
         cur = self.a[ia][:, None]
         if cfg.guided:
-            anchor = (self.know.knowledge_action(self.points[ia], rng, self.stage[ia])
-                      if cfg.resample_knowledge else self.a_know[ia])
+            anchor = (
+                self.know.knowledge_action(self.points[ia], rng, self.stage[ia])
+                if cfg.resample_knowledge
+                else self.a_know[ia]
+            )
             cone = cone_actions(anchor, cfg.n_cone, rng, self.cone)
         else:
             ang = rng.uniform(0, 2 * np.pi, (m, cfg.n_cone))
             length = rng.uniform(self.cone.abs_min, self.cone.abs_max, (m, cfg.n_cone))
             cone = length[..., None] * np.stack([np.cos(ang), np.sin(ang)], -1)
-        order = np.argsort(-self.lib_v[ia], axis=1)[:, :cfg.n_local]  # best entries first
+        order = np.argsort(-self.lib_v[ia], axis=1)[:, : cfg.n_local]  # best entries first
         parent = np.full((m, cfg.n_local), -1)
         k = min(cfg.n_local, cfg.library_size)
         filled = np.isfinite(np.take_along_axis(self.lib_v[ia], order[:, :k], 1))
         parent[:, :k] = np.where(filled, order[:, :k], -1)
-        base = np.where((parent >= 0)[..., None],
-                        self.lib_a[ia[:, None], np.maximum(parent, 0)], cur)
+        base = np.where((parent >= 0)[..., None], self.lib_a[ia[:, None], np.maximum(parent, 0)], cur)
         turn = rng.normal(0.0, cfg.local_angle, (m, cfg.n_local))
         length = np.linalg.norm(base, axis=-1) + rng.normal(0.0, cfg.local_length, (m, cfg.n_local))
         length = np.clip(length, self.cone.abs_min, self.task.config.max_step)
@@ -189,16 +190,35 @@ class SampledRL:
             steps = self._rollouts_phase(core, acts, s0, terminal, G, tau, hit)
         elif core.backend == "numba":  # the same rollouts, each run to its end in one kernel
             rd = self.reader
-            gpow = np.array([cfg.discount ** t for t in range(cfg.max_steps)])
+            gpow = np.array([cfg.discount**t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
-            steps = run_split(explore, q, np.ascontiguousarray(acts, dtype=np.float64),
-                              self.policy.field, rd.nearest, rd.res, rd.nx, rd.ny, self.stage, s0,
-                              terminal, gpow, cfg.stage_window, know.stages.n, know.stages.cyclic,
-                              cfg.guided, cfg.max_steps, *grid, G, tau, hit)
+            steps = run_split(
+                explore,
+                q,
+                np.ascontiguousarray(acts, dtype=np.float64),
+                self.policy.field,
+                rd.nearest,
+                rd.res,
+                rd.nx,
+                rd.ny,
+                self.stage,
+                s0,
+                terminal,
+                gpow,
+                cfg.stage_window,
+                know.stages.n,
+                know.stages.cyclic,
+                cfg.guided,
+                cfg.max_steps,
+                *grid,
+                G,
+                tau,
+                hit,
+            )
         for t in range(cfg.max_steps if core.backend == "numpy" and self.pmap is None else 0):
             pos = core.pos[alive]
             act = acts[alive] if t == 0 else self.policy(pos)
-            G[alive] += cfg.discount ** t * core.step(act, idx=alive)
+            G[alive] += cfg.discount**t * core.step(act, idx=alive)
             steps += len(alive)
             if not cfg.guided:
                 continue
@@ -219,9 +239,14 @@ class SampledRL:
             boot = boot * cfg.discount ** self._delay(ia, R, tau, hit)
         # an open stroke's last stage: plain discounted return, no bootstrap, no punishment
         G = np.where(ok, G + boot, np.where(terminal, G, -cfg.r_punish))
-        return {"G": G.reshape(m, R), "pen_steps": steps, "success": ok.reshape(m, R),
-                "punished": (~ok & ~terminal).reshape(m, R), "tau": tau.reshape(m, R),
-                "hit": hit.reshape(m, R)}
+        return {
+            "G": G.reshape(m, R),
+            "pen_steps": steps,
+            "success": ok.reshape(m, R),
+            "punished": (~ok & ~terminal).reshape(m, R),
+            "tau": tau.reshape(m, R),
+            "hit": hit.reshape(m, R),
+        }
 
     def _delay(self, ia: np.ndarray, R: int, tau: np.ndarray, hit: np.ndarray) -> np.ndarray:
         r"""Steps by which eq. 10 delays the later stage's Q: the rollout's :math:`\tau`, or
@@ -252,11 +277,29 @@ class SampledRL:
         field = self.policy.field
         w0 = pm.walked_at(s0, core.pos)  # a state is as far into its stage as its position
         if core.backend == "numba":
-            gpow = np.array([cfg.discount ** t for t in range(cfg.max_steps)])
+            gpow = np.array([cfg.discount**t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
-            return run_split(explore_phase, q, np.ascontiguousarray(acts, dtype=np.float64),
-                             field, rd.nearest, pm.res, pm.nx, pm.ny, *pm.arrays(), s0, w0,
-                             terminal, gpow, cfg.stage_window, cfg.max_steps, *grid, G, tau, hit)
+            return run_split(
+                explore_phase,
+                q,
+                np.ascontiguousarray(acts, dtype=np.float64),
+                field,
+                rd.nearest,
+                pm.res,
+                pm.nx,
+                pm.ny,
+                *pm.arrays(),
+                s0,
+                w0,
+                terminal,
+                gpow,
+                cfg.stage_window,
+                cfg.max_steps,
+                *grid,
+                G,
+                tau,
+                hit,
+            )
         alive = np.arange(core.n)
         phase = s0.copy()
         walked = w0
@@ -265,10 +308,9 @@ class SampledRL:
         for t in range(cfg.max_steps):
             act = acts[alive] if t == 0 else field[row[alive]]
             before = core.pos[alive].copy()
-            G[alive] += cfg.discount ** t * core.step(act, idx=alive)
+            G[alive] += cfg.discount**t * core.step(act, idx=alive)
             steps += len(alive)
-            phase[alive], row[alive], walked[alive] = pm.track(phase[alive], core.pos[alive],
-                                                               before, walked[alive])
+            phase[alive], row[alive], walked[alive] = pm.track(phase[alive], core.pos[alive], before, walked[alive])
             d = phase[alive] - s0[alive]
             ahead = d % pm.n_stages if pm.cyclic else d
             done = (ahead >= 1) & (ahead <= cfg.stage_window) & ~terminal[alive]
@@ -380,11 +422,17 @@ class SampledRL:
         self.Q[ia] = (1 - cfg.alpha_q) * self.Q[ia] + cfg.alpha_q * g_q
         self._update_library(ia, first, G, parent)
         self.iteration += 1
-        self.last_stats = {"active": int(len(ia)), "pen_steps": int(ro["pen_steps"]) + drawn,
-                           "rollouts": int(G.size), "success_rate": float(ro["success"].mean()),
-                           "mean_Q": float(self.Q[ia].mean()), "mean_G_dom": float(g_dom.mean()),
-                           "refined": added, "n_points": int(len(self.points)),
-                           "rescued": int(len(stuck))}
+        self.last_stats = {
+            "active": int(len(ia)),
+            "pen_steps": int(ro["pen_steps"]) + drawn,
+            "rollouts": int(G.size),
+            "success_rate": float(ro["success"].mean()),
+            "mean_Q": float(self.Q[ia].mean()),
+            "mean_G_dom": float(g_dom.mean()),
+            "refined": added,
+            "n_points": int(len(self.points)),
+            "rescued": int(len(stuck)),
+        }
         return self.last_stats
 
     def _update_library(self, ia, first, G, parent) -> None:
@@ -400,37 +448,56 @@ class SampledRL:
         rb, pb, cb = r[better], p[better], c[better]
         lib_a[rb, pb] = (1 - cfg.alpha_l) * lib_a[rb, pb] + cfg.alpha_l * loc_a[rb, cb]
         # merge: library ∪ {current, cone, locals of the current action}, unpunished only
-        new_a = np.concatenate([first[:, :1 + cfg.n_cone], loc_a], axis=1)
-        new_g = np.concatenate([G[:, :1 + cfg.n_cone], np.where(parent < 0, loc_g, -np.inf)], axis=1)
+        new_a = np.concatenate([first[:, : 1 + cfg.n_cone], loc_a], axis=1)
+        new_g = np.concatenate([G[:, : 1 + cfg.n_cone], np.where(parent < 0, loc_g, -np.inf)], axis=1)
         new_g = np.where(new_g > -cfg.r_punish, new_g, -np.inf)
         all_a = np.concatenate([lib_a, new_a], axis=1)
         all_v = np.concatenate([lib_v, new_g], axis=1)
-        keep = np.argsort(-all_v, axis=1, kind="stable")[:, :cfg.library_size]
+        keep = np.argsort(-all_v, axis=1, kind="stable")[:, : cfg.library_size]
         self.lib_a[ia] = np.take_along_axis(all_a, keep[..., None], 1)
         self.lib_v[ia] = np.take_along_axis(all_v, keep, 1)
 
     # -- state for resuming ----------------------------------------------------------------
     def state(self) -> dict:
         """Arrays and the RNG state needed to resume exactly where this run is."""
-        return {"arrays": {"a": self.a, "Q": self.Q, "lib_a": self.lib_a, "lib_v": self.lib_v,
-                           "a_know": self.a_know, "points": self.points, "stage": self.stage,
-                           "active_from": self.active_from},
-                "iteration": self.iteration, "rng": self.rng.bit_generator.state,
-                "config": asdict(self.cfg)}
+        return {
+            "arrays": {
+                "a": self.a,
+                "Q": self.Q,
+                "lib_a": self.lib_a,
+                "lib_v": self.lib_v,
+                "a_know": self.a_know,
+                "points": self.points,
+                "stage": self.stage,
+                "active_from": self.active_from,
+            },
+            "iteration": self.iteration,
+            "rng": self.rng.bit_generator.state,
+            "config": asdict(self.cfg),
+        }
 
     def load_state(self, arrays: dict, iteration: int, rng_state: dict) -> None:
         base = self.know.points  # the knowledge's points come first, refinement's after them
         points = arrays.get("points", base)
         n, k = len(points), len(base)
-        want = {"a": (n, 2), "Q": (n,), "lib_a": (n, *self.lib_a.shape[1:]),
-                "lib_v": (n, self.lib_v.shape[1]), "a_know": (n, 2)}
+        want = {
+            "a": (n, 2),
+            "Q": (n,),
+            "lib_a": (n, *self.lib_a.shape[1:]),
+            "lib_v": (n, self.lib_v.shape[1]),
+            "a_know": (n, 2),
+        }
         if n > k:
             want.update(stage=(n,), active_from=(n,))
-        bad = [f"{key}: {arrays[key].shape if key in arrays else 'missing'} vs {shape}"
-               for key, shape in want.items() if key not in arrays or arrays[key].shape != shape]
+        bad = [
+            f"{key}: {arrays[key].shape if key in arrays else 'missing'} vs {shape}"
+            for key, shape in want.items()
+            if key not in arrays or arrays[key].shape != shape
+        ]
         if bad or n < k or not np.array_equal(points[:k], base):
-            raise ConfigError("saved RL state does not match this knowledge/config "
-                              f"({'; '.join(bad) or 'sample points differ'})")
+            raise ConfigError(
+                f"saved RL state does not match this knowledge/config ({'; '.join(bad) or 'sample points differ'})"
+            )
         if n > k:
             self._set_points(points.copy(), arrays["stage"].copy())
             self.active_from = arrays["active_from"].copy()

@@ -23,9 +23,16 @@ from kgrl.learn.rl_config import RLConfig
 
 def phase_map(know: Knowledge, task_config, config: RLConfig):
     """The phase tracker (:func:`kgrl.knowledge.phase.build_phase_map`) of ``config``."""
-    return build_phase_map(know, task_config.width, task_config.height, config.phase_radius,
-                           config.phase_ahead, config.phase_back, heading=config.phase_heading,
-                           travel=config.phase_travel)
+    return build_phase_map(
+        know,
+        task_config.width,
+        task_config.height,
+        config.phase_radius,
+        config.phase_ahead,
+        config.phase_back,
+        heading=config.phase_heading,
+        travel=config.phase_travel,
+    )
 
 
 def sample_states(know: Knowledge, pmap, config: RLConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -56,8 +63,9 @@ def off_the_states(path: np.ndarray, points: np.ndarray, spacing: float) -> np.n
     return far[np.sort(first)]
 
 
-def off_the_phase_states(path: np.ndarray, phases: np.ndarray, reader: PhaseReader,
-                         points: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+def off_the_phase_states(
+    path: np.ndarray, phases: np.ndarray, reader: PhaseReader, points: np.ndarray, spacing: float
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`off_the_states` over the memory state: a position of ``path (T, 2)``, read at
     the tracker's ``phases (T,)``, is new unless the nearest state of the row it read lies
     within ``spacing``; the first of each (square, phase). Returns ``(indices into path,

@@ -32,8 +32,7 @@ class ThreadTuner:
 
     def __init__(self, candidates: tuple[int, ...], every: int = 100, probe: int = 2):
         if not candidates or min(candidates) < 1 or every < 1 or probe < 1:
-            raise ValueError(f"ThreadTuner: candidates {candidates}, every {every} and probe {probe} "
-                             "must all be >= 1")
+            raise ValueError(f"ThreadTuner: candidates {candidates}, every {every} and probe {probe} must all be >= 1")
         self.candidates = tuple(dict.fromkeys(candidates))
         self.every, self.probe = every, probe
         self.calls = 0
@@ -43,7 +42,7 @@ class ThreadTuner:
         """The count kept after each probe (for the fit's statistics)."""
 
     @classmethod
-    def for_config(cls, threads: int) -> "ThreadTuner":
+    def for_config(cls, threads: int) -> ThreadTuner:
         """``threads`` ≥ 1: that count; 0: timed between 1 and :func:`cores`
         (``OMP_NUM_THREADS``, which ``kgrl`` sets to 1 for its many small forward passes,
         does not bound it — the timing does)."""

@@ -22,12 +22,16 @@ def knowledge_png(know, standard: np.ndarray | None, demos: list[np.ndarray], co
         ax.plot(d[:, 0], d[:, 1], color="0.6", lw=0.7)
     mean = know.promp.mean()
     sd = np.sqrt(np.maximum(know.promp.var(), 0.0))
-    r = 2 * np.sqrt((sd ** 2).sum(1) / 2)  # the band's half-width, units
+    r = 2 * np.sqrt((sd**2).sum(1) / 2)  # the band's half-width, units
     ax.scatter(mean[:, 0], mean[:, 1], s=(2 * r) ** 2 / 4, color="tab:blue", alpha=0.06, lw=0)
     stage = know.stages.step_stage
     ax.scatter(mean[:, 0], mean[:, 1], c=stage % 10, cmap="tab10", s=4, zorder=3)
-    ax.set(xlim=(0, config.width), ylim=(0, config.height), aspect="equal",
-           title=f"knowledge: ProMP mean ±2σ, {know.stages.n} time stages, {len(demos)} demos")
+    ax.set(
+        xlim=(0, config.width),
+        ylim=(0, config.height),
+        aspect="equal",
+        title=f"knowledge: ProMP mean ±2σ, {know.stages.n} time stages, {len(demos)} demos",
+    )
     ax.legend(loc="upper right", fontsize=8)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", bbox_inches="tight")

@@ -26,10 +26,12 @@ from importlib import resources
 from kgrl.errors import KgrlError
 from kgrl.record.session import RecordSession, Stroke
 
-PAGE_FILES = {"/": ("index.html", "text/html; charset=utf-8"),
-              "/index.html": ("index.html", "text/html; charset=utf-8"),
-              "/record.js": ("record.js", "text/javascript; charset=utf-8"),
-              "/style.css": ("style.css", "text/css; charset=utf-8")}
+PAGE_FILES = {
+    "/": ("index.html", "text/html; charset=utf-8"),
+    "/index.html": ("index.html", "text/html; charset=utf-8"),
+    "/record.js": ("record.js", "text/javascript; charset=utf-8"),
+    "/style.css": ("style.css", "text/css; charset=utf-8"),
+}
 MAX_BODY = 8_000_000
 """Largest request body, bytes (a stroke of ~100,000 points)."""
 
@@ -56,7 +58,7 @@ def make_handler(session: RecordSession):
         def _json(self, obj, status: int = 200) -> None:
             self._send(status, json.dumps(obj).encode(), "application/json")
 
-        def do_GET(self) -> None:  # noqa: N802 (http.server's name)
+        def do_GET(self) -> None:
             path = self.path.split("?")[0]
             try:
                 if path in PAGE_FILES:
@@ -70,7 +72,7 @@ def make_handler(session: RecordSession):
                 return self._json({"error": str(exc)}, HTTPStatus.BAD_REQUEST)
             self._json({"error": f"no such page {path}"}, HTTPStatus.NOT_FOUND)
 
-        def do_POST(self) -> None:  # noqa: N802
+        def do_POST(self) -> None:
             path = self.path.split("?")[0]
             try:
                 n = int(self.headers.get("Content-Length") or 0)
@@ -83,8 +85,7 @@ def make_handler(session: RecordSession):
                 elif path == "/api/undo":
                     print(f"kgrl record: took back {session.discard()}", flush=True)
                 elif path == "/api/discard":
-                    print(f"kgrl record: discarded {session.discard(str(body.get('file', '')))}",
-                          flush=True)
+                    print(f"kgrl record: discarded {session.discard(str(body.get('file', '')))}", flush=True)
                 else:
                     return self._json({"error": f"no such action {path}"}, HTTPStatus.NOT_FOUND)
             except (KgrlError, ValueError) as exc:  # ValueError: a body that is not JSON
@@ -110,8 +111,7 @@ class RecordServer:
         self.httpd.daemon_threads = True
         self.host, self.port = host, self.httpd.server_address[1]
         self.url = f"http://{host if ':' not in host else f'[{host}]'}:{self.port}/"
-        self.thread = threading.Thread(target=self.httpd.serve_forever, name="kgrl record",
-                                       daemon=True)
+        self.thread = threading.Thread(target=self.httpd.serve_forever, name="kgrl record", daemon=True)
 
     def __enter__(self) -> str:
         self.thread.start()

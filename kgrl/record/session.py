@@ -38,7 +38,7 @@ class Stroke:
     device: str
 
     @classmethod
-    def parse(cls, body: dict, config: TaskConfig) -> "Stroke":
+    def parse(cls, body: dict, config: TaskConfig) -> Stroke:
         """Validate what the page sent: ``{"points": [[x, y, t, p], ...], "device": kind}``."""
         pts = body.get("points") if isinstance(body, dict) else None
         try:
@@ -48,8 +48,7 @@ class Stroke:
         if a.ndim != 2 or a.shape[1] != 4:
             raise ConfigError(f"a stroke is a list of [x, y, t, pressure], got shape {a.shape}")
         if len(a) < MIN_DEMO_POINTS:
-            raise ConfigError(f"a stroke of {len(a)} point(s) is too short: draw at least "
-                              f"{MIN_DEMO_POINTS} points")
+            raise ConfigError(f"a stroke of {len(a)} point(s) is too short: draw at least {MIN_DEMO_POINTS} points")
         if not np.isfinite(a).all():
             raise ConfigError("a stroke has NaN or infinite values")
         if np.any(np.diff(a[:, 2]) < 0):
@@ -91,8 +90,15 @@ class RecordSession:
             Without it such a folder is refused (nothing recorded is overwritten).
     """
 
-    def __init__(self, out: str | Path, standard: np.ndarray | None, name: str, n: int = 10,
-                 append: bool = False, config: TaskConfig = TaskConfig()):
+    def __init__(
+        self,
+        out: str | Path,
+        standard: np.ndarray | None,
+        name: str,
+        n: int = 10,
+        append: bool = False,
+        config: TaskConfig = TaskConfig(),
+    ):
         from kgrl.provenance import provenance
 
         if n < 1:
@@ -103,8 +109,10 @@ class RecordSession:
             raise ConfigError(f"--out {self.out}: is a file, not a folder")
         have = sorted(self.out.glob("demo_*.csv")) if self.out.exists() else []
         if have and not append:
-            raise ConfigError(f"--out {self.out}: already holds {len(have)} demonstration(s); "
-                              "pass --append to add to them, or choose another folder")
+            raise ConfigError(
+                f"--out {self.out}: already holds {len(have)} demonstration(s); "
+                "pass --append to add to them, or choose another folder"
+            )
         self.out.mkdir(parents=True, exist_ok=True)
         self.new_standard = standard is None
         self.standard = None if standard is None else np.asarray(standard, dtype=np.float64)
@@ -116,8 +124,12 @@ class RecordSession:
             self.name = str(self.out / "standard.csv")
         f = self.out / "record.json"
         past = read_json(f) if f.exists() else {}
-        self.meta = {"standard": self.name, "canvas": [config.width, config.height],
-                     "demos": past.get("demos", {}), "provenance": provenance()}
+        self.meta = {
+            "standard": self.name,
+            "canvas": [config.width, config.height],
+            "demos": past.get("demos", {}),
+            "provenance": provenance(),
+        }
         self._write_meta()
 
     # -- state ---------------------------------------------------------------------------
@@ -134,12 +146,20 @@ class RecordSession:
         files = self.files()
         flagged = self.outliers()
         drawn = [d[:: max(len(d) // 300, 1)].round(1).tolist() for d in self.demos()]
-        return {"drawn": drawn, "canvas": [self.config.width, self.config.height], "name": self.name,
-                "standard": None if self.standard is None else self.standard[:: max(len(self.standard) // 400, 1)].round(2).tolist(),
-                "need_standard": self.standard is None, "n": self.n, "count": len(files),
-                "demos": [{"file": f.name, "outlier": f.name in flagged} for f in files],
-                "done": len(files) >= self.n,
-                "train": f"kgrl train --standard {self.name} --demos {self.out} --out runs/{self.out.name}"}
+        return {
+            "drawn": drawn,
+            "canvas": [self.config.width, self.config.height],
+            "name": self.name,
+            "standard": None
+            if self.standard is None
+            else self.standard[:: max(len(self.standard) // 400, 1)].round(2).tolist(),
+            "need_standard": self.standard is None,
+            "n": self.n,
+            "count": len(files),
+            "demos": [{"file": f.name, "outlier": f.name in flagged} for f in files],
+            "done": len(files) >= self.n,
+            "train": f"kgrl train --standard {self.name} --demos {self.out} --out runs/{self.out.name}",
+        }
 
     def outliers(self) -> set[str]:
         """Files of demonstrations unlike the others (:func:`kgrl.knowledge.dtw.outliers`)."""
@@ -163,9 +183,12 @@ class RecordSession:
             last = int(files[-1].stem.split("_")[1]) if files else -1
             f = self.out / f"demo_{last + 1:03d}.csv"
             atomic_write_bytes(f, stroke.csv())
-            self.meta["demos"][f.name] = {"device": stroke.device, "points": int(len(stroke.points)),
-                                          "rate_hz": round(stroke.rate_hz, 1),
-                                          "duration_s": round(float(stroke.points[-1, 2]), 3)}
+            self.meta["demos"][f.name] = {
+                "device": stroke.device,
+                "points": int(len(stroke.points)),
+                "rate_hz": round(stroke.rate_hz, 1),
+                "duration_s": round(float(stroke.points[-1, 2]), 3),
+            }
             self._write_meta()
             return f
 

@@ -78,10 +78,12 @@ class TaskConfig:
                 f"cell {self.cell:g} on a {self.width:g} x {self.height:g} canvas makes {cells:,.0f} "
                 f"reward cells (~{cells * 8 / 1e9:,.1f} GB of maps), more than {MAX_CELLS:,}: the "
                 f"smallest cell here is {np.sqrt(self.width * self.height / MAX_CELLS):.2f}",
-                field="cell")
+                field="cell",
+            )
         if self.episode_steps > MAX_EPISODE_STEPS:
-            raise ConfigError(f"episode_steps must be <= {MAX_EPISODE_STEPS:,}, got "
-                              f"{self.episode_steps}", field="episode_steps")
+            raise ConfigError(
+                f"episode_steps must be <= {MAX_EPISODE_STEPS:,}, got {self.episode_steps}", field="episode_steps"
+            )
         if not (0 < self.line_halfwidth <= self.near_halfwidth <= self.far_halfwidth):
             raise ConfigError(
                 "need 0 < line_halfwidth <= near_halfwidth <= far_halfwidth, got "
@@ -105,10 +107,13 @@ class TaskConfig:
             return self.episode_steps
         steps = max(MIN_STEPS, int(np.ceil(self.budget_margin * length / self.max_step - 1e-9)))
         if steps > MAX_AUTO_STEPS:
-            raise ConfigError(f"the stroke is {length:.0f} units long: drawing it at step "
-                              f"{self.max_step:g} needs {steps} steps, more than the automatic "
-                              f"budget's {MAX_AUTO_STEPS}; set --task-episode-steps (and expect "
-                              "long runs), or shorten the stroke", field="episode_steps")
+            raise ConfigError(
+                f"the stroke is {length:.0f} units long: drawing it at step "
+                f"{self.max_step:g} needs {steps} steps, more than the automatic "
+                f"budget's {MAX_AUTO_STEPS}; set --task-episode-steps (and expect "
+                "long runs), or shorten the stroke",
+                field="episode_steps",
+            )
         return steps
 
     def to_dict(self) -> dict:

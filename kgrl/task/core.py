@@ -38,6 +38,7 @@ def default_backend() -> str:
         return b
     return "numba" if kernels.AVAILABLE else "numpy"
 
+
 SHRINK = 1.0 - 1e-9
 """Actions are clipped to length ``max_step * SHRINK``: strictly below the bound, so one axis
 of a step never crosses more than ``ceil(max_step / cell)`` grid lines (:mod:`kgrl.task.grid`)."""
@@ -80,8 +81,10 @@ class BatchCore:
         cfg = task.config
         self._k = max_crossings(cfg.max_step, cfg.cell)
         if self.backend == "numba" and self._k > kernels.MAX_K:
-            raise ConfigError(f"max_step / cell = {cfg.max_step / cfg.cell:g} exceeds the numba "
-                              f"kernel's {kernels.MAX_K} crossings per axis; use backend 'numpy'")
+            raise ConfigError(
+                f"max_step / cell = {cfg.max_step / cfg.cell:g} exceeds the numba "
+                f"kernel's {kernels.MAX_K} crossings per axis; use backend 'numpy'"
+            )
         # reward id of each cell; indices >= nx*ny are unused slots -> -1 (no reward)
         self._ids = np.concatenate([task.reward_ids, np.full(task.reward_ids.size, -1)]).astype(np.int32)
         self._grid = (cfg.cell, cfg.nx, cfg.ny, cfg.max_step)
@@ -119,8 +122,10 @@ class BatchCore:
         self._q = np.ascontiguousarray(np.clip(starts.T, 0.0, self._hi))  # (2, n), own memory
         if memory is not None:
             if memory.shape != self._memory.shape or memory.dtype != self._memory.dtype:
-                raise ValueError(f"memory must be {self._memory.dtype} {self._memory.shape} "
-                                 f"(memory_of), got {memory.dtype} {memory.shape}")
+                raise ValueError(
+                    f"memory must be {self._memory.dtype} {self._memory.shape} "
+                    f"(memory_of), got {memory.dtype} {memory.shape}"
+                )
             self._memory[:] = memory
             self._dirty = True
         elif self._dirty:
@@ -203,17 +208,45 @@ class BatchCore:
         one-time memory counts as touched from here on."""
         self._dirty = True
         cfg = self.task.config
-        return self._q, (self._bound, cfg.width, cfg.height, cfg.cell, cfg.nx, cfg.ny, self._k,
-                         self._ids, self.task.rewards, self._memory)
+        return self._q, (
+            self._bound,
+            cfg.width,
+            cfg.height,
+            cfg.cell,
+            cfg.nx,
+            cfg.ny,
+            self._k,
+            self._ids,
+            self.task.rewards,
+            self._memory,
+        )
 
-    def run_field(self, field: np.ndarray, resolution: float, nx: int, ny: int, steps: int,
-                  record: bool = True, coverage: bool = True) -> dict:
+    def run_field(
+        self,
+        field: np.ndarray,
+        resolution: float,
+        nx: int,
+        ny: int,
+        steps: int,
+        record: bool = True,
+        coverage: bool = True,
+    ) -> dict:
         """:func:`rollout` of a lookup-table policy from the current positions, in the kernel."""
         rew = np.empty((self.n, steps))
         paths = np.empty((self.n, steps + 1, 2) if record else (0, 0, 2))
         q, grid = self.kernel_state()
-        kernels.rollout_field(q, np.ascontiguousarray(field, dtype=np.float64), float(resolution),
-                              int(nx), int(ny), int(steps), *grid, rew, paths, record)
+        kernels.rollout_field(
+            q,
+            np.ascontiguousarray(field, dtype=np.float64),
+            float(resolution),
+            int(nx),
+            int(ny),
+            int(steps),
+            *grid,
+            rew,
+            paths,
+            record,
+        )
         return self.result(rew, paths, record, coverage)
 
     def result(self, rew: np.ndarray, paths: np.ndarray, record: bool, coverage: bool) -> dict:
@@ -239,16 +272,24 @@ def first_paid(task: Task, path: np.ndarray) -> np.ndarray:
     if len(path) < 2:
         return out
     cfg = task.config
-    cells = segment_cells_t(np.ascontiguousarray(path[:-1].T), np.ascontiguousarray(path[1:].T),
-                            cfg.cell, cfg.nx, cfg.ny, cfg.max_step)  # (slots, steps)
+    cells = segment_cells_t(
+        np.ascontiguousarray(path[:-1].T), np.ascontiguousarray(path[1:].T), cfg.cell, cfg.nx, cfg.ny, cfg.max_step
+    )  # (slots, steps)
     ids = np.concatenate([task.reward_ids, np.full(task.reward_ids.size, -1)])[cells]
     slot, step = np.nonzero(ids >= 0)
     np.minimum.at(out, ids[slot, step], step.astype(np.float64))
     return out
 
 
-def rollout(task: Task, starts: np.ndarray, policy, steps: int | None = None,
-            record: bool = True, coverage: bool = True, phase0=None) -> dict:
+def rollout(
+    task: Task,
+    starts: np.ndarray,
+    policy,
+    steps: int | None = None,
+    record: bool = True,
+    coverage: bool = True,
+    phase0=None,
+) -> dict:
     """Run ``policy(pos (n,2)) -> actions (n,2)`` from ``starts`` for ``steps`` steps.
 
     A policy that is a lookup table over a regular grid (:class:`kgrl.learn.reader.FieldPolicy`)

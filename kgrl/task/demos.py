@@ -16,7 +16,6 @@ from kgrl.task.reward import Task
 from kgrl.task.scoring import polyline_coverage, polyline_return
 from kgrl.task.stroke import StandardTrajectory
 
-
 MAX_DEMOS = 1000
 """Most demonstrations a generated set may have (DTW aligns each to a reference)."""
 MAX_POINTS = 100_000
@@ -83,35 +82,39 @@ class DemoConfig:
         if not 1 <= self.n_demos <= MAX_DEMOS:
             raise ConfigError(f"n_demos must be in 1..{MAX_DEMOS}, got {self.n_demos}", field="n_demos")
         if self.max_points > MAX_POINTS:
-            raise ConfigError(f"max_points must be <= {MAX_POINTS:,} (a demonstration of more points "
-                              f"than that is not a person's), got {self.max_points}", field="max_points")
+            raise ConfigError(
+                f"max_points must be <= {MAX_POINTS:,} (a demonstration of more points "
+                f"than that is not a person's), got {self.max_points}",
+                field="max_points",
+            )
         if not 2 <= self.min_points <= self.max_points:
-            raise ConfigError(f"need 2 <= min_points <= max_points, got "
-                              f"{self.min_points}, {self.max_points}")
+            raise ConfigError(f"need 2 <= min_points <= max_points, got {self.min_points}, {self.max_points}")
         if not 0 <= self.speed_variation < 1:
-            raise ConfigError(f"speed_variation must be in [0, 1), got {self.speed_variation}",
-                              field="speed_variation")
-        require(self, "non_negative", "deviation", "tremor", "seed", "shift", "rotate_deg",
-                "end_offset")
+            raise ConfigError(f"speed_variation must be in [0, 1), got {self.speed_variation}", field="speed_variation")
+        require(self, "non_negative", "deviation", "tremor", "seed", "shift", "rotate_deg", "end_offset")
         require(self, "positive", "scale", "offset_room", "offset_slope")
         if self.profile not in PROFILES:
-            raise ConfigError(f"profile must be one of {PROFILES}, got {self.profile!r}",
-                              field="profile")
+            raise ConfigError(f"profile must be one of {PROFILES}, got {self.profile!r}", field="profile")
         for profile, names in PROFILE_FIELDS.items():
             changed = [f for f, d in defaults(DemoConfig, names).items() if getattr(self, f) != d]
             if changed and self.profile != profile:
-                raise ConfigError(f"{changed[0]} is read by the {profile!r} profile only, and the "
-                                  f"profile is {self.profile!r}", field=changed[0])
+                raise ConfigError(
+                    f"{changed[0]} is read by the {profile!r} profile only, and the profile is {self.profile!r}",
+                    field=changed[0],
+                )
 
 
 PROFILES = ("paper", "online", "offline")
-PROFILE_FIELDS = {"paper": ("offset", "offset_room", "offset_slope"),
-                  "offline": ("shift", "scale", "rotate_deg", "end_offset")}
+PROFILE_FIELDS = {
+    "paper": ("offset", "offset_room", "offset_slope"),
+    "offline": ("shift", "scale", "rotate_deg", "end_offset"),
+}
 """The fields one profile reads (set with another, they are refused, not ignored)."""
 
 
-def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig(),
-                   task_config: TaskConfig = TaskConfig()) -> list[np.ndarray]:
+def generate_demos(
+    standard: StandardTrajectory, config: DemoConfig = DemoConfig(), task_config: TaskConfig = TaskConfig()
+) -> list[np.ndarray]:
     r"""Seeded human-like demonstrations of ``standard``.
 
     Demonstration :math:`i` with :math:`n_i` points follows the stroke's arc length
@@ -127,7 +130,7 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
     """
     rng = np.random.default_rng(config.seed)
     extra = np.random.default_rng([config.seed, 1])  # the offline profile's own draws: the
-    a = extra.uniform(0, 2 * np.pi)                  # shared ones stay those of 'paper'
+    a = extra.uniform(0, 2 * np.pi)  # shared ones stay those of 'paper'
     direction = np.array([np.cos(a), np.sin(a)])
     poly = standard.polyline()
     seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
@@ -158,11 +161,9 @@ def generate_demos(standard: StandardTrajectory, config: DemoConfig = DemoConfig
         dev = (amp * np.sin(2 * np.pi * harmonics * (s / length)[:, None] + ph)).sum(axis=1)
         pts = xy + normal * (offset_at(s) + dev)[:, None]
         noise = rng.normal(0.0, config.tremor, (n + 4, 2))
-        pts += np.stack([np.convolve(noise[:, j], np.ones(5) / np.sqrt(5), "valid")
-                         for j in range(2)], axis=1)
+        pts += np.stack([np.convolve(noise[:, j], np.ones(5) / np.sqrt(5), "valid") for j in range(2)], axis=1)
         if config.profile == "offline":
-            pts = _copy_deviation(pts, normal[0], normal[-1], poly.mean(axis=0), direction,
-                                  config, extra)
+            pts = _copy_deviation(pts, normal[0], normal[-1], poly.mean(axis=0), direction, config, extra)
         demos.append(np.clip(pts, 0.0, [task_config.width, task_config.height]))
     return demos
 
@@ -176,8 +177,7 @@ def _on_polyline(poly, s_knots, seg, s):
     return xy, np.stack([tang[:, 1], -tang[:, 0]], axis=1)
 
 
-def room(poly: np.ndarray, points: np.ndarray, normals: np.ndarray, reach: float,
-         skip: float = 0.5) -> np.ndarray:
+def room(poly: np.ndarray, points: np.ndarray, normals: np.ndarray, reach: float, skip: float = 0.5) -> np.ndarray:
     """Distance ``(m,)`` (units) from each of ``points (m, 2)`` along its unit ``normals`` to the
     nearest crossing with polyline ``poly`` within ``reach`` units, hits nearer than ``skip``
     (the point's own segment) not counted; ``inf`` where the ray meets nothing that near.
@@ -186,8 +186,7 @@ def room(poly: np.ndarray, points: np.ndarray, normals: np.ndarray, reach: float
 
     a, e = poly[:-1], np.diff(poly, axis=0)
     half = 0.5 * float(np.linalg.norm(e, axis=1).max(initial=0.0))
-    pairs = cKDTree(points).sparse_distance_matrix(cKDTree(a + e / 2), reach + half,
-                                                   output_type="ndarray")
+    pairs = cKDTree(points).sparse_distance_matrix(cKDTree(a + e / 2), reach + half, output_type="ndarray")
     i, j = pairs["i"], pairs["j"]
     n, w, d = normals[i], a[j] - points[i], e[j]
     den = n[:, 0] * d[:, 1] - n[:, 1] * d[:, 0]
@@ -228,10 +227,14 @@ def demo_stats(task: Task, demos: list[np.ndarray]) -> dict:
     rets = [polyline_return(task, d) for d in demos]
     covs = [polyline_coverage(task, d) for d in demos]
     mean_off = [float(np.mean(task.standard.distance(d))) for d in demos]
-    return {"returns": rets, "mean_return": float(np.mean(rets)),
-            "coverage": covs, "mean_coverage": float(np.mean(covs)),
-            "mean_distance_to_line": float(np.mean(mean_off)),
-            "lengths": [int(len(d)) for d in demos]}
+    return {
+        "returns": rets,
+        "mean_return": float(np.mean(rets)),
+        "coverage": covs,
+        "mean_coverage": float(np.mean(covs)),
+        "mean_distance_to_line": float(np.mean(mean_off)),
+        "lengths": [int(len(d)) for d in demos],
+    }
 
 
 __all__ = ["DemoConfig", "generate_demos", "demo_stats", "PROFILES"]

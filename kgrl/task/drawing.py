@@ -87,8 +87,10 @@ def _svg_subpaths(path: Path) -> tuple[list[tuple[str, np.ndarray, bool]], tuple
         tag = type(e).__name__
         if tag.lower() in ("text", "image") or isinstance(e, (se.Text, se.Image)):
             name = getattr(e, "id", None) or f"element {k}"
-            raise DemoFileError(f"{path}: {name} is an SVG <{tag.lower()}>, which has no strokes; "
-                                "convert it to paths (e.g. Inkscape: Path > Object to Path) or remove it")
+            raise DemoFileError(
+                f"{path}: {name} is an SVG <{tag.lower()}>, which has no strokes; "
+                "convert it to paths (e.g. Inkscape: Path > Object to Path) or remove it"
+            )
         if not isinstance(e, se.Shape):
             continue
         name = e.id or f"{tag.lower()}-{k}"
@@ -105,8 +107,9 @@ def _svg_subpaths(path: Path) -> tuple[list[tuple[str, np.ndarray, bool]], tuple
             closed = isinstance(segs[-1], se.Close) or isinstance(e, (se.Circle, se.Ellipse, se.Rect, se.Polygon))
             out.append((name if j == 0 else f"{name}#{j}", pts, bool(closed)))
     if not out:
-        raise DemoFileError(f"{path}: no strokes (paths, lines, polylines, polygons, circles, "
-                            "ellipses or rectangles) in the SVG")
+        raise DemoFileError(
+            f"{path}: no strokes (paths, lines, polylines, polygons, circles, ellipses or rectangles) in the SVG"
+        )
     allp = np.concatenate([p for _, p, _ in out])
     if not np.isfinite(allp).all():
         raise DemoFileError(f"{path}: a path has non-finite coordinates")
@@ -114,8 +117,9 @@ def _svg_subpaths(path: Path) -> tuple[list[tuple[str, np.ndarray, bool]], tuple
     return out, (lo[0], lo[1], hi[0], hi[1])
 
 
-def read_svg(path: str | Path, task: TaskConfig = TaskConfig(),
-             config: DrawingConfig = DrawingConfig()) -> list[Stroke]:
+def read_svg(
+    path: str | Path, task: TaskConfig = TaskConfig(), config: DrawingConfig = DrawingConfig()
+) -> list[Stroke]:
     """The strokes of an SVG file, fitted into the canvas (see the module docstring)."""
     path = Path(path)
     if not path.is_file():
@@ -124,21 +128,25 @@ def read_svg(path: str | Path, task: TaskConfig = TaskConfig(),
     w, h = max(x1 - x0, 1e-12), max(y1 - y0, 1e-12)
     room_w, room_h = task.width - 2 * config.margin, task.height - 2 * config.margin
     if room_w <= 0 or room_h <= 0:
-        raise ConfigError(f"--drawing-margin {config.margin:g}: leaves no room on the "
-                          f"{task.width:g} x {task.height:g} canvas", field="margin")
+        raise ConfigError(
+            f"--drawing-margin {config.margin:g}: leaves no room on the {task.width:g} x {task.height:g} canvas",
+            field="margin",
+        )
     scale = min(room_w / w, room_h / h)
     cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
     strokes = []
     for name, pts, closed in subs:
-        uv = np.column_stack([task.width / 2 + scale * (pts[:, 0] - cx),
-                              task.height / 2 - scale * (pts[:, 1] - cy)])  # SVG y is down
+        uv = np.column_stack(
+            [task.width / 2 + scale * (pts[:, 0] - cx), task.height / 2 - scale * (pts[:, 1] - cy)]
+        )  # SVG y is down
         uv = np.clip(uv, 0.0, [task.width, task.height])  # inside by construction, up to rounding
         strokes.append(Stroke(name, _sample(uv, config.sample_step), closed))
     return _checked(strokes, str(path), task, config)
 
 
-def read_stroke_folder(path: str | Path, task: TaskConfig = TaskConfig(),
-                       config: DrawingConfig = DrawingConfig()) -> list[Stroke]:
+def read_stroke_folder(
+    path: str | Path, task: TaskConfig = TaskConfig(), config: DrawingConfig = DrawingConfig()
+) -> list[Stroke]:
     """One stroke per ``*.csv`` in ``path`` (sorted by name), in canvas units as given; a
     stroke whose ends meet (``closed_tolerance``) is closed."""
     from kgrl.task.files import load_trajectory_file
@@ -171,13 +179,15 @@ def drawing_path(spec: str | Path) -> Path:
         return EXAMPLES / f"{s}.svg"
     p = Path(s)
     if not p.exists():
-        raise DemoFileError(f"--drawing {s}: no such file or folder, and not a shipped drawing "
-                            f"({', '.join(examples())})")
+        raise DemoFileError(
+            f"--drawing {s}: no such file or folder, and not a shipped drawing ({', '.join(examples())})"
+        )
     return p
 
 
-def read_drawing(path: str | Path, task: TaskConfig = TaskConfig(),
-                 config: DrawingConfig = DrawingConfig()) -> list[Stroke]:
+def read_drawing(
+    path: str | Path, task: TaskConfig = TaskConfig(), config: DrawingConfig = DrawingConfig()
+) -> list[Stroke]:
     """An SVG file, a folder of stroke CSVs (see :func:`read_svg`, :func:`read_stroke_folder`)
     or the name of a shipped drawing."""
     p = drawing_path(path)
@@ -190,18 +200,23 @@ def read_drawing(path: str | Path, task: TaskConfig = TaskConfig(),
 
 def _checked(strokes: list[Stroke], source: str, task: TaskConfig, config: DrawingConfig) -> list[Stroke]:
     if len(strokes) > MAX_STROKES:
-        raise DemoFileError(f"{source}: {len(strokes)} strokes, more than {MAX_STROKES} (each is a run of "
-                            "its own); simplify the drawing")
+        raise DemoFileError(
+            f"{source}: {len(strokes)} strokes, more than {MAX_STROKES} (each is a run of "
+            "its own); simplify the drawing"
+        )
     for k, s in enumerate(strokes):
         where = f"{source}: stroke {k} ({s.name})"
         if s.length < config.min_length:
-            raise DemoFileError(f"{where} is {s.length:.1f} units long on the canvas, shorter than "
-                                f"--drawing-min-length {config.min_length:g}: too small to learn; "
-                                "enlarge it, join it to a neighbour or remove it")
+            raise DemoFileError(
+                f"{where} is {s.length:.1f} units long on the canvas, shorter than "
+                f"--drawing-min-length {config.min_length:g}: too small to learn; "
+                "enlarge it, join it to a neighbour or remove it"
+            )
         out = ((s.points < 0) | (s.points > [task.width, task.height])).any(axis=1)
         if out.any():
-            raise DemoFileError(f"{where} leaves the canvas [0, {task.width:g}] x [0, {task.height:g}] "
-                                f"({out.sum()} points)")
+            raise DemoFileError(
+                f"{where} leaves the canvas [0, {task.width:g}] x [0, {task.height:g}] ({out.sum()} points)"
+            )
     names = [s.name for s in strokes]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -254,5 +269,17 @@ def safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "stroke"
 
 
-__all__ = ["DrawingConfig", "DrawingTask", "Stroke", "EXAMPLES", "examples", "drawing_path", "read_svg", "read_stroke_folder", "read_drawing", "order_strokes",
-           "safe_name", "MAX_STROKES"]
+__all__ = [
+    "DrawingConfig",
+    "DrawingTask",
+    "Stroke",
+    "EXAMPLES",
+    "examples",
+    "drawing_path",
+    "read_svg",
+    "read_stroke_folder",
+    "read_drawing",
+    "order_strokes",
+    "safe_name",
+    "MAX_STROKES",
+]

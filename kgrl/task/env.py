@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from kgrl.envs import register_envs  # noqa: F401  (re-exported: kgrl.task.register_envs)
+from kgrl.envs import register_envs
 from kgrl.task.canvas import TaskConfig
 from kgrl.task.core import clip_actions
 from kgrl.task.grid import traverse_segment
@@ -68,20 +68,24 @@ class FlowerDrawEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
-    def __init__(self, config: TaskConfig | None = None,
-                 standard: StandardTrajectory | None = None,
-                 render_mode: str | None = None, task: Task | None = None, phase_map=None):
+    def __init__(
+        self,
+        config: TaskConfig | None = None,
+        standard: StandardTrajectory | None = None,
+        render_mode: str | None = None,
+        task: Task | None = None,
+        phase_map=None,
+    ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
-                             f"or None, got {render_mode!r}")
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.task = task or Task(config or TaskConfig(), standard or StandardTrajectory.flower())
         cfg = self.task.config
         self.render_mode = render_mode
         self.phase_map = phase_map
         n = 2 if phase_map is None else 3
         self.observation_space = spaces.Box(
-            low=np.zeros(n, np.float32), high=np.array([cfg.width, cfg.height, 1.0][:n], np.float32),
-            dtype=np.float32)
+            low=np.zeros(n, np.float32), high=np.array([cfg.width, cfg.height, 1.0][:n], np.float32), dtype=np.float32
+        )
         self._phase, self._walked = 0, 0.0
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self._paid = np.zeros(cfg.nx * cfg.ny, dtype=bool)
@@ -97,9 +101,9 @@ class FlowerDrawEnv(gym.Env):
 
     def _track(self, prev: np.ndarray | None = None) -> None:
         if self.phase_map is not None:
-            k, _, w = self.phase_map.track(np.array([self._phase]), self._pos[None],
-                                           None if prev is None else prev[None],
-                                           np.array([self._walked]))
+            k, _, w = self.phase_map.track(
+                np.array([self._phase]), self._pos[None], None if prev is None else prev[None], np.array([self._walked])
+            )
             self._phase, self._walked = int(k[0]), float(w[0])
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -110,8 +114,9 @@ class FlowerDrawEnv(gym.Env):
             pos = self.np_random.uniform([0.0, 0.0], [cfg.width, cfg.height])
         elif isinstance(start, str):
             if start != "standard":
-                raise ValueError(f"options['start'] must be 'standard', an (x, y) point or None "
-                                 f"(uniform), got {start!r}")
+                raise ValueError(
+                    f"options['start'] must be 'standard', an (x, y) point or None (uniform), got {start!r}"
+                )
             pos = self.task.start
         else:
             try:

@@ -67,26 +67,25 @@ class EvalConfig:
         require(self, "positive", "start_spacing")
         n = (2 * np.floor(self.start_radius / self.start_spacing) + 1) ** 2
         if n > 100_000:
-            raise ConfigError(f"start_spacing {self.start_spacing} with start_radius {self.start_radius} "
-                              f"makes {n:.0f} pen-down candidates (at most 100,000): raise it",
-                              field="start_spacing")
+            raise ConfigError(
+                f"start_spacing {self.start_spacing} with start_radius {self.start_radius} "
+                f"makes {n:.0f} pen-down candidates (at most 100,000): raise it",
+                field="start_spacing",
+            )
 
 
 def eval_starts(task: Task, config: EvalConfig = EvalConfig()) -> np.ndarray:
     """The ``(n_starts, 2)`` uniform start points."""
     cfg = task.config
-    return np.random.default_rng(config.seed).uniform([0, 0], [cfg.width, cfg.height],
-                                                       (config.n_starts, 2))
+    return np.random.default_rng(config.seed).uniform([0, 0], [cfg.width, cfg.height], (config.n_starts, 2))
 
 
-def drawing_start(task: Task, policy, start: np.ndarray,
-                  config: EvalConfig = EvalConfig()) -> np.ndarray:
+def drawing_start(task: Task, policy, start: np.ndarray, config: EvalConfig = EvalConfig()) -> np.ndarray:
     """The pen-down point :func:`choose_pen_down` picks (without its step count)."""
     return choose_pen_down(task, policy, start, config)[0]
 
 
-def choose_pen_down(task: Task, policy, start: np.ndarray,
-                    config: EvalConfig = EvalConfig()) -> tuple[np.ndarray, int]:
+def choose_pen_down(task: Task, policy, start: np.ndarray, config: EvalConfig = EvalConfig()) -> tuple[np.ndarray, int]:
     r"""Learn where the pen goes down — a training step, run once after the policy is learned
     and saved with it; evaluations, the arm and deploy then use the saved point and never
     search. Of the candidates within ``config.start_radius`` of ``start`` (the
@@ -138,7 +137,7 @@ def choose_stop(task: Task, path: np.ndarray, tolerance: float = 0.01) -> int:
     earned = np.zeros(max(len(path) - 1, 0))
     line = np.zeros(len(earned), dtype=bool)
     for k in range(1, len(path)):
-        cells = polyline_cells(task, path[k - 1:k + 1])
+        cells = polyline_cells(task, path[k - 1 : k + 1])
         new = cells[~seen[cells]]
         seen[new] = True
         earned[k - 1] = flat[new].sum()
@@ -155,13 +154,13 @@ def _covered_step(task: Task, path: np.ndarray) -> np.ndarray:
     """For each coverage point, the first step at which it is drawn (inf if never)."""
     first = np.full(task.config.nx * task.config.ny, np.inf)
     for k in range(len(path) - 1, 0, -1):  # later steps first, earlier overwrite
-        first[polyline_cells(task, path[k - 1:k + 1])] = k
+        first[polyline_cells(task, path[k - 1 : k + 1])] = k
     ids = task.reward_ids
     rewarded_first = first[np.flatnonzero(ids >= 0)]
     S = task.coverage_matrix.tocsr()
     out = np.full(S.shape[0], np.inf)
     for i in range(S.shape[0]):  # ~300 points, each a handful of cells
-        cols = S.indices[S.indptr[i]:S.indptr[i + 1]]
+        cols = S.indices[S.indptr[i] : S.indptr[i + 1]]
         if len(cols):
             out[i] = rewarded_first[cols].min()
     return out
@@ -196,15 +195,27 @@ def stroke_metrics(task: Task, path: np.ndarray, close_gap: float = 10.0) -> dic
     dense = task.standard.resample(1.0)
     haus = max(directed_hausdorff(path, dense)[0], directed_hausdorff(dense, path)[0])
     last_new = int(step[covered].max()) if covered.any() else None
-    return {"coverage": float(covered.mean()), "closed": bool(closed), "close_step": close_step,
-            "last_new_step": last_new,
-            "max_gap": _max_gap(task, covered), "mean_error": float(d.mean()),
-            "max_error": float(d.max()), "hausdorff": float(haus)}
+    return {
+        "coverage": float(covered.mean()),
+        "closed": bool(closed),
+        "close_step": close_step,
+        "last_new_step": last_new,
+        "max_gap": _max_gap(task, covered),
+        "mean_error": float(d.mean()),
+        "max_error": float(d.max()),
+        "hausdorff": float(haus),
+    }
 
 
-def evaluate_policy(task: Task, policy, start: np.ndarray, config: EvalConfig = EvalConfig(),
-                    keep_paths: bool = False, pen_down: np.ndarray | None = None,
-                    drawn: dict | None = None) -> dict:
+def evaluate_policy(
+    task: Task,
+    policy,
+    start: np.ndarray,
+    config: EvalConfig = EvalConfig(),
+    keep_paths: bool = False,
+    pen_down: np.ndarray | None = None,
+    drawn: dict | None = None,
+) -> dict:
     """The full protocol for ``policy(pos (n, 2)) -> actions (n, 2)`` in units (or a policy
     with memory, :class:`kgrl.learn.reader.PhaseFieldPolicy`); ``start`` is the
     demonstrations' mean start.
@@ -221,15 +232,21 @@ def evaluate_policy(task: Task, policy, start: np.ndarray, config: EvalConfig = 
     pen = start if pen_down is None else np.asarray(pen_down, dtype=np.float64).reshape(2)
     many = rollout(task, eval_starts(task, config), policy, steps, record=keep_paths)
     one = drawn if drawn is not None else rollout(task, np.stack([pen, start]), policy, steps, phase0=0)
-    out = {"mean_return": float(many["returns"].mean()),
-           "std_return": float(many["returns"].std()),
-           "mean_coverage_600": float(many["coverage"].mean()),
-           "start_return": float(one["returns"][0]), "start": pen.tolist(),
-           "start_offset": float(np.linalg.norm(pen - start)),
-           **stroke_metrics(task, one["paths"][0], config.close_gap)}
+    out = {
+        "mean_return": float(many["returns"].mean()),
+        "std_return": float(many["returns"].std()),
+        "mean_coverage_600": float(many["coverage"].mean()),
+        "start_return": float(one["returns"][0]),
+        "start": pen.tolist(),
+        "start_offset": float(np.linalg.norm(pen - start)),
+        **stroke_metrics(task, one["paths"][0], config.close_gap),
+    }
     demo = stroke_metrics(task, one["paths"][1], config.close_gap)
-    out["from_demos_start"] = {"return": float(one["returns"][1]), "coverage": demo["coverage"],
-                               "closed": demo["closed"]}
+    out["from_demos_start"] = {
+        "return": float(one["returns"][1]),
+        "coverage": demo["coverage"],
+        "closed": demo["closed"],
+    }
     if keep_paths:
         out["_paths"] = many["paths"]
     out["_start_path"] = one["paths"][0]
@@ -243,10 +260,26 @@ def public(ev: dict) -> dict:
 
 def mean_return(task: Task, policy, config: EvalConfig = EvalConfig()) -> float:
     """Only the mean return over the 600 starts (for the per-iteration curve)."""
-    return float(rollout(task, eval_starts(task, config), policy,
-                         config.steps or task.config.episode_steps, record=False,
-                         coverage=False)["returns"].mean())
+    return float(
+        rollout(
+            task,
+            eval_starts(task, config),
+            policy,
+            config.steps or task.config.episode_steps,
+            record=False,
+            coverage=False,
+        )["returns"].mean()
+    )
 
 
-__all__ = ["EvalConfig", "eval_starts", "stroke_metrics", "evaluate_policy", "mean_return", "public",
-           "drawing_start", "choose_pen_down", "choose_stop"]
+__all__ = [
+    "EvalConfig",
+    "eval_starts",
+    "stroke_metrics",
+    "evaluate_policy",
+    "mean_return",
+    "public",
+    "drawing_start",
+    "choose_pen_down",
+    "choose_stop",
+]

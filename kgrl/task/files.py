@@ -24,8 +24,9 @@ from kgrl.errors import DemoFileError
 from kgrl.task.canvas import TaskConfig
 
 
-def validate_trajectory(points, source: str, config: TaskConfig = TaskConfig(),
-                        lines: np.ndarray | None = None) -> np.ndarray:
+def validate_trajectory(
+    points, source: str, config: TaskConfig = TaskConfig(), lines: np.ndarray | None = None
+) -> np.ndarray:
     """Check one trajectory and return it as float64 ``(n, 2)``.
 
     Args:
@@ -41,23 +42,27 @@ def validate_trajectory(points, source: str, config: TaskConfig = TaskConfig(),
     except (TypeError, ValueError) as exc:
         raise DemoFileError(f"{source}: not numeric ({exc})") from None
     if pts.ndim != 2 or pts.shape[1] != 2:
-        raise DemoFileError(f"{source}: expected shape (n, 2) with columns x, y; "
-                            f"got shape {pts.shape}")
+        raise DemoFileError(f"{source}: expected shape (n, 2) with columns x, y; got shape {pts.shape}")
     if len(pts) < 2:
         raise DemoFileError(f"{source}: expected at least 2 points, got {len(pts)}")
     bad = ~np.isfinite(pts).all(axis=1)
     if bad.any():
-        raise DemoFileError(f"{source}: {bad.sum()} point(s) are NaN or infinite "
-                            f"(first at {where(int(np.argmax(bad)))})")
+        raise DemoFileError(
+            f"{source}: {bad.sum()} point(s) are NaN or infinite (first at {where(int(np.argmax(bad)))})"
+        )
     out = (pts[:, 0] < 0) | (pts[:, 0] > config.width) | (pts[:, 1] < 0) | (pts[:, 1] > config.height)
     if out.any():
         i = int(np.argmax(out))
-        raise DemoFileError(f"{source}: {out.sum()} point(s) outside the canvas "
-                            f"[0, {config.width:g}] x [0, {config.height:g}], first at {where(i)}: "
-                            f"({pts[i, 0]:g}, {pts[i, 1]:g})")
+        raise DemoFileError(
+            f"{source}: {out.sum()} point(s) outside the canvas "
+            f"[0, {config.width:g}] x [0, {config.height:g}], first at {where(i)}: "
+            f"({pts[i, 0]:g}, {pts[i, 1]:g})"
+        )
     if np.linalg.norm(np.diff(pts, axis=0), axis=1).sum() <= 0:
-        raise DemoFileError(f"{source}: all {len(pts)} points are the same ({pts[0, 0]:g}, "
-                            f"{pts[0, 1]:g}): a trajectory needs a length > 0")
+        raise DemoFileError(
+            f"{source}: all {len(pts)} points are the same ({pts[0, 0]:g}, "
+            f"{pts[0, 1]:g}): a trajectory needs a length > 0"
+        )
     return pts
 
 
@@ -65,22 +70,25 @@ def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """Points ``(n, 2)`` and the file line number (1-based) of each."""
     raw = path.read_bytes()
     if b"\0" in raw[:4096]:
-        raise DemoFileError(f"{path}: a binary file, not CSV text (expected a header 'x,y' "
-                            "and one 'x,y' point per line)")
+        raise DemoFileError(
+            f"{path}: a binary file, not CSV text (expected a header 'x,y' and one 'x,y' point per line)"
+        )
     try:
         text = raw.decode("utf-8-sig")  # a UTF-8 byte-order mark (Excel) is accepted
     except UnicodeDecodeError as exc:
-        raise DemoFileError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); save "
-                            "it as UTF-8 CSV") from None
-    rows = [(i + 1, ln) for i, ln in enumerate(text.splitlines())
-            if ln.strip() and not ln.lstrip().startswith("#")]
+        raise DemoFileError(
+            f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); save it as UTF-8 CSV"
+        ) from None
+    rows = [(i + 1, ln) for i, ln in enumerate(text.splitlines()) if ln.strip() and not ln.lstrip().startswith("#")]
     if not rows:
         raise DemoFileError(f"{path}: empty file (expected a header 'x,y' and points)")
     head_line, head = rows[0]
     names = [h.strip().lower() for h in head.split(",")]
     if names[:2] != ["x", "y"] or not all(names[2:]):
-        raise DemoFileError(f"{path}, line {head_line}: expected the header 'x,y' (further named "
-                            f"columns such as t,pressure are allowed), got {head!r}")
+        raise DemoFileError(
+            f"{path}, line {head_line}: expected the header 'x,y' (further named "
+            f"columns such as t,pressure are allowed), got {head!r}"
+        )
     if len(rows) == 1:
         raise DemoFileError(f"{path}: expected at least 2 points, got 0")
     data = np.empty((len(rows) - 1, 2))
@@ -92,8 +100,9 @@ def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
             data[k] = float(parts[0]), float(parts[1])
         except ValueError:
             want = "two numbers" if len(names) == 2 else f"{len(names)} numbers"
-            raise DemoFileError(f"{path}, line {line}: expected {want} '{','.join(names)}', got "
-                                f"{text_.strip()!r}") from None
+            raise DemoFileError(
+                f"{path}, line {line}: expected {want} '{','.join(names)}', got {text_.strip()!r}"
+            ) from None
     return data, np.array([line for line, _ in rows[1:]])
 
 

@@ -91,8 +91,7 @@ def max_crossings(max_len: float, cell: float) -> int:
     return max(int(math.ceil(max_len / cell)), 1)
 
 
-def segment_cells(p0: np.ndarray, p1: np.ndarray, cell: float, nx: int, ny: int,
-                  max_len: float) -> np.ndarray:
+def segment_cells(p0: np.ndarray, p1: np.ndarray, cell: float, nx: int, ny: int, max_len: float) -> np.ndarray:
     """Cells visited by many segments at once, same semantics as :func:`traverse_segment`.
 
     Args:
@@ -112,8 +111,9 @@ def segment_cells(p0: np.ndarray, p1: np.ndarray, cell: float, nx: int, ny: int,
     return flat
 
 
-def segment_cells_t(q0: np.ndarray, q1: np.ndarray, cell: float, nx: int, ny: int,
-                    max_len: float, offset: int | None = None) -> np.ndarray:
+def segment_cells_t(
+    q0: np.ndarray, q1: np.ndarray, cell: float, nx: int, ny: int, max_len: float, offset: int | None = None
+) -> np.ndarray:
     """:func:`segment_cells` in the batch core's layout, tuned for speed.
 
     Args:
@@ -179,5 +179,6 @@ def segment_cells_t(q0: np.ndarray, q1: np.ndarray, cell: float, nx: int, ny: in
     bad_rows = np.concatenate([bad[:, 0], bad[:, 1]])  # slot order: x crossings, then y
     out[1:] += np.int32(offset) * bad_rows
     return out
+
 
 __all__ = ["traverse_segment", "segment_cells", "segment_cells_t", "max_crossings"]

@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+
 def _writable(folder) -> bool:
     """Whether a file can be created in ``folder`` (made if missing)."""
     import os
@@ -51,8 +52,11 @@ def numba_cache_dir(package_dir, environ, writable=_writable) -> str | None:
     if environ.get("NUMBA_CACHE_DIR") or writable(os.path.join(package_dir, "__pycache__")):
         return None
     home = os.path.expanduser("~")
-    for base in (environ.get("XDG_CACHE_HOME"), os.path.join(home, ".cache"),
-                 os.path.join(tempfile.gettempdir(), f"kgrl-{os.getuid()}")):
+    for base in (
+        environ.get("XDG_CACHE_HOME"),
+        os.path.join(home, ".cache"),
+        os.path.join(tempfile.gettempdir(), f"kgrl-{os.getuid()}"),
+    ):
         if base and writable(os.path.join(base, "kgrl", "numba")):
             return os.path.join(base, "kgrl", "numba")
     return ""
@@ -69,11 +73,9 @@ def _set_numba_cache() -> bool:
         return True
     if d:
         os.environ["NUMBA_CACHE_DIR"] = d
-        print(f"kgrl: the package folder is read-only; compiled kernels are cached in {d}",
-              file=sys.stderr)
+        print(f"kgrl: the package folder is read-only; compiled kernels are cached in {d}", file=sys.stderr)
         return True
-    print("kgrl: no writable folder for compiled kernels; they are compiled in every process",
-          file=sys.stderr)
+    print("kgrl: no writable folder for compiled kernels; they are compiled in every process", file=sys.stderr)
     return False
 
 
@@ -201,14 +203,12 @@ def _pen(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, 
     """One pen's step: :func:`_pen_k2` on the common grid (``k`` = 2), else :func:`_pen_any`."""
     if k == 2:
         return _pen_k2(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, ids, rewards, visited)
-    return _pen_any(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited,
-                    tx, ty, bx, by)
+    return _pen_any(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by)
 
 
 @_jit(inline="always")
 def _scratch():
-    return (np.empty(MAX_K), np.empty(MAX_K), np.empty(MAX_K, dtype=np.int64),
-            np.empty(MAX_K, dtype=np.int64))
+    return (np.empty(MAX_K), np.empty(MAX_K), np.empty(MAX_K, dtype=np.int64), np.empty(MAX_K, dtype=np.int64))
 
 
 def _step(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, out):
@@ -216,15 +216,16 @@ def _step(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, k, ids, rewards, visi
     for p in range(a.shape[1]):
         pen = idx[p] if use_idx else p
         if k == 2:
-            out[p] = _pen_k2(q, pen, a[0, p], a[1, p], bound, hx, hy, cell, nx, ny, ids, rewards,
-                             visited)
+            out[p] = _pen_k2(q, pen, a[0, p], a[1, p], bound, hx, hy, cell, nx, ny, ids, rewards, visited)
         else:
-            out[p] = _pen_any(q, pen, a[0, p], a[1, p], bound, hx, hy, cell, nx, ny, k, ids,
-                              rewards, visited, tx, ty, bx, by)
+            out[p] = _pen_any(
+                q, pen, a[0, p], a[1, p], bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by
+            )
 
 
-def _rollout_field(q, field, res, lnx, lny, steps, bound, hx, hy, cell, nx, ny, k, ids,
-                   rewards, visited, rew, paths, record):
+def _rollout_field(
+    q, field, res, lnx, lny, steps, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, rew, paths, record
+):
     """Whole episodes of a lookup-table policy: at each step a pen takes the action of the
     lookup cell it stands in (``field[iy·lnx + ix]``, cells of side ``res``)."""
     tx, ty, bx, by = _scratch()
@@ -236,11 +237,28 @@ def _rollout_field(q, field, res, lnx, lny, steps, bound, hx, hy, cell, nx, ny, 
             iyl = min(np.int64(q[1, pen] / res), lny - 1)
             c = iyl * lnx + ixl
             if k == 2:
-                r = _pen_k2(q, pen, field[c, 0], field[c, 1], bound, hx, hy, cell, nx, ny, ids,
-                            rewards, visited)
+                r = _pen_k2(q, pen, field[c, 0], field[c, 1], bound, hx, hy, cell, nx, ny, ids, rewards, visited)
             else:
-                r = _pen_any(q, pen, field[c, 0], field[c, 1], bound, hx, hy, cell, nx, ny, k,
-                             ids, rewards, visited, tx, ty, bx, by)
+                r = _pen_any(
+                    q,
+                    pen,
+                    field[c, 0],
+                    field[c, 1],
+                    bound,
+                    hx,
+                    hy,
+                    cell,
+                    nx,
+                    ny,
+                    k,
+                    ids,
+                    rewards,
+                    visited,
+                    tx,
+                    ty,
+                    bx,
+                    by,
+                )
             rew[pen, t] = r
             if record:
                 paths[pen, t + 1, 0], paths[pen, t + 1, 1] = q[0, pen], q[1, pen]
@@ -260,8 +278,7 @@ def _follow(q, paths, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tot
             if k == 2:
                 r = _pen_k2(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, ids, rewards, visited)
             else:
-                r = _pen_any(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards,
-                             visited, tx, ty, bx, by)
+                r = _pen_any(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by)
             acc += r
         total[pen] = acc
 

@@ -6,10 +6,10 @@ import numpy as np
 
 from kgrl.task.reward import Task
 
-BAND_COLORS = {"none": (255, 255, 255), "far": (250, 236, 160), "near": (222, 170, 40),
-               "line": (20, 20, 20)}
-PATH_COLORS = np.array([(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189),
-                        (23, 190, 207), (255, 127, 14)], dtype=np.uint8)
+BAND_COLORS = {"none": (255, 255, 255), "far": (250, 236, 160), "near": (222, 170, 40), "line": (20, 20, 20)}
+PATH_COLORS = np.array(
+    [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (23, 190, 207), (255, 127, 14)], dtype=np.uint8
+)
 
 
 def reward_image(task: Task, scale: float = 1.0) -> np.ndarray:
@@ -28,8 +28,7 @@ def reward_image(task: Task, scale: float = 1.0) -> np.ndarray:
     return img
 
 
-def draw_polyline(img: np.ndarray, points: np.ndarray, color, scale: float = 1.0,
-                  width: int = 1) -> None:
+def draw_polyline(img: np.ndarray, points: np.ndarray, color, scale: float = 1.0, width: int = 1) -> None:
     """Draw a polyline ``(n, 2)`` in canvas units onto ``img`` in place."""
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) == 0:

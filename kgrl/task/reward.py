@@ -36,15 +36,13 @@ class Task:
 
     def __post_init__(self) -> None:
         if not self.config.episode_steps:  # the budget from the stroke's length
-            self.config = replace(self.config,
-                                  episode_steps=self.config.steps_for(self.standard.length()))
+            self.config = replace(self.config, episode_steps=self.config.steps_for(self.standard.length()))
         cfg = self.config
         pts = self.standard.points
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
             raise ConfigError(f"standard trajectory must be (n>=2, 2), got {pts.shape}")
         if (pts < 0).any() or (pts[:, 0] > cfg.width).any() or (pts[:, 1] > cfg.height).any():
-            raise ConfigError("standard trajectory leaves the canvas "
-                              f"[0, {cfg.width}] x [0, {cfg.height}]")
+            raise ConfigError(f"standard trajectory leaves the canvas [0, {cfg.width}] x [0, {cfg.height}]")
         # beyond the far band a cell pays nothing, whatever its distance (a margin keeps a
         # cell exactly at far_halfwidth inside the search)
         d = self.standard.distance(self.cell_centers(), upper=cfg.far_halfwidth * (1 + 1e-9) + 1e-9)
@@ -75,8 +73,9 @@ class Task:
         rows = np.repeat(np.arange(len(pts)), [len(x) for x in near])
         cols = np.concatenate([np.asarray(x, dtype=np.int64) for x in near])
         self.coverage_points = pts
-        self.coverage_matrix = csr_matrix((np.ones(len(rows), np.float32), (rows, cols)),
-                                          shape=(len(pts), rewarded.size))
+        self.coverage_matrix = csr_matrix(
+            (np.ones(len(rows), np.float32), (rows, cols)), shape=(len(pts), rewarded.size)
+        )
 
     def coverage_of(self, visited: np.ndarray) -> np.ndarray:
         """Fraction of coverage points drawn, from ``visited`` ``(n, n_rewarded)`` bool → ``(n,)``."""
@@ -100,9 +99,12 @@ class Task:
         """Plain-data summary for printing and run folders."""
         return {
             "config": self.config.to_dict(),
-            "standard": {"name": self.standard.name, "closed": self.standard.closed,
-                         "n_points": int(len(self.standard.points)),
-                         "length": round(self.standard.length(), 3)},
+            "standard": {
+                "name": self.standard.name,
+                "closed": self.standard.closed,
+                "n_points": int(len(self.standard.points)),
+                "length": round(self.standard.length(), 3),
+            },
             "n_rewarded_cells": int(self.rewards.size),
             "n_line_cells": int(self.line_cells.size),
         }

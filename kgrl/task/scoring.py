@@ -54,5 +54,4 @@ def reference_score(task: Task) -> float:
     return polyline_return(task, pts)
 
 
-__all__ = ["polyline_cells", "polyline_return", "polyline_drawn", "polyline_coverage",
-           "reference_score"]
+__all__ = ["polyline_cells", "polyline_return", "polyline_drawn", "polyline_coverage", "reference_score"]

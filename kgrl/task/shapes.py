@@ -158,8 +158,9 @@ def cursive(word: str) -> np.ndarray:
     for prev, nxt in zip(chains, chains[1:]):
         gap = float(np.linalg.norm(np.subtract(nxt[0], prev[-1])))
         if gap > JOIN_GAP:
-            raise ConfigError(f"cursive word {word!r}: a pen lift of {gap:.0f} font units; the "
-                              "suite's words are single strokes")
+            raise ConfigError(
+                f"cursive word {word!r}: a pen lift of {gap:.0f} font units; the suite's words are single strokes"
+            )
     pts = np.array([p for c in chains for p in c], dtype=np.float64)
     keep = np.ones(len(pts), dtype=bool)
     keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9
@@ -197,8 +198,9 @@ def shape_points(name: str) -> tuple[np.ndarray, bool]:
     return np.asarray(build(), dtype=np.float64), closed
 
 
-def standard(spec: str | Path, config: TaskConfig | None = None,
-             closed: bool | None = None, option: str = "--standard") -> StandardTrajectory:
+def standard(
+    spec: str | Path, config: TaskConfig | None = None, closed: bool | None = None, option: str = "--standard"
+) -> StandardTrajectory:
     """The standard trajectory ``spec`` names: a suite shape, or a CSV/NPZ polyline file.
 
     A name that is neither a shape nor an existing file is an error listing the shapes; the
@@ -217,13 +219,14 @@ def standard(spec: str | Path, config: TaskConfig | None = None,
     if not p.exists() and p.is_symlink():
         raise DemoFileError(f"{option} {s}: a symbolic link that leads nowhere (missing target, or a loop)")
     if not p.exists() and p.suffix.lower() not in (".csv", ".npz"):
-        raise DemoFileError(f"{option} {s}: neither a suite shape ({', '.join(SHAPES)}) nor "
-                            "a CSV/NPZ file")
+        raise DemoFileError(f"{option} {s}: neither a suite shape ({', '.join(SHAPES)}) nor a CSV/NPZ file")
     std = StandardTrajectory.from_file(p, cfg, closed)
     if std.length() < MIN_STROKE_CELLS * cfg.cell:
-        raise DemoFileError(f"{p}: the stroke is {std.length():.3g} units long, shorter than "
-                            f"{MIN_STROKE_CELLS} reward cells ({MIN_STROKE_CELLS * cfg.cell:g} units): "
-                            "nothing to learn")
+        raise DemoFileError(
+            f"{p}: the stroke is {std.length():.3g} units long, shorter than "
+            f"{MIN_STROKE_CELLS} reward cells ({MIN_STROKE_CELLS * cfg.cell:g} units): "
+            "nothing to learn"
+        )
     return std
 
 

@@ -51,13 +51,14 @@ class StandardTrajectory:
     name: str = "flower"
 
     @classmethod
-    def flower(cls, **kwargs) -> "StandardTrajectory":
+    def flower(cls, **kwargs) -> StandardTrajectory:
         """The default task: :func:`flower_curve` with ``kwargs``."""
         return cls(flower_curve(**kwargs), closed=True, name="flower")
 
     @classmethod
-    def from_file(cls, path: str | Path, config: TaskConfig | None = None,
-                  closed: bool | None = None) -> "StandardTrajectory":
+    def from_file(
+        cls, path: str | Path, config: TaskConfig | None = None, closed: bool | None = None
+    ) -> StandardTrajectory:
         """Read a user polyline (CSV or NPZ, same format as a demonstration file).
 
         ``closed=None`` infers it: closed when the end is within 2 cells of the start.
@@ -90,16 +91,14 @@ class StandardTrajectory:
         q = np.append(q, s[-1])
         return np.stack([np.interp(q, s, poly[:, 0]), np.interp(q, s, poly[:, 1])], axis=1)
 
-    def distance(self, points: np.ndarray, resolution: float = 0.1,
-                 upper: float = np.inf) -> np.ndarray:
+    def distance(self, points: np.ndarray, resolution: float = 0.1, upper: float = np.inf) -> np.ndarray:
         """Distance from each point ``(..., 2)`` to the stroke, approximated to ``resolution``/2;
         inf where it is more than ``upper`` (units; the search stops there, so a reward map
         that needs distances up to its far band only runs faster)."""
         trees = self.__dict__.setdefault("_trees", {})  # one KD-tree per resolution, built once
         if resolution not in trees:
             trees[resolution] = cKDTree(self.resample(resolution))
-        d, _ = trees[resolution].query(np.asarray(points).reshape(-1, 2),
-                                       distance_upper_bound=upper)
+        d, _ = trees[resolution].query(np.asarray(points).reshape(-1, 2), distance_upper_bound=upper)
         return d.reshape(np.shape(points)[:-1])
 
 

@@ -28,9 +28,9 @@ from robot.arm.execute import DeployConfig, DeployInterrupted, DeployRefused, _m
 from robot.arm.tracking import Stopped, TrackingStream, end
 from robot.control.ik import Execution
 from robot.control.limits import check_joint_trajectory
-from robot.scene.mapping import PAPER_TOP
 from robot.control.motion import bspline
 from robot.scene.build import HOME
+from robot.scene.mapping import PAPER_TOP
 
 
 class RobotExecutor:  # a robot.online.executor.Executor
@@ -69,8 +69,17 @@ class RobotExecutor:  # a robot.online.executor.Executor
         """The deploy record's measurement: ``t``, ``q``, ``dq``, the streamed ``q_plan`` and
         the stream's ``clock``, longest ``stall`` and ``paused`` time (s)."""
         m = self.stream.record()
-        return {"t": m["t"], "clock": m["clock"], "q_plan": m["q_ref"], "t_plan": m["clock"], "q": m["q"],
-                "dq": m["dq"], "success": m["success"], "stall": self.stream.stall, "paused": self.stream.paused}
+        return {
+            "t": m["t"],
+            "clock": m["clock"],
+            "q_plan": m["q_ref"],
+            "t_plan": m["clock"],
+            "q": m["q"],
+            "dq": m["dq"],
+            "success": m["success"],
+            "stall": self.stream.stall,
+            "paused": self.stream.paused,
+        }
 
     def tick(self, target: np.ndarray, dt: float, phase: int) -> None:
         q_new = self.ctl.ik_step(target, dt)[self.sc.arm_qpos].copy()
@@ -98,11 +107,24 @@ class RobotExecutor:  # a robot.online.executor.Executor
     def finish(self, wall: float) -> Execution:
         m, k = self.stream.record(), self.ticks
         n, nk = len(m["t"]), len(k["t"])
-        return Execution(m["t"], m["q"], np.zeros(n), np.array(k["t"]), np.array(k["q"]).reshape(nk, 7),
-                         np.array(k["target"]).reshape(nk, 3), np.array(k["ik"]).reshape(nk, 3),
-                         np.array(k["act"]).reshape(nk, 3), np.zeros(n), np.zeros((nk, 0, 3)),
-                         np.zeros((nk, 0, 4)), None, wall, q_set=m["q_ref"], dq=m["dq"],
-                         sheet_offset=np.zeros((n, 2)))
+        return Execution(
+            m["t"],
+            m["q"],
+            np.zeros(n),
+            np.array(k["t"]),
+            np.array(k["q"]).reshape(nk, 7),
+            np.array(k["target"]).reshape(nk, 3),
+            np.array(k["ik"]).reshape(nk, 3),
+            np.array(k["act"]).reshape(nk, 3),
+            np.zeros(n),
+            np.zeros((nk, 0, 3)),
+            np.zeros((nk, 0, 4)),
+            None,
+            wall,
+            q_set=m["q_ref"],
+            dq=m["dq"],
+            sheet_offset=np.zeros((n, 2)),
+        )
 
 
 def _drive(scene, ctl, task, source, config, loop, executor=None):
@@ -131,17 +153,31 @@ def rehearse(task, source, config, deploy: DeployConfig, franka: Franka, loop) -
     r = _drive(scene, Controller(scene, config.control), task, source, config, loop)
     report = check_joint_trajectory(r.execution.t, r.setpoints, franka.limits.scaled(1.0 - deploy.limit_margin))
     if not report["ok"]:
-        raise DeployRefused(f"the closed loop, rehearsed in simulation, violates the {franka.model}'s limits: "
-                            f"{', '.join(report['violations'][:6])} — robot not moved; lower --speed")
+        raise DeployRefused(
+            f"the closed loop, rehearsed in simulation, violates the {franka.model}'s limits: "
+            f"{', '.join(report['violations'][:6])} — robot not moved; lower --speed"
+        )
     dist = float(np.abs(franka.q - HOME).max())
     if dist > deploy.start_tolerance and not deploy.approach:
-        raise DeployRefused(f"the robot is {dist:.3f} rad from the drawing's home posture (tolerance "
-                            f"{deploy.start_tolerance:g} rad); pass --approach to move there first — robot not moved")
-    return {"robot_model": franka.model, "host": franka.host, "rehearsal_s": float(r.execution.t[-1]),
-            "rehearsal_ink_steps": r.steps, "start_distance_rad": dist, "approach": dist > deploy.start_tolerance,
-            "limits": report, "q_robot": franka.q.tolist(), "q_start": HOME.tolist(), "speed": deploy.speed,
-            "duration_s": float(r.execution.t[-1]), "n_samples": int(len(r.execution.t)),
-            "q_rehearsed": r.setpoints}
+        raise DeployRefused(
+            f"the robot is {dist:.3f} rad from the drawing's home posture (tolerance "
+            f"{deploy.start_tolerance:g} rad); pass --approach to move there first — robot not moved"
+        )
+    return {
+        "robot_model": franka.model,
+        "host": franka.host,
+        "rehearsal_s": float(r.execution.t[-1]),
+        "rehearsal_ink_steps": r.steps,
+        "start_distance_rad": dist,
+        "approach": dist > deploy.start_tolerance,
+        "limits": report,
+        "q_robot": franka.q.tolist(),
+        "q_start": HOME.tolist(),
+        "speed": deploy.speed,
+        "duration_s": float(r.execution.t[-1]),
+        "n_samples": int(len(r.execution.t)),
+        "q_rehearsed": r.setpoints,
+    }
 
 
 def run_closed_loop(task, source, config, deploy: DeployConfig, franka: Franka, loop, plan: dict) -> dict:
@@ -171,9 +207,14 @@ def run_closed_loop(task, source, config, deploy: DeployConfig, franka: Franka, 
             end(franka, deploy.stop_time)
         except Exception as e:
             exc.record.setdefault("errors", []).append(f"ending the motion: {e}")
-        exc.record.update(approach_s=approach_s, stream_s=time.perf_counter() - t0, plan=plan,
-                          interrupted=str(exc), errors=exc.record.get("errors", []) + [str(exc)],
-                          robot_s=float(exc.record["t"][-1]) if len(exc.record["t"]) else 0.0)
+        exc.record.update(
+            approach_s=approach_s,
+            stream_s=time.perf_counter() - t0,
+            plan=plan,
+            interrupted=str(exc),
+            errors=exc.record.get("errors", []) + [str(exc)],
+            robot_s=float(exc.record["t"][-1]) if len(exc.record["t"]) else 0.0,
+        )
         raise
     except RobotError:
         raise
@@ -182,9 +223,17 @@ def run_closed_loop(task, source, config, deploy: DeployConfig, franka: Franka, 
         _move(franka, q_home, deploy.approach_factor)
     exe = r.execution
     rec = {**box["ex"].record(), "stream_s": exe.wall_time, "robot_s": float(exe.t[-1]) if len(exe.t) else 0.0}
-    rec.update(approach_s=approach_s, total_s=time.perf_counter() - t0, plan=plan, errors=[],
-               interrupted=None, commanded=getattr(r.plan, "paths", None) or r.plan.canvas_path,
-               steps=r.steps, waits=r.waits, end=r.end_reason)
+    rec.update(
+        approach_s=approach_s,
+        total_s=time.perf_counter() - t0,
+        plan=plan,
+        errors=[],
+        interrupted=None,
+        commanded=getattr(r.plan, "paths", None) or r.plan.canvas_path,
+        steps=r.steps,
+        waits=r.waits,
+        end=r.end_reason,
+    )
     return rec
 
 

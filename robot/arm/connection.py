@@ -53,8 +53,7 @@ def check_host(host: str) -> None:
     if not host or not host.strip():
         raise RobotError("--host '': give the robot's FCI address (franky-sim: 127.0.0.1)")
     if re.fullmatch(r"[^:]+:\d*", host):
-        raise RobotError(f"--host {host}: give the address alone; libfranka always uses the FCI port "
-                         f"{FCI_PORT}")
+        raise RobotError(f"--host {host}: give the address alone; libfranka always uses the FCI port {FCI_PORT}")
     if not re.fullmatch(r"[A-Za-z0-9.\-_:\[\]%]+", host):
         raise RobotError(f"--host {host!r}: not a host name or IP address")
 
@@ -65,12 +64,16 @@ def probe(host: str, timeout: float = 3.0) -> None:
     try:
         with socket.create_connection((host, FCI_PORT), timeout=timeout):
             pass
-    except socket.timeout:
-        raise RobotError(f"robot {host}: no answer on the FCI port {FCI_PORT} within {timeout:g} s "
-                         "(wrong address, robot off, or not on this network)") from None
+    except TimeoutError:
+        raise RobotError(
+            f"robot {host}: no answer on the FCI port {FCI_PORT} within {timeout:g} s "
+            "(wrong address, robot off, or not on this network)"
+        ) from None
     except OSError as exc:
-        raise RobotError(f"robot {host}: cannot connect to the FCI port {FCI_PORT} ({exc.strerror or exc}); "
-                         "is FCI enabled in Desk and the address right?") from None
+        raise RobotError(
+            f"robot {host}: cannot connect to the FCI port {FCI_PORT} ({exc.strerror or exc}); "
+            "is FCI enabled in Desk and the address right?"
+        ) from None
 
 
 def urdf_limits(urdf: str) -> tuple[str, np.ndarray, np.ndarray]:
@@ -130,8 +133,7 @@ class Franka:
         return [str(e) for e in errs] or ["robot reports errors"]
 
 
-def connect(host: str, connect_timeout: float = 3.0, realtime: bool = False,
-            handshake_timeout: float = 15.0) -> Franka:
+def connect(host: str, connect_timeout: float = 3.0, realtime: bool = False, handshake_timeout: float = 15.0) -> Franka:
     """Connect to the arm at ``host`` and read its model and limits.
 
     Args:
@@ -156,18 +158,23 @@ def connect(host: str, connect_timeout: float = 3.0, realtime: bool = False,
     worker.start()
     worker.join(handshake_timeout)
     if worker.is_alive():
-        raise RobotError(f"robot {host}: the FCI port answers but libfranka's handshake did not finish "
-                         f"within {handshake_timeout:g} s (is another program connected to the robot?)")
+        raise RobotError(
+            f"robot {host}: the FCI port answers but libfranka's handshake did not finish "
+            f"within {handshake_timeout:g} s (is another program connected to the robot?)"
+        )
     if "error" in box:
         raise RobotError(f"robot {host}: libfranka could not connect: {box['error']}")
     robot = box["robot"]
     try:
         name, lo, hi = urdf_limits(robot.model_urdf)
-        as_tuple = lambda v: tuple(float(x) for x in np.asarray(v, float))  # noqa: E731
-        limits = JointLimits(q_min=as_tuple(lo), q_max=as_tuple(hi),
-                             velocity=as_tuple(robot.joint_velocity_limit.max),
-                             acceleration=as_tuple(robot.joint_acceleration_limit.max),
-                             jerk=as_tuple(robot.joint_jerk_limit.max))
+        as_tuple = lambda v: tuple(float(x) for x in np.asarray(v, float))
+        limits = JointLimits(
+            q_min=as_tuple(lo),
+            q_max=as_tuple(hi),
+            velocity=as_tuple(robot.joint_velocity_limit.max),
+            acceleration=as_tuple(robot.joint_acceleration_limit.max),
+            jerk=as_tuple(robot.joint_jerk_limit.max),
+        )
     except RobotError:
         raise
     except Exception as exc:
@@ -194,8 +201,10 @@ def realtime_priority(priority: int) -> str:
     try:
         os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(priority))
     except OSError as exc:
-        return (f"normal scheduling: SCHED_RR {priority} not permitted ({exc.strerror}); a busy machine can "
-                "stall the stream: run as a member of libfranka's realtime group (rtprio) or free a core")
+        return (
+            f"normal scheduling: SCHED_RR {priority} not permitted ({exc.strerror}); a busy machine can "
+            "stall the stream: run as a member of libfranka's realtime group (rtprio) or free a core"
+        )
     return f"SCHED_RR priority {priority}"
 
 
@@ -275,10 +284,15 @@ class SimulatedFranka:
             raise RobotError("the robot simulator needs franky-sim: pip install 'kgrl[franka-sim]'") from None
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self._log = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: it never fills up
-        self.proc = subprocess.Popen([sys.executable, "-c", _SERVER, str(self.mount_height)]
-                                     + ([",".join(map(repr, self.initial_q))] if self.initial_q else []),
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=self._log, text=True, env=env)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", _SERVER, str(self.mount_height)]
+            + ([",".join(map(repr, self.initial_q))] if self.initial_q else []),
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=self._log,
+            text=True,
+            env=env,
+        )
         ready, _, _ = select.select([self.proc.stdout], [], [], self.start_timeout)
         line = self.proc.stdout.readline().strip() if ready else ""
         if not line:
@@ -316,5 +330,14 @@ class SimulatedFranka:
         self._log.close()
 
 
-__all__ = ["realtime", "Franka", "connect", "probe", "check_host", "urdf_limits", "SimulatedFranka", "FCI_PORT",
-           "realtime_priority"]
+__all__ = [
+    "realtime",
+    "Franka",
+    "connect",
+    "probe",
+    "check_host",
+    "urdf_limits",
+    "SimulatedFranka",
+    "FCI_PORT",
+    "realtime_priority",
+]

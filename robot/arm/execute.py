@@ -113,20 +113,29 @@ class DeployConfig:
     making its reference jump ahead of the arm (:mod:`robot.arm.tracking`)."""
 
     def __post_init__(self) -> None:
-        require(self, "positive", "speed", "approach_factor", "stiffness_scale", "damping_ratio",
-                "connect_timeout", "max_tracking_error", "stop_time", "max_reference_step")
-        require(self, "non_negative", "start_tolerance", "integral_time", "integral_limit",
-                "settle_time", "limit_margin")
+        require(
+            self,
+            "positive",
+            "speed",
+            "approach_factor",
+            "stiffness_scale",
+            "damping_ratio",
+            "connect_timeout",
+            "max_tracking_error",
+            "stop_time",
+            "max_reference_step",
+        )
+        require(
+            self, "non_negative", "start_tolerance", "integral_time", "integral_limit", "settle_time", "limit_margin"
+        )
         if self.speed > 2.0:
             raise ConfigError(f"speed must be in (0, 2], got {self.speed}", field="speed")
         if self.approach_factor > 1.0:
-            raise ConfigError(f"approach_factor must be in (0, 1], got {self.approach_factor}",
-                              field="approach_factor")
+            raise ConfigError(f"approach_factor must be in (0, 1], got {self.approach_factor}", field="approach_factor")
         if not (isinstance(self.priority, int) and 0 <= self.priority <= 99):
             raise ConfigError(f"priority must be an integer in 0..99, got {self.priority}", field="priority")
         if not 0 <= self.limit_margin < 1:
-            raise ConfigError(f"limit_margin must be in [0, 1), got {self.limit_margin}",
-                              field="limit_margin")
+            raise ConfigError(f"limit_margin must be in [0, 1), got {self.limit_margin}", field="limit_margin")
         for f in ("torque_threshold", "force_threshold"):
             if not 0 < getattr(self, f) <= 100:
                 raise ConfigError(f"{f} must be in (0, 100], got {getattr(self, f)}", field=f)
@@ -162,8 +171,9 @@ class Drawing:
         d = load_npz(folder / "joint_trajectory.npz", keys=("t", "q"))
         t, q = np.asarray(d["t"], np.float64), np.asarray(d["q"], np.float64)
         if t.ndim != 1 or q.shape != (len(t), 7) or len(t) < 10 or not np.isfinite(q).all():
-            raise RunFolderError(f"{folder}/joint_trajectory.npz: need t (N,) and q (N, 7) finite, "
-                                 f"N >= 10; got t {t.shape}, q {q.shape}")
+            raise RunFolderError(
+                f"{folder}/joint_trajectory.npz: need t (N,) and q (N, 7) finite, N >= 10; got t {t.shape}, q {q.shape}"
+            )
         dt = np.diff(t)
         if dt.min() <= 0 or dt.max() - dt.min() > 1e-6:
             raise RunFolderError(f"{folder}/joint_trajectory.npz: t must be uniformly spaced and increasing")
@@ -180,25 +190,37 @@ def check(drawing: Drawing, franka: Franka, config: DeployConfig) -> dict:
     t, q = scaled(drawing, config.speed)
     errs = franka.errors()
     if errs:
-        raise DeployRefused(f"robot {franka.host} is in an error state ({', '.join(errs)}); clear it "
-                            "(Desk, or `recover_from_errors`) and retry — robot not moved")
+        raise DeployRefused(
+            f"robot {franka.host} is in an error state ({', '.join(errs)}); clear it "
+            "(Desk, or `recover_from_errors`) and retry — robot not moved"
+        )
     report = check_joint_trajectory(t, q, franka.limits.scaled(1.0 - config.limit_margin))
     if not report["ok"]:
         raise DeployRefused(
             f"the trajectory of {drawing.folder} violates the {franka.model}'s limits at speed "
             f"{config.speed:g}: {', '.join(report['violations'][:6])} (worst margin "
-            f"{report['worst_margin']:.2f}) — robot not moved; lower --speed or redraw")
+            f"{report['worst_margin']:.2f}) — robot not moved; lower --speed or redraw"
+        )
     q_now = franka.q
     dist = float(np.abs(q[0] - q_now).max())
     if dist > config.start_tolerance and not config.approach:
         raise DeployRefused(
             f"the robot is {dist:.3f} rad (largest joint) from the trajectory's first pose "
             f"(tolerance {config.start_tolerance:g} rad); pass --approach to move there first — "
-            "robot not moved")
-    return {"robot_model": franka.model, "host": franka.host, "duration_s": float(t[-1]),
-            "speed": config.speed, "n_samples": int(len(t)), "start_distance_rad": dist,
-            "approach": bool(dist > config.start_tolerance), "q_start": q[0].tolist(),
-            "q_robot": q_now.tolist(), "limits": report}
+            "robot not moved"
+        )
+    return {
+        "robot_model": franka.model,
+        "host": franka.host,
+        "duration_s": float(t[-1]),
+        "speed": config.speed,
+        "n_samples": int(len(t)),
+        "start_distance_rad": dist,
+        "approach": bool(dist > config.start_tolerance),
+        "q_start": q[0].tolist(),
+        "q_robot": q_now.tolist(),
+        "limits": report,
+    }
 
 
 def _move(franka: Franka, q: np.ndarray, factor: float) -> None:
@@ -206,15 +228,19 @@ def _move(franka: Franka, q: np.ndarray, factor: float) -> None:
     franky = _franky()
     robot = franka.robot
     try:
-        robot.move(franky.JointMotion(franky.JointState(np.asarray(q, float)),
-                                      relative_dynamics_factor=factor), asynchronous=True)
+        robot.move(
+            franky.JointMotion(franky.JointState(np.asarray(q, float)), relative_dynamics_factor=factor),
+            asynchronous=True,
+        )
         try:
             while not robot.join_motion(0.05):
                 pass
         except KeyboardInterrupt as exc:
             robot.move(franky.JointStopMotion())
-            raise DeployInterrupted(f"{interruption(exc)} during a travel move; the robot was "
-                                    f"stopped at {np.round(franka.q, 3).tolist()}", {}) from None
+            raise DeployInterrupted(
+                f"{interruption(exc)} during a travel move; the robot was stopped at {np.round(franka.q, 3).tolist()}",
+                {},
+            ) from None
     except RobotError:
         raise
     except Exception as exc:
@@ -227,13 +253,20 @@ def feedforward(franka: Franka, t: np.ndarray, q: np.ndarray) -> tuple[np.ndarra
     ddq = np.gradient(dq, t, axis=0)
     s = franka.robot.state
     model = franka.robot.model
-    tau = np.array([model.mass(q[i], s.I_total, s.m_total, s.F_x_Ctotal) @ ddq[i]
-                    for i in range(len(q))])  # once per sample before moving (~20 µs each)
+    tau = np.array(
+        [model.mass(q[i], s.I_total, s.m_total, s.F_x_Ctotal) @ ddq[i] for i in range(len(q))]
+    )  # once per sample before moving (~20 µs each)
     return dq, tau
 
 
-def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
-            stop: threading.Event | None = None, on_stream=None, on_progress=None) -> dict:
+def execute(
+    drawing: Drawing,
+    franka: Franka,
+    config: DeployConfig,
+    stop: threading.Event | None = None,
+    on_stream=None,
+    on_progress=None,
+) -> dict:
     """Approach, stream, return (see the module docstring); returns the measurement.
 
     Returns ``{"t", "q", "dq"}`` measured (s from the stroke's start, rad, rad/s), the planned
@@ -265,16 +298,32 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
     start = time.perf_counter()
     interrupted, errors = None, []
     try:
-        stream.follow(reference, float(t_plan[-1]), stop=stop,
-                      on_progress=None if on_progress is None else lambda now: on_progress(now, float(t_plan[-1])))
+        stream.follow(
+            reference,
+            float(t_plan[-1]),
+            stop=stop,
+            on_progress=None if on_progress is None else lambda now: on_progress(now, float(t_plan[-1])),
+        )
     except Stopped as exc:
         interrupted, errors = exc.reason, exc.errors
     m = stream.record()
-    rec = {"t": m["t"], "clock": m["clock"], "q": m["q"], "dq": m["dq"], "success": m["success"],
-           "t_plan": t_plan, "q_plan": q_plan, "stall": stream.stall, "paused": stream.paused,
-           "approach_s": approach_s, "stream_s": time.perf_counter() - start,
-           "robot_s": float(m["t"][-1]) if len(m["t"]) else 0.0, "errors": errors, "plan": plan,
-           "interrupted": interrupted}
+    rec = {
+        "t": m["t"],
+        "clock": m["clock"],
+        "q": m["q"],
+        "dq": m["dq"],
+        "success": m["success"],
+        "t_plan": t_plan,
+        "q_plan": q_plan,
+        "stall": stream.stall,
+        "paused": stream.paused,
+        "approach_s": approach_s,
+        "stream_s": time.perf_counter() - start,
+        "robot_s": float(m["t"][-1]) if len(m["t"]) else 0.0,
+        "errors": errors,
+        "plan": plan,
+        "interrupted": interrupted,
+    }
     if interrupted:
         try:
             end(franka, config.stop_time)
@@ -292,5 +341,13 @@ def execute(drawing: Drawing, franka: Franka, config: DeployConfig,
     return rec
 
 
-__all__ = ["DeployConfig", "Drawing", "check", "execute", "feedforward", "DeployRefused",
-           "DeployInterrupted", "LIBFRANKA_STIFFNESS"]
+__all__ = [
+    "DeployConfig",
+    "Drawing",
+    "check",
+    "execute",
+    "feedforward",
+    "DeployRefused",
+    "DeployInterrupted",
+    "LIBFRANKA_STIFFNESS",
+]

@@ -64,15 +64,22 @@ def measure(rec: dict, scene, task, layout, commanded: np.ndarray, ink_height: f
     rep = ink_report(task, layout, commanded, strokes, np.zeros(0))
     rate = (len(t) - 1) / (t[-1] - t[0])
     out = {
-        "n_samples": int(len(t)), "sample_rate_hz": float(rate),
-        "joint_error_rad_max": float(err_q.max()), "joint_error_rad_rms": float(np.sqrt(np.mean(err_q ** 2))),
+        "n_samples": int(len(t)),
+        "sample_rate_hz": float(rate),
+        "joint_error_rad_max": float(err_q.max()),
+        "joint_error_rad_rms": float(np.sqrt(np.mean(err_q**2))),
         "joint_error_rad_max_per_joint": err_q.max(0).tolist(),
-        "tip_error_mm_rms": float(np.sqrt(np.mean(err_tip ** 2))), "tip_error_mm_max": float(err_tip.max()),
+        "tip_error_mm_rms": float(np.sqrt(np.mean(err_tip**2))),
+        "tip_error_mm_max": float(err_tip.max()),
         "tip_error_mm_rms_drawing": float(np.sqrt(np.mean(err_tip[on_paper] ** 2))) if on_paper.any() else float("nan"),
         "tip_error_mm_max_drawing": float(err_tip[on_paper].max()) if on_paper.any() else float("nan"),
-        "ink_score": rep["ink_score"], "canvas_score": rep["canvas_score"], "ink_ratio": rep["ink_ratio"],
-        "ink_rms_error_mm": rep["rms_error_mm"], "ink_max_error_mm": rep["max_error_mm"],
-        "inked_fraction": rep["inked_fraction"], "n_strokes": rep["n_strokes"],
+        "ink_score": rep["ink_score"],
+        "canvas_score": rep["canvas_score"],
+        "ink_ratio": rep["ink_ratio"],
+        "ink_rms_error_mm": rep["rms_error_mm"],
+        "ink_max_error_mm": rep["max_error_mm"],
+        "inked_fraction": rep["inked_fraction"],
+        "n_strokes": rep["n_strokes"],
         "pen_depth_mm_max": float(max(0.0, PAPER_TOP - tip[:, 2].min()) * 1e3),
     }
     return out | {"_tip": tip, "_tip_ref": tip_ref, "_ink": rep["ink_canvas"], "_err_tip": err_tip}
@@ -106,23 +113,35 @@ def plot(path: Path, task, layout, tip_plan: np.ndarray, tip: np.ndarray, ink: l
 
 def log_rerun(path: Path, rec: dict, m: dict, task, layout, summary: str) -> None:
     import rerun as rr
+    import rerun.blueprint as rrb
 
     from kgrl.task.render import reward_image
 
-    import rerun.blueprint as rrb
-
     r = rr.RecordingStream("kgrl_deploy")
-    r.save(str(path), default_blueprint=rrb.Blueprint(
-        rrb.Horizontal(rrb.Spatial3DView(origin="world", name="pen tip: planned vs measured"),
-                       rrb.Vertical(rrb.Spatial2DView(origin="canvas", name="canvas: planned, ink"),
-                                    rrb.TextDocumentView(origin="score", name="score")),
-                       rrb.Vertical(rrb.TimeSeriesView(origin="joints", name="joints (rad)"),
-                                    rrb.TimeSeriesView(origin="tracking", name="pen-tip error (mm)"))),
-        collapse_panels=True))
+    r.save(
+        str(path),
+        default_blueprint=rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Spatial3DView(origin="world", name="pen tip: planned vs measured"),
+                rrb.Vertical(
+                    rrb.Spatial2DView(origin="canvas", name="canvas: planned, ink"),
+                    rrb.TextDocumentView(origin="score", name="score"),
+                ),
+                rrb.Vertical(
+                    rrb.TimeSeriesView(origin="joints", name="joints (rad)"),
+                    rrb.TimeSeriesView(origin="tracking", name="pen-tip error (mm)"),
+                ),
+            ),
+            collapse_panels=True,
+        ),
+    )
     r.log("canvas/reward_map", rr.Image(reward_image(task)), static=True)
-    flip = lambda p: np.column_stack([p[:, 0], task.config.height - p[:, 1]])  # noqa: E731  image rows grow down
-    r.log("canvas/planned", rr.LineStrips2D([flip(layout.world_to_canvas(m["_tip_ref"]))],
-                                            colors=[(40, 90, 200)]), static=True)
+    flip = lambda p: np.column_stack([p[:, 0], task.config.height - p[:, 1]])
+    r.log(
+        "canvas/planned",
+        rr.LineStrips2D([flip(layout.world_to_canvas(m["_tip_ref"]))], colors=[(40, 90, 200)]),
+        static=True,
+    )
     r.log("canvas/ink", rr.LineStrips2D([flip(s) for s in m["_ink"]], colors=[(10, 10, 10)]), static=True)
     r.log("world/planned_tip", rr.LineStrips3D([m["_tip_ref"]], colors=[(40, 90, 200)]), static=True)
     r.log("world/measured_tip", rr.LineStrips3D([m["_tip"]], colors=[(230, 120, 20)]), static=True)
@@ -137,8 +156,19 @@ def log_rerun(path: Path, rec: dict, m: dict, task, layout, summary: str) -> Non
     r.disconnect()
 
 
-def write(out: Path, rec: dict, drawing, scene, task, layout, commanded, config, franka,
-          ink_height: float = 0.0, rerun: bool = True) -> dict:
+def write(
+    out: Path,
+    rec: dict,
+    drawing,
+    scene,
+    task,
+    layout,
+    commanded,
+    config,
+    franka,
+    ink_height: float = 0.0,
+    rerun: bool = True,
+) -> dict:
     """``deploy.json`` and its companions; returns ``deploy.json``'s content."""
     from dataclasses import asdict
 
@@ -146,26 +176,48 @@ def write(out: Path, rec: dict, drawing, scene, task, layout, commanded, config,
     m = measure(rec, scene, task, layout, commanded, ink_height)
     sim = drawing.score
     report = {k: v for k, v in m.items() if not k.startswith("_")}
-    report.update({
-        "drawing": str(drawing.folder), "robot_model": franka.model, "host": franka.host,
-        "speed": config.speed, "planned_duration_s": float(rec["t_plan"][-1]),
-        "stream_s": rec["stream_s"], "robot_s": rec.get("robot_s"), "approach_s": rec["approach_s"], "total_s": rec.get("total_s"),
-        "interrupted": rec.get("interrupted"), "errors": rec["errors"],
-        "command_success_rate_min": float(np.min(rec["success"])) if len(rec.get("success", [])) else None,
-        "stream_stall_max_s": rec.get("stall"),
-        "reference_paused_s": rec.get("paused"),
-        "simulated": {k: sim.get(k) for k in ("ink_score", "canvas_score", "ink_ratio", "rms_error_mm")},
-        "checks": rec["plan"], "config": asdict(config), "ink_height_m": ink_height,
-        "provenance": provenance(),
-    })
-    atomic_write_npz(out / "deploy_trajectory.npz", {
-        "t": rec["t"], "clock": np.asarray(rec.get("clock", rec["t"])), "q": rec["q"], "dq": rec["dq"],
-        "t_plan": rec["t_plan"], "q_plan": rec["q_plan"],
-        "command_success_rate": np.asarray(rec.get("success", np.zeros(0))),
-        "tip": m.get("_tip", np.zeros((0, 3))), "tip_plan": m.get("_tip_ref", np.zeros((0, 3)))})
+    report.update(
+        {
+            "drawing": str(drawing.folder),
+            "robot_model": franka.model,
+            "host": franka.host,
+            "speed": config.speed,
+            "planned_duration_s": float(rec["t_plan"][-1]),
+            "stream_s": rec["stream_s"],
+            "robot_s": rec.get("robot_s"),
+            "approach_s": rec["approach_s"],
+            "total_s": rec.get("total_s"),
+            "interrupted": rec.get("interrupted"),
+            "errors": rec["errors"],
+            "command_success_rate_min": float(np.min(rec["success"])) if len(rec.get("success", [])) else None,
+            "stream_stall_max_s": rec.get("stall"),
+            "reference_paused_s": rec.get("paused"),
+            "simulated": {k: sim.get(k) for k in ("ink_score", "canvas_score", "ink_ratio", "rms_error_mm")},
+            "checks": rec["plan"],
+            "config": asdict(config),
+            "ink_height_m": ink_height,
+            "provenance": provenance(),
+        }
+    )
+    atomic_write_npz(
+        out / "deploy_trajectory.npz",
+        {
+            "t": rec["t"],
+            "clock": np.asarray(rec.get("clock", rec["t"])),
+            "q": rec["q"],
+            "dq": rec["dq"],
+            "t_plan": rec["t_plan"],
+            "q_plan": rec["q_plan"],
+            "command_success_rate": np.asarray(rec.get("success", np.zeros(0))),
+            "tip": m.get("_tip", np.zeros((0, 3))),
+            "tip_plan": m.get("_tip_ref", np.zeros((0, 3))),
+        },
+    )
     if "_tip" in m:
-        title = (f"{franka.model} at {franka.host}, speed {config.speed:g}: ink ratio {m['ink_ratio']:.3f}, "
-                 f"pen-tip RMS {m['tip_error_mm_rms']:.2f} mm")
+        title = (
+            f"{franka.model} at {franka.host}, speed {config.speed:g}: ink ratio {m['ink_ratio']:.3f}, "
+            f"pen-tip RMS {m['tip_error_mm_rms']:.2f} mm"
+        )
         plot(out / "deploy.png", task, layout, m["_tip_ref"], m["_tip"], m["_ink"], title)
         if rerun:
             log_rerun(out / "deploy.rrd", rec, m, task, layout, "# " + title)

@@ -26,7 +26,7 @@ instead of its reference jumping ahead of the arm. The pauses add up in ``paused
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -106,8 +106,9 @@ class TrackingStream:
                     self.paused += step - dt
                 q_r, dq_r, tau_r = reference(self.clock)
                 qm = np.asarray(st.q)
-                self.integral = np.clip(self.integral + self.ki * (q_r - qm) * dt,
-                                        -cfg.integral_limit, cfg.integral_limit)
+                self.integral = np.clip(
+                    self.integral + self.ki * (q_r - qm) * dt, -cfg.integral_limit, cfg.integral_limit
+                )
                 self.motion.set_reference(franky.JointReference(q_r, dq_r, tau_r + self.integral))
                 self.now, self.q = now, qm
                 self.rows.append((now, self.clock, *q_r, *qm, *st.dq, st.control_command_success_rate))
@@ -120,10 +121,12 @@ class TrackingStream:
                 if err > cfg.max_tracking_error:
                     msg = f"tracking error {err:.3f} rad > max_tracking_error {cfg.max_tracking_error:g}"
                     if self.stall > STALL_WARN_S:
-                        msg += (f" (this loop stalled up to {self.stall:.3f} s between control cycles, "
-                                f"the drawing paused {self.paused:.3f} s in all: the machine is busy; free a "
-                                "core, or give the stream its real-time priority, --priority, as root or "
-                                "with an rtprio limit)")
+                        msg += (
+                            f" (this loop stalled up to {self.stall:.3f} s between control cycles, "
+                            f"the drawing paused {self.paused:.3f} s in all: the machine is busy; free a "
+                            "core, or give the stream its real-time priority, --priority, as root or "
+                            "with an rtprio limit)"
+                        )
                     raise Stopped(f"watchdog: {msg}", [msg])
                 if len(self.rows) % ERROR_CHECK_EVERY == 0 and (robot.has_errors or not robot.is_in_control):
                     errors = self.franka.errors() or ["the robot left the control loop"]
@@ -151,8 +154,14 @@ class TrackingStream:
         (the share of the last 100 control commands that reached the robot in time; below 1 the
         arm ran on stale torques)."""
         a = np.array(self.rows).reshape(-1, 24)
-        return {"t": a[:, 0], "clock": a[:, 1], "q_ref": a[:, 2:9], "q": a[:, 9:16], "dq": a[:, 16:23],
-                "success": a[:, 23]}
+        return {
+            "t": a[:, 0],
+            "clock": a[:, 1],
+            "q_ref": a[:, 2:9],
+            "q": a[:, 9:16],
+            "dq": a[:, 16:23],
+            "success": a[:, 23],
+        }
 
 
 PREEMPTED = "Move command preempted!"

@@ -16,9 +16,8 @@ import numpy as np
 
 from kgrl.cli.common import build_task, nonneg_int, out_folder, positive_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
-from robot.commands.options import (add_scene_options, draw_config_from_args, finish_demo, limits_exit,
-                                    refuse_unread)
 from kgrl.task.canvas import MAX_EPISODE_STEPS
+from robot.commands.options import add_scene_options, draw_config_from_args, finish_demo, limits_exit, refuse_unread
 from robot.online.policy import load_policy, policy_path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -35,11 +34,18 @@ def _add_draw_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-video", action="store_true", help="skip drawing.mp4")
     p.add_argument("--no-rerun", action="store_true", help="skip run.rrd")
     p.add_argument("--fps", type=positive_int, default=None, help="video frame rate (default 20)")
-    p.add_argument("--steps", type=_steps, default=None,
-                   help=f"policy steps (default: the episode length; at most {MAX_EPISODE_STEPS:,})")
-    p.add_argument("--full-episode", action="store_true",
-                   help="draw all policy steps, not only up to where the stroke closes (or, "
-                   "if it never does, up to the last step that draws a new part of it)")
+    p.add_argument(
+        "--steps",
+        type=_steps,
+        default=None,
+        help=f"policy steps (default: the episode length; at most {MAX_EPISODE_STEPS:,})",
+    )
+    p.add_argument(
+        "--full-episode",
+        action="store_true",
+        help="draw all policy steps, not only up to where the stroke closes (or, "
+        "if it never does, up to the last step that draws a new part of it)",
+    )
     add_scene_options(p)
 
 
@@ -48,34 +54,58 @@ def _add_live_options(p: argparse.ArgumentParser) -> None:
     from robot.online.disturb import KINDS, DisturbConfig
     from robot.online.loop import LoopConfig
 
-    p.add_argument("--closed-loop", action="store_true",
-                   help="drive the arm with the --policy's network reading the pen's measured position "
-                   "(default for --policy: replay its path open loop)")
-    p.add_argument("--disturb", dest="disturb_kind", default=None, metavar="KIND",
-                   help=f"a disturbance during the stroke: {', '.join(KINDS)} (seeded: --disturb-seed)")
+    p.add_argument(
+        "--closed-loop",
+        action="store_true",
+        help="drive the arm with the --policy's network reading the pen's measured position "
+        "(default for --policy: replay its path open loop)",
+    )
+    p.add_argument(
+        "--disturb",
+        dest="disturb_kind",
+        default=None,
+        metavar="KIND",
+        help=f"a disturbance during the stroke: {', '.join(KINDS)} (seeded: --disturb-seed)",
+    )
     add_dataclass_args(p, DisturbConfig, prefix="disturb_", skip=("kind",))
     add_dataclass_args(p, LoopConfig, prefix="loop_")
     g = p.add_argument_group("Rerun (as in rerun's own scripts; nothing listens unless --serve)")
-    g.add_argument("--connect", nargs="?", const="rerun+http://127.0.0.1:9876/proxy", default=None,
-                   metavar="URL", help="also stream the recording to a running viewer (default URL: "
-                   "rerun+http://127.0.0.1:9876/proxy, the viewer's own default)")
-    g.add_argument("--serve", nargs="?", const="127.0.0.1", default=None, metavar="IP",
-                   help="also serve the recording over gRPC until Ctrl-C, on this machine only unless "
-                   "you name another address (open it with `rerun rerun+http://IP:PORT/proxy`)")
+    g.add_argument(
+        "--connect",
+        nargs="?",
+        const="rerun+http://127.0.0.1:9876/proxy",
+        default=None,
+        metavar="URL",
+        help="also stream the recording to a running viewer (default URL: "
+        "rerun+http://127.0.0.1:9876/proxy, the viewer's own default)",
+    )
+    g.add_argument(
+        "--serve",
+        nargs="?",
+        const="127.0.0.1",
+        default=None,
+        metavar="IP",
+        help="also serve the recording over gRPC until Ctrl-C, on this machine only unless "
+        "you name another address (open it with `rerun rerun+http://IP:PORT/proxy`)",
+    )
     g.add_argument("--serve-port", type=positive_int, default=None, help="port of --serve (default 9876)")
-    g.add_argument("--save", type=Path, default=None, metavar="RRD",
-                   help="where the .rrd goes (default: run.rrd in --out)")
-    p.add_argument("--viewer", action="store_true",
-                   help="replay the drawing in MuJoCo's interactive viewer (needs a display)")
+    g.add_argument(
+        "--save", type=Path, default=None, metavar="RRD", help="where the .rrd goes (default: run.rrd in --out)"
+    )
+    p.add_argument(
+        "--viewer", action="store_true", help="replay the drawing in MuJoCo's interactive viewer (needs a display)"
+    )
 
 
 def _check_display() -> None:
     from kgrl.errors import RobotError
 
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and sys.platform != "darwin":
-        raise RobotError("--viewer needs a display, and this session has none (DISPLAY and "
-                         "WAYLAND_DISPLAY are unset): watch drawing.mp4, or stream to Rerun with "
-                         "--serve / --connect")
+        raise RobotError(
+            "--viewer needs a display, and this session has none (DISPLAY and "
+            "WAYLAND_DISPLAY are unset): watch drawing.mp4, or stream to Rerun with "
+            "--serve / --connect"
+        )
 
 
 def _replay_in_viewer(out: Path, config) -> None:
@@ -109,8 +139,7 @@ def canvas_path_from_args(args):
     if args.policy:
         task, know, policy, what, stop = load_policy(args.policy, args.style)
         path, m = policy_path(task, know, policy, args.steps, args.full_episode, stop)
-        return task, path, (f"{what} of run {args.policy}: canvas coverage {m['coverage']:.3f}, "
-                            f"closed {m['closed']}")
+        return task, path, (f"{what} of run {args.policy}: canvas coverage {m['coverage']:.3f}, closed {m['closed']}")
     if args.path:
         task = build_task(args)
         return task, load_trajectory_file(args.path, task.config), f"path file {args.path}"
@@ -123,50 +152,64 @@ def canvas_path_from_args(args):
     if args.demos_mean:
         return task, know.stages.mean_traj, "mean of the demonstrations (ProMP mean)"
     rng = np.random.default_rng(0 if args.seed is None else args.seed)
-    path, m = policy_path(task, know, lambda p: task.config.max_step * unit(know.knowledge_action(p, rng)),
-                           args.steps, args.full_episode)
+    path, m = policy_path(
+        task, know, lambda p: task.config.max_step * unit(know.knowledge_action(p, rng)), args.steps, args.full_episode
+    )
     return task, path, f"knowledge policy: canvas coverage {m['coverage']:.3f}, closed {m['closed']}"
 
 
 def print_score(s: dict, out) -> None:
-    print(f"drawing in {out}: canvas score {s['canvas_score']:.0f}, ink score {s['ink_score']:.0f} "
-          f"(ratio {s['ink_ratio']:.3f}); tracking RMS {s['rms_error_mm']:.3f} mm, max "
-          f"{s['max_error_mm']:.3f} mm; {100 * s['inked_fraction']:.1f} % inked; force "
-          f"{s['force_mean_n']:.2f} N mean / {s['force_max_n']:.2f} N max")
-    print(f"  {s['sim_time_s']:.1f} s simulated, IK + physics {s['realtime_factor']:.0f}x real time"
-          + (f", {s['realtime_factor_with_rerun']:.0f}x with Rerun logging" if "realtime_factor_with_rerun" in s else "")
-          + f"; joint limits {'OK' if s['joint_limits_ok'] else 'VIOLATED'} (worst margin "
-          f"{s['joint_limits']['worst_margin']:.2f})")
+    print(
+        f"drawing in {out}: canvas score {s['canvas_score']:.0f}, ink score {s['ink_score']:.0f} "
+        f"(ratio {s['ink_ratio']:.3f}); tracking RMS {s['rms_error_mm']:.3f} mm, max "
+        f"{s['max_error_mm']:.3f} mm; {100 * s['inked_fraction']:.1f} % inked; force "
+        f"{s['force_mean_n']:.2f} N mean / {s['force_max_n']:.2f} N max"
+    )
+    print(
+        f"  {s['sim_time_s']:.1f} s simulated, IK + physics {s['realtime_factor']:.0f}x real time"
+        + (f", {s['realtime_factor_with_rerun']:.0f}x with Rerun logging" if "realtime_factor_with_rerun" in s else "")
+        + f"; joint limits {'OK' if s['joint_limits_ok'] else 'VIOLATED'} (worst margin "
+        f"{s['joint_limits']['worst_margin']:.2f})"
+    )
     tried = s.get("speeds_tried", [])
     if len(tried) > 1:
-        print(f"  drawn at {100 * s['draw_speed_used']:.1f} cm/s: at "
-              + ", ".join(f"{100 * x['draw_speed']:.1f}" for x in tried[:-1])
-              + " cm/s the executed joints broke a Franka limit (--motion-slowdown)")
+        print(
+            f"  drawn at {100 * s['draw_speed_used']:.1f} cm/s: at "
+            + ", ".join(f"{100 * x['draw_speed']:.1f}" for x in tried[:-1])
+            + " cm/s the executed joints broke a Franka limit (--motion-slowdown)"
+        )
 
 
 def cmd_draw(args) -> int:
     from kgrl.errors import ConfigError
-    from robot.online.disturb import DisturbConfig
     from robot.jobs.draw import draw, draw_online
+    from robot.online.disturb import DisturbConfig
     from robot.online.loop import ClosedLoop, LoopConfig, OpenLoop
 
     if args.viewer:
         _check_display()
     refuse_unread(args, sinks_only=bool(args.policy and (Path(args.policy) / "drawing.json").is_file()))
     if args.policy and (args.standard or args.closed is not None):
-        raise ConfigError("--standard/--closed: a --policy run draws the stroke it learned "
-                          "(its config.json); train another run for another stroke")
+        raise ConfigError(
+            "--standard/--closed: a --policy run draws the stroke it learned "
+            "(its config.json); train another run for another stroke"
+        )
     if args.policy:
         import dataclasses
 
         from kgrl.config import option_name
         from kgrl.task import TaskConfig
 
-        given = [option_name("task_", f.name) for f in dataclasses.fields(TaskConfig)
-                 if getattr(args, "task_" + f.name, None) is not None]
+        given = [
+            option_name("task_", f.name)
+            for f in dataclasses.fields(TaskConfig)
+            if getattr(args, "task_" + f.name, None) is not None
+        ]
         if given:
-            raise ConfigError(f"{', '.join(given)}: a --policy run draws the task it learned "
-                              "(its config.json); train another run for another task")
+            raise ConfigError(
+                f"{', '.join(given)}: a --policy run draws the task it learned "
+                "(its config.json); train another run for another task"
+            )
     cfg = draw_config_from_args(args)
     if args.policy and (Path(args.policy) / "drawing.json").is_file():
         from robot.commands.drawing import draw_drawing_command
@@ -182,21 +225,44 @@ def cmd_draw(args) -> int:
         task, know, policy, what, stop = load_policy(args.policy, args.style)
         desc = f"closed-loop {what} of run {args.policy}"
         print(f"drawing: {desc}, disturbance {disturb.kind}")
-        s = draw_online(task, ClosedLoop(policy, know.start, name=desc, stop=stop), args.out, cfg, disturb, loop,
-                        progress=progress, description=desc, keep_stream=streams.append)
+        s = draw_online(
+            task,
+            ClosedLoop(policy, know.start, name=desc, stop=stop),
+            args.out,
+            cfg,
+            disturb,
+            loop,
+            progress=progress,
+            description=desc,
+            keep_stream=streams.append,
+        )
     else:
         task, path, desc = canvas_path_from_args(args)
-        print(f"drawing: {desc} ({len(path)} points)" + (f", disturbance {disturb.kind}" if disturb.kind != "none" else ""))
+        print(
+            f"drawing: {desc} ({len(path)} points)"
+            + (f", disturbance {disturb.kind}" if disturb.kind != "none" else "")
+        )
         if disturb.kind != "none":
-            s = draw_online(task, OpenLoop(path, name=desc), args.out, cfg, disturb, loop,
-                            progress=progress, description=desc, keep_stream=streams.append)
+            s = draw_online(
+                task,
+                OpenLoop(path, name=desc),
+                args.out,
+                cfg,
+                disturb,
+                loop,
+                progress=progress,
+                description=desc,
+                keep_stream=streams.append,
+            )
         else:
             s = draw(task, path, args.out, cfg, progress=progress, source=desc, keep_stream=streams.append)
     print_score(s, args.out)
     if "policy_steps" in s:
-        print(f"  {'closed' if s['closed_loop'] else 'open'} loop: {s['policy_steps']} policy steps, "
-              f"{s['policy_waits']} waits; ended: {s['end']}; ink {s['ink_fraction_of_reference']:.3f} of "
-              f"the reference score, coverage {s['ink_coverage']:.3f}")
+        print(
+            f"  {'closed' if s['closed_loop'] else 'open'} loop: {s['policy_steps']} policy steps, "
+            f"{s['policy_waits']} waits; ended: {s['end']}; ink {s['ink_fraction_of_reference']:.3f} of "
+            f"the reference score, coverage {s['ink_coverage']:.3f}"
+        )
     _serve_until_interrupted(streams, cfg)
     if args.viewer:
         _replay_in_viewer(Path(args.out), cfg)
@@ -222,7 +288,6 @@ def cmd_demo(args) -> int:
     """The whole pipeline at a quick setting."""
     from kgrl.cli.train import config_for, print_summary
     from kgrl.experiments.training import train
-
     from robot.scene.model import find_panda_dir
 
     out = Path(args.out)
@@ -242,8 +307,7 @@ def cmd_demo(args) -> int:
         return demo_drawing_command(args, out, draw_cfg, t0)
     print("[1/2] learning: demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
     resume = (out / "run" / "config.json").exists()
-    m = train(out / "run", config_for(args, out / "run", resume), resume=resume,
-              progress=not args.no_progress)
+    m = train(out / "run", config_for(args, out / "run", resume), resume=resume, progress=not args.no_progress)
     print_summary(m, out / "run")
     print("[2/2] drawing the cloned policy with the simulated Franka Panda")
     args.policy, args.path, args.demos_mean, args.style = str(out / "run"), None, False, None
@@ -252,29 +316,41 @@ def cmd_demo(args) -> int:
     task, path, desc = canvas_path_from_args(args)
     s = draw(task, path, out / "draw", draw_cfg, progress=not args.no_progress, source=desc)
     print_score(s, out / "draw")
-    return finish_demo(out, {k: m[k] for k in ("final", "bc", "knowledge_only", "reference_score", "wall_time_s")},
-                       s, draw_cfg, t0)
+    return finish_demo(
+        out, {k: m[k] for k in ("final", "bc", "knowledge_only", "reference_score", "wall_time_s")}, s, draw_cfg, t0
+    )
 
 
 def cmd_robustness(args) -> int:
+    from robot.jobs.robustness import RobustnessConfig, robustness
     from robot.online.disturb import DisturbConfig
     from robot.online.loop import LoopConfig
-    from robot.jobs.robustness import RobustnessConfig, robustness
 
-    cfg = RobustnessConfig(kinds=tuple(args.disturb), trials=args.trials, style=args.style or "",
-                           workers=args.workers,
-                           disturb=dataclass_from_args(DisturbConfig, args, prefix="disturb_"),
-                           loop=dataclass_from_args(LoopConfig, args, prefix="loop_"))
+    cfg = RobustnessConfig(
+        kinds=tuple(args.disturb),
+        trials=args.trials,
+        style=args.style or "",
+        workers=args.workers,
+        disturb=dataclass_from_args(DisturbConfig, args, prefix="disturb_"),
+        loop=dataclass_from_args(LoopConfig, args, prefix="loop_"),
+    )
     load_policy(args.policy, args.style)  # a bad run fails now
     r = robustness(args.policy, args.out, cfg, cmaes=args.cmaes, progress=not args.no_progress)
     print(f"robustness of {args.policy} ({r['trials']} trials per cell, {r['wall_time_s']:.0f} s):")
     for kind, by in r["summary"].items():
-        print(f"  {kind:>6}: " + "; ".join(f"{c} {v['ink_fraction_mean']:.3f} (min {v['ink_fraction_min']:.3f}, "
-                                          f"kept {v['kept']:.2f})" for c, v in by.items()))
+        print(
+            f"  {kind:>6}: "
+            + "; ".join(
+                f"{c} {v['ink_fraction_mean']:.3f} (min {v['ink_fraction_min']:.3f}, kept {v['kept']:.2f})"
+                for c, v in by.items()
+            )
+        )
     for v in r["verdicts"]:
         if v["verdict"] != "not measured":
-            print(f"  target under {v['kind']}: {v['verdict']} (closed loop keeps {v['kept']:.3f}, "
-                  f"beats open loop: {v['beats_open_loop']})")
+            print(
+                f"  target under {v['kind']}: {v['verdict']} (closed loop keeps {v['kept']:.3f}, "
+                f"beats open loop: {v['beats_open_loop']})"
+            )
     print(f"-> {args.out}/robustness.md, robustness.json, robustness.png")
     return 0
 
@@ -307,53 +383,81 @@ def cmd_franka_sim(args) -> int:
 def register(sub, task_parent) -> None:
     from kgrl.cli.train import add_run_options
 
-    p = sub.add_parser("draw", parents=[task_parent],
-                       help="draw a policy / the knowledge policy / the demos' mean / a path with the simulated Panda")
+    p = sub.add_parser(
+        "draw",
+        parents=[task_parent],
+        help="draw a policy / the knowledge policy / the demos' mean / a path with the simulated Panda",
+    )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--policy", type=Path, help="a `kgrl train` run folder: draw its BC policy")
     src.add_argument("--knowledge", action="store_true", help="draw the knowledge policy")
     src.add_argument("--demos-mean", action="store_true", help="draw the demonstrations' mean")
     src.add_argument("--path", type=Path, help="draw a CSV/NPZ polyline (canvas units)")
-    p.add_argument("--style", default=None,
-                   help="BC network style of --policy (default: the run's first), or 'sampled' for "
-                   "the sampled policy itself (policy.npz)")
+    p.add_argument(
+        "--style",
+        default=None,
+        help="BC network style of --policy (default: the run's first), or 'sampled' for "
+        "the sampled policy itself (policy.npz)",
+    )
     p.add_argument("--demos", type=Path, default=None, help="demonstrations for --knowledge/--demos-mean")
-    p.add_argument("--seed", type=nonneg_int, default=None,
-                   help="seed of the knowledge policy's target times (--knowledge; default 0)")
+    p.add_argument(
+        "--seed",
+        type=nonneg_int,
+        default=None,
+        help="seed of the knowledge policy's target times (--knowledge; default 0)",
+    )
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     _add_draw_options(p)
     _add_live_options(p)
     p.set_defaults(func=cmd_draw)
 
-    p = sub.add_parser("demo", parents=[task_parent],
-                       help="the whole pipeline, quick: demos -> knowledge -> guided RL -> BC -> arm -> score")
+    p = sub.add_parser(
+        "demo",
+        parents=[task_parent],
+        help="the whole pipeline, quick: demos -> knowledge -> guided RL -> BC -> arm -> score",
+    )
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--full", action="store_true", help="paper scale (100 iterations) instead of quick")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     from kgrl.task.drawing import examples
 
-    p.add_argument("--drawing", default=None, metavar="NAME",
-                   help=f"a drawing of several strokes instead of one: a shipped one ({', '.join(examples())}) "
-                   "or an SVG file")
+    p.add_argument(
+        "--drawing",
+        default=None,
+        metavar="NAME",
+        help=f"a drawing of several strokes instead of one: a shipped one ({', '.join(examples())}) or an SVG file",
+    )
     add_run_options(p)
     _add_draw_options(p)
     p.set_defaults(func=cmd_demo)
 
+    from robot.jobs.robustness import CONTROLLERS
     from robot.online.disturb import DisturbConfig
     from robot.online.loop import LoopConfig
-    from robot.jobs.robustness import CONTROLLERS
 
-    p = sub.add_parser("robustness", help="disturbances x controllers x seeded trials on the simulated arm",
-                       description="For each disturbance, N seeded trials of: the run's policy in closed loop; "
-                       f"open-loop replays ({', '.join(CONTROLLERS[1:])}). Writes robustness.json/.md/.png.")
+    p = sub.add_parser(
+        "robustness",
+        help="disturbances x controllers x seeded trials on the simulated arm",
+        description="For each disturbance, N seeded trials of: the run's policy in closed loop; "
+        f"open-loop replays ({', '.join(CONTROLLERS[1:])}). Writes robustness.json/.md/.png.",
+    )
     p.add_argument("--policy", type=Path, required=True, help="a `kgrl train` run folder")
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--trials", type=positive_int, default=10, help="seeded trials per cell (default %(default)s)")
-    p.add_argument("--disturb", nargs="+", default=["push", "start", "slip", "lift"], metavar="KIND",
-                   help="disturbances (push start slip lift)")
-    p.add_argument("--cmaes", type=Path, default=None,
-                   help="also replay a CMA-ES stroke: a suite's cmaes run folder (best_path.npz) or a path file")
+    p.add_argument(
+        "--disturb",
+        nargs="+",
+        default=["push", "start", "slip", "lift"],
+        metavar="KIND",
+        help="disturbances (push start slip lift)",
+    )
+    p.add_argument(
+        "--cmaes",
+        type=Path,
+        default=None,
+        help="also replay a CMA-ES stroke: a suite's cmaes run folder (best_path.npz) or a path file",
+    )
     p.add_argument("--style", default=None, help="BC network style (default: the run's first)")
     p.add_argument("--workers", type=nonneg_int, default=0, help="processes (0: one per core; default %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -365,12 +469,14 @@ def register(sub, task_parent) -> None:
 
     register_deploy(sub)
 
-    p = sub.add_parser("franka-sim", help="serve a simulated FR3 (franky-sim) on 127.0.0.1 until Ctrl-C",
-                       description="Starts franky-sim — libfranka's protocol on 127.0.0.1, an FR3 in MuJoCo — "
-                       "prints its host for `kgrl deploy --host`, and serves until Ctrl-C or SIGTERM "
-                       "(needs the franka-sim extra).")
-    p.add_argument("--at-home", action="store_true",
-                   help="stand at the drawing's home posture (no --approach needed)")
+    p = sub.add_parser(
+        "franka-sim",
+        help="serve a simulated FR3 (franky-sim) on 127.0.0.1 until Ctrl-C",
+        description="Starts franky-sim — libfranka's protocol on 127.0.0.1, an FR3 in MuJoCo — "
+        "prints its host for `kgrl deploy --host`, and serves until Ctrl-C or SIGTERM "
+        "(needs the franka-sim extra).",
+    )
+    p.add_argument("--at-home", action="store_true", help="stand at the drawing's home posture (no --approach needed)")
     p.set_defaults(func=cmd_franka_sim)
     from kgrl.cli import RESUME_HINTS
 

@@ -46,18 +46,20 @@ def confirm(plan: dict, yes: bool, ask=input, stdin=None) -> None:
     from robot.arm.execute import DeployRefused
 
     lo, hi = plan["pen_box_m"]
-    print(f"about to move the {plan['robot_model']} at {plan['host']}:\n"
-          f"  stroke {plan['duration_s']:.1f} s at speed {plan['speed']:g}; approach "
-          f"{plan['start_distance_rad'] if plan['approach'] else 0:.3f} rad (largest joint) first\n"
-          f"  pen tip within x [{lo[0]:.3f}, {hi[0]:.3f}] y [{lo[1]:.3f}, {hi[1]:.3f}] "
-          f"z [{lo[2]:.3f}, {hi[2]:.3f}] m (robot base frame)", flush=True)
+    print(
+        f"about to move the {plan['robot_model']} at {plan['host']}:\n"
+        f"  stroke {plan['duration_s']:.1f} s at speed {plan['speed']:g}; approach "
+        f"{plan['start_distance_rad'] if plan['approach'] else 0:.3f} rad (largest joint) first\n"
+        f"  pen tip within x [{lo[0]:.3f}, {hi[0]:.3f}] y [{lo[1]:.3f}, {hi[1]:.3f}] "
+        f"z [{lo[2]:.3f}, {hi[2]:.3f}] m (robot base frame)",
+        flush=True,
+    )
     if yes:
         print("--yes: going ahead", flush=True)
         return
     stdin = sys.stdin if stdin is None else stdin
     if not (stdin is not None and stdin.isatty()):
-        raise DeployRefused("no terminal to confirm on: pass --yes to deploy without asking — "
-                            "robot not moved")
+        raise DeployRefused("no terminal to confirm on: pass --yes to deploy without asking — robot not moved")
     try:
         answer = ask(f"type the host ({plan['host']}) or 'yes' to move the robot: ")
     except (EOFError, KeyboardInterrupt):
@@ -73,16 +75,24 @@ def scene_options_given(args) -> list[str]:
 
     from kgrl.config import option_name
     from robot.control.ik import ControlConfig
-    from robot.online.loop import LoopConfig
-    from robot.scene.mapping import PaperLayout
     from robot.control.motion import MotionConfig
+    from robot.online.loop import LoopConfig
     from robot.scene.build import PenConfig
+    from robot.scene.mapping import PaperLayout
 
     out = []
-    for cls, prefix in ((PaperLayout, "paper_"), (PenConfig, "pen_"), (MotionConfig, "motion_"),
-                        (ControlConfig, "ik_"), (LoopConfig, "loop_")):
-        out += [option_name(prefix, f.name) for f in dataclasses.fields(cls)
-                if getattr(args, prefix + f.name, None) is not None]
+    for cls, prefix in (
+        (PaperLayout, "paper_"),
+        (PenConfig, "pen_"),
+        (MotionConfig, "motion_"),
+        (ControlConfig, "ik_"),
+        (LoopConfig, "loop_"),
+    ):
+        out += [
+            option_name(prefix, f.name)
+            for f in dataclasses.fields(cls)
+            if getattr(args, prefix + f.name, None) is not None
+        ]
     return out
 
 
@@ -102,8 +112,12 @@ class _Bar:
         if self.bar is None:
             from kgrl.progress import progress_bar
 
-            self.bar = progress_bar(total=round(total, 1), desc="stroke", unit="s", bar_format=
-                                    "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s of robot time")
+            self.bar = progress_bar(
+                total=round(total, 1),
+                desc="stroke",
+                unit="s",
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s of robot time",
+            )
         self.bar.update(round(t, 1) - self.bar.n)
 
     def close(self) -> None:
@@ -137,19 +151,28 @@ def _drawing_sources(run: Path, args):
     loaded, paths = stroke_policies(run, d, args.style)
     tasks = [lp.task for lp in loaded]
     order = stroke_order(tasks, paths, draw_config_from_args(args))
-    sources = [(tasks[k], ClosedLoop(loaded[k].policy, loaded[k].know.start,
-                                     f"closed-loop {loaded[k].description} of {d['strokes'][k]['name']}",
-                                     stop=loaded[k].stop)) for k in order]
+    sources = [
+        (
+            tasks[k],
+            ClosedLoop(
+                loaded[k].policy,
+                loaded[k].know.start,
+                f"closed-loop {loaded[k].description} of {d['strokes'][k]['name']}",
+                stop=loaded[k].stop,
+            ),
+        )
+        for k in order
+    ]
     return DrawingTask(tasks), sources, tasks[0].config
 
 
 def cmd_deploy(args) -> int:
     """Check, then (unless --dry-run) execute a drawing on the arm at --host and measure it."""
 
+    from robot.arm.connection import connect
     from robot.arm.execute import DeployConfig, DeployInterrupted, Drawing, check, execute
     from robot.arm.report import write
     from robot.jobs.draw import draw_config_from_dict, read_task
-    from robot.arm.connection import connect
 
     config = dataclass_from_args(DeployConfig, args)
     if not -0.01 <= args.ink_height <= 0.01:
@@ -165,25 +188,31 @@ def cmd_deploy(args) -> int:
     if args.style is not None:
         from kgrl.errors import ConfigError
 
-        raise ConfigError(f"--style: picks the network of a --policy RUN --closed-loop deploy; a "
-                          f"recorded drawing ({args.draw_dir}) replays the joints it was drawn with")
+        raise ConfigError(
+            f"--style: picks the network of a --policy RUN --closed-loop deploy; a "
+            f"recorded drawing ({args.draw_dir}) replays the joints it was drawn with"
+        )
     given = scene_options_given(args)
     if given:
         from kgrl.errors import ConfigError
 
-        raise ConfigError(f"{', '.join(given)}: a recorded drawing ({args.draw_dir}) is deployed as it "
-                          "was drawn, with its own paper, pen, motion and IK settings; redraw it with "
-                          "`kgrl draw ... --out DIR` using these options, or deploy --policy RUN "
-                          "--closed-loop, where they act")
+        raise ConfigError(
+            f"{', '.join(given)}: a recorded drawing ({args.draw_dir}) is deployed as it "
+            "was drawn, with its own paper, pen, motion and IK settings; redraw it with "
+            "`kgrl draw ... --out DIR` using these options, or deploy --policy RUN "
+            "--closed-loop, where they act"
+        )
     drawing = Drawing.load(args.draw_dir)
     task = read_task(drawing.folder)
     dcfg = draw_config_from_dict(drawing.score.get("config", {}), str(drawing.folder / "score.json"))
     out = args.out or drawing.folder / "deploy"
     franka = connect(args.host, config.connect_timeout, realtime=args.realtime)
     plan = check(drawing, franka, config)
-    print(f"{franka.model} at {franka.host}: {plan['n_samples']} samples, {plan['duration_s']:.1f} s at "
-          f"speed {config.speed:g}; limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start "
-          f"{plan['start_distance_rad']:.3f} rad away" + (" -> approach first" if plan["approach"] else ""))
+    print(
+        f"{franka.model} at {franka.host}: {plan['n_samples']} samples, {plan['duration_s']:.1f} s at "
+        f"speed {config.speed:g}; limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start "
+        f"{plan['start_distance_rad']:.3f} rad away" + (" -> approach first" if plan["approach"] else "")
+    )
     from robot.scene.build import build_scene
 
     scene = build_scene(dcfg.layout, dcfg.pen)
@@ -200,26 +229,53 @@ def cmd_deploy(args) -> int:
         bar = _Bar(args.no_progress)
         try:
             with _scheduler(plan, config):
-                rec = execute(drawing, franka, config,
-                              on_stream=lambda: print("streaming the stroke (Ctrl-C stops the robot)",
-                                                      flush=True),
-                              on_progress=bar.update)
+                rec = execute(
+                    drawing,
+                    franka,
+                    config,
+                    on_stream=lambda: print("streaming the stroke (Ctrl-C stops the robot)", flush=True),
+                    on_progress=bar.update,
+                )
         finally:
             bar.close()
     except DeployInterrupted as exc:
         if exc.record:
             exc.record.setdefault("plan", {})["scheduler"] = plan.get("scheduler")
-            write(Path(out), exc.record, drawing, scene, task, dcfg.layout, commanded, config, franka,
-                  rerun=not args.no_rerun, ink_height=args.ink_height)
+            write(
+                Path(out),
+                exc.record,
+                drawing,
+                scene,
+                task,
+                dcfg.layout,
+                commanded,
+                config,
+                franka,
+                rerun=not args.no_rerun,
+                ink_height=args.ink_height,
+            )
         print(f"kgrl deploy: {exc}; what was measured is in {out}", file=sys.stderr)
         return 130 if "Ctrl-C" in str(exc) else 143 if "SIGTERM" in str(exc) else 1
     rec.setdefault("plan", {})["scheduler"] = plan["scheduler"]
-    r = write(Path(out), rec, drawing, scene, task, dcfg.layout, commanded, config, franka,
-              rerun=not args.no_rerun, ink_height=args.ink_height)
-    print(f"deployed in {r['total_s']:.1f} s: pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm (max "
-          f"{r['tip_error_mm_max']:.2f} mm), joints max {r['joint_error_rad_max']:.4f} rad; ink score "
-          f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}; simulated {_ratio(r['simulated'].get('ink_ratio'))}) "
-          f"-> {out}/deploy.json, deploy.png" + ("" if args.no_rerun else ", deploy.rrd"))
+    r = write(
+        Path(out),
+        rec,
+        drawing,
+        scene,
+        task,
+        dcfg.layout,
+        commanded,
+        config,
+        franka,
+        rerun=not args.no_rerun,
+        ink_height=args.ink_height,
+    )
+    print(
+        f"deployed in {r['total_s']:.1f} s: pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm (max "
+        f"{r['tip_error_mm_max']:.2f} mm), joints max {r['joint_error_rad_max']:.4f} rad; ink score "
+        f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}; simulated {_ratio(r['simulated'].get('ink_ratio'))}) "
+        f"-> {out}/deploy.json, deploy.png" + ("" if args.no_rerun else ", deploy.rrd")
+    )
     return 0
 
 
@@ -228,16 +284,18 @@ def _deploy_closed_loop(args, config) -> int:
     from dataclasses import replace
 
     from kgrl.errors import ConfigError
-    from robot.arm.execute import DeployInterrupted
     from robot.arm.closed_loop import rehearse, run_closed_loop
-    from robot.arm.report import write
     from robot.arm.connection import connect
+    from robot.arm.execute import DeployInterrupted
+    from robot.arm.report import write
     from robot.online.loop import ClosedLoop, LoopConfig
     from robot.scene.build import build_scene
 
     if not (args.policy and args.closed_loop):
-        raise ConfigError("--policy deploys closed loop (--policy RUN --closed-loop); to replay a policy "
-                          "open loop, draw it first (kgrl draw --policy RUN --out D) and deploy D")
+        raise ConfigError(
+            "--policy deploys closed loop (--policy RUN --closed-loop); to replay a policy "
+            "open loop, draw it first (kgrl draw --policy RUN --out D) and deploy D"
+        )
     if args.draw_dir is not None:
         raise ConfigError("give either DRAW_DIR or --policy RUN --closed-loop, not both")
     out = Path(args.out or Path(args.policy) / "deploy")
@@ -249,16 +307,24 @@ def _deploy_closed_loop(args, config) -> int:
         source = ClosedLoop(policy, know.start, f"closed-loop {what} of run {args.policy}", stop=stop)
         sized = task.config
     dcfg = draw_config_from_args(args)
-    dcfg = replace(dcfg, layout=replace(dcfg.layout, canvas_width=sized.width, canvas_height=sized.height),
-                   motion=replace(dcfg.motion, draw_speed=dcfg.motion.draw_speed * config.speed,
-                                  travel_speed=dcfg.motion.travel_speed * config.speed))
+    dcfg = replace(
+        dcfg,
+        layout=replace(dcfg.layout, canvas_width=sized.width, canvas_height=sized.height),
+        motion=replace(
+            dcfg.motion,
+            draw_speed=dcfg.motion.draw_speed * config.speed,
+            travel_speed=dcfg.motion.travel_speed * config.speed,
+        ),
+    )
     loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
     franka = connect(args.host, config.connect_timeout, realtime=args.realtime)
     plan = rehearse(task, source, dcfg, config, franka, loop)
     what_drawn = f"{len(source)} strokes, " if drawing else ""
-    print(f"{franka.model} at {franka.host}: closed loop rehearsed in simulation ({what_drawn}{plan['duration_s']:.1f} s); "
-          f"limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start {plan['start_distance_rad']:.3f} "
-          "rad from home" + (" -> approach first" if plan["approach"] else ""))
+    print(
+        f"{franka.model} at {franka.host}: closed loop rehearsed in simulation ({what_drawn}{plan['duration_s']:.1f} s); "
+        f"limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start {plan['start_distance_rad']:.3f} "
+        "rad from home" + (" -> approach first" if plan["approach"] else "")
+    )
     scene = build_scene(dcfg.layout, dcfg.pen)
     plan["pen_box_m"] = workspace_box(scene, np.asarray(plan.pop("q_rehearsed")))
     if args.dry_run:
@@ -277,15 +343,40 @@ def _deploy_closed_loop(args, config) -> int:
             rec = run_closed_loop(task, source, dcfg, config, franka, loop, plan)
     except DeployInterrupted as exc:
         if exc.record and len(exc.record.get("t", [])) > 1:
-            write(out, exc.record, _Run, scene, task, dcfg.layout, np.zeros((2, 2)), config, franka,
-                  rerun=not args.no_rerun, ink_height=args.ink_height)
+            write(
+                out,
+                exc.record,
+                _Run,
+                scene,
+                task,
+                dcfg.layout,
+                np.zeros((2, 2)),
+                config,
+                franka,
+                rerun=not args.no_rerun,
+                ink_height=args.ink_height,
+            )
         print(f"kgrl deploy: {exc}; the robot was braked; what was measured is in {out}", file=sys.stderr)
         return 130 if "Ctrl-C" in str(exc) else 143 if "SIGTERM" in str(exc) else 1
-    r = write(out, rec, _Run, scene, task, dcfg.layout, rec["commanded"], config, franka, rerun=not args.no_rerun, ink_height=args.ink_height)
-    print(f"closed loop on the arm in {r['total_s']:.1f} s: {rec['steps']} policy steps, {rec['waits']} waits, "
-          f"ended: {rec['end']}; pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm; ink score "
-          f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}) -> {out}/deploy.json, deploy.png"
-          + ("" if args.no_rerun else ", deploy.rrd"))
+    r = write(
+        out,
+        rec,
+        _Run,
+        scene,
+        task,
+        dcfg.layout,
+        rec["commanded"],
+        config,
+        franka,
+        rerun=not args.no_rerun,
+        ink_height=args.ink_height,
+    )
+    print(
+        f"closed loop on the arm in {r['total_s']:.1f} s: {rec['steps']} policy steps, {rec['waits']} waits, "
+        f"ended: {rec['end']}; pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm; ink score "
+        f"{r['ink_score']:.0f} (ratio {r['ink_ratio']:.3f}) -> {out}/deploy.json, deploy.png"
+        + ("" if args.no_rerun else ", deploy.rrd")
+    )
     return 0
 
 
@@ -293,27 +384,44 @@ def register_deploy(sub) -> None:
     from robot.arm.execute import DeployConfig
     from robot.online.loop import LoopConfig
 
-    p = sub.add_parser("deploy", help="execute a `kgrl draw` folder on a Franka (libfranka via franky) and measure it",
-                       description="Connects to the robot at --host, checks the drawing's joint trajectory "
-                       "against the robot's limits and pose, then approaches, streams the stroke with its "
-                       "timing, returns, and scores what the robot's measured joints drew. Try --dry-run first.")
+    p = sub.add_parser(
+        "deploy",
+        help="execute a `kgrl draw` folder on a Franka (libfranka via franky) and measure it",
+        description="Connects to the robot at --host, checks the drawing's joint trajectory "
+        "against the robot's limits and pose, then approaches, streams the stroke with its "
+        "timing, returns, and scores what the robot's measured joints drew. Try --dry-run first.",
+    )
     p.add_argument("draw_dir", type=Path, nargs="?", default=None, help="output folder of `kgrl draw`")
-    p.add_argument("--policy", type=Path, default=None, help="a `kgrl train` run: with --closed-loop, its BC "
-                   "network drives the arm from the robot's measured joints")
+    p.add_argument(
+        "--policy",
+        type=Path,
+        default=None,
+        help="a `kgrl train` run: with --closed-loop, its BC network drives the arm from the robot's measured joints",
+    )
     p.add_argument("--closed-loop", action="store_true", help="see --policy")
     p.add_argument("--style", default=None, help="BC network style of --policy (default: the run's first)")
     p.add_argument("--host", required=True, help="the robot's FCI address (franky-sim: 127.0.0.1)")
     p.add_argument("--dry-run", action="store_true", help="connect and check only; command no motion")
-    p.add_argument("--yes", action="store_true", help="do not ask before moving the robot (otherwise "
-                   "the plan is shown and you type the host or 'yes'; without a terminal it refuses)")
-    p.add_argument("--realtime", action="store_true",
-                   help="demand a real-time kernel (libfranka RealtimeConfig.Enforce)")
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help="do not ask before moving the robot (otherwise "
+        "the plan is shown and you type the host or 'yes'; without a terminal it refuses)",
+    )
+    p.add_argument(
+        "--realtime", action="store_true", help="demand a real-time kernel (libfranka RealtimeConfig.Enforce)"
+    )
     p.add_argument("--out", type=out_folder, default=None, help="output folder (default: DRAW_DIR/deploy)")
     p.add_argument("--no-rerun", action="store_true", help="skip deploy.rrd")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--ink-height", type=float, default=0.0, metavar="M",
-                   help="the measured pen site counts as inking at or below the paper surface + this, m "
-                   "(0: the sprung tip touches; e.g. 0.002 counts a tip within the 2 mm press depth)")
+    p.add_argument(
+        "--ink-height",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="the measured pen site counts as inking at or below the paper surface + this, m "
+        "(0: the sprung tip touches; e.g. 0.002 counts a tip within the 2 mm press depth)",
+    )
     add_dataclass_args(p, DeployConfig)
     add_dataclass_args(p, LoopConfig, prefix="loop_")
     add_scene_options(p)

@@ -11,37 +11,40 @@ from kgrl.config import add_dataclass_args, dataclass_from_args, options_given
 
 def draw_config_from_args(args):
     from robot.control.ik import ControlConfig
-    from robot.jobs.draw import DrawConfig
-    from robot.scene.mapping import PaperLayout
     from robot.control.motion import MotionConfig
+    from robot.jobs.draw import DrawConfig
     from robot.scene.build import PenConfig
+    from robot.scene.mapping import PaperLayout
 
     serve = getattr(args, "serve", None)
     if serve is not None and serve not in ("127.0.0.1", "localhost", "::1"):
-        print(f"kgrl: warning: serving the Rerun recording on {serve}: other machines can connect",
-              file=sys.stderr)
+        print(f"kgrl: warning: serving the Rerun recording on {serve}: other machines can connect", file=sys.stderr)
     connect = getattr(args, "connect", None)
     if connect and connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
         from robot.recording.rerun_log import _viewer_listening
 
         _viewer_listening(connect)  # before the drawing, not after it
-    return DrawConfig(layout=dataclass_from_args(PaperLayout, args, prefix="paper_"),
-                      pen=dataclass_from_args(PenConfig, args, prefix="pen_"),
-                      motion=dataclass_from_args(MotionConfig, args, prefix="motion_"),
-                      control=dataclass_from_args(ControlConfig, args, prefix="ik_"),
-                      video=not getattr(args, "no_video", True), rerun=not args.no_rerun,
-                      fps=getattr(args, "fps", None) or 20,
-                      rerun_save=str(getattr(args, "save", None) or ""),
-                      rerun_connect=getattr(args, "connect", None) or "",
-                      rerun_serve=serve or "", rerun_port=getattr(args, "serve_port", None) or 9876)
+    return DrawConfig(
+        layout=dataclass_from_args(PaperLayout, args, prefix="paper_"),
+        pen=dataclass_from_args(PenConfig, args, prefix="pen_"),
+        motion=dataclass_from_args(MotionConfig, args, prefix="motion_"),
+        control=dataclass_from_args(ControlConfig, args, prefix="ik_"),
+        video=not getattr(args, "no_video", True),
+        rerun=not args.no_rerun,
+        fps=getattr(args, "fps", None) or 20,
+        rerun_save=str(getattr(args, "save", None) or ""),
+        rerun_connect=getattr(args, "connect", None) or "",
+        rerun_serve=serve or "",
+        rerun_port=getattr(args, "serve_port", None) or 9876,
+    )
 
 
 def add_scene_options(p: argparse.ArgumentParser) -> None:
     """Paper, motion, pen and IK options (``kgrl draw``, ``kgrl deploy --closed-loop``)."""
     from robot.control.ik import ControlConfig
-    from robot.scene.mapping import PaperLayout
     from robot.control.motion import MotionConfig
     from robot.scene.build import PenConfig
+    from robot.scene.mapping import PaperLayout
 
     add_dataclass_args(p, PaperLayout, prefix="paper_", skip=("canvas_width", "canvas_height"))
     add_dataclass_args(p, MotionConfig, prefix="motion_")
@@ -66,19 +69,20 @@ def unread_options(args, sinks_only: bool = False) -> list[str]:
     if args.no_video and args.fps is not None:
         unread.append("--fps (the video's, and --no-video draws none)")
     if args.no_rerun:
-        unread += [f"{o} (a Rerun sink, and --no-rerun records nothing)"
-                   for o in ("--save", "--serve", "--connect") if getattr(args, o[2:], None) is not None]
+        unread += [
+            f"{o} (a Rerun sink, and --no-rerun records nothing)"
+            for o in ("--save", "--serve", "--connect")
+            if getattr(args, o[2:], None) is not None
+        ]
     if sinks_only:
         return unread
     if args.serve is None and args.serve_port is not None:
         unread.append("--serve-port (the port of --serve)")
     disturbed = args.disturb_kind not in (None, "none")
     if not disturbed:
-        unread += [f"{o} (read with --disturb KIND)"
-                   for o in options_given(args, "disturb_", skip=("disturb_kind",))]
+        unread += [f"{o} (read with --disturb KIND)" for o in options_given(args, "disturb_", skip=("disturb_kind",))]
     if not (args.closed_loop or disturbed):
-        unread += [f"{o} (read by --closed-loop or a --disturb run)"
-                   for o in options_given(args, "loop_")]
+        unread += [f"{o} (read by --closed-loop or a --disturb run)" for o in options_given(args, "loop_")]
     if args.style is not None and not args.policy:
         unread.append("--style (the network of a --policy run)")
     if args.demos is not None and not (args.knowledge or args.demos_mean):
@@ -105,14 +109,22 @@ def finish_demo(out, learning, score: dict, draw_cfg, t0: float) -> int:
 
     from kgrl.io import atomic_write_json
 
-    summary = {"learning": learning,
-               "drawing": {k: v for k, v in score.items() if k not in ("config", "reachability")},
-               "wall_time_s": time.perf_counter() - t0}
+    summary = {
+        "learning": learning,
+        "drawing": {k: v for k, v in score.items() if k not in ("config", "reachability")},
+        "wall_time_s": time.perf_counter() - t0,
+    }
     atomic_write_json(out / "summary.json", summary)
-    files = ["drawing.png"] + (["drawing.mp4"] if draw_cfg.video else []) + (
-        ["run.rrd"] if draw_cfg.rerun else []) + ["score.json", "joint_trajectory.*"]
-    print(f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw "
-          f"({', '.join(files)}), {out}/summary.json")
+    files = (
+        ["drawing.png"]
+        + (["drawing.mp4"] if draw_cfg.video else [])
+        + (["run.rrd"] if draw_cfg.rerun else [])
+        + ["score.json", "joint_trajectory.*"]
+    )
+    print(
+        f"done in {summary['wall_time_s']:.0f} s: {out}/run (learning), {out}/draw "
+        f"({', '.join(files)}), {out}/summary.json"
+    )
     return limits_exit(score)
 
 

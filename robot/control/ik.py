@@ -34,9 +34,9 @@ from scipy.interpolate import CubicSpline
 
 from kgrl.config import require
 from kgrl.errors import ConfigError, RobotError
-from robot.recording.ink import InkRecorder
 from robot.control.limits import PANDA_LIMITS
 from robot.control.motion import Plan
+from robot.recording.ink import InkRecorder
 from robot.scene.build import HOME, PREFIX, Scene
 
 
@@ -62,8 +62,7 @@ class ControlConfig:
         require(self, "non_negative", "position_cost", "axis_cost", "posture_cost", "damping")
         require(self, "positive", "velocity_scale")
         if self.velocity_scale > 1:
-            raise ConfigError(f"velocity_scale must be in (0, 1], got {self.velocity_scale}",
-                              field="velocity_scale")
+            raise ConfigError(f"velocity_scale must be in (0, 1], got {self.velocity_scale}", field="velocity_scale")
 
 
 @dataclass
@@ -100,15 +99,16 @@ class Controller:
         m = scene.model
         self.configuration = mink.Configuration(m)
         site = PREFIX + "pen_site"
-        self.frame_task = mink.FrameTask(site, "site", position_cost=config.position_cost,
-                                         orientation_cost=0.0)
+        self.frame_task = mink.FrameTask(site, "site", position_cost=config.position_cost, orientation_cost=0.0)
         self.axis_task = mink.AxisAlignTask(site, "site", axis=(0.0, 0.0, 1.0), cost=config.axis_cost)
         self.axis_task.set_target(np.array([0.0, 0.0, -1.0]))
         self.posture_task = mink.PostureTask(m, cost=config.posture_cost)
         self.tasks = [self.frame_task, self.axis_task, self.posture_task]
         self.constraints = [mink.DofFreezingTask(m, dof_indices=[scene.pen_dof])]
-        vmax = {n: config.velocity_scale * v for n, v in zip(
-            [PREFIX + f"joint{i}" for i in range(1, 8)], PANDA_LIMITS.velocity)}
+        vmax = {
+            n: config.velocity_scale * v
+            for n, v in zip([PREFIX + f"joint{i}" for i in range(1, 8)], PANDA_LIMITS.velocity)
+        }
         self.limits = [mink.ConfigurationLimit(m), mink.VelocityLimit(m, vmax)]
         self.lag = scene.servo_lag() if config.feedforward else np.zeros(7)
 
@@ -120,13 +120,22 @@ class Controller:
         """One IK step towards the site position ``target (3,)``; returns the new full q."""
         self.frame_task.set_target(mink.SE3.from_translation(target))
         try:
-            v = mink.solve_ik(self.configuration, self.tasks, dt, "daqp", damping=self.cfg.damping,
-                              limits=self.limits, constraints=self.constraints)
+            v = mink.solve_ik(
+                self.configuration,
+                self.tasks,
+                dt,
+                "daqp",
+                damping=self.cfg.damping,
+                limits=self.limits,
+                constraints=self.constraints,
+            )
         except mink.exceptions.NoSolutionFound:
-            raise RobotError(f"the IK found no joint velocity within the limits towards the pen target "
-                             f"{np.round(target, 4).tolist()} m: the commanded motion is too fast or "
-                             "leaves the workspace (a slower --motion-draw-speed, a longer "
-                             "--loop-smooth-time, or the paper closer to the robot)") from None
+            raise RobotError(
+                f"the IK found no joint velocity within the limits towards the pen target "
+                f"{np.round(target, 4).tolist()} m: the commanded motion is too fast or "
+                "leaves the workspace (a slower --motion-draw-speed, a longer "
+                "--loop-smooth-time, or the paper closer to the robot)"
+            ) from None
         self.configuration.integrate_inplace(v, dt)
         return self.configuration.q
 
@@ -171,8 +180,23 @@ class Controller:
             s_act[k] = data.site_xpos[sc.pen_site]
             xpos[k], xquat[k] = data.xpos, data.xquat
         wall = time.perf_counter() - t0
-        return Execution(out_t, out_q, out_pen, np.arange(1, K + 1) * plan.dt, q_t, plan.targets,
-                         s_ik, s_act, out_f, xpos, xquat, ink, wall, q_set=spline(ts), sheet_offset=np.zeros((N, 2)))
+        return Execution(
+            out_t,
+            out_q,
+            out_pen,
+            np.arange(1, K + 1) * plan.dt,
+            q_t,
+            plan.targets,
+            s_ik,
+            s_act,
+            out_f,
+            xpos,
+            xquat,
+            ink,
+            wall,
+            q_set=spline(ts),
+            sheet_offset=np.zeros((N, 2)),
+        )
 
 
 __all__ = ["ControlConfig", "Controller", "Execution"]

@@ -21,9 +21,9 @@ class JointLimits:
     acceleration: tuple[float, ...]  # rad/s²
     jerk: tuple[float, ...]  # rad/s³
 
-    def scaled(self, k: float) -> "JointLimits":
+    def scaled(self, k: float) -> JointLimits:
         """The same positions, with velocity, acceleration and jerk limits times ``k``."""
-        f = lambda v: tuple(float(x) * k for x in v)  # noqa: E731
+        f = lambda v: tuple(float(x) * k for x in v)
         return JointLimits(self.q_min, self.q_max, f(self.velocity), f(self.acceleration), f(self.jerk))
 
 
@@ -53,12 +53,10 @@ def check_joint_trajectory(t: np.ndarray, q: np.ndarray, limits: JointLimits = P
     lo, hi = np.array(limits.q_min), np.array(limits.q_max)
     out: dict = {"dt": dt}
     pos_margin = np.minimum(q.min(0) - lo, hi - q.max(0)) / (hi - lo)
-    out["position"] = {"min": q.min(0).tolist(), "max": q.max(0).tolist(),
-                       "margin": pos_margin.tolist()}
+    out["position"] = {"min": q.min(0).tolist(), "max": q.max(0).tolist(), "margin": pos_margin.tolist()}
     deriv = q
     margins = [pos_margin]
-    for name, lim in (("velocity", limits.velocity), ("acceleration", limits.acceleration),
-                      ("jerk", limits.jerk)):
+    for name, lim in (("velocity", limits.velocity), ("acceleration", limits.acceleration), ("jerk", limits.jerk)):
         deriv = np.diff(deriv, axis=0) / dt
         mx = np.abs(deriv).max(axis=0) if len(deriv) else np.zeros(7)
         margin = 1.0 - mx / np.array(lim)

@@ -65,18 +65,16 @@ class MotionConfig:
     heart's cusp broke joint 4's acceleration limit at 0.05 m/s, not at 0.035); () = never."""
 
     def __post_init__(self) -> None:
-        require(self, "positive", "draw_speed", "travel_speed", "lift", "down_time", "ramp_time",
-                "control_dt")
+        require(self, "positive", "draw_speed", "travel_speed", "lift", "down_time", "ramp_time", "control_dt")
         require(self, "non_negative", "press_depth", "settle_time", "lift_wait", "chaikin")
         if any(not 0 < f < 1 for f in self.slowdown) or list(self.slowdown) != sorted(self.slowdown, reverse=True):
-            raise ConfigError(f"slowdown must be decreasing fractions in (0, 1), got {self.slowdown}",
-                              field="slowdown")
+            raise ConfigError(f"slowdown must be decreasing fractions in (0, 1), got {self.slowdown}", field="slowdown")
 
 
 def min_jerk(tau: np.ndarray) -> np.ndarray:
     """:math:`10\\tau^3 - 15\\tau^4 + 6\\tau^5` on ``[0, 1]``."""
     t = np.clip(tau, 0.0, 1.0)
-    return t ** 3 * (10 - 15 * t + 6 * t ** 2)
+    return t**3 * (10 - 15 * t + 6 * t**2)
 
 
 def bspline(s, dt: float) -> np.ndarray:
@@ -92,8 +90,8 @@ def bspline(s, dt: float) -> np.ndarray:
     :math:`(q_{k-2} + 4 q_{k-1} + q_k)/6`, about one tick (10 ms) behind the newest IK result,
     within :math:`dt^2 |\ddot q| / 6` of the knot before it."""
     s = np.asarray(s, dtype=np.float64)
-    b = np.array([(1 - s) ** 3, 3 * s ** 3 - 6 * s ** 2 + 4, -3 * s ** 3 + 3 * s ** 2 + 3 * s + 1, s ** 3]) / 6
-    db = np.array([-3 * (1 - s) ** 2, 9 * s ** 2 - 12 * s, -9 * s ** 2 + 6 * s + 3, 3 * s ** 2]) / (6 * dt)
+    b = np.array([(1 - s) ** 3, 3 * s**3 - 6 * s**2 + 4, -3 * s**3 + 3 * s**2 + 3 * s + 1, s**3]) / 6
+    db = np.array([-3 * (1 - s) ** 2, 9 * s**2 - 12 * s, -9 * s**2 + 6 * s + 3, 3 * s**2]) / (6 * dt)
     return np.stack([b, db])
 
 
@@ -129,35 +127,40 @@ class Segment(NamedTuple):
     targets: np.ndarray
 
 
-def travel(a: np.ndarray, b: np.ndarray, config: "MotionConfig") -> np.ndarray:
+def travel(a: np.ndarray, b: np.ndarray, config: MotionConfig) -> np.ndarray:
     """A minimum-jerk move in the air from ``a`` to ``b`` whose peak speed is
     ``travel_speed`` (at least 1 s long)."""
     duration = max(np.linalg.norm(b - a) / config.travel_speed * MIN_JERK_PEAK, 1.0)
     return _line(a, b, duration, config.control_dt)
 
 
-def above(w: np.ndarray, config: "MotionConfig") -> np.ndarray:
+def above(w: np.ndarray, config: MotionConfig) -> np.ndarray:
     """The point ``lift`` above the paper over the pen-down target ``w`` (which is
     ``press_depth`` below the surface)."""
     return np.asarray(w, dtype=np.float64) + [0, 0, config.lift + config.press_depth]
 
 
-def pen_down(a: np.ndarray, w: np.ndarray, config: "MotionConfig", phase: str = "approach") -> list[Segment]:
+def pen_down(a: np.ndarray, w: np.ndarray, config: MotionConfig, phase: str = "approach") -> list[Segment]:
     """From ``a`` in the air to above ``w``, down onto the paper in ``down_time`` and a
     ``settle_time`` dwell there, so the pen's spring is compressed before the trace."""
     dt = config.control_dt
     top = above(w, config)
-    return [Segment(phase, travel(a, top, config)), Segment("down", _line(top, w, config.down_time, dt)),
-            Segment("down", np.repeat(np.asarray(w, float)[None], max(int(config.settle_time / dt), 1), axis=0))]
+    return [
+        Segment(phase, travel(a, top, config)),
+        Segment("down", _line(top, w, config.down_time, dt)),
+        Segment("down", np.repeat(np.asarray(w, float)[None], max(int(config.settle_time / dt), 1), axis=0)),
+    ]
 
 
-def pen_up(w: np.ndarray, b: np.ndarray | None, config: "MotionConfig", phase: str = "return") -> list[Segment]:
+def pen_up(w: np.ndarray, b: np.ndarray | None, config: MotionConfig, phase: str = "return") -> list[Segment]:
     """Up from ``w`` in ``down_time``, a ``lift_wait`` dwell above it, then (unless ``b`` is
     None) the travel to ``b``."""
     dt = config.control_dt
     top = above(w, config)
-    segs = [Segment("up", _line(np.asarray(w, float), top, config.down_time, dt)),
-            Segment("up", np.repeat(top[None], max(int(config.lift_wait / dt), 1), axis=0))]
+    segs = [
+        Segment("up", _line(np.asarray(w, float), top, config.down_time, dt)),
+        Segment("up", np.repeat(top[None], max(int(config.lift_wait / dt), 1), axis=0)),
+    ]
     if b is not None:
         segs.append(Segment(phase, travel(top, np.asarray(b, float), config)))
     return segs
@@ -206,15 +209,16 @@ class Plan:
         return len(self.targets) * self.dt
 
     @classmethod
-    def of(cls, segments: list[Segment], canvas_path: np.ndarray, dt: float) -> "Plan":
+    def of(cls, segments: list[Segment], canvas_path: np.ndarray, dt: float) -> Plan:
         """The plan that runs ``segments`` one after another."""
         targets = np.concatenate([s.targets for s in segments])
         phase = np.concatenate([np.full(len(s.targets), cls.PHASES.index(s.phase)) for s in segments])
         return cls(targets, phase, canvas_path, dt)
 
 
-def plan_strokes(canvas_paths: list[np.ndarray], layout: PaperLayout, home_tip: np.ndarray,
-                 config: MotionConfig = MotionConfig()) -> Plan:
+def plan_strokes(
+    canvas_paths: list[np.ndarray], layout: PaperLayout, home_tip: np.ndarray, config: MotionConfig = MotionConfig()
+) -> Plan:
     """The whole motion for a drawing of several strokes, drawn in the order given: down onto
     the first, trace it, lift the pen (``pen_up``), travel in the air at ``travel_speed`` to
     above the next stroke's start, set the pen down there, ... and return home after the last.
@@ -247,8 +251,9 @@ def plan_strokes(canvas_paths: list[np.ndarray], layout: PaperLayout, home_tip: 
     return plan
 
 
-def plan_drawing(canvas_path: np.ndarray, layout: PaperLayout, home_tip: np.ndarray,
-                 config: MotionConfig = MotionConfig()) -> Plan:
+def plan_drawing(
+    canvas_path: np.ndarray, layout: PaperLayout, home_tip: np.ndarray, config: MotionConfig = MotionConfig()
+) -> Plan:
     """The whole motion for one stroke ``canvas_path (n, 2)`` (canvas units)."""
     p = np.asarray(canvas_path, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2 or not np.isfinite(p).all():
@@ -258,10 +263,25 @@ def plan_drawing(canvas_path: np.ndarray, layout: PaperLayout, home_tip: np.ndar
     z_draw = PAPER_TOP - config.press_depth
     world = layout.canvas_to_world(p, z_draw)
     home_tip = np.asarray(home_tip, dtype=np.float64)
-    parts = [*pen_down(home_tip, world[0], config),
-             Segment("trace", _along(world, config.draw_speed, config.ramp_time, dt)),
-             *pen_up(world[-1], home_tip, config)]
+    parts = [
+        *pen_down(home_tip, world[0], config),
+        Segment("trace", _along(world, config.draw_speed, config.ramp_time, dt)),
+        *pen_up(world[-1], home_tip, config),
+    ]
     return Plan.of(parts, p, dt)
 
 
-__all__ = ["MotionConfig", "Plan", "Segment", "plan_drawing", "plan_strokes", "pen_down", "pen_up", "travel", "above", "chaikin", "min_jerk", "bspline"]
+__all__ = [
+    "MotionConfig",
+    "Plan",
+    "Segment",
+    "plan_drawing",
+    "plan_strokes",
+    "pen_down",
+    "pen_up",
+    "travel",
+    "above",
+    "chaikin",
+    "min_jerk",
+    "bspline",
+]

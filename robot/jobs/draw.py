@@ -20,11 +20,11 @@ from kgrl.io import atomic_write_bytes, atomic_write_json, atomic_write_npz
 from kgrl.provenance import provenance
 from kgrl.task import Task
 from robot.control.ik import ControlConfig, Controller
-from robot.recording.ink import score_execution
 from robot.control.limits import check_joint_trajectory
-from robot.scene.mapping import PAPER_TOP, PaperLayout
 from robot.control.motion import MotionConfig, Plan, plan_drawing
+from robot.recording.ink import score_execution
 from robot.scene.build import PenConfig, build_scene
+from robot.scene.mapping import PAPER_TOP, PaperLayout
 
 
 @dataclass(frozen=True)
@@ -58,19 +58,22 @@ class DrawConfig:
         from kgrl.errors import ConfigError
 
         if self.rerun_connect and not self.rerun_connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
-            raise ConfigError(f"--connect {self.rerun_connect!r}: expected a viewer URL such as "
-                              "rerun+http://127.0.0.1:9876/proxy", field="rerun_connect")
+            raise ConfigError(
+                f"--connect {self.rerun_connect!r}: expected a viewer URL such as rerun+http://127.0.0.1:9876/proxy",
+                field="rerun_connect",
+            )
         if self.rerun_save:
             f = Path(self.rerun_save)
             if f.suffix != ".rrd" or not f.parent.is_dir():
-                raise ConfigError(f"--save {f}: expected an .rrd file in an existing folder",
-                                  field="rerun_save")
+                raise ConfigError(f"--save {f}: expected an .rrd file in an existing folder", field="rerun_save")
         if self.rerun_serve:
             try:
                 ipaddress.ip_address("127.0.0.1" if self.rerun_serve == "localhost" else self.rerun_serve)
             except ValueError:
-                raise ConfigError(f"--serve {self.rerun_serve!r}: expected an IP address to bind to "
-                                  "(127.0.0.1: this machine only)", field="rerun_serve") from None
+                raise ConfigError(
+                    f"--serve {self.rerun_serve!r}: expected an IP address to bind to (127.0.0.1: this machine only)",
+                    field="rerun_serve",
+                ) from None
         if not 0 < self.rerun_port < 65536:
             raise ConfigError(f"--serve-port must be in 1..65535, got {self.rerun_port}", field="rerun_port")
 
@@ -81,10 +84,12 @@ def draw_config_from_dict(d: dict, source: str = "score.json") -> DrawConfig:
 
     try:
         lay = dict(d["layout"], center=tuple(d["layout"]["center"]))
-        return DrawConfig(layout=dataclass_from_dict(PaperLayout, lay, source),
-                          pen=dataclass_from_dict(PenConfig, d["pen"], source),
-                          motion=dataclass_from_dict(MotionConfig, d["motion"], source),
-                          control=dataclass_from_dict(ControlConfig, d["control"], source))
+        return DrawConfig(
+            layout=dataclass_from_dict(PaperLayout, lay, source),
+            pen=dataclass_from_dict(PenConfig, d["pen"], source),
+            motion=dataclass_from_dict(MotionConfig, d["motion"], source),
+            control=dataclass_from_dict(ControlConfig, d["control"], source),
+        )
     except (KeyError, TypeError) as exc:
         from kgrl.errors import RunFolderError
 
@@ -116,7 +121,8 @@ def check_reachable(scene, config: DrawConfig) -> dict:
                 f"{pts[len(errs) - 1][1]:g}) at world {np.round(p, 3).tolist()} m ends "
                 f"{errs[-1] * 1e3:.1f} mm off (tolerance {config.reach_tol * 1e3:.1f} mm), pen axis "
                 f"z = {axis[2]:.3f}. Move the paper (center={lay.center}, width={lay.width} m) "
-                "closer to the robot, e.g. center 0.45-0.55 m in front of it.")
+                "closer to the robot, e.g. center 0.45-0.55 m in front of it."
+            )
     return {"points": pts.tolist(), "ik_errors_mm": [e * 1e3 for e in errs]}
 
 
@@ -128,8 +134,15 @@ def _write_joint_trajectory(out: Path, t: np.ndarray, q: np.ndarray) -> None:
     atomic_write_bytes(out / "joint_trajectory.csv", buf.getvalue().encode())
 
 
-def draw(task: Task, canvas_path: np.ndarray, out_dir: str | Path, config: DrawConfig = DrawConfig(),
-         progress: bool = True, source: str = "", keep_stream=None) -> dict:
+def draw(
+    task: Task,
+    canvas_path: np.ndarray,
+    out_dir: str | Path,
+    config: DrawConfig = DrawConfig(),
+    progress: bool = True,
+    source: str = "",
+    keep_stream=None,
+) -> dict:
     """Plan, execute, score, render and log one drawing; returns ``score.json``'s content.
 
     ``keep_stream(stream)`` receives the live Rerun stream when the recording is served
@@ -149,13 +162,22 @@ def draw(task: Task, canvas_path: np.ndarray, out_dir: str | Path, config: DrawC
         if ok:
             break
     extra = {"draw_speed_used": motion.draw_speed, "speeds_tried": tried}
-    return _finish(out, task, scene, config, exe, plan, reach, setup_s, progress, source, extra,
-                   keep_stream=keep_stream)
+    return _finish(
+        out, task, scene, config, exe, plan, reach, setup_s, progress, source, extra, keep_stream=keep_stream
+    )
 
 
-def draw_online(task: Task, source, out_dir: str | Path, config: DrawConfig = DrawConfig(),
-                disturb=None, loop=None, progress: bool = True, description: str = "",
-                keep_stream=None) -> dict:
+def draw_online(
+    task: Task,
+    source,
+    out_dir: str | Path,
+    config: DrawConfig = DrawConfig(),
+    disturb=None,
+    loop=None,
+    progress: bool = True,
+    description: str = "",
+    keep_stream=None,
+) -> dict:
     """A drawing executed tick by tick (:mod:`robot.online.loop`): the closed-loop policy
     (:class:`robot.online.loop.ClosedLoop`) or an open-loop path under a disturbance; the same outputs as
     :func:`draw`, plus the disturbance, the policy steps and waits, and the set-points' limits."""
@@ -167,16 +189,34 @@ def draw_online(task: Task, source, out_dir: str | Path, config: DrawConfig = Dr
     t_setup = time.perf_counter()
     config, scene, ctl, reach = _setup(task, config)
     setup_s = time.perf_counter() - t_setup
-    r = run(scene, ctl, task, config.layout, config.motion, source, disturb or DisturbConfig(),
-            loop or LoopConfig())
+    r = run(scene, ctl, task, config.layout, config.motion, source, disturb or DisturbConfig(), loop or LoopConfig())
     sp = check_joint_trajectory(r.execution.t, r.setpoints)
-    extra = {"closed_loop": bool(source.closed_loop), "controller": source.name,
-             "disturbance": r.disturbance.event(), "policy_steps": r.steps, "policy_waits": r.waits,
-             "end": r.end_reason, "setpoint_limits_ok": sp["ok"], "setpoint_limits": sp,
-             "loop": asdict(loop or LoopConfig())}
-    return _finish(out, task, scene, config, r.execution, r.plan, reach, setup_s, progress, description,
-                   extra, events=[r.disturbance.event()] if r.disturbance.kind != "none" else [],
-                   keep_stream=keep_stream)
+    extra = {
+        "closed_loop": bool(source.closed_loop),
+        "controller": source.name,
+        "disturbance": r.disturbance.event(),
+        "policy_steps": r.steps,
+        "policy_waits": r.waits,
+        "end": r.end_reason,
+        "setpoint_limits_ok": sp["ok"],
+        "setpoint_limits": sp,
+        "loop": asdict(loop or LoopConfig()),
+    }
+    return _finish(
+        out,
+        task,
+        scene,
+        config,
+        r.execution,
+        r.plan,
+        reach,
+        setup_s,
+        progress,
+        description,
+        extra,
+        events=[r.disturbance.event()] if r.disturbance.kind != "none" else [],
+        keep_stream=keep_stream,
+    )
 
 
 def _setup(task: Task, config: DrawConfig):
@@ -187,8 +227,21 @@ def _setup(task: Task, config: DrawConfig):
     return config, scene, Controller(scene, config.control), reach
 
 
-def _finish(out: Path, task: Task, scene, config: DrawConfig, exe, plan: Plan, reach: dict,
-            setup_s: float, progress: bool, source: str, extra: dict, events=(), keep_stream=None) -> dict:
+def _finish(
+    out: Path,
+    task: Task,
+    scene,
+    config: DrawConfig,
+    exe,
+    plan: Plan,
+    reach: dict,
+    setup_s: float,
+    progress: bool,
+    source: str,
+    extra: dict,
+    events=(),
+    keep_stream=None,
+) -> dict:
     lay = config.layout
     ink = score_execution(task, lay, exe, plan, scene.model.opt.timestep)
     limits = check_joint_trajectory(exe.t, exe.q)
@@ -196,35 +249,65 @@ def _finish(out: Path, task: Task, scene, config: DrawConfig, exe, plan: Plan, r
     ik_err = np.linalg.norm(exe.site_ik - exe.site_target, axis=1)
     ink_pts = ink.points
     score = dict(ink.figures)
-    score.update({
-        "source": source,
-        "realtime_factor": exe.realtime_factor,
-        "sim_time_s": float(exe.t[-1]), "ik_physics_wall_s": exe.wall_time, "setup_s": setup_s,
-        "ik_error_mm_max": float(ik_err.max() * 1e3),
-        "trace_tracking_mm_max": float(np.linalg.norm(exe.site_actual - exe.site_target, axis=1)[
-            plan.phase == Plan.PHASES.index("trace")].max() * 1e3),
-        "joint_limits": limits, "joint_limits_ok": limits["ok"], **extra,
-        "reachability": reach, "config": asdict(config), "provenance": provenance(),
-    })
+    score.update(
+        {
+            "source": source,
+            "realtime_factor": exe.realtime_factor,
+            "sim_time_s": float(exe.t[-1]),
+            "ik_physics_wall_s": exe.wall_time,
+            "setup_s": setup_s,
+            "ik_error_mm_max": float(ik_err.max() * 1e3),
+            "trace_tracking_mm_max": float(
+                np.linalg.norm(exe.site_actual - exe.site_target, axis=1)[
+                    plan.phase == Plan.PHASES.index("trace")
+                ].max()
+                * 1e3
+            ),
+            "joint_limits": limits,
+            "joint_limits_ok": limits["ok"],
+            **extra,
+            "reachability": reach,
+            "config": asdict(config),
+            "provenance": provenance(),
+        }
+    )
     if not limits["ok"]:
-        score["warning"] = ("the executed joint trajectory violates the Panda's limits: "
-                            + ", ".join(limits["violations"]) + " — do not replay it on a real robot")
+        score["warning"] = (
+            "the executed joint trajectory violates the Panda's limits: "
+            + ", ".join(limits["violations"])
+            + " — do not replay it on a real robot"
+        )
     from robot.recording.render import render_frames
 
     t_r = time.perf_counter()
-    score["render"] = render_frames(scene, exe, out / "drawing.mp4" if config.video else None,
-                                    out / "drawing.png", template=_worksheet(task),
-                                    fps=config.fps, progress=progress,
-                                    workers=config.render_workers)
+    score["render"] = render_frames(
+        scene,
+        exe,
+        out / "drawing.mp4" if config.video else None,
+        out / "drawing.png",
+        template=_worksheet(task),
+        fps=config.fps,
+        progress=progress,
+        workers=config.render_workers,
+    )
     score["render_s"] = time.perf_counter() - t_r
     info: dict = {}
     if config.rerun:
         from robot.recording.rerun_log import log_run
 
         serve = (config.rerun_serve, config.rerun_port) if config.rerun_serve else None
-        info = log_run(config.rerun_save or out / "run.rrd", scene, exe, plan, task,
-                       {**score, "ink_canvas": ink.ink_canvas}, events=events,
-                       connect=config.rerun_connect or None, serve=serve, keep=serve is not None)
+        info = log_run(
+            config.rerun_save or out / "run.rrd",
+            scene,
+            exe,
+            plan,
+            task,
+            {**score, "ink_canvas": ink.ink_canvas},
+            events=events,
+            connect=config.rerun_connect or None,
+            serve=serve,
+            keep=serve is not None,
+        )
         score["rerun_log_s"] = info["log_time_s"]
         score["realtime_factor_with_rerun"] = float(exe.t[-1] / (exe.wall_time + info["log_time_s"]))
     atomic_write_npz(out / "paths.npz", {"commanded": plan.canvas_path, "ink": ink_pts})
@@ -248,9 +331,15 @@ def _worksheet(task: Task) -> np.ndarray:
 def write_task(out: Path, task: Task) -> None:
     """``task.json``: the task's config and standard stroke, so that the drawing can be
     scored again later (``kgrl deploy``) without the run folder."""
-    atomic_write_json(out / "task.json", {"config": asdict(task.config), "name": task.standard.name,
-                                          "closed": bool(task.standard.closed),
-                                          "standard": task.standard.points.tolist()})
+    atomic_write_json(
+        out / "task.json",
+        {
+            "config": asdict(task.config),
+            "name": task.standard.name,
+            "closed": bool(task.standard.closed),
+            "standard": task.standard.points.tolist(),
+        },
+    )
 
 
 def read_task(folder: Path):
@@ -281,8 +370,9 @@ def _task_of(d, f: Path) -> Task:
 
     try:
         cfg = dataclass_from_dict(TaskConfig, d["config"], str(f))
-        std = StandardTrajectory(np.asarray(d["standard"], dtype=np.float64), closed=bool(d["closed"]),
-                                 name=str(d.get("name", "stroke")))
+        std = StandardTrajectory(
+            np.asarray(d["standard"], dtype=np.float64), closed=bool(d["closed"]), name=str(d.get("name", "stroke"))
+        )
         return Task(cfg, std)
     except (KeyError, TypeError, ValueError) as exc:
         raise RunFolderError(f"{f}: malformed ({exc})") from None

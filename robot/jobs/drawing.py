@@ -60,8 +60,15 @@ def _ink_by_stroke(exe, plan: Plan, timestep: float, n: int):
     return per, forces, a[owner < 0] if len(a) else a
 
 
-def draw_drawing(run: str | Path, out_dir: str | Path, config=None, style: str | None = None,
-                 progress: bool = True, closed_loop: bool = False, loop=None) -> dict:
+def draw_drawing(
+    run: str | Path,
+    out_dir: str | Path,
+    config=None,
+    style: str | None = None,
+    progress: bool = True,
+    closed_loop: bool = False,
+    loop=None,
+) -> dict:
     """Draw a ``kgrl train --drawing`` run on the simulated arm; returns ``score.json``'s content.
 
     Open loop (:func:`draw_paths`): each stroke's policy path, planned and executed as one
@@ -78,18 +85,37 @@ def draw_drawing(run: str | Path, out_dir: str | Path, config=None, style: str |
     names = [(s["name"], s["folder"]) for s in d["strokes"]]
     extra = {"drawing": str(run), "closed_loop": closed_loop}
     if not closed_loop:
-        return draw_paths(tasks, paths, out_dir, config, names=names, progress=progress, extra=extra,
-                          sources=[lp.description for lp in loaded])
+        return draw_paths(
+            tasks,
+            paths,
+            out_dir,
+            config,
+            names=names,
+            progress=progress,
+            extra=extra,
+            sources=[lp.description for lp in loaded],
+        )
     from robot.online.loop import ClosedLoop, LoopConfig, run_strokes
 
     prep = _prepare(tasks, paths, out_dir, config)
     sources = [ClosedLoop(lp.policy, lp.know.start, f"closed-loop {lp.description}", stop=lp.stop) for lp in loaded]
-    r, traces = run_strokes(prep.scene, prep.ctl, [(tasks[k], sources[k]) for k in prep.order],
-                            prep.config.layout, prep.config.motion, loop or LoopConfig())
+    r, traces = run_strokes(
+        prep.scene,
+        prep.ctl,
+        [(tasks[k], sources[k]) for k in prep.order],
+        prep.config.layout,
+        prep.config.motion,
+        loop or LoopConfig(),
+    )
     limits = check_joint_trajectory(r.execution.t, r.execution.q)
     sp = check_joint_trajectory(r.execution.t, r.setpoints)
-    extra.update(policy_steps=[tr.steps for tr in traces], policy_waits=[tr.waits for tr in traces],
-                 ends=[tr.reason for tr in traces], setpoint_limits_ok=sp["ok"], loop=asdict(loop or LoopConfig()))
+    extra.update(
+        policy_steps=[tr.steps for tr in traces],
+        policy_waits=[tr.waits for tr in traces],
+        ends=[tr.reason for tr in traces],
+        setpoint_limits_ok=sp["ok"],
+        loop=asdict(loop or LoopConfig()),
+    )
     return _finish(prep, tasks, r.plan, r.execution, limits, {}, names, [s.name for s in sources], progress, extra)
 
 
@@ -152,22 +178,40 @@ def _stroke_scores(tasks, order, plan, lay, ink_w, forces, names, sources) -> li
         rep = ink_report(task, lay, plan.paths[j], ink_w[j], forces[j])
         pts = np.concatenate(rep["ink_canvas"]) if rep["ink_canvas"] else np.zeros((0, 2))
         sm = stroke_metrics(task, pts) if len(pts) > 1 else {"coverage": 0.0, "closed": False}
-        out.append({
-            "stroke": names[k][0], "folder": names[k][1], "drawn_as": j, "policy": sources[k],
-            "closed_stroke": bool(task.standard.closed), "ink_coverage": sm["coverage"],
-            "ink_closed": bool(sm["closed"]), "ink_fraction_of_reference": rep["ink_score"] / reference_score(task),
-            **{key: v for key, v in rep.items() if key != "ink_canvas"}, "_ink": rep["ink_canvas"]})
+        out.append(
+            {
+                "stroke": names[k][0],
+                "folder": names[k][1],
+                "drawn_as": j,
+                "policy": sources[k],
+                "closed_stroke": bool(task.standard.closed),
+                "ink_coverage": sm["coverage"],
+                "ink_closed": bool(sm["closed"]),
+                "ink_fraction_of_reference": rep["ink_score"] / reference_score(task),
+                **{key: v for key, v in rep.items() if key != "ink_canvas"},
+                "_ink": rep["ink_canvas"],
+            }
+        )
     return out
 
 
-def draw_paths(tasks: list, paths: list[np.ndarray], out_dir: str | Path, config=None, names=None,
-               sources=None, progress: bool = True, extra: dict | None = None) -> dict:
+def draw_paths(
+    tasks: list,
+    paths: list[np.ndarray],
+    out_dir: str | Path,
+    config=None,
+    names=None,
+    sources=None,
+    progress: bool = True,
+    extra: dict | None = None,
+) -> dict:
     """Plan, execute, score, render and log the canvas ``paths`` of a drawing's strokes (one
     per task, in the file's order) on the simulated arm, open loop; returns ``score.json``'s
     content (see the module docstring)."""
     prep = _prepare(tasks, paths, out_dir, config)
-    plan, exe, limits, speeds = _execute(prep.ctl, prep.config.layout, [paths[k] for k in prep.order],
-                                         prep.config.motion)
+    plan, exe, limits, speeds = _execute(
+        prep.ctl, prep.config.layout, [paths[k] for k in prep.order], prep.config.motion
+    )
     names = names or [(f"stroke {k}", f"{k:02d}") for k in range(len(paths))]
     sources = sources or ["canvas path"] * len(paths)
     return _finish(prep, tasks, plan, exe, limits, speeds, names, sources, progress, extra or {})
@@ -186,36 +230,68 @@ def _finish(prep: _Prepared, tasks, plan, exe, limits, speeds, names, sources, p
     whole = DrawingTask(tasks)
     trace = np.repeat(plan.phase == Plan.PHASES.index("trace"), max(len(exe.t) // len(plan.phase), 1))
     rep = ink_report(whole, lay, plan.paths, [s for per in ink_w for s in per], exe.force[trace])
-    ref = ink_report(whole, lay, [t.standard.resample(t.config.max_step) for t in tasks], [],
-                     np.zeros(0))["canvas_score"]
+    ref = ink_report(whole, lay, [t.standard.resample(t.config.max_step) for t in tasks], [], np.zeros(0))[
+        "canvas_score"
+    ]
     travel_uv = lay.world_to_canvas(travel[:, 1:4]) if len(travel) else np.zeros((0, 2))
     ik_err = np.linalg.norm(exe.site_ik - exe.site_target, axis=1)
     score = {
-        **extra, "n_strokes": len(order), "order": [int(k) for k in order],
+        **extra,
+        "n_strokes": len(order),
+        "order": [int(k) for k in order],
         "order_rule": "nearest next pen-down point from the pen's position (home first); strokes never reversed",
-        "strokes": strokes, "ink_coverage_min": min(s["ink_coverage"] for s in strokes),
+        "strokes": strokes,
+        "ink_coverage_min": min(s["ink_coverage"] for s in strokes),
         **{k: v for k, v in rep.items() if k not in ("ink_canvas", "n_strokes")},
-        "n_ink_strokes": rep["n_strokes"], "reference_score": ref,
+        "n_ink_strokes": rep["n_strokes"],
+        "reference_score": ref,
         "ink_fraction_of_reference": rep["ink_score"] / ref if ref else 0.0,
         "travel_ink_points": int(len(travel)),
-        "travel_ink_mm": float(np.linalg.norm(np.diff(travel_uv, axis=0), axis=1).clip(max=2.0).sum()
-                               * lay.scale * 1e3) if len(travel_uv) > 1 else 0.0,
-        "joint_limits": limits, "joint_limits_ok": limits["ok"], **speeds,
-        "sim_time_s": float(exe.t[-1]), "ik_physics_wall_s": exe.wall_time, "setup_s": prep.setup_s,
-        "realtime_factor": exe.realtime_factor, "ik_error_mm_max": float(ik_err.max() * 1e3),
-        "reachability": prep.reach, "config": asdict(config), "provenance": provenance(),
+        "travel_ink_mm": float(np.linalg.norm(np.diff(travel_uv, axis=0), axis=1).clip(max=2.0).sum() * lay.scale * 1e3)
+        if len(travel_uv) > 1
+        else 0.0,
+        "joint_limits": limits,
+        "joint_limits_ok": limits["ok"],
+        **speeds,
+        "sim_time_s": float(exe.t[-1]),
+        "ik_physics_wall_s": exe.wall_time,
+        "setup_s": prep.setup_s,
+        "realtime_factor": exe.realtime_factor,
+        "ik_error_mm_max": float(ik_err.max() * 1e3),
+        "reachability": prep.reach,
+        "config": asdict(config),
+        "provenance": provenance(),
     }
     if not limits["ok"]:
-        score["warning"] = ("the executed joint trajectory violates the Panda's limits: "
-                            + ", ".join(limits["violations"]) + " — do not replay it on a real robot")
+        score["warning"] = (
+            "the executed joint trajectory violates the Panda's limits: "
+            + ", ".join(limits["violations"])
+            + " — do not replay it on a real robot"
+        )
     _write_joint_trajectory(out, exe.t, exe.q)
     _render_and_log(out, scene, exe, plan, whole, score, ink_all, config, progress)
-    atomic_write_npz(out / "paths.npz", {"commanded": np.concatenate(plan.paths),
-                                         "ink": np.concatenate(ink_all) if ink_all else np.zeros((0, 2)),
-                                         **{f"commanded_{j}": p for j, p in enumerate(plan.paths)}})
-    atomic_write_json(out / "tasks.json", {"tasks": [
-        {"config": asdict(t.config), "name": t.standard.name, "closed": bool(t.standard.closed),
-         "standard": t.standard.points.tolist()} for t in tasks]})
+    atomic_write_npz(
+        out / "paths.npz",
+        {
+            "commanded": np.concatenate(plan.paths),
+            "ink": np.concatenate(ink_all) if ink_all else np.zeros((0, 2)),
+            **{f"commanded_{j}": p for j, p in enumerate(plan.paths)},
+        },
+    )
+    atomic_write_json(
+        out / "tasks.json",
+        {
+            "tasks": [
+                {
+                    "config": asdict(t.config),
+                    "name": t.standard.name,
+                    "closed": bool(t.standard.closed),
+                    "standard": t.standard.points.tolist(),
+                }
+                for t in tasks
+            ]
+        },
+    )
     atomic_write_json(out / "score.json", score)
     return score
 
@@ -224,12 +300,20 @@ def _render_and_log(out: Path, scene, exe, plan, whole, score: dict, ink: list, 
     """``drawing.png`` (every stroke's guide under the ink), ``drawing.mp4``, ``run.rrd``."""
     from robot.recording.render import render_frames
 
-    guide = np.vstack([np.vstack([s.resample(0.5), s.points[:1]]) if s.closed else s.resample(0.5)
-                       for s in whole.standards])
+    guide = np.vstack(
+        [np.vstack([s.resample(0.5), s.points[:1]]) if s.closed else s.resample(0.5) for s in whole.standards]
+    )
     t_r = time.perf_counter()
-    score["render"] = render_frames(scene, exe, out / "drawing.mp4" if config.video else None,
-                                    out / "drawing.png", template=guide, fps=config.fps, progress=progress,
-                                    workers=config.render_workers)
+    score["render"] = render_frames(
+        scene,
+        exe,
+        out / "drawing.mp4" if config.video else None,
+        out / "drawing.png",
+        template=guide,
+        fps=config.fps,
+        progress=progress,
+        workers=config.render_workers,
+    )
     score["render_s"] = time.perf_counter() - t_r
     if config.rerun:
         from robot.recording.rerun_log import log_run

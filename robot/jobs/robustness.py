@@ -28,8 +28,8 @@ import numpy as np
 
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import atomic_write_bytes, atomic_write_json
-from robot.online.disturb import KINDS, DisturbConfig
 from robot.jobs.draw import DrawConfig
+from robot.online.disturb import KINDS, DisturbConfig
 from robot.online.loop import LoopConfig
 
 CONTROLLERS = ("closed_loop", "open_loop_replay", "promp_mean", "cmaes")
@@ -57,8 +57,7 @@ class RobustnessConfig:
             raise ConfigError(f"trials must be >= 1, got {self.trials}", field="trials")
         bad = [k for k in self.kinds if k not in KINDS or k == "none"]
         if bad or not self.kinds:
-            raise ConfigError(f"unknown disturbance(s) {bad}; choose from {', '.join(KINDS[1:])}",
-                              field="kinds")
+            raise ConfigError(f"unknown disturbance(s) {bad}; choose from {', '.join(KINDS[1:])}", field="kinds")
 
 
 def load_cmaes_path(spec: str | Path, task_config) -> np.ndarray:
@@ -83,9 +82,9 @@ _W: dict = {}  # per worker process: the scene, controller and sources, built on
 
 def _init(run_dir: str, style: str, cmaes: str | None, draw_cfg: DrawConfig) -> None:
 
-    from robot.online.policy import load_policy, policy_path
     from robot.control.ik import Controller
     from robot.online.loop import ClosedLoop, OpenLoop
+    from robot.online.policy import load_policy, policy_path
     from robot.scene.build import build_scene
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -96,20 +95,28 @@ def _init(run_dir: str, style: str, cmaes: str | None, draw_cfg: DrawConfig) -> 
     lay = replace(draw_cfg.layout, canvas_width=task.config.width, canvas_height=task.config.height)
     scene = build_scene(lay, draw_cfg.pen)
     path, _ = policy_path(task, know, policy, None, False, stop)
-    sources = {"closed_loop": ClosedLoop(policy, know.start, f"closed-loop {what}", stop=stop),
-               "open_loop_replay": OpenLoop(path, f"open-loop replay of the {what}'s path"),
-               "promp_mean": OpenLoop(know.stages.mean_traj, "open-loop ProMP mean")}
+    sources = {
+        "closed_loop": ClosedLoop(policy, know.start, f"closed-loop {what}", stop=stop),
+        "open_loop_replay": OpenLoop(path, f"open-loop replay of the {what}'s path"),
+        "promp_mean": OpenLoop(know.stages.mean_traj, "open-loop ProMP mean"),
+    }
     if cmaes:
         sources["cmaes"] = OpenLoop(load_cmaes_path(cmaes, task.config), "open-loop CMA-ES stroke")
-    _W.update(task=task, scene=scene, ctl=Controller(scene, draw_cfg.control), lay=lay,
-              motion=draw_cfg.motion, sources=sources)
+    _W.update(
+        task=task,
+        scene=scene,
+        ctl=Controller(scene, draw_cfg.control),
+        lay=lay,
+        motion=draw_cfg.motion,
+        sources=sources,
+    )
 
 
 def trial(job: dict) -> dict:
     """One (controller, disturbance, seed) in a worker set up by :func:`_init`."""
     from robot.control.limits import check_joint_trajectory
-    from robot.recording.ink import score_execution
     from robot.online.loop import run
+    from robot.recording.ink import score_execution
 
     w = _W
     task, lay = w["task"], w["lay"]
@@ -121,14 +128,21 @@ def trial(job: dict) -> dict:
     trace = r.plan.phase == r.plan.PHASES.index("trace")
     ink = score_execution(task, lay, exe, r.plan, w["scene"].model.opt.timestep)
     track = np.linalg.norm(exe.site_actual - exe.site_target, axis=1)[trace]
-    return {**{k: job[k] for k in ("controller", "kind", "seed")},
-            "ink_fraction": ink.figures["ink_fraction_of_reference"], "ink_coverage": ink.figures["ink_coverage"],
-            "closed": bool(ink.figures["ink_closed"]), "tracking_mm_max": float(track.max() * 1e3) if len(track) else 0.0,
-            "joint_limits_ok": check_joint_trajectory(exe.t, exe.q)["ok"],
-            "setpoint_limits_ok": check_joint_trajectory(exe.t, r.setpoints)["ok"],
-            "realtime_factor": float(exe.t[-1] / wall), "steps": r.steps, "waits": r.waits,
-            "end": r.end_reason, "event": r.disturbance.event(),
-            "ink": [s.tolist() for s in ink.ink_canvas] if job["seed"] == 0 else None}
+    return {
+        **{k: job[k] for k in ("controller", "kind", "seed")},
+        "ink_fraction": ink.figures["ink_fraction_of_reference"],
+        "ink_coverage": ink.figures["ink_coverage"],
+        "closed": bool(ink.figures["ink_closed"]),
+        "tracking_mm_max": float(track.max() * 1e3) if len(track) else 0.0,
+        "joint_limits_ok": check_joint_trajectory(exe.t, exe.q)["ok"],
+        "setpoint_limits_ok": check_joint_trajectory(exe.t, r.setpoints)["ok"],
+        "realtime_factor": float(exe.t[-1] / wall),
+        "steps": r.steps,
+        "waits": r.waits,
+        "end": r.end_reason,
+        "event": r.disturbance.event(),
+        "ink": [s.tolist() for s in ink.ink_canvas] if job["seed"] == 0 else None,
+    }
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -145,14 +159,17 @@ def summarise(rows: list[dict]) -> dict:
             base = cells.get("none", {}).get(ctl)
             f0 = np.mean([r["ink_fraction"] for r in base]) if base else float("nan")
             out[kind][ctl] = {
-                "trials": len(rs), "ink_fraction_mean": float(f.mean()), "ink_fraction_min": float(f.min()),
+                "trials": len(rs),
+                "ink_fraction_mean": float(f.mean()),
+                "ink_fraction_min": float(f.min()),
                 "kept": float(f.mean() / f0) if f0 > 0 else float("nan"),
                 "coverage_mean": float(np.mean([r["ink_coverage"] for r in rs])),
                 "closed_share": float(np.mean([r["closed"] for r in rs])),
                 "tracking_mm_max": float(max(r["tracking_mm_max"] for r in rs)),
                 "joint_limits_ok": all(r["joint_limits_ok"] for r in rs),
                 "setpoint_limits_ok": all(r["setpoint_limits_ok"] for r in rs),
-                "realtime_factor_min": float(min(r["realtime_factor"] for r in rs))}
+                "realtime_factor_min": float(min(r["realtime_factor"] for r in rs)),
+            }
     return out
 
 
@@ -168,9 +185,17 @@ def verdicts(summary: dict, kinds=("push", "start"), keep: float = 0.9) -> list[
         others = {c: v["ink_fraction_mean"] for c, v in summary[kind].items() if c != "closed_loop"}
         beats = all(cl["ink_fraction_mean"] > v for v in others.values())
         ok = cl["kept"] >= keep and beats
-        out.append({"kind": kind, "kept": cl["kept"], "closed_loop": cl["ink_fraction_mean"],
-                    "open_loop": others, "beats_open_loop": beats, "keeps": cl["kept"] >= keep,
-                    "verdict": "met" if ok else "not met"})
+        out.append(
+            {
+                "kind": kind,
+                "kept": cl["kept"],
+                "closed_loop": cl["ink_fraction_mean"],
+                "open_loop": others,
+                "beats_open_loop": beats,
+                "keeps": cl["kept"] >= keep,
+                "verdict": "met" if ok else "not met",
+            }
+        )
     return out
 
 
@@ -180,8 +205,9 @@ def contact_sheet(path: Path, task, rows: list[dict], controllers, kinds) -> Non
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(kinds), len(controllers), figsize=(2.6 * len(controllers), 2.3 * len(kinds)),
-                             squeeze=False, dpi=90)
+    fig, axes = plt.subplots(
+        len(kinds), len(controllers), figsize=(2.6 * len(controllers), 2.3 * len(kinds)), squeeze=False, dpi=90
+    )
     std = task.standard.polyline()
     pick = {(r["kind"], r["controller"]): r for r in rows if r["ink"] is not None}
     for i, k in enumerate(kinds):
@@ -205,8 +231,13 @@ def contact_sheet(path: Path, task, rows: list[dict], controllers, kinds) -> Non
     plt.close(fig)
 
 
-def robustness(run_dir: str | Path, out: str | Path, config: RobustnessConfig = RobustnessConfig(),
-               cmaes: str | Path | None = None, progress: bool = True) -> dict:
+def robustness(
+    run_dir: str | Path,
+    out: str | Path,
+    config: RobustnessConfig = RobustnessConfig(),
+    cmaes: str | Path | None = None,
+    progress: bool = True,
+) -> dict:
     """Every disturbance × controller × trial; writes ``robustness.json``, ``robustness.md`` and
     ``robustness.png`` in ``out``; returns the JSON's content."""
     import multiprocessing as mp
@@ -222,8 +253,12 @@ def robustness(run_dir: str | Path, out: str | Path, config: RobustnessConfig = 
     if cmaes:
         load_cmaes_path(cmaes, task.config)
     kinds = ("none", *config.kinds)
-    jobs = [{"controller": c, "kind": k, "seed": s, "disturb": config.disturb, "loop": config.loop}
-            for k in kinds for c in controllers for s in range(1 if k == "none" else config.trials)]
+    jobs = [
+        {"controller": c, "kind": k, "seed": s, "disturb": config.disturb, "loop": config.loop}
+        for k in kinds
+        for c in controllers
+        for s in range(1 if k == "none" else config.trials)
+    ]
     n = config.workers or os.cpu_count() or 1
     t0 = time.perf_counter()
     init = (str(run_dir), config.style, str(cmaes) if cmaes else None, config.draw)
@@ -235,14 +270,22 @@ def robustness(run_dir: str | Path, out: str | Path, config: RobustnessConfig = 
             it = progress_bar(it, total=len(jobs), desc="robustness trials", unit="trial")
         rows = list(it)
     summary = summarise(rows)
-    res = {"run": str(run_dir), "controllers": controllers, "kinds": list(kinds), "trials": config.trials,
-           "summary": summary, "verdicts": verdicts(summary),
-           "realtime_factor_closed_loop_min": min(r["realtime_factor"] for r in rows if r["controller"] == "closed_loop"),
-           "realtime_factor_closed_loop_median": float(np.median([r["realtime_factor"] for r in rows
-                                                                  if r["controller"] == "closed_loop"])),
-           "wall_time_s": time.perf_counter() - t0, "config": asdict(config),
-           "trials_detail": [{k: v for k, v in r.items() if k != "ink"} for r in rows],
-           "provenance": provenance()}
+    res = {
+        "run": str(run_dir),
+        "controllers": controllers,
+        "kinds": list(kinds),
+        "trials": config.trials,
+        "summary": summary,
+        "verdicts": verdicts(summary),
+        "realtime_factor_closed_loop_min": min(r["realtime_factor"] for r in rows if r["controller"] == "closed_loop"),
+        "realtime_factor_closed_loop_median": float(
+            np.median([r["realtime_factor"] for r in rows if r["controller"] == "closed_loop"])
+        ),
+        "wall_time_s": time.perf_counter() - t0,
+        "config": asdict(config),
+        "trials_detail": [{k: v for k, v in r.items() if k != "ink"} for r in rows],
+        "provenance": provenance(),
+    }
     atomic_write_json(out / "robustness.json", res)
     contact_sheet(out / "robustness.png", task, rows, controllers, kinds)
     atomic_write_bytes(out / "robustness.md", report_md(res).encode())
@@ -250,31 +293,44 @@ def robustness(run_dir: str | Path, out: str | Path, config: RobustnessConfig = 
 
 
 def report_md(res: dict) -> str:
-    lines = [f"# Robustness of {res['run']}", "",
-             f"{res['trials']} seeded trials per disturbance and controller (1 undisturbed); ink as a "
-             "fraction of the reference score (tracing the standard trajectory); kept = mean over the "
-             "same controller's undisturbed ink.", "",
-             "| disturbance | controller | ink mean | ink min | kept | coverage | closed | max tracking (mm) | limits: executed / set-points |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"# Robustness of {res['run']}",
+        "",
+        f"{res['trials']} seeded trials per disturbance and controller (1 undisturbed); ink as a "
+        "fraction of the reference score (tracing the standard trajectory); kept = mean over the "
+        "same controller's undisturbed ink.",
+        "",
+        "| disturbance | controller | ink mean | ink min | kept | coverage | closed | max tracking (mm) | limits: executed / set-points |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for kind, by_ctl in res["summary"].items():
         for c, v in by_ctl.items():
-            lines.append(f"| {kind} | {c} | {v['ink_fraction_mean']:.3f} | {v['ink_fraction_min']:.3f} | "
-                         f"{v['kept']:.3f} | {v['coverage_mean']:.3f} | {v['closed_share']:.0%} | "
-                         f"{v['tracking_mm_max']:.1f} | {'ok' if v['joint_limits_ok'] else 'VIOLATED'} / "
-                         f"{'ok' if v['setpoint_limits_ok'] else 'VIOLATED'} |")
+            lines.append(
+                f"| {kind} | {c} | {v['ink_fraction_mean']:.3f} | {v['ink_fraction_min']:.3f} | "
+                f"{v['kept']:.3f} | {v['coverage_mean']:.3f} | {v['closed_share']:.0%} | "
+                f"{v['tracking_mm_max']:.1f} | {'ok' if v['joint_limits_ok'] else 'VIOLATED'} / "
+                f"{'ok' if v['setpoint_limits_ok'] else 'VIOLATED'} |"
+            )
     lines += ["", "## Target", ""]
     for v in res["verdicts"]:
         if v["verdict"] == "not measured":
             lines.append(f"* {v['kind']}: not measured")
             continue
-        lines.append(f"* {v['kind']}: **{v['verdict']}** — the closed loop keeps {v['kept']:.3f} of its "
-                     f"undisturbed ink (target >= 0.9) and draws {v['closed_loop']:.3f} of the reference vs "
-                     + ", ".join(f"{c} {x:.3f}" for c, x in v["open_loop"].items()))
-    lines += ["", f"IK + physics in closed loop: median {res['realtime_factor_closed_loop_median']:.0f}x real time "
-              f"per trial (slowest {res['realtime_factor_closed_loop_min']:.0f}x, with every core busy); "
-              f"{res['wall_time_s']:.0f} s in all.", "", "![drawings](robustness.png)", ""]
+        lines.append(
+            f"* {v['kind']}: **{v['verdict']}** — the closed loop keeps {v['kept']:.3f} of its "
+            f"undisturbed ink (target >= 0.9) and draws {v['closed_loop']:.3f} of the reference vs "
+            + ", ".join(f"{c} {x:.3f}" for c, x in v["open_loop"].items())
+        )
+    lines += [
+        "",
+        f"IK + physics in closed loop: median {res['realtime_factor_closed_loop_median']:.0f}x real time "
+        f"per trial (slowest {res['realtime_factor_closed_loop_min']:.0f}x, with every core busy); "
+        f"{res['wall_time_s']:.0f} s in all.",
+        "",
+        "![drawings](robustness.png)",
+        "",
+    ]
     return "\n".join(lines)
 
 
-__all__ = ["RobustnessConfig", "CONTROLLERS", "robustness", "summarise", "verdicts", "trial",
-           "load_cmaes_path"]
+__all__ = ["RobustnessConfig", "CONTROLLERS", "robustness", "summarise", "verdicts", "trial", "load_cmaes_path"]

@@ -38,9 +38,16 @@ KINDS = ("none", "push", "start", "slip", "lift")
 RAMP = 0.02
 """Rise and fall time of the push and lift forces, s."""
 
-RANGES = {"push_force": (0.0, 100.0), "lift_force": (0.0, 20.0), "push_duration": (0.01, 1.0), "start_min_mm": (0.0, 60.0),
-          "start_max_mm": (0.0, 60.0), "slip_mm": (0.0, 20.0), "slip_duration": (0.05, 2.0),
-          "lift_duration": (0.02, 1.0)}
+RANGES = {
+    "push_force": (0.0, 100.0),
+    "lift_force": (0.0, 20.0),
+    "push_duration": (0.01, 1.0),
+    "start_min_mm": (0.0, 60.0),
+    "start_max_mm": (0.0, 60.0),
+    "slip_mm": (0.0, 20.0),
+    "slip_duration": (0.05, 2.0),
+    "lift_duration": (0.02, 1.0),
+}
 """Accepted range of each magnitude (inclusive)."""
 
 
@@ -73,16 +80,17 @@ class DisturbConfig:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise ConfigError(f"unknown disturbance {self.kind!r}; choose from {', '.join(KINDS)}",
-                              field="kind")
+            raise ConfigError(f"unknown disturbance {self.kind!r}; choose from {', '.join(KINDS)}", field="kind")
         require(self, "non_negative", "seed")
         for name, (lo, hi) in RANGES.items():
             v = getattr(self, name)
             if not (isinstance(v, int | float) and lo <= v <= hi):
                 raise ConfigError(f"{name} must be in [{lo:g}, {hi:g}], got {v!r}", field=name)
         if self.start_min_mm > self.start_max_mm:
-            raise ConfigError(f"start_min_mm ({self.start_min_mm}) must be <= start_max_mm "
-                              f"({self.start_max_mm})", field="start_min_mm")
+            raise ConfigError(
+                f"start_min_mm ({self.start_min_mm}) must be <= start_max_mm ({self.start_max_mm})",
+                field="start_min_mm",
+            )
         w = self.window
         if len(w) != 2 or not 0 <= w[0] <= w[1] <= 1:
             raise ConfigError(f"window must be two fractions 0 <= a <= b <= 1, got {w}", field="window")
@@ -133,8 +141,13 @@ class Disturbance:
 
     def event(self) -> dict:
         """For reports and the Rerun timeline."""
-        return {"kind": self.kind, "t0": self.t0, "duration": self.duration,
-                "direction": list(self.direction), "magnitude": self.magnitude}
+        return {
+            "kind": self.kind,
+            "t0": self.t0,
+            "duration": self.duration,
+            "direction": list(self.direction),
+            "magnitude": self.magnitude,
+        }
 
 
 def draw_disturbance(config: DisturbConfig, t_trace: float, trace_duration: float) -> Disturbance:

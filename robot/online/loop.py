@@ -45,18 +45,19 @@ of the sheet's initial pose, from wherever the pen was set down.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from kgrl.config import require
 from robot.control.ik import Controller, Execution
-from robot.online.disturb import DisturbConfig, Disturbance, draw_disturbance
-from robot.scene.mapping import PAPER_TOP, PaperLayout
 from robot.control.motion import MotionConfig, Plan, Segment, _along, above, chaikin, min_jerk, pen_down, pen_up
+from robot.online.disturb import Disturbance, DisturbConfig, draw_disturbance
 from robot.online.executor import Executor
 from robot.online.sim import SimExecutor
+from robot.scene.mapping import PAPER_TOP, PaperLayout
 
 
 @dataclass(frozen=True)
@@ -94,8 +95,9 @@ class LoopConfig:
         if self.read_at not in ("waypoint", "measured", "waypoint+error"):
             from kgrl.errors import ConfigError
 
-            raise ConfigError(f"read_at must be waypoint, measured or waypoint+error, got {self.read_at!r}",
-                              field="read_at")
+            raise ConfigError(
+                f"read_at must be waypoint, measured or waypoint+error, got {self.read_at!r}", field="read_at"
+            )
 
 
 class OpenLoop:
@@ -156,13 +158,12 @@ class _Smooth:
         self.x, self.v, self.om = np.array(x0, dtype=np.float64), np.zeros(len(x0)), 1.0 / tau
 
     def step(self, carrot: np.ndarray, dt: float) -> np.ndarray:
-        self.v += dt * (self.om ** 2 * (carrot - self.x) - 2 * self.om * self.v)
+        self.v += dt * (self.om**2 * (carrot - self.x) - 2 * self.om * self.v)
         self.x = self.x + dt * self.v
         return self.x
 
 
-def _turn_factor(policy, W: np.ndarray, a: np.ndarray, a_prev: np.ndarray, preview: int,
-                 floor: float) -> float:
+def _turn_factor(policy, W: np.ndarray, a: np.ndarray, a_prev: np.ndarray, preview: int, floor: float) -> float:
     """max(floor, (1 + cos θ) / 2) for the sharpest turn θ between consecutive steps from the
     last step through ``preview`` steps of the policy ahead of ``W`` (a canvas preview)."""
     steps = [a_prev, a]
@@ -184,8 +185,11 @@ def _check_filter(loop: LoopConfig, dt: float) -> None:
     if loop.smooth_time < 2 * dt:
         from kgrl.errors import ConfigError
 
-        raise ConfigError(f"--loop-smooth-time ({loop.smooth_time:g} s) must be at least twice the control "
-                          f"period --motion-control-dt ({dt:g} s)", field="smooth_time")
+        raise ConfigError(
+            f"--loop-smooth-time ({loop.smooth_time:g} s) must be at least twice the control "
+            f"period --motion-control-dt ({dt:g} s)",
+            field="smooth_time",
+        )
 
 
 def _phase(name: str) -> int:
@@ -199,9 +203,17 @@ def _run_segments(sim, segments: list[Segment], dt: float) -> None:
             sim.tick(x, dt, k)
 
 
-def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig, source,
-        disturb: DisturbConfig = DisturbConfig(), loop: LoopConfig = LoopConfig(),
-        executor: Callable[[Disturbance], Executor] | None = None) -> LoopResult:
+def run(
+    scene,
+    ctl: Controller,
+    task,
+    layout: PaperLayout,
+    motion: MotionConfig,
+    source,
+    disturb: DisturbConfig = DisturbConfig(),
+    loop: LoopConfig = LoopConfig(),
+    executor: Callable[[Disturbance], Executor] | None = None,
+) -> LoopResult:
     """Draw with ``source`` (:class:`OpenLoop` or :class:`ClosedLoop`) under ``disturb``.
 
     ``executor(dist) -> Executor`` replaces the simulation (:class:`robot.online.sim.SimExecutor`)
@@ -235,8 +247,15 @@ def run(scene, ctl: Controller, task, layout: PaperLayout, motion: MotionConfig,
     return LoopResult(exe, plan, dist, tr.measured, tr.steps, tr.waits, tr.reason)
 
 
-def run_strokes(scene, ctl: Controller, strokes: list, layout: PaperLayout, motion: MotionConfig,
-                loop: LoopConfig = LoopConfig(), executor: Callable[[Disturbance], Executor] | None = None):
+def run_strokes(
+    scene,
+    ctl: Controller,
+    strokes: list,
+    layout: PaperLayout,
+    motion: MotionConfig,
+    loop: LoopConfig = LoopConfig(),
+    executor: Callable[[Disturbance], Executor] | None = None,
+):
     """Draw a drawing of several strokes online, in the order given: ``strokes`` is a list of
     ``(task, source)`` (:class:`OpenLoop` or :class:`ClosedLoop`, each with its own task).
     The pen goes down where each source starts (a closed loop: its policy's learned pen-down
@@ -271,9 +290,15 @@ def run_strokes(scene, ctl: Controller, strokes: list, layout: PaperLayout, moti
     for k, (a, b) in enumerate(owner):
         plan.stroke[a:b] = k
     plan.paths = [tr.commanded for tr in traces]
-    res = LoopResult(exe, plan, dist, np.concatenate([tr.measured for tr in traces]),
-                     sum(tr.steps for tr in traces), sum(tr.waits for tr in traces),
-                     ", ".join(tr.reason for tr in traces))
+    res = LoopResult(
+        exe,
+        plan,
+        dist,
+        np.concatenate([tr.measured for tr in traces]),
+        sum(tr.steps for tr in traces),
+        sum(tr.waits for tr in traces),
+        ", ".join(tr.reason for tr in traces),
+    )
     return res, traces
 
 
@@ -349,8 +374,9 @@ MIN_SPEED = 0.05
 """The slowest step, a share of the drawing speed (a bound on a step's stretched period)."""
 
 
-def _closed_trace(sim, source: ClosedLoop, task, layout, motion, loop: LoopConfig, start,
-                  n_p: int, dt: float, z_draw: float) -> Trace:
+def _closed_trace(
+    sim, source: ClosedLoop, task, layout, motion, loop: LoopConfig, start, n_p: int, dt: float, z_draw: float
+) -> Trace:
     """The closed-loop trace (see the module docstring): a policy tick at the end of each
     step — ``n_p`` control ticks at full speed, ``n_p / ρ`` slowed, ``n_p`` for a gated wait
     — until the counted policy steps reach the run's learned stop (plus ``overlap_steps`` for

@@ -10,7 +10,6 @@ import numpy as np
 
 from kgrl.errors import RunFolderError
 
-
 OVERLAP_STEPS = 4
 """A policy path is drawn up to where the stroke closes plus this many steps, so its end
 overlaps its beginning on paper (the closure test allows a 10-unit gap)."""
@@ -80,32 +79,43 @@ def load_policy(run: str | Path, style: str | None = None) -> LoadedPolicy:
 
         pol = load_npz(run / "policy.npz", keys=("points", "actions"))
         if pol["points"].shape != pol["actions"].shape or pol["points"].shape[1:] != (2,):
-            raise RunFolderError(f"{run}/policy.npz: points {pol['points'].shape} and "
-                                 f"actions {pol['actions'].shape} must both be (n, 2)")
+            raise RunFolderError(
+                f"{run}/policy.npz: points {pol['points'].shape} and actions {pol['actions'].shape} must both be (n, 2)"
+            )
         saved = str(pol.get("state", "position"))
         if saved != rl.get("state", "position"):
-            raise RunFolderError(f"{run}/policy.npz: a policy of the {saved} state, but "
-                                 f"config.json gives the {rl['state']!r} state")
+            raise RunFolderError(
+                f"{run}/policy.npz: a policy of the {saved} state, but config.json gives the {rl['state']!r} state"
+            )
         if phase:
             if "stage" not in pol:
                 raise RunFolderError(f"{run}/policy.npz: no 'stage' for the phase state")
-            reader = PhaseReader(pol["points"], pol["stage"], _primary(pol, know, pmap, rl),
-                                 pmap, k=rl["policy_k"], band=rl["phase_band"])
+            reader = PhaseReader(
+                pol["points"],
+                pol["stage"],
+                _primary(pol, know, pmap, rl),
+                pmap,
+                k=rl["policy_k"],
+                band=rl["phase_band"],
+            )
             policy = PhaseFieldPolicy(reader, pol["actions"], L)
         else:
-            policy = FieldPolicy(PolicyReader(pol["points"], task.config, k=rl["policy_k"]),
-                                 pol["actions"], L)
+            policy = FieldPolicy(PolicyReader(pol["points"], task.config, k=rl["policy_k"]), pol["actions"], L)
         return LoadedPolicy(task, _with_start(know, run, "final"), policy, "sampled policy", _stop(run, "final"))
     f = run / f"bc_{style}.pt"
     if not f.exists():
         have = sorted(x.stem.removeprefix("bc_") for x in run.glob("bc_*.pt"))
-        raise RunFolderError(f"{run}: no BC network {f.name} (style {style!r}); the run has "
-                             f"{', '.join(have) or 'none'} — train with --bc-styles {style}, or pick "
-                             "--style from those")
+        raise RunFolderError(
+            f"{run}: no BC network {f.name} (style {style!r}); the run has "
+            f"{', '.join(have) or 'none'} — train with --bc-styles {style}, or pick "
+            "--style from those"
+        )
     net, _ = load_network(f, task.config)
     if bool(getattr(net, "n_phase", 0)) != phase:
-        raise RunFolderError(f"{f}: a network over {'(position, phase)' if not phase else 'position'}"
-                             f" does not fit the run's {rl['state']} state")
+        raise RunFolderError(
+            f"{f}: a network over {'(position, phase)' if not phase else 'position'}"
+            f" does not fit the run's {rl['state']} state"
+        )
     policy = PhaseNetPolicy(net, pmap, task.config, L) if phase else as_policy(net, task.config, L)
     return LoadedPolicy(task, _with_start(know, run, style), policy, f"BC policy ({style})", _stop(run, style))
 

@@ -7,10 +7,10 @@ import mujoco
 import numpy as np
 
 from robot.control.ik import Controller, Execution
+from robot.control.motion import bspline
 from robot.online.disturb import Disturbance
 from robot.recording.ink import InkRecorder
 from robot.scene.mapping import PaperLayout
-from robot.control.motion import bspline
 
 
 def _as_slice(idx: np.ndarray):
@@ -122,10 +122,23 @@ class SimExecutor:  # a robot.online.executor.Executor
             rows = np.array(self.ink.rows)
             rows[:, 1:3] -= off[np.clip(np.searchsorted(t_all, rows[:, 0] - 1e-9), 0, len(t_all) - 1)]
             self.ink.rows = [tuple(x) for x in rows]
-        return Execution(np.array(r["t"]), np.array(r["q"]), np.array(r["pen"]), np.array(k["t"]),
-                         np.array(k["q"]), np.array(k["target"]), np.array(k["ik"]), np.array(k["act"]),
-                         np.array(r["f"]), np.array(k["xpos"]), np.array(k["xquat"]), self.ink, wall,
-                         q_set=np.concatenate(r["u"]) if r["u"] else np.zeros((0, 7)), sheet_offset=off)
+        return Execution(
+            np.array(r["t"]),
+            np.array(r["q"]),
+            np.array(r["pen"]),
+            np.array(k["t"]),
+            np.array(k["q"]),
+            np.array(k["target"]),
+            np.array(k["ik"]),
+            np.array(k["act"]),
+            np.array(r["f"]),
+            np.array(k["xpos"]),
+            np.array(k["xquat"]),
+            self.ink,
+            wall,
+            q_set=np.concatenate(r["u"]) if r["u"] else np.zeros((0, 7)),
+            sheet_offset=off,
+        )
 
 
 __all__ = ["SimExecutor"]

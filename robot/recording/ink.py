@@ -70,8 +70,9 @@ def _one_time(task, polylines: list[np.ndarray]) -> float:
     return float(task.reward_map.ravel()[np.unique(np.concatenate(cells))].sum()) if cells else 0.0
 
 
-def ink_report(task: Task, layout: PaperLayout, commanded, strokes: list[np.ndarray],
-               force: np.ndarray, inked_tol_mm: float = 0.5) -> dict:
+def ink_report(
+    task: Task, layout: PaperLayout, commanded, strokes: list[np.ndarray], force: np.ndarray, inked_tol_mm: float = 0.5
+) -> dict:
     """Scores and tracking figures of a drawing.
 
     Args:
@@ -83,8 +84,9 @@ def ink_report(task: Task, layout: PaperLayout, commanded, strokes: list[np.ndar
         force: normal force at every physics step while tracing, N.
         inked_tol_mm: a commanded point counts as inked if ink lies within this distance.
     """
-    paths = [np.asarray(c, dtype=np.float64) for c in
-             (commanded if isinstance(commanded, (list, tuple)) else [commanded])]
+    paths = [
+        np.asarray(c, dtype=np.float64) for c in (commanded if isinstance(commanded, (list, tuple)) else [commanded])
+    ]
     canvas_score = _one_time(task, paths)
     ink_canvas = [layout.world_to_canvas(s) for s in strokes]
     ink_score = _one_time(task, ink_canvas)
@@ -95,20 +97,26 @@ def ink_report(task: Task, layout: PaperLayout, commanded, strokes: list[np.ndar
     if len(ink_pts):
         d_ink, _ = cKDTree(dense).query(ink_pts)  # ink → commanded path
         d_cmd, _ = cKDTree(ink_pts).query(np.concatenate([c.resample(0.5) for c in cmds]))  # commanded → ink
-        rms, mx = float(np.sqrt(np.mean(d_ink ** 2)) * mm), float(d_ink.max() * mm)
+        rms, mx = float(np.sqrt(np.mean(d_ink**2)) * mm), float(d_ink.max() * mm)
         inked = float(np.mean(d_cmd * mm <= inked_tol_mm))
     else:
         rms = mx = float("nan")
         inked = 0.0
     f = force[force > 0]
-    return {"canvas_score": canvas_score, "ink_score": ink_score,
-            "ink_ratio": ink_score / canvas_score if canvas_score > 0 else float("nan"),
-            "rms_error_mm": rms, "max_error_mm": mx, "inked_fraction": inked,
-            "n_strokes": len(strokes), "n_ink_points": int(len(ink_pts)),
-            "force_mean_n": float(f.mean()) if len(f) else 0.0,
-            "force_max_n": float(f.max()) if len(f) else 0.0,
-            "force_std_n": float(f.std()) if len(f) else 0.0,
-            "ink_canvas": ink_canvas}
+    return {
+        "canvas_score": canvas_score,
+        "ink_score": ink_score,
+        "ink_ratio": ink_score / canvas_score if canvas_score > 0 else float("nan"),
+        "rms_error_mm": rms,
+        "max_error_mm": mx,
+        "inked_fraction": inked,
+        "n_strokes": len(strokes),
+        "n_ink_points": int(len(ink_pts)),
+        "force_mean_n": float(f.mean()) if len(f) else 0.0,
+        "force_max_n": float(f.max()) if len(f) else 0.0,
+        "force_std_n": float(f.std()) if len(f) else 0.0,
+        "ink_canvas": ink_canvas,
+    }
 
 
 @dataclass
@@ -145,8 +153,12 @@ def score_execution(task: Task, layout: PaperLayout, execution, plan, timestep: 
     pts = score.points
     sm = stroke_metrics(task, pts) if len(pts) > 1 else {"coverage": 0.0, "closed": False}
     ref = reference_score(task)
-    score.figures.update(reference_score=ref, ink_fraction_of_reference=rep["ink_score"] / ref,
-                         ink_coverage=sm["coverage"], ink_closed=sm["closed"])
+    score.figures.update(
+        reference_score=ref,
+        ink_fraction_of_reference=rep["ink_score"] / ref,
+        ink_coverage=sm["coverage"],
+        ink_closed=sm["closed"],
+    )
     return score
 
 

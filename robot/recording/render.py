@@ -18,7 +18,6 @@ import numpy as np
 from kgrl.errors import RobotError
 from robot.scene.build import Scene
 
-
 TEMPLATE_RGB = (150, 155, 180)
 """Colour of the standard trajectory printed faintly on the worksheet."""
 
@@ -31,11 +30,12 @@ class PaperTexture:
         self.tid = model.texture(name).id
         w, h, c = model.tex_width[self.tid], model.tex_height[self.tid], model.tex_nchannel[self.tid]
         adr = model.tex_adr[self.tid]
-        self.img = model.tex_data[adr:adr + w * h * c].reshape(h, w, c)
+        self.img = model.tex_data[adr : adr + w * h * c].reshape(h, w, c)
         self.img[:] = 255
 
-    def stamp(self, canvas_pts: np.ndarray, color=(20, 20, 120), radius: float = 1.5,
-              canvas_size=(600.0, 500.0)) -> None:
+    def stamp(
+        self, canvas_pts: np.ndarray, color=(20, 20, 120), radius: float = 1.5, canvas_size=(600.0, 500.0)
+    ) -> None:
         """Paint disks at canvas points ``(n, 2)`` (units); texel = unit scaled to the texture."""
         if len(canvas_pts) == 0:
             return
@@ -60,9 +60,11 @@ def make_renderer(model: mujoco.MjModel, width: int = 640, height: int = 480) ->
     try:
         return mujoco.Renderer(model, height, width)
     except Exception as exc:
-        raise RobotError(f"headless rendering failed (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): "
-                         f"{exc}. On Debian: apt-get install libegl1 libegl-mesa0 "
-                         "libgl1-mesa-dri, and set MUJOCO_GL=egl") from None
+        raise RobotError(
+            f"headless rendering failed (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): "
+            f"{exc}. On Debian: apt-get install libegl1 libegl-mesa0 "
+            "libgl1-mesa-dri, and set MUJOCO_GL=egl"
+        ) from None
 
 
 def _scene_option() -> mujoco.MjvOption:
@@ -96,9 +98,14 @@ def _segment(job: dict) -> dict:
     # the floor's mirror pass draws the whole scene a second time and changes no pixel seen
     # from the video's camera (README, Benchmarks: the same MP4 without it, faster)
     no_mirror = mujoco.mjtRndFlag.mjRND_REFLECTION
-    writer = imageio.get_writer(job["out"], fps=job["fps"], codec="libx264", quality=7,
-                                macro_block_size=8,  # one encoder thread: the cores render
-                                ffmpeg_params=["-preset", "veryfast", "-threads", "1"])
+    writer = imageio.get_writer(
+        job["out"],
+        fps=job["fps"],
+        codec="libx264",
+        quality=7,
+        macro_block_size=8,  # one encoder thread: the cores render
+        ffmpeg_params=["-preset", "veryfast", "-threads", "1"],
+    )
     for ft in frames:
         i = min(int(np.searchsorted(t_all, ft)), len(t_all) - 1)
         k = int(np.searchsorted(ink_t, ft))
@@ -127,9 +134,25 @@ def _concat(segments: list[str], out: Path) -> None:
     lst.write_text("".join(f"file '{Path(s).resolve()}'\n" for s in segments))
     tmp = out.with_name(f".{out.stem}.tmp.mp4")
     try:
-        r = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f",
-                            "concat", "-safe", "0", "-i", str(lst), "-c", "copy", str(tmp)],
-                           capture_output=True, text=True)
+        r = subprocess.run(
+            [
+                imageio_ffmpeg.get_ffmpeg_exe(),
+                "-y",
+                "-loglevel",
+                "error",
+                "-f",
+                "concat",
+                "-safe",
+                "0",
+                "-i",
+                str(lst),
+                "-c",
+                "copy",
+                str(tmp),
+            ],
+            capture_output=True,
+            text=True,
+        )
         if r.returncode != 0:
             raise RobotError(f"joining the video segments failed: {r.stderr.strip()}")
         tmp.replace(out)
@@ -140,8 +163,16 @@ def _concat(segments: list[str], out: Path) -> None:
             Path(seg).unlink(missing_ok=True)
 
 
-def render_video(scene: Scene, execution, out_mp4: str | Path, template: np.ndarray | None = None,
-                 fps: int = 20, size=(640, 480), workers: int = 0, progress: bool = False) -> dict:
+def render_video(
+    scene: Scene,
+    execution,
+    out_mp4: str | Path,
+    template: np.ndarray | None = None,
+    fps: int = 20,
+    size=(640, 480),
+    workers: int = 0,
+    progress: bool = False,
+) -> dict:
     """The drawing's video, replayed from the recorded joints, frames split over ``workers``
     processes (0: one per core) that each render a contiguous segment; the segments are
     joined without re-encoding. Each worker has its own EGL context (spawned, not forked:
@@ -158,11 +189,21 @@ def render_video(scene: Scene, execution, out_mp4: str | Path, template: np.ndar
     n = workers or os.cpu_count() or 1
     n = max(1, min(n, len(frame_t) // 20 or 1))  # a segment of < 20 frames is not worth a process
     chunks = np.array_split(frame_t, n)
-    base = {"model": scene.model, "size": size, "template": template, "ink_t": ink[:, 0] if len(ink) else np.zeros(0),
-            "ink_uv": ink_uv, "t": execution.t, "q": execution.q, "pen_q": execution.pen_q,
-            "arm_qpos": scene.arm_qpos, "pen_qpos": scene.pen_qpos, "fps": fps, "workers": n}
-    jobs = [{**base, "frames": c, "out": str(out.with_name(f".{out.stem}.part{i}.mp4"))}
-            for i, c in enumerate(chunks)]
+    base = {
+        "model": scene.model,
+        "size": size,
+        "template": template,
+        "ink_t": ink[:, 0] if len(ink) else np.zeros(0),
+        "ink_uv": ink_uv,
+        "t": execution.t,
+        "q": execution.q,
+        "pen_q": execution.pen_q,
+        "arm_qpos": scene.arm_qpos,
+        "pen_qpos": scene.pen_qpos,
+        "fps": fps,
+        "workers": n,
+    }
+    jobs = [{**base, "frames": c, "out": str(out.with_name(f".{out.stem}.part{i}.mp4"))} for i, c in enumerate(chunks)]
     if n == 1:
         _segment(jobs[0])
     else:
@@ -172,16 +213,26 @@ def render_video(scene: Scene, execution, out_mp4: str | Path, template: np.ndar
             if progress:
                 from kgrl.progress import progress_bar
 
-                it = progress_bar(it, total=n, desc=f"render video ({len(frame_t)} frames, {n} processes)",
-                                  unit="segment")
+                it = progress_bar(
+                    it, total=n, desc=f"render video ({len(frame_t)} frames, {n} processes)", unit="segment"
+                )
             list(it)
     _concat([j["out"] for j in jobs], out)
     return {"frames": int(len(frame_t)), "processes": n, "fps": fps, "mp4": str(out)}
 
 
-def render_frames(scene: Scene, execution, out_mp4: str | Path | None, out_png: str | Path,
-                  template: np.ndarray | None = None, fps: int = 20, size=(640, 480),
-                  png_size=(960, 720), progress: bool = False, workers: int = 0) -> dict:
+def render_frames(
+    scene: Scene,
+    execution,
+    out_mp4: str | Path | None,
+    out_png: str | Path,
+    template: np.ndarray | None = None,
+    fps: int = 20,
+    size=(640, 480),
+    png_size=(960, 720),
+    progress: bool = False,
+    workers: int = 0,
+) -> dict:
     """Render the top-down PNG of the finished drawing and (optionally) the MP4.
 
     Args:

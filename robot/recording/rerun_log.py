@@ -34,14 +34,21 @@ def blueprint():
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin="world", name="arm"),
-            rrb.Vertical(rrb.Spatial2DView(origin="canvas", name="canvas: reward map, commanded, ink"),
-                         rrb.TextDocumentView(origin="score", name="score"), row_shares=[3, 2]),
-            rrb.Vertical(rrb.TimeSeriesView(origin="joints/q", name="joint angles (rad)"),
-                         rrb.TimeSeriesView(origin="pen", name="pen force (N) and slide (m)"),
-                         rrb.TimeSeriesView(origin="tracking", name="tracking error (mm)"),
-                         rrb.TextLogView(origin="events", name="disturbances")),
-            column_shares=[2, 1.4, 1.4]),
-        collapse_panels=True)
+            rrb.Vertical(
+                rrb.Spatial2DView(origin="canvas", name="canvas: reward map, commanded, ink"),
+                rrb.TextDocumentView(origin="score", name="score"),
+                row_shares=[3, 2],
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="joints/q", name="joint angles (rad)"),
+                rrb.TimeSeriesView(origin="pen", name="pen force (N) and slide (m)"),
+                rrb.TimeSeriesView(origin="tracking", name="tracking error (mm)"),
+                rrb.TextLogView(origin="events", name="disturbances"),
+            ),
+            column_shares=[2, 1.4, 1.4],
+        ),
+        collapse_panels=True,
+    )
 
 
 def _viewer_listening(url: str, timeout: float = 2.0) -> None:
@@ -60,8 +67,10 @@ def _viewer_listening(url: str, timeout: float = 2.0) -> None:
     try:
         socket.create_connection((u.hostname or "127.0.0.1", port), timeout=timeout).close()
     except OSError as exc:
-        raise RobotError(f"--connect {url}: no Rerun viewer listens there ({exc.strerror or exc}); "
-                         "start one (`rerun`), or leave --connect out (run.rrd is written anyway)") from None
+        raise RobotError(
+            f"--connect {url}: no Rerun viewer listens there ({exc.strerror or exc}); "
+            "start one (`rerun`), or leave --connect out (run.rrd is written anyway)"
+        ) from None
 
 
 def recording(path: str | Path | None, connect: str | None = None, serve: tuple[str, int] | None = None):
@@ -89,7 +98,7 @@ def recording(path: str | Path | None, connect: str | None = None, serve: tuple[
 
 def _score_markdown(report: dict) -> str:
     rows = [(k, v) for k, v in report.items() if isinstance(v, (int, float, str, bool)) and k != "source"]
-    fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
+    fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)
     head = f"# {report.get('source', 'drawing')}\n\n| | |\n|---|---|\n"
     return head + "\n".join(f"| {k.replace('_', ' ')} | {fmt(v)} |" for k, v in rows)
 
@@ -100,54 +109,97 @@ def _entity_name(m, g: int) -> str:
     return (name or f"geom_{g}").replace("/", "_")
 
 
-def log_run(path: str | Path | None, scene, execution, plan, task, report: dict, body_hz: float = 50.0,
-            events=(), connect: str | None = None, serve: tuple[str, int] | None = None,
-            keep: bool = False):
+def log_run(
+    path: str | Path | None,
+    scene,
+    execution,
+    plan,
+    task,
+    report: dict,
+    body_hz: float = 50.0,
+    events=(),
+    connect: str | None = None,
+    serve: tuple[str, int] | None = None,
+    keep: bool = False,
+):
     """Write ``path`` (.rrd) with :func:`blueprint`, and stream it where asked; returns the
     logging time and entity counts (and the open stream under ``"stream"`` when ``keep``)."""
     t0 = time.perf_counter()
     m = scene.model
     rec = recording(path, connect, serve)
     # static: meshes of visual geoms, under their bodies
-    bodies = sorted({int(m.geom_bodyid[g]) for g in range(m.ngeom)
-                     if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH and m.geom_bodyid[g] > 0})
+    bodies = sorted(
+        {
+            int(m.geom_bodyid[g])
+            for g in range(m.ngeom)
+            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH and m.geom_bodyid[g] > 0
+        }
+    )
     names = {b: f"world/robot/{m.body(b).name.replace('/', '_')}" for b in bodies}
     for g in range(m.ngeom):
         b = int(m.geom_bodyid[g])
         if b not in names or m.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH or m.geom_group[g] == 3:
             continue
         mid = m.geom_dataid[g]
-        v = m.mesh_vert[m.mesh_vertadr[mid]:m.mesh_vertadr[mid] + m.mesh_vertnum[mid]]
-        f = m.mesh_face[m.mesh_faceadr[mid]:m.mesh_faceadr[mid] + m.mesh_facenum[mid]]
+        v = m.mesh_vert[m.mesh_vertadr[mid] : m.mesh_vertadr[mid] + m.mesh_vertnum[mid]]
+        f = m.mesh_face[m.mesh_faceadr[mid] : m.mesh_faceadr[mid] + m.mesh_facenum[mid]]
         rgba = m.mat_rgba[m.geom_matid[g]] if m.geom_matid[g] >= 0 else m.geom_rgba[g]
         ent = f"{names[b]}/{_entity_name(m, g)}"
-        rec.log(ent, rr.Transform3D(translation=m.geom_pos[g], quaternion=rr.Quaternion(xyzw=_xyzw(m.geom_quat[g]))),
-                static=True)
-        rec.log(ent, rr.Mesh3D(vertex_positions=v, triangle_indices=f,
-                               albedo_factor=(np.asarray(rgba) * 255).astype(np.uint8)), static=True)
+        rec.log(
+            ent,
+            rr.Transform3D(translation=m.geom_pos[g], quaternion=rr.Quaternion(xyzw=_xyzw(m.geom_quat[g]))),
+            static=True,
+        )
+        rec.log(
+            ent,
+            rr.Mesh3D(vertex_positions=v, triangle_indices=f, albedo_factor=(np.asarray(rgba) * 255).astype(np.uint8)),
+            static=True,
+        )
     lay = scene.layout
-    rec.log("world/paper", rr.Boxes3D(centers=[[lay.center[0], lay.center[1], 0.0005]],
-                                      half_sizes=[[lay.width / 2, lay.height / 2, 0.0005]],
-                                      colors=[[250, 250, 250]]), static=True)
+    rec.log(
+        "world/paper",
+        rr.Boxes3D(
+            centers=[[lay.center[0], lay.center[1], 0.0005]],
+            half_sizes=[[lay.width / 2, lay.height / 2, 0.0005]],
+            colors=[[250, 250, 250]],
+        ),
+        static=True,
+    )
     rec.log("canvas/reward_map", rr.Image(reward_image(task)), static=True)
     # body transforms over time (downsampled), joint scalars, force
     step = max(int(round(1.0 / (body_hz * plan.dt))), 1)
     kt = execution.tick_t[::step]
     for b, ent in names.items():
-        rec.send_columns(ent, indexes=[rr.TimeColumn("sim_time", duration=kt)],
-                         columns=rr.Transform3D.columns(translation=execution.xpos[::step, b],
-                                                        quaternion=_xyzw(execution.xquat[::step, b])))
+        rec.send_columns(
+            ent,
+            indexes=[rr.TimeColumn("sim_time", duration=kt)],
+            columns=rr.Transform3D.columns(
+                translation=execution.xpos[::step, b], quaternion=_xyzw(execution.xquat[::step, b])
+            ),
+        )
     phys = slice(None, None, max(int(round(plan.dt / m.opt.timestep)), 1))  # control rate
     t_phys = execution.t[phys]
     for j in range(7):
-        rec.send_columns(f"joints/q/j{j + 1}", indexes=[rr.TimeColumn("sim_time", duration=t_phys)],
-                         columns=rr.Scalars.columns(scalars=execution.q[phys, j]))
-        rec.send_columns(f"joints/target/j{j + 1}", indexes=[rr.TimeColumn("sim_time", duration=execution.tick_t)],
-                         columns=rr.Scalars.columns(scalars=execution.q_target[:, j]))
-    rec.send_columns("pen/force", indexes=[rr.TimeColumn("sim_time", duration=execution.t)],
-                     columns=rr.Scalars.columns(scalars=execution.force))
-    rec.send_columns("pen/slide", indexes=[rr.TimeColumn("sim_time", duration=t_phys)],
-                     columns=rr.Scalars.columns(scalars=execution.pen_q[phys]))
+        rec.send_columns(
+            f"joints/q/j{j + 1}",
+            indexes=[rr.TimeColumn("sim_time", duration=t_phys)],
+            columns=rr.Scalars.columns(scalars=execution.q[phys, j]),
+        )
+        rec.send_columns(
+            f"joints/target/j{j + 1}",
+            indexes=[rr.TimeColumn("sim_time", duration=execution.tick_t)],
+            columns=rr.Scalars.columns(scalars=execution.q_target[:, j]),
+        )
+    rec.send_columns(
+        "pen/force",
+        indexes=[rr.TimeColumn("sim_time", duration=execution.t)],
+        columns=rr.Scalars.columns(scalars=execution.force),
+    )
+    rec.send_columns(
+        "pen/slide",
+        indexes=[rr.TimeColumn("sim_time", duration=t_phys)],
+        columns=rr.Scalars.columns(scalars=execution.pen_q[phys]),
+    )
     # strokes, at the end of the run
     rec.set_time("sim_time", duration=float(execution.t[-1]))
     cmd3 = lay.canvas_to_world(plan.canvas_path)
@@ -161,8 +213,11 @@ def log_run(path: str | Path | None, scene, execution, plan, task, report: dict,
     if report.get("ink_canvas"):
         rec.log("canvas/ink", rr.LineStrips2D([flip(s) for s in report["ink_canvas"]], colors=[[30, 30, 140]]))
     err = np.linalg.norm(execution.site_actual - execution.site_target, axis=1) * 1e3
-    rec.send_columns("tracking/error_mm", indexes=[rr.TimeColumn("sim_time", duration=execution.tick_t)],
-                     columns=rr.Scalars.columns(scalars=err))
+    rec.send_columns(
+        "tracking/error_mm",
+        indexes=[rr.TimeColumn("sim_time", duration=execution.tick_t)],
+        columns=rr.Scalars.columns(scalars=err),
+    )
     for ev in events:  # disturbance events, on the timeline where they happen
         rec.set_time("sim_time", duration=float(ev["t0"]))
         rec.log("events/disturbance", rr.TextLog(f"{ev['kind']} starts: {json.dumps(ev)}", level="WARN"))

@@ -42,9 +42,17 @@ from robot.scene.mapping import PaperLayout
 from robot.scene.model import panda_xml
 
 _HERE = Path(__file__).resolve().parent
-ASSETS = next((d for d in (_HERE.parent / "assets",  # an installed wheel: robot/assets
-                           _HERE.parent.parent / "assets")  # the source tree: assets/
-               if (d / "scene.xml").exists()), _HERE.parent.parent / "assets")
+ASSETS = next(
+    (
+        d
+        for d in (
+            _HERE.parent / "assets",  # an installed wheel: robot/assets
+            _HERE.parent.parent / "assets",
+        )  # the source tree: assets/
+        if (d / "scene.xml").exists()
+    ),
+    _HERE.parent.parent / "assets",
+)
 """Our MJCF (``scene.xml``): the top-level ``assets/`` of the source tree, shipped in a wheel
 as ``robot/assets/``."""
 FLANGE_Z = 0.107
@@ -107,33 +115,63 @@ class Scene:
 
 def _add_pen(link7, pen: PenConfig) -> None:
     mount = link7.add_body(name="pen_mount", pos=[0, 0, FLANGE_Z])
-    mount.add_geom(name="pen_holder", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.014, 0.02, 0],
-                   pos=[0, 0, 0.02], rgba=[0.2, 0.2, 0.22, 1], contype=0, conaffinity=0,
-                   mass=0.05)
+    mount.add_geom(
+        name="pen_holder",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.014, 0.02, 0],
+        pos=[0, 0, 0.02],
+        rgba=[0.2, 0.2, 0.22, 1],
+        contype=0,
+        conaffinity=0,
+        mass=0.05,
+    )
     body = mount.add_body(name="pen", pos=[0, 0, 0])
-    body.add_joint(name="pen_slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
-                   range=[-pen.travel, 0.0], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                   stiffness=pen.stiffness, damping=pen.damping,
-                   springref=pen.preload / pen.stiffness, armature=0.001,
-                   solref_limit=[0.004, 1.0])
+    body.add_joint(
+        name="pen_slide",
+        type=mujoco.mjtJoint.mjJNT_SLIDE,
+        axis=[0, 0, 1],
+        range=[-pen.travel, 0.0],
+        limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+        stiffness=pen.stiffness,
+        damping=pen.damping,
+        springref=pen.preload / pen.stiffness,
+        armature=0.001,
+        solref_limit=[0.004, 1.0],
+    )
     half = (pen.length - 0.04) / 2
-    body.add_geom(name="pen_body", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.005, half, 0],
-                  pos=[0, 0, 0.04 + half - 0.005], rgba=[0.1, 0.25, 0.7, 1], contype=0,
-                  conaffinity=0, mass=pen.mass * 0.9)
-    body.add_geom(name="pen_tip", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[pen.tip_radius, 0, 0],
-                  pos=[0, 0, pen.length - pen.tip_radius], rgba=[0.05, 0.05, 0.05, 1],
-                  contype=2, conaffinity=2, condim=3, friction=[0.3, 0.005, 0.0001],
-                  mass=pen.mass * 0.1)
-    link7.add_site(name="pen_site", pos=[0, 0, FLANGE_Z + pen.length], size=[0.002, 0, 0],
-                   rgba=[1, 0, 0, 0], group=4)
+    body.add_geom(
+        name="pen_body",
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        size=[0.005, half, 0],
+        pos=[0, 0, 0.04 + half - 0.005],
+        rgba=[0.1, 0.25, 0.7, 1],
+        contype=0,
+        conaffinity=0,
+        mass=pen.mass * 0.9,
+    )
+    body.add_geom(
+        name="pen_tip",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[pen.tip_radius, 0, 0],
+        pos=[0, 0, pen.length - pen.tip_radius],
+        rgba=[0.05, 0.05, 0.05, 1],
+        contype=2,
+        conaffinity=2,
+        condim=3,
+        friction=[0.3, 0.005, 0.0001],
+        mass=pen.mass * 0.1,
+    )
+    link7.add_site(name="pen_site", pos=[0, 0, FLANGE_Z + pen.length], size=[0.002, 0, 0], rgba=[1, 0, 0, 0], group=4)
 
 
 def _load_spec(path: Path) -> mujoco.MjSpec:
     try:
         return mujoco.MjSpec.from_file(str(path))
     except Exception as exc:  # mujoco raises ValueError with the parser's message
-        raise RobotError(f"{path}: cannot load this MJCF model ({str(exc).strip()}). If it is "
-                         "menagerie's Panda, point KGRL_MENAGERIE_PATH at an unmodified copy") from None
+        raise RobotError(
+            f"{path}: cannot load this MJCF model ({str(exc).strip()}). If it is "
+            "menagerie's Panda, point KGRL_MENAGERIE_PATH at an unmodified copy"
+        ) from None
 
 
 def build_scene(layout: PaperLayout | None = None, pen: PenConfig = PenConfig()) -> Scene:
@@ -157,8 +195,11 @@ def build_scene(layout: PaperLayout | None = None, pen: PenConfig = PenConfig())
     hw, hh = layout.width / 2, layout.height / 2
     spec.geom("paper_collision").size = [hw + 0.01, hh + 0.01, 0.0005]
     spec.geom("paper_visual").size = [hw, hh, 0.01]
-    spec.camera("top").pos = [layout.center[0], layout.center[1],
-                              0.55 * max(layout.width, layout.height) / np.tan(np.radians(15)) + 0.0]
+    spec.camera("top").pos = [
+        layout.center[0],
+        layout.center[1],
+        0.55 * max(layout.width, layout.height) / np.tan(np.radians(15)) + 0.0,
+    ]
     try:
         model = spec.compile()
     except Exception as exc:  # mujoco raises ValueError with the compiler's message
@@ -167,14 +208,19 @@ def build_scene(layout: PaperLayout | None = None, pen: PenConfig = PenConfig())
     model.body_gravcomp[model.body(PREFIX + "pen_mount").id] = 1.0
     jid = [model.joint(n).id for n in ARM_JOINTS]
     pen_j = model.joint(PREFIX + "pen_slide").id
-    return Scene(model=model, layout=layout, pen=pen,
-                 arm_qpos=np.array([model.jnt_qposadr[j] for j in jid]),
-                 arm_dof=np.array([model.jnt_dofadr[j] for j in jid]),
-                 arm_act=np.array([model.actuator(n).id for n in ARM_JOINTS]),
-                 pen_dof=int(model.jnt_dofadr[pen_j]), pen_qpos=int(model.jnt_qposadr[pen_j]),
-                 tip_geom=model.geom(PREFIX + "pen_tip").id,
-                 paper_geom=model.geom("paper_collision").id,
-                 pen_site=model.site(PREFIX + "pen_site").id)
+    return Scene(
+        model=model,
+        layout=layout,
+        pen=pen,
+        arm_qpos=np.array([model.jnt_qposadr[j] for j in jid]),
+        arm_dof=np.array([model.jnt_dofadr[j] for j in jid]),
+        arm_act=np.array([model.actuator(n).id for n in ARM_JOINTS]),
+        pen_dof=int(model.jnt_dofadr[pen_j]),
+        pen_qpos=int(model.jnt_qposadr[pen_j]),
+        tip_geom=model.geom(PREFIX + "pen_tip").id,
+        paper_geom=model.geom("paper_collision").id,
+        pen_site=model.site(PREFIX + "pen_site").id,
+    )
 
 
 __all__ = ["PenConfig", "Scene", "build_scene", "HOME", "ARM_JOINTS", "ASSETS", "PREFIX"]

@@ -41,11 +41,12 @@ class PaperLayout:
     def __post_init__(self) -> None:
         require(self, "positive", "width", "canvas_width", "canvas_height")
         if len(self.center) != 2:
-            raise ConfigError(f"center needs 2 values (x y, m), got {len(self.center)}: "
-                              f"{' '.join(map(str, self.center))}", field="center")
+            raise ConfigError(
+                f"center needs 2 values (x y, m), got {len(self.center)}: {' '.join(map(str, self.center))}",
+                field="center",
+            )
         if not all(np.isfinite(self.center)) or not np.isfinite(self.yaw):
-            raise ConfigError(f"center and yaw must be finite, got {self.center}, {self.yaw}",
-                              field="center")
+            raise ConfigError(f"center and yaw must be finite, got {self.center}, {self.yaw}", field="center")
 
     @property
     def scale(self) -> float:

@@ -25,8 +25,9 @@ def find_panda_dir() -> Path:
     if env:
         d = Path(env).expanduser() / MODEL_DIR
         if not (d / "panda_nohand.xml").exists():
-            raise RobotError(f"{ENV_VAR}={env}: expected {d}/panda_nohand.xml (a folder holding "
-                             f"menagerie's {MODEL_DIR}/)")
+            raise RobotError(
+                f"{ENV_VAR}={env}: expected {d}/panda_nohand.xml (a folder holding menagerie's {MODEL_DIR}/)"
+            )
         return d
     try:
         from robot_descriptions import (
@@ -36,7 +37,8 @@ def find_panda_dir() -> Path:
         raise RobotError(
             "cannot find the Franka Panda model: set KGRL_MENAGERIE_PATH to a folder holding "
             f"MuJoCo Menagerie's {MODEL_DIR}/, or install robot_descriptions "
-            f"(pip install robot_descriptions) on a machine with internet ({exc})") from None
+            f"(pip install robot_descriptions) on a machine with internet ({exc})"
+        ) from None
     d = Path(panda_mj_description.PACKAGE_PATH)
     if not (d / "panda_nohand.xml").exists():
         raise RobotError(f"robot_descriptions gave {d}, which has no panda_nohand.xml")

@@ -11,8 +11,23 @@ import pytest
 import kgrl  # noqa: F401  (registers the env)
 from kgrl.cli import main
 
-TINY = ["--no-progress", "--rl-iterations", "2", "--rl-n-cone", "2", "--rl-n-local", "1",
-        "--rl-max-steps", "10", "--bc-epochs", "5", "--eval-n-starts", "10", "--bc-styles", "fourier"]
+TINY = [
+    "--no-progress",
+    "--rl-iterations",
+    "2",
+    "--rl-n-cone",
+    "2",
+    "--rl-n-local",
+    "1",
+    "--rl-max-steps",
+    "10",
+    "--bc-epochs",
+    "5",
+    "--eval-n-starts",
+    "10",
+    "--bc-styles",
+    "fourier",
+]
 
 
 def run(argv, capsys):
@@ -40,7 +55,10 @@ TRAIN_OPTIONS = [
     (["--seed", "x"], "--seed: expected an integer"),
     (["--bc-threads", "-1"], "--bc-threads must be >= 0"),
     (["--bc-lr", "0"], "--bc-lr must be > 0"),
-    (["--bc-repair-rounds", "0", "--bc-repair-follow", "0.9"], "--bc-repair-follow is read by the refits only, and repair_rounds is 0"),
+    (
+        ["--bc-repair-rounds", "0", "--bc-repair-follow", "0.9"],
+        "--bc-repair-follow is read by the refits only, and repair_rounds is 0",
+    ),
     (["--bc-repair-rounds", "1", "--bc-repair-iterations", "0"], "--bc-repair-iterations must be >= 1"),
     (["--eval-steps", "-1"], "--eval-steps must be >= 0"),
     (["--eval-n-starts", "0"], "--eval-n-starts must be >= 1"),
@@ -70,19 +88,32 @@ TRAIN_OPTIONS = [
     (["--method", "ppo"], "--method: invalid choice"),
     (["--reg-grid-step", "0"], "--reg-grid-step must be > 0"),
     (["--reg-shift", "100000"], r"--reg-shift .*translations \(one episode each\); at most 10,201"),
-    (["--method", "naive", "--reg-shift", "20"], "--reg-shift is read by guided RL's registration only, and method is 'naive'"),
+    (
+        ["--method", "naive", "--reg-shift", "20"],
+        "--reg-shift is read by guided RL's registration only, and method is 'naive'",
+    ),
     (["--preset", "paper", "--reg-generations", "5"], "--reg-generations is read by guided RL's registration only"),
-    (["--method", "knowledge"], "--rl-iterations, --rl-n-cone, --rl-n-local, --rl-max-steps with "
-     "--method knowledge: the knowledge policy alone runs no RL, so nothing reads them; drop them"),
+    (
+        ["--method", "knowledge"],
+        "--rl-iterations, --rl-n-cone, --rl-n-local, --rl-max-steps with "
+        "--method knowledge: the knowledge policy alone runs no RL, so nothing reads them; drop them",
+    ),
     (["--method", "knowledge", "--rl-gamma1", "0.5"], "--rl-max-steps, --rl-gamma1 with --method knowledge"),
     (["--method", "knowledge", "--cone-abs-max", "3"], "--rl-max-steps, --cone-abs-max with --method knowledge"),
-    (["--method", "naive", "--rl-refinements", "2"], "--rl-refinements with --method naive: naive RL has "
-     "no stages, no demonstrations' start and no knowledge action, so nothing reads it; drop it"),
-    (["--method", "naive", "--rl-stage-window", "2", "--cone-theta-guide", "1"],
-     "--rl-stage-window, --cone-theta-guide with --method naive"),
+    (
+        ["--method", "naive", "--rl-refinements", "2"],
+        "--rl-refinements with --method naive: naive RL has "
+        "no stages, no demonstrations' start and no knowledge action, so nothing reads it; drop it",
+    ),
+    (
+        ["--method", "naive", "--rl-stage-window", "2", "--cone-theta-guide", "1"],
+        "--rl-stage-window, --cone-theta-guide with --method naive",
+    ),
     # naive RL's state is always 'position': the phase state's options are not read either
-    (["--method", "naive", "--rl-phase-radius", "10", "--rl-skip-delay"],
-     "--rl-phase-radius, --rl-skip-delay with --method naive"),
+    (
+        ["--method", "naive", "--rl-phase-radius", "10", "--rl-skip-delay"],
+        "--rl-phase-radius, --rl-skip-delay with --method naive",
+    ),
 ]
 
 
@@ -101,33 +132,63 @@ def test_an_rl_option_with_the_knowledge_method_is_refused_and_its_own_are_read(
     from kgrl.cli import make_parser
     from kgrl.cli.train import config_for
 
-    code, err = run(["train", "--out", str(tmp_path / "r"), "--no-progress", "--method", "knowledge",
-                     "--rl-refinements", "2"], capsys)
+    code, err = run(
+        ["train", "--out", str(tmp_path / "r"), "--no-progress", "--method", "knowledge", "--rl-refinements", "2"],
+        capsys,
+    )
     assert code == 2 and "--rl-refinements with --method knowledge" in err and "drop it" in err, err
-    code, err = run(["train", "--out", str(tmp_path / "r"), "--no-progress", "--method", "knowledge",
-                     "--record-at", "1"], capsys)
+    code, err = run(
+        ["train", "--out", str(tmp_path / "r"), "--no-progress", "--method", "knowledge", "--record-at", "1"], capsys
+    )
     assert code == 2 and "--record-at with --method knowledge: it records RL iterations" in err, err
-    args = make_parser(extra=[]).parse_args(["train", "--method", "knowledge", "--rl-state", "phase",
-                                             "--rl-phase-radius", "10", "--rl-action-length", "3",
-                                             "--bc-epochs", "5", "--out", str(tmp_path / "k")])
+    args = make_parser(extra=[]).parse_args(
+        [
+            "train",
+            "--method",
+            "knowledge",
+            "--rl-state",
+            "phase",
+            "--rl-phase-radius",
+            "10",
+            "--rl-action-length",
+            "3",
+            "--bc-epochs",
+            "5",
+            "--out",
+            str(tmp_path / "k"),
+        ]
+    )
     c = config_for(args, tmp_path / "k", False)
     assert (c.method, c.rl.state, c.rl.phase_radius, c.rl.action_length, c.bc.epochs) == (
-        "knowledge", "phase", 10.0, 3.0, 5)
+        "knowledge",
+        "phase",
+        10.0,
+        3.0,
+        5,
+    )
 
 
 def test_out_naming_a_file(tmp_path, capsys):
     f = tmp_path / "file"
     f.write_text("")
-    for cmd in (["train", *TINY], ["demos"], ["knowledge"], ["experiments", "--smoke"],
-                ["draw", "--knowledge"], ["demo"]):
+    for cmd in (
+        ["train", *TINY],
+        ["demos"],
+        ["knowledge"],
+        ["experiments", "--smoke"],
+        ["draw", "--knowledge"],
+        ["demo"],
+    ):
         code, err = run([cmd[0], "--out", str(f), *cmd[1:]], capsys)
         assert code == 2 and "is a file, not a folder" in err, (cmd, err)
 
 
 @pytest.mark.slow
 def test_resume_with_conflicting_options_is_refused(run_dir, capsys):
-    code, err = run(["train", "--out", str(run_dir), "--resume", *TINY[:-2], "--bc-styles",
-                     "fourier", "--rl-iterations", "7"], capsys)
+    code, err = run(
+        ["train", "--out", str(run_dir), "--resume", *TINY[:-2], "--bc-styles", "fourier", "--rl-iterations", "7"],
+        capsys,
+    )
     assert code == 2 and "rl.iterations: run has 2, given 7" in err
     code, err = run(["train", "--out", str(run_dir), *TINY], capsys)  # no --resume
     assert code == 2 and "--resume" in err
@@ -138,15 +199,18 @@ def test_resume_with_its_own_options_is_accepted(run_dir, capsys):
     assert main(["train", "--out", str(run_dir), "--resume", "--no-progress"]) == 0
 
 
-@pytest.mark.parametrize("name,content,match", [
-    ("single.csv", "x,y\n3,4\n", "at least 2 points, got 1"),
-    ("flat.csv", "x,y\n3,4\n3,4\n", "all 2 points are the same"),
-    ("empty.csv", "", "empty file"),
-    ("bin.csv", b"PK\x03\x04\x00\x00binary", "a binary file"),
-    ("latin.csv", "x,y\n1,2\n3,4\n# d\xe9j\xe0\n".encode("latin-1"), "not UTF-8 text"),
-    ("off.csv", "x,y\n1,2\n900,2\n", "outside the canvas"),
-    ("std.txt", "x,y\n1,2\n", "unknown extension"),
-])
+@pytest.mark.parametrize(
+    "name,content,match",
+    [
+        ("single.csv", "x,y\n3,4\n", "at least 2 points, got 1"),
+        ("flat.csv", "x,y\n3,4\n3,4\n", "all 2 points are the same"),
+        ("empty.csv", "", "empty file"),
+        ("bin.csv", b"PK\x03\x04\x00\x00binary", "a binary file"),
+        ("latin.csv", "x,y\n1,2\n3,4\n# d\xe9j\xe0\n".encode("latin-1"), "not UTF-8 text"),
+        ("off.csv", "x,y\n1,2\n900,2\n", "outside the canvas"),
+        ("std.txt", "x,y\n1,2\n", "unknown extension"),
+    ],
+)
 def test_bad_standard_file(tmp_path, capsys, name, content, match):
     f = tmp_path / name
     f.write_bytes(content if isinstance(content, bytes) else content.encode())
@@ -159,8 +223,10 @@ def test_a_train_refused_for_its_files_leaves_no_run_behind(tmp_path, capsys):
     run again with the file mended, and it is a new run, not "already holds a run"."""
     (tmp_path / "single.csv").write_text("x,y\n3,4\n")
     (tmp_path / "empty").mkdir()
-    for bad, match in ((["--standard", str(tmp_path / "single.csv")], "at least 2 points"),
-                       (["--demos", str(tmp_path / "empty")], "neither demos.npz nor *.csv")):
+    for bad, match in (
+        (["--standard", str(tmp_path / "single.csv")], "at least 2 points"),
+        (["--demos", str(tmp_path / "empty")], "neither demos.npz nor *.csv"),
+    ):
         out = tmp_path / "run"
         code, err = run(["train", "--out", str(out), *bad, "--no-progress"], capsys)
         assert code == 2 and match in err, err
@@ -175,11 +241,14 @@ def _npz_bytes(**arrays) -> bytes:
     return buf.getvalue()
 
 
-@pytest.mark.parametrize("name,content,match", [
-    ("trunc.npz", _npz_bytes(a=np.zeros((300, 2)))[:200], "a damaged or truncated NPZ archive"),
-    ("text.npz", b"x,y\n1,2\n3,4\n", "not an NPZ file (no zip archive header)"),
-    ("complex.npz", _npz_bytes(a=np.ones((5, 2)) * (1 + 1j)), "complex values"),
-])
+@pytest.mark.parametrize(
+    "name,content,match",
+    [
+        ("trunc.npz", _npz_bytes(a=np.zeros((300, 2)))[:200], "a damaged or truncated NPZ archive"),
+        ("text.npz", b"x,y\n1,2\n3,4\n", "not an NPZ file (no zip archive header)"),
+        ("complex.npz", _npz_bytes(a=np.ones((5, 2)) * (1 + 1j)), "complex values"),
+    ],
+)
 def test_bad_standard_npz(tmp_path, capsys, name, content, match):
     f = tmp_path / name
     f.write_bytes(content)
@@ -187,10 +256,13 @@ def test_bad_standard_npz(tmp_path, capsys, name, content, match):
     assert code == 2 and match in err and name in err, err
 
 
-@pytest.mark.parametrize("argv,match", [
-    (["env", "--task-width", "inf"], "--task-width must be > 0 and finite, got inf"),
-    (["demos", "--demo-deviation", "inf"], "--demo-deviation must be >= 0 and finite, got inf"),
-])
+@pytest.mark.parametrize(
+    "argv,match",
+    [
+        (["env", "--task-width", "inf"], "--task-width must be > 0 and finite, got inf"),
+        (["demos", "--demo-deviation", "inf"], "--demo-deviation must be >= 0 and finite, got inf"),
+    ],
+)
 def test_infinite_values_are_refused(tmp_path, capsys, argv, match):
     code, err = run([*argv, *(["--out", str(tmp_path / "o")] if argv[0] == "demos" else [])], capsys)
     assert code == 2 and match in err, err
@@ -199,8 +271,20 @@ def test_infinite_values_are_refused(tmp_path, capsys, argv, match):
 @pytest.mark.parametrize("values", [["0.5"], ["0.5", "0", "0"]])
 def test_paper_center_needs_two_values(tmp_path, capsys, values):
     pytest.importorskip("mujoco")
-    code, err = run(["draw", "--knowledge", "--out", str(tmp_path / "d"), "--no-video", "--no-rerun",
-                     "--no-progress", "--paper-center", *values], capsys)
+    code, err = run(
+        [
+            "draw",
+            "--knowledge",
+            "--out",
+            str(tmp_path / "d"),
+            "--no-video",
+            "--no-rerun",
+            "--no-progress",
+            "--paper-center",
+            *values,
+        ],
+        capsys,
+    )
     assert code == 2 and f"--paper-center needs 2 values (x y, m), got {len(values)}" in err, err
 
 
@@ -211,29 +295,47 @@ def _corrupt(run_dir, tmp_path, name, data: bytes):
     return copy
 
 
-@pytest.mark.parametrize("name,data,match", [
-    ("bc_fourier.pt", b"not a torch file", "bc_fourier.pt: not readable torch weights"),
-    ("bc_fourier.pt", b"", "bc_fourier.pt: not readable torch weights"),
-    ("bc_fourier.pt.json", b"{ broken", "bc_fourier.pt.json: not valid JSON"),
-    ("bc_fourier.pt.json", b'{"style": "fourier", "width": 3}', "unknown BCConfig field"),
-    ("bc_fourier.pt.json", b"[1, 2]", "expected a JSON dict"),
-    ("config.json", b"\xff\xfe\x00binary", "config.json: not UTF-8 text"),
-    ("config.json", b'{"method": "guided", "rl": {"iterations": NaN}}', "config.json: not valid JSON"),
-    ("config.json", b'{"method": "guided", "rl": 5}', "expected an object for RLConfig"),
-    ("knowledge/knowledge.npz", b"garbage", "knowledge.npz: not an NPZ file"),
-    ("knowledge/knowledge.json", b"{}", "knowledge.json: missing field"),
-])
+@pytest.mark.parametrize(
+    "name,data,match",
+    [
+        ("bc_fourier.pt", b"not a torch file", "bc_fourier.pt: not readable torch weights"),
+        ("bc_fourier.pt", b"", "bc_fourier.pt: not readable torch weights"),
+        ("bc_fourier.pt.json", b"{ broken", "bc_fourier.pt.json: not valid JSON"),
+        ("bc_fourier.pt.json", b'{"style": "fourier", "width": 3}', "unknown BCConfig field"),
+        ("bc_fourier.pt.json", b"[1, 2]", "expected a JSON dict"),
+        ("config.json", b"\xff\xfe\x00binary", "config.json: not UTF-8 text"),
+        ("config.json", b'{"method": "guided", "rl": {"iterations": NaN}}', "config.json: not valid JSON"),
+        ("config.json", b'{"method": "guided", "rl": 5}', "expected an object for RLConfig"),
+        ("knowledge/knowledge.npz", b"garbage", "knowledge.npz: not an NPZ file"),
+        ("knowledge/knowledge.json", b"{}", "knowledge.json: missing field"),
+    ],
+)
 def test_corrupt_run_folder_file(run_dir, tmp_path, capsys, name, data, match):
     copy = _corrupt(run_dir, tmp_path, name, data)
-    code, err = run(["draw", "--policy", str(copy), "--out", str(tmp_path / "d"), "--no-video",
-                     "--no-rerun", "--no-progress"], capsys)
+    code, err = run(
+        ["draw", "--policy", str(copy), "--out", str(tmp_path / "d"), "--no-video", "--no-rerun", "--no-progress"],
+        capsys,
+    )
     assert code == 2 and match in err, err
 
 
 def test_corrupt_policy_npz(run_dir, tmp_path, capsys):
     copy = _corrupt(run_dir, tmp_path, "policy.npz", b"PK\x03\x04 truncated")
-    code, err = run(["draw", "--policy", str(copy), "--style", "sampled", "--out",
-                     str(tmp_path / "d"), "--no-video", "--no-rerun", "--no-progress"], capsys)
+    code, err = run(
+        [
+            "draw",
+            "--policy",
+            str(copy),
+            "--style",
+            "sampled",
+            "--out",
+            str(tmp_path / "d"),
+            "--no-video",
+            "--no-rerun",
+            "--no-progress",
+        ],
+        capsys,
+    )
     assert code == 2 and "policy.npz: a damaged or truncated NPZ archive" in err
 
 
@@ -253,8 +355,9 @@ def test_corrupt_metrics_json(run_dir, tmp_path):
 
 
 def test_policy_run_without_bc_network(run_dir, tmp_path, capsys):
-    code, err = run(["draw", "--policy", str(run_dir), "--style", "mlp", "--out",
-                     str(tmp_path / "d"), "--no-progress"], capsys)
+    code, err = run(
+        ["draw", "--policy", str(run_dir), "--style", "mlp", "--out", str(tmp_path / "d"), "--no-progress"], capsys
+    )
     assert code == 2 and "no BC network bc_mlp.pt (style 'mlp'); the run has fourier" in err
     code, err = run(["draw", "--policy", str(tmp_path / "nope"), "--out", str(tmp_path / "d")], capsys)
     assert code == 2 and "nope: no such folder" in err
@@ -279,8 +382,7 @@ DRAW_OPTIONS = [
 def test_draw_option_out_of_range(tmp_path, capsys, extra, match):
     f = tmp_path / "line.csv"
     f.write_text("x,y\n280,250\n320,250\n")
-    code, err = run(["draw", "--path", str(f), "--out", str(tmp_path / "d"), "--no-progress", *extra],
-                    capsys)
+    code, err = run(["draw", "--path", str(f), "--out", str(tmp_path / "d"), "--no-progress", *extra], capsys)
     assert code == 2 and match in err, err
 
 
@@ -312,9 +414,11 @@ def test_env_reset_rejects_bad_start(start):
 
 
 def test_experiments_bad_options(tmp_path, capsys):
-    for extra, match in ((["--workers", "0"], "--workers: must be >= 1"),
-                         (["--seeds", "-2"], "--seeds: must be >= 0"),
-                         (["--methods", "ppo"], "--methods: invalid choice")):
+    for extra, match in (
+        (["--workers", "0"], "--workers: must be >= 1"),
+        (["--seeds", "-2"], "--seeds: must be >= 0"),
+        (["--methods", "ppo"], "--methods: invalid choice"),
+    ):
         code, err = run(["experiments", "--out", str(tmp_path / "s"), "--smoke", *extra], capsys)
         assert code == 2 and match in err, err
 
@@ -324,7 +428,7 @@ def test_metrics_json_stays_strict(run_dir):
     import json
 
     for f in run_dir.rglob("*.json"):
-        json.loads(f.read_text(), parse_constant=lambda c: pytest.fail(f"{f}: {c}"))
+        json.loads(f.read_text(), parse_constant=lambda c, f=f: pytest.fail(f"{f}: {c}"))
 
 
 def test_resume_state_that_does_not_fit_the_knowledge(run_dir, tmp_path, capsys):
@@ -374,10 +478,13 @@ def test_a_full_disk_is_one_line_and_leaves_no_partial_file(tmp_path, capsys, mo
     assert not [p for p in out.rglob("*") if p.is_file()]  # nothing half-written
 
 
-@pytest.mark.parametrize("argv,match", [
-    (["experiments", "--smoke", "--quick"], "--smoke and --quick are two settings"),
-    (["experiments", "--address", "127.0.0.1:1"], "--address is a Ray cluster's"),
-])
+@pytest.mark.parametrize(
+    "argv,match",
+    [
+        (["experiments", "--smoke", "--quick"], "--smoke and --quick are two settings"),
+        (["experiments", "--address", "127.0.0.1:1"], "--address is a Ray cluster's"),
+    ],
+)
 def test_conflicting_suite_options(tmp_path, capsys, argv, match):
     code, err = run([*argv, "--out", str(tmp_path / "s")], capsys)
     assert code == 2 and match in err, err
@@ -386,8 +493,21 @@ def test_conflicting_suite_options(tmp_path, capsys, argv, match):
 
 def test_draw_policy_with_standard_is_refused(run_dir, tmp_path, capsys):
     pytest.importorskip("mujoco")
-    code, err = run(["draw", "--policy", str(run_dir), "--standard", "heart", "--out",
-                     str(tmp_path / "d"), "--no-video", "--no-rerun", "--no-progress"], capsys)
+    code, err = run(
+        [
+            "draw",
+            "--policy",
+            str(run_dir),
+            "--standard",
+            "heart",
+            "--out",
+            str(tmp_path / "d"),
+            "--no-video",
+            "--no-rerun",
+            "--no-progress",
+        ],
+        capsys,
+    )
     assert code == 2 and "a --policy run draws the stroke it learned" in err, err
 
 
@@ -403,17 +523,22 @@ def test_demo_full_with_quick_is_refused(tmp_path, capsys, monkeypatch):
 def test_a_run_whose_config_is_empty_is_refused(run_dir, tmp_path, capsys):
     pytest.importorskip("mujoco")
     copy = _corrupt(run_dir, tmp_path, "config.json", b"{}")
-    code, err = run(["draw", "--policy", str(copy), "--out", str(tmp_path / "d"), "--no-video",
-                     "--no-rerun", "--no-progress"], capsys)
+    code, err = run(
+        ["draw", "--policy", str(copy), "--out", str(tmp_path / "d"), "--no-video", "--no-rerun", "--no-progress"],
+        capsys,
+    )
     assert code == 2 and "config.json: missing field(s)" in err, err
 
 
-@pytest.mark.parametrize("argv,match", [
-    (["env", "--task-cell", "0.01"], "makes 3,000,000,000 reward cells (~24.0 GB"),
-    (["env", "--task-episode-steps", "1000000"], "--task-episode-steps must be <= 20,000"),
-    (["demos", "--demo-n-demos", "100000"], "--demo-n-demos must be in 1..1000"),
-    (["demos", "--demo-max-points", "100000000"], "--demo-max-points must be <= 100,000"),
-])
+@pytest.mark.parametrize(
+    "argv,match",
+    [
+        (["env", "--task-cell", "0.01"], "makes 3,000,000,000 reward cells (~24.0 GB"),
+        (["env", "--task-episode-steps", "1000000"], "--task-episode-steps must be <= 20,000"),
+        (["demos", "--demo-n-demos", "100000"], "--demo-n-demos must be in 1..1000"),
+        (["demos", "--demo-max-points", "100000000"], "--demo-max-points must be <= 100,000"),
+    ],
+)
 def test_work_beyond_the_machine_is_refused_before_it_starts(tmp_path, capsys, argv, match):
     code, err = run([*argv, *(["--out", str(tmp_path / "o")] if argv[0] == "demos" else [])], capsys)
     assert code == 2 and match in err, err
@@ -424,15 +549,19 @@ def test_an_unreachable_ray_cluster_fails_fast(tmp_path, capsys):
     import time
 
     t0 = time.time()
-    code, err = run(["experiments", "--smoke", "--backend", "ray", "--address", "127.0.0.1:1",
-                     "--out", str(tmp_path / "s")], capsys)
+    code, err = run(
+        ["experiments", "--smoke", "--backend", "ray", "--address", "127.0.0.1:1", "--out", str(tmp_path / "s")], capsys
+    )
     assert code == 2 and "no Ray cluster answers there" in err, err
     assert time.time() - t0 < 10
 
 
-@pytest.mark.parametrize("content,match", [
-    ("x,y\n300,250\n300.001,250.001\n", "shorter than 5 reward cells"),
-])
+@pytest.mark.parametrize(
+    "content,match",
+    [
+        ("x,y\n300,250\n300.001,250.001\n", "shorter than 5 reward cells"),
+    ],
+)
 def test_a_degenerate_stroke_is_refused(tmp_path, capsys, content, match):
     f = tmp_path / "dot.csv"
     f.write_text(content)
@@ -447,8 +576,9 @@ def test_an_empty_standard_is_refused(tmp_path, capsys):
     assert code == 2 and "--standard '': name a suite shape" in err, err
 
 
-@pytest.mark.parametrize("shape,match", [("nosuch", "--shapes nosuch: neither a suite shape"),
-                                         ("bad.npz", "bad.npz: not an NPZ file")])
+@pytest.mark.parametrize(
+    "shape,match", [("nosuch", "--shapes nosuch: neither a suite shape"), ("bad.npz", "bad.npz: not an NPZ file")]
+)
 def test_suite_shapes_are_checked_before_it_starts(tmp_path, capsys, shape, match):
     if shape.endswith(".npz"):
         (tmp_path / shape).write_text("x,y\n")
@@ -481,8 +611,19 @@ def test_connect_to_a_closed_port_is_refused_at_once(tmp_path, capsys):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     t0 = time.time()
-    code, err = run(["draw", "--knowledge", "--out", str(tmp_path / "d"), "--no-video", "--no-progress",
-                     "--connect", f"rerun+http://127.0.0.1:{port}/proxy"], capsys)
+    code, err = run(
+        [
+            "draw",
+            "--knowledge",
+            "--out",
+            str(tmp_path / "d"),
+            "--no-video",
+            "--no-progress",
+            "--connect",
+            f"rerun+http://127.0.0.1:{port}/proxy",
+        ],
+        capsys,
+    )
     assert code == 2 and "no Rerun viewer listens there" in err, err
     assert time.time() - t0 < 60
 
@@ -496,8 +637,10 @@ def test_a_run_whose_knowledge_does_not_match_its_config_is_refused(run_dir, tmp
     cfg = _json.loads((copy / "config.json").read_text())
     cfg["knowledge"]["l_thre"] = 33.0
     (copy / "config.json").write_text(_json.dumps(cfg))
-    code, err = run(["draw", "--policy", str(copy), "--out", str(tmp_path / "d"), "--no-video",
-                     "--no-rerun", "--no-progress"], capsys)
+    code, err = run(
+        ["draw", "--policy", str(copy), "--out", str(tmp_path / "d"), "--no-video", "--no-rerun", "--no-progress"],
+        capsys,
+    )
     assert code == 2 and "the saved knowledge does not match config.json" in err and "l_thre" in err, err
 
 
@@ -509,8 +652,12 @@ def test_demo_options_with_given_demonstrations_are_refused(tmp_path, capsys, cm
 
     demos = tmp_path / "demos"
     save_demos(generate_demos(StandardTrajectory.flower(), DemoConfig(n_demos=3)), demos)
-    code, err = run([cmd, "--demos", str(demos), "--demo-n-demos", "4", "--demo-profile", "online",
-                     "--out", str(tmp_path / "r")], capsys)
+    code, err = run(
+        [cmd, "--demos", str(demos), "--demo-n-demos", "4", "--demo-profile", "online", "--out", str(tmp_path / "r")],
+        capsys,
+    )
     assert code == 2, err
-    assert f"--demo-n-demos, --demo-profile shape generated demonstrations only, and these come from {demos}" in err, err
+    assert f"--demo-n-demos, --demo-profile shape generated demonstrations only, and these come from {demos}" in err, (
+        err
+    )
     assert not (tmp_path / "r").exists()

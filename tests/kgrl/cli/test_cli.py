@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 import pytest
 
@@ -39,17 +40,39 @@ def test_bad_standard_file_is_a_clean_error(tmp_path, capsys):
 @pytest.mark.slow
 def test_knowledge_writes_npz_json_and_figures(tmp_path):
     assert main(["knowledge", "--out", str(tmp_path), "--demo-n-demos", "4"]) == 0
-    for f in ("knowledge.npz", "knowledge.json", "fig4_density.png", "fig5_knowledge_policy.png",
-              "fig6_time_stages.png"):
+    for f in (
+        "knowledge.npz",
+        "knowledge.json",
+        "fig4_density.png",
+        "fig5_knowledge_policy.png",
+        "fig6_time_stages.png",
+    ):
         assert (tmp_path / f).exists(), f
 
 
 @pytest.mark.slow
 def test_train_smoke(tmp_path, capsys):
     out = tmp_path / "run"
-    args = ["train", "--method", "guided", "--out", str(out), "--no-progress", "--rl-iterations", "2",
-            "--rl-n-cone", "2", "--rl-n-local", "1", "--bc-epochs", "10", "--eval-n-starts", "20",
-            "--bc-styles", "fourier"]
+    args = [
+        "train",
+        "--method",
+        "guided",
+        "--out",
+        str(out),
+        "--no-progress",
+        "--rl-iterations",
+        "2",
+        "--rl-n-cone",
+        "2",
+        "--rl-n-local",
+        "1",
+        "--bc-epochs",
+        "10",
+        "--eval-n-starts",
+        "20",
+        "--bc-styles",
+        "fourier",
+    ]
     assert main(args) == 0
     assert "sampled policy: mean return" in capsys.readouterr().out
     assert (out / "metrics.json").exists()
@@ -65,7 +88,13 @@ def test_experiments_quick(tmp_path, capsys):
     assert main(["experiments", "--out", str(out), "--quick", "--seeds", "0"]) == 0
     m = json.loads((out / "metrics.json").read_text())
     assert not m["failed"] and set(m["summary"]["flower"]) == {
-        "guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge", "cmaes"}
+        "guided",
+        "naive",
+        "ddpg_guided",
+        "ddpg_naive",
+        "knowledge",
+        "cmaes",
+    }
     s = m["summary"]["flower"]
     assert s["guided"]["mean_return"]["mean"] > s["naive"]["mean_return"]["mean"]
     assert s["guided"]["mean_return"]["mean"] > s["knowledge"]["mean_return"]["mean"]
@@ -120,7 +149,7 @@ def _procs_naming(text: str) -> list[int]:
     for pid in os.listdir("/proc"):
         if pid.isdigit():
             try:
-                cmd = open(f"/proc/{pid}/cmdline", "rb").read().replace(b"\0", b" ").decode()
+                cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
             except OSError:
                 continue
             if text in cmd:
@@ -142,10 +171,28 @@ def test_train_stopped_during_its_figures_leaves_no_process(tmp_path, sig):
     out = tmp_path / f"run_{sig}"
     # a long fit (5,000 L-BFGS iterations, ~30 s) keeps the run, and its figure child, alive
     # when the signal arrives; with the default fit a loaded machine could miss the ~3 s window
-    p = subprocess.Popen([sys.executable, "-m", "kgrl.cli", "train", "--out", str(out), "--no-progress",
-                          "--rl-iterations", "6", "--record-at", "3", "6", "--bc-epochs", "5000"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "kgrl.cli",
+            "train",
+            "--out",
+            str(out),
+            "--no-progress",
+            "--rl-iterations",
+            "6",
+            "--record-at",
+            "3",
+            "6",
+            "--bc-epochs",
+            "5000",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     t0 = time.time()
     while not (out / "policy.npz").exists() and time.time() - t0 < 120 and p.poll() is None:
         time.sleep(0.02)
@@ -167,16 +214,27 @@ def test_config_file_repeats_a_run_and_options_apply_on_top(tmp_path):
     from kgrl.experiments.run import RunConfig
 
     p = make_parser(extra=[])
-    first = config_for(p.parse_args(["train", "--standard", "heart", "--rl-iterations", "7",
-                                     "--seed", "3", "--out", str(tmp_path / "a")]), tmp_path / "a", False)
+    first = config_for(
+        p.parse_args(
+            ["train", "--standard", "heart", "--rl-iterations", "7", "--seed", "3", "--out", str(tmp_path / "a")]
+        ),
+        tmp_path / "a",
+        False,
+    )
     (tmp_path / "a").mkdir()
     (tmp_path / "a" / "config.json").write_text(json.dumps(first.to_dict()))
-    again = config_for(p.parse_args(["train", "--config", str(tmp_path / "a"), "--out",
-                                     str(tmp_path / "b")]), tmp_path / "b", False)
+    again = config_for(
+        p.parse_args(["train", "--config", str(tmp_path / "a"), "--out", str(tmp_path / "b")]), tmp_path / "b", False
+    )
     assert dataclasses.asdict(again) == dataclasses.asdict(first)  # the run, repeated
     (tmp_path / "c.toml").write_text('standard_path = "star"\n[rl]\niterations = 9\n')
-    c = config_for(p.parse_args(["train", "--config", str(tmp_path / "c.toml"), "--rl-alpha-a", "0.3",
-                                 "--out", str(tmp_path / "c")]), tmp_path / "c", False)
+    c = config_for(
+        p.parse_args(
+            ["train", "--config", str(tmp_path / "c.toml"), "--rl-alpha-a", "0.3", "--out", str(tmp_path / "c")]
+        ),
+        tmp_path / "c",
+        False,
+    )
     assert c.standard_path == "star" and c.rl.iterations == 9 and c.rl.alpha_a == 0.3
     assert c.bc == RunConfig().bc  # left out: the defaults
     (tmp_path / "bad.toml").write_text("[rl\n")
@@ -186,16 +244,19 @@ def test_config_file_repeats_a_run_and_options_apply_on_top(tmp_path):
     assert main(["train", "--config", str(tmp_path / "unknown.toml"), "--out", str(tmp_path / "e")]) == 2
 
 
-@pytest.mark.parametrize("table,line,message", [
-    ("rl", 'history = "no"', "rl: history must be true or false, got 'no'"),
-    ("register", "enabled = 0", "register: enabled must be true or false, got 0"),
-    ("rl", "iterations = 7.5", "rl: iterations must be a whole number, got 7.5"),
-    ("rl", 'gamma1 = "0.9"', "rl: gamma1 must be a number, got '0.9'"),
-    ("rl", "method = 1", "rl: method must be a string, got 1"),
-    (None, 'record_at = "3"', "record_at must be a list, got '3'"),
-    (None, "record_at = [3.5]", "record_at must be a list of whole numbers, got [3.5]"),
-    (None, 'bc_styles = "fourier"', "bc_styles must be a list, got 'fourier'"),
-])
+@pytest.mark.parametrize(
+    "table,line,message",
+    [
+        ("rl", 'history = "no"', "rl: history must be true or false, got 'no'"),
+        ("register", "enabled = 0", "register: enabled must be true or false, got 0"),
+        ("rl", "iterations = 7.5", "rl: iterations must be a whole number, got 7.5"),
+        ("rl", 'gamma1 = "0.9"', "rl: gamma1 must be a number, got '0.9'"),
+        ("rl", "method = 1", "rl: method must be a string, got 1"),
+        (None, 'record_at = "3"', "record_at must be a list, got '3'"),
+        (None, "record_at = [3.5]", "record_at must be a list of whole numbers, got [3.5]"),
+        (None, 'bc_styles = "fourier"', "bc_styles must be a list, got 'fourier'"),
+    ],
+)
 def test_a_config_file_value_of_the_wrong_type_is_refused_by_name(tmp_path, capsys, table, line, message):
     """A file is not parsed by type as the command line is: a string for a bool field would
     otherwise switch it on (``history = "no"``), a fraction of an iteration crash the run."""
@@ -211,8 +272,11 @@ def test_a_whole_float_for_a_whole_number_field_is_read_as_the_number(tmp_path):
     from kgrl.cli.train import config_for
 
     (tmp_path / "c.toml").write_text("[rl]\niterations = 9.0\n")
-    c = config_for(make_parser(extra=[]).parse_args(["train", "--config", str(tmp_path / "c.toml"),
-                                                     "--out", str(tmp_path / "c")]), tmp_path / "c", False)
+    c = config_for(
+        make_parser(extra=[]).parse_args(["train", "--config", str(tmp_path / "c.toml"), "--out", str(tmp_path / "c")]),
+        tmp_path / "c",
+        False,
+    )
     assert c.rl.iterations == 9 and type(c.rl.iterations) is int
     assert c.record_at == (3, 9)  # capped at the run's iterations, as for "iterations = 9"
 

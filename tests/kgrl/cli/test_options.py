@@ -14,19 +14,43 @@ from kgrl.learn.sampled_rl import AUTO_FIELDS, PHASE_FIELDS
 from kgrl.task.demos import PROFILE_FIELDS
 
 ALTERNATIVES = {  # a valid non-default value of each string option
-    "standard": "heart", "method": "naive", "demo_profile": "online", "rl_bootstrap": "paper",
-    "rl_q_target": "current", "rl_state": "phase", "k_stage_rule": "nearest", "k_closed": "yes", "k_target": "stage",
-    "bc_optimizer": "adam", "bc_repair_keep": "worse", "preset": "paper", "loop_read_at": "measured", "backend": "ray", "connect": "rerun+http://127.0.0.1:9877/proxy",
-    "serve": "127.0.0.1", "save": "/tmp/other.rrd", "motion_slowdown": ["0.6"], "disturb_window": ["0.3", "0.7"], "task_width": "700", "task_height": "600",
+    "standard": "heart",
+    "method": "naive",
+    "demo_profile": "online",
+    "rl_bootstrap": "paper",
+    "rl_q_target": "current",
+    "rl_state": "phase",
+    "k_stage_rule": "nearest",
+    "k_closed": "yes",
+    "k_target": "stage",
+    "bc_optimizer": "adam",
+    "bc_repair_keep": "worse",
+    "preset": "paper",
+    "loop_read_at": "measured",
+    "backend": "ray",
+    "connect": "rerun+http://127.0.0.1:9877/proxy",
+    "serve": "127.0.0.1",
+    "save": "/tmp/other.rrd",
+    "motion_slowdown": ["0.6"],
+    "disturb_window": ["0.3", "0.7"],
+    "task_width": "700",
+    "task_height": "600",
 }
 NOT_IN_CONFIG = {  # options that act on the command, not on what the run computes
-    "help": "prints help", "out": "the run folder", "resume": "continues a run",
+    "help": "prints help",
+    "out": "the run folder",
+    "resume": "continues a run",
     "config": "a base config (test_cli.test_config_file_repeats_a_run...)",
     "no_progress": "the progress bar",
     # a drawing's options: refused without --drawing (tests/kgrl/experiments/test_drawing.py)
-    "drawing": "learns a drawing", "workers": "strokes at a time", "backend": "where strokes run",
-    "address": "the Ray cluster", "drawing_margin": "SVG fit", "drawing_sample_step": "SVG sampling",
-    "drawing_min_length": "smallest stroke", "drawing_closed_tolerance": "closed CSV stroke",
+    "drawing": "learns a drawing",
+    "workers": "strokes at a time",
+    "backend": "where strokes run",
+    "address": "the Ray cluster",
+    "drawing_margin": "SVG fit",
+    "drawing_sample_step": "SVG sampling",
+    "drawing_min_length": "smallest stroke",
+    "drawing_closed_tolerance": "closed CSV stroke",
 }
 
 
@@ -102,8 +126,10 @@ PAPER_ONLY = {"demo_" + f for f in PROFILE_FIELDS["paper"]}
 def test_every_train_option_changes_the_recorded_config(tmp_path):
     p, tr = _train_parser()
     out = str(tmp_path / "run")
-    base = {s: dataclasses.asdict(config_for(p.parse_args(["train", "--out", out, *s]), out, False))
-            for s in ((), ("--rl-state", "phase"), ("--k-target", "stage"), ("--demo-profile", "offline"))}
+    base = {
+        s: dataclasses.asdict(config_for(p.parse_args(["train", "--out", out, *s]), out, False))
+        for s in ((), ("--rl-state", "phase"), ("--k-target", "stage"), ("--demo-profile", "offline"))
+    }
     ignored, untested, phase_only, auto_only, target_only, profile_only = [], [], [], [], [], []
     for a in tr._actions:
         if not a.option_strings or a.dest in NOT_IN_CONFIG:
@@ -112,9 +138,15 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
         if tries is None:
             untested.append(a.option_strings[0])
             continue
-        state = (("--rl-state", "phase") if a.dest in PHASE_ONLY else
-                 ("--k-target", "stage") if a.dest in STAGE_ONLY else
-                 ("--demo-profile", "offline") if a.dest in OFFLINE_ONLY else ())
+        state = (
+            ("--rl-state", "phase")
+            if a.dest in PHASE_ONLY
+            else ("--k-target", "stage")
+            if a.dest in STAGE_ONLY
+            else ("--demo-profile", "offline")
+            if a.dest in OFFLINE_ONLY
+            else ()
+        )
         for words in tries:
             try:
                 args = p.parse_args(["train", "--out", out, *state, *words])
@@ -125,8 +157,7 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
                 if a.dest in OFFLINE_ONLY | PAPER_ONLY:  # and with another profile it is refused
                     reader, other = ("'offline'", "online") if a.dest in OFFLINE_ONLY else ("'paper'", "online")
                     with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the {reader} profile"):
-                        config_for(p.parse_args(["train", "--out", out, "--demo-profile", other, *words]),
-                                   out, False)
+                        config_for(p.parse_args(["train", "--out", out, "--demo-profile", other, *words]), out, False)
                     profile_only.append(a.dest)
                 elif a.dest in STAGE_ONLY | AHEAD_ONLY:  # and with the other target it is refused
                     other = [] if a.dest in STAGE_ONLY else ["--k-target", "stage"]
@@ -136,14 +167,12 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
                     target_only.append(a.dest)
                 elif state:  # and with the position state it is refused, naming itself
                     with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the phase state"):
-                        config_for(p.parse_args(["train", "--out", out, "--rl-state", "position",
-                                                 *words]), out, False)
+                        config_for(p.parse_args(["train", "--out", out, "--rl-state", "position", *words]), out, False)
                     phase_only.append(a.dest)
                 if a.dest in AUTO_ONLY:  # and with a state given it is refused, naming itself
                     for given in ("position", "phase"):
                         with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the 'auto'"):
-                            config_for(p.parse_args(["train", "--out", out, "--rl-state", given,
-                                                     *words]), out, False)
+                            config_for(p.parse_args(["train", "--out", out, "--rl-state", given, *words]), out, False)
                     auto_only.append(a.dest)
                 break
         else:
@@ -162,30 +191,46 @@ def test_help_shows_the_real_defaults(opt):
     _, tr = _train_parser()
     a = next(x for x in tr._actions if opt in x.option_strings)
     d = RunConfig()
-    want = {"--bc-styles": " ".join(d.bc_styles), "--record-at": " ".join(map(str, d.record_at)),
-            "--seed": str(d.seed), "--quick": "20 iterations"}[opt]
+    want = {
+        "--bc-styles": " ".join(d.bc_styles),
+        "--record-at": " ".join(map(str, d.record_at)),
+        "--seed": str(d.seed),
+        "--quick": "20 iterations",
+    }[opt]
     assert want in " ".join(a.help.split())
 
 
 DRAW_SKIP = {  # acted on by the command itself, each tested where it acts
-    "help": "", "policy": "test_robot_cli", "knowledge": "", "demos_mean": "", "path": "",
-    "style": "test_robot_cli", "demos": "", "seed": "the knowledge policy's draws",
-    "out": "", "no_progress": "", "steps": "test_evaluate", "full_episode": "test_evaluate",
-    "closed_loop": "test_robot_loop", "disturb_kind": "test_robot_loop", "viewer": "test_robot_cli",
-    "standard": "the task", "closed": "the task",
+    "help": "",
+    "policy": "test_robot_cli",
+    "knowledge": "",
+    "demos_mean": "",
+    "path": "",
+    "style": "test_robot_cli",
+    "demos": "",
+    "seed": "the knowledge policy's draws",
+    "out": "",
+    "no_progress": "",
+    "steps": "test_evaluate",
+    "full_episode": "test_evaluate",
+    "closed_loop": "test_robot_loop",
+    "disturb_kind": "test_robot_loop",
+    "viewer": "test_robot_cli",
+    "standard": "the task",
+    "closed": "the task",
 }
 
 
 @pytest.mark.slow
 def test_every_draw_option_changes_the_drawings_configs():
     pytest.importorskip("mujoco")
+    import socket
+
+    from kgrl.config import dataclass_from_args
     from robot.commands.cli import register
+    from robot.commands.options import draw_config_from_args
     from robot.online.disturb import DisturbConfig
     from robot.online.loop import LoopConfig
-    from robot.commands.options import draw_config_from_args
-    from kgrl.config import dataclass_from_args
-
-    import socket
 
     p, sub = _parser("draw", extra=[register])
     viewer = socket.socket()  # something listening where --connect points
@@ -196,9 +241,12 @@ def test_every_draw_option_changes_the_drawings_configs():
     from kgrl.cli.common import build_task
 
     def recorded(args):
-        return (dataclasses.asdict(draw_config_from_args(args)), build_task(args).config.to_dict(),
-                dataclasses.asdict(dataclass_from_args(LoopConfig, args, prefix="loop_")),
-                dataclasses.asdict(dataclass_from_args(DisturbConfig, args, prefix="disturb_")))
+        return (
+            dataclasses.asdict(draw_config_from_args(args)),
+            build_task(args).config.to_dict(),
+            dataclasses.asdict(dataclass_from_args(LoopConfig, args, prefix="loop_")),
+            dataclasses.asdict(dataclass_from_args(DisturbConfig, args, prefix="disturb_")),
+        )
 
     try:
         ignored = _walk(p, sub, ["draw", "--knowledge", "--out", "/tmp/x"], recorded, DRAW_SKIP)
@@ -231,10 +279,12 @@ def test_every_experiments_option_reaches_the_suite(monkeypatch):
     skip = {"help", "out", "address", "methods", "shapes", "demo_profiles", "backend"}
     ignored = _walk(p, sub, ["experiments", "--out", "/tmp/x"], recorded, skip)
     assert not ignored, f"accepted and ignored: {ignored}"
-    for words, key, want in ((["--methods", "guided"], "methods", ["guided"]),
-                             (["--shapes", "heart"], "shapes", ("heart",)),
-                             (["--demo-profiles", "online"], "profiles", ("online",)),
-                             (["--backend", "ray", "--address", "h:1"], "address", "h:1")):
+    for words, key, want in (
+        (["--methods", "guided"], "methods", ["guided"]),
+        (["--shapes", "heart"], "shapes", ("heart",)),
+        (["--demo-profiles", "online"], "profiles", ("online",)),
+        (["--backend", "ray", "--address", "h:1"], "address", "h:1"),
+    ):
         assert recorded(p.parse_args(["experiments", "--out", "/tmp/x", *words]))[key] == want
 
 
@@ -251,9 +301,19 @@ def test_draw_policy_refuses_task_options(tmp_path, capsys):
 
 
 DEPLOY_SKIP = {  # acted on by the command itself, each tested in test_robot_deploy
-    "help": "", "draw_dir": "", "policy": "", "closed_loop": "", "style": "", "host": "",
-    "dry_run": "", "yes": "the confirmation", "realtime": "libfranka's RealtimeConfig",
-    "out": "", "no_rerun": "", "no_progress": "", "ink_height": "the measured ink",
+    "help": "",
+    "draw_dir": "",
+    "policy": "",
+    "closed_loop": "",
+    "style": "",
+    "host": "",
+    "dry_run": "",
+    "yes": "the confirmation",
+    "realtime": "libfranka's RealtimeConfig",
+    "out": "",
+    "no_rerun": "",
+    "no_progress": "",
+    "ink_height": "the measured ink",
 }
 
 
@@ -262,17 +322,19 @@ def test_every_deploy_option_changes_its_configs():
     motion, IK and loop option reaches the configs the deploy runs with."""
     pytest.importorskip("mujoco")
     from kgrl.config import dataclass_from_args
-    from robot.commands.cli import register
     from robot.arm.execute import DeployConfig
-    from robot.online.loop import LoopConfig
+    from robot.commands.cli import register
     from robot.commands.options import draw_config_from_args
+    from robot.online.loop import LoopConfig
 
     p, sub = _parser("deploy", extra=[register])
 
     def recorded(args):
-        return (dataclasses.asdict(dataclass_from_args(DeployConfig, args)),
-                dataclasses.asdict(draw_config_from_args(args)),
-                dataclasses.asdict(dataclass_from_args(LoopConfig, args, prefix="loop_")))
+        return (
+            dataclasses.asdict(dataclass_from_args(DeployConfig, args)),
+            dataclasses.asdict(draw_config_from_args(args)),
+            dataclasses.asdict(dataclass_from_args(LoopConfig, args, prefix="loop_")),
+        )
 
     argv = ["deploy", "--policy", "/tmp/run", "--closed-loop", "--host", "127.0.0.1", "--dry-run"]
     ignored = _walk(p, sub, argv, recorded, DEPLOY_SKIP)

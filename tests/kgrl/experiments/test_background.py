@@ -12,6 +12,7 @@ def _writer(path):
     def fn(receive):
         path.write_text("before;")  # the part drawn while the parent still works
         path.write_text(path.read_text() + receive())
+
     return fn
 
 

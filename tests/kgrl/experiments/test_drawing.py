@@ -47,8 +47,9 @@ def test_resume_learns_only_the_unfinished_stroke(drawing_run, tmp_path, capsys)
     kept = os.stat(run / "00_wave" / "metrics.json").st_mtime_ns
     d = json.loads((run / "drawing.json").read_text())
     svg = drawing_run.parent / "two.svg"
-    rec = learn_drawing(run, read_drawing(svg), RunConfig.from_dict(d["config"]), svg, resume=True,
-                        log=lambda *a: None, progress=True)
+    rec = learn_drawing(
+        run, read_drawing(svg), RunConfig.from_dict(d["config"]), svg, resume=True, log=lambda *a: None, progress=True
+    )
     bar = capsys.readouterr().err.replace("\r", "\n").splitlines()
     assert any(line.startswith("strokes: 100%") and "1/1" in line for line in bar), bar  # the one left
     assert os.stat(run / "00_wave" / "metrics.json").st_mtime_ns == kept  # the finished one is kept
@@ -58,18 +59,20 @@ def test_resume_learns_only_the_unfinished_stroke(drawing_run, tmp_path, capsys)
     with pytest.raises(RunFolderError, match="already holds a drawing run"):
         learn_drawing(run, read_drawing(svg), RunConfig.from_dict(d["config"]), svg)
     with pytest.raises(RunFolderError, match=r"nothing to resume \(no drawing.json\)"):
-        learn_drawing(tmp_path / "never", read_drawing(svg), RunConfig.from_dict(d["config"]), svg,
-                      resume=True)
+        learn_drawing(tmp_path / "never", read_drawing(svg), RunConfig.from_dict(d["config"]), svg, resume=True)
     assert not (tmp_path / "never").exists()  # refused before anything is written
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--workers", "2"], "--workers: for the strokes of a --drawing"),
-    (["--drawing-margin", "10"], "--drawing-margin: for the strokes of a --drawing"),
-    (["--drawing", "flower", "--standard", "heart"], "--standard/--closed: a --drawing"),
-    (["--drawing", "nope.svg"], "no such file or folder, and not a shipped drawing"),
-    (["--drawing", "flower", "--address", "1.2.3.4:6379"], "--address: .* only with --backend ray"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--workers", "2"], "--workers: for the strokes of a --drawing"),
+        (["--drawing-margin", "10"], "--drawing-margin: for the strokes of a --drawing"),
+        (["--drawing", "flower", "--standard", "heart"], "--standard/--closed: a --drawing"),
+        (["--drawing", "nope.svg"], "no such file or folder, and not a shipped drawing"),
+        (["--drawing", "flower", "--address", "1.2.3.4:6379"], "--address: .* only with --backend ray"),
+    ],
+)
 def test_drawing_options_are_refused_where_they_do_nothing(tmp_path, capsys, argv, message):
     assert main(["train", "--out", str(tmp_path / "r"), *argv]) == 2
     assert __import__("re").search(message, capsys.readouterr().err)

@@ -14,14 +14,20 @@ def stat(v):
 
 def summary(**over):
     base = {
-        "guided": {"mean_return": 37000, "bc_coverage": 0.99, "bc_closed": 1.0, "env_steps": 2e7,
-                   "bc_start_return": 37300, "bc_mean_return": 36800, "wall_time_s": 40},
+        "guided": {
+            "mean_return": 37000,
+            "bc_coverage": 0.99,
+            "bc_closed": 1.0,
+            "env_steps": 2e7,
+            "bc_start_return": 37300,
+            "bc_mean_return": 36800,
+            "wall_time_s": 40,
+        },
         "naive": {"mean_return": 1200, "coverage": 0.03},
         "ddpg_guided": {"mean_return": 4500, "first_mean_return": 14100, "env_steps": 5100},
         "ddpg_naive": {"mean_return": 700, "coverage": 0.09, "env_steps": 10000},
         "knowledge": {"mean_return": 14900},
-        "cmaes": {"start_return": 36100, "coverage": 0.92, "closed": 0.67, "env_steps": 480000,
-                  "wall_time_s": 4},
+        "cmaes": {"start_return": 36100, "coverage": 0.92, "closed": 0.67, "env_steps": 480000, "wall_time_s": 4},
     }
     for path, v in over.items():
         m, k = path.split("__")
@@ -35,8 +41,7 @@ def curves(naive_sd=0.4, guided_sd=0.01):
     for m, level, sd in (("naive", 1200, naive_sd), ("guided", 37000, guided_sd)):
         for seed in range(3):
             c = level * (1 + sd * rng.standard_normal(100))
-            out.append({"method": m, "shape": "flower", "status": "ok", "seed": seed,
-                        "curve": c.tolist()})
+            out.append({"method": m, "shape": "flower", "status": "ok", "seed": seed, "curve": c.tolist()})
     return out
 
 
@@ -49,9 +54,11 @@ def test_paper_like_numbers_agree():
 
 
 def test_adversarial_numbers_disagree():
-    s = summary(guided__mean_return=10000,      # below knowledge only: not adapted
-                ddpg_guided__first_mean_return=3000,  # did not start near knowledge
-                ddpg_naive__mean_return=30000)  # naive DDPG did fine
+    s = summary(
+        guided__mean_return=10000,  # below knowledge only: not adapted
+        ddpg_guided__first_mean_return=3000,  # did not start near knowledge
+        ddpg_naive__mean_return=30000,
+    )  # naive DDPG did fine
     v = verdicts(claims(s, curves(naive_sd=0.001)))  # a flat naive curve: not unstable
     assert v == ["disagree"] * 4
 
@@ -108,15 +115,14 @@ def test_stroke_facts_and_shape_verdicts():
     assert stroke_facts(eight.points, True)["crossings"] == 1
     assert stroke_facts(circle.points, True)["crossings"] == 0
     zig = stroke_facts(standard("zigzag", TaskConfig()).points, False)
-    stat = lambda m, lo: {"mean": m, "sd": 0.0, "min": lo, "n": 3}  # noqa: E731
+    stat = lambda m, lo: {"mean": m, "sd": 0.0, "min": lo, "n": 3}
     assert zig["crossings"] == 0 and zig["sharpest_turn_deg"] > 90
     # a right-angle corner: the two legs' ±3 bands overlap within 3 / sin(45°) of the vertex
     corner = stroke_facts(np.array([[100.0, 100.0], [200.0, 100.0], [200.0, 200.0]]), False)
     assert corner["sharpest_turn_deg"] == pytest.approx(90.0)
     assert corner["tip_overlap"] == pytest.approx(3 * np.sqrt(2))
     assert stroke_facts(circle.points, True, halfwidth=1.0)["tip_overlap"] == pytest.approx(1.0, abs=1e-3)
-    tip = shape_verdict({"bc_coverage": stat(0.9, 0.9), "bc_closed": stat(0.0, 0.0)}, True,
-                        {**corner, "closed": True})
+    tip = shape_verdict({"bc_coverage": stat(0.9, 0.9), "bc_closed": stat(0.0, 0.0)}, True, {**corner, "closed": True})
     assert "turns up to 90° within 4 units: its legs' reward bands overlap within 4 units" in tip
     good = {"bc_coverage": stat(0.99, 0.98), "bc_closed": stat(1.0, 1.0)}
     assert shape_verdict(good, True, None) == "met"
@@ -127,9 +133,14 @@ def test_stroke_facts_and_shape_verdicts():
     assert shape_verdict(open_, True, None) == "not met (closed on 0% of seeds)"
     two_of_three = {"bc_coverage": stat(0.98, 0.975), "bc_closed": stat(2 / 3, 0.0)}
     assert shape_verdict(two_of_three, True, None) == "not met (closed on 67% of seeds)"
-    v = shape_verdict({"bc_coverage": stat(0.46, 0.45), "bc_closed": stat(0.0, 0.0)}, True,
-                      {**stroke_facts(eight.points, True), "closed": True})
+    v = shape_verdict(
+        {"bc_coverage": stat(0.46, 0.45), "bc_closed": stat(0.0, 0.0)},
+        True,
+        {**stroke_facts(eight.points, True), "closed": True},
+    )
     assert "crosses itself 1x: a position-only policy" in v  # most of it missed: the branch
-    rows = shape_table({"figure_eight": {"guided": one_seed_short}}, {"figure_eight": {"crossings": 1,
-                        "sharpest_turn_deg": 10.0, "closed": True}})
+    rows = shape_table(
+        {"figure_eight": {"guided": one_seed_short}},
+        {"figure_eight": {"crossings": 1, "sharpest_turn_deg": 10.0, "closed": True}},
+    )
     assert "not met (min coverage 0.950): crosses itself 1x |" in "\n".join(rows)  # a fact, no claim

@@ -11,16 +11,28 @@ from kgrl.io import load_npz
 from kgrl.learn.bc import BCConfig
 from kgrl.learn.sampled_rl import RLConfig
 from kgrl.task import DemoConfig
-from kgrl.task.stroke import StandardTrajectory
 from kgrl.task.evaluate import EvalConfig
+from kgrl.task.stroke import StandardTrajectory
 
 
 def tiny(method="guided", iterations=4, record_at=(2, 4), **kw):
-    return RunConfig(method=method, record_at=record_at, bc_styles=("fourier", "mlp"),
-                     rl=RLConfig(iterations=iterations, n_cone=3, n_local=2, max_steps=25, seed=1,
-                                 refinements=3,  # before iterations 1, 2, 3
-                                 state="position"),  # the mlp style clones the position state only
-                     bc=BCConfig(epochs=30, mlp_epochs=30), eval=EvalConfig(n_starts=60), **kw)
+    return RunConfig(
+        method=method,
+        record_at=record_at,
+        bc_styles=("fourier", "mlp"),
+        rl=RLConfig(
+            iterations=iterations,
+            n_cone=3,
+            n_local=2,
+            max_steps=25,
+            seed=1,
+            refinements=3,  # before iterations 1, 2, 3
+            state="position",
+        ),  # the mlp style clones the position state only
+        bc=BCConfig(epochs=30, mlp_epochs=30),
+        eval=EvalConfig(n_starts=60),
+        **kw,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -32,10 +44,22 @@ def guided_run(tmp_path_factory):
 @pytest.mark.slow
 def test_run_folder_contents(guided_run):
     out, m = guided_run
-    for f in ("config.json", "policy.npz", "bc_fourier.pt", "bc_mlp.pt", "metrics.json",
-              "fig7_trajectories.png", "fig8_bc.png", "fig9_reward_curve.png", "fig10_policy.png",
-              "records/iter_002.npz", "records/iter_004.npz", "knowledge/knowledge.npz", "bc_paths.npz",
-              "demos/demos.npz"):
+    for f in (
+        "config.json",
+        "policy.npz",
+        "bc_fourier.pt",
+        "bc_mlp.pt",
+        "metrics.json",
+        "fig7_trajectories.png",
+        "fig8_bc.png",
+        "fig9_reward_curve.png",
+        "fig10_policy.png",
+        "records/iter_002.npz",
+        "records/iter_004.npz",
+        "knowledge/knowledge.npz",
+        "bc_paths.npz",
+        "demos/demos.npz",
+    ):
         assert (out / f).exists(), f
     saved = json.loads((out / "metrics.json").read_text())
     for key in ("mean_return", "coverage", "closed"):
@@ -123,11 +147,13 @@ def test_state_is_one_atomic_file(guided_run):
 def test_pen_down_episodes_are_counted_and_saved(guided_run):
     out, m = guided_run
     cfg = EvalConfig(n_starts=60)
-    r = np.arange(-np.floor(cfg.start_radius / cfg.start_spacing),
-                  np.floor(cfg.start_radius / cfg.start_spacing) + 1) * cfg.start_spacing
+    r = (
+        np.arange(-np.floor(cfg.start_radius / cfg.start_spacing), np.floor(cfg.start_radius / cfg.start_spacing) + 1)
+        * cfg.start_spacing
+    )
     g = np.stack(np.meshgrid(r, r), -1).reshape(-1, 2)
     n_cand = int((np.hypot(g[:, 0], g[:, 1]) <= cfg.start_radius).sum())
-    steps = m["task"]["episode_steps"] if "episode_steps" in m["task"] else 200
+    steps = m["task"].get("episode_steps", 200)
     es = m["env_steps"]
     # the network's: a pen-down search per fit and its two drawings per round (kgrl.learn.repair)
     rounds = len(m["bc"]["fit"]["repair"]["rounds"])

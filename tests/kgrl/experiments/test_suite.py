@@ -6,7 +6,6 @@ import pytest
 from kgrl.errors import ConfigError
 from kgrl.experiments.suite import make_jobs, run_jobs, run_suite
 
-
 pytestmark = pytest.mark.slow  # the whole module: run by CI, not by the fast tier
 
 
@@ -23,11 +22,21 @@ def test_suite_reports_failures_and_keeps_the_rest(tmp_path, capsys):
     bad = tmp_path / "bad.csv"  # a valid stroke whose run fails: too long for the step budget
     ys = np.where(np.arange(40) % 2 == 0, 50.0, 450.0)
     bad.write_text("x,y\n" + "\n".join(f"{50 + 12.5 * i},{y}" for i, y in enumerate(ys)) + "\n")
-    res = run_suite(tmp_path / "out", seeds=[0], methods=["knowledge", "cmaes"], shapes=("", str(bad)),
-                    preset="smoke", workers=1, log=lambda *a: None, progress=True)
+    res = run_suite(
+        tmp_path / "out",
+        seeds=[0],
+        methods=["knowledge", "cmaes"],
+        shapes=("", str(bad)),
+        preset="smoke",
+        workers=1,
+        log=lambda *a: None,
+        progress=True,
+    )
     status = {(r["shape"], r["method"]): r["status"] for r in res["runs"]}
     bar = capsys.readouterr().err.replace("\r", "\n").splitlines()
-    assert any(line.startswith("runs: 100%") and "4/4" in line for line in bar), bar  # every run counted, failed ones too
+    assert any(line.startswith("runs: 100%") and "4/4" in line for line in bar), (
+        bar
+    )  # every run counted, failed ones too
     assert status[("flower", "knowledge")] == "ok" and status[("flower", "cmaes")] == "ok"
     assert status[("bad", "knowledge")] == "failed"
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
@@ -39,8 +48,9 @@ def test_suite_reports_failures_and_keeps_the_rest(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def local_results(tmp_path_factory):
     out = tmp_path_factory.mktemp("local")
-    return run_suite(out, seeds=[0], methods=["guided", "ddpg_guided", "cmaes"], preset="smoke",
-                     workers=2, log=lambda *a: None)
+    return run_suite(
+        out, seeds=[0], methods=["guided", "ddpg_guided", "cmaes"], preset="smoke", workers=2, log=lambda *a: None
+    )
 
 
 def _finals(res):
@@ -48,8 +58,9 @@ def _finals(res):
 
 
 def test_process_pool_equals_in_process(tmp_path, local_results):
-    serial = run_suite(tmp_path, seeds=[0], methods=["guided", "ddpg_guided", "cmaes"], preset="smoke",
-                       workers=1, log=lambda *a: None)
+    serial = run_suite(
+        tmp_path, seeds=[0], methods=["guided", "ddpg_guided", "cmaes"], preset="smoke", workers=1, log=lambda *a: None
+    )
     assert all(r["status"] == "ok" for r in local_results["runs"])
     assert _finals(serial) == _finals(local_results)
     report = (tmp_path / "report.md").read_text()
@@ -59,8 +70,15 @@ def test_process_pool_equals_in_process(tmp_path, local_results):
 def test_ray_backend_gives_identical_results(tmp_path, local_results):
     ray = pytest.importorskip("ray")
     try:
-        res = run_suite(tmp_path, seeds=[0], methods=["guided", "ddpg_guided", "cmaes"], preset="smoke",
-                        backend="ray", workers=2, log=lambda *a: None)
+        res = run_suite(
+            tmp_path,
+            seeds=[0],
+            methods=["guided", "ddpg_guided", "cmaes"],
+            preset="smoke",
+            backend="ray",
+            workers=2,
+            log=lambda *a: None,
+        )
     finally:
         ray.shutdown()
     assert _finals(res) == _finals(local_results)
@@ -81,9 +99,16 @@ def test_shape_sweep_over_names_and_profiles(tmp_path):
     assert {j["shape"] for j in first} >= {"heart", "heart-offline", "tick-offline"}
     with pytest.raises(ConfigError, match="unknown demonstration profile"):
         make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("sloppy",))
-    res = run_suite(tmp_path / "s", seeds=[0], methods=["guided", "knowledge"],
-                    shapes=("heart", "s_curve"), preset="smoke", workers=1, log=lambda *a: None,
-                    profiles=("online",))
+    res = run_suite(
+        tmp_path / "s",
+        seeds=[0],
+        methods=["guided", "knowledge"],
+        shapes=("heart", "s_curve"),
+        preset="smoke",
+        workers=1,
+        log=lambda *a: None,
+        profiles=("online",),
+    )
     assert set(res["summary"]) == {"heart-online", "s_curve-online"}
     frac = res["summary"]["heart-online"]["guided"]["bc_return_fraction"]["mean"]
     assert 0 < frac < 1.2
@@ -95,6 +120,7 @@ def test_shape_sweep_over_names_and_profiles(tmp_path):
     from kgrl.experiments.run import load_run_task
     from kgrl.io import load_npz
     from kgrl.task.evaluate import stroke_metrics
+
     run_dir = tmp_path / "s" / "heart-online" / "guided_s0"
     task, _ = load_run_task(run_dir)
     drawn = load_npz(run_dir / "bc_paths.npz")["fourier"]
@@ -124,8 +150,7 @@ def test_a_sweeps_rl_options_reach_every_run_and_bad_ones_stop_it_before_any_run
     from kgrl.experiments.suite import _run_config
 
     opts = {"state": "auto", "skip_delay": False, "iterations": 7}
-    first, second = make_jobs(tmp_path, ["guided", "ddpg_guided"], [0], ["heart"], "smoke",
-                              ("online", "paper"), opts)
+    first, second = make_jobs(tmp_path, ["guided", "ddpg_guided"], [0], ["heart"], "smoke", ("online", "paper"), opts)
     assert len(first) == 4 and len(second) == 2
     for j in first:
         cfg = _run_config(j)
@@ -136,9 +161,11 @@ def test_a_sweeps_rl_options_reach_every_run_and_bad_ones_stop_it_before_any_run
             assert cfg.rl.iterations != 7
     plain = _run_config(make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",))[0][0])
     assert (plain.rl.state, plain.rl.skip_delay, plain.rl.iterations) == ("position", True, 3)
-    for bad, msg in (({"skip_dlay": True}, r"unknown RLConfig field\(s\) \['skip_dlay'\]"),
-                     ({"skip_delay": "yes"}, "skip_delay must be true or false"),
-                     ({"seed": 3}, r"may not set \['seed'\]")):
+    for bad, msg in (
+        ({"skip_dlay": True}, r"unknown RLConfig field\(s\) \['skip_dlay'\]"),
+        ({"skip_delay": "yes"}, "skip_delay must be true or false"),
+        ({"seed": 3}, r"may not set \['seed'\]"),
+    ):
         with pytest.raises(ConfigError, match=msg):
             make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",), bad)
     # an option no method of the sweep reads is refused, not accepted and ignored
@@ -148,8 +175,9 @@ def test_a_sweeps_rl_options_reach_every_run_and_bad_ones_stop_it_before_any_run
         make_jobs(tmp_path, ["naive", "ddpg_naive"], [0], ["heart"], "smoke", ("online",), {"skip_delay": False})
     with pytest.raises(ConfigError, match="guided on heart-online: skip_delay is read by the phase state only"):
         make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",), {"skip_delay": False})
-    naive = make_jobs(tmp_path, ["naive", "guided"], [0], ["heart"], "smoke", ("online",),
-                      {"skip_delay": False, "state": "auto"})[0]
+    naive = make_jobs(
+        tmp_path, ["naive", "guided"], [0], ["heart"], "smoke", ("online",), {"skip_delay": False, "state": "auto"}
+    )[0]
     assert _run_config(naive[0]).rl.skip_delay is True and _run_config(naive[1]).rl.skip_delay is False
     assert not any(tmp_path.iterdir())  # nothing ran, nothing written
 
@@ -160,10 +188,18 @@ def test_bench_shapes_refuses_an_unknown_rl_option_by_name():
     from pathlib import Path
 
     script = Path(__file__).parents[3] / "scripts" / "bench_shapes.py"
-    r = subprocess.run([sys.executable, str(script), "--rl-skip-delay", "--rl-iterations", "many"],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, str(script), "--rl-skip-delay", "--rl-iterations", "many"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "--rl-iterations: invalid int value: 'many'" in r.stderr, r.stderr
-    r = subprocess.run([sys.executable, str(script), "--methods", "guided", "--shapes", "no_such_shape"],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, str(script), "--methods", "guided", "--shapes", "no_such_shape"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "error: --shapes no_such_shape: neither a suite shape" in r.stderr, r.stderr
     assert "Traceback" not in r.stderr

@@ -47,7 +47,7 @@ def test_compiled_dtw_is_the_numpy_reference_to_the_bit(rng, n, m):
 def test_dtw_of_time_warped_copy_is_small(rng):
     t = np.linspace(0, 1, 200)
     a = np.stack([np.cos(6 * t), np.sin(6 * t)], 1)
-    warp = t ** 1.5
+    warp = t**1.5
     b = np.stack([np.cos(6 * warp), np.sin(6 * warp)], 1)
     assert dtw(a, b)[0] < 0.1 * np.linalg.norm(a - b, axis=1).sum()
 
@@ -90,8 +90,28 @@ def test_a_demonstration_unlike_the_others_is_named(tmp_path, capsys):
     assert [i for i, _, _ in found] == [6] and found[0][1] > 3 * found[0][2]
     save_demos(demos + [odd], tmp_path / "d")
     (tmp_path / "d" / "demos.npz").unlink()  # read the CSV files
-    assert main(["train", "--demos", str(tmp_path / "d"), "--out", str(tmp_path / "r"),
-                 "--no-progress", "--rl-iterations", "1", "--rl-n-cone", "2", "--rl-n-local", "1",
-                 "--bc-epochs", "5", "--eval-n-starts", "10"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--demos",
+                str(tmp_path / "d"),
+                "--out",
+                str(tmp_path / "r"),
+                "--no-progress",
+                "--rl-iterations",
+                "1",
+                "--rl-n-cone",
+                "2",
+                "--rl-n-local",
+                "1",
+                "--bc-epochs",
+                "5",
+                "--eval-n-starts",
+                "10",
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err
     assert "demo_006.csv: unlike the other demonstrations" in err

@@ -30,7 +30,7 @@ def test_stages_respect_eq4(know):
     np.testing.assert_array_equal(st.t_start[1:], st.t_end[:-1] + 1)
     for a, b in zip(st.t_start, st.t_end):
         assert b - a <= cfg.t_thre
-        assert np.linalg.norm(m[a:b + 1] - m[a], axis=1).max() <= cfg.l_thre
+        assert np.linalg.norm(m[a : b + 1] - m[a], axis=1).max() <= cfg.l_thre
     np.testing.assert_array_equal(st.times, (st.t_start + st.t_end) // 2)
     assert st.cyclic and 20 <= st.n <= 45
 
@@ -57,8 +57,8 @@ def test_turn_back_ends_a_stage_at_the_turn_of_a_retraced_tip():
     line = np.stack([np.arange(30.0), np.zeros(30)], 1)
     for tb in (0.0, 2.0):
         np.testing.assert_array_equal(
-            segment_stages(line, line[None], l_thre=7.0, t_thre=100, cyclic=False,
-                           turn_back=tb).t_start, [0, 8, 16, 24])
+            segment_stages(line, line[None], l_thre=7.0, t_thre=100, cyclic=False, turn_back=tb).t_start, [0, 8, 16, 24]
+        )
     with pytest.raises(ConfigError, match="turn_back"):
         segment_stages(line, line[None], turn_back=-1.0)
     with pytest.raises(ConfigError, match="turn_back"):
@@ -95,7 +95,7 @@ def test_knowledge_policy_leads_around_the_flower(task, know, demos):
 
     for k in (know, extract_knowledge(demos, KnowledgeConfig(target="stage"))):
         rng = np.random.default_rng(0)
-        out = rollout(task, k.start[None], lambda p: 4.0 * unit(k.knowledge_action(p, rng)), 200)
+        out = rollout(task, k.start[None], lambda p, k=k, rng=rng: 4.0 * unit(k.knowledge_action(p, rng)), 200)
         path = out["paths"][0]
         ang = np.unwrap(np.arctan2(path[:, 1] - 250.0, path[:, 0] - 300.0))
         assert ang[-1] - ang[0] > 1.5 * np.pi  # most of a turn, counter-clockwise
@@ -151,15 +151,17 @@ def test_ahead_target_is_the_conditioned_mean_ahead_of_the_points_own_time(know)
         c = know.promp.condition(tp, know.points[j], cfg.sigma_y)
         np.testing.assert_allclose(row, c.mean([tau])[0] - know.points[j], atol=1e-8)
     # u is drawn in [ahead_min, ahead_max] per point: other seeds, other targets
-    assert not np.array_equal(know.knowledge_action(know.points[i], 0, know.point_stage[i]),
-                              know.knowledge_action(know.points[i], 1, know.point_stage[i]))
+    assert not np.array_equal(
+        know.knowledge_action(know.points[i], 0, know.point_stage[i]),
+        know.knowledge_action(know.points[i], 1, know.point_stage[i]),
+    )
 
 
 def _v_demos(rng, interior_deg=30.0):
     """Eight noisy copies of a V of ``interior_deg`` whose vertex is at (300, 400)."""
     half = np.radians(interior_deg / 2)
     t = np.linspace(0, 1, 200)[:, None]
-    leg = lambda sign: np.array([300.0, 400.0]) + t * [sign * np.sin(half) * 200, -np.cos(half) * 200]  # noqa: E731
+    leg = lambda sign: np.array([300.0, 400.0]) + t * [sign * np.sin(half) * 200, -np.cos(half) * 200]
     v = np.concatenate([leg(-1)[::-1], leg(1)[1:]])
     return [v + rng.normal(0, 0.3, v.shape) + rng.normal(0, 1.0, 2) for _ in range(8)]
 
@@ -236,12 +238,14 @@ def test_save_load_round_trip(tmp_path, know):
     know.save(tmp_path)
     k2 = Knowledge.load(tmp_path)
     np.testing.assert_array_equal(k2.points, know.points)
-    np.testing.assert_allclose(k2.knowledge_action(know.points, 1), know.knowledge_action(know.points, 1),
-                               rtol=1e-10)  # BLAS may sum in another order
+    np.testing.assert_allclose(
+        k2.knowledge_action(know.points, 1), know.knowledge_action(know.points, 1), rtol=1e-10
+    )  # BLAS may sum in another order
     with pytest.raises(RunFolderError, match="missing knowledge.npz"):
         Knowledge.load(tmp_path / "nope")
     # knowledge saved before the target rule existed keeps the paper's target
     import json
+
     meta = json.loads((tmp_path / "knowledge.json").read_text())
     del meta["config"]["target"], meta["config"]["ahead_min"], meta["config"]["ahead_max"]
     (tmp_path / "knowledge.json").write_text(json.dumps(meta))
@@ -252,8 +256,17 @@ class _Guarded:
     """A task whose reward map and standard trajectory cannot be read — only its rewards
     (``reward_ids``/``rewards``, what the batch core pays out) and its canvas."""
 
-    FORBIDDEN = {"standard", "reward_map", "line_cells", "coverage_points", "coverage_matrix",
-                 "start", "coverage_of", "cell_centers", "describe"}
+    FORBIDDEN = {
+        "standard",
+        "reward_map",
+        "line_cells",
+        "coverage_points",
+        "coverage_matrix",
+        "start",
+        "coverage_of",
+        "cell_centers",
+        "describe",
+    }
 
     def __init__(self, task):
         self._task = task

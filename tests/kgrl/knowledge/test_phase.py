@@ -89,11 +89,13 @@ def test_tracker_numpy_is_the_compiled_kernel(elle):
     np.testing.assert_allclose(w[k == phase], walked[k == phase] + np.linalg.norm(pos - prev, axis=1)[k == phase])
     assert (w[k != phase] == 0).all()
     for i in range(0, len(pos), 7):
-        kk, rr, ww = kernels.track(phase[i], walked[i], pos[i, 0], pos[i, 1], prev[i, 0], prev[i, 1],
-                                   pm.res, pm.nx, pm.ny, *pm.arrays())
+        kk, rr, ww = kernels.track(
+            phase[i], walked[i], pos[i, 0], pos[i, 1], prev[i, 0], prev[i, 1], pm.res, pm.nx, pm.ny, *pm.arrays()
+        )
         assert (kk, rr) == (k[i], row[i]) and ww == pytest.approx(w[i])
-        kk, rr, ww = kernels.track(phase[i], walked[i], pos[i, 0], pos[i, 1], pos[i, 0], pos[i, 1],
-                                   pm.res, pm.nx, pm.ny, *pm.arrays())
+        kk, rr, ww = kernels.track(
+            phase[i], walked[i], pos[i, 0], pos[i, 1], pos[i, 0], pos[i, 1], pm.res, pm.nx, pm.ny, *pm.arrays()
+        )
         assert (kk, rr) == (k0[i], row0[i]) and ww == pytest.approx(w0[i])
     assert kernels.PENALTY == ph.PENALTY
 
@@ -125,8 +127,9 @@ def test_round_a_closed_strokes_start_the_tracker_moves_on_but_never_steps_back(
     for p0 in (0, S - 1, 1):
         kn, rn = pm.track(np.full(len(pos), p0), pos)
         for i in range(len(pos)):
-            kk, rr, _ = kernels.track(p0, 0.0, pos[i, 0], pos[i, 1], pos[i, 0], pos[i, 1],
-                                      pm.res, pm.nx, pm.ny, *pm.arrays())
+            kk, rr, _ = kernels.track(
+                p0, 0.0, pos[i, 0], pos[i, 1], pos[i, 0], pos[i, 1], pm.res, pm.nx, pm.ny, *pm.arrays()
+            )
             assert (kk, rr) == (kn[i], rn[i])
 
 
@@ -157,7 +160,9 @@ def test_the_tracker_moves_past_a_stage_only_after_drawing_its_share_of_it():
     k, _, _ = _hairpin(0.0).track(np.array([0]), pen, before, np.array([0.0]))
     assert k[0] == 1  # no travel rule
     # a tracker started on the down-leg counts how far into the stage its position is
-    assert pm.walked_at(np.array([0, 0]), np.array([[100.0, 290.0], [100.0, 220.0]])) == pytest.approx([10, 80], abs=2.5)
+    assert pm.walked_at(np.array([0, 0]), np.array([[100.0, 290.0], [100.0, 220.0]])) == pytest.approx(
+        [10, 80], abs=2.5
+    )
     # a pen displaced where its stage has no entry takes the nearest at once (recovery)
     k, _, _ = pm.track(np.array([0]), np.array([[124.0, 250.0]]), np.array([[124.0, 254.0]]), np.array([0.0]))
     assert k[0] == 1
@@ -171,8 +176,7 @@ def _stem(turn_back, ahead):
     from kgrl.knowledge.stages import segment_stages
 
     y = np.linspace(300, 200, 41)
-    mean = np.vstack([np.column_stack([np.full(41, 100.0), y]),
-                      np.column_stack([np.full(40, 101.0), y[::-1][1:]])])
+    mean = np.vstack([np.column_stack([np.full(41, 100.0), y]), np.column_stack([np.full(40, 101.0), y[::-1][1:]])])
     st = segment_stages(mean, mean[None], l_thre=20.0, t_thre=100, cyclic=False, turn_back=turn_back)
     know = SimpleNamespace(stages=st, stage_of=lambda c: np.zeros(len(c), dtype=np.int64))
     return st, ph.build_phase_map(know, 300, 400, radius=15, ahead=ahead)
@@ -184,13 +188,17 @@ def test_a_retraced_tip_is_two_stages_and_the_tracker_goes_in_before_it_comes_ou
     and at the same place it has one phase going down and another coming up. Red if the turn-back rule
     is off (the bottom stage holds both legs, one phase for both) or the tracker may skip the
     way in (ahead 2 jumps from the stage before it to the way out, 1 unit away)."""
-    pen = np.vstack([np.column_stack([np.full(26, 100.6), np.linspace(300, 200, 26)]),
-                     np.column_stack([np.full(25, 100.6), np.linspace(204, 300, 25)])])
+    pen = np.vstack(
+        [
+            np.column_stack([np.full(26, 100.6), np.linspace(300, 200, 26)]),
+            np.column_stack([np.full(25, 100.6), np.linspace(204, 300, 25)]),
+        ]
+    )
 
     def phases(pm):  # pen[1:]'s phases, starting at the stem's top with phase 0
         k, w, out = np.array([0]), np.zeros(1), []
         for t in range(1, len(pen)):
-            k, _, w = pm.track(k, pen[t:t + 1], pen[t - 1:t], w)
+            k, _, w = pm.track(k, pen[t : t + 1], pen[t - 1 : t], w)
             out.append(int(k[0]))
         return np.array(out)
 
@@ -207,7 +215,7 @@ def test_a_retraced_tip_is_two_stages_and_the_tracker_goes_in_before_it_comes_ou
     seen0 = phases(pm0)
     assert seen0[down] == seen0[up]
     seen2 = phases(_stem(2.0, 2)[1])
-    assert 4 not in seen2[:np.argmax(seen2 == 5)]  # the old window skipped the way in
+    assert 4 not in seen2[: np.argmax(seen2 == 5)]  # the old window skipped the way in
 
 
 def test_the_heading_keeps_the_pass_the_pen_draws_where_the_other_pass_is_nearer():
@@ -329,8 +337,7 @@ def test_phase_state_options_are_checked():
     with pytest.raises(ConfigError, match="phase_radius"):
         RLConfig(phase_radius=0)
     # an option of the phase state given to the position state is refused, not ignored
-    for field, value in (("phase_radius", 30.0), ("phase_heading", 20.0), ("history", True),
-                         ("phase_ahead", 3)):
+    for field, value in (("phase_radius", 30.0), ("phase_heading", 20.0), ("history", True), ("phase_ahead", 3)):
         with pytest.raises(ConfigError, match=f"{field} is read by the phase state only"):
             RLConfig(state="position", **{field: value})
         RLConfig(state="phase", **{field: value})
@@ -354,11 +361,15 @@ def test_phase_options_without_the_phase_state_are_refused_by_name(tmp_path, cap
     f = tmp_path / "c.toml"
     f.write_text("[rl]\nstate = 'position'\nhistory = true\n")
     pos = ["--rl-state", "position"]
-    for args, said in ((pos + ["--rl-phase-heading", "20"], "--rl-phase-heading is read by the phase state only"),
-                       (pos + ["--bc-n-anchor", "8"], "--bc-n-anchor is read by the phase state's network only"),
-                       (["--config", str(f)], f"{f}:rl: history is read by the phase state only"),
-                       (["--rl-state", "phase", "--rl-auto-distance", "5"],
-                        "--rl-auto-distance is read by the 'auto' state's rule only")):
+    for args, said in (
+        (pos + ["--rl-phase-heading", "20"], "--rl-phase-heading is read by the phase state only"),
+        (pos + ["--bc-n-anchor", "8"], "--bc-n-anchor is read by the phase state's network only"),
+        (["--config", str(f)], f"{f}:rl: history is read by the phase state only"),
+        (
+            ["--rl-state", "phase", "--rl-auto-distance", "5"],
+            "--rl-auto-distance is read by the 'auto' state's rule only",
+        ),
+    ):
         assert main(["train", *args, "--quick", "--out", str(tmp_path / "run"), "--no-progress"]) == 2
         assert said in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
@@ -390,9 +401,13 @@ def test_the_auto_state_takes_the_phase_where_the_stroke_comes_back_or_turns_sha
     assert RLConfig(state="position").resolved(know).state == "position"  # a given state stays
     assert RLConfig(auto_distance=0.01).resolved(know).state == "position"  # the rule's threshold
     tc = TaskConfig()
-    for name, state, at12 in (("circle", "position", "position"), ("s_curve", "position", "position"),
-                              ("tick", "phase", "position"), ("zigzag", "phase", "position"),
-                              ("star", "phase", "phase")):  # smooth, open, corners of ~60°, tips of 36°
+    for name, state, at12 in (
+        ("circle", "position", "position"),
+        ("s_curve", "position", "position"),
+        ("tick", "phase", "position"),
+        ("zigzag", "phase", "position"),
+        ("star", "phase", "phase"),
+    ):  # smooth, open, corners of ~60°, tips of 36°
         demos = generate_demos(standard(name, tc), DemoConfig(profile="online", n_demos=6), tc)
         k = extract_knowledge(demos)
         assert RLConfig().resolved(k).state == state, name
@@ -409,8 +424,9 @@ def test_each_state_discounts_by_its_own_gamma1(elle):
     assert (RLConfig(state="position").discount, RLConfig(state="phase").discount) == (0.97, 0.9)
     assert RLConfig().resolved(know).discount == 0.9  # 'auto' takes the phase for elle (a loop)
     # eq. 10 as written (skip_delay off): the delay is τ itself
-    rl = SampledRL(task, know, RLConfig(state="phase", iterations=2, refinements=0, curriculum_iters=0,
-                                        skip_delay=False))
+    rl = SampledRL(
+        task, know, RLConfig(state="phase", iterations=2, refinements=0, curriculum_iters=0, skip_delay=False)
+    )
     i = int(np.argmin(np.linalg.norm(rl.points - know.start, axis=1)))
     a = rl.a[i][None, None]
     rl.Q[:] = 0.0
@@ -418,7 +434,7 @@ def test_each_state_discounts_by_its_own_gamma1(elle):
     assert ro["success"][0, 0]
     rl.Q[:] = 1000.0
     G = rl.rollouts(np.array([i]), a)["G"][0, 0]
-    assert G == pytest.approx(ro["G"][0, 0] + 0.9 * 0.9 ** int(ro["tau"][0, 0]) * 1000.0)
+    assert pytest.approx(ro["G"][0, 0] + 0.9 * 0.9 ** int(ro["tau"][0, 0]) * 1000.0) == G
     with pytest.raises(ConfigError, match="gamma1 is read by the position state and, with tip_gamma1"):
         RLConfig(state="phase", tip_gamma1=False, gamma1=0.95)
     RLConfig(state="phase", gamma1=0.95)  # read on a stroke that does not cross itself
@@ -456,11 +472,11 @@ def test_a_rollout_that_cuts_across_the_stroke_delays_the_rest_as_if_it_had_draw
     assert np.array_equal(a["tau"], b["tau"]) and np.array_equal(a["hit"], b["hit"])
     delay = rl._delay(ia, first.shape[1], a["tau"].ravel(), a["hit"].ravel()).reshape(a["tau"].shape)
     ok = a["success"]
-    np.testing.assert_allclose(a["G"] - b["G"], np.where(ok, 0.9 * 1000.0 * (0.9 ** delay - 0.9 ** a["tau"]), 0.0),
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        a["G"] - b["G"], np.where(ok, 0.9 * 1000.0 * (0.9**delay - 0.9 ** a["tau"]), 0.0), atol=1e-6
+    )
     assert (a["G"] <= b["G"] + 1e-9).all() and (delay[ok] > a["tau"][ok]).any()
-    assert np.array_equal(plain._delay(ia, first.shape[1], a["tau"].ravel(), a["hit"].ravel()),
-                          a["tau"].ravel())
+    assert np.array_equal(plain._delay(ia, first.shape[1], a["tau"].ravel(), a["hit"].ravel()), a["tau"].ravel())
     with pytest.raises(ConfigError, match="skip_delay is read by the phase state only"):
         RLConfig(state="position", skip_delay=False)
 
@@ -529,8 +545,12 @@ def test_a_state_whose_every_exploration_is_punished_takes_its_knowledge_action_
 
     def earned_nothing(ia, first):
         ro = real(ia, first)
-        return {**ro, "G": np.zeros_like(ro["G"]), "success": np.ones_like(ro["success"]),
-                "punished": np.zeros_like(ro["punished"])}
+        return {
+            **ro,
+            "G": np.zeros_like(ro["G"]),
+            "success": np.ones_like(ro["success"]),
+            "punished": np.zeros_like(ro["punished"]),
+        }
 
     zero.rollouts = earned_nothing
     assert zero.step()["rescued"] == 0
@@ -567,11 +587,14 @@ def test_the_phase_state_learns_a_tip_with_the_longer_horizon_and_a_loop_with_it
     assert state_message(RLConfig(auto_distance=0.0).state_choice(star)) == (
         "state 'phase' (auto; the demonstrations' mean comes back within "
         f"{RLConfig().state_choice(star)['closest_return']:.1f} units of itself; "
-        "γ1 0.97: it does not cross itself (below 3))")
+        "γ1 0.97: it does not cross itself (below 3))"
+    )
     assert state_message(RLConfig().state_choice(star)).endswith(
-        "the phase below 24; γ1 0.97: it does not cross itself (below 3))")
+        "the phase below 24; γ1 0.97: it does not cross itself (below 3))"
+    )
     assert state_message(RLConfig(method="naive").state_choice(star)) == (
-        "state 'position' (auto: the naive learner has no stages; γ1 0.97)")
+        "state 'position' (auto: the naive learner has no stages; γ1 0.97)"
+    )
     assert "γ1 0.9: it crosses itself" in state_message(RLConfig(state="phase").state_choice(know))
     assert state_message(RLConfig(state="position").state_choice(star)) == "state 'position' (γ1 0.97)"
     assert state_message(RLConfig(state="phase", tip_gamma1=False).state_choice(star)) == "state 'phase' (γ1 0.9)"
@@ -652,7 +675,8 @@ def test_an_iteration_draws_the_policy_once_for_refinement_and_history_and_count
     cfg = RLConfig(state="phase", history=True, iterations=4, refinements=1, n_cone=2, n_local=1)
     assert cfg.refine_at == {2}
     rl = SampledRL(task, know, cfg)
-    rl.step(); rl.step()
+    rl.step()
+    rl.step()
     drawn, explored = [], []
     real_rollout, real_rollouts = srl.rollout, rl.rollouts
 

@@ -48,10 +48,10 @@ def test_variance_and_samples_match_the_demos(demos):
 
 def test_condition_passes_through_via_point(demos):
     pm = ProMP.fit(demos, n_basis=20)
-    y = pm.mean([60])[0] + 2 * np.sqrt(pm.var([60])[0] - pm.sigma_y ** 2)  # a 2-sigma via-point
+    y = pm.mean([60])[0] + 2 * np.sqrt(pm.var([60])[0] - pm.sigma_y**2)  # a 2-sigma via-point
     for sigma in (0.001, 0.01):
         c = pm.condition(60, y, sigma_obs=sigma)
-        m, v = c.mean([60])[0], c.var([60])[0] - pm.sigma_y ** 2
+        m, v = c.mean([60])[0], c.var([60])[0] - pm.sigma_y**2
         assert np.all(np.abs(m - y) <= 3 * sigma + 1e-9)
         assert np.all(v < pm.var([60])[0])  # conditioning shrinks the variance
         assert np.isclose(c.mu_w, pm.mu_w).all() is np.False_  # a new object, this one untouched

@@ -15,7 +15,7 @@ from kgrl.task.stroke import StandardTrajectory
 
 
 def test_derived_t_thre_on_known_spacings():
-    line = lambda step: np.stack([np.arange(400) * step, np.zeros(400)], 1)  # noqa: E731
+    line = lambda step: np.stack([np.arange(400) * step, np.zeros(400)], 1)
     assert derived_t_thre(line(1.4), 20.0) == 20  # paper flower's sampling: the paper's 20
     assert derived_t_thre(line(0.5), 20.0) == 48  # ceil(1.2 * 20 / 0.5)
     assert derived_t_thre(line(0.44), 20.0) == 55
@@ -25,8 +25,7 @@ def test_derived_t_thre_on_known_spacings():
 
 def test_derived_t_thre_gives_the_tick_length_cut_stages_and_the_flower_the_papers():
     derived = KnowledgeConfig(t_thre=0)
-    flower = extract_knowledge(generate_demos(StandardTrajectory.flower(), DemoConfig(seed=0)),
-                               derived)
+    flower = extract_knowledge(generate_demos(StandardTrajectory.flower(), DemoConfig(seed=0)), derived)
     assert flower.config.t_thre == 20
     tick = extract_knowledge(generate_demos(standard("tick"), DemoConfig(seed=0)), derived)
     assert tick.config.t_thre > 40
@@ -65,9 +64,8 @@ def test_drawing_start_finds_where_an_open_stroke_begins():
     """Demonstrations that begin 16 units into a straight stroke: the pen goes down at the
     stroke's first point, and the drawing covers it from there."""
     xs = np.linspace(150, 450, 301)
-    task = Task(TaskConfig(), StandardTrajectory(np.stack([xs, np.full_like(xs, 250.0)], 1),
-                                                 closed=False, name="line"))
-    along = lambda p: np.tile([4.0, 0.0], (len(p), 1))  # noqa: E731
+    task = Task(TaskConfig(), StandardTrajectory(np.stack([xs, np.full_like(xs, 250.0)], 1), closed=False, name="line"))
+    along = lambda p: np.tile([4.0, 0.0], (len(p), 1))
     demos_start = np.array([166.0, 253.0])
     paper_cfg = EvalConfig(n_starts=10, steps=100, start_radius=0)
     assert np.array_equal(drawing_start(task, along, demos_start, paper_cfg), demos_start)
@@ -94,8 +92,7 @@ def test_the_papers_flower_setting_is_unchanged():
     3 iterations)."""
     task = Task()
     demos = generate_demos(task.standard, DemoConfig(seed=0))
-    know = extract_knowledge(demos, KnowledgeConfig(target="stage", basis_spacing=0.0),
-                             sampling=SamplingConfig(band=0))
+    know = extract_knowledge(demos, KnowledgeConfig(target="stage", basis_spacing=0.0), sampling=SamplingConfig(band=0))
     assert (len(know.points), know.stages.n, know.config.t_thre) == (751, 31, 20)
     assert float(know.points.sum()) == 414650.0
     rl = SampledRL(task, know, RLConfig(iterations=3, seed=0, refinements=0, gamma1=0.9, state="position"))
@@ -117,12 +114,26 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
     p = make_parser(extra=[])
     out = str(tmp_path / "r")
     cfg = config_for(p.parse_args(["train", "--preset", "paper", "--out", out]), out, False)
-    assert (cfg.sampling.band, cfg.rl.refinements, cfg.eval.start_radius, cfg.rl.state,
-            cfg.register.enabled, cfg.knowledge.target, cfg.knowledge.basis_spacing, cfg.rl.gamma1,
-            cfg.bc.repair_rounds, cfg.bc.epochs) == (0.0, 0, 0.0, "position", False, "stage", 0.0, 0.9, 0, 600)
+    assert (
+        cfg.sampling.band,
+        cfg.rl.refinements,
+        cfg.eval.start_radius,
+        cfg.rl.state,
+        cfg.register.enabled,
+        cfg.knowledge.target,
+        cfg.knowledge.basis_spacing,
+        cfg.rl.gamma1,
+        cfg.bc.repair_rounds,
+        cfg.bc.epochs,
+    ) == (0.0, 0, 0.0, "position", False, "stage", 0.0, 0.9, 0, 600)
     suite = _run_config({"method": "guided", "seed": 0, "preset": "paper", "demo_profile": "paper"})
-    assert ((suite.sampling, suite.rl, suite.eval, suite.register, suite.knowledge)
-            == (cfg.sampling, cfg.rl, cfg.eval, cfg.register, cfg.knowledge))
+    assert (suite.sampling, suite.rl, suite.eval, suite.register, suite.knowledge) == (
+        cfg.sampling,
+        cfg.rl,
+        cfg.eval,
+        cfg.register,
+        cfg.knowledge,
+    )
     assert suite.bc.epochs == 600
     default = config_for(p.parse_args(["train", "--out", out]), out, False)
     assert default.sampling.band > 0 and default.rl.refinements > 0 and default.eval.start_radius > 0
@@ -132,16 +143,23 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
     sized = config_for(p.parse_args(["train", "--preset", "paper", "--bc-epochs", "50", "--out", out]), out, False)
     assert sized.bc.epochs == 50 and sized.rl.gamma1 == 0.9
     # an option the preset sets is refused, not overwritten unread
-    for words, opt in ((["--rl-state", "phase"], "--rl-state"), (["--k-target", "ahead"], "--k-target"),
-                       (["--s-band", "10"], "--s-band"), (["--reg-enabled"], "--reg-enabled"),
-                       (["--k-ahead-max", "20"], "--k-ahead-max"), (["--rl-gamma1", "0.95"], "--rl-gamma1"),
-                       (["--k-basis-spacing", "15"], "--k-basis-spacing"),
-                       (["--bc-repair-rounds", "2"], "--bc-repair-rounds")):
+    for words, opt in (
+        (["--rl-state", "phase"], "--rl-state"),
+        (["--k-target", "ahead"], "--k-target"),
+        (["--s-band", "10"], "--s-band"),
+        (["--reg-enabled"], "--reg-enabled"),
+        (["--k-ahead-max", "20"], "--k-ahead-max"),
+        (["--rl-gamma1", "0.95"], "--rl-gamma1"),
+        (["--k-basis-spacing", "15"], "--k-basis-spacing"),
+        (["--bc-repair-rounds", "2"], "--bc-repair-rounds"),
+    ):
         with pytest.raises(ConfigError, match=f"^{opt} with --preset paper"):
             config_for(p.parse_args(["train", "--preset", "paper", *words, "--out", out]), out, False)
     # an option of the refits, which the paper's single fit does not read, is refused by name
-    for words, opt in ((["--bc-repair-gap", "10"], "--bc-repair-gap"),
-                       (["--bc-repair-follow", "0.9"], "--bc-repair-follow")):
+    for words, opt in (
+        (["--bc-repair-gap", "10"], "--bc-repair-gap"),
+        (["--bc-repair-follow", "0.9"], "--bc-repair-follow"),
+    ):
         with pytest.raises(ConfigError, match=f"^{opt} with --preset paper: the paper's behaviour cloning fits once"):
             config_for(p.parse_args(["train", "--preset", "paper", *words, "--out", out]), out, False)
 
@@ -149,7 +167,7 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
 def test_basis_count_scales_with_the_demonstrations_length():
     from kgrl.knowledge.extract import basis_count
 
-    line = lambda length: np.stack([np.linspace(0, length, 300), np.zeros(300)], 1)[None]  # noqa: E731
+    line = lambda length: np.stack([np.linspace(0, length, 300), np.zeros(300)], 1)[None]
     assert basis_count(line(600.0), 40, 15.0) == 40  # the flower's length: the floor
     assert basis_count(line(2000.0), 40, 15.0) == 134  # ceil(2000 / 15)
     assert basis_count(line(2000.0), 40, 50.0) == 40

@@ -28,8 +28,7 @@ def field(task):
 @pytest.mark.slow
 def test_clone_fits_a_smooth_field(task, field, style):
     pts, a, reader = field
-    net, stats = train_bc(pts, a, reader, BCConfig(style=style, epochs=300, mlp_epochs=300, augment=1),
-                          task.config)
+    net, stats = train_bc(pts, a, reader, BCConfig(style=style, epochs=300, mlp_epochs=300, augment=1), task.config)
     assert stats["mean_angle_error_deg"] < 20 and stats["params"] > 0
     out = predict(net, pts, task.config)
     assert out.shape == pts.shape and np.abs(out).max() <= 4.0
@@ -54,7 +53,7 @@ def test_a_pen_draws_the_same_path_alone_and_among_others(task, field):
     net = make_network(BCConfig(style="fourier"), task.config)
     rng = np.random.default_rng(1)
     x = rng.uniform([0, 0], [600, 500], (301, 2))
-    alone = np.vstack([predict(net, x[i:i + 1], task.config) for i in range(0, 301, 30)])
+    alone = np.vstack([predict(net, x[i : i + 1], task.config) for i in range(0, 301, 30)])
     np.testing.assert_allclose(alone, predict(net, x, task.config)[::30], rtol=0, atol=1e-12)
     policy = as_policy(net, task.config, 4.0)
     one = rollout(task, x[:1], policy, 150)["paths"][0]
@@ -97,14 +96,13 @@ def test_the_fit_layout_of_the_phase_features_gives_the_same_head_to_the_bit(tas
     for the fit; the head on the split and on the whole features agree to the bit, values
     and gradients (a wrong slice or a swapped pair turns this red)."""
     net = make_network(BCConfig(style="fourier"), task.config, phase=True)
-    x = torch.as_tensor(np.random.default_rng(3).uniform([0, 0, 0], [600, 500, 1], (500, 3)),
-                        dtype=torch.float32)
+    x = torch.as_tensor(np.random.default_rng(3).uniform([0, 0, 0], [600, 500, 1], (500, 3)), dtype=torch.float32)
     with torch.no_grad():
         F = net.features(x)
     outs = []
     for f in (F, net.for_fit(F)):
         y = net.head(f)
-        outs.append((y, torch.autograd.grad((y ** 2).sum(), list(net.parameters()))))
+        outs.append((y, torch.autograd.grad((y**2).sum(), list(net.parameters()))))
     assert torch.equal(outs[0][0], outs[1][0])
     assert all(torch.equal(a, b) for a, b in zip(outs[0][1], outs[1][1]))
     plain = make_network(BCConfig(style="fourier"), task.config)
@@ -136,8 +134,13 @@ def test_the_fit_runs_the_steps_its_config_gives(task, field, monkeypatch):
     seen = []
     real = bc._fit_lbfgs
     monkeypatch.setattr(bc, "_fit_lbfgs", lambda params, obj, n, tuner: seen.append(n) or real(params, obj, n, tuner))
-    for style, opt, iters, want in [("mlp", "lbfgs", None, 4), ("fourier", "lbfgs", None, 3),
-                                    ("mlp", "adam", None, 3), ("mlp", "lbfgs", 2, 2), ("fourier", "adam", 5, 5)]:
+    for style, opt, iters, want in [
+        ("mlp", "lbfgs", None, 4),
+        ("fourier", "lbfgs", None, 3),
+        ("mlp", "adam", None, 3),
+        ("mlp", "lbfgs", 2, 2),
+        ("fourier", "adam", 5, 5),
+    ]:
         cfg = BCConfig(style=style, optimizer=opt, epochs=3, mlp_epochs=4, augment=0)
         _, stats = train_bc(pts, a, reader, cfg, task.config, iterations=iters)
         assert stats["iterations"] == want

@@ -27,8 +27,13 @@ def know(task):
 @pytest.fixture(scope="module")
 def bc_net(task, know):
     a = 4.0 * unit(know.knowledge_action(know.points, 0))
-    net, _ = train_bc(know.points, a, PolicyReader(know.points, task.config),
-                      BCConfig(style="mlp", epochs=50, mlp_epochs=50), task.config)
+    net, _ = train_bc(
+        know.points,
+        a,
+        PolicyReader(know.points, task.config),
+        BCConfig(style="mlp", epochs=50, mlp_epochs=50),
+        task.config,
+    )
     return net
 
 
@@ -36,8 +41,7 @@ def test_initial_actor_reproduces_the_bc_network(task, bc_net, rng):
     model = make_ddpg(scaled_env(task), DDPGConfig(mode="guided"))
     load_bc_into_actor(model, bc_net)
     x = rng.uniform([0, 0], [600, 500], (500, 2))
-    np.testing.assert_allclose(actor_policy(model, task.config)(x), predict(bc_net, x, task.config),
-                               atol=1e-5)
+    np.testing.assert_allclose(actor_policy(model, task.config)(x), predict(bc_net, x, task.config), atol=1e-5)
     for p, q in zip(model.actor.parameters(), model.actor_target.parameters()):
         assert torch.equal(p, q)
 
@@ -89,14 +93,13 @@ def test_guided_run_counts_only_the_steps_after_warmup(task, know, bc_net):
     assert _same(w0, _params(bc_net))  # the BC network itself is untouched
     from kgrl.task.evaluate import evaluate_policy
 
-    bc_eval = evaluate_policy(task, lambda p: predict(bc_net, p, task.config), know.start,
-                              EvalConfig(n_starts=30))
+    bc_eval = evaluate_policy(task, lambda p: predict(bc_net, p, task.config), know.start, EvalConfig(n_starts=30))
     assert r["initial"]["mean_return"] == pytest.approx(bc_eval["mean_return"], rel=1e-6)
 
 
 def test_guided_exploration_is_projected_into_the_knowledge_cone(task, know, rng):
     """SB3's noisy action, at the pen's current position, lands in the cone around a_know."""
-    a_know = lambda pos: unit(know.knowledge_action(pos, 0))  # noqa: E731
+    a_know = lambda pos: unit(know.knowledge_action(pos, 0))
     cfg = DDPGConfig(mode="guided", noise_sigma=1.0)
     model = make_ddpg(scaled_env(task), cfg, cone_fn=a_know)
     cone = ConeConfig()
@@ -152,10 +155,9 @@ def test_naive_run_learns_from_its_own_experience(task, know, tmp_path, monkeypa
 
 def test_guided_exploration_uses_the_runs_cone(task, know, rng):
     """A narrower cone (the run's ConeConfig) is the one the exploration is projected into."""
-    a_know = lambda pos: unit(know.knowledge_action(pos, 0))  # noqa: E731
+    a_know = lambda pos: unit(know.knowledge_action(pos, 0))
     narrow = ConeConfig(theta_guide=0.2, abs_min=3.5, abs_max=3.8)
-    model = make_ddpg(scaled_env(task), DDPGConfig(mode="guided", noise_sigma=1.0), cone_fn=a_know,
-                      cone=narrow)
+    model = make_ddpg(scaled_env(task), DDPGConfig(mode="guided", noise_sigma=1.0), cone_fn=a_know, cone=narrow)
     worst = 0.0
     for _ in range(50):
         pos = rng.uniform([20, 20], [580, 480], (1, 2))

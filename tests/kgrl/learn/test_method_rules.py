@@ -16,8 +16,9 @@ def know(task):
 
 
 def small(**kw):
-    return RLConfig(**{"iterations": 5, "n_cone": 8, "n_local": 3, "max_steps": 30,
-                       "refinements": 0, "curriculum_iters": 0, **kw})
+    return RLConfig(
+        **{"iterations": 5, "n_cone": 8, "n_local": 3, "max_steps": 30, "refinements": 0, "curriculum_iters": 0, **kw}
+    )
 
 
 def _angle(u, v):
@@ -31,7 +32,7 @@ def test_cones_open_around_the_knowledge_action_not_the_current_one(task, know):
     rl.a = 4.0 * unit(rotate(rl.a_know, np.pi * 0.75))  # current actions far from a_know
     ia = np.arange(0, len(rl.points), 5)
     first, _ = rl.candidates(ia)
-    cone = first[:, 1:1 + rl.cfg.n_cone]
+    cone = first[:, 1 : 1 + rl.cfg.n_cone]
     to_know = _angle(cone, rl.a_know[ia][:, None])
     assert to_know.max() <= rl.cone.theta_guide / 2 + 1e-9
     assert _angle(cone, rl.a[ia][:, None]).min() > np.pi / 3
@@ -50,7 +51,7 @@ def test_bootstrap_reads_the_q_of_the_state_reached(task, know):
     G = rl.rollouts(np.array([i]), a)["G"][0, 0]
     rl.Q[:] = 0.0
     G0 = rl.rollouts(np.array([i]), a)["G"][0, 0]
-    assert G == pytest.approx(G0 + rl.cfg.gamma2 * rl.cfg.discount ** tau * 1000.0)
+    assert pytest.approx(G0 + rl.cfg.gamma2 * rl.cfg.discount**tau * 1000.0) == G
     assert rl.cfg.discount != rl.cfg.gamma2  # so a swap of the two would show
 
 
@@ -64,7 +65,7 @@ def test_library_entry_value_blends_towards_what_its_exploration_earned(task, kn
     rl.lib_a[i, 0], rl.lib_v[i, 0] = [4.0, 0.0], 100.0
     R = 1 + rl.cfg.n_cone + rl.cfg.n_local
     first = np.zeros((1, R, 2))
-    first[0, -rl.cfg.n_local:] = [0.0, 4.0]
+    first[0, -rl.cfg.n_local :] = [0.0, 4.0]
     G = np.full((1, R), -1000.0)  # punished: nothing new enters the library
     G[0, -rl.cfg.n_local] = 300.0  # the one exploration of entry 0 earned 300
     parent = np.full((1, rl.cfg.n_local), -1)
@@ -83,7 +84,7 @@ def test_local_explorations_perturb_the_librarys_best_entries(task, know):
     best = 4.0 * unit(rotate(rl.a[ia], np.pi / 2))  # the library's best: a quarter turn away
     rl.lib_a[ia, 0], rl.lib_v[ia, 0] = best, 10.0
     first, parent = rl.candidates(ia)
-    local = first[:, -rl.cfg.n_local:]
+    local = first[:, -rl.cfg.n_local :]
     assert (parent[:, 0] == 0).all()
     assert _angle(local[:, 0], best).max() < 0.3  # around the library's entry ...
     assert _angle(local[:, 0], rl.a[ia]).min() > np.pi / 2 - 0.3  # ... not the current action
@@ -103,10 +104,12 @@ def test_bc_jitter_samples_are_labelled_where_they_land(task):
     reader = PolicyReader(pts, task.config, k=4)
     cfg = BCConfig(style="fourier", augment=1, jitter=6.0, seed=3)
     x, y = training_data(pts, acts, reader, cfg, task.config)
-    jit = x[len(pts):]
+    jit = x[len(pts) :]
     want = reader.read(acts, jit, 4.0) / task.config.max_step
-    np.testing.assert_allclose(y[len(pts):], want / np.maximum(np.linalg.norm(want, axis=1, keepdims=True), 1.0) * 0.999)
-    assert np.abs(y[len(pts):] - acts / 4.0 * 0.999).max() > 0.5  # not the origin's
+    np.testing.assert_allclose(
+        y[len(pts) :], want / np.maximum(np.linalg.norm(want, axis=1, keepdims=True), 1.0) * 0.999
+    )
+    assert np.abs(y[len(pts) :] - acts / 4.0 * 0.999).max() > 0.5  # not the origin's
 
 
 def test_the_env_pays_each_cell_once_per_episode(task):

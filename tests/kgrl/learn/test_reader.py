@@ -42,8 +42,7 @@ def test_renormalised_read_keeps_the_direction_at_the_set_length(setup):
 def test_field_equals_read(setup):
     points, actions, pos = setup
     reader = PolicyReader(points, TaskConfig(), k=4)
-    np.testing.assert_array_equal(reader.read_field(reader.field(actions, 4.0), pos),
-                                  reader.read(actions, pos, 4.0))
+    np.testing.assert_array_equal(reader.read_field(reader.field(actions, 4.0), pos), reader.read(actions, pos, 4.0))
 
 
 @pytest.mark.parametrize("k", [1, 4, 7])

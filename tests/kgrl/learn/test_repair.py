@@ -72,6 +72,7 @@ def test_the_longest_gap_is_the_longest_stretch_of_the_teacher_the_drawing_leave
     t = np.linspace(0, 1, 301)
     line = np.stack([100 + 300 * t, np.full_like(t, 250.0)], 1)  # 300 units along x
     assert repair.longest_gap(line, line, 3.0) == 0.0
+
     def away(*spans):  # the drawing 20 units off the line over these x spans
         p = line.copy()
         for a, b in spans:
@@ -104,7 +105,9 @@ def test_a_network_that_does_not_follow_its_teacher_is_refitted_on_its_own_state
         return bc.PhaseNetPolicy(net, pmap, task.config, L)
 
     cfg = BCConfig(style="fourier", epochs=3, augment=1, repair_rounds=2, repair_iterations=30)
-    net, fit, policy, pen, steps, drawn_kept = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, drawn)
+    net, fit, policy, pen, steps, drawn_kept = repair.clone(
+        bc, task, s, make_policy, cfg, ev, know.start, task.config, drawn
+    )
     rounds = fit["repair"]["rounds"]
     assert rounds[0]["follow"] < 0.97 and len(rounds) >= 2  # it did not follow: refitted
     kept = max(range(len(rounds)), key=lambda i: (rounds[i]["follow"], rounds[i]["return"]))
@@ -124,7 +127,9 @@ def test_a_network_that_does_not_follow_its_teacher_is_refitted_on_its_own_state
     # a pen-down search per fit, two drawings per round
     assert steps == len(rounds) * n_pen + 2 * 300 * len(rounds)
     once = BCConfig(style="fourier", epochs=3, augment=1, repair_rounds=0)
-    net0, fit0, _, pen0, steps0, drawn0 = repair.clone(bc, task, s, make_policy, once, ev, know.start, task.config, drawn)
+    net0, fit0, _, pen0, steps0, drawn0 = repair.clone(
+        bc, task, s, make_policy, once, ev, know.start, task.config, drawn
+    )
     plain, _ = bc.train_bc(s.points, s.actions, s.reader, once, task.config)
     for a, b in zip(net0.parameters(), plain.parameters()):
         np.testing.assert_array_equal(a.detach().numpy(), b.detach().numpy())
@@ -153,12 +158,14 @@ def test_the_fit_that_follows_most_is_kept_and_a_fit_that_follows_stops_the_roun
     (its own network and pen-down point); a share at the threshold ends the rounds."""
     task, know, s, ev, seen, make_policy = _recording(teacher)
 
-    cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=2, repair_iterations=3,
-                   repair_start=False)  # one drawing a round (the demos' start: the test below)
+    cfg = BCConfig(
+        style="fourier", epochs=3, augment=0, repair_rounds=2, repair_iterations=3, repair_start=False
+    )  # one drawing a round (the demos' start: the test below)
     shares = iter([0.5, 0.9, 0.6])
-    monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
-    net, fit, policy, pen, _, drawn = repair.clone(bc, task, s, make_policy, cfg, ev, know.start,
-                                                task.config, know.start[None])
+    monkeypatch.setattr(repair, "follow", lambda *a, shares=shares: next(shares))
+    net, fit, policy, pen, _, drawn = repair.clone(
+        bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None]
+    )
     assert [r["follow"] for r in fit["repair"]["rounds"]] == [0.5, 0.9, 0.6]
     assert fit["repair"]["kept"] == 1 and net is seen[1] and policy.net is seen[1]
     assert np.array_equal(pen, choose_pen_down(task, make_policy(seen[1]), know.start, ev)[0])
@@ -182,8 +189,7 @@ def test_with_repair_start_the_drawing_from_the_demos_start_must_follow_too(teac
     assert cfg.repair_start  # the default
     shares = iter([0.99, 0.2, 0.9, 0.8, 0.98, 0.97])
     monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
-    net, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config,
-                                know.start[None])
+    net, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
     rounds = fit["repair"]["rounds"]
     assert [(r["follow"], r["follow_from_demos_start"]) for r in rounds] == [(0.99, 0.2), (0.9, 0.8), (0.98, 0.97)]
     assert fit["repair"]["kept"] == 2 and net is seen[2]
@@ -196,10 +202,9 @@ def test_with_repair_start_the_drawing_from_the_demos_start_must_follow_too(teac
     # from the demos' start against two that stall from both
     for keep, kept in (("mean", 1), ("worse", 2)):
         shares = iter([0.634, 0.634, 0.995, 0.634, 0.635, 0.636])
-        monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
+        monkeypatch.setattr(repair, "follow", lambda *a, shares=shares: next(shares))
         seen.clear()
-        two = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=2, repair_iterations=3,
-                       repair_keep=keep)
+        two = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=2, repair_iterations=3, repair_keep=keep)
         net, fit, *_ = repair.clone(bc, task, s, make_policy, two, ev, know.start, task.config, know.start[None])
         assert len(fit["repair"]["rounds"]) == 3 and fit["repair"]["kept"] == kept and net is seen[kept], keep
     shares = iter([0.99, 0.2])  # without repair_start: the pen-down drawing alone, fitted once
@@ -215,8 +220,7 @@ def test_a_fit_that_skips_a_long_stretch_is_refitted_though_its_share_follows(te
     ``repair_gap`` refits; the rounds stop once both hold; ``repair_gap`` 0 reads the share
     alone; the gaps are recorded per round."""
     task, know, s, ev, seen, make_policy = _recording(teacher)
-    cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=3, repair_iterations=3,
-                   repair_start=False)
+    cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=3, repair_iterations=3, repair_start=False)
     assert cfg.repair_gap == 20.0  # the default
     monkeypatch.setattr(repair, "follow", lambda *a: 0.99)
     gaps = iter([35.0, 21.0, 12.0, 50.0])

@@ -1,4 +1,3 @@
-
 import numpy as np
 import pytest
 
@@ -16,8 +15,9 @@ def know(task):
 
 def small(**kw):  # no refinement unless a test asks: most check one iteration's update alone
     # the paper's position state unless a test asks (the phase state has its own tests)
-    return RLConfig(**{"iterations": 5, "n_cone": 4, "n_local": 2, "max_steps": 30,
-                       "refinements": 0, "state": "position", **kw})
+    return RLConfig(
+        **{"iterations": 5, "n_cone": 4, "n_local": 2, "max_steps": 30, "refinements": 0, "state": "position", **kw}
+    )
 
 
 def test_config_validation():
@@ -46,8 +46,9 @@ def test_candidates_shapes_and_cone(task, know):
     assert first.shape == (50, 1 + 4 + 2, 2) and parent.shape == (50, 2)
     assert (parent == -1).all()  # empty library: locals perturb the current action
     np.testing.assert_array_equal(first[:, 0], rl.a[ia])
-    ang = np.arccos(np.clip((first[:, 1:5] * rl.a[ia][:, None]).sum(-1) /
-                            np.linalg.norm(first[:, 1:5], axis=-1) / 4.0, -1, 1))
+    ang = np.arccos(
+        np.clip((first[:, 1:5] * rl.a[ia][:, None]).sum(-1) / np.linalg.norm(first[:, 1:5], axis=-1) / 4.0, -1, 1)
+    )
     assert ang.max() < np.pi / 3 + 0.35  # within the cone (anchor redrawn, so a little slack)
 
 
@@ -64,7 +65,7 @@ def test_returns_follow_eq10(task, know):
     rl.Q[:] = 1000.0
     ro2 = rl.rollouts(np.array([i]), fwd[None, None])
     g1, g2 = rl.cfg.discount, rl.cfg.gamma2
-    assert ro2["G"][0, 0] == pytest.approx(ro["G"][0, 0] + g2 * g1 ** tau * 1000.0)
+    assert ro2["G"][0, 0] == pytest.approx(ro["G"][0, 0] + g2 * g1**tau * 1000.0)
     paper = SampledRL(task, know, small(curriculum_iters=0, bootstrap="paper"))
     paper.Q[:] = 1000.0
     ro3 = paper.rollouts(np.array([i]), fwd[None, None])
@@ -215,8 +216,7 @@ def test_cyclic_seam_last_stage_succeeds_into_the_first(task, know):
     st = know.stages
     assert st.cyclic and st.stage_ahead(st.n - 1, 0) == 1 and st.next_stage(st.n - 1) == 0
     rl = SampledRL(task, know, small(curriculum_iters=0))
-    last = np.flatnonzero((rl.stage == st.n - 1)
-                          & (np.linalg.norm(rl.points - st.means[-1], axis=1) < 10))
+    last = np.flatnonzero((rl.stage == st.n - 1) & (np.linalg.norm(rl.points - st.means[-1], axis=1) < 10))
     ro = rl.rollouts(last, rl.a[last][:, None])
     assert ro["success"].mean() > 0.8
     hit_stage = rl.stage[ro["hit"][ro["success"]]]
@@ -228,8 +228,7 @@ def open_know():
     from kgrl.task import StandardTrajectory
 
     t = np.linspace(0, 1, 400)
-    std = StandardTrajectory(np.stack([150 + 300 * t, 250 + 80 * np.sin(2 * np.pi * t)], 1),
-                             closed=False, name="s")
+    std = StandardTrajectory(np.stack([150 + 300 * t, 250 + 80 * np.sin(2 * np.pi * t)], 1), closed=False, name="s")
     return extract_knowledge(generate_demos(std))
 
 
@@ -271,15 +270,14 @@ def test_naive_bootstraps_on_the_q_where_the_rollout_ends(task, know):
     core.reset(rl.points[ia])
     g = np.zeros(3)
     for t in range(6):
-        g += rl.cfg.discount ** t * core.step(first[:, 0] if t == 0 else rl.policy(core.pos))
+        g += rl.cfg.discount**t * core.step(first[:, 0] if t == 0 else rl.policy(core.pos))
     end = rl.reader.nearest_sample(core.pos)
-    np.testing.assert_allclose(ro["G"][:, 0], g + rl.cfg.gamma2 * rl.cfg.discount ** 6 * rl.Q[end])
+    np.testing.assert_allclose(ro["G"][:, 0], g + rl.cfg.gamma2 * rl.cfg.discount**6 * rl.Q[end])
     assert ro["success"].all() and (ro["tau"] == 6).all()
 
 
 @pytest.mark.parametrize("method,cores", [("guided", "1"), ("guided", "3"), ("naive", "2")])
-def test_compiled_rollouts_are_bit_identical_to_the_numpy_reference(task, know, open_know,
-                                                                    monkeypatch, method, cores):
+def test_compiled_rollouts_are_bit_identical_to_the_numpy_reference(task, know, open_know, monkeypatch, method, cores):
     """Whole iterations with the compiled exploration kernel — its rollouts shared out over
     ``cores`` threads (:func:`kgrl.learn.kernels.run_split`) — and with the numpy loop."""
     monkeypatch.setenv("KGRL_CORES", cores)

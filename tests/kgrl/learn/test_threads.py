@@ -5,7 +5,6 @@ import pytest
 import torch
 
 from kgrl.errors import ConfigError
-
 from kgrl.learn.bc import BCConfig, train_bc
 from kgrl.learn.reader import PolicyReader
 from kgrl.learn.threads import ThreadTuner, cores
@@ -13,9 +12,11 @@ from kgrl.learn.threads import ThreadTuner, cores
 
 def _costly_with(slow: int):
     """A call that takes 20 ms with ``slow`` torch threads and 1 ms with any other count."""
+
     def fn():
         time.sleep(0.02 if torch.get_num_threads() == slow else 0.001)
         return torch.get_num_threads()
+
     return fn
 
 
@@ -51,8 +52,10 @@ def test_the_fit_is_the_same_to_the_bit_with_one_or_two_threads(task):
     pts = rng.uniform([0, 0], [600, 500], (300, 2))
     a = 4.0 * np.stack([np.cos(pts[:, 0] / 50), np.sin(pts[:, 1] / 50)], 1)
     reader = PolicyReader(pts, task.config)
-    nets = [train_bc(pts, a, reader, BCConfig(style="fourier", epochs=40, augment=2, threads=n), task.config)
-            for n in (1, 2)]
+    nets = [
+        train_bc(pts, a, reader, BCConfig(style="fourier", epochs=40, augment=2, threads=n), task.config)
+        for n in (1, 2)
+    ]
     (n1, s1), (n2, s2) = nets
     assert s1["threads"] == [1] and s2["threads"] == [2]
     for (k, v1), v2 in zip(n1.state_dict().items(), n2.state_dict().values()):

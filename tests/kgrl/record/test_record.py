@@ -21,8 +21,7 @@ from kgrl.task import load_demos
 from kgrl.task.shapes import standard
 
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
-needs_browser = pytest.mark.skipif(not (CHROMIUM and DRIVER),
-                                   reason="needs Debian's chromium and chromium-driver")
+needs_browser = pytest.mark.skipif(not (CHROMIUM and DRIVER), reason="needs Debian's chromium and chromium-driver")
 
 
 pytestmark = pytest.mark.slow  # the whole module: run by CI, not by the fast tier
@@ -33,9 +32,18 @@ def browser(tmp_path):
     webdriver = pytest.importorskip("selenium.webdriver")
     opts = webdriver.ChromeOptions()
     opts.binary_location = CHROMIUM
-    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
-              "--disable-background-networking", "--disable-component-update", "--disable-sync",
-              "--no-first-run", "--window-size=1200,900", f"--user-data-dir={tmp_path / 'chrome'}"):
+    for a in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        "--window-size=1200,900",
+        f"--user-data-dir={tmp_path / 'chrome'}",
+    ):
         opts.add_argument(a)
     os.environ.setdefault("SE_OFFLINE", "true")  # never let selenium fetch a driver
     driver = webdriver.Chrome(options=opts, service=webdriver.ChromeService(executable_path=DRIVER))
@@ -60,7 +68,7 @@ def _draw(driver, points, kind="mouse", pressure=0.5):
 
     canvas = driver.find_element(By.ID, "canvas")
     w, h = canvas.size["width"], canvas.size["height"]
-    off = lambda p: (int((p[0] / 600 - 0.5) * w), int((0.5 - p[1] / 500) * h))  # noqa: E731
+    off = lambda p: (int((p[0] / 600 - 0.5) * w), int((0.5 - p[1] / 500) * h))
     ptr = PointerInput(getattr(interaction, f"POINTER_{kind.upper()}"), kind)
     ab = ActionBuilder(driver, mouse=ptr, duration=10)
     x, y = off(points[0])
@@ -104,14 +112,19 @@ def test_three_strokes_are_saved_in_canvas_units_with_times_and_pressure(browser
     _draw(browser, _heart((-2, 3)), "mouse")
     _wait(browser, lambda d: _count(d) == 3)
     shot = Path(os.environ.get("KGRL_RECORD_SCREENSHOT", tmp_path / "record_page.png"))
-    _wait(browser, lambda d: d.execute_script(
-        "const i = document.getElementById('preview'); return i.complete && i.naturalWidth > 0"), 60)
+    _wait(
+        browser,
+        lambda d: d.execute_script(
+            "const i = document.getElementById('preview'); return i.complete && i.naturalWidth > 0"
+        ),
+        60,
+    )
     browser.save_screenshot(str(shot))
     assert shot.stat().st_size > 10_000
     files = sorted(s.out.glob("demo_*.csv"))
     assert [f.name for f in files] == ["demo_000.csv", "demo_001.csv", "demo_002.csv"]
     a = np.loadtxt(files[1], delimiter=",", skiprows=1)
-    assert open(files[1]).readline().strip() == "x,y,t,pressure"
+    assert Path(files[1]).read_text().splitlines()[0].strip() == "x,y,t,pressure"
     assert (np.diff(a[:, 2]) >= 0).all() and a[0, 2] == 0 and a[-1, 2] > 0  # seconds, increasing
     assert np.allclose(a[:, 3], 0.8, atol=0.01)  # the pen's pressure
     # y up, canvas units: the drawing lies on the heart it was drawn over
@@ -180,7 +193,7 @@ def test_bad_strokes_reload_and_two_pages(browser, heart_session):
 
 def _listening(port: int) -> list[str]:
     out = []
-    for line in open("/proc/net/tcp").read().splitlines()[1:]:
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
         local, st = line.split()[1], line.split()[3]
         ip, p = local.split(":")
         if int(p, 16) == port and st == "0A":
@@ -196,8 +209,9 @@ def test_the_server_binds_this_machine_only_and_answers_bad_requests(tmp_path):
         assert _listening(port) == ["127.0.0.1"]
 
         def post(path, body: bytes):
-            req = urllib.request.Request(url + path.lstrip("/"), data=body, method="POST",
-                                         headers={"Content-Type": "application/json"})
+            req = urllib.request.Request(
+                url + path.lstrip("/"), data=body, method="POST", headers={"Content-Type": "application/json"}
+            )
             try:
                 with urllib.request.urlopen(req, timeout=10) as r:
                     return r.status, json.loads(r.read())
@@ -235,8 +249,13 @@ def test_new_standard_is_recorded_first(tmp_path):
 
     s = RecordSession(tmp_path / "d", None, "", n=2)
     assert s.state()["need_standard"]
-    pts = np.column_stack([standard("tick").points[::10], np.linspace(0, 1, 20)[:len(standard("tick").points[::10])],
-                           np.full(len(standard("tick").points[::10]), 0.5)])
+    pts = np.column_stack(
+        [
+            standard("tick").points[::10],
+            np.linspace(0, 1, 20)[: len(standard("tick").points[::10])],
+            np.full(len(standard("tick").points[::10]), 0.5),
+        ]
+    )
     f = s.add(Stroke.parse({"points": pts.tolist(), "device": "touch"}, TaskConfig()))
     assert f.name == "standard.csv" and not s.state()["need_standard"]
     assert s.state()["train"].startswith(f"kgrl train --standard {tmp_path / 'd' / 'standard.csv'}")
@@ -246,9 +265,24 @@ def test_new_standard_is_recorded_first(tmp_path):
 def test_record_command_prints_the_address_and_stops_on_sigterm(tmp_path):
     import signal
 
-    p = subprocess.Popen([sys.executable, "-m", "kgrl.cli", "record", "--standard", "heart", "--out",
-                          str(tmp_path / "d"), "--no-browser", "--n", "2"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "kgrl.cli",
+            "record",
+            "--standard",
+            "heart",
+            "--out",
+            str(tmp_path / "d"),
+            "--no-browser",
+            "--n",
+            "2",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     line = p.stdout.readline()
     assert "the drawing page is at http://127.0.0.1:" in line, line + p.stderr.read()
     url = line.split(" at ")[1].split(" ")[0]

@@ -17,8 +17,13 @@ def test_clip_actions_bounds_length(rng):
 
 def test_env_and_core_give_identical_returns(task, rng):
     n = 40
-    starts = np.vstack([rng.uniform([0, 0], [600, 500], (n - 14, 2)),
-                        task.standard.points[::100], [[0, 0], [600, 500], [600, 0], [300, 250]]])
+    starts = np.vstack(
+        [
+            rng.uniform([0, 0], [600, 500], (n - 14, 2)),
+            task.standard.points[::100],
+            [[0, 0], [600, 500], [600, 0], [300, 250]],
+        ]
+    )
     acts = rng.uniform(-4, 4, (n, 200, 2))
     acts[:8] = np.round(acts[:8])  # grid-aligned and zero components
     acts[-14:-4] = np.round(acts[-14:-4] / 2) * 2  # axis moves from points on the flower
@@ -91,11 +96,11 @@ def _hard_actions(rng, n, steps):
     longer than the bound (clipped), tiny."""
     a = rng.uniform(-5, 5, (n, steps, 2))
     a[: n // 8] = np.round(a[: n // 8])
-    a[n // 8: n // 4] = np.round(a[n // 8: n // 4] / 2) * 2
-    a[n // 4: n // 4 + 20, :, 0] = 0.0
-    a[n // 4 + 20: n // 4 + 40] = 0.0
-    a[n // 4 + 40: n // 4 + 60] *= 1e-7
-    a[n // 4 + 60: n // 4 + 80] *= 10
+    a[n // 8 : n // 4] = np.round(a[n // 8 : n // 4] / 2) * 2
+    a[n // 4 : n // 4 + 20, :, 0] = 0.0
+    a[n // 4 + 20 : n // 4 + 40] = 0.0
+    a[n // 4 + 40 : n // 4 + 60] *= 1e-7
+    a[n // 4 + 60 : n // 4 + 80] *= 10
     return a
 
 
@@ -108,8 +113,12 @@ def test_numba_kernel_is_bit_identical_to_numpy(rng, cell, max_step):
 
     task = Task(TaskConfig(cell=cell, max_step=max_step))
     n, steps = 400, 60
-    starts = np.vstack([rng.uniform([0, 0], [600, 500], (n - 8, 2)),
-                        [[0, 0], [600, 500], [600, 0], [0, 500], [300, 250], [2, 2], [598, 4], [4, 498]]])
+    starts = np.vstack(
+        [
+            rng.uniform([0, 0], [600, 500], (n - 8, 2)),
+            [[0, 0], [600, 500], [600, 0], [0, 500], [300, 250], [2, 2], [598, 4], [4, 498]],
+        ]
+    )
     starts[:40] = np.round(starts[:40] / cell) * cell  # on grid lines and corners
     acts = _hard_actions(rng, n, steps)
     cores = [BatchCore(task, n, backend=b) for b in ("numba", "numpy")]
@@ -175,9 +184,10 @@ def test_a_read_only_install_caches_kernels_in_a_writable_folder(tmp_path):
 
     pkg = str(tmp_path / "site" / "kgrl" / "task")
     ok = {str(tmp_path / "xdg" / "kgrl" / "numba")}
-    writable = lambda d: str(d) in ok  # noqa: E731  (root ignores file modes: a predicate instead)
-    assert numba_cache_dir(pkg, {"XDG_CACHE_HOME": str(tmp_path / "xdg")}, writable) == \
-        str(tmp_path / "xdg" / "kgrl" / "numba")
+    writable = lambda d: str(d) in ok
+    assert numba_cache_dir(pkg, {"XDG_CACHE_HOME": str(tmp_path / "xdg")}, writable) == str(
+        tmp_path / "xdg" / "kgrl" / "numba"
+    )
     assert numba_cache_dir(pkg, {}, lambda d: False) == ""  # nowhere: no cache
     assert numba_cache_dir(pkg, {"NUMBA_CACHE_DIR": "/x"}, lambda d: False) is None  # the user's
     assert numba_cache_dir(pkg, {}, lambda d: True) is None  # beside the source: numba's own

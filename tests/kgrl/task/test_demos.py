@@ -15,7 +15,7 @@ def demos(task):
 def test_generator_is_human_like(task, demos):
     assert len(demos) == 10
     lengths = [len(d) for d in demos]
-    assert len(set(lengths)) > 5 and 300 <= min(lengths) and max(lengths) <= 480
+    assert len(set(lengths)) > 5 and min(lengths) >= 300 and max(lengths) <= 480
     speeds = [np.linalg.norm(np.diff(d, axis=0), axis=1) for d in demos]
     assert all(s.std() / s.mean() > 0.1 for s in speeds)  # speed varies along the stroke
     dist = np.concatenate([task.standard.distance(d) for d in demos])
@@ -49,18 +49,21 @@ def test_save_load_round_trip(tmp_path, demos):
     assert len(load_demos(tmp_path)) == 10  # falls back to the CSV files
 
 
-@pytest.mark.parametrize("content,match", [
-    ("", "empty file"),
-    ("a,b\n1,2\n3,4\n", "line 1: expected the header 'x,y'"),
-    ("x,y\n1,2\n", "at least 2 points"),
-    ("x,y\n1,2,3\n4,5,6\n", "line 2: expected two numbers"),
-    ("x,y\n1,nan\n3,4\n", r"NaN or infinite \(first at line 2\)"),
-    ("# a comment\nx,y\n1,2\n\n3,inf\n", r"NaN or infinite \(first at line 5\)"),
-    ("x,y\n1,2\n700,4\n", "outside the canvas .* first at line 3"),
-    ("x,y\n1,2\n3,-1\n", "outside the canvas"),
-    ("x,y\n1,2\nfoo,bar\n", "line 3: expected two numbers 'x,y', got 'foo,bar'"),
-    ("x,y\n5,5\n5,5\n5,5\n", "all 3 points are the same"),
-])
+@pytest.mark.parametrize(
+    "content,match",
+    [
+        ("", "empty file"),
+        ("a,b\n1,2\n3,4\n", "line 1: expected the header 'x,y'"),
+        ("x,y\n1,2\n", "at least 2 points"),
+        ("x,y\n1,2,3\n4,5,6\n", "line 2: expected two numbers"),
+        ("x,y\n1,nan\n3,4\n", r"NaN or infinite \(first at line 2\)"),
+        ("# a comment\nx,y\n1,2\n\n3,inf\n", r"NaN or infinite \(first at line 5\)"),
+        ("x,y\n1,2\n700,4\n", "outside the canvas .* first at line 3"),
+        ("x,y\n1,2\n3,-1\n", "outside the canvas"),
+        ("x,y\n1,2\nfoo,bar\n", "line 3: expected two numbers 'x,y', got 'foo,bar'"),
+        ("x,y\n5,5\n5,5\n5,5\n", "all 3 points are the same"),
+    ],
+)
 def test_bad_csv_names_the_file_and_problem(tmp_path, content, match):
     f = tmp_path / "bad.csv"
     f.write_text(content)
@@ -168,8 +171,7 @@ def test_room_is_the_distance_along_the_normal_to_the_rest_of_the_stroke():
     assert np.isinf(room(poly, on_right_leg, inward, reach=9.0)).all()  # beyond reach
     assert np.isinf(room(poly, on_right_leg, inward, reach=100.0, skip=11.0)).all()
     # from the turn's bottom the ray goes up between the legs: the far end of the U
-    np.testing.assert_allclose(room(poly, np.array([[305.0, 195.0]]), np.array([[0.0, 1.0]]),
-                                    reach=100.0), np.inf)
+    np.testing.assert_allclose(room(poly, np.array([[305.0, 195.0]]), np.array([[0.0, 1.0]]), reach=100.0), np.inf)
 
 
 def test_the_offset_eases_where_room_is_short_with_a_bounded_slope():
@@ -211,9 +213,15 @@ def test_the_flower_has_room_everywhere_its_paper_demonstrations_are_unchanged()
         assert all(np.array_equal(a, b) for a, b in zip(capped, plain))
 
 
-@pytest.mark.parametrize("profile, field, value, reader", [
-    ("online", "shift", 3.0, "offline"), ("paper", "rotate_deg", 1.0, "offline"),
-    ("online", "offset", 3.0, "paper"), ("offline", "offset_room", 0.3, "paper")])
+@pytest.mark.parametrize(
+    "profile, field, value, reader",
+    [
+        ("online", "shift", 3.0, "offline"),
+        ("paper", "rotate_deg", 1.0, "offline"),
+        ("online", "offset", 3.0, "paper"),
+        ("offline", "offset_room", 0.3, "paper"),
+    ],
+)
 def test_a_field_another_profile_reads_is_refused(profile, field, value, reader):
     with pytest.raises(ConfigError, match=f"{field} is read by the '{reader}' profile only"):
         DemoConfig(profile=profile, **{field: value})

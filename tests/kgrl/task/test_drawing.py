@@ -6,8 +6,16 @@ import pytest
 
 from kgrl.errors import DemoFileError
 from kgrl.task import Task, TaskConfig
-from kgrl.task.drawing import (DrawingConfig, DrawingTask, Stroke, examples, order_strokes,
-                               read_drawing, read_stroke_folder, read_svg)
+from kgrl.task.drawing import (
+    DrawingConfig,
+    DrawingTask,
+    Stroke,
+    examples,
+    order_strokes,
+    read_drawing,
+    read_stroke_folder,
+    read_svg,
+)
 
 CFG = TaskConfig()  # 600 x 500
 FIT = DrawingConfig(margin=0.0, min_length=1.0)
@@ -21,8 +29,10 @@ def _svg(tmp_path, body: str, name="d.svg") -> str:
 
 def test_a_path_with_a_transform_lands_where_the_fit_puts_it_y_up(tmp_path):
     # bounding box (10, 20)..(50, 80): scale min(600/40, 500/60) = 25/3, centre (30, 50)
-    f = _svg(tmp_path, '<g transform="translate(10,20)"><path id="a" d="M 0 0 L 40 0"/></g>'
-                       '<path id="b" d="M 10 60 L 10 80"/>')
+    f = _svg(
+        tmp_path,
+        '<g transform="translate(10,20)"><path id="a" d="M 0 0 L 40 0"/></g><path id="b" d="M 10 60 L 10 80"/>',
+    )
     a, b = read_svg(f, CFG, FIT)
     s = 25 / 3
     np.testing.assert_allclose(a.points[0], [300 + s * (10 - 30), 250 - s * (20 - 50)], atol=1e-6)
@@ -60,11 +70,14 @@ def test_a_rotated_ellipse_keeps_its_rotation(tmp_path):
     assert e.closed
 
 
-@pytest.mark.parametrize("body, message", [
-    ("", "no strokes"),
-    ("<g/>", "no strokes"),
-    ('<text id="t" x="0" y="10">hi</text><path d="M 0 0 L 100 100"/>', "t is an SVG <text>"),
-])
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ("", "no strokes"),
+        ("<g/>", "no strokes"),
+        ('<text id="t" x="0" y="10">hi</text><path d="M 0 0 L 100 100"/>', "t is an SVG <text>"),
+    ],
+)
 def test_bad_svgs_are_refused_by_name(tmp_path, body, message):
     with pytest.raises(DemoFileError, match=message):
         read_svg(_svg(tmp_path, body), CFG)
@@ -106,8 +119,7 @@ def test_the_order_is_nearest_next_start_and_never_reverses():
     def s(name, a, b):
         return Stroke(name, np.array([a, b], float), False)
 
-    strokes = [s("far", (500, 400), (550, 400)), s("near", (10, 10), (100, 300)),
-               s("mid", (120, 320), (480, 390))]
+    strokes = [s("far", (500, 400), (550, 400)), s("near", (10, 10), (100, 300)), s("mid", (120, 320), (480, 390))]
     assert order_strokes(strokes, np.array([0.0, 0.0])) == [1, 2, 0]
     assert order_strokes(strokes, np.array([600.0, 500.0])) == [0, 2, 1]
 

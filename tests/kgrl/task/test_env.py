@@ -21,7 +21,7 @@ def test_check_env_without_warnings():
 def test_registered_with_time_limit():
     env = gym.make("kgrl/FlowerDraw-v0")
     env.reset(seed=0)
-    for t in range(200):
+    for _ in range(200):
         _, _, term, trunc, _ = env.step(env.action_space.sample())
         assert not term
     assert trunc and env.unwrapped.task.config.episode_steps == 200  # the flower's budget

@@ -74,7 +74,7 @@ def test_polyline_drawn_marks_the_points_a_drawing_reaches(task):
     trace = task.standard.resample(4.0)
     drawn = polyline_drawn(task, trace[: len(trace) // 2])
     k = len(drawn)
-    assert drawn[: k // 2 - 3].all() and not drawn[k // 2 + 3: k - 3].any()
+    assert drawn[: k // 2 - 3].all() and not drawn[k // 2 + 3 : k - 3].any()
     assert drawn.mean() == polyline_coverage(task, trace[: len(trace) // 2])
 
 

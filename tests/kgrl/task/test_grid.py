@@ -30,16 +30,16 @@ def test_vectorised_matches_scalar_on_random_segments(rng):
 
 
 EDGE = [
-    ((1.0, 1.0), (1.0, 3.5)),      # vertical, inside a column
-    ((2.0, 2.0), (2.0, 5.9)),      # vertical along a grid line
-    ((1.0, 1.0), (3.9, 3.9)),      # diagonal through a corner
-    ((2.0, 2.0), (5.9, 5.9)),      # diagonal from a corner
-    ((4.0, 4.0), (0.1, 0.1)),      # diagonal backwards
-    ((1.0, 1.0), (4.0, 1.0)),      # ends exactly on a grid line
+    ((1.0, 1.0), (1.0, 3.5)),  # vertical, inside a column
+    ((2.0, 2.0), (2.0, 5.9)),  # vertical along a grid line
+    ((1.0, 1.0), (3.9, 3.9)),  # diagonal through a corner
+    ((2.0, 2.0), (5.9, 5.9)),  # diagonal from a corner
+    ((4.0, 4.0), (0.1, 0.1)),  # diagonal backwards
+    ((1.0, 1.0), (4.0, 1.0)),  # ends exactly on a grid line
     ((600.0, 500.0), (600.0, 496.5)),  # along the right edge
     ((600.0, 500.0), (597.0, 497.0)),  # from the top-right corner
     ((598.5, 3.0), (600.0, 3.0)),  # onto the right edge
-    ((0.0, 0.0), (0.0, 0.0)),      # no move
+    ((0.0, 0.0), (0.0, 0.0)),  # no move
     ((10.0, 10.0), (10.0, 10.0)),  # no move on a corner
     ((3.0, 3.0), (3.0 - 3.9, 3.0)),  # leftwards to x < 0 would be clipped; here raw
 ]

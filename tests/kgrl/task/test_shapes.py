@@ -47,9 +47,29 @@ def test_standard_name_works_where_a_file_does(tmp_path, capsys):
     assert main(["shapes", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "shapes.png").stat().st_size > 10_000
     out = tmp_path / "run"
-    assert main(["train", "--standard", "s_curve", "--out", str(out), "--no-progress",
-                 "--rl-iterations", "2", "--rl-n-cone", "2", "--rl-n-local", "1",
-                 "--bc-epochs", "5", "--eval-n-starts", "10"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--standard",
+                "s_curve",
+                "--out",
+                str(out),
+                "--no-progress",
+                "--rl-iterations",
+                "2",
+                "--rl-n-cone",
+                "2",
+                "--rl-n-local",
+                "1",
+                "--bc-epochs",
+                "5",
+                "--eval-n-starts",
+                "10",
+            ]
+        )
+        == 0
+    )
     import json
 
     m = json.loads((out / "metrics.json").read_text())
@@ -94,11 +114,11 @@ def test_episode_budget_follows_the_stroke_and_evaluation_follows_the_env():
     while not env.step(env.action_space.sample())[3]:
         steps += 1
     assert steps + 1 == spiral.config.episode_steps
-    ev = evaluate_policy(spiral, lambda p: np.tile([4.0, 0.0], (len(p), 1)), spiral.start,
-                         EvalConfig(n_starts=5))
+    ev = evaluate_policy(spiral, lambda p: np.tile([4.0, 0.0], (len(p), 1)), spiral.start, EvalConfig(n_starts=5))
     assert len(ev["_start_path"]) == spiral.config.episode_steps + 1
-    short = evaluate_policy(spiral, lambda p: np.tile([4.0, 0.0], (len(p), 1)), spiral.start,
-                            EvalConfig(n_starts=5, steps=50))
+    short = evaluate_policy(
+        spiral, lambda p: np.tile([4.0, 0.0], (len(p), 1)), spiral.start, EvalConfig(n_starts=5, steps=50)
+    )
     assert len(short["_start_path"]) == 51
 
 

@@ -35,8 +35,7 @@ def test_the_reward_map_equals_the_one_from_unbounded_distances(shape):
     cfg = task.config
     d = st.distance(task.cell_centers())
     want = np.zeros((cfg.ny, cfg.nx))
-    for band, r in ((cfg.far_halfwidth, cfg.r_far), (cfg.near_halfwidth, cfg.r_near),
-                    (cfg.line_halfwidth, cfg.r_line)):
+    for band, r in ((cfg.far_halfwidth, cfg.r_far), (cfg.near_halfwidth, cfg.r_near), (cfg.line_halfwidth, cfg.r_line)):
         want[d <= band] = r
     np.testing.assert_array_equal(task.reward_map, want)
     bounded = st.distance(task.cell_centers(), upper=10.0)

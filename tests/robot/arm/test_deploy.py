@@ -18,12 +18,12 @@ import pytest
 pytest.importorskip("franky", reason="franky-control not installed (pip install 'kgrl[franka]')")
 pytest.importorskip("franky_sim", reason="franky-sim not installed (pip install 'kgrl[franka]')")
 
-from kgrl.errors import RobotError  # noqa: E402
-from robot.arm.execute import DeployConfig, DeployInterrupted, DeployRefused, Drawing, check, execute  # noqa: E402
-from robot.jobs.draw import DrawConfig, draw  # noqa: E402
-from robot.arm.connection import SimulatedFranka, connect, urdf_limits  # noqa: E402
-from robot.control.motion import MotionConfig  # noqa: E402
-from robot.scene.build import HOME  # noqa: E402
+from kgrl.errors import RobotError
+from robot.arm.connection import SimulatedFranka, connect, urdf_limits
+from robot.arm.execute import DeployConfig, DeployInterrupted, DeployRefused, Drawing, check, execute
+from robot.control.motion import MotionConfig
+from robot.jobs.draw import DrawConfig, draw
+from robot.scene.build import HOME
 
 pytestmark = pytest.mark.slow  # the whole module: run by CI, not by the fast tier
 
@@ -70,8 +70,9 @@ def test_deploys_a_stroke_within_tolerance(drawing, sim_host, tmp_path, busy_cor
     rec = execute(d, franka, cfg)
     dcfg = draw_config_from_dict(d.score["config"])
     commanded = np.load(drawing / "paths.npz")["commanded"]
-    r = write(tmp_path, rec, d, build_scene(dcfg.layout, dcfg.pen), read_task(drawing), dcfg.layout,
-              commanded, cfg, franka)
+    r = write(
+        tmp_path, rec, d, build_scene(dcfg.layout, dcfg.pen), read_task(drawing), dcfg.layout, commanded, cfg, franka
+    )
     # stated tolerance: pen tip within 1 mm RMS / 3 mm max of the plan, joints within 0.01 rad
     # (docs/design.md, "The deploy under load": what was measured, and why the stall matters)
     seen = {k: r.get(k) for k in ("tip_error_mm_rms", "tip_error_mm_max", "joint_error_rad_max", "stream_stall_max_s")}
@@ -80,7 +81,7 @@ def test_deploys_a_stroke_within_tolerance(drawing, sim_host, tmp_path, busy_cor
     else:  # the stream was not scheduled for a while (a VM's host can pause a vCPU whatever its
         # priority): franky-sim ran on a stale torque meanwhile, where a real FR3 would stop with
         # a communication reflex. The arm must still have coasted back onto the plan.
-        warnings.warn(f"the stream stalled {r['stream_stall_max_s']:.3f} s: {seen}")
+        warnings.warn(f"the stream stalled {r['stream_stall_max_s']:.3f} s: {seen}", stacklevel=1)
         assert r["tip_error_mm_rms"] <= 2.0 and r["tip_error_mm_max"] <= 6.0 and r["joint_error_rad_max"] <= 0.02, seen
     assert r["sample_rate_hz"] >= 500  # the robot's 1 kHz state, a few cycles missed at most
     assert r["ink_ratio"] >= 0.9 and r["inked_fraction"] >= 0.9
@@ -128,8 +129,14 @@ def test_far_start_needs_approach(drawing, tmp_path):
 
 def _cli(*args, **kw):
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    return subprocess.Popen([sys.executable, "-m", "kgrl.cli", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, **kw)
+    return subprocess.Popen(
+        [sys.executable, "-m", "kgrl.cli", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        **kw,
+    )
 
 
 def test_dry_run_commands_nothing(drawing, sim_host, tmp_path):
@@ -149,8 +156,7 @@ def test_dry_run_commands_nothing(drawing, sim_host, tmp_path):
 def test_deploy_without_a_terminal_refuses_unless_yes(drawing, sim_host, tmp_path):
     with connect(sim_host) as franka:
         q0 = franka.q
-    p = _cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun",
-             stdin=subprocess.DEVNULL)
+    p = _cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun", stdin=subprocess.DEVNULL)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2, err
     assert "about to move the fr3 at 127.0.0.1" in out and "pen tip within x [" in out
@@ -168,8 +174,9 @@ def _on_a_terminal(args, answer: bytes | None, timeout: float = 90):
 
     master, slave = pty.openpty()
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    p = subprocess.Popen([sys.executable, "-m", "kgrl.cli", *args], stdin=slave, stdout=slave,
-                         stderr=slave, env=env, close_fds=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "kgrl.cli", *args], stdin=slave, stdout=slave, stderr=slave, env=env, close_fds=True
+    )
     os.close(slave)
     seen, answered, t0 = b"", False, time.time()
     while time.time() - t0 < timeout:
@@ -196,8 +203,7 @@ def _on_a_terminal(args, answer: bytes | None, timeout: float = 90):
 def test_deploy_asks_on_a_terminal_and_a_no_moves_nothing(drawing, sim_host, tmp_path, answer):
     with connect(sim_host) as franka:
         q0 = franka.q
-    rc, out = _on_a_terminal(["deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path),
-                              "--no-rerun"], answer)
+    rc, out = _on_a_terminal(["deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun"], answer)
     assert rc == 2, out
     assert "type the host (127.0.0.1) or 'yes'" in out and "robot not moved" in out
     assert "Traceback" not in out and not (tmp_path / "deploy.json").exists()
@@ -206,8 +212,11 @@ def test_deploy_asks_on_a_terminal_and_a_no_moves_nothing(drawing, sim_host, tmp
 
 
 def test_deploy_typing_the_host_moves_the_robot(drawing, sim_host, tmp_path):
-    rc, out = _on_a_terminal(["deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path),
-                              "--no-rerun", "--no-progress"], sim_host.encode() + b"\n", timeout=120)
+    rc, out = _on_a_terminal(
+        ["deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun", "--no-progress"],
+        sim_host.encode() + b"\n",
+        timeout=120,
+    )
     assert rc == 0, out
     assert "deployed in" in out and (tmp_path / "deploy.json").exists()
 
@@ -229,8 +238,17 @@ def _terminal_sigint():
 
 
 def test_ctrl_c_mid_stroke_leaves_the_robot_stopped(drawing, sim_host, tmp_path):
-    p = _cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun",
-             "--yes", preexec_fn=_terminal_sigint)
+    p = _cli(
+        "deploy",
+        str(drawing),
+        "--host",
+        sim_host,
+        "--out",
+        str(tmp_path),
+        "--no-rerun",
+        "--yes",
+        preexec_fn=_terminal_sigint,
+    )
     for line in p.stdout:  # wait until the stroke streams, then interrupt it a second in
         if line.startswith("streaming"):
             break
@@ -249,8 +267,13 @@ def test_stop_request_brakes(drawing, sim_host):
     franka = connect(sim_host)
     stop = threading.Event()
     with pytest.raises(DeployInterrupted, match="stopped on request") as info:  # 1 s into the stroke
-        execute(Drawing.load(drawing), franka, DeployConfig(), stop=stop,
-                on_progress=lambda t, total: stop.set() if t >= 0.9 else None)
+        execute(
+            Drawing.load(drawing),
+            franka,
+            DeployConfig(),
+            stop=stop,
+            on_progress=lambda t, total: stop.set() if t >= 0.9 else None,
+        )
     assert len(info.value.record["t"]) > 500 and _still(franka)
 
 
@@ -260,8 +283,12 @@ def test_lost_connection_mid_stroke_is_reported(drawing):
         franka = connect(host)
         t0 = time.perf_counter()
         with pytest.raises(DeployInterrupted, match="robot error mid-stroke") as info:  # 1 s into it
-            execute(Drawing.load(drawing), franka, DeployConfig(),
-                    on_progress=lambda t, total: sim.kill() if t >= 0.9 else None)
+            execute(
+                Drawing.load(drawing),
+                franka,
+                DeployConfig(),
+                on_progress=lambda t, total: sim.kill() if t >= 0.9 else None,
+            )
         assert time.perf_counter() - t0 < 10
         assert "could not be reached" in str(info.value) and info.value.record["errors"]
         assert 0.5 < info.value.record["robot_s"] < 2.0
@@ -282,8 +309,20 @@ def test_closed_loop_on_the_arm(quick_run, sim_host, tmp_path, busy_core):
     with one of the machine's two cores burnt: the closed loop's IK step between two ticks is
     then preempted for up to ~0.25 s of wall time about once a run, and the drawing pauses
     (robot.arm.tracking) instead of its reference jumping ahead and tripping the watchdog."""
-    p = _cli("deploy", "--policy", str(quick_run), "--closed-loop", "--host", sim_host, "--out", str(tmp_path),
-             "--loop-max-time-factor", "0.25", "--no-rerun", "--yes")
+    p = _cli(
+        "deploy",
+        "--policy",
+        str(quick_run),
+        "--closed-loop",
+        "--host",
+        sim_host,
+        "--out",
+        str(tmp_path),
+        "--loop-max-time-factor",
+        "0.25",
+        "--no-rerun",
+        "--yes",
+    )
     out, err = p.communicate(timeout=120)
     assert p.returncode == 0, err
     assert "closed loop rehearsed in simulation" in out and "policy steps" in out
@@ -301,8 +340,18 @@ def test_a_drawing_run_deploys_in_closed_loop_with_its_pen_lift(drawing_run, sim
     """``kgrl deploy --policy DRAWING_RUN --closed-loop``: every stroke's policy drives the
     arm from its learned pen-down point, in the drawing's order, the pen lifted between
     them — rehearsed in simulation first, then on the (simulated) FR3."""
-    p = _cli("deploy", "--policy", str(drawing_run), "--closed-loop", "--host", sim_host, "--out", str(tmp_path),
-             "--no-rerun", "--yes")
+    p = _cli(
+        "deploy",
+        "--policy",
+        str(drawing_run),
+        "--closed-loop",
+        "--host",
+        sim_host,
+        "--out",
+        str(tmp_path),
+        "--no-rerun",
+        "--yes",
+    )
     out, err = p.communicate(timeout=300)
     assert p.returncode == 0, err
     assert "closed loop rehearsed in simulation (2 strokes," in out
@@ -323,9 +372,14 @@ def test_closed_loop_deploy_options_are_checked(quick_run, drawing):
 
 
 def test_urdf_limits_and_bad_options(tmp_path):
-    urdf = '<robot name="panda">' + "".join(
-        f'<joint name="panda_joint{k}" type="revolute"><limit lower="-{k}.5" upper="{k}.25"/></joint>'
-        for k in range(1, 8)) + "</robot>"
+    urdf = (
+        '<robot name="panda">'
+        + "".join(
+            f'<joint name="panda_joint{k}" type="revolute"><limit lower="-{k}.5" upper="{k}.25"/></joint>'
+            for k in range(1, 8)
+        )
+        + "</robot>"
+    )
     name, lo, hi = urdf_limits(urdf)
     assert name == "panda" and lo[2] == -3.5 and hi[6] == 7.25
     with pytest.raises(RobotError, match="all seven joints"):
@@ -381,9 +435,14 @@ def test_scene_options_on_a_recorded_drawing_are_refused(drawing):
     assert p.returncode == 2 and "--style: picks the network of a --policy RUN --closed-loop" in err, err
 
 
-@pytest.mark.parametrize("host,match", [("", "--host '': give the robot's FCI address"),
-                                         ("localhost:99999", "give the address alone"),
-                                         ("rob ot", "not a host name")])
+@pytest.mark.parametrize(
+    "host,match",
+    [
+        ("", "--host '': give the robot's FCI address"),
+        ("localhost:99999", "give the address alone"),
+        ("rob ot", "not a host name"),
+    ],
+)
 def test_a_host_that_is_not_an_address_is_refused(drawing, host, match):
     p = _cli("deploy", str(drawing), "--host", host, "--dry-run")
     out, err = p.communicate(timeout=60)
@@ -409,8 +468,9 @@ def two_strokes(task, scene, tmp_path_factory):
 
     out = tmp_path_factory.mktemp("two_strokes")
     pts = task.standard.resample(4.0)
-    draw_paths([task, task], [pts[:12], pts[60:72]], out, DrawConfig(motion=QUICK, video=False, rerun=False),
-               progress=False)
+    draw_paths(
+        [task, task], [pts[:12], pts[60:72]], out, DrawConfig(motion=QUICK, video=False, rerun=False), progress=False
+    )
     return out
 
 
@@ -433,8 +493,18 @@ def test_a_drawing_of_two_strokes_deploys_with_its_pen_lift(two_strokes, sim_hos
 def test_the_watchdog_brakes_and_records(drawing, sim_host, tmp_path):
     """A tracking error over --max-tracking-error stops the stream: braked, standing, exit 1,
     and deploy.json says why."""
-    p = _cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun", "--yes",
-             "--max-tracking-error", "0.0002")
+    p = _cli(
+        "deploy",
+        str(drawing),
+        "--host",
+        sim_host,
+        "--out",
+        str(tmp_path),
+        "--no-rerun",
+        "--yes",
+        "--max-tracking-error",
+        "0.0002",
+    )
     out, err = p.communicate(timeout=120)
     assert p.returncode == 1, err
     assert "watchdog: tracking error" in err and "the robot was braked" in err and "Traceback" not in err
@@ -480,7 +550,9 @@ def test_a_stall_of_the_stream_pauses_the_drawing_instead_of_jumping(sim_host):
     assert jump < 0.005  # the reference resumed where it paused (it would jump 0.4 rad/s × the stall)
     assert stream.paused >= stall - cfg.max_reference_step - 1e-9  # (and the motion's start-up)
     assert m["clock"][-1] >= 0.9 - 1e-9 and m["t"][-1] > m["clock"][-1] + 0.04
-    assert np.abs(m["q_ref"] - m["q"]).max() < cfg.max_tracking_error  # the arm coasted on the stale velocity, within the watchdog
+    assert (
+        np.abs(m["q_ref"] - m["q"]).max() < cfg.max_tracking_error
+    )  # the arm coasted on the stale velocity, within the watchdog
 
 
 def test_a_priority_not_permitted_is_said_and_changes_nothing(monkeypatch):

@@ -1,5 +1,6 @@
-import pytest
 import json
+
+import pytest
 
 from kgrl.cli import main  # robot subcommands plug in through the entry point
 
@@ -18,14 +19,31 @@ def test_draw_path_file(tmp_path, scene, capsys):
 @pytest.mark.slow
 def test_demo_smoke(tmp_path, scene, capsys):
     out = tmp_path / "demo"
-    args = ["demo", "--out", str(out), "--no-progress", "--no-video", "--rl-iterations", "2",
-            "--rl-n-cone", "2", "--rl-n-local", "1", "--bc-epochs", "20", "--eval-n-starts", "20",
-            "--bc-styles", "fourier", "--steps", "40"]
+    args = [
+        "demo",
+        "--out",
+        str(out),
+        "--no-progress",
+        "--no-video",
+        "--rl-iterations",
+        "2",
+        "--rl-n-cone",
+        "2",
+        "--rl-n-local",
+        "1",
+        "--bc-epochs",
+        "20",
+        "--eval-n-starts",
+        "20",
+        "--bc-styles",
+        "fourier",
+        "--steps",
+        "40",
+    ]
     assert main(args) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert "final" in summary["learning"] and "ink_score" in summary["drawing"]
-    for f in ("run/metrics.json", "run/bc_fourier.pt", "draw/drawing.png", "draw/run.rrd",
-              "draw/joint_trajectory.csv"):
+    for f in ("run/metrics.json", "run/bc_fourier.pt", "draw/drawing.png", "draw/run.rrd", "draw/joint_trajectory.csv"):
         assert (out / f).exists(), f
 
 

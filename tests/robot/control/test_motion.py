@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from kgrl.errors import RobotError
-from robot.scene.mapping import PAPER_TOP, PaperLayout
 from robot.control.motion import MotionConfig, Plan, chaikin, min_jerk, plan_drawing
+from robot.scene.mapping import PAPER_TOP, PaperLayout
 
 
 def test_min_jerk_and_chaikin():
@@ -49,10 +49,10 @@ def test_the_online_set_points_have_the_jerk_of_the_motion():
     assert np.allclose(B[0].sum(axis=0), 1.0) and np.allclose(B[1].sum(axis=0), 0.0)
     T, A = 0.6, 0.1
     q = A * min_jerk(np.clip(np.arange(-0.05, 1.2, dt) / T, 0, 1))
-    x = np.concatenate([B[0].T @ q[i - 3:i + 1] for i in range(3, len(q))])
+    x = np.concatenate([B[0].T @ q[i - 3 : i + 1] for i in range(3, len(q))])
     h = dt / n
-    jerk = np.abs(np.diff(x, 3)).max() / h ** 3
-    acc = np.abs(np.diff(x, 2)).max() / h ** 2
-    assert jerk < 1.2 * 60 * A / T ** 3 and acc < 1.05 * 5.78 * A / T ** 2  # the move's own peaks
+    jerk = np.abs(np.diff(x, 3)).max() / h**3
+    acc = np.abs(np.diff(x, 2)).max() / h**2
+    assert jerk < 1.2 * 60 * A / T**3 and acc < 1.05 * 5.78 * A / T**2  # the move's own peaks
     # it stays within a tick of the knots
-    assert np.abs(x[n - 1::n] - q[2:-1]).max() < 1.05 * dt ** 2 * 5.78 * A / T ** 2 / 6 + 1e-12
+    assert np.abs(x[n - 1 :: n] - q[2:-1]).max() < 1.05 * dt**2 * 5.78 * A / T**2 / 6 + 1e-12

@@ -5,8 +5,8 @@ import pytest
 
 from kgrl.errors import RobotError
 from robot.jobs.draw import DrawConfig, draw
-from robot.scene.mapping import PaperLayout
 from robot.recording.rerun_log import blueprint_views, read_rrd
+from robot.scene.mapping import PaperLayout
 
 
 @pytest.fixture(scope="module")
@@ -30,12 +30,18 @@ def test_ink_follows_the_commanded_path(drawing):
 
 def test_files(drawing):
     out, s = drawing
-    for f in ("score.json", "drawing.png", "drawing.mp4", "run.rrd", "joint_trajectory.npz",
-              "joint_trajectory.csv"):
+    for f in ("score.json", "drawing.png", "drawing.mp4", "run.rrd", "joint_trajectory.npz", "joint_trajectory.csv"):
         assert (out / f).stat().st_size > 0, f
     saved = json.loads((out / "score.json").read_text())
-    for k in ("canvas_score", "ink_score", "ink_ratio", "rms_error_mm", "max_error_mm",
-              "inked_fraction", "realtime_factor"):
+    for k in (
+        "canvas_score",
+        "ink_score",
+        "ink_ratio",
+        "rms_error_mm",
+        "max_error_mm",
+        "inked_fraction",
+        "realtime_factor",
+    ):
         assert k in saved
     jt = np.load(out / "joint_trajectory.npz", allow_pickle=False)
     assert jt["q"].shape[1] == 7 and np.allclose(np.diff(jt["t"]), 0.001)
@@ -68,8 +74,16 @@ def test_worksheet_shows_the_standard_under_the_ink(drawing):
 def test_rerun_recording_reads_back(drawing):
     out, s = drawing
     ents = read_rrd(out / "run.rrd")
-    for e in ("/world/robot/panda_link7", "/joints/q/j1", "/joints/target/j7", "/pen/force",
-              "/world/ink", "/canvas/ink", "/canvas/reward_map", "/score"):
+    for e in (
+        "/world/robot/panda_link7",
+        "/joints/q/j1",
+        "/joints/target/j7",
+        "/pen/force",
+        "/world/ink",
+        "/canvas/ink",
+        "/canvas/reward_map",
+        "/score",
+    ):
         assert e in ents, e
     n_phys = int(round(s["sim_time_s"] / 0.001))
     assert ents["/pen/force"][0] == n_phys and "sim_time" in ents["/pen/force"][2]
@@ -94,8 +108,13 @@ def test_a_sharp_corner_is_drawn_slower_within_the_limits(tmp_path, scene):
     from kgrl.task.shapes import standard
 
     star = Task(TaskConfig(), standard("star", TaskConfig()))
-    s = draw(star, star.standard.resample(4.0)[20:50], tmp_path / "star", DrawConfig(video=False, rerun=False),
-             progress=False)
+    s = draw(
+        star,
+        star.standard.resample(4.0)[20:50],
+        tmp_path / "star",
+        DrawConfig(video=False, rerun=False),
+        progress=False,
+    )
     tried = s["speeds_tried"]
     assert not tried[0]["joint_limits_ok"] and tried[-1]["joint_limits_ok"] and s["joint_limits_ok"]
     assert s["draw_speed_used"] == pytest.approx(tried[-1]["draw_speed"]) and s["draw_speed_used"] < 0.05

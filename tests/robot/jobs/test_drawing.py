@@ -77,8 +77,9 @@ def test_online_strokes_lift_the_pen_between_them(scene, task):
 
     lay = PaperLayout()
     pts = task.standard.resample(4.0)
-    r, traces = run_strokes(scene, Controller(scene), [(task, OpenLoop(pts[:10])), (task, OpenLoop(pts[50:60]))],
-                            lay, MotionConfig())
+    r, traces = run_strokes(
+        scene, Controller(scene), [(task, OpenLoop(pts[:10])), (task, OpenLoop(pts[50:60]))], lay, MotionConfig()
+    )
     assert len(traces) == 2 and r.plan.paths is not None and len(r.plan.paths) == 2
     sub = len(r.execution.t) // len(r.plan.phase)
     owner = np.repeat(r.plan.stroke, sub)
@@ -94,8 +95,22 @@ def test_a_drawing_run_is_drawn_in_closed_loop(drawing_run, tmp_path):
     from kgrl.cli import main
 
     out = tmp_path / "closed"
-    assert main(["draw", "--policy", str(drawing_run), "--out", str(out), "--closed-loop", "--no-video",
-                 "--no-rerun", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "draw",
+                "--policy",
+                str(drawing_run),
+                "--out",
+                str(out),
+                "--closed-loop",
+                "--no-video",
+                "--no-rerun",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     s = json.loads((out / "score.json").read_text())
     assert s["closed_loop"] and s["travel_ink_points"] == 0 and s["joint_limits_ok"]
     assert min(x["ink_coverage"] for x in s["strokes"]) >= 0.9, s["strokes"]

@@ -4,13 +4,13 @@ import json
 import os
 import socket
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from kgrl.cli import main
 from robot.online.disturb import DisturbConfig, draw_disturbance
-
 
 pytestmark = pytest.mark.slow  # the whole module: run by CI, not by the fast tier
 
@@ -34,8 +34,14 @@ def _arm_of(run, scene):
     task, know, policy, _, stop = load_policy(run)
     path, _ = policy_path(task, know, policy, None, False, stop)
     cfg = DrawConfig()
-    return {"task": task, "scene": scene, "ctl": Controller(scene, cfg.control), "cfg": cfg,
-            "closed": ClosedLoop(policy, know.start, stop=stop), "open": OpenLoop(path)}
+    return {
+        "task": task,
+        "scene": scene,
+        "ctl": Controller(scene, cfg.control),
+        "cfg": cfg,
+        "closed": ClosedLoop(policy, know.start, stop=stop),
+        "open": OpenLoop(path),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -44,11 +50,26 @@ def phase_arm(tmp_path_factory, scene):
     drawing's windows, where the closed loop once left the policy's path at a corner."""
     d = tmp_path_factory.mktemp("square")
     corners = np.array([[120, 200], [175, 200], [175, 145], [120, 145], [120, 200]], float)
-    pts = np.concatenate([np.linspace(a, b, 28, endpoint=False) for a, b in zip(corners, corners[1:])]
-                         + [corners[:1]])
+    pts = np.concatenate([np.linspace(a, b, 28, endpoint=False) for a, b in zip(corners, corners[1:])] + [corners[:1]])
     np.savetxt(d / "square.csv", pts, delimiter=",", header="x,y", comments="")
-    assert main(["train", "--quick", "--standard", str(d / "square.csv"), "--rl-state", "phase",
-                 "--demo-profile", "online", "--out", str(d / "run"), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--quick",
+                "--standard",
+                str(d / "square.csv"),
+                "--rl-state",
+                "phase",
+                "--demo-profile",
+                "online",
+                "--out",
+                str(d / "run"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     return _arm_of(d / "run", scene)
 
 
@@ -57,8 +78,9 @@ def _draw(arm, which, kind="none", seed=0, figure="ink_fraction_of_reference"):
     from robot.recording.ink import score_execution
 
     a = arm
-    r = run(a["scene"], a["ctl"], a["task"], a["cfg"].layout, a["cfg"].motion, a[which],
-            DisturbConfig(kind=kind, seed=seed))
+    r = run(
+        a["scene"], a["ctl"], a["task"], a["cfg"].layout, a["cfg"].motion, a[which], DisturbConfig(kind=kind, seed=seed)
+    )
     ink = score_execution(a["task"], a["cfg"].layout, r.execution, r.plan, a["scene"].model.opt.timestep)
     return r, ink.figures if figure is None else ink.figures[figure]
 
@@ -158,8 +180,23 @@ def test_draw_closed_loop_writes_blueprint_events_and_scores(run_dir, tmp_path, 
     from robot.recording.rerun_log import blueprint_views, read_rrd
 
     out = tmp_path / "cl"
-    assert main(["draw", "--policy", str(run_dir), "--closed-loop", "--disturb", "push", "--out", str(out),
-                 "--no-video", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "draw",
+                "--policy",
+                str(run_dir),
+                "--closed-loop",
+                "--disturb",
+                "push",
+                "--out",
+                str(out),
+                "--no-video",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     s = json.loads((out / "score.json").read_text())
     assert s["closed_loop"] and s["disturbance"]["kind"] == "push" and s["policy_steps"] > 100
     assert 0.85 < s["ink_fraction_of_reference"] <= 1.05 and s["setpoint_limits_ok"]
@@ -172,8 +209,23 @@ def test_draw_closed_loop_writes_blueprint_events_and_scores(run_dir, tmp_path, 
 
 def test_robustness_report(run_dir, tmp_path):
     out = tmp_path / "rob"
-    assert main(["robustness", "--policy", str(run_dir), "--out", str(out), "--trials", "1",
-                 "--disturb", "push", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "robustness",
+                "--policy",
+                str(run_dir),
+                "--out",
+                str(out),
+                "--trials",
+                "1",
+                "--disturb",
+                "push",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     r = json.loads((out / "robustness.json").read_text())
     cells = r["summary"]
     assert set(cells) == {"none", "push"}
@@ -185,17 +237,26 @@ def test_robustness_report(run_dir, tmp_path):
     assert "| push | closed_loop |" in md and (out / "robustness.png").stat().st_size > 0
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["--closed-loop", "--disturb", "wobble"], "unknown disturbance 'wobble'; choose from none, push"),
-    (["--closed-loop", "--disturb", "push", "--disturb-push-force", "500"], "--disturb-push-force must be in [0, 100]"),
-    (["--closed-loop", "--style", "mlp"], "no BC network bc_mlp.pt"),
-    (["--closed-loop", "--loop-read-at", "nose"], "--loop-read-at must be waypoint, measured"),
-    (["--closed-loop", "--loop-smooth-time", "0.01"], "--loop-smooth-time (0.01 s) must be at least twice"),
-    (["--connect", "garbage"], "--connect 'garbage': expected a viewer URL"),
-    (["--save", "/nonexistent/dir/x.rrd"], "--save /nonexistent/dir/x.rrd: expected an .rrd file in an existing folder"),
-    (["--serve", "not-an-ip"], "--serve 'not-an-ip': expected an IP address"),
-    (["--serve", "127.0.0.1", "--serve-port", "70000"], "--serve-port must be in 1..65535"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--closed-loop", "--disturb", "wobble"], "unknown disturbance 'wobble'; choose from none, push"),
+        (
+            ["--closed-loop", "--disturb", "push", "--disturb-push-force", "500"],
+            "--disturb-push-force must be in [0, 100]",
+        ),
+        (["--closed-loop", "--style", "mlp"], "no BC network bc_mlp.pt"),
+        (["--closed-loop", "--loop-read-at", "nose"], "--loop-read-at must be waypoint, measured"),
+        (["--closed-loop", "--loop-smooth-time", "0.01"], "--loop-smooth-time (0.01 s) must be at least twice"),
+        (["--connect", "garbage"], "--connect 'garbage': expected a viewer URL"),
+        (
+            ["--save", "/nonexistent/dir/x.rrd"],
+            "--save /nonexistent/dir/x.rrd: expected an .rrd file in an existing folder",
+        ),
+        (["--serve", "not-an-ip"], "--serve 'not-an-ip': expected an IP address"),
+        (["--serve", "127.0.0.1", "--serve-port", "70000"], "--serve-port must be in 1..65535"),
+    ],
+)
 def test_bad_live_options(run_dir, tmp_path, capsys, extra, message):
     assert main(["draw", "--policy", str(run_dir), "--out", str(tmp_path / "x"), "--no-video", *extra]) == 2
     assert message in capsys.readouterr().err
@@ -227,15 +288,17 @@ def test_options_nothing_reads_are_refused(run_dir, tmp_path, capsys, source, ex
 
 def test_options_are_read_where_they_act(run_dir, tmp_path, monkeypatch):
     """The same options where they act pass the check (each one's effect is tested elsewhere)."""
-    from robot.commands.options import unread_options
     from kgrl.cli import make_parser
+    from robot.commands.options import unread_options
 
     p = make_parser()
-    for argv in (["--policy", str(run_dir), "--serve", "--serve-port", "9000", "--fps", "5"],
-                 ["--policy", str(run_dir), "--disturb", "push", "--disturb-seed", "3", "--loop-gate-mm", "3"],
-                 ["--policy", str(run_dir), "--closed-loop", "--loop-gate-mm", "3", "--style", "fourier"],
-                 ["--knowledge", "--demos", str(tmp_path), "--seed", "2"],
-                 ["--demos-mean", "--demos", str(tmp_path), "--no-rerun"]):
+    for argv in (
+        ["--policy", str(run_dir), "--serve", "--serve-port", "9000", "--fps", "5"],
+        ["--policy", str(run_dir), "--disturb", "push", "--disturb-seed", "3", "--loop-gate-mm", "3"],
+        ["--policy", str(run_dir), "--closed-loop", "--loop-gate-mm", "3", "--style", "fourier"],
+        ["--knowledge", "--demos", str(tmp_path), "--seed", "2"],
+        ["--demos-mean", "--demos", str(tmp_path), "--no-rerun"],
+    ):
         assert unread_options(p.parse_args(["draw", *argv, "--out", str(tmp_path / "x")])) == [], argv
 
 
@@ -252,7 +315,7 @@ def test_closed_loop_needs_a_policy_and_viewer_a_display(tmp_path, capsys, monke
 def _listening(port: int) -> list[str]:
     """Local addresses listening on ``port`` (IPv4, from /proc/net/tcp)."""
     out = []
-    for line in open("/proc/net/tcp").read().splitlines()[1:]:
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
         local, state = line.split()[1], line.split()[3]
         ip, p = local.split(":")
         if int(p, 16) == port and state == "0A":

@@ -2,8 +2,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from robot.scene.mapping import PAPER_TOP, PaperLayout
 from robot.scene.build import PREFIX
+from robot.scene.mapping import PAPER_TOP, PaperLayout
 
 
 def test_layout_round_trip(rng):
