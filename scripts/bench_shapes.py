@@ -3,7 +3,7 @@
 
     python scripts/bench_shapes.py [--seeds 0 1 2] [--profiles online offline] [--naive]
                                    [--phase] [--shapes NAME ...] [--out DIR]
-                                   [--rl-state auto] [--rl-skip-delay] [--rl-FIELD VALUE ...]
+                                   [--rl-state auto] [--rl-phase-skip-delay] [--rl-FIELD VALUE ...]
 
 Target: the guided BC policy covers >= 0.97 of every stroke from its learned pen-down point
 and closes every closed one, with one set of defaults. ``--phase`` adds the memory state
@@ -19,7 +19,7 @@ import argparse
 import tempfile
 from pathlib import Path
 
-from kgrl.config import PREFIXES, add_dataclass_args
+from kgrl.config import PREFIXES, add_dataclass_args, walk
 from kgrl.errors import KgrlError
 from kgrl.experiments.report import run_facts, shape_table
 from kgrl.experiments.suite import run_suite
@@ -43,10 +43,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", type=Path, default=None)
     add_dataclass_args(ap, RLConfig, prefix=PREFIXES["rl"], skip=("method", "seed"))
     args = ap.parse_args(argv)
-    rl = {
-        k.removeprefix(PREFIXES["rl"]): tuple(v) if isinstance(v, list) else v
-        for k, v in vars(args).items()
-        if k.startswith(PREFIXES["rl"]) and v is not None
+    rl = {  # the sweep's RL options by their config path (rl.phase.skip_delay: "phase.skip_delay")
+        path: tuple(v) if isinstance(v, list) else v
+        for dest, path, _, _ in walk(RLConfig, PREFIXES["rl"])
+        if (v := getattr(args, dest, None)) is not None
     }
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_shapes_"))
     methods = args.methods or (

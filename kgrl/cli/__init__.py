@@ -85,6 +85,13 @@ def main(argv: list[str] | None = None, extra=None) -> int:
         config.SHOW_ALL = True
         argv = ["--help" if a == "--help-all" else a for a in argv]
     command = next((a for a in argv if not a.startswith("-")), None)
+    try:
+        from kgrl.cli.run_options import renamed
+
+        renamed(argv)  # an option of an older kgrl: by its new name
+    except KgrlError as exc:
+        print(f"kgrl {command or ''}: error: {exc}".replace("  ", " "), file=sys.stderr)
+        return 2
     if extra is None and command in BUILTIN:
         extra = []
     try:

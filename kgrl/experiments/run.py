@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.config import dataclass_from_dict, defaults, require
+from kgrl.config import at_most, check_methods, choice, dataclass_from_dict, present, require, sub
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import (
     atomic_write_bytes,
@@ -45,10 +45,11 @@ from kgrl.knowledge.cones import ConeConfig, unit
 from kgrl.knowledge.dtw import demo_checks, demo_warnings
 from kgrl.knowledge.extract import Knowledge, KnowledgeConfig, extract_knowledge
 from kgrl.knowledge.sampling import SamplingConfig
-from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
+from kgrl.learn.bc_config import _STYLE_WHY, STYLE_NAMES, BCConfig, FourierNet, MLPNet, PhaseNet, RBFNet
 from kgrl.learn.register import RegisterConfig, register_demos
-from kgrl.learn.rl_config import RLConfig
+from kgrl.learn.rl_config import RLConfig, choose_state
 from kgrl.learn.states import make_reader, phase_map, sample_states
+from kgrl.migrations import VERSION, migrate
 from kgrl.provenance import provenance
 from kgrl.task import (
     DemoConfig,
@@ -62,17 +63,20 @@ from kgrl.task import (
 from kgrl.task.evaluate import EvalConfig
 
 METHODS = ("guided", "naive", "knowledge")
-PHASE_BC = ("phase_hidden", "n_phase", "n_anchor")
-"""The :class:`BCConfig` fields only the phase state's network reads."""
 STATE_FILE = "state.npz"
+CHOICE_FILE = "state_choice.json"
+"""What the state rule chose for the stroke (:class:`kgrl.learn.rl_config.StateChoice`)."""
 SAVE_EVERY_S = 1.0
 """The resume state is written at most this often (wall seconds), and always at a recorded
 iteration and the last: an interruption loses at most ~1 s of RL (each write ~5 ms)."""
+NETS = {"mlp": MLPNet, "fourier": FourierNet, "rbf": RBFNet}
+"""Each network style's sizes (:mod:`kgrl.learn.bc_config`)."""
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Everything a run depends on, recorded in ``config.json``.
+    """Everything a run depends on, recorded in ``config.json`` (with its ``version``,
+    :mod:`kgrl.migrations`).
 
     Seeds: ``seed`` drives BC and the knowledge-only policy's target times, ``rl.seed`` the
     RL (``kgrl train --seed`` sets both), ``demo.seed`` the generated demonstrations and
@@ -80,6 +84,8 @@ class RunConfig:
     """
 
     method: str = "guided"
+    """'guided' (experiment 1), 'naive' (experiment 2) or 'knowledge' (experiment 5: the
+    knowledge policy alone)."""
     seed: int = 0
     record_at: tuple[int, ...] = (3, 20, 50, 100)
     bc_styles: tuple[str, ...] = ("fourier",)
@@ -92,8 +98,11 @@ class RunConfig:
     own), 'yes' or 'no' (``--closed`` / ``--no-closed``)."""
     task: TaskConfig = field(default_factory=TaskConfig)
     demo: DemoConfig = field(default_factory=DemoConfig)
-    register: RegisterConfig = field(default_factory=RegisterConfig)
-    """The demonstrations' placement, learned from rewards before the knowledge (guided only)."""
+    register: RegisterConfig | None = sub(
+        RegisterConfig, why="by guided RL's registration (--no-reg and --preset paper turn it off)"
+    )
+    """The demonstrations' placement, learned from rewards before the knowledge (guided only;
+    None: off)."""
     knowledge: KnowledgeConfig = field(default_factory=KnowledgeConfig)
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
     rl: RLConfig = field(default_factory=RLConfig)
@@ -102,38 +111,22 @@ class RunConfig:
     eval: EvalConfig = field(default_factory=EvalConfig)
 
     def __post_init__(self) -> None:
-        if self.standard_closed not in ("auto", "yes", "no"):
-            raise ConfigError(
-                f"standard_closed must be 'auto', 'yes' or 'no', got {self.standard_closed!r}", field="standard_closed"
-            )
-        if self.method not in METHODS:
-            raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
-        if self.rl.state == "position":
-            phase_bc = [f for f, d in defaults(BCConfig, PHASE_BC).items() if getattr(self.bc, f) != d]
-            if phase_bc:
-                raise ConfigError(
-                    f"bc.{phase_bc[0]} is read by the phase state's network only, and rl.state is {self.rl.state!r}",
-                    field="bc." + phase_bc[0],
-                )
-        if self.method != "guided" or not self.register.enabled:
-            names = [f for f in RegisterConfig.__dataclass_fields__ if f != "enabled"]
-            given = [f for f, d in defaults(RegisterConfig, names).items() if getattr(self.register, f) != d]
-            if given:
-                why = (
-                    f"method is {self.method!r}"
-                    if self.method != "guided"
-                    else "the registration is off (register.enabled false)"
-                )
-                raise ConfigError(
-                    f"register.{given[0]} is read by guided RL's registration only, and {why}",
-                    field="register." + given[0],
-                )
-        if not self.bc_styles:
-            raise ConfigError("bc_styles must name at least one network style", field="bc_styles")
-        bad = [s for s in self.bc_styles if s not in STYLE_NAMES]
-        if bad:
-            raise ConfigError(f"bc_styles: unknown style(s) {bad}; valid: {sorted(STYLE_NAMES)}", field="bc_styles")
+        choice(self, "standard_closed", ("auto", "yes", "no"))
+        choice(self, "method", METHODS)
         require(self, "non_negative", "seed")
+        at_most(self, 2**63 - 1, "seed")
+        want = "naive" if self.method == "naive" else "guided"
+        if self.rl.method != want:
+            raise ConfigError(
+                f"rl.method is {self.rl.method!r} for a {self.method} run (want {want!r})", field="rl.method"
+            )
+        self._check_styles()
+        object.__setattr__(self, "bc", self._bc_parts())
+        if self.method != "guided":
+            why = f"by guided RL's registration, and the method is {self.method!r}"
+            object.__setattr__(self, "register", present(self.register, RegisterConfig, False, "register", why))
+        check_methods(self.rl, self.method, "rl.")
+        check_methods(self.cone, self.method, "cone.")
         if self.method != "knowledge":
             out = [i for i in self.record_at if not 1 <= i <= self.rl.iterations]
             if out:
@@ -141,98 +134,34 @@ class RunConfig:
                     f"record_at: {list(out)} outside the run's iterations 1..{self.rl.iterations}", field="record_at"
                 )
 
-    def to_dict(self) -> dict:
-        return asdict(self)
+    def _check_styles(self) -> None:
+        if not self.bc_styles:
+            raise ConfigError("bc_styles must name at least one network style", field="bc_styles")
+        bad = [s for s in self.bc_styles if s not in STYLE_NAMES]
+        if bad:
+            raise ConfigError(f"bc_styles: unknown style(s) {bad}; valid: {sorted(STYLE_NAMES)}", field="bc_styles")
+        if len(set(self.bc_styles)) != len(self.bc_styles):
+            raise ConfigError(f"bc_styles: {list(self.bc_styles)} names a style twice", field="bc_styles")
 
-    def resolved(self, know: Knowledge, choice: dict | None = None) -> RunConfig:
-        """This config with its ``rl.state`` resolved for ``know``
-        (:meth:`kgrl.learn.rl_config.RLConfig.resolved`, ``choice`` as there); when 'auto'
-        picks the position state, the phase network's options go back to their defaults
-        with the phase's own."""
-        rl = self.rl.resolved(know, choice)
+    def _bc_parts(self) -> BCConfig:
+        """``bc`` with the sizes of each style the run clones (``bc_styles``) and the phase
+        network's (when the run may take the phase state), the others dropped."""
         bc = self.bc
-        if self.rl.state == "auto" and rl.state == "position":
-            bc = replace(bc, **defaults(BCConfig, PHASE_BC))
-        return replace(self, rl=rl, bc=bc)
+        parts = {
+            name: present(getattr(bc, name), cls, name in self.bc_styles, f"bc.{name}", _STYLE_WHY.format(name))
+            for name, cls in NETS.items()
+        }
+        why = f"by the phase state's network, and rl.state is {self.rl.state!r} (method {self.method!r})"
+        parts["phase"] = present(bc.phase, PhaseNet, self.rl.phase is not None, "bc.phase", why)
+        return replace(bc, style=self.bc_styles[0], **parts)
+
+    def to_dict(self) -> dict:
+        return {"version": VERSION, **asdict(self)}
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "config.json") -> RunConfig:
-        subs = {
-            "task": TaskConfig,
-            "demo": DemoConfig,
-            "register": RegisterConfig,
-            "knowledge": KnowledgeConfig,
-            "sampling": SamplingConfig,
-            "rl": RLConfig,
-            "cone": ConeConfig,
-            "bc": BCConfig,
-            "eval": EvalConfig,
-        }
-        if isinstance(d.get("rl"), dict) and "state" not in d["rl"]:
-            d = {**d, "rl": {**d["rl"], "state": "position"}}  # a run from before the state
-        k = d.get("knowledge")
-        missing = set(KnowledgeConfig.__dataclass_fields__) - set(k) if isinstance(k, dict) else set()
-        if "target" in missing and missing - {"basis_spacing"} == {
-            "target",
-            "ahead_min",
-            "ahead_max",
-        }:  # a whole config.json from before the target rule
-            k = {**k, "target": "stage"}
-            d = {**d, "knowledge": k}
-        if "basis_spacing" in missing and missing <= {"basis_spacing", "target", "ahead_min", "ahead_max"}:
-            d = {**d, "knowledge": {**k, "basis_spacing": 0.0}}  # from before it: n_basis fixed
-        if "register" not in d and all(k in d for k in subs if k != "register"):
-            d = {**d, "register": {"enabled": False}}  # a whole config.json from before the registration
-        dm = d.get("demo")
-        if (
-            isinstance(dm, dict)
-            and dm.get("profile") == "paper"
-            and set(DemoConfig.__dataclass_fields__) - set(dm) == {"offset_room", "offset_slope"}
-        ):  # a whole config.json from before the eased offset
-            d = {**d, "demo": {**dm, "offset_room": OLD_OFFSET_ROOM}}
-        r = d.get("rl")
-        if isinstance(r, dict):  # a whole config.json from before these rules runs as it ran
-            missing = set(RLConfig.__dataclass_fields__) - set(r)
-            phase = r.get("state") != "position"  # the position state reads neither
-            if phase and missing - set(LATER_RL) == {"tip_gamma1", "loop_distance"}:
-                r = {**r, "tip_gamma1": False}
-            if phase and "rescue" in missing and missing <= {"tip_gamma1", "loop_distance", *LATER_RL}:
-                r = {**r, "rescue": False}
-            if phase and "skip_delay" in missing and missing <= {"tip_gamma1", "loop_distance", *LATER_RL}:
-                r = {**r, "skip_delay": False}
-            d = {**d, "rl": r}
-        b = d.get("bc")
-        missing = set(BCConfig.__dataclass_fields__) - set(b) if isinstance(b, dict) else set()
-        if missing and missing <= {"repair_start", "repair_keep", "repair_gap"}:  # a whole config.json from before
-            b = dict(b)
-            if "repair_gap" in missing:  # from before the gap rule: the share alone
-                b["repair_gap"] = 0.0
-            if "repair_start" in missing:
-                b["repair_start"] = False
-            elif "repair_keep" in missing:  # from before the keep rule: the worse drawing's share
-                b["repair_keep"] = "worse"
-            d = {**d, "bc": b}
-        kw = {
-            k: (
-                dataclass_from_dict(subs[k], v, f"{source}:{k}")
-                if k in subs
-                else tuple(v)
-                if isinstance(v, list)
-                else v
-            )
-            for k, v in d.items()
-        }
-        return dataclass_from_dict(cls, kw, source)
-
-
-LATER_RL = ("skip_delay", "rescue")
-""":class:`RLConfig` fields added after the tip rule (2026-12-21): a config.json without them
-is from before them; ``rescue`` and ``skip_delay`` are then off, which is what it ran."""
-
-OLD_OFFSET_ROOM = 1e9
-"""``demo.offset_room`` of a config.json written before the paper profile's offset eased where
-room is short (:class:`kgrl.task.demos.DemoConfig`): so large it never binds, so the config
-repeats the demonstrations it was run with."""
+        """A config dict of any version (:func:`kgrl.migrations.migrate`)."""
+        return dataclass_from_dict(cls, migrate(d, source), source)
 
 
 def task_of(config: RunConfig) -> Task:
@@ -312,14 +241,14 @@ class Run:
         self.registration = read_json(reg) if self.registers and reg.exists() else None
         self.know = Knowledge.load(kdir)  # always from disk: a resumed run sees the same bits
         check_knowledge(self.know, self.cfg, kdir)
-        # config.json keeps the state as given ('auto'); the run uses the one it resolves to
-        self.state_choice = self.cfg.rl.state_choice(self.know)
-        self.cfg = self.cfg.resolved(self.know, self.state_choice)
+        # the state the rule picks for this stroke: a record of its own, beside config.json
+        self.choice = choose_state(self.cfg.rl, self.know)
+        atomic_write_json(self.out / CHOICE_FILE, self.choice.to_dict())
 
     @property
     def registers(self) -> bool:
-        """Whether this run learns the demonstrations' placement (guided RL, enabled)."""
-        return self.cfg.method == "guided" and self.cfg.register.enabled
+        """Whether this run learns the demonstrations' placement (guided RL, on)."""
+        return self.cfg.method == "guided" and self.cfg.register is not None
 
     def load_state(self) -> dict | None:
         """The resume point (``state.npz``: RL arrays + a JSON ``meta`` entry), or None."""
@@ -346,7 +275,7 @@ class Run:
         returns ``(states, stages, actions, reader, pmap)`` (``pmap`` None for the position
         state)."""
         rl = self.cfg.rl
-        pmap = phase_map(self.know, self.cfg.task, rl) if rl.state == "phase" else None
+        pmap = phase_map(self.know, self.cfg.task, rl.phase) if self.choice.phase else None
         points, stage = sample_states(self.know, pmap, rl)
         primary = np.arange(len(points)) < len(self.know.points)
         a = self.know.knowledge_action(points, np.random.default_rng(self.cfg.seed), stage)
@@ -368,7 +297,7 @@ def config_diff(saved: RunConfig, given: RunConfig) -> list[str]:
         return out
 
     a, b = flat(saved.to_dict()), flat(given.to_dict())
-    return [f"{k}: run has {a[k]!r}, given {b[k]!r}" for k in sorted(a) if a[k] != b.get(k)]
+    return [f"{k}: run has {a.get(k)!r}, given {b.get(k)!r}" for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
 
 
 def write_progress_csv(path: Path, history: list[dict], durable: bool = False) -> None:
@@ -409,8 +338,8 @@ def check_knowledge(know: Knowledge, cfg: RunConfig, folder: Path) -> None:
         )
 
 
-def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
-    """The task a run folder was trained on, and its config as a dict."""
+def load_run_config(run_dir: str | Path) -> RunConfig:
+    """The config of the ``kgrl train`` folder ``run_dir`` (any version, migrated)."""
     f = Path(run_dir) / "config.json"
     if not f.exists() and (Path(run_dir) / "drawing.json").exists():
         raise RunFolderError(
@@ -423,24 +352,30 @@ def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
     if not f.exists():
         raise RunFolderError(f"{run_dir}: not a run folder (no config.json)")
     d = read_json(f)
-    cfg = RunConfig.from_dict(d, str(f))
-    missing = [k for k in ("method", "standard_path", "task", "rl", "eval") if k not in d]
+    missing = [k for k in ("method", "standard_path", "task", "rl", "eval") if not isinstance(d, dict) or k not in d]
     if missing:
         raise RunFolderError(
             f"{f}: missing field(s) {missing}: not the config of a finished "
             "`kgrl train` run (kgrl never guesses what a run learned)"
         )
+    return RunConfig.from_dict(d, str(f))
+
+
+def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
+    """The task a run folder was trained on, and its config as a dict."""
+    cfg = load_run_config(run_dir)
     return task_of(cfg), cfg.to_dict()
 
 
 def load_metrics(run_dir: str | Path) -> dict:
-    f = Path(run_dir) / "metrics.json"
-    if not f.exists():
-        raise RunFolderError(f"{run_dir}: no metrics.json (the run has not finished)")
-    return read_json(f)
+    """``metrics.json`` of a finished run (:func:`kgrl.experiments.folder.load_metrics`)."""
+    from kgrl.experiments.folder import load_metrics as load
+
+    return load(run_dir)
 
 
 __all__ = [
+    "load_run_config",
     "RunConfig",
     "Run",
     "load_metrics",

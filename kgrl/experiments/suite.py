@@ -46,7 +46,7 @@ def _run_config(job: dict):
     defaults, as ``kgrl train`` does."""
     from kgrl.experiments.run import RunConfig
     from kgrl.knowledge.sampling import SamplingConfig
-    from kgrl.learn.bc_config import BCConfig
+    from kgrl.learn.bc_config import BCConfig, MLPNet
     from kgrl.learn.rl_config import RLConfig
     from kgrl.task.demos import DemoConfig
     from kgrl.task.evaluate import EvalConfig
@@ -62,16 +62,19 @@ def _run_config(job: dict):
     )
     bc, ev = BCConfig(), EvalConfig()
     if preset == "quick":
-        from kgrl.experiments.presets import quick
+        from kgrl.experiments.presets import QUICK_EPOCHS, QUICK_ITERATIONS, QUICK_MLP_EPOCHS
 
-        rl, bc = quick(rl, bc)
+        rl = replace(rl, iterations=min(rl.iterations, QUICK_ITERATIONS))
+        bc = replace(bc, epochs=min(bc.epochs, QUICK_EPOCHS), mlp=MLPNet(epochs=QUICK_MLP_EPOCHS))
     elif preset == "smoke":
         rl = replace(rl, iterations=3, n_cone=3, n_local=2, max_steps=25)
-        bc, ev = replace(bc, epochs=30, mlp_epochs=30), EvalConfig(n_starts=60)
+        bc, ev = replace(bc, epochs=30, mlp=MLPNet(epochs=30)), EvalConfig(n_starts=60)
     given = read_by(job["method"], job.get("rl", {}))  # the sweep's own options (bench_shapes.py --rl-*)
-    rl = replace(rl, **given)
+    rl = with_options(rl, given)
     # experiment 3 starts from experiment 5's mlp network; every other run needs only the fourier
     styles = ("fourier", "mlp") if job["method"] == "knowledge" and job.get("need_mlp", True) else ("fourier",)
+    if "mlp" not in styles:
+        bc = replace(bc, mlp=None)
     # a seed is another demonstrator too (the paper's flower keeps its recorded demonstrations)
     demo = DemoConfig(profile=job.get("demo_profile", "paper"), seed=0 if paper else job["seed"])
     cfg = RunConfig(
@@ -92,7 +95,7 @@ def _run_config(job: dict):
 
         # the quick and smoke sizes keep their own BC iterations
         cfg = paper_setting(cfg, keep_state=True, keep=() if preset == "paper" else tuple(PAPER_SIZES))
-        cfg = replace(cfg, rl=replace(cfg.rl, **given))  # given options win over the paper's
+        cfg = replace(cfg, rl=with_options(cfg.rl, given))  # given options win over the paper's
     return cfg
 
 
@@ -282,15 +285,43 @@ def run_graph(
     return [results[i] for i in range(len(first) + len(second))]
 
 
+def with_options(rl, options: dict):
+    """``rl`` (an :class:`~kgrl.learn.rl_config.RLConfig`) with the sweep's ``options``
+    (``{"dotted path": value}``; a toggle's path takes True or False), ``state`` first."""
+    from kgrl.config import get_path, leaf_field, set_path, sub_class
+
+    for path in sorted(options, key=lambda p: p != "state"):
+        v, f = options[path], leaf_field(type(rl), path)
+        cls = sub_class(f)
+        if cls is not None:  # a toggle: on keeps what is there
+            v = (get_path(rl, path) or cls()) if v else None
+        rl = set_path(rl, path, v)
+    return rl
+
+
 def read_by(method: str, rl: dict) -> dict:
-    """The options of ``rl`` (:class:`~kgrl.learn.rl_config.RLConfig` fields) that ``method``
-    reads (:func:`kgrl.learn.rl_config.unread_by`); DDPG and CMA-ES read none."""
-    from kgrl.learn.rl_config import unread_by
+    """The options of ``rl`` (``{"dotted RLConfig path": value}``) that a run of suite method
+    ``method`` reads: not one its method never reads (:func:`kgrl.config.read_by`), nor one
+    under a part its state leaves out (the phase's for the position state and the naive
+    learner); DDPG and CMA-ES read none."""
+    from kgrl.config import absent_ancestor, leaf_field
+    from kgrl.learn.rl_config import RLConfig
 
     if method not in ("guided", "guided_phase", "naive", "knowledge"):
         return {}
-    unread = unread_by("guided" if method == "guided_phase" else method)
-    return {k: v for k, v in rl.items() if k not in unread}
+    run_method = "guided" if method == "guided_phase" else method
+    state = "phase" if method == "guided_phase" else rl.get("state", "position")
+    learner = "naive" if method == "naive" else "guided"
+    base = RLConfig(method=learner, state="position" if learner == "naive" and state == "phase" else state)
+    out = {}
+    for path, v in rl.items():
+        methods = leaf_field(RLConfig, path).metadata.get("methods")
+        if methods and run_method not in methods:
+            continue
+        if path != "state" and absent_ancestor(base, path) is not None:
+            continue
+        out[path] = v
+    return out
 
 
 def make_jobs(
@@ -300,7 +331,6 @@ def make_jobs(
     profile. A shape is a suite name, a CSV/NPZ file or '' (the flower); ``all`` expands to
     the whole suite (:mod:`kgrl.task.shapes`). ``rl``: :class:`~kgrl.learn.rl_config.RLConfig`
     fields every run takes (e.g. ``{"state": "auto"}``), checked here, before any run."""
-    from kgrl.config import dataclass_from_dict
     from kgrl.learn.rl_config import RLConfig
     from kgrl.task.demos import PROFILES
     from kgrl.task.shapes import SHAPES
@@ -329,7 +359,7 @@ def make_jobs(
             "each run's method and seed are the sweep's"
         )
     if rl:
-        dataclass_from_dict(RLConfig, rl, "the sweep's RL options")  # unknown or ill-typed: an error now
+        with_options(RLConfig(), rl)  # unknown or out of range: an error now
         unread = sorted(set(rl) - {k for m in methods for k in read_by(m, rl)})
         if unread:  # an option no run of the sweep would read is refused, not ignored
             raise ConfigError(

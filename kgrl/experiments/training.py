@@ -9,19 +9,19 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from kgrl.config import dataclass_from_dict
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.experiments.background import import_in_background, in_background
+from kgrl.experiments.folder import digest
 from kgrl.experiments.run import SAVE_EVERY_S, STATE_FILE, Run, RunConfig
 from kgrl.io import atomic_write_json, atomic_write_npz
 from kgrl.learn import repair
-from kgrl.learn.bc_config import BCConfig
 from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy
+from kgrl.learn.rl_config import StateChoice
 from kgrl.learn.sampled_rl import SampledRL
 from kgrl.task import demo_stats
 from kgrl.task.evaluate import choose_pen_down, choose_stop, evaluate_policy, mean_return
@@ -97,32 +97,32 @@ class _Book:
         )
 
 
-def state_message(choice: dict) -> str:
+def state_message(choice: StateChoice) -> str:
     """The line ``kgrl train`` prints for the state rule's ``choice``
-    (:meth:`kgrl.learn.rl_config.RLConfig.state_choice`): the state, and why, and its γ1."""
-    back = choice.get("closest_return")  # present wherever a branch below reads it
+    (:func:`kgrl.learn.rl_config.choose_state`): the state, and why, and its γ1."""
+    back = choice.closest_return  # measured wherever a branch below reads it
     where = (
         "the demonstrations' mean never comes back to itself"
         if back is None
         else f"the demonstrations' mean comes back within {back:.1f} units of itself"
     )
     why = []
-    if choice.get("naive"):
+    if choice.naive:
         why.append("auto: the naive learner has no stages")
-    elif choice["given"] == "auto" and choice["auto_distance"] > 0:
-        why.append(f"auto: {where}; the phase below {choice['auto_distance']:g}")
-    elif "loop_distance" in choice:
-        why.append(("auto; " if choice["given"] == "auto" else "") + where)
-    if "loop_distance" in choice:
-        loop = back is not None and back < choice["loop_distance"]
+    elif choice.given == "auto" and choice.auto_distance:
+        why.append(f"auto: {where}; the phase below {choice.auto_distance:g}")
+    elif choice.loop_distance is not None:
+        why.append(("auto; " if choice.given == "auto" else "") + where)
+    if choice.loop_distance is not None:
+        loop = back is not None and back < choice.loop_distance
         why.append(
-            f"γ1 {choice['gamma1']:g}: "
+            f"γ1 {choice.gamma1:g}: "
             + ("it crosses itself" if loop else "it does not cross itself")
-            + f" (below {choice['loop_distance']:g})"
+            + f" (below {choice.loop_distance:g})"
         )
     else:
-        why.append(f"γ1 {choice['gamma1']:g}")
-    return f"state {choice['state']!r} ({'; '.join(why)})"
+        why.append(f"γ1 {choice.gamma1:g}")
+    return f"state {choice.state!r} ({'; '.join(why)})"
 
 
 def _learn(run: Run, k: Learned, prev: dict, pen_steps: dict, progress: bool, log) -> Learned:
@@ -134,7 +134,7 @@ def _learn(run: Run, k: Learned, prev: dict, pen_steps: dict, progress: bool, lo
     if cfg.method == "knowledge":
         k.rl_time = elapsed + time.perf_counter() - t_start
         return k
-    rl = SampledRL(task, know, cfg.rl, cfg.cone, pmap=getattr(k.reader, "pmap", None))
+    rl = SampledRL(task, know, cfg.rl, cfg.cone, pmap=getattr(k.reader, "pmap", None), choice=run.choice)
     if prev:
         try:
             rl.load_state(prev["arrays"], prev["iteration"], prev["rng"])
@@ -181,17 +181,19 @@ def _learn(run: Run, k: Learned, prev: dict, pen_steps: dict, progress: bool, lo
     )
 
 
-def _clone(run: Run, s: Learned, pmap, bc, pen_steps: dict, teacher: np.ndarray) -> tuple[dict, dict, float]:
+def _clone(
+    run: Run, s: Learned, pmap, bc, pen_steps: dict, teacher: np.ndarray, files: dict
+) -> tuple[dict, dict, float]:
     """Behaviour cloning into every style of ``bc_styles`` (refitted on its own drawing while
     it does not follow ``teacher``, the sampled policy's drawing: :mod:`kgrl.learn.repair`):
-    each network saved, its pen-down point chosen and evaluated; returns ``(per style
-    results, per style paths, seconds)``."""
+    each network saved (its digest in ``files``), its pen-down point chosen and evaluated;
+    returns ``(per style results, per style paths, seconds)``."""
     cfg, task, know = run.cfg, run.task, run.know
     L = cfg.rl.action_length
     t_bc = time.perf_counter()
     styles, paths = {}, {}
     for style in cfg.bc_styles:
-        bcfg = dataclass_from_dict(BCConfig, {**asdict(cfg.bc), "style": style, "seed": cfg.seed})
+        bcfg = cfg.bc.for_style(style, cfg.seed)
 
         def make_policy(net):
             return bc.PhaseNetPolicy(net, pmap, cfg.task, L) if pmap is not None else bc.as_policy(net, cfg.task, L)
@@ -200,9 +202,11 @@ def _clone(run: Run, s: Learned, pmap, bc, pen_steps: dict, teacher: np.ndarray)
             bc, task, s, make_policy, bcfg, cfg.eval, know.start, cfg.task, teacher
         )
         bc.save_network(net, bcfg, run.out / f"bc_{style}.pt")
+        files[f"bc_{style}.pt"] = digest(run.out / f"bc_{style}.pt")
         ev = evaluate_policy(task, policy, know.start, cfg.eval, keep_paths=True, pen_down=pen, drawn=drawn)
         ev["stop_step"] = choose_stop(task, ev["_start_path"], cfg.eval.stop_tolerance)  # where the pen lifts
-        pen_steps[f"stop_bc_{style}"] = len(ev["_start_path"]) - 1
+        if drawn is None:  # with refits the stop reads their drawing, already counted
+            pen_steps[f"stop_bc_{style}"] = len(ev["_start_path"]) - 1
         paths[style] = (ev["_paths"], ev["_start_path"])
         styles[style] = {"fit": fit, **_clean(ev)}
     return styles, paths, time.perf_counter() - t_bc
@@ -243,7 +247,7 @@ def train(
     # torch (~2 s of CPU) after the registration, whose CMA-ES waits for cma: during the RL
     torch_bc = import_in_background("kgrl.learn.bc")
     cfg, task, know, outp = run.cfg, run.task, run.know, run.out
-    choice = run.state_choice
+    choice = run.choice
     log(state_message(choice))
     points, stage, k_actions, reader, pmap = run.knowledge_policy()
     sampled = PhaseFieldPolicy if pmap is not None else FieldPolicy
@@ -255,7 +259,7 @@ def train(
     knowledge_only = _clean(k_eval)
     prev = run.load_state() or {}
     setup_time = time.perf_counter() - t_call
-    pen_steps = {"pen_down": k_pen_steps}  # environment steps, by what took them
+    pen_steps = {"pen_down_knowledge": k_pen_steps}  # environment steps, by what took them
     if run.registration is not None:  # the demonstrations' placement (kgrl.learn.register)
         pen_steps = {"register": int(run.registration["env_steps"]), **pen_steps}
     k = Learned(points, stage, k_actions, np.zeros(len(points)), reader, k_policy, k_pen)
@@ -273,16 +277,17 @@ def train(
         "actions": s.actions,
         "Q": s.Q,
         "stage": s.stage,
-        "state": np.array(cfg.rl.state),
+        "state": np.array(choice.state),
         "pen_down": np.asarray(s.pen, dtype=np.float64),
     }
     if s.lib_a is not None:
         arrays.update(lib_a=s.lib_a, lib_v=s.lib_v)
     atomic_write_npz(outp / "policy.npz", arrays)
+    files = {"policy.npz": digest(outp / "policy.npz")}  # a folder mixed from two runs is refused
     bc = torch_bc()  # imported by now (joined before the fork below: no thread alive in it)
     figures_done = in_background(_figures(run, s, knowledge_only["mean_return"], ref))  # on the other core
     teacher = final["_start_path"][: final["stop_step"] + 1]  # the sampled policy's drawing
-    bc_styles, bc_paths, bc_time = _clone(run, s, pmap, bc, pen_steps, teacher)
+    bc_styles, bc_paths, bc_time = _clone(run, s, pmap, bc, pen_steps, teacher, files)
     atomic_write_npz(outp / "bc_paths.npz", {style: sp for style, (_, sp) in bc_paths.items()})
     metrics = {
         "method": cfg.method,
@@ -301,13 +306,14 @@ def train(
         "n_samples": int(len(s.points)),
         "n_refined": int(len(s.points) - len(know.points)),
         "n_stages": know.stages.n,
-        "state": cfg.rl.state,
-        "state_choice": choice,
+        "state": choice.state,
+        "state_choice": choice.to_dict(),
         "env_steps": {**pen_steps, "total": int(sum(pen_steps.values()))},
         "task": task.describe(),
         "provenance": run.provenance,
         "warnings": run.warnings,
         "registration": run.registration,
+        "files": files,
     }
     t_fig = time.perf_counter()
     figures_done((bc_paths, bc_styles))  # Figure 8, then wait for the figures

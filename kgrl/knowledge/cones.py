@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kgrl.config import read_by
 from kgrl.errors import ConfigError
 
 
@@ -19,11 +20,13 @@ from kgrl.errors import ConfigError
 class ConeConfig:
     """The exploration range (§3.2)."""
 
-    theta_guide: float = 2 * np.pi / 3
+    theta_guide: float = read_by(
+        2 * np.pi / 3, "guided", why="by guided RL (the naive learner explores every direction)"
+    )
     """Full opening angle of the cone, radians (paper: 2π/3)."""
-    abs_min: float = 2.0
+    abs_min: float = read_by(2.0, "guided", "naive", why="by the RL learners")
     """Shortest exploration action, units (paper: 2)."""
-    abs_max: float = 4.0
+    abs_max: float = read_by(4.0, "guided", "naive", why="by the RL learners")
     """Longest exploration action, units (paper: 4)."""
 
     def __post_init__(self) -> None:

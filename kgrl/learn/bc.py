@@ -22,10 +22,11 @@ from torch import nn
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import atomic_write_bytes, atomic_write_json
 from kgrl.knowledge.phase import phase_feature
-from kgrl.learn.bc_config import BCConfig
+from kgrl.learn.bc_config import BCConfig, MLPNet
 from kgrl.learn.networks import STYLES, FourierPolicy, MLPPolicy, PhaseFourierPolicy, RBFPolicy, make_network
 from kgrl.learn.reader import PolicyReader
 from kgrl.learn.threads import ThreadTuner, cores
+from kgrl.migrations import VERSION
 from kgrl.task import TaskConfig
 
 
@@ -155,7 +156,9 @@ def _train(
 def fit_iterations(config: BCConfig) -> int:
     """A first fit's optimisation steps: ``mlp_epochs`` L-BFGS iterations for the mlp style
     with L-BFGS, else ``epochs`` (L-BFGS iterations or Adam steps)."""
-    return config.mlp_epochs if config.style == "mlp" and config.optimizer == "lbfgs" else config.epochs
+    if config.style == "mlp" and config.optimizer == "lbfgs":
+        return (config.mlp or MLPNet()).epochs
+    return config.epochs
 
 
 def _fit_lbfgs(params: list, objective, iterations: int, tuner: ThreadTuner) -> torch.Tensor:
@@ -291,10 +294,23 @@ def save_network(net: nn.Module, config: BCConfig, path: str | Path) -> None:
     buf = io.BytesIO()
     torch.save(net.state_dict(), buf)
     atomic_write_bytes(path, buf.getvalue())
-    meta = asdict(config)
+    meta = {"version": VERSION, **asdict(config)}
     if getattr(net, "n_phase", 0):
         meta["input"] = "position+phase"
     atomic_write_json(Path(str(path) + ".json"), meta)
+
+
+def network_config(d, source: str) -> dict:
+    """A network's ``.json`` config of any version in today's layout (version 1: the flat
+    BC fields, :func:`kgrl.migrations.bc_v1_to_v2`)."""
+    from kgrl.migrations import bc_v1_to_v2
+
+    if not isinstance(d, dict):
+        raise ConfigError(f"{source}: expected an object, got {type(d).__name__}")
+    v = d.pop("version", 1)
+    if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= VERSION:
+        raise ConfigError(f"{source}: network config version {v!r} is not one this kgrl reads (1..{VERSION})")
+    return bc_v1_to_v2(d) if v == 1 else d
 
 
 def load_network(path: str | Path, task_config: TaskConfig) -> tuple[nn.Module, BCConfig]:
@@ -317,7 +333,7 @@ def load_network(path: str | Path, task_config: TaskConfig) -> tuple[nn.Module, 
     try:
         d = read_json(meta)
         phase = isinstance(d, dict) and d.pop("input", "position") == "position+phase"
-        cfg = dataclass_from_dict(BCConfig, d, str(meta))
+        cfg = dataclass_from_dict(BCConfig, network_config(d, str(meta)), str(meta))
         net = make_network(cfg, task_config, phase=phase)
     except ConfigError as exc:
         raise RunFolderError(f"{meta}: {exc}") from None

@@ -22,7 +22,7 @@ import torch
 from torch import nn
 
 from kgrl.errors import ConfigError
-from kgrl.learn.bc_config import STYLE_NAMES, BCConfig
+from kgrl.learn.bc_config import STYLE_NAMES, BCConfig, FourierNet, MLPNet, RBFNet
 from kgrl.task import TaskConfig
 
 
@@ -163,12 +163,14 @@ def make_network(config: BCConfig, task_config: TaskConfig, phase: bool = False)
             field="style",
         )
     if config.style == "mlp":
-        return MLPPolicy(w, h, config.hidden)
+        return MLPPolicy(w, h, (config.mlp or MLPNet()).hidden)
     if config.style == "fourier":
+        f = config.fourier or FourierNet()
         if phase:
-            return PhaseFourierPolicy(w, h, config.phase_hidden, config.n_freq, config.n_phase, config.n_anchor)
-        return FourierPolicy(w, h, config.fourier_hidden, config.n_freq)
-    return RBFPolicy(w, h, config.n_centres)
+            p = config.phase_net
+            return PhaseFourierPolicy(w, h, p.hidden, f.n_freq, p.n_freq, p.n_anchor)
+        return FourierPolicy(w, h, f.hidden, f.n_freq)
+    return RBFPolicy(w, h, (config.rbf or RBFNet()).n_centres)
 
 
 __all__ = ["MLPPolicy", "FourierPolicy", "PhaseFourierPolicy", "RBFPolicy", "STYLES", "make_network"]

@@ -51,8 +51,6 @@ together (each with its one-time memory of the rewarded cells)."""
 class RegisterConfig:
     """The demonstrations' placement learned from rewards (module doc)."""
 
-    enabled: bool = True
-    """Learn the transform (guided RL only; ``--preset paper`` turns it off)."""
     shift: float = 40.0
     """Largest translation of the grid, units (each axis)."""
     grid_step: float = 4.0

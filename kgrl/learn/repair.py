@@ -45,13 +45,14 @@ from kgrl.knowledge.phase import phase_feature
 from kgrl.learn.reader import PolicyReader
 from kgrl.task.core import rollout
 from kgrl.task.evaluate import choose_pen_down
+from kgrl.task.policy import MemoryPolicy
 
 
 def draw(task, policy, starts: np.ndarray, steps: int):
     """The drawings of ``policy`` from ``starts (n, 2)``, each from phase 0 for a policy with
     memory: ``(returns (n,), paths (n, steps + 1, 2), phases (n, steps) or None)`` —
     ``phases[:, t]`` the phase the pen acted on at ``paths[:, t]``."""
-    tracked = policy.tracked(0) if hasattr(policy, "tracked") else None
+    tracked = policy.tracked(0) if isinstance(policy, MemoryPolicy) else None
     out = rollout(task, starts, tracked if tracked is not None else policy, steps, coverage=False)
     phases = None if tracked is None else np.stack(tracked.history, axis=1)
     return out["returns"], out["paths"], phases
@@ -142,20 +143,21 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
     net, fit = bc.train_bc(sampled.points, sampled.actions, sampled.reader, bcfg, task_config)
     policy = make_policy(net)
     pen, env = choose_pen_down(task, policy, start, eval_cfg)
-    if bcfg.repair_rounds == 0:
+    rep = bcfg.repair
+    if rep is None:
         return net, fit, policy, pen, env, None
-    iters = min(bcfg.repair_iterations, bc.fit_iterations(bcfg))
+    iters = min(rep.iterations, bc.fit_iterations(bcfg))
     rng = np.random.default_rng([bcfg.seed, 1])
     bounds = [task_config.width, task_config.height]
     best, rounds, extra = None, [], None
-    for r in range(bcfg.repair_rounds + 1):
+    for r in range(rep.rounds + 1):
         ret, paths, phases = draw(task, policy, np.stack([pen, start]), steps)
         env += 2 * steps
-        counted = paths[: 2 if bcfg.repair_start else 1]
-        shares = [follow(p, teacher, bcfg.repair_radius) for p in counted]
-        gaps = [longest_gap(p, teacher, bcfg.repair_radius) if bcfg.repair_gap > 0 else 0.0 for p in counted]
+        counted = paths[: 2 if rep.start else 1]
+        shares = [follow(p, teacher, rep.radius) for p in counted]
+        gaps = [longest_gap(p, teacher, rep.radius) if rep.gap > 0 else 0.0 for p in counted]
         share = min(shares)  # the rounds go on while either drawing does not follow
-        score = share if bcfg.repair_keep == "worse" else float(np.mean(shares))
+        score = share if rep.keep == "worse" else float(np.mean(shares))
         rounds.append(
             {
                 "round": r,
@@ -163,15 +165,13 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
                 "gap": gaps[0],
                 "return": float(ret[0]),
                 "return_from_demos_start": float(ret[1]),
-                **(
-                    {"follow_from_demos_start": shares[1], "gap_from_demos_start": gaps[1]} if bcfg.repair_start else {}
-                ),
+                **({"follow_from_demos_start": shares[1], "gap_from_demos_start": gaps[1]} if rep.start else {}),
             }
         )
         if best is None or (score, ret[0]) > best[0]:
             best = ((score, float(ret[0])), r, net, fit, policy, pen, {"returns": ret, "paths": paths})
-        follows = share >= bcfg.repair_follow and max(gaps) <= bcfg.repair_gap  # gaps 0 with repair_gap 0
-        if follows or r == bcfg.repair_rounds:
+        follows = share >= rep.follow and max(gaps) <= rep.gap  # gaps 0 with gap 0
+        if follows or r == rep.rounds:
             break
         x, y = label(sampled.reader, sampled.actions, paths, phases, bcfg.augment, bcfg.jitter, rng, bounds)
         extra = (x, y) if extra is None else (np.concatenate([extra[0], x]), np.concatenate([extra[1], y]))

@@ -1,15 +1,23 @@
 """Sampled-state RL's hyperparameters (:class:`RLConfig`) and the rule that picks the policy's
-state: one dataclass, without the learner (:mod:`kgrl.learn.sampled_rl`), so that parsing
-options and run configs does not import its kernels."""
+state (:func:`choose_state`), without the learner (:mod:`kgrl.learn.sampled_rl`), so that
+parsing options and run configs does not import its kernels.
+
+The config is a tree (:mod:`kgrl.config`): the phase state's options live in
+:class:`PhaseConfig`, present only where a run may take that state (``state`` 'phase' or
+'auto', guided RL and the knowledge policy); the 'auto' rule's in :class:`AutoRule`; the tip
+rule (:class:`TipRule`) and the painted history (:class:`HistoryConfig`) are toggles inside
+the phase. What a run chose for its stroke is not written back into the config: it is a
+:class:`StateChoice`, recorded beside it.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from kgrl.config import defaults, require
+from kgrl.config import at_most, choice, read_by, require, settle, sub
 from kgrl.errors import ConfigError
 from kgrl.knowledge.phase import closest_return
 
@@ -19,52 +27,127 @@ if TYPE_CHECKING:
 
 STATES = ("auto", "position", "phase")
 """The policy's state (:attr:`RLConfig.state`)."""
-
-AUTO_FIELDS = ("auto_distance",)
-"""Read by the ``'auto'`` state's rule only."""
-
-PHASE_FIELDS = (
-    "phase_radius",
-    "phase_band",
-    "phase_ahead",
-    "phase_heading",
-    "phase_back",
-    "phase_travel",
-    "history",
-    "history_lag",
-    "phase_gamma1",
-    "tip_gamma1",
-    "loop_distance",
-    "auto_arc",
-    "skip_delay",
-    "rescue",
-)
-"""The :class:`RLConfig` fields only the phase state reads (``auto_arc``: and the ``'auto'``
-state's rule, :func:`kgrl.knowledge.phase.closest_return`'s arc)."""
+LEARNERS = ("guided", "naive")
+"""Run methods that run RL (the knowledge policy alone, method 'knowledge', does not)."""
+MAX_EXPLORATIONS = 10_000
+"""At most this many explorations (cone + local) per sample point and iteration: each is a
+rollout of up to ``max_steps`` steps for every sample point at once."""
 
 
-KNOWLEDGE_FIELDS = (
-    "method",
-    "state",
-    "auto_distance",
-    "auto_arc",
-    "phase_radius",
-    "phase_band",
-    "phase_ahead",
-    "phase_heading",
-    "phase_back",
-    "phase_travel",
-    "policy_k",
-    "action_length",
-    "seed",
-)
-"""The :class:`RLConfig` fields the knowledge policy alone (experiment 5) reads: its state,
-the reading between its states and its actions' length. It runs no RL, so no other field."""
+@dataclass(frozen=True)
+class TipRule:
+    """The phase state's tip rule: a stroke that does not cross itself — tips and cusps, not
+    loops — learns with the longer horizon ``RLConfig.gamma1``, the one a detour into a tip
+    needs; a stroke that crosses itself keeps ``PhaseConfig.gamma1``. Decided from the
+    knowledge alone, before the learning (:func:`choose_state`)."""
+
+    loop_distance: float = read_by(3.0, *LEARNERS, why="by the RL learners")
+    """The closest return (units, :func:`kgrl.knowledge.phase.closest_return`) below which a
+    stroke crosses itself: a crossing comes back to ~0, a tip of interior angle θ to about
+    ``arc·sin(θ/2)``, so 3 separates them (the suite's crossings 0–0.5, its tips 7.8 and up)."""
+    arc: float = read_by(30.0, *LEARNERS, why="by the RL learners")
+    """How far apart along the mean (units) two points must be to count as a return rather
+    than neighbours."""
+
+    def __post_init__(self) -> None:
+        require(self, "positive", "loop_distance", "arc")
 
 
-NAIVE_UNREAD = ("curriculum_iters", "refinements", "refine_spacing", "stage_window", "resample_knowledge")
-"""The :class:`RLConfig` fields naive sampled RL (experiment 2) does not read: it has no
-stages, no demonstrations' start to grow from or draw from, and no knowledge action."""
+@dataclass(frozen=True)
+class HistoryConfig:
+    """Explorations start on the canvas the current drawing had painted before their state's
+    stage (:mod:`kgrl.learn.history`), not on a fresh one. Off by default: it drew no better
+    than the paper's fresh canvas."""
+
+    lag: int = read_by(1, *LEARNERS, why="by the RL learners")
+    """Stages behind a state whose cells still pay in its explorations."""
+
+    def __post_init__(self) -> None:
+        require(self, "non_negative", "lag")
+
+
+@dataclass(frozen=True)
+class PhaseConfig:
+    """The phase (memory) state: the pen position and the knowledge's time stage, tracked
+    along the drawing (:mod:`kgrl.knowledge.phase`)."""
+
+    radius: float = 15.0
+    """A lookup cell holds a tracker entry for every stage whose part of the ProMP mean passes
+    within this many units (past the ±3 reward line and the ~15-unit spread of copied
+    demonstrations)."""
+    band: int = 1
+    """The reading at stage j averages the states of stages j ± band, and a point gets a state
+    of its own for every other pass more than band stages away."""
+    ahead: int = 2
+    """The tracker moves on at most this many stages at a step."""
+    heading: float = 0.0
+    """How many units farther the tracker counts a pass of the mean that runs against the
+    pen's last move; 0 = by position alone (a heading term drew no better)."""
+    back: int = 1
+    """The tracker may step back this many stages (a pen pushed back)."""
+    travel: float = 0.0
+    """The tracker moves past a stage only once the pen has drawn this share of the stage's
+    length of the mean since its phase last changed; 0 = no such rule."""
+    gamma1: float = read_by(0.9, *LEARNERS, why="by the RL learners")
+    """γ1 on a stroke that crosses itself (on every stroke without the tip rule). Lower than
+    ``RLConfig.gamma1``: at 0.97 the cursive words lost cells while the star and the heart
+    gained."""
+    tip: TipRule | None = sub(TipRule, why="by the RL learners' tip rule (--rl-phase-tip)", methods=LEARNERS)
+    """The tip rule (:class:`TipRule`); off: ``gamma1`` on every stroke."""
+    history: HistoryConfig | None = sub(
+        HistoryConfig,
+        why="by the RL learners with the painted history (--rl-phase-history)",
+        on=False,
+        methods=LEARNERS,
+    )
+    """The painted history (:class:`HistoryConfig`); off (default): the paper's fresh canvas."""
+    skip_delay: bool = read_by(True, *LEARNERS, why="by the RL learners")
+    """Eq. 10 delays the later stage's Q by max(τ, P/ℓ) steps, P the units of the knowledge's
+    mean between the rollout's start state and the state it reached, ℓ the action length: a
+    rollout that cut across part of the stroke (a retraced spike's way up and down) delays
+    what follows as much as drawing it would. Off: by τ alone, as the paper writes it —
+    then the cut pays, and the learner keeps skipping spikes and narrow loop tops."""
+    rescue: bool = read_by(True, *LEARNERS, why="by the RL learners")
+    """A state none of whose explorations reached a later stage this iteration (all punished)
+    takes its knowledge action again instead of keeping its own: the learned actions of
+    neighbouring states can come to turn the pen in a circle (seen at a b's spike), every
+    exploration there falls back into it and is punished, and eq. 11 alone keeps the circle
+    for the rest of the run."""
+
+    def __post_init__(self) -> None:
+        require(self, "positive", "radius")
+        require(self, "non_negative", "heading", "travel", "band", "back")
+        require(self, "at_least_one", "ahead")
+        require(self, "fraction", "gamma1")
+
+
+@dataclass(frozen=True)
+class AutoRule:
+    """The 'auto' state's rule: the phase state where the stroke comes back to itself or turns
+    sharply — the knowledge's mean comes within ``distance`` units of itself between points
+    more than ``arc`` units apart along it (:func:`kgrl.knowledge.phase.closest_return`) —
+    else the position state."""
+
+    distance: float = 24.0
+    """The closest return (units) below which a stroke gets the phase state; 0 = the phase
+    state on every stroke. A crossing returns to ~0, a corner of interior angle θ to about
+    ``arc·sin(θ/2)``, a smooth stroke to about ``arc``; so 24 takes every loop, cusp and
+    corner sharper than ~105° and leaves smooth strokes to the position state."""
+    arc: float = 30.0
+    """How far apart along the mean (units) two points must be to count as a return rather
+    than neighbours — longer than a sharp tip's two legs within ``distance``."""
+
+    def __post_init__(self) -> None:
+        require(self, "positive", "arc")
+        require(self, "non_negative", "distance")
+
+
+def _phase_possible(rl: RLConfig) -> bool:
+    return rl.state != "position" and rl.method == "guided"
+
+
+_GUIDED = "by guided RL"
+_LEARNER = "by the RL learners"
 
 
 @dataclass(frozen=True)
@@ -72,260 +155,128 @@ class RLConfig:
     """Hyperparameters of sampled-state RL (§4.2, §5.2)."""
 
     method: str = "guided"
-    """'guided' (experiment 1) or 'naive' (experiment 2)."""
-    iterations: int = 100
+    """'guided' (experiment 1) or 'naive' (experiment 2); the run's method sets it."""
+    iterations: int = read_by(100, *LEARNERS, why=_LEARNER)
     """Complete iterations over all sample points (paper: 100)."""
-    n_cone: int = 10
+    n_cone: int = read_by(10, *LEARNERS, why=_LEARNER)
     """Constrained random explorations per sample point and iteration (paper: 10)."""
-    n_local: int = 5
+    n_local: int = read_by(5, *LEARNERS, why=_LEARNER)
     """Minor local explorations per sample point and iteration (paper: 5)."""
-    max_steps: int = 50
+    max_steps: int = read_by(50, *LEARNERS, why=_LEARNER)
     """Longest exploration rollout, steps (paper: 50)."""
-    gamma1: float = 0.97
+    gamma1: float = read_by(0.97, *LEARNERS, why=_LEARNER)
     """Discount of rewards within a rollout (eq. 10's γ1; with ``bootstrap`` 'elapsed' also of
-    the later stage's Q, by γ1^τ) — of the position state (the phase state's is
-    ``phase_gamma1`` on a stroke that crosses itself, see ``tip_gamma1``; :attr:`discount`).
-    The paper gives no value. A detour of k steps costs
-    γ1^k of all that follows, so it decides whether a sharp tip is drawn: going into a tip
-    and out again takes ~3 steps more than cutting it, 27 % of what follows at 0.9 (the
-    value ``--preset paper`` keeps) and 9 % at 0.97 (README, "Sharp tips: the credit
-    horizon", measured)."""
-    gamma2: float = 0.9
+    the later stage's Q, by γ1^τ) of the position state, and of the phase state on a stroke
+    that does not cross itself (the tip rule). The paper gives no value. A detour of k steps
+    costs γ1^k of all that follows, so it decides whether a sharp tip is drawn: going into a
+    tip and out again takes ~3 steps more than cutting it, 27 % of what follows at 0.9 (the
+    value ``--preset paper`` keeps) and 9 % at 0.97."""
+    gamma2: float = read_by(0.9, *LEARNERS, why=_LEARNER)
     """Discount of the later stage's Q (eq. 10's γ2)."""
-    bootstrap: str = "elapsed"
-    """'elapsed': γ2·γ1^τ·Q_s' (default, see module doc); 'paper': γ2·Q_s'."""
-    r_punish: float = 1000.0
+    bootstrap: str = read_by("elapsed", *LEARNERS, why=_LEARNER)
+    """'elapsed': γ2·γ1^τ·Q_s' (default, see :mod:`kgrl.learn.sampled_rl`); 'paper': γ2·Q_s'."""
+    r_punish: float = read_by(1000.0, *LEARNERS, why=_LEARNER)
     """Return of a rollout that never reaches a later stage (eq. 10's R_punish)."""
-    alpha_a: float = 0.5
+    alpha_a: float = read_by(0.5, *LEARNERS, why=_LEARNER)
     """Policy update coefficient α_a (eq. 11)."""
-    alpha_l: float = 0.5
+    alpha_l: float = read_by(0.5, *LEARNERS, why=_LEARNER)
     """Library update coefficient α_L (eq. 12)."""
-    alpha_q: float = 0.5
+    alpha_q: float = read_by(0.5, *LEARNERS, why=_LEARNER)
     """Q update coefficient."""
-    q_target: str = "best"
-    """What Q moves towards: 'best' (default) — the best candidate's return, i.e. the value of
-    the action eq. 11 moves the policy towards (optimistic, as a max over noisy returns is,
-    but bounded by the elapsed-time bootstrap; the prototype found no difference to
-    'current'); 'current' — the return of the current action's rollout (an on-policy
-    estimate, like SARSA)."""
-    library_size: int = 8
+    q_target: str = read_by("best", *LEARNERS, why=_LEARNER)
+    """What Q moves towards: 'best' (default) — the best candidate's return, the value of the
+    action eq. 11 moves the policy towards (optimistic, as a max over noisy returns is, but
+    bounded by the elapsed-time bootstrap); 'current' — the return of the current action's
+    rollout (an on-policy estimate, like SARSA)."""
+    library_size: int = read_by(8, *LEARNERS, why=_LEARNER)
     """N_max^L, entries per sample point's experience-strategy library."""
-    local_angle: float = 0.15
+    local_angle: float = read_by(0.15, *LEARNERS, why=_LEARNER)
     """Standard deviation of a local exploration's rotation, radians."""
-    local_length: float = 0.3
+    local_length: float = read_by(0.3, *LEARNERS, why=_LEARNER)
     """Standard deviation of a local exploration's length change, units."""
-    stage_window: int = 3
+    stage_window: int = read_by(3, "guided", why=_GUIDED)
     """A rollout succeeds on reaching a stage 1..stage_window ahead (cyclic when closed)."""
     policy_k: int = 4
     """Sample points averaged when reading the policy between them (1 = nearest)."""
     action_length: float = 4.0
     """Policy actions are renormalised to this length after each update (0 = keep the
     blended length); the step bound 4 draws the ~600-unit flower in ~150 of 200 steps."""
-    curriculum_iters: int = 10
+    curriculum_iters: int = read_by(10, "guided", why=_GUIDED)
     """Iterations over which the active set grows from the demonstrations outwards (0 = all
-    active at once; the naive method ignores it)."""
-    refinements: int = 4
-    """How many times sample points are added along the current drawing (:meth:`SampledRL.refine`),
-    evenly over the run: before iterations ⌊i · iterations / (refinements + 1)⌋, i = 1..
-    refinements (100 iterations: 20, 40, 60, 80). Guided only; 0 = never, the paper's fixed
-    sampled states. Measured in the README ("Refinement")."""
-    refine_spacing: float = 2.0
+    active at once)."""
+    refinements: int = read_by(4, "guided", why=_GUIDED)
+    """How many times sample points are added along the current drawing
+    (:meth:`kgrl.learn.sampled_rl.SampledRL.refine`), evenly over the run: before iterations
+    ⌊i · iterations / (refinements + 1)⌋, i = 1..refinements (100 iterations: 20, 40, 60,
+    80); 0 = never, the paper's fixed sampled states."""
+    refine_spacing: float = read_by(2.0, "guided", why=_GUIDED)
     """A position of the drawing becomes a sample point unless one lies within this many
     units; at most one per refine_spacing × refine_spacing square (one reward cell)."""
     state: str = "auto"
     """The policy's state: 'position' (the paper: the pen position alone), 'phase' (position
-    and the knowledge's time stage, tracked along the drawing; :mod:`kgrl.knowledge.phase`):
-    sample states, Q, libraries, the reading between states and refinement then carry the
-    phase, so a stroke that passes one place twice is drawn on both passes — guided and
-    knowledge-only runs, the naive learner has no stages; or 'auto' (default): 'phase' where
-    the stroke comes back to itself or turns sharply — the knowledge's mean comes within
-    ``auto_distance`` units of itself between points more than ``auto_arc`` units apart
-    along it (:func:`kgrl.knowledge.phase.closest_return`) — else 'position' (and always for
-    the naive learner). Why this default: on the suite the phase state meets every cell the
-    position state meets and ten more, and where 'auto' leaves the position state (smooth
-    strokes) both meet the target and the position state costs a third less time (README,
-    "The two states side by side"). :meth:`resolved` applies the rule; a run records the
-    state it chose (``metrics.json``, ``policy.npz``)."""
-    auto_distance: float = 24.0
-    """'auto': the closest return (units) below which a stroke gets the phase state; 0 = the
-    phase state on every stroke. A crossing returns to ~0, a corner of interior angle θ to
-    about ``auto_arc·sin(θ/2)``, a smooth stroke to about ``auto_arc``; so 24 takes every
-    loop, cusp and corner sharper than ~105° and leaves smooth strokes to the position state
-    (the suite's values and why: README, "The two states side by side")."""
-    auto_arc: float = 30.0
-    """'auto': how far apart along the mean (units) two points must be to count as a return
-    rather than neighbours — longer than a sharp tip's two legs within ``auto_distance``."""
-    phase_radius: float = 15.0
-    """Phase state: a lookup cell holds a tracker entry for every stage whose part of the
-    ProMP mean passes within this many units (past the ±3 reward line and the ~15-unit spread
-    of copied demonstrations)."""
-    phase_band: int = 1
-    """Phase state: the reading at stage j averages the states of stages j ± phase_band, and
-    a point gets a state of its own for every other pass more than phase_band stages away."""
-    phase_ahead: int = 2
-    """Phase state: the tracker moves on at most this many stages at a step."""
-    phase_heading: float = 0.0
-    """Phase state: how many units farther the tracker counts a pass of the mean that runs
-    against the pen's last move (:mod:`kgrl.knowledge.phase`); 0 (default) = by position
-    alone. Why 0: README, "Cursive"."""
-    phase_back: int = 1
-    """Phase state: the tracker may step back this many stages (a pen pushed back)."""
-    phase_travel: float = 0.0
-    """Phase state: the tracker moves past a stage only once the pen has drawn this share of
-    the stage's length of the mean since its phase last changed (:mod:`kgrl.knowledge.phase`);
-    0 = no such rule."""
-    phase_gamma1: float = 0.9
-    """Phase state: its γ1 on a stroke that crosses itself (with ``tip_gamma1``; on every
-    stroke without). Lower than ``gamma1``: at 0.97 the cursive words lost cells while the
-    star and the heart gained (README, "Sharp tips: the credit horizon", measured)."""
-    tip_gamma1: bool = True
-    """Phase state: a stroke that does not cross itself — its knowledge's mean never comes
-    within ``loop_distance`` units of itself (:func:`kgrl.knowledge.phase.closest_return`):
-    tips and cusps, not loops — learns with ``gamma1``, the longer credit horizon a detour
-    into a tip needs; ``phase_gamma1`` stays for the strokes that cross themselves. Decided
-    from the knowledge alone, before the learning (:meth:`resolved`). False:
-    ``phase_gamma1`` on every stroke (what a run folder from before this option repeats)."""
-    loop_distance: float = 3.0
-    """Phase state with ``tip_gamma1``: the closest return (units) below which a stroke
-    crosses itself. A crossing comes back to ~0, a tip of interior angle θ to about
-    ``auto_arc·sin(θ/2)`` (the suite's values: README, "Tips with the longer horizon")."""
-    history: bool = False
-    """Phase state: an exploration from a state of stage k starts on the canvas the current
-    drawing had painted before it reached stage k - history_lag, not on a fresh one
-    (:mod:`kgrl.learn.history`); False (default): the paper's fresh canvas. Why off:
-    README, "Cursive"."""
-    history_lag: int = 1
-    """Phase state: stages behind a state whose cells still pay in its explorations."""
-    skip_delay: bool = True
-    """Phase state: eq. 10 delays the later stage's Q by max(τ, P/ℓ) steps, P the units of
-    the knowledge's mean between the rollout's start state and the state it reached, ℓ the
-    action length — a rollout that cut across part of the stroke (a retraced spike's way up
-    and down) delays what follows as much as drawing it would; False: by τ alone (eq. 10 as
-    the paper writes it). Why this default: without it the cut pays, so the learner keeps
-    skipping spikes and narrow loop tops; with it the suite and words outside it drew more
-    (README, "A cut pays for what it skipped", measured)."""
-    rescue: bool = True
-    """Phase state: a state none of whose explorations reached a later stage this iteration
-    (all punished) takes its knowledge action again, instead of keeping its own. Why: the
-    learned actions of neighbouring states can come to turn the pen in a circle (seen at a
-    b's spike, where the knowledge's mean turns below the tip); every exploration there is
-    one action and then the current policy, falls back into the circle and is punished, and
-    eq. 11 keeps the circle for the rest of the run — the drawing stands still there (README,
-    "Cursive", measured). False: eq. 11 alone (what a run folder from before this option
-    repeats)."""
-    resample_knowledge: bool = True
+    and the knowledge's time stage, tracked along the drawing, :class:`PhaseConfig`), so a
+    stroke that passes one place twice is drawn on both passes — guided and knowledge-only
+    runs, the naive learner has no stages; or 'auto' (default): the phase state where the
+    stroke comes back to itself or turns sharply (:class:`AutoRule`), else the position
+    state (always for the naive learner). Why this default: the phase state meets every
+    suite stroke the position state meets and ten more, and where 'auto' leaves the position
+    state (smooth strokes) both draw them and the position state costs a third less time.
+    A run records what it chose (:func:`choose_state`)."""
+    phase: PhaseConfig | None = sub(
+        PhaseConfig,
+        when=_phase_possible,
+        why="with the phase state of guided RL or the knowledge policy (rl.state 'phase' or "
+        "'auto'; here state {state!r}, method {method!r})",
+    )
+    """The phase state's options; present when ``state`` is 'phase' or 'auto' (guided)."""
+    auto: AutoRule | None = sub(
+        AutoRule,
+        when=lambda rl: rl.state == "auto" and rl.method == "guided",
+        why="by the 'auto' state's rule (rl.state 'auto'; here {state!r}, method {method!r})",
+    )
+    """The 'auto' rule's options; present when ``state`` is 'auto' (guided)."""
+    resample_knowledge: bool = read_by(True, "guided", why=_GUIDED)
     """Redraw a_know's random target time (eq. 6) every iteration for the cone anchors."""
     seed: int = 0
     """Seed of every random draw of the run."""
 
     def __post_init__(self) -> None:
-        if self.method not in ("guided", "naive"):
-            raise ConfigError(f"method must be 'guided' or 'naive', got {self.method!r}")
-        if self.q_target not in ("current", "best"):
-            raise ConfigError(f"q_target must be 'current' or 'best', got {self.q_target!r}")
-        if self.state not in STATES:
-            raise ConfigError(f"state must be one of {STATES}, got {self.state!r}", field="state")
+        choice(self, "method", LEARNERS)
+        choice(self, "q_target", ("current", "best"))
+        choice(self, "state", STATES)
+        choice(self, "bootstrap", ("elapsed", "paper"))
         if self.state == "phase" and self.method == "naive":
             raise ConfigError(
                 "state 'phase' needs the knowledge's stages; the naive learner has none (use state 'position')",
                 field="state",
             )
-        require(self, "positive", "phase_radius", "loop_distance")
-        require(self, "non_negative", "phase_heading", "phase_travel", "history_lag")
-        for names, needs, only in (
-            (PHASE_FIELDS, ("phase", "auto"), "the phase state"),
-            (AUTO_FIELDS, ("auto",), "the 'auto' state's rule"),
-        ):
-            changed = [f for f, d in defaults(RLConfig, names).items() if getattr(self, f) != d]
-            if changed and self.state not in needs:
-                raise ConfigError(
-                    f"{changed[0]} is read by {only} only, and the state is {self.state!r}", field=changed[0]
-                )
-        require(self, "positive", "auto_arc")
-        require(self, "non_negative", "auto_distance")
-        require(self, "non_negative", "phase_band", "phase_back")
-        require(self, "at_least_one", "phase_ahead")
-        if self.bootstrap not in ("elapsed", "paper"):
-            raise ConfigError(f"bootstrap must be 'elapsed' or 'paper', got {self.bootstrap!r}")
+        settle(self)
         require(self, "at_least_one", "iterations", "max_steps", "library_size", "stage_window", "policy_k")
-        require(
-            self,
-            "non_negative",
-            "n_cone",
-            "n_local",
-            "r_punish",
-            "local_angle",
-            "local_length",
-            "action_length",
-            "curriculum_iters",
-            "refinements",
-            "seed",
-        )
+        require(self, "non_negative", "n_cone", "n_local", "r_punish", "local_angle", "local_length")
+        require(self, "non_negative", "action_length", "curriculum_iters", "refinements", "seed")
         require(self, "positive", "refine_spacing")
-        require(self, "fraction", "alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2", "phase_gamma1")
-        if self.state == "phase" and not self.tip_gamma1 and self.gamma1 != defaults(RLConfig, ("gamma1",))["gamma1"]:
+        require(self, "fraction", "alpha_a", "alpha_l", "alpha_q", "gamma1", "gamma2")
+        at_most(self, 1_000_000, "iterations", "refinements", "curriculum_iters", why=" iterations")
+        at_most(self, MAX_EXPLORATIONS, "n_cone", "n_local", why=" explorations a sample point")
+        at_most(self, 10_000, "max_steps", "library_size", "policy_k", "stage_window")
+        at_most(self, 2**63 - 1, "seed")
+        self._check_gamma1()
+
+    def _check_gamma1(self) -> None:
+        """``gamma1`` is read by the position state and, with the tip rule, by the phase
+        state; a phase-state config without the tip rule does not read it."""
+        default = type(self).__dataclass_fields__["gamma1"].default
+        if self.state == "phase" and self.phase is not None and self.phase.tip is None and self.gamma1 != default:
             raise ConfigError(
-                "gamma1 is read by the position state and, with tip_gamma1, by "
-                "the phase state on a stroke that does not cross itself; the "
-                "state is 'phase' without tip_gamma1 (its γ1 is phase_gamma1)",
+                "gamma1 is read by the position state and, with the tip rule, by the phase state on a stroke "
+                "that does not cross itself; this config is the phase state without the tip rule (its γ1 is "
+                "phase.gamma1)",
                 field="gamma1",
             )
 
     @property
     def guided(self) -> bool:
         return self.method == "guided"
-
-    def state_choice(self, know: Knowledge) -> dict:
-        """What the ``state`` rule picks for ``know``: ``{"given", "state", "gamma1"}`` (the
-        γ1 the run learns with), for 'auto' the measured ``closest_return`` (units; None if
-        the mean never comes back) and the ``auto_distance`` it was held against, for the
-        phase state with ``tip_gamma1`` the ``closest_return`` and ``loop_distance``. A run
-        records it (``metrics.json``)."""
-        back = None  # measured only where a rule reads it (~0.1 s on a word)
-        if (self.state == "auto" and self.auto_distance > 0) or (self.state != "position" and self.tip_gamma1):
-            back = closest_return(know.stages.mean_traj, know.stages.cyclic, self.auto_arc)
-        choice = {"given": self.state, "state": self.state}
-        if self.state == "auto":
-            phase = self.guided and (self.auto_distance == 0 or back < self.auto_distance)
-            choice.update(state="phase" if phase else "position", auto_distance=self.auto_distance)
-            if not self.guided:
-                choice["naive"] = True  # no stages: the position state whatever the stroke
-        if back is not None:
-            choice["closest_return"] = float(back) if np.isfinite(back) else None
-        if choice["state"] == "position":
-            choice["gamma1"] = self.gamma1
-        elif self.tip_gamma1:
-            choice.update(
-                loop_distance=self.loop_distance, gamma1=self.phase_gamma1 if back < self.loop_distance else self.gamma1
-            )
-        else:
-            choice["gamma1"] = self.phase_gamma1
-        return choice
-
-    def resolved(self, know: Knowledge, choice: dict | None = None) -> RLConfig:
-        """This config with an ``'auto'`` state replaced by the one its rule picks for
-        ``know`` (``choice``, from :meth:`state_choice`, when already made), and the options
-        the picked state does not read (the rule's, and the phase's for 'position') back at
-        their defaults; for the phase state with ``tip_gamma1``, ``phase_gamma1`` becomes the
-        γ1 it learns with (``gamma1`` on a stroke that does not cross itself) and
-        ``tip_gamma1`` is off, so resolving again changes nothing. A position-state config is
-        returned as it is."""
-        if self.state == "position":
-            return self
-        choice = choice or self.state_choice(know)
-        cfg = self
-        if self.state == "auto":
-            unread = AUTO_FIELDS + (() if choice["state"] == "phase" else PHASE_FIELDS)
-            cfg = replace(self, state=choice["state"], **defaults(RLConfig, unread))
-        if cfg.state == "phase" and cfg.tip_gamma1:  # decided: γ1 is phase_gamma1 from here on
-            cfg = replace(cfg, phase_gamma1=choice["gamma1"], tip_gamma1=False, **defaults(RLConfig, ("gamma1",)))
-        return cfg
-
-    @property
-    def discount(self) -> float:
-        """γ1 of this config's state: ``phase_gamma1`` for 'phase', else ``gamma1`` (an 'auto'
-        state, and the phase's γ1 by ``tip_gamma1``, are resolved first: :meth:`resolved`)."""
-        return self.phase_gamma1 if self.state == "phase" else self.gamma1
 
     @property
     def refine_at(self) -> frozenset[int]:
@@ -336,17 +287,92 @@ class RLConfig:
         return frozenset(i for i in (j * self.iterations // k for j in range(1, k)) if 1 <= i < self.iterations)
 
 
-def unread_by(method: str) -> tuple[str, ...]:
-    """The :class:`RLConfig` fields a run of ``method`` never reads, in field order: for
-    'knowledge' (experiment 5: no RL) all but :data:`KNOWLEDGE_FIELDS`; for 'naive' the
-    guided-only ones (:data:`NAIVE_UNREAD`) and, since its state is always 'position', the
-    phase state's and the 'auto' rule's; for 'guided' none. ``kgrl train`` refuses them when
-    given; a sweep (:mod:`kgrl.experiments.suite`) passes a run only the others."""
-    if method == "knowledge":
-        return tuple(f.name for f in fields(RLConfig) if f.name not in KNOWLEDGE_FIELDS)
-    if method == "naive":
-        return tuple(f.name for f in fields(RLConfig) if f.name in NAIVE_UNREAD + PHASE_FIELDS + AUTO_FIELDS)
-    return ()
+@dataclass(frozen=True)
+class StateChoice:
+    """What the state rule chose for one stroke's knowledge (:func:`choose_state`): recorded
+    beside the config (``state_choice.json``, ``metrics.json``), never written into it.
+
+    Attributes:
+        given: the config's ``state`` ('auto', 'position' or 'phase').
+        state: the state the run learns and draws with ('position' or 'phase').
+        gamma1: the γ1 it learns with.
+        closest_return: units, where a rule measured it (None: not measured, or the mean
+            never comes back).
+        auto_distance: the 'auto' rule's threshold, when it decided.
+        loop_distance: the tip rule's threshold, when it decided γ1.
+        naive: 'auto' for the naive learner (no stages: the position state).
+    """
+
+    given: str
+    state: str
+    gamma1: float
+    closest_return: float | None = None
+    auto_distance: float | None = None
+    loop_distance: float | None = None
+    naive: bool = False
+
+    @property
+    def phase(self) -> bool:
+        return self.state == "phase"
+
+    def to_dict(self) -> dict:
+        """The record (the fields that apply: a rule that did not decide leaves no key)."""
+        d = {k: v for k, v in asdict(self).items() if v is not None}
+        if not self.naive:
+            del d["naive"]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict, source: str = "state_choice") -> StateChoice:
+        try:
+            out = cls(**d)
+        except TypeError as exc:
+            raise ConfigError(f"{source}: not a state choice ({exc})") from None
+        if out.state not in ("position", "phase") or out.given not in STATES:
+            raise ConfigError(f"{source}: state {out.state!r} (given {out.given!r}) is not a policy state")
+        return out
 
 
-__all__ = ["KNOWLEDGE_FIELDS", "NAIVE_UNREAD", "RLConfig", "STATES", "PHASE_FIELDS", "AUTO_FIELDS", "unread_by"]
+def choose_state(rl: RLConfig, know: Knowledge) -> StateChoice:
+    """The state and γ1 ``rl`` gives the stroke of ``know``, from the knowledge alone: the
+    'auto' rule (:class:`AutoRule`) and the tip rule (:class:`TipRule`) read the ProMP mean's
+    closest return to itself (~0.1 s on a word; measured only where a rule reads it)."""
+    mean, cyclic = know.stages.mean_traj, know.stages.cyclic
+    measured: dict[float, float] = {}
+
+    def back(arc: float) -> float:
+        if arc not in measured:
+            measured[arc] = closest_return(mean, cyclic, arc)
+        return measured[arc]
+
+    state, extra = rl.state, {}
+    if rl.state == "auto" and not rl.guided:
+        state, extra = "position", {"naive": True}
+    elif rl.state == "auto":
+        near = rl.auto.distance == 0 or back(rl.auto.arc) < rl.auto.distance
+        state, extra = ("phase" if near else "position"), {"auto_distance": rl.auto.distance}
+    tip = rl.phase.tip if rl.phase is not None else None
+    if state == "position":
+        gamma1 = rl.gamma1
+    elif tip is not None:
+        gamma1 = rl.phase.gamma1 if back(tip.arc) < tip.loop_distance else rl.gamma1
+        extra["loop_distance"] = tip.loop_distance
+    else:
+        gamma1 = rl.phase.gamma1
+    if measured:  # the first rule's measurement (both arcs are 30 unless set apart)
+        r = next(iter(measured.values()))
+        extra["closest_return"] = float(r) if np.isfinite(r) else None
+    return StateChoice(given=rl.state, state=state, gamma1=gamma1, **extra)
+
+
+__all__ = [
+    "AutoRule",
+    "HistoryConfig",
+    "LEARNERS",
+    "PhaseConfig",
+    "RLConfig",
+    "STATES",
+    "StateChoice",
+    "TipRule",
+    "choose_state",
+]

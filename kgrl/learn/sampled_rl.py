@@ -62,7 +62,7 @@ from kgrl.knowledge.extract import Knowledge
 from kgrl.learn.history import painted_before
 from kgrl.learn.kernels import explore, explore_phase, run_split
 from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PolicyReader
-from kgrl.learn.rl_config import AUTO_FIELDS, PHASE_FIELDS, STATES, RLConfig
+from kgrl.learn.rl_config import STATES, RLConfig, StateChoice, choose_state
 from kgrl.learn.states import make_reader, off_the_phase_states, off_the_states, phase_map, sample_states
 from kgrl.task import Task
 from kgrl.task.core import BatchCore, rollout
@@ -79,17 +79,25 @@ class SampledRL:
     """
 
     def __init__(
-        self, task: Task, know: Knowledge, config: RLConfig = RLConfig(), cone: ConeConfig = ConeConfig(), pmap=None
+        self,
+        task: Task,
+        know: Knowledge,
+        config: RLConfig = RLConfig(),
+        cone: ConeConfig = ConeConfig(),
+        pmap=None,
+        choice: StateChoice | None = None,
     ):
-        """``pmap``: the phase tracker of this knowledge and config (:func:`phase_map`), when
-        the caller has built it already (a run's knowledge policy has one); else built here."""
-        config = config.resolved(know)
+        """``choice``: the state the rule picked for this knowledge (:func:`choose_state`;
+        made here when None). ``pmap``: its phase tracker (:func:`phase_map`), when the caller
+        has built it already (a run's knowledge policy has one); else built here."""
+        self.choice = choice or choose_state(config, know)
         self.task, self.know, self.cfg, self.cone = task, know, config, cone
+        self.gamma1 = self.choice.gamma1  # γ1 of the state the run learns with
         self.rng = np.random.default_rng(config.seed)
-        if pmap is not None and config.state != "phase":
-            raise ConfigError(f"a phase tracker was given, and the state is {config.state!r}", field="state")
-        if pmap is None and config.state == "phase":
-            pmap = phase_map(know, task.config, config)
+        if pmap is not None and not self.choice.phase:
+            raise ConfigError(f"a phase tracker was given, and the state is {self.choice.state!r}", field="state")
+        if pmap is None and self.choice.phase:
+            pmap = phase_map(know, task.config, config.phase)
         self.pmap = pmap
         self.points, self.stage = sample_states(know, self.pmap, config)
         self.n_first = len(self.points)  # the knowledge's states; refinement's come after
@@ -190,7 +198,7 @@ class SampledRL:
             steps = self._rollouts_phase(core, acts, s0, terminal, G, tau, hit)
         elif core.backend == "numba":  # the same rollouts, each run to its end in one kernel
             rd = self.reader
-            gpow = np.array([cfg.discount**t for t in range(cfg.max_steps)])
+            gpow = np.array([self.gamma1**t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
             steps = run_split(
                 explore,
@@ -218,7 +226,7 @@ class SampledRL:
         for t in range(cfg.max_steps if core.backend == "numpy" and self.pmap is None else 0):
             pos = core.pos[alive]
             act = acts[alive] if t == 0 else self.policy(pos)
-            G[alive] += cfg.discount**t * core.step(act, idx=alive)
+            G[alive] += self.gamma1**t * core.step(act, idx=alive)
             steps += len(alive)
             if not cfg.guided:
                 continue
@@ -236,7 +244,7 @@ class SampledRL:
         ok = hit >= 0
         boot = cfg.gamma2 * self.Q[np.maximum(hit, 0)]
         if cfg.bootstrap == "elapsed":
-            boot = boot * cfg.discount ** self._delay(ia, R, tau, hit)
+            boot = boot * self.gamma1 ** self._delay(ia, R, tau, hit)
         # an open stroke's last stage: plain discounted return, no bootstrap, no punishment
         G = np.where(ok, G + boot, np.where(terminal, G, -cfg.r_punish))
         return {
@@ -255,7 +263,7 @@ class SampledRL:
         :math:`\ell` the action length: a rollout that cut across part of the stroke — the
         way up and down a retraced spike — delays the rest as much as drawing it would have,
         so the cut no longer pays for skipping it (README, "Cursive")."""
-        if self.pmap is None or not self.cfg.skip_delay:
+        if self.pmap is None or not self.cfg.phase.skip_delay:
             return tau
         pm = self.pmap
         arc = pm.arc_at(self.stage, self.points)  # each state's place along the mean
@@ -277,7 +285,7 @@ class SampledRL:
         field = self.policy.field
         w0 = pm.walked_at(s0, core.pos)  # a state is as far into its stage as its position
         if core.backend == "numba":
-            gpow = np.array([cfg.discount**t for t in range(cfg.max_steps)])
+            gpow = np.array([self.gamma1**t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
             return run_split(
                 explore_phase,
@@ -308,7 +316,7 @@ class SampledRL:
         for t in range(cfg.max_steps):
             act = acts[alive] if t == 0 else field[row[alive]]
             before = core.pos[alive].copy()
-            G[alive] += cfg.discount**t * core.step(act, idx=alive)
+            G[alive] += self.gamma1**t * core.step(act, idx=alive)
             steps += len(alive)
             phase[alive], row[alive], walked[alive] = pm.track(phase[alive], core.pos[alive], before, walked[alive])
             d = phase[alive] - s0[alive]
@@ -377,7 +385,7 @@ class SampledRL:
         """Sets what this iteration's drawing (:meth:`_drawing`) painted before each stage
         (:func:`kgrl.learn.history.painted_before`), the canvas its explorations start on."""
         path, phases = self._drawing()
-        self._painted = painted_before(self.task, self.pmap, path, phases, self.cfg.history_lag)
+        self._painted = painted_before(self.task, self.pmap, path, phases, self.cfg.phase.history.lag)
 
     def _add_states(self, new, stage, a_new, q_new) -> None:
         cfg, n = self.cfg, len(new)
@@ -402,7 +410,7 @@ class SampledRL:
         cfg = self.cfg
         self._drawn_steps = 0
         added = self.refine() if self.iteration in cfg.refine_at else 0
-        if self.pmap is not None and cfg.history:
+        if self.pmap is not None and cfg.phase.history is not None:
             self._draw_history()
         drawn = self._drawn_steps
         ia = np.flatnonzero(self.active_from <= self.iteration)
@@ -415,7 +423,7 @@ class SampledRL:
         # eq. 11 and the Q update
         a = self.a.copy()  # a new array: the cached policy field belongs to the old one
         a[ia] = self._renorm((1 - cfg.alpha_a) * self.a[ia] + cfg.alpha_a * a_dom)
-        stuck = ia[ro["punished"].all(axis=1)] if self.pmap is not None and cfg.rescue else ia[:0]
+        stuck = ia[ro["punished"].all(axis=1)] if self.pmap is not None and cfg.phase.rescue else ia[:0]
         a[stuck] = self._renorm(self.a_know[stuck])
         self.a = a
         g_q = G[:, 0] if cfg.q_target == "current" else g_dom
@@ -508,4 +516,4 @@ class SampledRL:
         self.rng.bit_generator.state = rng_state
 
 
-__all__ = ["RLConfig", "SampledRL", "STATES", "PHASE_FIELDS", "AUTO_FIELDS"]
+__all__ = ["RLConfig", "SampledRL", "STATES"]

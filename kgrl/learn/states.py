@@ -18,20 +18,21 @@ from scipy.spatial import cKDTree
 from kgrl.knowledge.extract import Knowledge
 from kgrl.knowledge.phase import build_phase_map, phase_states
 from kgrl.learn.reader import PhaseReader, PolicyReader
-from kgrl.learn.rl_config import RLConfig
+from kgrl.learn.rl_config import PhaseConfig, RLConfig
 
 
-def phase_map(know: Knowledge, task_config, config: RLConfig):
-    """The phase tracker (:func:`kgrl.knowledge.phase.build_phase_map`) of ``config``."""
+def phase_map(know: Knowledge, task_config, phase: PhaseConfig):
+    """The phase tracker (:func:`kgrl.knowledge.phase.build_phase_map`) of the phase state's
+    options ``phase``."""
     return build_phase_map(
         know,
         task_config.width,
         task_config.height,
-        config.phase_radius,
-        config.phase_ahead,
-        config.phase_back,
-        heading=config.phase_heading,
-        travel=config.phase_travel,
+        phase.radius,
+        phase.ahead,
+        phase.back,
+        heading=phase.heading,
+        travel=phase.travel,
     )
 
 
@@ -41,7 +42,7 @@ def sample_states(know: Knowledge, pmap, config: RLConfig) -> tuple[np.ndarray, 
     :func:`kgrl.knowledge.phase.phase_states`)."""
     if pmap is None:
         return know.points, know.point_stage
-    pos, stage, _ = phase_states(pmap, know.points, know.point_stage, config.phase_band)
+    pos, stage, _ = phase_states(pmap, know.points, know.point_stage, config.phase.band)
     return pos, stage
 
 
@@ -50,7 +51,7 @@ def make_reader(points, stage, primary, pmap, task_config, config: RLConfig):
     :class:`PhaseReader` (phase)."""
     if pmap is None:
         return PolicyReader(points, task_config, k=config.policy_k)
-    return PhaseReader(points, stage, primary, pmap, k=config.policy_k, band=config.phase_band)
+    return PhaseReader(points, stage, primary, pmap, k=config.policy_k, band=config.phase.band)
 
 
 def off_the_states(path: np.ndarray, points: np.ndarray, spacing: float) -> np.ndarray:

@@ -20,6 +20,7 @@ import numpy as np
 from kgrl.errors import ConfigError
 from kgrl.task import kernels
 from kgrl.task.grid import max_crossings, segment_cells_t
+from kgrl.task.policy import for_drawing
 from kgrl.task.reward import Task
 
 BACKENDS = ("numba", "numpy")
@@ -305,8 +306,7 @@ def rollout(
     ``record``, ``paths (n, steps+1, 2)`` and ``rewards (n, steps)``.
     """
     steps = task.config.episode_steps if steps is None else int(steps)
-    if hasattr(policy, "tracked"):  # a policy over (position, phase): a tracker per drawing
-        policy = policy.tracked(phase0)
+    policy = for_drawing(policy, phase0)  # a policy with memory: a tracker per drawing
     core = BatchCore(task, len(starts))
     core.reset(starts)
     lookup = getattr(policy, "lookup", None)

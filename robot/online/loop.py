@@ -52,6 +52,7 @@ from typing import NamedTuple
 import numpy as np
 
 from kgrl.config import require
+from kgrl.task.policy import MemoryPolicy
 from robot.control.ik import Controller, Execution
 from robot.control.motion import MotionConfig, Plan, Segment, _along, above, chaikin, min_jerk, pen_down, pen_up
 from robot.online.disturb import Disturbance, DisturbConfig, draw_disturbance
@@ -126,7 +127,7 @@ class ClosedLoop:
     def drawing_policy(self):
         """``(act, peek)`` for one drawing: ``act(pos)`` takes a policy step (the tracker
         moves on), ``peek(pos)`` previews one without moving it."""
-        if hasattr(self.policy, "tracked"):
+        if isinstance(self.policy, MemoryPolicy):
             t = self.policy.tracked(0)
             return t, t.peek
         return self.policy, self.policy

@@ -10,7 +10,6 @@ import pytest
 from kgrl.cli import make_parser
 from kgrl.cli.train import config_for
 from kgrl.errors import ConfigError
-from kgrl.learn.sampled_rl import AUTO_FIELDS, PHASE_FIELDS
 from kgrl.task.demos import PROFILE_FIELDS
 
 ALTERNATIVES = {  # a valid non-default value of each string option
@@ -107,11 +106,6 @@ def _candidates(a: argparse.Action):
     raise AssertionError(f"{flag}: no value to try — add it to ALTERNATIVES")
 
 
-PHASE_ONLY = {"rl_" + f for f in PHASE_FIELDS} | {"bc_phase_hidden", "bc_n_phase", "bc_n_anchor"}
-"""Options only the phase state reads: tried with ``--rl-state phase``, refused with
-``--rl-state position`` (the 'auto' default may pick the phase, so it takes them)."""
-AUTO_ONLY = {"rl_" + f for f in AUTO_FIELDS}
-"""Options only the 'auto' state's rule reads: refused with a state given."""
 STAGE_ONLY = {"k_lookahead", "k_target_spread"}
 """Options only the paper's 'stage' knowledge target reads: tried with ``--k-target stage``,
 refused with the default 'ahead' target."""
@@ -122,15 +116,57 @@ OFFLINE_ONLY = {"demo_" + f for f in PROFILE_FIELDS["offline"]}
 PAPER_ONLY = {"demo_" + f for f in PROFILE_FIELDS["paper"]}
 """Options only the paper profile (the default) reads: refused with ``--demo-profile online``."""
 
+SUBCONFIGS = {  # a sub-config of the run's tree: (words where it is read, words where it is not)
+    "rl.phase": (("--rl-state", "phase"), ("--rl-state", "position")),
+    "rl.phase.tip": (("--rl-state", "phase"), ("--rl-state", "phase", "--no-rl-phase-tip")),
+    "rl.phase.history": (("--rl-state", "phase", "--rl-phase-history"), ("--rl-state", "phase")),
+    "rl.auto": ((), ("--rl-state", "phase")),
+    "bc.mlp": (("--bc-styles", "fourier", "mlp"), ()),
+    "bc.fourier": ((), ("--bc-styles", "mlp", "--rl-state", "position")),
+    "bc.rbf": (("--bc-styles", "fourier", "rbf"), ()),
+    "bc.phase": (("--rl-state", "phase"), ("--rl-state", "position")),
+    "bc.repair": ((), ("--no-bc-repair",)),
+    "register": ((), ("--no-reg",)),
+}
+"""Every sub-config a run's options reach (:func:`kgrl.config.walk`): checked to be complete."""
+
+
+def _option_paths() -> dict:
+    """``{dest: dotted config path}`` of every section option of ``kgrl train``."""
+    from kgrl.cli.run_options import section_classes
+    from kgrl.config import PREFIXES, walk
+
+    return {
+        dest: f"{name}.{path}" for name, cls in section_classes().items() for dest, path, _, _ in walk(cls, PREFIXES[name])
+    }
+
+
+def _sub_of(path: str) -> str | None:
+    """The innermost sub-config of :data:`SUBCONFIGS` holding ``path`` (or being it)."""
+    hits = [k for k in SUBCONFIGS if path == k or path.startswith(k + ".")]
+    return max(hits, key=len) if hits else None
+
+
+def test_every_sub_config_is_tried():
+    from kgrl.cli.run_options import section_classes
+    from kgrl.config import _subs
+
+    def subs(cls, pre):
+        for name, (_, c) in _subs(cls).items():
+            yield pre + name
+            yield from subs(c, pre + name + ".")
+
+    found = {"register"} | {p for name, cls in section_classes().items() for p in subs(cls, name + ".")}
+    assert found == set(SUBCONFIGS)
+
 
 def test_every_train_option_changes_the_recorded_config(tmp_path):
     p, tr = _train_parser()
     out = str(tmp_path / "run")
-    base = {
-        s: dataclasses.asdict(config_for(p.parse_args(["train", "--out", out, *s]), out, False))
-        for s in ((), ("--rl-state", "phase"), ("--k-target", "stage"), ("--demo-profile", "offline"))
-    }
-    ignored, untested, phase_only, auto_only, target_only, profile_only = [], [], [], [], [], []
+    paths = _option_paths()
+    contexts = {(), ("--k-target", "stage"), ("--demo-profile", "offline")} | {on for on, _ in SUBCONFIGS.values()}
+    base = {s: dataclasses.asdict(config_for(p.parse_args(["train", "--out", out, *s]), out, False)) for s in contexts}
+    ignored, untested, refused_off, target_only, profile_only = [], [], set(), [], []
     for a in tr._actions:
         if not a.option_strings or a.dest in NOT_IN_CONFIG:
             continue
@@ -138,9 +174,10 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
         if tries is None:
             untested.append(a.option_strings[0])
             continue
+        sub = _sub_of(paths.get(a.dest, ""))
         state = (
-            ("--rl-state", "phase")
-            if a.dest in PHASE_ONLY
+            SUBCONFIGS[sub][0]
+            if sub
             else ("--k-target", "stage")
             if a.dest in STAGE_ONLY
             else ("--demo-profile", "offline")
@@ -165,21 +202,17 @@ def test_every_train_option_changes_the_recorded_config(tmp_path):
                     with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the {rule} target"):
                         config_for(p.parse_args(["train", "--out", out, *other, *words]), out, False)
                     target_only.append(a.dest)
-                elif state:  # and with the position state it is refused, naming itself
-                    with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the phase state"):
-                        config_for(p.parse_args(["train", "--out", out, "--rl-state", "position", *words]), out, False)
-                    phase_only.append(a.dest)
-                if a.dest in AUTO_ONLY:  # and with a state given it is refused, naming itself
-                    for given in ("position", "phase"):
-                        with pytest.raises(ConfigError, match=f"{a.option_strings[0]} is read by the 'auto'"):
-                            config_for(p.parse_args(["train", "--out", out, "--rl-state", given, *words]), out, False)
-                    auto_only.append(a.dest)
+                elif sub and paths[a.dest] != sub:  # and where its sub-config is absent it is refused
+                    off = SUBCONFIGS[sub][1]
+                    with pytest.raises(ConfigError, match=f"^{a.option_strings[0]} is read only "):
+                        config_for(p.parse_args(["train", "--out", out, *off, *words]), out, False)
+                    refused_off.add(sub)
                 break
         else:
             ignored.append(a.option_strings[0])
     assert not ignored, f"accepted and ignored (or no valid value found): {ignored}"
     assert untested == ["--demos"]
-    assert set(phase_only) == PHASE_ONLY and set(auto_only) == AUTO_ONLY
+    assert refused_off == set(SUBCONFIGS) - {"register"} | {"register"}
     assert set(target_only) == STAGE_ONLY | AHEAD_ONLY
     assert set(profile_only) == OFFLINE_ONLY | PAPER_ONLY
 
