@@ -29,118 +29,6 @@ VERSION = 2
 SECTIONS = ("task", "demo", "knowledge", "sampling", "rl", "cone", "bc", "eval")
 """The sections every whole config.json has had (``register`` came later)."""
 
-V1_RL = [
-    "method",
-    "iterations",
-    "n_cone",
-    "n_local",
-    "max_steps",
-    "gamma1",
-    "gamma2",
-    "bootstrap",
-    "r_punish",
-    "alpha_a",
-    "alpha_l",
-    "alpha_q",
-    "q_target",
-    "library_size",
-    "local_angle",
-    "local_length",
-    "stage_window",
-    "policy_k",
-    "action_length",
-    "curriculum_iters",
-    "refinements",
-    "refine_spacing",
-    "state",
-    "auto_distance",
-    "auto_arc",
-    "phase_radius",
-    "phase_band",
-    "phase_ahead",
-    "phase_heading",
-    "phase_back",
-    "phase_travel",
-    "phase_gamma1",
-    "tip_gamma1",
-    "loop_distance",
-    "history",
-    "history_lag",
-    "skip_delay",
-    "rescue",
-    "resample_knowledge",
-    "seed",
-]
-"""Version 1's RL fields."""
-V1_BC = [
-    "style",
-    "hidden",
-    "fourier_hidden",
-    "phase_hidden",
-    "n_phase",
-    "n_anchor",
-    "n_freq",
-    "n_centres",
-    "optimizer",
-    "epochs",
-    "mlp_epochs",
-    "lr",
-    "weight_decay",
-    "augment",
-    "jitter",
-    "threads",
-    "seed",
-    "repair_rounds",
-    "repair_follow",
-    "repair_gap",
-    "repair_radius",
-    "repair_start",
-    "repair_keep",
-    "repair_iterations",
-]
-"""Version 1's BC fields."""
-V1_KNOWLEDGE = [
-    "n_points",
-    "n_basis",
-    "basis_spacing",
-    "ridge",
-    "cov_reg",
-    "sigma_y",
-    "l_thre",
-    "t_thre",
-    "stage_cov_reg",
-    "turn_back",
-    "stage_rule",
-    "target",
-    "lookahead",
-    "target_spread",
-    "ahead_min",
-    "ahead_max",
-    "closed",
-]
-"""Version 1's knowledge fields."""
-V1_DEMO = [
-    "profile",
-    "n_demos",
-    "min_points",
-    "max_points",
-    "offset",
-    "deviation",
-    "speed_variation",
-    "tremor",
-    "shift",
-    "scale",
-    "rotate_deg",
-    "end_offset",
-    "offset_room",
-    "offset_slope",
-    "seed",
-]
-"""Version 1's demonstration fields."""
-OLD_OFFSET_ROOM = 1e9
-"""``demo.offset_room`` of a config.json written before the paper profile's offset eased where
-room is short: so large it never binds, so the config repeats the demonstrations it ran with."""
-
 
 def version_of(d: dict, source: str) -> int:
     """The version of config dict ``d`` (see the module docstring)."""
@@ -176,106 +64,61 @@ def _sub(d: dict, name: str) -> dict:
     return d[name] if isinstance(d.get(name), dict) else {}
 
 
-def _missing(section: dict, fields) -> set:
-    return set(fields) - set(section)
+def _gamma1(d: dict) -> float:
+    return _sub(d, "rl").get("gamma1", 0.9)
 
 
-def before_state(d: dict) -> dict:
-    """Before the phase state (rl.state): the position state."""
-    rl = _sub(d, "rl")
-    return d if "state" in rl else {**d, "rl": {**rl, "state": "position"}}
+def _keep(d: dict) -> str:
+    # the keep rule came after the start rule: before it, the fit whose worse drawing follows
+    return "worse" if _sub(d, "bc").get("repair_start", True) else "mean"
 
 
-def before_target(d: dict) -> dict:
-    """Before eq. 6's 'ahead' target (knowledge.target, ahead_min, ahead_max): the paper's."""
-    k = _sub(d, "knowledge")
-    missing = _missing(k, V1_KNOWLEDGE)
-    if "target" in missing and missing - {"basis_spacing"} == {"target", "ahead_min", "ahead_max"}:
-        return {**d, "knowledge": {**k, "target": "stage"}}
-    return d
+ADDED = {
+    "rl.state": "position",
+    "rl.phase_gamma1": _gamma1,
+    "rl.tip_gamma1": False,
+    "rl.skip_delay": False,
+    "rl.rescue": False,
+    "knowledge.target": "stage",
+    "knowledge.basis_spacing": 0.0,
+    "demo.offset_room": lambda d: OLD_OFFSET_ROOM if _sub(d, "demo").get("profile", "paper") == "paper" else 0.5,
+    "bc.repair_rounds": 0,
+    "bc.repair_start": False,
+    "bc.repair_keep": _keep,
+    "bc.repair_gap": 0.0,
+}
+"""Fields added after the first run folders whose default changed what a run does: a whole
+config.json without one was written before it, and ran with this value (a callable reads it
+from the file: before ``phase_gamma1`` the phase state discounted by ``gamma1``; before the
+eased offset the paper profile's offset was plain). Listed oldest first where one reads
+another. A field added without changing what runs did (``knowledge.turn_back`` 0, the paper's
+rule) takes its default and needs no entry."""
 
+REMOVED = {"rl.detour_cost": 1.0}
+"""Fields since dropped, with the value under which today's code runs as they did
+(``detour_cost`` 1 is ``skip_delay``'s max(τ, P/ℓ)); another value is refused."""
 
-def before_basis_spacing(d: dict) -> dict:
-    """Before the basis per length (knowledge.basis_spacing): n_basis fixed."""
-    k = _sub(d, "knowledge")
-    missing = _missing(k, V1_KNOWLEDGE)
-    if "basis_spacing" in missing and missing <= {"basis_spacing", "target", "ahead_min", "ahead_max"}:
-        return {**d, "knowledge": {**k, "basis_spacing": 0.0}}
-    return d
-
-
-def before_registration(d: dict) -> dict:
-    """Before the registration (register): none."""
-    return d if "register" in d else {**d, "register": {"enabled": False}}
-
-
-def before_eased_offset(d: dict) -> dict:
-    """Before the paper profile's eased offset (demo.offset_room, offset_slope): a plain
-    offset (:data:`OLD_OFFSET_ROOM`)."""
-    dm = _sub(d, "demo")
-    if dm.get("profile") == "paper" and _missing(dm, V1_DEMO) == {"offset_room", "offset_slope"}:
-        return {**d, "demo": {**dm, "offset_room": OLD_OFFSET_ROOM}}
-    return d
-
-
-LATER_RL = ("skip_delay", "rescue")
-"""RL fields added after the tip rule (2026-12-21)."""
-
-
-def before_tip_rule(d: dict) -> dict:
-    """Before the tip rule (rl.tip_gamma1, loop_distance): phase_gamma1 on every stroke."""
-    rl = _sub(d, "rl")
-    missing = _missing(rl, V1_RL)
-    if rl.get("state") != "position" and missing - set(LATER_RL) == {"tip_gamma1", "loop_distance"}:
-        return {**d, "rl": {**rl, "tip_gamma1": False}}
-    return d
-
-
-def before_rescue_and_skip_delay(d: dict) -> dict:
-    """Before the rescue and skip_delay (phase state): off, as those runs ran."""
-    rl = dict(_sub(d, "rl"))
-    missing = _missing(rl, V1_RL)
-    if rl.get("state") != "position" and missing <= {"tip_gamma1", "loop_distance", *LATER_RL}:
-        for name in LATER_RL:
-            if name in missing:
-                rl[name] = False
-        return {**d, "rl": rl}
-    return d
-
-
-def before_repair_rules(d: dict) -> dict:
-    """Before the refit's gap, start and keep rules: the share alone, the pen-down drawing
-    alone, or the worse drawing's share — what each era ran."""
-    b = dict(_sub(d, "bc"))
-    missing = _missing(b, V1_BC)
-    if not missing or not missing <= {"repair_start", "repair_keep", "repair_gap"}:
-        return d
-    if "repair_gap" in missing:
-        b["repair_gap"] = 0.0
-    if "repair_start" in missing:
-        b["repair_start"] = False
-    elif "repair_keep" in missing:
-        b["repair_keep"] = "worse"
-    return {**d, "bc": b}
-
-
-V0_ERAS = (
-    before_state,
-    before_target,
-    before_basis_spacing,
-    before_registration,
-    before_eased_offset,
-    before_tip_rule,
-    before_rescue_and_skip_delay,
-    before_repair_rules,
-)
-"""Each era's fill, oldest rule first."""
+OLD_OFFSET_ROOM = 1e9
+"""``demo.offset_room`` of a config.json written before the paper profile's offset eased where
+room is short: so large it never binds, so the config repeats the demonstrations it ran with."""
 
 
 def v0_to_v1(d: dict) -> dict:
-    """An unversioned whole config.json: every era's missing fields filled as it ran."""
-    for era in V0_ERAS:
-        d = era(d)
+    """An unversioned whole config.json: each field added since it was written filled with
+    what the run ran with (:data:`ADDED`), each dropped one removed (:data:`REMOVED`);
+    a file without ``register`` did not register."""
+    d = {k: dict(v) if isinstance(v, dict) else v for k, v in d.items()}
+    for path, value in REMOVED.items():
+        section, name = path.split(".")
+        have = _sub(d, section).pop(name, value)
+        if have != value:
+            raise ConfigError(f"config: {path} {have!r}: a rule since removed from kgrl (only {value!r} still runs)")
+    for path, value in ADDED.items():
+        section, name = path.split(".")
+        if isinstance(d.get(section), dict) and name not in d[section]:
+            d[section][name] = value(d) if callable(value) else value
+    if "register" not in d:
+        d["register"] = {"enabled": False}
     return d
 
 
@@ -334,7 +177,7 @@ def bc_v1_to_v2(bc: dict, styles: tuple = ()) -> dict:
         "rbf": _take(bc, {"n_centres": "n_centres"}),
     }
     phase = _take(bc, {"phase_hidden": "hidden", "n_phase": "n_freq", "n_anchor": "n_anchor"})
-    keep = set(styles) | {bc.get("style", "mlp")}
+    keep = set(styles) or {bc.get("style", "mlp")}  # a run's styles; a network's own
     bc.update({name: net if name in keep else None for name, net in nets.items()})
     bc["phase"] = phase
     repair = _take(
@@ -377,4 +220,4 @@ STEPS = (v0_to_v1, v1_to_v2)
 
 assert len(STEPS) == VERSION
 
-__all__ = ["VERSION", "migrate", "version_of", "v0_to_v1", "v1_to_v2", "bc_v1_to_v2", "rl_v1_to_v2"]
+__all__ = ["ADDED", "REMOVED", "VERSION", "migrate", "version_of", "v0_to_v1", "v1_to_v2", "bc_v1_to_v2", "rl_v1_to_v2"]

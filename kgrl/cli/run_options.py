@@ -14,7 +14,15 @@ import argparse
 from pathlib import Path
 
 from kgrl.cli.common import nonneg_int, positive_int
-from kgrl.config import PREFIXES, add_dataclass_args, check_given, dataclass_from_args, get_path, option_name
+from kgrl.config import (
+    PREFIXES,
+    add_dataclass_args,
+    check_given,
+    check_methods,
+    dataclass_from_args,
+    get_path,
+    option_name,
+)
 from kgrl.errors import ConfigError
 from kgrl.experiments.presets import QUICK_EPOCHS, QUICK_ITERATIONS
 
@@ -182,7 +190,7 @@ def run_config_from_args(args, base=None, method: str | None = None):
         if args.quick:
             sections = presets.quick(sections, keep=tuple(given))
         if preset == "paper":
-            presets.refuse_pinned(given)
+            refuse_pinned(given)
         cfg = RunConfig(
             method=method,
             seed=base.seed if args.seed is None else args.seed,
@@ -206,6 +214,22 @@ def run_config_from_args(args, base=None, method: str | None = None):
         return cfg
     except ConfigError as exc:
         raise as_run_option(exc) from None
+
+
+def refuse_pinned(given: set[str]) -> None:
+    """``--preset paper`` sets :data:`PAPER_PINS`; an option of one (or of a sub-config it
+    turns off) given on the command line would be overwritten unread, so it is refused."""
+    from kgrl.experiments.presets import PAPER_PINS
+
+    for path, value in PAPER_PINS.items():
+        hit = sorted(g for g in given if g == path or g.startswith(path + "."))
+        if hit:
+            shown = "off" if value is None else str(value).lower() if isinstance(value, bool) else value
+            raise ConfigError(
+                f"{run_option(hit[0])} with --preset paper: the paper's setting sets {path} ({shown}); "
+                "drop one of them",
+                field=hit[0],
+            )
 
 
 def _standard(args, base) -> str:
@@ -258,7 +282,13 @@ def read_config_file(path: Path):
         it = (data.get("rl") or {}).get("iterations") if isinstance(data.get("rl"), dict) else None
         if wrong_type(int, it) is None and it > 0:
             data = {**data, "record_at": sorted({min(i, int(it)) for i in RunConfig().record_at})}
-    return RunConfig.from_dict(data, str(path))
+    cfg = RunConfig.from_dict(data, str(path))
+    try:  # a field the file sets that its method never reads (a run folder's config sets none)
+        check_methods(cfg.rl, cfg.method, "rl.")
+        check_methods(cfg.cone, cfg.method, "cone.")
+    except ConfigError as exc:
+        raise ConfigError(f"--config {path}: {exc}", field=exc.field) from None
+    return cfg
 
 
 def add_run_options(p: argparse.ArgumentParser) -> None:

@@ -84,6 +84,11 @@ class RunFolder:
                 raise RunFolderError(f"{f}: expected an object (the state the run chose)")
         else:  # a run from before the record: the rule gives the same from the same knowledge
             choice = choose_state(cfg.rl, know)
+        if choice.given != cfg.rl.state:
+            raise RunFolderError(
+                f"{f}: made for the state {choice.given!r}, but config.json gives {cfg.rl.state!r}: a folder "
+                "mixed from two runs?"
+            )
         if metrics.get("state", choice.state) != choice.state:
             raise RunFolderError(
                 f"{path}/metrics.json: state {metrics.get('state')!r}, but the run chose {choice.state!r}"

@@ -70,22 +70,6 @@ def paper(cfg, keep_state: bool = False, keep: tuple[str, ...] = ()):
     return cfg
 
 
-def refuse_pinned(given: set[str]) -> None:
-    """``--preset paper`` sets :data:`PAPER_PINS`; an option of one (or of a sub-config it
-    turns off) given on the command line would be overwritten unread, so it is refused."""
-    from kgrl.cli.run_options import run_option
-
-    for path, value in PAPER_PINS.items():
-        hit = sorted(g for g in given if g == path or g.startswith(path + "."))
-        if hit:
-            shown = "off" if value is None else str(value).lower() if isinstance(value, bool) else value
-            raise ConfigError(
-                f"{run_option(hit[0])} with --preset paper: the paper's setting sets {path} ({shown}); "
-                "drop one of them",
-                field=hit[0],
-            )
-
-
 def apply(cfg, name: str, keep: tuple[str, ...] = ()):
     """``cfg`` with preset ``name`` applied (``default`` leaves it as it is); ``keep``: the
     paths the command gave (their sizes are kept)."""
@@ -114,7 +98,6 @@ __all__ = [
     "apply",
     "paper",
     "quick",
-    "refuse_pinned",
     "QUICK_ITERATIONS",
     "QUICK_EPOCHS",
     "QUICK_MLP_EPOCHS",

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.config import at_most, check_methods, choice, dataclass_from_dict, present, require, sub
+from kgrl.config import at_most, choice, dataclass_from_dict, present, require, sub
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import (
     atomic_write_bytes,
@@ -125,8 +125,6 @@ class RunConfig:
         if self.method != "guided":
             why = f"by guided RL's registration, and the method is {self.method!r}"
             object.__setattr__(self, "register", present(self.register, RegisterConfig, False, "register", why))
-        check_methods(self.rl, self.method, "rl.")
-        check_methods(self.cone, self.method, "cone.")
         if self.method != "knowledge":
             out = [i for i in self.record_at if not 1 <= i <= self.rl.iterations]
             if out:

@@ -137,7 +137,9 @@ def _option_paths() -> dict:
     from kgrl.config import PREFIXES, walk
 
     return {
-        dest: f"{name}.{path}" for name, cls in section_classes().items() for dest, path, _, _ in walk(cls, PREFIXES[name])
+        dest: f"{name}.{path}"
+        for name, cls in section_classes().items()
+        for dest, path, _, _ in walk(cls, PREFIXES[name])
     }
 
 

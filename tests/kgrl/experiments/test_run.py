@@ -9,6 +9,8 @@ from kgrl.experiments.run import RunConfig
 from kgrl.experiments.training import train
 from kgrl.io import load_npz
 from kgrl.learn.bc import BCConfig
+from kgrl.learn.bc_config import MLPNet
+from kgrl.learn.rl_config import PhaseConfig
 from kgrl.learn.sampled_rl import RLConfig
 from kgrl.task import DemoConfig
 from kgrl.task.evaluate import EvalConfig
@@ -29,7 +31,7 @@ def tiny(method="guided", iterations=4, record_at=(2, 4), **kw):
             refinements=3,  # before iterations 1, 2, 3
             state="position",
         ),  # the mlp style clones the position state only
-        bc=BCConfig(epochs=30, mlp_epochs=30),
+        bc=BCConfig(epochs=30, mlp=MLPNet(epochs=30)),
         eval=EvalConfig(n_starts=60),
         **kw,
     )
@@ -194,7 +196,9 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
     from robot.online.policy import load_policy, policy_path
 
     d = tiny(standard_path="elle").to_dict()
-    cfg = RunConfig.from_dict({**d, "bc_styles": ["fourier"], "rl": {**d["rl"], "state": "auto"}})
+    cfg = RunConfig.from_dict(
+        {**d, "bc_styles": ["fourier"], "rl": {**d["rl"], "state": "auto"}, "bc": {**d["bc"], "mlp": None}}
+    )
     said = []
     m = train(tmp_path / "run", cfg, progress=False, log=said.append)
     assert m["state"] == "phase"  # 'auto': the phase state
@@ -217,98 +221,19 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
     np.testing.assert_allclose(path, saved, atol=1e-3)  # float32 network: batch of 1 vs 2
 
 
-def test_auto_resolved_to_position_sets_the_phase_options_aside(guided_run):
-    """A flower run with phase options and the 'auto' state (the flower never comes within 24
-    units of itself): the rule picks the position state, and the phase's options (RL and BC)
-    go back to their defaults instead of making the resolved config invalid. Without a
-    threshold (0) 'auto' is the phase state."""
-    from kgrl.knowledge.extract import Knowledge
+def test_the_state_choice_is_recorded_beside_the_config_and_the_config_keeps_what_was_given(tmp_path):
+    """A flower run with the 'auto' state: the rule picks the position state (the flower never
+    comes within 24 units of itself); config.json keeps 'auto' and the phase's options as
+    given, and the choice is a record of its own (state_choice.json). Red if the choice is
+    written into the config, or not written."""
+    from kgrl.experiments.run import Run
 
-    out, _ = guided_run
-    know = Knowledge.load(out / "knowledge")
-    cfg = RunConfig(rl=RLConfig(phase_radius=30.0, auto_distance=12.0), bc=BCConfig(n_anchor=8))
-    r = cfg.resolved(know)
-    assert r.rl.state == "position" and r.rl.phase_radius == RLConfig().phase_radius
-    assert r.bc.n_anchor == BCConfig().n_anchor and r.rl.auto_distance == RLConfig().auto_distance
-    assert RunConfig(rl=RLConfig(phase_radius=30.0)).resolved(know).rl.state == "position"
-    r = RunConfig(rl=RLConfig(phase_radius=30.0, auto_distance=0.0), bc=BCConfig(n_anchor=8)).resolved(know)
-    assert (r.rl.state, r.rl.phase_radius, r.bc.n_anchor) == ("phase", 30.0, 8)
-    assert RunConfig(rl=RLConfig(state="phase", phase_radius=30.0)).resolved(know).rl.phase_radius == 30.0
-
-
-def test_a_config_from_before_the_state_is_the_position_state():
-    d = RunConfig().to_dict()
-    del d["rl"]["state"]
-    assert RunConfig.from_dict(d).rl.state == "position"
-    assert RunConfig().rl.state == "auto"
-
-
-def test_a_config_from_before_the_target_rule_keeps_the_papers_target():
-    d = RunConfig().to_dict()
-    for f in ("target", "ahead_min", "ahead_max"):
-        del d["knowledge"][f]
-    assert RunConfig.from_dict(d).knowledge.target == "stage"
-    assert RunConfig().knowledge.target == "ahead"
-    # a partial [knowledge] table of a user's config file is not a run from before
-    assert RunConfig.from_dict({"knowledge": {"n_basis": 30}}).knowledge.target == "ahead"
-
-
-def test_a_config_from_before_the_start_rule_refits_as_it_did():
-    d = RunConfig().to_dict()
-    del d["bc"]["repair_gap"]
-    old = RunConfig.from_dict(d).bc
-    assert (old.repair_gap, old.repair_keep, old.repair_start) == (0.0, "mean", True)  # before the gap rule
-    assert RunConfig().bc.repair_gap == 20.0
-    del d["bc"]["repair_keep"]
-    assert RunConfig.from_dict(d).bc.repair_keep == "worse"  # from before the keep rule
-    assert RunConfig.from_dict(d).bc.repair_gap == 0.0
-    del d["bc"]["repair_start"]
-    old = RunConfig.from_dict(d).bc
-    assert (old.repair_start, old.repair_keep, old.repair_gap) == (False, "mean", 0.0)  # as it ran
-    assert (RunConfig().bc.repair_start, RunConfig().bc.repair_keep) == (True, "mean")
-    # a partial [bc] table of a user's config file is not a run from before
-    partial = RunConfig.from_dict({"bc": {"epochs": 50}}).bc
-    assert (partial.repair_start, partial.repair_keep, partial.repair_gap) == (True, "mean", 20.0)
-
-
-def test_a_config_from_before_the_tip_rule_learns_with_the_phase_gamma1_everywhere():
-    d = RunConfig().to_dict()
-    del d["rl"]["tip_gamma1"], d["rl"]["loop_distance"]
-    assert RunConfig.from_dict(d).rl.tip_gamma1 is False  # the run repeated as it ran
-    assert RunConfig().rl.tip_gamma1 is True
-    # a partial [rl] table of a user's config file is not a run from before
-    assert RunConfig.from_dict({"rl": {"n_cone": 5}}).rl.tip_gamma1 is True
-
-
-def test_a_config_from_before_the_rescue_learns_without_it():
-    from kgrl.experiments.run import LATER_RL
-
-    d = RunConfig().to_dict()
-    for f in LATER_RL:
-        del d["rl"][f]
-    old = RunConfig.from_dict(d).rl
-    assert (old.rescue, old.skip_delay) == (False, False)  # the run repeated as it ran
-    del d["rl"]["tip_gamma1"], d["rl"]["loop_distance"]  # and from before the tip rule too
-    old = RunConfig.from_dict(d).rl
-    assert (old.rescue, old.skip_delay, old.tip_gamma1) == (False, False, False)
-    d["rl"]["state"] = "position"  # the position state never read them
-    assert (RunConfig.from_dict(d).rl.rescue, RunConfig.from_dict(d).rl.skip_delay) == (True, True)
-    assert (RunConfig().rl.rescue, RunConfig().rl.skip_delay) == (True, True)
-    partial = RunConfig.from_dict({"rl": {"n_cone": 5}}).rl  # a user's partial table
-    assert (partial.rescue, partial.skip_delay) == (True, True)
-
-
-def test_a_config_from_before_the_eased_offset_repeats_its_demonstrations():
-    from kgrl.experiments.run import OLD_OFFSET_ROOM
-
-    d = RunConfig().to_dict()
-    for f in ("offset_room", "offset_slope"):
-        del d["demo"][f]
-    assert RunConfig.from_dict(d).demo.offset_room == OLD_OFFSET_ROOM  # the plain offset
-    d["demo"]["profile"] = "online"  # which has no offset: nothing to keep
-    assert RunConfig.from_dict(d).demo.offset_room == DemoConfig().offset_room
-    # a partial [demo] table of a user's config file is not a run from before
-    assert RunConfig.from_dict({"demo": {"offset": 4.0}}).demo.offset_room == DemoConfig().offset_room
+    run = Run(tmp_path / "r", RunConfig(rl=RLConfig(phase=PhaseConfig(radius=30.0))))
+    saved = json.loads((tmp_path / "r" / "config.json").read_text())
+    assert saved["version"] == 2 and saved["rl"]["state"] == "auto" and saved["rl"]["phase"]["radius"] == 30.0
+    choice = json.loads((tmp_path / "r" / "state_choice.json").read_text())
+    assert choice["given"] == "auto" and choice["state"] == "position" == run.choice.state
+    assert run.cfg.rl.state == "auto" and run.cfg.rl.phase.radius == 30.0  # the run's config is the one given
 
 
 def test_a_network_of_the_other_state_is_refused(tmp_path, guided_run):
@@ -322,6 +247,15 @@ def test_a_network_of_the_other_state_is_refused(tmp_path, guided_run):
     cfg = json.loads((run / "config.json").read_text())
     cfg["rl"]["state"] = "phase"
     (run / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(
+        RunFolderError, match="state_choice.json: made for the state 'position', but config.json gives 'phase'"
+    ):
+        load_policy(run, "fourier")
+    (run / "state_choice.json").write_text(json.dumps({"given": "phase", "state": "phase", "gamma1": 0.9}))
+    with pytest.raises(RunFolderError, match="metrics.json: state 'position', but the run chose 'phase'"):
+        load_policy(run, "fourier")
+    m = json.loads((run / "metrics.json").read_text())
+    (run / "metrics.json").write_text(json.dumps({**m, "state": "phase"}))
     with pytest.raises(RunFolderError, match="does not fit the run's phase state"):
         load_policy(run, "fourier")
     with pytest.raises(RunFolderError, match="a policy of the position state"):
@@ -330,11 +264,10 @@ def test_a_network_of_the_other_state_is_refused(tmp_path, guided_run):
 
 def test_a_new_run_writes_its_own_demonstrations_and_a_resumed_one_reads_them(tmp_path):
     from kgrl.experiments.run import Run
-    from kgrl.learn.register import RegisterConfig
     from kgrl.task import generate_demos, save_demos
 
     out = tmp_path / "run"
-    cfg = RunConfig(register=RegisterConfig(enabled=False))
+    cfg = RunConfig(register=None)
     stale = [d + 1.0 for d in generate_demos(StandardTrajectory.flower(), DemoConfig(n_demos=3))]
     save_demos(stale, out / "demos")  # left over in --out, with no run beside it
     run = Run(out, cfg)
@@ -347,21 +280,12 @@ def test_a_new_run_writes_its_own_demonstrations_and_a_resumed_one_reads_them(tm
     assert len(again) == 3 and all(np.array_equal(a, b) for a, b in zip(again, stale))
 
 
-def test_a_config_from_before_the_basis_per_length_keeps_its_basis_count(tmp_path):
+def test_a_run_folders_knowledge_records_the_basis_count_its_config_rule_gave(tmp_path):
     from kgrl.experiments.run import check_knowledge
     from kgrl.knowledge import KnowledgeConfig, extract_knowledge
     from kgrl.task import generate_demos
     from kgrl.task.shapes import standard
 
-    d = RunConfig().to_dict()
-    del d["knowledge"]["basis_spacing"]
-    assert RunConfig.from_dict(d).knowledge.basis_spacing == 0.0  # the run repeated as it ran
-    for f in ("target", "ahead_min", "ahead_max"):  # and from before the target rule too
-        del d["knowledge"][f]
-    old = RunConfig.from_dict(d).knowledge
-    assert (old.basis_spacing, old.target) == (0.0, "stage")
-    partial = RunConfig.from_dict({"knowledge": {"n_basis": 30}}).knowledge  # a user's partial table
-    assert partial.basis_spacing == KnowledgeConfig().basis_spacing
     # a run folder's knowledge records the count it used; its config.json the rule
     demos = generate_demos(standard("spiral"), DemoConfig(seed=0))
     cfg = RunConfig(knowledge=KnowledgeConfig(basis_spacing=10.0))

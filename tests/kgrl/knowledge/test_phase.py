@@ -10,6 +10,7 @@ from kgrl.knowledge import phase as ph
 from kgrl.knowledge.extract import extract_knowledge
 from kgrl.learn import kernels
 from kgrl.learn.reader import PhaseFieldPolicy
+from kgrl.learn.rl_config import AutoRule, HistoryConfig, PhaseConfig, TipRule, choose_state
 from kgrl.learn.sampled_rl import RLConfig, SampledRL
 from kgrl.learn.states import phase_map
 from kgrl.task import Task, TaskConfig
@@ -26,7 +27,7 @@ def elle():
     task = Task(tc, standard("elle", tc))
     demos = generate_demos(task.standard, DemoConfig(profile="online", n_demos=6), tc)
     know = extract_knowledge(demos)
-    return task, know, phase_map(know, tc, RLConfig(state="phase"))
+    return task, know, phase_map(know, tc, PhaseConfig())
 
 
 def _crossing(know):
@@ -72,7 +73,7 @@ def test_tracker_keeps_the_pass_at_a_crossing_and_recovers_a_displaced_pen(elle)
 
 def test_tracker_numpy_is_the_compiled_kernel(elle):
     task, know, _ = elle
-    pm = phase_map(know, task.config, RLConfig(state="phase", phase_heading=20.0, phase_travel=0.5))
+    pm = phase_map(know, task.config, PhaseConfig(heading=20.0, travel=0.5))
     rng = np.random.default_rng(0)
     pos = rng.uniform([0, 0], [600, 500], (3000, 2))
     pos[:1000] = know.stages.mean_traj[rng.integers(0, len(know.stages.mean_traj), 1000)]
@@ -110,7 +111,7 @@ def test_round_a_closed_strokes_start_the_tracker_moves_on_but_never_steps_back(
     demos = generate_demos(standard("heart", tc), DemoConfig(profile="online", n_demos=6), tc)
     know = extract_knowledge(demos)
     assert know.stages.cyclic
-    pm = phase_map(know, tc, RLConfig(state="phase"))
+    pm = phase_map(know, tc, PhaseConfig())
     S = know.stages.n
     m, st = know.stages.mean_traj, know.stages.step_stage
     near = m[st == S - 1][-8:]  # the last stage's end: at the start
@@ -251,7 +252,7 @@ def test_each_pass_gets_its_own_states_and_readings(elle):
     tc = TaskConfig()
     arc = Task(tc, standard("s_curve", tc))
     k2 = extract_knowledge(generate_demos(arc.standard, DemoConfig(profile="online", n_demos=4), tc))
-    pm2 = phase_map(k2, tc, RLConfig(state="phase"))
+    pm2 = phase_map(k2, tc, PhaseConfig())
     pos2, _, _ = ph.phase_states(pm2, k2.points, k2.point_stage, band=1)
     assert len(pos2) < 1.05 * len(k2.points)
 
@@ -334,40 +335,44 @@ def test_phase_state_options_are_checked():
         RLConfig(state="memory")
     with pytest.raises(ConfigError, match="naive learner"):
         RLConfig(state="phase", method="naive")
-    with pytest.raises(ConfigError, match="phase_radius"):
-        RLConfig(phase_radius=0)
-    # an option of the phase state given to the position state is refused, not ignored
-    for field, value in (("phase_radius", 30.0), ("phase_heading", 20.0), ("history", True), ("phase_ahead", 3)):
-        with pytest.raises(ConfigError, match=f"{field} is read by the phase state only"):
-            RLConfig(state="position", **{field: value})
-        RLConfig(state="phase", **{field: value})
-        RLConfig(state="auto", **{field: value})  # read if the rule picks the phase
-    with pytest.raises(ConfigError, match="auto_distance is read by the 'auto' state's rule only"):
-        RLConfig(state="phase", auto_distance=5.0)
-    # the return's arc is read by the 'auto' rule and by the phase state's γ1 rule (tip_gamma1)
-    with pytest.raises(ConfigError, match="auto_arc is read by the phase state only"):
-        RLConfig(state="position", auto_arc=5.0)
-    RLConfig(state="phase", auto_arc=5.0)
-    for field in ("auto_arc", "loop_distance"):
+    with pytest.raises(ConfigError, match="radius"):
+        PhaseConfig(radius=0)
+    # the phase state's options are there where it may be taken, and nowhere else
+    assert RLConfig(state="phase").phase == PhaseConfig() and RLConfig().phase == PhaseConfig()
+    assert RLConfig(state="position").phase is None and RLConfig(method="naive").phase is None
+    for phase in (
+        PhaseConfig(radius=30.0),
+        PhaseConfig(heading=20.0),
+        PhaseConfig(history=HistoryConfig()),
+        PhaseConfig(ahead=3),
+    ):
+        with pytest.raises(ConfigError, match=r"^phase\.\w+ is read only with the phase state"):
+            RLConfig(state="position", phase=phase)
+        assert RLConfig(state="phase", phase=phase).phase == phase
+        assert RLConfig(state="auto", phase=phase).phase == phase  # read if the rule picks the phase
+    assert RLConfig(state="position", phase=PhaseConfig()).phase is None  # its defaults: dropped, nothing lost
+    with pytest.raises(ConfigError, match=r"^auto\.distance is read only by the 'auto' state's rule"):
+        RLConfig(state="phase", auto=AutoRule(distance=5.0))
+    for cls, field in ((AutoRule, "arc"), (TipRule, "arc"), (TipRule, "loop_distance")):
         with pytest.raises(ConfigError, match=field):
-            RLConfig(**{field: 0.0})
-    with pytest.raises(ConfigError, match="auto_distance"):
-        RLConfig(auto_distance=-1.0)
+            cls(**{field: 0.0})
+    with pytest.raises(ConfigError, match="distance"):
+        AutoRule(distance=-1.0)
 
 
 def test_phase_options_without_the_phase_state_are_refused_by_name(tmp_path, capsys):
     from kgrl.cli import main
 
     f = tmp_path / "c.toml"
-    f.write_text("[rl]\nstate = 'position'\nhistory = true\n")
+    f.write_text("[rl]\nstate = 'position'\n[rl.phase]\nradius = 10.0\n")
     pos = ["--rl-state", "position"]
     for args, said in (
-        (pos + ["--rl-phase-heading", "20"], "--rl-phase-heading is read by the phase state only"),
-        (pos + ["--bc-n-anchor", "8"], "--bc-n-anchor is read by the phase state's network only"),
-        (["--config", str(f)], f"{f}:rl: history is read by the phase state only"),
+        (pos + ["--rl-phase-heading", "20"], "--rl-phase-heading is read only with the phase state"),
+        (pos + ["--bc-phase-n-anchor", "8"], "--bc-phase-n-anchor is read only by the phase state's network"),
+        (["--config", str(f)], f"{f}:rl: phase.radius is read only with the phase state"),
         (
             ["--rl-state", "phase", "--rl-auto-distance", "5"],
-            "--rl-auto-distance is read by the 'auto' state's rule only",
+            "--rl-auto-distance is read only by the 'auto' state's rule",
         ),
     ):
         assert main(["train", *args, "--quick", "--out", str(tmp_path / "run"), "--no-progress"]) == 2
@@ -395,11 +400,11 @@ def test_the_auto_state_takes_the_phase_where_the_stroke_comes_back_or_turns_sha
     corners), the position state for smooth strokes and the naive learner; 0 = the phase
     everywhere. Red if the threshold is ignored or moved past a stroke's class."""
     task, know, _ = elle
-    assert RLConfig().state == "auto" and RLConfig().auto_distance == 24.0
-    assert RLConfig().resolved(know).state == "phase"  # elle crosses itself 4x
-    assert RLConfig(method="naive").resolved(know).state == "position"  # no stages
-    assert RLConfig(state="position").resolved(know).state == "position"  # a given state stays
-    assert RLConfig(auto_distance=0.01).resolved(know).state == "position"  # the rule's threshold
+    assert RLConfig().state == "auto" and RLConfig().auto.distance == 24.0
+    assert choose_state(RLConfig(), know).state == "phase"  # elle crosses itself 4x
+    assert choose_state(RLConfig(method="naive"), know).state == "position"  # no stages
+    assert choose_state(RLConfig(state="position"), know).state == "position"  # a given state stays
+    assert choose_state(RLConfig(auto=AutoRule(distance=0.01)), know).state == "position"  # the rule's threshold
     tc = TaskConfig()
     for name, state, at12 in (
         ("circle", "position", "position"),
@@ -410,10 +415,10 @@ def test_the_auto_state_takes_the_phase_where_the_stroke_comes_back_or_turns_sha
     ):  # smooth, open, corners of ~60°, tips of 36°
         demos = generate_demos(standard(name, tc), DemoConfig(profile="online", n_demos=6), tc)
         k = extract_knowledge(demos)
-        assert RLConfig().resolved(k).state == state, name
-        assert RLConfig(auto_distance=12.0).resolved(k).state == at12, name
-        assert RLConfig(auto_distance=0.0).resolved(k).state == "phase", name
-        assert RLConfig(method="naive").resolved(k).state == "position", name
+        assert choose_state(RLConfig(), k).state == state, name
+        assert choose_state(RLConfig(auto=AutoRule(distance=12.0)), k).state == at12, name
+        assert choose_state(RLConfig(auto=AutoRule(distance=0.0)), k).state == "phase", name
+        assert choose_state(RLConfig(method="naive"), k).state == "position", name
     assert SampledRL(task, know, RLConfig(iterations=2)).pmap is not None  # SampledRL resolves
 
 
@@ -421,11 +426,14 @@ def test_each_state_discounts_by_its_own_gamma1(elle):
     """γ1 is the position state's ``gamma1`` (0.97) and the phase state's ``phase_gamma1``
     (0.9): eq. 10's bootstrap of a phase-state rollout is γ2·phase_gamma1^τ·Q (wrong: gamma1)."""
     task, know, _ = elle
-    assert (RLConfig(state="position").discount, RLConfig(state="phase").discount) == (0.97, 0.9)
-    assert RLConfig().resolved(know).discount == 0.9  # 'auto' takes the phase for elle (a loop)
+    assert choose_state(RLConfig(state="position"), know).gamma1 == 0.97
+    assert choose_state(RLConfig(state="phase"), know).gamma1 == 0.9  # elle crosses itself
+    assert choose_state(RLConfig(), know).gamma1 == 0.9  # 'auto' takes the phase for elle (a loop)
     # eq. 10 as written (skip_delay off): the delay is τ itself
     rl = SampledRL(
-        task, know, RLConfig(state="phase", iterations=2, refinements=0, curriculum_iters=0, skip_delay=False)
+        task,
+        know,
+        RLConfig(state="phase", iterations=2, refinements=0, curriculum_iters=0, phase=PhaseConfig(skip_delay=False)),
     )
     i = int(np.argmin(np.linalg.norm(rl.points - know.start, axis=1)))
     a = rl.a[i][None, None]
@@ -435,11 +443,11 @@ def test_each_state_discounts_by_its_own_gamma1(elle):
     rl.Q[:] = 1000.0
     G = rl.rollouts(np.array([i]), a)["G"][0, 0]
     assert pytest.approx(ro["G"][0, 0] + 0.9 * 0.9 ** int(ro["tau"][0, 0]) * 1000.0) == G
-    with pytest.raises(ConfigError, match="gamma1 is read by the position state and, with tip_gamma1"):
-        RLConfig(state="phase", tip_gamma1=False, gamma1=0.95)
+    with pytest.raises(ConfigError, match="gamma1 is read by the position state and, with the tip rule"):
+        RLConfig(state="phase", phase=PhaseConfig(tip=None), gamma1=0.95)
     RLConfig(state="phase", gamma1=0.95)  # read on a stroke that does not cross itself
-    with pytest.raises(ConfigError, match="phase_gamma1 is read by the phase state only"):
-        RLConfig(state="position", phase_gamma1=0.95)
+    with pytest.raises(ConfigError, match=r"^phase\.gamma1 is read only with the phase state"):
+        RLConfig(state="position", phase=PhaseConfig(gamma1=0.95))
 
 
 def test_a_rollout_that_cuts_across_the_stroke_delays_the_rest_as_if_it_had_drawn_it(elle):
@@ -449,7 +457,7 @@ def test_a_rollout_that_cuts_across_the_stroke_delays_the_rest_as_if_it_had_draw
     stage); a rollout that reached a state far along in few steps is delayed by P/ℓ, a slow
     one by its τ, a punished one not at all; without the option nothing changes."""
     task, know, _ = elle
-    cfg = RLConfig(state="phase", skip_delay=True, iterations=2, refinements=0, curriculum_iters=0)
+    cfg = RLConfig(state="phase", iterations=2, refinements=0, curriculum_iters=0)
     rl = SampledRL(task, know, cfg)
     m, st = know.stages.mean_traj, know.stages.step_stage
     along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(m, axis=0), axis=1))])
@@ -463,7 +471,7 @@ def test_a_rollout_that_cuts_across_the_stroke_delays_the_rest_as_if_it_had_draw
     d = rl._delay(np.array([i]), 3, np.array([1, 200, 1]), np.array([j, j, -1]))
     np.testing.assert_allclose(d, [P / 4.0, 200, 1])
     # eq. 10 with it: the same rollouts (the option draws nothing), the bootstrap delayed
-    plain = SampledRL(task, know, replace(cfg, skip_delay=False))
+    plain = SampledRL(task, know, replace(cfg, phase=replace(cfg.phase, skip_delay=False)))
     ia = np.flatnonzero(rl.active_from <= 0)
     first, _ = rl.candidates(ia)
     assert np.array_equal(first, plain.candidates(ia)[0])
@@ -477,8 +485,8 @@ def test_a_rollout_that_cuts_across_the_stroke_delays_the_rest_as_if_it_had_draw
     )
     assert (a["G"] <= b["G"] + 1e-9).all() and (delay[ok] > a["tau"][ok]).any()
     assert np.array_equal(plain._delay(ia, first.shape[1], a["tau"].ravel(), a["hit"].ravel()), a["tau"].ravel())
-    with pytest.raises(ConfigError, match="skip_delay is read by the phase state only"):
-        RLConfig(state="position", skip_delay=False)
+    with pytest.raises(ConfigError, match=r"^phase\.skip_delay is read only with the phase state"):
+        RLConfig(state="position", phase=PhaseConfig(skip_delay=False))
 
 
 def test_round_a_closed_strokes_seam_the_skip_is_the_short_way_round():
@@ -488,7 +496,7 @@ def test_round_a_closed_strokes_seam_the_skip_is_the_short_way_round():
     tc = TaskConfig()
     task = Task(tc, standard("heart", tc))
     know = extract_knowledge(generate_demos(task.standard, DemoConfig(profile="online", n_demos=6), tc))
-    rl = SampledRL(task, know, RLConfig(state="phase", skip_delay=True, iterations=2, refinements=0))
+    rl = SampledRL(task, know, RLConfig(state="phase", iterations=2, refinements=0))
     arc, total = rl.pmap.arc_at(rl.stage, rl.points), float(rl.pmap.stage_len.sum())
     i = int(np.argmax(np.where(rl.stage == know.stages.n - 1, arc, -np.inf)))  # just before the seam
     j = int(np.argmin(np.where(rl.stage == 0, arc, np.inf)))  # just past it
@@ -531,13 +539,13 @@ def test_a_state_whose_every_exploration_is_punished_takes_its_knowledge_action_
     assert reset[stuck].all()
     # near the circle, a state that reached a later stage keeps its own (blended) action
     assert np.array_equal(reset[near], stuck[near])
-    off, _ = trapped(replace(cfg, rescue=False))
+    off, _ = trapped(replace(cfg, phase=replace(cfg.phase, rescue=False)))
     off.step()
     caught = np.isclose(off.Q, -500.0) & near
     assert caught.sum() == (stuck & near).sum()  # the same explorations, caught the same
     np.testing.assert_allclose(off.a[caught], before[caught])  # eq. 11 alone keeps the circle
-    with pytest.raises(ConfigError, match="rescue is read by the phase state only"):
-        RLConfig(state="position", rescue=False)
+    with pytest.raises(ConfigError, match=r"^phase\.rescue is read only with the phase state"):
+        RLConfig(state="position", phase=PhaseConfig(rescue=False))
     # a rollout is punished by what it reached, not by its return: with r_punish 0 rollouts
     # that reached a later stage and earned nothing (G 0) rescue no state
     zero = SampledRL(task, know, replace(cfg, r_punish=0.0))
@@ -557,47 +565,55 @@ def test_a_state_whose_every_exploration_is_punished_takes_its_knowledge_action_
 
 
 def test_the_phase_state_learns_a_tip_with_the_longer_horizon_and_a_loop_with_its_own(elle):
-    """``tip_gamma1``: a phase-state stroke that does not cross itself (the star: tips, closest
+    """The tip rule: a phase-state stroke that does not cross itself (the star: tips, closest
     return ~10 units) learns with ``gamma1``, one that does (elle) with ``phase_gamma1``; the
-    choice is recorded and resolving twice changes nothing. Red if the rule is ignored (the
-    star at 0.9), inverted, or decided again with other options on the second resolve."""
+    choice is a record of its own. Red if the rule is ignored (the star at 0.9) or inverted."""
     _, know, _ = elle
     tc = TaskConfig()
     star = extract_knowledge(generate_demos(standard("star", tc), DemoConfig(profile="online", n_demos=6), tc))
     for cfg in (RLConfig(), RLConfig(state="phase")):
         for k, want in ((know, 0.9), (star, 0.97)):
-            choice = cfg.state_choice(k)
-            assert choice["state"] == "phase" and choice["gamma1"] == want
-            assert (choice["closest_return"] < 3.0) == (want == 0.9)
-            r = cfg.resolved(k, choice)
-            assert (r.state, r.discount, r.tip_gamma1) == ("phase", want, False)
-            assert r.resolved(k) == r  # decided once
+            choice = choose_state(cfg, k)
+            assert choice.state == "phase" and choice.gamma1 == want
+            assert (choice.closest_return < 3.0) == (want == 0.9)
+            assert choose_state(cfg, k) == choice  # the same knowledge, the same choice
+
     # what decides it: the threshold, the option, a given gamma1
-    assert RLConfig(loop_distance=20.0).resolved(star).discount == 0.9  # the star's tips count as loops
-    assert RLConfig(tip_gamma1=False).resolved(star).discount == 0.9  # before the rule
-    assert RLConfig(state="phase", gamma1=0.95).resolved(star).discount == 0.95
-    assert RLConfig(state="phase", gamma1=0.95).resolved(know).discount == 0.9
-    assert RLConfig(state="phase", phase_gamma1=0.8).resolved(know).discount == 0.8
-    assert RLConfig(state="position").state_choice(star) == {"given": "position", "state": "position", "gamma1": 0.97}
-    with pytest.raises(ConfigError, match="tip_gamma1 is read by the phase state only"):
-        RLConfig(state="position", tip_gamma1=False)
+    def gamma1(k, **kw):
+        return choose_state(RLConfig(**kw), k).gamma1
+
+    assert gamma1(star, phase=PhaseConfig(tip=TipRule(loop_distance=20.0))) == 0.9  # the star's tips count as loops
+    assert gamma1(star, phase=PhaseConfig(tip=None)) == 0.9  # before the rule
+    assert gamma1(star, state="phase", gamma1=0.95) == 0.95
+    assert gamma1(know, state="phase", gamma1=0.95) == 0.9
+    assert gamma1(know, state="phase", phase=PhaseConfig(gamma1=0.8)) == 0.8
+    assert choose_state(RLConfig(state="position"), star).to_dict() == {
+        "given": "position",
+        "state": "position",
+        "gamma1": 0.97,
+    }
+    with pytest.raises(ConfigError, match=r"^phase\.tip is read only with the phase state"):
+        RLConfig(state="position", phase=PhaseConfig(tip=None))
     # what kgrl train prints of it, for every kind of choice (a given state too)
     from kgrl.experiments.training import state_message
 
-    assert state_message(RLConfig(auto_distance=0.0).state_choice(star)) == (
+    assert state_message(choose_state(RLConfig(auto=AutoRule(distance=0.0)), star)) == (
         "state 'phase' (auto; the demonstrations' mean comes back within "
-        f"{RLConfig().state_choice(star)['closest_return']:.1f} units of itself; "
+        f"{choose_state(RLConfig(), star).closest_return:.1f} units of itself; "
         "γ1 0.97: it does not cross itself (below 3))"
     )
-    assert state_message(RLConfig().state_choice(star)).endswith(
+    assert state_message(choose_state(RLConfig(), star)).endswith(
         "the phase below 24; γ1 0.97: it does not cross itself (below 3))"
     )
-    assert state_message(RLConfig(method="naive").state_choice(star)) == (
+    assert state_message(choose_state(RLConfig(method="naive"), star)) == (
         "state 'position' (auto: the naive learner has no stages; γ1 0.97)"
     )
-    assert "γ1 0.9: it crosses itself" in state_message(RLConfig(state="phase").state_choice(know))
-    assert state_message(RLConfig(state="position").state_choice(star)) == "state 'position' (γ1 0.97)"
-    assert state_message(RLConfig(state="phase", tip_gamma1=False).state_choice(star)) == "state 'phase' (γ1 0.9)"
+    assert "γ1 0.9: it crosses itself" in state_message(choose_state(RLConfig(state="phase"), know))
+    assert state_message(choose_state(RLConfig(state="position"), star)) == "state 'position' (γ1 0.97)"
+    assert (
+        state_message(choose_state(RLConfig(state="phase", phase=PhaseConfig(tip=None)), star))
+        == "state 'phase' (γ1 0.9)"
+    )
 
 
 def test_knowledge_only_policy_over_the_phase(elle):
@@ -647,7 +663,7 @@ def test_explorations_start_on_what_the_drawing_painted_before_their_stage(elle)
     from kgrl.learn.history import progress
 
     task, know, _ = elle
-    rl = SampledRL(task, know, RLConfig(state="phase", history=True, iterations=3))
+    rl = SampledRL(task, know, RLConfig(state="phase", phase=PhaseConfig(history=HistoryConfig()), iterations=3))
     rl._draw_history()
     P = rl._painted
     S = know.stages.n
@@ -672,7 +688,9 @@ def test_an_iteration_draws_the_policy_once_for_refinement_and_history_and_count
     import kgrl.learn.sampled_rl as srl
 
     task, know, _ = elle
-    cfg = RLConfig(state="phase", history=True, iterations=4, refinements=1, n_cone=2, n_local=1)
+    cfg = RLConfig(
+        state="phase", phase=PhaseConfig(history=HistoryConfig()), iterations=4, refinements=1, n_cone=2, n_local=1
+    )
     assert cfg.refine_at == {2}
     rl = SampledRL(task, know, cfg)
     rl.step()
