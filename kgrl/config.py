@@ -438,30 +438,41 @@ def as_option(exc: ConfigError, prefix: str) -> ConfigError:
     return ConfigError(text, field=exc.field)
 
 
-def check_given(cfg, args, prefix: str, section: str = "", method: str | None = None) -> None:
-    """Refuse every option of section config ``cfg`` the command line gave where nothing
-    reads it: one under a sub-config ``cfg`` lacks (a toggle off, or a part its switch
-    drops), or one the run's ``method`` does not read (:func:`read_by`). One line, naming
-    the option and why."""
+def unread_given(cfg, args, prefix: str, section: str = "", method: str | None = None) -> list[tuple[str, str]]:
+    """The options of section config ``cfg`` the command line gave where nothing reads them,
+    as ``(option, why)``: one under a sub-config ``cfg`` lacks (a toggle off, or a part its
+    switch drops), or one the run's ``method`` does not read (:func:`read_by`)."""
+    out = []
     for dest, path, f, toggle in walk(type(cfg), prefix):
         value = getattr(args, dest, None)
         if value is None:
             continue
         methods = f.metadata.get("methods")
         if method is not None and methods and method not in methods:
-            raise ConfigError(
-                f"{option_name('', dest)} is read only {f.metadata.get('why', '')}, and the method is {method!r}",
-                field=section + path,
-            )
+            out.append((option_name("", dest), f"{f.metadata.get('why', '')}, and the method is {method!r}"))
+            continue
         if value is False and toggle:
             continue
         gone = absent_ancestor(cfg, path + ".x" if toggle else path)
         if gone is not None:
             where, why = gone
-            raise ConfigError(
-                f"{option_name('', dest)} is read only {why}, and this run's {section}{where} is off",
-                field=section + path,
-            )
+            out.append((option_name("", dest), f"{why}, and this run's {section}{where} is off"))
+    return out
+
+
+def refuse_unread(unread: list[tuple[str, str]]) -> None:
+    """One line for the options of :func:`unread_given` (those with the first one's reason)."""
+    if not unread:
+        return
+    why = unread[0][1]
+    names = [o for o, w in unread if w == why]
+    verb = "is" if len(names) == 1 else "are"
+    raise ConfigError(f"{', '.join(names)} {verb} read only {why}; drop {'it' if len(names) == 1 else 'them'}")
+
+
+def check_given(cfg, args, prefix: str, section: str = "", method: str | None = None) -> None:
+    """Refuse the options :func:`unread_given` finds."""
+    refuse_unread(unread_given(cfg, args, prefix, section, method))
 
 
 def check_methods(cfg, method: str, section: str = "") -> None:
@@ -579,6 +590,8 @@ __all__ = [
     "at_most",
     "check_given",
     "check_methods",
+    "refuse_unread",
+    "unread_given",
     "choice",
     "dataclass_from_args",
     "dataclass_from_dict",

@@ -118,7 +118,12 @@ def test_pyproject_lists_every_package():
 def test_tests_mirror_the_packages():
     """tests/kgrl/... and tests/robot/... follow the packages: every test folder is a package."""
     root = pathlib.Path(__file__).resolve().parent.parent
-    dirs = [d for d in (root / "tests").rglob("*") if d.is_dir() and d.name != "__pycache__"]
+    fixtures = root / "tests" / "fixtures"  # stored files the tests read (old configs), no code
+    dirs = [
+        d
+        for d in (root / "tests").rglob("*")
+        if d.is_dir() and d.name != "__pycache__" and d != fixtures and fixtures not in d.parents
+    ]
     assert dirs, "no test folders"
     stray = [
         str(d.relative_to(root / "tests"))

@@ -17,11 +17,12 @@ from kgrl.cli.common import nonneg_int, positive_int
 from kgrl.config import (
     PREFIXES,
     add_dataclass_args,
-    check_given,
     check_methods,
     dataclass_from_args,
     get_path,
     option_name,
+    refuse_unread,
+    unread_given,
 )
 from kgrl.errors import ConfigError
 from kgrl.experiments.presets import QUICK_EPOCHS, QUICK_ITERATIONS
@@ -205,10 +206,12 @@ def run_config_from_args(args, base=None, method: str | None = None):
         )
         if preset:
             cfg = presets.apply(cfg, preset, keep=tuple(given))
+        unread = []
         for name in section_classes():
             section = getattr(cfg, name)
             if section is not None:
-                check_given(section, args, PREFIXES[name], f"{name}.", method)
+                unread += unread_given(section, args, PREFIXES[name], f"{name}.", method)
+        refuse_unread(unread)
         if getattr(args, "reg", None) and cfg.register is None:
             raise ConfigError(f"--reg: the registration is read by guided RL only, and the method is {method!r}")
         return cfg

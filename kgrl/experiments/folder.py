@@ -67,7 +67,7 @@ class RunFolder:
 
     @classmethod
     def open(cls, path: str | Path) -> RunFolder:
-        from kgrl.experiments.run import CHOICE_FILE, check_knowledge, load_run_config, task_of
+        from kgrl.experiments.run import CHOICE_FILE, check_knowledge, load_metrics, load_run_config, task_of
         from kgrl.knowledge.extract import Knowledge
         from kgrl.learn.rl_config import StateChoice, choose_state
 
@@ -143,10 +143,9 @@ class RunFolder:
         return phase_map(self.know, self.task.config, self.config.rl.phase)
 
     def _checked(self, name: str) -> Path:
-        """File ``name`` of the folder, checked against the digest ``metrics.json`` recorded."""
+        """File ``name`` of the folder (called once it has been read: a damaged file gets its
+        own message first), checked against the digest ``metrics.json`` recorded."""
         f = self.path / name
-        if not f.is_file():
-            raise RunFolderError(f"{f}: missing (a finished run folder holds it)")
         want = (self.metrics.get("files") or {}).get(name)
         if want is not None and digest(f) != want:
             raise RunFolderError(
@@ -159,8 +158,9 @@ class RunFolder:
         """The sampled policy itself, read between its sample states (``policy.npz``)."""
         from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PhaseReader, PolicyReader
 
-        f = self._checked("policy.npz")
+        f = self.path / "policy.npz"
         pol = load_npz(f, keys=("points", "actions"))
+        self._checked(f.name)
         pts, acts = pol["points"], pol["actions"]
         if pts.shape != acts.shape or pts.ndim != 2 or pts.shape[1:] != (2,):
             raise RunFolderError(f"{f}: points {pts.shape} and actions {acts.shape} must both be (n, 2)")
@@ -203,7 +203,8 @@ class RunFolder:
                 f"{self.path}: no BC network {f.name} (style {style!r}); the run has {', '.join(have) or 'none'} "
                 f"— train with --bc-styles {style}, or pick --style from those"
             )
-        net, _ = load_network(self._checked(f.name), self.task.config)
+        net, _ = load_network(f, self.task.config)
+        self._checked(f.name)
         phase = self.choice.phase
         if bool(getattr(net, "n_phase", 0)) != phase:
             over = "(position, phase)" if not phase else "position"
@@ -218,22 +219,9 @@ def _name(which: str) -> str:
     return "sampled policy" if which == FINAL else f"BC network {which!r}"
 
 
-def load_metrics(run_dir: str | Path) -> dict:
-    """``metrics.json`` of a finished run (written last: without it the run has not finished)."""
-    f = Path(run_dir) / "metrics.json"
-    if not f.exists():
-        raise RunFolderError(
-            f"{run_dir}: no metrics.json: the run has not finished (continue it with `kgrl train --resume --out {run_dir}`)"
-        )
-    m = read_json(f)
-    if not isinstance(m, dict):
-        raise RunFolderError(f"{f}: expected an object, got {type(m).__name__}")
-    return m
-
-
 def load_policy(run: str | Path, style: str | None = None) -> LoadedPolicy:
     """:meth:`RunFolder.load` of the folder ``run`` (``--policy RUN [--style S]``)."""
     return RunFolder.open(run).load(style)
 
 
-__all__ = ["FINAL", "Learned", "LoadedPolicy", "RunFolder", "digest", "load_metrics", "load_policy"]
+__all__ = ["FINAL", "Learned", "LoadedPolicy", "RunFolder", "digest", "load_policy"]

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.config import at_most, choice, dataclass_from_dict, present, require, sub
+from kgrl.config import at_most, choice, dataclass_from_dict, present, require, sub, within
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import (
     atomic_write_bytes,
@@ -116,10 +116,11 @@ class RunConfig:
         require(self, "non_negative", "seed")
         at_most(self, 2**63 - 1, "seed")
         want = "naive" if self.method == "naive" else "guided"
-        if self.rl.method != want:
-            raise ConfigError(
-                f"rl.method is {self.rl.method!r} for a {self.method} run (want {want!r})", field="rl.method"
-            )
+        if self.rl.method != want:  # the run's method sets its learner's
+            try:
+                object.__setattr__(self, "rl", replace(self.rl, method=want))
+            except ConfigError as exc:
+                raise within("rl", exc) from None
         self._check_styles()
         object.__setattr__(self, "bc", self._bc_parts())
         if self.method != "guided":
@@ -350,13 +351,14 @@ def load_run_config(run_dir: str | Path) -> RunConfig:
     if not f.exists():
         raise RunFolderError(f"{run_dir}: not a run folder (no config.json)")
     d = read_json(f)
-    missing = [k for k in ("method", "standard_path", "task", "rl", "eval") if not isinstance(d, dict) or k not in d]
+    cfg = RunConfig.from_dict(d, str(f))
+    missing = [k for k in ("method", "standard_path", "task", "rl", "eval") if k not in d]
     if missing:
         raise RunFolderError(
             f"{f}: missing field(s) {missing}: not the config of a finished "
             "`kgrl train` run (kgrl never guesses what a run learned)"
         )
-    return RunConfig.from_dict(d, str(f))
+    return cfg
 
 
 def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
@@ -366,10 +368,16 @@ def load_run_task(run_dir: str | Path) -> tuple[Task, dict]:
 
 
 def load_metrics(run_dir: str | Path) -> dict:
-    """``metrics.json`` of a finished run (:func:`kgrl.experiments.folder.load_metrics`)."""
-    from kgrl.experiments.folder import load_metrics as load
-
-    return load(run_dir)
+    """``metrics.json`` of a finished run (written last: without it the run has not finished)."""
+    f = Path(run_dir) / "metrics.json"
+    if not f.exists():
+        raise RunFolderError(
+            f"{run_dir}: no metrics.json: the run has not finished (continue it with `kgrl train --resume --out {run_dir}`)"
+        )
+    m = read_json(f)
+    if not isinstance(m, dict):
+        raise RunFolderError(f"{f}: expected an object, got {type(m).__name__}")
+    return m
 
 
 __all__ = [

@@ -20,9 +20,7 @@ from kgrl.errors import ConfigError
 class ConeConfig:
     """The exploration range (§3.2)."""
 
-    theta_guide: float = read_by(
-        2 * np.pi / 3, "guided", why="by guided RL (the naive learner explores every direction)"
-    )
+    theta_guide: float = read_by(2 * np.pi / 3, "guided", why="by guided RL")
     """Full opening angle of the cone, radians (paper: 2π/3)."""
     abs_min: float = read_by(2.0, "guided", "naive", why="by the RL learners")
     """Shortest exploration action, units (paper: 2)."""

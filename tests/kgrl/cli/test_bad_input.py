@@ -1,6 +1,7 @@
 """Bad input of every kind gets a clear message naming the option or file — never a
 traceback, never a silent accept. Each case runs the real ``kgrl`` command in-process."""
 
+import json
 import re
 import shutil
 
@@ -56,9 +57,11 @@ TRAIN_OPTIONS = [
     (["--bc-threads", "-1"], "--bc-threads must be >= 0"),
     (["--bc-lr", "0"], "--bc-lr must be > 0"),
     (
-        ["--bc-repair-rounds", "0", "--bc-repair-follow", "0.9"],
-        "--bc-repair-follow is read by the refits only, and repair_rounds is 0",
+        ["--no-bc-repair", "--bc-repair-follow", "0.9"],
+        "--bc-repair-follow is read only by the refits (--no-bc-repair and --preset paper turn them off), "
+        "and this run's bc.repair is off; drop it",
     ),
+    (["--bc-repair-rounds", "0"], "--bc-repair-rounds must be >= 1"),
     (["--bc-repair-rounds", "1", "--bc-repair-iterations", "0"], "--bc-repair-iterations must be >= 1"),
     (["--eval-steps", "-1"], "--eval-steps must be >= 0"),
     (["--eval-n-starts", "0"], "--eval-n-starts must be >= 1"),
@@ -70,10 +73,13 @@ TRAIN_OPTIONS = [
     (["--rl-alpha-a", "2"], "--rl-alpha-a must be in [0, 1]"),
     (["--rl-gamma1", "-0.1"], "--rl-gamma1 must be in [0, 1]"),
     (["--rl-iterations", "0"], "--rl-iterations must be >= 1"),
-    (["--rl-bootstrap", "sometimes"], "bootstrap must be 'elapsed' or 'paper'"),
-    (["--record-at", "500"], r"--record-at \[500\] outside the run's iterations 1..2"),
+    (["--rl-bootstrap", "sometimes"], "--rl-bootstrap must be one of 'elapsed', 'paper', got 'sometimes'"),
+    (["--record-at", "500"], r"--record-at: \[500\] outside the run's iterations 1..2"),
     (["--record-at", "0"], "--record-at: must be >= 1"),
-    (["--bc-styles", "cnn"], r"--bc-styles unknown style\(s\) \['cnn'\]"),
+    (["--bc-styles", "cnn"], r"--bc-styles: unknown style\(s\) \['cnn'\]"),
+    (["--bc-styles", "fourier", "fourier"], r"--bc-styles: \['fourier', 'fourier'\] names a style twice"),
+    (["--bc-mlp-hidden", "8"], r"--bc-mlp-hidden is read only for a run that clones the mlp style"),
+    (["--rl-n-cone", "1e12"], "--rl-n-cone must be <= 10000 explorations a sample point"),
     (["--task-width", "nan"], "--task-width must be > 0 and finite, got nan"),
     (["--task-cell", "0"], "--task-cell must be > 0"),
     (["--task-episode-steps", "-5"], "--task-episode-steps must be >= 0"),
@@ -90,36 +96,41 @@ TRAIN_OPTIONS = [
     (["--reg-shift", "100000"], r"--reg-shift .*translations \(one episode each\); at most 10,201"),
     (
         ["--method", "naive", "--reg-shift", "20"],
-        "--reg-shift is read by guided RL's registration only, and method is 'naive'",
+        "--reg-shift is read only by guided RL's registration, and the method is 'naive'",
     ),
-    (["--preset", "paper", "--reg-generations", "5"], "--reg-generations is read by guided RL's registration only"),
+    (["--preset", "paper", "--reg-generations", "5"], "--reg-generations with --preset paper: the paper's setting"),
     (
         ["--method", "knowledge"],
-        "--rl-iterations, --rl-n-cone, --rl-n-local, --rl-max-steps with "
-        "--method knowledge: the knowledge policy alone runs no RL, so nothing reads them; drop them",
+        "--rl-iterations, --rl-n-cone, --rl-n-local, --rl-max-steps are read only by the RL learners, "
+        "and the method is 'knowledge'; drop them",
     ),
-    (["--method", "knowledge", "--rl-gamma1", "0.5"], "--rl-max-steps, --rl-gamma1 with --method knowledge"),
-    (["--method", "knowledge", "--cone-abs-max", "3"], "--rl-max-steps, --cone-abs-max with --method knowledge"),
+    (["--method", "knowledge", "--rl-gamma1", "0.5"], "--rl-max-steps, --rl-gamma1 are read only by the RL learners"),
+    (["--method", "knowledge", "--cone-abs-max", "3"], "--rl-max-steps, --cone-abs-max are read only by the RL"),
     (
         ["--method", "naive", "--rl-refinements", "2"],
-        "--rl-refinements with --method naive: naive RL has "
-        "no stages, no demonstrations' start and no knowledge action, so nothing reads it; drop it",
+        "--rl-refinements is read only by guided RL, and the method is 'naive'; drop it",
     ),
     (
         ["--method", "naive", "--rl-stage-window", "2", "--cone-theta-guide", "1"],
-        "--rl-stage-window, --cone-theta-guide with --method naive",
+        "--rl-stage-window, --cone-theta-guide are read only by guided RL",
     ),
     # naive RL's state is always 'position': the phase state's options are not read either
     (
-        ["--method", "naive", "--rl-phase-radius", "10", "--rl-skip-delay"],
-        "--rl-phase-radius, --rl-skip-delay with --method naive",
+        ["--method", "naive", "--rl-phase-radius", "10", "--rl-phase-skip-delay"],
+        "--rl-phase-radius is read only with the phase state of guided RL",
     ),
+    (["--rl-loop-distance", "3"], "--rl-loop-distance is now --rl-phase-tip-loop-distance"),
+    (["--quick", "--rl-iterations", "3", "--record-at", "3"], None),
 ]
 
 
 @pytest.mark.parametrize("extra,match", TRAIN_OPTIONS, ids=[" ".join(a) for a, _ in TRAIN_OPTIONS])
 def test_train_option_out_of_range(tmp_path, capsys, extra, match):
     out = tmp_path / "r"
+    if match is None:  # --quick keeps a size the command gives (it ran, with 3 iterations)
+        code, err = run(["train", "--out", str(out), *TINY, *extra], capsys)
+        assert code == 0 and json.loads((out / "config.json").read_text())["rl"]["iterations"] == 3, err
+        return
     code, err = run(["train", "--out", str(out), *TINY, *extra], capsys)
     assert code == 2
     assert match in err or re.search(match, err), err
@@ -136,7 +147,8 @@ def test_an_rl_option_with_the_knowledge_method_is_refused_and_its_own_are_read(
         ["train", "--out", str(tmp_path / "r"), "--no-progress", "--method", "knowledge", "--rl-refinements", "2"],
         capsys,
     )
-    assert code == 2 and "--rl-refinements with --method knowledge" in err and "drop it" in err, err
+    assert code == 2 and "--rl-refinements is read only by guided RL, and the method is 'knowledge'" in err, err
+    assert "drop it" in err
     code, err = run(
         ["train", "--out", str(tmp_path / "r"), "--no-progress", "--method", "knowledge", "--record-at", "1"], capsys
     )
@@ -159,7 +171,7 @@ def test_an_rl_option_with_the_knowledge_method_is_refused_and_its_own_are_read(
         ]
     )
     c = config_for(args, tmp_path / "k", False)
-    assert (c.method, c.rl.state, c.rl.phase_radius, c.rl.action_length, c.bc.epochs) == (
+    assert (c.method, c.rl.state, c.rl.phase.radius, c.rl.action_length, c.bc.epochs) == (
         "knowledge",
         "phase",
         10.0,

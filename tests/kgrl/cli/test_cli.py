@@ -247,8 +247,9 @@ def test_config_file_repeats_a_run_and_options_apply_on_top(tmp_path):
 @pytest.mark.parametrize(
     "table,line,message",
     [
-        ("rl", 'history = "no"', "rl: history must be true or false, got 'no'"),
-        ("register", "enabled = 0", "register: enabled must be true or false, got 0"),
+        ("rl.phase", 'rescue = "no"', "rl:phase: rescue must be true or false, got 'no'"),
+        ("register", 'shift = "far"', "register: shift must be a number, got 'far'"),
+        ("bc.repair", "rounds = 1.5", "bc:repair: rounds must be a whole number, got 1.5"),
         ("rl", "iterations = 7.5", "rl: iterations must be a whole number, got 7.5"),
         ("rl", 'gamma1 = "0.9"', "rl: gamma1 must be a number, got '0.9'"),
         ("rl", "method = 1", "rl: method must be a string, got 1"),

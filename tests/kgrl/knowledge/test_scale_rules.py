@@ -119,13 +119,13 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
         cfg.rl.refinements,
         cfg.eval.start_radius,
         cfg.rl.state,
-        cfg.register.enabled,
+        cfg.register,
         cfg.knowledge.target,
         cfg.knowledge.basis_spacing,
         cfg.rl.gamma1,
-        cfg.bc.repair_rounds,
+        cfg.bc.repair,
         cfg.bc.epochs,
-    ) == (0.0, 0, 0.0, "position", False, "stage", 0.0, 0.9, 0, 600)
+    ) == (0.0, 0, 0.0, "position", None, "stage", 0.0, 0.9, None, 600)
     suite = _run_config({"method": "guided", "seed": 0, "preset": "paper", "demo_profile": "paper"})
     assert (suite.sampling, suite.rl, suite.eval, suite.register, suite.knowledge) == (
         cfg.sampling,
@@ -147,21 +147,21 @@ def test_the_paper_preset_is_the_papers_setting_in_one_place(tmp_path):
         (["--rl-state", "phase"], "--rl-state"),
         (["--k-target", "ahead"], "--k-target"),
         (["--s-band", "10"], "--s-band"),
-        (["--reg-enabled"], "--reg-enabled"),
-        (["--k-ahead-max", "20"], "--k-ahead-max"),
+        (["--reg"], "--reg"),
+        (["--reg-shift", "20"], "--reg-shift"),
         (["--rl-gamma1", "0.95"], "--rl-gamma1"),
         (["--k-basis-spacing", "15"], "--k-basis-spacing"),
+        (["--bc-repair"], "--bc-repair"),
         (["--bc-repair-rounds", "2"], "--bc-repair-rounds"),
+        (["--bc-repair-gap", "10"], "--bc-repair-gap"),  # the paper's single fit reads none of the refits'
     ):
-        with pytest.raises(ConfigError, match=f"^{opt} with --preset paper"):
+        with pytest.raises(ConfigError, match=f"^{opt} with --preset paper: the paper's setting sets "):
             config_for(p.parse_args(["train", "--preset", "paper", *words, "--out", out]), out, False)
-    # an option of the refits, which the paper's single fit does not read, is refused by name
-    for words, opt in (
-        (["--bc-repair-gap", "10"], "--bc-repair-gap"),
-        (["--bc-repair-follow", "0.9"], "--bc-repair-follow"),
-    ):
-        with pytest.raises(ConfigError, match=f"^{opt} with --preset paper: the paper's behaviour cloning fits once"):
-            config_for(p.parse_args(["train", "--preset", "paper", *words, "--out", out]), out, False)
+    # an option the preset's setting leaves unread is refused by name
+    with pytest.raises(ConfigError, match="^--k-ahead-max is read by the 'ahead' target only, and target is 'stage'"):
+        config_for(p.parse_args(["train", "--preset", "paper", "--k-ahead-max", "20", "--out", out]), out, False)
+    with pytest.raises(ConfigError, match="^--rl-phase-radius is read only with the phase state"):
+        config_for(p.parse_args(["train", "--preset", "paper", "--rl-phase-radius", "20", "--out", out]), out, False)
 
 
 def test_basis_count_scales_with_the_demonstrations_length():

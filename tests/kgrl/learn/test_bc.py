@@ -11,6 +11,7 @@ from kgrl.learn.bc import (
     save_network,
     train_bc,
 )
+from kgrl.learn.bc_config import MLPNet
 from kgrl.learn.reader import PolicyReader
 
 
@@ -28,7 +29,9 @@ def field(task):
 @pytest.mark.slow
 def test_clone_fits_a_smooth_field(task, field, style):
     pts, a, reader = field
-    net, stats = train_bc(pts, a, reader, BCConfig(style=style, epochs=300, mlp_epochs=300, augment=1), task.config)
+    net, stats = train_bc(
+        pts, a, reader, BCConfig(style=style, epochs=300, mlp=MLPNet(epochs=300), augment=1), task.config
+    )
     assert stats["mean_angle_error_deg"] < 20 and stats["params"] > 0
     out = predict(net, pts, task.config)
     assert out.shape == pts.shape and np.abs(out).max() <= 4.0
@@ -111,7 +114,7 @@ def test_the_fit_layout_of_the_phase_features_gives_the_same_head_to_the_bit(tas
 
 def test_save_load_round_trip(tmp_path, task, field):
     pts, a, reader = field
-    cfg = BCConfig(style="mlp", epochs=5, mlp_epochs=5, hidden=16)
+    cfg = BCConfig(style="mlp", epochs=5, mlp=MLPNet(hidden=16, epochs=5))
     net, _ = train_bc(pts, a, reader, cfg, task.config)
     save_network(net, cfg, tmp_path / "bc.pt")
     net2, cfg2 = load_network(tmp_path / "bc.pt", task.config)
@@ -126,7 +129,7 @@ def test_save_load_round_trip(tmp_path, task, field):
 
 
 def test_the_fit_runs_the_steps_its_config_gives(task, field, monkeypatch):
-    """L-BFGS fits the mlp style for ``mlp_epochs``, the others (and every Adam fit) for
+    """L-BFGS fits the mlp style for ``mlp.epochs``, the others (and every Adam fit) for
     ``epochs``; a refit's ``iterations`` replaces either."""
     from kgrl.learn import bc
 
@@ -141,7 +144,7 @@ def test_the_fit_runs_the_steps_its_config_gives(task, field, monkeypatch):
         ("mlp", "lbfgs", 2, 2),
         ("fourier", "adam", 5, 5),
     ]:
-        cfg = BCConfig(style=style, optimizer=opt, epochs=3, mlp_epochs=4, augment=0)
+        cfg = BCConfig(style=style, optimizer=opt, epochs=3, mlp=MLPNet(epochs=4), augment=0)
         _, stats = train_bc(pts, a, reader, cfg, task.config, iterations=iters)
         assert stats["iterations"] == want
         if iters is None:

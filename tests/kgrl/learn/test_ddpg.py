@@ -5,6 +5,7 @@ import torch
 from kgrl.knowledge.cones import ConeConfig, project_to_cone, unit
 from kgrl.knowledge.extract import extract_knowledge
 from kgrl.learn.bc import BCConfig, predict, train_bc
+from kgrl.learn.bc_config import MLPNet
 from kgrl.learn.ddpg import (
     DDPGConfig,
     actor_policy,
@@ -31,7 +32,7 @@ def bc_net(task, know):
         know.points,
         a,
         PolicyReader(know.points, task.config),
-        BCConfig(style="mlp", epochs=50, mlp_epochs=50),
+        BCConfig(style="mlp", epochs=50, mlp=MLPNet(epochs=50)),
         task.config,
     )
     return net

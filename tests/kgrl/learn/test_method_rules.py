@@ -51,8 +51,8 @@ def test_bootstrap_reads_the_q_of_the_state_reached(task, know):
     G = rl.rollouts(np.array([i]), a)["G"][0, 0]
     rl.Q[:] = 0.0
     G0 = rl.rollouts(np.array([i]), a)["G"][0, 0]
-    assert pytest.approx(G0 + rl.cfg.gamma2 * rl.cfg.discount**tau * 1000.0) == G
-    assert rl.cfg.discount != rl.cfg.gamma2  # so a swap of the two would show
+    assert pytest.approx(G0 + rl.cfg.gamma2 * rl.gamma1**tau * 1000.0) == G
+    assert rl.gamma1 != rl.cfg.gamma2  # so a swap of the two would show
 
 
 def test_library_entry_value_blends_towards_what_its_exploration_earned(task, know):

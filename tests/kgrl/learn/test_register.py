@@ -15,6 +15,7 @@ from kgrl.learn.register import (
     register_demos,
     similarity,
 )
+from kgrl.learn.rl_config import RLConfig
 from kgrl.task import Task, TaskConfig
 from kgrl.task.shapes import standard
 
@@ -77,10 +78,9 @@ def test_demonstrations_on_the_stroke_stay_where_they_are(s_task):
 
 def test_registration_options_are_refused_where_nothing_reads_them():
     with pytest.raises(ConfigError, match="register.shift .*method is 'naive'"):
-        RunConfig(method="naive", register=RegisterConfig(shift=20.0))
-    with pytest.raises(ConfigError, match="register.generations .*off"):
-        paper(RunConfig(register=RegisterConfig(generations=5)))
-    assert paper(RunConfig()).register.enabled is False
+        RunConfig(method="naive", rl=RLConfig(method="naive"), register=RegisterConfig(shift=20.0))
+    assert RunConfig(method="naive").register is None  # its defaults: dropped
+    assert paper(RunConfig()).register is None and RunConfig().register == RegisterConfig()
     with pytest.raises(ConfigError, match="grid_step"):
         RegisterConfig(grid_step=0.0)
     for shift, step in [(40, 4), (10, 4), (0, 4), (39.9, 4), (7.5, 2.5), (1, 0.3)]:  # counted = built
@@ -93,9 +93,9 @@ def test_registration_options_are_refused_where_nothing_reads_them():
 
 def test_a_config_from_before_the_registration_does_not_register():
     old = RunConfig().to_dict()
-    del old["register"]
-    assert RunConfig.from_dict(json.loads(json.dumps(old))).register.enabled is False
-    assert RunConfig.from_dict({"rl": {"iterations": 500}}).register.enabled is True  # a short TOML
+    del old["register"], old["version"]  # a whole config.json of before versioning, without it
+    assert RunConfig.from_dict(json.loads(json.dumps(old))).register is None
+    assert RunConfig.from_dict({"rl": {"iterations": 500}}).register is not None  # a short TOML
 
 
 def test_a_grid_with_no_best_shift_leaves_the_demonstrations_in_place(s_task):

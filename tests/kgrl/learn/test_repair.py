@@ -6,7 +6,7 @@ import pytest
 from kgrl.errors import ConfigError
 from kgrl.knowledge.extract import extract_knowledge
 from kgrl.learn import bc, repair
-from kgrl.learn.bc_config import BCConfig
+from kgrl.learn.bc_config import BCConfig, RepairConfig
 from kgrl.learn.sampled_rl import RLConfig, SampledRL
 from kgrl.task import Task, TaskConfig
 from kgrl.task.demos import DemoConfig, generate_demos
@@ -104,7 +104,7 @@ def test_a_network_that_does_not_follow_its_teacher_is_refitted_on_its_own_state
     def make_policy(net):
         return bc.PhaseNetPolicy(net, pmap, task.config, L)
 
-    cfg = BCConfig(style="fourier", epochs=3, augment=1, repair_rounds=2, repair_iterations=30)
+    cfg = BCConfig(style="fourier", epochs=3, augment=1, repair=RepairConfig(rounds=2, iterations=30))
     net, fit, policy, pen, steps, drawn_kept = repair.clone(
         bc, task, s, make_policy, cfg, ev, know.start, task.config, drawn
     )
@@ -126,7 +126,7 @@ def test_a_network_that_does_not_follow_its_teacher_is_refitted_on_its_own_state
     n_pen = choose_pen_down(task, policy, know.start, ev)[1]
     # a pen-down search per fit, two drawings per round
     assert steps == len(rounds) * n_pen + 2 * 300 * len(rounds)
-    once = BCConfig(style="fourier", epochs=3, augment=1, repair_rounds=0)
+    once = BCConfig(style="fourier", epochs=3, augment=1, repair=None)
     net0, fit0, _, pen0, steps0, drawn0 = repair.clone(
         bc, task, s, make_policy, once, ev, know.start, task.config, drawn
     )
@@ -159,7 +159,7 @@ def test_the_fit_that_follows_most_is_kept_and_a_fit_that_follows_stops_the_roun
     task, know, s, ev, seen, make_policy = _recording(teacher)
 
     cfg = BCConfig(
-        style="fourier", epochs=3, augment=0, repair_rounds=2, repair_iterations=3, repair_start=False
+        style="fourier", epochs=3, augment=0, repair=RepairConfig(rounds=2, iterations=3, start=False)
     )  # one drawing a round (the demos' start: the test below)
     shares = iter([0.5, 0.9, 0.6])
     monkeypatch.setattr(repair, "follow", lambda *a, shares=shares: next(shares))
@@ -185,8 +185,8 @@ def test_with_repair_start_the_drawing_from_the_demos_start_must_follow_too(teac
     whose worse drawing does); without it only the pen-down drawing counts."""
     task, know, s, ev, seen, make_policy = _recording(teacher)
 
-    cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=3, repair_iterations=3)
-    assert cfg.repair_start  # the default
+    cfg = BCConfig(style="fourier", epochs=3, augment=0, repair=RepairConfig(rounds=3, iterations=3))
+    assert cfg.repair.start  # the default
     shares = iter([0.99, 0.2, 0.9, 0.8, 0.98, 0.97])
     monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
     net, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
@@ -204,12 +204,12 @@ def test_with_repair_start_the_drawing_from_the_demos_start_must_follow_too(teac
         shares = iter([0.634, 0.634, 0.995, 0.634, 0.635, 0.636])
         monkeypatch.setattr(repair, "follow", lambda *a, shares=shares: next(shares))
         seen.clear()
-        two = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=2, repair_iterations=3, repair_keep=keep)
+        two = BCConfig(style="fourier", epochs=3, augment=0, repair=RepairConfig(rounds=2, iterations=3, keep=keep))
         net, fit, *_ = repair.clone(bc, task, s, make_policy, two, ev, know.start, task.config, know.start[None])
         assert len(fit["repair"]["rounds"]) == 3 and fit["repair"]["kept"] == kept and net is seen[kept], keep
     shares = iter([0.99, 0.2])  # without repair_start: the pen-down drawing alone, fitted once
     monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
-    off = BCConfig(style="fourier", epochs=3, augment=0, repair_start=False)
+    off = BCConfig(style="fourier", epochs=3, augment=0, repair=RepairConfig(start=False))
     _, fit, *_ = repair.clone(bc, task, s, make_policy, off, ev, know.start, task.config, know.start[None])
     assert [r["follow"] for r in fit["repair"]["rounds"]] == [0.99]
     assert "follow_from_demos_start" not in fit["repair"]["rounds"][0]
@@ -220,8 +220,8 @@ def test_a_fit_that_skips_a_long_stretch_is_refitted_though_its_share_follows(te
     ``repair_gap`` refits; the rounds stop once both hold; ``repair_gap`` 0 reads the share
     alone; the gaps are recorded per round."""
     task, know, s, ev, seen, make_policy = _recording(teacher)
-    cfg = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=3, repair_iterations=3, repair_start=False)
-    assert cfg.repair_gap == 20.0  # the default
+    cfg = BCConfig(style="fourier", epochs=3, augment=0, repair=RepairConfig(rounds=3, iterations=3, start=False))
+    assert cfg.repair.gap == 20.0  # the default
     monkeypatch.setattr(repair, "follow", lambda *a: 0.99)
     gaps = iter([35.0, 21.0, 12.0, 50.0])
     monkeypatch.setattr(repair, "longest_gap", lambda *a: next(gaps))
@@ -230,34 +230,28 @@ def test_a_fit_that_skips_a_long_stretch_is_refitted_though_its_share_follows(te
     gaps = iter([20.0])  # at the threshold: follows
     _, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
     assert len(fit["repair"]["rounds"]) == 1
-    off = BCConfig(style="fourier", epochs=3, augment=0, repair_start=False, repair_gap=0.0)
-    monkeypatch.setattr(repair, "longest_gap", lambda *a: pytest.fail("read with repair_gap 0"))
+    off = BCConfig(style="fourier", epochs=3, augment=0, repair=RepairConfig(start=False, gap=0.0))
+    monkeypatch.setattr(repair, "longest_gap", lambda *a: pytest.fail("read with gap 0"))
     _, fit, *_ = repair.clone(bc, task, s, make_policy, off, ev, know.start, task.config, know.start[None])
     assert [r["gap"] for r in fit["repair"]["rounds"]] == [0.0]
     # with repair_start the worse of the two drawings' gaps counts
-    both = BCConfig(style="fourier", epochs=3, augment=0, repair_rounds=1, repair_iterations=3)
+    both = BCConfig(style="fourier", epochs=3, augment=0, repair=RepairConfig(rounds=1, iterations=3))
     gaps = iter([5.0, 30.0, 5.0, 6.0])
     monkeypatch.setattr(repair, "longest_gap", lambda *a: next(gaps))
     _, fit, *_ = repair.clone(bc, task, s, make_policy, both, ev, know.start, task.config, know.start[None])
     assert [(r["gap"], r["gap_from_demos_start"]) for r in fit["repair"]["rounds"]] == [(5.0, 30.0), (5.0, 6.0)]
 
 
-def test_repair_options_are_refused_where_nothing_reads_them():
-    with pytest.raises(ConfigError, match="^repair_follow is read by the refits only"):
-        BCConfig(repair_rounds=0, repair_follow=0.9)
-    with pytest.raises(ConfigError, match="repair_follow must be in"):
-        BCConfig(repair_follow=1.5)
-    with pytest.raises(ConfigError, match="repair_iterations"):
-        BCConfig(repair_iterations=0)
-    with pytest.raises(ConfigError, match="repair_rounds"):
-        BCConfig(repair_rounds=-1)
-    with pytest.raises(ConfigError, match="^repair_keep must be one of"):
-        BCConfig(repair_keep="best")
-    with pytest.raises(ConfigError, match="^repair_keep is read with repair_start only"):
-        BCConfig(repair_keep="worse", repair_start=False)
-    with pytest.raises(ConfigError, match="^repair_keep is read by the refits only"):
-        BCConfig(repair_rounds=0, repair_keep="worse")
-    with pytest.raises(ConfigError, match="^repair_gap is read by the refits only"):
-        BCConfig(repair_rounds=0, repair_gap=10.0)
-    with pytest.raises(ConfigError, match="repair_gap"):
-        BCConfig(repair_gap=-1.0)
+def test_repair_options_are_checked():
+    with pytest.raises(ConfigError, match="follow must be in"):
+        RepairConfig(follow=1.5)
+    with pytest.raises(ConfigError, match="iterations"):
+        RepairConfig(iterations=0)
+    with pytest.raises(ConfigError, match="rounds"):
+        RepairConfig(rounds=0)  # off is --no-bc-repair (repair None), not 0 rounds
+    with pytest.raises(ConfigError, match="^keep must be one of"):
+        RepairConfig(keep="best")
+    with pytest.raises(ConfigError, match="^keep is read with start only"):
+        RepairConfig(keep="worse", start=False)
+    with pytest.raises(ConfigError, match="gap"):
+        RepairConfig(gap=-1.0)

@@ -64,7 +64,7 @@ def test_returns_follow_eq10(task, know):
     tau = int(ro["tau"][0, 0])
     rl.Q[:] = 1000.0
     ro2 = rl.rollouts(np.array([i]), fwd[None, None])
-    g1, g2 = rl.cfg.discount, rl.cfg.gamma2
+    g1, g2 = rl.gamma1, rl.cfg.gamma2
     assert ro2["G"][0, 0] == pytest.approx(ro["G"][0, 0] + g2 * g1**tau * 1000.0)
     paper = SampledRL(task, know, small(curriculum_iters=0, bootstrap="paper"))
     paper.Q[:] = 1000.0
@@ -121,7 +121,7 @@ def test_a_phase_tracker_built_by_the_caller_gives_the_same_run(task, know):
     from kgrl.learn.sampled_rl import phase_map
 
     cfg = small(state="phase", seed=2)
-    pmap = phase_map(know, task.config, cfg)
+    pmap = phase_map(know, task.config, cfg.phase)
     own, given = SampledRL(task, know, cfg), SampledRL(task, know, cfg, pmap=pmap)
     assert given.pmap is pmap and own.pmap is not pmap
     np.testing.assert_array_equal(own.points, given.points)
@@ -270,9 +270,9 @@ def test_naive_bootstraps_on_the_q_where_the_rollout_ends(task, know):
     core.reset(rl.points[ia])
     g = np.zeros(3)
     for t in range(6):
-        g += rl.cfg.discount**t * core.step(first[:, 0] if t == 0 else rl.policy(core.pos))
+        g += rl.gamma1**t * core.step(first[:, 0] if t == 0 else rl.policy(core.pos))
     end = rl.reader.nearest_sample(core.pos)
-    np.testing.assert_allclose(ro["G"][:, 0], g + rl.cfg.gamma2 * rl.cfg.discount**6 * rl.Q[end])
+    np.testing.assert_allclose(ro["G"][:, 0], g + rl.cfg.gamma2 * rl.gamma1**6 * rl.Q[end])
     assert ro["success"].all() and (ro["tau"] == 6).all()
 
 

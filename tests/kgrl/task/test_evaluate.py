@@ -59,7 +59,7 @@ def test_last_new_step_and_the_learned_stop_end_the_arms_path_there(task):
         i = np.argmin(np.linalg.norm(drawn - pos[0], axis=1))
         return (drawn[min(i + 1, len(drawn) - 1)] - pos[0])[None]
 
-    know = types.SimpleNamespace(start=drawn[0])
+    know = types.SimpleNamespace(start=drawn[0], stages=types.SimpleNamespace(cyclic=task.standard.closed))
     path, _ = policy_path(task, know, replay, None, full=False, stop=stop)
     assert len(path) == stop + (4 if task.standard.closed else 0) + 1
     full, _ = policy_path(task, know, replay, len(drawn) - 1, full=True)
