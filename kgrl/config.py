@@ -217,6 +217,18 @@ def leaf_field(cls, path: str) -> dataclasses.Field:
         raise ConfigError(f"{path}: no such field of {cls.__name__}", field=path) from None
 
 
+def typed(cls, path: str, value, source: str = "config"):
+    """``value`` for the field at dotted ``path`` of config class ``cls``, checked by type as
+    a file's values are (:func:`wrong_type`; a toggle sub-config takes true or false)."""
+    f = leaf_field(cls, path)
+    typ = bool if "sub" in f.metadata else _leaf_type(_hints(_owner(cls, path))[f.name])
+    value = tuple(value) if isinstance(value, list) else value
+    wrong = wrong_type(typ, value)
+    if wrong:
+        raise ConfigError(f"{source}: {path} must be {wrong}, got {value!r}", field=path)
+    return _as_typed(typ, value)
+
+
 # ------------------------------------------------------------------ options
 
 PREFIXES = {

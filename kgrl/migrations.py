@@ -12,7 +12,8 @@ version layout
         ``register.enabled``, ...).
 2       the tree (:mod:`kgrl.config`): ``rl.phase``, ``rl.auto``, ``rl.phase.tip``,
         ``rl.phase.history``, ``bc.repair``, ``bc.mlp`` / ``fourier`` / ``rbf`` / ``phase``,
-        ``register`` (null = off). Written with ``"version": 2``.
+        ``register`` (null = off), ``eval.line`` (the stop and the smoothing of a drawing).
+        Written with ``"version": 2``.
 ======= ==================================================================================
 
 A partial file without a version (a TOML of a few fields) is read in today's layout; a whole
@@ -197,7 +198,8 @@ def bc_v1_to_v2(bc: dict, styles: tuple = ()) -> dict:
 
 
 def v1_to_v2(d: dict) -> dict:
-    """Version 1's flat sections as the tree (rl, bc, register)."""
+    """Version 1's flat sections as the tree (rl, bc, register), and the drawing's rules
+    (``eval.line``) as they were: the stop read from rewards, no smoothing."""
     d = dict(d)
     if isinstance(d.get("rl"), dict):
         d["rl"] = rl_v1_to_v2(d["rl"])
@@ -208,6 +210,11 @@ def v1_to_v2(d: dict) -> dict:
         rl = d.get("rl") or {}
         if rl.get("phase") is None:
             d["bc"]["phase"] = None
+    ev = d.get("eval")
+    if isinstance(ev, dict):  # the drawing as it was: the reward stop, the policy's steps unsmoothed
+        ev = dict(ev)
+        ev["line"] = {"stop": "reward", "tolerance": ev.pop("stop_tolerance", 0.01), "smooth": 0.0}
+        d["eval"] = ev
     reg = d.get("register")
     if isinstance(reg, dict):
         reg = dict(reg)

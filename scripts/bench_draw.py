@@ -28,8 +28,9 @@ def main(argv=None) -> dict:
     if args.policy:
         from robot.online.policy import load_policy, policy_path
 
-        task, know, policy, desc, stop = load_policy(args.policy)
-        path, _ = policy_path(task, know, policy, None, False, stop)
+        lp = load_policy(args.policy)
+        task, desc = lp.task, lp.description
+        path, _ = policy_path(lp)
     else:
         task = Task()
         path, desc = task.standard.resample(task.config.max_step), "standard trajectory at step 4"

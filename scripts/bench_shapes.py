@@ -21,7 +21,7 @@ from pathlib import Path
 
 from kgrl.config import PREFIXES, add_dataclass_args, walk
 from kgrl.errors import KgrlError
-from kgrl.experiments.report import run_facts, shape_table
+from kgrl.experiments.report import line_table, run_facts, shape_table
 from kgrl.experiments.suite import run_suite
 from kgrl.learn.rl_config import RLConfig
 
@@ -66,7 +66,8 @@ def main(argv=None) -> dict:
         )
     except KgrlError as exc:  # a bad option or shape file: its message, not a traceback
         ap.error(str(exc))
-    print("\n".join(shape_table(res["summary"], run_facts(out, res["runs"]))))
+    facts = run_facts(out, res["runs"])
+    print("\n".join(shape_table(res["summary"], facts) + line_table(res["summary"], facts)))
     print(f"{len(res['runs'])} runs in {res['meta']['wall_time_s']:.0f} s; report: {out}/report.md")
     return res
 

@@ -23,8 +23,19 @@ def print_summary(m: dict, out) -> None:
             out += f" (from the demos' start: coverage {d['coverage']:.3f}, closed {d['closed']})"
         return out
 
-    print(f"  sampled policy: mean return {f['mean_return']:.0f}; {drawn(f)}")
-    print(f"  BC ({b['style']}): mean return {b['mean_return']:.0f}; {drawn(b)}")
+    def line(e: dict) -> str:  # what the arm draws: to the learned stop, smoothed
+        d = e.get("drawn")
+        if not d:
+            return ""
+        hand = m["demos"].get("wobble")
+        return (
+            f"\n    drawn to its learned stop (step {d['steps']}): coverage {d['coverage']:.3f}, precision "
+            f"{d['precision']:.3f}, stray {d['stray_length']:.0f} units, {d['length_ratio']:.2f}x the stroke's "
+            f"length, wobble {d['wobble']:.2f}" + (f" (the demonstrations' {hand:.2f})" if hand is not None else "")
+        )
+
+    print(f"  sampled policy: mean return {f['mean_return']:.0f}; {drawn(f)}{line(f)}")
+    print(f"  BC ({b['style']}): mean return {b['mean_return']:.0f}; {drawn(b)}{line(b)}")
     print(
         f"  reference (tracing the standard trajectory) {m['reference_score']:.0f}; "
         f"demonstrations {m['demos']['mean_return']:.0f}; knowledge only "

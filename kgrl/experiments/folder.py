@@ -19,6 +19,7 @@ import numpy as np
 
 from kgrl.errors import RunFolderError
 from kgrl.io import load_npz, read_json
+from kgrl.task.line import LineConfig
 
 FINAL = "final"
 """The sampled policy's name among a run's policies (``--style sampled``)."""
@@ -41,6 +42,7 @@ class LoadedPolicy(NamedTuple):
     policy: object  # a kgrl.task.policy.Policy, or a MemoryPolicy (the phase state)
     description: str  # e.g. "BC policy (fourier)"
     stop: int | None = None  # the learned stop: policy steps after which the pen lifts (None: older run)
+    line: LineConfig = LineConfig()  # how its episode becomes its drawing (overlap, smoothing)
 
 
 def digest(path: Path) -> str:
@@ -132,7 +134,7 @@ class RunFolder:
             which, policy, what = style, self.network_policy(style), f"BC policy ({style})"
         start, stop = self.learned(which)
         know = dataclasses.replace(self.know, start=start)
-        return LoadedPolicy(self.task, know, policy, what, stop)
+        return LoadedPolicy(self.task, know, policy, what, stop, self.config.eval.line)
 
     def phase_map(self):
         """The phase tracker the run drew with (None for the position state)."""

@@ -70,6 +70,27 @@ def plot_paths_on(
         ax.plot(*highlight[0], "o", color="tab:red", ms=4)
 
 
+INK_COLOURS = ("tab:blue", "tab:orange", "tab:red")
+"""A drawing's ink on the stroke (within the line's half-width), beside it (within the near
+band) and stray (farther): the second and third colours show what else the pen drew."""
+
+
+def plot_ink_on(task: Task, ax, drawn: np.ndarray, lw: float = 0.9) -> None:
+    """``drawn (n, 2)`` coloured by its distance to the stroke (:data:`INK_COLOURS`;
+    evaluation figures read the standard, as coverage does)."""
+    from matplotlib.collections import LineCollection
+
+    from kgrl.task.line import resample
+
+    p = resample(drawn, 1.0)
+    if len(p) < 2:
+        return
+    seg = np.stack([p[:-1], p[1:]], axis=1)
+    d = task.standard.distance((p[:-1] + p[1:]) / 2)
+    band = np.digitize(d, [task.config.line_halfwidth, task.config.near_halfwidth])
+    ax.add_collection(LineCollection(seg, colors=[INK_COLOURS[b] for b in band], linewidths=lw))
+
+
 def plot_quiver(
     task: Task, points: np.ndarray, actions: np.ndarray, path: str | Path, title: str = "", color=None
 ) -> Path:
@@ -162,19 +183,23 @@ def plot_records(task: Task, run_dir: Path, records: dict, title: str, path: str
 
 
 def plot_bc(task: Task, bc_paths: dict, bc_metrics: dict, path: str | Path, method: str) -> Path:
-    """Figure 8: trajectories of each cloned network (red: from the demonstrations' start)."""
+    """Figure 8: trajectories of each cloned network, and its drawing from its learned pen-down
+    point to its learned stop coloured by distance to the stroke (:func:`plot_ink_on`)."""
     fig, axes = plt.subplots(1, len(bc_paths), figsize=(4.6 * len(bc_paths), 4.2), squeeze=False)
-    for ax, (style, (paths, start_path)) in zip(axes[0], bc_paths.items()):
+    for ax, (style, (paths, _, drawn)) in zip(axes[0], bc_paths.items()):
         m = bc_metrics[style]
+        d = m["drawn"]
+        whole = ("closed" if task.standard.closed else "no gap") if d["closed"] else ""
         plot_paths_on(
             task,
             ax,
             paths,
-            f"BC {style} ({m['fit']['params']} weights): mean "
-            f"{m['mean_return']:.0f}, cov {m['coverage']:.2f}"
-            f"{', closed' if m['closed'] else ''}",
-            start_path,
+            f"BC {style} ({m['fit']['params']} weights): mean {m['mean_return']:.0f}\n"
+            f"drawn: cov {d['coverage']:.2f}{', ' + whole if whole else ''}, precision {d['precision']:.3f}, "
+            f"stray {d['stray_length']:.0f}",
         )
+        plot_ink_on(task, ax, drawn, lw=1.4)
+        ax.plot(*drawn[0], "o", color="tab:green", ms=4)
     fig.suptitle(f"{method}: behaviour-cloned policies", fontsize=10)
     return atomic_savefig(path, fig)
 
@@ -205,7 +230,9 @@ def plot_shapes(path: str | Path, names=None) -> Path:
 
 def plot_drawings(panels: list[tuple[str, Task, np.ndarray]], path: str | Path) -> Path:
     """Contact sheet of drawings: per panel ``(title, task, path (n, 2))``, the stroke (black),
-    the drawing (blue, pen-down point green) and the stroke's undrawn coverage points (red)."""
+    the drawing coloured by its distance to the stroke (:func:`plot_ink_on`: blue on it,
+    orange beside it, red stray; pen-down point green) and the stroke's undrawn coverage
+    points (red crosses)."""
     from kgrl.task.scoring import polyline_drawn
 
     cols = 4
@@ -219,7 +246,7 @@ def plot_drawings(panels: list[tuple[str, Task, np.ndarray]], path: str | Path) 
         p = task.standard.polyline()
         ax.plot(p[:, 0], p[:, 1], color="k", lw=0.8)
         missed = ~polyline_drawn(task, drawn)
-        ax.plot(drawn[:, 0], drawn[:, 1], color="tab:blue", lw=0.8)
+        plot_ink_on(task, ax, drawn, lw=0.8)
         ax.plot(*drawn[0], "o", color="tab:green", ms=4)
         cp = task.coverage_points
         ax.plot(cp[missed, 0], cp[missed, 1], "x", color="tab:red", ms=3)

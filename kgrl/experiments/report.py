@@ -176,6 +176,55 @@ def shape_table(summary: dict, facts: dict | None = None) -> list[str]:
     return lines + [""]
 
 
+LINE_TARGETS = {"precision": 0.99, "stray": 5.0, "length_open": 1.10, "length_closed": 1.15, "wobble": 0.3}
+"""What a drawing must meet beside its coverage: precision at least, stray units at most, its
+length at most this many times the stroke's, wobble at most max(this, the demonstrations')."""
+
+
+def line_table(summary: dict, facts: dict | None = None, method: str = "guided") -> list[str]:
+    """One row per shape: what ``method``'s BC drawing, from its learned pen-down point to its
+    learned stop, drew besides the stroke — coverage and closure of that drawing, precision,
+    stray ink, length over the stroke's, wobble against the demonstrations' — worst over
+    seeds, and the verdict on :data:`LINE_TARGETS`."""
+    t = LINE_TARGETS
+    lines = [
+        "## What else the pen drew",
+        "",
+        f"{LABELS.get(method, method)}, BC drawing to its learned stop (what the arm draws), worst over seeds: "
+        f"coverage (min), precision (min), stray units (max), length / stroke (max), wobble units (max) against "
+        f"the demonstrations' (median); target: precision >= {t['precision']}, stray <= {t['stray']:g}, length <= "
+        f"{t['length_open']}x ({t['length_closed']}x closed), wobble <= max({t['wobble']}, demonstrations').",
+        "",
+        "| shape | coverage | closed | precision | stray | length | wobble (demos) | met |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    facts = facts or {}
+    for shape, s in summary.items():
+        x = s.get(method)
+        if not x or "bc_drawn_precision" not in x:
+            continue
+        closed = facts.get(shape, {}).get("closed", False)
+        v = {
+            k: x.get(f"bc_drawn_{k}", {})
+            for k in ("coverage", "closed", "precision", "stray_length", "length_ratio", "wobble")
+        }
+        demos = (x.get("demos_wobble") or {}).get("max") or 0.0
+        ok = (
+            v["coverage"]["min"] >= 0.97
+            and (not closed or v["closed"]["min"] == 1.0)
+            and v["precision"]["min"] >= t["precision"]
+            and v["stray_length"]["max"] <= t["stray"]
+            and v["length_ratio"]["max"] <= (t["length_closed"] if closed else t["length_open"])
+            and v["wobble"]["max"] <= max(t["wobble"], demos)
+        )
+        lines.append(
+            f"| {shape} | {v['coverage']['min']:.3f} | {_fmt(x, 'bc_drawn_closed', pct=True) if closed else '—'} | "
+            f"{v['precision']['min']:.3f} | {v['stray_length']['max']:.0f} | {v['length_ratio']['max']:.2f} | "
+            f"{v['wobble']['max']:.2f} ({demos:.2f}) | {'**yes**' if ok else 'no'} |"
+        )
+    return lines + [""]
+
+
 def run_facts(out: Path, results: list[dict]) -> dict:
     """:func:`stroke_facts` of each shape, read from one of its run folders."""
     from kgrl.errors import KgrlError
@@ -199,8 +248,9 @@ def run_facts(out: Path, results: list[dict]) -> dict:
 
 def drawings_sheet(out: Path, summary: dict, results: list[dict], seed: int, method: str = "guided") -> Path | None:
     """``drawings.png`` (``drawings_<method>.png`` for another method): every shape's BC
-    drawing of ``method`` (seed ``seed``) from its pen-down point, with the stroke's undrawn
-    points; None when no run has its ``bc_paths.npz``."""
+    drawing of ``method`` (seed ``seed``) from its learned pen-down point to its learned stop,
+    its stray ink coloured, with the stroke's undrawn points; None when no run has its
+    ``bc_paths.npz``."""
     from kgrl.errors import KgrlError
     from kgrl.experiments.plots import plot_drawings
     from kgrl.experiments.run import load_metrics, load_run_task
@@ -215,11 +265,14 @@ def drawings_sheet(out: Path, summary: dict, results: list[dict], seed: int, met
         try:
             task, _ = load_run_task(run_dir)
             m = load_metrics(run_dir)["bc"]
-            drawn = load_npz(run_dir / "bc_paths.npz", keys=(m["style"],))[m["style"]]
+            d = m.get("drawn", m)  # a run from before the drawn figures: its whole episode
+            key = f"drawn_{m['style']}" if "drawn" in m else m["style"]
+            drawn = load_npz(run_dir / "bc_paths.npz", keys=(key,))[key]
         except (KgrlError, KeyError, OSError):
             continue
-        done = (", closed" if task.standard.closed else ", no gap") if m["closed"] else ""
-        panels.append((f"{shape}: coverage {m['coverage']:.3f}{done}", task, drawn))
+        done = (", closed" if task.standard.closed else ", no gap") if d["closed"] else ""
+        extra = f"\nprecision {d['precision']:.3f}, stray {d['stray_length']:.0f}" if "precision" in d else ""
+        panels.append((f"{shape}: coverage {d['coverage']:.3f}{done}{extra}", task, drawn))
     name = "drawings.png" if method == "guided" else f"drawings_{method}.png"
     return plot_drawings(panels, Path(out) / name) if panels else None
 
@@ -234,7 +287,8 @@ def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> P
     ]
     failed = [r for r in results if r["status"] != "ok"]
     if len(summary) > 1:
-        lines += shape_table(summary, run_facts(out, results))
+        facts = run_facts(out, results)
+        lines += shape_table(summary, facts) + line_table(summary, facts)
         seed0 = min(meta["seeds"])
         for method in ("guided", "guided_phase"):
             sheet = drawings_sheet(out, summary, results, seed0, method)

@@ -144,6 +144,7 @@ def _run(job: dict) -> dict:
             "env_steps": int(m.get("env_steps", {}).get("total", 0)),
             "stroke_closed": m["task"]["standard"]["closed"],
             "reference_score": m["reference_score"],
+            "demos_wobble": m["demos"].get("wobble"),
         }
     run = Run(folder, _run_config({**job, "method": "knowledge"}), resume=(folder / "config.json").exists())
     if method == "cmaes":
@@ -288,10 +289,10 @@ def run_graph(
 def with_options(rl, options: dict):
     """``rl`` (an :class:`~kgrl.learn.rl_config.RLConfig`) with the sweep's ``options``
     (``{"dotted path": value}``; a toggle's path takes True or False), ``state`` first."""
-    from kgrl.config import get_path, leaf_field, set_path, sub_class
+    from kgrl.config import get_path, leaf_field, set_path, sub_class, typed
 
     for path in sorted(options, key=lambda p: p != "state"):
-        v, f = options[path], leaf_field(type(rl), path)
+        v, f = typed(type(rl), path, options[path], "the sweep's RL options"), leaf_field(type(rl), path)
         cls = sub_class(f)
         if cls is not None:  # a toggle: on keeps what is there
             v = (get_path(rl, path) or cls()) if v else None
@@ -412,6 +413,20 @@ def make_jobs(
     return first, second
 
 
+DRAWN = ("coverage", "closed", "precision", "stray_length", "length_ratio", "wobble")
+"""The figures of a BC policy's drawing (to its learned stop) the suite keeps per run."""
+
+
+def _drawn_row(drawn: dict | None, demos_wobble: float | None) -> dict:
+    """``bc_drawn_*`` of a run's BC drawing (:data:`DRAWN`) and its demonstrations' wobble."""
+    if not drawn:
+        return {}
+    row = {f"bc_drawn_{k}": float(drawn[k]) for k in DRAWN if k in drawn}
+    if demos_wobble is not None:
+        row["demos_wobble"] = float(demos_wobble)
+    return row
+
+
 def summarise(results: list[dict]) -> dict:
     """Mean ± sd over seeds per shape and method of the headline numbers."""
     table: dict = {}
@@ -442,6 +457,7 @@ def summarise(results: list[dict]) -> dict:
                 row["bc_coverage_demos"] = demo["coverage"]
             if r.get("reference_score"):  # the BC drawing's return as a fraction of tracing the stroke
                 row["bc_return_fraction"] = r["bc"]["start_return"] / r["reference_score"]
+            row.update(_drawn_row(r["bc"].get("drawn"), r.get("demos_wobble")))
         table.setdefault(key, []).append(row)
     out: dict = {}
     for (shape, method), rows in table.items():
@@ -453,6 +469,7 @@ def summarise(results: list[dict]) -> dict:
                 "mean": float(np.nanmean(v)) if fin else None,
                 "sd": float(np.nanstd(v)) if fin else None,
                 "min": float(np.nanmin(v)) if fin else None,
+                "max": float(np.nanmax(v)) if fin else None,
                 "n": int(len(v)),
             }
         out.setdefault(shape, {})[method] = stats

@@ -24,8 +24,9 @@ from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy
 from kgrl.learn.rl_config import StateChoice
 from kgrl.learn.sampled_rl import SampledRL
 from kgrl.task import demo_stats
-from kgrl.task.evaluate import choose_pen_down, choose_stop, evaluate_policy, mean_return
+from kgrl.task.evaluate import choose_pen_down, choose_stop, drawn_metrics, evaluate_policy, mean_return
 from kgrl.task.evaluate import public as _clean
+from kgrl.task.line import wobble
 from kgrl.task.scoring import reference_score
 
 
@@ -204,12 +205,23 @@ def _clone(
         bc.save_network(net, bcfg, run.out / f"bc_{style}.pt")
         files[f"bc_{style}.pt"] = digest(run.out / f"bc_{style}.pt")
         ev = evaluate_policy(task, policy, know.start, cfg.eval, keep_paths=True, pen_down=pen, drawn=drawn)
-        ev["stop_step"] = choose_stop(task, ev["_start_path"], cfg.eval.stop_tolerance)  # where the pen lifts
+        _stop_and_drawing(ev, task, policy, know.stages.cyclic, cfg.eval)
         if drawn is None:  # with refits the stop reads their drawing, already counted
             pen_steps[f"stop_bc_{style}"] = len(ev["_start_path"]) - 1
-        paths[style] = (ev["_paths"], ev["_start_path"])
+        paths[style] = (ev["_paths"], ev["_start_path"], ev["_drawn_path"])
         styles[style] = {"fit": fit, **_clean(ev)}
     return styles, paths, time.perf_counter() - t_bc
+
+
+def _stop_and_drawing(ev: dict, task, policy, cyclic: bool, config) -> None:
+    """Learn where the pen lifts from the evaluation ``ev``'s drawing from the learned
+    pen-down point (:func:`kgrl.task.line.choose_stop`: the policy's own path and rewards),
+    and add what the arm will draw of it: ``stop_step`` and ``drawn``
+    (:func:`kgrl.task.evaluate.drawn_metrics`)."""
+    ev["stop_step"] = choose_stop(task, ev["_start_path"], cyclic, config.line)
+    drawn = drawn_metrics(task, policy, np.asarray(ev["start"]), ev["stop_step"], cyclic, config)
+    ev["_drawn_path"] = drawn.pop("_path")
+    ev["drawn"] = drawn
 
 
 def _figures(run: Run, s: Learned, knowledge_mean: float, ref: float):
@@ -269,7 +281,7 @@ def train(
         if cfg.method == "knowledge"
         else evaluate_policy(task, s.policy, know.start, cfg.eval, keep_paths=True, pen_down=s.pen)
     )
-    final["stop_step"] = choose_stop(task, final["_start_path"], cfg.eval.stop_tolerance)  # where the pen lifts
+    _stop_and_drawing(final, task, k_policy if cfg.method == "knowledge" else s.policy, know.stages.cyclic, cfg.eval)
     pen_steps["stop"] = len(final["_start_path"]) - 1
     ref = reference_score(task)
     arrays = {
@@ -288,12 +300,19 @@ def train(
     figures_done = in_background(_figures(run, s, knowledge_only["mean_return"], ref))  # on the other core
     teacher = final["_start_path"][: final["stop_step"] + 1]  # the sampled policy's drawing
     bc_styles, bc_paths, bc_time = _clone(run, s, pmap, bc, pen_steps, teacher, files)
-    atomic_write_npz(outp / "bc_paths.npz", {style: sp for style, (_, sp) in bc_paths.items()})
+    drawings = {f"drawn_{style}": dp for style, (_, _, dp) in bc_paths.items()}
+    atomic_write_npz(
+        outp / "bc_paths.npz",
+        {**{style: sp for style, (_, sp, _) in bc_paths.items()}, **drawings, "drawn_sampled": final["_drawn_path"]},
+    )
     metrics = {
         "method": cfg.method,
         "seed": cfg.seed,
         "reference_score": ref,
-        "demos": {key: v for key, v in demo_stats(task, run.demos).items() if key.startswith("mean")},
+        "demos": {
+            **{key: v for key, v in demo_stats(task, run.demos).items() if key.startswith("mean")},
+            "wobble": float(np.nanmedian([wobble(d) for d in run.demos])),  # the hand's, by the drawings' measure
+        },
         "final": _clean(final),
         "bc": {"style": cfg.bc_styles[0], **bc_styles[cfg.bc_styles[0]]},
         "bc_styles": bc_styles,

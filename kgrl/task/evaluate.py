@@ -17,7 +17,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.distance import directed_hausdorff
@@ -25,6 +25,7 @@ from scipy.spatial.distance import directed_hausdorff
 from kgrl.config import require
 from kgrl.errors import ConfigError
 from kgrl.task.core import rollout
+from kgrl.task.line import LineConfig, choose_stop, drawn_path, line_metrics
 from kgrl.task.reward import Task
 from kgrl.task.scoring import polyline_cells
 
@@ -55,15 +56,14 @@ class EvalConfig:
     the nearest to the demonstrations' start among them wins (an approach through the
     reward bands earns a little more without drawing more of the stroke)."""
 
-    stop_tolerance: float = 0.01
-    """The learned stop of a closed stroke (:func:`choose_stop`): the first step by which the
-    policy's episode from its pen-down point has earned this close to all of its return
-    (0.01: 99 %)."""
+    line: LineConfig = field(default_factory=LineConfig)
+    """How a policy's episode becomes its drawing: the learned stop, the overlap of a closed
+    stroke and the smoothing (:class:`kgrl.task.line.LineConfig`)."""
 
     def __post_init__(self) -> None:
         require(self, "at_least_one", "n_starts")
         require(self, "non_negative", "seed", "close_gap", "steps", "start_radius")
-        require(self, "fraction", "start_tolerance", "stop_tolerance")
+        require(self, "fraction", "start_tolerance")
         require(self, "positive", "start_spacing")
         n = (2 * np.floor(self.start_radius / self.start_spacing) + 1) ** 2
         if n > 100_000:
@@ -118,36 +118,23 @@ def choose_pen_down(task: Task, policy, start: np.ndarray, config: EvalConfig = 
     return cand[good[np.argmin(dist[good])]], int(len(cand) * steps)
 
 
-def choose_stop(task: Task, path: np.ndarray, tolerance: float = 0.01) -> int:
-    """Learn where the pen lifts — a training step, like :func:`choose_pen_down`, from the
-    rewards of the policy's own episode ``path`` ``(T+1, 2)`` from its learned pen-down point
-    (one-time rewards, as the environment pays them). Saved with the policy; the arm and deploy
-    stop after that many policy steps and never look at the stroke or its rewards while
-    drawing.
-
-    * an open stroke: the last step that drew a new cell of the line itself (``r_line``) —
-      its far end; what follows only wanders beside it;
-    * a closed stroke: the first step by which the episode has earned ``1 - tolerance`` of its
-      return (``EvalConfig.stop_tolerance``) — where it closed; what follows re-traces the
-      drawn loop a little off, earning crumbs (the drawing adds its overlap on top).
-
-    An episode that earns nothing stops at 0."""
-    seen = np.zeros(task.config.nx * task.config.ny, dtype=bool)
-    flat = task.reward_map.ravel()
-    earned = np.zeros(max(len(path) - 1, 0))
-    line = np.zeros(len(earned), dtype=bool)
-    for k in range(1, len(path)):
-        cells = polyline_cells(task, path[k - 1 : k + 1])
-        new = cells[~seen[cells]]
-        seen[new] = True
-        earned[k - 1] = flat[new].sum()
-        line[k - 1] = (flat[new] >= task.config.r_line).any()
-    total = earned.sum()
-    if total <= 0:
-        return 0
-    if not task.standard.closed:
-        return int(np.flatnonzero(line)[-1] + 1) if line.any() else 0
-    return int(np.argmax(np.cumsum(earned) >= (1.0 - tolerance) * total) + 1)
+def drawn_metrics(task: Task, policy, pen: np.ndarray, stop: int, cyclic: bool, config: EvalConfig) -> dict:
+    """What the arm draws of ``policy`` — its drawing from ``pen`` to its learned ``stop``,
+    the overlap and the smoothing (:func:`kgrl.task.line.drawn_path`, ``config.line``) — and
+    how well: its coverage and closure (:func:`stroke_metrics`) and its precision, stray ink,
+    length and wobble (:func:`kgrl.task.line.line_metrics`). ``cyclic``: the knowledge's
+    closure. Returns the figures and the path (``_path``)."""
+    path = drawn_path(task, policy, pen, stop, cyclic, config.line)
+    sm = stroke_metrics(task, path, config.close_gap)
+    lm = line_metrics(task.standard, path, task.config.line_halfwidth, task.config.near_halfwidth)
+    return {
+        "steps": int(stop),
+        "coverage": sm["coverage"],
+        "closed": sm["closed"],
+        "max_gap": sm["max_gap"],
+        **lm,
+        "_path": path,
+    }
 
 
 def _covered_step(task: Task, path: np.ndarray) -> np.ndarray:
@@ -282,4 +269,5 @@ __all__ = [
     "drawing_start",
     "choose_pen_down",
     "choose_stop",
+    "drawn_metrics",
 ]

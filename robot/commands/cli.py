@@ -18,7 +18,7 @@ from kgrl.cli.common import build_task, nonneg_int, out_folder, positive_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
 from kgrl.task.canvas import MAX_EPISODE_STEPS
 from robot.commands.options import add_scene_options, draw_config_from_args, finish_demo, limits_exit, refuse_unread
-from robot.online.policy import load_policy, policy_path
+from robot.online.policy import episode, load_policy, path_metrics, policy_path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -137,9 +137,9 @@ def canvas_path_from_args(args):
     from kgrl.task import generate_demos, load_demos, load_trajectory_file
 
     if args.policy:
-        task, know, policy, what, stop = load_policy(args.policy, args.style)
-        path, m = policy_path(task, know, policy, args.steps, args.full_episode, stop)
-        return task, path, (f"{what} of run {args.policy}: canvas coverage {m['coverage']:.3f}, closed {m['closed']}")
+        lp = load_policy(args.policy, args.style)
+        path, m = policy_path(lp, args.steps, args.full_episode)
+        return lp.task, path, f"{lp.description} of run {args.policy}: canvas {_figures(m)}"
     if args.path:
         task = build_task(args)
         return task, load_trajectory_file(args.path, task.config), f"path file {args.path}"
@@ -152,10 +152,16 @@ def canvas_path_from_args(args):
     if args.demos_mean:
         return task, know.stages.mean_traj, "mean of the demonstrations (ProMP mean)"
     rng = np.random.default_rng(0 if args.seed is None else args.seed)
-    path, m = policy_path(
-        task, know, lambda p: task.config.max_step * unit(know.knowledge_action(p, rng)), args.steps, args.full_episode
+    path = episode(task, lambda p: task.config.max_step * unit(know.knowledge_action(p, rng)), know.start, args.steps)
+    return task, path, f"knowledge policy: canvas {_figures(path_metrics(task, path))}"
+
+
+def _figures(m: dict) -> str:
+    """A drawing's coverage, closure and what else it drew, in one phrase."""
+    return (
+        f"coverage {m['coverage']:.3f}, closed {m['closed']}, precision {m['precision']:.3f}, "
+        f"stray {m['stray_length']:.0f} units, {m['length_ratio']:.2f}x the stroke's length, wobble {m['wobble']:.2f}"
     )
-    return task, path, f"knowledge policy: canvas coverage {m['coverage']:.3f}, closed {m['closed']}"
 
 
 def print_score(s: dict, out) -> None:
@@ -222,12 +228,13 @@ def cmd_draw(args) -> int:
     if args.closed_loop:
         if not args.policy:
             raise ConfigError("--closed-loop drives the arm with a learned policy: give --policy RUN")
-        task, know, policy, what, stop = load_policy(args.policy, args.style)
-        desc = f"closed-loop {what} of run {args.policy}"
+        lp = load_policy(args.policy, args.style)
+        task = lp.task
+        desc = f"closed-loop {lp.description} of run {args.policy}"
         print(f"drawing: {desc}, disturbance {disturb.kind}")
         s = draw_online(
             task,
-            ClosedLoop(policy, know.start, name=desc, stop=stop),
+            ClosedLoop.of(lp, desc),
             args.out,
             cfg,
             disturb,

@@ -154,12 +154,7 @@ def _drawing_sources(run: Path, args):
     sources = [
         (
             tasks[k],
-            ClosedLoop(
-                loaded[k].policy,
-                loaded[k].know.start,
-                f"closed-loop {loaded[k].description} of {d['strokes'][k]['name']}",
-                stop=loaded[k].stop,
-            ),
+            ClosedLoop.of(loaded[k], f"closed-loop {loaded[k].description} of {d['strokes'][k]['name']}"),
         )
         for k in order
     ]
@@ -303,8 +298,9 @@ def _deploy_closed_loop(args, config) -> int:
     if drawing:  # a drawing of several strokes: each stroke's policy, in the drawing's order
         task, source, sized = _drawing_sources(Path(args.policy), args)
     else:
-        task, know, policy, what, stop = load_policy(args.policy, args.style)
-        source = ClosedLoop(policy, know.start, f"closed-loop {what} of run {args.policy}", stop=stop)
+        lp = load_policy(args.policy, args.style)
+        task = lp.task
+        source = ClosedLoop.of(lp, f"closed-loop {lp.description} of run {args.policy}")
         sized = task.config
     dcfg = draw_config_from_args(args)
     dcfg = replace(

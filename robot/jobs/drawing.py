@@ -43,7 +43,7 @@ def stroke_policies(run: Path, d: dict, style: str | None):
     loaded, paths = [], []
     for s in d["strokes"]:
         lp = load_policy(run / s["folder"], style)
-        paths.append(policy_path(lp.task, lp.know, lp.policy, None, False, lp.stop)[0])
+        paths.append(policy_path(lp)[0])
         loaded.append(lp)
     return loaded, paths
 
@@ -98,7 +98,7 @@ def draw_drawing(
     from robot.online.loop import ClosedLoop, LoopConfig, run_strokes
 
     prep = _prepare(tasks, paths, out_dir, config)
-    sources = [ClosedLoop(lp.policy, lp.know.start, f"closed-loop {lp.description}", stop=lp.stop) for lp in loaded]
+    sources = [ClosedLoop.of(lp, f"closed-loop {lp.description}") for lp in loaded]
     r, traces = run_strokes(
         prep.scene,
         prep.ctl,

@@ -91,12 +91,13 @@ def _init(run_dir: str, style: str, cmaes: str | None, draw_cfg: DrawConfig) -> 
     import torch
 
     torch.set_num_threads(1)
-    task, know, policy, what, stop = load_policy(run_dir, style or None)
+    lp = load_policy(run_dir, style or None)
+    task, know, what = lp.task, lp.know, lp.description
     lay = replace(draw_cfg.layout, canvas_width=task.config.width, canvas_height=task.config.height)
     scene = build_scene(lay, draw_cfg.pen)
-    path, _ = policy_path(task, know, policy, None, False, stop)
+    path, _ = policy_path(lp)
     sources = {
-        "closed_loop": ClosedLoop(policy, know.start, f"closed-loop {what}", stop=stop),
+        "closed_loop": ClosedLoop.of(lp, f"closed-loop {what}"),
         "open_loop_replay": OpenLoop(path, f"open-loop replay of the {what}'s path"),
         "promp_mean": OpenLoop(know.stages.mean_traj, "open-loop ProMP mean"),
     }

@@ -32,8 +32,9 @@ stroke resumes where it was left instead of leaving a gap. The carrot moves line
 :math:`W_j` to :math:`W_{j+1}` over the period and a critically damped second-order filter
 (time constant ``smooth_time``) turns it into the pen-site target, mapped to the world by the
 sheet's current pose. The trace ends after the run's *learned stop* of counted steps
-(:func:`kgrl.task.evaluate.choose_stop`, saved with the policy like its pen-down point) plus
-``overlap_steps`` when the stroke is closed; a run without one, after the task's step budget;
+(:func:`kgrl.task.line.choose_stop`, saved with the policy like its pen-down point) plus its
+overlap where the knowledge says the stroke is closed (:meth:`ClosedLoop.of`); a run without
+one, after the task's step budget;
 in any case after ``max_time_factor`` × the budget's time. Waits are not counted, so a push
 delays the stop instead of cutting the stroke. The loop never looks at the stroke or its
 rewards while drawing: what it knows is the policy, its start and its stop.
@@ -71,8 +72,6 @@ class LoopConfig:
     """... or has been off the paper this long, s."""
     smooth_time: float = 0.03
     """Time constant of the critically damped filter from carrot to pen target, s."""
-    overlap_steps: int = 4
-    """Policy steps drawn after a closed stroke's learned stop, so the ends overlap."""
     corner_slowdown: float = 0.3
     """A step is taken at max(this, (1 + cos θ)/2) of the drawing speed (its period stretched
     by the inverse), θ the sharpest turn between the last step and ``preview_steps`` steps of
@@ -90,7 +89,7 @@ class LoopConfig:
 
     def __post_init__(self) -> None:
         require(self, "positive", "gate_mm", "smooth_time", "max_time_factor")
-        require(self, "non_negative", "contact_wait", "overlap_steps")
+        require(self, "non_negative", "contact_wait")
         require(self, "fraction", "corner_slowdown")
         require(self, "non_negative", "preview_steps")
         if self.read_at not in ("waypoint", "measured", "waypoint+error"):
@@ -122,7 +121,15 @@ class ClosedLoop:
 
     def __init__(self, policy, start: np.ndarray, name: str = "closed loop", stop: int | None = None):
         self.policy, self.start, self.name = policy, np.asarray(start, dtype=np.float64), name
-        self.stop = stop  # the run's learned stop (policy steps; None: the step budget)
+        self.stop = stop  # counted policy steps to draw: the learned stop and overlap (None: the budget)
+
+    @classmethod
+    def of(cls, lp, name: str) -> ClosedLoop:
+        """The closed loop of a run's loaded policy ``lp``
+        (:class:`kgrl.experiments.folder.LoadedPolicy`): from its learned pen-down point for
+        its learned stop, plus its overlap where the knowledge says the stroke is closed."""
+        steps = None if lp.stop is None else lp.stop + (lp.line.overlap if lp.know.stages.cyclic else 0)
+        return cls(lp.policy, lp.know.start, name, stop=steps)
 
     def drawing_policy(self):
         """``(act, peek)`` for one drawing: ``act(pos)`` takes a policy step (the tracker
@@ -380,14 +387,12 @@ def _closed_trace(
 ) -> Trace:
     """The closed-loop trace (see the module docstring): a policy tick at the end of each
     step — ``n_p`` control ticks at full speed, ``n_p / ρ`` slowed, ``n_p`` for a gated wait
-    — until the counted policy steps reach the run's learned stop (plus ``overlap_steps`` for
-    a closed stroke), the step budget, or the time limit."""
+    — until the counted policy steps reach the source's (the run's learned stop and its
+    overlap: :meth:`ClosedLoop.of`), the step budget, or the time limit."""
     cfg = task.config
     end, why = cfg.episode_steps, "step budget"
-    if source.stop is not None:
-        learned = source.stop + (loop.overlap_steps if task.standard.closed else 0)
-        if learned <= end:
-            end, why = learned, "learned stop"
+    if source.stop is not None and source.stop <= end:
+        end, why = source.stop, "learned stop"
     act, peek = source.drawing_policy()
     w = _Waypoint(start, loop.smooth_time)
     ramp_steps = max(motion.ramp_time / (n_p * dt), 1.0)

@@ -1,32 +1,48 @@
 """A trained run's policy, as the arm uses it (:class:`kgrl.experiments.folder.RunFolder`):
-``policy(pos (n, 2)) -> actions (n, 2)`` in canvas units, and its canvas path from its
-learned pen-down point to its learned stop."""
+``policy(pos (n, 2)) -> actions (n, 2)`` in canvas units, and the canvas path the arm draws of
+it — from its learned pen-down point to its learned stop (:func:`kgrl.task.line.drawn_path`)."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from kgrl.experiments.folder import LoadedPolicy, load_policy
 
-OVERLAP_STEPS = 4
-"""A policy path is drawn up to where the stroke closes plus this many steps, so its end
-overlaps its beginning on paper (the closure test allows a 10-unit gap)."""
+
+def policy_path(lp: LoadedPolicy, steps: int | None = None, full: bool = False) -> tuple[np.ndarray, dict]:
+    """The canvas path of the loaded policy ``lp`` and its figures (for the report).
+
+    By default its drawing: the episode from its learned pen-down point to its learned stop,
+    the overlap of a closed stroke and the corner-keeping smoothing (``lp.line``); a run from
+    before the stop was learned draws its whole budget. ``steps`` (a number of raw policy
+    steps) or ``full`` (the whole budget) draw the raw episode instead. Nothing here looks at
+    the stroke to decide where to end."""
+    if steps is None and not full:
+        from kgrl.task.line import drawn_path
+
+        path = drawn_path(lp.task, lp.policy, lp.know.start, lp.stop, lp.know.stages.cyclic, lp.line)
+    else:
+        path = episode(lp.task, lp.policy, lp.know.start, steps)
+    return path, path_metrics(lp.task, path)
 
 
-def policy_path(task, know, policy, steps, full, stop: int | None = None):
-    """The policy's canvas path from its pen-down point ``know.start`` and the path's stroke
-    metrics (for the report); a policy with memory draws from phase 0.
-
-    The path runs ``steps`` policy steps, or — unless ``full`` — up to the run's learned stop
-    ``stop`` (:func:`kgrl.task.evaluate.choose_stop`) plus :data:`OVERLAP_STEPS` for a closed
-    stroke; without a learned stop (a run from before it was learned), or with ``full``, the
-    task's whole step budget. Nothing here looks at the stroke to decide where to end."""
+def episode(task, policy, start: np.ndarray, steps: int | None = None) -> np.ndarray:
+    """The raw episode of ``policy`` from ``start``: ``steps`` policy steps (default: the
+    task's budget); a policy with memory draws from phase 0."""
     from kgrl.task.core import rollout
-    from kgrl.task.evaluate import stroke_metrics
 
     n = steps or task.config.episode_steps
-    if steps is None and not full and stop is not None:
-        n = min(n, int(stop) + (OVERLAP_STEPS if know.stages.cyclic else 0))  # the knowledge's closure, not the standard's
-    path = rollout(task, know.start[None], policy, max(n, 1), phase0=0)["paths"][0]
-    return path, stroke_metrics(task, path)
+    return rollout(task, np.asarray(start, dtype=np.float64)[None], policy, max(n, 1), phase0=0)["paths"][0]
 
 
-__all__ = ["LoadedPolicy", "load_policy", "policy_path", "OVERLAP_STEPS"]
+def path_metrics(task, path: np.ndarray) -> dict:
+    """Coverage and closure of a canvas path, and what else it drew (precision, stray ink,
+    length, wobble: :func:`kgrl.task.line.line_metrics`)."""
+    from kgrl.task.evaluate import stroke_metrics
+    from kgrl.task.line import line_metrics
+
+    c = task.config
+    return {**stroke_metrics(task, path), **line_metrics(task.standard, path, c.line_halfwidth, c.near_halfwidth)}
+
+
+__all__ = ["LoadedPolicy", "episode", "load_policy", "path_metrics", "policy_path"]

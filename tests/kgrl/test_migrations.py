@@ -31,9 +31,16 @@ def test_every_stored_config_is_version_0_and_loads():
         assert RunConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # and round-trips as today's
 
 
-def test_the_last_flat_layout_is_todays_defaults():
-    """c6e2570's defaults (the last flat layout) are today's: the tree changed no behaviour."""
-    assert _cfg("v0_c6e2570") == RunConfig()
+def test_the_last_flat_layout_is_todays_defaults_but_its_drawing():
+    """c6e2570's defaults (the last flat layout) are today's: the tree changed no behaviour;
+    its drawing keeps the reward stop and no smoothing (what its runs drew)."""
+    from dataclasses import replace
+
+    from kgrl.task.line import LineConfig
+
+    old = _cfg("v0_c6e2570")
+    assert old.eval.line == LineConfig(stop="reward", tolerance=0.01, smooth=0.0)
+    assert replace(old, eval=replace(old.eval, line=LineConfig())) == RunConfig()
 
 
 def test_each_era_runs_what_it_ran():

@@ -14,6 +14,7 @@ from kgrl.learn.rl_config import PhaseConfig
 from kgrl.learn.sampled_rl import RLConfig
 from kgrl.task import DemoConfig
 from kgrl.task.evaluate import EvalConfig
+from kgrl.task.policy import MemoryPolicy
 from kgrl.task.stroke import StandardTrajectory
 
 
@@ -208,16 +209,20 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
     meta = json.loads((tmp_path / "run" / "bc_fourier.pt.json").read_text())
     assert meta["input"] == "position+phase"
     for style in ("fourier", "sampled"):
-        task, know, policy, _, _ = load_policy(tmp_path / "run", style)
-        assert hasattr(policy, "tracked")
+        lp = load_policy(tmp_path / "run", style)
+        know, policy = lp.know, lp.policy
+        assert isinstance(policy, MemoryPolicy)
         want = m["bc"]["start"] if style == "fourier" else m["final"]["start"]
         assert know.start.tolist() == want  # the saved pen-down point, not a new search
-        path, metrics = policy_path(task, know, policy, None, True)
+        path, metrics = policy_path(lp, full=True)
         assert np.allclose(path[0], want)
-    # the BC drawing the arm gets is the one the run evaluated
-    saved = load_npz(tmp_path / "run" / "bc_paths.npz")["fourier"]
-    task, know, policy, _, _ = load_policy(tmp_path / "run", "fourier")
-    path, _ = policy_path(task, know, policy, None, True)
+    # the BC episode and drawing the arm gets are the ones the run evaluated
+    saved = load_npz(tmp_path / "run" / "bc_paths.npz")
+    lp = load_policy(tmp_path / "run", "fourier")
+    know, policy = lp.know, lp.policy
+    np.testing.assert_allclose(policy_path(lp)[0], saved["drawn_fourier"], atol=1e-3)
+    saved = saved["fourier"]
+    path, _ = policy_path(lp, full=True)
     np.testing.assert_allclose(path, saved, atol=1e-3)  # float32 network: batch of 1 vs 2
 
 

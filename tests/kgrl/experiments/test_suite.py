@@ -149,21 +149,21 @@ def test_a_sweeps_rl_options_reach_every_run_and_bad_ones_stop_it_before_any_run
     own method/seed is an error from make_jobs, before a run starts."""
     from kgrl.experiments.suite import _run_config
 
-    opts = {"state": "auto", "skip_delay": False, "iterations": 7}
+    opts = {"state": "auto", "phase.skip_delay": False, "iterations": 7}
     first, second = make_jobs(tmp_path, ["guided", "ddpg_guided"], [0], ["heart"], "smoke", ("online", "paper"), opts)
     assert len(first) == 4 and len(second) == 2
     for j in first:
         cfg = _run_config(j)
         if j["method"] == "guided":
-            assert (cfg.rl.state, cfg.rl.skip_delay, cfg.rl.iterations) == ("auto", False, 7), j["out"]
+            assert (cfg.rl.state, cfg.rl.phase.skip_delay, cfg.rl.iterations) == ("auto", False, 7), j["out"]
         else:  # experiment 3's knowledge run: the knowledge policy's own fields only
-            assert j["method"] == "knowledge" and (cfg.rl.state, cfg.rl.skip_delay) == ("auto", True)
+            assert j["method"] == "knowledge" and (cfg.rl.state, cfg.rl.phase.skip_delay) == ("auto", True)
             assert cfg.rl.iterations != 7
     plain = _run_config(make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",))[0][0])
-    assert (plain.rl.state, plain.rl.skip_delay, plain.rl.iterations) == ("position", True, 3)
+    assert (plain.rl.state, plain.rl.phase, plain.rl.iterations) == ("position", None, 3)
     for bad, msg in (
-        ({"skip_dlay": True}, r"unknown RLConfig field\(s\) \['skip_dlay'\]"),
-        ({"skip_delay": "yes"}, "skip_delay must be true or false"),
+        ({"phase.skip_dlay": True}, "phase.skip_dlay: no such field of PhaseConfig"),
+        ({"phase.skip_delay": "yes"}, "phase.skip_delay must be true or false"),
         ({"seed": 3}, r"may not set \['seed'\]"),
     ):
         with pytest.raises(ConfigError, match=msg):
@@ -171,14 +171,20 @@ def test_a_sweeps_rl_options_reach_every_run_and_bad_ones_stop_it_before_any_run
     # an option no method of the sweep reads is refused, not accepted and ignored
     with pytest.raises(ConfigError, match=r"\['iterations'\] are read by none of its methods \['knowledge'\]"):
         make_jobs(tmp_path, ["knowledge"], [0], ["heart"], "smoke", ("online",), {"iterations": 7})
-    with pytest.raises(ConfigError, match=r"\['skip_delay'\] are read by none"):
-        make_jobs(tmp_path, ["naive", "ddpg_naive"], [0], ["heart"], "smoke", ("online",), {"skip_delay": False})
-    with pytest.raises(ConfigError, match="guided on heart-online: skip_delay is read by the phase state only"):
-        make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",), {"skip_delay": False})
+    with pytest.raises(ConfigError, match=r"\['phase.skip_delay'\] are read by none"):
+        make_jobs(tmp_path, ["naive", "ddpg_naive"], [0], ["heart"], "smoke", ("online",), {"phase.skip_delay": False})
+    with pytest.raises(ConfigError, match=r"\['phase.skip_delay'\] are read by none of its methods \['guided'\]"):
+        make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",), {"phase.skip_delay": False})  # position
     naive = make_jobs(
-        tmp_path, ["naive", "guided"], [0], ["heart"], "smoke", ("online",), {"skip_delay": False, "state": "auto"}
+        tmp_path,
+        ["naive", "guided"],
+        [0],
+        ["heart"],
+        "smoke",
+        ("online",),
+        {"phase.skip_delay": False, "state": "auto"},
     )[0]
-    assert _run_config(naive[0]).rl.skip_delay is True and _run_config(naive[1]).rl.skip_delay is False
+    assert _run_config(naive[0]).rl.phase is None and _run_config(naive[1]).rl.phase.skip_delay is False
     assert not any(tmp_path.iterdir())  # nothing ran, nothing written
 
 
@@ -189,12 +195,12 @@ def test_bench_shapes_refuses_an_unknown_rl_option_by_name():
 
     script = Path(__file__).parents[3] / "scripts" / "bench_shapes.py"
     r = subprocess.run(
-        [sys.executable, str(script), "--rl-skip-delay", "--rl-iterations", "many"],
+        [sys.executable, str(script), "--rl-phase-skip-delay", "--rl-iterations", "many"],
         capture_output=True,
         text=True,
         timeout=120,
     )
-    assert r.returncode == 2 and "--rl-iterations: invalid int value: 'many'" in r.stderr, r.stderr
+    assert r.returncode == 2 and "--rl-iterations: invalid integer value: 'many'" in r.stderr, r.stderr
     r = subprocess.run(
         [sys.executable, str(script), "--methods", "guided", "--shapes", "no_such_shape"],
         capture_output=True,

@@ -31,15 +31,16 @@ def _arm_of(run, scene):
     from robot.online.loop import ClosedLoop, OpenLoop
     from robot.online.policy import load_policy, policy_path
 
-    task, know, policy, _, stop = load_policy(run)
-    path, _ = policy_path(task, know, policy, None, False, stop)
+    lp = load_policy(run)
+    task = lp.task
+    path, _ = policy_path(lp)
     cfg = DrawConfig()
     return {
         "task": task,
         "scene": scene,
         "ctl": Controller(scene, cfg.control),
         "cfg": cfg,
-        "closed": ClosedLoop(policy, know.start, stop=stop),
+        "closed": ClosedLoop.of(lp, "closed loop"),
         "open": OpenLoop(path),
     }
 

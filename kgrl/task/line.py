@@ -1,0 +1,278 @@
+r"""The line a policy draws: where it lifts the pen, the corner-keeping smoothing of its path,
+and the measures of what it drew beside coverage.
+
+**The drawing** (:func:`drawn_path`): the policy's episode from its learned pen-down point,
+cut at its learned stop (:func:`choose_stop`), plus ``overlap`` steps for a closed stroke so
+its end meets its start on paper, then smoothed (:func:`smooth_line`). This is the path the
+arm draws and the one the evaluation's ``drawn`` figures measure. Both the stop and the
+smoothing read only what the policy has: its own path, the rewards of its own episode, and
+the knowledge's closure — never the standard trajectory.
+
+**The measures** (:func:`line_metrics`), evaluation figures like coverage (they read the
+standard; nothing that learns or draws reads them), of a line resampled every unit:
+
+* ``precision`` — the share of the drawn length within ``line_halfwidth`` (3 units) of the
+  stroke: 1.0 for a line on the stroke;
+* ``off_length`` — units farther than that; ``stray_length`` — units farther than
+  ``near_halfwidth`` (10): ink a person sees as not part of the stroke;
+* ``length_ratio`` — drawn length over the stroke's length (a second lap shows as ~2);
+* ``wobble`` — the RMS distance (units) of the line from a local quadratic fit to it over
+  ``window`` units of arc length (15; Savitzky–Golay): tremor and zigzag, not the shape. The
+  moving average the first measurements used (``wobble_moving_average``) cuts every curve:
+  the flower's own standard "wobbles" 0.60 units by it, 0.007 by the quadratic fit, so it
+  measured the stroke's curvature more than the pen's tremor. A corner adds to both as much
+  in a drawing as in the demonstrations, so a drawing's wobble is compared with theirs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from kgrl.config import at_most, choice, require
+
+
+@dataclass(frozen=True)
+class LineConfig:
+    """How a policy's episode becomes its drawing: the stop, the overlap, the smoothing."""
+
+    stop: str = "new_ground"
+    """Where the pen lifts (:func:`choose_stop`): 'new_ground' (default) — after the last step
+    that passes a cell of the line (``r_line``) farther than ``ground`` from every earlier
+    point of its own path; 'reward' — the rule before it: an open stroke's last step that
+    drew a line cell not drawn before, a closed stroke's first step by which its episode
+    earned ``tolerance`` short of all its return. Why: a pen that has finished keeps moving
+    (its actions have a fixed length), and in the 6-unit-wide line band a second pass beside
+    the first still earns new line cells — under 'reward' a word drew 1.2-1.3 times its
+    length and a circle 2.2 laps."""
+    ground: float = 6.0
+    """Units: a step is new ground when it ends this far from every earlier point of the path
+    (the band's width: a pass beside an earlier one, on the band's other edge, is not new)."""
+    tolerance: float = 0.01
+    """'reward' stop of a closed stroke: the share of the return it may leave (1 %)."""
+    overlap: int = 4
+    """Steps drawn past the stop of a closed stroke (the knowledge's closure, not the
+    standard's), so its end overlaps its start (16 units at the step bound 4: the closure
+    test allows a 10-unit gap)."""
+    smooth: float = 2.5
+    """Units: the standard deviation along arc length of the Gaussian that smooths the drawing
+    between its corners (:func:`smooth_line`); 0 = the policy's steps as they are. The
+    policy draws in straight 4-unit steps whose directions jitter, a zigzag of ~8 units'
+    wavelength: 2.5 keeps 15 % of it, and shrinks a loop of radius R by about 2.5²/2R units
+    (0.5 for a 6-unit loop, well inside the line's ±3)."""
+    corner: float = 40.0
+    """Degrees: a turn of the drawing sharper than this, between its chords ``chord`` units
+    behind and ahead, is a corner, kept sharp (a rectangle's 90°, a star's tips, a cusp's
+    180°); a wobble of amplitude a turns those chords by only ~a/chord radians (5° for 0.5
+    units)."""
+    chord: float = 6.0
+    """Units: the chord length of the corner test."""
+
+    def __post_init__(self) -> None:
+        choice(self, "stop", ("new_ground", "reward"))
+        require(self, "positive", "ground", "chord", "corner")
+        require(self, "non_negative", "overlap", "smooth")
+        require(self, "fraction", "tolerance")
+        at_most(self, 180.0, "corner", why=" degrees")
+        at_most(self, 100, "overlap", why=" steps")
+        at_most(self, 100.0, "ground", "chord", "smooth", why=" units")
+
+
+def resample(path: np.ndarray, step: float = 1.0) -> np.ndarray:
+    """Points every ``step`` units of arc length along ``path (n, 2)``, its end included."""
+    path = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if len(path) < 2 or s[-1] <= 0:
+        return path[:1].copy()
+    q = np.append(np.arange(0.0, s[-1], step), s[-1])
+    return np.stack([np.interp(q, s, path[:, 0]), np.interp(q, s, path[:, 1])], axis=1)
+
+
+def length(path: np.ndarray) -> float:
+    """Arc length of ``path (n, 2)``, units."""
+    return float(np.linalg.norm(np.diff(np.asarray(path).reshape(-1, 2), axis=0), axis=1).sum())
+
+
+def wobble(path: np.ndarray, window: float = 15.0) -> float:
+    """RMS distance (units) of ``path`` (resampled every unit) from its local quadratic fit over
+    ``window`` units of arc length (Savitzky–Golay, only where the whole window fits): 0 for a
+    straight line or a circle of radius well above the window; nan for a line shorter than it."""
+    from scipy.signal import savgol_filter
+
+    p = resample(path, 1.0)
+    w = int(round(window)) | 1  # odd
+    if len(p) < w:
+        return float("nan")
+    h = w // 2
+    fit = savgol_filter(p, w, 2, axis=0)
+    return float(np.sqrt((np.sum((p - fit)[h:-h] ** 2, axis=1)).mean()))
+
+
+def wobble_moving_average(path: np.ndarray, window: float = 15.0) -> float:
+    """RMS distance (units) of ``path`` from its own moving average over ``window`` units of
+    arc length (resampled every unit; only where the whole window fits): the first measure,
+    which also counts a curve's own bend (see the module docstring)."""
+    p = resample(path, 1.0)
+    w = int(round(window))
+    if len(p) < w + 1:
+        return float("nan")
+    kernel = np.ones(w + 1) / (w + 1)
+    avg = np.stack([np.convolve(p[:, i], kernel, mode="valid") for i in range(2)], axis=1)
+    mid = p[w // 2 : w // 2 + len(avg)]
+    return float(np.sqrt((np.sum((mid - avg) ** 2, axis=1)).mean()))
+
+
+def line_metrics(standard, path: np.ndarray, line_halfwidth: float, near_halfwidth: float) -> dict:
+    """Precision, off and stray length, length ratio and wobble of the drawn ``path`` against
+    the ``standard`` trajectory (see the module docstring), every length in units."""
+    p = resample(path, 1.0)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    total = float(seg.sum())
+    mids = (p[:-1] + p[1:]) / 2 if len(p) > 1 else p
+    d = standard.distance(mids) if len(mids) else np.zeros(0)
+    off = float(seg[d > line_halfwidth].sum()) if total > 0 else 0.0
+    stray = float(seg[d > near_halfwidth].sum()) if total > 0 else 0.0
+    return {
+        "precision": 1.0 - off / total if total > 0 else 0.0,
+        "off_length": off,
+        "stray_length": stray,
+        "drawn_length": total,
+        "length_ratio": total / standard.length(),
+        "wobble": wobble(path),
+        "wobble_moving_average": wobble_moving_average(path),
+    }
+
+
+def _line_steps(task, path: np.ndarray) -> np.ndarray:
+    """``(T,)`` whether step k (``path[k-1] → path[k]``) passes a cell of the line (a cell
+    worth ``r_line``: the value the pen is paid, or was paid, there), sampled every half unit."""
+    cfg = task.config
+    a, b = path[:-1], path[1:]
+    n = int(np.ceil(np.linalg.norm(b - a, axis=1).max(initial=0.0) / 0.5)) + 1
+    t = np.linspace(0.0, 1.0, n)
+    pts = a[:, None] + t[None, :, None] * (b - a)[:, None]
+    ix = np.clip((pts[..., 0] / cfg.cell).astype(np.int64), 0, cfg.nx - 1)
+    iy = np.clip((pts[..., 1] / cfg.cell).astype(np.int64), 0, cfg.ny - 1)
+    return (task.reward_map[iy, ix] >= cfg.r_line).any(axis=1)
+
+
+def _new_ground(path: np.ndarray, ground: float, max_step: float) -> np.ndarray:
+    """``(T,)`` whether step k ends ``ground`` units or more from every earlier point of the
+    path but the last few (those within ``ground`` of it along the path by construction)."""
+    lag = int(np.ceil(ground / max(max_step, 1e-9))) + 1
+    T = len(path) - 1
+    out = np.ones(T, dtype=bool)
+    for start in range(0, T, 512):  # blocks of steps: memory bounded, vectorised inside
+        k = np.arange(start, min(start + 512, T)) + 1
+        d = np.linalg.norm(path[k][:, None] - path[None, :], axis=-1)
+        earlier = np.arange(len(path))[None, :] <= (k - lag)[:, None]
+        d = np.where(earlier, d, np.inf)
+        out[k - 1] = d.min(axis=1) >= ground
+    return out
+
+
+def choose_stop(task, path: np.ndarray, closed: bool, config: LineConfig = LineConfig()) -> int:
+    """Learn where the pen lifts — a training step, like the pen-down point: the number of
+    policy steps of the policy's own episode ``path (T+1, 2)`` from its learned pen-down point
+    after which it draws no more of the stroke (``config.stop``, see :class:`LineConfig`).
+    ``closed``: the knowledge's closure. An episode that never passes the line stops at 0."""
+    path = np.asarray(path, dtype=np.float64)
+    if len(path) < 2:
+        return 0
+    if config.stop == "reward":
+        return _reward_stop(task, path, closed, config.tolerance)
+    useful = _line_steps(task, path) & _new_ground(path, config.ground, task.config.max_step)
+    return int(np.flatnonzero(useful)[-1] + 1) if useful.any() else 0
+
+
+def _reward_stop(task, path: np.ndarray, closed: bool, tolerance: float) -> int:
+    """The rule before 'new_ground' (:attr:`LineConfig.stop` 'reward')."""
+    from kgrl.task.scoring import polyline_cells
+
+    seen = np.zeros(task.config.nx * task.config.ny, dtype=bool)
+    flat = task.reward_map.ravel()
+    earned = np.zeros(len(path) - 1)
+    line = np.zeros(len(earned), dtype=bool)
+    for k in range(1, len(path)):
+        cells = polyline_cells(task, path[k - 1 : k + 1])
+        new = cells[~seen[cells]]
+        seen[new] = True
+        earned[k - 1] = flat[new].sum()
+        line[k - 1] = (flat[new] >= task.config.r_line).any()
+    total = earned.sum()
+    if total <= 0:
+        return 0
+    if not closed:
+        return int(np.flatnonzero(line)[-1] + 1) if line.any() else 0
+    return int(np.argmax(np.cumsum(earned) >= (1.0 - tolerance) * total) + 1)
+
+
+def corners(path: np.ndarray, angle: float = 40.0, chord: float = 6.0) -> np.ndarray:
+    """Indices of ``path`` (resampled every unit) where it turns sharper than ``angle``
+    degrees between its chords ``chord`` units behind and ahead: the sharpest point of each
+    turn (one per ``chord`` units)."""
+    c = int(round(chord))
+    n = len(path)
+    if n < 2 * c + 1:
+        return np.zeros(0, dtype=np.int64)
+    i = np.arange(c, n - c)
+    back, ahead = path[i] - path[i - c], path[i + c] - path[i]
+    cos = (back * ahead).sum(1) / np.maximum(np.linalg.norm(back, axis=1) * np.linalg.norm(ahead, axis=1), 1e-12)
+    turn = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    sharp = turn > angle
+    out = []
+    for run in np.split(np.flatnonzero(sharp), np.flatnonzero(np.diff(np.flatnonzero(sharp)) > 1) + 1):
+        if len(run):
+            out.append(i[run[np.argmax(turn[run])]])
+    return np.asarray(out, dtype=np.int64)
+
+
+def smooth_line(path: np.ndarray, sigma: float = 2.5, angle: float = 40.0, chord: float = 6.0) -> np.ndarray:
+    """``path (n, 2)`` resampled every unit and smoothed between its corners: a Gaussian of
+    ``sigma`` units along arc length over each piece from corner to corner (:func:`corners`),
+    the corners and the ends held where they are — so a wobble is smoothed away and a
+    rectangle's corner, a star's tip or a cusp stays sharp. ``sigma`` 0: resampled only."""
+    from scipy.ndimage import gaussian_filter1d
+
+    p = resample(path, 1.0)
+    if sigma <= 0 or len(p) < 3:
+        return p
+    cuts = [0, *corners(p, angle, chord).tolist(), len(p) - 1]
+    out = p.copy()
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        piece = p[a : b + 1]
+        if len(piece) < 3:
+            continue
+        sm = gaussian_filter1d(piece, sigma, axis=0, mode="nearest")
+        w = np.clip(np.minimum(np.arange(len(piece)), np.arange(len(piece))[::-1]) / (2 * sigma), 0, 1)[:, None]
+        out[a : b + 1] = w * sm + (1 - w) * piece  # the piece's ends (corners) stay put
+    return out
+
+
+def drawn_path(task, policy, start: np.ndarray, stop: int | None, closed: bool, config: LineConfig) -> np.ndarray:
+    """The drawing of ``policy`` (see the module docstring): its episode from ``start`` (the
+    learned pen-down point; a memory policy from phase 0) for ``stop`` steps — plus
+    ``overlap`` for a ``closed`` stroke (the knowledge's closure) — or the task's whole budget
+    when ``stop`` is None (a run from before the stop was learned), then smoothed."""
+    from kgrl.task.core import rollout
+
+    budget = task.config.episode_steps
+    n = budget if stop is None else min(budget, int(stop) + (config.overlap if closed else 0))
+    path = rollout(task, np.asarray(start, dtype=np.float64).reshape(1, 2), policy, max(n, 1), phase0=0)["paths"][0]
+    return smooth_line(path, config.smooth, config.corner, config.chord)
+
+
+__all__ = [
+    "LineConfig",
+    "choose_stop",
+    "corners",
+    "drawn_path",
+    "length",
+    "line_metrics",
+    "resample",
+    "smooth_line",
+    "wobble",
+    "wobble_moving_average",
+]

@@ -1,0 +1,173 @@
+"""The line a policy draws: the learned stop, the corner-keeping smoothing, and the measures of
+what else the pen drew (kgrl.task.line)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from kgrl.errors import ConfigError
+from kgrl.task import StandardTrajectory, Task, TaskConfig
+from kgrl.task.line import (
+    LineConfig,
+    choose_stop,
+    corners,
+    drawn_path,
+    length,
+    line_metrics,
+    resample,
+    smooth_line,
+    wobble,
+)
+
+CFG = TaskConfig()
+
+
+def _line(a, b, step=4.0):
+    n = int(np.ceil(np.linalg.norm(np.subtract(b, a)) / step))
+    return np.linspace(a, b, n + 1)
+
+
+def _open_task():
+    pts = np.vstack([_line((100, 250), (300, 250), 1.0), _line((300, 250), (300, 400), 1.0)[1:]])
+    return Task(CFG, StandardTrajectory(pts, closed=False, name="ell"))
+
+
+def _circle(r=40.0, c=(300.0, 250.0), n=400, laps=1.0):
+    t = np.linspace(0, 2 * np.pi * laps, int(n * laps), endpoint=False)
+    return np.stack([c[0] + r * np.cos(t), c[1] + r * np.sin(t)], 1)
+
+
+class NoStandard:
+    """Stands in for a task's standard trajectory: any read of it fails."""
+
+    def __getattr__(self, name):
+        raise AssertionError(f"the standard was read ({name})")
+
+
+def _blind(task):
+    """``task`` with its reward map and config as they are and its standard unreadable."""
+    t = object.__new__(type(task))
+    t.__dict__.update(task.__dict__)
+    t.__dict__["standard"] = NoStandard()
+    return t
+
+
+def test_a_policy_that_wanders_after_the_end_is_cut_where_it_earned_its_last_line_reward():
+    """Red if the stop is later (the old rule read any new line cell: a second pass in the
+    band paid) or earlier (a step of the stroke is cut)."""
+    task = _open_task()
+    trace = np.vstack([_line((100, 250), (300, 250)), _line((300, 250), (300, 400))[1:]])
+    end = len(trace) - 1
+    away = trace[-1] + np.outer(np.arange(1, 25), [4.0, 0.0])  # off the line, to the right
+    # the first step away still crosses the line's cap round the stroke's end (3 units): paid
+    assert choose_stop(task, np.vstack([trace, away]), closed=False) == end + 1
+    back = trace[::-1][1:] + [2.5, 0.0]  # back down the band, 2.5 units beside its first pass
+    assert choose_stop(task, np.vstack([trace, back]), closed=False) == end
+    assert LineConfig(stop="reward").stop == "reward"  # the rule before: the band's second pass pays
+    assert choose_stop(task, np.vstack([trace, back]), False, LineConfig(stop="reward")) > end + 20
+    short = trace[: end - 5]  # a drawing that ends early stops where it ended
+    assert choose_stop(task, short, closed=False) == len(short) - 1
+
+
+def test_a_closed_stroke_is_not_drawn_twice_round():
+    """A circle's policy that goes on round: its drawing stops at the first lap plus the
+    overlap (length <= 1.15x), where the old rule drew 2.2 laps."""
+    circle = _circle()
+    task = Task(CFG, StandardTrajectory(circle, closed=True, name="circle"))
+    steps = resample(np.vstack([circle, circle[:1]]), 4.0)  # 4-unit steps, one lap
+    laps = np.vstack([steps, steps[1:] + [1.5, 0.0], steps[1:80] - [1.5, 0.0]])  # 2.2 laps in the band
+    stop = choose_stop(task, laps, closed=True)
+    lap = len(steps) - 1
+    assert lap - 4 <= stop <= lap
+    assert choose_stop(task, laps, True, LineConfig(stop="reward")) > 1.5 * lap
+
+    def replay(pos):  # the lapping drawing, one step at a time (a policy)
+        replay.k += 1
+        return (laps[min(replay.k, len(laps) - 1)] - laps[replay.k - 1])[None]
+
+    replay.k = 0
+    path = drawn_path(task, replay, laps[0], stop, True, LineConfig(smooth=0.0))
+    m = line_metrics(task.standard, path, CFG.line_halfwidth, CFG.near_halfwidth)
+    assert 1.0 < m["length_ratio"] <= 1.15 and m["precision"] == 1.0
+
+
+def test_a_corner_is_kept_by_the_smoothing_and_a_wobble_is_not():
+    """A square drawn with a 0.5-unit zigzag: smoothed, its corners stay within half a unit
+    of the square's and its wobble drops by more than half. Red if the smoothing ignores
+    corners (they round off by units) or does nothing."""
+    rng = np.random.default_rng(0)
+    sq = np.array([[200, 200], [300, 200], [300, 300], [200, 300], [200, 200]], dtype=float)
+    clean = resample(sq, 4.0)
+    noisy = clean + rng.normal(0, 0.5, clean.shape) * np.r_[0, np.ones(len(clean) - 2), 0][:, None]
+    sm = smooth_line(noisy, sigma=LineConfig().smooth)
+    for c in sq[1:4]:
+        assert np.linalg.norm(sm - c, axis=1).min() < 0.6, c
+    assert len(corners(resample(noisy, 1.0))) == 3  # the three inner corners, nothing else
+    # the corners themselves add the same to the measure before and after: the zigzag's part halves
+    assert wobble(sm) - wobble(clean) < 0.5 * (wobble(noisy) - wobble(clean))
+    assert wobble(smooth_line(noisy[1:24])) < 0.5 * wobble(noisy[1:24])  # one side: no corner
+    round_off = smooth_line(noisy, sigma=LineConfig().smooth, angle=179.0)  # corners not kept: they round off
+    assert min(np.linalg.norm(round_off - sq[2], axis=1).min() for _ in (0,)) > 1.0
+    cusp = np.vstack([_line((100, 100), (200, 100)), _line((200, 100), (100, 101))[1:]])  # out and back
+    kept = smooth_line(cusp, sigma=LineConfig().smooth)
+    assert kept[:, 0].max() > 199.5  # the cusp's tip stays
+
+
+def test_precision_stray_and_length_on_constructed_paths():
+    task = _open_task()
+    std = task.standard
+    on = std.resample(1.0)
+    m = line_metrics(std, on, 3.0, 10.0)
+    assert m["precision"] == 1.0 and m["stray_length"] == 0.0 and m["length_ratio"] == pytest.approx(1.0, abs=1e-6)
+    # a loop of known size 30 units above the stroke's middle: 2 x 30 up and down plus 20 across, stray past 10
+    mid = np.array([200.0, 250.0])
+    loop = np.array([mid, mid + [0, 30], mid + [20, 30], mid + [20, 0]])
+    i = int(np.argmin(np.linalg.norm(on - mid, axis=1)))
+    j = int(np.argmin(np.linalg.norm(on - (mid + [20, 0]), axis=1)))
+    path = np.vstack([on[: i + 1], loop[1:3], on[j:]])
+    m = line_metrics(std, path, 3.0, 10.0)
+    extra = 30 + 20 + 30 - 20  # the loop replaces 20 units of the stroke
+    assert m["drawn_length"] == pytest.approx(std.length() + extra, abs=1.0)
+    assert m["off_length"] == pytest.approx(27 + 20 + 27, abs=1.5)  # farther than 3 units
+    assert m["stray_length"] == pytest.approx(20 + 20 + 20, abs=1.5)  # farther than 10 units
+    assert m["precision"] == pytest.approx(1 - m["off_length"] / m["drawn_length"])
+    assert length(path) == pytest.approx(m["drawn_length"], abs=0.5)
+
+
+def test_wobble_measures_the_tremor_not_the_shape():
+    circle = _circle(r=60.0, n=2000)
+    assert wobble(circle) < 0.01  # a curve is not a wobble
+    rng = np.random.default_rng(1)
+    line = np.stack([np.arange(0, 300, 1.0), 250 + rng.normal(0, 0.5, 300)], 1)
+    assert 0.3 < wobble(line) < 0.5  # most of a 0.5-unit tremor
+    assert np.isnan(wobble(line[:10]))
+
+
+def test_nothing_that_draws_reads_the_standard():
+    """The learned stop and the drawing read the policy's own path and the rewards of its own
+    episode: with the standard unreadable they are the same. Red if either reads it."""
+    task = _open_task()
+    trace = np.vstack([_line((100, 250), (300, 250)), _line((300, 250), (300, 400))[1:]])
+    wander = np.vstack([trace, trace[-1] + np.outer(np.arange(1, 25), [4.0, 0.0])])
+    blind = _blind(task)
+    assert choose_stop(blind, wander, closed=False) == choose_stop(task, wander, closed=False)
+
+    def replay(pos):
+        replay.k += 1
+        return (wander[min(replay.k, len(wander) - 1)] - wander[replay.k - 1])[None]
+
+    replay.k = 0
+    a = drawn_path(task, replay, wander[0], len(trace) - 1, False, LineConfig())
+    replay.k = 0
+    b = drawn_path(blind, replay, wander[0], len(trace) - 1, False, LineConfig())
+    np.testing.assert_array_equal(a, b)
+
+
+def test_line_options_out_of_range_are_refused_by_name():
+    for field, value in (("stop", "never"), ("ground", 0.0), ("overlap", -1), ("smooth", -1.0), ("corner", 0.0)):
+        with pytest.raises(ConfigError, match=f"^{field} "):
+            LineConfig(**{field: value})
+    with pytest.raises(ConfigError, match="corner must be <= 180"):
+        LineConfig(corner=200.0)
+    assert replace(LineConfig(), smooth=0.0).smooth == 0.0
