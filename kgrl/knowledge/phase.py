@@ -66,6 +66,7 @@ smooth stroke about ``arc``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -75,6 +76,27 @@ from kgrl.errors import ConfigError
 PENALTY = 1e9
 """Added to the distance of an entry outside the tracker's window (a first-minimum search
 over ``d + PENALTY·outside`` is the two-pass rule of the module doc)."""
+
+
+class TrackerTables(NamedTuple):
+    """The tracker's tables as the compiled kernels read them, by name
+    (:func:`kgrl.learn.kernels._track`): :class:`PhaseMap`'s fields of the same names."""
+
+    res: float
+    lnx: int
+    lny: int
+    ent: np.ndarray
+    ent_stage: np.ndarray
+    ent_dist: np.ndarray
+    far_stage: np.ndarray
+    n_stages: int
+    cyclic: bool
+    ahead: int
+    back: int
+    ent_dir: np.ndarray
+    heading: float
+    stage_len: np.ndarray
+    travel: float
 
 
 @dataclass(frozen=True)
@@ -251,21 +273,24 @@ class PhaseMap:
         eb = e[np.arange(len(c)), np.argmin(cost, axis=1)]
         return np.where(valid.any(axis=1), self.ent_stage[np.maximum(eb, 0)], self.far_stage[c]).astype(np.int64)
 
-    def arrays(self) -> tuple:
-        """The tables for the compiled kernels, in their argument order."""
-        return (
-            self.ent,
-            self.ent_stage,
-            self.ent_dist,
-            self.far_stage,
-            self.n_stages,
-            self.cyclic,
-            self.ahead,
-            self.back,
-            self.ent_dir,
-            self.heading,
-            self.stage_len,
-            self.travel,
+    def tables(self) -> TrackerTables:
+        """The tables for the compiled kernels (:class:`TrackerTables`)."""
+        return TrackerTables(
+            res=float(self.res),
+            lnx=int(self.nx),
+            lny=int(self.ny),
+            ent=self.ent,
+            ent_stage=self.ent_stage,
+            ent_dist=self.ent_dist,
+            far_stage=self.far_stage,
+            n_stages=int(self.n_stages),
+            cyclic=bool(self.cyclic),
+            ahead=int(self.ahead),
+            back=int(self.back),
+            ent_dir=self.ent_dir,
+            heading=float(self.heading),
+            stage_len=self.stage_len,
+            travel=float(self.travel),
         )
 
 
@@ -422,4 +447,13 @@ def closest_return(mean_traj: np.ndarray, cyclic: bool, arc: float = 30.0) -> fl
     return float(d.min()) if len(d) else float("inf")
 
 
-__all__ = ["PhaseMap", "build_phase_map", "closest_return", "phase_states", "dense_mean", "phase_feature", "PENALTY"]
+__all__ = [
+    "PhaseMap",
+    "TrackerTables",
+    "build_phase_map",
+    "closest_return",
+    "phase_states",
+    "dense_mean",
+    "phase_feature",
+    "PENALTY",
+]

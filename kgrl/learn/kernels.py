@@ -11,6 +11,7 @@ loop it replaces (kept as the reference, ``backend="numpy"``; tested bit-identic
 from __future__ import annotations
 
 import threading
+from typing import NamedTuple
 
 import numpy as np
 
@@ -20,70 +21,63 @@ from kgrl.task import kernels as core_kernels
 numba = core_kernels.numba
 
 
-def _explore(
-    start,
-    stride,
-    q,
-    first,
-    field,
-    nearest,
-    res,
-    lnx,
-    lny,
-    stage,
-    s0,
-    terminal,
-    gpow,
-    window,
-    n_stages,
-    cyclic,
-    guided,
-    max_steps,
-    bound,
-    hx,
-    hy,
-    cell,
-    nx,
-    ny,
-    k,
-    ids,
-    rewards,
-    visited,
-    G,
-    tau,
-    hit,
-):
-    r"""Run the rollouts ``start, start + stride, …``; fills ``G`` (discounted rewards, eq.
-    10's sum), ``tau``, ``hit`` (guided: the sample point of the later stage reached) and
-    returns the pen-steps taken. Rollouts share nothing (each pen has its own row of the
-    one-time memory), so threads may run interleaved ones at once (:func:`run_split`).
+class Lookup(NamedTuple):
+    """The policy read from its lookup field: ``field[c]`` the action of lookup cell ``c``
+    (side ``res``, ``lnx`` × ``lny`` cells; with the phase state a tracker row), ``nearest[c]``
+    the sample point it reads nearest."""
+
+    field: np.ndarray  # (cells, 2) float64
+    nearest: np.ndarray  # (cells,) int
+    res: float
+    lnx: int
+    lny: int
+
+
+class Rollouts(NamedTuple):
+    """An iteration's exploration rollouts, one entry each: their first actions and start
+    states, and what the kernels write (discounted return, steps, state reached)."""
+
+    first: np.ndarray  # (M, 2) first actions
+    s0: np.ndarray  # (M,) start states' stages
+    terminal: np.ndarray  # (M,) bool: the start is in the last stage of an open stroke
+    G: np.ndarray  # (M,) float64, eq. 10's discounted rewards (written)
+    tau: np.ndarray  # (M,) int64, steps to the later stage (written)
+    hit: np.ndarray  # (M,) int, the sample point of the later stage reached, -1 none (written)
+
+
+def _explore(start, stride, q, lk, ro, stage, gpow, window, n_stages, cyclic, guided, max_steps, g):
+    r"""Run the rollouts ``start, start + stride, …`` of ``ro`` (:class:`Rollouts`): the first
+    action, then the policy of :class:`Lookup` ``lk``, with the batch core's per-pen step on
+    ``g`` (:class:`kgrl.task.kernels.PenGrid`); fills ``ro.G`` (eq. 10's sum), ``ro.tau``,
+    ``ro.hit`` (guided: the sample point of the later stage reached) and returns the
+    pen-steps taken. Rollouts share nothing (each pen has its own row of the one-time
+    memory), so threads may run interleaved ones at once (:func:`run_split`).
 
     Args:
         q: ``(2, M)`` start positions (updated to the end positions).
-        first: ``(M, 2)`` first actions; ``field``: ``(cells, 2)`` the policy per lookup cell.
-        nearest: ``(cells,)`` nearest sample point of each lookup cell (grid ``res``,
-            ``lnx`` × ``lny``); ``stage``: ``(n_samples,)``; ``s0``, ``terminal``: ``(M,)``.
+        stage: ``(n_samples,)`` each sample point's stage.
         gpow: ``(max_steps,)`` :math:`\gamma_1^t`.
     """
     tx, ty, bx, by = core_kernels._scratch()
+    field, nearest, res, lnx, lny = lk.field, lk.nearest, lk.res, lk.lnx, lk.lny
     steps = 0
     for p in range(start, q.shape[1], stride):
         for t in range(max_steps):
             if t == 0:
-                ax, ay = first[p, 0], first[p, 1]
+                ax, ay = ro.first[p, 0], ro.first[p, 1]
             else:  # PolicyReader.cell_of, then the field's action
                 c = min(np.int64(q[1, p] / res), lny - 1) * lnx + min(np.int64(q[0, p] / res), lnx - 1)
                 ax, ay = field[c, 0], field[c, 1]
-            r = core_kernels._pen(q, p, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by)
-            G[p] += gpow[t] * r
+            r = core_kernels._pen(q, p, ax, ay, g, tx, ty, bx, by)
+            ro.G[p] += gpow[t] * r
             steps += 1
             if guided:
                 c = min(np.int64(q[1, p] / res), lny - 1) * lnx + min(np.int64(q[0, p] / res), lnx - 1)
                 j = nearest[c]
-                d = stage[j] - s0[p]
+                d = stage[j] - ro.s0[p]
                 ahead = d % n_stages if cyclic else d
-                if ahead >= 1 and ahead <= window and not terminal[p]:
-                    tau[p], hit[p] = t + 1, j
+                if ahead >= 1 and ahead <= window and not ro.terminal[p]:
+                    ro.tau[p], ro.hit[p] = t + 1, j
                     break
     return steps
 
@@ -116,38 +110,18 @@ combine = numba.njit(cache=core_kernels.CACHE, error_model="numpy", nogil=True)(
 """Compiled :func:`_combine` (None without numba)."""
 
 
-def _track(
-    phase,
-    walked,
-    x,
-    y,
-    px,
-    py,
-    res,
-    lnx,
-    lny,
-    ent,
-    ent_stage,
-    ent_dist,
-    far_stage,
-    n_stages,
-    cyclic,
-    ahead,
-    back,
-    ent_dir,
-    heading,
-    stage_len,
-    travel,
-):
+def _track(phase, walked, x, y, px, py, tb):
     """:meth:`kgrl.knowledge.phase.PhaseMap.track` for one pen at ``(x, y)`` that was at
-    ``(px, py)`` and had drawn ``walked`` units in its phase: ``(phase', row, walked')`` — the
-    same comparisons in the same order (first minimum of ``d + heading·against +
+    ``(px, py)`` and had drawn ``walked`` units in its phase, on the tracker's tables ``tb``
+    (:class:`kgrl.knowledge.phase.TrackerTables`): ``(phase', row, walked')`` — the same
+    comparisons in the same order (first minimum of ``d + heading·against +
     PENALTY·outside``)."""
+    res, lnx, lny, ent, n_stages = tb.res, tb.lnx, tb.lny, tb.ent, tb.n_stages
     c = min(np.int64(y / res), lny - 1) * lnx + min(np.int64(x / res), lnx - 1)
     best, best_cost = -1, np.inf
     mx, my = x - px, y - py
     mn = np.sqrt(mx * mx + my * my)
-    moved = heading > 0 and mn > 1e-9
+    moved = tb.heading > 0 and mn > 1e-9
     if moved:
         mx, my = mx / mn, my / mn
     half = n_stages // 2
@@ -155,162 +129,66 @@ def _track(
         e = ent[c, m]
         if e < 0:
             break
-        d = ent_stage[e] - phase
-        if cyclic:
+        d = tb.ent_stage[e] - phase
+        if tb.cyclic:
             d = (d + half) % n_stages - half
-        cost = ent_dist[e]
+        cost = tb.ent_dist[e]
         # in the window, and never a step back from the first stage round to the last
-        outside = d < -back or d > ahead or (d < 0 and ent_stage[e] > phase)
-        if not outside and travel > 0 and d > 0:  # the stages it would move past
+        outside = d < -tb.back or d > tb.ahead or (d < 0 and tb.ent_stage[e] > phase)
+        if not outside and tb.travel > 0 and d > 0:  # the stages it would move past
             span = 0.0
             for i in range(d):
-                span += stage_len[(phase + i) % n_stages]
-            outside = walked < travel * span
+                span += tb.stage_len[(phase + i) % n_stages]
+            outside = walked < tb.travel * span
         if outside:
             cost = cost + PENALTY
         if moved:
-            cost = cost + heading * (0.5 * (1.0 - (mx * ent_dir[e, 0] + my * ent_dir[e, 1])))
+            cost = cost + tb.heading * (0.5 * (1.0 - (mx * tb.ent_dir[e, 0] + my * tb.ent_dir[e, 1])))
         if cost < best_cost:
             best, best_cost = e, cost
-    new, row = far_stage[c], c
+    new, row = tb.far_stage[c], c
     if best >= 0:
-        new, row = ent_stage[best], lnx * lny + best
+        new, row = tb.ent_stage[best], lnx * lny + best
     return new, row, (walked + mn if new == phase else 0.0)
 
 
-def _explore_phase(
-    start,
-    stride,
-    q,
-    first,
-    field,
-    nearest,
-    res,
-    lnx,
-    lny,
-    ent,
-    ent_stage,
-    ent_dist,
-    far_stage,
-    n_stages,
-    cyclic,
-    ahead,
-    back,
-    ent_dir,
-    heading,
-    stage_len,
-    travel,
-    s0,
-    w0,
-    terminal,
-    gpow,
-    window,
-    max_steps,
-    bound,
-    hx,
-    hy,
-    cell,
-    nx,
-    ny,
-    k,
-    ids,
-    rewards,
-    visited,
-    G,
-    tau,
-    hit,
-):
-    r""":func:`_explore` over the memory state: each rollout starts with its state's phase
-    ``s0`` (and ``w0`` units of it drawn); after every move the tracker (:func:`_track`) gives
-    the pen its phase and the row it reads next; the rollout succeeds when the phase is
-    1..``window`` stages ahead of ``s0`` (``hit``: the row's nearest state). Returns the
-    pen-steps taken (of the rollouts ``start, start + stride, …``, as :func:`_explore`)."""
+def _explore_phase(start, stride, q, field, nearest, tb, ro, w0, gpow, window, max_steps, g):
+    r""":func:`_explore` over the memory state: each rollout of ``ro`` starts with its state's
+    phase ``ro.s0`` (and ``w0`` units of it drawn); after every move the tracker
+    (:func:`_track`, tables ``tb``) gives the pen its phase and the row of ``field`` it reads
+    next; the rollout succeeds when the phase is 1..``window`` stages ahead of ``s0``
+    (``hit``: the row's ``nearest`` state). Returns the pen-steps taken (of the rollouts
+    ``start, start + stride, …``, as :func:`_explore`)."""
     tx, ty, bx, by = core_kernels._scratch()
+    n_stages, cyclic = tb.n_stages, tb.cyclic
     steps = 0
     for p in range(start, q.shape[1], stride):
-        ph = s0[p]
+        ph = ro.s0[p]
         w = w0[p]
         row = 0
         for t in range(max_steps):
             if t == 0:
-                ax, ay = first[p, 0], first[p, 1]
+                ax, ay = ro.first[p, 0], ro.first[p, 1]
             else:
                 ax, ay = field[row, 0], field[row, 1]
             px, py = q[0, p], q[1, p]
-            r = core_kernels._pen(q, p, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by)
-            G[p] += gpow[t] * r
+            r = core_kernels._pen(q, p, ax, ay, g, tx, ty, bx, by)
+            ro.G[p] += gpow[t] * r
             steps += 1
-            ph, row, w = track(
-                ph,
-                w,
-                q[0, p],
-                q[1, p],
-                px,
-                py,
-                res,
-                lnx,
-                lny,
-                ent,
-                ent_stage,
-                ent_dist,
-                far_stage,
-                n_stages,
-                cyclic,
-                ahead,
-                back,
-                ent_dir,
-                heading,
-                stage_len,
-                travel,
-            )
-            d = ph - s0[p]
+            ph, row, w = track(ph, w, q[0, p], q[1, p], px, py, tb)
+            d = ph - ro.s0[p]
             ahead_s = d % n_stages if cyclic else d
-            if ahead_s >= 1 and ahead_s <= window and not terminal[p]:
-                tau[p], hit[p] = t + 1, nearest[row]
+            if ahead_s >= 1 and ahead_s <= window and not ro.terminal[p]:
+                ro.tau[p], ro.hit[p] = t + 1, nearest[row]
                 break
     return steps
 
 
-def _rollout_phase(
-    q,
-    field,
-    res,
-    lnx,
-    lny,
-    ent,
-    ent_stage,
-    ent_dist,
-    far_stage,
-    n_stages,
-    cyclic,
-    ahead,
-    back,
-    ent_dir,
-    heading,
-    stage_len,
-    travel,
-    phase0,
-    walked0,
-    steps,
-    bound,
-    hx,
-    hy,
-    cell,
-    nx,
-    ny,
-    k,
-    ids,
-    rewards,
-    visited,
-    rew,
-    paths,
-    phases,
-    walked,
-    record,
-):
-    """Whole drawings of a phase policy: at each step the tracker updates the pen's phase at
-    its position (and its last move) and the pen takes its row's action
-    (:class:`kgrl.learn.reader.Tracked`); ``walked`` gets each pen's travel at the end."""
+def _rollout_phase(q, field, tb, phase0, walked0, steps, g, rew, paths, phases, walked, record):
+    """Whole drawings of a phase policy: at each step the tracker (tables ``tb``) updates the
+    pen's phase at its position (and its last move) and the pen takes its row's action of
+    ``field`` (:class:`kgrl.learn.reader.Tracked`); ``walked`` gets each pen's travel at the
+    end."""
     tx, ty, bx, by = core_kernels._scratch()
     for p in range(q.shape[1]):
         ph = phase0[p]
@@ -319,51 +197,10 @@ def _rollout_phase(
         if record:
             paths[p, 0, 0], paths[p, 0, 1] = q[0, p], q[1, p]
         for t in range(steps):
-            ph, row, w = track(
-                ph,
-                w,
-                q[0, p],
-                q[1, p],
-                px,
-                py,
-                res,
-                lnx,
-                lny,
-                ent,
-                ent_stage,
-                ent_dist,
-                far_stage,
-                n_stages,
-                cyclic,
-                ahead,
-                back,
-                ent_dir,
-                heading,
-                stage_len,
-                travel,
-            )
+            ph, row, w = track(ph, w, q[0, p], q[1, p], px, py, tb)
             px, py = q[0, p], q[1, p]
             phases[p, t] = ph
-            rew[p, t] = core_kernels._pen(
-                q,
-                p,
-                field[row, 0],
-                field[row, 1],
-                bound,
-                hx,
-                hy,
-                cell,
-                nx,
-                ny,
-                k,
-                ids,
-                rewards,
-                visited,
-                tx,
-                ty,
-                bx,
-                by,
-            )
+            rew[p, t] = core_kernels._pen(q, p, field[row, 0], field[row, 1], g, tx, ty, bx, by)
             if record:
                 paths[p, t + 1, 0], paths[p, t + 1, 1] = q[0, p], q[1, p]
         walked[p] = w
@@ -407,4 +244,4 @@ def run_split(kernel, *args) -> int:
     return int(sum(steps))
 
 
-__all__ = ["explore", "combine", "track", "explore_phase", "rollout_phase", "run_split"]
+__all__ = ["Lookup", "Rollouts", "explore", "combine", "track", "explore_phase", "rollout_phase", "run_split"]

@@ -274,23 +274,7 @@ class Tracked:
         walked = walked0.copy()
         q, grid = core.kernel_state()
         pm = self.pmap
-        rollout_phase(
-            q,
-            field,
-            pm.res,
-            pm.nx,
-            pm.ny,
-            *pm.arrays(),
-            phase0,
-            walked0,
-            int(steps),
-            *grid,
-            rew,
-            paths,
-            phases,
-            walked,
-            record,
-        )
+        rollout_phase(q, field, pm.tables(), phase0, walked0, int(steps), grid, rew, paths, phases, walked, record)
         self.phase = phases[:, -1].copy() if steps else phase0
         self.walked = walked
         if steps:

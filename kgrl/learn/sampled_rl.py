@@ -60,7 +60,7 @@ from kgrl.errors import ConfigError
 from kgrl.knowledge.cones import ConeConfig, cone_actions, rotate, unit
 from kgrl.knowledge.extract import Knowledge
 from kgrl.learn.history import painted_before
-from kgrl.learn.kernels import explore, explore_phase, run_split
+from kgrl.learn.kernels import Lookup, Rollouts, explore, explore_phase, run_split
 from kgrl.learn.reader import FieldPolicy, PhaseFieldPolicy, PolicyReader
 from kgrl.learn.rl_config import STATES, RLConfig, StateChoice, choose_state
 from kgrl.learn.states import make_reader, off_the_phase_states, off_the_states, phase_map, sample_states
@@ -200,28 +200,21 @@ class SampledRL:
             rd = self.reader
             gpow = np.array([self.gamma1**t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
+            lookup = Lookup(self.policy.field, rd.nearest, float(rd.res), int(rd.nx), int(rd.ny))
+            ro = Rollouts(np.ascontiguousarray(acts, dtype=np.float64), s0, terminal, G, tau, hit)
             steps = run_split(
                 explore,
                 q,
-                np.ascontiguousarray(acts, dtype=np.float64),
-                self.policy.field,
-                rd.nearest,
-                rd.res,
-                rd.nx,
-                rd.ny,
+                lookup,
+                ro,
                 self.stage,
-                s0,
-                terminal,
                 gpow,
                 cfg.stage_window,
                 know.stages.n,
                 know.stages.cyclic,
                 cfg.guided,
                 cfg.max_steps,
-                *grid,
-                G,
-                tau,
-                hit,
+                grid,
             )
         for t in range(cfg.max_steps if core.backend == "numpy" and self.pmap is None else 0):
             pos = core.pos[alive]
@@ -287,26 +280,9 @@ class SampledRL:
         if core.backend == "numba":
             gpow = np.array([self.gamma1**t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
+            ro = Rollouts(np.ascontiguousarray(acts, dtype=np.float64), s0, terminal, G, tau, hit)
             return run_split(
-                explore_phase,
-                q,
-                np.ascontiguousarray(acts, dtype=np.float64),
-                field,
-                rd.nearest,
-                pm.res,
-                pm.nx,
-                pm.ny,
-                *pm.arrays(),
-                s0,
-                w0,
-                terminal,
-                gpow,
-                cfg.stage_window,
-                cfg.max_steps,
-                *grid,
-                G,
-                tau,
-                hit,
+                explore_phase, q, field, rd.nearest, pm.tables(), ro, w0, gpow, cfg.stage_window, cfg.max_steps, grid
             )
         alive = np.arange(core.n)
         phase = s0.copy()

@@ -159,7 +159,7 @@ class BatchCore:
             if idx is None and a.shape[1] != self.n:
                 raise ValueError(f"actions must have shape ({self.n}, 2), got {actions.shape}")
             q, grid = self.kernel_state()
-            kernels.step(q, a, sel, idx is not None, *grid, out)
+            kernels.step(q, a, sel, idx is not None, grid, out)
             return out
         q0 = self._q if idx is None else self._q[:, idx]
         norm = np.sqrt(a[0] * a[0] + a[1] * a[1])
@@ -195,7 +195,7 @@ class BatchCore:
         if self.backend == "numba":
             total = np.empty(self.n)
             q, grid = self.kernel_state()
-            kernels.follow(q, np.ascontiguousarray(paths), *grid, total)
+            kernels.follow(q, np.ascontiguousarray(paths), grid, total)
             return total
         total = np.zeros(self.n)
         for t in range(paths.shape[1]):
@@ -204,22 +204,21 @@ class BatchCore:
 
     def kernel_state(self) -> tuple:
         """``(q, grid)`` for a compiled kernel (numba backend): the ``(2, n)`` positions it
-        moves in place, and ``(bound, width, height, cell, nx, ny, k, ids, rewards, memory)``,
-        the arguments every kernel of :mod:`kgrl.task.kernels` takes after its own. The
-        one-time memory counts as touched from here on."""
+        moves in place, and the :class:`kgrl.task.kernels.PenGrid` every kernel of
+        :mod:`kgrl.task.kernels` reads. The one-time memory counts as touched from here on."""
         self._dirty = True
         cfg = self.task.config
-        return self._q, (
-            self._bound,
-            cfg.width,
-            cfg.height,
-            cfg.cell,
-            cfg.nx,
-            cfg.ny,
-            self._k,
-            self._ids,
-            self.task.rewards,
-            self._memory,
+        return self._q, kernels.PenGrid(
+            bound=float(self._bound),
+            hx=float(cfg.width),
+            hy=float(cfg.height),
+            cell=float(cfg.cell),
+            nx=int(cfg.nx),
+            ny=int(cfg.ny),
+            k=int(self._k),
+            ids=self._ids,
+            rewards=self.task.rewards,
+            visited=self._memory,
         )
 
     def run_field(
@@ -243,7 +242,7 @@ class BatchCore:
             int(nx),
             int(ny),
             int(steps),
-            *grid,
+            grid,
             rew,
             paths,
             record,

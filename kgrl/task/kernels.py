@@ -23,6 +23,7 @@ Speeds: ``scripts/bench_core.py``. Actions must be finite (the env and learners 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -91,14 +92,32 @@ MAX_K = 16
 """Most grid-line crossings per axis the general kernel holds (``max_step / cell`` ≤ 16)."""
 
 
+class PenGrid(NamedTuple):
+    """The canvas, its rewards and the pens' one-time memory, as every kernel here reads them
+    (by name: :meth:`kgrl.task.core.BatchCore.kernel_state` builds it)."""
+
+    bound: float  # longest move, units (the action bound)
+    hx: float  # canvas width, units
+    hy: float  # canvas height, units
+    cell: float  # reward cell side, units
+    nx: int  # cells along x
+    ny: int  # cells along y
+    k: int  # most grid-line crossings of a move per axis (max_step / cell)
+    ids: np.ndarray  # (2·nx·ny,) int32 reward id of each cell (-1: none; the upper half all -1)
+    rewards: np.ndarray  # (n_rewarded,) float64 reward of each rewarded cell
+    visited: np.ndarray  # (pens, ceil(n_rewarded / 8)) uint8 one-time memory, one bit a cell
+
+
 def _jit(**kw):
     return (lambda f: numba.njit(error_model="numpy", nogil=True, **kw)(f)) if numba else (lambda f: f)
 
 
 @_jit(inline="always")
-def _pen_k2(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, ids, rewards, visited):
-    """One pen's step on a grid where a move crosses at most 2 lines per axis (unrolled);
-    returns its reward."""
+def _pen_k2(q, pen, ax, ay, g):
+    """One pen's step on a grid ``g`` (:class:`PenGrid`) where a move crosses at most 2 lines
+    per axis (unrolled); returns its reward."""
+    bound, hx, hy, cell, nx, ny = g.bound, g.hx, g.hy, g.cell, g.nx, g.ny
+    ids, rewards, visited = g.ids, g.rewards, g.visited
     ncell = nx * ny
     x0, y0 = q[0, pen], q[1, pen]
     # 1. clip the action's length (a zero action: bound / 0 = inf -> 1), move, clip
@@ -146,9 +165,11 @@ def _pen_k2(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, ids, rewards, visited):
 
 
 @_jit(inline="always")
-def _pen_any(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by):
-    """One pen's step for any ``k`` <= :data:`MAX_K` crossings per axis (the same lines as
+def _pen_any(q, pen, ax, ay, g, tx, ty, bx, by):
+    """One pen's step for any ``g.k`` <= :data:`MAX_K` crossings per axis (the same lines as
     :func:`_pen_k2`, in loops; ``tx, ty, bx, by`` are scratch buffers)."""
+    bound, hx, hy, cell, nx, ny, k = g.bound, g.hx, g.hy, g.cell, g.nx, g.ny, g.k
+    ids, rewards, visited = g.ids, g.rewards, g.visited
     ncell = nx * ny
     x0, y0 = q[0, pen], q[1, pen]
     scale = min(bound / math.sqrt(ax * ax + ay * ay), 1.0)
@@ -199,11 +220,11 @@ def _pen_any(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visit
 
 
 @_jit(inline="always")
-def _pen(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by):
-    """One pen's step: :func:`_pen_k2` on the common grid (``k`` = 2), else :func:`_pen_any`."""
-    if k == 2:
-        return _pen_k2(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, ids, rewards, visited)
-    return _pen_any(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by)
+def _pen(q, pen, ax, ay, g, tx, ty, bx, by):
+    """One pen's step: :func:`_pen_k2` on the common grid (``g.k`` = 2), else :func:`_pen_any`."""
+    if g.k == 2:
+        return _pen_k2(q, pen, ax, ay, g)
+    return _pen_any(q, pen, ax, ay, g, tx, ty, bx, by)
 
 
 @_jit(inline="always")
@@ -211,21 +232,14 @@ def _scratch():
     return (np.empty(MAX_K), np.empty(MAX_K), np.empty(MAX_K, dtype=np.int64), np.empty(MAX_K, dtype=np.int64))
 
 
-def _step(q, a, idx, use_idx, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, out):
+def _step(q, a, idx, use_idx, g, out):
     tx, ty, bx, by = _scratch()
     for p in range(a.shape[1]):
         pen = idx[p] if use_idx else p
-        if k == 2:
-            out[p] = _pen_k2(q, pen, a[0, p], a[1, p], bound, hx, hy, cell, nx, ny, ids, rewards, visited)
-        else:
-            out[p] = _pen_any(
-                q, pen, a[0, p], a[1, p], bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by
-            )
+        out[p] = _pen(q, pen, a[0, p], a[1, p], g, tx, ty, bx, by)
 
 
-def _rollout_field(
-    q, field, res, lnx, lny, steps, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, rew, paths, record
-):
+def _rollout_field(q, field, res, lnx, lny, steps, g, rew, paths, record):
     """Whole episodes of a lookup-table policy: at each step a pen takes the action of the
     lookup cell it stands in (``field[iy·lnx + ix]``, cells of side ``res``)."""
     tx, ty, bx, by = _scratch()
@@ -236,35 +250,12 @@ def _rollout_field(
             ixl = min(np.int64(q[0, pen] / res), lnx - 1)  # PolicyReader.cell_of
             iyl = min(np.int64(q[1, pen] / res), lny - 1)
             c = iyl * lnx + ixl
-            if k == 2:
-                r = _pen_k2(q, pen, field[c, 0], field[c, 1], bound, hx, hy, cell, nx, ny, ids, rewards, visited)
-            else:
-                r = _pen_any(
-                    q,
-                    pen,
-                    field[c, 0],
-                    field[c, 1],
-                    bound,
-                    hx,
-                    hy,
-                    cell,
-                    nx,
-                    ny,
-                    k,
-                    ids,
-                    rewards,
-                    visited,
-                    tx,
-                    ty,
-                    bx,
-                    by,
-                )
-            rew[pen, t] = r
+            rew[pen, t] = _pen(q, pen, field[c, 0], field[c, 1], g, tx, ty, bx, by)
             if record:
                 paths[pen, t + 1, 0], paths[pen, t + 1, 1] = q[0, pen], q[1, pen]
 
 
-def _follow(q, paths, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, total):
+def _follow(q, paths, g, total):
     """Episodes along given polylines: at step ``t`` pen ``p`` is sent to ``paths[p, t]``
     (the action ``paths[p, t] - position``, clipped like any other) and ``total[p]`` sums its
     rewards in step order from 0.0 — :meth:`kgrl.task.core.BatchCore.step` called once per
@@ -275,11 +266,7 @@ def _follow(q, paths, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tot
         for t in range(paths.shape[1]):
             ax = paths[pen, t, 0] - q[0, pen]
             ay = paths[pen, t, 1] - q[1, pen]
-            if k == 2:
-                r = _pen_k2(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, ids, rewards, visited)
-            else:
-                r = _pen_any(q, pen, ax, ay, bound, hx, hy, cell, nx, ny, k, ids, rewards, visited, tx, ty, bx, by)
-            acc += r
+            acc += _pen(q, pen, ax, ay, g, tx, ty, bx, by)
         total[pen] = acc
 
 
@@ -288,9 +275,8 @@ step = _jit(cache=CACHE)(_step)
 
 Args:
     q: ``(2, n)`` float64 pen positions, updated in place.
-    ids: ``(2·nx·ny,)`` int32 reward id of each cell (-1: none; the upper half is all -1).
-    visited: ``(n, ceil(n_rewarded / 8))`` uint8 one-time memory, one bit per rewarded cell
-        (little-endian bit order, as ``np.packbits(..., bitorder="little")``), updated.
+    g: the :class:`PenGrid`; its ``visited`` one-time memory (one bit per rewarded cell,
+        little-endian bit order, as ``np.packbits(..., bitorder="little")``) is updated.
     out: ``(m,)`` float64, this step's rewards.
 """
 rollout_field = _jit(cache=CACHE)(_rollout_field)

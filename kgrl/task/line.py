@@ -39,8 +39,8 @@ class LineConfig:
 
     stop: str = "new_ground"
     """Where the pen lifts (:func:`choose_stop`): 'new_ground' (default) — after the last step
-    that passes a cell of the line (``r_line``) farther than ``ground`` from every earlier
-    point of its own path; 'reward' — the rule before it: an open stroke's last step that
+    paid for a cell of the line (``r_line``) that ends farther than ``ground`` from every
+    earlier point of its own path; 'reward' — the rule before it: an open stroke's last step that
     drew a line cell not drawn before, a closed stroke's first step by which its episode
     earned ``tolerance`` short of all its return. Why: a pen that has finished keeps moving
     (its actions have a fixed length), and in the 6-unit-wide line band a second pass beside
@@ -68,6 +68,12 @@ class LineConfig:
     units)."""
     chord: float = 6.0
     """Units: the chord length of the corner test."""
+    trim: bool = True
+    """Ink from where the episode first reaches the line (a cell worth ``r_line``), not from
+    the learned pen-down point itself: the pen-down point is the best-earning start within
+    the start radius, often a few units beside the stroke, and the steps from it to the line
+    drew a hook (the window's and the smoke's off-line ink in the house). Read from the
+    rewards of the policy's own episode, like the stop."""
 
     def __post_init__(self) -> None:
         choice(self, "stop", ("new_ground", "reward"))
@@ -124,30 +130,57 @@ def wobble_moving_average(path: np.ndarray, window: float = 15.0) -> float:
     return float(np.sqrt((np.sum((mid - avg) ** 2, axis=1)).mean()))
 
 
-def line_metrics(standard, path: np.ndarray, line_halfwidth: float, near_halfwidth: float) -> dict:
-    """Precision, off and stray length, length ratio and wobble of the drawn ``path`` against
-    the ``standard`` trajectory (see the module docstring), every length in units."""
-    p = resample(path, 1.0)
-    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+def line_metrics(standard, path, line_halfwidth: float, near_halfwidth: float) -> dict:
+    """Precision, off and stray length, length ratio and wobble of the drawn ``path (n, 2)``
+    — or of a list of them, pieces of ink with the pen lifted between — against the
+    ``standard`` trajectory (see the module docstring), every length in units; a drawing's
+    wobble is the length-weighted RMS of its pieces'."""
+    pieces = [resample(p, 1.0) for p in (path if isinstance(path, (list, tuple)) else [path]) if len(p)]
+    seg = [np.linalg.norm(np.diff(p, axis=0), axis=1) for p in pieces]
+    mids = [(p[:-1] + p[1:]) / 2 for p in pieces]
+    seg = np.concatenate(seg) if seg else np.zeros(0)
+    d = standard.distance(np.concatenate(mids)) if len(seg) else np.zeros(0)
     total = float(seg.sum())
-    mids = (p[:-1] + p[1:]) / 2 if len(p) > 1 else p
-    d = standard.distance(mids) if len(mids) else np.zeros(0)
-    off = float(seg[d > line_halfwidth].sum()) if total > 0 else 0.0
-    stray = float(seg[d > near_halfwidth].sum()) if total > 0 else 0.0
+    off = float(seg[d > line_halfwidth].sum())
     return {
         "precision": 1.0 - off / total if total > 0 else 0.0,
         "off_length": off,
-        "stray_length": stray,
+        "stray_length": float(seg[d > near_halfwidth].sum()),
         "drawn_length": total,
         "length_ratio": total / standard.length(),
-        "wobble": wobble(path),
-        "wobble_moving_average": wobble_moving_average(path),
+        "wobble": _pooled(wobble, pieces),
+        "wobble_moving_average": _pooled(wobble_moving_average, pieces),
     }
 
 
+class Strokes:
+    """Several standard trajectories as one for :func:`line_metrics` (a drawing's): the
+    distance to the nearest of them, the length of all."""
+
+    def __init__(self, standards: list):
+        self.standards = list(standards)
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        return np.min([s.distance(points) for s in self.standards], axis=0)
+
+    def length(self) -> float:
+        return float(sum(s.length() for s in self.standards))
+
+
+def _pooled(measure, pieces: list[np.ndarray]) -> float:
+    """A per-piece RMS measure pooled over pieces, weighted by length (nan if none measures)."""
+    vals = [(measure(p), length(p)) for p in pieces]
+    vals = [(v, w) for v, w in vals if np.isfinite(v)]
+    if not vals:
+        return float("nan")
+    v, w = np.array(vals).T
+    return float(np.sqrt((v**2 * w).sum() / w.sum()))
+
+
 def _line_steps(task, path: np.ndarray) -> np.ndarray:
-    """``(T,)`` whether step k (``path[k-1] → path[k]``) passes a cell of the line (a cell
-    worth ``r_line``: the value the pen is paid, or was paid, there), sampled every half unit."""
+    """``(T,)`` whether step k (``path[k-1] → path[k]``) is paid for a cell of the line (a
+    cell worth ``r_line`` that no earlier step passed: the one-time reward of its own
+    episode), the steps sampled every half unit."""
     cfg = task.config
     a, b = path[:-1], path[1:]
     n = int(np.ceil(np.linalg.norm(b - a, axis=1).max(initial=0.0) / 0.5)) + 1
@@ -155,21 +188,32 @@ def _line_steps(task, path: np.ndarray) -> np.ndarray:
     pts = a[:, None] + t[None, :, None] * (b - a)[:, None]
     ix = np.clip((pts[..., 0] / cfg.cell).astype(np.int64), 0, cfg.nx - 1)
     iy = np.clip((pts[..., 1] / cfg.cell).astype(np.int64), 0, cfg.ny - 1)
-    return (task.reward_map[iy, ix] >= cfg.r_line).any(axis=1)
+    cell = iy * cfg.nx + ix  # (T, n)
+    step = np.broadcast_to(np.arange(len(a))[:, None], cell.shape)
+    first = np.full(cfg.nx * cfg.ny, len(a))
+    np.minimum.at(first, cell.ravel(), step.ravel())  # the step that first passed each cell
+    line = task.reward_map.ravel()[cell] >= cfg.r_line
+    return (line & (first[cell] == step)).any(axis=1)
+
+
+MIN_MOVE = 0.5
+"""Units: a step that moves less draws nothing new (a pen that stands still at the border or
+where its actions cancel), whatever cells it stands in."""
 
 
 def _new_ground(path: np.ndarray, ground: float, max_step: float) -> np.ndarray:
-    """``(T,)`` whether step k ends ``ground`` units or more from every earlier point of the
-    path but the last few (those within ``ground`` of it along the path by construction)."""
+    """``(T,)`` whether step k moves at least :data:`MIN_MOVE` and ends ``ground`` units or
+    more from every earlier point of the path but the last few (those within ``ground`` of it
+    along the path by construction)."""
     lag = int(np.ceil(ground / max(max_step, 1e-9))) + 1
     T = len(path) - 1
-    out = np.ones(T, dtype=bool)
+    out = np.linalg.norm(np.diff(path, axis=0), axis=1) >= MIN_MOVE
     for start in range(0, T, 512):  # blocks of steps: memory bounded, vectorised inside
         k = np.arange(start, min(start + 512, T)) + 1
         d = np.linalg.norm(path[k][:, None] - path[None, :], axis=-1)
         earlier = np.arange(len(path))[None, :] <= (k - lag)[:, None]
         d = np.where(earlier, d, np.inf)
-        out[k - 1] = d.min(axis=1) >= ground
+        out[k - 1] &= d.min(axis=1) >= ground
     return out
 
 
@@ -233,11 +277,13 @@ def smooth_line(path: np.ndarray, sigma: float = 2.5, angle: float = 40.0, chord
     """``path (n, 2)`` resampled every unit and smoothed between its corners: a Gaussian of
     ``sigma`` units along arc length over each piece from corner to corner (:func:`corners`),
     the corners and the ends held where they are — so a wobble is smoothed away and a
-    rectangle's corner, a star's tip or a cusp stays sharp. ``sigma`` 0: resampled only."""
+    rectangle's corner, a star's tip or a cusp stays sharp. ``sigma`` 0: ``path`` as it is."""
     from scipy.ndimage import gaussian_filter1d
 
+    if sigma <= 0:
+        return np.asarray(path, dtype=np.float64)
     p = resample(path, 1.0)
-    if sigma <= 0 or len(p) < 3:
+    if len(p) < 3:
         return p
     cuts = [0, *corners(p, angle, chord).tolist(), len(p) - 1]
     out = p.copy()
@@ -255,17 +301,38 @@ def drawn_path(task, policy, start: np.ndarray, stop: int | None, closed: bool, 
     """The drawing of ``policy`` (see the module docstring): its episode from ``start`` (the
     learned pen-down point; a memory policy from phase 0) for ``stop`` steps — plus
     ``overlap`` for a ``closed`` stroke (the knowledge's closure) — or the task's whole budget
-    when ``stop`` is None (a run from before the stop was learned), then smoothed."""
+    when ``stop`` is None (a run from before the stop was learned); inked from where it first
+    reaches the line (:func:`lead_in`, with ``config.trim``), then smoothed."""
     from kgrl.task.core import rollout
 
     budget = task.config.episode_steps
     n = budget if stop is None else min(budget, int(stop) + (config.overlap if closed else 0))
     path = rollout(task, np.asarray(start, dtype=np.float64).reshape(1, 2), policy, max(n, 1), phase0=0)["paths"][0]
+    if config.trim:
+        path = path[lead_in(task, path) :] if config.smooth <= 0 else _from_line(task, path)
     return smooth_line(path, config.smooth, config.corner, config.chord)
+
+
+def lead_in(task, path: np.ndarray) -> int:
+    """Index of the first point of ``path`` on a cell of the line (``r_line``: what the pen
+    is paid there), 0 if none: the steps before it only approach the stroke from the learned
+    pen-down point."""
+    cfg = task.config
+    ix = np.clip((path[:, 0] / cfg.cell).astype(np.int64), 0, cfg.nx - 1)
+    iy = np.clip((path[:, 1] / cfg.cell).astype(np.int64), 0, cfg.ny - 1)
+    on = np.flatnonzero(task.reward_map[iy, ix] >= cfg.r_line)
+    return int(on[0]) if len(on) else 0
+
+
+def _from_line(task, path: np.ndarray) -> np.ndarray:
+    """``path`` from the half-unit point where it first reaches the line (:func:`lead_in`)."""
+    fine = resample(path, 0.5)
+    return fine[lead_in(task, fine) :]
 
 
 __all__ = [
     "LineConfig",
+    "Strokes",
     "choose_stop",
     "corners",
     "drawn_path",

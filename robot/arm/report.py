@@ -81,8 +81,22 @@ def measure(rec: dict, scene, task, layout, commanded: np.ndarray, ink_height: f
         "inked_fraction": rep["inked_fraction"],
         "n_strokes": rep["n_strokes"],
         "pen_depth_mm_max": float(max(0.0, PAPER_TOP - tip[:, 2].min()) * 1e3),
+        **ink_line_of(task, rep["ink_canvas"]),
     }
     return out | {"_tip": tip, "_tip_ref": tip_ref, "_ink": rep["ink_canvas"], "_err_tip": err_tip}
+
+
+def ink_line_of(task, ink: list) -> dict:
+    """What else the measured ink drew (:func:`kgrl.task.line.line_metrics`), against the
+    stroke or, for a drawing, every stroke at once: ``ink_precision``, ``ink_stray_length``,
+    ``ink_length_ratio``, ``ink_wobble`` and the rest, canvas units."""
+    from kgrl.task.line import Strokes, line_metrics
+
+    standards = getattr(task, "standards", None)
+    strokes = Strokes(standards) if standards else task.standard
+    c = task.config
+    m = line_metrics(strokes, [p for p in ink if len(p) > 1], c.line_halfwidth, c.near_halfwidth)
+    return {f"ink_{k}": v for k, v in m.items()}
 
 
 def plot(path: Path, task, layout, tip_plan: np.ndarray, tip: np.ndarray, ink: list, title: str) -> None:

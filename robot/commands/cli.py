@@ -177,6 +177,12 @@ def print_score(s: dict, out) -> None:
         + f"; joint limits {'OK' if s['joint_limits_ok'] else 'VIOLATED'} (worst margin "
         f"{s['joint_limits']['worst_margin']:.2f})"
     )
+    if "ink_precision" in s:
+        print(
+            f"  the ink: coverage {s['ink_coverage']:.3f}, precision {s['ink_precision']:.3f}, stray "
+            f"{s['ink_stray_length']:.0f} units, {s['ink_length_ratio']:.2f}x the stroke's length, wobble "
+            f"{s['ink_wobble']:.2f} units"
+        )
     tried = s.get("speeds_tried", [])
     if len(tried) > 1:
         print(

@@ -53,11 +53,14 @@ def draw_drawing_command(args, cfg) -> int:
         print(
             f"  {st['drawn_as'] + 1}. {st['folder']}: ink coverage {st['ink_coverage']:.3f}"
             + (f", closed {st['ink_closed']}" if st["closed_stroke"] else "")
+            + f", precision {st['ink_precision']:.3f}, stray {st['ink_stray_length']:.0f} units, "
+            f"{st['ink_length_ratio']:.2f}x its length, wobble {st['ink_wobble']:.2f}"
         )
     print(
         f"  whole drawing: ink {s['ink_fraction_of_reference']:.3f} of the standard strokes' score, "
-        f"{s['travel_ink_points']} ink points while travelling, joint limits "
-        f"{'ok' if s['joint_limits_ok'] else 'VIOLATED'}"
+        f"{100 * (1 - s['drawing_precision']):.1f} % of the ink more than 3 units from every stroke "
+        f"({s['drawing_stray_length']:.0f} units stray), {s['travel_ink_points']} ink points while travelling, "
+        f"joint limits {'ok' if s['joint_limits_ok'] else 'VIOLATED'}"
     )
     print(
         f"  written: {args.out}/drawing.png, "

@@ -289,6 +289,8 @@ def _finish(
         fps=config.fps,
         progress=progress,
         workers=config.render_workers,
+        strokes=task.standard,
+        bands=(task.config.line_halfwidth, task.config.near_halfwidth),
     )
     score["render_s"] = time.perf_counter() - t_r
     info: dict = {}

@@ -32,7 +32,7 @@ from kgrl.provenance import provenance
 from kgrl.task.drawing import Stroke, order_strokes
 from robot.control.limits import check_joint_trajectory
 from robot.control.motion import Plan, plan_strokes
-from robot.recording.ink import ink_report, split_rows
+from robot.recording.ink import ink_line, ink_report, split_rows
 
 
 def stroke_policies(run: Path, d: dict, style: str | None):
@@ -188,6 +188,7 @@ def _stroke_scores(tasks, order, plan, lay, ink_w, forces, names, sources) -> li
                 "ink_coverage": sm["coverage"],
                 "ink_closed": bool(sm["closed"]),
                 "ink_fraction_of_reference": rep["ink_score"] / reference_score(task),
+                **ink_line(task, rep["ink_canvas"]),
                 **{key: v for key, v in rep.items() if key != "ink_canvas"},
                 "_ink": rep["ink_canvas"],
             }
@@ -242,6 +243,9 @@ def _finish(prep: _Prepared, tasks, plan, exe, limits, speeds, names, sources, p
         "order_rule": "nearest next pen-down point from the pen's position (home first); strokes never reversed",
         "strokes": strokes,
         "ink_coverage_min": min(s["ink_coverage"] for s in strokes),
+        "ink_precision_min": min(s["ink_precision"] for s in strokes),
+        "ink_stray_length_max": max(s["ink_stray_length"] for s in strokes),
+        **_whole_line(whole, ink_all),
         **{k: v for k, v in rep.items() if k not in ("ink_canvas", "n_strokes")},
         "n_ink_strokes": rep["n_strokes"],
         "reference_score": ref,
@@ -296,8 +300,20 @@ def _finish(prep: _Prepared, tasks, plan, exe, limits, speeds, names, sources, p
     return score
 
 
+def _whole_line(whole, ink: list[np.ndarray]) -> dict:
+    """What else the whole drawing's ink drew, against every stroke at once (ink beside one
+    stroke but on another is on the drawing): ``drawing_precision``, ``drawing_stray_length``,
+    ``drawing_off_length`` (:func:`kgrl.task.line.line_metrics`)."""
+    from kgrl.task.line import Strokes, line_metrics
+
+    c = whole.config
+    m = line_metrics(Strokes(whole.standards), [p for p in ink if len(p) > 1], c.line_halfwidth, c.near_halfwidth)
+    return {f"drawing_{k}": m[k] for k in ("precision", "off_length", "stray_length", "drawn_length")}
+
+
 def _render_and_log(out: Path, scene, exe, plan, whole, score: dict, ink: list, config, progress: bool) -> None:
     """``drawing.png`` (every stroke's guide under the ink), ``drawing.mp4``, ``run.rrd``."""
+    from kgrl.task.line import Strokes
     from robot.recording.render import render_frames
 
     guide = np.vstack(
@@ -313,6 +329,8 @@ def _render_and_log(out: Path, scene, exe, plan, whole, score: dict, ink: list, 
         fps=config.fps,
         progress=progress,
         workers=config.render_workers,
+        strokes=Strokes(whole.standards),
+        bands=(whole.config.line_halfwidth, whole.config.near_halfwidth),
     )
     score["render_s"] = time.perf_counter() - t_r
     if config.rerun:

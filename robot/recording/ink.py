@@ -158,8 +158,20 @@ def score_execution(task: Task, layout: PaperLayout, execution, plan, timestep: 
         ink_fraction_of_reference=rep["ink_score"] / ref,
         ink_coverage=sm["coverage"],
         ink_closed=sm["closed"],
+        **ink_line(task, score.ink_canvas),
     )
     return score
 
 
-__all__ = ["InkRecorder", "InkScore", "ink_report", "score_execution", "split_rows"]
+def ink_line(task, ink_canvas: list[np.ndarray]) -> dict:
+    """What else the ink drew (:func:`kgrl.task.line.line_metrics` over its pieces):
+    ``ink_precision``, ``ink_off_length``, ``ink_stray_length``, ``ink_drawn_length``,
+    ``ink_length_ratio``, ``ink_wobble`` (canvas units)."""
+    from kgrl.task.line import line_metrics
+
+    c = task.config
+    m = line_metrics(task.standard, [p for p in ink_canvas if len(p) > 1], c.line_halfwidth, c.near_halfwidth)
+    return {f"ink_{k}": v for k, v in m.items()}
+
+
+__all__ = ["InkRecorder", "InkScore", "ink_line", "ink_report", "score_execution", "split_rows"]

@@ -20,6 +20,9 @@ from robot.scene.build import Scene
 
 TEMPLATE_RGB = (150, 155, 180)
 """Colour of the standard trajectory printed faintly on the worksheet."""
+INK_RGB = ((20, 20, 120), (235, 140, 20), (215, 25, 25))
+"""``drawing.png``'s ink on the stroke, beside it (past the line's half-width) and stray (past
+the near band): what else the pen drew shows in a second and third colour."""
 
 
 class PaperTexture:
@@ -232,12 +235,17 @@ def render_frames(
     png_size=(960, 720),
     progress: bool = False,
     workers: int = 0,
+    strokes=None,
+    bands: tuple[float, float] = (3.0, 10.0),
 ) -> dict:
     """Render the top-down PNG of the finished drawing and (optionally) the MP4.
 
     Args:
         template: canvas path ``(n, 2)`` painted faintly first (a printed guide), or None.
         workers: video rendering processes (0: one per core).
+        strokes: the standard trajectory (or :class:`kgrl.task.line.Strokes`): the PNG's ink
+            is coloured by its distance to it, ``bands`` (the line's and the near band's
+            half-widths, units) apart (:data:`INK_RGB`); None: one colour.
     """
     import imageio.v3 as iio
 
@@ -249,7 +257,13 @@ def render_frames(
     if template is not None:
         tex.stamp(template, color=TEMPLATE_RGB, radius=1.0)
     ink = execution.ink.array()
-    tex.stamp(scene.layout.world_to_canvas(ink[:, 1:3]) if len(ink) else np.zeros((0, 2)))
+    uv = scene.layout.world_to_canvas(ink[:, 1:3]) if len(ink) else np.zeros((0, 2))
+    if strokes is None or not len(uv):
+        tex.stamp(uv)
+    else:  # on the stroke, beside it, stray: each in its colour, the stray ink on top
+        band = np.digitize(strokes.distance(uv), bands)
+        for b, rgb in enumerate(INK_RGB):
+            tex.stamp(uv[band == b], color=rgb)
     renderer = make_renderer(m, *png_size)
     tex.upload(renderer)
     data = mujoco.MjData(m)

@@ -90,13 +90,9 @@ def test_tracker_numpy_is_the_compiled_kernel(elle):
     np.testing.assert_allclose(w[k == phase], walked[k == phase] + np.linalg.norm(pos - prev, axis=1)[k == phase])
     assert (w[k != phase] == 0).all()
     for i in range(0, len(pos), 7):
-        kk, rr, ww = kernels.track(
-            phase[i], walked[i], pos[i, 0], pos[i, 1], prev[i, 0], prev[i, 1], pm.res, pm.nx, pm.ny, *pm.arrays()
-        )
+        kk, rr, ww = kernels.track(phase[i], walked[i], pos[i, 0], pos[i, 1], prev[i, 0], prev[i, 1], pm.tables())
         assert (kk, rr) == (k[i], row[i]) and ww == pytest.approx(w[i])
-        kk, rr, ww = kernels.track(
-            phase[i], walked[i], pos[i, 0], pos[i, 1], pos[i, 0], pos[i, 1], pm.res, pm.nx, pm.ny, *pm.arrays()
-        )
+        kk, rr, ww = kernels.track(phase[i], walked[i], pos[i, 0], pos[i, 1], pos[i, 0], pos[i, 1], pm.tables())
         assert (kk, rr) == (k0[i], row0[i]) and ww == pytest.approx(w0[i])
     assert kernels.PENALTY == ph.PENALTY
 
@@ -128,9 +124,7 @@ def test_round_a_closed_strokes_start_the_tracker_moves_on_but_never_steps_back(
     for p0 in (0, S - 1, 1):
         kn, rn = pm.track(np.full(len(pos), p0), pos)
         for i in range(len(pos)):
-            kk, rr, _ = kernels.track(
-                p0, 0.0, pos[i, 0], pos[i, 1], pos[i, 0], pos[i, 1], pm.res, pm.nx, pm.ny, *pm.arrays()
-            )
+            kk, rr, _ = kernels.track(p0, 0.0, pos[i, 0], pos[i, 1], pos[i, 0], pos[i, 1], pm.tables())
             assert (kk, rr) == (kn[i], rn[i])
 
 

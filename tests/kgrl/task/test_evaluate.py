@@ -39,7 +39,9 @@ def test_last_new_step_and_the_learned_stop_end_the_arms_path_there(task):
     (robot.online.policy.policy_path) ends at that stop instead of inking on."""
     import types
 
+    from kgrl.experiments.folder import LoadedPolicy
     from kgrl.task.evaluate import choose_stop
+    from kgrl.task.line import LineConfig
     from robot.online.policy import policy_path
 
     trace = task.standard.resample(4.0)
@@ -51,20 +53,21 @@ def test_last_new_step_and_the_learned_stop_end_the_arms_path_there(task):
     assert stroke_metrics(task, trace[:30])["last_new_step"] <= 29
     assert stroke_metrics(task, np.array([[5.0, 5.0], [9.0, 5.0]]))["last_new_step"] is None
     drawn = np.vstack([trace[: half + 1], away])
-    stop = choose_stop(task, drawn)
+    stop = choose_stop(task, drawn, closed=True)
     assert half - 4 <= stop <= half + 1  # past the stroke the steps earn (almost) nothing
-    assert choose_stop(task, np.vstack([trace, trace[1:20]])) <= len(trace)  # re-tracing earns nothing
+    assert choose_stop(task, np.vstack([trace, trace[1:20]]), closed=True) <= len(trace)  # re-tracing earns nothing
 
     def replay(pos):  # the polyline above, as a policy of the one pen
         i = np.argmin(np.linalg.norm(drawn - pos[0], axis=1))
         return (drawn[min(i + 1, len(drawn) - 1)] - pos[0])[None]
 
-    know = types.SimpleNamespace(start=drawn[0], stages=types.SimpleNamespace(cyclic=task.standard.closed))
-    path, _ = policy_path(task, know, replay, None, full=False, stop=stop)
-    assert len(path) == stop + (4 if task.standard.closed else 0) + 1
-    full, _ = policy_path(task, know, replay, len(drawn) - 1, full=True)
+    know = types.SimpleNamespace(start=drawn[0], stages=types.SimpleNamespace(cyclic=True))
+    raw = LineConfig(smooth=0.0, trim=False)  # the policy's steps as they are: one point a step
+    path, _ = policy_path(LoadedPolicy(task, know, replay, "replay", stop, raw))
+    assert len(path) == stop + 4 + 1  # the knowledge's closure: the overlap
+    full, _ = policy_path(LoadedPolicy(task, know, replay, "replay", stop, raw), len(drawn) - 1)
     assert len(full) == len(drawn)
-    budget, _ = policy_path(task, know, replay, None, full=False)  # no learned stop: the budget
+    budget, _ = policy_path(LoadedPolicy(task, know, replay, "replay", None, raw))  # no learned stop: the budget
     assert len(budget) == task.config.episode_steps + 1
 
 
@@ -80,7 +83,7 @@ def test_polyline_drawn_marks_the_points_a_drawing_reaches(task):
 
 def test_an_open_strokes_learned_stop_is_its_far_end():
     """Past an open stroke's end the pen earns only band cells: the stop is the last step
-    that drew a new cell of the line, however long the episode runs on."""
+    that passed a cell of the line on new ground, however long the episode runs on."""
     from kgrl.task import Task
     from kgrl.task.evaluate import choose_stop
     from kgrl.task.shapes import standard
@@ -88,7 +91,10 @@ def test_an_open_strokes_learned_stop_is_its_far_end():
     t = Task(standard=standard("s_curve"))
     trace = t.standard.resample(4.0)
     overshoot = trace[-1] + np.outer(np.arange(1, 30), trace[-1] - trace[-2])
-    stop = choose_stop(t, np.vstack([trace, overshoot]))
-    assert len(trace) - 2 <= stop <= len(trace) + 1
-    assert choose_stop(t, np.vstack([trace[:40], trace[40] + np.outer(np.arange(1, 30), [0.0, 0.0])])) <= 40
-    assert choose_stop(t, np.array([[5.0, 5.0], [9.0, 5.0], [13.0, 5.0]])) == 0  # earns nothing
+    path = np.vstack([trace, overshoot])
+    stop = choose_stop(t, path, closed=False)
+    assert stop >= len(trace) - 2 and np.linalg.norm(path[stop] - trace[-1]) <= t.config.line_halfwidth + 4
+    # past the end no more than the line's cap round it and a step
+    still = np.vstack([trace[:40], trace[40] + np.outer(np.arange(1, 30), [0.0, 0.0])])
+    assert choose_stop(t, still, closed=False) <= 40
+    assert choose_stop(t, np.array([[5.0, 5.0], [9.0, 5.0], [13.0, 5.0]]), closed=False) == 0  # earns nothing

@@ -60,8 +60,9 @@ def test_a_policy_that_wanders_after_the_end_is_cut_where_it_earned_its_last_lin
     trace = np.vstack([_line((100, 250), (300, 250)), _line((300, 250), (300, 400))[1:]])
     end = len(trace) - 1
     away = trace[-1] + np.outer(np.arange(1, 25), [4.0, 0.0])  # off the line, to the right
-    # the first step away still crosses the line's cap round the stroke's end (3 units): paid
-    assert choose_stop(task, np.vstack([trace, away]), closed=False) == end + 1
+    # the first step away crosses the line's cap round the stroke's end, whose cells the last
+    # step of the trace was already paid for: it earns no line reward
+    assert choose_stop(task, np.vstack([trace, away]), closed=False) == end
     back = trace[::-1][1:] + [2.5, 0.0]  # back down the band, 2.5 units beside its first pass
     assert choose_stop(task, np.vstack([trace, back]), closed=False) == end
     assert LineConfig(stop="reward").stop == "reward"  # the rule before: the band's second pass pays
