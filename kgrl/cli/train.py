@@ -347,6 +347,10 @@ def cmd_train_drawing(args) -> int:
         raise ConfigError(f"--backend {args.backend}: choose local or ray")
     if args.address and args.backend != "ray":
         raise ConfigError("--address: the Ray cluster's address, only with --backend ray")
+    from kgrl.record.drawing import recording_demos
+
+    if args.demos is None:  # a folder recorded by `kgrl record --drawing` is its own --demos
+        args.demos = recording_demos(args.drawing)
     base = config_for(args, Path(args.out) / "_base", False)
     f = Path(args.out) / "drawing.json"
     if args.resume and f.is_file():  # the drawing's own base config, the options given on top

@@ -1,4 +1,4 @@
-r"""A recording session: the demonstrations a person draws, saved as they are drawn.
+r"""A recording session of one stroke: the demonstrations a person draws, saved as they are drawn.
 
 The folder ``out`` holds
 
@@ -6,28 +6,31 @@ The folder ``out`` holds
 |---|---|
 | ``demo_XXX.csv`` | one demonstration, columns ``x,y,t,pressure``: canvas units (x right, y up), seconds from the stroke's first point, pen pressure 0..1 (0.5 for a mouse button) — the format ``kgrl train --demos`` reads (it uses x, y) |
 | ``standard.csv`` | with ``--new-standard``: the stroke to learn, drawn first |
-| ``record.json`` | the standard's name or file, the canvas, each demonstration's device and sampling rate, provenance |
-| ``discarded/`` | demonstrations taken back (undo, discard): moved here, never deleted |
+| ``record.json`` | the standard's name or file, the canvas, each demonstration's device and sampling rate, the next number, provenance |
+| ``discarded/`` | demonstrations taken back (undo, discard): moved here, never deleted, never overwritten |
 
-Every write is atomic, so a page reloaded, a second page or an interrupted server never
-leave a half-written demonstration; numbering is serialised by one lock.
+Several pages and several ``kgrl record`` processes may record into one folder at once: every
+change holds the folder's lock, numbers are never given twice (not even after an undo), files
+are written atomically and never overwritten (:mod:`kgrl.record.store`).
 """
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from kgrl.errors import ConfigError, DemoFileError
-from kgrl.io import atomic_write_bytes, atomic_write_json, read_json
-from kgrl.knowledge.dtw import MIN_DEMO_POINTS, outliers
+from kgrl.knowledge.dtw import MIN_DEMO_POINTS
+from kgrl.record.cache import DemoCache, unlike_others
+from kgrl.record.points import DEVICES, csv_bytes, decimate, device, parse_points, rate_hz
+from kgrl.record.store import Created, FolderLock, move_aside, next_number, numbers, update_json, write_new
 from kgrl.task import TaskConfig
 
-DEVICES = ("mouse", "pen", "touch")
-"""Pointer kinds the page reports (``PointerEvent.pointerType``)."""
+PREVIEW_POINTS = 1_000
+"""The knowledge preview reads every k-th point of a demonstration, at most about this many:
+the preview answers in seconds whatever the strokes' lengths (training reads them whole)."""
 
 
 @dataclass
@@ -40,41 +43,22 @@ class Stroke:
     @classmethod
     def parse(cls, body: dict, config: TaskConfig) -> Stroke:
         """Validate what the page sent: ``{"points": [[x, y, t, p], ...], "device": kind}``."""
-        pts = body.get("points") if isinstance(body, dict) else None
-        try:
-            a = np.asarray(pts, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ConfigError("a stroke is a list of [x, y, t, pressure] numbers") from None
-        if a.ndim != 2 or a.shape[1] != 4:
-            raise ConfigError(f"a stroke is a list of [x, y, t, pressure], got shape {a.shape}")
-        if len(a) < MIN_DEMO_POINTS:
-            raise ConfigError(f"a stroke of {len(a)} point(s) is too short: draw at least {MIN_DEMO_POINTS} points")
-        if not np.isfinite(a).all():
-            raise ConfigError("a stroke has NaN or infinite values")
-        if np.any(np.diff(a[:, 2]) < 0):
-            raise ConfigError("a stroke's time stamps go backwards")
-        device = str(body.get("device", "mouse"))
-        if device not in DEVICES:
-            device = "mouse"
-        a[:, 0] = np.clip(a[:, 0], 0.0, config.width)
-        a[:, 1] = np.clip(a[:, 1], 0.0, config.height)
+        if not isinstance(body, dict):
+            raise ConfigError(f"a stroke is a JSON object {{'points': [...]}}, got {type(body).__name__}")
+        a = parse_points(body.get("points"), config, "a stroke", MIN_DEMO_POINTS)
         a[:, 2] -= a[0, 2]
-        a[:, 3] = np.clip(a[:, 3], 0.0, 1.0)
         moved = np.linalg.norm(np.diff(a[:, :2], axis=0), axis=1).sum()
         if moved < 2 * config.cell:
             raise ConfigError(f"the stroke moved {moved:.1f} units: draw the shape, not a dot")
-        return cls(a, device)
+        return cls(a, device(body))
 
     @property
     def rate_hz(self) -> float:
         """Median sampling rate of the pointer events, Hz."""
-        dt = np.diff(self.points[:, 2])
-        dt = dt[dt > 0]
-        return float(1.0 / np.median(dt)) if len(dt) else 0.0
+        return rate_hz(self.points)
 
     def csv(self) -> bytes:
-        lines = ["x,y,t,pressure"] + [f"{x:.3f},{y:.3f},{t:.4f},{p:.3f}" for x, y, t, p in self.points]
-        return ("\n".join(lines) + "\n").encode()
+        return csv_bytes(self.points)
 
 
 class RecordSession:
@@ -90,6 +74,8 @@ class RecordSession:
             Without it such a folder is refused (nothing recorded is overwritten).
     """
 
+    page = "index.html"
+
     def __init__(
         self,
         out: str | Path,
@@ -104,55 +90,63 @@ class RecordSession:
         if n < 1:
             raise ConfigError(f"--n must be >= 1, got {n}", field="n")
         self.out, self.n, self.config = Path(out), int(n), config
-        self.lock = threading.Lock()
         if self.out.exists() and not self.out.is_dir():
             raise ConfigError(f"--out {self.out}: is a file, not a folder")
-        have = sorted(self.out.glob("demo_*.csv")) if self.out.exists() else []
+        if (self.out / "takes").is_dir():
+            raise ConfigError(f"--out {self.out}: holds a drawing's recording; record a drawing with --drawing")
+        have = self.files() if self.out.exists() else []
         if have and not append:
             raise ConfigError(
                 f"--out {self.out}: already holds {len(have)} demonstration(s); "
                 "pass --append to add to them, or choose another folder"
             )
         self.out.mkdir(parents=True, exist_ok=True)
-        self.new_standard = standard is None
+        self.lock, self.cache = FolderLock(self.out), DemoCache(config)
         self.standard = None if standard is None else np.asarray(standard, dtype=np.float64)
         self.name = name
-        if self.new_standard and (self.out / "standard.csv").exists():
-            from kgrl.task import load_trajectory_file
+        with self.lock:
+            if standard is None and (self.out / "standard.csv").exists():
+                from kgrl.task import load_trajectory_file
 
-            self.standard = load_trajectory_file(self.out / "standard.csv", config)
-            self.name = str(self.out / "standard.csv")
-        f = self.out / "record.json"
-        past = read_json(f) if f.exists() else {}
-        self.meta = {
-            "standard": self.name,
-            "canvas": [config.width, config.height],
-            "demos": past.get("demos", {}),
-            "provenance": provenance(),
-        }
-        self._write_meta()
+                self.standard = load_trajectory_file(self.out / "standard.csv", config)
+                self.name = str(self.out / "standard.csv")
+            me = provenance()
+
+            def start(meta: dict) -> None:
+                meta.update(standard=self.name, canvas=[config.width, config.height])
+                meta.setdefault("demos", {})
+                meta.setdefault("provenance", me)  # the folder's first session
+                meta.setdefault("sessions", []).append(me)
+
+            update_json(self.out / "record.json", start)
 
     # -- state ---------------------------------------------------------------------------
     def files(self) -> list[Path]:
-        return sorted(self.out.glob("demo_*.csv"))
+        """The demonstrations, ``demo_NNN.csv``, by number."""
+        return sorted((p for p in self.out.glob("demo_*.csv") if numbers([p], "demo")), key=lambda p: p.name)
+
+    def _snapshot(self) -> tuple[list[Path], list[np.ndarray], list[np.ndarray]]:
+        """The files, their points and resampled copies, read in one hold of the lock (another
+        process may take one back meanwhile)."""
+        with self.lock:
+            files = self.files()
+            got = [self.cache.get(f) for f in files]
+        self.cache.forget_missing(set(files))
+        return files, [g[0] for g in got], [g[1] for g in got]
 
     def demos(self) -> list[np.ndarray]:
-        from kgrl.task import load_demos
-
-        return load_demos(self.out, self.config) if self.files() else []
+        return self._snapshot()[1]
 
     def state(self) -> dict:
         """What the page shows: the stroke to draw, the count and each demonstration's flag."""
-        files = self.files()
-        flagged = self.outliers()
-        drawn = [d[:: max(len(d) // 300, 1)].round(1).tolist() for d in self.demos()]
+        files, _, resampled = self._snapshot()
+        flagged = {files[i].name for i in unlike_others(resampled)} if len(files) >= 3 else set()
         return {
-            "drawn": drawn,
+            "kind": "stroke",
+            "drawn": [r.round(1).tolist() for r in resampled],
             "canvas": [self.config.width, self.config.height],
             "name": self.name,
-            "standard": None
-            if self.standard is None
-            else self.standard[:: max(len(self.standard) // 400, 1)].round(2).tolist(),
+            "standard": None if self.standard is None else decimate(self.standard, 400),
             "need_standard": self.standard is None,
             "n": self.n,
             "count": len(files),
@@ -162,34 +156,48 @@ class RecordSession:
         }
 
     def outliers(self) -> set[str]:
-        """Files of demonstrations unlike the others (:func:`kgrl.knowledge.dtw.outliers`)."""
-        files = self.files()
-        if len(files) < 3:
-            return set()
-        return {files[i].name for i, _, _ in outliers(self.demos())}
+        """Files of demonstrations unlike the others (:func:`kgrl.record.cache.unlike_others`)."""
+        return {d["file"] for d in self.state()["demos"] if d["outlier"]}
+
+    def summary(self) -> str:
+        """One line for the terminal when the server stops."""
+        k = len(self.files())
+        s = self.state()["train"] if k >= 2 else ""
+        return f"stopped with {k} demonstration(s) in {self.out}" + (f"; train on them: {s}" if s else "")
 
     # -- changes -------------------------------------------------------------------------
+    @property
+    def actions(self) -> dict:
+        """The page's POST requests: path -> function(body) -> (terminal line, extra answer)."""
+        return {
+            "/api/stroke": lambda body: (f"saved {self.add(Stroke.parse(body, self.config))}", {}),
+            "/api/undo": lambda body: (f"took back {self.discard()}", {}),
+            "/api/discard": lambda body: (f"discarded {self.discard(_name(body, 'file'))}", {}),
+        }
+
     def add(self, stroke: Stroke) -> Path:
         """Save ``stroke``: the standard when it is still missing, else the next demonstration."""
-        with self.lock:
+        with self.lock, Created() as new:
             if self.standard is None:
-                f = self.out / "standard.csv"
-                atomic_write_bytes(f, stroke.csv())
+                f = new.add(write_new(self.out / "standard.csv", stroke.csv()))
+                update_json(self.out / "record.json", lambda m: m.update(standard=str(f)))
                 self.standard, self.name = stroke.points[:, :2], str(f)
-                self.meta["standard"] = self.name
-                self._write_meta()
                 return f
-            files = self.files()
-            last = int(files[-1].stem.split("_")[1]) if files else -1
-            f = self.out / f"demo_{last + 1:03d}.csv"
-            atomic_write_bytes(f, stroke.csv())
-            self.meta["demos"][f.name] = {
+            meta = self.out / "record.json"
+            k = next_number([self.out, self.out / "discarded"], "demo", _counter(meta, "next_demo"))
+            f = new.add(write_new(self.out / f"demo_{k:03d}.csv", stroke.csv()))
+            info = {
                 "device": stroke.device,
                 "points": int(len(stroke.points)),
                 "rate_hz": round(stroke.rate_hz, 1),
                 "duration_s": round(float(stroke.points[-1, 2]), 3),
             }
-            self._write_meta()
+
+            def note(m: dict) -> None:
+                m.setdefault("demos", {})[f.name] = info
+                m["next_demo"] = k + 1
+
+            update_json(meta, note)
             return f
 
     def discard(self, name: str | None = None) -> str:
@@ -201,16 +209,19 @@ class RecordSession:
             f = files[-1] if name is None else self.out / Path(name).name
             if f not in files:
                 raise ConfigError(f"no demonstration {name!r} in {self.out}")
-            (self.out / "discarded").mkdir(exist_ok=True)
-            f.replace(self.out / "discarded" / f.name)
-            self.meta["demos"].pop(f.name, None)
-            self._write_meta()
+            to = move_aside(f, self.out / "discarded")
+
+            def note(m: dict) -> None:
+                info = m.setdefault("demos", {}).pop(f.name, None)
+                m.setdefault("discarded", {})[to.name] = info
+
+            update_json(self.out / "record.json", note)
             return f.name
 
     def preview(self) -> bytes:
         """A PNG of what the knowledge makes of the demonstrations: the ProMP mean with its
-        ±2σ band and the time stages, over the stroke."""
-        demos = self.demos()
+        ±2σ band and the time stages, over the stroke (every k-th point: :data:`PREVIEW_POINTS`)."""
+        demos = [d[:: max(len(d) // PREVIEW_POINTS, 1)] for d in self.demos()]
         if len(demos) < 2:
             raise DemoFileError("the preview needs at least 2 demonstrations")
         from kgrl.knowledge.extract import extract_knowledge
@@ -218,8 +229,21 @@ class RecordSession:
 
         return knowledge_png(extract_knowledge(demos), self.standard, demos, self.config)
 
-    def _write_meta(self) -> None:
-        atomic_write_json(self.out / "record.json", self.meta)
+
+def _name(body: dict, key: str) -> str:
+    """``body[key]``, a file or take name the page sent."""
+    v = body.get(key) if isinstance(body, dict) else None
+    if not isinstance(v, str) or not v:
+        raise ConfigError(f'expected {{"{key}": "NAME"}}, got {str(body)[:80]}')
+    return v
 
 
-__all__ = ["RecordSession", "Stroke", "DEVICES"]
+def _counter(meta: Path, key: str) -> int:
+    """``record.json``'s count of numbers given (0 when missing or not a count)."""
+    from kgrl.io import read_json
+
+    v = read_json(meta).get(key, 0) if meta.exists() else 0
+    return v if isinstance(v, int) and not isinstance(v, bool) and v >= 0 else 0
+
+
+__all__ = ["RecordSession", "Stroke", "DEVICES", "PREVIEW_POINTS"]

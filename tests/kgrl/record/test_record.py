@@ -154,16 +154,17 @@ def test_undo_outlier_flag_and_discard(browser, tmp_path):
         assert (s.out / "discarded" / "demo_002.csv").exists()  # taken back, not lost
         _draw(browser, _heart((1, 1)))
         _wait(browser, lambda d: _count(d) == 3)
-        assert sorted(f.name for f in s.out.glob("demo_*.csv")) == ["demo_000.csv", "demo_001.csv", "demo_002.csv"]
+        # the number taken back is never given again: the new stroke is demo_003
+        assert sorted(f.name for f in s.out.glob("demo_*.csv")) == ["demo_000.csv", "demo_001.csv", "demo_003.csv"]
         star = standard("star").points[::25]  # another stroke: flagged at once
         _draw(browser, star)
         _wait(browser, lambda d: _count(d) == 4)
         _wait(browser, lambda d: d.find_elements(By.CSS_SELECTOR, "#demos li.outlier"))
         flagged = browser.find_elements(By.CSS_SELECTOR, "#demos li.outlier")
-        assert len(flagged) == 1 and "demo_003.csv" in flagged[0].text
+        assert len(flagged) == 1 and "demo_004.csv" in flagged[0].text
         flagged[0].find_element(By.TAG_NAME, "button").click()
         _wait(browser, lambda d: _count(d) == 3)
-        assert (s.out / "discarded" / "demo_003.csv").exists()
+        assert (s.out / "discarded" / "demo_004.csv").exists() and (s.out / "discarded" / "demo_002.csv").exists()
 
 
 @needs_browser
