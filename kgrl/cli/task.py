@@ -44,15 +44,29 @@ def cmd_env(args) -> int:
 
 
 def cmd_demos(args) -> int:
+    from kgrl.errors import ConfigError
     from kgrl.experiments.plots import plot_demos
     from kgrl.io import atomic_write_json
     from kgrl.task import DemoConfig, demo_stats, generate_demos, save_demos
 
+    out = Path(args.out)
+    if (out / "record.json").is_file():
+        raise ConfigError(
+            f"--out {out}: holds demonstrations recorded by kgrl record (record.json), which kgrl demos "
+            "never writes over; choose another folder"
+        )
+    old = _demo_files(out)
+    if old and not args.overwrite:
+        raise ConfigError(
+            f"--out {out}: already holds demonstrations ({', '.join(p.name for p in old[:3])}"
+            f"{', ...' if len(old) > 3 else ''}); pass --overwrite to replace them, or choose another folder"
+        )
     task = build_task(args)
     cfg = dataclass_from_args(DemoConfig, args, prefix=PREFIXES["demo"])
     demos = generate_demos(task.standard, cfg, task.config)
-    out = Path(args.out)
     save_demos(demos, out)
+    for stale in sorted(out.glob("demo_*.csv"))[len(demos) :]:  # --overwrite: no old one left among them
+        stale.unlink()
     plot_demos(task, demos, out / "demos.png")
     stats = demo_stats(task, demos)
     atomic_write_json(out / "demos.json", {"demo_config": cfg.__dict__, "task": task.describe(), "stats": stats})
@@ -65,6 +79,15 @@ def cmd_demos(args) -> int:
         f"mean distance to the line {stats['mean_distance_to_line']:.2f} units"
     )
     return 0
+
+
+def _demo_files(out: Path) -> list[Path]:
+    """The demonstrations in ``out`` (``demos.npz``, ``demo_*.csv``)."""
+    if not out.is_dir():
+        return []
+    return sorted(
+        p for p in out.iterdir() if p.name == "demos.npz" or (p.name.startswith("demo_") and p.suffix == ".csv")
+    )
 
 
 def cmd_shapes(args) -> int:
@@ -88,6 +111,11 @@ def register(sub, task_parent) -> None:
 
     p = sub.add_parser("demos", parents=[task_parent], help="generate human-like demonstrations")
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the demonstrations already in --out (else such a folder is refused)",
+    )
     add_dataclass_args(p, DemoConfig, prefix=PREFIXES["demo"])
     p.set_defaults(func=cmd_demos)
 

@@ -71,7 +71,8 @@ class AssignConfig:
     of an i: near it, but no demonstration of its shape) is far below half."""
     dot_length: float = 20.0
     """A drawn stroke shorter than this is called a dot when it is extra (in the message
-    only). Two reward cells: what the single-stroke page calls "a dot, not the shape"."""
+    only). A tap or a flick of the pen covers a few units; the shortest stroke a drawing may
+    have is 60 (:attr:`kgrl.task.drawing.DrawingConfig.min_length`); 20 lies well between."""
 
     def __post_init__(self) -> None:
         require(self, "positive", "max_distance", "reversed_ratio", "dot_length")

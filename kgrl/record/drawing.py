@@ -37,7 +37,7 @@ import numpy as np
 
 from kgrl.errors import ConfigError, DemoFileError
 from kgrl.record.assign import AssignConfig, Assignment, assign_strokes
-from kgrl.record.cache import DemoCache, unlike_others
+from kgrl.record.cache import DemoCache
 from kgrl.record.points import decimate, device, parse_points
 from kgrl.record.store import Created, FolderLock, numbers, update_json
 from kgrl.task import TaskConfig
@@ -169,8 +169,8 @@ class DrawingSession:
             got = [[self.cache.get(p)[1] for p in files] for files in demos]
         self.cache.forget_missing({p for files in demos for p in files})
         unlike: dict[str, list[str]] = {}
-        for name, files, res in zip(self.names, demos, got):
-            for i in unlike_others(res) if len(res) >= 3 else []:
+        for name, files in zip(self.names, demos):
+            for i in self.cache.unlike_others(files):
                 unlike.setdefault("take" + files[i].stem[4:], []).append(name)
         return {
             "kind": KIND,

@@ -100,6 +100,7 @@ def make_handler(session, host: str = "127.0.0.1", port: int = 0, timeout: float
 
     class Handler(BaseHTTPRequestHandler):
         server_version = "kgrl-record"
+        default_request_version = "HTTP/1.0"  # a broken request line is answered with a status too
 
         def setup(self) -> None:
             self.timeout = timeout  # read timeout of the socket (StreamRequestHandler)
@@ -254,7 +255,9 @@ class RecordServer:
         self.httpd.RequestHandlerClass = make_handler(session, host, self.port, timeout)
         self.httpd.daemon_threads = True
         self.url = f"http://{host if ':' not in host else f'[{host}]'}:{self.port}/"
-        self.thread = threading.Thread(target=self.httpd.serve_forever, name="kgrl record", daemon=True)
+        self.thread = threading.Thread(
+            target=self.httpd.serve_forever, kwargs={"poll_interval": 0.1}, name="kgrl record", daemon=True
+        )
 
     def __enter__(self) -> str:
         self.thread.start()

@@ -23,7 +23,7 @@ import numpy as np
 
 from kgrl.errors import ConfigError, DemoFileError
 from kgrl.knowledge.dtw import MIN_DEMO_POINTS
-from kgrl.record.cache import DemoCache, unlike_others
+from kgrl.record.cache import DemoCache
 from kgrl.record.points import DEVICES, csv_bytes, decimate, device, parse_points, rate_hz
 from kgrl.record.store import Created, FolderLock, move_aside, next_number, numbers, update_json, write_new
 from kgrl.task import TaskConfig
@@ -140,7 +140,7 @@ class RecordSession:
     def state(self) -> dict:
         """What the page shows: the stroke to draw, the count and each demonstration's flag."""
         files, _, resampled = self._snapshot()
-        flagged = {files[i].name for i in unlike_others(resampled)} if len(files) >= 3 else set()
+        flagged = {files[i].name for i in self.cache.unlike_others(files)}
         return {
             "kind": "stroke",
             "drawn": [r.round(1).tolist() for r in resampled],
@@ -156,7 +156,7 @@ class RecordSession:
         }
 
     def outliers(self) -> set[str]:
-        """Files of demonstrations unlike the others (:func:`kgrl.record.cache.unlike_others`)."""
+        """Files of demonstrations unlike the others (:meth:`kgrl.record.cache.DemoCache.unlike_others`)."""
         return {d["file"] for d in self.state()["demos"] if d["outlier"]}
 
     def summary(self) -> str:

@@ -20,10 +20,12 @@ from kgrl.record.points import csv_bytes, decimate, device, parse_points, rate_h
 from kgrl.record.store import Created, move_aside, next_number, update_json, write_new
 from kgrl.task.drawing import MAX_STROKES, Stroke, read_stroke_folder
 
-CLOSE_CELLS = 2
-"""A stroke of a template drawn on the page whose end is within this many reward cells of its
-start is closed (and closed exactly, its start appended): the rule ``kgrl train --standard
-FILE`` uses for a stroke from a file (:meth:`kgrl.task.StandardTrajectory.from_file`)."""
+CLOSE_GAP = 12.0
+"""A stroke of a template drawn on the page whose end is within this many units of its start
+is closed (and closed exactly: its start appended, so ``kgrl train --drawing`` reads it
+closed). A hand closing a loop on a screen ends some 3-10 units from where it began; the
+rule for a stroke from a file (2 reward cells, 4 units,
+:meth:`kgrl.task.StandardTrajectory.from_file`) would leave most hand-drawn loops open."""
 
 
 def check_out_folder(out: Path, append: bool) -> list[Stroke] | None:
@@ -96,7 +98,7 @@ def post_template(session, body) -> tuple[str, dict]:
             "draw a simpler drawing"
         )
     pts = [parse_points(s, session.config, f"stroke {k + 1}", 2) for k, s in enumerate(raw)]
-    strokes = [_template_stroke(k, p[:, :2], session.config) for k, p in enumerate(pts)]
+    strokes = [_template_stroke(k, p[:, :2]) for k, p in enumerate(pts)]
     _check_template(strokes, session)
     with session.lock:
         if session.template is not None:
@@ -113,16 +115,23 @@ def post_template(session, body) -> tuple[str, dict]:
     return f"the drawing's template: {len(strokes)} strokes", {}
 
 
-def _template_stroke(k: int, xy: np.ndarray, config) -> Stroke:
-    closed = len(xy) > 2 and np.linalg.norm(xy[-1] - xy[0]) <= CLOSE_CELLS * config.cell
+def _template_stroke(k: int, xy: np.ndarray) -> Stroke:
+    closed = len(xy) > 2 and np.linalg.norm(xy[-1] - xy[0]) <= CLOSE_GAP
     if closed:
         xy = np.vstack([xy, xy[:1]])
     return Stroke(f"stroke{k + 1}", xy, bool(closed))
 
 
 def _check_template(strokes: list[Stroke], session) -> None:
-    """The reader's own checks, on a copy written aside: what it refuses is refused now, in
-    words that name the stroke drawn."""
+    """Each stroke long enough to learn, then the reader's own checks on a copy written
+    aside: what ``kgrl train --drawing`` would refuse is refused now."""
+    least = session.drawing.min_length
+    for k, s in enumerate(strokes):
+        if s.length < least:
+            raise ConfigError(
+                f"stroke {k + 1} of the drawing is {s.length:.0f} units long, shorter than --drawing-min-length "
+                f"{least:g}: too small to learn; draw it larger, or join it to a neighbour"
+            )
     tmp = Path(tempfile.mkdtemp(dir=session.out, prefix=".template-"))
     try:
         for k, s in enumerate(strokes):
@@ -248,4 +257,4 @@ def take_back(session, name: str | None) -> tuple[str, dict]:
     return f"took back {f.stem} (in {session.out / 'discarded'})", {}
 
 
-__all__ = ["check_out_folder", "write_template", "post_template", "post_take", "take_back", "CLOSE_CELLS"]
+__all__ = ["check_out_folder", "write_template", "post_template", "post_take", "take_back", "CLOSE_GAP"]

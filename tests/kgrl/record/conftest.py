@@ -1,0 +1,101 @@
+"""Helpers of the recording tests: raw HTTP requests to an in-process server, with a timeout
+on every read (a server that never answers fails the test instead of hanging it)."""
+
+import json
+import socket
+
+import numpy as np
+import pytest
+
+
+def raw(port: int, data: bytes, timeout: float = 10.0, half_close: bool = False) -> tuple[int, dict, bytes]:
+    """Send ``data`` to ``127.0.0.1:port`` and read the whole answer: ``(status, body (parsed
+    when JSON), headers)``. ``socket.timeout`` (the test fails) if the server is silent for ``timeout`` s."""
+    with socket.create_connection(("127.0.0.1", port), timeout=timeout) as s:
+        s.sendall(data)
+        if half_close:
+            s.shutdown(socket.SHUT_WR)
+        buf = b""
+        while chunk := s.recv(65536):
+            buf += chunk
+    head, _, body = buf.partition(b"\r\n\r\n")
+    assert head.startswith(b"HTTP/1."), buf[:200]
+    return int(head.split()[1]), json.loads(body) if b"application/json" in head else body, head
+
+
+def request(
+    port: int, method: str, path: str, body: bytes = b"", headers: dict | None = None, host: str | None = None
+) -> bytes:
+    """An HTTP/1.1 request's bytes; ``Host`` is the server's own unless given (None: none),
+    ``Content-Length`` the body's unless given in ``headers``."""
+    h = {"Host": f"127.0.0.1:{port}" if host is None else host}
+    if host == "":
+        h.pop("Host")
+    if method == "POST":
+        h["Content-Type"] = "application/json"
+        h["Content-Length"] = str(len(body))
+    h.update(headers or {})
+    lines = [f"{method} {path} HTTP/1.1", *(f"{k}: {v}" for k, v in h.items() if v is not None), "Connection: close"]
+    return ("\r\n".join(lines) + "\r\n\r\n").encode() + body
+
+
+def port_of(url: str) -> int:
+    return int(url.rstrip("/").rsplit(":", 1)[1])
+
+
+def post(port: int, path: str, obj, **kw) -> tuple[int, dict]:
+    """POST ``obj`` as JSON the way the page does; ``(status, answer)``."""
+    status, body, _ = raw(port, request(port, "POST", path, json.dumps(obj).encode(), **kw))
+    return status, body
+
+
+def timed(points: np.ndarray, t0: float = 0.0, dt: float = 0.01, pressure: float = 0.5) -> list:
+    """``points (n, 2)`` as the page sends them: ``[[x, y, t, pressure], ...]``, ``dt`` s apart."""
+    n = len(points)
+    return np.column_stack([points, t0 + dt * np.arange(n), np.full(n, pressure)]).tolist()
+
+
+class Http:
+    """The helpers above, as the ``http`` fixture gives them."""
+
+    raw = staticmethod(raw)
+    request = staticmethod(request)
+    post = staticmethod(post)
+    port_of = staticmethod(port_of)
+    timed = staticmethod(timed)
+
+
+@pytest.fixture
+def http():
+    return Http
+
+
+@pytest.fixture
+def no_disk_space(monkeypatch):
+    """``enable()``: every new file's write fails as on a full disk (ENOSPC)."""
+    import errno
+    import os
+
+    real = os.fdopen
+
+    class Full:
+        def __init__(self, f):
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            self.f.close()
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    class Switch:
+        def enable(self):
+            monkeypatch.setattr(os, "fdopen", lambda fd, mode="r", *a, **k: Full(real(fd, mode, *a, **k)))
+
+        def disable(self):
+            monkeypatch.setattr(os, "fdopen", real)
+
+    return Switch()
