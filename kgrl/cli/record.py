@@ -102,7 +102,7 @@ def register(sub, task_parent) -> None:
     p.add_argument(
         "--new-standard",
         action="store_true",
-        help="draw the stroke to learn first (saved as standard.csv), then its demonstrations",
+        help="draw the stroke to learn first (saved as standard/standard.csv), then its demonstrations",
     )
     p.add_argument(
         "--drawing",

@@ -235,7 +235,8 @@ def _problems(a: Assignment, allowed, size, drawn_len, names: list[str], config:
         near = int(np.argmin(a.cost[i])) if m else -1
         what = f"drawn stroke {i + 1} is extra: "
         if drawn_len[i] < config.dot_length:
-            out.append(what + f"a dot ({drawn_len[i]:.0f} units long) that is no stroke of the drawing")
+            n = round(drawn_len[i])
+            out.append(what + f"a dot ({n} unit{'' if n == 1 else 's'} long) that is no stroke of the drawing")
         elif near >= 0 and allowed[i, near]:
             out.append(
                 what + f"it lies along '{names[near]}' ({a.cost[i, near]:.0f} units off), "

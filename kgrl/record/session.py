@@ -5,7 +5,7 @@ The folder ``out`` holds
 | file | what |
 |---|---|
 | ``demo_XXX.csv`` | one demonstration, columns ``x,y,t,pressure``: canvas units (x right, y up), seconds from the stroke's first point, pen pressure 0..1 (0.5 for a mouse button) — the format ``kgrl train --demos`` reads (it uses x, y) |
-| ``standard.csv`` | with ``--new-standard``: the stroke to learn, drawn first |
+| ``standard/standard.csv`` | with ``--new-standard``: the stroke to learn, drawn first (in a folder of its own: ``kgrl train --demos OUT`` reads every ``*.csv`` of ``OUT`` as a demonstration) |
 | ``record.json`` | the standard's name or file, the canvas, each demonstration's device and sampling rate, the next number, provenance |
 | ``discarded/`` | demonstrations taken back (undo, discard): moved here, never deleted, never overwritten |
 
@@ -28,6 +28,10 @@ from kgrl.record.points import DEVICES, csv_bytes, decimate, device, parse_point
 from kgrl.record.store import Created, FolderLock, move_aside, next_number, numbers, update_json, write_new
 from kgrl.task import TaskConfig
 
+STANDARD = "standard/standard.csv"
+"""Where ``--new-standard`` saves the stroke drawn first, in ``out``: not among the
+demonstrations (``kgrl train --demos OUT`` reads every ``*.csv`` of ``OUT``; a
+``standard.csv`` beside them was read as one more demonstration)."""
 PREVIEW_POINTS = 1_000
 """The knowledge preview reads every k-th point of a demonstration, at most about this many:
 the preview answers in seconds whatever the strokes' lengths (training reads them whole)."""
@@ -105,11 +109,12 @@ class RecordSession:
         self.standard = None if standard is None else np.asarray(standard, dtype=np.float64)
         self.name = name
         with self.lock:
-            if standard is None and (self.out / "standard.csv").exists():
+            drawn = next((f for f in (self.out / STANDARD, self.out / "standard.csv") if f.exists()), None)
+            if standard is None and drawn is not None:  # standard.csv: a folder recorded before
                 from kgrl.task import load_trajectory_file
 
-                self.standard = load_trajectory_file(self.out / "standard.csv", config)
-                self.name = str(self.out / "standard.csv")
+                self.standard = load_trajectory_file(drawn, config)
+                self.name = str(drawn)
             me = provenance()
 
             def start(meta: dict) -> None:
@@ -179,7 +184,7 @@ class RecordSession:
         """Save ``stroke``: the standard when it is still missing, else the next demonstration."""
         with self.lock, Created() as new:
             if self.standard is None:
-                f = new.add(write_new(self.out / "standard.csv", stroke.csv()))
+                f = new.add(write_new(self.out / STANDARD, stroke.csv()))
                 update_json(self.out / "record.json", lambda m: m.update(standard=str(f)))
                 self.standard, self.name = stroke.points[:, :2], str(f)
                 return f

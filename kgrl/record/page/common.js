@@ -42,11 +42,13 @@ const kgrl = (() => {
     ctx.lineTo(u1 - len * Math.cos(a + 0.45), v1 - len * Math.sin(a + 0.45));
     ctx.closePath(); ctx.fill(); ctx.restore();
   }
-  function label(p, text, style) {
+  function label(p, text, style) {  // beside p, kept inside the canvas
     const [u, v] = toPixels(p);
     ctx.save(); ctx.font = "bold 15px system-ui, sans-serif"; ctx.lineWidth = 4;
-    ctx.strokeStyle = "white"; ctx.strokeText(text, u + 8, v - 8);
-    ctx.fillStyle = style; ctx.fillText(text, u + 8, v - 8); ctx.restore();
+    const w = ctx.measureText(text).width;
+    const x = Math.max(2, Math.min(u + 8, canvas.width - w - 4)), y = Math.max(16, Math.min(v - 8, canvas.height - 4));
+    ctx.strokeStyle = "white"; ctx.strokeText(text, x, y);
+    ctx.fillStyle = style; ctx.fillText(text, x, y); ctx.restore();
   }
   function clear() { ctx.clearRect(0, 0, canvas.width, canvas.height); }
   function message(text, kind) {

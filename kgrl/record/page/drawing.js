@@ -20,8 +20,8 @@ function drawTemplate(highlight) {
                   missing ? 12 : 10, missing ? [14, 10] : null);
     kgrl.dot(s.points[0], 6, "rgba(40, 160, 60, 0.9)");
     kgrl.arrow(s.points, "rgba(190, 130, 20, 0.9)", 14);
-    kgrl.label(s.points[0], missing ? `${j + 1} ${s.name}: missing` : `${j + 1}`,
-               missing ? "#c00" : "#a07010");
+    const name = /^stroke[0-9]+$/.test(s.name) ? `${j + 1}` : `${j + 1} ${s.name}`;
+    kgrl.label(s.points[0], missing ? `${name}: missing` : name, missing ? "#c00" : "#a07010");
   });
 }
 function drawTake(strokes, a) {  // the strokes coloured by the template stroke they are
@@ -90,9 +90,9 @@ function show(s) {
 }
 function progress() {
   const p = document.getElementById("progress");
-  if (!state || state.need_template) { p.textContent = `${take.length} stroke(s) drawn`; return; }
+  if (!state || state.need_template) { p.textContent = `Strokes drawn: ${take.length}`; return; }
   const m = state.template.length;
-  let text = `${take.length} stroke(s) drawn of ${m}`;
+  let text = `Strokes drawn: ${take.length} of ${m}`;
   if (pending && pending.n === take.length && pending.a.missing.length && take.length)
     text += ` — still to draw: ${pending.a.missing.map(j => state.template[j].name).join(", ")}`;
   p.textContent = text;

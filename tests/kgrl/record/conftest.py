@@ -99,3 +99,75 @@ def no_disk_space(monkeypatch):
             monkeypatch.setattr(os, "fdopen", real)
 
     return Switch()
+
+
+@pytest.fixture
+def chrome(tmp_path):
+    """``chrome(width, height)``: a headless Chromium (Debian's chromium + chromedriver,
+    selenium) with a window of that size; every one opened is closed after the test."""
+    import os
+    import shutil
+
+    webdriver = pytest.importorskip("selenium.webdriver")
+    binary, driver_path = shutil.which("chromium"), shutil.which("chromedriver")
+    if not (binary and driver_path):
+        pytest.skip("needs Debian's chromium and chromium-driver")
+    os.environ.setdefault("SE_OFFLINE", "true")  # never let selenium fetch a driver
+    opened = []
+
+    def start(width: int = 1200, height: int = 900):
+        opts = webdriver.ChromeOptions()
+        opts.binary_location = binary
+        for a in (
+            "--headless=new",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-dev-shm-usage",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--no-first-run",
+            "--hide-scrollbars",
+            f"--window-size={width},{height}",
+            f"--user-data-dir={tmp_path / f'chrome{len(opened)}'}",
+        ):
+            opts.add_argument(a)
+        d = webdriver.Chrome(options=opts, service=webdriver.ChromeService(executable_path=driver_path))
+        d.set_page_load_timeout(30)
+        d.set_script_timeout(30)
+        opened.append(d)
+        return d
+
+    yield start
+    for d in opened:
+        d.quit()
+
+
+def draw_strokes(driver, strokes, kind: str = "mouse", pressure: float = 0.5, canvas_size=(600.0, 500.0)):
+    """Draw ``strokes`` (each ``(n, 2)`` canvas units, y up) on the page's canvas with one
+    pointer of ``kind``, lifting it between them (a 0.2 s pause), as a person draws."""
+    from selenium.webdriver.common.actions import interaction
+    from selenium.webdriver.common.actions.action_builder import ActionBuilder
+    from selenium.webdriver.common.actions.pointer_input import PointerInput
+    from selenium.webdriver.common.by import By
+
+    canvas = driver.find_element(By.ID, "canvas")
+    w, h = canvas.size["width"], canvas.size["height"]
+    W, H = canvas_size
+    off = lambda p: (int(round((p[0] / W - 0.5) * w)), int(round((0.5 - p[1] / H) * h)))
+    ptr = PointerInput(getattr(interaction, f"POINTER_{kind.upper()}"), kind)
+    ab = ActionBuilder(driver, mouse=ptr, duration=10)
+    for points in strokes:
+        ab.pointer_action.move_to(canvas, *off(points[0]))
+        ab.pointer_action.pointer_down(pressure=pressure)
+        for p in points[1:]:
+            ab.pointer_action.move_to(canvas, *off(p), pressure=pressure)
+        ab.pointer_action.pointer_up()
+        ab.pointer_action.pause(0.2)
+    ab.perform()
+
+
+@pytest.fixture
+def pen():
+    """The page's pointer: ``pen(driver, strokes, kind, pressure)`` (:func:`draw_strokes`)."""
+    return draw_strokes

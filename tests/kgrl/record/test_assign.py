@@ -68,7 +68,7 @@ def test_a_stray_dot_is_extra():
     tap = np.array([[300.0, 420.0], [300.5, 420.3], [301.0, 420.1]])
     a = _assign([tap, _hand(WORD), _hand(DOT), _hand(LINE)])
     assert a.template_of.tolist() == [-1, 0, 1, 2] and a.extra == [0] and a.missing == []
-    assert a.problems == ["drawn stroke 1 is extra: a dot (1 units long) that is no stroke of the drawing"]
+    assert a.problems == ["drawn stroke 1 is extra: a dot (1 unit long) that is no stroke of the drawing"]
 
 
 def test_a_missing_stroke_is_named():

@@ -7,6 +7,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import threading
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -258,9 +259,11 @@ def test_new_standard_is_recorded_first(tmp_path):
         ]
     )
     f = s.add(Stroke.parse({"points": pts.tolist(), "device": "touch"}, TaskConfig()))
-    assert f.name == "standard.csv" and not s.state()["need_standard"]
-    assert s.state()["train"].startswith(f"kgrl train --standard {tmp_path / 'd' / 'standard.csv'}")
-    assert not list((tmp_path / "d").glob("demo_*.csv"))
+    assert f == tmp_path / "d" / "standard" / "standard.csv" and not s.state()["need_standard"]
+    assert s.state()["train"].startswith(f"kgrl train --standard {f} --demos {tmp_path / 'd'}")
+    assert not list((tmp_path / "d").glob("*.csv"))  # not one of the demonstrations `--demos` reads
+    again = RecordSession(tmp_path / "d", None, "", n=2, append=True)  # reopened: the same standard
+    assert again.name == str(f) and np.allclose(again.standard, s.standard, atol=1e-3)
 
 
 def test_record_command_prints_the_address_and_stops_on_sigterm(tmp_path):
@@ -284,12 +287,22 @@ def test_record_command_prints_the_address_and_stops_on_sigterm(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    line = p.stdout.readline()
-    assert "the drawing page is at http://127.0.0.1:" in line, line + p.stderr.read()
-    url = line.split(" at ")[1].split(" ")[0]
-    with urllib.request.urlopen(url, timeout=10) as r:
-        page = r.read().decode()
-    assert "<canvas" in page and "http" not in page.split("<body>")[1].replace("http://", "")  # no CDN
-    p.send_signal(signal.SIGTERM)
-    out, err = p.communicate(timeout=30)
+    try:
+        got = []
+        reader = threading.Thread(target=lambda: got.append(p.stdout.readline()), daemon=True)
+        reader.start()
+        reader.join(60)  # every read of the child has a timeout; its stderr only once it ended
+        line = got[0] if got else ""
+        assert "the drawing page is at http://127.0.0.1:" in line, line
+        url = line.split(" at ")[1].split(" ")[0]
+        for page_name in ("", "drawing.html"):
+            with urllib.request.urlopen(url + page_name, timeout=10) as r:
+                page = r.read().decode()
+            assert "<canvas" in page and "http" not in page.split("<body")[1].replace("http://", "")  # no CDN
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate(timeout=10)
     assert "stopped with 0 demonstration(s)" in out and "Traceback" not in err
