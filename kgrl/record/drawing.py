@@ -35,26 +35,19 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.errors import ConfigError, DemoFileError
+from kgrl.errors import ConfigError
 from kgrl.record.assign import AssignConfig, Assignment, assign_strokes
 from kgrl.record.cache import DemoCache
+from kgrl.record.layout import KIND, check_out_folder, recording_demos, stroke_folder
 from kgrl.record.points import decimate, device, parse_points
 from kgrl.record.store import Created, FolderLock, numbers, update_json
 from kgrl.task import TaskConfig
-from kgrl.task.drawing import MAX_STROKES, DrawingConfig, Stroke, safe_name
+from kgrl.task.drawing import MAX_STROKES, DrawingConfig, Stroke
 
 MAX_TAKE_STROKES = 2 * MAX_STROKES
 """A take of more strokes than this is refused unread: twice the most a drawing may have
 (:data:`kgrl.task.drawing.MAX_STROKES`) leaves room for every slip and stray dot of a person,
 not for a flood of lifts."""
-KIND = "drawing"
-"""``record.json``'s ``kind`` of a drawing's recording."""
-
-
-def stroke_folder(index: int, name: str) -> str:
-    """``NN_name``: the file stem of template stroke ``index`` and its demonstrations' folder
-    (a leading ``NN_`` of ``name`` — a template read from a recording — is not repeated)."""
-    return f"{index:02d}_{safe_name(re.sub(r'^[0-9]{2}_', '', name))}"
 
 
 class DrawingSession:
@@ -83,7 +76,7 @@ class DrawingSession:
         drawing: DrawingConfig = DrawingConfig(),
         assign: AssignConfig = AssignConfig(),
     ):
-        from kgrl.record.takes import check_out_folder, write_template
+        from kgrl.record.takes import write_template
 
         if n < 1:
             raise ConfigError(f"--n must be >= 1, got {n}", field="n")
@@ -257,42 +250,6 @@ def _take_name(body) -> str:
     if not isinstance(v, str) or not re.fullmatch(r"take_[0-9]+", v):
         raise ConfigError(f'expected {{"take": "take_NNN"}}, got {str(body)[:80]}')
     return v
-
-
-def recording_demos(spec) -> Path | None:
-    """``spec`` itself when it names the folder of a drawing recorded by ``kgrl record
-    --drawing`` (a ``record.json`` of kind ``drawing``): the folder holds both the template's
-    strokes and their demonstrations, so ``kgrl train --drawing DIR`` reads its demonstrations
-    from ``DIR``; else None.
-
-    Raises:
-        DemoFileError: the recording is incomplete — a stroke folder missing, empty, or with
-            fewer or more demonstrations than the others — in one line naming the folder.
-    """
-    from kgrl.io import read_json
-
-    p = Path(str(spec))
-    if not (p.is_dir() and (p / "record.json").is_file()):
-        return None
-    meta = read_json(p / "record.json")
-    if meta.get("kind") != KIND:
-        return None
-    counts = {}
-    for f in sorted(p.glob("*.csv")):
-        d = p / f.stem
-        counts[f.stem] = len(list(d.glob("demo_*.csv"))) if d.is_dir() else 0
-    if not counts:
-        raise DemoFileError(f"--drawing {p}: a drawing's recording without its template (no NN_name.csv)")
-    most = max(counts.values())
-    for name, k in counts.items():
-        if k < most or k == 0:
-            others = ", ".join(f"{n} {c}" for n, c in counts.items() if n != name)
-            raise DemoFileError(
-                f"--drawing {p}: the stroke folder {p / name} holds {k} demonstration(s), the others "
-                f"{others or 'none'}: record the drawing again (kgrl record --drawing {p} --out {p} --append) "
-                "or move the extra ones to discarded/"
-            )
-    return p
 
 
 __all__ = ["DrawingSession", "recording_demos", "stroke_folder", "MAX_TAKE_STROKES", "KIND"]

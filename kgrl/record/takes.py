@@ -16,6 +16,7 @@ import numpy as np
 
 from kgrl.errors import ConfigError, KgrlError
 from kgrl.knowledge.dtw import MIN_DEMO_POINTS
+from kgrl.record.layout import stroke_folder
 from kgrl.record.points import csv_bytes, decimate, device, parse_points, rate_hz
 from kgrl.record.store import Created, move_aside, next_number, update_json, write_new
 from kgrl.task.drawing import MAX_STROKES, Stroke, read_stroke_folder
@@ -26,46 +27,6 @@ is closed (and closed exactly: its start appended, so ``kgrl train --drawing`` r
 closed). A hand closing a loop on a screen ends some 3-10 units from where it began; the
 rule for a stroke from a file (2 reward cells, 4 units,
 :meth:`kgrl.task.StandardTrajectory.from_file`) would leave most hand-drawn loops open."""
-
-
-def check_out_folder(out: Path, append: bool) -> list[Stroke] | None:
-    """Refuse an ``--out`` that holds something else, or takes without ``append``; the
-    template already in it (read as ``kgrl train --drawing`` reads it), or None."""
-    from kgrl.io import read_json
-    from kgrl.record.drawing import KIND
-
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out}: is a file, not a folder")
-    if not out.exists():
-        return None
-    meta = read_json(out / "record.json") if (out / "record.json").exists() else None
-    if (meta is not None and meta.get("kind") != KIND) or list(out.glob("demo_*.csv")):
-        raise ConfigError(
-            f"--out {out}: holds the demonstrations of a single stroke (kgrl record --standard); "
-            "choose another folder for a drawing"
-        )
-    csvs = sorted(out.glob("*.csv"))
-    if meta is None:
-        if csvs:
-            raise ConfigError(
-                f"--out {out}: already holds CSV files ({', '.join(f.name for f in csvs[:3])}) that are no "
-                "recording (kgrl train --drawing would read them as strokes); choose an empty or new folder"
-            )
-        return None
-    kept = list((out / "takes").glob("take_*.json"))
-    if kept and not append:
-        raise ConfigError(
-            f"--out {out}: already holds {len(kept)} demonstration(s) of a drawing; "
-            "pass --append to add to them, or choose another folder"
-        )
-    return read_stroke_folder(out, _task(meta)) if csvs else None
-
-
-def _task(meta: dict):
-    from kgrl.task import TaskConfig
-
-    w, h = (meta.get("canvas") or [600.0, 500.0])[:2]
-    return TaskConfig(width=float(w), height=float(h))
 
 
 def write_template(session, strokes: list[Stroke], new: Created) -> list[Stroke]:
@@ -79,8 +40,6 @@ def write_template(session, strokes: list[Stroke], new: Created) -> list[Stroke]
 
 
 def stroke_name(k: int, name: str) -> str:
-    from kgrl.record.drawing import stroke_folder
-
     return stroke_folder(k, name)
 
 
@@ -257,4 +216,4 @@ def take_back(session, name: str | None) -> tuple[str, dict]:
     return f"took back {f.stem} (in {session.out / 'discarded'})", {}
 
 
-__all__ = ["check_out_folder", "write_template", "post_template", "post_take", "take_back", "CLOSE_GAP"]
+__all__ = ["write_template", "post_template", "post_take", "take_back", "CLOSE_GAP"]

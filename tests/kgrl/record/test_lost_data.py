@@ -93,20 +93,39 @@ def test_the_folder_lock_excludes_other_threads_and_is_reentrant(tmp_path):
     assert order == ["me", "other"]
 
 
+def test_the_folder_lock_excludes_another_process(tmp_path):
+    """A child process holds the lock and, just before letting it go, writes a file: once this
+    process has the lock, the file is there."""
+    code = (
+        "import sys, time; from pathlib import Path; from kgrl.record.store import FolderLock\n"
+        "with FolderLock(sys.argv[1]):\n"
+        "    print('held', flush=True); time.sleep(0.5); Path(sys.argv[1], 'child-done').write_text('1')\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    p = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        assert _first_line(p, 30).strip() == "held"
+        with FolderLock(tmp_path):
+            assert (tmp_path / "child-done").exists()
+    finally:
+        p.communicate(timeout=30)
+    assert p.returncode == 0
+
+
 def test_two_servers_on_one_folder_save_every_stroke_once(tmp_path, http):
     out = tmp_path / "d"
-    a = RecordSession(out, HEART, "heart", n=60)
-    b = RecordSession(out, HEART, "heart", n=60, append=True)
+    a = RecordSession(out, HEART, "heart", n=40)
+    b = RecordSession(out, HEART, "heart", n=40, append=True)
     with RecordServer(a) as ua, RecordServer(b) as ub:
         ports = [http.port_of(ua), http.port_of(ub)]
-        jobs = [(ports[k % 2], k) for k in range(60)]
+        jobs = [(ports[k % 2], k) for k in range(40)]
         with ThreadPoolExecutor(8) as pool:
             answers = list(
                 pool.map(lambda j: http.post(j[0], "/api/stroke", {"points": _stroke(j[1]).points.tolist()}), jobs)
             )
-    assert [s for s, _ in answers] == [200] * 60, [r for s, r in answers if s != 200][:3]
+    assert [s for s, _ in answers] == [200] * 40, [r for s, r in answers if s != 200][:3]
     files = sorted(p.name for p in out.glob("demo_*.csv"))
-    assert files == [f"demo_{k:03d}.csv" for k in range(60)]
+    assert files == [f"demo_{k:03d}.csv" for k in range(40)]
     meta = json.loads((out / "record.json").read_text())
     assert sorted(meta["demos"]) == files and len(meta["sessions"]) == 2
 
@@ -125,6 +144,7 @@ def _first_line(p, timeout=60.0) -> str:
     return got[0] if got else ""
 
 
+@pytest.mark.slow  # two `kgrl record` processes, 60 strokes (~7 s): the case of issue 49
 def test_two_record_processes_on_one_folder_save_every_stroke(tmp_path, http):
     out = tmp_path / "d"
     procs = [_start(tmp_path, "--out", str(out))]

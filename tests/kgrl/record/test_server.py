@@ -173,7 +173,7 @@ def _line(stream, timeout: float) -> str:
     return got[0] if got else ""
 
 
-def test_ctrl_c_stops_the_command_at_once_after_long_strokes(tmp_path, http):
+def test_ctrl_c_stops_the_command_at_once_while_it_compares_long_strokes(tmp_path, http):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     cmd = [sys.executable, "-m", "kgrl", "record", "--standard", "heart", "--out", str(tmp_path / "d"), "--no-browser"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
@@ -182,15 +182,21 @@ def test_ctrl_c_stops_the_command_at_once_after_long_strokes(tmp_path, http):
         assert "the drawing page is at http://127.0.0.1:" in line, line
         port = http.port_of(line.split(" at ")[1].split(" ")[0])
         th = np.linspace(0, 2 * np.pi, MAX_POINTS)
-        for k in range(3):
-            ring = np.column_stack([300 + 100 * np.cos(th) + k, 250 + 100 * np.sin(th)])
-            assert http.post(port, "/api/stroke", {"points": http.timed(ring, dt=0.004)})[0] == 200
-        assert "saved" in _line(p.stdout, 10)
+        rings = [
+            {"points": http.timed(np.column_stack([300 + 100 * np.cos(th) + k, 250 + 100 * np.sin(th)]), dt=0.004)}
+            for k in range(3)
+        ]
+        for ring in rings[:2]:
+            assert http.post(port, "/api/stroke", ring)[0] == 200
+        third = threading.Thread(target=lambda: http.post(port, "/api/stroke", rings[2]), daemon=True)
+        third.start()  # the third: the server compares the three while the signal comes
+        time.sleep(0.3)
         p.send_signal(signal.SIGINT)
         t0 = time.monotonic()
-        out, err = p.communicate(timeout=10)
-        assert time.monotonic() - t0 < 10 and p.returncode == 0, err
-        assert "stopped with 3 demonstration(s)" in out and "Traceback" not in err
+        out, err = p.communicate(timeout=60)
+        waited = time.monotonic() - t0
+        assert waited < 5, f"Ctrl-C took {waited:.1f} s"  # a server deaf to it (the GIL held for minutes)
+        assert p.returncode == 0 and "stopped with" in out and "Traceback" not in err, err
     finally:
         if p.poll() is None:
             p.kill()
