@@ -95,127 +95,135 @@ def host_ok(header: str | None, host: str, port: int) -> bool:
     return True
 
 
-def make_handler(session, host: str = "127.0.0.1", port: int = 0, timeout: float = REQUEST_TIMEOUT):
-    """The request handler of ``session`` served at ``host:port``."""
+class RecordHandler(BaseHTTPRequestHandler):
+    """A request to a session's server; :func:`make_handler` gives it its session, address and
+    timeout (class attributes)."""
 
-    class Handler(BaseHTTPRequestHandler):
-        server_version = "kgrl-record"
-        default_request_version = "HTTP/1.0"  # a broken request line is answered with a status too
+    session = None
+    host, port, timeout_s = "127.0.0.1", 0, REQUEST_TIMEOUT
+    server_version = "kgrl-record"
+    default_request_version = "HTTP/1.0"  # a broken request line is answered with a status too
 
-        def setup(self) -> None:
-            self.timeout = timeout  # read timeout of the socket (StreamRequestHandler)
-            super().setup()
+    def setup(self) -> None:
+        self.timeout = self.timeout_s  # read timeout of the socket (StreamRequestHandler)
+        super().setup()
 
-        def log_message(self, *args) -> None:  # quiet: the terminal shows the session's lines
+    def log_message(self, *args) -> None:  # quiet: the terminal shows the session's lines
+        pass
+
+    def send_error(self, code, message=None, explain=None) -> None:
+        """The base class's errors (a bad request line, an unknown method) as JSON."""
+        text = message or HTTPStatus(code).phrase
+        try:
+            self._json({"error": text}, code, close=True)
+        except OSError:
             pass
 
-        def send_error(self, code, message=None, explain=None) -> None:
-            """The base class's errors (a bad request line, an unknown method) as JSON."""
-            text = message or HTTPStatus(code).phrase
-            try:
-                self._json({"error": text}, code, close=True)
-            except OSError:
-                pass
+    def _send(self, status: int, body: bytes, kind: str, close: bool = False) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", kind)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store")
+        self.send_header("X-Content-Type-Options", "nosniff")
+        if close:
+            self.send_header("Connection", "close")
+            self.close_connection = True
+        self.end_headers()
+        if self.command != "HEAD":
+            self.wfile.write(body)
 
-        def _send(self, status: int, body: bytes, kind: str, close: bool = False) -> None:
-            self.send_response(status)
-            self.send_header("Content-Type", kind)
-            self.send_header("Content-Length", str(len(body)))
-            self.send_header("Cache-Control", "no-store")
-            self.send_header("X-Content-Type-Options", "nosniff")
-            if close:
-                self.send_header("Connection", "close")
-                self.close_connection = True
-            self.end_headers()
-            if self.command != "HEAD":
-                self.wfile.write(body)
+    def _json(self, obj, status: int = 200, close: bool = False) -> None:
+        self._send(status, json.dumps(obj).encode(), "application/json", close)
 
-        def _json(self, obj, status: int = 200, close: bool = False) -> None:
-            self._send(status, json.dumps(obj).encode(), "application/json", close)
+    def do_GET(self) -> None:
+        self._answer(self._get)
 
-        def do_GET(self) -> None:
-            self._answer(self._get)
+    def do_POST(self) -> None:
+        self._answer(self._post)
 
-        def do_POST(self) -> None:
-            self._answer(self._post)
+    def _answer(self, work) -> None:
+        """Run ``work`` and answer every outcome in JSON (see the module docstring)."""
+        try:
+            if not host_ok(self.headers.get("Host"), self.host, self.port):
+                raise Refused(
+                    403, f"this page is served as {self.host}:{self.port}, not as {self.headers.get('Host')!r}"
+                )
+            work()
+            return
+        except ConnectionError:  # the page went away: nobody to answer
+            return
+        except Refused as exc:
+            status, error, close = exc.status, str(exc), True
+        except KgrlError as exc:
+            status, error, close = HTTPStatus.BAD_REQUEST, str(exc), False
+        except TimeoutError:
+            status, error, close = 408, f"the request's body did not arrive within {self.timeout_s:g} s", True
+        except OSError as exc:
+            status, error, close = _disk_error(exc), _disk_message(exc), False
+        except Exception as exc:  # a bug here: the page hears of it, the server keeps serving
+            print(f"kgrl record: internal error on {self.path}: {exc!r}", file=sys.stderr, flush=True)
+            status, error, close = 500, f"internal error ({type(exc).__name__}): nothing was saved", False
+        try:
+            self._json({"error": error}, status, close)
+        except OSError:
+            pass
 
-        def _answer(self, work) -> None:
-            """Run ``work`` and answer every outcome in JSON (see the module docstring)."""
-            try:
-                if not host_ok(self.headers.get("Host"), host, port):
-                    raise Refused(403, f"this page is served as {host}:{port}, not as {self.headers.get('Host')!r}")
-                work()
-                return
-            except ConnectionError:  # the page went away: nobody to answer
-                return
-            except Refused as exc:
-                status, error, close = exc.status, str(exc), True
-            except KgrlError as exc:
-                status, error, close = HTTPStatus.BAD_REQUEST, str(exc), False
-            except TimeoutError:
-                status, error, close = 408, f"the request's body did not arrive within {timeout:g} s", True
-            except OSError as exc:
-                status, error, close = _disk_error(exc), _disk_message(exc), False
-            except Exception as exc:  # a bug here: the page hears of it, the server keeps serving
-                print(f"kgrl record: internal error on {self.path}: {exc!r}", file=sys.stderr, flush=True)
-                status, error, close = 500, f"internal error ({type(exc).__name__}): nothing was saved", False
-            try:
-                self._json({"error": error}, status, close)
-            except OSError:
-                pass
+    def _get(self) -> None:
+        path = self.path.split("?")[0]
+        page = self.session.page
+        name = page if path in ("/", "/index.html", f"/{page}") else path.lstrip("/")
+        if name in PAGES and (name == page or not name.endswith(".html")):  # the session's own page
+            return self._send(200, _page(name), PAGES[name])
+        if path == "/api/state":
+            return self._json(self.session.state())
+        if path == "/api/preview.png" and hasattr(self.session, "preview"):
+            return self._send(200, self.session.preview(), "image/png")
+        self._json({"error": f"no such page {path}"}, HTTPStatus.NOT_FOUND)
 
-        def _get(self) -> None:
-            path = self.path.split("?")[0]
-            name = session.page if path in ("/", "/index.html", f"/{session.page}") else path.lstrip("/")
-            if name in PAGES:
-                return self._send(200, _page(name), PAGES[name])
-            if path == "/api/state":
-                return self._json(session.state())
-            if path == "/api/preview.png" and hasattr(session, "preview"):
-                return self._send(200, session.preview(), "image/png")
-            self._json({"error": f"no such page {path}"}, HTTPStatus.NOT_FOUND)
+    def _post(self) -> None:
+        path = self.path.split("?")[0]
+        action = self.session.actions.get(path)
+        if action is None:
+            raise Refused(404, f"no such action {path}")
+        origin = self.headers.get("Origin")
+        if origin is not None and origin.lower() != f"http://{self.headers.get('Host', '').lower()}":
+            raise Refused(403, f"a request from {origin} (another site) is refused; use the page itself")
+        kind = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
+        if kind != "application/json":
+            raise Refused(403, f"a POST must be Content-Type application/json, got {kind or 'none'!r}")
+        line, extra = action(self._body())
+        if line:
+            print(f"kgrl record: {line}", flush=True)
+        self._json({**self.session.state(), **extra})
 
-        def _post(self) -> None:
-            path = self.path.split("?")[0]
-            action = session.actions.get(path)
-            if action is None:
-                raise Refused(404, f"no such action {path}")
-            origin = self.headers.get("Origin")
-            if origin is not None and origin.lower() != f"http://{self.headers.get('Host', '').lower()}":
-                raise Refused(403, f"a request from {origin} (another site) is refused; use the page itself")
-            kind = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
-            if kind != "application/json":
-                raise Refused(403, f"a POST must be Content-Type application/json, got {kind or 'none'!r}")
-            line, extra = action(self._body())
-            if line:
-                print(f"kgrl record: {line}", flush=True)
-            self._json({**session.state(), **extra})
+    def _body(self) -> dict:
+        """The request's JSON object; its size announced, bounded and all received."""
+        text = self.headers.get("Content-Length")
+        try:
+            n = int(text) if text is not None else 0
+        except ValueError:
+            raise Refused(400, f"Content-Length {text!r} is not a number of bytes") from None
+        if n < 0:
+            raise Refused(400, f"Content-Length {n} is negative")
+        if n > MAX_BODY:
+            raise Refused(413, f"request of {n} bytes (at most {MAX_BODY})")
+        raw = self.rfile.read(n) if n else b"{}"
+        if len(raw) < n:
+            raise Refused(400, f"the body ended after {len(raw)} of its {n} bytes (Content-Length)")
+        try:
+            body = json.loads(raw)
+        except RecursionError:
+            raise Refused(400, "not JSON the page sends: nested too deeply") from None
+        except ValueError as exc:  # UnicodeDecodeError included
+            raise Refused(400, f"not JSON: {exc}") from None
+        if not isinstance(body, dict):
+            raise Refused(400, f"the body must be a JSON object {{...}}, got a {type(body).__name__}")
+        return body
 
-        def _body(self) -> dict:
-            """The request's JSON object; its size announced, bounded and all received."""
-            text = self.headers.get("Content-Length")
-            try:
-                n = int(text) if text is not None else 0
-            except ValueError:
-                raise Refused(400, f"Content-Length {text!r} is not a number of bytes") from None
-            if n < 0:
-                raise Refused(400, f"Content-Length {n} is negative")
-            if n > MAX_BODY:
-                raise Refused(413, f"request of {n} bytes (at most {MAX_BODY})")
-            raw = self.rfile.read(n) if n else b"{}"
-            if len(raw) < n:
-                raise Refused(400, f"the body ended after {len(raw)} of its {n} bytes (Content-Length)")
-            try:
-                body = json.loads(raw)
-            except RecursionError:
-                raise Refused(400, "not JSON the page sends: nested too deeply") from None
-            except ValueError as exc:  # UnicodeDecodeError included
-                raise Refused(400, f"not JSON: {exc}") from None
-            if not isinstance(body, dict):
-                raise Refused(400, f"the body must be a JSON object {{...}}, got a {type(body).__name__}")
-            return body
 
-    return Handler
+def make_handler(session, host: str = "127.0.0.1", port: int = 0, timeout: float = REQUEST_TIMEOUT):
+    """The request handler class of ``session`` served at ``host:port``."""
+    return type("Handler", (RecordHandler,), {"session": session, "host": host, "port": port, "timeout_s": timeout})
 
 
 def _disk_error(exc: OSError) -> int:
@@ -269,4 +277,4 @@ class RecordServer:
         self.thread.join(5)
 
 
-__all__ = ["RecordServer", "make_handler", "host_ok", "own_hosts", "MAX_BODY", "REQUEST_TIMEOUT"]
+__all__ = ["RecordServer", "RecordHandler", "make_handler", "host_ok", "own_hosts", "MAX_BODY", "REQUEST_TIMEOUT"]

@@ -96,7 +96,7 @@ class RecordSession:
         self.out, self.n, self.config = Path(out), int(n), config
         if self.out.exists() and not self.out.is_dir():
             raise ConfigError(f"--out {self.out}: is a file, not a folder")
-        if (self.out / "takes").is_dir():
+        if _kind(self.out) == "drawing" or (self.out / "takes").is_dir():
             raise ConfigError(f"--out {self.out}: holds a drawing's recording; record a drawing with --drawing")
         have = self.files() if self.out.exists() else []
         if have and not append:
@@ -241,6 +241,14 @@ def _name(body: dict, key: str) -> str:
     if not isinstance(v, str) or not v:
         raise ConfigError(f'expected {{"{key}": "NAME"}}, got {str(body)[:80]}')
     return v
+
+
+def _kind(out: Path) -> str | None:
+    """``record.json``'s kind in ``out`` (None: no recording; a single stroke's has none)."""
+    from kgrl.io import read_json
+
+    f = out / "record.json"
+    return read_json(f).get("kind", "stroke") if f.is_file() else None
 
 
 def _counter(meta: Path, key: str) -> int:

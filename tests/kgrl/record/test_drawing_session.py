@@ -256,6 +256,12 @@ def test_an_out_folder_that_holds_something_else_is_refused(tmp_path, template_d
     with pytest.raises(ConfigError, match="records another drawing"):
         DrawingSession(s.out, read_drawing("signature"), "signature", append=True)
     assert len(DrawingSession(s.out, tpl, "t", append=True).take_files()) == 1
+    again = DrawingSession(s.out, read_drawing(s.out), str(s.out), append=True)  # --drawing DIR --out DIR
+    assert again.folders == ["00_a_word", "01_b_dot", "02_c_underline"] and len(again.take_files()) == 1
+    from kgrl.record.session import RecordSession
+
+    with pytest.raises(ConfigError, match="holds a drawing's recording"):
+        RecordSession(s.out, WORD, "word", append=True)
 
 
 def test_an_incomplete_recording_is_refused_by_train_in_one_line(served, http, tmp_path, capsys):

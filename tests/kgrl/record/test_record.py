@@ -295,10 +295,14 @@ def test_record_command_prints_the_address_and_stops_on_sigterm(tmp_path):
         line = got[0] if got else ""
         assert "the drawing page is at http://127.0.0.1:" in line, line
         url = line.split(" at ")[1].split(" ")[0]
-        for page_name in ("", "drawing.html"):
-            with urllib.request.urlopen(url + page_name, timeout=10) as r:
-                page = r.read().decode()
-            assert "<canvas" in page and "http" not in page.split("<body")[1].replace("http://", "")  # no CDN
+        with urllib.request.urlopen(url, timeout=10) as r:
+            page = r.read().decode()
+        assert "<canvas" in page and "http" not in page.split("<body")[1].replace("http://", "")  # no CDN
+        try:
+            urllib.request.urlopen(url + "drawing.html", timeout=10)
+            raise AssertionError("a single stroke's server serves the drawing page")
+        except urllib.error.HTTPError as e:
+            assert e.code == 404
         p.send_signal(signal.SIGTERM)
         out, err = p.communicate(timeout=30)
     finally:

@@ -145,7 +145,7 @@ def test_a_drawing_recorded_in_the_browser_trains(chrome, pen, tmp_path, capsys)
         assert len(load_demos(cfg["demos_path"])) == 3 and (run / x["folder"] / "metrics.json").is_file()
 
 
-def test_the_page_on_a_phone_sized_window(chrome, pen, tmp_path):
+def test_the_page_on_a_phone_sized_window(chrome, pen, tmp_path, no_disk_space):
     from selenium.webdriver.common.by import By
 
     folder = tmp_path / "template"
@@ -176,7 +176,14 @@ def test_the_page_on_a_phone_sized_window(chrome, pen, tmp_path):
         assert abs(c["height"] / c["width"] - 500 / 600) < 0.02  # scaled, not stretched
         for b in ("done", "clear", "undo"):  # every button on the screen, under the canvas
             assert view[b]["top"] >= c["bottom"] and view[b]["bottom"] <= view["h"] and view[b]["right"] <= view["w"]
+        page = d.page_source
+        assert "http" not in page.split("<body")[1].replace("http://", "")  # no CDN
+        no_disk_space.enable()  # the disk is full when the take is saved: said on the page, kept there
         pen(d, [LINE, WORD, DOT], kind="touch")
+        _wait(d, lambda d: "the disk is full: nothing was saved" in _text(d, "message"))
+        assert _text(d, "progress").startswith("Strokes drawn: 3 of 3") and _count(d) == 0
+        no_disk_space.disable()
+        d.find_element(By.ID, "done-take").click()  # the same strokes, sent again
         _wait(d, lambda d: _count(d) == 1)
         assert "take_000 kept: drawn in the order line, word, loop" in _text(d, "verdict")
         _shot(d, "record_drawing_phone.png")
