@@ -13,9 +13,11 @@ costs what a 100-point one does), and the cost of drawn stroke :math:`a` as temp
 
 — small only when each lies along the other where the other is: the same place *and* the
 same shape (a stroke in the right place but cut short, or of another shape, leaves one of the
-two means large). The assignment (:func:`scipy.optimize.linear_sum_assignment`) pairs as many
-strokes as can be paired within ``max_distance``, and among those pairings the one of least
-total cost. What is left over is what does not fit: a template stroke nobody drew
+two means large). A drawn stroke may be a template stroke when their cost is within
+``max_distance`` and their sizes within ``size_ratio`` of each other (a tap where a small
+stroke is lies near it, but is no drawing of it). The assignment
+(:func:`scipy.optimize.linear_sum_assignment`) pairs as many strokes as may be paired, and among
+those pairings the one of least total cost. What is left over is what does not fit: a template stroke nobody drew
 (*missing*), a drawn stroke no template stroke wants (*extra*: a stray dot, a stroke drawn
 twice, or one *unlike* every stroke of the drawing).
 

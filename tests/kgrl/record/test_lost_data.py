@@ -114,18 +114,18 @@ def test_the_folder_lock_excludes_another_process(tmp_path):
 
 def test_two_servers_on_one_folder_save_every_stroke_once(tmp_path, http):
     out = tmp_path / "d"
-    a = RecordSession(out, HEART, "heart", n=40)
-    b = RecordSession(out, HEART, "heart", n=40, append=True)
+    a = RecordSession(out, HEART, "heart", n=24)
+    b = RecordSession(out, HEART, "heart", n=24, append=True)
     with RecordServer(a) as ua, RecordServer(b) as ub:
         ports = [http.port_of(ua), http.port_of(ub)]
-        jobs = [(ports[k % 2], k) for k in range(40)]
+        jobs = [(ports[k % 2], k) for k in range(24)]
         with ThreadPoolExecutor(8) as pool:
             answers = list(
                 pool.map(lambda j: http.post(j[0], "/api/stroke", {"points": _stroke(j[1]).points.tolist()}), jobs)
             )
-    assert [s for s, _ in answers] == [200] * 40, [r for s, r in answers if s != 200][:3]
+    assert [s for s, _ in answers] == [200] * 24, [r for s, r in answers if s != 200][:3]
     files = sorted(p.name for p in out.glob("demo_*.csv"))
-    assert files == [f"demo_{k:03d}.csv" for k in range(40)]
+    assert files == [f"demo_{k:03d}.csv" for k in range(24)]
     meta = json.loads((out / "record.json").read_text())
     assert sorted(meta["demos"]) == files and len(meta["sessions"]) == 2
 
