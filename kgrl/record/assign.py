@@ -56,9 +56,11 @@ class AssignConfig:
     """A drawn stroke whose symmetric mean distance to a template stroke is above this is not
     that stroke. 40 units is four reward cells, the distance from the stroke at which
     ``kgrl train`` warns that demonstrations are "probably of another stroke"
-    (:data:`kgrl.knowledge.dtw.FAR_FROM_STROKE`): a person tracing the faint template lies
-    within ~10, while two strokes of one drawing a pen lift apart (the two words of a
-    signature, the dot above them) lie 50 or more apart."""
+    (:data:`kgrl.knowledge.dtw.FAR_FROM_STROKE`): a trace over the faint template lies far
+    closer (the browser test's synthetic traces: under 1 unit; a hand adds its tremor and
+    offset), while the strokes of one drawing a pen
+    lift apart (the two words of a signature, the dot above them) are mostly further apart
+    (a drawing whose strokes overlap more needs a smaller value)."""
     reversed_ratio: float = 0.5
     """A paired stroke is drawn backwards when, compared point by point with the template,
     reading the template backwards gives at most this fraction of the forward mean distance.
