@@ -63,12 +63,13 @@ def _shot(driver, name):
     return path
 
 
-def test_a_drawing_recorded_in_the_browser_trains(chrome, pen, tmp_path, capsys):
+def test_a_drawing_recorded_in_the_browser_trains(chrome, pen, tmp_path, capsys, monkeypatch):
     from selenium.webdriver.common.by import By
 
     from kgrl.cli import main
 
-    s = DrawingSession(tmp_path / "rec", None, "", n=3)
+    monkeypatch.chdir(tmp_path)  # the folder as a user names it (the page shows the train command)
+    s = DrawingSession("my_sig", None, "", n=3)
     d = chrome(1200, 900)
     with RecordServer(s) as url:
         d.get(url)
@@ -109,7 +110,7 @@ def test_a_drawing_recorded_in_the_browser_trains(chrome, pen, tmp_path, capsys)
         _wait(d, lambda d: _count(d) == 3)
         assert "take_004 kept" in _text(d, "verdict")
         _wait(d, lambda d: d.find_element(By.ID, "done").is_displayed())
-        assert f"kgrl train --drawing {s.out}" in _text(d, "train")
+        assert _text(d, "train") == "kgrl train --drawing my_sig --out runs/my_sig"
         good = _shot(d, "record_drawing.png")
     assert flagged.stat().st_size > 10_000 and good.stat().st_size > 10_000
 
