@@ -24,6 +24,7 @@ ALTERNATIVES = {  # a valid non-default value of each string option
     "k_target": "stage",
     "bc_optimizer": "adam",
     "bc_repair_keep": "worse",
+    "eval_line_stop": "reward",
     "preset": "paper",
     "loop_read_at": "measured",
     "backend": "ray",
@@ -153,9 +154,10 @@ def test_every_sub_config_is_tried():
     from kgrl.cli.run_options import section_classes
     from kgrl.config import _subs
 
-    def subs(cls, pre):
-        for name, (_, c) in _subs(cls).items():
-            yield pre + name
+    def subs(cls, pre):  # the sub-configs that may be absent (a plain nested one is always there)
+        for name, (f, c) in _subs(cls).items():
+            if "sub" in f.metadata:
+                yield pre + name
             yield from subs(c, pre + name + ".")
 
     found = {"register"} | {p for name, cls in section_classes().items() for p in subs(cls, name + ".")}

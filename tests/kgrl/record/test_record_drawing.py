@@ -134,7 +134,7 @@ def test_a_drawing_recorded_in_the_browser_trains(chrome, pen, tmp_path, capsys,
 
     # read back by `kgrl train --drawing DIR` (DIR is its own --demos) in a small config
     run = tmp_path / "run"
-    small = ["--rl-iterations", "2", "--bc-epochs", "5", "--bc-repair-rounds", "0", "--workers", "1"]
+    small = ["--rl-iterations", "2", "--bc-epochs", "5", "--no-bc-repair", "--workers", "1"]
     assert main(["train", "--drawing", str(s.out), "--out", str(run), "--no-progress", *small]) == 0
     said = capsys.readouterr().out
     assert "drawing run in" in said and "3 strokes" in said
