@@ -314,10 +314,15 @@ def cmd_demo(args) -> int:
     find_panda_dir()  # before minutes of learning: the arm must be there to draw
     args.quick = not args.full
     args.method = "guided"
-    if args.drawing is not None:
+    deploy = deploy_args(args)  # bad deploy options fail now, before the learning
+    if args.drawing is not None or args.recording is not None:
         from robot.commands.drawing import demo_drawing_command
 
-        return demo_drawing_command(args, out, draw_cfg, t0)
+        return demo_drawing_command(args, out, draw_cfg, t0, deploy)
+    if deploy is not None:
+        from kgrl.errors import ConfigError
+
+        raise ConfigError("--host: a demo puts a drawing on paper; give --from RECORDING or --drawing NAME")
     print("[1/2] learning: demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
     resume = (out / "run" / "config.json").exists()
     m = train(out / "run", config_for(args, out / "run", resume), resume=resume, progress=not args.no_progress)
@@ -332,6 +337,23 @@ def cmd_demo(args) -> int:
     return finish_demo(
         out, {k: m[k] for k in ("final", "bc", "knowledge_only", "reference_score", "wall_time_s")}, s, draw_cfg, t0
     )
+
+
+def deploy_args(args) -> list[str] | None:
+    """The ``kgrl deploy`` words of ``kgrl demo``'s ``--host``, ``--dry-run``, ``--yes``,
+    ``--speed``, ``--approach`` (None without ``--host``); one given without it is refused."""
+    from kgrl.errors import ConfigError
+
+    given = [o for o, v in (("--dry-run", args.dry_run), ("--yes", args.yes), ("--approach", args.approach)) if v]
+    given += ["--speed"] if args.speed is not None else []
+    if args.host is None:
+        if given:
+            raise ConfigError(f"{', '.join(given)}: for putting the drawing on paper; give --host ROBOT")
+        return None
+    if not str(args.host).strip():
+        raise ConfigError("--host '': give the robot's FCI address (franky-sim: the one `kgrl franka-sim` prints)")
+    words = ["--host", str(args.host)] + [o for o in given if o != "--speed"]
+    return words + (["--speed", str(args.speed)] if args.speed is not None else [])
 
 
 def cmd_robustness(args) -> int:
@@ -440,6 +462,27 @@ def register(sub, task_parent) -> None:
         default=None,
         metavar="NAME",
         help=f"a drawing of several strokes instead of one: a shipped one ({', '.join(examples())}) or an SVG file",
+    )
+    p.add_argument(
+        "--from",
+        dest="recording",
+        type=Path,
+        default=None,
+        metavar="RECORDING",
+        help="a drawing you recorded (`kgrl record --drawing ... --out RECORDING`): learn every stroke "
+        "from your demonstrations, draw it with the simulated arm, and with --host put it on paper",
+    )
+    g = p.add_argument_group("putting it on paper (with --from or --drawing)")
+    g.add_argument(
+        "--host",
+        default=None,
+        help="then deploy the drawing to the Franka at this FCI address (`kgrl deploy`'s checks and confirmation)",
+    )
+    g.add_argument("--dry-run", action="store_true", help="with --host: connect and check only, command no motion")
+    g.add_argument("--yes", action="store_true", help="with --host: do not ask before moving the robot")
+    g.add_argument("--speed", type=float, default=None, help="with --host: the deploy's speed (default 1)")
+    g.add_argument(
+        "--approach", action="store_true", help="with --host: move the robot to the drawing's start pose first"
     )
     add_run_options(p)
     _add_draw_options(p)

@@ -71,32 +71,53 @@ def draw_drawing_command(args, cfg) -> int:
     return limits_exit(s)
 
 
-def demo_drawing_command(args, out: Path, draw_cfg, t0: float) -> int:
-    """``kgrl demo --drawing NAME``: learn every stroke of the drawing, then draw it."""
+def demo_drawing_command(args, out: Path, draw_cfg, t0: float, deploy: list[str] | None = None) -> int:
+    """``kgrl demo --drawing NAME`` or ``--from RECORDING``: learn every stroke of the drawing
+    (a recording's from its demonstrations), draw it with the simulated arm, and with
+    ``deploy`` (``kgrl deploy``'s words: ``--host`` …) put it on paper."""
     from kgrl.cli.train import config_for
+    from kgrl.errors import ConfigError
     from kgrl.experiments.drawing import learn_drawing
+    from kgrl.record.layout import recording_demos
     from kgrl.task.drawing import drawing_path, read_drawing
     from robot.jobs.drawing import draw_drawing
 
     if args.standard is not None:
-        from kgrl.errors import ConfigError
-
-        raise ConfigError("--standard with --drawing: the drawing gives every stroke")
+        raise ConfigError("--standard with --drawing/--from: the drawing gives every stroke")
+    if args.drawing is not None and args.recording is not None:
+        raise ConfigError("--drawing and --from: give one drawing (a recording has its own)")
+    source = args.recording if args.recording is not None else args.drawing
+    demos = args.demos or recording_demos(source)
+    if args.recording is not None and demos is None:
+        raise ConfigError(f"--from {source}: not a drawing recorded by `kgrl record --drawing` (no record.json of one)")
     resume = (out / "run" / "drawing.json").exists()
     base = config_for(args, out / "run" / "_base", False)
-    strokes = read_drawing(args.drawing, base.task)
+    strokes = read_drawing(source, base.task)
+    steps = 3 if deploy else 2
     print(
-        f"[1/2] learning the {len(strokes)} strokes of {args.drawing}, two at a time: "
-        "demonstrations -> knowledge -> guided sampled RL -> behaviour cloning"
+        f"[1/{steps}] learning the {len(strokes)} strokes of {source}"
+        + (" from your demonstrations" if demos else "")
+        + ": demonstrations -> knowledge -> guided sampled RL -> behaviour cloning"
     )
     rec = learn_drawing(
-        out / "run", strokes, base, drawing_path(args.drawing), resume=resume, progress=not args.no_progress
+        out / "run", strokes, base, drawing_path(source), demos=demos, resume=resume, progress=not args.no_progress
     )
-    print("[2/2] drawing them with the simulated Franka Panda, the pen lifted between strokes")
+    print(f"[2/{steps}] drawing them with the simulated Franka Panda, the pen lifted between strokes")
     s = draw_drawing(out / "run", out / "draw", draw_cfg, progress=not args.no_progress)
     for st in s["strokes"]:
-        print(f"  {st['drawn_as'] + 1}. {st['folder']}: ink coverage {st['ink_coverage']:.3f}")
-    return finish_demo(out, rec["results"], s, draw_cfg, t0)
+        print(
+            f"  {st['drawn_as'] + 1}. {st['folder']}: ink coverage {st['ink_coverage']:.3f}, precision "
+            f"{st['ink_precision']:.3f}, stray {st['ink_stray_length']:.0f} units"
+        )
+    code = finish_demo(out, rec["results"], s, draw_cfg, t0)
+    if deploy is None or code != 0:
+        return code
+    print(f"[3/{steps}] putting it on paper: kgrl deploy {out / 'draw'} {' '.join(deploy)}")
+    from kgrl.cli import make_parser
+
+    words = ["deploy", str(out / "draw"), *deploy, *(["--no-progress"] if args.no_progress else [])]
+    dargs = make_parser().parse_args(words)
+    return int(dargs.func(dargs) or 0)
 
 
 __all__ = ["draw_drawing_command", "demo_drawing_command"]
