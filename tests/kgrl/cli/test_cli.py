@@ -159,19 +159,18 @@ def _procs_naming(text: str) -> list[int]:
 
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
 @pytest.mark.slow
-def test_train_stopped_during_its_figures_leaves_no_process(tmp_path, sig):
+def test_train_stopped_during_its_figures_leaves_no_process(tmp_path, sig, spawn):
     """Stopped while the figure child draws: exit 143/130, the resume point said, and no child
     of the command left alive."""
     import os
     import signal
-    import subprocess
     import sys
     import time
 
     out = tmp_path / f"run_{sig}"
     # a long fit (5,000 L-BFGS iterations, ~30 s) keeps the run, and its figure child, alive
     # when the signal arrives; with the default fit a loaded machine could miss the ~3 s window
-    p = subprocess.Popen(
+    p = spawn(
         [
             sys.executable,
             "-m",
@@ -188,9 +187,6 @@ def test_train_stopped_during_its_figures_leaves_no_process(tmp_path, sig):
             "--bc-epochs",
             "5000",
         ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     t0 = time.time()

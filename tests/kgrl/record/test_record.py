@@ -5,7 +5,6 @@ import json
 import os
 import shutil
 import socket
-import subprocess
 import sys
 import urllib.error
 import urllib.request
@@ -262,10 +261,10 @@ def test_new_standard_is_recorded_first(tmp_path):
     assert not list((tmp_path / "d").glob("demo_*.csv"))
 
 
-def test_record_command_prints_the_address_and_stops_on_sigterm(tmp_path):
+def test_record_command_prints_the_address_and_stops_on_sigterm(tmp_path, spawn):
     import signal
 
-    p = subprocess.Popen(
+    p = spawn(
         [
             sys.executable,
             "-m",
@@ -278,13 +277,9 @@ def test_record_command_prints_the_address_and_stops_on_sigterm(tmp_path):
             "--no-browser",
             "--n",
             "2",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+        ]
     )
-    line = p.stdout.readline()
-    assert "the drawing page is at http://127.0.0.1:" in line, line + p.stderr.read()
+    line = p.wait_for("kgrl record: the drawing page is at http://127.0.0.1:", timeout=60)
     url = line.split(" at ")[1].split(" ")[0]
     with urllib.request.urlopen(url, timeout=10) as r:
         page = r.read().decode()

@@ -5,6 +5,7 @@ Each test starts its own simulator (in a child process, ~1.5 s) and stops it.
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -127,22 +128,41 @@ def test_far_start_needs_approach(drawing, tmp_path):
         assert plan["approach"] and plan["start_distance_rad"] == pytest.approx(0.3, abs=0.01)
 
 
-def _cli(*args, **kw):
+@pytest.fixture
+def cli(spawn):
+    """``cli(*args, **popen_kw)``: ``python -m kgrl.cli ARGS`` as a child whose every read has a
+    timeout (tests/conftest.py ``Child``), killed after the test if it still runs."""
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    return subprocess.Popen(
-        [sys.executable, "-m", "kgrl.cli", *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-        **kw,
-    )
+    return lambda *args, **kw: spawn([sys.executable, "-m", "kgrl.cli", *args], env=env, **kw)
 
 
-def test_dry_run_commands_nothing(drawing, sim_host, tmp_path):
+@pytest.fixture
+def closed_host():
+    """A loopback address where nothing listens on the FCI port, kept so for the test: a socket
+    bound to (address, 1337) that never listens, so a connection is refused and no simulator
+    (the user's, or another test's) can take the address meanwhile."""
+    import socket
+
+    from robot.arm.connection import FCI_PORT
+
+    for last in range(250, 10, -1):
+        host = f"127.0.0.{last}"
+        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        try:
+            s.bind((host, FCI_PORT))
+        except OSError:  # a simulator serves there
+            s.close()
+            continue
+        with s:
+            yield host
+        return
+    pytest.skip("no loopback address 127.0.0.11-250 is free on the FCI port 1337")
+
+
+def test_dry_run_commands_nothing(drawing, sim_host, tmp_path, cli):
     with connect(sim_host) as franka:
         q0 = franka.q
-    p = _cli("deploy", str(drawing), "--host", sim_host, "--dry-run", "--out", str(tmp_path))
+    p = cli("deploy", str(drawing), "--host", sim_host, "--dry-run", "--out", str(tmp_path))
     out, err = p.communicate(timeout=60)
     assert p.returncode == 0, err
     assert "dry run: nothing commanded" in out and "limits OK" in out
@@ -153,13 +173,13 @@ def test_dry_run_commands_nothing(drawing, sim_host, tmp_path):
         assert np.abs(franka.q - q0).max() < 2e-3 and not franka.robot.is_in_control
 
 
-def test_deploy_without_a_terminal_refuses_unless_yes(drawing, sim_host, tmp_path):
+def test_deploy_without_a_terminal_refuses_unless_yes(drawing, sim_host, tmp_path, cli):
     with connect(sim_host) as franka:
         q0 = franka.q
-    p = _cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun", stdin=subprocess.DEVNULL)
+    p = cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun", stdin=subprocess.DEVNULL)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2, err
-    assert "about to move the fr3 at 127.0.0.1" in out and "pen tip within x [" in out
+    assert f"about to move the fr3 at {sim_host}:" in out and "pen tip within x [" in out
     assert "no terminal to confirm on: pass --yes" in err and "Traceback" not in err
     assert not (tmp_path / "deploy.json").exists()
     with connect(sim_host) as franka:  # idle, the simulated joints drift ~1e-4 rad on a busy core
@@ -194,8 +214,16 @@ def _on_a_terminal(args, answer: bytes | None, timeout: float = 90):
             answered = True
         if p.poll() is not None and not r:
             break
-    rc = p.wait(timeout=30)
-    os.close(master)
+    try:
+        rc = p.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait(timeout=30)
+        pytest.fail(
+            f"kgrl {' '.join(args)} did not end within {timeout + 30:g} s; it printed: {seen.decode(errors='replace')}"
+        )
+    finally:
+        os.close(master)
     return rc, seen.decode(errors="replace")
 
 
@@ -205,7 +233,7 @@ def test_deploy_asks_on_a_terminal_and_a_no_moves_nothing(drawing, sim_host, tmp
         q0 = franka.q
     rc, out = _on_a_terminal(["deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun"], answer)
     assert rc == 2, out
-    assert "type the host (127.0.0.1) or 'yes'" in out and "robot not moved" in out
+    assert f"type the host ({sim_host}) or 'yes'" in out and "robot not moved" in out
     assert "Traceback" not in out and not (tmp_path / "deploy.json").exists()
     with connect(sim_host) as franka:  # idle, the simulated joints drift ~1e-4 rad on a busy core
         assert np.abs(franka.q - q0).max() < 2e-3 and not franka.robot.is_in_control
@@ -221,12 +249,12 @@ def test_deploy_typing_the_host_moves_the_robot(drawing, sim_host, tmp_path):
     assert "deployed in" in out and (tmp_path / "deploy.json").exists()
 
 
-def test_closed_port_fails_fast_and_clearly(drawing):
+def test_closed_port_fails_fast_and_clearly(drawing, cli, closed_host):
     t0 = time.perf_counter()
-    with pytest.raises(RobotError, match=r"robot 127\.0\.0\.3: cannot connect to the FCI port 1337"):
-        connect("127.0.0.3", connect_timeout=2.0)
+    with pytest.raises(RobotError, match=rf"robot {re.escape(closed_host)}: cannot connect to the FCI port 1337"):
+        connect(closed_host, connect_timeout=2.0)
     assert time.perf_counter() - t0 < 5.0
-    p = _cli("deploy", str(drawing), "--host", "127.0.0.3")
+    p = cli("deploy", str(drawing), "--host", closed_host)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2 and "cannot connect to the FCI port" in err and "Traceback" not in err
 
@@ -237,8 +265,8 @@ def _terminal_sigint():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def test_ctrl_c_mid_stroke_leaves_the_robot_stopped(drawing, sim_host, tmp_path):
-    p = _cli(
+def test_ctrl_c_mid_stroke_leaves_the_robot_stopped(drawing, sim_host, tmp_path, cli):
+    p = cli(
         "deploy",
         str(drawing),
         "--host",
@@ -249,9 +277,7 @@ def test_ctrl_c_mid_stroke_leaves_the_robot_stopped(drawing, sim_host, tmp_path)
         "--yes",
         preexec_fn=_terminal_sigint,
     )
-    for line in p.stdout:  # wait until the stroke streams, then interrupt it a second in
-        if line.startswith("streaming"):
-            break
+    p.wait_for("streaming", timeout=120)  # the stroke streams: interrupt it a second in
     time.sleep(1.0)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
@@ -304,12 +330,12 @@ def busy_core():
     burner.wait(timeout=10)
 
 
-def test_closed_loop_on_the_arm(quick_run, sim_host, tmp_path, busy_core):
+def test_closed_loop_on_the_arm(quick_run, sim_host, tmp_path, busy_core, cli):
     """The BC network drives the (simulated) FR3 from its reported joints, for a few seconds,
     with one of the machine's two cores burnt: the closed loop's IK step between two ticks is
     then preempted for up to ~0.25 s of wall time about once a run, and the drawing pauses
     (robot.arm.tracking) instead of its reference jumping ahead and tripping the watchdog."""
-    p = _cli(
+    p = cli(
         "deploy",
         "--policy",
         str(quick_run),
@@ -336,11 +362,11 @@ def test_closed_loop_on_the_arm(quick_run, sim_host, tmp_path, busy_core):
         assert np.abs(franka.q - HOME).max() < 0.02 and _still(franka)
 
 
-def test_a_drawing_run_deploys_in_closed_loop_with_its_pen_lift(drawing_run, sim_host, tmp_path):
+def test_a_drawing_run_deploys_in_closed_loop_with_its_pen_lift(drawing_run, sim_host, tmp_path, cli):
     """``kgrl deploy --policy DRAWING_RUN --closed-loop``: every stroke's policy drives the
     arm from its learned pen-down point, in the drawing's order, the pen lifted between
     them — rehearsed in simulation first, then on the (simulated) FR3."""
-    p = _cli(
+    p = cli(
         "deploy",
         "--policy",
         str(drawing_run),
@@ -362,11 +388,11 @@ def test_a_drawing_run_deploys_in_closed_loop_with_its_pen_lift(drawing_run, sim
         assert np.abs(franka.q - HOME).max() < 0.02 and _still(franka)
 
 
-def test_closed_loop_deploy_options_are_checked(quick_run, drawing):
-    p = _cli("deploy", str(drawing), "--policy", str(quick_run), "--closed-loop", "--host", "127.0.0.3")
+def test_closed_loop_deploy_options_are_checked(quick_run, drawing, cli):
+    p = cli("deploy", str(drawing), "--policy", str(quick_run), "--closed-loop", "--host", "127.0.0.3")
     _, err = p.communicate(timeout=60)
     assert p.returncode == 2 and "not both" in err
-    p = _cli("deploy", "--policy", str(quick_run), "--host", "127.0.0.3")
+    p = cli("deploy", "--policy", str(quick_run), "--host", "127.0.0.3")
     _, err = p.communicate(timeout=60)
     assert p.returncode == 2 and "--policy deploys closed loop" in err
 
@@ -392,26 +418,28 @@ def test_urdf_limits_and_bad_options(tmp_path):
         Drawing.load(tmp_path)
 
 
-def test_franka_sim_command_serves_until_sigterm():
-    p = _cli("franka-sim")
-    line = p.stdout.readline()
-    assert line.startswith("franky-sim: an FR3 at 127.0.0.1"), line + p.stderr.read()
-    with connect("127.0.0.1") as franka:
+def test_franka_sim_command_serves_until_sigterm(cli):
+    """It serves on the first free loopback address (127.0.0.1, or the next one when another
+    simulator serves there) and says which; the test talks to that one, not to 127.0.0.1."""
+    p = cli("franka-sim")
+    line = p.wait_for("franky-sim: an FR3 at ", timeout=60)
+    m = re.fullmatch(r"franky-sim: an FR3 at (127\.\d+\.\d+\.\d+) \(kgrl deploy --host \1\); Ctrl-C stops it\n", line)
+    assert m, line
+    host = m.group(1)
+    with connect(host) as franka:
         assert franka.model == "fr3"
     p.send_signal(signal.SIGTERM)
     out, err = p.communicate(timeout=30)
-    assert p.returncode == 0 and "stopped" in out and "Traceback" not in err
+    assert p.returncode == 0 and "stopped" in out and "Traceback" not in err, p.said()
     time.sleep(0.5)
     with pytest.raises(RobotError):
-        connect("127.0.0.1", connect_timeout=1.0)  # nothing left listening
+        connect(host, connect_timeout=1.0)  # nothing left listening
 
 
-def test_sigterm_mid_stroke_brakes_and_saves(drawing, sim_host, tmp_path):
+def test_sigterm_mid_stroke_brakes_and_saves(drawing, sim_host, tmp_path, cli):
     """SIGTERM (a process manager's stop) is handled as Ctrl-C: braked, measured, said."""
-    p = _cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun", "--yes")
-    for line in p.stdout:
-        if line.startswith("streaming"):
-            break
+    p = cli("deploy", str(drawing), "--host", sim_host, "--out", str(tmp_path), "--no-rerun", "--yes")
+    p.wait_for("streaming", timeout=120)
     time.sleep(1.0)
     p.send_signal(signal.SIGTERM)
     out, err = p.communicate(timeout=60)
@@ -423,14 +451,14 @@ def test_sigterm_mid_stroke_brakes_and_saves(drawing, sim_host, tmp_path):
     assert r["interrupted"].startswith("terminated") and r["robot_s"] < 2.5
 
 
-def test_scene_options_on_a_recorded_drawing_are_refused(drawing):
+def test_scene_options_on_a_recorded_drawing_are_refused(drawing, cli):
     """--pen-*, --motion-*, --ik-*, --paper-*, --loop-* act on a closed-loop deploy only; a
     drawing folder keeps its own — given with one, they would be accepted and ignored."""
-    p = _cli("deploy", str(drawing), "--host", "127.0.0.3", "--pen-length", "0.12", "--motion-draw-speed", "0.03")
+    p = cli("deploy", str(drawing), "--host", "127.0.0.3", "--pen-length", "0.12", "--motion-draw-speed", "0.03")
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2 and "--pen-length, --motion-draw-speed: a recorded drawing" in err, err
     assert "Traceback" not in err
-    p = _cli("deploy", str(drawing), "--host", "127.0.0.3", "--style", "fourier")
+    p = cli("deploy", str(drawing), "--host", "127.0.0.3", "--style", "fourier")
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2 and "--style: picks the network of a --policy RUN --closed-loop" in err, err
 
@@ -443,20 +471,20 @@ def test_scene_options_on_a_recorded_drawing_are_refused(drawing):
         ("rob ot", "not a host name"),
     ],
 )
-def test_a_host_that_is_not_an_address_is_refused(drawing, host, match):
-    p = _cli("deploy", str(drawing), "--host", host, "--dry-run")
+def test_a_host_that_is_not_an_address_is_refused(drawing, host, match, cli):
+    p = cli("deploy", str(drawing), "--host", host, "--dry-run")
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2 and match in err and "Traceback" not in err, err
 
 
-def test_dry_run_checks_what_the_deploy_needs(drawing, tmp_path):
+def test_dry_run_checks_what_the_deploy_needs(drawing, tmp_path, cli):
     """A folder the real deploy would refuse (no paths.npz) is refused by --dry-run too."""
     import shutil
 
     copy = tmp_path / "d"
     shutil.copytree(drawing, copy)
     (copy / "paths.npz").unlink()
-    p = _cli("deploy", str(copy), "--host", "127.0.0.3", "--dry-run")
+    p = cli("deploy", str(copy), "--host", "127.0.0.3", "--dry-run")
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2 and "paths.npz" in err and "Traceback" not in err, err
 
@@ -474,14 +502,14 @@ def two_strokes(task, scene, tmp_path_factory):
     return out
 
 
-def test_a_drawing_of_two_strokes_deploys_with_its_pen_lift(two_strokes, sim_host, tmp_path):
+def test_a_drawing_of_two_strokes_deploys_with_its_pen_lift(two_strokes, sim_host, tmp_path, cli):
     """The pen lift through the real-time stream. No core is burnt here: deploying under load is
     test_closed_loop_on_the_arm's, and a burnt core made this one trip the watchdog once in CI
     (0.051 rad while the stream's own loop never stalled over 20 ms; docs/design.md, "The
     deploy under load")."""
     sim = json.loads((two_strokes / "score.json").read_text())
     assert sim["n_strokes"] == 2 and sim["travel_ink_points"] == 0
-    p = _cli("deploy", str(two_strokes), "--host", sim_host, "--out", str(tmp_path), "--no-rerun", "--yes")
+    p = cli("deploy", str(two_strokes), "--host", sim_host, "--out", str(tmp_path), "--no-rerun", "--yes")
     out, err = p.communicate(timeout=180)
     assert p.returncode == 0, err
     r = json.loads((tmp_path / "deploy.json").read_text())
@@ -490,10 +518,10 @@ def test_a_drawing_of_two_strokes_deploys_with_its_pen_lift(two_strokes, sim_hos
     assert (tmp_path / "deploy.png").is_file()
 
 
-def test_the_watchdog_brakes_and_records(drawing, sim_host, tmp_path):
+def test_the_watchdog_brakes_and_records(drawing, sim_host, tmp_path, cli):
     """A tracking error over --max-tracking-error stops the stream: braked, standing, exit 1,
     and deploy.json says why."""
-    p = _cli(
+    p = cli(
         "deploy",
         str(drawing),
         "--host",
