@@ -40,6 +40,32 @@ def test_the_pen_touches_the_paper_only_on_its_strokes(scene):
     assert (near_a | near_b).all()  # every ink point lies on one of the two strokes
 
 
+def test_strokes_are_drawn_nearest_pen_down_first_from_home_never_reversed(scene, task, tmp_path):
+    """Three strokes whose nearest-first order from the pen's home, canvas (409, 250), is not
+    the file's: stroke 2 starts 54 units from home; stroke 0 *ends* 10 units from home (a rule
+    that reversed strokes would take it first) but starts 340 away; from stroke 2's end
+    (200, 400), stroke 1 starts 28 away and stroke 0 316. So: 2, 1, 0, each in its own
+    direction."""
+    from robot.jobs.draw import DrawConfig
+    from robot.jobs.drawing import draw_paths, stroke_order
+
+    paths = [
+        np.linspace((100, 100), (400, 255), 12),
+        np.linspace((180, 420), (550, 60), 12),
+        np.linspace((430, 200), (200, 400), 12),
+    ]
+    config = DrawConfig(video=False, rerun=False)
+    assert stroke_order([task] * 3, paths, config) == [2, 1, 0]
+    s = draw_paths([task] * 3, paths, tmp_path, config, progress=False)
+    assert s["order"] == [2, 1, 0] and [x["stroke"] for x in s["strokes"]] == ["stroke 2", "stroke 1", "stroke 0"]
+    drawn = np.load(tmp_path / "paths.npz")
+    for j, k in enumerate([2, 1, 0]):  # the j-th stroke drawn is file stroke k, from its first point
+        c = drawn[f"commanded_{j}"]
+        assert np.abs(c[0] - paths[k][0]).max() < 1.0 and np.abs(c[-1] - paths[k][-1]).max() < 1.0, (j, c[[0, -1]])
+    ink = drawn["ink"]  # the ink as laid, stroke by stroke: it starts where stroke 2 starts
+    assert np.linalg.norm(ink[0] - paths[2][0]) < 3.0 and np.linalg.norm(ink[-1] - paths[0][-1]) < 3.0
+
+
 @pytest.mark.slow
 def test_a_drawing_run_is_drawn_end_to_end(drawing_run, tmp_path, capsys):
     from kgrl.cli import main
