@@ -17,6 +17,43 @@ def test_layout_round_trip(rng):
     assert d == pytest.approx(0.3)
 
 
+def _signed_area(xy: np.ndarray) -> float:
+    """Shoelace area of a closed polygon ``(n, 2)``: > 0 when it runs counter-clockwise in a
+    frame whose first axis turns onto its second by +90°."""
+    x, y = xy[:, 0], xy[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.3, -1.2])
+def test_canvas_axes_map_to_the_documented_directions(yaw):
+    """robot.scene.mapping: canvas x (right) → the base frame's +x (away from the robot) and
+    canvas y (up) → +y (the robot's left), both turned by the yaw about z; the canvas centre
+    lands on ``center``. A mirrored y (in both directions, so a round trip still passes)
+    sends canvas +y to the robot's right."""
+    lay = PaperLayout(center=(0.45, 0.05), width=0.3, yaw=yaw)
+    c = np.array([300.0, 250.0])
+    o, ex, ey = lay.canvas_to_world([c, c + [100, 0], c + [0, 100]])[:, :2]
+    np.testing.assert_allclose(o, (0.45, 0.05), atol=1e-12)
+    np.testing.assert_allclose((ex - o) / (100 * lay.scale), (np.cos(yaw), np.sin(yaw)), atol=1e-12)
+    np.testing.assert_allclose((ey - o) / (100 * lay.scale), (-np.sin(yaw), np.cos(yaw)), atol=1e-12)
+    # and back: a step to the robot's left (+y, yaw 0) is a step up the canvas
+    step = np.array([-np.sin(yaw), np.cos(yaw), 0.0]) * 0.01
+    np.testing.assert_allclose(lay.world_to_canvas(lay.canvas_to_world([c])[0] + step)[0] - c, (0, 20), atol=1e-9)
+
+
+def test_a_counter_clockwise_stroke_is_counter_clockwise_seen_from_above(task):
+    """The flower is drawn counter-clockwise on the canvas (x right, y up); on the paper, seen
+    from above (the base frame's z up, x then y counter-clockwise), it turns the same way: the
+    mapping is a rotation and a scale, never a mirror."""
+    uv = task.standard.points
+    assert task.standard.closed and _signed_area(uv) > 0
+    for yaw in (0.0, 0.7, np.pi):
+        lay = PaperLayout(yaw=yaw)
+        world = lay.canvas_to_world(uv)[:, :2]
+        assert _signed_area(world) == pytest.approx(_signed_area(uv) * lay.scale**2, rel=1e-9)
+        assert _signed_area(lay.world_to_canvas(world)) == pytest.approx(_signed_area(uv), rel=1e-9)
+
+
 def test_scene_physics_setup(scene):
     m = scene.model
     assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
