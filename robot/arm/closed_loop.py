@@ -23,11 +23,11 @@ import mujoco
 import numpy as np
 
 from kgrl.errors import RobotError
+from robot.arm.checks import Reading, check_limits, refuse_errors, start_distance
 from robot.arm.connection import Franka
-from robot.arm.execute import DeployConfig, DeployInterrupted, DeployRefused, _move
+from robot.arm.execute import DeployConfig, DeployInterrupted, _move
 from robot.arm.tracking import Stopped, TrackingStream, end
 from robot.control.ik import Execution
-from robot.control.limits import check_joint_trajectory
 from robot.control.motion import bspline
 from robot.scene.build import HOME
 from robot.scene.mapping import PAPER_TOP
@@ -146,23 +146,19 @@ def rehearse(task, source, config, deploy: DeployConfig, franka: Franka, loop) -
     from robot.control.ik import Controller
     from robot.scene.build import build_scene
 
-    errs = franka.errors()
-    if errs:
-        raise DeployRefused(f"robot {franka.host} is in an error state ({', '.join(errs)}) — robot not moved")
+    reading = Reading.of(franka)
+    refuse_errors(reading)
     scene = build_scene(config.layout, config.pen)
     r = _drive(scene, Controller(scene, config.control), task, source, config, loop)
-    report = check_joint_trajectory(r.execution.t, r.setpoints, franka.limits.scaled(1.0 - deploy.limit_margin))
-    if not report["ok"]:
-        raise DeployRefused(
-            f"the closed loop, rehearsed in simulation, violates the {franka.model}'s limits: "
-            f"{', '.join(report['violations'][:6])} — robot not moved; lower --speed"
-        )
-    dist = float(np.abs(franka.q - HOME).max())
-    if dist > deploy.start_tolerance and not deploy.approach:
-        raise DeployRefused(
-            f"the robot is {dist:.3f} rad from the drawing's home posture (tolerance "
-            f"{deploy.start_tolerance:g} rad); pass --approach to move there first — robot not moved"
-        )
+    report = check_limits(
+        r.execution.t,
+        r.setpoints,
+        reading,
+        deploy.limit_margin,
+        "the closed loop, rehearsed in simulation,",
+        "lower --speed",
+    )
+    dist = start_distance(reading, HOME, deploy.start_tolerance, deploy.approach, "the drawing's home posture")
     return {
         "robot_model": franka.model,
         "host": franka.host,
@@ -171,7 +167,7 @@ def rehearse(task, source, config, deploy: DeployConfig, franka: Franka, loop) -
         "start_distance_rad": dist,
         "approach": dist > deploy.start_tolerance,
         "limits": report,
-        "q_robot": franka.q.tolist(),
+        "q_robot": np.asarray(reading.q).tolist(),
         "q_start": HOME.tolist(),
         "speed": deploy.speed,
         "duration_s": float(r.execution.t[-1]),

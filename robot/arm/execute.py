@@ -42,16 +42,12 @@ import numpy as np
 
 from kgrl.config import require
 from kgrl.errors import ConfigError, RobotError, RunFolderError
+from robot.arm.checks import DeployRefused, Reading, check_limits, refuse_errors, start_distance
 from robot.arm.connection import Franka, _franky
 from robot.arm.tracking import Stopped, TrackingStream, end, interruption
-from robot.control.limits import check_joint_trajectory
 
 LIBFRANKA_STIFFNESS = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
 """libfranka's example joint impedance gains, N·m/rad."""
-
-
-class DeployRefused(RobotError):
-    """A check failed before any motion: the robot was not commanded."""
 
 
 class DeployInterrupted(RobotError):
@@ -181,46 +177,58 @@ class Drawing:
 
 
 def scaled(drawing: Drawing, speed: float) -> tuple[np.ndarray, np.ndarray]:
-    """The trajectory's times at ``speed`` (``t / speed``) and its joint positions."""
+    """The trajectory's times at ``speed`` (``t / speed``, s) and its joint positions (rad):
+    at speed 0.5 the stroke takes twice as long, its velocities halve, its accelerations
+    quarter and its jerks fall eightfold."""
     return drawing.t / speed, drawing.q
 
 
-def check(drawing: Drawing, franka: Franka, config: DeployConfig) -> dict:
-    """Every check before motion; returns the plan, raises :class:`DeployRefused`."""
+def check_reading(drawing: Drawing, reading: Reading, config: DeployConfig) -> dict:
+    """Every check before motion on what was read of the robot (:mod:`robot.arm.checks`):
+    its errors, its limits at ``config.speed`` (less ``limit_margin``), the distance from its
+    joints to the trajectory's first pose. Returns the plan; raises :class:`DeployRefused`."""
     t, q = scaled(drawing, config.speed)
-    errs = franka.errors()
-    if errs:
-        raise DeployRefused(
-            f"robot {franka.host} is in an error state ({', '.join(errs)}); clear it "
-            "(Desk, or `recover_from_errors`) and retry — robot not moved"
-        )
-    report = check_joint_trajectory(t, q, franka.limits.scaled(1.0 - config.limit_margin))
-    if not report["ok"]:
-        raise DeployRefused(
-            f"the trajectory of {drawing.folder} violates the {franka.model}'s limits at speed "
-            f"{config.speed:g}: {', '.join(report['violations'][:6])} (worst margin "
-            f"{report['worst_margin']:.2f}) — robot not moved; lower --speed or redraw"
-        )
-    q_now = franka.q
-    dist = float(np.abs(q[0] - q_now).max())
-    if dist > config.start_tolerance and not config.approach:
-        raise DeployRefused(
-            f"the robot is {dist:.3f} rad (largest joint) from the trajectory's first pose "
-            f"(tolerance {config.start_tolerance:g} rad); pass --approach to move there first — "
-            "robot not moved"
-        )
+    refuse_errors(reading)
+    report = check_limits(
+        t,
+        q,
+        reading,
+        config.limit_margin,
+        f"the trajectory of {drawing.folder} at speed {config.speed:g}",
+        "lower --speed or redraw",
+    )
+    dist = start_distance(reading, q[0], config.start_tolerance, config.approach, "the trajectory's first pose")
     return {
-        "robot_model": franka.model,
-        "host": franka.host,
+        "robot_model": reading.model,
+        "host": reading.host,
         "duration_s": float(t[-1]),
         "speed": config.speed,
         "n_samples": int(len(t)),
         "start_distance_rad": dist,
         "approach": bool(dist > config.start_tolerance),
         "q_start": q[0].tolist(),
-        "q_robot": q_now.tolist(),
+        "q_robot": np.asarray(reading.q).tolist(),
         "limits": report,
     }
+
+
+def check(drawing: Drawing, franka: Franka, config: DeployConfig) -> dict:
+    """:func:`check_reading` on the connected robot, read once; returns the plan, raises
+    :class:`DeployRefused`."""
+    return check_reading(drawing, Reading.of(franka), config)
+
+
+def timed_reference(t_plan: np.ndarray, q_plan: np.ndarray, dq_plan: np.ndarray, tau_plan: np.ndarray):
+    """``reference(now) -> (q, dq, tau)``: the plan's sample at ``now`` s of the stroke's clock
+    (the nearest one; the last after the end), for :class:`robot.arm.tracking.TrackingStream`.
+    ``t_plan (N,)`` uniform, s; ``q_plan``, ``dq_plan``, ``tau_plan (N, 7)``."""
+    dt, n = float(t_plan[1] - t_plan[0]), len(t_plan)
+
+    def reference(now: float):
+        i = min(int(round(now / dt)), n - 1)
+        return q_plan[i], dq_plan[i], tau_plan[i]
+
+    return reference
 
 
 def _move(franka: Franka, q: np.ndarray, factor: float) -> None:
@@ -285,13 +293,7 @@ def execute(
     if plan["approach"]:
         _move(franka, q_plan[0], config.approach_factor)
     approach_s = time.perf_counter() - t0
-    dq_plan, tau_plan = feedforward(franka, t_plan, q_plan)
-    dt, n = float(t_plan[1] - t_plan[0]), len(t_plan)
-
-    def reference(now: float):
-        i = min(int(round(now / dt)), n - 1)
-        return q_plan[i], dq_plan[i], tau_plan[i]
-
+    reference = timed_reference(t_plan, q_plan, *feedforward(franka, t_plan, q_plan))
     stream = TrackingStream(franka, config, q_plan[0])
     if on_stream:
         on_stream()
@@ -345,6 +347,9 @@ __all__ = [
     "DeployConfig",
     "Drawing",
     "check",
+    "check_reading",
+    "timed_reference",
+    "scaled",
     "execute",
     "feedforward",
     "DeployRefused",

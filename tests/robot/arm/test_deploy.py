@@ -111,7 +111,7 @@ def test_beyond_limits_is_refused_before_motion(drawing, sim_host, tmp_path):
     np.savez(fast / "joint_trajectory.npz", t=jt["t"] / 6.0, q=jt["q"])  # six times faster
     franka = connect(sim_host)
     q0 = franka.q
-    with pytest.raises(DeployRefused, match=r"violates the fr3's limits at speed 1.*not moved"):
+    with pytest.raises(DeployRefused, match=r"at speed 1 violates the fr3's limits.*not moved"):
         execute(Drawing.load(fast), franka, DeployConfig())
     assert np.abs(franka.q - q0).max() < 1e-4 and not franka.robot.is_in_control
     # the same drawing at its own speed passes the check
