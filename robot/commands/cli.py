@@ -380,9 +380,37 @@ def cmd_franka_sim(args) -> int:
     return 1
 
 
+GL_BACKENDS = {
+    "Linux": "egl (headless), osmesa (software) or glfw (a display)",
+    "Darwin": "cgl (headless) or glfw (a display)",
+    "Windows": "wgl or glfw",
+}
+"""The MuJoCo rendering backends a user sets with ``MUJOCO_GL``, per system, in words."""
+
+
+def check_mujoco_gl() -> None:
+    """Import MuJoCo, which refuses an unknown ``MUJOCO_GL`` at import time with a traceback:
+    say it in one line instead (exit 2), before any robot command starts."""
+    try:
+        import mujoco  # noqa: F401
+    except RuntimeError as exc:
+        if "MUJOCO_GL" not in str(exc):
+            raise
+        import platform
+
+        valid = GL_BACKENDS.get(platform.system(), "glfw")
+        print(
+            f"kgrl: error: MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r} is not a MuJoCo rendering backend: "
+            f"set {valid}, or unset it (kgrl uses egl)",
+            file=sys.stderr,
+        )
+        raise SystemExit(2) from None
+
+
 def register(sub, task_parent) -> None:
     from kgrl.cli.train import add_run_options
 
+    check_mujoco_gl()
     p = sub.add_parser(
         "draw",
         parents=[task_parent],

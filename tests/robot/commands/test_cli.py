@@ -53,3 +53,31 @@ def test_draw_needs_a_source(capsys):
     with pytest.raises(SystemExit):
         main(["draw", "--out", "x"])
     assert "one of the arguments" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("value", ["bogus", "EGLX"])
+def test_an_unknown_mujoco_gl_is_one_line_naming_the_valid_backends(tmp_path, value):
+    """MuJoCo refuses an unknown MUJOCO_GL when it is imported (a traceback from the parser's
+    set-up, before any robot command ran); kgrl says it in one line, exit 2, nothing written.
+    kgrl's own commands do not import MuJoCo and still run."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, MUJOCO_GL=value)
+    out = tmp_path / "d"
+    r = subprocess.run(
+        [sys.executable, "-m", "kgrl.cli", "draw", "--knowledge", "--no-video", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.splitlines() == [
+        f"kgrl: error: MUJOCO_GL={value!r} is not a MuJoCo rendering backend: set egl (headless), "
+        "osmesa (software) or glfw (a display), or unset it (kgrl uses egl)"
+    ]
+    assert not out.exists()
+    r = subprocess.run([sys.executable, "-m", "kgrl.cli", "env"], capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0 and "reference score" in r.stdout, r.stderr
