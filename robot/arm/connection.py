@@ -7,7 +7,14 @@ its model (``panda`` or ``fr3``, from the URDF the robot serves), its joint posi
 
 A TCP probe of libfranka's command port (1337) with ``connect_timeout`` runs first, so a wrong
 address or a powered-off robot fails within seconds with a message, not after libfranka's own
-timeouts. Every failure is a :class:`kgrl.errors.RobotError` naming the host.
+timeouts. Every failure is a :class:`kgrl.errors.RobotError` naming the host: franky's own
+exceptions (``NetworkException``, ``IncompatibleVersionException``, ...) at connect or while
+reading the robot become one line saying what failed and what to check (:func:`explain`).
+
+IPv4 only: libfranka receives the robot's 1 kHz state on a UDP socket bound to ``0.0.0.0``
+(``src/network.cpp``, every release), so an IPv6 address can carry the TCP commands but never
+the state; franky passes the host to libfranka unchanged, and franky-sim serves on 127.x.y.z.
+An IPv6 ``--host`` is refused by name, and a host name is resolved to its IPv4 address.
 
 :class:`SimulatedFranka` starts ``franky-sim`` (libfranka's protocol on 127.0.0.1, MuJoCo and an
 FR3 inside) in a child process, for tests, benchmarks and a dry run of the whole deployment
@@ -18,6 +25,7 @@ floor where the pen meets the paper.
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import select
@@ -46,23 +54,49 @@ def _franky():
 
 
 def check_host(host: str) -> None:
-    """Refuse a ``--host`` that is not an address: empty, with a port (FCI's is fixed, 1337),
-    or with characters no host name has."""
-    import re
+    """Refuse a ``--host`` that is not an IPv4 address or host name: empty, with a port (FCI's
+    is fixed, 1337), an IPv6 address (libfranka is IPv4 only, module doc), or with characters
+    no host name has."""
+    import ipaddress
 
     if not host or not host.strip():
         raise RobotError("--host '': give the robot's FCI address (franky-sim: 127.0.0.1)")
+    try:
+        ip = ipaddress.ip_address(host.strip("[]").split("%")[0])
+    except ValueError:
+        ip = None
+    if (ip is not None and ip.version == 6) or host.startswith("[") or host.count(":") > 1:
+        mapped = f" ({ip.ipv4_mapped})" if ip is not None and ip.ipv4_mapped else ""
+        raise RobotError(
+            f"--host {host}: an IPv6 address; libfranka reaches the robot over IPv4 only (it receives "
+            f"the robot's state on an IPv4 UDP socket): give its IPv4 address{mapped} (franky-sim: 127.0.0.1)"
+        )
     if re.fullmatch(r"[^:]+:\d*", host):
         raise RobotError(f"--host {host}: give the address alone; libfranka always uses the FCI port {FCI_PORT}")
-    if not re.fullmatch(r"[A-Za-z0-9.\-_:\[\]%]+", host):
-        raise RobotError(f"--host {host!r}: not a host name or IP address")
+    if not re.fullmatch(r"[A-Za-z0-9.\-_]+", host):
+        raise RobotError(f"--host {host!r}: not a host name or IPv4 address")
 
 
-def probe(host: str, timeout: float = 3.0) -> None:
-    """Raise :class:`RobotError` unless ``host`` accepts a TCP connection on the FCI port."""
+def resolve(host: str) -> str:
+    """``host``'s IPv4 address (itself when it is one); raises :class:`RobotError` when the name
+    has none."""
     check_host(host)
     try:
-        with socket.create_connection((host, FCI_PORT), timeout=timeout):
+        infos = socket.getaddrinfo(host, FCI_PORT, socket.AF_INET, socket.SOCK_STREAM)
+    except socket.gaierror as exc:
+        raise RobotError(
+            f"robot {host}: the name has no IPv4 address ({exc.strerror}); libfranka is IPv4 only: "
+            "give the robot's address (e.g. 172.16.0.2)"
+        ) from None
+    return infos[0][4][0]
+
+
+def probe(host: str, timeout: float = 3.0) -> str:
+    """Raise :class:`RobotError` unless ``host`` accepts a TCP connection on the FCI port;
+    returns the IPv4 address it answered on."""
+    address = resolve(host)
+    try:
+        with socket.create_connection((address, FCI_PORT), timeout=timeout):
             pass
     except TimeoutError:
         raise RobotError(
@@ -74,6 +108,51 @@ def probe(host: str, timeout: float = 3.0) -> None:
             f"robot {host}: cannot connect to the FCI port {FCI_PORT} ({exc.strerror or exc}); "
             "is FCI enabled in Desk and the address right?"
         ) from None
+    return address
+
+
+@functools.cache
+def franky_exceptions() -> tuple[type[BaseException], ...]:
+    """Every exception type franky defines (``franky.Exception`` and its subclasses, and the
+    ones beside it: ``TorqueSignalTimeoutException``, ``DeskError``, ...); empty without franky."""
+    try:
+        import franky
+    except ImportError:
+        return ()
+    found = [getattr(franky, n) for n in dir(franky) if n.endswith(("Exception", "Error"))]
+    return tuple(c for c in found if isinstance(c, type) and issubclass(c, BaseException))
+
+
+def explain(host: str, exc: BaseException, doing: str) -> str:
+    """One line for a franky exception raised while ``doing``: what failed (libfranka's words)
+    and what to check."""
+    name, text = type(exc).__name__, (str(exc).strip() or type(exc).__name__)
+    if name == "NetworkException" and "UDP" in text:
+        hint = (
+            "the robot's state does not reach this machine over UDP: is FCI active in Desk, and does "
+            "the firewall let UDP from the robot in (libfranka listens on a random port)?"
+        )
+    elif name == "NetworkException":
+        hint = "is the robot on, FCI active in Desk, and no other program connected to it?"
+    elif name == "IncompatibleVersionException":
+        hint = "franky's libfranka does not match the robot's system version: install the franky built for it"
+    elif name == "RealtimeException":
+        hint = "--realtime needs a PREEMPT_RT kernel and libfranka's realtime group; without --realtime it runs on any kernel"
+    elif name == "ProtocolException":
+        hint = "the robot answered what libfranka did not expect: check its system version against franky's libfranka"
+    else:
+        hint = "check the robot in Desk: joints unlocked, FCI active, no error"
+    return f"robot {host}: {doing} failed: {text} ({name}); {hint}"
+
+
+@contextmanager
+def talking_to(host: str, doing: str):
+    """Turn a franky exception raised inside the block into one :class:`RobotError` line
+    (:func:`explain`)."""
+    try:
+        yield
+    except franky_exceptions() as exc:
+        raise RobotError(explain(host, exc, doing)) from None
 
 
 def urdf_limits(urdf: str) -> tuple[str, np.ndarray, np.ndarray]:
@@ -110,7 +189,8 @@ class Franka:
     @property
     def q(self) -> np.ndarray:
         """Measured joint positions, rad."""
-        return np.array(self.robot.current_joint_state.position)
+        with talking_to(self.host, "reading the robot's joints"):
+            return np.array(self.robot.current_joint_state.position)
 
     def close(self) -> None:
         """Drop the connection (libfranka serves one client at a time)."""
@@ -127,9 +207,10 @@ class Franka:
 
     def errors(self) -> list[str]:
         """The robot's current error flags (empty when it can move)."""
-        if not self.robot.has_errors:
-            return []
-        errs = self.robot.state.current_errors
+        with talking_to(self.host, "reading the robot's error flags"):
+            if not self.robot.has_errors:
+                return []
+            errs = self.robot.state.current_errors
         return [str(e) for e in errs] or ["robot reports errors"]
 
 
@@ -144,13 +225,13 @@ def connect(host: str, connect_timeout: float = 3.0, realtime: bool = False, han
             default so a desktop kernel works — on the real arm use a PREEMPT_RT kernel and set it.
     """
     franky = _franky()
-    probe(host, connect_timeout)
+    address = probe(host, connect_timeout)
     rt = franky.RealtimeConfig.Enforce if realtime else franky.RealtimeConfig.Ignore
     box: dict = {}
 
     def handshake() -> None:
         try:
-            box["robot"] = franky.Robot(host, realtime_config=rt)
+            box["robot"] = franky.Robot(address, realtime_config=rt)
         except Exception as exc:  # franky's NetworkException, IncompatibleVersionException, ...
             box["error"] = exc
 
@@ -163,7 +244,10 @@ def connect(host: str, connect_timeout: float = 3.0, realtime: bool = False, han
             f"within {handshake_timeout:g} s (is another program connected to the robot?)"
         )
     if "error" in box:
-        raise RobotError(f"robot {host}: libfranka could not connect: {box['error']}")
+        exc = box["error"]
+        if isinstance(exc, franky_exceptions()):
+            raise RobotError(explain(host, exc, "libfranka's connection"))
+        raise RobotError(f"robot {host}: libfranka could not connect: {exc}")
     robot = box["robot"]
     try:
         name, lo, hi = urdf_limits(robot.model_urdf)
@@ -177,6 +261,8 @@ def connect(host: str, connect_timeout: float = 3.0, realtime: bool = False, han
         )
     except RobotError:
         raise
+    except franky_exceptions() as exc:
+        raise RobotError(explain(host, exc, "reading the robot's model and limits")) from None
     except Exception as exc:
         raise RobotError(f"robot {host}: cannot read the robot's model and limits: {exc}") from None
     return Franka(robot=robot, host=host, model=name, limits=limits)
@@ -335,7 +421,11 @@ __all__ = [
     "Franka",
     "connect",
     "probe",
+    "resolve",
     "check_host",
+    "explain",
+    "franky_exceptions",
+    "talking_to",
     "urdf_limits",
     "SimulatedFranka",
     "FCI_PORT",

@@ -167,8 +167,19 @@ def _drawing_sources(run: Path, args):
 
 
 def cmd_deploy(args) -> int:
-    """Check, then (unless --dry-run) execute a drawing on the arm at --host and measure it."""
+    """Check, then (unless --dry-run) execute a drawing on the arm at --host and measure it.
+    A franky exception that escapes the steps below is one line naming what to check
+    (:func:`robot.arm.connection.explain`), never a traceback."""
+    from kgrl.errors import RobotError
+    from robot.arm.connection import explain, franky_exceptions
 
+    try:
+        return _deploy(args)
+    except franky_exceptions() as exc:
+        raise RobotError(explain(args.host, exc, "talking to the robot")) from None
+
+
+def _deploy(args) -> int:
     from robot.arm.connection import connect
     from robot.arm.execute import DeployConfig, DeployInterrupted, Drawing, check, execute
     from robot.arm.report import write

@@ -265,6 +265,42 @@ def _terminal_sigint():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+UDP_CUT = """
+import socket, sys
+sent, real, limit = [0], socket.socket.sendto, int(sys.argv.pop())
+def sendto(self, *a, **k):  # the robot's state stops reaching the client: UDP blocked
+    sent[0] += 1
+    return real(self, *a, **k) if sent[0] <= limit else 0
+socket.socket.sendto = sendto
+"""
+
+
+@pytest.fixture(params=[0, 3], ids=["no-udp", "udp-cut-after-the-handshake"])
+def udp_blocked_host(request, spawn):
+    """franky-sim whose UDP state packets stop after the first ``param`` (0: none at all), as a
+    firewall that drops UDP does: TCP answers, libfranka's state never arrives."""
+    from robot.arm.connection import _SERVER
+
+    p = spawn([sys.executable, "-c", UDP_CUT + _SERVER, "0.2", str(request.param)], stdin=subprocess.PIPE)
+    host = p.readline(timeout=60).strip()
+    if not re.fullmatch(r"127\.\d+\.\d+\.\d+", host):
+        pytest.fail(f"the UDP-blocked simulator did not start: {p.said()}")
+    return host
+
+
+def test_a_host_whose_udp_does_not_answer_is_one_line(drawing, udp_blocked_host, tmp_path, cli):
+    """TCP answers, UDP does not (a firewall): libfranka's NetworkException, at the handshake or
+    at the first read of the joints, is one line saying what failed and what to check; exit 2,
+    no plan written."""
+    p = cli("deploy", str(drawing), "--host", udp_blocked_host, "--dry-run", "--out", str(tmp_path / "d"))
+    out, err = p.communicate(timeout=90)
+    assert p.returncode == 2 and "Traceback" not in err, p.said()
+    (line,) = err.splitlines()
+    assert line.startswith(f"kgrl deploy: error: robot {udp_blocked_host}: ") and "UDP receive: Timeout" in line
+    assert "is FCI active in Desk, and does the firewall let UDP from the robot in" in line
+    assert not (tmp_path / "d").exists()
+
+
 def test_ctrl_c_mid_stroke_leaves_the_robot_stopped(drawing, sim_host, tmp_path, cli):
     p = cli(
         "deploy",
@@ -469,6 +505,7 @@ def test_scene_options_on_a_recorded_drawing_are_refused(drawing, cli):
         ("", "--host '': give the robot's FCI address"),
         ("localhost:99999", "give the address alone"),
         ("rob ot", "not a host name"),
+        ("::1", "--host ::1: an IPv6 address; libfranka reaches the robot over IPv4 only"),
     ],
 )
 def test_a_host_that_is_not_an_address_is_refused(drawing, host, match, cli):
