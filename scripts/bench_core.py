@@ -1,6 +1,6 @@
 """Benchmark the batch core: pen-steps per second for 15,000 pens x 50 steps, both backends.
 
-    python scripts/bench_core.py [--pens 15000] [--steps 50] [--repeats 5] [--json FILE]
+    python scripts/bench_core.py [--pens 15000] [--steps 50] [--repeats 5] [--json FILE] [--smoke]
 
 Random actions of ~3 units (normal, sd 3 per axis, clipped to 4) from uniform starts, the
 one-time memory of every pen live. Both backends — the compiled numba kernel (default) and
@@ -11,9 +11,10 @@ step are checked to be bit-identical. One core (both are single-threaded).
 from __future__ import annotations
 
 import argparse
-import json
 import time
+from pathlib import Path
 
+import _smoke
 import numpy as np
 
 from kgrl.task import Task
@@ -39,11 +40,14 @@ def rate(task, backend, starts, actions, repeats) -> tuple[list[float], list[np.
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--pens", type=int, default=15000)
-    ap.add_argument("--steps", type=int, default=50)
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--json", default=None, help="write the figures to this JSON file")
+    ap.add_argument("--pens", type=int, default=None, help="pens (default 15000; --smoke 500)")
+    ap.add_argument("--steps", type=int, default=None, help="steps (default 50; --smoke 5)")
+    ap.add_argument("--repeats", type=int, default=None, help="timed repeats (default 5; --smoke 1)")
+    ap.add_argument("--json", type=Path, default=None, help="write the figures to this JSON file")
+    _smoke.add_smoke(ap)
     args = ap.parse_args(argv)
+    _smoke.sizes(args, pens=(15000, 500), steps=(50, 5), repeats=(5, 1))
+    _smoke.outputs(args, "bench_core")
     task = Task()
     rng = np.random.default_rng(0)
     starts = rng.uniform([0, 0], [task.config.width, task.config.height], (args.pens, 2))
@@ -60,9 +64,7 @@ def main(argv=None) -> dict:
     out["bit_identical"] = all(np.array_equal(a, b) for a, b in zip(rewards["numba"], rewards["numpy"]))
     out["speedup_median"] = out["numba"]["median_pen_steps_per_s"] / out["numpy"]["median_pen_steps_per_s"]
     print(f"numba / numpy: {out['speedup_median']:.1f}x (median); rewards bit-identical: {out['bit_identical']}")
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=2)
+    _smoke.write(args.json, out)
     return out
 
 

@@ -1,13 +1,15 @@
 """Benchmark deployment: the flower's drawing executed through libfranka on franky-sim.
 
-    KGRL_MENAGERIE_PATH=... MUJOCO_GL=egl python scripts/bench_deploy.py [--draw DIR] [--speed S] [--json FILE]
+    KGRL_MENAGERIE_PATH=... MUJOCO_GL=egl python scripts/bench_deploy.py [--draw DIR] [--speed S] [--json FILE] [--smoke]
 
 Without ``--draw``, a quick guided run is trained and its BC policy drawn in simulation first
 (``kgrl train --quick``, ``kgrl draw --policy``). The drawing is then deployed with
-``kgrl deploy --approach`` to a franky-sim FR3 started on 127.0.0.1 for the occasion (it
-starts at franky-sim's own home, so the approach move is part of the run) and measured from
-the robot's reported joint states. Targets: RMS pen-tip deviation from the planned path
-<= 1 mm, ink ratio >= 0.95.
+``kgrl deploy --approach --yes`` (no terminal to confirm on) to a franky-sim FR3 started for
+the occasion on the first free loopback address (it starts at franky-sim's own home, so the
+approach move is part of the run) and measured from the robot's reported joint states.
+Targets: RMS pen-tip deviation from the planned path <= 1 mm, ink ratio >= 0.95.
+``--smoke``: a 2-iteration run (``_smoke.TINY_RUN``) whose policy draws 30 steps with quick
+moves (``QUICK_DRAW``), deployed to a simulator standing at the drawing's home (no approach).
 """
 
 from __future__ import annotations
@@ -20,10 +22,18 @@ import tempfile
 import time
 from pathlib import Path
 
+import _smoke
+
+QUICK_DRAW = ("--steps", "30", *_smoke.QUICK_MOVES)
+"""``kgrl draw`` options of the smoke run: 30 policy steps, with quick moves to and from the paper."""
+
 
 def _run(cmd: list[str]) -> float:
+    """Wall time of ``cmd``; a failure ends the benchmark with the command and its exit code."""
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True)
+    rc = subprocess.run(cmd).returncode
+    if rc != 0:
+        raise SystemExit(f"{' '.join(cmd[2:])}: exit {rc}")
     return time.perf_counter() - t0
 
 
@@ -36,7 +46,9 @@ def main(argv=None) -> dict:
     ap.add_argument(
         "--closed-loop", type=Path, default=None, metavar="RUN", help="also deploy this run's policy in closed loop"
     )
+    _smoke.add_smoke(ap)
     args = ap.parse_args(argv)
+    _smoke.outputs(args, "bench_deploy")
     from robot.arm.connection import SimulatedFranka
 
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_deploy_"))
@@ -44,7 +56,8 @@ def main(argv=None) -> dict:
     draw_dir = args.draw
     times = {}
     if draw_dir is None:
-        times["train_s"] = _run(kgrl + ["train", "--quick", "--out", str(out / "run"), "--no-progress"])
+        size = list(_smoke.TINY_RUN) if args.smoke else ["--quick"]
+        times["train_s"] = _run(kgrl + ["train", *size, "--out", str(out / "run"), "--no-progress"])
         draw_dir = out / "draw"
         times["draw_s"] = _run(
             kgrl
@@ -58,8 +71,11 @@ def main(argv=None) -> dict:
                 "--no-rerun",
                 "--no-progress",
             ]
+            + (list(QUICK_DRAW) if args.smoke else [])
         )
-    with SimulatedFranka() as host:
+    from robot.scene.build import HOME
+
+    with SimulatedFranka(initial_q=HOME if args.smoke else None) as host:
         times["deploy_s"] = _run(
             kgrl
             + [
@@ -68,6 +84,8 @@ def main(argv=None) -> dict:
                 "--host",
                 host,
                 "--approach",
+                "--yes",
+                "--no-progress",
                 "--speed",
                 str(args.speed),
                 "--out",
@@ -85,6 +103,7 @@ def main(argv=None) -> dict:
                     "--host",
                     host,
                     "--approach",
+                    "--yes",
                     "--out",
                     str(out / "closed"),
                 ]
@@ -126,8 +145,7 @@ def main(argv=None) -> dict:
     ok = r["tip_error_mm_rms"] <= 1.0 and r["ink_ratio"] >= 0.95 and not r["errors"]
     print(f"targets {'met' if ok else 'NOT met'}; outputs in {out}")
     res = {"deploy": {k: r[k] for k in keys}, "simulated": r["simulated"], "times_s": times, "targets_met": ok}
-    if args.json:
-        args.json.write_text(json.dumps(res, indent=1))
+    _smoke.write(args.json, res)
     return res
 
 

@@ -1,10 +1,11 @@
 """Benchmark the arm: draw the whole flower and report the issue's targets.
 
-    KGRL_MENAGERIE_PATH=... MUJOCO_GL=egl python scripts/bench_draw.py [--policy RUN] [--out DIR]
+    KGRL_MENAGERIE_PATH=... MUJOCO_GL=egl python scripts/bench_draw.py [--policy RUN] [--out DIR] [--json FILE] [--smoke]
 
 Draws the standard trajectory traced at the 4-unit step (or a run's BC policy) twice: once
 without video/Rerun (the real-time factor of IK + physics alone) and once with Rerun
-logging (its cost reported separately). Targets: ink score >= 95 % of the commanded path's
+logging (its cost reported separately), and once with its video. ``--smoke``: the first
+40 points of the path (160 units), its video at 2 frames per second. Targets: ink score >= 95 % of the commanded path's
 canvas score, >= 99 % of the path inked, RMS error <= 0.5 mm, >= 20x real time.
 """
 
@@ -15,6 +16,8 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
+import _smoke
+
 from kgrl.task import Task
 from robot.jobs.draw import DrawConfig, draw
 
@@ -23,7 +26,10 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", type=Path, default=None, help="a kgrl train run folder")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--json", type=Path, default=None, help="write the three drawings' scores to this JSON file")
+    _smoke.add_smoke(ap)
     args = ap.parse_args(argv)
+    _smoke.outputs(args, "bench_draw")
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_draw_"))
     if args.policy:
         from robot.online.policy import load_policy, policy_path
@@ -33,7 +39,9 @@ def main(argv=None) -> dict:
     else:
         task = Task()
         path, desc = task.standard.resample(task.config.max_step), "standard trajectory at step 4"
-    cfg = DrawConfig()
+    if args.smoke:
+        path, desc = path[:40], f"{desc}, its first 40 points (--smoke)"
+    cfg = DrawConfig(fps=2) if args.smoke else DrawConfig()
     bare = draw(task, path, out / "bare", replace(cfg, video=False, rerun=False), progress=False, source=desc)
     logged = draw(task, path, out / "rerun", replace(cfg, video=False), progress=False, source=desc)
     video = draw(task, path, out / "video", replace(cfg, rerun=False), progress=False, source=desc)
@@ -71,7 +79,9 @@ def main(argv=None) -> dict:
         and bare["realtime_factor"] >= 20
     )
     print(f"targets {'met' if ok else 'NOT met'}; outputs in {out}")
-    return {"bare": bare, "rerun": logged, "video": video}
+    res = {"bare": bare, "rerun": logged, "video": video}
+    _smoke.write(args.json, res)
+    return res
 
 
 if __name__ == "__main__":

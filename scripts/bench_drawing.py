@@ -1,12 +1,14 @@
 """Drawings of several strokes, end to end, as a user runs them: ``kgrl train --drawing``
 then ``kgrl draw --policy`` (open loop, and closed loop with ``--closed-loop``).
 
-    python scripts/bench_drawing.py [--drawings flower house signature] [--closed-loop] [--out DIR]
+    python scripts/bench_drawing.py [--drawings flower house signature] [--closed-loop] [--out DIR] [--smoke]
 
 Targets: every stroke's guided BC coverage >= 0.97 (its run's own evaluation) and its ink
 coverage on the arm; no ink laid while travelling; the whole drawing within the joint
 limits; learning on 2 cores within 2x the longest stroke's own ``kgrl train`` time plus a
 third of it per extra stroke (the longest stroke is trained alone once to measure that).
+``--smoke``: a drawing of two strokes (``SMOKE_SVG``) learned by 2-iteration runs
+(``_smoke.TINY_RUN``), drawn open and closed loop.
 """
 
 from __future__ import annotations
@@ -18,6 +20,15 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import _smoke
+
+SMOKE_SVG = (
+    '<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 100 80">'
+    '<path id="wave" d="M 10 60 C 30 20 50 100 90 50"/>'
+    '<circle id="dot" cx="50" cy="20" r="10"/></svg>'
+)
+"""The smoke run's drawing: an open wave and a closed circle above it."""
 
 
 def _kgrl(*args: str) -> float:
@@ -32,9 +43,12 @@ def _kgrl(*args: str) -> float:
     return time.perf_counter() - t0
 
 
-def bench(name: str, out: Path, closed_loop: bool) -> dict:
-    run, draw = out / name / "run", out / name / "draw"
-    learn_s = _kgrl("train", "--drawing", name, "--out", str(run))
+def bench(name: str, out: Path, closed_loop: bool, size=()) -> dict:
+    """One drawing (a shipped name or an SVG file) learned, its longest stroke learned alone,
+    and drawn; ``size``: options of every ``kgrl train``."""
+    stem = Path(name).stem
+    run, draw = out / stem / "run", out / stem / "draw"
+    learn_s = _kgrl("train", "--drawing", name, *size, "--out", str(run))
     d = json.loads((run / "drawing.json").read_text())
     longest = max(range(len(d["strokes"])), key=lambda k: d["strokes"][k]["length"])
     s = d["strokes"][longest]
@@ -43,13 +57,14 @@ def bench(name: str, out: Path, closed_loop: bool) -> dict:
         "--standard",
         str(run / "standards" / f"{s['folder']}.csv"),
         "--closed" if s["closed"] else "--no-closed",
+        *size,
         "--out",
-        str(out / name / "longest"),
+        str(out / stem / "longest"),
     )
     draw_s = _kgrl("draw", "--policy", str(run), "--out", str(draw), "--no-video")
     sc = json.loads((draw / "score.json").read_text())
     res = {
-        "drawing": name,
+        "drawing": stem,
         "strokes": len(d["strokes"]),
         "learn_s": learn_s,
         "longest_stroke_s": single_s,
@@ -62,9 +77,9 @@ def bench(name: str, out: Path, closed_loop: bool) -> dict:
     }
     if closed_loop:
         res["closed_draw_s"] = _kgrl(
-            "draw", "--policy", str(run), "--out", str(out / name / "closed"), "--no-video", "--closed-loop"
+            "draw", "--policy", str(run), "--out", str(out / stem / "closed"), "--no-video", "--closed-loop"
         )
-        c = json.loads((out / name / "closed" / "score.json").read_text())
+        c = json.loads((out / stem / "closed" / "score.json").read_text())
         res["closed_ink_coverage"] = [x["ink_coverage"] for x in sorted(c["strokes"], key=lambda x: x["folder"])]
         res["closed_travel_ink_points"] = c["travel_ink_points"]
         res["closed_joint_limits_ok"] = c["joint_limits_ok"]
@@ -73,12 +88,21 @@ def bench(name: str, out: Path, closed_loop: bool) -> dict:
 
 def main(argv=None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--drawings", nargs="+", default=["flower", "house", "signature"])
-    ap.add_argument("--closed-loop", action="store_true", help="also draw each in closed loop")
+    ap.add_argument("--drawings", nargs="+", default=None, help="default flower house signature; --smoke SMOKE_SVG")
+    ap.add_argument("--closed-loop", action="store_true", help="also draw each in closed loop (--smoke: always)")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--json", type=Path, default=None, help="default OUT/bench_drawing.json")
+    _smoke.add_smoke(ap)
     args = ap.parse_args(argv)
+    _smoke.outputs(args, "bench_drawing")
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_drawing_"))
-    rows = [bench(n, out, args.closed_loop) for n in args.drawings]
+    if args.drawings is None and args.smoke:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "two.svg").write_text(SMOKE_SVG)
+        args.drawings = [str(out / "two.svg")]
+    size = _smoke.TINY_RUN if args.smoke else ()
+    closed = args.closed_loop or args.smoke
+    rows = [bench(n, out, closed, size) for n in args.drawings or ["flower", "house", "signature"]]
     print(
         f"{'drawing':10s} {'n':>2s} {'learn s':>8s} {'budget s':>8s} {'min BC cov':>10s} "
         f"{'min ink cov':>11s} {'travel ink':>10s} {'limits':>6s}"
@@ -95,8 +119,9 @@ def main(argv=None) -> list[dict]:
                 else ""
             )
         )
-    (out / "bench_drawing.json").write_text(json.dumps(rows, indent=1))
-    print(f"-> {out}/bench_drawing.json")
+    path = args.json or out / "bench_drawing.json"
+    _smoke.write(path, rows)
+    print(f"-> {path}")
     return rows
 
 

@@ -1,6 +1,6 @@
 """Benchmark paper-scale experiment 1: 100 iterations of guided sampled RL.
 
-    python scripts/bench_guided.py [--iterations 100] [--profile]
+    python scripts/bench_guided.py [--iterations 100] [--profile] [--json FILE] [--smoke]
 
 10 cone + 5 local explorations (+ the current action) per sample point, at most 50 steps
 each, all sample points and explorations vectorised. Times the RL iterations alone (no
@@ -13,6 +13,9 @@ import argparse
 import cProfile
 import pstats
 import time
+from pathlib import Path
+
+import _smoke
 
 from kgrl.knowledge.extract import extract_knowledge
 from kgrl.learn.sampled_rl import RLConfig, SampledRL
@@ -22,10 +25,14 @@ from kgrl.task.demos import generate_demos
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--iterations", type=int, default=100)
+    ap.add_argument("--iterations", type=int, default=None, help="RL iterations (default 100; --smoke 2)")
     ap.add_argument("--method", default="guided", choices=["guided", "naive"])
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--json", type=Path, default=None, help="write the figures to this JSON file")
+    _smoke.add_smoke(ap)
     args = ap.parse_args(argv)
+    _smoke.sizes(args, iterations=(100, 2))
+    _smoke.outputs(args, "bench_guided")
     task = Task()
     know = extract_knowledge(generate_demos(task.standard))
     rl = SampledRL(task, know, RLConfig(method=args.method, iterations=args.iterations))
@@ -48,7 +55,9 @@ def main(argv=None) -> dict:
     )
     if prof:
         pstats.Stats(prof).sort_stats("tottime").print_stats(12)
-    return {"seconds": dt, "pen_steps": steps, "rollouts": rollouts}
+    res = {"seconds": dt, "pen_steps": steps, "rollouts": rollouts}
+    _smoke.write(args.json, res)
+    return res
 
 
 if __name__ == "__main__":

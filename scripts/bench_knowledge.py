@@ -1,6 +1,6 @@
 """Benchmark knowledge extraction from the default demonstrations.
 
-    python scripts/bench_knowledge.py [--repeats 3]
+    python scripts/bench_knowledge.py [--repeats 3] [--json FILE] [--smoke]
 
 Times :func:`kgrl.knowledge.extract.extract_knowledge` (DTW medoid + alignment, ProMP fit, stages,
 sampling) and one knowledge-policy evaluation at every sample point.
@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
+import _smoke
 import numpy as np
 
 from kgrl.knowledge.extract import extract_knowledge
@@ -20,8 +22,12 @@ from kgrl.task.demos import generate_demos
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=None, help="timed repeats (default 3; --smoke 1)")
+    ap.add_argument("--json", type=Path, default=None, help="write the figures to this JSON file")
+    _smoke.add_smoke(ap)
     args = ap.parse_args(argv)
+    _smoke.sizes(args, repeats=(3, 1))
+    _smoke.outputs(args, "bench_knowledge")
     task = Task()
     demos = generate_demos(task.standard)
     ext, pol = [], []
@@ -38,7 +44,9 @@ def main(argv=None) -> dict:
         f"({len(demos)} demos, {len(know.points)} sample points, {know.stages.n} stages)"
     )
     print(f"knowledge_action at all sample points: best {min(pol) * 1e3:.1f} ms")
-    return {"extract_s": min(ext), "policy_s": min(pol)}
+    res = {"extract_s": min(ext), "policy_s": min(pol)}
+    _smoke.write(args.json, res)
+    return res
 
 
 if __name__ == "__main__":

@@ -1,11 +1,12 @@
 """Benchmark robustness: the closed-loop policy against open-loop replays under disturbances.
 
-    KGRL_MENAGERIE_PATH=... MUJOCO_GL=egl python scripts/bench_robustness.py [--policy RUN] [--trials 10] [--json FILE]
+    KGRL_MENAGERIE_PATH=... MUJOCO_GL=egl python scripts/bench_robustness.py [--policy RUN] [--trials 10] [--json FILE] [--smoke]
 
 Without ``--policy`` a quick guided flower run is trained first. Runs ``kgrl robustness`` with
 every disturbance (push, start, slip, lift) and prints its table. Targets: under push and
 start the closed loop keeps >= 0.9 of its undisturbed ink score on average and beats every
 open-loop controller; IK + physics >= 20x real time in closed loop (median trial); no joint-limit violation.
+``--smoke``: a 2-iteration run (``_smoke.TINY_RUN``), one trial, the push alone.
 """
 
 from __future__ import annotations
@@ -18,21 +19,34 @@ import tempfile
 import time
 from pathlib import Path
 
+import _smoke
+
+
+def _run(cmd: list[str]) -> None:
+    """Run ``cmd``; a failure ends the benchmark with the command and its exit code."""
+    rc = subprocess.run(cmd).returncode
+    if rc != 0:
+        raise SystemExit(f"{' '.join(cmd[2:])}: exit {rc}")
+
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", type=Path, default=None)
-    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--trials", type=int, default=None, help="seeded trials per cell (default 10; --smoke 1)")
     ap.add_argument("--cmaes", type=Path, default=None)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--json", type=Path, default=None)
+    _smoke.add_smoke(ap)
     args = ap.parse_args(argv)
+    _smoke.sizes(args, trials=(10, 1))
+    _smoke.outputs(args, "bench_robustness")
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_robustness_"))
     kgrl = [sys.executable, "-m", "kgrl.cli"]
     run = args.policy
     if run is None:
         run = out / "run"
-        subprocess.run(kgrl + ["train", "--quick", "--out", str(run), "--no-progress"], check=True)
+        size = list(_smoke.TINY_RUN) if args.smoke else ["--quick"]
+        _run(kgrl + ["train", *size, "--out", str(run), "--no-progress"])
     t0 = time.perf_counter()
     cmd = (
         kgrl
@@ -47,8 +61,9 @@ def main(argv=None) -> dict:
             "--no-progress",
         ]
         + (["--cmaes", str(args.cmaes)] if args.cmaes else [])
+        + (["--disturb", "push"] if args.smoke else [])
     )
-    subprocess.run(cmd, check=True)
+    _run(cmd)
     wall = time.perf_counter() - t0
     r = json.loads((out / "robustness" / "robustness.json").read_text())
     print((out / "robustness" / "robustness.md").read_text())
@@ -74,8 +89,7 @@ def main(argv=None) -> dict:
         "realtime_factor_closed_loop_median": r["realtime_factor_closed_loop_median"],
         "targets_met": ok,
     }
-    if args.json:
-        args.json.write_text(json.dumps(res, indent=1))
+    _smoke.write(args.json, res)
     return res
 
 

@@ -4,6 +4,7 @@
     python scripts/bench_shapes.py [--seeds 0 1 2] [--profiles online offline] [--naive]
                                    [--phase] [--shapes NAME ...] [--out DIR]
                                    [--rl-state auto] [--rl-skip-delay] [--rl-FIELD VALUE ...]
+                                   [--json FILE] [--smoke]
 
 Target: the guided BC policy covers >= 0.97 of every stroke from its learned pen-down point
 and closes every closed one, with one set of defaults. ``--phase`` adds the memory state
@@ -11,6 +12,8 @@ and closes every closed one, with one set of defaults. ``--phase`` adds the memo
 demonstrators. ``--rl-*`` (any :class:`kgrl.learn.rl_config.RLConfig` field, spelled as
 ``kgrl train``'s ``--help-all`` lists it) sets that option in every run: ``--rl-state auto``
 runs the guided method with the package's default state, as ``kgrl train`` does.
+``--smoke``: the suite's smoke sizes (3 iterations, 30 BC epochs) on the short ``tick``,
+seed 0, the online demonstrator.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ from __future__ import annotations
 import argparse
 import tempfile
 from pathlib import Path
+
+import _smoke
 
 from kgrl.config import PREFIXES, add_dataclass_args
 from kgrl.errors import KgrlError
@@ -28,8 +33,8 @@ from kgrl.learn.rl_config import RLConfig
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--profiles", nargs="+", default=["online", "offline"])
+    ap.add_argument("--seeds", type=int, nargs="+", default=None, help="default 0 1 2; --smoke 0")
+    ap.add_argument("--profiles", nargs="+", default=None, help="default online offline; --smoke online")
     ap.add_argument("--naive", action="store_true", help="also run naive sampled RL")
     ap.add_argument("--phase", action="store_true", help="also run guided RL with the phase state")
     ap.add_argument(
@@ -38,11 +43,15 @@ def main(argv=None) -> dict:
         default=None,
         help="the methods to run, instead of guided + knowledge (+ --naive, --phase)",
     )
-    ap.add_argument("--shapes", nargs="+", default=["all"], help="suite shapes (default: all)")
+    ap.add_argument("--shapes", nargs="+", default=None, help="suite shapes (default: all; --smoke tick)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--json", type=Path, default=None, help="write the suite's summary to this JSON file")
+    _smoke.add_smoke(ap)
     add_dataclass_args(ap, RLConfig, prefix=PREFIXES["rl"], skip=("method", "seed"))
     args = ap.parse_args(argv)
+    _smoke.sizes(args, seeds=([0, 1, 2], [0]), profiles=(["online", "offline"], ["online"]), shapes=(["all"], ["tick"]))
+    _smoke.outputs(args, "bench_shapes")
     rl = {
         k.removeprefix(PREFIXES["rl"]): tuple(v) if isinstance(v, list) else v
         for k, v in vars(args).items()
@@ -58,7 +67,7 @@ def main(argv=None) -> dict:
             seeds=args.seeds,
             methods=methods,
             shapes=tuple(args.shapes),
-            preset="paper",
+            preset="smoke" if args.smoke else "paper",
             workers=args.workers,
             log=lambda *a: None,
             profiles=tuple(args.profiles),
@@ -68,6 +77,7 @@ def main(argv=None) -> dict:
         ap.error(str(exc))
     print("\n".join(shape_table(res["summary"], run_facts(out, res["runs"]))))
     print(f"{len(res['runs'])} runs in {res['meta']['wall_time_s']:.0f} s; report: {out}/report.md")
+    _smoke.write(args.json, {"summary": res["summary"], "meta": res["meta"], "runs": res["runs"]})
     return res
 
 
