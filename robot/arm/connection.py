@@ -16,8 +16,8 @@ IPv4 only: libfranka receives the robot's 1 kHz state on a UDP socket bound to `
 the state; franky passes the host to libfranka unchanged, and franky-sim serves on 127.x.y.z.
 An IPv6 ``--host`` is refused by name, and a host name is resolved to its IPv4 address.
 
-:class:`SimulatedFranka` starts ``franky-sim`` (libfranka's protocol on 127.0.0.1, MuJoCo and an
-FR3 inside) in a child process, for tests, benchmarks and a dry run of the whole deployment
+:class:`SimulatedFranka` starts ``franky-sim`` (libfranka's protocol on the first free loopback
+address — 127.0.0.1, or 127.0.0.2 when another simulator serves there — MuJoCo and an FR3 inside) in a child process, for tests, benchmarks and a dry run of the whole deployment
 without hardware. The simulated arm is mounted ``mount_height`` above its floor: franky-sim's
 FR3 carries a gripper whose fingers reach further than our pen, and would otherwise hit the
 floor where the pen meets the paper.

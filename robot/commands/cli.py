@@ -499,8 +499,9 @@ def register(sub, task_parent) -> None:
 
     p = sub.add_parser(
         "franka-sim",
-        help="serve a simulated FR3 (franky-sim) on 127.0.0.1 until Ctrl-C",
-        description="Starts franky-sim — libfranka's protocol on 127.0.0.1, an FR3 in MuJoCo — "
+        help="serve a simulated FR3 (franky-sim) on a loopback address until Ctrl-C",
+        description="Starts franky-sim — libfranka's protocol on the first free loopback address "
+        "(127.0.0.1, or the next when another simulator serves there), an FR3 in MuJoCo — "
         "prints its host for `kgrl deploy --host`, and serves until Ctrl-C or SIGTERM "
         "(needs the franka-sim extra).",
     )

@@ -1,6 +1,8 @@
-"""`kgrl deploy` against franky-sim: a libfranka-protocol robot simulator on 127.0.0.1.
+"""`kgrl deploy` against franky-sim: a libfranka-protocol robot simulator on a loopback address.
 
-Each test starts its own simulator (in a child process, ~1.5 s) and stops it.
+Each test starts its own simulator (in a child process, ~1.5 s) and stops it, and talks to the
+address it got (127.0.0.1, or the next free one when another simulator — a user's — serves
+there). Every read of a child's output has a timeout (tests/conftest.py ``Child``).
 """
 
 import json
