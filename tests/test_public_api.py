@@ -127,4 +127,5 @@ def test_tests_mirror_the_packages():
     ]
     assert not stray, f"test folders with no package of the same path: {stray}"
     loose = [f.name for f in (root / "tests").glob("test_*.py")]
-    assert sorted(loose) == ["test_public_api.py", "test_readme.py"], loose  # the whole-repo tests
+    # the whole-repo tests: the API, the README, scripts/ (no package), the tests' own child helper
+    assert sorted(loose) == ["test_child.py", "test_public_api.py", "test_readme.py", "test_scripts.py"], loose
