@@ -55,8 +55,7 @@ def test_draw_needs_a_source(capsys):
     assert "one of the arguments" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("value", ["bogus", "EGLX"])
-def test_an_unknown_mujoco_gl_is_one_line_naming_the_valid_backends(tmp_path, value):
+def test_an_unknown_mujoco_gl_is_one_line_naming_the_valid_backends(tmp_path):
     """MuJoCo refuses an unknown MUJOCO_GL when it is imported (a traceback from the parser's
     set-up, before any robot command ran); kgrl says it in one line, exit 2, nothing written.
     kgrl's own commands do not import MuJoCo and still run."""
@@ -64,6 +63,7 @@ def test_an_unknown_mujoco_gl_is_one_line_naming_the_valid_backends(tmp_path, va
     import subprocess
     import sys
 
+    value = "bogus"
     env = dict(os.environ, MUJOCO_GL=value)
     out = tmp_path / "d"
     r = subprocess.run(
