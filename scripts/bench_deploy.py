@@ -85,12 +85,12 @@ def main(argv=None) -> dict:
                 host,
                 "--approach",
                 "--yes",
-                "--no-progress",
                 "--speed",
                 str(args.speed),
                 "--out",
                 str(out / "deploy"),
             ]
+            + (["--no-progress"] if args.smoke else [])
         )
         if args.closed_loop:
             times["closed_loop_s"] = _run(
