@@ -5,9 +5,7 @@ import json
 import os
 import shutil
 import socket
-import subprocess
 import sys
-import threading
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -266,10 +264,10 @@ def test_new_standard_is_recorded_first(tmp_path):
     assert again.name == str(f) and np.allclose(again.standard, s.standard, atol=1e-3)
 
 
-def test_record_command_prints_the_address_and_stops_on_sigterm(tmp_path):
+def test_record_command_prints_the_address_and_stops_on_sigterm(tmp_path, spawn):
     import signal
 
-    p = subprocess.Popen(
+    p = spawn(
         [
             sys.executable,
             "-m",
@@ -282,31 +280,18 @@ def test_record_command_prints_the_address_and_stops_on_sigterm(tmp_path):
             "--no-browser",
             "--n",
             "2",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+        ]
     )
+    line = p.wait_for("kgrl record: the drawing page is at http://127.0.0.1:", timeout=60)
+    url = line.split(" at ")[1].split(" ")[0]
+    with urllib.request.urlopen(url, timeout=10) as r:
+        page = r.read().decode()
+    assert "<canvas" in page and "http" not in page.split("<body")[1].replace("http://", "")  # no CDN
     try:
-        got = []
-        reader = threading.Thread(target=lambda: got.append(p.stdout.readline()), daemon=True)
-        reader.start()
-        reader.join(60)  # every read of the child has a timeout; its stderr only once it ended
-        line = got[0] if got else ""
-        assert "the drawing page is at http://127.0.0.1:" in line, line
-        url = line.split(" at ")[1].split(" ")[0]
-        with urllib.request.urlopen(url, timeout=10) as r:
-            page = r.read().decode()
-        assert "<canvas" in page and "http" not in page.split("<body")[1].replace("http://", "")  # no CDN
-        try:
-            urllib.request.urlopen(url + "drawing.html", timeout=10)
-            raise AssertionError("a single stroke's server serves the drawing page")
-        except urllib.error.HTTPError as e:
-            assert e.code == 404
-        p.send_signal(signal.SIGTERM)
-        out, err = p.communicate(timeout=30)
-    finally:
-        if p.poll() is None:
-            p.kill()
-            p.communicate(timeout=10)
+        urllib.request.urlopen(url + "drawing.html", timeout=10)
+        raise AssertionError("a single stroke's server serves the drawing page")
+    except urllib.error.HTTPError as e:
+        assert e.code == 404
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=30)
     assert "stopped with 0 demonstration(s)" in out and "Traceback" not in err
