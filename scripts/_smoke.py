@@ -30,8 +30,7 @@ TINY_RUN = (
     "20",
     "--bc-styles",
     "fourier",
-    "--bc-repair-rounds",
-    "0",
+    "--no-bc-repair",
     "--bc-threads",
     "1",
 )
