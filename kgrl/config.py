@@ -63,7 +63,8 @@ def at_most(obj, limit: float, *names: str, why: str = "") -> None:
     for n in names:
         v = getattr(obj, n)
         if isinstance(v, int | float) and not isinstance(v, bool) and v > limit:
-            raise ConfigError(f"{n} must be <= {limit:g}{why}, got {v!r}", field=n)
+            shown = f"{limit:,}" if float(limit).is_integer() else f"{limit:g}"
+            raise ConfigError(f"{n} must be <= {shown}{why}, got {v!r}", field=n)
 
 
 def choice(obj, name: str, valid: tuple) -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 from kgrl.config import PREFIXES, add_dataclass_args, dataclass_from_args
 
 
-def _int_at_least(low: int):
+def _int_at_least(low: int, high: int | None = None):
     def parse(text: str) -> int:
         try:
             v = int(text)
@@ -16,6 +16,8 @@ def _int_at_least(low: int):
             raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
         if v < low:
             raise argparse.ArgumentTypeError(f"must be >= {low}, got {v}")
+        if high is not None and v > high:
+            raise argparse.ArgumentTypeError(f"must be <= {high:,}, got {v}")
         return v
 
     parse.__name__ = f"integer >= {low}"
@@ -23,7 +25,11 @@ def _int_at_least(low: int):
 
 
 nonneg_int = _int_at_least(0)
-"""argparse type: an integer >= 0 (seeds)."""
+"""argparse type: an integer >= 0."""
+int_between = _int_at_least
+"""``int_between(low, high)``: an argparse type of an integer in ``low .. high``."""
+seed_int = _int_at_least(0, 2**32 - 1)
+"""argparse type: a seed, 0 .. 2**32 - 1 (numpy's legacy seeding, which SB3 uses, takes 32 bits)."""
 positive_int = _int_at_least(1)
 """argparse type: an integer >= 1 (counts, steps, frame rates)."""
 
@@ -77,4 +83,4 @@ def build_task(args):
     return Task(cfg, std)
 
 
-__all__ = ["task_parent", "build_task", "nonneg_int", "positive_int", "out_folder"]
+__all__ = ["task_parent", "build_task", "int_between", "nonneg_int", "positive_int", "seed_int", "out_folder"]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from kgrl.cli.common import nonneg_int, out_folder, positive_int
+from kgrl.cli.common import out_folder, positive_int, seed_int
 
 
 def cmd_experiments(args) -> int:
@@ -40,7 +40,7 @@ def register(sub, task_parent) -> None:
 
     p = sub.add_parser("experiments", help="experiments 1-5 + CMA-ES over seeds: report.md, metrics.json")
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
-    p.add_argument("--seeds", type=nonneg_int, nargs="+", default=[0, 1, 2], help="seeds")
+    p.add_argument("--seeds", type=seed_int, nargs="+", default=[0, 1, 2], help="seeds")
     p.add_argument(
         "--methods",
         nargs="+",

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.cli.common import build_task, nonneg_int, out_folder
+from kgrl.cli.common import build_task, out_folder, seed_int
 from kgrl.config import PREFIXES, add_dataclass_args, dataclass_from_args, options_given
 from kgrl.errors import ConfigError
 
@@ -109,7 +109,7 @@ def register(sub, task_parent) -> None:
     )
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument(
-        "--seed", type=nonneg_int, default=0, help="seed of the knowledge policy's target times (default %(default)s)"
+        "--seed", type=seed_int, default=0, help="seed of the knowledge policy's target times (default %(default)s)"
     )
     add_demo_source(p)
     add_dataclass_args(p, KnowledgeConfig, prefix=PREFIXES["knowledge"])

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from kgrl.cli.common import nonneg_int, positive_int
+from kgrl.cli.common import positive_int, seed_int
 from kgrl.config import (
     PREFIXES,
     add_dataclass_args,
@@ -301,7 +301,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
 
     d = RunConfig()
     p.add_argument(
-        "--seed", type=nonneg_int, default=None, help=f"seed of every random draw of RL and BC (default {d.seed})"
+        "--seed", type=seed_int, default=None, help=f"seed of every random draw of RL and BC (default {d.seed})"
     )
     p.add_argument(
         "--config",

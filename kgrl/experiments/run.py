@@ -114,7 +114,7 @@ class RunConfig:
         choice(self, "standard_closed", ("auto", "yes", "no"))
         choice(self, "method", METHODS)
         require(self, "non_negative", "seed")
-        at_most(self, 2**63 - 1, "seed")
+        at_most(self, 2**32 - 1, "seed")  # numpy's legacy seeding (SB3) takes 32 bits
         want = "naive" if self.method == "naive" else "guided"
         if self.rl.method != want:  # the run's method sets its learner's
             try:

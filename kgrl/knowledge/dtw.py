@@ -128,6 +128,7 @@ def outliers(demos: list[np.ndarray], factor: float = 3.0) -> list[tuple[int, fl
     typical one (a different stroke, a reversed one, a slip of the file)."""
     if len(demos) < 3:
         return []
+    check_work(demos)
     cost = cost_matrix(demos)
     k = len(demos)
     med = np.array([np.median(np.delete(cost[i], i)) for i in range(k)])  # k <= dozens
@@ -140,6 +141,7 @@ def demo_warnings(demos: list[np.ndarray], source: str | Path = "") -> list[str]
     naming its file."""
     from kgrl.task.files import demo_sources
 
+    check_work(demos, source)
     names = demo_sources(source) if source else [f"generated demonstration {i}" for i in range(len(demos))]
     return [
         f"{names[i]}: unlike the other demonstrations (median DTW cost {c:.0f} vs a typical "
@@ -165,6 +167,7 @@ def demo_checks(demos: list[np.ndarray], standard, source: str | Path = "") -> l
     from kgrl.errors import DemoFileError
     from kgrl.task.files import demo_sources
 
+    check_work(demos, source)
     names = demo_sources(source) if source else [f"generated demonstration {i}" for i in range(len(demos))]
     for name, d in zip(names, demos):
         if len(d) < MIN_DEMO_POINTS:
@@ -228,6 +231,23 @@ def medoid_index(demos: list[np.ndarray]) -> int:
     return int(np.argmin(cost_matrix(demos).sum(axis=1)))
 
 
+def check_work(demos: list[np.ndarray], source: str | Path = "") -> None:
+    """Refuse demonstrations whose alignment would take more DTW cells than
+    :data:`kgrl.task.demos.MAX_DTW_CELLS` (all pairs for the medoid, then each against it), in
+    one line naming them and the estimate — before the work starts, not after minutes of it."""
+    from kgrl.task.demos import MAX_DTW_CELLS
+
+    n = np.array([len(d) for d in demos], dtype=np.float64)
+    cells = (n.sum() ** 2 - (n**2).sum()) / 2 + n.max(initial=0.0) * n.sum()
+    if cells > MAX_DTW_CELLS:
+        where = f"{source}: " if source else ""
+        raise ConfigError(
+            f"{where}{len(demos)} demonstrations of {int(n.min())}-{int(n.max())} points: aligning them compares "
+            f"{cells:.1e} pairs of points, more than a minute's work here ({MAX_DTW_CELLS:.0e}); use fewer "
+            "demonstrations, or record them at a lower rate (a few hundred points a stroke is plenty)"
+        )
+
+
 def align_demos(
     demos: list[np.ndarray], n_points: int | None = None, reference: int | str = "medoid"
 ) -> tuple[np.ndarray, int]:
@@ -248,6 +268,7 @@ def align_demos(
     """
     if len(demos) < 1:
         raise ConfigError("align_demos needs at least one demonstration")
+    check_work(demos)
     ref = medoid_index(demos) if reference == "medoid" else int(reference)
     if not 0 <= ref < len(demos):
         raise ConfigError(f"reference index {ref} out of range for {len(demos)} demos")

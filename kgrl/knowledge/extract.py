@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.config import require
+from kgrl.config import at_most, require
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import atomic_write_json, atomic_write_npz, load_npz, read_json
 from kgrl.knowledge.dtw import align_demos
@@ -128,6 +128,9 @@ class KnowledgeConfig:
             raise ConfigError(
                 f"n_points must be 0 (the reference's length) or >= 2, got {self.n_points}", field="n_points"
             )
+        at_most(self, 20_000, "n_points", why=" (a timeline point every ~0.1 unit of a long word)")
+        at_most(self, 2_000, "n_basis", why=" basis functions")
+        at_most(self, 10_000, "lookahead", why=" stages")
 
 
 @dataclass

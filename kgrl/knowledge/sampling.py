@@ -25,9 +25,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from kgrl.config import require
+from kgrl.config import at_most, require
 from kgrl.errors import ConfigError
 from kgrl.task import TaskConfig
+
+MIN_AREA = 2.0
+"""Smallest sampling area side, units: one reward cell (a finer grid samples no new place)."""
 
 
 @dataclass(frozen=True)
@@ -50,8 +53,14 @@ class SamplingConfig:
         require(self, "positive", "area")
         require(self, "non_negative", "band")
         require(self, "at_least_one", "band_pattern")
-        if list(self.thresholds) != sorted(self.thresholds) or not self.thresholds:
-            raise ConfigError(f"thresholds must be a non-empty increasing list, got {self.thresholds}")
+        if self.area < MIN_AREA:
+            raise ConfigError(f"area must be >= {MIN_AREA:g} units (one reward cell), got {self.area!r}", field="area")
+        at_most(self, 20, "band_pattern", why=" (m × m points an area)")
+        if not self.thresholds or list(self.thresholds) != sorted(self.thresholds) or len(self.thresholds) > 20:
+            raise ConfigError(
+                f"thresholds must be an increasing list of 1 to 20 counts, got {list(self.thresholds)}",
+                field="thresholds",
+            )
 
 
 def demo_density(task_config: TaskConfig, demos: list[np.ndarray], area: float) -> np.ndarray:

@@ -188,7 +188,7 @@ class BCConfig:
         at_most(self, 1_000_000, "epochs", why=" iterations")
         at_most(self, 1_000, "augment", why=" copies a sample point")
         at_most(self, 1_024, "threads")
-        at_most(self, 2**63 - 1, "seed")
+        at_most(self, 2**32 - 1, "seed")  # numpy's legacy seeding (SB3) takes 32 bits
 
     def for_style(self, style: str, seed: int) -> BCConfig:
         """This config as the fit of one ``style`` with ``seed`` (a run's per-style fit)."""

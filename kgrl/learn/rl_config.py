@@ -259,7 +259,7 @@ class RLConfig:
         at_most(self, 1_000_000, "iterations", "refinements", "curriculum_iters", why=" iterations")
         at_most(self, MAX_EXPLORATIONS, "n_cone", "n_local", why=" explorations a sample point")
         at_most(self, 10_000, "max_steps", "library_size", "policy_k", "stage_window")
-        at_most(self, 2**63 - 1, "seed")
+        at_most(self, 2**32 - 1, "seed")  # numpy's legacy seeding (SB3) takes 32 bits
         self._check_gamma1()
 
     def _check_gamma1(self) -> None:

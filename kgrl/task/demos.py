@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kgrl.config import defaults, require
+from kgrl.config import at_most, defaults, require
 from kgrl.errors import ConfigError
 from kgrl.task.canvas import TaskConfig
 from kgrl.task.reward import Task
@@ -20,6 +20,10 @@ MAX_DEMOS = 1000
 """Most demonstrations a generated set may have (DTW aligns each to a reference)."""
 MAX_POINTS = 100_000
 """Most points a generated demonstration may have."""
+MAX_DTW_CELLS = 3e10
+"""Most DTW cells (point pairs compared) the demonstrations' alignment may take: all pairs of
+demonstrations for the medoid, then each against it — about (Σ n_i)² / 2 for n_i points each.
+The compiled DTW fills ~0.5-1e9 cells a second here, so this is about a minute."""
 
 
 @dataclass(frozen=True)
@@ -91,8 +95,16 @@ class DemoConfig:
             raise ConfigError(f"need 2 <= min_points <= max_points, got {self.min_points}, {self.max_points}")
         if not 0 <= self.speed_variation < 1:
             raise ConfigError(f"speed_variation must be in [0, 1), got {self.speed_variation}", field="speed_variation")
-        require(self, "non_negative", "deviation", "tremor", "seed", "shift", "rotate_deg", "end_offset")
+        require(self, "non_negative", "deviation", "tremor", "seed", "shift", "rotate_deg", "end_offset", "offset")
         require(self, "positive", "scale", "offset_room", "offset_slope")
+        at_most(self, 2**32 - 1, "seed")
+        work = self.n_demos**2 * self.max_points**2 / 2
+        if work > MAX_DTW_CELLS:
+            raise ConfigError(
+                f"n_demos {self.n_demos} of up to {self.max_points:,} points: aligning them takes {work:.1e} DTW "
+                f"cells, more than this machine does in a minute ({MAX_DTW_CELLS:.0e}); fewer or shorter demonstrations",
+                field="n_demos",
+            )
         if self.profile not in PROFILES:
             raise ConfigError(f"profile must be one of {PROFILES}, got {self.profile!r}", field="profile")
         for profile, names in PROFILE_FIELDS.items():

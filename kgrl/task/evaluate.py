@@ -22,8 +22,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.distance import directed_hausdorff
 
-from kgrl.config import require
+from kgrl.config import at_most, require
 from kgrl.errors import ConfigError
+from kgrl.task.canvas import MAX_AUTO_STEPS
 from kgrl.task.core import rollout
 from kgrl.task.line import LineConfig, choose_stop, drawn_path, line_metrics
 from kgrl.task.reward import Task
@@ -65,6 +66,9 @@ class EvalConfig:
         require(self, "non_negative", "seed", "close_gap", "steps", "start_radius")
         require(self, "fraction", "start_tolerance")
         require(self, "positive", "start_spacing")
+        at_most(self, 100_000, "n_starts", why=" episodes")
+        at_most(self, MAX_AUTO_STEPS * 5, "steps", why=" steps an episode")
+        at_most(self, 2**32 - 1, "seed")
         n = (2 * np.floor(self.start_radius / self.start_spacing) + 1) ** 2
         if n > 100_000:
             raise ConfigError(

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.cli.common import build_task, nonneg_int, out_folder, positive_int
+from kgrl.cli.common import build_task, int_between, out_folder, positive_int, seed_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
 from kgrl.task.canvas import MAX_EPISODE_STEPS
 from robot.commands.options import add_scene_options, draw_config_from_args, finish_demo, limits_exit, refuse_unread
@@ -465,7 +465,7 @@ def register(sub, task_parent) -> None:
     p.add_argument("--demos", type=Path, default=None, help="demonstrations for --knowledge/--demos-mean")
     p.add_argument(
         "--seed",
-        type=nonneg_int,
+        type=seed_int,
         default=None,
         help="seed of the knowledge policy's target times (--knowledge; default 0)",
     )
@@ -528,7 +528,9 @@ def register(sub, task_parent) -> None:
     )
     p.add_argument("--policy", type=Path, required=True, help="a `kgrl train` run folder")
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
-    p.add_argument("--trials", type=positive_int, default=10, help="seeded trials per cell (default %(default)s)")
+    p.add_argument(
+        "--trials", type=int_between(1, 1000), default=10, help="seeded trials per cell, 1..1000 (default %(default)s)"
+    )
     p.add_argument(
         "--disturb",
         nargs="+",
@@ -543,7 +545,9 @@ def register(sub, task_parent) -> None:
         help="also replay a CMA-ES stroke: a suite's cmaes run folder (best_path.npz) or a path file",
     )
     p.add_argument("--style", default=None, help="BC network style (default: the run's first)")
-    p.add_argument("--workers", type=nonneg_int, default=0, help="processes (0: one per core; default %(default)s)")
+    p.add_argument(
+        "--workers", type=int_between(0, 64), default=0, help="processes (0: one per core; default %(default)s)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_dataclass_args(p, DisturbConfig, prefix="disturb_", skip=("kind", "seed"))
     add_dataclass_args(p, LoopConfig, prefix="loop_")
