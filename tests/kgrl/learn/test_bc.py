@@ -176,3 +176,66 @@ def test_optimizers_reduce_the_loss_and_fit_features_once(task, field, optimizer
     with torch.no_grad():
         full = float(((net(X) - Y) ** 2).sum(-1).mean())
     assert full == pytest.approx(stats["final_loss"], rel=1e-4)  # float32 summation order
+
+
+def _phase_only_net(n_anchor: int = 5):
+    """A phase network whose read-outs ignore the position: anchor m's read-out is its bias
+    alone, a direction of angle m · 30°, so what it outputs says which phase it read."""
+    import torch
+
+    from kgrl.learn.networks import PhaseFourierPolicy
+
+    net = PhaseFourierPolicy(600.0, 500.0, hidden=8, n_freq=2, n_phase=2, n_anchor=n_anchor)
+    ang = np.radians(30.0 * np.arange(n_anchor))
+    with torch.no_grad():
+        net.out.weight.zero_()
+        net.out.bias.copy_(torch.tensor(0.5 * np.stack([np.cos(ang), np.sin(ang)], 1).ravel(), dtype=torch.float32))
+    return net, ang
+
+
+def test_the_phase_networks_read_out_follows_the_phase_it_is_given():
+    """At anchor k's phase the read-out is anchor k's; halfway between two anchors, their mean.
+    Red if the read-out is fed phase 0 (or any constant phase)."""
+    import torch
+
+    net, ang = _phase_only_net()
+    want = 0.5 * np.stack([np.cos(ang), np.sin(ang)], 1)
+    phis = np.array([0.0, 0.25, 0.5, 0.75, 1.0, 0.125])
+    x = torch.tensor([[300.0, 250.0, p] for p in phis], dtype=torch.float32)
+    with torch.no_grad():
+        out = np.arctanh(net(x).numpy())
+    np.testing.assert_allclose(out[:5], want, atol=1e-5)
+    np.testing.assert_allclose(out[5], (want[0] + want[1]) / 2, atol=1e-5)
+
+
+def test_a_phase_policy_acts_on_the_phase_its_tracker_gives():
+    """PhaseNetPolicy.act: each pen's action is the network's at the phase the knowledge's
+    tracker gives it there (its direction names the anchor). Red if act feeds the network a
+    constant phase."""
+    from kgrl.knowledge.extract import extract_knowledge
+    from kgrl.knowledge.phase import phase_feature
+    from kgrl.learn.bc import PhaseNetPolicy
+    from kgrl.learn.rl_config import PhaseConfig
+    from kgrl.learn.states import phase_map
+    from kgrl.task import Task, TaskConfig
+    from kgrl.task.demos import DemoConfig, generate_demos
+    from kgrl.task.shapes import standard
+
+    tc = TaskConfig()
+    task = Task(tc, standard("s_curve", tc))
+    know = extract_knowledge(generate_demos(task.standard, DemoConfig(profile="online", n_demos=4), tc))
+    pm = phase_map(know, tc, PhaseConfig())
+    net, ang = _phase_only_net(n_anchor=24)
+    policy = PhaseNetPolicy(net, pm, tc, length=4.0)
+    mean = know.stages.mean_traj
+    pos = mean[np.linspace(5, len(mean) - 5, 6).astype(int)]  # along the stroke: early to late stages
+    start = np.zeros(len(pos), dtype=np.int64)
+    a, phase, _ = policy.act(start, pos, None, np.zeros(len(pos)))
+    assert len(set(phase.tolist())) >= 3  # the tracker puts them in different stages
+    phi = phase_feature(phase, pm.n_stages) * 23  # the anchor each reads, fractional
+    k0 = np.floor(phi).astype(int)
+    frac = phi - k0
+    c = 0.5 * np.stack([np.cos(ang), np.sin(ang)], 1)
+    want = np.tanh((1 - frac)[:, None] * c[k0] + frac[:, None] * c[np.minimum(k0 + 1, 23)])  # the net's tanh
+    want = 4.0 * want / np.linalg.norm(want, axis=1, keepdims=True)  # read as a direction, 4 units long
+    np.testing.assert_allclose(a, want, atol=1e-4)

@@ -98,3 +98,49 @@ def test_an_open_strokes_learned_stop_is_its_far_end():
     still = np.vstack([trace[:40], trace[40] + np.outer(np.arange(1, 30), [0.0, 0.0])])
     assert choose_stop(t, still, closed=False) <= 40
     assert choose_stop(t, np.array([[5.0, 5.0], [9.0, 5.0], [13.0, 5.0]]), closed=False) == 0  # earns nothing
+
+
+def test_the_pen_goes_down_at_the_nearest_start_that_earns_within_its_tolerance_of_the_best():
+    """Of the candidates within the start radius, the learned pen-down point is the one
+    nearest the demonstrations' start among those earning at least (1 - tolerance) of the
+    best, not the best itself: an approach through the bands earns a little more without
+    drawing more. Checked against each candidate's own one-pen episode. Red if the tolerance
+    or the distance tie-break is dropped (the pen then goes down farther away)."""
+    from kgrl.task import StandardTrajectory, Task, TaskConfig
+    from kgrl.task.core import rollout
+    from kgrl.task.evaluate import EvalConfig, choose_pen_down
+
+    xs = np.linspace(150, 450, 301)
+    task = Task(TaskConfig(), StandardTrajectory(np.stack([xs, np.full_like(xs, 250.0)], 1), closed=False, name="line"))
+    along = lambda p: np.tile([4.0, 0.0], (len(p), 1))
+    start = np.array([166.0, 253.0])
+    cfg = EvalConfig(n_starts=10, steps=100)
+    pen, _ = choose_pen_down(task, along, start, cfg)
+    r = np.arange(-12, 13) * 2.0
+    grid = np.array([[x, y] for y in r for x in r if np.hypot(x, y) <= 25.0]) + start
+    ret = np.array([rollout(task, g[None], along, 100, record=False, coverage=False)["returns"][0] for g in grid])
+    good = ret >= ret.max() - 0.01 * ret.max()
+    dist = np.linalg.norm(grid - start, axis=1)
+    want = grid[good][np.argmin(dist[good])]
+    np.testing.assert_allclose(pen, want)
+    assert not np.allclose(want, grid[np.argmax(ret)])  # the tie-break matters here
+    assert np.linalg.norm(pen - start) < np.linalg.norm(grid[np.argmax(ret)] - start)
+
+
+def test_a_closed_stroke_is_closed_only_when_its_seam_is_drawn():
+    """The flower drawn but for 14 units across its seam (7 before its start, 7 after) has a
+    14-unit gap, cyclically: not closed. Red if the seam is treated as an open stroke's two
+    ends (two 7-unit gaps, each under the 10-unit close gap)."""
+    from kgrl.task import Task
+
+    task = Task()
+    dense = task.standard.resample(1.0)
+    s = np.arange(len(dense), dtype=float)
+    length = task.standard.length()
+    open_seam = dense[(s >= 7) & (s <= length - 7)]
+    m = stroke_metrics(task, open_seam)
+    assert not m["closed"] and m["max_gap"] >= 12.0
+    assert stroke_metrics(task, dense)["closed"]  # all of it: closed
+    far = np.array([[300.0, 30.0]])  # 20 units missing away from the seam (a detour past them)
+    inner = np.vstack([dense[s <= 300], far, dense[s >= 320]])
+    assert not stroke_metrics(task, inner)["closed"]
