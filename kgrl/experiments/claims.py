@@ -14,7 +14,8 @@ class ClaimCriteria:
     """The numbers behind each §5.3 verdict (shown beside it in the report)."""
 
     complete_coverage: float = 0.9
-    """Claim 1: the guided BC policy's coverage from the demos' start is at least this."""
+    """Claim 1: the guided BC policy's coverage from its learned pen-down point (in the paper's
+    setting, ``eval.start_radius`` 0, the demonstrations' start itself) is at least this."""
     limited: float = 0.2
     """Claim 2: naive sampled RL's mean return is below this fraction of the guided one's."""
     unstable_cv: float = 0.1
@@ -101,7 +102,7 @@ def claims(
     if g:
         checks = [
             _Check(
-                "BC coverage of the stroke from the demos' start",
+                "BC coverage of the stroke from its learned pen-down point",
                 seed_mean(g, "bc_coverage"),
                 ">=",
                 C.complete_coverage,

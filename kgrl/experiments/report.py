@@ -91,7 +91,8 @@ def stroke_facts(points: np.ndarray, closed: bool, halfwidth: float = 3.0) -> di
 
 
 TARGET_COVERAGE = 0.97
-"""Issue 9's target for the guided BC policy from the demonstrations' start."""
+"""The shape sweep's target: the guided BC policy covers this much of every stroke from its
+learned pen-down point, on every seed."""
 
 
 def shape_verdict(x: dict | None, closed: bool, facts: dict | None) -> str:

@@ -24,7 +24,7 @@ a cloned knowledge policy (docs/design.md); SB3 does not normalise observations 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
@@ -293,9 +293,9 @@ def run_ddpg(
                     kept[len(history)] = (ev["_paths"], ev["_start_path"])
             return True
 
-    # the curve's evaluations draw from the demonstrations' start itself; the pen-down search
-    # (EvalConfig.start_radius, ~500 more rollouts) runs for the initial policy and the last set
-    curve_cfg = replace(eval_cfg, start_radius=0.0)
+    # every evaluation (the curve's, the initial policy's, the last set's) draws from the
+    # demonstrations' start itself: evaluate_policy searches no pen-down point
+    curve_cfg = eval_cfg
     initial = public(evaluate_policy(task, policy, know.start, eval_cfg))
     offset = 0
     if config.mode == "guided" and config.warmup_steps > 0:

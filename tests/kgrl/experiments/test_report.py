@@ -65,7 +65,7 @@ def test_adversarial_numbers_disagree():
 
 def test_each_criterion_is_shown_with_its_numbers():
     text = "\n".join(claims(summary(guided__bc_coverage=0.5), curves()))
-    assert "BC coverage of the stroke from the demos' start: 0.500 >= 0.900 — **no**" in text
+    assert "BC coverage of the stroke from its learned pen-down point: 0.500 >= 0.900 — **no**" in text
     assert "14100 >= 11920 — yes" in text  # 0.8 x knowledge only's 14900
 
 
