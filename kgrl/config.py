@@ -253,6 +253,28 @@ def option_name(prefix: str, field: str) -> str:
     return "--" + (prefix + field).replace("_", "-").replace(".", "-")
 
 
+TOP_OPTIONS = {
+    "seed": "--seed",
+    "record_at": "--record-at",
+    "bc_styles": "--bc-styles",
+    "demos_path": "--demos",
+    "standard_path": "--standard",
+    "standard_closed": "--closed",
+    "method": "--method",
+}
+""":class:`RunConfig`'s own fields and their options."""
+
+
+def run_option(path: str) -> str:
+    """The option of a dotted config path: ``bc.repair.follow`` → ``--bc-repair-follow``."""
+    head, _, rest = path.partition(".")
+    if head in PREFIXES and rest:
+        return option_name(PREFIXES[head], rest)
+    if head == "register":
+        return "--reg"
+    return TOP_OPTIONS.get(path, option_name("", path))
+
+
 def walk(cls, prefix: str = "", path: str = ""):
     """Every option of config class ``cls``: ``(dest, dotted path, field, toggle)`` —
     leaves, and the toggle switch of each toggle sub-config (``toggle`` True)."""
@@ -614,6 +636,7 @@ __all__ = [
     "option_name",
     "read_by",
     "require",
+    "run_option",
     "set_path",
     "settle",
     "sub",

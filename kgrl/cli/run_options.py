@@ -22,21 +22,11 @@ from kgrl.config import (
     get_path,
     option_name,
     refuse_unread,
+    run_option,
     unread_given,
 )
 from kgrl.errors import ConfigError
 from kgrl.experiments.presets import QUICK_EPOCHS, QUICK_ITERATIONS
-
-TOP_OPTIONS = {
-    "seed": "--seed",
-    "record_at": "--record-at",
-    "bc_styles": "--bc-styles",
-    "demos_path": "--demos",
-    "standard_path": "--standard",
-    "standard_closed": "--closed",
-    "method": "--method",
-}
-""":class:`RunConfig`'s own fields and their options."""
 
 RENAMED = {
     "--rl-history": "--rl-phase-history",
@@ -87,16 +77,6 @@ def section_classes() -> dict:
         "bc": BCConfig,
         "eval": EvalConfig,
     }
-
-
-def run_option(path: str) -> str:
-    """The option of a dotted config path: ``bc.repair.follow`` → ``--bc-repair-follow``."""
-    head, _, rest = path.partition(".")
-    if head in PREFIXES and rest:
-        return option_name(PREFIXES[head], rest)
-    if head == "register":
-        return "--reg"
-    return TOP_OPTIONS.get(path, option_name("", path))
 
 
 def as_run_option(exc: ConfigError) -> ConfigError:

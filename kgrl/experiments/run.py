@@ -31,7 +31,17 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.config import at_most, choice, dataclass_from_dict, present, require, sub, within
+from kgrl.config import (
+    at_most,
+    choice,
+    dataclass_from_dict,
+    first_change,
+    present,
+    require,
+    run_option,
+    sub,
+    within,
+)
 from kgrl.errors import ConfigError, RunFolderError
 from kgrl.io import (
     atomic_write_bytes,
@@ -182,60 +192,29 @@ class Run:
 
     def __init__(self, out: str | Path, config: RunConfig | None = None, resume: bool = False):
         self.out = Path(out)
-        if self.out.exists() and not self.out.is_dir():
-            raise RunFolderError(f"--out {self.out}: is a file, not a folder")
-        cfg_file = self.out / "config.json"
-        if cfg_file.exists():
-            saved = RunConfig.from_dict(read_json(cfg_file), str(cfg_file))
-            if not resume:
-                raise RunFolderError(
-                    f"{self.out}: already holds a run; pass --resume to continue it or choose another --out"
-                )
-            diff = config_diff(saved, config) if config is not None else []
-            if diff:
-                raise RunFolderError(
-                    f"{self.out}: --resume with options that differ from the run's config.json: "
-                    + "; ".join(diff)
-                    + ". Resume with the run's own options, or choose another --out"
-                )
-            config = saved
-        elif resume:
-            raise RunFolderError(f"{self.out}: nothing to resume (no config.json)")
-        self.cfg = config or RunConfig()
+        self.cfg = _config_of(self.out, config, resume)
         kdir = self.out / "knowledge"
-        if self.registers and not (kdir / "knowledge.npz").exists():
+        fresh = not (kdir / "knowledge.npz").exists()
+        if self.registers and fresh:
             from kgrl.experiments.background import import_in_background
 
             import_in_background("cma")  # it loads scipy.stats: while the task and demos load
-        # the stroke and the demonstrations first: a bad file leaves no half-made run behind
+        # the stroke, the demonstrations and the knowledge first, in memory: a bad file or an
+        # option the stroke's state leaves unread leaves no half-made run behind
         self.task = task_of(self.cfg)
         saved_demos = self.out / "demos" / "demos.npz"  # a resumed run reads the very same
-        self.demos = (
-            load_demos(saved_demos, self.cfg.task)
-            if resume and saved_demos.exists()
-            else load_demos(self.cfg.demos_path, self.cfg.task)
-            if self.cfg.demos_path
-            else generate_demos(self.task.standard, self.cfg.demo, self.cfg.task)
-        )
-        self.out.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(cfg_file, self.cfg.to_dict())
-        self.provenance = provenance()
-        prov_file = self.out / "provenance.json"
-        past = read_json(prov_file, list) if prov_file.exists() else []
-        atomic_write_json(prov_file, past + [{**self.provenance, "resumed": bool(past)}])
-        self.warnings = demo_checks(self.demos, self.task.standard, self.cfg.demos_path) + demo_warnings(
-            self.demos, self.cfg.demos_path
-        )
-        for w in self.warnings:
-            print(f"kgrl: warning: {w}", file=sys.stderr)
-        if not (resume and saved_demos.exists()):  # a new run writes its own, over any stale file
-            save_demos(self.demos, self.out / "demos")
-        if not (kdir / "knowledge.npz").exists():
-            demos = self.demos
-            if self.registers:
-                demos, info = register_demos(self.task, demos, self.cfg.register, self.cfg.rl.seed)
+        kept = resume and saved_demos.exists()
+        self.demos = self._demos(saved_demos if kept else None)
+        self.warnings = self._warnings()
+        made = self._knowledge() if fresh else None
+        if made is not None:
+            refuse_unread_phase(self.cfg, choose_state(self.cfg.rl, made[0]))
+        self._write_start(kept)
+        if made is not None:
+            know, info = made
+            if info is not None:
                 atomic_write_json(kdir / "registration.json", info)
-            extract_knowledge(demos, self.cfg.knowledge, self.cfg.sampling, self.cfg.task).save(kdir)
+            know.save(kdir)
         reg = kdir / "registration.json"
         self.registration = read_json(reg) if self.registers and reg.exists() else None
         self.know = Knowledge.load(kdir)  # always from disk: a resumed run sees the same bits
@@ -243,6 +222,43 @@ class Run:
         # the state the rule picks for this stroke: a record of its own, beside config.json
         self.choice = choose_state(self.cfg.rl, self.know)
         atomic_write_json(self.out / CHOICE_FILE, self.choice.to_dict())
+
+    def _demos(self, saved: Path | None) -> list:
+        """The run's demonstrations: a resumed run's own (``saved``), the files given, or generated."""
+        if saved is not None:
+            return load_demos(saved, self.cfg.task)
+        if self.cfg.demos_path:
+            return load_demos(self.cfg.demos_path, self.cfg.task)
+        return generate_demos(self.task.standard, self.cfg.demo, self.cfg.task)
+
+    def _warnings(self) -> list[str]:
+        """Demonstrations unlike the stroke or each other, printed and kept for metrics.json."""
+        out = demo_checks(self.demos, self.task.standard, self.cfg.demos_path) + demo_warnings(
+            self.demos, self.cfg.demos_path
+        )
+        for w in out:
+            print(f"kgrl: warning: {w}", file=sys.stderr)
+        return out
+
+    def _knowledge(self) -> tuple[Knowledge, dict | None]:
+        """The knowledge of the demonstrations (registered first, guided RL) and the
+        registration's record, in memory."""
+        demos, info = self.demos, None
+        if self.registers:
+            demos, info = register_demos(self.task, demos, self.cfg.register, self.cfg.rl.seed)
+        return extract_knowledge(demos, self.cfg.knowledge, self.cfg.sampling, self.cfg.task), info
+
+    def _write_start(self, kept: bool) -> None:
+        """``config.json``, this invocation's provenance, and the demonstrations (a new run's own,
+        over any stale file)."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(self.out / "config.json", self.cfg.to_dict())
+        self.provenance = provenance()
+        prov_file = self.out / "provenance.json"
+        past = read_json(prov_file, list) if prov_file.exists() else []
+        atomic_write_json(prov_file, past + [{**self.provenance, "resumed": bool(past)}])
+        if not kept:
+            save_demos(self.demos, self.out / "demos")
 
     @property
     def registers(self) -> bool:
@@ -281,6 +297,51 @@ class Run:
         L = rl.action_length or self.cfg.task.max_step
         reader = make_reader(points, stage, primary, pmap, self.cfg.task, rl)
         return points, stage, L * unit(a), reader, pmap
+
+
+def _config_of(out: Path, config: RunConfig | None, resume: bool) -> RunConfig:
+    """The config of the run in ``out``: ``config`` for a new run; on ``--resume`` the saved
+    one, which a given config must equal."""
+    if out.exists() and not out.is_dir():
+        raise RunFolderError(f"--out {out}: is a file, not a folder")
+    cfg_file = out / "config.json"
+    if not cfg_file.exists():
+        if resume:
+            raise RunFolderError(f"{out}: nothing to resume (no config.json)")
+        return config or RunConfig()
+    saved = RunConfig.from_dict(read_json(cfg_file), str(cfg_file))
+    if not resume:
+        raise RunFolderError(f"{out}: already holds a run; pass --resume to continue it or choose another --out")
+    diff = config_diff(saved, config) if config is not None else []
+    if diff:
+        raise RunFolderError(
+            f"{out}: --resume with options that differ from the run's config.json: "
+            + "; ".join(diff)
+            + ". Resume with the run's own options, or choose another --out"
+        )
+    return saved
+
+
+def refuse_unread_phase(cfg: RunConfig, choice) -> None:
+    """With the 'auto' state, the phase state's options (``rl.phase``, ``bc.phase``) are
+    accepted before the stroke is known; once the rule has picked the position state for it,
+    options given there would be read by nothing: refused, naming the first, before the run
+    writes anything."""
+    from kgrl.learn.bc_config import PhaseNet
+    from kgrl.learn.rl_config import PhaseConfig
+
+    if cfg.rl.state != "auto" or choice.phase:
+        return
+    for path, value, default in (("rl.phase", cfg.rl.phase, PhaseConfig()), ("bc.phase", cfg.bc.phase, PhaseNet())):
+        if value is not None and value != default:
+            field = f"{path}.{first_change(value, default)}"
+            back = choice.closest_return
+            why = "it never comes back to itself" if back is None else f"it comes back only within {back:.1f} units"
+            raise ConfigError(
+                f"{run_option(field)} is read only by the phase state, and the 'auto' rule picked the position state for this "
+                f"stroke ({why}, not below {choice.auto_distance:g}); give --rl-state phase to use it, or drop it",
+                field=field,
+            )
 
 
 def config_diff(saved: RunConfig, given: RunConfig) -> list[str]:

@@ -673,3 +673,17 @@ def test_demo_options_with_given_demonstrations_are_refused(tmp_path, capsys, cm
         err
     )
     assert not (tmp_path / "r").exists()
+
+
+def test_a_phase_option_the_auto_rule_leaves_unread_is_refused_and_nothing_is_written(tmp_path, capsys):
+    """With the 'auto' state the phase's options are taken before the stroke is known; the
+    flower gets the position state, so they are read by nothing: refused, naming the option,
+    before the run folder exists. Red if they are accepted and ignored."""
+    out = tmp_path / "r"
+    for words, opt in (
+        (["--rl-phase-radius", "30"], "--rl-phase-radius"),
+        (["--bc-phase-hidden", "16"], "--bc-phase-hidden"),
+    ):
+        code, err = run(["train", "--out", str(out), *TINY, *words], capsys)
+        assert code == 2 and f"{opt} is read only by the phase state, and the 'auto' rule picked the position" in err
+        assert not out.exists()
