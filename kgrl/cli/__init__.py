@@ -119,7 +119,8 @@ def main(argv: list[str] | None = None, extra=None) -> int:
         return 1 if exc.errno == errno.ENOSPC else 2
     except KeyboardInterrupt as exc:
         out = getattr(args, "out", None)
-        hint = RESUME_HINTS.get(args.command, "").format(out=out, where=_resume_point(out))
+        own = getattr(args, "resume_hint", None)  # a command may say its own (a drawing of several strokes)
+        hint = own() if own else RESUME_HINTS.get(args.command, "").format(out=out, where=_resume_point(out))
         what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
         print(f"kgrl {args.command}: {what}" + (f"; {hint}" if hint else ""), file=sys.stderr)
         return 143 if isinstance(exc, Terminated) else 130

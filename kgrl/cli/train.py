@@ -317,6 +317,8 @@ def cmd_train(args) -> int:
 
     if args.drawing is not None:
         return cmd_train_drawing(args)
+    if args.resume and (Path(args.out) / "drawing.json").is_file():
+        raise ConfigError(f"--resume --out {args.out}: a drawing run; resume it with `{drawing_resume(args)}`")
     from kgrl.task.drawing import DrawingConfig
 
     given = [o for o in ("workers", "backend", "address") if getattr(args, o) is not None]
@@ -347,14 +349,26 @@ def cmd_train_drawing(args) -> int:
         raise ConfigError(f"--backend {args.backend}: choose local or ray")
     if args.address and args.backend != "ray":
         raise ConfigError("--address: the Ray cluster's address, only with --backend ray")
-    base = config_for(args, Path(args.out) / "_base", False)
     f = Path(args.out) / "drawing.json"
-    if args.resume and f.is_file():  # the drawing's own base config, the options given on top
+    args.resume_hint = lambda: _drawing_hint(args)  # what kgrl.cli prints on Ctrl-C / SIGTERM
+    if args.resume and f.is_file() and args.config is not None:
+        raise ConfigError("--config with --resume: a resumed drawing keeps its own config (drawing.json)")
+    base = config_for(args, Path(args.out) / "_base", False)
+    fit = dataclass_from_args(DrawingConfig, args, prefix="drawing_")
+    if args.resume and f.is_file():  # the drawing's own configs, the options given on top
+        from kgrl.config import dataclass_from_dict
         from kgrl.experiments.run import RunConfig
         from kgrl.io import read_json
 
-        base = run_config_from_args(args, RunConfig.from_dict(read_json(f).get("config", {}), str(f)))
-    strokes = read_drawing(args.drawing, base.task, dataclass_from_args(DrawingConfig, args, prefix="drawing_"))
+        d = read_json(f, dict)
+        base = run_config_from_args(args, RunConfig.from_dict(d.get("config", {}), str(f)))
+        fit = dataclass_from_args(
+            DrawingConfig,
+            args,
+            prefix="drawing_",
+            base=dataclass_from_dict(DrawingConfig, d.get("drawing", {}), str(f)),
+        )
+    strokes = read_drawing(args.drawing, base.task, fit)
     from kgrl.task.drawing import drawing_path
 
     rec = learn_drawing(
@@ -362,7 +376,7 @@ def cmd_train_drawing(args) -> int:
         strokes,
         base,
         drawing_path(args.drawing),
-        dataclass_from_args(DrawingConfig, args, prefix="drawing_"),
+        fit,
         demos=args.demos,
         resume=args.resume,
         backend=args.backend or "local",
@@ -378,6 +392,33 @@ def cmd_train_drawing(args) -> int:
         )
     print(f"draw it: kgrl draw --policy {args.out} --out DRAW_DIR")
     return 0
+
+
+def _drawing_hint(args) -> str:
+    """How to pick an interrupted ``kgrl train --drawing`` up again."""
+    if not (Path(args.out) / "drawing.json").is_file():
+        return "no stroke had begun: run the same command again"
+    return f"finished strokes are kept, the others resume from their last completed iteration: `{drawing_resume(args)}`"
+
+
+def drawing_resume(args) -> str:
+    """The command that resumes the drawing run of ``args`` (its drawing read from the file
+    ``drawing.json`` names when ``args`` gives none); the drawing's options are in its
+    drawing.json, the demonstrations folder and the scheduler's are repeated."""
+    import shlex
+
+    spec = args.drawing
+    if spec is None:
+        from kgrl.io import read_json
+
+        spec = read_json(Path(args.out) / "drawing.json", dict).get("source", "DRAWING")
+    cmd = ["kgrl", "train", "--drawing", str(spec), "--resume", "--out", str(args.out)]
+    if getattr(args, "demos", None):
+        cmd += ["--demos", str(args.demos)]
+    for opt in ("workers", "backend", "address"):
+        if getattr(args, opt, None) is not None:
+            cmd += [f"--{opt}", str(getattr(args, opt))]
+    return shlex.join(cmd)
 
 
 def register(sub, task_parent) -> None:

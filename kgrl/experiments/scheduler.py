@@ -1,6 +1,8 @@
 """Where jobs run: a local pool of processes or a Ray cluster, behind one interface
-(``submit(i, job)``, ``finished() -> [(i, result)]``, ``running``, ``capacity``, ``close()``)
-that :func:`kgrl.experiments.suite.run_graph` schedules through, one rule for both."""
+(``submit(i, job)``, ``finished() -> [(i, result)]``, ``running``, ``capacity``, ``close()``,
+``stop()``) that :func:`kgrl.experiments.suite.run_graph` schedules through, one rule for both.
+``stop()`` ends the running jobs at once: what the command does on Ctrl-C or SIGTERM, whether
+the signal reached the workers too (a terminal's Ctrl-C) or the command alone (``kill PID``)."""
 
 from __future__ import annotations
 
@@ -36,6 +38,29 @@ def _share_cores(n: int) -> None:
     os.environ["KGRL_CORES"] = str(n)
 
 
+def _stop_on_sigterm() -> None:
+    """In a worker: SIGTERM (the parent's :meth:`LocalPool.stop`) ends the worker's own
+    children at once (a run's figure child) and unwinds its job as Ctrl-C does, so what the
+    job writes is left whole (atomic writes remove their temporary file; the resume state
+    holds the last completed iteration)."""
+    import multiprocessing as mp
+    import signal
+
+    def handler(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second one ends the worker at once
+        for child in mp.active_children():
+            child.kill()
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+
+
+def _worker_setup(n: int) -> None:
+    """A local worker's start: its share of the cores, and SIGTERM handled (:func:`_stop_on_sigterm`)."""
+    _share_cores(n)
+    _stop_on_sigterm()
+
+
 def _on_one_core(fn, job):
     """``fn(job)`` in a Ray task of one CPU, its BC told so (:func:`_share_cores`)."""
     _share_cores(1)
@@ -56,10 +81,11 @@ class LocalPool:
         self.ex = ProcessPoolExecutor(
             max_workers=workers,
             mp_context=mp.get_context("spawn"),
-            initializer=_share_cores,
+            initializer=_worker_setup,
             initargs=(max(1, cores() // workers),),
         )
         self.running: dict = {}
+        self.stopped = False
 
     def submit(self, i: int, job: dict) -> None:
         self.running[self.ex.submit(self.fn, job)] = i
@@ -71,7 +97,29 @@ class LocalPool:
         return [(self.running.pop(f), f.result()) for f in done]
 
     def close(self) -> None:
-        self.ex.shutdown()
+        self.ex.shutdown(wait=not self.stopped)
+
+    def stop(self, grace: float = 5.0) -> None:
+        """End the running jobs now (Ctrl-C or SIGTERM to the command): SIGTERM to every worker
+        (:func:`_stop_on_sigterm`: its children go at once, its job unwinds), up to ``grace``
+        seconds for them to end, then SIGKILL; no job is started after it."""
+        import os
+        import signal
+        import time
+
+        procs = list(getattr(self.ex, "_processes", {}).values())  # ProcessPoolExecutor's workers
+        for p in procs:
+            if p.is_alive():
+                os.kill(p.pid, signal.SIGTERM)
+        self.ex.shutdown(wait=False, cancel_futures=True)
+        deadline = time.monotonic() + grace
+        for p in procs:
+            p.join(max(0.0, deadline - time.monotonic()))
+            if p.is_alive():
+                p.kill()
+                p.join(1.0)
+        self.running.clear()
+        self.stopped = True
 
 
 class RayPool:
@@ -107,6 +155,12 @@ class RayPool:
 
     def close(self) -> None:
         pass
+
+    def stop(self) -> None:
+        """End the running tasks now (Ctrl-C or SIGTERM to the command)."""
+        for ref in list(self.running):
+            self.ray.cancel(ref, force=True)
+        self.running.clear()
 
 
 __all__ = ["LocalPool", "RayPool", "probe_ray"]

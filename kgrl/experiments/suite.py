@@ -109,13 +109,22 @@ def _ddpg_config(job: dict):
 
 
 def run_job(job: dict) -> dict:
-    """Run one experiment; never raises (a failure is returned as ``status: failed``)."""
+    """Run one experiment; never raises (a failure is returned as ``status: failed``, with the
+    error's text, its type's name and, for an ``OSError``, its errno and file: what the caller
+    needs to raise the same kind of error, e.g. a full disk as a full disk)."""
     t0 = time.perf_counter()
     try:
         out = _run(job)
         out.update(status="ok")
     except Exception as exc:  # report and keep going: the other runs are kept
-        out = {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
+        out = {
+            "status": "failed",
+            "error": f"{type(exc).__name__}: {exc}",
+            "error_type": type(exc).__name__,
+            "errno": exc.errno if isinstance(exc, OSError) else None,
+            "filename": str(exc.filename) if isinstance(exc, OSError) and exc.filename is not None else None,
+            "traceback": traceback.format_exc(),
+        }
     out.update({k: job[k] for k in ("method", "seed", "shape")}, job_time_s=time.perf_counter() - t0)
     return out
 
@@ -275,6 +284,9 @@ def run_graph(
                         pending.append(w)
                         del waiting[w]
                 pending.sort(key=lambda k: rank.get(jobs[k].get("method"), len(rank)))
+    except BaseException:  # Ctrl-C / SIGTERM: the running jobs end now, not when they finish
+        pool.stop()
+        raise
     finally:
         pool.close()
     for w, job in waiting.items():  # a knowledge run never finished: should not happen
