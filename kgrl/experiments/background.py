@@ -36,6 +36,18 @@ def import_in_background(name: str):
     return wait
 
 
+def error_info(exc: BaseException) -> dict:
+    """What a child process sends its parent of the error it ended with: plain data (any
+    error can be sent), and enough to raise the same kind — an ``OSError``'s errno and file."""
+    is_os = isinstance(exc, OSError)
+    return {
+        "error": f"{type(exc).__name__}: {exc}",
+        "error_type": type(exc).__name__,
+        "errno": exc.errno if is_os else None,
+        "filename": str(exc.filename) if is_os and exc.filename is not None else None,
+    }
+
+
 STOP_SIGNALS = {2, 15}
 """SIGINT and SIGTERM: the signals that stop a command (held back while it forks)."""
 
@@ -64,8 +76,11 @@ def in_background(fn):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
         try:
             fn(theirs.recv)
-        except BaseException as exc:  # one line, not a child's traceback
-            print(f"kgrl: drawing the figures failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        except BaseException as exc:  # to the parent, which raises it: one line, not a child's traceback
+            try:
+                theirs.send(error_info(exc))
+            except Exception:
+                print(f"kgrl: drawing the figures failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             os._exit(1)
 
     import signal
@@ -91,11 +106,13 @@ def in_background(fn):
             proc.join(5)
             raise
         if proc.exitcode != 0:
-            raise RunFolderError(
-                f"drawing the figures failed (exit code {proc.exitcode}); the run's numbers are in metrics.json"
-            )
+            info = ours.recv() if ours.poll() else {}
+            if info.get("errno") is not None:  # a full disk stays a full disk (exit 1)
+                raise OSError(info["errno"], os.strerror(info["errno"]), info.get("filename"))
+            why = info.get("error") or f"exit code {proc.exitcode}"
+            raise RunFolderError(f"drawing the figures failed ({why}); the run's numbers are in metrics.json")
 
     return finish
 
 
-__all__ = ["import_in_background", "in_background", "STOP_SIGNALS"]
+__all__ = ["import_in_background", "in_background", "error_info", "STOP_SIGNALS"]

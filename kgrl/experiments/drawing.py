@@ -203,7 +203,7 @@ def learn_drawing(
     )
     with run_bar(len(jobs), "strokes", progress) as on_done:  # a bar over the strokes as they end
         results = run_jobs(jobs, backend, address, workers, on_done) if jobs else []
-    failed = [(j["shape"], r) for j, r in zip(jobs, results) if r.get("status") != "ok"]
+    failed = [(Path(j["out"]).name, r) for j, r in zip(jobs, results) if r.get("status") != "ok"]
     record["results"] = [_result(out / p.folder) for p in plans]
     record["status"] = "failed" if failed else "done"
     if failed:

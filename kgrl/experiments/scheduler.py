@@ -55,6 +55,18 @@ def _stop_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+def _stoppable(fn, job):
+    """``fn(job)`` in a local worker; stopped (:func:`_stop_on_sigterm`, or a terminal's
+    Ctrl-C), the worker ends as soon as the job has unwound, without the interpreter's
+    teardown of torch and numba (seconds, with nothing to save)."""
+    import os
+
+    try:
+        return fn(job)
+    except KeyboardInterrupt:
+        os._exit(130)
+
+
 def _worker_setup(n: int) -> None:
     """A local worker's start: its share of the cores, and SIGTERM handled (:func:`_stop_on_sigterm`)."""
     _share_cores(n)
@@ -88,7 +100,7 @@ class LocalPool:
         self.stopped = False
 
     def submit(self, i: int, job: dict) -> None:
-        self.running[self.ex.submit(self.fn, job)] = i
+        self.running[self.ex.submit(_stoppable, self.fn, job)] = i
 
     def finished(self) -> list[tuple[int, dict]]:
         from concurrent.futures import FIRST_COMPLETED, wait

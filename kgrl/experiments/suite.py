@@ -117,14 +117,9 @@ def run_job(job: dict) -> dict:
         out = _run(job)
         out.update(status="ok")
     except Exception as exc:  # report and keep going: the other runs are kept
-        out = {
-            "status": "failed",
-            "error": f"{type(exc).__name__}: {exc}",
-            "error_type": type(exc).__name__,
-            "errno": exc.errno if isinstance(exc, OSError) else None,
-            "filename": str(exc.filename) if isinstance(exc, OSError) and exc.filename is not None else None,
-            "traceback": traceback.format_exc(),
-        }
+        from kgrl.experiments.background import error_info
+
+        out = {"status": "failed", **error_info(exc), "traceback": traceback.format_exc()}
     out.update({k: job[k] for k in ("method", "seed", "shape")}, job_time_s=time.perf_counter() - t0)
     return out
 

@@ -378,9 +378,9 @@ class DrawingTask:
 
 
 def safe_name(name: str) -> str:
-    """A file-system-safe folder name for a stroke: letters, digits, ``_``, ``-`` and inner
-    ``.`` only (no separator, never ``..``), at most 64 characters."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._")[:64].strip("._") or "stroke"
+    """A file-system-safe folder name for a stroke: letters, digits, ``_``, ``-`` and single
+    inner ``.`` only (no separator, never ``..``), at most 64 characters."""
+    return re.sub(r"\.{2,}", ".", re.sub(r"[^A-Za-z0-9_.-]+", "_", name)).strip("._")[:64].strip("._") or "stroke"
 
 
 __all__ = [

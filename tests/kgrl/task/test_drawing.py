@@ -4,7 +4,7 @@ canvas with y up; the drawing order; bad files refused with a message naming the
 import numpy as np
 import pytest
 
-from kgrl.errors import DemoFileError
+from kgrl.errors import ConfigError, DemoFileError
 from kgrl.task import Task, TaskConfig
 from kgrl.task.drawing import (
     DrawingConfig,
@@ -145,3 +145,173 @@ def test_the_shipped_flower_has_five_strokes_inside_the_canvas():
     assert [s.closed for s in strokes] == [True, True, False, True, True]
     allp = np.concatenate([s.points for s in strokes])
     assert allp.min() >= 0 and (allp <= [600, 500]).all()
+
+
+SEEN = '<path id="seen" d="M 10 100 L 190 100"/>'
+
+
+@pytest.mark.parametrize(
+    "hidden",
+    [
+        '<path id="h" visibility="hidden" d="M 10 10 L 190 10"/>',
+        '<path id="h" style="fill:none; visibility: collapse" d="M 10 10 L 190 10"/>',
+        '<g visibility="hidden"><g><path id="h" d="M 10 10 L 190 10"/></g></g>',
+        '<path id="h" display="none" d="M 10 10 L 190 10"/>',
+        '<path id="h" style="display:none" d="M 10 10 L 190 10"/>',
+        '<g style="display: none"><path id="h" d="M 10 10 L 190 10"/></g>',
+        '<style>.off { display: none }</style><path id="h" class="off" d="M 10 10 L 190 10"/>',
+        '<style>#h { visibility: hidden }</style><path id="h" d="M 10 10 L 190 10"/>',
+        '<symbol id="s"><path id="h" d="M 10 10 L 190 10"/></symbol>',
+        '<g><symbol id="s"><g><circle id="h" cx="50" cy="50" r="40"/></g></symbol></g>',
+        '<defs><path id="h" d="M 10 10 L 190 10"/></defs>',
+        '<marker id="m"><path id="h" d="M 10 10 L 190 10"/></marker>',
+        '<mask id="k"><rect id="h" x="10" y="10" width="100" height="100"/></mask>',
+        '<clipPath id="c"><path id="h" d="M 10 10 L 190 10"/></clipPath>',
+        '<pattern id="p"><path id="h" d="M 10 10 L 190 10"/></pattern>',
+        '<g display="none"><text id="t" x="0" y="10">hidden text</text></g>',
+    ],
+)
+def test_only_what_a_viewer_draws_becomes_a_stroke(tmp_path, hidden):
+    """Hidden shapes (visibility, display, by attribute, style, CSS or a group) and the shapes
+    of containers never drawn where they stand (an unused symbol, defs, marker, mask, ...)
+    are no strokes."""
+    assert [s.name for s in read_svg(_svg(tmp_path, hidden + SEEN), CFG, FIT)] == ["seen"]
+
+
+def test_a_visible_child_of_a_hidden_group_and_a_used_symbol_are_drawn(tmp_path):
+    f = _svg(
+        tmp_path,
+        '<g visibility="hidden"><path id="back" visibility="visible" d="M 10 20 L 190 20"/></g>'
+        '<symbol id="s"><path id="used" d="M 10 10 L 190 10"/></symbol><use href="#s" y="150"/>' + SEEN,
+    )
+    back, used, seen = read_svg(f, CFG, FIT)
+    assert (back.name, used.name, seen.name) == ("back", "used", "seen")
+    # placed by the use 150 SVG units below its symbol: under the stroke at y 100 (canvas y is up)
+    assert used.points[0, 1] < seen.points[0, 1] < back.points[0, 1]
+    np.testing.assert_allclose(np.ptp(used.points[:, 0]), np.ptp(seen.points[:, 0]))
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ('<?xml version="1.0"?><html><body><p>hi</p></body></html>', r"not an SVG file \(its root element is <html>"),
+        ('<svg xmlns="http://example.com/other"><path d="M 0 0 L 9 9"/></svg>', "not an SVG file"),
+        ("", "malformed XML"),
+    ],
+)
+def test_a_file_that_is_not_svg_is_refused_in_one_line(tmp_path, text, message):
+    f = tmp_path / "x.svg"
+    f.write_text(text)
+    with pytest.raises(DemoFileError, match=message) as e:
+        read_svg(f, CFG)
+    assert "\n" not in str(e.value)
+
+
+def _zigzag(n: int) -> str:
+    return '<polyline id="zig" points="' + " ".join(f"{(i % 2) * 200},{i * 200 / n}" for i in range(n)) + '"/>'
+
+
+BOUNDED = {
+    "elements": (
+        "".join(f'<path d="M {i % 200} 0 L {i % 200} 10"/>' for i in range(10_001)),
+        "more than 10,000 elements",
+    ),
+    "path data": (
+        '<path id="p" d="M 0 0' + " L 9 9 L 0 0" * 100_000 + '"/>',
+        "more than 1,000,000 characters of path data",
+    ),
+    "use copies": (
+        '<defs><path id="u0" d="M 0 0 L 100 100"/>'
+        + "".join(f'<g id="u{i}"><use href="#u{i - 1}"/><use href="#u{i - 1}"/></g>' for i in range(1, 60))
+        + '</defs><use href="#u59"/>',
+        "more than 10,000 elements once its <use> copies are made",
+    ),
+    "a use of itself": (
+        '<g id="g"><path d="M 0 0 L 100 100"/><use href="#g"/></g>',
+        "a <use> copies an element that contains it",
+    ),
+    "nesting": ("<g>" * 150 + '<path d="M 0 0 L 100 100"/>' + "</g>" * 150, "nested more than 100 deep"),
+    "strokes": ("".join(f'<path d="M {i * 3} 0 L {i * 3} 190"/>' for i in range(51)), "more than 50 strokes"),
+    "subpaths": (
+        '<path id="p" d="' + " ".join(f"M {i % 190} 0 L {i % 190} 9" for i in range(60)) + '"/>',
+        "more than 50 strokes",
+    ),
+    "segments": (_zigzag(20_002), "more than 20,000 segments"),
+    "points": (
+        _zigzag(5_000),
+        r"zig\) is 2,100,000 units long on the canvas: at --drawing-sample-step 2 that is 1,050,000 points",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", BOUNDED, ids=list(BOUNDED))
+def test_the_work_an_svg_asks_for_is_refused_before_it_is_done(tmp_path, case):
+    body, message = BOUNDED[case]
+    with pytest.raises(DemoFileError, match=message):
+        read_svg(_svg(tmp_path, body), CFG)
+
+
+def test_a_file_too_large_is_refused_by_its_size(tmp_path):
+    f = tmp_path / "big.svg"
+    with open(f, "w") as out:
+        out.write('<svg xmlns="http://www.w3.org/2000/svg">')
+        out.truncate(20_000_001)  # never read: refused by its size
+    with pytest.raises(DemoFileError, match="20.0 MB, more than the 20 MB"):
+        read_svg(f, CFG)
+
+
+@pytest.mark.parametrize("unit", [1e-6, 1e7])
+def test_the_svg_units_cost_nothing(tmp_path, unit):
+    """The same drawing in a viewBox of 200 or 2e9 (or 2e-4) units gives the same strokes:
+    curves are sampled on the canvas, not per SVG unit (at 2e9, that was 56 GiB)."""
+    body = '<path id="a" d="M 10 60 C 30 20 50 100 90 50"/><circle id="c" cx="50" cy="20" r="10"/>'
+    ref = read_svg(_svg(tmp_path, body, "ref.svg"), CFG)
+    big = tmp_path / "big.svg"
+    big.write_text(
+        f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {200 * unit:g} {200 * unit:g}">'
+        f'<g transform="scale({unit:g})">{body}</g></svg>'
+    )
+    for a, b in zip(ref, read_svg(big, CFG)):
+        assert a.points.shape == b.points.shape and a.closed == b.closed
+        np.testing.assert_allclose(a.points, b.points, atol=1e-6)
+
+
+def test_a_sample_step_below_the_minimum_is_refused():
+    with pytest.raises(ConfigError, match=r"sample_step must be >= 0.1 units, got 1e-07"):
+        DrawingConfig(sample_step=1e-7)
+    assert DrawingConfig(sample_step=0.1).sample_step == 0.1
+
+
+def test_a_stroke_folder_is_bounded_and_read_only_inside(tmp_path):
+    d = tmp_path / "strokes"
+    d.mkdir()
+    for k in range(51):  # not valid CSVs: refused by their count before any is read
+        (d / f"s{k:02d}.csv").write_text("not a csv")
+    with pytest.raises(DemoFileError, match="51 stroke CSV files, more than 50"):
+        read_stroke_folder(d, CFG)
+    for f in d.iterdir():
+        f.unlink()
+    outside = tmp_path / "elsewhere.csv"
+    outside.write_text("x,y\n50,50\n550,50\n")
+    (d / "link.csv").symlink_to(outside)
+    with pytest.raises(DemoFileError, match="link.csv leads outside the folder"):
+        read_stroke_folder(d, CFG)
+    (d / "link.csv").unlink()
+    zig = np.column_stack([np.tile([10.0, 590.0], 2000), np.linspace(10, 490, 4000)])
+    np.savetxt(d / "zig.csv", zig, delimiter=",", header="x,y", comments="")
+    with pytest.raises(
+        DemoFileError, match=r"zig.csv is 2,3\d\d,\d{3} units long on the canvas: at --drawing-sample-step 2"
+    ):
+        read_stroke_folder(d, CFG)
+
+
+def test_a_name_from_an_id_is_one_printable_line_and_a_safe_folder():
+    from kgrl.experiments.drawing import stroke_folders
+    from kgrl.task.drawing import safe_name, stroke_name
+
+    assert stroke_name("a\nb\tc\x00d") == "a b c d"
+    assert len(stroke_name("x" * 500)) == 64
+    strokes = [Stroke(n, np.zeros((2, 2)), False) for n in ("../outside", "..", "/etc/passwd", "a/../../b", "y" * 300)]
+    for folder in stroke_folders(strokes):
+        assert "/" not in folder and ".." not in folder and len(folder) <= 67, folder  # NN_ + 64
+    assert safe_name("../outside") == "outside" and safe_name("..") == "stroke"
