@@ -3,6 +3,7 @@ strokes (:mod:`robot.jobs.drawing`)."""
 
 from __future__ import annotations
 
+import shlex
 from pathlib import Path
 
 from kgrl.config import dataclass_from_args, options_given
@@ -80,6 +81,10 @@ def demo_drawing_command(args, out: Path, draw_cfg, t0: float) -> int:
 
         raise ConfigError("--standard with --drawing: the drawing gives every stroke")
     resume = (out / "run" / "drawing.json").exists()
+    again = shlex.join(["kgrl", "demo", "--drawing", str(args.drawing), "--out", str(out)])
+    args.resume_hint = lambda: (  # what kgrl.cli prints on Ctrl-C / SIGTERM
+        f"finished strokes are kept: run the same command again to resume (`{again}` with the options given)"
+    )
     base = config_for(args, out / "run" / "_base", False)
     strokes = read_drawing(args.drawing, base.task)
     print(

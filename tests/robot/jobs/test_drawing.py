@@ -115,3 +115,27 @@ def test_a_drawing_run_is_drawn_in_closed_loop(drawing_run, tmp_path):
     assert s["closed_loop"] and s["travel_ink_points"] == 0 and s["joint_limits_ok"]
     assert min(x["ink_coverage"] for x in s["strokes"]) >= 0.9, s["strokes"]
     assert len(s["policy_steps"]) == 2 and min(s["policy_steps"]) > 10
+
+
+@pytest.mark.parametrize("how", ["a name", "a link"])
+def test_a_drawing_json_never_leads_the_drawing_outside_its_run(tmp_path, capsys, how):
+    """A stroke folder of drawing.json is a folder of the drawing run: ``../../other_run`` (a
+    finished run elsewhere) or a link leading there is refused in one line, nothing drawn."""
+    from kgrl.cli import main
+
+    other = tmp_path / "other_run"
+    other.mkdir()
+    for f in ("config.json", "metrics.json"):
+        (other / f).write_text("{}")
+    run = tmp_path / "drawings" / "run"
+    run.mkdir(parents=True)
+    folder = "../../other_run" if how == "a name" else "00_x"
+    if how == "a link":
+        (run / "00_x").symlink_to(other)
+    (run / "drawing.json").write_text(json.dumps({"strokes": [{"name": "x", "folder": folder}], "order": [0]}))
+    out = tmp_path / "d"
+    assert main(["draw", "--policy", str(run), "--out", str(out), "--no-video", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    said = "is not a folder of the drawing run" if how == "a name" else "leads outside the drawing run"
+    assert len(err.splitlines()) == 1 and f"stroke 0's folder {folder!r} {said}" in err, err
+    assert not out.exists()
