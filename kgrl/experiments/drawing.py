@@ -247,34 +247,43 @@ def refuse_changed(out: Path, old: dict, plans: list[StrokePlan]) -> None:
     from kgrl.experiments.run import RunConfig, config_diff
     from kgrl.io import read_json
 
-    for p, rec in zip(plans, old["strokes"]):
-        run = out / p.folder
-        if not started(run) and not finished(run):
-            continue
-        saved = RunConfig.from_dict(read_json(run / "config.json"), str(run / "config.json"))
-        learned = [rec.get("standard_sha256")]
-        std = Path(saved.standard_path)
-        learned.append(_sha256(std.read_bytes()) if std.is_file() else None)
-        redo = f"learn the changed drawing in another --out, or delete {run} to learn that stroke again"
-        if any(h is not None and h != _sha256(p.csv) for h in learned) or learned == [None, None]:
-            raise RunFolderError(
-                f"{out}: stroke {p.folder} is not the stroke its run learned (its standard "
-                f"trajectory changed since): {redo}"
-            )
-        was = rec.get("demos_sha256") if "demos_sha256" in rec else saved.demos_path
-        now = p.demos_sha256 if "demos_sha256" in rec else p.demos
-        if was != now:
-            said = f"--demos {Path(saved.demos_path).parent}" if saved.demos_path else "generated ones"
+    begun = [(p, rec) for p, rec in zip(plans, old["strokes"]) if started(out / p.folder) or finished(out / p.folder)]
+    saved = {}
+    for p, _ in begun:
+        f = out / p.folder / "config.json"
+        saved[p.folder] = RunConfig.from_dict(read_json(f), str(f))
+    changed = [p.folder for p, rec in begun if not _same_standard(p, rec, saved[p.folder])]
+    redo = "learn the changed drawing in another --out, or delete its folder in the run to learn it again"
+    if changed:
+        raise RunFolderError(
+            f"{out}: stroke(s) {', '.join(changed)} not the one(s) their runs learned (the standard "
+            f"trajectory changed since): {redo}"
+        )
+    for p, rec in begun:
+        cfg = saved[p.folder]
+        was = rec.get("demos_sha256") if "demos_sha256" in rec else cfg.demos_path
+        if was != (p.demos_sha256 if "demos_sha256" in rec else p.demos):
+            said = f"--demos {Path(cfg.demos_path).parent}" if cfg.demos_path else "generated ones"
             raise RunFolderError(
                 f"{out}: stroke {p.folder} was learned from other demonstrations ({said}); resume "
                 f"with the ones it was learned from, or {redo}"
             )
-        diff = [d for d in config_diff(saved, p.config) if not d.startswith(("standard_path", "demos_path"))]
+        diff = [d for d in config_diff(cfg, p.config) if not d.startswith(("standard_path", "demos_path"))]
         if diff:
             raise RunFolderError(
                 f"{out}: --resume with options that differ from stroke {p.folder}'s run: "
                 f"{'; '.join(diff[:4])}; resume with the drawing's own options, or choose another --out"
             )
+
+
+def _same_standard(p: StrokePlan, rec: dict, saved) -> bool:
+    """Whether stroke ``p``'s standard is the one its run learned: the SHA-256 recorded in
+    drawing.json and that of the file its config.json names (either, if the other is gone)."""
+    now = _sha256(p.csv)
+    std = Path(saved.standard_path)
+    learned = [rec.get("standard_sha256"), _sha256(std.read_bytes()) if std.is_file() else None]
+    known = [h for h in learned if h is not None]
+    return bool(known) and all(h == now for h in known)
 
 
 def _write_standards(out: Path, plans: list[StrokePlan]) -> None:

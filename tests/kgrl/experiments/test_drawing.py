@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 
 import pytest
 
@@ -75,9 +76,75 @@ def test_resume_learns_only_the_unfinished_stroke(drawing_run, tmp_path, capsys)
 )
 def test_drawing_options_are_refused_where_they_do_nothing(tmp_path, capsys, argv, message):
     assert main(["train", "--out", str(tmp_path / "r"), *argv]) == 2
-    assert __import__("re").search(message, capsys.readouterr().err)
+    assert re.search(message, capsys.readouterr().err)
 
 
 def test_a_drawing_run_given_where_one_stroke_is_expected_says_so(drawing_run, capsys):
     assert main(["robustness", "--policy", str(drawing_run), "--out", str(drawing_run.parent / "x")]) == 2
     assert "a drawing of several strokes, not one stroke's run" in capsys.readouterr().err
+
+
+def _copy(drawing_run, tmp_path):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(drawing_run, run)
+    return run
+
+
+def _untouched(run):
+    """The drawing run's own files, to check that a refused resume wrote nothing."""
+    return {p: p.read_bytes() for p in [run / "drawing.json", *sorted((run / "standards").iterdir())]}
+
+
+CHANGED = {  # the same ids, another stroke (conftest's two.svg)
+    "wave": ("C 30 20 50 100 90 50", "C 30 30 50 90 90 40"),
+    "dot": ('r="10"', 'r="10" transform="rotate(90 50 20)"'),  # its box the same: the wave stays
+}
+
+
+@pytest.mark.parametrize("what", ["a finished stroke", "an interrupted stroke"])
+def test_resume_refuses_a_stroke_that_changed_since_it_was_learned(drawing_run, tmp_path, capsys, what):
+    """The SVG changed, its ids the same: a finished stroke (which would count as learned) or
+    an interrupted one (which would resume on its old demonstrations and knowledge) is
+    refused by name, and nothing is written."""
+    run = _copy(drawing_run, tmp_path)
+    name = "wave" if what == "a finished stroke" else "dot"
+    if what == "an interrupted stroke":
+        (run / "01_dot" / "metrics.json").unlink()
+    svg = tmp_path / "changed.svg"
+    text = (drawing_run.parent / "two.svg").read_text()
+    assert CHANGED[name][0] in text
+    svg.write_text(text.replace(*CHANGED[name]))
+    kept = _untouched(run)
+    assert main(["train", "--drawing", str(svg), "--resume", "--out", str(run), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    named = re.search(r"stroke\(s\) ([\w, ]+) not the one\(s\) their runs learned", err)
+    assert len(err.splitlines()) == 1 and named, err
+    # the wave's new curve moves the drawing's box, so the refit moves the dot too
+    assert named[1].split(", ") == (["00_wave", "01_dot"] if name == "wave" else ["01_dot"])
+    assert _untouched(run) == kept
+
+
+def test_resume_refuses_other_demonstrations_or_options_than_a_stroke_learned_with(drawing_run, tmp_path, capsys):
+    from kgrl.task.drawing import read_drawing
+
+    run = _copy(drawing_run, tmp_path)
+    svg = drawing_run.parent / "two.svg"
+    demos = tmp_path / "demos"
+    for s, folder in zip(read_drawing(svg), ("00_wave", "01_dot")):
+        (demos / folder).mkdir(parents=True)
+        for k in range(3):
+            (demos / folder / f"demo_{k}.csv").write_text(
+                "x,y\n" + "\n".join(f"{x:.3f},{y + k:.3f}" for x, y in s.points) + "\n"
+            )
+    kept = _untouched(run)
+    resume = ["train", "--drawing", str(svg), "--resume", "--out", str(run), "--no-progress"]
+    assert main([*resume, "--demos", str(demos)]) == 2
+    err = capsys.readouterr().err
+    assert "stroke 00_wave was learned from other demonstrations (generated ones)" in err, err
+    assert main([*resume, "--rl-iterations", "7"]) == 2
+    err = capsys.readouterr().err
+    assert "--resume with options that differ from stroke 00_wave's run" in err
+    assert "rl.iterations: run has 20, given 7" in err
+    assert _untouched(run) == kept
