@@ -148,3 +148,148 @@ def test_resume_refuses_other_demonstrations_or_options_than_a_stroke_learned_wi
     assert "--resume with options that differ from stroke 00_wave's run" in err
     assert "rl.iterations: run has 20, given 7" in err
     assert _untouched(run) == kept
+
+
+def _env() -> dict:
+    """The environment a child ``kgrl`` runs in: it imports the kgrl these tests import."""
+    from pathlib import Path
+
+    import kgrl
+
+    root = str(Path(kgrl.__file__).resolve().parents[1])
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+
+
+def _command(args: list[str], cwd):
+    """``kgrl args`` started in a subprocess of its own session: a signal sent to it reaches
+    it alone, not its process group."""
+    import subprocess
+    import sys
+
+    return subprocess.Popen(
+        [sys.executable, "-m", "kgrl", *args],
+        cwd=cwd,
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every process under ``pid`` (from /proc)."""
+    from pathlib import Path
+
+    parents = {}
+    for p in Path("/proc").iterdir():
+        try:
+            parents[int(p.name)] = int((p / "stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (ValueError, OSError, IndexError):
+            continue
+    out, todo = [], [pid]
+    while todo:
+        parent = todo.pop()
+        kids = [c for c, pp in parents.items() if pp == parent]
+        out += kids
+        todo += kids
+    return out
+
+
+def _alive(pid: int) -> bool:
+    from pathlib import Path
+
+    try:
+        return (Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]) != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_a_signal_to_the_command_stops_its_strokes_and_says_how_to_resume(tmp_path, sig):
+    """SIGTERM or SIGINT to the `kgrl train --drawing` process alone (not its group): it stops
+    its workers at once — no stroke runs on to its end, no process is left — and prints the
+    command that resumes the drawing, which then finishes it (run here)."""
+    import shlex
+    import signal
+    import time
+
+    (tmp_path / "two.svg").write_text(
+        '<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 100 80"><path id="wave" '
+        'd="M 10 60 C 30 20 50 100 90 50"/><circle id="dot" cx="50" cy="20" r="10"/></svg>'
+    )
+    out = tmp_path / "run"
+    # ~30 s a stroke on one core: both strokes are mid-RL when the signal arrives
+    args = ["train", "--drawing", "two.svg", "--out", "run", "--no-progress", "--rl-iterations", "30"]
+    p = _command([*args, "--bc-epochs", "400"], tmp_path)
+    try:
+        t0 = time.time()
+        while (
+            p.poll() is None
+            and time.time() - t0 < 300
+            and not all((out / s / "state.npz").exists() for s in ("00_wave", "01_dot"))
+        ):
+            time.sleep(0.05)
+        assert p.poll() is None, p.communicate(timeout=60)
+        under = _descendants(p.pid)
+        assert len(under) >= 2, under  # its two workers (and multiprocessing's resource tracker)
+        p.send_signal(getattr(signal, sig))
+        _, err = p.communicate(timeout=120)
+    finally:
+        p.kill()
+    assert p.returncode == (143 if sig == "SIGTERM" else 130), err
+    assert not any((out / s / "metrics.json").exists() for s in ("00_wave", "01_dot")), "a stroke ran on to its end"
+    t0 = time.time()
+    while any(_alive(c) for c in under) and time.time() - t0 < 30:
+        time.sleep(0.1)
+    assert not [c for c in under if _alive(c)], "a worker outlived the command"
+    hint = re.search(r"`(kgrl train [^`]+)`", err)
+    assert "Traceback" not in err and hint and "--drawing two.svg --resume --out run" in hint[1], err
+    again = _command(shlex.split(hint[1])[1:], tmp_path)
+    try:
+        said, err = again.communicate(timeout=900)
+    finally:
+        again.kill()
+    assert again.returncode == 0, err
+    assert "2 strokes, 2 to learn (0 finished)" in said
+    d = json.loads((out / "drawing.json").read_text())
+    assert d["status"] == "done" and all(r["status"] == "done" for r in d["results"])
+    assert json.loads((out / "00_wave" / "config.json").read_text())["rl"]["iterations"] == 30  # its own options
+
+
+def test_a_full_disk_in_a_strokes_worker_exits_1(tmp_path):
+    """A stroke's run folder on a 32 KB file system (a tmpfs in a mount namespace): the worker
+    runs out of space, and the command says so as a full disk — exit 1, one line — with the
+    other files of the drawing run kept."""
+    import shutil
+    import subprocess
+    import sys
+
+    if not shutil.which("unshare") or subprocess.run(["unshare", "--mount", "--map-root-user", "true"]).returncode:
+        pytest.skip("needs unshare --mount --map-root-user (user namespaces) for a small file system")
+    (tmp_path / "one.svg").write_text(
+        '<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 100 80"><path id="wave" d="M 10 60 C 30 20 50 100 90 50"/></svg>'
+    )
+    (tmp_path / "run" / "00_wave").mkdir(parents=True)
+    kgrl = f"{sys.executable} -m kgrl train --drawing one.svg --out run --quick --no-progress"
+    r = subprocess.run(
+        [
+            "unshare",
+            "--mount",
+            "--map-root-user",
+            "sh",
+            "-c",
+            f"mount -t tmpfs -o size=32k tmpfs run/00_wave && exec {kgrl}",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=_env(),
+    )
+    assert r.returncode == 1, r.stderr
+    line = r.stderr.strip()
+    assert len(line.splitlines()) == 1 and "No space left on device, in stroke 00_wave" in line, r.stderr
+    d = json.loads((tmp_path / "run" / "drawing.json").read_text())
+    assert d["status"] == "failed" and d["failed"][0]["stroke"] == "00_wave"
+    assert (tmp_path / "run" / "standards" / "00_wave.csv").is_file()
