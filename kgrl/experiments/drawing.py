@@ -241,9 +241,11 @@ def _previous(out: Path, strokes: list[Stroke], resume: bool) -> dict | None:
 
 def refuse_changed(out: Path, old: dict, plans: list[StrokePlan]) -> None:
     """Refuse to resume a drawing run if a stroke that has begun learning is not the one it
-    began with: its standard trajectory (the SHA-256 of its CSV, in ``drawing.json`` and in
-    the file its run reads), its demonstrations (the SHA-256 of what is read from them) or
-    its run's options. A stroke not yet begun takes the drawing as it is now."""
+    began with: its standard trajectory (:func:`_same_standard`: the SHA-256 of its CSV, in
+    ``drawing.json`` and of the file its run reads), its demonstrations (the SHA-256 of what
+    is read from them) or its run's options. A stroke not yet begun takes the drawing as it
+    is now. Refused, not relearned: relearning would replace a finished stroke's files, and
+    deleting the stroke's folder says so explicitly."""
     from kgrl.experiments.run import RunConfig, config_diff
     from kgrl.io import read_json
 
@@ -252,7 +254,7 @@ def refuse_changed(out: Path, old: dict, plans: list[StrokePlan]) -> None:
     for p, _ in begun:
         f = out / p.folder / "config.json"
         saved[p.folder] = RunConfig.from_dict(read_json(f), str(f))
-    changed = [p.folder for p, rec in begun if not _same_standard(p, rec, saved[p.folder])]
+    changed = [p.folder for p, rec in begun if not _same_standard(out, p, rec)]
     redo = "learn the changed drawing in another --out, or delete its folder in the run to learn it again"
     if changed:
         raise RunFolderError(
@@ -276,11 +278,12 @@ def refuse_changed(out: Path, old: dict, plans: list[StrokePlan]) -> None:
             )
 
 
-def _same_standard(p: StrokePlan, rec: dict, saved) -> bool:
+def _same_standard(out: Path, p: StrokePlan, rec: dict) -> bool:
     """Whether stroke ``p``'s standard is the one its run learned: the SHA-256 recorded in
-    drawing.json and that of the file its config.json names (either, if the other is gone)."""
+    drawing.json and that of ``standards/NN_name.csv``, the file its run reads (either, if
+    the other is gone; only files inside the drawing run are read)."""
     now = _sha256(p.csv)
-    std = Path(saved.standard_path)
+    std = out / "standards" / f"{p.folder}.csv"
     learned = [rec.get("standard_sha256"), _sha256(std.read_bytes()) if std.is_file() else None]
     known = [h for h in learned if h is not None]
     return bool(known) and all(h == now for h in known)
