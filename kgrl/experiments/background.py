@@ -48,6 +48,15 @@ def error_info(exc: BaseException) -> dict:
     }
 
 
+def _child_error(info: dict, exitcode: int) -> Exception:
+    """The error of a child that ended with ``info`` (:func:`error_info`, or {} if it sent
+    none): a full disk stays a full disk (exit 1), anything else names what failed."""
+    if info.get("errno") is not None:
+        return OSError(info["errno"], os.strerror(info["errno"]), info.get("filename"))
+    why = info.get("error") or f"exit code {exitcode}"
+    return RunFolderError(f"drawing the figures failed ({why}); the run's numbers are in metrics.json")
+
+
 STOP_SIGNALS = {2, 15}
 """SIGINT and SIGTERM: the signals that stop a command (held back while it forks)."""
 
@@ -106,11 +115,7 @@ def in_background(fn):
             proc.join(5)
             raise
         if proc.exitcode != 0:
-            info = ours.recv() if ours.poll() else {}
-            if info.get("errno") is not None:  # a full disk stays a full disk (exit 1)
-                raise OSError(info["errno"], os.strerror(info["errno"]), info.get("filename"))
-            why = info.get("error") or f"exit code {proc.exitcode}"
-            raise RunFolderError(f"drawing the figures failed ({why}); the run's numbers are in metrics.json")
+            raise _child_error(ours.recv() if ours.poll() else {}, proc.exitcode)
 
     return finish
 

@@ -6,7 +6,7 @@ the signal reached the workers too (a terminal's Ctrl-C) or the command alone (`
 
 from __future__ import annotations
 
-from kgrl.errors import ConfigError
+from kgrl.errors import ConfigError, RunFolderError
 
 
 def probe_ray(address: str, timeout: float = 3.0) -> None:
@@ -79,7 +79,20 @@ def _on_one_core(fn, job):
     return fn(job)
 
 
-class LocalPool:
+class _Pool:
+    """A pool as a context: leaving it on an exception (Ctrl-C, SIGTERM) stops the running jobs
+    at once (``stop()``) instead of waiting for them; leaving it always closes it."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb) -> None:
+        if kind is not None:
+            self.stop()
+        self.close()
+
+
+class LocalPool(_Pool):
     """``fn(job)`` in ``workers`` spawned processes (a fresh interpreter each: no forked
     threads); each worker may use its share of the cores (``KGRL_CORES``, for BC's threads)."""
 
@@ -104,9 +117,16 @@ class LocalPool:
 
     def finished(self) -> list[tuple[int, dict]]:
         from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
 
         done, _ = wait(self.running, return_when=FIRST_COMPLETED)
-        return [(self.running.pop(f), f.result()) for f in done]
+        try:
+            return [(self.running.pop(f), f.result()) for f in done]
+        except BrokenProcessPool:  # a worker killed from outside (a signal, the OOM killer)
+            raise RunFolderError(
+                "a worker process ended abruptly (killed, or out of memory); what finished is "
+                "kept: run the command again to resume (a drawing: with --resume)"
+            ) from None
 
     def close(self) -> None:
         self.ex.shutdown(wait=not self.stopped)
@@ -134,7 +154,7 @@ class LocalPool:
         self.stopped = True
 
 
-class RayPool:
+class RayPool(_Pool):
     """``fn(job)`` as Ray tasks of one CPU each (``KGRL_CORES`` 1 in them); Ray queues what
     the cluster cannot run yet.
     ``address``: a running cluster (probed first, so a wrong one fails in seconds), or ""

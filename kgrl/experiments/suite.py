@@ -263,7 +263,7 @@ def run_graph(
     from kgrl.experiments.scheduler import LocalPool, RayPool
 
     pool = LocalPool(run_job, workers) if backend == "local" else RayPool(run_job, address, workers)
-    try:
+    with pool:  # Ctrl-C / SIGTERM: the running jobs end now, not when they finish
         while pending or pool.running:
             while pending and len(pool.running) < pool.capacity:
                 i = pending.pop(0)
@@ -279,11 +279,6 @@ def run_graph(
                         pending.append(w)
                         del waiting[w]
                 pending.sort(key=lambda k: rank.get(jobs[k].get("method"), len(rank)))
-    except BaseException:  # Ctrl-C / SIGTERM: the running jobs end now, not when they finish
-        pool.stop()
-        raise
-    finally:
-        pool.close()
     for w, job in waiting.items():  # a knowledge run never finished: should not happen
         results[w] = run_here(ready(job, done))
     return [results[i] for i in range(len(first) + len(second))]
