@@ -57,3 +57,19 @@ def test_a_full_disk_in_the_figure_child_is_a_full_disk(tmp_path):
     with pytest.raises(OSError) as e:
         finish("payload")
     assert e.value.errno == errno.ENOSPC and e.value.filename == str(tmp_path / "fig.png")
+
+
+def test_a_worker_killed_from_outside_is_one_line_and_leaves_no_worker():
+    """A worker that dies without a word (here ``os._exit(9)``, as the OOM killer would end
+    it) is a one-line error, not concurrent.futures' BrokenProcessPool traceback; the pool's
+    other workers are stopped."""
+    import multiprocessing as mp
+    import os
+
+    from kgrl.experiments.scheduler import LocalPool
+
+    with pytest.raises(RunFolderError, match=r"a worker process ended abruptly \(killed, or out of memory\)"):
+        with LocalPool(os._exit, 2) as pool:
+            pool.submit(0, 9)
+            pool.finished()
+    assert not mp.active_children()
