@@ -1,10 +1,12 @@
 """Where jobs run: a local pool of processes or a Ray cluster, behind one interface
-(``submit(i, job)``, ``finished() -> [(i, result)]``, ``running``, ``capacity``, ``close()``)
-that :func:`kgrl.experiments.suite.run_graph` schedules through, one rule for both."""
+(``submit(i, job)``, ``finished() -> [(i, result)]``, ``running``, ``capacity``, ``close()``,
+``stop()``) that :func:`kgrl.experiments.suite.run_graph` schedules through, one rule for both.
+``stop()`` ends the running jobs at once: what the command does on Ctrl-C or SIGTERM, whether
+the signal reached the workers too (a terminal's Ctrl-C) or the command alone (``kill PID``)."""
 
 from __future__ import annotations
 
-from kgrl.errors import ConfigError
+from kgrl.errors import ConfigError, RunFolderError
 
 
 def probe_ray(address: str, timeout: float = 3.0) -> None:
@@ -36,13 +38,61 @@ def _share_cores(n: int) -> None:
     os.environ["KGRL_CORES"] = str(n)
 
 
+def _stop_on_sigterm() -> None:
+    """In a worker: SIGTERM (the parent's :meth:`LocalPool.stop`) ends the worker's own
+    children at once (a run's figure child) and unwinds its job as Ctrl-C does, so what the
+    job writes is left whole (atomic writes remove their temporary file; the resume state
+    holds the last completed iteration)."""
+    import multiprocessing as mp
+    import signal
+
+    def handler(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second one ends the worker at once
+        for child in mp.active_children():
+            child.kill()
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+
+
+def _stoppable(fn, job):
+    """``fn(job)`` in a local worker; stopped (:func:`_stop_on_sigterm`, or a terminal's
+    Ctrl-C), the worker ends as soon as the job has unwound, without the interpreter's
+    teardown of torch and numba (seconds, with nothing to save)."""
+    import os
+
+    try:
+        return fn(job)
+    except KeyboardInterrupt:
+        os._exit(130)
+
+
+def _worker_setup(n: int) -> None:
+    """A local worker's start: its share of the cores, and SIGTERM handled (:func:`_stop_on_sigterm`)."""
+    _share_cores(n)
+    _stop_on_sigterm()
+
+
 def _on_one_core(fn, job):
     """``fn(job)`` in a Ray task of one CPU, its BC told so (:func:`_share_cores`)."""
     _share_cores(1)
     return fn(job)
 
 
-class LocalPool:
+class _Pool:
+    """A pool as a context: leaving it on an exception (Ctrl-C, SIGTERM) stops the running jobs
+    at once (``stop()``) instead of waiting for them; leaving it always closes it."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb) -> None:
+        if kind is not None:
+            self.stop()
+        self.close()
+
+
+class LocalPool(_Pool):
     """``fn(job)`` in ``workers`` spawned processes (a fresh interpreter each: no forked
     threads); each worker may use its share of the cores (``KGRL_CORES``, for BC's threads)."""
 
@@ -56,25 +106,55 @@ class LocalPool:
         self.ex = ProcessPoolExecutor(
             max_workers=workers,
             mp_context=mp.get_context("spawn"),
-            initializer=_share_cores,
+            initializer=_worker_setup,
             initargs=(max(1, cores() // workers),),
         )
         self.running: dict = {}
+        self.stopped = False
 
     def submit(self, i: int, job: dict) -> None:
-        self.running[self.ex.submit(self.fn, job)] = i
+        self.running[self.ex.submit(_stoppable, self.fn, job)] = i
 
     def finished(self) -> list[tuple[int, dict]]:
         from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
 
         done, _ = wait(self.running, return_when=FIRST_COMPLETED)
-        return [(self.running.pop(f), f.result()) for f in done]
+        try:
+            return [(self.running.pop(f), f.result()) for f in done]
+        except BrokenProcessPool:  # a worker killed from outside (a signal, the OOM killer)
+            raise RunFolderError(
+                "a worker process ended abruptly (killed, or out of memory); what finished is "
+                "kept: run the command again to resume (a drawing: with --resume)"
+            ) from None
 
     def close(self) -> None:
-        self.ex.shutdown()
+        self.ex.shutdown(wait=not self.stopped)
+
+    def stop(self, grace: float = 5.0) -> None:
+        """End the running jobs now (Ctrl-C or SIGTERM to the command): SIGTERM to every worker
+        (:func:`_stop_on_sigterm`: its children go at once, its job unwinds), up to ``grace``
+        seconds for them to end, then SIGKILL; no job is started after it."""
+        import os
+        import signal
+        import time
+
+        procs = list(getattr(self.ex, "_processes", {}).values())  # ProcessPoolExecutor's workers
+        for p in procs:
+            if p.is_alive():
+                os.kill(p.pid, signal.SIGTERM)
+        self.ex.shutdown(wait=False, cancel_futures=True)
+        deadline = time.monotonic() + grace
+        for p in procs:
+            p.join(max(0.0, deadline - time.monotonic()))
+            if p.is_alive():
+                p.kill()
+                p.join(1.0)
+        self.running.clear()
+        self.stopped = True
 
 
-class RayPool:
+class RayPool(_Pool):
     """``fn(job)`` as Ray tasks of one CPU each (``KGRL_CORES`` 1 in them); Ray queues what
     the cluster cannot run yet.
     ``address``: a running cluster (probed first, so a wrong one fails in seconds), or ""
@@ -107,6 +187,12 @@ class RayPool:
 
     def close(self) -> None:
         pass
+
+    def stop(self) -> None:
+        """End the running tasks now (Ctrl-C or SIGTERM to the command)."""
+        for ref in list(self.running):
+            self.ray.cancel(ref, force=True)
+        self.running.clear()
 
 
 __all__ = ["LocalPool", "RayPool", "probe_ray"]

@@ -112,13 +112,17 @@ def _ddpg_config(job: dict):
 
 
 def run_job(job: dict) -> dict:
-    """Run one experiment; never raises (a failure is returned as ``status: failed``)."""
+    """Run one experiment; never raises (a failure is returned as ``status: failed``, with the
+    error's text, its type's name and, for an ``OSError``, its errno and file: what the caller
+    needs to raise the same kind of error, e.g. a full disk as a full disk)."""
     t0 = time.perf_counter()
     try:
         out = _run(job)
         out.update(status="ok")
     except Exception as exc:  # report and keep going: the other runs are kept
-        out = {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
+        from kgrl.experiments.background import error_info
+
+        out = {"status": "failed", **error_info(exc), "traceback": traceback.format_exc()}
     out.update({k: job[k] for k in ("method", "seed", "shape")}, job_time_s=time.perf_counter() - t0)
     return out
 
@@ -263,7 +267,7 @@ def run_graph(
     from kgrl.experiments.scheduler import LocalPool, RayPool
 
     pool = LocalPool(run_job, workers) if backend == "local" else RayPool(run_job, address, workers)
-    try:
+    with pool:  # Ctrl-C / SIGTERM: the running jobs end now, not when they finish
         while pending or pool.running:
             while pending and len(pool.running) < pool.capacity:
                 i = pending.pop(0)
@@ -279,8 +283,6 @@ def run_graph(
                         pending.append(w)
                         del waiting[w]
                 pending.sort(key=lambda k: rank.get(jobs[k].get("method"), len(rank)))
-    finally:
-        pool.close()
     for w, job in waiting.items():  # a knowledge run never finished: should not happen
         results[w] = run_here(ready(job, done))
     return [results[i] for i in range(len(first) + len(second))]
