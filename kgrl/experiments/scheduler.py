@@ -142,7 +142,10 @@ class LocalPool(_Pool):
         procs = list(getattr(self.ex, "_processes", {}).values())  # ProcessPoolExecutor's workers
         for p in procs:
             if p.is_alive():
-                os.kill(p.pid, signal.SIGTERM)
+                try:
+                    os.kill(p.pid, signal.SIGTERM)
+                except ProcessLookupError:  # it ended between the two lines
+                    pass
         self.ex.shutdown(wait=False, cancel_futures=True)
         deadline = time.monotonic() + grace
         for p in procs:

@@ -79,7 +79,7 @@ TRAIN_OPTIONS = [
     (["--bc-styles", "cnn"], r"--bc-styles: unknown style\(s\) \['cnn'\]"),
     (["--bc-styles", "fourier", "fourier"], r"--bc-styles: \['fourier', 'fourier'\] names a style twice"),
     (["--bc-mlp-hidden", "8"], r"--bc-mlp-hidden is read only for a run that clones the mlp style"),
-    (["--rl-n-cone", "1e12"], "--rl-n-cone must be <= 10000 explorations a sample point"),
+    (["--rl-n-cone", "1e12"], "--rl-n-cone must be <= 10,000 explorations a sample point"),
     (["--task-width", "nan"], "--task-width must be > 0 and finite, got nan"),
     (["--task-cell", "0"], "--task-cell must be > 0"),
     (["--task-episode-steps", "-5"], "--task-episode-steps must be >= 0"),

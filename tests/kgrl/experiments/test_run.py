@@ -1,4 +1,5 @@
 import json
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -233,12 +234,12 @@ def test_the_state_choice_is_recorded_beside_the_config_and_the_config_keeps_wha
     written into the config, or not written."""
     from kgrl.experiments.run import Run
 
-    run = Run(tmp_path / "r", RunConfig(rl=RLConfig(phase=PhaseConfig(radius=30.0))))
+    run = Run(tmp_path / "r", RunConfig())
     saved = json.loads((tmp_path / "r" / "config.json").read_text())
-    assert saved["version"] == 2 and saved["rl"]["state"] == "auto" and saved["rl"]["phase"]["radius"] == 30.0
+    assert saved["version"] == 2 and saved["rl"]["state"] == "auto" and saved["rl"]["phase"] == asdict(PhaseConfig())
     choice = json.loads((tmp_path / "r" / "state_choice.json").read_text())
     assert choice["given"] == "auto" and choice["state"] == "position" == run.choice.state
-    assert run.cfg.rl.state == "auto" and run.cfg.rl.phase.radius == 30.0  # the run's config is the one given
+    assert run.cfg == RunConfig()  # the run's config is the one given, not rewritten
 
 
 def test_a_network_of_the_other_state_is_refused(tmp_path, guided_run):

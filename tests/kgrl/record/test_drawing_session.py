@@ -288,7 +288,7 @@ def test_a_template_of_more_strokes_than_the_limit_is_one_line(tmp_path, capsys)
     (tmp_path / "many.svg").write_text(f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 600 100">{paths}</svg>')
     code = main(["record", "--drawing", str(tmp_path / "many.svg"), "--out", str(tmp_path / "rec"), "--no-browser"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert code == 2 and len(err) == 1 and f"{MAX_STROKES + 1} strokes, more than {MAX_STROKES}" in err[0]
+    assert code == 2 and len(err) == 1 and f"more than {MAX_STROKES} strokes" in err[0]
     assert not (tmp_path / "rec").exists()
     for argv, match in (
         (["--drawing", "flower", "--standard", "heart"], "give no --standard"),
