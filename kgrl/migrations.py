@@ -213,7 +213,7 @@ def v1_to_v2(d: dict) -> dict:
     ev = d.get("eval")
     if isinstance(ev, dict):  # the drawing as it was: the reward stop, the policy's steps unsmoothed
         ev = dict(ev)
-        ev["line"] = {"stop": "reward", "tolerance": ev.pop("stop_tolerance", 0.01), "smooth": 0.0}
+        ev["line"] = {"stop": "reward", "tolerance": ev.pop("stop_tolerance", 0.01), "smooth": 0.0, "trim": False}
         d["eval"] = ev
     reg = d.get("register")
     if isinstance(reg, dict):

@@ -39,7 +39,7 @@ def test_the_last_flat_layout_is_todays_defaults_but_its_drawing():
     from kgrl.task.line import LineConfig
 
     old = _cfg("v0_c6e2570")
-    assert old.eval.line == LineConfig(stop="reward", tolerance=0.01, smooth=0.0)
+    assert old.eval.line == LineConfig(stop="reward", tolerance=0.01, smooth=0.0, trim=False)
     assert replace(old, eval=replace(old.eval, line=LineConfig())) == RunConfig()
 
 

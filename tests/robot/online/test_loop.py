@@ -42,6 +42,7 @@ def _arm_of(run, scene):
         "cfg": cfg,
         "closed": ClosedLoop.of(lp, "closed loop"),
         "open": OpenLoop(path),
+        "stop": lp.stop,  # the learned stop, policy steps
     }
 
 
@@ -154,7 +155,7 @@ def test_the_closed_loop_slows_down_in_time_and_keeps_the_policy_s_steps(which, 
     cfg, L = arm["cfg"], arm["task"].config.max_step
     period = L * cfg.layout.scale / cfg.motion.draw_speed  # one full-speed step, s
     assert traced * r.plan.dt > 1.1 * r.steps * period  # the turns and the start took longer
-    assert r.end_reason == "learned stop" and r.steps == arm["closed"].stop + 4  # closed: + overlap
+    assert r.end_reason == "learned stop" and r.steps == arm["stop"] + 4  # closed: + the overlap
 
 
 def test_a_phase_policy_recovers_a_displaced_start_on_the_arm(phase_arm):
