@@ -163,6 +163,7 @@ def rl_v1_to_v2(rl: dict) -> dict:
     guided = rl.get("method", "guided") == "guided"
     state = rl.get("state", "auto")
     rl["phase"] = phase if guided and state != "position" else None
+    auto["circle_cap"] = False  # the rule before it
     rl["auto"] = auto if guided and state == "auto" else None
     return rl
 
@@ -214,6 +215,7 @@ def v1_to_v2(d: dict) -> dict:
     if isinstance(ev, dict):  # the drawing as it was: the reward stop, the policy's steps unsmoothed
         ev = dict(ev)
         ev["line"] = {"stop": "reward", "tolerance": ev.pop("stop_tolerance", 0.01), "smooth": 0.0, "trim": False}
+        ev["curve_every"] = 1  # its curve had a point every iteration
         d["eval"] = ev
     reg = d.get("register")
     if isinstance(reg, dict):

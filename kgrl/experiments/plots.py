@@ -262,9 +262,10 @@ def plot_reward_curve(
 ) -> Path:
     """Figure 9: mean return per iteration; dashed: knowledge only (experiment 5)."""
     fig, ax = plt.subplots(figsize=(6, 3.8))
-    if history:
-        it = [h["iteration"] for h in history]
-        ax.plot(it, [h["mean_return"] for h in history], color="tab:blue", label=method)
+    points = [(h["iteration"], h["mean_return"]) for h in history if h.get("mean_return") is not None]
+    if points:
+        it, ret = zip(*points)
+        ax.plot(it, ret, color="tab:blue", marker="." if len(points) < len(history) else None, label=method)
     ax.axhline(knowledge_only, color="tab:orange", ls="--", label="knowledge only (exp. 5)")
     ax.set_xlabel("iteration")
     ax.set_ylabel("mean return (600 starts x 200 steps)")

@@ -42,6 +42,7 @@ PAPER_PINS = {
     "knowledge.basis_spacing": 0.0,
     "rl.gamma1": 0.9,
     "bc.repair": None,
+    "eval.curve_every": 1,
 }
 """The fields the ``paper`` preset sets, ``"path": value`` (None: a sub-config off)."""
 PAPER_SIZES = {"bc.epochs": 600}

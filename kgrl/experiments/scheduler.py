@@ -67,9 +67,12 @@ def _stoppable(fn, job):
         os._exit(130)
 
 
-def _worker_setup(n: int) -> None:
-    """A local worker's start: its share of the cores, and SIGTERM handled (:func:`_stop_on_sigterm`)."""
-    _share_cores(n)
+def _worker_setup(machine: int, running) -> None:
+    """A local worker's start: the machine's cores shared among the pool's running jobs
+    (:func:`kgrl.learn.threads.share`), and SIGTERM handled (:func:`_stop_on_sigterm`)."""
+    from kgrl.learn.threads import share
+
+    share(machine, running)
     _stop_on_sigterm()
 
 
@@ -94,7 +97,11 @@ class _Pool:
 
 class LocalPool(_Pool):
     """``fn(job)`` in ``workers`` spawned processes (a fresh interpreter each: no forked
-    threads); each worker may use its share of the cores (``KGRL_CORES``, for BC's threads)."""
+    threads), kept for the pool's life (the stack is imported once per worker). The cores are
+    shared among the jobs running at the moment (:func:`kgrl.learn.threads.cores`): two jobs
+    on two cores get one each, and the last job of a drawing, left alone, gets both for its
+    RL's rollouts and its BC's threads (a signature's last stroke ran 13 s on one core while
+    the other stood idle)."""
 
     def __init__(self, fn, workers: int):
         import multiprocessing as mp
@@ -103,23 +110,34 @@ class LocalPool(_Pool):
         from kgrl.learn.threads import cores
 
         self.fn, self.capacity = fn, workers
+        ctx = mp.get_context("spawn")
+        self.jobs_running = ctx.Value("i", 0)
         self.ex = ProcessPoolExecutor(
             max_workers=workers,
-            mp_context=mp.get_context("spawn"),
+            mp_context=ctx,
             initializer=_worker_setup,
-            initargs=(max(1, cores() // workers),),
+            initargs=(cores(), self.jobs_running),
         )
         self.running: dict = {}
         self.stopped = False
 
     def submit(self, i: int, job: dict) -> None:
         self.running[self.ex.submit(_stoppable, self.fn, job)] = i
+        self._count()
+
+    def _count(self) -> None:
+        """The jobs the workers run now (those submitted and not finished, at most one a
+        worker): what their cores are shared among (:func:`kgrl.learn.threads.cores`)."""
+        with self.jobs_running.get_lock():
+            self.jobs_running.value = min(len(self.running), self.capacity)
 
     def finished(self) -> list[tuple[int, dict]]:
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
         done, _ = wait(self.running, return_when=FIRST_COMPLETED)
+        with self.jobs_running.get_lock():  # counted out at once: a job left alone takes the freed core
+            self.jobs_running.value = min(len(self.running) - len(done), self.capacity)
         try:
             return [(self.running.pop(f), f.result()) for f in done]
         except BrokenProcessPool:  # a worker killed from outside (a signal, the OOM killer)

@@ -138,7 +138,7 @@ def _run(job: dict) -> dict:
         m = train(
             folder, _run_config(job), resume=(folder / "config.json").exists(), progress=False, log=lambda *a: None
         )
-        curve = [h["mean_return"] for h in m["history"]]
+        curve = [h["mean_return"] for h in m["history"] if h.get("mean_return") is not None]
         return {
             "final": m["final"],
             "bc": m["bc"],

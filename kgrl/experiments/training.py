@@ -63,7 +63,7 @@ class _Book:
     def __call__(self, stats: dict, policy, st: dict, curve) -> None:
         run, cfg = self.run, self.run.cfg
         it = stats["iteration"]
-        stats["mean_return"] = curve.result()
+        stats["mean_return"] = curve.result() if curve is not None else None  # between the curve's points
         self.history.append(stats)
         if it in self.record_at:
             ev = evaluate_policy(run.task, policy, run.know.start, cfg.eval, keep_paths=True)
@@ -150,16 +150,19 @@ def _learn(run: Run, k: Learned, prev: dict, pen_steps: dict, progress: bool, lo
     book = _Book(run, prev.get("history", []), prev.get("records", {}), elapsed, t_start, iters)
     # Iteration i's curve point (600 episodes, compiled, GIL released) is computed on the
     # second core while iteration i+1 runs here; the results are those of doing it inline.
+    every = cfg.eval.curve_every
     with ThreadPoolExecutor(max_workers=1) as pool:
         pending = None
         for _ in iters:
             stats = rl.step()
-            stats["iteration"] = rl.iteration
+            stats["iteration"] = it = rl.iteration
             if pending:
                 book(*pending)
             st = rl.state()
             st["arrays"] = {key: v.copy() for key, v in st["arrays"].items()}  # a snapshot
-            pending = (stats, rl.policy, st, pool.submit(mean_return, task, rl.policy, cfg.eval))
+            point = it % every == 0 or it in book.record_at or it == cfg.rl.iterations
+            curve = pool.submit(mean_return, task, rl.policy, cfg.eval) if point else None
+            pending = (stats, rl.policy, st, curve)
         if pending:
             book(*pending)
     sampled = type(k.policy)

@@ -25,7 +25,7 @@ from kgrl.knowledge.phase import phase_feature
 from kgrl.learn.bc_config import BCConfig, MLPNet
 from kgrl.learn.networks import STYLES, FourierPolicy, MLPPolicy, PhaseFourierPolicy, RBFPolicy, make_network
 from kgrl.learn.reader import PolicyReader
-from kgrl.learn.threads import ThreadTuner, cores
+from kgrl.learn.threads import ThreadTuner, free_cores
 from kgrl.migrations import VERSION
 from kgrl.task import TaskConfig
 
@@ -206,13 +206,13 @@ def predict(net: nn.Module, pos: np.ndarray, task_config: TaskConfig) -> np.ndar
     a batch of 600 still differ, by up to 2e-14 units (the phase network of a 2,000-unit word,
     measured).
 
-    A batch of at least :data:`PARALLEL_ROWS` rows runs on :func:`kgrl.learn.threads.cores`
-    torch threads, a smaller one on one (the count is restored after): the pen-down
+    A batch of at least :data:`PARALLEL_ROWS` rows runs on :func:`kgrl.learn.threads.free_cores`
+    torch threads (the cores no other job is running on), a smaller one on one (the count is restored after): the pen-down
     candidates and the evaluation's starts are hundreds of pens, the arm's closed loop one.
     The threads split the rows, so the numbers are the same for every count (tested)."""
     x = torch.as_tensor(np.asarray(pos), dtype=torch.float64)
     threads = torch.get_num_threads()
-    want = cores() if len(x) >= PARALLEL_ROWS else 1
+    want = free_cores() if len(x) >= PARALLEL_ROWS else 1
     try:
         if want != threads:
             torch.set_num_threads(want)

@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from kgrl.learn.threads import cores
+from kgrl.learn.threads import free_cores
 from kgrl.task import kernels as core_kernels
 
 numba = core_kernels.numba
@@ -222,7 +222,7 @@ def run_split(kernel, *args) -> int:
     compiled kernels release the GIL; interleaved, so long and short rollouts share out
     evenly), the calling thread the first share. Returns the pen-steps of all. The rollouts
     share nothing, so the result is the same for every ``n`` (tested bit-identical)."""
-    n = cores()
+    n = free_cores()
     if n <= 1:
         return int(kernel(0, 1, *args))
     steps, errors = [0] * n, []

@@ -136,6 +136,12 @@ class AutoRule:
     arc: float = 30.0
     """How far apart along the mean (units) two points must be to count as a return rather
     than neighbours — longer than a sharp tip's two legs within ``distance``."""
+    circle_cap: bool = True
+    """For a closed stroke, ``distance`` is at most the radius of the circle as long as the
+    stroke (L / 2π): a small closed curve — a dot, an o — comes back within its own diameter
+    without crossing or turning sharply, and took the phase state for nothing (a signature's
+    73-unit dot, ~twice the position state's RL time). Loops, cusps and tips still return
+    well below it. False: ``distance`` on every stroke (the rule before)."""
 
     def __post_init__(self) -> None:
         require(self, "positive", "arc")
@@ -333,6 +339,15 @@ class StateChoice:
         return out
 
 
+def auto_limit(auto: AutoRule, mean: np.ndarray, cyclic: bool) -> float:
+    """The 'auto' rule's threshold (units) for a stroke whose ProMP mean is ``mean``:
+    ``distance``, for a closed stroke at most L / 2π with ``circle_cap`` (:class:`AutoRule`)."""
+    if not (cyclic and auto.circle_cap) or auto.distance == 0:
+        return auto.distance
+    closed = np.vstack([mean, mean[:1]])
+    return float(min(auto.distance, np.linalg.norm(np.diff(closed, axis=0), axis=1).sum() / (2 * np.pi)))
+
+
 def choose_state(rl: RLConfig, know: Knowledge) -> StateChoice:
     """The state and γ1 ``rl`` gives the stroke of ``know``, from the knowledge alone: the
     'auto' rule (:class:`AutoRule`) and the tip rule (:class:`TipRule`) read the ProMP mean's
@@ -349,8 +364,9 @@ def choose_state(rl: RLConfig, know: Knowledge) -> StateChoice:
     if rl.state == "auto" and not rl.guided:
         state, extra = "position", {"naive": True}
     elif rl.state == "auto":
-        near = rl.auto.distance == 0 or back(rl.auto.arc) < rl.auto.distance
-        state, extra = ("phase" if near else "position"), {"auto_distance": rl.auto.distance}
+        limit = auto_limit(rl.auto, mean, cyclic)
+        near = limit == 0 or back(rl.auto.arc) < limit
+        state, extra = ("phase" if near else "position"), {"auto_distance": limit}
     tip = rl.phase.tip if rl.phase is not None else None
     if state == "position":
         gamma1 = rl.gamma1
@@ -374,5 +390,6 @@ __all__ = [
     "STATES",
     "StateChoice",
     "TipRule",
+    "auto_limit",
     "choose_state",
 ]

@@ -57,6 +57,13 @@ class EvalConfig:
     the nearest to the demonstrations' start among them wins (an approach through the
     reward bands earns a little more without drawing more of the stroke)."""
 
+    curve_every: int = 10
+    """Iterations between two points of the RL's mean-return curve (Figure 9, ``history``),
+    the recorded iterations and the last always among them. Why 10: a point is 600 episodes
+    over the whole budget, run on a thread beside the RL, whose rollouts already use every
+    core — a point every iteration took a quarter of a signature stroke's RL time, on the
+    other stroke's core. The paper's setting keeps every iteration (its claims read the
+    curve)."""
     line: LineConfig = field(default_factory=LineConfig)
     """How a policy's episode becomes its drawing: the learned stop, the overlap of a closed
     stroke and the smoothing (:class:`kgrl.task.line.LineConfig`)."""
@@ -67,6 +74,8 @@ class EvalConfig:
         require(self, "fraction", "start_tolerance")
         require(self, "positive", "start_spacing")
         at_most(self, 100_000, "n_starts", why=" episodes")
+        require(self, "at_least_one", "curve_every")
+        at_most(self, 1_000_000, "curve_every", why=" iterations")
         at_most(self, MAX_AUTO_STEPS * 5, "steps", why=" steps an episode")
         at_most(self, 2**32 - 1, "seed")
         n = (2 * np.floor(self.start_radius / self.start_spacing) + 1) ** 2

@@ -73,16 +73,38 @@ def test_a_runs_share_of_the_cores_comes_from_kgrl_cores(monkeypatch):
             cores()
 
 
-def test_the_local_pool_gives_each_worker_its_share(monkeypatch):
+def test_the_local_pool_shares_the_cores_among_the_jobs_running_now(monkeypatch):
+    """Two jobs at once get half the cores each; a job alone gets them all (a drawing's last
+    stroke). Red if the share is fixed at the workers' start, or counted from the workers'
+    side (the first job would see all the cores before the second starts)."""
+    import operator
+
     from kgrl.experiments.scheduler import LocalPool
 
     monkeypatch.delenv("KGRL_CORES", raising=False)
-    import os
+    machine = cores()
+    with LocalPool(operator.call, 2) as pool:  # fn(job) = job(): a worker's cores()
+        pool.submit(0, cores)
+        pool.submit(1, cores)
+        got = []
+        while len(got) < 2:
+            got += [n for _, n in pool.finished()]
+        pool.submit(2, cores)
+        [(_, alone)] = pool.finished()
+    assert got == [max(1, machine // 2)] * 2 and alone == machine
 
-    pool = LocalPool(os.getenv, 2)  # a spawned worker: fn(job) = os.getenv("KGRL_CORES")
-    try:
-        pool.submit(0, "KGRL_CORES")
-        [(i, n)] = pool.finished()
-    finally:
-        pool.close()
-    assert n == str(max(1, cores() // 2))
+
+def test_free_cores_leave_out_what_other_tasks_run_on(monkeypatch):
+    """With every core busy elsewhere, one thread; on an idle machine, all of cores()."""
+    from kgrl.learn import threads
+
+    def loadavg(running: int):
+        import io
+
+        return lambda *a, **k: io.StringIO(f"0.5 0.5 0.5 {running}/300 1234\n")
+
+    monkeypatch.setenv("KGRL_CORES", "2")
+    for running, want in ((1, 2), (2, 1), (5, 1)):
+        monkeypatch.setattr(threads, "_FREE", [0.0, 1])
+        monkeypatch.setattr("builtins.open", loadavg(running))
+        assert threads.free_cores() == want, running
