@@ -7,7 +7,7 @@ import pytest
 
 from kgrl.errors import ConfigError
 from kgrl.knowledge import phase as ph
-from kgrl.knowledge.extract import extract_knowledge
+from kgrl.knowledge.extract import KnowledgeConfig, extract_knowledge
 from kgrl.learn import kernels
 from kgrl.learn.reader import PhaseFieldPolicy
 from kgrl.learn.rl_config import AutoRule, HistoryConfig, PhaseConfig, TipRule, choose_state
@@ -727,3 +727,25 @@ def test_a_core_started_with_paid_cells_pays_nothing_for_them(elle):
         assert r[0] > 0 and r[1] == 0
         with pytest.raises(ValueError, match="memory must be"):
             core.reset(start, np.zeros((3, 3), dtype=bool))
+
+
+def test_a_small_closed_stroke_keeps_the_position_state_under_the_circle_cap():
+    """A closed stroke comes back within its own diameter without crossing: the 'auto' rule's
+    distance is at most L / 2π for it (``circle_cap``). A 12-unit-radius dot: position with
+    the cap, phase without it (its far side is 23 units away, under 24). Red if the cap is
+    dropped or taken for open strokes too (the same dot's open three quarters then lose it)."""
+    tc = TaskConfig()
+    big = standard("circle", tc)
+    centre = big.points.mean(0)
+    pts = centre + (big.points - centre) * (12.0 / np.linalg.norm(big.points - centre, axis=1).mean())
+    dot = replace(big, points=pts, name="dot")
+    k = extract_knowledge(generate_demos(dot, DemoConfig(profile="online", n_demos=5), tc))
+    assert k.stages.cyclic
+    capped = choose_state(RLConfig(), k)
+    assert capped.state == "position" and capped.to_dict()["auto_distance"] == pytest.approx(12.0, abs=0.6)
+    assert choose_state(RLConfig(auto=AutoRule(circle_cap=False)), k).state == "phase"
+    arc = replace(dot, points=pts[: 3 * len(pts) // 4], closed=False)
+    k = extract_knowledge(
+        generate_demos(arc, DemoConfig(profile="online", n_demos=5), tc), KnowledgeConfig(closed="no")
+    )
+    assert not k.stages.cyclic and choose_state(RLConfig(), k).state == "phase"  # open: no cap
