@@ -214,7 +214,13 @@ def v1_to_v2(d: dict) -> dict:
     ev = d.get("eval")
     if isinstance(ev, dict):  # the drawing as it was: the reward stop, the policy's steps unsmoothed
         ev = dict(ev)
-        ev["line"] = {"stop": "reward", "tolerance": ev.pop("stop_tolerance", 0.01), "smooth": 0.0, "trim": False}
+        ev["line"] = {
+            "stop": "reward",
+            "tolerance": ev.pop("stop_tolerance", 0.01),
+            "overlap": 4,  # the closed loop's overlap_steps then
+            "smooth": 0.0,
+            "trim": False,
+        }
         ev["curve_every"] = 1  # its curve had a point every iteration
         d["eval"] = ev
     reg = d.get("register")

@@ -26,7 +26,7 @@ from kgrl.learn.sampled_rl import SampledRL
 from kgrl.task import demo_stats
 from kgrl.task.evaluate import choose_pen_down, choose_stop, drawn_metrics, evaluate_policy, mean_return
 from kgrl.task.evaluate import public as _clean
-from kgrl.task.line import wobble
+from kgrl.task.line import lead_in, wobble
 from kgrl.task.scoring import reference_score
 
 
@@ -216,6 +216,16 @@ def _clone(
     return styles, paths, time.perf_counter() - t_bc
 
 
+def _teacher(task, final: dict, line) -> np.ndarray:
+    """The sampled policy's drawing the networks are to follow (:mod:`kgrl.learn.repair`): its
+    episode from its pen-down point to its stop, from where it reaches the line with
+    ``line.trim`` — the approach from a pen-down point off the stroke is not drawn, and a
+    network that comes to the stroke its own way still follows (the signature's cross: an
+    80-unit approach that no network retraced cost three refits)."""
+    path = final["_start_path"][: final["stop_step"] + 1]
+    return path[lead_in(task, path) :] if line.trim else path
+
+
 def _stop_and_drawing(ev: dict, task, policy, cyclic: bool, config) -> None:
     """Learn where the pen lifts from the evaluation ``ev``'s drawing from the learned
     pen-down point (:func:`kgrl.task.line.choose_stop`: the policy's own path and rewards),
@@ -301,7 +311,7 @@ def train(
     files = {"policy.npz": digest(outp / "policy.npz")}  # a folder mixed from two runs is refused
     bc = torch_bc()  # imported by now (joined before the fork below: no thread alive in it)
     figures_done = in_background(_figures(run, s, knowledge_only["mean_return"], ref))  # on the other core
-    teacher = final["_start_path"][: final["stop_step"] + 1]  # the sampled policy's drawing
+    teacher = _teacher(task, final, cfg.eval.line)
     bc_styles, bc_paths, bc_time = _clone(run, s, pmap, bc, pen_steps, teacher, files)
     drawings = {f"drawn_{style}": dp for style, (_, _, dp) in bc_paths.items()}
     atomic_write_npz(

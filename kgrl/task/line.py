@@ -2,8 +2,8 @@ r"""The line a policy draws: where it lifts the pen, the corner-keeping smoothin
 and the measures of what it drew beside coverage.
 
 **The drawing** (:func:`drawn_path`): the policy's episode from its learned pen-down point,
-cut at its learned stop (:func:`choose_stop`), plus ``overlap`` steps for a closed stroke so
-its end meets its start on paper, then smoothed (:func:`smooth_line`). This is the path the
+cut at its learned stop (:func:`choose_stop`; a closed stroke's where it is back at its
+start), plus ``overlap`` steps for a closed stroke so its end meets its start on paper, then smoothed (:func:`smooth_line`). This is the path the
 arm draws and the one the evaluation's ``drawn`` figures measure. Both the stop and the
 smoothing read only what the policy has: its own path, the rewards of its own episode, and
 the knowledge's closure — never the standard trajectory.
@@ -51,10 +51,17 @@ class LineConfig:
     (the band's width: a pass beside an earlier one, on the band's other edge, is not new)."""
     tolerance: float = 0.01
     """'reward' stop of a closed stroke: the share of the return it may leave (1 %)."""
-    overlap: int = 4
-    """Steps drawn past the stop of a closed stroke (the knowledge's closure, not the
-    standard's), so its end overlaps its start (16 units at the step bound 4: the closure
-    test allows a 10-unit gap)."""
+    closing: int = 4
+    """'new_ground' stop of a closed stroke (the knowledge's closure, not the standard's):
+    the stop is the step, within this many of the last new-ground step, whose end lies
+    nearest the drawing's first inked point — where the pen is back at its start. Why: the
+    last new-ground step ends ``ground`` units or more short of the start, a step or two
+    before it (a small dot's policy had stopped 6 units short, a flower's 2), so a fixed
+    overlap past it either leaves a gap or draws on: on a 73-unit dot, 4 steps past it
+    drew 1.2-1.3 times the stroke."""
+    overlap: int = 1
+    """Steps drawn past the stop of a closed stroke, so its end overlaps its start (up to
+    the step bound, 4 units; the closure test allows a 10-unit gap)."""
     smooth: float = 2.5
     """Units: the standard deviation along arc length of the Gaussian that smooths the drawing
     between its corners (:func:`smooth_line`); 0 = the policy's steps as they are. The
@@ -78,10 +85,10 @@ class LineConfig:
     def __post_init__(self) -> None:
         choice(self, "stop", ("new_ground", "reward"))
         require(self, "positive", "ground", "chord", "corner")
-        require(self, "non_negative", "overlap", "smooth")
+        require(self, "non_negative", "overlap", "closing", "smooth")
         require(self, "fraction", "tolerance")
         at_most(self, 180.0, "corner", why=" degrees")
-        at_most(self, 100, "overlap", why=" steps")
+        at_most(self, 100, "overlap", "closing", why=" steps")
         at_most(self, 100.0, "ground", "chord", "smooth", why=" units")
 
 
@@ -228,7 +235,21 @@ def choose_stop(task, path: np.ndarray, closed: bool, config: LineConfig = LineC
     if config.stop == "reward":
         return _reward_stop(task, path, closed, config.tolerance)
     useful = _line_steps(task, path) & _new_ground(path, config.ground, task.config.max_step)
-    return int(np.flatnonzero(useful)[-1] + 1) if useful.any() else 0
+    stop = int(np.flatnonzero(useful)[-1] + 1) if useful.any() else 0
+    return _closing_step(task, path, stop, config) if closed and stop else stop
+
+
+def _closing_step(task, path: np.ndarray, stop: int, config: LineConfig) -> int:
+    """The step within ``config.closing`` of ``stop`` whose end lies nearest the first inked
+    point of ``path`` (:func:`lead_in` with ``config.trim``, else its first point); the last
+    ``closing`` steps of the path only, never one before the stroke's second half."""
+    first = lead_in(task, path) if config.trim else 0
+    lo = max(first + 1, stop - config.closing, (first + stop) // 2)
+    hi = min(len(path) - 1, stop + config.closing)
+    if hi < lo:
+        return stop
+    k = np.arange(lo, hi + 1)
+    return int(k[np.argmin(np.linalg.norm(path[k] - path[first], axis=1))])
 
 
 def _reward_stop(task, path: np.ndarray, closed: bool, tolerance: float) -> int:

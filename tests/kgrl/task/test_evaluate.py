@@ -64,7 +64,7 @@ def test_last_new_step_and_the_learned_stop_end_the_arms_path_there(task):
     know = types.SimpleNamespace(start=drawn[0], stages=types.SimpleNamespace(cyclic=True))
     raw = LineConfig(smooth=0.0, trim=False)  # the policy's steps as they are: one point a step
     path, _ = policy_path(LoadedPolicy(task, know, replay, "replay", stop, raw))
-    assert len(path) == stop + 4 + 1  # the knowledge's closure: the overlap
+    assert len(path) == stop + raw.overlap + 1  # the knowledge's closure: the overlap
     full, _ = policy_path(LoadedPolicy(task, know, replay, "replay", stop, raw), len(drawn) - 1)
     assert len(full) == len(drawn)
     budget, _ = policy_path(LoadedPolicy(task, know, replay, "replay", None, raw))  # no learned stop: the budget

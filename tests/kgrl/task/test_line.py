@@ -80,7 +80,9 @@ def test_a_closed_stroke_is_not_drawn_twice_round():
     laps = np.vstack([steps, steps[1:] + [1.5, 0.0], steps[1:80] - [1.5, 0.0]])  # 2.2 laps in the band
     stop = choose_stop(task, laps, closed=True)
     lap = len(steps) - 1
-    assert lap - 4 <= stop <= lap
+    assert stop == lap  # back at its start: the lap's last step (red: the last new-ground step, ~2 short)
+    useful = choose_stop(task, laps, True, LineConfig(closing=0))
+    assert lap - 4 <= useful < lap  # the last new-ground step alone ends short of the start
     assert choose_stop(task, laps, True, LineConfig(stop="reward")) > 1.5 * lap
 
     def replay(pos):  # the lapping drawing, one step at a time (a policy)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from kgrl.cli import main
+from kgrl.task.line import LineConfig
 from robot.online.disturb import DisturbConfig, draw_disturbance
 
 pytestmark = pytest.mark.slow  # the whole module: run by CI, not by the fast tier
@@ -155,7 +156,7 @@ def test_the_closed_loop_slows_down_in_time_and_keeps_the_policy_s_steps(which, 
     cfg, L = arm["cfg"], arm["task"].config.max_step
     period = L * cfg.layout.scale / cfg.motion.draw_speed  # one full-speed step, s
     assert traced * r.plan.dt > 1.1 * r.steps * period  # the turns and the start took longer
-    assert r.end_reason == "learned stop" and r.steps == arm["stop"] + 4  # closed: + the overlap
+    assert r.end_reason == "learned stop" and r.steps == arm["stop"] + LineConfig().overlap  # closed: + the overlap
 
 
 def test_a_phase_policy_recovers_a_displaced_start_on_the_arm(phase_arm):
