@@ -92,7 +92,8 @@ def demo_drawing_command(args, out: Path, draw_cfg, t0: float, deploy: list[str]
     if args.recording is not None and demos is None:
         raise ConfigError(f"--from {source}: not a drawing recorded by `kgrl record --drawing` (no record.json of one)")
     resume = (out / "run" / "drawing.json").exists()
-    again = shlex.join(["kgrl", "demo", "--drawing", str(args.drawing), "--out", str(out)])
+    given = ["--from", str(source)] if args.recording is not None else ["--drawing", str(source)]
+    again = shlex.join(["kgrl", "demo", *given, "--out", str(out)])
     args.resume_hint = lambda: (  # what kgrl.cli prints on Ctrl-C / SIGTERM
         f"finished strokes are kept: run the same command again to resume (`{again}` with the options given)"
     )

@@ -130,7 +130,13 @@ def test_progress_csv_and_provenance(guided_run):
     out, m = guided_run
     rows = list(csv.DictReader((out / "progress.csv").open()))
     assert [int(r["iteration"]) for r in rows] == [1, 2, 3, 4]
-    assert [float(r["mean_return"]) for r in rows] == [h["mean_return"] for h in m["history"]]
+    assert [float(r["mean_return"]) if r["mean_return"] else None for r in rows] == [
+        h["mean_return"] for h in m["history"]
+    ]
+    cfg = RunConfig.from_dict(json.loads((out / "config.json").read_text()))
+    every, at = cfg.eval.curve_every, set(cfg.record_at) | {cfg.rl.iterations}
+    points = [h["iteration"] for h in m["history"] if h["mean_return"] is not None]
+    assert points == [i for i in (1, 2, 3, 4) if i % every == 0 or i in at]  # the curve's points, no others
     prov = json.loads((out / "provenance.json").read_text())
     assert len(prov) == 1 and prov[0]["kgrl_version"] and prov[0]["packages"]["numpy"]
     assert prov[0]["timestamp"] and isinstance(prov[0]["command"], list)
