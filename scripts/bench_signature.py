@@ -101,7 +101,9 @@ def record(folder: Path, strokes, n_takes: int, seed: int) -> dict:
 def kgrl(*args: str) -> float:
     """Wall time (s) of one ``kgrl`` command; a failure stops the benchmark."""
     t0 = time.perf_counter()
-    rc = subprocess.run([sys.executable, "-m", "kgrl.cli", *args, "--no-progress"], stdout=subprocess.DEVNULL).returncode
+    rc = subprocess.run(
+        [sys.executable, "-m", "kgrl.cli", *args, "--no-progress"], stdout=subprocess.DEVNULL
+    ).returncode
     if rc != 0:
         raise SystemExit(f"kgrl {' '.join(args)}: exit {rc}")
     return time.perf_counter() - t0
@@ -115,7 +117,9 @@ def learn(name: str, source: str, out: Path, repeats: int, size: tuple) -> dict:
         folder = out / f"{name}_{r}"
         s = kgrl("train", "--drawing", source, *size, "--out", str(folder))
         d = json.loads((folder / "drawing.json").read_text())
-        runs.append({"seconds": round(s, 1), "reading_s": reading, "bc_coverage": [x["bc_coverage"] for x in d["results"]]})
+        runs.append(
+            {"seconds": round(s, 1), "reading_s": reading, "bc_coverage": [x["bc_coverage"] for x in d["results"]]}
+        )
     return {"median_s": statistics.median(r["seconds"] for r in runs), "runs": runs}
 
 

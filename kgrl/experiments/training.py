@@ -68,7 +68,7 @@ class _Book:
         if it in self.record_at:
             ev = evaluate_policy(run.task, policy, run.know.start, cfg.eval, keep_paths=True)
             # not compressed: zlib cost more time on the RL's thread than the size it saved
-            # (README, "Where a word's seconds go")
+            # (docs/experiments.md, "Where a word's seconds go")
             atomic_write_npz(
                 run.out / "records" / f"iter_{it:03d}.npz",
                 {

@@ -40,7 +40,7 @@ class KnowledgeConfig:
     point), so a long word is resolved as finely as a short stroke (40 functions over a
     2,000-unit word are one per 50 units, which rounds its loops and tips off; over the
     flower's ~600 one per 15); 0 = always ``n_basis`` (the paper gives no n; ``--preset
-    paper`` keeps 40); 0 < spacing < 1 unit is refused. How 10 was chosen: README, "A basis
+    paper`` keeps 40); 0 < spacing < 1 unit is refused. How 10 was chosen: docs/experiments.md, "A basis
     per length". ``knowledge.json`` records the count used as ``n_basis``."""
     ridge: float = 1e-6
     """Ridge term of the per-demonstration weight regression."""
@@ -63,7 +63,7 @@ class KnowledgeConfig:
     and the way out become two stages, which the phase state can tell apart. 0 (default) =
     off, the paper's eq. 4. A value of about a reward cell (2 units) exceeds the mean's wobble
     along a straight or gently curved stretch, so only turning points split. Why it is off:
-    README, "The stem traced further, and a stage rule for it"."""
+    docs/experiments.md, "The stem traced further, and a stage rule for it"."""
     stage_rule: str = "density"
     """Stage of a point: 'density' (paper: highest stage log-density) or 'nearest' (stage of
     the nearest mean-trajectory point: stage Gaussians' long axes mislabel points far from
@@ -74,7 +74,7 @@ class KnowledgeConfig:
     ahead) or 'ahead' (the conditioned trajectory ``ahead_min``..``ahead_max`` units along the
     mean from the point's own time). Where a stroke turns sharply the next stage's window lies
     on the far leg, so the paper's target — and the exploration cone around it — points across
-    the tip; 'ahead' follows the mean into it (README, "Sharp tips")."""
+    the tip; 'ahead' follows the mean into it (docs/experiments.md, "Sharp tips")."""
     lookahead: int = 1
     """'stage' target: it lies this many stages ahead (paper: the next stage)."""
     target_spread: float = 0.5
@@ -85,7 +85,7 @@ class KnowledgeConfig:
     ahead_max: float = 10.0
     """'ahead' target: farthest distance along the mean, units; the distance is drawn uniformly
     in [ahead_min, ahead_max] per point and call (the paper's random τ). Short enough that the
-    target stays on the near leg of a sharp tip (how it was chosen: README, "Sharp tips")."""
+    target stays on the near leg of a sharp tip (how it was chosen: docs/experiments.md, "Sharp tips")."""
     closed: str = "auto"
     """Closed stroke ('auto': the ProMP mean ends within l_thre of its start; 'yes'; 'no')."""
 

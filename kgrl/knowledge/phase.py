@@ -37,7 +37,7 @@ takes the cell's stage. Both recover a displaced pen from its position at once.
 back never goes from a stage :math:`k` to a stage :math:`j > k` (:math:`\Delta(k, j) < 0`
 across the end). The last stage of a closed stroke lies where the first begins, so a pen
 just set down at the start would otherwise take the last stage, the "stroke done" state,
-and be sent to close a stroke it has not drawn (README, "Tips with the longer horizon",
+and be sent to close a stroke it has not drawn (docs/experiments.md, "Tips with the longer horizon",
 traced). Ahead, the last stage still moves on round to the first — where the drawing
 closes.
 

@@ -202,7 +202,7 @@ def predict(net: nn.Module, pos: np.ndarray, task_config: TaskConfig) -> np.ndar
     Why float64: in float32 a row's result depends on the batch's size (BLAS blocks the
     product by it), and a drawing feeds each action back into the next position, so a pen
     drew another path alone (on the arm) than among the pen-down candidates it was chosen
-    from (README, "Sharp tips: the credit horizon", measured). In float64 a row alone and in
+    from (docs/experiments.md, "Sharp tips: the credit horizon", measured). In float64 a row alone and in
     a batch of 600 still differ, by up to 2e-14 units (the phase network of a 2,000-unit word,
     measured).
 
@@ -226,7 +226,7 @@ def predict(net: nn.Module, pos: np.ndarray, task_config: TaskConfig) -> np.ndar
 
 PARALLEL_ROWS = 256
 """Rows from which :func:`predict` uses more than one thread: below ~200 rows a second
-thread costs more than it saves (README, "Inference on both cores")."""
+thread costs more than it saves (docs/experiments.md, "Inference on both cores")."""
 
 
 def _float64(net: nn.Module) -> nn.Module:

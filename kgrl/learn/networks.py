@@ -124,7 +124,7 @@ class PhaseFourierPolicy(FourierPolicy):
 
     def for_fit(self, f: torch.Tensor):
         """``(features, hat weights)``, each contiguous: a fit's hundreds of loss calls then
-        skip reading a column slice of ``f`` (README, "The phase network's fit input in two
+        skip reading a column slice of ``f`` (docs/experiments.md, "The phase network's fit input in two
         pieces"; the results equal to the bit, tested)."""
         return f[..., : -self.n_anchor].contiguous(), f[..., -self.n_anchor :].contiguous()
 

@@ -27,11 +27,11 @@ most ``repair_rounds`` times. Of the fits, the one that follows most is kept —
 
 Why a stretch as well as a share: the share scales with the stroke — 3 % of a 2,000-unit word
 is 60 units, a whole letter's tip — while a cut tip or skipped loop is one stretch, as long on
-a word as on a flower (README, "Refitting on a skipped stretch", measured).
+a word as on a flower (docs/experiments.md, "Refitting on a skipped stretch", measured).
 
 Why not the return: a network that draws the stroke as its teacher does still earns less
 (it runs a little off the centre line), by a share that differs from stroke to stroke and
-overlaps the share lost by one that leaves the stroke (README, "Refitting on its own
+overlaps the share lost by one that leaves the stroke (docs/experiments.md, "Refitting on its own
 drawing", measured). The follow measure reads neither the reward map nor the standard
 trajectory — two drawings of the agent's own — and every episode drawn here is counted in
 the run's environment steps. A network that already follows is fitted once, as before.

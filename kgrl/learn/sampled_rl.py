@@ -255,7 +255,7 @@ class SampledRL:
         the knowledge's mean from the start state to the state reached (:meth:`PhaseMap.arc_at`) and
         :math:`\ell` the action length: a rollout that cut across part of the stroke — the
         way up and down a retraced spike — delays the rest as much as drawing it would have,
-        so the cut no longer pays for skipping it (README, "Cursive")."""
+        so the cut no longer pays for skipping it (docs/experiments.md, "Cursive")."""
         if self.pmap is None or not self.cfg.phase.skip_delay:
             return tau
         pm = self.pmap

@@ -2,7 +2,7 @@
 
 Behaviour cloning evaluates one full-batch loss and gradient hundreds of times. On an idle
 machine more torch threads run it faster; while another process keeps the other cores busy,
-they run it slower than one thread does (the pool's threads wait for a core; README,
+they run it slower than one thread does (the pool's threads wait for a core; docs/experiments.md,
 "Behaviour cloning", has the numbers). Neither count is right everywhere, so
 :class:`ThreadTuner` measures: every ``every`` calls it runs ``probe`` calls with each
 candidate count, then keeps the count with the shortest call.

@@ -99,7 +99,7 @@ def _segment(job: dict) -> dict:
     opt = _scene_option()
     m.light_castshadow[:] = 0  # shadows double the frame time; the PNG keeps them
     # the floor's mirror pass draws the whole scene a second time and changes no pixel seen
-    # from the video's camera (README, Benchmarks: the same MP4 without it, faster)
+    # from the video's camera (docs/experiments.md, Benchmarks: the same MP4 without it, faster)
     no_mirror = mujoco.mjtRndFlag.mjRND_REFLECTION
     writer = imageio.get_writer(
         job["out"],
