@@ -216,9 +216,9 @@ def v1_to_v2(d: dict) -> dict:
         ev = dict(ev)
         ev["line"] = {
             "stop": "reward",
-            "tolerance": ev.pop("stop_tolerance", 0.01),
+            "reward": {"tolerance": ev.pop("stop_tolerance", 0.01)},
             "overlap": 4,  # the closed loop's overlap_steps then
-            "smooth": 0.0,
+            "smooth": None,
             "trim": False,
         }
         ev["curve_every"] = 1  # its curve had a point every iteration

@@ -34,8 +34,8 @@ import time
 import urllib.request
 from pathlib import Path
 
-import numpy as np
 import _smoke
+import numpy as np
 
 
 def machine_reading() -> float:

@@ -26,7 +26,7 @@ from kgrl.learn.sampled_rl import SampledRL
 from kgrl.task import demo_stats
 from kgrl.task.evaluate import choose_pen_down, choose_stop, drawn_metrics, evaluate_policy, mean_return
 from kgrl.task.evaluate import public as _clean
-from kgrl.task.line import lead_in, wobble
+from kgrl.task.line import lead_in, stroke_shape, wobble
 from kgrl.task.scoring import reference_score
 
 
@@ -208,7 +208,7 @@ def _clone(
         bc.save_network(net, bcfg, run.out / f"bc_{style}.pt")
         files[f"bc_{style}.pt"] = digest(run.out / f"bc_{style}.pt")
         ev = evaluate_policy(task, policy, know.start, cfg.eval, keep_paths=True, pen_down=pen, drawn=drawn)
-        _stop_and_drawing(ev, task, policy, know.stages.cyclic, cfg.eval)
+        _stop_and_drawing(ev, task, policy, know, cfg.eval)
         if drawn is None:  # with refits the stop reads their drawing, already counted
             pen_steps[f"stop_bc_{style}"] = len(ev["_start_path"]) - 1
         paths[style] = (ev["_paths"], ev["_start_path"], ev["_drawn_path"])
@@ -226,13 +226,14 @@ def _teacher(task, final: dict, line) -> np.ndarray:
     return path[lead_in(task, path) :] if line.trim else path
 
 
-def _stop_and_drawing(ev: dict, task, policy, cyclic: bool, config) -> None:
+def _stop_and_drawing(ev: dict, task, policy, know, config) -> None:
     """Learn where the pen lifts from the evaluation ``ev``'s drawing from the learned
     pen-down point (:func:`kgrl.task.line.choose_stop`: the policy's own path and rewards),
     and add what the arm will draw of it: ``stop_step`` and ``drawn``
     (:func:`kgrl.task.evaluate.drawn_metrics`)."""
-    ev["stop_step"] = choose_stop(task, ev["_start_path"], cyclic, config.line)
-    drawn = drawn_metrics(task, policy, np.asarray(ev["start"]), ev["stop_step"], cyclic, config)
+    shape = stroke_shape(know.stages.mean_traj, know.stages.cyclic, config.line)
+    ev["stop_step"] = choose_stop(task, ev["_start_path"], shape.closed, config.line)
+    drawn = drawn_metrics(task, policy, np.asarray(ev["start"]), ev["stop_step"], shape, config)
     ev["_drawn_path"] = drawn.pop("_path")
     ev["drawn"] = drawn
 
@@ -294,7 +295,7 @@ def train(
         if cfg.method == "knowledge"
         else evaluate_policy(task, s.policy, know.start, cfg.eval, keep_paths=True, pen_down=s.pen)
     )
-    _stop_and_drawing(final, task, k_policy if cfg.method == "knowledge" else s.policy, know.stages.cyclic, cfg.eval)
+    _stop_and_drawing(final, task, k_policy if cfg.method == "knowledge" else s.policy, know, cfg.eval)
     pen_steps["stop"] = len(final["_start_path"]) - 1
     ref = reference_score(task)
     arrays = {

@@ -131,13 +131,14 @@ def choose_pen_down(task: Task, policy, start: np.ndarray, config: EvalConfig = 
     return cand[good[np.argmin(dist[good])]], int(len(cand) * steps)
 
 
-def drawn_metrics(task: Task, policy, pen: np.ndarray, stop: int, cyclic: bool, config: EvalConfig) -> dict:
+def drawn_metrics(task: Task, policy, pen: np.ndarray, stop: int, shape, config: EvalConfig) -> dict:
     """What the arm draws of ``policy`` — its drawing from ``pen`` to its learned ``stop``,
     the overlap and the smoothing (:func:`kgrl.task.line.drawn_path`, ``config.line``) — and
     how well: its coverage and closure (:func:`stroke_metrics`) and its precision, stray ink,
-    length and wobble (:func:`kgrl.task.line.line_metrics`). ``cyclic``: the knowledge's
-    closure. Returns the figures and the path (``_path``)."""
-    path = drawn_path(task, policy, pen, stop, cyclic, config.line)
+    length and wobble (:func:`kgrl.task.line.line_metrics`). ``shape``: the knowledge's
+    closure and corners (:func:`kgrl.task.line.stroke_shape`). Returns the figures and the
+    path (``_path``)."""
+    path = drawn_path(task, policy, pen, stop, shape, config.line)
     sm = stroke_metrics(task, path, config.close_gap)
     lm = line_metrics(task.standard, path, task.config.line_halfwidth, task.config.near_halfwidth)
     return {

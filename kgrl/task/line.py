@@ -27,10 +27,79 @@ standard; nothing that learns or draws reads them), of a line resampled every un
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from kgrl.config import at_most, choice, require
+from kgrl.config import at_most, choice, require, settle, sub
+
+
+@dataclass(frozen=True)
+class NewGroundStop:
+    """The 'new_ground' stop (:func:`choose_stop`): after the last step paid for a cell of the
+    line (``r_line``) that ends ``ground`` units or more from every earlier point of its own
+    path; a closed stroke's where the pen is back at its start."""
+
+    ground: float = 6.0
+    """Units: a step is new ground when it ends this far from every earlier point of the path
+    (the band's width: a pass beside an earlier one, on the band's other edge, is not new)."""
+    closing: int = 4
+    """A closed stroke's stop (the knowledge's closure, not the standard's) is the step,
+    within this many of the last new-ground step, whose end lies nearest the drawing's first
+    inked point — where the pen is back at its start. Why: the last new-ground step ends
+    ``ground`` units or more short of the start, a step or two before it (a small dot's
+    policy had stopped 6 units short, a flower's 2), so a fixed overlap past it either leaves
+    a gap or draws on: on a 73-unit dot, 4 steps past it drew 1.2-1.3 times the stroke."""
+
+    def __post_init__(self) -> None:
+        require(self, "positive", "ground")
+        require(self, "non_negative", "closing")
+        at_most(self, 100.0, "ground", why=" units")
+        at_most(self, 100, "closing", why=" steps")
+
+
+@dataclass(frozen=True)
+class RewardStop:
+    """The 'reward' stop, the rule before 'new_ground': an open stroke's last step that drew
+    a line cell not drawn before, a closed stroke's first step by which its episode earned
+    ``tolerance`` short of all its return."""
+
+    tolerance: float = 0.01
+    """A closed stroke: the share of the return it may leave (1 %)."""
+
+    def __post_init__(self) -> None:
+        require(self, "fraction", "tolerance")
+
+
+@dataclass(frozen=True)
+class SmoothConfig:
+    """The corner-keeping smoothing of a drawing (:func:`smooth_line`)."""
+
+    sigma: float = 2.5
+    """Units: the standard deviation along arc length of the Gaussian that smooths the drawing
+    between its corners. The policy draws in straight 4-unit steps whose directions jitter, a
+    zigzag of ~8 units' wavelength: 2.5 keeps 15 % of it, and shrinks a loop of radius R by
+    about 2.5²/2R units (0.5 for a 6-unit loop, well inside the line's ±3)."""
+    corner: float = 40.0
+    """Degrees: a turn sharper than this, between the chords ``chord`` units behind and
+    ahead, is a corner, kept sharp (a rectangle's 90°, a star's tips, a cusp's 180°); a
+    wobble of amplitude a turns those chords by only ~a/chord radians (5° for 0.5 units)."""
+    chord: float = 6.0
+    """Units: the chord length of the corner test."""
+    corner_near: float = 6.0
+    """Units: a corner of the drawing is kept sharp only within this distance of a corner of
+    the demonstrations' mean (the knowledge's, :func:`stroke_shape`); 0 = every corner of the
+    drawing itself. Why: the policy draws in 4-unit steps, and round a small curve (a
+    signature's 23-unit dot) each step turns 30-50°, so by the turn alone every vertex of the
+    dot was a corner and none was smoothed. The demonstrations' mean has the stroke's
+    corners (a star's tips, a cusp, a house's eaves) and not the policy's kinks; 6 units (the
+    corner test's chord): the policy's corner lies within the line's width of the mean's."""
+
+    def __post_init__(self) -> None:
+        require(self, "positive", "sigma", "chord", "corner")
+        require(self, "non_negative", "corner_near")
+        at_most(self, 180.0, "corner", why=" degrees")
+        at_most(self, 100.0, "sigma", "chord", "corner_near", why=" units")
 
 
 @dataclass(frozen=True)
@@ -38,43 +107,22 @@ class LineConfig:
     """How a policy's episode becomes its drawing: the stop, the overlap, the smoothing."""
 
     stop: str = "new_ground"
-    """Where the pen lifts (:func:`choose_stop`): 'new_ground' (default) — after the last step
-    paid for a cell of the line (``r_line``) that ends farther than ``ground`` from every
-    earlier point of its own path; 'reward' — the rule before it: an open stroke's last step that
-    drew a line cell not drawn before, a closed stroke's first step by which its episode
-    earned ``tolerance`` short of all its return. Why: a pen that has finished keeps moving
-    (its actions have a fixed length), and in the 6-unit-wide line band a second pass beside
-    the first still earns new line cells — under 'reward' a word drew 1.2-1.3 times its
-    length and a circle 2.2 laps."""
-    ground: float = 6.0
-    """Units: a step is new ground when it ends this far from every earlier point of the path
-    (the band's width: a pass beside an earlier one, on the band's other edge, is not new)."""
-    tolerance: float = 0.01
-    """'reward' stop of a closed stroke: the share of the return it may leave (1 %)."""
-    closing: int = 4
-    """'new_ground' stop of a closed stroke (the knowledge's closure, not the standard's):
-    the stop is the step, within this many of the last new-ground step, whose end lies
-    nearest the drawing's first inked point — where the pen is back at its start. Why: the
-    last new-ground step ends ``ground`` units or more short of the start, a step or two
-    before it (a small dot's policy had stopped 6 units short, a flower's 2), so a fixed
-    overlap past it either leaves a gap or draws on: on a 73-unit dot, 4 steps past it
-    drew 1.2-1.3 times the stroke."""
+    """Where the pen lifts (:func:`choose_stop`): 'new_ground' (default,
+    :class:`NewGroundStop`) or 'reward' (the rule before it, :class:`RewardStop`). Why: a pen
+    that has finished keeps moving (its actions have a fixed length), and in the 6-unit-wide
+    line band a second pass beside the first still earns new line cells — under 'reward' a
+    word drew 1.2-1.3 times its length and a circle 2.2 laps."""
+    new_ground: NewGroundStop | None = sub(
+        NewGroundStop, when=lambda c: c.stop == "new_ground", why="by the 'new_ground' stop (here {stop!r})"
+    )
+    reward: RewardStop | None = sub(
+        RewardStop, when=lambda c: c.stop == "reward", why="by the 'reward' stop (here {stop!r})"
+    )
     overlap: int = 1
     """Steps drawn past the stop of a closed stroke, so its end overlaps its start (up to
     the step bound, 4 units; the closure test allows a 10-unit gap)."""
-    smooth: float = 2.5
-    """Units: the standard deviation along arc length of the Gaussian that smooths the drawing
-    between its corners (:func:`smooth_line`); 0 = the policy's steps as they are. The
-    policy draws in straight 4-unit steps whose directions jitter, a zigzag of ~8 units'
-    wavelength: 2.5 keeps 15 % of it, and shrinks a loop of radius R by about 2.5²/2R units
-    (0.5 for a 6-unit loop, well inside the line's ±3)."""
-    corner: float = 40.0
-    """Degrees: a turn of the drawing sharper than this, between its chords ``chord`` units
-    behind and ahead, is a corner, kept sharp (a rectangle's 90°, a star's tips, a cusp's
-    180°); a wobble of amplitude a turns those chords by only ~a/chord radians (5° for 0.5
-    units)."""
-    chord: float = 6.0
-    """Units: the chord length of the corner test."""
+    smooth: SmoothConfig | None = sub(SmoothConfig, why="by the smoothing (--eval-line-smooth)")
+    """The smoothing; None (``--no-eval-line-smooth``): the policy's steps as they are."""
     trim: bool = True
     """Ink from where the episode first reaches the line (a cell worth ``r_line``), not from
     the learned pen-down point itself: the pen-down point is the best-earning start within
@@ -84,12 +132,9 @@ class LineConfig:
 
     def __post_init__(self) -> None:
         choice(self, "stop", ("new_ground", "reward"))
-        require(self, "positive", "ground", "chord", "corner")
-        require(self, "non_negative", "overlap", "closing", "smooth")
-        require(self, "fraction", "tolerance")
-        at_most(self, 180.0, "corner", why=" degrees")
-        at_most(self, 100, "overlap", "closing", why=" steps")
-        at_most(self, 100.0, "ground", "chord", "smooth", why=" units")
+        require(self, "non_negative", "overlap")
+        at_most(self, 100, "overlap", why=" steps")
+        settle(self)
 
 
 def resample(path: np.ndarray, step: float = 1.0) -> np.ndarray:
@@ -233,19 +278,20 @@ def choose_stop(task, path: np.ndarray, closed: bool, config: LineConfig = LineC
     if len(path) < 2:
         return 0
     if config.stop == "reward":
-        return _reward_stop(task, path, closed, config.tolerance)
-    useful = _line_steps(task, path) & _new_ground(path, config.ground, task.config.max_step)
+        return _reward_stop(task, path, closed, config.reward.tolerance)
+    useful = _line_steps(task, path) & _new_ground(path, config.new_ground.ground, task.config.max_step)
     stop = int(np.flatnonzero(useful)[-1] + 1) if useful.any() else 0
     return _closing_step(task, path, stop, config) if closed and stop else stop
 
 
 def _closing_step(task, path: np.ndarray, stop: int, config: LineConfig) -> int:
-    """The step within ``config.closing`` of ``stop`` whose end lies nearest the first inked
+    """The step within ``config.new_ground.closing`` of ``stop`` whose end lies nearest the first inked
     point of ``path`` (:func:`lead_in` with ``config.trim``, else its first point); the last
     ``closing`` steps of the path only, never one before the stroke's second half."""
     first = lead_in(task, path) if config.trim else 0
-    lo = max(first + 1, stop - config.closing, (first + stop) // 2)
-    hi = min(len(path) - 1, stop + config.closing)
+    near = config.new_ground.closing
+    lo = max(first + 1, stop - near, (first + stop) // 2)
+    hi = min(len(path) - 1, stop + near)
     if hi < lo:
         return stop
     k = np.arange(lo, hi + 1)
@@ -283,9 +329,7 @@ def corners(path: np.ndarray, angle: float = 40.0, chord: float = 6.0) -> np.nda
     if n < 2 * c + 1:
         return np.zeros(0, dtype=np.int64)
     i = np.arange(c, n - c)
-    back, ahead = path[i] - path[i - c], path[i + c] - path[i]
-    cos = (back * ahead).sum(1) / np.maximum(np.linalg.norm(back, axis=1) * np.linalg.norm(ahead, axis=1), 1e-12)
-    turn = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    turn = _turn(path, i, c)
     sharp = turn > angle
     out = []
     for run in np.split(np.flatnonzero(sharp), np.flatnonzero(np.diff(np.flatnonzero(sharp)) > 1) + 1):
@@ -294,11 +338,62 @@ def corners(path: np.ndarray, angle: float = 40.0, chord: float = 6.0) -> np.nda
     return np.asarray(out, dtype=np.int64)
 
 
-def smooth_line(path: np.ndarray, sigma: float = 2.5, angle: float = 40.0, chord: float = 6.0) -> np.ndarray:
+class StrokeShape(NamedTuple):
+    """What a drawing reads of the knowledge (never of the standard): whether the stroke is
+    closed, and where its corners are (``(k, 2)`` units; None: the drawing's own corners)."""
+
+    closed: bool
+    corners: np.ndarray | None = None
+
+
+def stroke_shape(mean: np.ndarray, closed: bool, config: LineConfig = LineConfig()) -> StrokeShape:
+    """The :class:`StrokeShape` of a stroke whose demonstrations' mean is ``mean (n, 2)``
+    (the knowledge's, ``know.stages.mean_traj``) and closure ``closed``: the mean's corners
+    by :func:`corners` (across the seam of a closed one), or None without smoothing or with
+    ``corner_near`` 0."""
+    sm = config.smooth
+    if sm is None or sm.corner_near <= 0:
+        return StrokeShape(bool(closed), None)
+    p = resample(np.vstack([mean, mean[:1]]) if closed else mean, 1.0)
+    c = int(round(sm.chord))
+    if closed and len(p) > 2 * c:
+        p = np.vstack([p[-c - 1 : -1], p, p[1 : c + 1]])  # the seam inside the test's reach
+    found = corners(p, sm.corner, sm.chord)
+    pts = p[found[_concentrated(p, found, sm.chord)]]
+    return StrokeShape(bool(closed), np.unique(pts, axis=0))  # the seam's corner found twice, once
+
+
+def _concentrated(p: np.ndarray, idx: np.ndarray, chord: float) -> np.ndarray:
+    """Which corners ``idx`` of ``p`` (resampled every unit) turn within a short stretch: their
+    turn between chords of ``2 chord`` is under 1.5 times that between chords of ``chord``. A
+    corner's turn is the same at both lengths; a curve's doubles (a 12-unit-radius dot turns
+    30° between 6-unit chords, 60° between 12-unit ones), so a small circle has none."""
+    c = 2 * int(round(chord))
+    ok = (idx >= c) & (idx < len(p) - c)
+    i = idx[ok]
+    wide = _turn(p, i, c)
+    narrow = _turn(p, i, c // 2)
+    out = np.ones(len(idx), dtype=bool)
+    out[ok] = wide < 1.5 * narrow
+    return out
+
+
+def _turn(p: np.ndarray, i: np.ndarray, c: int) -> np.ndarray:
+    """Degrees between the chords ``c`` points behind and ahead of ``p[i]``."""
+    back, ahead = p[i] - p[i - c], p[i + c] - p[i]
+    cos = (back * ahead).sum(1) / np.maximum(np.linalg.norm(back, axis=1) * np.linalg.norm(ahead, axis=1), 1e-12)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def smooth_line(
+    path: np.ndarray, sigma: float = 2.5, angle: float = 40.0, chord: float = 6.0, keep=None, near: float = 10.0
+) -> np.ndarray:
     """``path (n, 2)`` resampled every unit and smoothed between its corners: a Gaussian of
     ``sigma`` units along arc length over each piece from corner to corner (:func:`corners`),
     the corners and the ends held where they are — so a wobble is smoothed away and a
-    rectangle's corner, a star's tip or a cusp stays sharp. ``sigma`` 0: ``path`` as it is."""
+    rectangle's corner, a star's tip or a cusp stays sharp. ``keep (k, 2)``: only the corners
+    within ``near`` units of one of these points are kept (the stroke's own, from the
+    knowledge: :func:`stroke_shape`); None keeps every corner. ``sigma`` 0: ``path`` as it is."""
     from scipy.ndimage import gaussian_filter1d
 
     if sigma <= 0:
@@ -306,7 +401,12 @@ def smooth_line(path: np.ndarray, sigma: float = 2.5, angle: float = 40.0, chord
     p = resample(path, 1.0)
     if len(p) < 3:
         return p
-    cuts = [0, *corners(p, angle, chord).tolist(), len(p) - 1]
+    found = corners(p, angle, chord)
+    if keep is not None:
+        keep = np.asarray(keep, dtype=np.float64).reshape(-1, 2)
+        d = np.linalg.norm(p[found][:, None] - keep[None], axis=-1).min(axis=1, initial=np.inf)
+        found = found[d <= near]
+    cuts = [0, *found.tolist(), len(p) - 1]
     out = p.copy()
     for a, b in zip(cuts[:-1], cuts[1:]):
         piece = p[a : b + 1]
@@ -318,20 +418,24 @@ def smooth_line(path: np.ndarray, sigma: float = 2.5, angle: float = 40.0, chord
     return out
 
 
-def drawn_path(task, policy, start: np.ndarray, stop: int | None, closed: bool, config: LineConfig) -> np.ndarray:
+def drawn_path(task, policy, start: np.ndarray, stop: int | None, shape: StrokeShape, config: LineConfig) -> np.ndarray:
     """The drawing of ``policy`` (see the module docstring): its episode from ``start`` (the
     learned pen-down point; a memory policy from phase 0) for ``stop`` steps — plus
-    ``overlap`` for a ``closed`` stroke (the knowledge's closure) — or the task's whole budget
-    when ``stop`` is None (a run from before the stop was learned); inked from where it first
-    reaches the line (:func:`lead_in`, with ``config.trim``), then smoothed."""
+    ``overlap`` for a closed stroke (``shape``: the knowledge's closure and corners,
+    :func:`stroke_shape`) — or the task's whole budget when ``stop`` is None (a run from
+    before the stop was learned); inked from where it first reaches the line
+    (:func:`lead_in`, with ``config.trim``), then smoothed between the stroke's corners."""
     from kgrl.task.core import rollout
 
     budget = task.config.episode_steps
-    n = budget if stop is None else min(budget, int(stop) + (config.overlap if closed else 0))
+    n = budget if stop is None else min(budget, int(stop) + (config.overlap if shape.closed else 0))
     path = rollout(task, np.asarray(start, dtype=np.float64).reshape(1, 2), policy, max(n, 1), phase0=0)["paths"][0]
+    sm = config.smooth
     if config.trim:
-        path = path[lead_in(task, path) :] if config.smooth <= 0 else _from_line(task, path)
-    return smooth_line(path, config.smooth, config.corner, config.chord)
+        path = path[lead_in(task, path) :] if sm is None else _from_line(task, path)
+    if sm is None:
+        return np.asarray(path, dtype=np.float64)
+    return smooth_line(path, sm.sigma, sm.corner, sm.chord, shape.corners, sm.corner_near)
 
 
 def lead_in(task, path: np.ndarray) -> int:
@@ -353,6 +457,10 @@ def _from_line(task, path: np.ndarray) -> np.ndarray:
 
 __all__ = [
     "LineConfig",
+    "NewGroundStop",
+    "RewardStop",
+    "SmoothConfig",
+    "StrokeShape",
     "Strokes",
     "choose_stop",
     "corners",
@@ -361,6 +469,7 @@ __all__ = [
     "line_metrics",
     "resample",
     "smooth_line",
+    "stroke_shape",
     "wobble",
     "wobble_moving_average",
 ]

@@ -18,9 +18,10 @@ def policy_path(lp: LoadedPolicy, steps: int | None = None, full: bool = False) 
     steps) or ``full`` (the whole budget) draw the raw episode instead. Nothing here looks at
     the stroke to decide where to end."""
     if steps is None and not full:
-        from kgrl.task.line import drawn_path
+        from kgrl.task.line import drawn_path, stroke_shape
 
-        path = drawn_path(lp.task, lp.policy, lp.know.start, lp.stop, lp.know.stages.cyclic, lp.line)
+        shape = stroke_shape(lp.know.stages.mean_traj, lp.know.stages.cyclic, lp.line)
+        path = drawn_path(lp.task, lp.policy, lp.know.start, lp.stop, shape, lp.line)
     else:
         path = episode(lp.task, lp.policy, lp.know.start, steps)
     return path, path_metrics(lp.task, path)

@@ -31,16 +31,25 @@ def test_every_stored_config_is_version_0_and_loads():
         assert RunConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # and round-trips as today's
 
 
-def test_the_last_flat_layout_is_todays_defaults_but_its_drawing():
-    """c6e2570's defaults (the last flat layout) are today's: the tree changed no behaviour;
-    its drawing keeps the reward stop and no smoothing (what its runs drew)."""
+def test_the_last_flat_layout_is_todays_defaults_but_what_changed_since():
+    """c6e2570's defaults (the last flat layout) are today's but for what changed since, each
+    kept as its runs ran: the drawing (the reward stop, 4 steps of overlap, no smoothing, no
+    trim), a curve point every iteration, the auto rule without the circle cap. Red if a
+    migration drops one of them or the tree changed another default."""
     from dataclasses import replace
 
-    from kgrl.task.line import LineConfig
+    from kgrl.learn.rl_config import AutoRule
+    from kgrl.task.line import LineConfig, RewardStop
 
     old = _cfg("v0_c6e2570")
-    assert old.eval.line == LineConfig(stop="reward", tolerance=0.01, smooth=0.0, trim=False)
-    assert replace(old, eval=replace(old.eval, line=LineConfig())) == RunConfig()
+    assert old.eval.line == LineConfig(stop="reward", reward=RewardStop(0.01), overlap=4, smooth=None, trim=False)
+    assert old.eval.curve_every == 1 and old.rl.auto == AutoRule(circle_cap=False)
+    today = replace(
+        old,
+        eval=replace(old.eval, line=LineConfig(), curve_every=RunConfig().eval.curve_every),
+        rl=replace(old.rl, auto=AutoRule()),
+    )
+    assert today == RunConfig()
 
 
 def test_each_era_runs_what_it_ran():

@@ -61,8 +61,8 @@ def test_last_new_step_and_the_learned_stop_end_the_arms_path_there(task):
         i = np.argmin(np.linalg.norm(drawn - pos[0], axis=1))
         return (drawn[min(i + 1, len(drawn) - 1)] - pos[0])[None]
 
-    know = types.SimpleNamespace(start=drawn[0], stages=types.SimpleNamespace(cyclic=True))
-    raw = LineConfig(smooth=0.0, trim=False)  # the policy's steps as they are: one point a step
+    know = types.SimpleNamespace(start=drawn[0], stages=types.SimpleNamespace(cyclic=True, mean_traj=drawn))
+    raw = LineConfig(smooth=None, trim=False)  # the policy's steps as they are: one point a step
     path, _ = policy_path(LoadedPolicy(task, know, replay, "replay", stop, raw))
     assert len(path) == stop + raw.overlap + 1  # the knowledge's closure: the overlap
     full, _ = policy_path(LoadedPolicy(task, know, replay, "replay", stop, raw), len(drawn) - 1)

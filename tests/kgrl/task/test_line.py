@@ -1,8 +1,6 @@
 """The line a policy draws: the learned stop, the corner-keeping smoothing, and the measures of
 what else the pen drew (kgrl.task.line)."""
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -10,6 +8,10 @@ from kgrl.errors import ConfigError
 from kgrl.task import StandardTrajectory, Task, TaskConfig
 from kgrl.task.line import (
     LineConfig,
+    NewGroundStop,
+    RewardStop,
+    SmoothConfig,
+    StrokeShape,
     choose_stop,
     corners,
     drawn_path,
@@ -17,6 +19,7 @@ from kgrl.task.line import (
     line_metrics,
     resample,
     smooth_line,
+    stroke_shape,
     wobble,
 )
 
@@ -81,7 +84,7 @@ def test_a_closed_stroke_is_not_drawn_twice_round():
     stop = choose_stop(task, laps, closed=True)
     lap = len(steps) - 1
     assert stop == lap  # back at its start: the lap's last step (red: the last new-ground step, ~2 short)
-    useful = choose_stop(task, laps, True, LineConfig(closing=0))
+    useful = choose_stop(task, laps, True, LineConfig(new_ground=NewGroundStop(closing=0)))
     assert lap - 4 <= useful < lap  # the last new-ground step alone ends short of the start
     assert choose_stop(task, laps, True, LineConfig(stop="reward")) > 1.5 * lap
 
@@ -90,7 +93,7 @@ def test_a_closed_stroke_is_not_drawn_twice_round():
         return (laps[min(replay.k, len(laps) - 1)] - laps[replay.k - 1])[None]
 
     replay.k = 0
-    path = drawn_path(task, replay, laps[0], stop, True, LineConfig(smooth=0.0))
+    path = drawn_path(task, replay, laps[0], stop, StrokeShape(True), LineConfig(smooth=None))
     m = line_metrics(task.standard, path, CFG.line_halfwidth, CFG.near_halfwidth)
     assert 1.0 < m["length_ratio"] <= 1.15 and m["precision"] == 1.0
 
@@ -103,17 +106,17 @@ def test_a_corner_is_kept_by_the_smoothing_and_a_wobble_is_not():
     sq = np.array([[200, 200], [300, 200], [300, 300], [200, 300], [200, 200]], dtype=float)
     clean = resample(sq, 4.0)
     noisy = clean + rng.normal(0, 0.5, clean.shape) * np.r_[0, np.ones(len(clean) - 2), 0][:, None]
-    sm = smooth_line(noisy, sigma=LineConfig().smooth)
+    sm = smooth_line(noisy, sigma=SmoothConfig().sigma)
     for c in sq[1:4]:
         assert np.linalg.norm(sm - c, axis=1).min() < 0.6, c
     assert len(corners(resample(noisy, 1.0))) == 3  # the three inner corners, nothing else
     # the corners themselves add the same to the measure before and after: the zigzag's part halves
     assert wobble(sm) - wobble(clean) < 0.5 * (wobble(noisy) - wobble(clean))
     assert wobble(smooth_line(noisy[1:24])) < 0.5 * wobble(noisy[1:24])  # one side: no corner
-    round_off = smooth_line(noisy, sigma=LineConfig().smooth, angle=179.0)  # corners not kept: they round off
+    round_off = smooth_line(noisy, sigma=SmoothConfig().sigma, angle=179.0)  # corners not kept: they round off
     assert min(np.linalg.norm(round_off - sq[2], axis=1).min() for _ in (0,)) > 1.0
     cusp = np.vstack([_line((100, 100), (200, 100)), _line((200, 100), (100, 101))[1:]])  # out and back
-    kept = smooth_line(cusp, sigma=LineConfig().smooth)
+    kept = smooth_line(cusp, sigma=SmoothConfig().sigma)
     assert kept[:, 0].max() > 199.5  # the cusp's tip stays
 
 
@@ -161,16 +164,60 @@ def test_nothing_that_draws_reads_the_standard():
         return (wander[min(replay.k, len(wander) - 1)] - wander[replay.k - 1])[None]
 
     replay.k = 0
-    a = drawn_path(task, replay, wander[0], len(trace) - 1, False, LineConfig())
+    a = drawn_path(task, replay, wander[0], len(trace) - 1, StrokeShape(False), LineConfig())
     replay.k = 0
-    b = drawn_path(blind, replay, wander[0], len(trace) - 1, False, LineConfig())
+    b = drawn_path(blind, replay, wander[0], len(trace) - 1, StrokeShape(False), LineConfig())
     np.testing.assert_array_equal(a, b)
 
 
-def test_line_options_out_of_range_are_refused_by_name():
-    for field, value in (("stop", "never"), ("ground", 0.0), ("overlap", -1), ("smooth", -1.0), ("corner", 0.0)):
+def test_line_options_out_of_range_or_unread_are_refused_by_name():
+    """Each rule's options: out of range, one line naming the field; given for a rule that
+    does not run (a 'new_ground' option with the 'reward' stop), refused by name."""
+    for cls, field, value in (
+        (LineConfig, "stop", "never"),
+        (LineConfig, "overlap", -1),
+        (NewGroundStop, "ground", 0.0),
+        (NewGroundStop, "closing", -1),
+        (RewardStop, "tolerance", 1.5),
+        (SmoothConfig, "sigma", 0.0),
+        (SmoothConfig, "corner", 0.0),
+        (SmoothConfig, "corner_near", -1.0),
+    ):
         with pytest.raises(ConfigError, match=f"^{field} "):
-            LineConfig(**{field: value})
+            cls(**{field: value})
     with pytest.raises(ConfigError, match="corner must be <= 180"):
-        LineConfig(corner=200.0)
-    assert replace(LineConfig(), smooth=0.0).smooth == 0.0
+        SmoothConfig(corner=200.0)
+    with pytest.raises(ConfigError, match=r"new_ground.ground is read only by the 'new_ground' stop \(here 'reward'\)"):
+        LineConfig(stop="reward", new_ground=NewGroundStop(ground=3.0))
+    with pytest.raises(ConfigError, match="reward.tolerance is read only by the 'reward' stop"):
+        LineConfig(reward=RewardStop(0.05))
+    assert LineConfig(stop="reward").new_ground is None and LineConfig().reward is None
+
+
+def test_the_corners_kept_are_the_strokes_own_not_the_policys_kinks():
+    """A 12-unit-radius dot drawn in 4-unit steps that zigzag ±1 unit: every vertex turns
+    more than the corner angle, so by its own turns the drawing is all corners and stays
+    jagged; by the stroke's shape (the demonstrations' mean: a circle, no corner) it is
+    smoothed. A square's mean keeps its four corners. Red if the mean's corners are not
+    read (the dot stays jagged) or a curve's turn counts as a corner (the dot has some)."""
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    circle = 300 + 12 * np.column_stack([np.cos(t), np.sin(t)])
+    drawn = resample(np.vstack([circle, circle[:1]]), 4.0)
+    drawn = drawn + 1.0 * (-1) ** np.arange(len(drawn))[:, None] * (drawn - 300) / 12
+    shape = stroke_shape(circle, closed=True)
+    assert shape.closed and len(shape.corners) == 0
+    assert len(corners(resample(drawn, 1.0))) >= 5  # the policy's kinks, by their turns alone
+    own = smooth_line(drawn, keep=None)
+    by_shape = smooth_line(drawn, keep=shape.corners)
+    assert wobble(by_shape) < 0.5 * wobble(own)
+    assert length(by_shape) < length(own)
+    assert (
+        stroke_shape(circle, True, LineConfig(smooth=SmoothConfig(corner_near=0.0))).corners is None
+    )  # the drawing's own corners
+    tiny = 300 + 7 * np.column_stack([np.cos(t), np.sin(t)])  # turns 49° between 6-unit chords, evenly
+    assert len(corners(resample(np.vstack([tiny, tiny[:1]]), 1.0))) > 0
+    assert len(stroke_shape(tiny, closed=True).corners) == 0  # a curve's turn is spread, not a corner
+    sq = np.array([[200, 200], [300, 200], [300, 300], [200, 300]], dtype=float)
+    sq_shape = stroke_shape(sq, closed=True)
+    assert len(sq_shape.corners) == 4
+    assert np.linalg.norm(sq_shape.corners[:, None] - sq[None], axis=-1).min(axis=0).max() < 1.0
