@@ -16,6 +16,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from kgrl.cli.common import build_task, task_parent
 from kgrl.errors import KgrlError
+from kgrl.messages import printed
 
 ENTRY_POINT_GROUP = "kgrl.commands"
 RESUME_HINTS = {
@@ -106,7 +107,8 @@ def main(argv: list[str] | None = None, extra=None) -> int:
         from kgrl.learn.threads import cores
 
         cores()  # a bad KGRL_CORES is refused now, not after the learning
-        return int(args.func(args) or 0)
+        with printed():  # the library's messages (kgrl.messages), as plain lines
+            return int(args.func(args) or 0)
     except KgrlError as exc:
         print(f"kgrl {args.command}: error: {exc}", file=sys.stderr)
         return 2

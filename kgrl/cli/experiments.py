@@ -7,24 +7,22 @@ from kgrl.cli.common import out_folder, positive_int, seed_int
 
 def cmd_experiments(args) -> int:
     from kgrl.errors import ConfigError
-    from kgrl.experiments.suite import run_suite
+    from kgrl.experiments.suite import Backend, Sweep, run_suite
 
     if args.smoke and args.quick:
         raise ConfigError("--smoke and --quick are two settings: give one")
     if args.address and args.backend != "ray":
         raise ConfigError("--address is a Ray cluster's: give it with --backend ray")
     preset = "smoke" if args.smoke else ("quick" if args.quick else "paper")
-    res = run_suite(
-        args.out,
-        seeds=args.seeds,
+    sweep = Sweep(
         methods=args.methods,
+        seeds=args.seeds,
         shapes=tuple(args.shapes) if args.shapes else ("",),
         preset=preset,
-        backend=args.backend,
-        address=args.address or "",
-        workers=args.workers,
         profiles=tuple(args.demo_profiles),
-        progress=not args.no_progress,
+    )
+    res = run_suite(
+        args.out, sweep, Backend(args.backend, args.address or "", args.workers), progress=not args.no_progress
     )
     n_fail = sum(r["status"] != "ok" for r in res["runs"])
     print(

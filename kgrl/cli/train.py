@@ -71,7 +71,8 @@ def cmd_train(args) -> int:
 
 def cmd_train_drawing(args) -> int:
     """``kgrl train --drawing FILE``: every stroke a run (kgrl.experiments.drawing)."""
-    from kgrl.experiments.drawing import learn_drawing
+    from kgrl.experiments.drawing import DrawingFile, learn_drawing
+    from kgrl.experiments.scheduler import Backend
     from kgrl.task.drawing import DrawingConfig, read_drawing
 
     if args.standard is not None or getattr(args, "closed", None) is not None:
@@ -110,14 +111,11 @@ def cmd_train_drawing(args) -> int:
         args.out,
         strokes,
         base,
-        drawing_path(args.drawing),
-        fit,
+        DrawingFile(drawing_path(args.drawing), fit),
         demos=args.demos,
         resume=args.resume,
-        backend=args.backend or "local",
-        address=args.address or "",
-        workers=2 if args.workers is None else args.workers,
         progress=not args.no_progress,
+        backend=Backend(args.backend or "local", args.address or "", 2 if args.workers is None else args.workers),
     )
     print(f"drawing run in {args.out}: {len(strokes)} strokes, order {rec['order']}")
     for s, r in zip(rec["strokes"], rec["results"]):

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import errno
 import hashlib
+import logging
 import os
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -35,9 +36,11 @@ from pathlib import Path
 import numpy as np
 
 from kgrl.errors import DemoFileError, KgrlError, RunFolderError
+from kgrl.experiments.scheduler import Backend
 from kgrl.task.drawing import DrawingConfig, Stroke, inside, order_strokes, safe_name
 
 DRAWING_FILE = "drawing.json"
+log = logging.getLogger(__name__)
 
 
 def stroke_folders(strokes: list[Stroke]) -> list[str]:
@@ -156,53 +159,63 @@ def started(run: Path) -> bool:
     return (run / "config.json").is_file()
 
 
+@dataclass(frozen=True)
+class DrawingFile:
+    """Where a drawing's strokes were read from — the drawing file or folder — and how they
+    were fitted to the canvas (:func:`kgrl.task.drawing.read_drawing`'s config): what
+    ``drawing.json`` records of them."""
+
+    path: str | Path
+    fit: DrawingConfig = DrawingConfig()
+
+
 def learn_drawing(
     out: str | Path,
     strokes: list[Stroke],
     base,
-    source: str,
-    drawing: DrawingConfig = DrawingConfig(),
+    source: str | Path | DrawingFile,
     demos: str | Path | None = None,
     resume: bool = False,
-    backend: str = "local",
-    address: str = "",
-    workers: int = 2,
-    log=print,
     progress: bool = False,
+    backend: Backend = Backend(),
 ) -> dict:
     """Learn every stroke of a drawing (see the module docstring); returns ``drawing.json``.
 
     Every stroke is checked (:func:`plan_strokes`) and, on resume, compared with what its
     run learned (:func:`refuse_changed`) before any stroke is learned or any file written.
+    How many strokes there are to learn goes to this module's logger (:mod:`kgrl.messages`).
 
     Args:
         strokes: the drawing's strokes (:func:`kgrl.task.drawing.read_drawing`).
         base: a :class:`kgrl.experiments.run.RunConfig` every stroke's run starts from.
-        source: the drawing file or folder (recorded with its SHA-256).
+        source: the drawing file or folder (recorded with its SHA-256), with the fit it was
+            read with (:class:`DrawingFile`; a plain path: read with the default fit).
         demos: a folder with one demonstrations folder per stroke, or None for generated ones.
         progress: a bar over the strokes as their runs end.
+        backend: where the strokes' runs go, how many at a time.
     """
     from kgrl.experiments.suite import run_jobs
     from kgrl.io import atomic_write_json
     from kgrl.progress import run_bar
 
     out = Path(out)
+    src = source if isinstance(source, DrawingFile) else DrawingFile(source)
     f = out / DRAWING_FILE
     old = _previous(out, strokes, resume)
-    plans = plan_strokes(out, strokes, base, Path(demos) if demos else None, str(source))
+    plans = plan_strokes(out, strokes, base, Path(demos) if demos else None, str(src.path))
     if old is not None:
         refuse_changed(out, old, plans)
     _write_standards(out, plans)
     jobs = [_job(out, p) for p in plans if not finished(out / p.folder)]
     home = np.array([base.task.width / 2, 0.0])  # the pen starts over the canvas's near edge
-    record = _record(source, drawing, plans, order_strokes(strokes, home), base)
+    record = _record(src, plans, order_strokes(strokes, home), base)
     atomic_write_json(f, {**record, "status": "learning"})
-    log(
-        f"drawing: {len(strokes)} strokes, {len(jobs)} to learn "
-        f"({len(strokes) - len(jobs)} finished), {workers if backend == 'local' else backend} at a time"
+    log.info(
+        f"drawing: {len(strokes)} strokes, {len(jobs)} to learn ({len(strokes) - len(jobs)} finished), "
+        f"{backend.workers if backend.kind == 'local' else backend.kind} at a time"
     )
     with run_bar(len(jobs), "strokes", progress) as on_done:  # a bar over the strokes as they end
-        results = run_jobs(jobs, backend, address, workers, on_done) if jobs else []
+        results = run_jobs(jobs, backend.kind, backend.address, backend.workers, on_done) if jobs else []
     failed = [(Path(j["out"]).name, r) for j, r in zip(jobs, results) if r.get("status") != "ok"]
     record["results"] = [_result(out / p.folder) for p in plans]
     record["status"] = "failed" if failed else "done"
@@ -308,15 +321,15 @@ def _job(out: Path, p: StrokePlan) -> dict:
     return {"config": cfg, "out": str(run), "method": p.config.method, "seed": p.config.seed, "shape": p.stroke.name}
 
 
-def _record(source, drawing: DrawingConfig, plans: list[StrokePlan], order: list[int], base) -> dict:
+def _record(source: DrawingFile, plans: list[StrokePlan], order: list[int], base) -> dict:
     """``drawing.json``'s content before the strokes are learned."""
     from kgrl.provenance import provenance
 
-    src = Path(source)
+    src = Path(source.path)
     return {
         "source": str(src.resolve()),
         "source_sha256": _sha256(src.read_bytes()) if src.is_file() else None,  # a folder: see standards/
-        "drawing": asdict(drawing),
+        "drawing": asdict(source.fit),
         "strokes": [
             {
                 "name": p.stroke.name,
@@ -423,6 +436,7 @@ def load_drawing_run(folder: str | Path) -> dict:
 __all__ = [
     "stroke_seed",
     "learn_drawing",
+    "DrawingFile",
     "load_drawing_run",
     "checked_record",
     "plan_strokes",

@@ -6,7 +6,20 @@ the signal reached the workers too (a terminal's Ctrl-C) or the command alone (`
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from kgrl.errors import ConfigError, RunFolderError
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Where independent runs go (:func:`kgrl.experiments.suite.run_graph`): ``kind``
+    'local' — ``workers`` spawned processes on this machine — or 'ray' — a Ray cluster at
+    ``address`` ('' starts a local one), ``workers`` runs at a time."""
+
+    kind: str = "local"
+    address: str = ""
+    workers: int = 2
 
 
 def probe_ray(address: str, timeout: float = 3.0) -> None:
@@ -216,4 +229,4 @@ class RayPool(_Pool):
         self.running.clear()
 
 
-__all__ = ["LocalPool", "RayPool", "probe_ray"]
+__all__ = ["Backend", "LocalPool", "RayPool", "probe_ray"]

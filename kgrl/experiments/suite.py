@@ -22,20 +22,47 @@ wave after the first.
 from __future__ import annotations
 
 import io
+import logging
 import time
 import traceback
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from kgrl.errors import ConfigError
+from kgrl.experiments.scheduler import Backend
+from kgrl.messages import LOGGER, quiet
 from kgrl.provenance import provenance
 
 METHODS = ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge", "cmaes", "guided_phase")
 PAPER_METHODS = METHODS[:6]
 """The paper's experiments 1-5 and CMA-ES: what a suite runs unless told otherwise."""
 PRESETS = ("paper", "quick", "smoke")
+SAMPLED = ("guided", "naive", "knowledge", "guided_phase")
+"""The methods whose run is a :func:`kgrl.experiments.training.train` run folder."""
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """What a suite runs: every method × seed × shape × demonstration profile, at the budgets
+    of ``preset`` (:data:`PRESETS`).
+
+    Attributes:
+        shapes: suite shape names, CSV/NPZ files or '' (the flower); ``all`` expands to the
+            whole suite (:mod:`kgrl.task.shapes`).
+        profiles: demonstration profiles (:data:`kgrl.task.demos.PROFILES`).
+        rl: :class:`~kgrl.learn.rl_config.RLConfig` fields every run takes
+            (``{"dotted path": value}``, e.g. ``{"state": "auto"}``), checked before any run.
+    """
+
+    methods: tuple = PAPER_METHODS
+    seeds: tuple = (0, 1, 2)
+    shapes: tuple = ("",)
+    preset: str = "paper"
+    profiles: tuple = ("paper",)
+    rl: dict | None = None
 
 
 def _run_config(job: dict):
@@ -128,55 +155,73 @@ def run_job(job: dict) -> dict:
 
 
 def _run(job: dict) -> dict:
+    """One job's run (:func:`run_job`), by its method; it says nothing of its own — as in a
+    worker process, where no handler prints the package's messages."""
     from kgrl.experiments.run import Run
-    from kgrl.experiments.training import train
-    from kgrl.io import atomic_write_bytes, atomic_write_json, atomic_write_npz
 
     folder = Path(job["out"])
-    method = job["method"]
-    if method in ("guided", "naive", "knowledge", "guided_phase"):
-        m = train(
-            folder, _run_config(job), resume=(folder / "config.json").exists(), progress=False, log=lambda *a: None
-        )
-        curve = [h["mean_return"] for h in m["history"] if h.get("mean_return") is not None]
-        return {
-            "final": m["final"],
-            "bc": m["bc"],
-            "curve": curve,
-            "wall_time_s": m["wall_time_s"],
-            "knowledge_only": m["knowledge_only"]["mean_return"],
-            "env_steps": int(m.get("env_steps", {}).get("total", 0)),
-            "stroke_closed": m["task"]["standard"]["closed"],
-            "reference_score": m["reference_score"],
-            "demos_wobble": m["demos"].get("wobble"),
-        }
-    run = Run(folder, _run_config({**job, "method": "knowledge"}), resume=(folder / "config.json").exists())
-    if method == "cmaes":
-        from kgrl.experiments.plots import plot_paths
-        from kgrl.learn.cmaes import CMAConfig, run_cmaes
+    with quiet(LOGGER):
+        if job["method"] in SAMPLED:
+            return _run_sampled(job, folder)
+        run = Run(folder, _run_config({**job, "method": "knowledge"}), resume=(folder / "config.json").exists())
+        if job["method"] == "cmaes":
+            return _run_cmaes(job, folder, run)
+        return _run_ddpg(job, folder, run)
 
-        gens = {"paper": 150, "quick": 60, "smoke": 3}[job["preset"]]
-        r = run_cmaes(run.task, run.know, CMAConfig(generations=gens, seed=job["seed"]))
-        plot_paths(
-            run.task,
-            r["best_path"][None],
-            folder / "best_path.png",
-            f"CMA-ES best trajectory: return {r['final']['start_return']:.0f}",
-            r["best_path"],
-        )
-        res = {k: r[k] for k in ("config", "initial_return", "history", "final", "wall_time_s")}
-        atomic_write_npz(folder / "best_path.npz", {"path": r["best_path"]})  # `kgrl robustness --cmaes`
-        atomic_write_json(folder / "metrics.json", res)
-        return {
-            "final": r["final"],
-            "curve": [h["best_return"] for h in r["history"]],
-            "wall_time_s": r["wall_time_s"],
-            "env_steps": r["final"]["env_steps"],
-        }
-    # DDPG
+
+def _run_sampled(job: dict, folder: Path) -> dict:
+    """A sampled-state run (experiments 1, 2, 5, the phase state's): its ``train`` run folder
+    (resumed if it has begun) and the numbers the suite keeps of it."""
+    from kgrl.experiments.training import train
+
+    m = train(folder, _run_config(job), resume=(folder / "config.json").exists(), progress=False)
+    curve = [h["mean_return"] for h in m["history"] if h.get("mean_return") is not None]
+    return {
+        "final": m["final"],
+        "bc": m["bc"],
+        "curve": curve,
+        "wall_time_s": m["wall_time_s"],
+        "knowledge_only": m["knowledge_only"]["mean_return"],
+        "env_steps": int(m.get("env_steps", {}).get("total", 0)),
+        "stroke_closed": m["task"]["standard"]["closed"],
+        "reference_score": m["reference_score"],
+        "demos_wobble": m["demos"].get("wobble"),
+    }
+
+
+def _run_cmaes(job: dict, folder: Path, run) -> dict:
+    """CMA-ES on the ProMP mean weights of ``run``'s knowledge: ``best_path.png/.npz`` (the
+    latter for ``kgrl robustness --cmaes``), ``metrics.json``."""
+    from kgrl.experiments.plots import plot_paths
+    from kgrl.io import atomic_write_json, atomic_write_npz
+    from kgrl.learn.cmaes import CMAConfig, run_cmaes
+
+    gens = {"paper": 150, "quick": 60, "smoke": 3}[job["preset"]]
+    r = run_cmaes(run.task, run.know, CMAConfig(generations=gens, seed=job["seed"]))
+    plot_paths(
+        run.task,
+        r["best_path"][None],
+        folder / "best_path.png",
+        f"CMA-ES best trajectory: return {r['final']['start_return']:.0f}",
+        r["best_path"],
+    )
+    res = {k: r[k] for k in ("config", "initial_return", "history", "final", "wall_time_s")}
+    atomic_write_npz(folder / "best_path.npz", {"path": r["best_path"]})  # `kgrl robustness --cmaes`
+    atomic_write_json(folder / "metrics.json", res)
+    return {
+        "final": r["final"],
+        "curve": [h["best_return"] for h in r["history"]],
+        "wall_time_s": r["wall_time_s"],
+        "env_steps": r["final"]["env_steps"],
+    }
+
+
+def _run_ddpg(job: dict, folder: Path, run) -> dict:
+    """DDPG (experiments 3, 4) on ``run``'s task, guided from experiment 5's cloned mlp
+    network: ``actor.pt``, ``metrics.json`` and its figures (:func:`_ddpg_figures`)."""
     import torch
 
-    from kgrl.experiments import plots
+    from kgrl.io import atomic_write_bytes, atomic_write_json
     from kgrl.learn.bc import load_network
     from kgrl.learn.ddpg import run_ddpg
 
@@ -190,7 +235,22 @@ def _run(job: dict) -> dict:
     atomic_write_bytes(folder / "actor.pt", buf.getvalue())
     res = {k: r[k] for k in ("config", "initial", "history", "final", "wall_time_s")}
     atomic_write_json(folder / "metrics.json", res)
-    curve = [h["mean_return"] for h in r["history"]]
+    _ddpg_figures(job, folder, run, r)
+    return {
+        "final": r["final"],
+        "initial": r["initial"],
+        "curve": [h["mean_return"] for h in r["history"]],
+        "wall_time_s": r["wall_time_s"],
+        "env_steps": cfg.total_steps + (cfg.warmup_steps if cfg.mode == "guided" else 0),
+    }
+
+
+def _ddpg_figures(job: dict, folder: Path, run, r: dict) -> None:
+    """A DDPG run's Figures 9 (its reward curve against knowledge only), 7 (the paths of its
+    kept sets) and 10 (the actor at the knowledge's points)."""
+    from kgrl.experiments import plots
+
+    method = job["method"]
     plots.plot_reward_curve(
         [{"iteration": h["set"], "mean_return": h["mean_return"]} for h in r["history"]],
         job.get("knowledge_mean", r["initial"]["mean_return"]),
@@ -209,13 +269,6 @@ def _run(job: dict) -> dict:
         atomic_savefig(folder / "fig7_trajectories.png", fig)
     pts = run.know.points
     plots.plot_quiver(run.task, pts, r["policy"](pts), folder / "fig10_policy.png", f"{method}: actor")
-    return {
-        "final": r["final"],
-        "initial": r["initial"],
-        "curve": curve,
-        "wall_time_s": r["wall_time_s"],
-        "env_steps": cfg.total_steps + (cfg.warmup_steps if cfg.mode == "guided" else 0),
-    }
 
 
 def run_jobs(jobs: list[dict], backend: str = "local", address: str = "", workers: int = 2, on_done=None) -> list[dict]:
@@ -327,35 +380,59 @@ def read_by(method: str, rl: dict) -> dict:
     return out
 
 
-def make_jobs(
-    out: Path, methods, seeds, shapes, preset: str, profiles=("paper",), rl: dict | None = None
-) -> tuple[list[dict], list[dict]]:
+def make_jobs(out: Path, sweep: Sweep) -> tuple[list[dict], list[dict]]:
     """(first wave, second wave) of job dicts: every method × seed × shape × demonstration
-    profile. A shape is a suite name, a CSV/NPZ file or '' (the flower); ``all`` expands to
-    the whole suite (:mod:`kgrl.task.shapes`). ``rl``: :class:`~kgrl.learn.rl_config.RLConfig`
-    fields every run takes (e.g. ``{"state": "auto"}``), checked here, before any run."""
-    from kgrl.learn.rl_config import RLConfig
-    from kgrl.task.demos import PROFILES
-    from kgrl.task.shapes import SHAPES
+    profile of ``sweep``, each checked before any run (its shape readable, its options read
+    by some run of the sweep, every run's config valid)."""
+    shapes = _checked_shapes(sweep.shapes)
+    _check_names(sweep)
+    rl = dict(sweep.rl or {})
+    _check_rl(rl, sweep.methods)
+    first, second = _wave_jobs(out, sweep, shapes, rl)
+    _add_knowledge_runs(first, second)
+    if rl:  # every run's config with them, before the first run starts
+        for job in (j for j in first + second if read_by(j["method"], rl)):
+            try:
+                _run_config(job)
+            except ConfigError as exc:
+                raise ConfigError(f"the sweep's RL options, {job['method']} on {job['shape']}: {exc}") from None
+    return first, second
+
+
+def _checked_shapes(shapes) -> list:
+    """``shapes`` with ``all`` expanded to the suite (:data:`kgrl.task.shapes.SHAPES`), every
+    stroke read once so that a bad one stops the sweep before its first run."""
+    from kgrl.task.shapes import SHAPES, standard
 
     shapes = [s for x in shapes for s in (SHAPES if str(x) == "all" else [x])]
-    from kgrl.task.shapes import standard
-
     for sh in shapes:  # every stroke readable before the first run starts
         if sh:
             try:
                 standard(sh, option="--shapes")
             except ConfigError as exc:
                 raise ConfigError(f"--shapes: {exc}") from None
-    bad_p = set(profiles) - set(PROFILES)
+    return shapes
+
+
+def _check_names(sweep: Sweep) -> None:
+    """Refuse an unknown demonstration profile, method or preset."""
+    from kgrl.task.demos import PROFILES
+
+    bad_p = set(sweep.profiles) - set(PROFILES)
     if bad_p:
         raise ConfigError(f"unknown demonstration profile(s) {sorted(bad_p)}; valid: {list(PROFILES)}")
-    bad = set(methods) - set(METHODS)
+    bad = set(sweep.methods) - set(METHODS)
     if bad:
         raise ConfigError(f"unknown method(s) {sorted(bad)}; valid: {list(METHODS)}")
-    if preset not in PRESETS:
-        raise ConfigError(f"preset must be one of {PRESETS}, got {preset!r}")
-    rl = dict(rl or {})
+    if sweep.preset not in PRESETS:
+        raise ConfigError(f"preset must be one of {PRESETS}, got {sweep.preset!r}")
+
+
+def _check_rl(rl: dict, methods) -> None:
+    """Refuse the sweep's RL options ``rl`` if they set a run's method or seed, name no
+    valid RLConfig field or value, or are read by none of ``methods``."""
+    from kgrl.learn.rl_config import RLConfig
+
     if {"method", "seed"} & set(rl):
         raise ConfigError(
             f"the sweep's RL options may not set {sorted({'method', 'seed'} & set(rl))}: "
@@ -369,28 +446,39 @@ def make_jobs(
                 f"the sweep's RL option(s) {unread} are read by none of its methods "
                 f"{list(methods)} (guided RL reads every one)"
             )
+
+
+def _wave_jobs(out: Path, sweep: Sweep, shapes: list, rl: dict) -> tuple[list[dict], list[dict]]:
+    """The jobs of the sweep's methods: guided DDPG (experiment 3) in the second wave, after
+    the knowledge run ``knowledge_run`` it starts from; every other in the first."""
     first, second = [], []
-    for shape, profile in ((s, p) for s in shapes for p in profiles):
+    for shape, profile in ((s, p) for s in shapes for p in sweep.profiles):
         name = "flower" if not shape else Path(shape).stem
         if profile != "paper":
             name = f"{name}-{profile}"
-        for seed in seeds:
+        for seed in sweep.seeds:
             base = {
                 "seed": int(seed),
                 "shape": name,
                 "shape_path": str(shape),
-                "preset": preset,
+                "preset": sweep.preset,
                 "demo_profile": profile,
-                "need_mlp": "ddpg_guided" in methods,
+                "need_mlp": "ddpg_guided" in sweep.methods,
                 **({"rl": rl} if rl else {}),
             }
-            for m in methods:
+            for m in sweep.methods:
                 job = {**base, "method": m, "out": str(out / name / f"{m}_s{seed}")}
                 if m == "ddpg_guided":
                     job["knowledge_run"] = str(out / name / f"knowledge_s{seed}")
                     second.append(job)
                 else:
                     first.append(job)
+    return first, second
+
+
+def _add_knowledge_runs(first: list[dict], second: list[dict]) -> None:
+    """Append to ``first`` the knowledge runs (experiment 5) that ``second``'s jobs need and
+    the sweep does not run itself: experiment 3 starts from experiment 5's network."""
     need = {j["knowledge_run"] for j in second}
     have = {j["out"] for j in first if j["method"] == "knowledge"}
     for n in sorted(need - have):  # experiment 3 needs experiment 5's network
@@ -406,13 +494,6 @@ def make_jobs(
                 "out": n,
             }
         )
-    if rl:  # every run's config with them, before the first run starts
-        for job in (j for j in first + second if read_by(j["method"], rl)):
-            try:
-                _run_config(job)
-            except ConfigError as exc:
-                raise ConfigError(f"the sweep's RL options, {job['method']} on {job['shape']}: {exc}") from None
-    return first, second
 
 
 DRAWN = ("coverage", "closed", "precision", "stray_length", "length_ratio", "wobble")
@@ -478,22 +559,11 @@ def summarise(results: list[dict]) -> dict:
     return out
 
 
-def run_suite(
-    out: str | Path,
-    seeds=(0, 1, 2),
-    methods=PAPER_METHODS,
-    shapes=("",),
-    preset: str = "paper",
-    backend: str = "local",
-    address: str = "",
-    workers: int = 2,
-    log=print,
-    profiles=("paper",),
-    progress: bool = False,
-    rl: dict | None = None,
-) -> dict:
-    """Run every job, then write ``metrics.json`` and ``report.md`` in ``out``; ``progress``: a
-    bar over the runs as they end; ``rl``: RL options every run takes (:func:`make_jobs`)."""
+def run_suite(out: str | Path, sweep: Sweep = Sweep(), backend: Backend = Backend(), progress: bool = False) -> dict:
+    """Run every job of ``sweep`` (:func:`make_jobs`) on ``backend``, then write
+    ``metrics.json`` and ``report.md`` in ``out``; ``progress``: a bar over the runs as they
+    end. The runs started and each one's result go to this module's logger
+    (:mod:`kgrl.messages`)."""
     from kgrl.experiments.report import write_report
     from kgrl.io import atomic_write_json
     from kgrl.progress import run_bar
@@ -501,37 +571,17 @@ def run_suite(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    first, second = make_jobs(out, methods, seeds, shapes, preset, profiles, rl)
-    log(
-        f"{len(first) + len(second)} runs on backend {backend!r} ({workers} workers): "
+    first, second = make_jobs(out, sweep)
+    log.info(
+        f"{len(first) + len(second)} runs on backend {backend.kind!r} ({backend.workers} workers): "
         f"{len(first)} first, {len(second)} after experiment 5"
     )
     with run_bar(len(first) + len(second), "runs", progress) as on_done:
-        results = run_graph(first, second, backend, address, workers, on_done=on_done)
+        results = run_graph(first, second, backend.kind, backend.address, backend.workers, on_done=on_done)
     for r in results:
-        f = r.get("final", {})
-        score = (
-            f"mean return {f['mean_return']:.0f}"
-            if "mean_return" in f
-            else f"return from the demos' start {f.get('start_return', float('nan')):.0f}"
-        )
-        log(
-            f"  {r['method']:>12} seed {r['seed']} {r['shape']}: {r['status']}"
-            + (f", {score}" if r["status"] == "ok" else f" — {r['error']}")
-            + f" ({r['job_time_s']:.0f} s)"
-        )
+        log.info(_result_line(r))
     summary = summarise(results)
-    meta = {
-        "preset": preset,
-        "seeds": list(seeds),
-        "methods": list(methods),
-        "shapes": list(shapes),
-        "profiles": list(profiles),
-        "rl": dict(rl or {}),
-        "backend": backend,
-        "wall_time_s": time.perf_counter() - t0,
-        "provenance": provenance(),
-    }
+    meta = _meta(sweep, backend, time.perf_counter() - t0)
     slim = [{k: v for k, v in r.items() if k != "traceback"} for r in results]
     atomic_write_json(
         out / "metrics.json",
@@ -541,7 +591,40 @@ def run_suite(
     return {"meta": meta, "summary": summary, "runs": results}
 
 
+def _result_line(r: dict) -> str:
+    """One run's line: its method, seed and shape, status, score (or error) and seconds."""
+    f = r.get("final", {})
+    score = (
+        f"mean return {f['mean_return']:.0f}"
+        if "mean_return" in f
+        else f"return from the demos' start {f.get('start_return', float('nan')):.0f}"
+    )
+    return (
+        f"  {r['method']:>12} seed {r['seed']} {r['shape']}: {r['status']}"
+        + (f", {score}" if r["status"] == "ok" else f" — {r['error']}")
+        + f" ({r['job_time_s']:.0f} s)"
+    )
+
+
+def _meta(sweep: Sweep, backend: Backend, wall_time_s: float) -> dict:
+    """``metrics.json``'s ``meta``: what the suite ran, where, in how many seconds, and the
+    provenance."""
+    return {
+        "preset": sweep.preset,
+        "seeds": list(sweep.seeds),
+        "methods": list(sweep.methods),
+        "shapes": list(sweep.shapes),
+        "profiles": list(sweep.profiles),
+        "rl": dict(sweep.rl or {}),
+        "backend": backend.kind,
+        "wall_time_s": wall_time_s,
+        "provenance": provenance(),
+    }
+
+
 __all__ = [
+    "Sweep",
+    "Backend",
     "METHODS",
     "PAPER_METHODS",
     "PRESETS",

@@ -7,6 +7,7 @@ drawn on the other core, ``metrics.json`` last. The run folder's files are liste
 
 from __future__ import annotations
 
+import logging
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -28,6 +29,8 @@ from kgrl.task.evaluate import choose_pen_down, choose_stop, drawn_metrics, eval
 from kgrl.task.evaluate import public as _clean
 from kgrl.task.line import lead_in, wobble
 from kgrl.task.scoring import reference_score
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -126,7 +129,7 @@ def state_message(choice: StateChoice) -> str:
     return f"state {choice.state!r} ({'; '.join(why)})"
 
 
-def _learn(run: Run, k: Learned, prev: dict, pen_steps: dict, progress: bool, log) -> Learned:
+def _learn(run: Run, k: Learned, prev: dict, pen_steps: dict, progress: bool) -> Learned:
     """Sampled RL from the knowledge policy ``k`` (resumed from ``prev``), its pen-down point;
     the knowledge policy itself for ``method="knowledge"``."""
     cfg, task, know = run.cfg, run.task, run.know
@@ -141,7 +144,7 @@ def _learn(run: Run, k: Learned, prev: dict, pen_steps: dict, progress: bool, lo
             rl.load_state(prev["arrays"], prev["iteration"], prev["rng"])
         except ConfigError as exc:
             raise RunFolderError(f"{run.out / STATE_FILE}: {exc}") from None
-        log(f"resuming {run.out} after iteration {rl.iteration}")
+        log.info(f"resuming {run.out} after iteration {rl.iteration}")
     iters = range(rl.iteration, cfg.rl.iterations)
     if progress:
         from kgrl.progress import progress_bar
@@ -253,27 +256,26 @@ def _figures(run: Run, s: Learned, knowledge_mean: float, ref: float):
     return figures
 
 
-def train(
-    out: str | Path, config: RunConfig | None = None, resume: bool = False, progress: bool = True, log=print
-) -> dict:
-    """Run (or resume) a whole experiment; returns ``metrics.json``'s content.
+@dataclass(frozen=True)
+class _Outcome:
+    """What the stages of :func:`train` produced, as ``metrics.json`` reports it."""
 
-    The stages: the run folder and its knowledge (:class:`Run`), the knowledge policy and its
-    pen-down point, sampled RL (:func:`_learn`), ``policy.npz``, behaviour cloning
-    (:func:`_clone`) while the figures are drawn on the other core, ``metrics.json`` last.
+    learned: Learned  # the sampled policy (the knowledge policy for ``method="knowledge"``)
+    final: dict  # its evaluation from its pen-down point, with its stop and drawing
+    knowledge_only: dict  # the knowledge policy's evaluation
+    bc_styles: dict  # per BC style: its fit and evaluation
+    bc_time: float  # seconds of behaviour cloning
+    env_steps: dict  # environment steps, by what took them
+    reference: float  # the reference score (tracing the standard trajectory)
+    files: dict  # the digests of the run's learned files
 
-    Args:
-        config: the run's configuration (None: the defaults for a new run, the run's own
-            ``config.json`` on resume). On resume a given config must equal the saved one.
-        resume: continue the run in ``out`` from its last completed iteration.
-    """
-    t_call = time.perf_counter()
-    run = Run(out, config, resume)
-    # torch (~2 s of CPU) after the registration, whose CMA-ES waits for cma: during the RL
-    torch_bc = import_in_background("kgrl.learn.bc")
-    cfg, task, know, outp = run.cfg, run.task, run.know, run.out
-    choice = run.choice
-    log(state_message(choice))
+
+def _knowledge(run: Run) -> tuple[Learned, dict, object, dict]:
+    """The knowledge policy (experiment 5's sampled policy) with its pen-down point; returns
+    ``(policy, its evaluation, its phase tracker or None, env steps so far)``. The evaluation
+    is that of the whole canvas, with paths for ``method="knowledge"`` (it is that run's
+    final); the env steps are those of the registration and of the pen-down search."""
+    cfg, task, know = run.cfg, run.task, run.know
     points, stage, k_actions, reader, pmap = run.knowledge_policy()
     sampled = PhaseFieldPolicy if pmap is not None else FieldPolicy
     k_policy = sampled(reader, k_actions, cfg.rl.action_length)
@@ -281,72 +283,122 @@ def train(
     k_eval = evaluate_policy(
         task, k_policy, know.start, cfg.eval, pen_down=k_pen, keep_paths=cfg.method == "knowledge"
     )  # it is that run's final
-    knowledge_only = _clean(k_eval)
-    prev = run.load_state() or {}
-    setup_time = time.perf_counter() - t_call
     pen_steps = {"pen_down_knowledge": k_pen_steps}  # environment steps, by what took them
     if run.registration is not None:  # the demonstrations' placement (kgrl.learn.register)
         pen_steps = {"register": int(run.registration["env_steps"]), **pen_steps}
     k = Learned(points, stage, k_actions, np.zeros(len(points)), reader, k_policy, k_pen)
-    s = _learn(run, k, prev, pen_steps, progress, log)
+    return k, k_eval, pmap, pen_steps
+
+
+def _final(run: Run, k: Learned, k_eval: dict, s: Learned) -> dict:
+    """The learned policy's evaluation from its pen-down point, with its stop and drawing
+    (:func:`_stop_and_drawing`); for ``method="knowledge"`` the knowledge policy's ``k_eval``
+    (completed in place)."""
+    cfg, task, know = run.cfg, run.task, run.know
+    knowledge = cfg.method == "knowledge"
     final = (
-        k_eval
-        if cfg.method == "knowledge"
-        else evaluate_policy(task, s.policy, know.start, cfg.eval, keep_paths=True, pen_down=s.pen)
+        k_eval if knowledge else evaluate_policy(task, s.policy, know.start, cfg.eval, keep_paths=True, pen_down=s.pen)
     )
-    _stop_and_drawing(final, task, k_policy if cfg.method == "knowledge" else s.policy, know.stages.cyclic, cfg.eval)
-    pen_steps["stop"] = len(final["_start_path"]) - 1
-    ref = reference_score(task)
+    _stop_and_drawing(final, task, k.policy if knowledge else s.policy, know.stages.cyclic, cfg.eval)
+    return final
+
+
+def _save_policy(run: Run, s: Learned) -> str:
+    """``policy.npz``: the sampled states, their actions, values, stages, the state and the
+    pen-down point (and the experience libraries of an RL run); returns its digest."""
     arrays = {
         "points": s.points,
         "actions": s.actions,
         "Q": s.Q,
         "stage": s.stage,
-        "state": np.array(choice.state),
+        "state": np.array(run.choice.state),
         "pen_down": np.asarray(s.pen, dtype=np.float64),
     }
     if s.lib_a is not None:
         arrays.update(lib_a=s.lib_a, lib_v=s.lib_v)
-    atomic_write_npz(outp / "policy.npz", arrays)
-    files = {"policy.npz": digest(outp / "policy.npz")}  # a folder mixed from two runs is refused
-    bc = torch_bc()  # imported by now (joined before the fork below: no thread alive in it)
-    figures_done = in_background(_figures(run, s, knowledge_only["mean_return"], ref))  # on the other core
-    teacher = _teacher(task, final, cfg.eval.line)
-    bc_styles, bc_paths, bc_time = _clone(run, s, pmap, bc, pen_steps, teacher, files)
+    atomic_write_npz(run.out / "policy.npz", arrays)
+    return digest(run.out / "policy.npz")
+
+
+def _save_bc_paths(run: Run, bc_paths: dict, final: dict) -> None:
+    """``bc_paths.npz``: per BC style its drawing from the demonstrations' start and what the
+    arm draws of it (``drawn_<style>``), and what it draws of the sampled policy."""
     drawings = {f"drawn_{style}": dp for style, (_, _, dp) in bc_paths.items()}
     atomic_write_npz(
-        outp / "bc_paths.npz",
+        run.out / "bc_paths.npz",
         {**{style: sp for style, (_, sp, _) in bc_paths.items()}, **drawings, "drawn_sampled": final["_drawn_path"]},
     )
-    metrics = {
+
+
+def _metrics(run: Run, o: _Outcome) -> dict:
+    """``metrics.json``'s content but the timings."""
+    cfg, task, know, s, pen_steps = run.cfg, run.task, run.know, o.learned, o.env_steps
+    return {
         "method": cfg.method,
         "seed": cfg.seed,
-        "reference_score": ref,
+        "reference_score": o.reference,
         "demos": {
             **{key: v for key, v in demo_stats(task, run.demos).items() if key.startswith("mean")},
             "wobble": float(np.nanmedian([wobble(d) for d in run.demos])),  # the hand's, by the drawings' measure
         },
-        "final": _clean(final),
-        "bc": {"style": cfg.bc_styles[0], **bc_styles[cfg.bc_styles[0]]},
-        "bc_styles": bc_styles,
-        "knowledge_only": knowledge_only,
+        "final": _clean(o.final),
+        "bc": {"style": cfg.bc_styles[0], **o.bc_styles[cfg.bc_styles[0]]},
+        "bc_styles": o.bc_styles,
+        "knowledge_only": o.knowledge_only,
         "history": s.history,
         "records": s.records,
-        "wall_time_s": s.rl_time + bc_time,
+        "wall_time_s": s.rl_time + o.bc_time,
         "rl_time_s": s.rl_time,
-        "bc_time_s": bc_time,
+        "bc_time_s": o.bc_time,
         "n_samples": int(len(s.points)),
         "n_refined": int(len(s.points) - len(know.points)),
         "n_stages": know.stages.n,
-        "state": choice.state,
-        "state_choice": choice.to_dict(),
+        "state": run.choice.state,
+        "state_choice": run.choice.to_dict(),
         "env_steps": {**pen_steps, "total": int(sum(pen_steps.values()))},
         "task": task.describe(),
         "provenance": run.provenance,
         "warnings": run.warnings,
         "registration": run.registration,
-        "files": files,
+        "files": o.files,
     }
+
+
+def train(out: str | Path, config: RunConfig | None = None, resume: bool = False, progress: bool = True) -> dict:
+    """Run (or resume) a whole experiment; returns ``metrics.json``'s content.
+
+    The stages: the run folder and its knowledge (:class:`Run`), the knowledge policy and its
+    pen-down point (:func:`_knowledge`), sampled RL (:func:`_learn`), ``policy.npz``,
+    behaviour cloning (:func:`_clone`) while the figures are drawn on the other core,
+    ``metrics.json`` last. Progress lines (the state chosen, a resume) go to this module's
+    logger (:mod:`kgrl.messages`).
+
+    Args:
+        config: the run's configuration (None: the defaults for a new run, the run's own
+            ``config.json`` on resume). On resume a given config must equal the saved one.
+        resume: continue the run in ``out`` from its last completed iteration.
+        progress: a bar over the RL iterations.
+    """
+    t_call = time.perf_counter()
+    run = Run(out, config, resume)
+    # torch (~2 s of CPU) after the registration, whose CMA-ES waits for cma: during the RL
+    torch_bc = import_in_background("kgrl.learn.bc")
+    log.info(state_message(run.choice))
+    k, k_eval, pmap, pen_steps = _knowledge(run)
+    knowledge_only = _clean(k_eval)  # before the knowledge run's final gets its stop and drawing
+    prev = run.load_state() or {}
+    setup_time = time.perf_counter() - t_call
+    s = _learn(run, k, prev, pen_steps, progress)
+    final = _final(run, k, k_eval, s)
+    pen_steps["stop"] = len(final["_start_path"]) - 1
+    ref = reference_score(run.task)
+    files = {"policy.npz": _save_policy(run, s)}  # a folder mixed from two runs is refused
+    bc = torch_bc()  # imported by now (joined before the fork below: no thread alive in it)
+    figures_done = in_background(_figures(run, s, knowledge_only["mean_return"], ref))  # on the other core
+    teacher = _teacher(run.task, final, run.cfg.eval.line)
+    bc_styles, bc_paths, bc_time = _clone(run, s, pmap, bc, pen_steps, teacher, files)
+    _save_bc_paths(run, bc_paths, final)
+    metrics = _metrics(run, _Outcome(s, final, knowledge_only, bc_styles, bc_time, pen_steps, ref, files))
     t_fig = time.perf_counter()
     figures_done((bc_paths, bc_styles))  # Figure 8, then wait for the figures
     metrics["timings_s"] = {
@@ -356,7 +408,7 @@ def train(
         "figures": time.perf_counter() - t_fig,
         "total": time.perf_counter() - t_call,
     }
-    atomic_write_json(outp / "metrics.json", metrics)
+    atomic_write_json(run.out / "metrics.json", metrics)
     return metrics
 
 

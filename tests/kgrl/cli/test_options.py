@@ -298,9 +298,11 @@ def test_every_experiments_option_reaches_the_suite(monkeypatch):
     p, sub = _parser("experiments")
     seen = {}
 
-    def fake(out, **kw):
+    def fake(out, sweep, backend, progress=False):
+        from dataclasses import asdict
+
         seen.clear()
-        seen.update(kw, out=str(out))
+        seen.update(asdict(sweep), **asdict(backend), progress=progress, out=str(out))
         raise SystemExit(0)
 
     monkeypatch.setattr(suite, "run_suite", fake)

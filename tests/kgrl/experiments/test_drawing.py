@@ -48,9 +48,7 @@ def test_resume_learns_only_the_unfinished_stroke(drawing_run, tmp_path, capsys)
     kept = os.stat(run / "00_wave" / "metrics.json").st_mtime_ns
     d = json.loads((run / "drawing.json").read_text())
     svg = drawing_run.parent / "two.svg"
-    rec = learn_drawing(
-        run, read_drawing(svg), RunConfig.from_dict(d["config"]), svg, resume=True, log=lambda *a: None, progress=True
-    )
+    rec = learn_drawing(run, read_drawing(svg), RunConfig.from_dict(d["config"]), svg, resume=True, progress=True)
     bar = capsys.readouterr().err.replace("\r", "\n").splitlines()
     assert any(line.startswith("strokes: 100%") and "1/1" in line for line in bar), bar  # the one left
     assert os.stat(run / "00_wave" / "metrics.json").st_mtime_ns == kept  # the finished one is kept

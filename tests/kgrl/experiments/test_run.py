@@ -1,4 +1,5 @@
 import json
+import logging
 from dataclasses import asdict
 
 import numpy as np
@@ -42,7 +43,7 @@ def tiny(method="guided", iterations=4, record_at=(2, 4), **kw):
 @pytest.fixture(scope="module")
 def guided_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    return out, train(out, tiny(), progress=False, log=lambda *a: None)
+    return out, train(out, tiny(), progress=False)
 
 
 @pytest.mark.slow
@@ -91,13 +92,13 @@ def test_existing_folder_needs_resume(guided_run):
 def test_resume_continues_to_the_same_result(tmp_path, guided_run):
     _, full = guided_run
     out = tmp_path / "r"
-    train(out, tiny(iterations=2, record_at=(2,)), progress=False, log=lambda *a: None)
+    train(out, tiny(iterations=2, record_at=(2,)), progress=False)
     cfg = json.loads((out / "config.json").read_text())
     cfg["rl"]["iterations"] = 4  # as if the first attempt had been interrupted after 2
     cfg["record_at"] = [2, 4]
     (out / "config.json").write_text(json.dumps(cfg))
     (out / "metrics.json").unlink()
-    m = train(out, tiny(), resume=True, progress=False, log=lambda *a: None)
+    m = train(out, tiny(), resume=True, progress=False)
     assert [h["mean_return"] for h in m["history"]] == [h["mean_return"] for h in full["history"]]
     a = load_npz(out / "policy.npz")["actions"]
     np.testing.assert_array_equal(a, load_npz(guided_run[0] / "policy.npz")["actions"])
@@ -193,7 +194,7 @@ def test_the_registration_is_counted_and_its_demonstrations_are_the_knowledge(gu
 
 
 @pytest.mark.slow
-def test_a_phase_run_draws_with_its_tracker(tmp_path):
+def test_a_phase_run_draws_with_its_tracker(tmp_path, caplog):
 
     from robot.online.policy import load_policy, policy_path
 
@@ -201,8 +202,9 @@ def test_a_phase_run_draws_with_its_tracker(tmp_path):
     cfg = RunConfig.from_dict(
         {**d, "bc_styles": ["fourier"], "rl": {**d["rl"], "state": "auto"}, "bc": {**d["bc"], "mlp": None}}
     )
-    said = []
-    m = train(tmp_path / "run", cfg, progress=False, log=said.append)
+    with caplog.at_level(logging.INFO, logger="kgrl"):
+        m = train(tmp_path / "run", cfg, progress=False)
+    said = [r.getMessage() for r in caplog.records if r.name == "kgrl.experiments.training"]
     assert m["state"] == "phase"  # 'auto': the phase state
     assert m["state_choice"]["closest_return"] < 1 and m["state_choice"]["gamma1"] == 0.9  # a loop
     assert said[0].startswith("state 'phase' (auto: the demonstrations' mean comes back within 0.")

@@ -4,34 +4,26 @@ import numpy as np
 import pytest
 
 from kgrl.errors import ConfigError
-from kgrl.experiments.suite import make_jobs, run_jobs, run_suite
+from kgrl.experiments.suite import Backend, Sweep, make_jobs, run_jobs, run_suite
 
 pytestmark = pytest.mark.slow  # the whole module: run by CI, not by the fast tier
 
 
 def test_jobs_and_waves(tmp_path):
-    first, second = make_jobs(tmp_path, ["guided", "ddpg_guided"], [0, 1], [""], "smoke")
+    first, second = make_jobs(tmp_path, Sweep(["guided", "ddpg_guided"], [0, 1], [""], "smoke"))
     assert [j["method"] for j in second] == ["ddpg_guided"] * 2
     assert sorted(j["method"] for j in first) == ["guided", "guided", "knowledge", "knowledge"]
     assert second[0]["knowledge_run"] == str(tmp_path / "flower" / "knowledge_s0")
     with pytest.raises(ConfigError, match="unknown method"):
-        make_jobs(tmp_path, ["sac"], [0], [""], "smoke")
+        make_jobs(tmp_path, Sweep(["sac"], [0], [""], "smoke"))
 
 
 def test_suite_reports_failures_and_keeps_the_rest(tmp_path, capsys):
     bad = tmp_path / "bad.csv"  # a valid stroke whose run fails: too long for the step budget
     ys = np.where(np.arange(40) % 2 == 0, 50.0, 450.0)
     bad.write_text("x,y\n" + "\n".join(f"{50 + 12.5 * i},{y}" for i, y in enumerate(ys)) + "\n")
-    res = run_suite(
-        tmp_path / "out",
-        seeds=[0],
-        methods=["knowledge", "cmaes"],
-        shapes=("", str(bad)),
-        preset="smoke",
-        workers=1,
-        log=lambda *a: None,
-        progress=True,
-    )
+    sweep = Sweep(methods=["knowledge", "cmaes"], seeds=[0], shapes=("", str(bad)), preset="smoke")
+    res = run_suite(tmp_path / "out", sweep, Backend(workers=1), progress=True)
     status = {(r["shape"], r["method"]): r["status"] for r in res["runs"]}
     bar = capsys.readouterr().err.replace("\r", "\n").splitlines()
     assert any(line.startswith("runs: 100%") and "4/4" in line for line in bar), (
@@ -45,12 +37,13 @@ def test_suite_reports_failures_and_keeps_the_rest(tmp_path, capsys):
     assert "Failed runs" in report and "| 5 knowledge only |" in report
 
 
+SMOKE = Sweep(methods=["guided", "ddpg_guided", "cmaes"], seeds=[0], preset="smoke")
+
+
 @pytest.fixture(scope="module")
 def local_results(tmp_path_factory):
     out = tmp_path_factory.mktemp("local")
-    return run_suite(
-        out, seeds=[0], methods=["guided", "ddpg_guided", "cmaes"], preset="smoke", workers=2, log=lambda *a: None
-    )
+    return run_suite(out, SMOKE, Backend(workers=2))
 
 
 def _finals(res):
@@ -58,9 +51,7 @@ def _finals(res):
 
 
 def test_process_pool_equals_in_process(tmp_path, local_results):
-    serial = run_suite(
-        tmp_path, seeds=[0], methods=["guided", "ddpg_guided", "cmaes"], preset="smoke", workers=1, log=lambda *a: None
-    )
+    serial = run_suite(tmp_path, SMOKE, Backend(workers=1))
     assert all(r["status"] == "ok" for r in local_results["runs"])
     assert _finals(serial) == _finals(local_results)
     report = (tmp_path / "report.md").read_text()
@@ -70,15 +61,7 @@ def test_process_pool_equals_in_process(tmp_path, local_results):
 def test_ray_backend_gives_identical_results(tmp_path, local_results):
     ray = pytest.importorskip("ray")
     try:
-        res = run_suite(
-            tmp_path,
-            seeds=[0],
-            methods=["guided", "ddpg_guided", "cmaes"],
-            preset="smoke",
-            backend="ray",
-            workers=2,
-            log=lambda *a: None,
-        )
+        res = run_suite(tmp_path, SMOKE, Backend("ray", workers=2))
     finally:
         ray.shutdown()
     assert _finals(res) == _finals(local_results)
@@ -94,21 +77,13 @@ def test_shape_sweep_over_names_and_profiles(tmp_path):
     cross-shape table with the BC drawing's numbers."""
     from kgrl.task.shapes import SHAPES
 
-    first, _ = make_jobs(tmp_path, ["guided"], [0], ["all"], "smoke", ("paper", "offline"))
+    first, _ = make_jobs(tmp_path, Sweep(["guided"], [0], ["all"], "smoke", ("paper", "offline")))
     assert len(first) == 2 * len(SHAPES)
     assert {j["shape"] for j in first} >= {"heart", "heart-offline", "tick-offline"}
     with pytest.raises(ConfigError, match="unknown demonstration profile"):
-        make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("sloppy",))
-    res = run_suite(
-        tmp_path / "s",
-        seeds=[0],
-        methods=["guided", "knowledge"],
-        shapes=("heart", "s_curve"),
-        preset="smoke",
-        workers=1,
-        log=lambda *a: None,
-        profiles=("online",),
-    )
+        make_jobs(tmp_path, Sweep(["guided"], [0], ["heart"], "smoke", ("sloppy",)))
+    sweep = Sweep(["guided", "knowledge"], [0], ("heart", "s_curve"), "smoke", ("online",))
+    res = run_suite(tmp_path / "s", sweep, Backend(workers=1))
     assert set(res["summary"]) == {"heart-online", "s_curve-online"}
     frac = res["summary"]["heart-online"]["guided"]["bc_return_fraction"]["mean"]
     assert 0 < frac < 1.2
@@ -150,7 +125,9 @@ def test_a_sweeps_rl_options_reach_every_run_and_bad_ones_stop_it_before_any_run
     from kgrl.experiments.suite import _run_config
 
     opts = {"state": "auto", "phase.skip_delay": False, "iterations": 7}
-    first, second = make_jobs(tmp_path, ["guided", "ddpg_guided"], [0], ["heart"], "smoke", ("online", "paper"), opts)
+    first, second = make_jobs(
+        tmp_path, Sweep(["guided", "ddpg_guided"], [0], ["heart"], "smoke", ("online", "paper"), opts)
+    )
     assert len(first) == 4 and len(second) == 2
     for j in first:
         cfg = _run_config(j)
@@ -159,7 +136,7 @@ def test_a_sweeps_rl_options_reach_every_run_and_bad_ones_stop_it_before_any_run
         else:  # experiment 3's knowledge run: the knowledge policy's own fields only
             assert j["method"] == "knowledge" and (cfg.rl.state, cfg.rl.phase.skip_delay) == ("auto", True)
             assert cfg.rl.iterations != 7
-    plain = _run_config(make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",))[0][0])
+    plain = _run_config(make_jobs(tmp_path, Sweep(["guided"], [0], ["heart"], "smoke", ("online",)))[0][0])
     assert (plain.rl.state, plain.rl.phase, plain.rl.iterations) == ("position", None, 3)
     for bad, msg in (
         ({"phase.skip_dlay": True}, "phase.skip_dlay: no such field of PhaseConfig"),
@@ -167,22 +144,21 @@ def test_a_sweeps_rl_options_reach_every_run_and_bad_ones_stop_it_before_any_run
         ({"seed": 3}, r"may not set \['seed'\]"),
     ):
         with pytest.raises(ConfigError, match=msg):
-            make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",), bad)
+            make_jobs(tmp_path, Sweep(["guided"], [0], ["heart"], "smoke", ("online",), bad))
     # an option no method of the sweep reads is refused, not accepted and ignored
     with pytest.raises(ConfigError, match=r"\['iterations'\] are read by none of its methods \['knowledge'\]"):
-        make_jobs(tmp_path, ["knowledge"], [0], ["heart"], "smoke", ("online",), {"iterations": 7})
+        make_jobs(tmp_path, Sweep(["knowledge"], [0], ["heart"], "smoke", ("online",), {"iterations": 7}))
     with pytest.raises(ConfigError, match=r"\['phase.skip_delay'\] are read by none"):
-        make_jobs(tmp_path, ["naive", "ddpg_naive"], [0], ["heart"], "smoke", ("online",), {"phase.skip_delay": False})
+        make_jobs(
+            tmp_path, Sweep(["naive", "ddpg_naive"], [0], ["heart"], "smoke", ("online",), {"phase.skip_delay": False})
+        )
     with pytest.raises(ConfigError, match=r"\['phase.skip_delay'\] are read by none of its methods \['guided'\]"):
-        make_jobs(tmp_path, ["guided"], [0], ["heart"], "smoke", ("online",), {"phase.skip_delay": False})  # position
+        make_jobs(
+            tmp_path, Sweep(["guided"], [0], ["heart"], "smoke", ("online",), {"phase.skip_delay": False})
+        )  # position
     naive = make_jobs(
         tmp_path,
-        ["naive", "guided"],
-        [0],
-        ["heart"],
-        "smoke",
-        ("online",),
-        {"phase.skip_delay": False, "state": "auto"},
+        Sweep(["naive", "guided"], [0], ["heart"], "smoke", ("online",), {"phase.skip_delay": False, "state": "auto"}),
     )[0]
     assert _run_config(naive[0]).rl.phase is None and _run_config(naive[1]).rl.phase.skip_delay is False
     assert not any(tmp_path.iterdir())  # nothing ran, nothing written
