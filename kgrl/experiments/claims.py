@@ -95,90 +95,118 @@ def claims(
     criteria: ClaimCriteria = CRITERIA,
 ) -> list[str]:
     """§5.3, point by point: each verdict follows from the numeric criteria listed under it
-    (thresholds in :data:`CRITERIA`); a criterion without numbers is "not measured"."""
+    (thresholds in :data:`CRITERIA`); a criterion without numbers is "not measured". A claim
+    is checked when the suite ran the methods it compares."""
     results = results or []
     g, n, dg, dn, k = (s.get(m) for m in ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge"))
-    C, out = criteria, []
+    out = []
     if g:
-        checks = [
-            _Check(
-                "BC coverage of the stroke from its learned pen-down point",
-                seed_mean(g, "bc_coverage"),
-                ">=",
-                C.complete_coverage,
-                ".3f",
-            )
-        ]
-        if closed:
-            checks.append(
-                _Check("share of seeds whose BC drawing closes the stroke", seed_mean(g, "bc_closed"), ">=", 1.0, ".2f")
-            )
-        checks.append(
-            _Check(
-                "mean return over the canvas, guided vs knowledge only",
-                seed_mean(g, "mean_return"),
-                ">",
-                seed_mean(k, "mean_return"),
-            )
-        )
-        out += _claim("1. *Guided sampled RL learns a complete, environment-adapted strategy*", checks)
+        out += _claim_complete(g, k, closed, criteria)
     if n and g:
-        g_mean = seed_mean(g, "mean_return")
-        cv_n, cv_g = _curve_cv(results, shape, "naive"), _curve_cv(results, shape, "guided")
-        out += _claim(
-            "2. *Naive sampled RL earns limited, unstable rewards*",
-            [
-                _Check(
-                    "naive mean return",
-                    seed_mean(n, "mean_return"),
-                    "<",
-                    None if g_mean is None else C.limited * g_mean,
-                ),
-                _Check("relative spread of the naive curve (second half)", cv_n, ">=", C.unstable_cv, ".3f"),
-                _Check("... against twice the guided curve's", cv_n, ">=", None if cv_g is None else 2 * cv_g, ".3f"),
-            ],
-        )
+        out += _claim_limited(n, g, results, shape, criteria)
     if dg and k:
-        first, k_mean = seed_mean(dg, "first_mean_return"), seed_mean(k, "mean_return")
-        out += _claim(
-            "3. *Guided DDPG starts well, then forgets*",
-            [
-                _Check(
-                    "first recorded set's mean return (starts well: near knowledge only)",
-                    first,
-                    ">=",
-                    None if k_mean is None else C.starts_well * k_mean,
-                ),
-                _Check(
-                    "final mean return (forgets: it drops below its first set)",
-                    seed_mean(dg, "mean_return"),
-                    "<",
-                    None if first is None else C.forgets * first,
-                ),
-            ],
-        )
+        out += _claim_forgets(dg, k, criteria)
     if dn and g:
-        g_mean = seed_mean(g, "mean_return")
-        steps, g_steps = seed_mean(dn, "env_steps"), seed_mean(dg, "env_steps")
-        budget = (
-            f"It had {steps:.0f} environment steps, {ratio_text(steps / g_steps)}× guided DDPG's {g_steps:.0f}."
-            if steps and g_steps
-            else ""
-        )
-        out += _claim(
-            "4. *Naive DDPG fails*",
-            [
-                _Check(
-                    "naive DDPG mean return",
-                    seed_mean(dn, "mean_return"),
-                    "<",
-                    None if g_mean is None else C.fails * g_mean,
-                ),
-                _Check("its coverage from the demos' start", seed_mean(dn, "coverage"), "<", C.fails_coverage, ".3f"),
-            ],
-            budget,
-        )
+        out += _claim_fails(dn, g, dg, criteria)
     return out
+
+
+def _claim_complete(g: dict, k: dict | None, closed: bool, C: ClaimCriteria) -> list[str]:
+    """Claim 1 from guided sampled RL's numbers ``g`` and knowledge only's ``k``: its BC
+    policy covers (and, for a ``closed`` stroke, closes) the stroke and it earns more over
+    the canvas than the knowledge alone."""
+    checks = [
+        _Check(
+            "BC coverage of the stroke from its learned pen-down point",
+            seed_mean(g, "bc_coverage"),
+            ">=",
+            C.complete_coverage,
+            ".3f",
+        )
+    ]
+    if closed:
+        checks.append(
+            _Check("share of seeds whose BC drawing closes the stroke", seed_mean(g, "bc_closed"), ">=", 1.0, ".2f")
+        )
+    checks.append(
+        _Check(
+            "mean return over the canvas, guided vs knowledge only",
+            seed_mean(g, "mean_return"),
+            ">",
+            seed_mean(k, "mean_return"),
+        )
+    )
+    return _claim("1. *Guided sampled RL learns a complete, environment-adapted strategy*", checks)
+
+
+def _claim_limited(n: dict, g: dict, results: list[dict], shape: str, C: ClaimCriteria) -> list[str]:
+    """Claim 2 from naive (``n``) and guided (``g``) sampled RL's numbers and the learning
+    curves of ``shape`` in ``results``: naive earns a small share of guided's return, on a
+    curve that spreads more."""
+    g_mean = seed_mean(g, "mean_return")
+    cv_n, cv_g = _curve_cv(results, shape, "naive"), _curve_cv(results, shape, "guided")
+    return _claim(
+        "2. *Naive sampled RL earns limited, unstable rewards*",
+        [
+            _Check(
+                "naive mean return",
+                seed_mean(n, "mean_return"),
+                "<",
+                None if g_mean is None else C.limited * g_mean,
+            ),
+            _Check("relative spread of the naive curve (second half)", cv_n, ">=", C.unstable_cv, ".3f"),
+            _Check("... against twice the guided curve's", cv_n, ">=", None if cv_g is None else 2 * cv_g, ".3f"),
+        ],
+    )
+
+
+def _claim_forgets(dg: dict, k: dict, C: ClaimCriteria) -> list[str]:
+    """Claim 3 from guided DDPG's numbers ``dg`` and knowledge only's ``k``: its first set
+    earns near the knowledge's return, its last far less than its first."""
+    first, k_mean = seed_mean(dg, "first_mean_return"), seed_mean(k, "mean_return")
+    return _claim(
+        "3. *Guided DDPG starts well, then forgets*",
+        [
+            _Check(
+                "first recorded set's mean return (starts well: near knowledge only)",
+                first,
+                ">=",
+                None if k_mean is None else C.starts_well * k_mean,
+            ),
+            _Check(
+                "final mean return (forgets: it drops below its first set)",
+                seed_mean(dg, "mean_return"),
+                "<",
+                None if first is None else C.forgets * first,
+            ),
+        ],
+    )
+
+
+def _claim_fails(dn: dict, g: dict, dg: dict | None, C: ClaimCriteria) -> list[str]:
+    """Claim 4 from naive DDPG's numbers ``dn`` and guided sampled RL's ``g``: a small share
+    of guided's return and little coverage; the note compares its environment steps with
+    guided DDPG's (``dg``)."""
+    g_mean = seed_mean(g, "mean_return")
+    steps, g_steps = seed_mean(dn, "env_steps"), seed_mean(dg, "env_steps")
+    budget = (
+        f"It had {steps:.0f} environment steps, {ratio_text(steps / g_steps)}× guided DDPG's {g_steps:.0f}."
+        if steps and g_steps
+        else ""
+    )
+    return _claim(
+        "4. *Naive DDPG fails*",
+        [
+            _Check(
+                "naive DDPG mean return",
+                seed_mean(dn, "mean_return"),
+                "<",
+                None if g_mean is None else C.fails * g_mean,
+            ),
+            _Check("its coverage from the demos' start", seed_mean(dn, "coverage"), "<", C.fails_coverage, ".3f"),
+        ],
+        budget,
+    )
 
 
 def ratio_text(x: float) -> str:

@@ -279,6 +279,9 @@ def drawings_sheet(out: Path, summary: dict, results: list[dict], seed: int, met
 
 
 def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> Path:
+    """``report.md`` of a suite in ``out``: its setting, the cross-shape tables (a sweep of
+    several shapes), then per shape its table, reward curves, the §5.3 claims, figures and
+    the CMA-ES comparison; the failed runs last."""
     lines = [
         "# kgrl experiment suite",
         "",
@@ -286,74 +289,11 @@ def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> P
         f"{meta['wall_time_s']:.0f} s wall time on this machine.",
         "",
     ]
-    failed = [r for r in results if r["status"] != "ok"]
     if len(summary) > 1:
-        facts = run_facts(out, results)
-        lines += shape_table(summary, facts) + line_table(summary, facts)
-        seed0 = min(meta["seeds"])
-        for method in ("guided", "guided_phase"):
-            sheet = drawings_sheet(out, summary, results, seed0, method)
-            if sheet:
-                lines += [
-                    f"{LABELS[method]}: BC drawings, seed {seed0} (blue; green: pen down; "
-                    "red: the stroke's undrawn points):",
-                    "",
-                    f"![{method} BC drawings]({sheet.name})",
-                    "",
-                ]
+        lines += _all_shapes(out, summary, results, min(meta["seeds"]))
     for shape, s in summary.items():
-        lines += [
-            f"## {shape}",
-            "",
-            "| method | mean return (600 starts) | return from demo start | coverage | closed | BC mean return | BC coverage | BC closed | env steps | wall time (s) |",
-            "|---|---|---|---|---|---|---|---|---|---|",
-        ]
-        for m in ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge", "cmaes"):
-            if m in s:
-                x = s[m]
-                lines.append(
-                    f"| {LABELS[m]} | {_fmt(x, 'mean_return')} | {_fmt(x, 'start_return')} | "
-                    f"{_fmt(x, 'coverage', 3)} | {_fmt(x, 'closed', pct=True)} | {_fmt(x, 'bc_mean_return')} | "
-                    f"{_fmt(x, 'bc_coverage', 3)} | {_fmt(x, 'bc_closed', pct=True)} | "
-                    f"{_fmt(x, 'env_steps')} | {_fmt(x, 'wall_time_s', 1)} |"
-                )
-        k = s.get("knowledge", {}).get("mean_return", {}).get("mean")
-        fig = plot_curves(results, shape, k, out / f"{shape}_reward_curves.png")
-        lines += [
-            "",
-            "Mean ± sd over seeds. CMA-ES optimises one trajectory from the demos' start, so it has "
-            "no mean return over the canvas.",
-            "",
-            f"![reward curves]({fig.name})",
-            "",
-            "### The paper's claims (§5.3)",
-            "",
-        ]
-        if meta["preset"] != "paper":
-            lines += [
-                f"Preset `{meta['preset']}` runs far below the paper's budgets (iterations, "
-                "environment steps, BC epochs): the verdicts below are not meaningful at "
-                "this budget; run the `paper` preset to check the claims.",
-                "",
-            ]
-        closed = all(r.get("stroke_closed", True) for r in results if r["shape"] == shape)
-        lines += claims(s, results, shape, closed) + [""]
-        seed0 = min(meta["seeds"])
-        lines += [f"### Figures (seed {seed0})", ""]
-        for m in ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge"):
-            for f, what in (
-                ("fig7_trajectories.png", "trajectories"),
-                ("fig8_bc.png", "BC"),
-                ("fig10_policy.png", "policy"),
-            ):
-                p = out / shape / f"{m}_s{seed0}" / f
-                if p.exists():
-                    lines.append(f"![{LABELS[m]} {what}]({p.relative_to(out)})")
-        p = out / shape / f"cmaes_s{seed0}" / "best_path.png"
-        if p.exists():
-            lines.append(f"![CMA-ES]({p.relative_to(out)})")
-        lines.append("")
-        lines += ["### CMA-ES on the ProMP versus guided sampled RL", "", _cmaes_text(s), ""]
+        lines += _shape_section(out, shape, s, results, meta)
+    failed = [r for r in results if r["status"] != "ok"]
     if failed:
         lines += (
             ["## Failed runs", ""]
@@ -363,6 +303,94 @@ def write_report(out: Path, summary: dict, results: list[dict], meta: dict) -> P
     path = out / "report.md"
     atomic_write_bytes(path, "\n".join(lines).encode())
     return path
+
+
+def _all_shapes(out: Path, summary: dict, results: list[dict], seed0: int) -> list[str]:
+    """A sweep's lines across its shapes: the shape and line tables and the BC drawings'
+    sheets of seed ``seed0`` (guided and the phase state's)."""
+    facts = run_facts(out, results)
+    lines = shape_table(summary, facts) + line_table(summary, facts)
+    for method in ("guided", "guided_phase"):
+        sheet = drawings_sheet(out, summary, results, seed0, method)
+        if sheet:
+            lines += [
+                f"{LABELS[method]}: BC drawings, seed {seed0} (blue; green: pen down; "
+                "red: the stroke's undrawn points):",
+                "",
+                f"![{method} BC drawings]({sheet.name})",
+                "",
+            ]
+    return lines
+
+
+def _shape_section(out: Path, shape: str, s: dict, results: list[dict], meta: dict) -> list[str]:
+    """One shape's section: its methods' table, the reward curves (``<shape>_reward_curves.png``),
+    the §5.3 claims (with a warning below the paper's budgets), the figures of the lowest
+    seed and the CMA-ES comparison."""
+    lines = [f"## {shape}", "", *_method_table(s)]
+    k = s.get("knowledge", {}).get("mean_return", {}).get("mean")
+    fig = plot_curves(results, shape, k, out / f"{shape}_reward_curves.png")
+    lines += [
+        "",
+        "Mean ± sd over seeds. CMA-ES optimises one trajectory from the demos' start, so it has "
+        "no mean return over the canvas.",
+        "",
+        f"![reward curves]({fig.name})",
+        "",
+        "### The paper's claims (§5.3)",
+        "",
+    ]
+    if meta["preset"] != "paper":
+        lines += [
+            f"Preset `{meta['preset']}` runs far below the paper's budgets (iterations, "
+            "environment steps, BC epochs): the verdicts below are not meaningful at "
+            "this budget; run the `paper` preset to check the claims.",
+            "",
+        ]
+    closed = all(r.get("stroke_closed", True) for r in results if r["shape"] == shape)
+    lines += claims(s, results, shape, closed) + [""]
+    lines += _figure_links(out, shape, min(meta["seeds"]))
+    lines += ["### CMA-ES on the ProMP versus guided sampled RL", "", _cmaes_text(s), ""]
+    return lines
+
+
+def _method_table(s: dict) -> list[str]:
+    """A shape's table: per method (``s``: its summary) mean ± sd over seeds of the sampled
+    policy's and the BC policy's numbers, env steps and wall time."""
+    lines = [
+        "| method | mean return (600 starts) | return from demo start | coverage | closed | BC mean return | BC coverage | BC closed | env steps | wall time (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m in ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge", "cmaes"):
+        if m in s:
+            x = s[m]
+            lines.append(
+                f"| {LABELS[m]} | {_fmt(x, 'mean_return')} | {_fmt(x, 'start_return')} | "
+                f"{_fmt(x, 'coverage', 3)} | {_fmt(x, 'closed', pct=True)} | {_fmt(x, 'bc_mean_return')} | "
+                f"{_fmt(x, 'bc_coverage', 3)} | {_fmt(x, 'bc_closed', pct=True)} | "
+                f"{_fmt(x, 'env_steps')} | {_fmt(x, 'wall_time_s', 1)} |"
+            )
+    return lines
+
+
+def _figure_links(out: Path, shape: str, seed0: int) -> list[str]:
+    """The figures of seed ``seed0``'s runs of ``shape`` that exist (Figures 7, 8, 10 per
+    method, CMA-ES's best path), linked relative to ``out``."""
+    lines = [f"### Figures (seed {seed0})", ""]
+    for m in ("guided", "naive", "ddpg_guided", "ddpg_naive", "knowledge"):
+        for f, what in (
+            ("fig7_trajectories.png", "trajectories"),
+            ("fig8_bc.png", "BC"),
+            ("fig10_policy.png", "policy"),
+        ):
+            p = out / shape / f"{m}_s{seed0}" / f
+            if p.exists():
+                lines.append(f"![{LABELS[m]} {what}]({p.relative_to(out)})")
+    p = out / shape / f"cmaes_s{seed0}" / "best_path.png"
+    if p.exists():
+        lines.append(f"![CMA-ES]({p.relative_to(out)})")
+    lines.append("")
+    return lines
 
 
 def _cmaes_text(s: dict) -> str:
