@@ -23,8 +23,9 @@ a cloned knowledge policy (docs/design.md); SB3 does not normalise observations 
 
 from __future__ import annotations
 
+import functools
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
@@ -103,17 +104,12 @@ class DDPGConfig:
         return self.eval_every or (100 if self.mode == "naive" else 50)
 
 
-def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False, cone: ConeConfig = ConeConfig()):
-    """An SB3 DDPG whose exploration is optionally projected into a cone.
-
-    ``cone_fn(positions (n, 2)) -> a_know (n, 2)`` (units) enables the projection into the
-    cone ``cone`` (the run's :class:`ConeConfig`: opening angle and lengths).
-    ``reference``: SB3's own ``"MlpPolicy"`` and torch's default Adam, without the two
-    speed-ups below (the tests' oracle: both learn the same weights to the bit).
-    """
+@functools.cache
+def _sb3_classes() -> tuple[type, type, type]:
+    """``(Policy, ConeDDPG, EveryStep)``: kgrl's SB3 classes, defined on first use
+    (stable-baselines3 is imported only where DDPG runs)."""
     from stable_baselines3 import DDPG
-    from stable_baselines3.common.logger import Logger
-    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.utils import polyak_update
     from stable_baselines3.td3.policies import TD3Policy
 
@@ -126,6 +122,10 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False, co
             self.training = mode
 
     class ConeDDPG(DDPG):
+        """SB3's DDPG with separate actor and critic learning rates, the critic-only warm-up
+        and exploration projected into the knowledge cone (set by :func:`make_ddpg`:
+        ``ddpg_config``, ``cone_fn``, ``cone``, ``cone_env``)."""
+
         critic_only = False
         """Set by :func:`warm_up_critic`: the actor is frozen, the critic and its target learn."""
 
@@ -140,6 +140,7 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False, co
                     polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
 
         def _update_learning_rate(self, optimizers):  # separate actor / critic rates
+            config = self.ddpg_config
             for g in self.critic.optimizer.param_groups:
                 g["lr"] = config.learning_rate
             for g in self.actor.optimizer.param_groups:
@@ -147,17 +148,48 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False, co
 
         def _sample_action(self, learning_starts, action_noise=None, n_envs=1):
             action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
-            if cone_fn is not None:
-                tc = env.unwrapped.task.config
-                L = tc.max_step
-                half = np.array([tc.width / 2, tc.height / 2])
-                pos = np.asarray(self._last_obs, dtype=np.float64).reshape(n_envs, 2) * half + half
-                a = project_to_cone(buffer_action * L, cone_fn(pos), cone_cfg) / L
-                buffer_action = np.clip(a, -1, 1).astype(np.float32)
+            if self.cone_fn is not None:
+                buffer_action = _into_cone(self, buffer_action, n_envs)
                 action = buffer_action
             return action, buffer_action
 
-    cone_cfg = cone
+    class EveryStep(BaseCallback):
+        """Calls ``fn(timesteps)`` after every environment step (``fn`` False: stop)."""
+
+        def __init__(self, fn):
+            super().__init__()
+            self.fn = fn
+
+        def _on_step(self) -> bool:
+            return self.fn(self.num_timesteps)
+
+    return Policy, ConeDDPG, EveryStep
+
+
+def _into_cone(model, buffer_action: np.ndarray, n_envs: int) -> np.ndarray:
+    """``model``'s exploration actions (normalised, ``(n_envs, 2)``) projected into the cone
+    ``model.cone`` around ``model.cone_fn``'s knowledge directions at the pens' positions
+    (read from the scaled observations), clipped to the action box, float32."""
+    tc = model.cone_env.unwrapped.task.config
+    L = tc.max_step
+    half = np.array([tc.width / 2, tc.height / 2])
+    pos = np.asarray(model._last_obs, dtype=np.float64).reshape(n_envs, 2) * half + half
+    a = project_to_cone(buffer_action * L, model.cone_fn(pos), model.cone) / L
+    return np.clip(a, -1, 1).astype(np.float32)
+
+
+def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False, cone: ConeConfig = ConeConfig()):
+    """An SB3 DDPG whose exploration is optionally projected into a cone.
+
+    ``cone_fn(positions (n, 2)) -> a_know (n, 2)`` (units) enables the projection into the
+    cone ``cone`` (the run's :class:`ConeConfig`: opening angle and lengths).
+    ``reference``: SB3's own ``"MlpPolicy"`` and torch's default Adam, without the two
+    speed-ups below (the tests' oracle: both learn the same weights to the bit).
+    """
+    from stable_baselines3.common.logger import Logger
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    Policy, ConeDDPG, _ = _sb3_classes()
     noise = NormalActionNoise(np.zeros(2), config.noise_sigma * np.ones(2))
     # the multi-tensor Adam: the same arithmetic as the per-tensor loop torch uses on CPU by
     # default, to the bit, ~5 % faster here
@@ -181,6 +213,7 @@ def make_ddpg(env, config: DDPGConfig, cone_fn=None, reference: bool = False, co
         device="cpu",
         verbose=0,
     )
+    model.ddpg_config, model.cone_fn, model.cone, model.cone_env = config, cone_fn, cone, env
     # a logger that writes nothing: SB3's default makes an empty /tmp/SB3-<time> folder per run
     model.set_logger(Logger(folder=None, output_formats=[]))
     return model
@@ -242,6 +275,62 @@ def actor_policy(model, task_config):
     return policy
 
 
+@dataclass
+class _Sets:
+    """The recorded sets of a DDPG run: every ``config.every`` counted steps (those after the
+    ``offset`` uncounted warm-up steps) the actor is evaluated with the sampled methods'
+    protocol from the demonstrations' ``start``; the paths of the sets in ``keep_sets``
+    (1-based) are kept."""
+
+    task: object
+    start: np.ndarray
+    policy: object
+    config: DDPGConfig
+    eval_cfg: EvalConfig
+    keep_sets: tuple
+    offset: int = 0
+    history: list = field(default_factory=list)
+    kept: dict = field(default_factory=dict)
+
+    def __call__(self, timesteps: int) -> bool:
+        """After environment step ``timesteps`` (SB3's count): a set if one is due."""
+        n = timesteps - self.offset
+        if n > 0 and n % self.config.every == 0:
+            keep = (len(self.history) + 1) in self.keep_sets
+            # every evaluation (the curve's, the initial policy's, the last set's) draws from
+            # the demonstrations' start itself: evaluate_policy searches no pen-down point
+            ev = evaluate_policy(self.task, self.policy, self.start, self.eval_cfg, keep_paths=keep)
+            self.history.append({"set": len(self.history) + 1, "step": n, **public(ev)})
+            if keep:
+                self.kept[len(self.history)] = (ev["_paths"], ev["_start_path"])
+        return True
+
+
+def _learning_env(task, config: DDPGConfig):
+    """:func:`scaled_env` with rewards times ``reward_scale``, seeded (its start states and
+    its action space)."""
+    import gymnasium as gym
+
+    env = gym.wrappers.TransformReward(scaled_env(task), lambda r: config.reward_scale * r)
+    env.reset(seed=config.seed)
+    env.action_space.seed(config.seed)
+    return env
+
+
+def _knowledge_directions(know, config: DDPGConfig, bc_net):
+    """Guided DDPG's ``cone_fn``: the knowledge's unit action at each position (its target
+    times drawn from a generator of the run's seed); None for naive DDPG. Guided needs
+    experiment 5's cloned network ``bc_net``."""
+    from kgrl.knowledge.cones import unit
+
+    if config.mode != "guided":
+        return None
+    if bc_net is None:
+        raise ConfigError("guided DDPG needs experiment 5's cloned knowledge network (style mlp)")
+    rng = np.random.default_rng(config.seed)
+    return lambda pos: unit(know.knowledge_action(pos, rng))
+
+
 def run_ddpg(
     task,
     know,
@@ -254,64 +343,30 @@ def run_ddpg(
 ) -> dict:
     """Train and evaluate; returns ``history`` (one entry per recorded set), the 600 paths of
     the sets in ``keep_sets`` (1-based set indices) and timings."""
-    import gymnasium as gym
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    from kgrl.knowledge.cones import unit
-
     torch.set_num_threads(1)
-    env = gym.wrappers.TransformReward(scaled_env(task), lambda r: config.reward_scale * r)
-    env.reset(seed=config.seed)
-    env.action_space.seed(config.seed)
-    cone_fn = None
-    if config.mode == "guided":
-        if bc_net is None:
-            raise ConfigError("guided DDPG needs experiment 5's cloned knowledge network (style mlp)")
-        rng = np.random.default_rng(config.seed)
-        cone_fn = lambda pos: unit(know.knowledge_action(pos, rng))
-    model = make_ddpg(env, config, cone_fn, cone=cone)
+    env = _learning_env(task, config)
+    model = make_ddpg(env, config, _knowledge_directions(know, config, bc_net), cone=cone)
     if bc_net is not None:
         load_bc_into_actor(model, bc_net)
     policy = actor_policy(model, task.config)
-    history: list[dict] = []
-    kept: dict[int, tuple] = {}
+    sets = _Sets(task, know.start, policy, config, eval_cfg, keep_sets)
     t0 = time.perf_counter()
-
-    class Evaluate(BaseCallback):
-        def __init__(self, offset: int):
-            super().__init__()
-            self.offset = offset
-
-        def _on_step(self) -> bool:
-            n = self.num_timesteps - self.offset
-            if n > 0 and n % config.every == 0:
-                keep = (len(history) + 1) in keep_sets
-                last = n + config.every > config.total_steps  # the final set: the full protocol
-                ev = evaluate_policy(task, policy, know.start, eval_cfg if last else curve_cfg, keep_paths=keep)
-                history.append({"set": len(history) + 1, "step": n, **public(ev)})
-                if keep:
-                    kept[len(history)] = (ev["_paths"], ev["_start_path"])
-            return True
-
-    # every evaluation (the curve's, the initial policy's, the last set's) draws from the
-    # demonstrations' start itself: evaluate_policy searches no pen-down point
-    curve_cfg = eval_cfg
     initial = public(evaluate_policy(task, policy, know.start, eval_cfg))
-    offset = 0
     if config.mode == "guided" and config.warmup_steps > 0:
         warm_up_critic(model, config.warmup_steps)
-        offset = config.warmup_steps
-    model.learn(config.total_steps, callback=Evaluate(offset), reset_num_timesteps=False, progress_bar=progress)
+        sets.offset = config.warmup_steps
+    every_step = _sb3_classes()[2]
+    model.learn(config.total_steps, callback=every_step(sets), reset_num_timesteps=False, progress_bar=progress)
     wall = time.perf_counter() - t0
     return {
         "config": asdict(config),
         "initial": initial,
-        "history": history,
-        "final": history[-1] if history else initial,
+        "history": sets.history,
+        "final": sets.history[-1] if sets.history else initial,
         "wall_time_s": wall,
         "model": model,
         "policy": policy,
-        "kept_paths": kept,
+        "kept_paths": sets.kept,
     }
 
 
