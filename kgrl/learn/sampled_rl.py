@@ -178,7 +178,35 @@ class SampledRL:
             ``hit`` (the sample point whose later stage ended the rollout, -1 if none) of each
             rollout, ``(m, R)``; ``pen_steps``.
         """
-        cfg, know = self.cfg, self.know
+        cfg = self.cfg
+        m, R = first.shape[:2]
+        core, ro = self._start_rollouts(ia, first)
+        if self.pmap is not None:
+            steps = self._rollouts_phase(core, ro)
+        elif core.backend == "numba":  # the same rollouts, each run to its end in one kernel
+            steps = self._rollouts_kernel(core, ro)
+        else:
+            steps = self._rollouts_numpy(core, ro)
+        tau, hit, terminal = ro.tau, ro.hit, ro.terminal
+        if not cfg.guided:
+            tau[:] = cfg.max_steps
+            hit[:] = self.reader.nearest_sample(core.pos)
+        ok = hit >= 0
+        G = self._returns(ia, R, ro)
+        return {
+            "G": G.reshape(m, R),
+            "pen_steps": steps,
+            "success": ok.reshape(m, R),
+            "punished": (~ok & ~terminal).reshape(m, R),
+            "tau": tau.reshape(m, R),
+            "hit": hit.reshape(m, R),
+        }
+
+    def _start_rollouts(self, ia: np.ndarray, first: np.ndarray) -> tuple[BatchCore, Rollouts]:
+        """A batch core with a pen per rollout, at its sample point (on this iteration's
+        painted canvas, with the painted history), and the rollouts' table
+        (:class:`kgrl.learn.kernels.Rollouts`: ``G``, ``tau``, ``hit`` to be written)."""
+        know = self.know
         m, R = first.shape[:2]
         M = m * R
         core = BatchCore(self.task, M)
@@ -188,35 +216,44 @@ class SampledRL:
         terminal = np.zeros(M, dtype=bool)
         if not know.stages.cyclic:  # an open stroke's last stage has no later stage
             terminal = s0 == know.stages.n - 1
-        G = np.zeros(M)
-        tau = np.zeros(M, dtype=np.int64)
-        hit = np.full(M, -1)
-        alive = np.arange(M)
-        acts = first.reshape(M, 2)
+        acts = np.ascontiguousarray(first.reshape(M, 2), dtype=np.float64)
+        ro = Rollouts(acts, s0, terminal, np.zeros(M), np.zeros(M, dtype=np.int64), np.full(M, -1))
+        return core, ro
+
+    def _gamma_powers(self) -> np.ndarray:
+        r"""``(max_steps,)`` :math:`\gamma_1^t`, as the kernels read them."""
+        return np.array([self.gamma1**t for t in range(self.cfg.max_steps)])
+
+    def _rollouts_kernel(self, core: BatchCore, ro: Rollouts) -> int:
+        """:meth:`rollouts` of the position state in the compiled kernel
+        (:func:`kgrl.learn.kernels._explore`), each rollout run to its end; returns the
+        pen-steps taken."""
+        cfg, know, rd = self.cfg, self.know, self.reader
+        q, grid = core.kernel_state()
+        lookup = Lookup(self.policy.field, rd.nearest, float(rd.res), int(rd.nx), int(rd.ny))
+        return run_split(
+            explore,
+            q,
+            lookup,
+            ro,
+            self.stage,
+            self._gamma_powers(),
+            cfg.stage_window,
+            know.stages.n,
+            know.stages.cyclic,
+            cfg.guided,
+            cfg.max_steps,
+            grid,
+        )
+
+    def _rollouts_numpy(self, core: BatchCore, ro: Rollouts) -> int:
+        """:meth:`rollouts` of the position state stepped together in numpy, all pens a step
+        at a time (the kernel's reference, tested equal); returns the pen-steps taken."""
+        cfg, know = self.cfg, self.know
+        acts, s0, terminal, G, tau, hit = ro
+        alive = np.arange(core.n)
         steps = 0
-        if self.pmap is not None:
-            steps = self._rollouts_phase(core, acts, s0, terminal, G, tau, hit)
-        elif core.backend == "numba":  # the same rollouts, each run to its end in one kernel
-            rd = self.reader
-            gpow = np.array([self.gamma1**t for t in range(cfg.max_steps)])
-            q, grid = core.kernel_state()
-            lookup = Lookup(self.policy.field, rd.nearest, float(rd.res), int(rd.nx), int(rd.ny))
-            ro = Rollouts(np.ascontiguousarray(acts, dtype=np.float64), s0, terminal, G, tau, hit)
-            steps = run_split(
-                explore,
-                q,
-                lookup,
-                ro,
-                self.stage,
-                gpow,
-                cfg.stage_window,
-                know.stages.n,
-                know.stages.cyclic,
-                cfg.guided,
-                cfg.max_steps,
-                grid,
-            )
-        for t in range(cfg.max_steps if core.backend == "numpy" and self.pmap is None else 0):
+        for t in range(cfg.max_steps):
             pos = core.pos[alive]
             act = acts[alive] if t == 0 else self.policy(pos)
             G[alive] += self.gamma1**t * core.step(act, idx=alive)
@@ -231,23 +268,19 @@ class SampledRL:
             alive = alive[~done]
             if len(alive) == 0:
                 break
-        if not cfg.guided:
-            tau[:] = cfg.max_steps
-            hit[:] = self.reader.nearest_sample(core.pos)
+        return steps
+
+    def _returns(self, ia: np.ndarray, R: int, ro: Rollouts) -> np.ndarray:
+        """Eq. 10 for every rollout: its discounted rewards plus the discounted Q of the later
+        stage's state it reached (delayed by :meth:`_delay` with ``bootstrap="elapsed"``),
+        else ``-r_punish``; an open stroke's last stage: its plain discounted return."""
+        cfg, tau, hit = self.cfg, ro.tau, ro.hit
         ok = hit >= 0
         boot = cfg.gamma2 * self.Q[np.maximum(hit, 0)]
         if cfg.bootstrap == "elapsed":
             boot = boot * self.gamma1 ** self._delay(ia, R, tau, hit)
         # an open stroke's last stage: plain discounted return, no bootstrap, no punishment
-        G = np.where(ok, G + boot, np.where(terminal, G, -cfg.r_punish))
-        return {
-            "G": G.reshape(m, R),
-            "pen_steps": steps,
-            "success": ok.reshape(m, R),
-            "punished": (~ok & ~terminal).reshape(m, R),
-            "tau": tau.reshape(m, R),
-            "hit": hit.reshape(m, R),
-        }
+        return np.where(ok, ro.G + boot, np.where(ro.terminal, ro.G, -cfg.r_punish))
 
     def _delay(self, ia: np.ndarray, R: int, tau: np.ndarray, hit: np.ndarray) -> np.ndarray:
         r"""Steps by which eq. 10 delays the later stage's Q: the rollout's :math:`\tau`, or
@@ -269,18 +302,18 @@ class SampledRL:
         length = self.cfg.action_length or self.task.config.max_step
         return np.where(ok, np.maximum(tau, P / length), tau)
 
-    def _rollouts_phase(self, core, acts, s0, terminal, G, tau, hit) -> int:
+    def _rollouts_phase(self, core: BatchCore, ro: Rollouts) -> int:
         """:meth:`rollouts` over the memory state: each rollout starts with its state's phase,
         the tracker follows the pen, and a rollout succeeds when its phase is 1..stage_window
         stages ahead (:func:`kgrl.learn.kernels._explore_phase`; this loop is its numpy
-        reference, tested equal)."""
+        reference, tested equal); returns the pen-steps taken."""
         cfg, pm, rd = self.cfg, self.pmap, self.reader
+        acts, s0, terminal, G, tau, hit = ro
         field = self.policy.field
         w0 = pm.walked_at(s0, core.pos)  # a state is as far into its stage as its position
         if core.backend == "numba":
-            gpow = np.array([self.gamma1**t for t in range(cfg.max_steps)])
             q, grid = core.kernel_state()
-            ro = Rollouts(np.ascontiguousarray(acts, dtype=np.float64), s0, terminal, G, tau, hit)
+            gpow = self._gamma_powers()
             return run_split(
                 explore_phase, q, field, rd.nearest, pm.tables(), ro, w0, gpow, cfg.stage_window, cfg.max_steps, grid
             )
