@@ -308,46 +308,84 @@ def dense_mean(mean_traj: np.ndarray, step_stage: np.ndarray, spacing: float = 1
     return pts, stage.astype(np.int64)
 
 
-def build_phase_map(
-    know,
-    width: float,
-    height: float,
-    radius: float = 15.0,
-    ahead: int = 2,
-    back: int = 1,
-    res: float = 2.0,
-    heading: float = 0.0,
-    travel: float = 0.0,
-) -> PhaseMap:
-    """The tracker's tables for a :class:`kgrl.knowledge.extract.Knowledge` on a
-    ``width`` × ``height`` canvas (see the module doc).
+class TrackerRule(NamedTuple):
+    """How the tracker follows the pen (module doc); :class:`kgrl.learn.rl_config.PhaseConfig`
+    holds the run's."""
 
-    Args:
-        radius: a cell holds an entry for every stage whose part of the ProMP mean passes
-            within this many units of its centre. It must reach past the reward band and the
-            spread of the demonstrations, so that a pen drawing the stroke stays among entries.
-        ahead, back: the tracker's window, stages.
-        res: grid side, units (the policy reader's).
-        heading: the tracker's weight of a pass against the pen's move, units (module doc).
-        travel: the share of a stage's length the pen draws before the tracker moves past it
-            (module doc; 0 = none).
-    """
-    if not travel >= 0:
-        raise ConfigError(f"phase travel must be >= 0, got {travel}", field="phase_travel")
-    if radius <= 0:
-        raise ConfigError(f"phase radius must be > 0, got {radius}", field="phase_radius")
-    if ahead < 1 or back < 0:
-        raise ConfigError(f"phase window needs ahead >= 1 and back >= 0, got {ahead}, {back}", field="phase_ahead")
-    if not heading >= 0:
-        raise ConfigError(f"phase heading must be >= 0, got {heading}", field="phase_heading")
+    radius: float = 15.0
+    """A cell holds an entry for every stage whose part of the ProMP mean passes within this
+    many units of its centre. It must reach past the reward band and the spread of the
+    demonstrations, so that a pen drawing the stroke stays among entries."""
+    ahead: int = 2
+    """The window ahead, stages."""
+    back: int = 1
+    """The window behind, stages."""
+    heading: float = 0.0
+    """The weight of a pass against the pen's move, units."""
+    travel: float = 0.0
+    """The share of a stage's length the pen draws before the tracker moves past it (0 = none)."""
+
+    def check(self) -> None:
+        """Refuse a rule out of range, naming the option."""
+        if not self.travel >= 0:
+            raise ConfigError(f"phase travel must be >= 0, got {self.travel}", field="phase_travel")
+        if self.radius <= 0:
+            raise ConfigError(f"phase radius must be > 0, got {self.radius}", field="phase_radius")
+        if self.ahead < 1 or self.back < 0:
+            raise ConfigError(
+                f"phase window needs ahead >= 1 and back >= 0, got {self.ahead}, {self.back}", field="phase_ahead"
+            )
+        if not self.heading >= 0:
+            raise ConfigError(f"phase heading must be >= 0, got {self.heading}", field="phase_heading")
+
+
+def build_phase_map(know, width: float, height: float, rule: TrackerRule = TrackerRule(), res: float = 2.0) -> PhaseMap:
+    """The tracker's tables for a :class:`kgrl.knowledge.extract.Knowledge` on a
+    ``width`` × ``height`` canvas (see the module doc), for the tracker ``rule``, on a grid of
+    side ``res`` units (the policy reader's)."""
+    rule.check()
     st = know.stages
     nx, ny = int(np.ceil(width / res)), int(np.ceil(height / res))
-    pts, pst = dense_mean(st.mean_traj, st.step_stage, min(1.0, radius / 4))
-    tangent = np.gradient(pts, axis=0) if len(pts) > 1 else np.zeros_like(pts)
-    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    pts, pst = dense_mean(st.mean_traj, st.step_stage, min(1.0, rule.radius / 4))
     xs, ys = (np.arange(nx) + 0.5) * res, (np.arange(ny) + 0.5) * res
     gx, gy = np.meshgrid(xs, ys)
     centres = np.stack([gx.ravel(), gy.ravel()], 1)
+    cell, stage, dist, point = _nearest_entries(centres, pts, pst, rule.radius)
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    return PhaseMap(
+        float(res),
+        nx,
+        ny,
+        _entry_table(cell, nx * ny),
+        stage.astype(np.int64),
+        dist.astype(np.float64),
+        cell,
+        np.asarray(know.stage_of(centres), dtype=np.int64),
+        int(st.n),
+        bool(st.cyclic),
+        int(rule.ahead),
+        int(rule.back),
+        float(rule.radius),
+        np.ascontiguousarray(_unit_tangents(pts)[point]),
+        float(rule.heading),
+        _stage_lengths(st),
+        float(rule.travel),
+        along[point],
+    )
+
+
+def _unit_tangents(pts: np.ndarray) -> np.ndarray:
+    """``(m, 2)`` the unit tangent at each point of the dense mean ``pts`` (zeros for a
+    single point)."""
+    tangent = np.gradient(pts, axis=0) if len(pts) > 1 else np.zeros_like(pts)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    return tangent
+
+
+def _nearest_entries(centres: np.ndarray, pts: np.ndarray, pst: np.ndarray, radius: float):
+    """The map's entries: per cell (``centres (n_cells, 2)``) and stage, the nearest point of
+    the dense mean (``pts``, stages ``pst``) within ``radius`` units; returns ``(cell, stage,
+    dist, point)`` per entry, sorted by cell, then stage."""
     pairs = cKDTree(centres).sparse_distance_matrix(cKDTree(pts), radius, output_type="ndarray")
     cell, point, dist = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64), pairs["v"]
     stage = pst[point]
@@ -356,37 +394,25 @@ def build_phase_map(
     cell, stage, dist, point = cell[order], stage[order], dist[order], point[order]
     first = np.ones(len(cell), dtype=bool)
     first[1:] = (cell[1:] != cell[:-1]) | (stage[1:] != stage[:-1])
-    cell, stage, dist, point = cell[first], stage[first], dist[first], point[first]
-    n_cells = nx * ny
+    return cell[first], stage[first], dist[first], point[first]
+
+
+def _entry_table(cell: np.ndarray, n_cells: int) -> np.ndarray:
+    """``(n_cells, M)`` int64: each cell's entry ids (entries sorted by cell, ``cell`` their
+    cells) in their order, -1 padding; ``M`` the most entries of a cell (at least 1)."""
     count = np.bincount(cell, minlength=n_cells)
     M = max(int(count.max()) if len(count) else 0, 1)
     slot = np.arange(len(cell)) - np.repeat(np.cumsum(count) - count, count)
     ent = np.full((n_cells, M), -1, dtype=np.int64)
     ent[cell, slot] = np.arange(len(cell))
-    far = np.asarray(know.stage_of(centres), dtype=np.int64)
+    return ent
+
+
+def _stage_lengths(st) -> np.ndarray:
+    """``(S,)`` float64: the length of each stage's part of the ProMP mean, units."""
     seg = np.linalg.norm(np.diff(np.asarray(st.mean_traj, dtype=np.float64), axis=0), axis=1)
     stage_len = np.bincount(np.asarray(st.step_stage[:-1], dtype=np.int64), seg, minlength=int(st.n))
-    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    return PhaseMap(
-        float(res),
-        nx,
-        ny,
-        ent,
-        stage.astype(np.int64),
-        dist.astype(np.float64),
-        cell,
-        far,
-        int(st.n),
-        bool(st.cyclic),
-        int(ahead),
-        int(back),
-        float(radius),
-        np.ascontiguousarray(tangent[point]),
-        float(heading),
-        np.ascontiguousarray(stage_len[: int(st.n)], dtype=np.float64),
-        float(travel),
-        along[point],
-    )
+    return np.ascontiguousarray(stage_len[: int(st.n)], dtype=np.float64)
 
 
 def phase_states(
@@ -450,6 +476,7 @@ def closest_return(mean_traj: np.ndarray, cyclic: bool, arc: float = 30.0) -> fl
 __all__ = [
     "PhaseMap",
     "TrackerTables",
+    "TrackerRule",
     "build_phase_map",
     "closest_return",
     "phase_states",

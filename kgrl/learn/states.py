@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from kgrl.knowledge.extract import Knowledge
-from kgrl.knowledge.phase import build_phase_map, phase_states
+from kgrl.knowledge.phase import TrackerRule, build_phase_map, phase_states
 from kgrl.learn.reader import PhaseReader, PolicyReader
 from kgrl.learn.rl_config import PhaseConfig, RLConfig
 
@@ -24,16 +24,10 @@ from kgrl.learn.rl_config import PhaseConfig, RLConfig
 def phase_map(know: Knowledge, task_config, phase: PhaseConfig):
     """The phase tracker (:func:`kgrl.knowledge.phase.build_phase_map`) of the phase state's
     options ``phase``."""
-    return build_phase_map(
-        know,
-        task_config.width,
-        task_config.height,
-        phase.radius,
-        phase.ahead,
-        phase.back,
-        heading=phase.heading,
-        travel=phase.travel,
+    rule = TrackerRule(
+        radius=phase.radius, ahead=phase.ahead, back=phase.back, heading=phase.heading, travel=phase.travel
     )
+    return build_phase_map(know, task_config.width, task_config.height, rule)
 
 
 def sample_states(know: Knowledge, pmap, config: RLConfig) -> tuple[np.ndarray, np.ndarray]:

@@ -137,7 +137,7 @@ def _hairpin(heading, travel=0.0):
     mean = np.vstack([down, up])
     stages = SimpleNamespace(mean_traj=mean, step_stage=np.repeat([0, 1], 40), n=2, cyclic=False)
     know = SimpleNamespace(stages=stages, stage_of=lambda c: np.zeros(len(c), dtype=np.int64))
-    return ph.build_phase_map(know, 300, 400, radius=15, heading=heading, travel=travel)
+    return ph.build_phase_map(know, 300, 400, ph.TrackerRule(radius=15, heading=heading, travel=travel))
 
 
 def test_the_tracker_moves_past_a_stage_only_after_drawing_its_share_of_it():
@@ -174,7 +174,7 @@ def _stem(turn_back, ahead):
     mean = np.vstack([np.column_stack([np.full(41, 100.0), y]), np.column_stack([np.full(40, 101.0), y[::-1][1:]])])
     st = segment_stages(mean, mean[None], l_thre=20.0, t_thre=100, cyclic=False, turn_back=turn_back)
     know = SimpleNamespace(stages=st, stage_of=lambda c: np.zeros(len(c), dtype=np.int64))
-    return st, ph.build_phase_map(know, 300, 400, radius=15, ahead=ahead)
+    return st, ph.build_phase_map(know, 300, 400, ph.TrackerRule(radius=15, ahead=ahead))
 
 
 def test_a_retraced_tip_is_two_stages_and_the_tracker_goes_in_before_it_comes_out():
