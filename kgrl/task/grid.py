@@ -122,15 +122,39 @@ def segment_cells_t(
             ``[nx*ny, 2*nx*ny)`` — the batch core maps that range to "no reward".
 
     Returns:
-        ``(1 + 2k, n)`` int32 flat cell indices.
+        ``(1 + 2k, n)`` int32 flat cell indices: the start cell, the cell after each of the
+        ``k`` x crossings, then after each of the ``k`` y crossings.
 
     Written without ``np.where`` on data-dependent masks (branchy, ~8× slower than
     arithmetic here): an invalid crossing gets ``t + 4`` (≥ 4, after every valid one, which
     has ``t < 1``), or NaN when its axis does not move, which compares False and so counts
-    as later than every crossing in the ``<=`` / ``<`` tests below.
+    as later than every crossing in the ``<=`` / ``<`` tests of :func:`_cells_after`.
     """
     k = max_crossings(max_len, cell)
     offset = nx * ny if offset is None else offset
+    start, s, t, bad = _crossings(q0, q1, cell, k)
+    np.minimum(start, [[nx - 1], [ny - 1]], out=start)  # only a pen resting on the top/right edge
+    fs = (start[1] * nx + start[0]).astype(np.int32)  # exact: small integers
+    sx = s[0].astype(np.int32)
+    syn = (s[1] * nx).astype(np.int32)
+    out = np.empty((1 + 2 * k, q0.shape[1]), dtype=np.int32)
+    out[0] = fs
+    tx, ty = t[:, 0], t[:, 1]
+    # after x crossing a: the y crossings at or before it (y first on ties)
+    _cells_after(out[1 : 1 + k], tx, ty, (sx, syn), fs, np.less_equal)
+    # after y crossing b: the x crossings strictly before it
+    _cells_after(out[1 + k :], ty, tx, (syn, sx), fs, np.less)
+    np.clip(out[1:], 0, nx * ny - 1, out=out[1:])  # invalid slots may point anywhere
+    bad_rows = np.concatenate([bad[:, 0], bad[:, 1]])  # slot order: x crossings, then y
+    out[1:] += np.int32(offset) * bad_rows
+    return out
+
+
+def _crossings(q0: np.ndarray, q1: np.ndarray, cell: float, k: int):
+    """Per axis of the segments ``q0 → q1`` (``(2, n)``): the start cell index ``(2, n)``
+    (float), the direction sign ``(2, n)``, and the times ``t (k, 2, n)`` of the first ``k``
+    grid-line crossings with ``bad (k, 2, n)`` where there is no such crossing (see
+    :func:`segment_cells_t` for how ``t`` orders them; :func:`_crossing_time`'s arithmetic)."""
     n = q0.shape[1]
     u = q0 / cell
     start = np.floor(u)
@@ -153,32 +177,25 @@ def segment_cells_t(
             np.subtract(sb, sq0, out=t[j])
             t[j] *= ainv
             t[j] += 4.0 * bad[j]
-    np.minimum(start, [[nx - 1], [ny - 1]], out=start)  # only a pen resting on the top/right edge
-    fs = (start[1] * nx + start[0]).astype(np.int32)  # exact: small integers
-    sx = s[0].astype(np.int32)
-    syn = (s[1] * nx).astype(np.int32)
-    out = np.empty((1 + 2 * k, n), dtype=np.int32)
-    out[0] = fs
-    tx, ty = t[:, 0], t[:, 1]
-    cnt = np.empty(n, dtype=np.int8)
-    for a in range(k):  # after x crossing a: the y crossings at or before it (y first on ties)
-        np.less_equal(ty[0], tx[a], out=cnt, casting="unsafe")
+    return start, s, t, bad
+
+
+def _cells_after(rows: np.ndarray, own: np.ndarray, other: np.ndarray, steps: tuple, fs: np.ndarray, before) -> None:
+    """Fills ``rows (k, n)``: the flat cell after each crossing ``a`` of one axis (times
+    ``own (k, n)``) — the start cell ``fs`` moved ``a + 1`` cells along that axis and one cell
+    along the other for each of its crossings (times ``other``) that come ``before(other,
+    own)`` it. ``steps``: ``(own axis, other axis)`` flat-index steps per cell, signed
+    ``(n,)`` int32."""
+    own_step, other_step = steps
+    k = len(own)
+    cnt = np.empty(own.shape[1], dtype=np.int8)
+    for a in range(k):
+        before(other[0], own[a], out=cnt, casting="unsafe")
         for b in range(1, k):
-            cnt += ty[b] <= tx[a]
-        np.multiply(syn, cnt, out=out[1 + a])
-        out[1 + a] += fs
-        out[1 + a] += sx * (a + 1)
-    for b in range(k):  # after y crossing b: the x crossings strictly before it
-        np.less(tx[0], ty[b], out=cnt, casting="unsafe")
-        for a in range(1, k):
-            cnt += tx[a] < ty[b]
-        np.multiply(sx, cnt, out=out[1 + k + b])
-        out[1 + k + b] += fs
-        out[1 + k + b] += syn * (b + 1)
-    np.clip(out[1:], 0, nx * ny - 1, out=out[1:])  # invalid slots may point anywhere
-    bad_rows = np.concatenate([bad[:, 0], bad[:, 1]])  # slot order: x crossings, then y
-    out[1:] += np.int32(offset) * bad_rows
-    return out
+            cnt += before(other[b], own[a])
+        np.multiply(other_step, cnt, out=rows[a])
+        rows[a] += fs
+        rows[a] += own_step * (a + 1)
 
 
 __all__ = ["traverse_segment", "segment_cells", "segment_cells_t", "max_crossings"]
