@@ -205,8 +205,9 @@ def _clone(
         def make_policy(net):
             return bc.PhaseNetPolicy(net, pmap, cfg.task, L) if pmap is not None else bc.as_policy(net, cfg.task, L)
 
+        student = repair.Student(bcfg, cfg.task, make_policy)
         net, fit, policy, pen, pen_steps[f"pen_down_bc_{style}"], drawn = repair.clone(
-            bc, task, s, make_policy, bcfg, cfg.eval, know.start, cfg.task, teacher
+            bc, task, s, student, cfg.eval, know.start, teacher
         )
         bc.save_network(net, bcfg, run.out / f"bc_{style}.pt")
         files[f"bc_{style}.pt"] = digest(run.out / f"bc_{style}.pt")

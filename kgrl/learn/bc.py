@@ -89,28 +89,29 @@ def train_bc(
     tuner = ThreadTuner.for_config(config.threads)
     try:  # numpy's BLAS on one: L-BFGS-B's small vector ops only lose to thread start-up
         with threadpool_limits(limits=1, user_api="blas"):
-            net, stats = _train(points, actions, reader, config, task_config, tuner, extra, init, iterations)
+            net = make_network(config, task_config, phase=getattr(reader, "pmap", None) is not None)
+            if init is not None:
+                net.load_state_dict(init.state_dict())
+            x, y = training_data(points, actions, reader, config, task_config, extra)
+            n_iter = fit_iterations(config) if iterations is None else iterations
+            loss = _fit(net, x, y, config, n_iter, tuner)
+            stats = {
+                "style": config.style,
+                "params": int(sum(p.numel() for p in net.parameters())),
+                "iterations": int(n_iter),
+                "final_loss": float(loss.item()),
+                **_fit_errors(net, x[: len(points)], actions, task_config),
+            }
         stats["threads"] = tuner.chosen or [tuner.best]
         return net, stats
     finally:
         torch.set_num_threads(threads)
 
 
-def _train(
-    points,
-    actions,
-    reader,
-    config: BCConfig,
-    task_config: TaskConfig,
-    tuner: ThreadTuner,
-    extra=None,
-    init=None,
-    iterations=None,
-):
-    net = make_network(config, task_config, phase=getattr(reader, "pmap", None) is not None)
-    if init is not None:
-        net.load_state_dict(init.state_dict())
-    x, y = training_data(points, actions, reader, config, task_config, extra)
+def _fit(net: nn.Module, x: np.ndarray, y: np.ndarray, config: BCConfig, n_iter: int, tuner: ThreadTuner):
+    """Fit ``net``'s head to targets ``y`` at inputs ``x`` (the features computed once) for
+    ``n_iter`` L-BFGS iterations or Adam steps (cosine-annealed); returns the last loss, the
+    mean squared action error in units of ``max_step`` (with L-BFGS: plus the weight decay)."""
     Y = torch.as_tensor(y, dtype=torch.float32)
     with torch.no_grad():
         F = net.for_fit(net.features(torch.as_tensor(x, dtype=torch.float32)))
@@ -122,35 +123,34 @@ def _train(
             loss = loss + config.weight_decay * sum((p**2).sum() for p in params)
         return loss
 
-    n_iter = fit_iterations(config) if iterations is None else iterations
     if config.optimizer == "lbfgs":
-        loss = _fit_lbfgs(params, objective, n_iter, tuner)
-    else:
-        opt = torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
-        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, n_iter)
+        return _fit_lbfgs(params, objective, n_iter, tuner)
+    opt = torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, n_iter)
 
-        def loss_and_backward():
-            loss = objective()
-            loss.backward()
-            return loss
+    def loss_and_backward():
+        loss = objective()
+        loss.backward()
+        return loss
 
-        for _ in range(n_iter):
-            opt.zero_grad()
-            loss = tuner(loss_and_backward)
-            opt.step()
-            sched.step()
-    pred = predict(net, x[: len(points)], task_config)
+    for _ in range(n_iter):
+        opt.zero_grad()
+        loss = tuner(loss_and_backward)
+        opt.step()
+        sched.step()
+    return loss
+
+
+def _fit_errors(net: nn.Module, points: np.ndarray, actions: np.ndarray, task_config: TaskConfig) -> dict:
+    """The fit's error on the sample points themselves: the RMS action error (units) and the
+    mean angle error (degrees) of ``net``'s actions against ``actions``."""
+    pred = predict(net, points, task_config)
     err = pred - actions
     cos = (pred * actions).sum(1) / np.maximum(np.linalg.norm(pred, axis=1) * np.linalg.norm(actions, axis=1), 1e-9)
-    stats = {
-        "style": config.style,
-        "params": int(sum(p.numel() for p in net.parameters())),
-        "iterations": int(n_iter),
-        "final_loss": float(loss.item()),
+    return {
         "rms_error": float(np.sqrt((err**2).sum(1).mean())),
         "mean_angle_error_deg": float(np.degrees(np.arccos(np.clip(cos, -1, 1))).mean()),
     }
-    return net, stats
 
 
 def fit_iterations(config: BCConfig) -> int:

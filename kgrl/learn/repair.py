@@ -39,6 +39,9 @@ the run's environment steps. A network that already follows is fitted once, as b
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import NamedTuple
+
 import numpy as np
 
 from kgrl.knowledge.phase import phase_feature
@@ -124,12 +127,23 @@ def longest_gap(path: np.ndarray, teacher: np.ndarray, radius: float) -> float:
     return round(float(longest * spacing), 6)  # points → units
 
 
-def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, task_config, teacher: np.ndarray):
-    """Fit ``bcfg``'s network to the sampled policy ``sampled`` (its ``points``, ``actions``
+class Student(NamedTuple):
+    """The network behaviour cloning fits and refits."""
+
+    config: object
+    """Its :class:`kgrl.learn.bc_config.BCConfig` (the refits': its ``repair``)."""
+    task_config: object
+    """The :class:`kgrl.task.TaskConfig` its inputs and actions are scaled by."""
+    make_policy: Callable
+    """``make_policy(net)``: the drawing policy of a network."""
+
+
+def clone(bc, task, sampled, student: Student, eval_cfg, start: np.ndarray, teacher: np.ndarray):
+    """Fit ``student``'s network to the sampled policy ``sampled`` (its ``points``, ``actions``
     and ``reader``), then refit it on its own drawings while they do not follow ``teacher``
     (the sampled policy's drawing, ``(T, 2)`` units, to where it lifts the pen; module doc).
-    ``make_policy(net)`` is the drawing policy of a network; ``bc`` the module
-    :mod:`kgrl.learn.bc` (torch is imported late).
+    Its pen-down point is chosen with ``eval_cfg`` near ``start``, the demonstrations' start.
+    ``bc`` is the module :mod:`kgrl.learn.bc` (torch is imported late).
 
     Returns:
         ``(net, fit, policy, pen, env_steps, drawn)``: the network kept, its fit statistics
@@ -139,6 +153,7 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
         :func:`kgrl.task.evaluate.evaluate_policy` not to draw them again; None with
         ``repair_rounds`` 0).
     """
+    bcfg, task_config, make_policy = student
     steps = eval_cfg.steps or task.config.episode_steps
     net, fit = bc.train_bc(sampled.points, sampled.actions, sampled.reader, bcfg, task_config)
     policy = make_policy(net)
@@ -158,16 +173,7 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
         gaps = [longest_gap(p, teacher, rep.radius) if rep.gap > 0 else 0.0 for p in counted]
         share = min(shares)  # the rounds go on while either drawing does not follow
         score = share if rep.keep == "worse" else float(np.mean(shares))
-        rounds.append(
-            {
-                "round": r,
-                "follow": shares[0],
-                "gap": gaps[0],
-                "return": float(ret[0]),
-                "return_from_demos_start": float(ret[1]),
-                **({"follow_from_demos_start": shares[1], "gap_from_demos_start": gaps[1]} if rep.start else {}),
-            }
-        )
+        rounds.append(_round(r, ret, shares, gaps, rep.start))
         if best is None or (score, ret[0]) > best[0]:
             best = ((score, float(ret[0])), r, net, fit, policy, pen, {"returns": ret, "paths": paths})
         follows = share >= rep.follow and max(gaps) <= rep.gap  # gaps 0 with gap 0
@@ -186,4 +192,17 @@ def clone(bc, task, sampled, make_policy, bcfg, eval_cfg, start: np.ndarray, tas
     return net, fit, policy, pen, env, drawn
 
 
-__all__ = ["clone", "draw", "follow", "label", "longest_gap", "missed"]
+def _round(r: int, ret: np.ndarray, shares: list, gaps: list, from_start: bool) -> dict:
+    """Refit round ``r``'s record: the follow share and longest gap of the drawing from the
+    pen-down point (and, ``from_start``, from the demonstrations' start) and both returns."""
+    return {
+        "round": r,
+        "follow": shares[0],
+        "gap": gaps[0],
+        "return": float(ret[0]),
+        "return_from_demos_start": float(ret[1]),
+        **({"follow_from_demos_start": shares[1], "gap_from_demos_start": gaps[1]} if from_start else {}),
+    }
+
+
+__all__ = ["Student", "clone", "draw", "follow", "label", "longest_gap", "missed"]

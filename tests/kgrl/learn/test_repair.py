@@ -106,7 +106,7 @@ def test_a_network_that_does_not_follow_its_teacher_is_refitted_on_its_own_state
 
     cfg = BCConfig(style="fourier", epochs=3, augment=1, repair=RepairConfig(rounds=2, iterations=30))
     net, fit, policy, pen, steps, drawn_kept = repair.clone(
-        bc, task, s, make_policy, cfg, ev, know.start, task.config, drawn
+        bc, task, s, repair.Student(cfg, task.config, make_policy), ev, know.start, drawn
     )
     rounds = fit["repair"]["rounds"]
     assert rounds[0]["follow"] < 0.97 and len(rounds) >= 2  # it did not follow: refitted
@@ -128,14 +128,16 @@ def test_a_network_that_does_not_follow_its_teacher_is_refitted_on_its_own_state
     assert steps == len(rounds) * n_pen + 2 * 300 * len(rounds)
     once = BCConfig(style="fourier", epochs=3, augment=1, repair=None)
     net0, fit0, _, pen0, steps0, drawn0 = repair.clone(
-        bc, task, s, make_policy, once, ev, know.start, task.config, drawn
+        bc, task, s, repair.Student(once, task.config, make_policy), ev, know.start, drawn
     )
     plain, _ = bc.train_bc(s.points, s.actions, s.reader, once, task.config)
     for a, b in zip(net0.parameters(), plain.parameters()):
         np.testing.assert_array_equal(a.detach().numpy(), b.detach().numpy())
     # a network that follows its teacher (here: its own drawing) is fitted once
     own = repair.draw(task, make_policy(plain), pen0[None], 300)[1][0]
-    _, fit1, _, _, steps1, _ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, own)
+    _, fit1, _, _, steps1, _ = repair.clone(
+        bc, task, s, repair.Student(cfg, task.config, make_policy), ev, know.start, own
+    )
     assert [r["follow"] for r in fit1["repair"]["rounds"]] == [1.0] and steps1 == n_pen + 2 * 300
     assert "repair" not in fit0 and steps0 == n_pen and drawn0 is None
 
@@ -164,7 +166,7 @@ def test_the_fit_that_follows_most_is_kept_and_a_fit_that_follows_stops_the_roun
     shares = iter([0.5, 0.9, 0.6])
     monkeypatch.setattr(repair, "follow", lambda *a, shares=shares: next(shares))
     net, fit, policy, pen, _, drawn = repair.clone(
-        bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None]
+        bc, task, s, repair.Student(cfg, task.config, make_policy), ev, know.start, know.start[None]
     )
     assert [r["follow"] for r in fit["repair"]["rounds"]] == [0.5, 0.9, 0.6]
     assert fit["repair"]["kept"] == 1 and net is seen[1] and policy.net is seen[1]
@@ -173,7 +175,9 @@ def test_the_fit_that_follows_most_is_kept_and_a_fit_that_follows_stops_the_roun
     np.testing.assert_array_equal(drawn["paths"], repair.draw(task, policy, np.stack([pen, know.start]), 120)[1])
     shares = iter([0.5, 0.97, 0.1])
     monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
-    _, fit, _, _, _, _ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
+    _, fit, _, _, _, _ = repair.clone(
+        bc, task, s, repair.Student(cfg, task.config, make_policy), ev, know.start, know.start[None]
+    )
     assert [r["follow"] for r in fit["repair"]["rounds"]] == [0.5, 0.97] and fit["repair"]["kept"] == 1
 
 
@@ -189,14 +193,18 @@ def test_with_repair_start_the_drawing_from_the_demos_start_must_follow_too(teac
     assert cfg.repair.start  # the default
     shares = iter([0.99, 0.2, 0.9, 0.8, 0.98, 0.97])
     monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
-    net, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
+    net, fit, *_ = repair.clone(
+        bc, task, s, repair.Student(cfg, task.config, make_policy), ev, know.start, know.start[None]
+    )
     rounds = fit["repair"]["rounds"]
     assert [(r["follow"], r["follow_from_demos_start"]) for r in rounds] == [(0.99, 0.2), (0.9, 0.8), (0.98, 0.97)]
     assert fit["repair"]["kept"] == 2 and net is seen[2]
     shares = iter([0.95, 0.2, 0.5, 0.9, 0.6, 0.1, 0.7, 0.3])  # never both: the best worse one
     monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
     seen.clear()
-    net, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
+    net, fit, *_ = repair.clone(
+        bc, task, s, repair.Student(cfg, task.config, make_policy), ev, know.start, know.start[None]
+    )
     assert len(fit["repair"]["rounds"]) == 4 and fit["repair"]["kept"] == 1 and net is seen[1]
     # hebe off-line seed 8's rounds: a fit that follows from its pen-down point and stalls
     # from the demos' start against two that stall from both
@@ -205,12 +213,16 @@ def test_with_repair_start_the_drawing_from_the_demos_start_must_follow_too(teac
         monkeypatch.setattr(repair, "follow", lambda *a, shares=shares: next(shares))
         seen.clear()
         two = BCConfig(style="fourier", epochs=3, augment=0, repair=RepairConfig(rounds=2, iterations=3, keep=keep))
-        net, fit, *_ = repair.clone(bc, task, s, make_policy, two, ev, know.start, task.config, know.start[None])
+        net, fit, *_ = repair.clone(
+            bc, task, s, repair.Student(two, task.config, make_policy), ev, know.start, know.start[None]
+        )
         assert len(fit["repair"]["rounds"]) == 3 and fit["repair"]["kept"] == kept and net is seen[kept], keep
     shares = iter([0.99, 0.2])  # without repair_start: the pen-down drawing alone, fitted once
     monkeypatch.setattr(repair, "follow", lambda *a: next(shares))
     off = BCConfig(style="fourier", epochs=3, augment=0, repair=RepairConfig(start=False))
-    _, fit, *_ = repair.clone(bc, task, s, make_policy, off, ev, know.start, task.config, know.start[None])
+    _, fit, *_ = repair.clone(
+        bc, task, s, repair.Student(off, task.config, make_policy), ev, know.start, know.start[None]
+    )
     assert [r["follow"] for r in fit["repair"]["rounds"]] == [0.99]
     assert "follow_from_demos_start" not in fit["repair"]["rounds"][0]
 
@@ -225,20 +237,28 @@ def test_a_fit_that_skips_a_long_stretch_is_refitted_though_its_share_follows(te
     monkeypatch.setattr(repair, "follow", lambda *a: 0.99)
     gaps = iter([35.0, 21.0, 12.0, 50.0])
     monkeypatch.setattr(repair, "longest_gap", lambda *a: next(gaps))
-    _, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
+    _, fit, *_ = repair.clone(
+        bc, task, s, repair.Student(cfg, task.config, make_policy), ev, know.start, know.start[None]
+    )
     assert [r["gap"] for r in fit["repair"]["rounds"]] == [35.0, 21.0, 12.0]
     gaps = iter([20.0])  # at the threshold: follows
-    _, fit, *_ = repair.clone(bc, task, s, make_policy, cfg, ev, know.start, task.config, know.start[None])
+    _, fit, *_ = repair.clone(
+        bc, task, s, repair.Student(cfg, task.config, make_policy), ev, know.start, know.start[None]
+    )
     assert len(fit["repair"]["rounds"]) == 1
     off = BCConfig(style="fourier", epochs=3, augment=0, repair=RepairConfig(start=False, gap=0.0))
     monkeypatch.setattr(repair, "longest_gap", lambda *a: pytest.fail("read with gap 0"))
-    _, fit, *_ = repair.clone(bc, task, s, make_policy, off, ev, know.start, task.config, know.start[None])
+    _, fit, *_ = repair.clone(
+        bc, task, s, repair.Student(off, task.config, make_policy), ev, know.start, know.start[None]
+    )
     assert [r["gap"] for r in fit["repair"]["rounds"]] == [0.0]
     # with repair_start the worse of the two drawings' gaps counts
     both = BCConfig(style="fourier", epochs=3, augment=0, repair=RepairConfig(rounds=1, iterations=3))
     gaps = iter([5.0, 30.0, 5.0, 6.0])
     monkeypatch.setattr(repair, "longest_gap", lambda *a: next(gaps))
-    _, fit, *_ = repair.clone(bc, task, s, make_policy, both, ev, know.start, task.config, know.start[None])
+    _, fit, *_ = repair.clone(
+        bc, task, s, repair.Student(both, task.config, make_policy), ev, know.start, know.start[None]
+    )
     assert [(r["gap"], r["gap_from_demos_start"]) for r in fit["repair"]["rounds"]] == [(5.0, 30.0), (5.0, 6.0)]
 
 
