@@ -74,7 +74,7 @@ def episode_returns(task, paths: np.ndarray) -> np.ndarray:
     return core.follow(paths[:, 1:])
 
 
-def run_cmaes(task, know, config: CMAConfig = CMAConfig(), log=None) -> dict:
+def run_cmaes(task, know, config: CMAConfig = CMAConfig()) -> dict:
     """Optimise; returns the history per generation, the best path and its metrics."""
     import cma
 
