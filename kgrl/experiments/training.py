@@ -322,8 +322,9 @@ def _save_policy(run: Run, s: Learned) -> str:
 
 
 def _save_bc_paths(run: Run, bc_paths: dict, final: dict) -> None:
-    """``bc_paths.npz``: per BC style its drawing from the demonstrations' start and what the
-    arm draws of it (``drawn_<style>``), and what it draws of the sampled policy."""
+    """``bc_paths.npz``: per BC style its episode from its pen-down point (``<style>``) and
+    what the arm draws of it (``drawn_<style>``), and what it draws of the sampled policy
+    (``drawn_sampled``)."""
     drawings = {f"drawn_{style}": dp for style, (_, _, dp) in bc_paths.items()}
     atomic_write_npz(
         run.out / "bc_paths.npz",
