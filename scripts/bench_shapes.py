@@ -27,7 +27,7 @@ import _smoke
 from kgrl.config import PREFIXES, add_dataclass_args, walk
 from kgrl.errors import KgrlError
 from kgrl.experiments.report import line_table, run_facts, shape_table
-from kgrl.experiments.suite import run_suite
+from kgrl.experiments.suite import Backend, Sweep, run_suite
 from kgrl.learn.rl_config import RLConfig
 
 
@@ -62,17 +62,15 @@ def main(argv=None) -> dict:
         ["guided", "knowledge"] + (["naive"] if args.naive else []) + (["guided_phase"] if args.phase else [])
     )
     try:
-        res = run_suite(
-            out,
-            seeds=args.seeds,
+        sweep = Sweep(
             methods=methods,
+            seeds=args.seeds,
             shapes=tuple(args.shapes),
             preset="smoke" if args.smoke else "paper",
-            workers=args.workers,
-            log=lambda *a: None,
             profiles=tuple(args.profiles),
             rl=rl,
         )
+        res = run_suite(out, sweep, Backend(workers=args.workers))
     except KgrlError as exc:  # a bad option or shape file: its message, not a traceback
         ap.error(str(exc))
     facts = run_facts(out, res["runs"])

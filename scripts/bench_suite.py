@@ -15,7 +15,7 @@ from pathlib import Path
 
 import _smoke
 
-from kgrl.experiments.suite import PAPER_METHODS, run_suite
+from kgrl.experiments.suite import PAPER_METHODS, Backend, Sweep, run_suite
 
 
 def main(argv=None) -> dict:
@@ -32,7 +32,7 @@ def main(argv=None) -> dict:
     _smoke.outputs(args, "bench_suite")
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_suite_"))
     res = run_suite(
-        out, seeds=[args.seed], methods=args.methods, preset=args.preset, workers=args.workers, log=lambda *a: None
+        out, Sweep(methods=args.methods, seeds=[args.seed], preset=args.preset), Backend(workers=args.workers)
     )
     print(
         f"suite ({args.preset}, seed {args.seed}, {args.workers} workers): {res['meta']['wall_time_s']:.0f} s wall time"
