@@ -93,7 +93,7 @@ class RobotExecutor:  # a robot.online.executor.Executor
         try:
             self.stream.follow(reference, t_start + dt)
         except Stopped as exc:
-            raise DeployInterrupted(exc.reason, self.record()) from None
+            raise DeployInterrupted(exc.reason, self.record(), exc) from None
         self._measure(self.stream.q)
         self.knots = knots
         k = self.ticks

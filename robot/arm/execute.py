@@ -44,18 +44,25 @@ from kgrl.config import require
 from kgrl.errors import ConfigError, RobotError, RunFolderError
 from robot.arm.checks import DeployRefused, Reading, check_limits, refuse_errors, start_distance
 from robot.arm.connection import Franka, _franky
-from robot.arm.tracking import Stopped, TrackingStream, end, interruption
+from robot.arm.tracking import Stopped, TrackingStream, end, interruption, stopped_by
 
 LIBFRANKA_STIFFNESS = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
 """libfranka's example joint impedance gains, N·m/rad."""
 
 
 class DeployInterrupted(RobotError):
-    """The stroke was stopped (Ctrl-C or a robot error) with the robot braked to a stand."""
+    """The stroke was stopped (Ctrl-C or a robot error) with the robot braked to a stand.
 
-    def __init__(self, message: str, record: dict):
+    Attributes:
+        record: what was measured until the stop.
+        exit_code: the command's exit status, from the stop's type (:class:`Stopped`): 130
+            after Ctrl-C, 143 after SIGTERM, 1 otherwise.
+    """
+
+    def __init__(self, message: str, record: dict, stop: Stopped | None = None):
         super().__init__(message)
         self.record = record
+        self.exit_code = Stopped.exit_code if stop is None else stop.exit_code
 
 
 @dataclass(frozen=True)
@@ -248,6 +255,7 @@ def _move(franka: Franka, q: np.ndarray, factor: float) -> None:
             raise DeployInterrupted(
                 f"{interruption(exc)} during a travel move; the robot was stopped at {np.round(franka.q, 3).tolist()}",
                 {},
+                stopped_by(exc),
             ) from None
     except RobotError:
         raise
@@ -285,9 +293,7 @@ def execute(
     """
     plan = check(drawing, franka, config)
     t_plan, q_plan = scaled(drawing, config.speed)
-    robot = franka.robot
-    robot.set_collision_behavior([config.torque_threshold] * 7, [config.force_threshold] * 6)
-    robot.relative_dynamics_factor = 1.0
+    _set_behaviour(franka, config)
     q_home = franka.q
     t0 = time.perf_counter()
     if plan["approach"]:
@@ -298,18 +304,47 @@ def execute(
     if on_stream:
         on_stream()
     start = time.perf_counter()
-    interrupted, errors = None, []
+    stopped = _follow(stream, reference, float(t_plan[-1]), stop, on_progress)
+    rec = _record(stream, t_plan, q_plan, plan, stopped)
+    rec.update(approach_s=approach_s, stream_s=time.perf_counter() - start)
+    if stopped is not None:
+        _brake_and_raise(franka, config, rec, stopped)
+    stream.hold(q_plan[-1], config.settle_time)
+    end(franka, config.stop_time)
+    if config.return_home and np.abs(franka.q - q_home).max() > config.start_tolerance:
+        _move(franka, q_home, config.approach_factor)
+    rec["total_s"] = time.perf_counter() - t0
+    return rec
+
+
+def _set_behaviour(franka: Franka, config: DeployConfig) -> None:
+    """The collision thresholds (N·m per joint, N per Cartesian axis) and a dynamics factor of
+    1, set explicitly before any motion."""
+    robot = franka.robot
+    robot.set_collision_behavior([config.torque_threshold] * 7, [config.force_threshold] * 6)
+    robot.relative_dynamics_factor = 1.0
+
+
+def _follow(stream: TrackingStream, reference, until: float, stop, on_progress) -> Stopped | None:
+    """Stream ``reference`` for ``until`` s of the stroke's clock; the :class:`Stopped` that
+    ended it early, or None when the stroke was streamed to its end."""
     try:
         stream.follow(
             reference,
-            float(t_plan[-1]),
+            until,
             stop=stop,
-            on_progress=None if on_progress is None else lambda now: on_progress(now, float(t_plan[-1])),
+            on_progress=None if on_progress is None else lambda now: on_progress(now, until),
         )
     except Stopped as exc:
-        interrupted, errors = exc.reason, exc.errors
+        return exc
+    return None
+
+
+def _record(stream: TrackingStream, t_plan, q_plan, plan: dict, stopped: Stopped | None) -> dict:
+    """The deploy record of the stream so far (:func:`execute`'s return value, without its
+    times): measured ``t`` (s), ``q`` (rad), ``dq`` (rad/s), the plan, the stop's reason."""
     m = stream.record()
-    rec = {
+    return {
         "t": m["t"],
         "clock": m["clock"],
         "q": m["q"],
@@ -319,28 +354,27 @@ def execute(
         "q_plan": q_plan,
         "stall": stream.stall,
         "paused": stream.paused,
-        "approach_s": approach_s,
-        "stream_s": time.perf_counter() - start,
+        "approach_s": None,
+        "stream_s": None,
         "robot_s": float(m["t"][-1]) if len(m["t"]) else 0.0,
-        "errors": errors,
+        "errors": [] if stopped is None else stopped.errors,
         "plan": plan,
-        "interrupted": interrupted,
+        "interrupted": None if stopped is None else stopped.reason,
     }
-    if interrupted:
-        try:
-            end(franka, config.stop_time)
-            where = f"the robot was braked and stands at {np.round(franka.q, 3).tolist()}"
-        except Exception as exc:
-            errors.append(f"ending the motion: {exc}")
-            where = f"the robot could not be reached to brake it ({exc}): check it"
-        done = float(m["clock"][-1]) if len(m["clock"]) else 0.0
-        raise DeployInterrupted(f"{interrupted} at t = {done:.2f} s of {t_plan[-1]:.2f} s; {where}", rec)
-    stream.hold(q_plan[-1], config.settle_time)
-    end(franka, config.stop_time)
-    if config.return_home and np.abs(franka.q - q_home).max() > config.start_tolerance:
-        _move(franka, q_home, config.approach_factor)
-    rec["total_s"] = time.perf_counter() - t0
-    return rec
+
+
+def _brake_and_raise(franka: Franka, config: DeployConfig, rec: dict, stopped: Stopped) -> None:
+    """Brake the arm after ``stopped`` and raise :class:`DeployInterrupted` with ``rec``; a brake
+    that fails is added to ``rec["errors"]`` and said in the message."""
+    try:
+        end(franka, config.stop_time)
+        where = f"the robot was braked and stands at {np.round(franka.q, 3).tolist()}"
+    except Exception as exc:
+        rec["errors"].append(f"ending the motion: {exc}")
+        where = f"the robot could not be reached to brake it ({exc}): check it"
+    done = float(rec["clock"][-1]) if len(rec["clock"]) else 0.0
+    t_end = rec["t_plan"][-1]
+    raise DeployInterrupted(f"{stopped.reason} at t = {done:.2f} s of {t_end:.2f} s; {where}", rec, stopped)
 
 
 __all__ = [

@@ -18,6 +18,7 @@ path on the canvas) and ``deploy.rrd``.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -170,24 +171,50 @@ def log_rerun(path: Path, rec: dict, m: dict, task, layout, summary: str) -> Non
     r.disconnect()
 
 
+class Deployed(NamedTuple):
+    """What a deploy executed and is scored against: the ``drawing`` (its ``folder`` and its
+    simulated ``score``; a closed loop's run folder and ``{}``), the drawing scene, the task,
+    the paper's layout and the commanded canvas path (or, for a drawing, one per stroke)."""
+
+    drawing: object
+    scene: object
+    task: object
+    layout: object
+    commanded: object
+
+
 def write(
     out: Path,
     rec: dict,
-    drawing,
-    scene,
-    task,
-    layout,
-    commanded,
+    deployed: Deployed,
     config,
     franka,
     ink_height: float = 0.0,
     rerun: bool = True,
 ) -> dict:
     """``deploy.json`` and its companions; returns ``deploy.json``'s content."""
+    d = deployed
+    out.mkdir(parents=True, exist_ok=True)
+    m = measure(rec, d.scene, d.task, d.layout, d.commanded, ink_height)
+    report = _report(m, rec, d.drawing, config, franka, ink_height)
+    _write_trajectory(out / "deploy_trajectory.npz", rec, m)
+    if "_tip" in m:
+        title = (
+            f"{franka.model} at {franka.host}, speed {config.speed:g}: ink ratio {m['ink_ratio']:.3f}, "
+            f"pen-tip RMS {m['tip_error_mm_rms']:.2f} mm"
+        )
+        plot(out / "deploy.png", d.task, d.layout, m["_tip_ref"], m["_tip"], m["_ink"], title)
+        if rerun:
+            log_rerun(out / "deploy.rrd", rec, m, d.task, d.layout, "# " + title)
+    atomic_write_json(out / "deploy.json", report)
+    return report
+
+
+def _report(m: dict, rec: dict, drawing, config, franka, ink_height: float) -> dict:
+    """``deploy.json``'s content: the measured figures ``m`` (:func:`measure`), the record's
+    times (s), errors and checks, the simulated drawing's figures, the config."""
     from dataclasses import asdict
 
-    out.mkdir(parents=True, exist_ok=True)
-    m = measure(rec, scene, task, layout, commanded, ink_height)
     sim = drawing.score
     report = {k: v for k, v in m.items() if not k.startswith("_")}
     report.update(
@@ -213,8 +240,14 @@ def write(
             "provenance": provenance(),
         }
     )
+    return report
+
+
+def _write_trajectory(path: Path, rec: dict, m: dict) -> None:
+    """``deploy_trajectory.npz``: measured and planned joints (rad) over time (s), the command
+    success rate, and the measured and planned pen tip (m, world frame)."""
     atomic_write_npz(
-        out / "deploy_trajectory.npz",
+        path,
         {
             "t": rec["t"],
             "clock": np.asarray(rec.get("clock", rec["t"])),
@@ -227,16 +260,6 @@ def write(
             "tip_plan": m.get("_tip_ref", np.zeros((0, 3))),
         },
     )
-    if "_tip" in m:
-        title = (
-            f"{franka.model} at {franka.host}, speed {config.speed:g}: ink ratio {m['ink_ratio']:.3f}, "
-            f"pen-tip RMS {m['tip_error_mm_rms']:.2f} mm"
-        )
-        plot(out / "deploy.png", task, layout, m["_tip_ref"], m["_tip"], m["_ink"], title)
-        if rerun:
-            log_rerun(out / "deploy.rrd", rec, m, task, layout, "# " + title)
-    atomic_write_json(out / "deploy.json", report)
-    return report
 
 
-__all__ = ["tip_positions", "ink_strokes", "measure", "write"]
+__all__ = ["Deployed", "tip_positions", "ink_strokes", "measure", "write"]

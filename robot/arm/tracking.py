@@ -43,18 +43,44 @@ ERROR_CHECK_EVERY = 64
 """Control cycles between two reads of the robot's error flags (each read costs a lock)."""
 
 
+def _sigterm(exc: KeyboardInterrupt) -> bool:
+    """Whether ``exc`` is SIGTERM (``kgrl.cli.Terminated``, by name: robot does not import
+    kgrl.cli) rather than Ctrl-C."""
+    return type(exc).__name__ == "Terminated"
+
+
 def interruption(exc: KeyboardInterrupt) -> str:
     """How a deploy was interrupted, in words: Ctrl-C, or SIGTERM (``kgrl.cli.Terminated``,
     handled the same way: the robot is braked and what was measured is saved)."""
-    return "terminated (SIGTERM)" if type(exc).__name__ == "Terminated" else "interrupted (Ctrl-C)"
+    return "terminated (SIGTERM)" if _sigterm(exc) else "interrupted (Ctrl-C)"
 
 
 class Stopped(Exception):
     """The stream stopped before its end: ``reason`` in words, the robot's ``errors``."""
 
+    exit_code = 1
+    """The exit status of a deploy this stop ends: 1 (a watchdog, a robot error, a request)."""
+
     def __init__(self, reason: str, errors: list[str] | None = None):
         super().__init__(reason)
         self.reason, self.errors = reason, list(errors or [])
+
+
+class StoppedByCtrlC(Stopped):
+    """The stream stopped by Ctrl-C (SIGINT)."""
+
+    exit_code = 130  # 128 + SIGINT, as a shell reports it
+
+
+class StoppedBySigterm(Stopped):
+    """The stream stopped by SIGTERM (``kgrl.cli.Terminated``)."""
+
+    exit_code = 143  # 128 + SIGTERM
+
+
+def stopped_by(exc: KeyboardInterrupt) -> Stopped:
+    """The stop for a Ctrl-C or a SIGTERM, its reason in words (:func:`interruption`)."""
+    return (StoppedBySigterm if _sigterm(exc) else StoppedByCtrlC)(interruption(exc))
 
 
 class TrackingStream:
@@ -136,7 +162,7 @@ class TrackingStream:
         except Stopped:
             raise
         except KeyboardInterrupt as exc:
-            raise Stopped(interruption(exc)) from None
+            raise stopped_by(exc) from None
         except Exception as exc:  # franky's NetworkException / ControlException: connection lost, reflex
             raise Stopped(f"robot error mid-stroke: {exc}", [str(exc)]) from None
 
@@ -184,4 +210,13 @@ def end(franka: Franka, stop_time: float) -> None:
             raise
 
 
-__all__ = ["TrackingStream", "Stopped", "Reference", "interruption", "end"]
+__all__ = [
+    "TrackingStream",
+    "Stopped",
+    "StoppedByCtrlC",
+    "StoppedBySigterm",
+    "Reference",
+    "interruption",
+    "stopped_by",
+    "end",
+]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 from contextlib import contextmanager
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -175,10 +176,13 @@ def cmd_deploy(args) -> int:
 
 
 def _deploy(args) -> int:
+    """``kgrl deploy DRAW_DIR``: a recorded drawing replayed on the arm (``--policy RUN
+    --closed-loop``: :func:`_deploy_closed_loop`); the exit status."""
     from robot.arm.connection import connect
-    from robot.arm.execute import DeployConfig, DeployInterrupted, Drawing, check, execute
-    from robot.arm.report import write
+    from robot.arm.execute import DeployConfig, DeployInterrupted, Drawing, check
+    from robot.arm.report import Deployed
     from robot.jobs.draw import draw_config_from_dict, read_task
+    from robot.scene.build import build_scene
 
     config = dataclass_from_args(DeployConfig, args)
     if not -0.01 <= args.ink_height <= 0.01:
@@ -187,27 +191,7 @@ def _deploy(args) -> int:
         raise ConfigError(f"--ink-height must be in [-0.01, 0.01] m, got {args.ink_height}")
     if args.policy or args.closed_loop:
         return _deploy_closed_loop(args, config)
-    if args.draw_dir is None:
-        from kgrl.errors import ConfigError
-
-        raise ConfigError("give a `kgrl draw` folder (DRAW_DIR), or --policy RUN --closed-loop")
-    if args.style is not None:
-        from kgrl.errors import ConfigError
-
-        raise ConfigError(
-            f"--style: picks the network of a --policy RUN --closed-loop deploy; a "
-            f"recorded drawing ({args.draw_dir}) replays the joints it was drawn with"
-        )
-    given = scene_options_given(args)
-    if given:
-        from kgrl.errors import ConfigError
-
-        raise ConfigError(
-            f"{', '.join(given)}: a recorded drawing ({args.draw_dir}) is deployed as it "
-            "was drawn, with its own paper, pen, motion and IK settings; redraw it with "
-            "`kgrl draw ... --out DIR` using these options, or deploy --policy RUN "
-            "--closed-loop, where they act"
-        )
+    _refuse_for_a_recording(args)
     drawing = Drawing.load(args.draw_dir)
     task = read_task(drawing.folder)
     dcfg = draw_config_from_dict(drawing.score.get("config", {}), str(drawing.folder / "score.json"))
@@ -219,63 +203,22 @@ def _deploy(args) -> int:
         f"speed {config.speed:g}; limits OK (worst margin {plan['limits']['worst_margin']:.2f}); start "
         f"{plan['start_distance_rad']:.3f} rad away" + (" -> approach first" if plan["approach"] else "")
     )
-    from robot.scene.build import build_scene
-
     scene = build_scene(dcfg.layout, dcfg.pen)
     plan["pen_box_m"] = workspace_box(scene, drawing.q)
     if args.dry_run:
         return _dry_run(out, plan)
     confirm(plan, args.yes)
-    from kgrl.io import load_npz
-
-    paths = load_npz(drawing.folder / "paths.npz", keys=("commanded",))
-    per_stroke = sorted((k for k in paths if k.startswith("commanded_")), key=lambda k: int(k.split("_")[1]))
-    commanded = [paths[k] for k in per_stroke] if per_stroke else paths["commanded"]  # a drawing: per stroke
+    deployed = Deployed(drawing, scene, task, dcfg.layout, _commanded(drawing.folder))
     try:
-        bar = _Bar(args.no_progress)
-        try:
-            with _scheduler(plan, config):
-                rec = execute(
-                    drawing,
-                    franka,
-                    config,
-                    on_stream=lambda: print("streaming the stroke (Ctrl-C stops the robot)", flush=True),
-                    on_progress=bar.update,
-                )
-        finally:
-            bar.close()
+        rec = _stream_drawing(drawing, franka, config, plan, args.no_progress)
     except DeployInterrupted as exc:
         if exc.record:
             exc.record.setdefault("plan", {})["scheduler"] = plan.get("scheduler")
-            write(
-                Path(out),
-                exc.record,
-                drawing,
-                scene,
-                task,
-                dcfg.layout,
-                commanded,
-                config,
-                franka,
-                rerun=not args.no_rerun,
-                ink_height=args.ink_height,
-            )
+            _write_report(out, exc.record, deployed, config, franka, args)
         print(f"kgrl deploy: {exc}; what was measured is in {out}", file=sys.stderr)
-        return 130 if "Ctrl-C" in str(exc) else 143 if "SIGTERM" in str(exc) else 1
+        return exc.exit_code
     rec.setdefault("plan", {})["scheduler"] = plan["scheduler"]
-    r = write(
-        Path(out),
-        rec,
-        drawing,
-        scene,
-        task,
-        dcfg.layout,
-        commanded,
-        config,
-        franka,
-        rerun=not args.no_rerun,
-        ink_height=args.ink_height,
-    )
+    r = _write_report(out, rec, deployed, config, franka, args)
     print(
         f"deployed in {r['total_s']:.1f} s: pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm (max "
         f"{r['tip_error_mm_max']:.2f} mm), joints max {r['joint_error_rad_max']:.4f} rad; ink score "
@@ -285,44 +228,87 @@ def _deploy(args) -> int:
     return 0
 
 
+def _refuse_for_a_recording(args) -> None:
+    """Refuse what a recorded drawing cannot take: no DRAW_DIR, ``--style``, or scene options
+    (it is replayed with its own paper, pen, motion and IK settings)."""
+    from kgrl.errors import ConfigError
+
+    if args.draw_dir is None:
+        raise ConfigError("give a `kgrl draw` folder (DRAW_DIR), or --policy RUN --closed-loop")
+    if args.style is not None:
+        raise ConfigError(
+            f"--style: picks the network of a --policy RUN --closed-loop deploy; a "
+            f"recorded drawing ({args.draw_dir}) replays the joints it was drawn with"
+        )
+    given = scene_options_given(args)
+    if given:
+        raise ConfigError(
+            f"{', '.join(given)}: a recorded drawing ({args.draw_dir}) is deployed as it "
+            "was drawn, with its own paper, pen, motion and IK settings; redraw it with "
+            "`kgrl draw ... --out DIR` using these options, or deploy --policy RUN "
+            "--closed-loop, where they act"
+        )
+
+
+def _commanded(folder: Path):
+    """The commanded canvas path of a drawing folder's ``paths.npz``: one array, or for a
+    drawing of several strokes a list of them, in the order drawn."""
+    from kgrl.io import load_npz
+
+    paths = load_npz(folder / "paths.npz", keys=("commanded",))
+    per_stroke = sorted((k for k in paths if k.startswith("commanded_")), key=lambda k: int(k.split("_")[1]))
+    return [paths[k] for k in per_stroke] if per_stroke else paths["commanded"]
+
+
+def _stream_drawing(drawing, franka, config, plan: dict, no_progress: bool) -> dict:
+    """The recorded drawing executed on the arm (:func:`robot.arm.execute.execute`) at the
+    stream's priority, with a progress bar over its robot time unless ``no_progress``."""
+    from robot.arm.execute import execute
+
+    bar = _Bar(no_progress)
+    try:
+        with _scheduler(plan, config):
+            return execute(
+                drawing,
+                franka,
+                config,
+                on_stream=lambda: print("streaming the stroke (Ctrl-C stops the robot)", flush=True),
+                on_progress=bar.update,
+            )
+    finally:
+        bar.close()
+
+
+def _write_report(out, rec: dict, deployed, config, franka, args) -> dict:
+    """``deploy.json`` and its companions in ``out`` (:func:`robot.arm.report.write`), with
+    ``--ink-height`` and without ``deploy.rrd`` under ``--no-rerun``."""
+    from robot.arm.report import write
+
+    return write(Path(out), rec, deployed, config, franka, rerun=not args.no_rerun, ink_height=args.ink_height)
+
+
+class _PolicyRun(NamedTuple):
+    """What :func:`robot.arm.report.write` reads of a drawing folder, for a closed loop: the
+    run's folder and no simulated score."""
+
+    folder: Path
+    score: dict
+
+
 def _deploy_closed_loop(args, config) -> int:
     """``kgrl deploy --policy RUN --closed-loop``: rehearse in simulation, then run on the arm."""
-    from dataclasses import replace
-
-    from kgrl.errors import ConfigError
     from robot.arm.closed_loop import rehearse, run_closed_loop
     from robot.arm.connection import connect
     from robot.arm.execute import DeployInterrupted
-    from robot.arm.report import write
-    from robot.online.loop import ClosedLoop, LoopConfig
+    from robot.arm.report import Deployed
+    from robot.online.loop import LoopConfig
     from robot.scene.build import build_scene
 
-    if not (args.policy and args.closed_loop):
-        raise ConfigError(
-            "--policy deploys closed loop (--policy RUN --closed-loop); to replay a policy "
-            "open loop, draw it first (kgrl draw --policy RUN --out D) and deploy D"
-        )
-    if args.draw_dir is not None:
-        raise ConfigError("give either DRAW_DIR or --policy RUN --closed-loop, not both")
+    _refuse_for_a_closed_loop(args)
     out = Path(args.out or Path(args.policy) / "deploy")
     drawing = (Path(args.policy) / "drawing.json").is_file()
-    if drawing:  # a drawing of several strokes: each stroke's policy, in the drawing's order
-        task, source, sized = _drawing_sources(Path(args.policy), args)
-    else:
-        lp = load_policy(args.policy, args.style)
-        task = lp.task
-        source = ClosedLoop.of(lp, f"closed-loop {lp.description} of run {args.policy}")
-        sized = task.config
-    dcfg = draw_config_from_args(args)
-    dcfg = replace(
-        dcfg,
-        layout=replace(dcfg.layout, canvas_width=sized.width, canvas_height=sized.height),
-        motion=replace(
-            dcfg.motion,
-            draw_speed=dcfg.motion.draw_speed * config.speed,
-            travel_speed=dcfg.motion.travel_speed * config.speed,
-        ),
-    )
+    task, source, sized = _closed_loop_sources(args, drawing)
+    dcfg = _closed_loop_config(args, sized, config.speed)
     loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
     franka = connect(args.host, config.connect_timeout, realtime=args.realtime)
     plan = rehearse(task, source, dcfg, config, franka, loop)
@@ -340,44 +326,17 @@ def _deploy_closed_loop(args, config) -> int:
     import torch
 
     torch.set_num_threads(1)  # a small network; no torch pool inheriting the stream's priority
-
-    class _Run:  # what deploy_report.write reads of a drawing folder
-        folder, score = Path(args.policy), {}
-
+    deployed = Deployed(_PolicyRun(Path(args.policy), {}), scene, task, dcfg.layout, np.zeros((2, 2)))
     print("drawing in closed loop (Ctrl-C stops the robot)", flush=True)
     try:
         with _scheduler(plan, config):
             rec = run_closed_loop(task, source, dcfg, config, franka, loop, plan)
     except DeployInterrupted as exc:
         if exc.record and len(exc.record.get("t", [])) > 1:
-            write(
-                out,
-                exc.record,
-                _Run,
-                scene,
-                task,
-                dcfg.layout,
-                np.zeros((2, 2)),
-                config,
-                franka,
-                rerun=not args.no_rerun,
-                ink_height=args.ink_height,
-            )
+            _write_report(out, exc.record, deployed, config, franka, args)
         print(f"kgrl deploy: {exc}; the robot was braked; what was measured is in {out}", file=sys.stderr)
-        return 130 if "Ctrl-C" in str(exc) else 143 if "SIGTERM" in str(exc) else 1
-    r = write(
-        out,
-        rec,
-        _Run,
-        scene,
-        task,
-        dcfg.layout,
-        rec["commanded"],
-        config,
-        franka,
-        rerun=not args.no_rerun,
-        ink_height=args.ink_height,
-    )
+        return exc.exit_code
+    r = _write_report(out, rec, deployed._replace(commanded=rec["commanded"]), config, franka, args)
     print(
         f"closed loop on the arm in {r['total_s']:.1f} s: {rec['steps']} policy steps, {rec['waits']} waits, "
         f"ended: {rec['end']}; pen-tip error RMS {r['tip_error_mm_rms']:.2f} mm; ink score "
@@ -385,6 +344,47 @@ def _deploy_closed_loop(args, config) -> int:
         + ("" if args.no_rerun else ", deploy.rrd")
     )
     return 0
+
+
+def _refuse_for_a_closed_loop(args) -> None:
+    """``--policy`` needs ``--closed-loop`` (and the other way round), and no DRAW_DIR."""
+    from kgrl.errors import ConfigError
+
+    if not (args.policy and args.closed_loop):
+        raise ConfigError(
+            "--policy deploys closed loop (--policy RUN --closed-loop); to replay a policy "
+            "open loop, draw it first (kgrl draw --policy RUN --out D) and deploy D"
+        )
+    if args.draw_dir is not None:
+        raise ConfigError("give either DRAW_DIR or --policy RUN --closed-loop, not both")
+
+
+def _closed_loop_sources(args, drawing: bool):
+    """``(task, source, canvas config)`` of ``--policy RUN``: one stroke's closed loop, or for a
+    ``drawing`` run every stroke's, in the drawing's order (:func:`_drawing_sources`)."""
+    from robot.online.loop import ClosedLoop
+
+    if drawing:  # a drawing of several strokes: each stroke's policy, in the drawing's order
+        return _drawing_sources(Path(args.policy), args)
+    lp = load_policy(args.policy, args.style)
+    return lp.task, ClosedLoop.of(lp, f"closed-loop {lp.description} of run {args.policy}"), lp.task.config
+
+
+def _closed_loop_config(args, sized, speed: float):
+    """The draw config of a closed-loop deploy: the scene options, the paper's canvas sized to
+    ``sized`` (a task config, canvas units), the drawing and travel speeds (m/s) times ``speed``."""
+    from dataclasses import replace
+
+    dcfg = draw_config_from_args(args)
+    return replace(
+        dcfg,
+        layout=replace(dcfg.layout, canvas_width=sized.width, canvas_height=sized.height),
+        motion=replace(
+            dcfg.motion,
+            draw_speed=dcfg.motion.draw_speed * speed,
+            travel_speed=dcfg.motion.travel_speed * speed,
+        ),
+    )
 
 
 def register_deploy(sub) -> None:

@@ -61,7 +61,7 @@ def _still(franka, dt=0.3, tol=1e-3) -> bool:
 
 
 def test_deploys_a_stroke_within_tolerance(drawing, sim_host, tmp_path, busy_core):
-    from robot.arm.report import write
+    from robot.arm.report import Deployed, write
     from robot.jobs.draw import draw_config_from_dict, read_task
     from robot.recording.rerun_log import read_rrd
     from robot.scene.build import build_scene
@@ -73,9 +73,8 @@ def test_deploys_a_stroke_within_tolerance(drawing, sim_host, tmp_path, busy_cor
     rec = execute(d, franka, cfg)
     dcfg = draw_config_from_dict(d.score["config"])
     commanded = np.load(drawing / "paths.npz")["commanded"]
-    r = write(
-        tmp_path, rec, d, build_scene(dcfg.layout, dcfg.pen), read_task(drawing), dcfg.layout, commanded, cfg, franka
-    )
+    deployed = Deployed(d, build_scene(dcfg.layout, dcfg.pen), read_task(drawing), dcfg.layout, commanded)
+    r = write(tmp_path, rec, deployed, cfg, franka)
     # stated tolerance: pen tip within 1 mm RMS / 3 mm max of the plan, joints within 0.01 rad
     # (docs/design.md, "The deploy under load": what was measured, and why the stall matters)
     seen = {k: r.get(k) for k in ("tip_error_mm_rms", "tip_error_mm_max", "joint_error_rad_max", "stream_stall_max_s")}
