@@ -131,11 +131,12 @@ def _drive(scene, ctl, task, source, config, loop, executor=None):
     """One stroke's closed loop (:func:`robot.online.loop.run`), or a drawing's strokes with
     pen lifts when ``source`` is a list of ``(task, source)`` in drawing order
     (:func:`robot.online.loop.run_strokes`; its plan's ``paths`` are the commanded strokes)."""
-    from robot.online.loop import run, run_strokes
+    from robot.online.loop import Arm, run, run_strokes
 
+    arm = Arm(scene, ctl, config.layout, config.motion)
     if isinstance(source, list):
-        return run_strokes(scene, ctl, source, config.layout, config.motion, loop, executor)[0]
-    return run(scene, ctl, task, config.layout, config.motion, source, loop=loop, executor=executor)
+        return run_strokes(arm, source, loop, executor)[0]
+    return run(arm, task, source, loop=loop, executor=executor)
 
 
 def rehearse(task, source, config, deploy: DeployConfig, franka: Franka, loop) -> dict:

@@ -193,82 +193,20 @@ def print_score(s: dict, out) -> None:
 
 
 def cmd_draw(args) -> int:
-    from kgrl.errors import ConfigError
-    from robot.jobs.draw import draw, draw_online
-    from robot.online.disturb import DisturbConfig
-    from robot.online.loop import ClosedLoop, LoopConfig, OpenLoop
-
+    """``kgrl draw``: one stroke (a policy, the knowledge policy, the demos' mean, a path), or
+    a drawing run's strokes, with the simulated arm; the exit status (1: joint limits broken)."""
     if args.viewer:
         _check_display()
-    refuse_unread(args, sinks_only=bool(args.policy and (Path(args.policy) / "drawing.json").is_file()))
-    if args.policy and (args.standard or args.closed is not None):
-        raise ConfigError(
-            "--standard/--closed: a --policy run draws the stroke it learned "
-            "(its config.json); train another run for another stroke"
-        )
-    if args.policy:
-        import dataclasses
-
-        from kgrl.config import option_name
-        from kgrl.task import TaskConfig
-
-        given = [
-            option_name("task_", f.name)
-            for f in dataclasses.fields(TaskConfig)
-            if getattr(args, "task_" + f.name, None) is not None
-        ]
-        if given:
-            raise ConfigError(
-                f"{', '.join(given)}: a --policy run draws the task it learned "
-                "(its config.json); train another run for another task"
-            )
+    drawing = bool(args.policy and (Path(args.policy) / "drawing.json").is_file())
+    refuse_unread(args, sinks_only=drawing)
+    _refuse_for_a_policy(args)
     cfg = draw_config_from_args(args)
-    if args.policy and (Path(args.policy) / "drawing.json").is_file():
+    if drawing:
         from robot.commands.drawing import draw_drawing_command
 
         return draw_drawing_command(args, cfg)
-    disturb = dataclass_from_args(DisturbConfig, args, prefix="disturb_")
-    loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
-    progress = not args.no_progress
     streams: list = []  # a served Rerun recording, kept alive below
-    if args.closed_loop:
-        if not args.policy:
-            raise ConfigError("--closed-loop drives the arm with a learned policy: give --policy RUN")
-        lp = load_policy(args.policy, args.style)
-        task = lp.task
-        desc = f"closed-loop {lp.description} of run {args.policy}"
-        print(f"drawing: {desc}, disturbance {disturb.kind}")
-        s = draw_online(
-            task,
-            ClosedLoop.of(lp, desc),
-            args.out,
-            cfg,
-            disturb,
-            loop,
-            progress=progress,
-            description=desc,
-            keep_stream=streams.append,
-        )
-    else:
-        task, path, desc = canvas_path_from_args(args)
-        print(
-            f"drawing: {desc} ({len(path)} points)"
-            + (f", disturbance {disturb.kind}" if disturb.kind != "none" else "")
-        )
-        if disturb.kind != "none":
-            s = draw_online(
-                task,
-                OpenLoop(path, name=desc),
-                args.out,
-                cfg,
-                disturb,
-                loop,
-                progress=progress,
-                description=desc,
-                keep_stream=streams.append,
-            )
-        else:
-            s = draw(task, path, args.out, cfg, progress=progress, source=desc, keep_stream=streams.append)
+    s = _draw_stroke(args, cfg, streams.append)
     print_score(s, args.out)
     if "policy_steps" in s:
         print(
@@ -280,6 +218,59 @@ def cmd_draw(args) -> int:
     if args.viewer:
         _replay_in_viewer(Path(args.out), cfg)
     return limits_exit(s)
+
+
+def _refuse_for_a_policy(args) -> None:
+    """A ``--policy`` run draws the stroke and task it learned: refuse ``--standard``,
+    ``--closed`` and the task options with it."""
+    if not args.policy:
+        return
+    import dataclasses
+
+    from kgrl.config import option_name
+    from kgrl.errors import ConfigError
+    from kgrl.task import TaskConfig
+
+    if args.standard or args.closed is not None:
+        raise ConfigError(
+            "--standard/--closed: a --policy run draws the stroke it learned "
+            "(its config.json); train another run for another stroke"
+        )
+    given = [
+        option_name("task_", f.name)
+        for f in dataclasses.fields(TaskConfig)
+        if getattr(args, "task_" + f.name, None) is not None
+    ]
+    if given:
+        raise ConfigError(
+            f"{', '.join(given)}: a --policy run draws the task it learned "
+            "(its config.json); train another run for another task"
+        )
+
+
+def _draw_stroke(args, cfg, keep_stream) -> dict:
+    """One stroke drawn into ``--out``: the policy in closed loop, a path under a disturbance
+    (both tick by tick), or a path planned and executed at once; ``score.json``'s content."""
+    from kgrl.errors import ConfigError
+    from robot.jobs.draw import draw, draw_online
+    from robot.online.disturb import DisturbConfig
+    from robot.online.loop import ClosedLoop, LoopConfig, OpenLoop
+
+    disturb = dataclass_from_args(DisturbConfig, args, prefix="disturb_")
+    loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
+    progress = not args.no_progress
+    if args.closed_loop:
+        if not args.policy:
+            raise ConfigError("--closed-loop drives the arm with a learned policy: give --policy RUN")
+        lp = load_policy(args.policy, args.style)
+        desc = f"closed-loop {lp.description} of run {args.policy}"
+        print(f"drawing: {desc}, disturbance {disturb.kind}")
+        return draw_online(lp.task, ClosedLoop.of(lp, desc), args.out, cfg, disturb, loop, progress, keep_stream)
+    task, path, desc = canvas_path_from_args(args)
+    print(f"drawing: {desc} ({len(path)} points)" + (f", disturbance {disturb.kind}" if disturb.kind != "none" else ""))
+    if disturb.kind != "none":
+        return draw_online(task, OpenLoop(path, name=desc), args.out, cfg, disturb, loop, progress, keep_stream)
+    return draw(task, path, args.out, cfg, progress=progress, source=desc, keep_stream=keep_stream)
 
 
 def _serve_until_interrupted(streams: list, cfg) -> None:

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import io
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -134,6 +136,28 @@ def _write_joint_trajectory(out: Path, t: np.ndarray, q: np.ndarray) -> None:
     atomic_write_bytes(out / "joint_trajectory.csv", buf.getvalue().encode())
 
 
+class Outputs(NamedTuple):
+    """Where a drawing's outputs go: the ``folder``, whether progress bars show while the video
+    renders, and ``keep_stream(stream)``, handed the live Rerun stream when the recording is
+    served (None: it is disconnected)."""
+
+    folder: Path
+    progress: bool = True
+    keep_stream: Callable | None = None
+
+
+class _Setup(NamedTuple):
+    """The arm set up for a task: the config (its layout sized to the canvas), the scene, the
+    IK controller, the paper's reachability (:func:`check_reachable`) and the time all this
+    took, s."""
+
+    config: DrawConfig
+    scene: object
+    ctl: Controller
+    reach: dict
+    setup_s: float
+
+
 def draw(
     task: Task,
     canvas_path: np.ndarray,
@@ -147,11 +171,9 @@ def draw(
 
     ``keep_stream(stream)`` receives the live Rerun stream when the recording is served
     (``rerun_serve``); the caller keeps it serving and disconnects it."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    t_setup = time.perf_counter()
-    config, scene, ctl, reach = _setup(task, config)
-    setup_s = time.perf_counter() - t_setup
+    out = _outputs(out_dir, progress, keep_stream)
+    setup = _setup(task, config)
+    config, ctl = setup.config, setup.ctl
     tried = []
     for factor in (1.0, *config.motion.slowdown):  # slower until the Franka limits hold
         motion = replace(config.motion, draw_speed=config.motion.draw_speed * factor)
@@ -162,9 +184,7 @@ def draw(
         if ok:
             break
     extra = {"draw_speed_used": motion.draw_speed, "speeds_tried": tried}
-    return _finish(
-        out, task, scene, config, exe, plan, reach, setup_s, progress, source, extra, keep_stream=keep_stream
-    )
+    return _finish(out, task, setup, exe, plan, source, extra)
 
 
 def draw_online(
@@ -175,21 +195,20 @@ def draw_online(
     disturb=None,
     loop=None,
     progress: bool = True,
-    description: str = "",
     keep_stream=None,
 ) -> dict:
     """A drawing executed tick by tick (:mod:`robot.online.loop`): the closed-loop policy
     (:class:`robot.online.loop.ClosedLoop`) or an open-loop path under a disturbance; the same outputs as
-    :func:`draw`, plus the disturbance, the policy steps and waits, and the set-points' limits."""
+    :func:`draw` (its ``source`` the source's ``name``), plus the disturbance, the policy steps
+    and waits, and the set-points' limits."""
     from robot.online.disturb import DisturbConfig
-    from robot.online.loop import LoopConfig, run
+    from robot.online.loop import Arm, LoopConfig, run
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    t_setup = time.perf_counter()
-    config, scene, ctl, reach = _setup(task, config)
-    setup_s = time.perf_counter() - t_setup
-    r = run(scene, ctl, task, config.layout, config.motion, source, disturb or DisturbConfig(), loop or LoopConfig())
+    out = _outputs(out_dir, progress, keep_stream)
+    setup = _setup(task, config)
+    config = setup.config
+    arm = Arm(setup.scene, setup.ctl, config.layout, config.motion)
+    r = run(arm, task, source, disturb or DisturbConfig(), loop or LoopConfig())
     sp = check_joint_trajectory(r.execution.t, r.setpoints)
     extra = {
         "closed_loop": bool(source.closed_loop),
@@ -202,72 +221,71 @@ def draw_online(
         "setpoint_limits": sp,
         "loop": asdict(loop or LoopConfig()),
     }
-    return _finish(
-        out,
-        task,
-        scene,
-        config,
-        r.execution,
-        r.plan,
-        reach,
-        setup_s,
-        progress,
-        description,
-        extra,
-        events=[r.disturbance.event()] if r.disturbance.kind != "none" else [],
-        keep_stream=keep_stream,
-    )
+    events = [r.disturbance.event()] if r.disturbance.kind != "none" else []
+    return _finish(out, task, setup, r.execution, r.plan, source.name, extra, events)
 
 
-def _setup(task: Task, config: DrawConfig):
+def _outputs(out_dir: str | Path, progress: bool, keep_stream) -> Outputs:
+    """The :class:`Outputs` of ``out_dir``, the folder made."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return Outputs(out, progress, keep_stream)
+
+
+def _setup(task: Task, config: DrawConfig) -> _Setup:
+    """The scene and controller for ``task``'s canvas, the paper checked reachable."""
+    t0 = time.perf_counter()
     lay = replace(config.layout, canvas_width=task.config.width, canvas_height=task.config.height)
     config = replace(config, layout=lay)
     scene = build_scene(lay, config.pen)
     reach = check_reachable(scene, config)
-    return config, scene, Controller(scene, config.control), reach
+    return _Setup(config, scene, Controller(scene, config.control), reach, time.perf_counter() - t0)
 
 
-def _finish(
-    out: Path,
-    task: Task,
-    scene,
-    config: DrawConfig,
-    exe,
-    plan: Plan,
-    reach: dict,
-    setup_s: float,
-    progress: bool,
-    source: str,
-    extra: dict,
-    events=(),
-    keep_stream=None,
-) -> dict:
-    lay = config.layout
-    ink = score_execution(task, lay, exe, plan, scene.model.opt.timestep)
+def _finish(out: Outputs, task: Task, setup: _Setup, exe, plan: Plan, source: str, extra: dict, events=()) -> dict:
+    """Score the drawing, write its folder (joints, video, PNG, Rerun, paths, task, score);
+    returns ``score.json``'s content. ``source``: what was drawn, in words; ``extra``: more
+    fields for the score; ``events``: the disturbance events for the Rerun timeline."""
+    ink = score_execution(task, setup.config.layout, exe, plan, setup.scene.model.opt.timestep)
     limits = check_joint_trajectory(exe.t, exe.q)
-    _write_joint_trajectory(out, exe.t, exe.q)
+    _write_joint_trajectory(out.folder, exe.t, exe.q)
+    score = _score(setup, exe, plan, ink.figures, limits, source, extra)
+    _render(out, task, setup, exe, score)
+    info = _log(out, task, setup, exe, plan, {**score, "ink_canvas": ink.ink_canvas}, events)
+    if info:
+        score["rerun_log_s"] = info["log_time_s"]
+        score["realtime_factor_with_rerun"] = float(exe.t[-1] / (exe.wall_time + info["log_time_s"]))
+    atomic_write_npz(out.folder / "paths.npz", {"commanded": plan.canvas_path, "ink": ink.points})
+    write_task(out.folder, task)
+    atomic_write_json(out.folder / "score.json", score)
+    if "stream" in info:
+        if out.keep_stream is None:
+            info["stream"].disconnect()
+        else:
+            out.keep_stream(info["stream"])
+    return score
+
+
+def _score(setup: _Setup, exe, plan: Plan, figures: dict, limits: dict, source: str, extra: dict) -> dict:
+    """``score.json`` before rendering: the ink's ``figures``, the timings (s), the IK and
+    tracking errors (mm), the joint-limit check, ``extra``, the config and provenance."""
     ik_err = np.linalg.norm(exe.site_ik - exe.site_target, axis=1)
-    ink_pts = ink.points
-    score = dict(ink.figures)
+    track = np.linalg.norm(exe.site_actual - exe.site_target, axis=1)
+    score = dict(figures)
     score.update(
         {
             "source": source,
             "realtime_factor": exe.realtime_factor,
             "sim_time_s": float(exe.t[-1]),
             "ik_physics_wall_s": exe.wall_time,
-            "setup_s": setup_s,
+            "setup_s": setup.setup_s,
             "ik_error_mm_max": float(ik_err.max() * 1e3),
-            "trace_tracking_mm_max": float(
-                np.linalg.norm(exe.site_actual - exe.site_target, axis=1)[
-                    plan.phase == Plan.PHASES.index("trace")
-                ].max()
-                * 1e3
-            ),
+            "trace_tracking_mm_max": float(track[plan.phase == Plan.PHASES.index("trace")].max() * 1e3),
             "joint_limits": limits,
             "joint_limits_ok": limits["ok"],
             **extra,
-            "reachability": reach,
-            "config": asdict(config),
+            "reachability": setup.reach,
+            "config": asdict(setup.config),
             "provenance": provenance(),
         }
     )
@@ -277,50 +295,39 @@ def _finish(
             + ", ".join(limits["violations"])
             + " — do not replay it on a real robot"
         )
-    from robot.recording.render import render_frames
+    return score
 
+
+def _render(out: Outputs, task: Task, setup: _Setup, exe, score: dict) -> None:
+    """``drawing.png`` (the worksheet's guide under the ink) and ``drawing.mp4`` (unless
+    ``video`` is off); their figures and time (s) into ``score``."""
+    from robot.recording.render import Guide, Video, render_frames
+
+    config = setup.config
+    guide = Guide(_worksheet(task), task.standard, (task.config.line_halfwidth, task.config.near_halfwidth))
     t_r = time.perf_counter()
     score["render"] = render_frames(
-        scene,
+        setup.scene,
         exe,
-        out / "drawing.mp4" if config.video else None,
-        out / "drawing.png",
-        template=_worksheet(task),
-        fps=config.fps,
-        progress=progress,
-        workers=config.render_workers,
-        strokes=task.standard,
-        bands=(task.config.line_halfwidth, task.config.near_halfwidth),
+        out.folder / "drawing.mp4" if config.video else None,
+        out.folder / "drawing.png",
+        guide,
+        Video(fps=config.fps, workers=config.render_workers, progress=out.progress),
     )
     score["render_s"] = time.perf_counter() - t_r
-    info: dict = {}
-    if config.rerun:
-        from robot.recording.rerun_log import log_run
 
-        serve = (config.rerun_serve, config.rerun_port) if config.rerun_serve else None
-        info = log_run(
-            config.rerun_save or out / "run.rrd",
-            scene,
-            exe,
-            plan,
-            task,
-            {**score, "ink_canvas": ink.ink_canvas},
-            events=events,
-            connect=config.rerun_connect or None,
-            serve=serve,
-            keep=serve is not None,
-        )
-        score["rerun_log_s"] = info["log_time_s"]
-        score["realtime_factor_with_rerun"] = float(exe.t[-1] / (exe.wall_time + info["log_time_s"]))
-    atomic_write_npz(out / "paths.npz", {"commanded": plan.canvas_path, "ink": ink_pts})
-    write_task(out, task)
-    atomic_write_json(out / "score.json", score)
-    if "stream" in info:
-        if keep_stream is None:
-            info["stream"].disconnect()
-        else:
-            keep_stream(info["stream"])
-    return score
+
+def _log(out: Outputs, task: Task, setup: _Setup, exe, plan: Plan, report: dict, events) -> dict:
+    """``run.rrd`` (or ``rerun_save``), streamed or served where the config says; the logging's
+    figures (:func:`robot.recording.rerun_log.log_run`), or ``{}`` with ``rerun`` off."""
+    config = setup.config
+    if not config.rerun:
+        return {}
+    from robot.recording.rerun_log import Sinks, log_run
+
+    serve = (config.rerun_serve, config.rerun_port) if config.rerun_serve else None
+    sinks = Sinks(config.rerun_save or out.folder / "run.rrd", config.rerun_connect or None, serve, serve is not None)
+    return log_run(sinks, setup.scene, exe, plan, task, report, events=events)
 
 
 def _worksheet(task: Task) -> np.ndarray:

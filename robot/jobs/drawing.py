@@ -95,18 +95,12 @@ def draw_drawing(
             extra=extra,
             sources=[lp.description for lp in loaded],
         )
-    from robot.online.loop import ClosedLoop, LoopConfig, run_strokes
+    from robot.online.loop import Arm, ClosedLoop, LoopConfig, run_strokes
 
     prep = _prepare(tasks, paths, out_dir, config)
     sources = [ClosedLoop.of(lp, f"closed-loop {lp.description}") for lp in loaded]
-    r, traces = run_strokes(
-        prep.scene,
-        prep.ctl,
-        [(tasks[k], sources[k]) for k in prep.order],
-        prep.config.layout,
-        prep.config.motion,
-        loop or LoopConfig(),
-    )
+    arm = Arm(prep.scene, prep.ctl, prep.config.layout, prep.config.motion)
+    r, traces = run_strokes(arm, [(tasks[k], sources[k]) for k in prep.order], loop or LoopConfig())
     limits = check_joint_trajectory(r.execution.t, r.execution.q)
     sp = check_joint_trajectory(r.execution.t, r.setpoints)
     extra.update(
@@ -116,7 +110,8 @@ def draw_drawing(
         setpoint_limits_ok=sp["ok"],
         loop=asdict(loop or LoopConfig()),
     )
-    return _finish(prep, tasks, r.plan, r.execution, limits, {}, names, [s.name for s in sources], progress, extra)
+    labels = _Labels(names, [s.name for s in sources])
+    return _finish(prep, tasks, _Executed(r.plan, r.execution, limits, {}), labels, progress, extra)
 
 
 class _Prepared(NamedTuple):
@@ -129,6 +124,32 @@ class _Prepared(NamedTuple):
     setup_s: float
 
 
+class _Executed(NamedTuple):
+    """A drawing planned and executed: the plan, the execution, its joint-limit check and the
+    drawing speeds tried (``draw_speed_used``, ``speeds_tried``; ``{}`` in closed loop)."""
+
+    plan: Plan
+    exe: object
+    limits: dict
+    speeds: dict
+
+
+class _Ink(NamedTuple):
+    """A drawing's ink: per stroke drawn its ink strokes in the world (m, :func:`_ink_by_stroke`),
+    every ink stroke on the canvas (units), and the ink rows laid while travelling."""
+
+    world: list
+    canvas: list
+    travel: np.ndarray
+
+
+class _Labels(NamedTuple):
+    """Per stroke, in the file's order: ``(name, folder)`` and the policy that drew it, in words."""
+
+    names: list
+    sources: list
+
+
 def _prepare(tasks, paths, out_dir, config) -> _Prepared:
     """The scene, the controller and the drawing order (:func:`stroke_order`)."""
     from robot.jobs.draw import DrawConfig, _setup
@@ -136,7 +157,7 @@ def _prepare(tasks, paths, out_dir, config) -> _Prepared:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    config, scene, ctl, reach = _setup(tasks[0], config or DrawConfig())
+    config, scene, ctl, reach, _ = _setup(tasks[0], config or DrawConfig())
     return _Prepared(out, config, scene, ctl, reach, _order(config, ctl, paths), time.perf_counter() - t0)
 
 
@@ -150,11 +171,11 @@ def stroke_order(tasks, paths, config=None) -> list[int]:
     (:func:`kgrl.task.drawing.order_strokes` on the policies' ``paths``; never reversed)."""
     from robot.jobs.draw import DrawConfig, _setup
 
-    config, _, ctl, _ = _setup(tasks[0], config or DrawConfig())
-    return _order(config, ctl, paths)
+    setup = _setup(tasks[0], config or DrawConfig())
+    return _order(setup.config, setup.ctl, paths)
 
 
-def _execute(ctl, lay, paths: list[np.ndarray], motion):
+def _execute(ctl, lay, paths: list[np.ndarray], motion) -> _Executed:
     """The plan and its execution, slower (``motion.slowdown``) until the Franka limits hold."""
     tried = []
     for factor in (1.0, *motion.slowdown):
@@ -165,10 +186,12 @@ def _execute(ctl, lay, paths: list[np.ndarray], motion):
         tried.append({"draw_speed": m.draw_speed, "joint_limits_ok": limits["ok"]})
         if limits["ok"]:
             break
-    return plan, exe, limits, {"draw_speed_used": m.draw_speed, "speeds_tried": tried}
+    return _Executed(plan, exe, limits, {"draw_speed_used": m.draw_speed, "speeds_tried": tried})
 
 
-def _stroke_scores(tasks, order, plan, lay, ink_w, forces, names, sources) -> list[dict]:
+def _stroke_scores(tasks, order, plan, lay, ink_w, forces, labels: _Labels) -> list[dict]:
+    """Each stroke's ink figures, in the order drawn (``ink_w``, ``forces``: its ink strokes
+    and pen forces, :func:`_ink_by_stroke`); ``_ink``: its ink on the canvas."""
     from kgrl.task.evaluate import stroke_metrics
     from kgrl.task.scoring import reference_score
 
@@ -180,10 +203,10 @@ def _stroke_scores(tasks, order, plan, lay, ink_w, forces, names, sources) -> li
         sm = stroke_metrics(task, pts) if len(pts) > 1 else {"coverage": 0.0, "closed": False}
         out.append(
             {
-                "stroke": names[k][0],
-                "folder": names[k][1],
+                "stroke": labels.names[k][0],
+                "folder": labels.names[k][1],
                 "drawn_as": j,
-                "policy": sources[k],
+                "policy": labels.sources[k],
                 "closed_stroke": bool(task.standard.closed),
                 "ink_coverage": sm["coverage"],
                 "ink_closed": bool(sm["closed"]),
@@ -210,80 +233,36 @@ def draw_paths(
     per task, in the file's order) on the simulated arm, open loop; returns ``score.json``'s
     content (see the module docstring)."""
     prep = _prepare(tasks, paths, out_dir, config)
-    plan, exe, limits, speeds = _execute(
-        prep.ctl, prep.config.layout, [paths[k] for k in prep.order], prep.config.motion
+    done = _execute(prep.ctl, prep.config.layout, [paths[k] for k in prep.order], prep.config.motion)
+    labels = _Labels(
+        names or [(f"stroke {k}", f"{k:02d}") for k in range(len(paths))], sources or ["canvas path"] * len(paths)
     )
-    names = names or [(f"stroke {k}", f"{k:02d}") for k in range(len(paths))]
-    sources = sources or ["canvas path"] * len(paths)
-    return _finish(prep, tasks, plan, exe, limits, speeds, names, sources, progress, extra or {})
+    return _finish(prep, tasks, done, labels, progress, extra or {})
 
 
-def _finish(prep: _Prepared, tasks, plan, exe, limits, speeds, names, sources, progress, extra) -> dict:
+def _finish(prep: _Prepared, tasks, done: _Executed, labels: _Labels, progress: bool, extra: dict) -> dict:
     """Score the drawing (per stroke and whole), write its folder; returns ``score.json``."""
     from kgrl.task.drawing import DrawingTask
     from robot.jobs.draw import _write_joint_trajectory
 
-    out, config, scene, order = prep.out, prep.config, prep.scene, prep.order
-    lay = config.layout
-    ink_w, forces, travel = _ink_by_stroke(exe, plan, scene.model.opt.timestep, len(order))
-    strokes = _stroke_scores(tasks, order, plan, lay, ink_w, forces, names, sources)
-    ink_all = [s for st in strokes for s in st.pop("_ink")]
+    plan, exe = done.plan, done.exe
+    ink_w, forces, travel = _ink_by_stroke(exe, plan, prep.scene.model.opt.timestep, len(prep.order))
+    strokes = _stroke_scores(tasks, prep.order, plan, prep.config.layout, ink_w, forces, labels)
+    ink = _Ink(ink_w, [s for st in strokes for s in st.pop("_ink")], travel)
     whole = DrawingTask(tasks)
-    trace = np.repeat(plan.phase == Plan.PHASES.index("trace"), max(len(exe.t) // len(plan.phase), 1))
-    rep = ink_report(whole, lay, plan.paths, [s for per in ink_w for s in per], exe.force[trace])
-    ref = ink_report(whole, lay, [t.standard.resample(t.config.max_step) for t in tasks], [], np.zeros(0))[
-        "canvas_score"
-    ]
-    travel_uv = lay.world_to_canvas(travel[:, 1:4]) if len(travel) else np.zeros((0, 2))
-    ik_err = np.linalg.norm(exe.site_ik - exe.site_target, axis=1)
-    score = {
-        **extra,
-        "n_strokes": len(order),
-        "order": [int(k) for k in order],
-        "order_rule": "nearest next pen-down point from the pen's position (home first); strokes never reversed",
-        "strokes": strokes,
-        "ink_coverage_min": min(s["ink_coverage"] for s in strokes),
-        "ink_precision_min": min(s["ink_precision"] for s in strokes),
-        "ink_stray_length_max": max(s["ink_stray_length"] for s in strokes),
-        **_whole_line(whole, ink_all),
-        **{k: v for k, v in rep.items() if k not in ("ink_canvas", "n_strokes")},
-        "n_ink_strokes": rep["n_strokes"],
-        "reference_score": ref,
-        "ink_fraction_of_reference": rep["ink_score"] / ref if ref else 0.0,
-        "travel_ink_points": int(len(travel)),
-        "travel_ink_mm": float(np.linalg.norm(np.diff(travel_uv, axis=0), axis=1).clip(max=2.0).sum() * lay.scale * 1e3)
-        if len(travel_uv) > 1
-        else 0.0,
-        "joint_limits": limits,
-        "joint_limits_ok": limits["ok"],
-        **speeds,
-        "sim_time_s": float(exe.t[-1]),
-        "ik_physics_wall_s": exe.wall_time,
-        "setup_s": prep.setup_s,
-        "realtime_factor": exe.realtime_factor,
-        "ik_error_mm_max": float(ik_err.max() * 1e3),
-        "reachability": prep.reach,
-        "config": asdict(config),
-        "provenance": provenance(),
-    }
-    if not limits["ok"]:
-        score["warning"] = (
-            "the executed joint trajectory violates the Panda's limits: "
-            + ", ".join(limits["violations"])
-            + " — do not replay it on a real robot"
-        )
-    _write_joint_trajectory(out, exe.t, exe.q)
-    _render_and_log(out, scene, exe, plan, whole, score, ink_all, config, progress)
+    score = _score(prep, whole, done, strokes, ink, extra)
+    _write_joint_trajectory(prep.out, exe.t, exe.q)
+    _render_and_log(prep, done, whole, score, ink.canvas, progress)
     atomic_write_npz(
-        out / "paths.npz",
+        prep.out / "paths.npz",
         {
             "commanded": np.concatenate(plan.paths),
-            "ink": np.concatenate(ink_all) if ink_all else np.zeros((0, 2)),
+            "ink": np.concatenate(ink.canvas) if ink.canvas else np.zeros((0, 2)),
             **{f"commanded_{j}": p for j, p in enumerate(plan.paths)},
         },
     )
     atomic_write_json(
-        out / "tasks.json",
+        prep.out / "tasks.json",
         {
             "tasks": [
                 {
@@ -296,8 +275,64 @@ def _finish(prep: _Prepared, tasks, plan, exe, limits, speeds, names, sources, p
             ]
         },
     )
-    atomic_write_json(out / "score.json", score)
+    atomic_write_json(prep.out / "score.json", score)
     return score
+
+
+def _score(prep: _Prepared, whole, done: _Executed, strokes: list[dict], ink: _Ink, extra: dict) -> dict:
+    """``score.json`` before rendering: ``extra``, the order, the per-stroke ``strokes``, the
+    whole drawing's ink against the union of the strokes' maps (``whole``), the ink laid while
+    travelling, the limits, timings (s), the config and provenance."""
+    plan, exe, limits, lay = done.plan, done.exe, done.limits, prep.config.layout
+    trace = np.repeat(plan.phase == Plan.PHASES.index("trace"), max(len(exe.t) // len(plan.phase), 1))
+    rep = ink_report(whole, lay, plan.paths, [s for per in ink.world for s in per], exe.force[trace])
+    ref = ink_report(whole, lay, [t.standard.resample(t.config.max_step) for t in whole.tasks], [], np.zeros(0))[
+        "canvas_score"
+    ]
+    ik_err = np.linalg.norm(exe.site_ik - exe.site_target, axis=1)
+    score = {
+        **extra,
+        "n_strokes": len(prep.order),
+        "order": [int(k) for k in prep.order],
+        "order_rule": "nearest next pen-down point from the pen's position (home first); strokes never reversed",
+        "strokes": strokes,
+        "ink_coverage_min": min(s["ink_coverage"] for s in strokes),
+        "ink_precision_min": min(s["ink_precision"] for s in strokes),
+        "ink_stray_length_max": max(s["ink_stray_length"] for s in strokes),
+        **_whole_line(whole, ink.canvas),
+        **{k: v for k, v in rep.items() if k not in ("ink_canvas", "n_strokes")},
+        "n_ink_strokes": rep["n_strokes"],
+        "reference_score": ref,
+        "ink_fraction_of_reference": rep["ink_score"] / ref if ref else 0.0,
+        "travel_ink_points": int(len(ink.travel)),
+        "travel_ink_mm": _travel_mm(ink.travel, lay),
+        "joint_limits": limits,
+        "joint_limits_ok": limits["ok"],
+        **done.speeds,
+        "sim_time_s": float(exe.t[-1]),
+        "ik_physics_wall_s": exe.wall_time,
+        "setup_s": prep.setup_s,
+        "realtime_factor": exe.realtime_factor,
+        "ik_error_mm_max": float(ik_err.max() * 1e3),
+        "reachability": prep.reach,
+        "config": asdict(prep.config),
+        "provenance": provenance(),
+    }
+    if not limits["ok"]:
+        score["warning"] = (
+            "the executed joint trajectory violates the Panda's limits: "
+            + ", ".join(limits["violations"])
+            + " — do not replay it on a real robot"
+        )
+    return score
+
+
+def _travel_mm(travel: np.ndarray, lay) -> float:
+    """The length of the ink laid while travelling, mm (its steps capped at 2 canvas units)."""
+    travel_uv = lay.world_to_canvas(travel[:, 1:4]) if len(travel) else np.zeros((0, 2))
+    if len(travel_uv) <= 1:
+        return 0.0
+    return float(np.linalg.norm(np.diff(travel_uv, axis=0), axis=1).clip(max=2.0).sum() * lay.scale * 1e3)
 
 
 def _whole_line(whole, ink: list[np.ndarray]) -> dict:
@@ -311,32 +346,30 @@ def _whole_line(whole, ink: list[np.ndarray]) -> dict:
     return {f"drawing_{k}": m[k] for k in ("precision", "off_length", "stray_length", "drawn_length")}
 
 
-def _render_and_log(out: Path, scene, exe, plan, whole, score: dict, ink: list, config, progress: bool) -> None:
+def _render_and_log(prep: _Prepared, done: _Executed, whole, score: dict, ink: list, progress: bool) -> None:
     """``drawing.png`` (every stroke's guide under the ink), ``drawing.mp4``, ``run.rrd``."""
     from kgrl.task.line import Strokes
-    from robot.recording.render import render_frames
+    from robot.recording.render import Guide, Video, render_frames
 
+    out, config = prep.out, prep.config
     guide = np.vstack(
         [np.vstack([s.resample(0.5), s.points[:1]]) if s.closed else s.resample(0.5) for s in whole.standards]
     )
     t_r = time.perf_counter()
     score["render"] = render_frames(
-        scene,
-        exe,
+        prep.scene,
+        done.exe,
         out / "drawing.mp4" if config.video else None,
         out / "drawing.png",
-        template=guide,
-        fps=config.fps,
-        progress=progress,
-        workers=config.render_workers,
-        strokes=Strokes(whole.standards),
-        bands=(whole.config.line_halfwidth, whole.config.near_halfwidth),
+        Guide(guide, Strokes(whole.standards), (whole.config.line_halfwidth, whole.config.near_halfwidth)),
+        Video(fps=config.fps, workers=config.render_workers, progress=progress),
     )
     score["render_s"] = time.perf_counter() - t_r
     if config.rerun:
-        from robot.recording.rerun_log import log_run
+        from robot.recording.rerun_log import Sinks, log_run
 
-        info = log_run(config.rerun_save or out / "run.rrd", scene, exe, plan, whole, {**score, "ink_canvas": ink})
+        sinks = Sinks(config.rerun_save or out / "run.rrd")
+        info = log_run(sinks, prep.scene, done.exe, done.plan, whole, {**score, "ink_canvas": ink})
         score["rerun_log_s"] = info["log_time_s"]
 
 

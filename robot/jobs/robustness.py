@@ -116,14 +116,14 @@ def _init(run_dir: str, style: str, cmaes: str | None, draw_cfg: DrawConfig) -> 
 def trial(job: dict) -> dict:
     """One (controller, disturbance, seed) in a worker set up by :func:`_init`."""
     from robot.control.limits import check_joint_trajectory
-    from robot.online.loop import run
+    from robot.online.loop import Arm, run
     from robot.recording.ink import score_execution
 
     w = _W
     task, lay = w["task"], w["lay"]
     d = replace(job["disturb"], kind=job["kind"], seed=job["seed"])
     t0 = time.perf_counter()
-    r = run(w["scene"], w["ctl"], task, lay, w["motion"], w["sources"][job["controller"]], d, job["loop"])
+    r = run(Arm(w["scene"], w["ctl"], lay, w["motion"]), task, w["sources"][job["controller"]], d, job["loop"])
     wall = time.perf_counter() - t0
     exe = r.execution
     trace = r.plan.phase == r.plan.PHASES.index("trace")

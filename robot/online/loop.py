@@ -211,12 +211,19 @@ def _run_segments(sim, segments: list[Segment], dt: float) -> None:
             sim.tick(x, dt, k)
 
 
+class Arm(NamedTuple):
+    """The arm an online drawing runs on: the scene, its IK controller, the paper's layout and
+    the motion settings (speeds, control period, press depth)."""
+
+    scene: object
+    ctl: Controller
+    layout: PaperLayout
+    motion: MotionConfig
+
+
 def run(
-    scene,
-    ctl: Controller,
+    arm: Arm,
     task,
-    layout: PaperLayout,
-    motion: MotionConfig,
     source,
     disturb: DisturbConfig = DisturbConfig(),
     loop: LoopConfig = LoopConfig(),
@@ -227,40 +234,42 @@ def run(
     ``executor(dist) -> Executor`` replaces the simulation (:class:`robot.online.sim.SimExecutor`)
     by another :class:`robot.online.executor.Executor`, e.g. a real arm
     (:class:`robot.arm.closed_loop.RobotExecutor`)."""
+    layout, motion = arm.layout, arm.motion
     dt = motion.control_dt
     _check_filter(loop, dt)
     z_draw = PAPER_TOP - motion.press_depth
-    cfg = task.config
-    home = ctl.home_tip()
+    home = arm.ctl.home_tip()
     expected = task.standard.length() * layout.scale / motion.draw_speed
     # the start, displaced for `start` (drawn before the time of the trace is known)
     pre_dist = draw_disturbance(disturb, 0.0, expected) if disturb.kind == "start" else None
     start = np.asarray(source.start, dtype=np.float64)
     if pre_dist is not None:
-        c, s_ = np.cos(layout.yaw), np.sin(layout.yaw)
-        off = pre_dist.start_offset()
-        start = start + np.array([c * off[0] + s_ * off[1], -s_ * off[0] + c * off[1]]) / layout.scale
-        start = np.clip(start, 0.0, [cfg.width, cfg.height])
+        start = _displaced(start, pre_dist.start_offset(), layout, task.config)
     w0 = layout.canvas_to_world(start, z_draw)[0]
     pre = pen_down(home, w0, motion)
     t_trace = sum(len(s.targets) for s in pre) * dt
     dist = pre_dist or draw_disturbance(disturb, t_trace, expected)
-    sim = executor(dist) if executor is not None else SimExecutor(scene, ctl, dist, layout)
+    sim = executor(dist) if executor is not None else SimExecutor(arm.scene, arm.ctl, dist, layout)
     wall0 = time.perf_counter()
     _run_segments(sim, pre, dt)
-    tr = _trace(sim, source, task, layout, motion, loop, start, dt, z_draw)
+    tr = _trace(sim, source, task, arm, loop, start)
     _run_segments(sim, pen_up(tr.last, home, motion), dt)
     exe = sim.finish(time.perf_counter() - wall0)
     plan = Plan(np.array(sim.ticks["target"]), np.array(sim.ticks["phase"]), tr.commanded, dt)
     return LoopResult(exe, plan, dist, tr.measured, tr.steps, tr.waits, tr.reason)
 
 
+def _displaced(start: np.ndarray, offset: np.ndarray, layout: PaperLayout, cfg) -> np.ndarray:
+    """The canvas point ``start`` moved by ``offset`` (m, world frame: turned into the sheet's
+    frame by its yaw), kept on the canvas."""
+    c, s_ = np.cos(layout.yaw), np.sin(layout.yaw)
+    start = start + np.array([c * offset[0] + s_ * offset[1], -s_ * offset[0] + c * offset[1]]) / layout.scale
+    return np.clip(start, 0.0, [cfg.width, cfg.height])
+
+
 def run_strokes(
-    scene,
-    ctl: Controller,
+    arm: Arm,
     strokes: list,
-    layout: PaperLayout,
-    motion: MotionConfig,
     loop: LoopConfig = LoopConfig(),
     executor: Callable[[Disturbance], Executor] | None = None,
 ):
@@ -271,12 +280,13 @@ def run_strokes(
     next; no disturbance. Returns ``(LoopResult, traces)``: the whole drawing's execution and
     plan (``plan.stroke`` per tick, ``plan.paths`` the commanded paths) and one :class:`Trace`
     per stroke."""
+    layout, motion = arm.layout, arm.motion
     dt = motion.control_dt
     _check_filter(loop, dt)
     z_draw = PAPER_TOP - motion.press_depth
-    home = ctl.home_tip()
+    home = arm.ctl.home_tip()
     dist = draw_disturbance(DisturbConfig(), 0.0, 1.0)
-    sim = executor(dist) if executor is not None else SimExecutor(scene, ctl, dist, layout)
+    sim = executor(dist) if executor is not None else SimExecutor(arm.scene, arm.ctl, dist, layout)
     wall0 = time.perf_counter()
     at, traces, owner = home, [], []
     for k, (task, source) in enumerate(strokes):
@@ -286,7 +296,7 @@ def run_strokes(
         _run_segments(sim, down[:1], dt)
         n0 = len(sim.ticks["phase"])
         _run_segments(sim, down[1:], dt)
-        traces.append(_trace(sim, source, task, layout, motion, loop, start, dt, z_draw))
+        traces.append(_trace(sim, source, task, arm, loop, start))
         up = pen_up(traces[-1].last, home if k == len(strokes) - 1 else None, motion)
         _run_segments(sim, up[:2], dt)
         owner.append((n0, len(sim.ticks["phase"])))
@@ -322,11 +332,13 @@ class Trace(NamedTuple):
     measured: np.ndarray
 
 
-def _trace(sim, source, task, layout, motion, loop: LoopConfig, start, dt: float, z_draw: float) -> Trace:
-    """Trace one stroke from ``start``: an open-loop path, or the closed loop."""
+def _trace(sim, source, task, arm: Arm, loop: LoopConfig, start) -> Trace:
+    """Trace one stroke from ``start`` (canvas units): an open-loop path, or the closed loop."""
     if source.closed_loop:
-        n_p = max(int(round(task.config.max_step * layout.scale / motion.draw_speed / dt)), 1)
-        return _closed_trace(sim, source, task, layout, motion, loop, start, n_p, dt, z_draw)
+        return _closed_trace(sim, source, task, arm, loop, start)
+    layout, motion = arm.layout, arm.motion
+    dt = motion.control_dt
+    z_draw = PAPER_TOP - motion.press_depth
     cfg = task.config
     path = source.path - source.path[0] + start  # from where the pen was set down
     world = layout.canvas_to_world(chaikin(np.clip(path, 0, [cfg.width, cfg.height]), motion.chaikin), z_draw)
@@ -382,14 +394,17 @@ MIN_SPEED = 0.05
 """The slowest step, a share of the drawing speed (a bound on a step's stretched period)."""
 
 
-def _closed_trace(
-    sim, source: ClosedLoop, task, layout, motion, loop: LoopConfig, start, n_p: int, dt: float, z_draw: float
-) -> Trace:
+def _closed_trace(sim, source: ClosedLoop, task, arm: Arm, loop: LoopConfig, start) -> Trace:
     """The closed-loop trace (see the module docstring): a policy tick at the end of each
-    step — ``n_p`` control ticks at full speed, ``n_p / ρ`` slowed, ``n_p`` for a gated wait
-    — until the counted policy steps reach the source's (the run's learned stop and its
-    overlap: :meth:`ClosedLoop.of`), the step budget, or the time limit."""
+    step — ``n_p`` control ticks at full speed (a step of ``max_step`` at ``draw_speed``),
+    ``n_p / ρ`` slowed, ``n_p`` for a gated wait — until the counted policy steps reach the
+    source's (the run's learned stop and its overlap: :meth:`ClosedLoop.of`), the step budget,
+    or the time limit."""
+    layout, motion = arm.layout, arm.motion
+    dt = motion.control_dt
+    z_draw = PAPER_TOP - motion.press_depth
     cfg = task.config
+    n_p = max(int(round(cfg.max_step * layout.scale / motion.draw_speed / dt)), 1)
     end, why = cfg.episode_steps, "step budget"
     if source.stop is not None and source.stop <= end:
         end, why = source.stop, "learned stop"
@@ -425,4 +440,4 @@ def _closed_trace(
     return Trace(np.array(w.commanded), tw, w.steps, w.waits, reason, np.array(w.measured).reshape(-1, 2))
 
 
-__all__ = ["LoopConfig", "OpenLoop", "ClosedLoop", "LoopResult", "Trace", "run", "run_strokes"]
+__all__ = ["LoopConfig", "OpenLoop", "ClosedLoop", "LoopResult", "Trace", "Arm", "run", "run_strokes"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -224,46 +225,51 @@ def render_video(
     return {"frames": int(len(frame_t)), "processes": n, "fps": fps, "mp4": str(out)}
 
 
+class Guide(NamedTuple):
+    """What ``drawing.png`` shows besides the ink, and how the ink is coloured.
+
+    Attributes:
+        template: canvas path ``(n, 2)`` painted faintly first (a printed guide), or None.
+        strokes: the standard trajectory (or :class:`kgrl.task.line.Strokes`): the ink is
+            coloured by its distance to it, ``bands`` (the line's and the near band's
+            half-widths, canvas units) apart (:data:`INK_RGB`); None: one colour.
+    """
+
+    template: np.ndarray | None = None
+    strokes: object = None
+    bands: tuple[float, float] = (3.0, 10.0)
+
+
+class Video(NamedTuple):
+    """How ``drawing.mp4`` is rendered (:func:`render_video`): frames per second, frame size
+    ``(width, height)`` in pixels, rendering processes (0: one per core), a progress bar."""
+
+    fps: int = 20
+    size: tuple[int, int] = (640, 480)
+    workers: int = 0
+    progress: bool = False
+
+
 def render_frames(
     scene: Scene,
     execution,
     out_mp4: str | Path | None,
     out_png: str | Path,
-    template: np.ndarray | None = None,
-    fps: int = 20,
-    size=(640, 480),
+    guide: Guide = Guide(),
+    video: Video = Video(),
     png_size=(960, 720),
-    progress: bool = False,
-    workers: int = 0,
-    strokes=None,
-    bands: tuple[float, float] = (3.0, 10.0),
 ) -> dict:
-    """Render the top-down PNG of the finished drawing and (optionally) the MP4.
-
-    Args:
-        template: canvas path ``(n, 2)`` painted faintly first (a printed guide), or None.
-        workers: video rendering processes (0: one per core).
-        strokes: the standard trajectory (or :class:`kgrl.task.line.Strokes`): the PNG's ink
-            is coloured by its distance to it, ``bands`` (the line's and the near band's
-            half-widths, units) apart (:data:`INK_RGB`); None: one colour.
-    """
+    """Render the top-down PNG of the finished drawing (``png_size`` pixels) and, unless
+    ``out_mp4`` is None, the MP4 (``video``); ``guide``: the sheet's guide and ink colours."""
     import imageio.v3 as iio
 
     m = scene.model
-    info = {"frames": 0, "fps": fps, "mp4": None}
+    info = {"frames": 0, "fps": video.fps, "mp4": None}
     if out_mp4 is not None:
-        info = render_video(scene, execution, out_mp4, template, fps, size, workers, progress)
-    tex = PaperTexture(m)
-    if template is not None:
-        tex.stamp(template, color=TEMPLATE_RGB, radius=1.0)
-    ink = execution.ink.array()
-    uv = scene.layout.world_to_canvas(ink[:, 1:3]) if len(ink) else np.zeros((0, 2))
-    if strokes is None or not len(uv):
-        tex.stamp(uv)
-    else:  # on the stroke, beside it, stray: each in its colour, the stray ink on top
-        band = np.digitize(strokes.distance(uv), bands)
-        for b, rgb in enumerate(INK_RGB):
-            tex.stamp(uv[band == b], color=rgb)
+        info = render_video(
+            scene, execution, out_mp4, guide.template, video.fps, video.size, video.workers, video.progress
+        )
+    tex = _paint(PaperTexture(m), scene, execution, guide)
     renderer = make_renderer(m, *png_size)
     tex.upload(renderer)
     data = mujoco.MjData(m)
@@ -276,4 +282,20 @@ def render_frames(
     return {**info, "png": str(out_png)}
 
 
-__all__ = ["PaperTexture", "make_renderer", "render_frames", "render_video"]
+def _paint(tex: PaperTexture, scene: Scene, execution, guide: Guide) -> PaperTexture:
+    """The guide, then the ink over it (on the stroke, beside it, stray: each in its colour,
+    the stray ink on top), stamped into the paper's texture."""
+    if guide.template is not None:
+        tex.stamp(guide.template, color=TEMPLATE_RGB, radius=1.0)
+    ink = execution.ink.array()
+    uv = scene.layout.world_to_canvas(ink[:, 1:3]) if len(ink) else np.zeros((0, 2))
+    if guide.strokes is None or not len(uv):
+        tex.stamp(uv)
+    else:
+        band = np.digitize(guide.strokes.distance(uv), guide.bands)
+        for b, rgb in enumerate(INK_RGB):
+            tex.stamp(uv[band == b], color=rgb)
+    return tex
+
+
+__all__ = ["PaperTexture", "Guide", "Video", "make_renderer", "render_frames", "render_video"]

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -109,25 +110,42 @@ def _entity_name(m, g: int) -> str:
     return (name or f"geom_{g}").replace("/", "_")
 
 
-def log_run(
-    path: str | Path | None,
-    scene,
-    execution,
-    plan,
-    task,
-    report: dict,
-    body_hz: float = 50.0,
-    events=(),
-    connect: str | None = None,
-    serve: tuple[str, int] | None = None,
-    keep: bool = False,
-):
-    """Write ``path`` (.rrd) with :func:`blueprint`, and stream it where asked; returns the
-    logging time and entity counts (and the open stream under ``"stream"`` when ``keep``)."""
+class Sinks(NamedTuple):
+    """Where a recording goes: the ``.rrd`` file (None: none), a viewer to stream to
+    (``connect``, a ``rerun+http://…/proxy`` URL), an ``(ip, port)`` to serve on over gRPC
+    (:func:`recording`), and whether the open stream is handed back (``keep``) for the caller
+    to keep serving."""
+
+    path: str | Path | None
+    connect: str | None = None
+    serve: tuple[str, int] | None = None
+    keep: bool = False
+
+
+def log_run(sinks: Sinks, scene, execution, plan, task, report: dict, body_hz: float = 50.0, events=()):
+    """Write ``sinks.path`` (.rrd) with :func:`blueprint`, and stream it where asked; returns the
+    logging time and entity counts (and the open stream under ``"stream"`` when ``sinks.keep``).
+    ``body_hz``: the rate the bodies' transforms are logged at, Hz; ``events``: the disturbance
+    events (``t0``, ``duration`` in s of simulated time)."""
     t0 = time.perf_counter()
-    m = scene.model
-    rec = recording(path, connect, serve)
-    # static: meshes of visual geoms, under their bodies
+    rec = recording(sinks.path, sinks.connect, sinks.serve)
+    names = _log_meshes(rec, scene.model)
+    _log_sheet(rec, scene.layout, task)
+    _log_motion(rec, scene.model, names, execution, plan, body_hz)
+    _log_strokes(rec, scene, execution, plan, task, report)
+    _log_events(rec, events)
+    _log_score(rec, report)
+    out = {"log_time_s": time.perf_counter() - t0, "n_bodies": len(names), "path": str(sinks.path)}
+    if sinks.keep:
+        rec.flush()
+        out["stream"] = rec
+    else:
+        rec.disconnect()
+    return out
+
+
+def _log_meshes(rec, m) -> dict[int, str]:
+    """The meshes of the visual geoms, static, under their bodies; returns body id -> entity."""
     bodies = sorted(
         {
             int(m.geom_bodyid[g])
@@ -155,7 +173,11 @@ def log_run(
             rr.Mesh3D(vertex_positions=v, triangle_indices=f, albedo_factor=(np.asarray(rgba) * 255).astype(np.uint8)),
             static=True,
         )
-    lay = scene.layout
+    return names
+
+
+def _log_sheet(rec, lay, task) -> None:
+    """The paper (a thin box in the world, m) and the task's reward map, static."""
     rec.log(
         "world/paper",
         rr.Boxes3D(
@@ -166,7 +188,11 @@ def log_run(
         static=True,
     )
     rec.log("canvas/reward_map", rr.Image(reward_image(task)), static=True)
-    # body transforms over time (downsampled), joint scalars, force
+
+
+def _log_motion(rec, m, names: dict, execution, plan, body_hz: float) -> None:
+    """Over simulated time: the bodies' transforms (at ``body_hz``), the joint angles (at the
+    control rate) and their IK targets (rad), the pen's force (N) and slide (m)."""
     step = max(int(round(1.0 / (body_hz * plan.dt))), 1)
     kt = execution.tick_t[::step]
     for b, ent in names.items():
@@ -200,11 +226,15 @@ def log_run(
         indexes=[rr.TimeColumn("sim_time", duration=t_phys)],
         columns=rr.Scalars.columns(scalars=execution.pen_q[phys]),
     )
-    # strokes, at the end of the run
+
+
+def _log_strokes(rec, scene, execution, plan, task, report: dict) -> None:
+    """At the end of the run: the commanded path and the ink in the world (m) and on the canvas
+    (units, image rows downwards); the tracking error over time (mm)."""
     rec.set_time("sim_time", duration=float(execution.t[-1]))
-    cmd3 = lay.canvas_to_world(plan.canvas_path)
+    cmd3 = scene.layout.canvas_to_world(plan.canvas_path)
     rec.log("world/commanded", rr.LineStrips3D([cmd3], colors=[[200, 60, 60]], radii=0.0004))
-    ink = execution.ink.strokes(m.opt.timestep)
+    ink = execution.ink.strokes(scene.model.opt.timestep)
     if ink:
         rec.log("world/ink", rr.LineStrips3D(ink, colors=[[30, 30, 140]], radii=0.0005))
     H = task.config.height
@@ -218,24 +248,25 @@ def log_run(
         indexes=[rr.TimeColumn("sim_time", duration=execution.tick_t)],
         columns=rr.Scalars.columns(scalars=err),
     )
-    for ev in events:  # disturbance events, on the timeline where they happen
+
+
+def _log_events(rec, events) -> None:
+    """The disturbance events, on the timeline where they start and end."""
+    for ev in events:
         rec.set_time("sim_time", duration=float(ev["t0"]))
         rec.log("events/disturbance", rr.TextLog(f"{ev['kind']} starts: {json.dumps(ev)}", level="WARN"))
         if ev.get("duration"):
             rec.set_time("sim_time", duration=float(ev["t0"] + ev["duration"]))
             rec.log("events/disturbance", rr.TextLog(f"{ev['kind']} ends", level="INFO"))
+
+
+def _log_score(rec, report: dict) -> None:
+    """The score table (markdown, static) and the headline scores as scalars."""
     text = {k: v for k, v in report.items() if isinstance(v, (int, float, str, bool))}
     rec.log("score", rr.TextDocument(_score_markdown(report), media_type=rr.MediaType.MARKDOWN), static=True)
     for k in ("canvas_score", "ink_score", "ink_ratio", "rms_error_mm"):
         if k in text:
             rec.log(f"scores/{k}", rr.Scalars(float(text[k])))
-    out = {"log_time_s": time.perf_counter() - t0, "n_bodies": len(names), "path": str(path)}
-    if keep:
-        rec.flush()
-        out["stream"] = rec
-    else:
-        rec.disconnect()
-    return out
 
 
 def read_rrd(path: str | Path) -> dict:
@@ -262,4 +293,4 @@ def blueprint_views(path: str | Path) -> int:
     return sum(1 for e in ents if e.startswith("/view/") and e.count("/") == 2)
 
 
-__all__ = ["log_run", "read_rrd", "blueprint", "blueprint_views", "recording"]
+__all__ = ["Sinks", "log_run", "read_rrd", "blueprint", "blueprint_views", "recording"]

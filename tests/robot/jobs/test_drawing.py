@@ -99,13 +99,11 @@ def test_options_that_do_not_act_on_a_drawing_are_refused(tmp_path, capsys, opt)
 def test_online_strokes_lift_the_pen_between_them(scene, task):
     """run_strokes (the closed loop's driver) with two open-loop sources: each stroke owns its
     ticks from pen-down to pen-up, the pen never touches the paper in between."""
-    from robot.online.loop import OpenLoop, run_strokes
+    from robot.online.loop import Arm, OpenLoop, run_strokes
 
-    lay = PaperLayout()
+    arm = Arm(scene, Controller(scene), PaperLayout(), MotionConfig())
     pts = task.standard.resample(4.0)
-    r, traces = run_strokes(
-        scene, Controller(scene), [(task, OpenLoop(pts[:10])), (task, OpenLoop(pts[50:60]))], lay, MotionConfig()
-    )
+    r, traces = run_strokes(arm, [(task, OpenLoop(pts[:10])), (task, OpenLoop(pts[50:60]))])
     assert len(traces) == 2 and r.plan.paths is not None and len(r.plan.paths) == 2
     sub = len(r.execution.t) // len(r.plan.phase)
     owner = np.repeat(r.plan.stroke, sub)

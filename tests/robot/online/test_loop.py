@@ -77,12 +77,15 @@ def phase_arm(tmp_path_factory, scene):
 
 
 def _draw(arm, which, kind="none", seed=0, figure="ink_fraction_of_reference"):
-    from robot.online.loop import run
+    from robot.online.loop import Arm, run
     from robot.recording.ink import score_execution
 
     a = arm
     r = run(
-        a["scene"], a["ctl"], a["task"], a["cfg"].layout, a["cfg"].motion, a[which], DisturbConfig(kind=kind, seed=seed)
+        Arm(a["scene"], a["ctl"], a["cfg"].layout, a["cfg"].motion),
+        a["task"],
+        a[which],
+        DisturbConfig(kind=kind, seed=seed),
     )
     ink = score_execution(a["task"], a["cfg"].layout, r.execution, r.plan, a["scene"].model.opt.timestep)
     return r, ink.figures if figure is None else ink.figures[figure]
