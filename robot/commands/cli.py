@@ -17,7 +17,14 @@ import numpy as np
 from kgrl.cli.common import build_task, int_between, out_folder, positive_int, seed_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
 from kgrl.task.canvas import MAX_EPISODE_STEPS
-from robot.commands.options import add_scene_options, draw_config_from_args, finish_demo, limits_exit, refuse_unread
+from robot.commands.options import (
+    add_scene_options,
+    demo_run_args,
+    draw_config_from_args,
+    finish_demo,
+    limits_exit,
+    refuse_unread,
+)
 from robot.online.policy import episode, load_policy, path_metrics, policy_path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -303,8 +310,6 @@ def cmd_demo(args) -> int:
     refuse_unread(args, sinks_only=True)
     draw_cfg = draw_config_from_args(args)  # bad drawing options fail now, not after the learning
     find_panda_dir()  # before minutes of learning: the arm must be there to draw
-    args.quick = not args.full
-    args.method = "guided"
     deploy = deploy_args(args)  # bad deploy options fail now, before the learning
     if args.drawing is not None or args.recording is not None:
         from robot.commands.drawing import demo_drawing_command
@@ -316,13 +321,14 @@ def cmd_demo(args) -> int:
         raise ConfigError("--host: a demo puts a drawing on paper; give --from RECORDING or --drawing NAME")
     print("[1/2] learning: demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
     resume = (out / "run" / "config.json").exists()
-    m = train(out / "run", config_for(args, out / "run", resume), resume=resume, progress=not args.no_progress)
+    cfg = config_for(demo_run_args(args), out / "run", resume)
+    m = train(out / "run", cfg, resume=resume, progress=not args.no_progress)
     print_summary(m, out / "run")
     print("[2/2] drawing the cloned policy with the simulated Franka Panda")
-    args.policy, args.path, args.demos_mean, args.style = str(out / "run"), None, False, None
     from robot.jobs.draw import draw
 
-    task, path, desc = canvas_path_from_args(args)
+    learned = {"policy": str(out / "run"), "path": None, "demos_mean": False, "style": None}  # the run's BC policy
+    task, path, desc = canvas_path_from_args(argparse.Namespace(**{**vars(args), **learned}))
     s = draw(task, path, out / "draw", draw_cfg, progress=not args.no_progress, source=desc)
     print_score(s, out / "draw")
     return finish_demo(
@@ -434,9 +440,22 @@ def check_mujoco_gl() -> None:
 
 
 def register(sub, task_parent) -> None:
-    from kgrl.cli.train import add_run_options
-
+    """The robot subcommands (the ``kgrl.commands`` entry point): ``draw``, ``demo``,
+    ``robustness``, ``deploy`` and ``franka-sim``, after MuJoCo's ``MUJOCO_GL`` is checked."""
     check_mujoco_gl()
+    _register_draw(sub, task_parent)
+    _register_demo(sub, task_parent)
+    _register_robustness(sub)
+    from robot.commands.deploy import register_deploy
+
+    register_deploy(sub)
+    _register_franka_sim(sub)
+    from kgrl.cli import RESUME_HINTS
+
+    RESUME_HINTS["deploy"] = "the robot was braked to a stand"
+
+
+def _register_draw(sub, task_parent) -> None:
     p = sub.add_parser(
         "draw",
         parents=[task_parent],
@@ -466,6 +485,11 @@ def register(sub, task_parent) -> None:
     _add_live_options(p)
     p.set_defaults(func=cmd_draw)
 
+
+def _register_demo(sub, task_parent) -> None:
+    from kgrl.cli.train import add_run_options
+    from kgrl.task.drawing import examples
+
     p = sub.add_parser(
         "demo",
         parents=[task_parent],
@@ -474,8 +498,6 @@ def register(sub, task_parent) -> None:
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--full", action="store_true", help="paper scale (100 iterations) instead of quick")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    from kgrl.task.drawing import examples
-
     p.add_argument(
         "--drawing",
         default=None,
@@ -507,6 +529,8 @@ def register(sub, task_parent) -> None:
     _add_draw_options(p)
     p.set_defaults(func=cmd_demo)
 
+
+def _register_robustness(sub) -> None:
     from robot.jobs.robustness import CONTROLLERS
     from robot.online.disturb import DisturbConfig
     from robot.online.loop import LoopConfig
@@ -544,10 +568,8 @@ def register(sub, task_parent) -> None:
     add_dataclass_args(p, LoopConfig, prefix="loop_")
     p.set_defaults(func=cmd_robustness)
 
-    from robot.commands.deploy import register_deploy
 
-    register_deploy(sub)
-
+def _register_franka_sim(sub) -> None:
     p = sub.add_parser(
         "franka-sim",
         help="serve a simulated FR3 (franky-sim) on a loopback address until Ctrl-C",
@@ -558,9 +580,6 @@ def register(sub, task_parent) -> None:
     )
     p.add_argument("--at-home", action="store_true", help="stand at the drawing's home posture (no --approach needed)")
     p.set_defaults(func=cmd_franka_sim)
-    from kgrl.cli import RESUME_HINTS
-
-    RESUME_HINTS["deploy"] = "the robot was braked to a stand"
 
 
 __all__ = ["register", "canvas_path_from_args"]

@@ -7,7 +7,7 @@ import shlex
 from pathlib import Path
 
 from kgrl.config import dataclass_from_args, options_given
-from robot.commands.options import finish_demo, limits_exit
+from robot.commands.options import demo_run_args, finish_demo, limits_exit
 
 
 def draw_drawing_command(args, cfg) -> int:
@@ -96,7 +96,7 @@ def demo_drawing_command(args, out: Path, draw_cfg, t0: float, deploy: list[str]
     args.resume_hint = lambda: (  # what kgrl.cli prints on Ctrl-C / SIGTERM
         f"finished strokes are kept: run the same command again to resume (`{again}` with the options given)"
     )
-    base = config_for(args, out / "run" / "_base", False)
+    base = config_for(demo_run_args(args), out / "run" / "_base", False)
     strokes = read_drawing(source, base.task)
     steps = 3 if deploy else 2
     print(

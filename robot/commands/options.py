@@ -92,6 +92,12 @@ def unread_options(args, sinks_only: bool = False) -> list[str]:
     return unread
 
 
+def demo_run_args(args) -> argparse.Namespace:
+    """``kgrl demo``'s options as ``kgrl train`` reads them (:func:`kgrl.cli.train.config_for`):
+    a copy of ``args``, quick unless ``--full``, with the guided method; ``args`` is unchanged."""
+    return argparse.Namespace(**{**vars(args), "quick": not args.full, "method": "guided"})
+
+
 def limits_exit(score: dict) -> int:
     """1 (with a message) when the executed trajectory violates the joint limits, else 0."""
     import sys
@@ -128,4 +134,4 @@ def finish_demo(out, learning, score: dict, draw_cfg, t0: float) -> int:
     return limits_exit(score)
 
 
-__all__ = ["draw_config_from_args", "add_scene_options", "limits_exit", "finish_demo"]
+__all__ = ["draw_config_from_args", "add_scene_options", "demo_run_args", "limits_exit", "finish_demo"]
