@@ -30,16 +30,7 @@ def _run(cmd: list[str]) -> None:
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--policy", type=Path, default=None)
-    ap.add_argument("--trials", type=int, default=None, help="seeded trials per cell (default 10; --smoke 1)")
-    ap.add_argument("--cmaes", type=Path, default=None)
-    ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--json", type=Path, default=None)
-    _smoke.add_smoke(ap)
-    args = ap.parse_args(argv)
-    _smoke.sizes(args, trials=(10, 1))
-    _smoke.outputs(args, "bench_robustness")
+    args = _parse(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="kgrl_bench_robustness_"))
     kgrl = [sys.executable, "-m", "kgrl.cli"]
     run = args.policy
@@ -48,22 +39,7 @@ def main(argv=None) -> dict:
         size = list(_smoke.TINY_RUN) if args.smoke else ["--quick"]
         _run(kgrl + ["train", *size, "--out", str(run), "--no-progress"])
     t0 = time.perf_counter()
-    cmd = (
-        kgrl
-        + [
-            "robustness",
-            "--policy",
-            str(run),
-            "--out",
-            str(out / "robustness"),
-            "--trials",
-            str(args.trials),
-            "--no-progress",
-        ]
-        + (["--cmaes", str(args.cmaes)] if args.cmaes else [])
-        + (["--disturb", "push"] if args.smoke else [])
-    )
-    _run(cmd)
+    _run(kgrl + _robustness_words(run, out / "robustness", args))
     wall = time.perf_counter() - t0
     r = json.loads((out / "robustness" / "robustness.json").read_text())
     print((out / "robustness" / "robustness.md").read_text())
@@ -91,6 +67,30 @@ def main(argv=None) -> dict:
     }
     _smoke.write(args.json, res)
     return res
+
+
+def _parse(argv) -> argparse.Namespace:
+    """The options, the sizes and outputs ``--smoke`` leaves to fill in filled."""
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--policy", type=Path, default=None)
+    ap.add_argument("--trials", type=int, default=None, help="seeded trials per cell (default 10; --smoke 1)")
+    ap.add_argument("--cmaes", type=Path, default=None)
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--json", type=Path, default=None)
+    _smoke.add_smoke(ap)
+    args = ap.parse_args(argv)
+    _smoke.sizes(args, trials=(10, 1))
+    _smoke.outputs(args, "bench_robustness")
+    return args
+
+
+def _robustness_words(run: Path, out: Path, args) -> list[str]:
+    """``kgrl robustness``'s words for ``run`` into ``out`` (``--smoke``: the push alone)."""
+    return (
+        ["robustness", "--policy", str(run), "--out", str(out), "--trials", str(args.trials), "--no-progress"]
+        + (["--cmaes", str(args.cmaes)] if args.cmaes else [])
+        + (["--disturb", "push"] if args.smoke else [])
+    )
 
 
 if __name__ == "__main__":
