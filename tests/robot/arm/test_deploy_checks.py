@@ -198,3 +198,19 @@ def test_the_approach_distance_is_shown_when_approaching(drawing, scene, capsys)
     plan["pen_box_m"] = workspace_box(scene, drawing.q)
     confirm(plan, yes=True)
     assert "approach 0.200 rad (largest joint) first" in capsys.readouterr().out
+
+
+def test_a_stop_gives_its_exit_status_by_its_type():
+    """A deploy's exit status comes from the stop's type, not its words: Ctrl-C 130, SIGTERM
+    (``kgrl.cli.Terminated``) 143, any other stop (a watchdog, a robot error) 1."""
+    from kgrl.cli import Terminated
+    from robot.arm.execute import DeployInterrupted
+    from robot.arm.tracking import Stopped, StoppedByCtrlC, StoppedBySigterm, stopped_by
+
+    ctrl_c, sigterm = stopped_by(KeyboardInterrupt()), stopped_by(Terminated())
+    assert type(ctrl_c) is StoppedByCtrlC and ctrl_c.reason == "interrupted (Ctrl-C)"
+    assert type(sigterm) is StoppedBySigterm and sigterm.reason == "terminated (SIGTERM)"
+    assert DeployInterrupted("interrupted (Ctrl-C) at t = 1.00 s", {}, ctrl_c).exit_code == 130
+    assert DeployInterrupted("terminated (SIGTERM) at t = 1.00 s", {}, sigterm).exit_code == 143
+    assert DeployInterrupted("robot error mid-stroke: Ctrl-C? SIGTERM?", {}, Stopped("robot error")).exit_code == 1
+    assert DeployInterrupted("a travel move failed", {}).exit_code == 1
