@@ -17,7 +17,14 @@ import numpy as np
 from kgrl.cli.common import build_task, int_between, out_folder, positive_int, seed_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
 from kgrl.task.canvas import MAX_EPISODE_STEPS
-from robot.commands.options import add_scene_options, draw_config_from_args, finish_demo, limits_exit, refuse_unread
+from robot.commands.options import (
+    add_scene_options,
+    demo_run_args,
+    draw_config_from_args,
+    finish_demo,
+    limits_exit,
+    refuse_unread,
+)
 from robot.online.policy import episode, load_policy, path_metrics, policy_path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -193,82 +200,20 @@ def print_score(s: dict, out) -> None:
 
 
 def cmd_draw(args) -> int:
-    from kgrl.errors import ConfigError
-    from robot.jobs.draw import draw, draw_online
-    from robot.online.disturb import DisturbConfig
-    from robot.online.loop import ClosedLoop, LoopConfig, OpenLoop
-
+    """``kgrl draw``: one stroke (a policy, the knowledge policy, the demos' mean, a path), or
+    a drawing run's strokes, with the simulated arm; the exit status (1: joint limits broken)."""
     if args.viewer:
         _check_display()
-    refuse_unread(args, sinks_only=bool(args.policy and (Path(args.policy) / "drawing.json").is_file()))
-    if args.policy and (args.standard or args.closed is not None):
-        raise ConfigError(
-            "--standard/--closed: a --policy run draws the stroke it learned "
-            "(its config.json); train another run for another stroke"
-        )
-    if args.policy:
-        import dataclasses
-
-        from kgrl.config import option_name
-        from kgrl.task import TaskConfig
-
-        given = [
-            option_name("task_", f.name)
-            for f in dataclasses.fields(TaskConfig)
-            if getattr(args, "task_" + f.name, None) is not None
-        ]
-        if given:
-            raise ConfigError(
-                f"{', '.join(given)}: a --policy run draws the task it learned "
-                "(its config.json); train another run for another task"
-            )
+    drawing = bool(args.policy and (Path(args.policy) / "drawing.json").is_file())
+    refuse_unread(args, sinks_only=drawing)
+    _refuse_for_a_policy(args)
     cfg = draw_config_from_args(args)
-    if args.policy and (Path(args.policy) / "drawing.json").is_file():
+    if drawing:
         from robot.commands.drawing import draw_drawing_command
 
         return draw_drawing_command(args, cfg)
-    disturb = dataclass_from_args(DisturbConfig, args, prefix="disturb_")
-    loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
-    progress = not args.no_progress
     streams: list = []  # a served Rerun recording, kept alive below
-    if args.closed_loop:
-        if not args.policy:
-            raise ConfigError("--closed-loop drives the arm with a learned policy: give --policy RUN")
-        lp = load_policy(args.policy, args.style)
-        task = lp.task
-        desc = f"closed-loop {lp.description} of run {args.policy}"
-        print(f"drawing: {desc}, disturbance {disturb.kind}")
-        s = draw_online(
-            task,
-            ClosedLoop.of(lp, desc),
-            args.out,
-            cfg,
-            disturb,
-            loop,
-            progress=progress,
-            description=desc,
-            keep_stream=streams.append,
-        )
-    else:
-        task, path, desc = canvas_path_from_args(args)
-        print(
-            f"drawing: {desc} ({len(path)} points)"
-            + (f", disturbance {disturb.kind}" if disturb.kind != "none" else "")
-        )
-        if disturb.kind != "none":
-            s = draw_online(
-                task,
-                OpenLoop(path, name=desc),
-                args.out,
-                cfg,
-                disturb,
-                loop,
-                progress=progress,
-                description=desc,
-                keep_stream=streams.append,
-            )
-        else:
-            s = draw(task, path, args.out, cfg, progress=progress, source=desc, keep_stream=streams.append)
+    s = _draw_stroke(args, cfg, streams.append)
     print_score(s, args.out)
     if "policy_steps" in s:
         print(
@@ -280,6 +225,59 @@ def cmd_draw(args) -> int:
     if args.viewer:
         _replay_in_viewer(Path(args.out), cfg)
     return limits_exit(s)
+
+
+def _refuse_for_a_policy(args) -> None:
+    """A ``--policy`` run draws the stroke and task it learned: refuse ``--standard``,
+    ``--closed`` and the task options with it."""
+    if not args.policy:
+        return
+    import dataclasses
+
+    from kgrl.config import option_name
+    from kgrl.errors import ConfigError
+    from kgrl.task import TaskConfig
+
+    if args.standard or args.closed is not None:
+        raise ConfigError(
+            "--standard/--closed: a --policy run draws the stroke it learned "
+            "(its config.json); train another run for another stroke"
+        )
+    given = [
+        option_name("task_", f.name)
+        for f in dataclasses.fields(TaskConfig)
+        if getattr(args, "task_" + f.name, None) is not None
+    ]
+    if given:
+        raise ConfigError(
+            f"{', '.join(given)}: a --policy run draws the task it learned "
+            "(its config.json); train another run for another task"
+        )
+
+
+def _draw_stroke(args, cfg, keep_stream) -> dict:
+    """One stroke drawn into ``--out``: the policy in closed loop, a path under a disturbance
+    (both tick by tick), or a path planned and executed at once; ``score.json``'s content."""
+    from kgrl.errors import ConfigError
+    from robot.jobs.draw import draw, draw_online
+    from robot.online.disturb import DisturbConfig
+    from robot.online.loop import ClosedLoop, LoopConfig, OpenLoop
+
+    disturb = dataclass_from_args(DisturbConfig, args, prefix="disturb_")
+    loop = dataclass_from_args(LoopConfig, args, prefix="loop_")
+    progress = not args.no_progress
+    if args.closed_loop:
+        if not args.policy:
+            raise ConfigError("--closed-loop drives the arm with a learned policy: give --policy RUN")
+        lp = load_policy(args.policy, args.style)
+        desc = f"closed-loop {lp.description} of run {args.policy}"
+        print(f"drawing: {desc}, disturbance {disturb.kind}")
+        return draw_online(lp.task, ClosedLoop.of(lp, desc), args.out, cfg, disturb, loop, progress, keep_stream)
+    task, path, desc = canvas_path_from_args(args)
+    print(f"drawing: {desc} ({len(path)} points)" + (f", disturbance {disturb.kind}" if disturb.kind != "none" else ""))
+    if disturb.kind != "none":
+        return draw_online(task, OpenLoop(path, name=desc), args.out, cfg, disturb, loop, progress, keep_stream)
+    return draw(task, path, args.out, cfg, progress=progress, source=desc, keep_stream=keep_stream)
 
 
 def _serve_until_interrupted(streams: list, cfg) -> None:
@@ -312,8 +310,6 @@ def cmd_demo(args) -> int:
     refuse_unread(args, sinks_only=True)
     draw_cfg = draw_config_from_args(args)  # bad drawing options fail now, not after the learning
     find_panda_dir()  # before minutes of learning: the arm must be there to draw
-    args.quick = not args.full
-    args.method = "guided"
     deploy = deploy_args(args)  # bad deploy options fail now, before the learning
     if args.drawing is not None or args.recording is not None:
         from robot.commands.drawing import demo_drawing_command
@@ -325,13 +321,14 @@ def cmd_demo(args) -> int:
         raise ConfigError("--host: a demo puts a drawing on paper; give --from RECORDING or --drawing NAME")
     print("[1/2] learning: demonstrations -> knowledge -> guided sampled RL -> behaviour cloning")
     resume = (out / "run" / "config.json").exists()
-    m = train(out / "run", config_for(args, out / "run", resume), resume=resume, progress=not args.no_progress)
+    cfg = config_for(demo_run_args(args), out / "run", resume)
+    m = train(out / "run", cfg, resume=resume, progress=not args.no_progress)
     print_summary(m, out / "run")
     print("[2/2] drawing the cloned policy with the simulated Franka Panda")
-    args.policy, args.path, args.demos_mean, args.style = str(out / "run"), None, False, None
     from robot.jobs.draw import draw
 
-    task, path, desc = canvas_path_from_args(args)
+    learned = {"policy": str(out / "run"), "path": None, "demos_mean": False, "style": None}  # the run's BC policy
+    task, path, desc = canvas_path_from_args(argparse.Namespace(**{**vars(args), **learned}))
     s = draw(task, path, out / "draw", draw_cfg, progress=not args.no_progress, source=desc)
     print_score(s, out / "draw")
     return finish_demo(
@@ -443,9 +440,22 @@ def check_mujoco_gl() -> None:
 
 
 def register(sub, task_parent) -> None:
-    from kgrl.cli.train import add_run_options
-
+    """The robot subcommands (the ``kgrl.commands`` entry point): ``draw``, ``demo``,
+    ``robustness``, ``deploy`` and ``franka-sim``, after MuJoCo's ``MUJOCO_GL`` is checked."""
     check_mujoco_gl()
+    _register_draw(sub, task_parent)
+    _register_demo(sub, task_parent)
+    _register_robustness(sub)
+    from robot.commands.deploy import register_deploy
+
+    register_deploy(sub)
+    _register_franka_sim(sub)
+    from kgrl.cli import RESUME_HINTS
+
+    RESUME_HINTS["deploy"] = "the robot was braked to a stand"
+
+
+def _register_draw(sub, task_parent) -> None:
     p = sub.add_parser(
         "draw",
         parents=[task_parent],
@@ -475,6 +485,11 @@ def register(sub, task_parent) -> None:
     _add_live_options(p)
     p.set_defaults(func=cmd_draw)
 
+
+def _register_demo(sub, task_parent) -> None:
+    from kgrl.cli.train import add_run_options
+    from kgrl.task.drawing import examples
+
     p = sub.add_parser(
         "demo",
         parents=[task_parent],
@@ -483,8 +498,6 @@ def register(sub, task_parent) -> None:
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument("--full", action="store_true", help="paper scale (100 iterations) instead of quick")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    from kgrl.task.drawing import examples
-
     p.add_argument(
         "--drawing",
         default=None,
@@ -516,6 +529,8 @@ def register(sub, task_parent) -> None:
     _add_draw_options(p)
     p.set_defaults(func=cmd_demo)
 
+
+def _register_robustness(sub) -> None:
     from robot.jobs.robustness import CONTROLLERS
     from robot.online.disturb import DisturbConfig
     from robot.online.loop import LoopConfig
@@ -553,10 +568,8 @@ def register(sub, task_parent) -> None:
     add_dataclass_args(p, LoopConfig, prefix="loop_")
     p.set_defaults(func=cmd_robustness)
 
-    from robot.commands.deploy import register_deploy
 
-    register_deploy(sub)
-
+def _register_franka_sim(sub) -> None:
     p = sub.add_parser(
         "franka-sim",
         help="serve a simulated FR3 (franky-sim) on a loopback address until Ctrl-C",
@@ -567,9 +580,6 @@ def register(sub, task_parent) -> None:
     )
     p.add_argument("--at-home", action="store_true", help="stand at the drawing's home posture (no --approach needed)")
     p.set_defaults(func=cmd_franka_sim)
-    from kgrl.cli import RESUME_HINTS
-
-    RESUME_HINTS["deploy"] = "the robot was braked to a stand"
 
 
 __all__ = ["register", "canvas_path_from_args"]
