@@ -74,12 +74,13 @@ def test_a_large_batch_runs_on_the_cores_and_gives_the_same_numbers(task, monkey
     """predict: a batch of PARALLEL_ROWS rows or more runs on cores() torch threads, a smaller
     one on one thread, the caller's count restored after; the numbers are the same to the bit
     for every count (a drawing must not depend on the machine's cores)."""
-    from kgrl.learn import bc
+    from kgrl.learn import bc, threads
 
     net = make_network(BCConfig(style="fourier"), task.config, phase=True)
     x = np.random.default_rng(2).uniform([0, 0, 0], [600, 500, 1], (bc.PARALLEL_ROWS + 90, 3))
     counts, real = [], torch.set_num_threads
     monkeypatch.setattr(torch, "set_num_threads", lambda n: (counts.append(n), real(n)))
+    monkeypatch.setattr(bc, "free_cores", threads.cores)  # as on an idle machine (the load: free_cores' own test)
     real(1)
     outs = {}
     for cores in ("1", "2"):

@@ -75,23 +75,35 @@ def test_a_runs_share_of_the_cores_comes_from_kgrl_cores(monkeypatch):
 
 def test_the_local_pool_shares_the_cores_among_the_jobs_running_now(monkeypatch):
     """Two jobs at once get half the cores each; a job alone gets them all (a drawing's last
-    stroke). Red if the share is fixed at the workers' start, or counted from the workers'
-    side (the first job would see all the cores before the second starts)."""
+    stroke). The count is the parent's (submitted, not yet finished), read by the workers at
+    each call. Red if the share is fixed at the workers' start, or counted from the workers'
+    side (the first job would see all the cores before the second starts). No timing is
+    assumed: the count is read as each job would read it."""
+    import multiprocessing as mp
     import operator
 
     from kgrl.experiments.scheduler import LocalPool
+    from kgrl.learn import threads
 
     monkeypatch.delenv("KGRL_CORES", raising=False)
-    machine = cores()
-    with LocalPool(operator.call, 2) as pool:  # fn(job) = job(): a worker's cores()
+    machine = 4
+    with LocalPool(operator.call, 2) as pool:  # fn(job) = job()
         pool.submit(0, cores)
         pool.submit(1, cores)
+        assert pool.jobs_running.value == 2  # counted by the parent as it submits
         got = []
         while len(got) < 2:
             got += [n for _, n in pool.finished()]
+        assert pool.jobs_running.value == 0
         pool.submit(2, cores)
         [(_, alone)] = pool.finished()
-    assert got == [max(1, machine // 2)] * 2 and alone == machine
+    assert alone == cores()  # a job alone: every core (the workers were started with cores())
+    running = mp.Value("i", 2)  # a worker's reading, as the pool's initializer sets it up
+    monkeypatch.setattr(threads, "_SHARED", None)
+    threads.share(machine, running)
+    assert threads.cores() == 2
+    running.value = 1
+    assert threads.cores() == 4  # followed at the next call, not fixed at the start
 
 
 def test_free_cores_leave_out_what_other_tasks_run_on(monkeypatch):
