@@ -306,7 +306,9 @@ def cmd_demo(args) -> int:
     if args.full and args.quick:  # the command line first, then the machine
         from kgrl.errors import ConfigError
 
-        raise ConfigError("--full and --quick: `kgrl demo` is quick unless --full; give one")
+        raise ConfigError(
+            "--full and --quick: `kgrl demo` is quick unless --full (--from: full unless --quick); give one"
+        )
     refuse_unread(args, sinks_only=True)
     draw_cfg = draw_config_from_args(args)  # bad drawing options fail now, not after the learning
     find_panda_dir()  # before minutes of learning: the arm must be there to draw
@@ -496,7 +498,11 @@ def _register_demo(sub, task_parent) -> None:
         help="the whole pipeline, quick: demos -> knowledge -> guided RL -> BC -> arm -> score",
     )
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
-    p.add_argument("--full", action="store_true", help="paper scale (100 iterations) instead of quick")
+    p.add_argument(
+        "--full",
+        action="store_true",
+        help="paper scale (100 iterations) instead of quick (a --from recording: always, unless --quick)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument(
         "--drawing",

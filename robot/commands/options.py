@@ -94,8 +94,11 @@ def unread_options(args, sinks_only: bool = False) -> list[str]:
 
 def demo_run_args(args) -> argparse.Namespace:
     """``kgrl demo``'s options as ``kgrl train`` reads them (:func:`kgrl.cli.train.config_for`):
-    a copy of ``args``, quick unless ``--full``, with the guided method; ``args`` is unchanged."""
-    return argparse.Namespace(**{**vars(args), "quick": not args.full, "method": "guided"})
+    a copy of ``args`` with the guided method, quick unless ``--full`` — but a recording
+    (``--from``) at the default setting unless ``--quick``: it is a person's drawing going to
+    paper, and the default learns a signature in well under a minute. ``args`` is unchanged."""
+    quick = bool(args.quick) if getattr(args, "recording", None) is not None else not args.full
+    return argparse.Namespace(**{**vars(args), "quick": quick, "method": "guided"})
 
 
 def limits_exit(score: dict) -> int:
