@@ -128,6 +128,9 @@ SUBCONFIGS = {  # a sub-config of the run's tree: (words where it is read, words
     "bc.phase": (("--rl-state", "phase"), ("--rl-state", "position")),
     "bc.repair": ((), ("--no-bc-repair",)),
     "register": ((), ("--no-reg",)),
+    "eval.line.new_ground": ((), ("--eval-line-stop", "reward")),
+    "eval.line.reward": (("--eval-line-stop", "reward"), ()),
+    "eval.line.smooth": ((), ("--no-eval-line-smooth",)),
 }
 """Every sub-config a run's options reach (:func:`kgrl.config.walk`): checked to be complete."""
 
