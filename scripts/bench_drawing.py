@@ -4,8 +4,9 @@ then ``kgrl draw --policy`` (open loop, and closed loop with ``--closed-loop``).
     python scripts/bench_drawing.py [--drawings flower house signature] [--closed-loop] [--out DIR] [--smoke]
 
 Targets: every stroke's guided BC coverage >= 0.97 (its run's own evaluation) and its ink
-coverage on the arm; no ink laid while travelling; the whole drawing within the joint
-limits; learning on 2 cores within 2x the longest stroke's own ``kgrl train`` time plus a
+coverage on the arm; what else it drew (its BC drawing and its ink: precision >= 0.99, stray
+<= 5 units, length <= 1.10x, 1.15x closed, wobble <= max(0.3, the demonstrations')); no ink
+laid while travelling; the whole drawing within the joint limits; learning on 2 cores within 2x the longest stroke's own ``kgrl train`` time plus a
 third of it per extra stroke (the longest stroke is trained alone once to measure that).
 ``--smoke``: a drawing of two strokes (``SMOKE_SVG``) learned by 2-iteration runs
 (``_smoke.TINY_RUN``), drawn open and closed loop.
@@ -43,6 +44,17 @@ def _kgrl(*args: str) -> float:
     return time.perf_counter() - t0
 
 
+LINE = ("precision", "stray_length", "length_ratio", "wobble")
+"""What else a stroke drew beside its coverage (``kgrl.task.line.line_metrics``)."""
+
+
+def _bc_line(run: Path) -> dict:
+    """A stroke's BC drawing, from its learned pen-down to its learned stop (metrics.json's
+    ``bc.drawn``), with the demonstrations' wobble."""
+    m = json.loads((run / "metrics.json").read_text())
+    return {**{k: m["bc"]["drawn"][k] for k in LINE}, "demos_wobble": m["demos"]["wobble"]}
+
+
 def bench(name: str, out: Path, closed_loop: bool, size=()) -> dict:
     """One drawing (a shipped name or an SVG file) learned, its longest stroke learned alone,
     and drawn; ``size``: options of every ``kgrl train``."""
@@ -72,6 +84,10 @@ def bench(name: str, out: Path, closed_loop: bool, size=()) -> dict:
         "draw_s": draw_s,
         "bc_coverage": [r["bc_coverage"] for r in d["results"]],
         "ink_coverage": [x["ink_coverage"] for x in sorted(sc["strokes"], key=lambda x: x["folder"])],
+        "bc_line": [_bc_line(run / r["folder"]) for r in d["strokes"]],
+        "ink_line": [{k: x[f"ink_{k}"] for k in LINE} for x in sorted(sc["strokes"], key=lambda x: x["folder"])],
+        "drawing_precision": sc["drawing_precision"],
+        "drawing_stray_length": sc["drawing_stray_length"],
         "travel_ink_points": sc["travel_ink_points"],
         "joint_limits_ok": sc["joint_limits_ok"],
     }
@@ -118,6 +134,14 @@ def main(argv=None) -> list[dict]:
                 if "closed_ink_coverage" in r
                 else ""
             )
+        )
+    for r in rows:
+        ink = r["ink_line"]
+        print(
+            f"{r['drawing']:10s} ink: min precision {min(x['precision'] for x in ink):.3f}, max stray "
+            f"{max(x['stray_length'] for x in ink):.0f} units, max length {max(x['length_ratio'] for x in ink):.2f}x, "
+            f"max wobble {max(x['wobble'] for x in ink):.2f} (demos' max "
+            f"{max(x['demos_wobble'] for x in r['bc_line']):.2f}); whole drawing precision {r['drawing_precision']:.3f}"
         )
     path = args.json or out / "bench_drawing.json"
     _smoke.write(path, rows)
