@@ -124,11 +124,13 @@ class LineConfig:
     smooth: SmoothConfig | None = sub(SmoothConfig, why="by the smoothing (--eval-line-smooth)")
     """The smoothing; None (``--no-eval-line-smooth``): the policy's steps as they are."""
     trim: bool = True
-    """Ink from where the episode first reaches the line (a cell worth ``r_line``), not from
-    the learned pen-down point itself: the pen-down point is the best-earning start within
-    the start radius, often a few units beside the stroke, and the steps from it to the line
-    drew a hook (the window's and the smoke's off-line ink in the house). Read from the
-    rewards of the policy's own episode, like the stop."""
+    """Ink from where the episode first reaches the line (a cell worth ``r_line``) to where it
+    last leaves it, not from the learned pen-down point to the stop itself: the pen-down
+    point is the best-earning start within the start radius, often a few units beside the
+    stroke, and the steps from it to the line drew a hook (the window's and the smoke's
+    off-line ink in the house); the last step of an open stroke may cross the line's end by
+    up to a step (a tick's end 5.5 units past it). Read from the rewards of the policy's own
+    episode, like the stop."""
 
     def __post_init__(self) -> None:
         choice(self, "stop", ("new_ground", "reward"))
@@ -432,7 +434,7 @@ def drawn_path(task, policy, start: np.ndarray, stop: int | None, shape: StrokeS
     path = rollout(task, np.asarray(start, dtype=np.float64).reshape(1, 2), policy, max(n, 1), phase0=0)["paths"][0]
     sm = config.smooth
     if config.trim:
-        path = path[lead_in(task, path) :] if sm is None else _from_line(task, path)
+        path = _on_line(task, path if sm is None else resample(path, 0.5))
     if sm is None:
         return np.asarray(path, dtype=np.float64)
     return smooth_line(path, sm.sigma, sm.corner, sm.chord, shape.corners, sm.corner_near)
@@ -442,17 +444,24 @@ def lead_in(task, path: np.ndarray) -> int:
     """Index of the first point of ``path`` on a cell of the line (``r_line``: what the pen
     is paid there), 0 if none: the steps before it only approach the stroke from the learned
     pen-down point."""
-    cfg = task.config
-    ix = np.clip((path[:, 0] / cfg.cell).astype(np.int64), 0, cfg.nx - 1)
-    iy = np.clip((path[:, 1] / cfg.cell).astype(np.int64), 0, cfg.ny - 1)
-    on = np.flatnonzero(task.reward_map[iy, ix] >= cfg.r_line)
+    on = _line_points(task, path)
     return int(on[0]) if len(on) else 0
 
 
-def _from_line(task, path: np.ndarray) -> np.ndarray:
-    """``path`` from the half-unit point where it first reaches the line (:func:`lead_in`)."""
-    fine = resample(path, 0.5)
-    return fine[lead_in(task, fine) :]
+def _on_line(task, path: np.ndarray) -> np.ndarray:
+    """``path`` from its first point on a cell of the line to its last (:func:`lead_in`, and
+    the same from the end): the approach from the pen-down point and a last step's overshoot
+    past an open stroke's end are not ink. ``path`` as it is if it never reaches the line."""
+    on = _line_points(task, path)
+    return path[on[0] : on[-1] + 1] if len(on) else path
+
+
+def _line_points(task, path: np.ndarray) -> np.ndarray:
+    """Indices of the points of ``path`` on a cell of the line (worth ``r_line``)."""
+    cfg = task.config
+    ix = np.clip((path[:, 0] / cfg.cell).astype(np.int64), 0, cfg.nx - 1)
+    iy = np.clip((path[:, 1] / cfg.cell).astype(np.int64), 0, cfg.ny - 1)
+    return np.flatnonzero(task.reward_map[iy, ix] >= cfg.r_line)
 
 
 __all__ = [

@@ -221,3 +221,29 @@ def test_the_corners_kept_are_the_strokes_own_not_the_policys_kinks():
     sq_shape = stroke_shape(sq, closed=True)
     assert len(sq_shape.corners) == 4
     assert np.linalg.norm(sq_shape.corners[:, None] - sq[None], axis=-1).min(axis=0).max() < 1.0
+
+
+def test_the_ink_runs_from_where_the_pen_reaches_the_line_to_where_it_leaves_it():
+    """An approach from a pen-down point 12 units beside a straight stroke and a last step
+    turning 4 units off its end: the ink starts and ends on the line's cells (within their
+    2-unit grain of the 3-unit line). Red without the trim of either end (the hook or the
+    last step is drawn)."""
+    task = Task(CFG, StandardTrajectory(_line((100, 250), (300, 250), 1.0), closed=False, name="dash"))
+    trace = _line((100, 250), (300, 250))
+    path = np.vstack([_line((100, 262), (100, 250))[:-1], trace, trace[-1] + [[0.0, 4.0]]])
+
+    def replay(pos):
+        replay.k += 1
+        return (path[min(replay.k, len(path) - 1)] - path[replay.k - 1])[None]
+
+    def measured(line):
+        replay.k = 0
+        drawn = drawn_path(task, replay, path[0], len(path) - 1, StrokeShape(False), line)
+        return drawn, line_metrics(task.standard, drawn, CFG.line_halfwidth, CFG.near_halfwidth)
+
+    for smooth in (None, SmoothConfig()):
+        drawn, m = measured(LineConfig(smooth=smooth))
+        assert m["precision"] > 0.99 and m["off_length"] < 1.5, smooth  # the cells' grain: ~0.7 unit an end
+        assert np.linalg.norm(drawn[0] - [100, 250]) < 3.6 and np.linalg.norm(drawn[-1] - [300, 250]) < 3.6
+    _, raw = measured(LineConfig(trim=False))
+    assert raw["off_length"] > 8.0  # the hook and the overshoot
