@@ -92,7 +92,7 @@ def register(sub, task_parent) -> None:
         "demonstration is saved as it is drawn (demo_XXX.csv: x,y,t,pressure) with "
         "record.json, ready for `kgrl train --demos OUT`. With --drawing or --new-drawing, "
         "each demonstration is the whole drawing (one stroke per pen lift, in any order), "
-        "ready for `kgrl train --drawing OUT`.",
+        "ready for `kgrl demo --from OUT` (learn, draw, deploy) or `kgrl train --drawing OUT`.",
     )
     p.add_argument("--out", type=out_folder, required=True, help="folder of the demonstrations")
     p.add_argument("--n", type=positive_int, default=None, help="demonstrations to record (default 10; of a drawing 5)")
