@@ -181,14 +181,16 @@ class DrawingSession:
             "takes": [{"take": t.stem, "unlike": unlike.get(t.stem, [])} for t in takes],
             "drawn": [[r.round(1).tolist() for r in res] for res in got],
             "done": len(takes) >= self.n,
-            "train": f"kgrl train --drawing {self.out} --out runs/{self.out.name}",
+            "train": f"kgrl demo --from {self.out} --out runs/{self.out.name}",  # learn it, draw it; --host: on paper
         }
 
     def summary(self) -> str:
         """One line for the terminal when the server stops."""
         k = len(self.take_files())
         return f"stopped with {k} demonstration(s) of the drawing in {self.out}" + (
-            f"; train on them: kgrl train --drawing {self.out} --out runs/{self.out.name}" if k >= 2 else ""
+            f"; learn and draw it: kgrl demo --from {self.out} --out runs/{self.out.name} (add --host ROBOT for paper)"
+            if k >= 2
+            else ""
         )
 
     # -- changes -------------------------------------------------------------------------

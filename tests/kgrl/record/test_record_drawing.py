@@ -110,7 +110,7 @@ def test_a_drawing_recorded_in_the_browser_trains(chrome, pen, tmp_path, capsys,
         _wait(d, lambda d: _count(d) == 3)
         assert "take_004 kept" in _text(d, "verdict")
         _wait(d, lambda d: d.find_element(By.ID, "done").is_displayed())
-        assert _text(d, "train") == "kgrl train --drawing my_sig --out runs/my_sig"
+        assert _text(d, "train") == "kgrl demo --from my_sig --out runs/my_sig"
         good = _shot(d, "record_drawing.png")
     assert flagged.stat().st_size > 10_000 and good.stat().st_size > 10_000
 
