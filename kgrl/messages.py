@@ -12,12 +12,14 @@ knows — silent in a library by default (no handler: INFO is dropped), heard wi
 pytest's ``caplog`` — and nothing has to be passed down through every call.
 
 The ``kgrl`` command installs :func:`printed` for the length of a command: every message is
-printed as it is, one plain line on standard output, as ``print`` did before.
+printed as it is, one plain line on standard output; warnings (demonstrations unlike the
+stroke, a read-only package folder) go to standard error as ``kgrl: warning: ...``.
 """
 
 from __future__ import annotations
 
 import logging
+import sys
 from contextlib import contextmanager
 
 LOGGER = "kgrl"
@@ -25,12 +27,16 @@ LOGGER = "kgrl"
 
 
 class PrintHandler(logging.Handler):
-    """Prints each message as it is, to the ``sys.stdout`` of the moment (so that a
-    redirected or captured standard output gets it)."""
+    """Prints each message as it is to the ``sys.stdout`` of the moment (so that a
+    redirected or captured standard output gets it); a warning or worse goes to
+    ``sys.stderr`` as ``kgrl: warning: MESSAGE``, apart from the command's own output."""
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
-            print(self.format(record))
+            if record.levelno >= logging.WARNING:
+                print(f"kgrl: warning: {self.format(record)}", file=sys.stderr)
+            else:
+                print(self.format(record))
         except Exception:  # logging's rule: a handler never raises
             self.handleError(record)
 

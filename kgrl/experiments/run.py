@@ -25,7 +25,7 @@ from __future__ import annotations
 import csv
 import io
 import json
-import sys
+import logging
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -71,6 +71,8 @@ from kgrl.task import (
     save_demos,
 )
 from kgrl.task.evaluate import EvalConfig
+
+log = logging.getLogger(__name__)
 
 METHODS = ("guided", "naive", "knowledge")
 STATE_FILE = "state.npz"
@@ -237,7 +239,7 @@ class Run:
             self.demos, self.cfg.demos_path
         )
         for w in out:
-            print(f"kgrl: warning: {w}", file=sys.stderr)
+            log.warning(w)
         return out
 
     def _knowledge(self) -> tuple[Knowledge, dict | None]:

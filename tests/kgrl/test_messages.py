@@ -28,7 +28,9 @@ def test_quiet_drops_a_loggers_messages_within_its_block(capsys):
             log.info("a suite job's own line")
             log.warning("a warning still comes through")
         log.info("the suite's line")
-    assert capsys.readouterr().out == "a warning still comes through\nthe suite's line\n"
+    out, err = capsys.readouterr()
+    assert out == "the suite's line\n"
+    assert err == "kgrl: warning: a warning still comes through\n"
 
 
 def test_the_command_prints_the_librarys_messages(capsys, monkeypatch):
