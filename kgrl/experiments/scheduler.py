@@ -171,6 +171,7 @@ class LocalPool(_Pool):
         import time
 
         procs = list(getattr(self.ex, "_processes", {}).values())  # ProcessPoolExecutor's workers
+        manager = getattr(self.ex, "_executor_manager_thread", None)  # shutdown() forgets it
         for p in procs:
             if p.is_alive():
                 try:
@@ -184,6 +185,10 @@ class LocalPool(_Pool):
             if p.is_alive():
                 p.kill()
                 p.join(1.0)
+        # the executor's own thread reaps the workers it saw die: until it is done, a reaped
+        # worker still looks alive to every other thread (multiprocessing's poll)
+        if manager is not None:
+            manager.join(max(1.0, deadline - time.monotonic()))
         self.running.clear()
         self.stopped = True
 
