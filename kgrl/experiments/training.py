@@ -83,8 +83,10 @@ class _Book:
                 compress=False,
             )
             self.records[str(it)] = _clean(ev)
-        if hasattr(self.bar, "set_postfix"):
-            self.bar.set_postfix(mean_return=f"{stats['mean_return']:.0f}")
+        if self.bar is not None:  # an iteration booked: its evaluation is in
+            if stats["mean_return"] is not None:  # between the curve's points the last one stays
+                self.bar.set_postfix(mean_return=f"{stats['mean_return']:.0f}", refresh=False)
+            self.bar.update(1)
         now = time.perf_counter()
         if it < cfg.rl.iterations and it not in self.record_at and now - self.last_save < SAVE_EVERY_S:
             return
@@ -129,6 +131,13 @@ def state_message(choice: StateChoice) -> str:
     return f"state {choice.state!r} ({'; '.join(why)})"
 
 
+def _bar(cfg: RunConfig, done: int):
+    """The RL's progress bar, advanced as each iteration is booked (:class:`_Book`)."""
+    from kgrl.progress import progress_bar
+
+    return progress_bar(desc=f"{cfg.method} RL", unit="it", initial=done, total=cfg.rl.iterations)
+
+
 def _learn(run: Run, k: Learned, prev: dict, pen_steps: dict, progress: bool) -> Learned:
     """Sampled RL from the knowledge policy ``k`` (resumed from ``prev``), its pen-down point;
     the knowledge policy itself for ``method="knowledge"``."""
@@ -145,29 +154,29 @@ def _learn(run: Run, k: Learned, prev: dict, pen_steps: dict, progress: bool) ->
         except ConfigError as exc:
             raise RunFolderError(f"{run.out / STATE_FILE}: {exc}") from None
         log.info(f"resuming {run.out} after iteration {rl.iteration}")
-    iters = range(rl.iteration, cfg.rl.iterations)
-    if progress:
-        from kgrl.progress import progress_bar
-
-        iters = progress_bar(iters, desc=f"{cfg.method} RL", unit="it", initial=rl.iteration, total=cfg.rl.iterations)
-    book = _Book(run, prev.get("history", []), prev.get("records", {}), elapsed, t_start, iters)
+    bar = _bar(cfg, rl.iteration) if progress else None
+    book = _Book(run, prev.get("history", []), prev.get("records", {}), elapsed, t_start, bar)
     # Iteration i's curve point (600 episodes, compiled, GIL released) is computed on the
     # second core while iteration i+1 runs here; the results are those of doing it inline.
-    every = cfg.eval.curve_every
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        pending = None
-        for _ in iters:
-            stats = rl.step()
-            stats["iteration"] = it = rl.iteration
+    try:
+        every = cfg.eval.curve_every
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            pending = None
+            for _ in range(rl.iteration, cfg.rl.iterations):
+                stats = rl.step()
+                stats["iteration"] = it = rl.iteration
+                if pending:
+                    book(*pending)
+                st = rl.state()
+                st["arrays"] = {key: v.copy() for key, v in st["arrays"].items()}  # a snapshot
+                point = it % every == 0 or it in book.record_at or it == cfg.rl.iterations
+                curve = pool.submit(mean_return, task, rl.policy, cfg.eval) if point else None
+                pending = (stats, rl.policy, st, curve)
             if pending:
                 book(*pending)
-            st = rl.state()
-            st["arrays"] = {key: v.copy() for key, v in st["arrays"].items()}  # a snapshot
-            point = it % every == 0 or it in book.record_at or it == cfg.rl.iterations
-            curve = pool.submit(mean_return, task, rl.policy, cfg.eval) if point else None
-            pending = (stats, rl.policy, st, curve)
-        if pending:
-            book(*pending)
+    finally:
+        if bar is not None:
+            bar.close()
     sampled = type(k.policy)
     policy = sampled(rl.reader, rl.a, cfg.rl.action_length)
     pen, pen_steps["pen_down"] = choose_pen_down(task, policy, know.start, cfg.eval)

@@ -110,6 +110,16 @@ def test_nothing_to_resume(tmp_path):
 
 
 @pytest.mark.slow
+def test_the_bar_shows_the_last_curve_point_between_points(tmp_path, capsys):
+    """The curve is taken every ``eval.curve_every`` iterations (here at the records, 2 and 4):
+    the bar keeps showing the last mean return in between (iteration 1 has none yet)."""
+    m = train(tmp_path / "bar", tiny(), progress=True)
+    err = capsys.readouterr().err
+    assert [h["mean_return"] is None for h in m["history"]] == [True, False, True, False]
+    last = m["history"][-1]["mean_return"]
+    assert f"mean_return={last:.0f}" in err.rsplit("guided RL", 1)[-1]
+
+
 def test_knowledge_only_run(tmp_path):
     """Experiment 5: the sampled policy is a_know at every sample point (eq. 6, target times
     from the run's seed) at the step bound — rebuilt here from the saved knowledge."""
