@@ -34,9 +34,17 @@ positive_int = _int_at_least(1)
 """argparse type: an integer >= 1 (counts, steps, frame rates)."""
 
 
+def a_path(text: str) -> Path:
+    """argparse type of every path option: ``Path(text)``, but ``''`` is refused (``Path('')``
+    is the current folder: a mistyped variable would quietly read or write there)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path; name a file or folder")
+    return Path(text)
+
+
 def out_folder(text: str) -> Path:
     """argparse type of ``--out``: a folder, or a path where one can be made (not a file)."""
-    p = Path(text)
+    p = a_path(text)
     try:
         if p.exists() and not p.is_dir():
             raise argparse.ArgumentTypeError(f"{p} is a file, not a folder")

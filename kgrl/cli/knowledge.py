@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.cli.common import build_task, out_folder, seed_int
+from kgrl.cli.common import a_path, build_task, out_folder, seed_int
 from kgrl.config import PREFIXES, add_dataclass_args, dataclass_from_args, options_given
 from kgrl.errors import ConfigError
 
@@ -17,7 +17,7 @@ def add_demo_source(p: argparse.ArgumentParser) -> None:
     from kgrl.task import DemoConfig
 
     p.add_argument(
-        "--demos", type=Path, default=None, help="demonstrations (CSV/NPZ file or folder); default: generate them"
+        "--demos", type=a_path, default=None, help="demonstrations (CSV/NPZ file or folder); default: generate them"
     )
     add_dataclass_args(p, DemoConfig, prefix=PREFIXES["demo"])
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from kgrl.cli.common import positive_int, seed_int
+from kgrl.cli.common import a_path, positive_int, seed_int
 from kgrl.config import (
     PREFIXES,
     add_dataclass_args,
@@ -285,7 +285,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--config",
-        type=Path,
+        type=a_path,
         default=None,
         metavar="FILE",
         help="start from a config: a run folder's config.json (or the folder) to repeat "

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kgrl.cli.common import build_task, int_between, out_folder, positive_int, seed_int
+from kgrl.cli.common import a_path, build_task, int_between, out_folder, positive_int, seed_int
 from kgrl.config import add_dataclass_args, dataclass_from_args
 from kgrl.task.canvas import MAX_EPISODE_STEPS
 from robot.commands.options import (
@@ -97,7 +97,7 @@ def _add_live_options(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--serve-port", type=positive_int, default=None, help="port of --serve (default 9876)")
     g.add_argument(
-        "--save", type=Path, default=None, metavar="RRD", help="where the .rrd goes (default: run.rrd in --out)"
+        "--save", type=a_path, default=None, metavar="RRD", help="where the .rrd goes (default: run.rrd in --out)"
     )
     p.add_argument(
         "--viewer", action="store_true", help="replay the drawing in MuJoCo's interactive viewer (needs a display)"
@@ -464,17 +464,17 @@ def _register_draw(sub, task_parent) -> None:
         help="draw a policy / the knowledge policy / the demos' mean / a path with the simulated Panda",
     )
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--policy", type=Path, help="a `kgrl train` run folder: draw its BC policy")
+    src.add_argument("--policy", type=a_path, help="a `kgrl train` run folder: draw its BC policy")
     src.add_argument("--knowledge", action="store_true", help="draw the knowledge policy")
     src.add_argument("--demos-mean", action="store_true", help="draw the demonstrations' mean")
-    src.add_argument("--path", type=Path, help="draw a CSV/NPZ polyline (canvas units)")
+    src.add_argument("--path", type=a_path, help="draw a CSV/NPZ polyline (canvas units)")
     p.add_argument(
         "--style",
         default=None,
         help="BC network style of --policy (default: the run's first), or 'sampled' for "
         "the sampled policy itself (policy.npz)",
     )
-    p.add_argument("--demos", type=Path, default=None, help="demonstrations for --knowledge/--demos-mean")
+    p.add_argument("--demos", type=a_path, default=None, help="demonstrations for --knowledge/--demos-mean")
     p.add_argument(
         "--seed",
         type=seed_int,
@@ -513,7 +513,7 @@ def _register_demo(sub, task_parent) -> None:
     p.add_argument(
         "--from",
         dest="recording",
-        type=Path,
+        type=a_path,
         default=None,
         metavar="RECORDING",
         help="a drawing you recorded (`kgrl record --drawing ... --out RECORDING`): learn every stroke "
@@ -547,7 +547,7 @@ def _register_robustness(sub) -> None:
         description="For each disturbance, N seeded trials of: the run's policy in closed loop; "
         f"open-loop replays ({', '.join(CONTROLLERS[1:])}). Writes robustness.json/.md/.png.",
     )
-    p.add_argument("--policy", type=Path, required=True, help="a `kgrl train` run folder")
+    p.add_argument("--policy", type=a_path, required=True, help="a `kgrl train` run folder")
     p.add_argument("--out", type=out_folder, required=True, help="output folder")
     p.add_argument(
         "--trials", type=int_between(1, 1000), default=10, help="seeded trials per cell, 1..1000 (default %(default)s)"
@@ -561,7 +561,7 @@ def _register_robustness(sub) -> None:
     )
     p.add_argument(
         "--cmaes",
-        type=Path,
+        type=a_path,
         default=None,
         help="also replay a CMA-ES stroke: a suite's cmaes run folder (best_path.npz) or a path file",
     )

@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from kgrl.cli.common import out_folder
+from kgrl.cli.common import a_path, out_folder
 from kgrl.config import add_dataclass_args, dataclass_from_args
 from robot.commands.options import add_scene_options, draw_config_from_args
 from robot.online.policy import load_policy
@@ -398,10 +398,10 @@ def register_deploy(sub) -> None:
         "against the robot's limits and pose, then approaches, streams the stroke with its "
         "timing, returns, and scores what the robot's measured joints drew. Try --dry-run first.",
     )
-    p.add_argument("draw_dir", type=Path, nargs="?", default=None, help="output folder of `kgrl draw`")
+    p.add_argument("draw_dir", type=a_path, nargs="?", default=None, help="output folder of `kgrl draw`")
     p.add_argument(
         "--policy",
-        type=Path,
+        type=a_path,
         default=None,
         help="a `kgrl train` run: with --closed-loop, its BC network drives the arm from the robot's measured joints",
     )

@@ -588,6 +588,36 @@ def test_an_empty_standard_is_refused(tmp_path, capsys):
     assert code == 2 and "--standard '': name a suite shape" in err, err
 
 
+EMPTY_PATHS = [
+    ["train", "--out", ""],
+    ["train", "--demos", "", "--out", "r"],
+    ["knowledge", "--demos", "", "--out", "r"],
+    ["demos", "--out", ""],
+    ["shapes", "--out", ""],
+    ["experiments", "--smoke", "--out", ""],
+    ["draw", "--policy", "", "--out", "r"],
+    ["draw", "--path", "", "--out", "r"],
+    ["draw", "--knowledge", "--out", "r", "--save", ""],
+    ["demo", "--out", ""],
+    ["demo", "--from", "", "--out", "r"],
+    ["robustness", "--policy", "", "--out", "r"],
+    ["deploy", "", "--host", "127.0.0.1"],
+    ["record", "--out", "", "--no-browser"],
+]
+
+
+@pytest.mark.parametrize("argv", EMPTY_PATHS, ids=[" ".join(a) for a in EMPTY_PATHS])
+def test_an_empty_path_is_refused_not_taken_as_the_current_folder(tmp_path, capsys, monkeypatch, argv):
+    """``Path('')`` is ``.``: a path option given ``''`` (an unset shell variable) would read or
+    write the current folder. Every path option refuses it by name, and nothing is written."""
+    monkeypatch.chdir(tmp_path)
+    code, err = run(argv, capsys)
+    i = argv.index("")
+    named = argv[i - 1] if argv[i - 1].startswith("--") else "draw_dir"  # deploy's folder is positional
+    assert code == 2 and f"argument {named}: an empty path; name a file or folder" in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize(
     "shape,match", [("nosuch", "--shapes nosuch: neither a suite shape"), ("bad.npz", "bad.npz: not an NPZ file")]
 )
