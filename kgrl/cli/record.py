@@ -34,7 +34,14 @@ def _session(args):
             raise ConfigError("--drawing '': name an SVG file, a shipped drawing or a folder of stroke CSVs")
         template = None if args.new_drawing else read_drawing(args.drawing, cfg, dcfg)
         source = "" if args.new_drawing else str(drawing_path(args.drawing))
-        return DrawingSession(args.out, template, source, args.n or 5, args.append, cfg, dcfg, acfg)
+        session = DrawingSession(args.out, template, source, args.n or 5, args.append, cfg, dcfg, acfg)
+        if args.learn is not None:
+            from kgrl.record.learn import Learner
+
+            session.learner = Learner(args.out, args.learn)
+        return session
+    if args.learn is not None:
+        raise ConfigError("--learn learns a drawing from its page: record one with --drawing or --new-drawing")
     from kgrl.record.session import RecordSession
 
     if args.new_standard:
@@ -75,6 +82,9 @@ def cmd_record(args) -> int:
                 time.sleep(0.5)
         except KeyboardInterrupt:
             print(f"kgrl record: {session.summary()}", flush=True)
+        finally:
+            if getattr(session, "learner", None) is not None:
+                session.learner.stop()  # a learn still running goes with the server
     return 0
 
 
@@ -121,6 +131,15 @@ def register(sub, task_parent) -> None:
         "--append",
         action="store_true",
         help="add to the demonstrations already in --out (else such a folder is refused)",
+    )
+    p.add_argument(
+        "--learn",
+        type=out_folder,
+        default=None,
+        metavar="RUN",
+        help="with --drawing/--new-drawing: the page offers to learn and draw the drawing once it is "
+        "recorded (`kgrl demo --from OUT --out RUN --no-video`), showing its progress and the "
+        "simulated arm's drawing; a second learn goes to RUN-2, ...",
     )
     add_dataclass_args(p, DrawingConfig, prefix="drawing_")
     add_dataclass_args(p, AssignConfig, prefix="assign_")

@@ -30,6 +30,7 @@ stroke folder never holds a demonstration its neighbours lack.
 from __future__ import annotations
 
 import re
+import shlex
 from dataclasses import asdict
 from pathlib import Path
 
@@ -64,6 +65,9 @@ class DrawingSession:
     """
 
     page = "drawing.html"
+    learner = None
+    """A :class:`kgrl.record.learn.Learner` (``kgrl record --learn RUN``): the page may then
+    learn and draw the drawing (``/api/learn``)."""
 
     def __init__(
         self,
@@ -181,8 +185,16 @@ class DrawingSession:
             "takes": [{"take": t.stem, "unlike": unlike.get(t.stem, [])} for t in takes],
             "drawn": [[r.round(1).tolist() for r in res] for res in got],
             "done": len(takes) >= self.n,
-            "train": f"kgrl demo --from {self.out} --out runs/{self.out.name}",  # learn it, draw it; --host: on paper
+            "train": self._next_command(),
+            "learn": self.learner.state() if self.learner is not None else None,
         }
+
+    def _next_command(self) -> str:
+        """The command that learns and draws the recording: the learner's next, else one for
+        the terminal (``--host ROBOT`` added: on paper)."""
+        if self.learner is not None:
+            return shlex.join(self.learner.command(self.learner.next_run()))
+        return f"kgrl demo --from {self.out} --out runs/{self.out.name}"
 
     def summary(self) -> str:
         """One line for the terminal when the server stops."""
@@ -199,12 +211,35 @@ class DrawingSession:
         """The page's POST requests: path -> function(body) -> (terminal line, extra answer)."""
         from kgrl.record import takes
 
-        return {
+        changes = {
             "/api/template": lambda body: takes.post_template(self, body),
             "/api/take": lambda body: takes.post_take(self, body),
             "/api/undo": lambda body: takes.take_back(self, None),
             "/api/discard": lambda body: takes.take_back(self, _take_name(body)),
         }
+        if self.learner is None:
+            return changes
+        return {**{path: self._not_while_learning(f) for path, f in changes.items()}, "/api/learn": self._learn}
+
+    def _not_while_learning(self, change):
+        """``change``, refused while the learner reads the folder."""
+
+        def guarded(body):
+            if self.learner.running:
+                raise ConfigError(
+                    f"the drawing is being learned from these demonstrations (into {self.learner.run}): "
+                    "wait until it is done, then draw or discard"
+                )
+            return change(body)
+
+        return guarded
+
+    def _learn(self, body) -> tuple[str, dict]:
+        """``/api/learn``: learn and draw the recording (:class:`kgrl.record.learn.Learner`)."""
+        k = len(self.take_files())
+        if k < 2:
+            raise ConfigError(f"learning needs 2 demonstrations of the drawing at least; {k} recorded so far")
+        return self.learner.start(), {}
 
     def parse_take(self, body) -> tuple[list[np.ndarray], str]:
         """The strokes of a take the page sent, ``{"strokes": [[[x, y, t, p], ...], ...]}``:

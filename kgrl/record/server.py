@@ -13,6 +13,8 @@ names its page and its POST actions:
 | ``POST /api/undo`` | takes the last demonstration back (to ``discarded/``) |
 | ``POST /api/discard`` | ``{"file": "demo_003.csv"}`` or ``{"take": "take_003"}``: takes that one back |
 | ``GET /api/preview.png`` | the knowledge preview of one stroke (ProMP mean, band, stages) |
+| ``POST /api/learn``, ``GET /api/learn`` | with ``--learn RUN``: learn and draw the drawing; its lines |
+| ``GET /api/learned.png`` | the learned drawing, drawn by the simulated arm |
 
 Only this machine's pages may use it, as local servers such as Jupyter check:
 
@@ -178,6 +180,16 @@ class RecordHandler(BaseHTTPRequestHandler):
             return self._json(self.session.state())
         if path == "/api/preview.png" and hasattr(self.session, "preview"):
             return self._send(200, self.session.preview(), "image/png")
+        learner = getattr(self.session, "learner", None)
+        if learner is not None and path == "/api/learn":
+            return self._json(learner.state())
+        if learner is not None and path == "/api/learned.png":
+            try:
+                return self._send(200, learner.picture(), "image/png")
+            except FileNotFoundError:
+                raise Refused(
+                    404, "no learned drawing yet: press Learn and draw it, and wait until it is done"
+                ) from None
         self._json({"error": f"no such page {path}"}, HTTPStatus.NOT_FOUND)
 
     def _post(self) -> None:

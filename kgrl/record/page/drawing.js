@@ -84,6 +84,7 @@ function show(s) {
   const done = document.getElementById("done");
   done.hidden = !(s.done && s.count >= 2);
   document.getElementById("train").textContent = s.train;
+  showLearn(s.learn);
   document.getElementById("done-take").textContent = s.need_template ? "Done: this is the drawing" : "Done";
   progress();
   redraw();
@@ -96,6 +97,38 @@ function progress() {
   if (pending && pending.n === take.length && pending.a.missing.length && take.length)
     text += ` — still to draw: ${pending.a.missing.map(j => state.template[j].name).join(", ")}`;
   p.textContent = text;
+}
+let polling = false;
+function showLearn(l) {  // with `kgrl record --learn RUN`: the learning's lines, then its picture
+  const button = document.getElementById("learn");
+  button.hidden = !l || !state || state.count < 2;
+  if (!l) return;
+  button.disabled = l.running;
+  button.textContent = l.running ? "Learning…" : (l.run ? "Learn it again" : "Learn and draw it");
+  const box = document.getElementById("learning");
+  box.hidden = !l.run;
+  if (!l.run) return;
+  document.getElementById("learn-status").textContent = l.running
+    ? `Learning every stroke, then drawing it with the simulated arm, in ${l.run}…`
+    : (l.code === 0 ? `Learned and drawn: ${l.run}` : `The learning stopped (exit code ${l.code}): see its last lines.`);
+  const pre = document.getElementById("learn-lines");
+  pre.textContent = l.lines.join("\n");
+  pre.scrollTop = pre.scrollHeight;
+  const img = document.getElementById("learned");
+  if (l.picture) {
+    const src = "/api/learned.png?run=" + encodeURIComponent(l.run);
+    if (img.getAttribute("src") !== src) img.src = src;
+  }
+  img.hidden = !l.picture;
+  document.getElementById("deploy").hidden = !l.deploy;
+  document.getElementById("deploy-command").textContent = l.deploy || "";
+  if (l.running && !polling) { polling = true; setTimeout(poll, 1000); }
+}
+async function poll() {
+  const r = await kgrl.api("/api/learn");
+  polling = false;
+  if (r.ok) showLearn(r.data);
+  else setTimeout(poll, 2000);  // the message says why; try again
 }
 async function act(path, body) {
   const r = await kgrl.api(path, body);
@@ -144,6 +177,7 @@ document.getElementById("clear").onclick = () => {
   take = []; current = null; pending = null; verdict = null; showVerdict(null); kgrl.message(""); progress(); redraw();
 };
 document.getElementById("undo").onclick = () => act("/api/undo", {});
+document.getElementById("learn").onclick = () => act("/api/learn", {});
 document.addEventListener("keydown", ev => {
   if (ev.key === "Enter") send(true);
   if (ev.key === "Escape") document.getElementById("clear").click();

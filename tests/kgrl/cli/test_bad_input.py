@@ -603,6 +603,7 @@ EMPTY_PATHS = [
     ["robustness", "--policy", "", "--out", "r"],
     ["deploy", "", "--host", "127.0.0.1"],
     ["record", "--out", "", "--no-browser"],
+    ["record", "--new-drawing", "--out", "r", "--learn", "", "--no-browser"],
 ]
 
 

@@ -296,6 +296,7 @@ def test_a_template_of_more_strokes_than_the_limit_is_one_line(tmp_path, capsys)
         (["--drawing", ""], "--drawing '': name an SVG file"),
         (["--drawing", "nope.svg"], "no such file or folder, and not a shipped drawing"),
         (["--new-drawing", "--assign-max-distance", "-1"], "--assign-max-distance must be > 0"),
+        (["--standard", "heart", "--learn", str(tmp_path / "run")], "--learn learns a drawing from its page"),
     ):
         assert main(["record", *argv, "--out", str(tmp_path / "rec"), "--no-browser"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
@@ -319,3 +320,56 @@ def test_the_unlike_check_agrees_with_the_knowledges_outlier_rule(tmp_path):
     for f in files:
         mine.get(f)
     assert mine.unlike_others(files) == unlike_others(resampled) == [2]  # the star, by both rules
+
+
+@pytest.mark.slow  # a child `kgrl demo`
+def test_a_learn_still_running_stops_with_the_record_command(tmp_path, template_dir, http, monkeypatch, capsys):
+    """Ctrl-C to `kgrl record --learn`: the learn's child and its workers stop with it (its
+    process group is gone), and the recording is kept as it was."""
+    import os
+    import threading
+    import time
+
+    from kgrl.record import learn
+
+    made = []
+    real = learn.Learner.start
+
+    def start(self):  # the learner the command makes, pressed at once from "the page"
+        made.append(self)
+        return real(self)
+
+    monkeypatch.setattr(learn.Learner, "start", start)
+    rec = tmp_path / "rec"
+    args = ["record", "--drawing", str(template_dir), "--out", str(rec), "--no-browser", "--n", "2"]
+    args += ["--learn", str(tmp_path / "learned")]
+    port_seen = []
+
+    def page():  # two takes and a learn through the page's API, then Ctrl-C to the command
+        while not port_seen:
+            time.sleep(0.05)
+        for k in range(2):
+            http.post(port_seen[0], "/api/take", {"strokes": _take(http, [0, 1, 2], seed=k)})
+        status, r = http.post(port_seen[0], "/api/learn", {})
+        assert status == 200 and r["learn"]["running"], r
+        time.sleep(3.0)  # the child is importing or learning
+        os.kill(os.getpid(), 2)
+
+    from kgrl.record import server
+
+    class Seen(server.RecordServer):
+        def __enter__(self):
+            port_seen.append(self.port)
+            return super().__enter__()
+
+    monkeypatch.setattr(server, "RecordServer", Seen)
+    t = threading.Thread(target=page, daemon=True)
+    t.start()
+    assert main(args) == 0
+    t.join(10)
+    (learner,) = made
+    assert learner.proc.poll() is not None  # the child is gone ...
+    with pytest.raises(ProcessLookupError):
+        os.killpg(learner.proc.pid, 0)  # ... and every process of its group
+    assert len(list((rec / "takes").glob("take_*.json"))) == 2  # the recording as it was
+    assert "stopped with 2 demonstration(s) of the drawing" in capsys.readouterr().out

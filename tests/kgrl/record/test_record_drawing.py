@@ -193,3 +193,56 @@ def test_the_page_on_a_phone_sized_window(chrome, pen, tmp_path, no_disk_space):
     meta = json.loads((s.out / "record.json").read_text())
     assert meta["discarded"]["take_000"]["device"] == "touch"
     assert sorted(p.name for p in (s.out / "discarded" / "02_word").iterdir()) == ["demo_000.csv"]
+
+
+SMALL_LEARN = ("--no-video", "--no-rerun", "--quick", "--rl-iterations", "2", "--bc-epochs", "20", "--no-bc-repair")
+"""`kgrl demo` options of a learn from the page in a test: a small config, no video."""
+
+
+def test_the_page_learns_the_recording_and_shows_the_arms_drawing(chrome, http, tmp_path):
+    """`kgrl record --learn RUN`: once the takes are in, *Learn and draw it* runs `kgrl demo
+    --from` in a child; the page shows its lines, refuses new takes while it reads the folder,
+    then shows the simulated arm's drawing and the deploy command."""
+    from selenium.webdriver.common.by import By
+
+    from kgrl.record.learn import Learner
+
+    folder = tmp_path / "template"
+    folder.mkdir()
+    for name, p in zip(("word", "loop", "line"), STROKES):
+        (folder / f"{name}.csv").write_text("x,y\n" + "\n".join(f"{x},{y}" for x, y in p) + "\n")
+    s = DrawingSession(tmp_path / "rec", read_drawing(folder), str(folder), n=2)
+    s.learner = Learner(s.out, tmp_path / "learned", SMALL_LEARN)
+    rng = np.random.default_rng(0)
+    d = chrome(1200, 900)
+    with RecordServer(s) as url:
+        port = http.port_of(url)
+
+        def take(order):  # the strokes in that order, a little tremor, 3 s apart
+            return [http.timed(STROKES[j] + rng.normal(0, 0.5, STROKES[j].shape), 3.0 * i) for i, j in enumerate(order)]
+
+        assert http.post(port, "/api/take", {"strokes": take([0, 1, 2])})[0] == 200
+        status, r = http.post(port, "/api/learn", {})
+        assert status == 400 and "learning needs 2 demonstrations of the drawing at least; 1 recorded" in r["error"]
+        assert http.post(port, "/api/take", {"strokes": take([2, 0, 1])})[0] == 200
+        d.get(url)
+        _wait(d, lambda d: d.find_element(By.ID, "learn").is_displayed())
+        d.find_element(By.ID, "learn").click()
+        _wait(d, lambda d: "Learning every stroke" in _text(d, "learn-status"))
+        assert s.learner.running
+        status, r = http.post(port, "/api/take", {"strokes": take([0, 1, 2])})  # the child reads the folder
+        assert status == 400 and "being learned from these demonstrations" in r["error"], r
+        assert http.raw(port, http.request(port, "GET", "/api/learned.png"))[0] == 404
+        _wait(d, lambda d: d.find_element(By.ID, "learned").is_displayed(), timeout=240)
+        assert d.execute_script("return document.getElementById('learned').naturalWidth") > 100
+        assert _text(d, "learn-status") == f"Learned and drawn: {tmp_path / 'learned'}"
+        assert "[2/2] drawing them with the simulated Franka Panda" in _text(d, "learn-lines")
+        assert _text(d, "deploy-command") == f"kgrl deploy {tmp_path / 'learned' / 'draw'} --host ROBOT"
+        _shot(d, "record_drawing_learned.png")
+        assert _text(d, "learn") == "Learn it again" and s.learner.state()["next"] == str(tmp_path / "learned-2")
+    score = json.loads((tmp_path / "learned" / "draw" / "score.json").read_text())
+    assert score["n_strokes"] == 3 and score["travel_ink_points"] == 0
+    drawing = json.loads((tmp_path / "learned" / "run" / "drawing.json").read_text())
+    for x in drawing["strokes"]:  # learned from the page's two takes
+        cfg = json.loads((tmp_path / "learned" / "run" / x["folder"] / "config.json").read_text())
+        assert len(load_demos(cfg["demos_path"])) == 2
