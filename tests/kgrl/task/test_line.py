@@ -247,3 +247,69 @@ def test_the_ink_runs_from_where_the_pen_reaches_the_line_to_where_it_leaves_it(
         assert np.linalg.norm(drawn[0] - [100, 250]) < 3.6 and np.linalg.norm(drawn[-1] - [300, 250]) < 3.6
     _, raw = measured(LineConfig(trim=False))
     assert raw["off_length"] > 8.0  # the hook and the overshoot
+
+
+def test_an_open_stroke_gets_no_overlap_and_a_closed_one_does():
+    """``overlap`` steps are drawn past the stop of a closed stroke only (its seam). Red if an
+    open stroke is drawn past its stop."""
+    task = _open_task()
+    trace = np.vstack([_line((100, 250), (300, 250)), _line((300, 250), (300, 400))[1:]])
+    longer = np.vstack([trace, trace[-1] + np.outer(np.arange(1, 10), [0.0, 4.0])])  # on past the end
+
+    def replay(pos):
+        replay.k += 1
+        return (longer[min(replay.k, len(longer) - 1)] - longer[replay.k - 1])[None]
+
+    line = LineConfig(smooth=None, trim=False, overlap=3)
+    stop = len(trace) - 1
+    replay.k = 0
+    open_ = drawn_path(task, replay, longer[0], stop, StrokeShape(False), line)
+    replay.k = 0
+    closed = drawn_path(task, replay, longer[0], stop, StrokeShape(True), line)
+    np.testing.assert_allclose(open_[-1], trace[-1])
+    np.testing.assert_allclose(closed[-1], longer[stop + 3])
+
+
+def test_an_empty_drawing_has_no_precision():
+    """Nothing drawn (a pen that never moved) is no precise drawing: precision 0, not 1."""
+    std = _open_task().standard
+    m = line_metrics(std, std.points[:1], 3.0, 10.0)
+    assert m["precision"] == 0.0 and m["drawn_length"] == 0.0
+
+
+def test_a_drawings_wobble_weighs_its_pieces_by_length():
+    """Two pieces of ink, 30 units with a 1-unit tremor and 300 steady units: the drawing's
+    wobble is the length-weighted RMS of theirs, not their plain mean."""
+    rng = np.random.default_rng(2)
+    shaky = np.stack([np.arange(100, 130, 1.0), 200 + rng.normal(0, 1.0, 30)], 1)
+    steady = np.stack([np.arange(100, 400, 1.0), np.full(300, 300.0)], 1)
+    std = StandardTrajectory(np.vstack([steady, shaky]), closed=False, name="two")
+    m = line_metrics(std, [shaky, steady], 3.0, 10.0)
+    pieces = [resample(shaky, 1.0), resample(steady, 1.0)]  # as the measures read them
+    v, w = np.array([wobble(q) for q in pieces]), np.array([length(q) for q in pieces])
+    assert m["wobble"] == pytest.approx(np.sqrt((v**2 * w).sum() / w.sum()))
+    assert m["wobble"] < 0.5 * np.sqrt((v**2).mean())
+
+
+def test_a_kink_beside_the_strokes_corner_is_smoothed_not_kept():
+    """Only the drawing's corners within ``near`` units of one of the stroke's own are kept:
+    a 90° kink 9 units along from the stroke's corner is smoothed with near 6, kept with 12."""
+    p = np.vstack([_line((100, 100), (200, 100), 1.0), _line((200, 100), (200, 200), 1.0)[1:]])  # corner at (200, 100)
+    stroke_corner = np.array([[191.0, 100.0]])  # the mean's corner, 9 units before the drawing's
+    kept = smooth_line(p, keep=stroke_corner, near=12.0)
+    smoothed = smooth_line(p, keep=stroke_corner, near=6.0)
+    assert np.linalg.norm(kept - [200, 100], axis=1).min() < 0.3
+    assert np.linalg.norm(smoothed - [200, 100], axis=1).min() > 0.5
+
+
+def test_a_small_closed_strokes_stop_is_never_in_its_first_half():
+    """A dot whose drawing passes back near its first point early (a hook at step 2) closes
+    where it comes round, not at the hook: the closing step is searched in the stroke's
+    second half only. Red without that bound."""
+    t = np.linspace(0, 2 * np.pi, 13)
+    ring = np.column_stack([300 + 8 * np.cos(t), 250 + 8 * np.sin(t)])
+    task = Task(CFG, StandardTrajectory(resample(ring, 1.0), closed=True, name="dot"))
+    ring[-1] += [0.0, 0.3]  # comes round to 0.3 units of its start
+    path = np.vstack([ring[:2], ring[:1], ring[1:], ring[1:3]])  # step 2 back at the start exactly
+    stop = choose_stop(task, path, closed=True, config=LineConfig(new_ground=NewGroundStop(ground=2.0, closing=12)))
+    assert stop >= (len(path) - 1) // 2, stop
