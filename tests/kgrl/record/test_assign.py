@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from kgrl.errors import ConfigError
-from kgrl.record.assign import AssignConfig, assign_strokes, cost_matrix, direction_distances, resample
+from kgrl.record.assign import AssignConfig, _pairs, assign_strokes, cost_matrix, direction_distances, resample
 
 WORD = np.column_stack([np.linspace(100, 400, 120), 260 + 30 * np.sin(np.linspace(0, 6 * np.pi, 120))])
 _T = np.linspace(0, 2 * np.pi, 60)[:-1]
@@ -125,3 +125,42 @@ def test_no_drawn_strokes_miss_every_template_stroke():
 def test_bad_thresholds_are_refused(kw, match):
     with pytest.raises(ConfigError, match=match):
         AssignConfig(**kw)
+
+
+def test_a_stroke_cut_short_costs_what_its_missing_part_does():
+    """The cost is symmetric (the larger of the two mean nearest distances): a drawn stroke
+    along only the first leg of an L lies on the template, but the template's other leg lies
+    far from it. Red if only the drawn stroke's distance to the template is counted."""
+    ell = np.vstack([np.linspace([100, 100], [200, 100], 50), np.linspace([200, 100], [200, 200], 50)[1:]])
+    leg = np.linspace([100, 100], [200, 100], 50)
+    a, b = resample(leg, 100)[None], resample(ell, 100)[None]
+    assert cost_matrix(a, b) == pytest.approx(cost_matrix(b, a))
+    assert cost_matrix(a, b)[0, 0] > 20  # the missing leg, on average ~50 units away
+
+
+def test_as_many_strokes_as_allowed_are_paired_before_the_least_cost():
+    """Drawn a may be template 0 or 1, drawn b only 0: a→1 and b→0 pair both, though a→0
+    alone costs less. Red if a cheaper single pair wins over two."""
+    cost = np.array([[0.0, 30.0], [30.0, 99.0]])
+    allowed = np.array([[True, True], [True, False]])
+    template_of, drawn_of = _pairs(cost, allowed, gate=40.0)
+    assert template_of.tolist() == [1, 0] and drawn_of.tolist() == [1, 0]
+
+
+def test_a_closed_stroke_is_resampled_without_repeating_its_start():
+    """A closed square read at 4 points gives its 4 corners, evenly spaced round the loop."""
+    sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], dtype=float)
+    np.testing.assert_allclose(resample(sq, 4, closed=True), sq, atol=1e-9)
+    np.testing.assert_allclose(resample(sq, 4), [[0, 0], [10, 0], [10, 10], [0, 10]], atol=1e-9)  # open: its ends
+
+
+def test_a_stroke_is_backwards_only_when_backwards_fits_clearly_better():
+    """A hairpin (out along y 200, back along y 202) traced 1.2 units off each leg toward the
+    other: read backwards it fits a little better (0.8 against 1.2 units), not twice as well,
+    so it is not flagged. Red with a plain comparison."""
+    out, back = np.linspace([100.0, 0.0], [300.0, 0.0], 100), np.linspace([300.0, 0.0], [100.0, 0.0], 100)
+    hairpin = np.vstack([out + [0, 200], back + [0, 202]])
+    drawn = np.vstack([out + [0, 201.2], back + [0, 200.8]])
+    fwd, bwd = direction_distances(resample(drawn, 100), resample(hairpin, 100), False)
+    assert bwd < fwd < 2 * bwd
+    assert not assign_strokes([drawn], [hairpin]).reversed[0]
