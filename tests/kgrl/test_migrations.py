@@ -113,6 +113,25 @@ def test_a_partial_file_is_read_in_todays_layout():
     assert c.rl.phase.radius == 10.0 and c.rl.phase.tip is not None and c.bc.repair.gap == 20.0
     with pytest.raises(ConfigError, match=r"unknown RLConfig field\(s\) \['phase_radius'\]"):
         RunConfig.from_dict({"rl": {"phase_radius": 10.0}})  # an old name in a partial file
+    named = RunConfig.from_dict({"method": "guided", "rl": {"n_cone": 5, "phase": {"radius": 10.0}}})
+    assert named.rl.phase.radius == 10.0  # a method and one section: still today's layout, not an old whole file
+
+
+def test_a_partial_version_1_file_gets_todays_rules_where_it_says_nothing():
+    """A hand-written version-1 file of a few flat fields: the rules it does not mention (the
+    tip rule, the refits, the registration) are today's defaults, on."""
+    c = RunConfig.from_dict(
+        {
+            "version": 1,
+            "method": "guided",
+            "rl": {"n_cone": 5, "state": "phase"},
+            "bc": {"epochs": 50},
+            "register": {"shift": 30.0},
+        }
+    )
+    assert c.rl.n_cone == 5 and c.rl.phase is not None and c.rl.phase.tip is not None
+    assert c.bc.epochs == 50 and c.bc.repair is not None and c.bc.repair.rounds == 2
+    assert c.register is not None and c.register.shift == 30.0
 
 
 def test_a_version_from_the_future_or_not_a_version_is_refused():

@@ -193,6 +193,8 @@ def test_out_naming_a_file(tmp_path, capsys):
     ):
         code, err = run([cmd[0], "--out", str(f), *cmd[1:]], capsys)
         assert code == 2 and "is a file, not a folder" in err, (cmd, err)
+    code, err = run(["train", *TINY, "--out", str(f / "sub")], capsys)  # under a file: no folder can be made
+    assert code == 2 and f"{f} is a file, so {f / 'sub'} cannot be a folder" in err, err
 
 
 @pytest.mark.slow
@@ -590,6 +592,7 @@ def test_an_empty_standard_is_refused(tmp_path, capsys):
 
 EMPTY_PATHS = [
     ["train", "--out", ""],
+    ["train", "--out", "  "],
     ["train", "--demos", "", "--out", "r"],
     ["knowledge", "--demos", "", "--out", "r"],
     ["demos", "--out", ""],
@@ -613,7 +616,7 @@ def test_an_empty_path_is_refused_not_taken_as_the_current_folder(tmp_path, caps
     write the current folder. Every path option refuses it by name, and nothing is written."""
     monkeypatch.chdir(tmp_path)
     code, err = run(argv, capsys)
-    i = argv.index("")
+    i = next(k for k, a in enumerate(argv) if not a.strip())
     named = argv[i - 1] if argv[i - 1].startswith("--") else "draw_dir"  # deploy's folder is positional
     assert code == 2 and f"argument {named}: an empty path; name a file or folder" in err, err
     assert list(tmp_path.iterdir()) == []

@@ -120,3 +120,36 @@ def test_free_cores_leave_out_what_other_tasks_run_on(monkeypatch):
         monkeypatch.setattr(threads, "_FREE", [0.0, 1])
         monkeypatch.setattr("builtins.open", loadavg(running))
         assert threads.free_cores() == want, running
+
+
+def test_a_pool_counts_at_most_one_running_job_a_worker():
+    """Three jobs on two workers: two run, the third waits; the cores are shared by two."""
+    import time
+
+    from kgrl.experiments.scheduler import LocalPool
+
+    with LocalPool(time.sleep, 2) as pool:
+        for i in range(3):
+            pool.submit(i, 0.5)
+        assert pool.jobs_running.value == 2
+        done = []
+        while len(done) < 3:
+            done += pool.finished()
+
+
+def test_leaving_a_pool_on_an_exception_stops_its_running_jobs_at_once():
+    """Ctrl-C (or any exception) inside ``with LocalPool(...)``: the running jobs are
+    stopped, not waited for; no worker is left."""
+    import multiprocessing as mp
+    import time
+
+    from kgrl.experiments.scheduler import LocalPool
+
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        with LocalPool(time.sleep, 1) as pool:
+            pool.submit(0, 120.0)
+            time.sleep(3.0)  # the worker is up and sleeping in its job
+            raise KeyboardInterrupt
+    assert time.monotonic() - t0 < 30.0  # not the job's 120 s
+    assert not mp.active_children()

@@ -373,3 +373,44 @@ def test_a_learn_still_running_stops_with_the_record_command(tmp_path, template_
         os.killpg(learner.proc.pid, 0)  # ... and every process of its group
     assert len(list((rec / "takes").glob("take_*.json"))) == 2  # the recording as it was
     assert "stopped with 2 demonstration(s) of the drawing" in capsys.readouterr().out
+
+
+def test_each_learn_goes_to_a_folder_of_its_own(tmp_path):
+    """RUN, then RUN-2, RUN-3, ...: never a folder that exists."""
+    from kgrl.record.learn import Learner
+
+    learner = Learner(tmp_path / "rec", tmp_path / "learned")
+    assert learner.next_run() == tmp_path / "learned"
+    (tmp_path / "learned").mkdir()
+    (tmp_path / "learned-2").mkdir()
+    assert learner.next_run() == tmp_path / "learned-3"
+
+
+@pytest.mark.slow  # two child processes that import kgrl
+def test_a_second_learn_shows_its_own_lines_and_a_failure_says_its_exit_code(tmp_path):
+    """A learn that fails (here: an option `kgrl demo` does not know) ends with its exit
+    code on the page and no picture; the next one's lines replace it."""
+    import time
+
+    from kgrl.record.learn import Learner
+
+    learner = Learner(tmp_path / "rec", tmp_path / "learned", ("--no-such-option-1",))
+
+    def finished():
+        deadline = time.monotonic() + 60
+        while learner.running and time.monotonic() < deadline:
+            time.sleep(0.1)
+        return learner.state()
+
+    learner.start()
+    first = finished()
+    assert first["code"] == 2 and not first["picture"] and "--no-such-option-1" in "\n".join(first["lines"])
+    assert first["lines"][-1] == "(kgrl demo ended with exit code 2)"
+    with pytest.raises(FileNotFoundError):
+        learner.picture()
+    learner.extra = ("--no-such-option-2",)
+    learner.start()
+    second = finished()
+    assert second["lines"][0].startswith("$ kgrl demo --from") and "--no-such-option-2" in second["lines"][0]
+    assert not any("option-1" in line for line in second["lines"])
+    learner.stop()
