@@ -120,6 +120,7 @@ def test_the_bar_shows_the_last_curve_point_between_points(tmp_path, capsys):
     assert f"mean_return={last:.0f}" in err.rsplit("guided RL", 1)[-1]
 
 
+@pytest.mark.slow  # a trained run (knowledge, BC, figures: ~7 s)
 def test_knowledge_only_run(tmp_path):
     """Experiment 5: the sampled policy is a_know at every sample point (eq. 6, target times
     from the run's seed) at the step bound — rebuilt here from the saved knowledge."""

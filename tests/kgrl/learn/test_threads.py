@@ -137,6 +137,7 @@ def test_a_pool_counts_at_most_one_running_job_a_worker():
             done += pool.finished()
 
 
+@pytest.mark.slow  # a worker started and stopped: ~3 s
 def test_leaving_a_pool_on_an_exception_stops_its_running_jobs_at_once():
     """Ctrl-C (or any exception) inside ``with LocalPool(...)``: the running jobs are
     stopped, not waited for; no worker is left."""
