@@ -14,12 +14,10 @@ from pathlib import Path
 import numpy as np
 
 
-def atomic_write_bytes(path: str | Path, data: bytes, durable: bool = True) -> Path:
-    """Write ``data`` to ``path`` atomically (a reader sees the old file or the new one).
-
-    ``durable=False`` skips the ``fsync``: still atomic against an interrupted or crashed
-    process, not against a power cut — for files rewritten every iteration (resume state)."""
-    path = Path(path)
+def temporary_beside(path: Path, data: bytes, durable: bool = True) -> str:
+    """``data`` written to a hidden temporary file in ``path``'s folder (made if missing),
+    with the usual file mode; its name. Removed again if the write fails. ``durable``:
+    ``fsync`` it too."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -31,6 +29,21 @@ def atomic_write_bytes(path: str | Path, data: bytes, durable: bool = True) -> P
             f.flush()
             if durable:
                 os.fsync(f.fileno())
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return tmp
+
+
+def atomic_write_bytes(path: str | Path, data: bytes, durable: bool = True) -> Path:
+    """Write ``data`` to ``path`` atomically (a reader sees the old file or the new one).
+
+    ``durable=False`` skips the ``fsync``: still atomic against an interrupted or crashed
+    process, not against a power cut — for files rewritten every iteration (resume state)."""
+    path = Path(path)
+    tmp = temporary_beside(path, data, durable)
+    try:
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

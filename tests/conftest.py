@@ -180,3 +180,34 @@ def spawn():
     yield start
     for c in children:
         c.stop()
+
+
+@pytest.fixture
+def no_disk_space(monkeypatch):
+    """``enable()``: every new file's write fails as on a full disk (ENOSPC)."""
+    import errno
+    import os
+
+    real = os.fdopen
+
+    class Full:
+        def __init__(self, f):
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            self.f.close()
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    class Switch:
+        def enable(self):
+            monkeypatch.setattr(os, "fdopen", lambda fd, mode="r", *a, **k: Full(real(fd, mode, *a, **k)))
+
+        def disable(self):
+            monkeypatch.setattr(os, "fdopen", real)
+
+    return Switch()

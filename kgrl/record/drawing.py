@@ -40,7 +40,7 @@ from kgrl.errors import ConfigError
 from kgrl.record.assign import AssignConfig, Assignment, assign_strokes
 from kgrl.record.cache import DemoCache
 from kgrl.record.layout import KIND, check_out_folder, recording_demos, stroke_folder
-from kgrl.record.points import decimate, device, parse_points
+from kgrl.record.points import decimate, device, parse_points, stroke_list
 from kgrl.record.store import Created, FolderLock, numbers, update_json
 from kgrl.task import TaskConfig
 from kgrl.task.drawing import MAX_STROKES, DrawingConfig, Stroke
@@ -244,16 +244,12 @@ class DrawingSession:
     def parse_take(self, body) -> tuple[list[np.ndarray], str]:
         """The strokes of a take the page sent, ``{"strokes": [[[x, y, t, p], ...], ...]}``:
         each ``(n, 4)``, t from the take's first point; and the device."""
-        if not isinstance(body, dict):
-            raise ConfigError(f"a demonstration is a JSON object {{'strokes': [...]}}, got {type(body).__name__}")
-        strokes = body.get("strokes")
-        if not isinstance(strokes, list) or not strokes:
-            raise ConfigError("a demonstration of 0 strokes: draw the drawing, lifting the pen between its strokes")
-        if len(strokes) > MAX_TAKE_STROKES:
-            raise ConfigError(
-                f"a demonstration of {len(strokes)} strokes, more than {MAX_TAKE_STROKES} "
-                f"(the drawing has {len(self.template or [])}): clear it and draw the drawing again"
-            )
+        strokes = stroke_list(
+            body,
+            "demonstration",
+            MAX_TAKE_STROKES,
+            f"(the drawing has {len(self.template or [])}): clear it and draw the drawing again",
+        )
         pts = [parse_points(s, self.config, f"stroke {k + 1}") for k, s in enumerate(strokes)]
         starts = np.array([p[0, 2] for p in pts])
         ends = np.array([p[-1, 2] for p in pts])

@@ -49,6 +49,20 @@ def parse_points(pts, config, what: str = "a stroke", min_points: int = 1) -> np
     return a
 
 
+def stroke_list(body, what: str, most: int, too_many: str) -> list:
+    """The ``"strokes"`` list of a posted drawing ``{"strokes": [...]}`` (``what``: a template,
+    a demonstration), refused in one line if it is not one, empty, or longer than ``most``
+    (``too_many``: what to say then, after the count)."""
+    if not isinstance(body, dict):
+        raise ConfigError(f"a {what} is a JSON object {{'strokes': [...]}}, got {type(body).__name__}")
+    strokes = body.get("strokes")
+    if not isinstance(strokes, list) or not strokes:
+        raise ConfigError(f"a {what} of 0 strokes: draw the drawing, lifting the pen between its strokes")
+    if len(strokes) > most:
+        raise ConfigError(f"a {what} of {len(strokes)} strokes, more than {most} {too_many}")
+    return strokes
+
+
 def device(body: dict) -> str:
     """The pointer kind the page reported, ``mouse`` when unknown."""
     d = str(body.get("device", "mouse"))
@@ -76,4 +90,4 @@ def decimate(points: np.ndarray, most: int) -> list:
     return p[:: max(len(p) // most, 1)].round(1).tolist()
 
 
-__all__ = ["DEVICES", "MAX_POINTS", "parse_points", "device", "rate_hz", "csv_bytes", "decimate"]
+__all__ = ["DEVICES", "MAX_POINTS", "parse_points", "stroke_list", "device", "rate_hz", "csv_bytes", "decimate"]

@@ -24,12 +24,11 @@ import errno
 import fcntl
 import os
 import re
-import tempfile
 import threading
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from kgrl.io import atomic_write_json, read_json
+from kgrl.io import atomic_write_json, read_json, temporary_beside
 
 LOCK_FILE = ".record.lock"
 """The lock file in a recording folder (empty; its ``flock`` is the lock)."""
@@ -94,24 +93,15 @@ def write_new(path: str | Path, data: bytes) -> Path:
     temporary, removed here.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = temporary_beside(path, data)
     try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        try:
-            os.link(tmp, path)  # fails on an existing name: never overwrites
-        except OSError as exc:
-            if exc.errno in (errno.EEXIST, errno.ENOSPC, errno.EDQUOT):
-                raise
-            if path.exists():  # a file system without hard links
-                raise FileExistsError(errno.EEXIST, "File exists", str(path)) from None
-            os.replace(tmp, path)
+        os.link(tmp, path)  # fails on an existing name: never overwrites
+    except OSError as exc:
+        if exc.errno in (errno.EEXIST, errno.ENOSPC, errno.EDQUOT):
+            raise
+        if path.exists():  # a file system without hard links
+            raise FileExistsError(errno.EEXIST, "File exists", str(path)) from None
+        os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

@@ -17,7 +17,7 @@ import numpy as np
 from kgrl.errors import ConfigError, KgrlError
 from kgrl.knowledge.dtw import MIN_DEMO_POINTS
 from kgrl.record.layout import stroke_folder
-from kgrl.record.points import csv_bytes, decimate, device, parse_points, rate_hz
+from kgrl.record.points import csv_bytes, decimate, device, parse_points, rate_hz, stroke_list
 from kgrl.record.store import Created, move_aside, next_number, update_json, write_new
 from kgrl.task.drawing import MAX_STROKES, Stroke, read_stroke_folder
 
@@ -46,16 +46,7 @@ def stroke_name(k: int, name: str) -> str:
 def post_template(session, body) -> tuple[str, dict]:
     """``/api/template``: the strokes the person drew as the drawing, checked as ``kgrl train
     --drawing`` checks a folder of strokes (count, length, canvas)."""
-    if not isinstance(body, dict):
-        raise ConfigError(f"a template is a JSON object {{'strokes': [...]}}, got {type(body).__name__}")
-    raw = body.get("strokes")
-    if not isinstance(raw, list) or not raw:
-        raise ConfigError("a template of 0 strokes: draw the drawing, lifting the pen between its strokes")
-    if len(raw) > MAX_STROKES:
-        raise ConfigError(
-            f"a template of {len(raw)} strokes, more than {MAX_STROKES} (each stroke is a run of its own): "
-            "draw a simpler drawing"
-        )
+    raw = stroke_list(body, "template", MAX_STROKES, "(each stroke is a run of its own): draw a simpler drawing")
     pts = [parse_points(s, session.config, f"stroke {k + 1}", 2) for k, s in enumerate(raw)]
     strokes = [_template_stroke(k, p[:, :2]) for k, p in enumerate(pts)]
     _check_template(strokes, session)

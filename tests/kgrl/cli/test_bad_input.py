@@ -464,28 +464,8 @@ def test_a_name_too_long_is_one_line(tmp_path, capsys):
     assert code == 2 and "File name too long" in err and "x" * 300 in err, err
 
 
-def test_a_full_disk_is_one_line_and_leaves_no_partial_file(tmp_path, capsys, monkeypatch):
-    import errno
-    import os
-
-    import kgrl.io
-
-    real = os.fdopen
-
-    class Full:
-        def __init__(self, f):
-            self.f = f
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *a):
-            self.f.close()
-
-        def write(self, data):
-            raise OSError(errno.ENOSPC, "No space left on device")
-
-    monkeypatch.setattr(kgrl.io.os, "fdopen", lambda fd, mode: Full(real(fd, mode)))
+def test_a_full_disk_is_one_line_and_leaves_no_partial_file(tmp_path, capsys, no_disk_space):
+    no_disk_space.enable()
     out = tmp_path / "demos"
     code, err = run(["demos", "--out", str(out)], capsys)
     assert code == 1 and "No space left on device" in err and "free some space" in err, err

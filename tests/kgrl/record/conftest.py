@@ -71,37 +71,6 @@ def http():
 
 
 @pytest.fixture
-def no_disk_space(monkeypatch):
-    """``enable()``: every new file's write fails as on a full disk (ENOSPC)."""
-    import errno
-    import os
-
-    real = os.fdopen
-
-    class Full:
-        def __init__(self, f):
-            self.f = f
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *a):
-            self.f.close()
-
-        def write(self, data):
-            raise OSError(errno.ENOSPC, "No space left on device")
-
-    class Switch:
-        def enable(self):
-            monkeypatch.setattr(os, "fdopen", lambda fd, mode="r", *a, **k: Full(real(fd, mode, *a, **k)))
-
-        def disable(self):
-            monkeypatch.setattr(os, "fdopen", real)
-
-    return Switch()
-
-
-@pytest.fixture
 def chrome(tmp_path):
     """``chrome(width, height)``: a headless Chromium (Debian's chromium + chromedriver,
     selenium) with a window of that size; every one opened is closed after the test."""

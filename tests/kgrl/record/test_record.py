@@ -3,7 +3,6 @@ synthetic pointer strokes on the page, checked in the files they leave."""
 
 import json
 import os
-import shutil
 import socket
 import sys
 import urllib.error
@@ -19,36 +18,13 @@ from kgrl.record.session import RecordSession
 from kgrl.task import load_demos
 from kgrl.task.shapes import standard
 
-CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
-needs_browser = pytest.mark.skipif(not (CHROMIUM and DRIVER), reason="needs Debian's chromium and chromium-driver")
-
-
 pytestmark = pytest.mark.slow  # the whole module: run by CI, not by the fast tier
 
 
 @pytest.fixture
-def browser(tmp_path):
-    webdriver = pytest.importorskip("selenium.webdriver")
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for a in (
-        "--headless=new",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-dev-shm-usage",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--no-first-run",
-        "--window-size=1200,900",
-        f"--user-data-dir={tmp_path / 'chrome'}",
-    ):
-        opts.add_argument(a)
-    os.environ.setdefault("SE_OFFLINE", "true")  # never let selenium fetch a driver
-    driver = webdriver.Chrome(options=opts, service=webdriver.ChromeService(executable_path=DRIVER))
-    driver.set_page_load_timeout(30)
-    yield driver
-    driver.quit()
+def browser(chrome):
+    """A headless Chromium of 1200 x 900 (the record folder's ``chrome`` fixture), closed after."""
+    return chrome(1200, 900)
 
 
 @pytest.fixture
@@ -97,7 +73,6 @@ def _heart(shift=(0.0, 0.0), every=25, reverse=False):
     return p[::-1] if reverse else p
 
 
-@needs_browser
 def test_three_strokes_are_saved_in_canvas_units_with_times_and_pressure(browser, heart_session, tmp_path):
     from selenium.webdriver.common.by import By
 
@@ -138,7 +113,6 @@ def test_three_strokes_are_saved_in_canvas_units_with_times_and_pressure(browser
     assert "kgrl train --standard heart --demos" in browser.find_element(By.ID, "train").text
 
 
-@needs_browser
 def test_undo_outlier_flag_and_discard(browser, tmp_path):
     from selenium.webdriver.common.by import By
 
@@ -166,7 +140,6 @@ def test_undo_outlier_flag_and_discard(browser, tmp_path):
         assert (s.out / "discarded" / "demo_004.csv").exists() and (s.out / "discarded" / "demo_002.csv").exists()
 
 
-@needs_browser
 def test_bad_strokes_reload_and_two_pages(browser, heart_session):
     from selenium.webdriver.common.by import By
 
